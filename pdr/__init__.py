@@ -1,0 +1,24 @@
+"""pdr: smartphone pedestrian dead reckoning indoors.
+
+A recorded walk (accelerometer, gyroscope, magnetometer) becomes a calibrated
+grid-north heading, steps and stride lengths, and a trajectory on a floor
+plan; every calibration choice is scored by the error of the walked path.
+"""
+
+from pdr.errors import CalibrationError, ConfigError, FloorPlanError, PdrInputError, TraceError
+from pdr.trace import GroundTruth, SensorStream, Trace, TraceMetadata
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "CalibrationError",
+    "ConfigError",
+    "FloorPlanError",
+    "GroundTruth",
+    "PdrInputError",
+    "SensorStream",
+    "Trace",
+    "TraceError",
+    "TraceMetadata",
+    "__version__",
+]

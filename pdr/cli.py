@@ -1,0 +1,97 @@
+"""The ``pdr`` command line: a thin layer over the library.
+
+Each subcommand lives in ``pdr/commands/<name>.py`` and exposes ``HELP``
+(one line), ``add_arguments(parser)`` and ``run(args) -> int``; those modules
+import the heavy stages inside ``run`` so that ``pdr --help`` stays fast.
+
+Exit codes: 0 ok, 2 bad input or usage (one line on stderr naming the file and
+what is wrong), 1 internal error (one line; ``PDR_DEBUG=1`` shows the traceback).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import importlib.util
+import os
+import sys
+import traceback
+from collections.abc import Sequence
+
+from pdr.errors import PdrInputError
+
+__all__ = ["main", "COMMANDS"]
+
+#: Subcommands in the order ``pdr --help`` lists them.
+COMMANDS: tuple[str, ...] = (
+    "demo",
+    "track",
+    "info",
+    "map",
+    "calibrate",
+    "profile",
+    "evaluate",
+    "study",
+    "simulate",
+    "stream",
+)
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that raises instead of exiting, so main() owns the exit code."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        raise _UsageError(f"{self.prog}: {message}")
+
+
+class _UsageError(Exception):
+    pass
+
+
+def _available() -> list[str]:
+    return [c for c in COMMANDS if importlib.util.find_spec(f"pdr.commands.{c}") is not None]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every installed subcommand."""
+    parser = _Parser(prog="pdr", description="Smartphone pedestrian dead reckoning indoors.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for name in _available():
+        mod = importlib.import_module(f"pdr.commands.{name}")
+        p = sub.add_parser(name, help=mod.HELP, description=mod.HELP)
+        mod.add_arguments(p)
+        p.set_defaults(_run=mod.run)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; returns the exit code (0 ok, 2 bad input, 1 internal error)."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    try:
+        parser = build_parser()
+        try:
+            args = parser.parse_args(argv)
+        except SystemExit as e:  # --help / --version
+            return int(e.code or 0)
+        if getattr(args, "_run", None) is None:
+            parser.print_help()
+            return 2
+        return int(args._run(args) or 0)
+    except _UsageError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    except PdrInputError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    except (FileNotFoundError, IsADirectoryError, PermissionError, NotADirectoryError) as e:
+        print(f"error: {e.filename or ''}: {e.strerror or e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+    except BrokenPipeError:
+        return 0
+    except Exception as e:  # noqa: BLE001 - the one place that turns bugs into exit 1
+        if os.environ.get("PDR_DEBUG"):
+            traceback.print_exc()
+        print(f"internal error: {type(e).__name__}: {e} (set PDR_DEBUG=1 for the traceback)", file=sys.stderr)
+        return 1

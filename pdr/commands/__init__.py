@@ -1,0 +1,1 @@
+"""One module per ``pdr`` subcommand (see :mod:`pdr.cli`)."""

@@ -1,0 +1,513 @@
+"""The data model of a recorded walk: :class:`Trace`.
+
+Conventions (DESIGN.md, stated once here and relied on everywhere):
+
+- Device frame: Android's. x to the right of the screen, y to the top of the
+  screen, z out of the screen. iOS data are converted on reading.
+- ``accelerometer`` is the *specific force* including gravity, in m/s²: lying
+  flat, screen up, it reads about (0, 0, +9.81).
+- ``gyroscope`` in rad/s, right-handed about the device axes.
+- ``magnetometer`` (calibrated by the OS) and ``magnetometer_uncalibrated``
+  in µT; the uncalibrated stream carries the OS's own hard-iron estimate as
+  ``bias`` (N, 3) µT where the format has it (calibrated = raw − bias).
+- Time: float seconds on the source's own clock, monotonic within each
+  sensor's stream (readers repair or refuse anything else).
+- Ground truth: timed positions in map metres (``x_m``, ``y_m``) and/or
+  lat/lon degrees, optional floor, optional dense heading/attitude truth.
+
+Every array is read-only; slicing and resampling return new objects.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime as _dt
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+
+from pdr.errors import TraceError
+
+__all__ = [
+    "ACC",
+    "ACC_UNCAL",
+    "GYRO",
+    "GYRO_UNCAL",
+    "MAG",
+    "MAG_UNCAL",
+    "GRAVITY",
+    "LINEAR_ACC",
+    "ROTATION_VECTOR",
+    "ORIENTATION",
+    "PRESSURE",
+    "AHRS",
+    "SENSOR_UNITS",
+    "SensorStream",
+    "GroundTruth",
+    "TraceMetadata",
+    "Trace",
+    "estimate_rate_hz",
+]
+
+ACC = "accelerometer"
+ACC_UNCAL = "accelerometer_uncalibrated"
+GYRO = "gyroscope"
+GYRO_UNCAL = "gyroscope_uncalibrated"
+MAG = "magnetometer"
+MAG_UNCAL = "magnetometer_uncalibrated"
+GRAVITY = "gravity"
+LINEAR_ACC = "linear_acceleration"
+ROTATION_VECTOR = "rotation_vector"
+ORIENTATION = "orientation"
+PRESSURE = "pressure"
+AHRS = "ahrs"
+
+#: Unit suffix of each known sensor's values (used in column names).
+SENSOR_UNITS: Mapping[str, str] = MappingProxyType(
+    {
+        ACC: "mps2",
+        ACC_UNCAL: "mps2",
+        GRAVITY: "mps2",
+        LINEAR_ACC: "mps2",
+        GYRO: "radps",
+        GYRO_UNCAL: "radps",
+        MAG: "ut",
+        MAG_UNCAL: "ut",
+        ROTATION_VECTOR: "1",
+        ORIENTATION: "deg",
+        PRESSURE: "hpa",
+        AHRS: "deg",
+    }
+)
+
+
+def _readonly(a: Any, dtype: Any = np.float64, ndim: int | None = None, name: str = "array") -> np.ndarray:
+    arr = np.array(a, dtype=dtype, copy=True)
+    if ndim is not None and arr.ndim != ndim:
+        raise TraceError(f"{name}: expected a {ndim}-D array, found shape {arr.shape}")
+    arr.setflags(write=False)
+    return arr
+
+
+def estimate_rate_hz(t_s: np.ndarray) -> float:
+    """Sample rate of a stream from its timestamps, robust to jitter and gaps.
+
+    The median of the positive intervals: jitter averages out and a few gaps
+    (or bursts) do not move it.
+
+    Parameters
+    ----------
+    t_s : (N,) float, s, non-decreasing.
+
+    Returns
+    -------
+    float
+        Rate in Hz, or ``nan`` when fewer than two distinct times exist.
+
+    Examples
+    --------
+    >>> round(estimate_rate_hz(np.r_[0:1:0.02, 5:6:0.02]), 6)
+    50.0
+    """
+    t = np.asarray(t_s, dtype=np.float64)
+    if t.size < 2:
+        return float("nan")
+    dt = np.diff(t)
+    dt = dt[dt > 0]
+    if dt.size == 0:
+        return float("nan")
+    return float(1.0 / np.median(dt))
+
+
+@dataclass(frozen=True)
+class SensorStream:
+    """One sensor's samples on its own clock.
+
+    Attributes
+    ----------
+    name : str
+        One of the module constants (``ACC``, ``MAG_UNCAL``...), or a
+        format-specific name.
+    t_s : (N,) float, s, strictly increasing.
+    values : (N, k) float, in the sensor's unit (``SENSOR_UNITS``).
+    bias : (N, 3) float or None
+        The OS's own bias estimate for ``*_uncalibrated`` streams (same unit).
+    accuracy : (N,) float or None
+        The OS's accuracy flag per sample where the format has one.
+    """
+
+    name: str
+    t_s: np.ndarray
+    values: np.ndarray
+    bias: np.ndarray | None = None
+    accuracy: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        t = _readonly(self.t_s, ndim=1, name=f"{self.name}.t_s")
+        v = _readonly(self.values, name=f"{self.name}.values")
+        if v.ndim == 1:
+            v = _readonly(v.reshape(-1, 1), name=f"{self.name}.values")
+        if v.ndim != 2 or v.shape[0] != t.shape[0]:
+            raise TraceError(f"{self.name}: expected values of shape ({t.shape[0]}, k), found {v.shape}")
+        object.__setattr__(self, "t_s", t)
+        object.__setattr__(self, "values", v)
+        if self.bias is not None:
+            b = _readonly(self.bias, ndim=2, name=f"{self.name}.bias")
+            if b.shape[0] != t.shape[0]:
+                raise TraceError(f"{self.name}: bias has {b.shape[0]} rows, expected {t.shape[0]}")
+            object.__setattr__(self, "bias", b)
+        if self.accuracy is not None:
+            a = _readonly(self.accuracy, ndim=1, name=f"{self.name}.accuracy")
+            if a.shape[0] != t.shape[0]:
+                raise TraceError(f"{self.name}: accuracy has {a.shape[0]} rows, expected {t.shape[0]}")
+            object.__setattr__(self, "accuracy", a)
+
+    def __len__(self) -> int:
+        return int(self.t_s.shape[0])
+
+    @property
+    def rate_hz(self) -> float:
+        """Sample rate in Hz estimated from the timestamps (:func:`estimate_rate_hz`)."""
+        return estimate_rate_hz(self.t_s)
+
+    @property
+    def duration_s(self) -> float:
+        """Time from the first to the last sample, s (0 for fewer than two samples)."""
+        return float(self.t_s[-1] - self.t_s[0]) if len(self) > 1 else 0.0
+
+    def slice(self, t0_s: float, t1_s: float) -> SensorStream:
+        """Samples with ``t0_s <= t_s <= t1_s`` (source clock)."""
+        i0, i1 = np.searchsorted(self.t_s, [t0_s, t1_s], side="left")
+        i1 = int(np.searchsorted(self.t_s, t1_s, side="right"))
+        sel = slice(int(i0), i1)
+        return dataclasses.replace(
+            self,
+            t_s=self.t_s[sel],
+            values=self.values[sel],
+            bias=None if self.bias is None else self.bias[sel],
+            accuracy=None if self.accuracy is None else self.accuracy[sel],
+        )
+
+    def interp(self, t_s: np.ndarray) -> np.ndarray:
+        """Values linearly interpolated at times ``t_s`` (held at the ends), (M, k)."""
+        t = np.asarray(t_s, dtype=np.float64)
+        if len(self) == 0:
+            raise TraceError(f"{self.name}: cannot resample an empty stream")
+        out = np.empty((t.shape[0], self.values.shape[1]))
+        for j in range(self.values.shape[1]):
+            out[:, j] = np.interp(t, self.t_s, self.values[:, j])
+        return out
+
+
+@dataclass(frozen=True)
+class GroundTruth:
+    """Timed ground truth of a walk.
+
+    Attributes
+    ----------
+    t_s : (N,) float, s, on the trace's clock.
+    x_m, y_m : (N,) float or None
+        Position in the map frame, metres (x right, y up on the drawing).
+    lat_deg, lon_deg : (N,) float or None
+        Position in WGS84 degrees (IPIN POSI lines).
+    floor : (N,) float or None
+        Floor number where known.
+    series : mapping of name -> (N,) float
+        Dense extra truth sampled at ``t_s`` (simulated walks), named with
+        units: ``heading_true_deg``, ``heading_magnetic_deg``,
+        ``walk_heading_true_deg``, ``qw``, ``qx``, ``qy``, ``qz`` (device to
+        ENU, scalar first)...
+    events : mapping of name -> (M,) float
+        Event truth of any length: ``step_t_s``, ``stride_m``...
+    """
+
+    t_s: np.ndarray
+    x_m: np.ndarray | None = None
+    y_m: np.ndarray | None = None
+    lat_deg: np.ndarray | None = None
+    lon_deg: np.ndarray | None = None
+    floor: np.ndarray | None = None
+    series: Mapping[str, np.ndarray] = field(default_factory=dict)
+    events: Mapping[str, np.ndarray] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        t = _readonly(self.t_s, ndim=1, name="truth.t_s")
+        object.__setattr__(self, "t_s", t)
+        n = t.shape[0]
+        for name in ("x_m", "y_m", "lat_deg", "lon_deg", "floor"):
+            v = getattr(self, name)
+            if v is not None:
+                a = _readonly(v, ndim=1, name=f"truth.{name}")
+                if a.shape[0] != n:
+                    raise TraceError(f"truth.{name}: expected {n} values, found {a.shape[0]}")
+                object.__setattr__(self, name, a)
+        if (self.x_m is None) != (self.y_m is None):
+            raise TraceError("truth: x_m and y_m must be given together")
+        if (self.lat_deg is None) != (self.lon_deg is None):
+            raise TraceError("truth: lat_deg and lon_deg must be given together")
+        ser = {}
+        for k, v in dict(self.series).items():
+            a = _readonly(v, ndim=1, name=f"truth.{k}")
+            if a.shape[0] != n:
+                raise TraceError(f"truth.{k}: expected {n} values, found {a.shape[0]}")
+            ser[k] = a
+        object.__setattr__(self, "series", MappingProxyType(ser))
+        ev = {k: _readonly(v, ndim=1, name=f"truth.{k}") for k, v in dict(self.events).items()}
+        object.__setattr__(self, "events", MappingProxyType(ev))
+
+    def __len__(self) -> int:
+        return int(self.t_s.shape[0])
+
+    @property
+    def has_xy(self) -> bool:
+        """True when positions are in map metres."""
+        return self.x_m is not None
+
+    @property
+    def has_latlon(self) -> bool:
+        """True when positions are in WGS84 degrees."""
+        return self.lat_deg is not None
+
+    def slice(self, t0_s: float, t1_s: float) -> GroundTruth:
+        """Truth with ``t0_s <= t_s <= t1_s``; events kept where they are times in that span."""
+        m = (self.t_s >= t0_s) & (self.t_s <= t1_s)
+
+        def sel(a: np.ndarray | None) -> np.ndarray | None:
+            return None if a is None else a[m]
+
+        events = dict(self.events)
+        if "step_t_s" in events:
+            em = (events["step_t_s"] >= t0_s) & (events["step_t_s"] <= t1_s)
+            for k, v in list(events.items()):
+                if v.shape == events["step_t_s"].shape:
+                    events[k] = v[em]
+        return GroundTruth(
+            t_s=self.t_s[m],
+            x_m=sel(self.x_m),
+            y_m=sel(self.y_m),
+            lat_deg=sel(self.lat_deg),
+            lon_deg=sel(self.lon_deg),
+            floor=sel(self.floor),
+            series={k: v[m] for k, v in self.series.items()},
+            events=events,
+        )
+
+
+@dataclass(frozen=True)
+class TraceMetadata:
+    """What is known about a recording besides its samples.
+
+    Attributes
+    ----------
+    source_format : str
+        ``microsoft``, ``ipin``, ``sensorlogger``, ``pdr`` (own format), ``oxford``...
+    path : str
+        The file or folder read ('' when built in memory).
+    device : str
+        Phone or sensor model where known.
+    start_utc : datetime or None
+        Wall-clock start, timezone-aware UTC (the magnetic model needs the date).
+    lat_deg, lon_deg, alt_m : float or None
+        Place of the recording where known (WGS84).
+    site, floor_name : str
+        Site and floor identifiers where the format has them.
+    extra : mapping
+        Any other header fields, as strings or numbers.
+    """
+
+    source_format: str = ""
+    path: str = ""
+    device: str = ""
+    start_utc: _dt.datetime | None = None
+    lat_deg: float | None = None
+    lon_deg: float | None = None
+    alt_m: float | None = None
+    site: str = ""
+    floor_name: str = ""
+    extra: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.start_utc is not None and self.start_utc.tzinfo is None:
+            raise TraceError(f"{self.path or 'metadata'}: start_utc must be timezone-aware (UTC)")
+        object.__setattr__(self, "extra", MappingProxyType(dict(self.extra)))
+
+    @property
+    def has_place(self) -> bool:
+        """True when latitude and longitude are known."""
+        return self.lat_deg is not None and self.lon_deg is not None
+
+
+@dataclass(frozen=True)
+class Trace:
+    """A recorded walk: sensor streams on their own clocks, metadata, truth.
+
+    Attributes
+    ----------
+    sensors : mapping of name -> SensorStream
+    metadata : TraceMetadata
+    truth : GroundTruth or None
+    warnings : tuple of str
+        What the reader repaired (dropped rows, counts) or noticed.
+
+    Examples
+    --------
+    >>> t = np.arange(0, 2, 0.01)
+    >>> tr = Trace({ACC: SensorStream(ACC, t, np.tile([0, 0, 9.81], (t.size, 1)))})
+    >>> round(tr.rate_hz(ACC))
+    100
+    >>> len(tr.slice(0.5, 1.0)[ACC])
+    51
+    """
+
+    sensors: Mapping[str, SensorStream]
+    metadata: TraceMetadata = field(default_factory=TraceMetadata)
+    truth: GroundTruth | None = None
+    warnings: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "sensors", MappingProxyType(dict(self.sensors)))
+        object.__setattr__(self, "warnings", tuple(self.warnings))
+
+    def __getitem__(self, name: str) -> SensorStream:
+        try:
+            return self.sensors[name]
+        except KeyError:
+            where = self.metadata.path or "trace"
+            have = ", ".join(sorted(self.sensors)) or "none"
+            raise TraceError(f"{where}: expected a {name} stream, found only: {have}") from None
+
+    def has(self, name: str) -> bool:
+        """True when the trace holds a non-empty stream of that name."""
+        return name in self.sensors and len(self.sensors[name]) > 0
+
+    def rate_hz(self, name: str) -> float:
+        """Estimated sample rate of one sensor, Hz."""
+        return self[name].rate_hz
+
+    @property
+    def t_start_s(self) -> float:
+        """Earliest sample time over all sensors (source clock)."""
+        starts = [s.t_s[0] for s in self.sensors.values() if len(s)]
+        if not starts:
+            raise TraceError(f"{self.metadata.path or 'trace'}: the trace holds no samples")
+        return float(min(starts))
+
+    @property
+    def t_end_s(self) -> float:
+        """Latest sample time over all sensors (source clock)."""
+        ends = [s.t_s[-1] for s in self.sensors.values() if len(s)]
+        if not ends:
+            raise TraceError(f"{self.metadata.path or 'trace'}: the trace holds no samples")
+        return float(max(ends))
+
+    @property
+    def duration_s(self) -> float:
+        """Span of all samples, s."""
+        return self.t_end_s - self.t_start_s
+
+    def slice(self, t0_s: float, t1_s: float) -> Trace:
+        """All streams and truth with ``t0_s <= t <= t1_s`` (source clock)."""
+        return dataclasses.replace(
+            self,
+            sensors={k: s.slice(t0_s, t1_s) for k, s in self.sensors.items()},
+            truth=None if self.truth is None else self.truth.slice(t0_s, t1_s),
+        )
+
+    def slice_relative(self, t0_s: float | None = None, t1_s: float | None = None) -> Trace:
+        """Slice with times in seconds from the trace's first sample (the CLI's ``--t0/--t1``)."""
+        start = self.t_start_s
+        a = start + (t0_s if t0_s is not None else 0.0)
+        b = start + t1_s if t1_s is not None else np.inf
+        if b < a:
+            raise TraceError(f"{self.metadata.path or 'trace'}: --t1 ({t1_s}) is before --t0 ({t0_s})")
+        return self.slice(a, b)
+
+    def resample(
+        self, names: Iterable[str], rate_hz: float | None = None, t_s: np.ndarray | None = None
+    ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """Chosen sensors on one common time base, by linear interpolation.
+
+        Parameters
+        ----------
+        names : sensor names.
+        rate_hz : float, optional
+            Rate of the common base over the span all chosen streams cover;
+            default the fastest chosen stream's estimated rate.
+        t_s : (M,) float, optional
+            Explicit common times (overrides ``rate_hz``).
+
+        Returns
+        -------
+        t_s : (M,) float, s
+        values : dict name -> (M, k)
+
+        Raises
+        ------
+        TraceError
+            A stream is missing or the streams do not overlap in time.
+        """
+        names = list(names)
+        streams = [self[n] for n in names]
+        for s in streams:
+            if len(s) < 2:
+                raise TraceError(
+                    f"{self.metadata.path or 'trace'}: {s.name} has {len(s)} samples, expected at least 2"
+                )
+        if t_s is None:
+            t0 = max(float(s.t_s[0]) for s in streams)
+            t1 = min(float(s.t_s[-1]) for s in streams)
+            if t1 <= t0:
+                raise TraceError(
+                    f"{self.metadata.path or 'trace'}: streams {', '.join(names)} do not overlap in time"
+                )
+            if rate_hz is None:
+                rate_hz = max(s.rate_hz for s in streams)
+            n = int(np.floor((t1 - t0) * rate_hz + 1e-9)) + 1
+            t_s = t0 + np.arange(n) / rate_hz
+        t_s = np.asarray(t_s, dtype=np.float64)
+        return t_s, {s.name: s.interp(t_s) for s in streams}
+
+    def summary(self) -> dict[str, Any]:
+        """A JSON-ready description (what ``pdr info --json`` prints)."""
+        md = self.metadata
+        out: dict[str, Any] = {
+            "path": md.path,
+            "format": md.source_format,
+            "device": md.device,
+            "start_utc": md.start_utc.isoformat() if md.start_utc else None,
+            "place": (
+                {"lat_deg": md.lat_deg, "lon_deg": md.lon_deg, "alt_m": md.alt_m} if md.has_place else None
+            ),
+            "site": md.site,
+            "floor": md.floor_name,
+            "sensors": {},
+            "truth": None,
+            "warnings": list(self.warnings),
+        }
+        if self.sensors:
+            out["duration_s"] = round(self.duration_s, 3)
+        for name, s in self.sensors.items():
+            out["sensors"][name] = {
+                "samples": len(s),
+                "rate_hz": None if not np.isfinite(s.rate_hz) else round(s.rate_hz, 2),
+                "duration_s": round(s.duration_s, 3),
+                "columns": int(s.values.shape[1]),
+                "has_os_bias": s.bias is not None,
+            }
+        if self.truth is not None:
+            tr = self.truth
+            kind = "map_xy_m" if tr.has_xy else ("latlon_deg" if tr.has_latlon else "times_only")
+            out["truth"] = {
+                "points": len(tr),
+                "kind": kind,
+                "floors": sorted({float(f) for f in tr.floor}) if tr.floor is not None else [],
+                "series": sorted(tr.series),
+                "events": {k: int(v.shape[0]) for k, v in tr.events.items()},
+            }
+        for k, v in md.extra.items():
+            if isinstance(v, (str, int, float, bool)) or v is None:
+                out.setdefault("extra", {})[k] = v
+        return out
