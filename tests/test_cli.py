@@ -1,0 +1,28 @@
+"""The CLI frame: exit codes and one-line errors."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+from pdr.cli import main
+
+
+def test_no_command_is_usage_error(capsys):
+    assert main([]) == 2
+
+
+def test_unknown_command_is_one_line(capsys):
+    assert main(["no-such-command"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error:")
+
+
+def test_help_exits_zero(capsys):
+    assert main(["--help"]) == 0
+    assert "pdr" in capsys.readouterr().out
+
+
+def test_python_dash_m():
+    r = subprocess.run([sys.executable, "-m", "pdr", "--help"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0 and "COMMAND" in r.stdout
