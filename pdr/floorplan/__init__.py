@@ -1,0 +1,24 @@
+"""Floor plans in map metres: walkable area, walls, doors, north angle and place.
+
+Map frame (DESIGN.md): metres, x to the right, y up on the drawing; ``map_north_deg`` is the
+true azimuth of the map's +y axis (map heading = true heading − map_north_deg).
+
+Read with :func:`load_floorplan` (Microsoft Indoor Location ``geojson_map.json``, IMDF folders or
+zips, pdr's GeoJSON schema in metres or lon/lat); :func:`find_microsoft_map` finds the map beside
+a Microsoft trace. :meth:`FloorPlan.crossings` tells which steps of a track cross a wall.
+"""
+
+from pdr.floorplan.model import EARTH_RADIUS_M, Column, Door, FloorPlan, MapFrame, Room, segments_of
+from pdr.floorplan.readers import find_microsoft_map, load_floorplan
+
+__all__ = [
+    "EARTH_RADIUS_M",
+    "Column",
+    "Door",
+    "FloorPlan",
+    "MapFrame",
+    "Room",
+    "find_microsoft_map",
+    "load_floorplan",
+    "segments_of",
+]

@@ -1,0 +1,498 @@
+"""The floor-plan data model: :class:`FloorPlan` and its parts.
+
+Map frame (DESIGN.md): metres, x to the right of the drawing, y up, with the
+map's north angle ``map_north_deg`` = the *true* azimuth of the map's +y axis
+(clockwise from true north), so that ``map heading = true heading −
+map_north_deg``.
+
+The geometry model, the same for every input format:
+
+- ``walkable``: the (multi)polygon where a person may stand, in map metres.
+- ``walls``: (K, 2, 2) line segments a person may not cross. They always
+  include the boundary of ``walkable`` (outer walls, holes such as shops,
+  columns and obstacles) plus interior walls between rooms, with the door
+  openings cut out.
+- A step ``a -> b`` *crosses* when the segment intersects a wall or leaves
+  the walkable area (DESIGN.md's "wall crossing").
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import shapely
+from shapely import STRtree
+from shapely.geometry.base import BaseGeometry
+
+from pdr.errors import FloorPlanError
+
+__all__ = ["Column", "Door", "FloorPlan", "MapFrame", "Room", "EARTH_RADIUS_M", "segments_of"]
+
+#: Sphere radius of the Microsoft Indoor Location equirectangular rule (WGS84 a), m.
+EARTH_RADIUS_M = 6378137.0
+
+
+@dataclass(frozen=True)
+class MapFrame:
+    """How map metres relate to WGS84 longitude/latitude.
+
+    Parameters
+    ----------
+    kind : {"equirect", "aeqd"}
+        ``"equirect"``: the Microsoft Indoor Location rule
+        ``x = (lon − lon0)·π/180·R·cos(lat_c)``, ``y = (lat − lat0)·π/180·R``
+        with R = 6378137 m (``map_north_deg`` is 0). ``"aeqd"``: a local
+        tangent plane (azimuthal equidistant on WGS84, pyproj) at
+        (lat0, lon0), then rotated so that the map's +y axis has true
+        azimuth ``map_north_deg``.
+    lat0_deg, lon0_deg : float
+        Latitude/longitude of the map point (0, 0), degrees.
+    map_north_deg : float
+        True azimuth of the map's +y axis, degrees clockwise from true north.
+    lat_c_deg : float
+        Latitude whose cosine scales x (``"equirect"`` only), degrees.
+    """
+
+    kind: str
+    lat0_deg: float
+    lon0_deg: float
+    map_north_deg: float = 0.0
+    lat_c_deg: float = 0.0
+
+    def _proj(self) -> Any:
+        from pyproj import Proj
+
+        return Proj(proj="aeqd", lat_0=self.lat0_deg, lon_0=self.lon0_deg, ellps="WGS84", units="m")
+
+    def lonlat_to_xy(self, lon_deg: Any, lat_deg: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Longitude/latitude (degrees) -> map metres (x, y)."""
+        lon = np.asarray(lon_deg, dtype=float)
+        lat = np.asarray(lat_deg, dtype=float)
+        if self.kind == "equirect":
+            k = math.pi / 180.0 * EARTH_RADIUS_M
+            return (lon - self.lon0_deg) * k * math.cos(math.radians(self.lat_c_deg)), (lat - self.lat0_deg) * k
+        e, n = self._proj()(lon, lat)
+        t = math.radians(self.map_north_deg)
+        # map axes: +y has azimuth t, +x has azimuth t + 90°:  x = e cos t − n sin t,  y = e sin t + n cos t
+        return (np.asarray(e) * math.cos(t) - np.asarray(n) * math.sin(t),
+                np.asarray(e) * math.sin(t) + np.asarray(n) * math.cos(t))
+
+    def xy_to_lonlat(self, x_m: Any, y_m: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Map metres (x, y) -> longitude/latitude (degrees); the inverse of :meth:`lonlat_to_xy`."""
+        x = np.asarray(x_m, dtype=float)
+        y = np.asarray(y_m, dtype=float)
+        if self.kind == "equirect":
+            k = math.pi / 180.0 * EARTH_RADIUS_M
+            return self.lon0_deg + x / (k * math.cos(math.radians(self.lat_c_deg))), self.lat0_deg + y / k
+        t = math.radians(self.map_north_deg)
+        # e = x cos t + y sin t,  n = −x sin t + y cos t
+        e = x * math.cos(t) + y * math.sin(t)
+        n = -x * math.sin(t) + y * math.cos(t)
+        lon, lat = self._proj()(e, n, inverse=True)
+        return np.asarray(lon), np.asarray(lat)
+
+
+@dataclass(frozen=True)
+class Door:
+    """An opening in a wall: the segment ``a_xy -> b_xy`` (map metres) a person may pass."""
+
+    name: str
+    a_xy: tuple[float, float]
+    b_xy: tuple[float, float]
+
+    @property
+    def centre_xy(self) -> tuple[float, float]:
+        """Mid-point of the opening, map metres."""
+        return ((self.a_xy[0] + self.b_xy[0]) / 2.0, (self.a_xy[1] + self.b_xy[1]) / 2.0)
+
+    @property
+    def width_m(self) -> float:
+        """Width of the opening, m."""
+        return math.hypot(self.b_xy[0] - self.a_xy[0], self.b_xy[1] - self.a_xy[1])
+
+
+@dataclass(frozen=True)
+class Column:
+    """A column (an obstacle; a steel one is a magnetic disturbance the simulator may model).
+
+    ``x_m, y_m`` centre in map metres, ``radius_m`` its footprint radius (or the radius of a
+    circle of the same area), ``steel`` whether it is ferromagnetic.
+    """
+
+    name: str
+    x_m: float
+    y_m: float
+    radius_m: float
+    steel: bool = False
+
+
+@dataclass(frozen=True, eq=False)
+class Room:
+    """A named area of the plan, polygon in map metres.
+
+    ``kind`` is the source's category (``room``, ``corridor``, ``hall``, an IMDF unit category,
+    ``shop`` for the Microsoft maps); ``walkable`` says whether it is part of the walkable area
+    (Microsoft shops and IMDF structure units are not).
+    """
+
+    name: str
+    kind: str
+    polygon: BaseGeometry
+    walkable: bool = True
+
+
+def segments_of(lines: BaseGeometry) -> np.ndarray:
+    """All straight segments of a (multi)linestring or polygon boundary as a (K, 2, 2) array, metres.
+
+    Zero-length segments are dropped.
+    """
+    if lines.is_empty:
+        return np.zeros((0, 2, 2))
+    if lines.geom_type in ("Polygon", "MultiPolygon"):
+        lines = lines.boundary
+    parts = shapely.get_parts(shapely.line_merge(lines) if lines.geom_type == "MultiLineString" else lines)
+    parts = np.asarray([p for p in parts if p.geom_type in ("LineString", "LinearRing")], dtype=object)
+    if parts.size == 0:
+        return np.zeros((0, 2, 2))
+    coords, index = shapely.get_coordinates(parts, return_index=True)
+    same = index[1:] == index[:-1]
+    seg = np.stack([coords[:-1][same], coords[1:][same]], axis=1)
+    keep = np.hypot(*(seg[:, 1] - seg[:, 0]).T) > 1e-9
+    return seg[keep]
+
+
+@dataclass(frozen=True, eq=False)
+class FloorPlan:
+    """One level of a floor plan in map metres (see the module docstring for the model).
+
+    Attributes
+    ----------
+    name : str
+        Plan name (venue / file name).
+    source : str
+        The file or folder it was read from.
+    source_format : str
+        ``"microsoft"``, ``"imdf"`` or ``"geojson"`` (the metres / lon-lat schema of pdr).
+    walkable : shapely Polygon or MultiPolygon
+        Where a person may stand, map metres.
+    walls : ndarray, shape (K, 2, 2)
+        Wall segments ``[[x0, y0], [x1, y1]]``, metres (read-only).
+    wall_tree : shapely.STRtree
+        Spatial index over the K wall segments (same order as ``walls``).
+    doors : tuple of Door
+        Openings cut into the walls.
+    rooms : tuple of Room
+        The named walkable areas.
+    columns : tuple of Column
+        Columns (obstacles); ``steel`` ones are magnetic disturbances.
+    map_north_deg : float
+        True azimuth of the map's +y axis, degrees clockwise from true north.
+    origin_lat_deg, origin_lon_deg : float or None
+        Latitude/longitude of the map point (0, 0) where the plan is georeferenced (the place,
+        for declination), else None.
+    level : str or None
+        The level this plan is; ``levels`` lists every level of the source, lowest first.
+    frame : MapFrame or None
+        The map-metres <-> lon/lat transform where georeferenced.
+    """
+
+    name: str
+    source: str
+    source_format: str
+    walkable: BaseGeometry
+    walls: np.ndarray
+    wall_tree: STRtree
+    doors: tuple[Door, ...] = ()
+    rooms: tuple[Room, ...] = ()
+    columns: tuple[Column, ...] = ()
+    map_north_deg: float = 0.0
+    origin_lat_deg: float | None = None
+    origin_lon_deg: float | None = None
+    level: str | None = None
+    levels: tuple[str, ...] = ()
+    frame: MapFrame | None = None
+    _cache: dict = field(default_factory=dict, repr=False, compare=False)
+
+    # -- construction ---------------------------------------------------------------------------
+    @classmethod
+    def from_geometry(
+        cls,
+        walkable: BaseGeometry,
+        walls: np.ndarray | BaseGeometry | None = None,
+        **kwargs: Any,
+    ) -> FloorPlan:
+        """Build a plan from a walkable area and extra wall lines (the walkable boundary is added).
+
+        Parameters
+        ----------
+        walkable : shapely geometry
+            Walkable (multi)polygon, metres. Must have a positive area.
+        walls : (K, 2, 2) array or shapely lines, optional
+            Interior walls (door openings already cut out), metres.
+        **kwargs
+            The other :class:`FloorPlan` fields (``name``, ``source`` default to "").
+
+        Raises
+        ------
+        FloorPlanError
+            When the walkable area is empty.
+        """
+        source = kwargs.pop("source", "")
+        kwargs.setdefault("name", "")
+        kwargs.setdefault("source_format", "geojson")
+        walkable = shapely.make_valid(walkable) if not walkable.is_valid else walkable
+        walkable = _polygonal(walkable)
+        if walkable.is_empty or walkable.area <= 0.0:
+            raise FloorPlanError(f"{source or 'floor plan'}: empty plan: expected a walkable area > 0 m², found none")
+        seg = [segments_of(walkable.boundary)]
+        if walls is not None:
+            seg.append(walls if isinstance(walls, np.ndarray) else segments_of(walls))
+        segs = np.concatenate([s.reshape(-1, 2, 2) for s in seg], axis=0)
+        segs = _dedupe_segments(segs)
+        segs.setflags(write=False)
+        tree = STRtree(shapely.linestrings(segs))
+        shapely.prepare(walkable)
+        return cls(walkable=walkable, walls=segs, wall_tree=tree, source=str(source), **kwargs)
+
+    # -- geometry queries -----------------------------------------------------------------------
+    @property
+    def bounds(self) -> tuple[float, float, float, float]:
+        """(x_min, y_min, x_max, y_max) of the walkable area, metres."""
+        return tuple(float(v) for v in self.walkable.bounds)  # type: ignore[return-value]
+
+    @property
+    def walkable_area_m2(self) -> float:
+        """Walkable area, m²."""
+        return float(self.walkable.area)
+
+    @property
+    def wall_length_m(self) -> float:
+        """Total length of the wall segments, m."""
+        d = self.walls[:, 1] - self.walls[:, 0]
+        return float(np.hypot(d[:, 0], d[:, 1]).sum())
+
+    @property
+    def georeferenced(self) -> bool:
+        """Whether the plan knows its place (lat/lon of the map origin)."""
+        return self.origin_lat_deg is not None and self.origin_lon_deg is not None
+
+    def contains_xy(self, x_m: Any, y_m: Any) -> np.ndarray:
+        """Whether points (map metres) lie in the walkable area (its boundary counts as inside).
+
+        Parameters
+        ----------
+        x_m, y_m : array_like
+            Coordinates, metres, broadcast together.
+
+        Returns
+        -------
+        ndarray of bool
+        """
+        return np.asarray(shapely.intersects_xy(self.walkable, np.asarray(x_m, float), np.asarray(y_m, float)))
+
+    def wall_hits(self, xy: Any) -> np.ndarray:
+        """Which segments ``xy[i] -> xy[i+1]`` intersect a wall segment (touching counts).
+
+        Parameters
+        ----------
+        xy : array_like, shape (N, 2)
+            Polyline vertices, metres.
+
+        Returns
+        -------
+        ndarray of bool, shape (N-1,)
+        """
+        xy = _as_xy(xy)
+        hit = np.zeros(max(len(xy) - 1, 0), dtype=bool)
+        if len(xy) < 2 or len(self.walls) == 0:
+            return hit
+        lines = shapely.linestrings(np.stack([xy[:-1], xy[1:]], axis=1))
+        pairs = self.wall_tree.query(lines, predicate="intersects")
+        hit[pairs[0]] = True
+        return hit
+
+    def crossings(self, xy: Any) -> np.ndarray:
+        """Which steps ``xy[i] -> xy[i+1]`` cross a wall or leave the walkable area.
+
+        Because the walkable boundary is part of ``walls``, a segment that does not touch a wall
+        lies wholly inside or wholly outside the walkable area; so a step crosses when it
+        intersects a wall (STRtree query, vectorized) or either end is outside.
+
+        Parameters
+        ----------
+        xy : array_like, shape (N, 2)
+            Track vertices in map metres.
+
+        Returns
+        -------
+        ndarray of bool, shape (N-1,)
+            True where step i -> i+1 crosses.
+
+        Examples
+        --------
+        >>> from shapely.geometry import box
+        >>> fp = FloorPlan.from_geometry(box(0, 0, 10, 10), walls=np.array([[[5., 0.], [5., 8.]]]))
+        >>> fp.crossings([[1, 1], [4, 1], [6, 1], [6, 9], [4, 9], [4, 12]]).tolist()
+        [False, True, False, False, True]
+        """
+        xy = _as_xy(xy)
+        if len(xy) < 2:
+            return np.zeros(0, dtype=bool)
+        inside = self.contains_xy(xy[:, 0], xy[:, 1])
+        return self.wall_hits(xy) | ~inside[:-1] | ~inside[1:]
+
+    def free_space(self, clearance_m: float = 0.3) -> BaseGeometry:
+        """The walkable area at least ``clearance_m`` from every wall (cached), metres."""
+        key = ("free", round(float(clearance_m), 6))
+        if key not in self._cache:
+            if clearance_m <= 0:
+                free = self.walkable
+            else:
+                walls = shapely.multilinestrings(self.walls) if len(self.walls) else shapely.MultiLineString()
+                free = _polygonal(self.walkable.difference(walls.buffer(clearance_m, quad_segs=4)))
+            shapely.prepare(free)
+            self._cache[key] = free
+        return self._cache[key]
+
+    def random_walkable_point(
+        self, rng: np.random.Generator, n: int | None = None, clearance_m: float = 0.0
+    ) -> np.ndarray:
+        """Points uniformly distributed over the walkable area (rejection sampling).
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+        n : int, optional
+            Number of points; None returns one point of shape (2,).
+        clearance_m : float
+            Minimum distance from every wall, metres.
+
+        Returns
+        -------
+        ndarray, shape (2,) or (n, 2), metres
+        """
+        free = self.free_space(clearance_m)
+        if free.is_empty:
+            raise FloorPlanError(f"{self.source}: no walkable point {clearance_m} m clear of the walls")
+        want = 1 if n is None else int(n)
+        x0, y0, x1, y1 = free.bounds
+        frac = max(free.area / max((x1 - x0) * (y1 - y0), 1e-12), 1e-4)
+        out: list[np.ndarray] = []
+        got = 0
+        while got < want:
+            m = int(min(max((want - got) / frac * 1.3 + 16, 64), 2_000_000))
+            p = np.column_stack([rng.uniform(x0, x1, m), rng.uniform(y0, y1, m)])
+            p = p[shapely.contains_xy(free, p[:, 0], p[:, 1])]
+            out.append(p)
+            got += len(p)
+        pts = np.concatenate(out)[:want]
+        return pts[0] if n is None else pts
+
+    # -- routes (for the simulator) -------------------------------------------------------------
+    def route_between(self, p0: Any, p1: Any, clearance_m: float = 0.3, cell_m: float = 0.5) -> np.ndarray:
+        """A short polyline from ``p0`` to ``p1`` that never crosses a wall.
+
+        Shortest path on a grid graph over :meth:`free_space` (8-neighbour, cell ``cell_m``,
+        coarsened on large plans), then shortened by line-of-sight string pulling.
+
+        Parameters
+        ----------
+        p0, p1 : array_like, shape (2,)
+            Walkable start and end, metres.
+        clearance_m, cell_m : float
+            Wall clearance of the route and grid cell size, metres.
+
+        Returns
+        -------
+        ndarray, shape (M, 2)
+            Vertices from p0 to p1, metres; ``crossings`` of it is all False.
+
+        Raises
+        ------
+        FloorPlanError
+            When either end is not walkable or they are not connected.
+        """
+        from pdr.floorplan.route import route_between
+
+        return route_between(self, p0, p1, clearance_m=clearance_m, cell_m=cell_m)
+
+    def random_route(
+        self, rng: np.random.Generator, n_legs: int = 4, clearance_m: float = 0.3, cell_m: float = 0.5
+    ) -> np.ndarray:
+        """A random walk through the walkable area that never crosses a wall.
+
+        Visits ``n_legs + 1`` uniformly drawn points of the largest connected part of
+        :meth:`free_space`, joined by :meth:`route_between`.
+
+        Returns
+        -------
+        ndarray, shape (M, 2)
+            Polyline vertices, metres.
+        """
+        from pdr.floorplan.route import random_route
+
+        return random_route(self, rng, n_legs=n_legs, clearance_m=clearance_m, cell_m=cell_m)
+
+    # -- geo --------------------------------------------------------------------------------------
+    def xy_to_lonlat(self, x_m: Any, y_m: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Map metres -> (lon, lat) degrees; FloorPlanError when the plan is not georeferenced."""
+        if self.frame is None:
+            raise FloorPlanError(f"{self.source}: the plan is not georeferenced (no origin lat/lon)")
+        return self.frame.xy_to_lonlat(x_m, y_m)
+
+    def lonlat_to_xy(self, lon_deg: Any, lat_deg: Any) -> tuple[np.ndarray, np.ndarray]:
+        """(lon, lat) degrees -> map metres; FloorPlanError when the plan is not georeferenced."""
+        if self.frame is None:
+            raise FloorPlanError(f"{self.source}: the plan is not georeferenced (no origin lat/lon)")
+        return self.frame.lonlat_to_xy(lon_deg, lat_deg)
+
+    def summary(self) -> dict[str, Any]:
+        """What the plan holds, as plain JSON-ready values (used by ``pdr map``)."""
+        x0, y0, x1, y1 = self.bounds
+        return {
+            "name": self.name,
+            "source": self.source,
+            "format": self.source_format,
+            "level": self.level,
+            "levels": list(self.levels),
+            "walkable_area_m2": round(self.walkable_area_m2, 2),
+            "wall_length_m": round(self.wall_length_m, 2),
+            "wall_segments": int(len(self.walls)),
+            "doors": len(self.doors),
+            "rooms": len(self.rooms),
+            "columns": len(self.columns),
+            "steel_columns": sum(1 for c in self.columns if c.steel),
+            "bounds_m": [round(v, 3) for v in (x0, y0, x1, y1)],
+            "map_north_deg": self.map_north_deg,
+            "origin_lat_deg": self.origin_lat_deg,
+            "origin_lon_deg": self.origin_lon_deg,
+        }
+
+
+def _as_xy(xy: Any) -> np.ndarray:
+    a = np.asarray(xy, dtype=float)
+    if a.ndim != 2 or a.shape[1] != 2:
+        raise ValueError(f"expected xy of shape (N, 2), found {a.shape}")
+    return a
+
+
+def _polygonal(g: BaseGeometry) -> BaseGeometry:
+    """Keep only the polygon parts of a geometry (make_valid / difference may add lines)."""
+    if g.geom_type in ("Polygon", "MultiPolygon"):
+        return g
+    polys = [p for p in shapely.get_parts(g) if p.geom_type in ("Polygon", "MultiPolygon")]
+    return shapely.unary_union(polys) if polys else shapely.Polygon()
+
+
+def _dedupe_segments(seg: np.ndarray) -> np.ndarray:
+    """Drop exact duplicate segments (either direction)."""
+    if len(seg) == 0:
+        return np.zeros((0, 2, 2))
+    a, b = seg[:, 0], seg[:, 1]
+    swap = (a[:, 0] > b[:, 0]) | ((a[:, 0] == b[:, 0]) & (a[:, 1] > b[:, 1]))
+    canon = np.where(swap[:, None, None], seg[:, ::-1], seg)
+    _, idx = np.unique(np.round(canon.reshape(-1, 4), 9), axis=0, return_index=True)
+    return np.ascontiguousarray(seg[np.sort(idx)], dtype=float)

@@ -1,0 +1,432 @@
+"""Readers of floor-plan files: Microsoft Indoor Location, IMDF, and pdr's own GeoJSON schema.
+
+Every reader checks its input where it enters: a file that is not JSON names the
+line and column of the syntax error; an invalid polygon names the feature and
+shapely's ``explain_validity`` (e.g. ``Self-intersection[12.5 3]``, in the
+file's own coordinates); an empty plan or an unknown ``units`` value is refused.
+All of them raise :class:`pdr.errors.FloorPlanError`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import shapely
+from shapely.geometry import shape
+from shapely.geometry.base import BaseGeometry
+from shapely.validation import explain_validity
+
+from pdr.errors import FloorPlanError
+from pdr.floorplan.model import Column, Door, FloorPlan, MapFrame, Room
+
+__all__ = ["load_floorplan", "find_microsoft_map", "UNITS_TO_M", "WALKABLE_KINDS", "IMDF_NOT_WALKABLE"]
+
+#: Accepted values of the pdr schema's ``units`` member and their length in metres
+#: (``deg``: the coordinates are WGS84 lon/lat, put on a local tangent plane).
+UNITS_TO_M: dict[str, float] = {
+    "m": 1.0, "metre": 1.0, "metres": 1.0, "meter": 1.0, "meters": 1.0,
+    "cm": 0.01, "mm": 0.001, "ft": 0.3048, "deg": math.nan, "degrees": math.nan,
+}
+#: pdr schema kinds of walkable polygons; all but ``space`` have walls on their boundary.
+WALKABLE_KINDS = ("room", "corridor", "hall", "space")
+_KINDS = WALKABLE_KINDS + ("wall", "door", "obstacle", "column")
+#: IMDF unit categories that are not floor a person can stand on.
+IMDF_NOT_WALKABLE = frozenset(
+    {"column", "structure", "shaft", "opentobelow", "vegetation", "brick", "concrete", "drywall",
+     "glass", "wood", "nonpublic.structure"})
+#: IMDF unit categories whose shared boundaries are open floor (no wall without an opening).
+_IMDF_OPEN = frozenset({"walkway", "walkway.island", "lobby", "unenclosedarea", "footbridge", "ramp",
+                        "platform", "fieldofplay"})
+_DOOR_CUT_M = 0.05  # half-width of the band a door opening removes from the walls, m
+
+
+# -- shared helpers ---------------------------------------------------------------------------------
+def _json(text: bytes | str, label: str) -> Any:
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as e:
+        raise FloorPlanError(
+            f"{label}: not valid GeoJSON: JSON syntax error at line {e.lineno} column {e.colno}: {e.msg}"
+        ) from None
+    except UnicodeDecodeError as e:
+        raise FloorPlanError(f"{label}: not valid GeoJSON: not UTF-8 text ({e.reason} at byte {e.start})") from None
+
+
+def _features(doc: Any, label: str) -> list[dict]:
+    if not isinstance(doc, dict) or doc.get("type") != "FeatureCollection" or not isinstance(doc.get("features"), list):
+        found = doc.get("type") if isinstance(doc, dict) else type(doc).__name__
+        raise FloorPlanError(f"{label}: not valid GeoJSON: expected a FeatureCollection with a 'features' list, found {found!r}")
+    feats = doc["features"]
+    for i, f in enumerate(feats):
+        if not isinstance(f, dict) or f.get("type") != "Feature":
+            raise FloorPlanError(f"{label}: feature {i}: expected a GeoJSON Feature object, found {str(f)[:60]!r}")
+    return feats
+
+
+def _props(f: dict) -> dict:
+    p = f.get("properties")
+    return p if isinstance(p, dict) else {}
+
+
+def _label(v: Any) -> str | None:
+    """An IMDF LABELS object ({"en": "Ground"}) or a plain string -> str."""
+    if isinstance(v, dict) and v:
+        return str(v.get("en", next(iter(v.values()))))
+    return None if v is None else str(v)
+
+
+def _fname(f: dict, i: int) -> str:
+    p = _props(f)
+    name = _label(p.get("name")) or f.get("id")
+    return f"feature {i}" + (f" ({name!r})" if name else "")
+
+
+def _geom(f: dict, i: int, label: str) -> BaseGeometry | None:
+    g = f.get("geometry")
+    if g is None:
+        return None
+    try:
+        geom = shape(g)
+    except Exception as e:  # noqa: BLE001 - shapely raises several types for malformed coordinates
+        raise FloorPlanError(f"{label}: {_fname(f, i)}: invalid geometry: {type(e).__name__}: {e}") from None
+    if geom.geom_type in ("Polygon", "MultiPolygon") and not geom.is_valid:
+        why = explain_validity(geom)
+        what = "self-intersecting polygon" if "Self-intersection" in why else "invalid polygon"
+        raise FloorPlanError(f"{label}: {_fname(f, i)}: {what}: {why}")
+    return geom
+
+
+def _transform(geoms: list[BaseGeometry], fn: Any) -> list[BaseGeometry]:
+    """Apply fn((N,2) -> (N,2)) to all coordinates of all geometries in one call."""
+    if not geoms:
+        return []
+    return list(shapely.transform(np.asarray(geoms, dtype=object), fn))
+
+
+@dataclass
+class _Parts:
+    """What a reader collects, in map metres, before assembly."""
+
+    areas: list[tuple[BaseGeometry, str, str, bool]] = field(default_factory=list)  # poly, kind, name, walled
+    walls: list[BaseGeometry] = field(default_factory=list)  # lines
+    solid: list[BaseGeometry] = field(default_factory=list)  # not walkable polygons (obstacles, thick walls)
+    solid_rooms: list[Room] = field(default_factory=list)
+    doors: list[tuple[BaseGeometry, str]] = field(default_factory=list)
+    columns: list[Column] = field(default_factory=list)
+
+
+def _assemble(parts: _Parts, label: str, **meta: Any) -> FloorPlan:
+    if not parts.areas:
+        raise FloorPlanError(f"{label}: empty plan: expected walkable polygons, found none")
+    walk = shapely.unary_union([a[0] for a in parts.areas])
+    if parts.solid:
+        walk = walk.difference(shapely.unary_union(parts.solid))
+    inner = [a[0].boundary for a in parts.areas if a[3]] + parts.walls
+    lines = shapely.unary_union(inner) if inner else shapely.MultiLineString()
+    doors = []
+    for g, name in parts.doors:
+        coords = np.asarray(g.coords)
+        doors.append(Door(name, tuple(coords[0]), tuple(coords[-1])))
+    if parts.doors and not lines.is_empty:
+        cut = shapely.unary_union([g.buffer(_DOOR_CUT_M, cap_style="flat") for g, _ in parts.doors])
+        lines = lines.difference(cut)
+    rooms = tuple(Room(n, k, p) for p, k, n, _ in parts.areas) + tuple(parts.solid_rooms)
+    return FloorPlan.from_geometry(
+        walk, walls=lines, source=label, doors=tuple(doors), rooms=rooms, columns=tuple(parts.columns), **meta
+    )
+
+
+def _pick_level(levels: list[tuple[str, str, float]], want: str | None, label: str) -> str | None:
+    """levels: (id, label, ordinal) sorted; returns the chosen id (default: ordinal 0, else lowest)."""
+    if not levels:
+        if want is not None:
+            raise FloorPlanError(f"{label}: level {want!r} asked for, but the plan has no levels")
+        return None
+    if want is None:
+        zero = [lv for lv in levels if lv[2] == 0]
+        return (zero or levels)[0][0]
+    for lid, lab, ordv in levels:
+        if want in (lid, lab) or (not math.isnan(ordv) and want == f"{ordv:g}"):
+            return lid
+    raise FloorPlanError(f"{label}: no level {want!r}; the plan has levels {[lv[1] for lv in levels]}")
+
+
+# -- Microsoft Indoor Location ----------------------------------------------------------------------
+def _is_microsoft(feats: list[dict]) -> bool:
+    if any(_props(f).get("type") == "floor" for f in feats):
+        return True
+    kinds = [((f.get("geometry") or {}).get("type")) for f in feats]
+    return kinds.count("MultiPolygon") == 1 and not any("kind" in _props(f) for f in feats)
+
+
+def _read_microsoft(feats: list[dict], label: str, path: Path) -> FloorPlan:
+    floors, shops, shop_names = [], [], []
+    for i, f in enumerate(feats):
+        g = _geom(f, i, label)
+        if g is None or g.geom_type not in ("Polygon", "MultiPolygon"):
+            continue
+        is_floor = _props(f).get("type") == "floor" or (
+            g.geom_type == "MultiPolygon" and not any(_props(x).get("type") == "floor" for x in feats))
+        (floors if is_floor else shops).append((g, _props(f)))
+        if not is_floor:
+            shop_names.append(str(_props(f).get("name") or f"shop {i}"))
+    if not floors:
+        raise FloorPlanError(f"{label}: empty plan: expected the 'floor' MultiPolygon of a Microsoft geojson_map.json, found none")
+    floor = shapely.unary_union([g for g, _ in floors])
+    lon0, lat0, lon1, lat1 = floor.bounds
+    frame = MapFrame("equirect", lat0_deg=lat0, lon0_deg=lon0, lat_c_deg=(lat0 + lat1) / 2.0)
+    tr = _transform([floor] + [g for g, _ in shops], lambda c: np.column_stack(frame.lonlat_to_xy(c[:, 0], c[:, 1])))
+    parts = _Parts(areas=[(tr[0], "floor", "floor", False)], solid=tr[1:],
+                   solid_rooms=[Room(n, "shop", g, walkable=False) for n, g in zip(shop_names, tr[1:], strict=True)])
+    fname = str(floors[0][1].get("name") or path.parent.name)
+    site = path.parent.parent.name if path.parent.parent.name else ""
+    return _assemble(parts, label, name=f"{site}/{fname}" if site else fname, source_format="microsoft",
+                     map_north_deg=0.0, origin_lat_deg=lat0, origin_lon_deg=lon0, level=fname,
+                     levels=(fname,), frame=frame)
+
+
+def find_microsoft_map(trace_path: str | Path) -> Path | None:
+    """The floor's ``geojson_map.json`` beside a Microsoft Indoor Location trace, or None.
+
+    ``.../site1/F1/path_data_files/x.txt`` -> ``.../site1/F1/geojson_map.json`` (a trace lying
+    directly in the floor's folder is found too).
+    """
+    p = Path(trace_path)
+    for cand in (p.parent.parent / "geojson_map.json", p.parent / "geojson_map.json"):
+        if cand.is_file():
+            return cand
+    return None
+
+
+# -- pdr's own schema (metres or lon/lat) -----------------------------------------------------------
+def _read_pdr(doc: dict, feats: list[dict], label: str, path: Path, level: str | None) -> FloorPlan:
+    meta = dict(doc.get("properties") or {}) if isinstance(doc.get("properties"), dict) else {}
+    meta.update({k: v for k, v in doc.items() if k not in ("type", "features", "properties")})
+    units = meta.get("units")
+    geoms = [_geom(f, i, label) for i, f in enumerate(feats)]
+    if units is None:
+        xy = np.concatenate([shapely.get_coordinates(g) for g in geoms if g is not None] or [np.zeros((0, 2))])
+        if len(xy) and (np.abs(xy[:, 0]).max() > 180 or np.abs(xy[:, 1]).max() > 90):
+            raise FloorPlanError(f"{label}: unknown units: expected a top-level 'units' member (e.g. \"m\"), "
+                                 f"found none and coordinates that are not lon/lat degrees")
+        units = "deg"
+    if not isinstance(units, str) or units.lower() not in UNITS_TO_M:
+        raise FloorPlanError(f"{label}: unknown units {units!r}: expected one of {sorted(set(UNITS_TO_M))}")
+    scale = UNITS_TO_M[units.lower()]
+    north = meta.get("map_north_deg", 0.0)
+    if not isinstance(north, (int, float)) or isinstance(north, bool) or not math.isfinite(north):
+        raise FloorPlanError(f"{label}: 'map_north_deg': expected a number of degrees, found {north!r}")
+    origin = meta.get("origin")
+    lat0 = lon0 = None
+    if origin is not None:
+        try:
+            lat0, lon0 = float(origin["lat_deg"]), float(origin["lon_deg"])
+        except (TypeError, KeyError, ValueError):
+            raise FloorPlanError(f"{label}: 'origin': expected {{\"lat_deg\": .., \"lon_deg\": ..}}, found {origin!r}") from None
+        if not (-90 <= lat0 <= 90 and -180 <= lon0 <= 180):
+            raise FloorPlanError(f"{label}: 'origin': latitude/longitude out of range: {origin!r}")
+    # levels: top-level list, else the feature properties' "level" values in order of appearance
+    lv_meta = meta.get("levels") or []
+    levels: list[tuple[str, str, float]] = []
+    for j, lv in enumerate(lv_meta if isinstance(lv_meta, list) else []):
+        if isinstance(lv, dict) and "id" in lv:
+            levels.append((str(lv["id"]), str(lv.get("name", lv["id"])), float(lv.get("ordinal", j))))
+        else:
+            levels.append((str(lv), str(lv), float(j)))
+    seen = {lv[0] for lv in levels}
+    for f in feats:
+        lv = _props(f).get("level")
+        if lv is not None and str(lv) not in seen:
+            seen.add(str(lv))
+            levels.append((str(lv), str(lv), float(len(levels))))
+    levels.sort(key=lambda t: t[2])
+    chosen = _pick_level(levels, level, label)
+    # coordinates -> map metres
+    if math.isnan(scale):
+        allc = np.concatenate([shapely.get_coordinates(g) for g in geoms if g is not None] or [np.zeros((1, 2))])
+        lon_c = float((allc[:, 0].min() + allc[:, 0].max()) / 2)
+        lat_c = float((allc[:, 1].min() + allc[:, 1].max()) / 2)
+        frame: MapFrame | None = MapFrame("aeqd", lat_c, lon_c, float(north))
+        lat0, lon0 = lat_c, lon_c
+        fn = lambda c: np.column_stack(frame.lonlat_to_xy(c[:, 0], c[:, 1]))  # noqa: E731
+    else:
+        frame = MapFrame("aeqd", lat0, lon0, float(north)) if lat0 is not None else None
+        fn = lambda c: c * scale  # noqa: E731
+    keep = [i for i, g in enumerate(geoms) if g is not None and (chosen is None or str(_props(feats[i]).get("level", chosen)) == chosen)]
+    tr = dict(zip(keep, _transform([geoms[i] for i in keep], fn), strict=True))
+    parts = _Parts()
+    for i in keep:
+        f, g, p = feats[i], tr[i], _props(feats[i])
+        kind, name = p.get("kind"), str(p.get("name") or f.get("id") or f"{p.get('kind')} {i}")
+        if kind not in _KINDS:
+            raise FloorPlanError(f"{label}: {_fname(f, i)}: unknown kind {kind!r}: expected one of {list(_KINDS)}")
+        gt = g.geom_type
+        if kind in WALKABLE_KINDS:
+            if gt not in ("Polygon", "MultiPolygon"):
+                raise FloorPlanError(f"{label}: {_fname(f, i)}: a {kind} must be a Polygon, found {gt}")
+            parts.areas.append((g, kind, name, kind != "space"))
+        elif kind == "door":
+            if gt != "LineString":
+                raise FloorPlanError(f"{label}: {_fname(f, i)}: a door must be a LineString along its wall, found {gt}")
+            parts.doors.append((g, name))
+        elif kind == "wall":
+            thick = float(p.get("thickness_m", 0.0) or 0.0) / (1.0 if math.isnan(scale) else 1.0)
+            if gt in ("Polygon", "MultiPolygon"):
+                parts.solid.append(g)
+            elif thick > 0:
+                parts.solid.append(g.buffer(thick / 2.0, cap_style="flat", join_style="mitre"))
+            elif gt in ("LineString", "MultiLineString"):
+                parts.walls.append(g)
+            else:
+                raise FloorPlanError(f"{label}: {_fname(f, i)}: a wall must be a (Multi)LineString or Polygon, found {gt}")
+        else:  # obstacle, column
+            if gt == "Point":
+                r = p.get("radius_m")
+                if not isinstance(r, (int, float)) or r <= 0:
+                    raise FloorPlanError(f"{label}: {_fname(f, i)}: a Point {kind} needs 'radius_m' > 0, found {r!r}")
+                g = g.buffer(float(r), quad_segs=4)
+            elif gt not in ("Polygon", "MultiPolygon"):
+                raise FloorPlanError(f"{label}: {_fname(f, i)}: a {kind} must be a Point or Polygon, found {gt}")
+            parts.solid.append(g)
+            parts.solid_rooms.append(Room(name, kind, g, walkable=False))
+            if kind == "column":
+                c = g.centroid
+                parts.columns.append(Column(name, float(c.x), float(c.y), float(math.sqrt(g.area / math.pi)),
+                                            bool(p.get("steel", False))))
+    lab = {lv[0]: lv[1] for lv in levels}
+    return _assemble(parts, label, name=str(meta.get("name") or path.stem), source_format="geojson",
+                     map_north_deg=float(north), origin_lat_deg=lat0, origin_lon_deg=lon0,
+                     level=lab.get(chosen) if chosen else None, levels=tuple(lv[1] for lv in levels), frame=frame)
+
+
+# -- IMDF -------------------------------------------------------------------------------------------
+def _imdf_collect(path: Path, label: str) -> list[dict]:
+    """All features of an IMDF folder or zip (feature_type from the member or its file name)."""
+    files: list[tuple[str, bytes]] = []
+    if path.is_dir():
+        files = [(p.name, p.read_bytes()) for p in sorted(path.rglob("*.geojson"))]
+    else:
+        try:
+            with zipfile.ZipFile(path) as z:
+                files = [(Path(n).name, z.read(n)) for n in sorted(z.namelist()) if n.endswith(".geojson")]
+        except zipfile.BadZipFile:
+            raise FloorPlanError(f"{label}: expected an IMDF zip archive of .geojson feature files, found no zip") from None
+    names = {n for n, _ in files}
+    if not {"unit.geojson", "level.geojson"} <= names:
+        raise FloorPlanError(f"{label}: not an IMDF archive: expected level.geojson and unit.geojson, found {sorted(names)}")
+    feats = []
+    for name, data in files:
+        for f in _features(_json(data, f"{label}/{name}"), f"{label}/{name}"):
+            f.setdefault("feature_type", name[: -len(".geojson")])
+            f["_file"] = name
+            feats.append(f)
+    return feats
+
+
+def _read_imdf(feats: list[dict], label: str, name: str, level: str | None) -> FloorPlan:
+    by: dict[str, list[tuple[int, dict]]] = {}
+    for i, f in enumerate(feats):
+        by.setdefault(str(f.get("feature_type")), []).append((i, f))
+    levels = []
+    for _i, f in by.get("level", []):
+        p = _props(f)
+        o = p.get("ordinal", math.nan)
+        levels.append((str(f.get("id")), _label(p.get("short_name")) or _label(p.get("name")) or str(f.get("id")),
+                       float(o) if isinstance(o, (int, float)) else math.nan))
+    levels.sort(key=lambda t: (math.isnan(t[2]), t[2]))
+    chosen = _pick_level(levels, level, label)
+    wanted = ("unit", "opening", "fixture", "kiosk")
+    items = [(t, i, f) for t in wanted for i, f in by.get(t, []) if chosen is None or _props(f).get("level_id") == chosen]
+    geoms = [_geom(f, i, f"{label}/{f.get('_file', '')}".rstrip("/")) for _, i, f in items]
+    allg = [g for g in geoms if g is not None]
+    if not allg:
+        raise FloorPlanError(f"{label}: empty plan: expected unit features on level {chosen!r}, found none")
+    x0, y0, x1, y1 = shapely.GeometryCollection(allg).bounds
+    # the tangent plane is centred on the whole venue (every level) so that levels line up
+    venue = [g for t in ("unit", "level") for i, f in by.get(t, []) if (g := _geom(f, i, label)) is not None]
+    vx0, vy0, vx1, vy1 = shapely.GeometryCollection(venue).bounds if venue else (x0, y0, x1, y1)
+    frame = MapFrame("aeqd", (vy0 + vy1) / 2.0, (vx0 + vx1) / 2.0, 0.0)
+    tr = _transform(allg, lambda c: np.column_stack(frame.lonlat_to_xy(c[:, 0], c[:, 1])))
+    it = iter(tr)
+    parts = _Parts()
+    for (t, i, f), g0 in zip(items, geoms, strict=True):
+        if g0 is None:
+            continue
+        g, p = next(it), _props(f)
+        nm = _label(p.get("name")) or str(f.get("id") or f"{t} {i}")
+        cat = str(p.get("category") or "unspecified")
+        if t == "opening":
+            if g.geom_type == "LineString":
+                parts.doors.append((g, nm))
+        elif t == "unit" and g.geom_type in ("Polygon", "MultiPolygon"):
+            if cat in IMDF_NOT_WALKABLE:
+                parts.solid.append(g)
+                parts.solid_rooms.append(Room(nm, cat, g, walkable=False))
+                if cat == "column":
+                    c = g.centroid
+                    parts.columns.append(Column(nm, float(c.x), float(c.y), float(math.sqrt(g.area / math.pi)),
+                                                bool(p.get("steel", False))))
+            else:
+                parts.areas.append((g, cat, nm, cat not in _IMDF_OPEN))
+        elif t in ("fixture", "kiosk") and g.geom_type in ("Polygon", "MultiPolygon"):
+            parts.solid.append(g)
+            parts.solid_rooms.append(Room(nm, f"{t}:{cat}", g, walkable=False))
+    venue_name = next((_label(_props(f).get("name")) for _, f in by.get("venue", [])), None) or name
+    lab = {lv[0]: lv[1] for lv in levels}
+    return _assemble(parts, label, name=venue_name, source_format="imdf", map_north_deg=0.0,
+                     origin_lat_deg=frame.lat0_deg, origin_lon_deg=frame.lon0_deg,
+                     level=lab.get(chosen) if chosen else None, levels=tuple(lv[1] for lv in levels), frame=frame)
+
+
+# -- entry point ------------------------------------------------------------------------------------
+def load_floorplan(path: str | Path, level: str | None = None) -> FloorPlan:
+    """Read a floor plan: Microsoft ``geojson_map.json``, IMDF (folder, zip or one file), or pdr GeoJSON.
+
+    Parameters
+    ----------
+    path : str or Path
+        A GeoJSON file, an IMDF folder of feature files (``level.geojson``, ``unit.geojson``,
+        ``opening.geojson``, ...) or a zip of them.
+    level : str, optional
+        Which level to load (its id, name/short name or ordinal); default the level of ordinal
+        0, else the lowest.
+
+    Returns
+    -------
+    FloorPlan
+        In map metres. Microsoft maps use the equirectangular rule of their waypoints (origin =
+        south-west corner of the floor outline, ``map_north_deg`` = 0); IMDF and lon/lat plans a
+        local tangent plane at their centre (``map_north_deg`` = 0); pdr metres plans keep their
+        coordinates, ``map_north_deg`` and ``origin``.
+
+    Raises
+    ------
+    FloorPlanError
+        Not valid GeoJSON (with line and column), invalid or self-intersecting polygons (which
+        feature, where), an empty plan, unknown units, an unknown level.
+    """
+    p = Path(path)
+    label = str(p)
+    if not p.exists():
+        raise FloorPlanError(f"{label}: no such floor-plan file or folder")
+    if p.is_dir() or zipfile.is_zipfile(p):
+        return _read_imdf(_imdf_collect(p, label), label, p.name.split(".")[0], level)
+    doc = _json(p.read_bytes(), label)
+    feats = _features(doc, label)
+    if any("feature_type" in f for f in feats):
+        return _read_imdf(feats, label, p.stem, level)
+    if "units" in doc or isinstance(doc.get("properties"), dict) and "units" in doc["properties"] \
+            or any("kind" in _props(f) for f in feats):
+        return _read_pdr(doc, feats, label, p, level)
+    if _is_microsoft(feats):
+        return _read_microsoft(feats, label, p)
+    raise FloorPlanError(
+        f"{label}: not a floor plan pdr reads: expected features with a 'kind' property (pdr schema), a "
+        f"Microsoft geojson_map.json (a 'floor' MultiPolygon) or IMDF features ('feature_type'); found "
+        f"{len(feats)} features without them")
