@@ -121,12 +121,17 @@ class _Parts:
     columns: list[Column] = field(default_factory=list)
 
 
-def _assemble(parts: _Parts, label: str, **meta: Any) -> FloorPlan:
+def _assemble(parts: _Parts, label: str, open_m: float = 0.0, **meta: Any) -> FloorPlan:
+    """Walkable = union(areas) − union(solid) (then a morphological opening by ``open_m`` metres,
+    which drops slivers narrower than 2·open_m); walls = walled area boundaries + wall lines,
+    minus the door openings (FloorPlan adds the walkable boundary)."""
     if not parts.areas:
         raise FloorPlanError(f"{label}: empty plan: expected walkable polygons, found none")
     walk = shapely.unary_union([a[0] for a in parts.areas])
     if parts.solid:
         walk = walk.difference(shapely.unary_union(parts.solid))
+    if open_m > 0:
+        walk = walk.buffer(-open_m, join_style="mitre").buffer(open_m, join_style="mitre")
     inner = [a[0].boundary for a in parts.areas if a[3]] + parts.walls
     lines = shapely.unary_union(inner) if inner else shapely.MultiLineString()
     doors = []
@@ -186,7 +191,8 @@ def _read_microsoft(feats: list[dict], label: str, path: Path) -> FloorPlan:
                    solid_rooms=[Room(n, "shop", g, walkable=False) for n, g in zip(shop_names, tr[1:], strict=True)])
     fname = str(floors[0][1].get("name") or path.parent.name)
     site = path.parent.parent.name if path.parent.parent.name else ""
-    return _assemble(parts, label, name=f"{site}/{fname}" if site else fname, source_format="microsoft",
+    # the shops do not tile exactly: an opening by 0.1 m drops the slivers between them (17 m² on site1/F1)
+    return _assemble(parts, label, open_m=0.1, name=f"{site}/{fname}" if site else fname, source_format="microsoft",
                      map_north_deg=0.0, origin_lat_deg=lat0, origin_lon_deg=lon0, level=fname,
                      levels=(fname,), frame=frame)
 

@@ -1,0 +1,264 @@
+"""Pictures: a floor plan, a track on it against the truth, error over time, error CDF.
+
+Matplotlib is imported inside the functions (no pyplot, no global state): with ``ax=None`` each
+function makes a new :class:`matplotlib.figure.Figure` (Agg canvas), so it works headless.
+Every function returns the artists it drew (tests check artists, not pixels); the figure is
+``artists[...].figure`` or ``ax.figure``. Save with :func:`save_figure` (PNG, SVG or PDF by
+extension). Map frame: metres, x right, y up, with a north arrow for ``map_north_deg``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from pdr.errors import ConfigError
+
+if TYPE_CHECKING:
+    from pdr.floorplan import FloorPlan
+
+__all__ = ["new_axes", "plot_floorplan", "plot_track", "plot_error_time", "plot_error_cdf", "save_figure"]
+
+_FORMATS = (".png", ".svg", ".pdf")
+
+
+def new_axes(figsize: tuple[float, float] = (8.0, 6.0), nrows: int = 1, ncols: int = 1) -> Any:
+    """A new Figure (Agg canvas, no pyplot) and its axes (one Axes, or an array of them)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=figsize, layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(nrows, ncols, squeeze=True)
+    return axes
+
+
+def _ring_path(geom: Any) -> Any:
+    """A matplotlib Path of a (multi)polygon with holes (exterior CCW, holes CW)."""
+    from matplotlib.path import Path as MPath
+    from shapely import get_parts
+    from shapely.geometry.polygon import orient
+
+    verts, codes = [], []
+    for poly in get_parts(geom):
+        if poly.geom_type != "Polygon" or poly.is_empty:
+            continue
+        poly = orient(poly, 1.0)
+        for ring in (poly.exterior, *poly.interiors):
+            c = np.asarray(ring.coords)[:, :2]
+            verts.append(c)
+            codes.append(np.r_[MPath.MOVETO, np.full(len(c) - 2, MPath.LINETO), MPath.CLOSEPOLY])
+    if not verts:
+        return MPath(np.zeros((1, 2)), [MPath.MOVETO])
+    return MPath(np.concatenate(verts), np.concatenate(codes).astype(np.uint8))
+
+
+def plot_floorplan(
+    ax: Any = None,
+    fp: FloorPlan | None = None,
+    *,
+    rooms: bool = True,
+    doors: bool = True,
+    columns: bool = True,
+    north_arrow: bool = True,
+    title: str | None = None,
+) -> dict[str, Any]:
+    """Draw a floor plan: walkable area, walls, doors, columns, room names and a north arrow.
+
+    Parameters
+    ----------
+    ax : matplotlib Axes, optional
+        Where to draw; None makes a new figure.
+    fp : FloorPlan
+        The plan, map metres.
+    rooms, doors, columns, north_arrow : bool
+        Which layers to draw. The north arrow points to *true* north in the map frame
+        (azimuth ``−map_north_deg`` from the map's +y axis).
+    title : str, optional
+        Axes title (default: the plan's name and level).
+
+    Returns
+    -------
+    dict
+        ``"walkable"`` PathPatch, ``"walls"`` LineCollection, and where drawn ``"doors"``
+        LineCollection, ``"columns"`` PathCollection, ``"labels"`` list of Text, ``"north"``
+        Annotation.
+    """
+    from matplotlib.collections import LineCollection
+    from matplotlib.patches import PathPatch
+
+    if fp is None:
+        raise TypeError("plot_floorplan() needs a FloorPlan")
+    if ax is None:
+        ax = new_axes()
+    out: dict[str, Any] = {}
+    out["walkable"] = ax.add_patch(PathPatch(_ring_path(fp.walkable), facecolor="#f3f1ea", edgecolor="none", zorder=0))
+    out["walls"] = ax.add_collection(LineCollection(fp.walls, colors="#333333", linewidths=1.2, zorder=2))
+    if doors and fp.doors:
+        seg = np.array([[d.a_xy, d.b_xy] for d in fp.doors])
+        out["doors"] = ax.add_collection(LineCollection(seg, colors="#2a9d8f", linewidths=2.5, zorder=3))
+    if columns and fp.columns:
+        xy = np.array([[c.x_m, c.y_m] for c in fp.columns])
+        col = np.where([c.steel for c in fp.columns], "#6c757d", "#c9b79c")
+        out["columns"] = ax.scatter(xy[:, 0], xy[:, 1], s=14, c=col, marker="s", zorder=3)
+    if rooms and len(fp.rooms) <= 60:
+        out["labels"] = [
+            ax.text(r.polygon.representative_point().x, r.polygon.representative_point().y, r.name,
+                    fontsize=6, ha="center", va="center", color="#777777", zorder=1)
+            for r in fp.rooms if r.kind not in ("column", "obstacle") and r.polygon.area > 4.0
+        ]
+    x0, y0, x1, y1 = fp.bounds
+    pad = 0.03 * max(x1 - x0, y1 - y0, 1.0)
+    ax.set_xlim(x0 - pad, x1 + pad)
+    ax.set_ylim(y0 - pad, y1 + pad)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    if north_arrow:
+        t = math.radians(-fp.map_north_deg)
+        size = 0.08 * max(x1 - x0, y1 - y0, 1.0)
+        bx, by = x1 - size, y1 - size
+        out["north"] = ax.annotate("N", xy=(bx + 0.5 * size * math.sin(t), by + 0.5 * size * math.cos(t)),
+                                   xytext=(bx - 0.5 * size * math.sin(t), by - 0.5 * size * math.cos(t)),
+                                   arrowprops={"arrowstyle": "->", "color": "#444444"}, ha="center",
+                                   va="center", fontsize=8, zorder=4)
+    ax.set_title(title if title is not None else fp.name + (f" — {fp.level}" if fp.level else ""))
+    return out
+
+
+def plot_track(
+    ax: Any,
+    fp: FloorPlan | None,
+    track_xy: Any,
+    truth_xy: Any = None,
+    *,
+    label: str = "PDR track",
+    truth_label: str = "ground truth",
+    mark_crossings: bool = True,
+    title: str | None = None,
+) -> dict[str, Any]:
+    """Draw a track (and its ground truth) in map metres, on a floor plan when one is given.
+
+    Parameters
+    ----------
+    ax : matplotlib Axes or None
+    fp : FloorPlan or None
+    track_xy : array_like, shape (N, 2)
+        Estimated positions, metres.
+    truth_xy : array_like, shape (M, 2), optional
+        Ground-truth positions (e.g. waypoints), metres.
+    mark_crossings : bool
+        With a plan, mark the steps that cross a wall (red crosses at their mid-points).
+
+    Returns
+    -------
+    dict
+        ``"track"`` Line2D, ``"start"`` Line2D marker, optional ``"truth"`` Line2D,
+        ``"crossings"`` PathCollection, ``"legend"``, and the floor plan's artists under
+        ``"floorplan"``.
+    """
+    xy = np.asarray(track_xy, dtype=float).reshape(-1, 2)
+    if ax is None:
+        ax = new_axes()
+    out: dict[str, Any] = {}
+    if fp is not None:
+        out["floorplan"] = plot_floorplan(ax, fp, title=title)
+    elif title is not None:
+        ax.set_title(title)
+    if truth_xy is not None:
+        t = np.asarray(truth_xy, dtype=float).reshape(-1, 2)
+        (out["truth"],) = ax.plot(t[:, 0], t[:, 1], "o-", color="#2b7bba", ms=3, lw=1.2, label=truth_label, zorder=5)
+    (out["track"],) = ax.plot(xy[:, 0], xy[:, 1], "-", color="#e76f51", lw=1.2, label=label, zorder=6)
+    if len(xy):
+        (out["start"],) = ax.plot(xy[:1, 0], xy[:1, 1], "k^", ms=6, label="start", zorder=7)
+    if fp is not None and mark_crossings and len(xy) > 1:
+        c = fp.crossings(xy)
+        mid = 0.5 * (xy[:-1][c] + xy[1:][c])
+        out["crossings"] = ax.scatter(mid[:, 0], mid[:, 1], marker="x", c="#d62828", s=18, zorder=8,
+                                      label=f"wall crossings ({int(c.sum())})")
+    if fp is None:
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
+    out["legend"] = ax.legend(loc="best", fontsize=7)
+    return out
+
+
+def plot_error_time(ax: Any, t_s: Any, err_m: Any, *, label: str | None = None) -> list[Any]:
+    """Position error against time (seconds from the first point), metres.
+
+    Returns
+    -------
+    list of Line2D
+    """
+    t = np.asarray(t_s, dtype=float)
+    e = np.asarray(err_m, dtype=float)
+    if t.shape != e.shape:
+        raise ValueError(f"t_s and err_m must have the same shape, found {t.shape} and {e.shape}")
+    if ax is None:
+        ax = new_axes((8.0, 3.5))
+    lines = ax.plot(t - (t[0] if len(t) else 0.0), e, ".-", lw=1.0, ms=3, label=label)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("position error (m)")
+    ax.grid(True, alpha=0.3)
+    if label is not None:
+        ax.legend(fontsize=7)
+    return lines
+
+
+def plot_error_cdf(ax: Any, err_m: Any | Mapping[str, Any], *, percentiles: tuple[float, ...] = (50, 75, 95)) -> dict[str, Any]:
+    """Empirical CDF of position errors, one curve per label.
+
+    Parameters
+    ----------
+    ax : matplotlib Axes or None
+    err_m : array_like or mapping of label -> array_like
+        Errors, metres (NaNs dropped).
+    percentiles : tuple of float
+        Drawn as dotted horizontal guides.
+
+    Returns
+    -------
+    dict
+        label -> Line2D (label ``"error"`` for a bare array).
+    """
+    series = dict(err_m) if isinstance(err_m, Mapping) else {"error": err_m}
+    if ax is None:
+        ax = new_axes((6.0, 4.0))
+    out: dict[str, Any] = {}
+    for name, e in series.items():
+        v = np.sort(np.asarray(e, dtype=float).ravel())
+        v = v[np.isfinite(v)]
+        p = np.arange(1, len(v) + 1) / max(len(v), 1)
+        med = float(np.median(v)) if len(v) else math.nan
+        (out[name],) = ax.step(v, p, where="post", label=f"{name} (median {med:.2f} m)")
+    for q in percentiles:
+        ax.axhline(q / 100.0, ls=":", lw=0.8, color="#999999")
+    ax.set_xlabel("position error (m)")
+    ax.set_ylabel("fraction of points")
+    ax.set_ylim(0, 1.02)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, loc="lower right")
+    return out
+
+
+def save_figure(fig: Any, path: str | Path, dpi: int = 150) -> Path:
+    """Save a figure as PNG, SVG or PDF (by the file's extension); makes the parent folder.
+
+    Raises
+    ------
+    ConfigError
+        For another extension.
+    """
+    p = Path(path)
+    if p.suffix.lower() not in _FORMATS:
+        raise ConfigError(f"{p}: unknown figure format {p.suffix!r}: expected one of {', '.join(_FORMATS)}")
+    if hasattr(fig, "figure") and not hasattr(fig, "savefig"):
+        fig = fig.figure
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(p, dpi=dpi)
+    return p
