@@ -1,0 +1,299 @@
+"""Gyro + compass heading filter (Kalman, filterpy), with disturbance rejection.
+
+Indoors the magnetic field is bent by steel: the compass heading is right on
+average but wrong by tens of degrees in places. The gyroscope turns the
+heading accurately over a minute but knows no north. This filter takes the
+turns from the gyroscope and the north from the compass, and ignores the
+compass where the field is visibly disturbed.
+
+State (per filter node, every ``dt_s``): ``x = [ψ, b]``, the heading of the
+walking axis (radians, clockwise from the compass's north, unwrapped) and the
+gyro's yaw-rate bias (rad/s, in the heading's sense).
+
+- Predict: ``ψ ← ψ + (u − b)·dt`` with ``u`` the mean heading rate from the
+  gyroscope over the interval (``−ω·ĝ``, the rate about the up axis, clockwise
+  positive); ``F = [[1, −dt], [0, 1]]``, ``Q = diag(σ_ψ² dt, σ_b² dt)``.
+- Update: ``z`` = circular mean of the compass headings of the accepted samples
+  in the interval, ``H = [1, 0]``, ``R = σ_c² / f`` with ``f`` the accepted
+  fraction. The innovation is wrapped to [−π, π).
+- Rejection: a sample is refused when its field strength differs from the
+  expected total field by more than ``max_field_dev_ut`` or its dip from the
+  expected inclination by more than ``max_dip_dev_deg`` (World Magnetic Model
+  for the place and date, :mod:`pdr.geomag`); an interval is refused when
+  fewer than ``min_accept_fraction`` of its samples pass, or when the
+  innovation exceeds ``gate_sigma`` standard deviations (chi-square gate).
+- Offline, a Rauch–Tung–Striebel smoother runs backwards over the nodes, so
+  the north found later in the walk also corrects its start.
+
+Between nodes the heading follows the gyroscope sample by sample.
+
+References
+----------
+Rauch, H. E., Tung, F., Striebel, C. T. (1965). Maximum likelihood estimates
+of linear dynamic systems. AIAA J. 3(8).
+Afzal, M. H., Renaudin, V., Lachapelle, G. (2011). Magnetic field based
+heading estimation for pedestrian navigation environments. IPIN 2011.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pdr.errors import ConfigError
+
+__all__ = ["FusionConfig", "FusionResult", "field_quality", "fuse_heading", "gyro_heading_rate"]
+
+
+@dataclass(frozen=True)
+class FusionConfig:
+    """Options of :func:`fuse_heading`.
+
+    Attributes
+    ----------
+    dt_s : float
+        Interval between filter nodes, s.
+    sigma_compass_deg : float
+        Standard deviation of an accepted compass heading (indoor field), deg.
+    sigma_heading_deg_per_sqrt_s : float
+        Heading random walk of the gyro integration, deg/√s.
+    sigma_bias_deg_s_per_sqrt_s : float
+        Gyro yaw bias random walk, (deg/s)/√s.
+    initial_bias_sigma_deg_s : float
+        Prior standard deviation of the gyro yaw bias, deg/s.
+    max_field_dev_ut : float
+        Largest accepted |‖B‖ − expected total field|, µT.
+    max_dip_dev_deg : float
+        Largest accepted |dip − expected inclination|, deg.
+    min_accept_fraction : float
+        Fewest accepted samples in an interval for it to update the filter.
+    gate_sigma : float
+        Innovation gate, in standard deviations of the innovation.
+    smooth : bool
+        Run the RTS smoother (offline); False gives the causal filter.
+    """
+
+    dt_s: float = 0.5
+    sigma_compass_deg: float = 25.0
+    sigma_heading_deg_per_sqrt_s: float = 0.3
+    sigma_bias_deg_s_per_sqrt_s: float = 0.02
+    initial_bias_sigma_deg_s: float = 0.3
+    max_field_dev_ut: float = 12.0
+    max_dip_dev_deg: float = 12.0
+    min_accept_fraction: float = 0.3
+    gate_sigma: float = 3.0
+    smooth: bool = True
+
+    def __post_init__(self) -> None:
+        for name in ("dt_s", "sigma_compass_deg", "gate_sigma"):
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"fusion.{name}: expected > 0, found {getattr(self, name)}")
+        if not 0 <= self.min_accept_fraction <= 1:
+            raise ConfigError(f"fusion.min_accept_fraction: expected 0..1, found {self.min_accept_fraction}")
+
+
+@dataclass(frozen=True)
+class FusionResult:
+    """Output of :func:`fuse_heading`.
+
+    Attributes
+    ----------
+    heading_rad : (N,) float
+        Fused heading of the walking axis at every input sample, radians,
+        clockwise from the compass's north, unwrapped (continuous).
+    accepted : (N,) bool
+        Samples whose field passed the strength/dip test.
+    node_t_s : (K,) float
+        Times of the filter nodes, s.
+    node_used : (K,) bool
+        Nodes whose compass measurement updated the filter.
+    bias_radps : (K,) float
+        Estimated gyro yaw bias at the nodes, rad/s.
+    sigma_deg : (K,) float
+        Posterior heading standard deviation at the nodes, deg.
+    """
+
+    heading_rad: np.ndarray
+    accepted: np.ndarray
+    node_t_s: np.ndarray
+    node_used: np.ndarray
+    bias_radps: np.ndarray
+    sigma_deg: np.ndarray
+
+    @property
+    def accept_fraction(self) -> float:
+        """Share of samples whose field passed the disturbance test."""
+        return float(np.mean(self.accepted)) if self.accepted.size else 0.0
+
+
+def gyro_heading_rate(gyro_radps: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """Heading rate (clockwise positive, rad/s) from body rates and the up direction.
+
+    ``dψ/dt = −ω · û``: a counter-clockwise turn about up (seen from above)
+    lowers the azimuth.
+
+    Parameters
+    ----------
+    gyro_radps : (N, 3) rad/s, device frame.
+    up : (N, 3) unit vectors of up in the device frame (normalised gravity
+        reaction, i.e. the low-passed accelerometer).
+    """
+    return -np.einsum("ij,ij->i", np.asarray(gyro_radps, dtype=np.float64), up)
+
+
+def field_quality(
+    mag_ut: np.ndarray,
+    up: np.ndarray,
+    expected_total_ut: float,
+    expected_dip_deg: float,
+    config: FusionConfig,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Which samples have an undisturbed field.
+
+    Returns
+    -------
+    accepted : (N,) bool
+    total_ut : (N,) float, field strength
+    dip_deg : (N,) float, dip (down positive) ``asin(−B·û / ‖B‖)``
+    """
+    m = np.asarray(mag_ut, dtype=np.float64)
+    total = np.sqrt(np.einsum("ij,ij->i", m, m))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        dip = np.degrees(np.arcsin(np.clip(-np.einsum("ij,ij->i", m, up) / total, -1.0, 1.0)))
+    ok = (np.abs(total - expected_total_ut) <= config.max_field_dev_ut) & (
+        np.abs(dip - expected_dip_deg) <= config.max_dip_dev_deg
+    )
+    return ok & np.isfinite(dip), total, dip
+
+
+def fuse_heading(
+    t_s: np.ndarray,
+    rate_radps: np.ndarray,
+    compass_rad: np.ndarray,
+    accepted: np.ndarray,
+    config: FusionConfig | None = None,
+) -> FusionResult:
+    """Fuse gyro heading rate and compass heading.
+
+    Parameters
+    ----------
+    t_s : (N,) float, s, increasing (uniform or not).
+    rate_radps : (N,) float
+        Heading rate, clockwise positive, rad/s (:func:`gyro_heading_rate`).
+    compass_rad : (N,) float
+        Compass heading of the walking axis, radians clockwise from north
+        (NaN where unknown).
+    accepted : (N,) bool
+        Samples whose compass heading may be used (:func:`field_quality`).
+    config : FusionConfig, optional
+
+    Returns
+    -------
+    FusionResult
+
+    Examples
+    --------
+    A constant 30° compass with a fixed gyro bias of 0.01 rad/s:
+
+    >>> t = np.arange(0, 60, 0.02)
+    >>> r = fuse_heading(t, np.full(t.size, 0.01), np.full(t.size, np.radians(30)), np.ones(t.size, bool))
+    >>> abs(np.degrees(r.heading_rad[-1]) - 30) < 2
+    True
+    """
+    from filterpy.kalman import KalmanFilter
+
+    cfg = config or FusionConfig()
+    t = np.asarray(t_s, dtype=np.float64)
+    rate = np.asarray(rate_radps, dtype=np.float64)
+    comp = np.asarray(compass_rad, dtype=np.float64)
+    acc_ok = np.asarray(accepted, dtype=bool) & np.isfinite(comp)
+    # gyro heading integral at every sample (trapezoid)
+    dt = np.diff(t)
+    gcum = np.r_[0.0, np.cumsum(0.5 * (rate[1:] + rate[:-1]) * dt)]
+    # nodes
+    k = max(int(np.ceil((t[-1] - t[0]) / cfg.dt_s)), 1)
+    edges = t[0] + np.arange(k + 1) * cfg.dt_s
+    edges[-1] = max(edges[-1], t[-1])
+    node_t = edges[1:]
+    g_at = np.interp(edges, t, gcum)
+    du = np.diff(g_at)  # gyro heading change per interval
+    # compass per interval: circular mean of accepted samples
+    seg = np.clip(np.searchsorted(edges, t, side="right") - 1, 0, k - 1)
+    w = acc_ok.astype(np.float64)
+    # compare the compass with the gyro integral inside the interval (removes the turn within it)
+    rel = np.where(acc_ok, comp - gcum, 0.0)
+    cr = np.bincount(seg, np.where(acc_ok, np.cos(rel), 0.0), k)
+    sr = np.bincount(seg, np.where(acc_ok, np.sin(rel), 0.0), k)
+    cnt = np.bincount(seg, minlength=k).astype(np.float64)
+    nacc = np.bincount(seg, w, k)
+    frac = np.where(cnt > 0, nacc / np.maximum(cnt, 1), 0.0)
+    z_rel = np.arctan2(sr, cr)  # compass − gyro integral, per interval
+    z = z_rel + g_at[1:]  # compass heading referred to the interval's end
+    has = frac >= max(cfg.min_accept_fraction, 1e-9)
+
+    kf = KalmanFilter(dim_x=2, dim_z=1)
+    sig_c = np.radians(cfg.sigma_compass_deg)
+    q_h = np.radians(cfg.sigma_heading_deg_per_sqrt_s) ** 2
+    q_b = np.radians(cfg.sigma_bias_deg_s_per_sqrt_s) ** 2
+    first = int(np.argmax(has)) if has.any() else -1
+    psi0 = z[first] - (g_at[first + 1] - g_at[0]) if first >= 0 else 0.0
+    kf.x = np.array([[psi0], [0.0]])
+    kf.P = np.diag([np.pi**2 if first < 0 else sig_c**2, np.radians(cfg.initial_bias_sigma_deg_s) ** 2])
+    kf.H = np.array([[1.0, 0.0]])
+    xs = np.zeros((k, 2, 1))
+    ps = np.zeros((k, 2, 2))
+    fs = np.zeros((k, 2, 2))
+    xp = np.zeros((k, 2, 1))
+    pp = np.zeros((k, 2, 2))
+    used = np.zeros(k, dtype=bool)
+    for i in range(k):
+        dti = edges[i + 1] - edges[i]
+        f = np.array([[1.0, -dti], [0.0, 1.0]])
+        q = np.diag([q_h * dti, q_b * dti])
+        kf.F = f
+        kf.Q = q
+        kf.B = np.array([[1.0], [0.0]])
+        kf.predict(u=np.array([[du[i]]]))
+        fs[i] = f
+        xp[i], pp[i] = kf.x, kf.P
+        if has[i]:
+            r = sig_c**2 / frac[i]
+            # wrap the measurement next to the prediction: innovation in [−π, π)
+            zi = float(kf.x[0, 0]) + float(np.mod(z[i] - kf.x[0, 0] + np.pi, 2 * np.pi) - np.pi)
+            s = float(kf.P[0, 0]) + r
+            if (zi - float(kf.x[0, 0])) ** 2 <= cfg.gate_sigma**2 * s:
+                kf.update(np.array([[zi]]), R=np.array([[r]]))
+                used[i] = True
+        xs[i], ps[i] = kf.x, kf.P
+    if cfg.smooth and k > 1:
+        xs, ps = _rts(xs, ps, xp, pp, fs)
+    psi = xs[:, 0, 0]
+    bias = xs[:, 1, 0]
+    # heading at samples: gyro integral plus a correction interpolated between nodes
+    corr_nodes = psi - g_at[1:]
+    corr = np.interp(t, node_t, corr_nodes)
+    heading = gcum + corr
+    return FusionResult(
+        heading_rad=heading,
+        accepted=np.asarray(accepted, dtype=bool),
+        node_t_s=node_t,
+        node_used=used,
+        bias_radps=bias,
+        sigma_deg=np.degrees(np.sqrt(np.maximum(ps[:, 0, 0], 0.0))),
+    )
+
+
+def _rts(xs: np.ndarray, ps: np.ndarray, xp: np.ndarray, pp: np.ndarray, fs: np.ndarray):
+    """Rauch–Tung–Striebel smoother with the forward pass's own priors (control input included).
+
+    ``C_k = P_k F_k+1' (P⁻_k+1)⁻¹``; ``x̂_k = x_k + C_k (x̂_k+1 − x⁻_k+1)``;
+    ``P̂_k = P_k + C_k (P̂_k+1 − P⁻_k+1) C_k'``.
+    """
+    xs = xs.copy()
+    ps = ps.copy()
+    for i in range(xs.shape[0] - 2, -1, -1):
+        c = ps[i] @ fs[i + 1].T @ np.linalg.inv(pp[i + 1])
+        xs[i] = xs[i] + c @ (xs[i + 1] - xp[i + 1])
+        ps[i] = ps[i] + c @ (ps[i + 1] - pp[i + 1]) @ c.T
+    return xs, ps

@@ -1,0 +1,504 @@
+"""The one place that wires the stages, from one frozen :class:`PipelineConfig`.
+
+``trace → attitude (gravity) → calibration → compass → fusion → reference →
+steps → stride → track``; the CLI (``pdr track``, ``pdr evaluate``,
+``pdr profile``) and the demo call :func:`run_pipeline`.
+
+Heading sources (``PipelineConfig.heading_source``):
+
+- ``fusion`` (default): gyroscope + compass Kalman filter with field
+  disturbance rejection and RTS smoothing (:mod:`pdr.fusion`);
+- ``compass``: the tilt-compensated compass alone, low-passed;
+- ``gyro``: the gyroscope alone from ``initial_heading_deg`` (reference
+  ``relative`` when that is not given).
+
+Magnetometer (``PipelineConfig.magnetometer``): ``auto`` uses the given
+:class:`~pdr.calibration.MagCalibration` on the raw stream when there is one,
+else the OS-calibrated stream, else the raw stream minus the OS's bias;
+``os`` and ``raw`` force those.
+
+North: magnetic + declination (World Magnetic Model at the place and date:
+the config's place, else the trace's, else the floor plan's georeference)
+= true; minus the floor plan's ``map_north_deg`` = the map's grid. Without a
+place or date the heading stays magnetic.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from pdr.errors import ConfigError, TraceError
+from pdr.fusion import FusionConfig
+from pdr.steps import StepConfig
+from pdr.stride import MODELS, StrideProfile
+from pdr.track import TrackResult
+
+__all__ = [
+    "PipelineConfig",
+    "TrackResult",
+    "HeadingResult",
+    "run_pipeline",
+    "estimate_heading",
+    "resolve_place",
+    "fit_profile_traces",
+]
+
+HEADING_SOURCES = ("fusion", "compass", "gyro")
+CARRIES = ("auto", "hand", "pocket")
+MAGNETOMETERS = ("auto", "os", "raw")
+
+
+@dataclass(frozen=True)
+class PipelineConfig:
+    """Every option of the pipeline (frozen; ``dataclasses.replace`` to vary one).
+
+    Attributes
+    ----------
+    heading_source : {"fusion", "compass", "gyro"}
+    magnetometer : {"auto", "os", "raw"}
+    carry : {"auto", "hand", "pocket"}
+        How the phone is carried (module :mod:`pdr.track`).
+    swing_threshold_deg : float
+        ``carry="auto"``: spread of the gravity direction above which the phone
+        is taken to be in a pocket, deg.
+    gravity_cutoff_hz : float
+        Low-pass corner of the gravity estimate, Hz.
+    compass_lowpass_hz : float
+        ``heading_source="compass"``: low-pass corner of the heading, Hz.
+    stride_model : str
+        Model used when no profile is given (population defaults).
+    declination : "auto", float or None
+        ``auto``: from the World Magnetic Model; a number: that declination in
+        degrees (east positive); None: none (heading stays magnetic).
+    lat_deg, lon_deg : float or None
+        The place, overriding the trace's and the floor plan's.
+    map_north_deg : float or None
+        Overrides the floor plan's north angle, deg.
+    initial_heading_deg : float or None
+        ``heading_source="gyro"``: heading of the walking axis at the start, in
+        the frame the track is wanted in (reference ``given``).
+    heading_offset_deg : float
+        Added to every heading (on top of the profile's offset), deg clockwise.
+    start_xy_m : (float, float) or None
+        Start point in map metres; default the first truth point, else (0, 0).
+    steps : StepConfig
+    fusion : FusionConfig
+    """
+
+    heading_source: str = "fusion"
+    magnetometer: str = "auto"
+    carry: str = "auto"
+    swing_threshold_deg: float = 12.0
+    gravity_cutoff_hz: float = 0.5
+    compass_lowpass_hz: float = 0.5
+    stride_model: str = "weinberg"
+    declination: Any = "auto"
+    lat_deg: float | None = None
+    lon_deg: float | None = None
+    map_north_deg: float | None = None
+    initial_heading_deg: float | None = None
+    heading_offset_deg: float = 0.0
+    start_xy_m: tuple[float, float] | None = None
+    steps: StepConfig = field(default_factory=StepConfig)
+    fusion: FusionConfig = field(default_factory=FusionConfig)
+
+    def __post_init__(self) -> None:
+        for name, allowed in (
+            ("heading_source", HEADING_SOURCES),
+            ("carry", CARRIES),
+            ("magnetometer", MAGNETOMETERS),
+            ("stride_model", tuple(MODELS)),
+        ):
+            v = getattr(self, name)
+            if v not in allowed:
+                raise ConfigError(f"pipeline.{name}: expected one of {', '.join(allowed)}, found {v!r}")
+        d = self.declination
+        if not (d is None or d == "auto" or (isinstance(d, (int, float)) and math.isfinite(d))):
+            raise ConfigError(
+                f"pipeline.declination: expected 'auto', a number of degrees or None, found {d!r}"
+            )
+        if (self.lat_deg is None) != (self.lon_deg is None):
+            raise ConfigError("pipeline: lat_deg and lon_deg go together")
+        if self.start_xy_m is not None:
+            s = tuple(float(v) for v in self.start_xy_m)
+            if len(s) != 2 or not all(math.isfinite(v) for v in s):
+                raise ConfigError(
+                    f"pipeline.start_xy_m: expected two finite metres, found {self.start_xy_m!r}"
+                )
+            object.__setattr__(self, "start_xy_m", s)
+
+    def replace(self, **changes: Any) -> PipelineConfig:
+        """A copy with some options changed."""
+        return dataclasses.replace(self, **changes)
+
+
+@dataclass(frozen=True)
+class HeadingResult:
+    """Heading of the walking direction on the pipeline's uniform time base.
+
+    Attributes
+    ----------
+    t_s : (N,) float
+    heading_rad : (N,) float
+        Clockwise from the north named by ``reference``, unwrapped.
+    reference : str
+    carry : str
+    info : dict
+    """
+
+    t_s: np.ndarray
+    heading_rad: np.ndarray
+    reference: str
+    carry: str
+    info: dict
+
+
+def resolve_place(trace, config: PipelineConfig, floorplan=None) -> tuple[float, float] | None:
+    """The (lat, lon) the magnetic model is evaluated at: config, else trace metadata, else floor plan."""
+    if config.lat_deg is not None:
+        return float(config.lat_deg), float(config.lon_deg)
+    md = trace.metadata
+    if md.has_place:
+        return float(md.lat_deg), float(md.lon_deg)
+    if floorplan is not None and getattr(floorplan, "georeferenced", False):
+        return float(floorplan.origin_lat_deg), float(floorplan.origin_lon_deg)
+    return None
+
+
+def _circ_lowpass(h: np.ndarray, fs: float, fc: float) -> np.ndarray:
+    from scipy.signal import butter, sosfiltfilt
+
+    if h.size < 16 or fc >= 0.45 * fs:
+        return np.unwrap(h)
+    sos = butter(2, fc, fs=fs, output="sos")
+    c = sosfiltfilt(sos, np.cos(h))
+    s = sosfiltfilt(sos, np.sin(h))
+    return np.unwrap(np.arctan2(s, c))
+
+
+def _select_mag(trace, t: np.ndarray, config: PipelineConfig, calibration) -> tuple[np.ndarray | None, str]:
+    from pdr.trace import MAG, MAG_UNCAL
+
+    has_os, has_raw = trace.has(MAG), trace.has(MAG_UNCAL)
+    mode = config.magnetometer
+    if calibration is not None and mode == "auto":
+        src = MAG_UNCAL if has_raw else MAG
+        if not trace.has(src):
+            raise TraceError(
+                f"{trace.metadata.path or 'trace'}: a calibration was given but the trace has no magnetometer"
+            )
+        return trace[src].interp(t), f"calibration:{getattr(calibration, 'method', '?')}"
+    if mode in ("auto", "os") and has_os:
+        return trace[MAG].interp(t), "os"
+    if mode == "os":
+        raise TraceError(
+            f"{trace.metadata.path or 'trace'}: expected an OS-calibrated magnetometer stream, found none"
+        )
+    if has_raw:
+        s = trace[MAG_UNCAL]
+        m = s.interp(t)
+        if s.bias is not None and mode == "auto":
+            b = np.column_stack([np.interp(t, s.t_s, s.bias[:, j]) for j in range(3)])
+            return m - b, "raw-minus-os-bias"
+        return m, "raw"
+    return None, "none"
+
+
+def estimate_heading(
+    trace,
+    t: np.ndarray,
+    acc: np.ndarray,
+    up: np.ndarray,
+    config: PipelineConfig,
+    floorplan=None,
+    calibration=None,
+) -> HeadingResult:
+    """Heading of the walking axis (or of the reference axis, pocket carry) on the base ``t``.
+
+    Returns the heading in the map's grid when a floor plan is given, else
+    true (place and date known), else magnetic; ``relative`` for a gyro-only
+    heading without ``initial_heading_deg``.
+    """
+    from pdr.fusion import field_quality, fuse_heading, gyro_heading_rate
+    from pdr.trace import GYRO
+    from pdr.track import WALK_AXIS, axis_heading_rad, reference_axis, swing_deg
+
+    where = trace.metadata.path or "trace"
+    fs = 1.0 / (t[1] - t[0])
+    info: dict = {}
+    carry = config.carry
+    if carry == "auto":
+        raw_up = acc / np.linalg.norm(acc, axis=1, keepdims=True)
+        sw = swing_deg(raw_up, fs)
+        info["swing_deg"] = round(sw, 2)
+        carry = "pocket" if sw > config.swing_threshold_deg else "hand"
+    axis = WALK_AXIS if carry == "hand" else reference_axis(up)
+    info["axis_device"] = [round(float(v), 4) for v in axis]
+    gyro = trace[GYRO].interp(t) if trace.has(GYRO) else None
+    mag, mag_src = (
+        (None, "none") if config.heading_source == "gyro" else _select_mag(trace, t, config, calibration)
+    )
+    info["magnetometer"] = mag_src
+    if config.heading_source in ("fusion", "compass") and mag is None:
+        raise TraceError(
+            f"{where}: heading source '{config.heading_source}' expected a magnetometer stream, found none"
+        )
+    if config.heading_source in ("fusion", "gyro") and gyro is None:
+        raise TraceError(
+            f"{where}: heading source '{config.heading_source}' expected a gyroscope stream, found none"
+        )
+
+    # place, date -> declination and the expected field
+    place = resolve_place(trace, config, floorplan)
+    when = trace.metadata.start_utc
+    decl, ef = None, None
+    if place is not None and when is not None:
+        from pdr.geomag import earth_field
+
+        ef = earth_field(place[0], place[1], when, allow_outside=True)
+    if config.declination == "auto":
+        decl = ef.declination_deg if ef is not None else None
+    elif config.declination is not None:
+        decl = float(config.declination)
+    info["place"] = list(place) if place else None
+    info["declination_deg"] = decl
+
+    ref = "magnetic"
+    if config.heading_source == "gyro":
+        rate = gyro_heading_rate(gyro, up)
+        h = np.r_[0.0, np.cumsum(0.5 * (rate[1:] + rate[:-1]) * np.diff(t))]
+        if config.initial_heading_deg is None:
+            ref = "relative"
+        else:
+            h = h + math.radians(config.initial_heading_deg)
+            ref = "given"
+    else:
+        if calibration is not None and mag_src.startswith("calibration"):
+            m_cal = calibration.apply(mag)
+            if calibration.azimuth_input == "tilt":
+                comp = axis_heading_rad(up, m_cal, axis)
+            else:
+                comp = calibration.heading_rad(mag, up * 9.80665)
+        else:
+            m_cal = mag
+            comp = axis_heading_rad(up, m_cal, axis)
+        if ef is not None:
+            exp_total, exp_dip = ef.total_ut, ef.inclination_deg
+        else:  # no model: the trace's own median field is the reference
+            tot = np.linalg.norm(m_cal, axis=1)
+            exp_total = float(np.nanmedian(tot))
+            exp_dip = float(
+                np.nanmedian(np.degrees(np.arcsin(np.clip(-np.einsum("ij,ij->i", m_cal, up) / tot, -1, 1))))
+            )
+        ok, tot, dip = field_quality(m_cal, up, exp_total, exp_dip, config.fusion)
+        info["expected_field_ut"] = round(float(exp_total), 2)
+        info["expected_dip_deg"] = round(float(exp_dip), 2)
+        info["median_field_ut"] = round(float(np.nanmedian(tot)), 2)
+        info["accepted_fraction"] = round(float(np.mean(ok)), 3)
+        if config.heading_source == "fusion":
+            fr = fuse_heading(t, gyro_heading_rate(gyro, up), comp, ok, config.fusion)
+            h = fr.heading_rad
+            info["fusion_nodes_used"] = round(float(np.mean(fr.node_used)), 3) if fr.node_used.size else 0.0
+        else:
+            h = _circ_lowpass(comp, fs, config.compass_lowpass_hz)
+        if decl is not None:
+            h = h + math.radians(decl)
+            ref = "true"
+    mn = config.map_north_deg
+    if mn is None and floorplan is not None:
+        mn = float(floorplan.map_north_deg)
+    if ref == "true" and mn is not None:
+        h = h - math.radians(mn)
+        info["map_north_deg"] = mn
+        ref = "grid"
+    h = h + math.radians(config.heading_offset_deg)
+    return HeadingResult(t_s=t, heading_rad=h, reference=ref, carry=carry, info=info)
+
+
+def run_pipeline(
+    trace, config: PipelineConfig | None = None, floorplan=None, calibration=None, profile=None
+) -> TrackResult:
+    """Dead-reckon a trace.
+
+    Parameters
+    ----------
+    trace : Trace
+        Needs an accelerometer; a gyroscope and/or magnetometer per the heading source.
+    config : PipelineConfig, optional
+    floorplan : FloorPlan, optional
+        Gives the map frame (north angle, place) and checks the start point.
+    calibration : MagCalibration, optional
+        Applied to the raw magnetometer (``magnetometer="auto"``).
+    profile : StrideProfile, optional
+        Default: the population default of ``config.stride_model``.
+
+    Returns
+    -------
+    TrackResult
+
+    Raises
+    ------
+    TraceError
+        Missing streams, too short a trace.
+    ConfigError
+        A start point outside the floor plan's walkable area.
+    """
+    from pdr.attitude import gravity_lowpass
+    from pdr.steps import detect_steps, uniform_resample
+    from pdr.stride import stride_lengths
+    from pdr.trace import ACC, GYRO
+    from pdr.track import dead_reckon, pocket_offsets_rad, truth_xy
+
+    cfg = config or PipelineConfig()
+    where = trace.metadata.path or "trace"
+    acc_s = trace[ACC]
+    if len(acc_s) < 2:
+        raise TraceError(f"{where}: expected accelerometer samples, found {len(acc_s)}")
+    t, acc = uniform_resample(acc_s.t_s, acc_s.values)
+    fs = 1.0 / (t[1] - t[0])
+    grav = gravity_lowpass(acc, fs, min(cfg.gravity_cutoff_hz, 0.4 * fs))
+    up = grav / np.linalg.norm(grav, axis=1, keepdims=True)
+    gyro = trace[GYRO].interp(t) if trace.has(GYRO) else None
+    steps = detect_steps(t, acc, cfg.steps, gyro)
+    prof = profile or StrideProfile.default(cfg.stride_model)
+    hd = estimate_heading(trace, t, acc, up, cfg, floorplan, calibration)
+    h = hd.heading_rad + math.radians(prof.heading_offset_deg)
+    info = dict(hd.info)
+    info["profile"] = {
+        "model": prof.model,
+        "params": dict(prof.params),
+        "heading_offset_deg": prof.heading_offset_deg,
+    }
+    if hd.carry == "pocket" and len(steps):
+        idx, off = pocket_offsets_rad(acc, up, np.asarray(info["axis_device"]), fs)
+        # one offset per walking run: circular median (mean of the central half) of its windows
+        run_of_win = np.full(idx.size, -1)
+        if idx.size:
+            ti = t[idx]
+            k = np.searchsorted(steps.t_s, ti)
+            k = np.clip(k, 0, len(steps) - 1)
+            near = np.abs(steps.t_s[k] - ti) < 2.0
+            run_of_win = np.where(near, steps.run_id[k], -1)
+        good = np.isfinite(off)
+        glob = float(np.angle(np.mean(np.exp(1j * off[good])))) if good.any() else 0.0
+        step_off = np.full(len(steps), glob)
+        for r in np.unique(steps.run_id):
+            sel = good & (run_of_win == r)
+            if sel.sum() >= 2:
+                step_off[steps.run_id == r] = float(np.angle(np.mean(np.exp(1j * off[sel]))))
+        info["pocket_offset_deg"] = round(math.degrees(glob), 2)
+    else:
+        step_off = np.zeros(len(steps))
+    # start point and clock
+    frame = "local"
+    t0 = float(t[0])
+    start = (0.0, 0.0)
+    if trace.truth is not None and len(trace.truth) and (trace.truth.has_xy or trace.truth.has_latlon):
+        tt, txy, frame, origin = truth_xy(trace, floorplan)
+        t0 = float(tt[0])
+        start = (float(txy[0, 0]), float(txy[0, 1]))
+        if origin is not None:
+            info["local_origin_latlon"] = list(origin)
+    elif floorplan is not None:
+        frame = "map"
+    if cfg.start_xy_m is not None:
+        start = cfg.start_xy_m
+        if floorplan is not None:
+            frame = "map"
+            if not bool(floorplan.contains_xy(start[0], start[1])):
+                b = floorplan.bounds
+                raise ConfigError(
+                    f"start {start[0]:g},{start[1]:g}: expected a point in the walkable area of "
+                    f"{floorplan.source or floorplan.name or 'the floor plan'} (bounds x {b[0]:.1f}..{b[2]:.1f}, "
+                    f"y {b[1]:.1f}..{b[3]:.1f} m), found it outside"
+                )
+    elif floorplan is not None and frame == "map" and not bool(floorplan.contains_xy(start[0], start[1])):
+        info["warning"] = f"the start point {start[0]:.2f},{start[1]:.2f} lies outside the walkable area"
+    keep = steps.t_s > t0
+    st = steps.subset(keep)
+    lengths = stride_lengths(st, prof)
+    mid = st.t_s - 0.5 * st.period_s
+    hs = np.interp(mid, t, h) + step_off[keep]
+    x, y = dead_reckon(hs, lengths, start)
+    from pdr.frames import wrap_360_deg
+
+    return TrackResult(
+        t_s=st.t_s,
+        x_m=x,
+        y_m=y,
+        heading_deg=np.asarray(wrap_360_deg(np.degrees(hs))),
+        stride_m=lengths,
+        heading_reference=hd.reference,
+        start_t_s=t0,
+        start_xy_m=(float(start[0]), float(start[1])),
+        carry=hd.carry,
+        frame=frame,
+        info=info,
+    )
+
+
+def fit_profile_traces(
+    traces,
+    config: PipelineConfig | None = None,
+    model: str = "weinberg",
+    floorplans=None,
+    calibration=None,
+    fit_heading_offset: bool = True,
+) -> StrideProfile:
+    """Fit a walker's stride profile (and holding offset) from traces with positional truth.
+
+    The stride parameters come from :func:`pdr.stride.fit_profile` (steps
+    between truth points vs the straight distance). With
+    ``fit_heading_offset`` the walks are then dead-reckoned with that profile
+    and the profile's ``heading_offset_deg`` is the length-weighted circular
+    mean, over all truth segments, of the angle from the track's displacement
+    to the truth's displacement.
+
+    Raises
+    ------
+    TraceError
+        A trace without positional truth.
+    ConfigError
+        Nothing to fit.
+    """
+    from pdr.steps import detect_steps, uniform_resample
+    from pdr.stride import fit_profile
+    from pdr.trace import ACC, GYRO
+    from pdr.track import truth_xy
+
+    cfg = config or PipelineConfig()
+    traces = list(traces)
+    fps = list(floorplans) if floorplans is not None else [None] * len(traces)
+    walks = []
+    for tr, fp in zip(traces, fps, strict=True):
+        tt, txy, _, _ = truth_xy(tr, fp)
+        acc_s = tr[ACC]
+        t, acc = uniform_resample(acc_s.t_s, acc_s.values)
+        gyro = tr[GYRO].interp(t) if tr.has(GYRO) else None
+        walks.append((detect_steps(t, acc, cfg.steps, gyro), tt, txy))
+    prof = fit_profile(walks, model)
+    if not fit_heading_offset:
+        return prof
+    num = 0.0 + 0.0j
+    for tr, fp, (_, tt, txy) in zip(traces, fps, walks, strict=True):
+        res = run_pipeline(tr, cfg, fp, calibration, prof)
+        if len(res) == 0:
+            continue
+        est = res.position_at(tt)
+        de = np.diff(est, axis=0)
+        dt_ = np.diff(txy, axis=0)
+        le = np.hypot(*de.T)
+        lt = np.hypot(*dt_.T)
+        ok = (le > 0.5) & (lt > 0.5)
+        # clockwise angle from estimate to truth direction
+        ang = np.arctan2(dt_[ok, 0], dt_[ok, 1]) - np.arctan2(de[ok, 0], de[ok, 1])
+        num += np.sum(lt[ok] * np.exp(1j * ang))
+    off = math.degrees(float(np.angle(num))) if abs(num) > 0 else 0.0
+    fit = dict(prof.fit)
+    fit["heading_offset_fitted"] = True
+    return dataclasses.replace(prof, heading_offset_deg=round(off, 3), fit=fit)

@@ -1,0 +1,334 @@
+"""Step detection from the accelerometer.
+
+A step is a peak of the band-passed acceleration signal: the magnitude of the
+specific force ``|a|`` (orientation-free, works in a hand, a trouser pocket, a
+bag) or its component along gravity (``signal="vertical"``). The detector
+
+1. puts the samples on a uniform time base at the stream's own rate (any rate
+   from about 20 Hz up; tested 25–200 Hz),
+2. band-passes ``|a|`` between ``band_hz`` (zero-phase Butterworth, second
+   order), which removes gravity and the hand's jitter,
+3. takes peaks at least ``min_period_s`` apart with a prominence of at least
+   ``min_prominence_mps2``,
+4. keeps only *walking runs*: at least ``min_run`` consecutive peaks whose
+   intervals lie within ``[min_period_s, max_period_s]`` and change by less
+   than a factor ``max_period_ratio`` from one step to the next. Standing
+   still gives no peaks; picking the phone up or putting it down gives one
+   to three isolated peaks, which do not form a run,
+5. optionally (gyroscope given) drops steps taken while turning in place:
+   the yaw rate (rotation about gravity) above ``turn_in_place_radps`` while
+   the step is weak (peak-to-peak below ``turn_in_place_max_p2p_mps2``).
+
+Per-step features feed the stride models (:mod:`pdr.stride`): the period, the
+peak-to-peak of the band-passed signal over the step (Weinberg), the mean
+absolute band-passed acceleration over the step (Kim) and the variance.
+
+References
+----------
+Brajdic, A., Harle, R. (2013). Walk detection and step counting on
+unconstrained smartphones. UbiComp '13 (the Oxford step counter's authors).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from pdr.errors import ConfigError, TraceError
+
+__all__ = ["StepConfig", "StepEvents", "detect_steps", "detect_steps_trace", "uniform_resample"]
+
+
+@dataclass(frozen=True)
+class StepConfig:
+    """Options of :func:`detect_steps`.
+
+    Attributes
+    ----------
+    signal : {"magnitude", "vertical"}
+        Which acceleration to use: ``|a|``, or the component along the
+        low-passed gravity direction.
+    band_hz : (float, float)
+        Band-pass corner frequencies, Hz.
+    min_period_s, max_period_s : float
+        Shortest and longest step interval inside a walking run, s.
+    min_prominence_mps2 : float
+        Smallest peak prominence of the band-passed signal, m/s².
+    min_run : int
+        Fewest consecutive regular steps that make a walking run.
+    max_period_ratio : float
+        Largest ratio between consecutive step intervals inside a run.
+    turn_in_place_radps : float
+        Yaw rate above which a weak step counts as a turn in place, rad/s
+        (used only when a gyroscope is given; ``inf`` disables).
+    turn_in_place_max_p2p_mps2 : float
+        Steps stronger than this peak-to-peak are kept whatever the yaw rate.
+    """
+
+    signal: str = "magnitude"
+    band_hz: tuple[float, float] = (0.5, 3.0)
+    min_period_s: float = 0.28
+    max_period_s: float = 1.6
+    min_prominence_mps2: float = 1.0
+    min_run: int = 4
+    max_period_ratio: float = 2.2
+    turn_in_place_radps: float = 2.0
+    turn_in_place_max_p2p_mps2: float = 2.5
+
+    def __post_init__(self) -> None:
+        if self.signal not in ("magnitude", "vertical"):
+            raise ConfigError(f"steps.signal: expected 'magnitude' or 'vertical', found {self.signal!r}")
+        lo, hi = self.band_hz
+        if not (0 < lo < hi):
+            raise ConfigError(f"steps.band_hz: expected 0 < low < high, found {self.band_hz}")
+        if not (0 < self.min_period_s < self.max_period_s):
+            raise ConfigError(
+                f"steps: expected 0 < min_period_s < max_period_s, found {self.min_period_s}, {self.max_period_s}"
+            )
+        if self.min_run < 1:
+            raise ConfigError(f"steps.min_run: expected >= 1, found {self.min_run}")
+
+    @classmethod
+    def from_dict(cls, d: dict) -> StepConfig:
+        """Build from a mapping (unknown keys raise :class:`ConfigError`)."""
+        names = {f.name for f in fields(cls)}
+        bad = sorted(set(d) - names)
+        if bad:
+            raise ConfigError(
+                f"steps: unknown option(s) {', '.join(bad)}; expected some of {', '.join(sorted(names))}"
+            )
+        d = dict(d)
+        if "band_hz" in d:
+            d["band_hz"] = tuple(float(v) for v in d["band_hz"])
+        return cls(**d)
+
+
+@dataclass(frozen=True)
+class StepEvents:
+    """Detected steps and their features.
+
+    Attributes
+    ----------
+    t_s : (M,) float
+        Time of each step (the acceleration peak), s, on the trace's clock.
+    period_s : (M,) float
+        Interval from the previous step, s (the first step of a run gets the
+        next interval).
+    p2p_mps2 : (M,) float
+        Peak-to-peak of the band-passed signal between the previous valley and
+        the peak, m/s² (Weinberg's ``a_max − a_min``).
+    mean_abs_mps2 : (M,) float
+        Mean absolute band-passed acceleration over the step, m/s² (Kim).
+    var_mps2 : (M,) float
+        Variance of the band-passed acceleration over the step, (m/s²)².
+    run_id : (M,) int
+        Index of the walking run each step belongs to.
+    rate_hz : float
+        Rate of the uniform base the detector worked on.
+    """
+
+    t_s: np.ndarray
+    period_s: np.ndarray
+    p2p_mps2: np.ndarray
+    mean_abs_mps2: np.ndarray
+    var_mps2: np.ndarray
+    run_id: np.ndarray
+    rate_hz: float
+
+    def __len__(self) -> int:
+        return int(self.t_s.shape[0])
+
+    @property
+    def frequency_hz(self) -> np.ndarray:
+        """Step frequency ``1 / period_s``, Hz."""
+        return 1.0 / self.period_s
+
+    def subset(self, mask: np.ndarray) -> StepEvents:
+        """The steps where ``mask`` is true."""
+        return StepEvents(
+            self.t_s[mask],
+            self.period_s[mask],
+            self.p2p_mps2[mask],
+            self.mean_abs_mps2[mask],
+            self.var_mps2[mask],
+            self.run_id[mask],
+            self.rate_hz,
+        )
+
+
+def uniform_resample(
+    t_s: np.ndarray, values: np.ndarray, rate_hz: float | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Samples on a uniform time base by linear interpolation.
+
+    Parameters
+    ----------
+    t_s : (N,) float, s, increasing.
+    values : (N,) or (N, k) float.
+    rate_hz : float, optional
+        Default: the median rate of ``t_s``.
+
+    Returns
+    -------
+    t_u : (M,) float, s
+    v_u : (M,) or (M, k)
+    """
+    t = np.asarray(t_s, dtype=np.float64)
+    v = np.asarray(values, dtype=np.float64)
+    if rate_hz is None:
+        dt = np.diff(t)
+        dt = dt[dt > 0]
+        rate_hz = 1.0 / float(np.median(dt))
+    n = int(np.floor((t[-1] - t[0]) * rate_hz + 1e-9)) + 1
+    tu = t[0] + np.arange(n) / rate_hz
+    dt = np.diff(t)
+    if dt.size and np.all(np.abs(dt - 1.0 / rate_hz) < 1e-3 / rate_hz) and n == t.size:
+        return t, v
+    if v.ndim == 1:
+        return tu, np.interp(tu, t, v)
+    return tu, np.column_stack([np.interp(tu, t, v[:, j]) for j in range(v.shape[1])])
+
+
+def _runs(t: np.ndarray, cfg: StepConfig) -> np.ndarray:
+    """Run id per peak (−1 for peaks outside any walking run)."""
+    m = t.size
+    if m == 0:
+        return np.zeros(0, dtype=np.int64)
+    dt = np.diff(t)
+    ok = (dt >= cfg.min_period_s) & (dt <= cfg.max_period_s)
+    # regularity: an interval may not differ too much from its predecessor's
+    if dt.size > 1:
+        r = dt[1:] / dt[:-1]
+        reg = (r <= cfg.max_period_ratio) & (r >= 1.0 / cfg.max_period_ratio)
+        ok[1:] &= reg | ~ok[:-1]
+    # link i -> i+1 when interval i is ok; runs = connected components
+    brk = np.r_[True, ~ok]
+    run = np.cumsum(brk) - 1
+    counts = np.bincount(run)
+    good = counts[run] >= cfg.min_run
+    out = np.full(m, -1, dtype=np.int64)
+    if good.any():
+        _, out[good] = np.unique(run[good], return_inverse=True)
+    return out
+
+
+def detect_steps(
+    t_s: np.ndarray,
+    acc_mps2: np.ndarray,
+    config: StepConfig | None = None,
+    gyro_radps: np.ndarray | None = None,
+) -> StepEvents:
+    """Detect steps in an accelerometer stream.
+
+    Parameters
+    ----------
+    t_s : (N,) float, s, increasing.
+    acc_mps2 : (N, 3) float
+        Specific force in the device frame, m/s² (any orientation).
+    config : StepConfig, optional
+    gyro_radps : (N, 3) float, optional
+        Angular rate on the same times, rad/s (enables the turn-in-place test).
+
+    Returns
+    -------
+    StepEvents
+
+    Raises
+    ------
+    TraceError
+        Fewer than two seconds of samples, or a rate below 15 Hz.
+
+    Examples
+    --------
+    >>> t = np.arange(0, 20, 0.01)
+    >>> acc = np.c_[0 * t, 0 * t, 9.81 + 2.0 * np.sin(2 * np.pi * 1.8 * t)]
+    >>> abs(len(detect_steps(t, acc)) - 36) <= 1
+    True
+    """
+    from scipy.signal import butter, find_peaks, sosfiltfilt
+
+    cfg = config or StepConfig()
+    t = np.asarray(t_s, dtype=np.float64)
+    a = np.asarray(acc_mps2, dtype=np.float64)
+    if a.ndim != 2 or a.shape[1] != 3 or a.shape[0] != t.shape[0]:
+        raise TraceError(f"steps: expected acceleration of shape ({t.shape[0]}, 3), found {a.shape}")
+    if t.size < 2 or t[-1] - t[0] < 2.0:
+        raise TraceError(f"steps: expected at least 2 s of accelerometer samples, found {t.size} samples")
+    tu, au = uniform_resample(t, a)
+    fs = 1.0 / (tu[1] - tu[0])
+    if fs < 15.0:
+        raise TraceError(f"steps: expected an accelerometer rate of at least 15 Hz, found {fs:.1f} Hz")
+    hi = min(cfg.band_hz[1], 0.45 * fs)
+    sos = butter(2, [cfg.band_hz[0], hi], btype="band", fs=fs, output="sos")
+    if cfg.signal == "magnitude":
+        raw = np.sqrt(np.einsum("ij,ij->i", au, au))
+    else:
+        lp = butter(2, 0.3, btype="low", fs=fs, output="sos")
+        g = sosfiltfilt(lp, au, axis=0)
+        g /= np.linalg.norm(g, axis=1, keepdims=True)
+        raw = np.einsum("ij,ij->i", au, g)
+    s = sosfiltfilt(sos, raw - raw.mean())
+    peaks, _ = find_peaks(s, distance=max(1, int(cfg.min_period_s * fs)), prominence=cfg.min_prominence_mps2)
+    tp = tu[peaks]
+    run = _runs(tp, cfg)
+    keep = run >= 0
+    peaks, tp, run = peaks[keep], tp[keep], run[keep]
+    m = peaks.size
+    # step span: from the previous peak (or one period before the first of a run) to this peak
+    period = np.empty(m)
+    if m:
+        period[1:] = np.diff(tp)
+        first = np.r_[True, run[1:] != run[:-1]]
+        nxt = np.r_[period[1:], np.nan]
+        period[first] = nxt[first]
+        # a one-step run cannot happen (min_run >= 1 with intervals); guard anyway
+        period[~np.isfinite(period)] = (
+            np.median(period[np.isfinite(period)]) if np.isfinite(period).any() else 0.5
+        )
+    start = np.maximum(peaks - np.round(period * fs).astype(np.int64), 0)
+    # per-span statistics by cumulative sums (vectorised)
+    c1 = np.r_[0.0, np.cumsum(np.abs(s))]
+    c2 = np.r_[0.0, np.cumsum(s * s)]
+    c0 = np.r_[0.0, np.cumsum(s)]
+    n = np.maximum(peaks + 1 - start, 1)
+    mean_abs = (c1[peaks + 1] - c1[start]) / n
+    mean = (c0[peaks + 1] - c0[start]) / n
+    var = np.maximum((c2[peaks + 1] - c2[start]) / n - mean * mean, 0.0)
+    valley = (
+        np.array([s[a0 : b0 + 1].min() for a0, b0 in zip(start, peaks, strict=True)]) if m else np.zeros(0)
+    )
+    p2p = s[peaks] - valley
+    ev = StepEvents(tp, period, p2p, mean_abs, var, run, float(fs))
+    if gyro_radps is not None and np.isfinite(cfg.turn_in_place_radps) and m:
+        g = np.asarray(gyro_radps, dtype=np.float64)
+        lp = butter(2, 0.3, btype="low", fs=fs, output="sos")
+        grav = sosfiltfilt(lp, au, axis=0)
+        grav /= np.linalg.norm(grav, axis=1, keepdims=True)
+        _, gu = uniform_resample(t, g, fs)
+        gu = gu[: tu.size]
+        yaw = np.abs(np.einsum("ij,ij->i", gu, grav[: gu.shape[0]]))
+        cy = np.r_[0.0, np.cumsum(yaw)]
+        pk = np.minimum(peaks, gu.shape[0] - 1)
+        st = np.minimum(start, pk)
+        yaw_mean = (cy[pk + 1] - cy[st]) / np.maximum(pk + 1 - st, 1)
+        turning = (yaw_mean > cfg.turn_in_place_radps) & (p2p < cfg.turn_in_place_max_p2p_mps2)
+        ev = ev.subset(~turning)
+    return ev
+
+
+def detect_steps_trace(trace, config: StepConfig | None = None, use_gyro: bool = True) -> StepEvents:
+    """:func:`detect_steps` on a :class:`~pdr.trace.Trace` (its accelerometer, and gyroscope if present).
+
+    Raises
+    ------
+    TraceError
+        The trace has no accelerometer stream.
+    """
+    from pdr.trace import ACC, GYRO
+
+    acc = trace[ACC]
+    gyro = None
+    if use_gyro and trace.has(GYRO):
+        gyro = trace[GYRO].interp(acc.t_s)
+    return detect_steps(acc.t_s, acc.values, config, gyro)

@@ -1,0 +1,284 @@
+"""Stride (step) length models and the per-user stride profile.
+
+Every model maps the features of a step (:class:`pdr.steps.StepEvents`) to a
+length in metres, and each is linear in its parameters, so a profile is fitted
+by linear least squares:
+
+- ``constant``:  ``L = c``
+- ``weinberg``:  ``L = K · (a_max − a_min)^(1/4)`` (``p2p_mps2``)
+- ``kim``:       ``L = K · (mean |a|)^(1/3)`` (``mean_abs_mps2``)
+- ``frequency``: ``L = a · f + b`` with the step frequency ``f = 1/period`` (Hz)
+
+Lengths are clipped to ``[min_m, max_m]`` (default 0.25–1.4 m).
+
+A :class:`StrideProfile` holds one model and its parameters for one walker,
+saved as JSON (``pdr profile TRACE... --out PROFILE.json``). It is fitted from
+walks with positional truth: the steps between consecutive truth points must
+add up to the straight distance between them (:func:`fit_profile`).
+
+References
+----------
+Weinberg, H. (2002). Using the ADXL202 in pedometer and personal navigation
+applications. Analog Devices AN-602.
+Kim, J. W., Jang, H. J., Hwang, D.-H., Park, C. (2004). A step, stride and
+heading determination for the pedestrian navigation system. J. GPS 3(1-2).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from pdr.errors import ConfigError
+
+__all__ = ["MODELS", "DEFAULT_PARAMS", "StrideProfile", "stride_lengths", "design_matrix", "fit_profile"]
+
+#: Model name -> parameter names, in design-matrix order.
+MODELS: dict[str, tuple[str, ...]] = {
+    "constant": ("c_m",),
+    "weinberg": ("k",),
+    "kim": ("k",),
+    "frequency": ("a_m_per_hz", "b_m"),
+}
+
+#: Population defaults (used when no profile is given), each giving ~0.7 m at a normal walk.
+DEFAULT_PARAMS: dict[str, dict[str, float]] = {
+    "constant": {"c_m": 0.7},
+    "weinberg": {"k": 0.42},
+    "kim": {"k": 0.52},
+    "frequency": {"a_m_per_hz": 0.3, "b_m": 0.15},
+}
+
+
+def design_matrix(
+    model: str, period_s: np.ndarray, p2p_mps2: np.ndarray, mean_abs_mps2: np.ndarray
+) -> np.ndarray:
+    """Per-step regressors of a model, shape (M, P): ``L = X @ params``.
+
+    Raises
+    ------
+    ConfigError
+        Unknown model.
+    """
+    n = np.asarray(period_s).shape[0]
+    if model == "constant":
+        return np.ones((n, 1))
+    if model == "weinberg":
+        return np.maximum(np.asarray(p2p_mps2), 0.0)[:, None] ** 0.25
+    if model == "kim":
+        return np.maximum(np.asarray(mean_abs_mps2), 0.0)[:, None] ** (1.0 / 3.0)
+    if model == "frequency":
+        return np.column_stack([1.0 / np.asarray(period_s), np.ones(n)])
+    raise ConfigError(f"stride model: expected one of {', '.join(MODELS)}, found {model!r}")
+
+
+@dataclass(frozen=True)
+class StrideProfile:
+    """One walker's stride model.
+
+    Attributes
+    ----------
+    model : str
+        One of :data:`MODELS`.
+    params : dict
+        The model's parameters by name (see :data:`MODELS`).
+    min_m, max_m : float
+        Clip range of a single step length, m.
+    heading_offset_deg : float
+        Angle from the device's walking axis to the actual walking direction,
+        clockwise, degrees (how the walker holds the phone); 0 by default.
+    fit : dict
+        What the fit saw (walks, segments, residual RMS in metres).
+    """
+
+    model: str = "weinberg"
+    params: dict = field(default_factory=lambda: dict(DEFAULT_PARAMS["weinberg"]))
+    min_m: float = 0.25
+    max_m: float = 1.4
+    heading_offset_deg: float = 0.0
+    fit: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.model not in MODELS:
+            raise ConfigError(
+                f"stride profile: expected model one of {', '.join(MODELS)}, found {self.model!r}"
+            )
+        missing = [p for p in MODELS[self.model] if p not in self.params]
+        if missing:
+            raise ConfigError(f"stride profile ({self.model}): missing parameter(s) {', '.join(missing)}")
+        for k, v in self.params.items():
+            if not np.isfinite(float(v)):
+                raise ConfigError(f"stride profile: parameter {k} must be finite, found {v}")
+        if not (0 < self.min_m < self.max_m):
+            raise ConfigError(f"stride profile: expected 0 < min_m < max_m, found {self.min_m}, {self.max_m}")
+
+    @classmethod
+    def default(cls, model: str = "weinberg") -> StrideProfile:
+        """A population-default profile of a model."""
+        if model not in MODELS:
+            raise ConfigError(f"stride model: expected one of {', '.join(MODELS)}, found {model!r}")
+        return cls(model=model, params=dict(DEFAULT_PARAMS[model]))
+
+    def vector(self) -> np.ndarray:
+        """Parameters in design-matrix order."""
+        return np.array([float(self.params[p]) for p in MODELS[self.model]])
+
+    def lengths(self, steps) -> np.ndarray:
+        """Step lengths for :class:`~pdr.steps.StepEvents`, m, shape (M,)."""
+        return stride_lengths(steps, self)
+
+    def to_json(self) -> str:
+        """JSON text (``from_json`` reads it back)."""
+        return json.dumps(
+            {
+                "kind": "pdr.stride_profile",
+                "version": 1,
+                "model": self.model,
+                "params": {k: float(v) for k, v in self.params.items()},
+                "min_m": self.min_m,
+                "max_m": self.max_m,
+                "heading_offset_deg": self.heading_offset_deg,
+                "fit": self.fit,
+            },
+            indent=2,
+        )
+
+    @classmethod
+    def from_json(cls, text: str, where: str = "profile") -> StrideProfile:
+        """Parse :meth:`to_json` output.
+
+        Raises
+        ------
+        ConfigError
+            Not JSON, or not a stride profile.
+        """
+        try:
+            d = json.loads(text)
+        except json.JSONDecodeError as e:
+            raise ConfigError(f"{where}: expected a JSON stride profile, found invalid JSON ({e})") from None
+        if not isinstance(d, dict) or d.get("kind") != "pdr.stride_profile":
+            found = d.get("kind") if isinstance(d, dict) else type(d).__name__
+            raise ConfigError(
+                f"{where}: expected a stride profile (kind 'pdr.stride_profile'), found {found!r}"
+            )
+        try:
+            return cls(
+                model=str(d["model"]),
+                params={k: float(v) for k, v in dict(d["params"]).items()},
+                min_m=float(d.get("min_m", 0.25)),
+                max_m=float(d.get("max_m", 1.4)),
+                heading_offset_deg=float(d.get("heading_offset_deg", 0.0)),
+                fit=dict(d.get("fit", {})),
+            )
+        except (KeyError, TypeError, ValueError) as e:
+            raise ConfigError(f"{where}: invalid stride profile ({type(e).__name__}: {e})") from None
+
+    def save(self, path: str | Path) -> None:
+        """Write the JSON to ``path``."""
+        Path(path).write_text(self.to_json() + "\n", encoding="utf-8")
+
+    @classmethod
+    def load(cls, path: str | Path) -> StrideProfile:
+        """Read a profile written by :meth:`save`."""
+        p = Path(path)
+        return cls.from_json(p.read_text(encoding="utf-8"), where=str(p))
+
+
+def stride_lengths(steps, profile: StrideProfile | None = None) -> np.ndarray:
+    """Length of each step, m.
+
+    Parameters
+    ----------
+    steps : StepEvents
+    profile : StrideProfile, optional
+        Default: :meth:`StrideProfile.default` (Weinberg).
+
+    Returns
+    -------
+    (M,) float, m, clipped to ``[profile.min_m, profile.max_m]``.
+
+    Examples
+    --------
+    >>> from pdr.steps import StepEvents
+    >>> ev = StepEvents(np.r_[0.5, 1.0], np.r_[0.5, 0.5], np.r_[4.0, 4.0], np.r_[1.0, 1.0],
+    ...                 np.r_[1.0, 1.0], np.r_[0, 0], 100.0)
+    >>> stride_lengths(ev, StrideProfile.default("frequency")).round(2).tolist()
+    [0.75, 0.75]
+    """
+    prof = profile or StrideProfile.default()
+    x = design_matrix(prof.model, steps.period_s, steps.p2p_mps2, steps.mean_abs_mps2)
+    return np.clip(x @ prof.vector(), prof.min_m, prof.max_m)
+
+
+def fit_profile(walks, model: str = "weinberg", min_m: float = 0.25, max_m: float = 1.4) -> StrideProfile:
+    """Fit a stride profile from walks with positional truth.
+
+    For each pair of consecutive truth points ``(t_k, p_k) → (t_k+1, p_k+1)``
+    the steps with ``t_k < t ≤ t_k+1`` must add up to ``|p_k+1 − p_k|``:
+    ``Σ_i X_i θ ≈ d_k``, solved by least squares over every segment of every
+    walk (segments without a step are skipped).
+
+    Parameters
+    ----------
+    walks : iterable of (StepEvents, truth_t_s (K,), truth_xy_m (K, 2))
+    model : str
+    min_m, max_m : float
+
+    Returns
+    -------
+    StrideProfile
+        With ``fit`` = walks, segments, rms_m (residual per segment).
+
+    Raises
+    ------
+    ConfigError
+        No segment with steps, or a degenerate fit (parameters outside reason).
+    """
+    rows, rhs, counts, per_step_x, nwalks = [], [], [], [], 0
+    for steps, tt, xy in walks:
+        tt = np.asarray(tt, dtype=np.float64)
+        xy = np.asarray(xy, dtype=np.float64)
+        if tt.size < 2 or len(steps) == 0:
+            continue
+        x = design_matrix(model, steps.period_s, steps.p2p_mps2, steps.mean_abs_mps2)
+        seg = np.searchsorted(tt, steps.t_s, side="left") - 1  # step in (t_k, t_k+1] -> k
+        ok = (seg >= 0) & (seg < tt.size - 1)
+        if not ok.any():
+            continue
+        nseg = tt.size - 1
+        sums = np.zeros((nseg, x.shape[1]))
+        np.add.at(sums, seg[ok], x[ok])
+        cnt = np.bincount(seg[ok], minlength=nseg)
+        d = np.hypot(*np.diff(xy, axis=0).T)
+        use = cnt > 0
+        rows.append(sums[use])
+        rhs.append(d[use])
+        counts.append(cnt[use])
+        per_step_x.append(x[ok])
+        nwalks += 1
+    if not rows:
+        raise ConfigError("stride profile: expected walks with steps between truth points, found none")
+    a = np.vstack(rows)
+    b = np.concatenate(rhs)
+    theta, *_ = np.linalg.lstsq(a, b, rcond=None)
+    params = dict(zip(MODELS[model], (float(v) for v in theta), strict=True))
+    lengths = np.vstack(per_step_x) @ theta
+    if not np.all(np.isfinite(theta)) or not (0.1 < float(np.median(lengths)) < 2.0):
+        raise ConfigError(f"stride profile ({model}): the fit is degenerate (parameters {params})")
+    return StrideProfile(
+        model=model,
+        params=params,
+        min_m=min_m,
+        max_m=max_m,
+        fit={
+            "walks": nwalks,
+            "segments": int(b.size),
+            "steps": int(np.concatenate(counts).sum()),
+            "distance_m": float(b.sum()),
+            "rms_m": float(np.sqrt(np.mean((a @ theta - b) ** 2))),
+            "median_step_m": float(np.median(lengths)),
+        },
+    )
