@@ -1,0 +1,139 @@
+"""Attitude from the accelerometer (and gyroscope): gravity, pitch, roll.
+
+Conventions (DESIGN.md, :mod:`pdr.frames`): Android device frame (x right of
+the screen, y top of the screen, z out of the screen); the accelerometer
+measures *specific force*, which at rest points up: lying flat, screen up,
+about (0, 0, +9.81) m/s². The "gravity" returned here is that at-rest
+specific force (pointing up, the sign of Android's ``TYPE_GRAVITY``), so it
+can be passed wherever :mod:`pdr.frames` expects ``acc_mps2``.
+
+Pitch and roll follow :func:`pdr.frames.pitch_roll_rad` (Android
+``getOrientation``): pitch = ``asin(g_y / |g|)`` (positive when the top edge is
+raised), roll = ``atan2(-g_x, g_z)`` (positive when the right edge is lowered).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pdr.errors import TraceError
+from pdr.frames import pitch_roll_rad
+
+__all__ = ["gravity_lowpass", "gravity_complementary", "pitch_roll_deg", "pitch_roll_rad"]
+
+
+def _check_acc(acc_mps2: np.ndarray, name: str = "acc_mps2") -> np.ndarray:
+    a = np.asarray(acc_mps2, dtype=np.float64)
+    if a.ndim != 2 or a.shape[1] != 3:
+        raise TraceError(f"{name}: expected an (N, 3) array, found shape {a.shape}")
+    return a
+
+
+def gravity_lowpass(
+    acc_mps2: np.ndarray, rate_hz: float, cutoff_hz: float = 0.5, causal: bool = False
+) -> np.ndarray:
+    """Gravity (at-rest specific force, pointing up) by low-pass filtering the accelerometer.
+
+    A second-order Butterworth low-pass: zero-phase (forward-backward) by
+    default, for offline traces; ``causal=True`` gives the one-pass filter a
+    live heading provider can run (it lags by about ``1 / (2π cutoff)`` s).
+
+    Parameters
+    ----------
+    acc_mps2 : (N, 3) float, m/s², device frame.
+    rate_hz : float
+        Sample rate, Hz.
+    cutoff_hz : float
+        Cut-off frequency, Hz (default 0.5: walking steps at ~2 Hz are removed).
+    causal : bool
+
+    Returns
+    -------
+    (N, 3) float, m/s².
+
+    Raises
+    ------
+    TraceError
+        Wrong shape, non-positive rate, or a cut-off at or above Nyquist.
+    """
+    from scipy.signal import butter, sosfilt, sosfiltfilt
+
+    a = _check_acc(acc_mps2)
+    if not (np.isfinite(rate_hz) and rate_hz > 0):
+        raise TraceError(f"rate_hz: expected a positive sample rate, found {rate_hz}")
+    if not (0 < cutoff_hz < rate_hz / 2):
+        raise TraceError(f"cutoff_hz: expected 0 < cutoff < {rate_hz / 2:g} Hz (Nyquist), found {cutoff_hz}")
+    if a.shape[0] < 16:
+        return np.repeat(a.mean(axis=0, keepdims=True), a.shape[0], axis=0)
+    sos = butter(2, cutoff_hz, fs=rate_hz, output="sos")
+    if causal:
+        zi_scale = a[0]
+        from scipy.signal import sosfilt_zi
+
+        zi = sosfilt_zi(sos)[:, :, None] * zi_scale[None, None, :]
+        out, _ = sosfilt(sos, a, axis=0, zi=zi)
+        return out
+    padlen = min(3 * (2 * sos.shape[0] + 1) * 4, a.shape[0] - 1)
+    return sosfiltfilt(sos, a, axis=0, padlen=padlen)
+
+
+def gravity_complementary(
+    acc_mps2: np.ndarray, gyro_radps: np.ndarray, rate_hz: float, tau_s: float = 1.0
+) -> np.ndarray:
+    """Gyro-aided gravity: a complementary filter (sequential, one pass).
+
+    The gravity vector is fixed in the world, so in the device frame it turns
+    opposite to the body rate ω: ``ġ = g × ω``. Each step predicts with the
+    gyroscope and pulls toward the accelerometer with weight ``dt / (tau + dt)``:
+
+    ``g_k = α (g_{k-1} + (g_{k-1} × ω_k) dt) + (1 − α) a_k``,  ``α = tau / (tau + dt)``
+
+    so fast turns follow the gyroscope and the accelerometer's linear
+    accelerations are averaged out over ``tau_s``.
+
+    Parameters
+    ----------
+    acc_mps2 : (N, 3) float, m/s².
+    gyro_radps : (N, 3) float, rad/s, on the same time base.
+    rate_hz : float
+    tau_s : float
+        Time constant, s.
+
+    Returns
+    -------
+    (N, 3) float, m/s² (up-pointing at-rest specific force).
+    """
+    a = _check_acc(acc_mps2)
+    w = _check_acc(gyro_radps, "gyro_radps")
+    if w.shape != a.shape:
+        raise TraceError(f"gyro_radps: expected shape {a.shape} (same time base), found {w.shape}")
+    if not (np.isfinite(rate_hz) and rate_hz > 0) or tau_s <= 0:
+        raise TraceError(f"expected rate_hz > 0 and tau_s > 0, found {rate_hz}, {tau_s}")
+    dt = 1.0 / rate_hz
+    alpha = tau_s / (tau_s + dt)
+    out = np.empty_like(a)
+    g = a[: max(1, min(len(a), int(rate_hz * 0.2)))].mean(axis=0) if len(a) else np.zeros(3)
+    # Sequential by nature; plain floats keep the loop ~1 µs per sample.
+    gx, gy, gz = (float(v) for v in g)
+    for k in range(a.shape[0]):
+        wx, wy, wz = w[k]
+        # g + (g × ω) dt
+        px = gx + (gy * wz - gz * wy) * dt
+        py = gy + (gz * wx - gx * wz) * dt
+        pz = gz + (gx * wy - gy * wx) * dt
+        gx = alpha * px + (1 - alpha) * a[k, 0]
+        gy = alpha * py + (1 - alpha) * a[k, 1]
+        gz = alpha * pz + (1 - alpha) * a[k, 2]
+        out[k] = (gx, gy, gz)
+    return out
+
+
+def pitch_roll_deg(acc_mps2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Pitch and roll in degrees (:func:`pdr.frames.pitch_roll_rad` conventions).
+
+    >>> p, r = pitch_roll_deg(np.array([[0.0, 0.0, 9.81]]))
+    >>> float(p[0]), float(r[0])
+    (0.0, 0.0)
+    """
+    p, r = pitch_roll_rad(acc_mps2)
+    return np.degrees(p), np.degrees(r)

@@ -1,0 +1,408 @@
+"""Fit a :class:`MagCalibration` from magnetometer (and accelerometer) samples, judge it, or refuse.
+
+Methods (``method=``):
+
+``none``            no correction.
+``os``              the phone's own hard-iron estimate (Android ``MAG_UNCAL.bias``), median over the span.
+``paper-hard-iron`` the paper's eqs. 3–4 on the sensor x, y; heading from x, y (eq. 2).
+``paper-sensor``    pipeline (b): eqs. 3–4 + the two-pass soft iron (eqs. 6–11) on sensor x, y; eq. 13.
+``paper-hv``        pipeline (a): eqs. 3–4, tilt (eq. 5), then eqs. 3–4 and 6–11 on the horizontal
+                    vector (the z offset leaks into it under tilt, so its own centre is taken); eq. 12.
+``conic2d``         direct ellipse fit of the horizontal vector (with an accelerometer) or of x, y.
+``sphere``          4-parameter sphere (hard iron only). For a turn in place (data in one plane)
+                    the centre along the plane's normal is fixed by the expected total field.
+``ellipsoid``       full h and symmetric S (Li & Griffiths 2004); needs a 3-D tumble.
+``auto``            ellipsoid when the data cover enough of the sphere, else sphere, else (a turn
+                    in place) conic2d.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pdr.calibration.fits import (
+    fit_circle_in_plane,
+    fit_conic2d,
+    fit_ellipsoid,
+    fit_sphere,
+    hard_iron_minmax,
+    paper_soft_iron_2d,
+)
+from pdr.calibration.model import CalibrationQuality, MagCalibration
+from pdr.calibration.quality import (
+    ExpectedField,
+    Tolerances,
+    circle_coverage,
+    judge,
+    robust_spread,
+    sphere_coverage,
+)
+from pdr.errors import CalibrationError
+
+__all__ = ["METHODS", "fit_calibration", "assess_calibration", "as_expected"]
+
+METHODS = ("none", "os", "paper-hard-iron", "paper-hv", "paper-sensor", "conic2d", "sphere", "ellipsoid", "auto")
+_MIN_SAMPLES = {"2d": 20, "sphere": 20, "ellipsoid": 50}
+#: Below this ratio of the smallest to the largest principal spread, the data lie in one plane.
+PLANAR_RATIO = 0.15
+
+
+def as_expected(expected) -> ExpectedField | None:  # noqa: ANN001
+    """Accept an :class:`ExpectedField`, a :class:`pdr.geomag.EarthField`, a number (µT) or None."""
+    if expected is None or isinstance(expected, ExpectedField):
+        return expected
+    if hasattr(expected, "inclination_deg") and hasattr(expected, "total_ut"):
+        return ExpectedField.from_earth_field(expected)
+    if isinstance(expected, (int, float)):
+        return ExpectedField(total_ut=float(expected))
+    raise CalibrationError(f"expected field: expected ExpectedField, EarthField or µT, found {type(expected).__name__}")
+
+
+def _check_inputs(mag_ut, acc_mps2) -> tuple[np.ndarray, np.ndarray | None]:  # noqa: ANN001
+    m = np.asarray(mag_ut, dtype=np.float64)
+    if m.ndim != 2 or m.shape[1] != 3:
+        raise CalibrationError(f"mag_ut: expected an (N, 3) array of µT, found shape {m.shape}")
+    bad = ~np.all(np.isfinite(m), axis=1)
+    if bad.any():
+        raise CalibrationError(
+            f"mag_ut: {int(bad.sum())} of {m.shape[0]} samples are NaN or infinite, expected finite values"
+        )
+    a = None
+    if acc_mps2 is not None:
+        a = np.asarray(acc_mps2, dtype=np.float64)
+        if a.shape != m.shape:
+            raise CalibrationError(f"acc_mps2: expected shape {m.shape} (same time base as mag), found {a.shape}")
+        bad = ~np.all(np.isfinite(a), axis=1) | (np.linalg.norm(a, axis=1) < 1e-6)
+        if bad.any():
+            raise CalibrationError(
+                f"acc_mps2: {int(bad.sum())} of {a.shape[0]} samples are NaN, infinite or zero, expected finite values"
+            )
+    return m, a
+
+
+def _planarity(m: np.ndarray) -> float:
+    sv = np.linalg.svd(m - m.mean(axis=0), compute_uv=False)
+    return float(sv[-1] / sv[0]) if sv[0] > 0 else 0.0
+
+
+def _blockdiag2(b: np.ndarray) -> np.ndarray:
+    s = np.eye(3)
+    s[:2, :2] = b
+    return s
+
+
+def _quality(
+    cal: MagCalibration, m: np.ndarray, a: np.ndarray | None, expected: ExpectedField | None, tol: Tolerances,
+    notes: tuple[str, ...] = (),
+) -> CalibrationQuality:
+    from pdr.compass import dip_angle_deg, horizontal_vector_ut
+
+    mc = cal.apply(m)
+    two_d = cal.azimuth_input != "tilt"
+    if two_d:
+        hv = cal.horizontal_ut(m, a)
+        radius = np.hypot(hv[:, 0], hv[:, 1])
+        field = cal.field_ut if np.isfinite(cal.field_ut) else float(np.median(radius))
+        resid = float(np.sqrt(np.mean((radius - field) ** 2)) / field * 100.0)
+        circ = circle_coverage(np.arctan2(-hv[:, 0], hv[:, 1]))
+        dip = spread = None
+        kind = "horizontal"
+    else:
+        norm = np.linalg.norm(mc, axis=1)
+        field = cal.field_ut if np.isfinite(cal.field_ut) else float(np.median(norm))
+        resid = float(np.sqrt(np.mean((norm - field) ** 2)) / field * 100.0)
+        if a is not None:
+            hv = horizontal_vector_ut(mc, a)
+            circ = circle_coverage(np.arctan2(-hv[:, 0], hv[:, 1]))
+            d = dip_angle_deg(mc, a)
+            dip, spread = float(np.nanmedian(d)), robust_spread(d)
+        else:
+            circ = circle_coverage(np.arctan2(-mc[:, 0], mc[:, 1]))
+            dip = spread = None
+        kind = "total"
+    sph = sphere_coverage(mc if not two_d else m - m.mean(axis=0))
+    accepted, reasons, exp_f, exp_dip, ref = judge(field, kind, resid, dip, spread, expected, tol)
+    return CalibrationQuality(
+        residual_pct=resid,
+        coverage=circ if two_d else sph,
+        coverage_kind="circle" if two_d else "sphere",
+        sphere_coverage=sph,
+        circle_coverage=circ,
+        field_ut=float(field),
+        field_kind=kind,
+        dip_deg=dip,
+        dip_spread_deg=spread,
+        expected_field_ut=exp_f,
+        expected_dip_deg=exp_dip,
+        reference=ref,
+        accepted=accepted,
+        reasons=tuple(reasons),
+        n_samples=int(m.shape[0]),
+        notes=notes,
+    )
+
+
+def _need(n: int, kind: str, method: str) -> None:
+    if n < _MIN_SAMPLES[kind]:
+        raise CalibrationError(
+            f"{method}: too few samples: found {n}, expected at least {_MIN_SAMPLES[kind]}"
+        )
+
+
+def _need_acc(a: np.ndarray | None, method: str) -> None:
+    if a is None:
+        raise CalibrationError(f"{method}: expected accelerometer samples for tilt compensation, found none")
+
+
+def _area_scaled(b: np.ndarray, r: float, parts: dict) -> tuple[np.ndarray, float, dict]:
+    # The paper keeps the major axis's length; rescale to the area-equivalent radius so that the
+    # fitted field (and |m_cal|) is the geometric mean of the semi-axes, as for the other fits.
+    k = float(np.sqrt(abs(np.linalg.det(b))))
+    return b / k, r / k, parts
+
+
+def _fit_2d(
+    method: str, m: np.ndarray, a: np.ndarray | None, expected: ExpectedField | None = None
+) -> tuple[MagCalibration, tuple[str, ...]]:
+    from pdr.compass import horizontal_vector_ut
+
+    _need(m.shape[0], "2d", method)
+    if method == "paper-hard-iron":
+        off = hard_iron_minmax(m[:, :2])
+        r = float(np.median(np.hypot(*(m[:, :2] - off).T)))
+        return MagCalibration(method, np.r_[off, 0.0], np.eye(3), azimuth_input="sensor_xy", field_ut=r), ()
+    if method == "paper-sensor":
+        off = hard_iron_minmax(m[:, :2])
+        b, r, parts = _area_scaled(*paper_soft_iron_2d(m[:, :2] - off))
+        note = (f"paper soft iron: r={parts['r']:.1f} q={parts['q']:.1f} µT, θ={parts['theta_deg']:.1f}°, "
+                f"ratios {parts['ratio1']:.3f}, {parts['ratio2']:.3f}",)
+        return MagCalibration(method, np.r_[off, 0.0], _blockdiag2(b), azimuth_input="sensor_xy", field_ut=r), note
+    if method == "paper-hv":
+        _need_acc(a, method)
+        # eqs. 3-4 on all three axes: under tilt the z offset would leak into the horizontal vector
+        off = hard_iron_minmax(m)
+        hv = horizontal_vector_ut(m - off, a)
+        c = hard_iron_minmax(hv)
+        b, r, parts = _area_scaled(*paper_soft_iron_2d(hv - c))
+        note = (f"paper soft iron on the horizontal vector: r={parts['r']:.1f} q={parts['q']:.1f} µT, "
+                f"θ={parts['theta_deg']:.1f}°, ratios {parts['ratio1']:.3f}, {parts['ratio2']:.3f}",)
+        return MagCalibration(method, off, np.eye(3), c, b, azimuth_input="horizontal", field_ut=r), note
+    if method == "conic2d":
+        if a is not None:
+            if expected is not None and _planarity(m) < PLANAR_RATIO:
+                pre, _ = _fit_sphere(m, a, expected)
+                h0 = pre.hard_iron_ut
+                note = ("3-D centre first: sphere through the turn with the expected field's radius",)
+            else:
+                h0 = hard_iron_minmax(m)
+                note = ("3-D centre first: (max + min) / 2 per axis",)
+            hv = horizontal_vector_ut(m - h0, a)
+            c, b, r = fit_conic2d(hv, radius="geometric")
+            return MagCalibration(method, h0, np.eye(3), c, b, azimuth_input="horizontal", field_ut=r), note
+        c, b, r = fit_conic2d(m[:, :2], radius="major")
+        note = ("no accelerometer: conic fitted to the sensor x, y (right only for a phone held flat)",)
+        return MagCalibration(method, np.r_[c, 0.0], _blockdiag2(b), azimuth_input="sensor_xy", field_ut=r), note
+    raise AssertionError(method)
+
+
+def _fit_sphere(m: np.ndarray, a: np.ndarray | None, expected: ExpectedField | None) -> tuple[MagCalibration, tuple]:
+    from pdr.compass import dip_angle_deg
+
+    _need(m.shape[0], "sphere", "sphere")
+    ratio = _planarity(m)
+    if ratio >= PLANAR_RATIO:
+        c, r = fit_sphere(m)
+        return MagCalibration("sphere", c, np.eye(3), azimuth_input="tilt", field_ut=r), ()
+    if expected is None:
+        raise CalibrationError(
+            f"sphere: the data lie in one plane (spread ratio {ratio:.3f} < {PLANAR_RATIO}; a turn in place), "
+            "so the centre along the turn axis is undetermined: give the place (the model's field fixes it) "
+            "or use --method conic2d / paper-hv"
+        )
+    centre, normal, r_c = fit_circle_in_plane(m)
+    big = expected.total_ut
+    if not big > r_c:
+        raise CalibrationError(
+            f"sphere: the turn's circle radius {r_c:.1f} µT exceeds the expected total field {big:.1f} µT "
+            f"({expected.source}); the centre along the turn axis cannot be fixed (use --method conic2d)"
+        )
+    d = float(np.sqrt(big * big - r_c * r_c))
+    cands = [centre + d * normal, centre - d * normal]
+    if a is not None and expected.dip_deg is not None:
+        err = [abs(float(np.median(dip_angle_deg(m - h, a))) - expected.dip_deg) for h in cands]
+        h = cands[int(np.argmin(err))]
+    else:
+        # without gravity: the field's vertical part points down (north hemisphere) -> unknown; keep the
+        # candidate nearer the data's mean (the smaller offset)
+        h = min(cands, key=lambda v: float(np.linalg.norm(v)))
+    note = (f"turn in place: centre along the turn axis fixed by the expected field {big:.1f} µT ({expected.source})",)
+    return MagCalibration("sphere", h, np.eye(3), azimuth_input="tilt", field_ut=big), note
+
+
+def fit_calibration(
+    mag_ut: np.ndarray,
+    acc_mps2: np.ndarray | None = None,
+    method: str = "auto",
+    expected=None,  # noqa: ANN001 - ExpectedField | EarthField | float | None
+    tolerances: Tolerances | None = None,
+    os_bias_ut: np.ndarray | None = None,
+) -> MagCalibration:
+    """Fit, judge and return a calibration, or raise :class:`~pdr.errors.CalibrationError`.
+
+    Parameters
+    ----------
+    mag_ut : (N, 3) float, raw (uncalibrated) magnetometer, µT, device frame.
+    acc_mps2 : (N, 3) float or None
+        Specific force on the same time base (gravity: low-pass it first for a
+        walking phone, :func:`pdr.attitude.gravity_lowpass`). Needed for tilt
+        compensation, dip and the methods ``paper-hv`` / horizontal ``conic2d``.
+    method : one of :data:`METHODS`.
+    expected : ExpectedField, pdr.geomag.EarthField, float µT or None
+        The field the fit should find (the World Magnetic Model at the place and
+        date). None: judged on the field's own consistency.
+    tolerances : Tolerances
+        Acceptance limits (defaults ±10 %, ±5°).
+    os_bias_ut : (N, 3) or (3,) float
+        The OS's hard-iron estimate, for ``method="os"``.
+
+    Returns
+    -------
+    MagCalibration with :attr:`~MagCalibration.quality` attached.
+
+    Raises
+    ------
+    CalibrationError
+        Too few samples, NaN, constant or coplanar data, a short arc (with the
+        coverage found), no ellipsoid solution; or a fit rejected by the
+        quality checks (saying by how much and which option relaxes it) unless
+        ``tolerances.accept_any_field``.
+
+    Examples
+    --------
+    >>> from pdr.calibration import simulate_turn_in_place
+    >>> sim = simulate_turn_in_place(seed=1, tumble=True)
+    >>> cal = fit_calibration(sim.mag_ut, sim.acc_mps2, method="ellipsoid", expected=sim.expected)
+    >>> bool(np.allclose(cal.hard_iron_ut, sim.hard_iron_ut, atol=1.0))
+    True
+    """
+    tol = tolerances or Tolerances()
+    exp = as_expected(expected)
+    if method not in METHODS:
+        raise CalibrationError(f"method: expected one of {', '.join(METHODS)}, found {method!r}")
+    m, a = _check_inputs(mag_ut, acc_mps2)
+    n = m.shape[0]
+    if n == 0:
+        raise CalibrationError("no magnetometer samples in the span")
+    notes: tuple[str, ...] = ()
+    if method == "none":
+        cal = MagCalibration.identity()
+        return cal.with_quality(_quality(cal, m, a, exp, tol))
+    if method == "os":
+        if os_bias_ut is None:
+            raise CalibrationError("os: the trace has no OS bias estimate (Android MAG_UNCAL.bias), expected one")
+        b = np.asarray(os_bias_ut, dtype=np.float64).reshape(-1, 3)
+        b = b[np.all(np.isfinite(b), axis=1)]
+        if b.shape[0] == 0:
+            raise CalibrationError("os: the OS bias estimate holds no finite values")
+        cal = MagCalibration("os", np.median(b, axis=0), np.eye(3), azimuth_input="tilt")
+        if len(np.unique(b, axis=0)) > 1:
+            notes = (f"the OS bias changed within the span ({len(np.unique(b, axis=0))} values); median taken",)
+        return cal.with_quality(_quality(cal, m, a, exp, tol, notes))
+
+    spread = float(np.max(m.max(axis=0) - m.min(axis=0)))
+    if spread < 1.0:
+        raise CalibrationError(
+            f"{method}: the field is constant over the span (range {spread:.2f} µT over {n} samples); "
+            "turn the phone through a full circle"
+        )
+    if method == "auto":
+        method, notes = _choose(m, a, exp, tol)
+    if method in ("paper-hard-iron", "paper-sensor", "paper-hv", "conic2d"):
+        cal, more = _fit_2d(method, m, a, exp)
+    elif method == "sphere":
+        cal, more = _fit_sphere(m, a, exp)
+    else:
+        _need(n, "ellipsoid", "ellipsoid")
+        c, s, big = fit_ellipsoid(m)
+        cal, more = MagCalibration("ellipsoid", c, s, azimuth_input="tilt", field_ut=big), ()
+    notes = notes + more
+    q = _quality(cal, m, a, exp, tol, notes)
+    _coverage_gate(cal, q, tol)
+    cal = cal.with_quality(q)
+    if not q.accepted and not tol.accept_any_field:
+        raise CalibrationError(
+            f"calibration rejected (method {cal.method}, {q.coverage * 100:.0f} % {q.coverage_kind} coverage, "
+            f"{n} samples): " + "; ".join(q.reasons)
+        )
+    return cal
+
+
+def _choose(m: np.ndarray, a: np.ndarray | None, exp: ExpectedField | None, tol: Tolerances) -> tuple[str, tuple]:
+    ratio = _planarity(m)
+    if ratio >= PLANAR_RATIO and m.shape[0] >= _MIN_SAMPLES["sphere"]:
+        try:
+            c, _ = fit_sphere(m)
+            cov = sphere_coverage(m - c)
+        except CalibrationError:
+            cov = 0.0
+        if cov >= tol.min_sphere_coverage_ellipsoid and m.shape[0] >= _MIN_SAMPLES["ellipsoid"]:
+            try:
+                fit_ellipsoid(m)
+                return "ellipsoid", (f"auto: {cov * 100:.0f} % of the sphere covered -> ellipsoid",)
+            except CalibrationError as e:
+                return "sphere", (f"auto: ellipsoid failed ({e}) -> sphere",)
+        if cov >= tol.min_sphere_coverage_sphere:
+            return "sphere", (f"auto: {cov * 100:.0f} % of the sphere covered -> sphere",)
+    return "conic2d", (f"auto: data close to one plane (spread ratio {ratio:.2f}) -> conic2d",)
+
+
+def _coverage_gate(cal: MagCalibration, q: CalibrationQuality, tol: Tolerances) -> None:
+    two_d = cal.azimuth_input != "tilt"
+    constrained = any("turn in place" in s for s in q.notes)
+    if two_d or constrained:
+        if q.circle_coverage < tol.min_circle_coverage:
+            raise CalibrationError(
+                f"{cal.method}: short arc: the data cover {q.circle_coverage * 100:.0f} % of the heading circle, "
+                f"expected at least {tol.min_circle_coverage * 100:.0f} % (turn a full circle in place; "
+                "or lower --min-coverage)"
+            )
+        return
+    need = tol.min_sphere_coverage_ellipsoid if cal.method == "ellipsoid" else tol.min_sphere_coverage_sphere
+    if q.sphere_coverage < need:
+        raise CalibrationError(
+            f"{cal.method}: the data cover {q.sphere_coverage * 100:.0f} % of the sphere of directions, "
+            f"expected at least {need * 100:.0f} % (tumble the phone through all orientations; "
+            "or use --method sphere / conic2d)"
+        )
+
+
+def assess_calibration(
+    cal: MagCalibration,
+    mag_ut: np.ndarray,
+    acc_mps2: np.ndarray | None = None,
+    expected=None,  # noqa: ANN001
+    tolerances: Tolerances | None = None,
+) -> CalibrationQuality:
+    """Judge an existing calibration on new samples (no refit): does it still hold?
+
+    Without an expected field the calibration's own fitted field and dip are
+    the reference, so a change of the disturbance (a magnet removed, a new
+    phone case) shows as a field or dip off by more than the tolerances, or
+    a residual beyond ``max_residual_pct``.
+
+    Returns
+    -------
+    CalibrationQuality (``accepted`` False with the reasons when it no longer holds).
+    """
+    tol = tolerances or Tolerances()
+    m, a = _check_inputs(mag_ut, acc_mps2)
+    exp = as_expected(expected)
+    if exp is None and np.isfinite(cal.field_ut):
+        own_dip = None if cal.quality is None else cal.quality.dip_deg
+        if cal.azimuth_input == "tilt":
+            exp = ExpectedField(total_ut=cal.field_ut, dip_deg=own_dip, source="calibration")
+        else:
+            exp = ExpectedField(total_ut=float("nan"), horizontal_ut=cal.field_ut, source="calibration")
+    probe = MagCalibration(cal.method, cal.hard_iron_ut, cal.soft_iron, cal.horizontal_center_ut,
+                           cal.horizontal_matrix, cal.azimuth_input, float("nan"))
+    return _quality(probe, m, a, exp, tol)

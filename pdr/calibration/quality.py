@@ -1,0 +1,214 @@
+"""Quality of a calibration: coverage, residual, field strength and dip against what is expected.
+
+Acceptance (defaults, all configurable):
+
+- with an expected field (the World Magnetic Model at the recording's place
+  and date, or a value the user gives): fitted field within ±10 % and median
+  dip within ±5° of it (the dip only where observable: a 3-D fit with an
+  accelerometer; a 2-D fit is judged on the horizontal component);
+- without one: the field's own consistency: the residual of ``|m_cal|``, the
+  spread of the per-sample dip, and a field strength inside the Earth's range
+  (20–70 µT at ground level anywhere).
+
+Indoors the field legitimately differs from the model (the paper's sites
+read 40–45 and 60–65 µT where the model says about 51), so every rejection
+says by how much, and which option relaxes it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = [
+    "Tolerances",
+    "ExpectedField",
+    "sphere_coverage",
+    "circle_coverage",
+    "robust_spread",
+    "judge",
+    "EARTH_FIELD_RANGE_UT",
+]
+
+#: Field strength anywhere on the Earth's surface, µT (about 22–67 µT, with a margin).
+EARTH_FIELD_RANGE_UT = (20.0, 70.0)
+
+_N_BANDS, _N_SECTORS = 8, 16  # 128 equal-area cells on the sphere
+
+
+@dataclass(frozen=True)
+class ExpectedField:
+    """What the field should be at the recording: total, dip, horizontal, and where that came from.
+
+    Build from :func:`pdr.geomag.earth_field` with :meth:`from_earth_field`,
+    or by hand (``source="user"``).
+    """
+
+    total_ut: float
+    dip_deg: float | None = None
+    horizontal_ut: float | None = None
+    source: str = "user"
+
+    @classmethod
+    def from_earth_field(cls, f) -> ExpectedField:  # noqa: ANN001 - pdr.geomag.EarthField
+        """From a :class:`pdr.geomag.EarthField` (``source="wmm"``)."""
+        return cls(
+            total_ut=float(f.total_ut),
+            dip_deg=float(f.inclination_deg),
+            horizontal_ut=float(f.horizontal_ut),
+            source="wmm",
+        )
+
+    @property
+    def horizontal(self) -> float | None:
+        """Horizontal component, µT (from total and dip when not given)."""
+        if self.horizontal_ut is not None:
+            return self.horizontal_ut
+        if self.dip_deg is None:
+            return None
+        return self.total_ut * float(np.cos(np.radians(self.dip_deg)))
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    """Acceptance limits of a fit (CLI options in brackets).
+
+    Attributes
+    ----------
+    field_tolerance : float
+        Relative band around the expected field (0.10 = ±10 %) [``--field-tolerance``].
+    dip_tolerance_deg : float
+        Band around the expected dip, degrees [``--dip-tolerance``].
+    max_residual_pct : float
+        Largest RMS residual of ``|m_cal|``, % of the field [``--max-residual``].
+    max_dip_spread_deg : float
+        Largest robust spread of the per-sample dip without an expected field.
+    min_circle_coverage : float
+        Least fraction of the heading circle a 2-D fit needs [``--min-coverage``].
+    min_sphere_coverage_ellipsoid, min_sphere_coverage_sphere : float
+        Least fraction of the sphere of directions for those fits.
+    accept_any_field : bool
+        Report, do not reject, a fit that disagrees with the expected field [``--accept-any-field``].
+    """
+
+    field_tolerance: float = 0.10
+    dip_tolerance_deg: float = 5.0
+    max_residual_pct: float = 8.0
+    max_dip_spread_deg: float = 5.0
+    min_circle_coverage: float = 0.60
+    min_sphere_coverage_ellipsoid: float = 0.45
+    min_sphere_coverage_sphere: float = 0.15
+    accept_any_field: bool = False
+
+
+def _unit_rows(v: np.ndarray) -> np.ndarray:
+    n = np.linalg.norm(v, axis=1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        u = v / n
+    return u[np.all(np.isfinite(u), axis=1)]
+
+
+def sphere_coverage(v: np.ndarray, min_count: int = 1) -> float:
+    """Fraction of the sphere of directions that vectors ``v`` (centred) point into.
+
+    128 equal-area cells (8 bands uniform in z × 16 sectors); a cell counts
+    when at least ``min_count`` vectors fall in it.
+
+    >>> round(sphere_coverage(np.array([[0.0, 0.0, 1.0]])), 4)
+    0.0078
+    """
+    u = _unit_rows(np.asarray(v, dtype=np.float64))
+    if u.shape[0] == 0:
+        return 0.0
+    band = np.clip(((u[:, 2] + 1.0) * 0.5 * _N_BANDS).astype(int), 0, _N_BANDS - 1)
+    sector = np.clip(((np.arctan2(u[:, 1], u[:, 0]) + np.pi) / (2 * np.pi) * _N_SECTORS).astype(int), 0, _N_SECTORS - 1)
+    counts = np.bincount(band * _N_SECTORS + sector, minlength=_N_BANDS * _N_SECTORS)
+    return float(np.mean(counts >= min_count))
+
+
+def circle_coverage(angle_rad: np.ndarray, n_bins: int = 36, min_count: int = 1) -> float:
+    """Fraction of the heading circle seen: 10° sectors (default) holding a sample.
+
+    >>> circle_coverage(np.radians(np.arange(0, 180, 1.0)))
+    0.5
+    """
+    a = np.asarray(angle_rad, dtype=np.float64)
+    a = a[np.isfinite(a)]
+    if a.size == 0:
+        return 0.0
+    idx = np.clip((np.mod(a, 2 * np.pi) / (2 * np.pi) * n_bins).astype(int), 0, n_bins - 1)
+    return float(np.mean(np.bincount(idx, minlength=n_bins) >= min_count))
+
+
+def robust_spread(x: np.ndarray) -> float:
+    """1.4826 × median absolute deviation (σ for normal data)."""
+    x = np.asarray(x, dtype=np.float64)
+    x = x[np.isfinite(x)]
+    if x.size == 0:
+        return float("nan")
+    return float(1.4826 * np.median(np.abs(x - np.median(x))))
+
+
+def judge(
+    field_ut: float,
+    field_kind: str,
+    residual_pct: float,
+    dip_deg: float | None,
+    dip_spread_deg: float | None,
+    expected: ExpectedField | None,
+    tol: Tolerances,
+) -> tuple[bool, list[str], float | None, float | None, str]:
+    """Accept or reject a fitted field; every reason says by how much and what relaxes it.
+
+    Returns
+    -------
+    accepted, reasons, expected_field_ut, expected_dip_deg, reference
+    """
+    reasons: list[str] = []
+    exp_f: float | None = None
+    exp_dip: float | None = None
+    reference = "self"
+    if not np.isfinite(field_ut):
+        return False, ["fitted field is not a finite number"], None, None, reference
+    if residual_pct > tol.max_residual_pct:
+        reasons.append(
+            f"residual {residual_pct:.1f} % of the field exceeds {tol.max_residual_pct:g} % "
+            "(the data do not lie on one sphere/circle: a changing disturbance or a poor fit; "
+            "relax with --max-residual)"
+        )
+    if expected is not None:
+        reference = expected.source
+        exp_f = expected.total_ut if field_kind == "total" else expected.horizontal
+        exp_dip = expected.dip_deg
+        if exp_f is not None and exp_f > 0:
+            rel = field_ut / exp_f - 1.0
+            if abs(rel) > tol.field_tolerance:
+                reasons.append(
+                    f"{field_kind} field {field_ut:.1f} µT is {rel * 100:+.1f} % from the expected "
+                    f"{exp_f:.1f} µT ({expected.source}), beyond ±{tol.field_tolerance * 100:g} % "
+                    f"(relax with --field-tolerance {abs(rel) * 100 + 1:.0f} or --accept-any-field)"
+                )
+        if dip_deg is not None and exp_dip is not None:
+            dd = dip_deg - exp_dip
+            if abs(dd) > tol.dip_tolerance_deg:
+                reasons.append(
+                    f"dip {dip_deg:.1f}° is {dd:+.1f}° from the expected {exp_dip:.1f}° ({expected.source}), "
+                    f"beyond ±{tol.dip_tolerance_deg:g}° (relax with --dip-tolerance {abs(dd) + 1:.0f} "
+                    "or --accept-any-field)"
+                )
+    else:
+        lo, hi = EARTH_FIELD_RANGE_UT
+        if field_kind == "total" and not (lo <= field_ut <= hi):
+            reasons.append(
+                f"total field {field_ut:.1f} µT is outside the Earth's {lo:g}–{hi:g} µT "
+                "(no place known to compare with; relax with --accept-any-field)"
+            )
+        if dip_spread_deg is not None and dip_spread_deg > tol.max_dip_spread_deg:
+            reasons.append(
+                f"dip varies by {dip_spread_deg:.1f}° (robust σ) over the recording, beyond "
+                f"{tol.max_dip_spread_deg:g}° (the calibrated field is not one fixed vector; "
+                "relax with --dip-tolerance or --accept-any-field)"
+            )
+    accepted = not reasons
+    return accepted, reasons, exp_f, exp_dip, reference
