@@ -352,7 +352,10 @@ class FloorPlan:
                 free = self.walkable
             else:
                 walls = shapely.multilinestrings(self.walls) if len(self.walls) else shapely.MultiLineString()
-                free = _polygonal(self.walkable.difference(walls.buffer(clearance_m, quad_segs=4)))
+                # buffer vertices lie on the circle, chords inside it: grow by 1/cos(π/16) so that
+                # every free point is at least clearance_m from every wall
+                r = clearance_m / math.cos(math.pi / 16.0)
+                free = _polygonal(self.walkable.difference(walls.buffer(r, quad_segs=4)))
             shapely.prepare(free)
             self._cache[key] = free
         return self._cache[key]
@@ -408,7 +411,8 @@ class FloorPlan:
         Returns
         -------
         ndarray, shape (M, 2)
-            Vertices from p0 to p1, metres; ``crossings`` of it is all False.
+            Vertices from p0 to p1, metres; ``crossings`` of it is all False. Every leg keeps
+            ``clearance_m`` from the walls, except the first and last when p0 or p1 is closer.
 
         Raises
         ------

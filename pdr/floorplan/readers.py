@@ -147,18 +147,25 @@ def _assemble(parts: _Parts, label: str, open_m: float = 0.0, **meta: Any) -> Fl
     )
 
 
-def _pick_level(levels: list[tuple[str, str, float]], want: str | None, label: str) -> str | None:
-    """levels: (id, label, ordinal) sorted; returns the chosen id (default: ordinal 0, else lowest)."""
+def _pick_level(levels: list[tuple], want: str | None, label: str) -> str | None:
+    """levels: (id, label, ordinal, *other names) sorted; returns the chosen id.
+
+    Default: the level of ordinal 0, else the lowest. ``want`` matches an id, a label or other
+    name, or the ordinal written as a number ("1", "-1").
+    """
     if not levels:
         if want is not None:
-            raise FloorPlanError(f"{label}: level {want!r} asked for, but the plan has no levels")
+            raise FloorPlanError(f"{label}: no level {want!r}: the plan has no levels")
         return None
     if want is None:
         zero = [lv for lv in levels if lv[2] == 0]
         return (zero or levels)[0][0]
-    for lid, lab, ordv in levels:
-        if want in (lid, lab) or (not math.isnan(ordv) and want == f"{ordv:g}"):
-            return lid
+    for lv in levels:
+        if want in (lv[0], lv[1], *lv[3:]):
+            return lv[0]
+    for lv in levels:
+        if not math.isnan(lv[2]) and want == f"{lv[2]:g}":
+            return lv[0]
     raise FloorPlanError(f"{label}: no level {want!r}; the plan has levels {[lv[1] for lv in levels]}")
 
 
@@ -239,7 +246,7 @@ def _read_pdr(doc: dict, feats: list[dict], label: str, path: Path, level: str |
             raise FloorPlanError(f"{label}: 'origin': latitude/longitude out of range: {origin!r}")
     # levels: top-level list, else the feature properties' "level" values in order of appearance
     lv_meta = meta.get("levels") or []
-    levels: list[tuple[str, str, float]] = []
+    levels: list[tuple] = []
     for j, lv in enumerate(lv_meta if isinstance(lv_meta, list) else []):
         if isinstance(lv, dict) and "id" in lv:
             levels.append((str(lv["id"]), str(lv.get("name", lv["id"])), float(lv.get("ordinal", j))))
@@ -282,7 +289,7 @@ def _read_pdr(doc: dict, feats: list[dict], label: str, path: Path, level: str |
                 raise FloorPlanError(f"{label}: {_fname(f, i)}: a door must be a LineString along its wall, found {gt}")
             parts.doors.append((g, name))
         elif kind == "wall":
-            thick = float(p.get("thickness_m", 0.0) or 0.0) / (1.0 if math.isnan(scale) else 1.0)
+            thick = float(p.get("thickness_m", 0.0) or 0.0)
             if gt in ("Polygon", "MultiPolygon"):
                 parts.solid.append(g)
             elif thick > 0:
@@ -294,17 +301,18 @@ def _read_pdr(doc: dict, feats: list[dict], label: str, path: Path, level: str |
         else:  # obstacle, column
             if gt == "Point":
                 r = p.get("radius_m")
-                if not isinstance(r, (int, float)) or r <= 0:
+                if not isinstance(r, (int, float)) or isinstance(r, bool) or r <= 0:
                     raise FloorPlanError(f"{label}: {_fname(f, i)}: a Point {kind} needs 'radius_m' > 0, found {r!r}")
-                g = g.buffer(float(r), quad_segs=4)
-            elif gt not in ("Polygon", "MultiPolygon"):
+                c, rad = g, float(r)  # radius_m and thickness_m are metres whatever the units
+                g = g.buffer(rad, quad_segs=4)
+            elif gt in ("Polygon", "MultiPolygon"):
+                c, rad = g.centroid, math.sqrt(g.area / math.pi)
+            else:
                 raise FloorPlanError(f"{label}: {_fname(f, i)}: a {kind} must be a Point or Polygon, found {gt}")
             parts.solid.append(g)
             parts.solid_rooms.append(Room(name, kind, g, walkable=False))
             if kind == "column":
-                c = g.centroid
-                parts.columns.append(Column(name, float(c.x), float(c.y), float(math.sqrt(g.area / math.pi)),
-                                            bool(p.get("steel", False))))
+                parts.columns.append(Column(name, float(c.x), float(c.y), float(rad), bool(p.get("steel", False))))
     lab = {lv[0]: lv[1] for lv in levels}
     return _assemble(parts, label, name=str(meta.get("name") or path.stem), source_format="geojson",
                      map_north_deg=float(north), origin_lat_deg=lat0, origin_lon_deg=lon0,
@@ -343,8 +351,9 @@ def _read_imdf(feats: list[dict], label: str, name: str, level: str | None) -> F
     for _i, f in by.get("level", []):
         p = _props(f)
         o = p.get("ordinal", math.nan)
-        levels.append((str(f.get("id")), _label(p.get("short_name")) or _label(p.get("name")) or str(f.get("id")),
-                       float(o) if isinstance(o, (int, float)) else math.nan))
+        long_name = _label(p.get("name"))
+        levels.append((str(f.get("id")), _label(p.get("short_name")) or long_name or str(f.get("id")),
+                       float(o) if isinstance(o, (int, float)) else math.nan, *([long_name] if long_name else [])))
     levels.sort(key=lambda t: (math.isnan(t[2]), t[2]))
     chosen = _pick_level(levels, level, label)
     wanted = ("unit", "opening", "fixture", "kiosk")

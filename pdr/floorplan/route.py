@@ -68,10 +68,13 @@ def _grid(fp: FloorPlan, clearance_m: float, cell_m: float) -> _Grid:
     src_a = np.concatenate(src)
     dst_a = np.concatenate(dst)
     if len(src_a):
+        # an edge must stay in the free space (so the route keeps its clearance) and touch no wall
         lines = shapely.linestrings(np.stack([xy[src_a], xy[dst_a]], axis=1))
+        ok = shapely.covered_by(lines, free)
         hit = np.zeros(len(lines), dtype=bool)
         hit[fp.wall_tree.query(lines, predicate="intersects")[0]] = True
-        src_a, dst_a = src_a[~hit], dst_a[~hit]
+        ok &= ~hit
+        src_a, dst_a = src_a[ok], dst_a[ok]
     w = np.hypot(*(xy[dst_a] - xy[src_a]).T)
     v = len(xy)
     graph = coo_matrix((np.r_[w, w], (np.r_[src_a, dst_a], np.r_[dst_a, src_a])), shape=(v, v)).tocsr()
@@ -115,7 +118,7 @@ def _pull(fp: FloorPlan, free: Any, pts: np.ndarray) -> np.ndarray:
         hit = np.zeros(len(cand), dtype=bool)
         hit[fp.wall_tree.query(legs, predicate="intersects")[0]] = True
         ok &= ~hit
-        ok[0] = True  # neighbouring grid vertices are joined by a checked edge
+        ok[0] = True  # consecutive vertices are joined by a checked grid edge (or the end legs)
         i = int(cand[np.nonzero(ok)[0].max()])
         out.append(pts[i])
     return np.asarray(out)
