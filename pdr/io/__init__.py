@@ -1,0 +1,152 @@
+"""Readers of the recording formats pdr supports, and the project's own format.
+
+:func:`read_trace` picks the reader from the content (overridable with
+``format=``); every reader returns a :class:`pdr.trace.Trace` on the
+source's own clock, with the repairs it made listed in ``Trace.warnings``,
+or raises :class:`pdr.errors.TraceError` naming the file (and line), what
+was expected and what was found.
+
+Formats (``FORMATS``): ``microsoft`` (Microsoft Indoor Location 2.0
+``.txt``), ``ipin`` (IPIN competition logfile), ``sensorlogger`` (Sensor
+Logger app export, folder or ``.zip``), ``pdr`` (own ``*.pdr.zip``),
+``oxford`` (Oxford Step Counter ``.csv``).
+"""
+
+from __future__ import annotations
+
+import importlib
+import zipfile
+from collections.abc import Callable
+from pathlib import Path
+
+from pdr.errors import TraceError
+from pdr.trace import Trace
+
+__all__ = ["read_trace", "detect_format", "FORMATS", "write_trace"]
+
+#: format name -> (module, reader function name)
+FORMATS: dict[str, tuple[str, str]] = {
+    "microsoft": ("pdr.io.microsoft", "read_microsoft"),
+    "ipin": ("pdr.io.ipin", "read_ipin"),
+    "sensorlogger": ("pdr.io.sensorlogger", "read_sensorlogger"),
+    "pdr": ("pdr.io.native", "read_native"),
+    "oxford": ("pdr.io.oxford", "read_oxford"),
+}
+
+
+def _reader(fmt: str) -> Callable[[Path], Trace]:
+    mod, fn = FORMATS[fmt]
+    return getattr(importlib.import_module(mod), fn)
+
+
+def detect_format(path: str | Path) -> str:
+    """The format of a recording, from its content (not its name alone).
+
+    Raises
+    ------
+    TraceError
+        The path does not exist or matches no known format; the message says
+        what was looked at.
+    """
+    p = Path(path)
+    if not p.exists():
+        raise TraceError(f"{p}: no such file or folder")
+    if p.is_dir():
+        names = {q.name for q in p.iterdir()}
+        if names & _SENSORLOGGER_FILES:
+            return "sensorlogger"
+        raise TraceError(
+            f"{p}: a folder, expected a Sensor Logger export holding e.g. Accelerometer.csv, "
+            f"found {', '.join(sorted(names)[:6]) or 'nothing'}"
+        )
+    if zipfile.is_zipfile(p):
+        try:
+            with zipfile.ZipFile(p) as z:
+                names = z.namelist()
+        except (zipfile.BadZipFile, OSError) as e:
+            raise TraceError(f"{p}: expected a readable zip archive, found: {e}") from None
+        if "metadata.json" in names and any(n.endswith(".csv") for n in names) or "metadata.json" in names:
+            return "pdr"
+        if {Path(n).name for n in names} & _SENSORLOGGER_FILES:
+            return "sensorlogger"
+        raise TraceError(
+            f"{p}: a zip archive, expected a pdr trace (metadata.json) or a Sensor Logger export "
+            f"(Accelerometer.csv...), found members {', '.join(names[:6]) or 'none'}"
+        )
+    with open(p, "rb") as f:
+        head = f.read(65536)
+    if not head.strip():
+        raise TraceError(f"{p}: empty file, expected a recording")
+    if b"\tTYPE_" in head or head.startswith(b"#\tstartTime"):
+        return "microsoft"
+    text = head.decode("latin-1")
+    first = [ln.strip() for ln in text.splitlines() if ln.strip()]
+    if any(ln.startswith(("ACCE;", "GYRO;", "MAGN;", "POSI;", "AHRS;", "PRES;", "GNSS;")) for ln in first[:400]) or (
+        first and first[0].startswith("%") and ";" in text
+    ):
+        return "ipin"
+    rows = [ln for ln in first[:20] if not ln.startswith("#")]
+    if rows and all(len(r.split(",")) == 7 for r in rows[:10]):
+        try:
+            [float(x) for r in rows[:5] for x in r.split(",")]
+            return "oxford"
+        except ValueError:
+            pass
+    shown = first[0][:60] if first else repr(head[:40])
+    raise TraceError(
+        f"{p}: unknown trace format; looked at the first {len(head)} bytes for Microsoft '<ms>\\tTYPE_...' lines, "
+        f"IPIN 'ACCE;...' lines, Oxford 7-column CSV rows, a zip (pdr / Sensor Logger) or a Sensor Logger folder; "
+        f"first line: {shown!r}. Pass format= (one of {', '.join(FORMATS)})"
+    )
+
+
+_SENSORLOGGER_FILES = {
+    "Accelerometer.csv",
+    "TotalAcceleration.csv",
+    "Gravity.csv",
+    "Gyroscope.csv",
+    "Magnetometer.csv",
+    "AccelerometerUncalibrated.csv",
+    "MagnetometerUncalibrated.csv",
+    "GyroscopeUncalibrated.csv",
+    "Orientation.csv",
+}
+
+
+def read_trace(path: str | Path, format: str | None = None) -> Trace:
+    """Read a recording in any supported format.
+
+    Parameters
+    ----------
+    path : file or folder.
+    format : one of ``FORMATS`` to skip detection; default: from the content.
+
+    Returns
+    -------
+    Trace
+
+    Raises
+    ------
+    TraceError
+        Unknown format (naming what was looked at) or anything a reader refuses.
+    """
+    p = Path(path)
+    if format is None:
+        format = detect_format(p)
+    elif format not in FORMATS:
+        raise TraceError(f"{p}: unknown format {format!r}, expected one of {', '.join(FORMATS)}")
+    elif not p.exists():
+        raise TraceError(f"{p}: no such file or folder")
+    try:
+        return _reader(format)(p)
+    except (IsADirectoryError, NotADirectoryError, PermissionError) as e:
+        raise TraceError(f"{p}: cannot read as {format}: {e.strerror or e}") from None
+    except UnicodeDecodeError as e:
+        raise TraceError(f"{p}: expected text, found undecodable bytes ({e.reason})") from None
+
+
+def write_trace(trace: Trace, path: str | Path, cache: bool = True) -> Path:
+    """Write a trace in the project's own format (see :mod:`pdr.io.native`)."""
+    from pdr.io.native import write_trace as _w
+
+    return _w(trace, path, cache=cache)

@@ -1,0 +1,347 @@
+"""The project's own trace format, ``*.pdr.zip``: lossless, self-describing.
+
+A zip archive (members in this order, fixed timestamps, so the same trace
+always gives the same bytes)::
+
+    metadata.json                 format name and version, every TraceMetadata
+                                  field, the warnings, and per stream its file,
+                                  columns, row count and the CRC-32 of its CSV
+    <sensor>.csv                  one per stream, sorted by name:
+                                  t_s,x_<unit>,y_<unit>,z_<unit>[,bias_x_<unit>,...][,accuracy]
+    truth.csv                     t_s[,x_m,y_m][,lat_deg,lon_deg][,floor][,<series>...]
+    events/<name>.csv             one column named <name> (e.g. step_t_s, stride_m)
+    cache/<sensor>.npy            the same table as float64 (.npy, stored)
+
+Units are in the column names (``SENSOR_UNITS``: ``mps2``, ``radps``, ``ut``,
+``hpa``, ``deg``, ``1``); values with 1 column are named ``value_<unit>``,
+3 columns ``x/y/z``, others ``c0..c<k-1>``. Floats are written with
+``repr`` (the shortest text that reads back to the same double), so the
+CSVs alone are a lossless copy that any tool can read.
+
+The ``cache/*.npy`` members make reading fast (text parsing of a one-hour
+100 Hz trace takes seconds, the binary copy a fraction of that). A cache is
+used only when the CRC-32 its CSV had when written (in metadata.json)
+equals the CRC-32 of the CSV now in the archive (read from the zip
+directory, no decompression); a CSV edited by hand is parsed instead, with
+a warning. ``write_trace(..., cache=False)`` writes the CSVs only.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import io
+import json
+import zipfile
+import zlib
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pdr.errors import TraceError
+from pdr.io._lines import parse_rows, split_lines
+from pdr.io._validate import Report, finish, make_stream
+from pdr.trace import SENSOR_UNITS, GroundTruth, SensorStream, Trace, TraceMetadata
+
+__all__ = ["write_trace", "read_native", "looks_like_native", "FORMAT_NAME", "FORMAT_VERSION"]
+
+FORMAT_NAME = "pdr-trace"
+FORMAT_VERSION = 1
+_DATE = (1980, 1, 1, 0, 0, 0)
+_TRUTH_FIELDS = ("x_m", "y_m", "lat_deg", "lon_deg", "floor")
+
+
+def looks_like_native(path: Path) -> bool:
+    """True for a zip holding a pdr ``metadata.json``."""
+    try:
+        with zipfile.ZipFile(path) as z:
+            if "metadata.json" not in z.namelist():
+                return False
+            head = z.read("metadata.json")[:200]
+    except (zipfile.BadZipFile, OSError, KeyError):
+        return False
+    return FORMAT_NAME.encode() in head
+
+
+def _components(k: int) -> list[str]:
+    if k == 1:
+        return ["value"]
+    if k == 2:
+        return ["x", "y"]
+    if k == 3:
+        return ["x", "y", "z"]
+    return [f"c{i}" for i in range(k)]
+
+
+def stream_columns(s: SensorStream) -> list[str]:
+    """CSV column names of a stream (units in the names)."""
+    u = SENSOR_UNITS.get(s.name, "1")
+    comp = _components(s.values.shape[1])
+    cols = ["t_s"] + [f"{c}_{u}" for c in comp]
+    if s.bias is not None:
+        cols += [f"bias_{c}_{u}" for c in _components(s.bias.shape[1])]
+    if s.accuracy is not None:
+        cols.append("accuracy")
+    return cols
+
+
+def _csv_bytes(columns: list[str], table: list[np.ndarray]) -> bytes:
+    text = [list(map(repr, np.asarray(c, dtype=np.float64).tolist())) for c in table]
+    body = "\n".join(map(",".join, zip(*text, strict=True)))
+    return (",".join(columns) + "\n" + body + ("\n" if body else "")).encode("ascii")
+
+
+def _jsonable(v: Any) -> Any:
+    if isinstance(v, (str, bool, int, float)) or v is None:
+        return v
+    if isinstance(v, (np.integer,)):
+        return int(v)
+    if isinstance(v, (np.floating,)):
+        return float(v)
+    if isinstance(v, Mapping):
+        return {str(k): _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, np.ndarray):
+        return [_jsonable(x) for x in v.tolist()]
+    return str(v)
+
+
+def _info(name: str, level: int | None) -> zipfile.ZipInfo:
+    zi = zipfile.ZipInfo(name, date_time=_DATE)
+    zi.compress_type = zipfile.ZIP_DEFLATED if level is not None else zipfile.ZIP_STORED
+    zi.create_system = 3
+    zi.external_attr = 0o644 << 16
+    return zi
+
+
+def write_trace(trace: Trace, path: str | Path, cache: bool = True, level: int = 6) -> Path:
+    """Write a trace as ``*.pdr.zip`` (see the module docstring for the layout).
+
+    Parameters
+    ----------
+    trace : the trace.
+    path : output file; ``.pdr.zip`` is appended when the name lacks it.
+    cache : also store a binary float64 copy of each stream for fast reading.
+    level : zlib level of the CSV members (0-9).
+
+    Returns
+    -------
+    Path of the written file. Same trace -> same bytes.
+    """
+    path = Path(path)
+    if not path.name.endswith(".pdr.zip"):
+        path = path.with_name(path.name + ".pdr.zip")
+    md = trace.metadata
+    meta: dict[str, Any] = {
+        "format": FORMAT_NAME,
+        "version": FORMAT_VERSION,
+        "metadata": {
+            "source_format": md.source_format,
+            "path": md.path,
+            "device": md.device,
+            "start_utc": md.start_utc.isoformat() if md.start_utc else None,
+            "lat_deg": md.lat_deg,
+            "lon_deg": md.lon_deg,
+            "alt_m": md.alt_m,
+            "site": md.site,
+            "floor_name": md.floor_name,
+            "extra": _jsonable(dict(md.extra)),
+        },
+        "warnings": list(trace.warnings),
+        "streams": {},
+    }
+    members: list[tuple[str, bytes, int | None]] = []
+    caches: list[tuple[str, bytes, int | None]] = []
+    for name in sorted(trace.sensors):
+        s = trace.sensors[name]
+        cols = stream_columns(s)
+        table = [s.t_s] + list(s.values.T)
+        if s.bias is not None:
+            table += list(s.bias.T)
+        if s.accuracy is not None:
+            table.append(s.accuracy)
+        raw = _csv_bytes(cols, table)
+        fname = f"{name}.csv"
+        entry: dict[str, Any] = {
+            "file": fname,
+            "columns": cols,
+            "rows": len(s),
+            "k": int(s.values.shape[1]),
+            "bias": s.bias is not None,
+            "accuracy": s.accuracy is not None,
+            "crc32": zlib.crc32(raw),
+        }
+        members.append((fname, raw, level))
+        if cache:
+            bio = io.BytesIO()
+            np.save(bio, np.ascontiguousarray(np.column_stack(table) if len(s) else np.zeros((0, len(cols)))))
+            entry["cache"] = f"cache/{name}.npy"
+            caches.append((entry["cache"], bio.getvalue(), None))
+        meta["streams"][name] = entry
+    tr = trace.truth
+    if tr is not None:
+        cols, table = ["t_s"], [tr.t_s]
+        for f in _TRUTH_FIELDS:
+            v = getattr(tr, f)
+            if v is not None:
+                cols.append(f)
+                table.append(v)
+        for k in sorted(tr.series):
+            cols.append(k)
+            table.append(tr.series[k])
+        members.append(("truth.csv", _csv_bytes(cols, table), level))
+        ev = {}
+        for k in sorted(tr.events):
+            ev[k] = f"events/{k}.csv"
+            members.append((ev[k], _csv_bytes([k], [tr.events[k]]), level))
+        meta["truth"] = {"file": "truth.csv", "columns": cols, "series": sorted(tr.series), "events": ev}
+    mj = json.dumps(meta, indent=1, sort_keys=True, ensure_ascii=False).encode("utf-8")
+    with zipfile.ZipFile(path, "w") as z:
+        for name, raw, lv in [("metadata.json", mj, level)] + members + caches:
+            z.writestr(_info(name, lv), raw, compresslevel=lv)
+    return path
+
+
+def _read_csv(z: zipfile.ZipFile, member: str, rep: Report, where: str) -> tuple[list[str], np.ndarray]:
+    try:
+        data = z.read(member)
+    except KeyError:
+        raise rep.error(f"expected a member {member!r} in the archive, found none") from None
+    L = split_lines(data, b",", where)
+    nonempty = np.flatnonzero(L.ends > L.starts)
+    if nonempty.size == 0:
+        raise rep.error("empty CSV: expected a header line", path=where)
+    h = int(nonempty[0])
+    cols = data[L.starts[h] : L.ends[h]].decode("utf-8", "replace").split(",")
+    rows = nonempty[1:]
+    ns = L.nsep[rows]
+    bad = ns != len(cols) - 1
+    if bad.any():
+        b = int(np.flatnonzero(bad)[0])
+        if int(rows[b]) == len(L) - 1 and not L.terminated and int(bad.sum()) == 1:
+            rep.warn(f"{member}: dropped the truncated last line {int(rows[b]) + 1}")
+            rows = rows[~bad]
+        else:
+            raise rep.error(
+                f"expected {len(cols)} comma-separated fields ({','.join(cols)}), found {int(ns[b]) + 1}",
+                line=int(rows[b]) + 1,
+                path=where,
+            )
+    if rows.size == 0:
+        return cols, np.zeros((0, len(cols)))
+    return cols, parse_rows(L, rows, what=member)
+
+
+def _expect_columns(found: list[str], expected: list[str], where: str) -> None:
+    if found != expected:
+        raise TraceError(f"{where}: expected columns {','.join(expected)}, found {','.join(found)}")
+
+
+def read_native(path: str | Path) -> Trace:
+    """Read a ``*.pdr.zip`` written by :func:`write_trace`.
+
+    Raises
+    ------
+    TraceError
+        Not a zip, no/invalid metadata.json, a missing member, columns or
+        units that differ from metadata.json, a malformed CSV line (member,
+        line, expected, found).
+    """
+    path = Path(path)
+    rep = Report(str(path))
+    try:
+        z = zipfile.ZipFile(path)
+    except zipfile.BadZipFile as e:
+        raise rep.error(f"expected a zip archive (*.pdr.zip), found: {e}") from None
+    with z:
+        try:
+            meta = json.loads(z.read("metadata.json").decode("utf-8"))
+        except KeyError:
+            raise rep.error("expected a member 'metadata.json', found none") from None
+        except (ValueError, UnicodeDecodeError, zipfile.BadZipFile, zlib.error) as e:
+            raise rep.error(f"metadata.json: expected JSON, found an error: {e}") from None
+        if not isinstance(meta, dict) or meta.get("format") != FORMAT_NAME:
+            raise rep.error(f"metadata.json: expected format {FORMAT_NAME!r}, found {meta.get('format')!r}"
+                            if isinstance(meta, dict) else "metadata.json: expected a JSON object")
+        if not isinstance(meta.get("version"), int) or meta["version"] > FORMAT_VERSION:
+            raise rep.error(f"metadata.json: expected version <= {FORMAT_VERSION}, found {meta.get('version')!r}")
+        try:
+            return _read_members(z, meta, path, rep)
+        except (KeyError, TypeError, AttributeError, ValueError, zipfile.BadZipFile, zlib.error, EOFError) as e:
+            if isinstance(e, TraceError):
+                raise
+            raise rep.error(f"expected a consistent pdr trace archive, found {type(e).__name__}: {e}") from None
+
+
+def _read_members(z: zipfile.ZipFile, meta: dict[str, Any], path: Path, rep: Report) -> Trace:
+    stored_warnings = [str(w) for w in meta.get("warnings", [])]
+    names = set(z.namelist())
+    sensors: dict[str, SensorStream | None] = {}
+    for name, e in sorted(meta.get("streams", {}).items()):
+        where = f"{path}!{e['file']}"
+        cols = list(e["columns"])
+        k = int(e["k"])
+        expected = stream_columns(
+            SensorStream(name, np.zeros(0), np.zeros((0, k)),
+                         bias=np.zeros((0, k)) if e.get("bias") else None,
+                         accuracy=np.zeros(0) if e.get("accuracy") else None)
+        )
+        _expect_columns(cols, expected, f"{path}: metadata.json stream {name!r}")
+        table = None
+        cm = e.get("cache")
+        if cm and cm in names and e["file"] in names:
+            if z.getinfo(e["file"]).CRC == int(e["crc32"]):
+                with z.open(cm) as f:
+                    arr = np.load(io.BytesIO(f.read()), allow_pickle=False)
+                if arr.ndim == 2 and arr.shape == (int(e["rows"]), len(cols)) and arr.dtype == np.float64:
+                    table = arr
+            else:
+                rep.warn(f"{e['file']}: changed since written; read from the CSV, not the binary cache")
+        if table is None:
+            found, table = _read_csv(z, e["file"], rep, where)
+            _expect_columns(found, expected, where)
+        nb = k if e.get("bias") else 0
+        vals = table[:, 1 : 1 + k]
+        bias = table[:, 1 + k : 1 + k + nb] if nb else None
+        acc = table[:, 1 + k + nb] if e.get("accuracy") else None
+        sensors[name] = make_stream(name, table[:, 0], vals, rep, bias=bias, accuracy=acc)
+    truth = None
+    tm = meta.get("truth")
+    if tm:
+        where = f"{path}!{tm['file']}"
+        found, table = _read_csv(z, tm["file"], rep, where)
+        _expect_columns(found, list(tm["columns"]), where)
+        col = {c: table[:, i] for i, c in enumerate(found)}
+        events = {}
+        for ev, member in tm.get("events", {}).items():
+            f2, t2 = _read_csv(z, member, rep, f"{path}!{member}")
+            _expect_columns(f2, [ev], f"{path}!{member}")
+            events[ev] = t2[:, 0]
+        truth = GroundTruth(
+            t_s=col["t_s"],
+            **{f: col.get(f) for f in _TRUTH_FIELDS},
+            series={s: col[s] for s in tm.get("series", [])},
+            events=events,
+        )
+    m = meta.get("metadata", {})
+    st = m.get("start_utc")
+    start = _dt.datetime.fromisoformat(st) if st else None
+    if start is not None and start.tzinfo is None:
+        start = start.replace(tzinfo=_dt.timezone.utc)
+    md = TraceMetadata(
+        source_format=m.get("source_format", ""),
+        path=m.get("path", ""),
+        device=m.get("device", ""),
+        start_utc=start,
+        lat_deg=m.get("lat_deg"),
+        lon_deg=m.get("lon_deg"),
+        alt_m=m.get("alt_m"),
+        site=m.get("site", ""),
+        floor_name=m.get("floor_name", ""),
+        extra=m.get("extra", {}),
+    )
+    new = [w for w in rep.warnings if w not in stored_warnings]
+    rep.warnings = stored_warnings + new
+    return finish(sensors, md, truth, rep)
