@@ -1,0 +1,36 @@
+"""Helpers for the calibration tests: heading RMSE of a calibration on a simulated turn.
+
+Headings are scored the way a compass would be read: the magnetometer low-passed
+at ``smooth_hz`` (zero-phase; white noise of 0.5 µT on a 25 µT horizontal field is
+1.1° per raw sample, which no calibration can remove) and gravity at 1.5 Hz. The
+same smoothing for every method; ``smooth_hz=None`` scores the raw samples.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pdr.attitude import gravity_lowpass
+from pdr.calibration import MagCalibration, SimulatedTurn
+from pdr.frames import angle_diff_deg
+
+
+def rate_hz(sim: SimulatedTurn) -> float:
+    """Sample rate of a simulated recording."""
+    return 1.0 / float(np.median(np.diff(sim.t_s)))
+
+
+def gravity(sim: SimulatedTurn, cutoff_hz: float = 1.5) -> np.ndarray:
+    """Low-passed specific force of a simulated recording."""
+    return gravity_lowpass(sim.acc_mps2, rate_hz(sim), cutoff_hz)
+
+
+def heading_error_deg(cal: MagCalibration, sim: SimulatedTurn, smooth_hz: float | None = 2.0) -> np.ndarray:
+    """Calibrated device heading minus the truth, degrees in [-180, 180)."""
+    mag = sim.mag_ut if smooth_hz is None else gravity_lowpass(sim.mag_ut, rate_hz(sim), smooth_hz)
+    return angle_diff_deg(cal.heading_deg(mag, gravity(sim)), sim.heading_deg)
+
+
+def heading_rmse_deg(cal: MagCalibration, sim: SimulatedTurn, smooth_hz: float | None = 2.0) -> float:
+    """RMSE of the calibrated device heading against the truth, no offset removed, degrees."""
+    return float(np.sqrt(np.mean(heading_error_deg(cal, sim, smooth_hz) ** 2)))
