@@ -98,6 +98,11 @@ class SimConfig:
         Relative forward speed oscillation within a step (a above).
     bounce_m : float
         Vertical bounce amplitude A, m (hand; pocket and swing use 1.5×).
+    impact_mps2, impact_deg : float
+        Heel-strike jolt: peak vertical specific force (m/s²) and attitude amplitude (deg) of a
+        damped 12 Hz oscillation starting at each heel strike (pocket: 2×).
+    tremor_deg : float
+        Hand tremor: amplitude of each of three 7–12 Hz attitude oscillations per axis, deg (hand).
     pitch_deg, roll_deg : float
         Hand carry attitude (pitch: top edge raised, 90 = upright; roll: right edge lowered).
     sway_deg : float
@@ -137,12 +142,15 @@ class SimConfig:
     turn_rate_dps: float = 45.0
     stops: int = 1
     stop_s: float = 3.0
-    step_hz: float = 1.85
+    step_hz: float = 1.8
     step_hz_cv: float = 0.04
     stride_m: float = 0.70
     stride_cv: float = 0.05
     forward_osc: float = 0.12
-    bounce_m: float = 0.025
+    bounce_m: float = 0.045
+    impact_mps2: float = 7.0
+    tremor_deg: float = 0.05
+    impact_deg: float = 1.5
     pitch_deg: float = 30.0
     roll_deg: float = 0.0
     sway_deg: float = 3.0
@@ -215,12 +223,12 @@ class SimConfig:
 
     @classmethod
     def ideal(cls, **kwargs: Any) -> SimConfig:
-        """A configuration without sensor errors, jitter, iron or sway (for exact checks)."""
+        """No sensor errors, jitter, iron, sway, tremor or jolt of the attitude (for exact checks); kwargs override."""
         zero = dict(
             jitter_s=0.0, acc_noise_mps2=0.0, acc_bias_mps2=0.0, acc_scale=0.0, gyro_noise_radps=0.0,
             gyro_bias_radps=0.0, gyro_drift_radps=0.0, gyro_scale=0.0, mag_noise_ut=0.0,
             hard_iron_ut=(0.0, 0.0, 0.0), soft_iron=((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)),
-            sway_deg=0.0, anomalies=0,
+            sway_deg=0.0, tremor_deg=0.0, impact_deg=0.0, anomalies=0,
         )  # fmt: skip
         zero.update(kwargs)
         return cls(**zero)
@@ -462,6 +470,7 @@ class _Carry:
     roll_off: float
     swing_amp: float  # leg (pocket) or arm (swing) swing amplitude, rad
     sync: float  # step-synchronous hand sway amplitude, rad
+    tremor: np.ndarray | None = None  # (3 axes, 3 components, [amp rad, freq Hz, phase rad])
 
 
 def _make_carry(cfg: SimConfig, end_s: float, rng: np.random.Generator) -> _Carry:
@@ -473,17 +482,17 @@ def _make_carry(cfg: SimConfig, end_s: float, rng: np.random.Generator) -> _Carr
         vals = rng.standard_normal((len(tk), 3)) * np.radians(cfg.sway_deg) * np.array([1.0, 0.7, 0.5])
         sway = CubicSpline(tk, vals, axis=0)
     if cfg.carry == "hand":
-        return _Carry(
-            sway,
-            0.0,
-            np.radians(cfg.pitch_deg),
-            np.radians(cfg.roll_deg),
-            0.0,
-            np.radians(0.3 * cfg.sway_deg),
-        )
+        tremor = None
+        if cfg.tremor_deg > 0:
+            amp = np.radians(cfg.tremor_deg) * rng.uniform(0.5, 1.5, (3, 3))
+            tremor = np.stack(
+                [amp, rng.uniform(7.0, 12.0, (3, 3)), rng.uniform(0, 2 * np.pi, (3, 3))], axis=-1
+            )
+        pitch, roll = np.radians(cfg.pitch_deg), np.radians(cfg.roll_deg)
+        return _Carry(sway, 0.0, pitch, roll, 0.0, np.radians(0.3 * cfg.sway_deg), tremor)
     if cfg.carry == "pocket":
         off = rng.normal(0.0, np.radians([8.0, 4.0, 8.0]))
-        return _Carry(None, off[0], np.pi / 2 + off[1], off[2], np.radians(25.0) * cfg.stride_m / 0.7, 0.0)
+        return _Carry(None, off[0], np.pi / 2 + off[1], off[2], np.radians(32.0) * cfg.stride_m / 0.7, 0.0)
     off = rng.normal(0.0, np.radians([5.0, 3.0, 5.0]))
     return _Carry(None, off[0], off[1], -np.pi / 2 + off[2], np.radians(30.0) * cfg.stride_m / 0.7, 0.0)
 
@@ -526,6 +535,15 @@ def _state(tl: _Timeline, carry: _Carry, cfg: SimConfig, map_north_rad: float, t
     bounce = cfg.bounce_m * (1.0 if cfg.carry == "hand" else 1.5)
     z_dd = amp * bounce / 2 * ((2 * w) ** 2 * c1 + q * (4 * w) ** 2 * c2)
     lat_dd = -amp * 0.02 * w**2 * s_half
+    # heel-strike jolt: damped oscillation from the start of each step, C e^(−τ/τ0) sin(Ωτ)
+    tau = u * T
+    om, tau0 = 2 * np.pi * 12.0, 0.03
+    env = np.where(stand, 0.0, np.exp(-tau / tau0)) * np.where(kind == _START, 0.5, 1.0)
+    js, jc = np.sin(om * tau), np.cos(om * tau)
+    jolt = cfg.impact_mps2 * (2.0 if cfg.carry == "pocket" else 1.0)
+    z_dd = z_dd - jolt / (2 * om / tau0) * env * ((1 / tau0**2 - om**2) * js - (2 * om / tau0) * jc)
+    jb = np.radians(cfg.impact_deg) * (2.0 if cfg.carry == "pocket" else 1.0) * env
+    par = np.where(np.mod(tl.nstep[i], 2.0) < 0.5, 1.0, -1.0)  # left / right foot
 
     # Euler angles of Rz(a) Rx(b) Ry(c) and their rates
     a = -(yaw + carry.yaw_off)
@@ -548,13 +566,23 @@ def _state(tl: _Timeline, carry: _Carry, cfg: SimConfig, map_north_rad: float, t
         c = c + amp * 1.3 * carry.sync * s_half
         c1r = c1r + amp * 1.3 * carry.sync * w * c_half
     if carry.swing_amp:
-        sign, r = (1.0, 0.25) if cfg.carry == "pocket" else (-1.0, 0.6)
+        sign, r = (1.0, 0.3) if cfg.carry == "pocket" else (-1.0, 0.6)
         th = sign * amp * carry.swing_amp * s_half
         th1 = sign * amp * carry.swing_amp * w * c_half
         th2 = -(w**2) * th
         b, b1 = b + th, b1 + th1
         fwd_rel = r * (th2 * np.cos(th) - th1**2 * np.sin(th))
         up_rel = r * (th2 * np.sin(th) + th1**2 * np.cos(th))
+    b, b1 = b + jb * js, b1 + jb * (om * jc - js / tau0)
+    if carry.tremor is not None:
+        tr = carry.tremor
+        arg = 2 * np.pi * tr[None, :, :, 1] * t[:, None, None] + tr[None, :, :, 2]  # (N, 3, 3)
+        ang = (tr[None, :, :, 0] * np.sin(arg)).sum(axis=2)
+        rate = (tr[None, :, :, 0] * 2 * np.pi * tr[None, :, :, 1] * np.cos(arg)).sum(axis=2)
+        a, a1 = a + ang[:, 0], a1 + rate[:, 0]
+        b, b1 = b + ang[:, 1], b1 + rate[:, 1]
+        c, c1r = c + ang[:, 2], c1r + rate[:, 2]
+    c, c1r = c + 0.5 * par * jb * js, c1r + 0.5 * par * jb * (om * jc - js / tau0)
     R, quat = _zxy(a, b, c)
     cb, sb, cc, sc = np.cos(b), np.sin(b), np.cos(c), np.sin(c)
     omega = np.column_stack([b1 * cc - a1 * cb * sc, c1r + a1 * sb, b1 * sc + a1 * cb * cc])
@@ -666,7 +694,9 @@ def _os_bias(t: np.ndarray, h: np.ndarray, rng: np.random.Generator) -> np.ndarr
     return est[np.searchsorted(np.asarray(upd), t, side="right")]
 
 
-def simulate_walk(floorplan: FloorPlan | None, config: SimConfig | None = None) -> Trace:
+def simulate_walk(
+    floorplan: FloorPlan | None, config: SimConfig | None = None, *, map_file: str | None = None
+) -> Trace:
     """Simulate a walk on a floor plan: sensor streams and dense ground truth.
 
     Parameters
@@ -676,6 +706,9 @@ def simulate_walk(floorplan: FloorPlan | None, config: SimConfig | None = None) 
         space (then ``config.route`` is required and ``map_north_deg`` is 0).
     config : SimConfig, optional
         Every option; default ``SimConfig()`` (a random two-minute walk, phone in the hand).
+    map_file : str, optional
+        The plan's file, recorded as ``metadata.extra["map_file"]`` (relative to
+        :func:`pdr.resources.maps_dir` when it lies there) so that tools find the map again.
 
     Returns
     -------
@@ -807,6 +840,7 @@ def simulate_walk(floorplan: FloorPlan | None, config: SimConfig | None = None) 
             "inclination_deg": ef.inclination_deg, "field_ut": ef.total_ut, "field_model": ef.model,
             "anomalies_xy_m": dip_xy.tolist(), "route_xy_m": route.tolist(),
             "distance_m": float(tl.length.sum()),
+            "map_file": _map_name(map_file if map_file is not None else (floorplan.source if floorplan else "")),
             "acc_bias_mps2": acc_bias.tolist(),
             "acc_scale": acc_scale.tolist(),
             "gyro_bias_radps": gyro_bias.tolist(),
@@ -834,3 +868,17 @@ def _truth(
         },
         events={"step_t_s": (tl.t0 + tl.dur)[steps], "stride_m": tl.length[steps]},
     )  # fmt: skip
+
+
+def _map_name(path: str) -> str:
+    """A plan's path relative to the shipped maps folder when it lies there, else as given."""
+    from pathlib import Path
+
+    from pdr.resources import maps_dir
+
+    if not path:
+        return ""
+    try:
+        return Path(path).resolve().relative_to(maps_dir().resolve()).as_posix()
+    except (ValueError, OSError):
+        return str(path)

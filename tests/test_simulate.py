@@ -117,7 +117,14 @@ def test_sensor_error_statistics():
     """Noisy minus noiseless (same seed, same clocks) = scale·x + bias + drift + noise, with the stated sizes."""
     kw = dict(route=L_ROUTE, rate_hz=100, seed=11, jitter_s=0.0005, hard_iron_ut=(10.0, -20.0, 30.0))
     clean = simulate_walk(None, SimConfig.ideal(**kw))
-    cfg = SimConfig(**kw, soft_iron=((1, 0, 0), (0, 1, 0), (0, 0, 1)), sway_deg=0.0, gyro_drift_radps=0.0)
+    cfg = SimConfig(
+        **kw,
+        soft_iron=((1, 0, 0), (0, 1, 0), (0, 0, 1)),
+        sway_deg=0.0,
+        tremor_deg=0.0,
+        impact_deg=0.0,
+        gyro_drift_radps=0.0,
+    )
     noisy = simulate_walk(None, cfg)
     md = noisy.metadata.extra
     for name, noise, bias, scale in (
@@ -269,3 +276,16 @@ def test_route_errors_name_the_problem():
 def test_bad_config_values(kw, match):
     with pytest.raises(ConfigError, match=match):
         SimConfig(**kw)
+
+
+def test_gyroscope_follows_sway_tremor_and_jolts():
+    """With every attitude motion on, the gyro (noise-free) still is the rate of the truth attitude."""
+    cfg = SimConfig.ideal(route=L_ROUTE, rate_hz=200, seed=8, sway_deg=3.0, tremor_deg=0.05, impact_deg=1.5)
+    tr = simulate_walk(None, cfg)
+    R = _rot(tr.truth)
+    fd = (R[:-1].inv() * R[1:]).as_rotvec() / np.diff(tr.truth.t_s)[:, None]
+    g = tr[GYRO].values
+    gm = 0.5 * (g[:-1] + g[1:])
+    rel = np.linalg.norm(fd - gm, axis=1) / np.maximum(np.linalg.norm(gm, axis=1), 0.05)
+    assert np.median(rel) < 0.01
+    assert np.percentile(rel, 95) < 0.08
