@@ -362,7 +362,12 @@ def run_pipeline(
     t, acc = uniform_resample(acc_s.t_s, acc_s.values)
     fs = 1.0 / (t[1] - t[0])
     grav = gravity_lowpass(acc, fs, min(cfg.gravity_cutoff_hz, 0.4 * fs))
-    up = grav / np.linalg.norm(grav, axis=1, keepdims=True)
+    gn = np.linalg.norm(grav, axis=1, keepdims=True)
+    if not np.all(gn > 0.5):
+        raise TraceError(
+            f"{where}: expected an accelerometer sensing gravity (|a| near 9.8 m/s²), found near-zero values"
+        )
+    up = grav / gn
     gyro = trace[GYRO].interp(t) if trace.has(GYRO) else None
     steps = detect_steps(t, acc, cfg.steps, gyro)
     prof = profile or StrideProfile.default(cfg.stride_model)

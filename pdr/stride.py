@@ -213,19 +213,24 @@ def stride_lengths(steps, profile: StrideProfile | None = None) -> np.ndarray:
     return np.clip(x @ prof.vector(), prof.min_m, prof.max_m)
 
 
-def fit_profile(walks, model: str = "weinberg", min_m: float = 0.25, max_m: float = 1.4) -> StrideProfile:
+def fit_profile(
+    walks, model: str = "weinberg", min_m: float = 0.25, max_m: float = 1.4, min_steps: int = 4
+) -> StrideProfile:
     """Fit a stride profile from walks with positional truth.
 
     For each pair of consecutive truth points ``(t_k, p_k) → (t_k+1, p_k+1)``
     the steps with ``t_k < t ≤ t_k+1`` must add up to ``|p_k+1 − p_k|``:
     ``Σ_i X_i θ ≈ d_k``, solved by least squares over every segment of every
-    walk (segments without a step are skipped).
+    walk. Consecutive segments are merged until each holds ``min_steps``
+    steps (dense truth: the distance is then the truth polyline's length, and
+    no distance is lost to segments between two steps).
 
     Parameters
     ----------
     walks : iterable of (StepEvents, truth_t_s (K,), truth_xy_m (K, 2))
     model : str
     min_m, max_m : float
+    min_steps : int
 
     Returns
     -------
@@ -253,10 +258,23 @@ def fit_profile(walks, model: str = "weinberg", min_m: float = 0.25, max_m: floa
         np.add.at(sums, seg[ok], x[ok])
         cnt = np.bincount(seg[ok], minlength=nseg)
         d = np.hypot(*np.diff(xy, axis=0).T)
-        use = cnt > 0
-        rows.append(sums[use])
-        rhs.append(d[use])
-        counts.append(cnt[use])
+        # merge consecutive truth segments until each holds min_steps steps (dense truth: path length)
+        grp = np.zeros(nseg, dtype=np.int64)
+        g, acc = 0, 0
+        for i in range(nseg):
+            grp[i] = g
+            acc += cnt[i]
+            if acc >= min_steps:
+                g, acc = g + 1, 0
+        ng = int(grp[-1]) + 1
+        gs = np.zeros((ng, x.shape[1]))
+        np.add.at(gs, grp, sums)
+        gc = np.bincount(grp, cnt, ng)
+        gd = np.bincount(grp, d, ng)
+        use = gc > 0
+        rows.append(gs[use])
+        rhs.append(gd[use])
+        counts.append(gc[use].astype(np.int64))
         per_step_x.append(x[ok])
         nwalks += 1
     if not rows:

@@ -1,0 +1,219 @@
+"""``pdr track``: dead-reckon one trace; JSON (DESIGN contract), CSV or GeoJSON out.
+
+The pipeline options defined here are shared by ``pdr evaluate`` and ``pdr profile``.
+Heavy stages are imported inside the functions (``pdr --help`` stays fast).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from pdr.errors import ConfigError
+
+HELP = "dead-reckon a trace onto a floor plan (JSON, CSV or GeoJSON)"
+
+
+def _xy(text: str, what: str) -> tuple[float, float]:
+    try:
+        a, b = (float(v) for v in text.split(","))
+    except ValueError:
+        raise ConfigError(f"{what}: expected two numbers 'A,B', found {text!r}") from None
+    return a, b
+
+
+def add_pipeline_arguments(p: argparse.ArgumentParser) -> None:
+    """Options of the pipeline shared by track, evaluate and profile."""
+    g = p.add_argument_group("pipeline")
+    g.add_argument(
+        "--map", metavar="MAP", help="floor plan (default: a Microsoft trace's own geojson_map.json)"
+    )
+    g.add_argument("--no-map", action="store_true", help="do not look for a floor plan beside the trace")
+    g.add_argument("--calibration", metavar="CAL.json", help="magnetometer calibration (pdr calibrate)")
+    g.add_argument(
+        "--heading", choices=["fusion", "compass", "gyro"], default="fusion", help="heading source"
+    )
+    g.add_argument(
+        "--magnetometer",
+        choices=["auto", "os", "raw"],
+        default="auto",
+        help="which magnetometer stream to use",
+    )
+    g.add_argument(
+        "--carry", choices=["auto", "hand", "pocket"], default="auto", help="how the phone is carried"
+    )
+    g.add_argument(
+        "--stride-model",
+        choices=["constant", "weinberg", "kim", "frequency"],
+        default="weinberg",
+        help="stride model when no --profile is given",
+    )
+    g.add_argument("--declination", default="auto", help="'auto' (WMM), a number of degrees east, or 'none'")
+    g.add_argument("--place", metavar="LAT,LON", help="place for the magnetic model (overrides trace/map)")
+    g.add_argument("--initial-heading", type=float, metavar="DEG", help="gyro-only: heading at the start")
+    g.add_argument("--t0", type=float, help="start, seconds from the trace's first sample")
+    g.add_argument("--t1", type=float, help="end, seconds from the trace's first sample")
+
+
+def config_from_args(args: argparse.Namespace, start: str | None = None) -> Any:
+    """A :class:`~pdr.pipeline.PipelineConfig` from parsed options."""
+    from pdr.pipeline import PipelineConfig
+
+    decl: Any = args.declination
+    if isinstance(decl, str) and decl.lower() == "none":
+        decl = None
+    elif isinstance(decl, str) and decl != "auto":
+        try:
+            decl = float(decl)
+        except ValueError:
+            raise ConfigError(f"--declination: expected 'auto', 'none' or degrees, found {decl!r}") from None
+    lat = lon = None
+    if args.place:
+        lat, lon = _xy(args.place, "--place")
+    return PipelineConfig(
+        heading_source=args.heading,
+        magnetometer=args.magnetometer,
+        carry=args.carry,
+        stride_model=args.stride_model,
+        declination=decl,
+        lat_deg=lat,
+        lon_deg=lon,
+        initial_heading_deg=args.initial_heading,
+        start_xy_m=_xy(start, "--start") if start else None,
+    )
+
+
+def load_inputs(path: str, args: argparse.Namespace) -> tuple[Any, Any]:
+    """Read a trace (sliced by --t0/--t1) and its floor plan (--map, or a Microsoft trace's own)."""
+    from pdr.io import read_trace
+
+    trace = read_trace(path)
+    if args.t0 is not None or args.t1 is not None:
+        trace = trace.slice_relative(args.t0, args.t1)
+    fp = None
+    map_path = args.map
+    if map_path is None and not args.no_map and trace.metadata.source_format == "microsoft":
+        from pdr.floorplan import find_microsoft_map
+
+        found = find_microsoft_map(path)
+        map_path = str(found) if found else None
+    if map_path is not None:
+        from pdr.floorplan import load_floorplan
+
+        fp = load_floorplan(map_path)
+    return trace, fp
+
+
+def load_calibration(args: argparse.Namespace) -> Any:
+    """The --calibration file, or None."""
+    if not args.calibration:
+        return None
+    from pdr.calibration import MagCalibration
+
+    return MagCalibration.load(args.calibration)
+
+
+def load_profile(path: str | None) -> Any:
+    """The --profile file, or None."""
+    if not path:
+        return None
+    from pdr.stride import StrideProfile
+
+    return StrideProfile.load(path)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("trace", metavar="TRACE", help="a recording (any supported format)")
+    p.add_argument("--profile", metavar="P", help="stride profile JSON (pdr profile)")
+    p.add_argument("--output", choices=["json", "csv", "geojson"], default="json", help="output format")
+    p.add_argument("--out", metavar="FILE", help="write to FILE instead of stdout")
+    p.add_argument("--start", metavar="X,Y", help="start point, map metres (default: the first truth point)")
+    add_pipeline_arguments(p)
+
+
+def _lonlat(res: Any, fp: Any) -> Any:
+    """A function (x, y) -> (lon, lat), or None when the frame has no place."""
+    import numpy as np
+
+    if fp is not None and getattr(fp, "georeferenced", False) and res.frame == "map":
+        return fp.xy_to_lonlat
+    origin = res.info.get("local_origin_latlon")
+    if origin is not None:
+        lat0, lon0 = origin
+        k = np.pi / 180.0 * 6378137.0
+
+        def inv(x, y):
+            x = np.asarray(x, dtype=float)
+            y = np.asarray(y, dtype=float)
+            return lon0 + x / (k * np.cos(np.radians(lat0))), lat0 + y / k
+
+        return inv
+    return None
+
+
+def render(res: Any, fmt: str, fp: Any = None) -> str:
+    """The track as JSON, CSV or GeoJSON text."""
+    if fmt == "json":
+        return json.dumps(res.to_dict(), indent=1)
+    if fmt == "csv":
+        lines = ["t_s,x_m,y_m,heading_deg,stride_m"]
+        lines += [
+            f"{t:.3f},{x:.3f},{y:.3f},{h:.2f},{s:.3f}"
+            for t, x, y, h, s in zip(res.t_s, res.x_m, res.y_m, res.heading_deg, res.stride_m, strict=True)
+        ]
+        return "\n".join(lines)
+    t, xy = res.polyline()
+    conv = _lonlat(res, fp)
+    if conv is not None:
+        lon, lat = conv(xy[:, 0], xy[:, 1])
+        coords = [[float(a), float(b)] for a, b in zip(lon, lat, strict=True)]
+        units = "lon/lat (WGS84)"
+    else:
+        coords = [[float(a), float(b)] for a, b in xy]
+        units = "map metres (no georeference)"
+    feats = [
+        {
+            "type": "Feature",
+            "geometry": {"type": "LineString", "coordinates": coords},
+            "properties": {
+                "kind": "track",
+                "heading_reference": res.heading_reference,
+                "coordinates": units,
+                "steps": len(res),
+            },
+        }
+    ]
+    for i in range(len(res)):
+        feats.append(
+            {
+                "type": "Feature",
+                "geometry": {"type": "Point", "coordinates": coords[i + 1]},
+                "properties": {
+                    "kind": "step",
+                    "t_s": float(res.t_s[i]),
+                    "x_m": float(res.x_m[i]),
+                    "y_m": float(res.y_m[i]),
+                    "heading_deg": float(res.heading_deg[i]),
+                    "stride_m": float(res.stride_m[i]),
+                },
+            }
+        )
+    return json.dumps({"type": "FeatureCollection", "features": feats})
+
+
+def run(args: argparse.Namespace) -> int:
+    from pdr.pipeline import run_pipeline
+
+    cfg = config_from_args(args, args.start)
+    trace, fp = load_inputs(args.trace, args)
+    res = run_pipeline(trace, cfg, fp, load_calibration(args), load_profile(args.profile))
+    text = render(res, args.output, fp)
+    if args.out:
+        Path(args.out).write_text(text + "\n", encoding="utf-8")
+        print(f"wrote {args.out}: {len(res)} steps, {float(res.stride_m.sum()):.1f} m", file=sys.stderr)
+    else:
+        sys.stdout.write(text + "\n")
+    return 0

@@ -1,0 +1,108 @@
+"""The wired pipeline on synthetic walks with known truth (hand, pocket, disturbed field, gyro only)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import shapely
+
+sys.path.insert(0, str(Path(__file__).parent))
+from _track_helpers import synth_walk  # noqa: E402
+
+from pdr.errors import ConfigError, TraceError  # noqa: E402
+from pdr.evaluate import evaluate  # noqa: E402
+from pdr.pipeline import PipelineConfig, fit_profile_traces, run_pipeline  # noqa: E402
+from pdr.stride import StrideProfile  # noqa: E402
+from pdr.trace import ACC, GYRO, SensorStream, Trace  # noqa: E402
+
+PROF = StrideProfile(model="constant", params={"c_m": 0.7})
+
+
+@pytest.fixture(scope="module")
+def hand():
+    return synth_walk()
+
+
+def _pooled(tr, res):
+    return evaluate([tr], [res]).pooled
+
+
+def test_hand_walk_closes_the_square(hand):
+    res = run_pipeline(hand, PipelineConfig(), profile=PROF)
+    p = _pooled(hand, res)
+    assert res.heading_reference == "true"
+    assert res.carry == "hand"
+    assert p["step_count_error_pct"] == 0.0
+    assert p["mean_m"] < 1.0 and p["max_m"] < 1.5
+    assert abs(p["heading_mean_deg"]) < 3.0
+    assert res.start_xy_m == (0.0, 0.0) and res.start_t_s == hand.truth.t_s[0]
+    # the declination is applied: without it the heading is off by it
+    raw = run_pipeline(hand, PipelineConfig(declination=None), profile=PROF)
+    assert raw.heading_reference == "magnetic"
+    d = np.angle(np.exp(1j * np.radians(res.heading_deg - raw.heading_deg)), deg=True)
+    assert np.median(d) == pytest.approx(res.info["declination_deg"], abs=0.2)
+
+
+def test_pocket_walk_direction_from_acceleration():
+    tr = synth_walk(carry="pocket", swing_deg=30, mount_deg=(40, 10, 0), seed=2)
+    res = run_pipeline(tr, PipelineConfig(), profile=PROF)
+    assert res.carry == "pocket"
+    p = _pooled(tr, res)
+    assert abs(p["heading_mean_deg"]) < 4.0
+    assert p["mean_m"] < 2.0
+    # held as if in the hand, the same walk goes nowhere near the truth
+    wrong = run_pipeline(tr, PipelineConfig(carry="hand"), profile=PROF)
+    assert _pooled(tr, wrong)["mean_m"] > 5.0
+
+
+def test_fusion_rejects_a_disturbed_corridor():
+    tr = synth_walk(disturbance=(5, 20, -5, 30, np.array([25.0, 0.0, 10.0])), seed=3)
+    fused = _pooled(tr, run_pipeline(tr, PipelineConfig(), profile=PROF))
+    compass = _pooled(tr, run_pipeline(tr, PipelineConfig(heading_source="compass"), profile=PROF))
+    assert fused["mean_m"] < 1.0 < 3.0 < compass["mean_m"]
+
+
+def test_gyro_only_is_relative_unless_given(hand):
+    res = run_pipeline(hand, PipelineConfig(heading_source="gyro"), profile=PROF)
+    assert res.heading_reference == "relative"
+    res2 = run_pipeline(hand, PipelineConfig(heading_source="gyro", initial_heading_deg=0.0), profile=PROF)
+    assert res2.heading_reference == "given"
+    assert _pooled(hand, res2)["mean_m"] < 1.5
+
+
+def test_profile_fit_from_traces_recovers_stride_and_offset():
+    trs = [synth_walk(seed=s, stride_m=0.62, mount_deg=(8.0, 0, 0)) for s in (4, 5)]
+    prof = fit_profile_traces(trs, PipelineConfig(), "constant")
+    assert prof.params["c_m"] == pytest.approx(0.62, rel=0.04)
+    # the phone is turned 8 deg counter-clockwise (about up) on the walking direction:
+    # the walk is 8 deg clockwise of the device's walking axis
+    assert prof.heading_offset_deg == pytest.approx(8.0, abs=2.0)
+
+
+def test_start_outside_map_is_an_error(hand):
+    from pdr.floorplan import FloorPlan
+
+    fp = FloorPlan.from_geometry(shapely.box(-5, -5, 30, 30), name="box")
+    res = run_pipeline(hand, PipelineConfig(start_xy_m=(1.0, 1.0)), fp, profile=PROF)
+    assert res.heading_reference == "grid" and res.start_xy_m == (1.0, 1.0)
+    with pytest.raises(ConfigError, match="outside"):
+        run_pipeline(hand, PipelineConfig(start_xy_m=(100.0, 1.0)), fp, profile=PROF)
+
+
+def test_missing_streams_are_clear_errors(hand):
+    no_acc = Trace({GYRO: hand[GYRO]}, hand.metadata)
+    with pytest.raises(TraceError, match="expected a accelerometer stream"):
+        run_pipeline(no_acc)
+    acc_only = Trace({ACC: hand[ACC]}, hand.metadata)
+    with pytest.raises(TraceError, match="expected a magnetometer"):
+        run_pipeline(acc_only, PipelineConfig(heading_source="compass"))
+    with pytest.raises(TraceError, match="expected a gyroscope"):
+        run_pipeline(acc_only, PipelineConfig(heading_source="gyro"))
+    with pytest.raises(ConfigError, match="heading_source"):
+        PipelineConfig(heading_source="stars")
+    short = Trace({ACC: SensorStream(ACC, np.arange(0, 1, 0.01), np.tile([0, 0, 9.8], (100, 1)))})
+    with pytest.raises(TraceError, match="at least 2 s"):
+        run_pipeline(short)

@@ -1,0 +1,79 @@
+"""Stride models and the profile fit (known answers), JSON round trip, bad input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pdr.errors import ConfigError
+from pdr.steps import StepEvents
+from pdr.stride import MODELS, StrideProfile, design_matrix, fit_profile, stride_lengths
+
+
+def _steps(n=200, seed=0):
+    rng = np.random.default_rng(seed)
+    period = rng.uniform(0.45, 0.65, n)
+    t = np.cumsum(period)
+    p2p = rng.uniform(2.0, 9.0, n)
+    mabs = rng.uniform(0.8, 2.5, n)
+    return StepEvents(t, period, p2p, mabs, mabs**2, np.zeros(n, int), 100.0)
+
+
+@pytest.mark.parametrize(
+    "model,params",
+    [
+        ("constant", {"c_m": 0.66}),
+        ("weinberg", {"k": 0.45}),
+        ("kim", {"k": 0.55}),
+        ("frequency", {"a_m_per_hz": 0.25, "b_m": 0.22}),
+    ],
+)
+def test_fit_recovers_known_parameters(model, params):
+    ev = _steps()
+    true = StrideProfile(model=model, params=params, min_m=0.01, max_m=5.0)
+    L = stride_lengths(ev, true)
+    # truth points every 10 steps on a straight line: distances = sums of lengths
+    idx = np.arange(0, len(ev), 10)
+    tt = np.r_[ev.t_s[0] - 0.1, ev.t_s[idx[1:] - 1], ev.t_s[-1]]
+    cum = np.r_[0.0, np.cumsum(L)]
+    d = np.r_[0.0, cum[idx[1:]], cum[-1]]
+    xy = np.c_[d, np.zeros_like(d)]
+    prof = fit_profile([(ev, tt, xy)], model)
+    for k, v in params.items():
+        assert prof.params[k] == pytest.approx(v, rel=1e-6)
+    assert prof.fit["rms_m"] < 1e-6
+    assert prof.fit["segments"] == len(tt) - 1
+
+
+def test_models_differ_and_clip():
+    ev = _steps()
+    outs = {m: StrideProfile.default(m).lengths(ev) for m in MODELS}
+    assert not np.allclose(outs["weinberg"], outs["kim"])
+    assert np.all(outs["constant"] == 0.7)
+    big = StrideProfile(model="constant", params={"c_m": 3.0})
+    assert np.all(big.lengths(ev) == big.max_m)
+    # Weinberg: (a_max - a_min)^(1/4)
+    assert np.allclose(
+        design_matrix("weinberg", ev.period_s, ev.p2p_mps2, ev.mean_abs_mps2)[:, 0], ev.p2p_mps2**0.25
+    )
+
+
+def test_json_round_trip(tmp_path):
+    p = StrideProfile(model="frequency", params={"a_m_per_hz": 0.3, "b_m": 0.1}, heading_offset_deg=4.5)
+    f = tmp_path / "p.json"
+    p.save(f)
+    q = StrideProfile.load(f)
+    assert q == p
+
+
+def test_bad_profiles(tmp_path):
+    with pytest.raises(ConfigError, match="expected model"):
+        StrideProfile(model="magic", params={})
+    with pytest.raises(ConfigError, match="missing parameter"):
+        StrideProfile(model="kim", params={})
+    with pytest.raises(ConfigError, match="invalid JSON"):
+        StrideProfile.from_json("{", where="x.json")
+    with pytest.raises(ConfigError, match="pdr.stride_profile"):
+        StrideProfile.from_json('{"kind": "other"}', where="x.json")
+    with pytest.raises(ConfigError, match="found none"):
+        fit_profile([], "weinberg")

@@ -1,0 +1,102 @@
+"""Dead reckoning, axis headings, pocket walking direction, truth frames."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from pdr.errors import TraceError
+from pdr.frames import walking_heading_rad
+from pdr.trace import ACC, GroundTruth, SensorStream, Trace
+from pdr.track import (
+    WALK_AXIS,
+    TrackResult,
+    axis_heading_rad,
+    dead_reckon,
+    local_xy_from_latlon,
+    pocket_offsets_rad,
+    reference_axis,
+    truth_xy,
+)
+
+
+def test_dead_reckon_square():
+    h = np.radians(np.repeat([0.0, 90.0, 180.0, 270.0], 10))
+    x, y = dead_reckon(h, np.full(40, 0.5), (2.0, 3.0))
+    assert x[-1] == pytest.approx(2.0, abs=1e-9) and y[-1] == pytest.approx(3.0, abs=1e-9)
+    assert x[19] == pytest.approx(7.0) and y[19] == pytest.approx(8.0)
+
+
+def test_axis_heading_matches_frames_and_rotation():
+    rng = np.random.default_rng(0)
+    rot = Rotation.random(200, random_state=1)
+    b_enu = np.array([0.0, 20.0, -40.0])
+    up = rot.inv().apply(np.array([0, 0, 1.0]))
+    mag = rot.inv().apply(b_enu)
+    h = axis_heading_rad(up, mag, WALK_AXIS)
+    assert np.allclose(np.angle(np.exp(1j * (h - walking_heading_rad(up * 9.8, mag)))), 0, atol=1e-9)
+    # any axis: its ENU image's azimuth (field points to magnetic north = +y here)
+    ax = rng.normal(size=3)
+    v = rot.apply(ax)
+    expect = np.arctan2(v[:, 0], v[:, 1])
+    got = axis_heading_rad(up, mag, ax)
+    horiz = np.hypot(v[:, 0], v[:, 1]) > 0.2
+    assert np.allclose(np.angle(np.exp(1j * (got - expect)))[horiz], 0, atol=1e-9)
+
+
+def test_reference_axis_is_horizontal():
+    up = np.tile([0.0, -0.99, 0.14], (10, 1))
+    ax = reference_axis(up)
+    assert abs(ax @ (up[0] / np.linalg.norm(up[0]))) < 1e-12
+    assert np.linalg.norm(ax) == pytest.approx(1.0)
+
+
+def test_pocket_offset_recovers_walking_direction():
+    # device frame: up = +z; walking along device axis at 50 deg clockwise from device +y (seen from above)
+    fs = 100.0
+    t = np.arange(0, 20, 1 / fs)
+    ph = 2 * np.pi * 1.8 * t
+    ang = np.radians(50.0)
+    fwd = np.array([np.sin(ang), np.cos(ang), 0.0])
+    acc = np.outer(-1.2 * np.sin(ph), fwd) + np.outer(9.81 + 2.5 * np.cos(ph), [0, 0, 1.0])
+    acc += np.outer(0.3 * np.sin(ph / 2), [np.cos(ang), -np.sin(ang), 0])  # lateral sway
+    up = np.tile([0.0, 0.0, 1.0], (t.size, 1))
+    _, off = pocket_offsets_rad(acc, up, np.array([0.0, 1.0, 0.0]), fs)
+    assert np.degrees(np.nanmedian(off)) == pytest.approx(50.0, abs=2.0)
+    # flipping the phase relation (forward lagging) flips the sense: the sign test is doing the work
+    acc_b = np.outer(+1.2 * np.sin(ph), fwd) + np.outer(9.81 + 2.5 * np.cos(ph), [0, 0, 1.0])
+    _, off_b = pocket_offsets_rad(acc_b, up, np.array([0.0, 1.0, 0.0]), fs)
+    assert abs(np.degrees(np.angle(np.exp(1j * (np.nanmedian(off_b) - ang - np.pi))))) < 3.0
+
+
+def test_truth_frames():
+    t = np.arange(5.0)
+    lat = 48.0 + 1e-5 * t
+    lon = 2.0 + 2e-5 * t
+    tr = Trace(
+        {ACC: SensorStream(ACC, t, np.zeros((5, 3)))}, truth=GroundTruth(t_s=t, lat_deg=lat, lon_deg=lon)
+    )
+    tt, xy, frame, origin = truth_xy(tr)
+    assert frame == "local" and origin == (48.0, 2.0)
+    x, y = local_xy_from_latlon(lat, lon, 48.0, 2.0)
+    assert np.allclose(xy[:, 0], x) and y[1] == pytest.approx(1.113, abs=0.01)
+    with pytest.raises(TraceError, match="ground-truth positions"):
+        truth_xy(Trace({ACC: SensorStream(ACC, t, np.zeros((5, 3)))}))
+
+
+def test_track_result_contract():
+    r = TrackResult(
+        t_s=np.r_[1.0, 2.0],
+        x_m=np.r_[0.0, 0.0],
+        y_m=np.r_[1.0, 2.0],
+        heading_deg=np.r_[0.0, 0.0],
+        stride_m=np.r_[1.0, 1.0],
+        heading_reference="grid",
+        start_t_s=0.0,
+        start_xy_m=(0.0, 0.0),
+    )
+    d = r.to_dict()
+    assert d["heading_reference"] == "grid"
+    assert set(d["steps"][0]) == {"t_s", "x_m", "y_m", "heading_deg", "stride_m"}
+    assert r.position_at(np.r_[0.5, 1.5])[:, 1].tolist() == [0.5, 1.5]
