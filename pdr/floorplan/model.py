@@ -293,6 +293,15 @@ class FloorPlan:
         """
         return np.asarray(shapely.intersects_xy(self.walkable, np.asarray(x_m, float), np.asarray(y_m, float)))
 
+    @property
+    def wall_lines(self) -> BaseGeometry:
+        """All wall segments as one prepared MultiLineString (cached), metres."""
+        if "wall_lines" not in self._cache:
+            g = shapely.multilinestrings(self.walls) if len(self.walls) else shapely.MultiLineString()
+            shapely.prepare(g)
+            self._cache["wall_lines"] = g
+        return self._cache["wall_lines"]
+
     def wall_hits(self, xy: Any) -> np.ndarray:
         """Which segments ``xy[i] -> xy[i+1]`` intersect a wall segment (touching counts).
 
@@ -306,20 +315,24 @@ class FloorPlan:
         ndarray of bool, shape (N-1,)
         """
         xy = _as_xy(xy)
-        hit = np.zeros(max(len(xy) - 1, 0), dtype=bool)
-        if len(xy) < 2 or len(self.walls) == 0:
-            return hit
-        lines = shapely.linestrings(np.stack([xy[:-1], xy[1:]], axis=1))
-        pairs = self.wall_tree.query(lines, predicate="intersects")
-        hit[pairs[0]] = True
+        return self._hits(xy, np.ones(max(len(xy) - 1, 0), dtype=bool))
+
+    def _hits(self, xy: np.ndarray, todo: np.ndarray) -> np.ndarray:
+        hit = np.zeros(len(todo), dtype=bool)
+        idx = np.nonzero(todo)[0]
+        if len(idx) and len(self.walls):
+            lines = shapely.linestrings(np.stack([xy[idx], xy[idx + 1]], axis=1))
+            # the prepared MultiLineString keeps its own edge index and stops at the first hit
+            hit[idx] = shapely.intersects(self.wall_lines, lines)
         return hit
 
     def crossings(self, xy: Any) -> np.ndarray:
         """Which steps ``xy[i] -> xy[i+1]`` cross a wall or leave the walkable area.
 
         Because the walkable boundary is part of ``walls``, a segment that does not touch a wall
-        lies wholly inside or wholly outside the walkable area; so a step crosses when it
-        intersects a wall (STRtree query, vectorized) or either end is outside.
+        lies wholly inside or wholly outside the walkable area; so a step crosses when either
+        end is outside, or it intersects a wall (one vectorized shapely call against the
+        prepared wall lines, only for steps with both ends inside and a non-zero length).
 
         Parameters
         ----------
@@ -342,7 +355,9 @@ class FloorPlan:
         if len(xy) < 2:
             return np.zeros(0, dtype=bool)
         inside = self.contains_xy(xy[:, 0], xy[:, 1])
-        return self.wall_hits(xy) | ~inside[:-1] | ~inside[1:]
+        out = ~inside[:-1] | ~inside[1:]
+        moved = np.any(xy[1:] != xy[:-1], axis=1)
+        return out | self._hits(xy, ~out & moved)
 
     def free_space(self, clearance_m: float = 0.3) -> BaseGeometry:
         """The walkable area at least ``clearance_m`` from every wall (cached), metres."""
@@ -351,7 +366,7 @@ class FloorPlan:
             if clearance_m <= 0:
                 free = self.walkable
             else:
-                walls = shapely.multilinestrings(self.walls) if len(self.walls) else shapely.MultiLineString()
+                walls = self.wall_lines
                 # buffer vertices lie on the circle, chords inside it: grow by 1/cos(π/16) so that
                 # every free point is at least clearance_m from every wall
                 r = clearance_m / math.cos(math.pi / 16.0)

@@ -70,10 +70,7 @@ def _grid(fp: FloorPlan, clearance_m: float, cell_m: float) -> _Grid:
     if len(src_a):
         # an edge must stay in the free space (so the route keeps its clearance) and touch no wall
         lines = shapely.linestrings(np.stack([xy[src_a], xy[dst_a]], axis=1))
-        ok = shapely.covered_by(lines, free)
-        hit = np.zeros(len(lines), dtype=bool)
-        hit[fp.wall_tree.query(lines, predicate="intersects")[0]] = True
-        ok &= ~hit
+        ok = shapely.covers(free, lines) & ~shapely.intersects(fp.wall_lines, lines)
         src_a, dst_a = src_a[ok], dst_a[ok]
     w = np.hypot(*(xy[dst_a] - xy[src_a]).T)
     v = len(xy)
@@ -100,8 +97,7 @@ def _attach(fp: FloorPlan, g: _Grid, p: np.ndarray, comp: int | None) -> int:
         idx = idx[g.component[idx] == comp]
     if len(idx):
         legs = np.stack([np.broadcast_to(p, (len(idx), 2)), g.xy[idx]], axis=1)
-        hit = np.zeros(len(idx), dtype=bool)
-        hit[fp.wall_tree.query(shapely.linestrings(legs), predicate="intersects")[0]] = True
+        hit = shapely.intersects(fp.wall_lines, shapely.linestrings(legs))
         if (~hit).any():
             return int(idx[~hit][0])
     raise FloorPlanError(f"{fp.source}: point ({p[0]:.2f}, {p[1]:.2f}) m is not near the walkable area's routes")
@@ -114,10 +110,7 @@ def _pull(fp: FloorPlan, free: Any, pts: np.ndarray) -> np.ndarray:
     while i < n - 1:
         cand = np.arange(i + 1, min(n, i + 400))
         legs = shapely.linestrings(np.stack([np.broadcast_to(pts[i], (len(cand), 2)), pts[cand]], axis=1))
-        ok = shapely.covered_by(legs, free)
-        hit = np.zeros(len(cand), dtype=bool)
-        hit[fp.wall_tree.query(legs, predicate="intersects")[0]] = True
-        ok &= ~hit
+        ok = shapely.covers(free, legs) & ~shapely.intersects(fp.wall_lines, legs)
         ok[0] = True  # consecutive vertices are joined by a checked grid edge (or the end legs)
         i = int(cand[np.nonzero(ok)[0].max()])
         out.append(pts[i])
@@ -134,7 +127,7 @@ def route_between(fp: FloorPlan, p0: Any, p1: Any, clearance_m: float = 0.3, cel
         if not fp.contains_xy(p[0], p[1]):
             raise FloorPlanError(f"{fp.source}: route {name} ({p[0]:.2f}, {p[1]:.2f}) m is outside the walkable area")
     g = _grid(fp, float(clearance_m), float(cell_m))
-    if not fp.wall_hits(np.stack([a, b])).any() and shapely.covered_by(shapely.linestrings([a, b]), g.free):
+    if not fp.wall_hits(np.stack([a, b])).any() and shapely.covers(g.free, shapely.linestrings([a, b])):
         return np.stack([a, b])
     ia = _attach(fp, g, a, None)
     ib = _attach(fp, g, b, int(g.component[ia]))
