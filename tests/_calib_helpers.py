@@ -34,3 +34,22 @@ def heading_error_deg(cal: MagCalibration, sim: SimulatedTurn, smooth_hz: float 
 def heading_rmse_deg(cal: MagCalibration, sim: SimulatedTurn, smooth_hz: float | None = 2.0) -> float:
     """RMSE of the calibrated device heading against the truth, no offset removed, degrees."""
     return float(np.sqrt(np.mean(heading_error_deg(cal, sim, smooth_hz) ** 2)))
+
+
+def sim_trace_file(tmp_path, sim: SimulatedTurn, name: str = "turn.pdr.zip", place: bool = True,
+                   uncalibrated: bool = True):
+    """Write a simulated turn as a pdr trace (MAG_UNCAL with an OS bias, ACC), Seoul, 2026-12-01."""
+    import datetime as dt
+
+    from pdr.io.native import write_trace
+    from pdr.trace import ACC, MAG, MAG_UNCAL, SensorStream, Trace, TraceMetadata
+
+    n = len(sim.t_s)
+    if uncalibrated:
+        mag = SensorStream(MAG_UNCAL, sim.t_s, sim.mag_ut, bias=np.tile(sim.hard_iron_ut + [2.0, -1.0, 3.0], (n, 1)))
+    else:
+        mag = SensorStream(MAG, sim.t_s, sim.mag_ut)
+    md = TraceMetadata(source_format="pdr", start_utc=dt.datetime(2026, 12, 1, tzinfo=dt.timezone.utc),
+                       lat_deg=37.5665 if place else None, lon_deg=126.978 if place else None)
+    tr = Trace({mag.name: mag, ACC: SensorStream(ACC, sim.t_s, sim.acc_mps2)}, md)
+    return write_trace(tr, tmp_path / name)

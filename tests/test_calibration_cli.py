@@ -1,0 +1,86 @@
+"""``pdr calibrate``: CAL.json contents, methods, figure, and one-line errors with exit code 2."""
+
+from __future__ import annotations
+
+import datetime as dt
+import json
+
+import numpy as np
+import pytest
+from _calib_helpers import sim_trace_file
+
+from pdr.calibration import MagCalibration, simulate_turn_in_place
+from pdr.cli import main
+from pdr.geomag import earth_field
+
+SEOUL = earth_field(37.5665, 126.978, dt.date(2026, 12, 1))
+
+
+@pytest.fixture(scope="module")
+def turn_file(tmp_path_factory):
+    sim = simulate_turn_in_place(seed=21, field_ut=SEOUL.total_ut, dip_deg=SEOUL.inclination_deg)
+    return sim, sim_trace_file(tmp_path_factory.mktemp("cal"), sim)
+
+
+def test_calibrate_writes_the_contract_json_and_figure(turn_file, tmp_path, capsys):
+    sim, path = turn_file
+    out, fig = tmp_path / "cal.json", tmp_path / "fig.png"
+    assert main(["calibrate", str(path), "--out", str(out), "--plot", str(fig)]) == 0
+    d = json.loads(out.read_text())
+    assert d["method"] == "conic2d" and len(d["hard_iron_ut"]) == 3 and np.shape(d["soft_iron"]) == (3, 3)
+    q = d["quality"]
+    for key in ("residual_pct", "coverage", "field_ut", "dip_deg", "expected_field_ut", "expected_dip_deg",
+                "accepted"):
+        assert key in q
+    assert q["accepted"] is True and q["reference"] == "wmm"
+    assert q["expected_field_ut"] == pytest.approx(SEOUL.horizontal_ut)
+    assert fig.stat().st_size > 10_000
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["input"] == "magnetometer_uncalibrated"
+    cal = MagCalibration.load(out)
+    from _calib_helpers import heading_rmse_deg
+
+    assert heading_rmse_deg(cal, sim) < 1.0
+
+
+@pytest.mark.parametrize("method", ["paper-hv", "paper-sensor", "paper-hard-iron", "sphere", "os", "none"])
+def test_calibrate_methods(turn_file, tmp_path, method):
+    _, path = turn_file
+    out = tmp_path / f"{method}.json"
+    assert main(["calibrate", str(path), "--out", str(out), "--method", method, "--accept-any-field"]) == 0
+    d = json.loads(out.read_text())
+    assert d["method"] == method
+    if method == "os":
+        sim = turn_file[0]
+        np.testing.assert_allclose(d["hard_iron_ut"], sim.hard_iron_ut + [2.0, -1.0, 3.0])
+
+
+def test_calibrate_time_window_and_short_arc_error(turn_file, tmp_path, capsys):
+    _, path = turn_file
+    rc = main(["calibrate", str(path), "--out", str(tmp_path / "c.json"), "--t0", "0", "--t1", "3.5"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and err.count("\n") == 0
+    assert str(path) in err and "short arc" in err and "% of the heading circle" in err
+
+
+def test_calibrate_rejection_names_the_option(turn_file, tmp_path, capsys):
+    _, path = turn_file
+    out = tmp_path / "c.json"
+    rc = main(["calibrate", str(path), "--out", str(out), "--method", "sphere", "--expected-field", "40",
+               "--expected-dip", "54"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "rejected" in err and "--dip-tolerance" in err and not out.exists()
+    # the sphere through the turn takes the expected radius; a wrong one shows in the dip
+    assert main(["calibrate", str(path), "--out", str(out), "--method", "sphere", "--expected-field", "40",
+                 "--expected-dip", "54", "--accept-any-field"]) == 0
+    assert json.loads(out.read_text())["quality"]["accepted"] is False
+
+
+def test_calibrate_bad_input(tmp_path, capsys):
+    assert main(["calibrate", str(tmp_path / "missing.txt"), "--out", str(tmp_path / "c.json")]) == 2
+    assert main(["calibrate", str(tmp_path / "x"), "--out", "c.json", "--method", "magic"]) == 2
+    sim = simulate_turn_in_place(seed=22)
+    path = sim_trace_file(tmp_path, sim, name="noplace.pdr.zip", place=False, uncalibrated=False)
+    rc = main(["calibrate", str(path), "--out", str(tmp_path / "c.json"), "--method", "os"])
+    assert rc == 2 and "no OS bias" in capsys.readouterr().err
+    assert main(["calibrate", str(path), "--out", str(tmp_path / "c.json"), "--lat", "37"]) == 2
