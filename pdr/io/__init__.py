@@ -96,7 +96,7 @@ def detect_format(path: str | Path) -> str:
     raise TraceError(
         f"{p}: unknown trace format; looked at the first {len(head)} bytes for Microsoft '<ms>\\tTYPE_...' lines, "
         f"IPIN 'ACCE;...' lines, Oxford 7-column CSV rows, a zip (pdr / Sensor Logger) or a Sensor Logger folder; "
-        f"first line: {shown!r}. Pass format= (one of {', '.join(FORMATS)})"
+        f"first line: {shown!r}; give the format (--format / format=: {', '.join(FORMATS)})"
     )
 
 

@@ -133,7 +133,7 @@ def read_ipin(path: str | Path) -> Trace:
             k, v = (x.strip() for x in text.split(":", 1))
             if k in ("Manufacturer", "Model") and v:
                 device.append(v)
-            if k and v and len(k) < 40 and "data" not in k.lower():
+            if k and v and len(k) < 40 and "data" not in k.lower() and not v.startswith("'"):
                 extra[k] = v
     claimed = np.zeros(body.size, dtype=bool)
     rows: dict[str, np.ndarray] = {}

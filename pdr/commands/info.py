@@ -1,0 +1,103 @@
+"""``pdr info TRACE``: what a recording holds — sensors, rates, duration, truth, metadata, warnings.
+
+``--json`` prints :meth:`pdr.trace.Trace.summary` plus the reading details
+(``read``: the file read, the format detected or forced, the time taken).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Any
+
+HELP = "what a recording holds (sensors, rates, duration, ground truth, metadata, warnings)"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``pdr info``."""
+    parser.add_argument("trace", metavar="TRACE", help="a recording: Microsoft .txt, IPIN logfile, Sensor Logger "
+                        "folder/.zip, Oxford .csv or a pdr *.pdr.zip")
+    parser.add_argument("--format", choices=["microsoft", "ipin", "sensorlogger", "pdr", "oxford"],
+                        help="skip format detection")
+    parser.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+
+
+def _fmt(v: Any) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.10g}"
+    return str(v)
+
+
+def render(report: dict[str, Any]) -> str:
+    """The human-readable table of a report (``Trace.summary()`` + ``read``)."""
+    out = []
+    rd = report.get("read", {})
+    out.append(f"trace     {rd.get('file', report.get('path'))}")
+    fmt = report.get("format") or "-"
+    out.append(f"format    {fmt}" + (f" (read as {rd['as']})" if rd.get("as") and rd["as"] != fmt else ""))
+    out.append(f"device    {report.get('device') or '-'}")
+    out.append(f"start     {report.get('start_utc') or 'unknown'}")
+    pl = report.get("place")
+    out.append("place     " + (f"lat {pl['lat_deg']:.6f}, lon {pl['lon_deg']:.6f}" + (
+        f", alt {pl['alt_m']:.1f} m" if pl.get("alt_m") is not None else "") if pl else "unknown"))
+    if report.get("site") or report.get("floor"):
+        out.append(f"site      {report.get('site') or '-'}  floor {report.get('floor') or '-'}")
+    out.append(f"duration  {report.get('duration_s', 0):.3f} s")
+    out.append("")
+    rows = [("sensor", "samples", "rate_hz", "duration_s", "cols", "os_bias")]
+    for name, s in report["sensors"].items():
+        rows.append((name, str(s["samples"]), _fmt(s["rate_hz"]), f"{s['duration_s']:.3f}", str(s["columns"]),
+                     "yes" if s["has_os_bias"] else ""))
+    w = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    for r in rows:
+        out.append("  ".join(c.ljust(w[i]) if i == 0 else c.rjust(w[i]) for i, c in enumerate(r)).rstrip())
+    out.append("")
+    tr = report.get("truth")
+    if tr:
+        line = f"truth     {tr['points']} points ({tr['kind']})"
+        if tr["floors"]:
+            line += ", floors " + ", ".join(_fmt(f) for f in tr["floors"])
+        if tr["series"]:
+            line += ", series " + ", ".join(tr["series"])
+        if tr["events"]:
+            line += ", events " + ", ".join(f"{k} ({v})" for k, v in tr["events"].items())
+        out.append(line)
+    else:
+        out.append("truth     none")
+    extra = report.get("extra") or {}
+    if extra:
+        out.append("metadata")
+        for k, v in extra.items():
+            s = _fmt(v)
+            out.append(f"  {k}: {s if len(s) <= 100 else s[:97] + '...'}")
+    warns = report.get("warnings") or []
+    out.append(f"warnings  {len(warns)}" if warns else "warnings  none")
+    for wmsg in warns:
+        out.append(f"  - {wmsg}")
+    return "\n".join(out)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Read the trace and print its summary."""
+    import time
+
+    from pdr.io import detect_format, read_trace
+
+    t0 = time.perf_counter()
+    fmt = args.format or detect_format(args.trace)
+    trace = read_trace(args.trace, format=fmt)
+    dt = time.perf_counter() - t0
+    report = trace.summary()
+    report["read"] = {"file": str(args.trace), "as": fmt, "seconds": round(dt, 4)}
+    if trace.truth is not None and len(trace.truth):
+        report["truth"]["t_first_s"] = float(trace.truth.t_s[0])
+        report["truth"]["t_last_s"] = float(trace.truth.t_s[-1])
+    if args.json:
+        json.dump(report, sys.stdout, ensure_ascii=False, indent=1)
+        sys.stdout.write("\n")
+    else:
+        sys.stdout.write(render(report) + "\n")
+    return 0
