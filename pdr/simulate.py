@@ -129,6 +129,9 @@ class SimConfig:
         Magnetometer white noise std, µT.
     os_calibration : bool
         Emit the OS-calibrated MAG stream and the OS bias estimate on MAG_UNCAL.
+    round_output : bool
+        Round like a sensor's output register, finer than a phone's resolution: times to 1 µs,
+        acceleration to 0.001 m/s², rates to 0.0001 rad/s, field to 0.01 µT (short files).
     """
 
     seed: int = 0
@@ -172,6 +175,7 @@ class SimConfig:
     gyro_scale: float = 0.01
     mag_noise_ut: float = 0.4
     os_calibration: bool = True
+    round_output: bool = True
 
     def __post_init__(self) -> None:
         def bad(name: str, expected: str) -> ConfigError:
@@ -227,7 +231,7 @@ class SimConfig:
         zero = dict(
             jitter_s=0.0, acc_noise_mps2=0.0, acc_bias_mps2=0.0, acc_scale=0.0, gyro_noise_radps=0.0,
             gyro_bias_radps=0.0, gyro_drift_radps=0.0, gyro_scale=0.0, mag_noise_ut=0.0,
-            hard_iron_ut=(0.0, 0.0, 0.0), soft_iron=((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)),
+            round_output=False, hard_iron_ut=(0.0, 0.0, 0.0), soft_iron=((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)),
             sway_deg=0.0, tremor_deg=0.0, impact_deg=0.0, anomalies=0,
         )  # fmt: skip
         zero.update(kwargs)
@@ -800,33 +804,39 @@ def simulate_walk(
 
     n = int(np.floor(end * cfg.rate_hz))
     sensors: dict[str, SensorStream] = {}
+
+    def rnd(v: np.ndarray, decimals: int) -> np.ndarray:
+        return np.round(v, decimals) if cfg.round_output else v
+
     # accelerometer: specific force, scale, bias, noise
-    t = _sample_times(n, cfg.rate_hz, cfg.jitter_s, r_acc)
+    t = rnd(_sample_times(n, cfg.rate_hz, cfg.jitter_s, r_acc), 6)
     st = _state(tl, carry, cfg, mn, t)
     f = _to_device(st.R, st.f_enu)
     acc_scale = r_acc.standard_normal(3) * cfg.acc_scale
     acc_bias = r_acc.standard_normal(3) * cfg.acc_bias_mps2
     acc = f * (1.0 + acc_scale) + acc_bias
-    sensors[ACC] = SensorStream(ACC, t, acc + r_acc.standard_normal((n, 3)) * cfg.acc_noise_mps2)
+    sensors[ACC] = SensorStream(ACC, t, rnd(acc + r_acc.standard_normal((n, 3)) * cfg.acc_noise_mps2, 3))
     # gyroscope: scale, bias + random-walk drift, noise
-    t = _sample_times(n, cfg.rate_hz, cfg.jitter_s, r_gyro)
+    t = rnd(_sample_times(n, cfg.rate_hz, cfg.jitter_s, r_gyro), 6)
     st = _state(tl, carry, cfg, mn, t)
     gyro_scale = r_gyro.standard_normal(3) * cfg.gyro_scale
     gyro_bias = r_gyro.standard_normal(3) * cfg.gyro_bias_radps
     drift = np.cumsum(r_gyro.standard_normal((n, 3)), axis=0) * (cfg.gyro_drift_radps / np.sqrt(cfg.rate_hz))
     gyro = st.omega * (1.0 + gyro_scale) + gyro_bias + drift
-    sensors[GYRO] = SensorStream(GYRO, t, gyro + r_gyro.standard_normal((n, 3)) * cfg.gyro_noise_radps)
+    sensors[GYRO] = SensorStream(
+        GYRO, t, rnd(gyro + r_gyro.standard_normal((n, 3)) * cfg.gyro_noise_radps, 4)
+    )
     # magnetometer: (earth + dipoles) in the device frame, soft and hard iron, noise
-    t = _sample_times(n, cfg.rate_hz, cfg.jitter_s, r_magn)
+    t = rnd(_sample_times(n, cfg.rate_hz, cfg.jitter_s, r_magn), 6)
     st = _state(tl, carry, cfg, mn, t)
     b_dev = _to_device(st.R, _field_enu(st.x, st.y, z_phone, earth, dip_xy, dip_m, mn))
     raw = b_dev @ W.T + h + r_magn.standard_normal((n, 3)) * cfg.mag_noise_ut
     if cfg.os_calibration:
-        bias = _os_bias(t, h, r_os)
+        raw, bias = rnd(raw, 2), rnd(_os_bias(t, h, r_os), 2)
         sensors[MAG_UNCAL] = SensorStream(MAG_UNCAL, t, raw, bias=bias)
-        sensors[MAG] = SensorStream(MAG, t, raw - bias)
+        sensors[MAG] = SensorStream(MAG, t, rnd(raw - bias, 2))
     else:
-        sensors[MAG_UNCAL] = SensorStream(MAG_UNCAL, t, raw)
+        sensors[MAG_UNCAL] = SensorStream(MAG_UNCAL, t, rnd(raw, 2))
 
     truth = _truth(tl, carry, cfg, mn, end, ef.declination_deg)
     meta = TraceMetadata(

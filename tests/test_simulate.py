@@ -124,6 +124,7 @@ def test_sensor_error_statistics():
         tremor_deg=0.0,
         impact_deg=0.0,
         gyro_drift_radps=0.0,
+        round_output=False,
     )
     noisy = simulate_walk(None, cfg)
     md = noisy.metadata.extra
