@@ -18,6 +18,8 @@ Methods (``method=``):
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from pdr.calibration.fits import (
@@ -246,6 +248,7 @@ def fit_calibration(
     expected=None,  # noqa: ANN001 - ExpectedField | EarthField | float | None
     tolerances: Tolerances | None = None,
     os_bias_ut: np.ndarray | None = None,
+    robust: bool = True,
 ) -> MagCalibration:
     """Fit, judge and return a calibration, or raise :class:`~pdr.errors.CalibrationError`.
 
@@ -264,6 +267,12 @@ def fit_calibration(
         Acceptance limits (defaults ±10 %, ±5°).
     os_bias_ut : (N, 3) or (3,) float
         The OS's hard-iron estimate, for ``method="os"``.
+    robust : bool
+        For ``conic2d``, ``sphere`` and ``ellipsoid``: refit without the samples
+        whose calibrated radius is more than 4 robust σ (and 2 % of the field)
+        from the median — a disturbance coming or going, a knock — up to three
+        times; the quality is that of the samples kept, and a fit that keeps
+        fewer than 75 % is rejected.
 
     Returns
     -------
@@ -317,16 +326,22 @@ def fit_calibration(
         )
     if method == "auto":
         method, notes = _choose(m, a, exp, tol)
-    if method in ("paper-hard-iron", "paper-sensor", "paper-hv", "conic2d"):
-        cal, more = _fit_2d(method, m, a, exp)
-    elif method == "sphere":
-        cal, more = _fit_sphere(m, a, exp)
-    else:
-        _need(n, "ellipsoid", "ellipsoid")
-        c, s, big = fit_ellipsoid(m)
-        cal, more = MagCalibration("ellipsoid", c, s, azimuth_input="tilt", field_ut=big), ()
+    cal, more = _fit_method(method, m, a, exp)
     notes = notes + more
+    if robust and method in ("conic2d", "sphere", "ellipsoid"):
+        for _ in range(3):
+            keep = _inliers(cal, m, a)
+            if keep.all() or keep.mean() < 0.5:
+                break
+            m, a = m[keep], None if a is None else a[keep]
+            cal, more = _fit_method(method, m, a, exp)
+        if m.shape[0] < n:
+            drop = n - m.shape[0]
+            notes = notes + (f"robust refit: {drop} of {n} samples ({drop / n * 100:.1f} %) left out as outliers",)
     q = _quality(cal, m, a, exp, tol, notes)
+    if m.shape[0] < 0.75 * n:
+        q = dataclasses.replace(q, accepted=False, reasons=q.reasons + (
+            f"{(n - m.shape[0]) / n * 100:.0f} % of the samples do not fit one field (a changing disturbance)",))
     _coverage_gate(cal, q, tol)
     cal = cal.with_quality(q)
     if not q.accepted and not tol.accept_any_field:
@@ -335,6 +350,24 @@ def fit_calibration(
             f"{n} samples): " + "; ".join(q.reasons)
         )
     return cal
+
+
+def _fit_method(method: str, m: np.ndarray, a: np.ndarray | None, exp: ExpectedField | None):
+    if method in ("paper-hard-iron", "paper-sensor", "paper-hv", "conic2d"):
+        return _fit_2d(method, m, a, exp)
+    if method == "sphere":
+        return _fit_sphere(m, a, exp)
+    _need(m.shape[0], "ellipsoid", "ellipsoid")
+    c, s, big = fit_ellipsoid(m)
+    return MagCalibration("ellipsoid", c, s, azimuth_input="tilt", field_ut=big), ()
+
+
+def _inliers(cal: MagCalibration, m: np.ndarray, a: np.ndarray | None) -> np.ndarray:
+    """Samples whose calibrated radius lies within 4 robust σ (at least 2 % of the field) of the median."""
+    r = np.linalg.norm(cal.apply(m) if cal.azimuth_input == "tilt" else cal.horizontal_ut(m, a), axis=1)
+    dev = r - np.median(r)
+    lim = max(4.0 * 1.4826 * float(np.median(np.abs(dev))), 0.02 * float(np.median(r)))
+    return np.abs(dev) <= lim
 
 
 def _choose(m: np.ndarray, a: np.ndarray | None, exp: ExpectedField | None, tol: Tolerances) -> tuple[str, tuple]:
