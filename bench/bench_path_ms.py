@@ -27,6 +27,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--model", default="weinberg", choices=["constant", "weinberg", "kim", "frequency"])
     ap.add_argument("--heading", default="fusion", choices=["fusion", "compass", "gyro"])
     ap.add_argument("--no-offset", action="store_true", help="do not fit the holding (heading) offset")
+    ap.add_argument("--calibration-method", help="fit this calibration to each walk itself (online)")
     ap.add_argument("--data", type=Path, default=DATA)
     ap.add_argument("--json", type=Path)
     a = ap.parse_args(argv)
@@ -42,7 +43,7 @@ def main(argv: list[str] | None = None) -> int:
     t_start = time.perf_counter()
     traces = [read_trace(f) for f in files]
     fp = load_floorplan(find_microsoft_map(files[0]))
-    cfg = PipelineConfig(heading_source=a.heading)
+    cfg = PipelineConfig(heading_source=a.heading, calibration_method=a.calibration_method)
     if a.heading == "gyro":
         print("gyro-only needs an initial heading: not scored here", file=sys.stderr)
         return 2
@@ -59,6 +60,7 @@ def main(argv: list[str] | None = None) -> int:
     print(ev.table())
     print(
         f"\nms-site1-f1: {len(traces)} walks, model {a.model}, heading {a.heading}, "
+        f"calibration {a.calibration_method or 'OS'}, "
         f"holding offset {'off' if a.no_offset else 'fitted LOO'} "
         f"(mean {np.mean([p.heading_offset_deg for p in profiles]):+.1f} deg); {elapsed:.1f} s"
     )

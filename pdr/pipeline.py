@@ -86,6 +86,11 @@ class PipelineConfig:
         Added to every heading (on top of the profile's offset), deg clockwise.
     start_xy_m : (float, float) or None
         Start point in map metres; default the first truth point, else (0, 0).
+    calibration_method : str or None
+        When no calibration is given: fit one of :data:`pdr.calibration.METHODS`
+        to the walk itself (online calibration while walking); a fit the
+        quality checks refuse falls back to the OS-calibrated stream, and
+        ``info["calibration"]`` says so. None (default): no fit.
     steps : StepConfig
     fusion : FusionConfig
     """
@@ -104,6 +109,7 @@ class PipelineConfig:
     initial_heading_deg: float | None = None
     heading_offset_deg: float = 0.0
     start_xy_m: tuple[float, float] | None = None
+    calibration_method: str | None = None
     steps: StepConfig = field(default_factory=StepConfig)
     fusion: FusionConfig = field(default_factory=FusionConfig)
 
@@ -320,6 +326,26 @@ def estimate_heading(
     return HeadingResult(t_s=t, heading_rad=h, reference=ref, carry=carry, info=info)
 
 
+def _fit_online(trace, cfg: PipelineConfig) -> tuple[Any, dict]:
+    """Fit ``cfg.calibration_method`` to the walk; (None, reason) when the fit is refused."""
+    from pdr.calibration import METHODS
+    from pdr.calibration.from_trace import calibrate_trace
+    from pdr.errors import CalibrationError
+
+    if cfg.calibration_method not in METHODS:
+        raise ConfigError(
+            f"pipeline.calibration_method: expected one of {', '.join(METHODS)}, found {cfg.calibration_method!r}"
+        )
+    try:
+        cal, _ = calibrate_trace(trace, cfg.calibration_method, lat_deg=cfg.lat_deg, lon_deg=cfg.lon_deg)
+    except CalibrationError as e:
+        return None, {"method": cfg.calibration_method, "used": False, "reason": str(e)}
+    if not cal.accepted:
+        reason = "; ".join(getattr(cal.quality, "reasons", ()) or ()) or "refused by its quality checks"
+        return None, {"method": cal.method, "used": False, "reason": reason}
+    return cal, {"method": cal.method, "used": True}
+
+
 def run_pipeline(
     trace, config: PipelineConfig | None = None, floorplan=None, calibration=None, profile=None
 ) -> TrackResult:
@@ -371,9 +397,14 @@ def run_pipeline(
     gyro = trace[GYRO].interp(t) if trace.has(GYRO) else None
     steps = detect_steps(t, acc, cfg.steps, gyro)
     prof = profile or StrideProfile.default(cfg.stride_model)
+    cal_info = None
+    if calibration is None and cfg.calibration_method is not None and cfg.heading_source != "gyro":
+        calibration, cal_info = _fit_online(trace, cfg)
     hd = estimate_heading(trace, t, acc, up, cfg, floorplan, calibration)
     h = hd.heading_rad + math.radians(prof.heading_offset_deg)
     info = dict(hd.info)
+    if cal_info is not None:
+        info["calibration"] = cal_info
     info["profile"] = {
         "model": prof.model,
         "params": dict(prof.params),

@@ -15,7 +15,9 @@ bag) or its component along gravity (``signal="vertical"``). The detector
    than a factor ``max_period_ratio`` from one step to the next. Standing
    still gives no peaks; picking the phone up or putting it down gives one
    to three isolated peaks, which do not form a run,
-5. optionally (gyroscope given) drops steps taken while turning in place:
+5. drops a run's first peak when it is much weaker than the run's steps (the
+   push-off of gait initiation, before the first heel strike),
+6. optionally (gyroscope given) drops steps taken while turning in place:
    the yaw rate (rotation about gravity) above ``turn_in_place_radps`` while
    the step is weak (peak-to-peak below ``turn_in_place_max_p2p_mps2``).
 
@@ -64,6 +66,10 @@ class StepConfig:
         (used only when a gyroscope is given; ``inf`` disables).
     turn_in_place_max_p2p_mps2 : float
         Steps stronger than this peak-to-peak are kept whatever the yaw rate.
+    first_step_min_ratio : float
+        The first peak of a run is dropped when its peak-to-peak is below this
+        fraction of the run's median: the push-off of gait initiation, not a
+        heel strike (0 disables).
     """
 
     signal: str = "magnitude"
@@ -75,6 +81,7 @@ class StepConfig:
     max_period_ratio: float = 2.2
     turn_in_place_radps: float = 2.0
     turn_in_place_max_p2p_mps2: float = 2.5
+    first_step_min_ratio: float = 0.6
 
     def __post_init__(self) -> None:
         if self.signal not in ("magnitude", "vertical"):
@@ -300,6 +307,11 @@ def detect_steps(
     )
     p2p = s[peaks] - valley
     ev = StepEvents(tp, period, p2p, mean_abs, var, run, float(fs))
+    drop = np.zeros(m, dtype=bool)
+    if m and cfg.first_step_min_ratio > 0:
+        first = np.r_[True, run[1:] != run[:-1]]
+        med = np.array([np.median(p2p[run == r]) for r in run[first]])
+        drop[np.flatnonzero(first)] = p2p[first] < cfg.first_step_min_ratio * med
     if gyro_radps is not None and np.isfinite(cfg.turn_in_place_radps) and m:
         g = np.asarray(gyro_radps, dtype=np.float64)
         lp = butter(2, 0.3, btype="low", fs=fs, output="sos")
@@ -313,8 +325,8 @@ def detect_steps(
         st = np.minimum(start, pk)
         yaw_mean = (cy[pk + 1] - cy[st]) / np.maximum(pk + 1 - st, 1)
         turning = (yaw_mean > cfg.turn_in_place_radps) & (p2p < cfg.turn_in_place_max_p2p_mps2)
-        ev = ev.subset(~turning)
-    return ev
+        drop |= turning
+    return ev.subset(~drop) if drop.any() else ev
 
 
 def detect_steps_trace(trace, config: StepConfig | None = None, use_gyro: bool = True) -> StepEvents:

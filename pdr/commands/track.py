@@ -34,6 +34,11 @@ def add_pipeline_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--no-map", action="store_true", help="do not look for a floor plan beside the trace")
     g.add_argument("--calibration", metavar="CAL.json", help="magnetometer calibration (pdr calibrate)")
     g.add_argument(
+        "--online-calibration",
+        metavar="METHOD",
+        help="without --calibration: fit this calibration method to the walk itself (see pdr calibrate --method)",
+    )
+    g.add_argument(
         "--heading", choices=["fusion", "compass", "gyro"], default="fusion", help="heading source"
     )
     g.add_argument(
@@ -83,6 +88,7 @@ def config_from_args(args: argparse.Namespace, start: str | None = None) -> Any:
         lon_deg=lon,
         initial_heading_deg=args.initial_heading,
         start_xy_m=_xy(start, "--start") if start else None,
+        calibration_method=args.online_calibration,
     )
 
 
