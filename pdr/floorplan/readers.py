@@ -69,6 +69,11 @@ def _features(doc: Any, label: str) -> list[dict]:
     return feats
 
 
+def _is_number(v: Any) -> bool:
+    """A finite int or float that is not a bool."""
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
 def _props(f: dict) -> dict:
     p = f.get("properties")
     return p if isinstance(p, dict) else {}
@@ -233,7 +238,7 @@ def _read_pdr(doc: dict, feats: list[dict], label: str, path: Path, level: str |
         raise FloorPlanError(f"{label}: unknown units {units!r}: expected one of {sorted(set(UNITS_TO_M))}")
     scale = UNITS_TO_M[units.lower()]
     north = meta.get("map_north_deg", 0.0)
-    if not isinstance(north, (int, float)) or isinstance(north, bool) or not math.isfinite(north):
+    if not _is_number(north):
         raise FloorPlanError(f"{label}: 'map_north_deg': expected a number of degrees, found {north!r}")
     origin = meta.get("origin")
     lat0 = lon0 = None
@@ -247,9 +252,15 @@ def _read_pdr(doc: dict, feats: list[dict], label: str, path: Path, level: str |
     # levels: top-level list, else the feature properties' "level" values in order of appearance
     lv_meta = meta.get("levels") or []
     levels: list[tuple] = []
-    for j, lv in enumerate(lv_meta if isinstance(lv_meta, list) else []):
-        if isinstance(lv, dict) and "id" in lv:
-            levels.append((str(lv["id"]), str(lv.get("name", lv["id"])), float(lv.get("ordinal", j))))
+    if not isinstance(lv_meta, list):
+        raise FloorPlanError(f"{label}: 'levels': expected a list of level ids or {{\"id\", \"name\", \"ordinal\"}} objects, "
+                             f"found {lv_meta!r}")
+    for j, lv in enumerate(lv_meta):
+        if isinstance(lv, dict):
+            o = lv.get("ordinal", j)
+            if "id" not in lv or not _is_number(o):
+                raise FloorPlanError(f"{label}: 'levels'[{j}]: expected {{\"id\": .., \"ordinal\": <number>}}, found {lv!r}")
+            levels.append((str(lv["id"]), str(lv.get("name", lv["id"])), float(o)))
         else:
             levels.append((str(lv), str(lv), float(j)))
     seen = {lv[0] for lv in levels}
@@ -262,7 +273,9 @@ def _read_pdr(doc: dict, feats: list[dict], label: str, path: Path, level: str |
     chosen = _pick_level(levels, level, label)
     # coordinates -> map metres
     if math.isnan(scale):
-        allc = np.concatenate([shapely.get_coordinates(g) for g in geoms if g is not None] or [np.zeros((1, 2))])
+        allc = np.concatenate([shapely.get_coordinates(g) for g in geoms if g is not None] + [np.zeros((0, 2))])
+        if len(allc) == 0:
+            raise FloorPlanError(f"{label}: empty plan: expected walkable polygons, found no coordinates")
         lon_c = float((allc[:, 0].min() + allc[:, 0].max()) / 2)
         lat_c = float((allc[:, 1].min() + allc[:, 1].max()) / 2)
         frame: MapFrame | None = MapFrame("aeqd", lat_c, lon_c, float(north))
@@ -289,7 +302,9 @@ def _read_pdr(doc: dict, feats: list[dict], label: str, path: Path, level: str |
                 raise FloorPlanError(f"{label}: {_fname(f, i)}: a door must be a LineString along its wall, found {gt}")
             parts.doors.append((g, name))
         elif kind == "wall":
-            thick = float(p.get("thickness_m", 0.0) or 0.0)
+            thick = p.get("thickness_m", 0.0) or 0.0
+            if not _is_number(thick) or thick < 0:
+                raise FloorPlanError(f"{label}: {_fname(f, i)}: 'thickness_m': expected metres >= 0, found {thick!r}")
             if gt in ("Polygon", "MultiPolygon"):
                 parts.solid.append(g)
             elif thick > 0:
@@ -301,7 +316,7 @@ def _read_pdr(doc: dict, feats: list[dict], label: str, path: Path, level: str |
         else:  # obstacle, column
             if gt == "Point":
                 r = p.get("radius_m")
-                if not isinstance(r, (int, float)) or isinstance(r, bool) or r <= 0:
+                if not _is_number(r) or r <= 0:
                     raise FloorPlanError(f"{label}: {_fname(f, i)}: a Point {kind} needs 'radius_m' > 0, found {r!r}")
                 c, rad = g, float(r)  # radius_m and thickness_m are metres whatever the units
                 g = g.buffer(rad, quad_segs=4)
@@ -353,7 +368,7 @@ def _read_imdf(feats: list[dict], label: str, name: str, level: str | None) -> F
         o = p.get("ordinal", math.nan)
         long_name = _label(p.get("name"))
         levels.append((str(f.get("id")), _label(p.get("short_name")) or long_name or str(f.get("id")),
-                       float(o) if isinstance(o, (int, float)) else math.nan, *([long_name] if long_name else [])))
+                       float(o) if _is_number(o) else math.nan, *([long_name] if long_name else [])))
     levels.sort(key=lambda t: (math.isnan(t[2]), t[2]))
     chosen = _pick_level(levels, level, label)
     wanted = ("unit", "opening", "fixture", "kiosk")
