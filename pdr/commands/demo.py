@@ -1,0 +1,178 @@
+"""``pdr demo``: the shipped sample walk through the whole pipeline, scored against its truth.
+
+With no arguments: the default sample walk (traces/, found through
+:func:`pdr.resources.traces_dir`, so it works from an installed wheel) on
+its floor plan (maps/). The magnetometer is calibrated the paper's way on
+the turn in place at the start of the walk, the walk is dead-reckoned twice
+(with that calibration on the raw magnetometer, and with the phone's own
+OS-calibrated stream), the metrics against the walk's ground truth are
+printed and a figure (track and truth on the floor plan, error over time)
+is written to ``pdr_demo.png`` in the current folder (or ``--out``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from pdr.errors import ConfigError
+
+HELP = "run the shipped sample walk through the whole pipeline; print metrics, write a figure"
+
+#: The demo's default sample walk (in pdr.resources.traces_dir()).
+DEFAULT_TRACE = "hall_hand.pdr.zip"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--trace", metavar="TRACE", help=f"a trace with ground truth (default: the shipped {DEFAULT_TRACE})"
+    )
+    p.add_argument(
+        "--map", metavar="MAP", help="its floor plan (default: the map the sample walk was made on)"
+    )
+    p.add_argument(
+        "--out", metavar="FIG", default="pdr_demo.png", help="figure to write (.png/.svg/.pdf; pdr_demo.png)"
+    )
+    p.add_argument(
+        "--turn",
+        metavar="T0,T1",
+        help="seconds of the turn in place to calibrate on (default: from the walk)",
+    )
+    p.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    p.add_argument("--list", action="store_true", help="list the shipped sample walks and exit")
+
+
+def _sample_walks() -> list[Path]:
+    from pdr.resources import traces_dir
+
+    return sorted(traces_dir().glob("*.pdr.zip"))
+
+
+def _find_map(trace: Any, given: str | None) -> tuple[Any, str]:
+    """The floor plan: --map, else the simulator's record of its map in maps/ (None if absent)."""
+    from pdr.floorplan import load_floorplan
+    from pdr.resources import maps_dir
+
+    level = trace.metadata.floor_name or None
+    if given:
+        return load_floorplan(given, level=level), given
+    name = str(trace.metadata.extra.get("map_file") or "")
+    if not name:
+        return None, ""
+    p = Path(name) if Path(name).is_absolute() else maps_dir() / name
+    if not p.exists():
+        raise ConfigError(
+            f"{trace.metadata.path}: its floor plan {name!r} is not in {maps_dir()}; pass --map"
+        )
+    return load_floorplan(p, level=level), str(p)
+
+
+def _turn_window(trace: Any, text: str | None) -> tuple[float, float] | None:
+    """Seconds (from the first sample) of the turn in place: --turn, else the simulator's record."""
+    if text:
+        try:
+            a, b = (float(v) for v in text.split(","))
+        except ValueError:
+            raise ConfigError(f"--turn: expected two numbers T0,T1 in seconds, found {text!r}") from None
+        if not 0 <= a < b:
+            raise ConfigError(f"--turn: expected 0 <= T0 < T1, found {text!r}")
+        return a, b
+    cfg = trace.metadata.extra.get("simulator_config")
+    if not cfg:
+        return None
+    c = json.loads(cfg) if isinstance(cfg, str) else dict(cfg)
+    n = float(c.get("turn_in_place") or 0.0)
+    if n <= 0:
+        return None
+    return 0.5, 1.5 + 360.0 * n / float(c.get("turn_rate_dps", 45.0))  # 1 s standing, the turn, 1 s standing
+
+
+def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from pdr import plots
+    from pdr.errors import CalibrationError
+    from pdr.evaluate import evaluate
+    from pdr.io import read_trace
+    from pdr.pipeline import PipelineConfig, run_pipeline
+
+    if args.list:
+        for p in _sample_walks():
+            print(p)
+        return 0
+    if Path(args.out).suffix.lower() not in (".png", ".svg", ".pdf"):
+        raise ConfigError(f"--out {args.out}: expected a figure file ending in .png, .svg or .pdf")
+    if args.trace:
+        path = Path(args.trace)
+    else:
+        from pdr.resources import traces_dir
+
+        path = traces_dir() / DEFAULT_TRACE
+        if not path.exists():
+            raise ConfigError(
+                f"{path}: the default sample walk is missing (is the package installed with its data?)"
+            )
+    trace = read_trace(path)
+    if trace.truth is None or not (trace.truth.has_xy or trace.truth.has_latlon):
+        raise ConfigError(f"{path}: expected a trace with ground-truth positions, found none")
+    fp, map_path = _find_map(trace, args.map)
+
+    runs: list[tuple[str, Any, Any]] = []  # (label, calibration, config)
+    cal_note = "no turn in place: calibration skipped"
+    window = _turn_window(trace, args.turn)
+    if window is not None:
+        from pdr.calibration.from_trace import calibrate_trace
+
+        try:
+            cal, _ = calibrate_trace(
+                trace.slice_relative(*window), where=f"{path} (turn {window[0]:g}-{window[1]:g} s)"
+            )
+            runs.append(("turn-in-place calibration", cal, PipelineConfig()))
+            h = ", ".join(f"{v:.1f}" for v in cal.hard_iron_ut)
+            cal_note = (
+                f"calibration on the turn in place {window[0]:g}-{window[1]:g} s: {cal.method}, h = ({h}) µT"
+            )
+            true_h = trace.metadata.extra.get("hard_iron_ut")
+            if true_h is not None:
+                cal_note += " (true h = (" + ", ".join(f"{float(v):.1f}" for v in true_h) + ") µT)"
+        except CalibrationError as e:
+            cal_note = f"calibration rejected: {e}"
+    if trace.has("magnetometer") or not runs:
+        runs.append(("OS-calibrated magnetometer", None, PipelineConfig()))
+
+    results = [run_pipeline(trace, cfg, fp, cal) for _, cal, cfg in runs]
+    ev = evaluate([trace] * len(runs), results, [fp] * len(runs), names=[label for label, _, _ in runs])
+    if args.json:
+        out = ev.to_dict()
+        out.update(trace=str(path), map=map_path, calibration=cal_note, figure=str(args.out))
+        print(json.dumps(out, indent=1))
+    else:
+        print(f"trace {path}")
+        print(f"map   {map_path or '(none)'}")
+        print(cal_note)
+        print(ev.table())
+
+    axes = plots.new_axes((13.0, 5.0), ncols=2)
+    best = int(np.argmin([r.stats.get("mean_m") or np.inf for r in ev.rows]))
+    row = ev.rows[best]
+    truth_xy = row.truth_xy
+    if truth_xy is not None and len(truth_xy) > 400:  # dense simulated truth: a readable polyline
+        truth_xy = truth_xy[np.unique(np.r_[np.linspace(0, len(truth_xy) - 1, 400).astype(int)])]
+    plots.plot_track(axes[0], fp, row.track_xy, truth_xy, label=f"PDR track ({row.name})",
+                     title=f"{path.name}: {row.name}")  # fmt: skip
+    for other in ev.rows:
+        if other is not row and other.track_xy is not None:
+            axes[0].plot(
+                other.track_xy[:, 0], other.track_xy[:, 1], "--", lw=0.9, color="#6a4c93", label=other.name
+            )
+    axes[0].legend(loc="best", fontsize=7)
+    for r in ev.rows:
+        if r.err_m.size:
+            plots.plot_error_time(axes[1], r.t_s, r.err_m, label=r.name)
+    axes[1].set_title("position error against the ground truth")
+    written = plots.save_figure(axes[0].figure, args.out)
+    print(f"wrote {written}", file=sys.stderr)
+    return 0
