@@ -158,7 +158,8 @@ def read_ipin(path: str | Path) -> Trace:
     sensors = {}
 
     def on_app_clock(t: str, a: np.ndarray) -> np.ndarray:
-        d = a[:, 0] - a[:, 1]
+        with np.errstate(invalid="ignore", over="ignore"):
+            d = a[:, 0] - a[:, 1]
         ok = np.isfinite(d)
         if not ok.any():
             return a[:, 0]
@@ -199,7 +200,8 @@ def read_ipin(path: str | Path) -> Trace:
     if g.shape[0]:
         lat, lon, alt = float(g[0, 2]), float(g[0, 3]), float(g[0, 4])
         extra["gnss_fixes"] = int(g.shape[0])
-        unix_minus_app = float(np.median(g[:, 1] - g[:, 0]))
+        with np.errstate(invalid="ignore", over="ignore"):
+            unix_minus_app = float(np.median(g[:, 1] - g[:, 0]))
         if 1e8 < unix_minus_app < 5e9:  # GNSS SensorTimestamp is unix seconds
             t0 = min((s.t_s[0] for s in sensors.values() if s is not None and len(s)), default=0.0)
             start = _dt.datetime.fromtimestamp(unix_minus_app + t0, tz=_dt.timezone.utc)
