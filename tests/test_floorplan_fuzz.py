@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from pdr.errors import FloorPlanError
 from pdr.floorplan import FloorPlan, load_floorplan
 
-num = st.one_of(st.floats(-50, 50, allow_nan=False), st.integers(-5, 60))
+num = st.one_of(st.floats(-50, 50, allow_nan=False), st.integers(-5, 60), st.integers(-400, 400))
 pt = st.lists(num, min_size=2, max_size=3)
 ring = st.lists(pt, min_size=0, max_size=6).map(lambda r: r + r[:1])
 geometry = st.one_of(

@@ -276,6 +276,9 @@ def _read_pdr(doc: dict, feats: list[dict], label: str, path: Path, level: str |
         allc = np.concatenate([shapely.get_coordinates(g) for g in geoms if g is not None] + [np.zeros((0, 2))])
         if len(allc) == 0:
             raise FloorPlanError(f"{label}: empty plan: expected walkable polygons, found no coordinates")
+        if np.abs(allc[:, 0]).max() > 180 or np.abs(allc[:, 1]).max() > 90:
+            raise FloorPlanError(f"{label}: units 'deg': expected lon/lat degrees (|lon| <= 180, |lat| <= 90), found "
+                                 f"coordinates up to ({np.abs(allc[:, 0]).max():g}, {np.abs(allc[:, 1]).max():g})")
         lon_c = float((allc[:, 0].min() + allc[:, 0].max()) / 2)
         lat_c = float((allc[:, 1].min() + allc[:, 1].max()) / 2)
         frame: MapFrame | None = MapFrame("aeqd", lat_c, lon_c, float(north))
@@ -381,6 +384,9 @@ def _read_imdf(feats: list[dict], label: str, name: str, level: str | None) -> F
     # the tangent plane is centred on the whole venue (every level) so that levels line up
     venue = [g for t in ("unit", "level") for i, f in by.get(t, []) if (g := _geom(f, i, label)) is not None]
     vx0, vy0, vx1, vy1 = shapely.GeometryCollection(venue).bounds if venue else (x0, y0, x1, y1)
+    if max(abs(vx0), abs(vx1)) > 180 or max(abs(vy0), abs(vy1)) > 90:
+        raise FloorPlanError(f"{label}: IMDF coordinates must be WGS84 lon/lat degrees, found a bounding box "
+                             f"({vx0:g}, {vy0:g}, {vx1:g}, {vy1:g})")
     frame = MapFrame("aeqd", (vy0 + vy1) / 2.0, (vx0 + vx1) / 2.0, 0.0)
     tr = _transform(allg, lambda c: np.column_stack(frame.lonlat_to_xy(c[:, 0], c[:, 1])))
     it = iter(tr)
