@@ -19,7 +19,7 @@ import numpy as np
 from pdr.errors import TraceError
 from pdr.frames import pitch_roll_rad
 
-__all__ = ["gravity_lowpass", "gravity_complementary", "pitch_roll_deg", "pitch_roll_rad"]
+__all__ = ["gravity_lowpass", "gravity_complementary", "heading_sweep_rad", "pitch_roll_deg", "pitch_roll_rad"]
 
 
 def _check_acc(acc_mps2: np.ndarray, name: str = "acc_mps2") -> np.ndarray:
@@ -137,3 +137,36 @@ def pitch_roll_deg(acc_mps2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """
     p, r = pitch_roll_rad(acc_mps2)
     return np.degrees(p), np.degrees(r)
+
+
+def heading_sweep_rad(gyro_radps: np.ndarray, gravity_mps2: np.ndarray, t_s: np.ndarray) -> np.ndarray:
+    """Heading change (radians, clockwise positive, 0 at the start) from the gyroscope alone.
+
+    The body rate about the vertical, ``−ω · ĝ`` (ĝ the up-pointing gravity
+    unit vector), integrated over time (trapezoids). Independent of the
+    magnetometer, so it measures how much of the circle a recording turned
+    through without trusting any magnetic fit (drift: the gyro bias, typically
+    well under 1°/min for a phone's calibrated gyroscope).
+
+    Parameters
+    ----------
+    gyro_radps : (N, 3) rad/s, device frame.
+    gravity_mps2 : (N, 3) up-pointing specific force (low-passed).
+    t_s : (N,) s.
+
+    Returns
+    -------
+    (N,) float, rad.
+    """
+    w = _check_acc(gyro_radps, "gyro_radps")
+    g = _check_acc(gravity_mps2, "gravity_mps2")
+    t = np.asarray(t_s, dtype=np.float64)
+    if w.shape != g.shape or t.shape != (w.shape[0],):
+        raise TraceError(f"heading sweep: expected gyro, gravity (N, 3) and t (N,), found {w.shape}, {g.shape}, {t.shape}")
+    with np.errstate(invalid="ignore", divide="ignore"):
+        up = g / np.linalg.norm(g, axis=1, keepdims=True)
+    rate = -np.einsum("ij,ij->i", w, up)
+    rate = np.where(np.isfinite(rate), rate, 0.0)
+    if t.size < 2:
+        return np.zeros(t.size)
+    return np.concatenate([[0.0], np.cumsum(0.5 * (rate[1:] + rate[:-1]) * np.diff(t))])

@@ -46,7 +46,7 @@ __all__ = ["METHODS", "fit_calibration", "assess_calibration", "as_expected"]
 METHODS = ("none", "os", "paper-hard-iron", "paper-hv", "paper-sensor", "conic2d", "sphere", "ellipsoid", "auto")
 _MIN_SAMPLES = {"2d": 20, "sphere": 20, "ellipsoid": 50}
 #: Below this ratio of the smallest to the largest principal spread, the data lie in one plane.
-PLANAR_RATIO = 0.15
+PLANAR_RATIO = 0.30
 
 
 def as_expected(expected) -> ExpectedField | None:  # noqa: ANN001
@@ -249,6 +249,7 @@ def fit_calibration(
     tolerances: Tolerances | None = None,
     os_bias_ut: np.ndarray | None = None,
     robust: bool = True,
+    turn_coverage: float | None = None,
 ) -> MagCalibration:
     """Fit, judge and return a calibration, or raise :class:`~pdr.errors.CalibrationError`.
 
@@ -273,6 +274,12 @@ def fit_calibration(
         from the median — a disturbance coming or going, a knock — up to three
         times; the quality is that of the samples kept, and a fit that keeps
         fewer than 75 % is rejected.
+    turn_coverage : float or None
+        Fraction of the heading circle the recording turned through, measured
+        without the magnetometer (:func:`pdr.attitude.heading_sweep_rad` of the
+        gyroscope). The 2-D coverage gate then uses the smaller of it and the
+        fit's own coverage: a short arc can look wide around a wrongly fitted
+        centre.
 
     Returns
     -------
@@ -339,6 +346,8 @@ def fit_calibration(
             drop = n - m.shape[0]
             notes = notes + (f"robust refit: {drop} of {n} samples ({drop / n * 100:.1f} %) left out as outliers",)
     q = _quality(cal, m, a, exp, tol, notes)
+    if turn_coverage is not None:
+        q = dataclasses.replace(q, turn_coverage=float(turn_coverage))
     if m.shape[0] < 0.75 * n:
         q = dataclasses.replace(q, accepted=False, reasons=q.reasons + (
             f"{(n - m.shape[0]) / n * 100:.0f} % of the samples do not fit one field (a changing disturbance)",))
@@ -393,9 +402,11 @@ def _coverage_gate(cal: MagCalibration, q: CalibrationQuality, tol: Tolerances) 
     two_d = cal.azimuth_input != "tilt"
     constrained = any("turn in place" in s for s in q.notes)
     if two_d or constrained:
-        if q.circle_coverage < tol.min_circle_coverage:
+        cov = q.circle_coverage if q.turn_coverage is None else min(q.circle_coverage, q.turn_coverage)
+        if cov < tol.min_circle_coverage:
+            by = "" if q.turn_coverage is None else f" (gyroscope: {q.turn_coverage * 100:.0f} %)"
             raise CalibrationError(
-                f"{cal.method}: short arc: the data cover {q.circle_coverage * 100:.0f} % of the heading circle, "
+                f"{cal.method}: short arc: the data cover {cov * 100:.0f} % of the heading circle{by}, "
                 f"expected at least {tol.min_circle_coverage * 100:.0f} % (turn a full circle in place; "
                 "or lower --min-coverage)"
             )

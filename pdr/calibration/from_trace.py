@@ -19,7 +19,7 @@ from pdr.calibration.fit import fit_calibration
 from pdr.calibration.model import MagCalibration
 from pdr.calibration.quality import ExpectedField, Tolerances
 from pdr.errors import CalibrationError
-from pdr.trace import ACC, GRAVITY, MAG, MAG_UNCAL, Trace
+from pdr.trace import ACC, GRAVITY, GYRO, MAG, MAG_UNCAL, Trace
 
 __all__ = ["CalibrationInputs", "calibration_inputs", "expected_field_for", "calibrate_trace"]
 
@@ -35,6 +35,7 @@ class CalibrationInputs:
     gravity_mps2 : (N, 3) low-passed specific force, or None without an accelerometer
     os_bias_ut : (N, 3) the OS's hard-iron estimate, or None
     source : str — the stream used (``magnetometer_uncalibrated`` or ``magnetometer``)
+    turn_coverage : float or None — heading circle swept by the gyroscope alone (0–1)
     """
 
     t_s: np.ndarray
@@ -42,6 +43,7 @@ class CalibrationInputs:
     gravity_mps2: np.ndarray | None
     os_bias_ut: np.ndarray | None
     source: str
+    turn_coverage: float | None = None
 
 
 def calibration_inputs(trace: Trace, use_uncalibrated: bool = True, gravity_cutoff_hz: float = 1.0) -> CalibrationInputs:
@@ -71,8 +73,15 @@ def calibration_inputs(trace: Trace, use_uncalibrated: bool = True, gravity_cuto
                 grav = gravity_lowpass(acc, rate, gravity_cutoff_hz)
             else:
                 grav = acc
+    sweep = None
+    if grav is not None and trace.has(GYRO) and len(trace[GYRO]) >= 2:
+        from pdr.attitude import heading_sweep_rad
+        from pdr.calibration.quality import circle_coverage
+
+        sweep = circle_coverage(heading_sweep_rad(trace[GYRO].interp(t), grav, t))
     return CalibrationInputs(t_s=np.asarray(t), mag_ut=np.asarray(ms.values[:, :3]), gravity_mps2=grav,
-                             os_bias_ut=None if ms.bias is None else np.asarray(ms.bias), source=name)
+                             os_bias_ut=None if ms.bias is None else np.asarray(ms.bias), source=name,
+                             turn_coverage=sweep)
 
 
 def expected_field_for(trace: Trace, lat_deg: float | None = None, lon_deg: float | None = None) -> ExpectedField | None:
@@ -113,7 +122,7 @@ def calibrate_trace(
     exp = expected if expected is not None else expected_field_for(trace, lat_deg, lon_deg)
     try:
         cal = fit_calibration(inp.mag_ut, inp.gravity_mps2, method=method, expected=exp, tolerances=tolerances,
-                              os_bias_ut=inp.os_bias_ut)
+                              os_bias_ut=inp.os_bias_ut, turn_coverage=inp.turn_coverage)
     except CalibrationError as e:
         raise CalibrationError(f"{where or trace.metadata.path or 'trace'}: {e}") from None
     return cal, inp

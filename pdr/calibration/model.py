@@ -84,6 +84,9 @@ class CalibrationQuality:
     reasons : tuple of str
         Why it was rejected, each with by how much and the option that relaxes it.
     n_samples : int
+    turn_coverage : float or None
+        Fraction of the heading circle the device turned through by the
+        gyroscope alone (independent of the fit), where known.
     notes : tuple of str
         Anything else worth knowing (fallbacks taken, constrained components).
     """
@@ -103,6 +106,7 @@ class CalibrationQuality:
     accepted: bool = True
     reasons: tuple[str, ...] = ()
     n_samples: int = 0
+    turn_coverage: float | None = None
     notes: tuple[str, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
