@@ -1,0 +1,197 @@
+"""Options of the simulator: :class:`SimConfig` (frozen, validated where it is built)."""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime as _dt
+import json
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from pdr.errors import ConfigError
+
+__all__ = ["SimConfig", "CARRIES", "GRAVITY_MPS2", "MU0_4PI"]
+
+CARRIES = ("hand", "pocket", "swing")
+#: Standard gravity, m/s².
+GRAVITY_MPS2 = 9.80665
+#: µ0 / 4π in µT·m³/(A·m²): a dipole of m A·m² gives 0.1·m/r³ µT broadside.
+MU0_4PI = 0.1
+DEFAULT_PLACE = (37.5665, 126.9780)  # Seoul (the seed paper's site), used when the plan has no place
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Every option of the simulator (units in the names; defaults = a phone held in front).
+
+    Attributes
+    ----------
+    seed : int
+        Seed of every random choice; the same seed gives the same trace, bit for bit.
+    route : tuple of (x, y) or None
+        Map-metre waypoints; None = a random walk of about ``duration_s`` on the plan.
+    duration_s : float
+        Approximate walking time of a random route, s.
+    carry : {"hand", "pocket", "swing"}
+    rate_hz : float
+        Nominal sample rate of every sensor, 25–200 Hz.
+    truth_rate_hz : float or None
+        Rate of the dense truth; default ``rate_hz``.
+    jitter_s : float
+        Standard deviation of timestamp jitter, s (clipped to ±0.4 sample).
+    turn_in_place : float
+        Full turns in place before walking (the seed paper's calibration, 1–2), 0 = none.
+    turn_rate_dps : float
+        Mean yaw rate of turning in place, deg/s.
+    stops, stop_s : int, float
+        Pauses at route vertices and their length, s.
+    step_hz, step_hz_cv, stride_m, stride_cv : float
+        Mean step frequency (Hz), stride (m) and their step-to-step coefficients of variation.
+    forward_osc : float
+        Relative forward speed oscillation within a step (a above).
+    bounce_m : float
+        Vertical bounce amplitude A, m (hand; pocket and swing use 1.5×).
+    impact_mps2, impact_deg : float
+        Heel-strike jolt: peak vertical specific force (m/s²) and attitude amplitude (deg) of a
+        damped 12 Hz oscillation starting at each heel strike (pocket: 2×).
+    tremor_deg : float
+        Hand tremor: amplitude of each of three 7–12 Hz attitude oscillations per axis, deg (hand).
+    pitch_deg, roll_deg : float
+        Hand carry attitude (pitch: top edge raised, 90 = upright; roll: right edge lowered).
+    sway_deg : float
+        Hand sway scale, deg (slow random wander of yaw, pitch and roll, and a step-synchronous part).
+    turn_radius_m, pivot_deg : float
+        Corner rounding radius, m; corners sharper than pivot_deg are turned standing.
+    lat_deg, lon_deg : float or None
+        Place for the magnetic model; default the plan's origin, else Seoul.
+    start_utc : str
+        ISO start time (UTC) of the walk; selects the WMM epoch.
+    hard_iron_ut : (3,) or None
+        Phone hard iron h, µT; None = drawn from the seed (±60 µT per axis).
+    soft_iron : (3, 3) or None
+        Distortion W (``m_raw = W b + h``); None = drawn near identity (±6 %).
+    anomalies : int
+        Extra random steel-column dipoles placed on the plan's walls (besides its steel columns).
+    anomaly_moment_am2 : float
+        Mean dipole moment, A·m².
+    acc_noise_mps2, acc_bias_mps2, acc_scale : float
+        Accelerometer white noise std, bias std per axis, scale error std.
+    gyro_noise_radps, gyro_bias_radps, gyro_drift_radps, gyro_scale : float
+        Gyroscope white noise std, bias std, bias random walk (rad/s per √s), scale error std.
+    mag_noise_ut : float
+        Magnetometer white noise std, µT.
+    os_calibration : bool
+        Emit the OS-calibrated MAG stream and the OS bias estimate on MAG_UNCAL.
+    round_output : bool
+        Round like a sensor's output register, finer than a phone's resolution: times to 1 µs,
+        acceleration to 0.001 m/s², rates to 0.0001 rad/s, field to 0.01 µT (short files).
+    """
+
+    seed: int = 0
+    route: tuple[tuple[float, float], ...] | None = None
+    duration_s: float = 120.0
+    carry: str = "hand"
+    rate_hz: float = 100.0
+    truth_rate_hz: float | None = None
+    jitter_s: float = 0.0005
+    turn_in_place: float = 0.0
+    turn_rate_dps: float = 45.0
+    stops: int = 1
+    stop_s: float = 3.0
+    step_hz: float = 1.8
+    step_hz_cv: float = 0.04
+    stride_m: float = 0.70
+    stride_cv: float = 0.05
+    forward_osc: float = 0.12
+    bounce_m: float = 0.045
+    impact_mps2: float = 7.0
+    tremor_deg: float = 0.05
+    impact_deg: float = 1.5
+    pitch_deg: float = 30.0
+    roll_deg: float = 0.0
+    sway_deg: float = 3.0
+    turn_radius_m: float = 0.5
+    pivot_deg: float = 100.0
+    lat_deg: float | None = None
+    lon_deg: float | None = None
+    start_utc: str = "2026-03-02T09:00:00+00:00"
+    hard_iron_ut: tuple[float, float, float] | None = None
+    soft_iron: tuple[tuple[float, float, float], ...] | None = None
+    anomalies: int = 0
+    anomaly_moment_am2: float = 60.0
+    acc_noise_mps2: float = 0.03
+    acc_bias_mps2: float = 0.05
+    acc_scale: float = 0.005
+    gyro_noise_radps: float = 0.003
+    gyro_bias_radps: float = 0.005
+    gyro_drift_radps: float = 2e-4
+    gyro_scale: float = 0.01
+    mag_noise_ut: float = 0.4
+    os_calibration: bool = True
+    round_output: bool = True
+
+    def __post_init__(self) -> None:
+        def bad(name: str, expected: str) -> ConfigError:
+            return ConfigError(
+                f"simulate: --{name.replace('_', '-')}: expected {expected}, found {getattr(self, name)!r}"
+            )
+
+        if self.carry not in CARRIES:
+            raise bad("carry", "one of " + ", ".join(CARRIES))
+        if not (25.0 <= self.rate_hz <= 200.0):
+            raise bad("rate_hz", "a rate between 25 and 200 Hz")
+        if self.truth_rate_hz is not None and not (1.0 <= self.truth_rate_hz <= 200.0):
+            raise bad("truth_rate_hz", "a rate between 1 and 200 Hz")
+        if not (np.isfinite(self.duration_s) and 5.0 <= self.duration_s <= 86400.0):
+            raise bad("duration_s", "a duration between 5 s and 24 h")
+        if not (0.0 <= self.turn_in_place <= 5.0):
+            raise bad("turn_in_place", "0 to 5 full turns")
+        if not (0.8 <= self.step_hz <= 3.0) or not (0.2 <= self.stride_m <= 1.5):
+            raise ConfigError(
+                f"simulate: expected a step frequency in 0.8–3 Hz and a stride in 0.2–1.5 m, "
+                f"found {self.step_hz} Hz, {self.stride_m} m"
+            )
+        if self.stops < 0 or self.stop_s < 0 or self.anomalies < 0:
+            raise ConfigError("simulate: stops, stop_s and anomalies must be >= 0")
+        if self.hard_iron_ut is not None and np.shape(self.hard_iron_ut) != (3,):
+            raise bad("hard_iron_ut", "three values X,Y,Z in µT")
+        if self.soft_iron is not None:
+            w = np.asarray(self.soft_iron, dtype=float)
+            if w.shape != (3, 3) or abs(np.linalg.det(w)) < 1e-6:
+                raise bad("soft_iron", "an invertible 3×3 matrix")
+        if self.route is not None and len(self.route) < 2:
+            raise bad("route", "at least two points x,y;x,y")
+        for name in (
+            "jitter_s",
+            "acc_noise_mps2",
+            "acc_bias_mps2",
+            "gyro_noise_radps",
+            "mag_noise_ut",
+            "sway_deg",
+        ):
+            if not (getattr(self, name) >= 0):
+                raise bad(name, "a value >= 0")
+        try:
+            when = _dt.datetime.fromisoformat(self.start_utc)
+        except (TypeError, ValueError):
+            raise bad("start_utc", "an ISO date-time such as 2026-03-02T09:00:00+00:00") from None
+        if when.tzinfo is None:
+            raise bad("start_utc", "a date-time with a UTC offset (+00:00)")
+
+    @classmethod
+    def ideal(cls, **kwargs: Any) -> SimConfig:
+        """No sensor errors, jitter, iron, sway, tremor or jolt of the attitude (for exact checks); kwargs override."""
+        zero = dict(
+            jitter_s=0.0, acc_noise_mps2=0.0, acc_bias_mps2=0.0, acc_scale=0.0, gyro_noise_radps=0.0,
+            gyro_bias_radps=0.0, gyro_drift_radps=0.0, gyro_scale=0.0, mag_noise_ut=0.0,
+            round_output=False, hard_iron_ut=(0.0, 0.0, 0.0), soft_iron=((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)),
+            sway_deg=0.0, tremor_deg=0.0, impact_deg=0.0, anomalies=0,
+        )  # fmt: skip
+        zero.update(kwargs)
+        return cls(**zero)
+
+    def to_json(self) -> str:
+        """The configuration as a JSON object (stored in the trace's metadata)."""
+        return json.dumps(dataclasses.asdict(self), sort_keys=True)
