@@ -71,3 +71,15 @@ def test_other_floors_load(shared_data) -> None:
 def test_random_route_on_the_mall(plan) -> None:
     r = plan.random_route(np.random.default_rng(5), n_legs=3, cell_m=1.0)
     assert not plan.crossings(r).any()
+
+
+def test_pdr_map_on_the_mall(f1, capsys) -> None:
+    from pdr.cli import main
+
+    assert main(["map", str(f1 / "geojson_map.json"), "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["format"] == "microsoft" and rep["all_levels"] == ["F1"] and rep["levels"][0]["doors"] == 0
+    assert rep["place"]["origin_lat_deg"] == pytest.approx(30.292467)
+    assert main(["map", str(f1 / "geojson_map.json"), "--level", "F9"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "no level 'F9'" in err

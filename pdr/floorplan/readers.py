@@ -182,7 +182,7 @@ def _is_microsoft(feats: list[dict]) -> bool:
     return kinds.count("MultiPolygon") == 1 and not any("kind" in _props(f) for f in feats)
 
 
-def _read_microsoft(feats: list[dict], label: str, path: Path) -> FloorPlan:
+def _read_microsoft(feats: list[dict], label: str, path: Path, level: str | None = None) -> FloorPlan:
     floors, shops, shop_names = [], [], []
     for i, f in enumerate(feats):
         g = _geom(f, i, label)
@@ -202,6 +202,8 @@ def _read_microsoft(feats: list[dict], label: str, path: Path) -> FloorPlan:
     parts = _Parts(areas=[(tr[0], "floor", "floor", False)], solid=tr[1:],
                    solid_rooms=[Room(n, "shop", g, walkable=False) for n, g in zip(shop_names, tr[1:], strict=True)])
     fname = str(floors[0][1].get("name") or path.parent.name)
+    if level is not None and level not in (fname, f"{floors[0][1].get('floor_num', '')}"):
+        raise FloorPlanError(f"{label}: no level {level!r}; the plan has levels [{fname!r}]")
     site = path.parent.parent.name if path.parent.parent.name else ""
     # the shops do not tile exactly: an opening by 0.1 m drops the slivers between them (17 m² on site1/F1)
     return _assemble(parts, label, open_m=0.1, name=f"{site}/{fname}" if site else fname, source_format="microsoft",
@@ -461,7 +463,7 @@ def load_floorplan(path: str | Path, level: str | None = None) -> FloorPlan:
             or any("kind" in _props(f) for f in feats):
         return _read_pdr(doc, feats, label, p, level)
     if _is_microsoft(feats):
-        return _read_microsoft(feats, label, p)
+        return _read_microsoft(feats, label, p, level)
     raise FloorPlanError(
         f"{label}: not a floor plan pdr reads: expected features with a 'kind' property (pdr schema), a "
         f"Microsoft geojson_map.json (a 'floor' MultiPolygon) or IMDF features ('feature_type'); found "
