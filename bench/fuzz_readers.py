@@ -21,11 +21,11 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
+from _io_fuzz import OPS, make_case, sources  # noqa: E402
+from conftest import SHARED_DATA  # noqa: E402
 from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
-from _io_fuzz import OPS, make_case, sources  # noqa: E402
-from conftest import SHARED_DATA  # noqa: E402
 from pdr.errors import TraceError  # noqa: E402
 from pdr.io import read_trace  # noqa: E402
 

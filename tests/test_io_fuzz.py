@@ -6,11 +6,11 @@ import tempfile
 from pathlib import Path
 
 import pytest
+from _io_fuzz import OPS, make_case, sources
+from conftest import SHARED_DATA
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from _io_fuzz import OPS, make_case, sources
-from conftest import SHARED_DATA
 from pdr.errors import TraceError
 from pdr.io import read_trace
 from pdr.io.native import write_trace

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from _io_helpers import MS_HEADER, ms_lines, ms_text
+
 from pdr.errors import TraceError
 from pdr.io import detect_format, read_trace
 from pdr.io.microsoft import read_microsoft

@@ -12,7 +12,17 @@ import pytest
 from pdr.errors import TraceError
 from pdr.io import detect_format, read_trace, write_trace
 from pdr.io.native import read_native
-from pdr.trace import ACC, GYRO, MAG_UNCAL, ORIENTATION, PRESSURE, GroundTruth, SensorStream, Trace, TraceMetadata
+from pdr.trace import (
+    ACC,
+    GYRO,
+    MAG_UNCAL,
+    ORIENTATION,
+    PRESSURE,
+    GroundTruth,
+    SensorStream,
+    Trace,
+    TraceMetadata,
+)
 
 
 def _trace(n=500, seed=0):

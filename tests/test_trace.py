@@ -9,7 +9,17 @@ import numpy as np
 import pytest
 
 from pdr.errors import TraceError
-from pdr.trace import ACC, GYRO, MAG, MAG_UNCAL, GroundTruth, SensorStream, Trace, TraceMetadata, estimate_rate_hz
+from pdr.trace import (
+    ACC,
+    GYRO,
+    MAG,
+    MAG_UNCAL,
+    GroundTruth,
+    SensorStream,
+    Trace,
+    TraceMetadata,
+    estimate_rate_hz,
+)
 
 
 def _trace(rate=100.0, dur=10.0, seed=0):
@@ -109,4 +119,4 @@ def test_summary_json_ready():
 def test_empty_trace_errors():
     tr = Trace({})
     with pytest.raises(TraceError, match="no samples"):
-        tr.t_start_s
+        _ = tr.t_start_s
