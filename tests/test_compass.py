@@ -93,3 +93,14 @@ def test_disturbance_flags_mark_field_and_dip_outliers():
 def test_bad_shapes_raise():
     with pytest.raises(TraceError, match="expected \\(N, 3\\)"):
         compass.field_strength_ut(np.zeros((4, 2)))
+
+
+def test_fast_calibrated_heading_equals_eq5_of_the_calibrated_field():
+    acc, mag, truth = _random_attitudes(3000, seed=12)
+    s = np.array([[1.1, 0.05, 0.0], [0.05, 0.95, 0.02], [0.0, 0.02, 1.0]])
+    h = np.array([30.0, -200.0, 120.0])
+    raw = mag @ np.linalg.inv(s).T + h  # so that S (raw − h) = mag
+    fast = compass.calibrated_heading_rad(raw, acc, s, h, chunk=1000)
+    assert np.max(np.abs(angle_diff_deg(np.degrees(fast), truth))) < 1e-8
+    slow = compass.tilt_compensated_heading_rad((raw - h) @ s.T, acc)
+    assert np.max(np.abs(angle_diff_deg(np.degrees(fast), np.degrees(slow)))) < 1e-9

@@ -255,8 +255,12 @@ class MagCalibration:
 
     def heading_rad(self, mag_ut: np.ndarray, acc_mps2: np.ndarray | None = None) -> np.ndarray:
         """Magnetic device heading (azimuth of device +y, clockwise from magnetic north), radians in [0, 2π)."""
-        from pdr.compass import azimuth_from_horizontal_rad
+        from pdr.compass import azimuth_from_horizontal_rad, calibrated_heading_rad
 
+        if self.azimuth_input == "tilt" and acc_mps2 is not None:
+            m = np.asarray(mag_ut, dtype=np.float64)
+            if m.ndim == 2:
+                return calibrated_heading_rad(m, acc_mps2, self.soft_iron, self.hard_iron_ut)
         return azimuth_from_horizontal_rad(self.horizontal_ut(mag_ut, acc_mps2))
 
     def heading_deg(self, mag_ut: np.ndarray, acc_mps2: np.ndarray | None = None) -> np.ndarray:
