@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pdr.floorplan.model import MapFrame
+from pdr.floorplan import MapFrame
 
 ROOT = Path(__file__).resolve().parents[1]
 MAPS = ROOT / "maps"
@@ -169,18 +169,20 @@ def _write(path: Path, doc: dict) -> None:
     path.write_text(json.dumps(doc, indent=1, ensure_ascii=False) + "\n", encoding="utf-8")
 
 
-def main() -> None:
-    MAPS.mkdir(exist_ok=True)
-    _write(MAPS / "office.geojson", office())
-    _write(MAPS / "hall.geojson", hall())
-    d = MAPS / "museum.imdf"
+def main(out: Path = MAPS) -> list[Path]:
+    """Write every plan under ``out`` (default maps/); returns the files written."""
+    out.mkdir(parents=True, exist_ok=True)
+    written = [out / "office.geojson", out / "hall.geojson"]
+    _write(written[0], office())
+    _write(written[1], hall())
+    d = out / "museum.imdf"
     d.mkdir(exist_ok=True)
     for name, doc in museum().items():
         _write(d / name, doc)
-    for p in sorted(MAPS.rglob("*")):
-        if p.is_file():
-            print(f"{p.relative_to(ROOT)}  {p.stat().st_size / 1024:.1f} KiB")
+        written.append(d / name)
+    return written
 
 
 if __name__ == "__main__":
-    main()
+    for p in main():
+        print(f"{p.relative_to(ROOT)}  {p.stat().st_size / 1024:.1f} KiB")

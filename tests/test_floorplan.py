@@ -219,3 +219,20 @@ def test_space_has_no_walls(tmp_path) -> None:
     fp = load_floorplan(p)
     assert fp.crossings([[4, 2], [6, 2]]).tolist() == [False]
     assert fp.wall_length_m == pytest.approx(28.0)
+
+
+def test_shipped_maps_are_reproducible(tmp_path) -> None:
+    """scripts/make_maps.py writes exactly the files in maps/, each under 100 KB."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("make_maps", MAPS.parent / "scripts" / "make_maps.py")
+    if spec is None or not (MAPS.parent / "scripts" / "make_maps.py").is_file():
+        pytest.skip("scripts/make_maps.py is not beside maps/ (installed package)")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    files = mod.main(tmp_path)
+    assert len(files) == 10
+    for f in files:
+        shipped = MAPS / f.relative_to(tmp_path)
+        assert shipped.read_bytes() == f.read_bytes(), shipped
+        assert shipped.stat().st_size < 100_000

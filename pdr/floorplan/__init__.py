@@ -8,7 +8,8 @@ zips, pdr's GeoJSON schema in metres or lon/lat); :func:`find_microsoft_map` fin
 a Microsoft trace. :meth:`FloorPlan.crossings` tells which steps of a track cross a wall.
 """
 
-from pdr.floorplan.model import EARTH_RADIUS_M, Column, Door, FloorPlan, MapFrame, Room, segments_of
+from pdr.floorplan.frame import EARTH_RADIUS_M, MapFrame
+from pdr.floorplan.model import Column, Door, FloorPlan, Room, segments_of
 from pdr.floorplan.readers import find_microsoft_map, load_floorplan
 
 __all__ = [

@@ -28,72 +28,9 @@ from shapely import STRtree
 from shapely.geometry.base import BaseGeometry
 
 from pdr.errors import FloorPlanError
+from pdr.floorplan.frame import MapFrame
 
-__all__ = ["Column", "Door", "FloorPlan", "MapFrame", "Room", "EARTH_RADIUS_M", "segments_of"]
-
-#: Sphere radius of the Microsoft Indoor Location equirectangular rule (WGS84 a), m.
-EARTH_RADIUS_M = 6378137.0
-
-
-@dataclass(frozen=True)
-class MapFrame:
-    """How map metres relate to WGS84 longitude/latitude.
-
-    Parameters
-    ----------
-    kind : {"equirect", "aeqd"}
-        ``"equirect"``: the Microsoft Indoor Location rule
-        ``x = (lon − lon0)·π/180·R·cos(lat_c)``, ``y = (lat − lat0)·π/180·R``
-        with R = 6378137 m (``map_north_deg`` is 0). ``"aeqd"``: a local
-        tangent plane (azimuthal equidistant on WGS84, pyproj) at
-        (lat0, lon0), then rotated so that the map's +y axis has true
-        azimuth ``map_north_deg``.
-    lat0_deg, lon0_deg : float
-        Latitude/longitude of the map point (0, 0), degrees.
-    map_north_deg : float
-        True azimuth of the map's +y axis, degrees clockwise from true north.
-    lat_c_deg : float
-        Latitude whose cosine scales x (``"equirect"`` only), degrees.
-    """
-
-    kind: str
-    lat0_deg: float
-    lon0_deg: float
-    map_north_deg: float = 0.0
-    lat_c_deg: float = 0.0
-
-    def _proj(self) -> Any:
-        from pyproj import Proj
-
-        return Proj(proj="aeqd", lat_0=self.lat0_deg, lon_0=self.lon0_deg, ellps="WGS84", units="m")
-
-    def lonlat_to_xy(self, lon_deg: Any, lat_deg: Any) -> tuple[np.ndarray, np.ndarray]:
-        """Longitude/latitude (degrees) -> map metres (x, y)."""
-        lon = np.asarray(lon_deg, dtype=float)
-        lat = np.asarray(lat_deg, dtype=float)
-        if self.kind == "equirect":
-            k = math.pi / 180.0 * EARTH_RADIUS_M
-            return (lon - self.lon0_deg) * k * math.cos(math.radians(self.lat_c_deg)), (lat - self.lat0_deg) * k
-        e, n = self._proj()(lon, lat)
-        t = math.radians(self.map_north_deg)
-        # map axes: +y has azimuth t, +x has azimuth t + 90°:  x = e cos t − n sin t,  y = e sin t + n cos t
-        return (np.asarray(e) * math.cos(t) - np.asarray(n) * math.sin(t),
-                np.asarray(e) * math.sin(t) + np.asarray(n) * math.cos(t))
-
-    def xy_to_lonlat(self, x_m: Any, y_m: Any) -> tuple[np.ndarray, np.ndarray]:
-        """Map metres (x, y) -> longitude/latitude (degrees); the inverse of :meth:`lonlat_to_xy`."""
-        x = np.asarray(x_m, dtype=float)
-        y = np.asarray(y_m, dtype=float)
-        if self.kind == "equirect":
-            k = math.pi / 180.0 * EARTH_RADIUS_M
-            return self.lon0_deg + x / (k * math.cos(math.radians(self.lat_c_deg))), self.lat0_deg + y / k
-        t = math.radians(self.map_north_deg)
-        # e = x cos t + y sin t,  n = −x sin t + y cos t
-        e = x * math.cos(t) + y * math.sin(t)
-        n = -x * math.sin(t) + y * math.cos(t)
-        lon, lat = self._proj()(e, n, inverse=True)
-        return np.asarray(lon), np.asarray(lat)
-
+__all__ = ["Column", "Door", "FloorPlan", "Room", "segments_of"]
 
 @dataclass(frozen=True)
 class Door:

@@ -23,7 +23,8 @@ from shapely.geometry.base import BaseGeometry
 from shapely.validation import explain_validity
 
 from pdr.errors import FloorPlanError
-from pdr.floorplan.model import Column, Door, FloorPlan, MapFrame, Room
+from pdr.floorplan.frame import MapFrame
+from pdr.floorplan.model import Column, Door, FloorPlan, Room
 
 __all__ = ["load_floorplan", "find_microsoft_map", "UNITS_TO_M", "WALKABLE_KINDS", "IMDF_NOT_WALKABLE"]
 
