@@ -88,5 +88,5 @@ def test_truncated_last_line_and_unknown(tmp_path):
 def test_empty(tmp_path):
     p = tmp_path / "e.txt"
     p.write_text("% only a header\n")
-    with pytest.raises(TraceError, match="expected sensor samples, found none"):
+    with pytest.raises(TraceError, match="e.txt: expected IPIN lines 'ACCE;AppTimestamp"):
         read_ipin(p)

@@ -159,5 +159,5 @@ def test_empty_and_header_only(tmp_path):
     with pytest.raises(TraceError, match="e.txt: empty file"):
         read_microsoft(p)
     p.write_text(MS_HEADER)
-    with pytest.raises(TraceError, match="expected sensor samples, found none"):
+    with pytest.raises(TraceError, match=r"e.txt: expected sensor lines '<unix_ms>\\tTYPE_ACCELEROMETER"):
         read_microsoft(p)

@@ -155,6 +155,12 @@ def read_ipin(path: str | Path) -> Trace:
     nunk = int((~claimed).sum())
     if nunk:
         rep.warn(f"ignored {nunk} line{'s' * (nunk != 1)} of unknown types")
+    if not any(r.shape[0] for r in rows.values()) and not (posi_c.shape[0] or posi_n.shape[0]):
+        first = next((ln for ln in data[:4096].splitlines() if ln.strip() and not ln.startswith(b"%")), b"")
+        raise rep.error(
+            "expected IPIN lines 'ACCE;AppTimestamp;SensorTimestamp;...', found none"
+            + (f"; first data line: {first[:60].decode('utf-8', 'replace')!r}" if first else "")
+        )
     sensors = {}
 
     def on_app_clock(t: str, a: np.ndarray) -> np.ndarray:

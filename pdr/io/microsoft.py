@@ -297,6 +297,12 @@ def read_microsoft(path: str | Path) -> Trace:
         L = split_lines(data, b"\t", str(path))
         head_text = [data[L.starts[i] : L.ends[i]] for i in head]
     extra = _header([h.decode("utf-8", "replace").rstrip("\r") for h in head_text], rep)
+    if not rows:
+        first = next((ln for ln in data[:4096].splitlines() if ln.strip() and not ln.startswith(b"#")), b"")
+        raise rep.error(
+            "expected sensor lines '<unix_ms>\\tTYPE_ACCELEROMETER\\t...', found none"
+            + (f"; first data line: {first[:60].decode('utf-8', 'replace')!r}" if first else "")
+        )
     sensors = {}
     truth = None
     for tok, (name, k, has_bias) in _SENSOR_TYPES.items():
