@@ -64,3 +64,14 @@ def test_bad_input_raises():
         gravity_lowpass(np.zeros((100, 3)), 50.0, cutoff_hz=30.0)
     with pytest.raises(TraceError, match="same time base"):
         gravity_complementary(np.zeros((10, 3)), np.zeros((9, 3)), 50.0)
+
+
+def test_heading_sweep_from_the_gyro_alone():
+    from pdr.attitude import heading_sweep_rad
+
+    t, acc, gyro, g_dev, _, _ = _swaying_phone(seed=2)
+    sweep = np.degrees(heading_sweep_rad(gyro, g_dev, t))
+    # the simulated phone turns clockwise at 20°/s about the vertical; its rocking pitch and roll add
+    # a little vertical rate of their own (roll rate × sin pitch), a few degrees over 20 s
+    assert sweep[-1] == pytest.approx(20.0 * t[-1], rel=0.03)
+    assert np.all(np.diff(sweep) > 0)
