@@ -131,9 +131,11 @@ def gravity_complementary(
 def pitch_roll_deg(acc_mps2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Pitch and roll in degrees (:func:`pdr.frames.pitch_roll_rad` conventions).
 
-    >>> p, r = pitch_roll_deg(np.array([[0.0, 0.0, 9.81]]))
-    >>> float(p[0]), float(r[0])
-    (0.0, 0.0)
+    Top edge raised 30°, right edge lowered 20°:
+
+    >>> p, r = pitch_roll_deg(np.array([[-2.9058, 4.905, 7.9830]]))
+    >>> round(float(p[0]), 1), round(float(r[0]), 1)
+    (30.0, 20.0)
     """
     p, r = pitch_roll_rad(acc_mps2)
     return np.degrees(p), np.degrees(r)
