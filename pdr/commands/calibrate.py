@@ -56,6 +56,8 @@ def run(args: argparse.Namespace) -> int:
             raise ConfigError(f"{name}: expected {lo}..{hi}, found {v}")
     if (args.lat is None) != (args.lon is None):
         raise ConfigError("--lat and --lon go together")
+    if args.expected_dip is not None and args.expected_field is None:
+        raise ConfigError("--expected-dip needs --expected-field")
     trace = read_trace(args.trace)
     if args.t0 is not None or args.t1 is not None:
         trace = trace.slice_relative(args.t0, args.t1)
