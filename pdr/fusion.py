@@ -1,4 +1,4 @@
-"""Gyro + compass heading filter (Kalman, filterpy), with disturbance rejection.
+"""Gyro + compass heading filter (Kalman), with disturbance rejection.
 
 Indoors the magnetic field is bent by steel: the compass heading is right on
 average but wrong by tens of degrees in places. The gyroscope turns the
@@ -26,6 +26,11 @@ gyro's yaw-rate bias (rad/s, in the heading's sense).
   the north found later in the walk also corrects its start.
 
 Between nodes the heading follows the gyroscope sample by sample.
+
+The two-state filter is written out in plain floats, equation by equation
+(a few µs per node instead of ~40 µs through ``filterpy`` and no import of
+``scipy.stats`` on the ``pdr track`` path); ``tests/test_fusion.py`` checks
+it step by step against ``filterpy.kalman.KalmanFilter`` and a matrix RTS.
 
 References
 ----------
@@ -201,8 +206,6 @@ def fuse_heading(
     >>> abs(np.degrees(r.heading_rad[-1]) - 30) < 2
     True
     """
-    from filterpy.kalman import KalmanFilter
-
     cfg = config or FusionConfig()
     t = np.asarray(t_s, dtype=np.float64)
     rate = np.asarray(rate_radps, dtype=np.float64)
@@ -232,44 +235,29 @@ def fuse_heading(
     z = z_rel + g_at[1:]  # compass heading referred to the interval's end
     has = frac >= max(cfg.min_accept_fraction, 1e-9)
 
-    kf = KalmanFilter(dim_x=2, dim_z=1)
     sig_c = np.radians(cfg.sigma_compass_deg)
     q_h = np.radians(cfg.sigma_heading_deg_per_sqrt_s) ** 2
     q_b = np.radians(cfg.sigma_bias_deg_s_per_sqrt_s) ** 2
     first = int(np.argmax(has)) if has.any() else -1
     psi0 = z[first] - (g_at[first + 1] - g_at[0]) if first >= 0 else 0.0
-    kf.x = np.array([[psi0], [0.0]])
-    kf.P = np.diag([np.pi**2 if first < 0 else sig_c**2, np.radians(cfg.initial_bias_sigma_deg_s) ** 2])
-    kf.H = np.array([[1.0, 0.0]])
-    xs = np.zeros((k, 2, 1))
-    ps = np.zeros((k, 2, 2))
-    fs = np.zeros((k, 2, 2))
-    xp = np.zeros((k, 2, 1))
-    pp = np.zeros((k, 2, 2))
-    used = np.zeros(k, dtype=bool)
-    for i in range(k):
-        dti = edges[i + 1] - edges[i]
-        f = np.array([[1.0, -dti], [0.0, 1.0]])
-        q = np.diag([q_h * dti, q_b * dti])
-        kf.F = f
-        kf.Q = q
-        kf.B = np.array([[1.0], [0.0]])
-        kf.predict(u=np.array([[du[i]]]))
-        fs[i] = f
-        xp[i], pp[i] = kf.x, kf.P
-        if has[i]:
-            r = sig_c**2 / frac[i]
-            # wrap the measurement next to the prediction: innovation in [−π, π)
-            zi = float(kf.x[0, 0]) + float(np.mod(z[i] - kf.x[0, 0] + np.pi, 2 * np.pi) - np.pi)
-            s = float(kf.P[0, 0]) + r
-            if (zi - float(kf.x[0, 0])) ** 2 <= cfg.gate_sigma**2 * s:
-                kf.update(np.array([[zi]]), R=np.array([[r]]))
-                used[i] = True
-        xs[i], ps[i] = kf.x, kf.P
+    r_all = sig_c**2 / np.maximum(frac, 1e-9)
+    out = _kalman_forward(
+        du,
+        np.diff(edges),
+        z,
+        r_all,
+        has,
+        (float(psi0), 0.0),
+        (float(np.pi**2 if first < 0 else sig_c**2), float(np.radians(cfg.initial_bias_sigma_deg_s) ** 2)),
+        q_h,
+        q_b,
+        cfg.gate_sigma,
+    )
+    xs, ps, xp, pp, used = out
     if cfg.smooth and k > 1:
-        xs, ps = _rts(xs, ps, xp, pp, fs)
-    psi = xs[:, 0, 0]
-    bias = xs[:, 1, 0]
+        xs, ps = _rts(xs, ps, xp, pp, np.diff(edges))
+    psi = xs[:, 0]
+    bias = xs[:, 1]
     # heading at samples: gyro integral plus a correction interpolated between nodes
     corr_nodes = psi - g_at[1:]
     corr = np.interp(t, node_t, corr_nodes)
@@ -280,20 +268,94 @@ def fuse_heading(
         node_t_s=node_t,
         node_used=used,
         bias_radps=bias,
-        sigma_deg=np.degrees(np.sqrt(np.maximum(ps[:, 0, 0], 0.0))),
+        sigma_deg=np.degrees(np.sqrt(np.maximum(ps[:, 0], 0.0))),
     )
 
 
-def _rts(xs: np.ndarray, ps: np.ndarray, xp: np.ndarray, pp: np.ndarray, fs: np.ndarray):
+def _kalman_forward(du, dt, z, r, has, x0, p0, q_h, q_b, gate):
+    """The forward pass in plain floats (2 states: a few µs per node).
+
+    Per node i (``filterpy.kalman.KalmanFilter`` gives the same numbers, see the tests):
+
+    - predict: ``x = F x + B u`` with ``F = [[1, −dt], [0, 1]]``, ``B u = [du, 0]``;
+      ``P = F P F' + Q``, ``Q = diag(q_h dt, q_b dt)``
+    - gate: ``ν = wrap(z − ψ)``, ``S = P00 + R``; skip when ``ν² > gate² S``
+    - update: ``K = P H' / S``, ``x = x + K ν``, ``P = (I − K H) P``
+
+    Returns
+    -------
+    xs (K, 2), ps (K, 3) as (P00, P01, P11), priors xp, pp of the same shapes, used (K,) bool.
+    """
+    k = du.shape[0]
+    xs = np.empty((k, 2))
+    ps = np.empty((k, 3))
+    xp = np.empty((k, 2))
+    pp = np.empty((k, 3))
+    used = np.zeros(k, dtype=bool)
+    psi, b = x0
+    p00, p01, p11 = p0[0], 0.0, p0[1]
+    two_pi = 2.0 * np.pi
+    g2 = gate * gate
+    du_l, dt_l, z_l, r_l, has_l = du.tolist(), dt.tolist(), z.tolist(), r.tolist(), has.tolist()
+    for i in range(k):
+        d = dt_l[i]
+        # x = F x + B u
+        psi = psi + du_l[i] - b * d
+        # P = F P F' + Q
+        p00 = p00 - 2.0 * d * p01 + d * d * p11 + q_h * d
+        p01 = p01 - d * p11
+        p11 = p11 + q_b * d
+        xp[i, 0], xp[i, 1] = psi, b
+        pp[i, 0], pp[i, 1], pp[i, 2] = p00, p01, p11
+        if has_l[i]:
+            nu = (z_l[i] - psi + np.pi) % two_pi - np.pi  # innovation wrapped to [−π, π)
+            s_ = p00 + r_l[i]
+            if nu * nu <= g2 * s_:
+                k0, k1 = p00 / s_, p01 / s_  # K = P H' S⁻¹
+                psi, b = psi + k0 * nu, b + k1 * nu  # x = x + K ν
+                p00, p01, p11 = (1.0 - k0) * p00, (1.0 - k0) * p01, p11 - k1 * p01  # P = (I − K H) P
+                used[i] = True
+        xs[i, 0], xs[i, 1] = psi, b
+        ps[i, 0], ps[i, 1], ps[i, 2] = p00, p01, p11
+    return xs, ps, xp, pp, used
+
+
+def _rts(xs: np.ndarray, ps: np.ndarray, xp: np.ndarray, pp: np.ndarray, dt: np.ndarray):
     """Rauch–Tung–Striebel smoother with the forward pass's own priors (control input included).
 
     ``C_k = P_k F_k+1' (P⁻_k+1)⁻¹``; ``x̂_k = x_k + C_k (x̂_k+1 − x⁻_k+1)``;
-    ``P̂_k = P_k + C_k (P̂_k+1 − P⁻_k+1) C_k'``.
+    ``P̂_k = P_k + C_k (P̂_k+1 − P⁻_k+1) C_k'`` (2 × 2, in plain floats).
     """
-    xs = xs.copy()
-    ps = ps.copy()
-    for i in range(xs.shape[0] - 2, -1, -1):
-        c = ps[i] @ fs[i + 1].T @ np.linalg.inv(pp[i + 1])
-        xs[i] = xs[i] + c @ (xs[i + 1] - xp[i + 1])
-        ps[i] = ps[i] + c @ (ps[i + 1] - pp[i + 1]) @ c.T
-    return xs, ps
+    k = xs.shape[0]
+    xs_l, ps_l, xp_l, pp_l, dt_l = xs.tolist(), ps.tolist(), xp.tolist(), pp.tolist(), dt.tolist()
+    sx = [row[:] for row in xs_l]
+    sp = [row[:] for row in ps_l]
+    for i in range(k - 2, -1, -1):
+        a00, a01, a11 = ps_l[i]
+        d = dt_l[i + 1]
+        # P_k F' with F' = [[1, 0], [−d, 1]]
+        m00, m01 = a00 - d * a01, a01
+        m10, m11 = a01 - d * a11, a11
+        q00, q01, q11 = pp_l[i + 1]
+        det = q00 * q11 - q01 * q01
+        i00, i01, i11 = q11 / det, -q01 / det, q00 / det
+        c00 = m00 * i00 + m01 * i01
+        c01 = m00 * i01 + m01 * i11
+        c10 = m10 * i00 + m11 * i01
+        c11 = m10 * i01 + m11 * i11
+        e0 = sx[i + 1][0] - xp_l[i + 1][0]
+        e1 = sx[i + 1][1] - xp_l[i + 1][1]
+        sx[i][0] = xs_l[i][0] + c00 * e0 + c01 * e1
+        sx[i][1] = xs_l[i][1] + c10 * e0 + c11 * e1
+        g00 = sp[i + 1][0] - q00
+        g01 = sp[i + 1][1] - q01
+        g11 = sp[i + 1][2] - q11
+        # C G C'
+        h00 = c00 * g00 + c01 * g01
+        h01 = c00 * g01 + c01 * g11
+        h10 = c10 * g00 + c11 * g01
+        h11 = c10 * g01 + c11 * g11
+        sp[i][0] = a00 + h00 * c00 + h01 * c01
+        sp[i][1] = a01 + h00 * c10 + h01 * c11
+        sp[i][2] = a11 + h10 * c10 + h11 * c11
+    return np.asarray(sx), np.asarray(sp)

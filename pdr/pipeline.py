@@ -177,13 +177,12 @@ def resolve_place(trace, config: PipelineConfig, floorplan=None) -> tuple[float,
 
 
 def _circ_lowpass(h: np.ndarray, fs: float, fc: float) -> np.ndarray:
-    from scipy.signal import butter, sosfiltfilt
+    from pdr.steps import zero_phase_filter
 
     if h.size < 16 or fc >= 0.45 * fs:
         return np.unwrap(h)
-    sos = butter(2, fc, fs=fs, output="sos")
-    c = sosfiltfilt(sos, np.cos(h))
-    s = sosfiltfilt(sos, np.sin(h))
+    c = zero_phase_filter(np.cos(h), fs, high_hz=fc)
+    s = zero_phase_filter(np.sin(h), fs, high_hz=fc)
     return np.unwrap(np.arctan2(s, c))
 
 
@@ -374,8 +373,7 @@ def run_pipeline(
     ConfigError
         A start point outside the floor plan's walkable area.
     """
-    from pdr.attitude import gravity_lowpass
-    from pdr.steps import detect_steps, uniform_resample
+    from pdr.steps import detect_steps, uniform_resample, zero_phase_filter
     from pdr.stride import stride_lengths
     from pdr.trace import ACC, GYRO
     from pdr.track import dead_reckon, pocket_offsets_rad, truth_xy
@@ -387,7 +385,8 @@ def run_pipeline(
         raise TraceError(f"{where}: expected accelerometer samples, found {len(acc_s)}")
     t, acc = uniform_resample(acc_s.t_s, acc_s.values)
     fs = 1.0 / (t[1] - t[0])
-    grav = gravity_lowpass(acc, fs, min(cfg.gravity_cutoff_hz, 0.4 * fs))
+    # gravity: zero-phase low-pass (the same filter as pdr.attitude.gravity_lowpass, numpy-only)
+    grav = zero_phase_filter(acc, fs, high_hz=min(cfg.gravity_cutoff_hz, 0.4 * fs))
     gn = np.linalg.norm(grav, axis=1, keepdims=True)
     if not np.all(gn > 0.5):
         raise TraceError(

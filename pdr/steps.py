@@ -6,8 +6,9 @@ bag) or its component along gravity (``signal="vertical"``). The detector
 
 1. puts the samples on a uniform time base at the stream's own rate (any rate
    from about 20 Hz up; tested 25–200 Hz),
-2. band-passes ``|a|`` between ``band_hz`` (zero-phase Butterworth, second
-   order), which removes gravity and the hand's jitter,
+2. band-passes ``|a|`` between ``band_hz`` (zero-phase second-order
+   Butterworth high- and low-pass, :func:`zero_phase_filter`), which removes
+   gravity and the hand's jitter,
 3. takes peaks at least ``min_period_s`` apart with a prominence of at least
    ``min_prominence_mps2``,
 4. keeps only *walking runs*: at least ``min_run`` consecutive peaks whose
@@ -39,7 +40,15 @@ import numpy as np
 
 from pdr.errors import ConfigError, TraceError
 
-__all__ = ["StepConfig", "StepEvents", "detect_steps", "detect_steps_trace", "uniform_resample"]
+__all__ = [
+    "StepConfig",
+    "StepEvents",
+    "detect_steps",
+    "detect_steps_trace",
+    "uniform_resample",
+    "zero_phase_filter",
+    "find_peaks",
+]
 
 
 @dataclass(frozen=True)
@@ -197,6 +206,164 @@ def uniform_resample(
     return tu, np.column_stack([np.interp(tu, t, v[:, j]) for j in range(v.shape[1])])
 
 
+def zero_phase_filter(
+    x: np.ndarray,
+    fs_hz: float,
+    low_hz: float | None = None,
+    high_hz: float | None = None,
+    order: int = 2,
+    axis: int = 0,
+) -> np.ndarray:
+    """Zero-phase Butterworth filter along ``axis`` (what ``sosfiltfilt`` of a Butterworth does), by FFT.
+
+    The gain is the squared magnitude of the bilinear-transformed Butterworth
+    filter of ``order``, ``|H(f)|² = 1 / (1 + (tan(πf/fs) / tan(πf_c/fs))^(2·order))``
+    for a low-pass at ``high_hz`` (high-pass at ``low_hz``: the ratio inverted;
+    both: band-pass as the product), applied forward-backward-equivalently with
+    zero phase. The ends are padded by odd reflection (like ``sosfiltfilt``,
+    about the mean of the first / last quarter period of the lowest corner, so
+    one noisy end sample does not pull the output) so the circular FFT does not wrap. numpy only: ``pdr track`` does not pay for
+    importing ``scipy.signal``.
+
+    Parameters
+    ----------
+    x : (N,) or (N, k) float.
+    fs_hz : float, sample rate.
+    low_hz, high_hz : float or None, corner frequencies (Hz); None = that side open.
+    order : int
+    axis : int
+
+    Returns
+    -------
+    ndarray, the shape of ``x``.
+
+    Examples
+    --------
+    >>> t = np.arange(0, 10, 0.01)
+    >>> y = zero_phase_filter(np.sin(2 * np.pi * 0.2 * t) + np.sin(2 * np.pi * 20 * t), 100.0, high_hz=2.0)
+    >>> bool(np.abs(y - np.sin(2 * np.pi * 0.2 * t))[100:-100].max() < 0.01)
+    True
+    """
+    a = np.moveaxis(np.asarray(x, dtype=np.float64), axis, 0)
+    n = a.shape[0]
+    if n < 3:
+        return np.moveaxis(a.copy(), 0, axis)
+    f_min = min(v for v in (low_hz, high_hz) if v is not None) if (low_hz or high_hz) else 1.0
+    pad = int(min(n - 1, max(3 * fs_hz / f_min, 16)))
+    # odd reflection about the mean of the first / last quarter period of the lowest corner
+    k = int(min(n, max(1, 0.25 * fs_hz / f_min)))
+    front = 2 * a[:k].mean(axis=0) - a[pad:0:-1]
+    back = 2 * a[-k:].mean(axis=0) - a[-2 : -pad - 2 : -1]
+    ext = np.concatenate([front, a, back], axis=0)
+    m = ext.shape[0]
+    nfft = 1 << int(np.ceil(np.log2(m)))
+    f = np.fft.rfftfreq(nfft, 1.0 / fs_hz)
+    w = np.tan(np.pi * np.minimum(f, 0.4999 * fs_hz) / fs_hz)
+    gain = np.ones_like(f)
+    with np.errstate(divide="ignore", over="ignore"):
+        if high_hz is not None:
+            gain /= 1.0 + (w / np.tan(np.pi * high_hz / fs_hz)) ** (2 * order)
+        if low_hz is not None:
+            r = np.where(w > 0, np.tan(np.pi * low_hz / fs_hz) / np.where(w > 0, w, 1.0), np.inf)
+            gain /= 1.0 + r ** (2 * order)
+    spec = np.fft.rfft(ext, n=nfft, axis=0)
+    spec *= gain.reshape((-1,) + (1,) * (ext.ndim - 1))
+    y = np.fft.irfft(spec, n=nfft, axis=0)[pad : pad + n]
+    return np.moveaxis(y, 0, axis)
+
+
+def find_peaks(s: np.ndarray, distance: int = 1, prominence: float = 0.0) -> np.ndarray:
+    """Indices of peaks at least ``distance`` samples apart with at least ``prominence`` (numpy only).
+
+    The same selection as ``scipy.signal.find_peaks(s, distance=..., prominence=...)``:
+    local maxima (the middle of a flat top), then the higher of two peaks closer
+    than ``distance`` wins, then a peak's prominence — its height above the
+    higher of the lowest points on either side before a higher peak (or the
+    signal's end) — must reach ``prominence``.
+
+    Parameters
+    ----------
+    s : (N,) float.
+    distance : int, samples (>= 1).
+    prominence : float, in the unit of ``s``.
+
+    Returns
+    -------
+    (M,) int array of indices, increasing.
+    """
+    s = np.asarray(s, dtype=np.float64)
+    if s.size < 3:
+        return np.zeros(0, dtype=np.int64)
+    d = np.diff(s)
+    # local maxima including plateaus: rise, (flat...), fall; take the plateau's middle
+    sign = np.sign(d)
+    nz = np.flatnonzero(sign != 0)
+    if nz.size < 2:
+        return np.zeros(0, dtype=np.int64)
+    sg = sign[nz]
+    turn = np.flatnonzero((sg[:-1] > 0) & (sg[1:] < 0))
+    left = nz[turn] + 1  # first sample of the top
+    right = nz[turn + 1]  # last sample of the top
+    pk = (left + right) // 2
+    if pk.size == 0:
+        return pk.astype(np.int64)
+    keep = np.ones(pk.size, dtype=bool)
+    if prominence > 0:
+        # prominence of every local maximum (a removed lower neighbour still bounds the search)
+        keep &= _prominences(s, pk) >= prominence
+    if distance > 1 and pk.size > 1:
+        near = np.ones(pk.size, dtype=bool)
+        order = np.argsort(s[pk], kind="stable")[::-1]
+        pl = pk.tolist()
+        for i in order.tolist():
+            if not near[i]:
+                continue
+            j = i - 1
+            while j >= 0 and pl[i] - pl[j] < distance:
+                near[j] = False
+                j -= 1
+            j = i + 1
+            while j < len(pl) and pl[j] - pl[i] < distance:
+                near[j] = False
+                j += 1
+        keep &= near
+    return pk[keep].astype(np.int64)
+
+
+def _prominences(s: np.ndarray, pk: np.ndarray) -> np.ndarray:
+    """Prominence of each local maximum ``pk`` of ``s`` (scipy's definition, no window), O(M)."""
+    # valleys between consecutive maxima, and before the first / after the last
+    bounds = np.r_[0, pk, s.size - 1]
+    vals = s[pk].tolist()
+    seg_min = np.minimum.reduceat(s, bounds[:-1])  # min over [b_k, b_k+1)
+    seg_min = np.minimum(seg_min, s[bounds[1:]]).tolist()  # closed intervals
+    m = pk.size
+    left_base = [0.0] * m
+    right_base = [0.0] * m
+    # monotonic stack of the previous higher maxima; each carries the min back to its own base,
+    # so popping a lower maximum extends the range through it
+    stack: list[int] = []
+    mins: list[float] = []
+    for i in range(m):
+        cur = seg_min[i]  # min between the previous maximum (or the start) and this one
+        while stack and vals[stack[-1]] <= vals[i]:
+            stack.pop()
+            cur = min(cur, mins.pop())
+        left_base[i] = cur
+        stack.append(i)
+        mins.append(cur)
+    stack, mins = [], []
+    for i in range(m - 1, -1, -1):
+        cur = seg_min[i + 1]
+        while stack and vals[stack[-1]] <= vals[i]:
+            stack.pop()
+            cur = min(cur, mins.pop())
+        right_base[i] = cur
+        stack.append(i)
+        mins.append(cur)
+    return np.asarray(vals) - np.maximum(np.asarray(left_base), np.asarray(right_base))
+
+
 def _runs(t: np.ndarray, cfg: StepConfig) -> np.ndarray:
     """Run id per peak (−1 for peaks outside any walking run)."""
     m = t.size
@@ -253,8 +420,6 @@ def detect_steps(
     >>> abs(len(detect_steps(t, acc)) - 36) <= 1
     True
     """
-    from scipy.signal import butter, find_peaks, sosfiltfilt
-
     cfg = config or StepConfig()
     t = np.asarray(t_s, dtype=np.float64)
     a = np.asarray(acc_mps2, dtype=np.float64)
@@ -267,16 +432,14 @@ def detect_steps(
     if fs < 15.0:
         raise TraceError(f"steps: expected an accelerometer rate of at least 15 Hz, found {fs:.1f} Hz")
     hi = min(cfg.band_hz[1], 0.45 * fs)
-    sos = butter(2, [cfg.band_hz[0], hi], btype="band", fs=fs, output="sos")
     if cfg.signal == "magnitude":
         raw = np.sqrt(np.einsum("ij,ij->i", au, au))
     else:
-        lp = butter(2, 0.3, btype="low", fs=fs, output="sos")
-        g = sosfiltfilt(lp, au, axis=0)
+        g = zero_phase_filter(au, fs, high_hz=0.3)
         g /= np.linalg.norm(g, axis=1, keepdims=True)
         raw = np.einsum("ij,ij->i", au, g)
-    s = sosfiltfilt(sos, raw - raw.mean())
-    peaks, _ = find_peaks(s, distance=max(1, int(cfg.min_period_s * fs)), prominence=cfg.min_prominence_mps2)
+    s = zero_phase_filter(raw - raw.mean(), fs, cfg.band_hz[0], hi)
+    peaks = find_peaks(s, max(1, int(cfg.min_period_s * fs)), cfg.min_prominence_mps2)
     tp = tu[peaks]
     run = _runs(tp, cfg)
     keep = run >= 0
@@ -314,8 +477,7 @@ def detect_steps(
         drop[np.flatnonzero(first)] = p2p[first] < cfg.first_step_min_ratio * med
     if gyro_radps is not None and np.isfinite(cfg.turn_in_place_radps) and m:
         g = np.asarray(gyro_radps, dtype=np.float64)
-        lp = butter(2, 0.3, btype="low", fs=fs, output="sos")
-        grav = sosfiltfilt(lp, au, axis=0)
+        grav = zero_phase_filter(au, fs, high_hz=0.3)
         grav /= np.linalg.norm(grav, axis=1, keepdims=True)
         _, gu = uniform_resample(t, g, fs)
         gu = gu[: tu.size]

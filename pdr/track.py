@@ -211,16 +211,16 @@ def pocket_offsets_rad(
         horizontal projection to the walking direction (NaN where the window
         holds no clear walking line).
     """
-    from scipy.signal import butter, sosfiltfilt
+    from pdr.steps import zero_phase_filter
 
     a = np.asarray(acc_mps2, dtype=np.float64)
     u = np.asarray(up, dtype=np.float64)
     n = a.shape[0]
-    sos = butter(2, [0.5, 4.0], btype="band", fs=fs_hz, output="sos")
+    hi = min(4.0, 0.45 * fs_hz)
     av = np.einsum("ij,ij->i", a, u)
     ah = a - av[:, None] * u
-    ah = sosfiltfilt(sos, ah, axis=0)
-    av = sosfiltfilt(sos, av)
+    ah = zero_phase_filter(ah, fs_hz, 0.5, hi)
+    av = zero_phase_filter(av, fs_hz, 0.5, hi)
     dav = np.gradient(av) * fs_hz
     w = max(int(window_s * fs_hz), 8)
     k = n // w

@@ -92,3 +92,55 @@ def test_field_quality_and_rate_sign():
 def test_config_checks():
     with pytest.raises(ConfigError, match="dt_s"):
         FusionConfig(dt_s=0)
+
+
+def test_forward_pass_and_smoother_match_filterpy_and_matrix_rts():
+    from filterpy.kalman import KalmanFilter
+
+    from pdr.fusion import _kalman_forward, _rts
+
+    rng = np.random.default_rng(7)
+    k = 60
+    dt = rng.uniform(0.4, 0.6, k)
+    du = rng.normal(0, 0.1, k)
+    z = np.cumsum(du) + rng.normal(0, 0.2, k)
+    r = rng.uniform(0.02, 0.1, k)
+    has = rng.random(k) > 0.3
+    q_h, q_b = 1e-4, 1e-6
+    xs, ps, xp, pp, used = _kalman_forward(du, dt, z, r, has, (0.1, 0.0), (0.3, 1e-3), q_h, q_b, 1e9)
+    kf = KalmanFilter(dim_x=2, dim_z=1)
+    kf.x = np.array([[0.1], [0.0]])
+    kf.P = np.diag([0.3, 1e-3])
+    kf.H = np.array([[1.0, 0.0]])
+    kf.B = np.array([[1.0], [0.0]])
+    mx, mp, mxp, mpp, mf = [], [], [], [], []
+    for i in range(k):
+        kf.F = np.array([[1.0, -dt[i]], [0.0, 1.0]])
+        kf.Q = np.diag([q_h * dt[i], q_b * dt[i]])
+        kf.predict(u=np.array([[du[i]]]))
+        mxp.append(kf.x.copy())
+        mpp.append(kf.P.copy())
+        mf.append(kf.F.copy())
+        if has[i]:
+            zi = kf.x[0, 0] + (np.mod(z[i] - kf.x[0, 0] + np.pi, 2 * np.pi) - np.pi)
+            kf.update(np.array([[zi]]), R=np.array([[r[i]]]))
+        mx.append(kf.x.copy())
+        mp.append(kf.P.copy())
+    mx = np.array(mx)[:, :, 0]
+    mp = np.array(mp)
+    assert np.allclose(xs, mx, atol=1e-12)
+    assert (
+        np.allclose(ps[:, 0], mp[:, 0, 0])
+        and np.allclose(ps[:, 1], mp[:, 0, 1])
+        and np.allclose(ps[:, 2], mp[:, 1, 1])
+    )
+    assert used.tolist() == has.tolist()
+    # matrix RTS with the same priors
+    sx, sp = [mx[-1]], [mp[-1]]
+    for i in range(k - 2, -1, -1):
+        c = mp[i] @ mf[i + 1].T @ np.linalg.inv(mpp[i + 1])
+        sx.insert(0, mx[i] + c @ (sx[0] - mxp[i + 1][:, 0]))
+        sp.insert(0, mp[i] + c @ (sp[0] - mpp[i + 1]) @ c.T)
+    fx, fp = _rts(xs, ps, xp, pp, dt)
+    assert np.allclose(fx, np.array(sx), atol=1e-10)
+    assert np.allclose(fp[:, 0], np.array(sp)[:, 0, 0], atol=1e-12)
