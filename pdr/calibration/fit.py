@@ -348,6 +348,8 @@ def fit_calibration(
     q = _quality(cal, m, a, exp, tol, notes)
     if turn_coverage is not None:
         q = dataclasses.replace(q, turn_coverage=float(turn_coverage))
+    if any("turn in place" in x for x in q.notes):  # a ring: judged by the circle it covers
+        q = dataclasses.replace(q, coverage=q.circle_coverage, coverage_kind="circle")
     if m.shape[0] < 0.75 * n:
         q = dataclasses.replace(q, accepted=False, reasons=q.reasons + (
             f"{(n - m.shape[0]) / n * 100:.0f} % of the samples do not fit one field (a changing disturbance)",))
