@@ -65,7 +65,7 @@ def detect_format(path: str | Path) -> str:
                 names = z.namelist()
         except (zipfile.BadZipFile, OSError) as e:
             raise TraceError(f"{p}: expected a readable zip archive, found: {e}") from None
-        if "metadata.json" in names and any(n.endswith(".csv") for n in names) or "metadata.json" in names:
+        if "metadata.json" in names:
             return "pdr"
         if {Path(n).name for n in names} & _SENSORLOGGER_FILES:
             return "sensorlogger"

@@ -140,9 +140,10 @@ def _fast_rows(data: bytes, path: str) -> tuple[dict[bytes, np.ndarray], dict[st
     sel: dict[bytes, np.ndarray] = {}
     for tok, _nv in specs:
         cand = np.flatnonzero(key == len(tok) * 65536 + tok[5] * 256 + tok[-1])
-        if cand.size:
-            g = buf[(t1[cand] + 1)[:, None] + np.arange(len(tok))[None, :]]
-            cand = cand[(g == np.frombuffer(tok, np.uint8)[None, :]).all(axis=1)]
+        if cand.size:  # exact match: one row copy + memcmp per candidate line
+            win = np.lib.stride_tricks.as_strided(buf, shape=(Lb - len(tok) + 1, len(tok)), strides=(1, 1))
+            rows = np.ascontiguousarray(win[t1[cand] + 1]).view(f"S{len(tok)}").ravel()
+            cand = cand[rows == tok]
         claimed[cand] = True
         sel[tok] = cand
     others = {}
