@@ -1,0 +1,117 @@
+"""pdr track / evaluate / profile through main([...]): outputs, contract, bad input (exit 2)."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+from _track_helpers import synth_walk  # noqa: E402
+
+from pdr.cli import main  # noqa: E402
+from pdr.resources import maps_dir  # noqa: E402
+from pdr.trace import GYRO, Trace  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def walk_file(tmp_path_factory):
+    from pdr.io.native import write_trace
+
+    p = tmp_path_factory.mktemp("walks") / "square.pdr.zip"
+    write_trace(synth_walk(leg_s=8.0), p)
+    return p
+
+
+def _run(argv, capsys):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_track_json_contract(walk_file, capsys):
+    code, out, err = _run(["track", walk_file], capsys)
+    assert code == 0, err
+    d = json.loads(out)
+    assert d["heading_reference"] == "true"
+    assert len(d["steps"]) > 40
+    s0 = d["steps"][0]
+    assert set(s0) == {"t_s", "x_m", "y_m", "heading_deg", "stride_m"}
+    assert 0 <= s0["heading_deg"] < 360
+    # the walk closes its square: the last position is near the start
+    assert np.hypot(d["steps"][-1]["x_m"], d["steps"][-1]["y_m"]) < 2.5
+
+
+def test_track_csv_geojson_and_out(walk_file, capsys, tmp_path):
+    code, out, _ = _run(["track", walk_file, "--output", "csv"], capsys)
+    assert code == 0
+    lines = out.strip().splitlines()
+    assert lines[0] == "t_s,x_m,y_m,heading_deg,stride_m" and len(lines) > 40
+    code, out, _ = _run(["track", walk_file, "--output", "geojson", "--heading", "compass"], capsys)
+    g = json.loads(out)
+    assert g["type"] == "FeatureCollection"
+    assert g["features"][0]["geometry"]["type"] == "LineString"
+    dest = tmp_path / "t.json"
+    code, out, err = _run(["track", walk_file, "--out", dest], capsys)
+    assert code == 0 and out == "" and "steps" in err
+    assert json.loads(dest.read_text())["steps"]
+
+
+def test_profile_then_track_and_evaluate(walk_file, capsys, tmp_path):
+    prof = tmp_path / "me.json"
+    code, _, err = _run(["profile", walk_file, "--out", prof, "--model", "frequency"], capsys)
+    assert code == 0, err
+    d = json.loads(prof.read_text())
+    assert d["model"] == "frequency" and d["fit"]["walks"] == 1
+    code, out, err = _run(["evaluate", walk_file, "--profile", prof, "--json"], capsys)
+    assert code == 0, err
+    ev = json.loads(out)
+    assert ev["pooled"]["traces"] == 1 and ev["pooled"]["mean_m"] < 1.5
+    assert ev["traces"][0]["step_count_error_pct"] is not None
+    code, out, err = _run(["evaluate", walk_file, "--plot", tmp_path / "figs"], capsys)
+    assert code == 0, err
+    assert "pooled (1 traces)" in out
+    assert sorted(p.suffix for p in (tmp_path / "figs").iterdir()) == [".png"] * 3
+
+
+def test_bad_input_is_one_line_and_exit_2(walk_file, capsys, tmp_path):
+    from pdr.io import read_trace
+    from pdr.io.native import write_trace
+
+    tr = read_trace(walk_file)
+    no_acc = tmp_path / "noacc.pdr.zip"
+    write_trace(Trace({GYRO: tr[GYRO]}, tr.metadata, tr.truth), no_acc)
+    code, out, err = _run(["track", no_acc], capsys)
+    assert code == 2 and out == ""
+    assert len(err.strip().splitlines()) == 1 and "accelerometer" in err
+    office = maps_dir() / "office.geojson"
+    if office.is_file():
+        code, _, err = _run(["track", walk_file, "--map", office, "--start", "1000,1000"], capsys)
+        assert code == 2 and "outside" in err and len(err.strip().splitlines()) == 1
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    code, _, err = _run(["track", walk_file, "--profile", bad], capsys)
+    assert code == 2 and "bad.json" in err
+    code, _, err = _run(["track", walk_file, "--start", "a,b"], capsys)
+    assert code == 2 and "--start" in err
+
+
+def test_microsoft_trace_finds_its_map(shared_data, capsys):
+    d = shared_data / "ms-site1-f1" / "site1" / "F1" / "path_data_files"
+    f = sorted(d.glob("*.txt"))[0]
+    code, out, err = _run(["track", f], capsys)
+    assert code == 0, err
+    res = json.loads(out)
+    assert res["heading_reference"] == "grid" and res["frame"] == "map"
+    assert res["info"]["map_north_deg"] == 0.0
+    assert res["info"]["declination_deg"] == pytest.approx(-5.7, abs=0.3)  # Hangzhou, 2019
+    # t_s on the truth's clock (unix seconds) and the start at the first waypoint
+    assert res["start"]["t_s"] > 1.5e9
+    # without the map the place is unknown (the format has none): magnetic, unless a place is given
+    code, out, _ = _run(["track", f, "--no-map"], capsys)
+    assert json.loads(out)["heading_reference"] == "magnetic"
+    code, out, _ = _run(["track", f, "--no-map", "--place", "30.29,120.07"], capsys)
+    assert json.loads(out)["heading_reference"] == "true"
