@@ -153,7 +153,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"trace {path}")
         print(f"map   {map_path or '(none)'}")
         print(cal_note)
-        print(ev.table())
+        print("\n".join(ev.table().splitlines()[:-2]))  # one row per run (a pooled row would mix them)
 
     axes = plots.new_axes((13.0, 5.0), ncols=2)
     best = int(np.argmin([r.stats.get("mean_m") or np.inf for r in ev.rows]))

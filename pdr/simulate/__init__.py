@@ -106,18 +106,27 @@ def _map_to_enu(dx: np.ndarray, dy: np.ndarray, mn: float) -> tuple[np.ndarray, 
 def _field_enu(
     x: np.ndarray, y: np.ndarray, z_m: float, earth: np.ndarray, dip_xy, dip_m, mn: float
 ) -> np.ndarray:
-    """Earth field + dipoles at map points, ENU µT, (N, 3)."""
+    """Earth field + dipoles at map points, ENU µT, (N, 3).
+
+    Each dipole acts within 12 m (beyond, it adds < 0.01 µT); the phone's samples near it are
+    found with a k-d tree, so the cost grows with the samples near dipoles, not samples × dipoles.
+    """
     b = np.tile(earth, (len(x), 1))
+    if not len(dip_xy) or not len(x):
+        return b
+    from scipy.spatial import cKDTree
+
     soft = 0.5  # m: column radius, keeps the field finite beside it
-    for (px, py), m in zip(dip_xy, dip_m, strict=True):
-        e, n = _map_to_enu(x - px, y - py, mn)
-        near = e * e + n * n < 400.0  # beyond 20 m a dipole adds < 0.01 µT
-        if not near.any():
+    tree = cKDTree(np.column_stack([x, y]))
+    for (px, py), m, idx in zip(dip_xy, dip_m, tree.query_ball_point(dip_xy, r=12.0), strict=True):
+        if not idx:
             continue
-        r = np.column_stack([e[near], n[near], np.full(int(near.sum()), z_m - 1.0)])
+        idx = np.sort(np.asarray(idx))
+        e, n = _map_to_enu(x[idx] - px, y[idx] - py, mn)
+        r = np.column_stack([e, n, np.full(len(idx), z_m - 1.0)])
         r2 = (r * r).sum(axis=1) + soft * soft
         rhat = r / np.sqrt(r2)[:, None]
-        b[near] += MU0_4PI * (3.0 * (rhat @ m)[:, None] * rhat - m) / r2[:, None] ** 1.5
+        b[idx] += MU0_4PI * (3.0 * (rhat @ m)[:, None] * rhat - m) / r2[:, None] ** 1.5
     return b
 
 
@@ -262,9 +271,7 @@ def simulate_walk(
     acc_bias = r_acc.standard_normal(3) * cfg.acc_bias_mps2
     acc = f * (1.0 + acc_scale) + acc_bias
     sensors[ACC] = SensorStream(ACC, t, rnd(acc + r_acc.standard_normal((n, 3)) * cfg.acc_noise_mps2, 3))
-    # gyroscope: scale, bias + random-walk drift, noise
-    t = rnd(_sample_times(n, cfg.rate_hz, cfg.jitter_s, r_gyro), 6)
-    st = body_state(tl, carry, cfg, mn, t)
+    # gyroscope (same IMU chip and clock as the accelerometer): scale, bias + random-walk drift, noise
     gyro_scale = r_gyro.standard_normal(3) * cfg.gyro_scale
     gyro_bias = r_gyro.standard_normal(3) * cfg.gyro_bias_radps
     drift = np.cumsum(r_gyro.standard_normal((n, 3)), axis=0) * (cfg.gyro_drift_radps / np.sqrt(cfg.rate_hz))
@@ -275,7 +282,12 @@ def simulate_walk(
     # magnetometer: (earth + dipoles) in the device frame, soft and hard iron, noise
     t = rnd(_sample_times(n, cfg.rate_hz, cfg.jitter_s, r_magn), 6)
     st = body_state(tl, carry, cfg, mn, t)
-    b_dev = to_device(st.R, _field_enu(st.x, st.y, z_phone, earth, dip_xy, dip_m, mn))
+    # the field is smooth along the path (cm between samples): dipoles at ≤ 25 Hz, interpolated in time
+    k = max(1, int(cfg.rate_hz // 25))
+    sub = np.unique(np.r_[np.arange(0, n, k), n - 1]) if n else np.arange(0)
+    b_sub = _field_enu(st.x[sub], st.y[sub], z_phone, earth, dip_xy, dip_m, mn)
+    b_enu = np.column_stack([np.interp(t, t[sub], b_sub[:, j]) for j in range(3)]) if n else b_sub
+    b_dev = to_device(st.R, b_enu)
     raw = b_dev @ W.T + h + r_magn.standard_normal((n, 3)) * cfg.mag_noise_ut
     if cfg.os_calibration:
         raw, bias = rnd(raw, 2), rnd(_os_bias(t, h, r_os), 2)

@@ -57,7 +57,7 @@ class SimConfig:
         Heel-strike jolt: peak vertical specific force (m/s²) and attitude amplitude (deg) of a
         damped 12 Hz oscillation starting at each heel strike (pocket: 2×).
     tremor_deg : float
-        Hand tremor: amplitude of each of three 7–12 Hz attitude oscillations per axis, deg (hand).
+        Hand tremor: std of a band-limited (≲ 12 Hz) random attitude jitter per axis, deg (hand).
     pitch_deg, roll_deg : float
         Hand carry attitude (pitch: top edge raised, 90 = upright; roll: right edge lowered).
     sway_deg : float
@@ -107,7 +107,7 @@ class SimConfig:
     forward_osc: float = 0.12
     bounce_m: float = 0.045
     impact_mps2: float = 7.0
-    tremor_deg: float = 0.05
+    tremor_deg: float = 0.08
     impact_deg: float = 1.5
     pitch_deg: float = 30.0
     roll_deg: float = 0.0

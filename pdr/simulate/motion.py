@@ -219,30 +219,36 @@ def build_timeline(route: np.ndarray, cfg: SimConfig, rng: np.random.Generator) 
 
 
 def step_profile(kind: np.ndarray, u: np.ndarray, a: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Fraction of the stride walked at phase u, and its first and second derivative in u."""
+    """Fraction of the stride walked at phase u, and its first and second derivative in u.
+
+    Ordinary step ``h = u + a sin(2πu)/2π``; start from rest ``h = (3 − c) u² + (c − 2) u³`` with
+    ``c = 1 + a`` (the ordinary step's speed at heel strike); stop = its mirror; a single step
+    ``u − sin(2πu)/2π``; standing 0.
+    """
     c = 1.0 + a
     tw = 2.0 * np.pi * u
-    h = u + a * np.sin(tw) / (2 * np.pi)
+    sw = np.sin(tw)
+    h = u + a * sw / (2 * np.pi)
     h1 = 1.0 + a * np.cos(tw)
-    h2 = -2 * np.pi * a * np.sin(tw)
-    # start from rest: h = (3 − c) u² + (c − 2) u³ ; stop = mirror ; single = u − sin(2πu)/2π
-    v = 1.0 - u
-    hs, hs1, hs2 = (
-        (3 - c) * u**2 + (c - 2) * u**3,
-        2 * (3 - c) * u + 3 * (c - 2) * u**2,
-        2 * (3 - c) + 6 * (c - 2) * u,
-    )
-    he, he1, he2 = (
-        1 - ((3 - c) * v**2 + (c - 2) * v**3),
-        2 * (3 - c) * v + 3 * (c - 2) * v**2,
-        -(2 * (3 - c) + 6 * (c - 2) * v),
-    )
-    h0, h01, h02 = u - np.sin(tw) / (2 * np.pi), 1.0 - np.cos(tw), 2 * np.pi * np.sin(tw)
-    for kk, (x, x1, x2) in ((START, (hs, hs1, hs2)), (STOP, (he, he1, he2)), (SINGLE, (h0, h01, h02))):
-        m = kind == kk
-        h, h1, h2 = np.where(m, x, h), np.where(m, x1, h1), np.where(m, x2, h2)
-    stand = kind == STAND
-    return np.where(stand, 0.0, h), np.where(stand, 0.0, h1), np.where(stand, 0.0, h2)
+    h2 = -2 * np.pi * a * sw
+    for kk in (START, STOP, SINGLE):
+        m = np.nonzero(kind == kk)[0]
+        if not m.size:
+            continue
+        x = u[m]
+        if kk == SINGLE:
+            h[m], h1[m], h2[m] = x - sw[m] / (2 * np.pi), 1.0 - np.cos(tw[m]), 2 * np.pi * sw[m]
+            continue
+        v = x if kk == START else 1.0 - x
+        g, g1, g2 = (
+            (3 - c) * v**2 + (c - 2) * v**3,
+            2 * (3 - c) * v + 3 * (c - 2) * v**2,
+            2 * (3 - c) + 6 * (c - 2) * v,
+        )
+        h[m], h1[m], h2[m] = (g, g1, g2) if kk == START else (1.0 - g, g1, -g2)
+    stand = np.nonzero(kind == STAND)[0]
+    h[stand] = h1[stand] = h2[stand] = 0.0
+    return h, h1, h2
 
 
 # ----------------------------------------------------------------------------------------------
@@ -259,7 +265,7 @@ class Carry:
     roll_off: float
     swing_amp: float  # leg (pocket) or arm (swing) swing amplitude, rad
     sync: float  # step-synchronous hand sway amplitude, rad
-    tremor: np.ndarray | None = None  # (3 axes, 3 components, [amp rad, freq Hz, phase rad])
+    tremor: Any = None  # CubicSpline of (yaw, pitch, roll) tremor, rad, knots every 1/25 s, or None
 
 
 def make_carry(cfg: SimConfig, end_s: float, rng: np.random.Generator) -> Carry:
@@ -272,11 +278,9 @@ def make_carry(cfg: SimConfig, end_s: float, rng: np.random.Generator) -> Carry:
         sway = CubicSpline(tk, vals, axis=0)
     if cfg.carry == "hand":
         tremor = None
-        if cfg.tremor_deg > 0:
-            amp = np.radians(cfg.tremor_deg) * rng.uniform(0.5, 1.5, (3, 3))
-            tremor = np.stack(
-                [amp, rng.uniform(7.0, 12.0, (3, 3)), rng.uniform(0, 2 * np.pi, (3, 3))], axis=-1
-            )
+        if cfg.tremor_deg > 0:  # band-limited (≲ 12 Hz) random attitude jitter
+            tk = np.arange(-1.0, end_s + 2.0, 0.04)
+            tremor = CubicSpline(tk, rng.standard_normal((len(tk), 3)) * np.radians(cfg.tremor_deg), axis=0)
         pitch, roll = np.radians(cfg.pitch_deg), np.radians(cfg.roll_deg)
         return Carry(sway, 0.0, pitch, roll, 0.0, np.radians(0.3 * cfg.sway_deg), tremor)
     if cfg.carry == "pocket":
@@ -364,16 +368,12 @@ def body_state(tl: Timeline, carry: Carry, cfg: SimConfig, map_north_rad: float,
         up_rel = r * (th2 * np.sin(th) + th1**2 * np.cos(th))
     b, b1 = b + jb * js, b1 + jb * (om * jc - js / tau0)
     if carry.tremor is not None:
-        tr = carry.tremor
-        arg = 2 * np.pi * tr[None, :, :, 1] * t[:, None, None] + tr[None, :, :, 2]  # (N, 3, 3)
-        ang = (tr[None, :, :, 0] * np.sin(arg)).sum(axis=2)
-        rate = (tr[None, :, :, 0] * 2 * np.pi * tr[None, :, :, 1] * np.cos(arg)).sum(axis=2)
+        ang, rate = carry.tremor(t), carry.tremor(t, 1)
         a, a1 = a + ang[:, 0], a1 + rate[:, 0]
         b, b1 = b + ang[:, 1], b1 + rate[:, 1]
         c, c1r = c + ang[:, 2], c1r + rate[:, 2]
     c, c1r = c + 0.5 * par * jb * js, c1r + 0.5 * par * jb * (om * jc - js / tau0)
-    R, quat = zxy_rotation(a, b, c)
-    cb, sb, cc, sc = np.cos(b), np.sin(b), np.cos(c), np.sin(c)
+    R, quat, (cb, sb, cc, sc) = zxy_rotation(a, b, c)
     omega = np.column_stack([b1 * cc - a1 * cb * sc, c1r + a1 * sb, b1 * sc + a1 * cb * cc])
 
     sy, cy = np.sin(yaw), np.cos(yaw)
@@ -386,23 +386,30 @@ def body_state(tl: Timeline, carry: Carry, cfg: SimConfig, map_north_rad: float,
     return State(x=x, y=y, walk_az=yaw, R=R, quat=quat, omega=omega, f_enu=f_enu)
 
 
-def zxy_rotation(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``Rz(a) Rx(b) Ry(c)`` (scipy ``from_euler("ZXY", ...)``) as (N, 3, 3) matrices and w-first quaternions."""
-    ca, sa, cb, sb, cc, sc = np.cos(a), np.sin(a), np.cos(b), np.sin(b), np.cos(c), np.sin(c)
-    R = np.empty((len(a), 3, 3))
-    R[:, 0, 0], R[:, 0, 1], R[:, 0, 2] = ca * cc - sa * sb * sc, -sa * cb, ca * sc + sa * sb * cc
-    R[:, 1, 0], R[:, 1, 1], R[:, 1, 2] = sa * cc + ca * sb * sc, ca * cb, sa * sc - ca * sb * cc
-    R[:, 2, 0], R[:, 2, 1], R[:, 2, 2] = -cb * sc, sb, cb * cc
-    # q = qz(a) qx(b) qy(c), each (cos θ/2, sin θ/2 · axis)
+def zxy_rotation(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple]:
+    """``Rz(a) Rx(b) Ry(c)`` (scipy ``from_euler("ZXY", ...)``): (N, 3, 3) matrices, w-first quaternions (w >= 0).
+
+    Also returns ``(cos b, sin b, cos c, sin c)``. Six trigonometric evaluations: the half
+    angles give the quaternion, and by the double-angle formulas the matrix.
+    """
     wa, za = np.cos(a / 2), np.sin(a / 2)
     wb, xb = np.cos(b / 2), np.sin(b / 2)
     wc, yc = np.cos(c / 2), np.sin(c / 2)
+    ca, sa = wa * wa - za * za, 2 * wa * za
+    cb, sb = wb * wb - xb * xb, 2 * wb * xb
+    cc, sc = wc * wc - yc * yc, 2 * wc * yc
+    R = np.empty((len(a), 3, 3))
+    sbsc, sbcc = sb * sc, sb * cc
+    R[:, 0, 0], R[:, 0, 1], R[:, 0, 2] = ca * cc - sa * sbsc, -sa * cb, ca * sc + sa * sbcc
+    R[:, 1, 0], R[:, 1, 1], R[:, 1, 2] = sa * cc + ca * sbsc, ca * cb, sa * sc - ca * sbcc
+    R[:, 2, 0], R[:, 2, 1], R[:, 2, 2] = -cb * sc, sb, cb * cc
+    # q = qz(a) qx(b) qy(c), each (cos θ/2, sin θ/2 · axis)
     w1, x1, y1, z1 = wa * wb, wa * xb, za * xb, za * wb  # qz qx
     q = np.column_stack([w1 * wc - y1 * yc, x1 * wc - z1 * yc, w1 * yc + y1 * wc, z1 * wc + x1 * yc])
     q *= np.where(q[:, :1] < 0, -1.0, 1.0)
-    return R, q
+    return R, q, (cb, sb, cc, sc)
 
 
 def to_device(R: np.ndarray, v_enu: np.ndarray) -> np.ndarray:
     """ENU vectors (N, 3) in the device frame: R^T v."""
-    return np.einsum("nji,nj->ni", R, v_enu)
+    return R[:, 0, :] * v_enu[:, 0:1] + R[:, 1, :] * v_enu[:, 1:2] + R[:, 2, :] * v_enu[:, 2:3]
