@@ -116,7 +116,7 @@ def _info(name: str, level: int | None) -> zipfile.ZipInfo:
     return zi
 
 
-def write_trace(trace: Trace, path: str | Path, cache: bool = True, level: int = 6) -> Path:
+def write_trace(trace: Trace, path: str | Path, cache: bool = True, level: int = 1) -> Path:
     """Write a trace as ``*.pdr.zip`` (see the module docstring for the layout).
 
     Parameters
