@@ -21,7 +21,7 @@ _NUM = re.compile(rb"-?\d+\.\d+(?:[eE][-+]?\d+)?")
 
 
 def sources(shared: Path | None) -> dict[str, tuple[str, bytes | Path]]:
-    """name -> (kind, content): kind 'file' (bytes), 'dir' (folder Path) or 'zip' (zip Path)."""
+    """name -> (kind, content): 'file' (bytes), 'dir' (folder Path), 'zip' (zip Path), 'zipbytes' (zip bytes)."""
     out: dict[str, tuple[str, bytes | Path]] = {
         "ms_synthetic": ("file", ms_text(60).encode()),
         "ipin_counter": ("file", (FIX / "ipin_counter.txt").read_bytes()),
@@ -30,6 +30,13 @@ def sources(shared: Path | None) -> dict[str, tuple[str, bytes | Path]]:
         "sl_ios": ("zip", FIX / "sl_ios.zip"),
         "sl_ios_nogravity": ("zip", FIX / "sl_ios_nogravity.zip"),
     }
+    import tempfile
+
+    from pdr.io import read_trace, write_trace
+
+    with tempfile.TemporaryDirectory() as d:
+        zp = write_trace(read_trace(FIX / "ipin_counter.txt"), Path(d) / "n.pdr.zip")
+        out["native"] = ("zipbytes", zp.read_bytes())
     if shared is not None and shared.is_dir():
         ms = shared / "ms-site1-f1" / "site1" / "F1" / "path_data_files" / "5dd9e7aac5b77e0006b1732b.txt"
         if ms.is_file():
@@ -94,6 +101,10 @@ def make_case(src: tuple[str, bytes | Path], op: str, seed: int, where: Path) ->
         f = rnd.choice(files)
         f.write_bytes(corrupt(f.read_bytes(), op, rnd))
         return d
+    if kind == "zipbytes":
+        src_zip = where / "src.zip"
+        src_zip.write_bytes(content)
+        content = src_zip
     with zipfile.ZipFile(content) as z:
         members = [(i, z.read(i)) for i in z.infolist()]
     p = where / "rec.zip"

@@ -146,7 +146,8 @@ def _median_norm(s: SensorStream, use_bias: bool = False) -> float:
     v = s.values[:, :3]
     if use_bias and s.bias is not None:
         v = v - s.bias
-    return float(np.median(np.linalg.norm(v, axis=1)))
+    with np.errstate(over="ignore", invalid="ignore"):
+        return float(np.median(np.linalg.norm(v, axis=1)))
 
 
 def check_units(sensors: Mapping[str, SensorStream], rep: Report) -> None:

@@ -203,7 +203,8 @@ def read_sensorlogger(path: str | Path) -> Trace:
         if not guess:
             au = tabs["AccelerometerUncalibrated.csv"]
             if au is not None:
-                med = float(np.median(np.linalg.norm(_xyz(au, "AccelerometerUncalibrated.csv", "", rep), axis=1)))
+                with np.errstate(over="ignore", invalid="ignore"):
+                    med = float(np.median(np.linalg.norm(_xyz(au, "AccelerometerUncalibrated.csv", "", rep), axis=1)))
                 guess = "ios" if 0.5 < med < 2.0 else "android"
         platform = guess or "android"
         rep.warn(f"Metadata.csv gives no platform: assumed {platform} conventions")
@@ -245,7 +246,8 @@ def read_sensorlogger(path: str | Path) -> Trace:
         acc = SensorStream(ACC, au.t_s, au.values)
         source = "AccelerometerUncalibrated.csv" + (" (g -> m/s²)" if platform == "ios" and not std else "")
     if acc is not None and len(acc):
-        med = float(np.median(np.linalg.norm(acc.values, axis=1)))
+        with np.errstate(over="ignore", invalid="ignore"):
+            med = float(np.median(np.linalg.norm(acc.values, axis=1)))
         if not 7.0 < med < 13.0:
             raise rep.error(
                 f"accelerometer from {source}: expected a median |a| of about 9.8 m/s² (gravity included), "
