@@ -290,3 +290,22 @@ def test_gyroscope_follows_sway_tremor_and_jolts():
     rel = np.linalg.norm(fd - gm, axis=1) / np.maximum(np.linalg.norm(gm, axis=1), 0.05)
     assert np.median(rel) < 0.01
     assert np.percentile(rel, 95) < 0.08
+
+
+def test_config_json_round_trip_reproduces_a_sample_walk():
+    from pdr.floorplan import load_floorplan
+    from pdr.io import read_trace
+    from pdr.resources import traces_dir
+
+    cfg = SimConfig(route=L_ROUTE, soft_iron=((1, 0, 0), (0, 1.1, 0), (0, 0, 1)), hard_iron_ut=(1, 2, 3))
+    assert SimConfig.from_json(cfg.to_json()) == cfg
+    tr = read_trace(traces_dir() / "office_pocket.pdr.zip")
+    again = simulate_walk(
+        load_floorplan(maps_dir() / tr.metadata.extra["map_file"]),
+        SimConfig.from_json(tr.metadata.extra["simulator_config"]),
+    )
+    np.testing.assert_array_equal(again[ACC].values, tr[ACC].values)
+    with pytest.raises(ConfigError, match="expected SimConfig fields, found \\['colour'\\]"):
+        SimConfig.from_json('{"colour": 1}')
+    with pytest.raises(ConfigError, match="expected a JSON object"):
+        SimConfig.from_json("{")

@@ -195,3 +195,28 @@ class SimConfig:
     def to_json(self) -> str:
         """The configuration as a JSON object (stored in the trace's metadata)."""
         return json.dumps(dataclasses.asdict(self), sort_keys=True)
+
+    @classmethod
+    def from_json(cls, text: str) -> SimConfig:
+        """The configuration :meth:`to_json` wrote (e.g. ``trace.metadata.extra["simulator_config"]``).
+
+        Raises
+        ------
+        ConfigError
+            Not a JSON object of SimConfig fields.
+        """
+        try:
+            d = json.loads(text)
+        except (TypeError, ValueError) as e:
+            raise ConfigError(
+                f"simulator config: expected a JSON object, found {str(text)[:40]!r} ({e})"
+            ) from None
+        names = {f.name for f in dataclasses.fields(cls)}
+        if not isinstance(d, dict) or not set(d) <= names:
+            extra = sorted(set(d) - names) if isinstance(d, dict) else type(d).__name__
+            raise ConfigError(f"simulator config: expected SimConfig fields, found {extra}")
+
+        def tup(v: Any) -> Any:
+            return tuple(tup(x) for x in v) if isinstance(v, list) else v
+
+        return cls(**{k: tup(v) for k, v in d.items()})
