@@ -288,7 +288,12 @@ def estimate_heading(
             if calibration.azimuth_input == "tilt":
                 comp = axis_heading_rad(up, m_cal, axis)
             else:
-                comp = calibration.heading_rad(mag, up * 9.80665)
+                # 2-D calibrations give the heading of device +y: turn it onto the tracked axis
+                # (clockwise angle from +y's horizontal projection to the axis's, about up)
+                yv = np.array([0.0, 1.0, 0.0]) - up[:, 1:2] * up
+                av = axis[None, :] - (up @ axis)[:, None] * up
+                turn = -np.arctan2(np.einsum("ij,ij->i", up, np.cross(yv, av)), np.einsum("ij,ij->i", yv, av))
+                comp = calibration.heading_rad(mag, up * 9.80665) + turn
         else:
             m_cal = mag
             comp = axis_heading_rad(up, m_cal, axis)
@@ -376,7 +381,7 @@ def run_pipeline(
     from pdr.steps import detect_steps, uniform_resample, zero_phase_filter
     from pdr.stride import stride_lengths
     from pdr.trace import ACC, GYRO
-    from pdr.track import dead_reckon, pocket_offsets_rad, truth_xy
+    from pdr.track import dead_reckon, pocket_offsets_rad, step_offsets_rad, truth_xy
 
     cfg = config or PipelineConfig()
     where = trace.metadata.path or "trace"
@@ -411,21 +416,7 @@ def run_pipeline(
     }
     if hd.carry == "pocket" and len(steps):
         idx, off = pocket_offsets_rad(acc, up, np.asarray(info["axis_device"]), fs)
-        # one offset per walking run: circular median (mean of the central half) of its windows
-        run_of_win = np.full(idx.size, -1)
-        if idx.size:
-            ti = t[idx]
-            k = np.searchsorted(steps.t_s, ti)
-            k = np.clip(k, 0, len(steps) - 1)
-            near = np.abs(steps.t_s[k] - ti) < 2.0
-            run_of_win = np.where(near, steps.run_id[k], -1)
-        good = np.isfinite(off)
-        glob = float(np.angle(np.mean(np.exp(1j * off[good])))) if good.any() else 0.0
-        step_off = np.full(len(steps), glob)
-        for r in np.unique(steps.run_id):
-            sel = good & (run_of_win == r)
-            if sel.sum() >= 2:
-                step_off[steps.run_id == r] = float(np.angle(np.mean(np.exp(1j * off[sel]))))
+        step_off, glob = step_offsets_rad(steps.t_s, steps.run_id, t[idx], off)
         info["pocket_offset_deg"] = round(math.degrees(glob), 2)
     else:
         step_off = np.zeros(len(steps))

@@ -41,6 +41,7 @@ __all__ = [
     "reference_axis",
     "swing_deg",
     "pocket_offsets_rad",
+    "step_offsets_rad",
     "dead_reckon",
     "truth_xy",
     "local_xy_from_latlon",
@@ -193,6 +194,7 @@ def pocket_offsets_rad(
     ref_axis: np.ndarray,
     fs_hz: float,
     window_s: float = 2.0,
+    band_hz: tuple[float, float] = (1.3, 4.0),
 ) -> tuple[np.ndarray, np.ndarray]:
     """Angle from a reference device axis to the walking direction, per window (pocket/bag carry).
 
@@ -203,6 +205,8 @@ def pocket_offsets_rad(
     ref_axis : (3,) the reference device axis whose heading the filter tracks.
     fs_hz : float
     window_s : float
+    band_hz : (float, float)
+        Band of the accelerations used, Hz (around the step frequency).
 
     Returns
     -------
@@ -219,8 +223,10 @@ def pocket_offsets_rad(
     hi = min(4.0, 0.45 * fs_hz)
     av = np.einsum("ij,ij->i", a, u)
     ah = a - av[:, None] * u
-    ah = zero_phase_filter(ah, fs_hz, 0.5, hi)
-    av = zero_phase_filter(av, fs_hz, 0.5, hi)
+    # around the step frequency: the leg's swing at the stride frequency (half of it) is not
+    # phase-locked to the vertical bounce and would confuse the forward sense
+    ah = zero_phase_filter(ah, fs_hz, band_hz[0], min(band_hz[1], hi))
+    av = zero_phase_filter(av, fs_hz, band_hz[0], min(band_hz[1], hi))
     dav = np.gradient(av) * fs_hz
     w = max(int(window_s * fs_hz), 8)
     k = n // w
@@ -241,6 +247,54 @@ def pocket_offsets_rad(
         # clockwise (azimuth) angle from r to d about up: −atan2(up·(r×d), r·d)
         off[i] = -np.arctan2(um @ np.cross(r, d), r @ d)
     return idx, off
+
+
+def _axial_offset(off: np.ndarray) -> float:
+    """One walking offset from window offsets: the axis by the doubled-angle mean (a window whose
+    forward sense flipped still counts for the line), the sense by majority of the windows."""
+    axis = 0.5 * float(np.angle(np.mean(np.exp(2j * off))))
+    fwd = np.cos(off - axis) >= 0
+    return axis if fwd.sum() >= (~fwd).sum() else float(np.angle(np.exp(1j * (axis + np.pi))))
+
+
+def step_offsets_rad(
+    step_t_s: np.ndarray,
+    run_id: np.ndarray,
+    win_t_s: np.ndarray,
+    win_off_rad: np.ndarray,
+    near_s: float = 2.0,
+    min_windows: int = 8,
+) -> tuple[np.ndarray, float]:
+    """Walking offset of each step: the walk's one offset (the phone sits still in the pocket), or,
+    for a walking run with at least ``min_windows`` windows of its own, that run's (re-pocketed).
+
+    Parameters
+    ----------
+    step_t_s, run_id : (M,) step times and run ids (:class:`pdr.steps.StepEvents`).
+    win_t_s, win_off_rad : (K,) window centre times and offsets (:func:`pocket_offsets_rad`).
+    near_s : float, a window belongs to the run of the step nearest to it within this time.
+    min_windows : int, fewest windows for a run to get its own offset (short runs flip easily).
+
+    Returns
+    -------
+    step_off : (M,) radians
+    global_off : float, radians (over every valid window)
+    """
+    good = np.isfinite(win_off_rad)
+    m = step_t_s.shape[0]
+    if not good.any() or m == 0:
+        return np.zeros(m), 0.0
+    glob = _axial_offset(win_off_rad[good])
+    out = np.full(m, glob)
+    k = np.clip(np.searchsorted(step_t_s, win_t_s), 0, m - 1)
+    k2 = np.clip(k - 1, 0, m - 1)
+    k = np.where(np.abs(step_t_s[k2] - win_t_s) < np.abs(step_t_s[k] - win_t_s), k2, k)
+    run_of_win = np.where(np.abs(step_t_s[k] - win_t_s) < near_s, run_id[k], -1)
+    for r in np.unique(run_id):
+        sel = good & (run_of_win == r)
+        if sel.sum() >= min_windows:
+            out[run_id == r] = _axial_offset(win_off_rad[sel])
+    return out, glob
 
 
 def dead_reckon(
