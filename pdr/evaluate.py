@@ -12,7 +12,8 @@
 - IPIN score = P75 of ``e + 15 m × |floor error|`` (the track keeps the start
   floor).
 - Step count error (%) where the truth has step events; heading error where
-  it has dense walking-heading truth (simulated walks), on the track's north.
+  it has dense walking-heading truth (simulated walks), on the track's north,
+  against the truth at the middle of each step (at most 0.4 s before it).
 - A wall crossing = a step whose segment crosses a wall or leaves the
   walkable area (:meth:`pdr.floorplan.FloorPlan.crossings`).
 """
@@ -184,7 +185,11 @@ def evaluate_one(trace, result, floorplan=None, name: str | None = None) -> Trac
             if ref == "grid":
                 truth_h = truth_h - float(result.info.get("map_north_deg") or 0.0)
             rad = np.unwrap(np.radians(truth_h))
-            th = np.degrees(np.interp(result.t_s, tr.t_s, rad))
+            # the truth at the middle of each step (the track's heading is the step's direction)
+            ts = np.asarray(result.t_s)
+            gap = np.diff(ts, prepend=ts[0] - (ts[1] - ts[0] if ts.size > 1 else 0.5))
+            mid = ts - np.minimum(0.5 * gap, 0.4)
+            th = np.degrees(np.interp(mid, tr.t_s, rad))
             d = np.asarray(angle_diff_deg(result.heading_deg, th))
             extra["heading_mean_deg"] = float(np.mean(d))
             extra["heading_rms_deg"] = float(np.sqrt(np.mean(d * d)))

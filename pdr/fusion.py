@@ -75,6 +75,12 @@ class FusionConfig:
         Fewest accepted samples in an interval for it to update the filter.
     gate_sigma : float
         Innovation gate, in standard deviations of the innovation.
+    init_window_s : float
+        The initial heading is the circular mean of compass minus gyro integral
+        over the accepted samples of the first ``init_window_s``, s.
+    reset_after_s : float
+        After this long with every compass measurement refused by the gate, the
+        filter takes the compass again (it had locked onto a wrong heading), s.
     smooth : bool
         Run the RTS smoother (offline); False gives the causal filter.
     """
@@ -88,6 +94,8 @@ class FusionConfig:
     max_dip_dev_deg: float = 12.0
     min_accept_fraction: float = 0.3
     gate_sigma: float = 3.0
+    init_window_s: float = 30.0
+    reset_after_s: float = 10.0
     smooth: bool = True
 
     def __post_init__(self) -> None:
@@ -239,7 +247,15 @@ def fuse_heading(
     q_h = np.radians(cfg.sigma_heading_deg_per_sqrt_s) ** 2
     q_b = np.radians(cfg.sigma_bias_deg_s_per_sqrt_s) ** 2
     first = int(np.argmax(has)) if has.any() else -1
-    psi0 = z[first] - (g_at[first + 1] - g_at[0]) if first >= 0 else 0.0
+    # initial heading: circular mean of (compass − gyro integral) over the first init_window_s of
+    # accepted samples (one bad first second does not lock the filter onto a wrong north)
+    early = acc_ok & (t <= t[0] + cfg.init_window_s)
+    if not early.any():
+        early = acc_ok
+    if early.any():
+        psi0 = float(np.angle(np.mean(np.exp(1j * (comp[early] - gcum[early]))))) + gcum[0]
+    else:
+        psi0 = 0.0
     r_all = sig_c**2 / np.maximum(frac, 1e-9)
     out = _kalman_forward(
         du,
@@ -252,6 +268,7 @@ def fuse_heading(
         q_h,
         q_b,
         cfg.gate_sigma,
+        cfg.reset_after_s,
     )
     xs, ps, xp, pp, used = out
     if cfg.smooth and k > 1:
@@ -272,7 +289,7 @@ def fuse_heading(
     )
 
 
-def _kalman_forward(du, dt, z, r, has, x0, p0, q_h, q_b, gate):
+def _kalman_forward(du, dt, z, r, has, x0, p0, q_h, q_b, gate, reset_after_s=np.inf):
     """The forward pass in plain floats (2 states: a few µs per node).
 
     Per node i (``filterpy.kalman.KalmanFilter`` gives the same numbers, see the tests):
@@ -281,6 +298,9 @@ def _kalman_forward(du, dt, z, r, has, x0, p0, q_h, q_b, gate):
       ``P = F P F' + Q``, ``Q = diag(q_h dt, q_b dt)``
     - gate: ``ν = wrap(z − ψ)``, ``S = P00 + R``; skip when ``ν² > gate² S``
     - update: ``K = P H' / S``, ``x = x + K ν``, ``P = (I − K H) P``
+    - reset: after ``reset_after_s`` of compass measurements all refused by the gate, the
+      heading variance is raised by ``ν²`` (a heading jump the filter had missed) and the
+      measurement is taken.
 
     Returns
     -------
@@ -296,6 +316,7 @@ def _kalman_forward(du, dt, z, r, has, x0, p0, q_h, q_b, gate):
     p00, p01, p11 = p0[0], 0.0, p0[1]
     two_pi = 2.0 * np.pi
     g2 = gate * gate
+    refused = 0.0
     du_l, dt_l, z_l, r_l, has_l = du.tolist(), dt.tolist(), z.tolist(), r.tolist(), has.tolist()
     for i in range(k):
         d = dt_l[i]
@@ -310,7 +331,14 @@ def _kalman_forward(du, dt, z, r, has, x0, p0, q_h, q_b, gate):
         if has_l[i]:
             nu = (z_l[i] - psi + np.pi) % two_pi - np.pi  # innovation wrapped to [−π, π)
             s_ = p00 + r_l[i]
+            if nu * nu > g2 * s_:
+                refused += d
+                if refused >= reset_after_s:  # locked out: take the compass again
+                    p00 += nu * nu
+                    s_ = p00 + r_l[i]
+                    pp[i, 0] = p00
             if nu * nu <= g2 * s_:
+                refused = 0.0
                 k0, k1 = p00 / s_, p01 / s_  # K = P H' S⁻¹
                 psi, b = psi + k0 * nu, b + k1 * nu  # x = x + K ν
                 p00, p01, p11 = (1.0 - k0) * p00, (1.0 - k0) * p01, p11 - k1 * p01  # P = (I − K H) P

@@ -144,3 +144,14 @@ def test_forward_pass_and_smoother_match_filterpy_and_matrix_rts():
     fx, fp = _rts(xs, ps, xp, pp, dt)
     assert np.allclose(fx, np.array(sx), atol=1e-10)
     assert np.allclose(fp[:, 0], np.array(sp)[:, 0, 0], atol=1e-12)
+
+
+def test_recovers_from_a_wrong_start_locked_out_by_the_gate():
+    t, true, rate, comp = _turning(4)
+    comp = comp.copy()
+    comp[t < 20] += np.radians(150)  # the OS calibration had not converged yet
+    r = fuse_heading(t, rate, comp, np.ones(t.size, bool), FusionConfig(smooth=False))
+    late = t > 60
+    assert np.abs(np.angle(np.exp(1j * (r.heading_rad - true))[late], deg=True)).max() < 6.0
+    never = fuse_heading(t, rate, comp, np.ones(t.size, bool), FusionConfig(smooth=False, reset_after_s=1e9))
+    assert np.abs(np.angle(np.exp(1j * (never.heading_rad - true))[late], deg=True)).min() > 60.0
