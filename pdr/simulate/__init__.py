@@ -228,9 +228,7 @@ def simulate_walk(
         walk_s = max(
             cfg.duration_s - cfg.stops * cfg.stop_s - 360.0 * cfg.turn_in_place / cfg.turn_rate_dps - 2.0, 3.0
         )
-        route = random_route(
-            floorplan, 0.92 * walk_s * speed, r_route, clearance_m=max(0.5, cfg.turn_radius_m)
-        )
+        route = random_route(floorplan, 0.92 * walk_s * speed, r_route, clearance_m=0.5)
 
     tl = build_timeline(route, cfg, r_gait)
     end = tl.end_s

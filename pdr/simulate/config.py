@@ -63,7 +63,9 @@ class SimConfig:
     sway_deg : float
         Hand sway scale, deg (slow random wander of yaw, pitch and roll, and a step-synchronous part).
     turn_radius_m, pivot_deg : float
-        Corner rounding radius, m; corners sharper than pivot_deg are turned standing.
+        Corner rounding: a corner starts where a circle of this radius would (m), with a smooth
+        (sin²) curvature profile, cutting the vertex by at most 0.4 m; corners sharper than
+        pivot_deg are turned standing.
     lat_deg, lon_deg : float or None
         Place for the magnetic model; default the plan's origin, else Seoul.
     start_utc : str
@@ -112,7 +114,7 @@ class SimConfig:
     pitch_deg: float = 30.0
     roll_deg: float = 0.0
     sway_deg: float = 3.0
-    turn_radius_m: float = 0.5
+    turn_radius_m: float = 1.0
     pivot_deg: float = 100.0
     lat_deg: float | None = None
     lon_deg: float | None = None

@@ -90,8 +90,36 @@ class PathPieces:
         return self.x0[i] + dx, self.y0[i] + dy, a, k
 
 
-def leg_pieces(xy: np.ndarray, yaw_in: float, radius_m: float) -> tuple[list[tuple], float, float]:
-    """Pieces (length, x0, y0, a0, k) of one leg with rounded corners; returns pieces, first, last azimuth."""
+_N_SUB = 24  # constant-curvature pieces per corner (a raised-cosine curvature profile)
+
+
+def _unit_corner(dlt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, float]:
+    """A corner of total arc length 1 turning by dlt (rad), starting at (0, 0) with azimuth 0.
+
+    Curvature rises and falls as sin² over ``_N_SUB`` pieces, so that the yaw rate ramps up and
+    down instead of jumping. Returns piece start x, y, azimuth, curvature (per unit length),
+    the tangent length (vertex to either end) and the cut (vertex to the corner's midpoint).
+    """
+    n = _N_SUB
+    prof = np.sin(np.pi * (np.arange(n) + 0.5) / n) ** 2
+    k = dlt * prof / (prof.sum() / n)
+    ln = 1.0 / n
+    a0 = np.r_[0.0, np.cumsum(k * ln)]
+    x = np.r_[0.0, np.cumsum((np.cos(a0[:-1]) - np.cos(a0[1:])) / k)]
+    y = np.r_[0.0, np.cumsum((np.sin(a0[1:]) - np.sin(a0[:-1])) / k)]
+    w = x[-1] / np.sin(dlt)  # the end lies on the line through the vertex (0, w) with azimuth dlt
+    cut = float(np.hypot(x[n // 2], y[n // 2] - w))
+    return x[:-1], y[:-1], a0[:-1], k, float(w), cut
+
+
+def leg_pieces(
+    xy: np.ndarray, yaw_in: float, radius_m: float, max_cut_m: float = 0.4
+) -> tuple[list[tuple], float, float]:
+    """Pieces (length, x0, y0, a0, k) of one leg with rounded corners; returns pieces, first, last azimuth.
+
+    Each corner starts ``radius_m·tan(|Δ|/2)`` before its vertex (as a circle of that radius
+    would), at most half of either segment, and cuts the vertex by at most ``max_cut_m``.
+    """
     d = np.diff(xy, axis=0)
     seg = np.hypot(d[:, 0], d[:, 1])
     az = np.arctan2(d[:, 0], d[:, 1])
@@ -102,23 +130,26 @@ def leg_pieces(xy: np.ndarray, yaw_in: float, radius_m: float) -> tuple[list[tup
     )
     turn = np.diff(az)
     w = np.zeros(len(xy))  # tangent length at each vertex
-    rho = np.zeros(len(xy))
+    corner: dict[int, tuple] = {}
     for j, dlt in enumerate(turn, start=1):
-        if abs(dlt) < 1e-9:
+        if abs(dlt) < 1e-6:
             continue
-        t = np.tan(abs(dlt) / 2.0)
-        w[j] = min(radius_m * t, 0.5 * seg[j - 1], 0.5 * seg[j])
-        rho[j] = w[j] / t
+        cx, cy, ca, ck, wu, cut = _unit_corner(float(dlt))
+        scale = min(radius_m * np.tan(abs(dlt) / 2.0), 0.5 * seg[j - 1], 0.5 * seg[j]) / wu
+        scale = min(scale, max_cut_m / cut)
+        w[j] = wu * scale
+        corner[j] = (cx * scale, cy * scale, ca, ck / scale, scale / _N_SUB)
     pieces = []
     for j in range(len(seg)):
         u = d[j] / seg[j]
         p0 = xy[j] + w[j] * u
-        straight = seg[j] - w[j] - w[j + 1]
-        pieces.append((straight, p0[0], p0[1], az[j], 0.0))
-        if j + 1 < len(seg) and w[j + 1] > 0:
+        pieces.append((seg[j] - w[j] - w[j + 1], p0[0], p0[1], az[j], 0.0))
+        if j + 1 in corner:
+            cx, cy, ca, ck, ln = corner[j + 1]
             p1 = xy[j + 1] - w[j + 1] * u
-            dlt = turn[j]
-            pieces.append((rho[j + 1] * abs(dlt), p1[0], p1[1], az[j], np.sign(dlt) / rho[j + 1]))
+            c, s = np.cos(az[j]), np.sin(az[j])  # rotate the unit corner to azimuth az[j] (clockwise)
+            for xi, yi, ai, ki in zip(cx, cy, ca, ck, strict=True):
+                pieces.append((ln, p1[0] + xi * c + yi * s, p1[1] - xi * s + yi * c, az[j] + ai, ki))
     return pieces, float(az[0]), float(az[-1])
 
 
