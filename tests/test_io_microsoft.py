@@ -161,3 +161,18 @@ def test_empty_and_header_only(tmp_path):
     p.write_text(MS_HEADER)
     with pytest.raises(TraceError, match=r"e.txt: expected sensor lines '<unix_ms>\\tTYPE_ACCELEROMETER"):
         read_microsoft(p)
+
+
+def test_fast_and_checked_paths_agree(shared_data):
+    from pdr.io._validate import Report
+    from pdr.io.microsoft import _checked_rows, _fast_rows
+
+    for f in _walks(shared_data)[:5]:
+        data = f.read_bytes()
+        fast = _fast_rows(data, str(f))
+        assert fast is not None  # real files take the fast path
+        checked = _checked_rows(data, str(f), Report(str(f)))
+        assert fast[0].keys() == checked[0].keys()
+        for k in fast[0]:
+            assert fast[0][k].tobytes() == checked[0][k].tobytes()
+        assert fast[1] == checked[1] and fast[2] == checked[2]
