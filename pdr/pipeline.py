@@ -399,7 +399,10 @@ def run_pipeline(
         )
     up = grav / gn
     gyro = trace[GYRO].interp(t) if trace.has(GYRO) else None
-    steps = detect_steps(t, acc, cfg.steps, gyro)
+    try:
+        steps = detect_steps(t, acc, cfg.steps, gyro)
+    except TraceError as e:
+        raise TraceError(f"{where}: {e}") from None
     prof = profile or StrideProfile.default(cfg.stride_model)
     cal_info = None
     if calibration is None and cfg.calibration_method is not None and cfg.heading_source != "gyro":
@@ -506,7 +509,10 @@ def fit_profile_traces(
         acc_s = tr[ACC]
         t, acc = uniform_resample(acc_s.t_s, acc_s.values)
         gyro = tr[GYRO].interp(t) if tr.has(GYRO) else None
-        walks.append((detect_steps(t, acc, cfg.steps, gyro), tt, txy))
+        try:
+            walks.append((detect_steps(t, acc, cfg.steps, gyro), tt, txy))
+        except TraceError as e:
+            raise TraceError(f"{tr.metadata.path or 'trace'}: {e}") from None
     prof = fit_profile(walks, model)
     if not fit_heading_offset:
         return prof

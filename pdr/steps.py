@@ -505,4 +505,7 @@ def detect_steps_trace(trace, config: StepConfig | None = None, use_gyro: bool =
     gyro = None
     if use_gyro and trace.has(GYRO):
         gyro = trace[GYRO].interp(acc.t_s)
-    return detect_steps(acc.t_s, acc.values, config, gyro)
+    try:
+        return detect_steps(acc.t_s, acc.values, config, gyro)
+    except TraceError as e:
+        raise TraceError(f"{trace.metadata.path or 'trace'}: {e}") from None

@@ -14,6 +14,7 @@ from pdr.commands.track import (
     load_inputs,
     load_profile,
 )
+from pdr.errors import ConfigError
 
 HELP = "metrics against the ground truth in the traces (one row per trace and pooled totals)"
 
@@ -61,6 +62,8 @@ def run(args: argparse.Namespace) -> int:
     traces, fps, results = [], [], []
     for path in args.traces:
         tr, fp = load_inputs(path, args)
+        if tr.truth is None:
+            raise ConfigError(f"{path}: expected a trace with ground truth (positions or steps), found none")
         traces.append(tr)
         fps.append(fp)
         results.append(run_pipeline(tr, cfg, fp, cal, prof))
