@@ -259,6 +259,10 @@ def test_route_errors_name_the_problem():
     with pytest.raises(ConfigError, match=r"outside the walkable area"):
         simulate_walk(fp, SimConfig(route=((1, 1), (12, 1))))
     simulate_walk(fp, SimConfig(route=((1, 1), (4, 9.5), (6, 9.5), (9, 1)), rate_hz=25))  # around the wall
+    with pytest.raises(ConfigError, match=r"rounded corner at route point \(5.1, 8.1\) m crosses a wall"):
+        simulate_walk(
+            fp, SimConfig(route=((1, 8.1), (5.1, 8.1), (5.1, 1)), rate_hz=25, stops=0)
+        )  # hugs the wall's end
     with pytest.raises(ConfigError, match="expected a floor plan or a --route"):
         simulate_walk(None, SimConfig())
 

@@ -231,6 +231,8 @@ def simulate_walk(
         route = random_route(floorplan, 0.92 * walk_s * speed, r_route, clearance_m=0.5)
 
     tl = build_timeline(route, cfg, r_gait)
+    if floorplan is not None:
+        _check_walls(floorplan, tl, route)
     end = tl.end_s
     carry = make_carry(cfg, end, r_carry)
     lat, lon = cfg.lat_deg, cfg.lon_deg
@@ -332,6 +334,21 @@ def _truth(tl: Timeline, carry: Carry, cfg: SimConfig, mn: float, end: float, de
         },
         events={"step_t_s": (tl.t0 + tl.dur)[steps], "stride_m": tl.length[steps]},
     )  # fmt: skip
+
+
+def _check_walls(fp: FloorPlan, tl: Timeline, route: np.ndarray) -> None:
+    """ConfigError when the walked path (corners rounded) crosses a wall: checked every 5 cm."""
+    g = np.r_[np.arange(0.0, float(tl.length.sum()), 0.05), float(tl.length.sum())]
+    x, y, _, _ = tl.path.at(g)
+    hit = fp.crossings(np.column_stack([x, y]))
+    if hit.any():
+        i = int(np.argmax(hit))
+        v = route[int(np.argmin(np.hypot(route[:, 0] - x[i], route[:, 1] - y[i])))]
+        raise ConfigError(
+            f"{fp.source or fp.name or 'map'}: the rounded corner at route point ({v[0]:g}, {v[1]:g}) m "
+            f"crosses a wall near ({x[i]:.2f}, {y[i]:.2f}) m: move the point away from the wall "
+            "(corners cut up to 0.4 m) or lower turn_radius_m"
+        )
 
 
 def _map_name(path: str) -> str:
