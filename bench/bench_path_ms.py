@@ -25,7 +25,7 @@ DATA = ROOT.parent / "shared" / "data" / "ms-site1-f1" / "site1" / "F1" / "path_
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--model", default="weinberg", choices=["constant", "weinberg", "kim", "frequency"])
-    ap.add_argument("--heading", default="fusion", choices=["fusion", "compass", "gyro"])
+    ap.add_argument("--heading", default="fusion", choices=["auto", "fusion", "compass", "gyro"])
     ap.add_argument("--no-offset", action="store_true", help="do not fit the holding (heading) offset")
     ap.add_argument("--calibration-method", help="fit this calibration to each walk itself (online)")
     ap.add_argument("--data", type=Path, default=DATA)

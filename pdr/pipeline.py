@@ -6,7 +6,8 @@ steps → stride → track``; the CLI (``pdr track``, ``pdr evaluate``,
 
 Heading sources (``PipelineConfig.heading_source``):
 
-- ``fusion`` (default): gyroscope + compass Kalman filter with field
+- ``auto`` (default): ``fusion`` when the trace has both sensors, else the one it has;
+- ``fusion``: gyroscope + compass Kalman filter with field
   disturbance rejection and RTS smoothing (:mod:`pdr.fusion`);
 - ``compass``: the tilt-compensated compass alone, low-passed;
 - ``gyro``: the gyroscope alone from ``initial_heading_deg`` (reference
@@ -48,7 +49,7 @@ __all__ = [
     "fit_profile_traces",
 ]
 
-HEADING_SOURCES = ("fusion", "compass", "gyro")
+HEADING_SOURCES = ("auto", "fusion", "compass", "gyro")
 CARRIES = ("auto", "hand", "pocket")
 MAGNETOMETERS = ("auto", "os", "raw")
 
@@ -59,7 +60,9 @@ class PipelineConfig:
 
     Attributes
     ----------
-    heading_source : {"fusion", "compass", "gyro"}
+    heading_source : {"auto", "fusion", "compass", "gyro"}
+        ``auto`` (default): fusion with a gyroscope and a magnetometer, else
+        whichever of the two the trace has.
     magnetometer : {"auto", "os", "raw"}
     carry : {"auto", "hand", "pocket"}
         How the phone is carried (module :mod:`pdr.track`).
@@ -95,7 +98,7 @@ class PipelineConfig:
     fusion : FusionConfig
     """
 
-    heading_source: str = "fusion"
+    heading_source: str = "auto"
     magnetometer: str = "auto"
     carry: str = "auto"
     swing_threshold_deg: float = 12.0
@@ -230,12 +233,22 @@ def estimate_heading(
     heading without ``initial_heading_deg``.
     """
     from pdr.fusion import field_quality, fuse_heading, gyro_heading_rate
-    from pdr.trace import GYRO
+    from pdr.trace import GYRO, MAG, MAG_UNCAL
     from pdr.track import WALK_AXIS, axis_heading_rad, reference_axis, swing_deg
 
     where = trace.metadata.path or "trace"
     fs = 1.0 / (t[1] - t[0])
     info: dict = {}
+    if config.heading_source == "auto":
+        has_mag, has_gyro = trace.has(MAG) or trace.has(MAG_UNCAL), trace.has(GYRO)
+        if not (has_mag or has_gyro):
+            raise TraceError(
+                f"{where}: expected a magnetometer or a gyroscope for the heading, found neither"
+            )
+        config = config.replace(
+            heading_source="fusion" if has_mag and has_gyro else ("compass" if has_mag else "gyro")
+        )
+    info["heading_source"] = config.heading_source
     carry = config.carry
     if carry == "auto":
         raw_up = acc / np.linalg.norm(acc, axis=1, keepdims=True)

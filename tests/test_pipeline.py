@@ -101,6 +101,13 @@ def test_missing_streams_are_clear_errors(hand):
         run_pipeline(acc_only, PipelineConfig(heading_source="compass"))
     with pytest.raises(TraceError, match="expected a gyroscope"):
         run_pipeline(acc_only, PipelineConfig(heading_source="gyro"))
+    with pytest.raises(TraceError, match="magnetometer or a gyroscope"):
+        run_pipeline(acc_only)
+    from pdr.trace import MAG
+
+    mag_only = Trace({ACC: hand[ACC], MAG: hand[MAG]}, hand.metadata, hand.truth)
+    res = run_pipeline(mag_only, profile=PROF)
+    assert res.info["heading_source"] == "compass" and res.heading_reference == "true"
     with pytest.raises(ConfigError, match="heading_source"):
         PipelineConfig(heading_source="stars")
     short = Trace({ACC: SensorStream(ACC, np.arange(0, 1, 0.01), np.tile([0, 0, 9.8], (100, 1)))})

@@ -39,7 +39,10 @@ def add_pipeline_arguments(p: argparse.ArgumentParser) -> None:
         help="without --calibration: fit this calibration method to the walk itself (see pdr calibrate --method)",
     )
     g.add_argument(
-        "--heading", choices=["fusion", "compass", "gyro"], default="fusion", help="heading source"
+        "--heading",
+        choices=["auto", "fusion", "compass", "gyro"],
+        default="auto",
+        help="heading source (auto: fusion when there are both a gyroscope and a magnetometer)",
     )
     g.add_argument(
         "--magnetometer",
