@@ -69,9 +69,10 @@ def test_sample_walks_are_small_complete_and_on_their_maps():
 
 
 def test_make_traces_regenerates_the_shipped_bytes(tmp_path):
-    spec = importlib.util.spec_from_file_location("make_traces", ROOT / "scripts" / "make_traces.py")
-    if spec is None or not (ROOT / "scripts" / "make_traces.py").exists():
+    script = ROOT / "scripts" / "make_traces.py"
+    if not script.exists():
         pytest.skip("scripts/ is not part of an installed package")
+    spec = importlib.util.spec_from_file_location("make_traces", script)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     for p in mod.make(tmp_path):
