@@ -113,3 +113,50 @@ def test_missing_streams_are_clear_errors(hand):
     short = Trace({ACC: SensorStream(ACC, np.arange(0, 1, 0.01), np.tile([0, 0, 9.8], (100, 1)))})
     with pytest.raises(TraceError, match="at least 2 s"):
         run_pipeline(short)
+
+
+@pytest.mark.parametrize("pitch_deg", [0.0, 45.0, 85.0])
+def test_any_pitch_between_flat_and_upright(pitch_deg):
+    # device tilted about its x axis: flat walks along +y, upright along the back camera (-z)
+    tr = synth_walk(mount_deg=(0.0, pitch_deg, 0.0), seed=6)
+    res = run_pipeline(tr, PipelineConfig(carry="hand"), profile=PROF)
+    p = _pooled(tr, res)
+    assert abs(p["heading_mean_deg"]) < 3.0 and p["mean_m"] < 1.2
+
+
+def test_microsoft_walks_leave_one_out(shared_data):
+    """A regression guard on real data (the full 30-walk figure is bench/bench_path_ms.py)."""
+    from pdr.floorplan import find_microsoft_map, load_floorplan
+    from pdr.io import read_trace
+
+    d = shared_data / "ms-site1-f1" / "site1" / "F1" / "path_data_files"
+    files = sorted(d.glob("*.txt"))[:6]
+    if len(files) < 6:
+        pytest.skip("ms-site1-f1 walks absent")
+    traces = [read_trace(f) for f in files]
+    fp = load_floorplan(find_microsoft_map(files[0]))
+    errs = []
+    for i in range(2):
+        others = traces[:i] + traces[i + 1 :]
+        prof = fit_profile_traces(others, PipelineConfig(), "weinberg", [fp] * len(others))
+        assert 0.3 < prof.params["k"] < 0.6 and abs(prof.heading_offset_deg) < 20
+        res = run_pipeline(traces[i], PipelineConfig(), fp, profile=prof)
+        assert res.heading_reference == "grid" and res.carry == "hand"
+        errs.append(evaluate([traces[i]], [res], [fp]).pooled["mean_m"])
+    assert np.mean(errs) < 6.0
+
+
+def test_oxford_carry_detection(shared_data):
+    from pdr.io import read_trace
+    from pdr.track import swing_deg
+
+    d = shared_data / "oxford-step-counter" / "validation"
+    files = sorted(d.glob("*pocket*.csv")) + sorted(d.glob("*hand*.csv"))
+    if not files:
+        pytest.skip("oxford-step-counter absent")
+    thr = PipelineConfig().swing_threshold_deg
+    for f in files:
+        a = read_trace(f)[ACC].values
+        a = a[np.linalg.norm(a, axis=1) > 1.0]
+        sw = swing_deg(a / np.linalg.norm(a, axis=1, keepdims=True), 100.0)
+        assert (sw > thr) == ("pocket" in f.name), (f.name, sw)
