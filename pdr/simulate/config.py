@@ -14,6 +14,47 @@ from pdr.errors import ConfigError
 
 __all__ = ["SimConfig", "CARRIES", "GRAVITY_MPS2", "MU0_4PI"]
 
+_OPTION = {
+    "hard_iron_ut": "--hard-iron",
+    "soft_iron": "--soft-iron",
+    "anomaly_moment_am2": "--anomaly-moment",
+}
+#: (field, low, high, what is expected) of every numeric option.
+_RANGES: tuple[tuple[str, float, float, str], ...] = (
+    ("rate_hz", 25.0, 200.0, "a rate between 25 and 200 Hz"),
+    ("truth_rate_hz", 1.0, 200.0, "a rate between 1 and 200 Hz"),
+    ("duration_s", 5.0, 86400.0, "a duration between 5 s and 24 h"),
+    ("jitter_s", 0.0, 0.01, "a timestamp jitter between 0 and 0.01 s"),
+    ("turn_in_place", 0.0, 5.0, "0 to 5 full turns"),
+    ("turn_rate_dps", 10.0, 360.0, "a turn rate between 10 and 360 deg/s"),
+    ("stops", 0, 1000, "0 to 1000 pauses"),
+    ("stop_s", 0.0, 600.0, "a pause between 0 and 600 s"),
+    ("step_hz", 0.8, 3.0, "a step frequency between 0.8 and 3 Hz"),
+    ("step_hz_cv", 0.0, 0.3, "a coefficient of variation between 0 and 0.3"),
+    ("stride_m", 0.2, 1.5, "a stride between 0.2 and 1.5 m"),
+    ("stride_cv", 0.0, 0.3, "a coefficient of variation between 0 and 0.3"),
+    ("forward_osc", 0.0, 0.5, "a relative speed oscillation between 0 and 0.5"),
+    ("bounce_m", 0.0, 0.2, "a bounce between 0 and 0.2 m"),
+    ("impact_mps2", 0.0, 50.0, "a heel-strike jolt between 0 and 50 m/s²"),
+    ("impact_deg", 0.0, 20.0, "a jolt between 0 and 20 deg"),
+    ("tremor_deg", 0.0, 5.0, "a tremor between 0 and 5 deg"),
+    ("pitch_deg", -90.0, 90.0, "a pitch between -90 and 90 deg"),
+    ("roll_deg", -90.0, 90.0, "a roll between -90 and 90 deg"),
+    ("sway_deg", 0.0, 30.0, "a sway between 0 and 30 deg"),
+    ("turn_radius_m", 0.05, 10.0, "a corner radius between 0.05 and 10 m"),
+    ("pivot_deg", 10.0, 180.0, "a pivot angle between 10 and 180 deg"),
+    ("anomalies", 0, 10_000, "0 to 10000 dipoles"),
+    ("anomaly_moment_am2", 0.0, 10_000.0, "a dipole moment between 0 and 10000 A·m²"),
+    ("acc_noise_mps2", 0.0, 5.0, "a value between 0 and 5"),
+    ("acc_bias_mps2", 0.0, 5.0, "a value between 0 and 5"),
+    ("acc_scale", 0.0, 0.5, "a value between 0 and 0.5"),
+    ("gyro_noise_radps", 0.0, 1.0, "a value between 0 and 1"),
+    ("gyro_bias_radps", 0.0, 1.0, "a value between 0 and 1"),
+    ("gyro_drift_radps", 0.0, 0.1, "a value between 0 and 0.1"),
+    ("gyro_scale", 0.0, 0.5, "a value between 0 and 0.5"),
+    ("mag_noise_ut", 0.0, 50.0, "a value between 0 and 50"),
+)
+
 CARRIES = ("hand", "pocket", "swing")
 #: Standard gravity, m/s².
 GRAVITY_MPS2 = 9.80665
@@ -136,45 +177,30 @@ class SimConfig:
 
     def __post_init__(self) -> None:
         def bad(name: str, expected: str) -> ConfigError:
-            return ConfigError(
-                f"simulate: --{name.replace('_', '-')}: expected {expected}, found {getattr(self, name)!r}"
-            )
+            opt = _OPTION.get(name, "--" + name.replace("_", "-"))
+            return ConfigError(f"simulate: {opt}: expected {expected}, found {getattr(self, name)!r}")
 
         if self.carry not in CARRIES:
             raise bad("carry", "one of " + ", ".join(CARRIES))
-        if not (25.0 <= self.rate_hz <= 200.0):
-            raise bad("rate_hz", "a rate between 25 and 200 Hz")
-        if self.truth_rate_hz is not None and not (1.0 <= self.truth_rate_hz <= 200.0):
-            raise bad("truth_rate_hz", "a rate between 1 and 200 Hz")
-        if not (np.isfinite(self.duration_s) and 5.0 <= self.duration_s <= 86400.0):
-            raise bad("duration_s", "a duration between 5 s and 24 h")
-        if not (0.0 <= self.turn_in_place <= 5.0):
-            raise bad("turn_in_place", "0 to 5 full turns")
-        if not (0.8 <= self.step_hz <= 3.0) or not (0.2 <= self.stride_m <= 1.5):
-            raise ConfigError(
-                f"simulate: expected a step frequency in 0.8–3 Hz and a stride in 0.2–1.5 m, "
-                f"found {self.step_hz} Hz, {self.stride_m} m"
-            )
-        if self.stops < 0 or self.stop_s < 0 or self.anomalies < 0:
-            raise ConfigError("simulate: stops, stop_s and anomalies must be >= 0")
-        if self.hard_iron_ut is not None and np.shape(self.hard_iron_ut) != (3,):
+        for name, lo, hi, what in _RANGES:
+            v = getattr(self, name)
+            if v is None and name == "truth_rate_hz":
+                continue
+            if not (isinstance(v, (int, float)) and np.isfinite(v) and lo <= v <= hi):
+                raise bad(name, what)
+        if self.hard_iron_ut is not None and (
+            np.shape(self.hard_iron_ut) != (3,)
+            or not np.all(np.isfinite(np.asarray(self.hard_iron_ut, dtype=float)))
+        ):
             raise bad("hard_iron_ut", "three values X,Y,Z in µT")
         if self.soft_iron is not None:
             w = np.asarray(self.soft_iron, dtype=float)
-            if w.shape != (3, 3) or abs(np.linalg.det(w)) < 1e-6:
+            if w.shape != (3, 3) or not np.all(np.isfinite(w)) or abs(np.linalg.det(w)) < 1e-6:
                 raise bad("soft_iron", "an invertible 3×3 matrix")
         if self.route is not None and len(self.route) < 2:
             raise bad("route", "at least two points x,y;x,y")
-        for name in (
-            "jitter_s",
-            "acc_noise_mps2",
-            "acc_bias_mps2",
-            "gyro_noise_radps",
-            "mag_noise_ut",
-            "sway_deg",
-        ):
-            if not (getattr(self, name) >= 0):
-                raise bad(name, "a value >= 0")
+        if (self.lat_deg is None) != (self.lon_deg is None):
+            raise bad("lat_deg", "latitude and longitude together")
         try:
             when = _dt.datetime.fromisoformat(self.start_utc)
         except (TypeError, ValueError):
