@@ -115,3 +115,33 @@ def test_microsoft_trace_finds_its_map(shared_data, capsys):
     assert json.loads(out)["heading_reference"] == "magnetic"
     code, out, _ = _run(["track", f, "--no-map", "--place", "30.29,120.07"], capsys)
     assert json.loads(out)["heading_reference"] == "true"
+
+
+def test_calibration_file_is_used(tmp_path, capsys):
+    """--calibration CAL.json: the simulator's own (true) calibration beats the OS's hard iron alone."""
+    from pdr.calibration import MagCalibration
+    from pdr.floorplan import load_floorplan
+    from pdr.io.native import write_trace
+    from pdr.simulate import SimConfig, simulate_walk
+
+    office = maps_dir() / "office.geojson"
+    if not office.is_file():
+        pytest.skip("shipped office map absent")
+    fp = load_floorplan(office)
+    tr = simulate_walk(fp, SimConfig(seed=1, duration_s=90), map_file="office.geojson")
+    ex = tr.metadata.extra
+    cal = MagCalibration(
+        method="sphere", hard_iron_ut=np.array(ex["hard_iron_ut"]), soft_iron=np.array(ex["soft_iron"])
+    )
+    cal_path = tmp_path / "cal.json"
+    cal.save(cal_path)
+    walk = tmp_path / "sim.pdr.zip"
+    write_trace(tr, walk)
+    rms = {}
+    for label, extra in (("os", []), ("cal", ["--calibration", cal_path])):
+        code, out, err = _run(["evaluate", walk, "--map", office, "--json", *extra], capsys)
+        assert code == 0, err
+        rms[label] = json.loads(out)["pooled"]["heading_rms_deg"]
+    assert rms["cal"] < rms["os"]
+    code, out, _ = _run(["track", walk, "--map", office, "--calibration", cal_path], capsys)
+    assert json.loads(out)["info"]["magnetometer"] == "calibration:sphere"
