@@ -256,7 +256,7 @@ def zero_phase_filter(
     back = 2 * a[-k:].mean(axis=0) - a[-2 : -pad - 2 : -1]
     ext = np.concatenate([front, a, back], axis=0)
     m = ext.shape[0]
-    nfft = 1 << int(np.ceil(np.log2(m)))
+    nfft = _fast_len(m)
     f = np.fft.rfftfreq(nfft, 1.0 / fs_hz)
     w = np.tan(np.pi * np.minimum(f, 0.4999 * fs_hz) / fs_hz)
     gain = np.ones_like(f)
@@ -270,6 +270,20 @@ def zero_phase_filter(
     spec *= gain.reshape((-1,) + (1,) * (ext.ndim - 1))
     y = np.fft.irfft(spec, n=nfft, axis=0)[pad : pad + n]
     return np.moveaxis(y, 0, axis)
+
+
+def _fast_len(n: int) -> int:
+    """Smallest 2^a 3^b 5^c >= n (a length numpy's pocketfft transforms fast)."""
+    best = 1 << int(np.ceil(np.log2(max(n, 1))))
+    p5 = 1
+    while p5 < best:
+        p35 = p5
+        while p35 < best:
+            q = p35 * (1 << max(0, int(np.ceil(np.log2(n / p35)))))
+            best = min(best, q)
+            p35 *= 3
+        p5 *= 5
+    return best
 
 
 def find_peaks(s: np.ndarray, distance: int = 1, prominence: float = 0.0) -> np.ndarray:

@@ -166,7 +166,11 @@ def _lonlat(res: Any, fp: Any) -> Any:
 def render(res: Any, fmt: str, fp: Any = None) -> str:
     """The track as JSON, CSV or GeoJSON text."""
     if fmt == "json":
-        return json.dumps(res.to_dict(), indent=1)
+        # one step per line; json's C encoder (an indent would switch to the slow Python one)
+        d = res.to_dict()
+        steps = d.pop("steps")
+        body = ",\n  ".join(json.dumps(st) for st in steps)
+        return json.dumps(d)[:-1] + ', "steps": [' + ("\n  " + body + "\n" if steps else "") + "]}"
     if fmt == "csv":
         lines = ["t_s,x_m,y_m,heading_deg,stride_m"]
         lines += [
