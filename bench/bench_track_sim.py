@@ -25,6 +25,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--map", default="office.geojson")
     ap.add_argument("--duration", type=float, default=120.0)
     a = ap.parse_args(argv)
+    from pdr.errors import ConfigError
     from pdr.evaluate import evaluate
     from pdr.floorplan import load_floorplan
     from pdr.pipeline import PipelineConfig
@@ -46,10 +47,19 @@ def main(argv: list[str] | None = None) -> int:
     )
     t0 = time.perf_counter()
     for carry in ("hand", "pocket", "swing"):
-        traces = [
-            simulate_walk(fp, SimConfig(seed=s, carry=carry, duration_s=a.duration), map_file=a.map)
-            for s in range(a.seeds)
-        ]
+        traces, seed, skipped = [], 0, []
+        while len(traces) < a.seeds and seed < 10 * a.seeds:
+            try:
+                traces.append(
+                    simulate_walk(
+                        fp, SimConfig(seed=seed, carry=carry, duration_s=a.duration), map_file=a.map
+                    )
+                )
+            except ConfigError:  # the simulator refused that random route
+                skipped.append(seed)
+            seed += 1
+        if skipped:
+            print(f"({carry}: simulator refused seeds {skipped}; used the next ones)")
         for name, cfg in pipes.items():
             res = [run(tr, cfg, fp, profile=prof) for tr in traces]
             ev = evaluate(traces, res, [fp] * len(traces))
