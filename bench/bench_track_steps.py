@@ -1,7 +1,8 @@
 """Step counts on the Oxford Step Counter validation set (12 walks, 6 carrying positions, 2 users).
 
-Ground truth = the final cumulative ground-truth count. Our detector runs at the native 100 Hz and
-on the same signals resampled (anti-aliased, ``scipy.signal.resample_poly``) to 25, 50 and 200 Hz.
+Ground truth = the final cumulative ground-truth count. Our detector runs on the recorded samples
+(``ours_native``: what ``pdr track`` / ``pdr evaluate`` count), and on the same signals put on an
+exact 100 Hz base and resampled (anti-aliased, ``scipy.signal.resample_poly``) to 25, 50 and 200 Hz.
 Peers in the same run: the dataset's own app algorithm (column 5) and the phone's hardware step
 counter (column 7; zero for user1, so only user2 is scored).
 
@@ -47,6 +48,7 @@ def main(argv: list[str] | None = None) -> int:
         acc = tr[ACC]
         tu, au = uniform_resample(acc.t_s, acc.values, 100.0)
         row = {"file": f.name, "carry": tr.metadata.extra.get("carry"), "gt": gt}
+        row["ours_native"] = len(detect_steps(acc.t_s, acc.values))  # what pdr track / evaluate count
         for rate, (up, down) in RATES.items():
             ar = au if rate == 100 else resample_poly(au, up, down, axis=0)
             tr_ = tu[0] + np.arange(ar.shape[0]) / rate
@@ -63,19 +65,19 @@ def main(argv: list[str] | None = None) -> int:
         e = [100.0 * (r[key] - r["gt"]) / r["gt"] for r in rows if not (only_nonzero and r[key] == 0)]
         return np.asarray(e)
 
-    keys = [f"ours_{r}hz" for r in RATES] + ["app", "hw"]
-    head = f"{'file':<38}{'gt':>5}" + "".join(f"{k:>11}" for k in keys)
+    keys = ["ours_native"] + [f"ours_{r}hz" for r in RATES] + ["app", "hw"]
+    head = f"{'file':<38}{'gt':>5}" + "".join(f"{k:>12}" for k in keys)
     print(head)
     print("-" * len(head))
     for r in rows:
-        print(f"{r['file']:<38}{r['gt']:>5}" + "".join(f"{r[k]:>11}" for k in keys))
+        print(f"{r['file']:<38}{r['gt']:>5}" + "".join(f"{r[k]:>12}" for k in keys))
     print("-" * len(head))
     summary = {}
     for k in keys:
         e = np.abs(err(k, only_nonzero=(k == "hw")))
         summary[k] = {"n": int(e.size), "median_abs_pct": float(np.median(e)), "max_abs_pct": float(e.max())}
-    print(f"{'|count error| median %':<43}" + "".join(f"{summary[k]['median_abs_pct']:>11.2f}" for k in keys))
-    print(f"{'|count error| worst %':<43}" + "".join(f"{summary[k]['max_abs_pct']:>11.2f}" for k in keys))
+    print(f"{'|count error| median %':<43}" + "".join(f"{summary[k]['median_abs_pct']:>12.2f}" for k in keys))
+    print(f"{'|count error| worst %':<43}" + "".join(f"{summary[k]['max_abs_pct']:>12.2f}" for k in keys))
     print(
         f"\n(hw: user2 only, {summary['hw']['n']} files)  detector speed: {n_samples / t_det / 1e6:.2f} M samples/s"
     )

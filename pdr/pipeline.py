@@ -6,7 +6,8 @@ steps → stride → track``; the CLI (``pdr track``, ``pdr evaluate``,
 
 Heading sources (``PipelineConfig.heading_source``):
 
-- ``auto`` (default): ``fusion`` when the trace has both sensors, else the one it has;
+- ``auto`` (default): ``fusion`` when the trace has both sensors, else the one it has
+  (neither: heading reference ``none``, only the steps and strides mean something);
 - ``fusion``: gyroscope + compass Kalman filter with field
   disturbance rejection and RTS smoothing (:mod:`pdr.fusion`);
 - ``compass``: the tilt-compensated compass alone, low-passed;
@@ -242,8 +243,13 @@ def estimate_heading(
     if config.heading_source == "auto":
         has_mag, has_gyro = trace.has(MAG) or trace.has(MAG_UNCAL), trace.has(GYRO)
         if not (has_mag or has_gyro):
-            raise TraceError(
-                f"{where}: expected a magnetometer or a gyroscope for the heading, found neither"
+            # accelerometer only (a step-counter recording): steps and strides, no direction
+            info["heading_source"] = "none"
+            info["warning"] = (
+                "no gyroscope or magnetometer: the heading is unknown (0), only steps and strides count"
+            )
+            return HeadingResult(
+                t_s=t, heading_rad=np.zeros(t.size), reference="none", carry="unknown", info=info
             )
         config = config.replace(
             heading_source="fusion" if has_mag and has_gyro else ("compass" if has_mag else "gyro")

@@ -69,8 +69,9 @@ class TrackResult:
     stride_m : (M,) float
         Length of each step, m.
     heading_reference : str
-        ``grid`` (the map's +y), ``true``, ``magnetic`` or ``relative``
-        (gyroscope only, no north).
+        ``grid`` (the map's +y), ``true``, ``magnetic``, ``relative``
+        (gyroscope only, no north), ``given`` (gyroscope from a given initial
+        heading) or ``none`` (accelerometer only: no direction).
     start_t_s : float
         Time of the start point, s.
     start_xy_m : (float, float)

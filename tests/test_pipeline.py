@@ -101,8 +101,9 @@ def test_missing_streams_are_clear_errors(hand):
         run_pipeline(acc_only, PipelineConfig(heading_source="compass"))
     with pytest.raises(TraceError, match="expected a gyroscope"):
         run_pipeline(acc_only, PipelineConfig(heading_source="gyro"))
-    with pytest.raises(TraceError, match="magnetometer or a gyroscope"):
-        run_pipeline(acc_only)
+    counted = run_pipeline(acc_only, profile=PROF)  # a step counter: steps and strides only
+    assert counted.heading_reference == "none" and len(counted) == len(hand.truth.events["step_t_s"])
+    assert "warning" in counted.info
     from pdr.trace import MAG
 
     mag_only = Trace({ACC: hand[ACC], MAG: hand[MAG]}, hand.metadata, hand.truth)
