@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 from shapely.geometry import box
 
@@ -16,6 +18,9 @@ from pdr.simulate import GRAVITY_MPS2, SimConfig, simulate_walk
 from pdr.trace import ACC, GYRO, MAG, MAG_UNCAL
 
 L_ROUTE = ((0.0, 0.0), (20.0, 0.0), (20.0, 12.0), (4.0, 12.0))
+_BOX = FloorPlan.from_geometry(
+    box(-1.5, -1.5, 9.5, 7.5), walls=np.array([[[4.0, 2.0], [4.0, 4.5]]]), name="box"
+)
 
 
 def _rot(truth) -> Rotation:
@@ -259,10 +264,15 @@ def test_route_errors_name_the_problem():
     with pytest.raises(ConfigError, match=r"outside the walkable area"):
         simulate_walk(fp, SimConfig(route=((1, 1), (12, 1))))
     simulate_walk(fp, SimConfig(route=((1, 1), (4, 9.5), (6, 9.5), (9, 1)), rate_hz=25))  # around the wall
-    with pytest.raises(ConfigError, match=r"rounded corner at route point \(5.1, 8.1\) m crosses a wall"):
-        simulate_walk(
-            fp, SimConfig(route=((1, 8.1), (5.1, 8.1), (5.1, 1)), rate_hz=25, stops=0)
-        )  # hugs the wall's end
+    # a corner hugging the wall's end: rounded less, so that the walk still never crosses it
+    hug = SimConfig(route=((1, 8.1), (5.1, 8.1), (5.1, 1)), rate_hz=25, stops=0)
+    tr = simulate_walk(fp, hug)
+    assert not fp.crossings(np.column_stack([tr.truth.x_m, tr.truth.y_m])).any()
+    free = simulate_walk(FloorPlan.from_geometry(box(0, 0, 10, 10)), hug)  # no wall: fully rounded
+    assert (
+        np.hypot(free.truth.x_m - 5.1, free.truth.y_m - 8.1).min()
+        > np.hypot(tr.truth.x_m - 5.1, tr.truth.y_m - 8.1).min()
+    )
     with pytest.raises(ConfigError, match="expected a floor plan or a --route"):
         simulate_walk(None, SimConfig())
 
@@ -321,3 +331,35 @@ def test_config_json_round_trip_reproduces_a_sample_walk():
         SimConfig.from_json('{"colour": 1}')
     with pytest.raises(ConfigError, match="expected a JSON object"):
         SimConfig.from_json("{")
+
+
+@settings(max_examples=20, deadline=None)
+@given(
+    seed=st.integers(0, 2**31 - 1),
+    carry=st.sampled_from(["hand", "pocket", "swing"]),
+    rate=st.sampled_from([25.0, 50.0, 100.0, 200.0]),
+    pitch=st.floats(-30, 90),
+    roll=st.floats(-45, 45),
+    stops=st.integers(0, 3),
+    turns=st.sampled_from([0.0, 1.0, 2.0]),
+)
+def test_any_config_gives_a_consistent_trace(seed, carry, rate, pitch, roll, stops, turns):
+    cfg = SimConfig(seed=seed, carry=carry, rate_hz=rate, pitch_deg=pitch, roll_deg=roll, stops=stops,
+                    turn_in_place=turns, route=((0, 0), (8, 0), (8, 6), (2, 6), (2, 2)), anomalies=2)  # fmt: skip
+    tr = simulate_walk(_BOX, cfg)
+    for s in tr.sensors.values():
+        assert np.all(np.isfinite(s.values)) and np.all(np.diff(s.t_s) > 0)
+        assert s.rate_hz == pytest.approx(rate, rel=0.02)
+    md = tr.metadata.extra
+    f = (tr[ACC].values - np.asarray(md["acc_bias_mps2"])) / (1 + np.asarray(md["acc_scale"]))
+    up = _rot(tr.truth).apply(f)[:, 2]  # same sample index: the times differ by jitter only
+    assert up.mean() == pytest.approx(GRAVITY_MPS2, abs=0.1)  # vertical velocity is bounded: mean = g
+    t = tr.truth
+    assert not _BOX.crossings(np.column_stack([t.x_m, t.y_m])).any()
+    q = np.column_stack([t.series[k] for k in ("qw", "qx", "qy", "qz")])
+    np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-12)
+    assert np.all(q[:, 0] >= 0)
+    ev = t.events
+    assert np.all(np.diff(ev["step_t_s"]) > 0.2) and np.all(ev["stride_m"] > 0)
+    assert ev["stride_m"].sum() == pytest.approx(tr.metadata.extra["distance_m"])
+    assert ev["step_t_s"][-1] < t.t_s[-1]

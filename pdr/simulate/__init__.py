@@ -199,9 +199,8 @@ def simulate_walk(
 
     cfg = config or SimConfig()
     ss = np.random.SeedSequence(cfg.seed)
-    r_route, r_gait, r_carry, r_mag, r_acc, r_gyro, r_magn, r_os = (
-        np.random.default_rng(s) for s in ss.spawn(8)
-    )
+    seeds = ss.spawn(8)
+    r_route, r_gait, r_carry, r_mag, r_acc, r_gyro, r_magn, r_os = (np.random.default_rng(s) for s in seeds)
     mn_deg = float(floorplan.map_north_deg) if floorplan is not None else 0.0
     mn = np.radians(mn_deg)
     if cfg.route is not None:
@@ -231,8 +230,14 @@ def simulate_walk(
         route = random_route(floorplan, 0.92 * walk_s * speed, r_route, clearance_m=0.5)
 
     tl = build_timeline(route, cfg, r_gait)
-    if floorplan is not None:
-        _check_walls(floorplan, tl, route)
+    if floorplan is not None:  # a rounded corner that touches a wall is cut less, until none does
+        cuts = np.full(len(route), 0.4)
+        for _ in range(12):
+            near = _wall_corners(floorplan, tl, route)
+            if near is None:
+                break
+            cuts[near] = np.where(cuts[near] > 0.01, cuts[near] / 2.0, 0.0)
+            tl = build_timeline(route, cfg, np.random.default_rng(seeds[1]), cuts)
     end = tl.end_s
     carry = make_carry(cfg, end, r_carry)
     lat, lon = cfg.lat_deg, cfg.lon_deg
@@ -336,19 +341,16 @@ def _truth(tl: Timeline, carry: Carry, cfg: SimConfig, mn: float, end: float, de
     )  # fmt: skip
 
 
-def _check_walls(fp: FloorPlan, tl: Timeline, route: np.ndarray) -> None:
-    """ConfigError when the walked path (corners rounded) crosses a wall: checked every 5 cm."""
-    g = np.r_[np.arange(0.0, float(tl.length.sum()), 0.05), float(tl.length.sum())]
+def _wall_corners(fp: FloorPlan, tl: Timeline, route: np.ndarray) -> np.ndarray | None:
+    """Route vertices whose rounded corner crosses a wall (path checked every 5 cm), or None."""
+    total = float(tl.length.sum())
+    g = np.r_[np.arange(0.0, total, 0.05), total]
     x, y, _, _ = tl.path.at(g)
-    hit = fp.crossings(np.column_stack([x, y]))
-    if hit.any():
-        i = int(np.argmax(hit))
-        v = route[int(np.argmin(np.hypot(route[:, 0] - x[i], route[:, 1] - y[i])))]
-        raise ConfigError(
-            f"{fp.source or fp.name or 'map'}: the rounded corner at route point ({v[0]:g}, {v[1]:g}) m "
-            f"crosses a wall near ({x[i]:.2f}, {y[i]:.2f}) m: move the point away from the wall "
-            "(corners cut up to 0.4 m) or lower turn_radius_m"
-        )
+    hit = np.nonzero(fp.crossings(np.column_stack([x, y])))[0]
+    if not hit.size:
+        return None
+    d = np.hypot(route[None, :, 0] - x[hit, None], route[None, :, 1] - y[hit, None])
+    return np.unique(np.argmin(d, axis=1))
 
 
 def _map_name(path: str) -> str:

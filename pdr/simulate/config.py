@@ -148,8 +148,8 @@ class SimConfig:
     stride_m: float = 0.70
     stride_cv: float = 0.05
     forward_osc: float = 0.12
-    bounce_m: float = 0.045
-    impact_mps2: float = 7.0
+    bounce_m: float = 0.055
+    impact_mps2: float = 8.0
     tremor_deg: float = 0.08
     impact_deg: float = 1.5
     pitch_deg: float = 30.0

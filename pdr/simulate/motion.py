@@ -113,10 +113,11 @@ def _unit_corner(dlt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nda
 
 
 def leg_pieces(
-    xy: np.ndarray, yaw_in: float, radius_m: float, max_cut_m: float = 0.4
+    xy: np.ndarray, yaw_in: float, radius_m: float | np.ndarray, max_cut_m: float | np.ndarray = 0.4
 ) -> tuple[list[tuple], float, float]:
     """Pieces (length, x0, y0, a0, k) of one leg with rounded corners; returns pieces, first, last azimuth.
 
+    ``radius_m`` and ``max_cut_m`` are scalars or one value per vertex of ``xy``.
     Each corner starts ``radius_m·tan(|Δ|/2)`` before its vertex (as a circle of that radius
     would), at most half of either segment, and cuts the vertex by at most ``max_cut_m``.
     """
@@ -129,14 +130,16 @@ def leg_pieces(
         + np.r_[0.0, np.cumsum(np.angle(np.exp(1j * np.diff(az))))]
     )
     turn = np.diff(az)
+    radius = np.broadcast_to(np.asarray(radius_m, dtype=float), (len(xy),))
+    max_cut = np.broadcast_to(np.asarray(max_cut_m, dtype=float), (len(xy),))
     w = np.zeros(len(xy))  # tangent length at each vertex
     corner: dict[int, tuple] = {}
     for j, dlt in enumerate(turn, start=1):
-        if abs(dlt) < 1e-6:
+        if abs(dlt) < 1e-6 or radius[j] <= 0 or max_cut[j] <= 0:
             continue
         cx, cy, ca, ck, wu, cut = _unit_corner(float(dlt))
-        scale = min(radius_m * np.tan(abs(dlt) / 2.0), 0.5 * seg[j - 1], 0.5 * seg[j]) / wu
-        scale = min(scale, max_cut_m / cut)
+        scale = min(radius[j] * np.tan(abs(dlt) / 2.0), 0.5 * seg[j - 1], 0.5 * seg[j]) / wu
+        scale = min(scale, max_cut[j] / cut)
         w[j] = wu * scale
         corner[j] = (cx * scale, cy * scale, ca, ck / scale, scale / _N_SUB)
     pieces = []
@@ -185,7 +188,11 @@ class Timeline:
         return float(self.t0[-1] + self.dur[-1])
 
 
-def build_timeline(route: np.ndarray, cfg: SimConfig, rng: np.random.Generator) -> Timeline:
+def build_timeline(
+    route: np.ndarray, cfg: SimConfig, rng: np.random.Generator, max_cut_m: np.ndarray | None = None
+) -> Timeline:
+    """Steps and standing intervals walking ``route`` (map metres); ``max_cut_m`` per route vertex (m)."""
+    cuts = np.full(len(route), 0.4) if max_cut_m is None else np.asarray(max_cut_m, dtype=float)
     d = np.diff(route, axis=0)
     az = np.arctan2(d[:, 0], d[:, 1])
     turn = np.degrees(np.abs(np.angle(np.exp(1j * np.diff(az)))))
@@ -203,7 +210,7 @@ def build_timeline(route: np.ndarray, cfg: SimConfig, rng: np.random.Generator) 
     yaw = float(az[0])
     legs = []
     for i0, i1 in zip(bounds[:-1], bounds[1:], strict=True):
-        p, a_first, a_last = leg_pieces(route[i0 : i1 + 1], yaw, cfg.turn_radius_m)
+        p, a_first, a_last = leg_pieces(route[i0 : i1 + 1], yaw, cfg.turn_radius_m, cuts[i0 : i1 + 1])
         legs.append((p, a_first, a_last, stop_at[i1]))
         yaw = a_last
     first_yaw = legs[0][1]
@@ -359,13 +366,15 @@ def body_state(tl: Timeline, carry: Carry, cfg: SimConfig, map_north_rad: float,
     bounce = cfg.bounce_m * (1.0 if cfg.carry == "hand" else 1.5)
     z_dd = amp * bounce / 2 * ((2 * w) ** 2 * c1 + q * (4 * w) ** 2 * c2)
     lat_dd = -amp * 0.02 * w**2 * s_half
-    # heel-strike jolt: damped oscillation from the start of each step, C e^(−τ/τ0) sin(Ωτ)
+    # heel-strike jolt from the start of each step: vertical z = C e^(−τ/τ0) (1 − cos Ωτ)/2 (no velocity
+    # step, so the mean vertical acceleration stays 0), attitude B e^(−τ/τ0) sin(Ωτ)
     tau = u * T
     om, tau0 = 2 * np.pi * 12.0, 0.03
     env = np.where(stand, 0.0, np.exp(-tau / tau0)) * np.where(kind == START, 0.5, 1.0)
     js, jc = np.sin(om * tau), np.cos(om * tau)
     jolt = cfg.impact_mps2 * (2.0 if cfg.carry == "pocket" else 1.0)
-    z_dd = z_dd - jolt / (2 * om / tau0) * env * ((1 / tau0**2 - om**2) * js - (2 * om / tau0) * jc)
+    gz, gz1, gz2 = (1 - jc) / 2, om * js / 2, om**2 * jc / 2
+    z_dd = z_dd + jolt / (om**2 / 2) * env * (gz2 - 2 * gz1 / tau0 + gz / tau0**2)
     jb = np.radians(cfg.impact_deg) * (2.0 if cfg.carry == "pocket" else 1.0) * env
     par = np.where(np.mod(tl.nstep[i], 2.0) < 0.5, 1.0, -1.0)  # left / right foot
 
