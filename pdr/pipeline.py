@@ -94,7 +94,9 @@ class PipelineConfig:
         When no calibration is given: fit one of :data:`pdr.calibration.METHODS`
         to the walk itself (online calibration while walking); a fit the
         quality checks refuse falls back to the OS-calibrated stream, and
-        ``info["calibration"]`` says so. None (default): no fit.
+        ``info["calibration"]`` says so. None (default): no fit, except for a
+        trace whose only magnetometer is raw (no OS calibration, no OS bias):
+        then ``auto`` is fitted, as a raw field is no compass.
     steps : StepConfig
     fusion : FusionConfig
     """
@@ -329,6 +331,11 @@ def estimate_heading(
         info["expected_dip_deg"] = round(float(exp_dip), 2)
         info["median_field_ut"] = round(float(np.nanmedian(tot)), 2)
         info["accepted_fraction"] = round(float(np.mean(ok)), 3)
+        if np.mean(ok) < 0.05:
+            info["warning"] = (
+                f"the compass was refused almost everywhere (median field {np.nanmedian(tot):.0f} µT, expected "
+                f"{exp_total:.0f} µT): the heading's north is unreliable; calibrate the magnetometer"
+            )
         if config.heading_source == "fusion":
             fr = fuse_heading(t, gyro_heading_rate(gyro, up), comp, ok, config.fusion)
             h = fr.heading_rad
@@ -423,9 +430,20 @@ def run_pipeline(
     except TraceError as e:
         raise TraceError(f"{where}: {e}") from None
     prof = profile or StrideProfile.default(cfg.stride_model)
+    from pdr.trace import MAG, MAG_UNCAL
+
     cal_info = None
-    if calibration is None and cfg.calibration_method is not None and cfg.heading_source != "gyro":
-        calibration, cal_info = _fit_online(trace, cfg)
+    method = cfg.calibration_method
+    raw_only = (
+        trace.has(MAG_UNCAL)
+        and trace[MAG_UNCAL].bias is None
+        and not trace.has(MAG)
+        and cfg.magnetometer == "auto"
+    )
+    if calibration is None and method is None and raw_only and cfg.heading_source != "gyro":
+        method = "auto"  # a raw magnetometer without any calibration is no compass: fit one to the walk
+    if calibration is None and method is not None and cfg.heading_source != "gyro":
+        calibration, cal_info = _fit_online(trace, cfg.replace(calibration_method=method))
     hd = estimate_heading(trace, t, acc, up, cfg, floorplan, calibration)
     h = hd.heading_rad + math.radians(prof.heading_offset_deg)
     info = dict(hd.info)

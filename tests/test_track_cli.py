@@ -150,3 +150,21 @@ def test_calibration_file_is_used(tmp_path, capsys):
     assert rms["cal"] < rms["os"]
     code, out, _ = _run(["track", walk, "--map", office, "--calibration", cal_path], capsys)
     assert json.loads(out)["info"]["magnetometer"] == "calibration:sphere"
+
+
+def test_shipped_simulated_walks_find_their_map_and_calibrate_a_raw_field(capsys):
+    from pdr.resources import traces_dir
+
+    pocket = traces_dir() / "office_pocket.pdr.zip"
+    raw = traces_dir() / "office_hand_raw.pdr.zip"
+    if not (pocket.is_file() and raw.is_file()):
+        pytest.skip("shipped sample walks absent")
+    code, out, err = _run(["track", pocket], capsys)
+    assert code == 0, err
+    d = json.loads(out)
+    assert d["heading_reference"] == "grid" and d["info"]["map_north_deg"] != 0.0
+    code, out, err = _run(["evaluate", raw, "--json"], capsys)
+    assert code == 0, err
+    assert json.loads(out)["pooled"]["mean_m"] < 5.0  # the raw field was calibrated on the walk itself
+    code, out, _ = _run(["track", raw], capsys)
+    assert json.loads(out)["info"]["calibration"]["used"] is True

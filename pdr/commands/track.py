@@ -96,7 +96,8 @@ def config_from_args(args: argparse.Namespace, start: str | None = None) -> Any:
 
 
 def load_inputs(path: str, args: argparse.Namespace) -> tuple[Any, Any]:
-    """Read a trace (sliced by --t0/--t1) and its floor plan (--map, or a Microsoft trace's own)."""
+    """Read a trace (sliced by --t0/--t1) and its floor plan: --map, else a Microsoft trace's own
+    ``geojson_map.json``, else the shipped plan a simulated walk records (``map_file``)."""
     from pdr.io import read_trace
 
     trace = read_trace(path)
@@ -104,15 +105,24 @@ def load_inputs(path: str, args: argparse.Namespace) -> tuple[Any, Any]:
         trace = trace.slice_relative(args.t0, args.t1)
     fp = None
     map_path = args.map
-    if map_path is None and not args.no_map and trace.metadata.source_format == "microsoft":
-        from pdr.floorplan import find_microsoft_map
+    level = None
+    if map_path is None and not args.no_map:
+        if trace.metadata.source_format == "microsoft":
+            from pdr.floorplan import find_microsoft_map
 
-        found = find_microsoft_map(path)
-        map_path = str(found) if found else None
+            found = find_microsoft_map(path)
+            map_path = str(found) if found else None
+        elif trace.metadata.extra.get("map_file"):  # a simulated walk records its plan (maps/)
+            from pdr.resources import maps_dir
+
+            name = str(trace.metadata.extra["map_file"])
+            cand = Path(name) if Path(name).is_absolute() else maps_dir() / name
+            if cand.exists():
+                map_path, level = str(cand), trace.metadata.floor_name or None
     if map_path is not None:
         from pdr.floorplan import load_floorplan
 
-        fp = load_floorplan(map_path)
+        fp = load_floorplan(map_path, level=level) if level else load_floorplan(map_path)
     return trace, fp
 
 
