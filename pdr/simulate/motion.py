@@ -33,24 +33,24 @@ __all__ = [
 
 
 def random_route(fp: FloorPlan, length_m: float, rng: np.random.Generator, clearance_m: float) -> np.ndarray:
-    """A wall-respecting polyline of at least ``length_m`` through random points of the plan, cut to length."""
-    from pdr.errors import FloorPlanError
+    """A wall-respecting polyline of at least ``length_m`` through random points of the plan, cut to length.
 
-    pts = list(fp.random_route(rng, n_legs=1, clearance_m=clearance_m))
-    total = float(np.hypot(*np.diff(np.asarray(pts), axis=0).T).sum())
-    fails = 0
-    while total < length_m:
-        try:
-            leg = fp.route_between(
-                pts[-1], fp.random_walkable_point(rng, clearance_m=clearance_m), clearance_m
-            )
-        except FloorPlanError:  # a point in a part of the plan not connected to the walk
-            fails += 1
-            if fails > 200:
-                raise
-            continue
-        pts.extend(leg[1:])
-        total += float(np.hypot(*np.diff(leg, axis=0).T).sum())
+    :meth:`FloorPlan.random_route` (random points of the largest connected free space, joined by
+    shortest wall-free paths) with enough legs: drawn again with more legs while too short.
+    """
+    n_legs = 4
+    for _ in range(20):
+        pts = fp.random_route(rng, n_legs=n_legs, clearance_m=clearance_m)
+        total = float(np.hypot(*np.diff(pts, axis=0).T).sum())
+        if total >= length_m:
+            break
+        n_legs = int(np.ceil(n_legs * 1.25 * length_m / max(total, 1.0))) + 1
+    else:
+        from pdr.errors import FloorPlanError
+
+        raise FloorPlanError(
+            f"{fp.source}: no random route of {length_m:.0f} m found (the plan is too small?)"
+        )
     xy = dedupe(np.asarray(pts))
     seg = np.hypot(*np.diff(xy, axis=0).T)
     cum = np.r_[0.0, np.cumsum(seg)]
