@@ -4,8 +4,10 @@ Run: ``python scripts/make_traces.py`` (writes traces/*.pdr.zip) or
 ``python scripts/make_traces.py --check`` (regenerates into a temporary
 folder and exits 1 unless every shipped file is byte-identical).
 
-Each walk is a fixed :class:`pdr.simulate.SimConfig` on a map of maps/; the
-files are written without the binary cache (CSV only, < 2 MB each).
+Each walk is a fixed :class:`pdr.simulate.SimConfig` on a map of maps/, with
+its route written out below (first drawn by ``FloorPlan.random_route``; fixed
+here so that the walks do not change when the route planner does); the files
+are written without the binary cache (CSV only, < 2 MB each).
 """
 
 from __future__ import annotations
@@ -18,6 +20,81 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
+#: Routes (map metres) of the sample walks.
+_ROUTE_HALL_HAND = (
+    (40.26, 8.26),
+    (35.26, 29.26),
+    (33.76, 30.76),
+    (26.76, 8.76),
+    (20.26, 2.26),
+    (24.26, 3.76),
+    (19.76, 12.26),
+    (6.26, 23.76),
+    (25.26, 22.76),
+    (26.26, 21.76),
+    (32.76, 20.76),
+    (49.76, 21.26),
+    (50.26, 21.76),
+    (48.76, 5.26),
+    (12.39, 1.53),
+)
+_ROUTE_OFFICE_POCKET = (
+    (33.26, 3.76),
+    (36.26, 7.76),
+    (35.76, 8.26),
+    (20.76, 8.26),
+    (35.76, 8.26),
+    (36.26, 7.26),
+    (35.76, 4.26),
+    (36.26, 7.76),
+    (35.76, 8.26),
+    (5.26, 8.76),
+    (35.76, 8.26),
+    (36.26, 7.26),
+    (34.76, 2.76),
+    (37.76, 3.76),
+    (38.26, 7.76),
+    (34.76, 8.26),
+    (23.16, 8.26),
+)
+_ROUTE_MUSEUM_SWING = (
+    (10.26, -1.24),
+    (10.26, -2.24),
+    (9.26, -2.74),
+    (-11.24, -3.24),
+    (1.26, -6.74),
+    (2.26, -7.74),
+    (0.26, 7.76),
+    (-0.24, 8.26),
+    (-2.74, 4.26),
+    (-9.74, -1.74),
+    (-8.24, -4.74),
+    (-9.74, -1.74),
+    (-5.24, 6.76),
+    (-4.74, 6.76),
+    (-9.74, -2.24),
+    (-7.74, -4.74),
+    (-6.74, -4.74),
+    (1.26, -2.74),
+    (2.76, -1.24),
+    (5.76, 0.26),
+    (-0.74, 6.76),
+    (1.76, -2.74),
+    (0.38, -4.12),
+)
+_ROUTE_OFFICE_HAND_RAW = (
+    (41.26, 8.26),
+    (22.26, 8.26),
+    (35.76, 8.26),
+    (38.76, 4.76),
+    (35.76, 8.26),
+    (4.76, 8.26),
+    (35.76, 8.26),
+    (38.26, 6.26),
+    (35.76, 8.26),
+    (1.76, 8.76),
+    (7.16, 9.15),
+)
 #: name -> (map in maps/, level or None, SimConfig keyword arguments). The first is the demo's default.
 WALKS: dict[str, tuple[str, str | None, dict]] = {
     "hall_hand.pdr.zip": (
@@ -25,7 +102,7 @@ WALKS: dict[str, tuple[str, str | None, dict]] = {
         None,
         dict(
             seed=1,
-            duration_s=180.0,
+            route=_ROUTE_HALL_HAND,
             carry="hand",
             rate_hz=50.0,
             truth_rate_hz=10.0,
@@ -36,19 +113,33 @@ WALKS: dict[str, tuple[str, str | None, dict]] = {
     "office_pocket.pdr.zip": (
         "office.geojson",
         None,
-        dict(seed=2, duration_s=120.0, carry="pocket", rate_hz=100.0, truth_rate_hz=10.0, stops=1),
+        dict(
+            seed=2,
+            route=_ROUTE_OFFICE_POCKET,
+            carry="pocket",
+            rate_hz=100.0,
+            truth_rate_hz=10.0,
+            stops=1,
+        ),
     ),
     "museum_swing.pdr.zip": (
         "museum.imdf",
         "G",
-        dict(seed=3, duration_s=120.0, carry="swing", rate_hz=50.0, truth_rate_hz=10.0, stops=1),
+        dict(
+            seed=3,
+            route=_ROUTE_MUSEUM_SWING,
+            carry="swing",
+            rate_hz=50.0,
+            truth_rate_hz=10.0,
+            stops=1,
+        ),
     ),
     "office_hand_raw.pdr.zip": (
         "office.geojson",
         None,
         dict(
             seed=4,
-            duration_s=150.0,
+            route=_ROUTE_OFFICE_HAND_RAW,
             carry="hand",
             rate_hz=50.0,
             truth_rate_hz=10.0,
@@ -59,7 +150,7 @@ WALKS: dict[str, tuple[str, str | None, dict]] = {
             anomalies=4,
             os_calibration=False,
         ),
-    ),  # fmt: skip
+    ),
 }
 
 
