@@ -35,22 +35,25 @@ __all__ = [
 def random_route(fp: FloorPlan, length_m: float, rng: np.random.Generator, clearance_m: float) -> np.ndarray:
     """A wall-respecting polyline of at least ``length_m`` through random points of the plan, cut to length.
 
-    :meth:`FloorPlan.random_route` (random points of the largest connected free space, joined by
-    shortest wall-free paths) with enough legs: drawn again with more legs while too short.
+    Chunks of :meth:`FloorPlan.random_route` (random points of the largest connected free space,
+    joined by shortest wall-free paths), each chunk joined to the next by
+    :meth:`FloorPlan.route_between` (both ends are points of that free space).
     """
-    n_legs = 4
-    for _ in range(20):
-        pts = fp.random_route(rng, n_legs=n_legs, clearance_m=clearance_m)
-        total = float(np.hypot(*np.diff(pts, axis=0).T).sum())
+    parts = [fp.random_route(rng, n_legs=4, clearance_m=clearance_m)]
+    total = float(np.hypot(*np.diff(parts[0], axis=0).T).sum())
+    per_leg = max(total / 4.0, 1.0)
+    for _ in range(10_000):
         if total >= length_m:
             break
-        n_legs = int(np.ceil(n_legs * 1.25 * length_m / max(total, 1.0))) + 1
-    else:
-        from pdr.errors import FloorPlanError
-
-        raise FloorPlanError(
-            f"{fp.source}: no random route of {length_m:.0f} m found (the plan is too small?)"
-        )
+        n = int(min(50, max(1, np.ceil((length_m - total) / per_leg))))
+        nxt = fp.random_route(rng, n_legs=n, clearance_m=clearance_m)
+        link = fp.route_between(parts[-1][-1], nxt[0], clearance_m)
+        for q in (link[1:], nxt[1:]):
+            parts.append(q)
+            if len(q) > 0:
+                prev = np.vstack([parts[-2][-1:], q]) if len(parts[-2]) else q
+                total += float(np.hypot(*np.diff(prev, axis=0).T).sum())
+    pts = np.vstack([p for p in parts if len(p)])
     xy = dedupe(np.asarray(pts))
     seg = np.hypot(*np.diff(xy, axis=0).T)
     cum = np.r_[0.0, np.cumsum(seg)]
