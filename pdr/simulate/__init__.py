@@ -14,8 +14,10 @@ quaternions device -> ENU, scalar first; map frame metres with
 
 Model
 -----
-- Path: the route's polyline with corners rounded by circular arcs (radius
-  ``turn_radius_m``); corners sharper than ``pivot_deg``, pauses and the
+- Path: the route's polyline with rounded corners (pieces of constant
+  curvature following a sin² profile, starting where a circle of radius
+  ``turn_radius_m`` would, cutting the vertex by ≤ 0.4 m and less where that
+  would touch a wall); corners sharper than ``pivot_deg``, pauses and the
   optional turn in place are walked as standing intervals in which the body
   turns (smooth-step yaw). Distance along the path in step k (duration
   T_k, stride s_k, u = (t − t_k)/T_k in [0, 1)) is
@@ -24,12 +26,13 @@ Model
   start from / end at rest.
 - Vertical bounce ``z = A ((1 − cos 2πu) + q (1 − cos 4πu)) / 2`` (lowest at
   heel strike = the step event, where the vertical acceleration peaks),
+  a heel-strike jolt (damped 12 Hz, in vertical acceleration and attitude),
   lateral sway at half the step frequency. Step frequency and stride vary
   from step to step (AR(1), coefficient of variation ``step_hz_cv``,
   ``stride_cv``).
 - Attitude = ``Rz(−yaw) Rx(pitch) Ry(roll)`` (scipy ``"ZXY"`` intrinsic)
   from body frame (x right, y forward, z up) angles: hand = chosen pitch and
-  roll plus smooth random sway; pocket = device y up the thigh (pitch 90°)
+  roll plus smooth random sway and band-limited tremor; pocket = device y up the thigh (pitch 90°)
   swinging with the leg; swing = device x up, y forward, swinging with the
   arm. The gyroscope truth is the analytic body rate of those angles.
 - Magnetometer: WMM field at the place and date (:func:`pdr.geomag.earth_field`)
@@ -39,6 +42,11 @@ Model
   ``S = W⁻¹`` with ``m = S (m_raw − h)`` (DESIGN.md's model). The
   OS-calibrated stream subtracts a piecewise-constant, converging estimate
   of ``h`` (``MAG_UNCAL.bias``).
+- Clocks: accelerometer and gyroscope share one jittered clock (one IMU chip),
+  the magnetometer has its own; the truth is on a uniform grid from 0 s.
+
+Modules: :mod:`pdr.simulate.config` (:class:`SimConfig`), :mod:`pdr.simulate.motion`
+(route, path, timeline, body motion and attitude); this module adds the sensors.
 """
 
 from __future__ import annotations
