@@ -52,6 +52,9 @@ WALK_AXIS = np.array([0.0, 1.0, -1.0]) / np.sqrt(2.0)
 _EARTH_R_M = 6378137.0
 
 
+MAX_STEP_DURATION_S = 1.0  # a step takes at most this long; longer gaps are pauses
+
+
 @dataclass(frozen=True)
 class TrackResult:
     """A dead-reckoned track.
@@ -107,9 +110,28 @@ class TrackResult:
         xy = np.column_stack([np.r_[self.start_xy_m[0], self.x_m], np.r_[self.start_xy_m[1], self.y_m]])
         return t, xy
 
-    def position_at(self, t_s: np.ndarray) -> np.ndarray:
-        """Positions (K, 2) interpolated linearly in time (held before the start and after the end)."""
+    def timed_polyline(self, max_step_s: float = MAX_STEP_DURATION_S) -> tuple[np.ndarray, np.ndarray]:
+        """Times and positions of the walker, with each step's start as well as its end.
+
+        A step that ends at ``t_i`` began at ``t_i − min(t_i − t_{i−1}, max_step_s)``
+        at the previous position: the walker stands still before a walk, at a
+        stop and during a turn in place, instead of gliding from the last
+        step to the next one over the pause.
+        """
         t, xy = self.polyline()
+        if t.size < 2:
+            return t, xy
+        begin = t[1:] - np.minimum(np.diff(t), max_step_s)
+        pause = begin > t[:-1]
+        tt = np.concatenate([t, begin[pause]])
+        pp = np.concatenate([xy, xy[:-1][pause]])
+        order = np.argsort(tt, kind="stable")
+        return tt[order], pp[order]
+
+    def position_at(self, t_s: np.ndarray) -> np.ndarray:
+        """Positions (K, 2) at times ``t_s``, linear within each step (:meth:`timed_polyline`),
+        held before the start, during pauses and after the end."""
+        t, xy = self.timed_polyline()
         q = np.asarray(t_s, dtype=np.float64)
         return np.column_stack([np.interp(q, t, xy[:, 0]), np.interp(q, t, xy[:, 1])])
 

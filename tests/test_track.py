@@ -100,3 +100,20 @@ def test_track_result_contract():
     assert d["heading_reference"] == "grid"
     assert set(d["steps"][0]) == {"t_s", "x_m", "y_m", "heading_deg", "stride_m"}
     assert r.position_at(np.r_[0.5, 1.5])[:, 1].tolist() == [0.5, 1.5]
+
+
+def test_walker_stands_still_before_the_first_step_and_at_pauses():
+    from pdr.track import TrackResult
+
+    r = TrackResult(
+        t_s=np.r_[10.0, 10.5, 11.0, 20.0],
+        x_m=np.zeros(4),
+        y_m=np.r_[0.7, 1.4, 2.1, 2.8],
+        heading_deg=np.zeros(4),
+        stride_m=np.full(4, 0.7),
+        heading_reference="grid",
+        start_t_s=0.0,
+        start_xy_m=(0.0, 0.0),
+    )
+    y = r.position_at(np.r_[5.0, 9.0, 9.5, 10.0, 10.25, 15.0, 19.0, 19.5, 25.0])[:, 1]
+    np.testing.assert_allclose(y, [0.0, 0.0, 0.35, 0.7, 1.05, 2.1, 2.1, 2.45, 2.8])
