@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import filecmp
+import json
 import sys
 import tempfile
 from pathlib import Path
@@ -167,7 +168,19 @@ def make(out_dir: Path) -> list[Path]:
         fp = load_floorplan(map_path, level=level)
         trace = simulate_walk(fp, SimConfig(**kw), map_file=str(map_path))
         written.append(write_trace(trace, out_dir / name, cache=False))
+    (out_dir / VERSIONS_FILE).write_text(json.dumps(generator_versions(), indent=1, sort_keys=True) + "\n")
     return written
+
+
+VERSIONS_FILE = "GENERATED_WITH.json"
+
+
+def generator_versions() -> dict[str, str]:
+    """The library versions the bytes depend on (numpy's random streams, scipy's filters)."""
+    import numpy
+    import scipy
+
+    return {"numpy": numpy.__version__, "scipy": scipy.__version__}
 
 
 def main() -> int:

@@ -75,6 +75,9 @@ def test_make_traces_regenerates_the_shipped_bytes(tmp_path):
     spec = importlib.util.spec_from_file_location("make_traces", script)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
+    recorded = json.loads((ROOT / "traces" / mod.VERSIONS_FILE).read_text())
+    if recorded != mod.generator_versions():
+        pytest.skip(f"sample walks were made with {recorded}, this is {mod.generator_versions()}")
     for p in mod.make(tmp_path):
         assert p.read_bytes() == (ROOT / "traces" / p.name).read_bytes(), p.name
 
