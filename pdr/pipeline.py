@@ -45,6 +45,7 @@ __all__ = [
     "TrackResult",
     "HeadingResult",
     "run_pipeline",
+    "report_warnings",
     "estimate_heading",
     "resolve_place",
     "fit_profile_traces",
@@ -247,7 +248,7 @@ def estimate_heading(
         if not (has_mag or has_gyro):
             # accelerometer only (a step-counter recording): steps and strides, no direction
             info["heading_source"] = "none"
-            info["warning"] = (
+            info.setdefault("warnings", []).append(
                 "no gyroscope or magnetometer: the heading is unknown (0), only steps and strides count"
             )
             return HeadingResult(
@@ -332,7 +333,7 @@ def estimate_heading(
         info["median_field_ut"] = round(float(np.nanmedian(tot)), 2)
         info["accepted_fraction"] = round(float(np.mean(ok)), 3)
         if np.mean(ok) < 0.05:
-            info["warning"] = (
+            info.setdefault("warnings", []).append(
                 f"the compass was refused almost everywhere (median field {np.nanmedian(tot):.0f} µT, expected "
                 f"{exp_total:.0f} µT): the heading's north is unreliable; calibrate the magnetometer"
             )
@@ -348,7 +349,15 @@ def estimate_heading(
     mn = config.map_north_deg
     if mn is None and floorplan is not None:
         mn = float(floorplan.map_north_deg)
-    if ref == "true" and mn is not None:
+    if ref in ("true", "magnetic") and mn is not None:
+        if ref == "magnetic":
+            # no declination (no place or date, or --declination none): magnetic north stands in for
+            # true north; the map's own north angle still applies, and the user is told.
+            info.setdefault("warnings", []).append(
+                "no declination (no place/date known, or --declination none): magnetic north taken as "
+                "true north, so the map heading is off by the local declination; give --place LAT,LON "
+                "or --declination DEG"
+            )
         h = h - math.radians(mn)
         info["map_north_deg"] = mn
         ref = "grid"
@@ -484,7 +493,9 @@ def run_pipeline(
                     f"y {b[1]:.1f}..{b[3]:.1f} m), found it outside"
                 )
     elif floorplan is not None and frame == "map" and not bool(floorplan.contains_xy(start[0], start[1])):
-        info["warning"] = f"the start point {start[0]:.2f},{start[1]:.2f} lies outside the walkable area"
+        info.setdefault("warnings", []).append(
+            f"the start point {start[0]:.2f},{start[1]:.2f} lies outside the walkable area"
+        )
     keep = steps.t_s > t0
     st = steps.subset(keep)
     lengths = stride_lengths(st, prof)
@@ -571,3 +582,12 @@ def fit_profile_traces(
     fit = dict(prof.fit)
     fit["heading_offset_fitted"] = True
     return dataclasses.replace(prof, heading_offset_deg=round(off, 3), fit=fit)
+
+
+def report_warnings(result, where: str = "", stream=None) -> None:
+    """Print a track's warnings (``result.info["warnings"]``), one ``warning:`` line each, on stderr."""
+    import sys
+
+    out = sys.stderr if stream is None else stream
+    for w in result.info.get("warnings", ()):
+        print(f"warning: {where + ': ' if where else ''}{w}", file=out)

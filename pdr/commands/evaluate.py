@@ -54,7 +54,7 @@ def _plots(ev, fps, out_dir: Path) -> list[Path]:
 
 def run(args: argparse.Namespace) -> int:
     from pdr.evaluate import evaluate
-    from pdr.pipeline import run_pipeline
+    from pdr.pipeline import report_warnings, run_pipeline
 
     cfg = config_from_args(args)
     cal = load_calibration(args)
@@ -67,6 +67,7 @@ def run(args: argparse.Namespace) -> int:
         traces.append(tr)
         fps.append(fp)
         results.append(run_pipeline(tr, cfg, fp, cal, prof))
+        report_warnings(results[-1], tr.metadata.path)
     ev = evaluate(traces, results, fps, names=args.traces)
     if args.json:
         print(json.dumps(ev.to_dict(), indent=1))

@@ -228,11 +228,12 @@ def render(res: Any, fmt: str, fp: Any = None) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from pdr.pipeline import run_pipeline
+    from pdr.pipeline import report_warnings, run_pipeline
 
     cfg = config_from_args(args, args.start)
     trace, fp = load_inputs(args.trace, args)
     res = run_pipeline(trace, cfg, fp, load_calibration(args), load_profile(args.profile))
+    report_warnings(res, args.trace)
     text = render(res, args.output, fp)
     if args.out:
         Path(args.out).write_text(text + "\n", encoding="utf-8")
