@@ -103,7 +103,7 @@ def test_missing_streams_are_clear_errors(hand):
         run_pipeline(acc_only, PipelineConfig(heading_source="gyro"))
     counted = run_pipeline(acc_only, profile=PROF)  # a step counter: steps and strides only
     assert counted.heading_reference == "none" and len(counted) == len(hand.truth.events["step_t_s"])
-    assert "warning" in counted.info
+    assert any("no gyroscope or magnetometer" in w for w in counted.info["warnings"])
     from pdr.trace import MAG
 
     mag_only = Trace({ACC: hand[ACC], MAG: hand[MAG]}, hand.metadata, hand.truth)
