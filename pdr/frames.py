@@ -27,6 +27,7 @@ __all__ = [
     "circular_mean_deg",
     "world_from_device",
     "azimuth_of_world_rad",
+    "azimuth_of_device_axis_rad",
     "device_heading_rad",
     "walking_heading_rad",
     "pitch_roll_rad",
@@ -111,15 +112,28 @@ def azimuth_of_world_rad(v_enu: np.ndarray) -> np.ndarray:
     return np.mod(np.arctan2(v[..., 0], v[..., 1]), 2 * np.pi)
 
 
-def _azimuth_of_device_axis(acc_mps2: np.ndarray, mag_ut: np.ndarray, axis: np.ndarray) -> np.ndarray:
+def azimuth_of_device_axis_rad(acc_mps2: np.ndarray, mag_ut: np.ndarray, axis: np.ndarray) -> np.ndarray:
+    """Tilt-compensated azimuth of a device axis, clockwise from the field's north, radians in [0, 2π).
+
+    ``up = â``, ``east = unit(m × a)``, ``north = up × east`` (Android
+    getRotationMatrix); azimuth = ``atan2(axis·east, axis·north)``: the
+    azimuth of the axis's horizontal projection.
+
+    Parameters
+    ----------
+    acc_mps2 : (N, 3) or (3,) specific force, or any vector along up (a
+        normalised gravity reaction works as well), device frame.
+    mag_ut : (N, 3) or (3,) magnetic field, device frame, µT.
+    axis : (3,) or (N, 3) device axis (need not be a unit vector).
+    """
     a = np.asarray(acc_mps2, dtype=np.float64)
     m = np.asarray(mag_ut, dtype=np.float64)
     up = _unit(a)
     east = _unit(np.cross(m, a))
     north = np.cross(up, east)
-    # components of the device axis along east and north (no matrix build: fast)
-    e = east @ axis
-    n = north @ axis
+    ax = np.broadcast_to(np.asarray(axis, dtype=np.float64), up.shape)
+    e = np.einsum("...i,...i->...", east, ax)
+    n = np.einsum("...i,...i->...", north, ax)
     return np.mod(np.arctan2(e, n), 2 * np.pi)
 
 
@@ -130,7 +144,7 @@ def device_heading_rad(acc_mps2: np.ndarray, mag_ut: np.ndarray) -> np.ndarray:
     the north of the field given (magnetic north for a magnetometer).
     Undefined (any value) when device +y is vertical.
     """
-    return _azimuth_of_device_axis(acc_mps2, mag_ut, WALK_AXIS_FLAT)
+    return azimuth_of_device_axis_rad(acc_mps2, mag_ut, WALK_AXIS_FLAT)
 
 
 def walking_heading_rad(acc_mps2: np.ndarray, mag_ut: np.ndarray) -> np.ndarray:
@@ -141,7 +155,7 @@ def walking_heading_rad(acc_mps2: np.ndarray, mag_ut: np.ndarray) -> np.ndarray:
     azimuth when it is upright, continuous for every pitch in between (both
     axes project onto the same forward direction when there is no roll).
     """
-    return _azimuth_of_device_axis(acc_mps2, mag_ut, WALK_AXIS_FLAT + WALK_AXIS_UPRIGHT)
+    return azimuth_of_device_axis_rad(acc_mps2, mag_ut, WALK_AXIS_FLAT + WALK_AXIS_UPRIGHT)
 
 
 def pitch_roll_rad(acc_mps2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pdr.errors import TraceError
+from pdr.frames import WALK_AXIS_FLAT, WALK_AXIS_UPRIGHT, azimuth_of_device_axis_rad
 
 __all__ = [
     "WALK_AXIS",
@@ -48,7 +49,9 @@ __all__ = [
 ]
 
 #: Walking axis of a phone held in front, device frame (flat: +y, upright: −z).
-WALK_AXIS = np.array([0.0, 1.0, -1.0]) / np.sqrt(2.0)
+WALK_AXIS = (WALK_AXIS_FLAT + WALK_AXIS_UPRIGHT) / np.sqrt(2.0)
+#: Tilt-compensated azimuth of a device axis (the one implementation, in :mod:`pdr.frames`).
+axis_heading_rad = azimuth_of_device_axis_rad
 _EARTH_R_M = 6378137.0
 
 
@@ -159,26 +162,6 @@ def _unit(v: np.ndarray) -> np.ndarray:
     n = np.linalg.norm(v, axis=-1, keepdims=True)
     with np.errstate(invalid="ignore", divide="ignore"):
         return v / n
-
-
-def axis_heading_rad(up: np.ndarray, mag_ut: np.ndarray, axis: np.ndarray) -> np.ndarray:
-    """Tilt-compensated azimuth of a device axis (clockwise from magnetic north), radians in [0, 2π).
-
-    ``east = unit(m × up)``, ``north = up × east`` (Android getRotationMatrix);
-    azimuth = ``atan2(axis·east, axis·north)``. With ``axis = WALK_AXIS`` this
-    is :func:`pdr.frames.walking_heading_rad`.
-
-    Parameters
-    ----------
-    up : (N, 3) up direction in the device frame (normalised gravity reaction).
-    mag_ut : (N, 3) field, µT.
-    axis : (3,) or (N, 3) device axis.
-    """
-    u = _unit(np.asarray(up, dtype=np.float64))
-    east = _unit(np.cross(np.asarray(mag_ut, dtype=np.float64), u))
-    north = np.cross(u, east)
-    ax = np.broadcast_to(np.asarray(axis, dtype=np.float64), u.shape)
-    return np.mod(np.arctan2(np.einsum("ij,ij->i", east, ax), np.einsum("ij,ij->i", north, ax)), 2 * np.pi)
 
 
 def reference_axis(up: np.ndarray) -> np.ndarray:
