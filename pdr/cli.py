@@ -75,6 +75,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             return int(e.code or 0)
         if getattr(args, "_run", None) is None:
             parser.print_help()
+            print("error: pdr: expected a COMMAND (see the list above), found none", file=sys.stderr)
             return 2
         return int(args._run(args) or 0)
     except _UsageError as e:
@@ -83,13 +84,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     except PdrInputError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    except (FileNotFoundError, IsADirectoryError, PermissionError, NotADirectoryError) as e:
-        print(f"error: {e.filename or ''}: {e.strerror or e}", file=sys.stderr)
+    except BrokenPipeError:
+        return 0
+    except OSError as e:  # missing file, a folder for a file, no permission, disk full...
+        where = e.filename or "output"
+        print(f"error: {where}: {e.strerror or e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130
-    except BrokenPipeError:
-        return 0
     except Exception as e:  # noqa: BLE001 - the one place that turns bugs into exit 1
         if os.environ.get("PDR_DEBUG"):
             traceback.print_exc()

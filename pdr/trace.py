@@ -417,12 +417,33 @@ class Trace:
         )
 
     def slice_relative(self, t0_s: float | None = None, t1_s: float | None = None) -> Trace:
-        """Slice with times in seconds from the trace's first sample (the CLI's ``--t0/--t1``)."""
+        """Slice with times in seconds from the trace's first sample (the CLI's ``--t0/--t1``).
+
+        ``t0_s`` of None or ≤ 0 keeps everything before ``t1_s`` (ground truth that
+        precedes the first sensor sample included); ``t1_s`` of None keeps
+        everything after ``t0_s``.
+
+        Raises
+        ------
+        TraceError
+            A bound that is not a finite number, ``t1_s`` before ``t0_s``, or a
+            window that lies after the end of the trace.
+        """
+        where = self.metadata.path or "trace"
+        for name, v in (("--t0", t0_s), ("--t1", t1_s)):
+            if v is not None and not np.isfinite(v):
+                raise TraceError(f"{where}: {name}: expected a finite number of seconds, found {v}")
+        if t0_s is not None and t1_s is not None and t1_s < t0_s:
+            raise TraceError(f"{where}: --t1 ({t1_s:g} s) is before --t0 ({t0_s:g} s)")
+        if t1_s is not None and t0_s is None and t1_s < 0:
+            raise TraceError(f"{where}: --t1: expected seconds from the first sample (>= 0), found {t1_s:g}")
         start = self.t_start_s
-        a = start + (t0_s if t0_s is not None else 0.0)
+        if t0_s is not None and t0_s > self.duration_s:
+            raise TraceError(
+                f"{where}: --t0: expected a time within the trace's {self.duration_s:.1f} s, found {t0_s:g} s"
+            )
+        a = start + t0_s if (t0_s is not None and t0_s > 0) else -np.inf
         b = start + t1_s if t1_s is not None else np.inf
-        if b < a:
-            raise TraceError(f"{self.metadata.path or 'trace'}: --t1 ({t1_s}) is before --t0 ({t0_s})")
         return self.slice(a, b)
 
     def resample(

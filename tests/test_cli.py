@@ -26,3 +26,23 @@ def test_help_exits_zero(capsys):
 def test_python_dash_m():
     r = subprocess.run([sys.executable, "-m", "pdr", "--help"], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0 and "COMMAND" in r.stdout
+
+
+def test_bare_pdr_says_what_is_missing_on_stderr(capsys):
+    assert main([]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["error: pdr: expected a COMMAND (see the list above), found none"]
+
+
+def test_disk_full_is_a_clear_error(capsys):
+    import os
+
+    if not os.path.exists("/dev/full"):
+        import pytest
+
+        pytest.skip("no /dev/full here")
+    from pdr.resources import traces_dir
+
+    code = main(["track", str(traces_dir() / "hall_hand.pdr.zip"), "--output", "csv", "--out", "/dev/full"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and err[-1].startswith("error:") and "No space left" in err[-1]
