@@ -32,12 +32,17 @@ IPIN_FLOOR_PENALTY_M = 15.0
 
 
 def error_stats(e: np.ndarray) -> dict[str, float | int | None]:
-    """count, mean, median, p75, p95, max and ATE (RMS) of errors, metres (None when empty)."""
-    e = np.asarray(e, dtype=np.float64)
-    e = e[np.isfinite(e)]
-    if e.size == 0:
+    """count, mean, median, p75, p95, max and ATE (RMS) of errors, metres.
+
+    Non-finite errors are never dropped: they are counted in ``n`` and
+    ``n_nonfinite``, and the statistics are then None (as when ``e`` is empty).
+    """
+    e = np.asarray(e, dtype=np.float64).ravel()
+    bad = int(np.count_nonzero(~np.isfinite(e)))
+    if e.size == 0 or bad:
         return {
-            "n": 0,
+            "n": int(e.size),
+            "n_nonfinite": bad,
             "mean_m": None,
             "median_m": None,
             "p75_m": None,
@@ -47,6 +52,7 @@ def error_stats(e: np.ndarray) -> dict[str, float | int | None]:
         }
     return {
         "n": int(e.size),
+        "n_nonfinite": 0,
         "mean_m": float(e.mean()),
         "median_m": float(np.median(e)),
         "p75_m": float(np.percentile(e, 75)),
@@ -141,6 +147,32 @@ def _interp_xy(t: np.ndarray, tt: np.ndarray, xy: np.ndarray) -> np.ndarray:
     return np.column_stack([np.interp(t, tt, xy[:, 0]), np.interp(t, tt, xy[:, 1])])
 
 
+def _check_finite(name: str, err: np.ndarray, est: np.ndarray, txy: np.ndarray) -> None:
+    """Refuse non-finite errors (never score a subset silently).
+
+    Raises
+    ------
+    TraceError
+        The ground truth holds non-finite positions (bad input).
+    RuntimeError
+        The track holds non-finite positions (a bug: inputs are validated upstream).
+    """
+    bad = ~np.isfinite(err)
+    if not bad.any():
+        return
+    from pdr.errors import TraceError
+
+    n_truth = int(np.count_nonzero(~np.isfinite(txy).all(axis=1)))
+    if n_truth:
+        raise TraceError(
+            f"{name}: ground truth: expected finite positions, found {n_truth} of {txy.shape[0]} non-finite"
+        )
+    n_est = int(np.count_nonzero(~np.isfinite(est).all(axis=1)))
+    raise RuntimeError(
+        f"{name}: the track has {n_est} non-finite positions at {int(bad.sum())} of {err.size} truth times"
+    )
+
+
 def evaluate_one(trace, result, floorplan=None, name: str | None = None) -> TraceMetrics:
     """Metrics of one track against its trace's truth (positions, steps, heading, walls)."""
     from pdr.frames import angle_diff_deg
@@ -158,6 +190,7 @@ def evaluate_one(trace, result, floorplan=None, name: str | None = None) -> Trac
         t_sc = tt[1:]
         est = result.position_at(t_sc)
         err = np.hypot(*(est - txy[1:]).T) if t_sc.size else np.zeros(0)
+        _check_finite(nm, err, est, txy)
         if t_sc.size:
             length = float(np.sum(np.hypot(*np.diff(txy, axis=0).T)))
             extra["truth_length_m"] = length

@@ -137,6 +137,29 @@ class PipelineConfig:
             )
         if (self.lat_deg is None) != (self.lon_deg is None):
             raise ConfigError("pipeline: lat_deg and lon_deg go together")
+        # numbers (the CLI option that sets each is named in the message)
+        for name, opt, lo, hi, optional in (
+            ("initial_heading_deg", "--initial-heading", -360.0, 360.0, True),
+            ("lat_deg", "--place (latitude)", -90.0, 90.0, True),
+            ("lon_deg", "--place (longitude)", -180.0, 360.0, True),
+            ("map_north_deg", "map_north_deg", -360.0, 360.0, True),
+            ("heading_offset_deg", "heading_offset_deg", -360.0, 360.0, False),
+            ("declination", "--declination", -180.0, 180.0, True),
+            ("swing_threshold_deg", "swing_threshold_deg", 0.0, 180.0, False),
+        ):
+            v = getattr(self, name)
+            if v is None and optional or (name == "declination" and v == "auto"):
+                continue
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+                raise ConfigError(f"pipeline.{name} ({opt}): expected a number, found {v!r}")
+            if not (math.isfinite(float(v)) and lo <= float(v) <= hi):
+                raise ConfigError(f"pipeline.{name} ({opt}): expected a finite number in {lo:g}..{hi:g}, found {v}")
+        for name in ("gravity_cutoff_hz", "compass_lowpass_hz"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not (
+                math.isfinite(float(v)) and 0.0 < float(v) <= 10.0
+            ):
+                raise ConfigError(f"pipeline.{name}: expected a finite number in (0, 10] Hz, found {v!r}")
         if self.start_xy_m is not None:
             s = tuple(float(v) for v in self.start_xy_m)
             if len(s) != 2 or not all(math.isfinite(v) for v in s):

@@ -75,6 +75,53 @@ def design_matrix(
     raise ConfigError(f"stride model: expected one of {', '.join(MODELS)}, found {model!r}")
 
 
+#: Largest plausible single step length, m (clip range and constant model).
+MAX_STEP_M = 5.0
+#: The profile file version this code reads and writes.
+PROFILE_VERSION = 1
+
+
+def _number(v, what: str, where: str) -> float:
+    """``v`` as a finite float, else ConfigError naming ``where`` and ``what``."""
+    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+        raise ConfigError(f"{where}: {what}: expected a finite number, found {v!r}")
+    x = float(v)
+    if not np.isfinite(x):
+        raise ConfigError(f"{where}: {what}: expected a finite number, found {x}")
+    return x
+
+
+def _validate(model, params, min_m, max_m, heading_offset_deg, where: str) -> None:
+    """Check a profile's fields; ConfigError naming ``where`` and the field."""
+    if not isinstance(model, str) or model not in MODELS:
+        raise ConfigError(f"{where}: model: expected one of {', '.join(MODELS)}, found {model!r}")
+    if not isinstance(params, dict):
+        raise ConfigError(f"{where}: params: expected an object, found {type(params).__name__}")
+    names = MODELS[model]
+    missing = [p for p in names if p not in params]
+    if missing:
+        raise ConfigError(
+            f"{where}: params: expected {', '.join(names)} for model {model}, missing {', '.join(missing)}"
+        )
+    unknown = [p for p in params if p not in names]
+    if unknown:
+        raise ConfigError(
+            f"{where}: params: expected only {', '.join(names)} for model {model}, found {', '.join(unknown)}"
+        )
+    vals = {k: _number(params[k], f"params.{k}", where) for k in names}
+    lo = _number(min_m, "min_m", where)
+    hi = _number(max_m, "max_m", where)
+    if not (0.0 < lo < hi <= MAX_STEP_M):
+        raise ConfigError(f"{where}: min_m, max_m: expected 0 < min_m < max_m <= {MAX_STEP_M} m, found {lo}, {hi}")
+    off = _number(heading_offset_deg, "heading_offset_deg", where)
+    if abs(off) > 360.0:
+        raise ConfigError(f"{where}: heading_offset_deg: expected -360..360 deg, found {off}")
+    if model in ("weinberg", "kim") and vals["k"] <= 0.0:
+        raise ConfigError(f"{where}: params.k: expected > 0 (a step has a positive length), found {vals['k']}")
+    if model == "constant" and not (0.0 < vals["c_m"] <= MAX_STEP_M):
+        raise ConfigError(f"{where}: params.c_m: expected 0 < c_m <= {MAX_STEP_M} m, found {vals['c_m']}")
+
+
 @dataclass(frozen=True)
 class StrideProfile:
     """One walker's stride model.
@@ -102,18 +149,7 @@ class StrideProfile:
     fit: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        if self.model not in MODELS:
-            raise ConfigError(
-                f"stride profile: expected model one of {', '.join(MODELS)}, found {self.model!r}"
-            )
-        missing = [p for p in MODELS[self.model] if p not in self.params]
-        if missing:
-            raise ConfigError(f"stride profile ({self.model}): missing parameter(s) {', '.join(missing)}")
-        for k, v in self.params.items():
-            if not np.isfinite(float(v)):
-                raise ConfigError(f"stride profile: parameter {k} must be finite, found {v}")
-        if not (0 < self.min_m < self.max_m):
-            raise ConfigError(f"stride profile: expected 0 < min_m < max_m, found {self.min_m}, {self.max_m}")
+        _validate(self.model, self.params, self.min_m, self.max_m, self.heading_offset_deg, "stride profile")
 
     @classmethod
     def default(cls, model: str = "weinberg") -> StrideProfile:
@@ -164,17 +200,25 @@ class StrideProfile:
             raise ConfigError(
                 f"{where}: expected a stride profile (kind 'pdr.stride_profile'), found {found!r}"
             )
-        try:
-            return cls(
-                model=str(d["model"]),
-                params={k: float(v) for k, v in dict(d["params"]).items()},
-                min_m=float(d.get("min_m", 0.25)),
-                max_m=float(d.get("max_m", 1.4)),
-                heading_offset_deg=float(d.get("heading_offset_deg", 0.0)),
-                fit=dict(d.get("fit", {})),
-            )
-        except (KeyError, TypeError, ValueError) as e:
-            raise ConfigError(f"{where}: invalid stride profile ({type(e).__name__}: {e})") from None
+        if d.get("version") != PROFILE_VERSION:
+            raise ConfigError(f"{where}: version: expected {PROFILE_VERSION}, found {d.get('version')!r}")
+        if "model" not in d or "params" not in d:
+            raise ConfigError(f"{where}: expected keys model and params, found {', '.join(d) or 'none'}")
+        model, params = d["model"], d["params"]
+        min_m, max_m = d.get("min_m", 0.25), d.get("max_m", 1.4)
+        off = d.get("heading_offset_deg", 0.0)
+        _validate(model, params, min_m, max_m, off, where)
+        fit = d.get("fit", {})
+        if not isinstance(fit, dict):
+            raise ConfigError(f"{where}: fit: expected an object, found {type(fit).__name__}")
+        return cls(
+            model=str(model),
+            params={k: float(v) for k, v in params.items()},
+            min_m=float(min_m),
+            max_m=float(max_m),
+            heading_offset_deg=float(off),
+            fit=dict(fit),
+        )
 
     def save(self, path: str | Path) -> None:
         """Write the JSON to ``path``."""

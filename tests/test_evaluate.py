@@ -88,3 +88,18 @@ def test_pooled_and_table():
     d = ev.to_dict()
     assert [r["name"] for r in d["traces"]] == ["a", "b"]
     assert error_stats(np.array([]))["mean_m"] is None
+
+
+def test_non_finite_errors_are_counted_never_dropped():
+    s = error_stats(np.array([1.0, np.nan, 3.0]))
+    assert s["n"] == 3 and s["n_nonfinite"] == 1 and s["mean_m"] is None
+    assert error_stats(np.array([1.0, 3.0]))["mean_m"] == pytest.approx(2.0)
+
+
+def test_non_finite_track_is_refused_not_scored():
+    t = np.arange(0.0, 31.0, 10.0)
+    tr = _trace(t, t.copy(), np.zeros_like(t))
+    ts = np.arange(0.5, 30.5, 0.5)
+    res = _track(ts, np.full(ts.size, np.nan), np.zeros_like(ts))
+    with pytest.raises(RuntimeError, match="non-finite positions"):
+        evaluate_one(tr, res)

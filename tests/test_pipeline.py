@@ -161,3 +161,21 @@ def test_oxford_carry_detection(shared_data):
         a = a[np.linalg.norm(a, axis=1) > 1.0]
         sw = swing_deg(a / np.linalg.norm(a, axis=1, keepdims=True), 100.0)
         assert (sw > thr) == ("pocket" in f.name), (f.name, sw)
+
+
+@pytest.mark.parametrize("v", [float("nan"), float("inf"), 1e9])
+def test_config_refuses_non_finite_initial_heading(v):
+    from pdr.errors import ConfigError
+    from pdr.pipeline import PipelineConfig
+
+    with pytest.raises(ConfigError, match=r"--initial-heading.*expected a finite number"):
+        PipelineConfig(heading_source="gyro", initial_heading_deg=v)
+
+
+@pytest.mark.parametrize("v", [0.0, float("nan"), 1000.0])
+def test_config_refuses_bad_gravity_cutoff(v):
+    from pdr.errors import ConfigError
+    from pdr.pipeline import PipelineConfig
+
+    with pytest.raises(ConfigError, match="gravity_cutoff_hz: expected a finite number in"):
+        PipelineConfig(gravity_cutoff_hz=v)

@@ -67,9 +67,9 @@ def test_json_round_trip(tmp_path):
 
 
 def test_bad_profiles(tmp_path):
-    with pytest.raises(ConfigError, match="expected model"):
+    with pytest.raises(ConfigError, match="model: expected one of"):
         StrideProfile(model="magic", params={})
-    with pytest.raises(ConfigError, match="missing parameter"):
+    with pytest.raises(ConfigError, match="params: expected k for model kim, missing k"):
         StrideProfile(model="kim", params={})
     with pytest.raises(ConfigError, match="invalid JSON"):
         StrideProfile.from_json("{", where="x.json")
@@ -77,3 +77,33 @@ def test_bad_profiles(tmp_path):
         StrideProfile.from_json('{"kind": "other"}', where="x.json")
     with pytest.raises(ConfigError, match="found none"):
         fit_profile([], "weinberg")
+
+
+@pytest.mark.parametrize(
+    "change,match",
+    [
+        ({"heading_offset_deg": float("nan")}, "heading_offset_deg: expected a finite number"),
+        ({"heading_offset_deg": float("inf")}, "heading_offset_deg: expected a finite number"),
+        ({"heading_offset_deg": "x"}, "heading_offset_deg: expected a finite number"),
+        ({"params": {"k": -1.0}}, r"params.k: expected > 0"),
+        ({"params": {"k": float("nan")}}, "params.k: expected a finite number"),
+        ({"params": {"k": 0.4, "c_m": 1.0}}, "params: expected only k"),
+        ({"version": 99}, "version: expected 1, found 99"),
+        ({"max_m": 50.0}, "min_m, max_m: expected 0 < min_m < max_m"),
+        ({"model": "frequency", "params": {"a_m_per_hz": 0.3}}, "params: expected a_m_per_hz, b_m"),
+    ],
+)
+def test_profile_file_refuses_implausible_fields(tmp_path, change, match):
+    import json
+
+    d = json.loads(StrideProfile.default().to_json())
+    d.update(change)
+    p = tmp_path / "prof.json"
+    p.write_text(json.dumps(d))  # json writes NaN/Infinity literals, as a hand-edited file may hold
+    with pytest.raises(ConfigError, match=f"prof.json: {match}"):
+        StrideProfile.load(p)
+
+
+def test_profile_constructor_refuses_non_finite_offset():
+    with pytest.raises(ConfigError, match="heading_offset_deg: expected a finite number, found nan"):
+        StrideProfile(heading_offset_deg=float("nan"))

@@ -168,3 +168,19 @@ def test_shipped_simulated_walks_find_their_map_and_calibrate_a_raw_field(capsys
     assert json.loads(out)["pooled"]["mean_m"] < 5.0  # the raw field was calibrated on the walk itself
     code, out, _ = _run(["track", raw], capsys)
     assert json.loads(out)["info"]["calibration"]["used"] is True
+
+
+def test_non_finite_profile_offset_and_initial_heading_exit_2(walk_file, capsys, tmp_path):
+    from pdr.stride import StrideProfile
+
+    d = json.loads(StrideProfile.default().to_json())
+    d["heading_offset_deg"] = float("nan")
+    p = tmp_path / "nanprof.json"
+    p.write_text(json.dumps(d))
+    for argv in (["track", walk_file, "--profile", p], ["evaluate", walk_file, "--profile", p]):
+        code, out, err = _run(argv, capsys)
+        assert code == 2 and out == "" and len(err.strip().splitlines()) == 1
+        assert "nanprof.json: heading_offset_deg: expected a finite number, found nan" in err
+    for v in ("nan", "inf"):
+        code, out, err = _run(["track", walk_file, "--heading", "gyro", "--initial-heading", v], capsys)
+        assert code == 2 and out == "" and "--initial-heading" in err and len(err.strip().splitlines()) == 1

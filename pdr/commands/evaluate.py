@@ -70,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
         report_warnings(results[-1], tr.metadata.path)
     ev = evaluate(traces, results, fps, names=args.traces)
     if args.json:
-        print(json.dumps(ev.to_dict(), indent=1))
+        print(json.dumps(ev.to_dict(), indent=1, allow_nan=False))
     else:
         print(ev.table())
     if args.plot:

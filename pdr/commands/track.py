@@ -179,8 +179,8 @@ def render(res: Any, fmt: str, fp: Any = None) -> str:
         # one step per line; json's C encoder (an indent would switch to the slow Python one)
         d = res.to_dict()
         steps = d.pop("steps")
-        body = ",\n  ".join(json.dumps(st) for st in steps)
-        return json.dumps(d)[:-1] + ', "steps": [' + ("\n  " + body + "\n" if steps else "") + "]}"
+        body = ",\n  ".join(json.dumps(st, allow_nan=False) for st in steps)
+        return json.dumps(d, allow_nan=False)[:-1] + ', "steps": [' + ("\n  " + body + "\n" if steps else "") + "]}"
     if fmt == "csv":
         lines = ["t_s,x_m,y_m,heading_deg,stride_m"]
         lines += [
@@ -224,7 +224,7 @@ def render(res: Any, fmt: str, fp: Any = None) -> str:
                 },
             }
         )
-    return json.dumps({"type": "FeatureCollection", "features": feats})
+    return json.dumps({"type": "FeatureCollection", "features": feats}, allow_nan=False)
 
 
 def run(args: argparse.Namespace) -> int:
