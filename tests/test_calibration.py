@@ -225,9 +225,37 @@ def test_assess_flags_a_changed_hard_iron():
 
 def test_bad_calibration_json_names_the_file(tmp_path):
     p = tmp_path / "cal.json"
-    p.write_text('{"method": "sphere", "hard_iron_ut": [1, 2], "soft_iron": [[1,0,0],[0,1,0],[0,0,1]]}')
+    p.write_text('{"schema": "pdr.mag_calibration/1", "method": "sphere", "hard_iron_ut": [1, 2], '
+                 '"soft_iron": [[1,0,0],[0,1,0],[0,0,1]]}')
     with pytest.raises(ConfigError, match=r"cal\.json.*hard_iron_ut: expected shape \(3,\), found \(2,\)"):
         MagCalibration.load(p)
     p.write_text("{nope")
     with pytest.raises(ConfigError, match="invalid JSON at line 1"):
+        MagCalibration.load(p)
+
+
+@pytest.mark.parametrize(
+    "change,match",
+    [
+        ({"soft_iron": [[0, 0, 0], [0, 0, 0], [0, 0, 0]]}, "soft_iron: expected an invertible matrix"),
+        ({"soft_iron": [[1, 0, 0], [0, 1], [0, 0, 1]]}, r"soft_iron: expected numbers of shape \(3, 3\)"),
+        ({"hard_iron_ut": "abc"}, r"hard_iron_ut: expected numbers of shape \(3,\)"),
+        ({"hard_iron_ut": [1e6, 0, 0]}, r"hard_iron_ut: expected \|h\| <= 2000"),
+        ({"horizontal_center_ut": [0, 0], "horizontal_matrix": [[0, 0], [0, 0]], "azimuth_input": "horizontal"},
+         "horizontal_matrix: expected an invertible matrix"),
+        ({"schema": "something/9"}, "schema: expected 'pdr.mag_calibration/1', found 'something/9'"),
+        ({"schema": None}, "schema: expected 'pdr.mag_calibration/1', found None"),
+        ({"method": "bogus"}, "method: expected one of none, os"),
+        ({"heading_reference": "true"}, "heading_reference: expected 'magnetic', found 'true'"),
+        ({"field_ut": 0}, r"field_ut: expected a number in \(0, 1000\]"),
+        ({"field_ut": -50}, r"field_ut: expected a number in \(0, 1000\]"),
+        ({"quality": 5}, "quality: expected an object or null"),
+    ],
+)
+def test_calibration_file_refuses_implausible_values(tmp_path, change, match):
+    d = MagCalibration("sphere", [1.0, 2.0, 3.0], np.eye(3), field_ut=45.0).to_dict()
+    d.update(change)
+    p = tmp_path / "cal.json"
+    p.write_text(json.dumps(d))
+    with pytest.raises(ConfigError, match=r"cal\.json: .*" + match):
         MagCalibration.load(p)

@@ -35,7 +35,7 @@ import numpy as np
 
 from pdr.errors import ConfigError
 
-__all__ = ["MagCalibration", "CalibrationQuality", "AZIMUTH_INPUTS", "SCHEMA"]
+__all__ = ["MagCalibration", "CalibrationQuality", "AZIMUTH_INPUTS", "SCHEMA", "STORED_METHODS"]
 
 #: Valid values of :attr:`MagCalibration.azimuth_input`.
 AZIMUTH_INPUTS = ("tilt", "horizontal", "sensor_xy")
@@ -43,8 +43,26 @@ AZIMUTH_INPUTS = ("tilt", "horizontal", "sensor_xy")
 SCHEMA = "pdr.mag_calibration/1"
 
 
+#: Methods a stored calibration may name (:data:`pdr.calibration.METHODS` less ``auto``).
+STORED_METHODS = ("none", "os", "paper-hard-iron", "paper-hv", "paper-sensor", "conic2d", "sphere", "ellipsoid")
+#: Largest plausible hard-iron offset, µT (phone magnetometers saturate at ~2000-5000 µT).
+MAX_HARD_IRON_UT = 2000.0
+#: Plausible fitted field strength, µT (the Earth's is 22-67 µT; indoor steel can distort it).
+MAX_FIELD_UT = 1000.0
+
+
+def _short(a: Any, n: int = 60) -> str:
+    r = repr(a)
+    return r if len(r) <= n else r[: n - 3] + "..."
+
+
 def _ro(a: Any, shape: tuple[int, ...], name: str) -> np.ndarray:
-    arr = np.array(a, dtype=np.float64, copy=True)
+    try:
+        arr = np.array(a, dtype=np.float64, copy=True)
+    except (TypeError, ValueError):
+        raise ConfigError(
+            f"calibration {name}: expected numbers of shape {shape}, found {_short(a)}"
+        ) from None
     if arr.shape != shape:
         raise ConfigError(f"calibration {name}: expected shape {shape}, found {arr.shape}")
     if not np.all(np.isfinite(arr)):
@@ -298,12 +316,26 @@ class MagCalibration:
         """Inverse of :meth:`to_dict`; :class:`~pdr.errors.ConfigError` naming ``where`` on bad input."""
         if not isinstance(d, dict):
             raise ConfigError(f"{where}: expected a JSON object, found {type(d).__name__}")
+        if d.get("schema") != SCHEMA:
+            raise ConfigError(f"{where}: schema: expected {SCHEMA!r}, found {d.get('schema')!r} (write one with pdr calibrate --out)")
         missing = [k for k in ("method", "hard_iron_ut", "soft_iron") if k not in d]
         if missing:
             raise ConfigError(f"{where}: expected keys method, hard_iron_ut, soft_iron; missing {', '.join(missing)}")
+        if d["method"] not in STORED_METHODS:
+            raise ConfigError(f"{where}: method: expected one of {', '.join(STORED_METHODS)}, found {_short(d['method'])}")
+        ref = d.get("heading_reference", "magnetic")
+        if ref != "magnetic":
+            raise ConfigError(f"{where}: heading_reference: expected 'magnetic', found {_short(ref)}")
+        f = d.get("field_ut")
+        if f is not None and (
+            isinstance(f, bool) or not isinstance(f, (int, float)) or not (0.0 < f <= MAX_FIELD_UT)
+        ):
+            raise ConfigError(f"{where}: field_ut: expected a number in (0, {MAX_FIELD_UT:g}] µT or null, found {_short(f)}")
+        q = d.get("quality")
+        if q is not None and not isinstance(q, dict):
+            raise ConfigError(f"{where}: quality: expected an object or null, found {type(q).__name__}")
         try:
-            q = d.get("quality")
-            return cls(
+            cal = cls(
                 method=str(d["method"]),
                 hard_iron_ut=d["hard_iron_ut"],
                 soft_iron=d["soft_iron"],
@@ -317,6 +349,24 @@ class MagCalibration:
             raise ConfigError(f"{where}: {e}") from None
         except (TypeError, ValueError) as e:
             raise ConfigError(f"{where}: {e}") from None
+        cal._check_plausible(where)
+        return cal
+
+    def _check_plausible(self, where: str) -> None:
+        """Refuse a calibration no fit would produce (file input): ConfigError naming ``where`` and the key."""
+        h = float(np.linalg.norm(self.hard_iron_ut))
+        if h > MAX_HARD_IRON_UT:
+            raise ConfigError(
+                f"{where}: hard_iron_ut: expected |h| <= {MAX_HARD_IRON_UT:g} µT, found {h:.4g} µT"
+            )
+        for key, m in (("soft_iron", self.soft_iron), ("horizontal_matrix", self.horizontal_matrix)):
+            if m is None:
+                continue
+            sv = np.linalg.svd(m, compute_uv=False)
+            if not sv[-1] > 1e-6 * max(sv[0], 1e-300):
+                raise ConfigError(
+                    f"{where}: {key}: expected an invertible matrix, found singular values {np.round(sv, 6).tolist()}"
+                )
 
     @classmethod
     def from_json(cls, text: str, where: str = "calibration") -> MagCalibration:
