@@ -21,7 +21,10 @@ from pdr.errors import ConfigError
 if TYPE_CHECKING:
     from pdr.floorplan import FloorPlan
 
-__all__ = ["new_axes", "plot_floorplan", "plot_track", "plot_error_time", "plot_error_cdf", "save_figure"]
+__all__ = [
+    "new_axes", "plot_floorplan", "plot_track", "plot_error_time", "plot_error_cdf", "save_figure",
+    "check_figure_path", "check_output_dir",
+]
 
 _FORMATS = (".png", ".svg", ".pdf")
 
@@ -244,6 +247,43 @@ def plot_error_cdf(ax: Any, err_m: Any | Mapping[str, Any], *, percentiles: tupl
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7, loc="lower right")
     return out
+
+
+def check_figure_path(path: str | Path, option: str) -> Path:
+    """``path`` as a figure file to write, checked before any work is done.
+
+    Parameters
+    ----------
+    path : the file name given by the user
+    option : the CLI option it came from (named in the message), e.g. ``"--plot"``
+
+    Raises
+    ------
+    ConfigError
+        The extension is not .png, .svg or .pdf, or the path is an existing folder.
+    """
+    p = Path(path)
+    if p.suffix.lower() not in _FORMATS:
+        raise ConfigError(
+            f"{option} {p}: expected a figure file ending in {', '.join(_FORMATS)}, found {p.suffix or 'no extension'!r}"
+        )
+    if p.is_dir():
+        raise ConfigError(f"{option} {p}: expected a figure file, found a folder")
+    return p
+
+
+def check_output_dir(path: str | Path, option: str) -> Path:
+    """``path`` as a folder to write figures into (made if missing), checked before any work is done.
+
+    Raises
+    ------
+    ConfigError
+        The path exists and is not a folder.
+    """
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise ConfigError(f"{option} {p}: expected a folder to write figures into, found an existing file")
+    return p
 
 
 def save_figure(fig: Any, path: str | Path, dpi: int = 150) -> Path:

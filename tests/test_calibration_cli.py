@@ -84,3 +84,11 @@ def test_calibrate_bad_input(tmp_path, capsys):
     rc = main(["calibrate", str(path), "--out", str(tmp_path / "c.json"), "--method", "os"])
     assert rc == 2 and "no OS bias" in capsys.readouterr().err
     assert main(["calibrate", str(path), "--out", str(tmp_path / "c.json"), "--lat", "37"]) == 2
+
+
+def test_calibrate_plot_extension_checked_before_the_fit(turn_file, tmp_path, capsys):
+    out = tmp_path / "cal.json"
+    code = main(["calibrate", str(turn_file), "--out", str(out), "--plot", str(tmp_path / "f.xyz")])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1
+    assert "--plot" in err and "f.xyz" in err and ".png" in err and not out.exists()

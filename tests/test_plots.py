@@ -80,3 +80,19 @@ def test_pdr_map_cli(tmp_path, capsys) -> None:
     assert rep["map_north_deg"] == 28.0 and rep["format"] == "geojson"
     assert rep["levels"][0]["walkable_area_m2"] == pytest.approx(740.0)
     assert rep["levels"][0]["doors"] == 12 and rep["place"]["origin_lat_deg"] == pytest.approx(37.5013)
+
+
+def test_check_figure_path_and_output_dir(tmp_path):
+    from pdr.plots import check_figure_path, check_output_dir
+
+    assert check_figure_path(tmp_path / "a.PNG", "--plot").name == "a.PNG"
+    with pytest.raises(ConfigError, match=r"--plot .*f\.xyz: expected a figure file ending in \.png"):
+        check_figure_path(tmp_path / "f.xyz", "--plot")
+    (tmp_path / "d.png").mkdir()
+    with pytest.raises(ConfigError, match="found a folder"):
+        check_figure_path(tmp_path / "d.png", "--out")
+    f = tmp_path / "file.txt"
+    f.write_text("x")
+    with pytest.raises(ConfigError, match="--plot .*file.txt: expected a folder .*found an existing file"):
+        check_output_dir(f, "--plot")
+    assert check_output_dir(tmp_path / "new", "--plot") == tmp_path / "new"

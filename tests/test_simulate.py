@@ -363,3 +363,12 @@ def test_any_config_gives_a_consistent_trace(seed, carry, rate, pitch, roll, sto
     assert np.all(np.diff(ev["step_t_s"]) > 0.2) and np.all(ev["stride_m"] > 0)
     assert ev["stride_m"].sum() == pytest.approx(tr.metadata.extra["distance_m"])
     assert ev["step_t_s"][-1] < t.t_s[-1]
+
+
+@pytest.mark.parametrize("seed", [-1, 2**64, 1.5])
+def test_config_refuses_a_bad_seed(seed):
+    from pdr.errors import ConfigError
+    from pdr.simulate import SimConfig
+
+    with pytest.raises(ConfigError, match="--seed: expected an integer 0..2"):
+        SimConfig(seed=seed)

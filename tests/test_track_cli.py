@@ -184,3 +184,11 @@ def test_non_finite_profile_offset_and_initial_heading_exit_2(walk_file, capsys,
     for v in ("nan", "inf"):
         code, out, err = _run(["track", walk_file, "--heading", "gyro", "--initial-heading", v], capsys)
         assert code == 2 and out == "" and "--initial-heading" in err and len(err.strip().splitlines()) == 1
+
+
+def test_evaluate_plot_must_be_a_folder(walk_file, capsys, tmp_path):
+    f = tmp_path / "exists.txt"
+    f.write_text("x")
+    code, out, err = _run(["evaluate", walk_file, "--plot", f], capsys)
+    assert code == 2 and out == "" and len(err.strip().splitlines()) == 1
+    assert "--plot" in err and "expected a folder" in err

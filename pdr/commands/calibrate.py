@@ -54,6 +54,10 @@ def run(args: argparse.Namespace) -> int:
                             ("--min-coverage", args.min_coverage, 0, 100)):
         if not (lo <= v <= hi):
             raise ConfigError(f"{name}: expected {lo}..{hi}, found {v}")
+    if args.plot:
+        from pdr.plots import check_figure_path
+
+        check_figure_path(args.plot, "--plot")
     if (args.lat is None) != (args.lon is None):
         raise ConfigError("--lat and --lon go together")
     if args.expected_dip is not None and args.expected_field is None:

@@ -103,8 +103,9 @@ def run(args: argparse.Namespace) -> int:
         for p in _sample_walks():
             print(p)
         return 0
-    if Path(args.out).suffix.lower() not in (".png", ".svg", ".pdf"):
-        raise ConfigError(f"--out {args.out}: expected a figure file ending in .png, .svg or .pdf")
+    from pdr.plots import check_figure_path
+
+    check_figure_path(args.out, "--out")
     if args.trace:
         path = Path(args.trace)
     else:

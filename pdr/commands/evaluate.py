@@ -57,6 +57,10 @@ def run(args: argparse.Namespace) -> int:
     from pdr.pipeline import report_warnings, run_pipeline
 
     cfg = config_from_args(args)
+    if args.plot:
+        from pdr.plots import check_output_dir
+
+        check_output_dir(args.plot, "--plot")
     cal = load_calibration(args)
     prof = load_profile(args.profile)
     traces, fps, results = [], [], []

@@ -42,6 +42,10 @@ def run(args: argparse.Namespace) -> int:
     """Load the plan (every level), print its summary, optionally draw it."""
     from pdr.floorplan import load_floorplan
 
+    if args.plot:
+        from pdr.plots import check_figure_path
+
+        check_figure_path(args.plot, "--plot")
     first = load_floorplan(args.map, level=args.level)
     names = [first.level] if args.level is not None or len(first.levels) <= 1 else list(first.levels)
     plans = [first if n == first.level else load_floorplan(args.map, level=n) for n in names]

@@ -182,6 +182,10 @@ class SimConfig:
 
         if self.carry not in CARRIES:
             raise bad("carry", "one of " + ", ".join(CARRIES))
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or not (
+            0 <= int(self.seed) < 2**63
+        ):
+            raise bad("seed", "an integer 0..2**63-1")
         for name, lo, hi, what in _RANGES:
             v = getattr(self, name)
             if v is None and name == "truth_rate_hz":
