@@ -176,3 +176,24 @@ def test_fast_and_checked_paths_agree(shared_data):
         for k in fast[0]:
             assert fast[0][k].tobytes() == checked[0][k].tobytes()
         assert fast[1] == checked[1] and fast[2] == checked[2]
+
+
+def test_read_traces_parallel_identical(shared_data, tmp_path):
+    from pdr.io import read_traces
+
+    files = _walks(shared_data)[:4]
+    par = read_traces(files, workers=2)
+    for f, tr in zip(files, par, strict=True):
+        ref = read_trace(f)
+        assert tr.sensors.keys() == ref.sensors.keys() and tr.warnings == ref.warnings
+        assert tr.metadata == ref.metadata
+        for k in ref.sensors:
+            a, b = tr[k], ref[k]
+            assert a.t_s.tobytes() == b.t_s.tobytes() and a.values.tobytes() == b.values.tobytes()
+            assert (a.bias is None) == (b.bias is None) and (a.bias is None or a.bias.tobytes() == b.bias.tobytes())
+        assert tr.truth.x_m.tobytes() == ref.truth.x_m.tobytes()
+    bad = tmp_path / "bad.txt"
+    bad.write_text("")
+    with pytest.raises(TraceError, match="bad.txt: empty file"):
+        read_traces([files[0], bad, tmp_path / "missing.txt"], workers=2)
+    assert len(read_traces(files[:1])) == 1

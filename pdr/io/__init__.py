@@ -14,15 +14,18 @@ Logger app export, folder or ``.zip``), ``pdr`` (own ``*.pdr.zip``),
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
+import os
 import zipfile
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 from pdr.errors import TraceError
 from pdr.trace import Trace
 
-__all__ = ["read_trace", "detect_format", "FORMATS", "write_trace"]
+__all__ = ["read_trace", "read_traces", "detect_format", "FORMATS", "write_trace"]
 
 #: format name -> (module, reader function name)
 FORMATS: dict[str, tuple[str, str]] = {
@@ -143,6 +146,70 @@ def read_trace(path: str | Path, format: str | None = None) -> Trace:
         raise TraceError(f"{p}: cannot read as {format}: {e.strerror or e}") from None
     except UnicodeDecodeError as e:
         raise TraceError(f"{p}: expected text, found undecodable bytes ({e.reason})") from None
+    except (zipfile.BadZipFile, NotImplementedError, RuntimeError) as e:
+        if format in ("pdr", "sensorlogger") and p.is_file():  # zipfile: damaged flags, "encrypted" members
+            raise TraceError(f"{p}: expected a readable zip archive, found a damaged member: {e}") from None
+        raise
+
+
+def _pack(obj: Any) -> Any:
+    """A picklable form of a Trace (its dataclasses hold read-only mappingproxy fields)."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return ("dc", type(obj), {f.name: _pack(getattr(obj, f.name)) for f in dataclasses.fields(obj)})
+    if isinstance(obj, Mapping):
+        return ("map", {k: _pack(v) for k, v in obj.items()})
+    return ("val", obj)
+
+
+def _unpack(p: Any) -> Any:
+    tag = p[0]
+    if tag == "dc":
+        return p[1](**{k: _unpack(v) for k, v in p[2].items()})
+    if tag == "map":
+        return {k: _unpack(v) for k, v in p[1].items()}
+    return p[1]
+
+
+def _read_one(job: tuple[str, str | None]) -> Any:
+    try:
+        return _pack(read_trace(job[0], job[1]))
+    except TraceError as e:  # sent back as a value: the parent raises the first one, in input order
+        return e
+
+
+def read_traces(paths: Sequence[str | Path], format: str | None = None, workers: int | None = None) -> list[Trace]:
+    """Read many recordings, in parallel processes when there are several.
+
+    Parameters
+    ----------
+    paths : files or folders, any supported format.
+    format : as in :func:`read_trace` (the same for every path); default: detected per file.
+    workers : processes; default ``os.cpu_count()``, at most one per path. ``1`` (or a
+        single path) reads serially in this process.
+
+    Returns
+    -------
+    list of Trace, in the order of ``paths``; each identical to ``read_trace(path)``.
+
+    Raises
+    ------
+    TraceError
+        The first path (in input order) that fails, with the message ``read_trace`` gives.
+    """
+    jobs = [(str(p), format) for p in paths]
+    n = min(len(jobs), workers if workers is not None else (os.cpu_count() or 1))
+    if n <= 1:
+        return [read_trace(p, f) for p, f in jobs]
+    import concurrent.futures as cf
+    import multiprocessing as mp
+
+    ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
+    with cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx) as ex:
+        out = list(ex.map(_read_one, jobs, chunksize=max(1, len(jobs) // (4 * n))))
+    for r in out:
+        if isinstance(r, TraceError):
+            raise r
+    return [_unpack(r) for r in out]
 
 
 def write_trace(trace: Trace, path: str | Path, cache: bool = True) -> Path:

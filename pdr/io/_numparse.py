@@ -5,13 +5,18 @@ file's bytes) with numpy and convert all of them to float64 at once here,
 with no Python loop per number. The result is the same double as Python's
 ``float()`` (tested bit for bit):
 
-- each field is copied right-aligned into a row of 16 bytes (a strided view
-  of the buffer, one row copy per field);
-- its digits form an integer mantissa ``m`` (at most 15 digits, so ``m`` and
-  every partial sum are exact in float64) and ``k`` digits follow the dot;
-  an ``E``/``e`` exponent is parsed the same way;
-- the value is ``m / 10**k`` (or ``m * 10**e``): both operands exact, one
-  correctly rounded IEEE operation (Clinger's fast path, ``|e| <= 22``);
+- the 16 bytes ending at each field are gathered as two 64-bit words (one
+  strided ``V16`` gather) and handled as 8 bytes per integer operation
+  (SWAR): bytes before the field and a leading sign are masked to ``'0'``,
+  the dot is found with a zero-byte test and turned into ``'0'``, every
+  byte is checked to be a digit, and three multiply-shift steps per word
+  give the integer ``m'`` of the 16 digit columns;
+- with ``k`` digits after the dot, the true mantissa is
+  ``m = m' - 9 * floor(m' / 10**(k+1)) * 10**k`` (exact below 2**53) and
+  the value ``m / 10**k``: both operands exact, one correctly rounded IEEE
+  operation (Clinger's fast path);
+- ``E``/``e`` exponents: mantissa and exponent parsed the same way,
+  ``m * 10**e`` or ``m / 10**-e`` for ``|e| <= 22``;
 - anything else (more than 15 digits, ``nan``, ``inf``, odd text) goes
   through Python's ``float()`` field by field; a field that is not a
   number is reported as not ok.
@@ -21,14 +26,24 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["parse_numbers", "field_text"]
+__all__ = ["parse_numbers", "field_text", "parse_fast", "byte_windows"]
 
-_W = 16
-_COL = np.arange(_W)
-_P = 10.0 ** (_W - 1 - _COL)  # weight of a digit in column j when no dot follows it
-_P_LEFT = np.where(_COL < _W - 1, 10.0 ** (_W - 2 - _COL), 0.0)  # ... when the dot follows it
+_U = np.uint64
+
+
+def _rep(c: int) -> np.uint64:
+    return _U(c * 0x0101010101010101)
+
+
+_ALL = _U(2**64 - 1)
+_ONES, _H80, _DOT, _ZERO, _46, _0F = _rep(1), _rep(0x80), _rep(0x2E), _rep(0x30), _rep(0x46), _rep(0x0F)
+_LOW, _E = _rep(0x20), _rep(0x65)
+_S6, _S7, _S8, _S16, _S32, _ONE = _U(6), _U(7), _U(8), _U(16), _U(32), _U(1)
+_TWO53 = _U(1 << 53)
 _POW10 = 10.0 ** np.arange(23)
-_CHUNK = 131072
+#: 10**i for i < 23, inf beyond (index arithmetic on invalid fields lands there)
+_T0 = np.full(256, np.inf)
+_T0[:23] = _POW10
 
 
 def field_text(data: bytes, fs: int, fe: int) -> str:
@@ -37,31 +52,163 @@ def field_text(data: bytes, fs: int, fe: int) -> str:
     return s if len(s) <= 40 else s[:37] + "..."
 
 
-def _rows(pad: np.ndarray, fe: np.ndarray) -> np.ndarray:
-    """(n, 16) copies of the 16 bytes ending at each ``fe`` (``pad`` has 16 zero bytes in front)."""
-    view = np.lib.stride_tricks.as_strided(pad, shape=(pad.shape[0] - _W + 1, _W), strides=(1, 1), writeable=False)
-    return view[fe]
+def byte_windows(data) -> np.ndarray:
+    """A strided ``V16`` view of ``data``: element ``i`` is bytes ``i .. i+15`` (no copy)."""
+    n = max(0, len(data) - 15)
+    return np.ndarray((n,), dtype="V16", buffer=data, strides=(1,))
 
 
-def _decimal(M: np.ndarray, ln: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Right-aligned fields -> (mantissa m, digits after the dot k, negative, ok)."""
-    active = _COL[None, :] >= (_W - ln)[:, None]
-    D = M - np.uint8(48)
-    isd = (D < 10) & active
-    isdot = (M == 46) & active
-    first = _COL[None, :] == (_W - ln)[:, None]
-    sign = ((M == 45) | (M == 43)) & first
-    ndot = isdot.sum(axis=1)
-    nd = isd.sum(axis=1)
-    ok = ((isd | isdot | sign).sum(axis=1) == ln) & (ndot <= 1) & (nd >= 1) & (nd <= 15) & (ln <= _W) & (ln > 0)
-    dpos = np.where(ndot > 0, np.argmax(isdot, axis=1), _W)
-    Df = np.where(isd, D, 0).astype(np.float64)
-    # digits left of the dot weigh 10**(14-j) (the dot takes a column), the others 10**(15-j)
-    left = (_COL[None, :] < dpos[:, None]) & (ndot > 0)[:, None]
-    m = np.where(left, 0.0, Df) @ _P + np.where(left, Df, 0.0) @ _P_LEFT
-    k = np.where(ndot > 0, _W - 1 - dpos, 0)
-    neg = (M[np.arange(M.shape[0]), np.clip(_W - ln, 0, _W - 1)] == 45) & (ln > 0)
-    return m, k, neg, ok
+def _eight(v: np.ndarray) -> np.ndarray:
+    """Eight digit values (one per byte, first byte most significant) -> their integer."""
+    v = ((v & _0F) * _U(2561)) >> _S8
+    v = ((v & _U(0x00FF00FF00FF00FF)) * _U(6553601)) >> _S16
+    return ((v & _U(0x0000FFFF0000FFFF)) * _U(42949672960001)) >> _S32
+
+
+def _swar(V: np.ndarray, buf: np.ndarray, fs: np.ndarray, fe: np.ndarray):
+    """Plain decimals ``[sign]digits[.digits]`` of at most 16 bytes (``fe >= 16``, ``fs < len``).
+
+    Returns (m' uint64, k uint8, number of dots uint8, negative, ok).
+    """
+    ln = fe - fs
+    W = V[fe - 16].view(np.uint64)
+    hi = W[0::2]  # columns 0-7 of the right-aligned field
+    lo = W[1::2]  # columns 8-15
+    c0 = buf[fs]
+    neg = c0 == 45
+    sgn = neg | (c0 == 43)
+    s = (16 - ln + sgn) << 3  # bits before the first digit (sign masked too)
+    mh = _ALL << s.astype(np.uint64)
+    ml = _ALL << np.maximum(s - 64, 0).astype(np.uint64)
+    t = lo ^ _DOT
+    zl = (t - _ONES) & ~t & (ml & _H80)  # 0x80 at a dot (extra marks only next to one: rejected)
+    t = hi ^ _DOT
+    zh = (t - _ONES) & ~t & (mh & _H80)
+    vl = ((lo & ml) | (_ZERO & ~ml)) + (zl >> _S6)  # outside -> '0', dot -> '0'
+    vh = ((hi & mh) | (_ZERO & ~mh)) + (zh >> _S6)
+    bad = ((vl + _46) | (vl - _ZERO) | (vh + _46) | (vh - _ZERO)) & _H80  # a byte outside '0'-'9'
+    m = _eight(vh) * _U(100000000) + _eight(vl)
+    bch = np.bitwise_count(zh)
+    ndot = np.bitwise_count(zl) + bch
+    # digits after the dot: bytes above the dot mark (+8 when the dot is in the high columns)
+    k = (np.bitwise_count(~(zl | (zl - _ONE))) + np.bitwise_count(~(zh | (zh - _ONE))) + (bch << 6)) >> 3
+    ok = (bad == 0) & (ndot <= 1) & (ln - sgn - ndot >= 1) & (ln <= 16) & (m < _TWO53)
+    return m, k, ndot, neg, ok
+
+
+def _value(m: np.ndarray, k: np.ndarray, ndot: np.ndarray, neg: np.ndarray) -> np.ndarray:
+    with np.errstate(invalid="ignore"):  # inf * 0 on fields that are not ok anyway
+        return _value_(m, k, ndot, neg)
+
+
+def _value_(m: np.ndarray, k: np.ndarray, ndot: np.ndarray, neg: np.ndarray) -> np.ndarray:
+    mf = m.astype(np.float64)
+    pk = _T0[k]
+    q = np.floor(mf / _T0[k + 22 - 21 * ndot])  # the digits left of the dot (0 without a dot)
+    v = (mf - 9.0 * q * pk) / pk
+    return v * (1.0 - 2.0 * neg)
+
+
+def _exponents(V, buf, fs, fe, v, ok, idx) -> None:
+    """Fields ``idx`` with one E/e: mantissa and exponent via :func:`_swar`; fills v/ok in place."""
+    bfs, bfe = fs[idx], fe[idx]
+    ln = bfe - bfs
+    W = V[bfe - 16].view(np.uint64)
+    s = np.maximum(16 - ln, 0) << 3
+    mh = _ALL << s.astype(np.uint64)
+    ml = _ALL << np.maximum(s - 64, 0).astype(np.uint64)
+    tl = (W[1::2] | _LOW) ^ _E
+    th = (W[0::2] | _LOW) ^ _E
+    el = ~(((tl & ~_H80) + ~_H80) | tl | ~_H80) & ml  # exact zero-byte marks
+    eh = ~(((th & ~_H80) + ~_H80) | th | ~_H80) & mh
+    one = (np.bitwise_count(el) + np.bitwise_count(eh) == 1) & (ln <= 16)
+    j = np.flatnonzero(one)
+    if j.size == 0:
+        return
+    col = np.where(el[j] != 0, 8 + (np.bitwise_count((el[j] >> _S7) - _ONE).astype(np.int64) >> 3),
+                   np.bitwise_count((eh[j] >> _S7) - _ONE).astype(np.int64) >> 3)
+    epos = bfe[j] - 16 + col
+    n = j.size
+    a = np.concatenate((bfs[j], epos + 1))
+    b = np.concatenate((epos, bfe[j]))
+    good = (b - a >= 1) & (b >= 16)
+    a = np.where(good, a, b - 1)
+    b = np.where(b >= 16, b, 16)
+    mm, mk, mdot, mneg, mok = _swar(V, buf, np.minimum(a, buf.shape[0] - 1), b)
+    mok &= good
+    em = mm[n:].astype(np.int64)
+    e10 = np.where(mneg[n:], -em, em) - mk[:n]
+    fine = mok[:n] & mok[n:] & (mdot[n:] == 0) & (np.abs(e10) <= 22)
+    ae = np.clip(np.abs(e10), 0, 22)
+    x = mm[:n].astype(np.float64)
+    pk = _T0[mk[:n]]
+    x = x - 9.0 * np.floor(x / _T0[mk[:n] + 22 - 21 * mdot[:n]]) * pk  # the mantissa's digits, dot removed
+    ve = np.where(e10 >= 0, x * _POW10[ae], x / _POW10[ae])
+    ve = np.where(mneg[:n], -ve, ve)
+    g = idx[j[fine]]
+    v[g] = ve[fine]
+    ok[g] = True
+
+
+def parse_fast(data, fs: np.ndarray, fe: np.ndarray, buf: np.ndarray | None = None, V: np.ndarray | None = None,
+               slow_limit: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Parse fields ``data[fs[i]:fe[i]]`` as numbers, exactly like ``float()``.
+
+    Parameters
+    ----------
+    data : bytes (or a uint8 array) of the file.
+    fs, fe : (n,) int, start (inclusive) and end (exclusive) offset of each field.
+    buf, V : ``np.frombuffer(data, np.uint8)`` and :func:`byte_windows` of it, if already made.
+    slow_limit : give up (every remaining field not ok) when more than this many fields
+        need Python's ``float()``.
+
+    Returns
+    -------
+    values : (n,) float64 (``nan`` where not ok)
+    ok : (n,) bool, False where the field is not a number (empty included).
+    """
+    fs = np.asarray(fs, dtype=np.int64)
+    fe = np.asarray(fe, dtype=np.int64)
+    n = fs.shape[0]
+    if n == 0:
+        return np.zeros(0), np.zeros(0, dtype=bool)
+    if buf is None:
+        buf = np.frombuffer(data, dtype=np.uint8)
+    if V is None:
+        V = byte_windows(buf)
+    L = buf.shape[0]
+    reach = fe >= 16
+    if L == 0 or not reach.all() or (fs >= L).any():
+        fe16 = np.where(reach, fe, 16)
+        fs_ = np.clip(fs, 0, max(L - 1, 0))
+        if L < 16:
+            v, ok = np.full(n, np.nan), np.zeros(n, dtype=bool)
+        else:
+            m, k, nd, neg, ok = _swar(V, buf, fs_, fe16)
+            ok &= reach & (fs < L)
+            v = _value(m, k, nd, neg)
+    else:
+        m, k, nd, neg, ok = _swar(V, buf, fs, fe)
+        v = _value(m, k, nd, neg)
+    if not ok.all():
+        idx = np.flatnonzero(~ok)
+        if L >= 16:
+            sub = idx[(fe[idx] >= 16) & (fs[idx] < L)]
+            if sub.size:
+                with np.errstate(invalid="ignore", over="ignore"):
+                    _exponents(V, buf, fs, fe, v, ok, sub)
+        idx = np.flatnonzero(~ok)
+        v[idx] = np.nan
+        if slow_limit is not None and idx.size > slow_limit:
+            return v, ok
+        raw = data if isinstance(data, (bytes, bytearray, memoryview)) else np.asarray(data, np.uint8).tobytes()
+        for i in idx.tolist():
+            try:
+                v[i] = float(raw[fs[i] : fe[i]])
+                ok[i] = True
+            except ValueError:
+                pass
+    return v, ok
 
 
 def parse_numbers(
@@ -81,59 +228,5 @@ def parse_numbers(
     values : (n,) float64 (``nan`` where not ok)
     ok : (n,) bool, False where the field is not a number (empty included).
     """
-    fs = np.asarray(fs, dtype=np.int64)
-    fe = np.asarray(fe, dtype=np.int64)
-    n = fs.shape[0]
-    out = np.full(n, np.nan)
-    ok = np.zeros(n, dtype=bool)
-    if n == 0:
-        return out, ok
-    pad = np.concatenate((np.zeros(_W, np.uint8), np.asarray(buf, dtype=np.uint8)))
-    slow = np.zeros(n, dtype=bool)
-    for a in range(0, n, _CHUNK):
-        b = min(n, a + _CHUNK)
-        _chunk(pad, fs[a:b], fe[a:b], out[a:b], ok[a:b], slow[a:b])
-    idx = np.flatnonzero(slow)
-    if idx.size:
-        if data is None:
-            data = np.asarray(buf, dtype=np.uint8).tobytes()
-        for i in idx.tolist():
-            try:
-                out[i] = float(data[fs[i] : fe[i]])
-                ok[i] = True
-            except ValueError:
-                out[i] = np.nan
-                ok[i] = False
-    return out, ok
-
-
-def _chunk(pad: np.ndarray, fs: np.ndarray, fe: np.ndarray, out: np.ndarray, ok: np.ndarray, slow: np.ndarray) -> None:
-    ln = fe - fs
-    M = _rows(pad, fe)  # row r of the view ends at buf[r]: the 16-byte pad offsets the window
-    isE = ((M | np.uint8(32)) == 101) & (_COL[None, :] >= (_W - ln)[:, None])
-    hasE = isE.any(axis=1)
-    m, k, neg, good = _decimal(M, ln)
-    good &= ~hasE
-    v = m / _POW10[np.clip(k, 0, 22)]
-    done = good & (k <= 22)
-    if hasE.any():
-        j = np.flatnonzero(hasE & (ln <= _W))
-        if j.size:
-            epos_rel = np.argmax(isE[j], axis=1) - _W  # position of E relative to the field end (negative)
-            me = fe[j] + epos_rel  # mantissa ends at E
-            Mm = _rows(pad, me)
-            mm, mk, mneg, mok = _decimal(Mm, me - fs[j])
-            Me = _rows(pad, fe[j])
-            el = -epos_rel - 1
-            em, ek, eneg, eok = _decimal(Me, el)
-            e10 = np.where(eneg, -em, em) - mk
-            fine = mok & eok & (ek == 0) & (np.abs(e10) <= 22)
-            ae = np.clip(np.abs(e10), 0, 22).astype(np.int64)
-            ve = np.where(e10 >= 0, mm * _POW10[ae], mm / _POW10[ae])
-            v[j] = ve
-            neg[j] = mneg
-            done[j] = fine
-    v = np.where(neg, -v, v)
-    out[done] = v[done]
-    ok[done] = True
-    slow[~done] = True
+    buf = np.ascontiguousarray(buf, dtype=np.uint8)
+    return parse_fast(data if data is not None else buf.tobytes(), fs, fe, buf=buf)

@@ -26,12 +26,12 @@ no Python loop per line.
 from __future__ import annotations
 
 import datetime as _dt
-import warnings
 from pathlib import Path
 
 import numpy as np
 
 from pdr.io._lines import parse_lines, split_lines, take
+from pdr.io._numparse import byte_windows, parse_fast
 from pdr.io._validate import Report, finish, make_stream
 from pdr.trace import (
     ACC,
@@ -98,42 +98,44 @@ def _fast_rows(data: bytes, path: str) -> tuple[dict[bytes, np.ndarray], dict[st
     """The fast path: every wanted line parsed at once; None when anything is irregular.
 
     Returns per wanted type the (n, 1 + nvals) rows (time in ms first), the
-    counts of other types, the count of unknown-type lines and the header line
-    numbers; None sends the caller to the checked path, which locates and
-    names the problem.
+    counts of other types, the count of unknown-type lines and the header
+    lines; None sends the caller to the checked path, which locates and
+    names the problem. Numbers: :func:`pdr.io._numparse.parse_fast` on the
+    fields' offsets (no copy of the text), the same doubles as ``float()``.
     """
     buf = np.frombuffer(data, dtype=np.uint8)
     Lb = buf.shape[0]
-    if Lb == 0 or buf[-1] != 10:
+    if Lb < 16 or buf[-1] != 10:
         return None
     ctl = np.flatnonzero(buf < 11)  # tabs and newlines in one pass
     kind = buf[ctl]
-    nl = ctl[kind == 10]
-    tabs = ctl[kind == 9]
-    starts = np.concatenate(([0], nl[:-1] + 1))
-    ends = nl.copy()
-    if (buf[np.maximum(ends - 1, 0)] == 13).any():
-        return None
+    isnl = kind == 10
+    if ctl.shape[0] != isnl.sum() + (kind == 9).sum():  # other control bytes: not separators
+        keep = isnl | (kind == 9)
+        ctl, isnl = ctl[keep], isnl[keep]
+    nli = np.flatnonzero(isnl)  # index in ctl of each line's newline
+    ends = ctl[nli]
+    starts = np.empty_like(ends)
+    starts[0] = 0
+    starts[1:] = ends[:-1] + 1
+    b0 = np.empty_like(nli)  # index in ctl of each line's first tab
+    b0[0] = 0
+    b0[1:] = nli[:-1] + 1
     nonempty = ends > starts
-    first = buf[np.minimum(starts, Lb - 1)]
+    if (buf[np.maximum(ends - 1, 0)][nonempty] == 13).any():
+        return None
+    first = buf[starts]
     head = np.flatnonzero(nonempty & (first == 35))
     body = np.flatnonzero(nonempty & (first != 35))
     if body.size == 0:
         return None
-    st = starts[body]
-    en = ends[body]
-    if tabs.size == 0:
+    bb = b0[body]
+    ntab = nli[body] - bb
+    if (ntab < 2).any():
         return None
-    i1 = np.searchsorted(tabs, st)
-    if (i1 + 1 >= tabs.size).any():
-        return None
-    t1 = tabs[i1]
-    t2 = tabs[i1 + 1]
-    if (t2 >= en).any():
-        return None
-    nsep = np.searchsorted(tabs, en) - i1
-    tlen = t2 - t1 - 1
-    key = tlen * 65536 + buf[t1 + 6].astype(np.int64) * 256 + buf[t2 - 1]
+    t1 = ctl[bb]
+    t2 = ctl[bb + 1]
+    key = (t2 - t1 - 1) * 65536 + buf[np.minimum(t1 + 6, Lb - 1)].astype(np.int64) * 256 + buf[t2 - 1]
     specs: list[tuple[bytes, int]] = [(tok, (2 * k + 1) if hb else (k + 1)) for tok, (_, k, hb) in _SENSOR_TYPES.items()]
     specs.append((_WAYPOINT, 2))
     claimed = np.zeros(body.size, dtype=bool)
@@ -154,46 +156,63 @@ def _fast_rows(data: bytes, path: str) -> tuple[dict[bytes, np.ndarray], dict[st
             claimed |= cand
             others[tok.decode()] = c
     nunknown = int((~claimed).sum())
-    want_idx = np.sort(np.concatenate([sel[t] for t, _ in specs]))
-    if want_idx.size == 0:
+    if not any(sel[t].size for t, _ in specs):
         return None
-    nv_line = np.zeros(body.size, dtype=np.int64)
-    for t, nv in specs:
-        nv_line[sel[t]] = nv
-    nvw = nv_line[want_idx]
-    if not (nsep[want_idx] == nvw + 1).all():
-        return None
-    tl = t1[want_idx] - st[want_idx]
-    tl0 = int(tl[0])
-    if not (tl == tl0).all() or tl0 == 0 or tl0 > 18:
-        return None
-    dig = buf[st[want_idx][:, None] + np.arange(tl0)[None, :]] - np.uint8(48)
-    if not (dig < 10).all():
-        return None
-    t_ms = np.zeros(body.size, dtype=np.int64)
-    t_ms[want_idx] = dig.astype(np.int64) @ (10 ** np.arange(tl0 - 1, -1, -1, dtype=np.int64))
-    vs = (t2 + 1)[want_idx]
-    ve = en[want_idx]
-    joined = b"\n".join([data[a:b] for a, b in zip(vs.tolist(), ve.tolist(), strict=True)])
-    with warnings.catch_warnings():
-        warnings.simplefilter("error", DeprecationWarning)
-        try:
-            flat = np.fromstring(joined, dtype=np.float64, sep=" ")
-        except (ValueError, DeprecationWarning):
-            return None
-    if flat.shape[0] != int(nvw.sum()):
-        return None
-    offs = np.concatenate(([0], np.cumsum(nvw)[:-1]))
-    out: dict[bytes, np.ndarray] = {}
-    for t, nv in specs:
-        li = sel[t]
+    # field offsets: the time field, then the values between the tabs after the type
+    tfs, tfe, dfs, dfe, afs, afe, shape = [], [], [], [], [], [], []
+    for tok, nv in specs:
+        li = sel[tok]
         if li.size == 0:
             continue
-        pos = np.searchsorted(want_idx, li)
-        rows = np.empty((li.size, nv + 1))
-        rows[:, 0] = t_ms[li]
-        rows[:, 1:] = flat[offs[pos][:, None] + np.arange(nv)[None, :]]
-        out[t] = rows
+        if not (ntab[li] == nv + 1).all():
+            return None
+        tfs.append(starts[body[li]])
+        tfe.append(t1[li])
+        C = ctl[(bb[li] + 1)[:, None] + np.arange(nv + 1)[None, :]]
+        nd = nv - 1 if tok != _WAYPOINT else nv  # the sensors' last value is the accuracy digit
+        dfs.append((C[:, :nd] + 1).ravel())
+        dfe.append(C[:, 1 : nd + 1].ravel())
+        if nd < nv:
+            afs.append(C[:, nd] + 1)
+            afe.append(C[:, nd + 1])
+        shape.append((tok, li.size, nv, nd))
+    V = byte_windows(data)
+    limit = max(64, len(data) // 2000)
+
+    def num(fs_list: list[np.ndarray], fe_list: list[np.ndarray]) -> np.ndarray | None:
+        if not fs_list:
+            return np.zeros(0)
+        fs, fe = np.concatenate(fs_list), np.concatenate(fe_list)
+        v, ok = parse_fast(data, fs, fe, buf=buf, V=V, slow_limit=limit)
+        return v if ok.all() else None
+
+    tv = num(tfs, tfe)
+    dv = num(dfs, dfe)
+    if tv is None or dv is None:
+        return None
+    if afs:  # single digits: one byte each
+        afs_, afe_ = np.concatenate(afs), np.concatenate(afe)
+        dig = buf[afs_] - np.uint8(48)
+        if ((afe_ - afs_) == 1).all() and (dig < 10).all():
+            av = dig.astype(np.float64)
+        else:
+            av = num([afs_], [afe_])
+            if av is None:
+                return None
+    else:
+        av = np.zeros(0)
+    out: dict[bytes, np.ndarray] = {}
+    it = id_ = ia = 0
+    for tok, n, nv, nd in shape:
+        rows = np.empty((n, nv + 1))
+        rows[:, 0] = tv[it : it + n]
+        rows[:, 1 : 1 + nd] = dv[id_ : id_ + n * nd].reshape(n, nd)
+        if nd < nv:
+            rows[:, -1] = av[ia : ia + n]
+            ia += n
+        it += n
+        id_ += n * nd
+        out[tok] = rows
     head_text = [data[a:b] for a, b in zip(starts[head].tolist(), ends[head].tolist(), strict=True)]
     return out, others, nunknown, head_text
 
