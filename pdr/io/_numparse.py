@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["parse_numbers", "field_text", "parse_fast", "byte_windows"]
+__all__ = ["parse_numbers", "field_text", "parse_fast", "parse_digits", "byte_windows"]
 
 _U = np.uint64
 
@@ -94,6 +94,24 @@ def _swar(V: np.ndarray, buf: np.ndarray, fs: np.ndarray, fe: np.ndarray):
     k = (np.bitwise_count(~(zl | (zl - _ONE))) + np.bitwise_count(~(zh | (zh - _ONE))) + (bch << 6)) >> 3
     ok = (bad == 0) & (ndot <= 1) & (ln - sgn - ndot >= 1) & (ln <= 16) & (m < _TWO53)
     return m, k, ndot, neg, ok
+
+
+def parse_digits(V: np.ndarray, fe: np.ndarray, n: int) -> np.ndarray | None:
+    """Fields of exactly ``n`` (1-15) decimal digits ending at ``fe`` (``fe >= 16``) as float64; None if any is not.
+
+    The same doubles as ``float()`` (integers below 2**53 are exact).
+    """
+    if not 1 <= n <= 15:
+        return None
+    W = V[fe - 16].view(np.uint64)
+    s = (16 - n) * 8
+    mh = _ALL << _U(min(s, 64)) if s < 64 else _U(0)
+    ml = _ALL << _U(max(s - 64, 0))
+    vl = (W[1::2] & ml) | (_ZERO & ~ml)
+    vh = (W[0::2] & mh) | (_ZERO & ~mh)
+    if (((vl + _46) | (vl - _ZERO) | (vh + _46) | (vh - _ZERO)) & _H80).any():
+        return None
+    return (_eight(vh) * _U(100000000) + _eight(vl)).astype(np.float64)
 
 
 def _value(m: np.ndarray, k: np.ndarray, ndot: np.ndarray, neg: np.ndarray) -> np.ndarray:

@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from pdr.io._lines import parse_lines, split_lines, take
-from pdr.io._numparse import byte_windows, parse_fast
+from pdr.io._numparse import byte_windows, parse_digits, parse_fast
 from pdr.io._validate import Report, finish, make_stream
 from pdr.trace import (
     ACC,
@@ -94,6 +94,31 @@ def _header(lines_text: list[str], rep: Report) -> dict[str, str]:
     return extra
 
 
+def _token_masks(tok: bytes) -> tuple[np.ndarray, np.ndarray]:
+    """The first and last 16 bytes of ``tok`` (13-32 bytes) as 2+2 words, and the masks of its bytes."""
+    n = len(tok)
+    head = tok[:16].ljust(16, b"\0")
+    tail = tok[-16:].rjust(16, b"\0")
+    mh = (b"\xff" * min(n, 16)).ljust(16, b"\0")
+    mt = (b"\xff" * min(n, 16)).rjust(16, b"\0")
+    words = np.frombuffer(head + tail, np.uint64)
+    masks = np.frombuffer(mh + mt, np.uint64)
+    return words, masks
+
+
+def _token_at(V: np.ndarray, buf: np.ndarray, fs: np.ndarray, fe: np.ndarray, tok: bytes) -> np.ndarray:
+    """Mask: ``buf[fs:fe] == tok`` (lengths already equal); two 16-byte windows per field."""
+    n = len(tok)
+    if not 13 <= n <= 32 or fs.max() >= V.shape[0] or fe.min() < 16:
+        win = np.lib.stride_tricks.as_strided(buf, shape=(buf.shape[0] - n + 1, n), strides=(1, 1))
+        return np.ascontiguousarray(win[fs]).view(f"S{n}").ravel() == tok
+    w, m = _token_masks(tok)
+    A = V[fs].view(np.uint64)
+    B = V[fe - 16].view(np.uint64)
+    d = ((A[0::2] ^ w[0]) & m[0]) | ((A[1::2] ^ w[1]) & m[1]) | ((B[0::2] ^ w[2]) & m[2]) | ((B[1::2] ^ w[3]) & m[3])
+    return d == 0
+
+
 def _fast_rows(data: bytes, path: str) -> tuple[dict[bytes, np.ndarray], dict[str, int], int, list[bytes]] | None:
     """The fast path: every wanted line parsed at once; None when anything is irregular.
 
@@ -140,12 +165,11 @@ def _fast_rows(data: bytes, path: str) -> tuple[dict[bytes, np.ndarray], dict[st
     specs.append((_WAYPOINT, 2))
     claimed = np.zeros(body.size, dtype=bool)
     sel: dict[bytes, np.ndarray] = {}
+    V = byte_windows(data)
     for tok, _nv in specs:
         cand = np.flatnonzero(key == len(tok) * 65536 + tok[5] * 256 + tok[-1])
-        if cand.size:  # exact match: one row copy + memcmp per candidate line
-            win = np.lib.stride_tricks.as_strided(buf, shape=(Lb - len(tok) + 1, len(tok)), strides=(1, 1))
-            rows = np.ascontiguousarray(win[t1[cand] + 1]).view(f"S{len(tok)}").ravel()
-            cand = cand[rows == tok]
+        if cand.size:
+            cand = cand[_token_at(V, buf, t1[cand] + 1, t2[cand], tok)]
         claimed[cand] = True
         sel[tok] = cand
     others = {}
@@ -176,7 +200,6 @@ def _fast_rows(data: bytes, path: str) -> tuple[dict[bytes, np.ndarray], dict[st
             afs.append(C[:, nd] + 1)
             afe.append(C[:, nd + 1])
         shape.append((tok, li.size, nv, nd))
-    V = byte_windows(data)
     limit = max(64, len(data) // 2000)
 
     def num(fs_list: list[np.ndarray], fe_list: list[np.ndarray]) -> np.ndarray | None:
@@ -186,7 +209,11 @@ def _fast_rows(data: bytes, path: str) -> tuple[dict[bytes, np.ndarray], dict[st
         v, ok = parse_fast(data, fs, fe, buf=buf, V=V, slow_limit=limit)
         return v if ok.all() else None
 
-    tv = num(tfs, tfe)
+    tfs_, tfe_ = np.concatenate(tfs), np.concatenate(tfe)
+    tlen = tfe_ - tfs_
+    tv = parse_digits(V, tfe_, int(tlen[0])) if (tlen == tlen[0]).all() and tfe_.min() >= 16 else None
+    if tv is None:
+        tv = num([tfs_], [tfe_])
     dv = num(dfs, dfe)
     if tv is None or dv is None:
         return None
