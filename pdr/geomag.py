@@ -101,8 +101,7 @@ def _epoch_for(year: float, allow_outside: bool) -> tuple[str, bool]:
         if not allow_outside:
             raise TraceError(
                 f"date {year:.2f}: expected a date within the World Magnetic Model's span "
-                f"{MODEL_EPOCHS[0][0]:.0f}-{_MODEL_END:.0f}, found {year:.2f} "
-                "(pass allow_outside=True to extrapolate the nearest epoch)"
+                f"{MODEL_EPOCHS[0][0]:.0f}-{_MODEL_END:.0f}, found {year:.2f}"
             )
         return (MODEL_EPOCHS[0][1] if year < MODEL_EPOCHS[0][0] else MODEL_EPOCHS[-1][1]), True
     chosen = MODEL_EPOCHS[0][1]

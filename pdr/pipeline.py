@@ -310,7 +310,15 @@ def estimate_heading(
     if place is not None and when is not None:
         from pdr.geomag import earth_field
 
-        ef = earth_field(place[0], place[1], when, allow_outside=True)
+        try:
+            ef = earth_field(place[0], place[1], when, allow_outside=True)
+        except TraceError as e:
+            src = (
+                "--place" if config.lat_deg is not None
+                else "trace metadata" if trace.metadata.has_place
+                else "floor plan origin"
+            )
+            raise TraceError(f"{where}: place from the {src}: {e}") from None
     if config.declination == "auto":
         decl = ef.declination_deg if ef is not None else None
     elif config.declination is not None:
@@ -584,7 +592,14 @@ def fit_profile_traces(
             walks.append((detect_steps(t, acc, cfg.steps, gyro), tt, txy))
         except TraceError as e:
             raise TraceError(f"{tr.metadata.path or 'trace'}: {e}") from None
-    prof = fit_profile(walks, model)
+    try:
+        prof = fit_profile(walks, model)
+    except ConfigError as e:
+        names = ", ".join(str(tr.metadata.path or "trace") for tr in traces) or "no traces"
+        msg = str(e)
+        if msg.startswith("stride profile"):
+            msg = msg.replace("found none", "found none (no steps detected, or no truth point after a step)")
+        raise ConfigError(f"{names}: {msg}") from None
     if not fit_heading_offset:
         return prof
     num = 0.0 + 0.0j

@@ -92,3 +92,21 @@ def test_calibrate_plot_extension_checked_before_the_fit(turn_file, tmp_path, ca
     err = capsys.readouterr().err
     assert code == 2 and len(err.strip().splitlines()) == 1
     assert "--plot" in err and "f.xyz" in err and ".png" in err and not out.exists()
+
+
+@pytest.mark.parametrize(
+    "opt,val", [("--gravity-cutoff", "0"), ("--gravity-cutoff", "nan"), ("--gravity-cutoff", "1000"),
+                ("--expected-field", "-50"), ("--expected-field", "0"), ("--expected-field", "nan")],
+)
+def test_calibrate_range_options_name_the_option(turn_file, tmp_path, capsys, opt, val):
+    code = main(["calibrate", str(turn_file), "--out", str(tmp_path / "c.json"), opt, val])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1 and f"{opt}: expected a number in (0," in err
+
+
+def test_expected_field_refuses_non_positive():
+    from pdr.calibration import ExpectedField
+    from pdr.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="total_ut: expected a finite number"):
+        ExpectedField(total_ut=float("nan"))

@@ -179,3 +179,37 @@ def test_config_refuses_bad_gravity_cutoff(v):
 
     with pytest.raises(ConfigError, match="gravity_cutoff_hz: expected a finite number in"):
         PipelineConfig(gravity_cutoff_hz=v)
+
+
+def test_profile_fit_on_a_still_walk_names_the_traces():
+    import datetime as dt
+
+    from pdr.errors import ConfigError
+    from pdr.pipeline import fit_profile_traces
+    from pdr.trace import ACC, GroundTruth, SensorStream, Trace, TraceMetadata
+
+    t = np.arange(0.0, 20.0, 0.01)
+    tr = Trace(
+        {ACC: SensorStream(ACC, t, np.tile([0.0, 0.0, 9.81], (t.size, 1)))},
+        TraceMetadata(path="still.pdr.zip", start_utc=dt.datetime(2026, 1, 1, tzinfo=dt.timezone.utc)),
+        GroundTruth(t_s=np.array([0.0, 19.0]), x_m=np.zeros(2), y_m=np.zeros(2)),
+    )
+    with pytest.raises(ConfigError, match=r"^still\.pdr\.zip: stride profile: expected walks .*found none"):
+        fit_profile_traces([tr], fit_heading_offset=False)
+
+
+def test_bad_metadata_latitude_names_the_trace_and_source():
+    import dataclasses
+    import datetime as dt
+
+    from pdr.errors import TraceError
+    from pdr.pipeline import PipelineConfig, run_pipeline
+    from pdr.trace import ACC, GYRO, SensorStream, Trace, TraceMetadata
+
+    t = np.arange(0.0, 5.0, 0.01)
+    md = TraceMetadata(path="badlat.pdr.zip", start_utc=dt.datetime(2026, 1, 1, tzinfo=dt.timezone.utc))
+    md = dataclasses.replace(md, lat_deg=999.0, lon_deg=10.0)
+    acc = SensorStream(ACC, t, np.tile([0.0, 0.0, 9.81], (t.size, 1)))
+    tr = Trace({ACC: acc, GYRO: SensorStream(GYRO, t, np.zeros((t.size, 3)))}, md)
+    with pytest.raises(TraceError, match=r"badlat\.pdr\.zip: place from the trace metadata: latitude: expected"):
+        run_pipeline(tr, PipelineConfig())

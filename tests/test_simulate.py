@@ -372,3 +372,13 @@ def test_config_refuses_a_bad_seed(seed):
 
     with pytest.raises(ConfigError, match="--seed: expected an integer 0..2"):
         SimConfig(seed=seed)
+
+
+def test_start_date_outside_the_magnetic_model_names_the_option(capsys):
+    from pdr.cli import main
+
+    code = main(["simulate", "--route", "0,0;10,0", "--start-utc", "1900-01-01T00:00:00+00:00",
+                 "--out", "never.pdr.zip"])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1
+    assert "--start-utc" in err and "World Magnetic Model" in err and "allow_outside" not in err

@@ -18,7 +18,7 @@ import numpy as np
 from pdr.calibration.fit import fit_calibration
 from pdr.calibration.model import MagCalibration
 from pdr.calibration.quality import ExpectedField, Tolerances
-from pdr.errors import CalibrationError
+from pdr.errors import CalibrationError, TraceError
 from pdr.trace import ACC, GRAVITY, GYRO, MAG, MAG_UNCAL, Trace
 
 __all__ = ["CalibrationInputs", "calibration_inputs", "expected_field_for", "calibrate_trace"]
@@ -96,7 +96,11 @@ def expected_field_for(trace: Trace, lat_deg: float | None = None, lon_deg: floa
     lon = lon_deg if lon_deg is not None else md.lon_deg
     if lat is None or lon is None or md.start_utc is None:
         return None
-    f = earth_field(lat, lon, md.start_utc, alt_m=md.alt_m or 0.0, allow_outside=True)
+    try:
+        f = earth_field(lat, lon, md.start_utc, alt_m=md.alt_m or 0.0, allow_outside=True)
+    except TraceError as e:
+        src = "--lat/--lon" if lat_deg is not None else "trace metadata"
+        raise TraceError(f"{md.path or 'trace'}: place from the {src}: {e}") from None
     return ExpectedField.from_earth_field(f)
 
 

@@ -50,6 +50,18 @@ class ExpectedField:
     horizontal_ut: float | None = None
     source: str = "user"
 
+    def __post_init__(self) -> None:
+        from pdr.errors import ConfigError
+
+        for name, lo, hi in (("total_ut", 0.0, 1000.0), ("dip_deg", -90.0, 90.0), ("horizontal_ut", 0.0, 1000.0)):
+            v = getattr(self, name)
+            if v is None and name != "total_ut":
+                continue
+            ok = isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
+            if not (ok and np.isfinite(v) and lo <= float(v) <= hi and (name == "dip_deg" or float(v) > 0.0)):
+                rng = f"{lo:g}..{hi:g}" if name == "dip_deg" else f"(0, {hi:g}]"
+                raise ConfigError(f"expected field {name}: expected a finite number in {rng}, found {v!r}")
+
     @classmethod
     def from_earth_field(cls, f) -> ExpectedField:  # noqa: ANN001 - pdr.geomag.EarthField
         """From a :class:`pdr.geomag.EarthField` (``source="wmm"``)."""

@@ -54,6 +54,12 @@ def run(args: argparse.Namespace) -> int:
                             ("--min-coverage", args.min_coverage, 0, 100)):
         if not (lo <= v <= hi):
             raise ConfigError(f"{name}: expected {lo}..{hi}, found {v}")
+    # open-interval options (NaN fails every comparison, so it is refused too)
+    for name, v, lo, hi, unit in (("--gravity-cutoff", args.gravity_cutoff, 0, 10, "Hz"),
+                                  ("--expected-field", args.expected_field, 0, 1000, "µT"),
+                                  ("--expected-dip", args.expected_dip, -90, 90, "deg")):
+        if v is not None and not (lo < v <= hi or (name == "--expected-dip" and v == lo)):
+            raise ConfigError(f"{name}: expected a number in ({lo}, {hi}] {unit}, found {v}")
     if args.plot:
         from pdr.plots import check_figure_path
 

@@ -56,7 +56,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from pdr.errors import ConfigError
+from pdr.errors import ConfigError, TraceError
 from pdr.simulate.config import CARRIES, DEFAULT_PLACE, GRAVITY_MPS2, MU0_4PI, SimConfig
 from pdr.simulate.motion import (
     STAND,
@@ -255,7 +255,10 @@ def simulate_walk(
         else:
             lat, lon = DEFAULT_PLACE
     start = _dt.datetime.fromisoformat(cfg.start_utc).astimezone(_dt.timezone.utc)
-    ef = earth_field(float(lat), float(lon), start)
+    try:
+        ef = earth_field(float(lat), float(lon), start)
+    except TraceError as e:
+        raise ConfigError(f"simulate: --start-utc {cfg.start_utc} at ({float(lat):g}, {float(lon):g}): {e}") from None
     earth = ef.enu_ut
     dip_xy, dip_m = _dipoles(floorplan, cfg, earth, mn, r_mag)
     h = (
