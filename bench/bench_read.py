@@ -1,8 +1,10 @@
 """Read speed of the pdr readers against a plain line-by-line ``csv`` reader, in the same run.
 
 1. All 30 Microsoft Indoor Location walks of ../shared/data/ms-site1-f1:
-   ``pdr.io.read_trace`` (format detection, validation and Trace building
-   included) vs a plain ``csv``-module reader that parses every sensor
+   ``pdr.io.read_trace`` file after file in one process, and
+   ``pdr.io.read_traces`` (the same, in ``--workers`` processes; the target
+   figure) (format detection, validation and Trace building included) vs a
+   plain ``csv``-module reader that parses every sensor
    line's floats into per-type lists (what a straightforward reader does);
    MB/s = total bytes / median wall time of >= 5 runs; ratio of the two.
 2. Peak traced memory (tracemalloc) while reading the biggest walk, vs its size.
@@ -11,7 +13,7 @@
    rows each) written once, read >= 5 times (median), and the whole
    process ``pdr info`` on it (interpreter start included).
 
-Usage: ``python bench/bench_read.py [--runs 5]``.
+Usage: ``python bench/bench_read.py [--runs 5] [--workers N]``.
 """
 
 from __future__ import annotations
@@ -87,8 +89,9 @@ def hour_trace(seed: int = 0):
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", type=int, default=5)
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="processes of read_traces")
     args = ap.parse_args()
-    from pdr.io import read_trace, write_trace
+    from pdr.io import read_trace, read_traces, write_trace
 
     rows = []
     files = sorted(WALKS.glob("*.txt")) if WALKS.is_dir() else []
@@ -96,13 +99,17 @@ def main() -> int:
         total = sum(f.stat().st_size for f in files)
         read_trace(files[0])  # warm imports
         tp = timed(read_trace, files, args.runs)
+        tq = timed(lambda _f: read_traces(files, workers=args.workers), [None], args.runs)
         tc = timed(csv_reader, files, args.runs)
-        mp, mc = statistics.median(tp), statistics.median(tc)
-        rows.append((f"pdr read_trace, {len(files)} walks ({total / 1e6:.1f} MB)", f"{mp:.3f} s",
+        mp, mq, mc = statistics.median(tp), statistics.median(tq), statistics.median(tc)
+        rows.append((f"pdr read_trace, one process, {len(files)} walks ({total / 1e6:.1f} MB)", f"{mp:.3f} s",
                      f"{total / mp / 1e6:.1f} MB/s", f"min {min(tp):.3f} s / max {max(tp):.3f} s"))
-        rows.append(("plain csv-module reader, same files", f"{mc:.3f} s", f"{total / mc / 1e6:.1f} MB/s",
+        rows.append((f"pdr read_traces(workers={args.workers}), same files (TARGET >= 100 MB/s)", f"{mq:.3f} s",
+                     f"{total / mq / 1e6:.1f} MB/s", f"min {min(tq):.3f} s / max {max(tq):.3f} s"))
+        rows.append(("plain csv-module reader, same files, one process", f"{mc:.3f} s", f"{total / mc / 1e6:.1f} MB/s",
                      f"min {min(tc):.3f} s / max {max(tc):.3f} s"))
-        rows.append(("ratio pdr / csv (speed)", "", f"{mc / mp:.2f}x", ""))
+        rows.append(("ratio pdr one process / csv (speed)", "", f"{mc / mp:.2f}x", ""))
+        rows.append((f"ratio pdr read_traces(workers={args.workers}) / csv (speed)", "", f"{mc / mq:.2f}x", ""))
         big = max(files, key=lambda f: f.stat().st_size)
         tracemalloc.start()
         read_trace(big)

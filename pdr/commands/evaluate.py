@@ -64,8 +64,10 @@ def run(args: argparse.Namespace) -> int:
     cal = load_calibration(args)
     prof = load_profile(args.profile)
     traces, fps, results = [], [], []
-    for path in args.traces:
-        tr, fp = load_inputs(path, args)
+    from pdr.io import read_traces
+
+    for path, raw in zip(args.traces, read_traces(args.traces), strict=True):
+        tr, fp = load_inputs(path, args, raw)
         if tr.truth is None:
             raise ConfigError(f"{path}: expected a trace with ground truth (positions or steps), found none")
         traces.append(tr)

@@ -32,8 +32,10 @@ def run(args: argparse.Namespace) -> int:
 
     cfg = config_from_args(args)
     traces, fps = [], []
-    for path in args.traces:
-        tr, fp = load_inputs(path, args)
+    from pdr.io import read_traces
+
+    for path, raw in zip(args.traces, read_traces(args.traces), strict=True):
+        tr, fp = load_inputs(path, args, raw)
         traces.append(tr)
         fps.append(fp)
     prof = fit_profile_traces(

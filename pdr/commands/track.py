@@ -95,12 +95,13 @@ def config_from_args(args: argparse.Namespace, start: str | None = None) -> Any:
     )
 
 
-def load_inputs(path: str, args: argparse.Namespace) -> tuple[Any, Any]:
+def load_inputs(path: str, args: argparse.Namespace, trace: Any = None) -> tuple[Any, Any]:
     """Read a trace (sliced by --t0/--t1) and its floor plan: --map, else a Microsoft trace's own
-    ``geojson_map.json``, else the shipped plan a simulated walk records (``map_file``)."""
+    ``geojson_map.json``, else the shipped plan a simulated walk records (``map_file``).
+    ``trace``: the trace of ``path`` already read (e.g. by ``pdr.io.read_traces``)."""
     from pdr.io import read_trace
 
-    trace = read_trace(path)
+    trace = read_trace(path) if trace is None else trace
     if args.t0 is not None or args.t1 is not None:
         trace = trace.slice_relative(args.t0, args.t1)
     fp = None
