@@ -41,6 +41,7 @@ _LOW, _E = _rep(0x20), _rep(0x65)
 _S6, _S7, _S8, _S16, _S32, _ONE = _U(6), _U(7), _U(8), _U(16), _U(32), _U(1)
 _TWO53 = _U(1 << 53)
 _POW10 = 10.0 ** np.arange(23)
+_CHUNK = 16384
 #: 10**i for i < 23, inf beyond (index arithmetic on invalid fields lands there)
 _T0 = np.full(256, np.inf)
 _T0[:23] = _POW10
@@ -205,9 +206,13 @@ def parse_fast(data, fs: np.ndarray, fe: np.ndarray, buf: np.ndarray | None = No
             m, k, nd, neg, ok = _swar(V, buf, fs_, fe16)
             ok &= reach & (fs < L)
             v = _value(m, k, nd, neg)
-    else:
-        m, k, nd, neg, ok = _swar(V, buf, fs, fe)
-        v = _value(m, k, nd, neg)
+    else:  # chunks keep the temporaries small (cache, peak memory)
+        v = np.empty(n)
+        ok = np.empty(n, dtype=bool)
+        for a in range(0, n, _CHUNK):
+            b = min(n, a + _CHUNK)
+            m, k, nd, neg, ok[a:b] = _swar(V, buf, fs[a:b], fe[a:b])
+            v[a:b] = _value(m, k, nd, neg)
     if not ok.all():
         idx = np.flatnonzero(~ok)
         if L >= 16:
