@@ -140,3 +140,24 @@ def test_cli_bad_map_exit_2_one_line(tmp_path, capsys, content: str) -> None:
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and str(p) in err and err.startswith("error: ")
     assert ("not valid GeoJSON" in err) or ("self-intersecting polygon" in err)
+
+
+@pytest.mark.parametrize("bad", ["NaN", "Infinity"])
+def test_non_finite_coordinate_is_one_error_line(tmp_path, capsys, bad) -> None:
+    p = tmp_path / "nan.geojson"
+    ring = [[0, 0], [float(bad), 0], [60, 36], [0, 36], [0, 0]]  # json writes NaN / Infinity literals
+    write_plan(p, [feat("hall", "Polygon", [ring], name="Hall A")])
+    with pytest.raises(FloorPlanError, match=r"nan\.geojson: feature 0 \('Hall A'\): expected finite coordinates"):
+        load_floorplan(p)
+    assert main(["map", str(p)]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "RuntimeWarning" not in err
+
+
+def test_null_geometry_is_refused_not_dropped(tmp_path) -> None:
+    doc = json.loads((MAPS / "hall.geojson").read_text())
+    doc["features"][0]["geometry"] = None
+    p = tmp_path / "null.geojson"
+    p.write_text(json.dumps(doc))
+    with pytest.raises(FloorPlanError, match=r"null\.geojson: feature 0 .*expected a geometry, found null"):
+        load_floorplan(p)

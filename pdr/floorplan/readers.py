@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -93,14 +94,32 @@ def _fname(f: dict, i: int) -> str:
     return f"feature {i}" + (f" ({name!r})" if name else "")
 
 
-def _geom(f: dict, i: int, label: str) -> BaseGeometry | None:
+def _geom(f: dict, i: int, label: str, required: bool = False) -> BaseGeometry | None:
+    """The feature's shapely geometry (None for ``geometry: null`` unless ``required``).
+
+    Raises
+    ------
+    FloorPlanError
+        Malformed, non-finite or invalid coordinates, or a null geometry where one is required.
+    """
     g = f.get("geometry")
     if g is None:
+        if required:
+            raise FloorPlanError(f"{label}: {_fname(f, i)}: expected a geometry, found null")
         return None
     try:
-        geom = shape(g)
+        with warnings.catch_warnings():  # shapely warns on NaN coordinates; they are refused below
+            warnings.simplefilter("ignore", RuntimeWarning)
+            geom = shape(g)
+            xy = shapely.get_coordinates(geom)
     except Exception as e:  # noqa: BLE001 - shapely raises several types for malformed coordinates
         raise FloorPlanError(f"{label}: {_fname(f, i)}: invalid geometry: {type(e).__name__}: {e}") from None
+    bad = ~np.isfinite(xy)
+    if bad.any():
+        k = int(np.flatnonzero(bad.any(axis=1))[0])
+        raise FloorPlanError(
+            f"{label}: {_fname(f, i)}: expected finite coordinates, found {xy[k].tolist()} (vertex {k})"
+        )
     if geom.geom_type in ("Polygon", "MultiPolygon") and not geom.is_valid:
         why = explain_validity(geom)
         what = "self-intersecting polygon" if "Self-intersection" in why else "invalid polygon"
@@ -186,8 +205,8 @@ def _is_microsoft(feats: list[dict]) -> bool:
 def _read_microsoft(feats: list[dict], label: str, path: Path, level: str | None = None) -> FloorPlan:
     floors, shops, shop_names = [], [], []
     for i, f in enumerate(feats):
-        g = _geom(f, i, label)
-        if g is None or g.geom_type not in ("Polygon", "MultiPolygon"):
+        g = _geom(f, i, label, required=True)
+        if g.geom_type not in ("Polygon", "MultiPolygon"):
             continue
         is_floor = _props(f).get("type") == "floor" or (
             g.geom_type == "MultiPolygon" and not any(_props(x).get("type") == "floor" for x in feats))
@@ -230,7 +249,7 @@ def _read_pdr(doc: dict, feats: list[dict], label: str, path: Path, level: str |
     meta = dict(doc.get("properties") or {}) if isinstance(doc.get("properties"), dict) else {}
     meta.update({k: v for k, v in doc.items() if k not in ("type", "features", "properties")})
     units = meta.get("units")
-    geoms = [_geom(f, i, label) for i, f in enumerate(feats)]
+    geoms = [_geom(f, i, label, required=True) for i, f in enumerate(feats)]
     if units is None:
         xy = np.concatenate([shapely.get_coordinates(g) for g in geoms if g is not None] or [np.zeros((0, 2))])
         if len(xy) and (np.abs(xy[:, 0]).max() > 180 or np.abs(xy[:, 1]).max() > 90):
@@ -379,7 +398,7 @@ def _read_imdf(feats: list[dict], label: str, name: str, level: str | None) -> F
     chosen = _pick_level(levels, level, label)
     wanted = ("unit", "opening", "fixture", "kiosk")
     items = [(t, i, f) for t in wanted for i, f in by.get(t, []) if chosen is None or _props(f).get("level_id") == chosen]
-    geoms = [_geom(f, i, f"{label}/{f.get('_file', '')}".rstrip("/")) for _, i, f in items]
+    geoms = [_geom(f, i, f"{label}/{f.get('_file', '')}".rstrip("/"), required=True) for _, i, f in items]
     allg = [g for g in geoms if g is not None]
     if not allg:
         raise FloorPlanError(f"{label}: empty plan: expected unit features on level {chosen!r}, found none")
