@@ -244,6 +244,28 @@ def _select_mag(trace, t: np.ndarray, config: PipelineConfig, calibration) -> tu
     return None, "none"
 
 
+def _check_magnetometer_mode(trace, config: PipelineConfig, where: str) -> None:
+    """An explicit ``magnetometer`` (``os``/``raw``) needs that stream, whatever the heading source.
+
+    Raises
+    ------
+    TraceError
+        The stream is missing; the message lists the streams the trace has.
+    """
+    from pdr.trace import MAG, MAG_UNCAL
+
+    mode = config.magnetometer
+    if mode == "auto" or config.heading_source == "gyro":
+        return
+    want, what = (MAG, "an OS-calibrated") if mode == "os" else (MAG_UNCAL, "an uncalibrated (raw)")
+    if not trace.has(want):
+        have = ", ".join(sorted(trace.sensors)) or "no streams"
+        raise TraceError(
+            f"{where}: magnetometer {mode!r} (--magnetometer {mode}): expected {what} magnetometer stream "
+            f"({want}), found only {have}"
+        )
+
+
 def estimate_heading(
     trace,
     t: np.ndarray,
@@ -266,6 +288,7 @@ def estimate_heading(
     where = trace.metadata.path or "trace"
     fs = 1.0 / (t[1] - t[0])
     info: dict = {}
+    _check_magnetometer_mode(trace, config, where)
     if config.heading_source == "auto":
         has_mag, has_gyro = trace.has(MAG) or trace.has(MAG_UNCAL), trace.has(GYRO)
         if not (has_mag or has_gyro):

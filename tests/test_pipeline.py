@@ -213,3 +213,17 @@ def test_bad_metadata_latitude_names_the_trace_and_source():
     tr = Trace({ACC: acc, GYRO: SensorStream(GYRO, t, np.zeros((t.size, 3)))}, md)
     with pytest.raises(TraceError, match=r"badlat\.pdr\.zip: place from the trace metadata: latitude: expected"):
         run_pipeline(tr, PipelineConfig())
+
+
+@pytest.mark.parametrize("mode", ["raw", "os"])
+def test_explicit_magnetometer_without_that_stream_is_refused(mode):
+    from pdr.errors import TraceError
+    from pdr.pipeline import PipelineConfig, run_pipeline
+    from pdr.trace import ACC, GYRO, SensorStream, Trace, TraceMetadata
+
+    t = np.arange(0.0, 5.0, 0.01)
+    acc = SensorStream(ACC, t, np.tile([0.0, 0.0, 9.81], (t.size, 1)))
+    tr = Trace({ACC: acc, GYRO: SensorStream(GYRO, t, np.zeros((t.size, 3)))}, TraceMetadata(path="nomag.pdr.zip"))
+    with pytest.raises(TraceError, match=rf"nomag\.pdr\.zip: magnetometer '{mode}' \(--magnetometer {mode}\): "
+                                         r"expected .* magnetometer stream .*found only accelerometer, gyroscope"):
+        run_pipeline(tr, PipelineConfig(magnetometer=mode))
