@@ -19,8 +19,11 @@ metadata: ``startTime`` -> ``start_utc``, ``SiteID``/``FloorName`` ->
 ``site``/``floor_name``, ``Brand Model`` -> ``device``, everything else ->
 ``extra``.
 
-The whole file is read as bytes and parsed with numpy (:mod:`pdr.io._lines`):
-no Python loop per line.
+The whole file is read as bytes and parsed with numpy: lines, fields and
+types located on the byte buffer, numbers converted from their offsets by
+:func:`pdr.io._numparse.parse_fast` (exactly like ``float()``); anything
+irregular goes to the checked path (:mod:`pdr.io._lines`), which names the
+line. No Python loop per line. Many files: :func:`pdr.io.read_traces`.
 """
 
 from __future__ import annotations
@@ -95,7 +98,7 @@ def _header(lines_text: list[str], rep: Report) -> dict[str, str]:
 
 
 def _token_masks(tok: bytes) -> tuple[np.ndarray, np.ndarray]:
-    """The first and last 16 bytes of ``tok`` (13-32 bytes) as 2+2 words, and the masks of its bytes."""
+    """The first and last 16 bytes of ``tok`` (8-32 bytes) as 2+2 words, and the masks of its bytes."""
     n = len(tok)
     head = tok[:16].ljust(16, b"\0")
     tail = tok[-16:].rjust(16, b"\0")
@@ -109,7 +112,7 @@ def _token_masks(tok: bytes) -> tuple[np.ndarray, np.ndarray]:
 def _token_at(V: np.ndarray, buf: np.ndarray, fs: np.ndarray, fe: np.ndarray, tok: bytes) -> np.ndarray:
     """Mask: ``buf[fs:fe] == tok`` (lengths already equal); two 16-byte windows per field."""
     n = len(tok)
-    if not 13 <= n <= 32 or fs.max() >= V.shape[0] or fe.min() < 16:
+    if not 8 <= n <= 32 or fs.max() >= V.shape[0] or fe.min() < 16:
         win = np.lib.stride_tricks.as_strided(buf, shape=(buf.shape[0] - n + 1, n), strides=(1, 1))
         return np.ascontiguousarray(win[fs]).view(f"S{n}").ravel() == tok
     w, m = _token_masks(tok)
@@ -173,12 +176,13 @@ def _fast_rows(data: bytes, path: str) -> tuple[dict[bytes, np.ndarray], dict[st
         claimed[cand] = True
         sel[tok] = cand
     others = {}
-    for tok in _OTHER_TYPES:  # counted only: the key (length, 2 bytes) is unique among known types
-        cand = key == len(tok) * 65536 + tok[5] * 256 + tok[-1]
-        c = int(cand.sum())
-        if c:
-            claimed |= cand
-            others[tok.decode()] = c
+    for tok in _OTHER_TYPES:  # counted only (exact match, as on the checked path)
+        cand = np.flatnonzero(key == len(tok) * 65536 + tok[5] * 256 + tok[-1])
+        if cand.size:
+            cand = cand[_token_at(V, buf, t1[cand] + 1, t2[cand], tok)]
+        if cand.size:
+            claimed[cand] = True
+            others[tok.decode()] = int(cand.size)
     nunknown = int((~claimed).sum())
     if not any(sel[t].size for t, _ in specs):
         return None
