@@ -191,25 +191,27 @@ def render(res: Any, fmt: str, fp: Any = None) -> str:
         return "\n".join(lines)
     t, xy = res.polyline()
     conv = _lonlat(res, fp)
-    if conv is not None:
-        lon, lat = conv(xy[:, 0], xy[:, 1])
-        coords = [[float(a), float(b)] for a, b in zip(lon, lat, strict=True)]
-        units = "lon/lat (WGS84)"
+    if conv is None:
+        # RFC 7946: coordinates are WGS84 lon/lat; map metres would be read as degrees
+        raise ConfigError(
+            f"--output geojson: expected a georeferenced track (a floor plan with an origin, or ground truth "
+            f"in lat/lon), found map metres only (frame {res.frame!r}); use --output json or csv"
+        )
+    lon, lat = conv(xy[:, 0], xy[:, 1])
+    coords = [[float(a), float(b)] for a, b in zip(lon, lat, strict=True)]
+    props = {
+        "kind": "track",
+        "heading_reference": res.heading_reference,
+        "coordinates": "lon/lat (WGS84)",
+        "steps": len(res),
+    }
+    if len(res) == 0:
+        # a LineString needs two positions: the start alone is a Point
+        geom = {"type": "Point", "coordinates": coords[0]}
+        props.update(kind="start", note="no steps detected: the track is its start point")
     else:
-        coords = [[float(a), float(b)] for a, b in xy]
-        units = "map metres (no georeference)"
-    feats = [
-        {
-            "type": "Feature",
-            "geometry": {"type": "LineString", "coordinates": coords},
-            "properties": {
-                "kind": "track",
-                "heading_reference": res.heading_reference,
-                "coordinates": units,
-                "steps": len(res),
-            },
-        }
-    ]
+        geom = {"type": "LineString", "coordinates": coords}
+    feats = [{"type": "Feature", "geometry": geom, "properties": props}]
     for i in range(len(res)):
         feats.append(
             {
