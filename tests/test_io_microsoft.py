@@ -197,3 +197,39 @@ def test_read_traces_parallel_identical(shared_data, tmp_path):
     with pytest.raises(TraceError, match="bad.txt: empty file"):
         read_traces([files[0], bad, tmp_path / "missing.txt"], workers=2)
     assert len(read_traces(files[:1])) == 1
+
+
+def test_fast_path_matches_checked_on_damaged_files(shared_data):
+    """Seeded random damage (odd numbers, bytes, tabs): whatever the fast path accepts equals the checked path."""
+    import random
+
+    from pdr.io._validate import Report
+    from pdr.io.microsoft import _checked_rows, _fast_rows
+
+    base = b"\n".join(_walks(shared_data)[3].read_bytes().split(b"\n")[:600]) + b"\n"
+    subs = [b"1E-5", b"-3.5e2", b"+.5", b"nan", b"inf", b"-0", b"1.", b"12345678901234567", b"1.2.3", b"", b" 1",
+            b"1_0", b"-1.5E+3", b"9007199254740993", b"7", b"-.25", b"1e400"]
+    rnd = random.Random(5)
+    nfast = 0
+    for _ in range(120):
+        ls = base.split(b"\n")
+        for _ in range(rnd.randint(1, 4)):
+            i = rnd.randrange(len(ls) - 1)
+            p = ls[i].split(b"\t")
+            if rnd.random() < 0.6 and len(p) > 2:
+                p[rnd.randrange(len(p))] = rnd.choice(subs)
+                ls[i] = b"\t".join(p)
+            elif ls[i]:
+                j = rnd.randrange(len(ls[i]))
+                ls[i] = ls[i][:j] + rnd.choice([b"\t", b".", b"-", b"E", b"x", b""]) + ls[i][j + 1 :]
+        data = b"\n".join(ls)
+        fast = _fast_rows(data, "x")
+        if fast is None:
+            continue
+        nfast += 1
+        checked = _checked_rows(data, "x", Report("x"))
+        assert fast[0].keys() == checked[0].keys()
+        for k in fast[0]:
+            assert fast[0][k].tobytes() == checked[0][k].tobytes(), k
+        assert fast[1] == checked[1] and fast[2] == checked[2]
+    assert nfast >= 30  # the fast path takes many of them (odd but valid numbers included)
