@@ -48,6 +48,7 @@ __all__ = [
     "report_warnings",
     "estimate_heading",
     "resolve_place",
+    "resolve_map",
     "fit_profile_traces",
 ]
 
@@ -192,6 +193,32 @@ class HeadingResult:
     reference: str
     carry: str
     info: dict
+
+
+def resolve_map(trace, trace_path=None) -> tuple[str | None, str | None]:
+    """The floor plan a trace brings along: ``(map path, level)`` or ``(None, None)``.
+
+    A Microsoft trace: its floor's ``geojson_map.json`` beside the path folder
+    (:func:`pdr.floorplan.find_microsoft_map`); a simulated walk: the shipped
+    plan it records (``metadata.extra["map_file"]``, in :func:`pdr.resources.maps_dir`),
+    on its level. Used by ``pdr track/evaluate/profile`` and ``pdr demo`` alike.
+    """
+    md = trace.metadata
+    if md.source_format == "microsoft":
+        from pdr.floorplan import find_microsoft_map
+
+        found = find_microsoft_map(trace_path if trace_path is not None else md.path)
+        return (str(found), None) if found else (None, None)
+    name = md.extra.get("map_file")
+    if name:
+        from pathlib import Path
+
+        from pdr.resources import maps_dir
+
+        cand = Path(str(name)) if Path(str(name)).is_absolute() else maps_dir() / str(name)
+        if cand.exists():
+            return str(cand), md.floor_name or None
+    return None, None
 
 
 def resolve_place(trace, config: PipelineConfig, floorplan=None) -> tuple[float, float] | None:

@@ -144,3 +144,11 @@ def test_simulate_command_needs_a_map_or_route_and_the_own_format(tmp_path, caps
     assert "expected --map MAP" in capsys.readouterr().err
     assert main(["simulate", "--route", "0,0;5,0", "--out", str(tmp_path / "x.csv")]) == 2
     assert "ending in .pdr.zip" in capsys.readouterr().err
+
+
+def test_demo_finds_a_microsoft_walks_map_like_track(shared_data, tmp_path, capsys):
+    f = sorted((shared_data / "ms-site1-f1" / "site1" / "F1" / "path_data_files").glob("*.txt"))[0]
+    assert main(["demo", "--trace", str(f), "--out", str(tmp_path / "d.png"), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["map"].endswith("geojson_map.json")
+    assert out["traces"][0]["wall_crossings"] >= 0  # scored on the plan

@@ -51,23 +51,24 @@ def _sample_walks() -> list[Path]:
     return sorted(traces_dir().glob("*.pdr.zip"))
 
 
-def _find_map(trace: Any, given: str | None) -> tuple[Any, str]:
-    """The floor plan: --map, else the simulator's record of its map in maps/ (None if absent)."""
+def _find_map(trace: Any, given: str | None, path: Path | None = None) -> tuple[Any, str]:
+    """The floor plan: --map, else the one the trace brings along (as ``pdr track`` finds it:
+    :func:`pdr.pipeline.resolve_map`), else None."""
     from pdr.floorplan import load_floorplan
+    from pdr.pipeline import resolve_map
     from pdr.resources import maps_dir
 
-    level = trace.metadata.floor_name or None
     if given:
-        return load_floorplan(given, level=level), given
+        return load_floorplan(given, level=trace.metadata.floor_name or None), given
+    found, level = resolve_map(trace, path)
+    if found is not None:
+        return (load_floorplan(found, level=level) if level else load_floorplan(found)), found
     name = str(trace.metadata.extra.get("map_file") or "")
-    if not name:
-        return None, ""
-    p = Path(name) if Path(name).is_absolute() else maps_dir() / name
-    if not p.exists():
+    if name:
         raise ConfigError(
             f"{trace.metadata.path}: its floor plan {name!r} is not in {maps_dir()}; pass --map"
         )
-    return load_floorplan(p, level=level), str(p)
+    return None, ""
 
 
 def _turn_window(trace: Any, text: str | None) -> tuple[float, float] | None:
@@ -119,7 +120,7 @@ def run(args: argparse.Namespace) -> int:
     trace = read_trace(path)
     if trace.truth is None or not (trace.truth.has_xy or trace.truth.has_latlon):
         raise ConfigError(f"{path}: expected a trace with ground-truth positions, found none")
-    fp, map_path = _find_map(trace, args.map)
+    fp, map_path = _find_map(trace, args.map, path)
 
     runs: list[tuple[str, Any, Any]] = []  # (label, calibration, config)
     cal_note = "no turn in place: calibration skipped"

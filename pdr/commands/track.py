@@ -108,18 +108,9 @@ def load_inputs(path: str, args: argparse.Namespace, trace: Any = None) -> tuple
     map_path = args.map
     level = None
     if map_path is None and not args.no_map:
-        if trace.metadata.source_format == "microsoft":
-            from pdr.floorplan import find_microsoft_map
+        from pdr.pipeline import resolve_map
 
-            found = find_microsoft_map(path)
-            map_path = str(found) if found else None
-        elif trace.metadata.extra.get("map_file"):  # a simulated walk records its plan (maps/)
-            from pdr.resources import maps_dir
-
-            name = str(trace.metadata.extra["map_file"])
-            cand = Path(name) if Path(name).is_absolute() else maps_dir() / name
-            if cand.exists():
-                map_path, level = str(cand), trace.metadata.floor_name or None
+        map_path, level = resolve_map(trace, path)
     if map_path is not None:
         from pdr.floorplan import load_floorplan
 
