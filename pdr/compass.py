@@ -56,7 +56,15 @@ from __future__ import annotations
 import numpy as np
 
 from pdr.errors import TraceError
-from pdr.frames import device_heading_rad, pitch_roll_rad, walking_heading_rad
+from pdr.frames import (  # eq. 5 helpers live in pdr.frames so that calibration need not import compass
+    azimuth_from_horizontal_rad,
+    calibrated_heading_rad,
+    device_heading_rad,
+    dip_angle_deg,
+    horizontal_vector_ut,
+    pitch_roll_rad,
+    walking_heading_rad,
+)
 
 __all__ = [
     "field_strength_ut",
@@ -90,22 +98,6 @@ def field_strength_ut(mag_ut: np.ndarray) -> np.ndarray:
     return np.sqrt(np.einsum("...i,...i->...", m, m))
 
 
-def dip_angle_deg(mag_ut: np.ndarray, acc_mps2: np.ndarray) -> np.ndarray:
-    """Dip (inclination) per sample: angle of the field below the horizontal, down positive, degrees.
-
-    ``dip = asin(−(m · â) / |m|)`` with ``â`` the up-pointing specific force.
-
-    >>> round(float(dip_angle_deg(np.array([0.0, 30.0, -40.0]), np.array([0.0, 0.0, 9.81]))), 3)
-    53.13
-    """
-    m = _vec3(mag_ut, "mag_ut")
-    a = _vec3(acc_mps2, "acc_mps2")
-    with np.errstate(invalid="ignore", divide="ignore"):
-        up = a / np.linalg.norm(a, axis=-1, keepdims=True)
-        s = -np.einsum("...i,...i->...", m, up) / field_strength_ut(m)
-    return np.degrees(np.arcsin(np.clip(s, -1.0, 1.0)))
-
-
 def levelled_field_ut(mag_ut: np.ndarray, pitch_rad: np.ndarray, roll_rad: np.ndarray) -> np.ndarray:
     """The field in the levelled device frame (right, forward, up), µT: eq. 5 for Android axes.
 
@@ -128,42 +120,6 @@ def levelled_field_ut(mag_ut: np.ndarray, pitch_rad: np.ndarray, roll_rad: np.nd
     return np.stack([h_right, h_fwd, h_up], axis=-1)
 
 
-def horizontal_vector_ut(mag_ut: np.ndarray, acc_mps2: np.ndarray) -> np.ndarray:
-    """The paper's horizontal magnetic vector (eq. 5) from field and specific force, (N, 2) µT.
-
-    Columns: level right, level forward (the levelled device frame's x, y), so
-    that :func:`azimuth_from_horizontal_rad` gives the device heading.
-    Trig-free evaluation of eq. 5 (module docstring).
-    """
-    m = _vec3(mag_ut, "mag_ut")
-    a = _vec3(acc_mps2, "acc_mps2")
-    ax, ay, az = a[..., 0], a[..., 1], a[..., 2]
-    rxz2 = ax * ax + az * az
-    with np.errstate(invalid="ignore", divide="ignore"):
-        g = np.sqrt(rxz2 + ay * ay)
-        rxz = np.sqrt(rxz2)
-        inv = 1.0 / rxz
-        sp, cp = -ax * inv, az * inv  # sin, cos roll
-        st, ct = ay / g, rxz / g  # sin, cos pitch
-    mx, my, mz = m[..., 0], m[..., 1], m[..., 2]
-    h_fwd = my * ct + st * (mx * sp - mz * cp)
-    h_right = mx * cp + mz * sp
-    return np.stack([h_right, h_fwd], axis=-1)
-
-
-def azimuth_from_horizontal_rad(h_ut: np.ndarray) -> np.ndarray:
-    """Azimuth (clockwise from north, [0, 2π)) of device +y from a horizontal vector (eqs. 2, 12, 13).
-
-    ``ψ = atan2(−h_right, h_fwd)``: the paper's ``atan2(Hy, Hx)`` with its axes
-    mapped onto Android's.
-
-    >>> round(float(np.degrees(azimuth_from_horizontal_rad(np.array([-20.0, 0.0])))), 6)
-    90.0
-    """
-    h = np.asarray(h_ut, dtype=np.float64)
-    return np.mod(np.arctan2(-h[..., 0], h[..., 1]), 2 * np.pi)
-
-
 def tilt_compensated_heading_rad(mag_ut: np.ndarray, acc_mps2: np.ndarray) -> np.ndarray:
     """Tilt-compensated device heading by eq. 5 (Android getOrientation azimuth), radians in [0, 2π).
 
@@ -171,50 +127,6 @@ def tilt_compensated_heading_rad(mag_ut: np.ndarray, acc_mps2: np.ndarray) -> np
     construction); undefined where device +y is vertical.
     """
     return azimuth_from_horizontal_rad(horizontal_vector_ut(mag_ut, acc_mps2))
-
-
-def calibrated_heading_rad(
-    mag_ut: np.ndarray,
-    acc_mps2: np.ndarray,
-    soft_iron: np.ndarray | None = None,
-    hard_iron_ut: np.ndarray | None = None,
-    chunk: int = 32768,
-) -> np.ndarray:
-    """Device heading of ``S (m − h)`` by eq. 5, the fast path (radians in [0, 2π)).
-
-    Same result as ``tilt_compensated_heading_rad(S (m − h), a)``; both eq. 5
-    components are multiplied by the same positive ``sqrt(a_x² + a_z²) |a|``,
-    which leaves the azimuth unchanged and removes every division and square
-    root but one::
-
-        f = m_y (a_x² + a_z²) − a_y (m_x a_x + m_z a_z),   r = (m_x a_z − m_z a_x) |a|,   ψ = atan2(−r, f)
-
-    Processed in chunks that stay in cache (≈ 8 M samples/s on one core).
-    """
-    m_all = np.asarray(mag_ut, dtype=np.float64)
-    a_all = np.asarray(acc_mps2, dtype=np.float64)
-    if m_all.ndim != 2 or m_all.shape[1] != 3 or a_all.shape != m_all.shape:
-        raise TraceError(f"expected mag_ut and acc_mps2 of the same (N, 3) shape, found {m_all.shape}, {a_all.shape}")
-    s_t = None if soft_iron is None else np.asarray(soft_iron, dtype=np.float64).T
-    sh = None
-    if hard_iron_ut is not None:
-        h = np.asarray(hard_iron_ut, dtype=np.float64)
-        sh = h if s_t is None else h @ s_t
-    out = np.empty(m_all.shape[0])
-    for i in range(0, m_all.shape[0], chunk):
-        m = m_all[i : i + chunk]
-        a = a_all[i : i + chunk]
-        if s_t is not None:
-            m = m @ s_t
-        if sh is not None:
-            m = m - sh
-        mx, my, mz = m[:, 0], m[:, 1], m[:, 2]
-        ax, ay, az = a[:, 0], a[:, 1], a[:, 2]
-        rxz2 = ax * ax + az * az
-        f = my * rxz2 - ay * (mx * ax + mz * az)
-        r = (mx * az - mz * ax) * np.sqrt(rxz2 + ay * ay)
-        np.arctan2(-r, f, out=out[i : i + chunk])
-    return np.mod(out, 2 * np.pi, out=out)
 
 
 def planar_heading_rad(mag_ut: np.ndarray) -> np.ndarray:

@@ -90,3 +90,22 @@ def test_angle_helpers():
     assert float(wrap_360_deg(725.0)) == pytest.approx(5.0)
     np.testing.assert_allclose(angle_diff_deg(np.array([350.0, 10.0]), np.array([10.0, 350.0])), [-20.0, 20.0])
     assert float(circular_mean_deg(np.array([350.0, 10.0]))) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_calibration_does_not_import_compass():
+    """DESIGN stage order: calibration -> compass; no stage imports a later one (the shared eq. 5
+    helpers live in pdr.frames, and pdr.compass re-exports the same objects)."""
+    import ast
+    from pathlib import Path
+
+    import pdr.calibration
+    import pdr.compass
+    import pdr.frames
+
+    for f in Path(pdr.calibration.__file__).parent.glob("*.py"):
+        for node in ast.walk(ast.parse(f.read_text(encoding="utf-8"))):
+            mods = [a.name for a in node.names] if isinstance(node, ast.Import) else (
+                [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+            assert not any(m == "pdr.compass" or m.startswith("pdr.compass.") for m in mods), f
+    for name in ("dip_angle_deg", "horizontal_vector_ut", "azimuth_from_horizontal_rad", "calibrated_heading_rad"):
+        assert getattr(pdr.compass, name) is getattr(pdr.frames, name)

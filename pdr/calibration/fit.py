@@ -97,7 +97,7 @@ def _quality(
     cal: MagCalibration, m: np.ndarray, a: np.ndarray | None, expected: ExpectedField | None, tol: Tolerances,
     notes: tuple[str, ...] = (),
 ) -> CalibrationQuality:
-    from pdr.compass import dip_angle_deg, horizontal_vector_ut
+    from pdr.frames import dip_angle_deg, horizontal_vector_ut
 
     mc = cal.apply(m)
     two_d = cal.azimuth_input != "tilt"
@@ -166,7 +166,7 @@ def _area_scaled(b: np.ndarray, r: float, parts: dict) -> tuple[np.ndarray, floa
 def _fit_2d(
     method: str, m: np.ndarray, a: np.ndarray | None, expected: ExpectedField | None = None
 ) -> tuple[MagCalibration, tuple[str, ...]]:
-    from pdr.compass import horizontal_vector_ut
+    from pdr.frames import horizontal_vector_ut
 
     _need(m.shape[0], "2d", method)
     if method == "paper-hard-iron":
@@ -208,7 +208,7 @@ def _fit_2d(
 
 
 def _fit_sphere(m: np.ndarray, a: np.ndarray | None, expected: ExpectedField | None) -> tuple[MagCalibration, tuple]:
-    from pdr.compass import dip_angle_deg
+    from pdr.frames import dip_angle_deg
 
     _need(m.shape[0], "sphere", "sphere")
     ratio = _planarity(m)

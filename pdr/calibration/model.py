@@ -14,7 +14,7 @@ beside ``h``::
 
 with ``c`` = :attr:`horizontal_center_ut` (2,) and ``B`` =
 :attr:`horizontal_matrix` (2, 2), where ``h_level`` is eq. 5
-(:func:`pdr.compass.horizontal_vector_ut`, columns level-right, level-forward).
+(:func:`pdr.frames.horizontal_vector_ut`, columns level-right, level-forward).
 
 :attr:`azimuth_input` says which vector the heading is taken from:
 
@@ -255,8 +255,8 @@ class MagCalibration:
 
         ``sensor_xy`` needs no accelerometer; the others do.
         """
-        from pdr.compass import horizontal_vector_ut
         from pdr.errors import CalibrationError
+        from pdr.frames import horizontal_vector_ut
 
         m = self.apply(mag_ut)
         if self.azimuth_input == "sensor_xy":
@@ -273,7 +273,7 @@ class MagCalibration:
 
     def heading_rad(self, mag_ut: np.ndarray, acc_mps2: np.ndarray | None = None) -> np.ndarray:
         """Magnetic device heading (azimuth of device +y, clockwise from magnetic north), radians in [0, 2π)."""
-        from pdr.compass import azimuth_from_horizontal_rad, calibrated_heading_rad
+        from pdr.frames import azimuth_from_horizontal_rad, calibrated_heading_rad
 
         if self.azimuth_input == "tilt" and acc_mps2 is not None:
             m = np.asarray(mag_ut, dtype=np.float64)

@@ -19,7 +19,7 @@ __all__ = ["plot_calibration"]
 
 
 def _stages(cal: MagCalibration, mag: np.ndarray, acc: np.ndarray | None):
-    from pdr.compass import horizontal_vector_ut
+    from pdr.frames import horizontal_vector_ut
 
     hard = mag - cal.hard_iron_ut
     full3 = cal.apply(mag)
@@ -65,7 +65,7 @@ def plot_calibration(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from pdr.compass import azimuth_from_horizontal_rad
+    from pdr.frames import azimuth_from_horizontal_rad
 
     mag = np.asarray(mag_ut, dtype=np.float64)
     acc = None if acc_mps2 is None else np.asarray(acc_mps2, dtype=np.float64)
