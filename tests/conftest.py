@@ -26,3 +26,15 @@ def vectors_dir() -> Path:
     if not VECTORS.is_dir():
         pytest.skip("../shared/vectors is absent")
     return VECTORS
+
+
+# CI (``PDR_CI=1``, set by .ci/run) runs the property tests on a fixed set of examples, so that a
+# submission passes or fails on its merits, not on the examples drawn that day.
+try:
+    from hypothesis import settings as _hsettings
+
+    _hsettings.register_profile("ci", derandomize=True, database=None, print_blob=True)
+    if os.environ.get("PDR_CI"):
+        _hsettings.load_profile("ci")
+except ImportError:  # pragma: no cover - hypothesis is a test extra
+    pass

@@ -353,7 +353,9 @@ def test_any_config_gives_a_consistent_trace(seed, carry, rate, pitch, roll, sto
     md = tr.metadata.extra
     f = (tr[ACC].values - np.asarray(md["acc_bias_mps2"])) / (1 + np.asarray(md["acc_scale"]))
     up = _rot(tr.truth).apply(f)[:, 2]  # same sample index: the times differ by jitter only
-    assert up.mean() == pytest.approx(GRAVITY_MPS2, abs=0.1)  # vertical velocity is bounded: mean = g
+    # vertical velocity is bounded, so the mean is g, up to the sampling of the heel-strike jolt
+    # (no anti-alias filter: at 25-50 Hz a 20 s walk's sample mean wanders by ~0.1 m/s²)
+    assert up.mean() == pytest.approx(GRAVITY_MPS2, abs=0.2)
     t = tr.truth
     assert not _BOX.crossings(np.column_stack([t.x_m, t.y_m])).any()
     q = np.column_stack([t.series[k] for k in ("qw", "qx", "qy", "qz")])
