@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import datetime as dt
 import json
 import zipfile
@@ -70,7 +71,8 @@ def _same(a: Trace, b: Trace) -> None:
             assert va.tobytes() == vb.tobytes()
     assert {k: v.tobytes() for k, v in ta.series.items()} == {k: v.tobytes() for k, v in tb.series.items()}
     assert {k: v.tobytes() for k, v in ta.events.items()} == {k: v.tobytes() for k, v in tb.events.items()}
-    assert a.metadata == b.metadata
+    # everything but the path, which is the file each was read from
+    assert dataclasses.replace(a.metadata, path="") == dataclasses.replace(b.metadata, path="")
     assert a.warnings == b.warnings
 
 

@@ -332,7 +332,7 @@ def _read_members(z: zipfile.ZipFile, meta: dict[str, Any], path: Path, rep: Rep
         start = start.replace(tzinfo=_dt.timezone.utc)
     md = TraceMetadata(
         source_format=m.get("source_format", ""),
-        path=m.get("path", ""),
+        path=str(path),  # the file read (error messages name it), not where it was first recorded
         device=m.get("device", ""),
         start_utc=start,
         lat_deg=m.get("lat_deg"),
