@@ -39,10 +39,14 @@ from pdr.trace import (
     TraceMetadata,
 )
 
-__all__ = ["Report", "make_stream", "check_units", "finish", "GAP_FACTOR"]
+__all__ = ["Report", "make_stream", "check_units", "finish", "gyro_field_scale", "GAP_FACTOR"]
 
 #: An interval longer than this many median intervals is reported as a gap.
 GAP_FACTOR = 5.0
+
+#: Samples out of order by up to this much (or 50 sample intervals) are sorted, and so are a
+#: few stray ones; a stretch of samples further back (a restarted clock) is refused.
+MAX_BACK_JUMP_S = 1.0
 
 #: Plausible median magnetic field strength, µT (Earth 20-70; hard iron and
 #: indoor disturbance may raise the raw field to a few hundred).
@@ -113,7 +117,20 @@ def make_stream(
         return None
     dt = np.diff(t)
     if (dt < 0).any():
-        nout = int((dt < 0).sum())
+        # how far back the clock goes: a few samples swapped is repairable, a clock that
+        # restarts or overlaps itself (two recordings run together) is not
+        behind = np.maximum.accumulate(t)[:-1] - t[1:]
+        pos = dt[dt > 0]
+        tol_s = max(MAX_BACK_JUMP_S, 50.0 * float(np.median(pos)) if pos.size else 0.0)
+        worst = int(np.argmax(behind))
+        far = int((behind > tol_s).sum())  # a stray line is sorted; a stretch of the clock is not
+        if far >= max(20, 0.01 * t.shape[0]):
+            raise rep.error(
+                f"{name}: expected timestamps that increase (a few samples out of order are sorted), "
+                f"found the clock going back up to {behind[worst]:.3f} s ({far} samples, the worst at "
+                f"t={t[worst + 1]:.3f} s): a restarted or overlapping clock"
+            )
+        nout = int((behind > 0).sum())
         rep.warn(f"{name}: {nout} sample{'s' * (nout != 1)} out of time order, sorted")
         order = np.argsort(t, kind="stable")
         t, v = t[order], v[order]
@@ -198,6 +215,85 @@ def check_units(sensors: Mapping[str, SensorStream], rep: Report) -> None:
             raise rep.error(
                 f"{name}: expected rad/s (median |w| below a few rad/s), found {med:.4g}: looks like deg/s"
             )
+    _check_gyro_against_magnetometer(sensors, rep)
+
+
+def gyro_field_scale(gyro: SensorStream, mag: SensorStream, max_rows: int = 20000) -> tuple[float, float, np.ndarray]:
+    """How the gyroscope's rate explains the turning of the field in the device frame.
+
+    A field fixed in the world turns in the device frame as
+    ``dm/dt = −ω × (m − h)`` (h: the phone's hard iron, constant). Fitting
+    ``Δm ≈ k · (−ω Δt × m) + (ω Δt) × c`` by least squares (c = k h) gives the
+    scale ``k``: about 1 when the gyroscope is in rad/s and its axes match
+    the magnetometer's, about 1/57.3 when it is in deg/s, about −1 when its
+    sign is flipped. The hard iron comes out as ``h = c / k``.
+
+    Parameters
+    ----------
+    gyro : rad/s stream; mag : µT stream (raw or calibrated).
+    max_rows : at most this many sample intervals are used (evenly spread).
+
+    Returns
+    -------
+    k : float (nan when there is too little turning to tell)
+    turned_rad : total turning seen, Σ|ω|Δt, rad
+    hard_iron_ut : (3,) the fitted h (nan when k is 0 or nan)
+    """
+    t = mag.t_s
+    sel = (t > gyro.t_s[0]) & (t < gyro.t_s[-1])
+    t, m = t[sel], mag.values[sel, :3]
+    nan3 = np.full(3, np.nan)
+    if t.shape[0] < 50:
+        return float("nan"), 0.0, nan3
+    w = gyro.interp(t)[:, :3]
+    dt = np.diff(t)[:, None]
+    wd = 0.5 * (w[1:] + w[:-1]) * dt
+    mm = 0.5 * (m[1:] + m[:-1])
+    dm = np.diff(m, axis=0)
+    step = max(1, wd.shape[0] // max_rows)
+    wd, mm, dm = wd[::step], mm[::step], dm[::step]
+    turned = float(np.sum(np.linalg.norm(wd, axis=1))) * step
+    n = wd.shape[0]
+    a = np.zeros((n, 3, 4))
+    a[:, :, 0] = -np.cross(wd, mm)
+    wx, wy, wz = wd.T
+    a[:, 0, 2], a[:, 0, 3] = -wz, wy
+    a[:, 1, 1], a[:, 1, 3] = wz, -wx
+    a[:, 2, 1], a[:, 2, 2] = -wy, wx
+    a2 = a.reshape(-1, 4)
+    with np.errstate(all="ignore"):
+        sol, *_ = np.linalg.lstsq(a2, dm.reshape(-1), rcond=None)
+    k = float(sol[0])
+    if not np.isfinite(k):
+        return float("nan"), turned, nan3
+    return k, turned, (sol[1:] / k if k != 0 else nan3)
+
+
+def _check_gyro_against_magnetometer(sensors: Mapping[str, SensorStream], rep: Report) -> None:
+    """Refuse a gyroscope in deg/s (or one whose sign disagrees) that the median test cannot see.
+
+    A calm walk in deg/s has a median rate of a few units, like a lively one in
+    rad/s; the magnetometer tells them apart (:func:`gyro_field_scale`).
+    """
+    gyro = sensors.get(GYRO) or sensors.get(GYRO_UNCAL)
+    mag = sensors.get(MAG_UNCAL) or sensors.get(MAG)
+    if gyro is None or mag is None or len(gyro) < 50 or len(mag) < 50:
+        return
+    if gyro.values.shape[1] < 3 or mag.values.shape[1] < 3:
+        return
+    k, turned, _ = gyro_field_scale(gyro, mag)
+    if not np.isfinite(k) or turned < np.pi:  # less than half a turn in all: cannot tell
+        return
+    if 0.005 < k < 0.05:
+        raise rep.error(
+            f"{gyro.name}: expected rad/s, found rates {1 / k:.0f}x too large for the turning of the "
+            f"magnetic field ({mag.name}): looks like deg/s"
+        )
+    if -1.5 < k < -0.5:
+        rep.warn(
+            f"{gyro.name}: its rotation has the opposite sign to the turning of the magnetic field "
+            f"({mag.name}; scale {k:.2f}): check the axes and sign convention"
+        )
 
 
 def finish(
