@@ -52,7 +52,6 @@ __all__ = [
 WALK_AXIS = (WALK_AXIS_FLAT + WALK_AXIS_UPRIGHT) / np.sqrt(2.0)
 #: Tilt-compensated azimuth of a device axis (the one implementation, in :mod:`pdr.frames`).
 axis_heading_rad = azimuth_of_device_axis_rad
-_EARTH_R_M = 6378137.0
 
 
 MAX_STEP_DURATION_S = 1.0  # a step takes at most this long; longer gaps are pauses
@@ -332,11 +331,10 @@ def dead_reckon(
 def local_xy_from_latlon(
     lat_deg: np.ndarray, lon_deg: np.ndarray, lat0_deg: float, lon0_deg: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """East/north metres about (lat0, lon0) on a local tangent plane (equirectangular, fine over a building)."""
-    k = np.pi / 180.0 * _EARTH_R_M
-    x = (np.asarray(lon_deg) - lon0_deg) * k * np.cos(np.radians(lat0_deg))
-    y = (np.asarray(lat_deg) - lat0_deg) * k
-    return x, y
+    """East/north metres about (lat0, lon0) on a local tangent plane: :meth:`pdr.floorplan.MapFrame.local`."""
+    from pdr.floorplan.frame import MapFrame
+
+    return MapFrame.local(lat0_deg, lon0_deg).lonlat_to_xy(lon_deg, lat_deg)
 
 
 def truth_xy(trace, floorplan=None) -> tuple[np.ndarray, np.ndarray, str, tuple[float, float] | None]:

@@ -147,21 +147,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def _lonlat(res: Any, fp: Any) -> Any:
     """A function (x, y) -> (lon, lat), or None when the frame has no place."""
-    import numpy as np
-
     if fp is not None and getattr(fp, "georeferenced", False) and res.frame == "map":
         return fp.xy_to_lonlat
     origin = res.info.get("local_origin_latlon")
     if origin is not None:
-        lat0, lon0 = origin
-        k = np.pi / 180.0 * 6378137.0
+        from pdr.floorplan.frame import MapFrame
 
-        def inv(x, y):
-            x = np.asarray(x, dtype=float)
-            y = np.asarray(y, dtype=float)
-            return lon0 + x / (k * np.cos(np.radians(lat0))), lat0 + y / k
-
-        return inv
+        return MapFrame.local(*origin).xy_to_lonlat
     return None
 
 

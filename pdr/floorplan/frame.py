@@ -45,6 +45,18 @@ class MapFrame:
     map_north_deg: float = 0.0
     lat_c_deg: float = 0.0
 
+    @classmethod
+    def local(cls, lat0_deg: float, lon0_deg: float) -> MapFrame:
+        """East/north metres about (lat0, lon0): the equirectangular rule with x scaled at lat0.
+
+        A local tangent plane, fine over a building (``map_north_deg`` 0).
+
+        >>> x, y = MapFrame.local(48.0, 2.0).lonlat_to_xy(2.001, 48.001)
+        >>> round(float(x), 2), round(float(y), 2)
+        (74.49, 111.32)
+        """
+        return cls("equirect", float(lat0_deg), float(lon0_deg), 0.0, lat_c_deg=float(lat0_deg))
+
     def _proj(self) -> Any:
         from pyproj import Proj
 
