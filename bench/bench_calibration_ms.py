@@ -10,6 +10,10 @@ fit is rejected. Independently of our fit, the heading coverage of each walk is 
 from Android's calibrated field (TYPE_MAGNETIC_FIELD, device heading, 10° sectors); a
 refusal is "right" when that coverage is < 60 %.
 
+Method ``gyro-hard-iron`` beside them: h (and the gyroscope's scale k) from how the field
+turns with the gyroscope (no model field, no coverage gate; refused for too little turning,
+|k − 1| > 0.2 or a 1-σ of h above 5 µT). Field checks off here too (reported apart).
+
 Run: /work/venv/bin/python bench/bench_calibration_ms.py
 """
 
@@ -68,7 +72,7 @@ def main() -> None:
         bias = np.median(inp.os_bias_ut, axis=0)
         res = {"file": f.name, "cov": cov, "gyro": inp.turn_coverage, "bias": bias, "n": len(inp.t_s)}
         gate = Tolerances(accept_any_field=True)  # the coverage gate only; field checks reported apart
-        for method in ("sphere", "auto"):
+        for method in ("sphere", "auto", "gyro-hard-iron"):
             try:
                 cal, _ = calibrate_trace(tr, method=method, lat_deg=lat, lon_deg=lon, tolerances=gate)
                 res[method] = cal
@@ -83,7 +87,8 @@ def main() -> None:
             res["ungated"] = str(e)
         rows.append(res)
     print(f"site centre {lat:.5f}N {lon:.5f}E; expected field (WMM, {exp.source}) {exp.total_ut:.1f} µT, dip {exp.dip_deg:.1f}°")
-    print(f"{'walk':<30}{'cov%':>6}{'gyro%':>6}  {'android bias (µT)':<24}{'ours - android (sphere)':<28}verdict")
+    print(f"{'walk':<30}{'cov%':>6}{'gyro%':>6}  {'android bias (µT)':<24}{'ours - android (sphere)':<28}"
+          f"{'gyro-hard-iron - android':<26}{'±1σ (µT)':<20}{'k':>6}  verdict (sphere)")
     for r in rows:
         c = r["sphere"]
         if isinstance(c, str):
@@ -94,7 +99,14 @@ def main() -> None:
             d = str(np.round(c.hard_iron_ut - r["bias"], 1))
             q = c.quality
             verdict = "fits" + ("" if q.accepted else "; field check: " + "; ".join(x.split(" (relax")[0] for x in q.reasons))
-        print(f"{r['file']:<30}{r['cov'] * 100:6.0f}{r['gyro'] * 100:6.0f}  {str(np.round(r['bias'], 1)):<24}{d:<28}{verdict}")
+        g = r["gyro-hard-iron"]
+        if isinstance(g, str):
+            gd, gs, gk = "refused", "", ""
+        else:
+            gd, gs = str(np.round(g.hard_iron_ut - r["bias"], 1)), str(np.round(g.quality.hard_iron_sigma_ut, 1))
+            gk = f"{g.quality.gyro_scale:.3f}"
+        print(f"{r['file']:<30}{r['cov'] * 100:6.0f}{r['gyro'] * 100:6.0f}  {str(np.round(r['bias'], 1)):<24}{d:<28}"
+              f"{gd:<26}{gs:<20}{gk:>6}  {verdict}")
     acc = [r for r in rows if not isinstance(r["sphere"], str)]
     low = [r["cov"] < 0.6 for r in rows]
     refused = [isinstance(r["sphere"], str) for r in rows]
@@ -118,9 +130,32 @@ def main() -> None:
     refused_auto = [isinstance(r["auto"], str) for r in rows]
     acc_auto = [r for r in rows if not isinstance(r["auto"], str)]
     if acc_auto:
-        diff = np.array([r["auto"].hard_iron_ut[:2] - r["bias"][:2] for r in acc_auto])
-        print(f"auto (conic2d; 3-D centre from the sphere through the ring): refused {sum(refused_auto)}; "
-              f"median (ours − Android) x, y = {np.round(np.median(diff, axis=0), 2)} µT over {len(acc_auto)} walks")
+        from collections import Counter
+
+        chosen = Counter(r["auto"].method for r in acc_auto)
+        diff = np.array([r["auto"].hard_iron_ut - r["bias"] for r in acc_auto])
+        print(f"auto (prefers gyro-hard-iron; else conic2d, 3-D centre from the sphere through the ring): refused "
+              f"{sum(refused_auto)}; chose {dict(chosen)}; median (ours − Android) x, y, z = "
+              f"{np.round(np.median(diff, axis=0), 2)} µT over {len(acc_auto)} walks")
+
+    gy = [r for r in rows if not isinstance(r["gyro-hard-iron"], str)]
+    for r in rows:
+        if isinstance(r["gyro-hard-iron"], str):
+            print(f"gyro-hard-iron refused {r['file']}: {r['gyro-hard-iron']}")
+    if gy:
+        diff = np.array([r["gyro-hard-iron"].hard_iron_ut - r["bias"] for r in gy])
+        sig = np.array([r["gyro-hard-iron"].quality.hard_iron_sigma_ut for r in gy])
+        ks = np.array([r["gyro-hard-iron"].quality.gyro_scale for r in gy])
+        print(f"gyro-hard-iron: refused {len(rows) - len(gy)} of {len(rows)}; median (ours − Android) x, y, z = "
+              f"{np.round(np.median(diff, axis=0), 2)} µT; median |diff| = {np.round(np.median(np.abs(diff), axis=0), 2)} "
+              f"µT; largest |diff| = {np.round(np.abs(diff).max(axis=0), 1)} µT; within 3 µT on every axis: "
+              f"{int(np.sum(np.all(np.abs(diff) < 3, axis=1)))}; median 1-σ = {np.round(np.median(sig, axis=0), 2)} µT, "
+              f"|diff| < 2σ on {np.mean(np.abs(diff) < 2 * sig) * 100:.0f} % of the axis values; "
+              f"k from {ks.min():.3f} to {ks.max():.3f} (median {np.median(ks):.3f})")
+        fields = np.array([r["gyro-hard-iron"].quality.field_ut for r in gy])
+        print(f"gyro-hard-iron field median |m − h| = {np.median(fields):.1f} µT (WMM {exp.total_ut:.1f} µT); "
+              f"{sum(not r['gyro-hard-iron'].quality.accepted for r in gy)} of {len(gy)} fail the field/dip checks "
+              "against the WMM (reported, not refused here)")
 
 
 if __name__ == "__main__":

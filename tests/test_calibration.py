@@ -86,8 +86,8 @@ def test_every_method_runs_and_saves(tmp_path):
     g = gravity(sim)
     tol = Tolerances(accept_any_field=True)
     for method in METHODS:
-        if method == "ellipsoid":
-            continue  # needs a tumble (tested below)
+        if method in ("ellipsoid", "gyro-hard-iron"):
+            continue  # need a tumble (tested below; gyro-hard-iron in test_calibration_gyro.py)
         cal = fit_calibration(sim.mag_ut, g, method=method, expected=sim.expected, tolerances=tol,
                               os_bias_ut=np.tile(sim.hard_iron_ut, (5, 1)))
         path = cal.save(tmp_path / f"{method}.json")

@@ -12,8 +12,11 @@ Methods (``method=``):
 ``sphere``          4-parameter sphere (hard iron only). For a turn in place (data in one plane)
                     the centre along the plane's normal is fixed by the expected total field.
 ``ellipsoid``       full h and symmetric S (Li & Griffiths 2004); needs a 3-D tumble.
-``auto``            ellipsoid when the data cover enough of the sphere, else sphere, else (a turn
-                    in place) conic2d.
+``gyro-hard-iron``  hard iron (and gyroscope scale) from how the field turns with the gyroscope
+                    (:mod:`pdr.calibration.gyro`); S = I; needs the gyroscope and turning about two axes.
+``auto``            gyro-hard-iron when a gyroscope is given and its fit passes its gates (turning,
+                    scale, uncertainty of h); else ellipsoid when the data cover enough of the
+                    sphere, else sphere, else (a turn in place) conic2d.
 """
 
 from __future__ import annotations
@@ -43,7 +46,8 @@ from pdr.errors import CalibrationError
 
 __all__ = ["METHODS", "fit_calibration", "assess_calibration", "as_expected"]
 
-METHODS = ("none", "os", "paper-hard-iron", "paper-hv", "paper-sensor", "conic2d", "sphere", "ellipsoid", "auto")
+METHODS = ("none", "os", "paper-hard-iron", "paper-hv", "paper-sensor", "conic2d", "sphere", "ellipsoid",
+           "gyro-hard-iron", "auto")
 _MIN_SAMPLES = {"2d": 20, "sphere": 20, "ellipsoid": 50}
 #: Below this ratio of the smallest to the largest principal spread, the data lie in one plane.
 PLANAR_RATIO = 0.30
@@ -250,6 +254,8 @@ def fit_calibration(
     os_bias_ut: np.ndarray | None = None,
     robust: bool = True,
     turn_coverage: float | None = None,
+    gyro_radps: np.ndarray | None = None,
+    t_s: np.ndarray | None = None,
 ) -> MagCalibration:
     """Fit, judge and return a calibration, or raise :class:`~pdr.errors.CalibrationError`.
 
@@ -280,6 +286,11 @@ def fit_calibration(
         gyroscope). The 2-D coverage gate then uses the smaller of it and the
         fit's own coverage: a short arc can look wide around a wrongly fitted
         centre.
+    gyro_radps : (N, 3) float or None
+        Gyroscope, rad/s, on the magnetometer's times (interpolated onto them),
+        for ``gyro-hard-iron`` (and ``auto``, which prefers it when it passes).
+    t_s : (N,) float or None
+        The magnetometer's times, s (needed with ``gyro_radps``).
 
     Returns
     -------
@@ -331,9 +342,30 @@ def fit_calibration(
             f"{method}: the field is constant over the span (range {spread:.2f} µT over {n} samples); "
             "turn the phone through a full circle"
         )
+    extra: dict = {}
+    auto_gyro = False
+    if method == "gyro-hard-iron" or (method == "auto" and gyro_radps is not None):
+        from pdr.calibration.gyro import fit_gyro_hard_iron, gyro_calibration, gyro_gate
+
+        if gyro_radps is None or t_s is None:
+            raise CalibrationError("gyro-hard-iron: expected gyroscope samples (rad/s) and the magnetometer's "
+                                   "times, found none (the trace has no gyroscope?)")
+        gfit = fit_gyro_hard_iron(t_s, m, gyro_radps)
+        why = gyro_gate(gfit, tol)
+        if method == "gyro-hard-iron" or why is None:
+            cal, notes, extra = gyro_calibration(m, t_s, gyro_radps, tol, gfit)
+            auto_gyro = method == "auto"
+            notes = (("auto: the gyroscope fit passes -> gyro-hard-iron",) if auto_gyro else ()) + notes
+            method = "gyro-hard-iron"
+        else:
+            notes = (f"auto: {why} -> not gyro-hard-iron",)
     if method == "auto":
-        method, notes = _choose(m, a, exp, tol)
-    cal, more = _fit_method(method, m, a, exp)
+        method, more = _choose(m, a, exp, tol)
+        notes = notes + more
+    if method != "gyro-hard-iron":
+        cal, more = _fit_method(method, m, a, exp)
+    else:
+        more = ()
     notes = notes + more
     if robust and method in ("conic2d", "sphere", "ellipsoid"):
         for _ in range(3):
@@ -346,6 +378,8 @@ def fit_calibration(
             drop = n - m.shape[0]
             notes = notes + (f"robust refit: {drop} of {n} samples ({drop / n * 100:.1f} %) left out as outliers",)
     q = _quality(cal, m, a, exp, tol, notes)
+    if extra:
+        q = dataclasses.replace(q, **extra)
     if turn_coverage is not None:
         q = dataclasses.replace(q, turn_coverage=float(turn_coverage))
     if any("turn in place" in x for x in q.notes):  # a ring: judged by the circle it covers
@@ -353,8 +387,20 @@ def fit_calibration(
     if m.shape[0] < 0.75 * n:
         q = dataclasses.replace(q, accepted=False, reasons=q.reasons + (
             f"{(n - m.shape[0]) / n * 100:.0f} % of the samples do not fit one field (a changing disturbance)",))
-    _coverage_gate(cal, q, tol)
+    if method != "gyro-hard-iron":  # its own gates (turning, scale, σ of h) replace the coverage
+        _coverage_gate(cal, q, tol)
     cal = cal.with_quality(q)
+    if auto_gyro and not q.accepted and not tol.accept_any_field:
+        # the gyroscope fit is judged like the others; a geometric fit that passes is taken instead
+        try:
+            other = fit_calibration(mag_ut, acc_mps2, "auto", expected, tolerances, os_bias_ut, robust, turn_coverage)
+        except CalibrationError:
+            other = None
+        if other is not None:
+            q2 = other.quality
+            return other.with_quality(dataclasses.replace(q2, notes=(
+                "auto: gyro-hard-iron rejected (" + "; ".join(r.split(" (relax")[0] for r in q.reasons)
+                + ") -> the geometric choice",) + q2.notes))
     if not q.accepted and not tol.accept_any_field:
         raise CalibrationError(
             f"calibration rejected (method {cal.method}, {q.coverage * 100:.0f} % {q.coverage_kind} coverage, "

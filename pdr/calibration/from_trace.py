@@ -19,7 +19,7 @@ from pdr.calibration.fit import fit_calibration
 from pdr.calibration.model import MagCalibration
 from pdr.calibration.quality import ExpectedField, Tolerances
 from pdr.errors import CalibrationError, TraceError
-from pdr.trace import ACC, GRAVITY, GYRO, MAG, MAG_UNCAL, Trace
+from pdr.trace import ACC, GRAVITY, GYRO, GYRO_UNCAL, MAG, MAG_UNCAL, Trace
 
 __all__ = ["CalibrationInputs", "calibration_inputs", "expected_field_for", "calibrate_trace"]
 
@@ -36,6 +36,7 @@ class CalibrationInputs:
     os_bias_ut : (N, 3) the OS's hard-iron estimate, or None
     source : str — the stream used (``magnetometer_uncalibrated`` or ``magnetometer``)
     turn_coverage : float or None — heading circle swept by the gyroscope alone (0–1)
+    gyro_radps : (N, 3) rad/s interpolated onto ``t_s``, or None without a gyroscope
     """
 
     t_s: np.ndarray
@@ -44,6 +45,7 @@ class CalibrationInputs:
     os_bias_ut: np.ndarray | None
     source: str
     turn_coverage: float | None = None
+    gyro_radps: np.ndarray | None = None
 
 
 def calibration_inputs(trace: Trace, use_uncalibrated: bool = True, gravity_cutoff_hz: float = 1.0) -> CalibrationInputs:
@@ -79,9 +81,16 @@ def calibration_inputs(trace: Trace, use_uncalibrated: bool = True, gravity_cuto
         from pdr.calibration.quality import circle_coverage
 
         sweep = circle_coverage(heading_sweep_rad(trace[GYRO].interp(t), grav, t))
+    gyro = None
+    gname = GYRO if trace.has(GYRO) else (GYRO_UNCAL if trace.has(GYRO_UNCAL) else None)
+    if gname is not None and len(trace[gname]) >= 2 and trace[gname].values.shape[1] >= 3:
+        from pdr.calibration.gyro import gyro_on_mag_times
+
+        gs = trace[gname]
+        gyro = gyro_on_mag_times(t, gs.t_s, gs.values[:, :3])
     return CalibrationInputs(t_s=np.asarray(t), mag_ut=np.asarray(ms.values[:, :3]), gravity_mps2=grav,
                              os_bias_ut=None if ms.bias is None else np.asarray(ms.bias), source=name,
-                             turn_coverage=sweep)
+                             turn_coverage=sweep, gyro_radps=gyro)
 
 
 def expected_field_for(trace: Trace, lat_deg: float | None = None, lon_deg: float | None = None) -> ExpectedField | None:
@@ -126,7 +135,8 @@ def calibrate_trace(
     exp = expected if expected is not None else expected_field_for(trace, lat_deg, lon_deg)
     try:
         cal = fit_calibration(inp.mag_ut, inp.gravity_mps2, method=method, expected=exp, tolerances=tolerances,
-                              os_bias_ut=inp.os_bias_ut, turn_coverage=inp.turn_coverage)
+                              os_bias_ut=inp.os_bias_ut, turn_coverage=inp.turn_coverage,
+                              gyro_radps=inp.gyro_radps, t_s=inp.t_s)
     except CalibrationError as e:
         raise CalibrationError(f"{where or trace.metadata.path or 'trace'}: {e}") from None
     return cal, inp

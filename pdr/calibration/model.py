@@ -44,7 +44,8 @@ SCHEMA = "pdr.mag_calibration/1"
 
 
 #: Methods a stored calibration may name (:data:`pdr.calibration.METHODS` less ``auto``).
-STORED_METHODS = ("none", "os", "paper-hard-iron", "paper-hv", "paper-sensor", "conic2d", "sphere", "ellipsoid")
+STORED_METHODS = ("none", "os", "paper-hard-iron", "paper-hv", "paper-sensor", "conic2d", "sphere", "ellipsoid",
+                  "gyro-hard-iron")
 #: Largest plausible hard-iron offset, µT (phone magnetometers saturate at ~2000-5000 µT).
 MAX_HARD_IRON_UT = 2000.0
 #: Plausible fitted field strength, µT (the Earth's is 22-67 µT; indoor steel can distort it).
@@ -107,6 +108,14 @@ class CalibrationQuality:
         gyroscope alone (independent of the fit), where known.
     notes : tuple of str
         Anything else worth knowing (fallbacks taken, constrained components).
+    gyro_scale : float or None
+        ``gyro-hard-iron``: the fitted gyroscope scale ``k`` (≈ 1 when gyroscope and magnetometer agree).
+    gyro_turned_deg : float or None
+        ``gyro-hard-iron``: total turning the gyroscope saw, degrees.
+    gyro_residual_pct : float or None
+        ``gyro-hard-iron``: RMS of the field change the gyroscope does not explain, % of the RMS change.
+    hard_iron_sigma_ut : tuple of 3 float or None
+        ``gyro-hard-iron``: 1-σ uncertainty of ``h`` per axis from the fit's covariance, µT.
     """
 
     residual_pct: float
@@ -126,12 +135,18 @@ class CalibrationQuality:
     n_samples: int = 0
     turn_coverage: float | None = None
     notes: tuple[str, ...] = ()
+    gyro_scale: float | None = None
+    gyro_turned_deg: float | None = None
+    gyro_residual_pct: float | None = None
+    hard_iron_sigma_ut: tuple[float, float, float] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict."""
         d = dataclasses.asdict(self)
         d["reasons"] = list(self.reasons)
         d["notes"] = list(self.notes)
+        if self.hard_iron_sigma_ut is not None:
+            d["hard_iron_sigma_ut"] = [float(v) for v in self.hard_iron_sigma_ut]
         for k, v in d.items():
             if isinstance(v, float) and not np.isfinite(v):
                 d[k] = None
@@ -148,6 +163,13 @@ class CalibrationQuality:
         kw.setdefault("field_kind", "total")
         kw["reasons"] = tuple(kw.get("reasons", ()))
         kw["notes"] = tuple(kw.get("notes", ()))
+        if kw.get("hard_iron_sigma_ut") is not None:
+            try:
+                kw["hard_iron_sigma_ut"] = tuple(float(v) for v in kw["hard_iron_sigma_ut"])
+            except (TypeError, ValueError):
+                raise ConfigError(
+                    f"calibration quality hard_iron_sigma_ut: expected 3 numbers, found {_short(kw['hard_iron_sigma_ut'])}"
+                ) from None
         try:
             return cls(**kw)
         except TypeError as e:
@@ -162,7 +184,7 @@ class MagCalibration:
     ----------
     method : str
         How it was made: ``none``, ``os``, ``paper-hard-iron``, ``paper-hv``,
-        ``paper-sensor``, ``conic2d``, ``sphere``, ``ellipsoid``.
+        ``paper-sensor``, ``conic2d``, ``sphere``, ``ellipsoid``, ``gyro-hard-iron``.
     hard_iron_ut : (3,) float, µT
         ``h``.
     soft_iron : (3, 3) float

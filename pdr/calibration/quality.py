@@ -100,6 +100,13 @@ class Tolerances:
         Least fraction of the heading circle a 2-D fit needs [``--min-coverage``].
     min_sphere_coverage_ellipsoid, min_sphere_coverage_sphere : float
         Least fraction of the sphere of directions for those fits.
+    min_turn_deg : float
+        ``gyro-hard-iron``: least total turning the gyroscope must see, degrees.
+    max_gyro_scale_error : float
+        ``gyro-hard-iron``: largest ``|k − 1|`` of the gyroscope scale before the sensors are said to disagree.
+    max_hard_iron_sigma_ut : float
+        ``gyro-hard-iron``: largest 1-σ of ``h`` on any axis (turning about one axis only leaves
+        ``h`` along it undetermined).
     accept_any_field : bool
         Report, do not reject, a fit that disagrees with the expected field [``--accept-any-field``].
     """
@@ -111,6 +118,9 @@ class Tolerances:
     min_circle_coverage: float = 0.60
     min_sphere_coverage_ellipsoid: float = 0.45
     min_sphere_coverage_sphere: float = 0.15
+    min_turn_deg: float = 180.0
+    max_gyro_scale_error: float = 0.20
+    max_hard_iron_sigma_ut: float = 5.0
     accept_any_field: bool = False
 
 

@@ -43,6 +43,8 @@ class SimulatedTurn:
     hard_iron_ut : (3,) the ``h`` used
     soft_iron_distortion : (3, 3) the ``A`` used (the ideal correction is ``A⁻¹`` up to scale)
     expected : ExpectedField (the undistorted field: total, dip, horizontal)
+    gyro_radps : (N, 3) body rate, rad/s, device frame (Android axes, counter-clockwise positive),
+        with white noise ``gyro_noise_radps``
     """
 
     t_s: np.ndarray
@@ -54,6 +56,7 @@ class SimulatedTurn:
     hard_iron_ut: np.ndarray
     soft_iron_distortion: np.ndarray
     expected: ExpectedField
+    gyro_radps: np.ndarray | None = None
 
 
 def random_soft_iron(rng: np.random.Generator, max_ratio: float = 1.3, rotation_deg: float = 30.0) -> np.ndarray:
@@ -112,6 +115,7 @@ def simulate_turn_in_place(
     wobble_deg: float = 1.0,
     tumble: bool = False,
     duration_s: float = 60.0,
+    gyro_noise_radps: float = 0.003,
 ) -> SimulatedTurn:
     """A seeded turn in place (or a 3-D tumble) with hard and soft iron.
 
@@ -141,6 +145,9 @@ def simulate_turn_in_place(
         covering ≥ 80 % of the sphere of directions.
     duration_s : float
         Tumble length.
+    gyro_noise_radps : float
+        White noise σ per axis of the gyroscope, rad/s (drawn after everything else, so the
+        other outputs of a seed do not depend on it).
 
     Returns
     -------
@@ -194,6 +201,7 @@ def simulate_turn_in_place(
     acc = rt @ np.array([0.0, 0.0, G_MPS2])
     mag = m_dev @ a_m.T + h + rng.normal(scale=mag_noise_ut, size=(n, 3))
     acc = acc + rng.normal(scale=acc_noise_mps2, size=(n, 3))
+    gyro = _body_rate_radps(rmat, t) + rng.normal(scale=gyro_noise_radps, size=(n, 3))
     return SimulatedTurn(
         t_s=t,
         mag_ut=mag,
@@ -205,4 +213,20 @@ def simulate_turn_in_place(
         soft_iron_distortion=a_m,
         expected=ExpectedField(total_ut=f, dip_deg=float(dip_deg), horizontal_ut=f * float(np.cos(dip)),
                                source="simulation"),
+        gyro_radps=gyro,
     )
+
+
+def _body_rate_radps(rmat: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Body rate ω (device frame) of device→world matrices: ``R(t+dt) = R(t) exp([ω dt]×)``, (N, 3) rad/s.
+
+    Each interval's rate is given to the sample at its middle's nearest end (central average inside).
+    """
+    from scipy.spatial.transform import Rotation
+
+    rot = Rotation.from_matrix(rmat)
+    rel = (rot[:-1].inv() * rot[1:]).as_rotvec() / np.diff(t)[:, None]
+    w = np.empty((t.size, 3))
+    w[0], w[-1] = rel[0], rel[-1]
+    w[1:-1] = 0.5 * (rel[1:] + rel[:-1])
+    return w

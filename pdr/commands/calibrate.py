@@ -8,7 +8,8 @@ import sys
 
 HELP = "fit a magnetometer calibration (hard/soft iron) to a recording; write CAL.json"
 
-_METHODS = ("none", "os", "paper-hard-iron", "paper-hv", "paper-sensor", "conic2d", "sphere", "ellipsoid", "auto")
+_METHODS = ("none", "os", "paper-hard-iron", "paper-hv", "paper-sensor", "conic2d", "sphere", "ellipsoid",
+            "gyro-hard-iron", "auto")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -16,7 +17,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("trace", metavar="TRACE", help="recording (any format pdr reads)")
     parser.add_argument("--out", required=True, metavar="CAL.json", help="where to write the calibration")
     parser.add_argument("--method", choices=_METHODS, default="auto",
-                        help="fit (default auto: ellipsoid / sphere / conic2d from the coverage of directions); "
+                        help="fit (default auto: gyro-hard-iron when the gyroscope explains the field's turning, "
+                             "else ellipsoid / sphere / conic2d from the coverage of directions); "
                              "os = the phone's own bias estimate")
     parser.add_argument("--t0", type=float, default=None, metavar="S", help="start, s from the first sample")
     parser.add_argument("--t1", type=float, default=None, metavar="S", help="end, s from the first sample")
@@ -107,6 +109,10 @@ def run(args: argparse.Namespace) -> int:
         "residual_pct": round(q.residual_pct, 2),
         "accepted": q.accepted,
     }
+    if q.gyro_scale is not None:
+        summary["gyro_scale"] = round(q.gyro_scale, 4)
+        summary["gyro_turned_deg"] = round(q.gyro_turned_deg, 1)
+        summary["hard_iron_sigma_ut"] = [round(v, 2) for v in q.hard_iron_sigma_ut]
     print(json.dumps(summary))
     for r in q.reasons:
         print(f"warning: {args.trace}: {r}", file=sys.stderr)
