@@ -19,7 +19,14 @@ import numpy as np
 from pdr.errors import TraceError
 from pdr.frames import pitch_roll_rad
 
-__all__ = ["gravity_lowpass", "gravity_complementary", "heading_sweep_rad", "pitch_roll_deg", "pitch_roll_rad"]
+__all__ = [
+    "gravity_lowpass",
+    "gravity_complementary",
+    "gyro_heading_rate",
+    "heading_sweep_rad",
+    "pitch_roll_deg",
+    "pitch_roll_rad",
+]
 
 
 def _check_acc(acc_mps2: np.ndarray, name: str = "acc_mps2") -> np.ndarray:
@@ -141,11 +148,38 @@ def pitch_roll_deg(acc_mps2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.degrees(p), np.degrees(r)
 
 
+def gyro_heading_rate(gyro_radps: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """Heading rate (clockwise positive, rad/s): the body rate about the up axis.
+
+    ``dψ/dt = −ω · û``: a counter-clockwise turn about up (seen from above)
+    lowers the azimuth.
+
+    Parameters
+    ----------
+    gyro_radps : (N, 3) rad/s, device frame.
+    up : (N, 3) the up direction in the device frame: unit vectors or the
+        up-pointing specific force (low-passed accelerometer, m/s²);
+        normalised here.
+
+    Returns
+    -------
+    (N,) float, rad/s (NaN where ``up`` is zero).
+
+    >>> float(gyro_heading_rate(np.array([[0.0, 0.0, 0.5]]), np.array([[0.0, 0.0, 9.81]]))[0])
+    -0.5
+    """
+    u = np.asarray(up, dtype=np.float64)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        u = u / np.linalg.norm(u, axis=-1, keepdims=True)
+    return -np.einsum("ij,ij->i", np.asarray(gyro_radps, dtype=np.float64), u)
+
+
 def heading_sweep_rad(gyro_radps: np.ndarray, gravity_mps2: np.ndarray, t_s: np.ndarray) -> np.ndarray:
     """Heading change (radians, clockwise positive, 0 at the start) from the gyroscope alone.
 
-    The body rate about the vertical, ``−ω · ĝ`` (ĝ the up-pointing gravity
-    unit vector), integrated over time (trapezoids). Independent of the
+    The body rate about the vertical (:func:`gyro_heading_rate`, ``−ω · ĝ``
+    with ĝ the up-pointing gravity unit vector), integrated over time
+    (trapezoids; non-finite rates count as 0). Independent of the
     magnetometer, so it measures how much of the circle a recording turned
     through without trusting any magnetic fit (drift: the gyro bias, typically
     well under 1°/min for a phone's calibrated gyroscope).
@@ -165,9 +199,7 @@ def heading_sweep_rad(gyro_radps: np.ndarray, gravity_mps2: np.ndarray, t_s: np.
     t = np.asarray(t_s, dtype=np.float64)
     if w.shape != g.shape or t.shape != (w.shape[0],):
         raise TraceError(f"heading sweep: expected gyro, gravity (N, 3) and t (N,), found {w.shape}, {g.shape}, {t.shape}")
-    with np.errstate(invalid="ignore", divide="ignore"):
-        up = g / np.linalg.norm(g, axis=1, keepdims=True)
-    rate = -np.einsum("ij,ij->i", w, up)
+    rate = gyro_heading_rate(w, g)
     rate = np.where(np.isfinite(rate), rate, 0.0)
     if t.size < 2:
         return np.zeros(t.size)

@@ -46,6 +46,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pdr.attitude import gyro_heading_rate  # the one implementation; re-exported here
 from pdr.errors import ConfigError
 
 __all__ = ["FusionConfig", "FusionResult", "field_quality", "fuse_heading", "gyro_heading_rate"]
@@ -138,21 +139,6 @@ class FusionResult:
     def accept_fraction(self) -> float:
         """Share of samples whose field passed the disturbance test."""
         return float(np.mean(self.accepted)) if self.accepted.size else 0.0
-
-
-def gyro_heading_rate(gyro_radps: np.ndarray, up: np.ndarray) -> np.ndarray:
-    """Heading rate (clockwise positive, rad/s) from body rates and the up direction.
-
-    ``dψ/dt = −ω · û``: a counter-clockwise turn about up (seen from above)
-    lowers the azimuth.
-
-    Parameters
-    ----------
-    gyro_radps : (N, 3) rad/s, device frame.
-    up : (N, 3) unit vectors of up in the device frame (normalised gravity
-        reaction, i.e. the low-passed accelerometer).
-    """
-    return -np.einsum("ij,ij->i", np.asarray(gyro_radps, dtype=np.float64), up)
 
 
 def field_quality(

@@ -308,7 +308,8 @@ def estimate_heading(
     true (place and date known), else magnetic; ``relative`` for a gyro-only
     heading without ``initial_heading_deg``.
     """
-    from pdr.fusion import field_quality, fuse_heading, gyro_heading_rate
+    from pdr.attitude import gyro_heading_rate, heading_sweep_rad
+    from pdr.fusion import field_quality, fuse_heading
     from pdr.trace import GYRO, MAG, MAG_UNCAL
     from pdr.track import WALK_AXIS, axis_heading_rad, reference_axis, swing_deg
 
@@ -378,8 +379,7 @@ def estimate_heading(
 
     ref = "magnetic"
     if config.heading_source == "gyro":
-        rate = gyro_heading_rate(gyro, up)
-        h = np.r_[0.0, np.cumsum(0.5 * (rate[1:] + rate[:-1]) * np.diff(t))]
+        h = heading_sweep_rad(gyro, up, t)
         if config.initial_heading_deg is None:
             ref = "relative"
         else:
