@@ -78,6 +78,7 @@ __all__ = [
     "device_heading_rad",
     "walking_heading_rad",
     "disturbance_flags",
+    "field_disturbance",
 ]
 
 
@@ -138,6 +139,46 @@ def planar_heading_rad(mag_ut: np.ndarray) -> np.ndarray:
     return azimuth_from_horizontal_rad(m[..., :2])
 
 
+def field_disturbance(
+    mag_ut: np.ndarray,
+    acc_mps2: np.ndarray | None,
+    expected_total_ut: float,
+    expected_dip_deg: float | None,
+    field_tolerance_ut: float,
+    dip_tolerance_deg: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Field strength and dip per sample, and where they leave the expected field's band.
+
+    Parameters
+    ----------
+    mag_ut : (N, 3) calibrated field, µT.
+    acc_mps2 : (N, 3) up-pointing specific force (any length: unit up vectors
+        too), or None (no dip).
+    expected_total_ut : float, µT.
+    expected_dip_deg : float or None (the dip is then not tested), degrees.
+    field_tolerance_ut : float
+        Band on the field strength, ± µT.
+    dip_tolerance_deg : float
+        Band on the dip, ± degrees.
+
+    Returns
+    -------
+    disturbed : (N,) bool
+        True where the strength (:func:`field_strength_ut`) or the dip
+        (:func:`dip_angle_deg`) is outside its band, or is not finite.
+    total_ut : (N,) float, µT.
+    dip_deg : (N,) float, degrees, down positive (NaN without ``acc_mps2``).
+    """
+    total = field_strength_ut(mag_ut)
+    bad = ~(np.abs(total - expected_total_ut) <= field_tolerance_ut)
+    if acc_mps2 is None:
+        return bad, total, np.full(total.shape, np.nan)
+    dip = dip_angle_deg(mag_ut, acc_mps2)
+    if expected_dip_deg is not None:
+        bad |= ~(np.abs(dip - expected_dip_deg) <= dip_tolerance_deg)
+    return bad, total, dip
+
+
 def disturbance_flags(
     mag_ut: np.ndarray,
     acc_mps2: np.ndarray | None,
@@ -167,12 +208,9 @@ def disturbance_flags(
     -------
     (N,) bool
     """
-    a_ut = field_strength_ut(mag_ut)
-    bad = ~(np.abs(a_ut - expected_total_ut) <= field_tolerance * expected_total_ut)
-    if acc_mps2 is not None and expected_dip_deg is not None:
-        dip = dip_angle_deg(mag_ut, acc_mps2)
-        bad |= ~(np.abs(dip - expected_dip_deg) <= dip_tolerance_deg)
-    return bad
+    return field_disturbance(
+        mag_ut, acc_mps2, expected_total_ut, expected_dip_deg, field_tolerance * expected_total_ut, dip_tolerance_deg
+    )[0]
 
 
 def pitch_roll(acc_mps2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

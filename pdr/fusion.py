@@ -47,6 +47,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pdr.attitude import gyro_heading_rate  # the one implementation; re-exported here
+from pdr.compass import field_disturbance
 from pdr.errors import ConfigError
 
 __all__ = ["FusionConfig", "FusionResult", "field_quality", "fuse_heading", "gyro_heading_rate"]
@@ -148,7 +149,7 @@ def field_quality(
     expected_dip_deg: float,
     config: FusionConfig,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Which samples have an undisturbed field.
+    """Which samples have an undisturbed field (:func:`pdr.compass.field_disturbance`, absolute bands).
 
     Returns
     -------
@@ -156,14 +157,10 @@ def field_quality(
     total_ut : (N,) float, field strength
     dip_deg : (N,) float, dip (down positive) ``asin(−B·û / ‖B‖)``
     """
-    m = np.asarray(mag_ut, dtype=np.float64)
-    total = np.sqrt(np.einsum("ij,ij->i", m, m))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        dip = np.degrees(np.arcsin(np.clip(-np.einsum("ij,ij->i", m, up) / total, -1.0, 1.0)))
-    ok = (np.abs(total - expected_total_ut) <= config.max_field_dev_ut) & (
-        np.abs(dip - expected_dip_deg) <= config.max_dip_dev_deg
+    bad, total, dip = field_disturbance(
+        mag_ut, up, expected_total_ut, expected_dip_deg, config.max_field_dev_ut, config.max_dip_dev_deg
     )
-    return ok & np.isfinite(dip), total, dip
+    return ~bad, total, dip
 
 
 def fuse_heading(

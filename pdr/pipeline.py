@@ -309,6 +309,7 @@ def estimate_heading(
     heading without ``initial_heading_deg``.
     """
     from pdr.attitude import gyro_heading_rate, heading_sweep_rad
+    from pdr.compass import dip_angle_deg, field_strength_ut
     from pdr.fusion import field_quality, fuse_heading
     from pdr.trace import GYRO, MAG, MAG_UNCAL
     from pdr.track import WALK_AXIS, axis_heading_rad, reference_axis, swing_deg
@@ -403,11 +404,8 @@ def estimate_heading(
         if ef is not None:
             exp_total, exp_dip = ef.total_ut, ef.inclination_deg
         else:  # no model: the trace's own median field is the reference
-            tot = np.linalg.norm(m_cal, axis=1)
-            exp_total = float(np.nanmedian(tot))
-            exp_dip = float(
-                np.nanmedian(np.degrees(np.arcsin(np.clip(-np.einsum("ij,ij->i", m_cal, up) / tot, -1, 1))))
-            )
+            exp_total = float(np.nanmedian(field_strength_ut(m_cal)))
+            exp_dip = float(np.nanmedian(dip_angle_deg(m_cal, up)))
         ok, tot, dip = field_quality(m_cal, up, exp_total, exp_dip, config.fusion)
         info["expected_field_ut"] = round(float(exp_total), 2)
         info["expected_dip_deg"] = round(float(exp_dip), 2)
