@@ -119,7 +119,8 @@ def make_stream(
     if (dt < 0).any():
         # how far back the clock goes: a few samples swapped is repairable, a clock that
         # restarts or overlaps itself (two recordings run together) is not
-        behind = np.maximum.accumulate(t)[:-1] - t[1:]
+        with np.errstate(over="ignore", invalid="ignore"):  # garbage times near the float limit
+            behind = np.maximum.accumulate(t)[:-1] - t[1:]
         pos = dt[dt > 0]
         tol_s = max(MAX_BACK_JUMP_S, 50.0 * float(np.median(pos)) if pos.size else 0.0)
         worst = int(np.argmax(behind))
