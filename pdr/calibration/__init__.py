@@ -4,6 +4,7 @@
 - :func:`fit_calibration` (methods :data:`METHODS`; raises :class:`~pdr.errors.CalibrationError`),
 - :func:`assess_calibration` (does a calibration still hold on new samples?),
 - quality: :class:`CalibrationQuality`, :class:`Tolerances`, :class:`ExpectedField`, coverages,
+- :func:`fit_gyro_hard_iron` (h and the gyroscope's scale from how the field turns; method ``gyro-hard-iron``),
 - :func:`simulate_turn_in_place` (seeded turns in place / tumbles with known hard and soft iron).
 """
 
@@ -15,6 +16,7 @@ from pdr.calibration.fits import (
     hard_iron_minmax,
     paper_soft_iron_2d,
 )
+from pdr.calibration.gyro import GyroHardIronFit, fit_gyro_hard_iron
 from pdr.calibration.model import AZIMUTH_INPUTS, CalibrationQuality, MagCalibration
 from pdr.calibration.quality import (
     EARTH_FIELD_RANGE_UT,
@@ -31,6 +33,7 @@ __all__ = [
     "METHODS",
     "CalibrationQuality",
     "ExpectedField",
+    "GyroHardIronFit",
     "MagCalibration",
     "SimulatedTurn",
     "Tolerances",
@@ -41,6 +44,7 @@ __all__ = [
     "fit_calibration",
     "fit_conic2d",
     "fit_ellipsoid",
+    "fit_gyro_hard_iron",
     "fit_sphere",
     "hard_iron_minmax",
     "paper_soft_iron_2d",
