@@ -107,24 +107,6 @@ def trace_row(tr) -> dict[str, float]:
     return row
 
 
-def read_oxford_csv(path: Path):
-    """An Oxford validation CSV as a Trace (pdr.io.oxford when present, else a minimal reader)."""
-    try:
-        from pdr.io.oxford import read_oxford
-
-        return read_oxford(path)
-    except ImportError:
-        from pdr.trace import ACC, GroundTruth, SensorStream, Trace
-
-        a = np.loadtxt(path, delimiter=",")
-        t = a[:, 0] / 1e9
-        gt = a[:, 5]
-        steps = t[1:][np.diff(gt) > 0]
-        return Trace(
-            {ACC: SensorStream(ACC, t, a[:, 1:4])}, truth=GroundTruth(t_s=t[:1], events={"step_t_s": steps})
-        )
-
-
 def simulated(n: int) -> dict[str, list]:
     from pdr.floorplan import load_floorplan
     from pdr.resources import maps_dir
@@ -160,10 +142,14 @@ def main() -> None:
 
         groups["ms-site1-f1 hand (real, 50 Hz)"] = [read_microsoft(p) for p in ms]
     ox = sorted((data / "oxford-step-counter" / "validation").glob("*.csv"))
-    for pos in ("hand", "frontpocket", "backpocket"):
+    from pdr.io.oxford import read_oxford
+
+    # all six carrying positions; the simulator models hand, pocket and swing (not bag,
+    # armband or neck pouch), which the table shows beside the real ones for scale
+    for pos in ("hand", "frontpocket", "backpocket", "bag", "armband", "neckpouch"):
         files = [p for p in ox if f"_{pos}_" in p.name]
         if files:
-            groups[f"oxford {pos} (real, 100 Hz)"] = [read_oxford_csv(p) for p in files]
+            groups[f"oxford {pos} (real, 100 Hz)"] = [read_oxford(p) for p in files]
     if not groups:
         print(f"note: no real data under {data}; simulator only", file=sys.stderr)
     groups.update(simulated(a.sim_walks))
