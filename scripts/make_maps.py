@@ -6,6 +6,10 @@
 - ``maps/hall.geojson``: an open exhibition hall with a grid of steel columns (Point features
   ``"kind": "column", "steel": true`` the simulator can treat as magnetic dipoles), stands and a
   store room, metres, ``map_north_deg`` = 347.5, georeferenced near Seoul (Goyang).
+- ``maps/office_utm52n.geojson``: the same office floor drawn in a projected CRS, WGS 84 / UTM
+  zone 52N (``"crs": "EPSG:32652"``, easting/northing metres, walls along the grid), at Yeoksam,
+  Seoul, 2° west of the zone's central meridian: grid north is 1.19° west of true north there,
+  so the loader's ``map_north_deg`` (the meridian convergence) is −1.19.
 - ``maps/museum.imdf/``: a two-level museum as an IMDF folder (manifest, address, venue,
   building, footprint, level, unit, opening) in WGS84 lon/lat, Busan.
 """
@@ -64,6 +68,27 @@ def office() -> dict:
             "map_north_deg": 28.0, "origin": {"lat_deg": 37.50130, "lon_deg": 127.03960},
             "levels": [{"id": "2F", "name": "2F", "ordinal": 1}],
             "features": [dict(x, properties={**x["properties"], "level": "2F"}) for x in f]}
+
+
+#: UTM 52N easting/northing of the south-west corner of office_utm52n.geojson, m (Yeoksam, Seoul).
+UTM52N_CORNER = (326700.0, 4152300.0)
+
+
+def _shift(coords: object, dx: float, dy: float) -> object:
+    """GeoJSON coordinates (nested lists) moved by (dx, dy), rounded to the millimetre."""
+    if isinstance(coords[0], (int, float)):  # type: ignore[index]
+        return [round(coords[0] + dx, 3), round(coords[1] + dy, 3)]  # type: ignore[index]
+    return [_shift(c, dx, dy) for c in coords]  # type: ignore[union-attr]
+
+
+def office_utm52n() -> dict:
+    """The office floor in UTM 52N (EPSG:32652) coordinates; north angle and place come from the CRS."""
+    doc = office()
+    dx, dy = UTM52N_CORNER
+    feats = [dict(f, geometry={**f["geometry"], "coordinates": _shift(f["geometry"]["coordinates"], dx, dy)})
+             for f in doc["features"]]
+    return {"type": "FeatureCollection", "name": "Office floor 2, UTM 52N grid (Yeoksam, Seoul)",
+            "crs": "EPSG:32652", "levels": doc["levels"], "features": feats}
 
 
 def hall() -> dict:
@@ -172,9 +197,10 @@ def _write(path: Path, doc: dict) -> None:
 def main(out: Path = MAPS) -> list[Path]:
     """Write every plan under ``out`` (default maps/); returns the files written."""
     out.mkdir(parents=True, exist_ok=True)
-    written = [out / "office.geojson", out / "hall.geojson"]
+    written = [out / "office.geojson", out / "hall.geojson", out / "office_utm52n.geojson"]
     _write(written[0], office())
     _write(written[1], hall())
+    _write(written[2], office_utm52n())
     d = out / "museum.imdf"
     d.mkdir(exist_ok=True)
     for name, doc in museum().items():

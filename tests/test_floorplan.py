@@ -231,7 +231,7 @@ def test_shipped_maps_are_reproducible(tmp_path) -> None:
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     files = mod.main(tmp_path)
-    assert len(files) == 10
+    assert len(files) == 11
     for f in files:
         shipped = MAPS / f.relative_to(tmp_path)
         assert shipped.read_bytes() == f.read_bytes(), shipped

@@ -1,6 +1,7 @@
 """``pdr map MAP``: what a floor plan holds — a check before use.
 
-Levels, walkable area (m²), wall length (m), doors, rooms, columns, the north angle and, where
+Levels, walkable area (m²), wall length (m), doors, rooms, columns, the north angle, the projected
+CRS and its meridian convergence for a plan drawn in one (``"crs"``: +y = grid north) and, where
 the plan is georeferenced, its place and today's magnetic declination there. An IMDF folder
 (or zip) of feature files is one MAP; every level is reported.
 """
@@ -55,12 +56,17 @@ def run(args: argparse.Namespace) -> int:
         dec = _declination(float(first.origin_lat_deg), float(first.origin_lon_deg))
         if dec:
             place.update(dec)
+    grid = None
+    if first.crs is not None:
+        from pdr.floorplan.crs import describe_crs
+
+        grid = {**describe_crs(first.crs), "meridian_convergence_deg": first.map_north_deg}
     keys = ("level", "walkable_area_m2", "wall_length_m", "wall_segments", "doors", "rooms", "columns",
             "steel_columns", "bounds_m")
     report = {
         "map": str(args.map), "name": first.name, "format": first.source_format,
         "levels": [{k: fp.summary()[k] for k in keys} for fp in plans],
-        "all_levels": list(first.levels), "map_north_deg": first.map_north_deg, "place": place,
+        "all_levels": list(first.levels), "map_north_deg": first.map_north_deg, "crs": grid, "place": place,
     }
     if args.plot:
         from pdr.plots import new_axes, plot_floorplan, save_figure
@@ -75,6 +81,10 @@ def run(args: argparse.Namespace) -> int:
         return 0
     out = [f"{args.map}: {first.source_format} floor plan {first.name!r}"]
     out.append(f"  map north: {first.map_north_deg:g} deg (true azimuth of the map's +y axis)")
+    if grid:
+        out.append(f"  crs: {grid['crs']} ({grid['name']}, {grid['unit']}); +y = grid north, meridian convergence "
+                   f"{grid['meridian_convergence_deg']:+.4f} deg at the plan's centre (map heading = true − "
+                   "convergence = grid heading)")
     if place:
         ns = "N" if place["origin_lat_deg"] >= 0 else "S"
         ew = "E" if place["origin_lon_deg"] >= 0 else "W"

@@ -4,8 +4,9 @@ Map frame (DESIGN.md): metres, x to the right, y up on the drawing; ``map_north_
 true azimuth of the map's +y axis (map heading = true heading − map_north_deg).
 
 Read with :func:`load_floorplan` (Microsoft Indoor Location ``geojson_map.json``, IMDF folders or
-zips, pdr's GeoJSON schema in metres or lon/lat); :func:`find_microsoft_map` finds the map beside
-a Microsoft trace. :meth:`FloorPlan.crossings` tells which steps of a track cross a wall.
+zips, pdr's GeoJSON schema in metres, lon/lat or a projected CRS (``"crs"``, +y = grid north));
+:func:`find_microsoft_map` finds the map beside a Microsoft trace. :meth:`FloorPlan.crossings`
+tells which steps of a track cross a wall.
 """
 
 from pdr.floorplan.frame import EARTH_RADIUS_M, MapFrame

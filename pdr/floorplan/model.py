@@ -216,6 +216,11 @@ class FloorPlan:
         """Whether the plan knows its place (lat/lon of the map origin)."""
         return self.origin_lat_deg is not None and self.origin_lon_deg is not None
 
+    @property
+    def crs(self) -> str | None:
+        """The projected CRS the plan is drawn in (``"EPSG:32652"``; +y = grid north), else None."""
+        return self.frame.crs if self.frame is not None and self.frame.kind == "crs" else None
+
     def contains_xy(self, x_m: Any, y_m: Any) -> np.ndarray:
         """Whether points (map metres) lie in the walkable area (its boundary counts as inside).
 
@@ -423,6 +428,7 @@ class FloorPlan:
             "steel_columns": sum(1 for c in self.columns if c.steel),
             "bounds_m": [round(v, 3) for v in (x0, y0, x1, y1)],
             "map_north_deg": self.map_north_deg,
+            "crs": self.crs,
             "origin_lat_deg": self.origin_lat_deg,
             "origin_lon_deg": self.origin_lon_deg,
         }

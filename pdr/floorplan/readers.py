@@ -24,6 +24,7 @@ from shapely.geometry.base import BaseGeometry
 from shapely.validation import explain_validity
 
 from pdr.errors import FloorPlanError
+from pdr.floorplan.crs import crs_frame
 from pdr.floorplan.frame import MapFrame
 from pdr.floorplan.model import Column, Door, FloorPlan, Room
 
@@ -248,8 +249,10 @@ def find_microsoft_map(trace_path: str | Path) -> Path | None:
 def _read_pdr(doc: dict, feats: list[dict], label: str, path: Path, level: str | None) -> FloorPlan:
     meta = dict(doc.get("properties") or {}) if isinstance(doc.get("properties"), dict) else {}
     meta.update({k: v for k, v in doc.items() if k not in ("type", "features", "properties")})
-    units = meta.get("units")
     geoms = [_geom(f, i, label, required=True) for i, f in enumerate(feats)]
+    # "crs": coordinates in a projected CRS, +y = grid north (pdr/floorplan/crs.py checks units/north/origin)
+    crs = crs_frame(meta, geoms, label, UNITS_TO_M) if meta.get("crs") is not None else None
+    units = "m" if crs else meta.get("units")
     if units is None:
         xy = np.concatenate([shapely.get_coordinates(g) for g in geoms if g is not None] or [np.zeros((0, 2))])
         if len(xy) and (np.abs(xy[:, 0]).max() > 180 or np.abs(xy[:, 1]).max() > 90):
@@ -259,10 +262,10 @@ def _read_pdr(doc: dict, feats: list[dict], label: str, path: Path, level: str |
     if not isinstance(units, str) or units.lower() not in UNITS_TO_M:
         raise FloorPlanError(f"{label}: unknown units {units!r}: expected one of {sorted(set(UNITS_TO_M))}")
     scale = UNITS_TO_M[units.lower()]
-    north = meta.get("map_north_deg", 0.0)
+    north = crs[0].map_north_deg if crs else meta.get("map_north_deg", 0.0)
     if not _is_number(north):
         raise FloorPlanError(f"{label}: 'map_north_deg': expected a number of degrees, found {north!r}")
-    origin = meta.get("origin")
+    origin = None if crs else meta.get("origin")
     lat0 = lon0 = None
     if origin is not None:
         try:
@@ -294,7 +297,10 @@ def _read_pdr(doc: dict, feats: list[dict], label: str, path: Path, level: str |
     levels.sort(key=lambda t: t[2])
     chosen = _pick_level(levels, level, label)
     # coordinates -> map metres
-    if math.isnan(scale):
+    if crs is not None:
+        frame, fn = crs
+        lat0, lon0 = frame.lat0_deg, frame.lon0_deg
+    elif math.isnan(scale):
         allc = np.concatenate([shapely.get_coordinates(g) for g in geoms if g is not None] + [np.zeros((0, 2))])
         if len(allc) == 0:
             raise FloorPlanError(f"{label}: empty plan: expected walkable polygons, found no coordinates")
@@ -461,7 +467,9 @@ def load_floorplan(path: str | Path, level: str | None = None) -> FloorPlan:
         In map metres. Microsoft maps use the equirectangular rule of their waypoints (origin =
         south-west corner of the floor outline, ``map_north_deg`` = 0); IMDF and lon/lat plans a
         local tangent plane at their centre (``map_north_deg`` = 0); pdr metres plans keep their
-        coordinates, ``map_north_deg`` and ``origin``.
+        coordinates, ``map_north_deg`` and ``origin``; pdr plans in a projected CRS (``"crs"``)
+        are metres from their south-west corner with +y = grid north (``map_north_deg`` = the
+        meridian convergence; pdr/floorplan/crs.py).
 
     Raises
     ------
