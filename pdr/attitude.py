@@ -7,9 +7,10 @@ about (0, 0, +9.81) m/s². The "gravity" returned here is that at-rest
 specific force (pointing up, the sign of Android's ``TYPE_GRAVITY``), so it
 can be passed wherever :mod:`pdr.frames` expects ``acc_mps2``.
 
-Pitch and roll follow :func:`pdr.frames.pitch_roll_rad` (Android
-``getOrientation``): pitch = ``asin(g_y / |g|)`` (positive when the top edge is
-raised), roll = ``atan2(-g_x, g_z)`` (positive when the right edge is lowered).
+Pitch and roll follow :func:`pdr.frames.pitch_roll_rad`: pitch = ``asin(g_y / |g|)``
+(positive when the top edge is raised; Android ``getOrientation`` reports the
+opposite sign), roll = ``atan2(-g_x, g_z)`` (positive when the right edge is
+lowered, as ``getOrientation``).
 """
 
 from __future__ import annotations

@@ -21,8 +21,8 @@ level-frame field is ``Ry(θ) Rx(φ) H``, whose horizontal rows are
 (Xh forward, Yh right), and the azimuth clockwise from north is
 ``atan2(−Yh, Xh)`` (the field points north: forward = H cosψ, right = −H sinψ).
 Android's axes relate to those by forward = +y, right = +x, down = −z, and
-Android's ``getOrientation`` pitch = ``asin(a_y/|a|)`` and roll =
-``atan2(−a_x, a_z)`` (:func:`pdr.frames.pitch_roll_rad`) are exactly θ and φ:
+the pitch ``asin(a_y/|a|)`` (top edge up positive: minus Android ``getOrientation``'s
+pitch) and roll ``atan2(−a_x, a_z)`` of :func:`pdr.frames.pitch_roll_rad` are exactly θ and φ:
 at rest the aerospace specific force is ``g (sinθ, −sinφ cosθ, −cosφ cosθ)``
 (forward, right, down), i.e. Android ``a = g (−sinφ cosθ, sinθ, cosφ cosθ)``.
 Substituting Hx→m_y, Hy→m_x, Hz→−m_z:

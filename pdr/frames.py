@@ -56,6 +56,12 @@ def wrap_360_deg(a_deg: np.ndarray | float) -> np.ndarray | float:
     return np.where(out >= 360.0, 0.0, out) if isinstance(out, np.ndarray) else (0.0 if out >= 360.0 else out)
 
 
+def _wrap_2pi_rad(a_rad: np.ndarray) -> np.ndarray:
+    """Angles in [0, 2π): ``np.mod`` of a tiny negative angle gives 2π itself, folded to 0."""
+    out = np.mod(a_rad, 2 * np.pi)
+    return np.where(out >= 2 * np.pi, 0.0, out)
+
+
 def wrap_pi_rad(a_rad: np.ndarray | float) -> np.ndarray | float:
     """Angle(s) wrapped into [−π, π) radians."""
     return np.mod(np.asarray(a_rad) + np.pi, 2 * np.pi) - np.pi
@@ -113,7 +119,7 @@ def world_from_device(acc_mps2: np.ndarray, mag_ut: np.ndarray) -> np.ndarray:
 def azimuth_of_world_rad(v_enu: np.ndarray) -> np.ndarray:
     """Azimuth (clockwise from north, radians in [0, 2π)) of world vectors' horizontal part."""
     v = np.asarray(v_enu)
-    return np.mod(np.arctan2(v[..., 0], v[..., 1]), 2 * np.pi)
+    return _wrap_2pi_rad(np.arctan2(v[..., 0], v[..., 1]))
 
 
 def azimuth_of_device_axis_rad(acc_mps2: np.ndarray, mag_ut: np.ndarray, axis: np.ndarray) -> np.ndarray:
@@ -138,7 +144,7 @@ def azimuth_of_device_axis_rad(acc_mps2: np.ndarray, mag_ut: np.ndarray, axis: n
     ax = np.broadcast_to(np.asarray(axis, dtype=np.float64), up.shape)
     e = np.einsum("...i,...i->...", east, ax)
     n = np.einsum("...i,...i->...", north, ax)
-    return np.mod(np.arctan2(e, n), 2 * np.pi)
+    return _wrap_2pi_rad(np.arctan2(e, n))
 
 
 def device_heading_rad(acc_mps2: np.ndarray, mag_ut: np.ndarray) -> np.ndarray:
@@ -163,12 +169,13 @@ def walking_heading_rad(acc_mps2: np.ndarray, mag_ut: np.ndarray) -> np.ndarray:
 
 
 def pitch_roll_rad(acc_mps2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Pitch and roll from specific force, Android getOrientation convention.
+    """Pitch and roll from specific force.
 
-    pitch = rotation about device x: positive when the top edge (+y) is
-    raised, i.e. ``asin(a_y / |a|)``; roll = rotation about device y:
-    positive when the right edge (+x) is lowered... stated exactly:
-    ``roll = atan2(-a_x, a_z)``. Flat screen-up: (0, 0); upright: pitch π/2.
+    pitch = rotation about device x, positive when the top edge (+y) is
+    raised: ``asin(a_y / |a|)`` (Android ``getOrientation`` reports the
+    opposite sign for pitch); roll = rotation about device y, positive
+    (right-handed) when the right edge (+x) goes down: ``atan2(-a_x, a_z)``,
+    as ``getOrientation``'s roll. Flat screen-up: (0, 0); upright: pitch π/2.
 
     Parameters
     ----------
@@ -248,7 +255,7 @@ def azimuth_from_horizontal_rad(h_ut: np.ndarray) -> np.ndarray:
     90.0
     """
     h = np.asarray(h_ut, dtype=np.float64)
-    return np.mod(np.arctan2(-h[..., 0], h[..., 1]), 2 * np.pi)
+    return _wrap_2pi_rad(np.arctan2(-h[..., 0], h[..., 1]))
 
 
 def calibrated_heading_rad(

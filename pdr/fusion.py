@@ -190,11 +190,12 @@ def fuse_heading(
 
     Examples
     --------
-    A constant 30° compass with a fixed gyro bias of 0.01 rad/s:
+    A constant 30° compass with a fixed gyro bias of 0.01 rad/s (0.57°/s, about
+    twice the prior bias σ, so the filter needs a couple of minutes to learn it):
 
-    >>> t = np.arange(0, 60, 0.02)
+    >>> t = np.arange(0, 120, 0.02)
     >>> r = fuse_heading(t, np.full(t.size, 0.01), np.full(t.size, np.radians(30)), np.ones(t.size, bool))
-    >>> abs(np.degrees(r.heading_rad[-1]) - 30) < 2
+    >>> bool(abs(np.degrees(r.heading_rad[-1]) - 30) < 1)
     True
     """
     cfg = config or FusionConfig()

@@ -109,3 +109,10 @@ def test_calibration_does_not_import_compass():
             assert not any(m == "pdr.compass" or m.startswith("pdr.compass.") for m in mods), f
     for name in ("dip_angle_deg", "horizontal_vector_ut", "azimuth_from_horizontal_rad", "calibrated_heading_rad"):
         assert getattr(pdr.compass, name) is getattr(pdr.frames, name)
+
+
+def test_headings_never_reach_360():
+    # np.mod of a tiny negative angle is 2π itself; the API promises [0, 360)
+    acc, mag = np.array([0.0, 0.0, 9.81]), np.array([1e-15, 30.0, -40.0])
+    h = float(device_heading_rad(acc, mag))
+    assert 0.0 <= h < 2 * np.pi

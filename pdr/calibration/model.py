@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from pdr.errors import ConfigError
+from pdr.frames import wrap_360_deg
 
 __all__ = ["MagCalibration", "CalibrationQuality", "AZIMUTH_INPUTS", "SCHEMA", "STORED_METHODS"]
 
@@ -305,7 +306,7 @@ class MagCalibration:
 
     def heading_deg(self, mag_ut: np.ndarray, acc_mps2: np.ndarray | None = None) -> np.ndarray:
         """:meth:`heading_rad` in degrees [0, 360), reference ``magnetic``."""
-        return np.degrees(self.heading_rad(mag_ut, acc_mps2))
+        return wrap_360_deg(np.degrees(self.heading_rad(mag_ut, acc_mps2)))
 
     def with_quality(self, quality: CalibrationQuality | None) -> MagCalibration:
         """A copy with another quality attached."""
