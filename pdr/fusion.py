@@ -201,6 +201,7 @@ def fuse_heading(
     cfg = config or FusionConfig()
     t = np.asarray(t_s, dtype=np.float64)
     rate = np.asarray(rate_radps, dtype=np.float64)
+    rate = np.where(np.isfinite(rate), rate, 0.0)  # a dropped gyro sample must not poison the integral
     comp = np.asarray(compass_rad, dtype=np.float64)
     acc_ok = np.asarray(accepted, dtype=bool) & np.isfinite(comp)
     # gyro heading integral at every sample (trapezoid)

@@ -113,6 +113,14 @@ def resolve_place(trace, config: PipelineConfig, floorplan=None) -> tuple[float,
 def _circ_lowpass(h: np.ndarray, fs: float, fc: float) -> np.ndarray:
     from pdr.steps import zero_phase_filter
 
+    bad = ~np.isfinite(h)
+    if bad.all():
+        raise TraceError("compass: expected headings, found none finite (magnetometer all zero or NaN?)")
+    if bad.any():  # bridge missing compass samples (e.g. zeros at the start) on the circle
+        idx = np.flatnonzero(~bad)
+        ch = np.interp(np.arange(h.size), idx, np.cos(h[idx]))
+        sh = np.interp(np.arange(h.size), idx, np.sin(h[idx]))
+        h = np.arctan2(sh, ch)
     if h.size < 16 or fc >= 0.45 * fs:
         return np.unwrap(h)
     c = zero_phase_filter(np.cos(h), fs, high_hz=fc)
@@ -125,11 +133,17 @@ def _select_mag(trace, t: np.ndarray, config: PipelineConfig, calibration) -> tu
 
     has_os, has_raw = trace.has(MAG), trace.has(MAG_UNCAL)
     mode = config.magnetometer
-    if calibration is not None and mode == "auto":
-        src = MAG_UNCAL if has_raw else MAG
-        if not trace.has(src):
+    if calibration is not None:
+        if mode == "os":
+            raise ConfigError(
+                f"{trace.metadata.path or 'trace'}: --magnetometer os: expected no --calibration (a calibration "
+                "applies to the raw magnetometer), found both; drop one"
+            )
+        src = MAG_UNCAL if has_raw else (MAG if mode == "auto" else None)
+        if src is None or not trace.has(src):
             raise TraceError(
-                f"{trace.metadata.path or 'trace'}: a calibration was given but the trace has no magnetometer"
+                f"{trace.metadata.path or 'trace'}: a calibration was given: expected a "
+                f"{'raw ' if mode == 'raw' else ''}magnetometer to apply it to, found none"
             )
         return trace[src].interp(t), f"calibration:{getattr(calibration, 'method', '?')}"
     if mode in ("auto", "os") and has_os:
