@@ -62,7 +62,6 @@ from pdr.frames import (  # eq. 5 helpers live in pdr.frames so that calibration
     device_heading_rad,
     dip_angle_deg,
     horizontal_vector_ut,
-    pitch_roll_rad,
     walking_heading_rad,
 )
 
@@ -212,7 +211,3 @@ def disturbance_flags(
         mag_ut, acc_mps2, expected_total_ut, expected_dip_deg, field_tolerance * expected_total_ut, dip_tolerance_deg
     )[0]
 
-
-def pitch_roll(acc_mps2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Alias of :func:`pdr.frames.pitch_roll_rad` (radians)."""
-    return pitch_roll_rad(acc_mps2)

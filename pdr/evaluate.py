@@ -228,7 +228,7 @@ def evaluate_one(trace, result, floorplan=None, name: str | None = None) -> Trac
             extra["heading_rms_deg"] = float(np.sqrt(np.mean(d * d)))
             extra["heading_p95_deg"] = float(np.percentile(np.abs(d), 95))
             extra["heading_max_deg"] = float(np.max(np.abs(d)))
-    t_poly, xy_poly = result.polyline()
+    _, xy_poly = result.polyline()
     if floorplan is not None and xy_poly.shape[0] >= 2:
         cr = np.asarray(floorplan.crossings(xy_poly), dtype=bool)
         extra["wall_crossings"] = int(cr.sum())
