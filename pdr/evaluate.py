@@ -219,9 +219,12 @@ def evaluate_one(trace, result, floorplan=None, name: str | None = None) -> Trac
                 truth_h = truth_h - float(result.info.get("map_north_deg") or 0.0)
             rad = np.unwrap(np.radians(truth_h))
             # the truth at the middle of each step (the track's heading is the step's direction)
-            ts = np.asarray(result.t_s)
-            gap = np.diff(ts, prepend=ts[0] - (ts[1] - ts[0] if ts.size > 1 else 0.5))
-            mid = ts - np.minimum(0.5 * gap, 0.4)
+            if result.heading_t_s is not None:  # when the pipeline took each step's heading
+                mid = np.asarray(result.heading_t_s)
+            else:
+                ts = np.asarray(result.t_s)
+                gap = np.diff(ts, prepend=ts[0] - (ts[1] - ts[0] if ts.size > 1 else 0.5))
+                mid = ts - np.minimum(0.5 * gap, 0.4)
             th = np.degrees(np.interp(mid, tr.t_s, rad))
             d = np.asarray(angle_diff_deg(result.heading_deg, th))
             extra["heading_mean_deg"] = float(np.mean(d))

@@ -486,6 +486,7 @@ def run_pipeline(
         carry=hd.carry,
         frame=frame,
         info=info,
+        heading_t_s=mid,
     )
 
 

@@ -89,6 +89,9 @@ class TrackResult:
     info : dict
         What the pipeline used: declination, map north, accepted compass
         fraction, profile...
+    heading_t_s : (M,) float or None
+        When each step's heading was taken (mid-step), s, same clock as ``t_s``;
+        heading truth is read at these times.
     """
 
     t_s: np.ndarray
@@ -102,6 +105,7 @@ class TrackResult:
     carry: str = "hand"
     frame: str = "map"
     info: dict = field(default_factory=dict)
+    heading_t_s: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.t_s.shape[0])
