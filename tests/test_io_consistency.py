@@ -62,3 +62,39 @@ def test_a_restarted_clock_is_refused_but_stray_lines_are_sorted():
     rep = Report("w.txt")
     s = make_stream(GYRO, stray, v, rep)
     assert np.all(np.diff(s.t_s) > 0) and any("1 sample out of time order" in x for x in rep.warnings)
+
+
+def test_damaged_zip_headers_are_trace_errors(tmp_path):
+    """zipfile raises NotImplementedError for a garbled 'version needed' field: still a TraceError."""
+    import dataclasses
+    import zipfile
+    from pathlib import Path
+
+    from pdr.io import read_trace
+    from pdr.io.native import write_trace
+
+    tr = read_trace(Path(__file__).parent / "fixtures" / "io" / "ipin_counter.txt")
+    tr = dataclasses.replace(tr, metadata=dataclasses.replace(tr.metadata, path="x"))  # same bytes anywhere
+    good = write_trace(tr, tmp_path / "x.pdr.zip", cache=False).read_bytes()
+    rng = np.random.default_rng(0)
+    escaped = 0
+    for i in range(376):  # seeded: these corruptions make zipfile raise NotImplementedError
+        pos = int(rng.integers(0, len(good)))
+        cut = bool(rng.integers(0, 2))
+        junk = rng.bytes(int(rng.integers(0, 17)))
+        if i not in (35, 90, 239, 375):
+            continue
+        data = good[:pos] if cut else good[:pos] + junk + good[pos + len(junk) :]
+        p = tmp_path / f"bad{i}.pdr.zip"
+        p.write_bytes(data)
+        try:
+            with zipfile.ZipFile(p) as z:
+                for n in z.namelist():
+                    z.read(n)
+        except NotImplementedError:
+            escaped += 1
+        except Exception:  # noqa: BLE001 - only counting the case that used to escape
+            pass
+        with pytest.raises(TraceError, match=f"bad{i}.pdr.zip"):
+            read_trace(p)
+    assert escaped == 4  # the cases really are the ones zipfile does not report as BadZipFile

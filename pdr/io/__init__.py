@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from pdr.errors import TraceError
+from pdr.io._validate import ZIP_ERRORS
 from pdr.trace import Trace
 
 __all__ = ["read_trace", "read_traces", "detect_format", "FORMATS", "write_trace"]
@@ -66,7 +67,7 @@ def detect_format(path: str | Path) -> str:
         try:
             with zipfile.ZipFile(p) as z:
                 names = z.namelist()
-        except (zipfile.BadZipFile, OSError) as e:
+        except ZIP_ERRORS as e:
             raise TraceError(f"{p}: expected a readable zip archive, found: {e}") from None
         if "metadata.json" in names:
             return "pdr"
@@ -146,7 +147,7 @@ def read_trace(path: str | Path, format: str | None = None) -> Trace:
         raise TraceError(f"{p}: cannot read as {format}: {e.strerror or e}") from None
     except UnicodeDecodeError as e:
         raise TraceError(f"{p}: expected text, found undecodable bytes ({e.reason})") from None
-    except (zipfile.BadZipFile, NotImplementedError, RuntimeError) as e:
+    except ZIP_ERRORS as e:
         if format in ("pdr", "sensorlogger") and p.is_file():  # zipfile: damaged flags, "encrypted" members
             raise TraceError(f"{p}: expected a readable zip archive, found a damaged member: {e}") from None
         raise

@@ -20,6 +20,8 @@ gyroscope whose median rate is tens of units "looks like deg/s".
 
 from __future__ import annotations
 
+import zipfile
+import zlib
 from collections.abc import Mapping
 
 import numpy as np
@@ -39,7 +41,11 @@ from pdr.trace import (
     TraceMetadata,
 )
 
-__all__ = ["Report", "make_stream", "check_units", "finish", "gyro_field_scale", "GAP_FACTOR"]
+__all__ = ["ZIP_ERRORS", "Report", "make_stream", "check_units", "finish", "gyro_field_scale", "GAP_FACTOR"]
+
+#: What a damaged zip archive can raise from :mod:`zipfile` (beyond BadZipFile: an unsupported
+#: version or compression, an "encrypted" flag, a truncated member, a broken deflate stream).
+ZIP_ERRORS = (zipfile.BadZipFile, zlib.error, EOFError, NotImplementedError, RuntimeError, OSError, ValueError)
 
 #: An interval longer than this many median intervals is reported as a gap.
 GAP_FACTOR = 5.0

@@ -41,7 +41,7 @@ import numpy as np
 
 from pdr.errors import TraceError
 from pdr.io._lines import parse_rows, split_lines
-from pdr.io._validate import Report, finish, make_stream
+from pdr.io._validate import ZIP_ERRORS, Report, finish, make_stream
 from pdr.trace import SENSOR_UNITS, GroundTruth, SensorStream, Trace, TraceMetadata
 
 __all__ = ["write_trace", "read_native", "looks_like_native", "FORMAT_NAME", "FORMAT_VERSION"]
@@ -59,7 +59,7 @@ def looks_like_native(path: Path) -> bool:
             if "metadata.json" not in z.namelist():
                 return False
             head = z.read("metadata.json")[:200]
-    except (zipfile.BadZipFile, OSError, KeyError):
+    except (*ZIP_ERRORS, KeyError):
         return False
     return FORMAT_NAME.encode() in head
 
@@ -253,7 +253,7 @@ def read_native(path: str | Path) -> Trace:
     rep = Report(str(path))
     try:
         z = zipfile.ZipFile(path)
-    except zipfile.BadZipFile as e:
+    except ZIP_ERRORS as e:
         raise rep.error(f"expected a zip archive (*.pdr.zip), found: {e}") from None
     with z:
         try:

@@ -48,7 +48,7 @@ from pathlib import Path
 import numpy as np
 
 from pdr.io._lines import parse_rows, split_lines
-from pdr.io._validate import Report, finish, make_stream
+from pdr.io._validate import ZIP_ERRORS, Report, finish, make_stream
 from pdr.trace import (
     ACC,
     ACC_UNCAL,
@@ -87,7 +87,7 @@ class _Source:
         else:
             try:
                 self.zip = zipfile.ZipFile(path)
-            except zipfile.BadZipFile as e:
+            except ZIP_ERRORS as e:
                 raise rep.error(f"expected a Sensor Logger folder or .zip, found: {e}") from None
             for n in self.zip.namelist():
                 if not n.endswith("/"):
@@ -100,7 +100,7 @@ class _Source:
         if self.zip is not None:
             try:
                 return self.zip.read(where)
-            except (zipfile.BadZipFile, OSError, EOFError) as e:
+            except ZIP_ERRORS as e:
                 raise self.rep.error(f"{name}: cannot be extracted: {e}") from None
         return Path(where).read_bytes()
 
