@@ -292,14 +292,28 @@ def estimate_heading(
         else:
             m_cal = mag
             comp = axis_heading_rad(up, m_cal, axis)
-        if ef is not None:
-            exp_total, exp_dip = ef.total_ut, ef.inclination_deg
-        else:  # no model: the trace's own median field is the reference
-            exp_total = float(np.nanmedian(field_strength_ut(m_cal)))
-            exp_dip = float(np.nanmedian(dip_angle_deg(m_cal, up)))
-        ok, tot, dip = field_quality(m_cal, up, exp_total, exp_dip, config.fusion)
+        two_d = calibration is not None and mag_src.startswith("calibration") and (
+            calibration.azimuth_input != "tilt"
+        )
+        if two_d:
+            # a 2-D calibration corrects the horizontal vector only (the paper's pipelines, conic2d):
+            # its 3-D m_cal keeps the vertical offset, so judge the disturbance on the horizontal field
+            hmag = np.linalg.norm(calibration.horizontal_ut(mag, up * 9.80665), axis=1)
+            use_model = ef is not None and calibration.azimuth_input == "horizontal"
+            exp_total = ef.horizontal_ut if use_model else float(np.nanmedian(hmag))
+            exp_dip = None
+            tot = hmag
+            ok = np.isfinite(hmag) & (np.abs(hmag - exp_total) <= config.fusion.max_field_dev_ut)
+            info["field_check"] = "horizontal field only (a 2-D calibration)"
+        else:
+            if ef is not None:
+                exp_total, exp_dip = ef.total_ut, ef.inclination_deg
+            else:  # no model: the trace's own median field is the reference
+                exp_total = float(np.nanmedian(field_strength_ut(m_cal)))
+                exp_dip = float(np.nanmedian(dip_angle_deg(m_cal, up)))
+            ok, tot, dip = field_quality(m_cal, up, exp_total, exp_dip, config.fusion)
         info["expected_field_ut"] = round(float(exp_total), 2)
-        info["expected_dip_deg"] = round(float(exp_dip), 2)
+        info["expected_dip_deg"] = None if exp_dip is None else round(float(exp_dip), 2)
         info["median_field_ut"] = round(float(np.nanmedian(tot)), 2)
         info["accepted_fraction"] = round(float(np.mean(ok)), 3)
         if np.mean(ok) < 0.05:

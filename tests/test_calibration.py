@@ -105,6 +105,9 @@ def test_apply_is_s_times_m_minus_h():
     cal = MagCalibration("x", [1.0, 2.0, 3.0], [[2.0, 0, 0], [0, 1.0, 0.5], [0, 0.5, 1.0]])
     m = np.random.default_rng(0).normal(size=(7, 3))
     np.testing.assert_allclose(cal.apply(m), (cal.soft_iron @ (m - cal.hard_iron_ut).T).T)
+    # a non-symmetric S by hand (S, not its transpose): m = (2, 3, 4), h = (1, 1, 1) -> m - h = (1, 2, 3)
+    ns = MagCalibration("x", [1.0, 1.0, 1.0], [[2.0, 0.3, 0.0], [0.0, 1.0, 0.5], [0.0, 0.0, 1.0]])
+    np.testing.assert_allclose(ns.apply(np.array([[2.0, 3.0, 4.0]])), [[2.6, 3.5, 3.0]])
 
 
 def test_ellipsoid_recovers_known_distortion_from_a_tumble():

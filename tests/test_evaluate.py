@@ -40,6 +40,18 @@ def test_known_errors_and_protocol():
     assert m.extra["ipin_m"] == pytest.approx(np.percentile(expect, 75), abs=0.011)
 
 
+def test_drift_is_the_error_at_the_last_point_not_the_worst():
+    # truth along x; the track strays 5 m sideways mid-walk and comes back on the line at the end
+    t = np.arange(0.0, 101.0, 10.0)
+    tr = _trace(t, t.copy(), np.zeros_like(t))
+    ts = np.arange(0.5, 100.5, 0.5)
+    res = _track(ts, ts.copy(), 5.0 * np.sin(np.pi * ts / 100.0))
+    m = evaluate_one(tr, res)
+    assert max(m.err_m) == pytest.approx(5.0, abs=0.05)
+    assert m.extra["drift_pct"] == pytest.approx(100.0 * m.err_m[-1] / 100.0, abs=1e-9)
+    assert m.extra["drift_pct"] < 0.5
+
+
 def test_rte_needs_60_s_and_ipin_floor_penalty():
     t = np.array([0.0, 10.0, 20.0, 30.0])
     tr = _trace(t, np.zeros(4), np.zeros(4), floor=np.array([0.0, 0.0, 1.0, 1.0]))

@@ -50,3 +50,39 @@ def test_a_nan_gyro_rate_does_not_poison_the_fusion():
     r = fuse_heading(t, rate, np.full(t.size, np.radians(30.0)), np.ones(t.size, bool))
     assert np.isfinite(r.heading_rad).all()
     assert abs(np.degrees(r.heading_rad[-1]) - 30.0) < 1.0
+
+
+def test_heading_offset_turns_every_step_clockwise():
+    from pdr.frames import angle_diff_deg
+
+    tr = read_trace(traces_dir() / "hall_hand.pdr.zip")
+    base = run_pipeline(tr, PipelineConfig())
+    turned = run_pipeline(tr, PipelineConfig(heading_offset_deg=10.0))
+    np.testing.assert_allclose(angle_diff_deg(turned.heading_deg, base.heading_deg), 10.0, atol=1e-6)
+
+
+@pytest.mark.parametrize("roll_deg", [0.0, 15.0])
+def test_two_d_calibrations_drive_the_pipeline_like_a_3d_one(roll_deg):
+    """The paper's 2-D pipelines through run_pipeline: the disturbance check must not refuse
+    every sample (their 3-D m_cal keeps the vertical offset), and the turn from device +y
+    onto the walking axis must have the right sign (with roll the two differ)."""
+    from pdr.calibration.from_trace import calibrate_trace
+    from pdr.evaluate import evaluate_one
+    from pdr.floorplan import load_floorplan
+    from pdr.resources import maps_dir
+    from pdr.simulate import SimConfig, simulate_walk
+
+    fp = load_floorplan(maps_dir() / "office.geojson")
+    cfg = SimConfig(seed=4, duration_s=90, pitch_deg=35, roll_deg=roll_deg, turn_in_place=2.0,
+                    os_calibration=False, anomalies=0)  # fmt: skip
+    tr = simulate_walk(fp, cfg)
+    turn = tr.slice_relative(0.5, 20.0)
+    means = {}
+    for method in ("paper-hv", "gyro-hard-iron"):
+        cal, _ = calibrate_trace(turn, method)
+        res = run_pipeline(tr, PipelineConfig(), fp, calibration=cal)
+        assert res.info["accepted_fraction"] > 0.9
+        means[method] = evaluate_one(tr, res, fp).extra["heading_mean_deg"]
+    assert abs(means["paper-hv"] - means["gyro-hard-iron"]) < 3.0
+    if roll_deg == 0.0:
+        assert abs(means["paper-hv"]) < 2.0

@@ -51,7 +51,7 @@ def test_models_differ_and_clip():
     assert not np.allclose(outs["weinberg"], outs["kim"])
     assert np.all(outs["constant"] == 0.7)
     big = StrideProfile(model="constant", params={"c_m": 3.0})
-    assert np.all(big.lengths(ev) == big.max_m)
+    assert np.all(big.lengths(ev) == big.max_m) and big.max_m == 1.4  # the default upper clip, m
     # Weinberg: (a_max - a_min)^(1/4)
     assert np.allclose(
         design_matrix("weinberg", ev.period_s, ev.p2p_mps2, ev.mean_abs_mps2)[:, 0], ev.p2p_mps2**0.25
