@@ -141,8 +141,7 @@ def test_microsoft_walk_within_a_few_ut_of_android(shared_data):
     from pdr.io import read_trace
 
     path = shared_data / "ms-site1-f1" / "site1" / "F1" / "path_data_files" / "5dd9e7aac5b77e0006b1732b.txt"
-    if not path.is_file():
-        pytest.skip(f"{path} absent")
+    assert path.is_file(), f"{path}: expected this ms-site1-f1 walk in ../shared/data"
     tr = read_trace(path)
     cal, inp = calibrate_trace(tr, method="gyro-hard-iron", tolerances=Tolerances(accept_any_field=True))
     android = np.median(inp.os_bias_ut, axis=0)

@@ -132,8 +132,7 @@ def test_microsoft_walks_leave_one_out(shared_data):
 
     d = shared_data / "ms-site1-f1" / "site1" / "F1" / "path_data_files"
     files = sorted(d.glob("*.txt"))[:6]
-    if len(files) < 6:
-        pytest.skip("ms-site1-f1 walks absent")
+    assert len(files) == 6, f"{d}: expected the ms-site1-f1 walks beside the checkout"
     traces = [read_trace(f) for f in files]
     fp = load_floorplan(find_microsoft_map(files[0]))
     errs = []
@@ -153,8 +152,7 @@ def test_oxford_carry_detection(shared_data):
 
     d = shared_data / "oxford-step-counter" / "validation"
     files = sorted(d.glob("*pocket*.csv")) + sorted(d.glob("*hand*.csv"))
-    if not files:
-        pytest.skip("oxford-step-counter absent")
+    assert files, f"{d}: expected the Oxford validation files in ../shared/data"
     thr = PipelineConfig().swing_threshold_deg
     for f in files:
         a = read_trace(f)[ACC].values

@@ -103,8 +103,7 @@ def test_vertical_signal_option():
 def _oxford_files(shared_data):
     d = shared_data / "oxford-step-counter" / "validation"
     files = sorted(d.glob("*.csv"))
-    if not files:
-        pytest.skip("oxford-step-counter absent")
+    assert files, f"{d}: expected the Oxford validation files in ../shared/data"
     return files
 
 

@@ -125,15 +125,8 @@ def test_calibration_file_is_used(tmp_path, capsys):
     from pdr.simulate import SimConfig, simulate_walk
 
     office = maps_dir() / "office.geojson"
-    if not office.is_file():
-        pytest.skip("shipped office map absent")
-    fp = load_floorplan(office)
-    from pdr.errors import ConfigError
-
-    try:
-        tr = simulate_walk(fp, SimConfig(seed=1, duration_s=90), map_file="office.geojson")
-    except ConfigError as e:  # the simulator (another module) refused its random route
-        pytest.skip(f"simulator refused the walk: {e}")
+    fp = load_floorplan(office)  # shipped with the project: its absence is a failure, not a skip
+    tr = simulate_walk(fp, SimConfig(seed=1, duration_s=90), map_file="office.geojson")
     ex = tr.metadata.extra
     cal = MagCalibration(
         method="sphere", hard_iron_ut=np.array(ex["hard_iron_ut"]), soft_iron=np.array(ex["soft_iron"])
@@ -157,8 +150,6 @@ def test_shipped_simulated_walks_find_their_map_and_calibrate_a_raw_field(capsys
 
     pocket = traces_dir() / "office_pocket.pdr.zip"
     raw = traces_dir() / "office_hand_raw.pdr.zip"
-    if not (pocket.is_file() and raw.is_file()):
-        pytest.skip("shipped sample walks absent")
     code, out, err = _run(["track", pocket], capsys)
     assert code == 0, err
     d = json.loads(out)
@@ -198,8 +189,6 @@ def test_geojson_is_lon_lat_and_zero_steps_is_a_point(capsys):
     from pdr.resources import traces_dir
 
     walk = traces_dir() / "hall_hand.pdr.zip"
-    if not walk.is_file():
-        pytest.skip("shipped sample walk missing")
     code, out, _ = _run(["track", walk, "--output", "geojson"], capsys)
     g = json.loads(out)
     line = g["features"][0]
