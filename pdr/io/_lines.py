@@ -18,7 +18,7 @@ field with its line number.
 from __future__ import annotations
 
 import warnings
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,7 +26,7 @@ import numpy as np
 from pdr.errors import TraceError
 from pdr.io._numparse import field_text, parse_numbers
 
-__all__ = ["Lines", "split_lines", "field_equals", "parse_lines", "parse_rows", "take", "line_text"]
+__all__ = ["Lines", "split_lines", "drop_truncated_last", "field_equals", "parse_lines", "parse_rows", "take", "line_text"]
 
 
 @dataclass(frozen=True)
@@ -242,3 +242,27 @@ def parse_rows(lines: Lines, idx: np.ndarray, skip: Sequence[int] = (), what: st
     flat, offs = parse_lines(lines, idx, skip, what)
     keep = [k for k in range(nf) if k not in set(skip)]
     return flat.reshape(-1, nf)[:, keep]
+
+
+def drop_truncated_last(
+    lines: Lines, rows: np.ndarray, bad: np.ndarray, rep, label: str, error: Callable[[int], TraceError]
+) -> np.ndarray:
+    """``rows`` without its malformed ones, when the only one is the file's unterminated last line.
+
+    A recording cut off mid-write leaves one short last line: it is dropped with a
+    warning (``"<label>: dropped the truncated last line N"``). Any other malformed
+    line raises ``error(b)``, ``b`` the index in ``rows`` of the first bad one.
+
+    Parameters
+    ----------
+    lines : the split file; rows : (M,) line indices; bad : (M,) bool, malformed rows.
+    rep : the reader's Report; label : what the warning names (a stream, a member).
+    """
+    if not bad.any():
+        return rows
+    b = int(np.flatnonzero(bad)[0])
+    li = int(rows[b])
+    if li == len(lines) - 1 and not lines.terminated and int(bad.sum()) == 1:
+        rep.warn(f"{label + ': ' if label else ''}dropped the truncated last line {li + 1}")
+        return rows[~bad]
+    raise error(b)

@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pdr.io._lines import parse_lines, split_lines, take
+from pdr.io._lines import drop_truncated_last, parse_lines, split_lines, take
 from pdr.io._numparse import byte_windows, parse_digits, parse_fast
 from pdr.io._validate import Report, finish, make_stream
 from pdr.trace import (
@@ -252,7 +252,6 @@ def _checked_rows(data: bytes, path: str, rep: Report) -> tuple[dict[bytes, np.n
     """The thorough path: per-line field counts, truncated last line, bad fields named with their line."""
     L = split_lines(data, b"\t", path)
     buf = L.buf
-    n = len(L)
     nonempty = L.ends > L.starts
     is_head = nonempty & (buf[np.minimum(L.starts, buf.shape[0] - 1)] == 35)
     head_idx = np.flatnonzero(is_head)
@@ -280,18 +279,17 @@ def _checked_rows(data: bytes, path: str, rep: Report) -> tuple[dict[bytes, np.n
         want = nvals + 1  # separators: time|type|v1..vn
         ns = L.nsep[body[sel]]
         bad = ns != want
-        if bad.any():
-            b = int(np.flatnonzero(bad)[0])
-            li = int(body[sel[b]])
-            if li == n - 1 and not L.terminated and int(bad.sum()) == 1:
-                rep.warn(f"{what}: dropped the truncated last line {li + 1}")
-                sel = sel[~bad]
-            else:
-                raise rep.error(
-                    f"expected {want + 1} tab-separated fields in a {what} line, found {int(ns[b]) + 1}",
-                    line=li + 1,
-                )
-        return body[sel]
+        return drop_truncated_last(
+            L,
+            body[sel],
+            bad,
+            rep,
+            what,
+            lambda b: rep.error(
+                f"expected {want + 1} tab-separated fields in a {what} line, found {int(ns[b]) + 1}",
+                line=int(body[sel[b]]) + 1,
+            ),
+        )
 
     specs = [(tok, 2 * k + 1 if hb else k + 1) for tok, (_, k, hb) in _SENSOR_TYPES.items()]
     specs.append((_WAYPOINT, 2))

@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 
 from pdr.errors import TraceError
-from pdr.io._lines import parse_rows, split_lines
+from pdr.io._lines import drop_truncated_last, parse_rows, split_lines
 from pdr.io._validate import ZIP_ERRORS, Report, finish, make_stream
 from pdr.trace import SENSOR_UNITS, GroundTruth, SensorStream, Trace, TraceMetadata
 
@@ -218,17 +218,18 @@ def _read_csv(z: zipfile.ZipFile, member: str, rep: Report, where: str) -> tuple
     rows = nonempty[1:]
     ns = L.nsep[rows]
     bad = ns != len(cols) - 1
-    if bad.any():
-        b = int(np.flatnonzero(bad)[0])
-        if int(rows[b]) == len(L) - 1 and not L.terminated and int(bad.sum()) == 1:
-            rep.warn(f"{member}: dropped the truncated last line {int(rows[b]) + 1}")
-            rows = rows[~bad]
-        else:
-            raise rep.error(
-                f"expected {len(cols)} comma-separated fields ({','.join(cols)}), found {int(ns[b]) + 1}",
-                line=int(rows[b]) + 1,
-                path=where,
-            )
+    rows = drop_truncated_last(
+        L,
+        rows,
+        bad,
+        rep,
+        member,
+        lambda b: rep.error(
+            f"expected {len(cols)} comma-separated fields ({','.join(cols)}), found {int(ns[b]) + 1}",
+            line=int(rows[b]) + 1,
+            path=where,
+        ),
+    )
     if rows.size == 0:
         return cols, np.zeros((0, len(cols)))
     return cols, parse_rows(L, rows, what=member)

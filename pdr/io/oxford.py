@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pdr.io._lines import parse_rows, split_lines
+from pdr.io._lines import drop_truncated_last, parse_rows, split_lines
 from pdr.io._validate import Report, finish, make_stream
 from pdr.trace import ACC, GroundTruth, SensorStream, Trace, TraceMetadata
 
@@ -60,18 +60,18 @@ def read_oxford(path: str | Path) -> Trace:
     L = split_lines(data, b",", str(path))
     rows = np.flatnonzero(L.ends > L.starts)
     bad = L.nsep[rows] != 6
-    if bad.any():
-        b = int(np.flatnonzero(bad)[0])
-        li = int(rows[b])
-        if li == len(L) - 1 and not L.terminated and int(bad.sum()) == 1:
-            rep.warn(f"dropped the truncated last line {li + 1}")
-            rows = rows[~bad]
-        else:
-            raise rep.error(
-                "expected 7 comma-separated fields (timestamp_ns, accx, accy, accz, steps_app, steps_gt, "
-                f"steps_hw), found {int(L.nsep[li]) + 1}",
-                line=li + 1,
-            )
+    rows = drop_truncated_last(
+        L,
+        rows,
+        bad,
+        rep,
+        "",
+        lambda b: rep.error(
+            "expected 7 comma-separated fields (timestamp_ns, accx, accy, accz, steps_app, steps_gt, "
+            f"steps_hw), found {int(L.nsep[rows[b]]) + 1}",
+            line=int(rows[b]) + 1,
+        ),
+    )
     if rows.size == 0:
         raise rep.error("expected accelerometer rows, found none")
     a = parse_rows(L, rows, what="row")

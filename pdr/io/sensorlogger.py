@@ -47,7 +47,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pdr.io._lines import parse_rows, split_lines
+from pdr.io._lines import drop_truncated_last, parse_rows, split_lines
 from pdr.io._validate import ZIP_ERRORS, Report, finish, make_stream
 from pdr.trace import (
     ACC,
@@ -125,18 +125,18 @@ def _table(src: _Source, name: str, rep: Report) -> dict[str, np.ndarray] | None
         raise rep.error(f"expected a header with a 'time' column (e.g. time,seconds_elapsed,z,y,x), found {','.join(cols)[:80]!r}", line=h + 1, path=where)
     rows = nonempty[1:]
     bad = L.nsep[rows] != len(cols) - 1
-    if bad.any():
-        b = int(np.flatnonzero(bad)[0])
-        li = int(rows[b])
-        if li == len(L) - 1 and not L.terminated and int(bad.sum()) == 1:
-            rep.warn(f"{name}: dropped the truncated last line {li + 1}")
-            rows = rows[~bad]
-        else:
-            raise rep.error(
-                f"expected {len(cols)} comma-separated fields ({','.join(cols)}), found {int(L.nsep[li]) + 1}",
-                line=li + 1,
-                path=where,
-            )
+    rows = drop_truncated_last(
+        L,
+        rows,
+        bad,
+        rep,
+        name,
+        lambda b: rep.error(
+            f"expected {len(cols)} comma-separated fields ({','.join(cols)}), found {int(L.nsep[rows[b]]) + 1}",
+            line=int(rows[b]) + 1,
+            path=where,
+        ),
+    )
     if rows.size == 0:
         rep.warn(f"{name}: no rows, ignored")
         return None
