@@ -44,7 +44,6 @@ __all__ = [
     "TrackResult",
     "HeadingResult",
     "run_pipeline",
-    "report_warnings",
     "estimate_heading",
     "resolve_place",
     "resolve_map",
@@ -575,11 +574,3 @@ def fit_profile_traces(
     fit["heading_offset_fitted"] = True
     return dataclasses.replace(prof, heading_offset_deg=round(off, 3), fit=fit)
 
-
-def report_warnings(result, where: str = "", stream=None) -> None:
-    """Print a track's warnings (``result.info["warnings"]``), one ``warning:`` line each, on stderr."""
-    import sys
-
-    out = sys.stderr if stream is None else stream
-    for w in result.info.get("warnings", ()):
-        print(f"warning: {where + ': ' if where else ''}{w}", file=out)

@@ -46,3 +46,31 @@ def test_disk_full_is_a_clear_error(capsys):
     code = main(["track", str(traces_dir() / "hall_hand.pdr.zip"), "--output", "csv", "--out", "/dev/full"])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and err[-1].startswith("error:") and "No space left" in err[-1]
+
+
+def test_report_warnings_one_line_each_on_the_given_stream():
+    import io
+    from types import SimpleNamespace
+
+    from pdr.commands._common import report_warnings
+
+    buf = io.StringIO()
+    report_warnings(SimpleNamespace(info={"warnings": ["a", "b"]}), "walk.txt", buf)
+    assert buf.getvalue() == "warning: walk.txt: a\nwarning: walk.txt: b\n"
+    buf = io.StringIO()
+    report_warnings(SimpleNamespace(info={}), stream=buf)
+    assert buf.getvalue() == ""
+
+
+def test_library_never_prints():
+    from pathlib import Path
+
+    import pdr
+
+    root = Path(pdr.__file__).parent
+    offenders = [
+        str(p.relative_to(root))
+        for p in root.rglob("*.py")
+        if p.name != "cli.py" and "commands" not in p.parts and "print(" in p.read_text(encoding="utf-8")
+    ]
+    assert offenders == []

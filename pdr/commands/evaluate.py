@@ -53,8 +53,9 @@ def _plots(ev, fps, out_dir: Path) -> list[Path]:
 
 
 def run(args: argparse.Namespace) -> int:
+    from pdr.commands._common import report_warnings
     from pdr.evaluate import evaluate
-    from pdr.pipeline import report_warnings, run_pipeline
+    from pdr.pipeline import run_pipeline
 
     cfg = config_from_args(args)
     if args.plot:

@@ -214,7 +214,8 @@ def render(res: Any, fmt: str, fp: Any = None) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from pdr.pipeline import report_warnings, run_pipeline
+    from pdr.commands._common import report_warnings
+    from pdr.pipeline import run_pipeline
 
     cfg = config_from_args(args, args.start)
     trace, fp = load_inputs(args.trace, args)
