@@ -21,7 +21,6 @@ from pdr.errors import TraceError
 from pdr.frames import pitch_roll_rad
 
 __all__ = [
-    "gravity_lowpass",
     "gravity_complementary",
     "gyro_heading_rate",
     "heading_sweep_rad",
@@ -35,54 +34,6 @@ def _check_acc(acc_mps2: np.ndarray, name: str = "acc_mps2") -> np.ndarray:
     if a.ndim != 2 or a.shape[1] != 3:
         raise TraceError(f"{name}: expected an (N, 3) array, found shape {a.shape}")
     return a
-
-
-def gravity_lowpass(
-    acc_mps2: np.ndarray, rate_hz: float, cutoff_hz: float = 0.5, causal: bool = False
-) -> np.ndarray:
-    """Gravity (at-rest specific force, pointing up) by low-pass filtering the accelerometer.
-
-    A second-order Butterworth low-pass: zero-phase (forward-backward) by
-    default, for offline traces; ``causal=True`` gives the one-pass filter a
-    live heading provider can run (it lags by about ``1 / (2π cutoff)`` s).
-
-    Parameters
-    ----------
-    acc_mps2 : (N, 3) float, m/s², device frame.
-    rate_hz : float
-        Sample rate, Hz.
-    cutoff_hz : float
-        Cut-off frequency, Hz (default 0.5: walking steps at ~2 Hz are removed).
-    causal : bool
-
-    Returns
-    -------
-    (N, 3) float, m/s².
-
-    Raises
-    ------
-    TraceError
-        Wrong shape, non-positive rate, or a cut-off at or above Nyquist.
-    """
-    from scipy.signal import butter, sosfilt, sosfiltfilt
-
-    a = _check_acc(acc_mps2)
-    if not (np.isfinite(rate_hz) and rate_hz > 0):
-        raise TraceError(f"rate_hz: expected a positive sample rate, found {rate_hz}")
-    if not (0 < cutoff_hz < rate_hz / 2):
-        raise TraceError(f"cutoff_hz: expected 0 < cutoff < {rate_hz / 2:g} Hz (Nyquist), found {cutoff_hz}")
-    if a.shape[0] < 16:
-        return np.repeat(a.mean(axis=0, keepdims=True), a.shape[0], axis=0)
-    sos = butter(2, cutoff_hz, fs=rate_hz, output="sos")
-    if causal:
-        zi_scale = a[0]
-        from scipy.signal import sosfilt_zi
-
-        zi = sosfilt_zi(sos)[:, :, None] * zi_scale[None, None, :]
-        out, _ = sosfilt(sos, a, axis=0, zi=zi)
-        return out
-    padlen = min(3 * (2 * sos.shape[0] + 1) * 4, a.shape[0] - 1)
-    return sosfiltfilt(sos, a, axis=0, padlen=padlen)
 
 
 def gravity_complementary(

@@ -110,7 +110,7 @@ def resolve_place(trace, config: PipelineConfig, floorplan=None) -> tuple[float,
 
 
 def _circ_lowpass(h: np.ndarray, fs: float, fc: float) -> np.ndarray:
-    from pdr.steps import zero_phase_filter
+    from pdr.signal import zero_phase_filter
 
     bad = ~np.isfinite(h)
     if bad.all():
@@ -396,7 +396,8 @@ def run_pipeline(
     ConfigError
         A start point outside the floor plan's walkable area.
     """
-    from pdr.steps import detect_steps, uniform_resample, zero_phase_filter
+    from pdr.signal import gravity_lowpass, uniform_resample
+    from pdr.steps import detect_steps
     from pdr.stride import stride_lengths
     from pdr.trace import ACC, GYRO
     from pdr.track import dead_reckon, pocket_offsets_rad, step_offsets_rad, truth_xy
@@ -408,8 +409,7 @@ def run_pipeline(
         raise TraceError(f"{where}: expected accelerometer samples, found {len(acc_s)}")
     t, acc = uniform_resample(acc_s.t_s, acc_s.values)
     fs = 1.0 / (t[1] - t[0])
-    # gravity: zero-phase low-pass (the same filter as pdr.attitude.gravity_lowpass, numpy-only)
-    grav = zero_phase_filter(acc, fs, high_hz=min(cfg.gravity_cutoff_hz, 0.4 * fs))
+    grav = gravity_lowpass(acc, fs, min(cfg.gravity_cutoff_hz, 0.4 * fs))
     gn = np.linalg.norm(grav, axis=1, keepdims=True)
     if not np.all(gn > 0.5):
         raise TraceError(
@@ -527,7 +527,8 @@ def fit_profile_traces(
     ConfigError
         Nothing to fit.
     """
-    from pdr.steps import detect_steps, uniform_resample
+    from pdr.signal import uniform_resample
+    from pdr.steps import detect_steps
     from pdr.stride import fit_profile
     from pdr.trace import ACC, GYRO
     from pdr.track import truth_xy

@@ -7,7 +7,7 @@ bag) or its component along gravity (``signal="vertical"``). The detector
 1. puts the samples on a uniform time base at the stream's own rate (any rate
    from about 20 Hz up; tested 25–200 Hz),
 2. band-passes ``|a|`` between ``band_hz`` (zero-phase second-order
-   Butterworth high- and low-pass, :func:`zero_phase_filter`), which removes
+   Butterworth high- and low-pass, :func:`pdr.signal.zero_phase_filter`), which removes
    gravity and the hand's jitter,
 3. takes peaks at least ``min_period_s`` apart with a prominence of at least
    ``min_prominence_mps2``,
@@ -39,14 +39,13 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from pdr.errors import ConfigError, TraceError
+from pdr.signal import gravity_lowpass, uniform_resample, zero_phase_filter
 
 __all__ = [
     "StepConfig",
     "StepEvents",
     "detect_steps",
     "detect_steps_trace",
-    "uniform_resample",
-    "zero_phase_filter",
     "find_peaks",
 ]
 
@@ -171,119 +170,6 @@ class StepEvents:
             self.run_id[mask],
             self.rate_hz,
         )
-
-
-def uniform_resample(
-    t_s: np.ndarray, values: np.ndarray, rate_hz: float | None = None
-) -> tuple[np.ndarray, np.ndarray]:
-    """Samples on a uniform time base by linear interpolation.
-
-    Parameters
-    ----------
-    t_s : (N,) float, s, increasing.
-    values : (N,) or (N, k) float.
-    rate_hz : float, optional
-        Default: the median rate of ``t_s``.
-
-    Returns
-    -------
-    t_u : (M,) float, s
-    v_u : (M,) or (M, k)
-    """
-    t = np.asarray(t_s, dtype=np.float64)
-    v = np.asarray(values, dtype=np.float64)
-    if rate_hz is None:
-        dt = np.diff(t)
-        dt = dt[dt > 0]
-        rate_hz = 1.0 / float(np.median(dt))
-    n = int(np.floor((t[-1] - t[0]) * rate_hz + 1e-9)) + 1
-    tu = t[0] + np.arange(n) / rate_hz
-    dt = np.diff(t)
-    if dt.size and np.all(np.abs(dt - 1.0 / rate_hz) < 1e-3 / rate_hz) and n == t.size:
-        return t, v
-    if v.ndim == 1:
-        return tu, np.interp(tu, t, v)
-    return tu, np.column_stack([np.interp(tu, t, v[:, j]) for j in range(v.shape[1])])
-
-
-def zero_phase_filter(
-    x: np.ndarray,
-    fs_hz: float,
-    low_hz: float | None = None,
-    high_hz: float | None = None,
-    order: int = 2,
-    axis: int = 0,
-) -> np.ndarray:
-    """Zero-phase Butterworth filter along ``axis`` (what ``sosfiltfilt`` of a Butterworth does), by FFT.
-
-    The gain is the squared magnitude of the bilinear-transformed Butterworth
-    filter of ``order``, ``|H(f)|² = 1 / (1 + (tan(πf/fs) / tan(πf_c/fs))^(2·order))``
-    for a low-pass at ``high_hz`` (high-pass at ``low_hz``: the ratio inverted;
-    both: band-pass as the product), applied forward-backward-equivalently with
-    zero phase. The ends are padded by odd reflection (like ``sosfiltfilt``,
-    about the mean of the first / last quarter period of the lowest corner, so
-    one noisy end sample does not pull the output) so the circular FFT does not wrap. numpy only: ``pdr track`` does not pay for
-    importing ``scipy.signal``.
-
-    Parameters
-    ----------
-    x : (N,) or (N, k) float.
-    fs_hz : float, sample rate.
-    low_hz, high_hz : float or None, corner frequencies (Hz); None = that side open.
-    order : int
-    axis : int
-
-    Returns
-    -------
-    ndarray, the shape of ``x``.
-
-    Examples
-    --------
-    >>> t = np.arange(0, 10, 0.01)
-    >>> y = zero_phase_filter(np.sin(2 * np.pi * 0.2 * t) + np.sin(2 * np.pi * 20 * t), 100.0, high_hz=2.0)
-    >>> bool(np.abs(y - np.sin(2 * np.pi * 0.2 * t))[100:-100].max() < 0.01)
-    True
-    """
-    a = np.moveaxis(np.asarray(x, dtype=np.float64), axis, 0)
-    n = a.shape[0]
-    if n < 3:
-        return np.moveaxis(a.copy(), 0, axis)
-    f_min = min(v for v in (low_hz, high_hz) if v is not None) if (low_hz or high_hz) else 1.0
-    pad = int(min(n - 1, max(3 * fs_hz / f_min, 16)))
-    # odd reflection about the mean of the first / last quarter period of the lowest corner
-    k = int(min(n, max(1, 0.25 * fs_hz / f_min)))
-    front = 2 * a[:k].mean(axis=0) - a[pad:0:-1]
-    back = 2 * a[-k:].mean(axis=0) - a[-2 : -pad - 2 : -1]
-    ext = np.concatenate([front, a, back], axis=0)
-    m = ext.shape[0]
-    nfft = _fast_len(m)
-    f = np.fft.rfftfreq(nfft, 1.0 / fs_hz)
-    w = np.tan(np.pi * np.minimum(f, 0.4999 * fs_hz) / fs_hz)
-    gain = np.ones_like(f)
-    with np.errstate(divide="ignore", over="ignore"):
-        if high_hz is not None:
-            gain /= 1.0 + (w / np.tan(np.pi * high_hz / fs_hz)) ** (2 * order)
-        if low_hz is not None:
-            r = np.where(w > 0, np.tan(np.pi * low_hz / fs_hz) / np.where(w > 0, w, 1.0), np.inf)
-            gain /= 1.0 + r ** (2 * order)
-    spec = np.fft.rfft(ext, n=nfft, axis=0)
-    spec *= gain.reshape((-1,) + (1,) * (ext.ndim - 1))
-    y = np.fft.irfft(spec, n=nfft, axis=0)[pad : pad + n]
-    return np.moveaxis(y, 0, axis)
-
-
-def _fast_len(n: int) -> int:
-    """Smallest 2^a 3^b 5^c >= n (a length numpy's pocketfft transforms fast)."""
-    best = 1 << int(np.ceil(np.log2(max(n, 1))))
-    p5 = 1
-    while p5 < best:
-        p35 = p5
-        while p35 < best:
-            q = p35 * (1 << max(0, int(np.ceil(np.log2(n / p35)))))
-            best = min(best, q)
-            p35 *= 3
-        p5 *= 5
-    return best
 
 
 def find_peaks(s: np.ndarray, distance: int = 1, prominence: float = 0.0) -> np.ndarray:
@@ -449,7 +335,7 @@ def detect_steps(
     if cfg.signal == "magnitude":
         raw = np.sqrt(np.einsum("ij,ij->i", au, au))
     else:
-        g = zero_phase_filter(au, fs, high_hz=0.3)
+        g = gravity_lowpass(au, fs, 0.3)
         g /= np.linalg.norm(g, axis=1, keepdims=True)
         raw = np.einsum("ij,ij->i", au, g)
     s = zero_phase_filter(raw - raw.mean(), fs, cfg.band_hz[0], hi)
@@ -491,7 +377,7 @@ def detect_steps(
         drop[np.flatnonzero(first)] = p2p[first] < cfg.first_step_min_ratio * med
     if gyro_radps is not None and np.isfinite(cfg.turn_in_place_radps) and m:
         g = np.asarray(gyro_radps, dtype=np.float64)
-        grav = zero_phase_filter(au, fs, high_hz=0.3)
+        grav = gravity_lowpass(au, fs, 0.3)
         grav /= np.linalg.norm(grav, axis=1, keepdims=True)
         _, gu = uniform_resample(t, g, fs)
         gu = gu[: tu.size]

@@ -224,7 +224,7 @@ def pocket_offsets_rad(
         horizontal projection to the walking direction (NaN where the window
         holds no clear walking line).
     """
-    from pdr.steps import zero_phase_filter
+    from pdr.signal import zero_phase_filter
 
     a = np.asarray(acc_mps2, dtype=np.float64)
     u = np.asarray(up, dtype=np.float64)

@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from pdr.attitude import gravity_lowpass
 from pdr.calibration import MagCalibration, SimulatedTurn
 from pdr.frames import angle_diff_deg
+from pdr.signal import gravity_lowpass, zero_phase_filter
 
 
 def rate_hz(sim: SimulatedTurn) -> float:
@@ -27,7 +27,7 @@ def gravity(sim: SimulatedTurn, cutoff_hz: float = 1.5) -> np.ndarray:
 
 def heading_error_deg(cal: MagCalibration, sim: SimulatedTurn, smooth_hz: float | None = 2.0) -> np.ndarray:
     """Calibrated device heading minus the truth, degrees in [-180, 180)."""
-    mag = sim.mag_ut if smooth_hz is None else gravity_lowpass(sim.mag_ut, rate_hz(sim), smooth_hz)
+    mag = sim.mag_ut if smooth_hz is None else zero_phase_filter(sim.mag_ut, rate_hz(sim), high_hz=smooth_hz)
     return angle_diff_deg(cal.heading_deg(mag, gravity(sim)), sim.heading_deg)
 
 

@@ -1,4 +1,4 @@
-"""Attitude: gravity by low-pass and by the gyro-aided complementary filter; pitch/roll conventions."""
+"""Attitude: gravity by the gyro-aided complementary filter; pitch/roll conventions (low-pass gravity: test_signal)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from pdr.attitude import gravity_complementary, gravity_lowpass, pitch_roll_deg
+from pdr.attitude import gravity_complementary, pitch_roll_deg
 from pdr.errors import TraceError
 
 G = 9.80665
@@ -34,16 +34,6 @@ def _angle_err_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.degrees(np.arccos(np.clip(c, -1, 1)))
 
 
-def test_lowpass_removes_the_walking_bounce():
-    t, acc, _, g_dev, _, _ = _swaying_phone()
-    g = gravity_lowpass(acc, 100.0, cutoff_hz=0.5)
-    raw = _angle_err_deg(acc, g_dev)[200:-200]
-    filt = _angle_err_deg(g, g_dev)[200:-200]
-    assert np.percentile(filt, 95) < 0.5 * np.percentile(raw, 95)
-    causal = gravity_lowpass(acc, 100.0, cutoff_hz=0.5, causal=True)
-    assert causal.shape == acc.shape and np.all(np.isfinite(causal))
-
-
 def test_complementary_filter_follows_fast_turns_better_than_lowpass():
     t, acc, gyro, g_dev, _, _ = _swaying_phone(seed=1)
     gc = gravity_complementary(acc, gyro, 100.0, tau_s=1.0)
@@ -60,8 +50,6 @@ def test_pitch_roll_conventions():
 
 
 def test_bad_input_raises():
-    with pytest.raises(TraceError, match="cutoff_hz"):
-        gravity_lowpass(np.zeros((100, 3)), 50.0, cutoff_hz=30.0)
     with pytest.raises(TraceError, match="same time base"):
         gravity_complementary(np.zeros((10, 3)), np.zeros((9, 3)), 50.0)
 

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from pdr.errors import ConfigError, TraceError
-from pdr.steps import StepConfig, detect_steps, uniform_resample
+from pdr.signal import uniform_resample
+from pdr.steps import StepConfig, detect_steps
 
 
 def _walk(rate_hz: float, step_hz: float = 1.9, dur_s: float = 30.0, amp: float = 2.5, seed: int = 0):
@@ -139,20 +140,3 @@ def test_find_peaks_matches_scipy():
         pr = float(rng.uniform(0, 4))
         expect = scipy_find_peaks(x, distance=d, prominence=pr if pr > 0 else None)[0]
         assert np.array_equal(find_peaks(x, d, pr), expect), trial
-
-
-def test_zero_phase_filter_matches_butterworth_filtfilt_inside():
-    from scipy.signal import butter, sosfiltfilt
-
-    from pdr.steps import zero_phase_filter
-
-    rng = np.random.default_rng(12)
-    fs = 100.0
-    x = rng.normal(size=(6000, 2))
-    lp = sosfiltfilt(butter(2, 3.0, fs=fs, output="sos"), x, axis=0)
-    bp = sosfiltfilt(butter(2, 0.5, btype="high", fs=fs, output="sos"), lp, axis=0)
-    ours = zero_phase_filter(x, fs, 0.5, 3.0)
-    inner = slice(1000, -1000)
-    assert np.abs(ours - bp)[inner].max() < 1e-4 * np.abs(bp).max()
-    # a constant passes a low-pass untouched, ends included
-    assert np.allclose(zero_phase_filter(np.full(500, 9.81), fs, high_hz=0.5), 9.81)

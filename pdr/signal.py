@@ -1,0 +1,192 @@
+"""Signal services shared by every stage: resampling, zero-phase filters, gravity.
+
+Written once and used by all (DESIGN.md, "Data flow"): :func:`uniform_resample`
+puts a stream on a uniform time base, :func:`zero_phase_filter` is a
+zero-phase Butterworth filter (low-, high- or band-pass) and
+:func:`gravity_lowpass` is the one low-pass gravity estimate, each stage
+choosing its own cut-off (the pipeline's ``gravity_cutoff_hz``, the step
+detector's 0.3 Hz, the calibration's 1 Hz).
+
+numpy only: importing ``scipy.signal`` costs 1.5–3 s at start-up, more than
+``pdr track`` takes for an hour of data, so nothing here imports it (the tests
+compare against it).
+
+Conventions (DESIGN.md, :mod:`pdr.frames`): Android device frame (x right of
+the screen, y top of the screen, z out of the screen); the accelerometer
+measures *specific force*, which at rest points up: lying flat, screen up,
+about (0, 0, +9.81) m/s². The "gravity" returned by :func:`gravity_lowpass`
+is that at-rest specific force (pointing up, the sign of Android's
+``TYPE_GRAVITY``), so it can be passed wherever :mod:`pdr.frames` expects
+``acc_mps2``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pdr.errors import TraceError
+
+__all__ = [
+    "uniform_resample",
+    "zero_phase_filter",
+    "gravity_lowpass",
+]
+
+
+def uniform_resample(
+    t_s: np.ndarray, values: np.ndarray, rate_hz: float | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Samples on a uniform time base by linear interpolation.
+
+    Parameters
+    ----------
+    t_s : (N,) float, s, increasing.
+    values : (N,) or (N, k) float.
+    rate_hz : float, optional
+        Default: the median rate of ``t_s``.
+
+    Returns
+    -------
+    t_u : (M,) float, s
+    v_u : (M,) or (M, k)
+    """
+    t = np.asarray(t_s, dtype=np.float64)
+    v = np.asarray(values, dtype=np.float64)
+    if rate_hz is None:
+        dt = np.diff(t)
+        dt = dt[dt > 0]
+        rate_hz = 1.0 / float(np.median(dt))
+    n = int(np.floor((t[-1] - t[0]) * rate_hz + 1e-9)) + 1
+    tu = t[0] + np.arange(n) / rate_hz
+    dt = np.diff(t)
+    if dt.size and np.all(np.abs(dt - 1.0 / rate_hz) < 1e-3 / rate_hz) and n == t.size:
+        return t, v
+    if v.ndim == 1:
+        return tu, np.interp(tu, t, v)
+    return tu, np.column_stack([np.interp(tu, t, v[:, j]) for j in range(v.shape[1])])
+
+
+def zero_phase_filter(
+    x: np.ndarray,
+    fs_hz: float,
+    low_hz: float | None = None,
+    high_hz: float | None = None,
+    order: int = 2,
+    axis: int = 0,
+) -> np.ndarray:
+    """Zero-phase Butterworth filter along ``axis`` (what ``sosfiltfilt`` of a Butterworth does), by FFT.
+
+    The gain is the squared magnitude of the bilinear-transformed Butterworth
+    filter of ``order``, ``|H(f)|² = 1 / (1 + (tan(πf/fs) / tan(πf_c/fs))^(2·order))``
+    for a low-pass at ``high_hz`` (high-pass at ``low_hz``: the ratio inverted;
+    both: band-pass as the product), applied forward-backward-equivalently with
+    zero phase. The ends are padded by odd reflection (like ``sosfiltfilt``,
+    about the mean of the first / last quarter period of the lowest corner, so
+    one noisy end sample does not pull the output) so the circular FFT does not wrap. numpy only: ``pdr track`` does not pay for
+    importing ``scipy.signal``.
+
+    Parameters
+    ----------
+    x : (N,) or (N, k) float.
+    fs_hz : float, sample rate.
+    low_hz, high_hz : float or None, corner frequencies (Hz); None = that side open.
+    order : int
+    axis : int
+
+    Returns
+    -------
+    ndarray, the shape of ``x``.
+
+    Examples
+    --------
+    >>> t = np.arange(0, 10, 0.01)
+    >>> y = zero_phase_filter(np.sin(2 * np.pi * 0.2 * t) + np.sin(2 * np.pi * 20 * t), 100.0, high_hz=2.0)
+    >>> bool(np.abs(y - np.sin(2 * np.pi * 0.2 * t))[100:-100].max() < 0.01)
+    True
+    """
+    a = np.moveaxis(np.asarray(x, dtype=np.float64), axis, 0)
+    n = a.shape[0]
+    if n < 3:
+        return np.moveaxis(a.copy(), 0, axis)
+    f_min = min(v for v in (low_hz, high_hz) if v is not None) if (low_hz or high_hz) else 1.0
+    pad = int(min(n - 1, max(3 * fs_hz / f_min, 16)))
+    # odd reflection about the mean of the first / last quarter period of the lowest corner
+    k = int(min(n, max(1, 0.25 * fs_hz / f_min)))
+    front = 2 * a[:k].mean(axis=0) - a[pad:0:-1]
+    back = 2 * a[-k:].mean(axis=0) - a[-2 : -pad - 2 : -1]
+    ext = np.concatenate([front, a, back], axis=0)
+    m = ext.shape[0]
+    nfft = _fast_len(m)
+    f = np.fft.rfftfreq(nfft, 1.0 / fs_hz)
+    w = np.tan(np.pi * np.minimum(f, 0.4999 * fs_hz) / fs_hz)
+    gain = np.ones_like(f)
+    with np.errstate(divide="ignore", over="ignore"):
+        if high_hz is not None:
+            gain /= 1.0 + (w / np.tan(np.pi * high_hz / fs_hz)) ** (2 * order)
+        if low_hz is not None:
+            r = np.where(w > 0, np.tan(np.pi * low_hz / fs_hz) / np.where(w > 0, w, 1.0), np.inf)
+            gain /= 1.0 + r ** (2 * order)
+    spec = np.fft.rfft(ext, n=nfft, axis=0)
+    spec *= gain.reshape((-1,) + (1,) * (ext.ndim - 1))
+    y = np.fft.irfft(spec, n=nfft, axis=0)[pad : pad + n]
+    return np.moveaxis(y, 0, axis)
+
+
+def _fast_len(n: int) -> int:
+    """Smallest 2^a 3^b 5^c >= n (a length numpy's pocketfft transforms fast)."""
+    best = 1 << int(np.ceil(np.log2(max(n, 1))))
+    p5 = 1
+    while p5 < best:
+        p35 = p5
+        while p35 < best:
+            q = p35 * (1 << max(0, int(np.ceil(np.log2(n / p35)))))
+            best = min(best, q)
+            p35 *= 3
+        p5 *= 5
+    return best
+
+
+def gravity_lowpass(acc_mps2: np.ndarray, rate_hz: float, cutoff_hz: float) -> np.ndarray:
+    """Gravity (at-rest specific force, pointing up) by low-pass filtering the accelerometer.
+
+    A zero-phase second-order Butterworth low-pass at ``cutoff_hz``
+    (:func:`zero_phase_filter`), for offline traces: the walking bounce at the
+    step frequency (about 2 Hz) and above is removed, slow tilts are kept.
+
+    Parameters
+    ----------
+    acc_mps2 : (N, 3) float
+        Specific force, m/s², device frame, on a uniform time base.
+    rate_hz : float
+        Sample rate, Hz.
+    cutoff_hz : float
+        Cut-off frequency, Hz, below Nyquist (the pipeline uses its
+        ``gravity_cutoff_hz``, 0.5 by default; the step detector 0.3; the
+        calibration 1).
+
+    Returns
+    -------
+    (N, 3) float
+        Gravity as specific force, m/s², device frame.
+
+    Raises
+    ------
+    TraceError
+        Wrong shape, non-positive rate, or a cut-off at or above Nyquist.
+
+    Examples
+    --------
+    >>> t = np.arange(0, 20, 0.01)
+    >>> bounce = 2.0 * np.sin(2 * np.pi * 2.0 * t)
+    >>> g = gravity_lowpass(np.c_[0 * t, 0 * t, 9.81 + bounce], 100.0, 0.5)
+    >>> bool(np.abs(g[200:-200, 2] - 9.81).max() < 0.01)
+    True
+    """
+    a = np.asarray(acc_mps2, dtype=np.float64)
+    if a.ndim != 2 or a.shape[1] != 3:
+        raise TraceError(f"acc_mps2: expected an (N, 3) array, found shape {a.shape}")
+    if not (np.isfinite(rate_hz) and rate_hz > 0):
+        raise TraceError(f"rate_hz: expected a positive sample rate, found {rate_hz}")
+    if not (0 < cutoff_hz < rate_hz / 2):
+        raise TraceError(f"cutoff_hz: expected 0 < cutoff < {rate_hz / 2:g} Hz (Nyquist), found {cutoff_hz}")
+    return zero_phase_filter(a, rate_hz, high_hz=cutoff_hz)
