@@ -36,7 +36,7 @@ class PipelineConfig:
         whichever of the two the trace has.
     magnetometer : {"auto", "os", "raw"}
     carry : {"auto", "hand", "pocket"}
-        How the phone is carried (module :mod:`pdr.track`).
+        How the phone is carried (module :mod:`pdr.carry`).
     swing_threshold_deg : float
         ``carry="auto"``: spread of the gravity direction above which the phone
         is taken to be in a pocket, deg.

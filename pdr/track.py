@@ -1,29 +1,13 @@
-"""Dead reckoning: the walking direction of each step and the positions it leads to.
+"""Dead reckoning: the positions a walk's steps lead to, and the truth in the same frame.
 
-Walking direction (DESIGN.md conventions)
------------------------------------------
-- Phone held in front (``carry="hand"``): the device axis ``(+y) + (−z)``:
-  +y when the phone lies flat, the back camera (−z) when it is upright,
-  continuous for every pitch in between (:data:`WALK_AXIS`).
-- Phone in a trouser pocket or a bag (``carry="pocket"``): the walking
-  direction comes from the acceleration. Over each window the horizontal
-  acceleration (device frame, gravity removed) has its largest variance along
-  the walking line (principal component); the forward sense is the one whose
-  acceleration correlates positively with the rate of change of the vertical
-  acceleration (inverted pendulum: the body speeds up while it falls onto the
-  heel strike, so forward acceleration leads the vertical peak by a quarter
-  step). The angle from a reference device axis to that direction is taken
-  per walking run (circular median), and added to the fused heading of the
-  reference axis, so the turns still come from the gyroscope.
-- ``carry="auto"``: pocket when the gravity direction in the device frame
-  swings by more than ``swing_deg`` (standard deviation) during walking, hand
-  otherwise.
+The walking direction of each step (carry mode: hand, pocket) is
+:mod:`pdr.carry`'s; the heading of a step is the fused heading at the middle
+of the step.
 
 Positions
 ---------
 ``p_i = p_0 + Σ_{j ≤ i} L_j (sin ψ_j, cos ψ_j)`` with ψ the map heading
-(clockwise from the map's +y axis) and L the stride, in map metres. The
-heading of a step is the fused heading at the middle of the step.
+(clockwise from the map's +y axis) and L the stride, in map metres.
 """
 
 from __future__ import annotations
@@ -32,27 +16,23 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from pdr.carry import (  # moved; the pipeline's imports are updated with its rewrite  # noqa: F401
+    WALK_AXIS,
+    axis_heading_rad,
+    pocket_offsets_rad,
+    reference_axis,
+    step_offsets_rad,
+    swing_deg,
+)
 from pdr.errors import TraceError
-from pdr.frames import WALK_AXIS_FLAT, WALK_AXIS_UPRIGHT, azimuth_of_device_axis_rad
 
 __all__ = [
-    "WALK_AXIS",
+    "MAX_STEP_DURATION_S",
     "TrackResult",
-    "axis_heading_rad",
-    "reference_axis",
-    "swing_deg",
-    "pocket_offsets_rad",
-    "step_offsets_rad",
     "dead_reckon",
     "truth_xy",
     "local_xy_from_latlon",
 ]
-
-#: Walking axis of a phone held in front, device frame (flat: +y, upright: −z).
-WALK_AXIS = (WALK_AXIS_FLAT + WALK_AXIS_UPRIGHT) / np.sqrt(2.0)
-#: Tilt-compensated azimuth of a device axis (the one implementation, in :mod:`pdr.frames`).
-axis_heading_rad = azimuth_of_device_axis_rad
-
 
 MAX_STEP_DURATION_S = 1.0  # a step takes at most this long; longer gaps are pauses
 
@@ -159,151 +139,6 @@ class TrackResult:
             "steps": steps,
             "info": self.info,
         }
-
-
-def _unit(v: np.ndarray) -> np.ndarray:
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return v / n
-
-
-def reference_axis(up: np.ndarray) -> np.ndarray:
-    """A device axis that stays well away from vertical: the basis axis least aligned with the mean up,
-    made horizontal (perpendicular to the mean up). Shape (3,)."""
-    mu = _unit(np.nanmean(np.asarray(up, dtype=np.float64), axis=0))
-    e = np.eye(3)[int(np.argmin(np.abs(mu)))]
-    ax = e - (e @ mu) * mu
-    return ax / np.linalg.norm(ax)
-
-
-def swing_deg(up: np.ndarray, fs_hz: float, window_s: float = 2.0) -> float:
-    """Median over windows of the angular spread (deg) of the raw up direction (a swinging thigh: large).
-
-    Parameters
-    ----------
-    up : (N, 3) unit vectors (from the raw, un-filtered accelerometer).
-    fs_hz : float
-    window_s : float
-    """
-    u = np.asarray(up, dtype=np.float64)
-    w = max(int(window_s * fs_hz), 4)
-    k = u.shape[0] // w
-    if k < 1:
-        return 0.0
-    blocks = u[: k * w].reshape(k, w, 3)
-    mean = _unit(blocks.mean(axis=1))
-    cosang = np.clip(np.einsum("kwj,kj->kw", blocks, mean), -1.0, 1.0)
-    spread = np.degrees(np.sqrt(np.mean(np.arccos(cosang) ** 2, axis=1)))
-    return float(np.median(spread))
-
-
-def pocket_offsets_rad(
-    acc_mps2: np.ndarray,
-    up: np.ndarray,
-    ref_axis: np.ndarray,
-    fs_hz: float,
-    window_s: float = 2.0,
-    band_hz: tuple[float, float] = (1.3, 4.0),
-) -> tuple[np.ndarray, np.ndarray]:
-    """Angle from a reference device axis to the walking direction, per window (pocket/bag carry).
-
-    Parameters
-    ----------
-    acc_mps2 : (N, 3) raw specific force, device frame, on a uniform base.
-    up : (N, 3) unit up (low-passed gravity) on the same base.
-    ref_axis : (3,) the reference device axis whose heading the filter tracks.
-    fs_hz : float
-    window_s : float
-    band_hz : (float, float)
-        Band of the accelerations used, Hz (around the step frequency).
-
-    Returns
-    -------
-    t_index : (K,) int, the centre sample of each window
-    offset_rad : (K,) float, clockwise angle from the reference axis's
-        horizontal projection to the walking direction (NaN where the window
-        holds no clear walking line).
-    """
-    from pdr.signal import zero_phase_filter
-
-    a = np.asarray(acc_mps2, dtype=np.float64)
-    u = np.asarray(up, dtype=np.float64)
-    n = a.shape[0]
-    hi = min(4.0, 0.45 * fs_hz)
-    av = np.einsum("ij,ij->i", a, u)
-    ah = a - av[:, None] * u
-    # around the step frequency: the leg's swing at the stride frequency (half of it) is not
-    # phase-locked to the vertical bounce and would confuse the forward sense
-    ah = zero_phase_filter(ah, fs_hz, band_hz[0], min(band_hz[1], hi))
-    av = zero_phase_filter(av, fs_hz, band_hz[0], min(band_hz[1], hi))
-    dav = np.gradient(av) * fs_hz
-    w = max(int(window_s * fs_hz), 8)
-    k = n // w
-    idx = np.arange(k) * w + w // 2
-    off = np.full(k, np.nan)
-    for i in range(k):
-        sl = slice(i * w, (i + 1) * w)
-        h = ah[sl]
-        c = h.T @ h / w
-        vals, vecs = np.linalg.eigh(c)
-        d = vecs[:, -1]
-        if vals[-1] < 1e-3 or vals[-1] < 1.5 * vals[-2]:
-            continue
-        if np.dot(h @ d, dav[sl]) < 0:
-            d = -d
-        um = _unit(u[sl].mean(axis=0))
-        r = ref_axis - (ref_axis @ um) * um
-        # clockwise (azimuth) angle from r to d about up: −atan2(up·(r×d), r·d)
-        off[i] = -np.arctan2(um @ np.cross(r, d), r @ d)
-    return idx, off
-
-
-def _axial_offset(off: np.ndarray) -> float:
-    """One walking offset from window offsets: the axis by the doubled-angle mean (a window whose
-    forward sense flipped still counts for the line), the sense by majority of the windows."""
-    axis = 0.5 * float(np.angle(np.mean(np.exp(2j * off))))
-    fwd = np.cos(off - axis) >= 0
-    return axis if fwd.sum() >= (~fwd).sum() else float(np.angle(np.exp(1j * (axis + np.pi))))
-
-
-def step_offsets_rad(
-    step_t_s: np.ndarray,
-    run_id: np.ndarray,
-    win_t_s: np.ndarray,
-    win_off_rad: np.ndarray,
-    near_s: float = 2.0,
-    min_windows: int = 8,
-) -> tuple[np.ndarray, float]:
-    """Walking offset of each step: the walk's one offset (the phone sits still in the pocket), or,
-    for a walking run with at least ``min_windows`` windows of its own, that run's (re-pocketed).
-
-    Parameters
-    ----------
-    step_t_s, run_id : (M,) step times and run ids (:class:`pdr.steps.StepEvents`).
-    win_t_s, win_off_rad : (K,) window centre times and offsets (:func:`pocket_offsets_rad`).
-    near_s : float, a window belongs to the run of the step nearest to it within this time.
-    min_windows : int, fewest windows for a run to get its own offset (short runs flip easily).
-
-    Returns
-    -------
-    step_off : (M,) radians
-    global_off : float, radians (over every valid window)
-    """
-    good = np.isfinite(win_off_rad)
-    m = step_t_s.shape[0]
-    if not good.any() or m == 0:
-        return np.zeros(m), 0.0
-    glob = _axial_offset(win_off_rad[good])
-    out = np.full(m, glob)
-    k = np.clip(np.searchsorted(step_t_s, win_t_s), 0, m - 1)
-    k2 = np.clip(k - 1, 0, m - 1)
-    k = np.where(np.abs(step_t_s[k2] - win_t_s) < np.abs(step_t_s[k] - win_t_s), k2, k)
-    run_of_win = np.where(np.abs(step_t_s[k] - win_t_s) < near_s, run_id[k], -1)
-    for r in np.unique(run_id):
-        sel = good & (run_of_win == r)
-        if sel.sum() >= min_windows:
-            out[run_id == r] = _axial_offset(win_off_rad[sel])
-    return out, glob
 
 
 def dead_reckon(

@@ -147,8 +147,8 @@ def test_microsoft_walks_leave_one_out(shared_data):
 
 
 def test_oxford_carry_detection(shared_data):
+    from pdr.carry import detect_carry, swing_deg
     from pdr.io import read_trace
-    from pdr.track import swing_deg
 
     d = shared_data / "oxford-step-counter" / "validation"
     files = sorted(d.glob("*pocket*.csv")) + sorted(d.glob("*hand*.csv"))
@@ -159,6 +159,7 @@ def test_oxford_carry_detection(shared_data):
         a = a[np.linalg.norm(a, axis=1) > 1.0]
         sw = swing_deg(a / np.linalg.norm(a, axis=1, keepdims=True), 100.0)
         assert (sw > thr) == ("pocket" in f.name), (f.name, sw)
+        assert detect_carry(a, 100.0, thr) == ("pocket" if "pocket" in f.name else "hand")
 
 
 @pytest.mark.parametrize("v", [float("nan"), float("inf"), 1e9])

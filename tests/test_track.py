@@ -1,24 +1,13 @@
-"""Dead reckoning, axis headings, pocket walking direction, truth frames."""
+"""Dead reckoning, the track's contract, truth frames (walking direction: test_carry)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from scipy.spatial.transform import Rotation
 
 from pdr.errors import TraceError
-from pdr.frames import walking_heading_rad
 from pdr.trace import ACC, GroundTruth, SensorStream, Trace
-from pdr.track import (
-    WALK_AXIS,
-    TrackResult,
-    axis_heading_rad,
-    dead_reckon,
-    local_xy_from_latlon,
-    pocket_offsets_rad,
-    reference_axis,
-    truth_xy,
-)
+from pdr.track import TrackResult, dead_reckon, local_xy_from_latlon, truth_xy
 
 
 def test_dead_reckon_square():
@@ -26,48 +15,6 @@ def test_dead_reckon_square():
     x, y = dead_reckon(h, np.full(40, 0.5), (2.0, 3.0))
     assert x[-1] == pytest.approx(2.0, abs=1e-9) and y[-1] == pytest.approx(3.0, abs=1e-9)
     assert x[19] == pytest.approx(7.0) and y[19] == pytest.approx(8.0)
-
-
-def test_axis_heading_matches_frames_and_rotation():
-    rng = np.random.default_rng(0)
-    rot = Rotation.random(200, random_state=1)
-    b_enu = np.array([0.0, 20.0, -40.0])
-    up = rot.inv().apply(np.array([0, 0, 1.0]))
-    mag = rot.inv().apply(b_enu)
-    h = axis_heading_rad(up, mag, WALK_AXIS)
-    assert np.allclose(np.angle(np.exp(1j * (h - walking_heading_rad(up * 9.8, mag)))), 0, atol=1e-9)
-    # any axis: its ENU image's azimuth (field points to magnetic north = +y here)
-    ax = rng.normal(size=3)
-    v = rot.apply(ax)
-    expect = np.arctan2(v[:, 0], v[:, 1])
-    got = axis_heading_rad(up, mag, ax)
-    horiz = np.hypot(v[:, 0], v[:, 1]) > 0.2
-    assert np.allclose(np.angle(np.exp(1j * (got - expect)))[horiz], 0, atol=1e-9)
-
-
-def test_reference_axis_is_horizontal():
-    up = np.tile([0.0, -0.99, 0.14], (10, 1))
-    ax = reference_axis(up)
-    assert abs(ax @ (up[0] / np.linalg.norm(up[0]))) < 1e-12
-    assert np.linalg.norm(ax) == pytest.approx(1.0)
-
-
-def test_pocket_offset_recovers_walking_direction():
-    # device frame: up = +z; walking along device axis at 50 deg clockwise from device +y (seen from above)
-    fs = 100.0
-    t = np.arange(0, 20, 1 / fs)
-    ph = 2 * np.pi * 1.8 * t
-    ang = np.radians(50.0)
-    fwd = np.array([np.sin(ang), np.cos(ang), 0.0])
-    acc = np.outer(-1.2 * np.sin(ph), fwd) + np.outer(9.81 + 2.5 * np.cos(ph), [0, 0, 1.0])
-    acc += np.outer(0.3 * np.sin(ph / 2), [np.cos(ang), -np.sin(ang), 0])  # lateral sway
-    up = np.tile([0.0, 0.0, 1.0], (t.size, 1))
-    _, off = pocket_offsets_rad(acc, up, np.array([0.0, 1.0, 0.0]), fs)
-    assert np.degrees(np.nanmedian(off)) == pytest.approx(50.0, abs=2.0)
-    # flipping the phase relation (forward lagging) flips the sense: the sign test is doing the work
-    acc_b = np.outer(+1.2 * np.sin(ph), fwd) + np.outer(9.81 + 2.5 * np.cos(ph), [0, 0, 1.0])
-    _, off_b = pocket_offsets_rad(acc_b, up, np.array([0.0, 1.0, 0.0]), fs)
-    assert abs(np.degrees(np.angle(np.exp(1j * (np.nanmedian(off_b) - ang - np.pi))))) < 3.0
 
 
 def test_truth_frames():

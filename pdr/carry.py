@@ -1,0 +1,224 @@
+"""Carry mode and walking direction: phone in the hand, or in a pocket / bag.
+
+Walking direction (DESIGN.md conventions)
+-----------------------------------------
+- Phone held in front (``carry="hand"``): the device axis ``(+y) + (−z)``:
+  +y when the phone lies flat, the back camera (−z) when it is upright,
+  continuous for every pitch in between (:data:`WALK_AXIS`).
+- Phone in a trouser pocket or a bag (``carry="pocket"``): the walking
+  direction comes from the acceleration. Over each window the horizontal
+  acceleration (device frame, gravity removed) has its largest variance along
+  the walking line (principal component); the forward sense is the one whose
+  acceleration correlates positively with the rate of change of the vertical
+  acceleration (inverted pendulum: the body speeds up while it falls onto the
+  heel strike, so forward acceleration leads the vertical peak by a quarter
+  step). The angle from a reference device axis (:func:`reference_axis`) to
+  that direction is taken per walking run (circular median), and added to
+  the fused heading of the reference axis, so the turns still come from the
+  gyroscope (:func:`pocket_offsets_rad`, :func:`step_offsets_rad`).
+- ``carry="auto"`` (:func:`detect_carry`): pocket when the gravity direction
+  in the device frame swings by more than a threshold (:func:`swing_deg`,
+  standard deviation, degrees) during walking, hand otherwise.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pdr.frames import WALK_AXIS_FLAT, WALK_AXIS_UPRIGHT, azimuth_of_device_axis_rad
+from pdr.signal import zero_phase_filter
+
+__all__ = [
+    "WALK_AXIS",
+    "axis_heading_rad",
+    "reference_axis",
+    "swing_deg",
+    "detect_carry",
+    "pocket_offsets_rad",
+    "step_offsets_rad",
+]
+
+#: Walking axis of a phone held in front, device frame (flat: +y, upright: −z).
+WALK_AXIS = (WALK_AXIS_FLAT + WALK_AXIS_UPRIGHT) / np.sqrt(2.0)
+#: Tilt-compensated azimuth of a device axis (the one implementation, in :mod:`pdr.frames`).
+axis_heading_rad = azimuth_of_device_axis_rad
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return v / n
+
+
+def reference_axis(up: np.ndarray) -> np.ndarray:
+    """A device axis that stays well away from vertical: the basis axis least aligned with the mean up,
+    made horizontal (perpendicular to the mean up). Shape (3,)."""
+    mu = _unit(np.nanmean(np.asarray(up, dtype=np.float64), axis=0))
+    e = np.eye(3)[int(np.argmin(np.abs(mu)))]
+    ax = e - (e @ mu) * mu
+    return ax / np.linalg.norm(ax)
+
+
+def swing_deg(up: np.ndarray, fs_hz: float, window_s: float = 2.0) -> float:
+    """Median over windows of the angular spread (deg) of the raw up direction (a swinging thigh: large).
+
+    Parameters
+    ----------
+    up : (N, 3) unit vectors (from the raw, un-filtered accelerometer).
+    fs_hz : float
+    window_s : float
+    """
+    u = np.asarray(up, dtype=np.float64)
+    w = max(int(window_s * fs_hz), 4)
+    k = u.shape[0] // w
+    if k < 1:
+        return 0.0
+    blocks = u[: k * w].reshape(k, w, 3)
+    mean = _unit(blocks.mean(axis=1))
+    cosang = np.clip(np.einsum("kwj,kj->kw", blocks, mean), -1.0, 1.0)
+    spread = np.degrees(np.sqrt(np.mean(np.arccos(cosang) ** 2, axis=1)))
+    return float(np.median(spread))
+
+
+def detect_carry(acc_mps2: np.ndarray, fs_hz: float, threshold_deg: float) -> str:
+    """Carry mode from the raw accelerometer: ``"pocket"`` when gravity swings, else ``"hand"``.
+
+    ``"pocket"`` when :func:`swing_deg` of the raw (un-filtered) up direction
+    ``acc / |acc|`` exceeds ``threshold_deg`` (a thigh swings the phone by
+    tens of degrees each stride; a hand held in front by a few), ``"hand"``
+    otherwise.
+
+    Parameters
+    ----------
+    acc_mps2 : (N, 3) float
+        Specific force, m/s², device frame, on a uniform time base.
+    fs_hz : float
+        Sample rate, Hz.
+    threshold_deg : float
+        Swing above which the phone is in a pocket, degrees
+        (``PipelineConfig.swing_threshold_deg``, 12 by default).
+
+    Returns
+    -------
+    str
+        ``"hand"`` or ``"pocket"``.
+
+    Examples
+    --------
+    >>> t = np.arange(0, 10, 0.01)
+    >>> flat = np.c_[0 * t, 0 * t, 9.81 + np.sin(2 * np.pi * 2 * t)]
+    >>> detect_carry(flat, 100.0, 12.0)
+    'hand'
+    >>> a = np.radians(30) * np.sin(2 * np.pi * 1 * t)
+    >>> detect_carry(9.81 * np.c_[np.sin(a), 0 * t, np.cos(a)], 100.0, 12.0)
+    'pocket'
+    """
+    a = np.asarray(acc_mps2, dtype=np.float64)
+    return "pocket" if swing_deg(_unit(a), fs_hz) > threshold_deg else "hand"
+
+
+def pocket_offsets_rad(
+    acc_mps2: np.ndarray,
+    up: np.ndarray,
+    ref_axis: np.ndarray,
+    fs_hz: float,
+    window_s: float = 2.0,
+    band_hz: tuple[float, float] = (1.3, 4.0),
+) -> tuple[np.ndarray, np.ndarray]:
+    """Angle from a reference device axis to the walking direction, per window (pocket/bag carry).
+
+    Parameters
+    ----------
+    acc_mps2 : (N, 3) raw specific force, device frame, on a uniform base.
+    up : (N, 3) unit up (low-passed gravity) on the same base.
+    ref_axis : (3,) the reference device axis whose heading the filter tracks.
+    fs_hz : float
+    window_s : float
+    band_hz : (float, float)
+        Band of the accelerations used, Hz (around the step frequency).
+
+    Returns
+    -------
+    t_index : (K,) int, the centre sample of each window
+    offset_rad : (K,) float, clockwise angle from the reference axis's
+        horizontal projection to the walking direction (NaN where the window
+        holds no clear walking line).
+    """
+    a = np.asarray(acc_mps2, dtype=np.float64)
+    u = np.asarray(up, dtype=np.float64)
+    n = a.shape[0]
+    hi = min(4.0, 0.45 * fs_hz)
+    av = np.einsum("ij,ij->i", a, u)
+    ah = a - av[:, None] * u
+    # around the step frequency: the leg's swing at the stride frequency (half of it) is not
+    # phase-locked to the vertical bounce and would confuse the forward sense
+    ah = zero_phase_filter(ah, fs_hz, band_hz[0], min(band_hz[1], hi))
+    av = zero_phase_filter(av, fs_hz, band_hz[0], min(band_hz[1], hi))
+    dav = np.gradient(av) * fs_hz
+    w = max(int(window_s * fs_hz), 8)
+    k = n // w
+    idx = np.arange(k) * w + w // 2
+    off = np.full(k, np.nan)
+    for i in range(k):
+        sl = slice(i * w, (i + 1) * w)
+        h = ah[sl]
+        c = h.T @ h / w
+        vals, vecs = np.linalg.eigh(c)
+        d = vecs[:, -1]
+        if vals[-1] < 1e-3 or vals[-1] < 1.5 * vals[-2]:
+            continue
+        if np.dot(h @ d, dav[sl]) < 0:
+            d = -d
+        um = _unit(u[sl].mean(axis=0))
+        r = ref_axis - (ref_axis @ um) * um
+        # clockwise (azimuth) angle from r to d about up: −atan2(up·(r×d), r·d)
+        off[i] = -np.arctan2(um @ np.cross(r, d), r @ d)
+    return idx, off
+
+
+def _axial_offset(off: np.ndarray) -> float:
+    """One walking offset from window offsets: the axis by the doubled-angle mean (a window whose
+    forward sense flipped still counts for the line), the sense by majority of the windows."""
+    axis = 0.5 * float(np.angle(np.mean(np.exp(2j * off))))
+    fwd = np.cos(off - axis) >= 0
+    return axis if fwd.sum() >= (~fwd).sum() else float(np.angle(np.exp(1j * (axis + np.pi))))
+
+
+def step_offsets_rad(
+    step_t_s: np.ndarray,
+    run_id: np.ndarray,
+    win_t_s: np.ndarray,
+    win_off_rad: np.ndarray,
+    near_s: float = 2.0,
+    min_windows: int = 8,
+) -> tuple[np.ndarray, float]:
+    """Walking offset of each step: the walk's one offset (the phone sits still in the pocket), or,
+    for a walking run with at least ``min_windows`` windows of its own, that run's (re-pocketed).
+
+    Parameters
+    ----------
+    step_t_s, run_id : (M,) step times and run ids (:class:`pdr.steps.StepEvents`).
+    win_t_s, win_off_rad : (K,) window centre times and offsets (:func:`pocket_offsets_rad`).
+    near_s : float, a window belongs to the run of the step nearest to it within this time.
+    min_windows : int, fewest windows for a run to get its own offset (short runs flip easily).
+
+    Returns
+    -------
+    step_off : (M,) radians
+    global_off : float, radians (over every valid window)
+    """
+    good = np.isfinite(win_off_rad)
+    m = step_t_s.shape[0]
+    if not good.any() or m == 0:
+        return np.zeros(m), 0.0
+    glob = _axial_offset(win_off_rad[good])
+    out = np.full(m, glob)
+    k = np.clip(np.searchsorted(step_t_s, win_t_s), 0, m - 1)
+    k2 = np.clip(k - 1, 0, m - 1)
+    k = np.where(np.abs(step_t_s[k2] - win_t_s) < np.abs(step_t_s[k] - win_t_s), k2, k)
+    run_of_win = np.where(np.abs(step_t_s[k] - win_t_s) < near_s, run_id[k], -1)
+    for r in np.unique(run_id):
+        sel = good & (run_of_win == r)
+        if sel.sum() >= min_windows:
+            out[run_id == r] = _axial_offset(win_off_rad[sel])
+    return out, glob
