@@ -11,9 +11,10 @@ Conventions
   API, radians inside. Which north is the caller's to say.
 - Device heading: the azimuth of the horizontal projection of device +y
   (Android ``SensorManager.getOrientation`` azimuth).
-- Walking heading (phone held in front): the azimuth of the horizontal
-  projection of ``(+y) + (−z)``: device +y when the phone lies flat, device
-  −z (the back camera) when it is held upright, and continuous in between.
+- Walking heading (phone held in front, attitude ``R = Rz(−heading) Rx(pitch)
+  Ry(roll)``, Android's Z-X-Y): the azimuth of the horizontal projection of
+  :func:`walking_axis_device`: device +y up to 60° pitch (exact for any roll),
+  device −z (the back camera) upright, blended C¹ in between.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ __all__ = [
     "azimuth_of_world_rad",
     "azimuth_of_device_axis_rad",
     "device_heading_rad",
+    "walking_axis_device",
     "walking_heading_rad",
     "pitch_roll_rad",
     "dip_angle_deg",
@@ -37,12 +39,23 @@ __all__ = [
     "calibrated_heading_rad",
     "WALK_AXIS_FLAT",
     "WALK_AXIS_UPRIGHT",
+    "UPRIGHT_BLEND_START_DEG",
+    "UPRIGHT_BLEND_END_DEG",
 ]
 
 #: Walking direction of a phone lying flat in the hand, device frame.
 WALK_AXIS_FLAT = np.array([0.0, 1.0, 0.0])
 #: Walking direction of a phone held upright in front of the face (back camera), device frame.
 WALK_AXIS_UPRIGHT = np.array([0.0, 0.0, -1.0])
+#: Pitch (degrees, top edge raised) up to which the walking axis is exactly device +y: the
+#: horizontal direction of +y is the walking direction for every roll, and at 60° its horizontal
+#: part is still half its length (DESIGN.md: "below about 60° pitch").
+UPRIGHT_BLEND_START_DEG = 60.0
+#: Pitch (degrees) at which the walking axis is the back camera (device −z): upright in front of
+#: the face, where +y is vertical and a roll is the same attitude as a turn of the walker.
+UPRIGHT_BLEND_END_DEG = 90.0
+
+_CHUNK_SAMPLES = 16384  # block length of the batch paths (cache-sized)
 
 
 def wrap_360_deg(a_deg: np.ndarray | float) -> np.ndarray | float:
@@ -157,15 +170,123 @@ def device_heading_rad(acc_mps2: np.ndarray, mag_ut: np.ndarray) -> np.ndarray:
     return azimuth_of_device_axis_rad(acc_mps2, mag_ut, WALK_AXIS_FLAT)
 
 
+def walking_axis_device(up: np.ndarray) -> np.ndarray:
+    """Device axis whose horizontal direction is the walking direction of a phone held in front.
+
+    With the attitude ``R = Rz(−heading) Rx(pitch) Ry(roll)`` (DESIGN.md), device +y maps to
+    ``Rz(−heading) (0, cos p, sin p)``: its horizontal direction is the walking direction for
+    every roll, but it vanishes as the phone gets upright. Device −z (the back camera) is
+    horizontal when upright, and points forward too when there is no roll. So::
+
+        p = asin(u_y / |u|)                                  pitch, top edge raised
+        t = clip((p − 60°) / (90° − 60°), 0, 1)
+        f = t² (3 − 2 t)                                     smoothstep: C¹, f(60°) = 0, f(90°) = 1
+        s = f cos p / (f cos p + (1 − f) sin p)              (s = 1 at p = 90°)
+        axis = (1 − s) ŷ + s (−ẑ)
+
+    ``s`` is the blend of +y and −z each divided by its horizontal length with no roll
+    (``cos p`` and ``sin p``) with weights ``1 − f`` and ``f``: with no roll both give the same
+    direction (any ``s`` is exact); with a roll ``r`` the result moves from the exact +y answer at
+    60° to the −z answer (off by about ``−r``: at 90° a roll is a turn) as ``f`` does, roughly
+    ``−r f(p)``. Compared with ``s = f`` this halves the roll error inside the blend (−10° instead
+    of −21° at pitch 70°, roll 40°) and keeps the change per 0.5° of pitch under 1° up to ±38° of
+    roll. ``s`` is 0 below 60°, C¹ at 60°, and reaches 1 at 90°. The heading of the axis is
+    continuous in the attitude for pitch in (−90°, 90°] and roll in (−90°, 90°) (the horizontal
+    part of the axis never vanishes there); a roll beyond ±90° near upright (screen turned away
+    from the walker) is read as a turn, as it must be at 90°.
+
+    A phone pitched down (``p < 0``, top edge lowered) is treated as flat-like: the axis stays
+    +y, which is exact there as well for every pitch above −90° and every roll. Its only other
+    candidate, ±z, would be a guess: held top edge down, gravity cannot tell a screen facing the
+    walker from one facing away (180° apart), and no one walks holding a phone that way.
+    ``UPRIGHT_BLEND_START_DEG`` and ``UPRIGHT_BLEND_END_DEG`` are the two pitch constants.
+
+    References
+    ----------
+    Android ``SensorManager.getOrientation``: azimuth of device +y, rotation order Z-X-Y.
+
+    Parameters
+    ----------
+    up : (N, 3) or (3,) float
+        Up direction in the device frame, any length (specific force in m/s², a unit gravity
+        reaction, ...).
+
+    Returns
+    -------
+    (N, 3) or (3,) float
+        Device-frame axis ``(0, 1 − s, −s)`` per sample (``|y| + |z| = 1``); exactly
+        ``(0, 1, 0)`` where the pitch is at most 60°. NaN where ``up`` is zero.
+
+    Raises
+    ------
+    TraceError
+        When ``up`` is not a (N, 3) or (3,) array.
+
+    Examples
+    --------
+    >>> walking_axis_device(np.array([0.0, 0.0, 9.81])).tolist()  # flat
+    [0.0, 1.0, 0.0]
+    >>> walking_axis_device(np.array([0.0, 9.81, 0.0])).tolist()  # upright
+    [0.0, 0.0, -1.0]
+    """
+    u = _vec3_checked(up, "up")
+    with np.errstate(invalid="ignore", divide="ignore"):
+        inv_norm = 1.0 / np.sqrt(np.einsum("...i,...i->...", u, u))
+        sin_p = np.clip(u[..., 1] * inv_norm, -1.0, 1.0)
+        t = np.clip(
+            (np.arcsin(sin_p) - np.radians(UPRIGHT_BLEND_START_DEG))
+            / np.radians(UPRIGHT_BLEND_END_DEG - UPRIGHT_BLEND_START_DEG),
+            0.0,
+            1.0,
+        )
+        f = t * t * (3.0 - 2.0 * t)  # smoothstep
+        cos_p = np.sqrt(np.maximum(1.0 - sin_p * sin_p, 0.0))
+        fc = f * cos_p
+        s = fc / (fc + (1.0 - f) * sin_p)
+    # t = 0 (pitch ≤ 60°, also a pitch down): exactly +y; t = 1 (upright, cos p = 0): exactly −z
+    s = np.where(t <= 0.0, 0.0, np.where(t >= 1.0, 1.0, s))
+    out = np.empty(u.shape)
+    out[..., 0] = 0.0 * s  # NaN where up is zero, as the other two
+    out[..., 1] = 1.0 - s
+    out[..., 2] = 0.0 - s  # not -s: +0.0 rather than -0.0 where flat
+    return out
+
+
 def walking_heading_rad(acc_mps2: np.ndarray, mag_ut: np.ndarray) -> np.ndarray:
     """Heading of the walking direction for a phone held in front, radians in [0, 2π).
 
-    The azimuth of the horizontal projection of device ``(+y) + (−z)``:
-    equal to the device heading when the phone is flat, to the back camera's
-    azimuth when it is upright, continuous for every pitch in between (both
-    axes project onto the same forward direction when there is no roll).
+    The tilt-compensated azimuth (:func:`azimuth_of_device_axis_rad`) of the per-sample axis
+    :func:`walking_axis_device` of the up direction ``acc_mps2``: the device heading (+y) up to
+    60° pitch whatever the roll, the back camera's azimuth (−z) upright, continuous in between.
+    Clockwise from the north of the field given (magnetic north for a magnetometer). Long
+    (N, 3) inputs are processed in cache-sized blocks (about 0.13 µs per sample on one core).
+
+    Parameters
+    ----------
+    acc_mps2 : (N, 3) or (3,) specific force (or any vector along up), device frame.
+    mag_ut : (N, 3) or (3,) magnetic field, device frame, µT.
+
+    Returns
+    -------
+    (N,) or scalar float, radians in [0, 2π); NaN where a vector is zero or the field is vertical.
+
+    Examples
+    --------
+    >>> acc = np.array([-4.903325, 0.0, 8.492808])  # flat, rolled 30° (right edge down)
+    >>> mag = np.array([-4.552592, 4.411363, -51.007586])
+    >>> round(float(np.degrees(walking_heading_rad(acc, mag))), 4)
+    81.4799
     """
-    return azimuth_of_device_axis_rad(acc_mps2, mag_ut, WALK_AXIS_FLAT + WALK_AXIS_UPRIGHT)
+    a = np.asarray(acc_mps2, dtype=np.float64)
+    m = np.asarray(mag_ut, dtype=np.float64)
+    if a.ndim != 2 or a.shape != m.shape or a.shape[0] <= _CHUNK_SAMPLES:
+        return azimuth_of_device_axis_rad(a, m, walking_axis_device(a))
+    # the same elementwise maths in blocks that stay in cache: identical numbers, about twice as fast
+    out = np.empty(a.shape[0])
+    for i in range(0, a.shape[0], _CHUNK_SAMPLES):
+        ai, mi = a[i : i + _CHUNK_SAMPLES], m[i : i + _CHUNK_SAMPLES]
+        out[i : i + _CHUNK_SAMPLES] = azimuth_of_device_axis_rad(ai, mi, walking_axis_device(ai))
+    return out
 
 
 def pitch_roll_rad(acc_mps2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
