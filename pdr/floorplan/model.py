@@ -29,6 +29,7 @@ from shapely.geometry.base import BaseGeometry
 
 from pdr.errors import FloorPlanError
 from pdr.floorplan.frame import MapFrame
+from pdr.floorplan.route import RouteGraph
 
 __all__ = ["Column", "Door", "FloorPlan", "Room", "segments_of"]
 
@@ -352,6 +353,27 @@ class FloorPlan:
         return pts[0] if n is None else pts
 
     # -- routes (for the simulator) -------------------------------------------------------------
+    def route_graph(self, clearance_m: float = 0.3, cell_m: float = 0.5) -> RouteGraph:
+        """The grid graph over :meth:`free_space` that routes use (one per clearance and cell, cached).
+
+        Parameters
+        ----------
+        clearance_m, cell_m : float
+            Wall clearance of the routes and grid cell size, metres.
+
+        Returns
+        -------
+        RouteGraph
+            Builds its grid on the first route and keeps it.
+        """
+        key = ("route", round(float(clearance_m), 6), round(float(cell_m), 6))
+        if key not in self._cache:
+            self._cache[key] = RouteGraph(
+                self.walkable, self.wall_lines, self.free_space(clearance_m), float(clearance_m), float(cell_m),
+                source=self.source,
+            )
+        return self._cache[key]
+
     def route_between(self, p0: Any, p1: Any, clearance_m: float = 0.3, cell_m: float = 0.5) -> np.ndarray:
         """A short polyline from ``p0`` to ``p1`` that never crosses a wall.
 
@@ -376,9 +398,7 @@ class FloorPlan:
         FloorPlanError
             When either end is not walkable or they are not connected.
         """
-        from pdr.floorplan.route import route_between
-
-        return route_between(self, p0, p1, clearance_m=clearance_m, cell_m=cell_m)
+        return self.route_graph(clearance_m, cell_m).route(p0, p1)
 
     def random_route(
         self, rng: np.random.Generator, n_legs: int = 4, clearance_m: float = 0.3, cell_m: float = 0.5
@@ -393,9 +413,7 @@ class FloorPlan:
         ndarray, shape (M, 2)
             Polyline vertices, metres.
         """
-        from pdr.floorplan.route import random_route
-
-        return random_route(self, rng, n_legs=n_legs, clearance_m=clearance_m, cell_m=cell_m)
+        return self.route_graph(clearance_m, cell_m).random_route(rng, n_legs)
 
     # -- geo --------------------------------------------------------------------------------------
     def xy_to_lonlat(self, x_m: Any, y_m: Any) -> tuple[np.ndarray, np.ndarray]:

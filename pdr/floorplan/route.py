@@ -1,27 +1,30 @@
-"""Wall-respecting routes through a floor plan (used by the simulator).
+"""Wall-respecting routes through a floor plan (used by the simulator): :class:`RouteGraph`.
 
 A grid graph over the plan's free space (walkable area at least ``clearance_m``
 from every wall): nodes are cell centres inside it, 8-neighbour edges that
 touch no wall; shortest paths by Dijkstra (scipy.sparse.csgraph), then
 shortened by line-of-sight string pulling so the route is a few straight legs.
-Every returned leg is checked with the plan's wall index: a route never
+Every returned leg is checked with the plan's wall lines: a route never
 crosses a wall.
+
+A :class:`RouteGraph` is built from a plan's geometry alone (walkable area,
+wall lines, free space), not from the plan, so this module does not import
+:mod:`pdr.floorplan.model`: the plan imports it, one way, and keeps one graph
+per clearance and cell size (:meth:`pdr.floorplan.FloorPlan.route_graph`); the
+graph builds its grid on the first route and keeps it.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import shapely
 
 from pdr.errors import FloorPlanError
 
-if TYPE_CHECKING:
-    from pdr.floorplan.model import FloorPlan
-
-__all__ = ["route_between", "random_route"]
+__all__ = ["RouteGraph"]
 
 _MAX_CELLS = 250_000
 
@@ -36,17 +39,13 @@ class _Grid:
     free: Any  # prepared free-space geometry
 
 
-def _grid(fp: FloorPlan, clearance_m: float, cell_m: float) -> _Grid:
-    key = ("grid", round(clearance_m, 6), round(cell_m, 6))
-    if key in fp._cache:
-        return fp._cache[key]
+def _build_grid(free: Any, wall_lines: Any, clearance_m: float, cell_m: float, source: str) -> _Grid:
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
     from scipy.spatial import cKDTree
 
-    free = fp.free_space(clearance_m)
     if free.is_empty:
-        raise FloorPlanError(f"{fp.source}: no walkable space {clearance_m} m clear of the walls")
+        raise FloorPlanError(f"{source}: no walkable space {clearance_m} m clear of the walls")
     x0, y0, x1, y1 = free.bounds
     cell = max(cell_m, float(np.sqrt((x1 - x0) * (y1 - y0) / _MAX_CELLS)))
     nx = int(np.floor((x1 - x0) / cell)) + 1
@@ -70,16 +69,14 @@ def _grid(fp: FloorPlan, clearance_m: float, cell_m: float) -> _Grid:
     if len(src_a):
         # an edge must stay in the free space (so the route keeps its clearance) and touch no wall
         lines = shapely.linestrings(np.stack([xy[src_a], xy[dst_a]], axis=1))
-        ok = shapely.covers(free, lines) & ~shapely.intersects(fp.wall_lines, lines)
+        ok = shapely.covers(free, lines) & ~shapely.intersects(wall_lines, lines)
         src_a, dst_a = src_a[ok], dst_a[ok]
     w = np.hypot(*(xy[dst_a] - xy[src_a]).T)
     v = len(xy)
     graph = coo_matrix((np.r_[w, w], (np.r_[src_a, dst_a], np.r_[dst_a, src_a])), shape=(v, v)).tocsr()
     _, comp = connected_components(graph, directed=False)
     main = int(np.bincount(comp).argmax()) if v else 0
-    g = _Grid(xy=xy, graph=graph, component=comp, main=main, tree=cKDTree(xy), free=free)
-    fp._cache[key] = g
-    return g
+    return _Grid(xy=xy, graph=graph, component=comp, main=main, tree=cKDTree(xy), free=free)
 
 
 def _shift(d: int, n: int) -> tuple[slice, slice]:
@@ -88,7 +85,7 @@ def _shift(d: int, n: int) -> tuple[slice, slice]:
     return slice(lo, hi), slice(lo + d, hi + d)
 
 
-def _attach(fp: FloorPlan, g: _Grid, p: np.ndarray, comp: int | None) -> int:
+def _attach(wall_lines: Any, g: _Grid, p: np.ndarray, comp: int | None, source: str) -> int:
     """Nearest grid node visible from p (no wall between), optionally in component comp."""
     k = min(len(g.xy), 64)
     _, idx = g.tree.query(p, k=k)
@@ -97,60 +94,142 @@ def _attach(fp: FloorPlan, g: _Grid, p: np.ndarray, comp: int | None) -> int:
         idx = idx[g.component[idx] == comp]
     if len(idx):
         legs = np.stack([np.broadcast_to(p, (len(idx), 2)), g.xy[idx]], axis=1)
-        hit = shapely.intersects(fp.wall_lines, shapely.linestrings(legs))
+        hit = shapely.intersects(wall_lines, shapely.linestrings(legs))
         if (~hit).any():
             return int(idx[~hit][0])
-    raise FloorPlanError(f"{fp.source}: point ({p[0]:.2f}, {p[1]:.2f}) m is not near the walkable area's routes")
+    raise FloorPlanError(f"{source}: point ({p[0]:.2f}, {p[1]:.2f}) m is not near the walkable area's routes")
 
 
-def _pull(fp: FloorPlan, free: Any, pts: np.ndarray) -> np.ndarray:
+def _pull(wall_lines: Any, free: Any, pts: np.ndarray) -> np.ndarray:
     """Line-of-sight shortcutting: from each kept vertex jump to the farthest visible one."""
     out = [pts[0]]
     i, n = 0, len(pts)
     while i < n - 1:
         cand = np.arange(i + 1, min(n, i + 400))
         legs = shapely.linestrings(np.stack([np.broadcast_to(pts[i], (len(cand), 2)), pts[cand]], axis=1))
-        ok = shapely.covers(free, legs) & ~shapely.intersects(fp.wall_lines, legs)
+        ok = shapely.covers(free, legs) & ~shapely.intersects(wall_lines, legs)
         ok[0] = True  # consecutive vertices are joined by a checked grid edge (or the end legs)
         i = int(cand[np.nonzero(ok)[0].max()])
         out.append(pts[i])
     return np.asarray(out)
 
 
-def route_between(fp: FloorPlan, p0: Any, p1: Any, clearance_m: float = 0.3, cell_m: float = 0.5) -> np.ndarray:
-    """See :meth:`pdr.floorplan.FloorPlan.route_between`."""
-    from scipy.sparse.csgraph import dijkstra
+class RouteGraph:
+    """Grid graph over a plan's free space, for routes that never cross a wall.
 
-    a = np.asarray(p0, dtype=float).reshape(2)
-    b = np.asarray(p1, dtype=float).reshape(2)
-    for name, p in (("start", a), ("end", b)):
-        if not fp.contains_xy(p[0], p[1]):
-            raise FloorPlanError(f"{fp.source}: route {name} ({p[0]:.2f}, {p[1]:.2f}) m is outside the walkable area")
-    g = _grid(fp, float(clearance_m), float(cell_m))
-    if not fp.wall_hits(np.stack([a, b])).any() and shapely.covers(g.free, shapely.linestrings([a, b])):
-        return np.stack([a, b])
-    ia = _attach(fp, g, a, None)
-    ib = _attach(fp, g, b, int(g.component[ia]))
-    _, pred = dijkstra(g.graph, directed=False, indices=ia, return_predecessors=True)
-    path = [ib]
-    while path[-1] != ia:
-        nxt = pred[path[-1]]
-        if nxt < 0:
-            raise FloorPlanError(f"{fp.source}: no route from ({a[0]:.2f}, {a[1]:.2f}) to ({b[0]:.2f}, {b[1]:.2f}) m")
-        path.append(int(nxt))
-    pts = np.vstack([a, g.xy[path[::-1]], b])
-    return _pull(fp, g.free, pts)
+    Built from the plan's geometry; the grid (nodes, edges, components) is
+    made on the first route and kept. Get one from
+    :meth:`pdr.floorplan.FloorPlan.route_graph`, which keeps one per
+    ``(clearance_m, cell_m)``.
 
+    Parameters
+    ----------
+    walkable : shapely geometry
+        Where a person may stand, map metres (route ends must lie in it).
+    wall_lines : shapely geometry
+        All wall segments (prepared MultiLineString), map metres.
+    free : shapely geometry
+        The walkable area at least ``clearance_m`` from every wall (prepared), map metres.
+    clearance_m : float
+        Wall clearance of the routes, metres.
+    cell_m : float
+        Grid cell size, metres (coarsened on large plans to at most 250 000 cells).
+    source : str
+        The plan's file, named in errors.
+    """
 
-def random_route(
-    fp: FloorPlan, rng: np.random.Generator, n_legs: int = 4, clearance_m: float = 0.3, cell_m: float = 0.5
-) -> np.ndarray:
-    """See :meth:`pdr.floorplan.FloorPlan.random_route`."""
-    g = _grid(fp, float(clearance_m), float(cell_m))
-    nodes = np.nonzero(g.component == g.main)[0]
-    if len(nodes) < 2:
-        raise FloorPlanError(f"{fp.source}: too little connected walkable space for a route")
-    # uniform over the cells of the main component (equal-area cells: uniform over its area)
-    picks = g.xy[nodes[rng.integers(0, len(nodes), n_legs + 1)]]
-    legs = [route_between(fp, picks[i], picks[i + 1], clearance_m, cell_m) for i in range(n_legs)]
-    return np.vstack([legs[0]] + [leg[1:] for leg in legs[1:]])
+    def __init__(
+        self, walkable: Any, wall_lines: Any, free: Any, clearance_m: float, cell_m: float, source: str = "floor plan"
+    ) -> None:
+        self.walkable = walkable
+        self.wall_lines = wall_lines
+        self.free = free
+        self.clearance_m = float(clearance_m)
+        self.cell_m = float(cell_m)
+        self.source = source
+        self._grid: _Grid | None = None
+
+    @property
+    def grid(self) -> _Grid:
+        """The grid graph, built on first use and kept."""
+        if self._grid is None:
+            self._grid = _build_grid(self.free, self.wall_lines, self.clearance_m, self.cell_m, self.source)
+        return self._grid
+
+    def route(self, p0: Any, p1: Any) -> np.ndarray:
+        """A short polyline from ``p0`` to ``p1`` that never crosses a wall.
+
+        See :meth:`pdr.floorplan.FloorPlan.route_between`.
+
+        Parameters
+        ----------
+        p0, p1 : array_like, shape (2,)
+            Walkable start and end, metres.
+
+        Returns
+        -------
+        ndarray, shape (M, 2)
+            Vertices from p0 to p1, metres.
+
+        Raises
+        ------
+        FloorPlanError
+            When either end is not walkable or they are not connected.
+        """
+        from scipy.sparse.csgraph import dijkstra
+
+        a = np.asarray(p0, dtype=float).reshape(2)
+        b = np.asarray(p1, dtype=float).reshape(2)
+        for name, p in (("start", a), ("end", b)):
+            if not shapely.intersects_xy(self.walkable, p[0], p[1]):
+                raise FloorPlanError(
+                    f"{self.source}: route {name} ({p[0]:.2f}, {p[1]:.2f}) m is outside the walkable area"
+                )
+        g = self.grid
+        direct = shapely.linestrings([a, b])
+        if not shapely.intersects(self.wall_lines, direct) and shapely.covers(g.free, direct):
+            return np.stack([a, b])
+        ia = _attach(self.wall_lines, g, a, None, self.source)
+        ib = _attach(self.wall_lines, g, b, int(g.component[ia]), self.source)
+        _, pred = dijkstra(g.graph, directed=False, indices=ia, return_predecessors=True)
+        path = [ib]
+        while path[-1] != ia:
+            nxt = pred[path[-1]]
+            if nxt < 0:
+                raise FloorPlanError(
+                    f"{self.source}: no route from ({a[0]:.2f}, {a[1]:.2f}) to ({b[0]:.2f}, {b[1]:.2f}) m"
+                )
+            path.append(int(nxt))
+        pts = np.vstack([a, g.xy[path[::-1]], b])
+        return _pull(self.wall_lines, g.free, pts)
+
+    def random_route(self, rng: np.random.Generator, n_legs: int = 4) -> np.ndarray:
+        """A random walk through the largest connected free space that never crosses a wall.
+
+        See :meth:`pdr.floorplan.FloorPlan.random_route`.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            Draws the ``n_legs + 1`` visited points.
+        n_legs : int
+            Number of legs, each a :meth:`route`.
+
+        Returns
+        -------
+        ndarray, shape (M, 2)
+            Polyline vertices, metres.
+
+        Raises
+        ------
+        FloorPlanError
+            Too little connected walkable space.
+        """
+        g = self.grid
+        nodes = np.nonzero(g.component == g.main)[0]
+        if len(nodes) < 2:
+            raise FloorPlanError(f"{self.source}: too little connected walkable space for a route")
+        # uniform over the cells of the main component (equal-area cells: uniform over its area)
+        picks = g.xy[nodes[rng.integers(0, len(nodes), n_legs + 1)]]
+        legs = [self.route(picks[i], picks[i + 1]) for i in range(n_legs)]
+        return np.vstack([legs[0]] + [leg[1:] for leg in legs[1:]])
