@@ -15,12 +15,19 @@ lowered, as ``getOrientation``).
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
+
 import numpy as np
 
-from pdr.errors import TraceError
+from pdr.errors import ConfigError, TraceError
 from pdr.frames import pitch_roll_rad
 
 __all__ = [
+    "G0_MPS2",
+    "TiltConfig",
+    "TiltFilter",
+    "tilt_replay",
     "gravity_complementary",
     "gyro_heading_rate",
     "heading_sweep_rad",
@@ -156,3 +163,222 @@ def heading_sweep_rad(gyro_radps: np.ndarray, gravity_mps2: np.ndarray, t_s: np.
     if t.size < 2:
         return np.zeros(t.size)
     return np.concatenate([[0.0], np.cumsum(0.5 * (rate[1:] + rate[:-1]) * np.diff(t))])
+
+
+G0_MPS2 = 9.80665  # standard gravity, m/s²
+
+
+@dataclass(frozen=True)
+class TiltConfig:
+    """Options of :class:`TiltFilter`.
+
+    Attributes
+    ----------
+    tau_s : float
+        Time constant of the accelerometer's pull on the gravity estimate when it is fully
+        trusted, s.
+    acc_band_mps2 : float
+        Scale of the down-weighting by ``| |a| − g |``, m/s² (a sample 1 band off counts half).
+    rate_scale_radps : float
+        Scale of the down-weighting by the body rate ``|ω|``, rad/s (a phone waved at 5 rad/s
+        feels centripetal accelerations of several m/s²).
+    max_gyro_dt_s : float
+        Longest gyroscope interval integrated, s (a longer gap is integrated over this long).
+    """
+
+    tau_s: float = 1.0
+    acc_band_mps2: float = 1.0
+    rate_scale_radps: float = 1.0
+    max_gyro_dt_s: float = 0.2
+
+    def __post_init__(self) -> None:
+        for name in ("tau_s", "acc_band_mps2", "rate_scale_radps", "max_gyro_dt_s"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ConfigError(f"tilt.{name}: expected a finite number > 0, found {v!r}")
+
+
+class TiltFilter:
+    """Causal gravity (tilt) from the accelerometer and the gyroscope, one sample at a time.
+
+    The state ``g`` is the at-rest specific force in the device frame (pointing up, m/s²).
+    Gravity is fixed in the world, so in the device frame it turns against the body rate:
+    a gyroscope sample ``ω`` over ``Δt`` turns it exactly (Rodrigues)::
+
+        g ← R(−ω Δt) g                                           (predict)
+
+    and an accelerometer sample ``a`` pulls it toward the measured specific force::
+
+        g ← g + β (a − g),   β = (1 − e^(−Δt_a/τ)) / (1 + ((|a| − g₀)/σ_a)²) / (1 + (|ω|/ω₀)²)
+
+    with ``Δt_a`` the accelerometer interval, ``ω`` the latest body rate. The weight depends on the
+    samples only (never on the state), so the whole recursion is affine in ``g`` and
+    :func:`tilt_replay` computes it for a whole recording with a blocked scan, giving the same
+    numbers. Through a figure-eight at 5 rad/s the accelerometer counts ~1/26 and the gyroscope
+    carries the tilt; a 0.5 Hz low-pass of the accelerometer collapses there instead.
+
+    Attributes
+    ----------
+    g : (3,) tuple of float or None
+        Current gravity estimate, m/s² (None before the first accelerometer sample).
+    """
+
+    __slots__ = ("tau_s", "band", "rate2", "max_dt", "gx", "gy", "gz", "ready", "t_acc", "t_gyro", "w2")
+
+    def __init__(self, config: TiltConfig | None = None) -> None:
+        cfg = config or TiltConfig()
+        self.tau_s, self.band, self.max_dt = cfg.tau_s, cfg.acc_band_mps2, cfg.max_gyro_dt_s
+        self.rate2 = cfg.rate_scale_radps**2
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the state."""
+        self.gx = self.gy = self.gz = 0.0
+        self.ready = False
+        self.t_acc = self.t_gyro = None
+        self.w2 = 0.0
+
+    @property
+    def g(self) -> tuple[float, float, float] | None:
+        """Gravity estimate (at-rest specific force), m/s², device frame."""
+        return (self.gx, self.gy, self.gz) if self.ready else None
+
+    def correct(self, t_s: float, ax: float, ay: float, az: float) -> None:
+        """Accelerometer sample (specific force, m/s²) at ``t_s``."""
+        if not self.ready:
+            self.gx, self.gy, self.gz = ax, ay, az
+            self.ready, self.t_acc = True, t_s
+            return
+        dt = min(max(t_s - self.t_acc, 0.0), 1.0)
+        self.t_acc = t_s
+        da = (math.sqrt(ax * ax + ay * ay + az * az) - G0_MPS2) / self.band
+        beta = -math.expm1(-dt / self.tau_s) / ((1.0 + da * da) * (1.0 + self.w2 / self.rate2))
+        self.gx += beta * (ax - self.gx)
+        self.gy += beta * (ay - self.gy)
+        self.gz += beta * (az - self.gz)
+
+    def predict(self, t_s: float, wx: float, wy: float, wz: float) -> float:
+        """Gyroscope sample (rad/s) at ``t_s``: turn ``g``; returns the interval integrated, s."""
+        dt = 0.0 if self.t_gyro is None else min(max(t_s - self.t_gyro, 0.0), self.max_dt)
+        self.t_gyro = t_s
+        w2 = wx * wx + wy * wy + wz * wz
+        self.w2 = w2
+        if not self.ready or dt == 0.0 or w2 == 0.0:
+            return dt
+        wn = math.sqrt(w2)
+        th = wn * dt
+        kx, ky, kz = wx / wn, wy / wn, wz / wn
+        c, s = math.cos(th), math.sin(th)
+        gx, gy, gz = self.gx, self.gy, self.gz
+        kg = (kx * gx + ky * gy + kz * gz) * (1.0 - c)
+        # R(−θ k) g = g cosθ − (k × g) sinθ + k (k·g)(1 − cosθ)
+        self.gx = gx * c - (ky * gz - kz * gy) * s + kx * kg
+        self.gy = gy * c - (kz * gx - kx * gz) * s + ky * kg
+        self.gz = gz * c - (kx * gy - ky * gx) * s + kz * kg
+        return dt
+
+
+def tilt_replay(
+    kind: np.ndarray, t_s: np.ndarray, xyz: np.ndarray, config: TiltConfig | None = None, block: int = 32
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:class:`TiltFilter` over a time-ordered event sequence, vectorized (same numbers to ~1e-12).
+
+    Parameters
+    ----------
+    kind : (E,) int
+        0 accelerometer (``xyz`` m/s²), 1 gyroscope (``xyz`` rad/s), anything else: no effect.
+    t_s : (E,) float, s, non-decreasing.
+    xyz : (E, 3) float.
+    config : TiltConfig, optional
+    block : int
+        Block length of the scan.
+
+    Returns
+    -------
+    g : (E, 3) float
+        Gravity estimate after each event, m/s² (0 before the first accelerometer sample).
+    ready : (E,) bool
+        An accelerometer sample has been seen.
+    gyro_dt_s : (E,) float
+        For gyroscope events, the interval integrated (as :meth:`TiltFilter.predict` returns).
+    """
+    cfg = config or TiltConfig()
+    kind = np.asarray(kind)
+    t = np.asarray(t_s, dtype=np.float64)
+    v = np.asarray(xyz, dtype=np.float64)
+    e = kind.shape[0]
+    is_acc, is_gyr = kind == 0, kind == 1
+    ready = np.cumsum(is_acc) > 0
+    # gyroscope intervals and the latest |ω|² seen before each event
+    gi = np.flatnonzero(is_gyr)
+    gdt = np.zeros(e)
+    if gi.size:
+        d = np.diff(t[gi], prepend=t[gi[0]])
+        gdt[gi] = np.minimum(np.maximum(d, 0.0), cfg.max_gyro_dt_s)
+    w2 = np.where(is_gyr, np.einsum("ij,ij->i", v, v), 0.0)
+    last_g = np.maximum.accumulate(np.where(is_gyr, np.arange(e), -1))
+    w2_prev = np.where(last_g >= 0, w2[np.maximum(last_g, 0)], 0.0)
+    # per-event affine map g ← A g + c, kept in two forms: acc (scalar·I) and gyro (rotation)
+    a_mat = np.broadcast_to(np.eye(3), (e, 3, 3)).copy()
+    c_vec = np.zeros((e, 3))
+    ai = np.flatnonzero(is_acc)
+    if ai.size:
+        first = ai[0]
+        da_t = np.diff(t[ai], prepend=t[ai[0]])
+        dt_a = np.minimum(np.maximum(da_t, 0.0), 1.0)
+        na = np.sqrt(np.einsum("ij,ij->i", v[ai], v[ai]))
+        da = (na - G0_MPS2) / cfg.acc_band_mps2
+        beta = -np.expm1(-dt_a / cfg.tau_s) / ((1.0 + da * da) * (1.0 + w2_prev[ai] / cfg.rate_scale_radps**2))
+        beta[0] = 1.0  # the first sample initialises g = a
+        a_mat[ai] *= (1.0 - beta)[:, None, None]
+        c_vec[ai] = beta[:, None] * v[ai]
+        gi_r = gi[(gi > first) & (gdt[gi] > 0) & (w2[gi] > 0)]
+        if gi_r.size:
+            wv = v[gi_r]
+            wn = np.sqrt(w2[gi_r])
+            th = wn * gdt[gi_r]
+            k = wv / wn[:, None]
+            c, s = np.cos(th), np.sin(th)
+            # R(−θ k) = cosθ I − sinθ [k]× + (1 − cosθ) k kᵀ
+            kk = k[:, :, None] * k[:, None, :] * (1.0 - c)[:, None, None]
+            kx = np.zeros((gi_r.size, 3, 3))
+            kx[:, 0, 1], kx[:, 0, 2], kx[:, 1, 2] = -k[:, 2], k[:, 1], -k[:, 0]
+            kx[:, 1, 0], kx[:, 2, 0], kx[:, 2, 1] = k[:, 2], -k[:, 1], k[:, 0]
+            a_mat[gi_r] = c[:, None, None] * np.eye(3) - s[:, None, None] * kx + kk
+    g = _affine_scan(a_mat, c_vec, block)
+    g[~ready] = 0.0
+    return g, ready, gdt
+
+
+def _affine_scan(a_mat: np.ndarray, c_vec: np.ndarray, block: int) -> np.ndarray:
+    """``g_k = A_k g_{k−1} + c_k`` from ``g_{−1} = 0`` for every k: blocks composed in parallel,
+    block starts in sequence, then the recursion itself within every block at once."""
+    e = c_vec.shape[0]
+    out = np.empty((e, 3))
+    if e == 0:
+        return out
+    nb = -(-e // block)
+    pad = nb * block - e
+    a = np.concatenate([a_mat, np.broadcast_to(np.eye(3), (pad, 3, 3))]) if pad else a_mat
+    c = np.concatenate([c_vec, np.zeros((pad, 3))]) if pad else c_vec
+    a = a.reshape(nb, block, 3, 3)
+    c = c.reshape(nb, block, 3)
+    m = np.broadcast_to(np.eye(3), (nb, 3, 3)).copy()
+    u = np.zeros((nb, 3))
+    for j in range(block):  # compose each block's maps: (M, u) ← (A_j M, A_j u + c_j)
+        aj = a[:, j]
+        m = aj @ m
+        u = np.einsum("bij,bj->bi", aj, u) + c[:, j]
+    starts = np.empty((nb, 3))
+    gx = np.zeros(3)
+    m_l, u_l = m, u
+    for b in range(nb):  # block starts in sequence (nb = E / block steps)
+        starts[b] = gx
+        gx = m_l[b] @ gx + u_l[b]
+    res = np.empty((nb, block, 3))
+    gcur = starts
+    for j in range(block):  # the recursion itself, every block at once
+        gcur = np.einsum("bij,bj->bi", a[:, j], gcur) + c[:, j]
+        res[:, j] = gcur
+    out[:] = res.reshape(-1, 3)[:e]
+    return out

@@ -211,3 +211,140 @@ def disturbance_flags(
         mag_ut, acc_mps2, expected_total_ut, expected_dip_deg, field_tolerance * expected_total_ut, dip_tolerance_deg
     )[0]
 
+
+
+_TOTAL_BIN_UT, _TOTAL_BINS = 0.5, 500  # running field-strength histogram: 0..250 µT
+_DIP_BIN_DEG, _DIP_BINS = 0.5, 360  # running dip histogram: −90..90°
+
+
+def _hist_median(counts: np.ndarray, width: float, lo: float) -> float:
+    """Median of a histogram (bin centre), NaN when empty."""
+    c = np.cumsum(counts)
+    if c.size == 0 or c[-1] == 0:
+        return float("nan")
+    return lo + (int(np.searchsorted(c, 0.5 * c[-1])) + 0.5) * width
+
+
+class FieldCheck:
+    """Causal field-strength and dip check of calibrated magnetometer samples.
+
+    A sample is accepted when ``| |B| − B_ref | ≤ max_field_dev_ut`` and
+    ``| dip − dip_ref | ≤ max_dip_dev_deg``. The references come from the World Magnetic Model
+    (or a calibration's own fitted field) when given; the samples seen so far build running
+    histograms of strength and dip, whose medians stand in where no model is given and replace
+    the model where, after ``warmup_samples``, they disagree with it by more than the band (a
+    steel building, a phone whose OS calibration reads low): ``source`` then says ``running``.
+    The references move only at :meth:`close_interval` (the heading filter's node), so the
+    batch replay (:func:`field_check_replay`) gives the same flags.
+
+    Parameters
+    ----------
+    max_field_dev_ut, max_dip_dev_deg : float
+        Bands, µT and degrees.
+    expected_total_ut, expected_dip_deg : float or None
+        Model references (None: none).
+    warmup_samples : int
+        Samples before the running medians may overrule (or stand in for) a reference.
+    """
+
+    def __init__(self, max_field_dev_ut: float, max_dip_dev_deg: float, expected_total_ut: float | None = None,
+                 expected_dip_deg: float | None = None, warmup_samples: int = 500) -> None:
+        self.tol_b, self.tol_d = float(max_field_dev_ut), float(max_dip_dev_deg)
+        self.model_b, self.model_d = expected_total_ut, expected_dip_deg
+        self.warmup = int(warmup_samples)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the running histograms."""
+        self.hist_b = np.zeros(_TOTAL_BINS, dtype=np.int64)
+        self.hist_d = np.zeros(_DIP_BINS, dtype=np.int64)
+        self.n = 0
+        self.ref_b, self.ref_d = self.model_b, self.model_d
+        self.source_b = "model" if self.model_b is not None else "running"
+
+    def update(self, total_ut: float, dip_deg: float) -> bool:
+        """Check one sample against the current references (and record it). Returns accepted."""
+        if total_ut == total_ut:  # not NaN
+            self.hist_b[min(max(int(total_ut / _TOTAL_BIN_UT), 0), _TOTAL_BINS - 1)] += 1
+            self.n += 1
+            if dip_deg == dip_deg:
+                self.hist_d[min(max(int((dip_deg + 90.0) / _DIP_BIN_DEG), 0), _DIP_BINS - 1)] += 1
+        rb, rd = self.ref_b, self.ref_d
+        ok = rb is None or abs(total_ut - rb) <= self.tol_b
+        if rd is not None:
+            ok = ok and abs(dip_deg - rd) <= self.tol_d
+        return bool(ok)
+
+    def close_interval(self) -> None:
+        """Re-evaluate the references from what has been seen (called once per filter node)."""
+        self.ref_b, self.ref_d, self.source_b = _field_references(
+            self.hist_b, self.hist_d, self.n, self.model_b, self.model_d, self.tol_b, self.tol_d, self.warmup
+        )
+
+
+def _field_references(hist_b, hist_d, n, model_b, model_d, tol_b, tol_d, warmup):  # noqa: ANN001, ANN202
+    if n < warmup:
+        return model_b, model_d, "model" if model_b is not None else "running"
+    mb = _hist_median(hist_b, _TOTAL_BIN_UT, 0.0)
+    md = _hist_median(hist_d, _DIP_BIN_DEG, -90.0)
+    if model_b is not None and abs(mb - model_b) <= tol_b:
+        rb, src = model_b, "model"
+    else:
+        rb, src = mb, "running"
+    if model_d is not None and (md != md or abs(md - model_d) <= tol_d) and src == "model":
+        rd = model_d
+    else:
+        rd = md if md == md else model_d
+    return rb, rd, src
+
+
+def field_check_replay(
+    total_ut: np.ndarray, dip_deg: np.ndarray, node: np.ndarray, check: FieldCheck
+) -> tuple[np.ndarray, np.ndarray]:
+    """:class:`FieldCheck` over a recording: accepted flags per sample, vectorized over samples.
+
+    Parameters
+    ----------
+    total_ut, dip_deg : (N,) float, per magnetometer sample, in time order.
+    node : (N,) int, non-decreasing
+        The filter interval of each sample (the references move between intervals).
+    check : FieldCheck
+        Gives the bands and the model references (its state is not used or changed).
+
+    Returns
+    -------
+    accepted : (N,) bool
+    source_running : (K,) bool
+        Per interval up to ``node.max()``, whether the running median was the strength reference.
+    """
+    b = np.asarray(total_ut, dtype=np.float64)
+    d = np.asarray(dip_deg, dtype=np.float64)
+    node = np.asarray(node, dtype=np.int64)
+    k = int(node.max()) + 1 if node.size else 0
+    fin = np.isfinite(b)
+    bi = np.clip((b[fin] / _TOTAL_BIN_UT).astype(np.int64), 0, _TOTAL_BINS - 1)
+    # (node, bin) counts, cumulated over nodes: what close_interval() had seen after each node
+    hb = np.zeros((k, _TOTAL_BINS), dtype=np.int64)
+    np.add.at(hb, (node[fin], bi), 1)
+    fd = fin & np.isfinite(d)
+    di = np.clip(((d[fd] + 90.0) / _DIP_BIN_DEG).astype(np.int64), 0, _DIP_BINS - 1)
+    hd = np.zeros((k, _DIP_BINS), dtype=np.int64)
+    np.add.at(hd, (node[fd], di), 1)
+    np.cumsum(hb, axis=0, out=hb)
+    np.cumsum(hd, axis=0, out=hd)
+    nn = hb.sum(axis=1)
+    ref_b = np.full(k, np.nan)
+    ref_d = np.full(k, np.nan)
+    run = np.zeros(k, dtype=bool)
+    prev = (check.model_b, check.model_d, "model" if check.model_b is not None else "running")
+    for j in range(k):  # the reference in force during interval j: as closed after j − 1
+        rb, rd, src = prev
+        ref_b[j] = np.nan if rb is None else rb
+        ref_d[j] = np.nan if rd is None else rd
+        run[j] = src == "running"
+        prev = _field_references(hb[j], hd[j], int(nn[j]), check.model_b, check.model_d,
+                                 check.tol_b, check.tol_d, check.warmup)
+    rb_s, rd_s = ref_b[node], ref_d[node]
+    ok = np.isnan(rb_s) | (np.abs(b - rb_s) <= check.tol_b)
+    ok &= np.isnan(rd_s) | (np.abs(d - rd_s) <= check.tol_d)
+    return ok, run

@@ -50,7 +50,7 @@ from pdr.attitude import gyro_heading_rate  # the one implementation; re-exporte
 from pdr.compass import field_disturbance
 from pdr.errors import ConfigError
 
-__all__ = ["FusionConfig", "FusionResult", "field_quality", "fuse_heading", "gyro_heading_rate"]
+__all__ = ["FusionConfig", "FusionResult", "HeadingFilter", "field_quality", "fuse_heading", "gyro_heading_rate"]
 
 
 @dataclass(frozen=True)
@@ -372,3 +372,112 @@ def _rts(xs: np.ndarray, ps: np.ndarray, xp: np.ndarray, pp: np.ndarray, dt: np.
         sp[i][1] = a01 + h00 * c10 + h01 * c11
         sp[i][2] = a11 + h10 * c10 + h11 * c11
     return np.asarray(sx), np.asarray(sp)
+
+
+class HeadingFilter:
+    """The causal heading Kalman filter over ``x = [ψ, b]``, one node at a time (filterpy style).
+
+    The same two-state model as :func:`fuse_heading`, with its pieces public so a live heading
+    provider and the batch replay call the very same code: :meth:`predict` with the gyroscope's
+    heading change over a node interval, then :meth:`update` with the compass measurement of that
+    interval (or no update when the field was disturbed there). No look-ahead: the filter starts
+    uninitialised (heading relative, ``P00 = π²``) and takes its first accepted compass
+    measurement as its initial heading, with that measurement's variance.
+
+    Attributes
+    ----------
+    psi : float
+        Heading of the walking axis, rad, clockwise from the compass's north, unwrapped.
+    b : float
+        Gyro heading-rate bias, rad/s.
+    p00, p01, p11 : float
+        Covariance ``P`` (rad², rad²/s, rad²/s²).
+    initialized : bool
+        A compass measurement has fixed the north.
+    used : bool
+        The last :meth:`update` took its measurement (False: none, or refused by the gate).
+    """
+
+    __slots__ = ("q_h", "q_b", "g2", "reset_after_s", "p11_0", "psi", "b", "p00", "p01", "p11",
+                 "initialized", "used", "refused_s")
+
+    def __init__(self, config: FusionConfig | None = None) -> None:
+        cfg = config or FusionConfig()
+        self.q_h = float(np.radians(cfg.sigma_heading_deg_per_sqrt_s) ** 2)
+        self.q_b = float(np.radians(cfg.sigma_bias_deg_s_per_sqrt_s) ** 2)
+        self.g2 = float(cfg.gate_sigma) ** 2
+        self.reset_after_s = float(cfg.reset_after_s)
+        self.p11_0 = float(np.radians(cfg.initial_bias_sigma_deg_s) ** 2)
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to the uninitialised state (no north, bias 0)."""
+        self.psi, self.b = 0.0, 0.0
+        self.p00, self.p01, self.p11 = float(np.pi**2), 0.0, self.p11_0
+        self.initialized, self.used, self.refused_s = False, False, 0.0
+
+    def predict(self, du_rad: float, dt_s: float) -> None:
+        """Propagate over one interval: ``x = F x + B u``, ``P = F P F' + Q``.
+
+        Parameters
+        ----------
+        du_rad : float
+            Gyroscope heading change over the interval, rad (clockwise positive).
+        dt_s : float
+            Interval length, s.
+        """
+        d = dt_s
+        # x = F x + B u,  F = [[1, −dt], [0, 1]],  B u = [du, 0]
+        self.psi = self.psi + du_rad - self.b * d
+        # P = F P F' + Q,  Q = diag(q_h dt, q_b dt)
+        p00, p01, p11 = self.p00, self.p01, self.p11
+        self.p00 = p00 - 2.0 * d * p01 + d * d * p11 + self.q_h * d
+        self.p01 = p01 - d * p11
+        self.p11 = p11 + self.q_b * d
+
+    def update(self, z_rad: float, r_rad2: float, dt_s: float) -> bool:
+        """Take one compass measurement ``z`` (rad) of variance ``R`` (rad²); ``dt_s`` = the interval.
+
+        The innovation ``ν = wrap(z − ψ)`` is gated at ``gate_sigma`` standard deviations of
+        ``S = P00 + R``; after ``reset_after_s`` of refusals the heading variance is raised by
+        ``ν²`` and the measurement taken (the filter had locked onto a wrong north).
+
+        Returns
+        -------
+        bool
+            The measurement was used.
+        """
+        if not self.initialized:
+            # first fix of north: x0 = [z, 0], P0 = diag(R, σ_b0²)
+            self.psi, self.b = z_rad, 0.0
+            self.p00, self.p01, self.p11 = r_rad2, 0.0, self.p11_0
+            self.initialized, self.used, self.refused_s = True, True, 0.0
+            return True
+        nu = (z_rad - self.psi + np.pi) % (2.0 * np.pi) - np.pi  # ν wrapped to [−π, π)
+        s_ = self.p00 + r_rad2  # S = H P H' + R
+        if nu * nu > self.g2 * s_:
+            self.refused_s += dt_s
+            if self.refused_s >= self.reset_after_s:  # locked out: take the compass again
+                self.p00 += nu * nu
+                s_ = self.p00 + r_rad2
+        if nu * nu > self.g2 * s_:
+            self.used = False
+            return False
+        self.refused_s = 0.0
+        k0, k1 = self.p00 / s_, self.p01 / s_  # K = P H' S⁻¹
+        self.psi, self.b = self.psi + k0 * nu, self.b + k1 * nu  # x = x + K ν
+        p00, p01, p11 = self.p00, self.p01, self.p11
+        self.p00, self.p01, self.p11 = (1.0 - k0) * p00, (1.0 - k0) * p01, p11 - k1 * p01  # P = (I − K H) P
+        self.used = True
+        return True
+
+    def no_update(self) -> None:
+        """An interval without a usable measurement (disturbed field, no samples)."""
+        self.used = False
+
+    def sigma_after_deg(self, tau_s: float) -> float:
+        """1-σ heading accuracy ``tau_s`` after the last node, deg (180 before north is known)."""
+        if not self.initialized:
+            return 180.0
+        p = self.p00 - 2.0 * tau_s * self.p01 + tau_s * tau_s * self.p11 + self.q_h * tau_s
+        return min(float(np.degrees(np.sqrt(max(p, 0.0)))), 180.0)

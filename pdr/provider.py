@@ -1,0 +1,695 @@
+"""The streaming heading provider: the causal heading stages in a row, sample by sample.
+
+``HeadingProvider.update(t_s, acc=..., gyro=..., mag=..., mag_uncal=...)`` takes the phone's
+samples as they come (each sensor at its own rate, up to ``reorder_window_s`` out of order) and
+gives, per gyroscope sample, a :class:`HeadingEstimate`: the walking direction, the device
+heading, a 1-σ accuracy, the north it is counted from and whether the field is disturbed. The
+stages (each an object with state, DESIGN.md "Causal core, batch on top"):
+
+1. attitude: :class:`pdr.attitude.TiltFilter` (gyro-aided gravity, survives fast rotation);
+2. calibration: a given :class:`pdr.calibration.MagCalibration` applied to ``mag_uncal``
+   (``mag`` is the OS-calibrated field and is used as it is);
+3. compass + field check: tilt-compensated azimuth of the walking axis
+   (:func:`pdr.frames.walking_axis_device`), :class:`pdr.compass.FieldCheck` against the World
+   Magnetic Model, the calibration's own field, or the running median where those disagree;
+4. heading filter: :class:`pdr.fusion.HeadingFilter` (Kalman over heading and gyro bias) at
+   nodes every ``fusion.dt_s``; between nodes the heading follows the gyroscope;
+5. reference: magnetic → true (declination at ``place``) → grid (a floor plan's
+   ``map_north_deg``), :class:`pdr.reference.HeadingReference`.
+
+:func:`replay_heading` runs the very same stages over a whole recording, vectorized where that
+gives the same numbers (the tilt as a blocked affine scan, the compass and the field check over
+samples; the filter node by node through the same :class:`~pdr.fusion.HeadingFilter`), so that
+batch without smoothing equals streaming to ~1e-12; ``smooth=True`` adds a Rauch–Tung–Striebel
+pass over the nodes for offline tracks.
+
+Event order: samples are processed in time order; equal times go accelerometer, gyroscope,
+magnetometer, then arrival order.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import heapq
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pdr.attitude import TiltConfig, TiltFilter, tilt_replay
+from pdr.compass import FieldCheck, field_check_replay
+from pdr.errors import ConfigError
+from pdr.frames import UPRIGHT_BLEND_END_DEG, UPRIGHT_BLEND_START_DEG, walking_axis_device
+from pdr.fusion import FusionConfig, HeadingFilter, _rts
+from pdr.reference import HeadingReference
+
+__all__ = ["ProviderConfig", "HeadingEstimate", "HeadingProvider", "BatchHeading", "replay_heading",
+           "ACC", "GYRO", "MAG", "MAG_UNCAL"]
+
+ACC, GYRO, MAG, MAG_UNCAL = 0, 1, 2, 3  # event kinds; also the order of equal times
+_KINDS = {"acc": ACC, "gyro": GYRO, "mag": MAG, "mag_uncal": MAG_UNCAL}
+_TWO_PI = 2.0 * math.pi
+_B0 = math.radians(UPRIGHT_BLEND_START_DEG)
+_BW = math.radians(UPRIGHT_BLEND_END_DEG - UPRIGHT_BLEND_START_DEG)
+
+
+@dataclass(frozen=True)
+class ProviderConfig:
+    """Options of the heading provider (and of the pipeline's fused heading).
+
+    Attributes
+    ----------
+    tilt : TiltConfig
+    fusion : FusionConfig
+        The heading filter and the field-check bands (``max_field_dev_ut``, ``max_dip_dev_deg``).
+    reorder_window_s : float
+        Samples may arrive this late (s); each is held that long, then processed in time order.
+        A sample later than that is dropped and counted (``HeadingProvider.late_samples``).
+    warmup_samples : int
+        Magnetometer samples before the running field medians may overrule the model's.
+    when_utc : datetime or None
+        Date of the magnetic model (declination, expected field); None: today (UTC).
+    declination_deg : float or None
+        A declination to use instead of the model's (east positive).
+    map_north_deg : float or None
+        True azimuth of the map's +y axis (overrides the floor plan's): headings become ``grid``.
+    heading_offset_deg : float
+        Added to every heading, deg clockwise (a holding offset).
+    """
+
+    tilt: TiltConfig = field(default_factory=TiltConfig)
+    fusion: FusionConfig = field(default_factory=lambda: FusionConfig(smooth=False))
+    reorder_window_s: float = 0.05
+    warmup_samples: int = 500
+    when_utc: _dt.datetime | None = None
+    declination_deg: float | None = None
+    map_north_deg: float | None = None
+    heading_offset_deg: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.reorder_window_s) and 0.0 <= self.reorder_window_s <= 5.0):
+            raise ConfigError(f"provider.reorder_window_s: expected 0..5 s, found {self.reorder_window_s}")
+        for name in ("declination_deg", "map_north_deg", "heading_offset_deg"):
+            v = getattr(self, name)
+            if v is not None and not (math.isfinite(v) and -360.0 <= v <= 360.0):
+                raise ConfigError(f"provider.{name}: expected a finite angle in -360..360 deg, found {v}")
+
+
+@dataclass(frozen=True)
+class HeadingEstimate:
+    """One heading estimate (per gyroscope sample).
+
+    Attributes
+    ----------
+    t_s : float
+        Time of the gyroscope sample, s (the input's clock).
+    heading_deg : float
+        Walking direction, degrees clockwise from ``reference`` north, [0, 360).
+    device_heading_deg : float
+        Azimuth of device +y (Android ``getOrientation``'s azimuth), same north, [0, 360).
+    accuracy_deg : float
+        1-σ of the heading, deg (180 before any undisturbed compass measurement).
+    reference : str
+        ``magnetic``, ``true`` (a place known) or ``grid`` (a map north known).
+    disturbed : bool
+        The latest magnetometer sample failed the field check, or the latest compass
+        measurement was refused by the filter's gate.
+    calibration : str
+        The magnetometer calibration in use: ``os`` (the OS-calibrated ``mag``), ``none`` (raw,
+        uncorrected), or ``calibration:<method>``.
+    """
+
+    t_s: float
+    heading_deg: float
+    device_heading_deg: float
+    accuracy_deg: float
+    reference: str
+    disturbed: bool
+    calibration: str
+
+    def to_dict(self) -> dict:
+        """The ``pdr stream`` output line."""
+        return {"t_s": self.t_s, "heading_deg": self.heading_deg, "device_heading_deg": self.device_heading_deg,
+                "accuracy_deg": self.accuracy_deg, "heading_reference": self.reference,
+                "disturbed": self.disturbed}
+
+
+def _resolve_reference(cfg: ProviderConfig, place, floorplan):  # noqa: ANN001, ANN202
+    """(HeadingReference, reference label, expected total µT or None, expected dip deg or None)."""
+    field_b = field_d = None
+    decl = cfg.declination_deg
+    source = "user" if decl is not None else "none"
+    if place is None and floorplan is not None and getattr(floorplan, "georeferenced", False):
+        place = (float(floorplan.origin_lat_deg), float(floorplan.origin_lon_deg))
+    if place is not None:
+        from pdr.geomag import earth_field
+
+        when = cfg.when_utc or _dt.datetime.now(_dt.timezone.utc)
+        ef = earth_field(float(place[0]), float(place[1]), when, allow_outside=True)
+        field_b, field_d = ef.total_ut, ef.inclination_deg
+        if decl is None:
+            decl, source = ef.declination_deg, ef.model
+    mn = cfg.map_north_deg
+    if mn is None and floorplan is not None:
+        mn = float(floorplan.map_north_deg)
+    ref = HeadingReference(declination_deg=0.0 if decl is None else float(decl), map_north_deg=mn, source=source)
+    label = "grid" if mn is not None else ("true" if decl is not None else "magnetic")
+    return ref, label, field_b, field_d
+
+
+def _expected_field(calibration, model_b):  # noqa: ANN001, ANN202
+    """The calibration's own fitted field (3-D methods) where it is known, else the model's."""
+    if calibration is not None and calibration.azimuth_input == "tilt" and math.isfinite(calibration.field_ut) and (
+        calibration.method not in ("none", "os")
+    ):
+        return float(calibration.field_ut), "calibration"
+    return model_b, "wmm" if model_b is not None else "running"
+
+
+class _Core:
+    """The stages over one time-ordered event stream (shared by the provider; mirrored by replay)."""
+
+    def __init__(self, cfg: ProviderConfig, calibration, ref_offset_rad: float, label: str,
+                 exp_b: float | None, exp_d: float | None) -> None:
+        self.cfg = cfg
+        self.cal = calibration
+        self.two_d = calibration is not None and calibration.azimuth_input != "tilt"
+        if calibration is not None:
+            self.h = [float(v) for v in calibration.hard_iron_ut]
+            self.s = [[float(v) for v in row] for row in calibration.soft_iron]
+        self.off = ref_offset_rad
+        self.label = label
+        self.cal_name = "none" if calibration is None else f"calibration:{calibration.method}"
+        self.tilt = TiltFilter(cfg.tilt)
+        self.kf = HeadingFilter(cfg.fusion)
+        self.check = FieldCheck(cfg.fusion.max_field_dev_ut, cfg.fusion.max_dip_dev_deg, exp_b, exp_d,
+                                cfg.warmup_samples)
+        self.dt = float(cfg.fusion.dt_s)
+        self.min_frac = max(float(cfg.fusion.min_accept_fraction), 1e-9)
+        self.sig_c2 = math.radians(cfg.fusion.sigma_compass_deg) ** 2
+        self.reset()
+
+    def reset(self) -> None:
+        self.tilt.reset()
+        self.kf.reset()
+        self.check.reset()
+        self.G = 0.0  # gyro heading integral, rad
+        self.t0 = None  # node origin (first gyroscope sample after the first accelerometer one)
+        self.node = 0
+        self.node_end = math.inf
+        self.G_node = 0.0  # G at the last closed node
+        self.t_node = 0.0
+        self.cs = self.sn = 0.0
+        self.n_mag = self.n_ok = 0
+        self.have_mag = False
+        self.mag_bad = False
+
+    # --- nodes --------------------------------------------------------------------------------
+    def _close_nodes(self, t: float) -> None:
+        while t > self.node_end:
+            kf = self.kf
+            du = self.G - self.G_node
+            kf.predict(du, self.dt)
+            frac = self.n_ok / self.n_mag if self.n_mag else 0.0
+            if self.n_ok and frac >= self.min_frac:
+                z = math.atan2(self.sn, self.cs) + self.G
+                kf.update(z, self.sig_c2 / frac, self.dt)
+            else:
+                kf.no_update()
+            self.check.close_interval()
+            self.G_node, self.t_node = self.G, self.node_end
+            self.node += 1
+            self.node_end = self.t0 + (self.node + 1) * self.dt
+            self.cs = self.sn = 0.0
+            self.n_mag = self.n_ok = 0
+
+    # --- events -------------------------------------------------------------------------------
+    def event(self, kind: int, t: float, x: float, y: float, z: float) -> HeadingEstimate | None:
+        if self.t0 is not None:
+            self._close_nodes(t)
+        tilt = self.tilt
+        if kind == ACC:
+            tilt.correct(t, x, y, z)
+            return None
+        if kind == GYRO:
+            dt = tilt.predict(t, x, y, z)
+            if not tilt.ready:
+                return None
+            gx, gy, gz = tilt.gx, tilt.gy, tilt.gz
+            inv = 1.0 / math.sqrt(gx * gx + gy * gy + gz * gz)
+            ux, uy, uz = gx * inv, gy * inv, gz * inv
+            if self.t0 is None:
+                self.t0, self.t_node = t, t
+                self.node_end = t + self.dt
+            else:
+                self.G += -(x * ux + y * uy + z * uz) * dt  # dψ/dt = −ω·û
+            if not self.have_mag:
+                return None
+            return self._estimate(t, ux, uy, uz)
+        # magnetometer
+        if not tilt.ready or self.t0 is None:
+            return None
+        self.have_mag = True
+        gx, gy, gz = tilt.gx, tilt.gy, tilt.gz
+        inv = 1.0 / math.sqrt(gx * gx + gy * gy + gz * gz)
+        ux, uy, uz = gx * inv, gy * inv, gz * inv
+        if self.two_d and kind == MAG_UNCAL:
+            # a 2-D calibration corrects the horizontal vector only (the paper's pipelines, conic2d):
+            # its heading and its horizontal field strength (no dip) come from the calibration itself
+            m1, u1 = np.array([[x, y, z]]), np.array([[ux, uy, uz]])
+            hv = self.cal.horizontal_ut(m1, u1)[0]
+            total, dip = math.hypot(float(hv[0]), float(hv[1])), math.nan
+            ay, az = _walk_axis_yz(uy)
+            comp = float(self.cal.heading_rad(m1, u1)[0]) + _axis_turn(ux, uy, uz, ay, az)
+            ok = math.isfinite(total) and math.isfinite(comp) and self.check.update(total, dip)
+        else:
+            if kind == MAG_UNCAL and self.cal is not None:
+                h, s = self.h, self.s
+                dx, dy, dz = x - h[0], y - h[1], z - h[2]
+                x = s[0][0] * dx + s[0][1] * dy + s[0][2] * dz
+                y = s[1][0] * dx + s[1][1] * dy + s[1][2] * dz
+                z = s[2][0] * dx + s[2][1] * dy + s[2][2] * dz
+            total = math.sqrt(x * x + y * y + z * z)
+            if not (total > 0.0 and math.isfinite(total)):
+                self.mag_bad = True
+                self.n_mag += 1
+                return None
+            dip = math.degrees(math.asin(max(-1.0, min(1.0, -(x * ux + y * uy + z * uz) / total))))
+            ok = self.check.update(total, dip)
+            # east = unit(m × up), north = up × east; azimuth of the walking axis (0, ay, az)
+            ex, ey, ez = y * uz - z * uy, z * ux - x * uz, x * uy - y * ux
+            nx, ny, nz = uy * ez - uz * ey, uz * ex - ux * ez, ux * ey - uy * ex
+            ay, az = _walk_axis_yz(uy)
+            comp = math.atan2(ey * ay + ez * az, ny * ay + nz * az)
+            ok = ok and comp == comp
+        self.n_mag += 1
+        self.mag_bad = not ok
+        if ok:
+            self.n_ok += 1
+            rel = comp - self.G
+            self.cs += math.cos(rel)
+            self.sn += math.sin(rel)
+        return None
+
+    def _estimate(self, t: float, ux: float, uy: float, uz: float) -> HeadingEstimate:
+        kf = self.kf
+        tau = t - self.t_node
+        psi = kf.psi + (self.G - self.G_node) - kf.b * tau + self.off
+        ay, az = _walk_axis_yz(uy)
+        dev = psi - _axis_turn(ux, uy, uz, ay, az)
+        return HeadingEstimate(
+            t_s=t,
+            heading_deg=_deg360(psi),
+            device_heading_deg=_deg360(dev),
+            accuracy_deg=kf.sigma_after_deg(tau),
+            reference=self.label,
+            disturbed=self.mag_bad or (kf.initialized and not kf.used),
+            calibration=self.cal_name,
+        )
+
+
+def _deg360(a_rad: float) -> float:
+    d = math.degrees(a_rad % _TWO_PI)
+    return 0.0 if d >= 360.0 else d
+
+
+def _walk_axis_yz(uy: float) -> tuple[float, float]:
+    """Scalar twin of :func:`pdr.frames.walking_axis_device` for a unit up: (axis_y, axis_z)."""
+    sp = max(-1.0, min(1.0, uy))
+    tt = (math.asin(sp) - _B0) / _BW
+    if tt <= 0.0:
+        return 1.0, 0.0
+    if tt >= 1.0:
+        return 0.0, -1.0
+    f = tt * tt * (3.0 - 2.0 * tt)
+    fc = f * math.sqrt(max(1.0 - sp * sp, 0.0))
+    s = fc / (fc + (1.0 - f) * sp)
+    return 1.0 - s, 0.0 - s
+
+
+def _axis_turn(ux: float, uy: float, uz: float, ay: float, az: float) -> float:
+    """Clockwise angle about up from device +y's horizontal direction to the walking axis's."""
+    if az == 0.0:
+        return 0.0
+    # y × a = (a_z, 0, 0) for a = (0, a_y, a_z); y_h · a_h = a_y − u_y (u·a)
+    return -math.atan2(ux * az, ay - uy * (uy * ay + uz * az))
+
+
+class HeadingProvider:
+    """Heading of a walking phone, sample by sample (module docstring).
+
+    Parameters
+    ----------
+    config : ProviderConfig, optional
+    place : (lat_deg, lon_deg), optional
+        Where the phone is: the declination (headings ``true``) and the expected field.
+    calibration : MagCalibration, optional
+        Applied to ``mag_uncal`` samples (a raw magnetometer); ``mag`` samples are taken as
+        OS-calibrated and used as they are.
+    floorplan : FloorPlan, optional
+        Its ``map_north_deg`` turns headings into the map's grid (reference ``grid``); a
+        georeferenced plan also gives the place when ``place`` is not given.
+
+    Examples
+    --------
+    A phone lying flat, still, its top edge pointing magnetic east:
+
+    >>> p = HeadingProvider(config=ProviderConfig(reorder_window_s=0.0))
+    >>> for i in range(200):
+    ...     t = i * 0.01
+    ...     _ = p.update(t, acc=(0.0, 0.0, 9.81), mag=(-20.0, 0.0, -40.0))
+    ...     est = p.update(t, gyro=(0.0, 0.0, 0.0))
+    >>> round(est.heading_deg, 6), est.reference
+    (90.0, 'magnetic')
+
+    Memory is bounded: the state is a few numbers, two small histograms and the reorder buffer
+    (``reorder_window_s`` of samples).
+    """
+
+    def __init__(self, config: ProviderConfig | None = None, *, place=None, calibration=None,  # noqa: ANN001
+                 floorplan=None) -> None:
+        self.config = cfg = config or ProviderConfig()
+        if place is not None:
+            lat, lon = (float(v) for v in place)
+            if not (math.isfinite(lat) and math.isfinite(lon) and -90 <= lat <= 90 and -180 <= lon <= 360):
+                raise ConfigError(f"place: expected (lat, lon) in degrees, found {place!r}")
+        self.reference, label, mb, md = _resolve_reference(cfg, place, floorplan)
+        exp_b, self.field_source = _expected_field(calibration, mb)
+        if calibration is not None and calibration.azimuth_input != "tilt":
+            exp_b, md = None, None  # a 2-D calibration: its horizontal field, checked against its running median
+            self.field_source = "running"
+        off = math.radians(self.reference.declination_deg - (self.reference.map_north_deg or 0.0)
+                           + cfg.heading_offset_deg)
+        self._core = _Core(cfg, calibration, off, label, exp_b, md)
+        self._heap: list = []
+        self._seq = 0
+        self._newest = -math.inf
+        self._released = -math.inf
+        self.late_samples = 0
+
+    @property
+    def heading_reference(self) -> str:
+        """The north of every estimate: ``magnetic``, ``true`` or ``grid``."""
+        return self._core.label
+
+    def reset(self) -> None:
+        """Start again (a new recording): every stage's state and the reorder buffer are cleared."""
+        self._core.reset()
+        self._heap.clear()
+        self._newest = self._released = -math.inf
+        self.late_samples = 0
+
+    def push(self, t_s: float, kind: str, xyz) -> list[HeadingEstimate]:  # noqa: ANN001
+        """One sample of one sensor (``acc``, ``gyro``, ``mag``, ``mag_uncal``); every estimate it releases."""
+        k = _KINDS.get(kind)
+        if k is None:
+            raise ConfigError(f"sample type: expected one of {', '.join(_KINDS)}, found {kind!r}")
+        t = float(t_s)
+        x, y, z = (float(v) for v in xyz)
+        if not math.isfinite(t):
+            raise ConfigError(f"t_s: expected a finite time in seconds, found {t_s!r}")
+        if t < self._released:
+            self.late_samples += 1  # later than the reorder window: dropped
+            return []
+        heapq.heappush(self._heap, (t, k, self._seq, x, y, z))
+        self._seq += 1
+        if t > self._newest:
+            self._newest = t
+        return self._release(self._newest - self.config.reorder_window_s)
+
+    def _release(self, upto: float) -> list[HeadingEstimate]:
+        out = []
+        heap, core = self._heap, self._core
+        while heap and heap[0][0] <= upto:
+            t, k, _, x, y, z = heapq.heappop(heap)
+            self._released = t
+            est = core.event(k, t, x, y, z)
+            if est is not None:
+                out.append(est)
+        return out
+
+    def update(self, t_s: float, *, acc=None, gyro=None, mag=None, mag_uncal=None) -> HeadingEstimate | None:  # noqa: ANN001
+        """Samples taken at ``t_s`` (any subset of the sensors); the newest estimate released, or None.
+
+        Parameters
+        ----------
+        t_s : float
+            Sample time, s (any clock, the same for every sensor).
+        acc : (3,) m/s², specific force with gravity; gyro : (3,) rad/s; mag : (3,) µT, OS-calibrated;
+        mag_uncal : (3,) µT, raw. All in the Android device frame.
+
+        Returns
+        -------
+        HeadingEstimate or None
+            None until an accelerometer and a magnetometer sample have been seen, and when the
+            call released no gyroscope sample (use :meth:`push` to get every estimate).
+        """
+        out: list[HeadingEstimate] = []
+        for kind, v in (("acc", acc), ("gyro", gyro), ("mag", mag), ("mag_uncal", mag_uncal)):
+            if v is not None:
+                out += self.push(t_s, kind, v)
+        return out[-1] if out else None
+
+    def flush(self) -> list[HeadingEstimate]:
+        """End of input: process what the reorder buffer still holds."""
+        return self._release(math.inf)
+
+
+@dataclass(frozen=True)
+class BatchHeading:
+    """The provider's output over a recording (:func:`replay_heading`), one row per gyroscope sample.
+
+    Attributes
+    ----------
+    t_s : (N,) float, s
+    heading_rad : (N,) float
+        Walking direction, rad clockwise from ``reference`` north, unwrapped (continuous).
+    device_heading_rad : (N,) float
+        Azimuth of device +y, same north, unwrapped.
+    accuracy_deg : (N,) float
+    disturbed : (N,) bool
+    valid : (N,) bool
+        An estimate exists (an accelerometer and a magnetometer sample came before).
+    reference : str
+    up : (N, 3) float
+        Unit up direction in the device frame (the tilt), at the gyroscope samples.
+    accepted_fraction : float
+        Share of magnetometer samples that passed the field check.
+    field_source : str
+        Reference of the field check at the start: ``wmm``, ``calibration`` or ``running``.
+    running_reference_fraction : float
+        Share of filter nodes whose field reference was the running median.
+    node_used_fraction : float
+        Share of filter nodes whose compass measurement updated the filter.
+    """
+
+    t_s: np.ndarray
+    heading_rad: np.ndarray
+    device_heading_rad: np.ndarray
+    accuracy_deg: np.ndarray
+    disturbed: np.ndarray
+    valid: np.ndarray
+    reference: str
+    up: np.ndarray
+    accepted_fraction: float
+    field_source: str
+    running_reference_fraction: float
+    node_used_fraction: float
+
+
+def _events(acc, gyro, mag, mag_uncal):  # noqa: ANN001, ANN202
+    """Merge (t, xyz) streams into one event list in the provider's order (time, kind, arrival)."""
+    ts, ks, vs = [], [], []
+    for kind, s in ((ACC, acc), (GYRO, gyro), (MAG, mag), (MAG_UNCAL, mag_uncal)):
+        if s is None:
+            continue
+        t, v = np.asarray(s[0], dtype=np.float64), np.asarray(s[1], dtype=np.float64)[:, :3]
+        ts.append(t)
+        ks.append(np.full(t.size, kind, dtype=np.int8))
+        vs.append(v)
+    t = np.concatenate(ts)
+    k = np.concatenate(ks)
+    v = np.concatenate(vs)
+    order = np.lexsort((k, t))  # stable: equal (t, kind) keep their arrival order
+    return t[order], k[order], v[order]
+
+
+def replay_heading(
+    acc: tuple[np.ndarray, np.ndarray],
+    gyro: tuple[np.ndarray, np.ndarray],
+    mag: tuple[np.ndarray, np.ndarray] | None = None,
+    mag_uncal: tuple[np.ndarray, np.ndarray] | None = None,
+    config: ProviderConfig | None = None,
+    *,
+    place=None,  # noqa: ANN001
+    calibration=None,  # noqa: ANN001
+    floorplan=None,  # noqa: ANN001
+    smooth: bool = False,
+) -> BatchHeading:
+    """The heading provider over a whole recording: the same stages, vectorized where that gives the
+    same numbers (``smooth=False`` equals :class:`HeadingProvider` fed every sample in order).
+
+    Parameters
+    ----------
+    acc, gyro, mag, mag_uncal : (t_s (N,), values (N, 3)) or None
+        Accelerometer m/s², gyroscope rad/s, OS-calibrated / raw magnetometer µT; each stream's
+        times non-decreasing. ``calibration`` applies to ``mag_uncal``.
+    config, place, calibration, floorplan
+        As :class:`HeadingProvider`.
+    smooth : bool
+        Add a Rauch–Tung–Striebel pass over the filter nodes (offline): the heading between nodes
+        then follows the smoothed corrections (no longer causal).
+
+    Returns
+    -------
+    BatchHeading
+    """
+    prov = HeadingProvider(config, place=place, calibration=calibration, floorplan=floorplan)
+    core = prov._core
+    cfg = prov.config
+    t, k, v = _events(acc, gyro, mag, mag_uncal)
+    g, ready, gdt = tilt_replay(k, t, v, cfg.tilt)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        up = g / np.linalg.norm(g, axis=1, keepdims=True)
+    is_g = (k == GYRO) & ready
+    gi = np.flatnonzero(is_g)
+    if gi.size == 0:
+        raise ConfigError("heading replay: expected gyroscope samples after an accelerometer sample, found none")
+    t0 = float(t[gi[0]])
+    # gyro heading integral after each event (constant between gyroscope events)
+    du = np.zeros(t.size)
+    du[gi[1:]] = -np.einsum("ij,ij->i", v[gi[1:]], up[gi[1:]]) * gdt[gi[1:]]
+    gcum = np.cumsum(du)
+    dt = core.dt
+    # node of each event: node j covers (t0 + j dt, t0 + (j + 1) dt]; events at or before t0 → 0
+    # (the ends computed as the provider does, t0 + (j + 1)·dt, so boundary samples agree)
+    n_end = int(np.ceil((t[-1] - t0) / dt)) + 2
+    ends = t0 + (np.arange(n_end) + 1) * dt
+    node = np.searchsorted(ends, t, side="left")
+    after0 = np.arange(t.size) >= gi[0]
+    # magnetometer events that count (after the node origin)
+    is_m = ((k == MAG) | (k == MAG_UNCAL)) & after0
+    mi = np.flatnonzero(is_m)
+    m = v[mi].copy()
+    um = up[mi]
+    two_d = core.two_d
+    if calibration is not None:
+        raw = k[mi] == MAG_UNCAL
+        if two_d:
+            hv = calibration.horizontal_ut(m[raw], um[raw])
+        m[raw] = calibration.apply(m[raw])
+    total = np.linalg.norm(m, axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        dip = np.degrees(np.arcsin(np.clip(-np.einsum("ij,ij->i", m, um) / total, -1.0, 1.0)))
+        ax = walking_axis_device(um)
+        ex = np.cross(m, um)
+        nx = np.cross(um, ex)
+        comp = np.arctan2(np.einsum("ij,ij->i", ex, ax), np.einsum("ij,ij->i", nx, ax))
+    finite = (total > 0) & np.isfinite(total)
+    if two_d:
+        raw = k[mi] == MAG_UNCAL
+        total[raw] = np.hypot(hv[:, 0], hv[:, 1])
+        dip[raw] = np.nan
+        turn = _axis_turn_vec(um[raw], ax[raw])
+        comp[raw] = calibration.heading_rad(v[mi][raw], um[raw]) + turn
+        finite[raw] = np.isfinite(total[raw]) & np.isfinite(comp[raw])
+    usable = np.isfinite(comp)
+    # the field check sees only the finite samples (the provider returns before it otherwise)
+    ok = np.zeros(mi.size, dtype=bool)
+    fi = np.flatnonzero(finite)
+    n_nodes = int(node[-1]) + 1
+    if fi.size:
+        okf, run = field_check_replay(total[fi], dip[fi], node[mi][fi], core.check)
+        ok[fi] = okf & usable[fi]
+    else:
+        run = np.zeros(0, dtype=bool)
+    # per node: compass sums of accepted samples
+    nm = node[mi]
+    rel = comp - gcum[mi]
+    cs = np.bincount(nm[ok], np.cos(rel[ok]), n_nodes)
+    sn = np.bincount(nm[ok], np.sin(rel[ok]), n_nodes)
+    n_mag = np.bincount(nm, minlength=n_nodes)
+    n_ok = np.bincount(nm[ok], minlength=n_nodes)
+    # G at each node's end: after the last event of that node (events are in node order)
+    last_ev = np.searchsorted(node, np.arange(n_nodes), side="right") - 1
+    g_end = np.where(last_ev >= 0, gcum[np.maximum(last_ev, 0)], 0.0)
+    # nodes closed: those whose end lies before the last event
+    n_closed = int(node[-1])
+    kf = core.kf
+    psi_n = np.empty(n_closed)
+    b_n = np.empty(n_closed)
+    p_n = np.empty((n_closed, 3))
+    xp = np.empty((n_closed, 2))
+    pp = np.empty((n_closed, 3))
+    init_n = np.empty(n_closed, dtype=bool)
+    used_n = np.empty(n_closed, dtype=bool)
+    g_prev = 0.0
+    min_frac, sig_c2 = core.min_frac, core.sig_c2
+    cs_l, sn_l, nm_l, nok_l, ge_l = cs.tolist(), sn.tolist(), n_mag.tolist(), n_ok.tolist(), g_end.tolist()
+    for j in range(n_closed):  # the same HeadingFilter, node by node
+        kf.predict(ge_l[j] - g_prev, dt)
+        xp[j] = kf.psi, kf.b
+        pp[j] = kf.p00, kf.p01, kf.p11
+        frac = nok_l[j] / nm_l[j] if nm_l[j] else 0.0
+        if nok_l[j] and frac >= min_frac:
+            kf.update(math.atan2(sn_l[j], cs_l[j]) + ge_l[j], sig_c2 / frac, dt)
+        else:
+            kf.no_update()
+        psi_n[j], b_n[j] = kf.psi, kf.b
+        p_n[j] = kf.p00, kf.p01, kf.p11
+        init_n[j], used_n[j] = kf.initialized, kf.used
+        g_prev = ge_l[j]
+    # per gyroscope sample: the last closed node before it
+    tg = t[gi]
+    jn = node[gi] - 1  # node index closed before this event (−1: none yet)
+    has_n = jn >= 0
+    jj = np.maximum(jn, 0)
+    t_node = np.where(has_n, ends[jj], t0)
+    g_node = np.where(has_n, g_end[jj] if n_closed else 0.0, 0.0)
+    if n_closed:
+        psi_at = np.where(has_n, psi_n[jj], 0.0)
+        b_at = np.where(has_n, b_n[jj], 0.0)
+        p_at = np.where(has_n[:, None], p_n[jj], [np.pi**2, 0.0, kf.p11_0])
+        init_at = has_n & init_n[jj]
+        used_at = has_n & used_n[jj]
+    else:
+        psi_at = b_at = np.zeros(gi.size)
+        p_at = np.tile([np.pi**2, 0.0, kf.p11_0], (gi.size, 1))
+        init_at = used_at = np.zeros(gi.size, dtype=bool)
+    tau = tg - t_node
+    if smooth and n_closed > 1:
+        xs_s, _ = _rts(np.column_stack([psi_n, b_n]), p_n, xp, pp, np.full(n_closed, dt))
+        corr_nodes = xs_s[:, 0] - g_end[:n_closed]
+        first_init = int(np.argmax(init_n)) if init_n.any() else n_closed
+        corr_nodes[:first_init] = corr_nodes[first_init] if first_init < n_closed else 0.0
+        heading = gcum[gi] + np.interp(tg, ends[:n_closed], corr_nodes)
+    else:
+        heading = psi_at + (gcum[gi] - g_node) - b_at * tau
+    heading = heading + core.off
+    p = p_at[:, 0] - 2.0 * tau * p_at[:, 1] + tau * tau * p_at[:, 2] + kf.q_h * tau
+    acc_deg = np.where(init_at, np.minimum(np.degrees(np.sqrt(np.maximum(p, 0.0))), 180.0), 180.0)
+    # disturbed: the latest magnetometer sample (that reached the check) before each gyro event failed
+    mag_seen = np.zeros(t.size, dtype=np.int64)
+    mag_seen[mi] = np.arange(1, mi.size + 1)
+    last_m = np.maximum.accumulate(mag_seen)[gi]
+    bad_m = np.r_[False, ~ok][last_m]
+    disturbed = bad_m | (init_at & ~used_at)
+    valid = last_m > 0
+    ug = up[gi]
+    axg = walking_axis_device(ug)
+    dev = heading - _axis_turn_vec(ug, axg)
+    return BatchHeading(
+        t_s=tg, heading_rad=heading, device_heading_rad=dev, accuracy_deg=acc_deg, disturbed=disturbed,
+        valid=valid, reference=core.label, up=ug,
+        accepted_fraction=float(ok.mean()) if ok.size else 0.0, field_source=prov.field_source,
+        running_reference_fraction=float(run.mean()) if run.size else 0.0,
+        node_used_fraction=float(used_n.mean()) if n_closed else 0.0,
+    )
+
+
+def _axis_turn_vec(u: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """Vectorized :func:`_axis_turn` for unit up (N, 3) and walking axes (N, 3) = (0, a_y, a_z)."""
+    ay, az = a[:, 1], a[:, 2]
+    with np.errstate(invalid="ignore"):
+        t = -np.arctan2(u[:, 0] * az, ay - u[:, 1] * (u[:, 1] * ay + u[:, 2] * az))
+    return np.where(az == 0.0, 0.0, t)
