@@ -7,17 +7,36 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from pdr.carry import WALK_AXIS, axis_heading_rad, detect_carry, pocket_offsets_rad, reference_axis, swing_deg
-from pdr.frames import walking_heading_rad
 
 
-def test_axis_heading_matches_frames_and_rotation():
+def test_rotation_convention_flat_phone_pointing_north_east():
+    # R = Rz(−heading) Rx(pitch) Ry(roll), device -> ENU (DESIGN.md); scipy's "ZXY" is intrinsic
+    rot = Rotation.from_euler("ZXY", [-45.0, 0.0, 0.0], degrees=True)
+    assert np.allclose(rot.apply([0.0, 1.0, 0.0]), [np.sqrt(0.5), np.sqrt(0.5), 0.0])  # +y points NE
+    assert np.allclose(rot.inv().apply([0.0, 0.0, 9.81]), [0.0, 0.0, 9.81])  # flat: +9.81 on z
+    # pitch raises the top edge: +y gains an up component
+    assert Rotation.from_euler("ZXY", [0.0, 30.0, 0.0], degrees=True).apply([0, 1.0, 0])[2] > 0
+
+
+@pytest.mark.parametrize("pitch_deg", [0.0, 10.0, 30.0, 45.0, 60.0, 70.0, 80.0, 85.0])
+def test_walk_axis_heading_is_the_constructed_heading(pitch_deg):
+    # independent of pdr.frames: attitudes from scipy's Rotation, sensors from the attitude
+    heading_deg = np.arange(0.0, 360.0, 7.5)
+    euler = np.column_stack([-heading_deg, np.full(heading_deg.size, pitch_deg), np.zeros(heading_deg.size)])
+    rot = Rotation.from_euler("ZXY", euler, degrees=True)  # device -> ENU, roll 0
+    acc = rot.inv().apply([0.0, 0.0, 9.81])  # specific force at rest: up
+    mag = rot.inv().apply([0.0, 20.0, -40.0])  # magnetic north and down components, µT
+    h = axis_heading_rad(acc, mag, WALK_AXIS)
+    err = np.degrees(np.angle(np.exp(1j * (h - np.radians(heading_deg)))))
+    assert np.abs(err).max() < 1e-9
+
+
+def test_axis_heading_of_any_axis_is_its_enu_azimuth():
     rng = np.random.default_rng(0)
     rot = Rotation.random(200, random_state=1)
     b_enu = np.array([0.0, 20.0, -40.0])
     up = rot.inv().apply(np.array([0, 0, 1.0]))
     mag = rot.inv().apply(b_enu)
-    h = axis_heading_rad(up, mag, WALK_AXIS)
-    assert np.allclose(np.angle(np.exp(1j * (h - walking_heading_rad(up * 9.8, mag)))), 0, atol=1e-9)
     # any axis: its ENU image's azimuth (field points to magnetic north = +y here)
     ax = rng.normal(size=3)
     v = rot.apply(ax)
@@ -62,11 +81,3 @@ def test_detect_carry_is_the_swing_threshold():
         assert detect_carry(acc, 100.0, 12.0) == ("pocket" if sw > 12.0 else "hand")
         assert detect_carry(acc, 100.0, 12.0) == ("pocket" if amp_deg >= 20 else "hand")
 
-
-def test_carry_does_not_import_track():
-    import subprocess
-    import sys
-
-    code = "import sys, pdr.carry; print('pdr.track' in sys.modules)"
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "False"

@@ -13,6 +13,7 @@ from pdr import frames
 from pdr.errors import ConfigError
 from pdr.floorplan import FloorPlan
 from pdr.geomag import earth_field
+from pdr.io.native import write_trace
 from pdr.resources import maps_dir
 from pdr.simulate import GRAVITY_MPS2, SimConfig, simulate_walk
 from pdr.trace import ACC, GYRO, MAG, MAG_UNCAL
@@ -235,11 +236,10 @@ def test_same_seed_same_trace_other_seed_other_trace():
 
 
 def test_same_seed_same_bytes_on_disk(tmp_path):
-    native = pytest.importorskip("pdr.io.native")
     cfg = SimConfig(route=L_ROUTE, rate_hz=50, seed=21, truth_rate_hz=10)
     p1, p2 = tmp_path / "a.pdr.zip", tmp_path / "b.pdr.zip"
-    native.write_trace(simulate_walk(None, cfg), p1)
-    native.write_trace(simulate_walk(None, cfg), p2)
+    write_trace(simulate_walk(None, cfg), p1)
+    write_trace(simulate_walk(None, cfg), p2)
     assert p1.read_bytes() == p2.read_bytes()
 
 

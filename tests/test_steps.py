@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from pdr.errors import ConfigError, TraceError
+from pdr.io.oxford import read_oxford
 from pdr.signal import uniform_resample
-from pdr.steps import StepConfig, detect_steps
+from pdr.steps import StepConfig, detect_steps, detect_steps_trace
 
 
 def _walk(rate_hz: float, step_hz: float = 1.9, dur_s: float = 30.0, amp: float = 2.5, seed: int = 0):
@@ -110,12 +111,9 @@ def _oxford_files(shared_data):
 
 def test_oxford_counts(shared_data):
     files = _oxford_files(shared_data)
-    oxford = pytest.importorskip("pdr.io.oxford")
     errs = []
     for f in files:
-        tr = oxford.read_oxford(f)
-        from pdr.steps import detect_steps_trace
-
+        tr = read_oxford(f)
         n = len(detect_steps_trace(tr))
         gt = int(tr.metadata.extra["gt_steps"])
         errs.append(abs(n - gt) / gt * 100)
