@@ -51,8 +51,11 @@ def _unit(v: np.ndarray) -> np.ndarray:
 
 
 def reference_axis(up: np.ndarray) -> np.ndarray:
-    """A device axis that stays well away from vertical: the basis axis least aligned with the mean up,
-    made horizontal (perpendicular to the mean up). Shape (3,)."""
+    """A device axis that stays well away from vertical, shape (3,).
+
+    The basis axis least aligned with the mean up, made horizontal
+    (perpendicular to the mean up).
+    """
     mu = _unit(np.nanmean(np.asarray(up, dtype=np.float64), axis=0))
     e = np.eye(3)[int(np.argmin(np.abs(mu)))]
     ax = e - (e @ mu) * mu
@@ -177,8 +180,11 @@ def pocket_offsets_rad(
 
 
 def _axial_offset(off: np.ndarray) -> float:
-    """One walking offset from window offsets: the axis by the doubled-angle mean (a window whose
-    forward sense flipped still counts for the line), the sense by majority of the windows."""
+    """One walking offset from window offsets.
+
+    The axis by the doubled-angle mean (a window whose forward sense flipped
+    still counts for the line), the sense by majority of the windows.
+    """
     axis = 0.5 * float(np.angle(np.mean(np.exp(2j * off))))
     fwd = np.cos(off - axis) >= 0
     return axis if fwd.sum() >= (~fwd).sum() else float(np.angle(np.exp(1j * (axis + np.pi))))
@@ -192,8 +198,11 @@ def step_offsets_rad(
     near_s: float = 2.0,
     min_windows: int = 8,
 ) -> tuple[np.ndarray, float]:
-    """Walking offset of each step: the walk's one offset (the phone sits still in the pocket), or,
-    for a walking run with at least ``min_windows`` windows of its own, that run's (re-pocketed).
+    """Walking offset of each step, pocket carry.
+
+    The walk's one offset (the phone sits still in the pocket), or, for a
+    walking run with at least ``min_windows`` windows of its own, that run's
+    (re-pocketed).
 
     Parameters
     ----------

@@ -115,8 +115,11 @@ class TrackResult:
         return tt[order], pp[order]
 
     def position_at(self, t_s: np.ndarray) -> np.ndarray:
-        """Positions (K, 2) at times ``t_s``, linear within each step (:meth:`timed_polyline`),
-        held before the start, during pauses and after the end."""
+        """Positions (K, 2) at times ``t_s``.
+
+        Linear within each step (:meth:`timed_polyline`), held before the
+        start, during pauses and after the end.
+        """
         t, xy = self.timed_polyline()
         q = np.asarray(t_s, dtype=np.float64)
         return np.column_stack([np.interp(q, t, xy[:, 0]), np.interp(q, t, xy[:, 1])])

@@ -475,7 +475,7 @@ def assess_calibration(
     expected=None,  # noqa: ANN001
     tolerances: Tolerances | None = None,
 ) -> CalibrationQuality:
-    """Judge an existing calibration on new samples (no refit): does it still hold?
+    """Judge an existing calibration on new samples (no refit): whether it still holds.
 
     Without an expected field the calibration's own fitted field and dip are
     the reference, so a change of the disturbance (a magnet removed, a new

@@ -27,6 +27,7 @@ DEFAULT_TRACE = "hall_hand.pdr.zip"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Arguments of ``pdr demo``."""
     p.add_argument(
         "--trace", metavar="TRACE", help=f"a trace with ground truth (default: the shipped {DEFAULT_TRACE})"
     )
@@ -52,8 +53,11 @@ def _sample_walks() -> list[Path]:
 
 
 def _find_map(trace: Any, given: str | None, path: Path | None = None) -> tuple[Any, str]:
-    """The floor plan: --map, else the one the trace brings along (as ``pdr track`` finds it:
-    :func:`pdr.pipeline.resolve_map`), else None."""
+    """The floor plan and its file: ``--map``, else the one the trace brings along, else None.
+
+    The trace's own plan is found as ``pdr track`` finds it
+    (:func:`pdr.pipeline.resolve_map`).
+    """
     from pdr.floorplan import load_floorplan
     from pdr.pipeline import resolve_map
     from pdr.resources import maps_dir
@@ -92,6 +96,7 @@ def _turn_window(trace: Any, text: str | None) -> tuple[float, float] | None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run the sample walk (or ``--trace``) through the pipeline, print its scores, write the figure."""
     import numpy as np
 
     from pdr import plots

@@ -20,6 +20,7 @@ HELP = "metrics against the ground truth in the traces (one row per trace and po
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Arguments of ``pdr evaluate``."""
     p.add_argument("traces", nargs="+", metavar="TRACE", help="recordings with ground truth")
     p.add_argument("--profile", metavar="P", help="stride profile JSON (pdr profile)")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
@@ -53,6 +54,7 @@ def _plots(ev, fps, out_dir: Path) -> list[Path]:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Track every trace, print the metrics against their truth (table or JSON), optionally the plots."""
     from pdr.commands._common import report_warnings
     from pdr.evaluate import evaluate
     from pdr.pipeline import run_pipeline

@@ -11,6 +11,7 @@ HELP = "fit a walker's stride profile from walks with ground truth"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Arguments of ``pdr profile``."""
     p.add_argument("traces", nargs="+", metavar="TRACE", help="recordings with positional ground truth")
     p.add_argument("--out", required=True, metavar="PROFILE.json", help="where to write the profile")
     p.add_argument(
@@ -28,6 +29,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Fit a stride profile from walks with truth and write it as JSON."""
     from pdr.pipeline import fit_profile_traces
 
     cfg = config_from_args(args)

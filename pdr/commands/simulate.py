@@ -12,6 +12,7 @@ HELP = "a synthetic walk with ground truth (sensors + dense truth), written as T
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Arguments of ``pdr simulate``."""
     p.add_argument(
         "--map", metavar="MAP", help="floor plan walked on (default: open space; then --route is needed)"
     )
@@ -113,6 +114,7 @@ def config_from_args(args: argparse.Namespace):
 
 
 def run(args: argparse.Namespace) -> int:
+    """Simulate a walk and write it, with its ground truth, in the own format."""
     from pdr.io.native import write_trace
     from pdr.simulate import simulate_walk
 

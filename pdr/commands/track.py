@@ -96,9 +96,12 @@ def config_from_args(args: argparse.Namespace, start: str | None = None) -> Any:
 
 
 def load_inputs(path: str, args: argparse.Namespace, trace: Any = None) -> tuple[Any, Any]:
-    """Read a trace (sliced by --t0/--t1) and its floor plan: --map, else a Microsoft trace's own
-    ``geojson_map.json``, else the shipped plan a simulated walk records (``map_file``).
-    ``trace``: the trace of ``path`` already read (e.g. by ``pdr.io.read_traces``)."""
+    """Read a trace (sliced by ``--t0``/``--t1``) and its floor plan.
+
+    The plan: ``--map``, else a Microsoft trace's own ``geojson_map.json``,
+    else the shipped plan a simulated walk records (``map_file``).
+    ``trace``: the trace of ``path`` already read (e.g. by ``pdr.io.read_traces``).
+    """
     from pdr.io import read_trace
 
     trace = read_trace(path) if trace is None else trace
@@ -137,6 +140,7 @@ def load_profile(path: str | None) -> Any:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Arguments of ``pdr track``."""
     p.add_argument("trace", metavar="TRACE", help="a recording (any supported format)")
     p.add_argument("--profile", metavar="P", help="stride profile JSON (pdr profile)")
     p.add_argument("--output", choices=["json", "csv", "geojson"], default="json", help="output format")
@@ -214,6 +218,7 @@ def render(res: Any, fmt: str, fp: Any = None) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Track one trace; write the steps (JSON, CSV or GeoJSON) to ``--out`` or stdout."""
     from pdr.commands._common import report_warnings
     from pdr.pipeline import run_pipeline
 

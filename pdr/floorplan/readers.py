@@ -148,9 +148,13 @@ class _Parts:
 
 
 def _assemble(parts: _Parts, label: str, open_m: float = 0.0, **meta: Any) -> FloorPlan:
-    """Walkable = union(areas) − union(solid) (then a morphological opening by ``open_m`` metres,
-    which drops slivers narrower than 2·open_m); walls = walled area boundaries + wall lines,
-    minus the door openings (FloorPlan adds the walkable boundary)."""
+    """Assemble a plan from its parts: walkable area and walls.
+
+    Walkable = union(areas) − union(solid) (then a morphological opening by
+    ``open_m`` metres, which drops slivers narrower than 2·open_m); walls =
+    walled area boundaries + wall lines, minus the door openings (FloorPlan
+    adds the walkable boundary).
+    """
     if not parts.areas:
         raise FloorPlanError(f"{label}: empty plan: expected walkable polygons, found none")
     walk = shapely.unary_union([a[0] for a in parts.areas])

@@ -31,14 +31,14 @@ __all__ = ["Lines", "split_lines", "drop_truncated_last", "field_equals", "parse
 
 @dataclass(frozen=True)
 class Lines:
-    """Where the lines and fields of a file are.
+    r"""Where the lines and fields of a file are.
 
     Attributes
     ----------
     path : str, for messages.
     data : bytes, the file.
     buf : (L,) uint8 view of ``data``.
-    starts, ends : (n,) int64; line i is ``data[starts[i]:ends[i]]`` (no newline, no ``\\r``).
+    starts, ends : (n,) int64; line i is ``data[starts[i]:ends[i]]`` (no newline, no ``\r``).
     seps : (S,) int64, offsets of every separator byte.
     first : (n,) int64, index into ``seps`` of each line's first separator.
     nsep : (n,) int64, separators in each line (fields = nsep + 1).
@@ -68,12 +68,12 @@ class Lines:
 
 
 def split_lines(data: bytes, sep: bytes, path: str = "") -> Lines:
-    """Index the lines and ``sep``-separated fields of ``data``.
+    r"""Index the lines and ``sep``-separated fields of ``data``.
 
     Parameters
     ----------
     data : the file's bytes.
-    sep : one separator byte, e.g. ``b"\\t"``, ``b","``, ``b";"``.
+    sep : one separator byte, e.g. ``b"\t"``, ``b","``, ``b";"``.
     path : the file, for messages.
     """
     buf = np.frombuffer(data, dtype=np.uint8)

@@ -1,6 +1,8 @@
-"""Validation shared by every reader: repair what can be repaired, with a
-counted warning, and refuse the rest with a :class:`~pdr.errors.TraceError`
-that names the file (and line), what was expected and what was found.
+"""Validation shared by every reader: repair what can be repaired, refuse the rest.
+
+A repair comes with a counted warning; a refusal is a
+:class:`~pdr.errors.TraceError` that names the file (and line), what was
+expected and what was found.
 
 Per sensor stream (:func:`make_stream`):
 

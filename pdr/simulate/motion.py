@@ -65,6 +65,7 @@ def random_route(fp: FloorPlan, length_m: float, rng: np.random.Generator, clear
 
 
 def dedupe(xy: np.ndarray, tol_m: float = 1e-6) -> np.ndarray:
+    """The polyline ``xy`` (N, 2) without vertices closer than ``tol_m`` metres to the one before."""
     keep = np.r_[True, np.hypot(*np.diff(xy, axis=0).T) > tol_m]
     return xy[keep]
 
@@ -175,6 +176,8 @@ def ar1(rng: np.random.Generator, n: int, rho: float = 0.6) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Timeline:
+    """The walk as intervals, each a step or a stand (with a yaw ramp), one entry per interval."""
+
     t0: np.ndarray  # interval start, s
     dur: np.ndarray  # duration, s
     kind: np.ndarray  # STAND, STEP, START, STOP, SINGLE
@@ -188,6 +191,7 @@ class Timeline:
 
     @property
     def end_s(self) -> float:
+        """End of the last interval, s."""
         return float(self.t0[-1] + self.dur[-1])
 
 
@@ -310,6 +314,7 @@ class Carry:
 
 
 def make_carry(cfg: SimConfig, end_s: float, rng: np.random.Generator) -> Carry:
+    """Draw the per-walk carry choices (sway, tremor, offsets) for ``cfg.carry`` over ``end_s`` seconds."""
     from scipy.interpolate import CubicSpline
 
     sway = None
@@ -343,6 +348,7 @@ class State:
 
 
 def body_state(tl: Timeline, carry: Carry, cfg: SimConfig, map_north_rad: float, t: np.ndarray) -> State:
+    """Position, attitude, body rate and specific force of the walker and phone at times ``t`` (s)."""
     n_int = len(tl.t0)
     i = np.clip(np.searchsorted(tl.t0, t, side="right") - 1, 0, n_int - 1)
     T = tl.dur[i]
