@@ -6,6 +6,11 @@ plan; every calibration choice is scored by the error of the walked path.
 """
 
 from pdr.errors import CalibrationError, ConfigError, FloorPlanError, PdrInputError, TraceError
+from pdr.evaluate import evaluate
+from pdr.floorplan import load_floorplan
+from pdr.io import read_trace
+from pdr.pipeline import run_pipeline
+from pdr.provider import HeadingEstimate, HeadingProvider
 from pdr.trace import GroundTruth, SensorStream, Trace, TraceMetadata
 
 __version__ = "0.1.0"
@@ -15,10 +20,16 @@ __all__ = [
     "ConfigError",
     "FloorPlanError",
     "GroundTruth",
+    "HeadingEstimate",
+    "HeadingProvider",
     "PdrInputError",
     "SensorStream",
     "Trace",
     "TraceError",
     "TraceMetadata",
     "__version__",
+    "evaluate",
+    "load_floorplan",
+    "read_trace",
+    "run_pipeline",
 ]

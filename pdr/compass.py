@@ -231,9 +231,11 @@ class FieldCheck:
     A sample is accepted when ``| |B| − B_ref | ≤ max_field_dev_ut`` and
     ``| dip − dip_ref | ≤ max_dip_dev_deg``. The references come from the World Magnetic Model
     (or a calibration's own fitted field) when given; the samples seen so far build running
-    histograms of strength and dip, whose medians stand in where no model is given and replace
-    the model where, after ``warmup_samples``, they disagree with it by more than the band (a
-    steel building, a phone whose OS calibration reads low): ``source`` then says ``running``.
+    histograms of strength and dip, whose medians stand in where no model is given; the running
+    strength also replaces the model's where, after ``warmup_samples``, the two disagree by more
+    than the band (a steel building, a phone whose OS calibration reads low): ``source_b`` then
+    says ``running``. The model's dip is kept (a scale error does not move the dip, and a long
+    disturbed stretch must not teach the check its dip).
     The references move only at :meth:`close_interval` (the heading filter's node), so the
     batch replay (:func:`field_check_replay`) gives the same flags.
 
@@ -291,10 +293,9 @@ def _field_references(hist_b, hist_d, n, model_b, model_d, tol_b, tol_d, warmup)
         rb, src = model_b, "model"
     else:
         rb, src = mb, "running"
-    if model_d is not None and (md != md or abs(md - model_d) <= tol_d) and src == "model":
-        rd = model_d
-    else:
-        rd = md if md == md else model_d
+    # the dip keeps the model's where there is one: a magnetometer's scale error (an OS calibration
+    # reading low) moves the strength, not the dip, and a disturbed stretch must not teach its dip
+    rd = model_d if model_d is not None else (md if md == md else None)
     return rb, rd, src
 
 

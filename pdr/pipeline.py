@@ -37,6 +37,7 @@ import numpy as np
 from pdr.config import PipelineConfig
 from pdr.errors import ConfigError, TraceError
 from pdr.stride import StrideProfile
+from pdr.trace import GYRO, MAG, MAG_UNCAL
 from pdr.track import TrackResult
 
 __all__ = [
@@ -52,23 +53,39 @@ __all__ = [
 
 @dataclass(frozen=True)
 class HeadingResult:
-    """Heading of the walking direction on the pipeline's uniform time base.
+    """Heading of the tracked axis, from the chosen :class:`pdr.sources.HeadingSource`.
 
     Attributes
     ----------
     t_s : (N,) float
+        The source's times, s (the gyroscope's for ``fusion``, the pipeline's base otherwise).
     heading_rad : (N,) float
-        Clockwise from the north named by ``reference``, unwrapped.
+        Clockwise from the north named by ``reference``, unwrapped; the config's
+        ``heading_offset_deg`` included.
     reference : str
+        ``grid``, ``true``, ``magnetic``, ``relative``, ``given`` or ``none``.
     carry : str
+        ``hand`` or ``pocket`` (or ``unknown`` without a heading).
+    source : str
+        The heading source used.
+    axis_device : (3,) float or None
+        The fixed device axis tracked (pocket), None for the walking direction of a phone held in front.
+    accuracy_deg : (N,) float or None
+        1-σ of the heading where the source gives one (fusion).
+    disturbed : (N,) bool or None
     info : dict
+        For display only (JSON ``info``); never read back.
     """
 
     t_s: np.ndarray
     heading_rad: np.ndarray
     reference: str
     carry: str
-    info: dict
+    source: str = "none"
+    axis_device: tuple[float, float, float] | None = None
+    accuracy_deg: np.ndarray | None = None
+    disturbed: np.ndarray | None = None
+    info: dict = dataclasses.field(default_factory=dict)
 
 
 def resolve_map(trace, trace_path=None) -> tuple[str | None, str | None]:
@@ -109,80 +126,6 @@ def resolve_place(trace, config: PipelineConfig, floorplan=None) -> tuple[float,
     return None
 
 
-def _circ_lowpass(h: np.ndarray, fs: float, fc: float) -> np.ndarray:
-    from pdr.signal import zero_phase_filter
-
-    bad = ~np.isfinite(h)
-    if bad.all():
-        raise TraceError("compass: expected headings, found none finite (magnetometer all zero or NaN?)")
-    if bad.any():  # bridge missing compass samples (e.g. zeros at the start) on the circle
-        idx = np.flatnonzero(~bad)
-        ch = np.interp(np.arange(h.size), idx, np.cos(h[idx]))
-        sh = np.interp(np.arange(h.size), idx, np.sin(h[idx]))
-        h = np.arctan2(sh, ch)
-    if h.size < 16 or fc >= 0.45 * fs:
-        return np.unwrap(h)
-    c = zero_phase_filter(np.cos(h), fs, high_hz=fc)
-    s = zero_phase_filter(np.sin(h), fs, high_hz=fc)
-    return np.unwrap(np.arctan2(s, c))
-
-
-def _select_mag(trace, t: np.ndarray, config: PipelineConfig, calibration) -> tuple[np.ndarray | None, str]:
-    from pdr.trace import MAG, MAG_UNCAL
-
-    has_os, has_raw = trace.has(MAG), trace.has(MAG_UNCAL)
-    mode = config.magnetometer
-    if calibration is not None:
-        if mode == "os":
-            raise ConfigError(
-                f"{trace.metadata.path or 'trace'}: --magnetometer os: expected no --calibration (a calibration "
-                "applies to the raw magnetometer), found both; drop one"
-            )
-        src = MAG_UNCAL if has_raw else (MAG if mode == "auto" else None)
-        if src is None or not trace.has(src):
-            raise TraceError(
-                f"{trace.metadata.path or 'trace'}: a calibration was given: expected a "
-                f"{'raw ' if mode == 'raw' else ''}magnetometer to apply it to, found none"
-            )
-        return trace[src].interp(t), f"calibration:{getattr(calibration, 'method', '?')}"
-    if mode in ("auto", "os") and has_os:
-        return trace[MAG].interp(t), "os"
-    if mode == "os":
-        raise TraceError(
-            f"{trace.metadata.path or 'trace'}: expected an OS-calibrated magnetometer stream, found none"
-        )
-    if has_raw:
-        s = trace[MAG_UNCAL]
-        m = s.interp(t)
-        if s.bias is not None and mode == "auto":
-            b = np.column_stack([np.interp(t, s.t_s, s.bias[:, j]) for j in range(3)])
-            return m - b, "raw-minus-os-bias"
-        return m, "raw"
-    return None, "none"
-
-
-def _check_magnetometer_mode(trace, config: PipelineConfig, where: str) -> None:
-    """An explicit ``magnetometer`` (``os``/``raw``) needs that stream, whatever the heading source.
-
-    Raises
-    ------
-    TraceError
-        The stream is missing; the message lists the streams the trace has.
-    """
-    from pdr.trace import MAG, MAG_UNCAL
-
-    mode = config.magnetometer
-    if mode == "auto" or config.heading_source == "gyro":
-        return
-    want, what = (MAG, "an OS-calibrated") if mode == "os" else (MAG_UNCAL, "an uncalibrated (raw)")
-    if not trace.has(want):
-        have = ", ".join(sorted(trace.sensors)) or "no streams"
-        raise TraceError(
-            f"{where}: magnetometer {mode!r} (--magnetometer {mode}): expected {what} magnetometer stream "
-            f"({want}), found only {have}"
-        )
-
-
 def estimate_heading(
     trace,
     t: np.ndarray,
@@ -192,68 +135,48 @@ def estimate_heading(
     floorplan=None,
     calibration=None,
 ) -> HeadingResult:
-    """Heading of the walking axis (or of the reference axis, pocket carry) on the base ``t``.
+    """Heading of the walking direction (or of the pocket's reference axis) from the configured source.
 
-    Returns the heading in the map's grid when a floor plan is given, else
-    true (place and date known), else magnetic; ``relative`` for a gyro-only
-    heading without ``initial_heading_deg``.
+    The source comes from :data:`pdr.sources.HEADING_SOURCES` (``auto``: fusion with a gyroscope
+    and a magnetometer, else whichever of the two the trace has). Returns the heading in the map's
+    grid when a floor plan (or ``map_north_deg``) is given, else true (place and date known), else
+    magnetic; ``relative`` for a gyro-only heading without ``initial_heading_deg``.
     """
-    from pdr.attitude import gyro_heading_rate, heading_sweep_rad
-    from pdr.compass import dip_angle_deg, field_strength_ut
-    from pdr.fusion import field_quality, fuse_heading
-    from pdr.trace import GYRO, MAG, MAG_UNCAL
-    from pdr.track import WALK_AXIS, axis_heading_rad, reference_axis, swing_deg
+    from pdr.carry import detect_carry, reference_axis
+    from pdr.sources import HEADING_SOURCES, HeadingContext, _check_magnetometer_mode
 
     where = trace.metadata.path or "trace"
     fs = 1.0 / (t[1] - t[0])
     info: dict = {}
-    _check_magnetometer_mode(trace, config, where)
-    if config.heading_source == "auto":
+    warnings: list[str] = []
+    name = config.heading_source
+    if name != "gyro":
+        _check_magnetometer_mode(trace, config, where)
+    if name == "auto":
         has_mag, has_gyro = trace.has(MAG) or trace.has(MAG_UNCAL), trace.has(GYRO)
         if not (has_mag or has_gyro):
             # accelerometer only (a step-counter recording): steps and strides, no direction
             info["heading_source"] = "none"
-            info.setdefault("warnings", []).append(
-                "no gyroscope or magnetometer: the heading is unknown (0), only steps and strides count"
-            )
-            return HeadingResult(
-                t_s=t, heading_rad=np.zeros(t.size), reference="none", carry="unknown", info=info
-            )
-        config = config.replace(
-            heading_source="fusion" if has_mag and has_gyro else ("compass" if has_mag else "gyro")
-        )
-    info["heading_source"] = config.heading_source
+            info["warnings"] = ["no gyroscope or magnetometer: the heading is unknown (0), only steps and strides count"]
+            return HeadingResult(t_s=t, heading_rad=np.zeros(t.size), reference="none", carry="unknown", info=info)
+        name = "fusion" if has_mag and has_gyro else ("compass" if has_mag else "gyro")
+    if name not in HEADING_SOURCES:
+        raise ConfigError(f"heading source: expected one of auto, {', '.join(HEADING_SOURCES)}, found {name!r}")
+    info["heading_source"] = name
     carry = config.carry
     if carry == "auto":
-        raw_up = acc / np.linalg.norm(acc, axis=1, keepdims=True)
-        sw = swing_deg(raw_up, fs)
-        info["swing_deg"] = round(sw, 2)
-        carry = "pocket" if sw > config.swing_threshold_deg else "hand"
-    axis = WALK_AXIS if carry == "hand" else reference_axis(up)
-    info["axis_device"] = [round(float(v), 4) for v in axis]
-    gyro = trace[GYRO].interp(t) if trace.has(GYRO) else None
-    mag, mag_src = (
-        (None, "none") if config.heading_source == "gyro" else _select_mag(trace, t, config, calibration)
-    )
-    info["magnetometer"] = mag_src
-    if config.heading_source in ("fusion", "compass") and mag is None:
-        raise TraceError(
-            f"{where}: heading source '{config.heading_source}' expected a magnetometer stream, found none"
-        )
-    if config.heading_source in ("fusion", "gyro") and gyro is None:
-        raise TraceError(
-            f"{where}: heading source '{config.heading_source}' expected a gyroscope stream, found none"
-        )
-
+        carry = detect_carry(acc, fs, config.swing_threshold_deg)
+    axis = None if carry == "hand" else tuple(float(v) for v in reference_axis(up))
+    info["axis_device"] = "walking direction (pdr.frames.walking_axis_device)" if axis is None else [
+        round(v, 4) for v in axis]
     # place, date -> declination and the expected field
     place = resolve_place(trace, config, floorplan)
     when = trace.metadata.start_utc
-    decl, ef = None, None
     if place is not None and when is not None:
         from pdr.geomag import earth_field
 
         try:
-            ef = earth_field(place[0], place[1], when, allow_outside=True)
+            earth_field(place[0], place[1], when, allow_outside=True)
         except TraceError as e:
             src = (
                 "--place" if config.lat_deg is not None
@@ -261,91 +184,39 @@ def estimate_heading(
                 else "floor plan origin"
             )
             raise TraceError(f"{where}: place from the {src}: {e}") from None
-    if config.declination == "auto":
-        decl = ef.declination_deg if ef is not None else None
-    elif config.declination is not None:
-        decl = float(config.declination)
+    ctx = HeadingContext(
+        trace=trace, t_s=t, up=up, fs_hz=fs, config=config, calibration=calibration, floorplan=floorplan,
+        place=place if when is not None else None, when_utc=when, axis_device=axis, where=where,
+    )
+    ht = HEADING_SOURCES[name].heading(ctx)
+    info["magnetometer"] = ht.magnetometer
     info["place"] = list(place) if place else None
-    info["declination_deg"] = decl
-
-    ref = "magnetic"
-    if config.heading_source == "gyro":
-        h = heading_sweep_rad(gyro, up, t)
-        if config.initial_heading_deg is None:
-            ref = "relative"
-        else:
-            h = h + math.radians(config.initial_heading_deg)
-            ref = "given"
-    else:
-        if calibration is not None and mag_src.startswith("calibration"):
-            m_cal = calibration.apply(mag)
-            if calibration.azimuth_input == "tilt":
-                comp = axis_heading_rad(up, m_cal, axis)
-            else:
-                # 2-D calibrations give the heading of device +y: turn it onto the tracked axis
-                # (clockwise angle from +y's horizontal projection to the axis's, about up)
-                yv = np.array([0.0, 1.0, 0.0]) - up[:, 1:2] * up
-                av = axis[None, :] - (up @ axis)[:, None] * up
-                turn = -np.arctan2(np.einsum("ij,ij->i", up, np.cross(yv, av)), np.einsum("ij,ij->i", yv, av))
-                comp = calibration.heading_rad(mag, up * 9.80665) + turn
-        else:
-            m_cal = mag
-            comp = axis_heading_rad(up, m_cal, axis)
-        two_d = calibration is not None and mag_src.startswith("calibration") and (
-            calibration.azimuth_input != "tilt"
+    info["declination_deg"] = ht.declination_deg
+    if ht.map_north_deg is not None:
+        info["map_north_deg"] = ht.map_north_deg
+    if ht.accepted_fraction is not None:
+        info["accepted_fraction"] = round(ht.accepted_fraction, 3)
+        if ht.accepted_fraction < 0.05:
+            warnings.append(
+                "the compass was refused almost everywhere (field strength or dip far from the expected): "
+                "the heading's north is unreliable; calibrate the magnetometer"
+            )
+    info.update(ht.info)
+    if ht.reference == "grid" and ht.declination_deg is None and name != "gyro":
+        # no declination (no place or date, or --declination none): magnetic north stands in for
+        # true north; the map's own north angle still applies, and the user is told.
+        warnings.append(
+            "no declination (no place/date known, or --declination none): magnetic north taken as "
+            "true north, so the map heading is off by the local declination; give --place LAT,LON "
+            "or --declination DEG"
         )
-        if two_d:
-            # a 2-D calibration corrects the horizontal vector only (the paper's pipelines, conic2d):
-            # its 3-D m_cal keeps the vertical offset, so judge the disturbance on the horizontal field
-            hmag = np.linalg.norm(calibration.horizontal_ut(mag, up * 9.80665), axis=1)
-            use_model = ef is not None and calibration.azimuth_input == "horizontal"
-            exp_total = ef.horizontal_ut if use_model else float(np.nanmedian(hmag))
-            exp_dip = None
-            tot = hmag
-            ok = np.isfinite(hmag) & (np.abs(hmag - exp_total) <= config.fusion.max_field_dev_ut)
-            info["field_check"] = "horizontal field only (a 2-D calibration)"
-        else:
-            if ef is not None:
-                exp_total, exp_dip = ef.total_ut, ef.inclination_deg
-            else:  # no model: the trace's own median field is the reference
-                exp_total = float(np.nanmedian(field_strength_ut(m_cal)))
-                exp_dip = float(np.nanmedian(dip_angle_deg(m_cal, up)))
-            ok, tot, dip = field_quality(m_cal, up, exp_total, exp_dip, config.fusion)
-        info["expected_field_ut"] = round(float(exp_total), 2)
-        info["expected_dip_deg"] = None if exp_dip is None else round(float(exp_dip), 2)
-        info["median_field_ut"] = round(float(np.nanmedian(tot)), 2)
-        info["accepted_fraction"] = round(float(np.mean(ok)), 3)
-        if np.mean(ok) < 0.05:
-            info.setdefault("warnings", []).append(
-                f"the compass was refused almost everywhere (median field {np.nanmedian(tot):.0f} µT, expected "
-                f"{exp_total:.0f} µT): the heading's north is unreliable; calibrate the magnetometer"
-            )
-        if config.heading_source == "fusion":
-            fr = fuse_heading(t, gyro_heading_rate(gyro, up), comp, ok, config.fusion)
-            h = fr.heading_rad
-            info["fusion_nodes_used"] = round(float(np.mean(fr.node_used)), 3) if fr.node_used.size else 0.0
-        else:
-            h = _circ_lowpass(comp, fs, config.compass_lowpass_hz)
-        if decl is not None:
-            h = h + math.radians(decl)
-            ref = "true"
-    mn = config.map_north_deg
-    if mn is None and floorplan is not None:
-        mn = float(floorplan.map_north_deg)
-    if ref in ("true", "magnetic") and mn is not None:
-        if ref == "magnetic":
-            # no declination (no place or date, or --declination none): magnetic north stands in for
-            # true north; the map's own north angle still applies, and the user is told.
-            info.setdefault("warnings", []).append(
-                "no declination (no place/date known, or --declination none): magnetic north taken as "
-                "true north, so the map heading is off by the local declination; give --place LAT,LON "
-                "or --declination DEG"
-            )
-        h = h - math.radians(mn)
-        info["map_north_deg"] = mn
-        ref = "grid"
-    h = h + math.radians(config.heading_offset_deg)
-    return HeadingResult(t_s=t, heading_rad=h, reference=ref, carry=carry, info=info)
+    if warnings:
+        info["warnings"] = warnings
+    h = ht.heading_rad + math.radians(config.heading_offset_deg)
+    return HeadingResult(
+        t_s=ht.t_s, heading_rad=h, reference=ht.reference, carry=carry, source=name, axis_device=axis,
+        accuracy_deg=ht.accuracy_deg, disturbed=ht.disturbed, info=info,
+    )
 
 
 def _fit_online(trace, cfg: PipelineConfig) -> tuple[Any, dict]:
@@ -396,11 +267,12 @@ def run_pipeline(
     ConfigError
         A start point outside the floor plan's walkable area.
     """
+    from pdr.carry import pocket_offsets_rad, step_offsets_rad
     from pdr.signal import gravity_lowpass, uniform_resample
     from pdr.steps import detect_steps
     from pdr.stride import stride_lengths
     from pdr.trace import ACC, GYRO
-    from pdr.track import dead_reckon, pocket_offsets_rad, step_offsets_rad, truth_xy
+    from pdr.track import dead_reckon, truth_xy
 
     cfg = config or PipelineConfig()
     where = trace.metadata.path or "trace"
@@ -447,7 +319,7 @@ def run_pipeline(
         "heading_offset_deg": prof.heading_offset_deg,
     }
     if hd.carry == "pocket" and len(steps):
-        idx, off = pocket_offsets_rad(acc, up, np.asarray(info["axis_device"]), fs)
+        idx, off = pocket_offsets_rad(acc, up, np.asarray(hd.axis_device), fs)
         step_off, glob = step_offsets_rad(steps.t_s, steps.run_id, t[idx], off)
         info["pocket_offset_deg"] = round(math.degrees(glob), 2)
     else:
@@ -483,7 +355,7 @@ def run_pipeline(
     st = steps.subset(keep)
     lengths = stride_lengths(st, prof)
     mid = st.t_s - 0.5 * st.period_s
-    hs = np.interp(mid, t, h) + step_off[keep]
+    hs = np.interp(mid, hd.t_s, h) + step_off[keep]
     x, y = dead_reckon(hs, lengths, start)
     from pdr.frames import wrap_360_deg
 

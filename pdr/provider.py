@@ -43,7 +43,7 @@ from pdr.frames import UPRIGHT_BLEND_END_DEG, UPRIGHT_BLEND_START_DEG, walking_a
 from pdr.fusion import FusionConfig, HeadingFilter, _rts
 from pdr.reference import HeadingReference
 
-__all__ = ["ProviderConfig", "HeadingEstimate", "HeadingProvider", "BatchHeading", "replay_heading",
+__all__ = ["ProviderConfig", "HeadingEstimate", "HeadingProvider", "BatchHeading", "replay_heading", "resolve_reference",
            "ACC", "GYRO", "MAG", "MAG_UNCAL"]
 
 ACC, GYRO, MAG, MAG_UNCAL = 0, 1, 2, 3  # event kinds; also the order of equal times
@@ -75,6 +75,12 @@ class ProviderConfig:
         True azimuth of the map's +y axis (overrides the floor plan's): headings become ``grid``.
     heading_offset_deg : float
         Added to every heading, deg clockwise (a holding offset).
+    apply_declination : bool
+        False: no declination even where a place is known (the heading stays magnetic, or the map
+        heading takes magnetic north for true north).
+    axis_device : (3,) float or None
+        Track the azimuth of this fixed device axis instead of the walking direction of a phone
+        held in front (:func:`pdr.frames.walking_axis_device`): the pocket carry's reference axis.
     """
 
     tilt: TiltConfig = field(default_factory=TiltConfig)
@@ -85,8 +91,16 @@ class ProviderConfig:
     declination_deg: float | None = None
     map_north_deg: float | None = None
     heading_offset_deg: float = 0.0
+    apply_declination: bool = True
+    axis_device: tuple[float, float, float] | None = None
 
     def __post_init__(self) -> None:
+        if self.axis_device is not None:
+            a = tuple(float(v) for v in self.axis_device)
+            if len(a) != 3 or not all(math.isfinite(v) for v in a) or math.hypot(*a) == 0.0:
+                raise ConfigError(f"provider.axis_device: expected a non-zero device axis (x, y, z), found {a!r}")
+            n = math.hypot(*a)
+            object.__setattr__(self, "axis_device", (a[0] / n, a[1] / n, a[2] / n))
         if not (math.isfinite(self.reorder_window_s) and 0.0 <= self.reorder_window_s <= 5.0):
             raise ConfigError(f"provider.reorder_window_s: expected 0..5 s, found {self.reorder_window_s}")
         for name in ("declination_deg", "map_north_deg", "heading_offset_deg"):
@@ -134,7 +148,7 @@ class HeadingEstimate:
                 "disturbed": self.disturbed}
 
 
-def _resolve_reference(cfg: ProviderConfig, place, floorplan):  # noqa: ANN001, ANN202
+def resolve_reference(cfg: ProviderConfig, place, floorplan):  # noqa: ANN001, ANN202
     """(HeadingReference, reference label, expected total µT or None, expected dip deg or None)."""
     field_b = field_d = None
     decl = cfg.declination_deg
@@ -147,7 +161,7 @@ def _resolve_reference(cfg: ProviderConfig, place, floorplan):  # noqa: ANN001, 
         when = cfg.when_utc or _dt.datetime.now(_dt.timezone.utc)
         ef = earth_field(float(place[0]), float(place[1]), when, allow_outside=True)
         field_b, field_d = ef.total_ut, ef.inclination_deg
-        if decl is None:
+        if decl is None and cfg.apply_declination:
             decl, source = ef.declination_deg, ef.model
     mn = cfg.map_north_deg
     if mn is None and floorplan is not None:
@@ -179,6 +193,7 @@ class _Core:
             self.s = [[float(v) for v in row] for row in calibration.soft_iron]
         self.off = ref_offset_rad
         self.label = label
+        self.fixed_axis = cfg.axis_device
         self.cal_name = "none" if calibration is None else f"calibration:{calibration.method}"
         self.tilt = TiltFilter(cfg.tilt)
         self.kf = HeadingFilter(cfg.fusion)
@@ -259,8 +274,8 @@ class _Core:
             m1, u1 = np.array([[x, y, z]]), np.array([[ux, uy, uz]])
             hv = self.cal.horizontal_ut(m1, u1)[0]
             total, dip = math.hypot(float(hv[0]), float(hv[1])), math.nan
-            ay, az = _walk_axis_yz(uy)
-            comp = float(self.cal.heading_rad(m1, u1)[0]) + _axis_turn(ux, uy, uz, ay, az)
+            ax, ay, az = self.fixed_axis or (0.0, *_walk_axis_yz(uy))
+            comp = float(self.cal.heading_rad(m1, u1)[0]) + _axis_turn(ux, uy, uz, ax, ay, az)
             ok = math.isfinite(total) and math.isfinite(comp) and self.check.update(total, dip)
         else:
             if kind == MAG_UNCAL and self.cal is not None:
@@ -279,8 +294,8 @@ class _Core:
             # east = unit(m × up), north = up × east; azimuth of the walking axis (0, ay, az)
             ex, ey, ez = y * uz - z * uy, z * ux - x * uz, x * uy - y * ux
             nx, ny, nz = uy * ez - uz * ey, uz * ex - ux * ez, ux * ey - uy * ex
-            ay, az = _walk_axis_yz(uy)
-            comp = math.atan2(ey * ay + ez * az, ny * ay + nz * az)
+            ax, ay, az = self.fixed_axis or (0.0, *_walk_axis_yz(uy))
+            comp = math.atan2(ex * ax + ey * ay + ez * az, nx * ax + ny * ay + nz * az)
             ok = ok and comp == comp
         self.n_mag += 1
         self.mag_bad = not ok
@@ -295,8 +310,8 @@ class _Core:
         kf = self.kf
         tau = t - self.t_node
         psi = kf.psi + (self.G - self.G_node) - kf.b * tau + self.off
-        ay, az = _walk_axis_yz(uy)
-        dev = psi - _axis_turn(ux, uy, uz, ay, az)
+        ax, ay, az = self.fixed_axis or (0.0, *_walk_axis_yz(uy))
+        dev = psi - _axis_turn(ux, uy, uz, ax, ay, az)
         return HeadingEstimate(
             t_s=t,
             heading_deg=_deg360(psi),
@@ -327,12 +342,12 @@ def _walk_axis_yz(uy: float) -> tuple[float, float]:
     return 1.0 - s, 0.0 - s
 
 
-def _axis_turn(ux: float, uy: float, uz: float, ay: float, az: float) -> float:
-    """Clockwise angle about up from device +y's horizontal direction to the walking axis's."""
-    if az == 0.0:
+def _axis_turn(ux: float, uy: float, uz: float, ax: float, ay: float, az: float) -> float:
+    """Clockwise angle about up from device +y's horizontal direction to the axis ``a``'s."""
+    if az == 0.0 and ax == 0.0:
         return 0.0
-    # y × a = (a_z, 0, 0) for a = (0, a_y, a_z); y_h · a_h = a_y − u_y (u·a)
-    return -math.atan2(ux * az, ay - uy * (uy * ay + uz * az))
+    # up·(y × a) with y × a = (a_z, 0, −a_x); y_h · a_h = a_y − u_y (u·a)
+    return -math.atan2(ux * az - uz * ax, ay - uy * (ux * ax + uy * ay + uz * az))
 
 
 class HeadingProvider:
@@ -373,7 +388,7 @@ class HeadingProvider:
             lat, lon = (float(v) for v in place)
             if not (math.isfinite(lat) and math.isfinite(lon) and -90 <= lat <= 90 and -180 <= lon <= 360):
                 raise ConfigError(f"place: expected (lat, lon) in degrees, found {place!r}")
-        self.reference, label, mb, md = _resolve_reference(cfg, place, floorplan)
+        self.reference, label, mb, md = resolve_reference(cfg, place, floorplan)
         exp_b, self.field_source = _expected_field(calibration, mb)
         if calibration is not None and calibration.azimuth_input != "tilt":
             exp_b, md = None, None  # a 2-D calibration: its horizontal field, checked against its running median
@@ -581,7 +596,7 @@ def replay_heading(
     total = np.linalg.norm(m, axis=1)
     with np.errstate(invalid="ignore", divide="ignore"):
         dip = np.degrees(np.arcsin(np.clip(-np.einsum("ij,ij->i", m, um) / total, -1.0, 1.0)))
-        ax = walking_axis_device(um)
+        ax = _axes(um, cfg)
         ex = np.cross(m, um)
         nx = np.cross(um, ex)
         comp = np.arctan2(np.einsum("ij,ij->i", ex, ax), np.einsum("ij,ij->i", nx, ax))
@@ -676,7 +691,7 @@ def replay_heading(
     disturbed = bad_m | (init_at & ~used_at)
     valid = last_m > 0
     ug = up[gi]
-    axg = walking_axis_device(ug)
+    axg = _axes(ug, cfg)
     dev = heading - _axis_turn_vec(ug, axg)
     return BatchHeading(
         t_s=tg, heading_rad=heading, device_heading_rad=dev, accuracy_deg=acc_deg, disturbed=disturbed,
@@ -688,8 +703,15 @@ def replay_heading(
 
 
 def _axis_turn_vec(u: np.ndarray, a: np.ndarray) -> np.ndarray:
-    """Vectorized :func:`_axis_turn` for unit up (N, 3) and walking axes (N, 3) = (0, a_y, a_z)."""
-    ay, az = a[:, 1], a[:, 2]
+    """Vectorized :func:`_axis_turn` for unit up (N, 3) and axes (N, 3)."""
+    ax, ay, az = a[:, 0], a[:, 1], a[:, 2]
     with np.errstate(invalid="ignore"):
-        t = -np.arctan2(u[:, 0] * az, ay - u[:, 1] * (u[:, 1] * ay + u[:, 2] * az))
-    return np.where(az == 0.0, 0.0, t)
+        t = -np.arctan2(u[:, 0] * az - u[:, 2] * ax, ay - u[:, 1] * np.einsum("ij,ij->i", u, a))
+    return np.where((az == 0.0) & (ax == 0.0), 0.0, t)
+
+
+def _axes(u: np.ndarray, cfg: ProviderConfig) -> np.ndarray:
+    """The tracked device axis per sample: the walking axis, or the configured fixed one."""
+    if cfg.axis_device is not None:
+        return np.broadcast_to(np.asarray(cfg.axis_device), u.shape)
+    return walking_axis_device(u)

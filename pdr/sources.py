@@ -1,0 +1,380 @@
+"""Heading sources: the :class:`HeadingSource` protocol and its registry.
+
+A heading source turns a prepared recording (:class:`HeadingContext`) into a
+:class:`HeadingTrack`: the heading of the tracked device axis (the walking direction of a phone
+held in front, or a pocket's reference axis) over time, in the north it names. The pipeline
+(:func:`pdr.pipeline.estimate_heading`) picks one by name from :data:`HEADING_SOURCES`; the CLI's
+``--heading`` choices are that registry's keys. Registered here:
+
+- ``fusion``: the streaming provider's stages replayed over the recording
+  (:func:`pdr.provider.replay_heading`), with the Rauch–Tung–Striebel pass on top when
+  ``config.fusion.smooth`` (offline tracks; the default);
+- ``compass``: the tilt-compensated compass alone, low-passed (zero-phase);
+- ``gyro``: the gyroscope alone, from ``initial_heading_deg`` (reference ``given``) or 0
+  (reference ``relative``);
+- ``os``: the phone's own rotation vector (Android ``TYPE_ROTATION_VECTOR``, magnetic north).
+
+A user's own source: any object with ``name``, ``needs`` and ``heading(ctx)``, registered with
+:func:`register_heading_source`.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import math
+from dataclasses import dataclass, field
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from pdr.errors import ConfigError, TraceError
+from pdr.frames import walking_axis_device
+from pdr.trace import GYRO, MAG, MAG_UNCAL, ROTATION_VECTOR
+
+__all__ = [
+    "HeadingContext",
+    "HeadingTrack",
+    "HeadingSource",
+    "HEADING_SOURCES",
+    "register_heading_source",
+    "select_magnetometer",
+]
+
+
+@dataclass(frozen=True)
+class HeadingContext:
+    """What a heading source gets: the recording and what the pipeline prepared.
+
+    Attributes
+    ----------
+    trace : Trace
+    t_s : (N,) float
+        The pipeline's uniform time base (the accelerometer's), s.
+    up : (N, 3) float
+        Unit up direction in the device frame on ``t_s`` (low-passed gravity).
+    fs_hz : float
+    config : PipelineConfig
+    calibration : MagCalibration or None
+    floorplan : FloorPlan or None
+    place : (lat_deg, lon_deg) or None
+        Where the magnetic model is evaluated (None: no declination).
+    when_utc : datetime or None
+    axis_device : (3,) float or None
+        The fixed device axis to track (pocket carry), or None: the walking direction of a phone
+        held in front (:func:`pdr.frames.walking_axis_device`, per sample).
+    where : str
+        The recording's name, for messages.
+    """
+
+    trace: Any
+    t_s: np.ndarray
+    up: np.ndarray
+    fs_hz: float
+    config: Any
+    calibration: Any = None
+    floorplan: Any = None
+    place: tuple[float, float] | None = None
+    when_utc: _dt.datetime | None = None
+    axis_device: tuple[float, float, float] | None = None
+    where: str = "trace"
+
+
+@dataclass(frozen=True)
+class HeadingTrack:
+    """A heading source's output.
+
+    Attributes
+    ----------
+    t_s : (M,) float, s
+    heading_rad : (M,) float
+        Heading of the tracked axis, rad clockwise from ``reference`` north, unwrapped.
+    reference : str
+        ``magnetic``, ``true``, ``grid``, ``relative`` or ``given``.
+    source : str
+    magnetometer : str
+        Which magnetometer stream: ``os``, ``raw``, ``raw-minus-os-bias``, ``calibration:<m>``, ``none``.
+    accuracy_deg : (M,) float or None
+    disturbed : (M,) bool or None
+    declination_deg : float or None
+        The declination applied (None: none).
+    map_north_deg : float or None
+        The map north subtracted (None: none).
+    accepted_fraction : float or None
+        Share of magnetometer samples that passed the field check.
+    info : dict
+        For display only (never read back).
+    """
+
+    t_s: np.ndarray
+    heading_rad: np.ndarray
+    reference: str
+    source: str
+    magnetometer: str = "none"
+    accuracy_deg: np.ndarray | None = None
+    disturbed: np.ndarray | None = None
+    declination_deg: float | None = None
+    map_north_deg: float | None = None
+    accepted_fraction: float | None = None
+    info: dict = field(default_factory=dict)
+
+
+@runtime_checkable
+class HeadingSource(Protocol):
+    """A heading source: ``name``, the streams it ``needs``, and ``heading(ctx) -> HeadingTrack``."""
+
+    name: str
+    needs: tuple[str, ...]
+
+    def heading(self, ctx: HeadingContext) -> HeadingTrack:
+        """The heading over the recording."""
+        ...
+
+
+HEADING_SOURCES: dict[str, HeadingSource] = {}
+
+
+def register_heading_source(source: HeadingSource) -> HeadingSource:
+    """Add a source to :data:`HEADING_SOURCES` (``--heading NAME``); returns it."""
+    if not isinstance(source, HeadingSource):
+        raise ConfigError(f"heading source: expected name, needs and heading(ctx), found {source!r}")
+    if source.name in ("auto",):
+        raise ConfigError("heading source: 'auto' is reserved")
+    HEADING_SOURCES[source.name] = source
+    return source
+
+
+# --- the magnetometer stream ------------------------------------------------------------------
+
+
+def select_magnetometer(trace, config, calibration, where: str):  # noqa: ANN001, ANN201
+    """The magnetometer stream a source reads: ``(t_s, values, kind, name)`` or None.
+
+    ``kind`` is ``"mag"`` (used as it is) or ``"mag_uncal"`` (the calibration applies). Modes
+    (``config.magnetometer``): ``auto`` = a given calibration on the raw stream, else the
+    OS-calibrated stream, else the raw stream minus the OS's bias, else the raw stream; ``os``
+    and ``raw`` force those.
+
+    Raises
+    ------
+    TraceError, ConfigError
+        The stream asked for is missing; ``os`` together with a calibration.
+    """
+    has_os, has_raw = trace.has(MAG), trace.has(MAG_UNCAL)
+    mode = config.magnetometer
+    if calibration is not None:
+        if mode == "os":
+            raise ConfigError(
+                f"{where}: --magnetometer os: expected no --calibration (a calibration "
+                "applies to the raw magnetometer), found both; drop one"
+            )
+        src = MAG_UNCAL if has_raw else (MAG if mode == "auto" else None)
+        if src is None or not trace.has(src):
+            raise TraceError(
+                f"{where}: a calibration was given: expected a "
+                f"{'raw ' if mode == 'raw' else ''}magnetometer to apply it to, found none"
+            )
+        s = trace[src]
+        return s.t_s, s.values[:, :3], "mag_uncal", f"calibration:{getattr(calibration, 'method', '?')}"
+    if mode in ("auto", "os") and has_os:
+        s = trace[MAG]
+        return s.t_s, s.values[:, :3], "mag", "os"
+    if mode == "os":
+        raise TraceError(f"{where}: expected an OS-calibrated magnetometer stream, found none")
+    if has_raw:
+        s = trace[MAG_UNCAL]
+        if s.bias is not None and mode == "auto":
+            return s.t_s, s.values[:, :3] - s.bias[:, :3], "mag", "raw-minus-os-bias"
+        return s.t_s, s.values[:, :3], "mag", "raw"
+    return None
+
+
+def _check_magnetometer_mode(trace, config, where: str) -> None:  # noqa: ANN001
+    """An explicit ``magnetometer`` (``os``/``raw``) needs that stream."""
+    mode = config.magnetometer
+    if mode == "auto":
+        return
+    want, what = (MAG, "an OS-calibrated") if mode == "os" else (MAG_UNCAL, "an uncalibrated (raw)")
+    if not trace.has(want):
+        have = ", ".join(sorted(trace.sensors)) or "no streams"
+        raise TraceError(
+            f"{where}: magnetometer {mode!r} (--magnetometer {mode}): expected {what} magnetometer stream "
+            f"({want}), found only {have}"
+        )
+
+
+def _provider_config(ctx: HeadingContext):  # noqa: ANN202
+    from pdr.provider import ProviderConfig
+
+    cfg = ctx.config
+    d = cfg.declination
+    return ProviderConfig(
+        fusion=cfg.fusion,
+        when_utc=ctx.when_utc,
+        declination_deg=float(d) if isinstance(d, (int, float)) and not isinstance(d, bool) else None,
+        apply_declination=d is not None and ctx.place is not None,
+        map_north_deg=cfg.map_north_deg,
+        axis_device=ctx.axis_device,
+        reorder_window_s=0.0,
+    )
+
+
+def _reference(ctx: HeadingContext):  # noqa: ANN202
+    """(offset rad, label, declination or None, map north or None, model field µT, model dip deg)."""
+    from pdr.provider import resolve_reference
+
+    pc = _provider_config(ctx)
+    ref, label, fb, fd = resolve_reference(pc, ctx.place, ctx.floorplan)
+    decl = None if (ctx.place is None and pc.declination_deg is None) or not pc.apply_declination else (
+        ref.declination_deg)
+    off = math.radians((decl or 0.0) - (ref.map_north_deg or 0.0))
+    return off, label, decl, ref.map_north_deg, fb, fd
+
+
+# --- the sources ------------------------------------------------------------------------------
+
+
+class FusionSource:
+    """Gyroscope + compass Kalman filter: the provider's stages replayed (module docstring)."""
+
+    name = "fusion"
+    needs = (GYRO, MAG)
+
+    def heading(self, ctx: HeadingContext) -> HeadingTrack:
+        """Replay :func:`pdr.provider.replay_heading` on the recording's own streams."""
+        from pdr.provider import replay_heading
+        from pdr.trace import ACC
+
+        tr = ctx.trace
+        if not tr.has(GYRO):
+            raise TraceError(f"{ctx.where}: heading source 'fusion' expected a gyroscope stream, found none")
+        sel = select_magnetometer(tr, ctx.config, ctx.calibration, ctx.where)
+        if sel is None:
+            raise TraceError(f"{ctx.where}: heading source 'fusion' expected a magnetometer stream, found none")
+        mt, mv, kind, name = sel
+        a, g = tr[ACC], tr[GYRO]
+        pc = _provider_config(ctx)
+        b = replay_heading(
+            (a.t_s, a.values[:, :3]), (g.t_s, g.values[:, :3]),
+            mag=(mt, mv) if kind == "mag" else None, mag_uncal=(mt, mv) if kind == "mag_uncal" else None,
+            config=pc, place=ctx.place, calibration=ctx.calibration if kind == "mag_uncal" else None,
+            floorplan=ctx.floorplan, smooth=ctx.config.fusion.smooth,
+        )
+        _, label, decl, mn, _, _ = _reference(ctx)
+        return HeadingTrack(
+            t_s=b.t_s, heading_rad=b.heading_rad, reference=b.reference, source=self.name, magnetometer=name,
+            accuracy_deg=b.accuracy_deg, disturbed=b.disturbed, declination_deg=decl, map_north_deg=mn,
+            accepted_fraction=b.accepted_fraction,
+            info={"field_reference": b.field_source, "running_reference_fraction": round(b.running_reference_fraction, 3),
+                  "fusion_nodes_used": round(b.node_used_fraction, 3)},
+        )
+
+
+def _circ_lowpass(h: np.ndarray, fs: float, fc: float) -> np.ndarray:
+    from pdr.signal import zero_phase_filter
+
+    bad = ~np.isfinite(h)
+    if bad.all():
+        raise TraceError("compass: expected headings, found none finite (magnetometer all zero or NaN?)")
+    if bad.any():  # bridge missing compass samples (e.g. zeros at the start) on the circle
+        idx = np.flatnonzero(~bad)
+        ch = np.interp(np.arange(h.size), idx, np.cos(h[idx]))
+        sh = np.interp(np.arange(h.size), idx, np.sin(h[idx]))
+        h = np.arctan2(sh, ch)
+    if h.size < 16 or fc >= 0.45 * fs:
+        return np.unwrap(h)
+    c = zero_phase_filter(np.cos(h), fs, high_hz=fc)
+    s = zero_phase_filter(np.sin(h), fs, high_hz=fc)
+    return np.unwrap(np.arctan2(s, c))
+
+
+def _axis_on(ctx: HeadingContext) -> np.ndarray:
+    if ctx.axis_device is not None:
+        return np.broadcast_to(np.asarray(ctx.axis_device, dtype=np.float64), ctx.up.shape)
+    return walking_axis_device(ctx.up)
+
+
+class CompassSource:
+    """The tilt-compensated compass alone, low-passed at ``config.compass_lowpass_hz`` (zero-phase)."""
+
+    name = "compass"
+    needs = (MAG,)
+
+    def heading(self, ctx: HeadingContext) -> HeadingTrack:
+        """Compass azimuth of the tracked axis on the pipeline's time base."""
+        from pdr.frames import azimuth_of_device_axis_rad
+
+        sel = select_magnetometer(ctx.trace, ctx.config, ctx.calibration, ctx.where)
+        if sel is None:
+            raise TraceError(f"{ctx.where}: heading source 'compass' expected a magnetometer stream, found none")
+        mt, mv, kind, name = sel
+        t, up = ctx.t_s, ctx.up
+        mag = np.column_stack([np.interp(t, mt, mv[:, j]) for j in range(3)])
+        axis = _axis_on(ctx)
+        cal = ctx.calibration if kind == "mag_uncal" else None
+        if cal is not None and cal.azimuth_input != "tilt":
+            from pdr.provider import _axis_turn_vec
+
+            comp = cal.heading_rad(mag, up * 9.80665) + _axis_turn_vec(up, np.asarray(axis))
+        else:
+            m_cal = cal.apply(mag) if cal is not None else mag
+            comp = azimuth_of_device_axis_rad(up, m_cal, axis)
+        h = _circ_lowpass(comp, ctx.fs_hz, ctx.config.compass_lowpass_hz)
+        off, label, decl, mn, _, _ = _reference(ctx)
+        return HeadingTrack(t_s=t, heading_rad=h + off, reference=label, source=self.name, magnetometer=name,
+                            declination_deg=decl, map_north_deg=mn)
+
+
+class GyroSource:
+    """The gyroscope alone: the heading turned through since the start, from ``initial_heading_deg``."""
+
+    name = "gyro"
+    needs = (GYRO,)
+
+    def heading(self, ctx: HeadingContext) -> HeadingTrack:
+        """Integrated heading rate about the vertical."""
+        from pdr.attitude import heading_sweep_rad
+
+        if not ctx.trace.has(GYRO):
+            raise TraceError(f"{ctx.where}: heading source 'gyro' expected a gyroscope stream, found none")
+        gyro = ctx.trace[GYRO].interp(ctx.t_s)[:, :3]
+        h = heading_sweep_rad(gyro, ctx.up, ctx.t_s)
+        init = ctx.config.initial_heading_deg
+        if init is None:
+            return HeadingTrack(t_s=ctx.t_s, heading_rad=h, reference="relative", source=self.name)
+        return HeadingTrack(t_s=ctx.t_s, heading_rad=h + math.radians(init), reference="given", source=self.name)
+
+
+class OSRotationSource:
+    """The phone's own fused attitude: Android's rotation vector (device → ENU, magnetic north)."""
+
+    name = "os"
+    needs = (ROTATION_VECTOR,)
+
+    def heading(self, ctx: HeadingContext) -> HeadingTrack:
+        """Azimuth of the tracked axis turned into the world by the rotation vector."""
+        tr = ctx.trace
+        if not tr.has(ROTATION_VECTOR):
+            raise TraceError(f"{ctx.where}: heading source 'os' expected a rotation_vector stream, found none")
+        s = tr[ROTATION_VECTOR]
+        q = s.values
+        x, y, z = q[:, 0], q[:, 1], q[:, 2]
+        w = q[:, 3] if q.shape[1] >= 4 and np.all(np.isfinite(q[:, 3])) else np.sqrt(
+            np.clip(1.0 - x * x - y * y - z * z, 0.0, None))  # Android may omit w (unit quaternion)
+        # R (device → world): rows of the rotation matrix of the unit quaternion (w, x, y, z)
+        r = np.stack([
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+        ], -2)
+        up_dev = r[:, 2, :]  # world up in the device frame = third row of R
+        axis = (np.broadcast_to(np.asarray(ctx.axis_device), up_dev.shape) if ctx.axis_device is not None
+                else walking_axis_device(up_dev))
+        v = np.einsum("nij,nj->ni", r, axis)
+        h = np.unwrap(np.arctan2(v[:, 0], v[:, 1]))
+        off, label, decl, mn, _, _ = _reference(ctx)
+        return HeadingTrack(t_s=s.t_s, heading_rad=h + off, reference=label, source=self.name,
+                            magnetometer="os", declination_deg=decl, map_north_deg=mn)
+
+
+for _src in (FusionSource(), CompassSource(), GyroSource(), OSRotationSource()):
+    register_heading_source(_src)
