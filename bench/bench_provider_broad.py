@@ -22,6 +22,20 @@ What it measures
     Targets (issue 8): pdr ≤ 2° RMSE on the undisturbed trials (02, 07); on trial 30 (a
     magnet placed beside the path) pdr lower than both peers.
 
+    pdr is fed through ``update`` (then ``flush``); each estimate is placed at its own
+    ``t_s`` (the reorder window releases samples late). Per trial a line checks that
+    ``replay_heading`` gives the streaming numbers and says how much of the movement pdr
+    flagged ``disturbed``; ``--windows S`` prints how each error evolves.
+
+Notes on the data (measured here, for whoever tunes a filter)
+    The gyroscope has a constant bias of about (0.2, 0.12, −0.23) °/s (the rest phases); neither
+    peer estimates it, which is most of their error on trial 07 (imufusion 6.5° -> 2.5° with the
+    rest-phase bias subtracted). The magnetometer lags the gyroscope and the optical reference
+    by about 4 samples (~14 ms; the compass-with-optical-tilt RMSE on trial 07 drops from 10.7°
+    to 3.5° when it is advanced by 4 samples) and repeats ~29 % of its values.
+    The motions are free 3-D rotations (the board turns over, +y passes through vertical), not
+    a phone in the hand.
+
 Conventions (checked by ``--verify``)
     - ``imu_acc`` m/s², specific force (at rest the optical attitude turns it into ENU
       ≈ (0, 0, +9.82)); ``imu_gyr`` rad/s (slope ≈ 1 against the optical body rate, same axes);
@@ -153,15 +167,29 @@ def run_pdr(tr: Trial) -> tuple[np.ndarray, float, dict[str, np.ndarray]]:
     disturbed = np.zeros(len(tr.t_s), bool)
     accuracy = np.full(len(tr.t_s), np.nan)
     t, acc, gyr, mag = tr.t_s.tolist(), tr.acc_mps2.tolist(), tr.gyr_rads.tolist(), tr.mag_ut.tolist()
+    ests = []
     upd = p.update
     t0 = time.perf_counter()
     for i in range(len(t)):
         est = upd(t[i], acc=tuple(acc[i]), gyro=tuple(gyr[i]), mag=tuple(mag[i]))
         if est is not None:
-            out[i] = est.device_heading_deg
-            disturbed[i] = est.disturbed
-            accuracy[i] = est.accuracy_deg
-    return out, (time.perf_counter() - t0) / len(t) * 1e6, {"disturbed": disturbed, "accuracy_deg": accuracy}
+            ests.append(est)
+    us = (time.perf_counter() - t0) / len(t) * 1e6
+    ests += p.flush()  # the reorder buffer's last samples
+    # an estimate is for the gyroscope sample at est.t_s (the reorder window holds samples back): place it there
+    for est in ests:
+        i = int(round(est.t_s * tr.rate_hz))
+        out[i] = est.device_heading_deg
+        disturbed[i] = est.disturbed
+        accuracy[i] = est.accuracy_deg
+    # the batch path over the same samples: it should give the same numbers (DESIGN.md: batch = streaming)
+    from pdr.provider import replay_heading
+
+    bh = replay_heading((tr.t_s, tr.acc_mps2), (tr.t_s, tr.gyr_rads), (tr.t_s, tr.mag_ut))
+    j = np.round(np.asarray(bh.t_s) * tr.rate_hz).astype(int)
+    batch = np.full(len(tr.t_s), np.nan)
+    batch[j[bh.valid]] = np.degrees(np.asarray(bh.device_heading_rad)[bh.valid])
+    return out, us, {"disturbed": disturbed, "accuracy_deg": accuracy, "batch_deg": batch}
 
 
 def _imufusion_ahrs(rate_hz: float):
@@ -239,6 +267,9 @@ METHODS: dict[str, Callable[[Trial], tuple[np.ndarray, float, dict[str, np.ndarr
     "imufusion": run_imufusion,
     "ahrs Madgwick": run_madgwick,
 }
+
+
+METHOD_OUT: dict[str, np.ndarray] = {}  # the latest trial's device heading of each method, deg
 
 
 def verify(tr: Trial) -> str:
@@ -352,8 +383,17 @@ def main(argv: list[str] | None = None) -> int:
         scores = {}
         for m in args.methods:
             est, us, extra = METHODS[m](tr)
+            METHOD_OUT[m] = est
             scores[m] = score(est, ref, mask, tr, us, extra)
         rows.append((name, len(tr.t_s), scores))
+        if "pdr" in scores:
+            x = scores["pdr"].extra
+            stream = np.where(np.isfinite(x["batch_deg"]), METHOD_OUT["pdr"], np.nan)
+            d = np.abs(np.mod(x["batch_deg"] - stream + 180.0, 360.0) - 180.0)
+            missing = int(np.sum(~np.isfinite(METHOD_OUT["pdr"][mask])))
+            print(f"{name}: pdr streaming vs replay_heading max |Δ| {np.nanmax(d):.2e}° over "
+                  f"{int(np.isfinite(d).sum())} samples; scored samples without an estimate: {missing}; "
+                  f"flagged disturbed {x['disturbed'][tr.movement].mean() * 100:.0f} % of movement samples")
         if args.windows:
             print(windows(name, tr.t_s, tr.movement, scores, args.windows))
     print(f"\nDevice heading vs optical, offset-removed RMSE over movement samples with +y within "
