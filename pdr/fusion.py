@@ -85,6 +85,13 @@ class FusionConfig:
         filter takes the compass again (it had locked onto a wrong heading), s.
     smooth : bool
         Run the RTS smoother (offline); False gives the causal filter.
+    tumble_rate_radps : float
+        Body rate about horizontal axes above which the gyroscope no longer tells the tracked
+        axis's heading (a phone tumbled through a calibration motion: the axis swings through the
+        vertical, where its azimuth jumps), rad/s. Hand sway while walking stays below it.
+    tumble_sigma_per_rad : float
+        Heading variance added per radian of such tumbling: ``P00 += (k Σ max(|ω_h| − ω_t, 0) Δt)²``
+        per node, so that after a calibration motion the compass takes the heading back at once.
     """
 
     dt_s: float = 0.5
@@ -99,6 +106,8 @@ class FusionConfig:
     init_window_s: float = 30.0
     reset_after_s: float = 10.0
     smooth: bool = True
+    tumble_rate_radps: float = 1.0
+    tumble_sigma_per_rad: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("dt_s", "sigma_compass_deg", "gate_sigma"):
@@ -416,7 +425,7 @@ class HeadingFilter:
         self.p00, self.p01, self.p11 = float(np.pi**2), 0.0, self.p11_0
         self.initialized, self.used, self.refused_s = False, False, 0.0
 
-    def predict(self, du_rad: float, dt_s: float) -> None:
+    def predict(self, du_rad: float, dt_s: float, extra_var_rad2: float = 0.0) -> None:
         """Propagate over one interval: ``x = F x + B u``, ``P = F P F' + Q``.
 
         Parameters
@@ -425,13 +434,15 @@ class HeadingFilter:
             Gyroscope heading change over the interval, rad (clockwise positive).
         dt_s : float
             Interval length, s.
+        extra_var_rad2 : float
+            Heading variance added on top of ``Q`` (tumbling: :attr:`FusionConfig.tumble_sigma_per_rad`), rad².
         """
         d = dt_s
         # x = F x + B u,  F = [[1, −dt], [0, 1]],  B u = [du, 0]
         self.psi = self.psi + du_rad - self.b * d
         # P = F P F' + Q,  Q = diag(q_h dt, q_b dt)
         p00, p01, p11 = self.p00, self.p01, self.p11
-        self.p00 = p00 - 2.0 * d * p01 + d * d * p11 + self.q_h * d
+        self.p00 = p00 - 2.0 * d * p01 + d * d * p11 + self.q_h * d + extra_var_rad2
         self.p01 = p01 - d * p11
         self.p11 = p11 + self.q_b * d
 

@@ -202,6 +202,8 @@ class _Core:
         self.dt = float(cfg.fusion.dt_s)
         self.min_frac = max(float(cfg.fusion.min_accept_fraction), 1e-9)
         self.sig_c2 = math.radians(cfg.fusion.sigma_compass_deg) ** 2
+        self.tumble_w = float(cfg.fusion.tumble_rate_radps)
+        self.tumble_k2 = float(cfg.fusion.tumble_sigma_per_rad) ** 2
         self.reset()
 
     def reset(self) -> None:
@@ -216,6 +218,7 @@ class _Core:
         self.t_node = 0.0
         self.cs = self.sn = 0.0
         self.n_mag = self.n_ok = 0
+        self.tumble = 0.0
         self.have_mag = False
         self.mag_bad = False
 
@@ -224,11 +227,11 @@ class _Core:
         while t > self.node_end:
             kf = self.kf
             du = self.G - self.G_node
-            kf.predict(du, self.dt)
+            kf.predict(du, self.dt, self.tumble_k2 * self.tumble * self.tumble)
             frac = self.n_ok / self.n_mag if self.n_mag else 0.0
             if self.n_ok and frac >= self.min_frac:
                 z = math.atan2(self.sn, self.cs) + self.G
-                kf.update(z, self.sig_c2 / frac, self.dt)
+                kf.update(z, _meas_var(self.sig_c2, frac, self.cs, self.sn, self.n_ok), self.dt)
             else:
                 kf.no_update()
             self.check.close_interval()
@@ -237,6 +240,7 @@ class _Core:
             self.node_end = self.t0 + (self.node + 1) * self.dt
             self.cs = self.sn = 0.0
             self.n_mag = self.n_ok = 0
+            self.tumble = 0.0
 
     # --- events -------------------------------------------------------------------------------
     def event(self, kind: int, t: float, x: float, y: float, z: float) -> HeadingEstimate | None:
@@ -247,17 +251,26 @@ class _Core:
             tilt.correct(t, x, y, z)
             return None
         if kind == GYRO:
+            ready = tilt.ready and self.t0 is not None
+            if ready:
+                gx, gy, gz = tilt.gx, tilt.gy, tilt.gz
+                inv = 1.0 / math.sqrt(gx * gx + gy * gy + gz * gz)
+                px, py, pz = gx * inv, gy * inv, gz * inv  # up before this sample's turn
             dt = tilt.predict(t, x, y, z)
             if not tilt.ready:
                 return None
             gx, gy, gz = tilt.gx, tilt.gy, tilt.gz
             inv = 1.0 / math.sqrt(gx * gx + gy * gy + gz * gz)
             ux, uy, uz = gx * inv, gy * inv, gz * inv
-            if self.t0 is None:
+            if not ready:
                 self.t0, self.t_node = t, t
                 self.node_end = t + self.dt
             else:
-                self.G += -(x * ux + y * uy + z * uz) * dt  # dψ/dt = −ω·û
+                self.G += self._axis_turned(px, py, pz, ux, uy, uz, x, y, z, dt)
+                wv = x * px + y * py + z * pz
+                wh = math.sqrt(max(x * x + y * y + z * z - wv * wv, 0.0))  # rate about horizontal axes
+                if wh > self.tumble_w:
+                    self.tumble += (wh - self.tumble_w) * dt
             if not self.have_mag:
                 return None
             return self._estimate(t, ux, uy, uz)
@@ -306,6 +319,34 @@ class _Core:
             self.sn += math.sin(rel)
         return None
 
+    def _axis_turned(self, px, py, pz, ux, uy, uz, wx, wy, wz, dt):  # noqa: ANN001, ANN202
+        """Azimuth change of the tracked axis over one gyroscope sample (exact kinematics, no yaw).
+
+        The body turns by ``E = exp([ω Δt]×)``; in the levelled frame of the previous up ``p`` the
+        axis goes from ``a(p)`` to ``E a(u)``: the change is the clockwise angle about ``p`` between
+        their horizontal parts. Equal to ``−ω·û Δt`` for a horizontal axis; right as well for an
+        axis tilted toward (or swinging through) the vertical, where ``−ω·û`` is not.
+        """
+        ax0, ay0, az0 = self.fixed_axis or (0.0, *_walk_axis_yz(py))
+        ax1, ay1, az1 = self.fixed_axis or (0.0, *_walk_axis_yz(uy))
+        w2 = wx * wx + wy * wy + wz * wz
+        if w2 > 0.0 and dt > 0.0:  # Rodrigues: E a = a cosθ + (k × a) sinθ + k (k·a)(1 − cosθ)
+            wn = math.sqrt(w2)
+            c, sn = math.cos(wn * dt), math.sin(wn * dt)
+            kx, ky, kz = wx / wn, wy / wn, wz / wn
+            ka = (kx * ax1 + ky * ay1 + kz * az1) * (1.0 - c)
+            bx = ax1 * c + (ky * az1 - kz * ay1) * sn + kx * ka
+            by = ay1 * c + (kz * ax1 - kx * az1) * sn + ky * ka
+            bz = az1 * c + (kx * ay1 - ky * ax1) * sn + kz * ka
+        else:
+            bx, by, bz = ax1, ay1, az1
+        d0 = ax0 * px + ay0 * py + az0 * pz
+        h0x, h0y, h0z = ax0 - d0 * px, ay0 - d0 * py, az0 - d0 * pz
+        d1 = bx * px + by * py + bz * pz
+        h1x, h1y, h1z = bx - d1 * px, by - d1 * py, bz - d1 * pz
+        cr = px * (h0y * h1z - h0z * h1y) + py * (h0z * h1x - h0x * h1z) + pz * (h0x * h1y - h0y * h1x)
+        return -math.atan2(cr, h0x * h1x + h0y * h1y + h0z * h1z)
+
     def _estimate(self, t: float, ux: float, uy: float, uz: float) -> HeadingEstimate:
         kf = self.kf
         tau = t - self.t_node
@@ -321,6 +362,13 @@ class _Core:
             disturbed=self.mag_bad or (kf.initialized and not kf.used),
             calibration=self.cal_name,
         )
+
+
+def _meas_var(sig_c2: float, frac: float, cs: float, sn: float, n_ok: int) -> float:
+    """Variance of a node's compass measurement: ``σ_c² / f``, inflated by ``1 / R̄²`` where the
+    accepted samples disagree (``R̄`` = mean resultant length of compass − gyro within the node)."""
+    rbar = math.sqrt(cs * cs + sn * sn) / n_ok
+    return sig_c2 / frac / max(rbar, 0.05) ** 2
 
 
 def _deg360(a_rad: float) -> float:
@@ -573,8 +621,13 @@ def replay_heading(
     t0 = float(t[gi[0]])
     # gyro heading integral after each event (constant between gyroscope events)
     du = np.zeros(t.size)
-    du[gi[1:]] = -np.einsum("ij,ij->i", v[gi[1:]], up[gi[1:]]) * gdt[gi[1:]]
+    g1 = gi[1:]
+    u_pre, u_post, wv_ = up[g1 - 1], up[g1], v[g1]
+    du[g1] = _axis_turned_vec(u_pre, u_post, wv_, gdt[g1], cfg)
     gcum = np.cumsum(du)
+    gv = np.einsum("ij,ij->i", wv_, u_pre)
+    wh = np.sqrt(np.maximum(np.einsum("ij,ij->i", wv_, wv_) - gv * gv, 0.0))
+    tumble_ev = np.where(wh > core.tumble_w, (wh - core.tumble_w) * gdt[g1], 0.0)
     dt = core.dt
     # node of each event: node j covers (t0 + j dt, t0 + (j + 1) dt]; events at or before t0 → 0
     # (the ends computed as the provider does, t0 + (j + 1)·dt, so boundary samples agree)
@@ -625,6 +678,7 @@ def replay_heading(
     sn = np.bincount(nm[ok], np.sin(rel[ok]), n_nodes)
     n_mag = np.bincount(nm, minlength=n_nodes)
     n_ok = np.bincount(nm[ok], minlength=n_nodes)
+    tumble = np.bincount(node[gi[1:]], tumble_ev, n_nodes)
     # G at each node's end: after the last event of that node (events are in node order)
     last_ev = np.searchsorted(node, np.arange(n_nodes), side="right") - 1
     g_end = np.where(last_ev >= 0, gcum[np.maximum(last_ev, 0)], 0.0)
@@ -641,13 +695,14 @@ def replay_heading(
     g_prev = 0.0
     min_frac, sig_c2 = core.min_frac, core.sig_c2
     cs_l, sn_l, nm_l, nok_l, ge_l = cs.tolist(), sn.tolist(), n_mag.tolist(), n_ok.tolist(), g_end.tolist()
+    tv_l = (core.tumble_k2 * tumble * tumble).tolist()
     for j in range(n_closed):  # the same HeadingFilter, node by node
-        kf.predict(ge_l[j] - g_prev, dt)
+        kf.predict(ge_l[j] - g_prev, dt, tv_l[j])
         xp[j] = kf.psi, kf.b
         pp[j] = kf.p00, kf.p01, kf.p11
         frac = nok_l[j] / nm_l[j] if nm_l[j] else 0.0
         if nok_l[j] and frac >= min_frac:
-            kf.update(math.atan2(sn_l[j], cs_l[j]) + ge_l[j], sig_c2 / frac, dt)
+            kf.update(math.atan2(sn_l[j], cs_l[j]) + ge_l[j], _meas_var(sig_c2, frac, cs_l[j], sn_l[j], nok_l[j]), dt)
         else:
             kf.no_update()
         psi_n[j], b_n[j] = kf.psi, kf.b
@@ -715,3 +770,20 @@ def _axes(u: np.ndarray, cfg: ProviderConfig) -> np.ndarray:
     if cfg.axis_device is not None:
         return np.broadcast_to(np.asarray(cfg.axis_device), u.shape)
     return walking_axis_device(u)
+
+
+def _axis_turned_vec(p: np.ndarray, u: np.ndarray, w: np.ndarray, dt: np.ndarray, cfg: ProviderConfig) -> np.ndarray:
+    """Vectorized ``_Core._axis_turned``: p, u (N, 3) unit up before / after, w (N, 3) rad/s, dt (N,) s."""
+    a0, a1 = _axes(p, cfg), _axes(u, cfg)
+    wn = np.sqrt(np.einsum("ij,ij->i", w, w))
+    moving = (wn > 0.0) & (dt > 0.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        k = np.where(moving[:, None], w / wn[:, None], 0.0)
+    th = np.where(moving, wn * dt, 0.0)
+    c, sn = np.cos(th), np.sin(th)
+    ka = np.einsum("ij,ij->i", k, a1) * (1.0 - c)
+    b = a1 * c[:, None] + np.cross(k, a1) * sn[:, None] + k * ka[:, None]
+    h0 = a0 - np.einsum("ij,ij->i", a0, p)[:, None] * p
+    h1 = b - np.einsum("ij,ij->i", b, p)[:, None] * p
+    cr = np.einsum("ij,ij->i", p, np.cross(h0, h1))
+    return -np.arctan2(cr, np.einsum("ij,ij->i", h0, h1))

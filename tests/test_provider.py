@@ -1,0 +1,300 @@
+"""The streaming heading provider: batch = streaming, causality, ordering, tilt through fast rotation."""
+
+from __future__ import annotations
+
+import math
+import tracemalloc
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from pdr import HeadingProvider
+from pdr.attitude import TiltFilter, tilt_replay
+from pdr.errors import ConfigError
+from pdr.floorplan import load_floorplan
+from pdr.frames import walking_axis_device
+from pdr.fusion import FusionConfig, HeadingFilter
+from pdr.io import read_trace
+from pdr.provider import ProviderConfig, _walk_axis_yz, replay_heading
+from pdr.resources import maps_dir
+from pdr.signal import gravity_lowpass
+from pdr.simulate import SimConfig, simulate_walk
+from pdr.trace import ACC, GYRO, MAG, MAG_UNCAL
+
+IN_ORDER = ProviderConfig(reorder_window_s=0.0)
+KIND = {"acc": 0, "gyro": 1, "mag": 2, "mag_uncal": 3}
+
+
+def _events(streams: dict) -> list[tuple[float, int, str, np.ndarray]]:
+    ev = [(float(t), KIND[k], k, v) for k, (ts, vs) in streams.items() for t, v in zip(ts, vs, strict=True)]
+    ev.sort(key=lambda e: (e[0], e[1]))
+    return ev
+
+
+def _stream(streams: dict, provider: HeadingProvider, events=None) -> list:
+    out = []
+    for t, _, k, v in events if events is not None else _events(streams):
+        out += provider.push(t, k, v)
+    return out + provider.flush()
+
+
+def _compare(out: list, b) -> None:
+    sel = b.valid
+    assert len(out) == int(sel.sum()) > 0
+    assert np.array_equal(np.array([e.t_s for e in out]), b.t_s[sel])
+    for name, arr in (("heading_deg", b.heading_rad), ("device_heading_deg", b.device_heading_rad)):
+        got = np.array([getattr(e, name) for e in out])
+        d = (got - np.degrees(arr[sel]) + 180.0) % 360.0 - 180.0
+        assert np.abs(d).max() < 1e-9, name
+    assert np.abs(np.array([e.accuracy_deg for e in out]) - b.accuracy_deg[sel]).max() < 1e-9
+    assert np.array_equal(np.array([e.disturbed for e in out]), b.disturbed[sel])
+    assert {e.reference for e in out} == {b.reference}
+
+
+@pytest.fixture(scope="module")
+def sim_walk():
+    return simulate_walk(load_floorplan(maps_dir() / "hall.geojson"), SimConfig(seed=5, duration_s=60.0))
+
+
+def _sim_streams(tr, raw: bool = False) -> dict:
+    m = MAG_UNCAL if raw else MAG
+    return {"acc": (tr[ACC].t_s, tr[ACC].values), "gyro": (tr[GYRO].t_s, tr[GYRO].values),
+            "mag_uncal" if raw else "mag": (tr[m].t_s, tr[m].values[:, :3])}
+
+
+def _replay(streams: dict, **kw):
+    return replay_heading(streams["acc"], streams["gyro"], mag=streams.get("mag"),
+                          mag_uncal=streams.get("mag_uncal"), **kw)
+
+
+def test_batch_equals_streaming_on_a_simulated_walk(sim_walk):
+    s = _sim_streams(sim_walk)
+    place = (sim_walk.metadata.lat_deg, sim_walk.metadata.lon_deg)
+    cfg = ProviderConfig(reorder_window_s=0.0, when_utc=sim_walk.metadata.start_utc)
+    fp = load_floorplan(maps_dir() / "hall.geojson")
+    b = _replay(s, config=cfg, place=place, floorplan=fp)
+    assert b.reference == "grid"
+    _compare(_stream(s, HeadingProvider(cfg, place=place, floorplan=fp)), b)
+
+
+def test_batch_equals_streaming_with_a_calibration_on_the_raw_field(sim_walk):
+    from pdr.calibration import MagCalibration
+
+    ex = sim_walk.metadata.extra
+    cal = MagCalibration(method="ellipsoid", hard_iron_ut=np.asarray(ex["hard_iron_ut"]),
+                         soft_iron=np.asarray(ex["soft_iron"]), field_ut=50.0)
+    s = _sim_streams(sim_walk, raw=True)
+    b = _replay(s, config=IN_ORDER, calibration=cal)
+    out = _stream(s, HeadingProvider(IN_ORDER, calibration=cal))
+    _compare(out, b)
+    assert out[-1].calibration == "calibration:ellipsoid" and b.field_source == "calibration"
+
+
+def test_batch_equals_streaming_on_a_real_walk(shared_data):
+    path = sorted((shared_data / "ms-site1-f1" / "site1" / "F1" / "path_data_files").glob("*.txt"))[0]
+    tr = read_trace(path)
+    s = {"acc": (tr[ACC].t_s, tr[ACC].values), "gyro": (tr[GYRO].t_s, tr[GYRO].values),
+         "mag": (tr[MAG].t_s, tr[MAG].values[:, :3])}
+    cfg = ProviderConfig(reorder_window_s=0.0, when_utc=tr.metadata.start_utc)
+    b = _replay(s, config=cfg, place=(30.2, 120.1))
+    _compare(_stream(s, HeadingProvider(cfg, place=(30.2, 120.1))), b)
+    assert b.reference == "true"
+    assert b.accepted_fraction > 0.5
+
+
+def test_headings_before_t_do_not_change_when_later_samples_are_added(sim_walk):
+    s = _sim_streams(sim_walk)
+    full = _replay(s, config=IN_ORDER)
+    for cut in (7.3, 25.0, 41.7):
+        t_cut = sim_walk[ACC].t_s[0] + cut
+        part = {k: (t[t <= t_cut], v[t <= t_cut]) for k, (t, v) in s.items()}
+        b = _replay(part, config=IN_ORDER)
+        n = b.t_s.size
+        assert np.array_equal(full.t_s[:n], b.t_s)
+        assert np.abs(full.heading_rad[:n] - b.heading_rad).max() == 0.0
+        assert np.array_equal(full.accuracy_deg[:n], b.accuracy_deg)
+    # the offline smoother is not causal, and says so by changing earlier headings
+    sm_full = _replay(s, config=IN_ORDER, smooth=True)
+    sm_part = _replay({k: (t[t <= t_cut], v[t <= t_cut]) for k, (t, v) in s.items()}, config=IN_ORDER, smooth=True)
+    assert np.abs(sm_full.heading_rad[: sm_part.t_s.size] - sm_part.heading_rad).max() > 1e-6
+
+
+def test_samples_up_to_50_ms_out_of_order_give_the_in_order_estimates(sim_walk):
+    s = _sim_streams(sim_walk)
+    ref = _stream(s, HeadingProvider(IN_ORDER))
+    rng = np.random.default_rng(1)
+    ev = _events(s)
+    arrival = np.array([e[0] for e in ev]) + rng.uniform(0.0, 0.045, len(ev))  # each up to 45 ms late
+    shuffled = [ev[i] for i in np.argsort(arrival, kind="stable")]
+    assert any(shuffled[i][0] > shuffled[i + 1][0] for i in range(len(shuffled) - 1))
+    p = HeadingProvider(ProviderConfig(reorder_window_s=0.05))
+    got = _stream(s, p, shuffled)
+    assert p.late_samples == 0
+    assert [e.t_s for e in got] == [e.t_s for e in ref]
+    assert max(abs(a.heading_deg - b.heading_deg) for a, b in zip(got, ref, strict=True)) == 0.0
+    # a sample later than the window is dropped and counted, not a crash
+    p.push(0.0, "gyro", (0.0, 0.0, 0.0))
+    assert p.late_samples == 1
+
+
+def test_update_api_labels_and_first_fix():
+    p = HeadingProvider(config=IN_ORDER, place=(37.5, 127.0))
+    assert p.update(0.0, gyro=(0, 0, 0)) is None  # nothing before an accelerometer and a magnetometer sample
+    est = None
+    for i in range(300):
+        t = i * 0.01
+        p.update(t, acc=(0.0, 0.0, 9.81), mag=(0.0, 20.0, -40.0))
+        est = p.update(t, gyro=(0.0, 0.0, 0.0))
+        if i == 1:
+            assert est.accuracy_deg == 180.0  # no north yet: the first node has not closed
+    assert est.reference == "true" and not est.disturbed
+    assert est.heading_deg == pytest.approx((0.0 + p.reference.declination_deg) % 360.0, abs=1e-6)
+    assert est.accuracy_deg < 25.0
+    # a magnet: 150 µT more field is refused and flagged
+    p.update(3.0, acc=(0.0, 0.0, 9.81), mag=(150.0, 20.0, -40.0))
+    assert p.update(3.0, gyro=(0.0, 0.0, 0.0)).disturbed
+    p.reset()
+    assert p.update(0.0, gyro=(0, 0, 0)) is None
+    with pytest.raises(ConfigError, match="sample type"):
+        p.push(0.0, "baro", (1, 2, 3))
+    with pytest.raises(ConfigError, match="place"):
+        HeadingProvider(place=(123.0, 0.0))
+
+
+def test_heading_provider_memory_is_bounded():
+    p = HeadingProvider()
+    tracemalloc.start()
+    for i in range(30000):
+        t = i * 0.01
+        p.update(t, acc=(0.1, 0.2, 9.8), gyro=(0.01, -0.02, 0.3), mag=(10.0, 20.0, -40.0))
+        if i == 5000:
+            base = tracemalloc.get_traced_memory()[0]
+    grown = tracemalloc.get_traced_memory()[0] - base
+    tracemalloc.stop()
+    assert len(p._heap) <= 3 * 6 + 3  # the 50 ms reorder window at 100 Hz, three sensors
+    assert grown < 200_000
+
+
+def _figure_eight(rate_hz: float = 100.0, duration_s: float = 30.0):
+    """A phone waved in a figure-eight (0.3 m) while tumbling at 5 rad/s about a wandering body axis.
+
+    Returns t, specific force (device frame), gyroscope samples (rate over the preceding interval),
+    true unit up in the device frame, and the attitudes (device → ENU).
+    """
+    t = np.arange(0.0, duration_s, 1.0 / rate_hz)
+    dt = 1.0 / rate_hz
+    axis = np.column_stack([np.sin(0.9 * t), np.cos(0.9 * t) * np.cos(0.37 * t), np.sin(0.37 * t) + 0.3])
+    w_body = 5.0 * axis / np.linalg.norm(axis, axis=1, keepdims=True)
+    steps = Rotation.from_rotvec(w_body[:-1] * dt)
+    quats = [Rotation.identity()]
+    for r in steps:  # R_{k+1} = R_k exp(ω_k dt)
+        quats.append(quats[-1] * r)
+    rot = Rotation.concatenate(quats)
+    w0 = 2 * np.pi * 0.8
+    accel = np.column_stack([-(w0**2) * 0.3 * np.sin(w0 * t), -((2 * w0) ** 2) * 0.15 * np.sin(2 * w0 * t),
+                             np.zeros(t.size)])
+    f_dev = rot.inv().apply(accel + [0.0, 0.0, 9.80665])
+    w = np.vstack([w_body[:1], w_body[:-1]])  # the rate over (t_{k-1}, t_k], reported at t_k
+    up_true = rot.inv().apply([0.0, 0.0, 1.0])
+    return t, f_dev, w, up_true, rot
+
+
+def test_tilt_survives_a_figure_eight_at_5_rad_s():
+    t, f, w, up, _ = _figure_eight()
+    assert np.percentile(np.linalg.norm(w, axis=1), 90) > 4.0
+    f_noisy = f + np.random.default_rng(0).normal(0, 0.05, f.shape)
+    kind = np.repeat([0, 1], t.size)
+    tt = np.repeat(t, 2)
+    vals = np.empty((2 * t.size, 3))
+    vals[0::2], vals[1::2] = f_noisy, w
+    kind[0::2], kind[1::2] = 0, 1
+    g, ready, _ = tilt_replay(kind, tt, vals)
+    g = g[1::2]
+    ang = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", g / np.linalg.norm(g, axis=1, keepdims=True), up),
+                                       -1, 1)))
+    late = t > 5.0
+    assert np.median(ang[late]) < 2.0 and np.percentile(ang[late], 95) < 5.0
+    # the 0.5 Hz low-pass of the accelerometer collapses toward zero and points anywhere
+    lp = gravity_lowpass(f_noisy, 100.0, 0.5)
+    assert np.median(np.linalg.norm(lp, axis=1)[late]) < 6.0
+    lp_ang = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", lp / np.linalg.norm(lp, axis=1, keepdims=True), up),
+                                          -1, 1)))
+    assert np.median(lp_ang[late]) > 20.0
+
+
+def test_tilt_filter_equals_its_replay():
+    rng = np.random.default_rng(3)
+    n = 5000
+    t = np.sort(rng.uniform(0, 50, n))
+    kind = rng.integers(0, 3, n)
+    v = rng.normal(size=(n, 3))
+    v[kind == 0] = v[kind == 0] * 2 + [0, 0, 9.8]
+    v[kind == 1] *= 3.0
+    f = TiltFilter()
+    out = np.zeros((n, 3))
+    for i in range(n):
+        if kind[i] == 0:
+            f.correct(t[i], *v[i])
+        elif kind[i] == 1:
+            f.predict(t[i], *v[i])
+        out[i] = f.g or (0.0, 0.0, 0.0)
+    g, ready, _ = tilt_replay(kind, t, v, block=7)
+    assert np.abs(g - out).max() < 1e-10
+    assert np.array_equal(ready, np.cumsum(kind == 0) > 0)
+
+
+def test_scalar_walking_axis_matches_frames():
+    up = Rotation.random(2000, random_state=4).apply([0.0, 0.0, 1.0])
+    vec = walking_axis_device(up)
+    sca = np.array([(0.0, *_walk_axis_yz(u[1])) for u in up])
+    assert np.abs(vec - sca).max() < 1e-12
+
+
+def test_heading_filter_matches_filterpy_step_by_step():
+    from filterpy.kalman import KalmanFilter
+
+    cfg = FusionConfig(gate_sigma=1e6)
+    hf = HeadingFilter(cfg)
+    rng = np.random.default_rng(7)
+    dt = 0.5
+    kf = KalmanFilter(dim_x=2, dim_z=1)
+    kf.F = np.array([[1.0, -dt], [0.0, 1.0]])
+    kf.H = np.array([[1.0, 0.0]])
+    kf.Q = np.diag([hf.q_h * dt, hf.q_b * dt])
+    kf.B = np.array([[1.0], [0.0]])
+    first = True
+    for _ in range(200):
+        du = rng.normal(0, 0.05)
+        z, r = rng.normal(0.3, 0.2), rng.uniform(0.01, 0.3)
+        hf.predict(du, dt)
+        kf.predict(u=np.array([[du]]))
+        hf.update(z, r, dt)
+        if first:  # the first fix sets the state (no look-ahead): x0 = [z, 0], P0 = diag(R, σ_b0²)
+            kf.x = np.array([[z], [0.0]])
+            kf.P = np.diag([r, hf.p11_0])
+            first = False
+        else:
+            kf.update(np.array([[z]]), R=np.array([[r]]))
+        assert hf.psi == pytest.approx(kf.x[0, 0], abs=1e-12) and hf.b == pytest.approx(kf.x[1, 0], abs=1e-12)
+        assert [hf.p00, hf.p01, hf.p11] == pytest.approx([kf.P[0, 0], kf.P[0, 1], kf.P[1, 1]], abs=1e-12)
+
+
+def test_fast_rotation_through_the_provider_keeps_the_heading():
+    """The phone tumbled at 5 rad/s for 19 s, then held still: the heading is the attitude's, not lost."""
+    t, f, w, up, rot = _figure_eight(duration_s=19.0)
+    field = np.array([0.0, 20.0, -40.0])
+    t2 = t[-1] + 0.01 + np.arange(0, 10, 0.01)
+    r_end = rot[-1]
+    f2 = np.tile(r_end.inv().apply([0.0, 0.0, 9.80665]), (t2.size, 1))
+    m2 = np.tile(r_end.inv().apply(field), (t2.size, 1))
+    s = {"acc": (np.r_[t, t2], np.vstack([f, f2])), "gyro": (np.r_[t, t2], np.vstack([w, np.zeros((t2.size, 3))])),
+         "mag": (np.r_[t, t2], np.vstack([rot.inv().apply(field), m2]))}
+    b = _replay(s, config=IN_ORDER)
+    y_w = r_end.apply([0.0, 1.0, 0.0])
+    assert abs(y_w[2]) < 0.9  # +y has a horizontal direction
+    want = math.degrees(math.atan2(y_w[0], y_w[1]))
+    end = b.t_s > t2[0] + 2
+    err = ((np.degrees(b.device_heading_rad[end]) - want) + 180) % 360 - 180
+    assert np.abs(err).max() < 2.0
+    assert b.accepted_fraction > 0.9  # the tilt is right through the tumble, so is the dip
