@@ -16,14 +16,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pdr.carry import (  # moved; the pipeline's imports are updated with its rewrite  # noqa: F401
-    WALK_AXIS,
-    axis_heading_rad,
-    pocket_offsets_rad,
-    reference_axis,
-    step_offsets_rad,
-    swing_deg,
-)
 from pdr.errors import TraceError
 
 __all__ = [
