@@ -25,6 +25,9 @@ from pdr.frames import pitch_roll_rad
 
 __all__ = [
     "G0_MPS2",
+    "GyroBias",
+    "GyroBiasConfig",
+    "gyro_bias_replay",
     "TiltConfig",
     "TiltFilter",
     "tilt_replay",
@@ -381,4 +384,119 @@ def _affine_scan(a_mat: np.ndarray, c_vec: np.ndarray, block: int) -> np.ndarray
         gcur = np.einsum("bij,bj->bi", a[:, j], gcur) + c[:, j]
         res[:, j] = gcur
     out[:] = res.reshape(-1, 3)[:e]
+    return out
+
+
+@dataclass(frozen=True)
+class GyroBiasConfig:
+    """Options of :class:`GyroBias`.
+
+    Attributes
+    ----------
+    still_rate_radps : float
+        The phone counts as still while ``|ω|`` stays below this, rad/s.
+    still_acc_band_mps2 : float
+        ... and the latest ``| |a| − g |`` below this, m/s².
+    still_min_s : float
+        Stillness must have lasted this long before the bias learns from it, s.
+    tau_s : float
+        Time constant of the bias average over still samples, s.
+    """
+
+    still_rate_radps: float = 0.015
+    still_acc_band_mps2: float = 0.2
+    still_min_s: float = 0.5
+    tau_s: float = 2.0
+
+
+class GyroBias:
+    """Causal gyroscope bias from the still moments: ``b ← b + α (ω − b)`` while still.
+
+    ``α = 1 − e^(−Δt/τ)`` on gyroscope samples that belong to a still stretch (``|ω|`` and
+    ``| |a| − g |`` below their bands for at least ``still_min_s``), 0 otherwise; the corrected
+    rate is ``ω − b`` with the bias as it was before the sample. The gain depends on the samples
+    only, so :func:`gyro_bias_replay` gives the same numbers for a whole recording.
+    """
+
+    __slots__ = ("cfg", "bx", "by", "bz", "t_prev", "still_since", "acc_dev")
+
+    def __init__(self, config: GyroBiasConfig | None = None) -> None:
+        self.cfg = config or GyroBiasConfig()
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the bias."""
+        self.bx = self.by = self.bz = 0.0
+        self.t_prev = None
+        self.still_since = None
+        self.acc_dev = math.inf
+
+    def accelerometer(self, ax: float, ay: float, az: float) -> None:
+        """Note the latest accelerometer sample (m/s²) for the stillness test."""
+        self.acc_dev = abs(math.sqrt(ax * ax + ay * ay + az * az) - G0_MPS2)
+
+    def correct(self, t_s: float, wx: float, wy: float, wz: float) -> tuple[float, float, float]:
+        """Gyroscope sample (rad/s) → bias-corrected rate; learns from it when still."""
+        cfg = self.cfg
+        out = (wx - self.bx, wy - self.by, wz - self.bz)
+        dt = 0.0 if self.t_prev is None else min(max(t_s - self.t_prev, 0.0), 1.0)
+        self.t_prev = t_s
+        still = (wx * wx + wy * wy + wz * wz) < cfg.still_rate_radps**2 and self.acc_dev < cfg.still_acc_band_mps2
+        if not still:
+            self.still_since = None
+            return out
+        if self.still_since is None:
+            self.still_since = t_s
+        if t_s - self.still_since >= cfg.still_min_s and dt > 0.0:
+            a = -math.expm1(-dt / cfg.tau_s)
+            self.bx += a * (wx - self.bx)
+            self.by += a * (wy - self.by)
+            self.bz += a * (wz - self.bz)
+        return out
+
+
+def gyro_bias_replay(
+    kind: np.ndarray, t_s: np.ndarray, xyz: np.ndarray, config: GyroBiasConfig | None = None
+) -> np.ndarray:
+    """:class:`GyroBias` over a time-ordered event sequence: the corrected gyroscope rows.
+
+    Parameters
+    ----------
+    kind : (E,) int — 0 accelerometer, 1 gyroscope, others ignored.
+    t_s : (E,) float, s.
+    xyz : (E, 3) float.
+
+    Returns
+    -------
+    (E, 3) float
+        ``xyz`` with every gyroscope row replaced by its bias-corrected rate.
+    """
+    cfg = config or GyroBiasConfig()
+    kind = np.asarray(kind)
+    t = np.asarray(t_s, dtype=np.float64)
+    v = np.asarray(xyz, dtype=np.float64)
+    out = v.copy()
+    gi = np.flatnonzero(kind == 1)
+    if gi.size == 0:
+        return out
+    e = kind.shape[0]
+    is_acc = kind == 0
+    acc_dev = np.where(is_acc, np.abs(np.sqrt(np.einsum("ij,ij->i", v, v)) - G0_MPS2), np.inf)
+    last_a = np.maximum.accumulate(np.where(is_acc, np.arange(e), -1))
+    dev_g = np.where(last_a[gi] >= 0, acc_dev[np.maximum(last_a[gi], 0)], np.inf)
+    w = v[gi]
+    tg = t[gi]
+    still = (np.einsum("ij,ij->i", w, w) < cfg.still_rate_radps**2) & (dev_g < cfg.still_acc_band_mps2)
+    # start of each still run: the first still sample after a non-still one
+    start = still & ~np.r_[False, still[:-1]]
+    run_start = np.maximum.accumulate(np.where(start, np.arange(gi.size), 0))
+    since = tg[run_start]
+    dt = np.minimum(np.maximum(np.diff(tg, prepend=tg[0]), 0.0), 1.0)
+    alpha = np.where(still & (tg - since >= cfg.still_min_s) & (dt > 0.0), -np.expm1(-dt / cfg.tau_s), 0.0)
+    n = gi.size
+    a_mat = np.zeros((n, 3, 3))
+    a_mat[:, 0, 0] = a_mat[:, 1, 1] = a_mat[:, 2, 2] = 1.0 - alpha
+    b = _affine_scan(a_mat, alpha[:, None] * w, 32)  # bias after each gyroscope sample
+    b_before = np.vstack([np.zeros((1, 3)), b[:-1]])
+    out[gi] = w - b_before
     return out

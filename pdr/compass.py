@@ -215,6 +215,7 @@ def disturbance_flags(
 
 _TOTAL_BIN_UT, _TOTAL_BINS = 0.5, 500  # running field-strength histogram: 0..250 µT
 _DIP_BIN_DEG, _DIP_BINS = 0.5, 360  # running dip histogram: −90..90°
+_MODEL_FIT_MIN = 0.10  # the model's dip band must have held this share of the samples, else running
 
 
 def _hist_median(counts: np.ndarray, width: float, lo: float) -> float:
@@ -235,7 +236,9 @@ class FieldCheck:
     strength also replaces the model's where, after ``warmup_samples``, the two disagree by more
     than the band (a steel building, a phone whose OS calibration reads low): ``source_b`` then
     says ``running``. The model's dip is kept (a scale error does not move the dip, and a long
-    disturbed stretch must not teach the check its dip).
+    disturbed stretch must not teach the check its dip), unless its band has held under 10 % of
+    the samples so far: then the model does not fit the recording at all and the running dip
+    stands in (degrade, not refuse the walk).
     The references move only at :meth:`close_interval` (the heading filter's node), so the
     batch replay (:func:`field_check_replay`) gives the same flags.
 
@@ -293,9 +296,18 @@ def _field_references(hist_b, hist_d, n, model_b, model_d, tol_b, tol_d, warmup)
         rb, src = model_b, "model"
     else:
         rb, src = mb, "running"
-    # the dip keeps the model's where there is one: a magnetometer's scale error (an OS calibration
-    # reading low) moves the strength, not the dip, and a disturbed stretch must not teach its dip
+    # the dip keeps the model's where there is one (a magnetometer's scale error, an OS calibration
+    # reading low, moves the strength, not the dip; a disturbed stretch must not teach its dip),
+    # unless the model's band has held almost none of the samples so far: then the model does not
+    # fit this recording (a building's own field, a phone whose axes are off) and the running dip
+    # stands in rather than refusing the whole walk
     rd = model_d if model_d is not None else (md if md == md else None)
+    if model_d is not None and md == md:
+        n_d = int(hist_d.sum())
+        lo = max(int((model_d - tol_d + 90.0) / _DIP_BIN_DEG), 0)
+        hi = min(int((model_d + tol_d + 90.0) / _DIP_BIN_DEG) + 1, _DIP_BINS)
+        if n_d and int(hist_d[lo:hi].sum()) < _MODEL_FIT_MIN * n_d:
+            rd, src = md, "running"
     return rb, rd, src
 
 

@@ -36,11 +36,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pdr.attitude import TiltConfig, TiltFilter, tilt_replay
+from pdr.attitude import GyroBias, GyroBiasConfig, TiltConfig, TiltFilter, gyro_bias_replay, tilt_replay
 from pdr.compass import FieldCheck, field_check_replay
 from pdr.errors import ConfigError
 from pdr.frames import UPRIGHT_BLEND_END_DEG, UPRIGHT_BLEND_START_DEG, walking_axis_device
-from pdr.fusion import FusionConfig, HeadingFilter, _rts
+from pdr.fusion import FusionConfig, HeadingFilter, rts_smooth
 from pdr.reference import HeadingReference
 
 __all__ = ["ProviderConfig", "HeadingEstimate", "HeadingProvider", "BatchHeading", "replay_heading", "resolve_reference",
@@ -49,6 +49,7 @@ __all__ = ["ProviderConfig", "HeadingEstimate", "HeadingProvider", "BatchHeading
 ACC, GYRO, MAG, MAG_UNCAL = 0, 1, 2, 3  # event kinds; also the order of equal times
 _KINDS = {"acc": ACC, "gyro": GYRO, "mag": MAG, "mag_uncal": MAG_UNCAL}
 _TWO_PI = 2.0 * math.pi
+_FIRST_GUESS_VAR = math.radians(90.0) ** 2  # variance of a first north from a refused compass
 _B0 = math.radians(UPRIGHT_BLEND_START_DEG)
 _BW = math.radians(UPRIGHT_BLEND_END_DEG - UPRIGHT_BLEND_START_DEG)
 
@@ -60,6 +61,8 @@ class ProviderConfig:
     Attributes
     ----------
     tilt : TiltConfig
+    gyro_bias : GyroBiasConfig or None
+        The gyroscope bias learnt from still moments (:class:`pdr.attitude.GyroBias`); None: off.
     fusion : FusionConfig
         The heading filter and the field-check bands (``max_field_dev_ut``, ``max_dip_dev_deg``).
     reorder_window_s : float
@@ -84,6 +87,7 @@ class ProviderConfig:
     """
 
     tilt: TiltConfig = field(default_factory=TiltConfig)
+    gyro_bias: GyroBiasConfig | None = field(default_factory=GyroBiasConfig)
     fusion: FusionConfig = field(default_factory=lambda: FusionConfig(smooth=False))
     reorder_window_s: float = 0.05
     warmup_samples: int = 500
@@ -196,6 +200,7 @@ class _Core:
         self.fixed_axis = cfg.axis_device
         self.cal_name = "none" if calibration is None else f"calibration:{calibration.method}"
         self.tilt = TiltFilter(cfg.tilt)
+        self.bias = GyroBias(cfg.gyro_bias) if cfg.gyro_bias is not None else None
         self.kf = HeadingFilter(cfg.fusion)
         self.check = FieldCheck(cfg.fusion.max_field_dev_ut, cfg.fusion.max_dip_dev_deg, exp_b, exp_d,
                                 cfg.warmup_samples)
@@ -208,6 +213,8 @@ class _Core:
 
     def reset(self) -> None:
         self.tilt.reset()
+        if self.bias is not None:
+            self.bias.reset()
         self.kf.reset()
         self.check.reset()
         self.G = 0.0  # gyro heading integral, rad
@@ -217,7 +224,8 @@ class _Core:
         self.G_node = 0.0  # G at the last closed node
         self.t_node = 0.0
         self.cs = self.sn = 0.0
-        self.n_mag = self.n_ok = 0
+        self.cs_all = self.sn_all = 0.0
+        self.n_mag = self.n_ok = self.n_fin = 0
         self.tumble = 0.0
         self.have_mag = False
         self.mag_bad = False
@@ -232,6 +240,11 @@ class _Core:
             if self.n_ok and frac >= self.min_frac:
                 z = math.atan2(self.sn, self.cs) + self.G
                 kf.update(z, _meas_var(self.sig_c2, frac, self.cs, self.sn, self.n_ok), self.dt)
+            elif not kf.initialized and self.n_fin:
+                # no north yet and the field check refuses: a first guess from the compass anyway
+                z = math.atan2(self.sn_all, self.cs_all) + self.G
+                kf.update(z, _FIRST_GUESS_VAR, self.dt)
+                kf.no_update()
             else:
                 kf.no_update()
             self.check.close_interval()
@@ -239,18 +252,25 @@ class _Core:
             self.node += 1
             self.node_end = self.t0 + (self.node + 1) * self.dt
             self.cs = self.sn = 0.0
-            self.n_mag = self.n_ok = 0
+            self.cs_all = self.sn_all = 0.0
+            self.n_mag = self.n_ok = self.n_fin = 0
             self.tumble = 0.0
 
     # --- events -------------------------------------------------------------------------------
     def event(self, kind: int, t: float, x: float, y: float, z: float) -> HeadingEstimate | None:
+        if kind <= GYRO and not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
+            return None  # a broken accelerometer or gyroscope sample is left out (a NaN would stay)
         if self.t0 is not None:
             self._close_nodes(t)
         tilt = self.tilt
         if kind == ACC:
             tilt.correct(t, x, y, z)
+            if self.bias is not None:
+                self.bias.accelerometer(x, y, z)
             return None
         if kind == GYRO:
+            if self.bias is not None:
+                x, y, z = self.bias.correct(t, x, y, z)
             ready = tilt.ready and self.t0 is not None
             if ready:
                 gx, gy, gz = tilt.gx, tilt.gy, tilt.gz
@@ -312,11 +332,16 @@ class _Core:
             ok = ok and comp == comp
         self.n_mag += 1
         self.mag_bad = not ok
-        if ok:
-            self.n_ok += 1
+        if comp == comp:
             rel = comp - self.G
-            self.cs += math.cos(rel)
-            self.sn += math.sin(rel)
+            cr, sr = math.cos(rel), math.sin(rel)
+            self.n_fin += 1
+            self.cs_all += cr
+            self.sn_all += sr
+            if ok:
+                self.n_ok += 1
+                self.cs += cr
+                self.sn += sr
         return None
 
     def _axis_turned(self, px, py, pz, ux, uy, uz, wx, wy, wz, dt):  # noqa: ANN001, ANN202
@@ -567,6 +592,9 @@ def _events(acc, gyro, mag, mag_uncal):  # noqa: ANN001, ANN202
         if s is None:
             continue
         t, v = np.asarray(s[0], dtype=np.float64), np.asarray(s[1], dtype=np.float64)[:, :3]
+        if kind <= GYRO:  # as the provider: non-finite accelerometer / gyroscope samples are left out
+            keep = np.isfinite(v).all(axis=1)
+            t, v = t[keep], v[keep]
         ts.append(t)
         ks.append(np.full(t.size, kind, dtype=np.int8))
         vs.append(v)
@@ -611,6 +639,8 @@ def replay_heading(
     core = prov._core
     cfg = prov.config
     t, k, v = _events(acc, gyro, mag, mag_uncal)
+    if cfg.gyro_bias is not None:
+        v = gyro_bias_replay(k, t, v, cfg.gyro_bias)
     g, ready, gdt = tilt_replay(k, t, v, cfg.tilt)
     with np.errstate(invalid="ignore", divide="ignore"):
         up = g / np.linalg.norm(g, axis=1, keepdims=True)
@@ -674,8 +704,13 @@ def replay_heading(
     # per node: compass sums of accepted samples
     nm = node[mi]
     rel = comp - gcum[mi]
-    cs = np.bincount(nm[ok], np.cos(rel[ok]), n_nodes)
-    sn = np.bincount(nm[ok], np.sin(rel[ok]), n_nodes)
+    cos_r, sin_r = np.cos(rel), np.sin(rel)
+    cs = np.bincount(nm[ok], cos_r[ok], n_nodes)
+    sn = np.bincount(nm[ok], sin_r[ok], n_nodes)
+    fin = finite & np.isfinite(rel)
+    cs_all = np.bincount(nm[fin], cos_r[fin], n_nodes).tolist()
+    sn_all = np.bincount(nm[fin], sin_r[fin], n_nodes).tolist()
+    n_fin = np.bincount(nm[fin], minlength=n_nodes).tolist()
     n_mag = np.bincount(nm, minlength=n_nodes)
     n_ok = np.bincount(nm[ok], minlength=n_nodes)
     tumble = np.bincount(node[gi[1:]], tumble_ev, n_nodes)
@@ -703,6 +738,9 @@ def replay_heading(
         frac = nok_l[j] / nm_l[j] if nm_l[j] else 0.0
         if nok_l[j] and frac >= min_frac:
             kf.update(math.atan2(sn_l[j], cs_l[j]) + ge_l[j], _meas_var(sig_c2, frac, cs_l[j], sn_l[j], nok_l[j]), dt)
+        elif not kf.initialized and n_fin[j]:
+            kf.update(math.atan2(sn_all[j], cs_all[j]) + ge_l[j], _FIRST_GUESS_VAR, dt)
+            kf.no_update()
         else:
             kf.no_update()
         psi_n[j], b_n[j] = kf.psi, kf.b
@@ -728,7 +766,7 @@ def replay_heading(
         init_at = used_at = np.zeros(gi.size, dtype=bool)
     tau = tg - t_node
     if smooth and n_closed > 1:
-        xs_s, _ = _rts(np.column_stack([psi_n, b_n]), p_n, xp, pp, np.full(n_closed, dt))
+        xs_s, _ = rts_smooth(np.column_stack([psi_n, b_n]), p_n, xp, pp, np.full(n_closed, dt))
         corr_nodes = xs_s[:, 0] - g_end[:n_closed]
         first_init = int(np.argmax(init_n)) if init_n.any() else n_closed
         corr_nodes[:first_init] = corr_nodes[first_init] if first_init < n_closed else 0.0

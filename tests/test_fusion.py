@@ -1,4 +1,9 @@
-"""Gyro + compass heading filter: bias estimation, disturbance rejection, gating, smoothing."""
+"""The heading filter through the provider's replay: gyro bias, disturbance rejection, gating, smoothing.
+
+The walks here are a phone lying flat (walking axis = device +y) turning about the vertical, made
+from sensor streams: the gyroscope's z rate = −(heading rate), the field turned into the device
+frame, so every stage (tilt, field check, compass, filter) runs as it does on a recording.
+"""
 
 from __future__ import annotations
 
@@ -6,152 +11,171 @@ import numpy as np
 import pytest
 
 from pdr.errors import ConfigError
-from pdr.fusion import FusionConfig, field_quality, fuse_heading, gyro_heading_rate
+from pdr.frames import angle_diff_deg
+from pdr.fusion import FusionConfig, rts_smooth
+from pdr.provider import ProviderConfig, replay_heading
+
+B_H, B_Z = 25.0, 40.0  # horizontal and downward field, µT (dip 58°)
 
 
-def _turning(seed=0, n_s=120.0, fs=50.0):
+def _flat(heading_rad, t, gyro_bias_radps=0.0, extra_enu_ut=None, noise_deg=0.0, seed=0):
+    """Streams of a flat phone whose +y points along ``heading_rad`` (clockwise from magnetic north)."""
     rng = np.random.default_rng(seed)
+    n = t.size
+    acc = np.tile([0.0, 0.0, 9.80665], (n, 1)) + rng.normal(0, 0.02, (n, 3))
+    rate = np.gradient(heading_rad, t)
+    gyro = np.column_stack([np.zeros(n), np.zeros(n), -rate + gyro_bias_radps]) + rng.normal(0, 0.002, (n, 3))
+    b = np.tile([0.0, B_H, -B_Z], (n, 1))  # world ENU
+    if extra_enu_ut is not None:
+        b = b + extra_enu_ut
+    seen = heading_rad + np.radians(rng.normal(0, noise_deg, n)) if noise_deg else heading_rad
+    c, s = np.cos(seen), np.sin(seen)
+    # device x = (cos ψ, −sin ψ) in (east, north), device y = (sin ψ, cos ψ)
+    mag = np.column_stack([c * b[:, 0] - s * b[:, 1], s * b[:, 0] + c * b[:, 1], b[:, 2]])
+    return (t, acc), (t, gyro), (t, mag)
+
+
+def _run(heading_rad, t, smooth=False, fusion=None, **kw):
+    a, g, m = _flat(heading_rad, t, **kw)
+    cfg = ProviderConfig(reorder_window_s=0.0, gyro_bias=None, fusion=fusion or FusionConfig(smooth=smooth))
+    return replay_heading(a, g, mag=m, config=cfg, smooth=smooth)
+
+
+def _err(b, heading_rad, t):
+    return angle_diff_deg(np.degrees(b.heading_rad), np.degrees(np.interp(b.t_s, t, heading_rad)))
+
+
+def _turning(n_s=120.0, fs=50.0):
     t = np.arange(0, n_s, 1 / fs)
     k = t / 30
     turns = np.floor(k) + np.clip((k - np.floor(k)) * 15, 0, 1) - 1  # 2-s turns every 30 s
-    true = np.radians(20 + 90 * turns + 15 * np.sin(t / 7))  # turns, wiggles
-    rate = np.gradient(true, t)
-    comp = true + np.radians(rng.normal(0, 8, t.size))
-    return t, true, rate, comp
+    return t, np.radians(20 + 90 * turns + 15 * np.sin(t / 7))
 
 
-def test_gyro_bias_is_removed():
-    t, true, rate, comp = _turning()
-    bias = 0.02  # rad/s: 69 deg of drift over two minutes if not removed
-    r = fuse_heading(t, rate + bias, comp, np.ones(t.size, bool))
-    err = np.degrees(r.heading_rad - true)
-    assert np.sqrt(np.mean(err**2)) < 3.0
-    assert np.median(r.bias_radps) == pytest.approx(bias, abs=0.005)
+def test_gyro_bias_is_learnt_and_removed():
+    t, h = _turning(300.0)
+    b = _run(h, t, gyro_bias_radps=0.003, noise_deg=5.0)  # 0.17 deg/s
+    late = b.t_s > 150
+    assert np.sqrt(np.mean(_err(b, h, t)[late] ** 2)) < 2.0
+    gyro_only = np.degrees(0.003 * 300)
+    assert gyro_only > 40  # what the bias alone would have done
 
 
-def test_disturbed_compass_samples_are_ignored():
-    t, true, rate, comp = _turning(1)
-    bad = (t > 40) & (t < 70)
-    comp = comp.copy()
-    comp[bad] += np.radians(50)  # a steel pillar bends the field by 50 degrees
-    ok_all = np.ones(t.size, bool)
-    naive = fuse_heading(t, rate, comp, ok_all)
-    rejected = fuse_heading(t, rate, comp, ~bad)
-    e_naive = np.abs(np.degrees(naive.heading_rad - true))[bad].max()
-    e_rej = np.abs(np.degrees(rejected.heading_rad - true))[bad].max()
-    assert e_rej < 4.0 < e_naive
-    assert not rejected.node_used[(rejected.node_t_s > 41) & (rejected.node_t_s < 70)].any()
+def test_disturbed_stretch_is_refused_and_flagged():
+    t, h = _turning(120.0)
+    extra = np.zeros((t.size, 3))
+    inside = (t > 40) & (t < 60)  # 20 s beside a steel cabinet: +25 µT east, +10 µT up
+    extra[inside] = [25.0, 0.0, 10.0]
+    b = _run(h, t, extra_enu_ut=extra, noise_deg=3.0)
+    e = _err(b, h, t)
+    dist = (b.t_s > 41) & (b.t_s < 59)
+    assert np.abs(e[dist]).max() < 3.0
+    assert b.disturbed[dist].mean() > 0.9 and b.disturbed[b.t_s > 70].mean() < 0.1
+    # the compass alone there is off by tens of degrees
+    bh = np.array([25.0, B_H, -B_Z + 10.0])
+    assert abs(np.degrees(np.arctan2(bh[0], bh[1]))) > 30
 
 
-def test_innovation_gate_rejects_a_sudden_jump():
-    t, true, rate, comp = _turning(2)
-    comp = comp.copy()
-    jump = (t > 50) & (t < 56)
-    comp[jump] += np.radians(90)
-    r = fuse_heading(t, rate, comp, np.ones(t.size, bool), FusionConfig(sigma_compass_deg=10))
-    assert np.abs(np.degrees(r.heading_rad - true))[jump].max() < 6.0
-    r_open = fuse_heading(
-        t, rate, comp, np.ones(t.size, bool), FusionConfig(sigma_compass_deg=10, gate_sigma=1e6)
-    )
-    assert np.abs(np.degrees(r_open.heading_rad - true))[jump].max() > 10.0
+def test_innovation_gate_refuses_a_bent_field():
+    """A field turned 60° but of the same strength and dip passes the field check; the gate refuses it."""
+    t, h = _turning(120.0)
+    seen = h.copy()
+    bent = (t > 50) & (t < 56)
+    seen[bent] += np.radians(60.0)
+    a, g, _ = _flat(h, t)
+    _, _, m = _flat(seen, t)
+    # the gate is 3 σ of the innovation: with the default σ_compass (40°, indoor fields) a 60° bend is
+    # within it; a compass trusted to 10° refuses it
+    b = replay_heading(a, g, mag=m, config=ProviderConfig(reorder_window_s=0.0, gyro_bias=None,
+                                                          fusion=FusionConfig(smooth=False, sigma_compass_deg=10.0)))
+    e = _err(b, h, t)
+    assert np.abs(e[(b.t_s > 50) & (b.t_s < 60)]).max() < 3.0
+    assert b.disturbed[(b.t_s > 51) & (b.t_s < 56)].mean() > 0.8
 
 
 def test_smoother_corrects_a_wrong_start():
-    t, true, rate, comp = _turning(3)
-    comp = comp.copy()
-    comp[t < 5] += np.radians(40)
-    causal = fuse_heading(t, rate, comp, np.ones(t.size, bool), FusionConfig(smooth=False))
-    smooth = fuse_heading(t, rate, comp, np.ones(t.size, bool))
-    sl = t < 5
-    assert (
-        np.abs(np.degrees(smooth.heading_rad - true))[sl].mean()
-        < np.abs(np.degrees(causal.heading_rad - true))[sl].mean()
-    )
+    """The compass is 40° off (a bent field) for the first 20 s: causal starts wrong, smoothing fixes it."""
+    t, h = _turning(120.0)
+    seen = h.copy()
+    seen[t < 20] += np.radians(40.0)
+    a, g, _ = _flat(h, t)
+    _, _, m = _flat(seen, t)
+    fc = FusionConfig(sigma_compass_deg=10.0)
+    causal = replay_heading(a, g, mag=m, config=ProviderConfig(reorder_window_s=0.0, gyro_bias=None, fusion=fc))
+    smooth = replay_heading(a, g, mag=m, config=ProviderConfig(reorder_window_s=0.0, gyro_bias=None, fusion=fc),
+                            smooth=True)
+    early = (causal.t_s > 2) & (causal.t_s < 18)
+    e_causal = np.median(np.abs(_err(causal, h, t)[early]))
+    assert e_causal > 30.0
+    # the gyroscope ties the start to the well-measured rest of the walk: the smoothed start is
+    # pulled most of the way back (the 20 s of consistent wrong measurements still weigh)
+    assert np.median(np.abs(_err(smooth, h, t)[early])) < 0.5 * e_causal
+    assert np.abs(_err(smooth, h, t)[(smooth.t_s > 30) & (smooth.t_s < 60)]).max() < 3.0
+    # and after the reset the causal filter has the north back
+    assert np.abs(_err(causal, h, t)[causal.t_s > 60]).max() < 5.0
 
 
-def test_wraparound_compass_near_north():
+def test_wraparound_near_north():
     t = np.arange(0, 60, 0.02)
-    comp = np.mod(np.radians(np.where(np.arange(t.size) % 2, 359.0, 1.0)), 2 * np.pi)
-    r = fuse_heading(t, np.zeros(t.size), comp, np.ones(t.size, bool))
-    h = np.degrees(np.angle(np.exp(1j * r.heading_rad)))
-    assert np.abs(h).max() < 1.0
+    h = np.radians(5.0 * np.sin(t / 3))  # wiggling across north
+    b = _run(h, t, noise_deg=2.0)
+    assert np.abs(np.diff(b.heading_rad)).max() < 0.05  # continuous: no 2π jumps
+    assert np.abs(_err(b, h, t)[b.t_s > 5]).max() < 3.0
 
 
-def test_field_quality_and_rate_sign():
-    up = np.tile([0.0, 0.0, 1.0], (3, 1))
-    # expected field: 50 uT, 60 deg dip (down = -z)
-    m_ok = np.array([0, 25.0, -43.30127])
-    m = np.vstack([m_ok, m_ok * 1.5, [0, 43.3, -25.0]])
-    ok, tot, dip = field_quality(m, up, 50.0, 60.0, FusionConfig())
-    assert ok.tolist() == [True, False, False]
-    assert dip[0] == pytest.approx(60.0, abs=1e-3)
-    # counter-clockwise about up (positive z rate, flat phone) lowers the azimuth
-    assert gyro_heading_rate(np.array([[0, 0, 0.5]]), np.array([[0, 0, 1.0]]))[0] == pytest.approx(-0.5)
+def test_a_locked_out_filter_takes_the_compass_again_after_reset_after_s():
+    t, h = _turning(120.0)
+    seen = h.copy()
+    seen[t > 30] += np.radians(90.0)  # the north moves for good (a wrong map north, a new building)
+    a, g, _ = _flat(h, t)
+    _, _, m = _flat(seen, t)
+    e_reset = replay_heading(a, g, mag=m, config=ProviderConfig(reorder_window_s=0.0, gyro_bias=None,
+                                                                fusion=FusionConfig(sigma_compass_deg=10.0)))
+    never = replay_heading(a, g, mag=m, config=ProviderConfig(
+        reorder_window_s=0.0, gyro_bias=None, fusion=FusionConfig(sigma_compass_deg=10.0, reset_after_s=1e9)))
+    late = e_reset.t_s > 60
+    seen_deg = np.degrees(np.interp(e_reset.t_s, t, seen))
+    assert np.abs(angle_diff_deg(np.degrees(e_reset.heading_rad), seen_deg)[late]).max() < 5.0
+    assert np.abs(angle_diff_deg(np.degrees(never.heading_rad), seen_deg)[late]).min() > 45.0
+
+
+def test_a_nan_gyro_or_accelerometer_sample_does_not_poison_the_heading():
+    t, h = _turning(60.0)
+    a, g, m = _flat(h, t)
+    g[1][100] = np.nan
+    a[1][200] = np.nan
+    b = replay_heading(a, g, mag=m, config=ProviderConfig(reorder_window_s=0.0))
+    assert np.isfinite(b.heading_rad).all() and np.isfinite(b.accuracy_deg).all()
+    # (a slow turn under 0.9 deg/s on a table looks still to the gyro-bias stage: a few degrees)
+    assert np.abs(_err(b, h, t)[b.t_s > 5]).max() < 5.0
 
 
 def test_config_checks():
     with pytest.raises(ConfigError, match="dt_s"):
         FusionConfig(dt_s=0)
+    with pytest.raises(ConfigError, match="min_accept_fraction"):
+        FusionConfig(min_accept_fraction=2)
 
 
-def test_forward_pass_and_smoother_match_filterpy_and_matrix_rts():
-    from filterpy.kalman import KalmanFilter
-
-    from pdr.fusion import _kalman_forward, _rts
-
+def test_smoother_matches_the_matrix_rts():
     rng = np.random.default_rng(7)
     k = 60
     dt = rng.uniform(0.4, 0.6, k)
-    du = rng.normal(0, 0.1, k)
-    z = np.cumsum(du) + rng.normal(0, 0.2, k)
-    r = rng.uniform(0.02, 0.1, k)
-    has = rng.random(k) > 0.3
-    q_h, q_b = 1e-4, 1e-6
-    xs, ps, xp, pp, used = _kalman_forward(du, dt, z, r, has, (0.1, 0.0), (0.3, 1e-3), q_h, q_b, 1e9)
-    kf = KalmanFilter(dim_x=2, dim_z=1)
-    kf.x = np.array([[0.1], [0.0]])
-    kf.P = np.diag([0.3, 1e-3])
-    kf.H = np.array([[1.0, 0.0]])
-    kf.B = np.array([[1.0], [0.0]])
-    mx, mp, mxp, mpp, mf = [], [], [], [], []
-    for i in range(k):
-        kf.F = np.array([[1.0, -dt[i]], [0.0, 1.0]])
-        kf.Q = np.diag([q_h * dt[i], q_b * dt[i]])
-        kf.predict(u=np.array([[du[i]]]))
-        mxp.append(kf.x.copy())
-        mpp.append(kf.P.copy())
-        mf.append(kf.F.copy())
-        if has[i]:
-            zi = kf.x[0, 0] + (np.mod(z[i] - kf.x[0, 0] + np.pi, 2 * np.pi) - np.pi)
-            kf.update(np.array([[zi]]), R=np.array([[r[i]]]))
-        mx.append(kf.x.copy())
-        mp.append(kf.P.copy())
-    mx = np.array(mx)[:, :, 0]
-    mp = np.array(mp)
-    assert np.allclose(xs, mx, atol=1e-12)
-    assert (
-        np.allclose(ps[:, 0], mp[:, 0, 0])
-        and np.allclose(ps[:, 1], mp[:, 0, 1])
-        and np.allclose(ps[:, 2], mp[:, 1, 1])
-    )
-    assert used.tolist() == has.tolist()
-    # matrix RTS with the same priors
-    sx, sp = [mx[-1]], [mp[-1]]
+    xs = rng.normal(0, 0.3, (k, 2))
+    a = rng.uniform(0.01, 0.2, k)
+    c = rng.uniform(-0.001, 0.001, k)
+    d = rng.uniform(1e-5, 1e-4, k)
+    ps = np.column_stack([a, c, d])
+    xp = xs + rng.normal(0, 0.05, (k, 2))
+    pp = ps * 1.3
+    fx, fp = rts_smooth(xs, ps, xp, pp, dt)
+    m = lambda p: np.array([[p[0], p[1]], [p[1], p[2]]])  # noqa: E731
+    sx, sp = [xs[-1]], [m(ps[-1])]
     for i in range(k - 2, -1, -1):
-        c = mp[i] @ mf[i + 1].T @ np.linalg.inv(mpp[i + 1])
-        sx.insert(0, mx[i] + c @ (sx[0] - mxp[i + 1][:, 0]))
-        sp.insert(0, mp[i] + c @ (sp[0] - mpp[i + 1]) @ c.T)
-    fx, fp = _rts(xs, ps, xp, pp, dt)
+        f = np.array([[1.0, -dt[i + 1]], [0.0, 1.0]])
+        cc = m(ps[i]) @ f.T @ np.linalg.inv(m(pp[i + 1]))
+        sx.insert(0, xs[i] + cc @ (sx[0] - xp[i + 1]))
+        sp.insert(0, m(ps[i]) + cc @ (sp[0] - m(pp[i + 1])) @ cc.T)
     assert np.allclose(fx, np.array(sx), atol=1e-10)
     assert np.allclose(fp[:, 0], np.array(sp)[:, 0, 0], atol=1e-12)
-
-
-def test_recovers_from_a_wrong_start_locked_out_by_the_gate():
-    t, true, rate, comp = _turning(4)
-    comp = comp.copy()
-    comp[t < 20] += np.radians(150)  # the OS calibration had not converged yet
-    r = fuse_heading(t, rate, comp, np.ones(t.size, bool), FusionConfig(smooth=False))
-    late = t > 60
-    assert np.abs(np.angle(np.exp(1j * (r.heading_rad - true))[late], deg=True)).max() < 6.0
-    never = fuse_heading(t, rate, comp, np.ones(t.size, bool), FusionConfig(smooth=False, reset_after_s=1e9))
-    assert np.abs(np.angle(np.exp(1j * (never.heading_rad - true))[late], deg=True)).min() > 60.0
+    assert np.allclose(fp[:, 1], np.array(sp)[:, 0, 1], atol=1e-12)

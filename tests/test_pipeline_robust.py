@@ -9,11 +9,11 @@ import pytest
 
 from pdr.calibration.from_trace import calibrate_trace
 from pdr.errors import ConfigError
-from pdr.fusion import fuse_heading
 from pdr.io import read_trace
 from pdr.pipeline import PipelineConfig, run_pipeline
 from pdr.resources import traces_dir
-from pdr.trace import MAG, SensorStream
+from pdr.frames import angle_diff_deg as angle_diff
+from pdr.trace import GYRO, MAG, SensorStream
 
 
 @pytest.fixture(scope="module")
@@ -44,12 +44,15 @@ def test_zeros_at_the_start_of_the_magnetometer_do_not_spoil_a_compass_track():
 
 
 def test_a_nan_gyro_rate_does_not_poison_the_fusion():
-    t = np.arange(0, 60, 0.02)
-    rate = np.zeros(t.size)
-    rate[100] = np.nan
-    r = fuse_heading(t, rate, np.full(t.size, np.radians(30.0)), np.ones(t.size, bool))
-    assert np.isfinite(r.heading_rad).all()
-    assert abs(np.degrees(r.heading_rad[-1]) - 30.0) < 1.0
+    tr = read_trace(traces_dir() / "hall_hand.pdr.zip")
+    g = tr[GYRO]
+    v = g.values.copy()
+    v[100] = np.nan
+    bad = dataclasses.replace(tr, sensors={**tr.sensors, GYRO: SensorStream(GYRO, g.t_s, v)})
+    res = run_pipeline(bad, PipelineConfig())
+    assert np.isfinite(res.heading_deg).all() and np.isfinite(res.x_m).all()
+    ref = run_pipeline(tr, PipelineConfig())
+    assert np.abs(angle_diff(res.heading_deg, ref.heading_deg)).max() < 1.0
 
 
 def test_heading_offset_turns_every_step_clockwise():
