@@ -37,6 +37,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pdr.attitude import GyroBias, GyroBiasConfig, TiltConfig, TiltFilter, gyro_bias_replay, tilt_replay
+from pdr.calibration.online import HardIronRefiner, RefineConfig, refine_replay
 from pdr.compass import FieldCheck, field_check_replay
 from pdr.errors import ConfigError
 from pdr.frames import UPRIGHT_BLEND_END_DEG, UPRIGHT_BLEND_START_DEG, walking_axis_device
@@ -63,6 +64,10 @@ class ProviderConfig:
     tilt : TiltConfig
     gyro_bias : GyroBiasConfig or None
         The gyroscope bias learnt from still moments (:class:`pdr.attitude.GyroBias`); None: off.
+    refine : RefineConfig or None
+        The hard iron of a raw magnetometer (``mag_uncal``) refined while walking
+        (:class:`pdr.calibration.online.HardIronRefiner`, starting from the calibration's ``h``);
+        None: the calibration as given. Not for 2-D calibrations.
     fusion : FusionConfig
         The heading filter and the field-check bands (``max_field_dev_ut``, ``max_dip_dev_deg``).
     reorder_window_s : float
@@ -88,6 +93,7 @@ class ProviderConfig:
 
     tilt: TiltConfig = field(default_factory=TiltConfig)
     gyro_bias: GyroBiasConfig | None = field(default_factory=GyroBiasConfig)
+    refine: RefineConfig | None = field(default_factory=RefineConfig)
     fusion: FusionConfig = field(default_factory=lambda: FusionConfig(smooth=False))
     reorder_window_s: float = 0.05
     warmup_samples: int = 500
@@ -192,9 +198,11 @@ class _Core:
         self.cfg = cfg
         self.cal = calibration
         self.two_d = calibration is not None and calibration.azimuth_input != "tilt"
-        if calibration is not None:
-            self.h = [float(v) for v in calibration.hard_iron_ut]
-            self.s = [[float(v) for v in row] for row in calibration.soft_iron]
+        self.h0 = [0.0, 0.0, 0.0] if calibration is None else [float(v) for v in calibration.hard_iron_ut]
+        self.s = ([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]] if calibration is None
+                  else [[float(v) for v in row] for row in calibration.soft_iron])
+        self.refiner = (HardIronRefiner(cfg.refine, None if calibration is None else calibration.hard_iron_ut)
+                        if cfg.refine is not None and not self.two_d else None)
         self.off = ref_offset_rad
         self.label = label
         self.fixed_axis = cfg.axis_device
@@ -213,6 +221,10 @@ class _Core:
 
     def reset(self) -> None:
         self.tilt.reset()
+        self.h = list(self.h0)
+        self.w_last = (0.0, 0.0, 0.0)
+        if self.refiner is not None:
+            self.refiner.reset()
         if self.bias is not None:
             self.bias.reset()
         self.kf.reset()
@@ -271,6 +283,7 @@ class _Core:
         if kind == GYRO:
             if self.bias is not None:
                 x, y, z = self.bias.correct(t, x, y, z)
+            self.w_last = (x, y, z)
             ready = tilt.ready and self.t0 is not None
             if ready:
                 gx, gy, gz = tilt.gx, tilt.gy, tilt.gz
@@ -311,7 +324,9 @@ class _Core:
             comp = float(self.cal.heading_rad(m1, u1)[0]) + _axis_turn(ux, uy, uz, ax, ay, az)
             ok = math.isfinite(total) and math.isfinite(comp) and self.check.update(total, dip)
         else:
-            if kind == MAG_UNCAL and self.cal is not None:
+            if kind == MAG_UNCAL and (self.cal is not None or self.refiner is not None):
+                if self.refiner is not None and self.refiner.update(t, (x, y, z), self.w_last):
+                    self.h = [float(v) for v in self.refiner.hard_iron_ut]
                 h, s = self.h, self.s
                 dx, dy, dz = x - h[0], y - h[1], z - h[2]
                 x = s[0][0] * dx + s[0][1] * dy + s[0][2] * dz
@@ -385,7 +400,8 @@ class _Core:
             accuracy_deg=kf.sigma_after_deg(tau),
             reference=self.label,
             disturbed=self.mag_bad or (kf.initialized and not kf.used),
-            calibration=self.cal_name,
+            calibration=("refined:gyro-hard-iron" if self.refiner is not None and self.refiner.accepted
+                         else self.cal_name),
         )
 
 
@@ -474,6 +490,21 @@ class HeadingProvider:
         self._newest = -math.inf
         self._released = -math.inf
         self.late_samples = 0
+
+    @property
+    def refiner(self) -> HardIronRefiner | None:
+        """The online hard-iron refinement of a raw magnetometer (None when off)."""
+        return self._core.refiner
+
+    def calibration_in_use(self):  # noqa: ANN201
+        """The raw magnetometer's calibration now: the given one with the refined ``h`` (None: none)."""
+        from pdr.calibration import MagCalibration
+
+        core = self._core
+        if core.cal is None and (core.refiner is None or not core.refiner.accepted):
+            return None
+        method = "gyro-hard-iron-online" if core.refiner is not None and core.refiner.accepted else core.cal.method
+        return MagCalibration(method=method, hard_iron_ut=np.asarray(core.h), soft_iron=np.asarray(core.s))
 
     @property
     def heading_reference(self) -> str:
@@ -671,11 +702,21 @@ def replay_heading(
     m = v[mi].copy()
     um = up[mi]
     two_d = core.two_d
-    if calibration is not None:
-        raw = k[mi] == MAG_UNCAL
-        if two_d:
-            hv = calibration.horizontal_ut(m[raw], um[raw])
+    raw = k[mi] == MAG_UNCAL
+    if two_d:
+        hv = calibration.horizontal_ut(m[raw], um[raw])
         m[raw] = calibration.apply(m[raw])
+    elif raw.any() and (calibration is not None or core.refiner is not None):
+        h_raw = np.tile(np.asarray(core.h0), (int(raw.sum()), 1))
+        if core.refiner is not None:
+            # the refiner sees each raw sample with the latest (bias-corrected) gyroscope rate
+            ri = mi[raw]
+            lg = np.maximum.accumulate(np.where(k == GYRO, np.arange(t.size), -1))[ri]
+            w_last = np.where(lg[:, None] >= 0, v[np.maximum(lg, 0)], 0.0)
+            h_ref, _ = refine_replay(t[ri], v[ri], w_last, core.refiner)
+            have = np.isfinite(h_ref[:, 0])
+            h_raw[have] = h_ref[have]
+        m[raw] = (m[raw] - h_raw) @ np.asarray(core.s).T
     total = np.linalg.norm(m, axis=1)
     with np.errstate(invalid="ignore", divide="ignore"):
         dip = np.degrees(np.arcsin(np.clip(-np.einsum("ij,ij->i", m, um) / total, -1.0, 1.0)))
@@ -685,7 +726,6 @@ def replay_heading(
         comp = np.arctan2(np.einsum("ij,ij->i", ex, ax), np.einsum("ij,ij->i", nx, ax))
     finite = (total > 0) & np.isfinite(total)
     if two_d:
-        raw = k[mi] == MAG_UNCAL
         total[raw] = np.hypot(hv[:, 0], hv[:, 1])
         dip[raw] = np.nan
         turn = _axis_turn_vec(um[raw], ax[raw])

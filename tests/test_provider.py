@@ -17,7 +17,7 @@ from pdr.frames import walking_axis_device
 from pdr.fusion import FusionConfig, HeadingFilter
 from pdr.io import read_trace
 from pdr.provider import ProviderConfig, _walk_axis_yz, replay_heading
-from pdr.resources import maps_dir
+from pdr.resources import maps_dir, traces_dir
 from pdr.signal import gravity_lowpass
 from pdr.simulate import SimConfig, simulate_walk
 from pdr.trace import ACC, GYRO, MAG, MAG_UNCAL
@@ -88,7 +88,27 @@ def test_batch_equals_streaming_with_a_calibration_on_the_raw_field(sim_walk):
     b = _replay(s, config=IN_ORDER, calibration=cal)
     out = _stream(s, HeadingProvider(IN_ORDER, calibration=cal))
     _compare(out, b)
-    assert out[-1].calibration == "calibration:ellipsoid" and b.field_source == "calibration"
+    assert out[0].calibration == "calibration:ellipsoid" and b.field_source == "calibration"
+    assert out[-1].calibration in ("calibration:ellipsoid", "refined:gyro-hard-iron")
+
+
+def test_raw_magnetometer_without_calibration_is_refined_while_walking():
+    tr = read_trace(traces_dir() / "office_hand_raw.pdr.zip")
+    true_h = np.asarray(tr.metadata.extra["hard_iron_ut"])
+    s = {"acc": (tr[ACC].t_s, tr[ACC].values), "gyro": (tr[GYRO].t_s, tr[GYRO].values),
+         "mag_uncal": (tr[MAG_UNCAL].t_s, tr[MAG_UNCAL].values[:, :3])}
+    b = _replay(s, config=IN_ORDER)
+    p = HeadingProvider(IN_ORDER)
+    out = _stream(s, p)
+    _compare(out, b)
+    assert p.refiner.accepted > 10
+    assert np.abs(p.refiner.hard_iron_ut - true_h).max() < 6.0  # |h| is 306 µT; soft iron biases it a little
+    cal = p.calibration_in_use()
+    assert cal.method == "gyro-hard-iron-online" and np.array_equal(cal.hard_iron_ut, p.refiner.hard_iron_ut)
+    assert out[0].calibration == "none" and out[-1].calibration == "refined:gyro-hard-iron"
+    # without refinement the raw field is no compass: the check refuses it
+    off = _replay(s, config=ProviderConfig(reorder_window_s=0.0, refine=None))
+    assert off.accepted_fraction < 0.2 < b.accepted_fraction
 
 
 def test_batch_equals_streaming_on_a_real_walk(shared_data):
