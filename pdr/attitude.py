@@ -216,7 +216,7 @@ class TiltFilter:
 
     with ``Δt_a`` the accelerometer interval, ``ω`` the latest body rate. The weight depends on the
     samples only (never on the state), so the whole recursion is affine in ``g`` and
-    :func:`tilt_replay` computes it for a whole recording with a blocked scan, giving the same
+    :func:`tilt_replay` computes it for a whole recording with prefix scans, giving the same
     numbers. Through a figure-eight at 5 rad/s the accelerometer counts ~1/26 and the gyroscope
     carries the tilt; a 0.5 Hz low-pass of the accelerometer collapses there instead.
 
@@ -282,7 +282,7 @@ class TiltFilter:
 
 
 def tilt_replay(
-    kind: np.ndarray, t_s: np.ndarray, xyz: np.ndarray, config: TiltConfig | None = None, block: int = 32
+    kind: np.ndarray, t_s: np.ndarray, xyz: np.ndarray, config: TiltConfig | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """:class:`TiltFilter` over a time-ordered event sequence, vectorized (same numbers to ~1e-12).
 
@@ -293,8 +293,6 @@ def tilt_replay(
     t_s : (E,) float, s, non-decreasing.
     xyz : (E, 3) float.
     config : TiltConfig, optional
-    block : int
-        Block length of the scan.
 
     Returns
     -------
@@ -321,69 +319,109 @@ def tilt_replay(
     w2 = np.where(is_gyr, np.einsum("ij,ij->i", v, v), 0.0)
     last_g = np.maximum.accumulate(np.where(is_gyr, np.arange(e), -1))
     w2_prev = np.where(last_g >= 0, w2[np.maximum(last_g, 0)], 0.0)
-    # per-event affine map g ← A g + c, kept in two forms: acc (scalar·I) and gyro (rotation)
-    a_mat = np.broadcast_to(np.eye(3), (e, 3, 3)).copy()
-    c_vec = np.zeros((e, 3))
+    # The recursion is g ← s R g + c with s R = (1 − β) I at an accelerometer event and a rotation
+    # at a gyroscope event. Scalars commute with rotations, so with Q_k = R_k ⋯ R_1 (the product of
+    # the gyroscope turns so far) and g = Q h:  h ← (1 − β) h + β Qᵀ a  (a scalar recursion), and
+    # both are prefix scans: the rotations' products and the scalar-gain sums.
     ai = np.flatnonzero(is_acc)
-    if ai.size:
-        first = ai[0]
-        da_t = np.diff(t[ai], prepend=t[ai[0]])
-        dt_a = np.minimum(np.maximum(da_t, 0.0), 1.0)
-        na = np.sqrt(np.einsum("ij,ij->i", v[ai], v[ai]))
-        da = (na - G0_MPS2) / cfg.acc_band_mps2
-        beta = -np.expm1(-dt_a / cfg.tau_s) / ((1.0 + da * da) * (1.0 + w2_prev[ai] / cfg.rate_scale_radps**2))
-        beta[0] = 1.0  # the first sample initialises g = a
-        a_mat[ai] *= (1.0 - beta)[:, None, None]
-        c_vec[ai] = beta[:, None] * v[ai]
-        gi_r = gi[(gi > first) & (gdt[gi] > 0) & (w2[gi] > 0)]
-        if gi_r.size:
-            wv = v[gi_r]
-            wn = np.sqrt(w2[gi_r])
-            th = wn * gdt[gi_r]
-            k = wv / wn[:, None]
-            c, s = np.cos(th), np.sin(th)
-            # R(−θ k) = cosθ I − sinθ [k]× + (1 − cosθ) k kᵀ
-            kk = k[:, :, None] * k[:, None, :] * (1.0 - c)[:, None, None]
-            kx = np.zeros((gi_r.size, 3, 3))
-            kx[:, 0, 1], kx[:, 0, 2], kx[:, 1, 2] = -k[:, 2], k[:, 1], -k[:, 0]
-            kx[:, 1, 0], kx[:, 2, 0], kx[:, 2, 1] = k[:, 2], -k[:, 1], k[:, 0]
-            a_mat[gi_r] = c[:, None, None] * np.eye(3) - s[:, None, None] * kx + kk
-    g = _affine_scan(a_mat, c_vec, block)
+    g = np.zeros((e, 3))
+    if ai.size == 0:
+        return g, ready, gdt
+    first = ai[0]
+    gi_r = gi[(gi > first) & (gdt[gi] > 0) & (w2[gi] > 0)]
+    rot = np.broadcast_to(np.eye(3), (gi_r.size, 3, 3)).copy()
+    if gi_r.size:
+        wv = np.take(v, gi_r, axis=0)
+        wn = np.sqrt(w2[gi_r])
+        th = wn * gdt[gi_r]
+        k = wv / wn[:, None]
+        c, sn = np.cos(th), np.sin(th)
+        # R(−θ k) = cosθ I − sinθ [k]× + (1 − cosθ) k kᵀ
+        rot = k[:, :, None] * k[:, None, :] * (1.0 - c)[:, None, None]
+        rot[:, 0, 0] += c
+        rot[:, 1, 1] += c
+        rot[:, 2, 2] += c
+        rot[:, 0, 1] += sn * k[:, 2]
+        rot[:, 0, 2] -= sn * k[:, 1]
+        rot[:, 1, 2] += sn * k[:, 0]
+        rot[:, 1, 0] -= sn * k[:, 2]
+        rot[:, 2, 0] += sn * k[:, 1]
+        rot[:, 2, 1] -= sn * k[:, 0]
+    q9 = _rotation_prefix(rot).reshape(-1, 9)  # Q after each turning gyroscope event, row-major
+    # Q in force at every event: that of the last turning gyroscope event before or at it
+    mark = np.full(e, -1)
+    mark[gi_r] = np.arange(gi_r.size)
+    last_r = np.maximum.accumulate(mark)
+    da_t = np.diff(t[ai], prepend=t[ai[0]])
+    dt_a = np.minimum(np.maximum(da_t, 0.0), 1.0)
+    va = np.take(v, ai, axis=0)
+    na = np.sqrt(np.einsum("ij,ij->i", va, va))
+    da = (na - G0_MPS2) / cfg.acc_band_mps2
+    beta = -np.expm1(-dt_a / cfg.tau_s) / ((1.0 + da * da) * (1.0 + w2_prev[ai] / cfg.rate_scale_radps**2))
+    beta[0] = 1.0  # the first sample initialises g = a
+    qa = last_r[ai]
+    qt_a = va.copy()
+    sel = qa >= 0
+    qs = np.take(q9, qa[sel], axis=0)
+    ax_, ay_, az_ = va[sel, 0], va[sel, 1], va[sel, 2]
+    qt_a[sel, 0] = qs[:, 0] * ax_ + qs[:, 3] * ay_ + qs[:, 6] * az_  # Qᵀ a
+    qt_a[sel, 1] = qs[:, 1] * ax_ + qs[:, 4] * ay_ + qs[:, 7] * az_
+    qt_a[sel, 2] = qs[:, 2] * ax_ + qs[:, 5] * ay_ + qs[:, 8] * az_
+    h = _linear_scan(1.0 - beta, beta[:, None] * qt_a)  # h after each accelerometer event
+    mark = np.full(e, -1)
+    mark[ai] = np.arange(ai.size)
+    last_a = np.maximum.accumulate(mark)
+    # g changes only at accelerometer and gyroscope events; other events keep the one before
+    ag = np.flatnonzero((is_acc | is_gyr) & ready)
+    hv = np.take(h, last_a[ag], axis=0)
+    qr = last_r[ag]
+    g_ag = hv.copy()
+    sel = qr >= 0
+    qs = np.take(q9, qr[sel], axis=0)
+    hx, hy, hz = hv[sel, 0], hv[sel, 1], hv[sel, 2]
+    g_ag[sel, 0] = qs[:, 0] * hx + qs[:, 1] * hy + qs[:, 2] * hz  # g = Q h
+    g_ag[sel, 1] = qs[:, 3] * hx + qs[:, 4] * hy + qs[:, 5] * hz
+    g_ag[sel, 2] = qs[:, 6] * hx + qs[:, 7] * hy + qs[:, 8] * hz
+    mark = np.full(e, -1)
+    mark[ag] = np.arange(ag.size)
+    last_ag = np.maximum.accumulate(mark)
+    g = np.take(g_ag, np.maximum(last_ag, 0), axis=0)
     g[~ready] = 0.0
     return g, ready, gdt
 
 
-def _affine_scan(a_mat: np.ndarray, c_vec: np.ndarray, block: int) -> np.ndarray:
-    """``g_k = A_k g_{k−1} + c_k`` from ``g_{−1} = 0`` for every k: blocks composed in parallel,
-    block starts in sequence, then the recursion itself within every block at once."""
-    e = c_vec.shape[0]
-    out = np.empty((e, 3))
-    if e == 0:
-        return out
-    nb = -(-e // block)
-    pad = nb * block - e
-    a = np.concatenate([a_mat, np.broadcast_to(np.eye(3), (pad, 3, 3))]) if pad else a_mat
-    c = np.concatenate([c_vec, np.zeros((pad, 3))]) if pad else c_vec
-    a = a.reshape(nb, block, 3, 3)
-    c = c.reshape(nb, block, 3)
-    m = np.broadcast_to(np.eye(3), (nb, 3, 3)).copy()
-    u = np.zeros((nb, 3))
-    for j in range(block):  # compose each block's maps: (M, u) ← (A_j M, A_j u + c_j)
-        aj = a[:, j]
-        m = aj @ m
-        u = np.einsum("bij,bj->bi", aj, u) + c[:, j]
-    starts = np.empty((nb, 3))
-    gx = np.zeros(3)
-    m_l, u_l = m, u
-    for b in range(nb):  # block starts in sequence (nb = E / block steps)
-        starts[b] = gx
-        gx = m_l[b] @ gx + u_l[b]
-    res = np.empty((nb, block, 3))
-    gcur = starts
-    for j in range(block):  # the recursion itself, every block at once
-        gcur = np.einsum("bij,bj->bi", a[:, j], gcur) + c[:, j]
-        res[:, j] = gcur
-    out[:] = res.reshape(-1, 3)[:e]
+def _rotation_prefix(r: np.ndarray) -> np.ndarray:
+    """Products ``Q_k = R_k R_{k−1} ⋯ R_0`` of (N, 3, 3) matrices (later on the left), by pairwise
+    doubling (work-efficient: about 2N products in 2 log₂ N numpy calls)."""
+    n = r.shape[0]
+    if n <= 1:
+        return r.copy()
+    pair = r[1:n - n % 2:2] @ r[0:n - n % 2:2]  # R_{2i+1} R_{2i}
+    sub = _rotation_prefix(pair)  # Q_{2i+1}
+    out = np.empty_like(r)
+    out[0] = r[0]
+    out[1::2] = sub[: (n // 2)]
+    if n > 2:
+        out[2::2] = r[2::2] @ sub[: (n - 1) // 2]  # Q_{2i} = R_{2i} Q_{2i−1}
+    return out
+
+
+def _linear_scan(s: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """``x_k = s_k x_{k−1} + c_k`` from ``x_{−1} = 0``: s (N,) scalar gains, c (N, m), by pairwise
+    doubling (associative: (s₁, c₁) then (s₂, c₂) = (s₂ s₁, s₂ c₁ + c₂))."""
+    n = s.shape[0]
+    if n <= 1:
+        return c.copy()
+    m = n - n % 2
+    s1, s2 = s[0:m:2], s[1:m:2]
+    ps = s2 * s1
+    pc = s2[:, None] * c[0:m:2] + c[1:m:2]
+    sub = _linear_scan(ps, pc)  # x at odd indices
+    out = np.empty_like(c)
+    out[0] = c[0]
+    out[1::2] = sub[: n // 2]
+    if n > 2:
+        out[2::2] = s[2::2, None] * sub[: (n - 1) // 2] + c[2::2]
     return out
 
 
@@ -481,10 +519,14 @@ def gyro_bias_replay(
         return out
     e = kind.shape[0]
     is_acc = kind == 0
-    acc_dev = np.where(is_acc, np.abs(np.sqrt(np.einsum("ij,ij->i", v, v)) - G0_MPS2), np.inf)
-    last_a = np.maximum.accumulate(np.where(is_acc, np.arange(e), -1))
-    dev_g = np.where(last_a[gi] >= 0, acc_dev[np.maximum(last_a[gi], 0)], np.inf)
-    w = v[gi]
+    ai = np.flatnonzero(is_acc)
+    va = np.take(v, ai, axis=0)
+    dev_a = np.abs(np.sqrt(np.einsum("ij,ij->i", va, va)) - G0_MPS2)
+    mark = np.full(e, -1)
+    mark[ai] = np.arange(ai.size)
+    la = np.maximum.accumulate(mark)[gi]
+    dev_g = np.where(la >= 0, dev_a[np.maximum(la, 0)], np.inf)
+    w = np.take(v, gi, axis=0)
     tg = t[gi]
     still = (np.einsum("ij,ij->i", w, w) < cfg.still_rate_radps**2) & (dev_g < cfg.still_acc_band_mps2)
     # start of each still run: the first still sample after a non-still one
@@ -493,10 +535,7 @@ def gyro_bias_replay(
     since = tg[run_start]
     dt = np.minimum(np.maximum(np.diff(tg, prepend=tg[0]), 0.0), 1.0)
     alpha = np.where(still & (tg - since >= cfg.still_min_s) & (dt > 0.0), -np.expm1(-dt / cfg.tau_s), 0.0)
-    n = gi.size
-    a_mat = np.zeros((n, 3, 3))
-    a_mat[:, 0, 0] = a_mat[:, 1, 1] = a_mat[:, 2, 2] = 1.0 - alpha
-    b = _affine_scan(a_mat, alpha[:, None] * w, 32)  # bias after each gyroscope sample
+    b = _linear_scan(1.0 - alpha, alpha[:, None] * w)  # bias after each gyroscope sample
     b_before = np.vstack([np.zeros((1, 3)), b[:-1]])
     out[gi] = w - b_before
     return out

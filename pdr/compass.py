@@ -311,6 +311,42 @@ def _field_references(hist_b, hist_d, n, model_b, model_d, tol_b, tol_d, warmup)
     return rb, rd, src
 
 
+def _field_references_vec(hb: np.ndarray, hd: np.ndarray, nn: np.ndarray, check: FieldCheck):  # noqa: ANN202
+    """:func:`_field_references` for every row of cumulated histograms (K, bins): NaN for None."""
+    k = hb.shape[0]
+    mb0 = np.nan if check.model_b is None else float(check.model_b)
+    md0 = np.nan if check.model_d is None else float(check.model_d)
+    cb = np.cumsum(hb, axis=1)
+    cd = np.cumsum(hd, axis=1)
+    nb_tot, nd_tot = cb[:, -1], cd[:, -1]
+    with np.errstate(invalid="ignore"):
+        ib = np.argmax(cb >= 0.5 * nb_tot[:, None], axis=1)
+        idd = np.argmax(cd >= 0.5 * nd_tot[:, None], axis=1)
+    mb = np.where(nb_tot > 0, 0.0 + (ib + 0.5) * _TOTAL_BIN_UT, np.nan)
+    md = np.where(nd_tot > 0, -90.0 + (idd + 0.5) * _DIP_BIN_DEG, np.nan)
+    warm = nn >= check.warmup
+    if check.model_b is not None:
+        model_ok = np.abs(mb - mb0) <= check.tol_b
+        rb = np.where(model_ok, mb0, mb)
+        run = ~model_ok
+    else:
+        rb, run = mb, np.ones(k, dtype=bool)
+    if check.model_d is not None:
+        rd = np.full(k, md0)
+        lo = max(int((md0 - check.tol_d + 90.0) / _DIP_BIN_DEG), 0)
+        hi = min(int((md0 + check.tol_d + 90.0) / _DIP_BIN_DEG) + 1, _DIP_BINS)
+        band = cd[:, hi - 1] - (cd[:, lo - 1] if lo > 0 else 0)
+        off = np.isfinite(md) & (nd_tot > 0) & (band < _MODEL_FIT_MIN * nd_tot)
+        rd = np.where(off, md, rd)
+        run = run | off
+    else:
+        rd = md
+    rb = np.where(warm, rb, mb0)
+    rd = np.where(warm, rd, md0)
+    run = np.where(warm, run, check.model_b is None)
+    return rb, rd, run
+
+
 def field_check_replay(
     total_ut: np.ndarray, dip_deg: np.ndarray, node: np.ndarray, check: FieldCheck
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -337,26 +373,21 @@ def field_check_replay(
     fin = np.isfinite(b)
     bi = np.clip((b[fin] / _TOTAL_BIN_UT).astype(np.int64), 0, _TOTAL_BINS - 1)
     # (node, bin) counts, cumulated over nodes: what close_interval() had seen after each node
-    hb = np.zeros((k, _TOTAL_BINS), dtype=np.int64)
-    np.add.at(hb, (node[fin], bi), 1)
+    hb = np.bincount(node[fin] * _TOTAL_BINS + bi, minlength=k * _TOTAL_BINS).reshape(k, _TOTAL_BINS)
     fd = fin & np.isfinite(d)
     di = np.clip(((d[fd] + 90.0) / _DIP_BIN_DEG).astype(np.int64), 0, _DIP_BINS - 1)
-    hd = np.zeros((k, _DIP_BINS), dtype=np.int64)
-    np.add.at(hd, (node[fd], di), 1)
+    hd = np.bincount(node[fd] * _DIP_BINS + di, minlength=k * _DIP_BINS).reshape(k, _DIP_BINS)
     np.cumsum(hb, axis=0, out=hb)
     np.cumsum(hd, axis=0, out=hd)
     nn = hb.sum(axis=1)
-    ref_b = np.full(k, np.nan)
-    ref_d = np.full(k, np.nan)
-    run = np.zeros(k, dtype=bool)
-    prev = (check.model_b, check.model_d, "model" if check.model_b is not None else "running")
-    for j in range(k):  # the reference in force during interval j: as closed after j − 1
-        rb, rd, src = prev
-        ref_b[j] = np.nan if rb is None else rb
-        ref_d[j] = np.nan if rd is None else rd
-        run[j] = src == "running"
-        prev = _field_references(hb[j], hd[j], int(nn[j]), check.model_b, check.model_d,
-                                 check.tol_b, check.tol_d, check.warmup)
+    # the references after closing each interval, all intervals at once (as _field_references)
+    rb_after, rd_after, run_after = _field_references_vec(hb, hd, nn, check)
+    # in force during interval j: as closed after j − 1 (the model's, or none, for the first)
+    mb0 = np.nan if check.model_b is None else check.model_b
+    md0 = np.nan if check.model_d is None else check.model_d
+    ref_b = np.r_[mb0, rb_after[:-1]]
+    ref_d = np.r_[md0, rd_after[:-1]]
+    run = np.r_[check.model_b is None, run_after[:-1]]
     rb_s, rd_s = ref_b[node], ref_d[node]
     ok = np.isnan(rb_s) | (np.abs(b - rb_s) <= check.tol_b)
     ok &= np.isnan(rd_s) | (np.abs(d - rd_s) <= check.tol_d)

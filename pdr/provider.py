@@ -632,8 +632,10 @@ def _events(acc, gyro, mag, mag_uncal):  # noqa: ANN001, ANN202
     t = np.concatenate(ts)
     k = np.concatenate(ks)
     v = np.concatenate(vs)
-    order = np.lexsort((k, t))  # stable: equal (t, kind) keep their arrival order
-    return t[order], k[order], v[order]
+    # stable sort on time of the streams concatenated in kind order: equal times go by kind, then
+    # arrival (each stream is already sorted, so the merge sort only merges runs)
+    order = np.argsort(t, kind="stable")
+    return t[order], k[order], np.take(v, order, axis=0)
 
 
 def replay_heading(
@@ -683,8 +685,9 @@ def replay_heading(
     # gyro heading integral after each event (constant between gyroscope events)
     du = np.zeros(t.size)
     g1 = gi[1:]
-    u_pre, u_post, wv_ = up[g1 - 1], up[g1], v[g1]
-    du[g1] = _axis_turned_vec(u_pre, u_post, wv_, gdt[g1], cfg)
+    u_pre, u_post, wv_ = np.take(up, g1 - 1, axis=0), np.take(up, g1, axis=0), np.take(v, g1, axis=0)
+    ax_gyro = _axes(np.take(up, gi, axis=0), cfg)  # the tracked axis at every gyroscope event
+    du[g1] = _axis_turned_vec(u_pre, u_post, wv_, gdt[g1], cfg, a1=ax_gyro[1:])
     gcum = np.cumsum(du)
     gv = np.einsum("ij,ij->i", wv_, u_pre)
     wh = np.sqrt(np.maximum(np.einsum("ij,ij->i", wv_, wv_) - gv * gv, 0.0))
@@ -699,8 +702,8 @@ def replay_heading(
     # magnetometer events that count (after the node origin)
     is_m = ((k == MAG) | (k == MAG_UNCAL)) & after0
     mi = np.flatnonzero(is_m)
-    m = v[mi].copy()
-    um = up[mi]
+    m = np.take(v, mi, axis=0)
+    um = np.take(up, mi, axis=0)
     two_d = core.two_d
     raw = k[mi] == MAG_UNCAL
     if two_d:
@@ -721,9 +724,9 @@ def replay_heading(
     with np.errstate(invalid="ignore", divide="ignore"):
         dip = np.degrees(np.arcsin(np.clip(-np.einsum("ij,ij->i", m, um) / total, -1.0, 1.0)))
         ax = _axes(um, cfg)
-        ex = np.cross(m, um)
-        nx = np.cross(um, ex)
-        comp = np.arctan2(np.einsum("ij,ij->i", ex, ax), np.einsum("ij,ij->i", nx, ax))
+        ex = _cross(m, um)
+        nx = _cross(um, ex)
+        comp = np.arctan2(_dot(ex, ax), _dot(nx, ax))
     finite = (total > 0) & np.isfinite(total)
     if two_d:
         total[raw] = np.hypot(hv[:, 0], hv[:, 1])
@@ -823,8 +826,8 @@ def replay_heading(
     bad_m = np.r_[False, ~ok][last_m]
     disturbed = bad_m | (init_at & ~used_at)
     valid = last_m > 0
-    ug = up[gi]
-    axg = _axes(ug, cfg)
+    ug = np.take(up, gi, axis=0)
+    axg = ax_gyro
     dev = heading - _axis_turn_vec(ug, axg)
     return BatchHeading(
         t_s=tg, heading_rad=heading, device_heading_rad=dev, accuracy_deg=acc_deg, disturbed=disturbed,
@@ -850,18 +853,34 @@ def _axes(u: np.ndarray, cfg: ProviderConfig) -> np.ndarray:
     return walking_axis_device(u)
 
 
-def _axis_turned_vec(p: np.ndarray, u: np.ndarray, w: np.ndarray, dt: np.ndarray, cfg: ProviderConfig) -> np.ndarray:
-    """Vectorized ``_Core._axis_turned``: p, u (N, 3) unit up before / after, w (N, 3) rad/s, dt (N,) s."""
-    a0, a1 = _axes(p, cfg), _axes(u, cfg)
-    wn = np.sqrt(np.einsum("ij,ij->i", w, w))
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of (N, 3) arrays (faster than ``np.cross`` for long inputs)."""
+    out = np.empty(a.shape)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1] + a[:, 2] * b[:, 2]
+
+
+def _axis_turned_vec(p: np.ndarray, u: np.ndarray, w: np.ndarray, dt: np.ndarray, cfg: ProviderConfig,
+                     a0: np.ndarray | None = None, a1: np.ndarray | None = None) -> np.ndarray:
+    """Vectorized ``_Core._axis_turned``: p, u (N, 3) unit up before / after, w (N, 3) rad/s, dt (N,) s;
+    a0, a1: the tracked axes at p and u when already known."""
+    a0 = _axes(p, cfg) if a0 is None else a0
+    a1 = _axes(u, cfg) if a1 is None else a1
+    wn = np.sqrt(_dot(w, w))
     moving = (wn > 0.0) & (dt > 0.0)
     with np.errstate(invalid="ignore", divide="ignore"):
         k = np.where(moving[:, None], w / wn[:, None], 0.0)
     th = np.where(moving, wn * dt, 0.0)
     c, sn = np.cos(th), np.sin(th)
-    ka = np.einsum("ij,ij->i", k, a1) * (1.0 - c)
-    b = a1 * c[:, None] + np.cross(k, a1) * sn[:, None] + k * ka[:, None]
-    h0 = a0 - np.einsum("ij,ij->i", a0, p)[:, None] * p
-    h1 = b - np.einsum("ij,ij->i", b, p)[:, None] * p
-    cr = np.einsum("ij,ij->i", p, np.cross(h0, h1))
-    return -np.arctan2(cr, np.einsum("ij,ij->i", h0, h1))
+    ka = _dot(k, a1) * (1.0 - c)
+    b = a1 * c[:, None] + _cross(k, a1) * sn[:, None] + k * ka[:, None]
+    h0 = a0 - _dot(a0, p)[:, None] * p
+    h1 = b - _dot(b, p)[:, None] * p
+    cr = _dot(p, _cross(h0, h1))
+    return -np.arctan2(cr, _dot(h0, h1))

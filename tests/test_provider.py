@@ -259,7 +259,7 @@ def test_tilt_filter_equals_its_replay():
         elif kind[i] == 1:
             f.predict(t[i], *v[i])
         out[i] = f.g or (0.0, 0.0, 0.0)
-    g, ready, _ = tilt_replay(kind, t, v, block=7)
+    g, ready, _ = tilt_replay(kind, t, v)
     assert np.abs(g - out).max() < 1e-10
     assert np.array_equal(ready, np.cumsum(kind == 0) > 0)
 
