@@ -18,9 +18,8 @@ from pdr.fusion import FusionConfig
 from pdr.steps import StepConfig
 from pdr.stride import MODELS
 
-__all__ = ["PipelineConfig", "HEADING_SOURCES", "CARRIES", "MAGNETOMETERS"]
+__all__ = ["PipelineConfig", "CARRIES", "MAGNETOMETERS"]
 
-HEADING_SOURCES = ("auto", "fusion", "compass", "gyro")
 CARRIES = ("auto", "hand", "pocket")
 MAGNETOMETERS = ("auto", "os", "raw")
 
@@ -31,9 +30,10 @@ class PipelineConfig:
 
     Attributes
     ----------
-    heading_source : {"auto", "fusion", "compass", "gyro"}
+    heading_source : str
         ``auto`` (default): fusion with a gyroscope and a magnetometer, else
-        whichever of the two the trace has.
+        whichever of the two the trace has; or a name of :data:`pdr.sources.HEADING_SOURCES`
+        (``fusion``, ``compass``, ``gyro``, ``os``, or a user's registered source).
     magnetometer : {"auto", "os", "raw"}
     carry : {"auto", "hand", "pocket"}
         How the phone is carried (module :mod:`pdr.carry`).
@@ -67,6 +67,9 @@ class PipelineConfig:
         ``info["calibration"]`` says so. None (default): no fit, except for a
         trace whose only magnetometer is raw (no OS calibration, no OS bias):
         then ``auto`` is fitted, as a raw field is no compass.
+    refine_calibration : bool
+        Refine a raw magnetometer's hard iron while walking (:class:`pdr.calibration.online.HardIronRefiner`,
+        from the given calibration's ``h``); False: the calibration as given.
     steps : StepConfig
     fusion : FusionConfig
     """
@@ -86,12 +89,15 @@ class PipelineConfig:
     heading_offset_deg: float = 0.0
     start_xy_m: tuple[float, float] | None = None
     calibration_method: str | None = None
+    refine_calibration: bool = True
     steps: StepConfig = field(default_factory=StepConfig)
     fusion: FusionConfig = field(default_factory=FusionConfig)
 
     def __post_init__(self) -> None:
+        from pdr.sources import HEADING_SOURCES as registry
+
         for name, allowed in (
-            ("heading_source", HEADING_SOURCES),
+            ("heading_source", ("auto", *registry)),
             ("carry", CARRIES),
             ("magnetometer", MAGNETOMETERS),
             ("stride_model", tuple(MODELS)),

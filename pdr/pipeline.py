@@ -73,6 +73,8 @@ class HeadingResult:
     accuracy_deg : (N,) float or None
         1-σ of the heading where the source gives one (fusion).
     disturbed : (N,) bool or None
+    refiner : HardIronRefiner or None
+        The online hard-iron refinement of a raw magnetometer, after the walk (fusion).
     info : dict
         For display only (JSON ``info``); never read back.
     """
@@ -85,6 +87,7 @@ class HeadingResult:
     axis_device: tuple[float, float, float] | None = None
     accuracy_deg: np.ndarray | None = None
     disturbed: np.ndarray | None = None
+    refiner: Any = None
     info: dict = dataclasses.field(default_factory=dict)
 
 
@@ -215,7 +218,7 @@ def estimate_heading(
     h = ht.heading_rad + math.radians(config.heading_offset_deg)
     return HeadingResult(
         t_s=ht.t_s, heading_rad=h, reference=ht.reference, carry=carry, source=name, axis_device=axis,
-        accuracy_deg=ht.accuracy_deg, disturbed=ht.disturbed, info=info,
+        accuracy_deg=ht.accuracy_deg, disturbed=ht.disturbed, refiner=ht.refiner, info=info,
     )
 
 
@@ -372,6 +375,7 @@ def run_pipeline(
         frame=frame,
         info=info,
         heading_t_s=mid,
+        refiner=hd.refiner,
     )
 
 

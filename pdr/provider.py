@@ -89,6 +89,11 @@ class ProviderConfig:
     axis_device : (3,) float or None
         Track the azimuth of this fixed device axis instead of the walking direction of a phone
         held in front (:func:`pdr.frames.walking_axis_device`): the pocket carry's reference axis.
+    magnetometer : {"auto", "os", "raw"}
+        Which magnetometer stream the compass reads (the two are never mixed): ``os`` the
+        OS-calibrated ``mag`` samples, ``raw`` the ``mag_uncal`` samples (calibrated and refined
+        here); ``auto``: ``raw`` when a calibration is given, else ``mag``, and ``mag_uncal``
+        only until the first ``mag`` sample arrives.
     """
 
     tilt: TiltConfig = field(default_factory=TiltConfig)
@@ -103,8 +108,11 @@ class ProviderConfig:
     heading_offset_deg: float = 0.0
     apply_declination: bool = True
     axis_device: tuple[float, float, float] | None = None
+    magnetometer: str = "auto"
 
     def __post_init__(self) -> None:
+        if self.magnetometer not in ("auto", "os", "raw"):
+            raise ConfigError(f"provider.magnetometer: expected auto, os or raw, found {self.magnetometer!r}")
         if self.axis_device is not None:
             a = tuple(float(v) for v in self.axis_device)
             if len(a) != 3 or not all(math.isfinite(v) for v in a) or math.hypot(*a) == 0.0:
@@ -207,6 +215,7 @@ class _Core:
         self.label = label
         self.fixed_axis = cfg.axis_device
         self.cal_name = "none" if calibration is None else f"calibration:{calibration.method}"
+        self.use_raw = cfg.magnetometer == "raw" or (cfg.magnetometer == "auto" and calibration is not None)
         self.tilt = TiltFilter(cfg.tilt)
         self.bias = GyroBias(cfg.gyro_bias) if cfg.gyro_bias is not None else None
         self.kf = HeadingFilter(cfg.fusion)
@@ -240,6 +249,8 @@ class _Core:
         self.n_mag = self.n_ok = self.n_fin = 0
         self.tumble = 0.0
         self.have_mag = False
+        self.saw_os = False
+        self._a1 = (0.0, 1.0, 0.0)
         self.mag_bad = False
 
     # --- nodes --------------------------------------------------------------------------------
@@ -306,9 +317,15 @@ class _Core:
                     self.tumble += (wh - self.tumble_w) * dt
             if not self.have_mag:
                 return None
-            return self._estimate(t, ux, uy, uz)
-        # magnetometer
+            return self._estimate(t, ux, uy, uz, self._a1)
+        # magnetometer: one stream only (ProviderConfig.magnetometer)
         if not tilt.ready or self.t0 is None:
+            return None
+        if kind == MAG:
+            if self.use_raw:
+                return None
+            self.saw_os = True
+        elif not self.use_raw and (self.cfg.magnetometer == "os" or self.saw_os):
             return None
         self.have_mag = True
         gx, gy, gz = tilt.gx, tilt.gy, tilt.gz
@@ -368,7 +385,7 @@ class _Core:
         axis tilted toward (or swinging through) the vertical, where ``−ω·û`` is not.
         """
         ax0, ay0, az0 = self.fixed_axis or (0.0, *_walk_axis_yz(py))
-        ax1, ay1, az1 = self.fixed_axis or (0.0, *_walk_axis_yz(uy))
+        ax1, ay1, az1 = self._a1 = self.fixed_axis or (0.0, *_walk_axis_yz(uy))
         w2 = wx * wx + wy * wy + wz * wz
         if w2 > 0.0 and dt > 0.0:  # Rodrigues: E a = a cosθ + (k × a) sinθ + k (k·a)(1 − cosθ)
             wn = math.sqrt(w2)
@@ -387,11 +404,11 @@ class _Core:
         cr = px * (h0y * h1z - h0z * h1y) + py * (h0z * h1x - h0x * h1z) + pz * (h0x * h1y - h0y * h1x)
         return -math.atan2(cr, h0x * h1x + h0y * h1y + h0z * h1z)
 
-    def _estimate(self, t: float, ux: float, uy: float, uz: float) -> HeadingEstimate:
+    def _estimate(self, t: float, ux: float, uy: float, uz: float, axis=None) -> HeadingEstimate:  # noqa: ANN001
         kf = self.kf
         tau = t - self.t_node
         psi = kf.psi + (self.G - self.G_node) - kf.b * tau + self.off
-        ax, ay, az = self.fixed_axis or (0.0, *_walk_axis_yz(uy))
+        ax, ay, az = axis or self.fixed_axis or (0.0, *_walk_axis_yz(uy))
         dev = psi - _axis_turn(ux, uy, uz, ax, ay, az)
         return HeadingEstimate(
             t_s=t,
@@ -475,7 +492,7 @@ class HeadingProvider:
         self.config = cfg = config or ProviderConfig()
         if place is not None:
             lat, lon = (float(v) for v in place)
-            if not (math.isfinite(lat) and math.isfinite(lon) and -90 <= lat <= 90 and -180 <= lon <= 360):
+            if not (math.isfinite(lat) and math.isfinite(lon) and -90 <= lat <= 90 and -180 <= lon <= 180):
                 raise ConfigError(f"place: expected (lat, lon) in degrees, found {place!r}")
         self.reference, label, mb, md = resolve_reference(cfg, place, floorplan)
         exp_b, self.field_source = _expected_field(calibration, mb)
@@ -515,8 +532,14 @@ class HeadingProvider:
         """Start again (a new recording): every stage's state and the reorder buffer are cleared."""
         self._core.reset()
         self._heap.clear()
+        self._seq = 0
         self._newest = self._released = -math.inf
         self.late_samples = 0
+
+    @property
+    def released_until_s(self) -> float:
+        """Time of the last sample processed (−inf before any): a sample older than this is late and dropped."""
+        return self._released
 
     def push(self, t_s: float, kind: str, xyz) -> list[HeadingEstimate]:  # noqa: ANN001
         """One sample of one sensor (``acc``, ``gyro``, ``mag``, ``mag_uncal``); every estimate it releases."""
@@ -600,6 +623,8 @@ class BatchHeading:
         Share of filter nodes whose field reference was the running median.
     node_used_fraction : float
         Share of filter nodes whose compass measurement updated the filter.
+    refiner : HardIronRefiner or None
+        The online hard-iron refinement after the recording (None: off or no raw magnetometer).
     """
 
     t_s: np.ndarray
@@ -614,6 +639,7 @@ class BatchHeading:
     field_source: str
     running_reference_fraction: float
     node_used_fraction: float
+    refiner: HardIronRefiner | None = None
 
 
 def _events(acc, gyro, mag, mag_uncal):  # noqa: ANN001, ANN202
@@ -699,8 +725,15 @@ def replay_heading(
     ends = t0 + (np.arange(n_end) + 1) * dt
     node = np.searchsorted(ends, t, side="left")
     after0 = np.arange(t.size) >= gi[0]
-    # magnetometer events that count (after the node origin)
-    is_m = ((k == MAG) | (k == MAG_UNCAL)) & after0
+    # magnetometer events that count (after the node origin; one stream, as the provider chooses)
+    if core.use_raw:
+        is_m = (k == MAG_UNCAL) & after0
+    elif cfg.magnetometer == "os":
+        is_m = (k == MAG) & after0
+    else:  # auto without a calibration: mag, and mag_uncal only until the first mag
+        os_m = (k == MAG) & after0
+        seen_os = np.cumsum(os_m) > 0
+        is_m = os_m | ((k == MAG_UNCAL) & after0 & ~seen_os)
     mi = np.flatnonzero(is_m)
     m = np.take(v, mi, axis=0)
     um = np.take(up, mi, axis=0)
@@ -835,6 +868,7 @@ def replay_heading(
         accepted_fraction=float(ok.mean()) if ok.size else 0.0, field_source=prov.field_source,
         running_reference_fraction=float(run.mean()) if run.size else 0.0,
         node_used_fraction=float(used_n.mean()) if n_closed else 0.0,
+        refiner=core.refiner if bool(raw.any()) else None,
     )
 
 

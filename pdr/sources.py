@@ -101,6 +101,8 @@ class HeadingTrack:
         The map north subtracted (None: none).
     accepted_fraction : float or None
         Share of magnetometer samples that passed the field check.
+    refiner : HardIronRefiner or None
+        The online hard-iron refinement of a raw magnetometer, after the recording.
     info : dict
         For display only (never read back).
     """
@@ -115,6 +117,7 @@ class HeadingTrack:
     declination_deg: float | None = None
     map_north_deg: float | None = None
     accepted_fraction: float | None = None
+    refiner: Any = None
     info: dict = field(default_factory=dict)
 
 
@@ -203,6 +206,7 @@ def _check_magnetometer_mode(trace, config, where: str) -> None:  # noqa: ANN001
 
 
 def _provider_config(ctx: HeadingContext):  # noqa: ANN202
+    from pdr.calibration.online import RefineConfig
     from pdr.provider import ProviderConfig
 
     cfg = ctx.config
@@ -215,6 +219,7 @@ def _provider_config(ctx: HeadingContext):  # noqa: ANN202
         map_north_deg=cfg.map_north_deg,
         axis_device=ctx.axis_device,
         reorder_window_s=0.0,
+        refine=RefineConfig() if cfg.refine_calibration else None,
     )
 
 
@@ -263,7 +268,7 @@ class FusionSource:
         return HeadingTrack(
             t_s=b.t_s, heading_rad=b.heading_rad, reference=b.reference, source=self.name, magnetometer=name,
             accuracy_deg=b.accuracy_deg, disturbed=b.disturbed, declination_deg=decl, map_north_deg=mn,
-            accepted_fraction=b.accepted_fraction,
+            accepted_fraction=b.accepted_fraction, refiner=b.refiner,
             info={"field_reference": b.field_source, "running_reference_fraction": round(b.running_reference_fraction, 3),
                   "fusion_nodes_used": round(b.node_used_fraction, 3)},
         )

@@ -13,6 +13,7 @@ Positions
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -64,6 +65,8 @@ class TrackResult:
     heading_t_s : (M,) float or None
         When each step's heading was taken (mid-step), s, same clock as ``t_s``;
         heading truth is read at these times.
+    refiner : HardIronRefiner or None
+        The magnetometer's online hard-iron refinement after the walk (what a device profile keeps).
     """
 
     t_s: np.ndarray
@@ -78,6 +81,7 @@ class TrackResult:
     frame: str = "map"
     info: dict = field(default_factory=dict)
     heading_t_s: np.ndarray | None = None
+    refiner: Any = None
 
     def __len__(self) -> int:
         return int(self.t_s.shape[0])

@@ -318,3 +318,16 @@ def test_fast_rotation_through_the_provider_keeps_the_heading():
     err = ((np.degrees(b.device_heading_rad[end]) - want) + 180) % 360 - 180
     assert np.abs(err).max() < 2.0
     assert b.accepted_fraction > 0.9  # the tilt is right through the tumble, so is the dip
+
+
+def test_one_magnetometer_stream_is_used_never_both(sim_walk):
+    s = _sim_streams(sim_walk)
+    s["mag_uncal"] = (sim_walk[MAG_UNCAL].t_s, sim_walk[MAG_UNCAL].values[:, :3])
+    both = _replay(s, config=IN_ORDER)
+    _compare(_stream(s, HeadingProvider(IN_ORDER)), both)
+    only_os = _replay({k: v for k, v in s.items() if k != "mag_uncal"}, config=IN_ORDER)
+    assert np.abs(both.heading_rad - only_os.heading_rad).max() < 1e-9  # mag arrives first: raw ignored
+    raw = _replay(s, config=ProviderConfig(reorder_window_s=0.0, magnetometer="raw"))
+    only_raw = _replay({k: v for k, v in s.items() if k != "mag"}, config=IN_ORDER)
+    assert np.abs(raw.heading_rad - only_raw.heading_rad).max() < 1e-9
+    _compare(_stream(s, HeadingProvider(ProviderConfig(reorder_window_s=0.0, magnetometer="raw"))), raw)

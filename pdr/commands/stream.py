@@ -76,6 +76,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--map", metavar="MAP", help="floor plan: headings 'grid' (its north angle); a georeferenced "
                    "plan also gives the place")
     p.add_argument("--level", metavar="L", help="level of a multi-level plan (id, name or ordinal)")
+    p.add_argument("--device-profile", metavar="FILE",
+                   help="the phone's magnetometer profile: its hard iron starts the online refinement of "
+                   "'mag_uncal', and the refined one is written back at the end of input (created when missing)")
     p.add_argument("--reorder-window-s", type=float, default=0.05, metavar="S",
                    help="samples may arrive this late, s (0..5; default 0.05); later ones are skipped")
 
@@ -175,8 +178,30 @@ def _provider(args: argparse.Namespace, err: TextIO) -> Any:
                 earth_field(place[0], place[1], when)
             except TraceError as e:
                 print(f"warning: pdr stream: --date {args.date}: {e}; the nearest model is extrapolated", file=err)
+    if getattr(args, "device_profile", None) and cal is None:
+        from pdr.calibration.online import DeviceProfile
+
+        cal = DeviceProfile.load(args.device_profile).calibration()
     cfg = ProviderConfig(reorder_window_s=w, when_utc=when)
     return HeadingProvider(cfg, place=place, calibration=cal, floorplan=fp)
+
+
+def _save_profile(args: argparse.Namespace, prov: Any, err: TextIO) -> None:
+    """End of input: write the refined hard iron back to ``--device-profile``."""
+    if not getattr(args, "device_profile", None):
+        return
+    from pdr.calibration.online import DeviceProfile
+
+    dev = DeviceProfile.load(args.device_profile)
+    ref = prov.refiner
+    if ref is None or ref.n_rows == 0:
+        print(f"warning: pdr stream: --device-profile: no raw magnetometer ('mag_uncal') refined; "
+              f"{args.device_profile} left as it was", file=err)
+        return
+    new = dev.updated(ref)
+    new.save(args.device_profile)
+    h = ", ".join(f"{v:.1f}" for v in new.hard_iron_ut) if new.hard_iron_ut else "none yet"
+    print(f"pdr stream: {args.device_profile}: hard iron ({h}) µT after {new.recordings} recording(s)", file=err)
 
 
 # --- malformed lines ----------------------------------------------------------------------------
@@ -437,10 +462,12 @@ def run(args: argparse.Namespace) -> int:
     # stdin as UTF-8 whatever the locale, a bad byte as U+FFFD (one malformed line, not a crash)
     inp = sys.stdin if buf is None else io.TextIOWrapper(buf, encoding="utf-8", errors="replace")
     try:
-        stream(prov, inp, sys.stdout, sys.stderr, calibrated=args.calibration is not None)
+        stream(prov, inp, sys.stdout, sys.stderr,
+               calibrated=args.calibration is not None or prov._core.cal is not None)
     except BrokenPipeError:
         _quiet_stdout()
     finally:
         if buf is not None:
             inp.detach()  # leave sys.stdin's buffer open
+    _save_profile(args, prov, sys.stderr)
     return 0

@@ -38,12 +38,17 @@ def add_pipeline_arguments(p: argparse.ArgumentParser) -> None:
         metavar="METHOD",
         help="without --calibration: fit this calibration method to the walk itself (see pdr calibrate --method)",
     )
+    from pdr.sources import HEADING_SOURCES
+
     g.add_argument(
         "--heading",
-        choices=["auto", "fusion", "compass", "gyro"],
+        choices=["auto", *HEADING_SOURCES],
         default="auto",
-        help="heading source (auto: fusion when there are both a gyroscope and a magnetometer)",
+        help="heading source (auto: fusion when there are both a gyroscope and a magnetometer; "
+        "os: the phone's own rotation vector)",
     )
+    g.add_argument("--no-refine", action="store_true",
+                   help="do not refine a raw magnetometer's hard iron while walking")
     g.add_argument(
         "--magnetometer",
         choices=["auto", "os", "raw"],
@@ -92,6 +97,7 @@ def config_from_args(args: argparse.Namespace, start: str | None = None) -> Any:
         initial_heading_deg=args.initial_heading,
         start_xy_m=_xy(start, "--start") if start else None,
         calibration_method=args.online_calibration,
+        refine_calibration=not getattr(args, "no_refine", False),
     )
 
 
@@ -146,6 +152,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--output", choices=["json", "csv", "geojson"], default="json", help="output format")
     p.add_argument("--out", metavar="FILE", help="write to FILE instead of stdout")
     p.add_argument("--start", metavar="X,Y", help="start point, map metres (default: the first truth point)")
+    p.add_argument("--device-profile", metavar="FILE",
+                   help="the phone's magnetometer profile: its hard iron starts the walk's online refinement, "
+                   "and the refined one is written back (created when missing)")
     add_pipeline_arguments(p)
 
 
@@ -224,8 +233,25 @@ def run(args: argparse.Namespace) -> int:
 
     cfg = config_from_args(args, args.start)
     trace, fp = load_inputs(args.trace, args)
-    res = run_pipeline(trace, cfg, fp, load_calibration(args), load_profile(args.profile))
+    cal = load_calibration(args)
+    dev = None
+    if args.device_profile:
+        from pdr.calibration.online import DeviceProfile
+
+        dev = DeviceProfile.load(args.device_profile)
+        if cal is None:
+            cal = dev.calibration()
+    res = run_pipeline(trace, cfg, fp, cal, load_profile(args.profile))
     report_warnings(res, args.trace)
+    if dev is not None:
+        new = dev.updated(res.refiner, device=trace.metadata.device) if res.refiner is not None else dev
+        if res.refiner is None:
+            print(f"warning: {args.trace}: --device-profile: no raw magnetometer refined on this walk; "
+                  f"{args.device_profile} left as it was", file=sys.stderr)
+        else:
+            new.save(args.device_profile)
+            h = ", ".join(f"{v:.1f}" for v in new.hard_iron_ut) if new.hard_iron_ut else "none yet"
+            print(f"{args.device_profile}: hard iron ({h}) µT after {new.recordings} recording(s)", file=sys.stderr)
     text = render(res, args.output, fp)
     if args.out:
         Path(args.out).write_text(text + "\n", encoding="utf-8")
