@@ -67,6 +67,8 @@ class PipelineConfig:
         ``info["calibration"]`` says so. None (default): no fit, except for a
         trace whose only magnetometer is raw (no OS calibration, no OS bias):
         then ``auto`` is fitted, as a raw field is no compass.
+    positioner : str
+        A name of :data:`pdr.position.POSITIONERS` (``dead-reckoning``).
     refine_calibration : bool
         Refine a raw magnetometer's hard iron while walking (:class:`pdr.calibration.online.HardIronRefiner`,
         from the given calibration's ``h``); False: the calibration as given.
@@ -90,6 +92,7 @@ class PipelineConfig:
     start_xy_m: tuple[float, float] | None = None
     calibration_method: str | None = None
     refine_calibration: bool = True
+    positioner: str = "dead-reckoning"
     steps: StepConfig = field(default_factory=StepConfig)
     fusion: FusionConfig = field(default_factory=FusionConfig)
 

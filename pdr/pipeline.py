@@ -275,7 +275,7 @@ def run_pipeline(
     from pdr.steps import detect_steps
     from pdr.stride import stride_lengths
     from pdr.trace import ACC, GYRO
-    from pdr.track import dead_reckon, truth_xy
+    from pdr.track import truth_xy
 
     cfg = config or PipelineConfig()
     where = trace.metadata.path or "trace"
@@ -359,7 +359,15 @@ def run_pipeline(
     lengths = stride_lengths(st, prof)
     mid = st.t_s - 0.5 * st.period_s
     hs = np.interp(mid, hd.t_s, h) + step_off[keep]
-    x, y = dead_reckon(hs, lengths, start)
+    from pdr.position import POSITIONERS, StepInput
+
+    if cfg.positioner not in POSITIONERS:
+        raise ConfigError(f"positioner: expected one of {', '.join(POSITIONERS)}, found {cfg.positioner!r}")
+    sig = None if hd.accuracy_deg is None else np.interp(mid, hd.t_s, hd.accuracy_deg)
+    pos = POSITIONERS[cfg.positioner].position(StepInput(
+        t_s=st.t_s, heading_rad=hs, stride_m=lengths, start_xy_m=(float(start[0]), float(start[1])),
+        start_t_s=t0, heading_sigma_deg=sig, floorplan=floorplan))
+    x, y = pos.x_m, pos.y_m
     from pdr.frames import wrap_360_deg
 
     return TrackResult(
@@ -376,6 +384,7 @@ def run_pipeline(
         info=info,
         heading_t_s=mid,
         refiner=hd.refiner,
+        position_sigma_m=pos.sigma_m,
     )
 
 

@@ -67,6 +67,8 @@ class TrackResult:
         heading truth is read at these times.
     refiner : HardIronRefiner or None
         The magnetometer's online hard-iron refinement after the walk (what a device profile keeps).
+    position_sigma_m : (M,) float or None
+        1-σ uncertainty of each position, m (the positioner's).
     """
 
     t_s: np.ndarray
@@ -82,6 +84,7 @@ class TrackResult:
     info: dict = field(default_factory=dict)
     heading_t_s: np.ndarray | None = None
     refiner: Any = None
+    position_sigma_m: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.t_s.shape[0])

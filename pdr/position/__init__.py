@@ -1,0 +1,116 @@
+"""Positioners: the :class:`Positioner` protocol, its registry, and dead reckoning.
+
+A positioner turns the walk's steps (time, heading, stride) into positions on the map. The
+pipeline picks one by name from :data:`POSITIONERS` (``PipelineConfig.positioner``); dead
+reckoning is built in, the map-matching particle filter registers itself the same way, and a
+user's own positioner is any object with ``name`` and ``position(steps)``, registered with
+:func:`register_positioner`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from pdr.errors import ConfigError
+
+__all__ = ["StepInput", "Positions", "Positioner", "DeadReckoning", "POSITIONERS", "register_positioner"]
+
+
+@dataclass(frozen=True)
+class StepInput:
+    """What a positioner gets.
+
+    Attributes
+    ----------
+    t_s : (M,) float
+        Step times (end of each step), s, on the clock of the positions wanted.
+    heading_rad : (M,) float
+        Walking direction of each step, rad clockwise from the frame's +y axis.
+    stride_m : (M,) float
+    heading_sigma_deg : (M,) float or None
+        1-σ of each step's heading (the heading source's accuracy), deg.
+    start_xy_m : (float, float)
+        Position before the first step, frame metres.
+    start_t_s : float
+    floorplan : FloorPlan or None
+    """
+
+    t_s: np.ndarray
+    heading_rad: np.ndarray
+    stride_m: np.ndarray
+    start_xy_m: tuple[float, float]
+    start_t_s: float
+    heading_sigma_deg: np.ndarray | None = None
+    floorplan: Any = None
+
+
+@dataclass(frozen=True)
+class Positions:
+    """A positioner's output: the position after each step.
+
+    Attributes
+    ----------
+    x_m, y_m : (M,) float
+    sigma_m : (M,) float or None
+        1-σ horizontal uncertainty of each position, m.
+    info : dict
+        For display only.
+    """
+
+    x_m: np.ndarray
+    y_m: np.ndarray
+    sigma_m: np.ndarray | None = None
+    info: dict = field(default_factory=dict)
+
+
+@runtime_checkable
+class Positioner(Protocol):
+    """A positioner: ``name`` and ``position(steps) -> Positions``."""
+
+    name: str
+
+    def position(self, steps: StepInput) -> Positions:
+        """Positions after each step."""
+        ...
+
+
+POSITIONERS: dict[str, Positioner] = {}
+
+
+def register_positioner(positioner: Positioner) -> Positioner:
+    """Add a positioner to :data:`POSITIONERS`; returns it."""
+    if not isinstance(positioner, Positioner):
+        raise ConfigError(f"positioner: expected name and position(steps), found {positioner!r}")
+    POSITIONERS[positioner.name] = positioner
+    return positioner
+
+
+class DeadReckoning:
+    """``p_i = p_0 + Σ_{j ≤ i} L_j (sin ψ_j, cos ψ_j)`` (:func:`pdr.track.dead_reckon`).
+
+    Uncertainty: a heading error lasts (a bias, a disturbed stretch), so the cross-track error of
+    consecutive steps adds up: ``σ_i = Σ_{j ≤ i} L_j σ_ψ,j`` (σ in radians), combined with a 5 %
+    stride error that does not (``sqrt(Σ (0.05 L_j)²)``). Without heading accuracies only the
+    stride part is given.
+    """
+
+    name = "dead-reckoning"
+    stride_sigma_fraction = 0.05
+
+    def position(self, steps: StepInput) -> Positions:
+        """Integrate the steps from the start point."""
+        from pdr.track import dead_reckon
+
+        x, y = dead_reckon(steps.heading_rad, steps.stride_m, steps.start_xy_m)
+        L = np.asarray(steps.stride_m, dtype=np.float64)
+        along = np.sqrt(np.cumsum((self.stride_sigma_fraction * L) ** 2))
+        if steps.heading_sigma_deg is None:
+            return Positions(x_m=x, y_m=y, sigma_m=along)
+        cross = np.cumsum(L * np.radians(np.minimum(np.asarray(steps.heading_sigma_deg, dtype=np.float64), 180.0)))
+        return Positions(x_m=x, y_m=y, sigma_m=np.hypot(cross, along))
+
+
+register_positioner(DeadReckoning())
