@@ -391,8 +391,10 @@ def tilt_replay(
 
 
 def _rotation_prefix(r: np.ndarray) -> np.ndarray:
-    """Products ``Q_k = R_k R_{k−1} ⋯ R_0`` of (N, 3, 3) matrices (later on the left), by pairwise
-    doubling (work-efficient: about 2N products in 2 log₂ N numpy calls)."""
+    """Products ``Q_k = R_k R_{k−1} ⋯ R_0`` of (N, 3, 3) matrices (later on the left).
+
+    By pairwise doubling: work-efficient, about 2N products in 2 log₂ N numpy calls.
+    """
     n = r.shape[0]
     if n <= 1:
         return r.copy()
@@ -407,8 +409,10 @@ def _rotation_prefix(r: np.ndarray) -> np.ndarray:
 
 
 def _linear_scan(s: np.ndarray, c: np.ndarray) -> np.ndarray:
-    """``x_k = s_k x_{k−1} + c_k`` from ``x_{−1} = 0``: s (N,) scalar gains, c (N, m), by pairwise
-    doubling (associative: (s₁, c₁) then (s₂, c₂) = (s₂ s₁, s₂ c₁ + c₂))."""
+    """``x_k = s_k x_{k−1} + c_k`` from ``x_{−1} = 0``: s (N,) scalar gains, c (N, m).
+
+    By pairwise doubling (associative: (s₁, c₁) then (s₂, c₂) = (s₂ s₁, s₂ c₁ + c₂)).
+    """
     n = s.shape[0]
     if n <= 1:
         return c.copy()

@@ -423,8 +423,11 @@ class _Core:
 
 
 def _meas_var(sig_c2: float, frac: float, cs: float, sn: float, n_ok: int) -> float:
-    """Variance of a node's compass measurement: ``σ_c² / f``, inflated by ``1 / R̄²`` where the
-    accepted samples disagree (``R̄`` = mean resultant length of compass − gyro within the node)."""
+    """Variance of a node's compass measurement: ``σ_c² / f``, inflated by ``1 / R̄²``.
+
+    ``R̄`` is the mean resultant length of (compass − gyro) over the node's accepted samples: small
+    where they disagree.
+    """
     rbar = math.sqrt(cs * cs + sn * sn) / n_ok
     return sig_c2 / frac / max(rbar, 0.05) ** 2
 
@@ -676,8 +679,9 @@ def replay_heading(
     floorplan=None,  # noqa: ANN001
     smooth: bool = False,
 ) -> BatchHeading:
-    """The heading provider over a whole recording: the same stages, vectorized where that gives the
-    same numbers (``smooth=False`` equals :class:`HeadingProvider` fed every sample in order).
+    """The heading provider over a whole recording: the same stages, vectorized where that gives the same numbers.
+
+    ``smooth=False`` equals :class:`HeadingProvider` fed every sample in order (to ~1e-11°).
 
     Parameters
     ----------
@@ -902,8 +906,11 @@ def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def _axis_turned_vec(p: np.ndarray, u: np.ndarray, w: np.ndarray, dt: np.ndarray, cfg: ProviderConfig,
                      a0: np.ndarray | None = None, a1: np.ndarray | None = None) -> np.ndarray:
-    """Vectorized ``_Core._axis_turned``: p, u (N, 3) unit up before / after, w (N, 3) rad/s, dt (N,) s;
-    a0, a1: the tracked axes at p and u when already known."""
+    """Vectorized ``_Core._axis_turned``.
+
+    p, u (N, 3) unit up before / after, w (N, 3) rad/s, dt (N,) s; a0, a1: the tracked axes at p
+    and u when already known.
+    """
     a0 = _axes(p, cfg) if a0 is None else a0
     a1 = _axes(u, cfg) if a1 is None else a1
     wn = np.sqrt(_dot(w, w))
