@@ -252,7 +252,8 @@ class TiltFilter:
             self.gx, self.gy, self.gz = ax, ay, az
             self.ready, self.t_acc = True, t_s
             return
-        dt = min(max(t_s - self.t_acc, 0.0), 1.0)
+        dt = t_s - self.t_acc
+        dt = 0.0 if dt < 0.0 else (1.0 if dt > 1.0 else dt)
         self.t_acc = t_s
         da = (math.sqrt(ax * ax + ay * ay + az * az) - G0_MPS2) / self.band
         beta = -math.expm1(-dt / self.tau_s) / ((1.0 + da * da) * (1.0 + self.w2 / self.rate2))
@@ -262,7 +263,11 @@ class TiltFilter:
 
     def predict(self, t_s: float, wx: float, wy: float, wz: float) -> float:
         """Gyroscope sample (rad/s) at ``t_s``: turn ``g``; returns the interval integrated, s."""
-        dt = 0.0 if self.t_gyro is None else min(max(t_s - self.t_gyro, 0.0), self.max_dt)
+        if self.t_gyro is None:
+            dt = 0.0
+        else:
+            dt = t_s - self.t_gyro
+            dt = 0.0 if dt < 0.0 else (self.max_dt if dt > self.max_dt else dt)
         self.t_gyro = t_s
         w2 = wx * wx + wy * wy + wz * wz
         self.w2 = w2
@@ -347,10 +352,11 @@ def tilt_replay(
         rot[:, 1, 0] -= sn * k[:, 2]
         rot[:, 2, 0] += sn * k[:, 1]
         rot[:, 2, 1] -= sn * k[:, 0]
-    q9 = _rotation_prefix(rot).reshape(-1, 9)  # Q after each turning gyroscope event, row-major
-    # Q in force at every event: that of the last turning gyroscope event before or at it
-    mark = np.full(e, -1)
-    mark[gi_r] = np.arange(gi_r.size)
+    # Q after each turning gyroscope event, row-major, behind an identity row for "none yet"
+    q9 = np.vstack([np.eye(3).reshape(1, 9), _rotation_prefix(rot).reshape(-1, 9)])
+    # Q in force at every event: that of the last turning gyroscope event before or at it (+1: row)
+    mark = np.zeros(e, dtype=np.int64)
+    mark[gi_r] = np.arange(1, gi_r.size + 1)
     last_r = np.maximum.accumulate(mark)
     da_t = np.diff(t[ai], prepend=t[ai[0]])
     dt_a = np.minimum(np.maximum(da_t, 0.0), 1.0)
@@ -359,14 +365,12 @@ def tilt_replay(
     da = (na - G0_MPS2) / cfg.acc_band_mps2
     beta = -np.expm1(-dt_a / cfg.tau_s) / ((1.0 + da * da) * (1.0 + w2_prev[ai] / cfg.rate_scale_radps**2))
     beta[0] = 1.0  # the first sample initialises g = a
-    qa = last_r[ai]
-    qt_a = va.copy()
-    sel = qa >= 0
-    qs = np.take(q9, qa[sel], axis=0)
-    ax_, ay_, az_ = va[sel, 0], va[sel, 1], va[sel, 2]
-    qt_a[sel, 0] = qs[:, 0] * ax_ + qs[:, 3] * ay_ + qs[:, 6] * az_  # Qᵀ a
-    qt_a[sel, 1] = qs[:, 1] * ax_ + qs[:, 4] * ay_ + qs[:, 7] * az_
-    qt_a[sel, 2] = qs[:, 2] * ax_ + qs[:, 5] * ay_ + qs[:, 8] * az_
+    qs = np.take(q9, last_r[ai], axis=0)
+    ax_, ay_, az_ = va[:, 0], va[:, 1], va[:, 2]
+    qt_a = np.empty_like(va)
+    qt_a[:, 0] = qs[:, 0] * ax_ + qs[:, 3] * ay_ + qs[:, 6] * az_  # Qᵀ a
+    qt_a[:, 1] = qs[:, 1] * ax_ + qs[:, 4] * ay_ + qs[:, 7] * az_
+    qt_a[:, 2] = qs[:, 2] * ax_ + qs[:, 5] * ay_ + qs[:, 8] * az_
     h = _linear_scan(1.0 - beta, beta[:, None] * qt_a)  # h after each accelerometer event
     mark = np.full(e, -1)
     mark[ai] = np.arange(ai.size)
@@ -374,14 +378,12 @@ def tilt_replay(
     # g changes only at accelerometer and gyroscope events; other events keep the one before
     ag = np.flatnonzero((is_acc | is_gyr) & ready)
     hv = np.take(h, last_a[ag], axis=0)
-    qr = last_r[ag]
-    g_ag = hv.copy()
-    sel = qr >= 0
-    qs = np.take(q9, qr[sel], axis=0)
-    hx, hy, hz = hv[sel, 0], hv[sel, 1], hv[sel, 2]
-    g_ag[sel, 0] = qs[:, 0] * hx + qs[:, 1] * hy + qs[:, 2] * hz  # g = Q h
-    g_ag[sel, 1] = qs[:, 3] * hx + qs[:, 4] * hy + qs[:, 5] * hz
-    g_ag[sel, 2] = qs[:, 6] * hx + qs[:, 7] * hy + qs[:, 8] * hz
+    qs = np.take(q9, last_r[ag], axis=0)
+    hx, hy, hz = hv[:, 0], hv[:, 1], hv[:, 2]
+    g_ag = np.empty_like(hv)
+    g_ag[:, 0] = qs[:, 0] * hx + qs[:, 1] * hy + qs[:, 2] * hz  # g = Q h
+    g_ag[:, 1] = qs[:, 3] * hx + qs[:, 4] * hy + qs[:, 5] * hz
+    g_ag[:, 2] = qs[:, 6] * hx + qs[:, 7] * hy + qs[:, 8] * hz
     mark = np.full(e, -1)
     mark[ag] = np.arange(ag.size)
     last_ag = np.maximum.accumulate(mark)
@@ -481,7 +483,11 @@ class GyroBias:
         """Gyroscope sample (rad/s) → bias-corrected rate; learns from it when still."""
         cfg = self.cfg
         out = (wx - self.bx, wy - self.by, wz - self.bz)
-        dt = 0.0 if self.t_prev is None else min(max(t_s - self.t_prev, 0.0), 1.0)
+        if self.t_prev is None:
+            dt = 0.0
+        else:
+            dt = t_s - self.t_prev
+            dt = 0.0 if dt < 0.0 else (1.0 if dt > 1.0 else dt)
         self.t_prev = t_s
         still = (wx * wx + wy * wy + wz * wz) < cfg.still_rate_radps**2 and self.acc_dev < cfg.still_acc_band_mps2
         if not still:

@@ -261,8 +261,8 @@ class FieldCheck:
 
     def reset(self) -> None:
         """Forget the running histograms."""
-        self.hist_b = np.zeros(_TOTAL_BINS, dtype=np.int64)
-        self.hist_d = np.zeros(_DIP_BINS, dtype=np.int64)
+        self.hist_b = [0] * _TOTAL_BINS  # plain lists: a sample's increment costs ~0.1 µs
+        self.hist_d = [0] * _DIP_BINS
         self.n = 0
         self.ref_b, self.ref_d = self.model_b, self.model_d
         self.source_b = "model" if self.model_b is not None else "running"
@@ -270,10 +270,12 @@ class FieldCheck:
     def update(self, total_ut: float, dip_deg: float) -> bool:
         """Check one sample against the current references (and record it). Returns accepted."""
         if total_ut == total_ut:  # not NaN
-            self.hist_b[min(max(int(total_ut / _TOTAL_BIN_UT), 0), _TOTAL_BINS - 1)] += 1
+            i = int(total_ut / _TOTAL_BIN_UT)
+            self.hist_b[i if 0 <= i < _TOTAL_BINS else (0 if i < 0 else _TOTAL_BINS - 1)] += 1
             self.n += 1
             if dip_deg == dip_deg:
-                self.hist_d[min(max(int((dip_deg + 90.0) / _DIP_BIN_DEG), 0), _DIP_BINS - 1)] += 1
+                j = int((dip_deg + 90.0) / _DIP_BIN_DEG)
+                self.hist_d[j if 0 <= j < _DIP_BINS else (0 if j < 0 else _DIP_BINS - 1)] += 1
         rb, rd = self.ref_b, self.ref_d
         ok = rb is None or abs(total_ut - rb) <= self.tol_b
         if rd is not None:
@@ -282,8 +284,11 @@ class FieldCheck:
 
     def close_interval(self) -> None:
         """Re-evaluate the references from what has been seen (called once per filter node)."""
+        if self.n < self.warmup:
+            return  # before the warm-up the references are the model's (as _field_references says)
         self.ref_b, self.ref_d, self.source_b = _field_references(
-            self.hist_b, self.hist_d, self.n, self.model_b, self.model_d, self.tol_b, self.tol_d, self.warmup
+            np.asarray(self.hist_b), np.asarray(self.hist_d), self.n, self.model_b, self.model_d,
+            self.tol_b, self.tol_d, self.warmup
         )
 
 

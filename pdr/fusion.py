@@ -40,6 +40,7 @@ heading estimation for pedestrian navigation environments. IPIN 2011.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -274,4 +275,5 @@ class HeadingFilter:
         if not self.initialized:
             return 180.0
         p = self.p00 - 2.0 * tau_s * self.p01 + tau_s * tau_s * self.p11 + self.q_h * tau_s
-        return min(float(np.degrees(np.sqrt(max(p, 0.0)))), 180.0)
+        d = math.degrees(math.sqrt(p)) if p > 0.0 else 0.0
+        return d if d < 180.0 else 180.0

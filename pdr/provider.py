@@ -53,6 +53,7 @@ _TWO_PI = 2.0 * math.pi
 _FIRST_GUESS_VAR = math.radians(90.0) ** 2  # variance of a first north from a refused compass
 _B0 = math.radians(UPRIGHT_BLEND_START_DEG)
 _BW = math.radians(UPRIGHT_BLEND_END_DEG - UPRIGHT_BLEND_START_DEG)
+_SIN_B0 = math.sin(_B0)
 
 
 @dataclass(frozen=True)
@@ -283,7 +284,7 @@ class _Core:
     def event(self, kind: int, t: float, x: float, y: float, z: float) -> HeadingEstimate | None:
         if kind <= GYRO and not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
             return None  # a broken accelerometer or gyroscope sample is left out (a NaN would stay)
-        if self.t0 is not None:
+        if t > self.node_end:
             self._close_nodes(t)
         tilt = self.tilt
         if kind == ACC:
@@ -354,7 +355,8 @@ class _Core:
                 self.mag_bad = True
                 self.n_mag += 1
                 return None
-            dip = math.degrees(math.asin(max(-1.0, min(1.0, -(x * ux + y * uy + z * uz) / total))))
+            sd = -(x * ux + y * uy + z * uz) / total
+            dip = math.degrees(math.asin(sd if -1.0 <= sd <= 1.0 else (1.0 if sd > 0 else -1.0)))
             ok = self.check.update(total, dip)
             # east = unit(m × up), north = up × east; azimuth of the walking axis (0, ay, az)
             ex, ey, ez = y * uz - z * uy, z * ux - x * uz, x * uy - y * ux
@@ -410,7 +412,8 @@ class _Core:
         psi = kf.psi + (self.G - self.G_node) - kf.b * tau + self.off
         ax, ay, az = axis or self.fixed_axis or (0.0, *_walk_axis_yz(uy))
         dev = psi - _axis_turn(ux, uy, uz, ax, ay, az)
-        return HeadingEstimate(
+        est = _new_estimate()  # the frozen dataclass, filled without its __init__ (≈1 µs less per sample)
+        est.__dict__.update(
             t_s=t,
             heading_deg=_deg360(psi),
             device_heading_deg=_deg360(dev),
@@ -420,6 +423,11 @@ class _Core:
             calibration=("refined:gyro-hard-iron" if self.refiner is not None and self.refiner.accepted
                          else self.cal_name),
         )
+        return est
+
+
+def _new_estimate() -> HeadingEstimate:
+    return object.__new__(HeadingEstimate)
 
 
 def _meas_var(sig_c2: float, frac: float, cs: float, sn: float, n_ok: int) -> float:
@@ -439,7 +447,9 @@ def _deg360(a_rad: float) -> float:
 
 def _walk_axis_yz(uy: float) -> tuple[float, float]:
     """Scalar twin of :func:`pdr.frames.walking_axis_device` for a unit up: (axis_y, axis_z)."""
-    sp = max(-1.0, min(1.0, uy))
+    if uy <= _SIN_B0:
+        return 1.0, 0.0  # pitch at most 60°: device +y exactly
+    sp = uy if uy <= 1.0 else 1.0
     tt = (math.asin(sp) - _B0) / _BW
     if tt <= 0.0:
         return 1.0, 0.0
@@ -506,6 +516,7 @@ class HeadingProvider:
                            + cfg.heading_offset_deg)
         self._core = _Core(cfg, calibration, off, label, exp_b, md)
         self._heap: list = []
+        self._window = float(cfg.reorder_window_s)
         self._seq = 0
         self._newest = -math.inf
         self._released = -math.inf
@@ -549,26 +560,34 @@ class HeadingProvider:
         k = _KINDS.get(kind)
         if k is None:
             raise ConfigError(f"sample type: expected one of {', '.join(_KINDS)}, found {kind!r}")
+        return self._push(k, t_s, xyz)
+
+    def _push(self, k: int, t_s: float, xyz) -> list[HeadingEstimate]:  # noqa: ANN001
         t = float(t_s)
-        x, y, z = (float(v) for v in xyz)
+        x, y, z = xyz
         if not math.isfinite(t):
             raise ConfigError(f"t_s: expected a finite time in seconds, found {t_s!r}")
         if t < self._released:
             self.late_samples += 1  # later than the reorder window: dropped
             return []
-        heapq.heappush(self._heap, (t, k, self._seq, x, y, z))
+        if self._window == 0.0 and not self._heap:
+            self._released = t  # in order, nothing held: straight through
+            est = self._core.event(k, t, float(x), float(y), float(z))
+            return [] if est is None else [est]
+        heapq.heappush(self._heap, (t, k, self._seq, float(x), float(y), float(z)))
         self._seq += 1
         if t > self._newest:
             self._newest = t
-        return self._release(self._newest - self.config.reorder_window_s)
+        return self._release(self._newest - self._window)
 
     def _release(self, upto: float) -> list[HeadingEstimate]:
         out = []
-        heap, core = self._heap, self._core
+        heap, event = self._heap, self._core.event
+        pop = heapq.heappop
         while heap and heap[0][0] <= upto:
-            t, k, _, x, y, z = heapq.heappop(heap)
+            t, k, _, x, y, z = pop(heap)
             self._released = t
-            est = core.event(k, t, x, y, z)
+            est = event(k, t, x, y, z)
             if est is not None:
                 out.append(est)
         return out
@@ -589,10 +608,15 @@ class HeadingProvider:
             None until an accelerometer and a magnetometer sample have been seen, and when the
             call released no gyroscope sample (use :meth:`push` to get every estimate).
         """
-        out: list[HeadingEstimate] = []
-        for kind, v in (("acc", acc), ("gyro", gyro), ("mag", mag), ("mag_uncal", mag_uncal)):
-            if v is not None:
-                out += self.push(t_s, kind, v)
+        out = None
+        if acc is not None:
+            out = self._push(ACC, t_s, acc) or out
+        if gyro is not None:
+            out = self._push(GYRO, t_s, gyro) or out
+        if mag is not None:
+            out = self._push(MAG, t_s, mag) or out
+        if mag_uncal is not None:
+            out = self._push(MAG_UNCAL, t_s, mag_uncal) or out
         return out[-1] if out else None
 
     def flush(self) -> list[HeadingEstimate]:
