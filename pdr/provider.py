@@ -512,8 +512,7 @@ class HeadingProvider:
         if calibration is not None and calibration.azimuth_input != "tilt":
             exp_b, md = None, None  # a 2-D calibration: its horizontal field, checked against its running median
             self.field_source = "running"
-        off = math.radians(self.reference.declination_deg - (self.reference.map_north_deg or 0.0)
-                           + cfg.heading_offset_deg)
+        off = math.radians(self.reference.offset_from_magnetic_deg(label) + cfg.heading_offset_deg)
         self._core = _Core(cfg, calibration, off, label, exp_b, md)
         self._heap: list = []
         self._window = float(cfg.reorder_window_s)

@@ -184,6 +184,27 @@ class HeadingReference:
             return true_to_map_deg(t, self._need("map_north_deg"))
         raise ConfigError(f"heading reference: expected one of {', '.join(REFERENCES)}, found {to_ref!r}")
 
+    def offset_from_magnetic_deg(self, to_ref: str) -> float:
+        """The angle added to a magnetic heading to make it ``to_ref`` (a constant), degrees.
+
+        ``true``: + declination; ``grid``: + declination − convergence (a plan in a projected CRS,
+        whose ``map_north_deg`` is that convergence) or − ``map_north_deg`` (a plan's own north,
+        the pipeline's ``grid``); ``map``: − ``map_north_deg``. What the heading provider and the
+        pipeline's heading sources add, sample by sample.
+
+        >>> HeadingReference(declination_deg=-9.0, map_north_deg=10.0).offset_from_magnetic_deg("grid")
+        -19.0
+        """
+        if to_ref == "magnetic":
+            return 0.0
+        if to_ref == "true":
+            return float(self.declination_deg)
+        if to_ref == "grid" and self.convergence_deg is not None:
+            return float(self.declination_deg) - float(self.convergence_deg)
+        if to_ref in ("grid", "map"):
+            return float(self.declination_deg) - self._need("map_north_deg")
+        raise ConfigError(f"heading reference: expected one of {', '.join(REFERENCES)}, found {to_ref!r}")
+
     def _need(self, name: str) -> float:
         v = getattr(self, name)
         if v is None:

@@ -229,9 +229,8 @@ def _reference(ctx: HeadingContext):  # noqa: ANN202
 
     pc = _provider_config(ctx)
     ref, label, fb, fd = resolve_reference(pc, ctx.place, ctx.floorplan)
-    decl = None if (ctx.place is None and pc.declination_deg is None) or not pc.apply_declination else (
-        ref.declination_deg)
-    off = math.radians((decl or 0.0) - (ref.map_north_deg or 0.0))
+    decl = ref.declination_deg if ref.source != "none" else None  # "none": no declination applied
+    off = math.radians(ref.offset_from_magnetic_deg(label))
     return off, label, decl, ref.map_north_deg, fb, fd
 
 
