@@ -226,7 +226,8 @@ class TiltFilter:
         Current gravity estimate, m/s² (None before the first accelerometer sample).
     """
 
-    __slots__ = ("tau_s", "band", "rate2", "max_dt", "gx", "gy", "gz", "ready", "t_acc", "t_gyro", "w2")
+    __slots__ = ("tau_s", "band", "rate2", "max_dt", "gx", "gy", "gz", "ready", "t_acc", "t_gyro", "w2", "turn",
+                 "acc_dev")
 
     def __init__(self, config: TiltConfig | None = None) -> None:
         cfg = config or TiltConfig()
@@ -240,6 +241,8 @@ class TiltFilter:
         self.ready = False
         self.t_acc = self.t_gyro = None
         self.w2 = 0.0
+        self.turn = None  # (cos θ, sin θ, kx, ky, kz) of the last gyroscope sample's turn, or None
+        self.acc_dev = math.inf  # | |a| − g | of the last accelerometer sample, m/s²
 
     @property
     def g(self) -> tuple[float, float, float] | None:
@@ -248,6 +251,8 @@ class TiltFilter:
 
     def correct(self, t_s: float, ax: float, ay: float, az: float) -> None:
         """Accelerometer sample (specific force, m/s²) at ``t_s``."""
+        dev = math.sqrt(ax * ax + ay * ay + az * az) - G0_MPS2
+        self.acc_dev = dev if dev >= 0.0 else -dev
         if not self.ready:
             self.gx, self.gy, self.gz = ax, ay, az
             self.ready, self.t_acc = True, t_s
@@ -255,7 +260,7 @@ class TiltFilter:
         dt = t_s - self.t_acc
         dt = 0.0 if dt < 0.0 else (1.0 if dt > 1.0 else dt)
         self.t_acc = t_s
-        da = (math.sqrt(ax * ax + ay * ay + az * az) - G0_MPS2) / self.band
+        da = dev / self.band
         beta = -math.expm1(-dt / self.tau_s) / ((1.0 + da * da) * (1.0 + self.w2 / self.rate2))
         self.gx += beta * (ax - self.gx)
         self.gy += beta * (ay - self.gy)
@@ -272,11 +277,13 @@ class TiltFilter:
         w2 = wx * wx + wy * wy + wz * wz
         self.w2 = w2
         if not self.ready or dt == 0.0 or w2 == 0.0:
+            self.turn = None
             return dt
         wn = math.sqrt(w2)
         th = wn * dt
         kx, ky, kz = wx / wn, wy / wn, wz / wn
         c, s = math.cos(th), math.sin(th)
+        self.turn = (c, s, kx, ky, kz)
         gx, gy, gz = self.gx, self.gy, self.gz
         kg = (kx * gx + ky * gy + kz * gz) * (1.0 - c)
         # R(−θ k) g = g cosθ − (k × g) sinθ + k (k·g)(1 − cosθ)

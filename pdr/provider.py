@@ -282,15 +282,15 @@ class _Core:
 
     # --- events -------------------------------------------------------------------------------
     def event(self, kind: int, t: float, x: float, y: float, z: float) -> HeadingEstimate | None:
-        if kind <= GYRO and not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
-            return None  # a broken accelerometer or gyroscope sample is left out (a NaN would stay)
+        if kind <= GYRO and (x + y + z) * 0.0 != 0.0:
+            return None  # a NaN or infinite accelerometer / gyroscope sample is left out (it would stay)
         if t > self.node_end:
             self._close_nodes(t)
         tilt = self.tilt
         if kind == ACC:
             tilt.correct(t, x, y, z)
             if self.bias is not None:
-                self.bias.accelerometer(x, y, z)
+                self.bias.acc_dev = tilt.acc_dev  # the same | |a| − g |, computed once
             return None
         if kind == GYRO:
             if self.bias is not None:
@@ -388,11 +388,9 @@ class _Core:
         """
         ax0, ay0, az0 = self.fixed_axis or (0.0, *_walk_axis_yz(py))
         ax1, ay1, az1 = self._a1 = self.fixed_axis or (0.0, *_walk_axis_yz(uy))
-        w2 = wx * wx + wy * wy + wz * wz
-        if w2 > 0.0 and dt > 0.0:  # Rodrigues: E a = a cosθ + (k × a) sinθ + k (k·a)(1 − cosθ)
-            wn = math.sqrt(w2)
-            c, sn = math.cos(wn * dt), math.sin(wn * dt)
-            kx, ky, kz = wx / wn, wy / wn, wz / wn
+        turn = self.tilt.turn  # the same θ, k as the tilt's turn of this sample
+        if turn is not None:  # Rodrigues: E a = a cosθ + (k × a) sinθ + k (k·a)(1 − cosθ)
+            c, sn, kx, ky, kz = turn
             ka = (kx * ax1 + ky * ay1 + kz * az1) * (1.0 - c)
             bx = ax1 * c + (ky * az1 - kz * ay1) * sn + kx * ka
             by = ay1 * c + (kz * ax1 - kx * az1) * sn + ky * ka
