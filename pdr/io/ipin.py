@@ -52,14 +52,18 @@ def looks_like_ipin(head: bytes) -> bool:
     return any(f"\n{t};".encode() in b"\n" + head for t in list(_NVALS) + ["POSI"])
 
 
-def _rows_of(L: Lines, idx: np.ndarray, nvals: tuple[int, ...], what: str, rep: Report) -> list[np.ndarray]:
-    """Parse lines of one type; returns one array per accepted variant (in ``nvals`` order).
+def _rows_of(
+    L: Lines, idx: np.ndarray, nvals: tuple[int, ...], what: str, rep: Report
+) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Parse lines of one type; one array per accepted variant (in ``nvals`` order), rows in file order.
 
     Lines with extra empty fields (``;;``, trailing ``;``) have them skipped.
+    Also returns, per variant, the 1-based line of each row.
     """
     out: list[np.ndarray] = [np.zeros((0, nv)) for nv in nvals]
+    at: list[np.ndarray] = [np.zeros(0, dtype=np.int64) for _ in nvals]
     if idx.size == 0:
-        return out
+        return out, at
     ns = L.nsep[idx]
     lfs, lfe = L.field_bounds(idx, 0)
     last_start = np.where(ns > 0, L.seps[np.minimum(L.first[idx] + ns - 1, max(0, L.seps.size - 1))] + 1, L.starts[idx])
@@ -73,6 +77,7 @@ def _rows_of(L: Lines, idx: np.ndarray, nvals: tuple[int, ...], what: str, rep: 
         if eff in nvals:
             j = nvals.index(eff)
             out[j] = np.concatenate((out[j], parse_rows(L, grp, skip=base, what=what)))
+            at[j] = np.concatenate((at[j], grp + 1))
             continue
         # extra fields: accept when the surplus fields are empty in every line of the group (';;')
         target = [nv for nv in nvals if nv < eff]
@@ -86,6 +91,7 @@ def _rows_of(L: Lines, idx: np.ndarray, nvals: tuple[int, ...], what: str, rep: 
             skip = (*base, *empty[: eff - nv])
             j = nvals.index(nv)
             out[j] = np.concatenate((out[j], parse_rows(L, grp, skip=skip, what=what)))
+            at[j] = np.concatenate((at[j], grp + 1))
             continue
         li = int(grp[0])
         if li == len(L) - 1 and not L.terminated and grp.size == 1:
@@ -95,7 +101,11 @@ def _rows_of(L: Lines, idx: np.ndarray, nvals: tuple[int, ...], what: str, rep: 
             f"expected {what};" + ";".join(["<value>"] * max(nvals)) + f" ({' or '.join(map(str, nvals))} values), found {eff}",
             line=li + 1,
         )
-    return out
+    for j in range(len(nvals)):  # variants parsed group by group: back to the file's order
+        if at[j].size > 1 and (np.diff(at[j]) < 0).any():
+            order = np.argsort(at[j], kind="stable")
+            out[j], at[j] = out[j][order], at[j][order]
+    return out, at
 
 
 def read_ipin(path: str | Path) -> Trace:
@@ -137,13 +147,14 @@ def read_ipin(path: str | Path) -> Trace:
                 extra[k] = v
     claimed = np.zeros(body.size, dtype=bool)
     rows: dict[str, np.ndarray] = {}
+    line_of: dict[str, np.ndarray] = {}
     for t, nv in _NVALS.items():
         m = field_equals(L, body, 0, t.encode())
         claimed |= m
-        rows[t] = _rows_of(L, body[m], (nv,), t, rep)[0]
+        (rows[t],), (line_of[t],) = _rows_of(L, body[m], (nv,), t, rep)
     m = field_equals(L, body, 0, b"POSI")
     claimed |= m
-    posi_c, posi_n = _rows_of(L, body[m], _POSI_NVALS, "POSI", rep)
+    (posi_c, posi_n), (posi_lc, posi_ln) = _rows_of(L, body[m], _POSI_NVALS, "POSI", rep)
     ignored = {}
     for t in _OTHER:
         m = field_equals(L, body, 0, t.encode())
@@ -179,21 +190,26 @@ def read_ipin(path: str | Path) -> Trace:
                           ("PRES", PRESSURE, slice(2, 3))):
         a = rows[t]
         if a.shape[0]:
-            sensors[name] = make_stream(name, on_app_clock(t, a), a[:, cols], rep, accuracy=a[:, -1])
+            sensors[name] = make_stream(name, on_app_clock(t, a), a[:, cols], rep, accuracy=a[:, -1], lines=line_of[t])
     a = rows["AHRS"]
     if a.shape[0]:
         ts = on_app_clock("AHRS", a)
-        sensors[AHRS] = make_stream(AHRS, ts, a[:, 2:5], rep, accuracy=a[:, -1])
-        sensors[ROTATION_VECTOR] = make_stream(ROTATION_VECTOR, ts, a[:, 5:8], rep)
+        sensors[AHRS] = make_stream(AHRS, ts, a[:, 2:5], rep, accuracy=a[:, -1], lines=line_of["AHRS"])
+        sensors[ROTATION_VECTOR] = make_stream(ROTATION_VECTOR, ts, a[:, 5:8], rep, lines=line_of["AHRS"])
     truth = None
-    posi = []
+    posi, posi_l = [], []
     if posi_c.shape[0]:
         posi.append(posi_c[:, [0, 2, 3, 4, 5]])
+        posi_l.append(posi_lc)
     if posi_n.shape[0]:
         posi.append(posi_n)
+        posi_l.append(posi_ln)
     if posi:
-        p = np.concatenate(posi)
-        ps = make_stream("POSI", p[:, 0], p[:, 1:5], rep)
+        p, pl = np.concatenate(posi), np.concatenate(posi_l)
+        if len(posi) > 1:  # both variants in one file: back to the file's order
+            order = np.argsort(pl, kind="stable")
+            p, pl = p[order], pl[order]
+        ps = make_stream("POSI", p[:, 0], p[:, 1:5], rep, lines=pl)
         if ps is not None:
             truth = GroundTruth(t_s=ps.t_s, lat_deg=ps.values[:, 0], lon_deg=ps.values[:, 1], floor=ps.values[:, 2])
             b = np.unique(ps.values[:, 3])

@@ -122,14 +122,17 @@ def _token_at(V: np.ndarray, buf: np.ndarray, fs: np.ndarray, fe: np.ndarray, to
     return d == 0
 
 
-def _fast_rows(data: bytes, path: str) -> tuple[dict[bytes, np.ndarray], dict[str, int], int, list[bytes]] | None:
+def _fast_rows(
+    data: bytes, path: str
+) -> tuple[dict[bytes, np.ndarray], dict[str, int], int, list[bytes], dict[bytes, np.ndarray]] | None:
     """The fast path: every wanted line parsed at once; None when anything is irregular.
 
     Returns per wanted type the (n, 1 + nvals) rows (time in ms first), the
-    counts of other types, the count of unknown-type lines and the header
-    lines; None sends the caller to the checked path, which locates and
-    names the problem. Numbers: :func:`pdr.io._numparse.parse_fast` on the
-    fields' offsets (no copy of the text), the same doubles as ``float()``.
+    counts of other types, the count of unknown-type lines, the header
+    lines and per wanted type the 1-based line of each row; None sends
+    the caller to the checked path, which locates and names the problem.
+    Numbers: :func:`pdr.io._numparse.parse_fast` on the fields' offsets (no
+    copy of the text), the same doubles as ``float()``.
     """
     buf = np.frombuffer(data, dtype=np.uint8)
     Lb = buf.shape[0]
@@ -233,6 +236,7 @@ def _fast_rows(data: bytes, path: str) -> tuple[dict[bytes, np.ndarray], dict[st
     else:
         av = np.zeros(0)
     out: dict[bytes, np.ndarray] = {}
+    line_of: dict[bytes, np.ndarray] = {}
     it = id_ = ia = 0
     for tok, n, nv, nd in shape:
         rows = np.empty((n, nv + 1))
@@ -244,12 +248,20 @@ def _fast_rows(data: bytes, path: str) -> tuple[dict[bytes, np.ndarray], dict[st
         it += n
         id_ += n * nd
         out[tok] = rows
+        line_of[tok] = body[sel[tok]] + 1
     head_text = [data[a:b] for a, b in zip(starts[head].tolist(), ends[head].tolist(), strict=True)]
-    return out, others, nunknown, head_text
+    return out, others, nunknown, head_text, line_of
 
 
-def _checked_rows(data: bytes, path: str, rep: Report) -> tuple[dict[bytes, np.ndarray], dict[str, int], int, list[int], int]:
-    """The thorough path: per-line field counts, truncated last line, bad fields named with their line."""
+def _checked_rows(
+    data: bytes, path: str, rep: Report
+) -> tuple[dict[bytes, np.ndarray], dict[str, int], int, list[int], int, dict[bytes, np.ndarray]]:
+    """The thorough path: per-line field counts, truncated last line, bad fields named with their line.
+
+    Returns the rows per type as :func:`_fast_rows` does, the other types'
+    counts, the unknown-type count, the header line indices, the count of
+    lines without a type field and the 1-based line of each row per type.
+    """
     L = split_lines(data, b"\t", path)
     buf = L.buf
     nonempty = L.ends > L.starts
@@ -297,17 +309,19 @@ def _checked_rows(data: bytes, path: str, rep: Report) -> tuple[dict[bytes, np.n
     allidx = np.sort(np.concatenate(chosen))
     flat, offs = parse_lines(L, allidx, skip=(1,), what="sensor")
     out: dict[bytes, np.ndarray] = {}
+    line_of: dict[bytes, np.ndarray] = {}
     for (tok, nv), li in zip(specs, chosen, strict=True):
         if li.size:
             a = take(flat, offs, np.searchsorted(allidx, li), nv + 2)
             out[tok] = np.concatenate((a[:, :1], a[:, 2:]), axis=1)
+            line_of[tok] = li + 1
     others = {}
     for token in _OTHER_TYPES:
         c = int(select(token).size)
         if c:
             others[token.decode()] = c
     nunknown = int((~claimed).sum())
-    return out, others, nunknown, head_idx.tolist(), nmal
+    return out, others, nunknown, head_idx.tolist(), nmal, line_of
 
 
 def read_microsoft(path: str | Path) -> Trace:
@@ -340,9 +354,9 @@ def read_microsoft(path: str | Path) -> Trace:
     fast = _fast_rows(data, str(path))
     nmal = 0
     if fast is not None:
-        rows, ignored, nunknown, head_text = fast
+        rows, ignored, nunknown, head_text, line_of = fast
     else:
-        rows, ignored, nunknown, head, nmal = _checked_rows(data, str(path), rep)
+        rows, ignored, nunknown, head, nmal, line_of = _checked_rows(data, str(path), rep)
         L = split_lines(data, b"\t", str(path))
         head_text = [data[L.starts[i] : L.ends[i]] for i in head]
     extra = _header([h.decode("utf-8", "replace").rstrip("\r") for h in head_text], rep)
@@ -361,10 +375,10 @@ def read_microsoft(path: str | Path) -> Trace:
         t = a[:, 0] / 1000.0
         vals = a[:, 1 : 1 + k]
         bias = a[:, 1 + k : 1 + 2 * k] if has_bias else None
-        sensors[name] = make_stream(name, t, vals, rep, bias=bias, accuracy=a[:, -1])
+        sensors[name] = make_stream(name, t, vals, rep, bias=bias, accuracy=a[:, -1], lines=line_of.get(tok))
     wp = rows.get(_WAYPOINT)
     if wp is not None:
-        ws = make_stream("waypoints", wp[:, 0] / 1000.0, wp[:, 1:3], rep)
+        ws = make_stream("waypoints", wp[:, 0] / 1000.0, wp[:, 1:3], rep, lines=line_of.get(_WAYPOINT))
         if ws is not None:
             truth = GroundTruth(t_s=ws.t_s, x_m=ws.values[:, 0], y_m=ws.values[:, 1])
     if ignored:
