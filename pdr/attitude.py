@@ -30,6 +30,7 @@ __all__ = [
     "gyro_bias_replay",
     "TiltConfig",
     "TiltFilter",
+    "gravity_gyro_aided",
     "tilt_replay",
     "gravity_complementary",
     "gyro_heading_rate",
@@ -555,4 +556,42 @@ def gyro_bias_replay(
     b = _linear_scan(1.0 - alpha, alpha[:, None] * w)  # bias after each gyroscope sample
     b_before = np.vstack([np.zeros((1, 3)), b[:-1]])
     out[gi] = w - b_before
+    return out
+
+
+def gravity_gyro_aided(
+    t_acc_s: np.ndarray, acc_mps2: np.ndarray, t_gyro_s: np.ndarray, gyro_radps: np.ndarray,
+    config: TiltConfig | None = None,
+) -> np.ndarray:
+    """Gravity (at-rest specific force, up) at the accelerometer samples, from :class:`TiltFilter`.
+
+    The causal gyro-aided tilt of the heading provider (:func:`tilt_replay`) over the two streams
+    merged in time order (equal times: accelerometer first). Unlike a low-pass of the
+    accelerometer it keeps its length and direction through fast rotation (a calibration motion).
+
+    Parameters
+    ----------
+    t_acc_s, acc_mps2 : (N,), (N, 3)
+        Accelerometer times (s) and specific force (m/s²), device frame.
+    t_gyro_s, gyro_radps : (M,), (M, 3)
+        Gyroscope times (s) and rates (rad/s).
+    config : TiltConfig, optional
+
+    Returns
+    -------
+    (N, 3) float, m/s².
+    """
+    ta = np.asarray(t_acc_s, dtype=np.float64)
+    a = _check_acc(acc_mps2)
+    tg = np.asarray(t_gyro_s, dtype=np.float64)
+    w = _check_acc(gyro_radps, "gyro_radps")
+    okw = np.isfinite(w).all(axis=1) & np.isfinite(tg)
+    tg, w = tg[okw], w[okw]
+    t = np.concatenate([ta, tg])
+    kind = np.concatenate([np.zeros(ta.size, dtype=np.int8), np.ones(tg.size, dtype=np.int8)])
+    v = np.concatenate([a, w])
+    order = np.argsort(t, kind="stable")
+    g, _, _ = tilt_replay(kind[order], t[order], v[order], config)
+    out = np.empty_like(a)
+    out[order[kind[order] == 0]] = g[kind[order] == 0]
     return out

@@ -36,6 +36,7 @@ __all__ = [
     "detect_carry",
     "pocket_offsets_rad",
     "step_offsets_rad",
+    "calibration_motion_windows",
 ]
 
 #: Walking axis of a phone held in front, device frame (flat: +y, upright: −z).
@@ -231,3 +232,63 @@ def step_offsets_rad(
         if sel.sum() >= min_windows:
             out[run_id == r] = _axial_offset(win_off_rad[sel])
     return out, glob
+
+
+def calibration_motion_windows(
+    t_s: np.ndarray, gyro_radps: np.ndarray, up: np.ndarray | None = None, min_rate_radps: float = 2.0,
+    min_duration_s: float = 5.0, smooth_s: float = 1.0, sweep_s: float = 4.0, max_resultant: float = 0.7,
+) -> list[tuple[float, float]]:
+    """Stretches of a calibration motion: the phone waved and turned over, not walked.
+
+    A figure-eight wave (the seed paper's procedure, how competition logfiles begin) turns the
+    phone at several rad/s for tens of seconds and sweeps its up direction round much of the
+    sphere; walking with a phone in the hand stays well under 2 rad/s, and a pocket or a swinging
+    arm, as fast, keeps the up direction within a few tens of degrees of its mean. A window is
+    where the body rate's RMS over ``smooth_s`` exceeds ``min_rate_radps`` and (with ``up``) the
+    mean resultant length of the up direction over ``sweep_s`` is below ``max_resultant`` (the
+    up direction is not one direction: what makes a low-pass of the accelerometer collapse), for
+    at least ``min_duration_s``.
+
+    Parameters
+    ----------
+    t_s : (N,) float, s, increasing.
+    gyro_radps : (N, 3) float, rad/s.
+    up : (N, 3) float or None
+        Up direction (any length) in the device frame on ``t_s``: a gyro-aided tilt
+        (:func:`pdr.attitude.gravity_gyro_aided`). Without it the rate alone decides.
+    min_rate_radps, min_duration_s, smooth_s, sweep_s, max_resultant : float
+
+    Returns
+    -------
+    list of (t_start_s, t_end_s)
+    """
+    t = np.asarray(t_s, dtype=np.float64)
+    w = np.asarray(gyro_radps, dtype=np.float64)
+    if t.size < 3:
+        return []
+    dt = float(np.median(np.diff(t)))
+    n = t.size
+
+    def running_mean(x: np.ndarray, span_s: float) -> np.ndarray:
+        k = max(int(round(span_s / dt)), 1) if dt > 0 else 1
+        c = np.concatenate([np.zeros((1,) + x.shape[1:]), np.cumsum(x, axis=0)])
+        lo = np.clip(np.arange(n) - k // 2, 0, n)
+        hi = np.clip(np.arange(n) + k - k // 2, 0, n)
+        d = np.maximum(hi - lo, 1)
+        return (c[hi] - c[lo]) / (d if x.ndim == 1 else d[:, None])
+
+    w2 = np.where(np.isfinite(w).all(axis=1), np.einsum("ij,ij->i", w, w), 0.0)
+    fast = np.sqrt(running_mean(w2, smooth_s)) > min_rate_radps
+    if up is not None:
+        u = np.asarray(up, dtype=np.float64)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            u = u / np.linalg.norm(u, axis=1, keepdims=True)
+        u = np.where(np.isfinite(u), u, 0.0)
+        fast &= np.linalg.norm(running_mean(u, sweep_s), axis=1) < max_resultant
+    edges = np.flatnonzero(np.diff(np.r_[0, fast.astype(np.int8), 0]))
+    out = []
+    for i0, i1 in zip(edges[0::2], edges[1::2], strict=True):
+        t0, t1 = float(t[i0]), float(t[i1 - 1])
+        if t1 - t0 >= min_duration_s:
+            out.append((t0, t1))
+    return out

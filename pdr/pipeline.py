@@ -222,8 +222,8 @@ def estimate_heading(
     )
 
 
-def _fit_online(trace, cfg: PipelineConfig) -> tuple[Any, dict]:
-    """Fit ``cfg.calibration_method`` to the walk; (None, reason) when the fit is refused."""
+def _fit_online(trace, cfg: PipelineConfig, window_s=None) -> tuple[Any, dict]:  # noqa: ANN001
+    """Fit ``cfg.calibration_method`` to the walk (or its stretch ``window_s``); (None, reason) when refused."""
     from pdr.calibration import METHODS
     from pdr.calibration.from_trace import calibrate_trace
     from pdr.errors import CalibrationError
@@ -233,7 +233,8 @@ def _fit_online(trace, cfg: PipelineConfig) -> tuple[Any, dict]:
             f"pipeline.calibration_method: expected one of {', '.join(METHODS)}, found {cfg.calibration_method!r}"
         )
     try:
-        cal, _ = calibrate_trace(trace, cfg.calibration_method, lat_deg=cfg.lat_deg, lon_deg=cfg.lon_deg)
+        cal, _ = calibrate_trace(trace, cfg.calibration_method, lat_deg=cfg.lat_deg, lon_deg=cfg.lon_deg,
+                                 window_s=window_s)
     except CalibrationError as e:
         return None, {"method": cfg.calibration_method, "used": False, "reason": str(e)}
     if not cal.accepted:
@@ -284,11 +285,26 @@ def run_pipeline(
         raise TraceError(f"{where}: expected accelerometer samples, found {len(acc_s)}")
     t, acc = uniform_resample(acc_s.t_s, acc_s.values)
     fs = 1.0 / (t[1] - t[0])
-    grav = gravity_lowpass(acc, fs, min(cfg.gravity_cutoff_hz, 0.4 * fs))
+    warnings: list[str] = []
+    g_s = trace[GYRO] if trace.has(GYRO) and len(trace[GYRO]) >= 2 else None
+    med_a = float(np.nanmedian(np.linalg.norm(acc, axis=1)))
+    if not 2.0 < med_a < 30.0:
+        raise TraceError(
+            f"{where}: expected an accelerometer sensing gravity (median |a| near 9.8 m/s²), found {med_a:.2f} m/s²"
+        )
+    if g_s is not None:
+        # the gyro-aided tilt of the heading provider: right through fast rotation (a calibration
+        # motion), where a low-pass of the accelerometer collapses toward zero
+        from pdr.attitude import gravity_gyro_aided
+
+        grav = gravity_gyro_aided(t, acc, g_s.t_s, g_s.values[:, :3])
+    else:
+        grav = gravity_lowpass(acc, fs, min(cfg.gravity_cutoff_hz, 0.4 * fs))
     gn = np.linalg.norm(grav, axis=1, keepdims=True)
     if not np.all(gn > 0.5):
         raise TraceError(
-            f"{where}: expected an accelerometer sensing gravity (|a| near 9.8 m/s²), found near-zero values"
+            f"{where}: expected an accelerometer sensing gravity (|a| near 9.8 m/s²), found its low-pass "
+            "near zero (a phone tumbled with no gyroscope to follow it)"
         )
     up = grav / gn
     gyro = trace[GYRO].interp(t) if trace.has(GYRO) else None
@@ -296,6 +312,16 @@ def run_pipeline(
         steps = detect_steps(t, acc, cfg.steps, gyro)
     except TraceError as e:
         raise TraceError(f"{where}: {e}") from None
+    motion: list[tuple[float, float]] = []
+    if g_s is not None:
+        from pdr.carry import calibration_motion_windows
+
+        motion = calibration_motion_windows(t, trace[GYRO].interp(t)[:, :3], up=up)
+        for m0, m1 in motion:
+            warnings.append(
+                f"a calibration motion (the phone tumbled at > 2 rad/s) {m0 - t[0]:.1f}-{m1 - t[0]:.1f} s: "
+                "no steps counted there"
+            )
     prof = profile or StrideProfile.default(cfg.stride_model)
     from pdr.trace import MAG, MAG_UNCAL
 
@@ -307,6 +333,20 @@ def run_pipeline(
         and not trace.has(MAG)
         and cfg.magnetometer == "auto"
     )
+    if (calibration is None and method is None and motion and cfg.heading_source != "gyro"
+            and trace.has(MAG_UNCAL) and cfg.magnetometer != "os"):
+        # the calibration motion covers the sphere of directions: fit the calibration there
+        m0, m1 = max(motion, key=lambda w: w[1] - w[0])
+        calibration, cal_info = _fit_online(trace, cfg.replace(calibration_method="ellipsoid"), (m0, m1))
+        if calibration is None:
+            calibration, cal_info = _fit_online(trace, cfg.replace(calibration_method="auto"), (m0, m1))
+        cal_info["window_s"] = [round(m0 - float(t[0]), 2), round(m1 - float(t[0]), 2)]
+        if calibration is not None:
+            warnings.append(
+                f"calibration fitted on the calibration motion {cal_info['window_s'][0]:.1f}-"
+                f"{cal_info['window_s'][1]:.1f} s: {calibration.method}, h = ("
+                + ", ".join(f"{v:.1f}" for v in calibration.hard_iron_ut) + ") µT"
+            )
     if calibration is None and method is None and raw_only and cfg.heading_source != "gyro":
         method = "auto"  # a raw magnetometer without any calibration is no compass: fit one to the walk
     if calibration is None and method is not None and cfg.heading_source != "gyro":
@@ -314,6 +354,8 @@ def run_pipeline(
     hd = estimate_heading(trace, t, acc, up, cfg, floorplan, calibration)
     h = hd.heading_rad + math.radians(prof.heading_offset_deg)
     info = dict(hd.info)
+    if warnings:
+        info["warnings"] = warnings + list(info.get("warnings", []))
     if cal_info is not None:
         info["calibration"] = cal_info
     info["profile"] = {
@@ -355,6 +397,8 @@ def run_pipeline(
             f"the start point {start[0]:.2f},{start[1]:.2f} lies outside the walkable area"
         )
     keep = steps.t_s > t0
+    for m0, m1 in motion:
+        keep &= ~((steps.t_s >= m0 - 1.0) & (steps.t_s <= m1 + 1.0))
     st = steps.subset(keep)
     lengths = stride_lengths(st, prof)
     mid = st.t_s - 0.5 * st.period_s

@@ -97,9 +97,13 @@ def _blockdiag2(b: np.ndarray) -> np.ndarray:
     return s
 
 
+_TILT_TRUST_RATE_RADPS = 1.0  # the dip is judged on samples turning slower than this (a trustworthy tilt)
+_TILT_TRUST_MIN = 30  # fewest such samples for a dip to be judged at all
+
+
 def _quality(
     cal: MagCalibration, m: np.ndarray, a: np.ndarray | None, expected: ExpectedField | None, tol: Tolerances,
-    notes: tuple[str, ...] = (),
+    notes: tuple[str, ...] = (), tilt_ok: np.ndarray | None = None,
 ) -> CalibrationQuality:
     from pdr.frames import dip_angle_deg, horizontal_vector_ut
 
@@ -121,7 +125,13 @@ def _quality(
             hv = horizontal_vector_ut(mc, a)
             circ = circle_coverage(np.arctan2(-hv[:, 0], hv[:, 1]))
             d = dip_angle_deg(mc, a)
-            dip, spread = float(np.nanmedian(d)), robust_spread(d)
+            if tilt_ok is not None and int(tilt_ok.sum()) < _TILT_TRUST_MIN:
+                dip = spread = None  # all fast rotation: no trustworthy tilt to judge the dip with
+                notes = notes + (f"dip not judged: fewer than {_TILT_TRUST_MIN} samples turn slower than "
+                                 f"{_TILT_TRUST_RATE_RADPS:g} rad/s (a calibration motion)",)
+            else:
+                dd = d if tilt_ok is None else d[tilt_ok]
+                dip, spread = float(np.nanmedian(dd)), robust_spread(dd)
         else:
             circ = circle_coverage(np.arctan2(-mc[:, 0], mc[:, 1]))
             dip = spread = None
@@ -320,6 +330,12 @@ def fit_calibration(
     n = m.shape[0]
     if n == 0:
         raise CalibrationError("no magnetometer samples in the span")
+    # the dip is judged only where the tilt can be trusted: samples turning slowly
+    slow = None
+    if gyro_radps is not None and a is not None:
+        gw = np.asarray(gyro_radps, dtype=np.float64)
+        if gw.shape[0] == n:
+            slow = np.linalg.norm(gw[:, :3], axis=1) < _TILT_TRUST_RATE_RADPS
     notes: tuple[str, ...] = ()
     if method == "none":
         cal = MagCalibration.identity()
@@ -373,11 +389,12 @@ def fit_calibration(
             if keep.all() or keep.mean() < 0.5:
                 break
             m, a = m[keep], None if a is None else a[keep]
+            slow = None if slow is None else slow[keep]
             cal, more = _fit_method(method, m, a, exp)
         if m.shape[0] < n:
             drop = n - m.shape[0]
             notes = notes + (f"robust refit: {drop} of {n} samples ({drop / n * 100:.1f} %) left out as outliers",)
-    q = _quality(cal, m, a, exp, tol, notes)
+    q = _quality(cal, m, a, exp, tol, notes, slow)
     if extra:
         q = dataclasses.replace(q, **extra)
     if turn_coverage is not None:

@@ -2,9 +2,9 @@
 
 The raw (uncalibrated) magnetometer is used when the trace has it
 (``MAG_UNCAL``: Android ``TYPE_MAGNETIC_FIELD_UNCALIBRATED``), else the OS-
-calibrated one (``MAG``, which then only gets a residual correction); the
-accelerometer is interpolated onto the magnetometer's times and low-passed
-into gravity. The expected field is the World Magnetic Model at the trace's
+calibrated one (``MAG``, which then only gets a residual correction); gravity
+on the magnetometer's times is the gyro-aided tilt (:func:`pdr.attitude.gravity_gyro_aided`)
+when there is a gyroscope, else the accelerometer low-passed. The expected field is the World Magnetic Model at the trace's
 place and date (or a place given by the caller); without a place the fit is
 judged on the field's own consistency.
 """
@@ -48,8 +48,13 @@ class CalibrationInputs:
     gyro_radps: np.ndarray | None = None
 
 
-def calibration_inputs(trace: Trace, use_uncalibrated: bool = True, gravity_cutoff_hz: float = 1.0) -> CalibrationInputs:
+def calibration_inputs(trace: Trace, use_uncalibrated: bool = True, gravity_cutoff_hz: float = 1.0,
+                       window_s: tuple[float, float] | None = None) -> CalibrationInputs:
     """Magnetometer, gravity and OS bias of a trace on the magnetometer's time base.
+
+    ``window_s`` = (t0, t1) on the trace's clock keeps the magnetometer samples of that stretch
+    only, with gravity still tracked over the whole trace (a tilt filter started inside a
+    calibration motion would need seconds to settle).
 
     Raises
     ------
@@ -60,6 +65,11 @@ def calibration_inputs(trace: Trace, use_uncalibrated: bool = True, gravity_cuto
 
     name = MAG_UNCAL if use_uncalibrated and trace.has(MAG_UNCAL) else MAG
     ms = trace[name]
+    if window_s is not None:
+        ms = ms.slice(float(window_s[0]), float(window_s[1]))
+        if len(ms) < 2:
+            raise TraceError(f"{trace.metadata.path or 'trace'}: expected magnetometer samples in "
+                             f"{window_s[0]:g}..{window_s[1]:g} s, found {len(ms)}")
     t = ms.t_s
     grav = None
     acc_name = ACC if trace.has(ACC) else (GRAVITY if trace.has(GRAVITY) else None)
@@ -71,7 +81,15 @@ def calibration_inputs(trace: Trace, use_uncalibrated: bool = True, gravity_cuto
             t = ms.t_s
             acc = a.interp(t)
             rate = ms.rate_hz
-            if acc_name == ACC and np.isfinite(rate) and len(t) >= 16 and gravity_cutoff_hz < rate / 2:
+            if acc_name == ACC and trace.has(GYRO) and len(trace[GYRO]) >= 2:
+                # the gyro-aided tilt: right through a calibration motion, where a low-pass of the
+                # accelerometer is tilted (and the dip judged with it wrong by tens of degrees)
+                from pdr.attitude import gravity_gyro_aided
+
+                gs = trace[GYRO]
+                g_acc = gravity_gyro_aided(a.t_s, a.values[:, :3], gs.t_s, gs.values[:, :3])
+                grav = np.column_stack([np.interp(t, a.t_s, g_acc[:, j]) for j in range(3)])
+            elif acc_name == ACC and np.isfinite(rate) and len(t) >= 16 and gravity_cutoff_hz < rate / 2:
                 grav = gravity_lowpass(acc, rate, gravity_cutoff_hz)
             else:
                 grav = acc
@@ -123,15 +141,16 @@ def calibrate_trace(
     use_uncalibrated: bool = True,
     gravity_cutoff_hz: float = 1.0,
     where: str | None = None,
+    window_s: tuple[float, float] | None = None,
 ) -> tuple[MagCalibration, CalibrationInputs]:
-    """Fit a calibration to a whole trace (slice it first for a turn in place).
+    """Fit a calibration to a whole trace, or to its stretch ``window_s`` = (t0, t1) (trace clock).
 
     Raises
     ------
     CalibrationError
         From :func:`fit_calibration`, prefixed with ``where`` (default the trace's path).
     """
-    inp = calibration_inputs(trace, use_uncalibrated, gravity_cutoff_hz)
+    inp = calibration_inputs(trace, use_uncalibrated, gravity_cutoff_hz, window_s)
     exp = expected if expected is not None else expected_field_for(trace, lat_deg, lon_deg)
     try:
         cal = fit_calibration(inp.mag_ut, inp.gravity_mps2, method=method, expected=exp, tolerances=tolerances,

@@ -95,7 +95,8 @@ class Tolerances:
     max_residual_pct : float
         Largest RMS residual of ``|m_cal|``, % of the field [``--max-residual``].
     max_dip_spread_deg : float
-        Largest robust spread of the per-sample dip without an expected field.
+        Largest robust spread of the per-sample dip without an expected field (``dip_tolerance_deg``
+        raises it too: ``--dip-tolerance`` relaxes both dip checks).
     min_circle_coverage : float
         Least fraction of the heading circle a 2-D fit needs [``--min-coverage``].
     min_sphere_coverage_ellipsoid, min_sphere_coverage_sphere : float
@@ -226,11 +227,13 @@ def judge(
                 f"total field {field_ut:.1f} µT is outside the Earth's {lo:g}–{hi:g} µT "
                 "(no place known to compare with; relax with --accept-any-field)"
             )
-        if dip_spread_deg is not None and dip_spread_deg > tol.max_dip_spread_deg:
+        # --dip-tolerance relaxes this check too (the hint must name an option that does)
+        spread_limit = max(tol.max_dip_spread_deg, tol.dip_tolerance_deg)
+        if dip_spread_deg is not None and dip_spread_deg > spread_limit:
             reasons.append(
                 f"dip varies by {dip_spread_deg:.1f}° (robust σ) over the recording, beyond "
-                f"{tol.max_dip_spread_deg:g}° (the calibrated field is not one fixed vector; "
-                "relax with --dip-tolerance or --accept-any-field)"
+                f"{spread_limit:g}° (the calibrated field is not one fixed vector; "
+                f"relax with --dip-tolerance {dip_spread_deg + 1:.0f} or --accept-any-field)"
             )
     accepted = not reasons
     return accepted, reasons, exp_f, exp_dip, reference

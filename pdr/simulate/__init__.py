@@ -233,7 +233,8 @@ def simulate_walk(
             raise ConfigError("simulate: expected a floor plan or a --route, found neither")
         speed = cfg.step_hz * cfg.stride_m
         walk_s = max(
-            cfg.duration_s - cfg.stops * cfg.stop_s - 360.0 * cfg.turn_in_place / cfg.turn_rate_dps - 2.0, 3.0
+            cfg.duration_s - cfg.stops * cfg.stop_s - 360.0 * cfg.turn_in_place / cfg.turn_rate_dps
+            - cfg.calibration_motion_s - 2.0, 3.0
         )
         route = random_route(floorplan, 0.92 * walk_s * speed, r_route, clearance_m=0.5)
 

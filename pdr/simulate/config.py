@@ -27,6 +27,7 @@ _RANGES: tuple[tuple[str, float, float, str], ...] = (
     ("jitter_s", 0.0, 0.01, "a timestamp jitter between 0 and 0.01 s"),
     ("turn_in_place", 0.0, 5.0, "0 to 5 full turns"),
     ("turn_rate_dps", 10.0, 360.0, "a turn rate between 10 and 360 deg/s"),
+    ("calibration_motion_s", 0.0, 120.0, "a calibration motion between 0 and 120 s"),
     ("stops", 0, 1000, "0 to 1000 pauses"),
     ("stop_s", 0.0, 600.0, "a pause between 0 and 600 s"),
     ("step_hz", 0.8, 3.0, "a step frequency between 0.8 and 3 Hz"),
@@ -86,6 +87,10 @@ class SimConfig:
         Full turns in place before walking (the seed paper's calibration, 1–2), 0 = none.
     turn_rate_dps : float
         Mean yaw rate of turning in place, deg/s.
+    calibration_motion_s : float
+        Seconds of a vigorous figure-eight calibration motion before walking (the seed paper's
+        procedure, how competition logfiles begin): the phone tumbles at up to ~5 rad/s about
+        all three axes while it is waved through a 0.15 m figure-eight, standing; then 2 s still.
     stops, stop_s : int, float
         Pauses at route vertices and their length, s.
     step_hz, step_hz_cv, stride_m, stride_cv : float
@@ -141,6 +146,7 @@ class SimConfig:
     jitter_s: float = 0.0005
     turn_in_place: float = 0.0
     turn_rate_dps: float = 45.0
+    calibration_motion_s: float = 0.0
     stops: int = 1
     stop_s: float = 3.0
     step_hz: float = 1.8

@@ -188,6 +188,7 @@ class Timeline:
     nstep: np.ndarray  # global step count at interval start (phase of the leg/arm swing)
     path: PathPieces
     osc: float
+    calib: tuple[float, float] | None = None  # the calibration motion's (start, end), s
 
     @property
     def end_s(self) -> float:
@@ -222,9 +223,17 @@ def build_timeline(
         yaw = a_last
     first_yaw = legs[0][1]
     rows.append((1.0, STAND, 0.0, first_yaw, first_yaw))
+    calib = None
+    if cfg.calibration_motion_s > 0:
+        calib = (1.0, 1.0 + float(cfg.calibration_motion_s))
+        rows.append((float(cfg.calibration_motion_s), STAND, 0.0, first_yaw, first_yaw))
+        rows.append((2.0, STAND, 0.0, first_yaw, first_yaw))
     if cfg.turn_in_place > 0:
         ya = first_yaw - 2.0 * np.pi * cfg.turn_in_place
-        rows[0] = (1.0, STAND, 0.0, ya, ya)
+        rows[-1] = (rows[-1][0], STAND, 0.0, ya, ya)
+        if calib is not None:
+            rows[-2] = (rows[-2][0], STAND, 0.0, ya, ya)
+            rows[-3] = (1.0, STAND, 0.0, ya, ya)
         rows.append((360.0 * cfg.turn_in_place / cfg.turn_rate_dps, STAND, 0.0, ya, first_yaw))
         rows.append((1.0, STAND, 0.0, first_yaw, first_yaw))
     for j, (p, _first, a_last, stops_here) in enumerate(legs):
@@ -260,6 +269,7 @@ def build_timeline(
         t0=np.r_[0.0, np.cumsum(dur)[:-1]], dur=dur, kind=kind, g0=np.r_[0.0, np.cumsum(length)[:-1]], length=length,
         yaw0=np.array([r[3] for r in rows]), yaw1=np.array([r[4] for r in rows]),
         nstep=np.r_[0, np.cumsum(kind != STAND)[:-1]].astype(float), path=path, osc=cfg.forward_osc,
+        calib=calib,
     )  # fmt: skip
 
 
@@ -422,6 +432,12 @@ def body_state(tl: Timeline, carry: Carry, cfg: SimConfig, map_north_rad: float,
         b, b1 = b + ang[:, 1], b1 + rate[:, 1]
         c, c1r = c + ang[:, 2], c1r + rate[:, 2]
     c, c1r = c + 0.5 * par * jb * js, c1r + 0.5 * par * jb * (om * jc - js / tau0)
+    wave = None
+    if tl.calib is not None:
+        wave = _calibration_motion(t, *tl.calib)
+        if wave is not None:
+            (da, db, dc), (da1, db1, dc1), _ = wave
+            a, a1, b, b1, c, c1r = a + da, a1 + da1, b + db, b1 + db1, c + dc, c1r + dc1
     R, quat, (cb, sb, cc, sc) = zxy_rotation(a, b, c)
     omega = np.column_stack([b1 * cc - a1 * cb * sc, c1r + a1 * sb, b1 * sc + a1 * cb * cc])
 
@@ -432,7 +448,51 @@ def body_state(tl: Timeline, carry: Carry, cfg: SimConfig, map_north_rad: float,
     a_r = gd**2 * k * (~stand) + lat_dd
     f_enu = a_f[:, None] * fwd + a_r[:, None] * right
     f_enu[:, 2] += GRAVITY_MPS2 + z_dd + up_rel
+    if wave is not None:
+        f_enu += wave[2]
     return State(x=x, y=y, walk_az=yaw, R=R, quat=quat, omega=omega, f_enu=f_enu)
+
+
+def _calibration_motion(t: np.ndarray, t_start: float, t_end: float):  # noqa: ANN202
+    """The figure-eight calibration motion at ``t``, zero outside ``[t_start, t_end]``.
+
+    Returns the Euler-angle offsets (a, b, c), their rates, and the phone's own acceleration
+    (ENU, m/s²).
+
+    With the envelope ``env = sin²(π τ / T)`` (smooth at both ends): yaw and pitch wobble
+    ``A env(τ) sin(ω τ + φ)`` (±69° at 0.3 Hz, ±57° at 0.5 Hz) while the phone rolls over and over
+    about its long axis at up to 5 rad/s (``ċ = 5 env``), so the body rate is about 5 rad/s, the device
+    points about most of the sphere and gravity turns round in the device frame (a 0.5 Hz low-pass
+    of the accelerometer shrinks and turns away from up, as on real recordings); the phone is waved through a 0.15 m
+    figure-eight (``p = env r (sin ω_f τ, ½ sin 2ω_f τ, 0)``, ω_f = 2π 0.8 Hz), which adds up to
+    ~4 m/s² of its own acceleration. Returns None when no ``t`` falls inside.
+    """
+    T = t_end - t_start
+    inside = (t >= t_start) & (t < t_end)
+    if not inside.any():
+        return None
+    tau = np.where(inside, t - t_start, 0.0)
+    q = np.pi / T
+    env = np.where(inside, np.sin(q * tau) ** 2, 0.0)
+    env1 = np.where(inside, q * np.sin(2 * q * tau), 0.0)
+    env2 = np.where(inside, 2 * q * q * np.cos(2 * q * tau), 0.0)
+    ang, rate = [], []
+    for amp, f, ph in ((1.2, 0.3, 0.0), (1.0, 0.5, 0.5)):  # yaw and pitch wobble
+        w = 2 * np.pi * f
+        s_, c_ = np.sin(w * tau + ph), np.cos(w * tau + ph)
+        ang.append(amp * env * s_)
+        rate.append(amp * (env1 * s_ + env * w * c_))
+    # the roll turns over and over (about the phone's long axis), at up to 5 rad/s
+    w_roll = 5.0
+    ang.append(np.where(inside, w_roll * (tau / 2 - np.sin(2 * q * tau) / (4 * q)), 0.0))  # ∫ w env dτ
+    rate.append(w_roll * env)
+    r, wf = 0.15, 2 * np.pi * 0.8
+    acc = np.zeros((t.size, 3))
+    for j, (k, amp) in enumerate(((1.0, 1.0), (2.0, 0.5))):
+        s_, c_ = np.sin(k * wf * tau), np.cos(k * wf * tau)
+        # p = env · r a sin(k ω τ): p'' = env'' s + 2 env' s' + env s''
+        acc[:, j] = r * amp * (env2 * s_ + 2 * env1 * k * wf * c_ - env * (k * wf) ** 2 * s_)
+    return tuple(ang), tuple(rate), acc
 
 
 def zxy_rotation(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple]:
