@@ -23,7 +23,8 @@ from shapely.geometry import shape
 from shapely.geometry.base import BaseGeometry
 from shapely.validation import explain_validity
 
-from pdr.errors import FloorPlanError
+from pdr.archive import ZIP_ERRORS, SafeZip
+from pdr.errors import FloorPlanError, PdrInputError
 from pdr.floorplan.crs import crs_frame
 from pdr.floorplan.frame import MapFrame
 from pdr.floorplan.model import Column, Door, FloorPlan, Room
@@ -371,25 +372,41 @@ def _read_pdr(doc: dict, feats: list[dict], label: str, path: Path, level: str |
 
 # -- IMDF -------------------------------------------------------------------------------------------
 def _imdf_collect(path: Path, label: str) -> list[dict]:
-    """All features of an IMDF folder or zip (feature_type from the member or its file name)."""
-    files: list[tuple[str, bytes]] = []
-    if path.is_dir():
-        files = [(p.name, p.read_bytes()) for p in sorted(path.rglob("*.geojson"))]
-    else:
-        try:
-            with zipfile.ZipFile(path) as z:
-                files = [(Path(n).name, z.read(n)) for n in sorted(z.namelist()) if n.endswith(".geojson")]
-        except zipfile.BadZipFile:
-            raise FloorPlanError(f"{label}: expected an IMDF zip archive of .geojson feature files, found no zip") from None
-    names = {n for n, _ in files}
-    if not {"unit.geojson", "level.geojson"} <= names:
-        raise FloorPlanError(f"{label}: not an IMDF archive: expected level.geojson and unit.geojson, found {sorted(names)}")
-    feats = []
-    for name, data in files:
+    """All features of an IMDF folder or zip (feature_type from the member or its file name).
+
+    A zip is read under the archive limits of :mod:`pdr.archive` (its ``.geojson`` members
+    checked before any is inflated), one member at a time.
+    """
+    feats: list[dict] = []
+
+    def add(name: str, data: bytes | bytearray) -> None:
         for f in _features(_json(data, f"{label}/{name}"), f"{label}/{name}"):
             f.setdefault("feature_type", name[: -len(".geojson")])
             f["_file"] = name
             feats.append(f)
+
+    def need(names: set[str]) -> None:
+        if not {"unit.geojson", "level.geojson"} <= names:
+            raise FloorPlanError(f"{label}: not an IMDF archive: expected level.geojson and unit.geojson, found {sorted(names)}")
+
+    if path.is_dir():
+        files = sorted(path.rglob("*.geojson"))
+        need({q.name for q in files})
+        for q in files:
+            add(q.name, q.read_bytes())
+        return feats
+    try:
+        z = SafeZip(path, FloorPlanError)
+    except PdrInputError:  # over a limit, a bad PDR_MAX_* variable (ValueErrors, like some zipfile errors)
+        raise
+    except ZIP_ERRORS:
+        raise FloorPlanError(f"{label}: expected an IMDF zip archive of .geojson feature files, found no zip") from None
+    with z:
+        members = [n for n in sorted(z.names()) if n.endswith(".geojson")]
+        need({Path(n).name for n in members})
+        z.check(members)
+        for n in members:
+            add(Path(n).name, z.read(n))
     return feats
 
 
@@ -479,7 +496,9 @@ def load_floorplan(path: str | Path, level: str | None = None) -> FloorPlan:
     ------
     FloorPlanError
         Not valid GeoJSON (with line and column), invalid or self-intersecting polygons (which
-        feature, where), an empty plan, unknown units, an unknown level.
+        feature, where), an empty plan, unknown units, an unknown level; an IMDF zip over the
+        archive limits of :mod:`pdr.archive` (the message names the member, the limit and the
+        environment variable that raises it), refused before it is inflated.
     """
     p = Path(path)
     label = str(p)

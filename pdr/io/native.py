@@ -24,6 +24,10 @@ used only when the CRC-32 its CSV had when written (in metadata.json)
 equals the CRC-32 of the CSV now in the archive (read from the zip
 directory, no decompression); a CSV edited by hand is parsed instead, with
 a warning. ``write_trace(..., cache=False)`` writes the CSVs only.
+
+Reading is bounded (:mod:`pdr.archive`): the members' declared sizes are
+checked against the limits before any is inflated, a CSV is inflated into one
+buffer the parser reads in place, and a cache is streamed into its array.
 """
 
 from __future__ import annotations
@@ -39,7 +43,8 @@ from typing import Any
 
 import numpy as np
 
-from pdr.errors import TraceError
+from pdr.archive import CHUNK_BYTES, SafeZip
+from pdr.errors import PdrInputError, TraceError
 from pdr.io._lines import drop_truncated_last, parse_rows, split_lines
 from pdr.io._validate import ZIP_ERRORS, Report, finish, make_stream
 from pdr.trace import SENSOR_UNITS, GroundTruth, SensorStream, Trace, TraceMetadata
@@ -58,7 +63,8 @@ def looks_like_native(path: Path) -> bool:
         with zipfile.ZipFile(path) as z:
             if "metadata.json" not in z.namelist():
                 return False
-            head = z.read("metadata.json")[:200]
+            with z.open("metadata.json") as f:  # the head only: never the whole of a member
+                head = f.read(200)
     except (*ZIP_ERRORS, KeyError):
         return False
     return FORMAT_NAME.encode() in head
@@ -204,7 +210,34 @@ def write_trace(trace: Trace, path: str | Path, cache: bool = True, level: int =
     return path
 
 
-def _read_csv(z: zipfile.ZipFile, member: str, rep: Report, where: str) -> tuple[list[str], np.ndarray]:
+def _read_npy(z: SafeZip, member: str, shape: tuple[int, int]) -> np.ndarray | None:
+    """A cache member as a float64 array of ``shape``, streamed into it (one copy); None when it differs.
+
+    The ``.npy`` header is read first: an array that is not float64 of ``shape``, or that needs
+    more bytes than the member declares, is not allocated (the CSV is read instead).
+    """
+    fmt = np.lib.format
+    with z.open(member) as f:
+        version = fmt.read_magic(f)
+        header = fmt.read_array_header_1_0 if version == (1, 0) else fmt.read_array_header_2_0
+        got, fortran, dtype = header(f)
+        count = int(np.prod(got, dtype=np.int64)) if len(got) else 1
+        if tuple(got) != shape or dtype != np.float64 or count * 8 > z.getinfo(member).file_size:
+            return None
+        flat = np.empty(count, dtype=np.float64)
+        view = memoryview(flat).cast("B")
+        pos = 0
+        while pos < len(view):
+            k = f.readinto(view[pos : pos + CHUNK_BYTES])
+            if k == 0:
+                raise TraceError(f"{z.path}: {member}: expected {count} float64 values, found a shorter member")
+            pos += k
+        view.release()
+        f.read(1)  # to the end, where zipfile checks the CRC
+    return flat.reshape(shape, order="F" if fortran else "C")
+
+
+def _read_csv(z: SafeZip, member: str, rep: Report, where: str) -> tuple[list[str], np.ndarray]:
     try:
         data = z.read(member)
     except KeyError:
@@ -248,17 +281,25 @@ def read_native(path: str | Path) -> Trace:
     TraceError
         Not a zip, no/invalid metadata.json, a missing member, columns or
         units that differ from metadata.json, a malformed CSV line (member,
-        line, expected, found).
+        line, expected, found); an archive over the limits of
+        :mod:`pdr.archive` (inflated size, inflation ratio, member count: the
+        message names the member, the limit and the environment variable that
+        raises it), refused before it is inflated.
     """
     path = Path(path)
     rep = Report(str(path))
     try:
-        z = zipfile.ZipFile(path)
+        z = SafeZip(path, TraceError)
+    except PdrInputError:  # over a limit, a bad PDR_MAX_* variable (ValueErrors, like some zipfile errors)
+        raise
     except ZIP_ERRORS as e:
         raise rep.error(f"expected a zip archive (*.pdr.zip), found: {e}") from None
     with z:
+        z.check(z.names())  # the own format: every member is read (a CSV or its cache)
         try:
             meta = json.loads(z.read("metadata.json").decode("utf-8"))
+        except TraceError:
+            raise
         except KeyError:
             raise rep.error("expected a member 'metadata.json', found none") from None
         except (ValueError, UnicodeDecodeError, zipfile.BadZipFile, zlib.error) as e:
@@ -276,9 +317,9 @@ def read_native(path: str | Path) -> Trace:
             raise rep.error(f"expected a consistent pdr trace archive, found {type(e).__name__}: {e}") from None
 
 
-def _read_members(z: zipfile.ZipFile, meta: dict[str, Any], path: Path, rep: Report) -> Trace:
+def _read_members(z: SafeZip, meta: dict[str, Any], path: Path, rep: Report) -> Trace:
     stored_warnings = [str(w) for w in meta.get("warnings", [])]
-    names = set(z.namelist())
+    names = set(z.names())
     sensors: dict[str, SensorStream | None] = {}
     for name, e in sorted(meta.get("streams", {}).items()):
         where = f"{path}!{e['file']}"
@@ -294,10 +335,7 @@ def _read_members(z: zipfile.ZipFile, meta: dict[str, Any], path: Path, rep: Rep
         cm = e.get("cache")
         if cm and cm in names and e["file"] in names:
             if z.getinfo(e["file"]).CRC == int(e["crc32"]):
-                with z.open(cm) as f:
-                    arr = np.load(io.BytesIO(f.read()), allow_pickle=False)
-                if arr.ndim == 2 and arr.shape == (int(e["rows"]), len(cols)) and arr.dtype == np.float64:
-                    table = arr
+                table = _read_npy(z, cm, (int(e["rows"]), len(cols)))
             else:
                 rep.warn(f"{e['file']}: changed since written; read from the CSV, not the binary cache")
         if table is None:

@@ -35,6 +35,10 @@ COORDINATES.md, CROSSPLATFORM.md) and what pdr does with them:
   clockwise from magnetic north), quaternion -> ``rotation_vector`` (qx, qy, qz, qw).
 - ``Location.csv``: the first fix gives ``metadata`` lat/lon/alt (a place
   for the magnetic model), not ground truth.
+
+A ``.zip`` is read under the limits of :mod:`pdr.archive` (a decompression
+bomb is refused before it is inflated) and each member is inflated into one
+buffer that the CSV parser reads in place.
 """
 
 from __future__ import annotations
@@ -42,11 +46,12 @@ from __future__ import annotations
 import csv
 import datetime as _dt
 import io
-import zipfile
 from pathlib import Path
 
 import numpy as np
 
+from pdr.archive import SafeZip
+from pdr.errors import PdrInputError, TraceError
 from pdr.io._lines import drop_truncated_last, parse_rows, split_lines
 from pdr.io._validate import ZIP_ERRORS, Report, finish, make_stream
 from pdr.trace import (
@@ -72,37 +77,63 @@ __all__ = ["read_sensorlogger", "G_MPS2"]
 G_MPS2 = 9.80665
 
 
+#: The files the reader reads (the sensor tables, then Metadata.csv).
+_TABLES = (
+    "Accelerometer.csv", "Gravity.csv", "TotalAcceleration.csv", "AccelerometerUncalibrated.csv",
+    "Gyroscope.csv", "GyroscopeUncalibrated.csv", "Magnetometer.csv", "MagnetometerUncalibrated.csv",
+    "Orientation.csv", "Barometer.csv", "Location.csv")
+_FILES = _TABLES + ("Metadata.csv",)
+
+
 class _Source:
-    """A folder or a zip, files looked up by base name (zips may nest a folder)."""
+    """A folder or a zip, files looked up by base name (zips may nest a folder).
+
+    A zip is read under the archive limits of :mod:`pdr.archive` (inflated size, inflation
+    ratio, member count; ``PDR_MAX_INFLATED_MB`` ...): the members the reader will read are
+    checked before any is inflated, and each is inflated into one buffer.
+    """
 
     def __init__(self, path: Path, rep: Report) -> None:
         self.path = path
         self.rep = rep
         self.files: dict[str, str] = {}
-        self.zip: zipfile.ZipFile | None = None
+        self.zip: SafeZip | None = None
         if path.is_dir():
             for q in path.iterdir():
                 if q.is_file():
                     self.files[q.name] = str(q)
         else:
             try:
-                self.zip = zipfile.ZipFile(path)
+                self.zip = SafeZip(path, TraceError)
+            except PdrInputError:  # over a limit, a bad PDR_MAX_* variable (ValueErrors, like some zipfile errors)
+                raise
             except ZIP_ERRORS as e:
                 raise rep.error(f"expected a Sensor Logger folder or .zip, found: {e}") from None
-            for n in self.zip.namelist():
+            for n in self.zip.names():
                 if not n.endswith("/"):
                     self.files.setdefault(Path(n).name, n)
+            try:
+                self.zip.check(self.files[f] for f in _FILES if f in self.files)
+            except TraceError:
+                self.zip.close()
+                raise
 
-    def read(self, name: str) -> bytes | None:
+    def read(self, name: str) -> bytes | bytearray | None:
         where = self.files.get(name)
         if where is None:
             return None
         if self.zip is not None:
             try:
                 return self.zip.read(where)
+            except TraceError:
+                raise
             except ZIP_ERRORS as e:
                 raise self.rep.error(f"{name}: cannot be extracted: {e}") from None
         return Path(where).read_bytes()
+
+    def close(self) -> None:
+        if self.zip is not None:
+            self.zip.close()
 
     def where(self, name: str) -> str:
         return f"{self.path}!{name}" if self.zip is not None else str(Path(self.path) / name)
@@ -114,7 +145,7 @@ def _table(src: _Source, name: str, rep: Report) -> dict[str, np.ndarray] | None
     if data is None:
         return None
     where = src.where(name)
-    if not data.strip():
+    if _blank(data):
         rep.warn(f"{name}: empty file, ignored")
         return None
     L = split_lines(data, b",", where)
@@ -142,6 +173,11 @@ def _table(src: _Source, name: str, rep: Report) -> dict[str, np.ndarray] | None
         return None
     a = parse_rows(L, rows, what=name)
     return {c: a[:, i] for i, c in enumerate(cols)}
+
+
+def _blank(data: bytes | bytearray) -> bool:
+    """Whether a file holds only whitespace (its head looked at first: no copy of a large file)."""
+    return not data[:4096].strip() and not data.strip()
 
 
 def _xyz(tab: dict[str, np.ndarray], name: str, where: str, rep: Report) -> np.ndarray:
@@ -180,19 +216,23 @@ def read_sensorlogger(path: str | Path) -> Trace:
     ------
     TraceError
         No sensor file, a malformed CSV (file:line, expected, found), no
-        source of gravity-including acceleration with a plausible magnitude.
+        source of gravity-including acceleration with a plausible magnitude;
+        a zip over the archive limits (:mod:`pdr.archive`: the message names
+        the member, the limit and the environment variable that raises it,
+        ``PDR_MAX_INFLATED_MB``, ``PDR_MAX_INFLATION_RATIO`` or
+        ``PDR_MAX_ZIP_MEMBERS``), refused before it is inflated.
     """
     path = Path(path)
     rep = Report(str(path))
     src = _Source(path, rep)
-    meta = _metadata(src, rep)
+    try:
+        meta = _metadata(src, rep)
+        tabs = {n: _table(src, n, rep) for n in _TABLES}
+    finally:
+        src.close()
     low = {k.lower(): v for k, v in meta.items()}
     platform = low.get("platform", "").lower()
     std = low.get("standardisation", low.get("standardization", "")).lower() in ("true", "1", "yes", "on")
-    tabs = {n: _table(src, n, rep) for n in (
-        "Accelerometer.csv", "Gravity.csv", "TotalAcceleration.csv", "AccelerometerUncalibrated.csv",
-        "Gyroscope.csv", "GyroscopeUncalibrated.csv", "Magnetometer.csv", "MagnetometerUncalibrated.csv",
-        "Orientation.csv", "Barometer.csv", "Location.csv")}
     if not any(v is not None for v in tabs.values()):
         raise rep.error(
             "expected Sensor Logger CSVs (Accelerometer.csv, Gyroscope.csv, Magnetometer.csv...), found "
@@ -289,6 +329,4 @@ def read_sensorlogger(path: str | Path) -> Trace:
         alt_m=alt,
         extra=extra,
     )
-    if src.zip is not None:
-        src.zip.close()
     return finish(sensors, md, None, rep)
