@@ -6,6 +6,11 @@ import the heavy stages inside ``run`` so that ``pdr --help`` stays fast.
 
 Exit codes: 0 ok, 2 bad input or usage (one line on stderr naming the file and
 what is wrong), 1 internal error (one line; ``PDR_DEBUG=1`` shows the traceback).
+A command over many recordings (``evaluate``, ``profile``) does every one it can,
+then lists the others (``error: FILE: reason``, one line each) and exits 2 (1 when
+one of them was an internal error). Warnings (a reader's repairs, a compass ignored,
+a refused calibration) are ``warning: FILE: ...`` lines on stderr. No command writes
+over one of its inputs (``pdr.commands._common.check_outputs``).
 """
 
 from __future__ import annotations

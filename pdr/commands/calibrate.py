@@ -66,11 +66,15 @@ def run(args: argparse.Namespace) -> int:
         from pdr.plots import check_figure_path
 
         check_figure_path(args.plot, "--plot")
+    from pdr.commands._common import check_outputs, report_trace
+
+    check_outputs([("--out", args.out), ("--plot", args.plot)], [args.trace])
     if (args.lat is None) != (args.lon is None):
         raise ConfigError("--lat and --lon go together")
     if args.expected_dip is not None and args.expected_field is None:
         raise ConfigError("--expected-dip needs --expected-field")
     trace = read_trace(args.trace)
+    report_trace(trace, str(args.trace))
     if args.t0 is not None or args.t1 is not None:
         trace = trace.slice_relative(args.t0, args.t1)
     tol = Tolerances(

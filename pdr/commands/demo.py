@@ -122,10 +122,16 @@ def run(args: argparse.Namespace) -> int:
             raise ConfigError(
                 f"{path}: the default sample walk is missing (is the package installed with its data?)"
             )
+    from pdr.commands._common import check_outputs, report_run, report_trace
+
+    check_outputs([("--out", args.out)], [path, args.map])
     trace = read_trace(path)
+    seen: set[str] = set()
+    report_trace(trace, str(path), seen=seen)
     if trace.truth is None or not (trace.truth.has_xy or trace.truth.has_latlon):
         raise ConfigError(f"{path}: expected a trace with ground-truth positions, found none")
     fp, map_path = _find_map(trace, args.map, path)
+    check_outputs([("--out", args.out)], [map_path])
 
     runs: list[tuple[str, Any, Any]] = []  # (label, calibration, config)
     cal_note = "no turn in place: calibration skipped"
@@ -147,10 +153,14 @@ def run(args: argparse.Namespace) -> int:
                 cal_note += " (true h = (" + ", ".join(f"{float(v):.1f}" for v in true_h) + ") µT)"
         except CalibrationError as e:
             cal_note = f"calibration rejected: {e}"
+            # e names the file and the window: "FILE (turn T0-T1 s): calibration rejected ..."
+            print(f"warning: {e}; the walk is tracked without this calibration", file=sys.stderr)
     if trace.has("magnetometer") or not runs:
         runs.append(("OS-calibrated magnetometer", None, PipelineConfig()))
 
     results = [run_pipeline(trace, cfg, fp, cal) for _, cal, cfg in runs]
+    for res in results:
+        report_run(trace, res, str(path), seen=seen)
     ev = evaluate([trace] * len(runs), results, [fp] * len(runs), names=[label for label, _, _ in runs])
     if args.json:
         out = ev.to_dict()

@@ -11,8 +11,11 @@ from pdr.commands.track import (
     add_pipeline_arguments,
     config_from_args,
     load_calibration,
-    load_inputs,
     load_profile,
+    pipeline_inputs,
+    plan_of,
+    prepare_trace,
+    warn_ignored_options,
 )
 from pdr.errors import ConfigError
 
@@ -28,21 +31,27 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_pipeline_arguments(p)
 
 
-def _plots(ev, fps, out_dir: Path) -> list[Path]:
+def _figure_names(index: int, name: str) -> tuple[str, str]:
+    """The track and error figure files of the trace at ``index`` of the command line."""
+    stem = f"{index:02d}_{Path(name).name.split('.')[0]}"
+    return f"{stem}_track.png", f"{stem}_error.png"
+
+
+def _plots(ev, fps, indices, out_dir: Path) -> list[Path]:
     from pdr import plots
 
     out_dir.mkdir(parents=True, exist_ok=True)
     written = []
     errs = {}
-    for i, (row, fp) in enumerate(zip(ev.rows, fps, strict=True)):
-        stem = f"{i:02d}_{Path(row.name).name.split('.')[0]}"
+    for i, row, fp in zip(indices, ev.rows, fps, strict=True):
+        track_png, error_png = _figure_names(i, row.name)
         ax = plots.new_axes((8.0, 6.0))
         plots.plot_track(ax, fp, row.track_xy, row.truth_xy, title=Path(row.name).name)
-        written.append(plots.save_figure(ax.figure, out_dir / f"{stem}_track.png"))
+        written.append(plots.save_figure(ax.figure, out_dir / track_png))
         if row.err_m.size:
             ax = plots.new_axes((8.0, 3.5))
             plots.plot_error_time(ax, row.t_s - row.t_s[0], row.err_m, label=Path(row.name).name)
-            written.append(plots.save_figure(ax.figure, out_dir / f"{stem}_error.png"))
+            written.append(plots.save_figure(ax.figure, out_dir / error_png))
             errs[Path(row.name).name] = row.err_m
     if errs:
         import numpy as np
@@ -54,35 +63,75 @@ def _plots(ev, fps, out_dir: Path) -> list[Path]:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Track every trace, print the metrics against their truth (table or JSON), optionally the plots."""
-    from pdr.commands._common import report_warnings
-    from pdr.evaluate import evaluate
+    """Track every trace, print the metrics against their truth (table or JSON), optionally the plots.
+
+    A trace that cannot be read, has no truth or fails in the pipeline is left out and
+    listed at the end (``failures`` in the JSON); the exit code is then 2, after the others
+    are scored.
+    """
+    from pdr.commands._common import (
+        Failure,
+        OutputRefused,
+        batch_exit_code,
+        check_outputs,
+        failure_of,
+        read_batch,
+        report_failures,
+        report_run,
+        report_trace,
+    )
+    from pdr.evaluate import evaluate, evaluate_one
     from pdr.pipeline import run_pipeline
 
     cfg = config_from_args(args)
+    inputs = [*args.traces, *pipeline_inputs(args), args.profile]
+    outputs = [("--plot", args.plot)]
     if args.plot:
         from pdr.plots import check_output_dir
 
         check_output_dir(args.plot, "--plot")
+        figs = [Path(args.plot) / f for i, p in enumerate(args.traces) for f in _figure_names(i, p)]
+        outputs += [("--plot", f) for f in [*figs, Path(args.plot) / "error_cdf.png"]]
+    check_outputs(outputs, inputs, folders=["--plot"])
     cal = load_calibration(args)
     prof = load_profile(args.profile)
-    traces, fps, results = [], [], []
-    from pdr.io import read_traces
-
-    for path, raw in zip(args.traces, read_traces(args.traces), strict=True):
-        tr, fp = load_inputs(path, args, raw)
-        if tr.truth is None:
-            raise ConfigError(f"{path}: expected a trace with ground truth (positions or steps), found none")
-        traces.append(tr)
-        fps.append(fp)
-        results.append(run_pipeline(tr, cfg, fp, cal, prof))
-        report_warnings(results[-1], tr.metadata.path)
-    ev = evaluate(traces, results, fps, names=args.traces)
+    plans: dict = {}
+    if args.map:
+        plan_of(None, None, args, plans)  # a bad --map stops the batch before any work
+    warn_ignored_options(args, cal)
+    seen: set[str] = set()
+    failures: list[Failure] = []
+    done = []  # (position on the command line, trace, plan, result, name)
+    for i, (path, raw) in enumerate(read_batch(args.traces)):
+        if isinstance(raw, Failure):
+            failures.append(raw)
+            continue
+        tr = raw
+        try:
+            report_trace(raw, path, seen=seen)
+            tr, fp, map_path = prepare_trace(path, args, raw, plans)
+            check_outputs(outputs, [map_path], folders=["--plot"])
+            if tr.truth is None:
+                raise ConfigError(f"{path}: expected a trace with ground truth (positions or steps), found none")
+            res = run_pipeline(tr, cfg, fp, cal, prof)
+            report_run(tr, res, path, args.online_calibration, seen=seen)
+            evaluate_one(tr, res, fp, path)  # a trace the metrics refuse fails here, on its own
+        except OutputRefused:
+            raise  # an output onto an input: nothing is written
+        except Exception as e:  # noqa: BLE001 - a trace's failure is listed, the batch goes on
+            failures.append(failure_of(path, e, tr))
+            continue
+        done.append((i, tr, fp, res, path))
+    ev = evaluate([d[1] for d in done], [d[3] for d in done], [d[2] for d in done], names=[d[4] for d in done])
     if args.json:
-        print(json.dumps(ev.to_dict(), indent=1, allow_nan=False))
-    else:
+        d = ev.to_dict()
+        d["failures"] = [f.to_dict() for f in failures]
+        print(json.dumps(d, indent=1, allow_nan=False))
+    elif done:
         print(ev.table())
-    if args.plot:
-        files = _plots(ev, fps, Path(args.plot))
+    if args.plot and done:
+        files = _plots(ev, [d[2] for d in done], [d[0] for d in done], Path(args.plot))
         print(f"wrote {len(files)} figures to {args.plot}", file=sys.stderr)
-    return 0
+    report_failures(failures, f"{len(failures)} of {len(args.traces)} traces failed (listed above); "
+                    f"{len(done)} scored", len(args.traces))
+    return batch_exit_code(failures)

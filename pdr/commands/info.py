@@ -96,6 +96,9 @@ def run(args: argparse.Namespace) -> int:
         report["truth"]["t_first_s"] = float(trace.truth.t_s[0])
         report["truth"]["t_last_s"] = float(trace.truth.t_s[-1])
     if args.json:
+        from pdr.commands._common import report_trace
+
+        report_trace(trace, str(args.trace))  # the table lists them; JSON is not read by eye
         json.dump(report, sys.stdout, ensure_ascii=False, indent=1)
         sys.stdout.write("\n")
     else:

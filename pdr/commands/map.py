@@ -47,6 +47,9 @@ def run(args: argparse.Namespace) -> int:
         from pdr.plots import check_figure_path
 
         check_figure_path(args.plot, "--plot")
+        from pdr.commands._common import check_outputs
+
+        check_outputs([("--plot", args.plot)], [args.map])
     first = load_floorplan(args.map, level=args.level)
     names = [first.level] if args.level is not None or len(first.levels) <= 1 else list(first.levels)
     plans = [first if n == first.level else load_floorplan(args.map, level=n) for n in names]

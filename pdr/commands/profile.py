@@ -5,7 +5,15 @@ from __future__ import annotations
 import argparse
 import sys
 
-from pdr.commands.track import add_pipeline_arguments, config_from_args, load_calibration, load_inputs
+from pdr.commands.track import (
+    add_pipeline_arguments,
+    config_from_args,
+    load_calibration,
+    pipeline_inputs,
+    plan_of,
+    prepare_trace,
+    warn_ignored_options,
+)
 
 HELP = "fit a walker's stride profile from walks with ground truth"
 
@@ -29,26 +37,87 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Fit a stride profile from walks with truth and write it as JSON."""
-    from pdr.pipeline import fit_profile_traces
+    """Fit a stride profile from walks with truth and write it as JSON.
+
+    A walk that cannot be read, has no positional truth or fails in the pipeline is
+    left out and listed at the end; the profile is fitted on the others and the exit
+    code is then 2.
+    """
+    from pdr.commands._common import (
+        Failure,
+        OutputRefused,
+        batch_exit_code,
+        check_outputs,
+        failure_of,
+        read_batch,
+        report_failures,
+        report_run,
+        report_trace,
+    )
+    from pdr.errors import ConfigError, PdrInputError, TraceError
+    from pdr.pipeline import fit_profile_traces, run_pipeline
+    from pdr.track import truth_xy
 
     cfg = config_from_args(args)
+    outputs = [("--out", args.out)]
+    check_outputs(outputs, [*args.traces, *pipeline_inputs(args)])
+    cal = load_calibration(args)
+    plans: dict = {}
+    if args.map:
+        plan_of(None, None, args, plans)  # a bad --map stops the batch before any work
+    warn_ignored_options(args, cal)
+    seen: set[str] = set()
+    failures: list[Failure] = []
     traces, fps = [], []
-    from pdr.io import read_traces
-
-    for path, raw in zip(args.traces, read_traces(args.traces), strict=True):
-        tr, fp = load_inputs(path, args, raw)
+    for path, raw in read_batch(args.traces):
+        if isinstance(raw, Failure):
+            failures.append(raw)
+            continue
+        tr = raw
+        try:
+            report_trace(raw, path, seen=seen)
+            tr, fp, map_path = prepare_trace(path, args, raw, plans)
+            check_outputs(outputs, [map_path])
+            if tr.truth is None or not len(tr.truth) or not (tr.truth.has_xy or tr.truth.has_latlon):
+                raise TraceError(f"{path}: expected ground-truth positions, found none")
+            truth_xy(tr, fp)
+            if args.no_heading_offset:
+                # strides only (no heading, so no pipeline): the walk's steps against its truth
+                try:
+                    fit_profile_traces([tr], cfg, args.model, [fp], cal, fit_heading_offset=False)
+                except ConfigError:
+                    pass  # nothing to fit on this walk alone; the pooled fit decides
+            else:
+                # the walk through the pipeline on its own, as the fit of the holding offset runs it:
+                # its failure and its warnings are its own
+                res = run_pipeline(tr, cfg, fp, cal)
+                report_run(tr, res, path, args.online_calibration, seen=seen)
+        except OutputRefused:
+            raise
+        except Exception as e:  # noqa: BLE001 - a walk's failure is listed, the others are fitted
+            failures.append(failure_of(path, e, tr))
+            continue
         traces.append(tr)
         fps.append(fp)
-    prof = fit_profile_traces(
-        traces, cfg, args.model, fps, load_calibration(args), fit_heading_offset=not args.no_heading_offset
-    )
+    n = len(args.traces)
+    left = f"; {len(failures)} of {n} walks left out (listed below)" if failures else ""
+    if not traces:
+        report_failures(failures, f"{len(failures)} of {n} walks failed (listed above); no profile fitted, "
+                        f"{args.out} not written", n)
+        return batch_exit_code(failures)
+    try:
+        prof = fit_profile_traces(traces, cfg, args.model, fps, cal, fit_heading_offset=not args.no_heading_offset)
+    except PdrInputError:
+        report_failures(failures, f"{len(failures)} of {n} walks failed (listed above)", n)
+        raise  # nothing to fit on the others either: one line more, from main()
     prof.save(args.out)
     params = ", ".join(f"{k}={v:.4g}" for k, v in prof.params.items())
     print(
         f"wrote {args.out}: {prof.model} ({params}), holding offset {prof.heading_offset_deg:+.1f} deg, "
         f"{prof.fit.get('walks')} walks, {prof.fit.get('segments')} segments, "
-        f"residual {prof.fit.get('rms_m', float('nan')):.2f} m per segment",
+        f"residual {prof.fit.get('rms_m', float('nan')):.2f} m per segment{left}",
         file=sys.stderr,
     )
-    return 0
+    report_failures(failures, f"{len(failures)} of {n} walks failed (listed above); the profile is fitted "
+                    f"on the other {len(traces)}", n)
+    return batch_exit_code(failures)

@@ -121,6 +121,9 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if not out.name.endswith(".pdr.zip"):
         raise ConfigError(f"--out {args.out}: expected a file name ending in .pdr.zip (the own format)")
+    from pdr.commands._common import check_outputs
+
+    check_outputs([("--out", args.out)], [args.map])
     cfg = config_from_args(args)
     fp = None
     if args.map:

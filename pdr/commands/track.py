@@ -108,23 +108,60 @@ def load_inputs(path: str, args: argparse.Namespace, trace: Any = None) -> tuple
     else the shipped plan a simulated walk records (``map_file``).
     ``trace``: the trace of ``path`` already read (e.g. by ``pdr.io.read_traces``).
     """
+    trace, fp, _ = prepare_trace(path, args, trace)
+    return trace, fp
+
+
+def prepare_trace(
+    path: str, args: argparse.Namespace, trace: Any = None, plans: dict | None = None
+) -> tuple[Any, Any, str | None]:
+    """As :func:`load_inputs`, and the floor plan's file; ``plans`` caches the plans over a batch."""
     from pdr.io import read_trace
 
     trace = read_trace(path) if trace is None else trace
     if args.t0 is not None or args.t1 is not None:
         trace = trace.slice_relative(args.t0, args.t1)
-    fp = None
+    fp, map_path = plan_of(path, trace, args, plans)
+    return trace, fp, map_path
+
+
+def plan_of(path: str, trace: Any, args: argparse.Namespace, plans: dict | None = None) -> tuple[Any, str | None]:
+    """The floor plan of a trace and its file (``--map``, else the trace's own), or ``(None, None)``."""
     map_path = args.map
     level = None
     if map_path is None and not args.no_map:
         from pdr.pipeline import resolve_map
 
         map_path, level = resolve_map(trace, path)
-    if map_path is not None:
-        from pdr.floorplan import load_floorplan
+    if map_path is None:
+        return None, None
+    key = (str(map_path), level)
+    if plans is not None and key in plans:
+        return plans[key], str(map_path)
+    from pdr.floorplan import load_floorplan
 
-        fp = load_floorplan(map_path, level=level) if level else load_floorplan(map_path)
-    return trace, fp
+    fp = load_floorplan(map_path, level=level) if level else load_floorplan(map_path)
+    if plans is not None:
+        plans[key] = fp
+    return fp, str(map_path)
+
+
+def warn_ignored_options(args: argparse.Namespace, calibration: Any) -> None:
+    """A warning on stderr for an ``--online-calibration`` the pipeline will not fit."""
+    if not getattr(args, "online_calibration", None):
+        return
+    why = None
+    if calibration is not None:
+        why = "--calibration given" if args.calibration else "the --device-profile's calibration is used"
+    elif args.heading == "gyro":
+        why = "--heading gyro uses no magnetometer"
+    if why:
+        print(f"warning: --online-calibration {args.online_calibration} ignored: {why}", file=sys.stderr)
+
+
+def pipeline_inputs(args: argparse.Namespace) -> list[Any]:
+    """The files the pipeline options name (``--map``, ``--calibration``): inputs no output may overwrite."""
+    return [args.map, args.calibration]
 
 
 def load_calibration(args: argparse.Namespace) -> Any:
@@ -228,11 +265,20 @@ def render(res: Any, fmt: str, fp: Any = None) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Track one trace; write the steps (JSON, CSV or GeoJSON) to ``--out`` or stdout."""
-    from pdr.commands._common import report_warnings
+    from pdr.commands._common import check_outputs, report_run, report_trace
     from pdr.pipeline import run_pipeline
 
     cfg = config_from_args(args, args.start)
-    trace, fp = load_inputs(args.trace, args)
+    inputs = [args.trace, *pipeline_inputs(args), args.profile]
+    # --device-profile is read and written back: no other input or output may be it
+    check_outputs([("--out", args.out), ("--device-profile", args.device_profile)], inputs)
+    from pdr.io import read_trace
+
+    raw = read_trace(args.trace)
+    seen: set[str] = set()
+    report_trace(raw, args.trace, seen=seen)  # before anything can fail: a repair may be why
+    trace, fp, map_path = prepare_trace(args.trace, args, raw)
+    check_outputs([("--out", args.out), ("--device-profile", args.device_profile)], [map_path])
     cal = load_calibration(args)
     dev = None
     if args.device_profile:
@@ -241,8 +287,9 @@ def run(args: argparse.Namespace) -> int:
         dev = DeviceProfile.load(args.device_profile)
         if cal is None:
             cal = dev.calibration()
+    warn_ignored_options(args, cal)
     res = run_pipeline(trace, cfg, fp, cal, load_profile(args.profile))
-    report_warnings(res, args.trace)
+    report_run(trace, res, args.trace, args.online_calibration, seen=seen)
     if dev is not None:
         new = dev.updated(res.refiner, device=trace.metadata.device) if res.refiner is not None else dev
         if res.refiner is None:
