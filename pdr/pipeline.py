@@ -222,6 +222,33 @@ def estimate_heading(
     )
 
 
+def _walking_axis_reversed(acc: np.ndarray, up: np.ndarray, fs: float) -> str | None:
+    """A warning when the walking axis of a phone held in front points against the motion.
+
+    The acceleration tells the walking line and its forward sense (the pocket carry's estimate,
+    :func:`pdr.carry.pocket_offsets_rad`, taken here with the hand's walking axis as the reference):
+    when most windows with a clear walking line put the motion more than 135° from the axis, the
+    track would run backwards (a phone held facing away, a carry detected wrong, an axis sign).
+    """
+    from pdr.carry import pocket_offsets_rad
+    from pdr.frames import walking_axis_device
+
+    mean_up = np.nanmean(up, axis=0)
+    axis = walking_axis_device(mean_up / np.linalg.norm(mean_up))
+    if not np.all(np.isfinite(axis)):
+        return None
+    _, off = pocket_offsets_rad(acc, up, axis, fs)
+    good = off[np.isfinite(off)]
+    if good.size < 8:
+        return None
+    back = float(np.mean(np.abs(np.angle(np.exp(1j * good))) > np.radians(135.0)))
+    if back < 0.6:
+        return None
+    return (f"the walking axis and the motion disagree: in {back * 100:.0f} % of {good.size} windows the "
+            "acceleration says the walker moves opposite to where the phone points (a phone held facing "
+            "away, or not in the hand?): the track may run backwards; check --carry")
+
+
 def _fit_online(trace, cfg: PipelineConfig, window_s=None) -> tuple[Any, dict]:  # noqa: ANN001
     """Fit ``cfg.calibration_method`` to the walk (or its stretch ``window_s``); (None, reason) when refused."""
     from pdr.calibration import METHODS
@@ -369,6 +396,10 @@ def run_pipeline(
         info["pocket_offset_deg"] = round(math.degrees(glob), 2)
     else:
         step_off = np.zeros(len(steps))
+        if hd.carry == "hand" and len(steps) >= 16 and hd.reference not in ("none",):
+            reversed_ = _walking_axis_reversed(acc, up, fs)
+            if reversed_ is not None:
+                info.setdefault("warnings", []).append(reversed_)
     # start point and clock
     frame = "local"
     t0 = float(t[0])
