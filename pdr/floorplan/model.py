@@ -29,6 +29,7 @@ from shapely.geometry.base import BaseGeometry
 
 from pdr.errors import FloorPlanError
 from pdr.floorplan.frame import MapFrame
+from pdr.floorplan.levels import Level
 from pdr.floorplan.route import RouteGraph
 
 __all__ = ["Column", "Door", "FloorPlan", "Room", "segments_of"]
@@ -132,9 +133,22 @@ class FloorPlan:
         Latitude/longitude of the map point (0, 0) where the plan is georeferenced (the place,
         for declination), else None.
     level : str or None
-        The level this plan is; ``levels`` lists every level of the source, lowest first.
+        The level this plan is, by the name ``levels`` lists it under (None: the source has no
+        levels).
+    levels : tuple of str
+        Every level with something walkable, lowest first, each by the shortest name that
+        ``load_floorplan(..., level=name)`` resolves to it: its short name, name or ordinal
+        where that is unambiguous, else its id (pdr/floorplan/levels.py).
     frame : MapFrame or None
         The map-metres <-> lon/lat transform where georeferenced.
+    level_id : str or None
+        The source's id of this level.
+    level_info : tuple of Level
+        Every level of the source, lowest first, with its id, ordinal, name and short name,
+        those with nothing walkable too (``walkable=False``; they are not in ``levels``).
+    warnings : tuple of str
+        What the reader skipped or chose (a level with nothing walkable, several walkable levels
+        of ordinal 0), one sentence each naming the file; a command prints them on stderr.
     """
 
     name: str
@@ -152,6 +166,9 @@ class FloorPlan:
     level: str | None = None
     levels: tuple[str, ...] = ()
     frame: MapFrame | None = None
+    level_id: str | None = None
+    level_info: tuple[Level, ...] = ()
+    warnings: tuple[str, ...] = ()
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     # -- construction ---------------------------------------------------------------------------
@@ -436,7 +453,11 @@ class FloorPlan:
             "source": self.source,
             "format": self.source_format,
             "level": self.level,
+            "level_id": self.level_id,
             "levels": list(self.levels),
+            "level_info": [{"id": lv.id, "ordinal": lv.ordinal, "name": lv.name, "short_name": lv.short_name,
+                            "walkable": lv.walkable} for lv in self.level_info],
+            "warnings": list(self.warnings),
             "walkable_area_m2": round(self.walkable_area_m2, 2),
             "wall_length_m": round(self.wall_length_m, 2),
             "wall_segments": int(len(self.walls)),

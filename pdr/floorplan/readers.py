@@ -13,7 +13,7 @@ import json
 import math
 import warnings
 import zipfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +27,7 @@ from pdr.archive import ZIP_ERRORS, SafeZip
 from pdr.errors import FloorPlanError, PdrInputError
 from pdr.floorplan.crs import crs_frame
 from pdr.floorplan.frame import MapFrame
+from pdr.floorplan.levels import Level, choose_level, level_keys, sort_levels
 from pdr.floorplan.model import Column, Door, FloorPlan, Room
 
 __all__ = ["load_floorplan", "find_microsoft_map", "UNITS_TO_M", "WALKABLE_KINDS", "IMDF_NOT_WALKABLE"]
@@ -178,26 +179,17 @@ def _assemble(parts: _Parts, label: str, open_m: float = 0.0, **meta: Any) -> Fl
     )
 
 
-def _pick_level(levels: list[tuple], want: str | None, label: str) -> str | None:
-    """levels: (id, label, ordinal, *other names) sorted; returns the chosen id.
-
-    Default: the level of ordinal 0, else the lowest. ``want`` matches an id, a label or other
-    name, or the ordinal written as a number ("1", "-1").
-    """
-    if not levels:
-        if want is not None:
-            raise FloorPlanError(f"{label}: no level {want!r}: the plan has no levels")
-        return None
-    if want is None:
-        zero = [lv for lv in levels if lv[2] == 0]
-        return (zero or levels)[0][0]
-    for lv in levels:
-        if want in (lv[0], lv[1], *lv[3:]):
-            return lv[0]
-    for lv in levels:
-        if not math.isnan(lv[2]) and want == f"{lv[2]:g}":
-            return lv[0]
-    raise FloorPlanError(f"{label}: no level {want!r}; the plan has levels {[lv[1] for lv in levels]}")
+def _level_fields(levels: list[Level], want: str | None, label: str) -> tuple[str | None, dict[str, Any]]:
+    """The chosen level's id and the FloorPlan level fields (pdr/floorplan/levels.py has the rules)."""
+    chosen, warns = choose_level(levels, want, label)
+    keys = level_keys(levels)
+    return (chosen.id if chosen else None), {
+        "level": keys.get(chosen.id) if chosen else None,
+        "levels": tuple(keys[lv.id] for lv in levels if lv.walkable),
+        "level_id": chosen.id if chosen else None,
+        "level_info": tuple(levels),
+        "warnings": tuple(warns),
+    }
 
 
 # -- Microsoft Indoor Location ----------------------------------------------------------------------
@@ -234,7 +226,7 @@ def _read_microsoft(feats: list[dict], label: str, path: Path, level: str | None
     # the shops do not tile exactly: an opening by 0.1 m drops the slivers between them (17 m² on site1/F1)
     return _assemble(parts, label, open_m=0.1, name=f"{site}/{fname}" if site else fname, source_format="microsoft",
                      map_north_deg=0.0, origin_lat_deg=lat0, origin_lon_deg=lon0, level=fname,
-                     levels=(fname,), frame=frame)
+                     levels=(fname,), frame=frame, level_id=fname, level_info=(Level(fname, None, fname),))
 
 
 def find_microsoft_map(trace_path: str | Path) -> Path | None:
@@ -281,7 +273,7 @@ def _read_pdr(doc: dict, feats: list[dict], label: str, path: Path, level: str |
             raise FloorPlanError(f"{label}: 'origin': latitude/longitude out of range: {origin!r}")
     # levels: top-level list, else the feature properties' "level" values in order of appearance
     lv_meta = meta.get("levels") or []
-    levels: list[tuple] = []
+    levels: list[Level] = []
     if not isinstance(lv_meta, list):
         raise FloorPlanError(f"{label}: 'levels': expected a list of level ids or {{\"id\", \"name\", \"ordinal\"}} objects, "
                              f"found {lv_meta!r}")
@@ -290,17 +282,22 @@ def _read_pdr(doc: dict, feats: list[dict], label: str, path: Path, level: str |
             o = lv.get("ordinal", j)
             if "id" not in lv or not _is_number(o):
                 raise FloorPlanError(f"{label}: 'levels'[{j}]: expected {{\"id\": .., \"ordinal\": <number>}}, found {lv!r}")
-            levels.append((str(lv["id"]), str(lv.get("name", lv["id"])), float(o)))
+            levels.append(Level(str(lv["id"]), float(o), _label(lv.get("name")) or ""))
         else:
-            levels.append((str(lv), str(lv), float(j)))
-    seen = {lv[0] for lv in levels}
+            levels.append(Level(str(lv), float(j)))
+    seen = {lv.id for lv in levels}
     for f in feats:
         lv = _props(f).get("level")
         if lv is not None and str(lv) not in seen:
             seen.add(str(lv))
-            levels.append((str(lv), str(lv), float(len(levels))))
-    levels.sort(key=lambda t: t[2])
-    chosen = _pick_level(levels, level, label)
+            levels.append(Level(str(lv), float(len(levels))))
+    # a level is walkable when a walkable feature lies on it (a feature without "level" lies on every level)
+    walk = [_props(f).get("kind") in WALKABLE_KINDS and geoms[i].geom_type in ("Polygon", "MultiPolygon")
+            and geoms[i].area > 0 for i, f in enumerate(feats)]
+    on_all = any(w and "level" not in _props(f) for w, f in zip(walk, feats, strict=True))
+    on = {str(_props(f)["level"]) for w, f in zip(walk, feats, strict=True) if w and "level" in _props(f)}
+    levels = sort_levels([replace(lv, walkable=on_all or lv.id in on) for lv in levels])
+    chosen, level_meta = _level_fields(levels, level, label)
     # coordinates -> map metres
     if crs is not None:
         frame, fn = crs
@@ -364,10 +361,8 @@ def _read_pdr(doc: dict, feats: list[dict], label: str, path: Path, level: str |
             parts.solid_rooms.append(Room(name, kind, g, walkable=False))
             if kind == "column":
                 parts.columns.append(Column(name, float(c.x), float(c.y), float(rad), bool(p.get("steel", False))))
-    lab = {lv[0]: lv[1] for lv in levels}
     return _assemble(parts, label, name=str(meta.get("name") or path.stem), source_format="geojson",
-                     map_north_deg=float(north), origin_lat_deg=lat0, origin_lon_deg=lon0,
-                     level=lab.get(chosen) if chosen else None, levels=tuple(lv[1] for lv in levels), frame=frame)
+                     map_north_deg=float(north), origin_lat_deg=lat0, origin_lon_deg=lon0, frame=frame, **level_meta)
 
 
 # -- IMDF -------------------------------------------------------------------------------------------
@@ -414,24 +409,35 @@ def _read_imdf(feats: list[dict], label: str, name: str, level: str | None) -> F
     by: dict[str, list[tuple[int, dict]]] = {}
     for i, f in enumerate(feats):
         by.setdefault(str(f.get("feature_type")), []).append((i, f))
+
+    def where(f: dict) -> str:
+        return f"{label}/{f.get('_file', '')}".rstrip("/")
+
+    # every unit's geometry once: for the venue's extent and which levels have walkable units
+    unit_geom = {i: _geom(f, i, where(f)) for i, f in by.get("unit", [])}
+    walk_on = {str(_props(f).get("level_id")) for i, f in by.get("unit", [])
+               if (g := unit_geom[i]) is not None and g.geom_type in ("Polygon", "MultiPolygon") and g.area > 0
+               and str(_props(f).get("category") or "unspecified") not in IMDF_NOT_WALKABLE}
     levels = []
     for _i, f in by.get("level", []):
         p = _props(f)
-        o = p.get("ordinal", math.nan)
-        long_name = _label(p.get("name"))
-        levels.append((str(f.get("id")), _label(p.get("short_name")) or long_name or str(f.get("id")),
-                       float(o) if _is_number(o) else math.nan, *([long_name] if long_name else [])))
-    levels.sort(key=lambda t: (math.isnan(t[2]), t[2]))
-    chosen = _pick_level(levels, level, label)
+        o = p.get("ordinal")
+        levels.append(Level(str(f.get("id")), float(o) if _is_number(o) else None, _label(p.get("name")) or "",
+                            _label(p.get("short_name")) or "", walkable=str(f.get("id")) in walk_on))
+    levels = sort_levels(levels)
+    chosen, level_meta = _level_fields(levels, level, label)
     wanted = ("unit", "opening", "fixture", "kiosk")
-    items = [(t, i, f) for t in wanted for i, f in by.get(t, []) if chosen is None or _props(f).get("level_id") == chosen]
-    geoms = [_geom(f, i, f"{label}/{f.get('_file', '')}".rstrip("/"), required=True) for _, i, f in items]
+    items = [(t, i, f) for t in wanted for i, f in by.get(t, [])
+             if chosen is None or str(_props(f).get("level_id")) == chosen]
+    geoms = [unit_geom[i] if t == "unit" and unit_geom[i] is not None else _geom(f, i, where(f), required=True)
+             for t, i, f in items]
     allg = [g for g in geoms if g is not None]
     if not allg:
         raise FloorPlanError(f"{label}: empty plan: expected unit features on level {chosen!r}, found none")
     x0, y0, x1, y1 = shapely.GeometryCollection(allg).bounds
     # the tangent plane is centred on the whole venue (every level) so that levels line up
-    venue = [g for t in ("unit", "level") for i, f in by.get(t, []) if (g := _geom(f, i, label)) is not None]
+    venue = [g for g in unit_geom.values() if g is not None]
+    venue += [g for i, f in by.get("level", []) if (g := _geom(f, i, where(f))) is not None]
     vx0, vy0, vx1, vy1 = shapely.GeometryCollection(venue).bounds if venue else (x0, y0, x1, y1)
     if max(abs(vx0), abs(vx1)) > 180 or max(abs(vy0), abs(vy1)) > 90:
         raise FloorPlanError(f"{label}: IMDF coordinates must be WGS84 lon/lat degrees, found a bounding box "
@@ -463,10 +469,8 @@ def _read_imdf(feats: list[dict], label: str, name: str, level: str | None) -> F
             parts.solid.append(g)
             parts.solid_rooms.append(Room(nm, f"{t}:{cat}", g, walkable=False))
     venue_name = next((_label(_props(f).get("name")) for _, f in by.get("venue", [])), None) or name
-    lab = {lv[0]: lv[1] for lv in levels}
     return _assemble(parts, label, name=venue_name, source_format="imdf", map_north_deg=0.0,
-                     origin_lat_deg=frame.lat0_deg, origin_lon_deg=frame.lon0_deg,
-                     level=lab.get(chosen) if chosen else None, levels=tuple(lv[1] for lv in levels), frame=frame)
+                     origin_lat_deg=frame.lat0_deg, origin_lon_deg=frame.lon0_deg, frame=frame, **level_meta)
 
 
 # -- entry point ------------------------------------------------------------------------------------
@@ -479,8 +483,11 @@ def load_floorplan(path: str | Path, level: str | None = None) -> FloorPlan:
         A GeoJSON file, an IMDF folder of feature files (``level.geojson``, ``unit.geojson``,
         ``opening.geojson``, ...) or a zip of them.
     level : str, optional
-        Which level to load (its id, name/short name or ordinal); default the level of ordinal
-        0, else the lowest.
+        Which level to load: its id, else a name, short name or ordinal (``"0"``, ``"-1"``).
+        When a name or ordinal names several levels, the one with walkable area is loaded if
+        exactly one has it; otherwise it is refused, the candidates listed. Default: the
+        walkable level of ordinal 0, else the lowest walkable one. A level with nothing
+        walkable is skipped, with a warning in ``FloorPlan.warnings`` (pdr/floorplan/levels.py).
 
     Returns
     -------
@@ -496,9 +503,10 @@ def load_floorplan(path: str | Path, level: str | None = None) -> FloorPlan:
     ------
     FloorPlanError
         Not valid GeoJSON (with line and column), invalid or self-intersecting polygons (which
-        feature, where), an empty plan, unknown units, an unknown level; an IMDF zip over the
-        archive limits of :mod:`pdr.archive` (the message names the member, the limit and the
-        environment variable that raises it), refused before it is inflated.
+        feature, where), an empty plan (no level with anything walkable), unknown units, an
+        unknown or ambiguous level; an IMDF zip over the archive limits of :mod:`pdr.archive`
+        (the message names the member, the limit and the environment variable that raises it),
+        refused before it is inflated.
     """
     p = Path(path)
     label = str(p)
