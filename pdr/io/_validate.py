@@ -393,9 +393,10 @@ def _gyro_field_scale(gyro: SensorStream, mag: SensorStream, max_rows: int = 200
     wd = 0.5 * (w[1:] + w[:-1]) * dt
     mm = 0.5 * (m[1:] + m[:-1])
     dm = np.diff(m, axis=0)
-    gap = dt[:, 0] > GAP_FACTOR * float(np.median(dt))
-    if gap.any():  # the field's change across a gap is not the rate at its two ends times the gap
-        wd, mm, dm = wd[~gap], mm[~gap], dm[~gap]
+    if dt.max() > GAP_FACTOR * dt.min():  # (else no interval can be a gap; spares a median)
+        gap = dt[:, 0] > GAP_FACTOR * float(np.median(dt))
+        if gap.any():  # the field's change across a gap is not the rate at its two ends times the gap
+            wd, mm, dm = wd[~gap], mm[~gap], dm[~gap]
     step = max(1, wd.shape[0] // max_rows)
     wd, mm, dm = wd[::step], mm[::step], dm[::step]
     turned = float(np.sum(np.linalg.norm(wd, axis=1))) * step
