@@ -59,7 +59,10 @@ def _available() -> list[str]:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every installed subcommand."""
+    from pdr import __version__
+
     parser = _Parser(prog="pdr", description="Smartphone pedestrian dead reckoning indoors.")
+    parser.add_argument("--version", action="version", version=f"pdr {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name in _available():
         mod = importlib.import_module(f"pdr.commands.{name}")

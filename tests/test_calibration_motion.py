@@ -104,3 +104,19 @@ def test_the_pipeline_walks_through_it(waved, office):
     # same walk scores the same (tests measure 2.9-5.8° over seeds 1-5); the 2° is not met
     assert ev["heading_rms_deg"] < 6.0 and ev["mean_m"] < 2.0
     assert abs(ev["step_count_error_pct"]) < 3.0
+
+
+def test_cli_simulates_and_tracks_a_walk_with_a_calibration_motion(tmp_path, capsys):
+    from pdr.cli import main
+
+    out = tmp_path / "waved.pdr.zip"
+    assert main(["simulate", "--map", str(maps_dir() / "office.geojson"), "--out", str(out), "--seed", "3",
+                 "--duration-s", "90", "--calibration-motion", "30"]) == 0
+    assert main(["track", str(out), "--out", str(tmp_path / "t.json")]) == 0
+    err = capsys.readouterr().err
+    assert "calibration motion" in err and "calibration fitted on the calibration motion" in err
+    assert main(["simulate", "--map", str(maps_dir() / "office.geojson"), "--out", str(out),
+                 "--calibration-motion", "500"]) == 2
+    assert "--calibration-motion" in capsys.readouterr().err
+    assert main(["--version"]) == 0
+    assert capsys.readouterr().out.startswith("pdr ")

@@ -108,11 +108,11 @@ def test_pdr_map_lists_the_levels_of_the_venue(tmp_path, capsys) -> None:
     assert [lv["level"] for lv in rep["levels"]] == ["1"] and rep["levels"][0]["doors"] == 5
 
 
-@pytest.mark.xfail(reason="pdr map prints FloorPlan.warnings on stderr: pdr/commands/map.py (issue 9 items 5, 8)",
-                   strict=False)
 def test_pdr_map_warns_of_the_skipped_level(tmp_path, capsys) -> None:
     assert main(["map", str(_venue(tmp_path))]) == 0
-    assert f"warning: {tmp_path / 'venue.imdf'}: level id '{EMPTY_ID}'" in capsys.readouterr().err
+    out = capsys.readouterr()
+    assert f"warning: {tmp_path / 'venue.imdf'}: level id '{EMPTY_ID}'" in out.err
+    assert f"{EMPTY_ID} (ordinal 0, name '1', nothing walkable: skipped)" in out.out
 
 
 def test_pdr_schema_levels(tmp_path) -> None:
@@ -163,3 +163,18 @@ def test_choose_level_rules() -> None:
         choose_level(lv, "nan", "p")
     assert level_keys(lv) == {"x": "Roof", "a": "B"}
     assert Level("b", 0.0).describe() == "id 'b' (ordinal 0)" and Level("r", None, "Roof").label == "Roof"
+
+
+def test_every_command_that_takes_a_map_takes_level(tmp_path, capsys) -> None:
+    from pdr.resources import maps_dir, traces_dir
+
+    walk = traces_dir() / "museum_swing.pdr.zip"  # made on museum.imdf level G
+    imdf = maps_dir() / "museum.imdf"
+    for cmd in (["track", str(walk), "--out", str(tmp_path / "t.json")], ["evaluate", str(walk)],
+                ["demo", "--trace", str(walk), "--out", str(tmp_path / "d.png")]):
+        assert main(cmd + ["--map", str(imdf), "--level", "G"]) == 0, cmd
+        capsys.readouterr()
+    assert main(["track", str(walk), "--map", str(imdf), "--level", "Mezzanine"]) == 2
+    assert "no level 'Mezzanine'" in capsys.readouterr().err
+    assert main(["track", str(walk), "--no-map", "--level", "G"]) == 2
+    assert "--level G: expected a floor plan" in capsys.readouterr().err

@@ -34,6 +34,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--map", metavar="MAP", help="its floor plan (default: the map the sample walk was made on)"
     )
+    p.add_argument("--level", metavar="L", help="level of a multi-level plan: its id, name, short name or ordinal")
     p.add_argument(
         "--out", metavar="FIG", default="pdr_demo.png", help="figure to write (.png/.svg/.pdf; pdr_demo.png)"
     )
@@ -52,7 +53,7 @@ def _sample_walks() -> list[Path]:
     return sorted(traces_dir().glob("*.pdr.zip"))
 
 
-def _find_map(trace: Any, given: str | None, path: Path | None = None) -> tuple[Any, str]:
+def _find_map(trace: Any, given: str | None, path: Path | None = None, level: str | None = None) -> tuple[Any, str]:
     """The floor plan and its file: ``--map``, else the one the trace brings along, else None.
 
     The trace's own plan is found as ``pdr track`` finds it
@@ -63,8 +64,9 @@ def _find_map(trace: Any, given: str | None, path: Path | None = None) -> tuple[
     from pdr.resources import maps_dir
 
     if given:
-        return load_floorplan(given, level=trace.metadata.floor_name or None), given
-    found, level = resolve_map(trace, path)
+        return load_floorplan(given, level=level or trace.metadata.floor_name or None), given
+    found, own = resolve_map(trace, path)
+    level = level or own
     if found is not None:
         return (load_floorplan(found, level=level) if level else load_floorplan(found)), found
     name = str(trace.metadata.extra.get("map_file") or "")
@@ -130,7 +132,7 @@ def run(args: argparse.Namespace) -> int:
     report_trace(trace, str(path), seen=seen)
     if trace.truth is None or not (trace.truth.has_xy or trace.truth.has_latlon):
         raise ConfigError(f"{path}: expected a trace with ground-truth positions, found none")
-    fp, map_path = _find_map(trace, args.map, path)
+    fp, map_path = _find_map(trace, args.map, path, args.level)
     check_outputs([("--out", args.out)], [map_path])
 
     runs: list[tuple[str, Any, Any]] = []  # (label, calibration, config)

@@ -51,6 +51,8 @@ def run(args: argparse.Namespace) -> int:
 
         check_outputs([("--plot", args.plot)], [args.map])
     first = load_floorplan(args.map, level=args.level)
+    for w in first.warnings:  # a level skipped, a default chosen among several
+        print(f"warning: {w}", file=sys.stderr)
     names = [first.level] if args.level is not None or len(first.levels) <= 1 else list(first.levels)
     plans = [first if n == first.level else load_floorplan(args.map, level=n) for n in names]
     place = None
@@ -70,6 +72,7 @@ def run(args: argparse.Namespace) -> int:
         "map": str(args.map), "name": first.name, "format": first.source_format,
         "levels": [{k: fp.summary()[k] for k in keys} for fp in plans],
         "all_levels": list(first.levels), "map_north_deg": first.map_north_deg, "crs": grid, "place": place,
+        "level_info": first.summary().get("level_info", []),
     }
     if args.plot:
         from pdr.plots import new_axes, plot_floorplan, save_figure
@@ -99,6 +102,12 @@ def run(args: argparse.Namespace) -> int:
     else:
         out.append("  place: not georeferenced (no origin lat/lon, so no declination from the plan)")
     out.append(f"  levels: {', '.join(first.levels) if first.levels else '(one, unnamed)'}")
+    info = report["level_info"]
+    if len(info) > 1:
+        out.append("  level ids: " + "; ".join(
+            f"{lv['id']} (ordinal {'-' if lv['ordinal'] is None else format(lv['ordinal'], 'g')}, name {lv['name']!r}"
+            f"{'' if lv['walkable'] else ', nothing walkable: skipped'})"
+            for lv in info))
     for s in report["levels"]:
         x0, y0, x1, y1 = s["bounds_m"]
         out.append(

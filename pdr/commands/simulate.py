@@ -27,6 +27,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--turn-in-place", type=float, default=0.0, metavar="N", help="full turns in place first (0)"
     )
+    p.add_argument(
+        "--calibration-motion", type=float, default=0.0, metavar="S",
+        help="seconds of a figure-eight calibration motion (~5 rad/s, standing) before walking (0)",
+    )
     p.add_argument("--stops", type=int, default=1, help="pauses at route corners (1)")
     p.add_argument("--stop-s", type=float, default=3.0, help="length of each pause, s (3)")
     p.add_argument("--step-hz", type=float, default=1.8, help="mean step frequency, Hz (1.8)")
@@ -91,6 +95,7 @@ def config_from_args(args: argparse.Namespace):
         rate_hz=args.rate_hz,
         truth_rate_hz=args.truth_rate_hz,
         turn_in_place=args.turn_in_place,
+        calibration_motion_s=args.calibration_motion,
         stops=args.stops,
         stop_s=args.stop_s,
         step_hz=args.step_hz,

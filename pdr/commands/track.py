@@ -32,6 +32,7 @@ def add_pipeline_arguments(p: argparse.ArgumentParser) -> None:
         "--map", metavar="MAP", help="floor plan (default: a Microsoft trace's own geojson_map.json)"
     )
     g.add_argument("--no-map", action="store_true", help="do not look for a floor plan beside the trace")
+    g.add_argument("--level", metavar="L", help="level of a multi-level plan: its id, name, short name or ordinal")
     g.add_argument("--calibration", metavar="CAL.json", help="magnetometer calibration (pdr calibrate)")
     g.add_argument(
         "--online-calibration",
@@ -128,12 +129,15 @@ def prepare_trace(
 def plan_of(path: str, trace: Any, args: argparse.Namespace, plans: dict | None = None) -> tuple[Any, str | None]:
     """The floor plan of a trace and its file (``--map``, else the trace's own), or ``(None, None)``."""
     map_path = args.map
-    level = None
+    level = getattr(args, "level", None)
     if map_path is None and not args.no_map:
         from pdr.pipeline import resolve_map
 
-        map_path, level = resolve_map(trace, path)
+        map_path, own = resolve_map(trace, path)
+        level = level or own
     if map_path is None:
+        if level is not None:
+            raise ConfigError(f"--level {level}: expected a floor plan (--map, or one the trace brings), found none")
         return None, None
     key = (str(map_path), level)
     if plans is not None and key in plans:

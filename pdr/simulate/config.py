@@ -18,6 +18,7 @@ _OPTION = {
     "hard_iron_ut": "--hard-iron",
     "soft_iron": "--soft-iron",
     "anomaly_moment_am2": "--anomaly-moment",
+    "calibration_motion_s": "--calibration-motion",
 }
 #: (field, low, high, what is expected) of every numeric option.
 _RANGES: tuple[tuple[str, float, float, str], ...] = (
