@@ -5,6 +5,11 @@ function makes a new :class:`matplotlib.figure.Figure` (Agg canvas), so it works
 Every function returns the artists it drew (tests check artists, not pixels); the figure is
 ``artists[...].figure`` or ``ax.figure``. Save with :func:`save_figure` (PNG, SVG or PDF by
 extension). Map frame: metres, x right, y up, with a north arrow for ``map_north_deg``.
+
+A track is drawn zoomed to the walk (its and its truth's extent plus a margin) with the plan
+around it; steps that cross a wall are highlighted by a pale red band under the track line (one
+collection, counted in the legend), so that the track stays readable however many there are. Figures made here use constrained layout and are saved with ``bbox_inches="tight"``, so
+tick labels, axis labels, titles and legends stay inside the picture.
 """
 
 from __future__ import annotations
@@ -22,7 +27,7 @@ if TYPE_CHECKING:
     from pdr.floorplan import FloorPlan
 
 __all__ = [
-    "new_axes", "plot_floorplan", "plot_track", "plot_error_time", "plot_error_cdf", "save_figure",
+    "new_axes", "plot_floorplan", "plot_track", "walk_view", "plot_error_time", "plot_error_cdf", "save_figure",
     "check_figure_path", "check_output_dir",
 ]
 
@@ -80,7 +85,8 @@ def plot_floorplan(
         The plan, map metres.
     rooms, doors, columns, north_arrow : bool
         Which layers to draw. The north arrow points to *true* north in the map frame
-        (azimuth ``−map_north_deg`` from the map's +y axis).
+        (azimuth ``−map_north_deg`` from the map's +y axis); it is drawn in the axes' top-right
+        corner, so it stays in view whatever the limits.
     title : str, optional
         Axes title (default: the plan's name and level).
 
@@ -88,8 +94,12 @@ def plot_floorplan(
     -------
     dict
         ``"walkable"`` PathPatch, ``"walls"`` LineCollection, and where drawn ``"doors"``
-        LineCollection, ``"columns"`` PathCollection, ``"labels"`` list of Text, ``"north"``
-        Annotation.
+        LineCollection, ``"columns"`` PathCollection, ``"labels"`` list of Text (clipped to the
+        axes), ``"north"`` Annotation.
+
+    Notes
+    -----
+    The limits are the plan's bounds plus 3 %, with equal aspect.
     """
     from matplotlib.collections import LineCollection
     from matplotlib.patches import PathPatch
@@ -111,7 +121,7 @@ def plot_floorplan(
     if rooms and len(fp.rooms) <= 60:
         out["labels"] = [
             ax.text(r.polygon.representative_point().x, r.polygon.representative_point().y, r.name,
-                    fontsize=6, ha="center", va="center", color="#777777", zorder=1)
+                    fontsize=6, ha="center", va="center", color="#777777", zorder=1, clip_on=True)
             for r in fp.rooms if r.kind not in ("column", "obstacle") and r.polygon.area > 4.0
         ]
     x0, y0, x1, y1 = fp.bounds
@@ -122,15 +132,65 @@ def plot_floorplan(
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     if north_arrow:
+        # in the axes' top-right corner (points from it), so that it stays in view when a track
+        # zooms the axes to a walk; the axes have equal aspect, so screen directions are map ones
+        from matplotlib.text import OffsetFrom
+
         t = math.radians(-fp.map_north_deg)
-        size = 0.08 * max(x1 - x0, y1 - y0, 1.0)
-        bx, by = x1 - size, y1 - size
-        out["north"] = ax.annotate("N", xy=(bx + 0.5 * size * math.sin(t), by + 0.5 * size * math.cos(t)),
-                                   xytext=(bx - 0.5 * size * math.sin(t), by - 0.5 * size * math.cos(t)),
+        corner = OffsetFrom(ax, (0.93, 0.88), unit="points")
+        half = 11.0  # points
+        out["north"] = ax.annotate("N", xy=(half * math.sin(t), half * math.cos(t)), xycoords=corner,
+                                   xytext=(-half * math.sin(t), -half * math.cos(t)), textcoords=corner,
                                    arrowprops={"arrowstyle": "->", "color": "#444444"}, ha="center",
-                                   va="center", fontsize=8, zorder=4)
+                                   va="center", fontsize=8, zorder=9)
     ax.set_title(title if title is not None else fp.name + (f" — {fp.level}" if fp.level else ""))
     return out
+
+
+def _finite_xy(*arrays: Any) -> np.ndarray:
+    """The finite rows of some (N, 2) arrays (None skipped), stacked, shape (K, 2)."""
+    parts = [np.asarray(a, dtype=float).reshape(-1, 2) for a in arrays if a is not None]
+    xy = np.concatenate(parts) if parts else np.zeros((0, 2))
+    return xy[np.all(np.isfinite(xy), axis=1)]
+
+
+def walk_view(
+    xy: Any, *, margin: float = 0.15, min_margin_m: float = 5.0
+) -> tuple[float, float, float, float] | None:
+    """The view of a walk: its extent plus a margin on every side, metres.
+
+    The margin is ``max(margin * span, min_margin_m)`` with ``span`` the larger of the walk's
+    width and height, the same on both axes.
+
+    Parameters
+    ----------
+    xy : array_like, shape (N, 2)
+        Positions, metres (non-finite rows are ignored).
+    margin : float
+        Fraction of the larger span added on each side.
+    min_margin_m : float
+        The least margin, metres (a short walk is shown with some room around it).
+
+    Returns
+    -------
+    tuple of float or None
+        ``(x0, y0, x1, y1)``, or None when no position is finite.
+
+    Examples
+    --------
+    >>> walk_view([[0.0, 0.0], [100.0, 10.0]])
+    (-15.0, -15.0, 115.0, 25.0)
+    >>> walk_view([[3.0, 4.0]])
+    (-2.0, -1.0, 8.0, 9.0)
+    >>> walk_view(np.zeros((0, 2))) is None
+    True
+    """
+    p = _finite_xy(xy)
+    if not len(p):
+        return None
+    (x0, y0), (x1, y1) = p.min(axis=0), p.max(axis=0)
+    pad = max(margin * max(x1 - x0, y1 - y0), min_margin_m)
+    return (float(x0 - pad), float(y0 - pad), float(x1 + pad), float(y1 + pad))
 
 
 def plot_track(
@@ -143,28 +203,60 @@ def plot_track(
     truth_label: str = "ground truth",
     mark_crossings: bool = True,
     title: str | None = None,
+    zoom: bool = True,
 ) -> dict[str, Any]:
     """Draw a track (and its ground truth) in map metres, on a floor plan when one is given.
+
+    The view is the walk's: the union of the track's and the truth's extent plus a margin
+    (:func:`walk_view`: 15 % of the larger span, at least 5 m), with the plan drawn around it;
+    the rest of the plan falls off the axes. Every track point is in view, also where the track
+    leaves the plan. The aspect is equal (the axes' limits grow to fill the axes' box). Lines
+    drawn on ``ax`` afterwards still widen the view (the limits autoscale from the walk's view).
 
     Parameters
     ----------
     ax : matplotlib Axes or None
+        Where to draw; None makes a new figure (constrained layout).
     fp : FloorPlan or None
+        The plan, map metres.
     track_xy : array_like, shape (N, 2)
         Estimated positions, metres.
     truth_xy : array_like, shape (M, 2), optional
         Ground-truth positions (e.g. waypoints), metres.
+    label, truth_label : str
+        Legend entries of the track and the truth.
     mark_crossings : bool
-        With a plan, mark the steps that cross a wall (red crosses at their mid-points).
+        With a plan, highlight the steps that cross a wall (or leave the walkable area): a pale
+        red band under the truth and the track line, one collection, counted in the legend
+        (``"wall crossings: 45"``).
+    title : str, optional
+        Axes title (default: the plan's name and level, or none without a plan).
+    zoom : bool
+        False shows the whole plan (its bounds, widened to every track and truth point).
 
     Returns
     -------
     dict
         ``"track"`` Line2D, ``"start"`` Line2D marker, optional ``"truth"`` Line2D,
-        ``"crossings"`` PathCollection, ``"legend"``, and the floor plan's artists under
-        ``"floorplan"``.
+        ``"crossings"`` LineCollection (one segment per crossing step, below the track line;
+        empty, labelled ``"wall crossings: 0"``, when none crosses),
+        ``"legend"``, and the floor plan's artists under ``"floorplan"``.
+
+    Examples
+    --------
+    >>> from shapely.geometry import box
+    >>> from pdr.floorplan import FloorPlan
+    >>> fp = FloorPlan.from_geometry(box(0, 0, 200, 100), walls=np.array([[[5., 0.], [5., 8.]]]))
+    >>> art = plot_track(None, fp, [[1, 1], [4, 1], [6, 1], [6, 3]])
+    >>> art["crossings"].get_label()
+    'wall crossings: 1'
+    >>> art["track"].zorder > art["crossings"].zorder
+    True
     """
+    from matplotlib.collections import LineCollection
+
     xy = np.asarray(track_xy, dtype=float).reshape(-1, 2)
+    truth = None if truth_xy is None else np.asarray(truth_xy, dtype=float).reshape(-1, 2)
     if ax is None:
         ax = new_axes()
     out: dict[str, Any] = {}
@@ -172,23 +264,48 @@ def plot_track(
         out["floorplan"] = plot_floorplan(ax, fp, title=title)
     elif title is not None:
         ax.set_title(title)
-    if truth_xy is not None:
-        t = np.asarray(truth_xy, dtype=float).reshape(-1, 2)
-        (out["truth"],) = ax.plot(t[:, 0], t[:, 1], "o-", color="#2b7bba", ms=3, lw=1.2, label=truth_label, zorder=5)
-    (out["track"],) = ax.plot(xy[:, 0], xy[:, 1], "-", color="#e76f51", lw=1.2, label=label, zorder=6)
+    if truth is not None:
+        (out["truth"],) = ax.plot(truth[:, 0], truth[:, 1], "o-", color="#2b7bba", ms=3, lw=1.2,
+                                  label=truth_label, zorder=5)
+    (out["track"],) = ax.plot(xy[:, 0], xy[:, 1], "-", color="#e76f51", lw=1.3, label=label, zorder=6)
     if len(xy):
         (out["start"],) = ax.plot(xy[:1, 0], xy[:1, 1], "k^", ms=6, label="start", zorder=7)
     if fp is not None and mark_crossings and len(xy) > 1:
         c = fp.crossings(xy)
-        mid = 0.5 * (xy[:-1][c] + xy[1:][c])
-        out["crossings"] = ax.scatter(mid[:, 0], mid[:, 1], marker="x", c="#d62828", s=18, zorder=8,
-                                      label=f"wall crossings ({int(c.sum())})")
-    if fp is None:
-        ax.set_aspect("equal", adjustable="datalim")
-        ax.set_xlabel("x (m)")
-        ax.set_ylabel("y (m)")
-    out["legend"] = ax.legend(loc="best", fontsize=7)
+        seg = np.stack([xy[:-1][c], xy[1:][c]], axis=1)
+        # over the plan (walls 2, doors 3), under the truth (5) and the track line (6): a halo
+        out["crossings"] = ax.add_collection(
+            LineCollection(seg, colors="#f28b82", linewidths=4.0, capstyle="round",
+                           zorder=4.5, label=f"wall crossings: {int(c.sum())}"),
+            autolim=False,
+        )
+    _set_view(ax, fp, xy, truth, zoom)
+    out["legend"] = ax.legend(loc="best", fontsize=7, framealpha=0.85)
     return out
+
+
+def _set_view(ax: Any, fp: FloorPlan | None, xy: np.ndarray, truth: np.ndarray | None, zoom: bool) -> None:
+    """Limits of :func:`plot_track`: the walk's view (or the plan's), equal aspect, autoscaled.
+
+    The data limits are replaced by the view, and autoscaling stays on: a line drawn later
+    (another run of the same walk) widens the view instead of being cut off.
+    """
+    view = walk_view(_finite_xy(xy, truth))
+    if fp is not None and (not zoom or view is None):
+        b = fp.bounds
+        pad = 0.03 * max(b[2] - b[0], b[3] - b[1], 1.0)
+        plan = (b[0] - pad, b[1] - pad, b[2] + pad, b[3] + pad)
+        view = plan if view is None else (min(view[0], plan[0]), min(view[1], plan[1]),
+                                          max(view[2], plan[2]), max(view[3], plan[3]))
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    if view is None:
+        return
+    ax.ignore_existing_data_limits = True
+    ax.update_datalim([view[:2], view[2:]])
+    ax.set_autoscale_on(True)
+    ax.autoscale_view()
 
 
 def plot_error_time(ax: Any, t_s: Any, err_m: Any, *, label: str | None = None) -> list[Any]:
@@ -289,6 +406,23 @@ def check_output_dir(path: str | Path, option: str) -> Path:
 def save_figure(fig: Any, path: str | Path, dpi: int = 150) -> Path:
     """Save a figure as PNG, SVG or PDF (by the file's extension); makes the parent folder.
 
+    The file is cropped to what is drawn (``bbox_inches="tight"``): tick labels, axis labels,
+    titles and legends are inside it, also for a figure made without constrained layout.
+
+    Parameters
+    ----------
+    fig : matplotlib Figure, or an artist or Axes of one
+        What to save.
+    path : str or Path
+        The file; its extension picks the format.
+    dpi : int
+        Dots per inch of a PNG.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
     Raises
     ------
     ConfigError
@@ -300,5 +434,5 @@ def save_figure(fig: Any, path: str | Path, dpi: int = 150) -> Path:
     if hasattr(fig, "figure") and not hasattr(fig, "savefig"):
         fig = fig.figure
     p.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(p, dpi=dpi)
+    fig.savefig(p, dpi=dpi, bbox_inches="tight", pad_inches=0.05)
     return p
