@@ -10,9 +10,16 @@ from shapely.geometry import box
 
 from pdr.cli import main
 from pdr.errors import ConfigError
-from pdr.floorplan import load_floorplan
-from pdr.plots import new_axes, plot_error_cdf, plot_error_time, plot_floorplan, plot_track, save_figure, walk_view
-from pdr.floorplan import FloorPlan
+from pdr.floorplan import FloorPlan, load_floorplan
+from pdr.plots import (
+    new_axes,
+    plot_error_cdf,
+    plot_error_time,
+    plot_floorplan,
+    plot_track,
+    save_figure,
+    walk_view,
+)
 from tests._floorplan_helpers import MAPS
 
 
