@@ -9,7 +9,7 @@ magnetometer has its own clock):
     provider per repeat; the cost is the loop's wall time divided by the number of gyroscope
     samples (one 100 Hz sample of all three sensors), µs; the median over the repeats is
     reported, with the cost per ``update`` call beside it. Target ≤ 10 µs per sample.
-(b) Batch throughput: pdr's batch heading (``pdr.provider.replay_heading``, the replay of the
+(b) Batch throughput: pdr's batch heading (``pdr.provider_batch.replay_heading``, the replay of the
     same filters over arrays, given each stream on its own clock) against
     ``imufusion.Ahrs.update`` called once per sample in a Python loop (ENU, gain 0.5, rejection
     10°, 5 s) on the same samples in the same run (the gyroscope clock, the accelerometer on it,

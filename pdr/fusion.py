@@ -52,7 +52,7 @@ __all__ = ["FusionConfig", "HeadingFilter", "rts_smooth"]
 
 @dataclass(frozen=True)
 class FusionConfig:
-    """Options of the heading filter (:class:`HeadingFilter`, :func:`pdr.provider.replay_heading`).
+    """Options of the heading filter (:class:`HeadingFilter`, :func:`pdr.provider_batch.replay_heading`).
 
     Attributes
     ----------

@@ -7,7 +7,7 @@ held in front, or a pocket's reference axis) over time, in the north it names. T
 ``--heading`` choices are that registry's keys. Registered here:
 
 - ``fusion``: the streaming provider's stages replayed over the recording
-  (:func:`pdr.provider.replay_heading`), with the Rauch–Tung–Striebel pass on top when
+  (:func:`pdr.provider_batch.replay_heading`), with the Rauch–Tung–Striebel pass on top when
   ``config.fusion.smooth`` (offline tracks; the default);
 - ``compass``: the tilt-compensated compass alone, low-passed (zero-phase);
 - ``gyro``: the gyroscope alone, from ``initial_heading_deg`` (reference ``given``) or 0
@@ -244,8 +244,8 @@ class FusionSource:
     needs = (GYRO, MAG)
 
     def heading(self, ctx: HeadingContext) -> HeadingTrack:
-        """Replay :func:`pdr.provider.replay_heading` on the recording's own streams."""
-        from pdr.provider import replay_heading
+        """Replay :func:`pdr.provider_batch.replay_heading` on the recording's own streams."""
+        from pdr.provider_batch import replay_heading
         from pdr.trace import ACC
 
         tr = ctx.trace
@@ -316,7 +316,7 @@ class CompassSource:
         axis = _axis_on(ctx)
         cal = ctx.calibration if kind == "mag_uncal" else None
         if cal is not None and cal.azimuth_input != "tilt":
-            from pdr.provider import _axis_turn_vec
+            from pdr.provider_batch import _axis_turn_vec
 
             comp = cal.heading_rad(mag, up * 9.80665) + _axis_turn_vec(up, np.asarray(axis))
         else:

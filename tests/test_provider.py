@@ -16,7 +16,8 @@ from pdr.floorplan import load_floorplan
 from pdr.frames import walking_axis_device
 from pdr.fusion import FusionConfig, HeadingFilter
 from pdr.io import read_trace
-from pdr.provider import ProviderConfig, _walk_axis_yz, replay_heading
+from pdr.provider import ProviderConfig, _walk_axis_yz
+from pdr.provider_batch import replay_heading
 from pdr.resources import maps_dir, traces_dir
 from pdr.signal import gravity_lowpass
 from pdr.simulate import SimConfig, simulate_walk
