@@ -22,7 +22,7 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from pdr.errors import TraceError
+from pdr.errors import PdrInputError, TraceError
 from pdr.io._validate import ZIP_ERRORS
 from pdr.trace import Trace
 
@@ -143,6 +143,8 @@ def read_trace(path: str | Path, format: str | None = None) -> Trace:
         raise TraceError(f"{p}: no such file or folder")
     try:
         return _reader(format)(p)
+    except PdrInputError:
+        raise  # a reader's own message already names the file and the fault (ZIP_ERRORS would re-wrap it)
     except (IsADirectoryError, NotADirectoryError, PermissionError) as e:
         raise TraceError(f"{p}: cannot read as {format}: {e.strerror or e}") from None
     except UnicodeDecodeError as e:
