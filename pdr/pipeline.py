@@ -106,14 +106,24 @@ def resolve_map(trace, trace_path=None) -> tuple[str | None, str | None]:
         found = find_microsoft_map(trace_path if trace_path is not None else md.path)
         return (str(found), None) if found else (None, None)
     name = md.extra.get("map_file")
-    if name:
+    if name and isinstance(name, str):
         from pathlib import Path
 
         from pdr.resources import maps_dir
 
-        cand = Path(str(name)) if Path(str(name)).is_absolute() else maps_dir() / str(name)
-        if cand.exists():
-            return str(cand), md.floor_name or None
+        # a trace may name only a shipped plan, by its name inside the maps folder: never an
+        # absolute path, '..', a device or the folder itself (a file is untrusted; any other plan
+        # comes from --map)
+        root = maps_dir().resolve()
+        try:
+            cand = (root / name).resolve()
+            inside = (not Path(name).is_absolute() and ".." not in Path(name).parts and cand != root
+                      and cand.is_relative_to(root))
+        except (OSError, ValueError):
+            inside = False
+        if inside and (cand.is_file() or (cand.is_dir() and cand.suffix == ".imdf")):
+            level = md.extra.get("level_id") if isinstance(md.extra.get("level_id"), str) else None
+            return str(cand), level or md.floor_name or None
     return None, None
 
 

@@ -235,7 +235,9 @@ def test_track_refuses_the_map_a_trace_brings_along(tmp_path, capsys):
     walk = tmp_path / "w.pdr.zip"
     write_trace(Trace(dict(tr.sensors), md, tr.truth), walk)
     before = plan.read_bytes()
-    _refused(*_run(["track", walk, "--out", plan], capsys), "--out", plan)
+    # a trace names only shipped plans (any other comes from --map: a file is untrusted), so the
+    # plan is an input here through --map
+    _refused(*_run(["track", walk, "--map", plan, "--out", plan], capsys), "--out", plan)
     assert plan.read_bytes() == before
 
 

@@ -326,6 +326,7 @@ def simulate_walk(
             "anomalies_xy_m": dip_xy.tolist(), "route_xy_m": route.tolist(),
             "distance_m": float(tl.length.sum()),
             "map_file": _map_name(map_file if map_file is not None else (floorplan.source if floorplan else "")),
+            "level_id": (getattr(floorplan, "level_id", None) or "") if floorplan is not None else "",
             "acc_bias_mps2": acc_bias.tolist(),
             "acc_scale": acc_scale.tolist(),
             "gyro_bias_radps": gyro_bias.tolist(),
@@ -366,7 +367,11 @@ def _wall_corners(fp: FloorPlan, tl: Timeline, route: np.ndarray) -> np.ndarray 
 
 
 def _map_name(path: str) -> str:
-    """A plan's path relative to the shipped maps folder when it lies there, else as given."""
+    """A plan's name in the shipped maps folder when it lies there, else its absolute path.
+
+    Only a shipped plan is found again from a trace (:func:`pdr.pipeline.resolve_map`); another
+    plan's absolute path is kept for the user to read, and comes back with ``--map``.
+    """
     from pathlib import Path
 
     from pdr.resources import maps_dir
@@ -376,4 +381,7 @@ def _map_name(path: str) -> str:
     try:
         return Path(path).resolve().relative_to(maps_dir().resolve()).as_posix()
     except (ValueError, OSError):
-        return str(path)
+        try:
+            return str(Path(path).resolve())
+        except OSError:
+            return str(path)
