@@ -27,7 +27,6 @@ Run: /work/venv/bin/python bench/bench_provider_speed.py [--repeats 5] [--durati
 from __future__ import annotations
 
 import argparse
-import inspect
 import sys
 import time
 from pathlib import Path
@@ -95,15 +94,10 @@ def time_update(ev, n_samples: int, repeats: int) -> tuple[float, float, int]:
 
 
 def batch_function():
-    """pdr's batch heading function: ``replay_heading`` in pdr.provider (else the one ``__all__`` names)."""
-    import pdr.provider as prov
+    """pdr's batch heading function: ``pdr.provider_batch.replay_heading``."""
+    from pdr.provider_batch import replay_heading
 
-    names = list(getattr(prov, "__all__", []))
-    for cand in ("replay_heading", *[n for n in names if "replay" in n or "batch" in n]):
-        f = getattr(prov, cand, None)
-        if callable(f) and not inspect.isclass(f):
-            return cand, f
-    raise SystemExit(f"pdr.provider: no batch heading function found in __all__ = {names}")
+    return "replay_heading", replay_heading
 
 
 def run_imufusion(t: np.ndarray, acc: np.ndarray, gyro: np.ndarray, mag: np.ndarray, per_sample_dt: bool = False) -> np.ndarray:
@@ -182,7 +176,7 @@ def main(argv: list[str] | None = None) -> int:
         ratios.append(r_pdr / r_fus)
     print(f"\n(b) batch throughput, {n} samples, {args.repeats} repeats (medians)\n")
     print(fmt_table(["method", "samples/s", "µs/sample"],
-                    [[f"pdr.provider.{name} (batch)", f"{np.median(rates_pdr):,.0f}", f"{1e6 / np.median(rates_pdr):.2f}"],
+                    [[f"pdr.provider_batch.{name} (batch)", f"{np.median(rates_pdr):,.0f}", f"{1e6 / np.median(rates_pdr):.2f}"],
                      ["imufusion.Ahrs.update, Python loop, fixed dt", f"{np.median(rates_fus):,.0f}",
                       f"{1e6 / np.median(rates_fus):.2f}"],
                      ["imufusion, + set_sample_period(dt) per sample", f"{np.median(rates_fus_dt):,.0f}",
