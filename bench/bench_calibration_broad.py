@@ -10,7 +10,7 @@ turned by it reads (0, 0, +9.82) m/s² (checked below), so the IMU axes are used
 device axes as they are. The optical ENU's north is magnetic north (its field has no
 east component; the undisturbed trials give the offset printed below, near 0).
 Tilt: from the optical reference (isolates the calibration) and from the gyro-aided
-gravity of pdr.attitude (what a user would have).
+gravity of pdr.attitude.gravity_gyro_aided (what a user would have).
 
 Run: /work/venv/bin/python bench/bench_calibration_broad.py  (needs h5py and ../shared/data/broad)
 """
@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pdr.attitude import gravity_complementary
+from pdr.attitude import gravity_gyro_aided
 from pdr.calibration import Tolerances, assess_calibration, fit_calibration
 from pdr.compass import tilt_compensated_heading_rad
 from pdr.frames import angle_diff_deg
@@ -80,7 +80,7 @@ def main() -> None:
     d = load("33_disturbed_attached_magnet_2cm")
     t, mag = d["t"], d["imu_mag"]
     head, grav_opt, ok = optical(d)
-    grav_imu = gravity_complementary(d["imu_acc"], d["imu_gyr"], d["rate"], tau_s=2.0)
+    grav_imu = gravity_gyro_aided(d["t"], d["imu_acc"], d["t"], d["imu_gyr"])
     magnet = (t >= 42.0) & (t <= 99.0)
     after = (t >= 101.0) & (t <= 169.0)
     print(f"\ntrial 33: {len(t)} samples at {d['rate']:.1f} Hz; |B| median on the magnet stretch "

@@ -32,7 +32,6 @@ __all__ = [
     "TiltFilter",
     "gravity_gyro_aided",
     "tilt_replay",
-    "gravity_complementary",
     "gyro_heading_rate",
     "heading_sweep_rad",
     "pitch_roll_deg",
@@ -45,57 +44,6 @@ def _check_acc(acc_mps2: np.ndarray, name: str = "acc_mps2") -> np.ndarray:
     if a.ndim != 2 or a.shape[1] != 3:
         raise TraceError(f"{name}: expected an (N, 3) array, found shape {a.shape}")
     return a
-
-
-def gravity_complementary(
-    acc_mps2: np.ndarray, gyro_radps: np.ndarray, rate_hz: float, tau_s: float = 1.0
-) -> np.ndarray:
-    """Gyro-aided gravity: a complementary filter (sequential, one pass).
-
-    The gravity vector is fixed in the world, so in the device frame it turns
-    opposite to the body rate ω: ``ġ = g × ω``. Each step predicts with the
-    gyroscope and pulls toward the accelerometer with weight ``dt / (tau + dt)``:
-
-    ``g_k = α (g_{k-1} + (g_{k-1} × ω_k) dt) + (1 − α) a_k``,  ``α = tau / (tau + dt)``
-
-    so fast turns follow the gyroscope and the accelerometer's linear
-    accelerations are averaged out over ``tau_s``.
-
-    Parameters
-    ----------
-    acc_mps2 : (N, 3) float, m/s².
-    gyro_radps : (N, 3) float, rad/s, on the same time base.
-    rate_hz : float
-    tau_s : float
-        Time constant, s.
-
-    Returns
-    -------
-    (N, 3) float, m/s² (up-pointing at-rest specific force).
-    """
-    a = _check_acc(acc_mps2)
-    w = _check_acc(gyro_radps, "gyro_radps")
-    if w.shape != a.shape:
-        raise TraceError(f"gyro_radps: expected shape {a.shape} (same time base), found {w.shape}")
-    if not (np.isfinite(rate_hz) and rate_hz > 0) or tau_s <= 0:
-        raise TraceError(f"expected rate_hz > 0 and tau_s > 0, found {rate_hz}, {tau_s}")
-    dt = 1.0 / rate_hz
-    alpha = tau_s / (tau_s + dt)
-    out = np.empty_like(a)
-    g = a[: max(1, min(len(a), int(rate_hz * 0.2)))].mean(axis=0) if len(a) else np.zeros(3)
-    # Sequential by nature; plain floats keep the loop ~1 µs per sample.
-    gx, gy, gz = (float(v) for v in g)
-    for k in range(a.shape[0]):
-        wx, wy, wz = w[k]
-        # g + (g × ω) dt
-        px = gx + (gy * wz - gz * wy) * dt
-        py = gy + (gz * wx - gx * wz) * dt
-        pz = gz + (gx * wy - gy * wx) * dt
-        gx = alpha * px + (1 - alpha) * a[k, 0]
-        gy = alpha * py + (1 - alpha) * a[k, 1]
-        gz = alpha * pz + (1 - alpha) * a[k, 2]
-        out[k] = (gx, gy, gz)
-    return out
 
 
 def pitch_roll_deg(acc_mps2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -2,9 +2,9 @@
 
 Walking direction (DESIGN.md conventions)
 -----------------------------------------
-- Phone held in front (``carry="hand"``): the device axis ``(+y) + (−z)``:
-  +y when the phone lies flat, the back camera (−z) when it is upright,
-  continuous for every pitch in between (:data:`WALK_AXIS`).
+- Phone held in front (``carry="hand"``): :func:`pdr.frames.walking_axis_device`,
+  device +y up to 60° pitch whatever the roll, the back camera (−z) upright,
+  a C¹ blend in between (docs/conventions.md).
 - Phone in a trouser pocket or a bag (``carry="pocket"``): the walking
   direction comes from the acceleration. Over each window the horizontal
   acceleration (device frame, gravity removed) has its largest variance along
@@ -25,11 +25,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from pdr.frames import WALK_AXIS_FLAT, WALK_AXIS_UPRIGHT, azimuth_of_device_axis_rad
+from pdr.frames import azimuth_of_device_axis_rad
 from pdr.signal import zero_phase_filter
 
 __all__ = [
-    "WALK_AXIS",
     "axis_heading_rad",
     "reference_axis",
     "swing_deg",
@@ -39,8 +38,6 @@ __all__ = [
     "calibration_motion_windows",
 ]
 
-#: Walking axis of a phone held in front, device frame (flat: +y, upright: −z).
-WALK_AXIS = (WALK_AXIS_FLAT + WALK_AXIS_UPRIGHT) / np.sqrt(2.0)
 #: Tilt-compensated azimuth of a device axis (the one implementation, in :mod:`pdr.frames`).
 axis_heading_rad = azimuth_of_device_axis_rad
 

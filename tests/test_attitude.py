@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from pdr.attitude import gravity_complementary, pitch_roll_deg
+from pdr.attitude import gravity_gyro_aided, pitch_roll_deg
 from pdr.errors import TraceError
 
 G = 9.80665
@@ -34,11 +34,14 @@ def _angle_err_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.degrees(np.arccos(np.clip(c, -1, 1)))
 
 
-def test_complementary_filter_follows_fast_turns_better_than_lowpass():
+def test_gyro_aided_gravity_follows_fast_turns_better_than_lowpass():
+    from pdr.signal import gravity_lowpass
+
     t, acc, gyro, g_dev, _, _ = _swaying_phone(seed=1)
-    gc = gravity_complementary(acc, gyro, 100.0, tau_s=1.0)
+    gc = gravity_gyro_aided(t, acc, t, gyro)
     err_c = np.median(_angle_err_deg(gc, g_dev)[200:])
-    assert err_c < 1.0
+    err_lp = np.median(_angle_err_deg(gravity_lowpass(acc, 100.0, 0.5), g_dev)[200:])
+    assert err_c < 1.0 and err_c < err_lp
 
 
 def test_pitch_roll_conventions():
@@ -50,8 +53,8 @@ def test_pitch_roll_conventions():
 
 
 def test_bad_input_raises():
-    with pytest.raises(TraceError, match="same time base"):
-        gravity_complementary(np.zeros((10, 3)), np.zeros((9, 3)), 50.0)
+    with pytest.raises(TraceError, match="expected an \\(N, 3\\) array"):
+        gravity_gyro_aided(np.zeros(10), np.zeros((10, 2)), np.zeros(9), np.zeros((9, 3)))
 
 
 def test_heading_sweep_from_the_gyro_alone():

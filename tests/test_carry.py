@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from pdr.carry import WALK_AXIS, axis_heading_rad, detect_carry, pocket_offsets_rad, reference_axis, swing_deg
+from pdr.carry import axis_heading_rad, detect_carry, pocket_offsets_rad, reference_axis, swing_deg
+from pdr.frames import walking_axis_device
 
 
 def test_rotation_convention_flat_phone_pointing_north_east():
@@ -26,7 +27,7 @@ def test_walk_axis_heading_is_the_constructed_heading(pitch_deg):
     rot = Rotation.from_euler("ZXY", euler, degrees=True)  # device -> ENU, roll 0
     acc = rot.inv().apply([0.0, 0.0, 9.81])  # specific force at rest: up
     mag = rot.inv().apply([0.0, 20.0, -40.0])  # magnetic north and down components, µT
-    h = axis_heading_rad(acc, mag, WALK_AXIS)
+    h = axis_heading_rad(acc, mag, walking_axis_device(acc))
     err = np.degrees(np.angle(np.exp(1j * (h - np.radians(heading_deg)))))
     assert np.abs(err).max() < 1e-9
 
