@@ -10,11 +10,11 @@ from pathlib import Path
 from pdr.commands.track import (
     add_pipeline_arguments,
     config_from_args,
+    each_trace,
     load_calibration,
     load_profile,
     pipeline_inputs,
     plan_of,
-    prepare_trace,
     warn_ignored_options,
 )
 from pdr.errors import ConfigError
@@ -69,17 +69,7 @@ def run(args: argparse.Namespace) -> int:
     listed at the end (``failures`` in the JSON); the exit code is then 2, after the others
     are scored.
     """
-    from pdr.commands._common import (
-        Failure,
-        OutputRefused,
-        batch_exit_code,
-        check_outputs,
-        failure_of,
-        read_batch,
-        report_failures,
-        report_run,
-        report_trace,
-    )
+    from pdr.commands._common import Failure, batch_exit_code, check_outputs, report_failures, report_run
     from pdr.evaluate import evaluate, evaluate_one
     from pdr.pipeline import run_pipeline
 
@@ -101,27 +91,18 @@ def run(args: argparse.Namespace) -> int:
     warn_ignored_options(args, cal)
     seen: set[str] = set()
     failures: list[Failure] = []
-    done = []  # (position on the command line, trace, plan, result, name)
-    for i, (path, raw) in enumerate(read_batch(args.traces)):
-        if isinstance(raw, Failure):
-            failures.append(raw)
-            continue
-        tr = raw
-        try:
-            report_trace(raw, path, seen=seen)
-            tr, fp, map_path = prepare_trace(path, args, raw, plans)
-            check_outputs(outputs, [map_path], folders=["--plot"])
-            if tr.truth is None:
-                raise ConfigError(f"{path}: expected a trace with ground truth (positions or steps), found none")
-            res = run_pipeline(tr, cfg, fp, cal, prof)
-            report_run(tr, res, path, args.online_calibration, seen=seen)
-            evaluate_one(tr, res, fp, path)  # a trace the metrics refuse fails here, on its own
-        except OutputRefused:
-            raise  # an output onto an input: nothing is written
-        except Exception as e:  # noqa: BLE001 - a trace's failure is listed, the batch goes on
-            failures.append(failure_of(path, e, tr))
-            continue
-        done.append((i, tr, fp, res, path))
+
+    def work(path, tr, fp):  # noqa: ANN001, ANN202
+        if tr.truth is None:
+            raise ConfigError(f"{path}: expected a trace with ground truth (positions or steps), found none")
+        res = run_pipeline(tr, cfg, fp, cal, prof)
+        report_run(tr, res, path, args.online_calibration, seen=seen)
+        evaluate_one(tr, res, fp, path)  # a trace the metrics refuse fails here, on its own
+        return res
+
+    # (position on the command line, trace, plan, result, name)
+    done = [(i, tr, fp, res, path) for i, path, tr, fp, res in
+            each_trace(args, outputs, plans, seen, failures, work, folders=["--plot"])]
     ev = evaluate([d[1] for d in done], [d[3] for d in done], [d[2] for d in done], names=[d[4] for d in done])
     if args.json:
         d = ev.to_dict()

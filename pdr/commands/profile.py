@@ -8,10 +8,10 @@ import sys
 from pdr.commands.track import (
     add_pipeline_arguments,
     config_from_args,
+    each_trace,
     load_calibration,
     pipeline_inputs,
     plan_of,
-    prepare_trace,
     warn_ignored_options,
 )
 
@@ -43,17 +43,7 @@ def run(args: argparse.Namespace) -> int:
     left out and listed at the end; the profile is fitted on the others and the exit
     code is then 2.
     """
-    from pdr.commands._common import (
-        Failure,
-        OutputRefused,
-        batch_exit_code,
-        check_outputs,
-        failure_of,
-        read_batch,
-        report_failures,
-        report_run,
-        report_trace,
-    )
+    from pdr.commands._common import Failure, batch_exit_code, check_outputs, report_failures, report_run
     from pdr.errors import ConfigError, PdrInputError, TraceError
     from pdr.pipeline import fit_profile_traces, run_pipeline
     from pdr.track import truth_xy
@@ -68,37 +58,25 @@ def run(args: argparse.Namespace) -> int:
     warn_ignored_options(args, cal)
     seen: set[str] = set()
     failures: list[Failure] = []
-    traces, fps = [], []
-    for path, raw in read_batch(args.traces):
-        if isinstance(raw, Failure):
-            failures.append(raw)
-            continue
-        tr = raw
-        try:
-            report_trace(raw, path, seen=seen)
-            tr, fp, map_path = prepare_trace(path, args, raw, plans)
-            check_outputs(outputs, [map_path])
-            if tr.truth is None or not len(tr.truth) or not (tr.truth.has_xy or tr.truth.has_latlon):
-                raise TraceError(f"{path}: expected ground-truth positions, found none")
-            truth_xy(tr, fp)
-            if args.no_heading_offset:
-                # strides only (no heading, so no pipeline): the walk's steps against its truth
-                try:
-                    fit_profile_traces([tr], cfg, args.model, [fp], cal, fit_heading_offset=False)
-                except ConfigError:
-                    pass  # nothing to fit on this walk alone; the pooled fit decides
-            else:
-                # the walk through the pipeline on its own, as the fit of the holding offset runs it:
-                # its failure and its warnings are its own
-                res = run_pipeline(tr, cfg, fp, cal)
-                report_run(tr, res, path, args.online_calibration, seen=seen)
-        except OutputRefused:
-            raise
-        except Exception as e:  # noqa: BLE001 - a walk's failure is listed, the others are fitted
-            failures.append(failure_of(path, e, tr))
-            continue
-        traces.append(tr)
-        fps.append(fp)
+
+    def work(path, tr, fp):  # noqa: ANN001, ANN202
+        if tr.truth is None or not len(tr.truth) or not (tr.truth.has_xy or tr.truth.has_latlon):
+            raise TraceError(f"{path}: expected ground-truth positions, found none")
+        truth_xy(tr, fp)
+        if args.no_heading_offset:
+            # strides only (no heading, so no pipeline): the walk's steps against its truth
+            try:
+                fit_profile_traces([tr], cfg, args.model, [fp], cal, fit_heading_offset=False)
+            except ConfigError:
+                pass  # nothing to fit on this walk alone; the pooled fit decides
+        else:
+            # the walk through the pipeline on its own, as the fit of the holding offset runs it:
+            # its failure and its warnings are its own
+            res = run_pipeline(tr, cfg, fp, cal)
+            report_run(tr, res, path, args.online_calibration, seen=seen)
+
+    done = each_trace(args, outputs, plans, seen, failures, work)
+    traces, fps = [d[2] for d in done], [d[3] for d in done]
     n = len(args.traces)
     left = f"; {len(failures)} of {n} walks left out (listed below)" if failures else ""
     if not traces:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -124,6 +125,48 @@ def prepare_trace(
         trace = trace.slice_relative(args.t0, args.t1)
     fp, map_path = plan_of(path, trace, args, plans)
     return trace, fp, map_path
+
+
+def each_trace(args: argparse.Namespace, outputs: list, plans: dict, seen: set, failures: list,
+               work: Any, folders: Sequence[str] = ()) -> list[tuple[int, str, Any, Any, Any]]:
+    """The batch loop of ``evaluate`` and ``profile``: every trace of ``args.traces`` that can be done.
+
+    Each trace is read (in parallel), its reader warnings printed, prepared (``--t0/--t1``, its
+    plan), its plan checked against ``outputs``, then ``work(path, trace, plan)`` is called; a
+    failure anywhere is appended to ``failures`` and the batch goes on. An output onto an input
+    stops the batch (nothing is written).
+
+    Returns
+    -------
+    list of (position on the command line, path, trace, plan, what ``work`` returned)
+    """
+    from pdr.commands._common import (
+        Failure,
+        OutputRefused,
+        check_outputs,
+        failure_of,
+        read_batch,
+        report_trace,
+    )
+
+    done = []
+    for i, (path, raw) in enumerate(read_batch(args.traces)):
+        if isinstance(raw, Failure):
+            failures.append(raw)
+            continue
+        tr = raw
+        try:
+            report_trace(raw, path, seen=seen)
+            tr, fp, map_path = prepare_trace(path, args, raw, plans)
+            check_outputs(outputs, [map_path], folders=folders)
+            result = work(path, tr, fp)
+        except OutputRefused:
+            raise  # an output onto an input: nothing is written
+        except Exception as e:  # noqa: BLE001 - a trace's failure is listed, the batch goes on
+            failures.append(failure_of(path, e, tr))
+            continue
+        done.append((i, path, tr, fp, result))
+    return done
 
 
 def plan_of(path: str, trace: Any, args: argparse.Namespace, plans: dict | None = None) -> tuple[Any, str | None]:
