@@ -312,10 +312,11 @@ class _Core:
                 self.node_end = t + self.dt
             else:
                 self.G += self._axis_turned(px, py, pz, ux, uy, uz, x, y, z, dt)
-                wv = x * px + y * py + z * pz
-                wh = math.sqrt(max(x * x + y * y + z * z - wv * wv, 0.0))  # rate about horizontal axes
-                if wh > self.tumble_w:
-                    self.tumble += (wh - self.tumble_w) * dt
+                if self.tumble_k2 > 0.0:
+                    wv = x * px + y * py + z * pz
+                    wh = math.sqrt(max(x * x + y * y + z * z - wv * wv, 0.0))  # rate about horizontal axes
+                    if wh > self.tumble_w:
+                        self.tumble += (wh - self.tumble_w) * dt
             if not self.have_mag:
                 return None
             return self._estimate(t, ux, uy, uz, self._a1)
