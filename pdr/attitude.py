@@ -118,6 +118,7 @@ def heading_sweep_rad(gyro_radps: np.ndarray, gravity_mps2: np.ndarray, t_s: np.
 
 
 G0_MPS2 = 9.80665  # standard gravity, m/s²
+MIN_START_ACC_MPS2 = 2.0  # the tilt starts from the first accelerometer sample stronger than this
 
 
 @dataclass(frozen=True)
@@ -200,11 +201,13 @@ class TiltFilter:
 
     def correct(self, t_s: float, ax: float, ay: float, az: float) -> None:
         """Accelerometer sample (specific force, m/s²) at ``t_s``."""
-        dev = math.sqrt(ax * ax + ay * ay + az * az) - G0_MPS2
+        norm = math.sqrt(ax * ax + ay * ay + az * az)
+        dev = norm - G0_MPS2
         self.acc_dev = dev if dev >= 0.0 else -dev
         if not self.ready:
-            self.gx, self.gy, self.gz = ax, ay, az
-            self.ready, self.t_acc = True, t_s
+            if norm > MIN_START_ACC_MPS2:  # a zero (or glitched) first sample does not start the tilt
+                self.gx, self.gy, self.gz = ax, ay, az
+                self.ready, self.t_acc = True, t_s
             return
         dt = t_s - self.t_acc
         dt = 0.0 if dt < 0.0 else (1.0 if dt > 1.0 else dt)
@@ -270,7 +273,12 @@ def tilt_replay(
     v = np.asarray(xyz, dtype=np.float64)
     e = kind.shape[0]
     is_acc, is_gyr = kind == 0, kind == 1
-    ready = np.cumsum(is_acc) > 0
+    # the first accelerometer sample stronger than MIN_START_ACC_MPS2 starts the tilt; weaker ones
+    # before it are left out, as TiltFilter.correct leaves them
+    strong = is_acc & (np.einsum("ij,ij->i", v, v) > MIN_START_ACC_MPS2**2)
+    started = np.cumsum(strong) > 0
+    is_acc = is_acc & started
+    ready = started
     # gyroscope intervals and the latest |ω|² seen before each event
     gi = np.flatnonzero(is_gyr)
     gdt = np.zeros(e)

@@ -264,6 +264,7 @@ class FieldCheck:
         self.hist_b = [0] * _TOTAL_BINS  # plain lists: a sample's increment costs ~0.1 µs
         self.hist_d = [0] * _DIP_BINS
         self.n = 0
+        self._n_closed = -1
         self.ref_b, self.ref_d = self.model_b, self.model_d
         self.source_b = "model" if self.model_b is not None else "running"
 
@@ -284,8 +285,9 @@ class FieldCheck:
 
     def close_interval(self) -> None:
         """Re-evaluate the references from what has been seen (called once per filter node)."""
-        if self.n < self.warmup:
-            return  # before the warm-up the references are the model's (as _field_references says)
+        if self.n < self.warmup or self.n == self._n_closed:
+            return  # before the warm-up the model's; nothing new seen: the references stand
+        self._n_closed = self.n
         self.ref_b, self.ref_d, self.source_b = _field_references(
             np.asarray(self.hist_b), np.asarray(self.hist_d), self.n, self.model_b, self.model_d,
             self.tol_b, self.tol_d, self.warmup

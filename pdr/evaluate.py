@@ -216,7 +216,7 @@ def evaluate_one(trace, result, floorplan=None, name: str | None = None) -> Trac
         if ref in ("true", "grid"):
             truth_h = tr.series["walk_heading_true_deg"]
             if ref == "grid":
-                truth_h = truth_h - float(result.info.get("map_north_deg") or 0.0)
+                truth_h = truth_h - float(getattr(result, "map_north_deg", None) or 0.0)
             rad = np.unwrap(np.radians(truth_h))
             # the truth at the middle of each step (the track's heading is the step's direction)
             if result.heading_t_s is not None:  # when the pipeline took each step's heading

@@ -75,6 +75,8 @@ class HeadingResult:
     disturbed : (N,) bool or None
     refiner : HardIronRefiner or None
         The online hard-iron refinement of a raw magnetometer, after the walk (fusion).
+    map_north_deg : float or None
+        The map north subtracted (the heading is then ``grid``).
     info : dict
         For display only (JSON ``info``); never read back.
     """
@@ -88,6 +90,7 @@ class HeadingResult:
     accuracy_deg: np.ndarray | None = None
     disturbed: np.ndarray | None = None
     refiner: Any = None
+    map_north_deg: float | None = None
     info: dict = dataclasses.field(default_factory=dict)
 
 
@@ -172,7 +175,11 @@ def estimate_heading(
             info["heading_source"] = "none"
             info["warnings"] = ["no gyroscope or magnetometer: the heading is unknown (0), only steps and strides count"]
             return HeadingResult(t_s=t, heading_rad=np.zeros(t.size), reference="none", carry="unknown", info=info)
-        name = "fusion" if has_mag and has_gyro else ("compass" if has_mag else "gyro")
+        # the first of the built-in choices whose streams (HeadingSource.needs) the trace has
+        def has(stream: str) -> bool:
+            return has_mag if stream == MAG else trace.has(stream)
+
+        name = next(n for n in ("fusion", "compass", "gyro") if all(has(x) for x in HEADING_SOURCES[n].needs))
     if name not in HEADING_SOURCES:
         raise ConfigError(f"heading source: expected one of auto, {', '.join(HEADING_SOURCES)}, found {name!r}")
     info["heading_source"] = name
@@ -228,7 +235,8 @@ def estimate_heading(
     h = ht.heading_rad + math.radians(config.heading_offset_deg)
     return HeadingResult(
         t_s=ht.t_s, heading_rad=h, reference=ht.reference, carry=carry, source=name, axis_device=axis,
-        accuracy_deg=ht.accuracy_deg, disturbed=ht.disturbed, refiner=ht.refiner, info=info,
+        accuracy_deg=ht.accuracy_deg, disturbed=ht.disturbed, refiner=ht.refiner, map_north_deg=ht.map_north_deg,
+        info=info,
     )
 
 
@@ -338,10 +346,22 @@ def run_pipeline(
     else:
         grav = gravity_lowpass(acc, fs, min(cfg.gravity_cutoff_hz, 0.4 * fs))
     gn = np.linalg.norm(grav, axis=1, keepdims=True)
-    if not np.all(gn > 0.5):
+    weak = ~(gn[:, 0] > 0.5)
+    if weak.all():
         raise TraceError(
-            f"{where}: expected an accelerometer sensing gravity (|a| near 9.8 m/s²), found its low-pass "
-            "near zero (a phone tumbled with no gyroscope to follow it)"
+            f"{where}: expected an accelerometer sensing gravity (|a| near 9.8 m/s²), found no sample "
+            "to take the tilt from"
+        )
+    if weak.any():
+        # before the tilt starts (zero samples at start-up) or a low-pass collapsed without a
+        # gyroscope: the nearest trustworthy gravity stands in, and the user is told where
+        ok_i = np.flatnonzero(~weak)
+        near = ok_i[np.clip(np.searchsorted(ok_i, np.arange(t.size)), 0, ok_i.size - 1)]
+        grav = np.where(weak[:, None], grav[near], grav)
+        gn = np.linalg.norm(grav, axis=1, keepdims=True)
+        warnings.append(
+            f"no trustworthy tilt for {int(weak.sum())} accelerometer samples ({float(t[weak][0] - t[0]):.1f}-"
+            f"{float(t[weak][-1] - t[0]):.1f} s): the nearest one's taken"
         )
     up = grav / gn
     gyro = trace[GYRO].interp(t) if trace.has(GYRO) else None
@@ -353,7 +373,7 @@ def run_pipeline(
     if g_s is not None:
         from pdr.carry import calibration_motion_windows
 
-        motion = calibration_motion_windows(t, trace[GYRO].interp(t)[:, :3], up=up)
+        motion = calibration_motion_windows(t, gyro[:, :3], up=up)
         for m0, m1 in motion:
             warnings.append(
                 f"a calibration motion (the phone tumbled at > 2 rad/s) {m0 - t[0]:.1f}-{m1 - t[0]:.1f} s: "
@@ -412,6 +432,7 @@ def run_pipeline(
                 info.setdefault("warnings", []).append(reversed_)
     # start point and clock
     frame = "local"
+    local_origin = None
     t0 = float(t[0])
     start = (0.0, 0.0)
     if trace.truth is not None and len(trace.truth) and (trace.truth.has_xy or trace.truth.has_latlon):
@@ -420,6 +441,7 @@ def run_pipeline(
         start = (float(txy[0, 0]), float(txy[0, 1]))
         if origin is not None:
             info["local_origin_latlon"] = list(origin)
+            local_origin = (float(origin[0]), float(origin[1]))
     elif floorplan is not None:
         frame = "map"
     if cfg.start_xy_m is not None:
@@ -470,6 +492,8 @@ def run_pipeline(
         heading_t_s=mid,
         refiner=hd.refiner,
         position_sigma_m=pos.sigma_m,
+        map_north_deg=hd.map_north_deg,
+        local_origin_latlon=local_origin,
     )
 
 

@@ -20,7 +20,7 @@ stages (each an object with state, DESIGN.md "Causal core, batch on top"):
 :func:`pdr.provider_batch.replay_heading` runs the very same stages over a whole recording, vectorized where that
 gives the same numbers (the tilt as a blocked affine scan, the compass and the field check over
 samples; the filter node by node through the same :class:`~pdr.fusion.HeadingFilter`), so that
-batch without smoothing equals streaming to ~1e-12; ``smooth=True`` adds a Rauch–Tung–Striebel
+batch without smoothing equals streaming to 1e-9° (measured ~1e-11°); ``smooth=True`` adds a Rauch–Tung–Striebel
 pass over the nodes for offline tracks.
 
 Event order: samples are processed in time order; equal times go accelerometer, gyroscope,
@@ -40,7 +40,7 @@ from pdr.attitude import GyroBias, GyroBiasConfig, TiltConfig, TiltFilter
 from pdr.calibration.online import HardIronRefiner, RefineConfig
 from pdr.compass import FieldCheck
 from pdr.errors import ConfigError
-from pdr.frames import UPRIGHT_BLEND_END_DEG, UPRIGHT_BLEND_START_DEG
+from pdr.frames import UPRIGHT_BLEND_END_DEG, UPRIGHT_BLEND_START_DEG, azimuth_from_horizontal_rad
 from pdr.fusion import FusionConfig, HeadingFilter
 from pdr.reference import HeadingReference
 
@@ -51,6 +51,7 @@ ACC, GYRO, MAG, MAG_UNCAL = 0, 1, 2, 3  # event kinds; also the order of equal t
 _KINDS = {"acc": ACC, "gyro": GYRO, "mag": MAG, "mag_uncal": MAG_UNCAL}
 _TWO_PI = 2.0 * math.pi
 _FIRST_GUESS_VAR = math.radians(90.0) ** 2  # variance of a first north from a refused compass
+_SESSION_CONFIRM = 3  # samples beyond a long gap that start a new session (fewer: strays, dropped)
 _B0 = math.radians(UPRIGHT_BLEND_START_DEG)
 _BW = math.radians(UPRIGHT_BLEND_END_DEG - UPRIGHT_BLEND_START_DEG)
 _SIN_B0 = math.sin(_B0)
@@ -95,6 +96,12 @@ class ProviderConfig:
         OS-calibrated ``mag`` samples, ``raw`` the ``mag_uncal`` samples (calibrated and refined
         here); ``auto``: ``raw`` when a calibration is given, else ``mag``, and ``mag_uncal``
         only until the first ``mag`` sample arrives.
+    max_gap_s : float
+        Samples more than this far ahead of the newest one (a pause) start a new session: every
+        stage starts again (``HeadingProvider.sessions`` counts them), rather than the filter
+        stepping through every empty node of the gap. Fewer than three such samples followed by
+        the stream going on where it was are strays (a corrupt timestamp): dropped and counted in
+        ``HeadingProvider.stray_samples``.
     """
 
     tilt: TiltConfig = field(default_factory=TiltConfig)
@@ -110,6 +117,7 @@ class ProviderConfig:
     apply_declination: bool = True
     axis_device: tuple[float, float, float] | None = None
     magnetometer: str = "auto"
+    max_gap_s: float = 600.0
 
     def __post_init__(self) -> None:
         if self.magnetometer not in ("auto", "os", "raw"):
@@ -120,6 +128,8 @@ class ProviderConfig:
                 raise ConfigError(f"provider.axis_device: expected a non-zero device axis (x, y, z), found {a!r}")
             n = math.hypot(*a)
             object.__setattr__(self, "axis_device", (a[0] / n, a[1] / n, a[2] / n))
+        if not (math.isfinite(self.max_gap_s) and self.max_gap_s >= 1.0):
+            raise ConfigError(f"provider.max_gap_s: expected at least 1 s, found {self.max_gap_s}")
         if not (math.isfinite(self.reorder_window_s) and 0.0 <= self.reorder_window_s <= 5.0):
             raise ConfigError(f"provider.reorder_window_s: expected 0..5 s, found {self.reorder_window_s}")
         for name in ("declination_deg", "map_north_deg", "heading_offset_deg"):
@@ -251,6 +261,7 @@ class _Core:
         self.tumble = 0.0
         self.have_mag = False
         self.saw_os = False
+        self.mag_os = False
         self._a1 = (0.0, 1.0, 0.0)
         self.mag_bad = False
 
@@ -330,6 +341,7 @@ class _Core:
         elif not self.use_raw and (self.cfg.magnetometer == "os" or self.saw_os):
             return None
         self.have_mag = True
+        self.mag_os = kind == MAG
         gx, gy, gz = tilt.gx, tilt.gy, tilt.gz
         inv = 1.0 / math.sqrt(gx * gx + gy * gy + gz * gz)
         ux, uy, uz = gx * inv, gy * inv, gz * inv
@@ -340,11 +352,11 @@ class _Core:
             hv = self.cal.horizontal_ut(m1, u1)[0]
             total, dip = math.hypot(float(hv[0]), float(hv[1])), math.nan
             ax, ay, az = self.fixed_axis or (0.0, *_walk_axis_yz(uy))
-            comp = float(self.cal.heading_rad(m1, u1)[0]) + _axis_turn(ux, uy, uz, ax, ay, az)
+            comp = float(azimuth_from_horizontal_rad(hv)) + _axis_turn(ux, uy, uz, ax, ay, az)
             ok = math.isfinite(total) and math.isfinite(comp) and self.check.update(total, dip)
         else:
             if kind == MAG_UNCAL and (self.cal is not None or self.refiner is not None):
-                if self.refiner is not None and self.refiner.update(t, (x, y, z), self.w_last):
+                if self.refiner is not None and (x + y + z) * 0.0 == 0.0 and self.refiner.update(t, (x, y, z), self.w_last):
                     self.h = [float(v) for v in self.refiner.hard_iron_ut]
                 h, s = self.h, self.s
                 dx, dy, dz = x - h[0], y - h[1], z - h[2]
@@ -419,8 +431,8 @@ class _Core:
             accuracy_deg=kf.sigma_after_deg(tau),
             reference=self.label,
             disturbed=self.mag_bad or (kf.initialized and not kf.used),
-            calibration=("refined:gyro-hard-iron" if self.refiner is not None and self.refiner.accepted
-                         else self.cal_name),
+            calibration=("os" if self.mag_os else "refined:gyro-hard-iron"
+                         if self.refiner is not None and self.refiner.accepted else self.cal_name),
         )
         return est
 
@@ -515,6 +527,10 @@ class HeadingProvider:
         self._core = _Core(cfg, calibration, off, label, exp_b, md)
         self._heap: list = []
         self._window = float(cfg.reorder_window_s)
+        self._max_gap = float(cfg.max_gap_s)
+        self.sessions = 1
+        self.stray_samples = 0
+        self._jump: list = []
         self._seq = 0
         self._newest = -math.inf
         self._released = -math.inf
@@ -547,6 +563,9 @@ class HeadingProvider:
         self._seq = 0
         self._newest = self._released = -math.inf
         self.late_samples = 0
+        self.sessions = 1
+        self.stray_samples = 0
+        self._jump = []
 
     @property
     def released_until_s(self) -> float:
@@ -568,8 +587,25 @@ class HeadingProvider:
         if t < self._released:
             self.late_samples += 1  # later than the reorder window: dropped
             return []
+        if self._jump:  # samples far ahead of the rest, held: a new session, or strays?
+            if t > self._newest + self._max_gap:
+                self._jump.append((k, t_s, xyz))
+                if len(self._jump) < _SESSION_CONFIRM:
+                    return []
+                held, self._jump = self._jump, []
+                out = self._new_session()
+                for kk, tt, vv in held:
+                    out += self._push(kk, tt, vv)
+                return out
+            self.stray_samples += len(self._jump)  # the stream went on where it was: they were strays
+            self._jump = []
+        if t > self._newest + self._max_gap and self._newest > -math.inf:
+            self._jump = [(k, t_s, xyz)]
+            return []
         if self._window == 0.0 and not self._heap:
             self._released = t  # in order, nothing held: straight through
+            if t > self._newest:
+                self._newest = t
             est = self._core.event(k, t, float(x), float(y), float(z))
             return [] if est is None else [est]
         heapq.heappush(self._heap, (t, k, self._seq, float(x), float(y), float(z)))
@@ -577,6 +613,15 @@ class HeadingProvider:
         if t > self._newest:
             self._newest = t
         return self._release(self._newest - self._window)
+
+    def _new_session(self) -> list[HeadingEstimate]:
+        """A long pause: what the buffer holds ends the old session, then every stage starts again."""
+        out = self._release(math.inf)
+        self._core.reset()
+        self._heap.clear()
+        self._newest = self._released = -math.inf
+        self.sessions += 1
+        return out
 
     def _release(self, upto: float) -> list[HeadingEstimate]:
         out = []
@@ -618,5 +663,7 @@ class HeadingProvider:
         return out[-1] if out else None
 
     def flush(self) -> list[HeadingEstimate]:
-        """End of input: process what the reorder buffer still holds."""
+        """End of input: process what the reorder buffer still holds (held strays are dropped)."""
+        self.stray_samples += len(self._jump)
+        self._jump = []
         return self._release(math.inf)

@@ -5,7 +5,7 @@ same :class:`~pdr.fusion.HeadingFilter` object node by node), vectorized where t
 numbers: the gyroscope bias and the tilt as prefix scans (:func:`pdr.attitude.gyro_bias_replay`,
 :func:`pdr.attitude.tilt_replay`), the compass, the exact axis kinematics and the field check over
 samples, the online hard-iron refinement window by window. Without smoothing it equals the
-provider fed every sample in order, to ~1e-11°; ``smooth=True`` adds a Rauch–Tung–Striebel pass
+provider fed every sample in order, to 1e-9° (measured ~1e-11°); ``smooth=True`` adds a Rauch–Tung–Striebel pass
 over the filter nodes (offline tracks).
 """
 
@@ -20,10 +20,11 @@ from pdr.attitude import gyro_bias_replay, tilt_replay
 from pdr.calibration.online import HardIronRefiner, refine_replay
 from pdr.compass import field_check_replay
 from pdr.errors import ConfigError
-from pdr.frames import walking_axis_device
+from pdr.frames import azimuth_from_horizontal_rad, walking_axis_device
 from pdr.fusion import rts_smooth
 from pdr.provider import (
     _FIRST_GUESS_VAR,
+    _SESSION_CONFIRM,
     ACC,
     GYRO,
     MAG,
@@ -64,6 +65,8 @@ class BatchHeading:
         Share of filter nodes whose compass measurement updated the filter.
     refiner : HardIronRefiner or None
         The online hard-iron refinement after the recording (None: off or no raw magnetometer).
+    sessions : int
+        How many sessions the recording was replayed as (a pause over ``max_gap_s`` starts one).
     """
 
     t_s: np.ndarray
@@ -79,6 +82,7 @@ class BatchHeading:
     running_reference_fraction: float
     node_used_fraction: float
     refiner: HardIronRefiner | None = None
+    sessions: int = 1
 
 
 def _events(acc, gyro, mag, mag_uncal):  # noqa: ANN001, ANN202
@@ -117,7 +121,7 @@ def replay_heading(
 ) -> BatchHeading:
     """The heading provider over a whole recording: the same stages, vectorized where that gives the same numbers.
 
-    ``smooth=False`` equals :class:`HeadingProvider` fed every sample in order (to ~1e-11°).
+    ``smooth=False`` equals :class:`HeadingProvider` fed every sample in order (to 1e-9°; measured ~1e-11°).
 
     Parameters
     ----------
@@ -134,10 +138,42 @@ def replay_heading(
     -------
     BatchHeading
     """
-    prov = HeadingProvider(config, place=place, calibration=calibration, floorplan=floorplan)
+    t_all, k_all, v_all = _events(acc, gyro, mag, mag_uncal)
+    cfg0 = config or ProviderConfig()
+    # a pause longer than max_gap_s starts a new session, as the provider does
+    cut = np.flatnonzero(np.diff(t_all) > cfg0.max_gap_s) + 1
+    bounds = np.r_[0, cut, t_all.size]
+    parts = []
+    for a, b in zip(bounds[:-1], bounds[1:], strict=True):
+        if a > 0 and b - a < _SESSION_CONFIRM:
+            continue  # a few samples beyond a long gap: strays, as the provider drops them
+        prov = HeadingProvider(config, place=place, calibration=calibration, floorplan=floorplan)
+        try:
+            parts.append(_replay(prov, t_all[a:b], k_all[a:b], v_all[a:b], calibration, smooth))
+        except ConfigError:
+            if len(bounds) == 2:
+                raise
+    if not parts:
+        raise ConfigError("heading replay: expected gyroscope samples after an accelerometer sample, found none")
+    if len(parts) == 1:
+        return parts[0]
+    cat = {f: np.concatenate([getattr(p, f) for p in parts]) for f in
+           ("t_s", "heading_rad", "device_heading_rad", "accuracy_deg", "disturbed", "valid", "up")}
+    w = np.array([p.t_s.size for p in parts], dtype=float)
+    return BatchHeading(
+        **cat, reference=parts[0].reference,
+        accepted_fraction=float(np.average([p.accepted_fraction for p in parts], weights=w)),
+        field_source=parts[0].field_source,
+        running_reference_fraction=float(np.average([p.running_reference_fraction for p in parts], weights=w)),
+        node_used_fraction=float(np.average([p.node_used_fraction for p in parts], weights=w)),
+        refiner=parts[-1].refiner, sessions=len(parts),
+    )
+
+
+def _replay(prov: HeadingProvider, t: np.ndarray, k: np.ndarray, v: np.ndarray, calibration, smooth: bool):  # noqa: ANN001, ANN202
+    """One session of :func:`replay_heading` (events in the provider's order)."""
     core = prov._core
     cfg = prov.config
-    t, k, v = _events(acc, gyro, mag, mag_uncal)
     if cfg.gyro_bias is not None:
         v = gyro_bias_replay(k, t, v, cfg.gyro_bias)
     g, ready, gdt = tilt_replay(k, t, v, cfg.tilt)
@@ -187,11 +223,15 @@ def replay_heading(
         if core.refiner is not None:
             # the refiner sees each raw sample with the latest (bias-corrected) gyroscope rate
             ri = mi[raw]
-            lg = np.maximum.accumulate(np.where(k == GYRO, np.arange(t.size), -1))[ri]
+            fin_r = np.isfinite(v[ri]).all(axis=1)  # the refiner never sees a broken sample (as streaming)
+            lg = np.maximum.accumulate(np.where(k == GYRO, np.arange(t.size), -1))[ri[fin_r]]
             w_last = np.where(lg[:, None] >= 0, v[np.maximum(lg, 0)], 0.0)
-            h_ref, _ = refine_replay(t[ri], v[ri], w_last, core.refiner)
-            have = np.isfinite(h_ref[:, 0])
-            h_raw[have] = h_ref[have]
+            h_ref, _ = refine_replay(t[ri[fin_r]], v[ri[fin_r]], w_last, core.refiner)
+            h_all = np.full((ri.size, 3), np.nan)
+            h_all[fin_r] = h_ref
+            # a broken sample keeps the hard iron in force before it (it is refused anyway)
+            have = np.isfinite(h_all[:, 0])
+            h_raw[have] = h_all[have]
         m[raw] = (m[raw] - h_raw) @ np.asarray(core.s).T
     total = np.linalg.norm(m, axis=1)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -205,7 +245,7 @@ def replay_heading(
         total[raw] = np.hypot(hv[:, 0], hv[:, 1])
         dip[raw] = np.nan
         turn = _axis_turn_vec(um[raw], ax[raw])
-        comp[raw] = calibration.heading_rad(v[mi][raw], um[raw]) + turn
+        comp[raw] = azimuth_from_horizontal_rad(hv) + turn
         finite[raw] = np.isfinite(total[raw]) & np.isfinite(comp[raw])
     usable = np.isfinite(comp)
     # the field check sees only the finite samples (the provider returns before it otherwise)

@@ -69,6 +69,10 @@ class TrackResult:
         The magnetometer's online hard-iron refinement after the walk (what a device profile keeps).
     position_sigma_m : (M,) float or None
         1-σ uncertainty of each position, m (the positioner's).
+    map_north_deg : float or None
+        The map north subtracted from the true heading (``grid`` headings), deg.
+    local_origin_latlon : (lat, lon) or None
+        The origin of a ``local`` frame (lat/lon truth without a georeferenced plan).
     """
 
     t_s: np.ndarray
@@ -85,6 +89,8 @@ class TrackResult:
     heading_t_s: np.ndarray | None = None
     refiner: Any = None
     position_sigma_m: np.ndarray | None = None
+    map_north_deg: float | None = None
+    local_origin_latlon: tuple[float, float] | None = None
 
     def __len__(self) -> int:
         return int(self.t_s.shape[0])

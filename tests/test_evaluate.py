@@ -18,9 +18,10 @@ def _trace(t, x, y, floor=None, series=None, events=None):
     )
 
 
-def _track(t, x, y, heading=None, ref="grid", start=(0.0, 0.0), t0=0.0, info=None):
+def _track(t, x, y, heading=None, ref="grid", start=(0.0, 0.0), t0=0.0, info=None, map_north_deg=None):
     h = np.zeros(t.size) if heading is None else heading
-    return TrackResult(t, x, y, h, np.full(t.size, 1.0), ref, t0, start, info=info or {})
+    return TrackResult(t, x, y, h, np.full(t.size, 1.0), ref, t0, start, info=info or {},
+                       map_north_deg=map_north_deg)
 
 
 def test_known_errors_and_protocol():
@@ -72,7 +73,7 @@ def test_step_heading_and_wall_metrics():
     ts = np.arange(0.5, 10.5, 0.5)
     # grid heading with map north 30: truth in grid = 10 deg; the track says 13
     res = _track(
-        ts, ts.copy(), np.zeros_like(ts), heading=np.full(ts.size, 13.0), info={"map_north_deg": 30.0}
+        ts, ts.copy(), np.zeros_like(ts), heading=np.full(ts.size, 13.0), map_north_deg=30.0
     )
     fp = FloorPlan.from_geometry(shapely.box(-1, -1, 5.2, 1), name="short room")
     m = evaluate_one(tr, res, fp)

@@ -332,3 +332,58 @@ def test_one_magnetometer_stream_is_used_never_both(sim_walk):
     only_raw = _replay({k: v for k, v in s.items() if k != "mag"}, config=IN_ORDER)
     assert np.abs(raw.heading_rad - only_raw.heading_rad).max() < 1e-9
     _compare(_stream(s, HeadingProvider(ProviderConfig(reorder_window_s=0.0, magnetometer="raw"))), raw)
+
+
+def test_zero_accelerometer_samples_at_start_up_do_not_crash_or_refuse(sim_walk):
+    import dataclasses as dc
+
+    from pdr.pipeline import PipelineConfig, run_pipeline
+    from pdr.trace import SensorStream
+
+    s = _sim_streams(sim_walk)
+    a_t, a_v = s["acc"]
+    a_v = a_v.copy()
+    a_v[:3] = 0.0  # Android often starts a stream with zeros
+    s["acc"] = (a_t, a_v)
+    out = _stream(s, HeadingProvider(IN_ORDER))
+    _compare(out, _replay(s, config=IN_ORDER))
+    tr = dc.replace(sim_walk, sensors={**sim_walk.sensors, ACC: SensorStream(ACC, a_t, a_v)})
+    res = run_pipeline(tr, PipelineConfig())
+    assert len(res) > 50 and any("no trustworthy tilt" in w for w in res.info["warnings"])
+
+
+def test_a_broken_raw_sample_does_not_stop_the_refinement():
+    tr = read_trace(traces_dir() / "office_hand_raw.pdr.zip")
+    m_t, m_v = tr[MAG_UNCAL].t_s, tr[MAG_UNCAL].values[:, :3].copy()
+    m_v[int(np.searchsorted(m_t, m_t[0] + 5.0))] = np.nan
+    s = {"acc": (tr[ACC].t_s, tr[ACC].values), "gyro": (tr[GYRO].t_s, tr[GYRO].values), "mag_uncal": (m_t, m_v)}
+    p = HeadingProvider(IN_ORDER)
+    _compare(_stream(s, p), _replay(s, config=IN_ORDER))
+    assert p.refiner.accepted > 10
+
+
+def test_a_long_pause_or_a_wild_timestamp_starts_a_new_session(sim_walk):
+    import time
+
+    s = _sim_streams(sim_walk)
+    jump = {k: (np.where(t > t[0] + 30.0, t + 1e6, t), v) for k, (t, v) in s.items()}
+    p = HeadingProvider(IN_ORDER)
+    t0 = time.perf_counter()
+    out = _stream(jump, p)
+    assert time.perf_counter() - t0 < 30.0 and p.sessions == 2
+    b = _replay(jump, config=IN_ORDER)
+    assert b.sessions == 2
+    _compare(out, b)
+    # one wild line in a stream is a stray: dropped, the stream goes on, nothing hangs
+    q = HeadingProvider()
+    for i in range(200):
+        q.update(i * 0.01, acc=(0.0, 0.0, 9.81), gyro=(0.0, 0.0, 0.0), mag=(0.0, 20.0, -40.0))
+    assert q.update(1e9, gyro=(0.0, 0.0, 0.0)) is None
+    est = [q.update(2.0 + i * 0.01, acc=(0.0, 0.0, 9.81), gyro=(0.0, 0.0, 0.0), mag=(0.0, 20.0, -40.0))
+           for i in range(20)]
+    assert q.sessions == 1 and q.stray_samples == 1 and q.late_samples == 0 and est[-1] is not None
+
+
+def test_the_estimate_names_the_magnetometer_in_use(sim_walk):
+    out = _stream(_sim_streams(sim_walk), HeadingProvider(IN_ORDER))
+    assert {e.calibration for e in out} == {"os"}

@@ -174,6 +174,8 @@ class HardIronRefiner:
         """
         mx, my, mz = m_ut
         wx, wy, wz = w_radps
+        if (mx + my + mz + wx + wy + wz) * 0.0 != 0.0:
+            return False  # a NaN or infinite sample is left out (a NaN would poison its bin for good)
         cx, cy, cz = wy * mz - wz * my, wz * mx - wx * mz, wx * my - wy * mx  # ω × m
         changed = False
         if self.t_prev is None:
@@ -291,9 +293,22 @@ def refine_replay(t_s: np.ndarray, mag_ut: np.ndarray, gyro_radps: np.ndarray,
     changed : (N,) bool
         Samples at which a new solution was taken.
     """
-    t = np.asarray(t_s, dtype=np.float64)
-    m = np.asarray(mag_ut, dtype=np.float64)
-    w = np.asarray(gyro_radps, dtype=np.float64)
+    t_all = np.asarray(t_s, dtype=np.float64)
+    m_all = np.asarray(mag_ut, dtype=np.float64)
+    w_all = np.asarray(gyro_radps, dtype=np.float64)
+    fin = np.isfinite(m_all).all(axis=1) & np.isfinite(w_all).all(axis=1)
+    if not fin.all():  # left out, as HardIronRefiner.update leaves them; they keep the h before them
+        h_f, ch_f = refine_replay(t_all[fin], m_all[fin], w_all[fin], refiner)
+        h_out = np.full((t_all.size, 3), np.nan)
+        idx = np.flatnonzero(fin)
+        h_out[idx] = h_f
+        last = np.maximum.accumulate(np.where(fin, np.arange(t_all.size), -1))
+        has = last >= 0
+        h_out[has] = h_out[last[has]]
+        changed = np.zeros(t_all.size, dtype=bool)
+        changed[idx] = ch_f
+        return h_out, changed
+    t, m, w = t_all, m_all, w_all
     n = t.size
     h_out = np.full((n, 3), np.nan)
     changed = np.zeros(n, dtype=bool)

@@ -246,7 +246,7 @@ def _lonlat(res: Any, fp: Any) -> Any:
     """A function (x, y) -> (lon, lat), or None when the frame has no place."""
     if fp is not None and getattr(fp, "georeferenced", False) and res.frame == "map":
         return fp.xy_to_lonlat
-    origin = res.info.get("local_origin_latlon")
+    origin = res.local_origin_latlon
     if origin is not None:
         from pdr.floorplan.frame import MapFrame
 
