@@ -422,13 +422,21 @@ class _Core:
         tau = t - self.t_node
         psi = kf.psi + (self.G - self.G_node) - kf.b * tau + self.off
         ax, ay, az = axis or self.fixed_axis or (0.0, *_walk_axis_yz(uy))
-        dev = psi - _axis_turn(ux, uy, uz, ax, ay, az)
+        dev = psi if (az == 0.0 and ax == 0.0) else psi - _axis_turn(ux, uy, uz, ax, ay, az)
+        h = math.degrees(psi % _TWO_PI)  # [0, 360), folding 360 to 0 (as _deg360)
+        d = math.degrees(dev % _TWO_PI)
+        if kf.initialized:  # 1-σ after the last node, as HeadingFilter.sigma_after_deg
+            p = kf.p00 - 2.0 * tau * kf.p01 + tau * tau * kf.p11 + kf.q_h * tau
+            acc = math.degrees(math.sqrt(p)) if p > 0.0 else 0.0
+            acc = acc if acc < 180.0 else 180.0
+        else:
+            acc = 180.0
         est = _new_estimate()  # the frozen dataclass, filled without its __init__ (≈1 µs less per sample)
         est.__dict__.update(
             t_s=t,
-            heading_deg=_deg360(psi),
-            device_heading_deg=_deg360(dev),
-            accuracy_deg=kf.sigma_after_deg(tau),
+            heading_deg=0.0 if h >= 360.0 else h,
+            device_heading_deg=0.0 if d >= 360.0 else d,
+            accuracy_deg=acc,
             reference=self.label,
             disturbed=self.mag_bad or (kf.initialized and not kf.used),
             calibration=("os" if self.mag_os else "refined:gyro-hard-iron"
