@@ -25,6 +25,8 @@ contradict the CRS: :class:`pdr.errors.FloorPlanError` naming the file and what 
 
 from __future__ import annotations
 
+import json
+import re
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -55,18 +57,74 @@ def crs_name(value: Any, label: str) -> str:
         value = value["properties"].get("name")
     if not isinstance(value, str) or not value.strip():
         raise FloorPlanError(f"{label}: 'crs': expected a projected CRS such as \"EPSG:32652\", found {value!r}")
-    return value.strip()
+    value = value.strip()
+    if not _accepted_crs(value):
+        shown = value if len(value) <= 80 else value[:77] + "..."
+        raise FloorPlanError(f"{label}: 'crs' {shown!r}: expected {CRS_ACCEPTED}, found "
+                             f"{_crs_kind(value)} (not passed to PROJ)")
+    return value
+
+
+#: What a plan's ``"crs"`` may be, in words (PROJ strings and file paths are refused unparsed).
+CRS_ACCEPTED = ("an authority code such as \"EPSG:32652\" (or its urn:ogc:def:crs URN), WKT, or PROJJSON "
+                "(a JSON object)")
+_AUTHORITY = re.compile(r"[A-Za-z]+:\d+")
+_URN = re.compile(r"urn:ogc:def:crs:[A-Za-z]+:[0-9.]*:\d+", re.IGNORECASE)
+_WKT = re.compile(r"(PROJCRS|PROJCS|PROJECTEDCRS|COMPOUNDCRS|COMPD_CS|GEOGCRS|GEOGCS|GEODCRS|BASEGEOGCRS)\s*[\[(]",
+                  re.IGNORECASE)
+#: Text PROJ would act on inside WKT/PROJJSON: an embedded PROJ string (``+init=`` opens files), a grid file.
+_EMBEDDED = re.compile(r"init\s*=|\+proj|proj-based|\bproj4\b|gridfile|parameter_?file|\.gtx|\.tif|\.gsb|"
+                       r"\.byn|@", re.IGNORECASE)
+#: Longest WKT/PROJJSON accepted, characters.
+CRS_MAX_CHARS = 100_000
+
+
+def _accepted_crs(value: str) -> bool:
+    """Whether ``value`` is an authority code, a CRS URN, WKT or PROJJSON with no PROJ string or file inside."""
+    if _AUTHORITY.fullmatch(value) or _URN.fullmatch(value):
+        return True
+    if len(value) > CRS_MAX_CHARS or _EMBEDDED.search(value):
+        return False
+    if _WKT.match(value):
+        return True
+    if value.startswith("{"):
+        try:
+            obj = json.loads(value)
+        except (ValueError, RecursionError):
+            return False
+        return isinstance(obj, dict)
+    return False
+
+
+def _crs_kind(value: str) -> str:
+    """A few words on what a refused ``"crs"`` looks like."""
+    if "+init" in value.lower() or "init=" in value.lower():
+        return "a PROJ string with +init= (PROJ would open a file)"
+    if value.lstrip().startswith("+") or "+proj" in value.lower():
+        return "a PROJ string"
+    if len(value) > CRS_MAX_CHARS:
+        return f"{len(value)} characters (at most {CRS_MAX_CHARS})"
+    if _EMBEDDED.search(value):
+        return "text naming a PROJ string or a file"
+    if "/" in value or "\\" in value:
+        return "a path"
+    return "something else"
 
 
 def _parse(name: str, label: str) -> tuple[Any, float, str]:
     """(pyproj CRS, axis unit in metres, unit name) of a projected CRS with easting/northing axes."""
     import pyproj
 
+    name = crs_name(name, label)  # never hand PROJ a PROJ string or a path
+
     try:
         crs = pyproj.CRS.from_user_input(name)
     except pyproj.exceptions.CRSError as e:
         raise FloorPlanError(f"{label}: 'crs' {name!r}: expected a projected CRS pyproj knows (e.g. \"EPSG:32652\"), "
                              f"found an error: {e}") from None
+    if crs.is_bound:
+        raise FloorPlanError(f"{label}: 'crs' {name!r}: expected a projected CRS, found a bound CRS "
+                             f"(a transformation to another datum, which may name grid files)")
     axes = crs.axis_info[:2]
     unit = axes[0].unit_name if axes else "no axes"
     if not crs.is_projected:
