@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from pdr.errors import TraceError
+from pdr.signal import check_grid, robust_rate_hz
 
 __all__ = [
     "ACC",
@@ -95,8 +96,9 @@ def _readonly(a: Any, dtype: Any = np.float64, ndim: int | None = None, name: st
 def estimate_rate_hz(t_s: np.ndarray) -> float:
     """Sample rate of a stream from its timestamps, robust to jitter and gaps.
 
-    The median of the positive intervals: jitter averages out and a few gaps
-    (or bursts) do not move it.
+    The median of the intervals of at least 0.1 ms
+    (:func:`pdr.signal.robust_rate_hz`): jitter averages out, a few gaps do not
+    move it and bursts of near-duplicate times are not taken for the rate.
 
     Parameters
     ----------
@@ -112,14 +114,7 @@ def estimate_rate_hz(t_s: np.ndarray) -> float:
     >>> round(estimate_rate_hz(np.r_[0:1:0.02, 5:6:0.02]), 6)
     50.0
     """
-    t = np.asarray(t_s, dtype=np.float64)
-    if t.size < 2:
-        return float("nan")
-    dt = np.diff(t)
-    dt = dt[dt > 0]
-    if dt.size == 0:
-        return float("nan")
-    return float(1.0 / np.median(dt))
+    return robust_rate_hz(t_s)
 
 
 @dataclass(frozen=True)
@@ -468,7 +463,8 @@ class Trace:
         Raises
         ------
         TraceError
-            A stream is missing or the streams do not overlap in time.
+            A stream is missing, the streams do not overlap in time or the
+            grid would be too large (:func:`pdr.signal.check_grid`).
         """
         names = list(names)
         streams = [self[n] for n in names]
@@ -486,7 +482,13 @@ class Trace:
                 )
             if rate_hz is None:
                 rate_hz = max(s.rate_hz for s in streams)
-            n = int(np.floor((t1 - t0) * rate_hz + 1e-9)) + 1
+            where = f"{self.metadata.path or 'trace'}: {', '.join(names)}"
+            n = check_grid(
+                where,
+                t1 - t0,
+                float(rate_hz),
+                max(int(np.sum((s.t_s >= t0) & (s.t_s <= t1))) for s in streams),
+            )
             t_s = t0 + np.arange(n) / rate_hz
         t_s = np.asarray(t_s, dtype=np.float64)
         return t_s, {s.name: s.interp(t_s) for s in streams}

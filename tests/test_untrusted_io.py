@@ -1,0 +1,66 @@
+"""Untrusted input (issue 13): sizes checked before allocation, metadata and caches not trusted."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pdr.errors import TraceError
+from pdr.signal import MAX_GRID_SAMPLES, robust_rate_hz, uniform_resample
+from pdr.trace import ACC, GYRO, SensorStream, Trace, TraceMetadata
+
+
+def _walk_t(n=1000, rate=50.0):
+    return 1.7e9 + np.arange(n) / rate
+
+
+# --- item 1: the uniform grid is sized by the samples that belong together ---------------------------
+
+
+def test_burst_of_near_duplicate_times_does_not_set_the_rate():
+    t = _walk_t(400)
+    tt = np.sort(np.r_[t, t + 1e-6, t + 2e-6, t + 3e-6])  # 75 % of samples 1 µs after another
+    assert np.median(np.diff(tt)) < 1e-5  # the plain median would say 1 MHz: a 28 GiB grid
+    assert robust_rate_hz(tt) == pytest.approx(50.0, rel=1e-3)
+    tu, vu = uniform_resample(tt, np.zeros((tt.size, 3)))
+    assert tu.size <= 401 and vu.shape == (tu.size, 3)
+
+
+def test_stray_timestamp_refuses_the_grid_naming_stream_span_rate_size():
+    t = _walk_t(1000)
+    t[0] = 0.0  # one accelerometer line at t = 0
+    with pytest.raises(TraceError, match=r"accelerometer: .*grid over 1\.7e\+09 s at 50 Hz .*8\.5e\+10 samples"):
+        uniform_resample(t, np.zeros((t.size, 3)), name="accelerometer")
+
+
+def test_one_sample_far_ahead_refuses_more_than_ten_times_the_samples():
+    t = _walk_t(1000)
+    t[-1] += 1e6
+    with pytest.raises(TraceError, match=r"10× the 1000 samples"):
+        uniform_resample(t, np.zeros(t.size))
+
+
+def test_grid_over_the_absolute_limit_is_refused():
+    t = np.linspace(0.0, 1e6, 10_000_000)  # 10 Hz over 1e6 s; asked at 100 Hz -> 1e8 samples
+    with pytest.raises(TraceError, match="expected at most 5e\\+07"):
+        uniform_resample(t, np.zeros(t.size), 100.0)
+    assert MAX_GRID_SAMPLES == 50_000_000
+
+
+def test_ordinary_gaps_still_resample():
+    t = np.r_[np.arange(0, 10, 0.02), np.arange(30, 40, 0.02)]
+    tu, _ = uniform_resample(t, np.zeros(t.size))
+    assert tu.size == pytest.approx(2000, abs=2)
+
+
+def test_trace_resample_checks_the_grid():
+    t = _walk_t(1000)
+    g = t.copy()
+    g[-1] += 1e7
+    tr = Trace(
+        metadata=TraceMetadata(path="walk.pdr.zip", source_format="pdr"),
+        sensors={ACC: SensorStream(ACC, t, np.zeros((1000, 3))), GYRO: SensorStream(GYRO, g, np.zeros((1000, 3)))},
+    )
+    tr.resample([ACC, GYRO])  # the overlap is the walk
+    with pytest.raises(TraceError, match=r"walk\.pdr\.zip: accelerometer, gyroscope: .* at 50000 Hz"):
+        tr.resample([ACC, GYRO], rate_hz=5e4)
