@@ -56,3 +56,73 @@ def test_crs_that_proj_would_act_on_is_refused_unparsed(tmp_path, capsys, monkey
 def test_crs_as_code_wkt_or_projjson_is_read(tmp_path, crs) -> None:
     fp = load_floorplan(_plan(tmp_path / "utm.geojson", {"crs": crs}))
     assert fp.bounds[2] == pytest.approx(30.0, abs=1e-6) and -2 < fp.map_north_deg < 0
+
+
+# -- item 5: a folder or IMDF input reads regular files only ------------------------------------------------------------
+
+def _imdf(folder) -> None:
+    folder.mkdir()
+    lv = {"type": "FeatureCollection", "features": [{"type": "Feature", "id": "L0", "feature_type": "level",
+          "properties": {"ordinal": 0, "name": {"en": "G"}}, "geometry": None}]}
+    unit = {"type": "FeatureCollection", "features": [{"type": "Feature", "id": "U1", "feature_type": "unit",
+            "properties": {"category": "room", "level_id": "L0"},
+            "geometry": {"type": "Polygon", "coordinates": box(127.0, 37.0, 127.0002, 37.0001)}}]}
+    (folder / "level.geojson").write_text(json.dumps(lv), encoding="utf-8")
+    (folder / "unit.geojson").write_text(json.dumps(unit), encoding="utf-8")
+
+
+def test_imdf_folder_of_regular_files_and_inner_symlink_is_read(tmp_path) -> None:
+    _imdf(tmp_path / "site")
+    (tmp_path / "site" / "unit.geojson").rename(tmp_path / "site" / "unit.json.real")
+    (tmp_path / "site" / "unit.geojson").symlink_to("unit.json.real")
+    assert load_floorplan(tmp_path / "site").walkable_area_m2 > 100
+
+
+@pytest.mark.parametrize("kind", ["fifo", "device", "outside", "dangling"])
+def test_imdf_folder_with_a_fifo_device_or_outward_symlink_is_refused_unread(tmp_path, capsys, kind) -> None:
+    import os
+    site = tmp_path / "site"
+    _imdf(site)
+    entry = site / "opening.geojson"
+    if kind == "fifo":
+        os.mkfifo(entry)  # reading it would wait for a writer for ever
+    elif kind == "device":
+        entry.symlink_to("/dev/zero")  # reading it would never end
+    elif kind == "outside":
+        (tmp_path / "secret.geojson").write_text("{}", encoding="utf-8")
+        entry.symlink_to(tmp_path / "secret.geojson")
+    else:
+        entry.symlink_to(site / "missing.geojson")
+    want = {"fifo": "expected a regular file, found a FIFO", "device": "a symlink out of the folder",
+            "outside": "a symlink out of the folder", "dangling": "a symlink out of the folder"}[kind]
+    with pytest.raises(FloorPlanError, match=rf"site: entry 'opening\.geojson': {want}"):
+        load_floorplan(site)
+    _refused(capsys, str(site), want)
+
+
+@pytest.mark.parametrize("name", ["fifo", "dev"])
+def test_plan_that_is_a_fifo_or_device_is_refused_unread(tmp_path, capsys, name) -> None:
+    import os
+    if name == "fifo":
+        path = tmp_path / "plan.geojson"
+        os.mkfifo(path)
+        want = "found a FIFO"
+    else:
+        path = tmp_path / "plan.geojson"
+        path.symlink_to("/dev/zero")
+        want = "found a device"
+    with pytest.raises(FloorPlanError, match=rf"plan\.geojson: expected a regular file, {want}; not read"):
+        load_floorplan(path)
+    _refused(capsys, str(path), want)
+
+
+def test_imdf_folder_with_a_symlinked_subfolder_out_of_it_is_refused(tmp_path) -> None:
+    site = tmp_path / "site"
+    _imdf(site)
+    (tmp_path / "elsewhere").mkdir()
+    (tmp_path / "elsewhere" / "anchor.geojson").write_text('{"type": "FeatureCollection", "features": []}')
+    (site / "more").symlink_to(tmp_path / "elsewhere", target_is_directory=True)
+    try:
+        load_floorplan(site)  # a Python whose rglob does not follow the link never sees the entry
+    except FloorPlanError as e:
+        assert "a symlink out of the folder" in str(e) and "anchor.geojson" in str(e)

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import stat
 import warnings
 import zipfile
 from dataclasses import dataclass, field, replace
@@ -23,7 +25,7 @@ from shapely.geometry import shape
 from shapely.geometry.base import BaseGeometry
 from shapely.validation import explain_validity
 
-from pdr.archive import ZIP_ERRORS, SafeZip
+from pdr.archive import ZIP_ERRORS, SafeZip, ZipLimits
 from pdr.errors import FloorPlanError, PdrInputError
 from pdr.floorplan.crs import crs_frame
 from pdr.floorplan.frame import MapFrame
@@ -61,6 +63,57 @@ def _json(text: bytes | str, label: str) -> Any:
         ) from None
     except UnicodeDecodeError as e:
         raise FloorPlanError(f"{label}: not valid GeoJSON: not UTF-8 text ({e.reason} at byte {e.start})") from None
+
+
+def _read_regular(q: Path, label: str, root: Path | None = None, budget: list[int] | None = None,
+                  limit: int | None = None) -> bytes:
+    """The bytes of a regular file; a device, FIFO, socket or folder is refused before it is read.
+
+    Inside a folder (``root``) a symlink may point only to a regular file inside that folder.
+    ``budget`` is a one-element list of bytes still allowed (the archive limit of :mod:`pdr.archive`).
+    ``limit=0``: check only, read nothing.
+
+    Raises
+    ------
+    FloorPlanError
+        Not a regular file, a symlink out of ``root``, over the size budget, or unreadable.
+    """
+    where = f"{label}: entry {str(q.relative_to(root))!r}" if root is not None else label
+    if root is not None:  # the entry or a folder on its way may be a symlink
+        try:
+            target = q.resolve(strict=True)
+            inside = target.is_relative_to(root.resolve(strict=True))
+        except (OSError, RuntimeError):
+            inside = False
+        if not inside:
+            raise FloorPlanError(f"{where}: a symlink out of the folder; expected a regular file inside it")
+    try:
+        # O_NONBLOCK: opening a FIFO does not wait for a writer; the fstat below then refuses it
+        fd = os.open(q, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except OSError as e:
+        raise FloorPlanError(f"{where}: cannot be read: {e.strerror}") from None
+    with os.fdopen(fd, "rb") as f:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            kind = ("a FIFO" if stat.S_ISFIFO(st.st_mode) else "a device" if stat.S_ISCHR(st.st_mode)
+                    or stat.S_ISBLK(st.st_mode) else "a socket" if stat.S_ISSOCK(st.st_mode) else
+                    "a folder" if stat.S_ISDIR(st.st_mode) else "not a regular file")
+            raise FloorPlanError(f"{where}: expected a regular file, found {kind}; not read")
+        if limit == 0:
+            return b""
+        if budget is None:
+            budget = [ZipLimits.from_env().max_inflated_bytes]
+        if st.st_size > budget[0]:
+            lim = ZipLimits.from_env().max_inflated_mb
+            raise FloorPlanError(f"{where}: {st.st_size} bytes, over the limit of {lim:g} MB per floor plan "
+                                 f"(PDR_MAX_INFLATED_MB); not read")
+        if hasattr(os, "set_blocking"):
+            os.set_blocking(fd, True)
+        data = f.read(st.st_size + 1)
+    if len(data) > st.st_size:
+        raise FloorPlanError(f"{where}: grew while it was read; expected a file that stays put")
+    budget[0] -= len(data)
+    return data
 
 
 def _features(doc: Any, label: str) -> list[dict]:
@@ -387,8 +440,9 @@ def _imdf_collect(path: Path, label: str) -> list[dict]:
     if path.is_dir():
         files = sorted(path.rglob("*.geojson"))
         need({q.name for q in files})
+        budget = [ZipLimits.from_env().max_inflated_bytes]
         for q in files:
-            add(q.name, q.read_bytes())
+            add(q.name, _read_regular(q, label, path, budget))
         return feats
     try:
         z = SafeZip(path, FloorPlanError)
@@ -512,9 +566,11 @@ def load_floorplan(path: str | Path, level: str | None = None) -> FloorPlan:
     label = str(p)
     if not p.exists():
         raise FloorPlanError(f"{label}: no such floor-plan file or folder")
+    if not p.is_dir():
+        _read_regular(p, label, limit=0)  # a device or FIFO is refused before anything reads it
     if p.is_dir() or zipfile.is_zipfile(p):
         return _read_imdf(_imdf_collect(p, label), label, p.name.split(".")[0], level)
-    doc = _json(p.read_bytes(), label)
+    doc = _json(_read_regular(p, label), label)
     feats = _features(doc, label)
     if any("feature_type" in f for f in feats):
         return _read_imdf(feats, label, p.stem, level)
