@@ -64,3 +64,83 @@ def test_trace_resample_checks_the_grid():
     tr.resample([ACC, GYRO])  # the overlap is the walk
     with pytest.raises(TraceError, match=r"walk\.pdr\.zip: accelerometer, gyroscope: .* at 50000 Hz"):
         tr.resample([ACC, GYRO], rate_hz=5e4)
+
+
+# --- item 2: the own format's metadata is checked before anything is sized by it ------------------------
+
+
+def _native(tmp_path, n=200):
+    from pdr.io import write_trace
+
+    t = _walk_t(n, 100.0)
+    rng = np.random.default_rng(1)
+    tr = Trace(
+        metadata=TraceMetadata(source_format="pdr"),
+        sensors={ACC: SensorStream(ACC, t, rng.normal([0, 0, 9.81], 0.5, (n, 3)))},
+    )
+    return write_trace(tr, tmp_path / "walk.pdr.zip")
+
+
+def _rewrite(path, edit_meta=None, members=None):
+    """Copy ``path`` with metadata.json edited as text and some members replaced (bytes)."""
+    import zipfile
+
+    with zipfile.ZipFile(path) as z:
+        items = [(i, z.read(i.filename)) for i in z.infolist()]
+    with zipfile.ZipFile(path, "w") as z:
+        for info, raw in items:
+            if info.filename == "metadata.json" and edit_meta is not None:
+                raw = edit_meta(raw.decode()).encode()
+            if members and info.filename in members:
+                raw = members[info.filename]
+            z.writestr(info, raw)
+    return path
+
+
+def _cli_refuses(capsys, path, *match):
+    from pdr.cli import main
+
+    assert main(["info", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "Traceback" not in err, err
+    for m in match:
+        assert m in err, err
+    return err
+
+
+def _set(key, value):
+    import re
+
+    return lambda text: re.sub(rf'"{key}": [^,\n]+', f'"{key}": {value}', text, count=1)
+
+
+@pytest.mark.parametrize(
+    ("key", "value"),
+    [("k", "100000000"), ("k", "Infinity"), ("rows", "Infinity"), ("crc32", "Infinity"), ("rows", "-1"),
+     ("crc32", "1e400"), ("k", "true"), ("rows", "1000000000000")],
+)
+def test_native_metadata_sizes_are_checked(tmp_path, capsys, key, value):
+    p = _rewrite(_native(tmp_path), _set(key, value))
+    err = _cli_refuses(capsys, p, "walk.pdr.zip", "metadata.json stream 'accelerometer'", repr(key))
+    assert "expected" in err and "found" in err
+
+
+def test_native_cache_header_claiming_a_huge_shape_is_not_allocated(tmp_path):
+    import io
+
+    from pdr.io import read_trace
+
+    p = _native(tmp_path)
+    good = read_trace(p)[ACC].values.copy()
+    bio = io.BytesIO()
+    bio.write(b"\x93NUMPY\x01\x00")
+    header = "{'descr': '<f8', 'fortran_order': False, 'shape': (1000000000000, 4), }"
+    header = header + " " * (117 - len(header)) + "\n"
+    bio.write(len(header).to_bytes(2, "little") + header.encode())
+    _rewrite(p, None, {"cache/accelerometer.npy": bio.getvalue()})
+    tr = read_trace(p)  # the header differs from metadata.json: the CSV is read
+    np.testing.assert_array_equal(tr[ACC].values, good)
+    # metadata.json agreeing with the cache's claim is refused against the CSV's real size
+    _rewrite(p, _set("rows", "1000000000000"))
+    with pytest.raises(TraceError, match=r"walk\.pdr\.zip: metadata\.json stream 'accelerometer': expected 'rows' an integer"):
+        read_trace(p)

@@ -55,6 +55,10 @@ FORMAT_NAME = "pdr-trace"
 FORMAT_VERSION = 1
 _DATE = (1980, 1, 1, 0, 0, 0)
 _TRUTH_FIELDS = ("x_m", "y_m", "lat_deg", "lon_deg", "floor")
+#: Most value columns a stream may declare (the orientation's 7 is the widest written).
+MAX_STREAM_COLUMNS = 64
+#: Most rows a stream may declare (10⁹: 3 days at 4 kHz); a cache is also checked against its member's size.
+MAX_STREAM_ROWS = 10**9
 
 
 def looks_like_native(path: Path) -> bool:
@@ -210,6 +214,15 @@ def write_trace(trace: Trace, path: str | Path, cache: bool = True, level: int =
     return path
 
 
+def _count(e: Mapping[str, Any], key: str, lo: int, hi: int, where: str) -> int:
+    """``e[key]`` as an int in ``[lo, hi]``, checked before anything is sized by it."""
+    v = e[key]
+    if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+        shown = repr(v) if len(repr(v)) <= 40 else repr(v)[:40] + "..."
+        raise TraceError(f"{where}: expected {key!r} an integer from {lo} to {hi}, found {shown}")
+    return v
+
+
 def _read_npy(z: SafeZip, member: str, shape: tuple[int, int]) -> np.ndarray | None:
     """A cache member as a float64 array of ``shape``, streamed into it (one copy); None when it differs.
 
@@ -221,7 +234,9 @@ def _read_npy(z: SafeZip, member: str, shape: tuple[int, int]) -> np.ndarray | N
         version = fmt.read_magic(f)
         header = fmt.read_array_header_1_0 if version == (1, 0) else fmt.read_array_header_2_0
         got, fortran, dtype = header(f)
-        count = int(np.prod(got, dtype=np.int64)) if len(got) else 1
+        count = 1
+        for d in got:  # Python ints: a claimed (10**12, 4) cannot overflow into a small count
+            count *= int(d)
         if tuple(got) != shape or dtype != np.float64 or count * 8 > z.getinfo(member).file_size:
             return None
         flat = np.empty(count, dtype=np.float64)
@@ -311,7 +326,8 @@ def read_native(path: str | Path) -> Trace:
             raise rep.error(f"metadata.json: expected version <= {FORMAT_VERSION}, found {meta.get('version')!r}")
         try:
             return _read_members(z, meta, path, rep)
-        except (KeyError, TypeError, AttributeError, ValueError, zipfile.BadZipFile, zlib.error, EOFError) as e:
+        except (KeyError, TypeError, AttributeError, ValueError, OverflowError, zipfile.BadZipFile, zlib.error,
+                EOFError) as e:
             if isinstance(e, TraceError):
                 raise
             raise rep.error(f"expected a consistent pdr trace archive, found {type(e).__name__}: {e}") from None
@@ -323,8 +339,19 @@ def _read_members(z: SafeZip, meta: dict[str, Any], path: Path, rep: Report) -> 
     sensors: dict[str, SensorStream | None] = {}
     for name, e in sorted(meta.get("streams", {}).items()):
         where = f"{path}!{e['file']}"
-        cols = list(e["columns"])
-        k = int(e["k"])
+        mwhere = f"{path}: metadata.json stream {name!r}"
+        if e["file"] not in names:
+            raise rep.error(f"metadata.json stream {name!r}: expected a member {e['file']!r} in the archive, found none")
+        csv_size = z.getinfo(e["file"]).file_size
+        # every column name is at least 1 character and a comma: k is bounded by the CSV's header
+        k = _count(e, "k", 1, min(MAX_STREAM_COLUMNS, max(1, csv_size // 2)), f"{mwhere} ({e['file']}, {csv_size} bytes)")
+        rows = _count(e, "rows", 0, MAX_STREAM_ROWS, mwhere)
+        crc = _count(e, "crc32", 0, 2**32 - 1, mwhere)
+        cols = e["columns"]
+        if not isinstance(cols, list) or len(cols) > 2 * k + 2:
+            raise TraceError(f"{mwhere}: expected a list of at most {2 * k + 2} column names, found {type(cols).__name__}"
+                             + (f" of {len(cols)}" if isinstance(cols, list) else ""))
+        cols = [str(c) for c in cols]
         expected = stream_columns(
             SensorStream(name, np.zeros(0), np.zeros((0, k)),
                          bias=np.zeros((0, k)) if e.get("bias") else None,
@@ -334,8 +361,8 @@ def _read_members(z: SafeZip, meta: dict[str, Any], path: Path, rep: Report) -> 
         table = None
         cm = e.get("cache")
         if cm and cm in names and e["file"] in names:
-            if z.getinfo(e["file"]).CRC == int(e["crc32"]):
-                table = _read_npy(z, cm, (int(e["rows"]), len(cols)))
+            if z.getinfo(e["file"]).CRC == crc:
+                table = _read_npy(z, cm, (rows, len(cols)))
             else:
                 rep.warn(f"{e['file']}: changed since written; read from the CSV, not the binary cache")
         if table is None:
