@@ -126,3 +126,112 @@ def test_imdf_folder_with_a_symlinked_subfolder_out_of_it_is_refused(tmp_path) -
         load_floorplan(site)  # a Python whose rglob does not follow the link never sees the entry
     except FloorPlanError as e:
         assert "a symlink out of the folder" in str(e) and "anchor.geojson" in str(e)
+
+
+# -- items 8 / 10: crafted numbers and structures are one-line refusals naming the file and the field -----------------
+
+_ROOM = {"type": "Feature", "properties": {"kind": "room", "name": "A"},
+         "geometry": {"type": "Polygon", "coordinates": box(0, 0, 10, 5)}}
+_BIG = "1" + "0" * 400  # 10**400, an integer JSON number no float holds
+
+
+def _raw(path, top: str = "", features: list | None = None, sub: tuple[str, str] | None = None) -> str:
+    text = json.dumps({"type": "FeatureCollection", "units": "m", "features": features or [_ROOM]})
+    text = text.replace('"units"', top + '"units"', 1)
+    if sub:
+        text = text.replace(*sub)
+    path.write_text(text, encoding="utf-8")
+    return str(path)
+
+
+def _wall(**p) -> dict:
+    return {"type": "Feature", "properties": {"kind": "wall", **p},
+            "geometry": {"type": "LineString", "coordinates": [[0, 0], [10, 0]]}}
+
+
+def _column(r) -> dict:
+    return {"type": "Feature", "properties": {"kind": "column", "radius_m": r},
+            "geometry": {"type": "Point", "coordinates": [5, 2]}}
+
+
+@pytest.mark.parametrize(("make", "match"), [
+    (lambda p: (p.write_text('{"a":' * 200_000 + "1" + "}" * 200_000), str(p))[1], r"not valid GeoJSON: nested too deep"),
+    (lambda p: (p.write_text("[" * 200_000 + "]" * 200_000), str(p))[1], r"not valid GeoJSON: nested too deep"),
+    (lambda p: _raw(p, f'"map_north_deg": {_BIG}, '), r"'map_north_deg': expected a number of degrees, found inf \(at most ±360\)"),
+    (lambda p: _raw(p, '"map_north_deg": 1e308, '), r"'map_north_deg': expected .*, found 1e\+308 \(at most ±360\)"),
+    (lambda p: _raw(p, '"map_north_deg": 1e400, '), r"'map_north_deg': expected .*, found inf \(at most ±360\)"),
+    (lambda p: _raw(p, f'"origin": {{"lat_deg": {_BIG}, "lon_deg": 0}}, '), r"'origin': latitude/longitude out of"),
+    (lambda p: _raw(p, f'"levels": [{{"id": "a", "ordinal": {_BIG}}}], '), r"'levels'\[0\]: .*ordinal.*±1000"),
+    (lambda p: _raw(p, '"levels": [{"id": "a", "ordinal": 1e308}], '), r"'levels'\[0\]: .*ordinal.*±1000"),
+    (lambda p: _raw(p, features=[_ROOM, _wall(thickness_m="T")], sub=('"T"', _BIG)), r"feature 1: 'thickness_m': expected "
+                                                                                      r"metres from 0 to 1000"),
+    (lambda p: _raw(p, features=[_ROOM, _wall(thickness_m=1e308)]), r"feature 1: 'thickness_m': expected metres"),
+    (lambda p: _raw(p, features=[_ROOM, _column("R")], sub=('"R"', _BIG)), r"feature 1: .*'radius_m' > 0, found inf \(metres, at most 1000\)"),
+    (lambda p: _raw(p, features=[_ROOM, _column(1e308)]), r"feature 1: a Point column needs 'radius_m' > 0, found 1e\+308 \(metres"),
+    (lambda p: _raw(p, features=[{**_ROOM, "geometry": [1, 2]}]), r"feature 0 \('A'\): 'geometry': expected a GeoJSON "
+                                                                  r"geometry object .*found a list"),
+    (lambda p: _raw(p, features=[{**_ROOM, "geometry": "POLYGON"}]), r"feature 0 \('A'\): 'geometry': expected .*found a str"),
+    (lambda p: _raw(p, features=[{**_ROOM, "geometry": {"type": "Polygon", "coordinates": box(0, 0, 1e308, 5)}}]),
+     r"feature 0 \('A'\): expected coordinates within ±1e\+08 \(the plan's units\), found \[1e\+308, 0.0\]"),
+    (lambda p: _raw(p, features=[{**_ROOM, "geometry": {"type": "Polygon", "coordinates": box(0, 0, 9, 5)}}],
+                    sub=("9", _BIG)), r"feature 0 \('A'\): expected finite coordinates, found \[inf"),
+    (lambda p: _raw(p, f'"x": {"9" * 5000}, '), None),  # an unused 5000-digit integer is harmless
+])
+def test_crafted_plan_is_a_clear_refusal(tmp_path, capsys, make, match) -> None:
+    path = make(tmp_path / "crafted.geojson")
+    if match is None:
+        assert main(["map", path]) == 0
+        return
+    with pytest.raises(FloorPlanError, match=r"crafted\.geojson: " + match):
+        load_floorplan(path)
+    _refused(capsys, path, match)
+
+
+def _imdf_zip(path, corrupt: str | None) -> str:
+    import struct
+    import zipfile
+    src = path.parent / "src"
+    _imdf(src)
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
+        for name in ("level.geojson", "unit.geojson"):
+            z.writestr(name, (src / name).read_text() + " " * 2000)
+    b = bytearray(path.read_bytes())
+    for sig, flag, method in ((b"PK\x03\x04", 6, 8), (b"PK\x01\x02", 8, 10)):
+        i = 0
+        while (i := b.find(sig, i)) >= 0:
+            if corrupt == "encrypted":
+                b[i + flag] |= 1
+            elif corrupt == "method":
+                b[i + method:i + method + 2] = struct.pack("<H", 99)
+            i += 4
+    if corrupt == "deflate":
+        i = b.find(b"PK\x03\x04", 10)  # the second member
+        n, m = struct.unpack("<HH", b[i + 26:i + 30])
+        for k in range(i + 32 + n + m, i + 42 + n + m):
+            b[k] ^= 0x5A
+    path.write_bytes(bytes(b))
+    return str(path)
+
+
+@pytest.mark.parametrize(("corrupt", "match"), [
+    ("encrypted", r"member 'level\.geojson' cannot be inflated: RuntimeError: .*encrypted"),
+    ("method", r"member 'level\.geojson' cannot be inflated: NotImplementedError: That compression method"),
+    ("deflate", r"member 'unit\.geojson' cannot be inflated: error: Error -3 while decompressing"),
+])
+def test_damaged_imdf_zip_is_a_clear_refusal(tmp_path, capsys, corrupt, match) -> None:
+    path = _imdf_zip(tmp_path / "site.zip", corrupt)
+    with pytest.raises(FloorPlanError, match=r"site\.zip: " + match):
+        load_floorplan(path)
+    _refused(capsys, path, match)
+
+
+def test_imdf_member_nested_deep_or_with_a_huge_ordinal_is_refused(tmp_path, capsys) -> None:
+    site = tmp_path / "site"
+    _imdf(site)
+    (site / "opening.geojson").write_text("[" * 200_000 + "]" * 200_000)
+    _refused(capsys, str(site), r"site/opening\.geojson: not valid GeoJSON: nested too deep")
+    (site / "opening.geojson").unlink()
+    text = (site / "level.geojson").read_text().replace('"ordinal": 0', f'"ordinal": {_BIG}')
+    (site / "level.geojson").write_text(text)
+    _refused(capsys, str(site), r"site: level\.geojson: level 'L0': 'ordinal': expected a number within ±1000, "
+                                r"found inf")

@@ -51,18 +51,36 @@ IMDF_NOT_WALKABLE = frozenset(
 _IMDF_OPEN = frozenset({"walkway", "walkway.island", "lobby", "unenclosedarea", "footbridge", "ramp",
                         "platform", "fieldofplay"})
 _DOOR_CUT_M = 0.05  # half-width of the band a door opening removes from the walls, m
+#: Largest |coordinate| a plan may hold, in its own units (metres, feet, CRS units or degrees): 10⁸.
+MAX_COORD = 1e8
+#: Largest wall ``thickness_m`` and column/obstacle ``radius_m``, metres.
+MAX_SIZE_M = 1000.0
+#: Largest |``map_north_deg``|, degrees.
+MAX_NORTH_DEG = 360.0
+#: Largest |level ordinal|.
+MAX_ORDINAL = 1000.0
+
+
+def _json_int(text: str) -> int | float:
+    """A JSON integer; one of more than 30 digits becomes a float (``inf`` past 1e308), refused where checked."""
+    return int(text) if len(text) <= 30 else float(text)
 
 
 # -- shared helpers ---------------------------------------------------------------------------------
 def _json(text: bytes | str, label: str) -> Any:
     try:
-        return json.loads(text)
+        return json.loads(text, parse_int=_json_int)
+    except RecursionError:
+        raise FloorPlanError(f"{label}: not valid GeoJSON: nested too deep for a floor plan "
+                             f"(more than the parser's recursion limit of levels)") from None
     except json.JSONDecodeError as e:
         raise FloorPlanError(
             f"{label}: not valid GeoJSON: JSON syntax error at line {e.lineno} column {e.colno}: {e.msg}"
         ) from None
     except UnicodeDecodeError as e:
         raise FloorPlanError(f"{label}: not valid GeoJSON: not UTF-8 text ({e.reason} at byte {e.start})") from None
+    except ValueError as e:  # e.g. a number json cannot convert
+        raise FloorPlanError(f"{label}: not valid GeoJSON: {e}") from None
 
 
 def _read_regular(q: Path, label: str, root: Path | None = None, budget: list[int] | None = None,
@@ -163,6 +181,9 @@ def _geom(f: dict, i: int, label: str, required: bool = False) -> BaseGeometry |
         if required:
             raise FloorPlanError(f"{label}: {_fname(f, i)}: expected a geometry, found null")
         return None
+    if not isinstance(g, dict):
+        raise FloorPlanError(f"{label}: {_fname(f, i)}: 'geometry': expected a GeoJSON geometry object "
+                             f"({{\"type\": .., \"coordinates\": ..}}) or null, found a {type(g).__name__}")
     try:
         with warnings.catch_warnings():  # shapely warns on NaN coordinates; they are refused below
             warnings.simplefilter("ignore", RuntimeWarning)
@@ -176,6 +197,11 @@ def _geom(f: dict, i: int, label: str, required: bool = False) -> BaseGeometry |
         raise FloorPlanError(
             f"{label}: {_fname(f, i)}: expected finite coordinates, found {xy[k].tolist()} (vertex {k})"
         )
+    big = np.abs(xy) > MAX_COORD
+    if big.any():
+        k = int(np.flatnonzero(big.any(axis=1))[0])
+        raise FloorPlanError(f"{label}: {_fname(f, i)}: expected coordinates within ±{MAX_COORD:g} (the plan's "
+                             f"units), found {xy[k].tolist()} (vertex {k})")
     if geom.geom_type in ("Polygon", "MultiPolygon") and not geom.is_valid:
         why = explain_validity(geom)
         what = "self-intersecting polygon" if "Self-intersection" in why else "invalid polygon"
@@ -313,14 +339,15 @@ def _read_pdr(doc: dict, feats: list[dict], label: str, path: Path, level: str |
         raise FloorPlanError(f"{label}: unknown units {units!r}: expected one of {sorted(set(UNITS_TO_M))}")
     scale = UNITS_TO_M[units.lower()]
     north = crs[0].map_north_deg if crs else meta.get("map_north_deg", 0.0)
-    if not _is_number(north):
-        raise FloorPlanError(f"{label}: 'map_north_deg': expected a number of degrees, found {north!r}")
+    if not _is_number(north) or abs(north) > MAX_NORTH_DEG:
+        raise FloorPlanError(f"{label}: 'map_north_deg': expected a number of degrees, found {north!r} "
+                             f"(at most ±{MAX_NORTH_DEG:g})")
     origin = None if crs else meta.get("origin")
     lat0 = lon0 = None
     if origin is not None:
         try:
             lat0, lon0 = float(origin["lat_deg"]), float(origin["lon_deg"])
-        except (TypeError, KeyError, ValueError):
+        except (TypeError, KeyError, ValueError, OverflowError):
             raise FloorPlanError(f"{label}: 'origin': expected {{\"lat_deg\": .., \"lon_deg\": ..}}, found {origin!r}") from None
         if not (-90 <= lat0 <= 90 and -180 <= lon0 <= 180):
             raise FloorPlanError(f"{label}: 'origin': latitude/longitude out of range: {origin!r}")
@@ -333,8 +360,9 @@ def _read_pdr(doc: dict, feats: list[dict], label: str, path: Path, level: str |
     for j, lv in enumerate(lv_meta):
         if isinstance(lv, dict):
             o = lv.get("ordinal", j)
-            if "id" not in lv or not _is_number(o):
-                raise FloorPlanError(f"{label}: 'levels'[{j}]: expected {{\"id\": .., \"ordinal\": <number>}}, found {lv!r}")
+            if "id" not in lv or not _is_number(o) or abs(o) > MAX_ORDINAL:
+                raise FloorPlanError(f"{label}: 'levels'[{j}]: expected {{\"id\": .., \"ordinal\": <number within "
+                                     f"±{MAX_ORDINAL:g}>}}, found {str(lv)[:80]}")
             levels.append(Level(str(lv["id"]), float(o), _label(lv.get("name")) or ""))
         else:
             levels.append(Level(str(lv), float(j)))
@@ -389,8 +417,9 @@ def _read_pdr(doc: dict, feats: list[dict], label: str, path: Path, level: str |
             parts.doors.append((g, name))
         elif kind == "wall":
             thick = p.get("thickness_m", 0.0) or 0.0
-            if not _is_number(thick) or thick < 0:
-                raise FloorPlanError(f"{label}: {_fname(f, i)}: 'thickness_m': expected metres >= 0, found {thick!r}")
+            if not _is_number(thick) or not 0 <= thick <= MAX_SIZE_M:
+                raise FloorPlanError(f"{label}: {_fname(f, i)}: 'thickness_m': expected metres from 0 to "
+                                     f"{MAX_SIZE_M:g}, found {thick!r}")
             if gt in ("Polygon", "MultiPolygon"):
                 parts.solid.append(g)
             elif thick > 0:
@@ -402,8 +431,9 @@ def _read_pdr(doc: dict, feats: list[dict], label: str, path: Path, level: str |
         else:  # obstacle, column
             if gt == "Point":
                 r = p.get("radius_m")
-                if not _is_number(r) or r <= 0:
-                    raise FloorPlanError(f"{label}: {_fname(f, i)}: a Point {kind} needs 'radius_m' > 0, found {r!r}")
+                if not _is_number(r) or not 0 < r <= MAX_SIZE_M:
+                    raise FloorPlanError(f"{label}: {_fname(f, i)}: a Point {kind} needs 'radius_m' > 0, found {r!r} "
+                                         f"(metres, at most {MAX_SIZE_M:g})")
                 c, rad = g, float(r)  # radius_m and thickness_m are metres whatever the units
                 g = g.buffer(rad, quad_segs=4)
             elif gt in ("Polygon", "MultiPolygon"):
@@ -476,6 +506,9 @@ def _read_imdf(feats: list[dict], label: str, name: str, level: str | None) -> F
     for _i, f in by.get("level", []):
         p = _props(f)
         o = p.get("ordinal")
+        if o is not None and (not _is_number(o) or abs(o) > MAX_ORDINAL):
+            raise FloorPlanError(f"{label}: {f.get('_file', 'level.geojson')}: level {str(f.get('id'))[:40]!r}: "
+                                 f"'ordinal': expected a number within ±{MAX_ORDINAL:g}, found {str(o)[:40]}")
         levels.append(Level(str(f.get("id")), float(o) if _is_number(o) else None, _label(p.get("name")) or "",
                             _label(p.get("short_name")) or "", walkable=str(f.get("id")) in walk_on))
     levels = sort_levels(levels)
