@@ -144,3 +144,42 @@ def test_native_cache_header_claiming_a_huge_shape_is_not_allocated(tmp_path):
     _rewrite(p, _set("rows", "1000000000000"))
     with pytest.raises(TraceError, match=r"walk\.pdr\.zip: metadata\.json stream 'accelerometer': expected 'rows' an integer"):
         read_trace(p)
+
+
+# --- item 9: a cache is checked against its own checksum -------------------------------------------------
+
+
+def test_cache_disagreeing_with_its_csv_is_not_trusted(tmp_path):
+    import io
+    import zipfile
+
+    from pdr.io import read_trace
+
+    p = _native(tmp_path)
+    good = read_trace(p)
+    assert not any("cache" in w for w in good.warnings)
+    with zipfile.ZipFile(p) as z:
+        arr = np.load(io.BytesIO(z.read("cache/accelerometer.npy")))
+    arr[:, [1, 2]] = arr[:, [2, 1]]  # x and y swapped; the CSV (and its CRC) untouched
+    bio = io.BytesIO()
+    np.save(bio, arr)
+    _rewrite(p, None, {"cache/accelerometer.npy": bio.getvalue()})
+    tr = read_trace(p)
+    np.testing.assert_array_equal(tr[ACC].values, good[ACC].values)
+    assert any("cache/accelerometer.npy: changed since written" in w for w in tr.warnings), tr.warnings
+
+
+def test_cache_crc_is_checked_and_stored(tmp_path):
+    import json
+    import zipfile
+    import zlib
+
+    p = _native(tmp_path)
+    with zipfile.ZipFile(p) as z:
+        e = json.loads(z.read("metadata.json"))["streams"][ACC]
+        assert e["cache_crc32"] == zlib.crc32(z.read("cache/accelerometer.npy"))
+    _rewrite(p, _set("cache_crc32", "Infinity"))
+    with pytest.raises(TraceError, match=r"metadata\.json stream 'accelerometer': expected 'cache_crc32' an integer"):
+        from pdr.io import read_trace
+
+        read_trace(p)

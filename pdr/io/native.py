@@ -20,10 +20,12 @@ CSVs alone are a lossless copy that any tool can read.
 
 The ``cache/*.npy`` members make reading fast (text parsing of a one-hour
 100 Hz trace takes seconds, the binary copy a fraction of that). A cache is
-used only when the CRC-32 its CSV had when written (in metadata.json)
-equals the CRC-32 of the CSV now in the archive (read from the zip
-directory, no decompression); a CSV edited by hand is parsed instead, with
-a warning. ``write_trace(..., cache=False)`` writes the CSVs only.
+used only when the CRC-32s its CSV and the cache itself had when written
+(``crc32`` and ``cache_crc32`` in metadata.json) equal those of the members
+now in the archive (read from the zip directory, no decompression; zipfile
+checks the data against the directory as it reads); an edited CSV or cache
+is passed over for the CSV, with a warning, and a cache written without
+its own checksum is not used. ``write_trace(..., cache=False)`` writes the CSVs only.
 
 Reading is bounded (:mod:`pdr.archive`): the members' declared sizes are
 checked against the limits before any is inflated, a CSV is inflated into one
@@ -188,6 +190,7 @@ def write_trace(trace: Trace, path: str | Path, cache: bool = True, level: int =
             bio = io.BytesIO()
             np.save(bio, np.ascontiguousarray(np.column_stack(table) if len(s) else np.zeros((0, len(cols)))))
             entry["cache"] = f"cache/{name}.npy"
+            entry["cache_crc32"] = zlib.crc32(bio.getvalue())
             caches.append((entry["cache"], bio.getvalue(), None))
         meta["streams"][name] = entry
     tr = trace.truth
@@ -361,10 +364,16 @@ def _read_members(z: SafeZip, meta: dict[str, Any], path: Path, rep: Report) -> 
         table = None
         cm = e.get("cache")
         if cm and cm in names and e["file"] in names:
-            if z.getinfo(e["file"]).CRC == crc:
-                table = _read_npy(z, cm, (rows, len(cols)))
-            else:
+            cache_crc = e.get("cache_crc32")
+            if z.getinfo(e["file"]).CRC != crc:
                 rep.warn(f"{e['file']}: changed since written; read from the CSV, not the binary cache")
+            elif cache_crc is None:
+                pass  # written before caches carried their own checksum: the CSV is read
+            elif z.getinfo(cm).CRC != _count(e, "cache_crc32", 0, 2**32 - 1, mwhere):
+                rep.warn(f"{cm}: changed since written (its CRC-32 differs from metadata.json); "
+                         f"read from {e['file']}, not the binary cache")
+            else:
+                table = _read_npy(z, cm, (rows, len(cols)))
         if table is None:
             found, table = _read_csv(z, e["file"], rep, where)
             _expect_columns(found, expected, where)
