@@ -81,20 +81,58 @@ MAX_STEP_M = 5.0
 PROFILE_VERSION = 1
 
 
+#: Physical range of a single step length, m: ``min_m``, ``max_m``, the constant model's ``c_m``.
+STRIDE_RANGE_M = (0.1, 3.0)
+#: Step frequencies a walk or a run has, Hz (the frequency model must give a stride in range over them).
+STEP_RATE_RANGE_HZ = (0.5, 4.0)
+#: Typical regressor of a walk per model (Weinberg: (8 m/s² peak to peak)^¼; Kim: (2 m/s² mean |a|)^⅓):
+#: ``k`` times it must be a stride in :data:`STRIDE_RANGE_M`.
+TYPICAL_REGRESSOR = {"weinberg": 8.0 ** 0.25, "kim": 2.0 ** (1.0 / 3.0)}
+
+
+def _short(v, n: int = 60) -> str:
+    r = repr(v)
+    return r if len(r) <= n else r[: n - 3] + "..."
+
+
 def _number(v, what: str, where: str) -> float:
     """``v`` as a finite float, else ConfigError naming ``where`` and ``what``."""
     if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
-        raise ConfigError(f"{where}: {what}: expected a finite number, found {v!r}")
-    x = float(v)
+        raise ConfigError(f"{where}: {what}: expected a finite number, found {_short(v)}")
+    try:
+        x = float(v)
+    except OverflowError:
+        x = float("inf")
     if not np.isfinite(x):
         raise ConfigError(f"{where}: {what}: expected a finite number, found {x}")
     return x
 
 
-def _validate(model, params, min_m, max_m, heading_offset_deg, where: str) -> None:
-    """Check a profile's fields; ConfigError naming ``where`` and the field."""
+def _check_fit(v, where: str, key: str = "fit", depth: int = 0) -> None:
+    """The ``fit`` summary holds only strings, booleans, null and finite numbers, a few levels deep."""
+    if depth > 4:
+        raise ConfigError(f"{where}: {key}: expected a summary a few levels deep, found deeper nesting")
+    if isinstance(v, dict):
+        for k, x in v.items():
+            _check_fit(x, where, f"{key}.{k}", depth + 1)
+    elif isinstance(v, list):
+        for i, x in enumerate(v):
+            _check_fit(x, where, f"{key}[{i}]", depth + 1)
+    elif isinstance(v, (int, float)) and not isinstance(v, bool):
+        _number(v, key, where)
+    elif v is not None and not isinstance(v, (str, bool)):
+        raise ConfigError(f"{where}: {key}: expected JSON values, found {type(v).__name__}")
+
+
+def _validate(model, params, min_m, max_m, heading_offset_deg, where: str, physical: bool = False) -> None:
+    """Check a profile's fields; ConfigError naming ``where`` and the field.
+
+    Always: the model's parameters, finite, ``0 < min_m < max_m <= MAX_STEP_M``,
+    a positive ``k`` or ``c_m``, ``|heading_offset_deg| <= 360``. With ``physical``
+    (a profile file) also the physical ranges of :func:`_check_physical`.
+    """
     if not isinstance(model, str) or model not in MODELS:
-        raise ConfigError(f"{where}: model: expected one of {', '.join(MODELS)}, found {model!r}")
+        raise ConfigError(f"{where}: model: expected one of {', '.join(MODELS)}, found {_short(model)}")
     if not isinstance(params, dict):
         raise ConfigError(f"{where}: params: expected an object, found {type(params).__name__}")
     names = MODELS[model]
@@ -106,20 +144,57 @@ def _validate(model, params, min_m, max_m, heading_offset_deg, where: str) -> No
     unknown = [p for p in params if p not in names]
     if unknown:
         raise ConfigError(
-            f"{where}: params: expected only {', '.join(names)} for model {model}, found {', '.join(unknown)}"
+            f"{where}: params: expected only {', '.join(names)} for model {model}, found {_short(', '.join(map(str, unknown)))}"
         )
     vals = {k: _number(params[k], f"params.{k}", where) for k in names}
     lo = _number(min_m, "min_m", where)
     hi = _number(max_m, "max_m", where)
-    if not (0.0 < lo < hi <= MAX_STEP_M):
-        raise ConfigError(f"{where}: min_m, max_m: expected 0 < min_m < max_m <= {MAX_STEP_M} m, found {lo}, {hi}")
+    s_lo, s_hi = STRIDE_RANGE_M if physical else (0.0, MAX_STEP_M)
+    if not (0.0 < lo < hi <= MAX_STEP_M and s_lo <= lo and hi <= s_hi):
+        raise ConfigError(
+            f"{where}: min_m, max_m: expected 0 < min_m < max_m with both in {s_lo:g}..{s_hi:g} m, found {lo:g}, {hi:g}"
+        )
     off = _number(heading_offset_deg, "heading_offset_deg", where)
-    if abs(off) > 360.0:
-        raise ConfigError(f"{where}: heading_offset_deg: expected -360..360 deg, found {off}")
+    lim = 180.0 if physical else 360.0
+    if abs(off) > lim:
+        raise ConfigError(f"{where}: heading_offset_deg: expected -{lim:g}..{lim:g} deg, found {off:g}")
     if model in ("weinberg", "kim") and vals["k"] <= 0.0:
-        raise ConfigError(f"{where}: params.k: expected > 0 (a step has a positive length), found {vals['k']}")
+        raise ConfigError(f"{where}: params.k: expected > 0 (a step has a positive length), found {vals['k']:g}")
     if model == "constant" and not (0.0 < vals["c_m"] <= MAX_STEP_M):
-        raise ConfigError(f"{where}: params.c_m: expected 0 < c_m <= {MAX_STEP_M} m, found {vals['c_m']}")
+        raise ConfigError(f"{where}: params.c_m: expected 0 < c_m <= {MAX_STEP_M} m, found {vals['c_m']:g}")
+    if physical:
+        _check_physical(model, vals, where)
+
+
+def _check_physical(model: str, vals: dict[str, float], where: str) -> None:
+    """The model must give a step of 0.1-3 m (:data:`STRIDE_RANGE_M`) at a typical walk.
+
+    Weinberg / Kim: ``k`` times :data:`TYPICAL_REGRESSOR`; constant: ``c_m``;
+    frequency: ``a f + b`` over :data:`STEP_RATE_RANGE_HZ` with ``a, b >= 0``.
+    """
+    s_lo, s_hi = STRIDE_RANGE_M
+    if model in TYPICAL_REGRESSOR:
+        k, r = vals["k"], TYPICAL_REGRESSOR[model]
+        if not (s_lo <= k * r <= s_hi):
+            raise ConfigError(
+                f"{where}: params.k: expected a step of {s_lo:g}-{s_hi:g} m at a typical walk "
+                f"(k in {s_lo / r:.3g}..{s_hi / r:.3g}), found k = {k:g}"
+            )
+    elif model == "constant":
+        if not (s_lo <= vals["c_m"] <= s_hi):
+            raise ConfigError(f"{where}: params.c_m: expected {s_lo:g}..{s_hi:g} m, found {vals['c_m']:g}")
+    elif model == "frequency":
+        a, b = vals["a_m_per_hz"], vals["b_m"]
+        for key, x in (("a_m_per_hz", a), ("b_m", b)):
+            if x < 0.0:
+                raise ConfigError(f"{where}: params.{key}: expected >= 0, found {x:g}")
+        f_lo, f_hi = STEP_RATE_RANGE_HZ
+        l_lo, l_hi = a * f_lo + b, a * f_hi + b
+        if not (s_lo <= l_lo and l_hi <= s_hi):
+            raise ConfigError(
+                f"{where}: params: expected a step of {s_lo:g}-{s_hi:g} m at {f_lo:g}-{f_hi:g} Hz, "
+                f"found {l_lo:.3g}-{l_hi:.3g} m (a_m_per_hz = {a:g}, b_m = {b:g})"
+            )
 
 
 @dataclass(frozen=True)
@@ -191,26 +266,30 @@ class StrideProfile:
         ConfigError
             Not JSON, or not a stride profile.
         """
-        try:
-            d = json.loads(text)
-        except json.JSONDecodeError as e:
-            raise ConfigError(f"{where}: expected a JSON stride profile, found invalid JSON ({e})") from None
+        from pdr.calibration.model import loads_json
+
+        return cls.from_dict(loads_json(text, where), where)
+
+    @classmethod
+    def from_dict(cls, d, where: str = "profile") -> StrideProfile:
+        """A profile from parsed JSON (:meth:`from_json`); ConfigError naming ``where`` and the field."""
         if not isinstance(d, dict) or d.get("kind") != "pdr.stride_profile":
             found = d.get("kind") if isinstance(d, dict) else type(d).__name__
             raise ConfigError(
-                f"{where}: expected a stride profile (kind 'pdr.stride_profile'), found {found!r}"
+                f"{where}: expected a stride profile (kind 'pdr.stride_profile'), found {_short(found)}"
             )
         if d.get("version") != PROFILE_VERSION:
-            raise ConfigError(f"{where}: version: expected {PROFILE_VERSION}, found {d.get('version')!r}")
+            raise ConfigError(f"{where}: version: expected {PROFILE_VERSION}, found {_short(d.get('version'))}")
         if "model" not in d or "params" not in d:
-            raise ConfigError(f"{where}: expected keys model and params, found {', '.join(d) or 'none'}")
+            raise ConfigError(f"{where}: expected keys model and params, found {', '.join(d)[:80] or 'none'}")
         model, params = d["model"], d["params"]
         min_m, max_m = d.get("min_m", 0.25), d.get("max_m", 1.4)
         off = d.get("heading_offset_deg", 0.0)
-        _validate(model, params, min_m, max_m, off, where)
+        _validate(model, params, min_m, max_m, off, where, physical=True)
         fit = d.get("fit", {})
         if not isinstance(fit, dict):
             raise ConfigError(f"{where}: fit: expected an object, found {type(fit).__name__}")
+        _check_fit(fit, where)
         return cls(
             model=str(model),
             params={k: float(v) for k, v in params.items()},
@@ -227,8 +306,10 @@ class StrideProfile:
     @classmethod
     def load(cls, path: str | Path) -> StrideProfile:
         """Read a profile written by :meth:`save`."""
-        p = Path(path)
-        return cls.from_json(p.read_text(encoding="utf-8"), where=str(p))
+        from pdr.calibration.model import read_json_file
+
+        d, where = read_json_file(path, "")
+        return cls.from_dict(d, where)
 
 
 def stride_lengths(steps, profile: StrideProfile | None = None) -> np.ndarray:
@@ -326,10 +407,21 @@ def fit_profile(
     a = np.vstack(rows)
     b = np.concatenate(rhs)
     theta, *_ = np.linalg.lstsq(a, b, rcond=None)
+    constrained = False
+    if np.all(np.isfinite(theta)) and np.any(theta < 0.0):
+        # a negative slope or intercept (cadences too alike to tell them apart): the best fit with θ >= 0
+        from scipy.optimize import nnls
+
+        theta, _ = nnls(a, b)
+        constrained = True
     params = dict(zip(MODELS[model], (float(v) for v in theta), strict=True))
     lengths = np.vstack(per_step_x) @ theta
     if not np.all(np.isfinite(theta)) or not (0.1 < float(np.median(lengths)) < 2.0):
         raise ConfigError(f"stride profile ({model}): the fit is degenerate (parameters {params})")
+    try:
+        _check_physical(model, params, f"stride profile ({model}) fit")
+    except ConfigError as e:
+        raise ConfigError(f"{e} (the fit is degenerate)") from None
     return StrideProfile(
         model=model,
         params=params,
@@ -342,5 +434,6 @@ def fit_profile(
             "distance_m": float(b.sum()),
             "rms_m": float(np.sqrt(np.mean((a @ theta - b) ** 2))),
             "median_step_m": float(np.median(lengths)),
+            **({"constrained": "parameters >= 0 (non-negative least squares)"} if constrained else {}),
         },
     )

@@ -36,7 +36,8 @@ import numpy as np
 from pdr.errors import ConfigError
 from pdr.frames import wrap_360_deg
 
-__all__ = ["MagCalibration", "CalibrationQuality", "AZIMUTH_INPUTS", "SCHEMA", "STORED_METHODS"]
+__all__ = ["MagCalibration", "CalibrationQuality", "AZIMUTH_INPUTS", "SCHEMA", "STORED_METHODS", "check_soft_iron",
+           "loads_json", "read_json_file"]
 
 #: Valid values of :attr:`MagCalibration.azimuth_input`.
 AZIMUTH_INPUTS = ("tilt", "horizontal", "sensor_xy")
@@ -51,6 +52,91 @@ STORED_METHODS = ("none", "os", "paper-hard-iron", "paper-hv", "paper-sensor", "
 MAX_HARD_IRON_UT = 2000.0
 #: Plausible fitted field strength, µT (the Earth's is 22-67 µT; indoor steel can distort it).
 MAX_FIELD_UT = 1000.0
+#: Largest condition number (largest / smallest singular value) of a stored soft iron.
+MAX_SOFT_IRON_CONDITION = 100.0
+#: |m_cal| of a 50 µT field must fall in this range, µT, whatever its direction.
+CAL_SCALE_RANGE_UT = (1.0, 1000.0)
+#: Largest calibration / profile file read, bytes.
+MAX_JSON_BYTES = 1_000_000
+
+
+def _int_or_float(s: str) -> int | float:
+    """A JSON integer: an int when short, else a float (``inf`` past 1e308), never a 4,300-digit int."""
+    return int(s) if len(s) <= 30 else float(s)
+
+
+def loads_json(text: str, where: str) -> Any:
+    """``json.loads`` that raises :class:`~pdr.errors.ConfigError` naming ``where`` on any bad text.
+
+    Long integers come back as floats (``inf`` when beyond the float range) so the
+    caller's finiteness checks name the field; ``NaN`` / ``Infinity`` come back as
+    floats for the same reason. Nesting too deep to parse is refused.
+    """
+    try:
+        return json.loads(text, parse_int=_int_or_float)
+    except json.JSONDecodeError as e:
+        raise ConfigError(f"{where}: expected JSON, found invalid JSON at line {e.lineno}, column {e.colno}: {e.msg}") from None
+    except RecursionError:
+        raise ConfigError(f"{where}: expected JSON a few levels deep, found nesting too deep to parse") from None
+    except ValueError as e:
+        raise ConfigError(f"{where}: expected JSON, found invalid JSON: {e}") from None
+
+
+def read_json_file(path: str | Path, what: str) -> tuple[Any, str]:
+    """Read a small UTF-8 JSON file (a calibration, a profile); returns (value, where).
+
+    ``where`` is ``"PATH"`` (or ``"PATH: what"``), to prefix the caller's errors.
+
+    Raises
+    ------
+    ConfigError
+        Not a regular file, larger than :data:`MAX_JSON_BYTES`, not UTF-8, not JSON.
+    """
+    p = Path(path)
+    where = f"{p}: {what}" if what else str(p)
+    if p.exists() and not p.is_file():
+        raise ConfigError(f"{where}: expected a regular file, found something else")
+    with p.open("rb") as f:
+        raw = f.read(MAX_JSON_BYTES + 1)
+    if len(raw) > MAX_JSON_BYTES:
+        raise ConfigError(f"{where}: expected a JSON file of at most {MAX_JSON_BYTES} bytes, found more")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise ConfigError(f"{where}: expected UTF-8 text, found byte 0x{raw[e.start]:02x} at offset {e.start}") from None
+    return loads_json(text, where), where
+
+
+def check_soft_iron(m: np.ndarray, where: str, key: str = "soft_iron") -> None:
+    """Refuse a soft iron no magnetometer has: ConfigError naming ``where`` and ``key``.
+
+    ``S`` must be positive definite (the eigenvalues of ``(S + Sᵀ)/2`` > 0, so no
+    mirror and no half-turn), its condition number at most
+    :data:`MAX_SOFT_IRON_CONDITION`, and ``|S m|`` of a 50 µT field ``m`` within
+    :data:`CAL_SCALE_RANGE_UT` in every direction.
+    """
+    m = np.asarray(m, dtype=np.float64)
+    if not np.all(np.isfinite(m)):
+        raise ConfigError(f"{where}: {key}: expected finite numbers, found {_short(m.tolist())}")
+    with np.errstate(all="ignore"):
+        sv = np.linalg.svd(m, compute_uv=False)
+        eig = np.linalg.eigvalsh((m + m.T) / 2.0)
+    lo, hi = CAL_SCALE_RANGE_UT
+    if not (sv[-1] * 50.0 >= lo and sv[0] * 50.0 <= hi):
+        raise ConfigError(
+            f"{where}: {key}: expected |m_cal| of a 50 µT field within {lo:g}-{hi:g} µT, "
+            f"found {sv[-1] * 50.0:.4g}-{sv[0] * 50.0:.4g} µT (singular values {np.round(sv, 6).tolist()})"
+        )
+    if not eig[0] > 0.0:
+        raise ConfigError(
+            f"{where}: {key}: expected a positive definite matrix (no mirror or half-turn), "
+            f"found eigenvalues of its symmetric part {np.round(eig, 6).tolist()}"
+        )
+    cond = sv[0] / sv[-1]
+    if not cond <= MAX_SOFT_IRON_CONDITION:
+        raise ConfigError(
+            f"{where}: {key}: expected a condition number <= {MAX_SOFT_IRON_CONDITION:g}, found {cond:.4g}"
+        )
 
 
 def _short(a: Any, n: int = 60) -> str:
@@ -71,6 +157,36 @@ def _ro(a: Any, shape: tuple[int, ...], name: str) -> np.ndarray:
         raise ConfigError(f"calibration {name}: expected finite numbers, found {arr.tolist()}")
     arr.setflags(write=False)
     return arr
+
+
+def _in_range(v: Any, what: str, lo: float, hi: float) -> float:
+    """``v`` as a float in [lo, hi], else ConfigError naming ``what``."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ConfigError(f"calibration {what}: expected a number, found {_short(v)}")
+    x = float(v)
+    if not (lo <= x <= hi):
+        raise ConfigError(f"calibration {what}: expected a number in [{lo:g}, {hi:g}], found {_short(v)}")
+    return x
+
+
+#: Physical range of each numeric quality field (None in the file: not known).
+_QUALITY_RANGES: dict[str, tuple[float, float]] = {
+    "residual_pct": (0.0, 1e4),
+    "coverage": (0.0, 1.0),
+    "sphere_coverage": (0.0, 1.0),
+    "circle_coverage": (0.0, 1.0),
+    "field_ut": (0.0, MAX_FIELD_UT),
+    "dip_deg": (-90.0, 90.0),
+    "dip_spread_deg": (0.0, 180.0),
+    "expected_field_ut": (0.0, MAX_FIELD_UT),
+    "expected_dip_deg": (-90.0, 90.0),
+    "turn_coverage": (0.0, 1.0),
+    "gyro_scale": (0.0, 100.0),
+    "gyro_turned_deg": (0.0, 1e7),
+    "gyro_residual_pct": (0.0, 1e4),
+}
+#: Fields written as null when not finite, read back as NaN.
+_QUALITY_REQUIRED = ("residual_pct", "coverage", "sphere_coverage", "circle_coverage", "field_ut")
 
 
 @dataclass(frozen=True)
@@ -158,19 +274,35 @@ class CalibrationQuality:
         """Inverse of :meth:`to_dict` (unknown keys are ignored)."""
         names = {f.name for f in dataclasses.fields(cls)}
         kw = {k: v for k, v in d.items() if k in names}
-        for k in ("residual_pct", "coverage", "sphere_coverage", "circle_coverage", "field_ut"):
-            kw[k] = float("nan") if kw.get(k) is None else float(kw[k])
+        for k, (lo, hi) in _QUALITY_RANGES.items():
+            v = kw.get(k)
+            if v is None:
+                if k in _QUALITY_REQUIRED:
+                    kw[k] = float("nan")
+                continue
+            kw[k] = _in_range(v, f"quality.{k}", lo, hi)
+        for k in ("coverage_kind", "field_kind", "reference"):
+            if k in kw and not (isinstance(kw[k], str) and len(kw[k]) <= 100):
+                raise ConfigError(f"calibration quality.{k}: expected a short string, found {_short(kw[k])}")
         kw.setdefault("coverage_kind", "sphere")
         kw.setdefault("field_kind", "total")
-        kw["reasons"] = tuple(kw.get("reasons", ()))
-        kw["notes"] = tuple(kw.get("notes", ()))
+        if not isinstance(kw.get("accepted", True), bool):
+            raise ConfigError(f"calibration quality.accepted: expected true or false, found {_short(kw['accepted'])}")
+        n = kw.get("n_samples", 0)
+        if isinstance(n, bool) or not isinstance(n, int) or n < 0:
+            raise ConfigError(f"calibration quality.n_samples: expected a count, found {_short(n)}")
+        for k in ("reasons", "notes"):
+            v = kw.get(k, ())
+            if not isinstance(v, (list, tuple)) or not all(isinstance(x, str) for x in v):
+                raise ConfigError(f"calibration quality.{k}: expected a list of strings, found {_short(v)}")
+            kw[k] = tuple(v)
         if kw.get("hard_iron_sigma_ut") is not None:
-            try:
-                kw["hard_iron_sigma_ut"] = tuple(float(v) for v in kw["hard_iron_sigma_ut"])
-            except (TypeError, ValueError):
-                raise ConfigError(
-                    f"calibration quality hard_iron_sigma_ut: expected 3 numbers, found {_short(kw['hard_iron_sigma_ut'])}"
-                ) from None
+            v = kw["hard_iron_sigma_ut"]
+            if not isinstance(v, (list, tuple)) or len(v) != 3:
+                raise ConfigError(f"calibration quality.hard_iron_sigma_ut: expected 3 numbers, found {_short(v)}")
+            kw["hard_iron_sigma_ut"] = tuple(
+                _in_range(x, "quality.hard_iron_sigma_ut", 0.0, MAX_HARD_IRON_UT) for x in v
+            )
         try:
             return cls(**kw)
         except TypeError as e:
@@ -390,15 +522,12 @@ class MagCalibration:
                 raise ConfigError(
                     f"{where}: {key}: expected an invertible matrix, found singular values {np.round(sv, 6).tolist()}"
                 )
+            check_soft_iron(m, where, key)
 
     @classmethod
     def from_json(cls, text: str, where: str = "calibration") -> MagCalibration:
         """Parse :meth:`to_json` output."""
-        try:
-            d = json.loads(text)
-        except json.JSONDecodeError as e:
-            raise ConfigError(f"{where}: invalid JSON at line {e.lineno}, column {e.colno}: {e.msg}") from None
-        return cls.from_dict(d, where=where)
+        return cls.from_dict(loads_json(text, where), where=where)
 
     def save(self, path: str | Path) -> Path:
         """Write the JSON file; returns the path."""
@@ -409,5 +538,5 @@ class MagCalibration:
     @classmethod
     def load(cls, path: str | Path) -> MagCalibration:
         """Read a file written by :meth:`save` (``--calibration CAL.json``)."""
-        p = Path(path)
-        return cls.from_json(p.read_text(encoding="utf-8"), where=str(p))
+        d, where = read_json_file(path, "")
+        return cls.from_dict(d, where=where)

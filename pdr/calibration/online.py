@@ -402,16 +402,12 @@ class DeviceProfile:
         p = Path(path)
         if not p.exists():
             return cls()
-        if not p.is_file():
-            raise ConfigError(f"{p}: device profile: expected a regular file, found something else")
-        if p.stat().st_size > 1_000_000:
-            raise ConfigError(f"{p}: device profile: expected a small JSON file, found {p.stat().st_size} bytes")
-        try:
-            d = json.loads(p.read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-            raise ConfigError(f"{p}: device profile: expected JSON, found an error: {e}") from None
+        from pdr.calibration.model import check_soft_iron, read_json_file
+
+        d, where = read_json_file(p, "device profile")
         if not isinstance(d, dict) or d.get("format") != cls.FORMAT:
-            raise ConfigError(f"{p}: device profile: expected 'format': '{cls.FORMAT}', found {str(d)[:60]!r}")
+            found = d.get("format") if isinstance(d, dict) else type(d).__name__
+            raise ConfigError(f"{where}: expected 'format': '{cls.FORMAT}', found {str(found)[:60]!r}")
 
         def vec(name: str, n: int, lim: float) -> tuple | None:
             v = d.get(name)
@@ -420,20 +416,22 @@ class DeviceProfile:
             try:
                 a = np.asarray(v, dtype=np.float64).reshape(-1)
             except (TypeError, ValueError):
-                raise ConfigError(f"{p}: device profile: {name}: expected {n} numbers, found {v!r}") from None
+                raise ConfigError(f"{where}: {name}: expected {n} numbers, found {str(v)[:60]!r}") from None
             if a.size != n or not np.all(np.isfinite(a)) or np.abs(a).max() > lim:
-                raise ConfigError(f"{p}: device profile: {name}: expected {n} finite numbers within ±{lim:g}, found {v!r}")
+                raise ConfigError(f"{where}: {name}: expected {n} finite numbers within ±{lim:g}, found {str(v)[:60]!r}")
             return tuple(float(x) for x in a)
 
         h = vec("hard_iron_ut", 3, 2000.0)
         s = vec("soft_iron", 9, 10.0)
+        if s is not None:
+            check_soft_iron(np.reshape(s, (3, 3)), where, "soft_iron")
         sig = vec("sigma_ut", 3, 2000.0)
         scale = d.get("scale", 1.0)
         rec = d.get("recordings", 0)
-        if not (isinstance(scale, (int, float)) and 0.5 <= float(scale) <= 2.0):
-            raise ConfigError(f"{p}: device profile: scale: expected 0.5..2, found {scale!r}")
-        if not (isinstance(rec, int) and rec >= 0):
-            raise ConfigError(f"{p}: device profile: recordings: expected a count, found {rec!r}")
+        if isinstance(scale, bool) or not (isinstance(scale, (int, float)) and 0.5 <= float(scale) <= 2.0):
+            raise ConfigError(f"{where}: scale: expected a number in 0.5..2, found {str(scale)[:60]!r}")
+        if isinstance(rec, bool) or not (isinstance(rec, int) and 0 <= rec <= 10**9):
+            raise ConfigError(f"{where}: recordings: expected a count, found {str(rec)[:60]!r}")
         return cls(device=d.get("device") if isinstance(d.get("device"), str) else None, hard_iron_ut=h,
                    soft_iron=None if s is None else tuple(tuple(s[i * 3:(i + 1) * 3]) for i in range(3)),
                    scale=float(scale), sigma_ut=sig, recordings=rec,

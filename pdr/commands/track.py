@@ -212,12 +212,17 @@ def pipeline_inputs(args: argparse.Namespace) -> list[Any]:
 
 
 def load_calibration(args: argparse.Namespace) -> Any:
-    """The --calibration file, or None."""
+    """The --calibration file, or None; a warning on stderr when it did not pass its quality checks."""
     if not args.calibration:
         return None
     from pdr.calibration import MagCalibration
 
-    return MagCalibration.load(args.calibration)
+    cal = MagCalibration.load(args.calibration)
+    if not cal.accepted:
+        why = "; ".join(getattr(cal.quality, "reasons", ()) or ()) or "refused by its quality checks"
+        print(f"warning: {args.calibration}: the calibration did not pass its quality checks ({why}); "
+              "applied as given", file=sys.stderr)
+    return cal
 
 
 def load_profile(path: str | None) -> Any:

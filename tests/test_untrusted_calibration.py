@@ -1,0 +1,176 @@
+"""Hostile calibration, stride-profile and device-profile files (issue 13, items 8, 11, 12).
+
+Each crafted file is refused with exit 2 and one line on stderr naming the file and the field,
+never a traceback or exit 1.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+from _track_helpers import synth_walk  # noqa: E402
+
+from pdr.calibration import MagCalibration  # noqa: E402
+from pdr.calibration.model import CalibrationQuality  # noqa: E402
+from pdr.calibration.online import DeviceProfile  # noqa: E402
+from pdr.cli import main  # noqa: E402
+from pdr.errors import ConfigError  # noqa: E402
+from pdr.stride import StrideProfile  # noqa: E402
+
+DEEP = "[" * 200_000 + "]" * 200_000
+HUGE_INT = "1" + "0" * 4400  # over Python's 4,300-digit int parsing limit
+BIG = "1" + "0" * 400  # 10**400 written out: no float holds it
+
+
+@pytest.fixture(scope="module")
+def walk_file(tmp_path_factory):
+    from pdr.io.native import write_trace
+
+    p = tmp_path_factory.mktemp("walks") / "square.pdr.zip"
+    write_trace(synth_walk(leg_s=8.0), p)
+    return p
+
+
+def _run(argv, capsys):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def _refused(argv, capsys, *needles):
+    code, _, err = _run(argv, capsys)
+    assert code == 2, err
+    assert len(err.strip().splitlines()) == 1, err
+    assert "Traceback" not in err
+    for n in needles:
+        assert n in err, err
+    return err
+
+
+def _cal_text(**change) -> str:
+    q = CalibrationQuality(residual_pct=1.0, coverage=0.9, coverage_kind="sphere", sphere_coverage=0.9,
+                           circle_coverage=1.0, field_ut=50.0, field_kind="total")
+    d = MagCalibration("sphere", np.r_[10.0, -5.0, 3.0], np.eye(3), field_ut=50.0, quality=q).to_dict()
+    d.update(change)
+    return json.dumps(d)
+
+
+def _raw(text: str, **tokens: str) -> str:
+    """``text`` with each quoted placeholder "@name" replaced by a raw JSON token."""
+    for k, v in tokens.items():
+        text = text.replace(f'"@{k}"', v)
+    return text
+
+
+# ---- item 8: calibration files ---------------------------------------------------------------
+CAL_CASES = {
+    "deep": (DEEP, "too deep"),
+    "deep_member": (_raw(_cal_text(quality={"notes": "@x"}), x=DEEP), "too deep"),
+    "huge_int_hard_iron": (_raw(_cal_text(hard_iron_ut=["@x", 0, 0]), x=HUGE_INT), "hard_iron_ut"),
+    "big_hard_iron": (_raw(_cal_text(hard_iron_ut=["@x", 0, 0]), x=BIG), "hard_iron_ut"),
+    "big_float_hard_iron": (_raw(_cal_text(hard_iron_ut=["@x", 0, 0]), x="1e400"), "hard_iron_ut"),
+    "big_field": (_raw(_cal_text(field_ut="@x"), x=BIG), "field_ut"),
+    "big_soft_iron": (_raw(_cal_text(soft_iron=[["@x", 0, 0], [0, 1, 0], [0, 0, 1]]), x=BIG), "soft_iron"),
+}
+for _k in ("residual_pct", "coverage", "field_ut", "dip_deg", "gyro_scale"):
+    CAL_CASES[f"big_quality_{_k}"] = (
+        _raw(_cal_text(quality={**json.loads(_cal_text())["quality"], _k: "@x"}), x=BIG), f"quality.{_k}")
+CAL_CASES["huge_int_quality"] = (
+    _raw(_cal_text(quality={**json.loads(_cal_text())["quality"], "n_samples": "@x"}), x=HUGE_INT), "quality.n_samples")
+CAL_CASES["nan_sigma"] = (
+    _raw(_cal_text(quality={**json.loads(_cal_text())["quality"], "hard_iron_sigma_ut": ["@x", 1, 1]}), x="NaN"),
+    "quality.hard_iron_sigma_ut")
+CAL_CASES["accepted_not_bool"] = (_cal_text(quality={**json.loads(_cal_text())["quality"], "accepted": "no"}),
+                                  "quality.accepted")
+
+
+@pytest.mark.parametrize("name", sorted(CAL_CASES))
+def test_hostile_calibration_json_is_refused(tmp_path, capsys, walk_file, name):
+    text, field = CAL_CASES[name]
+    p = tmp_path / "cal.json"
+    p.write_text(text)
+    with pytest.raises(ConfigError, match=field):
+        MagCalibration.load(p)
+    _refused(["track", walk_file, "--calibration", p], capsys, "cal.json", field)
+
+
+def test_calibration_not_utf8_is_refused(tmp_path, capsys, walk_file):
+    p = tmp_path / "cal.json"
+    p.write_bytes(b'{"schema": "\xff\xfe"}')
+    _refused(["track", walk_file, "--calibration", p], capsys, "cal.json", "UTF-8", "0xff")
+
+
+# ---- item 8: stride profiles -----------------------------------------------------------------
+def _prof_text(**change) -> str:
+    d = json.loads(StrideProfile.default().to_json())
+    d.update(change)
+    return json.dumps(d)
+
+
+PROF_CASES = {
+    "deep": (DEEP, "too deep"),
+    "deep_fit": (_raw(_prof_text(fit={"x": "@x"}), x=DEEP), "too deep"),
+    "huge_int_k": (_raw(_prof_text(params={"k": "@x"}), x=HUGE_INT), "params.k"),
+    "big_k": (_raw(_prof_text(params={"k": "@x"}), x=BIG), "params.k"),
+    "big_min": (_raw(_prof_text(min_m="@x"), x=BIG), "min_m"),
+    "big_offset": (_raw(_prof_text(heading_offset_deg="@x"), x=BIG), "heading_offset_deg"),
+    "inf_fit": (_raw(_prof_text(fit={"rms_m": "@x"}), x="Infinity"), "fit.rms_m"),
+    "big_version": (_raw(_prof_text(version="@x"), x=HUGE_INT), "version"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(PROF_CASES))
+def test_hostile_profile_json_is_refused(tmp_path, capsys, walk_file, name):
+    text, field = PROF_CASES[name]
+    p = tmp_path / "prof.json"
+    p.write_text(text)
+    with pytest.raises(ConfigError, match=field):
+        StrideProfile.load(p)
+    _refused(["track", walk_file, "--profile", p], capsys, "prof.json", field)
+
+
+def test_profile_not_utf8_is_refused(tmp_path, capsys, walk_file):
+    p = tmp_path / "prof.json"
+    p.write_bytes(b"\x89PNG\r\n\x1a\n")
+    _refused(["track", walk_file, "--profile", p], capsys, "prof.json", "UTF-8")
+
+
+# ---- item 8: device profiles -----------------------------------------------------------------
+def _dev_text(**change) -> str:
+    d = DeviceProfile(hard_iron_ut=(1.0, 2.0, 3.0), recordings=1).to_dict()
+    d.update(change)
+    return json.dumps(d)
+
+
+DEV_CASES = {
+    "deep": (DEEP, "too deep"),
+    "huge_int_hard_iron": (_raw(_dev_text(hard_iron_ut=["@x", 0, 0]), x=HUGE_INT), "hard_iron_ut"),
+    "big_hard_iron": (_raw(_dev_text(hard_iron_ut=["@x", 0, 0]), x=BIG), "hard_iron_ut"),
+    "big_scale": (_raw(_dev_text(scale="@x"), x=BIG), "scale"),
+    "huge_recordings": (_raw(_dev_text(recordings="@x"), x=HUGE_INT), "recordings"),
+    "mirror_soft_iron": (_dev_text(soft_iron=[[-1, 0, 0], [0, -1, 0], [0, 0, -1]]), "soft_iron"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(DEV_CASES))
+def test_hostile_device_profile_is_refused(tmp_path, capsys, walk_file, name):
+    text, field = DEV_CASES[name]
+    p = tmp_path / "dev.json"
+    p.write_text(text)
+    before = p.read_bytes()
+    with pytest.raises(ConfigError, match=field):
+        DeviceProfile.load(p)
+    _refused(["track", walk_file, "--device-profile", p], capsys, "dev.json", field)
+    assert p.read_bytes() == before  # not written over
+
+
+def test_device_profile_not_utf8_is_refused(tmp_path, capsys, walk_file):
+    p = tmp_path / "dev.json"
+    p.write_bytes(b'{"format": "pdr-device-profile", "device": "\xc3\x28"}')
+    _refused(["track", walk_file, "--device-profile", p], capsys, "dev.json", "UTF-8")
