@@ -183,3 +183,27 @@ def test_cache_crc_is_checked_and_stored(tmp_path):
         from pdr.io import read_trace
 
         read_trace(p)
+
+
+# --- item 13: pdr info --json is strict JSON ----------------------------------------------------------------
+
+
+def test_info_json_writes_null_not_nan(tmp_path, capsys):
+    import json
+
+    from pdr.cli import main
+    from pdr.io import write_trace
+
+    t = _walk_t(200, 100.0)
+    tr = Trace(
+        metadata=TraceMetadata(source_format="pdr", extra={"gain": float("nan"), "span": [1.0, float("inf")],
+                                                           "low": float("-inf")}),
+        sensors={ACC: SensorStream(ACC, t, np.zeros((200, 3)) + 9.81)},
+    )
+    p = write_trace(tr, tmp_path / "nan.pdr.zip")
+    assert main(["info", "--json", str(p)]) == 0
+    out = capsys.readouterr().out
+    for bad in ("NaN", "Infinity"):
+        assert bad not in out
+    doc = json.loads(out, parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"))
+    assert doc["extra"]["gain"] is None and doc["extra"]["low"] is None

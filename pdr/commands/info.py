@@ -2,12 +2,15 @@
 
 ``--json`` prints :meth:`pdr.trace.Trace.summary` plus the reading details
 (``read``: the file read, the format detected or forced, the time taken).
+It is strict JSON: a value that is not a finite number (NaN, ±Infinity, in
+the metadata or anywhere else) is written as ``null``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from typing import Any
 
@@ -21,6 +24,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--format", choices=["microsoft", "ipin", "sensorlogger", "pdr", "oxford"],
                         help="skip format detection")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+
+
+def strict_json(v: Any) -> Any:
+    """``v`` with every non-finite float (NaN, ±inf) replaced by None, for strict JSON.
+
+    Examples
+    --------
+    >>> strict_json({"a": [1.0, float("nan")], "b": float("-inf"), "c": "NaN"})
+    {'a': [1.0, None], 'b': None, 'c': 'NaN'}
+    """
+    if isinstance(v, float):
+        return v if math.isfinite(v) else None
+    if isinstance(v, dict):
+        return {k: strict_json(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [strict_json(x) for x in v]
+    return v
 
 
 def _fmt(v: Any) -> str:
@@ -99,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
         from pdr.commands._common import report_trace
 
         report_trace(trace, str(args.trace))  # the table lists them; JSON is not read by eye
-        json.dump(report, sys.stdout, ensure_ascii=False, indent=1)
+        json.dump(strict_json(report), sys.stdout, ensure_ascii=False, indent=1, allow_nan=False)
         sys.stdout.write("\n")
     else:
         sys.stdout.write(render(report) + "\n")
