@@ -174,3 +174,66 @@ def test_device_profile_not_utf8_is_refused(tmp_path, capsys, walk_file):
     p = tmp_path / "dev.json"
     p.write_bytes(b'{"format": "pdr-device-profile", "device": "\xc3\x28"}')
     _refused(["track", walk_file, "--device-profile", p], capsys, "dev.json", "UTF-8")
+
+
+# ---- item 11: implausible calibrations -------------------------------------------------------
+def _rot_z(deg: float) -> list:
+    c, s = np.cos(np.radians(deg)), np.sin(np.radians(deg))
+    return [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]
+
+
+SOFT_IRON_CASES = {
+    "mirror": ((-np.eye(3)).tolist(), "positive definite"),
+    "one_axis_mirrored": (np.diag([1.0, 1.0, -1.0]).tolist(), "positive definite"),
+    "half_turn": (_rot_z(180.0), "positive definite"),
+    "tiny": ((1e-300 * np.eye(3)).tolist(), "50 µT field"),
+    "huge": ((1e300 * np.eye(3)).tolist(), "50 µT field"),
+    "ill_conditioned": (np.diag([10.0, 10.0, 0.05]).tolist(), "condition number"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(SOFT_IRON_CASES))
+def test_implausible_soft_iron_is_refused(tmp_path, capsys, walk_file, name):
+    s, why = SOFT_IRON_CASES[name]
+    p = tmp_path / "cal.json"
+    p.write_text(_cal_text(soft_iron=s))
+    with pytest.raises(ConfigError, match=f"cal.json: soft_iron: expected .*{why}"):
+        MagCalibration.load(p)
+    err = _refused(["track", walk_file, "--calibration", p], capsys, "cal.json", "soft_iron", why)
+    assert "RuntimeWarning" not in err
+
+
+def test_mirrored_horizontal_block_is_refused(tmp_path):
+    d = json.loads(_cal_text())
+    d.update(method="paper-hv", azimuth_input="horizontal", horizontal_center_ut=[0.0, 0.0],
+             horizontal_matrix=[[1.0, 0.0], [0.0, -1.0]])
+    p = tmp_path / "cal.json"
+    p.write_text(json.dumps(d))
+    with pytest.raises(ConfigError, match="horizontal_matrix: expected a positive definite"):
+        MagCalibration.load(p)
+
+
+def test_plausible_soft_iron_still_loads(tmp_path):
+    s = (np.diag([1.1, 0.9, 1.0]) @ np.array(_rot_z(10.0))).tolist()  # a small rotation: fine
+    p = tmp_path / "cal.json"
+    p.write_text(_cal_text(soft_iron=s))
+    assert np.allclose(MagCalibration.load(p).soft_iron, s)
+
+
+@pytest.mark.parametrize("command", ["track", "evaluate", "profile"])
+def test_a_calibration_not_accepted_is_applied_with_a_warning(tmp_path, capsys, walk_file, command):
+    q = json.loads(_cal_text())["quality"]
+    q.update(accepted=False, reasons=["coverage 0.2 < 0.6 (--min-coverage)"])
+    p = tmp_path / "cal.json"
+    p.write_text(_cal_text(quality=q))
+    argv = [command, walk_file, "--calibration", p]
+    if command == "profile":
+        argv += ["--out", tmp_path / "prof.json"]
+    code, _, err = _run(argv, capsys)
+    assert code == 0, err
+    want = (f"warning: {p}: the calibration did not pass its quality checks "
+            "(coverage 0.2 < 0.6 (--min-coverage)); applied as given")
+    assert err.count(want) == 1, err
+    p.write_text(_cal_text())  # accepted: no warning
+    code, _, err = _run(argv, capsys)
+    assert code == 0 and "did not pass" not in err, err
