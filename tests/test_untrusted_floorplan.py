@@ -235,3 +235,41 @@ def test_imdf_member_nested_deep_or_with_a_huge_ordinal_is_refused(tmp_path, cap
     (site / "level.geojson").write_text(text)
     _refused(capsys, str(site), r"site: level\.geojson: level 'L0': 'ordinal': expected a number within ±1000, "
                                 r"found inf")
+
+
+# -- item 3: pdr simulate builds at most MAX_SAMPLES samples per stream and routes of at most 100 km -------------------
+
+def test_simulate_limits_are_in_help(capsys) -> None:
+    assert main(["simulate", "--help"]) == 0
+    out = " ".join(capsys.readouterr().out.split())
+    assert "at most 750,000 samples per stream" in out and "at most 100 km long" in out
+
+
+@pytest.mark.parametrize(("args", "match"), [
+    (["--map", "MAP", "--duration-s", "86400", "--rate-hz", "200"],
+     r"--duration-s 86400 at 200 Hz: 17,280,000 samples per stream, over the limit: expected at most 750,000"),
+    (["--map", "MAP", "--duration-s", "4000", "--rate-hz", "25", "--truth-rate-hz", "200"],
+     r"--duration-s 4000 at 200 Hz: 800,000 samples per stream, over the limit"),
+    (["--route", "0,0;10000000,0"], r"--route: 10,000,000 m long, over the limit: expected a route of at most 100 km"),
+    (["--route", "0,0;1e400,0"], r"--route: point 2: expected x,y in metres within ±1e\+07, found \(inf, 0\)"),
+    (["--route", "0,0;9000,0", "--rate-hz", "200"], r"the walk lasts 7,\d{3} s .*: 1,4\d\d,\d{3} samples per stream "
+                                                     r"at 200 Hz, over the limit: expected at most 750,000"),
+    (["--route", ";".join(f"{10 * i},{5 * (i % 2)}" for i in range(10)), "--stops", "8", "--stop-s", "600",
+      "--rate-hz", "200"], r"the walk lasts 4,8\d\d s \(route, pauses, turns and calibration motion\)"),
+])
+def test_simulate_refuses_walks_over_the_limits_before_building_them(tmp_path, capsys, monkeypatch, args, match) \
+        -> None:
+    import resource
+
+    import pdr.simulate
+    from tests._floorplan_helpers import MAPS
+    args = [str(MAPS / "hall.geojson") if a == "MAP" else a for a in args]
+    monkeypatch.setattr(pdr.simulate, "make_carry", lambda *a, **k: pytest.fail("built a walk over the limits"))
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    code = main(["simulate", *args, "--out", str(tmp_path / "w.pdr.zip")])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1, err
+    import re
+    assert re.search(match, err), err
+    assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before < 200_000  # kB: nothing was built
+    assert not (tmp_path / "w.pdr.zip").exists()

@@ -9,20 +9,29 @@ from pathlib import Path
 from pdr.errors import ConfigError
 
 HELP = "a synthetic walk with ground truth (sensors + dense truth), written as TRACE.pdr.zip"
+#: What ``pdr simulate --help`` says about the limits (pdr/simulate/config.py has the numbers).
+EPILOG = ("limits: a walk has at most {samples:,} samples per stream (its length in s × the higher of --rate-hz "
+          "and --truth-rate-hz: about 1 h at 200 Hz, 2 h at 100 Hz, 8 h at 25 Hz; under 2 GB of memory); a --route "
+          "is at most {km:g} km long, {points:,} points, within ±{coord:,.0f} m; a longer walk is refused before "
+          "it is built")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Arguments of ``pdr simulate``."""
+    from pdr.simulate.config import MAX_ROUTE_COORD_M, MAX_ROUTE_M, MAX_ROUTE_POINTS, MAX_SAMPLES
+
+    p.epilog = EPILOG.format(samples=MAX_SAMPLES, km=MAX_ROUTE_M / 1000, points=MAX_ROUTE_POINTS,
+                             coord=MAX_ROUTE_COORD_M)
     p.add_argument(
         "--map", metavar="MAP", help="floor plan walked on (default: open space; then --route is needed)"
     )
     p.add_argument("--level", metavar="L", help="level of a multi-level plan")
     p.add_argument("--out", metavar="TRACE", required=True, help="output file, *.pdr.zip")
     p.add_argument("--seed", type=int, default=0, help="random seed; the same seed writes the same bytes (0)")
-    p.add_argument("--route", metavar="X,Y;X,Y...", help="waypoints in map metres (default: a random walk)")
-    p.add_argument("--duration-s", type=float, default=120.0, help="length of a random walk, s (120)")
+    p.add_argument("--route", metavar="X,Y;X,Y...", help="waypoints in map metres, at most 100 km in all (default: a random walk)")
+    p.add_argument("--duration-s", type=float, default=120.0, help="length of a random walk, 5 s to 24 h, within the sample limit below (120)")
     p.add_argument("--carry", default="hand", help="hand | pocket | swing (hand)")
-    p.add_argument("--rate-hz", type=float, default=100.0, help="sensor rate, 25-200 Hz (100)")
+    p.add_argument("--rate-hz", type=float, default=100.0, help="sensor rate, 25-200 Hz (100); with the length, within the sample limit below")
     p.add_argument("--truth-rate-hz", type=float, help="rate of the dense truth (default: the sensor rate)")
     p.add_argument(
         "--turn-in-place", type=float, default=0.0, metavar="N", help="full turns in place first (0)"

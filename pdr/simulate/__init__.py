@@ -57,7 +57,15 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from pdr.errors import ConfigError, TraceError
-from pdr.simulate.config import CARRIES, DEFAULT_PLACE, GRAVITY_MPS2, MU0_4PI, SimConfig
+from pdr.simulate.config import (
+    CARRIES,
+    DEFAULT_PLACE,
+    GRAVITY_MPS2,
+    MAX_SAMPLES,
+    MU0_4PI,
+    SimConfig,
+    samples_limit_text,
+)
 from pdr.simulate.motion import (
     STAND,
     Carry,
@@ -193,7 +201,9 @@ def simulate_walk(
     Raises
     ------
     ConfigError
-        A route point outside the walkable area or a route leg crossing a wall.
+        A route point outside the walkable area or a route leg crossing a wall; a walk of more
+        than :data:`~pdr.simulate.config.MAX_SAMPLES` samples per stream (its length × the higher
+        of ``rate_hz`` and ``truth_rate_hz``), refused before it is built.
 
     Examples
     --------
@@ -239,6 +249,13 @@ def simulate_walk(
         route = random_route(floorplan, 0.92 * walk_s * speed, r_route, clearance_m=0.5)
 
     tl = build_timeline(route, cfg, r_gait)
+    end = tl.end_s
+    rate = max(cfg.rate_hz, cfg.truth_rate_hz or 0.0)
+    if end * rate > MAX_SAMPLES:  # checked before any per-sample array is built
+        raise ConfigError(
+            f"simulate: the walk lasts {end:,.0f} s (route, pauses, turns and calibration motion): "
+            f"{end * rate:,.0f} samples per stream at {rate:g} Hz, over the limit: expected {samples_limit_text()}; "
+            f"shorten the route, the pauses or lower --rate-hz / --truth-rate-hz")
     if floorplan is not None:  # a rounded corner that touches a wall is cut less, until none does
         cuts = np.full(len(route), 0.4)
         for _ in range(12):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import datetime as _dt
 import json
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -12,7 +13,8 @@ import numpy as np
 
 from pdr.errors import ConfigError
 
-__all__ = ["SimConfig", "CARRIES", "GRAVITY_MPS2", "MU0_4PI"]
+__all__ = ["SimConfig", "CARRIES", "GRAVITY_MPS2", "MU0_4PI", "MAX_SAMPLES", "MAX_ROUTE_M", "MAX_ROUTE_POINTS",
+           "MAX_ROUTE_COORD_M", "samples_limit_text"]
 
 _OPTION = {
     "hard_iron_ut": "--hard-iron",
@@ -58,6 +60,23 @@ _RANGES: tuple[tuple[str, float, float, str], ...] = (
 )
 
 CARRIES = ("hand", "pocket", "swing")
+#: Most samples of one stream a simulated walk may have: its length (s) × the higher of ``rate_hz``
+#: and ``truth_rate_hz``. 750,000 = 62 min at 200 Hz, 2 h 5 min at 100 Hz, 8 h 20 min at 25 Hz;
+#: the simulator peaks at about 2.1 kB of memory per sample (1.7 GB for 1 h at 200 Hz, measured),
+#: so under 2 GB at the limit.
+MAX_SAMPLES = 750_000
+#: Longest explicit route (the sum of its legs), metres.
+MAX_ROUTE_M = 100_000.0
+#: Most waypoints of an explicit route.
+MAX_ROUTE_POINTS = 10_000
+#: Largest |x| or |y| of a route waypoint, map metres.
+MAX_ROUTE_COORD_M = 1e7
+
+
+def samples_limit_text() -> str:
+    """The sample limit in words, for ``--help`` and for errors."""
+    return (f"at most {MAX_SAMPLES:,} samples per stream (walk length × rate: about 1 h at 200 Hz, 2 h at "
+            f"100 Hz, 8 h at 25 Hz)")
 #: Standard gravity, m/s².
 GRAVITY_MPS2 = 9.80665
 #: µ0 / 4π in µT·m³/(A·m²): a dipole of m A·m² gives 0.1·m/r³ µT broadside.
@@ -208,8 +227,15 @@ class SimConfig:
             w = np.asarray(self.soft_iron, dtype=float)
             if w.shape != (3, 3) or not np.all(np.isfinite(w)) or abs(np.linalg.det(w)) < 1e-6:
                 raise bad("soft_iron", "an invertible 3×3 matrix")
-        if self.route is not None and len(self.route) < 2:
-            raise bad("route", "at least two points x,y;x,y")
+        if self.route is not None:
+            self._check_route(bad)
+        if self.route is None:
+            rate = max(self.rate_hz, self.truth_rate_hz or 0.0)
+            if self.duration_s * rate > MAX_SAMPLES:
+                raise ConfigError(
+                    f"simulate: --duration-s {self.duration_s:g} at {rate:g} Hz: "
+                    f"{self.duration_s * rate:,.0f} samples per stream, over the limit: expected "
+                    f"{samples_limit_text()}; shorten the walk or lower --rate-hz / --truth-rate-hz")
         if (self.lat_deg is None) != (self.lon_deg is None):
             raise bad("lat_deg", "latitude and longitude together")
         try:
@@ -218,6 +244,26 @@ class SimConfig:
             raise bad("start_utc", "an ISO date-time such as 2026-03-02T09:00:00+00:00") from None
         if when.tzinfo is None:
             raise bad("start_utc", "a date-time with a UTC offset (+00:00)")
+
+    def _check_route(self, bad: Callable[[str, str], ConfigError]) -> None:
+        """Waypoints finite, within ±MAX_ROUTE_COORD_M, at most MAX_ROUTE_POINTS, legs ≤ MAX_ROUTE_M in all."""
+        try:
+            xy = np.asarray(self.route, dtype=float)
+        except (TypeError, ValueError, OverflowError):
+            raise bad("route", "waypoints x,y in metres") from None
+        if xy.ndim != 2 or xy.shape[1] != 2 or len(xy) < 2:
+            raise bad("route", "at least two points x,y;x,y")
+        if len(xy) > MAX_ROUTE_POINTS:
+            raise ConfigError(f"simulate: --route: expected at most {MAX_ROUTE_POINTS:,} points, found {len(xy):,}")
+        ok = np.isfinite(xy).all(axis=1) & (np.abs(xy) <= MAX_ROUTE_COORD_M).all(axis=1)
+        if not ok.all():
+            k = int(np.argmin(ok))
+            raise ConfigError(f"simulate: --route: point {k + 1}: expected x,y in metres within "
+                              f"±{MAX_ROUTE_COORD_M:g}, found ({xy[k][0]:g}, {xy[k][1]:g})")
+        length = float(np.hypot(*np.diff(xy, axis=0).T).sum())
+        if length > MAX_ROUTE_M:
+            raise ConfigError(f"simulate: --route: {length:,.0f} m long, over the limit: expected a route of at "
+                              f"most {MAX_ROUTE_M / 1000:g} km")
 
     @classmethod
     def ideal(cls, **kwargs: Any) -> SimConfig:
