@@ -237,3 +237,49 @@ def test_a_calibration_not_accepted_is_applied_with_a_warning(tmp_path, capsys, 
     p.write_text(_cal_text())  # accepted: no warning
     code, _, err = _run(argv, capsys)
     assert code == 0 and "did not pass" not in err, err
+
+
+# ---- item 12: absurd stride profiles ---------------------------------------------------------
+ABSURD_PROFILES = {
+    "denormal_clip": ({"min_m": 5e-324, "max_m": 1e-323}, "min_m, max_m: expected"),
+    "clip_too_long": ({"max_m": 4.0}, "min_m, max_m: expected"),
+    "clip_too_short": ({"min_m": 0.01}, "min_m, max_m: expected"),
+    "negative_slope": ({"model": "frequency", "params": {"a_m_per_hz": -0.3, "b_m": 1.5}}, "params.a_m_per_hz"),
+    "negative_intercept": ({"model": "frequency", "params": {"a_m_per_hz": 0.4, "b_m": -0.05}}, "params.b_m"),
+    "frequency_too_long": ({"model": "frequency", "params": {"a_m_per_hz": 1.0, "b_m": 0.2}}, "params: expected a step of 0.1-3 m at 0.5-4 Hz"),
+    "frequency_nan": ({"model": "frequency", "params": {"a_m_per_hz": float("nan"), "b_m": 0.2}},
+                      "params.a_m_per_hz: expected a finite number"),
+    "k_huge": ({"params": {"k": 1e300}}, "params.k: expected a step of 0.1-3 m"),
+    "k_tiny": ({"params": {"k": 1e-300}}, "params.k: expected a step of 0.1-3 m"),
+    "k_negative": ({"params": {"k": -1.0}}, "params.k: expected > 0"),
+    "k_kim_huge": ({"model": "kim", "params": {"k": 50.0}}, "params.k"),
+    "c_huge": ({"model": "constant", "params": {"c_m": 4.0}}, "params.c_m"),
+    "offset_out_of_range": ({"heading_offset_deg": 270.0}, "heading_offset_deg: expected -180..180"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(ABSURD_PROFILES))
+def test_absurd_profile_is_refused(tmp_path, capsys, walk_file, name):
+    change, field = ABSURD_PROFILES[name]
+    p = tmp_path / "prof.json"
+    p.write_text(_prof_text(**change))  # json writes NaN as a literal, as a hand-edited file may
+    with pytest.raises(ConfigError, match=f"prof.json: {field}"):
+        StrideProfile.load(p)
+    _refused(["track", walk_file, "--profile", p], capsys, "prof.json", field.split(":")[0])
+
+
+@pytest.mark.parametrize("model", ["constant", "weinberg", "kim", "frequency"])
+def test_every_default_profile_is_within_the_physical_ranges(tmp_path, model):
+    p = tmp_path / "prof.json"
+    StrideProfile.default(model).save(p)
+    assert StrideProfile.load(p) == StrideProfile.default(model)
+
+
+def test_a_frequency_fit_at_one_cadence_keeps_its_parameters_non_negative(tmp_path, capsys, walk_file):
+    p = tmp_path / "prof.json"
+    code, _, err = _run(["profile", walk_file, "--out", p, "--model", "frequency"], capsys)
+    assert code == 0, err
+    prof = StrideProfile.load(p)  # what pdr profile writes, pdr track reads
+    assert min(prof.params.values()) >= 0.0
+    code, _, err = _run(["track", walk_file, "--profile", p], capsys)
+    assert code == 0, err
