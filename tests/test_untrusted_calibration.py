@@ -283,3 +283,69 @@ def test_a_frequency_fit_at_one_cadence_keeps_its_parameters_non_negative(tmp_pa
     assert min(prof.params.values()) >= 0.0
     code, _, err = _run(["track", walk_file, "--profile", p], capsys)
     assert code == 0, err
+
+
+def test_a_reason_of_several_lines_is_refused(tmp_path, capsys, walk_file):
+    q = json.loads(_cal_text())["quality"]
+    q.update(accepted=False, reasons=["bad\nerror: something else"])
+    p = tmp_path / "cal.json"
+    p.write_text(_cal_text(quality=q))
+    _refused(["track", walk_file, "--calibration", p], capsys, "cal.json", "quality.reasons")
+
+
+# ---- property: any hostile leaf is loaded or refused with ConfigError, nothing else ---------------
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+HOSTILE_TOKENS = ["NaN", "Infinity", "-Infinity", BIG, "-" + BIG, HUGE_INT, "1e400", "5e-324", "-1", "0",
+                  "true", "null", '"x"', "[]", "{}", "[[1]]", '"\\u0000"', "1e-300", "1e300", "-0.0"]
+
+
+def _leaf_paths(v, path=()):
+    if isinstance(v, dict):
+        for k, x in v.items():
+            yield from _leaf_paths(x, (*path, k))
+    elif isinstance(v, list) and v:
+        for i, x in enumerate(v):
+            yield from _leaf_paths(x, (*path, i))
+    yield path
+
+
+def _replace(v, path, marker):
+    if not path:
+        return marker
+    v = json.loads(json.dumps(v))
+    node = v
+    for k in path[:-1]:
+        node = node[k]
+    node[path[-1]] = marker
+    return v
+
+
+BASES = {
+    "calibration": (json.loads(_cal_text()), MagCalibration.load),
+    "profile": (json.loads(StrideProfile.default("frequency").to_json()), StrideProfile.load),
+    "device": (json.loads(_dev_text(soft_iron=np.eye(3).tolist(), sigma_ut=[1.0, 1.0, 1.0])), DeviceProfile.load),
+}
+
+
+@settings(max_examples=300, derandomize=True, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(kind=st.sampled_from(sorted(BASES)), pick=st.integers(0, 10**6), token=st.sampled_from(HOSTILE_TOKENS))
+def test_a_hostile_leaf_is_loaded_or_refused(tmp_path, kind, pick, token):
+    base, load = BASES[kind]
+    paths = list(_leaf_paths(base))
+    text = json.dumps(_replace(base, paths[pick % len(paths)], "@@X@@")).replace('"@@X@@"', token)
+    p = tmp_path / f"{kind}.json"
+    p.write_text(text)
+    try:
+        obj = load(p)
+    except ConfigError as e:
+        assert str(p) in str(e) and "\n" not in str(e)
+        return
+    if isinstance(obj, MagCalibration):
+        assert np.all(np.isfinite(obj.soft_iron)) and np.all(np.isfinite(obj.hard_iron_ut))
+    elif isinstance(obj, StrideProfile):
+        assert all(np.isfinite(v) for v in obj.params.values()) and 0.1 <= obj.min_m < obj.max_m <= 3.0
+        json.loads(obj.to_json(), parse_constant=lambda c: pytest.fail(f"{c} in a loaded profile"))
+    else:
+        json.dumps(obj.to_dict(), allow_nan=False)

@@ -293,8 +293,10 @@ class CalibrationQuality:
             raise ConfigError(f"calibration quality.n_samples: expected a count, found {_short(n)}")
         for k in ("reasons", "notes"):
             v = kw.get(k, ())
-            if not isinstance(v, (list, tuple)) or not all(isinstance(x, str) for x in v):
-                raise ConfigError(f"calibration quality.{k}: expected a list of strings, found {_short(v)}")
+            if not isinstance(v, (list, tuple)) or not all(
+                isinstance(x, str) and len(x) <= 1000 and x.isprintable() for x in v
+            ):
+                raise ConfigError(f"calibration quality.{k}: expected a list of one-line strings, found {_short(v)}")
             kw[k] = tuple(v)
         if kw.get("hard_iron_sigma_ut") is not None:
             v = kw["hard_iron_sigma_ut"]
