@@ -273,3 +273,27 @@ def test_simulate_refuses_walks_over_the_limits_before_building_them(tmp_path, c
     assert re.search(match, err), err
     assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before < 200_000  # kB: nothing was built
     assert not (tmp_path / "w.pdr.zip").exists()
+
+
+@pytest.mark.parametrize("kind", ["metres", "imdf_world", "microsoft"])
+def test_plan_wider_than_100_km_is_refused(tmp_path, capsys, kind) -> None:
+    if kind == "metres":
+        path = _raw(tmp_path / "wide.geojson", features=[
+            {**_ROOM, "geometry": {"type": "Polygon", "coordinates": box(0, 0, 2e5, 5)}}])
+    elif kind == "imdf_world":
+        site = tmp_path / "wide"
+        _imdf(site)
+        text = (site / "unit.geojson").read_text()
+        for a, b in (("127.0002", "179"), ("37.0001", "89"), ("127.0", "-179"), ("37.0", "-89")):
+            text = text.replace(a, b)
+        (site / "unit.geojson").write_text(text)
+        path = str(site)
+    else:
+        path = str(tmp_path / "wide.geojson")
+        (tmp_path / "wide.geojson").write_text(json.dumps({"type": "FeatureCollection", "features": [
+            {"type": "Feature", "properties": {"type": "floor"},
+             "geometry": {"type": "MultiPolygon", "coordinates": [box(0, 0, 1e7, 1e7)]}}]}))
+    with pytest.raises(FloorPlanError, match=r"wide(\.geojson)?: walkable area .* m × .* m: expected a plan at most "
+                                             r"100 km across"):
+        load_floorplan(path)
+    _refused(capsys, path, r"expected a plan at most 100 km across")

@@ -59,6 +59,8 @@ MAX_SIZE_M = 1000.0
 MAX_NORTH_DEG = 360.0
 #: Largest |level ordinal|.
 MAX_ORDINAL = 1000.0
+#: Widest plan (the walkable area's bounding box, either side), metres: 100 km.
+MAX_EXTENT_M = 100_000.0
 
 
 def _json_int(text: str) -> int | float:
@@ -238,6 +240,11 @@ def _assemble(parts: _Parts, label: str, open_m: float = 0.0, **meta: Any) -> Fl
     """
     if not parts.areas:
         raise FloorPlanError(f"{label}: empty plan: expected walkable polygons, found none")
+    lo = np.min([a[0].bounds[:2] for a in parts.areas], axis=0)
+    hi = np.max([a[0].bounds[2:] for a in parts.areas], axis=0)
+    if (hi - lo).max() > MAX_EXTENT_M:
+        raise FloorPlanError(f"{label}: walkable area {hi[0] - lo[0]:,.0f} m × {hi[1] - lo[1]:,.0f} m: expected a "
+                             f"plan at most {MAX_EXTENT_M / 1000:g} km across (are the units right?)")
     walk = shapely.unary_union([a[0] for a in parts.areas])
     if parts.solid:
         walk = walk.difference(shapely.unary_union(parts.solid))
