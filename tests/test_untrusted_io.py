@@ -207,3 +207,100 @@ def test_info_json_writes_null_not_nan(tmp_path, capsys):
         assert bad not in out
     doc = json.loads(out, parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"))
     assert doc["extra"]["gain"] is None and doc["extra"]["low"] is None
+
+
+# --- items 10 / 8: values outside physical ranges are refused or dropped, naming the field ------------------
+
+IPIN = __import__("pathlib").Path(__file__).parent / "fixtures" / "io" / "ipin_counter.txt"
+
+
+def _ipin(tmp_path, edit):
+    p = tmp_path / "walk.txt"
+    p.write_text(edit(IPIN.read_text()))
+    return p
+
+
+def test_ipin_posi_of_1e308_is_dropped_from_the_truth(tmp_path):
+    from pdr.io import read_trace
+
+    p = _ipin(tmp_path, lambda s: s.replace("POSI;0.200;1;40.513020;-3.348570", "POSI;0.200;1;1e308;1e308"))
+    tr = read_trace(p)
+    assert np.allclose(tr.truth.t_s, [2.0, 3.9])
+    assert any(w.startswith("truth lat_deg: expected values from -90 to 90, found 1e+308") for w in tr.warnings)
+
+
+def test_ipin_app_times_shifted_by_1e12_are_refused(tmp_path, capsys):
+    import re
+
+    def shift(text):
+        return re.sub(r"^(ACCE|GYRO|MAGN|AHRS|PRES|POSI);([0-9.]+);",
+                      lambda m: f"{m.group(1)};{float(m.group(2)) + 1e12:.3f};", text, flags=re.M)
+
+    _cli_refuses(capsys, _ipin(tmp_path, shift), "walk.txt", "expected times within", "found 1e+12 s")
+
+
+def test_ipin_magnetometer_of_minus_1e308_is_masked(tmp_path, capsys):
+    from pdr.cli import main
+
+    p = _ipin(tmp_path, lambda s: s.replace("MAGN;0.148;81234.607;-15.07637", "MAGN;0.148;81234.607;-1e308"))
+    assert main(["info", str(p)]) == 0
+    assert "magnetometer: masked a sensor glitch: 1 sample" in capsys.readouterr().out
+
+
+def _native_with(tmp_path, meta=None, truth=None, acc=None):
+    from pdr.io import write_trace
+    from pdr.trace import GroundTruth
+
+    n = 300
+    t = _walk_t(n, 100.0)
+    a = np.random.default_rng(2).normal([0, 0, 9.81], 0.5, (n, 3))
+    if acc is not None:
+        a[10] = acc
+    tt = t[::50]
+    gt = GroundTruth(t_s=tt, x_m=np.arange(tt.size, dtype=float), y_m=np.zeros(tt.size))
+    if truth is not None:
+        x = gt.x_m.copy()
+        x[1] = truth
+        gt = GroundTruth(t_s=tt, x_m=x, y_m=np.zeros(tt.size))
+    tr = Trace(metadata=TraceMetadata(source_format="pdr", lat_deg=40.5, lon_deg=-3.3), truth=gt,
+               sensors={ACC: SensorStream(ACC, t, a)})
+    p = write_trace(tr, tmp_path / "w.pdr.zip")
+    return _rewrite(p, meta) if meta else p
+
+
+def test_truth_x_of_1e308_is_dropped(tmp_path):
+    from pdr.io import read_trace
+
+    tr = read_trace(_native_with(tmp_path, truth=1e308))
+    assert len(tr.truth) == 5 and np.all(np.abs(tr.truth.x_m) < 10)
+    assert any(w.startswith("truth x_m: expected values from -1e+07 to 1e+07, found 1e+308") for w in tr.warnings)
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "field"),
+    [("lat_deg", '"north"', "lat_deg"), ("lat_deg", "1e308", "lat_deg"), ("lon_deg", "true", "lon_deg"),
+     ("start_utc", '"9999-12-31T23:59:59+00:00"', "start_utc")],
+)
+def test_metadata_out_of_range_is_left_unknown(tmp_path, capsys, key, value, field):
+    import json
+
+    from pdr.cli import main
+    from pdr.io import read_trace
+
+    p = _native_with(tmp_path, meta=_set(key, value))
+    tr = read_trace(p)
+    assert any(w.startswith(f"metadata {field}: expected") and w.endswith("left unknown") for w in tr.warnings)
+    if field == "start_utc":
+        assert tr.metadata.start_utc is None
+    else:
+        assert not tr.metadata.has_place
+    assert main(["info", "--json", str(p)]) == 0
+    json.loads(capsys.readouterr().out)
+
+
+def test_sensor_value_of_1e308_is_dropped(tmp_path):
+    from pdr.io import read_trace
+
+    tr = read_trace(_native_with(tmp_path, acc=[0.0, -1e308, 9.8]))
+    assert len(tr[ACC]) == 299
+    assert "accelerometer: dropped 1 sample with a value beyond ±1e+09 (not a physical reading)" in tr.warnings

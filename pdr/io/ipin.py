@@ -226,8 +226,12 @@ def read_ipin(path: str | Path) -> Trace:
             unix_minus_app = float(np.median(g[:, 1] - g[:, 0]))
         if 1e8 < unix_minus_app < 5e9:  # GNSS SensorTimestamp is unix seconds
             t0 = min((s.t_s[0] for s in sensors.values() if s is not None and len(s)), default=0.0)
-            start = _dt.datetime.fromtimestamp(unix_minus_app + t0, tz=_dt.timezone.utc)
-    if start is None:
+            if 0.0 <= unix_minus_app + t0 <= 4.1e9:  # to the year 2100 (else the App clock is off)
+                start = _dt.datetime.fromtimestamp(unix_minus_app + t0, tz=_dt.timezone.utc)
+            else:
+                rep.warn(f"AppTimestamp: expected the App clock near the GNSS unix time, found the start "
+                         f"{unix_minus_app + t0:.6g} s after 1970 (beyond the year 2100); start_utc unknown")
+    if start is None and not any(w.startswith("AppTimestamp:") for w in rep.warnings):
         rep.warn("no wall-clock start in the logfile (no GNSS fix with unix time): start_utc unknown")
     md = TraceMetadata(
         source_format="ipin",
