@@ -349,3 +349,12 @@ def test_a_hostile_leaf_is_loaded_or_refused(tmp_path, kind, pick, token):
         json.loads(obj.to_json(), parse_constant=lambda c: pytest.fail(f"{c} in a loaded profile"))
     else:
         json.dumps(obj.to_dict(), allow_nan=False)
+
+
+def test_python_ints_beyond_the_float_range_are_config_errors():
+    with pytest.raises(ConfigError, match="hard_iron_ut: expected finite numbers"):
+        MagCalibration("sphere", [10**400, 0, 0], np.eye(3))
+    with pytest.raises(ConfigError, match="quality.residual_pct"):
+        CalibrationQuality.from_dict({"residual_pct": 10**400})
+    with pytest.raises(ConfigError, match="params.k: expected a finite number"):
+        StrideProfile(params={"k": 10**400})

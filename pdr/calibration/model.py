@@ -147,6 +147,8 @@ def _short(a: Any, n: int = 60) -> str:
 def _ro(a: Any, shape: tuple[int, ...], name: str) -> np.ndarray:
     try:
         arr = np.array(a, dtype=np.float64, copy=True)
+    except OverflowError:  # an int beyond the float range
+        raise ConfigError(f"calibration {name}: expected finite numbers, found {_short(a)}") from None
     except (TypeError, ValueError):
         raise ConfigError(
             f"calibration {name}: expected numbers of shape {shape}, found {_short(a)}"
@@ -163,7 +165,10 @@ def _in_range(v: Any, what: str, lo: float, hi: float) -> float:
     """``v`` as a float in [lo, hi], else ConfigError naming ``what``."""
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise ConfigError(f"calibration {what}: expected a number, found {_short(v)}")
-    x = float(v)
+    try:
+        x = float(v)
+    except OverflowError:
+        x = float("inf")
     if not (lo <= x <= hi):
         raise ConfigError(f"calibration {what}: expected a number in [{lo:g}, {hi:g}], found {_short(v)}")
     return x
