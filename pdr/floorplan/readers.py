@@ -9,10 +9,7 @@ All of them raise :class:`pdr.errors.FloorPlanError`.
 
 from __future__ import annotations
 
-import json
 import math
-import os
-import stat
 import warnings
 import zipfile
 from dataclasses import dataclass, field, replace
@@ -31,6 +28,15 @@ from pdr.floorplan.crs import crs_frame
 from pdr.floorplan.frame import MapFrame
 from pdr.floorplan.levels import Level, choose_level, level_keys, sort_levels
 from pdr.floorplan.model import Column, Door, FloorPlan, Room
+from pdr.floorplan.untrusted import (
+    MAX_COORD,
+    MAX_EXTENT_M,
+    MAX_NORTH_DEG,
+    MAX_ORDINAL,
+    MAX_SIZE_M,
+)
+from pdr.floorplan.untrusted import parse_json as _json
+from pdr.floorplan.untrusted import read_regular as _read_regular
 
 __all__ = ["load_floorplan", "find_microsoft_map", "UNITS_TO_M", "WALKABLE_KINDS", "IMDF_NOT_WALKABLE"]
 
@@ -51,91 +57,7 @@ IMDF_NOT_WALKABLE = frozenset(
 _IMDF_OPEN = frozenset({"walkway", "walkway.island", "lobby", "unenclosedarea", "footbridge", "ramp",
                         "platform", "fieldofplay"})
 _DOOR_CUT_M = 0.05  # half-width of the band a door opening removes from the walls, m
-#: Largest |coordinate| a plan may hold, in its own units (metres, feet, CRS units or degrees): 10⁸.
-MAX_COORD = 1e8
-#: Largest wall ``thickness_m`` and column/obstacle ``radius_m``, metres.
-MAX_SIZE_M = 1000.0
-#: Largest |``map_north_deg``|, degrees.
-MAX_NORTH_DEG = 360.0
-#: Largest |level ordinal|.
-MAX_ORDINAL = 1000.0
-#: Widest plan (the walkable area's bounding box, either side), metres: 100 km.
-MAX_EXTENT_M = 100_000.0
-
-
-def _json_int(text: str) -> int | float:
-    """A JSON integer; one of more than 30 digits becomes a float (``inf`` past 1e308), refused where checked."""
-    return int(text) if len(text) <= 30 else float(text)
-
-
 # -- shared helpers ---------------------------------------------------------------------------------
-def _json(text: bytes | str, label: str) -> Any:
-    try:
-        return json.loads(text, parse_int=_json_int)
-    except RecursionError:
-        raise FloorPlanError(f"{label}: not valid GeoJSON: nested too deep for a floor plan "
-                             f"(more than the parser's recursion limit of levels)") from None
-    except json.JSONDecodeError as e:
-        raise FloorPlanError(
-            f"{label}: not valid GeoJSON: JSON syntax error at line {e.lineno} column {e.colno}: {e.msg}"
-        ) from None
-    except UnicodeDecodeError as e:
-        raise FloorPlanError(f"{label}: not valid GeoJSON: not UTF-8 text ({e.reason} at byte {e.start})") from None
-    except ValueError as e:  # e.g. a number json cannot convert
-        raise FloorPlanError(f"{label}: not valid GeoJSON: {e}") from None
-
-
-def _read_regular(q: Path, label: str, root: Path | None = None, budget: list[int] | None = None,
-                  limit: int | None = None) -> bytes:
-    """The bytes of a regular file; a device, FIFO, socket or folder is refused before it is read.
-
-    Inside a folder (``root``) a symlink may point only to a regular file inside that folder.
-    ``budget`` is a one-element list of bytes still allowed (the archive limit of :mod:`pdr.archive`).
-    ``limit=0``: check only, read nothing.
-
-    Raises
-    ------
-    FloorPlanError
-        Not a regular file, a symlink out of ``root``, over the size budget, or unreadable.
-    """
-    where = f"{label}: entry {str(q.relative_to(root))!r}" if root is not None else label
-    if root is not None:  # the entry or a folder on its way may be a symlink
-        try:
-            target = q.resolve(strict=True)
-            inside = target.is_relative_to(root.resolve(strict=True))
-        except (OSError, RuntimeError):
-            inside = False
-        if not inside:
-            raise FloorPlanError(f"{where}: a symlink out of the folder; expected a regular file inside it")
-    try:
-        # O_NONBLOCK: opening a FIFO does not wait for a writer; the fstat below then refuses it
-        fd = os.open(q, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
-    except OSError as e:
-        raise FloorPlanError(f"{where}: cannot be read: {e.strerror}") from None
-    with os.fdopen(fd, "rb") as f:
-        st = os.fstat(fd)
-        if not stat.S_ISREG(st.st_mode):
-            kind = ("a FIFO" if stat.S_ISFIFO(st.st_mode) else "a device" if stat.S_ISCHR(st.st_mode)
-                    or stat.S_ISBLK(st.st_mode) else "a socket" if stat.S_ISSOCK(st.st_mode) else
-                    "a folder" if stat.S_ISDIR(st.st_mode) else "not a regular file")
-            raise FloorPlanError(f"{where}: expected a regular file, found {kind}; not read")
-        if limit == 0:
-            return b""
-        if budget is None:
-            budget = [ZipLimits.from_env().max_inflated_bytes]
-        if st.st_size > budget[0]:
-            lim = ZipLimits.from_env().max_inflated_mb
-            raise FloorPlanError(f"{where}: {st.st_size} bytes, over the limit of {lim:g} MB per floor plan "
-                                 f"(PDR_MAX_INFLATED_MB); not read")
-        if hasattr(os, "set_blocking"):
-            os.set_blocking(fd, True)
-        data = f.read(st.st_size + 1)
-    if len(data) > st.st_size:
-        raise FloorPlanError(f"{where}: grew while it was read; expected a file that stays put")
-    budget[0] -= len(data)
-    return data
-
-
 def _features(doc: Any, label: str) -> list[dict]:
     if not isinstance(doc, dict) or doc.get("type") != "FeatureCollection" or not isinstance(doc.get("features"), list):
         found = doc.get("type") if isinstance(doc, dict) else type(doc).__name__
