@@ -304,3 +304,47 @@ def test_sensor_value_of_1e308_is_dropped(tmp_path):
     tr = read_trace(_native_with(tmp_path, acc=[0.0, -1e308, 9.8]))
     assert len(tr[ACC]) == 299
     assert "accelerometer: dropped 1 sample with a value beyond ±1e+09 (not a physical reading)" in tr.warnings
+
+
+# --- item 1 through the CLI -----------------------------------------------------------------------------------
+
+
+def _imu_trace(tmp_path, t, name):
+    from pdr.io import write_trace
+    from pdr.trace import MAG
+
+    rng = np.random.default_rng(3)
+    m = t.size
+    tr = Trace(
+        metadata=TraceMetadata(source_format="pdr"),
+        sensors={ACC: SensorStream(ACC, t, rng.normal([0, 0, 9.81], 1.0, (m, 3))),
+                 GYRO: SensorStream(GYRO, t, rng.normal(0, 0.1, (m, 3))),
+                 MAG: SensorStream(MAG, t, rng.normal([20, 0, -40], 1.0, (m, 3)))},
+    )
+    return write_trace(tr, tmp_path / name)
+
+
+def test_track_refuses_a_grid_over_a_long_gap(tmp_path, capsys):
+    from pdr.cli import main
+
+    t = _walk_t(3000, 100.0)
+    t[1500:] += 1e6  # half the walk 10⁶ s after the other half
+    p = _imu_trace(tmp_path, t, "gap.pdr.zip")
+    assert main(["track", str(p), "--no-map"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err.startswith("error:") and "grid over 1.00003e+06 s at 100 Hz would hold 1e+08 samples" in err
+
+
+def test_track_on_a_burst_of_near_duplicate_times_stays_small(tmp_path, capsys):
+    import tracemalloc
+
+    from pdr.cli import main
+
+    t = _walk_t(750, 100.0)
+    p = _imu_trace(tmp_path, np.sort(np.r_[t, t + 1e-6, t + 2e-6, t + 3e-6]), "burst.pdr.zip")
+    tracemalloc.start()
+    try:
+        assert main(["track", str(p), "--no-map"]) in (0, 2)
+        assert tracemalloc.get_traced_memory()[1] < 200_000_000
+    finally:
+        tracemalloc.stop()
