@@ -297,3 +297,19 @@ def test_plan_wider_than_100_km_is_refused(tmp_path, capsys, kind) -> None:
                                              r"100 km across"):
         load_floorplan(path)
     _refused(capsys, path, r"expected a plan at most 100 km across")
+
+
+@pytest.mark.parametrize(("args", "match"), [
+    (["--lat-deg", "1e308", "--lon-deg", "0"], r"--lat-deg: expected degrees from -90 to 90, found 1e\+308"),
+    (["--lat-deg", "45", "--lon-deg", "200"], r"--lon-deg: expected degrees from -180 to 180, found 200"),
+    (["--start-utc", "9999-12-31T00:00:00+00:00"], r"--start-utc: expected a date-time in the years 1900 to 2200"),
+    (["--hard-iron", "1e308,0,0"], r"--hard-iron: expected three values X,Y,Z in µT, each within ±2000"),
+    (["--soft-iron", "1e300,0,0,0,1e300,0,0,0,1e300"], r"--soft-iron: expected an invertible 3×3 matrix with "
+                                                       r"entries within ±10"),
+])
+def test_simulate_refuses_unphysical_settings(tmp_path, capsys, args, match) -> None:
+    code = main(["simulate", "--route", "0,0;20,0", "--out", str(tmp_path / "w.pdr.zip"), *args])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1, err
+    import re
+    assert re.search("simulate: " + match, err), err

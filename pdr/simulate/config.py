@@ -71,6 +71,11 @@ MAX_ROUTE_M = 100_000.0
 MAX_ROUTE_POINTS = 10_000
 #: Largest |x| or |y| of a route waypoint, map metres.
 MAX_ROUTE_COORD_M = 1e7
+#: Largest |hard iron| component, µT, and |soft iron| entry of a simulated phone.
+MAX_HARD_IRON_UT = 2000.0
+MAX_SOFT_IRON = 10.0
+#: Years a simulated walk may start in.
+START_YEARS = (1900, 2200)
 
 
 def samples_limit_text() -> str:
@@ -221,12 +226,14 @@ class SimConfig:
         if self.hard_iron_ut is not None and (
             np.shape(self.hard_iron_ut) != (3,)
             or not np.all(np.isfinite(np.asarray(self.hard_iron_ut, dtype=float)))
+            or np.abs(np.asarray(self.hard_iron_ut, dtype=float)).max() > MAX_HARD_IRON_UT
         ):
-            raise bad("hard_iron_ut", "three values X,Y,Z in µT")
+            raise bad("hard_iron_ut", f"three values X,Y,Z in µT, each within ±{MAX_HARD_IRON_UT:g}")
         if self.soft_iron is not None:
             w = np.asarray(self.soft_iron, dtype=float)
-            if w.shape != (3, 3) or not np.all(np.isfinite(w)) or abs(np.linalg.det(w)) < 1e-6:
-                raise bad("soft_iron", "an invertible 3×3 matrix")
+            if w.shape != (3, 3) or not np.all(np.isfinite(w)) or np.abs(w).max() > MAX_SOFT_IRON \
+                    or abs(np.linalg.det(w)) < 1e-6:
+                raise bad("soft_iron", f"an invertible 3×3 matrix with entries within ±{MAX_SOFT_IRON:g}")
         if self.route is not None:
             self._check_route(bad)
         if self.route is None:
@@ -238,12 +245,18 @@ class SimConfig:
                     f"{samples_limit_text()}; shorten the walk or lower --rate-hz / --truth-rate-hz")
         if (self.lat_deg is None) != (self.lon_deg is None):
             raise bad("lat_deg", "latitude and longitude together")
+        for name, lim in (("lat_deg", 90.0), ("lon_deg", 180.0)):
+            v = getattr(self, name)
+            if v is not None and not (isinstance(v, (int, float)) and np.isfinite(v) and abs(v) <= lim):
+                raise bad(name, f"degrees from {-lim:g} to {lim:g}")
         try:
             when = _dt.datetime.fromisoformat(self.start_utc)
         except (TypeError, ValueError):
             raise bad("start_utc", "an ISO date-time such as 2026-03-02T09:00:00+00:00") from None
         if when.tzinfo is None:
             raise bad("start_utc", "a date-time with a UTC offset (+00:00)")
+        if not START_YEARS[0] <= when.year <= START_YEARS[1]:
+            raise bad("start_utc", f"a date-time in the years {START_YEARS[0]} to {START_YEARS[1]}")
 
     def _check_route(self, bad: Callable[[str, str], ConfigError]) -> None:
         """Waypoints finite, within ±MAX_ROUTE_COORD_M, at most MAX_ROUTE_POINTS, legs ≤ MAX_ROUTE_M in all."""
