@@ -348,3 +348,12 @@ def test_track_on_a_burst_of_near_duplicate_times_stays_small(tmp_path, capsys):
         assert tracemalloc.get_traced_memory()[1] < 200_000_000
     finally:
         tracemalloc.stop()
+
+
+def test_native_metadata_nested_deep_or_huge_integers_are_refused(tmp_path, capsys):
+    p = _native(tmp_path)
+    _rewrite(p, lambda text: text.replace('"warnings": []', '"warnings": ' + "[" * 200_000 + "]" * 200_000, 1))
+    _cli_refuses(capsys, p, "walk.pdr.zip", "metadata.json: expected JSON, found arrays or objects nested too deep")
+    p = _native(tmp_path)
+    _rewrite(p, _set("rows", "9" * 5000))
+    _cli_refuses(capsys, p, "walk.pdr.zip", "metadata.json: expected JSON")

@@ -322,6 +322,8 @@ def read_native(path: str | Path) -> Trace:
             raise rep.error("expected a member 'metadata.json', found none") from None
         except (ValueError, UnicodeDecodeError, zipfile.BadZipFile, zlib.error) as e:
             raise rep.error(f"metadata.json: expected JSON, found an error: {e}") from None
+        except RecursionError:
+            raise rep.error("metadata.json: expected JSON, found arrays or objects nested too deep to read") from None
         if not isinstance(meta, dict) or meta.get("format") != FORMAT_NAME:
             raise rep.error(f"metadata.json: expected format {FORMAT_NAME!r}, found {meta.get('format')!r}"
                             if isinstance(meta, dict) else "metadata.json: expected a JSON object")
