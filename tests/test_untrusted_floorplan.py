@@ -313,3 +313,16 @@ def test_simulate_refuses_unphysical_settings(tmp_path, capsys, args, match) -> 
     assert code == 2 and len(err.splitlines()) == 1, err
     import re
     assert re.search("simulate: " + match, err), err
+
+
+def test_imdf_folder_walk_stops_at_the_member_limit(tmp_path, capsys, monkeypatch) -> None:
+    site = tmp_path / "site"
+    _imdf(site)
+    for i in range(6):
+        (site / f"junk{i}").mkdir()
+    monkeypatch.setenv("PDR_MAX_ZIP_MEMBERS", "5")
+    with pytest.raises(FloorPlanError, match=r"site: a folder of more than 5 entries; expected an IMDF folder"):
+        load_floorplan(site)
+    _refused(capsys, str(site), r"more than 5 entries; .*PDR_MAX_ZIP_MEMBERS")
+    monkeypatch.setenv("PDR_MAX_ZIP_MEMBERS", "10")
+    assert load_floorplan(site).walkable_area_m2 > 100

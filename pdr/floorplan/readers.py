@@ -34,6 +34,7 @@ from pdr.floorplan.untrusted import (
     MAX_NORTH_DEG,
     MAX_ORDINAL,
     MAX_SIZE_M,
+    folder_files,
 )
 from pdr.floorplan.untrusted import parse_json as _json
 from pdr.floorplan.untrusted import read_regular as _read_regular
@@ -397,7 +398,7 @@ def _imdf_collect(path: Path, label: str) -> list[dict]:
             raise FloorPlanError(f"{label}: not an IMDF archive: expected level.geojson and unit.geojson, found {sorted(names)}")
 
     if path.is_dir():
-        files = sorted(path.rglob("*.geojson"))
+        files = folder_files(path, label)
         need({q.name for q in files})
         budget = [ZipLimits.from_env().max_inflated_bytes]
         for q in files:

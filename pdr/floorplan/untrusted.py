@@ -3,6 +3,8 @@
 - :func:`read_regular`: the bytes of a regular file (a FIFO, device, socket or a symlink out of
   its folder is refused before anything reads it), within the archive size limit of
   :mod:`pdr.archive` (``PDR_MAX_INFLATED_MB``).
+- :func:`folder_files`: the ``.geojson`` files of an IMDF folder, walking at most
+  ``PDR_MAX_ZIP_MEMBERS`` entries (``pdr map /`` does not crawl the disk) and no symlinked folder.
 - :func:`parse_json`: JSON as a floor plan: nesting past the recursion limit, a syntax error or
   text that is not UTF-8 is a :class:`~pdr.errors.FloorPlanError` naming the file; an integer of
   more than 30 digits is read as a float (``10**400`` becomes ``inf``), refused where a number
@@ -21,7 +23,7 @@ from typing import Any
 from pdr.archive import ZipLimits
 from pdr.errors import FloorPlanError
 
-__all__ = ["read_regular", "parse_json", "MAX_COORD", "MAX_SIZE_M", "MAX_NORTH_DEG", "MAX_ORDINAL", "MAX_EXTENT_M"]
+__all__ = ["read_regular", "folder_files", "parse_json", "MAX_COORD", "MAX_SIZE_M", "MAX_NORTH_DEG", "MAX_ORDINAL", "MAX_EXTENT_M"]
 
 #: Largest |coordinate| a plan may hold, in its own units (metres, feet, CRS units or degrees): 10⁸.
 MAX_COORD = 1e8
@@ -106,3 +108,24 @@ def read_regular(q: Path, label: str, root: Path | None = None, budget: list[int
         raise FloorPlanError(f"{where}: grew while it was read; expected a file that stays put")
     budget[0] -= len(data)
     return data
+
+
+def folder_files(root: Path, label: str, suffix: str = ".geojson") -> list[Path]:
+    """The files under ``root`` whose names end in ``suffix``, sorted; symlinked folders are not entered.
+
+    Raises
+    ------
+    FloorPlanError
+        More entries (files and folders, any name) than the archive member limit of
+        :mod:`pdr.archive` (``PDR_MAX_ZIP_MEMBERS``), before the walk goes further.
+    """
+    limit = ZipLimits.from_env().max_members
+    seen = 0
+    found: list[Path] = []
+    for top, dirs, files in os.walk(root):  # followlinks=False
+        seen += len(dirs) + len(files)
+        if seen > limit:
+            raise FloorPlanError(f"{label}: a folder of more than {limit:,} entries; expected an IMDF folder of "
+                                 f"feature files (the limit is PDR_MAX_ZIP_MEMBERS)")
+        found += [Path(top) / f for f in files if f.endswith(suffix)]
+    return sorted(found)
