@@ -357,3 +357,25 @@ def test_native_metadata_nested_deep_or_huge_integers_are_refused(tmp_path, caps
     p = _native(tmp_path)
     _rewrite(p, _set("rows", "9" * 5000))
     _cli_refuses(capsys, p, "walk.pdr.zip", "metadata.json: expected JSON")
+
+
+# --- item 5: only regular files and folders are read ---------------------------------------------------------
+
+
+@pytest.mark.parametrize("kind", ["fifo", "device"])
+@pytest.mark.parametrize("cmd", ["info", "track"])
+def test_a_fifo_or_device_is_refused_not_read(tmp_path, capsys, kind, cmd):
+    import os
+
+    from pdr.cli import main
+
+    if kind == "fifo":
+        p = tmp_path / "walk.txt"
+        os.mkfifo(p)  # opening it would block
+    else:
+        p = tmp_path / "zero.txt"
+        os.symlink("/dev/zero", p)  # reading it would never end
+    assert main([cmd, str(p)]) == 2
+    err = capsys.readouterr().err.strip()
+    found = "a FIFO" if kind == "fifo" else "a character device"
+    assert "\n" not in err and f"expected a regular file or a folder, found {found}" in err

@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import os
+import stat
 import zipfile
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
@@ -55,6 +56,7 @@ def detect_format(path: str | Path) -> str:
     p = Path(path)
     if not p.exists():
         raise TraceError(f"{p}: no such file or folder")
+    _regular(p)
     if p.is_dir():
         names = {q.name for q in p.iterdir()}
         if names & _SENSORLOGGER_FILES:
@@ -117,6 +119,15 @@ _SENSORLOGGER_FILES = {
 }
 
 
+def _regular(p: Path) -> None:
+    """Refuse a path that is neither a regular file nor a folder: a device or a FIFO would block or never end."""
+    mode = p.stat().st_mode
+    if not (stat.S_ISREG(mode) or stat.S_ISDIR(mode)):
+        kind = ("a character device" if stat.S_ISCHR(mode) else "a block device" if stat.S_ISBLK(mode)
+                else "a FIFO" if stat.S_ISFIFO(mode) else "a socket" if stat.S_ISSOCK(mode) else "not a regular file")
+        raise TraceError(f"{p}: expected a regular file or a folder, found {kind}")
+
+
 def read_trace(path: str | Path, format: str | None = None) -> Trace:
     """Read a recording in any supported format.
 
@@ -141,6 +152,7 @@ def read_trace(path: str | Path, format: str | None = None) -> Trace:
         raise TraceError(f"{p}: unknown format {format!r}, expected one of {', '.join(FORMATS)}")
     elif not p.exists():
         raise TraceError(f"{p}: no such file or folder")
+    _regular(p)
     try:
         return _reader(format)(p)
     except PdrInputError:
