@@ -358,3 +358,19 @@ def test_python_ints_beyond_the_float_range_are_config_errors():
         CalibrationQuality.from_dict({"residual_pct": 10**400})
     with pytest.raises(ConfigError, match="params.k: expected a finite number"):
         StrideProfile(params={"k": 10**400})
+
+
+@pytest.mark.parametrize("option", ["--calibration", "--profile", "--device-profile"])
+def test_a_device_or_fifo_is_not_read(tmp_path, capsys, walk_file, option):
+    import os
+
+    fifo = tmp_path / "cal.fifo"
+    os.mkfifo(fifo)  # opening it would block until a writer came
+    _refused(["track", walk_file, option, fifo], capsys, "cal.fifo", "regular file")
+    _refused(["track", walk_file, option, "/dev/zero"], capsys, "/dev/zero", "regular file")
+
+
+def test_a_file_over_a_megabyte_is_not_parsed(tmp_path, capsys, walk_file):
+    p = tmp_path / "cal.json"
+    p.write_text(_cal_text(padding=" " * 1_100_000))
+    _refused(["track", walk_file, "--calibration", p], capsys, "cal.json", "at most 1000000 bytes")
