@@ -326,3 +326,63 @@ def test_imdf_folder_walk_stops_at_the_member_limit(tmp_path, capsys, monkeypatc
     _refused(capsys, str(site), r"more than 5 entries; .*PDR_MAX_ZIP_MEMBERS")
     monkeypatch.setenv("PDR_MAX_ZIP_MEMBERS", "10")
     assert load_floorplan(site).walkable_area_m2 > 100
+
+
+# -- a property: any number of a plan swapped for a hostile one gives a FloorPlan with finite numbers or a refusal ----
+
+_HOSTILE = ["1e308", "-1e308", _BIG, "-" + _BIG, "9" * 5000, "1e-320", "NaN", "Infinity", "-Infinity", "[]", '""',
+            "{}", "null", "true", '[' * 50 + ']' * 50]
+_TEMPLATE = json.dumps({
+    "type": "FeatureCollection", "units": "m", "map_north_deg": 12.5,
+    "origin": {"lat_deg": 37.5, "lon_deg": 127.0}, "levels": [{"id": "G", "ordinal": 0}, {"id": "1", "ordinal": 1}],
+    "features": [
+        {"type": "Feature", "properties": {"kind": "room", "name": "A", "level": "G"},
+         "geometry": {"type": "Polygon", "coordinates": box(0, 0, 10, 5)}},
+        {"type": "Feature", "properties": {"kind": "wall", "thickness_m": 0.2, "level": "G"},
+         "geometry": {"type": "LineString", "coordinates": [[5, 0], [5, 3]]}},
+        {"type": "Feature", "properties": {"kind": "column", "radius_m": 0.3, "level": "G"},
+         "geometry": {"type": "Point", "coordinates": [2, 2]}},
+        {"type": "Feature", "properties": {"kind": "door", "level": "G"},
+         "geometry": {"type": "LineString", "coordinates": [[10, 1], [10, 2]]}}]})
+
+
+def _numbers() -> list[tuple[int, int]]:
+    import re
+    return [m.span() for m in re.finditer(r"(?<![\w.])-?\d+(\.\d+)?(?![\w.])", _TEMPLATE)]
+
+
+def test_hostile_number_anywhere_in_a_plan_is_read_or_refused(tmp_path) -> None:
+    import math
+
+    from hypothesis import HealthCheck, given, settings
+    from hypothesis import strategies as st
+
+    spans = _numbers()
+    path = tmp_path / "plan.geojson"
+    read = []
+
+    @settings(max_examples=150, derandomize=True, deadline=None, database=None,
+              suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+    @given(st.lists(st.tuples(st.integers(0, len(spans) - 1), st.sampled_from(_HOSTILE)), min_size=1, max_size=2,
+                    unique_by=lambda t: t[0]).map(lambda xs: sorted(xs, reverse=True)))
+    def check(subs) -> None:
+        text = _TEMPLATE
+        for i, value in subs:
+            a, b = spans[i]
+            text = text[:a] + value + text[b:]
+        path.write_text(text, encoding="utf-8")
+        try:
+            fp = load_floorplan(path)
+        except FloorPlanError as e:
+            assert "\n" not in str(e) and str(path) in str(e)
+            return
+        read.append(subs)
+        s = fp.summary()
+        for key in ("walkable_area_m2", "wall_length_m", "map_north_deg"):
+            assert math.isfinite(s[key]) and abs(s[key]) < 1e12, (key, s[key], subs)
+        for key in ("origin_lat_deg", "origin_lon_deg"):
+            assert s[key] is None or abs(s[key]) <= 180, (key, s[key], subs)
+        assert all(math.isfinite(b) and abs(b) <= 1e8 for b in fp.bounds), (fp.bounds, subs)
+
+    check()
+    assert read  # some swaps (e.g. 1e-320 for an ordinal) leave a plan that is read
