@@ -379,3 +379,27 @@ def test_a_fifo_or_device_is_refused_not_read(tmp_path, capsys, kind, cmd):
     err = capsys.readouterr().err.strip()
     found = "a FIFO" if kind == "fifo" else "a character device"
     assert "\n" not in err and f"expected a regular file or a folder, found {found}" in err
+
+
+# --- a derandomised hostile-metadata sweep: every variant is read or refused (exit 0 or 2) --------------------
+
+_HOSTILE = ["Infinity", "-Infinity", "NaN", "-1", "1e400", '"x"', "null", "[]", "{}", "true", "1" + "0" * 30]
+_KEYS = ["k", "rows", "crc32", "cache_crc32", "columns", "bias", "lat_deg", "lon_deg", "alt_m", "start_utc",
+         "version", "warnings", "extra"]
+
+
+@pytest.mark.parametrize("key", _KEYS)
+def test_hostile_metadata_values_exit_0_or_2(tmp_path, capsys, key):
+    import shutil
+
+    from pdr.cli import main
+
+    base = _native_with(tmp_path)
+    for i, value in enumerate(_HOSTILE):
+        p = tmp_path / f"h{i}.pdr.zip"
+        shutil.copy(base, p)
+        _rewrite(p, _set(key, value))
+        for cmd in (["info", "--json", str(p)], ["info", str(p)]):
+            rc = main(cmd)
+            err = capsys.readouterr().err
+            assert rc in (0, 2) and "internal error" not in err and "Traceback" not in err, (key, value, err)
