@@ -386,3 +386,19 @@ def test_hostile_number_anywhere_in_a_plan_is_read_or_refused(tmp_path) -> None:
 
     check()
     assert read  # some swaps (e.g. 1e-320 for an ordinal) leave a plan that is read
+
+
+def test_plan_file_or_zip_member_over_the_size_limit_is_refused_unread(tmp_path, capsys, monkeypatch) -> None:
+    import zipfile
+
+    from pdr.floorplan import untrusted
+    monkeypatch.setattr(untrusted, "MAX_FILE_BYTES", 1000)
+    path = _raw(tmp_path / "big.geojson", features=[_ROOM] * 20)
+    with pytest.raises(FloorPlanError, match=r"big\.geojson: [\d,]+ bytes, over the limit of 0\.001 MB per floor-plan "
+                                             r"file; not read"):
+        load_floorplan(path)
+    _imdf(tmp_path / "src")
+    with zipfile.ZipFile(tmp_path / "site.zip", "w", zipfile.ZIP_DEFLATED) as z:
+        z.writestr("level.geojson", (tmp_path / "src" / "level.geojson").read_text())
+        z.writestr("unit.geojson", (tmp_path / "src" / "unit.geojson").read_text() + " " * 5000)
+    _refused(capsys, str(tmp_path / "site.zip"), r"site\.zip: member 'unit\.geojson': 5,\d{3} bytes, over the limit")

@@ -34,6 +34,7 @@ from pdr.floorplan.untrusted import (
     MAX_NORTH_DEG,
     MAX_ORDINAL,
     MAX_SIZE_M,
+    check_file_size,
     folder_files,
 )
 from pdr.floorplan.untrusted import parse_json as _json
@@ -415,6 +416,7 @@ def _imdf_collect(path: Path, label: str) -> list[dict]:
         need({Path(n).name for n in members})
         z.check(members)
         for n in members:
+            check_file_size(z.getinfo(n).file_size, f"{label}: member {n!r}")
             add(Path(n).name, z.read(n))
     return feats
 

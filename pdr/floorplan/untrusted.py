@@ -23,7 +23,8 @@ from typing import Any
 from pdr.archive import ZipLimits
 from pdr.errors import FloorPlanError
 
-__all__ = ["read_regular", "folder_files", "parse_json", "MAX_COORD", "MAX_SIZE_M", "MAX_NORTH_DEG", "MAX_ORDINAL", "MAX_EXTENT_M"]
+__all__ = ["read_regular", "folder_files", "parse_json", "MAX_COORD", "MAX_SIZE_M", "MAX_NORTH_DEG", "MAX_ORDINAL", "MAX_EXTENT_M",
+           "MAX_FILE_BYTES", "check_file_size"]
 
 #: Largest |coordinate| a plan may hold, in its own units (metres, feet, CRS units or degrees): 10⁸.
 MAX_COORD = 1e8
@@ -33,6 +34,9 @@ MAX_SIZE_M = 1000.0
 MAX_NORTH_DEG = 360.0
 #: Largest |level ordinal|.
 MAX_ORDINAL = 1000.0
+#: Largest single GeoJSON file of a plan (a file, a folder's or a zip's member), bytes: 200 MB
+#: (parsing takes about 10× its size in memory).
+MAX_FILE_BYTES = 200_000_000
 #: Widest plan (the walkable area's bounding box, either side), metres: 100 km.
 MAX_EXTENT_M = 100_000.0
 
@@ -97,6 +101,7 @@ def read_regular(q: Path, label: str, root: Path | None = None, budget: list[int
             return b""
         if budget is None:
             budget = [ZipLimits.from_env().max_inflated_bytes]
+        check_file_size(st.st_size, where)
         if st.st_size > budget[0]:
             lim = ZipLimits.from_env().max_inflated_mb
             raise FloorPlanError(f"{where}: {st.st_size} bytes, over the limit of {lim:g} MB per floor plan "
@@ -129,3 +134,10 @@ def folder_files(root: Path, label: str, suffix: str = ".geojson") -> list[Path]
                                  f"feature files (the limit is PDR_MAX_ZIP_MEMBERS)")
         found += [Path(top) / f for f in files if f.endswith(suffix)]
     return sorted(found)
+
+
+def check_file_size(size: int, where: str) -> None:
+    """Refuse a GeoJSON file of more than :data:`MAX_FILE_BYTES` before it is read."""
+    if size > MAX_FILE_BYTES:
+        raise FloorPlanError(f"{where}: {size:,} bytes, over the limit of {MAX_FILE_BYTES / 1e6:g} MB per "
+                             f"floor-plan file; not read")
