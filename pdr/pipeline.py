@@ -328,7 +328,7 @@ def run_pipeline(
     acc_s = trace[ACC]
     if len(acc_s) < 2:
         raise TraceError(f"{where}: expected accelerometer samples, found {len(acc_s)}")
-    t, acc = uniform_resample(acc_s.t_s, acc_s.values)
+    t, acc = uniform_resample(acc_s.t_s, acc_s.values, name=f"{where}: accelerometer")
     fs = 1.0 / (t[1] - t[0])
     warnings: list[str] = []
     g_s = trace[GYRO] if trace.has(GYRO) and len(trace[GYRO]) >= 2 else None
@@ -534,7 +534,7 @@ def fit_profile_traces(
     for tr, fp in zip(traces, fps, strict=True):
         tt, txy, _, _ = truth_xy(tr, fp)
         acc_s = tr[ACC]
-        t, acc = uniform_resample(acc_s.t_s, acc_s.values)
+        t, acc = uniform_resample(acc_s.t_s, acc_s.values, name=f"{tr.metadata.path or 'trace'}: accelerometer")
         gyro = tr[GYRO].interp(t) if tr.has(GYRO) else None
         try:
             walks.append((detect_steps(t, acc, cfg.steps, gyro), tt, txy))
