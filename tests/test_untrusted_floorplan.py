@@ -402,3 +402,12 @@ def test_plan_file_or_zip_member_over_the_size_limit_is_refused_unread(tmp_path,
         z.writestr("level.geojson", (tmp_path / "src" / "level.geojson").read_text())
         z.writestr("unit.geojson", (tmp_path / "src" / "unit.geojson").read_text() + " " * 5000)
     _refused(capsys, str(tmp_path / "site.zip"), r"site\.zip: member 'unit\.geojson': 5,\d{3} bytes, over the limit")
+
+
+@pytest.mark.parametrize("depth", [10_000, 40_000])
+def test_deeply_nested_wkt_is_a_short_refusal(tmp_path, capsys, depth) -> None:
+    path = _plan(tmp_path / "deep.geojson", {"crs": "PROJCRS[" * depth + "]" * depth})
+    with pytest.raises(FloorPlanError, match=r"deep\.geojson: 'crs' 'PROJCRS\[PROJCRS\[.*\.\.\.': expected ") as e:
+        load_floorplan(path)
+    assert len(str(e.value)) < 1000
+    _refused(capsys, path, r"'crs' 'PROJCRS\[")

@@ -59,8 +59,7 @@ def crs_name(value: Any, label: str) -> str:
         raise FloorPlanError(f"{label}: 'crs': expected a projected CRS such as \"EPSG:32652\", found {value!r}")
     value = value.strip()
     if not _accepted_crs(value):
-        shown = value if len(value) <= 80 else value[:77] + "..."
-        raise FloorPlanError(f"{label}: 'crs' {shown!r}: expected {CRS_ACCEPTED}, found "
+        raise FloorPlanError(f"{label}: 'crs' {_show(value)}: expected {CRS_ACCEPTED}, found "
                              f"{_crs_kind(value)} (not passed to PROJ)")
     return value
 
@@ -77,6 +76,11 @@ _EMBEDDED = re.compile(r"init\s*=|\+proj|proj-based|\bproj4\b|gridfile|parameter
                        r"\.byn|@", re.IGNORECASE)
 #: Longest WKT/PROJJSON accepted, characters.
 CRS_MAX_CHARS = 100_000
+
+
+def _show(value: str) -> str:
+    """``repr`` of a CRS string for a message, WKT cut to 80 characters."""
+    return repr(value if len(value) <= 80 else value[:77] + "...")
 
 
 def _accepted_crs(value: str) -> bool:
@@ -120,20 +124,20 @@ def _parse(name: str, label: str) -> tuple[Any, float, str]:
     try:
         crs = pyproj.CRS.from_user_input(name)
     except pyproj.exceptions.CRSError as e:
-        raise FloorPlanError(f"{label}: 'crs' {name!r}: expected a projected CRS pyproj knows (e.g. \"EPSG:32652\"), "
-                             f"found an error: {e}") from None
+        raise FloorPlanError(f"{label}: 'crs' {_show(name)}: expected a projected CRS pyproj knows (e.g. \"EPSG:32652\"), "
+                             f"found an error: {' '.join(str(e).split())[:300]}") from None
     if crs.is_bound:
-        raise FloorPlanError(f"{label}: 'crs' {name!r}: expected a projected CRS, found a bound CRS "
+        raise FloorPlanError(f"{label}: 'crs' {_show(name)}: expected a projected CRS, found a bound CRS "
                              f"(a transformation to another datum, which may name grid files)")
     axes = crs.axis_info[:2]
     unit = axes[0].unit_name if axes else "no axes"
     if not crs.is_projected:
-        raise FloorPlanError(f"{label}: 'crs' {name!r}: expected a projected CRS (coordinates in metres or feet), "
+        raise FloorPlanError(f"{label}: 'crs' {_show(name)}: expected a projected CRS (coordinates in metres or feet), "
                              f"found {crs.type_name} {crs.name!r} in {unit}")
     dirs = sorted(a.direction.lower() for a in axes)
     if dirs != ["east", "north"] or axes[0].unit_name != axes[1].unit_name or not axes[0].unit_conversion_factor:
         found = ", ".join(f"{a.direction} in {a.unit_name}" for a in axes)
-        raise FloorPlanError(f"{label}: 'crs' {name!r} ({crs.name}): expected easting and northing axes in one "
+        raise FloorPlanError(f"{label}: 'crs' {_show(name)} ({crs.name}): expected easting and northing axes in one "
                              f"length unit, found {found}")
     return crs, float(axes[0].unit_conversion_factor), unit
 
@@ -182,7 +186,7 @@ def crs_frame(meta: dict, geoms: Sequence[BaseGeometry | None], label: str,
     if units is not None:
         want = units_to_m.get(units.lower(), np.nan) if isinstance(units, str) else np.nan
         if not np.isfinite(want) or abs(want - unit_m) > 1e-5 * unit_m:
-            raise FloorPlanError(f"{label}: 'units' {units!r} contradicts 'crs' {name!r}, whose axes are in {unit} "
+            raise FloorPlanError(f"{label}: 'units' {units!r} contradicts 'crs' {_show(name)}, whose axes are in {unit} "
                                  f"({unit_m:g} m); drop 'units' or make it agree")
     xy = np.concatenate([shapely.get_coordinates(g) for g in geoms if g is not None] + [np.zeros((0, 2))])
     if len(xy) == 0:
@@ -191,18 +195,18 @@ def crs_frame(meta: dict, geoms: Sequence[BaseGeometry | None], label: str,
     frame = MapFrame("crs", 0.0, 0.0, crs=name, crs_x0=float(lo[0]), crs_y0=float(lo[1]), unit_m=unit_m)
     (lon0, lon_c), (lat0, lat_c) = frame.xy_to_lonlat([0.0, (hi[0] - lo[0]) * unit_m / 2], [0.0, (hi[1] - lo[1]) * unit_m / 2])
     if not np.all(np.isfinite([lon0, lon_c, lat0, lat_c])):
-        raise FloorPlanError(f"{label}: 'crs' {name!r} ({crs.name}): the coordinates ({lo[0]:.3f}, {lo[1]:.3f}) .. "
+        raise FloorPlanError(f"{label}: 'crs' {_show(name)} ({crs.name}): the coordinates ({lo[0]:.3f}, {lo[1]:.3f}) .. "
                              f"({hi[0]:.3f}, {hi[1]:.3f}) {unit} have no longitude/latitude in that CRS")
     try:
         conv = float(meridian_convergence_deg(float(lat_c), float(lon_c), name))
     except ConfigError as e:
-        raise FloorPlanError(f"{label}: 'crs' {name!r}: {e}") from None
+        raise FloorPlanError(f"{label}: 'crs' {_show(name)}: {e}") from None
     north = meta.get("map_north_deg")
     if north is not None:
         if not isinstance(north, (int, float)) or isinstance(north, bool) or not np.isfinite(north):
             raise FloorPlanError(f"{label}: 'map_north_deg': expected a number of degrees, found {north!r}")
         if abs(float(angle_diff_deg(north, conv))) > NORTH_TOLERANCE_DEG:
-            raise FloorPlanError(f"{label}: 'map_north_deg' {north:g} contradicts 'crs' {name!r}, whose meridian "
+            raise FloorPlanError(f"{label}: 'map_north_deg' {north:g} contradicts 'crs' {_show(name)}, whose meridian "
                                  f"convergence at the plan's centre is {conv:.4f} deg (the map's +y axis is grid "
                                  f"north); drop 'map_north_deg' or make it agree within {NORTH_TOLERANCE_DEG} deg")
     frame = MapFrame("crs", float(lat0), float(lon0), conv, crs=name, crs_x0=frame.crs_x0, crs_y0=frame.crs_y0,
@@ -215,7 +219,7 @@ def crs_frame(meta: dict, geoms: Sequence[BaseGeometry | None], label: str,
             raise FloorPlanError(f"{label}: 'origin': expected {{\"lat_deg\": .., \"lon_deg\": ..}}, found {origin!r}") from None
         d = float(np.hypot(x, y))
         if not d <= ORIGIN_TOLERANCE_M:
-            raise FloorPlanError(f"{label}: 'origin' {origin!r} contradicts 'crs' {name!r}: the CRS puts the map's "
+            raise FloorPlanError(f"{label}: 'origin' {origin!r} contradicts 'crs' {_show(name)}: the CRS puts the map's "
                                  f"(0, 0) (the plan's south-west corner) at {lat0:.7f}, {lon0:.7f}, {d:.1f} m away; "
                                  f"drop 'origin' or make it agree")
     shift = np.array([frame.crs_x0, frame.crs_y0])
