@@ -60,3 +60,18 @@ def test_errors(tmp_path):
     p.write_text("")
     with pytest.raises(TraceError, match="empty file"):
         read_oxford(p)
+
+
+@pytest.mark.parametrize("bad", ["-1e308", "1e12", "nan", "inf", "123456789"])
+def test_a_corrupt_step_count_is_ignored_not_a_crash(tmp_path, bad):
+    # found by bench/fuzz_cli.py: one steps_gt value of -1e308 made np.repeat raise, 1e12 asked for 7 TiB
+    t = 1_000_000_000 + np.arange(300) * 10_000_000
+    gt = np.cumsum(np.arange(300) % 50 == 49).astype(object)
+    gt[120] = bad
+    rows = [f"{t[i]},0.1,0.2,9.8,{gt[i]},{gt[i]},0" for i in range(300)]
+    p = tmp_path / "user9_hand_1506421989895.csv"
+    p.write_text("\n".join(rows) + "\n")
+    tr = read_oxford(p)
+    steps = tr.truth.events["step_t_s"]
+    assert len(steps) == 6 and tr.metadata.extra["gt_steps"] == 6  # a step every 50 samples
+    assert any("steps_gt" in w or "NaN/inf" in w for w in tr.warnings)

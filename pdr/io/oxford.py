@@ -38,6 +38,15 @@ CARRY_POSITIONS = ("armband", "backpocket", "bag", "frontpocket", "hand", "neckp
 _NAME = re.compile(r"(?P<user>user\d+)_(?P<carry>[a-z]+)_(?P<ms>\d{12,14})")
 
 
+MAX_STEPS_PER_TRACE = 10_000_000  # a step count beyond this is not one (ten million steps)
+MAX_STEPS_PER_SAMPLE = 10  # a walker makes at most a few steps between two 100 Hz samples
+
+
+def _count(v: float) -> int | None:
+    """A step counter's reading as an int, None when it is not a plausible count."""
+    return int(round(v)) if np.isfinite(v) and 0 <= v <= MAX_STEPS_PER_TRACE else None
+
+
 def read_oxford(path: str | Path) -> Trace:
     """Read one Oxford Step Counter CSV.
 
@@ -88,19 +97,31 @@ def read_oxford(path: str | Path) -> Trace:
         sensors[ACC] = SensorStream(ACC, s.t_s, s.values[:, :3])
         counts = s.values[:, 3:6]
         gt = counts[:, 1]
+        # a step count is a small non-negative integer that grows by a step or two per sample at
+        # most: a value outside that (NaN, ±1e308, a jump by millions) is a corrupt row, not steps
+        bad = ~np.isfinite(gt) | (gt < 0) | (gt > MAX_STEPS_PER_TRACE)
+        if bad.any():
+            rep.warn(f"steps_gt: {int(bad.sum())} row{'s' * (int(bad.sum()) != 1)} outside 0..{MAX_STEPS_PER_TRACE} "
+                     "(not a step count) ignored")
+            good = np.flatnonzero(~bad)
+            gt = np.interp(np.arange(gt.size), good, gt[good]) if good.size else np.zeros(gt.size)
         inc = np.diff(gt)
         if (inc < 0).any():
             rep.warn(f"steps_gt decreases at {int((inc < 0).sum())} rows; only increments counted")
-        k = np.clip(np.round(inc), 0, None).astype(np.int64)
+        jump = inc > MAX_STEPS_PER_SAMPLE
+        if jump.any():
+            rep.warn(f"steps_gt jumps by more than {MAX_STEPS_PER_SAMPLE} steps at {int(jump.sum())} rows; "
+                     "those jumps ignored")
+        k = np.clip(np.round(np.where(jump, 0.0, inc)), 0, None).astype(np.int64)
         steps = np.repeat(s.t_s[1:], k)
         k0 = int(round(max(gt[0], 0.0)))
         if k0:
             rep.warn(f"steps_gt starts at {k0}: counted as steps at the first sample")
             steps = np.concatenate((np.repeat(s.t_s[:1], k0), steps))
         truth = GroundTruth(t_s=steps, events={"step_t_s": steps})
-        extra["gt_steps"] = int(round(gt[-1]))
-        extra["app_steps"] = int(round(counts[-1, 0]))
-        extra["hw_steps"] = int(round(counts[-1, 2]))
+        extra["gt_steps"] = int(round(gt[-1])) if not jump.any() else int(steps.size)
+        extra["app_steps"] = _count(counts[-1, 0])
+        extra["hw_steps"] = _count(counts[-1, 2])
     m = _NAME.search(path.name)
     start = None
     if m:
