@@ -9,10 +9,10 @@ import pytest
 
 from pdr.calibration.from_trace import calibrate_trace
 from pdr.errors import ConfigError
+from pdr.frames import angle_diff_deg as angle_diff
 from pdr.io import read_trace
 from pdr.pipeline import PipelineConfig, run_pipeline
 from pdr.resources import traces_dir
-from pdr.frames import angle_diff_deg as angle_diff
 from pdr.trace import GYRO, MAG, SensorStream
 
 
