@@ -146,3 +146,12 @@ def synth_walk(
         md,
         truth,
     )
+
+
+def run_cli(argv, capsys):
+    """``pdr.cli.main`` on ``argv`` (paths allowed): (exit code, stdout, stderr)."""
+    from pdr.cli import main
+
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err

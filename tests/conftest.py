@@ -38,3 +38,19 @@ try:
         _hsettings.load_profile("ci")
 except ImportError:  # pragma: no cover - hypothesis is a test extra
     pass
+
+
+@pytest.fixture(scope="module")
+def walk_file(tmp_path_factory):
+    """A synthetic square walk with truth, written as ``square.pdr.zip`` (module scope)."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from _track_helpers import synth_walk
+
+    from pdr.io.native import write_trace
+
+    p = tmp_path_factory.mktemp("walks") / "square.pdr.zip"
+    write_trace(synth_walk(leg_s=8.0), p)
+    return p
+

@@ -15,8 +15,8 @@ import shutil
 
 import numpy as np
 import pytest
+from _track_helpers import run_cli as _run
 
-from pdr.cli import main
 from pdr.resources import maps_dir, traces_dir
 from pdr.trace import GYRO, Trace
 
@@ -25,12 +25,6 @@ POCKET = traces_dir() / "office_pocket.pdr.zip"
 REPAIR = "accelerometer: dropped 3 rows with a duplicate timestamp (lines 10-12)"
 COMPASS = ("the compass was refused almost everywhere (field strength or dip far from the expected): "
            "the heading's north is unreliable; calibrate the magnetometer")
-
-
-def _run(argv, capsys):
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 @pytest.fixture(scope="module")

@@ -10,26 +10,10 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _track_helpers import synth_walk  # noqa: E402
+from _track_helpers import run_cli as _run  # noqa: E402
 
-from pdr.cli import main  # noqa: E402
 from pdr.resources import maps_dir  # noqa: E402
 from pdr.trace import GYRO, Trace  # noqa: E402
-
-
-@pytest.fixture(scope="module")
-def walk_file(tmp_path_factory):
-    from pdr.io.native import write_trace
-
-    p = tmp_path_factory.mktemp("walks") / "square.pdr.zip"
-    write_trace(synth_walk(leg_s=8.0), p)
-    return p
-
-
-def _run(argv, capsys):
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def test_track_json_contract(walk_file, capsys):

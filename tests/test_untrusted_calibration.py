@@ -14,33 +14,17 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _track_helpers import synth_walk  # noqa: E402
+from _track_helpers import run_cli as _run  # noqa: E402
 
 from pdr.calibration import MagCalibration  # noqa: E402
 from pdr.calibration.model import CalibrationQuality  # noqa: E402
 from pdr.calibration.online import DeviceProfile  # noqa: E402
-from pdr.cli import main  # noqa: E402
 from pdr.errors import ConfigError  # noqa: E402
 from pdr.stride import StrideProfile  # noqa: E402
 
 DEEP = "[" * 200_000 + "]" * 200_000
 HUGE_INT = "1" + "0" * 4400  # over Python's 4,300-digit int parsing limit
 BIG = "1" + "0" * 400  # 10**400 written out: no float holds it
-
-
-@pytest.fixture(scope="module")
-def walk_file(tmp_path_factory):
-    from pdr.io.native import write_trace
-
-    p = tmp_path_factory.mktemp("walks") / "square.pdr.zip"
-    write_trace(synth_walk(leg_s=8.0), p)
-    return p
-
-
-def _run(argv, capsys):
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def _refused(argv, capsys, *needles):
