@@ -62,12 +62,22 @@ class PipelineConfig:
     start_xy_m : (float, float) or None
         Start point in map metres; default the first truth point, else (0, 0).
     calibration_method : str or None
-        When no calibration is given: fit one of :data:`pdr.calibration.METHODS`
-        to the walk itself (online calibration while walking); a fit the
-        quality checks refuse falls back to the OS-calibrated stream, and
-        ``info["calibration"]`` says so. None (default): no fit, except for a
-        trace whose only magnetometer is raw (no OS calibration, no OS bias):
-        then ``auto`` is fitted, as a raw field is no compass.
+        When no calibration is given: fit one of :data:`pdr.calibration.METHODS` on the data made
+        for it in the recording (:func:`pdr.calibration.fit_method`: the 3-D fits on a tumble, the
+        paper's 2-D fits on a flat turn, the walk when the recording holds no calibration motion);
+        a fit its own checks refuse, or a method whose data the recording lacks ("not
+        applicable"), falls back to the OS-calibrated stream with a warning, and
+        ``info["calibration"]`` says so. None (default): a calibration motion in the recording is
+        fitted (ellipsoid, else auto); a trace whose only magnetometer is raw (no OS calibration,
+        no OS bias) gets ``auto`` on the walk, as a raw field is no compass.
+    calibration_window_s : (float, float) or None
+        A window every method is fitted on, s from the recording's first sample
+        (``--calibration-window T0:T1``); None: the data found in the recording.
+    field_reference : {"self", "wmm"}
+        ``self``: a fit is judged by its own consistency, the World Magnetic Model only warns;
+        ``wmm``: the model's strength and dip are a gate (``--field-reference``).
+    calibration_as_fitted : bool
+        Use a fit even when its checks refuse it (the study's "as fitted" scores); default False.
     positioner : str
         A name of :data:`pdr.position.POSITIONERS` (``dead-reckoning``, ``map-match``).
     match : MatchConfig
@@ -97,6 +107,9 @@ class PipelineConfig:
     heading_offset_deg: float = 0.0
     start_xy_m: tuple[float, float] | None = None
     calibration_method: str | None = None
+    calibration_window_s: tuple[float, float] | None = None
+    field_reference: str = "self"
+    calibration_as_fitted: bool = False
     refine_calibration: bool = True
     positioner: str = "dead-reckoning"
     match: MatchConfig = field(default_factory=MatchConfig)
@@ -116,6 +129,15 @@ class PipelineConfig:
             v = getattr(self, name)
             if v not in allowed:
                 raise ConfigError(f"pipeline.{name}: expected one of {', '.join(allowed)}, found {v!r}")
+        if self.field_reference not in ("self", "wmm"):
+            raise ConfigError(f"pipeline.field_reference: expected self or wmm, found {self.field_reference!r}")
+        w = self.calibration_window_s
+        if w is not None:
+            ok = (isinstance(w, (tuple, list)) and len(w) == 2
+                  and all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in w))
+            if not ok or not (0.0 <= w[0] < w[1]):
+                raise ConfigError(f"--calibration-window: expected T0:T1 seconds from the first sample with "
+                                  f"0 <= T0 < T1, found {w!r}")
         d = self.declination
         if not (d is None or d == "auto" or (isinstance(d, (int, float)) and math.isfinite(d))):
             raise ConfigError(

@@ -268,25 +268,70 @@ def _walking_axis_reversed(acc: np.ndarray, up: np.ndarray, fs: float) -> str | 
             "away, or not in the hand?): the track may run backwards; check --carry")
 
 
-def _fit_online(trace, cfg: PipelineConfig, window_s=None) -> tuple[Any, dict]:  # noqa: ANN001
-    """Fit ``cfg.calibration_method`` to the walk (or its stretch ``window_s``); (None, reason) when refused."""
-    from pdr.calibration import METHODS
-    from pdr.calibration.from_trace import calibrate_trace
-    from pdr.errors import CalibrationError
+def choose_calibration(trace, cfg: PipelineConfig, data=None) -> tuple[Any, dict | None, list[str]]:  # noqa: ANN001
+    """The calibration the pipeline applies to a trace when none is given: (calibration or None, info, warnings).
 
-    if cfg.calibration_method not in METHODS:
-        raise ConfigError(
-            f"pipeline.calibration_method: expected one of {', '.join(METHODS)}, found {cfg.calibration_method!r}"
-        )
-    try:
-        cal, _ = calibrate_trace(trace, cfg.calibration_method, lat_deg=cfg.lat_deg, lon_deg=cfg.lon_deg,
-                                 window_s=window_s)
-    except CalibrationError as e:
-        return None, {"method": cfg.calibration_method, "used": False, "reason": str(e)}
-    if not cal.accepted:
-        reason = "; ".join(getattr(cal.quality, "reasons", ()) or ()) or "refused by its quality checks"
-        return None, {"method": cal.method, "used": False, "reason": reason}
-    return cal, {"method": cal.method, "used": True}
+    ``cfg.calibration_method`` named: that method fitted on the data made for it
+    (:func:`pdr.calibration.fit_method`); accepted → used; refused, not applicable or failed → None
+    (the OS-calibrated stream) with a warning, unless ``cfg.calibration_as_fitted`` (a refused fit
+    is then used as it came out). Not named: a calibration motion in the recording (tumble, else
+    flat turn) is fitted (ellipsoid then auto on a tumble, auto on a flat turn) when the trace has
+    the raw magnetometer; a trace whose only magnetometer is raw gets ``auto`` (on the walk when
+    nothing else exists). ``info`` is ``info["calibration"]``: method, status, used, window, reason.
+
+    Parameters
+    ----------
+    trace : Trace
+    cfg : PipelineConfig
+    data : CalibrationData or None
+        :func:`pdr.calibration.data.find_calibration_data` of the trace (found here when None).
+    """
+    from pdr.calibration import METHODS
+    from pdr.calibration.data import find_calibration_data
+    from pdr.calibration.from_trace import fit_method
+    from pdr.calibration.quality import Tolerances
+    from pdr.trace import MAG, MAG_UNCAL
+
+    method = cfg.calibration_method
+    if method is not None and method not in METHODS:
+        raise ConfigError(f"pipeline.calibration_method: expected one of {', '.join(METHODS)}, found {method!r}")
+    if cfg.heading_source == "gyro" or not (trace.has(MAG) or trace.has(MAG_UNCAL)):
+        return None, None, []
+    raw_only = trace.has(MAG_UNCAL) and trace[MAG_UNCAL].bias is None and not trace.has(MAG) and cfg.magnetometer == "auto"
+    if method is None:
+        if not trace.has(MAG_UNCAL) or cfg.magnetometer == "os":
+            return None, None, []
+        if data is None:
+            data = find_calibration_data(trace, cfg.calibration_window_s)
+        if not (data.has_motion or data.named is not None) and not raw_only:
+            return None, None, []
+        tries = ("ellipsoid", "auto") if data.tumble is not None and data.named is None else ("auto",)
+    else:
+        if data is None:
+            data = find_calibration_data(trace, cfg.calibration_window_s)
+        tries = (method,)
+    tol = Tolerances(field_reference=cfg.field_reference)
+    res = None
+    for m in tries:
+        res = fit_method(trace, m, data, tol, lat_deg=cfg.lat_deg, lon_deg=cfg.lon_deg)
+        if res.status == "accepted":
+            break
+    info = res.to_dict()
+    where = "" if res.window is None else f" ({res.label})"
+    warnings: list[str] = []
+    if res.status == "accepted":
+        cal = res.calibration
+        if method is None:
+            warnings.append(f"calibration fitted{where}: {cal.method}, h = ("
+                            + ", ".join(f"{v:.1f}" for v in cal.hard_iron_ut) + ") µT")
+    elif res.status == "refused" and cfg.calibration_as_fitted:
+        cal = res.calibration
+        info["used_as_fitted"] = True
+    else:
+        cal = None  # the commands warn of the fallback from info (status, reason)
+    if cal is not None and cal.quality is not None:
+        warnings += [f"calibration {cal.method}: {w}" for w in cal.quality.warnings]
+    return cal, info, warnings
 
 
 def run_pipeline(
@@ -422,7 +467,8 @@ def finish_track(prepared: PreparedTrack, positioner=None, heading_offset_deg: f
 
 
 def prepare_track(
-    trace, config: PipelineConfig | None = None, floorplan=None, calibration=None, profile=None, venue=None
+    trace, config: PipelineConfig | None = None, floorplan=None, calibration=None, profile=None, venue=None,
+    calibration_data=None,
 ) -> PreparedTrack:
     """The pipeline up to the positioner: heading, steps, strides, start point, floors.
 
@@ -430,6 +476,9 @@ def prepare_track(
     ----------
     trace, config, floorplan, calibration, profile, venue
         As :func:`run_pipeline`.
+    calibration_data : CalibrationData or None
+        The trace's calibration data (:func:`pdr.calibration.data.find_calibration_data`), found
+        here when needed and None (the study finds it once per trace).
 
     Returns
     -------
@@ -506,34 +555,10 @@ def prepare_track(
                 "no steps counted there"
             )
     prof = profile or StrideProfile.default(cfg.stride_model)
-    from pdr.trace import MAG, MAG_UNCAL
-
     cal_info = None
-    method = cfg.calibration_method
-    raw_only = (
-        trace.has(MAG_UNCAL)
-        and trace[MAG_UNCAL].bias is None
-        and not trace.has(MAG)
-        and cfg.magnetometer == "auto"
-    )
-    if (calibration is None and method is None and motion and cfg.heading_source != "gyro"
-            and trace.has(MAG_UNCAL) and cfg.magnetometer != "os"):
-        # the calibration motion covers the sphere of directions: fit the calibration there
-        m0, m1 = max(motion, key=lambda w: w[1] - w[0])
-        calibration, cal_info = _fit_online(trace, cfg.replace(calibration_method="ellipsoid"), (m0, m1))
-        if calibration is None:
-            calibration, cal_info = _fit_online(trace, cfg.replace(calibration_method="auto"), (m0, m1))
-        cal_info["window_s"] = [round(m0 - float(t[0]), 2), round(m1 - float(t[0]), 2)]
-        if calibration is not None:
-            warnings.append(
-                f"calibration fitted on the calibration motion {cal_info['window_s'][0]:.1f}-"
-                f"{cal_info['window_s'][1]:.1f} s: {calibration.method}, h = ("
-                + ", ".join(f"{v:.1f}" for v in calibration.hard_iron_ut) + ") µT"
-            )
-    if calibration is None and method is None and raw_only and cfg.heading_source != "gyro":
-        method = "auto"  # a raw magnetometer without any calibration is no compass: fit one to the walk
-    if calibration is None and method is not None and cfg.heading_source != "gyro":
-        calibration, cal_info = _fit_online(trace, cfg.replace(calibration_method=method))
+    if calibration is None:
+        calibration, cal_info, more = choose_calibration(trace, cfg, calibration_data)
+        warnings += more
     hd = estimate_heading(trace, t, acc, up, cfg, floorplan, calibration)
     h = hd.heading_rad + math.radians(prof.heading_offset_deg)
     info = dict(hd.info)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -187,21 +188,47 @@ def test_failures_name_the_cause():
         fit_calibration(m, g, method="magic")
 
 
-def test_disagreement_with_expected_field_is_rejected_with_the_option():
+def test_disagreement_with_the_model_is_a_warning_unless_it_is_the_reference():
     sim = simulate_turn_in_place(seed=11, tumble=True, field_ut=62.0)
     g = gravity(sim)
     wmm = ExpectedField(total_ut=51.0, dip_deg=53.5, source="wmm")
+    # indoors the field is often 20-30 % from the model: a fit consistent with itself is accepted, warned
+    cal = fit_calibration(sim.mag_ut, g, method="ellipsoid", expected=wmm)
+    assert cal.quality.accepted and cal.quality.reference == "self"
+    assert any(re.search(r"\+21\.\d % from the expected 51\.0 µT \(wmm\).*--field-reference wmm", w)
+               for w in cal.quality.warnings)
+    strict = Tolerances(field_reference="wmm")
     with pytest.raises(CalibrationError, match=r"\+21\.\d % from the expected 51\.0 µT.*--field-tolerance"):
-        fit_calibration(sim.mag_ut, g, method="ellipsoid", expected=wmm)
+        fit_calibration(sim.mag_ut, g, method="ellipsoid", expected=wmm, tolerances=strict)
     cal = fit_calibration(sim.mag_ut, g, method="ellipsoid", expected=wmm,
-                          tolerances=Tolerances(field_tolerance=0.25))
+                          tolerances=Tolerances(field_tolerance=0.25, field_reference="wmm"))
     assert cal.quality.accepted
     cal = fit_calibration(sim.mag_ut, g, method="ellipsoid", expected=wmm,
-                          tolerances=Tolerances(accept_any_field=True))
+                          tolerances=Tolerances(accept_any_field=True, field_reference="wmm"))
     assert not cal.quality.accepted and "--accept-any-field" in cal.quality.reasons[0]
     off_dip = ExpectedField(total_ut=62.0, dip_deg=40.0, source="wmm")
     with pytest.raises(CalibrationError, match=r"dip 53\.\d° is \+13\.\d° from the expected 40\.0°.*--dip-tolerance"):
-        fit_calibration(sim.mag_ut, g, method="ellipsoid", expected=off_dip)
+        fit_calibration(sim.mag_ut, g, method="ellipsoid", expected=off_dip, tolerances=strict)
+    # a field the user states is a gate
+    user = ExpectedField(total_ut=51.0, dip_deg=53.5, source="user")
+    with pytest.raises(CalibrationError, match=r"from the expected 51\.0 µT \(user\)"):
+        fit_calibration(sim.mag_ut, g, method="ellipsoid", expected=user)
+
+
+def test_report_only_returns_a_refused_fit_with_its_reasons():
+    sim = simulate_turn_in_place(seed=11, tumble=True, field_ut=62.0)
+    strict = Tolerances(field_reference="wmm", report_only=True)
+    wmm = ExpectedField(total_ut=51.0, dip_deg=53.5, source="wmm")
+    cal = fit_calibration(sim.mag_ut, gravity(sim), method="ellipsoid", expected=wmm, tolerances=strict)
+    assert not cal.quality.accepted and "from the expected 51.0" in cal.quality.reasons[0]
+    assert np.allclose(cal.hard_iron_ut, sim.hard_iron_ut, atol=1.0)
+
+
+def test_none_is_never_refused():
+    sim = simulate_turn_in_place(seed=11, tumble=True, field_ut=62.0)
+    cal = fit_calibration(sim.mag_ut, gravity(sim), method="none",
+                          expected=ExpectedField(total_ut=20.0, dip_deg=0.0, source="user"))
+    assert cal.quality.accepted and cal.quality.reasons == () and cal.quality.warnings
 
 
 def test_without_a_place_the_field_is_judged_on_its_own_consistency():

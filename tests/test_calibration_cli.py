@@ -32,7 +32,7 @@ def test_calibrate_writes_the_contract_json_and_figure(turn_file, tmp_path, caps
     for key in ("residual_pct", "coverage", "field_ut", "dip_deg", "expected_field_ut", "expected_dip_deg",
                 "accepted"):
         assert key in q
-    assert q["accepted"] is True and q["reference"] == "wmm"
+    assert q["accepted"] is True and q["reference"] == "self" and q["expected_field_ut"] is not None
     assert q["expected_field_ut"] == pytest.approx(SEOUL.horizontal_ut)
     assert fig.stat().st_size > 10_000
     summary = json.loads(capsys.readouterr().out)

@@ -96,7 +96,7 @@ def test_the_pipeline_walks_through_it(waved, office):
     assert info["used"] and info["method"] == "ellipsoid" and "window_s" in info
     warns = res.info["warnings"]
     assert any("calibration motion" in w and "no steps counted" in w for w in warns)
-    assert any("calibration fitted on the calibration motion" in w for w in warns)
+    assert any("calibration fitted (tumble / figure-eight" in w for w in warns)
     t_first = waved[GYRO].t_s[0]
     assert res.t_s.min() - t_first > info["window_s"][1]  # no step inside the motion
     ev = evaluate([waved], [res], [office]).pooled
@@ -114,7 +114,7 @@ def test_cli_simulates_and_tracks_a_walk_with_a_calibration_motion(tmp_path, cap
                  "--duration-s", "90", "--calibration-motion", "30"]) == 0
     assert main(["track", str(out), "--out", str(tmp_path / "t.json")]) == 0
     err = capsys.readouterr().err
-    assert "calibration motion" in err and "calibration fitted on the calibration motion" in err
+    assert "calibration motion" in err and "calibration fitted (tumble / figure-eight" in err
     assert main(["simulate", "--map", str(maps_dir() / "office.geojson"), "--out", str(out),
                  "--calibration-motion", "500"]) == 2
     assert "--calibration-motion" in capsys.readouterr().err

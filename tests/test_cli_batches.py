@@ -340,15 +340,15 @@ def test_a_refused_online_calibration_is_a_warning(capsys, tmp_path):
     assert code == 0 and json.loads(out)["info"]["calibration"]["used"] is False
     w = [ln for ln in _warnings(err) if "--online-calibration" in ln]
     assert len(w) == 1
-    assert w[0].startswith(f"warning: {HALL}: --online-calibration ellipsoid refused: ellipsoid: the data cover ")
+    assert w[0].startswith(f"warning: {HALL}: --online-calibration ellipsoid not applicable: no tumble / figure-eight")
     assert w[0].endswith("; the OS-calibrated stream is used")
     assert w[0].count(str(HALL)) == 1  # the file named once
     for argv in (["evaluate", HALL, POCKET], ["profile", HALL, POCKET, "--out", tmp_path / "p.json"]):
         code, _, err = _run([*argv, "--online-calibration", "ellipsoid"], capsys)
         assert code == 0, err
         for f in (HALL, POCKET):
-            assert sum(ln.startswith(f"warning: {f}: --online-calibration ellipsoid refused: ")
-                       for ln in _warnings(err)) == 1, err
+            assert sum(ln.startswith(f"warning: {f}: --online-calibration ellipsoid ")
+                       and (" refused: " in ln or " not applicable: " in ln) for ln in _warnings(err)) == 1, err
 
 
 def test_an_ignored_online_calibration_is_a_warning(tmp_path, capsys):

@@ -27,10 +27,13 @@ def turn_then_walk():
 
 def test_turn_in_place_calibration_recovers_the_compass(turn_then_walk):
     """The paper's procedure on simulated raw data: the calibrated compass gives the true magnetic heading."""
-    from pdr.calibration.from_trace import calibrate_trace
+    from pdr.calibration.from_trace import fit_method
 
     tr = turn_then_walk
-    cal, _ = calibrate_trace(tr.slice_relative(0.5, 1.5 + 720 / 45.0))
+    res = fit_method(tr, "auto")  # found: the turn in place, a flat turn -> the horizontal ellipse
+    assert res.status == "accepted" and res.window.kind == "flat-turn" and res.calibration.method == "conic2d"
+    assert res.window.turned_deg > 650
+    cal = res.calibration
     # 2-D model: the horizontal centre = h_xy, the horizontal matrix ∝ W_xy⁻¹
     centre = np.asarray(cal.hard_iron_ut[:2]) + np.asarray(getattr(cal, "horizontal_center_ut", np.zeros(2)))
     np.testing.assert_allclose(centre, H[:2], atol=0.5)

@@ -41,6 +41,7 @@ from pdr.calibration.quality import (
     judge,
     robust_spread,
     sphere_coverage,
+    turning_error_deg,
 )
 from pdr.errors import CalibrationError
 
@@ -103,7 +104,8 @@ _TILT_TRUST_MIN = 30  # fewest such samples for a dip to be judged at all
 
 def _quality(
     cal: MagCalibration, m: np.ndarray, a: np.ndarray | None, expected: ExpectedField | None, tol: Tolerances,
-    notes: tuple[str, ...] = (), tilt_ok: np.ndarray | None = None,
+    notes: tuple[str, ...] = (), tilt_ok: np.ndarray | None = None, t_s: np.ndarray | None = None,
+    gyro_radps: np.ndarray | None = None,
 ) -> CalibrationQuality:
     from pdr.frames import dip_angle_deg, horizontal_vector_ut
 
@@ -137,7 +139,18 @@ def _quality(
             dip = spread = None
         kind = "total"
     sph = sphere_coverage(mc if not two_d else m - m.mean(axis=0))
-    accepted, reasons, exp_f, exp_dip, ref = judge(field, kind, resid, dip, spread, expected, tol)
+    warnings: list[str] = []
+    accepted, reasons, exp_f, exp_dip, ref = judge(field, kind, resid, dip, spread, expected, tol, warnings)
+    turn_res, turn_err = _turning(cal, m, a, t_s, gyro_radps, two_d)
+    if turn_res is not None and turn_res > tol.max_turning_residual_pct:
+        reasons.append(f"the calibrated field does not turn as the gyroscope says: {turn_res:.1f} % of its "
+                       f"change unexplained, beyond {tol.max_turning_residual_pct:g} % (a wrong hard iron, "
+                       "or the field changed over the window)")
+    if turn_err is not None and turn_err > tol.max_turning_error_deg:
+        reasons.append(f"the calibrated heading does not turn as the gyroscope says: {turn_err:.1f}° RMS, "
+                       f"beyond {tol.max_turning_error_deg:g}° (a wrong hard or soft iron, or the field "
+                       "changed over the window)")
+    accepted = not reasons
     return CalibrationQuality(
         residual_pct=resid,
         coverage=circ if two_d else sph,
@@ -155,7 +168,38 @@ def _quality(
         reasons=tuple(reasons),
         n_samples=int(m.shape[0]),
         notes=notes,
+        warnings=tuple(warnings),
+        turning_residual_pct=turn_res,
+        turning_error_deg=turn_err,
     )
+
+
+def _turning(cal: MagCalibration, m: np.ndarray, a: np.ndarray | None, t_s: np.ndarray | None,
+             gyro_radps: np.ndarray | None, two_d: bool) -> tuple[float | None, float | None]:
+    """The gyroscope checks of a fit: (turning residual % for 3-D, heading error deg for 2-D)."""
+    if t_s is None or gyro_radps is None:
+        return None, None
+    t = np.asarray(t_s, dtype=np.float64)
+    g = np.asarray(gyro_radps, dtype=np.float64)
+    if t.shape[0] != m.shape[0] or g.shape != m.shape:
+        return None, None
+    if not two_d:
+        from pdr.calibration.gyro import turning_residual_pct
+
+        return turning_residual_pct(t, cal.apply(m), g), None
+    if a is None:
+        return None, None
+    from pdr.attitude import heading_sweep_rad
+
+    fin = np.isfinite(g).all(axis=1)
+    if fin.sum() < 10:
+        return None, None
+    sweep = heading_sweep_rad(np.where(fin[:, None], g, 0.0), a, t)
+    turned = float(np.ptp(sweep[fin])) if fin.any() else 0.0
+    if turned < np.radians(90.0):
+        return None, None  # too little turning for the check to say anything
+    err = turning_error_deg(cal.heading_rad(m, a), np.where(fin, sweep, np.nan), t)
+    return None, (err if np.isfinite(err) else None)
 
 
 def _need(n: int, kind: str, method: str) -> None:
@@ -331,15 +375,20 @@ def fit_calibration(
     if n == 0:
         raise CalibrationError("no magnetometer samples in the span")
     # the dip is judged only where the tilt can be trusted: samples turning slowly
-    slow = None
-    if gyro_radps is not None and a is not None:
+    slow = gw = tt = None
+    if gyro_radps is not None and t_s is not None:
         gw = np.asarray(gyro_radps, dtype=np.float64)
-        if gw.shape[0] == n:
-            slow = np.linalg.norm(gw[:, :3], axis=1) < _TILT_TRUST_RATE_RADPS
+        tt = np.asarray(t_s, dtype=np.float64)
+        if gw.shape != (n, 3) or tt.shape != (n,):
+            gw = tt = None
+    if gw is not None and a is not None:
+        slow = np.linalg.norm(gw[:, :3], axis=1) < _TILT_TRUST_RATE_RADPS
     notes: tuple[str, ...] = ()
     if method == "none":
+        # the raw stream as recorded: never refused; what its checks find is said, as warnings
         cal = MagCalibration.identity()
-        return cal.with_quality(_quality(cal, m, a, exp, tol))
+        q = _quality(cal, m, a, exp, tol, tilt_ok=slow)
+        return cal.with_quality(dataclasses.replace(q, accepted=True, reasons=(), warnings=q.warnings + q.reasons))
     if method == "os":
         if os_bias_ut is None:
             raise CalibrationError("os: the trace has no OS bias estimate (Android MAG_UNCAL.bias), expected one")
@@ -350,7 +399,7 @@ def fit_calibration(
         cal = MagCalibration("os", np.median(b, axis=0), np.eye(3), azimuth_input="tilt")
         if len(np.unique(b, axis=0)) > 1:
             notes = (f"the OS bias changed within the span ({len(np.unique(b, axis=0))} values); median taken",)
-        return cal.with_quality(_quality(cal, m, a, exp, tol, notes))
+        return cal.with_quality(_quality(cal, m, a, exp, tol, notes, slow, tt, gw))
 
     spread = float(np.max(m.max(axis=0) - m.min(axis=0)))
     if spread < 1.0:
@@ -360,6 +409,7 @@ def fit_calibration(
         )
     extra: dict = {}
     auto_gyro = False
+    gate_reason = None
     if method == "gyro-hard-iron" or (method == "auto" and gyro_radps is not None):
         from pdr.calibration.gyro import fit_gyro_hard_iron, gyro_calibration, gyro_gate
 
@@ -369,7 +419,12 @@ def fit_calibration(
         gfit = fit_gyro_hard_iron(t_s, m, gyro_radps)
         why = gyro_gate(gfit, tol)
         if method == "gyro-hard-iron" or why is None:
-            cal, notes, extra = gyro_calibration(m, t_s, gyro_radps, tol, gfit)
+            gtol = tol
+            if why is not None and tol.report_only:  # the fit as it came out, its gate a reason
+                gate_reason = why
+                gtol = dataclasses.replace(tol, min_turn_deg=0.0, max_gyro_scale_error=np.inf,
+                                           max_hard_iron_sigma_ut=np.inf)
+            cal, notes, extra = gyro_calibration(m, t_s, gyro_radps, gtol, gfit)
             auto_gyro = method == "auto"
             notes = (("auto: the gyroscope fit passes -> gyro-hard-iron",) if auto_gyro else ()) + notes
             method = "gyro-hard-iron"
@@ -383,20 +438,24 @@ def fit_calibration(
     else:
         more = ()
     notes = notes + more
+    keep_i = np.arange(n)
     if robust and method in ("conic2d", "sphere", "ellipsoid"):
         for _ in range(3):
             keep = _inliers(cal, m, a)
             if keep.all() or keep.mean() < 0.5:
                 break
             m, a = m[keep], None if a is None else a[keep]
-            slow = None if slow is None else slow[keep]
+            keep_i = keep_i[keep]
             cal, more = _fit_method(method, m, a, exp)
         if m.shape[0] < n:
             drop = n - m.shape[0]
             notes = notes + (f"robust refit: {drop} of {n} samples ({drop / n * 100:.1f} %) left out as outliers",)
-    q = _quality(cal, m, a, exp, tol, notes, slow)
+    q = _quality(cal, m, a, exp, tol, notes, None if slow is None else slow[keep_i],
+                 None if tt is None else tt[keep_i], None if gw is None else gw[keep_i])
     if extra:
         q = dataclasses.replace(q, **extra)
+    if gate_reason is not None:
+        q = dataclasses.replace(q, accepted=False, reasons=(gate_reason,) + q.reasons)
     if turn_coverage is not None:
         q = dataclasses.replace(q, turn_coverage=float(turn_coverage))
     if any("turn in place" in x for x in q.notes):  # a ring: judged by the circle it covers
@@ -405,12 +464,17 @@ def fit_calibration(
         q = dataclasses.replace(q, accepted=False, reasons=q.reasons + (
             f"{(n - m.shape[0]) / n * 100:.0f} % of the samples do not fit one field (a changing disturbance)",))
     if method != "gyro-hard-iron":  # its own gates (turning, scale, σ of h) replace the coverage
-        _coverage_gate(cal, q, tol)
+        short = _coverage_gate(cal, q, tol)
+        if short is not None:
+            if not tol.report_only:
+                raise CalibrationError(short)
+            q = dataclasses.replace(q, accepted=False, reasons=(short,) + q.reasons)
     cal = cal.with_quality(q)
     if auto_gyro and not q.accepted and not tol.accept_any_field:
         # the gyroscope fit is judged like the others; a geometric fit that passes is taken instead
         try:
-            other = fit_calibration(mag_ut, acc_mps2, "auto", expected, tolerances, os_bias_ut, robust, turn_coverage)
+            other = fit_calibration(mag_ut, acc_mps2, "auto", expected, dataclasses.replace(tol, report_only=False),
+                                    os_bias_ut, robust, turn_coverage)
         except CalibrationError:
             other = None
         if other is not None:
@@ -418,7 +482,7 @@ def fit_calibration(
             return other.with_quality(dataclasses.replace(q2, notes=(
                 "auto: gyro-hard-iron rejected (" + "; ".join(r.split(" (relax")[0] for r in q.reasons)
                 + ") -> the geometric choice",) + q2.notes))
-    if not q.accepted and not tol.accept_any_field:
+    if not q.accepted and not tol.accept_any_field and not tol.report_only:
         raise CalibrationError(
             f"calibration rejected (method {cal.method}, {q.coverage * 100:.0f} % {q.coverage_kind} coverage, "
             f"{n} samples): " + "; ".join(q.reasons)
@@ -463,26 +527,28 @@ def _choose(m: np.ndarray, a: np.ndarray | None, exp: ExpectedField | None, tol:
     return "conic2d", (f"auto: data close to one plane (spread ratio {ratio:.2f}) -> conic2d",)
 
 
-def _coverage_gate(cal: MagCalibration, q: CalibrationQuality, tol: Tolerances) -> None:
+def _coverage_gate(cal: MagCalibration, q: CalibrationQuality, tol: Tolerances) -> str | None:
+    """Why the fit covers too little of the circle / sphere (the refusal's message), or None."""
     two_d = cal.azimuth_input != "tilt"
     constrained = any("turn in place" in s for s in q.notes)
     if two_d or constrained:
         cov = q.circle_coverage if q.turn_coverage is None else min(q.circle_coverage, q.turn_coverage)
         if cov < tol.min_circle_coverage:
             by = "" if q.turn_coverage is None else f" (gyroscope: {q.turn_coverage * 100:.0f} %)"
-            raise CalibrationError(
+            return (
                 f"{cal.method}: short arc: the data cover {cov * 100:.0f} % of the heading circle{by}, "
                 f"expected at least {tol.min_circle_coverage * 100:.0f} % (turn a full circle in place; "
                 "or lower --min-coverage)"
             )
-        return
+        return None
     need = tol.min_sphere_coverage_ellipsoid if cal.method == "ellipsoid" else tol.min_sphere_coverage_sphere
     if q.sphere_coverage < need:
-        raise CalibrationError(
+        return (
             f"{cal.method}: the data cover {q.sphere_coverage * 100:.0f} % of the sphere of directions, "
             f"expected at least {need * 100:.0f} % (tumble the phone through all orientations; "
             "or use --method sphere / conic2d)"
         )
+    return None
 
 
 def assess_calibration(

@@ -42,7 +42,7 @@ import numpy as np
 
 from pdr.errors import CalibrationError
 
-__all__ = ["GyroHardIronFit", "fit_gyro_hard_iron", "gyro_on_mag_times"]
+__all__ = ["GyroHardIronFit", "fit_gyro_hard_iron", "gyro_on_mag_times", "turning_residual_pct"]
 
 
 @dataclass(frozen=True)
@@ -81,6 +81,67 @@ def gyro_on_mag_times(t_s: np.ndarray, gyro_t_s: np.ndarray, gyro_radps: np.ndar
     out = np.column_stack([np.interp(t, gt, g[:, i]) for i in range(3)])
     out[(t < gt[0]) | (t > gt[-1])] = np.nan
     return out
+
+
+def turning_residual_pct(t_s: np.ndarray, mag_cal_ut: np.ndarray, gyro_radps: np.ndarray,
+                         window_s: float = 0.5, min_turn_deg: float = 10.0) -> float | None:
+    """How much of a calibrated field's change the gyroscope's turning does not explain, %.
+
+    A calibrated field (``m = m_cal``, hard iron removed) turns in the device frame as
+    ``dm/dt = −ω × m``; over non-overlapping windows of ``window_s`` that turned at least
+    ``min_turn_deg``: ``r = Δm + ∫ ω × m dt`` (trapezoids). Returns ``100 · RMS|r| / RMS|Δm|``.
+    Independent of any model of the field: a hard-iron error ``e`` leaves ``r ≈ ∫ ω dt × e``,
+    about ``|e| / |B|`` of the change (so 10 % for an error of a tenth of the field); the
+    magnetometer's noise and a lag between the two sensors add a few %.
+
+    Parameters
+    ----------
+    t_s : (N,) s, increasing — the magnetometer's times.
+    mag_cal_ut : (N, 3) µT — the calibrated field, device frame.
+    gyro_radps : (N, 3) rad/s on ``t_s`` (NaN where unknown: those windows are left out).
+    window_s, min_turn_deg : float
+
+    Returns
+    -------
+    float, %, or None when fewer than 5 windows turned enough.
+
+    Examples
+    --------
+    >>> t = np.arange(0, 10, 0.02); w = np.tile([0.0, 0.0, 1.0], (t.size, 1))
+    >>> m = np.column_stack([30 * np.cos(t), -30 * np.sin(t), np.full(t.size, -20.0)])
+    >>> round(turning_residual_pct(t, m, w), 1)
+    0.0
+    >>> round(turning_residual_pct(t, m + [5.0, 0.0, 0.0], w))
+    17
+    """
+    t = np.asarray(t_s, dtype=np.float64)
+    m = np.asarray(mag_cal_ut, dtype=np.float64)
+    w = np.asarray(gyro_radps, dtype=np.float64)
+    if t.size < 10 or m.shape != (t.size, 3) or w.shape != (t.size, 3):
+        return None
+    fin = np.isfinite(w).all(axis=1) & np.isfinite(m).all(axis=1)
+    w0 = np.where(fin[:, None], w, 0.0)
+    m0 = np.where(fin[:, None], m, 0.0)
+    dt = np.diff(t)
+    med = float(np.median(dt))
+    trap = lambda v: np.concatenate([np.zeros((1, 3)), np.cumsum(0.5 * (v[1:] + v[:-1]) * dt[:, None], axis=0)])  # noqa: E731
+    cwm, cw = trap(np.cross(w0, m0)), trap(w0)
+    b = _windows(t, window_s)
+    i0, i1 = b[:-1], b[1:]
+    bad = np.concatenate([[0], np.cumsum((dt > 5.0 * med) | ~fin[1:] | ~fin[:-1])])
+    ok = (i1 > i0) & (bad[i1] == bad[i0])
+    i0, i1 = i0[ok], i1[ok]
+    turned = np.degrees(np.linalg.norm(cw[i1] - cw[i0], axis=1))
+    sel = turned >= min_turn_deg
+    if int(sel.sum()) < 5:
+        return None
+    i0, i1 = i0[sel], i1[sel]
+    dm = m0[i1] - m0[i0]
+    r = dm + (cwm[i1] - cwm[i0])
+    den = float(np.sqrt(np.mean(np.einsum("ij,ij->i", dm, dm))))
+    if not den > 0:
+        return None
+    return float(100.0 * np.sqrt(np.mean(np.einsum("ij,ij->i", r, r))) / den)
 
 
 def _skew_cols(w: np.ndarray) -> np.ndarray:

@@ -189,6 +189,8 @@ _QUALITY_RANGES: dict[str, tuple[float, float]] = {
     "gyro_scale": (0.0, 100.0),
     "gyro_turned_deg": (0.0, 1e7),
     "gyro_residual_pct": (0.0, 1e4),
+    "turning_residual_pct": (0.0, 1e4),
+    "turning_error_deg": (0.0, 360.0),
 }
 #: Fields written as null when not finite, read back as NaN.
 _QUALITY_REQUIRED = ("residual_pct", "coverage", "sphere_coverage", "circle_coverage", "field_ut")
@@ -238,6 +240,15 @@ class CalibrationQuality:
         ``gyro-hard-iron``: RMS of the field change the gyroscope does not explain, % of the RMS change.
     hard_iron_sigma_ut : tuple of 3 float or None
         ``gyro-hard-iron``: 1-σ uncertainty of ``h`` per axis from the fit's covariance, µT.
+    warnings : tuple of str
+        What disagrees without refusing the fit: the World Magnetic Model's strength or dip (indoors
+        the local field often differs), with the numbers.
+    turning_residual_pct : float or None
+        3-D fits with a gyroscope: the part of the calibrated field's change its turning does not
+        explain, % (:func:`pdr.calibration.gyro.turning_residual_pct`).
+    turning_error_deg : float or None
+        2-D fits with a gyroscope: RMS of the calibrated heading's changes less the gyroscope's, deg
+        (:func:`pdr.calibration.quality.turning_error_deg`).
     """
 
     residual_pct: float
@@ -261,12 +272,16 @@ class CalibrationQuality:
     gyro_turned_deg: float | None = None
     gyro_residual_pct: float | None = None
     hard_iron_sigma_ut: tuple[float, float, float] | None = None
+    warnings: tuple[str, ...] = ()
+    turning_residual_pct: float | None = None
+    turning_error_deg: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict."""
         d = dataclasses.asdict(self)
         d["reasons"] = list(self.reasons)
         d["notes"] = list(self.notes)
+        d["warnings"] = list(self.warnings)
         if self.hard_iron_sigma_ut is not None:
             d["hard_iron_sigma_ut"] = [float(v) for v in self.hard_iron_sigma_ut]
         for k, v in d.items():
@@ -296,7 +311,7 @@ class CalibrationQuality:
         n = kw.get("n_samples", 0)
         if isinstance(n, bool) or not isinstance(n, int) or n < 0:
             raise ConfigError(f"calibration quality.n_samples: expected a count, found {_short(n)}")
-        for k in ("reasons", "notes"):
+        for k in ("reasons", "notes", "warnings"):
             v = kw.get(k, ())
             if not isinstance(v, (list, tuple)) or not all(
                 isinstance(x, str) and len(x) <= 1000 and x.isprintable() for x in v

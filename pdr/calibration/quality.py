@@ -1,18 +1,20 @@
 """Quality of a calibration: coverage, residual, field strength and dip against what is expected.
 
-Acceptance (defaults, all configurable):
+Acceptance is by the fit's own consistency (defaults, all configurable):
 
-- with an expected field (the World Magnetic Model at the recording's place
-  and date, or a value the user gives): fitted field within ±10 % and median
-  dip within ±5° of it (the dip only where observable: a 3-D fit with an
-  accelerometer; a 2-D fit is judged on the horizontal component);
-- without one: the field's own consistency: the residual of ``|m_cal|``, the
-  spread of the per-sample dip, and a field strength inside the Earth's range
-  (20–70 µT at ground level anywhere).
+- the residual of ``|m_cal|`` (3-D) or of the horizontal radius (2-D) on its window, the
+  coverage of directions, the spread of the per-sample dip (the calibrated field is one fixed
+  vector), a field strength inside the Earth's range (20–70 µT at ground level anywhere);
+- where a gyroscope exists, whether the calibrated field turns as the gyroscope says
+  (:func:`pdr.calibration.gyro.turning_residual_pct`, :func:`turning_error_deg`): independent of
+  any model of the Earth's field.
 
-Indoors the field legitimately differs from the model (the paper's sites
-read 40–45 and 60–65 µT where the model says about 51), so every rejection
-says by how much, and which option relaxes it.
+The World Magnetic Model's strength and dip at the place and date are a **warning** with the
+numbers: indoors the local field is often 20–30 % away from it (steel; the seed paper's sites read
+40–45 and 60–65 µT where the model says about 51, and it judged the field by an undisturbed place
+of its own building). ``Tolerances.field_reference = "wmm"`` makes the model a gate again (the old
+behaviour, ``--field-reference wmm``); a field the user states (``--expected-field``) is a gate.
+Every rejection says by how much, and which option relaxes it.
 """
 
 from __future__ import annotations
@@ -28,8 +30,13 @@ __all__ = [
     "circle_coverage",
     "robust_spread",
     "judge",
+    "turning_error_deg",
     "EARTH_FIELD_RANGE_UT",
+    "FIELD_REFERENCES",
 ]
+
+#: Where the expected field gates a fit: ``self`` (its own consistency; the model only warns) or ``wmm``.
+FIELD_REFERENCES = ("self", "wmm")
 
 #: Field strength anywhere on the Earth's surface, µT (about 22–67 µT, with a margin).
 EARTH_FIELD_RANGE_UT = (20.0, 70.0)
@@ -110,6 +117,20 @@ class Tolerances:
         ``h`` along it undetermined).
     accept_any_field : bool
         Report, do not reject, a fit that disagrees with the expected field [``--accept-any-field``].
+    field_reference : {"self", "wmm"}
+        ``self`` (default): the World Magnetic Model's strength and dip are a warning; ``wmm``: a gate
+        [``--field-reference``].
+    max_turning_residual_pct : float
+        3-D fits with a gyroscope: largest part of the calibrated field's change that the gyroscope's
+        turning does not explain, % (:func:`pdr.calibration.gyro.turning_residual_pct`; a hard-iron
+        error of e % of the field leaves about e %).
+    max_turning_error_deg : float
+        2-D fits with a gyroscope: largest RMS difference between the calibrated heading's changes
+        and the gyroscope's, degrees (:func:`turning_error_deg`; a hard-iron error of e % of the
+        horizontal field leaves about 0.4 e degrees).
+    report_only : bool
+        Never raise for a failed gate: the fit is returned with ``accepted`` False and its reasons
+        (the study scores every fit "as fitted").
     """
 
     field_tolerance: float = 0.10
@@ -123,6 +144,17 @@ class Tolerances:
     max_gyro_scale_error: float = 0.20
     max_hard_iron_sigma_ut: float = 5.0
     accept_any_field: bool = False
+    field_reference: str = "self"
+    max_turning_residual_pct: float = 30.0
+    max_turning_error_deg: float = 6.0
+    report_only: bool = False
+
+    def __post_init__(self) -> None:
+        from pdr.errors import ConfigError
+
+        if self.field_reference not in FIELD_REFERENCES:
+            raise ConfigError(f"field reference: expected one of {', '.join(FIELD_REFERENCES)}, "
+                              f"found {self.field_reference!r}")
 
 
 def _unit_rows(v: np.ndarray) -> np.ndarray:
@@ -181,8 +213,15 @@ def judge(
     dip_spread_deg: float | None,
     expected: ExpectedField | None,
     tol: Tolerances,
+    warnings: list[str] | None = None,
 ) -> tuple[bool, list[str], float | None, float | None, str]:
     """Accept or reject a fitted field; every reason says by how much and what relaxes it.
+
+    A World Magnetic Model reference (``expected.source == "wmm"``) or the phone's own calibrated
+    field (``"os"``) is a warning, appended to ``warnings`` (the model gates when
+    ``tol.field_reference == "wmm"``); the fit is then judged on its own consistency as without
+    one. A field the user states (``"user"``), or a calibration's own (``"calibration"``, judging it
+    on new samples), is a gate.
 
     Returns
     -------
@@ -200,40 +239,71 @@ def judge(
             "(the data do not lie on one sphere/circle: a changing disturbance or a poor fit; "
             "relax with --max-residual)"
         )
+    gate = expected is not None and (expected.source not in ("wmm", "os") or (expected.source == "wmm"
+                                                                             and tol.field_reference == "wmm"))
     if expected is not None:
-        reference = expected.source
         exp_f = expected.total_ut if field_kind == "total" else expected.horizontal
         exp_dip = expected.dip_deg
+        out = reasons if gate else (warnings if warnings is not None else [])
+        if gate:
+            reference = expected.source
         if exp_f is not None and exp_f > 0:
             rel = field_ut / exp_f - 1.0
             if abs(rel) > tol.field_tolerance:
-                reasons.append(
+                hint = (f"(relax with --field-tolerance {abs(rel) * 100 + 1:.0f} or --accept-any-field)" if gate
+                        else "(a warning: indoors the local field often differs; --field-reference wmm makes it a gate)")
+                out.append(
                     f"{field_kind} field {field_ut:.1f} µT is {rel * 100:+.1f} % from the expected "
-                    f"{exp_f:.1f} µT ({expected.source}), beyond ±{tol.field_tolerance * 100:g} % "
-                    f"(relax with --field-tolerance {abs(rel) * 100 + 1:.0f} or --accept-any-field)"
+                    f"{exp_f:.1f} µT ({expected.source}), beyond ±{tol.field_tolerance * 100:g} % {hint}"
                 )
         if dip_deg is not None and exp_dip is not None:
             dd = dip_deg - exp_dip
             if abs(dd) > tol.dip_tolerance_deg:
-                reasons.append(
+                hint = (f"(relax with --dip-tolerance {abs(dd) + 1:.0f} or --accept-any-field)" if gate
+                        else "(a warning; --field-reference wmm makes it a gate)")
+                out.append(
                     f"dip {dip_deg:.1f}° is {dd:+.1f}° from the expected {exp_dip:.1f}° ({expected.source}), "
-                    f"beyond ±{tol.dip_tolerance_deg:g}° (relax with --dip-tolerance {abs(dd) + 1:.0f} "
-                    "or --accept-any-field)"
+                    f"beyond ±{tol.dip_tolerance_deg:g}° {hint}"
                 )
-    else:
+    if not gate:
         lo, hi = EARTH_FIELD_RANGE_UT
         if field_kind == "total" and not (lo <= field_ut <= hi):
             reasons.append(
                 f"total field {field_ut:.1f} µT is outside the Earth's {lo:g}–{hi:g} µT "
-                "(no place known to compare with; relax with --accept-any-field)"
+                "(relax with --accept-any-field)"
             )
         # --dip-tolerance relaxes this check too (the hint must name an option that does)
         spread_limit = max(tol.max_dip_spread_deg, tol.dip_tolerance_deg)
         if dip_spread_deg is not None and dip_spread_deg > spread_limit:
             reasons.append(
-                f"dip varies by {dip_spread_deg:.1f}° (robust σ) over the recording, beyond "
+                f"dip varies by {dip_spread_deg:.1f}° (robust σ) over the window, beyond "
                 f"{spread_limit:g}° (the calibrated field is not one fixed vector; "
                 f"relax with --dip-tolerance {dip_spread_deg + 1:.0f} or --accept-any-field)"
             )
     accepted = not reasons
     return accepted, reasons, exp_f, exp_dip, reference
+
+
+def turning_error_deg(heading_rad: np.ndarray, sweep_rad: np.ndarray, t_s: np.ndarray) -> float:
+    """RMS difference, degrees, between a compass heading's changes and the gyroscope's over a window.
+
+    ``e = unwrap(ψ_compass − ψ_gyro)`` less its least-squares line in time (the start offset and
+    the gyroscope's bias drift): what is left is the calibration's heading error as the device
+    turns (a hard-iron error of e % of the horizontal field sweeps about ±0.57 e degrees once per
+    turn). NaN with fewer than 10 finite samples.
+
+    >>> t = np.linspace(0, 20, 401); sweep = t * 0.5
+    >>> round(turning_error_deg(sweep + 1.0 + 0.001 * t, sweep, t), 6)
+    0.0
+    """
+    h = np.asarray(heading_rad, dtype=np.float64)
+    s = np.asarray(sweep_rad, dtype=np.float64)
+    t = np.asarray(t_s, dtype=np.float64)
+    ok = np.isfinite(h) & np.isfinite(s) & np.isfinite(t)
+    if ok.sum() < 10:
+        return float("nan")
+    e = np.unwrap(h[ok] - s[ok])
+    tt = t[ok] - t[ok][0]
+    a = np.column_stack([np.ones_like(tt), tt])
+    coef, *_ = np.linalg.lstsq(a, e, rcond=None)
+    return float(np.degrees(np.sqrt(np.mean((e - a @ coef) ** 2))))

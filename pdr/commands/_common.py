@@ -171,7 +171,11 @@ def _calibration_warning(result: Any, option: str | None, names: Sequence[str] =
         what = f"--online-calibration {option}" + (f" ({method})" if method != option else "")
     else:  # the pipeline's own choice: a raw magnetometer and no calibration given
         what = f"the online calibration of the raw magnetometer ({method}, chosen as no --calibration was given)"
-    return f"{what} refused: {reason}; {fallback}"
+    win = cal.get("window")
+    if isinstance(win, dict) and win.get("label"):
+        what += f" ({win['label']})"
+    verdict = {"not-applicable": "not applicable", "failed": "could not be fitted"}.get(str(cal.get("status")), "refused")
+    return f"{what} {verdict}: {reason}; {fallback}"
 
 
 def run_warnings(
