@@ -248,6 +248,7 @@ def evaluate_one(trace, result, floorplan=None, name: str | None = None) -> Trac
             d = np.asarray(angle_diff_deg(result.heading_deg, th))
             extra["heading_mean_deg"] = float(np.mean(d))
             extra["heading_rms_deg"] = float(np.sqrt(np.mean(d * d)))
+            extra["heading_median_abs_deg"] = float(np.median(np.abs(d)))
             extra["heading_p95_deg"] = float(np.percentile(np.abs(d), 95))
             extra["heading_max_deg"] = float(np.max(np.abs(d)))
     _, xy_poly = result.polyline()

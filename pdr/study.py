@@ -10,9 +10,13 @@ once per (calibration, heading source); the declination and positioner variants 
 preparation finished with ``heading_offset_deg = -declination`` (the declination is a constant
 added after fusion; a test checks it equals a run with ``declination=None``).
 
-A calibration the quality checks refuse on a walk falls back as configured (``fallback``):
-``"os"`` (the pipeline's own fallback, the OS-calibrated stream) or ``"skip"`` (the walk is left out
-of that method's scores). Either way the refusals are counted per method, with their reasons.
+Each method is fitted on the data made for it in the recording (:func:`pdr.calibration.fit_method`:
+the 3-D fits on a tumble, the paper's 2-D fits on a flat turn, the walk when the recording holds no
+calibration motion), found once per trace (:func:`pdr.calibration.data.find_calibration_data`). A
+method whose data the recording lacks is *not applicable* there: not scored, never ranked. Every
+fitted method is scored twice: **as fitted** (its own correction, whatever its checks say) and
+**as a user gets it** (refused → ``fallback``: ``"os"``, the OS-calibrated stream, or ``"skip"``).
+``none`` is the raw stream as recorded, never refused.
 
 Sensitivity: one chosen pipeline gets a constant heading bias b (``bias_deg``) and a white heading
 noise σ (``noise_deg``, seeded) and the path error is scored against it. For a straight walk of
@@ -109,6 +113,9 @@ class StudyConfig:
     sensitivity : SensitivityConfig
     source : str
         Where the config came from (a TOML file, or ``defaults``).
+    field_reference : {"self", "wmm"}
+        ``self``: every fit judged by its own consistency (the World Magnetic Model warns);
+        ``wmm``: the model's strength and dip gate the fits (``[options] field_reference``).
     """
 
     calibrations: tuple[str, ...] = CALIBRATIONS
@@ -121,6 +128,7 @@ class StudyConfig:
     seed: int = 0
     sensitivity: SensitivityConfig = field(default_factory=SensitivityConfig)
     source: str = "defaults"
+    field_reference: str = "self"
 
     def cells(self) -> list[tuple[str, str, bool, bool]]:
         """Every (calibration, heading, declination, map matching) of the grid, in the report's order."""
@@ -181,6 +189,7 @@ def load_study_config(path: str | Path | None = None) -> StudyConfig:
 
         [options]
         fallback = "os"          # a refused calibration: "os" stream, or "skip" the walk
+        field_reference = "self" # "wmm": the World Magnetic Model gates the fits (default: it warns)
         profile = "me.json"      # stride profile (relative to the TOML file); default: population
         particles = 1000
         seed = 0
@@ -231,9 +240,12 @@ def load_study_config(path: str | Path | None = None) -> StudyConfig:
     if "map_matching" in g:
         kw["map_matching"] = _choices(where, "grid.map_matching", g["map_matching"], None, bool)
     o = doc.get("options", {})
-    _only(where, "options", o, ("fallback", "profile", "particles", "seed"))
+    _only(where, "options", o, ("fallback", "profile", "particles", "seed", "field_reference"))
     if "fallback" in o:
         kw["fallback"] = _choices(where, "options.fallback", o["fallback"], FALLBACKS, str)[0]
+    if "field_reference" in o:
+        kw["field_reference"] = _choices(where, "options.field_reference", o["field_reference"], ("self", "wmm"),
+                                         str)[0]
     if "profile" in o:
         if not isinstance(o["profile"], str) or not o["profile"]:
             raise ConfigError(f"{where}: options.profile: expected the path of a stride profile, found {o['profile']!r}")
@@ -306,6 +318,14 @@ class TraceStudy:
     warnings : list of str
         The reader's repairs.
     map_path : str or None
+    cells_fitted : dict
+        As ``cells``, scored **as fitted** (the method's own correction whatever its checks say);
+        ``{"not_applicable": reason}`` where the recording holds no data for the method. For an
+        accepted method the same dict as in ``cells`` (which is what a user gets).
+    calibration_data : str
+        What calibration data the recording holds, one line.
+    heading_truth : bool
+        The truth has a walking heading (cells then hold ``heading``).
     """
 
     path: str
@@ -319,6 +339,9 @@ class TraceStudy:
     sensitivity: dict
     warnings: list
     map_path: str | None = None
+    cells_fitted: dict = field(default_factory=dict)
+    calibration_data: str = ""
+    heading_truth: bool = False
 
 
 _PLANS: dict = {}  # a process's floor plans, by (file, level)
@@ -345,8 +368,12 @@ def _score(trace: Any, res: Any, fp: Any, name: str) -> dict:
     from pdr.evaluate import evaluate_one
 
     row = evaluate_one(trace, res, fp, name)
+    heading = None
+    if row.extra.get("heading_rms_deg") is not None:
+        heading = {"median_deg": row.extra.get("heading_median_abs_deg"), "rms_deg": row.extra["heading_rms_deg"],
+                   "mean_deg": row.extra.get("heading_mean_deg")}
     return {"stats": row.stats, "drift_pct": row.extra.get("drift_pct"), "err_m": row.err_m,
-            "track_xy": row.track_xy, "wall_crossings": row.extra.get("wall_crossings")}
+            "track_xy": row.track_xy, "wall_crossings": row.extra.get("wall_crossings"), "heading": heading}
 
 
 def _brief(e: BaseException, path: str) -> str:
@@ -363,10 +390,14 @@ def study_trace(task: StudyTask) -> TraceStudy:
         The trace cannot be read, has no positional truth, or its plan fails. A cell that fails
         (e.g. map matching without a plan) is recorded in ``cells`` with its reason.
     """
+    from pdr.calibration.data import find_calibration_data
+    from pdr.calibration.from_trace import fit_method
+    from pdr.calibration.quality import Tolerances
     from pdr.errors import TraceError
     from pdr.io import read_trace
     from pdr.mapmatch import MatchConfig
     from pdr.pipeline import PipelineConfig, prepare_track
+    from pdr.trace import MAG
     from pdr.track import truth_xy
 
     cfg = task.config
@@ -377,50 +408,93 @@ def study_trace(task: StudyTask) -> TraceStudy:
     _, txy, _, _ = truth_xy(tr, fp)
     if len(txy) < 2:
         raise TraceError(f"{task.path}: expected at least two ground-truth points, found {len(txy)}")
-    base = PipelineConfig(match=MatchConfig(n_particles=cfg.particles, seed=cfg.seed))
+    base = PipelineConfig(match=MatchConfig(n_particles=cfg.particles, seed=cfg.seed),
+                          field_reference=cfg.field_reference)
     sens = cfg.sensitivity
+    data = find_calibration_data(tr)
+    methods = list(dict.fromkeys([*cfg.calibrations, sens.calibration]))
+    fits = {c: fit_method(tr, c, data, Tolerances(field_reference=cfg.field_reference), where=task.path)
+            for c in methods}
+    os_bias = _os_bias(tr)
+    calib = {}
+    for c, res in fits.items():
+        d = res.to_dict()
+        d["reason"] = None if d["reason"] is None else _brief(Exception(d["reason"]), task.path)
+        d["os_bias_ut"] = os_bias
+        calib[c] = d
     preps: dict[tuple[str, str], Any] = {}
     prep_err: dict[tuple[str, str], str] = {}
-    need = {(c, h) for c, h, _, _ in cfg.cells()} | {(sens.calibration, sens.heading)}
-    order = [(c, h) for c in cfg.calibrations for h in cfg.headings]
-    order += [k for k in [(sens.calibration, sens.heading)] if k not in order]
-    calib: dict[str, dict] = {}
-    decl = None
-    for key in order:
-        if key not in need:
-            continue
-        c, h = key
+
+    def prepared(kind: str, c: str, h: str) -> Any:
+        """The preparation of method ``c`` under heading ``h``: ``own`` (its fit) or ``fallback``."""
+        key = (c if kind == "own" else "\0fallback", h)
+        if key in preps or key in prep_err:
+            return preps.get(key)
+        res = fits.get(c)
         try:
-            prep = prepare_track(tr, base.replace(calibration_method=c, heading_source=h), fp, None, task.profile)
+            if kind == "fallback":
+                mag = "os" if tr.has(MAG) else "auto"
+                prep = prepare_track(tr, base.replace(heading_source=h, magnetometer=mag), fp, None, task.profile,
+                                     calibration_data=data)
+            elif res.calibration is None:  # none / os on a recording whose only magnetometer is the OS's
+                prep = prepare_track(tr, base.replace(heading_source=h), fp, None, task.profile, calibration_data=data)
+            else:
+                own = base.replace(heading_source=h, refine_calibration=c != "none")
+                prep = prepare_track(tr, own, fp, res.calibration, task.profile, calibration_data=data)
         except Exception as e:  # noqa: BLE001 - a preparation's failure is its cells' reason
             prep_err[key] = _brief(e, task.path)
-            continue
+            return None
         preps[key] = prep
-        info = prep.info.get("calibration") or {"method": c, "used": True}
-        calib.setdefault(c, {"used": bool(info.get("used", True)), "method": info.get("method"),
-                             "reason": _brief(Exception(info.get("reason", "")), task.path)})
-        if decl is None and prep.info.get("declination_deg") is not None:
-            decl = float(prep.info["declination_deg"])
+        return prep
+
+    decl = None
     cells: dict = {}
+    fitted: dict = {}
     for cell in cfg.cells():
         c, h, d, m = cell
-        key = (c, h)
-        if key in prep_err:
-            cells[cell] = {"error": prep_err[key]}
-            continue
-        prep = preps[key]
-        if cfg.fallback == "skip" and not calib.get(c, {}).get("used", True):
+        res = fits[c]
+        if res.status in ("not-applicable", "failed"):
+            fitted[cell] = {"not_applicable": calib[c]["reason"]} if res.status == "not-applicable" else {
+                "error": calib[c]["reason"]}
+        else:
+            prep = prepared("own", c, h)
+            fitted[cell] = (_finish(tr, prep, fp, task.path, d, m) if prep is not None
+                            else {"error": prep_err[(c, h)]})
+            if prep is not None and decl is None and prep.info.get("declination_deg") is not None:
+                decl = float(prep.info["declination_deg"])
+        if res.status == "accepted":
+            cells[cell] = fitted[cell]
+        elif cfg.fallback == "skip":
             cells[cell] = {"skipped": True}
-            continue
-        cells[cell] = _finish(tr, prep, fp, task.path, d, m)
-    sensitivity = _sensitivity(tr, preps.get((sens.calibration, sens.heading)), fp, task, sens)
-    if (sens.calibration, sens.heading) in prep_err:
-        sensitivity = {"error": prep_err[(sens.calibration, sens.heading)]}
+        else:
+            prep = prepared("fallback", c, h)
+            cells[cell] = (_finish(tr, prep, fp, task.path, d, m) if prep is not None
+                           else {"error": prep_err[("\0fallback", h)]})
+    sres = fits[sens.calibration]
+    sprep = prepared("own" if sres.status in ("accepted", "refused") else "fallback", sens.calibration, sens.heading)
+    if sprep is not None and decl is None and sprep.info.get("declination_deg") is not None:
+        decl = float(sprep.info["declination_deg"])
+    sensitivity = _sensitivity(tr, sprep, fp, task, sens)
+    if sprep is None:
+        sensitivity = {"error": next(iter(prep_err.values()), "not prepared")}
     seg = np.hypot(*np.diff(txy, axis=0).T)
+    has_heading = tr.truth is not None and "walk_heading_true_deg" in getattr(tr.truth, "series", {})
     return TraceStudy(
         path=task.path, group=task.group, cells=cells, calibration=calib, declination_deg=decl,
         truth_xy=np.asarray(txy), length_m=float(seg.sum()), displacement_m=float(np.hypot(*(txy[-1] - txy[0]))),
-        sensitivity=sensitivity, warnings=[str(w) for w in getattr(tr, "warnings", ()) or ()], map_path=map_path)
+        sensitivity=sensitivity, warnings=[str(w) for w in getattr(tr, "warnings", ()) or ()], map_path=map_path,
+        cells_fitted=fitted, calibration_data=data.describe(), heading_truth=bool(has_heading))
+
+
+def _os_bias(tr: Any) -> list[float] | None:
+    """The phone's own hard-iron estimate (median of ``MAG_UNCAL.bias``), µT, or None."""
+    from pdr.trace import MAG_UNCAL
+
+    if not tr.has(MAG_UNCAL) or tr[MAG_UNCAL].bias is None:
+        return None
+    b = np.asarray(tr[MAG_UNCAL].bias, dtype=np.float64).reshape(-1, 3)
+    b = b[np.isfinite(b).all(axis=1)]
+    return None if not len(b) else [round(float(v), 3) for v in np.median(b, axis=0)]
 
 
 def _finish(tr: Any, prep: Any, fp: Any, path: str, declination: bool, matching: bool,

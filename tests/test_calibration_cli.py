@@ -83,6 +83,8 @@ def test_calibrate_bad_input(tmp_path, capsys):
     path = sim_trace_file(tmp_path, sim, name="noplace.pdr.zip", place=False, uncalibrated=False)
     rc = main(["calibrate", str(path), "--out", str(tmp_path / "c.json"), "--method", "os"])
     assert rc == 2 and "no OS bias" in capsys.readouterr().err
+    assert main(["calibrate", str(path), "--out", str(tmp_path / "c.json"), "--calibration-window", "5:1"]) == 2
+    assert "--calibration-window: expected 0 <= T0 < T1" in capsys.readouterr().err
     assert main(["calibrate", str(path), "--out", str(tmp_path / "c.json"), "--lat", "37"]) == 2
 
 

@@ -128,8 +128,13 @@ def test_cli_writes_the_gyro_fit(tmp_path, capsys):
     from pdr.resources import traces_dir
 
     out = tmp_path / "cal.json"
+    # the sample walk begins with a flat turn (no tumble): a 3-D fit is not applicable there ...
     rc = main(["calibrate", str(traces_dir() / "hall_hand.pdr.zip"), "--method", "gyro-hard-iron",
                "--accept-any-field", "--out", str(out)])
+    assert rc == 2 and not out.exists()
+    # ... unless the user names the window: the whole walk
+    rc = main(["calibrate", str(traces_dir() / "hall_hand.pdr.zip"), "--method", "gyro-hard-iron",
+               "--accept-any-field", "--calibration-window", "0:1000", "--out", str(out)])
     assert rc == 0
     summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert summary["method"] == "gyro-hard-iron" and abs(summary["gyro_scale"] - 1.0) < 0.05

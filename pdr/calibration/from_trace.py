@@ -268,6 +268,7 @@ def fit_method(
     lon_deg: float | None = None,
     use_uncalibrated: bool = True,
     where: str | None = None,
+    gravity_cutoff_hz: float = 1.0,
 ) -> CalibrationResult:
     """Fit ``method`` on the data made for it in ``trace`` and judge it by its own consistency.
 
@@ -283,7 +284,7 @@ def fit_method(
     method : one of :data:`pdr.calibration.METHODS`
     data : CalibrationData or None
         From :func:`pdr.calibration.data.find_calibration_data` (found here when None).
-    tolerances, expected, lat_deg, lon_deg, use_uncalibrated
+    tolerances, expected, lat_deg, lon_deg, use_uncalibrated, gravity_cutoff_hz
         As :func:`calibrate_trace`.
     where : str or None
         Prefix of the reasons (default the trace's path).
@@ -311,7 +312,7 @@ def fit_method(
         fit = "conic2d"  # a turn about one axis: the horizontal field's ellipse (h along the axis is not seen)
     try:
         cal, inp = calibrate_trace(trace, fit, tol, expected, lat_deg, lon_deg, use_uncalibrated,
-                                   where=where, window_s=span)
+                                   gravity_cutoff_hz, where=where, window_s=span)
     except (CalibrationError, TraceError) as e:
         return CalibrationResult(method, "failed", window=win, reason=str(e))
     q = cal.quality

@@ -21,8 +21,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="fit (default auto: gyro-hard-iron when the gyroscope explains the field's turning, "
                              "else ellipsoid / sphere / conic2d from the coverage of directions); "
                              "os = the phone's own bias estimate")
-    parser.add_argument("--t0", type=float, default=None, metavar="S", help="start, s from the first sample")
-    parser.add_argument("--t1", type=float, default=None, metavar="S", help="end, s from the first sample")
+    parser.add_argument("--t0", type=float, default=None, metavar="S",
+                        help="fit on the window from here, s from the first sample (default: the data made for "
+                             "the method: a tumble for 3-D fits, a flat turn for the paper's 2-D fits, else the walk)")
+    parser.add_argument("--t1", type=float, default=None, metavar="S", help="end of that window, s from the first sample")
+    parser.add_argument("--calibration-window", metavar="T0:T1", help="the same window as --t0 T0 --t1 T1")
+    parser.add_argument("--field-reference", choices=("self", "wmm"), default="self",
+                        help="self (default): the fit is judged by its own consistency and the World Magnetic Model "
+                             "only warns; wmm: the model's strength and dip gate it (--field-tolerance, --dip-tolerance)")
     parser.add_argument("--plot", metavar="FIG.png", help="draw the paper's Fig. 5 panels (loci and azimuth)")
     parser.add_argument("--lat", type=float, default=None, help="latitude of the recording (deg) if the trace lacks it")
     parser.add_argument("--lon", type=float, default=None, help="longitude (deg)")
@@ -48,7 +54,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Fit, judge, write CAL.json (and the figure); print a one-line summary."""
     from pdr.calibration import ExpectedField, Tolerances
-    from pdr.calibration.from_trace import calibrate_trace
     from pdr.errors import ConfigError
     from pdr.io import read_trace
 
@@ -74,34 +79,62 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("--lat and --lon go together")
     if args.expected_dip is not None and args.expected_field is None:
         raise ConfigError("--expected-dip needs --expected-field")
+    from pdr.calibration.data import find_calibration_data
+    from pdr.calibration.from_trace import fit_method
+    from pdr.commands.track import window_arg
+    from pdr.errors import CalibrationError
+
+    window = window_arg(args.calibration_window)
+    if window is not None and (args.t0 is not None or args.t1 is not None):
+        raise ConfigError("--calibration-window and --t0/--t1: expected one of them, found both")
     trace = read_trace(args.trace)
     report_trace(trace, str(args.trace))
     if args.t0 is not None or args.t1 is not None:
-        trace = trace.slice_relative(args.t0, args.t1)
+        for name, v in (("--t0", args.t0), ("--t1", args.t1)):
+            if v is not None and not (v == v and abs(v) < 1e9):
+                raise ConfigError(f"{name}: expected a finite number of seconds, found {v}")
+        window = (max(args.t0 or 0.0, 0.0), args.t1 if args.t1 is not None else trace.duration_s)
+        if not window[0] < window[1]:
+            raise ConfigError(f"--t0/--t1: expected --t0 before --t1, found {window[0]:g} and {window[1]:g}")
     tol = Tolerances(
         field_tolerance=args.field_tolerance / 100.0,
         dip_tolerance_deg=args.dip_tolerance,
         max_residual_pct=args.max_residual,
         min_circle_coverage=args.min_coverage / 100.0,
         accept_any_field=args.accept_any_field,
+        field_reference=args.field_reference,
     )
     expected = None
     if args.expected_field is not None:
         expected = ExpectedField(total_ut=args.expected_field, dip_deg=args.expected_dip, source="user")
-    cal, inp = calibrate_trace(trace, method=args.method, tolerances=tol, expected=expected, lat_deg=args.lat,
-                               lon_deg=args.lon, use_uncalibrated=not args.calibrated_mag,
-                               gravity_cutoff_hz=args.gravity_cutoff, where=str(args.trace))
+    data = find_calibration_data(trace, window)
+    res = fit_method(trace, args.method, data, tol, expected, args.lat, args.lon, not args.calibrated_mag,
+                     where=str(args.trace), gravity_cutoff_hz=args.gravity_cutoff)
+    if res.status == "not-applicable":
+        raise CalibrationError(f"{args.trace}: {args.method} not applicable: {res.reason}")
+    if res.status == "failed":
+        raise CalibrationError(res.reason)
+    cal, inp = res.calibration, res.inputs
+    if cal is None:  # none / os of a recording whose only magnetometer is the OS's
+        raise CalibrationError(f"{args.trace}: {args.method}: expected a raw magnetometer, found only the "
+                               "OS-calibrated one (no OS bias estimate, nothing to fit): no calibration written")
+    q = cal.quality
+    if res.status == "refused" and not args.accept_any_field:
+        raise CalibrationError(
+            f"{args.trace}: calibration rejected (method {cal.method}, {res.label}, {q.coverage * 100:.0f} % "
+            f"{q.coverage_kind} coverage, {q.n_samples} samples): {res.reason}")
     cal.save(args.out)
-    if args.plot:
+    if args.plot and inp is not None:
         from pdr.calibration.plot import plot_calibration
 
         plot_calibration(cal, inp.mag_ut, inp.gravity_mps2, inp.t_s, title=f"{args.trace} ({inp.source})",
                          path=args.plot)
-    q = cal.quality
     summary = {
         "out": str(args.out),
         "method": cal.method,
-        "input": inp.source,
+        "status": res.status,
+        "window": res.label or None,
+        "input": inp.source if inp is not None else None,
         "samples": q.n_samples,
         "hard_iron_ut": [round(float(v), 2) for v in cal.hard_iron_ut],
         "field_ut": round(q.field_ut, 2),
@@ -119,6 +152,6 @@ def run(args: argparse.Namespace) -> int:
         summary["gyro_turned_deg"] = round(q.gyro_turned_deg, 1)
         summary["hard_iron_sigma_ut"] = [round(v, 2) for v in q.hard_iron_sigma_ut]
     print(dumps_json(summary))
-    for r in q.reasons:
+    for r in (*q.reasons, *q.warnings):
         print(f"warning: {args.trace}: {r}", file=sys.stderr)
     return 0

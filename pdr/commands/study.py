@@ -25,6 +25,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--level", metavar="L", help="level of a multi-level plan")
     p.add_argument("--no-map", action="store_true", help="no floor plan (no map matching)")
     p.add_argument("--progress", action="store_true", help="a progress bar even when stderr is no terminal")
+    p.add_argument("--field-reference", choices=("self", "wmm"), default=None,
+                   help="self (default): each fit judged by its own consistency, the World Magnetic Model only "
+                        "warns; wmm: the model's strength and dip gate the fits (overrides the config)")
     add_jobs_argument(p, scheduler=True)
 
 
@@ -88,6 +91,10 @@ def run(args: argparse.Namespace) -> int:
     if args.scheduler is not None:
         check_scheduler(args.scheduler)
     cfg = load_study_config(args.config)
+    if args.field_reference is not None:
+        import dataclasses
+
+        cfg = dataclasses.replace(cfg, field_reference=args.field_reference)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {out}: expected a folder for the report, found a file")
@@ -122,10 +129,19 @@ def run(args: argparse.Namespace) -> int:
             if line not in seen:
                 seen.add(line)
                 print(line, file=sys.stderr)
-        for c, info in o.value.calibration.items():
-            if not info["used"]:
-                fb = "the walk is left out of it" if cfg.fallback == "skip" else "the OS-calibrated stream is used"
-                print(f"warning: {task.path}: calibration {c} refused: {info['reason']}; {fb}", file=sys.stderr)
+    counts: dict[str, dict[str, int]] = {}
+    for r in results:
+        for c, info in r.calibration.items():
+            slot = counts.setdefault(c, {})
+            slot[info.get("status", "accepted")] = slot.get(info.get("status", "accepted"), 0) + 1
+    fb = "the walk is left out of it" if cfg.fallback == "skip" else "scored on the OS-calibrated stream"
+    for c, n in counts.items():  # one line per method (the report lists every walk's reason)
+        parts = [f"{what} on {n[k]} of {len(results)} walks" for k, what in (
+            ("refused", "refused by its own checks"), ("failed", "could not be fitted"),
+            ("not-applicable", "not applicable")) if n.get(k)]
+        if parts:
+            print(f"warning: calibration {c}: " + ", ".join(parts) + f" (why: {out}/report.md); as a user gets it, "
+                  f"a refused walk is {fb}", file=sys.stderr)
     argv = getattr(args, "_argv", None)
     command = "pdr " + " ".join(shlex.quote(a) for a in argv) if argv is not None else "pdr study " + " ".join(
         shlex.quote(a) for a in [*args.traces, "--out", str(out)])

@@ -7,6 +7,7 @@ Heavy stages are imported inside the functions (``pdr --help`` stays fast).
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -38,8 +39,18 @@ def add_pipeline_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument(
         "--online-calibration",
         metavar="METHOD",
-        help="without --calibration: fit this calibration method to the walk itself (see pdr calibrate --method)",
+        help="without --calibration: fit this calibration method on the data made for it in the walk (3-D fits "
+             "on a tumble, the paper's 2-D fits on a flat turn, the walk when it holds no calibration motion; "
+             "see pdr calibrate --method)",
     )
+    g.add_argument("--calibration-from", metavar="RECORDING",
+                   help="fit the calibration (--online-calibration METHOD, default auto) on a separate calibration "
+                        "recording (the paper's procedure: calibrate once, then walk) and apply it to the walks")
+    g.add_argument("--calibration-window", metavar="T0:T1",
+                   help="fit --online-calibration on this window, seconds from the recording's first sample")
+    g.add_argument("--field-reference", choices=("self", "wmm"), default="self",
+                   help="self (default): a fit is judged by its own consistency, the World Magnetic Model only "
+                        "warns; wmm: the model's strength and dip gate the fit")
     from pdr.sources import HEADING_SOURCES
 
     g.add_argument(
@@ -137,8 +148,23 @@ def config_from_args(args: argparse.Namespace, start: str | None = None) -> Any:
         initial_heading_deg=args.initial_heading,
         start_xy_m=_xy(start, "--start") if start else None,
         calibration_method=args.online_calibration,
+        calibration_window_s=window_arg(getattr(args, "calibration_window", None)),
+        field_reference=getattr(args, "field_reference", "self") or "self",
         refine_calibration=not getattr(args, "no_refine", False),
     )
+
+
+def window_arg(text: str | None) -> tuple[float, float] | None:
+    """``--calibration-window T0:T1`` as (t0, t1) seconds, or None."""
+    if text is None:
+        return None
+    try:
+        a, b = (float(v) for v in str(text).split(":"))
+    except ValueError:
+        raise ConfigError(f"--calibration-window: expected T0:T1 (seconds from the first sample), found {text!r}") from None
+    if not (math.isfinite(a) and math.isfinite(b) and 0.0 <= a < b):
+        raise ConfigError(f"--calibration-window: expected 0 <= T0 < T1 seconds, found {text!r}")
+    return a, b
 
 
 def load_inputs(path: str, args: argparse.Namespace, trace: Any = None) -> tuple[Any, Any]:
@@ -322,12 +348,40 @@ def warn_ignored_options(args: argparse.Namespace, calibration: Any) -> None:
 
 
 def pipeline_inputs(args: argparse.Namespace) -> list[Any]:
-    """The files the pipeline options name (``--map``, ``--calibration``): inputs no output may overwrite."""
-    return [args.map, args.calibration]
+    """The files the pipeline options name (``--map``, ``--calibration``...): inputs no output may overwrite."""
+    return [args.map, args.calibration, getattr(args, "calibration_from", None)]
+
+
+def calibration_from_recording(args: argparse.Namespace) -> Any:
+    """``--calibration-from RECORDING``: the method fitted on the data made for it there (exit 2 when refused)."""
+    from pdr.calibration.data import find_calibration_data
+    from pdr.calibration.from_trace import fit_method
+    from pdr.calibration.quality import Tolerances
+    from pdr.io import read_trace
+
+    path = args.calibration_from
+    method = args.online_calibration or "auto"
+    tr = read_trace(path)
+    data = find_calibration_data(tr, window_arg(getattr(args, "calibration_window", None)))
+    res = fit_method(tr, method, data, Tolerances(field_reference=getattr(args, "field_reference", "self")),
+                     where=str(path))
+    if res.status != "accepted":
+        what = {"not-applicable": "not applicable", "failed": "could not be fitted"}.get(res.status, "refused")
+        raise ConfigError(f"--calibration-from {path}: {method} {what}: {res.reason}")
+    cal = res.calibration
+    print(f"warning: {path}: calibration fitted ({res.label}): {cal.method}, h = ("
+          + ", ".join(f"{v:.1f}" for v in cal.hard_iron_ut) + ") µT; applied to every walk", file=sys.stderr)
+    for w in cal.quality.warnings if cal.quality is not None else ():
+        print(f"warning: {path}: {w}", file=sys.stderr)
+    return cal
 
 
 def load_calibration(args: argparse.Namespace) -> Any:
-    """The --calibration file, or None; a warning on stderr when it did not pass its quality checks."""
+    """The --calibration file (or the fit of --calibration-from), or None; a warning when it did not pass its checks."""
+    if getattr(args, "calibration_from", None):
+        if args.calibration:
+            raise ConfigError("--calibration and --calibration-from: expected one of them, found both")
+        return calibration_from_recording(args)
     if not args.calibration:
         return None
     from pdr.calibration import MagCalibration
