@@ -1,5 +1,9 @@
 """The whole study (every choice) over the 30 ms-site1-f1 walks + 20 simulated two-minute walks.
 
+The simulated walks begin with a 20 s figure-eight and two turns in place (the competitions' and the
+paper's calibration motions), so every method has the data made for it; hard iron from the seed, soft
+iron of a few per cent.
+
 Each run is ``pdr study`` as a whole process, timed from the outside: ``--jobs 2`` (target < 3 min
 on the 2-core machine), ``--jobs 1`` (the speed-up of 2 processes) and ``--scheduler`` on a Dask
 ``LocalCluster`` with 2 worker processes started here beforehand (its overhead against
@@ -27,7 +31,7 @@ PDR = [sys.executable, "-m", "pdr"]
 
 def simulated(work: Path, n: int = 20) -> Path:
     """``n`` two-minute walks on the office plan, each with its own hard iron (from its seed) and a soft iron."""
-    d = work / "simulated"
+    d = work / "simulated-motions"
     d.mkdir(parents=True, exist_ok=True)
     for seed in range(1, n + 1):
         out = d / f"walk{seed:02d}.pdr.zip"
@@ -37,7 +41,8 @@ def simulated(work: Path, n: int = 20) -> Path:
         a = 0.04 * ((seed % 5) - 2)
         w = f"{1 + a:.3f},0.05,0,0.05,{1 - a:.3f},0.02,0,0.02,1.0"
         subprocess.run([*PDR, "simulate", "--map", str(ROOT / "maps" / "office.geojson"), "--duration-s", "120",
-                        "--seed", str(seed), "--soft-iron", w, "--out", str(out)], check=True,
+                        "--seed", str(seed), "--soft-iron", w, "--calibration-motion", "20", "--turn-in-place", "2",
+                        "--out", str(out)], check=True,
                        stderr=subprocess.DEVNULL)
     return d
 
@@ -106,16 +111,31 @@ def main(argv: list[str] | None = None) -> int:
     same = {k: numbers(v) == numbers(r) for k, v in results.items()}
     print("  identical numbers in results.json: " + ", ".join(f"{k} {v}" for k, v in same.items()))
     print()
+    def f(v: object, nd: int = 2) -> str:
+        return "–" if v is None else f"{v:.{nd}f}"
+
     for g, heads in r["ranking"].items():
         for h, rows in heads.items():
-            print(f"ranking {g}, heading {h} (declination on, dead reckoning): " + "; ".join(
-                f"{x['rank']}. {x['calibration']}{' (paper)' if x['paper'] else ''} "
-                f"{x['median_m']:.2f}/{x['p75_m']:.2f} m refused {x['refused']}/{x['walks']}" for x in rows))
+            print(f"ranking {g}, heading {h} (declination on, dead reckoning), as fitted [as a user gets it] "
+                  "median/P75 m, accepted/refused/n.a./failed, heading error: ")
+            for x in rows:
+                vo = x.get("vs_os") or {}
+                print(f"  {x['rank_label']:>3s} {x['calibration']:16s} {f(x['median_m'])}/{f(x['p75_m'])} "
+                      f"[{f(x['user_median_m'])}/{f(x['user_p75_m'])}] {x['accepted']}/{x['refused']}/"
+                      f"{x['not_applicable']}/{x['failed']} hdg {f(x.get('heading_err_deg'), 1)}° "
+                      f"vs os {f(vo.get('median_diff_m'))} m p {f(vo.get('p'), 3)}")
+            t = r["ties"][g][h]
+            if t.get("note"):
+                print("  " + t["note"])
+    for g, rows in r.get("hard_iron_vs_os", {}).items():
+        print(f"hard iron - the phone's estimate, {g}: " + "; ".join(
+            f"{x['calibration']} {f(x['median_ut'])} µT ({x['walks']} walks)" for x in rows))
     for g, s in r["sensitivity"]["groups"].items():
         if s.get("traces"):
             print(f"sensitivity {g} ({s['traces']} walks, {r['sensitivity']['pipeline']}): final point "
-                  f"{s['final_pct_per_deg']:.3f} %/deg of length ({s['final_pct_per_deg_of_displacement']:.3f} of the "
-                  f"start-end distance), mean {s['mean_pct_per_deg']:.3f} %/deg (mean/final {s['mean_over_final']:.2f})")
+                  f"{f(s['final_pct_per_deg'], 3)} %/deg of length ({f(s['final_pct_per_deg_of_displacement'], 3)} "
+                  f"of the start-end distance), mean {f(s['mean_pct_per_deg'], 3)} %/deg "
+                  f"(mean/final {f(s['mean_over_final'])})")
     print(f"\nreport: {work / 'report-jobs2' / 'report.html'}")
     return 0 if all(same.values()) else 1
 

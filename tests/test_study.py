@@ -247,3 +247,37 @@ def test_evaluate_and_profile_with_jobs_print_the_same(walks, tmp_path, capsys):
         got.append((code, p.read_text(), capsys.readouterr().err.replace(str(p), "P")))
     assert got[0] == got[1]
     assert main(["evaluate", files[0], "--jobs", "0"]) == 2
+
+
+@pytest.fixture(scope="module")
+def eight_walk(tmp_path_factory):
+    """A walk that begins with a figure-eight (as the IPIN logfiles do): no flat turn."""
+    p = tmp_path_factory.mktemp("eight") / "eight.pdr.zip"
+    assert main(["simulate", "--map", "maps/office.geojson", "--duration-s", "60", "--rate-hz", "50", "--seed", "3",
+                 "--calibration-motion", "15", *IRON, "--out", str(p)]) == 0
+    return p
+
+
+def test_each_method_is_scored_on_its_own_data_as_fitted_and_as_a_user_gets_it(eight_walk):
+    cfg = StudyConfig(calibrations=("none", "paper-hv", "ellipsoid", "os"), headings=("compass",),
+                      declinations=(True,), map_matching=(False,),
+                      sensitivity=SensitivityConfig(calibration="os", heading="compass", bias_deg=(0.0, 5.0),
+                                                    noise_deg=(0.0,), noise_seeds=1))
+    r = study_trace(StudyTask(path=str(eight_walk), group="g", config=cfg))
+    assert "tumble / figure-eight" in r.calibration_data and r.heading_truth
+    cell = lambda c: (c, "compass", True, False)  # noqa: E731
+    # the paper's (a) needs a flat turn: not applicable, never scored with another method's numbers
+    assert r.calibration["paper-hv"]["status"] == "not-applicable"
+    assert "not_applicable" in r.cells_fitted[cell("paper-hv")]
+    # the ellipsoid is fitted on the figure-eight and accepted; "none" is the raw stream, never refused
+    assert r.calibration["ellipsoid"]["status"] == "accepted" and r.calibration["ellipsoid"]["window"]["kind"] == "tumble"
+    assert r.calibration["none"]["status"] == "accepted"
+    assert r.cells_fitted[cell("ellipsoid")] is r.cells[cell("ellipsoid")]
+    # the raw field is no compass: clearly worse than the ellipsoid, in path and in heading
+    e, n = r.cells[cell("ellipsoid")], r.cells[cell("none")]
+    assert n["stats"]["median_m"] > 2 * e["stats"]["median_m"]
+    assert n["heading"]["rms_deg"] > 3 * e["heading"]["rms_deg"]
+    s = summarize(cfg, [r])
+    names = [x["calibration"] for x in s["ranking"]["g"]["compass"]]
+    assert "paper-hv" not in names and "ellipsoid" in names
+    assert any(x["calibration"] == "paper-hv" for x in s["not_applicable"]["g"])
