@@ -159,7 +159,7 @@ def run(args: argparse.Namespace) -> int:
             # e names the file and the window: "FILE (turn T0-T1 s): calibration rejected ..."
             print(f"warning: {e}; the walk is tracked without this calibration", file=sys.stderr)
     if trace.has("magnetometer") or not runs:
-        runs.append(("OS-calibrated magnetometer", None, PipelineConfig()))
+        runs.append(("OS-calibrated magnetometer", None, PipelineConfig(magnetometer="os")))
 
     results = [run_pipeline(trace, cfg, fp, cal) for _, cal, cfg in runs]
     for res in results:
