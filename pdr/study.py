@@ -450,6 +450,7 @@ def study_trace(task: StudyTask) -> TraceStudy:
     decl = None
     cells: dict = {}
     fitted: dict = {}
+    fallback_cells: dict = {}
     for cell in cfg.cells():
         c, h, d, m = cell
         res = fits[c]
@@ -466,10 +467,12 @@ def study_trace(task: StudyTask) -> TraceStudy:
             cells[cell] = fitted[cell]
         elif cfg.fallback == "skip":
             cells[cell] = {"skipped": True}
-        else:
-            prep = prepared("fallback", c, h)
-            cells[cell] = (_finish(tr, prep, fp, task.path, d, m) if prep is not None
-                           else {"error": prep_err[("\0fallback", h)]})
+        else:  # the fallback stream: the same cell for every method refused on this walk, scored once
+            if (h, d, m) not in fallback_cells:
+                prep = prepared("fallback", c, h)
+                fallback_cells[(h, d, m)] = (_finish(tr, prep, fp, task.path, d, m) if prep is not None
+                                             else {"error": prep_err[("\0fallback", h)]})
+            cells[cell] = fallback_cells[(h, d, m)]
     sres = fits[sens.calibration]
     sprep = prepared("own" if sres.status in ("accepted", "refused") else "fallback", sens.calibration, sens.heading)
     if sprep is not None and decl is None and sprep.info.get("declination_deg") is not None:

@@ -527,8 +527,8 @@ def _hard_iron(config: StudyConfig, rs: Sequence[tuple[int, TraceStudy]]) -> lis
     """Per method: |fitted hard iron − the phone's own bias estimate| (µT) over the walks that have both."""
     out = []
     for c in config.calibrations:
-        if c in PAPER_METHODS or c == "conic2d":
-            continue  # 2-D fits: no z, their own horizontal block: not a hard iron to compare
+        if c in PAPER_METHODS or c in ("conic2d", "none", "os"):
+            continue  # 2-D fits (no z, their own horizontal block), no fit, the estimate itself
         d, acc = [], []
         for _, r in rs:
             info = r.calibration.get(c) or {}

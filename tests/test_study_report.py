@@ -256,7 +256,7 @@ def test_heading_error_and_hard_iron_against_the_phones_estimate():
     assert rows["sphere"]["heading_walks"] == 6
     hi = {x["calibration"]: x for x in s["hard_iron_vs_os"]["g"]}
     assert hi["sphere"]["median_ut"] == pytest.approx(1.25) and hi["sphere"]["walks"] == 6
-    assert hi["ellipsoid"]["median_ut"] == pytest.approx(5.0) and hi["os"]["max_ut"] == 0.0
+    assert hi["ellipsoid"]["median_ut"] == pytest.approx(5.0) and "os" not in hi  # the estimate itself
     assert "none" not in hi and "paper-hv" not in hi  # no hard iron to compare
     md = _md(s)
     _assert_no_hash(md)
