@@ -112,3 +112,44 @@ def test_expected_field_refuses_non_positive():
 
     with pytest.raises(ConfigError, match="total_ut: expected a finite number"):
         ExpectedField(total_ut=float("nan"))
+
+
+@pytest.fixture(scope="module")
+def turn_and_walk(tmp_path_factory):
+    """A separate calibration recording (two turns in place, then a short walk) and a walk with a figure-eight."""
+    d = tmp_path_factory.mktemp("calfrom")
+    turn, walk = d / "turn.pdr.zip", d / "walk.pdr.zip"
+    iron = ["--hard-iron", "30,-20,10"]
+    assert main(["simulate", "--route", "0,0;5,0", "--turn-in-place", "2", "--rate-hz", "50", "--stops", "0",
+                 *iron, "--out", str(turn)]) == 0
+    assert main(["simulate", "--route", "0,0;20,0;20,10", "--calibration-motion", "12", "--rate-hz", "50",
+                 "--stops", "0", *iron, "--out", str(walk)]) == 0
+    return turn, walk
+
+
+def test_calibration_from_a_separate_recording(turn_and_walk, capsys):
+    turn, walk = turn_and_walk
+    capsys.readouterr()
+    assert main(["track", str(walk), "--calibration-from", str(turn), "--online-calibration", "paper-hv"]) == 0
+    out, err = capsys.readouterr()
+    assert "calibration fitted (flat turn" in err and "applied to every walk" in err
+    assert json.loads(out)["steps"]
+    # the paper's (a) needs a flat turn: the walk's own figure-eight is not one
+    assert main(["track", str(walk), "--calibration-from", str(walk), "--online-calibration", "paper-hv"]) == 2
+    err = capsys.readouterr().err
+    assert "not applicable: no flat turn in this recording" in err and len(err.strip().splitlines()) == 1
+    assert main(["track", str(walk), "--calibration-from", str(turn), "--calibration", "x.json"]) == 2
+    assert "expected one of them, found both" in capsys.readouterr().err
+
+
+def test_a_named_window_and_the_field_reference(turn_and_walk, tmp_path, capsys):
+    turn, walk = turn_and_walk
+    out = tmp_path / "cal.json"
+    assert main(["calibrate", str(walk), "--method", "ellipsoid", "--out", str(out)]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["status"] == "accepted" and s["window"].startswith("tumble / figure-eight")
+    assert main(["calibrate", str(walk), "--method", "ellipsoid", "--calibration-window", "30:40",
+                 "--out", str(out)]) == 2  # a stretch of walking: too little of the sphere
+    assert "sphere of directions" in capsys.readouterr().err
+    assert main(["track", str(walk), "--online-calibration", "ellipsoid", "--field-reference", "wmm"]) == 0
+    assert main(["track", str(walk), "--field-reference", "magic"]) == 2
