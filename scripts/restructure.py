@@ -1,0 +1,113 @@
+"""Move flat modules of pdr/ into their stage's folder and rewrite every reference (issue 18, "the house by stage").
+
+Idempotent: a module already moved is skipped, and a reference already rewritten is not rewritten again.
+
+    python scripts/restructure.py [--group all|motion|...] [--dry-run]
+
+Kept for the record of the move (what went where); it is run from the project root.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import subprocess
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+#: group -> [(old module under pdr, new module under pdr)]
+MOVES = {
+    "motion": [("attitude", "motion.attitude"), ("carry", "motion.carry"), ("steps", "motion.steps"),
+               ("stride", "motion.stride"), ("floors", "motion.floors")],
+    "heading": [("compass", "heading.compass"), ("fusion", "heading.fusion"), ("reference", "heading.reference"),
+                ("sources", "heading.sources"), ("provider_batch", "heading.batch"), ("provider", "heading.provider")],
+    "position": [("mapmatch", "position.mapmatch"), ("matched_track", "position.matched_track"),
+                 ("track", "position.track")],
+    "pipeline": [("pipeline", "pipeline.run"), ("config", "pipeline.config"), ("evaluate", "pipeline.evaluate")],
+    "study": [("study_report", "study.report"), ("study", "study.run"), ("runner", "study.runner")],
+    "view": [("plots", "view.plots"), ("replay", "view.replay")],
+    "calibration": [("calibration.fits", "calibration.shape_fits")],
+}
+#: files that move with a module (not Python)
+RESOURCES = {"view.replay": ["replay_page.html"]}
+#: new submodules of a package that keeps an old module's name: their dotted paths are not old names
+KEEP = {"pipeline": ("run", "config", "evaluate", "stages"), "study": ("run", "report", "runner")}
+TEXT = ("*.py", "*.md", "*.toml", "*.txt", "*.html", "*.json", "*.cfg", "*.ini", "run")
+
+
+def _files() -> list[Path]:
+    out = []
+    for d in ("pdr", "tests", "bench", "scripts", "docs"):
+        for pat in TEXT:
+            out += [p for p in (ROOT / d).rglob(pat) if p.is_file() and "__pycache__" not in p.parts]
+    out += [ROOT / "README.md", ROOT / "pyproject.toml", ROOT / ".ci" / "run"]
+    return sorted(set(p for p in out if p.exists() and p.resolve() != Path(__file__).resolve()))
+
+
+def _rewrite(text: str, moves: list[tuple[str, str]]) -> str:
+    names = sorted((o for o, _ in moves), key=len, reverse=True)
+    new = dict(moves)
+    alt = "|".join(re.escape(n) for n in names)
+
+    def dotted(m: re.Match) -> str:
+        old = m.group(1)
+        rest = text[m.end():]
+        k = KEEP.get(old, ())
+        if k and re.match(r"\.(" + "|".join(k) + r")\b", rest):
+            return m.group(0)  # already the new path
+        return "pdr." + new[old]
+
+    out = re.sub(r"\bpdr\.(" + alt + r")(?![\w])", dotted, text)
+    out = re.sub(r"\bpdr/(" + alt.replace(r"\.", "/") + r")\.py\b",
+                 lambda m: "pdr/" + new[m.group(1).replace("/", ".")].replace(".", "/") + ".py", out)
+    for old, nw in moves:
+        if "." in old:
+            continue
+        pkg, _, mod = nw.rpartition(".")
+        out = re.sub(r"\bfrom pdr import " + re.escape(old) + r"\b", f"from pdr.{pkg} import {mod}" if mod == old
+                     else f"from pdr.{pkg} import {mod} as {old}", out)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--group", default="all")
+    ap.add_argument("--dry-run", action="store_true")
+    a = ap.parse_args(argv)
+    groups = list(MOVES) if a.group == "all" else a.group.split(",")
+    moves = [m for g in groups for m in MOVES[g]]
+    for old, new in moves:
+        src = ROOT / "pdr" / (old.replace(".", "/") + ".py")
+        dst = ROOT / "pdr" / (new.replace(".", "/") + ".py")
+        if not src.exists():
+            continue
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        init = dst.parent / "__init__.py"
+        if not init.exists() and not a.dry_run:
+            init.write_text(f'"""{dst.parent.name}: see docs/architecture.md."""\n')
+            subprocess.run(["git", "add", str(init)], cwd=ROOT, check=True)
+        print(f"git mv {src.relative_to(ROOT)} {dst.relative_to(ROOT)}")
+        if not a.dry_run:
+            subprocess.run(["git", "mv", str(src), str(dst)], cwd=ROOT, check=True)
+        for res in RESOURCES.get(new, []):
+            rs, rd = src.parent / res, dst.parent / res
+            if rs.exists() and not a.dry_run:
+                subprocess.run(["git", "mv", str(rs), str(rd)], cwd=ROOT, check=True)
+    changed = 0
+    for f in _files():
+        try:
+            t = f.read_text()
+        except UnicodeDecodeError:
+            continue
+        n = _rewrite(t, moves)
+        if n != t:
+            changed += 1
+            if not a.dry_run:
+                f.write_text(n)
+    print(f"{changed} files rewritten")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
