@@ -33,6 +33,45 @@ MOVES = {
 RESOURCES = {"view.replay": ["replay_page.html"]}
 #: new submodules of a package that keeps an old module's name: their dotted paths are not old names
 KEEP = {"pipeline": ("run", "config", "evaluate", "stages"), "study": ("run", "report", "runner")}
+#: package docstrings and lazy re-exports (the old flat module's public names, for one release)
+INITS = {
+    "pipeline": ("The one wiring of the stages.\n\n"
+                 ":mod:`pdr.pipeline.run` (prepare, finish, run), its config (:mod:`pdr.pipeline.config`) and the\n"
+                 "evaluation against ground truth (:mod:`pdr.pipeline.evaluate`). ``from pdr.pipeline import\n"
+                 "run_pipeline`` (the names of :mod:`pdr.pipeline.run`) still works; the names are loaded on first\n"
+                 "use, so importing a submodule does not load the others.", "run"),
+    "study": ("The end-to-end study.\n\n"
+              ":mod:`pdr.study.run` (the grid over traces), :mod:`pdr.study.report` (summary and report) and\n"
+              ":mod:`pdr.study.runner` (in this process, local processes or a Dask cluster). ``from pdr.study\n"
+              "import StudyConfig`` (the names of :mod:`pdr.study.run`) still works, loaded on first use.", "run"),
+    "motion": ("The phone's motion.\n\nCausal tilt (:mod:`~pdr.motion.attitude`), carry and walking direction\n"
+               "(:mod:`~pdr.motion.carry`), steps, stride lengths and floor changes.", None),
+    "heading": ("The heading.\n\nThe one compiled step (:mod:`~pdr.heading.step`), compass, fusion, the reference\n"
+                "(magnetic -> true -> grid), the heading sources and the streaming provider.", None),
+    "view": ("Figures (:mod:`~pdr.view.plots`) and the offline replay page (:mod:`~pdr.view.replay`).", None),
+}
+
+
+def _init_text(pkg: str) -> str:
+    doc, sub = INITS.get(pkg, (f"{pkg}: see docs/architecture.md.", None))
+    text = f'"""{doc}"""\n' if "\n" not in doc else f'"""{doc}\n"""\n'
+    if sub is None:
+        return text
+    return text + f"""
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+
+def __getattr__(name: str) -> Any:
+    mod = importlib.import_module("pdr.{pkg}.{sub}")
+    if not name.startswith("_") and hasattr(mod, name):
+        return getattr(mod, name)
+    raise AttributeError(f"module 'pdr.{pkg}' has no attribute {{name!r}}")
+"""
+
+
 TEXT = ("*.py", "*.md", "*.toml", "*.txt", "*.html", "*.json", "*.cfg", "*.ini", "run")
 
 
@@ -59,6 +98,9 @@ def _rewrite(text: str, moves: list[tuple[str, str]]) -> str:
         return "pdr." + new[old]
 
     out = re.sub(r"\bpdr\.(" + alt + r")(?![\w])", dotted, text)
+    if any(n == "view.replay" for _, n in moves):
+        out = out.replace('resources.files("pdr").joinpath("replay_page.html")',
+                          'resources.files("pdr.view").joinpath("replay_page.html")')
     out = re.sub(r"\bpdr/(" + alt.replace(r"\.", "/") + r")\.py\b",
                  lambda m: "pdr/" + new[m.group(1).replace("/", ".")].replace(".", "/") + ".py", out)
     for old, nw in moves:
@@ -77,6 +119,7 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     groups = list(MOVES) if a.group == "all" else a.group.split(",")
     moves = [m for g in groups for m in MOVES[g]]
+    new_inits: list[Path] = []
     for old, new in moves:
         src = ROOT / "pdr" / (old.replace(".", "/") + ".py")
         dst = ROOT / "pdr" / (new.replace(".", "/") + ".py")
@@ -85,8 +128,8 @@ def main(argv: list[str] | None = None) -> int:
         dst.parent.mkdir(parents=True, exist_ok=True)
         init = dst.parent / "__init__.py"
         if not init.exists() and not a.dry_run:
-            init.write_text(f'"""{dst.parent.name}: see docs/architecture.md."""\n')
-            subprocess.run(["git", "add", str(init)], cwd=ROOT, check=True)
+            new_inits.append(init)
+            init.write_text("")
         print(f"git mv {src.relative_to(ROOT)} {dst.relative_to(ROOT)}")
         if not a.dry_run:
             subprocess.run(["git", "mv", str(src), str(dst)], cwd=ROOT, check=True)
@@ -105,6 +148,9 @@ def main(argv: list[str] | None = None) -> int:
             changed += 1
             if not a.dry_run:
                 f.write_text(n)
+    for init in new_inits:  # written after the rewrite: their text names the new paths as they are
+        init.write_text(_init_text(init.parent.name))
+        subprocess.run(["git", "add", str(init)], cwd=ROOT, check=True)
     print(f"{changed} files rewritten")
     return 0
 
