@@ -270,7 +270,7 @@ class StrideProfile:
         ConfigError
             Not JSON, or not a stride profile.
         """
-        from pdr.calibration.model import loads_json
+        from pdr.strict_json import loads_json
 
         return cls.from_dict(loads_json(text, where), where)
 
@@ -310,7 +310,7 @@ class StrideProfile:
     @classmethod
     def load(cls, path: str | Path) -> StrideProfile:
         """Read a profile written by :meth:`save`."""
-        from pdr.calibration.model import read_json_file
+        from pdr.strict_json import read_json_file
 
         d, where = read_json_file(path, "")
         return cls.from_dict(d, where)

@@ -35,6 +35,7 @@ import numpy as np
 
 from pdr.errors import ConfigError
 from pdr.frames import wrap_360_deg
+from pdr.strict_json import MAX_JSON_BYTES, loads_json, read_json_file  # noqa: F401 - loads_json, MAX_JSON_BYTES: re-exported
 
 __all__ = ["MagCalibration", "CalibrationQuality", "AZIMUTH_INPUTS", "SCHEMA", "STORED_METHODS", "check_soft_iron",
            "loads_json", "read_json_file"]
@@ -56,57 +57,6 @@ MAX_FIELD_UT = 1000.0
 MAX_SOFT_IRON_CONDITION = 100.0
 #: |m_cal| of a 50 µT field must fall in this range, µT, whatever its direction.
 CAL_SCALE_RANGE_UT = (1.0, 1000.0)
-#: Largest calibration / profile file read, bytes.
-MAX_JSON_BYTES = 1_000_000
-
-
-def _int_or_float(s: str) -> int | float:
-    """A JSON integer: an int when short, else a float (``inf`` past 1e308), never a 4,300-digit int."""
-    return int(s) if len(s) <= 30 else float(s)
-
-
-def loads_json(text: str, where: str) -> Any:
-    """``json.loads`` that raises :class:`~pdr.errors.ConfigError` naming ``where`` on any bad text.
-
-    Long integers come back as floats (``inf`` when beyond the float range) so the
-    caller's finiteness checks name the field; ``NaN`` / ``Infinity`` come back as
-    floats for the same reason. Nesting too deep to parse is refused.
-    """
-    try:
-        return json.loads(text, parse_int=_int_or_float)
-    except json.JSONDecodeError as e:
-        raise ConfigError(f"{where}: expected JSON, found invalid JSON at line {e.lineno}, column {e.colno}: {e.msg}") from None
-    except RecursionError:
-        raise ConfigError(f"{where}: expected JSON a few levels deep, found nesting too deep to parse") from None
-    except ValueError as e:
-        raise ConfigError(f"{where}: expected JSON, found invalid JSON: {e}") from None
-
-
-def read_json_file(path: str | Path, what: str) -> tuple[Any, str]:
-    """Read a small UTF-8 JSON file (a calibration, a profile); returns (value, where).
-
-    ``where`` is ``"PATH"`` (or ``"PATH: what"``), to prefix the caller's errors.
-
-    Raises
-    ------
-    ConfigError
-        Not a regular file, larger than :data:`MAX_JSON_BYTES`, not UTF-8, not JSON.
-    """
-    p = Path(path)
-    where = f"{p}: {what}" if what else str(p)
-    if p.exists() and not p.is_file():
-        raise ConfigError(f"{where}: expected a regular file, found something else")
-    with p.open("rb") as f:
-        raw = f.read(MAX_JSON_BYTES + 1)
-    if len(raw) > MAX_JSON_BYTES:
-        raise ConfigError(f"{where}: expected a JSON file of at most {MAX_JSON_BYTES} bytes, found more")
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as e:
-        raise ConfigError(f"{where}: expected UTF-8 text, found byte 0x{raw[e.start]:02x} at offset {e.start}") from None
-    return loads_json(text, where), where
-
-
 def check_soft_iron(m: np.ndarray, where: str, key: str = "soft_iron") -> None:
     """Refuse a soft iron no magnetometer has: ConfigError naming ``where`` and ``key``.
 
