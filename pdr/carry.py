@@ -259,20 +259,16 @@ def calibration_motion_windows(
     -------
     list of (t_start_s, t_end_s)
     """
+    from pdr.signal import centered_mean
+
     t = np.asarray(t_s, dtype=np.float64)
     w = np.asarray(gyro_radps, dtype=np.float64)
     if t.size < 3:
         return []
     dt = float(np.median(np.diff(t)))
-    n = t.size
 
     def running_mean(x: np.ndarray, span_s: float) -> np.ndarray:
-        k = max(int(round(span_s / dt)), 1) if dt > 0 else 1
-        c = np.concatenate([np.zeros((1,) + x.shape[1:]), np.cumsum(x, axis=0)])
-        lo = np.clip(np.arange(n) - k // 2, 0, n)
-        hi = np.clip(np.arange(n) + k - k // 2, 0, n)
-        d = np.maximum(hi - lo, 1)
-        return (c[hi] - c[lo]) / (d if x.ndim == 1 else d[:, None])
+        return centered_mean(x, max(int(round(span_s / dt)), 1) if dt > 0 else 1)
 
     w2 = np.where(np.isfinite(w).all(axis=1), np.einsum("ij,ij->i", w, w), 0.0)
     fast = np.sqrt(running_mean(w2, smooth_s)) > min_rate_radps

@@ -288,3 +288,22 @@ def gravity_lowpass(acc_mps2: np.ndarray, rate_hz: float, cutoff_hz: float) -> n
     if not (0 < cutoff_hz < rate_hz / 2):
         raise TraceError(f"cutoff_hz: expected 0 < cutoff < {rate_hz / 2:g} Hz (Nyquist), found {cutoff_hz}")
     return zero_phase_filter(a, rate_hz, high_hz=cutoff_hz)
+
+
+def centered_mean(x: np.ndarray, n: int) -> np.ndarray:
+    """Running mean over ``n`` samples centred on each sample (shorter at the ends), along axis 0.
+
+    Cumulative sums, O(N) for any ``n``; ``x`` (N,) or (N, k).
+
+    >>> centered_mean(np.array([0.0, 0.0, 3.0, 0.0, 0.0]), 3).tolist()
+    [0.0, 1.0, 1.0, 1.0, 0.0]
+    """
+    x = np.asarray(x, dtype=np.float64)
+    n = max(int(n), 1)
+    m = x.shape[0]
+    c = np.concatenate([np.zeros((1,) + x.shape[1:]), np.cumsum(x, axis=0)])
+    i = np.arange(m)
+    lo = np.clip(i - n // 2, 0, m)
+    hi = np.clip(i + n - n // 2, 0, m)
+    d = np.maximum(hi - lo, 1)
+    return (c[hi] - c[lo]) / (d if x.ndim == 1 else d[:, None])

@@ -174,16 +174,6 @@ class CalibrationData:
                 "named": None if self.named is None else self.named.to_dict()}
 
 
-def _running_mean(x: np.ndarray, n: int) -> np.ndarray:
-    n = max(int(n), 1)
-    c = np.concatenate([np.zeros((1,) + x.shape[1:]), np.cumsum(x, axis=0)])
-    i = np.arange(x.shape[0])
-    lo = np.clip(i - n // 2, 0, x.shape[0])
-    hi = np.clip(i + n - n // 2, 0, x.shape[0])
-    d = np.maximum(hi - lo, 1)
-    return (c[hi] - c[lo]) / (d if x.ndim == 1 else d[:, None])
-
-
 def _segments(mask: np.ndarray) -> list[tuple[int, int]]:
     """[i0, i1) runs of True."""
     e = np.flatnonzero(np.diff(np.r_[0, mask.astype(np.int8), 0]))
@@ -219,6 +209,7 @@ def flat_turn_windows(
     [(2, 16, 401)]
     """
     from pdr.attitude import gyro_heading_rate
+    from pdr.signal import centered_mean
 
     t = np.asarray(t_s, dtype=np.float64)
     if t.size < 10:
@@ -232,10 +223,10 @@ def flat_turn_windows(
     level = uz > np.cos(np.radians(max_tilt_deg))
     rate = gyro_heading_rate(np.asarray(gyro_radps, dtype=np.float64), u)
     rate = np.where(np.isfinite(rate), rate, 0.0)
-    rs = _running_mean(rate, round(1.0 / dt))
+    rs = centered_mean(rate, round(1.0 / dt))
     a = np.where(np.isfinite(acc_norm_mps2), acc_norm_mps2, 9.81)
     k = round(2.0 / dt)
-    sd = np.sqrt(np.maximum(_running_mean(a * a, k) - _running_mean(a, k) ** 2, 0.0))
+    sd = np.sqrt(np.maximum(centered_mean(a * a, k) - centered_mean(a, k) ** 2, 0.0))
     still = sd < max_acc_std_mps2
     out = []
     for sign in (1.0, -1.0):
