@@ -24,11 +24,10 @@ bias of its gyroscope heading rate (rad/s).
 - Offline, :func:`rts_smooth` (Rauch–Tung–Striebel) runs backwards over the
   nodes, so the north found later in the walk also corrects its start.
 
-The two-state filter is written out in plain floats, equation by equation
-(a few µs per node instead of ~40 µs through ``filterpy``, and no import of
-``scipy.stats`` on the ``pdr track`` path); ``tests/test_provider.py`` checks it
-step by step against ``filterpy.kalman.KalmanFilter`` and ``tests/test_fusion.py``
-the smoother against the matrix RTS.
+The two-state filter is written out in plain floats, equation by equation, in the
+compiled heading step (:func:`pdr.heading.step.kf_predict`, :func:`~pdr.heading.step.kf_update`);
+``tests/test_provider.py`` checks it step by step against ``filterpy.kalman.KalmanFilter`` and
+``tests/test_fusion.py`` the smoother against the matrix RTS.
 
 References
 ----------
@@ -170,9 +169,10 @@ def rts_smooth(xs: np.ndarray, ps: np.ndarray, xp: np.ndarray, pp: np.ndarray, d
 class HeadingFilter:
     """The causal heading Kalman filter over ``x = [ψ, b]``, one node at a time (filterpy style).
 
-    The two-state model of the module docstring, with its pieces public so a live heading
-    provider and the batch replay call the very same code: :meth:`predict` with the gyroscope's
-    heading change over a node interval, then :meth:`update` with the compass measurement of that
+    The two-state model of the module docstring; the maths is the heading step's
+    (:func:`pdr.heading.step.kf_predict`, :func:`~pdr.heading.step.kf_update`, compiled), which the
+    provider and the batch replay run at every node: :meth:`predict` with the gyroscope's heading
+    change over a node interval, then :meth:`update` with the compass measurement of that
     interval (or no update when the field was disturbed there). No look-ahead: the filter starts
     uninitialised (heading relative, ``P00 = π²``) and takes its first accepted compass
     measurement as its initial heading, with that measurement's variance.
@@ -191,23 +191,35 @@ class HeadingFilter:
         The last :meth:`update` took its measurement (False: none, or refused by the gate).
     """
 
-    __slots__ = ("q_h", "q_b", "g2", "reset_after_s", "p11_0", "psi", "b", "p00", "p01", "p11",
-                 "initialized", "used", "refused_s")
+    __slots__ = ("q_h", "q_b", "g2", "reset_after_s", "p11_0", "_step", "_par", "state")
 
     def __init__(self, config: FusionConfig | None = None) -> None:
+        from pdr.heading import step
+
         cfg = config or FusionConfig()
-        self.q_h = float(np.radians(cfg.sigma_heading_deg_per_sqrt_s) ** 2)
-        self.q_b = float(np.radians(cfg.sigma_bias_deg_s_per_sqrt_s) ** 2)
-        self.g2 = float(cfg.gate_sigma) ** 2
-        self.reset_after_s = float(cfg.reset_after_s)
-        self.p11_0 = float(np.radians(cfg.initial_bias_sigma_deg_s) ** 2)
+        self._step = step
+        self._par = step.set_filter(step.new_par(), cfg.sigma_heading_deg_per_sqrt_s, cfg.sigma_bias_deg_s_per_sqrt_s,
+                                    cfg.gate_sigma, cfg.reset_after_s, cfg.initial_bias_sigma_deg_s)
+        self.q_h, self.q_b = float(self._par[step.P_KF_QH]), float(self._par[step.P_KF_QB])
+        self.g2, self.reset_after_s = float(self._par[step.P_KF_G2]), float(self._par[step.P_KF_RESET])
+        self.p11_0 = float(self._par[step.P_KF_P11_0])
+        self.state = np.zeros(step.N_KF)
         self.reset()
 
     def reset(self) -> None:
         """Back to the uninitialised state (no north, bias 0)."""
-        self.psi, self.b = 0.0, 0.0
-        self.p00, self.p01, self.p11 = float(np.pi**2), 0.0, self.p11_0
-        self.initialized, self.used, self.refused_s = False, False, 0.0
+        self._step.kf_reset(self._par, self.state)
+
+    def _get(self, i: int) -> float:
+        return float(self.state[i])
+
+    psi = property(lambda self: self._get(self._step.KF_PSI), doc="Heading, rad (unwrapped).")
+    b = property(lambda self: self._get(self._step.KF_B), doc="Gyro heading-rate bias, rad/s.")
+    p00 = property(lambda self: self._get(self._step.KF_P00), doc="P00, rad².")
+    p01 = property(lambda self: self._get(self._step.KF_P01), doc="P01, rad²/s.")
+    p11 = property(lambda self: self._get(self._step.KF_P11), doc="P11, rad²/s².")
+    initialized = property(lambda self: bool(self.state[self._step.KF_INIT]), doc="North fixed.")
+    used = property(lambda self: bool(self.state[self._step.KF_USED]), doc="The last update took its measurement.")
 
     def predict(self, du_rad: float, dt_s: float, extra_var_rad2: float = 0.0) -> None:
         """Propagate over one interval: ``x = F x + B u``, ``P = F P F' + Q``.
@@ -221,14 +233,7 @@ class HeadingFilter:
         extra_var_rad2 : float
             Heading variance added on top of ``Q`` (tumbling: :attr:`FusionConfig.tumble_sigma_per_rad`), rad².
         """
-        d = dt_s
-        # x = F x + B u,  F = [[1, −dt], [0, 1]],  B u = [du, 0]
-        self.psi = self.psi + du_rad - self.b * d
-        # P = F P F' + Q,  Q = diag(q_h dt, q_b dt)
-        p00, p01, p11 = self.p00, self.p01, self.p11
-        self.p00 = p00 - 2.0 * d * p01 + d * d * p11 + self.q_h * d + extra_var_rad2
-        self.p01 = p01 - d * p11
-        self.p11 = p11 + self.q_b * d
+        self._step.kf_predict(self._par, self.state, float(du_rad), float(dt_s), float(extra_var_rad2))
 
     def update(self, z_rad: float, r_rad2: float, dt_s: float) -> bool:
         """Take one compass measurement ``z`` (rad) of variance ``R`` (rad²); ``dt_s`` = the interval.
@@ -242,33 +247,11 @@ class HeadingFilter:
         bool
             The measurement was used.
         """
-        if not self.initialized:
-            # first fix of north: x0 = [z, 0], P0 = diag(R, σ_b0²)
-            self.psi, self.b = z_rad, 0.0
-            self.p00, self.p01, self.p11 = r_rad2, 0.0, self.p11_0
-            self.initialized, self.used, self.refused_s = True, True, 0.0
-            return True
-        nu = (z_rad - self.psi + np.pi) % (2.0 * np.pi) - np.pi  # ν wrapped to [−π, π)
-        s_ = self.p00 + r_rad2  # S = H P H' + R
-        if nu * nu > self.g2 * s_:
-            self.refused_s += dt_s
-            if self.refused_s >= self.reset_after_s:  # locked out: take the compass again
-                self.p00 += nu * nu
-                s_ = self.p00 + r_rad2
-        if nu * nu > self.g2 * s_:
-            self.used = False
-            return False
-        self.refused_s = 0.0
-        k0, k1 = self.p00 / s_, self.p01 / s_  # K = P H' S⁻¹
-        self.psi, self.b = self.psi + k0 * nu, self.b + k1 * nu  # x = x + K ν
-        p00, p01, p11 = self.p00, self.p01, self.p11
-        self.p00, self.p01, self.p11 = (1.0 - k0) * p00, (1.0 - k0) * p01, p11 - k1 * p01  # P = (I − K H) P
-        self.used = True
-        return True
+        return bool(self._step.kf_update(self._par, self.state, float(z_rad), float(r_rad2), float(dt_s)))
 
     def no_update(self) -> None:
         """An interval without a usable measurement (disturbed field, no samples)."""
-        self.used = False
+        self.state[self._step.KF_USED] = 0.0
 
     def sigma_after_deg(self, tau_s: float) -> float:
         """1-σ heading accuracy ``tau_s`` after the last node, deg (180 before north is known)."""

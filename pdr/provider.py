@@ -17,11 +17,12 @@ stages (each an object with state, DESIGN.md "Causal core, batch on top"):
 5. reference: magnetic → true (declination at ``place``) → grid (a floor plan's
    ``map_north_deg``), :class:`pdr.reference.HeadingReference`.
 
-:func:`pdr.provider_batch.replay_heading` runs the very same stages over a whole recording, vectorized where that
-gives the same numbers (the tilt as a blocked affine scan, the compass and the field check over
-samples; the filter node by node through the same :class:`~pdr.fusion.HeadingFilter`), so that
-batch without smoothing equals streaming to 1e-9° (measured ~1e-11°); ``smooth=True`` adds a Rauch–Tung–Striebel
-pass over the nodes for offline tracks.
+:func:`pdr.provider_batch.replay_heading` runs the very same step over a whole recording: the
+stages are written once, as compiled functions over arrays (:mod:`pdr.heading.step`); ``update``
+is one compiled call, the batch one compiled loop over the recording's merged events, so batch
+without smoothing equals streaming exactly; ``smooth=True`` adds a Rauch–Tung–Striebel pass over
+the nodes for offline tracks. With ``NUMBA_DISABLE_JIT=1`` the same functions run as plain
+Python (slow, readable, same numbers).
 
 Event order: samples are processed in time order; equal times go accelerometer, gyroscope,
 magnetometer, then arrival order.
@@ -30,31 +31,22 @@ magnetometer, then arrival order.
 from __future__ import annotations
 
 import datetime as _dt
-import heapq
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from pdr.attitude import GyroBias, GyroBiasConfig, TiltConfig, TiltFilter
+from pdr.attitude import GyroBiasConfig, TiltConfig
 from pdr.calibration.online import HardIronRefiner, RefineConfig
-from pdr.compass import FieldCheck
 from pdr.errors import ConfigError
-from pdr.frames import UPRIGHT_BLEND_END_DEG, UPRIGHT_BLEND_START_DEG, azimuth_from_horizontal_rad
-from pdr.fusion import FusionConfig, HeadingFilter
+from pdr.fusion import FusionConfig
 from pdr.reference import HeadingReference
 
 __all__ = ["ProviderConfig", "HeadingEstimate", "HeadingProvider", "resolve_reference",
            "ACC", "GYRO", "MAG", "MAG_UNCAL"]
 
-ACC, GYRO, MAG, MAG_UNCAL = 0, 1, 2, 3  # event kinds; also the order of equal times
+ACC, GYRO, MAG, MAG_UNCAL = 0, 1, 2, 3  # event kinds; also the order of equal times (as pdr.heading.step)
 _KINDS = {"acc": ACC, "gyro": GYRO, "mag": MAG, "mag_uncal": MAG_UNCAL}
-_TWO_PI = 2.0 * math.pi
-_FIRST_GUESS_VAR = math.radians(90.0) ** 2  # variance of a first north from a refused compass
-_SESSION_CONFIRM = 3  # samples beyond a long gap that start a new session (fewer: strays, dropped)
-_B0 = math.radians(UPRIGHT_BLEND_START_DEG)
-_BW = math.radians(UPRIGHT_BLEND_END_DEG - UPRIGHT_BLEND_START_DEG)
-_SIN_B0 = math.sin(_B0)
 
 
 @dataclass(frozen=True)
@@ -209,283 +201,66 @@ def _expected_field(calibration, model_b):  # noqa: ANN001, ANN202
     return model_b, "wmm" if model_b is not None else "running"
 
 
-class _Core:
-    """The stages over one time-ordered event stream (shared by the provider; mirrored by replay)."""
-
-    def __init__(self, cfg: ProviderConfig, calibration, ref_offset_rad: float, label: str,
-                 exp_b: float | None, exp_d: float | None) -> None:
-        self.cfg = cfg
-        self.cal = calibration
-        self.two_d = calibration is not None and calibration.azimuth_input != "tilt"
-        self.h0 = [0.0, 0.0, 0.0] if calibration is None else [float(v) for v in calibration.hard_iron_ut]
-        self.s = ([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]] if calibration is None
-                  else [[float(v) for v in row] for row in calibration.soft_iron])
-        self.refiner = (HardIronRefiner(cfg.refine, None if calibration is None else calibration.hard_iron_ut)
-                        if cfg.refine is not None and not self.two_d else None)
-        self.off = ref_offset_rad
-        self.label = label
-        self.fixed_axis = cfg.axis_device
-        self.cal_name = "none" if calibration is None else f"calibration:{calibration.method}"
-        self.use_raw = cfg.magnetometer == "raw" or (cfg.magnetometer == "auto" and calibration is not None)
-        self.tilt = TiltFilter(cfg.tilt)
-        self.bias = GyroBias(cfg.gyro_bias) if cfg.gyro_bias is not None else None
-        self.kf = HeadingFilter(cfg.fusion)
-        self.check = FieldCheck(cfg.fusion.max_field_dev_ut, cfg.fusion.max_dip_dev_deg, exp_b, exp_d,
-                                cfg.warmup_samples)
-        self.dt = float(cfg.fusion.dt_s)
-        self.min_frac = max(float(cfg.fusion.min_accept_fraction), 1e-9)
-        self.sig_c2 = math.radians(cfg.fusion.sigma_compass_deg) ** 2
-        self.tumble_w = float(cfg.fusion.tumble_rate_radps)
-        self.tumble_k2 = float(cfg.fusion.tumble_sigma_per_rad) ** 2
-        self.reset()
-
-    def reset(self) -> None:
-        self.tilt.reset()
-        self.h = list(self.h0)
-        self.w_last = (0.0, 0.0, 0.0)
-        if self.refiner is not None:
-            self.refiner.reset()
-        if self.bias is not None:
-            self.bias.reset()
-        self.kf.reset()
-        self.check.reset()
-        self.G = 0.0  # gyro heading integral, rad
-        self.t0 = None  # node origin (first gyroscope sample after the first accelerometer one)
-        self.node = 0
-        self.node_end = math.inf
-        self.G_node = 0.0  # G at the last closed node
-        self.t_node = 0.0
-        self.cs = self.sn = 0.0
-        self.cs_all = self.sn_all = 0.0
-        self.n_mag = self.n_ok = self.n_fin = 0
-        self.tumble = 0.0
-        self.have_mag = False
-        self.saw_os = False
-        self.mag_os = False
-        self._a1 = (0.0, 1.0, 0.0)
-        self.mag_bad = False
-
-    # --- nodes --------------------------------------------------------------------------------
-    def _close_nodes(self, t: float) -> None:
-        while t > self.node_end:
-            kf = self.kf
-            du = self.G - self.G_node
-            kf.predict(du, self.dt, self.tumble_k2 * self.tumble * self.tumble)
-            frac = self.n_ok / self.n_mag if self.n_mag else 0.0
-            if self.n_ok and frac >= self.min_frac:
-                z = math.atan2(self.sn, self.cs) + self.G
-                kf.update(z, _meas_var(self.sig_c2, frac, self.cs, self.sn, self.n_ok), self.dt)
-            elif not kf.initialized and self.n_fin:
-                # no north yet and the field check refuses: a first guess from the compass anyway
-                z = math.atan2(self.sn_all, self.cs_all) + self.G
-                kf.update(z, _FIRST_GUESS_VAR, self.dt)
-                kf.no_update()
+def _pack(step, cfg: ProviderConfig, calibration, off: float, exp_b: float | None,  # noqa: ANN001
+          exp_d: float | None) -> np.ndarray:
+    """The provider's options as the step's parameter vector (:mod:`pdr.heading.step` layout)."""
+    par = step.new_par()
+    tc = cfg.tilt
+    step.set_tilt(par, tc.tau_s, tc.acc_band_mps2, tc.rate_scale_radps, tc.max_gyro_dt_s)
+    if cfg.gyro_bias is not None:
+        b = cfg.gyro_bias
+        step.set_bias(par, b.still_rate_radps, b.still_acc_band_mps2, b.still_min_s, b.tau_s)
+    two_d = calibration is not None and calibration.azimuth_input != "tilt"
+    if calibration is not None:
+        par[step.P_CAL_ON] = 1.0
+        par[step.P_H0:step.P_H0 + 3] = np.asarray(calibration.hard_iron_ut, dtype=np.float64).reshape(3)
+        par[step.P_S:step.P_S + 9] = np.asarray(calibration.soft_iron, dtype=np.float64).reshape(9)
+        if two_d:
+            if calibration.azimuth_input == "sensor_xy":
+                par[step.P_CAL_MODE] = step.CAL_SENSOR_XY
             else:
-                kf.no_update()
-            self.check.close_interval()
-            self.G_node, self.t_node = self.G, self.node_end
-            self.node += 1
-            self.node_end = self.t0 + (self.node + 1) * self.dt
-            self.cs = self.sn = 0.0
-            self.cs_all = self.sn_all = 0.0
-            self.n_mag = self.n_ok = self.n_fin = 0
-            self.tumble = 0.0
-
-    # --- events -------------------------------------------------------------------------------
-    def event(self, kind: int, t: float, x: float, y: float, z: float) -> HeadingEstimate | None:
-        if kind <= GYRO and (x + y + z) * 0.0 != 0.0:
-            return None  # a NaN or infinite accelerometer / gyroscope sample is left out (it would stay)
-        if t > self.node_end:
-            self._close_nodes(t)
-        tilt = self.tilt
-        if kind == ACC:
-            tilt.correct(t, x, y, z)
-            if self.bias is not None:
-                self.bias.acc_dev = tilt.acc_dev  # the same | |a| − g |, computed once
-            return None
-        if kind == GYRO:
-            if self.bias is not None:
-                x, y, z = self.bias.correct(t, x, y, z)
-            self.w_last = (x, y, z)
-            ready = tilt.ready and self.t0 is not None
-            if ready:
-                gx, gy, gz = tilt.gx, tilt.gy, tilt.gz
-                inv = 1.0 / math.sqrt(gx * gx + gy * gy + gz * gz)
-                px, py, pz = gx * inv, gy * inv, gz * inv  # up before this sample's turn
-            dt = tilt.predict(t, x, y, z)
-            if not tilt.ready:
-                return None
-            gx, gy, gz = tilt.gx, tilt.gy, tilt.gz
-            inv = 1.0 / math.sqrt(gx * gx + gy * gy + gz * gz)
-            ux, uy, uz = gx * inv, gy * inv, gz * inv
-            if not ready:
-                self.t0, self.t_node = t, t
-                self.node_end = t + self.dt
-            else:
-                self.G += self._axis_turned(px, py, pz, ux, uy, uz, x, y, z, dt)
-                if self.tumble_k2 > 0.0:
-                    wv = x * px + y * py + z * pz
-                    wh = math.sqrt(max(x * x + y * y + z * z - wv * wv, 0.0))  # rate about horizontal axes
-                    if wh > self.tumble_w:
-                        self.tumble += (wh - self.tumble_w) * dt
-            if not self.have_mag:
-                return None
-            return self._estimate(t, ux, uy, uz, self._a1)
-        # magnetometer: one stream only (ProviderConfig.magnetometer)
-        if not tilt.ready or self.t0 is None:
-            return None
-        if kind == MAG:
-            if self.use_raw:
-                return None
-            self.saw_os = True
-        elif not self.use_raw and (self.cfg.magnetometer == "os" or self.saw_os):
-            return None
-        self.have_mag = True
-        self.mag_os = kind == MAG
-        gx, gy, gz = tilt.gx, tilt.gy, tilt.gz
-        inv = 1.0 / math.sqrt(gx * gx + gy * gy + gz * gz)
-        ux, uy, uz = gx * inv, gy * inv, gz * inv
-        if self.two_d and kind == MAG_UNCAL:
-            # a 2-D calibration corrects the horizontal vector only (the paper's pipelines, conic2d):
-            # its heading and its horizontal field strength (no dip) come from the calibration itself
-            m1, u1 = np.array([[x, y, z]]), np.array([[ux, uy, uz]])
-            hv = self.cal.horizontal_ut(m1, u1)[0]
-            total, dip = math.hypot(float(hv[0]), float(hv[1])), math.nan
-            ax, ay, az = self.fixed_axis or (0.0, *_walk_axis_yz(uy))
-            comp = float(azimuth_from_horizontal_rad(hv)) + _axis_turn(ux, uy, uz, ax, ay, az)
-            ok = math.isfinite(total) and math.isfinite(comp) and self.check.update(total, dip)
-        else:
-            if kind == MAG_UNCAL and (self.cal is not None or self.refiner is not None):
-                if self.refiner is not None and (x + y + z) * 0.0 == 0.0 and self.refiner.update(t, (x, y, z), self.w_last):
-                    self.h = [float(v) for v in self.refiner.hard_iron_ut]
-                h, s = self.h, self.s
-                dx, dy, dz = x - h[0], y - h[1], z - h[2]
-                x = s[0][0] * dx + s[0][1] * dy + s[0][2] * dz
-                y = s[1][0] * dx + s[1][1] * dy + s[1][2] * dz
-                z = s[2][0] * dx + s[2][1] * dy + s[2][2] * dz
-            total = math.sqrt(x * x + y * y + z * z)
-            if not (total > 0.0 and math.isfinite(total)):
-                self.mag_bad = True
-                self.n_mag += 1
-                return None
-            sd = -(x * ux + y * uy + z * uz) / total
-            dip = math.degrees(math.asin(sd if -1.0 <= sd <= 1.0 else (1.0 if sd > 0 else -1.0)))
-            ok = self.check.update(total, dip)
-            # east = unit(m × up), north = up × east; azimuth of the walking axis (0, ay, az)
-            ex, ey, ez = y * uz - z * uy, z * ux - x * uz, x * uy - y * ux
-            nx, ny, nz = uy * ez - uz * ey, uz * ex - ux * ez, ux * ey - uy * ex
-            ax, ay, az = self.fixed_axis or (0.0, *_walk_axis_yz(uy))
-            comp = math.atan2(ex * ax + ey * ay + ez * az, nx * ax + ny * ay + nz * az)
-            ok = ok and comp == comp
-        self.n_mag += 1
-        self.mag_bad = not ok
-        if comp == comp:
-            rel = comp - self.G
-            cr, sr = math.cos(rel), math.sin(rel)
-            self.n_fin += 1
-            self.cs_all += cr
-            self.sn_all += sr
-            if ok:
-                self.n_ok += 1
-                self.cs += cr
-                self.sn += sr
-        return None
-
-    def _axis_turned(self, px, py, pz, ux, uy, uz, wx, wy, wz, dt):  # noqa: ANN001, ANN202
-        """Azimuth change of the tracked axis over one gyroscope sample (exact kinematics, no yaw).
-
-        The body turns by ``E = exp([ω Δt]×)``; in the levelled frame of the previous up ``p`` the
-        axis goes from ``a(p)`` to ``E a(u)``: the change is the clockwise angle about ``p`` between
-        their horizontal parts. Equal to ``−ω·û Δt`` for a horizontal axis; right as well for an
-        axis tilted toward (or swinging through) the vertical, where ``−ω·û`` is not.
-        """
-        ax0, ay0, az0 = self.fixed_axis or (0.0, *_walk_axis_yz(py))
-        ax1, ay1, az1 = self._a1 = self.fixed_axis or (0.0, *_walk_axis_yz(uy))
-        turn = self.tilt.turn  # the same θ, k as the tilt's turn of this sample
-        if turn is not None:  # Rodrigues: E a = a cosθ + (k × a) sinθ + k (k·a)(1 − cosθ)
-            c, sn, kx, ky, kz = turn
-            ka = (kx * ax1 + ky * ay1 + kz * az1) * (1.0 - c)
-            bx = ax1 * c + (ky * az1 - kz * ay1) * sn + kx * ka
-            by = ay1 * c + (kz * ax1 - kx * az1) * sn + ky * ka
-            bz = az1 * c + (kx * ay1 - ky * ax1) * sn + kz * ka
-        else:
-            bx, by, bz = ax1, ay1, az1
-        d0 = ax0 * px + ay0 * py + az0 * pz
-        h0x, h0y, h0z = ax0 - d0 * px, ay0 - d0 * py, az0 - d0 * pz
-        d1 = bx * px + by * py + bz * pz
-        h1x, h1y, h1z = bx - d1 * px, by - d1 * py, bz - d1 * pz
-        cr = px * (h0y * h1z - h0z * h1y) + py * (h0z * h1x - h0x * h1z) + pz * (h0x * h1y - h0y * h1x)
-        return -math.atan2(cr, h0x * h1x + h0y * h1y + h0z * h1z)
-
-    def _estimate(self, t: float, ux: float, uy: float, uz: float, axis=None) -> HeadingEstimate:  # noqa: ANN001
-        kf = self.kf
-        tau = t - self.t_node
-        psi = kf.psi + (self.G - self.G_node) - kf.b * tau + self.off
-        ax, ay, az = axis or self.fixed_axis or (0.0, *_walk_axis_yz(uy))
-        dev = psi if (az == 0.0 and ax == 0.0) else psi - _axis_turn(ux, uy, uz, ax, ay, az)
-        h = math.degrees(psi % _TWO_PI)  # [0, 360), folding 360 to 0 (as _deg360)
-        d = math.degrees(dev % _TWO_PI)
-        if kf.initialized:  # 1-σ after the last node, as HeadingFilter.sigma_after_deg
-            p = kf.p00 - 2.0 * tau * kf.p01 + tau * tau * kf.p11 + kf.q_h * tau
-            acc = math.degrees(math.sqrt(p)) if p > 0.0 else 0.0
-            acc = acc if acc < 180.0 else 180.0
-        else:
-            acc = 180.0
-        est = _new_estimate()  # the frozen dataclass, filled without its __init__ (≈1 µs less per sample)
-        est.__dict__.update(
-            t_s=t,
-            heading_deg=0.0 if h >= 360.0 else h,
-            device_heading_deg=0.0 if d >= 360.0 else d,
-            accuracy_deg=acc,
-            reference=self.label,
-            disturbed=self.mag_bad or (kf.initialized and not kf.used),
-            calibration=("os" if self.mag_os else "refined:gyro-hard-iron"
-                         if self.refiner is not None and self.refiner.accepted else self.cal_name),
-        )
-        return est
+                par[step.P_CAL_MODE] = step.CAL_HORIZONTAL
+                hc = calibration.horizontal_center_ut
+                par[step.P_HC:step.P_HC + 2] = np.asarray(hc if hc is not None else np.zeros(2), dtype=np.float64)
+                par[step.P_HM:step.P_HM + 4] = np.asarray(calibration.horizontal_matrix, dtype=np.float64).reshape(4)
+    else:
+        par[step.P_S:step.P_S + 9] = np.eye(3).reshape(9)
+    if calibration is None or calibration.azimuth_input == "tilt" or par[step.P_CAL_MODE] == step.CAL_SENSOR_XY:
+        par[step.P_HM:step.P_HM + 4] = (1.0, 0.0, 0.0, 1.0)
+    if cfg.refine is not None and not two_d:
+        r = cfg.refine
+        par[step.P_REF_ON] = 1.0
+        step.set_refine(par[step.PO_RF:step.PO_RF + step.N_RP], r.window_s, r.max_gap_s, r.age_s, r.bin_cap,
+                        r.solve_every_s, r.min_bins, r.min_turn_deg, r.max_scale_error, r.max_sigma_ut, r.gate,
+                        None if calibration is None else calibration.hard_iron_ut)
+    if cfg.axis_device is not None:
+        par[step.P_AXIS_ON] = 1.0
+        par[step.P_AXIS:step.P_AXIS + 3] = cfg.axis_device
+    par[step.P_USE_RAW] = cfg.magnetometer == "raw" or (cfg.magnetometer == "auto" and calibration is not None)
+    par[step.P_OS_ONLY] = cfg.magnetometer == "os"
+    fu = cfg.fusion
+    step.set_filter(par, fu.sigma_heading_deg_per_sqrt_s, fu.sigma_bias_deg_s_per_sqrt_s, fu.gate_sigma,
+                    fu.reset_after_s, fu.initial_bias_sigma_deg_s)
+    par[step.P_CK_TOL_B], par[step.P_CK_TOL_D] = float(fu.max_field_dev_ut), float(fu.max_dip_dev_deg)
+    if exp_b is not None:
+        par[step.P_CK_MODEL_B], par[step.P_CK_MODEL_B_ON] = float(exp_b), 1.0
+    if exp_d is not None:
+        par[step.P_CK_MODEL_D], par[step.P_CK_MODEL_D_ON] = float(exp_d), 1.0
+    par[step.P_CK_WARMUP] = int(cfg.warmup_samples)
+    par[step.P_DT] = float(fu.dt_s)
+    par[step.P_MIN_FRAC] = max(float(fu.min_accept_fraction), 1e-9)
+    par[step.P_SIG_C2] = math.radians(fu.sigma_compass_deg) ** 2
+    par[step.P_TUMBLE_W] = float(fu.tumble_rate_radps)
+    par[step.P_TUMBLE_K2] = float(fu.tumble_sigma_per_rad) ** 2
+    par[step.P_OFF] = off
+    par[step.P_WINDOW] = float(cfg.reorder_window_s)
+    par[step.P_MAX_GAP] = float(cfg.max_gap_s)
+    return par
 
 
-def _new_estimate() -> HeadingEstimate:
-    return object.__new__(HeadingEstimate)
-
-
-def _meas_var(sig_c2: float, frac: float, cs: float, sn: float, n_ok: int) -> float:
-    """Variance of a node's compass measurement: ``σ_c² / f``, inflated by ``1 / R̄²``.
-
-    ``R̄`` is the mean resultant length of (compass − gyro) over the node's accepted samples: small
-    where they disagree.
-    """
-    rbar = math.sqrt(cs * cs + sn * sn) / n_ok
-    return sig_c2 / frac / max(rbar, 0.05) ** 2
-
-
-def _deg360(a_rad: float) -> float:
-    d = math.degrees(a_rad % _TWO_PI)
-    return 0.0 if d >= 360.0 else d
-
-
-def _walk_axis_yz(uy: float) -> tuple[float, float]:
-    """Scalar twin of :func:`pdr.frames.walking_axis_device` for a unit up: (axis_y, axis_z)."""
-    if uy <= _SIN_B0:
-        return 1.0, 0.0  # pitch at most 60°: device +y exactly
-    sp = uy if uy <= 1.0 else 1.0
-    tt = (math.asin(sp) - _B0) / _BW
-    if tt <= 0.0:
-        return 1.0, 0.0
-    if tt >= 1.0:
-        return 0.0, -1.0
-    f = tt * tt * (3.0 - 2.0 * tt)
-    fc = f * math.sqrt(max(1.0 - sp * sp, 0.0))
-    s = fc / (fc + (1.0 - f) * sp)
-    return 1.0 - s, 0.0 - s
-
-
-def _axis_turn(ux: float, uy: float, uz: float, ax: float, ay: float, az: float) -> float:
-    """Clockwise angle about up from device +y's horizontal direction to the axis ``a``'s."""
-    if az == 0.0 and ax == 0.0:
-        return 0.0
-    # up·(y × a) with y × a = (a_z, 0, −a_x); y_h · a_h = a_y − u_y (u·a)
-    return -math.atan2(ux * az - uz * ax, ay - uy * (ux * ax + uy * ay + uz * az))
+def _capacity(window_s: float) -> int:
+    """Rows of the reorder buffer to start with: the window of four sensors at 200 Hz (it grows when full)."""
+    return 64 + int(4 * 200 * window_s)
 
 
 class HeadingProvider:
@@ -503,6 +278,13 @@ class HeadingProvider:
         Its ``map_north_deg`` turns headings into the map's grid (reference ``grid``); a
         georeferenced plan also gives the place when ``place`` is not given.
 
+    Attributes
+    ----------
+    calibration : MagCalibration or None
+        The calibration given.
+    field_source : str
+        Reference of the field check at the start: ``wmm``, ``calibration`` or ``running``.
+
     Examples
     --------
     A phone lying flat, still, its top edge pointing magnetic east:
@@ -515,12 +297,15 @@ class HeadingProvider:
     >>> round(est.heading_deg, 6), est.reference
     (90.0, 'magnetic')
 
-    Memory is bounded: the state is a few numbers, two small histograms and the reorder buffer
-    (``reorder_window_s`` of samples).
+    Memory is bounded: the state is a few thousand numbers (two small histograms, the refiner's
+    bins) and the reorder buffer (``reorder_window_s`` of samples). Each ``update`` is one call of
+    the compiled :func:`pdr.heading.step.provider_update`.
     """
 
     def __init__(self, config: ProviderConfig | None = None, *, place=None, calibration=None,  # noqa: ANN001
                  floorplan=None) -> None:
+        from pdr.heading import step
+
         self.config = cfg = config or ProviderConfig()
         if place is not None:
             lat, lon = (float(v) for v in place)
@@ -532,116 +317,120 @@ class HeadingProvider:
             exp_b, md = None, None  # a 2-D calibration: its horizontal field, checked against its running median
             self.field_source = "running"
         off = math.radians(self.reference.offset_from_magnetic_deg(label) + cfg.heading_offset_deg)
-        self._core = _Core(cfg, calibration, off, label, exp_b, md)
-        self._heap: list = []
-        self._window = float(cfg.reorder_window_s)
-        self._max_gap = float(cfg.max_gap_s)
-        self.sessions = 1
-        self.stray_samples = 0
-        self._jump: list = []
-        self._seq = 0
-        self._newest = -math.inf
-        self._released = -math.inf
-        self.late_samples = 0
+        self.calibration = calibration
+        self._label = label
+        self._names = ("os", "refined:gyro-hard-iron",
+                       "none" if calibration is None else f"calibration:{calibration.method}")
+        self._step = step
+        self._par = _pack(step, cfg, calibration, off, exp_b, md)
+        self._st = np.zeros(step.N_ST)
+        cap = _capacity(cfg.reorder_window_s)
+        self._q = np.zeros((cap, step.Q_COLS))
+        self._out = np.zeros((cap + step.OUT_SLACK, step.N_ROW))
+        self._refiner = None
+        if self._par[step.P_REF_ON]:
+            self._refiner = HardIronRefiner(cfg.refine, None if calibration is None else calibration.hard_iron_ut,
+                                            state=self._st[step.O_RF:step.O_RF + step.N_RF])
+        step.intake_reset(self._par, self._st)
+        self._update = step.provider_update
+        self._push_one = step.provider_push
+
+    def step_parameters(self) -> np.ndarray:
+        """A copy of the step's parameter vector (:mod:`pdr.heading.step` layout), for a batch run of the same step."""
+        return self._par.copy()
+
+    def step_state(self) -> np.ndarray:
+        """The step's state vector itself (live: what :meth:`update` and the batch advance)."""
+        return self._st
 
     @property
     def refiner(self) -> HardIronRefiner | None:
-        """The online hard-iron refinement of a raw magnetometer (None when off)."""
-        return self._core.refiner
+        """The online hard-iron refinement of a raw magnetometer (None when off); a live view of the step's state."""
+        return self._refiner
 
     def calibration_in_use(self):  # noqa: ANN201
         """The raw magnetometer's calibration now: the given one with the refined ``h`` (None: none)."""
         from pdr.calibration import MagCalibration
 
-        core = self._core
-        if core.cal is None and (core.refiner is None or not core.refiner.accepted):
+        step, ref = self._step, self._refiner
+        refined = ref is not None and ref.accepted > 0
+        if self.calibration is None and not refined:
             return None
-        method = "gyro-hard-iron-online" if core.refiner is not None and core.refiner.accepted else core.cal.method
-        return MagCalibration(method=method, hard_iron_ut=np.asarray(core.h), soft_iron=np.asarray(core.s))
+        method = "gyro-hard-iron-online" if refined else self.calibration.method
+        h = self._st[step.O_CO + step.CO_H:step.O_CO + step.CO_H + 3].copy()
+        s = self._par[step.P_S:step.P_S + 9].reshape(3, 3).copy()
+        return MagCalibration(method=method, hard_iron_ut=h, soft_iron=s)
 
     @property
     def heading_reference(self) -> str:
         """The north of every estimate: ``magnetic``, ``true`` or ``grid``."""
-        return self._core.label
+        return self._label
 
     def reset(self) -> None:
         """Start again (a new recording): every stage's state and the reorder buffer are cleared."""
-        self._core.reset()
-        self._heap.clear()
-        self._seq = 0
-        self._newest = self._released = -math.inf
-        self.late_samples = 0
-        self.sessions = 1
-        self.stray_samples = 0
-        self._jump = []
+        self._step.intake_reset(self._par, self._st)
+
+    def _count(self, i: int) -> int:
+        return int(self._st[self._step.O_IN + i])
+
+    @property
+    def late_samples(self) -> int:
+        """Samples dropped as later than the reorder window."""
+        return self._count(self._step.IN_LATE)
+
+    @property
+    def sessions(self) -> int:
+        """Sessions so far (a pause over ``max_gap_s`` starts one)."""
+        return self._count(self._step.IN_SESSIONS)
+
+    @property
+    def stray_samples(self) -> int:
+        """Samples dropped as strays (a few far ahead of the stream, which then went on where it was)."""
+        return self._count(self._step.IN_STRAYS)
+
+    @property
+    def pending_samples(self) -> int:
+        """Samples held in the reorder buffer (and held beyond a long gap), not processed yet."""
+        return self._count(self._step.IN_QN) + self._count(self._step.IN_N_JUMP)
 
     @property
     def released_until_s(self) -> float:
         """Time of the last sample processed (−inf before any): a sample older than this is late and dropped."""
-        return self._released
+        return float(self._st[self._step.O_IN + self._step.IN_RELEASED])
+
+    def _grow(self) -> None:
+        """The reorder buffer is full: twice the room, the held samples moved to its front."""
+        step, st = self._step, self._st
+        qh, qn = self._count(step.IN_QH), self._count(step.IN_QN)
+        q = np.zeros((2 * self._q.shape[0], step.Q_COLS))
+        q[:qn] = self._q[qh:qh + qn]
+        st[step.O_IN + step.IN_QH] = 0.0
+        self._q = q
+        self._out = np.zeros((q.shape[0] + step.OUT_SLACK, step.N_ROW))
+
+    def _failed(self, n: int, t_s: float) -> None:
+        if n == -2:
+            raise ConfigError(f"t_s: expected a finite time in seconds, found {t_s!r}")
+        self._grow()
+
+    def _estimate(self, i: int) -> HeadingEstimate:
+        t, _, _, acc, dist, _, cal, _, _, _, _, _, _, h, d = self._out[i].tolist()
+        est = object.__new__(HeadingEstimate)  # the frozen dataclass, filled without its __init__
+        est.__dict__.update(t_s=t, heading_deg=h, device_heading_deg=d, accuracy_deg=acc, reference=self._label,
+                            disturbed=dist != 0.0, calibration=self._names[int(cal)])
+        return est
 
     def push(self, t_s: float, kind: str, xyz) -> list[HeadingEstimate]:  # noqa: ANN001
         """One sample of one sensor (``acc``, ``gyro``, ``mag``, ``mag_uncal``); every estimate it releases."""
         k = _KINDS.get(kind)
         if k is None:
             raise ConfigError(f"sample type: expected one of {', '.join(_KINDS)}, found {kind!r}")
-        return self._push(k, t_s, xyz)
-
-    def _push(self, k: int, t_s: float, xyz) -> list[HeadingEstimate]:  # noqa: ANN001
-        t = float(t_s)
         x, y, z = xyz
-        if not math.isfinite(t):
-            raise ConfigError(f"t_s: expected a finite time in seconds, found {t_s!r}")
-        if t < self._released:
-            self.late_samples += 1  # later than the reorder window: dropped
-            return []
-        if self._jump:  # samples far ahead of the rest, held: a new session, or strays?
-            if t > self._newest + self._max_gap:
-                self._jump.append((k, t_s, xyz))
-                if len(self._jump) < _SESSION_CONFIRM:
-                    return []
-                held, self._jump = self._jump, []
-                out = self._new_session()
-                for kk, tt, vv in held:
-                    out += self._push(kk, tt, vv)
-                return out
-            self.stray_samples += len(self._jump)  # the stream went on where it was: they were strays
-            self._jump = []
-        if t > self._newest + self._max_gap and self._newest > -math.inf:
-            self._jump = [(k, t_s, xyz)]
-            return []
-        if self._window == 0.0 and not self._heap:
-            self._released = t  # in order, nothing held: straight through
-            if t > self._newest:
-                self._newest = t
-            est = self._core.event(k, t, float(x), float(y), float(z))
-            return [] if est is None else [est]
-        heapq.heappush(self._heap, (t, k, self._seq, float(x), float(y), float(z)))
-        self._seq += 1
-        if t > self._newest:
-            self._newest = t
-        return self._release(self._newest - self._window)
-
-    def _new_session(self) -> list[HeadingEstimate]:
-        """A long pause: what the buffer holds ends the old session, then every stage starts again."""
-        out = self._release(math.inf)
-        self._core.reset()
-        self._heap.clear()
-        self._newest = self._released = -math.inf
-        self.sessions += 1
-        return out
-
-    def _release(self, upto: float) -> list[HeadingEstimate]:
-        out = []
-        heap, event = self._heap, self._core.event
-        pop = heapq.heappop
-        while heap and heap[0][0] <= upto:
-            t, k, _, x, y, z = pop(heap)
-            self._released = t
-            est = event(k, t, x, y, z)
-            if est is not None:
-                out.append(est)
-        return out
+        while True:
+            n = self._push_one(self._par, self._st, self._q, self._out, k, t_s, x, y, z)
+            if n >= 0:
+                return [self._estimate(i) for i in range(n)]
+            self._failed(n, t_s)
 
     def update(self, t_s: float, *, acc=None, gyro=None, mag=None, mag_uncal=None) -> HeadingEstimate | None:  # noqa: ANN001
         """Samples taken at ``t_s`` (any subset of the sensors); the newest estimate released, or None.
@@ -659,19 +448,29 @@ class HeadingProvider:
             None until an accelerometer and a magnetometer sample have been seen, and when the
             call released no gyroscope sample (use :meth:`push` to get every estimate).
         """
-        out = None
+        mask = 0
+        ax = ay = az = gx = gy = gz = mx = my = mz = rx = ry = rz = 0.0
         if acc is not None:
-            out = self._push(ACC, t_s, acc) or out
+            ax, ay, az = acc
+            mask = 1
         if gyro is not None:
-            out = self._push(GYRO, t_s, gyro) or out
+            gx, gy, gz = gyro
+            mask |= 2
         if mag is not None:
-            out = self._push(MAG, t_s, mag) or out
+            mx, my, mz = mag
+            mask |= 4
         if mag_uncal is not None:
-            out = self._push(MAG_UNCAL, t_s, mag_uncal) or out
-        return out[-1] if out else None
+            rx, ry, rz = mag_uncal
+            mask |= 8
+        n = self._update(self._par, self._st, self._q, self._out, t_s, mask, ax, ay, az, gx, gy, gz,
+                         mx, my, mz, rx, ry, rz)
+        while n < 0:
+            self._failed(n, t_s)
+            n = self._update(self._par, self._st, self._q, self._out, t_s, mask, ax, ay, az, gx, gy, gz,
+                             mx, my, mz, rx, ry, rz)
+        return self._estimate(n - 1) if n else None
 
     def flush(self) -> list[HeadingEstimate]:
         """End of input: process what the reorder buffer still holds (held strays are dropped)."""
-        self.stray_samples += len(self._jump)
-        self._jump = []
-        return self._release(math.inf)
+        n = self._step.provider_flush(self._par, self._st, self._q, self._out)
+        return [self._estimate(i) for i in range(n)]

@@ -316,9 +316,9 @@ class CompassSource:
         axis = _axis_on(ctx)
         cal = ctx.calibration if kind == "mag_uncal" else None
         if cal is not None and cal.azimuth_input != "tilt":
-            from pdr.provider_batch import _axis_turn_vec
+            from pdr.provider_batch import axis_turn_rad
 
-            comp = cal.heading_rad(mag, up * 9.80665) + _axis_turn_vec(up, np.asarray(axis))
+            comp = cal.heading_rad(mag, up * 9.80665) + axis_turn_rad(up, np.asarray(axis))
         else:
             m_cal = cal.apply(mag) if cal is not None else mag
             comp = azimuth_of_device_axis_rad(up, m_cal, axis)

@@ -16,7 +16,7 @@ from pdr.floorplan import load_floorplan
 from pdr.frames import walking_axis_device
 from pdr.fusion import FusionConfig, HeadingFilter
 from pdr.io import read_trace
-from pdr.provider import ProviderConfig, _walk_axis_yz
+from pdr.provider import ProviderConfig
 from pdr.provider_batch import replay_heading
 from pdr.resources import maps_dir, traces_dir
 from pdr.signal import gravity_lowpass
@@ -193,7 +193,7 @@ def test_heading_provider_memory_is_bounded():
             base = tracemalloc.get_traced_memory()[0]
     grown = tracemalloc.get_traced_memory()[0] - base
     tracemalloc.stop()
-    assert len(p._heap) <= 3 * 6 + 3  # the 50 ms reorder window at 100 Hz, three sensors
+    assert p.pending_samples <= 3 * 6 + 3  # the 50 ms reorder window at 100 Hz, three sensors
     assert grown < 200_000
 
 
@@ -268,7 +268,9 @@ def test_tilt_filter_equals_its_replay():
 def test_scalar_walking_axis_matches_frames():
     up = Rotation.random(2000, random_state=4).apply([0.0, 0.0, 1.0])
     vec = walking_axis_device(up)
-    sca = np.array([(0.0, *_walk_axis_yz(u[1])) for u in up])
+    from pdr.heading.step import walk_axis_yz
+
+    sca = np.array([(0.0, *walk_axis_yz(u[1])) for u in up])
     assert np.abs(vec - sca).max() < 1e-12
 
 

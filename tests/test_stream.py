@@ -271,7 +271,7 @@ def test_memory_stays_bounded_over_60_s_at_100_hz(capsys, monkeypatch):
     class Recording(HeadingProvider):
         def push(self, t_s, kind, xyz):
             out = super().push(t_s, kind, xyz)
-            seen["heap"] = max(seen["heap"], len(self._heap))
+            seen["heap"] = max(seen["heap"], self.pending_samples)
             return out
 
     class Probe(io.StringIO):  # stdin that notes the traced memory at 10 % and at the end of the input

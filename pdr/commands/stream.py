@@ -460,7 +460,7 @@ def run(args: argparse.Namespace) -> int:
     inp = sys.stdin if buf is None else io.TextIOWrapper(buf, encoding="utf-8", errors="replace")
     try:
         stream(prov, inp, sys.stdout, sys.stderr,
-               calibrated=args.calibration is not None or prov._core.cal is not None)
+               calibrated=args.calibration is not None or prov.calibration is not None)
     except BrokenPipeError:
         _quiet_stdout()
     finally:
