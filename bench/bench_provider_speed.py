@@ -1,4 +1,6 @@
-"""Speed of the heading provider (issue 8): per-sample streaming cost and batch throughput against imufusion.
+"""Speed of the heading (issue 18): the compiled step per sample, the batch loop, the pipeline, ``pdr track``.
+
+Everything against imufusion in the same run (quote the ratios: the machine is shared and noisy).
 
 What it measures, on a simulated 10-minute walk (``maps/hall.geojson``, ``SimConfig(seed=1,
 duration_s=600)``, about 100 Hz; accelerometer and gyroscope share their timestamps, the
@@ -6,19 +8,23 @@ magnetometer has its own clock):
 
 (a) ``HeadingProvider.update`` cost: the three streams are merged in time order and fed as they
     would arrive (samples that share a timestamp go into one call: acc + gyro, then mag), a fresh
-    provider per repeat; the cost is the loop's wall time divided by the number of gyroscope
-    samples (one 100 Hz sample of all three sensors), µs; the median over the repeats is
-    reported, with the cost per ``update`` call beside it. Target ≤ 10 µs per sample.
-(b) Batch throughput: pdr's batch heading (``pdr.provider_batch.replay_heading``, the replay of the
-    same filters over arrays, given each stream on its own clock) against
-    ``imufusion.Ahrs.update`` called once per sample in a Python loop (ENU, gain 0.5, rejection
-    10°, 5 s) on the same samples in the same run (the gyroscope clock, the accelerometer on it,
-    the magnetometer's latest sample at or before each gyroscope time); throughput in gyroscope
-    samples per second for both.
-    imufusion runs with one fixed sample period (its fastest use; the ratio is taken against
-    it) and, for reference, with ``set_sample_period`` per sample (the clock has ~0.7 ms of
-    jitter, which pdr's batch sees through ``t_s``). Samples per second, 5 alternating repeats,
-    medians, and the median of the per-repeat ratio pdr / imufusion (fixed dt). Target ≥ 2.
+    provider per repeat (default ``reorder_window_s`` = 50 ms); the cost is the loop's wall time
+    divided by the number of gyroscope samples (one 100 Hz sample of all three sensors), µs; the
+    median over the repeats, with the cost per ``update`` call beside it. Target ≤ 4 µs per sample.
+(b) Batch throughput: pdr's batch heading (``pdr.provider_batch.replay_heading``: the same compiled
+    step in one compiled loop, given each stream on its own clock) against ``imufusion.Ahrs.update``
+    called once per sample in a Python loop (ENU, gain 0.5, rejection 10°, 5 s) on the same samples
+    in the same run (the gyroscope clock, the accelerometer on it, the magnetometer's latest sample
+    at or before each gyroscope time); gyroscope samples per second for both. imufusion runs with
+    one fixed sample period (its fastest use; the ratio is taken against it) and, for reference,
+    with ``set_sample_period`` per sample. Medians of ``--repeats`` alternating repeats, and the
+    median of the per-repeat ratio pdr / imufusion. Target ≥ 5.
+(c) ``run_pipeline`` (the whole pipeline: tilt, fused heading with the RTS pass, steps, stride,
+    track) on a one-hour 100 Hz walk (``bench/bench_track.py``'s), accelerometer samples per second,
+    against imufusion's per-sample loop (b) in the same run. Target ≥ 5×.
+(d) ``pdr track WALK.pdr.zip --output json`` on that hour as a whole process (compile cache warm:
+    one run first), against ``python -c "import numpy, scipy.signal"``; medians of ``--repeats``
+    alternating runs and the median ratio. Target ≤ 1.5×. ``--no-process`` skips (c) and (d).
 
 Run: /work/venv/bin/python bench/bench_provider_speed.py [--repeats 5] [--duration 600] [--markdown]
 (needs imufusion: ``pip install -e .[bench]``)
@@ -27,7 +33,10 @@ Run: /work/venv/bin/python bench/bench_provider_speed.py [--repeats 5] [--durati
 from __future__ import annotations
 
 import argparse
+import statistics
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -141,6 +150,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--duration", type=float, default=600.0, help="simulated walk, s (default 600)")
     ap.add_argument("--markdown", action="store_true")
+    ap.add_argument("--no-process", action="store_true", help="skip (c) run_pipeline and (d) pdr track")
     args = ap.parse_args(argv)
     w = walk(args.duration)
     ev = events(w)
@@ -153,7 +163,7 @@ def main(argv: list[str] | None = None) -> int:
     print("(a) HeadingProvider.update, acc + gyro + mag streamed in time order, median of "
           f"{args.repeats} repeats\n")
     print(fmt_table(["measure", "µs", "target"],
-                    [["per sample (wall time / gyroscope samples)", f"{us_sample:.2f}", "≤ 10"],
+                    [["per sample (wall time / gyroscope samples)", f"{us_sample:.2f}", "≤ 4"],
                      ["per update call", f"{us_call:.2f}", ""]], args.markdown))
 
     name, batch = batch_function()
@@ -181,9 +191,61 @@ def main(argv: list[str] | None = None) -> int:
                       f"{1e6 / np.median(rates_fus):.2f}"],
                      ["imufusion, + set_sample_period(dt) per sample", f"{np.median(rates_fus_dt):,.0f}",
                       f"{1e6 / np.median(rates_fus_dt):.2f}"],
-                     ["ratio pdr / imufusion fixed dt (median of per-repeat ratios)", f"{np.median(ratios):.2f}", "target ≥ 2"]],
+                     ["ratio pdr / imufusion fixed dt (median of per-repeat ratios)", f"{np.median(ratios):.2f}", "target ≥ 5"]],
                     args.markdown))
+    if not args.no_process:
+        pipeline_and_process(args, float(np.median(rates_fus)))
     return 0
+
+
+def _time_process(cmd: list[str]) -> float:
+    t0 = time.perf_counter()
+    r = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    if r.returncode != 0:
+        raise SystemExit(f"{' '.join(cmd)} failed ({r.returncode}): {r.stderr.strip()}")
+    return time.perf_counter() - t0
+
+
+def pipeline_and_process(args: argparse.Namespace, rate_fus: float) -> None:
+    """(c) run_pipeline on one hour at 100 Hz against imufusion's loop; (d) ``pdr track`` as a process."""
+    sys.path.insert(0, str(ROOT / "bench"))
+    from bench_track import build_trace
+
+    from pdr.io import read_trace
+    from pdr.io.native import write_trace
+    from pdr.pipeline import PipelineConfig, run_pipeline
+    from pdr.trace import ACC
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "walk_1h_100hz.pdr.zip"
+        write_trace(build_trace(1.0), path)
+        tr = read_trace(path)
+        n = len(tr[ACC])
+        run_pipeline(tr, PipelineConfig())  # warm-up
+        rates = []
+        for _ in range(args.repeats):
+            t0 = time.perf_counter()
+            run_pipeline(tr, PipelineConfig())
+            rates.append(n / (time.perf_counter() - t0))
+        r_pipe = float(np.median(rates))
+        print(f"\n(c) run_pipeline, one hour at 100 Hz ({n} samples), {args.repeats} repeats (median)\n")
+        print(fmt_table(["method", "samples/s", "ratio to imufusion loop"],
+                        [["pdr.run_pipeline (whole pipeline)", f"{r_pipe:,.0f}", f"{r_pipe / rate_fus:.2f} (target ≥ 5)"],
+                         ["imufusion.Ahrs.update loop, fixed dt (b)", f"{rate_fus:,.0f}", "1"]], args.markdown))
+        pdr_cmd = [str(Path(sys.executable).with_name("pdr")), "track", str(path), "--output", "json"]
+        base_cmd = [sys.executable, "-c", "import numpy, scipy.signal"]
+        _time_process(pdr_cmd)  # the compile cache warm
+        runs, base, ratio = [], [], []
+        for _ in range(args.repeats):
+            base.append(_time_process(base_cmd))
+            runs.append(_time_process(pdr_cmd))
+            ratio.append(runs[-1] / base[-1])
+        print(f"\n(d) pdr track on that hour as a process (warm compile cache), {args.repeats} alternating runs\n")
+        print(fmt_table(["process", "median s", "best s"],
+                        [["pdr track WALK.pdr.zip --output json", f"{statistics.median(runs):.2f}", f"{min(runs):.2f}"],
+                         ['python -c "import numpy, scipy.signal"', f"{statistics.median(base):.2f}", f"{min(base):.2f}"],
+                         ["ratio pdr track / import (median of per-run ratios)", f"{statistics.median(ratio):.2f}",
+                          "target ≤ 1.5"]], args.markdown))
 
 
 if __name__ == "__main__":

@@ -4,7 +4,7 @@ Indoors the magnetic field is bent by steel: the compass heading is right on
 average but wrong by tens of degrees in places. The gyroscope turns the
 heading accurately over a minute but knows no north. This filter takes the
 turns from the gyroscope and the north from the compass, and ignores the
-compass where the field is visibly disturbed (:class:`pdr.compass.FieldCheck`).
+compass where the field is visibly disturbed (:func:`pdr.heading.step.check_update`).
 
 State (per filter node, every ``dt_s``): ``x = [ψ, b]``, the heading of the
 tracked axis (radians, clockwise from the compass's north, unwrapped) and the

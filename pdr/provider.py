@@ -4,16 +4,18 @@
 samples as they come (each sensor at its own rate, up to ``reorder_window_s`` out of order) and
 gives, per gyroscope sample, a :class:`HeadingEstimate`: the walking direction, the device
 heading, a 1-σ accuracy, the north it is counted from and whether the field is disturbed. The
-stages (each an object with state, DESIGN.md "Causal core, batch on top"):
+stages (DESIGN.md "Causal core, batch on top"; the maths of each in :mod:`pdr.heading.step`):
 
-1. attitude: :class:`pdr.attitude.TiltFilter` (gyro-aided gravity, survives fast rotation);
+1. attitude: the gyro-aided tilt of :class:`pdr.attitude.TiltFilter` (survives fast rotation),
+   after the gyroscope bias of :class:`pdr.attitude.GyroBias`;
 2. calibration: a given :class:`pdr.calibration.MagCalibration` applied to ``mag_uncal``
-   (``mag`` is the OS-calibrated field and is used as it is);
+   (``mag`` is the OS-calibrated field and is used as it is), its hard iron refined while
+   walking (:class:`pdr.calibration.online.HardIronRefiner`);
 3. compass + field check: tilt-compensated azimuth of the walking axis
-   (:func:`pdr.frames.walking_axis_device`), :class:`pdr.compass.FieldCheck` against the World
-   Magnetic Model, the calibration's own field, or the running median where those disagree;
-4. heading filter: :class:`pdr.fusion.HeadingFilter` (Kalman over heading and gyro bias) at
-   nodes every ``fusion.dt_s``; between nodes the heading follows the gyroscope;
+   (:func:`pdr.frames.walking_axis_device`), strength and dip checked against the World Magnetic
+   Model, the calibration's own field, or the running median where those disagree;
+4. heading filter: the Kalman filter of :class:`pdr.fusion.HeadingFilter` (heading and gyro bias)
+   at nodes every ``fusion.dt_s``; between nodes the heading follows the gyroscope;
 5. reference: magnetic → true (declination at ``place``) → grid (a floor plan's
    ``map_north_deg``), :class:`pdr.reference.HeadingReference`.
 
@@ -258,6 +260,21 @@ def _pack(step, cfg: ProviderConfig, calibration, off: float, exp_b: float | Non
     return par
 
 
+def _entry(step):  # noqa: ANN001, ANN202
+    """``step.provider_call``, compiled (or loaded from the cache) for float arguments, then fixed.
+
+    Later calls with ints (``gyro=(0, 0, 0)``) are converted to that one signature instead of
+    compiling another; under ``NUMBA_DISABLE_JIT=1`` it is the plain Python function.
+    """
+    f = step.provider_call
+    if hasattr(f, "disable_compile") and not f.signatures:
+        par, st = step.new_par(), np.zeros(step.N_ST)
+        q, out = np.zeros((2 * step.OUT_SLACK, step.Q_COLS)), np.zeros((3 * step.OUT_SLACK, step.N_ROW))
+        f(par, st, q, out, 0.0, 16, *([0.0] * 12))  # end of input on an empty buffer: nothing done
+        f.disable_compile()
+    return f
+
+
 def _capacity(window_s: float) -> int:
     """Rows of the reorder buffer to start with: the window of four sensors at 200 Hz (it grows when full)."""
     return 64 + int(4 * 200 * window_s)
@@ -299,7 +316,7 @@ class HeadingProvider:
 
     Memory is bounded: the state is a few thousand numbers (two small histograms, the refiner's
     bins) and the reorder buffer (``reorder_window_s`` of samples). Each ``update`` is one call of
-    the compiled :func:`pdr.heading.step.provider_update`.
+    the compiled :func:`pdr.heading.step.provider_call`.
     """
 
     def __init__(self, config: ProviderConfig | None = None, *, place=None, calibration=None,  # noqa: ANN001
@@ -332,8 +349,7 @@ class HeadingProvider:
             self._refiner = HardIronRefiner(cfg.refine, None if calibration is None else calibration.hard_iron_ut,
                                             state=self._st[step.O_RF:step.O_RF + step.N_RF])
         step.intake_reset(self._par, self._st)
-        self._update = step.provider_update
-        self._push_one = step.provider_push
+        self._call = self._first_call
 
     def step_parameters(self) -> np.ndarray:
         """A copy of the step's parameter vector (:mod:`pdr.heading.step` layout), for a batch run of the same step."""
@@ -413,6 +429,10 @@ class HeadingProvider:
             raise ConfigError(f"t_s: expected a finite time in seconds, found {t_s!r}")
         self._grow()
 
+    def _first_call(self, *args):  # noqa: ANN002, ANN202
+        self._call = _entry(self._step)  # the compiled step loaded on first use (replay_heading never needs it)
+        return self._call(*args)
+
     def _estimate(self, i: int) -> HeadingEstimate:
         t, _, _, acc, dist, _, cal, _, _, _, _, _, _, h, d = self._out[i].tolist()
         est = object.__new__(HeadingEstimate)  # the frozen dataclass, filled without its __init__
@@ -425,9 +445,10 @@ class HeadingProvider:
         k = _KINDS.get(kind)
         if k is None:
             raise ConfigError(f"sample type: expected one of {', '.join(_KINDS)}, found {kind!r}")
-        x, y, z = xyz
+        v = [0.0] * 12
+        v[3 * k:3 * k + 3] = xyz
         while True:
-            n = self._push_one(self._par, self._st, self._q, self._out, k, t_s, x, y, z)
+            n = self._call(self._par, self._st, self._q, self._out, t_s, 1 << k, *v)
             if n >= 0:
                 return [self._estimate(i) for i in range(n)]
             self._failed(n, t_s)
@@ -462,15 +483,15 @@ class HeadingProvider:
         if mag_uncal is not None:
             rx, ry, rz = mag_uncal
             mask |= 8
-        n = self._update(self._par, self._st, self._q, self._out, t_s, mask, ax, ay, az, gx, gy, gz,
-                         mx, my, mz, rx, ry, rz)
+        n = self._call(self._par, self._st, self._q, self._out, t_s, mask, ax, ay, az, gx, gy, gz,
+                       mx, my, mz, rx, ry, rz)
         while n < 0:
             self._failed(n, t_s)
-            n = self._update(self._par, self._st, self._q, self._out, t_s, mask, ax, ay, az, gx, gy, gz,
-                             mx, my, mz, rx, ry, rz)
+            n = self._call(self._par, self._st, self._q, self._out, t_s, mask, ax, ay, az, gx, gy, gz,
+                           mx, my, mz, rx, ry, rz)
         return self._estimate(n - 1) if n else None
 
     def flush(self) -> list[HeadingEstimate]:
         """End of input: process what the reorder buffer still holds (held strays are dropped)."""
-        n = self._step.provider_flush(self._par, self._st, self._q, self._out)
+        n = self._call(self._par, self._st, self._q, self._out, 0.0, 16, *([0.0] * 12))
         return [self._estimate(i) for i in range(n)]

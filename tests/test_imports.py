@@ -104,3 +104,47 @@ def test_the_checker_sees_lazy_and_type_checking_imports():
     assert "pdr.floorplan.route" in graph["pdr.floorplan.model"]  # the one direction
     assert "pdr.floorplan.model" not in graph["pdr.floorplan.route"]
     assert "pdr.track" not in graph["pdr.carry"]
+
+
+def _modules_after(argv: list[str]) -> set[str]:
+    """The modules a fresh process has imported after ``pdr.cli.main(argv)``."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    code = ("import json, sys\nfrom pdr.cli import main\ntry:\n    main(json.loads(sys.argv[1]))\n"
+            "except SystemExit:\n    pass\nprint(json.dumps(sorted(sys.modules)))")
+    env = {**os.environ, "PYTHONPATH": str(ROOT.parent) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    r = subprocess.run([sys.executable, "-c", code, json.dumps(argv)], capture_output=True, text=True, env=env,
+                       timeout=120)
+    assert r.returncode == 0, r.stderr
+    return set(json.loads(r.stdout.splitlines()[-1]))
+
+
+def test_info_map_and_help_never_import_the_compiler():
+    """``pdr info``, ``pdr map`` and ``pdr --help`` stay light: numba is imported with the heading step only."""
+    from pdr.resources import maps_dir, traces_dir
+
+    for argv in (["--help"], ["info", str(traces_dir() / "hall_hand.pdr.zip")], ["map", str(maps_dir() / "hall.geojson")]):
+        mods = _modules_after(argv)
+        assert "pdr.cli" in mods, argv
+        assert "numba" not in mods and "pdr.heading.step" not in mods, argv
+    # and the step is what brings it in
+    assert "numba" in _modules_after(["track", str(traces_dir() / "hall_hand.pdr.zip"), "--output", "json"])
+
+
+def test_only_the_heading_step_imports_numba():
+    """numba is imported in one module, ``pdr.heading.step``; everything else imports that lazily."""
+    users = []
+    for name, path in _modules().items():
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Import) and any(a.name.split(".")[0] == "numba" for a in node.names):
+                users.append(name)
+            elif isinstance(node, ast.ImportFrom) and (node.module or "").split(".")[0] == "numba":
+                users.append(name)
+            elif isinstance(node, ast.ImportFrom) and node.module == "pdr.heading" and node.col_offset == 0 and any(
+                a.name == "step" for a in node.names
+            ):
+                users.append(f"{name} (module-level import of the step)")
+    assert sorted(set(users)) == ["pdr.heading.step"]

@@ -10,12 +10,12 @@ scalars (``@njit(cache=True)``, no Python objects inside), in the order an event
    ``Δm = −k ∫ω × m dt + (∫ω dt) × c`` in 27 direction bins, solved every ``solve_every_s``;
 4. **compass and field check**: ``m_cal = S (m_raw − h)``, the azimuth of the walking axis
    (:func:`pdr.frames.walking_axis_device`) about the tilt's up, strength and dip against the
-   model's or the running medians (:class:`pdr.compass` "FieldCheck" rules);
+   model's or the running medians (:func:`check_update`, :func:`check_close`);
 5. **heading filter** (:class:`pdr.fusion.HeadingFilter`): the two-state Kalman filter at nodes
    every ``fusion.dt_s``, between nodes the heading follows the gyroscope;
 6. **intake**: the reorder buffer (``reorder_window_s``), late samples, strays and sessions.
 
-:class:`pdr.HeadingProvider` calls :func:`provider_update` once per ``update`` call;
+:class:`pdr.HeadingProvider` calls :func:`provider_call` once per ``update`` call;
 :func:`pdr.provider_batch.replay_heading` calls :func:`batch_run`, the very same :func:`intake_push`
 in one compiled loop over the whole recording's merged event stream. So batch = streaming, by
 construction. With ``NUMBA_DISABLE_JIT=1`` in the environment numba leaves every function as
@@ -42,16 +42,30 @@ import math
 import numpy as np
 from numba import njit
 
-_jit = njit(cache=True, nogil=True)
+
+def _compiled(**options):  # noqa: ANN003, ANN202
+    """``njit(cache=True)``; where numba finds no writable cache folder at all, compiled per process instead.
+
+    numba writes its cache beside this file (``__pycache__``), or where that folder is read-only
+    (a system site-packages) in its user cache folder (``$NUMBA_CACHE_DIR``, else ``~/.cache/numba``);
+    with neither writable it refuses ``cache=True`` at decoration, and then the step is compiled
+    in every process rather than not at all.
+    """
+
+    def deco(f):  # noqa: ANN001, ANN202
+        try:
+            return njit(cache=True, nogil=True, **options)(f)
+        except RuntimeError:  # "cannot cache function ...: no locator available"
+            return njit(cache=False, nogil=True, **options)(f)
+
+    return deco
 
 
-def _sig(signature: str):  # noqa: ANN202
-    """Compiled for one signature (eagerly, from the cache when warm): callers from Python convert to it."""
-    return njit(signature, cache=True, nogil=True)
+_jit = _compiled()  # called from Python too
+# called only from compiled code: no Python wrapper to build
+_inner = _compiled(no_cpython_wrapper=True, no_cfunc_wrapper=True)
 
 
-_V, _M = "float64[::1]", "float64[:, ::1]"  # a state / parameter vector, a table of rows
-_F12 = ", ".join(["float64"] * 12)
 
 ACC, GYRO, MAG, MAG_UNCAL = 0, 1, 2, 3  # event kinds; also the order of equal times
 G0_MPS2 = 9.80665
@@ -139,11 +153,18 @@ Q_COLS = 5
 OUT_SLACK = 16  # out rows beyond the reorder buffer's capacity
 
 
+@_jit
+def fill(a, start, stop, value):
+    """``a[start:stop] = value``, as a loop (a slice assignment costs numba seconds to compile)."""
+    for i in range(start, stop):
+        a[i] = value
+
+
 # === 1. tilt ====================================================================================
 @_jit
 def tilt_reset(tl):
     """Forget the tilt (no gravity yet)."""
-    tl[:] = 0.0
+    fill(tl, 0, N_TL, 0.0)
     tl[TL_T_ACC] = np.nan
     tl[TL_T_GYRO] = np.nan
     tl[TL_ACC_DEV] = np.inf
@@ -221,7 +242,7 @@ def tilt_run(p, kinds, t, v, g_out, dt_out):
 @_jit
 def bias_reset(bi):
     """Forget the bias."""
-    bi[:] = 0.0
+    fill(bi, 0, N_BI, 0.0)
     bi[BI_T_PREV] = np.nan
     bi[BI_SINCE] = np.nan
     bi[BI_ACC_DEV] = np.inf
@@ -255,8 +276,8 @@ def bias_correct(p, bi, t, wx, wy, wz):
 @_jit
 def refine_reset(rp, rf):
     """Back to the prior (``RP_PRIOR`` when ``RP_PRIOR_ON``)."""
-    rf[:] = 0.0
-    rf[RF_TBIN:RF_TBIN + N_BINS] = -np.inf
+    fill(rf, 0, N_RF, 0.0)
+    fill(rf, RF_TBIN, RF_TBIN + N_BINS, -np.inf)
     rf[RF_SCALE] = 1.0
     rf[RF_T_SOLVE] = np.nan
     rf[RF_T_PREV] = np.nan
@@ -268,61 +289,65 @@ def refine_reset(rp, rf):
         rf[RF_X_ON] = rf[RF_H_ON] = 1.0
 
 
-@_jit
+@_inner
 def _solve4(n, r, x, inv):
-    """``x = n⁻¹ r`` and ``inv = n⁻¹`` for a 4 × 4 ``n`` (Gauss–Jordan, partial pivoting); False if singular."""
-    a = np.empty((4, 8))
+    """``x = n⁻¹ r`` and ``inv = n⁻¹`` for a 4 × 4 ``n`` (row-major (16,); Gauss–Jordan, partial pivoting).
+
+    False when ``n`` is singular.
+    """
+    a = np.empty(32)  # [n | I], row-major 4 × 8
     for i in range(4):
         for j in range(4):
-            a[i, j] = n[i, j]
-            a[i, 4 + j] = 1.0 if i == j else 0.0
+            a[8 * i + j] = n[4 * i + j]
+            a[8 * i + 4 + j] = 1.0 if i == j else 0.0
     for c in range(4):
         piv = c
         for i in range(c + 1, 4):
-            if abs(a[i, c]) > abs(a[piv, c]):
+            if abs(a[8 * i + c]) > abs(a[8 * piv + c]):
                 piv = i
-        if a[piv, c] == 0.0 or a[piv, c] != a[piv, c]:
+        d = a[8 * piv + c]
+        if d == 0.0 or d != d:
             return False
         if piv != c:
             for j in range(8):
-                a[c, j], a[piv, j] = a[piv, j], a[c, j]
-        d = a[c, c]
+                a[8 * c + j], a[8 * piv + j] = a[8 * piv + j], a[8 * c + j]
         for j in range(8):
-            a[c, j] /= d
+            a[8 * c + j] /= d
         for i in range(4):
             if i != c:
-                f = a[i, c]
+                f = a[8 * i + c]
                 if f != 0.0:
                     for j in range(8):
-                        a[i, j] -= f * a[c, j]
+                        a[8 * i + j] -= f * a[8 * c + j]
     for i in range(4):
         s = 0.0
         for j in range(4):
-            inv[i, j] = a[i, 4 + j]
-            s += a[i, 4 + j] * r[j]
+            inv[4 * i + j] = a[8 * i + 4 + j]
+            s += a[8 * i + 4 + j] * r[j]
         x[i] = s
     return True
 
 
-@_jit
+@_inner
 def _refine_add_row(rp, rf, t):
     """A window closed (its last sample at ``t``): its three equations into their direction bin."""
     f0, f1, f2 = rf[RF_ACC6], rf[RF_ACC6 + 1], rf[RF_ACC6 + 2]
     w0, w1, w2 = rf[RF_ACC6 + 3], rf[RF_ACC6 + 4], rf[RF_ACC6 + 5]
-    # a = [−f | [wd]×] (3 × 4), y = m_end − m_start
-    a = np.empty((3, 4))
-    a[0, 0], a[0, 1], a[0, 2], a[0, 3] = -f0, 0.0, -w2, w1
-    a[1, 0], a[1, 1], a[1, 2], a[1, 3] = -f1, w2, 0.0, -w0
-    a[2, 0], a[2, 1], a[2, 2], a[2, 3] = -f2, -w1, w0, 0.0
-    y = np.empty(3)
-    for i in range(3):
-        y[i] = rf[RF_M_LAST + i] - rf[RF_M_START + i]
+    # a = [−f | [wd]×] (3 × 4, row-major), y = m_end − m_start
+    a = np.empty(12)
+    a[0], a[1], a[2], a[3] = -f0, 0.0, -w2, w1
+    a[4], a[5], a[6], a[7] = -f1, w2, 0.0, -w0
+    a[8], a[9], a[10], a[11] = -f2, -w1, w0, 0.0
+    y0 = rf[RF_M_LAST] - rf[RF_M_START]
+    y1 = rf[RF_M_LAST + 1] - rf[RF_M_START + 1]
+    y2 = rf[RF_M_LAST + 2] - rf[RF_M_START + 2]
     turn = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
     if rf[RF_X_ON] != 0.0:
-        r2 = 0.0
-        for i in range(3):
-            e = y[i] - (a[i, 0] * rf[RF_X] + a[i, 1] * rf[RF_X + 1] + a[i, 2] * rf[RF_X + 2] + a[i, 3] * rf[RF_X + 3])
-            r2 += e * e
+        x0, x1, x2, x3 = rf[RF_X], rf[RF_X + 1], rf[RF_X + 2], rf[RF_X + 3]
+        e0 = y0 - (a[0] * x0 + a[1] * x1 + a[2] * x2 + a[3] * x3)
+        e1 = y1 - (a[4] * x0 + a[5] * x1 + a[6] * x2 + a[7] * x3)
+        e2 = y2 - (a[8] * x0 + a[9] * x1 + a[10] * x2 + a[11] * x3)
+        r2 = e0 * e0 + e1 * e1 + e2 * e2
         g = rp[RP_GATE]
         if rf[RF_S2_ON] != 0.0 and rf[RF_N_ROWS] >= 30 and r2 > g * g * rf[RF_S2]:
             return  # gated out
@@ -343,18 +368,18 @@ def _refine_add_row(rp, rf, t):
     b = (q0 + 1) * 9 + (q1 + 1) * 3 + (q2 + 1)
     tb = rf[RF_TBIN + b]
     lam = math.exp(-(t - tb) / rp[RP_AGE]) if tb > -np.inf else 0.0
-    for i in range(4):
+    for i in range(4):  # n_b ← λ n_b + aᵀa, r_b ← λ r_b + aᵀy
         for j in range(4):
-            s = a[0, i] * a[0, j] + a[1, i] * a[1, j] + a[2, i] * a[2, j]
+            s = a[i] * a[j] + a[4 + i] * a[4 + j] + a[8 + i] * a[8 + j]
             rf[RF_NN + b * 16 + i * 4 + j] = lam * rf[RF_NN + b * 16 + i * 4 + j] + s
-        rf[RF_RR + b * 4 + i] = lam * rf[RF_RR + b * 4 + i] + (a[0, i] * y[0] + a[1, i] * y[1] + a[2, i] * y[2])
-    rf[RF_YY + b] = lam * rf[RF_YY + b] + (y[0] * y[0] + y[1] * y[1] + y[2] * y[2])
+        rf[RF_RR + b * 4 + i] = lam * rf[RF_RR + b * 4 + i] + (a[i] * y0 + a[4 + i] * y1 + a[8 + i] * y2)
+    rf[RF_YY + b] = lam * rf[RF_YY + b] + (y0 * y0 + y1 * y1 + y2 * y2)
     rf[RF_CNT + b] = lam * rf[RF_CNT + b] + 1.0
     rf[RF_TURN + b] = lam * rf[RF_TURN + b] + turn
     rf[RF_TBIN + b] = t
 
 
-@_jit
+@_inner
 def _refine_solve(rp, rf, t):
     """Every ``solve_every_s``: the bins solved together; True when the solution passes and is taken."""
     if rf[RF_T_SOLVE] == rf[RF_T_SOLVE] and t - rf[RF_T_SOLVE] < rp[RP_EVERY]:
@@ -367,7 +392,7 @@ def _refine_solve(rp, rf, t):
     if used < rp[RP_MIN_BINS]:
         return False
     rf[RF_SOLVES] += 1.0
-    n = np.zeros((4, 4))
+    n = np.zeros(16)  # Σ w_b n_b, row-major
     r = np.zeros(4)
     turn = rows = yy = 0.0
     for b in range(N_BINS):
@@ -377,7 +402,7 @@ def _refine_solve(rp, rf, t):
         w = min(1.0, rp[RP_CAP] / max(cnt, 1e-12))  # a bin counts at most bin_cap windows
         for i in range(4):
             for j in range(4):
-                n[i, j] += w * rf[RF_NN + b * 16 + i * 4 + j]
+                n[4 * i + j] += w * rf[RF_NN + b * 16 + i * 4 + j]
             r[i] += w * rf[RF_RR + b * 4 + i]
         turn += w * rf[RF_TURN + b]
         rows += w * cnt
@@ -385,14 +410,14 @@ def _refine_solve(rp, rf, t):
     if math.degrees(turn) < rp[RP_MIN_TURN_DEG]:
         return False
     x = np.empty(4)
-    inv = np.empty((4, 4))
+    inv = np.empty(16)
     if not _solve4(n, r, x, inv):
         return False
     xr = xnx = 0.0
     for i in range(4):
         xr += x[i] * r[i]
         for j in range(4):
-            xnx += x[i] * n[i, j] * x[j]
+            xnx += x[i] * n[4 * i + j] * x[j]
     ss = yy - 2.0 * xr + xnx
     sigma2 = max(ss, 0.0) / max(3.0 * rows - 4.0, 1.0)
     k = x[0]
@@ -408,7 +433,7 @@ def _refine_solve(rp, rf, t):
         v = 0.0
         for a in range(4):
             for b in range(4):
-                v += jac[a] * sigma2 * inv[a, b] * jac[b]
+                v += jac[a] * sigma2 * inv[4 * a + b] * jac[b]
         sig[i] = math.sqrt(v) if v > 0.0 else (0.0 if v <= 0.0 else np.nan)
         smax = sig[i] if (sig[i] > smax or sig[i] != sig[i]) else smax
     if not smax <= rp[RP_MAX_SIGMA]:
@@ -435,7 +460,7 @@ def refine_update(rp, rf, t, mx, my, mz, wx, wy, wz):
     if rf[RF_T_PREV] != rf[RF_T_PREV]:  # the first sample
         rf[RF_ORIGIN], rf[RF_WIN] = t, 0.0
         rf[RF_M_START], rf[RF_M_START + 1], rf[RF_M_START + 2] = mx, my, mz
-        rf[RF_ACC6:RF_ACC6 + 6] = 0.0
+        fill(rf, RF_ACC6, RF_ACC6 + 6, 0.0)
     else:
         win = math.floor((t - rf[RF_ORIGIN]) / rp[RP_WINDOW])
         if win != rf[RF_WIN]:  # the window ends at the previous sample
@@ -445,7 +470,7 @@ def refine_update(rp, rf, t, mx, my, mz, wx, wy, wz):
             rf[RF_WIN] = win
             for i in range(3):
                 rf[RF_M_START + i] = rf[RF_M_LAST + i]
-            rf[RF_ACC6:RF_ACC6 + 6] = 0.0
+            fill(rf, RF_ACC6, RF_ACC6 + 6, 0.0)
             rf[RF_VOID] = 0.0
         dt = t - rf[RF_T_PREV]
         if dt > rp[RP_MAX_GAP]:
@@ -464,28 +489,27 @@ def refine_update(rp, rf, t, mx, my, mz, wx, wy, wz):
     return changed
 
 
-@_jit
-def refine_feed(rp, rf, t, m, w):
-    """:func:`refine_update` over arrays of samples (a stand-alone refiner); how many changed ``h``."""
-    n = 0
-    for i in range(t.shape[0]):
-        if refine_update(rp, rf, t[i], m[i, 0], m[i, 1], m[i, 2], w[i, 0], w[i, 1], w[i, 2]):
-            n += 1
-    return n
-
-
 # === 4. field check =============================================================================
-@_jit
+# A calibrated sample is accepted when | |B| − B_ref | ≤ max_field_dev_ut and | dip − dip_ref | ≤
+# max_dip_dev_deg. The references come from the World Magnetic Model (or a 3-D calibration's own
+# field) when given; the samples seen so far fill running histograms of strength and dip, whose
+# medians stand in where no model is given; after warmup_samples the running strength also
+# replaces the model's where the two disagree by more than the band (a steel building, an OS
+# calibration reading low: CK_RUNNING). The model's dip is kept (a scale error does not move the
+# dip, a long disturbed stretch must not teach it), unless its band has held under 10 % of the
+# samples: then the model does not fit the recording and the running dip stands in. The
+# references move only at check_close (each filter node).
+@_inner
 def check_reset(p, ck):
     """Forget the running histograms; the model's references in force."""
-    ck[:] = 0.0
+    fill(ck, 0, N_CK, 0.0)
     ck[CK_N_CLOSED] = -1.0
     ck[CK_REF_B], ck[CK_REF_B_ON] = p[P_CK_MODEL_B], p[P_CK_MODEL_B_ON]
     ck[CK_REF_D], ck[CK_REF_D_ON] = p[P_CK_MODEL_D], p[P_CK_MODEL_D_ON]
     ck[CK_RUNNING] = 1.0 - p[P_CK_MODEL_B_ON]
 
 
-@_jit
+@_inner
 def check_update(p, ck, total, dip):
     """One sample: ``| |B| − B_ref | ≤ tol_b`` and ``| dip − dip_ref | ≤ tol_d`` (and recorded)."""
     if total == total:
@@ -503,7 +527,7 @@ def check_update(p, ck, total, dip):
     return ok
 
 
-@_jit
+@_inner
 def _hist_median(ck, start, bins, width, lo):
     """Median (bin centre) of a histogram block, NaN when empty."""
     tot = 0.0
@@ -519,7 +543,7 @@ def _hist_median(ck, start, bins, width, lo):
     return lo + (bins - 0.5) * width
 
 
-@_jit
+@_inner
 def check_close(p, ck):
     """A filter node ends: the references re-evaluated from the histograms (after the warm-up)."""
     n = ck[CK_N]
@@ -558,7 +582,7 @@ def check_close(p, ck):
 @_jit
 def kf_reset(p, kf):
     """Uninitialised: no north, bias 0, ``P = diag(π², σ_b0²)``."""
-    kf[:] = 0.0
+    fill(kf, 0, N_KF, 0.0)
     kf[KF_P00], kf[KF_P11] = math.pi * math.pi, p[P_KF_P11_0]
 
 
@@ -619,7 +643,7 @@ def walk_axis_yz(uy):
     return 1.0 - s, 0.0 - s
 
 
-@_jit
+@_inner
 def _axis(p, uy):
     """The tracked device axis: the fixed one, or the walking axis at up ``(·, uy, ·)``."""
     if p[P_AXIS_ON] != 0.0:
@@ -628,7 +652,7 @@ def _axis(p, uy):
     return 0.0, ay, az
 
 
-@_jit
+@_inner
 def axis_turn(ux, uy, uz, ax, ay, az):
     """Clockwise angle about up from device +y's horizontal direction to the axis ``a``'s, rad."""
     if az == 0.0 and ax == 0.0:
@@ -644,7 +668,7 @@ def axis_turn_rows(u, a, out):
         out[i] = axis_turn(u[i, 0], u[i, 1], u[i, 2], a[i, 0], a[i, 1], a[i, 2])
 
 
-@_jit
+@_inner
 def _axis_turned(p, st, px, py, pz, uy):
     """Azimuth change of the tracked axis over one gyroscope sample (exact kinematics, no yaw).
 
@@ -673,7 +697,7 @@ def _axis_turned(p, st, px, py, pz, uy):
 
 
 # === the core: one event through the stages =====================================================
-@_jit
+@_inner
 def core_reset(p, st):
     """Every stage back to its start (a new recording or session)."""
     tilt_reset(st[O_TL:O_TL + N_TL])
@@ -683,7 +707,7 @@ def core_reset(p, st):
     refine_reset(p[PO_RF:PO_RF + N_RP], st[O_RF:O_RF + N_RF])
     co = st[O_CO:O_CO + N_CO]
     keep = co[CO_NODES_LOGGED], co[CO_SESSION], co[CO_TOT_MAG], co[CO_TOT_OK], co[CO_HAD_RAW]
-    co[:] = 0.0
+    fill(co, 0, N_CO, 0.0)
     co[CO_NODES_LOGGED], co[CO_SESSION], co[CO_TOT_MAG], co[CO_TOT_OK], co[CO_HAD_RAW] = keep
     for i in range(3):
         co[CO_H + i] = p[P_H0 + i]
@@ -693,7 +717,7 @@ def core_reset(p, st):
     co[CO_LAST_NODE] = -1.0
 
 
-@_jit
+@_inner
 def _close_nodes(p, st, t, nodes):
     """Close every filter node that ends before ``t``: predict, update with the node's compass sums."""
     co = st[O_CO:O_CO + N_CO]
@@ -739,7 +763,7 @@ def _close_nodes(p, st, t, nodes):
         co[CO_TUMBLE] = 0.0
 
 
-@_jit
+@_inner
 def _estimate(p, st, t, ux, uy, uz, row):
     """The estimate after a gyroscope sample, into ``row`` (``R_*``)."""
     co = st[O_CO:O_CO + N_CO]
@@ -771,7 +795,7 @@ def _estimate(p, st, t, ux, uy, uz, row):
     row[R_G], row[R_NODE], row[R_SESSION] = co[CO_G], co[CO_LAST_NODE], co[CO_SESSION]
 
 
-@_jit
+@_inner
 def _gyro(p, st, t, x, y, z, row):
     """A gyroscope sample: bias, tilt, the axis's turn; True when an estimate row was written."""
     co = st[O_CO:O_CO + N_CO]
@@ -808,7 +832,7 @@ def _gyro(p, st, t, x, y, z, row):
     return True
 
 
-@_jit
+@_inner
 def _horizontal(p, x, y, z, ux, uy, uz):
     """A 2-D calibration's horizontal vector (level right, forward), µT: ``S (m − h)``, then eq. 5 and its block."""
     dx, dy, dz = x - p[P_H0], y - p[P_H0 + 1], z - p[P_H0 + 2]
@@ -831,7 +855,7 @@ def _horizontal(p, x, y, z, ux, uy, uz):
     return p[P_HM] * hr + p[P_HM + 1] * hf, p[P_HM + 2] * hr + p[P_HM + 3] * hf
 
 
-@_jit
+@_inner
 def _magnetometer(p, st, k, t, x, y, z):
     """A magnetometer sample: calibration (and refinement), compass, field check, the node's sums."""
     co = st[O_CO:O_CO + N_CO]
@@ -904,7 +928,7 @@ def _magnetometer(p, st, k, t, x, y, z):
             co[CO_SN] += sr
 
 
-@_jit
+@_inner
 def core_event(p, st, k, t, x, y, z, row, nodes):
     """One event in time order through the stages; True when it wrote an estimate into ``row``."""
     if k <= GYRO and (x + y + z) * 0.0 != 0.0:
@@ -922,7 +946,7 @@ def core_event(p, st, k, t, x, y, z, row, nodes):
 
 
 # === 6. intake: reorder buffer, late samples, strays, sessions ===================================
-@_jit
+@_inner
 def _release(p, st, q, out, n_out, nodes, upto):
     """Process the buffered samples up to ``upto`` in (time, kind, arrival) order."""
     inb = st[O_IN:O_IN + N_IN]
@@ -939,7 +963,7 @@ def _release(p, st, q, out, n_out, nodes, upto):
     return n_out
 
 
-@_jit
+@_inner
 def _accept(p, st, q, out, n_out, nodes, k, t, x, y, z):
     inb = st[O_IN:O_IN + N_IN]
     if p[P_WINDOW] == 0.0 and inb[IN_QN] == 0:
@@ -971,15 +995,15 @@ def _accept(p, st, q, out, n_out, nodes, k, t, x, y, z):
 @_jit
 def intake_reset(p, st):
     """A fresh provider: every stage, the buffer and the counters."""
-    st[O_CO:O_CO + N_CO] = 0.0
+    fill(st, O_CO, O_CO + N_CO, 0.0)
     core_reset(p, st)
     inb = st[O_IN:O_IN + N_IN]
-    inb[:] = 0.0
+    fill(inb, 0, N_IN, 0.0)
     inb[IN_NEWEST] = inb[IN_RELEASED] = -np.inf
     inb[IN_SESSIONS] = 1.0
 
 
-@_jit
+@_inner
 def intake_push(p, st, q, out, n_out, nodes, k, t, x, y, z):
     """One sample as it arrives; returns the number of rows in ``out``.
 
@@ -1008,11 +1032,15 @@ def intake_push(p, st, q, out, n_out, nodes, k, t, x, y, z):
                     continue
                 # a new session: what the buffer holds ends the old one, every stage starts again,
                 # then the held samples go first, before the rest of the work
-                rest = w[5 * i:5 * nw].copy()
+                n_rest = nw - i  # the rest goes behind the held samples (at most 8 in all)
+                rest = np.empty(5 * n_rest)
+                for j in range(5 * n_rest):
+                    rest[j] = w[5 * i + j]
                 for j in range(5 * nj):
                     w[j] = inb[IN_JUMP + j]
-                w[5 * nj:5 * nj + rest.shape[0]] = rest
-                nw, i = nj + (rest.shape[0] // 5), 0
+                for j in range(5 * n_rest):
+                    w[5 * nj + j] = rest[j]
+                nw, i = nj + n_rest, 0
                 inb[IN_N_JUMP] = 0.0
                 n_out = _release(p, st, q, out, n_out, nodes, np.inf)
                 core_reset(p, st)
@@ -1036,18 +1064,24 @@ def intake_push(p, st, q, out, n_out, nodes, k, t, x, y, z):
 _NO_NODES = (0, N_NODE)
 
 
-@_sig(f"int64({_V}, {_V}, {_M}, {_M}, float64, int64, {_F12})")
-def provider_update(p, st, q, out, t, mask, ax, ay, az, gx, gy, gz, mx, my, mz, rx, ry, rz):
-    """``HeadingProvider.update``: the samples of one call, in the order acc, gyro, mag, mag_uncal.
+@_jit
+def provider_call(p, st, q, out, t, mask, ax, ay, az, gx, gy, gz, mx, my, mz, rx, ry, rz):
+    """``HeadingProvider.update`` / ``push`` / ``flush``: the samples of one call, in the order acc, gyro, mag, mag_uncal.
 
-    ``mask`` bits: 1 acc, 2 gyro, 4 mag, 8 mag_uncal. Returns the rows written into ``out``;
-    −1: the buffer is full (nothing done; grow ``q`` and ``out``); −2: ``t`` is not finite.
+    ``mask`` bits: 1 acc, 2 gyro, 4 mag, 8 mag_uncal; 16: end of input (the buffer released, held
+    strays dropped). Returns the rows written into ``out``; −1: the buffer is full (nothing done;
+    grow ``q`` and ``out``); −2: ``t`` is not finite.
     """
+    nodes = np.empty(_NO_NODES)
+    inb = st[O_IN:O_IN + N_IN]
+    if mask & 16:
+        inb[IN_STRAYS] += inb[IN_N_JUMP]
+        inb[IN_N_JUMP] = 0.0
+        return _release(p, st, q, out, 0, nodes, np.inf)
     if not math.isfinite(t):
         return -2
-    if int(st[O_IN + IN_QN]) + 2 * OUT_SLACK > q.shape[0]:
+    if int(inb[IN_QN]) + 2 * OUT_SLACK > q.shape[0]:
         return -1
-    nodes = np.empty(_NO_NODES)
     n = 0
     if mask & 1:
         n = intake_push(p, st, q, out, n, nodes, ACC, t, ax, ay, az)
@@ -1058,25 +1092,6 @@ def provider_update(p, st, q, out, t, mask, ax, ay, az, gx, gy, gz, mx, my, mz, 
     if mask & 8:
         n = intake_push(p, st, q, out, n, nodes, MAG_UNCAL, t, rx, ry, rz)
     return n
-
-
-@_sig(f"int64({_V}, {_V}, {_M}, {_M}, int64, float64, float64, float64, float64)")
-def provider_push(p, st, q, out, k, t, x, y, z):
-    """``HeadingProvider.push``: one sample of kind ``k``; as :func:`provider_update`."""
-    if not math.isfinite(t):
-        return -2
-    if int(st[O_IN + IN_QN]) + 2 * OUT_SLACK > q.shape[0]:
-        return -1
-    return intake_push(p, st, q, out, 0, np.empty(_NO_NODES), k, t, x, y, z)
-
-
-@_sig(f"int64({_V}, {_V}, {_M}, {_M})")
-def provider_flush(p, st, q, out):
-    """End of input: what the buffer holds is released; held strays are dropped and counted."""
-    inb = st[O_IN:O_IN + N_IN]
-    inb[IN_STRAYS] += inb[IN_N_JUMP]
-    inb[IN_N_JUMP] = 0.0
-    return _release(p, st, q, out, 0, np.empty(_NO_NODES), np.inf)
 
 
 @_jit
@@ -1094,12 +1109,14 @@ def batch_run(p, st, kinds, t, v, rows, nodes):
         n = intake_push(p, st, q, out, 0, nodes, int(kinds[i]), t[i], v[i, 0], v[i, 1], v[i, 2])
         for j in range(n):
             if nr < rows.shape[0]:
-                rows[nr, :] = out[j, :]
+                for c in range(N_ROW):
+                    rows[nr, c] = out[j, c]
             nr += 1
     n = _release(p, st, q, out, 0, nodes, np.inf)
     for j in range(n):
         if nr < rows.shape[0]:
-            rows[nr, :] = out[j, :]
+            for c in range(N_ROW):
+                rows[nr, c] = out[j, c]
         nr += 1
     return nr, int(st[O_CO + CO_NODES_LOGGED])
 

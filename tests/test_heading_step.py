@@ -1,0 +1,77 @@
+"""The one heading step (pdr.heading.step): compiled and uncompiled give the same headings."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# a short walk of a flat phone turning: streaming and batch, OS and raw magnetometer (calibrated)
+SCRIPT = r"""
+import json, sys
+import numpy as np
+from pdr import HeadingProvider
+from pdr.calibration import MagCalibration
+from pdr.provider import ProviderConfig
+from pdr.provider_batch import replay_heading
+
+def streams(seed=0, n=600):
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) * 0.01
+    psi = np.radians(30.0) + 0.6 * np.sin(t / 1.5)
+    acc = np.tile([0.0, 0.0, 9.80665], (n, 1)) + rng.normal(0, 0.05, (n, 3))
+    gyro = np.column_stack([np.zeros(n), np.zeros(n), -np.gradient(psi, t)]) + rng.normal(0, 0.003, (n, 3))
+    c, s = np.cos(psi), np.sin(psi)
+    mag = np.column_stack([-s * 25.0, c * 25.0, np.full(n, -40.0)]) + rng.normal(0, 0.3, (n, 3))
+    return t, acc, gyro, mag
+
+t, acc, gyro, mag = streams()
+h = np.array([3.0, -2.0, 1.0])
+raw = mag + h
+cal = MagCalibration(method="sphere", hard_iron_ut=h, soft_iron=np.eye(3), field_ut=47.2)
+cfg = ProviderConfig(reorder_window_s=0.05, fusion=ProviderConfig().fusion.__class__(smooth=False, dt_s=0.2))
+out = {}
+for name, kw, m in (("os", {}, "mag"), ("raw", {"calibration": cal}, "mag_uncal")):
+    p = HeadingProvider(cfg, **kw)
+    est = []
+    for i in range(t.size):
+        e = p.update(float(t[i]), acc=acc[i], gyro=gyro[i], **{m: (mag if m == "mag" else raw)[i]})
+        if e is not None:
+            est.append([e.t_s, e.heading_deg, e.device_heading_deg, e.accuracy_deg, float(e.disturbed)])
+    est += [[e.t_s, e.heading_deg, e.device_heading_deg, e.accuracy_deg, float(e.disturbed)] for e in p.flush()]
+    b = replay_heading((t, acc), (t, gyro), config=cfg, **{m: (t, mag if m == "mag" else raw)}, **kw)
+    out[name] = {"stream": est, "batch": [b.t_s.tolist(), b.heading_rad.tolist(), b.accuracy_deg.tolist()]}
+print(json.dumps(out))
+"""
+
+
+def _run(disable_jit: bool) -> dict:
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_DISABLE_JIT"}
+    if disable_jit:
+        env["NUMBA_DISABLE_JIT"] = "1"
+    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    r = subprocess.run([sys.executable, "-c", SCRIPT], capture_output=True, text=True, env=env, timeout=600, cwd=ROOT)
+    assert r.returncode == 0, r.stderr[-3000:]
+    return json.loads(r.stdout.splitlines()[-1])
+
+
+def test_numba_disable_jit_runs_the_same_step_and_gets_the_same_headings():
+    slow, fast = _run(True), _run(False)
+    for name in ("os", "raw"):
+        a, b = np.array(slow[name]["stream"]), np.array(fast[name]["stream"])
+        assert a.shape == b.shape and a.shape[0] > 500
+        assert np.array_equal(a[:, 0], b[:, 0])
+        d = (a[:, 1:3] - b[:, 1:3] + 180.0) % 360.0 - 180.0
+        assert np.abs(d).max() < 1e-9 and np.abs(a[:, 3] - b[:, 3]).max() < 1e-9
+        assert np.array_equal(a[:, 4], b[:, 4])
+        sa, sb = (np.array(x[name]["batch"]) for x in (slow, fast))
+        assert np.abs(sa - sb).max() < 1e-9
+        # and the batch is the stream (the same step), in both
+        sel = np.isin(sb[0], b[:, 0])
+        assert np.abs((np.degrees(sb[1][sel]) - b[:, 1] + 180.0) % 360.0 - 180.0).max() < 1e-9
