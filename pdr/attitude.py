@@ -191,7 +191,7 @@ class TiltFilter:
 
     def reset(self) -> None:
         """Forget the state."""
-        self._step.tilt_reset(self.state)
+        self._step.tilt_reset(self.state, 0)
 
     @property
     def ready(self) -> bool:
@@ -211,11 +211,11 @@ class TiltFilter:
 
     def correct(self, t_s: float, ax: float, ay: float, az: float) -> None:
         """Accelerometer sample (specific force, m/s²) at ``t_s``."""
-        self._step.tilt_correct(self._par, self.state, float(t_s), float(ax), float(ay), float(az))
+        self._step.tilt_correct(self._par, self.state, 0, float(t_s), float(ax), float(ay), float(az))
 
     def predict(self, t_s: float, wx: float, wy: float, wz: float) -> float:
         """Gyroscope sample (rad/s) at ``t_s``: turn ``g``; returns the interval integrated, s."""
-        return self._step.tilt_predict(self._par, self.state, float(t_s), float(wx), float(wy), float(wz))
+        return self._step.tilt_predict(self._par, self.state, 0, float(t_s), float(wx), float(wy), float(wz))
 
 
 def tilt_replay(
@@ -298,7 +298,7 @@ class GyroBias:
 
     def reset(self) -> None:
         """Forget the bias."""
-        self._step.bias_reset(self.state)
+        self._step.bias_reset(self.state, 0)
 
     @property
     def bias_radps(self) -> tuple[float, float, float]:
@@ -312,7 +312,7 @@ class GyroBias:
 
     def correct(self, t_s: float, wx: float, wy: float, wz: float) -> tuple[float, float, float]:
         """Gyroscope sample (rad/s) → bias-corrected rate; learns from it when still."""
-        return self._step.bias_correct(self._par, self.state, float(t_s), float(wx), float(wy), float(wz))
+        return self._step.bias_correct(self._par, self.state, 0, float(t_s), float(wx), float(wy), float(wz))
 
 
 def gravity_gyro_aided(

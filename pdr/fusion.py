@@ -208,7 +208,7 @@ class HeadingFilter:
 
     def reset(self) -> None:
         """Back to the uninitialised state (no north, bias 0)."""
-        self._step.kf_reset(self._par, self.state)
+        self._step.kf_reset(self._par, self.state, 0)
 
     def _get(self, i: int) -> float:
         return float(self.state[i])
@@ -233,7 +233,7 @@ class HeadingFilter:
         extra_var_rad2 : float
             Heading variance added on top of ``Q`` (tumbling: :attr:`FusionConfig.tumble_sigma_per_rad`), rad².
         """
-        self._step.kf_predict(self._par, self.state, float(du_rad), float(dt_s), float(extra_var_rad2))
+        self._step.kf_predict(self._par, self.state, 0, float(du_rad), float(dt_s), float(extra_var_rad2))
 
     def update(self, z_rad: float, r_rad2: float, dt_s: float) -> bool:
         """Take one compass measurement ``z`` (rad) of variance ``R`` (rad²); ``dt_s`` = the interval.
@@ -247,7 +247,7 @@ class HeadingFilter:
         bool
             The measurement was used.
         """
-        return bool(self._step.kf_update(self._par, self.state, float(z_rad), float(r_rad2), float(dt_s)))
+        return bool(self._step.kf_update(self._par, self.state, 0, float(z_rad), float(r_rad2), float(dt_s)))
 
     def no_update(self) -> None:
         """An interval without a usable measurement (disturbed field, no samples)."""

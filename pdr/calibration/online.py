@@ -138,13 +138,13 @@ class HardIronRefiner:
 
     def reset(self) -> None:
         """Back to the prior."""
-        self._step.refine_reset(self.params, self.state)
+        self._step.refine_reset(self.params, 0, self.state, 0)
 
     def update(self, t_s: float, m_ut, w_radps) -> bool:  # noqa: ANN001
         """One raw magnetometer sample (µT) with the latest gyroscope rate (rad/s); True when ``h`` changed."""
         mx, my, mz = m_ut
         wx, wy, wz = w_radps
-        return bool(self._step.refine_update(self.params, self.state, float(t_s), float(mx), float(my), float(mz),
+        return bool(self._step.refine_update(self.params, 0, self.state, 0, float(t_s), float(mx), float(my), float(mz),
                                              float(wx), float(wy), float(wz)))
 
     def _vec(self, at: int, on: int) -> np.ndarray | None:

@@ -64,6 +64,9 @@ def _compiled(**options):  # noqa: ANN003, ANN202
 _jit = _compiled()  # called from Python too
 # called only from compiled code: no Python wrapper to build
 _inner = _compiled(no_cpython_wrapper=True, no_cfunc_wrapper=True)
+# called from one place only on the per-event path: inlined into its caller (a call between compiled
+# functions costs ~50–100 ns here, mostly the reference counts of the arrays it passes)
+_once = _compiled(no_cpython_wrapper=True, no_cfunc_wrapper=True, inline="always")
 
 
 
@@ -162,61 +165,61 @@ def fill(a, start, stop, value):
 
 # === 1. tilt ====================================================================================
 @_jit
-def tilt_reset(tl):
+def tilt_reset(s, o):
     """Forget the tilt (no gravity yet)."""
-    fill(tl, 0, N_TL, 0.0)
-    tl[TL_T_ACC] = np.nan
-    tl[TL_T_GYRO] = np.nan
-    tl[TL_ACC_DEV] = np.inf
+    fill(s, o, o + N_TL, 0.0)
+    s[o + TL_T_ACC] = np.nan
+    s[o + TL_T_GYRO] = np.nan
+    s[o + TL_ACC_DEV] = np.inf
 
 
 @_jit
-def tilt_correct(p, tl, t, ax, ay, az):
+def tilt_correct(p, s, o, t, ax, ay, az):
     """Accelerometer sample: ``g ← g + β (a − g)``, ``β = (1 − e^(−Δt/τ)) / (1 + (dev/σ_a)²) / (1 + |ω|²/ω₀²)``."""
     norm = math.sqrt(ax * ax + ay * ay + az * az)
     dev = norm - G0_MPS2
-    tl[TL_ACC_DEV] = dev if dev >= 0.0 else -dev
-    if tl[TL_READY] == 0.0:
+    s[o + TL_ACC_DEV] = dev if dev >= 0.0 else -dev
+    if s[o + TL_READY] == 0.0:
         if norm > MIN_START_ACC_MPS2:  # a zero (or glitched) first sample does not start the tilt
-            tl[TL_GX], tl[TL_GY], tl[TL_GZ] = ax, ay, az
-            tl[TL_READY], tl[TL_T_ACC] = 1.0, t
+            s[o + TL_GX], s[o + TL_GY], s[o + TL_GZ] = ax, ay, az
+            s[o + TL_READY], s[o + TL_T_ACC] = 1.0, t
         return
-    dt = t - tl[TL_T_ACC]
+    dt = t - s[o + TL_T_ACC]
     dt = 0.0 if dt < 0.0 else (1.0 if dt > 1.0 else dt)
-    tl[TL_T_ACC] = t
+    s[o + TL_T_ACC] = t
     da = dev / p[P_TILT_BAND]
-    beta = -math.expm1(-dt / p[P_TILT_TAU]) / ((1.0 + da * da) * (1.0 + tl[TL_W2] / p[P_TILT_RATE2]))
-    tl[TL_GX] += beta * (ax - tl[TL_GX])
-    tl[TL_GY] += beta * (ay - tl[TL_GY])
-    tl[TL_GZ] += beta * (az - tl[TL_GZ])
+    beta = -math.expm1(-dt / p[P_TILT_TAU]) / ((1.0 + da * da) * (1.0 + s[o + TL_W2] / p[P_TILT_RATE2]))
+    s[o + TL_GX] += beta * (ax - s[o + TL_GX])
+    s[o + TL_GY] += beta * (ay - s[o + TL_GY])
+    s[o + TL_GZ] += beta * (az - s[o + TL_GZ])
 
 
 @_jit
-def tilt_predict(p, tl, t, wx, wy, wz):
+def tilt_predict(p, s, o, t, wx, wy, wz):
     """Gyroscope sample: ``g ← R(−ω Δt) g`` (Rodrigues); returns the interval integrated, s."""
-    if tl[TL_T_GYRO] != tl[TL_T_GYRO]:  # none yet
+    if s[o + TL_T_GYRO] != s[o + TL_T_GYRO]:  # none yet
         dt = 0.0
     else:
-        dt = t - tl[TL_T_GYRO]
+        dt = t - s[o + TL_T_GYRO]
         mx = p[P_TILT_MAX_DT]
         dt = 0.0 if dt < 0.0 else (mx if dt > mx else dt)
-    tl[TL_T_GYRO] = t
+    s[o + TL_T_GYRO] = t
     w2 = wx * wx + wy * wy + wz * wz
-    tl[TL_W2] = w2
-    if tl[TL_READY] == 0.0 or dt == 0.0 or w2 == 0.0:
-        tl[TL_TURN] = 0.0
+    s[o + TL_W2] = w2
+    if s[o + TL_READY] == 0.0 or dt == 0.0 or w2 == 0.0:
+        s[o + TL_TURN] = 0.0
         return dt
     wn = math.sqrt(w2)
     th = wn * dt
     kx, ky, kz = wx / wn, wy / wn, wz / wn
-    c, s = math.cos(th), math.sin(th)
-    tl[TL_TURN], tl[TL_C], tl[TL_S], tl[TL_KX], tl[TL_KY], tl[TL_KZ] = 1.0, c, s, kx, ky, kz
-    gx, gy, gz = tl[TL_GX], tl[TL_GY], tl[TL_GZ]
+    c, sn = math.cos(th), math.sin(th)
+    s[o + TL_TURN], s[o + TL_C], s[o + TL_S], s[o + TL_KX], s[o + TL_KY], s[o + TL_KZ] = 1.0, c, sn, kx, ky, kz
+    gx, gy, gz = s[o + TL_GX], s[o + TL_GY], s[o + TL_GZ]
     kg = (kx * gx + ky * gy + kz * gz) * (1.0 - c)
     # R(−θ k) g = g cosθ − (k × g) sinθ + k (k·g)(1 − cosθ)
-    tl[TL_GX] = gx * c - (ky * gz - kz * gy) * s + kx * kg
-    tl[TL_GY] = gy * c - (kz * gx - kx * gz) * s + ky * kg
-    tl[TL_GZ] = gz * c - (kx * gy - ky * gx) * s + kz * kg
+    s[o + TL_GX] = gx * c - (ky * gz - kz * gy) * sn + kx * kg
+    s[o + TL_GY] = gy * c - (kz * gx - kx * gz) * sn + ky * kg
+    s[o + TL_GZ] = gz * c - (kx * gy - ky * gx) * sn + kz * kg
     return dt
 
 
@@ -228,65 +231,65 @@ def tilt_run(p, kinds, t, v, g_out, dt_out):
     interval integrated into ``dt_out``.
     """
     tl = np.empty(N_TL)
-    tilt_reset(tl)
+    tilt_reset(tl, 0)
     for i in range(t.shape[0]):
         k = kinds[i]
         if k == ACC:
-            tilt_correct(p, tl, t[i], v[i, 0], v[i, 1], v[i, 2])
+            tilt_correct(p, tl, 0, t[i], v[i, 0], v[i, 1], v[i, 2])
         elif k == GYRO:
-            dt_out[i] = tilt_predict(p, tl, t[i], v[i, 0], v[i, 1], v[i, 2])
+            dt_out[i] = tilt_predict(p, tl, 0, t[i], v[i, 0], v[i, 1], v[i, 2])
         g_out[i, 0], g_out[i, 1], g_out[i, 2] = tl[TL_GX], tl[TL_GY], tl[TL_GZ]
 
 
 # === 2. gyroscope bias ==========================================================================
 @_jit
-def bias_reset(bi):
+def bias_reset(s, o):
     """Forget the bias."""
-    fill(bi, 0, N_BI, 0.0)
-    bi[BI_T_PREV] = np.nan
-    bi[BI_SINCE] = np.nan
-    bi[BI_ACC_DEV] = np.inf
+    fill(s, o, o + N_BI, 0.0)
+    s[o + BI_T_PREV] = np.nan
+    s[o + BI_SINCE] = np.nan
+    s[o + BI_ACC_DEV] = np.inf
 
 
 @_jit
-def bias_correct(p, bi, t, wx, wy, wz):
+def bias_correct(p, s, o, t, wx, wy, wz):
     """Gyroscope sample → ``ω − b`` (the bias before it); ``b ← b + α (ω − b)`` when still long enough."""
-    ox, oy, oz = wx - bi[BI_BX], wy - bi[BI_BY], wz - bi[BI_BZ]
-    if bi[BI_T_PREV] != bi[BI_T_PREV]:
+    ox, oy, oz = wx - s[o + BI_BX], wy - s[o + BI_BY], wz - s[o + BI_BZ]
+    if s[o + BI_T_PREV] != s[o + BI_T_PREV]:
         dt = 0.0
     else:
-        dt = t - bi[BI_T_PREV]
+        dt = t - s[o + BI_T_PREV]
         dt = 0.0 if dt < 0.0 else (1.0 if dt > 1.0 else dt)
-    bi[BI_T_PREV] = t
-    still = (wx * wx + wy * wy + wz * wz) < p[P_BIAS_RATE2] and bi[BI_ACC_DEV] < p[P_BIAS_ACC]
+    s[o + BI_T_PREV] = t
+    still = (wx * wx + wy * wy + wz * wz) < p[P_BIAS_RATE2] and s[o + BI_ACC_DEV] < p[P_BIAS_ACC]
     if not still:
-        bi[BI_SINCE] = np.nan
+        s[o + BI_SINCE] = np.nan
         return ox, oy, oz
-    if bi[BI_SINCE] != bi[BI_SINCE]:
-        bi[BI_SINCE] = t
-    if t - bi[BI_SINCE] >= p[P_BIAS_MIN_S] and dt > 0.0:
+    if s[o + BI_SINCE] != s[o + BI_SINCE]:
+        s[o + BI_SINCE] = t
+    if t - s[o + BI_SINCE] >= p[P_BIAS_MIN_S] and dt > 0.0:
         a = -math.expm1(-dt / p[P_BIAS_TAU])
-        bi[BI_BX] += a * (wx - bi[BI_BX])
-        bi[BI_BY] += a * (wy - bi[BI_BY])
-        bi[BI_BZ] += a * (wz - bi[BI_BZ])
+        s[o + BI_BX] += a * (wx - s[o + BI_BX])
+        s[o + BI_BY] += a * (wy - s[o + BI_BY])
+        s[o + BI_BZ] += a * (wz - s[o + BI_BZ])
     return ox, oy, oz
 
 
 # === 3. hard-iron refinement ====================================================================
 @_jit
-def refine_reset(rp, rf):
+def refine_reset(p, po, s, o):
     """Back to the prior (``RP_PRIOR`` when ``RP_PRIOR_ON``)."""
-    fill(rf, 0, N_RF, 0.0)
-    fill(rf, RF_TBIN, RF_TBIN + N_BINS, -np.inf)
-    rf[RF_SCALE] = 1.0
-    rf[RF_T_SOLVE] = np.nan
-    rf[RF_T_PREV] = np.nan
-    if rp[RP_PRIOR_ON] != 0.0:
-        rf[RF_X] = 1.0
+    fill(s, o, o + N_RF, 0.0)
+    fill(s, o + RF_TBIN, o + RF_TBIN + N_BINS, -np.inf)
+    s[o + RF_SCALE] = 1.0
+    s[o + RF_T_SOLVE] = np.nan
+    s[o + RF_T_PREV] = np.nan
+    if p[po + RP_PRIOR_ON] != 0.0:
+        s[o + RF_X] = 1.0
         for i in range(3):
-            rf[RF_X + 1 + i] = rp[RP_PRIOR + i]
-            rf[RF_H + i] = rp[RP_PRIOR + i]
-        rf[RF_X_ON] = rf[RF_H_ON] = 1.0
+            s[o + RF_X + 1 + i] = p[po + RP_PRIOR + i]
+            s[o + RF_H + i] = p[po + RP_PRIOR + i]
+        s[o + RF_X_ON] = s[o + RF_H_ON] = 1.0
 
 
 @_inner
@@ -329,34 +332,34 @@ def _solve4(n, r, x, inv):
 
 
 @_inner
-def _refine_add_row(rp, rf, t):
+def _refine_add_row(p, po, s, o, t):
     """A window closed (its last sample at ``t``): its three equations into their direction bin."""
-    f0, f1, f2 = rf[RF_ACC6], rf[RF_ACC6 + 1], rf[RF_ACC6 + 2]
-    w0, w1, w2 = rf[RF_ACC6 + 3], rf[RF_ACC6 + 4], rf[RF_ACC6 + 5]
+    f0, f1, f2 = s[o + RF_ACC6], s[o + RF_ACC6 + 1], s[o + RF_ACC6 + 2]
+    w0, w1, w2 = s[o + RF_ACC6 + 3], s[o + RF_ACC6 + 4], s[o + RF_ACC6 + 5]
     # a = [−f | [wd]×] (3 × 4, row-major), y = m_end − m_start
     a = np.empty(12)
     a[0], a[1], a[2], a[3] = -f0, 0.0, -w2, w1
     a[4], a[5], a[6], a[7] = -f1, w2, 0.0, -w0
     a[8], a[9], a[10], a[11] = -f2, -w1, w0, 0.0
-    y0 = rf[RF_M_LAST] - rf[RF_M_START]
-    y1 = rf[RF_M_LAST + 1] - rf[RF_M_START + 1]
-    y2 = rf[RF_M_LAST + 2] - rf[RF_M_START + 2]
+    y0 = s[o + RF_M_LAST] - s[o + RF_M_START]
+    y1 = s[o + RF_M_LAST + 1] - s[o + RF_M_START + 1]
+    y2 = s[o + RF_M_LAST + 2] - s[o + RF_M_START + 2]
     turn = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
-    if rf[RF_X_ON] != 0.0:
-        x0, x1, x2, x3 = rf[RF_X], rf[RF_X + 1], rf[RF_X + 2], rf[RF_X + 3]
+    if s[o + RF_X_ON] != 0.0:
+        x0, x1, x2, x3 = s[o + RF_X], s[o + RF_X + 1], s[o + RF_X + 2], s[o + RF_X + 3]
         e0 = y0 - (a[0] * x0 + a[1] * x1 + a[2] * x2 + a[3] * x3)
         e1 = y1 - (a[4] * x0 + a[5] * x1 + a[6] * x2 + a[7] * x3)
         e2 = y2 - (a[8] * x0 + a[9] * x1 + a[10] * x2 + a[11] * x3)
         r2 = e0 * e0 + e1 * e1 + e2 * e2
-        g = rp[RP_GATE]
-        if rf[RF_S2_ON] != 0.0 and rf[RF_N_ROWS] >= 30 and r2 > g * g * rf[RF_S2]:
+        g = p[po + RP_GATE]
+        if s[o + RF_S2_ON] != 0.0 and s[o + RF_N_ROWS] >= 30 and r2 > g * g * s[o + RF_S2]:
             return  # gated out
-        if rf[RF_S2_ON] == 0.0:
-            rf[RF_S2], rf[RF_S2_ON] = r2, 1.0
+        if s[o + RF_S2_ON] == 0.0:
+            s[o + RF_S2], s[o + RF_S2_ON] = r2, 1.0
         else:
-            s2 = rf[RF_S2]
-            rf[RF_S2] = s2 + 0.02 * (min(r2, 9.0 * s2) - s2)
-    rf[RF_N_ROWS] += 1.0
+            s2 = s[o + RF_S2]
+            s[o + RF_S2] = s2 + 0.02 * (min(r2, 9.0 * s2) - s2)
+    s[o + RF_N_ROWS] += 1.0
     if not turn > 0.0:
         return  # no turning: the window says nothing about h
     # the bin: per-axis sign pattern of the rotation axis, u and −u folded together
@@ -366,48 +369,48 @@ def _refine_add_row(rp, rf, t):
     if q0 < 0 or (q0 == 0 and (q1 < 0 or (q1 == 0 and q2 < 0))):
         q0, q1, q2 = -q0, -q1, -q2
     b = (q0 + 1) * 9 + (q1 + 1) * 3 + (q2 + 1)
-    tb = rf[RF_TBIN + b]
-    lam = math.exp(-(t - tb) / rp[RP_AGE]) if tb > -np.inf else 0.0
+    tb = s[o + RF_TBIN + b]
+    lam = math.exp(-(t - tb) / p[po + RP_AGE]) if tb > -np.inf else 0.0
     for i in range(4):  # n_b ← λ n_b + aᵀa, r_b ← λ r_b + aᵀy
         for j in range(4):
-            s = a[i] * a[j] + a[4 + i] * a[4 + j] + a[8 + i] * a[8 + j]
-            rf[RF_NN + b * 16 + i * 4 + j] = lam * rf[RF_NN + b * 16 + i * 4 + j] + s
-        rf[RF_RR + b * 4 + i] = lam * rf[RF_RR + b * 4 + i] + (a[i] * y0 + a[4 + i] * y1 + a[8 + i] * y2)
-    rf[RF_YY + b] = lam * rf[RF_YY + b] + (y0 * y0 + y1 * y1 + y2 * y2)
-    rf[RF_CNT + b] = lam * rf[RF_CNT + b] + 1.0
-    rf[RF_TURN + b] = lam * rf[RF_TURN + b] + turn
-    rf[RF_TBIN + b] = t
+            aa = a[i] * a[j] + a[4 + i] * a[4 + j] + a[8 + i] * a[8 + j]
+            s[o + RF_NN + b * 16 + i * 4 + j] = lam * s[o + RF_NN + b * 16 + i * 4 + j] + aa
+        s[o + RF_RR + b * 4 + i] = lam * s[o + RF_RR + b * 4 + i] + (a[i] * y0 + a[4 + i] * y1 + a[8 + i] * y2)
+    s[o + RF_YY + b] = lam * s[o + RF_YY + b] + (y0 * y0 + y1 * y1 + y2 * y2)
+    s[o + RF_CNT + b] = lam * s[o + RF_CNT + b] + 1.0
+    s[o + RF_TURN + b] = lam * s[o + RF_TURN + b] + turn
+    s[o + RF_TBIN + b] = t
 
 
 @_inner
-def _refine_solve(rp, rf, t):
+def _refine_solve(p, po, s, o, t):
     """Every ``solve_every_s``: the bins solved together; True when the solution passes and is taken."""
-    if rf[RF_T_SOLVE] == rf[RF_T_SOLVE] and t - rf[RF_T_SOLVE] < rp[RP_EVERY]:
+    if s[o + RF_T_SOLVE] == s[o + RF_T_SOLVE] and t - s[o + RF_T_SOLVE] < p[po + RP_EVERY]:
         return False
-    rf[RF_T_SOLVE] = t
+    s[o + RF_T_SOLVE] = t
     used = 0
     for b in range(N_BINS):
-        if rf[RF_CNT + b] > 0.5:
+        if s[o + RF_CNT + b] > 0.5:
             used += 1
-    if used < rp[RP_MIN_BINS]:
+    if used < p[po + RP_MIN_BINS]:
         return False
-    rf[RF_SOLVES] += 1.0
+    s[o + RF_SOLVES] += 1.0
     n = np.zeros(16)  # Σ w_b n_b, row-major
     r = np.zeros(4)
     turn = rows = yy = 0.0
     for b in range(N_BINS):
-        cnt = rf[RF_CNT + b]
+        cnt = s[o + RF_CNT + b]
         if not cnt > 0.5:
             continue
-        w = min(1.0, rp[RP_CAP] / max(cnt, 1e-12))  # a bin counts at most bin_cap windows
+        w = min(1.0, p[po + RP_CAP] / max(cnt, 1e-12))  # a bin counts at most bin_cap windows
         for i in range(4):
             for j in range(4):
-                n[4 * i + j] += w * rf[RF_NN + b * 16 + i * 4 + j]
-            r[i] += w * rf[RF_RR + b * 4 + i]
-        turn += w * rf[RF_TURN + b]
+                n[4 * i + j] += w * s[o + RF_NN + b * 16 + i * 4 + j]
+            r[i] += w * s[o + RF_RR + b * 4 + i]
+        turn += w * s[o + RF_TURN + b]
         rows += w * cnt
-        yy += w * rf[RF_YY + b]
-    if math.degrees(turn) < rp[RP_MIN_TURN_DEG]:
+        yy += w * s[o + RF_YY + b]
+    if math.degrees(turn) < p[po + RP_MIN_TURN_DEG]:
         return False
     x = np.empty(4)
     inv = np.empty(16)
@@ -421,7 +424,7 @@ def _refine_solve(rp, rf, t):
     ss = yy - 2.0 * xr + xnx
     sigma2 = max(ss, 0.0) / max(3.0 * rows - 4.0, 1.0)
     k = x[0]
-    if not (math.isfinite(k) and abs(k - 1.0) <= rp[RP_MAX_SCALE]):
+    if not (math.isfinite(k) and abs(k - 1.0) <= p[po + RP_MAX_SCALE]):
         return False
     # h = c / k: J = [−c/k² | I/k], Σ_h = J (σ² n⁻¹) Jᵀ
     sig = np.empty(3)
@@ -436,56 +439,56 @@ def _refine_solve(rp, rf, t):
                 v += jac[a] * sigma2 * inv[4 * a + b] * jac[b]
         sig[i] = math.sqrt(v) if v > 0.0 else (0.0 if v <= 0.0 else np.nan)
         smax = sig[i] if (sig[i] > smax or sig[i] != sig[i]) else smax
-    if not smax <= rp[RP_MAX_SIGMA]:
+    if not smax <= p[po + RP_MAX_SIGMA]:
         return False
     for i in range(4):
-        rf[RF_X + i] = x[i]
-    rf[RF_X_ON] = 1.0
+        s[o + RF_X + i] = x[i]
+    s[o + RF_X_ON] = 1.0
     for i in range(3):
-        rf[RF_H + i] = x[1 + i] / k
-        rf[RF_SIG + i] = sig[i]
-    rf[RF_H_ON] = rf[RF_SIG_ON] = 1.0
-    rf[RF_SCALE] = k
-    rf[RF_ACCEPTED] += 1.0
+        s[o + RF_H + i] = x[1 + i] / k
+        s[o + RF_SIG + i] = sig[i]
+    s[o + RF_H_ON] = s[o + RF_SIG_ON] = 1.0
+    s[o + RF_SCALE] = k
+    s[o + RF_ACCEPTED] += 1.0
     return True
 
 
 @_jit
-def refine_update(rp, rf, t, mx, my, mz, wx, wy, wz):
+def refine_update(p, po, s, o, t, mx, my, mz, wx, wy, wz):
     """One raw magnetometer sample (µT) with the latest gyroscope rate (rad/s); True when ``h`` changed."""
     if (mx + my + mz + wx + wy + wz) * 0.0 != 0.0:
         return False  # a NaN or infinite sample is left out (a NaN would poison its bin for good)
     cx, cy, cz = wy * mz - wz * my, wz * mx - wx * mz, wx * my - wy * mx  # ω × m
     changed = False
-    if rf[RF_T_PREV] != rf[RF_T_PREV]:  # the first sample
-        rf[RF_ORIGIN], rf[RF_WIN] = t, 0.0
-        rf[RF_M_START], rf[RF_M_START + 1], rf[RF_M_START + 2] = mx, my, mz
-        fill(rf, RF_ACC6, RF_ACC6 + 6, 0.0)
+    if s[o + RF_T_PREV] != s[o + RF_T_PREV]:  # the first sample
+        s[o + RF_ORIGIN], s[o + RF_WIN] = t, 0.0
+        s[o + RF_M_START], s[o + RF_M_START + 1], s[o + RF_M_START + 2] = mx, my, mz
+        fill(s, o + RF_ACC6, o + RF_ACC6 + 6, 0.0)
     else:
-        win = math.floor((t - rf[RF_ORIGIN]) / rp[RP_WINDOW])
-        if win != rf[RF_WIN]:  # the window ends at the previous sample
-            if rf[RF_VOID] == 0.0:
-                _refine_add_row(rp, rf, rf[RF_T_PREV])
-            changed = _refine_solve(rp, rf, rf[RF_T_PREV])
-            rf[RF_WIN] = win
+        win = math.floor((t - s[o + RF_ORIGIN]) / p[po + RP_WINDOW])
+        if win != s[o + RF_WIN]:  # the window ends at the previous sample
+            if s[o + RF_VOID] == 0.0:
+                _refine_add_row(p, po, s, o, s[o + RF_T_PREV])
+            changed = _refine_solve(p, po, s, o, s[o + RF_T_PREV])
+            s[o + RF_WIN] = win
             for i in range(3):
-                rf[RF_M_START + i] = rf[RF_M_LAST + i]
-            fill(rf, RF_ACC6, RF_ACC6 + 6, 0.0)
-            rf[RF_VOID] = 0.0
-        dt = t - rf[RF_T_PREV]
-        if dt > rp[RP_MAX_GAP]:
-            rf[RF_VOID] = 1.0
+                s[o + RF_M_START + i] = s[o + RF_M_LAST + i]
+            fill(s, o + RF_ACC6, o + RF_ACC6 + 6, 0.0)
+            s[o + RF_VOID] = 0.0
+        dt = t - s[o + RF_T_PREV]
+        if dt > p[po + RP_MAX_GAP]:
+            s[o + RF_VOID] = 1.0
         h = 0.5 * dt  # trapezoids of ω × m and ω
-        rf[RF_ACC6] += (rf[RF_PREV] + cx) * h
-        rf[RF_ACC6 + 1] += (rf[RF_PREV + 1] + cy) * h
-        rf[RF_ACC6 + 2] += (rf[RF_PREV + 2] + cz) * h
-        rf[RF_ACC6 + 3] += (rf[RF_PREV + 3] + wx) * h
-        rf[RF_ACC6 + 4] += (rf[RF_PREV + 4] + wy) * h
-        rf[RF_ACC6 + 5] += (rf[RF_PREV + 5] + wz) * h
-    rf[RF_T_PREV] = t
-    rf[RF_M_LAST], rf[RF_M_LAST + 1], rf[RF_M_LAST + 2] = mx, my, mz
-    rf[RF_PREV], rf[RF_PREV + 1], rf[RF_PREV + 2] = cx, cy, cz
-    rf[RF_PREV + 3], rf[RF_PREV + 4], rf[RF_PREV + 5] = wx, wy, wz
+        s[o + RF_ACC6] += (s[o + RF_PREV] + cx) * h
+        s[o + RF_ACC6 + 1] += (s[o + RF_PREV + 1] + cy) * h
+        s[o + RF_ACC6 + 2] += (s[o + RF_PREV + 2] + cz) * h
+        s[o + RF_ACC6 + 3] += (s[o + RF_PREV + 3] + wx) * h
+        s[o + RF_ACC6 + 4] += (s[o + RF_PREV + 4] + wy) * h
+        s[o + RF_ACC6 + 5] += (s[o + RF_PREV + 5] + wz) * h
+    s[o + RF_T_PREV] = t
+    s[o + RF_M_LAST], s[o + RF_M_LAST + 1], s[o + RF_M_LAST + 2] = mx, my, mz
+    s[o + RF_PREV], s[o + RF_PREV + 1], s[o + RF_PREV + 2] = cx, cy, cz
+    s[o + RF_PREV + 3], s[o + RF_PREV + 4], s[o + RF_PREV + 5] = wx, wy, wz
     return changed
 
 
@@ -500,128 +503,128 @@ def refine_update(rp, rf, t, mx, my, mz, wx, wy, wz):
 # samples: then the model does not fit the recording and the running dip stands in. The
 # references move only at check_close (each filter node).
 @_inner
-def check_reset(p, ck):
+def check_reset(p, s, o):
     """Forget the running histograms; the model's references in force."""
-    fill(ck, 0, N_CK, 0.0)
-    ck[CK_N_CLOSED] = -1.0
-    ck[CK_REF_B], ck[CK_REF_B_ON] = p[P_CK_MODEL_B], p[P_CK_MODEL_B_ON]
-    ck[CK_REF_D], ck[CK_REF_D_ON] = p[P_CK_MODEL_D], p[P_CK_MODEL_D_ON]
-    ck[CK_RUNNING] = 1.0 - p[P_CK_MODEL_B_ON]
+    fill(s, o, o + N_CK, 0.0)
+    s[o + CK_N_CLOSED] = -1.0
+    s[o + CK_REF_B], s[o + CK_REF_B_ON] = p[P_CK_MODEL_B], p[P_CK_MODEL_B_ON]
+    s[o + CK_REF_D], s[o + CK_REF_D_ON] = p[P_CK_MODEL_D], p[P_CK_MODEL_D_ON]
+    s[o + CK_RUNNING] = 1.0 - p[P_CK_MODEL_B_ON]
 
 
 @_inner
-def check_update(p, ck, total, dip):
+def check_update(p, s, o, total, dip):
     """One sample: ``| |B| − B_ref | ≤ tol_b`` and ``| dip − dip_ref | ≤ tol_d`` (and recorded)."""
     if total == total:
         i = int(total / TOTAL_BIN_UT)
         i = i if 0 <= i < TOTAL_BINS else (0 if i < 0 else TOTAL_BINS - 1)
-        ck[CK_HIST_B + i] += 1.0
-        ck[CK_N] += 1.0
+        s[o + CK_HIST_B + i] += 1.0
+        s[o + CK_N] += 1.0
         if dip == dip:
             j = int((dip + 90.0) / DIP_BIN_DEG)
             j = j if 0 <= j < DIP_BINS else (0 if j < 0 else DIP_BINS - 1)
-            ck[CK_HIST_D + j] += 1.0
-    ok = ck[CK_REF_B_ON] == 0.0 or abs(total - ck[CK_REF_B]) <= p[P_CK_TOL_B]
-    if ck[CK_REF_D_ON] != 0.0:
-        ok = ok and abs(dip - ck[CK_REF_D]) <= p[P_CK_TOL_D]
+            s[o + CK_HIST_D + j] += 1.0
+    ok = s[o + CK_REF_B_ON] == 0.0 or abs(total - s[o + CK_REF_B]) <= p[P_CK_TOL_B]
+    if s[o + CK_REF_D_ON] != 0.0:
+        ok = ok and abs(dip - s[o + CK_REF_D]) <= p[P_CK_TOL_D]
     return ok
 
 
 @_inner
-def _hist_median(ck, start, bins, width, lo):
+def _hist_median(s, start, bins, width, lo):
     """Median (bin centre) of a histogram block, NaN when empty."""
     tot = 0.0
     for i in range(bins):
-        tot += ck[start + i]
+        tot += s[start + i]
     if tot == 0.0:
         return np.nan
     c = 0.0
     for i in range(bins):
-        c += ck[start + i]
+        c += s[start + i]
         if c >= 0.5 * tot:
             return lo + (i + 0.5) * width
     return lo + (bins - 0.5) * width
 
 
 @_inner
-def check_close(p, ck):
+def check_close(p, s, o):
     """A filter node ends: the references re-evaluated from the histograms (after the warm-up)."""
-    n = ck[CK_N]
-    if n < p[P_CK_WARMUP] or n == ck[CK_N_CLOSED]:
+    n = s[o + CK_N]
+    if n < p[P_CK_WARMUP] or n == s[o + CK_N_CLOSED]:
         return  # before the warm-up the model's; nothing new seen: the references stand
-    ck[CK_N_CLOSED] = n
-    mb = _hist_median(ck, CK_HIST_B, TOTAL_BINS, TOTAL_BIN_UT, 0.0)
-    md = _hist_median(ck, CK_HIST_D, DIP_BINS, DIP_BIN_DEG, -90.0)
+    s[o + CK_N_CLOSED] = n
+    mb = _hist_median(s, o + CK_HIST_B, TOTAL_BINS, TOTAL_BIN_UT, 0.0)
+    md = _hist_median(s, o + CK_HIST_D, DIP_BINS, DIP_BIN_DEG, -90.0)
     model_b, model_d = p[P_CK_MODEL_B], p[P_CK_MODEL_D]
     if p[P_CK_MODEL_B_ON] != 0.0 and abs(mb - model_b) <= p[P_CK_TOL_B]:
-        ck[CK_REF_B], ck[CK_REF_B_ON], running = model_b, 1.0, 0.0
+        s[o + CK_REF_B], s[o + CK_REF_B_ON], running = model_b, 1.0, 0.0
     else:
-        ck[CK_REF_B], ck[CK_REF_B_ON], running = mb, 1.0, 1.0
+        s[o + CK_REF_B], s[o + CK_REF_B_ON], running = mb, 1.0, 1.0
     # the dip keeps the model's (a scale error does not move it, a disturbed stretch must not teach
     # it) unless the model's band has held under 10 % of the samples: then the running dip
     if p[P_CK_MODEL_D_ON] != 0.0:
-        ck[CK_REF_D], ck[CK_REF_D_ON] = model_d, 1.0
+        s[o + CK_REF_D], s[o + CK_REF_D_ON] = model_d, 1.0
         if md == md:
             n_d = band = 0.0
             lo = max(int((model_d - p[P_CK_TOL_D] + 90.0) / DIP_BIN_DEG), 0)
             hi = min(int((model_d + p[P_CK_TOL_D] + 90.0) / DIP_BIN_DEG) + 1, DIP_BINS)
             for j in range(DIP_BINS):
-                n_d += ck[CK_HIST_D + j]
+                n_d += s[o + CK_HIST_D + j]
                 if lo <= j < hi:
-                    band += ck[CK_HIST_D + j]
+                    band += s[o + CK_HIST_D + j]
             if n_d > 0.0 and band < MODEL_FIT_MIN * n_d:
-                ck[CK_REF_D], running = md, 1.0
+                s[o + CK_REF_D], running = md, 1.0
     elif md == md:
-        ck[CK_REF_D], ck[CK_REF_D_ON] = md, 1.0
+        s[o + CK_REF_D], s[o + CK_REF_D_ON] = md, 1.0
     else:
-        ck[CK_REF_D_ON] = 0.0
-    ck[CK_RUNNING] = running
+        s[o + CK_REF_D_ON] = 0.0
+    s[o + CK_RUNNING] = running
 
 
 # === 5. heading filter ==========================================================================
 @_jit
-def kf_reset(p, kf):
+def kf_reset(p, s, o):
     """Uninitialised: no north, bias 0, ``P = diag(π², σ_b0²)``."""
-    fill(kf, 0, N_KF, 0.0)
-    kf[KF_P00], kf[KF_P11] = math.pi * math.pi, p[P_KF_P11_0]
+    fill(s, o, o + N_KF, 0.0)
+    s[o + KF_P00], s[o + KF_P11] = math.pi * math.pi, p[P_KF_P11_0]
 
 
 @_jit
-def kf_predict(p, kf, du, dt, extra):
+def kf_predict(p, s, o, du, dt, extra):
     """``x = F x + B u`` with ``F = [[1, −dt], [0, 1]]``, ``B u = [Δu, 0]``; ``P = F P F' + Q``."""
-    kf[KF_PSI] = kf[KF_PSI] + du - kf[KF_B] * dt
-    p00, p01, p11 = kf[KF_P00], kf[KF_P01], kf[KF_P11]
+    s[o + KF_PSI] = s[o + KF_PSI] + du - s[o + KF_B] * dt
+    p00, p01, p11 = s[o + KF_P00], s[o + KF_P01], s[o + KF_P11]
     # Q = diag(q_h dt, q_b dt), plus the tumbling variance on the heading
-    kf[KF_P00] = p00 - 2.0 * dt * p01 + dt * dt * p11 + p[P_KF_QH] * dt + extra
-    kf[KF_P01] = p01 - dt * p11
-    kf[KF_P11] = p11 + p[P_KF_QB] * dt
+    s[o + KF_P00] = p00 - 2.0 * dt * p01 + dt * dt * p11 + p[P_KF_QH] * dt + extra
+    s[o + KF_P01] = p01 - dt * p11
+    s[o + KF_P11] = p11 + p[P_KF_QB] * dt
 
 
 @_jit
-def kf_update(p, kf, z, r, dt):
+def kf_update(p, s, o, z, r, dt):
     """Compass measurement ``z`` (rad) of variance ``R``: gated at ``gate_sigma``; True when used."""
-    if kf[KF_INIT] == 0.0:  # first fix of north: x0 = [z, 0], P0 = diag(R, σ_b0²)
-        kf[KF_PSI], kf[KF_B] = z, 0.0
-        kf[KF_P00], kf[KF_P01], kf[KF_P11] = r, 0.0, p[P_KF_P11_0]
-        kf[KF_INIT], kf[KF_USED], kf[KF_REFUSED] = 1.0, 1.0, 0.0
+    if s[o + KF_INIT] == 0.0:  # first fix of north: x0 = [z, 0], P0 = diag(R, σ_b0²)
+        s[o + KF_PSI], s[o + KF_B] = z, 0.0
+        s[o + KF_P00], s[o + KF_P01], s[o + KF_P11] = r, 0.0, p[P_KF_P11_0]
+        s[o + KF_INIT], s[o + KF_USED], s[o + KF_REFUSED] = 1.0, 1.0, 0.0
         return True
-    nu = (z - kf[KF_PSI] + math.pi) % (2.0 * math.pi) - math.pi  # ν wrapped to [−π, π)
-    s_ = kf[KF_P00] + r  # S = H P H' + R
+    nu = (z - s[o + KF_PSI] + math.pi) % (2.0 * math.pi) - math.pi  # ν wrapped to [−π, π)
+    s_ = s[o + KF_P00] + r  # S = H P H' + R
     g2 = p[P_KF_G2]
     if nu * nu > g2 * s_:
-        kf[KF_REFUSED] += dt
-        if kf[KF_REFUSED] >= p[P_KF_RESET]:  # locked out: take the compass again
-            kf[KF_P00] += nu * nu
-            s_ = kf[KF_P00] + r
+        s[o + KF_REFUSED] += dt
+        if s[o + KF_REFUSED] >= p[P_KF_RESET]:  # locked out: take the compass again
+            s[o + KF_P00] += nu * nu
+            s_ = s[o + KF_P00] + r
     if nu * nu > g2 * s_:
-        kf[KF_USED] = 0.0
+        s[o + KF_USED] = 0.0
         return False
-    kf[KF_REFUSED] = 0.0
-    k0, k1 = kf[KF_P00] / s_, kf[KF_P01] / s_  # K = P H' S⁻¹
-    kf[KF_PSI], kf[KF_B] = kf[KF_PSI] + k0 * nu, kf[KF_B] + k1 * nu  # x = x + K ν
-    p00, p01, p11 = kf[KF_P00], kf[KF_P01], kf[KF_P11]
-    kf[KF_P00], kf[KF_P01], kf[KF_P11] = (1.0 - k0) * p00, (1.0 - k0) * p01, p11 - k1 * p01  # P = (I − K H) P
-    kf[KF_USED] = 1.0
+    s[o + KF_REFUSED] = 0.0
+    k0, k1 = s[o + KF_P00] / s_, s[o + KF_P01] / s_  # K = P H' S⁻¹
+    s[o + KF_PSI], s[o + KF_B] = s[o + KF_PSI] + k0 * nu, s[o + KF_B] + k1 * nu  # x = x + K ν
+    p00, p01, p11 = s[o + KF_P00], s[o + KF_P01], s[o + KF_P11]
+    s[o + KF_P00], s[o + KF_P01], s[o + KF_P11] = (1.0 - k0) * p00, (1.0 - k0) * p01, p11 - k1 * p01  # P = (I − K H) P
+    s[o + KF_USED] = 1.0
     return True
 
 
@@ -668,7 +671,7 @@ def axis_turn_rows(u, a, out):
         out[i] = axis_turn(u[i, 0], u[i, 1], u[i, 2], a[i, 0], a[i, 1], a[i, 2])
 
 
-@_inner
+@_once
 def _axis_turned(p, st, px, py, pz, uy):
     """Azimuth change of the tracked axis over one gyroscope sample (exact kinematics, no yaw).
 
@@ -700,135 +703,127 @@ def _axis_turned(p, st, px, py, pz, uy):
 @_inner
 def core_reset(p, st):
     """Every stage back to its start (a new recording or session)."""
-    tilt_reset(st[O_TL:O_TL + N_TL])
-    bias_reset(st[O_BI:O_BI + N_BI])
-    kf_reset(p, st[O_KF:O_KF + N_KF])
-    check_reset(p, st[O_CK:O_CK + N_CK])
-    refine_reset(p[PO_RF:PO_RF + N_RP], st[O_RF:O_RF + N_RF])
-    co = st[O_CO:O_CO + N_CO]
-    keep = co[CO_NODES_LOGGED], co[CO_SESSION], co[CO_TOT_MAG], co[CO_TOT_OK], co[CO_HAD_RAW]
-    fill(co, 0, N_CO, 0.0)
-    co[CO_NODES_LOGGED], co[CO_SESSION], co[CO_TOT_MAG], co[CO_TOT_OK], co[CO_HAD_RAW] = keep
+    tilt_reset(st, O_TL)
+    bias_reset(st, O_BI)
+    kf_reset(p, st, O_KF)
+    check_reset(p, st, O_CK)
+    refine_reset(p, PO_RF, st, O_RF)
+    keep = st[O_CO + CO_NODES_LOGGED], st[O_CO + CO_SESSION], st[O_CO + CO_TOT_MAG], st[O_CO + CO_TOT_OK], st[O_CO + CO_HAD_RAW]
+    fill(st, O_CO, O_CO + N_CO, 0.0)
+    st[O_CO + CO_NODES_LOGGED], st[O_CO + CO_SESSION], st[O_CO + CO_TOT_MAG], st[O_CO + CO_TOT_OK], st[O_CO + CO_HAD_RAW] = keep
     for i in range(3):
-        co[CO_H + i] = p[P_H0 + i]
-    co[CO_T0] = np.nan
-    co[CO_NODE_END] = np.inf
-    co[CO_A1 + 1] = 1.0
-    co[CO_LAST_NODE] = -1.0
+        st[O_CO + CO_H + i] = p[P_H0 + i]
+    st[O_CO + CO_T0] = np.nan
+    st[O_CO + CO_NODE_END] = np.inf
+    st[O_CO + CO_A1 + 1] = 1.0
+    st[O_CO + CO_LAST_NODE] = -1.0
 
 
-@_inner
+@_once
 def _close_nodes(p, st, t, nodes):
     """Close every filter node that ends before ``t``: predict, update with the node's compass sums."""
-    co = st[O_CO:O_CO + N_CO]
-    kf = st[O_KF:O_KF + N_KF]
-    ck = st[O_CK:O_CK + N_CK]
     dt = p[P_DT]
-    while t > co[CO_NODE_END]:
-        log = int(co[CO_NODES_LOGGED])
-        kf_predict(p, kf, co[CO_G] - co[CO_G_NODE], dt, p[P_TUMBLE_K2] * co[CO_TUMBLE] * co[CO_TUMBLE])
+    while t > st[O_CO + CO_NODE_END]:
+        log = int(st[O_CO + CO_NODES_LOGGED])
+        kf_predict(p, st, O_KF, st[O_CO + CO_G] - st[O_CO + CO_G_NODE], dt, p[P_TUMBLE_K2] * st[O_CO + CO_TUMBLE] * st[O_CO + CO_TUMBLE])
         if log < nodes.shape[0]:
             for i in range(5):
-                nodes[log, N_PSI_P + i] = kf[KF_PSI + i]
-            nodes[log, N_RUNNING] = ck[CK_RUNNING]
-        n_mag, n_ok = co[CO_N_MAG], co[CO_N_OK]
+                nodes[log, N_PSI_P + i] = st[O_KF + KF_PSI + i]
+            nodes[log, N_RUNNING] = st[O_CK + CK_RUNNING]
+        n_mag, n_ok = st[O_CO + CO_N_MAG], st[O_CO + CO_N_OK]
         frac = n_ok / n_mag if n_mag > 0.0 else 0.0
         if n_ok > 0.0 and frac >= p[P_MIN_FRAC]:
-            cs, sn = co[CO_CS], co[CO_SN]
-            z = math.atan2(sn, cs) + co[CO_G]
+            cs, sn = st[O_CO + CO_CS], st[O_CO + CO_SN]
+            z = math.atan2(sn, cs) + st[O_CO + CO_G]
             # R = σ_c² / f, inflated by 1 / R̄² (R̄: mean resultant length of compass − gyro)
             rbar = math.sqrt(cs * cs + sn * sn) / n_ok
-            kf_update(p, kf, z, p[P_SIG_C2] / frac / max(rbar, 0.05) ** 2, dt)
-        elif kf[KF_INIT] == 0.0 and co[CO_N_FIN] > 0.0:
+            kf_update(p, st, O_KF, z, p[P_SIG_C2] / frac / max(rbar, 0.05) ** 2, dt)
+        elif st[O_KF + KF_INIT] == 0.0 and st[O_CO + CO_N_FIN] > 0.0:
             # no north yet and the field check refuses: a first guess from the compass anyway
-            z = math.atan2(co[CO_SN_ALL], co[CO_CS_ALL]) + co[CO_G]
-            kf_update(p, kf, z, FIRST_GUESS_VAR, dt)
-            kf[KF_USED] = 0.0
+            z = math.atan2(st[O_CO + CO_SN_ALL], st[O_CO + CO_CS_ALL]) + st[O_CO + CO_G]
+            kf_update(p, st, O_KF, z, FIRST_GUESS_VAR, dt)
+            st[O_KF + KF_USED] = 0.0
         else:
-            kf[KF_USED] = 0.0
-        check_close(p, ck)
+            st[O_KF + KF_USED] = 0.0
+        check_close(p, st, O_CK)
         if log < nodes.shape[0]:
             for i in range(5):
-                nodes[log, N_PSI + i] = kf[KF_PSI + i]
-            nodes[log, N_INIT], nodes[log, N_USED] = kf[KF_INIT], kf[KF_USED]
-            nodes[log, N_T_END], nodes[log, N_G_END] = co[CO_NODE_END], co[CO_G]
-            nodes[log, N_SESSION] = co[CO_SESSION]
-        co[CO_NODES_LOGGED] = log + 1
-        co[CO_LAST_NODE] = log
-        co[CO_G_NODE], co[CO_T_NODE] = co[CO_G], co[CO_NODE_END]
-        co[CO_NODE] += 1.0
-        co[CO_NODE_END] = co[CO_T0] + (co[CO_NODE] + 1.0) * dt
-        co[CO_CS] = co[CO_SN] = co[CO_CS_ALL] = co[CO_SN_ALL] = 0.0
-        co[CO_N_MAG] = co[CO_N_OK] = co[CO_N_FIN] = 0.0
-        co[CO_TUMBLE] = 0.0
+                nodes[log, N_PSI + i] = st[O_KF + KF_PSI + i]
+            nodes[log, N_INIT], nodes[log, N_USED] = st[O_KF + KF_INIT], st[O_KF + KF_USED]
+            nodes[log, N_T_END], nodes[log, N_G_END] = st[O_CO + CO_NODE_END], st[O_CO + CO_G]
+            nodes[log, N_SESSION] = st[O_CO + CO_SESSION]
+        st[O_CO + CO_NODES_LOGGED] = log + 1
+        st[O_CO + CO_LAST_NODE] = log
+        st[O_CO + CO_G_NODE], st[O_CO + CO_T_NODE] = st[O_CO + CO_G], st[O_CO + CO_NODE_END]
+        st[O_CO + CO_NODE] += 1.0
+        st[O_CO + CO_NODE_END] = st[O_CO + CO_T0] + (st[O_CO + CO_NODE] + 1.0) * dt
+        st[O_CO + CO_CS] = st[O_CO + CO_SN] = st[O_CO + CO_CS_ALL] = st[O_CO + CO_SN_ALL] = 0.0
+        st[O_CO + CO_N_MAG] = st[O_CO + CO_N_OK] = st[O_CO + CO_N_FIN] = 0.0
+        st[O_CO + CO_TUMBLE] = 0.0
 
 
-@_inner
-def _estimate(p, st, t, ux, uy, uz, row):
-    """The estimate after a gyroscope sample, into ``row`` (``R_*``)."""
-    co = st[O_CO:O_CO + N_CO]
-    kf = st[O_KF:O_KF + N_KF]
-    tau = t - co[CO_T_NODE]
-    psi = kf[KF_PSI] + (co[CO_G] - co[CO_G_NODE]) - kf[KF_B] * tau + p[P_OFF]
-    ax, ay, az = co[CO_A1], co[CO_A1 + 1], co[CO_A1 + 2]
+@_once
+def _estimate(p, st, t, ux, uy, uz, out, r):
+    """The estimate after a gyroscope sample, into row ``r`` of ``out`` (``R_*`` columns)."""
+    tau = t - st[O_CO + CO_T_NODE]
+    psi = st[O_KF + KF_PSI] + (st[O_CO + CO_G] - st[O_CO + CO_G_NODE]) - st[O_KF + KF_B] * tau + p[P_OFF]
+    ax, ay, az = st[O_CO + CO_A1], st[O_CO + CO_A1 + 1], st[O_CO + CO_A1 + 2]
     dev = psi if (az == 0.0 and ax == 0.0) else psi - axis_turn(ux, uy, uz, ax, ay, az)
-    if kf[KF_INIT] != 0.0:  # 1-σ after the last node
-        pv = kf[KF_P00] - 2.0 * tau * kf[KF_P01] + tau * tau * kf[KF_P11] + p[P_KF_QH] * tau
+    if st[O_KF + KF_INIT] != 0.0:  # 1-σ after the last node
+        pv = st[O_KF + KF_P00] - 2.0 * tau * st[O_KF + KF_P01] + tau * tau * st[O_KF + KF_P11] + p[P_KF_QH] * tau
         acc = math.degrees(math.sqrt(pv)) if pv > 0.0 else 0.0
         acc = acc if acc < 180.0 else 180.0
     else:
         acc = 180.0
     h = math.degrees(psi % TWO_PI)  # [0, 360), 360 folded to 0
     d = math.degrees(dev % TWO_PI)
-    row[R_T], row[R_HEAD_RAD], row[R_DEV_RAD], row[R_ACC_DEG] = t, psi, dev, acc
-    row[R_HEAD_DEG] = 0.0 if h >= 360.0 else h
-    row[R_DEV_DEG] = 0.0 if d >= 360.0 else d
-    row[R_DISTURBED] = 1.0 if (co[CO_MAG_BAD] != 0.0 or (kf[KF_INIT] != 0.0 and kf[KF_USED] == 0.0)) else 0.0
-    row[R_VALID] = co[CO_HAVE_MAG]
-    if co[CO_MAG_OS] != 0.0:
-        row[R_CAL] = CAL_OS
+    out[r, R_T], out[r, R_HEAD_RAD], out[r, R_DEV_RAD], out[r, R_ACC_DEG] = t, psi, dev, acc
+    out[r, R_HEAD_DEG] = 0.0 if h >= 360.0 else h
+    out[r, R_DEV_DEG] = 0.0 if d >= 360.0 else d
+    out[r, R_DISTURBED] = 1.0 if (st[O_CO + CO_MAG_BAD] != 0.0 or (st[O_KF + KF_INIT] != 0.0 and st[O_KF + KF_USED] == 0.0)) else 0.0
+    out[r, R_VALID] = st[O_CO + CO_HAVE_MAG]
+    if st[O_CO + CO_MAG_OS] != 0.0:
+        out[r, R_CAL] = CAL_OS
     elif p[P_REF_ON] != 0.0 and st[O_RF + RF_ACCEPTED] > 0.0:
-        row[R_CAL] = CAL_REFINED
+        out[r, R_CAL] = CAL_REFINED
     else:
-        row[R_CAL] = CAL_GIVEN
-    row[R_UX], row[R_UY], row[R_UZ] = ux, uy, uz
-    row[R_G], row[R_NODE], row[R_SESSION] = co[CO_G], co[CO_LAST_NODE], co[CO_SESSION]
+        out[r, R_CAL] = CAL_GIVEN
+    out[r, R_UX], out[r, R_UY], out[r, R_UZ] = ux, uy, uz
+    out[r, R_G], out[r, R_NODE], out[r, R_SESSION] = st[O_CO + CO_G], st[O_CO + CO_LAST_NODE], st[O_CO + CO_SESSION]
 
 
-@_inner
-def _gyro(p, st, t, x, y, z, row):
+@_once
+def _gyro(p, st, t, x, y, z, out, r):
     """A gyroscope sample: bias, tilt, the axis's turn; True when an estimate row was written."""
-    co = st[O_CO:O_CO + N_CO]
-    tl = st[O_TL:O_TL + N_TL]
     if p[P_BIAS_ON] != 0.0:
-        x, y, z = bias_correct(p, st[O_BI:O_BI + N_BI], t, x, y, z)
-    co[CO_WL], co[CO_WL + 1], co[CO_WL + 2] = x, y, z
-    ready = tl[TL_READY] != 0.0 and co[CO_T0] == co[CO_T0]
+        x, y, z = bias_correct(p, st, O_BI, t, x, y, z)
+    st[O_CO + CO_WL], st[O_CO + CO_WL + 1], st[O_CO + CO_WL + 2] = x, y, z
+    ready = st[O_TL + TL_READY] != 0.0 and st[O_CO + CO_T0] == st[O_CO + CO_T0]
     px = py = pz = 0.0
     if ready:
-        gx, gy, gz = tl[TL_GX], tl[TL_GY], tl[TL_GZ]
+        gx, gy, gz = st[O_TL + TL_GX], st[O_TL + TL_GY], st[O_TL + TL_GZ]
         inv = 1.0 / math.sqrt(gx * gx + gy * gy + gz * gz)
         px, py, pz = gx * inv, gy * inv, gz * inv  # up before this sample's turn
-    dt = tilt_predict(p, tl, t, x, y, z)
-    if tl[TL_READY] == 0.0:
+    dt = tilt_predict(p, st, O_TL, t, x, y, z)
+    if st[O_TL + TL_READY] == 0.0:
         return False
-    gx, gy, gz = tl[TL_GX], tl[TL_GY], tl[TL_GZ]
+    gx, gy, gz = st[O_TL + TL_GX], st[O_TL + TL_GY], st[O_TL + TL_GZ]
     inv = 1.0 / math.sqrt(gx * gx + gy * gy + gz * gz)
     ux, uy, uz = gx * inv, gy * inv, gz * inv
     if not ready:  # the first gyroscope sample with a tilt: the nodes start here
-        co[CO_T0], co[CO_T_NODE] = t, t
-        co[CO_NODE_END] = t + p[P_DT]
-        co[CO_A1], co[CO_A1 + 1], co[CO_A1 + 2] = _axis(p, uy)
+        st[O_CO + CO_T0], st[O_CO + CO_T_NODE] = t, t
+        st[O_CO + CO_NODE_END] = t + p[P_DT]
+        st[O_CO + CO_A1], st[O_CO + CO_A1 + 1], st[O_CO + CO_A1 + 2] = _axis(p, uy)
     else:
-        co[CO_G] += _axis_turned(p, st, px, py, pz, uy)
+        st[O_CO + CO_G] += _axis_turned(p, st, px, py, pz, uy)
         if p[P_TUMBLE_K2] > 0.0:
             wv = x * px + y * py + z * pz
             wh = math.sqrt(max(x * x + y * y + z * z - wv * wv, 0.0))  # rate about horizontal axes
             if wh > p[P_TUMBLE_W]:
-                co[CO_TUMBLE] += (wh - p[P_TUMBLE_W]) * dt
-    if co[CO_HAVE_MAG] == 0.0 and p[P_ALL_ROWS] == 0.0:
+                st[O_CO + CO_TUMBLE] += (wh - p[P_TUMBLE_W]) * dt
+    if st[O_CO + CO_HAVE_MAG] == 0.0 and p[P_ALL_ROWS] == 0.0:
         return False
-    _estimate(p, st, t, ux, uy, uz, row)
+    _estimate(p, st, t, ux, uy, uz, out, r)
     return True
 
 
@@ -836,10 +831,9 @@ def _gyro(p, st, t, x, y, z, row):
 def _horizontal(p, x, y, z, ux, uy, uz):
     """A 2-D calibration's horizontal vector (level right, forward), µT: ``S (m − h)``, then eq. 5 and its block."""
     dx, dy, dz = x - p[P_H0], y - p[P_H0 + 1], z - p[P_H0 + 2]
-    s = p[P_S:P_S + 9]
-    mx = s[0] * dx + s[1] * dy + s[2] * dz
-    my = s[3] * dx + s[4] * dy + s[5] * dz
-    mz = s[6] * dx + s[7] * dy + s[8] * dz
+    mx = p[P_S] * dx + p[P_S + 1] * dy + p[P_S + 2] * dz
+    my = p[P_S + 3] * dx + p[P_S + 4] * dy + p[P_S + 5] * dz
+    mz = p[P_S + 6] * dx + p[P_S + 7] * dy + p[P_S + 8] * dz
     if p[P_CAL_MODE] == CAL_SENSOR_XY:
         return mx, my
     rxz2 = ux * ux + uz * uz
@@ -855,25 +849,22 @@ def _horizontal(p, x, y, z, ux, uy, uz):
     return p[P_HM] * hr + p[P_HM + 1] * hf, p[P_HM + 2] * hr + p[P_HM + 3] * hf
 
 
-@_inner
+@_once
 def _magnetometer(p, st, k, t, x, y, z):
     """A magnetometer sample: calibration (and refinement), compass, field check, the node's sums."""
-    co = st[O_CO:O_CO + N_CO]
-    tl = st[O_TL:O_TL + N_TL]
-    ck = st[O_CK:O_CK + N_CK]
-    if tl[TL_READY] == 0.0 or co[CO_T0] != co[CO_T0]:
+    if st[O_TL + TL_READY] == 0.0 or st[O_CO + CO_T0] != st[O_CO + CO_T0]:
         return
     if k == MAG:  # one stream only (ProviderConfig.magnetometer)
         if p[P_USE_RAW] != 0.0:
             return
-        co[CO_SAW_OS] = 1.0
-    elif p[P_USE_RAW] == 0.0 and (p[P_OS_ONLY] != 0.0 or co[CO_SAW_OS] != 0.0):
+        st[O_CO + CO_SAW_OS] = 1.0
+    elif p[P_USE_RAW] == 0.0 and (p[P_OS_ONLY] != 0.0 or st[O_CO + CO_SAW_OS] != 0.0):
         return
-    co[CO_HAVE_MAG] = 1.0
-    co[CO_MAG_OS] = 1.0 if k == MAG else 0.0
+    st[O_CO + CO_HAVE_MAG] = 1.0
+    st[O_CO + CO_MAG_OS] = 1.0 if k == MAG else 0.0
     if k == MAG_UNCAL:
-        co[CO_HAD_RAW] = 1.0
-    gx, gy, gz = tl[TL_GX], tl[TL_GY], tl[TL_GZ]
+        st[O_CO + CO_HAD_RAW] = 1.0
+    gx, gy, gz = st[O_TL + TL_GX], st[O_TL + TL_GY], st[O_TL + TL_GZ]
     inv = 1.0 / math.sqrt(gx * gx + gy * gy + gz * gz)
     ux, uy, uz = gx * inv, gy * inv, gz * inv
     if p[P_CAL_MODE] != CAL_3D and k == MAG_UNCAL:
@@ -884,63 +875,61 @@ def _magnetometer(p, st, k, t, x, y, z):
         ax, ay, az = _axis(p, uy)
         az0 = math.atan2(-hr, hf) % TWO_PI  # azimuth of device +y, [0, 2π)
         comp = (0.0 if az0 >= TWO_PI else az0) + axis_turn(ux, uy, uz, ax, ay, az)
-        ok = math.isfinite(total) and math.isfinite(comp) and check_update(p, ck, total, dip)
+        ok = math.isfinite(total) and math.isfinite(comp) and check_update(p, st, O_CK, total, dip)
     else:
         if k == MAG_UNCAL and (p[P_CAL_ON] != 0.0 or p[P_REF_ON] != 0.0):
             if p[P_REF_ON] != 0.0 and (x + y + z) * 0.0 == 0.0:
-                rf = st[O_RF:O_RF + N_RF]
-                if refine_update(p[PO_RF:PO_RF + N_RP], rf, t, x, y, z, co[CO_WL], co[CO_WL + 1], co[CO_WL + 2]):
+                if refine_update(p, PO_RF, st, O_RF, t, x, y, z, st[O_CO + CO_WL], st[O_CO + CO_WL + 1], st[O_CO + CO_WL + 2]):
                     for i in range(3):
-                        co[CO_H + i] = rf[RF_H + i]
-            dx, dy, dz = x - co[CO_H], y - co[CO_H + 1], z - co[CO_H + 2]
-            s = p[P_S:P_S + 9]
-            x = s[0] * dx + s[1] * dy + s[2] * dz
-            y = s[3] * dx + s[4] * dy + s[5] * dz
-            z = s[6] * dx + s[7] * dy + s[8] * dz
+                        st[O_CO + CO_H + i] = st[O_RF + RF_H + i]
+            dx, dy, dz = x - st[O_CO + CO_H], y - st[O_CO + CO_H + 1], z - st[O_CO + CO_H + 2]
+            x = p[P_S] * dx + p[P_S + 1] * dy + p[P_S + 2] * dz  # m = S (m_raw − h)
+            y = p[P_S + 3] * dx + p[P_S + 4] * dy + p[P_S + 5] * dz
+            z = p[P_S + 6] * dx + p[P_S + 7] * dy + p[P_S + 8] * dz
         total = math.sqrt(x * x + y * y + z * z)
         if not (total > 0.0 and math.isfinite(total)):
-            co[CO_MAG_BAD] = 1.0
-            co[CO_N_MAG] += 1.0
-            co[CO_TOT_MAG] += 1.0
+            st[O_CO + CO_MAG_BAD] = 1.0
+            st[O_CO + CO_N_MAG] += 1.0
+            st[O_CO + CO_TOT_MAG] += 1.0
             return
         sd = -(x * ux + y * uy + z * uz) / total
         dip = math.degrees(math.asin(sd if -1.0 <= sd <= 1.0 else (1.0 if sd > 0 else -1.0)))
-        ok = check_update(p, ck, total, dip)
+        ok = check_update(p, st, O_CK, total, dip)
         # east = m × up (unnormalised), north = up × east; azimuth of the tracked axis
         ex, ey, ez = y * uz - z * uy, z * ux - x * uz, x * uy - y * ux
         nx, ny, nz = uy * ez - uz * ey, uz * ex - ux * ez, ux * ey - uy * ex
         ax, ay, az = _axis(p, uy)
         comp = math.atan2(ex * ax + ey * ay + ez * az, nx * ax + ny * ay + nz * az)
         ok = ok and comp == comp
-    co[CO_N_MAG] += 1.0
-    co[CO_TOT_MAG] += 1.0
-    co[CO_MAG_BAD] = 0.0 if ok else 1.0
+    st[O_CO + CO_N_MAG] += 1.0
+    st[O_CO + CO_TOT_MAG] += 1.0
+    st[O_CO + CO_MAG_BAD] = 0.0 if ok else 1.0
     if comp == comp:
-        rel = comp - co[CO_G]
+        rel = comp - st[O_CO + CO_G]
         cr, sr = math.cos(rel), math.sin(rel)
-        co[CO_N_FIN] += 1.0
-        co[CO_CS_ALL] += cr
-        co[CO_SN_ALL] += sr
+        st[O_CO + CO_N_FIN] += 1.0
+        st[O_CO + CO_CS_ALL] += cr
+        st[O_CO + CO_SN_ALL] += sr
         if ok:
-            co[CO_N_OK] += 1.0
-            co[CO_TOT_OK] += 1.0
-            co[CO_CS] += cr
-            co[CO_SN] += sr
+            st[O_CO + CO_N_OK] += 1.0
+            st[O_CO + CO_TOT_OK] += 1.0
+            st[O_CO + CO_CS] += cr
+            st[O_CO + CO_SN] += sr
 
 
 @_inner
-def core_event(p, st, k, t, x, y, z, row, nodes):
-    """One event in time order through the stages; True when it wrote an estimate into ``row``."""
+def core_event(p, st, k, t, x, y, z, out, r, nodes):
+    """One event in time order through the stages; True when it wrote an estimate into row ``r`` of ``out``."""
     if k <= GYRO and (x + y + z) * 0.0 != 0.0:
         return False  # a NaN or infinite accelerometer / gyroscope sample is left out (it would stay)
     if t > st[O_CO + CO_NODE_END]:
         _close_nodes(p, st, t, nodes)
     if k == ACC:
-        tilt_correct(p, st[O_TL:O_TL + N_TL], t, x, y, z)
+        tilt_correct(p, st, O_TL, t, x, y, z)
         st[O_BI + BI_ACC_DEV] = st[O_TL + TL_ACC_DEV]  # the same | |a| − g |, computed once
         return False
     if k == GYRO:
-        return _gyro(p, st, t, x, y, z, row)
+        return _gyro(p, st, t, x, y, z, out, r)
     _magnetometer(p, st, k, t, x, y, z)
     return False
 
@@ -949,47 +938,45 @@ def core_event(p, st, k, t, x, y, z, row, nodes):
 @_inner
 def _release(p, st, q, out, n_out, nodes, upto):
     """Process the buffered samples up to ``upto`` in (time, kind, arrival) order."""
-    inb = st[O_IN:O_IN + N_IN]
-    while inb[IN_QN] > 0 and q[int(inb[IN_QH]), 0] <= upto:
-        h = int(inb[IN_QH])
+    while st[O_IN + IN_QN] > 0 and q[int(st[O_IN + IN_QH]), 0] <= upto:
+        h = int(st[O_IN + IN_QH])
         t = q[h, 0]
-        inb[IN_QH] += 1.0
-        inb[IN_QN] -= 1.0
-        inb[IN_RELEASED] = t
-        if core_event(p, st, int(q[h, 1]), t, q[h, 2], q[h, 3], q[h, 4], out[n_out], nodes):
+        st[O_IN + IN_QH] += 1.0
+        st[O_IN + IN_QN] -= 1.0
+        st[O_IN + IN_RELEASED] = t
+        if core_event(p, st, int(q[h, 1]), t, q[h, 2], q[h, 3], q[h, 4], out, n_out, nodes):
             n_out += 1
-    if inb[IN_QN] == 0:
-        inb[IN_QH] = 0.0
+    if st[O_IN + IN_QN] == 0:
+        st[O_IN + IN_QH] = 0.0
     return n_out
 
 
-@_inner
+@_once
 def _accept(p, st, q, out, n_out, nodes, k, t, x, y, z):
-    inb = st[O_IN:O_IN + N_IN]
-    if p[P_WINDOW] == 0.0 and inb[IN_QN] == 0:
-        inb[IN_RELEASED] = t  # in order, nothing held: straight through
-        if t > inb[IN_NEWEST]:
-            inb[IN_NEWEST] = t
-        if core_event(p, st, k, t, x, y, z, out[n_out], nodes):
+    if p[P_WINDOW] == 0.0 and st[O_IN + IN_QN] == 0:
+        st[O_IN + IN_RELEASED] = t  # in order, nothing held: straight through
+        if t > st[O_IN + IN_NEWEST]:
+            st[O_IN + IN_NEWEST] = t
+        if core_event(p, st, k, t, x, y, z, out, n_out, nodes):
             n_out += 1
         return n_out
-    qh, qn = int(inb[IN_QH]), int(inb[IN_QN])
+    qh, qn = int(st[O_IN + IN_QH]), int(st[O_IN + IN_QN])
     if qh + qn >= q.shape[0]:  # compact to the front
         for i in range(qn):
             for j in range(Q_COLS):
                 q[i, j] = q[qh + i, j]
         qh = 0
-        inb[IN_QH] = 0.0
+        st[O_IN + IN_QH] = 0.0
     pos = qh + qn  # stable insertion: after every held sample of the same time and kind
     while pos > qh and (q[pos - 1, 0] > t or (q[pos - 1, 0] == t and q[pos - 1, 1] > k)):
         for j in range(Q_COLS):
             q[pos, j] = q[pos - 1, j]
         pos -= 1
     q[pos, 0], q[pos, 1], q[pos, 2], q[pos, 3], q[pos, 4] = t, k, x, y, z
-    inb[IN_QN] = qn + 1
-    if t > inb[IN_NEWEST]:
-        inb[IN_NEWEST] = t
-    return _release(p, st, q, out, n_out, nodes, inb[IN_NEWEST] - p[P_WINDOW])
+    st[O_IN + IN_QN] = qn + 1
+    if t > st[O_IN + IN_NEWEST]:
+        st[O_IN + IN_NEWEST] = t
+    return _release(p, st, q, out, n_out, nodes, st[O_IN + IN_NEWEST] - p[P_WINDOW])
 
 
 @_jit
@@ -997,10 +984,9 @@ def intake_reset(p, st):
     """A fresh provider: every stage, the buffer and the counters."""
     fill(st, O_CO, O_CO + N_CO, 0.0)
     core_reset(p, st)
-    inb = st[O_IN:O_IN + N_IN]
-    fill(inb, 0, N_IN, 0.0)
-    inb[IN_NEWEST] = inb[IN_RELEASED] = -np.inf
-    inb[IN_SESSIONS] = 1.0
+    fill(st, O_IN, O_IN + N_IN, 0.0)
+    st[O_IN + IN_NEWEST] = st[O_IN + IN_RELEASED] = -np.inf
+    st[O_IN + IN_SESSIONS] = 1.0
 
 
 @_inner
@@ -1010,24 +996,23 @@ def intake_push(p, st, q, out, n_out, nodes, k, t, x, y, z):
     Dropped when late, held when far ahead (a new session or a stray), else buffered for
     ``reorder_window_s`` and released in time order through :func:`core_event`.
     """
-    inb = st[O_IN:O_IN + N_IN]
-    w = inb[IN_WORK:IN_WORK + 40]  # the samples to work through: this one, or a session's held ones
-    w[0], w[1], w[2], w[3], w[4] = k, t, x, y, z
+    w = O_IN + IN_WORK  # st[w:w + 40]: the samples to work through (this one, or a session's held ones)
+    st[w], st[w + 1], st[w + 2], st[w + 3], st[w + 4] = k, t, x, y, z
     nw, i = 1, 0
     max_gap = p[P_MAX_GAP]
     while i < nw:
-        k, t, x, y, z = int(w[5 * i]), w[5 * i + 1], w[5 * i + 2], w[5 * i + 3], w[5 * i + 4]
+        k, t, x, y, z = int(st[w + 5 * i]), st[w + 5 * i + 1], st[w + 5 * i + 2], st[w + 5 * i + 3], st[w + 5 * i + 4]
         i += 1
-        if t < inb[IN_RELEASED]:
-            inb[IN_LATE] += 1.0  # later than the reorder window: dropped
+        if t < st[O_IN + IN_RELEASED]:
+            st[O_IN + IN_LATE] += 1.0  # later than the reorder window: dropped
             continue
-        nj = int(inb[IN_N_JUMP])
+        nj = int(st[O_IN + IN_N_JUMP])
         if nj > 0:  # samples far ahead of the rest, held: a new session, or strays?
-            if t > inb[IN_NEWEST] + max_gap:
+            if t > st[O_IN + IN_NEWEST] + max_gap:
                 for j in range(5):
-                    inb[IN_JUMP + 5 * nj + j] = w[5 * (i - 1) + j]
+                    st[O_IN + IN_JUMP + 5 * nj + j] = st[w + 5 * (i - 1) + j]
                 nj += 1
-                inb[IN_N_JUMP] = nj
+                st[O_IN + IN_N_JUMP] = nj
                 if nj < SESSION_CONFIRM:
                     continue
                 # a new session: what the buffer holds ends the old one, every stage starts again,
@@ -1035,26 +1020,26 @@ def intake_push(p, st, q, out, n_out, nodes, k, t, x, y, z):
                 n_rest = nw - i  # the rest goes behind the held samples (at most 8 in all)
                 rest = np.empty(5 * n_rest)
                 for j in range(5 * n_rest):
-                    rest[j] = w[5 * i + j]
+                    rest[j] = st[w + 5 * i + j]
                 for j in range(5 * nj):
-                    w[j] = inb[IN_JUMP + j]
+                    st[w + j] = st[O_IN + IN_JUMP + j]
                 for j in range(5 * n_rest):
-                    w[5 * nj + j] = rest[j]
+                    st[w + 5 * nj + j] = rest[j]
                 nw, i = nj + n_rest, 0
-                inb[IN_N_JUMP] = 0.0
+                st[O_IN + IN_N_JUMP] = 0.0
                 n_out = _release(p, st, q, out, n_out, nodes, np.inf)
                 core_reset(p, st)
                 st[O_CO + CO_SESSION] += 1.0
-                inb[IN_QN] = inb[IN_QH] = 0.0
-                inb[IN_NEWEST] = inb[IN_RELEASED] = -np.inf
-                inb[IN_SESSIONS] += 1.0
+                st[O_IN + IN_QN] = st[O_IN + IN_QH] = 0.0
+                st[O_IN + IN_NEWEST] = st[O_IN + IN_RELEASED] = -np.inf
+                st[O_IN + IN_SESSIONS] += 1.0
                 continue
-            inb[IN_STRAYS] += nj  # the stream went on where it was: they were strays
-            inb[IN_N_JUMP] = 0.0
-        if t > inb[IN_NEWEST] + max_gap and inb[IN_NEWEST] > -np.inf:
+            st[O_IN + IN_STRAYS] += nj  # the stream went on where it was: they were strays
+            st[O_IN + IN_N_JUMP] = 0.0
+        if t > st[O_IN + IN_NEWEST] + max_gap and st[O_IN + IN_NEWEST] > -np.inf:
             for j in range(5):
-                inb[IN_JUMP + j] = w[5 * (i - 1) + j]
-            inb[IN_N_JUMP] = 1.0
+                st[O_IN + IN_JUMP + j] = st[w + 5 * (i - 1) + j]
+            st[O_IN + IN_N_JUMP] = 1.0
             continue
         n_out = _accept(p, st, q, out, n_out, nodes, k, t, x, y, z)
     return n_out
@@ -1073,14 +1058,13 @@ def provider_call(p, st, q, out, t, mask, ax, ay, az, gx, gy, gz, mx, my, mz, rx
     grow ``q`` and ``out``); −2: ``t`` is not finite.
     """
     nodes = np.empty(_NO_NODES)
-    inb = st[O_IN:O_IN + N_IN]
     if mask & 16:
-        inb[IN_STRAYS] += inb[IN_N_JUMP]
-        inb[IN_N_JUMP] = 0.0
+        st[O_IN + IN_STRAYS] += st[O_IN + IN_N_JUMP]
+        st[O_IN + IN_N_JUMP] = 0.0
         return _release(p, st, q, out, 0, nodes, np.inf)
     if not math.isfinite(t):
         return -2
-    if int(inb[IN_QN]) + 2 * OUT_SLACK > q.shape[0]:
+    if int(st[O_IN + IN_QN]) + 2 * OUT_SLACK > q.shape[0]:
         return -1
     n = 0
     if mask & 1:
