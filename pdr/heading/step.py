@@ -61,12 +61,14 @@ def _compiled(**options):  # noqa: ANN003, ANN202
     return deco
 
 
-_jit = _compiled()  # called from Python too
-# called only from compiled code: no Python wrapper to build
-_inner = _compiled(no_cpython_wrapper=True, no_cfunc_wrapper=True)
-# called from one place only on the per-event path: inlined into its caller (a call between compiled
-# functions costs ~50–100 ns here, mostly the reference counts of the arrays it passes)
-_once = _compiled(no_cpython_wrapper=True, no_cfunc_wrapper=True, inline="always")
+# The per-event functions allocate nothing and run without numba's reference counting (_nrt=False):
+# with it every call between compiled functions counts the references of each array it passes
+# (atomic operations, ~50–100 ns a call here, most of an event's cost). The few that allocate
+# (the entry points) keep it.
+_jit = _compiled(_nrt=False)  # called from Python too
+_inner = _compiled(_nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)  # from compiled code only
+_once = _compiled(_nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True, inline="always")  # one call site
+_alloc = _compiled()  # allocates arrays: reference counting on
 
 
 
@@ -126,7 +128,8 @@ RF_YY = RF_RR + N_BINS * 4
 RF_CNT = RF_YY + N_BINS
 RF_TURN = RF_CNT + N_BINS
 RF_TBIN = RF_TURN + N_BINS
-N_RF = RF_TBIN + N_BINS
+RF_SC = RF_TBIN + N_BINS  # scratch of a solve (96): [n | I] 32, n 16, r 4, x 4, n⁻¹ 16, a row 12
+N_RF = RF_SC + 96
 (CO_H, _CO_H1, _CO_H2, CO_WL, _CO_WL1, _CO_WL2, CO_G, CO_T0, CO_NODE, CO_NODE_END, CO_G_NODE, CO_T_NODE,
  CO_CS, CO_SN, CO_CS_ALL, CO_SN_ALL, CO_N_MAG, CO_N_OK, CO_N_FIN, CO_TUMBLE, CO_HAVE_MAG, CO_SAW_OS,
  CO_MAG_OS, CO_A1, _CO_A1Y, _CO_A1Z, CO_MAG_BAD, CO_LAST_NODE, CO_NODES_LOGGED, CO_SESSION, CO_TOT_MAG,
@@ -134,7 +137,8 @@ N_RF = RF_TBIN + N_BINS
 N_CO = 33
 (IN_NEWEST, IN_RELEASED, IN_LATE, IN_SESSIONS, IN_STRAYS, IN_N_JUMP, IN_QH, IN_QN, IN_JUMP) = range(9)
 IN_WORK = IN_JUMP + 5 * SESSION_CONFIRM  # the samples one push is working through (≤ 8)
-N_IN = IN_WORK + 5 * 8
+IN_REST = IN_WORK + 5 * 8  # room to move them
+N_IN = IN_REST + 5 * 8
 O_TL = 0
 O_BI = O_TL + N_TL
 O_KF = O_BI + N_BI
@@ -223,7 +227,7 @@ def tilt_predict(p, s, o, t, wx, wy, wz):
     return dt
 
 
-@_jit
+@_alloc
 def tilt_run(p, kinds, t, v, g_out, dt_out):
     """The tilt over a time-ordered event sequence (:func:`pdr.attitude.tilt_replay`).
 
@@ -293,41 +297,41 @@ def refine_reset(p, po, s, o):
 
 
 @_inner
-def _solve4(n, r, x, inv):
-    """``x = n⁻¹ r`` and ``inv = n⁻¹`` for a 4 × 4 ``n`` (row-major (16,); Gauss–Jordan, partial pivoting).
+def _solve4(s, c0):
+    """``x = n⁻¹ r`` and ``n⁻¹`` for a 4 × 4 ``n`` (Gauss–Jordan, partial pivoting); False when singular.
 
-    False when ``n`` is singular.
+    In the scratch at ``c0``: ``[n | I]`` (32) at c0, ``n`` (16, row-major) at c0 + 32, ``r`` (4) at
+    c0 + 48; written: ``x`` (4) at c0 + 52, ``n⁻¹`` (16) at c0 + 56.
     """
-    a = np.empty(32)  # [n | I], row-major 4 × 8
     for i in range(4):
         for j in range(4):
-            a[8 * i + j] = n[4 * i + j]
-            a[8 * i + 4 + j] = 1.0 if i == j else 0.0
+            s[c0 + 8 * i + j] = s[c0 + 32 + 4 * i + j]
+            s[c0 + 8 * i + 4 + j] = 1.0 if i == j else 0.0
     for c in range(4):
         piv = c
         for i in range(c + 1, 4):
-            if abs(a[8 * i + c]) > abs(a[8 * piv + c]):
+            if abs(s[c0 + 8 * i + c]) > abs(s[c0 + 8 * piv + c]):
                 piv = i
-        d = a[8 * piv + c]
+        d = s[c0 + 8 * piv + c]
         if d == 0.0 or d != d:
             return False
         if piv != c:
             for j in range(8):
-                a[8 * c + j], a[8 * piv + j] = a[8 * piv + j], a[8 * c + j]
+                s[c0 + 8 * c + j], s[c0 + 8 * piv + j] = s[c0 + 8 * piv + j], s[c0 + 8 * c + j]
         for j in range(8):
-            a[8 * c + j] /= d
+            s[c0 + 8 * c + j] /= d
         for i in range(4):
             if i != c:
-                f = a[8 * i + c]
+                f = s[c0 + 8 * i + c]
                 if f != 0.0:
                     for j in range(8):
-                        a[8 * i + j] -= f * a[8 * c + j]
+                        s[c0 + 8 * i + j] -= f * s[c0 + 8 * c + j]
     for i in range(4):
-        s = 0.0
+        acc = 0.0
         for j in range(4):
-            inv[4 * i + j] = a[8 * i + 4 + j]
-            s += a[8 * i + 4 + j] * r[j]
-        x[i] = s
+            s[c0 + 56 + 4 * i + j] = s[c0 + 8 * i + 4 + j]
+            acc += s[c0 + 8 * i + 4 + j] * s[c0 + 48 + j]
+        s[c0 + 52 + i] = acc
     return True
 
 
@@ -337,19 +341,19 @@ def _refine_add_row(p, po, s, o, t):
     f0, f1, f2 = s[o + RF_ACC6], s[o + RF_ACC6 + 1], s[o + RF_ACC6 + 2]
     w0, w1, w2 = s[o + RF_ACC6 + 3], s[o + RF_ACC6 + 4], s[o + RF_ACC6 + 5]
     # a = [−f | [wd]×] (3 × 4, row-major), y = m_end − m_start
-    a = np.empty(12)
-    a[0], a[1], a[2], a[3] = -f0, 0.0, -w2, w1
-    a[4], a[5], a[6], a[7] = -f1, w2, 0.0, -w0
-    a[8], a[9], a[10], a[11] = -f2, -w1, w0, 0.0
+    a = o + RF_SC + 80  # s[a:a + 12]
+    s[a], s[a + 1], s[a + 2], s[a + 3] = -f0, 0.0, -w2, w1
+    s[a + 4], s[a + 5], s[a + 6], s[a + 7] = -f1, w2, 0.0, -w0
+    s[a + 8], s[a + 9], s[a + 10], s[a + 11] = -f2, -w1, w0, 0.0
     y0 = s[o + RF_M_LAST] - s[o + RF_M_START]
     y1 = s[o + RF_M_LAST + 1] - s[o + RF_M_START + 1]
     y2 = s[o + RF_M_LAST + 2] - s[o + RF_M_START + 2]
     turn = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
     if s[o + RF_X_ON] != 0.0:
         x0, x1, x2, x3 = s[o + RF_X], s[o + RF_X + 1], s[o + RF_X + 2], s[o + RF_X + 3]
-        e0 = y0 - (a[0] * x0 + a[1] * x1 + a[2] * x2 + a[3] * x3)
-        e1 = y1 - (a[4] * x0 + a[5] * x1 + a[6] * x2 + a[7] * x3)
-        e2 = y2 - (a[8] * x0 + a[9] * x1 + a[10] * x2 + a[11] * x3)
+        e0 = y0 - (s[a] * x0 + s[a + 1] * x1 + s[a + 2] * x2 + s[a + 3] * x3)
+        e1 = y1 - (s[a + 4] * x0 + s[a + 5] * x1 + s[a + 6] * x2 + s[a + 7] * x3)
+        e2 = y2 - (s[a + 8] * x0 + s[a + 9] * x1 + s[a + 10] * x2 + s[a + 11] * x3)
         r2 = e0 * e0 + e1 * e1 + e2 * e2
         g = p[po + RP_GATE]
         if s[o + RF_S2_ON] != 0.0 and s[o + RF_N_ROWS] >= 30 and r2 > g * g * s[o + RF_S2]:
@@ -373,9 +377,9 @@ def _refine_add_row(p, po, s, o, t):
     lam = math.exp(-(t - tb) / p[po + RP_AGE]) if tb > -np.inf else 0.0
     for i in range(4):  # n_b ← λ n_b + aᵀa, r_b ← λ r_b + aᵀy
         for j in range(4):
-            aa = a[i] * a[j] + a[4 + i] * a[4 + j] + a[8 + i] * a[8 + j]
+            aa = s[a + i] * s[a + j] + s[a + 4 + i] * s[a + 4 + j] + s[a + 8 + i] * s[a + 8 + j]
             s[o + RF_NN + b * 16 + i * 4 + j] = lam * s[o + RF_NN + b * 16 + i * 4 + j] + aa
-        s[o + RF_RR + b * 4 + i] = lam * s[o + RF_RR + b * 4 + i] + (a[i] * y0 + a[4 + i] * y1 + a[8 + i] * y2)
+        s[o + RF_RR + b * 4 + i] = lam * s[o + RF_RR + b * 4 + i] + (s[a + i] * y0 + s[a + 4 + i] * y1 + s[a + 8 + i] * y2)
     s[o + RF_YY + b] = lam * s[o + RF_YY + b] + (y0 * y0 + y1 * y1 + y2 * y2)
     s[o + RF_CNT + b] = lam * s[o + RF_CNT + b] + 1.0
     s[o + RF_TURN + b] = lam * s[o + RF_TURN + b] + turn
@@ -395,8 +399,9 @@ def _refine_solve(p, po, s, o, t):
     if used < p[po + RP_MIN_BINS]:
         return False
     s[o + RF_SOLVES] += 1.0
-    n = np.zeros(16)  # Σ w_b n_b, row-major
-    r = np.zeros(4)
+    c0 = o + RF_SC
+    n, r = c0 + 32, c0 + 48  # Σ w_b n_b (row-major), Σ w_b r_b
+    fill(s, n, n + 20, 0.0)
     turn = rows = yy = 0.0
     for b in range(N_BINS):
         cnt = s[o + RF_CNT + b]
@@ -405,48 +410,49 @@ def _refine_solve(p, po, s, o, t):
         w = min(1.0, p[po + RP_CAP] / max(cnt, 1e-12))  # a bin counts at most bin_cap windows
         for i in range(4):
             for j in range(4):
-                n[4 * i + j] += w * s[o + RF_NN + b * 16 + i * 4 + j]
-            r[i] += w * s[o + RF_RR + b * 4 + i]
+                s[n + 4 * i + j] += w * s[o + RF_NN + b * 16 + i * 4 + j]
+            s[r + i] += w * s[o + RF_RR + b * 4 + i]
         turn += w * s[o + RF_TURN + b]
         rows += w * cnt
         yy += w * s[o + RF_YY + b]
     if math.degrees(turn) < p[po + RP_MIN_TURN_DEG]:
         return False
-    x = np.empty(4)
-    inv = np.empty(16)
-    if not _solve4(n, r, x, inv):
+    if not _solve4(s, c0):
         return False
+    x, inv = c0 + 52, c0 + 56
     xr = xnx = 0.0
     for i in range(4):
-        xr += x[i] * r[i]
+        xr += s[x + i] * s[r + i]
         for j in range(4):
-            xnx += x[i] * n[4 * i + j] * x[j]
+            xnx += s[x + i] * s[n + 4 * i + j] * s[x + j]
     ss = yy - 2.0 * xr + xnx
     sigma2 = max(ss, 0.0) / max(3.0 * rows - 4.0, 1.0)
-    k = x[0]
+    k = s[x]
     if not (math.isfinite(k) and abs(k - 1.0) <= p[po + RP_MAX_SCALE]):
         return False
     # h = c / k: J = [−c/k² | I/k], Σ_h = J (σ² n⁻¹) Jᵀ
-    sig = np.empty(3)
+    sig = c0  # the [n | I] scratch is free again: σ (3) at c0, J's row (4) at c0 + 4
+    jac = c0 + 4
     smax = 0.0
     for i in range(3):
-        jac = np.zeros(4)
-        jac[0] = -x[1 + i] / (k * k)
-        jac[1 + i] = 1.0 / k
+        fill(s, jac, jac + 4, 0.0)
+        s[jac] = -s[x + 1 + i] / (k * k)
+        s[jac + 1 + i] = 1.0 / k
         v = 0.0
         for a in range(4):
             for b in range(4):
-                v += jac[a] * sigma2 * inv[4 * a + b] * jac[b]
-        sig[i] = math.sqrt(v) if v > 0.0 else (0.0 if v <= 0.0 else np.nan)
-        smax = sig[i] if (sig[i] > smax or sig[i] != sig[i]) else smax
+                v += s[jac + a] * sigma2 * s[inv + 4 * a + b] * s[jac + b]
+        si = math.sqrt(v) if v > 0.0 else (0.0 if v <= 0.0 else np.nan)
+        s[sig + i] = si
+        smax = si if (si > smax or si != si) else smax
     if not smax <= p[po + RP_MAX_SIGMA]:
         return False
     for i in range(4):
-        s[o + RF_X + i] = x[i]
+        s[o + RF_X + i] = s[x + i]
     s[o + RF_X_ON] = 1.0
     for i in range(3):
-        s[o + RF_H + i] = x[1 + i] / k
-        s[o + RF_SIG + i] = sig[i]
+        s[o + RF_H + i] = s[x + 1 + i] / k
+        s[o + RF_SIG + i] = s[sig + i]
     s[o + RF_H_ON] = s[o + RF_SIG_ON] = 1.0
     s[o + RF_SCALE] = k
     s[o + RF_ACCEPTED] += 1.0
@@ -664,7 +670,7 @@ def axis_turn(ux, uy, uz, ax, ay, az):
     return -math.atan2(ux * az - uz * ax, ay - uy * (ux * ax + uy * ay + uz * az))
 
 
-@_jit
+@_alloc
 def axis_turn_rows(u, a, out):
     """:func:`axis_turn` per row of unit ups ``u`` (N, 3) and axes ``a`` (N, 3)."""
     for i in range(u.shape[0]):
@@ -1018,13 +1024,13 @@ def intake_push(p, st, q, out, n_out, nodes, k, t, x, y, z):
                 # a new session: what the buffer holds ends the old one, every stage starts again,
                 # then the held samples go first, before the rest of the work
                 n_rest = nw - i  # the rest goes behind the held samples (at most 8 in all)
-                rest = np.empty(5 * n_rest)
+                rest = O_IN + IN_REST
                 for j in range(5 * n_rest):
-                    rest[j] = st[w + 5 * i + j]
+                    st[rest + j] = st[w + 5 * i + j]
                 for j in range(5 * nj):
                     st[w + j] = st[O_IN + IN_JUMP + j]
                 for j in range(5 * n_rest):
-                    st[w + 5 * nj + j] = rest[j]
+                    st[w + 5 * nj + j] = st[rest + j]
                 nw, i = nj + n_rest, 0
                 st[O_IN + IN_N_JUMP] = 0.0
                 n_out = _release(p, st, q, out, n_out, nodes, np.inf)
@@ -1049,7 +1055,7 @@ def intake_push(p, st, q, out, n_out, nodes, k, t, x, y, z):
 _NO_NODES = (0, N_NODE)
 
 
-@_jit
+@_alloc
 def provider_call(p, st, q, out, t, mask, ax, ay, az, gx, gy, gz, mx, my, mz, rx, ry, rz):
     """``HeadingProvider.update`` / ``push`` / ``flush``: the samples of one call, in the order acc, gyro, mag, mag_uncal.
 
@@ -1078,7 +1084,7 @@ def provider_call(p, st, q, out, t, mask, ax, ay, az, gx, gy, gz, mx, my, mz, rx
     return n
 
 
-@_jit
+@_alloc
 def batch_run(p, st, kinds, t, v, rows, nodes):
     """The whole recording's events (time-ordered) through :func:`intake_push`, in one loop.
 
