@@ -267,11 +267,17 @@ def _entry(step):  # noqa: ANN001, ANN202
     compiling another; under ``NUMBA_DISABLE_JIT=1`` it is the plain Python function.
     """
     f = step.provider_call
-    if hasattr(f, "disable_compile") and not f.signatures:
+    if not hasattr(f, "disable_compile"):
+        return f  # NUMBA_DISABLE_JIT=1: the Python function
+    if not f.signatures:
         par, st = step.new_par(), np.zeros(step.N_ST)
         q, out = np.zeros((2 * step.OUT_SLACK, step.Q_COLS)), np.zeros((3 * step.OUT_SLACK, step.N_ROW))
         f(par, st, q, out, 0.0, 16, *([0.0] * 12))  # end of input on an empty buffer: nothing done
         f.disable_compile()
+    if len(f.signatures) == 1:
+        # the compiled function itself, past the dispatcher's type matching (~1 µs a call here);
+        # floats only from here on (update() and push() make sure)
+        return f.overloads[f.signatures[0]].entry_point
     return f
 
 
@@ -344,6 +350,7 @@ class HeadingProvider:
         cap = _capacity(cfg.reorder_window_s)
         self._q = np.zeros((cap, step.Q_COLS))
         self._out = np.zeros((cap + step.OUT_SLACK, step.N_ROW))
+        self._last = self._out[-1]  # the newest estimate of a call
         self._refiner = None
         if self._par[step.P_REF_ON]:
             self._refiner = HardIronRefiner(cfg.refine, None if calibration is None else calibration.hard_iron_ut,
@@ -423,6 +430,7 @@ class HeadingProvider:
         st[step.O_IN + step.IN_QH] = 0.0
         self._q = q
         self._out = np.zeros((q.shape[0] + step.OUT_SLACK, step.N_ROW))
+        self._last = self._out[-1]
 
     def _failed(self, n: int, t_s: float) -> None:
         if n == -2:
@@ -434,7 +442,7 @@ class HeadingProvider:
         return self._call(*args)
 
     def _estimate(self, i: int) -> HeadingEstimate:
-        t, _, _, acc, dist, _, cal, _, _, _, _, _, _, h, d = self._out[i].tolist()
+        t, _, _, acc, dist, _, cal, _, _, _, _, _, _, h, d = (self._last if i < 0 else self._out[i]).tolist()
         est = object.__new__(HeadingEstimate)  # the frozen dataclass, filled without its __init__
         est.__dict__.update(t_s=t, heading_deg=h, device_heading_deg=d, accuracy_deg=acc, reference=self._label,
                             disturbed=dist != 0.0, calibration=self._names[int(cal)])
@@ -489,7 +497,7 @@ class HeadingProvider:
             self._failed(n, t_s)
             n = self._call(self._par, self._st, self._q, self._out, t_s, mask, ax, ay, az, gx, gy, gz,
                            mx, my, mz, rx, ry, rz)
-        return self._estimate(n - 1) if n else None
+        return self._estimate(-1) if n else None
 
     def flush(self) -> list[HeadingEstimate]:
         """End of input: process what the reorder buffer still holds (held strays are dropped)."""

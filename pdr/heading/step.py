@@ -157,7 +157,7 @@ CAL_OS, CAL_REFINED, CAL_GIVEN = 0.0, 1.0, 2.0  # R_CAL: "os", "refined:gyro-har
  N_G_END, N_SESSION, N_RUNNING) = range(16)
 N_NODE = 16
 Q_COLS = 5
-OUT_SLACK = 16  # out rows beyond the reorder buffer's capacity
+OUT_SLACK = 16  # out rows beyond the reorder buffer's capacity (the last one: the newest estimate)
 
 
 @_jit
@@ -1060,8 +1060,8 @@ def provider_call(p, st, q, out, t, mask, ax, ay, az, gx, gy, gz, mx, my, mz, rx
     """``HeadingProvider.update`` / ``push`` / ``flush``: the samples of one call, in the order acc, gyro, mag, mag_uncal.
 
     ``mask`` bits: 1 acc, 2 gyro, 4 mag, 8 mag_uncal; 16: end of input (the buffer released, held
-    strays dropped). Returns the rows written into ``out``; −1: the buffer is full (nothing done;
-    grow ``q`` and ``out``); −2: ``t`` is not finite.
+    strays dropped). Returns the rows written into ``out`` (the newest copied into its last row as
+    well); −1: the buffer is full (nothing done; grow ``q`` and ``out``); −2: ``t`` is not finite.
     """
     nodes = np.empty(_NO_NODES)
     if mask & 16:
@@ -1081,6 +1081,10 @@ def provider_call(p, st, q, out, t, mask, ax, ay, az, gx, gy, gz, mx, my, mz, rx
         n = intake_push(p, st, q, out, n, nodes, MAG, t, mx, my, mz)
     if mask & 8:
         n = intake_push(p, st, q, out, n, nodes, MAG_UNCAL, t, rx, ry, rz)
+    if n > 0:  # the newest estimate also in the last row (update() reads that one only)
+        last = out.shape[0] - 1
+        for c in range(N_ROW):
+            out[last, c] = out[n - 1, c]
     return n
 
 
