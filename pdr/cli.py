@@ -69,7 +69,7 @@ def build_parser() -> argparse.ArgumentParser:
         mod = importlib.import_module(f"pdr.commands.{name}")
         p = sub.add_parser(name, help=mod.HELP, description=mod.HELP)
         mod.add_arguments(p)
-        p.set_defaults(_run=mod.run)
+        p.set_defaults(run_command=mod.run)
     return parser
 
 
@@ -83,11 +83,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         except SystemExit as e:  # --help / --version
             return int(e.code or 0)
         args._argv = argv  # the exact command, for reports that quote it (pdr study)
-        if getattr(args, "_run", None) is None:
+        if getattr(args, "run_command", None) is None:
             parser.print_help()
             print("error: pdr: expected a COMMAND (see the list above), found none", file=sys.stderr)
             return 2
-        return int(args._run(args) or 0)
+        return int(args.run_command(args) or 0)
     except _UsageError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

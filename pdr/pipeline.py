@@ -160,7 +160,7 @@ def estimate_heading(
     magnetic; ``relative`` for a gyro-only heading without ``initial_heading_deg``.
     """
     from pdr.carry import detect_carry, reference_axis
-    from pdr.sources import HEADING_SOURCES, HeadingContext, _check_magnetometer_mode
+    from pdr.sources import HEADING_SOURCES, HeadingContext, check_magnetometer_mode
 
     where = trace.metadata.path or "trace"
     fs = 1.0 / (t[1] - t[0])
@@ -168,7 +168,7 @@ def estimate_heading(
     warnings: list[str] = []
     name = config.heading_source
     if name != "gyro":
-        _check_magnetometer_mode(trace, config, where)
+        check_magnetometer_mode(trace, config, where)
     if name == "auto":
         has_mag, has_gyro = trace.has(MAG) or trace.has(MAG_UNCAL), trace.has(GYRO)
         if not (has_mag or has_gyro):

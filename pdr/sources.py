@@ -191,7 +191,7 @@ def select_magnetometer(trace, config, calibration, where: str):  # noqa: ANN001
     return None
 
 
-def _check_magnetometer_mode(trace, config, where: str) -> None:  # noqa: ANN001
+def check_magnetometer_mode(trace, config, where: str) -> None:  # noqa: ANN001
     """An explicit ``magnetometer`` (``os``/``raw``) needs that stream."""
     mode = config.magnetometer
     if mode == "auto":
@@ -203,6 +203,9 @@ def _check_magnetometer_mode(trace, config, where: str) -> None:  # noqa: ANN001
             f"{where}: magnetometer {mode!r} (--magnetometer {mode}): expected {what} magnetometer stream "
             f"({want}), found only {have}"
         )
+
+
+_check_magnetometer_mode = check_magnetometer_mode  # the former private name
 
 
 def _provider_config(ctx: HeadingContext):  # noqa: ANN202

@@ -196,9 +196,9 @@ def _run_work(work: Any, item: tuple) -> Any:
     """A task of :func:`each_trace`: ``work(path, trace, plan)`` (the trace unpacked when it was packed)."""
     path, tr, fp, packed = item
     if packed:
-        from pdr.io import _unpack
+        from pdr.io import unpack_trace
 
-        tr = _unpack(tr)
+        tr = unpack_trace(tr)
     return work(path, tr, fp)
 
 
@@ -233,9 +233,9 @@ def _each_trace_tasks(args, outputs, plans, seen, failures, work, folders, after
     todo = [s for s in staged if s[5] is None]
     packed = jobs > 1 and len(todo) > 1
     if packed:
-        from pdr.io import _pack
+        from pdr.io import pack_trace
 
-    items = [(s[1], _pack(s[3]) if packed else s[3], s[4], packed) for s in todo]
+    items = [(s[1], pack_trace(s[3]) if packed else s[3], s[4], packed) for s in todo]
     outcomes = iter(run_tasks(functools.partial(_run_work, work), items, jobs=jobs,
                               progress=progress_wanted(), desc="traces"))
     done = []

@@ -27,7 +27,7 @@ from pdr.errors import PdrInputError, TraceError
 from pdr.io._validate import ZIP_ERRORS
 from pdr.trace import Trace
 
-__all__ = ["read_trace", "read_traces", "detect_format", "FORMATS", "write_trace"]
+__all__ = ["read_trace", "read_traces", "detect_format", "FORMATS", "write_trace", "pack_trace", "unpack_trace"]
 
 #: format name -> (module, reader function name)
 FORMATS: dict[str, tuple[str, str]] = {
@@ -167,22 +167,26 @@ def read_trace(path: str | Path, format: str | None = None) -> Trace:
         raise
 
 
-def _pack(obj: Any) -> Any:
-    """A picklable form of a Trace (its dataclasses hold read-only mappingproxy fields)."""
+def pack_trace(obj: Any) -> Any:
+    """A picklable form of a Trace (its dataclasses hold read-only mappingproxy fields); :func:`unpack_trace` undoes it."""
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        return ("dc", type(obj), {f.name: _pack(getattr(obj, f.name)) for f in dataclasses.fields(obj)})
+        return ("dc", type(obj), {f.name: pack_trace(getattr(obj, f.name)) for f in dataclasses.fields(obj)})
     if isinstance(obj, Mapping):
-        return ("map", {k: _pack(v) for k, v in obj.items()})
+        return ("map", {k: pack_trace(v) for k, v in obj.items()})
     return ("val", obj)
 
 
-def _unpack(p: Any) -> Any:
+def unpack_trace(p: Any) -> Any:
+    """The object :func:`pack_trace` packed."""
     tag = p[0]
     if tag == "dc":
-        return p[1](**{k: _unpack(v) for k, v in p[2].items()})
+        return p[1](**{k: unpack_trace(v) for k, v in p[2].items()})
     if tag == "map":
-        return {k: _unpack(v) for k, v in p[1].items()}
+        return {k: unpack_trace(v) for k, v in p[1].items()}
     return p[1]
+
+
+_pack, _unpack = pack_trace, unpack_trace  # the former private names
 
 
 def _read_one(job: tuple[str, str | None]) -> Any:
