@@ -35,7 +35,8 @@ def _run(cmd: list[str], env: dict, user: str | None = None) -> tuple[float, int
     if user is not None:
         cmd = ["setpriv", f"--reuid={user}", f"--regid={user}", "--clear-groups", *cmd]
     t0 = time.perf_counter()
-    r = subprocess.run(cmd, env=env, capture_output=True, text=True)
+    # cwd "/": ``python -m pdr`` must not find a checkout's pdr/ in the current folder
+    r = subprocess.run(cmd, env=env, capture_output=True, text=True, cwd="/")
     return time.perf_counter() - t0, r.returncode, r.stderr.strip()[-300:]
 
 

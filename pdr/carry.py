@@ -160,20 +160,23 @@ def pocket_offsets_rad(
     k = n // w
     idx = np.arange(k) * w + w // 2
     off = np.full(k, np.nan)
-    for i in range(k):
-        sl = slice(i * w, (i + 1) * w)
-        h = ah[sl]
-        c = h.T @ h / w
-        vals, vecs = np.linalg.eigh(c)
-        d = vecs[:, -1]
-        if vals[-1] < 1e-3 or vals[-1] < 1.5 * vals[-2]:
-            continue
-        if np.dot(h @ d, dav[sl]) < 0:
-            d = -d
-        um = _unit(u[sl].mean(axis=0))
-        r = ref_axis - (ref_axis @ um) * um
-        # clockwise (azimuth) angle from r to d about up: −atan2(up·(r×d), r·d)
-        off[i] = -np.arctan2(um @ np.cross(r, d), r @ d)
+    if k == 0:
+        return idx, off
+    # every window at once: the horizontal accelerations' principal axis, its forward sense, the
+    # angle from the reference axis about the window's mean up
+    h = ah[: k * w].reshape(k, w, 3)
+    c = np.einsum("kwi,kwj->kij", h, h) / w
+    vals, vecs = np.linalg.eigh(c)
+    d = vecs[:, :, -1]
+    ok = ~((vals[:, -1] < 1e-3) | (vals[:, -1] < 1.5 * vals[:, -2]))
+    back = np.einsum("kwi,ki,kw->k", h, d, dav[: k * w].reshape(k, w)) < 0
+    d = np.where(back[:, None], -d, d)
+    um = u[: k * w].reshape(k, w, 3).mean(axis=1)
+    um = _unit(um)
+    r = ref_axis[None, :] - (um @ ref_axis)[:, None] * um
+    # clockwise (azimuth) angle from r to d about up: −atan2(up·(r×d), r·d)
+    cr = np.cross(r, d)
+    off[ok] = -np.arctan2(np.einsum("ki,ki->k", um, cr), np.einsum("ki,ki->k", r, d))[ok]
     return idx, off
 
 
