@@ -145,7 +145,7 @@ def replay_heading(
     cap = int(span / dt) + 2 * (n_gaps + 2) + 8
     st0 = st.copy()
     while True:
-        rows = np.empty((n_gyro + 1, step.N_ROW))
+        rows = np.empty((n_gyro + step.OUT_SLACK, step.N_ROW))  # a row per gyroscope event at most
         nodes = np.empty((cap, step.N_NODE))
         n_rows, n_nodes = step.batch_run(par, st, k, t, v, rows, nodes)
         if n_nodes <= cap:

@@ -781,11 +781,12 @@ def _estimate(p, st, t, ux, uy, uz, out, r):
         acc = acc if acc < 180.0 else 180.0
     else:
         acc = 180.0
-    h = math.degrees(psi % TWO_PI)  # [0, 360), 360 folded to 0
-    d = math.degrees(dev % TWO_PI)
     out[r, R_T], out[r, R_HEAD_RAD], out[r, R_DEV_RAD], out[r, R_ACC_DEG] = t, psi, dev, acc
-    out[r, R_HEAD_DEG] = 0.0 if h >= 360.0 else h
-    out[r, R_DEV_DEG] = 0.0 if d >= 360.0 else d
+    if p[P_ALL_ROWS] == 0.0:  # the provider's degrees (the batch keeps the unwrapped radians)
+        h = math.degrees(psi % TWO_PI)  # [0, 360), 360 folded to 0
+        d = math.degrees(dev % TWO_PI)
+        out[r, R_HEAD_DEG] = 0.0 if h >= 360.0 else h
+        out[r, R_DEV_DEG] = 0.0 if d >= 360.0 else d
     out[r, R_DISTURBED] = 1.0 if (st[O_CO + CO_MAG_BAD] != 0.0 or (st[O_KF + KF_INIT] != 0.0 and st[O_KF + KF_USED] == 0.0)) else 0.0
     out[r, R_VALID] = st[O_CO + CO_HAVE_MAG]
     if st[O_CO + CO_MAG_OS] != 0.0:
@@ -1092,26 +1093,17 @@ def provider_call(p, st, q, out, t, mask, ax, ay, az, gx, gy, gz, mx, my, mz, rx
 def batch_run(p, st, kinds, t, v, rows, nodes):
     """The whole recording's events (time-ordered) through :func:`intake_push`, in one loop.
 
-    Every row an event writes goes into ``rows`` (one per gyroscope sample once the tilt is ready),
-    every closed filter node into ``nodes``. Returns (rows written, nodes closed); nodes beyond
-    ``nodes``' length are counted but not written (call again with more room).
+    Every row an event writes goes straight into ``rows`` (one per gyroscope sample once the tilt
+    is ready: ``rows`` needs at least as many rows as there are gyroscope events), every closed
+    filter node into ``nodes``. Returns (rows written, nodes closed); nodes beyond ``nodes``' length
+    are counted but not written (call again with more room). ``par`` must have ``P_WINDOW`` 0 (the
+    events are in order) and ``P_ALL_ROWS`` 1.
     """
-    q = np.empty((2 * OUT_SLACK, Q_COLS))
-    out = np.empty((4 * OUT_SLACK, N_ROW))
+    q = np.empty((2 * OUT_SLACK, Q_COLS))  # never used with P_WINDOW 0
     nr = 0
     for i in range(t.shape[0]):
-        n = intake_push(p, st, q, out, 0, nodes, int(kinds[i]), t[i], v[i, 0], v[i, 1], v[i, 2])
-        for j in range(n):
-            if nr < rows.shape[0]:
-                for c in range(N_ROW):
-                    rows[nr, c] = out[j, c]
-            nr += 1
-    n = _release(p, st, q, out, 0, nodes, np.inf)
-    for j in range(n):
-        if nr < rows.shape[0]:
-            for c in range(N_ROW):
-                rows[nr, c] = out[j, c]
-        nr += 1
+        nr = intake_push(p, st, q, rows, nr, nodes, int(kinds[i]), t[i], v[i, 0], v[i, 1], v[i, 2])
+    nr = _release(p, st, q, rows, nr, nodes, np.inf)
     return nr, int(st[O_CO + CO_NODES_LOGGED])
 
 
