@@ -191,7 +191,7 @@ def select_magnetometer(trace, config, calibration, where: str):  # noqa: ANN001
     return None
 
 
-def _check_magnetometer_mode(trace, config, where: str) -> None:  # noqa: ANN001
+def check_magnetometer_mode(trace, config, where: str) -> None:  # noqa: ANN001
     """An explicit ``magnetometer`` (``os``/``raw``) needs that stream."""
     mode = config.magnetometer
     if mode == "auto":
@@ -203,6 +203,9 @@ def _check_magnetometer_mode(trace, config, where: str) -> None:  # noqa: ANN001
             f"{where}: magnetometer {mode!r} (--magnetometer {mode}): expected {what} magnetometer stream "
             f"({want}), found only {have}"
         )
+
+
+_check_magnetometer_mode = check_magnetometer_mode  # the former private name
 
 
 def _provider_config(ctx: HeadingContext):  # noqa: ANN202
@@ -316,9 +319,9 @@ class CompassSource:
         axis = _axis_on(ctx)
         cal = ctx.calibration if kind == "mag_uncal" else None
         if cal is not None and cal.azimuth_input != "tilt":
-            from pdr.provider_batch import _axis_turn_vec
+            from pdr.provider_batch import axis_turn_rad
 
-            comp = cal.heading_rad(mag, up * 9.80665) + _axis_turn_vec(up, np.asarray(axis))
+            comp = cal.heading_rad(mag, up * 9.80665) + axis_turn_rad(up, np.asarray(axis))
         else:
             m_cal = cal.apply(mag) if cal is not None else mag
             comp = azimuth_of_device_axis_rad(up, m_cal, axis)
