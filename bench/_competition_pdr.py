@@ -5,7 +5,7 @@ For each walk given: the competition's ``io_f.read_data_file``, then its ``compu
 ``compute_step_heading``, ``compute_rel_positions``); positions = the first waypoint + the cumulative
 sum of the relative positions (its ``correct_positions``, which warps the track onto the waypoints,
 is not used). The track is scored against the walk's own ``TYPE_WAYPOINT`` lines by the DESIGN.md
-evaluation protocol, the way ``pdr evaluate`` scores a track (:meth:`pdr.track.TrackResult.position_at`,
+evaluation protocol, the way ``pdr evaluate`` scores a track (:meth:`pdr.position.track.TrackResult.position_at`,
 re-done here in numpy so that this process imports nothing of pdr): the start (first waypoint) is
 not scored; the estimate at each later waypoint time is the track interpolated linearly in time,
 each step running from ``t_i - min(t_i - t_{i-1}, 1 s)`` to ``t_i`` (held still before it); error =
@@ -28,7 +28,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 PEER = ROOT.parent / "shared" / "peers" / "indoor-location-competition-20"
-MAX_STEP_S = 1.0  # as pdr.track.MAX_STEP_DURATION_S: a longer gap between steps is a pause
+MAX_STEP_S = 1.0  # as pdr.position.track.MAX_STEP_DURATION_S: a longer gap between steps is a pause
 
 
 def load_peer(peer: Path = PEER):  # noqa: ANN201

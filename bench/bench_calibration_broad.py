@@ -10,7 +10,7 @@ turned by it reads (0, 0, +9.82) m/s² (checked below), so the IMU axes are used
 device axes as they are. The optical ENU's north is magnetic north (its field has no
 east component; the undisturbed trials give the offset printed below, near 0).
 Tilt: from the optical reference (isolates the calibration) and from the gyro-aided
-gravity of pdr.attitude.gravity_gyro_aided (what a user would have).
+gravity of pdr.motion.attitude.gravity_gyro_aided (what a user would have).
 
 Run: /work/venv/bin/python bench/bench_calibration_broad.py  (needs h5py and ../shared/data/broad)
 """
@@ -22,10 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
-from pdr.attitude import gravity_gyro_aided
 from pdr.calibration import Tolerances, assess_calibration, fit_calibration
-from pdr.compass import tilt_compensated_heading_rad
 from pdr.frames import angle_diff_deg
+from pdr.heading.compass import tilt_compensated_heading_rad
+from pdr.motion.attitude import gravity_gyro_aided
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "broad"
 
@@ -72,7 +72,7 @@ def main() -> None:
         qv = d["opt_quat"][ok]
         up = Rotation.from_quat(qv[:, [1, 2, 3, 0]]).apply(d["imu_acc"][ok]).mean(axis=0)
         e = angle_diff_deg(np.degrees(tilt_compensated_heading_rad(d["imu_mag"][ok], grav_opt[ok])), head[ok])
-        from pdr.compass import dip_angle_deg, field_strength_ut
+        from pdr.heading.compass import dip_angle_deg, field_strength_ut
 
         print(f"{name}: mean IMU acc in ENU {np.round(up, 3)} m/s²; mag heading − optical: median "
               f"{np.median(e):+.2f}°, RMSE {rmse(e):.2f}° (optical tilt); |B| {np.median(field_strength_ut(d['imu_mag'])):.1f} µT, "

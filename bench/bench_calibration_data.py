@@ -69,7 +69,7 @@ def run_set(name: str, files: list[Path]) -> None:
     from pdr.calibration import fit_method
     from pdr.calibration.data import find_calibration_data
     from pdr.io import read_trace
-    from pdr.study import _os_bias
+    from pdr.study.run import _os_bias
 
     status: dict[str, collections.Counter] = collections.defaultdict(collections.Counter)
     reasons: dict[str, collections.Counter] = collections.defaultdict(collections.Counter)

@@ -17,7 +17,7 @@ Prints each command's median / min / max, the median of the pair-by-pair ratios 
 >= 5), and both tracks' pooled accuracy (mean / P75 m, DESIGN.md evaluation protocol) parsed from
 the timed runs' own output (the runs must agree). Before timing, the peer's scoring is checked
 against pdr's own evaluator on one walk (``--check-all``: all walks): the peer's positions are
-handed to :func:`pdr.evaluate.evaluate_one` as a :class:`pdr.track.TrackResult`, and the errors
+handed to :func:`pdr.pipeline.evaluate.evaluate_one` as a :class:`pdr.position.track.TrackResult`, and the errors
 must agree. Skips (exit 0) with a message when ``../shared/data`` or the peer folder is absent.
 
     python bench/bench_evaluate_peer.py [-n RUNS] [--warmup N] [--check-all] [--json OUT]
@@ -79,9 +79,9 @@ def _check(files: list[Path]) -> float:
     sys.path.insert(0, str(HELPER.parent))
     import _competition_pdr as cp
 
-    from pdr.evaluate import evaluate_one
     from pdr.io import read_trace
-    from pdr.track import TrackResult
+    from pdr.pipeline.evaluate import evaluate_one
+    from pdr.position.track import TrackResult
 
     io_f, compute_f = cp.load_peer(PEER)
     worst = 0.0

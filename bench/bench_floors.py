@@ -1,4 +1,4 @@
-"""Speed of pdr.floors.detect_floor_changes on one hour of a 25 Hz barometer, against plain filters.
+"""Speed of pdr.motion.floors.detect_floor_changes on one hour of a 25 Hz barometer, against plain filters.
 
 Run: ``python bench/bench_floors.py`` (no data needed). The record: 90,000 samples over 1 h,
 jittered clock, 1 hPa/h drift, 0.05 hPa rms noise, 0.01 hPa steps, 60 door spikes and six floor
@@ -17,7 +17,7 @@ import time
 import numpy as np
 from scipy.signal import medfilt
 
-from pdr.floors import detect_floor_changes, pressure_hpa_at
+from pdr.motion.floors import detect_floor_changes, pressure_hpa_at
 
 HZ, DURATION_S = 25.0, 3600.0
 

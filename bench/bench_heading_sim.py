@@ -5,7 +5,7 @@ columns, plus ``--anomalies`` random dipoles on its walls), phone in the hand, o
 ``--duration`` s per seed:
 
 1. Heading RMSE per walk (track heading at each step − truth walking direction at mid-step, on
-   the map's grid, as :func:`pdr.evaluate.evaluate` computes it) for the fused heading causal
+   the map's grid, as :func:`pdr.pipeline.evaluate.evaluate` computes it) for the fused heading causal
    (``FusionConfig(smooth=False)``: what the streaming provider gives) and smoothed (RTS, the
    offline default), the compass alone, and the gyroscope alone started from the true walking
    direction at the start (``initial_heading_deg`` = truth − ``map_north_deg``, reference
@@ -46,7 +46,7 @@ MAP = "hall.geojson"
 def heading_error_deg(trace, result, map_north_deg: float) -> np.ndarray:
     """Per-step heading error, deg: track − truth walking direction at mid-step, in the track's frame.
 
-    The same rule as :func:`pdr.evaluate.evaluate_one` (which scores only ``true``/``grid``
+    The same rule as :func:`pdr.pipeline.evaluate.evaluate_one` (which scores only ``true``/``grid``
     tracks), also applied to a ``given`` (gyroscope) track, whose frame is the map's grid here.
     """
     from pdr.frames import angle_diff_deg
@@ -102,10 +102,10 @@ def earth_field_enu(trace) -> np.ndarray:
 def first_fix_s(trace, config, floorplan) -> float:
     """Time of the fused heading's first compass fix (``accuracy_deg`` < 180), s, trace clock.
 
-    The pipeline's own heading stage (:func:`pdr.pipeline.estimate_heading`) on its own time base
-    and tilt (as :func:`pdr.pipeline.run_pipeline` prepares them).
+    The pipeline's own heading stage (:func:`pdr.pipeline.run.estimate_heading`) on its own time base
+    and tilt (as :func:`pdr.pipeline.run.run_pipeline` prepares them).
     """
-    from pdr.pipeline import estimate_heading
+    from pdr.pipeline.run import estimate_heading
     from pdr.signal import gravity_lowpass, uniform_resample
 
     a = trace["accelerometer"]
@@ -148,10 +148,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"--seeds: expected at least 1, found {a.seeds}", file=sys.stderr)
         return 2
     from pdr.errors import ConfigError
-    from pdr.evaluate import evaluate
     from pdr.floorplan import load_floorplan
-    from pdr.fusion import FusionConfig
-    from pdr.pipeline import PipelineConfig, run_pipeline
+    from pdr.heading.fusion import FusionConfig
+    from pdr.pipeline.evaluate import evaluate
+    from pdr.pipeline.run import PipelineConfig, run_pipeline
     from pdr.resources import maps_dir
     from pdr.simulate import SimConfig, simulate_walk
 

@@ -1,4 +1,4 @@
-"""Map matching (pdr.mapmatch): path error on real walks, what the filter learns, floors, speed.
+"""Map matching (pdr.position.mapmatch): path error on real walks, what the filter learns, floors, speed.
 
 Sections (all by default, or pick with the flags):
 
@@ -67,9 +67,9 @@ def _ms_steps(no_offset: bool = False):  # noqa: ANN202
     """(steps per walk, truth per walk, plan): the pipeline's steps with leave-one-out profiles."""
     from pdr.floorplan import find_microsoft_map, load_floorplan
     from pdr.io import read_traces
-    from pdr.pipeline import PipelineConfig, fit_profile_traces, run_pipeline
+    from pdr.pipeline.run import PipelineConfig, fit_profile_traces, run_pipeline
     from pdr.position import register_positioner
-    from pdr.track import truth_xy
+    from pdr.position.track import truth_xy
 
     files = sorted(DATA.glob("*.txt"))
     traces = read_traces(files, workers=2)
@@ -89,8 +89,8 @@ def _ms_steps(no_offset: bool = False):  # noqa: ANN202
 
 
 def bench_ms(seeds: int) -> dict:
-    from pdr.mapmatch import MatchConfig, match_steps
     from pdr.position import DeadReckoning
+    from pdr.position.mapmatch import MatchConfig, match_steps
 
     out = {}
     for label, no_off in (("with the fitted holding offset", False), ("holding offset 0", True)):
@@ -137,12 +137,12 @@ def bench_ms(seeds: int) -> dict:
 
 def bench_sim(seeds: int) -> dict:
     from pdr.floorplan import load_floorplan
-    from pdr.mapmatch import MatchConfig
-    from pdr.pipeline import PipelineConfig, run_pipeline
+    from pdr.motion.stride import StrideProfile
+    from pdr.pipeline.run import PipelineConfig, run_pipeline
+    from pdr.position.mapmatch import MatchConfig
+    from pdr.position.track import truth_xy
     from pdr.resources import maps_dir
     from pdr.simulate import SimConfig, simulate_walk
-    from pdr.stride import StrideProfile
-    from pdr.track import truth_xy
 
     fp = load_floorplan(maps_dir() / "office.geojson")
     long_prof = dataclasses.replace(StrideProfile.default(), params={"k": StrideProfile.default().params["k"] * 1.15})
@@ -179,11 +179,11 @@ def bench_sim(seeds: int) -> dict:
 
 def bench_levels(seeds: int) -> dict:
     from pdr.floorplan import load_venue
-    from pdr.pipeline import PipelineConfig, run_pipeline
+    from pdr.pipeline.run import PipelineConfig, run_pipeline
+    from pdr.position.track import truth_xy
     from pdr.resources import maps_dir
     from pdr.simulate import SimConfig
     from pdr.simulate.levels import LevelWalk, simulate_levels_walk
-    from pdr.track import truth_xy
 
     venue = load_venue(maps_dir() / "museum.imdf")
     n = max(seeds, 10)
@@ -247,7 +247,7 @@ def _random_walk_steps(fp, n_steps: int, seed: int = 0):  # noqa: ANN001, ANN202
 
 
 def _steps_per_s(steps, cfg, runs: int) -> float:  # noqa: ANN001
-    from pdr.mapmatch import match_steps
+    from pdr.position.mapmatch import match_steps
 
     match_steps(steps, cfg)  # the plan's caches (wall grid, free space) are built once, not timed
     t = []
@@ -260,7 +260,7 @@ def _steps_per_s(steps, cfg, runs: int) -> float:  # noqa: ANN001
 
 def bench_speed(runs: int) -> dict:
     from pdr.floorplan import find_microsoft_map, load_floorplan
-    from pdr.mapmatch import MatchConfig
+    from pdr.position.mapmatch import MatchConfig
 
     files = sorted(DATA.glob("*.txt"))
     fp = load_floorplan(find_microsoft_map(files[0])) if files else _grid_plan(8)

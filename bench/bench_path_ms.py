@@ -1,7 +1,7 @@
 """Path error on the Microsoft Indoor Location walks (ms-site1-f1, 30 walks), DESIGN evaluation protocol.
 
 No map matching; each walk starts at its first waypoint; the stride profile of each walk is fitted
-leave-one-out on the other 29 (``pdr.pipeline.fit_profile_traces``), with the same heading as the
+leave-one-out on the other 29 (``pdr.pipeline.run.fit_profile_traces``), with the same heading as the
 track (so the holding offset is fitted per heading). Prints a per-walk table and the pooled
 statistics; ``--json`` writes them as JSON. For scale, the heading sources ``compass`` and
 ``gyro`` and the stride models can be compared with ``--heading`` / ``--model``.
@@ -32,8 +32,8 @@ DATA = ROOT.parent / "shared" / "data" / "ms-site1-f1" / "site1" / "F1" / "path_
 
 def _score(traces, fp, cfg, model: str, fit_offset: bool):  # noqa: ANN001, ANN202
     """(Evaluation, profiles): every walk tracked with a stride profile fitted on the other walks."""
-    from pdr.evaluate import evaluate
-    from pdr.pipeline import fit_profile_traces, run_pipeline
+    from pdr.pipeline.evaluate import evaluate
+    from pdr.pipeline.run import fit_profile_traces, run_pipeline
 
     results, profiles = [], []
     for i in range(len(traces)):
@@ -56,9 +56,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path)
     a = ap.parse_args(argv)
     from pdr.floorplan import find_microsoft_map, load_floorplan
-    from pdr.fusion import FusionConfig
+    from pdr.heading.fusion import FusionConfig
     from pdr.io import read_trace
-    from pdr.pipeline import PipelineConfig
+    from pdr.pipeline.run import PipelineConfig
 
     if a.heading == "gyro":
         print("gyro-only needs an initial heading: not scored here", file=sys.stderr)

@@ -183,7 +183,7 @@ def run_pdr(tr: Trial) -> tuple[np.ndarray, float, dict[str, np.ndarray]]:
         disturbed[i] = est.disturbed
         accuracy[i] = est.accuracy_deg
     # the batch path over the same samples: it should give the same numbers (DESIGN.md: batch = streaming)
-    from pdr.provider_batch import replay_heading
+    from pdr.heading.batch import replay_heading
 
     bh = replay_heading((tr.t_s, tr.acc_mps2), (tr.t_s, tr.gyr_rads), (tr.t_s, tr.mag_ut))
     j = np.round(np.asarray(bh.t_s) * tr.rate_hz).astype(int)

@@ -11,7 +11,7 @@ magnetometer has its own clock):
     provider per repeat (default ``reorder_window_s`` = 50 ms); the cost is the loop's wall time
     divided by the number of gyroscope samples (one 100 Hz sample of all three sensors), µs; the
     median over the repeats, with the cost per ``update`` call beside it. Target ≤ 4 µs per sample.
-(b) Batch throughput: pdr's batch heading (``pdr.provider_batch.replay_heading``: the same compiled
+(b) Batch throughput: pdr's batch heading (``pdr.heading.batch.replay_heading``: the same compiled
     step in one compiled loop, given each stream on its own clock) against ``imufusion.Ahrs.update``
     called once per sample in a Python loop (ENU, gain 0.5, rejection 10°, 5 s) on the same samples
     in the same run (the gyroscope clock, the accelerometer on it, the magnetometer's latest sample
@@ -103,8 +103,8 @@ def time_update(ev, n_samples: int, repeats: int) -> tuple[float, float, int]:
 
 
 def batch_function():
-    """pdr's batch heading function: ``pdr.provider_batch.replay_heading``."""
-    from pdr.provider_batch import replay_heading
+    """pdr's batch heading function: ``pdr.heading.batch.replay_heading``."""
+    from pdr.heading.batch import replay_heading
 
     return "replay_heading", replay_heading
 
@@ -186,7 +186,7 @@ def main(argv: list[str] | None = None) -> int:
         ratios.append(r_pdr / r_fus)
     print(f"\n(b) batch throughput, {n} samples, {args.repeats} repeats (medians)\n")
     print(fmt_table(["method", "samples/s", "µs/sample"],
-                    [[f"pdr.provider_batch.{name} (batch)", f"{np.median(rates_pdr):,.0f}", f"{1e6 / np.median(rates_pdr):.2f}"],
+                    [[f"pdr.heading.batch.{name} (batch)", f"{np.median(rates_pdr):,.0f}", f"{1e6 / np.median(rates_pdr):.2f}"],
                      ["imufusion.Ahrs.update, Python loop, fixed dt", f"{np.median(rates_fus):,.0f}",
                       f"{1e6 / np.median(rates_fus):.2f}"],
                      ["imufusion, + set_sample_period(dt) per sample", f"{np.median(rates_fus_dt):,.0f}",
@@ -213,7 +213,7 @@ def pipeline_and_process(args: argparse.Namespace, rate_fus: float) -> None:
 
     from pdr.io import read_trace
     from pdr.io.native import write_trace
-    from pdr.pipeline import PipelineConfig, run_pipeline
+    from pdr.pipeline.run import PipelineConfig, run_pipeline
     from pdr.trace import ACC
 
     with tempfile.TemporaryDirectory() as tmp:

@@ -8,7 +8,7 @@ Sections (all by default, or pick with the flags):
             ``--compare``, load-to-ready in headless Chromium (``performance.now()`` when
             ``window.pdrReplay.ready`` is set; target < 2 s) and the walkers checked against
             ``TrackResult.position_at`` (0.1 m). Peer in the same run: the still PNG users get today
-            (``pdr.plots.plot_track``, what ``pdr track --plot`` draws) of the same walk.
+            (``pdr.view.plots.plot_track``, what ``pdr track --plot`` draws) of the same walk.
 ``--ms``    ../shared/data/ms-site1-f1: ``pdr replay`` over all 30 walks in one page, timed; the page
             loaded, every walk picked in turn and its walkers checked; the screenshot saved as
             ``--shot`` (docs/replay.png, < 300 KB; from the page made with ``--match --compare heading=compass``).
@@ -74,8 +74,8 @@ def _check(b: Browser, results: dict, n: int = 7) -> float:
 
 def _png_peer(trace, res, fp, out: Path) -> float:
     """Seconds to draw and save the still PNG of a walk (plot_track)."""
-    from pdr import plots
-    from pdr.track import truth_xy
+    from pdr.position.track import truth_xy
+    from pdr.view import plots
 
     t = time.perf_counter()
     ax = plots.new_axes((8.0, 6.0))
@@ -88,8 +88,8 @@ def _png_peer(trace, res, fp, out: Path) -> float:
 def bench_hour(work: Path, b: Browser | None) -> dict:
     from pdr.floorplan import load_floorplan
     from pdr.io import read_trace
-    from pdr.pipeline import PipelineConfig, run_pipeline
-    from pdr.replay import replay_walk, write_replay
+    from pdr.pipeline.run import PipelineConfig, run_pipeline
+    from pdr.view.replay import replay_walk, write_replay
 
     trace = work / "hour.pdr.zip"
     office = ROOT / "maps" / "office.geojson"
@@ -135,7 +135,7 @@ def bench_hour(work: Path, b: Browser | None) -> dict:
 def bench_ms(work: Path, b: Browser | None, shot: Path | None) -> dict:
     from pdr.commands.track import load_inputs
     from pdr.io import read_trace
-    from pdr.pipeline import PipelineConfig, run_pipeline
+    from pdr.pipeline.run import PipelineConfig, run_pipeline
 
     walks = sorted((MS / "path_data_files").glob("*.txt"))
     if not walks:

@@ -107,7 +107,7 @@ def run_process(cmd: list[str], path: Path, poll_s: float = 0.02) -> dict[str, f
 
 def provider_alone(path: Path) -> tuple[float, int]:
     """HeadingProvider.push over the parsed samples, in this process: (seconds, estimates)."""
-    from pdr.provider import HeadingProvider
+    from pdr.heading.provider import HeadingProvider
 
     with open(path, "rb") as f:
         rows = [json.loads(line) for line in f]

@@ -103,11 +103,11 @@ def main(argv: list[str] | None = None) -> int:
 
     from pdr.io import read_trace
     from pdr.io.native import write_trace
-    from pdr.pipeline import PipelineConfig, run_pipeline
-    from pdr.steps import detect_steps
-    from pdr.stride import StrideProfile, stride_lengths
+    from pdr.motion.steps import detect_steps
+    from pdr.motion.stride import StrideProfile, stride_lengths
+    from pdr.pipeline.run import PipelineConfig, run_pipeline
+    from pdr.position.track import dead_reckon
     from pdr.trace import ACC
-    from pdr.track import dead_reckon
 
     tmp = tempfile.TemporaryDirectory()
     folder = a.keep or Path(tmp.name)

@@ -26,13 +26,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--duration", type=float, default=120.0)
     a = ap.parse_args(argv)
     from pdr.errors import ConfigError
-    from pdr.evaluate import evaluate
     from pdr.floorplan import load_floorplan
-    from pdr.pipeline import PipelineConfig
-    from pdr.pipeline import run_pipeline as run
+    from pdr.motion.stride import StrideProfile
+    from pdr.pipeline.evaluate import evaluate
+    from pdr.pipeline.run import PipelineConfig
+    from pdr.pipeline.run import run_pipeline as run
     from pdr.resources import maps_dir
     from pdr.simulate import SimConfig, simulate_walk
-    from pdr.stride import StrideProfile
 
     fp = load_floorplan(maps_dir() / a.map)
     prof = StrideProfile(model="constant", params={"c_m": 0.7})

@@ -6,11 +6,11 @@ plan; every calibration choice is scored by the error of the walked path.
 """
 
 from pdr.errors import CalibrationError, ConfigError, FloorPlanError, PdrInputError, TraceError
-from pdr.evaluate import evaluate
 from pdr.floorplan import load_floorplan
+from pdr.heading.provider import HeadingEstimate, HeadingProvider
 from pdr.io import read_trace
-from pdr.pipeline import run_pipeline
-from pdr.provider import HeadingEstimate, HeadingProvider
+from pdr.pipeline.evaluate import evaluate
+from pdr.pipeline.run import run_pipeline
 from pdr.trace import GroundTruth, SensorStream, Trace, TraceMetadata
 
 __version__ = "0.1.0"

@@ -2,7 +2,7 @@
 
 A shared service below every stage (it imports nothing of pdr but :mod:`pdr.errors`): the
 floor-plan reader (:mod:`pdr.floorplan.crs`, a plan's ``"crs"``) and the heading reference
-(:func:`pdr.reference.meridian_convergence_deg`, ``HeadingReference.for_place(crs=...)``)
+(:func:`pdr.heading.reference.meridian_convergence_deg`, ``HeadingReference.for_place(crs=...)``)
 both check a CRS string here, once.
 
 PROJ acts on what it is given: ``+init=/etc/passwd:root`` makes it open that file,

@@ -315,7 +315,7 @@ def pitch_roll_rad(acc_mps2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 # ---- magnetic vectors in the levelled device frame (eq. 5 of the seed paper; shared by
-# calibration and compass, which re-exports them; derivation in the pdr.compass docstring) ----
+# calibration and compass, which re-exports them; derivation in the pdr.heading.compass docstring) ----
 
 
 def _vec3_checked(a: np.ndarray, name: str) -> np.ndarray:
@@ -348,7 +348,7 @@ def horizontal_vector_ut(mag_ut: np.ndarray, acc_mps2: np.ndarray) -> np.ndarray
 
     Columns: level right, level forward (the levelled device frame's x, y), so
     that :func:`azimuth_from_horizontal_rad` gives the device heading.
-    Trig-free evaluation of eq. 5 (derivation: the :mod:`pdr.compass` docstring).
+    Trig-free evaluation of eq. 5 (derivation: the :mod:`pdr.heading.compass` docstring).
     """
     m = _vec3_checked(mag_ut, "mag_ut")
     a = _vec3_checked(acc_mps2, "acc_mps2")

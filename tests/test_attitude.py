@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from pdr.attitude import gravity_gyro_aided, pitch_roll_deg
 from pdr.errors import TraceError
+from pdr.motion.attitude import gravity_gyro_aided, pitch_roll_deg
 
 G = 9.80665
 
@@ -58,7 +58,7 @@ def test_bad_input_raises():
 
 
 def test_heading_sweep_from_the_gyro_alone():
-    from pdr.attitude import heading_sweep_rad
+    from pdr.motion.attitude import heading_sweep_rad
 
     t, acc, gyro, g_dev, _, _ = _swaying_phone(seed=2)
     sweep = np.degrees(heading_sweep_rad(gyro, g_dev, t))

@@ -24,7 +24,7 @@ from pdr.calibration import (
     simulate_turn_in_place,
     sphere_coverage,
 )
-from pdr.calibration.fits import rot2
+from pdr.calibration.shape_fits import rot2
 from pdr.errors import CalibrationError, ConfigError
 
 TABLE2 = [

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from pdr.calibration.from_trace import calibrate_trace
-from pdr.carry import calibration_motion_windows
-from pdr.evaluate import evaluate
 from pdr.floorplan import load_floorplan
 from pdr.io import read_trace
-from pdr.pipeline import PipelineConfig, run_pipeline
+from pdr.motion.carry import calibration_motion_windows
+from pdr.pipeline.evaluate import evaluate
+from pdr.pipeline.run import PipelineConfig, run_pipeline
 from pdr.resources import maps_dir, traces_dir
 from pdr.signal import gravity_lowpass
 from pdr.simulate import SimConfig, simulate_walk
@@ -36,7 +36,7 @@ def _up_true(tr, t):
 
 
 def _windows(tr):
-    from pdr.attitude import gravity_gyro_aided
+    from pdr.motion.attitude import gravity_gyro_aided
     from pdr.signal import uniform_resample
 
     t, acc = uniform_resample(tr[ACC].t_s, tr[ACC].values)
@@ -45,7 +45,7 @@ def _windows(tr):
 
 
 def test_the_motion_is_what_the_issue_describes(waved):
-    from pdr.attitude import gravity_gyro_aided
+    from pdr.motion.attitude import gravity_gyro_aided
 
     g, a = waved[GYRO], waved[ACC]
     t = g.t_s - g.t_s[0]

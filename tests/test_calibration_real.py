@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from pdr.calibration import Tolerances, assess_calibration, fit_calibration
-from pdr.compass import tilt_compensated_heading_rad
 from pdr.errors import CalibrationError
 from pdr.frames import angle_diff_deg
+from pdr.heading.compass import tilt_compensated_heading_rad
 
 MS_WALKS = "ms-site1-f1/site1/F1/path_data_files"
 HANGZHOU = (30.29326, 120.07541)  # centre of the site1 floor plan's bounding box

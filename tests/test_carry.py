@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from pdr.carry import axis_heading_rad, detect_carry, pocket_offsets_rad, reference_axis, swing_deg
 from pdr.frames import walking_axis_device
+from pdr.motion.carry import axis_heading_rad, detect_carry, pocket_offsets_rad, reference_axis, swing_deg
 
 
 def test_rotation_convention_flat_phone_pointing_north_east():

@@ -122,16 +122,16 @@ def test_evaluate_plots_the_scored_traces_named_by_their_place_on_the_command_li
 
 
 def test_an_internal_error_in_one_trace_is_listed_and_exits_1(monkeypatch, capsys):
-    import pdr.pipeline
+    import pdr.pipeline.run
 
-    real = pdr.pipeline.run_pipeline
+    real = pdr.pipeline.run.run_pipeline
 
     def flaky(trace, *a, **k):
         if "office_pocket" in str(trace.metadata.path):
             raise RuntimeError("boom")
         return real(trace, *a, **k)
 
-    monkeypatch.setattr(pdr.pipeline, "run_pipeline", flaky)
+    monkeypatch.setattr(pdr.pipeline.run, "run_pipeline", flaky)
     code, out, err = _run(["evaluate", POCKET, HALL], capsys)
     assert code == 1 and "pooled (1 traces)" in out
     assert _errors(err)[0] == f"error: {POCKET}: internal error: RuntimeError: boom"
@@ -361,16 +361,16 @@ def test_an_ignored_online_calibration_is_a_warning(tmp_path, capsys):
 
 
 def test_pipeline_warnings_are_printed_once_per_file(monkeypatch, tmp_path, capsys):
-    import pdr.pipeline
+    import pdr.pipeline.run
 
-    real = pdr.pipeline.run_pipeline
+    real = pdr.pipeline.run.run_pipeline
 
     def compass_refused(*a, **k):
         res = real(*a, **k)
         res.info.setdefault("warnings", []).append(COMPASS)
         return res
 
-    monkeypatch.setattr(pdr.pipeline, "run_pipeline", compass_refused)
+    monkeypatch.setattr(pdr.pipeline.run, "run_pipeline", compass_refused)
     for argv, files in (
         (["track", HALL], [HALL]),
         (["evaluate", HALL, POCKET], [HALL, POCKET]),

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from pdr import compass
 from pdr.errors import TraceError
 from pdr.frames import angle_diff_deg, device_heading_rad, pitch_roll_rad, walking_heading_rad
+from pdr.heading import compass
 
 B_ENU = np.array([0.0, 29.8, -41.9])  # magnetic north = +y, dip ~54.6°
 UP = np.array([0.0, 0.0, 9.80665])

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 import shapely
 
-from pdr.evaluate import error_stats, evaluate, evaluate_one
+from pdr.pipeline.evaluate import error_stats, evaluate, evaluate_one
+from pdr.position.track import TrackResult
 from pdr.trace import ACC, GroundTruth, SensorStream, Trace
-from pdr.track import TrackResult
 
 
 def _trace(t, x, y, floor=None, series=None, events=None):

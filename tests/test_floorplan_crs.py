@@ -13,8 +13,8 @@ from pdr.cli import main
 from pdr.errors import FloorPlanError
 from pdr.floorplan import load_floorplan
 from pdr.frames import angle_diff_deg
-from pdr.pipeline import PipelineConfig, run_pipeline
-from pdr.reference import meridian_convergence_deg
+from pdr.heading.reference import meridian_convergence_deg
+from pdr.pipeline.run import PipelineConfig, run_pipeline
 from pdr.simulate import SimConfig, simulate_walk
 from tests._floorplan_helpers import MAPS, box, feat
 

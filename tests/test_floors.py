@@ -1,4 +1,4 @@
-"""pdr.floors: barometric floor changes, on pressure built independently (the ISA barometric formula)."""
+"""pdr.motion.floors: barometric floor changes, on pressure built independently (the ISA barometric formula)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from pdr.errors import TraceError
-from pdr.floors import FloorDetector, detect_floor_changes, pressure_hpa_at, relative_height_m
+from pdr.motion.floors import FloorDetector, detect_floor_changes, pressure_hpa_at, relative_height_m
 
 
 def isa_hpa(h_m: np.ndarray, p0: float = 1013.25) -> np.ndarray:

@@ -270,21 +270,21 @@ def test_angle_helpers():
 
 def test_calibration_does_not_import_compass():
     """DESIGN stage order: calibration -> compass; no stage imports a later one (the shared eq. 5
-    helpers live in pdr.frames, and pdr.compass re-exports the same objects)."""
+    helpers live in pdr.frames, and pdr.heading.compass re-exports the same objects)."""
     import ast
     from pathlib import Path
 
     import pdr.calibration
-    import pdr.compass
     import pdr.frames
+    import pdr.heading.compass
 
     for f in Path(pdr.calibration.__file__).parent.glob("*.py"):
         for node in ast.walk(ast.parse(f.read_text(encoding="utf-8"))):
             mods = [a.name for a in node.names] if isinstance(node, ast.Import) else (
                 [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
-            assert not any(m == "pdr.compass" or m.startswith("pdr.compass.") for m in mods), f
+            assert not any(m == "pdr.heading.compass" or m.startswith("pdr.heading.compass.") for m in mods), f
     for name in ("dip_angle_deg", "horizontal_vector_ut", "azimuth_from_horizontal_rad", "calibrated_heading_rad"):
-        assert getattr(pdr.compass, name) is getattr(pdr.frames, name)
+        assert getattr(pdr.heading.compass, name) is getattr(pdr.frames, name)
 
 
 def test_headings_never_reach_360():

@@ -12,9 +12,9 @@ import pytest
 
 from pdr.errors import ConfigError
 from pdr.frames import angle_diff_deg
-from pdr.fusion import FusionConfig, rts_smooth
-from pdr.provider import ProviderConfig
-from pdr.provider_batch import replay_heading
+from pdr.heading.batch import replay_heading
+from pdr.heading.fusion import FusionConfig, rts_smooth
+from pdr.heading.provider import ProviderConfig
 
 B_H, B_Z = 25.0, 40.0  # horizontal and downward field, µT (dip 58°)
 

@@ -18,8 +18,8 @@ import json, sys
 import numpy as np
 from pdr import HeadingProvider
 from pdr.calibration import MagCalibration
-from pdr.provider import ProviderConfig
-from pdr.provider_batch import replay_heading
+from pdr.heading.provider import ProviderConfig
+from pdr.heading.batch import replay_heading
 
 def streams(seed=0, n=600):
     rng = np.random.default_rng(seed)

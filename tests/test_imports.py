@@ -103,7 +103,7 @@ def test_the_checker_sees_lazy_and_type_checking_imports():
     graph = _graph()
     assert "pdr.floorplan.route" in graph["pdr.floorplan.model"]  # the one direction
     assert "pdr.floorplan.model" not in graph["pdr.floorplan.route"]
-    assert "pdr.track" not in graph["pdr.carry"]
+    assert "pdr.position.track" not in graph["pdr.motion.carry"]
 
 
 def _modules_after(argv: list[str]) -> set[str]:

@@ -40,9 +40,9 @@ def test_dumps_json_writes_null_for_non_finite_and_keeps_the_rest():
 
 
 def test_track_json_with_a_nan_in_the_result(walk_file, capsys, monkeypatch):
-    import pdr.pipeline
+    import pdr.pipeline.run
 
-    real = pdr.pipeline.run_pipeline
+    real = pdr.pipeline.run.run_pipeline
 
     def with_nan(*a, **k):
         res = real(*a, **k)
@@ -50,7 +50,7 @@ def test_track_json_with_a_nan_in_the_result(walk_file, capsys, monkeypatch):
         res.heading_deg[1] = math.inf
         return res
 
-    monkeypatch.setattr(pdr.pipeline, "run_pipeline", with_nan)
+    monkeypatch.setattr(pdr.pipeline.run, "run_pipeline", with_nan)
     code, out, err = run_cli(["track", walk_file, "--output", "json"], capsys)
     assert code == 0, err
     d = _strict_loads(out)
@@ -61,7 +61,7 @@ def test_track_json_with_a_nan_in_the_result(walk_file, capsys, monkeypatch):
 def test_evaluate_json_with_a_nan_in_the_result(walk_file, capsys, monkeypatch):
     import importlib
 
-    mod = importlib.import_module("pdr.evaluate")  # the module (``pdr.evaluate`` is also a function)
+    mod = importlib.import_module("pdr.pipeline.evaluate")  # the module (``pdr.pipeline.evaluate`` is also a function)
     real = mod.evaluate
 
     def with_nan(*a, **k):

@@ -1,4 +1,4 @@
-"""Map matching (pdr.mapmatch) and the vectorized wall test it runs on (pdr.floorplan.wallgrid)."""
+"""Map matching (pdr.position.mapmatch) and the vectorized wall test it runs on (pdr.floorplan.wallgrid)."""
 
 from __future__ import annotations
 
@@ -16,8 +16,14 @@ from shapely.geometry import box
 from pdr.errors import ConfigError
 from pdr.floorplan import FloorPlan, load_floorplan, load_venue
 from pdr.floorplan.wallgrid import WallGrid
-from pdr.mapmatch import MAX_HISTORY_BYTES, MatchConfig, ParticleFilter, match_steps, systematic_resample
 from pdr.position import POSITIONERS, StepInput
+from pdr.position.mapmatch import (
+    MAX_HISTORY_BYTES,
+    MatchConfig,
+    ParticleFilter,
+    match_steps,
+    systematic_resample,
+)
 from pdr.resources import maps_dir
 
 
@@ -97,7 +103,7 @@ def test_systematic_resample_keeps_the_expected_counts():
 
 
 def test_registered_and_configured_from_the_pipeline():
-    from pdr.config import PipelineConfig
+    from pdr.pipeline.config import PipelineConfig
 
     pf = POSITIONERS["map-match"]
     assert isinstance(pf, ParticleFilter)
@@ -187,7 +193,7 @@ def test_bad_settings_are_refused(field, value):
 # -- floors ---------------------------------------------------------------------------------------
 
 def test_a_two_level_walk_changes_floor_on_the_stairs():
-    from pdr.pipeline import PipelineConfig, run_pipeline
+    from pdr.pipeline.run import PipelineConfig, run_pipeline
     from pdr.simulate import SimConfig
     from pdr.simulate.levels import LevelWalk, simulate_levels_walk
 

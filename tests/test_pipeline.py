@@ -13,9 +13,9 @@ sys.path.insert(0, str(Path(__file__).parent))
 from _track_helpers import synth_walk  # noqa: E402
 
 from pdr.errors import ConfigError, TraceError  # noqa: E402
-from pdr.evaluate import evaluate  # noqa: E402
-from pdr.pipeline import PipelineConfig, fit_profile_traces, run_pipeline  # noqa: E402
-from pdr.stride import StrideProfile  # noqa: E402
+from pdr.motion.stride import StrideProfile  # noqa: E402
+from pdr.pipeline.evaluate import evaluate  # noqa: E402
+from pdr.pipeline.run import PipelineConfig, fit_profile_traces, run_pipeline  # noqa: E402
 from pdr.trace import ACC, GYRO, SensorStream, Trace  # noqa: E402
 
 PROF = StrideProfile(model="constant", params={"c_m": 0.7})
@@ -150,8 +150,8 @@ def test_microsoft_walks_leave_one_out(shared_data):
 
 
 def test_oxford_carry_detection(shared_data):
-    from pdr.carry import detect_carry, swing_deg
     from pdr.io import read_trace
+    from pdr.motion.carry import detect_carry, swing_deg
 
     d = shared_data / "oxford-step-counter" / "validation"
     files = sorted(d.glob("*pocket*.csv")) + sorted(d.glob("*hand*.csv"))
@@ -168,7 +168,7 @@ def test_oxford_carry_detection(shared_data):
 @pytest.mark.parametrize("v", [float("nan"), float("inf"), 1e9])
 def test_config_refuses_non_finite_initial_heading(v):
     from pdr.errors import ConfigError
-    from pdr.pipeline import PipelineConfig
+    from pdr.pipeline.run import PipelineConfig
 
     with pytest.raises(ConfigError, match=r"--initial-heading.*expected a finite number"):
         PipelineConfig(heading_source="gyro", initial_heading_deg=v)
@@ -177,7 +177,7 @@ def test_config_refuses_non_finite_initial_heading(v):
 @pytest.mark.parametrize("v", [0.0, float("nan"), 1000.0])
 def test_config_refuses_bad_gravity_cutoff(v):
     from pdr.errors import ConfigError
-    from pdr.pipeline import PipelineConfig
+    from pdr.pipeline.run import PipelineConfig
 
     with pytest.raises(ConfigError, match="gravity_cutoff_hz: expected a finite number in"):
         PipelineConfig(gravity_cutoff_hz=v)
@@ -187,7 +187,7 @@ def test_profile_fit_on_a_still_walk_names_the_traces():
     import datetime as dt
 
     from pdr.errors import ConfigError
-    from pdr.pipeline import fit_profile_traces
+    from pdr.pipeline.run import fit_profile_traces
     from pdr.trace import ACC, GroundTruth, SensorStream, Trace, TraceMetadata
 
     t = np.arange(0.0, 20.0, 0.01)
@@ -205,7 +205,7 @@ def test_bad_metadata_latitude_names_the_trace_and_source():
     import datetime as dt
 
     from pdr.errors import TraceError
-    from pdr.pipeline import PipelineConfig, run_pipeline
+    from pdr.pipeline.run import PipelineConfig, run_pipeline
     from pdr.trace import ACC, GYRO, SensorStream, Trace, TraceMetadata
 
     t = np.arange(0.0, 5.0, 0.01)
@@ -220,7 +220,7 @@ def test_bad_metadata_latitude_names_the_trace_and_source():
 @pytest.mark.parametrize("mode", ["raw", "os"])
 def test_explicit_magnetometer_without_that_stream_is_refused(mode):
     from pdr.errors import TraceError
-    from pdr.pipeline import PipelineConfig, run_pipeline
+    from pdr.pipeline.run import PipelineConfig, run_pipeline
     from pdr.trace import ACC, GYRO, SensorStream, Trace, TraceMetadata
 
     t = np.arange(0.0, 5.0, 0.01)

@@ -7,7 +7,7 @@ import numpy as np
 from pdr.floorplan import load_floorplan
 from pdr.frames import angle_diff_deg
 from pdr.io import read_trace
-from pdr.pipeline import PipelineConfig, run_pipeline
+from pdr.pipeline.run import PipelineConfig, run_pipeline
 from pdr.resources import maps_dir, traces_dir
 
 

@@ -6,7 +6,7 @@ import numpy as np
 
 from pdr.floorplan import load_floorplan
 from pdr.io import read_trace
-from pdr.pipeline import PipelineConfig, finish_track, prepare_track, run_pipeline
+from pdr.pipeline.run import PipelineConfig, finish_track, prepare_track, run_pipeline
 from pdr.resources import maps_dir, traces_dir
 
 

@@ -11,7 +11,7 @@ from pdr.calibration.from_trace import calibrate_trace
 from pdr.errors import ConfigError
 from pdr.frames import angle_diff_deg as angle_diff
 from pdr.io import read_trace
-from pdr.pipeline import PipelineConfig, run_pipeline
+from pdr.pipeline.run import PipelineConfig, run_pipeline
 from pdr.resources import traces_dir
 from pdr.trace import GYRO, MAG, SensorStream
 
@@ -70,8 +70,8 @@ def test_two_d_calibrations_drive_the_pipeline_like_a_3d_one(roll_deg):
     every sample (their 3-D m_cal keeps the vertical offset), and the turn from device +y
     onto the walking axis must have the right sign (with roll the two differ)."""
     from pdr.calibration.from_trace import calibrate_trace
-    from pdr.evaluate import evaluate_one
     from pdr.floorplan import load_floorplan
+    from pdr.pipeline.evaluate import evaluate_one
     from pdr.resources import maps_dir
     from pdr.simulate import SimConfig, simulate_walk
 

@@ -11,7 +11,7 @@ from shapely.geometry import box
 from pdr.cli import main
 from pdr.errors import ConfigError
 from pdr.floorplan import FloorPlan, load_floorplan
-from pdr.plots import (
+from pdr.view.plots import (
     new_axes,
     plot_error_cdf,
     plot_error_time,
@@ -96,7 +96,7 @@ def test_pdr_map_cli(tmp_path, capsys) -> None:
 
 
 def test_check_figure_path_and_output_dir(tmp_path):
-    from pdr.plots import check_figure_path, check_output_dir
+    from pdr.view.plots import check_figure_path, check_output_dir
 
     assert check_figure_path(tmp_path / "a.PNG", "--plot").name == "a.PNG"
     with pytest.raises(ConfigError, match=r"--plot .*f\.xyz: expected a figure file ending in \.png"):

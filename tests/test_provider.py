@@ -10,14 +10,14 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from pdr import HeadingProvider
-from pdr.attitude import TiltFilter, tilt_replay
 from pdr.errors import ConfigError
 from pdr.floorplan import load_floorplan
 from pdr.frames import walking_axis_device
-from pdr.fusion import FusionConfig, HeadingFilter
+from pdr.heading.batch import replay_heading
+from pdr.heading.fusion import FusionConfig, HeadingFilter
+from pdr.heading.provider import ProviderConfig
 from pdr.io import read_trace
-from pdr.provider import ProviderConfig
-from pdr.provider_batch import replay_heading
+from pdr.motion.attitude import TiltFilter, tilt_replay
 from pdr.resources import maps_dir, traces_dir
 from pdr.signal import gravity_lowpass
 from pdr.simulate import SimConfig, simulate_walk
@@ -339,7 +339,7 @@ def test_one_magnetometer_stream_is_used_never_both(sim_walk):
 def test_zero_accelerometer_samples_at_start_up_do_not_crash_or_refuse(sim_walk):
     import dataclasses as dc
 
-    from pdr.pipeline import PipelineConfig, run_pipeline
+    from pdr.pipeline.run import PipelineConfig, run_pipeline
     from pdr.trace import SensorStream
 
     s = _sim_streams(sim_walk)

@@ -9,7 +9,7 @@ import pytest
 
 from pdr.errors import ConfigError
 from pdr.frames import angle_diff_deg
-from pdr.reference import (
+from pdr.heading.reference import (
     HeadingReference,
     declination_deg,
     grid_to_true_deg,

@@ -20,8 +20,8 @@ from _track_helpers import synth_walk  # noqa: E402
 from pdr.cli import main  # noqa: E402
 from pdr.commands.replay import parse_compare  # noqa: E402
 from pdr.errors import ConfigError  # noqa: E402
-from pdr.replay import json_for_script, render_replay, replay_walk, simplify_timed, write_replay  # noqa: E402
 from pdr.resources import maps_dir  # noqa: E402
+from pdr.view.replay import json_for_script, render_replay, replay_walk, simplify_timed, write_replay  # noqa: E402
 
 MUSEUM = maps_dir() / "museum.imdf"
 
@@ -127,7 +127,7 @@ def square(tmp_path_factory):
 
 def test_page_model_escapes_names_and_has_no_external_reference(square):
     from pdr.io import read_trace
-    from pdr.pipeline import PipelineConfig, run_pipeline
+    from pdr.pipeline.run import PipelineConfig, run_pipeline
 
     tr = read_trace(square / "square.pdr.zip")
     res = run_pipeline(tr, PipelineConfig())
@@ -213,7 +213,7 @@ def test_cli_compare_refused_on_a_trace_is_left_out_with_a_warning(square, capsy
 
 
 def test_accelerometer_only_walk_has_no_heading_to_draw(square):
-    from pdr.pipeline import PipelineConfig, run_pipeline
+    from pdr.pipeline.run import PipelineConfig, run_pipeline
     from pdr.trace import ACC, Trace
 
     tr = synth_walk(leg_s=6.0)
@@ -269,8 +269,8 @@ def _results(trace_path: Path):
     """The Python side of the museum page: truth, dead reckoning, matching, compass heading."""
     from pdr.floorplan import load_floorplan, load_venue
     from pdr.io import read_trace
-    from pdr.pipeline import PipelineConfig, run_pipeline
-    from pdr.track import truth_xy
+    from pdr.pipeline.run import PipelineConfig, run_pipeline
+    from pdr.position.track import truth_xy
 
     tr = read_trace(trace_path)
     fp = load_floorplan(MUSEUM)
@@ -460,7 +460,7 @@ def test_several_walks_picker_and_escaped_names(browser, square, tmp_path):
     ps = js("return window.pdrReplay.walkerPositions()")
     assert [p["kind"] for p in ps] == ["dead-reckoning"] and ps[0]["error_m"] is None
     from pdr.io import read_trace
-    from pdr.pipeline import PipelineConfig, run_pipeline
+    from pdr.pipeline.run import PipelineConfig, run_pipeline
 
     res = run_pipeline(read_trace(square / "notruth.pdr.zip"), PipelineConfig())
     t = float(res.t_s[len(res) // 2]) - 0.2
@@ -484,7 +484,7 @@ def test_microsoft_walks_in_one_page(browser, shared_data, tmp_path):
 
     from pdr.commands.track import load_inputs
     from pdr.io import read_trace
-    from pdr.pipeline import PipelineConfig, run_pipeline
+    from pdr.pipeline.run import PipelineConfig, run_pipeline
 
     for i, w in enumerate(walks):
         js("window.pdrReplay.setWalk(arguments[0])", i)

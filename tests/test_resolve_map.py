@@ -7,7 +7,7 @@ import dataclasses
 import pytest
 
 from pdr.io import read_trace
-from pdr.pipeline import resolve_map
+from pdr.pipeline.run import resolve_map
 from pdr.resources import maps_dir, traces_dir
 
 

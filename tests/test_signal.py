@@ -89,6 +89,6 @@ def test_gravity_lowpass_bad_input_raises():
 
 
 def test_signal_does_not_import_scipy_signal():
-    code = "import sys, pdr.signal, pdr.steps; print('scipy.signal' in sys.modules)"
+    code = "import sys, pdr.signal, pdr.motion.steps; print('scipy.signal' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"

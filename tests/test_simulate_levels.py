@@ -10,9 +10,9 @@ from _floorplan_helpers import MAPS
 
 from pdr.errors import ConfigError
 from pdr.floorplan import load_venue
-from pdr.floors import detect_floor_changes
 from pdr.io import read_trace
 from pdr.io.native import write_trace
+from pdr.motion.floors import detect_floor_changes
 from pdr.simulate import LevelWalk, SimConfig, simulate_levels_walk
 from pdr.simulate.motion import body_state
 

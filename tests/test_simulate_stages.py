@@ -55,7 +55,7 @@ def test_turn_in_place_calibration_recovers_the_compass(turn_then_walk):
 
 
 def test_steps_are_found_within_a_tenth_of_a_second():
-    from pdr.steps import detect_steps
+    from pdr.motion.steps import detect_steps
 
     for carry in ("hand", "pocket", "swing"):
         tr = simulate_walk(
@@ -70,9 +70,9 @@ def test_steps_are_found_within_a_tenth_of_a_second():
 
 
 def test_heading_and_path_error_against_the_truth():
-    from pdr.evaluate import evaluate
     from pdr.floorplan import load_floorplan
-    from pdr.pipeline import PipelineConfig, run_pipeline
+    from pdr.pipeline.evaluate import evaluate
+    from pdr.pipeline.run import PipelineConfig, run_pipeline
     from pdr.resources import maps_dir
 
     fp = load_floorplan(maps_dir() / "office.geojson")

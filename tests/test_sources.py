@@ -10,11 +10,11 @@ import pytest
 from pdr.cli import build_parser
 from pdr.errors import ConfigError
 from pdr.frames import angle_diff_deg
+from pdr.heading.sources import HEADING_SOURCES, HeadingContext, HeadingTrack, register_heading_source
 from pdr.io import read_trace
-from pdr.pipeline import PipelineConfig, run_pipeline
+from pdr.pipeline.run import PipelineConfig, run_pipeline
 from pdr.position import POSITIONERS, DeadReckoning, Positions, StepInput, register_positioner
 from pdr.resources import traces_dir
-from pdr.sources import HEADING_SOURCES, HeadingContext, HeadingTrack, register_heading_source
 
 
 @pytest.fixture(scope="module")

@@ -7,8 +7,8 @@ import pytest
 
 from pdr.errors import ConfigError, TraceError
 from pdr.io.oxford import read_oxford
+from pdr.motion.steps import StepConfig, detect_steps, detect_steps_trace
 from pdr.signal import uniform_resample
-from pdr.steps import StepConfig, detect_steps, detect_steps_trace
 
 
 def _walk(rate_hz: float, step_hz: float = 1.9, dur_s: float = 30.0, amp: float = 2.5, seed: int = 0):
@@ -124,7 +124,7 @@ def test_oxford_counts(shared_data):
 def test_find_peaks_matches_scipy():
     from scipy.signal import find_peaks as scipy_find_peaks
 
-    from pdr.steps import find_peaks
+    from pdr.motion.steps import find_peaks
 
     rng = np.random.default_rng(11)
     for trial in range(60):

@@ -18,10 +18,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import pdr.provider
+import pdr.heading.provider
 from pdr.cli import main
 from pdr.commands.stream import LIMITS, MAX_WARNINGS, stream
-from pdr.provider import HeadingProvider, ProviderConfig
+from pdr.heading.provider import HeadingProvider, ProviderConfig
 from pdr.resources import maps_dir, traces_dir
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -288,7 +288,7 @@ def test_memory_stays_bounded_over_60_s_at_100_hz(capsys, monkeypatch):
             Sink.lines += s.count("\n")
             return len(s)
 
-    monkeypatch.setattr(pdr.provider, "HeadingProvider", Recording)
+    monkeypatch.setattr(pdr.heading.provider, "HeadingProvider", Recording)
     monkeypatch.setattr(sys, "stdin", Probe(text))
     monkeypatch.setattr(sys, "stdout", Sink())
     tracemalloc.start()

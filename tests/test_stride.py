@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from pdr.errors import ConfigError
-from pdr.steps import StepEvents
-from pdr.stride import MODELS, StrideProfile, design_matrix, fit_profile, stride_lengths
+from pdr.motion.steps import StepEvents
+from pdr.motion.stride import MODELS, StrideProfile, design_matrix, fit_profile, stride_lengths
 
 
 def _steps(n=200, seed=0):

@@ -1,4 +1,4 @@
-"""The end-to-end study (pdr.study, pdr study) and the runner it shares with evaluate / profile (pdr.runner)."""
+"""The end-to-end study (pdr.study.run, pdr study) and the runner it shares with evaluate / profile (pdr.study.runner)."""
 
 from __future__ import annotations
 
@@ -11,9 +11,9 @@ import pytest
 
 from pdr.cli import main
 from pdr.errors import ConfigError
-from pdr.runner import TaskError, check_scheduler, run_tasks
-from pdr.study import SensitivityConfig, StudyConfig, StudyTask, load_study_config, run_study, study_trace
-from pdr.study_report import summarize
+from pdr.study.report import summarize
+from pdr.study.run import SensitivityConfig, StudyConfig, StudyTask, load_study_config, run_study, study_trace
+from pdr.study.runner import TaskError, check_scheduler, run_tasks
 
 IRON = ["--hard-iron", "25,-15,10", "--soft-iron", "1.1,0.05,0,0.05,0.9,0,0,0,1.0"]
 
@@ -101,12 +101,12 @@ def test_bad_scheduler_address_is_refused(address):
 
 def test_declination_off_is_a_constant_offset_of_the_declination_on_preparation(walks):
     from pdr.io import read_trace
-    from pdr.pipeline import PipelineConfig, finish_track, prepare_track, run_pipeline
+    from pdr.pipeline.run import PipelineConfig, finish_track, prepare_track, run_pipeline
 
     path = walks[0] / "walk1.pdr.zip"
     tr = read_trace(path)
     from pdr.floorplan import load_floorplan
-    from pdr.pipeline import resolve_map
+    from pdr.pipeline.run import resolve_map
 
     fp = load_floorplan(resolve_map(tr, path)[0])
     for heading in ("fusion", "compass"):
@@ -122,7 +122,7 @@ def test_declination_off_is_a_constant_offset_of_the_declination_on_preparation(
 
 def test_refusals_are_counted_per_method_with_their_reasons(walks):
     from pdr.io import read_trace
-    from pdr.pipeline import PipelineConfig, prepare_track
+    from pdr.pipeline.run import PipelineConfig, prepare_track
 
     tasks = [t for t in _tasks(walks) if t.path.endswith(".zip")]
     res = [study_trace(t) for t in tasks]
@@ -149,8 +149,8 @@ def test_refusals_are_counted_per_method_with_their_reasons(walks):
 
 def test_sensitivity_slope_of_a_straight_walk(straight):
     from pdr.io import read_trace
-    from pdr.pipeline import PipelineConfig, run_pipeline
-    from pdr.track import truth_xy
+    from pdr.pipeline.run import PipelineConfig, run_pipeline
+    from pdr.position.track import truth_xy
 
     cfg = StudyConfig(calibrations=("os",), headings=("fusion",), declinations=(True,), map_matching=(False,),
                       sensitivity=SensitivityConfig(bias_deg=(0.0, 2.0, 4.0, 6.0, 8.0, 10.0), noise_deg=(0.0,)))

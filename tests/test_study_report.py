@@ -1,6 +1,6 @@
-"""The study's summary and report (pdr.study_report) on made-up per-trace results: every number known.
+"""The study's summary and report (pdr.study.report) on made-up per-trace results: every number known.
 
-The walks are :class:`pdr.study.TraceStudy` objects built here (no pipeline run), so that the ranking,
+The walks are :class:`pdr.study.run.TraceStudy` objects built here (no pipeline run), so that the ranking,
 its ties, the paired comparison, the gate, the heading error, the hard iron against the phone's own
 estimate, the reasons with their numbers and the sensitivity's loops are each checked against answers
 worked out by hand.
@@ -16,8 +16,7 @@ import re
 import numpy as np
 import pytest
 
-from pdr.study import SensitivityConfig, StudyConfig, TraceStudy
-from pdr.study_report import (
+from pdr.study.report import (
     _blocks,
     _markdown,
     paired_difference,
@@ -26,6 +25,7 @@ from pdr.study_report import (
     summarize,
     write_report,
 )
+from pdr.study.run import SensitivityConfig, StudyConfig, TraceStudy
 
 H = "fusion"
 METHODS = ("none", "os", "sphere", "ellipsoid", "paper-hv")
@@ -81,7 +81,7 @@ def _walk(i, errors, *, status=None, reasons=None, group="g", heading=None, leng
                            "noise_deg": [0.0], "noise_final_m": [final[0]], "noise_mean_m": [final[0] / 2]},
               warnings=[], map_path=None, cells_fitted=fitted, calibration_data=calibration_data,
               heading_truth=heading is not None)
-    if not {"cells_fitted", "calibration_data", "heading_truth"} <= TS_FIELDS:  # pdr.study before issue 17
+    if not {"cells_fitted", "calibration_data", "heading_truth"} <= TS_FIELDS:  # pdr.study.run before issue 17
         from types import SimpleNamespace
 
         return SimpleNamespace(**kw)
@@ -305,7 +305,7 @@ def test_calibration_data_and_notes_said_once():
 
 
 def test_groups_strict_json_and_the_files(tmp_path, monkeypatch):
-    import pdr.study_report as sr
+    import pdr.study.report as sr
 
     monkeypatch.setattr(sr, "_figures", lambda *a: {})  # the figures are drawn in tests/test_study.py
     walks = _winner_walks(6) + [_walk(10 + i, {"none": 3.0, "os": 2.0, "sphere": 1.0, "ellipsoid": 1.0},

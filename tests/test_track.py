@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from pdr.errors import TraceError
+from pdr.position.track import TrackResult, dead_reckon, local_xy_from_latlon, truth_xy
 from pdr.trace import ACC, GroundTruth, SensorStream, Trace
-from pdr.track import TrackResult, dead_reckon, local_xy_from_latlon, truth_xy
 
 
 def test_dead_reckon_square():
@@ -50,7 +50,7 @@ def test_track_result_contract():
 
 
 def test_walker_stands_still_before_the_first_step_and_at_pauses():
-    from pdr.track import TrackResult
+    from pdr.position.track import TrackResult
 
     r = TrackResult(
         t_s=np.r_[10.0, 10.5, 11.0, 20.0],

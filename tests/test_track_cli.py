@@ -149,7 +149,7 @@ def test_shipped_simulated_walks_find_their_map_and_calibrate_a_raw_field(capsys
 
 
 def test_non_finite_profile_offset_and_initial_heading_exit_2(walk_file, capsys, tmp_path):
-    from pdr.stride import StrideProfile
+    from pdr.motion.stride import StrideProfile
 
     d = json.loads(StrideProfile.default().to_json())
     d["heading_offset_deg"] = float("nan")

@@ -20,7 +20,7 @@ from pdr.calibration import MagCalibration  # noqa: E402
 from pdr.calibration.model import CalibrationQuality  # noqa: E402
 from pdr.calibration.online import DeviceProfile  # noqa: E402
 from pdr.errors import ConfigError  # noqa: E402
-from pdr.stride import StrideProfile  # noqa: E402
+from pdr.motion.stride import StrideProfile  # noqa: E402
 
 DEEP = "[" * 200_000 + "]" * 200_000
 HUGE_INT = "1" + "0" * 4400  # over Python's 4,300-digit int parsing limit

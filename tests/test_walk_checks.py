@@ -5,7 +5,7 @@ from __future__ import annotations
 from _track_helpers import synth_walk
 
 from pdr.io import read_trace
-from pdr.pipeline import PipelineConfig, run_pipeline
+from pdr.pipeline.run import PipelineConfig, run_pipeline
 from pdr.resources import traces_dir
 
 

@@ -19,13 +19,6 @@ from pdr.calibration.data import (
     window_for_method,
 )
 from pdr.calibration.fit import METHODS, as_expected, assess_calibration, fit_calibration
-from pdr.calibration.fits import (
-    fit_conic2d,
-    fit_ellipsoid,
-    fit_sphere,
-    hard_iron_minmax,
-    paper_soft_iron_2d,
-)
 from pdr.calibration.from_trace import CalibrationResult, fit_method
 from pdr.calibration.gyro import GyroHardIronFit, fit_gyro_hard_iron
 from pdr.calibration.model import AZIMUTH_INPUTS, CalibrationQuality, MagCalibration
@@ -35,6 +28,13 @@ from pdr.calibration.quality import (
     Tolerances,
     circle_coverage,
     sphere_coverage,
+)
+from pdr.calibration.shape_fits import (
+    fit_conic2d,
+    fit_ellipsoid,
+    fit_sphere,
+    hard_iron_minmax,
+    paper_soft_iron_2d,
 )
 from pdr.calibration.simulate import SimulatedTurn, attitude_matrices, simulate_turn_in_place
 

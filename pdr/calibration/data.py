@@ -4,7 +4,7 @@ Each method is fitted on the motion made for it (DESIGN.md, "Calibration data an
 
 - a **tumble** (the figure-eight of competition logfiles and of the seed paper's procedure: the
   phone waved and turned over at > 2 rad/s, standing, for seconds; found by
-  :func:`pdr.carry.calibration_motion_windows`) covers the sphere of directions: the 3-D fits
+  :func:`pdr.motion.carry.calibration_motion_windows`) covers the sphere of directions: the 3-D fits
   (``sphere``, ``ellipsoid``, ``gyro-hard-iron``) are fitted there;
 - a **flat turn** (at least a full circle about the vertical, ``MIN_FLAT_TURN_DEG``, with the phone
   held level (``MAX_LEVEL_TILT_DEG`` from flat, screen up or down), standing: the paper's turn in
@@ -208,7 +208,7 @@ def flat_turn_windows(
     >>> [(round(a), round(b), round(c)) for a, b, c in flat_turn_windows(t, w, up, np.full(t.size, 9.81))]
     [(2, 16, 401)]
     """
-    from pdr.attitude import gyro_heading_rate
+    from pdr.motion.attitude import gyro_heading_rate
     from pdr.signal import centered_mean
 
     t = np.asarray(t_s, dtype=np.float64)
@@ -289,9 +289,9 @@ def find_calibration_data(trace, named_s: tuple[float, float] | None = None) -> 
     gname = GYRO if trace.has(GYRO) else (GYRO_UNCAL if trace.has(GYRO_UNCAL) else None)
     if gname is None or not trace.has(ACC) or len(trace[gname]) < 10 or len(trace[ACC]) < 10:
         return CalibrationData((), (), None, walk, named)
-    from pdr.attitude import gravity_gyro_aided, heading_sweep_rad
     from pdr.calibration.quality import circle_coverage
-    from pdr.carry import calibration_motion_windows
+    from pdr.motion.attitude import gravity_gyro_aided, heading_sweep_rad
+    from pdr.motion.carry import calibration_motion_windows
 
     a_s, g_s = trace[ACC], trace[gname]
     ta, acc = a_s.t_s, np.asarray(a_s.values[:, :3], dtype=np.float64)

@@ -25,14 +25,6 @@ import dataclasses
 
 import numpy as np
 
-from pdr.calibration.fits import (
-    fit_circle_in_plane,
-    fit_conic2d,
-    fit_ellipsoid,
-    fit_sphere,
-    hard_iron_minmax,
-    paper_soft_iron_2d,
-)
 from pdr.calibration.model import CalibrationQuality, MagCalibration
 from pdr.calibration.quality import (
     ExpectedField,
@@ -42,6 +34,14 @@ from pdr.calibration.quality import (
     robust_spread,
     sphere_coverage,
     turning_error_deg,
+)
+from pdr.calibration.shape_fits import (
+    fit_circle_in_plane,
+    fit_conic2d,
+    fit_ellipsoid,
+    fit_sphere,
+    hard_iron_minmax,
+    paper_soft_iron_2d,
 )
 from pdr.errors import CalibrationError
 
@@ -189,7 +189,7 @@ def _turning(cal: MagCalibration, m: np.ndarray, a: np.ndarray | None, t_s: np.n
         return turning_residual_pct(t, cal.apply(m), g), None
     if a is None:
         return None, None
-    from pdr.attitude import heading_sweep_rad
+    from pdr.motion.attitude import heading_sweep_rad
 
     fin = np.isfinite(g).all(axis=1)
     if fin.sum() < 10:
@@ -336,7 +336,7 @@ def fit_calibration(
         fewer than 75 % is rejected.
     turn_coverage : float or None
         Fraction of the heading circle the recording turned through, measured
-        without the magnetometer (:func:`pdr.attitude.heading_sweep_rad` of the
+        without the magnetometer (:func:`pdr.motion.attitude.heading_sweep_rad` of the
         gyroscope). The 2-D coverage gate then uses the smaller of it and the
         fit's own coverage: a short arc can look wide around a wrongly fitted
         centre.

@@ -3,7 +3,7 @@
 The raw (uncalibrated) magnetometer is used when the trace has it
 (``MAG_UNCAL``: Android ``TYPE_MAGNETIC_FIELD_UNCALIBRATED``), else the OS-
 calibrated one (``MAG``, which then only gets a residual correction); gravity
-on the magnetometer's times is the gyro-aided tilt (:func:`pdr.attitude.gravity_gyro_aided`)
+on the magnetometer's times is the gyro-aided tilt (:func:`pdr.motion.attitude.gravity_gyro_aided`)
 when there is a gyroscope, else the accelerometer low-passed. The expected field is the World Magnetic Model at the trace's
 place and date (or a place given by the caller); without a place the fit is
 judged on the field's own consistency.
@@ -88,7 +88,7 @@ def calibration_inputs(trace: Trace, use_uncalibrated: bool = True, gravity_cuto
             if acc_name == ACC and trace.has(GYRO) and len(trace[GYRO]) >= 2:
                 # the gyro-aided tilt: right through a calibration motion, where a low-pass of the
                 # accelerometer is tilted (and the dip judged with it wrong by tens of degrees)
-                from pdr.attitude import gravity_gyro_aided
+                from pdr.motion.attitude import gravity_gyro_aided
 
                 gs = trace[GYRO]
                 g_acc = gravity_gyro_aided(a.t_s, a.values[:, :3], gs.t_s, gs.values[:, :3])
@@ -99,8 +99,8 @@ def calibration_inputs(trace: Trace, use_uncalibrated: bool = True, gravity_cuto
                 grav = acc
     sweep = None
     if grav is not None and trace.has(GYRO) and len(trace[GYRO]) >= 2:
-        from pdr.attitude import heading_sweep_rad
         from pdr.calibration.quality import circle_coverage
+        from pdr.motion.attitude import heading_sweep_rad
 
         sweep = circle_coverage(heading_sweep_rad(trace[GYRO].interp(t), grav, t))
     gyro = None

@@ -52,7 +52,7 @@ def report_warnings(result: Any, where: str = "", stream: TextIO | None = None) 
     Parameters
     ----------
     result : TrackResult
-        A result of :func:`pdr.pipeline.run_pipeline`; its warnings are
+        A result of :func:`pdr.pipeline.run.run_pipeline`; its warnings are
         ``result.info["warnings"]``.
     where : str
         Prefix naming the input (e.g. the trace's path); empty for none.

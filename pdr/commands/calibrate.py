@@ -69,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
         if v is not None and not (lo < v <= hi or (name == "--expected-dip" and v == lo)):
             raise ConfigError(f"{name}: expected a number in ({lo}, {hi}] {unit}, found {v}")
     if args.plot:
-        from pdr.plots import check_figure_path
+        from pdr.view.plots import check_figure_path
 
         check_figure_path(args.plot, "--plot")
     from pdr.commands._common import check_outputs, report_trace

@@ -58,10 +58,10 @@ def _find_map(trace: Any, given: str | None, path: Path | None = None, level: st
     """The floor plan and its file: ``--map``, else the one the trace brings along, else None.
 
     The trace's own plan is found as ``pdr track`` finds it
-    (:func:`pdr.pipeline.resolve_map`).
+    (:func:`pdr.pipeline.run.resolve_map`).
     """
     from pdr.floorplan import load_floorplan
-    from pdr.pipeline import resolve_map
+    from pdr.pipeline.run import resolve_map
     from pdr.resources import maps_dir
 
     if given:
@@ -102,17 +102,17 @@ def run(args: argparse.Namespace) -> int:
     """Run the sample walk (or ``--trace``) through the pipeline, print its scores, write the figure."""
     import numpy as np
 
-    from pdr import plots
     from pdr.errors import CalibrationError
-    from pdr.evaluate import evaluate
     from pdr.io import read_trace
-    from pdr.pipeline import PipelineConfig, run_pipeline
+    from pdr.pipeline.evaluate import evaluate
+    from pdr.pipeline.run import PipelineConfig, run_pipeline
+    from pdr.view import plots
 
     if args.list:
         for p in _sample_walks():
             print(p)
         return 0
-    from pdr.plots import check_figure_path
+    from pdr.view.plots import check_figure_path
 
     check_figure_path(args.out, "--out")
     if args.trace:

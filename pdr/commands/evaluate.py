@@ -41,7 +41,7 @@ def _figure_names(index: int, name: str) -> tuple[str, str]:
 
 
 def _plots(ev, fps, indices, out_dir: Path) -> list[Path]:
-    from pdr import plots
+    from pdr.view import plots
 
     out_dir.mkdir(parents=True, exist_ok=True)
     written = []
@@ -67,7 +67,7 @@ def _plots(ev, fps, indices, out_dir: Path) -> list[Path]:
 
 def _evaluate_work(cfg, cal, prof, match: bool, path: str, tr, fp):  # noqa: ANN001, ANN202
     """One trace's track (a task of :func:`pdr.commands.track.each_trace`; prints nothing)."""
-    from pdr.pipeline import run_pipeline
+    from pdr.pipeline.run import run_pipeline
 
     if tr.truth is None:
         raise ConfigError(f"{path}: expected a trace with ground truth (positions or steps), found none")
@@ -85,13 +85,13 @@ def run(args: argparse.Namespace) -> int:
     are scored.
     """
     from pdr.commands._common import Failure, batch_exit_code, check_outputs, report_failures, report_run
-    from pdr.evaluate import evaluate, evaluate_one
+    from pdr.pipeline.evaluate import evaluate, evaluate_one
 
     cfg = config_from_args(args)
     inputs = [*args.traces, *pipeline_inputs(args), args.profile]
     outputs = [("--plot", args.plot)]
     if args.plot:
-        from pdr.plots import check_output_dir
+        from pdr.view.plots import check_output_dir
 
         check_output_dir(args.plot, "--plot")
         figs = [Path(args.plot) / f for i, p in enumerate(args.traces) for f in _figure_names(i, p)]

@@ -45,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
     from pdr.floorplan import load_floorplan
 
     if args.plot:
-        from pdr.plots import check_figure_path
+        from pdr.view.plots import check_figure_path
 
         check_figure_path(args.plot, "--plot")
         from pdr.commands._common import check_outputs
@@ -76,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
         "level_info": first.summary().get("level_info", []),
     }
     if args.plot:
-        from pdr.plots import new_axes, plot_floorplan, save_figure
+        from pdr.view.plots import new_axes, plot_floorplan, save_figure
 
         axes = new_axes((7.0 * len(plans), 5.5), 1, len(plans))
         for ax, fp in zip(axes if len(plans) > 1 else [axes], plans, strict=True):

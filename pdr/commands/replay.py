@@ -48,9 +48,9 @@ def parse_compare(spec: str) -> CompareSpec:
         An unknown key, a bad value, or a key given twice (one line naming the spec).
     """
     from pdr.calibration import METHODS
-    from pdr.config import CARRIES, MAGNETOMETERS
-    from pdr.sources import HEADING_SOURCES
-    from pdr.stride import MODELS
+    from pdr.heading.sources import HEADING_SOURCES
+    from pdr.motion.stride import MODELS
+    from pdr.pipeline.config import CARRIES, MAGNETOMETERS
 
     where = f"--compare {spec}"
     changes: dict[str, Any] = {}
@@ -141,8 +141,8 @@ def run(args: argparse.Namespace) -> int:
         pipeline_inputs,
         venue_for,
     )
-    from pdr.pipeline import finish_track, prepare_track, run_pipeline
-    from pdr.replay import replay_walk, write_replay
+    from pdr.pipeline.run import finish_track, prepare_track, run_pipeline
+    from pdr.view.replay import replay_walk, write_replay
 
     specs = [parse_compare(s) for s in args.compare]
     cfg = config_from_args(args)

@@ -9,7 +9,7 @@ top, z out of it)::
 OS-calibrated) or ``mag_uncal`` (µT, raw); ``t_s`` is seconds on any clock shared by the sensors.
 Samples may come up to ``--reorder-window-s`` out of time order. Other keys are ignored.
 
-Output (stdout), one :meth:`pdr.provider.HeadingEstimate.to_dict` a line, each written and
+Output (stdout), one :meth:`pdr.heading.provider.HeadingEstimate.to_dict` a line, each written and
 flushed as soon as the input line that releases it has been read::
 
     {"t_s": 12.33, "heading_deg": 87.2, "device_heading_deg": 86.9, "accuracy_deg": 2.1,
@@ -142,8 +142,8 @@ def _place(args: argparse.Namespace) -> tuple[float, float] | None:
 
 
 def _provider(args: argparse.Namespace, err: TextIO) -> Any:
-    """The :class:`~pdr.provider.HeadingProvider` the options ask for (ConfigError, OSError: exit 2)."""
-    from pdr.provider import HeadingProvider, ProviderConfig
+    """The :class:`~pdr.heading.provider.HeadingProvider` the options ask for (ConfigError, OSError: exit 2)."""
+    from pdr.heading.provider import HeadingProvider, ProviderConfig
 
     w = args.reorder_window_s
     if not (math.isfinite(w) and 0.0 <= w <= 5.0):

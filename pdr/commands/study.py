@@ -20,7 +20,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "name is the traces' group, a file's group is its folder's name)")
     p.add_argument("--out", required=True, metavar="DIR", help="the report folder (created when missing)")
     p.add_argument("--config", metavar="STUDY.toml", help="the grid and the sensitivity (default: every choice; "
-                   "see pdr.study.load_study_config)")
+                   "see pdr.study.run.load_study_config)")
     p.add_argument("--map", metavar="MAP", help="floor plan for every trace (default: each trace's own)")
     p.add_argument("--level", metavar="L", help="level of a multi-level plan")
     p.add_argument("--no-map", action="store_true", help="no floor plan (no map matching)")
@@ -84,9 +84,9 @@ def run(args: argparse.Namespace) -> int:
     import shlex
 
     from pdr.commands._common import Failure, batch_exit_code, check_outputs, failure_of, report_failures
-    from pdr.runner import check_scheduler, progress_wanted
-    from pdr.study import StudyTask, load_study_config, run_study
-    from pdr.study_report import REPORT_FILES, summarize, write_report
+    from pdr.study.report import REPORT_FILES, summarize, write_report
+    from pdr.study.run import StudyTask, load_study_config, run_study
+    from pdr.study.runner import check_scheduler, progress_wanted
 
     if args.scheduler is not None:
         check_scheduler(args.scheduler)
@@ -103,7 +103,7 @@ def run(args: argparse.Namespace) -> int:
     check_outputs([("--out", out), *[("--out", out / f) for f in REPORT_FILES]], inputs, folders=["--out"])
     prof = None
     if cfg.profile:
-        from pdr.stride import StrideProfile
+        from pdr.motion.stride import StrideProfile
 
         prof = StrideProfile.load(cfg.profile)
     if args.map:

@@ -51,7 +51,7 @@ def add_pipeline_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--field-reference", choices=("self", "wmm"), default="self",
                    help="self (default): a fit is judged by its own consistency, the World Magnetic Model only "
                         "warns; wmm: the model's strength and dip gate the fit")
-    from pdr.sources import HEADING_SOURCES
+    from pdr.heading.sources import HEADING_SOURCES
 
     g.add_argument(
         "--heading",
@@ -103,7 +103,7 @@ def _jobs(text: str) -> int:
 
 
 def add_jobs_argument(p: argparse.ArgumentParser, scheduler: bool = False) -> None:
-    """``--jobs N`` (local processes, :mod:`pdr.runner`), and with ``scheduler`` ``--scheduler tcp://HOST:PORT``."""
+    """``--jobs N`` (local processes, :mod:`pdr.study.runner`), and with ``scheduler`` ``--scheduler tcp://HOST:PORT``."""
     p.add_argument("--jobs", type=_jobs, default=1, metavar="N",
                    help="work on N traces at once in local processes (default 1: in this process)")
     if scheduler:
@@ -112,8 +112,8 @@ def add_jobs_argument(p: argparse.ArgumentParser, scheduler: bool = False) -> No
 
 
 def config_from_args(args: argparse.Namespace, start: str | None = None) -> Any:
-    """A :class:`~pdr.pipeline.PipelineConfig` from parsed options."""
-    from pdr.pipeline import PipelineConfig
+    """A :class:`~pdr.pipeline.run.PipelineConfig` from parsed options."""
+    from pdr.pipeline.run import PipelineConfig
 
     decl: Any = args.declination
     if isinstance(decl, str) and decl.lower() == "none":
@@ -126,7 +126,7 @@ def config_from_args(args: argparse.Namespace, start: str | None = None) -> Any:
     lat = lon = None
     if args.place:
         lat, lon = _xy(args.place, "--place")
-    from pdr.mapmatch import MatchConfig
+    from pdr.position.mapmatch import MatchConfig
 
     match = getattr(args, "match", False)
     particles = getattr(args, "particles", 1000)
@@ -201,7 +201,7 @@ def each_trace(args: argparse.Namespace, outputs: list, plans: dict, seen: set, 
     failure anywhere is appended to ``failures`` and the batch goes on. An output onto an input
     stops the batch (nothing is written).
 
-    ``work`` runs through :func:`pdr.runner.run_tasks` (``jobs`` local processes: then ``work`` is
+    ``work`` runs through :func:`pdr.study.runner.run_tasks` (``jobs`` local processes: then ``work`` is
     picklable, e.g. a :func:`functools.partial` of a module-level function, and prints nothing;
     with ``jobs=1`` it runs here and may print), and ``after(path, trace, plan, value)``, if given,
     is called in this process, in the order of the command line, to print its warnings (and may
@@ -240,7 +240,7 @@ def _each_trace_tasks(args, outputs, plans, seen, failures, work, folders, after
         read_batch,
         report_trace,
     )
-    from pdr.runner import progress_wanted, run_tasks
+    from pdr.study.runner import progress_wanted, run_tasks
 
     staged: list[tuple[int, str, Any, Any, Any, Any]] = []  # (i, path, raw, trace, plan, failure)
     for i, (path, raw) in enumerate(read_batch(args.traces)):
@@ -288,7 +288,7 @@ def plan_of(path: str, trace: Any, args: argparse.Namespace, plans: dict | None 
     map_path = args.map
     level = getattr(args, "level", None)
     if map_path is None and not args.no_map:
-        from pdr.pipeline import resolve_map
+        from pdr.pipeline.run import resolve_map
 
         map_path, own = resolve_map(trace, path)
         level = level or own
@@ -398,7 +398,7 @@ def load_profile(path: str | None) -> Any:
     """The --profile file, or None."""
     if not path:
         return None
-    from pdr.stride import StrideProfile
+    from pdr.motion.stride import StrideProfile
 
     return StrideProfile.load(path)
 
@@ -489,9 +489,9 @@ def render(res: Any, fmt: str, fp: Any = None) -> str:
 
 def _plot(path: str, trace: Any, res: Any, fp: Any, cfg: Any, cal: Any, prof: Any, venue: Any) -> None:
     """``--plot``: the track on its plan; a matched one beside its dead reckoning, with particle clouds."""
-    from pdr.pipeline import run_pipeline
-    from pdr.plots import new_axes, plot_match, plot_track, save_figure
-    from pdr.track import truth_xy
+    from pdr.pipeline.run import run_pipeline
+    from pdr.position.track import truth_xy
+    from pdr.view.plots import new_axes, plot_match, plot_track, save_figure
 
     truth = truth_xy(trace, fp)[1] if trace.truth is not None and len(trace.truth) else None
     ax = new_axes((9.0, 7.0))
@@ -508,13 +508,13 @@ def _plot(path: str, trace: Any, res: Any, fp: Any, cfg: Any, cal: Any, prof: An
 def run(args: argparse.Namespace) -> int:
     """Track one trace; write the steps (JSON, CSV or GeoJSON) to ``--out`` or stdout."""
     from pdr.commands._common import check_outputs, report_run, report_trace
-    from pdr.pipeline import run_pipeline
+    from pdr.pipeline.run import run_pipeline
 
     cfg = config_from_args(args, args.start)
     inputs = [args.trace, *pipeline_inputs(args), args.profile]
     # --device-profile is read and written back: no other input or output may be it
     if args.plot:
-        from pdr.plots import check_figure_path
+        from pdr.view.plots import check_figure_path
 
         check_figure_path(args.plot, "--plot")
     check_outputs([("--out", args.out), ("--device-profile", args.device_profile), ("--plot", args.plot)], inputs)

@@ -3,20 +3,20 @@ r"""The heading step, written once and compiled: every causal heading stage, one
 The stages of DESIGN.md "Causal core, batch on top", as plain functions over float64 arrays and
 scalars (``@njit(cache=True)``, no Python objects inside), in the order an event meets them:
 
-1. **tilt** (:class:`pdr.attitude.TiltFilter`): gyro-aided gravity, ``g ← R(−ω Δt) g`` per gyroscope
+1. **tilt** (:class:`pdr.motion.attitude.TiltFilter`): gyro-aided gravity, ``g ← R(−ω Δt) g`` per gyroscope
    sample, ``g ← g + β (a − g)`` per accelerometer sample;
-2. **gyroscope bias** (:class:`pdr.attitude.GyroBias`): ``b ← b + α (ω − b)`` on still samples;
+2. **gyroscope bias** (:class:`pdr.motion.attitude.GyroBias`): ``b ← b + α (ω − b)`` on still samples;
 3. **hard-iron refinement** (:class:`pdr.calibration.online.HardIronRefiner`): windows of
    ``Δm = −k ∫ω × m dt + (∫ω dt) × c`` in 27 direction bins, solved every ``solve_every_s``;
 4. **compass and field check**: ``m_cal = S (m_raw − h)``, the azimuth of the walking axis
    (:func:`pdr.frames.walking_axis_device`) about the tilt's up, strength and dip against the
    model's or the running medians (:func:`check_update`, :func:`check_close`);
-5. **heading filter** (:class:`pdr.fusion.HeadingFilter`): the two-state Kalman filter at nodes
+5. **heading filter** (:class:`pdr.heading.fusion.HeadingFilter`): the two-state Kalman filter at nodes
    every ``fusion.dt_s``, between nodes the heading follows the gyroscope;
 6. **intake**: the reorder buffer (``reorder_window_s``), late samples, strays and sessions.
 
 :class:`pdr.HeadingProvider` calls :func:`provider_call` once per ``update`` call;
-:func:`pdr.provider_batch.replay_heading` calls :func:`batch_run`, the very same :func:`intake_push`
+:func:`pdr.heading.batch.replay_heading` calls :func:`batch_run`, the very same :func:`intake_push`
 in one compiled loop over the whole recording's merged event stream. So batch = streaming, by
 construction. With ``NUMBA_DISABLE_JIT=1`` in the environment numba leaves every function as
 the Python written here: the readable (and ~100× slower) path, with the same numbers.
@@ -229,7 +229,7 @@ def tilt_predict(p, s, o, t, wx, wy, wz):
 
 @_alloc
 def tilt_run(p, kinds, t, v, g_out, dt_out):
-    """The tilt over a time-ordered event sequence (:func:`pdr.attitude.tilt_replay`).
+    """The tilt over a time-ordered event sequence (:func:`pdr.motion.attitude.tilt_replay`).
 
     Gravity after each event into ``g_out`` (0 before the first), and for gyroscope events the
     interval integrated into ``dt_out``.
@@ -1115,7 +1115,7 @@ def new_par() -> np.ndarray:
 
 def set_tilt(par: np.ndarray, tau_s: float, acc_band_mps2: float, rate_scale_radps: float,
              max_gyro_dt_s: float) -> np.ndarray:
-    """The tilt's options (:class:`pdr.attitude.TiltConfig`) into ``par``; returns ``par``."""
+    """The tilt's options (:class:`pdr.motion.attitude.TiltConfig`) into ``par``; returns ``par``."""
     par[P_TILT_TAU], par[P_TILT_BAND] = float(tau_s), float(acc_band_mps2)
     par[P_TILT_RATE2], par[P_TILT_MAX_DT] = float(rate_scale_radps) ** 2, float(max_gyro_dt_s)
     return par
@@ -1123,7 +1123,7 @@ def set_tilt(par: np.ndarray, tau_s: float, acc_band_mps2: float, rate_scale_rad
 
 def set_bias(par: np.ndarray, still_rate_radps: float, still_acc_band_mps2: float, still_min_s: float,
              tau_s: float) -> np.ndarray:
-    """The gyroscope bias's options (:class:`pdr.attitude.GyroBiasConfig`) into ``par``, switched on."""
+    """The gyroscope bias's options (:class:`pdr.motion.attitude.GyroBiasConfig`) into ``par``, switched on."""
     par[P_BIAS_ON], par[P_BIAS_RATE2] = 1.0, float(still_rate_radps) ** 2
     par[P_BIAS_ACC], par[P_BIAS_MIN_S], par[P_BIAS_TAU] = float(still_acc_band_mps2), float(still_min_s), float(tau_s)
     return par
@@ -1144,7 +1144,7 @@ def set_refine(rp: np.ndarray, window_s: float, max_gap_s: float, age_s: float, 
 
 def set_filter(par: np.ndarray, sigma_heading_deg_per_sqrt_s: float, sigma_bias_deg_s_per_sqrt_s: float,
                gate_sigma: float, reset_after_s: float, initial_bias_sigma_deg_s: float) -> np.ndarray:
-    """The heading filter's options (:class:`pdr.fusion.FusionConfig`) into ``par``."""
+    """The heading filter's options (:class:`pdr.heading.fusion.FusionConfig`) into ``par``."""
     par[P_KF_QH] = math.radians(sigma_heading_deg_per_sqrt_s) ** 2
     par[P_KF_QB] = math.radians(sigma_bias_deg_s_per_sqrt_s) ** 2
     par[P_KF_G2] = float(gate_sigma) ** 2

@@ -42,7 +42,7 @@ class StepInput:
     start_level : int
         Index into ``venue.levels`` of the level at the start.
     level_change : (M,) int or None
-        Levels changed at each step by the barometer (:mod:`pdr.floors`): non-zero at the last
+        Levels changed at each step by the barometer (:mod:`pdr.motion.floors`): non-zero at the last
         step of a floor change.
     changing : (M,) bool or None
         Steps inside a barometric floor change.
@@ -86,7 +86,7 @@ class Positions:
     floor : (M,) float or None
         The level of each position, as its ordinal (multi-level plans).
     report : object or None
-        What the positioner learnt (map matching: :class:`pdr.mapmatch.MatchReport`).
+        What the positioner learnt (map matching: :class:`pdr.position.mapmatch.MatchReport`).
     start_xy_m : (float, float) or None
         Where the positioner put the start when ``StepInput.start_known`` was False.
     """
@@ -123,7 +123,7 @@ def register_positioner(positioner: Positioner) -> Positioner:
 
 
 class DeadReckoning:
-    """``p_i = p_0 + Σ_{j ≤ i} L_j (sin ψ_j, cos ψ_j)`` (:func:`pdr.track.dead_reckon`).
+    """``p_i = p_0 + Σ_{j ≤ i} L_j (sin ψ_j, cos ψ_j)`` (:func:`pdr.position.track.dead_reckon`).
 
     Uncertainty: a heading error lasts (a bias, a disturbed stretch), so the cross-track error of
     consecutive steps adds up: ``σ_i = Σ_{j ≤ i} L_j σ_ψ,j`` (σ in radians), combined with a 5 %
@@ -136,7 +136,7 @@ class DeadReckoning:
 
     def position(self, steps: StepInput) -> Positions:
         """Integrate the steps from the start point."""
-        from pdr.track import dead_reckon
+        from pdr.position.track import dead_reckon
 
         x, y = dead_reckon(steps.heading_rad, steps.stride_m, steps.start_xy_m)
         L = np.asarray(steps.stride_m, dtype=np.float64)

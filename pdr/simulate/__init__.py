@@ -407,7 +407,7 @@ def _wall_corners(fp: FloorPlan, tl: Timeline, route: np.ndarray) -> np.ndarray 
 def _map_name(path: str) -> str:
     """A plan's name in the shipped maps folder when it lies there, else its absolute path.
 
-    Only a shipped plan is found again from a trace (:func:`pdr.pipeline.resolve_map`); another
+    Only a shipped plan is found again from a trace (:func:`pdr.pipeline.run.resolve_map`); another
     plan's absolute path is kept for the user to read, and comes back with ``--map``.
     """
     from pathlib import Path

@@ -20,7 +20,7 @@ Model
   force gains ``r · 2π sin(2πu) / T²`` (≈ ±2 m/s²): the accelerometer is consistent with the
   trajectory. x, y stay map metres of the venue's one frame.
 - Barometer (``PRESSURE``, hPa, ``pressure_rate_hz`` 25 Hz on its own jittered clock):
-  ``p = p0 · exp(−z / H)`` (:func:`pdr.floors.pressure_hpa_at`, H = 8434.6 m) with p0 drawn in
+  ``p = p0 · exp(−z / H)`` (:func:`pdr.motion.floors.pressure_hpa_at`, H = 8434.6 m) with p0 drawn in
   995–1025 hPa, plus a linear drift of up to ``pressure_drift_hpa_per_h`` (1 hPa/h, weather),
   a 0.03 hPa HVAC oscillation of 5–15 min period, white noise ``pressure_noise_hpa``
   (0.03 hPa rms), door spikes (``pressure_spikes_per_min``, 0.1–0.4 hPa for 0.1–0.5 s), and
@@ -118,7 +118,7 @@ class LevelTruth:
 
     def pressure_stream(self, tl: Timeline, carry, cfg: SimConfig, mn: float, end: float) -> SensorStream:  # noqa: ANN001
         """The barometer over the walk (module docstring), hPa."""
-        from pdr.floors import pressure_hpa_at
+        from pdr.motion.floors import pressure_hpa_at
 
         w, r = self.walk, self.rng
         n = int(np.floor(end * w.pressure_rate_hz))

@@ -1,6 +1,6 @@
 """The heading provider over a whole recording: :func:`replay_heading` (batch = replay).
 
-The very step of :class:`pdr.provider.HeadingProvider` (:mod:`pdr.heading.step`, compiled), called
+The very step of :class:`pdr.heading.provider.HeadingProvider` (:mod:`pdr.heading.step`, compiled), called
 for every event of the recording in one compiled loop (:func:`pdr.heading.step.batch_run`): the
 streams merged in the provider's order (time, then accelerometer, gyroscope, magnetometer, then
 arrival), through the same intake (long pauses start sessions, strays are dropped), so without
@@ -16,8 +16,8 @@ import numpy as np
 
 from pdr.calibration.online import HardIronRefiner
 from pdr.errors import ConfigError
-from pdr.fusion import rts_smooth
-from pdr.provider import ACC, GYRO, MAG, MAG_UNCAL, HeadingProvider, ProviderConfig
+from pdr.heading.fusion import rts_smooth
+from pdr.heading.provider import ACC, GYRO, MAG, MAG_UNCAL, HeadingProvider, ProviderConfig
 
 __all__ = ["BatchHeading", "axis_turn_rad", "replay_heading"]
 

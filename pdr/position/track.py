@@ -1,7 +1,7 @@
 """Dead reckoning: the positions a walk's steps lead to, and the truth in the same frame.
 
 The walking direction of each step (carry mode: hand, pocket) is
-:mod:`pdr.carry`'s; the heading of a step is the fused heading at the middle
+:mod:`pdr.motion.carry`'s; the heading of a step is the fused heading at the middle
 of the step.
 
 Positions
@@ -76,7 +76,7 @@ class TrackResult:
     floor : (M,) float or None
         The level of each step as its ordinal (map matching on a multi-level plan).
     positioner_report : object or None
-        What the positioner learnt (map matching: :class:`pdr.mapmatch.MatchReport`).
+        What the positioner learnt (map matching: :class:`pdr.position.mapmatch.MatchReport`).
     heading_sigma_deg : (M,) float or None
         1-σ accuracy of each step's heading (the heading source's), deg.
     disturbed : (M,) bool or None

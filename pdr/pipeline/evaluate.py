@@ -195,7 +195,7 @@ def _floor_errors(truth, result, t_s: np.ndarray) -> np.ndarray:
 def evaluate_one(trace, result, floorplan=None, name: str | None = None) -> TraceMetrics:
     """Metrics of one track against its trace's truth (positions, steps, heading, walls)."""
     from pdr.frames import angle_diff_deg
-    from pdr.track import truth_xy
+    from pdr.position.track import truth_xy
 
     nm = name or trace.metadata.path or "trace"
     extra: dict = {"steps": len(result)}

@@ -306,7 +306,7 @@ def plot_match(
         The same walk dead-reckoned, map metres.
     truth_xy : array_like, shape (M, 2), optional
     clouds : sequence of (step, (K, 2) array)
-        Particle clouds (:attr:`pdr.mapmatch.MatchReport.clouds`).
+        Particle clouds (:attr:`pdr.position.mapmatch.MatchReport.clouds`).
     title : str, optional
 
     Returns

@@ -207,7 +207,7 @@ def step_offsets_rad(
 
     Parameters
     ----------
-    step_t_s, run_id : (M,) step times and run ids (:class:`pdr.steps.StepEvents`).
+    step_t_s, run_id : (M,) step times and run ids (:class:`pdr.motion.steps.StepEvents`).
     win_t_s, win_off_rad : (K,) window centre times and offsets (:func:`pocket_offsets_rad`).
     near_s : float, a window belongs to the run of the step nearest to it within this time.
     min_windows : int, fewest windows for a run to get its own offset (short runs flip easily).
@@ -255,7 +255,7 @@ def calibration_motion_windows(
     gyro_radps : (N, 3) float, rad/s.
     up : (N, 3) float or None
         Up direction (any length) in the device frame on ``t_s``: a gyro-aided tilt
-        (:func:`pdr.attitude.gravity_gyro_aided`). Without it the rate alone decides.
+        (:func:`pdr.motion.attitude.gravity_gyro_aided`). Without it the rate alone decides.
     min_rate_radps, min_duration_s, smooth_s, sweep_s, max_resultant : float
 
     Returns

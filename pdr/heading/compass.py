@@ -1,7 +1,7 @@
 r"""Tilt-compensated magnetic azimuth, field strength and dip (the paper's eqs. 1, 2, 5, 12-13).
 
 All headings here are **magnetic** (clockwise from magnetic north); turn them
-into true / grid / map headings with :mod:`pdr.reference`.
+into true / grid / map headings with :mod:`pdr.heading.reference`.
 
 Frames: Android device frame (x right of the screen, y top of the screen, z
 out of the screen); the accelerometer gives the at-rest specific force,

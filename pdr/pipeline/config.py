@@ -1,6 +1,6 @@
 """The pipeline's options: one frozen :class:`PipelineConfig` (what ``pdr track`` and friends set).
 
-Kept beside :mod:`pdr.pipeline`, which wires the stages from it; every number is
+Kept beside :mod:`pdr.pipeline.run`, which wires the stages from it; every number is
 checked where it enters (finite, in range, naming the CLI option).
 """
 
@@ -14,10 +14,10 @@ from typing import Any
 import numpy as np
 
 from pdr.errors import ConfigError
-from pdr.fusion import FusionConfig
-from pdr.mapmatch import MatchConfig
-from pdr.steps import StepConfig
-from pdr.stride import MODELS
+from pdr.heading.fusion import FusionConfig
+from pdr.motion.steps import StepConfig
+from pdr.motion.stride import MODELS
+from pdr.position.mapmatch import MatchConfig
 
 __all__ = ["PipelineConfig", "CARRIES", "MAGNETOMETERS"]
 
@@ -33,11 +33,11 @@ class PipelineConfig:
     ----------
     heading_source : str
         ``auto`` (default): fusion with a gyroscope and a magnetometer, else
-        whichever of the two the trace has; or a name of :data:`pdr.sources.HEADING_SOURCES`
+        whichever of the two the trace has; or a name of :data:`pdr.heading.sources.HEADING_SOURCES`
         (``fusion``, ``compass``, ``gyro``, ``os``, or a user's registered source).
     magnetometer : {"auto", "os", "raw"}
     carry : {"auto", "hand", "pocket"}
-        How the phone is carried (module :mod:`pdr.carry`).
+        How the phone is carried (module :mod:`pdr.motion.carry`).
     swing_threshold_deg : float
         ``carry="auto"``: spread of the gravity direction above which the phone
         is taken to be in a pocket, deg.
@@ -84,7 +84,7 @@ class PipelineConfig:
         The map-matching particle filter's settings (``positioner="map-match"``).
     floor_height_m : float
         Height of one storey, m: a barometric height change is rounded to whole floors of it
-        (:func:`pdr.floors.detect_floor_changes`), used with a multi-level plan.
+        (:func:`pdr.motion.floors.detect_floor_changes`), used with a multi-level plan.
     refine_calibration : bool
         Refine a raw magnetometer's hard iron while walking (:class:`pdr.calibration.online.HardIronRefiner`,
         from the given calibration's ``h``); False: the calibration as given.
@@ -118,7 +118,7 @@ class PipelineConfig:
     fusion: FusionConfig = field(default_factory=FusionConfig)
 
     def __post_init__(self) -> None:
-        from pdr.sources import HEADING_SOURCES as registry
+        from pdr.heading.sources import HEADING_SOURCES as registry
 
         for name, allowed in (
             ("heading_source", ("auto", *registry)),

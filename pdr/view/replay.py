@@ -1,6 +1,6 @@
 """A walk replayed on its floor plan: the page model and the one self-contained HTML page.
 
-:func:`replay_walk` turns one trace and its tracks (:class:`~pdr.track.TrackResult` of the
+:func:`replay_walk` turns one trace and its tracks (:class:`~pdr.position.track.TrackResult` of the
 pipeline: dead reckoning, map matching, other pipeline choices) into a :class:`ReplayWalk`;
 :func:`render_replay` writes any number of walks into one HTML page that works offline with
 nothing beside it: the plan as inline SVG (one group per level), the data as inline JSON
@@ -11,10 +11,10 @@ Frames and clocks
 -----------------
 Positions are map metres (x right, y up; the SVG draws ``(x, −y)``); headings are degrees
 clockwise from the frame's +y axis, the frame the track was built in (a ``grid`` heading is the
-map's); times are the clock of the trace's truth (as :class:`~pdr.track.TrackResult`), stored
+map's); times are the clock of the trace's truth (as :class:`~pdr.position.track.TrackResult`), stored
 relative to the walk's first time ``t0_s``. The page places the walker on a track by linear
-interpolation in time of the track's :meth:`~pdr.track.TrackResult.timed_polyline`, which is
-:meth:`~pdr.track.TrackResult.position_at`; the truth walker interpolates the truth.
+interpolation in time of the track's :meth:`~pdr.position.track.TrackResult.timed_polyline`, which is
+:meth:`~pdr.position.track.TrackResult.position_at`; the truth walker interpolates the truth.
 
 Size
 ----
@@ -259,7 +259,7 @@ def _track_of(label: str, kind: str, colour: str, res: Any, trace: Any, fp: Any,
     metrics: dict[str, Any] = {"steps": n, "heading_reference": res.heading_reference,
                                "calibration": _calibration_text(res), "mean_m": None, "p75_m": None}
     if trace.truth is not None and len(trace.truth) and (trace.truth.has_xy or trace.truth.has_latlon):
-        from pdr.evaluate import evaluate_one
+        from pdr.pipeline.evaluate import evaluate_one
 
         st = evaluate_one(trace, res, fp, name).stats
         metrics.update(mean_m=st.get("mean_m"), p75_m=st.get("p75_m"))
@@ -320,7 +320,7 @@ def replay_walk(
         No track given.
     """
     from pdr.errors import PdrInputError
-    from pdr.track import truth_xy
+    from pdr.position.track import truth_xy
 
     if not results:
         raise ConfigError(f"{name}: expected at least one track to replay, found none")
@@ -476,7 +476,7 @@ def _disturbed_spans(tr: ReplayTrack, t0: float) -> list[list[float]]:
 
 
 def _page_template() -> str:
-    return resources.files("pdr").joinpath("replay_page.html").read_text(encoding="utf-8")
+    return resources.files("pdr.view").joinpath("replay_page.html").read_text(encoding="utf-8")
 
 
 def render_replay(walks: list[ReplayWalk] | tuple[ReplayWalk, ...], title: str = "pdr replay",

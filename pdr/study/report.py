@@ -1,6 +1,6 @@
 """The study's summary (every number, JSON-ready) and its report: ``report.md``, ``report.html``, ``results.json``.
 
-:func:`summarize` pools the per-trace results of :func:`pdr.study.study_trace`:
+:func:`summarize` pools the per-trace results of :func:`pdr.study.run.study_trace`:
 
 - every calibration scored twice: **as fitted** (the method's own correction, whatever its checks
   say: ``TraceStudy.cells_fitted``) and **as a user gets it** (a refused fit replaced by the fallback:
@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from pdr.study import PAPER_METHODS, StudyConfig, TraceStudy, cell_name, sensitivity_slope
+from pdr.study.run import PAPER_METHODS, StudyConfig, TraceStudy, cell_name, sensitivity_slope
 
 __all__ = ["summarize", "write_report", "reason_kind", "reason_parts", "paired_difference", "REPORT_FILES"]
 
@@ -259,7 +259,7 @@ def _walk_median(c: dict) -> float:
 
 
 def _stats(e: np.ndarray) -> dict:
-    from pdr.evaluate import error_stats
+    from pdr.pipeline.evaluate import error_stats
 
     s = error_stats(e)
     return {k: s[k] for k in ("n", "mean_m", "median_m", "p75_m", "p95_m")}
@@ -672,7 +672,7 @@ def _trace_dict(r: TraceStudy, config: StudyConfig) -> dict:
 
 
 def _figures(summary: dict, config: StudyConfig, results: Sequence[TraceStudy], out: Path) -> dict[str, Path]:
-    from pdr.plots import new_axes, plot_error_cdf, plot_track, save_figure
+    from pdr.view.plots import new_axes, plot_error_cdf, plot_track, save_figure
 
     figs: dict[str, Path] = {}
     groups = summary["groups"] or ["all"]

@@ -1,6 +1,6 @@
 """Stride (step) length models and the per-user stride profile.
 
-Every model maps the features of a step (:class:`pdr.steps.StepEvents`) to a
+Every model maps the features of a step (:class:`pdr.motion.steps.StepEvents`) to a
 length in metres, and each is linear in its parameters, so a profile is fitted
 by linear least squares:
 
@@ -242,7 +242,7 @@ class StrideProfile:
         return np.array([float(self.params[p]) for p in MODELS[self.model]])
 
     def lengths(self, steps) -> np.ndarray:
-        """Step lengths for :class:`~pdr.steps.StepEvents`, m, shape (M,)."""
+        """Step lengths for :class:`~pdr.motion.steps.StepEvents`, m, shape (M,)."""
         return stride_lengths(steps, self)
 
     def to_json(self) -> str:
@@ -331,7 +331,7 @@ def stride_lengths(steps, profile: StrideProfile | None = None) -> np.ndarray:
 
     Examples
     --------
-    >>> from pdr.steps import StepEvents
+    >>> from pdr.motion.steps import StepEvents
     >>> ev = StepEvents(np.r_[0.5, 1.0], np.r_[0.5, 0.5], np.r_[4.0, 4.0], np.r_[1.0, 1.0],
     ...                 np.r_[1.0, 1.0], np.r_[0, 0], 100.0)
     >>> stride_lengths(ev, StrideProfile.default("frequency")).round(2).tolist()
@@ -453,7 +453,7 @@ def stairs_strides_m(step_t_s: np.ndarray, stride_m: np.ndarray, t_start_s: np.n
     """Strides on stairs: each step of a climb covers ``run_per_rise × rise per step`` horizontally.
 
     A walking stride model gives 0.6–0.8 m on stairs, where a step covers one tread (about
-    0.3 m). For every height change (from the barometer, :mod:`pdr.floors`) with at least
+    0.3 m). For every height change (from the barometer, :mod:`pdr.motion.floors`) with at least
     ``min_steps`` steps inside it (an elevator ride has none; it is left alone), the steps inside
     get ``L = run_per_rise · |Δh| / n`` (n = steps inside), clipped to 0.15–0.6 m and never
     longer than the model's stride.

@@ -28,7 +28,7 @@ walking through walls; the per-step position uncertainty is the weighted spread 
 reported (:class:`MatchReport`): how far the calibration, the stride profile and the map's north
 were off.
 
-Floors: with a :class:`pdr.floorplan.Venue` and barometric floor changes (:mod:`pdr.floors`),
+Floors: with a :class:`pdr.floorplan.Venue` and barometric floor changes (:mod:`pdr.motion.floors`),
 a particle changes level only where the venue connects the two levels at its position (stairs,
 elevators, escalators); elsewhere its weight is × ``crossing_weight``.
 
@@ -44,8 +44,8 @@ from typing import Any
 import numpy as np
 
 from pdr.errors import ConfigError
-from pdr.matched_track import backward_pass, keep_inside, levels_of, output_crossings, weighted_sum
 from pdr.position import Positions, StepInput, register_positioner
+from pdr.position.matched_track import backward_pass, keep_inside, levels_of, output_crossings, weighted_sum
 
 __all__ = ["MatchConfig", "MatchReport", "ParticleFilter", "match_steps"]
 
@@ -176,7 +176,7 @@ class MatchReport:
         follow them otherwise): doors the plan may not draw, map metres.
     clouds : tuple of (int, (K, 2) float)
         The particle cloud (up to 400 particles, drawn by weight) after a few steps, for pictures
-        (:func:`pdr.plots.plot_match`): (step index, positions in map metres).
+        (:func:`pdr.view.plots.plot_match`): (step index, positions in map metres).
     reseeds : tuple of int
         Steps at which the lost cloud was re-seeded.
     resamples : int

@@ -22,7 +22,7 @@ bag) or its component along gravity (``signal="vertical"``). The detector
    the yaw rate (rotation about gravity) above ``turn_in_place_radps`` while
    the step is weak (peak-to-peak below ``turn_in_place_max_p2p_mps2``).
 
-Per-step features feed the stride models (:mod:`pdr.stride`): the period, the
+Per-step features feed the stride models (:mod:`pdr.motion.stride`): the period, the
 peak-to-peak of the band-passed signal over the step (Weinberg), the mean
 absolute band-passed acceleration over the step (Kim) and the variance.
 

@@ -3,11 +3,11 @@
 A heading source turns a prepared recording (:class:`HeadingContext`) into a
 :class:`HeadingTrack`: the heading of the tracked device axis (the walking direction of a phone
 held in front, or a pocket's reference axis) over time, in the north it names. The pipeline
-(:func:`pdr.pipeline.estimate_heading`) picks one by name from :data:`HEADING_SOURCES`; the CLI's
+(:func:`pdr.pipeline.run.estimate_heading`) picks one by name from :data:`HEADING_SOURCES`; the CLI's
 ``--heading`` choices are that registry's keys. Registered here:
 
 - ``fusion``: the streaming provider's stages replayed over the recording
-  (:func:`pdr.provider_batch.replay_heading`), with the Rauch–Tung–Striebel pass on top when
+  (:func:`pdr.heading.batch.replay_heading`), with the Rauch–Tung–Striebel pass on top when
   ``config.fusion.smooth`` (offline tracks; the default);
 - ``compass``: the tilt-compensated compass alone, low-passed (zero-phase);
 - ``gyro``: the gyroscope alone, from ``initial_heading_deg`` (reference ``given``) or 0
@@ -210,7 +210,7 @@ _check_magnetometer_mode = check_magnetometer_mode  # the former private name
 
 def _provider_config(ctx: HeadingContext):  # noqa: ANN202
     from pdr.calibration.online import RefineConfig
-    from pdr.provider import ProviderConfig
+    from pdr.heading.provider import ProviderConfig
 
     cfg = ctx.config
     d = cfg.declination
@@ -228,7 +228,7 @@ def _provider_config(ctx: HeadingContext):  # noqa: ANN202
 
 def _reference(ctx: HeadingContext):  # noqa: ANN202
     """(offset rad, label, declination or None, map north or None, model field µT, model dip deg)."""
-    from pdr.provider import resolve_reference
+    from pdr.heading.provider import resolve_reference
 
     pc = _provider_config(ctx)
     ref, label, fb, fd = resolve_reference(pc, ctx.place, ctx.floorplan)
@@ -247,8 +247,8 @@ class FusionSource:
     needs = (GYRO, MAG)
 
     def heading(self, ctx: HeadingContext) -> HeadingTrack:
-        """Replay :func:`pdr.provider_batch.replay_heading` on the recording's own streams."""
-        from pdr.provider_batch import replay_heading
+        """Replay :func:`pdr.heading.batch.replay_heading` on the recording's own streams."""
+        from pdr.heading.batch import replay_heading
         from pdr.trace import ACC
 
         tr = ctx.trace
@@ -319,7 +319,7 @@ class CompassSource:
         axis = _axis_on(ctx)
         cal = ctx.calibration if kind == "mag_uncal" else None
         if cal is not None and cal.azimuth_input != "tilt":
-            from pdr.provider_batch import axis_turn_rad
+            from pdr.heading.batch import axis_turn_rad
 
             comp = cal.heading_rad(mag, up * 9.80665) + axis_turn_rad(up, np.asarray(axis))
         else:
@@ -339,7 +339,7 @@ class GyroSource:
 
     def heading(self, ctx: HeadingContext) -> HeadingTrack:
         """Integrated heading rate about the vertical."""
-        from pdr.attitude import heading_sweep_rad
+        from pdr.motion.attitude import heading_sweep_rad
 
         if not ctx.trace.has(GYRO):
             raise TraceError(f"{ctx.where}: heading source 'gyro' expected a gyroscope stream, found none")

@@ -9,7 +9,7 @@ Heading sources (``PipelineConfig.heading_source``):
 - ``auto`` (default): ``fusion`` when the trace has both sensors, else the one it has
   (neither: heading reference ``none``, only the steps and strides mean something);
 - ``fusion``: gyroscope + compass Kalman filter with field
-  disturbance rejection and RTS smoothing (:mod:`pdr.fusion`);
+  disturbance rejection and RTS smoothing (:mod:`pdr.heading.fusion`);
 - ``compass``: the tilt-compensated compass alone, low-passed;
 - ``gyro``: the gyroscope alone from ``initial_heading_deg`` (reference
   ``relative`` when that is not given).
@@ -35,11 +35,11 @@ from typing import Any
 
 import numpy as np
 
-from pdr.config import PipelineConfig
 from pdr.errors import ConfigError, TraceError
-from pdr.stride import StrideProfile
+from pdr.motion.stride import StrideProfile
+from pdr.pipeline.config import PipelineConfig
+from pdr.position.track import TrackResult
 from pdr.trace import GYRO, MAG, MAG_UNCAL
-from pdr.track import TrackResult
 
 __all__ = [
     "PipelineConfig",
@@ -54,7 +54,7 @@ __all__ = [
 
 @dataclass(frozen=True)
 class HeadingResult:
-    """Heading of the tracked axis, from the chosen :class:`pdr.sources.HeadingSource`.
+    """Heading of the tracked axis, from the chosen :class:`pdr.heading.sources.HeadingSource`.
 
     Attributes
     ----------
@@ -154,13 +154,13 @@ def estimate_heading(
 ) -> HeadingResult:
     """Heading of the walking direction (or of the pocket's reference axis) from the configured source.
 
-    The source comes from :data:`pdr.sources.HEADING_SOURCES` (``auto``: fusion with a gyroscope
+    The source comes from :data:`pdr.heading.sources.HEADING_SOURCES` (``auto``: fusion with a gyroscope
     and a magnetometer, else whichever of the two the trace has). Returns the heading in the map's
     grid when a floor plan (or ``map_north_deg``) is given, else true (place and date known), else
     magnetic; ``relative`` for a gyro-only heading without ``initial_heading_deg``.
     """
-    from pdr.carry import detect_carry, reference_axis
-    from pdr.sources import HEADING_SOURCES, HeadingContext, check_magnetometer_mode
+    from pdr.heading.sources import HEADING_SOURCES, HeadingContext, check_magnetometer_mode
+    from pdr.motion.carry import detect_carry, reference_axis
 
     where = trace.metadata.path or "trace"
     fs = 1.0 / (t[1] - t[0])
@@ -245,12 +245,12 @@ def _walking_axis_reversed(acc: np.ndarray, up: np.ndarray, fs: float) -> str | 
     """A warning when the walking axis of a phone held in front points against the motion.
 
     The acceleration tells the walking line and its forward sense (the pocket carry's estimate,
-    :func:`pdr.carry.pocket_offsets_rad`, taken here with the hand's walking axis as the reference):
+    :func:`pdr.motion.carry.pocket_offsets_rad`, taken here with the hand's walking axis as the reference):
     when most windows with a clear walking line put the motion more than 135° from the axis, the
     track would run backwards (a phone held facing away, a carry detected wrong, an axis sign).
     """
-    from pdr.carry import pocket_offsets_rad
     from pdr.frames import walking_axis_device
+    from pdr.motion.carry import pocket_offsets_rad
 
     mean_up = np.nanmean(up, axis=0)
     axis = walking_axis_device(mean_up / np.linalg.norm(mean_up))
@@ -491,12 +491,12 @@ def prepare_track(
     ConfigError
         A start point outside the floor plan's walkable area.
     """
-    from pdr.carry import pocket_offsets_rad, step_offsets_rad
+    from pdr.motion.carry import pocket_offsets_rad, step_offsets_rad
+    from pdr.motion.steps import detect_steps
+    from pdr.motion.stride import stride_lengths
+    from pdr.position.track import truth_xy
     from pdr.signal import gravity_lowpass, uniform_resample
-    from pdr.steps import detect_steps
-    from pdr.stride import stride_lengths
     from pdr.trace import ACC, GYRO
-    from pdr.track import truth_xy
 
     cfg = config or PipelineConfig()
     where = trace.metadata.path or "trace"
@@ -515,7 +515,7 @@ def prepare_track(
     if g_s is not None:
         # the gyro-aided tilt of the heading provider: right through fast rotation (a calibration
         # motion), where a low-pass of the accelerometer collapses toward zero
-        from pdr.attitude import gravity_gyro_aided
+        from pdr.motion.attitude import gravity_gyro_aided
 
         grav = gravity_gyro_aided(t, acc, g_s.t_s, g_s.values[:, :3])
     else:
@@ -546,7 +546,7 @@ def prepare_track(
         raise TraceError(f"{where}: {e}") from None
     motion: list[tuple[float, float]] = []
     if g_s is not None:
-        from pdr.carry import calibration_motion_windows
+        from pdr.motion.carry import calibration_motion_windows
 
         motion = calibration_motion_windows(t, gyro[:, :3], up=up)
         for m0, m1 in motion:
@@ -621,7 +621,7 @@ def prepare_track(
     lengths = stride_lengths(st, prof)
     changes = _height_changes(trace, cfg, st.t_s, info)
     if changes is not None:
-        from pdr.stride import stairs_strides_m
+        from pdr.motion.stride import stairs_strides_m
 
         lengths, on_stairs = stairs_strides_m(st.t_s, lengths, changes.t_start_s, changes.t_end_s,
                                               changes.height_change_m)
@@ -650,7 +650,7 @@ def prepare_track(
 
 
 def _height_changes(trace, cfg: PipelineConfig, step_t_s: np.ndarray, info: dict):
-    """The barometer's height changes (:func:`pdr.floors.detect_floor_changes`), or None without one.
+    """The barometer's height changes (:func:`pdr.motion.floors.detect_floor_changes`), or None without one.
 
     Listed in ``info["floor_changes"]``; a barometer the detector refuses is a warning, not a failure.
     """
@@ -658,7 +658,7 @@ def _height_changes(trace, cfg: PipelineConfig, step_t_s: np.ndarray, info: dict
 
     if not trace.has(PRESSURE) or not len(step_t_s):
         return None
-    from pdr.floors import detect_floor_changes
+    from pdr.motion.floors import detect_floor_changes
 
     p = trace[PRESSURE]
     try:
@@ -728,7 +728,7 @@ def fit_profile_traces(
 ) -> StrideProfile:
     """Fit a walker's stride profile (and holding offset) from traces with positional truth.
 
-    The stride parameters come from :func:`pdr.stride.fit_profile` (steps
+    The stride parameters come from :func:`pdr.motion.stride.fit_profile` (steps
     between truth points vs the straight distance). With
     ``fit_heading_offset`` the walks are then dead-reckoned with that profile
     and the profile's ``heading_offset_deg`` is the length-weighted circular
@@ -742,11 +742,11 @@ def fit_profile_traces(
     ConfigError
         Nothing to fit.
     """
+    from pdr.motion.steps import detect_steps
+    from pdr.motion.stride import fit_profile
+    from pdr.position.track import truth_xy
     from pdr.signal import uniform_resample
-    from pdr.steps import detect_steps
-    from pdr.stride import fit_profile
     from pdr.trace import ACC, GYRO
-    from pdr.track import truth_xy
 
     cfg = config or PipelineConfig()
     traces = list(traces)

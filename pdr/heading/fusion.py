@@ -11,7 +11,7 @@ tracked axis (radians, clockwise from the compass's north, unwrapped) and the
 bias of its gyroscope heading rate (rad/s).
 
 - Predict: ``ψ ← ψ + Δu − b·dt`` with ``Δu`` the axis's azimuth change from the
-  gyroscope over the interval (:class:`pdr.provider` computes it by exact
+  gyroscope over the interval (:class:`pdr.heading.provider` computes it by exact
   kinematics); ``F = [[1, −dt], [0, 1]]``, ``Q = diag(σ_ψ² dt, σ_b² dt)``.
 - Update: ``z`` = circular mean of (compass − gyro integral) over the accepted
   samples of the interval, referred to its end; ``H = [1, 0]``,
@@ -51,7 +51,7 @@ __all__ = ["FusionConfig", "HeadingFilter", "rts_smooth"]
 
 @dataclass(frozen=True)
 class FusionConfig:
-    """Options of the heading filter (:class:`HeadingFilter`, :func:`pdr.provider_batch.replay_heading`).
+    """Options of the heading filter (:class:`HeadingFilter`, :func:`pdr.heading.batch.replay_heading`).
 
     Attributes
     ----------

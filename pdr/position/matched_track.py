@@ -1,4 +1,4 @@
-"""The output track of the map-matching filter (:mod:`pdr.mapmatch`): one ancestry, kept inside the plan.
+"""The output track of the map-matching filter (:mod:`pdr.position.mapmatch`): one ancestry, kept inside the plan.
 
 - :func:`backward_pass`: of the final particles with the fewest crossings, the ancestry nearest the
   mean of all ancestries (the smoothed estimate), traced back through the resampling indices.

@@ -4,9 +4,9 @@ A grid of pipelines (:class:`StudyConfig`, from a TOML file by :func:`load_study
 
     calibration x heading source x declination on/off x positioner (dead reckoning / map matching)
 
-is run over traces with ground truth. Each trace is read and prepared (:func:`pdr.pipeline.prepare_track`)
+is run over traces with ground truth. Each trace is read and prepared (:func:`pdr.pipeline.run.prepare_track`)
 once per (calibration, heading source); the declination and positioner variants are
-:func:`pdr.pipeline.finish_track` of that preparation. Declination off is the declination-on
+:func:`pdr.pipeline.run.finish_track` of that preparation. Declination off is the declination-on
 preparation finished with ``heading_offset_deg = -declination`` (the declination is a constant
 added after fusion; a test checks it equals a run with ``declination=None``).
 
@@ -23,9 +23,9 @@ noise σ (``noise_deg``, seeded) and the path error is scored against it. For a 
 length L a bias b moves the final point by ``2 L sin(b / 2) ≈ L b``: 1.745 % of the distance per
 degree; the mean error over the walk grows half as fast (``L b / 2``).
 
-Each trace is one task of :func:`pdr.runner.run_tasks` (in this process, local processes or a Dask
+Each trace is one task of :func:`pdr.study.runner.run_tasks` (in this process, local processes or a Dask
 cluster, with the same results); a trace that fails is a failure with its reason, the rest go on.
-The report (Markdown, one self-contained HTML, JSON) is written by :mod:`pdr.study_report`.
+The report (Markdown, one self-contained HTML, JSON) is written by :mod:`pdr.study.report`.
 """
 
 from __future__ import annotations
@@ -215,7 +215,7 @@ def load_study_config(path: str | Path | None = None) -> StudyConfig:
     except ImportError:  # Python 3.10
         import tomli as tomllib  # type: ignore[no-redef]
     from pdr.calibration import METHODS
-    from pdr.sources import HEADING_SOURCES
+    from pdr.heading.sources import HEADING_SOURCES
 
     where = str(path)
     try:
@@ -304,7 +304,7 @@ class TraceStudy:
     path, group : str
     cells : dict
         ``(calibration, heading, declination, map matching)`` -> dict with ``stats`` (the
-        :func:`pdr.evaluate.error_stats`), ``drift_pct``, ``err_m`` (per truth point, m), ``track_xy``,
+        :func:`pdr.pipeline.evaluate.error_stats`), ``drift_pct``, ``err_m`` (per truth point, m), ``track_xy``,
         or ``error`` (why the cell failed), and ``skipped`` (refused, with ``fallback="skip"``).
     calibration : dict
         method -> ``{"used": bool, "method": fitted method, "reason": str}`` (from ``info["calibration"]``).
@@ -348,7 +348,7 @@ _PLANS: dict = {}  # a process's floor plans, by (file, level)
 
 
 def _plan(task: StudyTask, trace: Any) -> tuple[Any, str | None]:
-    from pdr.pipeline import resolve_map
+    from pdr.pipeline.run import resolve_map
 
     map_path, level = task.map_path, task.level
     if map_path is None and not task.no_map:
@@ -365,7 +365,7 @@ def _plan(task: StudyTask, trace: Any) -> tuple[Any, str | None]:
 
 
 def _score(trace: Any, res: Any, fp: Any, name: str) -> dict:
-    from pdr.evaluate import evaluate_one
+    from pdr.pipeline.evaluate import evaluate_one
 
     row = evaluate_one(trace, res, fp, name)
     heading = None
@@ -382,7 +382,7 @@ def _brief(e: BaseException, path: str) -> str:
 
 
 def study_trace(task: StudyTask) -> TraceStudy:
-    """Run the grid and the sensitivity on one trace (a task of :func:`pdr.runner.run_tasks`).
+    """Run the grid and the sensitivity on one trace (a task of :func:`pdr.study.runner.run_tasks`).
 
     Raises
     ------
@@ -395,10 +395,10 @@ def study_trace(task: StudyTask) -> TraceStudy:
     from pdr.calibration.quality import Tolerances
     from pdr.errors import TraceError
     from pdr.io import read_trace
-    from pdr.mapmatch import MatchConfig
-    from pdr.pipeline import PipelineConfig, prepare_track
+    from pdr.pipeline.run import PipelineConfig, prepare_track
+    from pdr.position.mapmatch import MatchConfig
+    from pdr.position.track import truth_xy
     from pdr.trace import MAG
-    from pdr.track import truth_xy
 
     cfg = task.config
     tr = read_trace(task.path)
@@ -503,7 +503,7 @@ def _os_bias(tr: Any) -> list[float] | None:
 def _finish(tr: Any, prep: Any, fp: Any, path: str, declination: bool, matching: bool,
             offset_deg: float = 0.0, noise_deg: float = 0.0, seed: int = 0) -> dict:
     """One cell: the preparation positioned (declination taken back when off), scored; or its ``error``."""
-    from pdr.pipeline import finish_track
+    from pdr.pipeline.run import finish_track
 
     d = prep.info.get("declination_deg")
     off = offset_deg + (-float(d) if (not declination and d is not None) else 0.0)
@@ -561,11 +561,11 @@ def sensitivity_slope(bias_deg: Sequence[float], err_m: Sequence[float], length_
 
 def run_study(tasks: Sequence[StudyTask], *, jobs: int = 1, scheduler: Any = None,
               progress: bool = False) -> list[Any]:
-    """Every task through :func:`pdr.runner.run_tasks`: a :class:`~pdr.runner.TaskOutcome` per trace, in order.
+    """Every task through :func:`pdr.study.runner.run_tasks`: a :class:`~pdr.study.runner.TaskOutcome` per trace, in order.
 
     An outcome's ``value`` is the trace's :class:`TraceStudy`; a trace that failed has its ``error``.
     """
-    from pdr.runner import run_tasks
+    from pdr.study.runner import run_tasks
 
     return run_tasks(study_trace, list(tasks), jobs=jobs, scheduler=scheduler, progress=progress,
                      desc="study")

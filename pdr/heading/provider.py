@@ -6,20 +6,20 @@ gives, per gyroscope sample, a :class:`HeadingEstimate`: the walking direction, 
 heading, a 1-σ accuracy, the north it is counted from and whether the field is disturbed. The
 stages (DESIGN.md "Causal core, batch on top"; the maths of each in :mod:`pdr.heading.step`):
 
-1. attitude: the gyro-aided tilt of :class:`pdr.attitude.TiltFilter` (survives fast rotation),
-   after the gyroscope bias of :class:`pdr.attitude.GyroBias`;
+1. attitude: the gyro-aided tilt of :class:`pdr.motion.attitude.TiltFilter` (survives fast rotation),
+   after the gyroscope bias of :class:`pdr.motion.attitude.GyroBias`;
 2. calibration: a given :class:`pdr.calibration.MagCalibration` applied to ``mag_uncal``
    (``mag`` is the OS-calibrated field and is used as it is), its hard iron refined while
    walking (:class:`pdr.calibration.online.HardIronRefiner`);
 3. compass + field check: tilt-compensated azimuth of the walking axis
    (:func:`pdr.frames.walking_axis_device`), strength and dip checked against the World Magnetic
    Model, the calibration's own field, or the running median where those disagree;
-4. heading filter: the Kalman filter of :class:`pdr.fusion.HeadingFilter` (heading and gyro bias)
+4. heading filter: the Kalman filter of :class:`pdr.heading.fusion.HeadingFilter` (heading and gyro bias)
    at nodes every ``fusion.dt_s``; between nodes the heading follows the gyroscope;
 5. reference: magnetic → true (declination at ``place``) → grid (a floor plan's
-   ``map_north_deg``), :class:`pdr.reference.HeadingReference`.
+   ``map_north_deg``), :class:`pdr.heading.reference.HeadingReference`.
 
-:func:`pdr.provider_batch.replay_heading` runs the very same step over a whole recording: the
+:func:`pdr.heading.batch.replay_heading` runs the very same step over a whole recording: the
 stages are written once, as compiled functions over arrays (:mod:`pdr.heading.step`); ``update``
 is one compiled call, the batch one compiled loop over the recording's merged events, so batch
 without smoothing equals streaming exactly; ``smooth=True`` adds a Rauch–Tung–Striebel pass over
@@ -38,11 +38,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pdr.attitude import GyroBiasConfig, TiltConfig
 from pdr.calibration.online import HardIronRefiner, RefineConfig
 from pdr.errors import ConfigError
-from pdr.fusion import FusionConfig
-from pdr.reference import HeadingReference
+from pdr.heading.fusion import FusionConfig
+from pdr.heading.reference import HeadingReference
+from pdr.motion.attitude import GyroBiasConfig, TiltConfig
 
 __all__ = ["ProviderConfig", "HeadingEstimate", "HeadingProvider", "resolve_reference",
            "ACC", "GYRO", "MAG", "MAG_UNCAL"]
@@ -59,7 +59,7 @@ class ProviderConfig:
     ----------
     tilt : TiltConfig
     gyro_bias : GyroBiasConfig or None
-        The gyroscope bias learnt from still moments (:class:`pdr.attitude.GyroBias`); None: off.
+        The gyroscope bias learnt from still moments (:class:`pdr.motion.attitude.GyroBias`); None: off.
     refine : RefineConfig or None
         The hard iron of a raw magnetometer (``mag_uncal``) refined while walking
         (:class:`pdr.calibration.online.HardIronRefiner`, starting from the calibration's ``h``);
