@@ -3,13 +3,13 @@
 The package is copied to a temporary "site-packages" (no ``__pycache__``), and ``python -m pdr
 track traces/hall_hand.pdr.zip --output json`` is timed twice in each setting:
 
-1. writable package folder (the usual venv): numba writes its cache beside ``pdr/heading/step.py``
+1. writable package folder (the usual venv): numba writes its cache beside ``pdr/heading_step.py``
    (``pdr/heading/__pycache__``); the first run compiles, the second loads;
 2. read-only package folder, run as ``nobody`` (root ignores permissions) with a writable
    ``XDG_CACHE_HOME``: numba falls back to its user cache folder (``$XDG_CACHE_HOME/numba``,
    ``~/.cache/numba``; ``$NUMBA_CACHE_DIR`` when set);
 3. read-only package and no writable cache folder at all (``HOME=/nonexistent``): numba refuses
-   ``cache=True``; ``pdr.heading.step`` then compiles without a cache, in every process (slow,
+   ``cache=True``; ``pdr.heading_step`` then compiles without a cache, in every process (slow,
    but it runs).
 
 Peer in the same run: ``python -c "import numpy, scipy.signal"``.

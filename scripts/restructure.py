@@ -28,6 +28,9 @@ MOVES = {
     "study": [("study_report", "study.report"), ("study", "study.run"), ("runner", "study.runner")],
     "view": [("plots", "view.plots"), ("replay", "view.replay")],
     "calibration": [("calibration.fits", "calibration.shape_fits")],
+    # the compiled step holds the tilt (motion) and the refiner (calibration) as well as the heading:
+    # below every stage, so that each imports it downward
+    "kernel": [("heading.step", "heading_step")],
 }
 #: files that move with a module (not Python)
 RESOURCES = {"view.replay": ["replay_page.html"]}
@@ -105,6 +108,10 @@ def _rewrite(text: str, moves: list[tuple[str, str]]) -> str:
                  lambda m: "pdr/" + new[m.group(1).replace("/", ".")].replace(".", "/") + ".py", out)
     for old, nw in moves:
         if "." in old:
+            pkg_old, _, mod_old = old.rpartition(".")
+            if "." not in nw:  # a submodule moved to the top: `from pdr.PKG import MOD` -> `from pdr import NEW as MOD`
+                out = re.sub(r"\bfrom pdr\." + re.escape(pkg_old) + r" import " + re.escape(mod_old) + r"\b",
+                             f"from pdr import {nw} as {mod_old}", out)
             continue
         pkg, _, mod = nw.rpartition(".")
         out = re.sub(r"\bfrom pdr import " + re.escape(old) + r"\b", f"from pdr.{pkg} import {mod}" if mod == old

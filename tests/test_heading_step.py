@@ -1,4 +1,4 @@
-"""The one heading step (pdr.heading.step): compiled and uncompiled give the same headings."""
+"""The one heading step (pdr.heading_step): compiled and uncompiled give the same headings."""
 
 from __future__ import annotations
 

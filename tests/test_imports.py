@@ -129,13 +129,13 @@ def test_info_map_and_help_never_import_the_compiler():
     for argv in (["--help"], ["info", str(traces_dir() / "hall_hand.pdr.zip")], ["map", str(maps_dir() / "hall.geojson")]):
         mods = _modules_after(argv)
         assert "pdr.cli" in mods, argv
-        assert "numba" not in mods and "pdr.heading.step" not in mods, argv
+        assert "numba" not in mods and "pdr.heading_step" not in mods, argv
     # and the step is what brings it in
     assert "numba" in _modules_after(["track", str(traces_dir() / "hall_hand.pdr.zip"), "--output", "json"])
 
 
 def test_only_the_heading_step_imports_numba():
-    """numba is imported in one module, ``pdr.heading.step``; everything else imports that lazily."""
+    """numba is imported in one module, ``pdr.heading_step``; everything else imports that lazily."""
     users = []
     for name, path in _modules().items():
         for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
@@ -147,4 +147,4 @@ def test_only_the_heading_step_imports_numba():
                 a.name == "step" for a in node.names
             ):
                 users.append(f"{name} (module-level import of the step)")
-    assert sorted(set(users)) == ["pdr.heading.step"]
+    assert sorted(set(users)) == ["pdr.heading_step"]

@@ -268,7 +268,7 @@ def test_tilt_filter_equals_its_replay():
 def test_scalar_walking_axis_matches_frames():
     up = Rotation.random(2000, random_state=4).apply([0.0, 0.0, 1.0])
     vec = walking_axis_device(up)
-    from pdr.heading.step import walk_axis_yz
+    from pdr.heading_step import walk_axis_yz
 
     sca = np.array([(0.0, *walk_axis_yz(u[1])) for u in up])
     assert np.abs(vec - sca).max() < 1e-12

@@ -20,7 +20,7 @@ rotation axes is what makes all of ``h`` observable (the field's direction would
   same gates as the batch fit (at least ``min_bins`` bins, ``min_turn_deg`` of turning in the kept
   windows, ``|k − 1| ≤ max_scale_error``, 1-σ of ``h`` ≤ ``max_sigma_ut`` on every axis).
 
-The maths is written once, in the compiled heading step (:func:`pdr.heading.step.refine_update`);
+The maths is written once, in the compiled heading step (:func:`pdr.heading_step.refine_update`);
 the heading provider and its batch replay run it inside their step, :class:`HardIronRefiner` on its
 own. Direction bins: 27 sign patterns of the rotation axis (``|u_i| > 0.38``, about 22° from an
 axis plane, counts as + or −).
@@ -97,7 +97,7 @@ class RefineConfig:
 class HardIronRefiner:
     """Incremental gyro hard-iron fit over direction bins with aging (module docstring).
 
-    The maths is the heading step's (:func:`pdr.heading.step.refine_update`, compiled); this object
+    The maths is the heading step's (:func:`pdr.heading_step.refine_update`, compiled); this object
     is its face: the options, and the state block it reads from (its own, or the provider's).
 
     Parameters
@@ -124,7 +124,7 @@ class HardIronRefiner:
 
     def __init__(self, config: RefineConfig | None = None, prior_hard_iron_ut=None, *,  # noqa: ANN001
                  state: np.ndarray | None = None) -> None:
-        from pdr.heading import step
+        from pdr import heading_step as step
 
         self.cfg = c = config or RefineConfig()
         self.prior = None if prior_hard_iron_ut is None else np.asarray(prior_hard_iron_ut, dtype=np.float64).copy()

@@ -1,7 +1,7 @@
 """The heading provider over a whole recording: :func:`replay_heading` (batch = replay).
 
-The very step of :class:`pdr.heading.provider.HeadingProvider` (:mod:`pdr.heading.step`, compiled), called
-for every event of the recording in one compiled loop (:func:`pdr.heading.step.batch_run`): the
+The very step of :class:`pdr.heading.provider.HeadingProvider` (:mod:`pdr.heading_step`, compiled), called
+for every event of the recording in one compiled loop (:func:`pdr.heading_step.batch_run`): the
 streams merged in the provider's order (time, then accelerometer, gyroscope, magnetometer, then
 arrival), through the same intake (long pauses start sessions, strays are dropped), so without
 smoothing it equals the provider fed every sample in order, exactly. ``smooth=True`` adds a
@@ -108,7 +108,7 @@ def replay_heading(
     """The heading provider over a whole recording: the same step, in one compiled loop.
 
     ``smooth=False`` equals :class:`HeadingProvider` fed every sample in order (exactly: the same
-    compiled step, :func:`pdr.heading.step.batch_run`).
+    compiled step, :func:`pdr.heading_step.batch_run`).
 
     Parameters
     ----------
@@ -130,7 +130,7 @@ def replay_heading(
     ConfigError
         No gyroscope sample after an accelerometer sample (nothing to give a heading for).
     """
-    from pdr.heading import step
+    from pdr import heading_step as step
 
     t, k, v = _events(acc, gyro, mag, mag_uncal)
     prov = HeadingProvider(config, place=place, calibration=calibration, floorplan=floorplan)
@@ -203,10 +203,10 @@ def _smooth_sessions(step, rows: np.ndarray, nodes: np.ndarray, heading: np.ndar
 def axis_turn_rad(up: np.ndarray, axis: np.ndarray) -> np.ndarray:
     """Clockwise angle about up from device +y's horizontal direction to ``axis``'s, rad (per row).
 
-    The heading step's :func:`pdr.heading.step.axis_turn` over rows: ``up`` (N, 3) unit up
+    The heading step's :func:`pdr.heading_step.axis_turn` over rows: ``up`` (N, 3) unit up
     directions, ``axis`` (N, 3) or (3,) device axes; 0 where the axis has no x and z part.
     """
-    from pdr.heading import step
+    from pdr import heading_step as step
 
     u = np.ascontiguousarray(up, dtype=np.float64).reshape(-1, 3)
     a = np.ascontiguousarray(np.broadcast_to(np.asarray(axis, dtype=np.float64), u.shape))

@@ -4,7 +4,7 @@ Indoors the magnetic field is bent by steel: the compass heading is right on
 average but wrong by tens of degrees in places. The gyroscope turns the
 heading accurately over a minute but knows no north. This filter takes the
 turns from the gyroscope and the north from the compass, and ignores the
-compass where the field is visibly disturbed (:func:`pdr.heading.step.check_update`).
+compass where the field is visibly disturbed (:func:`pdr.heading_step.check_update`).
 
 State (per filter node, every ``dt_s``): ``x = [ψ, b]``, the heading of the
 tracked axis (radians, clockwise from the compass's north, unwrapped) and the
@@ -25,7 +25,7 @@ bias of its gyroscope heading rate (rad/s).
   nodes, so the north found later in the walk also corrects its start.
 
 The two-state filter is written out in plain floats, equation by equation, in the
-compiled heading step (:func:`pdr.heading.step.kf_predict`, :func:`~pdr.heading.step.kf_update`);
+compiled heading step (:func:`pdr.heading_step.kf_predict`, :func:`~pdr.heading_step.kf_update`);
 ``tests/test_provider.py`` checks it step by step against ``filterpy.kalman.KalmanFilter`` and
 ``tests/test_fusion.py`` the smoother against the matrix RTS.
 
@@ -170,7 +170,7 @@ class HeadingFilter:
     """The causal heading Kalman filter over ``x = [ψ, b]``, one node at a time (filterpy style).
 
     The two-state model of the module docstring; the maths is the heading step's
-    (:func:`pdr.heading.step.kf_predict`, :func:`~pdr.heading.step.kf_update`, compiled), which the
+    (:func:`pdr.heading_step.kf_predict`, :func:`~pdr.heading_step.kf_update`, compiled), which the
     provider and the batch replay run at every node: :meth:`predict` with the gyroscope's heading
     change over a node interval, then :meth:`update` with the compass measurement of that
     interval (or no update when the field was disturbed there). No look-ahead: the filter starts
@@ -194,7 +194,7 @@ class HeadingFilter:
     __slots__ = ("q_h", "q_b", "g2", "reset_after_s", "p11_0", "_step", "_par", "state")
 
     def __init__(self, config: FusionConfig | None = None) -> None:
-        from pdr.heading import step
+        from pdr import heading_step as step
 
         cfg = config or FusionConfig()
         self._step = step

@@ -4,7 +4,7 @@
 samples as they come (each sensor at its own rate, up to ``reorder_window_s`` out of order) and
 gives, per gyroscope sample, a :class:`HeadingEstimate`: the walking direction, the device
 heading, a 1-σ accuracy, the north it is counted from and whether the field is disturbed. The
-stages (DESIGN.md "Causal core, batch on top"; the maths of each in :mod:`pdr.heading.step`):
+stages (DESIGN.md "Causal core, batch on top"; the maths of each in :mod:`pdr.heading_step`):
 
 1. attitude: the gyro-aided tilt of :class:`pdr.motion.attitude.TiltFilter` (survives fast rotation),
    after the gyroscope bias of :class:`pdr.motion.attitude.GyroBias`;
@@ -20,7 +20,7 @@ stages (DESIGN.md "Causal core, batch on top"; the maths of each in :mod:`pdr.he
    ``map_north_deg``), :class:`pdr.heading.reference.HeadingReference`.
 
 :func:`pdr.heading.batch.replay_heading` runs the very same step over a whole recording: the
-stages are written once, as compiled functions over arrays (:mod:`pdr.heading.step`); ``update``
+stages are written once, as compiled functions over arrays (:mod:`pdr.heading_step`); ``update``
 is one compiled call, the batch one compiled loop over the recording's merged events, so batch
 without smoothing equals streaming exactly; ``smooth=True`` adds a Rauch–Tung–Striebel pass over
 the nodes for offline tracks. With ``NUMBA_DISABLE_JIT=1`` the same functions run as plain
@@ -47,7 +47,7 @@ from pdr.motion.attitude import GyroBiasConfig, TiltConfig
 __all__ = ["ProviderConfig", "HeadingEstimate", "HeadingProvider", "resolve_reference",
            "ACC", "GYRO", "MAG", "MAG_UNCAL"]
 
-ACC, GYRO, MAG, MAG_UNCAL = 0, 1, 2, 3  # event kinds; also the order of equal times (as pdr.heading.step)
+ACC, GYRO, MAG, MAG_UNCAL = 0, 1, 2, 3  # event kinds; also the order of equal times (as pdr.heading_step)
 _KINDS = {"acc": ACC, "gyro": GYRO, "mag": MAG, "mag_uncal": MAG_UNCAL}
 
 
@@ -205,7 +205,7 @@ def _expected_field(calibration, model_b):  # noqa: ANN001, ANN202
 
 def _pack(step, cfg: ProviderConfig, calibration, off: float, exp_b: float | None,  # noqa: ANN001
           exp_d: float | None) -> np.ndarray:
-    """The provider's options as the step's parameter vector (:mod:`pdr.heading.step` layout)."""
+    """The provider's options as the step's parameter vector (:mod:`pdr.heading_step` layout)."""
     par = step.new_par()
     tc = cfg.tilt
     step.set_tilt(par, tc.tau_s, tc.acc_band_mps2, tc.rate_scale_radps, tc.max_gyro_dt_s)
@@ -322,12 +322,12 @@ class HeadingProvider:
 
     Memory is bounded: the state is a few thousand numbers (two small histograms, the refiner's
     bins) and the reorder buffer (``reorder_window_s`` of samples). Each ``update`` is one call of
-    the compiled :func:`pdr.heading.step.provider_call`.
+    the compiled :func:`pdr.heading_step.provider_call`.
     """
 
     def __init__(self, config: ProviderConfig | None = None, *, place=None, calibration=None,  # noqa: ANN001
                  floorplan=None) -> None:
-        from pdr.heading import step
+        from pdr import heading_step as step
 
         self.config = cfg = config or ProviderConfig()
         if place is not None:
@@ -359,7 +359,7 @@ class HeadingProvider:
         self._call = self._first_call
 
     def step_parameters(self) -> np.ndarray:
-        """A copy of the step's parameter vector (:mod:`pdr.heading.step` layout), for a batch run of the same step."""
+        """A copy of the step's parameter vector (:mod:`pdr.heading_step` layout), for a batch run of the same step."""
         return self._par.copy()
 
     def step_state(self) -> np.ndarray:

@@ -167,8 +167,8 @@ class TiltFilter:
     5 rad/s the accelerometer counts ~1/26 and the gyroscope carries the tilt; a 0.5 Hz low-pass of
     the accelerometer collapses there instead.
 
-    The maths is the heading step's (:func:`pdr.heading.step.tilt_correct`,
-    :func:`~pdr.heading.step.tilt_predict`, compiled); :func:`tilt_replay` runs the same functions
+    The maths is the heading step's (:func:`pdr.heading_step.tilt_correct`,
+    :func:`~pdr.heading_step.tilt_predict`, compiled); :func:`tilt_replay` runs the same functions
     over a recording in one compiled loop.
 
     Attributes
@@ -180,7 +180,7 @@ class TiltFilter:
     __slots__ = ("_step", "_par", "state")
 
     def __init__(self, config: TiltConfig | None = None) -> None:
-        from pdr.heading import step
+        from pdr import heading_step as step
 
         cfg = config or TiltConfig()
         self._step = step
@@ -240,7 +240,7 @@ def tilt_replay(
     gyro_dt_s : (E,) float
         For gyroscope events, the interval integrated (as :meth:`TiltFilter.predict` returns).
     """
-    from pdr.heading import step
+    from pdr import heading_step as step
 
     cfg = config or TiltConfig()
     k = np.ascontiguousarray(kind, dtype=np.int8)
@@ -282,13 +282,13 @@ class GyroBias:
     ``α = 1 − e^(−Δt/τ)`` on gyroscope samples that belong to a still stretch (``|ω|`` and
     ``| |a| − g |`` below their bands for at least ``still_min_s``), 0 otherwise; the corrected
     rate is ``ω − b`` with the bias as it was before the sample. The maths is the heading step's
-    (:func:`pdr.heading.step.bias_correct`, compiled).
+    (:func:`pdr.heading_step.bias_correct`, compiled).
     """
 
     __slots__ = ("cfg", "_step", "_par", "state")
 
     def __init__(self, config: GyroBiasConfig | None = None) -> None:
-        from pdr.heading import step
+        from pdr import heading_step as step
 
         self.cfg = c = config or GyroBiasConfig()
         self._step = step
