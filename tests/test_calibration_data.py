@@ -164,3 +164,20 @@ def test_calibration_data_round_trip_to_json(both):
     j = d.to_dict()
     assert j["tumbles"][0]["kind"] == "tumble" and j["flat_turns"][0]["turned_deg"] > 600
     assert isinstance(CalibrationData((), (), None, CalibrationWindow("walk", 0, 1)).describe(), str)
+
+
+def test_the_provider_takes_a_calibration_recording_and_the_fits_own_field(both, tmp_path):
+    from pdr import HeadingProvider
+    from pdr.io import write_trace
+
+    path = tmp_path / "cal.pdr.zip"
+    write_trace(both, path)
+    p = HeadingProvider(calibration=str(path))
+    cal = p.calibration
+    assert cal.method in ("gyro-hard-iron", "ellipsoid") and p.field_source == "calibration"
+    assert np.linalg.norm(cal.hard_iron_ut - np.asarray(both.metadata.extra["hard_iron_ut"])) < 3.0
+    noisy = dataclasses.replace(both, sensors={k: v for k, v in both.sensors.items() if k != "gyroscope"})
+    bad = tmp_path / "nogyro.pdr.zip"
+    write_trace(noisy.slice(noisy.t_start_s + 60.0, noisy.t_start_s + 62.0), bad)
+    with pytest.raises(Exception, match="calibration .*nogyro"):
+        HeadingProvider(calibration=str(bad))

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import math
+import os
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -194,6 +195,27 @@ def resolve_reference(cfg: ProviderConfig, place, floorplan):  # noqa: ANN001, A
     return ref, label, field_b, field_d
 
 
+def _calibration_arg(calibration):  # noqa: ANN001, ANN202
+    """A :class:`MagCalibration`, a CAL.json path, or a calibration recording (fitted as ``auto`` on its own data)."""
+    if calibration is None or not isinstance(calibration, (str, os.PathLike)):
+        return calibration
+    from pathlib import Path
+
+    from pdr.calibration import MagCalibration
+
+    path = Path(calibration)
+    if path.suffix.lower() == ".json":
+        return MagCalibration.load(path)
+    from pdr.calibration import fit_method
+    from pdr.io import read_trace
+
+    res = fit_method(read_trace(path), "auto", where=str(path))
+    if res.status != "accepted" or res.calibration is None:
+        raise ConfigError(f"calibration {path}: expected a recording with a calibration motion whose fit passes "
+                          f"its checks, found {res.status}: {res.reason}")
+    return res.calibration
+
+
 def _expected_field(calibration, model_b):  # noqa: ANN001, ANN202
     """The calibration's own fitted field (3-D methods) where it is known, else the model's."""
     if calibration is not None and calibration.azimuth_input == "tilt" and math.isfinite(calibration.field_ut) and (
@@ -294,9 +316,13 @@ class HeadingProvider:
     config : ProviderConfig, optional
     place : (lat_deg, lon_deg), optional
         Where the phone is: the declination (headings ``true``) and the expected field.
-    calibration : MagCalibration, optional
+    calibration : MagCalibration, str or path, optional
         Applied to ``mag_uncal`` samples (a raw magnetometer); ``mag`` samples are taken as
-        OS-calibrated and used as they are.
+        OS-calibrated and used as they are. A ``*.json`` path is a saved calibration (``pdr
+        calibrate``); another path is a calibration recording, fitted here with ``auto`` on the
+        data made for it (:func:`pdr.calibration.fit_method`: a tumble, else a flat turn, else the
+        whole recording), refused with :class:`~pdr.errors.ConfigError` when its checks fail. A
+        3-D fit's own field strength and dip are the reference of the field check.
     floorplan : FloorPlan, optional
         Its ``map_north_deg`` turns headings into the map's grid (reference ``grid``); a
         georeferenced plan also gives the place when ``place`` is not given.
@@ -334,8 +360,12 @@ class HeadingProvider:
             lat, lon = (float(v) for v in place)
             if not (math.isfinite(lat) and math.isfinite(lon) and -90 <= lat <= 90 and -180 <= lon <= 180):
                 raise ConfigError(f"place: expected (lat, lon) in degrees, found {place!r}")
+        calibration = _calibration_arg(calibration)
         self.reference, label, mb, md = resolve_reference(cfg, place, floorplan)
         exp_b, self.field_source = _expected_field(calibration, mb)
+        if self.field_source == "calibration" and calibration.quality is not None and (
+                calibration.quality.dip_deg is not None and math.isfinite(calibration.quality.dip_deg)):
+            md = float(calibration.quality.dip_deg)  # the accepted fit's own dip, not the model's
         if calibration is not None and calibration.azimuth_input != "tilt":
             exp_b, md = None, None  # a 2-D calibration: its horizontal field, checked against its running median
             self.field_source = "running"
