@@ -133,7 +133,7 @@ def bench_hour(work: Path, b: Browser | None) -> dict:
 
 
 def bench_ms(work: Path, b: Browser | None, shot: Path | None) -> dict:
-    from pdr.commands.track import load_inputs
+    from pdr.commands._batch import load_inputs
     from pdr.io import read_trace
     from pdr.pipeline.run import PipelineConfig, run_pipeline
 

@@ -482,7 +482,7 @@ def test_microsoft_walks_in_one_page(browser, shared_data, tmp_path):
     assert js("return window.pdrReplay.levels()") == ["F1"]
     import argparse
 
-    from pdr.commands.track import load_inputs
+    from pdr.commands._batch import load_inputs
     from pdr.io import read_trace
     from pdr.pipeline.run import PipelineConfig, run_pipeline
 

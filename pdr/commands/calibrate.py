@@ -81,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("--expected-dip needs --expected-field")
     from pdr.calibration.data import find_calibration_data
     from pdr.calibration.from_trace import fit_method
-    from pdr.commands.track import window_arg
+    from pdr.commands._batch import window_arg
     from pdr.errors import CalibrationError
 
     window = window_arg(args.calibration_window)

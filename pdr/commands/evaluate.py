@@ -7,8 +7,7 @@ import functools
 import sys
 from pathlib import Path
 
-from pdr.commands._common import dumps_json
-from pdr.commands.track import (
+from pdr.commands._batch import (
     add_jobs_argument,
     add_pipeline_arguments,
     batch_plans,
@@ -19,6 +18,7 @@ from pdr.commands.track import (
     pipeline_inputs,
     venue_for,
 )
+from pdr.commands._common import dumps_json
 from pdr.errors import ConfigError
 
 HELP = "metrics against the ground truth in the traces (one row per trace and pooled totals)"
@@ -66,7 +66,7 @@ def _plots(ev, fps, indices, out_dir: Path) -> list[Path]:
 
 
 def _evaluate_work(cfg, cal, prof, match: bool, path: str, tr, fp):  # noqa: ANN001, ANN202
-    """One trace's track (a task of :func:`pdr.commands.track.each_trace`; prints nothing)."""
+    """One trace's track (a task of :func:`pdr.commands._batch.each_trace`; prints nothing)."""
     from pdr.pipeline.run import run_pipeline
 
     if tr.truth is None:

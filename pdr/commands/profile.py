@@ -6,7 +6,7 @@ import argparse
 import functools
 import sys
 
-from pdr.commands.track import (
+from pdr.commands._batch import (
     add_jobs_argument,
     add_pipeline_arguments,
     batch_plans,
@@ -39,7 +39,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _profile_work(cfg, cal, model: str, no_heading_offset: bool, path: str, tr, fp):  # noqa: ANN001, ANN202
-    """One walk's checks (a task of :func:`pdr.commands.track.each_trace`; prints nothing).
+    """One walk's checks (a task of :func:`pdr.commands._batch.each_trace`; prints nothing).
 
     Returns its track (whose warnings the command prints), or None without the holding offset.
     """

@@ -108,7 +108,7 @@ def parse_compare(spec: str) -> CompareSpec:
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Arguments of ``pdr replay``."""
-    from pdr.commands.track import add_pipeline_arguments
+    from pdr.commands._batch import add_pipeline_arguments
 
     p.add_argument("traces", nargs="+", metavar="TRACE", help="recordings (with ground truth, or their tracks alone)")
     p.add_argument("--out", metavar="PAGE.html", required=True, help="the page to write (.html)")
@@ -131,9 +131,8 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from pdr.calibration import MagCalibration
-    from pdr.commands._common import Failure, batch_exit_code, check_outputs, report_failures, report_run
-    from pdr.commands.track import (
-    batch_plans,
+    from pdr.commands._batch import (
+        batch_plans,
         config_from_args,
         each_trace,
         load_calibration,
@@ -141,6 +140,7 @@ def run(args: argparse.Namespace) -> int:
         pipeline_inputs,
         venue_for,
     )
+    from pdr.commands._common import Failure, batch_exit_code, check_outputs, report_failures, report_run
     from pdr.pipeline.run import finish_track, prepare_track, run_pipeline
     from pdr.view.replay import replay_walk, write_replay
 

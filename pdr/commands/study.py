@@ -7,7 +7,7 @@ import sys
 import time
 from pathlib import Path
 
-from pdr.commands.track import add_jobs_argument
+from pdr.commands._batch import add_jobs_argument
 from pdr.errors import ConfigError
 
 HELP = "every calibration choice scored by path error over walks with truth: report.md, report.html, results.json"
