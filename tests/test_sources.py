@@ -96,3 +96,16 @@ def test_the_os_rotation_vector_source_on_a_real_walk(shared_data):
     assert os_.heading_reference == comp.heading_reference
     # Android's own fused azimuth and our tilt-compensated compass agree on a phone held flat
     assert abs(float(np.median(angle_diff_deg(os_.heading_deg, comp.heading_deg)))) < 10.0
+
+
+def test_registries_are_filled_explicitly_on_first_use():
+    """Importing a module registers nothing; the built-ins come from each stage's register_defaults."""
+    import subprocess
+    import sys
+
+    code = ("import pdr.position.mapmatch, pdr.heading.sources as s, pdr.position as p\n"
+            "assert dict.__len__(p.POSITIONERS) == 0 and dict.__len__(s.HEADING_SOURCES) == 0\n"
+            "assert list(p.POSITIONERS) == ['dead-reckoning', 'map-match']\n"
+            "assert list(s.HEADING_SOURCES) == ['fusion', 'compass', 'gyro', 'os']\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr

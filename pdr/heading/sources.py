@@ -29,6 +29,7 @@ import numpy as np
 
 from pdr.errors import ConfigError, TraceError
 from pdr.frames import walking_axis_device
+from pdr.registry import Registry
 from pdr.trace import GYRO, MAG, MAG_UNCAL, ROTATION_VECTOR
 
 __all__ = [
@@ -36,6 +37,7 @@ __all__ = [
     "HeadingTrack",
     "HeadingSource",
     "HEADING_SOURCES",
+    "register_defaults",
     "register_heading_source",
     "select_magnetometer",
 ]
@@ -133,7 +135,8 @@ class HeadingSource(Protocol):
         ...
 
 
-HEADING_SOURCES: dict[str, HeadingSource] = {}
+#: name -> heading source (``--heading NAME``); the built-in ones are added by :func:`register_defaults` on first use.
+HEADING_SOURCES: Registry = Registry(lambda reg: register_defaults(reg))
 
 
 def register_heading_source(source: HeadingSource) -> HeadingSource:
@@ -142,7 +145,7 @@ def register_heading_source(source: HeadingSource) -> HeadingSource:
         raise ConfigError(f"heading source: expected name, needs and heading(ctx), found {source!r}")
     if source.name in ("auto",):
         raise ConfigError("heading source: 'auto' is reserved")
-    HEADING_SOURCES[source.name] = source
+    HEADING_SOURCES.load().add(source.name, source)
     return source
 
 
@@ -383,5 +386,7 @@ class OSRotationSource:
                             magnetometer="os", declination_deg=decl, map_north_deg=mn)
 
 
-for _src in (FusionSource(), CompassSource(), GyroSource(), OSRotationSource()):
-    register_heading_source(_src)
+def register_defaults(registry: Registry) -> None:
+    """The built-in heading sources: fusion, compass, gyro and the phone's rotation vector (os)."""
+    for src in (FusionSource(), CompassSource(), GyroSource(), OSRotationSource()):
+        registry.add(src.name, src)

@@ -15,8 +15,10 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from pdr.errors import ConfigError
+from pdr.registry import Registry
 
-__all__ = ["StepInput", "Positions", "Positioner", "DeadReckoning", "POSITIONERS", "register_positioner"]
+__all__ = ["StepInput", "Positions", "Positioner", "DeadReckoning", "POSITIONERS", "register_positioner",
+           "register_defaults"]
 
 
 @dataclass(frozen=True)
@@ -111,14 +113,23 @@ class Positioner(Protocol):
         ...
 
 
-POSITIONERS: dict[str, Positioner] = {}
+def register_defaults(registry: Registry) -> None:
+    """The built-in positioners: dead reckoning and the particle-filter map matching (:mod:`pdr.position.mapmatch`)."""
+    from pdr.position.mapmatch import ParticleFilter
+
+    for p in (DeadReckoning(), ParticleFilter()):
+        registry.add(p.name, p)
+
+
+#: name -> positioner; the built-in ones are added by :func:`register_defaults` on first use.
+POSITIONERS: Registry = Registry(lambda reg: register_defaults(reg))
 
 
 def register_positioner(positioner: Positioner) -> Positioner:
     """Add a positioner to :data:`POSITIONERS`; returns it."""
     if not isinstance(positioner, Positioner):
         raise ConfigError(f"positioner: expected name and position(steps), found {positioner!r}")
-    POSITIONERS[positioner.name] = positioner
+    POSITIONERS.load().add(positioner.name, positioner)
     return positioner
 
 
@@ -146,5 +157,3 @@ class DeadReckoning:
         cross = np.cumsum(L * np.radians(np.minimum(np.asarray(steps.heading_sigma_deg, dtype=np.float64), 180.0)))
         return Positions(x_m=x, y_m=y, sigma_m=np.hypot(cross, along))
 
-
-register_positioner(DeadReckoning())

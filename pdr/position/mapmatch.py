@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 
 from pdr.errors import ConfigError
-from pdr.position import Positions, StepInput, register_positioner
+from pdr.position import Positions, StepInput
 from pdr.position.matched_track import backward_pass, keep_inside, levels_of, output_crossings, weighted_sum
 
 __all__ = ["MatchConfig", "MatchReport", "ParticleFilter", "match_steps"]
@@ -566,5 +566,3 @@ def match_steps(steps: StepInput, config: MatchConfig | None = None) -> tuple[Po
     return Positions(x_m=xs, y_m=ys, sigma_m=sigma, info=info, floor=floor, report=rep,
                      start_xy_m=None if steps.start_known else start_xy), rep
 
-
-register_positioner(ParticleFilter())
