@@ -84,7 +84,8 @@ def _files() -> list[Path]:
         for pat in TEXT:
             out += [p for p in (ROOT / d).rglob(pat) if p.is_file() and "__pycache__" not in p.parts]
     out += [ROOT / "README.md", ROOT / "pyproject.toml", ROOT / ".ci" / "run"]
-    return sorted(set(p for p in out if p.exists() and p.resolve() != Path(__file__).resolve()))
+    keep = {Path(__file__).resolve(), (ROOT / "docs" / "architecture.md").resolve()}  # the record of the move
+    return sorted(set(p for p in out if p.exists() and p.resolve() not in keep))
 
 
 def _rewrite(text: str, moves: list[tuple[str, str]]) -> str:
