@@ -68,8 +68,8 @@ def _kind(reason: str) -> list[str]:
 def run_set(name: str, files: list[Path]) -> None:
     from pdr.calibration import fit_method
     from pdr.calibration.data import find_calibration_data
+    from pdr.calibration.from_trace import os_bias_ut
     from pdr.io import read_trace
-    from pdr.study.run import _os_bias
 
     status: dict[str, collections.Counter] = collections.defaultdict(collections.Counter)
     reasons: dict[str, collections.Counter] = collections.defaultdict(collections.Counter)
@@ -81,10 +81,11 @@ def run_set(name: str, files: list[Path]) -> None:
     for p in files:
         tr = read_trace(str(p))
         data = find_calibration_data(tr)
-        found["tumble" if data.tumbles else "flat turn" if data.flat_turns else
-              "corners" if data.corners else "none"] += 1
+        for kind, has in (("tumble", data.tumbles), ("flat turn", data.flat_turns), ("corners", data.corners)):
+            found[kind] += bool(has)
+        found["none"] += not (data.tumbles or data.flat_turns or data.corners)
         h_true = (tr.metadata.extra or {}).get("hard_iron_ut")
-        ref = np.asarray(h_true) if h_true is not None else (None if _os_bias(tr) is None else np.asarray(_os_bias(tr)))
+        ref = np.asarray(h_true) if h_true is not None else os_bias_ut(tr)
         truth_ref = "truth" if h_true is not None else "the phone's own estimate"
         floor = p.parent.parent.name if name == "ms-site1" else ""
         for m in METHODS:

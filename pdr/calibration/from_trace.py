@@ -22,7 +22,7 @@ from pdr.errors import CalibrationError, TraceError
 from pdr.trace import ACC, GRAVITY, GYRO, GYRO_UNCAL, MAG, MAG_UNCAL, Trace
 
 __all__ = ["CalibrationInputs", "CalibrationResult", "calibration_inputs", "expected_field_for", "calibrate_trace",
-           "fit_method", "STATUSES"]
+           "fit_method", "os_bias_ut", "STATUSES"]
 
 #: What became of a method on a recording.
 STATUSES = ("accepted", "refused", "not-applicable", "failed")
@@ -133,6 +133,15 @@ def expected_field_for(trace: Trace, lat_deg: float | None = None, lon_deg: floa
         src = "--lat/--lon" if lat_deg is not None else "trace metadata"
         raise TraceError(f"{md.path or 'trace'}: place from the {src}: {e}") from None
     return ExpectedField.from_earth_field(f)
+
+
+def os_bias_ut(trace: Trace) -> np.ndarray | None:
+    """The phone's own hard-iron estimate (median of the finite ``MAG_UNCAL.bias`` rows), µT, or None."""
+    if not trace.has(MAG_UNCAL) or trace[MAG_UNCAL].bias is None:
+        return None
+    b = np.asarray(trace[MAG_UNCAL].bias, dtype=np.float64).reshape(-1, 3)
+    b = b[np.isfinite(b).all(axis=1)]
+    return np.median(b, axis=0) if len(b) else None
 
 
 def os_field_for(trace: Trace, inp: CalibrationInputs) -> ExpectedField | None:

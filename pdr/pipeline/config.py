@@ -76,8 +76,6 @@ class PipelineConfig:
     field_reference : {"self", "wmm"}
         ``self``: a fit is judged by its own consistency, the World Magnetic Model only warns;
         ``wmm``: the model's strength and dip are a gate (``--field-reference``).
-    calibration_as_fitted : bool
-        Use a fit even when its checks refuse it (the study's "as fitted" scores); default False.
     positioner : str
         A name of :data:`pdr.position.POSITIONERS` (``dead-reckoning``, ``map-match``).
     match : MatchConfig
@@ -109,7 +107,6 @@ class PipelineConfig:
     calibration_method: str | None = None
     calibration_window_s: tuple[float, float] | None = None
     field_reference: str = "self"
-    calibration_as_fitted: bool = False
     refine_calibration: bool = True
     positioner: str = "dead-reckoning"
     match: MatchConfig = field(default_factory=MatchConfig)

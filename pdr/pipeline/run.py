@@ -273,8 +273,7 @@ def choose_calibration(trace, cfg: PipelineConfig, data=None) -> tuple[Any, dict
 
     ``cfg.calibration_method`` named: that method fitted on the data made for it
     (:func:`pdr.calibration.fit_method`); accepted → used; refused, not applicable or failed → None
-    (the OS-calibrated stream) with a warning, unless ``cfg.calibration_as_fitted`` (a refused fit
-    is then used as it came out). Not named: a calibration motion in the recording (tumble, else
+    (the OS-calibrated stream; the commands warn of it from ``info``). Not named: a calibration motion in the recording (tumble, else
     flat turn) is fitted (ellipsoid then auto on a tumble, auto on a flat turn) when the trace has
     the raw magnetometer; a trace whose only magnetometer is raw gets ``auto`` (on the walk when
     nothing else exists). ``info`` is ``info["calibration"]``: method, status, used, window, reason.
@@ -298,18 +297,16 @@ def choose_calibration(trace, cfg: PipelineConfig, data=None) -> tuple[Any, dict
     if cfg.heading_source == "gyro" or not (trace.has(MAG) or trace.has(MAG_UNCAL)):
         return None, None, []
     raw_only = trace.has(MAG_UNCAL) and trace[MAG_UNCAL].bias is None and not trace.has(MAG) and cfg.magnetometer == "auto"
-    if method is None:
-        if not trace.has(MAG_UNCAL) or cfg.magnetometer == "os":
-            return None, None, []
-        if data is None:
-            data = find_calibration_data(trace, cfg.calibration_window_s)
-        if not (data.has_motion or data.named is not None) and not raw_only:
-            return None, None, []
+    if method is None and (not trace.has(MAG_UNCAL) or cfg.magnetometer == "os"):
+        return None, None, []
+    if data is None:
+        data = find_calibration_data(trace, cfg.calibration_window_s)
+    if method is not None:
+        tries: tuple[str, ...] = (method,)
+    elif data.has_motion or data.named is not None or raw_only:
         tries = ("ellipsoid", "auto") if data.tumble is not None and data.named is None else ("auto",)
     else:
-        if data is None:
-            data = find_calibration_data(trace, cfg.calibration_window_s)
-        tries = (method,)
+        return None, None, []
     tol = Tolerances(field_reference=cfg.field_reference)
     res = None
     for m in tries:
@@ -319,16 +316,10 @@ def choose_calibration(trace, cfg: PipelineConfig, data=None) -> tuple[Any, dict
     info = res.to_dict()
     where = "" if res.window is None else f" ({res.label})"
     warnings: list[str] = []
-    if res.status == "accepted":
-        cal = res.calibration
-        if method is None:
-            warnings.append(f"calibration fitted{where}: {cal.method}, h = ("
-                            + ", ".join(f"{v:.1f}" for v in cal.hard_iron_ut) + ") µT")
-    elif res.status == "refused" and cfg.calibration_as_fitted:
-        cal = res.calibration
-        info["used_as_fitted"] = True
-    else:
-        cal = None  # the commands warn of the fallback from info (status, reason)
+    cal = res.usable  # refused, not applicable, failed: None (the commands warn of the fallback from info)
+    if cal is not None and method is None:
+        warnings.append(f"calibration fitted{where}: {cal.method}, h = ("
+                        + ", ".join(f"{v:.1f}" for v in cal.hard_iron_ut) + ") µT")
     if cal is not None and cal.quality is not None:
         warnings += [f"calibration {cal.method}: {w}" for w in cal.quality.warnings]
     return cal, info, warnings

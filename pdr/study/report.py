@@ -1,20 +1,7 @@
 """The study's report: ``report.md``, ``report.html``, ``results.json``, from the summary (:mod:`pdr.study.summary`).
 
-:func:`summarize` (re-exported here) pools the per-trace results of :func:`pdr.study.run.study_trace`:
-
-- every calibration scored twice: **as fitted** (the method's own correction, whatever its checks
-  say: ``TraceStudy.cells_fitted``) and **as a user gets it** (a refused fit replaced by the fallback:
-  ``TraceStudy.cells``); the ranking is of the first, with the accepted / refused / not applicable /
-  failed counts beside and the second's median / P75;
-- ties: the ranked methods are grouped into tiers by a **paired comparison** (:func:`paired_difference`
-  of the walks' median errors: median difference, bootstrap 95 % interval, Wilcoxon signed-rank p); a
-  method whose interval against its tier's first contains 0 (or with fewer than 5 walks in common) is
-  tied with it (rank ``"1="``);
-- does the gate help (walks accepted against walks refused), the heading error where the truth has a
-  heading, the fitted hard iron against the phone's own bias estimate;
-- the refusal reasons by kind with the median and range of each of their numbers;
-- the sensitivity runs reduced to slopes: the final-point error and the mean error per metre of walk
-  per degree of bias (%/deg); per metre of start-end distance only where that distance is not near zero.
+The numbers and what they mean are :mod:`pdr.study.summary`'s (:func:`summarize`, :func:`paired_difference`,
+re-exported here); this module draws the figures and writes the blocks as Markdown and HTML.
 
 :func:`write_report` writes the files; ``report.html`` is one self-contained file (figures inline
 as base64 PNG, no external reference).

@@ -391,7 +391,7 @@ def study_trace(task: StudyTask) -> TraceStudy:
         (e.g. map matching without a plan) is recorded in ``cells`` with its reason.
     """
     from pdr.calibration.data import find_calibration_data
-    from pdr.calibration.from_trace import fit_method
+    from pdr.calibration.from_trace import fit_method, os_bias_ut
     from pdr.calibration.quality import Tolerances
     from pdr.errors import TraceError
     from pdr.io import read_trace
@@ -415,7 +415,8 @@ def study_trace(task: StudyTask) -> TraceStudy:
     methods = list(dict.fromkeys([*cfg.calibrations, sens.calibration]))
     fits = {c: fit_method(tr, c, data, Tolerances(field_reference=cfg.field_reference), where=task.path)
             for c in methods}
-    os_bias = _os_bias(tr)
+    ob = os_bias_ut(tr)
+    os_bias = None if ob is None else [round(float(v), 3) for v in ob]
     calib = {}
     for c, res in fits.items():
         d = res.to_dict()
@@ -487,17 +488,6 @@ def study_trace(task: StudyTask) -> TraceStudy:
         truth_xy=np.asarray(txy), length_m=float(seg.sum()), displacement_m=float(np.hypot(*(txy[-1] - txy[0]))),
         sensitivity=sensitivity, warnings=[str(w) for w in getattr(tr, "warnings", ()) or ()], map_path=map_path,
         cells_fitted=fitted, calibration_data=data.describe(), heading_truth=bool(has_heading))
-
-
-def _os_bias(tr: Any) -> list[float] | None:
-    """The phone's own hard-iron estimate (median of ``MAG_UNCAL.bias``), µT, or None."""
-    from pdr.trace import MAG_UNCAL
-
-    if not tr.has(MAG_UNCAL) or tr[MAG_UNCAL].bias is None:
-        return None
-    b = np.asarray(tr[MAG_UNCAL].bias, dtype=np.float64).reshape(-1, 3)
-    b = b[np.isfinite(b).all(axis=1)]
-    return None if not len(b) else [round(float(v), 3) for v in np.median(b, axis=0)]
 
 
 def _finish(tr: Any, prep: Any, fp: Any, path: str, declination: bool, matching: bool,

@@ -8,8 +8,8 @@
   failed counts beside and the second's median / P75;
 - ties: the ranked methods are grouped into tiers by a **paired comparison** (:func:`paired_difference`
   of the walks' median errors: median difference, bootstrap 95 % interval, Wilcoxon signed-rank p); a
-  method whose interval against its tier's first contains 0 (or with fewer than 5 walks in common) is
-  tied with it (rank ``"1="``);
+  method whose difference from its tier's first is not significant (an interval containing 0, p ≥ 0.05,
+  or fewer than 5 walks in common) is tied with it (rank ``"1="``);
 - does the gate help (walks accepted against walks refused), the heading error where the truth has a
   heading, the fitted hard iron against the phone's own bias estimate;
 - the refusal reasons by kind with the median and range of each of their numbers;
