@@ -159,8 +159,8 @@ def main(argv: list[str] | None = None) -> int:
     fp = load_floorplan(maps_dir() / MAP)
     mn = float(fp.map_north_deg)
     pipes = {
-        "fusion causal": PipelineConfig(heading_source="fusion", fusion=FusionConfig(smooth=False)),
-        "fusion smoothed": PipelineConfig(heading_source="fusion", fusion=FusionConfig(smooth=True)),
+        "fusion causal": PipelineConfig(heading_source="fusion").with_heading(fusion=FusionConfig(smooth=False)),
+        "fusion smoothed": PipelineConfig(heading_source="fusion").with_heading(fusion=FusionConfig(smooth=True)),
         "compass": PipelineConfig(heading_source="compass"),
     }
     traces, seeds, refused = [], [], []

@@ -67,7 +67,8 @@ def _ms_steps(no_offset: bool = False):  # noqa: ANN202
     """(steps per walk, truth per walk, plan): the pipeline's steps with leave-one-out profiles."""
     from pdr.floorplan import find_microsoft_map, load_floorplan
     from pdr.io import read_traces
-    from pdr.pipeline.run import PipelineConfig, fit_profile_traces, run_pipeline
+    from pdr.pipeline.profile import fit_profile_traces
+    from pdr.pipeline.run import PipelineConfig, run_pipeline
     from pdr.position import register_positioner
     from pdr.position.track import truth_xy
 

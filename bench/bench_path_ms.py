@@ -1,7 +1,7 @@
 """Path error on the Microsoft Indoor Location walks (ms-site1-f1, 30 walks), DESIGN evaluation protocol.
 
 No map matching; each walk starts at its first waypoint; the stride profile of each walk is fitted
-leave-one-out on the other 29 (``pdr.pipeline.run.fit_profile_traces``), with the same heading as the
+leave-one-out on the other 29 (``pdr.pipeline.profile.fit_profile_traces``), with the same heading as the
 track (so the holding offset is fitted per heading). Prints a per-walk table and the pooled
 statistics; ``--json`` writes them as JSON. For scale, the heading sources ``compass`` and
 ``gyro`` and the stride models can be compared with ``--heading`` / ``--model``.
@@ -33,7 +33,8 @@ DATA = ROOT.parent / "shared" / "data" / "ms-site1-f1" / "site1" / "F1" / "path_
 def _score(traces, fp, cfg, model: str, fit_offset: bool):  # noqa: ANN001, ANN202
     """(Evaluation, profiles): every walk tracked with a stride profile fitted on the other walks."""
     from pdr.pipeline.evaluate import evaluate
-    from pdr.pipeline.run import fit_profile_traces, run_pipeline
+    from pdr.pipeline.profile import fit_profile_traces
+    from pdr.pipeline.run import run_pipeline
 
     results, profiles = [], []
     for i in range(len(traces)):
@@ -76,14 +77,14 @@ def main(argv: list[str] | None = None) -> int:
     base = PipelineConfig(calibration_method=a.calibration_method)
     if a.compare:
         configs = {
-            "fusion smoothed": base.replace(heading_source="fusion", fusion=FusionConfig(smooth=True)),
-            "fusion causal": base.replace(heading_source="fusion", fusion=FusionConfig(smooth=False)),
+            "fusion smoothed": base.replace(heading_source="fusion").with_heading(fusion=FusionConfig(smooth=True)),
+            "fusion causal": base.replace(heading_source="fusion").with_heading(fusion=FusionConfig(smooth=False)),
             "compass": base.replace(heading_source="compass"),
         }
     else:
         fusion = FusionConfig(smooth=not a.causal)
         label = f"{a.heading}{' causal' if a.causal else ''}"
-        configs = {label: base.replace(heading_source=a.heading, fusion=fusion)}
+        configs = {label: base.replace(heading_source=a.heading).with_heading(fusion=fusion)}
     evs, offs, times = {}, {}, {}
     for name, cfg in configs.items():
         t0 = time.perf_counter()

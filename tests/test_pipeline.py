@@ -15,7 +15,8 @@ from _track_helpers import synth_walk  # noqa: E402
 from pdr.errors import ConfigError, TraceError  # noqa: E402
 from pdr.motion.stride import StrideProfile  # noqa: E402
 from pdr.pipeline.evaluate import evaluate  # noqa: E402
-from pdr.pipeline.run import PipelineConfig, fit_profile_traces, run_pipeline  # noqa: E402
+from pdr.pipeline.profile import fit_profile_traces  # noqa: E402
+from pdr.pipeline.run import PipelineConfig, run_pipeline  # noqa: E402
 from pdr.trace import ACC, GYRO, SensorStream, Trace  # noqa: E402
 
 PROF = StrideProfile(model="constant", params={"c_m": 0.7})
@@ -187,7 +188,7 @@ def test_profile_fit_on_a_still_walk_names_the_traces():
     import datetime as dt
 
     from pdr.errors import ConfigError
-    from pdr.pipeline.run import fit_profile_traces
+    from pdr.pipeline.profile import fit_profile_traces
     from pdr.trace import ACC, GroundTruth, SensorStream, Trace, TraceMetadata
 
     t = np.arange(0.0, 20.0, 0.01)

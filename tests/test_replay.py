@@ -90,12 +90,23 @@ def test_json_for_script_cannot_close_the_script():
 @pytest.mark.parametrize("spec, changes", [
     ("heading=compass", {"heading_source": "compass"}),
     ("online-calibration=ellipsoid,match", {"calibration_method": "ellipsoid", "positioner": "map-match"}),
-    ("declination=3.5, refine=off", {"declination": 3.5, "refine_calibration": False}),
+    ("declination=3.5, refine=off", {"declination": 3.5}),
     ("stride-model=kim,carry=pocket", {"stride_model": "kim", "carry": "pocket"}),
 ])
 def test_parse_compare(spec, changes):
     assert parse_compare(spec).changes == changes
     assert parse_compare(spec).label == spec
+
+
+def test_parse_compare_refine_is_a_heading_option():
+    from pdr.pipeline.config import PipelineConfig
+
+    spec = parse_compare("refine=off,heading=compass")
+    assert spec.heading_changes == {"refine": None}
+    c = spec.apply(PipelineConfig())
+    assert c.heading.refine is None and not c.refine_calibration and c.heading_source == "compass"
+    assert spec.apply(PipelineConfig()).positioner == "dead-reckoning"
+    assert parse_compare("refine=on").apply(PipelineConfig().with_heading(refine=None)).refine_calibration
 
 
 @pytest.mark.parametrize("spec, match", [

@@ -133,7 +133,7 @@ def config_from_args(args: argparse.Namespace, start: str | None = None) -> Any:
     if not match and (particles != 1000 or seed != 0):
         raise ConfigError(f"--particles/--seed: expected --match with them, found --particles {particles} "
                           f"--seed {seed} without it")
-    return PipelineConfig(
+    cfg = PipelineConfig(
         positioner="map-match" if match else "dead-reckoning",
         match=MatchConfig(n_particles=particles, seed=seed),
         floor_height_m=getattr(args, "floor_height", 4.0),
@@ -149,8 +149,8 @@ def config_from_args(args: argparse.Namespace, start: str | None = None) -> Any:
         calibration_method=args.online_calibration,
         calibration_window_s=window_arg(getattr(args, "calibration_window", None)),
         field_reference=getattr(args, "field_reference", "self") or "self",
-        refine_calibration=not getattr(args, "no_refine", False),
     )
+    return cfg.with_heading(refine=None) if getattr(args, "no_refine", False) else cfg
 
 
 def window_arg(text: str | None) -> tuple[float, float] | None:

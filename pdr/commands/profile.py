@@ -44,7 +44,8 @@ def _profile_work(cfg, cal, model: str, no_heading_offset: bool, path: str, tr, 
     Returns its track (whose warnings the command prints), or None without the holding offset.
     """
     from pdr.errors import ConfigError, TraceError
-    from pdr.pipeline.run import fit_profile_traces, run_pipeline
+    from pdr.pipeline.profile import fit_profile_traces
+    from pdr.pipeline.run import run_pipeline
     from pdr.position.track import truth_xy
 
     if tr.truth is None or not len(tr.truth) or not (tr.truth.has_xy or tr.truth.has_latlon):
@@ -71,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
     """
     from pdr.commands._common import Failure, batch_exit_code, check_outputs, report_failures, report_run
     from pdr.errors import ConfigError, PdrInputError
-    from pdr.pipeline.run import fit_profile_traces
+    from pdr.pipeline.profile import fit_profile_traces
 
     if getattr(args, "match", False):
         # the holding offset and the strides are fitted on dead-reckoned tracks: a matched track would

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import argparse
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from pdr.errors import ConfigError
@@ -31,12 +31,22 @@ COMPARE_KEYS = ("heading", "magnetometer", "carry", "stride-model", "online-cali
 
 @dataclass(frozen=True)
 class CompareSpec:
-    """One ``--compare`` track: its label (the spec as given), its config changes and calibration file."""
+    """One ``--compare`` track: its label (the spec as given), its config changes and calibration file.
+
+    ``changes`` are :class:`~pdr.pipeline.config.PipelineConfig` options, ``heading_changes`` the
+    heading step's (``PipelineConfig.heading``); :meth:`apply` makes the track's config.
+    """
 
     label: str
     changes: dict
     calibration_path: str | None = None
     calibration_set: bool = False
+    heading_changes: dict = field(default_factory=dict)
+
+    def apply(self, cfg):  # noqa: ANN001, ANN201
+        """``cfg`` with this spec's changes (dead reckoning unless the spec says match)."""
+        c = cfg.replace(**{"positioner": "dead-reckoning", **self.changes})
+        return c.with_heading(**self.heading_changes) if self.heading_changes else c
 
 
 def parse_compare(spec: str) -> CompareSpec:
@@ -54,6 +64,7 @@ def parse_compare(spec: str) -> CompareSpec:
 
     where = f"--compare {spec}"
     changes: dict[str, Any] = {}
+    heading_changes: dict[str, Any] = {}
     cal_path = None
     cal_set = False
     seen: set[str] = set()
@@ -90,7 +101,9 @@ def parse_compare(spec: str) -> CompareSpec:
         elif key == "online-calibration":
             changes["calibration_method"] = None if value == "none" else value
         elif key == "refine":
-            changes["refine_calibration"] = value == "on"
+            from pdr.calibration.online import RefineConfig
+
+            heading_changes["refine"] = RefineConfig() if value == "on" else None
         elif key == "calibration":
             cal_set = True
             cal_path = None if value == "none" else value
@@ -103,7 +116,7 @@ def parse_compare(spec: str) -> CompareSpec:
                 except ValueError:
                     raise ConfigError(f"{where}: expected declination= auto, none or degrees, "
                                       f"found {value!r}") from None
-    return CompareSpec(spec, changes, cal_path, cal_set)
+    return CompareSpec(spec, changes, cal_path, cal_set, heading_changes)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -171,7 +184,7 @@ def run(args: argparse.Namespace) -> int:
             report_run(tr, m, path, args.online_calibration, seen=seen)
             results.append(("map matching", "map-match", m))
         for s in specs:
-            c = cfg.replace(**{"positioner": "dead-reckoning", **s.changes})
+            c = s.apply(cfg)
             venue = venue_for(fp, match_args, plans) if c.positioner == "map-match" else None
             try:
                 r = run_pipeline(tr, c, fp, cmp_cal.get(s.calibration_path) if s.calibration_set else cal, prof,

@@ -8,7 +8,7 @@ held in front, or a pocket's reference axis) over time, in the north it names. T
 
 - ``fusion``: the streaming provider's stages replayed over the recording
   (:func:`pdr.heading.batch.replay_heading`), with the Rauch–Tung–Striebel pass on top when
-  ``config.fusion.smooth`` (offline tracks; the default);
+  ``config.heading.fusion.smooth`` (offline tracks; the default);
 - ``compass``: the tilt-compensated compass alone, low-passed (zero-phase);
 - ``gyro``: the gyroscope alone, from ``initial_heading_deg`` (reference ``given``) or 0
   (reference ``relative``);
@@ -20,6 +20,7 @@ A user's own source: any object with ``name``, ``needs`` and ``heading(ctx)``, r
 
 from __future__ import annotations
 
+import dataclasses
 import datetime as _dt
 import math
 from dataclasses import dataclass, field
@@ -211,21 +212,22 @@ def check_magnetometer_mode(trace, config, where: str) -> None:  # noqa: ANN001
 _check_magnetometer_mode = check_magnetometer_mode  # the former private name
 
 
-def _provider_config(ctx: HeadingContext):  # noqa: ANN202
-    from pdr.calibration.online import RefineConfig
-    from pdr.heading.provider import ProviderConfig
+def provider_config_for(ctx: HeadingContext):  # noqa: ANN201
+    """The pipeline's heading options (``ctx.config.heading``) with the recording's own filled in.
 
+    Date, declination (the pipeline's ``declination``: ``auto``, a number, None), map north and
+    the tracked axis; no reorder window (a recording's streams are already in order).
+    """
     cfg = ctx.config
     d = cfg.declination
-    return ProviderConfig(
-        fusion=cfg.fusion,
+    return dataclasses.replace(
+        cfg.heading,
         when_utc=ctx.when_utc,
         declination_deg=float(d) if isinstance(d, (int, float)) and not isinstance(d, bool) else None,
         apply_declination=d is not None and ctx.place is not None,
         map_north_deg=cfg.map_north_deg,
         axis_device=ctx.axis_device,
         reorder_window_s=0.0,
-        refine=RefineConfig() if cfg.refine_calibration else None,
     )
 
 
@@ -233,7 +235,7 @@ def _reference(ctx: HeadingContext):  # noqa: ANN202
     """(offset rad, label, declination or None, map north or None, model field µT, model dip deg)."""
     from pdr.heading.provider import resolve_reference
 
-    pc = _provider_config(ctx)
+    pc = provider_config_for(ctx)
     ref, label, fb, fd = resolve_reference(pc, ctx.place, ctx.floorplan)
     decl = ref.declination_deg if ref.source != "none" else None  # "none": no declination applied
     off = math.radians(ref.offset_from_magnetic_deg(label))
@@ -262,12 +264,12 @@ class FusionSource:
             raise TraceError(f"{ctx.where}: heading source 'fusion' expected a magnetometer stream, found none")
         mt, mv, kind, name = sel
         a, g = tr[ACC], tr[GYRO]
-        pc = _provider_config(ctx)
+        pc = provider_config_for(ctx)
         b = replay_heading(
             (a.t_s, a.values[:, :3]), (g.t_s, g.values[:, :3]),
             mag=(mt, mv) if kind == "mag" else None, mag_uncal=(mt, mv) if kind == "mag_uncal" else None,
             config=pc, place=ctx.place, calibration=ctx.calibration if kind == "mag_uncal" else None,
-            floorplan=ctx.floorplan, smooth=ctx.config.fusion.smooth,
+            floorplan=ctx.floorplan, smooth=ctx.config.heading.fusion.smooth,
         )
         _, label, decl, mn, _, _ = _reference(ctx)
         return HeadingTrack(

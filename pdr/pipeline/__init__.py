@@ -1,9 +1,14 @@
 """The one wiring of the stages.
 
-:mod:`pdr.pipeline.run` (prepare, finish, run), its config (:mod:`pdr.pipeline.config`) and the
-evaluation against ground truth (:mod:`pdr.pipeline.evaluate`). ``from pdr.pipeline import
-run_pipeline`` (the names of :mod:`pdr.pipeline.run`) still works; the names are loaded on first
-use, so importing a submodule does not load the others.
+:mod:`pdr.pipeline.run` (prepare, finish, run) calls one module per stage, each with its typed
+result: :mod:`~pdr.pipeline.motion` (base clock, tilt, steps), :mod:`~pdr.pipeline.calibrate`,
+:mod:`~pdr.pipeline.heading`, :mod:`~pdr.pipeline.start`, :mod:`~pdr.pipeline.strides` (with
+:mod:`~pdr.pipeline.floors`); :mod:`~pdr.pipeline.place` says which plan and place a recording
+brings. Above the run: :mod:`~pdr.pipeline.profile` (fitting a stride profile by running it) and
+:mod:`~pdr.pipeline.evaluate` (against ground truth). Its config: :mod:`pdr.pipeline.config`.
+``from pdr.pipeline import run_pipeline`` (the names of :mod:`pdr.pipeline.run`, and
+``fit_profile_traces``) still works; the names are loaded on first use, so importing a submodule
+does not load the others.
 """
 
 from __future__ import annotations
@@ -13,7 +18,7 @@ from typing import Any
 
 
 def __getattr__(name: str) -> Any:
-    mod = importlib.import_module("pdr.pipeline.run")
+    mod = importlib.import_module("pdr.pipeline.profile" if name == "fit_profile_traces" else "pdr.pipeline.run")
     if not name.startswith("_") and hasattr(mod, name):
         return getattr(mod, name)
     raise AttributeError(f"module 'pdr.pipeline' has no attribute {name!r}")

@@ -1,20 +1,27 @@
 """The pipeline's options: one frozen :class:`PipelineConfig` (what ``pdr track`` and friends set).
 
-Kept beside :mod:`pdr.pipeline.run`, which wires the stages from it; every number is
-checked where it enters (finite, in range, naming the CLI option).
+One tree: the heading step's own options are the :class:`~pdr.heading.provider.ProviderConfig` in
+``PipelineConfig.heading`` (the same class :class:`~pdr.heading.HeadingProvider` takes), and what
+belongs to a recording (its date, place, declination, map north, tracked axis) is filled in per
+trace by the heading stage (:func:`pdr.heading.sources.provider_config_for`). Kept beside
+:mod:`pdr.pipeline.run`, which wires the stages from it; every number is checked where it enters
+(finite, in range, naming the CLI option).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from pdr.calibration.online import RefineConfig
 from pdr.errors import ConfigError
 from pdr.heading.fusion import FusionConfig
+from pdr.heading.provider import ProviderConfig
 from pdr.motion.steps import StepConfig
 from pdr.motion.stride import MODELS
 from pdr.position.mapmatch import MatchConfig
@@ -23,6 +30,15 @@ __all__ = ["PipelineConfig", "CARRIES", "MAGNETOMETERS"]
 
 CARRIES = ("auto", "hand", "pocket")
 MAGNETOMETERS = ("auto", "os", "raw")
+# a ProviderConfig's options that belong to a recording: the pipeline sets them per trace from its
+# own options (declination, map_north_deg, heading_offset_deg, magnetometer, carry)
+_PER_RECORDING = ("when_utc", "declination_deg", "map_north_deg", "heading_offset_deg", "apply_declination",
+                  "axis_device", "magnetometer")
+
+
+def pipeline_heading_config() -> ProviderConfig:
+    """The heading step's options as the pipeline runs them by default: the causal filter then the RTS pass."""
+    return ProviderConfig(fusion=FusionConfig())
 
 
 @dataclass(frozen=True)
@@ -83,11 +99,12 @@ class PipelineConfig:
     floor_height_m : float
         Height of one storey, m: a barometric height change is rounded to whole floors of it
         (:func:`pdr.motion.floors.detect_floor_changes`), used with a multi-level plan.
-    refine_calibration : bool
-        Refine a raw magnetometer's hard iron while walking (:class:`pdr.calibration.online.HardIronRefiner`,
-        from the given calibration's ``h``); False: the calibration as given.
     steps : StepConfig
-    fusion : FusionConfig
+    heading : ProviderConfig
+        The heading step's options (tilt, gyro bias, the online hard-iron refinement ``refine``,
+        the filter ``fusion`` with its RTS pass ``fusion.smooth``); its per-recording options
+        (date, declination, map north, offset, axis, magnetometer) stay at their defaults: the
+        pipeline's own options above set them. ``with_heading(**changes)`` varies one.
     """
 
     heading_source: str = "auto"
@@ -107,14 +124,33 @@ class PipelineConfig:
     calibration_method: str | None = None
     calibration_window_s: tuple[float, float] | None = None
     field_reference: str = "self"
-    refine_calibration: bool = True
     positioner: str = "dead-reckoning"
     match: MatchConfig = field(default_factory=MatchConfig)
     floor_height_m: float = 4.0
     steps: StepConfig = field(default_factory=StepConfig)
-    fusion: FusionConfig = field(default_factory=FusionConfig)
+    heading: ProviderConfig = field(default_factory=pipeline_heading_config)
+
+    @property
+    def fusion(self) -> FusionConfig:
+        """The heading filter's options (``heading.fusion``)."""
+        return self.heading.fusion
+
+    @property
+    def refine_calibration(self) -> bool:
+        """Whether a raw magnetometer's hard iron is refined while walking (``heading.refine`` is set)."""
+        return self.heading.refine is not None
 
     def __post_init__(self) -> None:
+        if not isinstance(self.heading, ProviderConfig):
+            raise ConfigError(f"pipeline.heading: expected a ProviderConfig, found {type(self.heading).__name__}")
+        default = ProviderConfig()
+        for name in _PER_RECORDING:
+            if getattr(self.heading, name) != getattr(default, name):
+                raise ConfigError(
+                    f"pipeline.heading.{name}: set per recording by the pipeline (from declination, map_north_deg, "
+                    f"heading_offset_deg, magnetometer, carry and the trace), expected the default "
+                    f"{getattr(default, name)!r}, found {getattr(self.heading, name)!r}"
+                )
         from pdr.heading.sources import HEADING_SOURCES as registry
 
         for name, allowed in (
@@ -176,4 +212,37 @@ class PipelineConfig:
 
     def replace(self, **changes: Any) -> PipelineConfig:
         """A copy with some options changed."""
-        return dataclasses.replace(self, **changes)
+        return dataclasses.replace(self, **_fold_heading_options(changes, self.heading))
+
+    def with_heading(self, **changes: Any) -> PipelineConfig:
+        """A copy with some of the heading step's options changed (``dataclasses.replace`` of ``heading``)."""
+        return dataclasses.replace(self, heading=dataclasses.replace(self.heading, **changes))
+
+
+def _fold_heading_options(kw: dict, heading: ProviderConfig) -> dict:
+    """``fusion=`` / ``refine_calibration=`` (the options before the one tree) folded into ``heading=``, warned."""
+    old = [k for k in ("fusion", "refine_calibration") if k in kw]
+    if not old:
+        return kw
+    warnings.warn(f"PipelineConfig({', '.join(k + '=' for k in old)}...) is deprecated: the heading step's options "
+                  "are PipelineConfig.heading (a ProviderConfig); use with_heading(fusion=..., refine=...)",
+                  DeprecationWarning, stacklevel=3)
+    kw = dict(kw)
+    h = kw.pop("heading", heading)
+    if "fusion" in kw:
+        h = dataclasses.replace(h, fusion=kw.pop("fusion"))
+    if "refine_calibration" in kw:
+        h = dataclasses.replace(h, refine=RefineConfig() if kw.pop("refine_calibration") else None)
+    kw["heading"] = h
+    return kw
+
+
+_dataclass_init = PipelineConfig.__init__
+
+
+def _init(self: PipelineConfig, *args: Any, **kw: Any) -> None:
+    _dataclass_init(self, *args, **_fold_heading_options(kw, kw.get("heading") or pipeline_heading_config()))
+
+
+_init.__doc__ = _dataclass_init.__doc__
+PipelineConfig.__init__ = _init  # type: ignore[method-assign]  # the deprecated keywords, for one release

@@ -1,0 +1,55 @@
+"""Where a recording was made: the floor plan it brings along and the place of the magnetic model."""
+
+from __future__ import annotations
+
+from pdr.pipeline.config import PipelineConfig
+
+__all__ = ["resolve_map", "resolve_place"]
+
+
+def resolve_map(trace, trace_path=None) -> tuple[str | None, str | None]:
+    """The floor plan a trace brings along: ``(map path, level)`` or ``(None, None)``.
+
+    A Microsoft trace: its floor's ``geojson_map.json`` beside the path folder
+    (:func:`pdr.floorplan.find_microsoft_map`); a simulated walk: the shipped
+    plan it records (``metadata.extra["map_file"]``, in :func:`pdr.resources.maps_dir`),
+    on its level. Used by ``pdr track/evaluate/profile`` and ``pdr demo`` alike.
+    """
+    md = trace.metadata
+    if md.source_format == "microsoft":
+        from pdr.floorplan import find_microsoft_map
+
+        found = find_microsoft_map(trace_path if trace_path is not None else md.path)
+        return (str(found), None) if found else (None, None)
+    name = md.extra.get("map_file")
+    if name and isinstance(name, str):
+        from pathlib import Path
+
+        from pdr.resources import maps_dir
+
+        # a trace may name only a shipped plan, by its name inside the maps folder: never an
+        # absolute path, '..', a device or the folder itself (a file is untrusted; any other plan
+        # comes from --map)
+        root = maps_dir().resolve()
+        try:
+            cand = (root / name).resolve()
+            inside = (not Path(name).is_absolute() and ".." not in Path(name).parts and cand != root
+                      and cand.is_relative_to(root))
+        except (OSError, ValueError):
+            inside = False
+        if inside and (cand.is_file() or (cand.is_dir() and cand.suffix == ".imdf")):
+            level = md.extra.get("level_id") if isinstance(md.extra.get("level_id"), str) else None
+            return str(cand), level or md.floor_name or None
+    return None, None
+
+
+def resolve_place(trace, config: PipelineConfig, floorplan=None) -> tuple[float, float] | None:
+    """The (lat, lon) the magnetic model is evaluated at: config, else trace metadata, else floor plan."""
+    if config.lat_deg is not None:
+        return float(config.lat_deg), float(config.lon_deg)
+    md = trace.metadata
+    if md.has_place:
+        return float(md.lat_deg), float(md.lon_deg)
+    if floorplan is not None and getattr(floorplan, "georeferenced", False):
+        return float(floorplan.origin_lat_deg), float(floorplan.origin_lon_deg)
+    return None
