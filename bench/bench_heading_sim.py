@@ -102,17 +102,13 @@ def earth_field_enu(trace) -> np.ndarray:
 def first_fix_s(trace, config, floorplan) -> float:
     """Time of the fused heading's first compass fix (``accuracy_deg`` < 180), s, trace clock.
 
-    The pipeline's own heading stage (:func:`pdr.pipeline.run.estimate_heading`) on its own time base
-    and tilt (as :func:`pdr.pipeline.run.run_pipeline` prepares them).
+    The pipeline's own heading stage (:func:`pdr.heading.estimate.estimate_heading`) on the motion
+    stage's time base and tilt (:func:`pdr.motion.prepare.prepare_motion`, as :func:`pdr.pipeline.run.run_pipeline`).
     """
-    from pdr.pipeline.run import estimate_heading
-    from pdr.signal import gravity_lowpass, uniform_resample
+    from pdr.heading.estimate import estimate_heading
+    from pdr.motion.prepare import prepare_motion
 
-    a = trace["accelerometer"]
-    t, acc = uniform_resample(a.t_s, a.values)
-    fs = 1.0 / (t[1] - t[0])
-    g = gravity_lowpass(acc, fs, min(config.gravity_cutoff_hz, 0.4 * fs))
-    hd = estimate_heading(trace, t, acc, g / np.linalg.norm(g, axis=1, keepdims=True), config, floorplan)
+    hd = estimate_heading(trace, prepare_motion(trace, config), config, floorplan)
     ok = np.asarray(hd.accuracy_deg) < 180.0
     return float(hd.t_s[int(np.argmax(ok))]) if ok.any() else float("inf")
 

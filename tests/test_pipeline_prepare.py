@@ -39,3 +39,46 @@ def test_one_preparation_two_positioners_and_a_bias():
     np.testing.assert_array_equal(noisy.heading_deg, again.heading_deg)
     assert 2.0 < np.std((noisy.heading_deg - dr.heading_deg + 180) % 360 - 180) < 8.0
     assert "match" not in dr.info  # each result has its own info
+
+
+def test_the_stages_chain_by_their_typed_results():
+    """prepare_track = motion -> heading -> start -> step input, each stage fed only the earlier results."""
+    from pdr.heading.estimate import estimate_heading
+    from pdr.motion.prepare import prepare_motion
+    from pdr.position.prepare import resolve_start, step_input
+
+    tr, fp = _walk()
+    cfg = PipelineConfig()
+    prep = prepare_track(tr, cfg, fp)
+    motion = prepare_motion(tr, cfg)
+    assert motion.carry == "hand" and motion.axis_device is None and motion.t_s.shape == (len(motion.up),)
+    np.testing.assert_allclose(np.linalg.norm(motion.up, axis=1), 1.0, atol=1e-12)
+    from pdr.calibration.choose import choose_calibration
+
+    cal, cal_info, _ = choose_calibration(tr, cfg)
+    assert cal_info == prep.info.get("calibration")
+    hd = estimate_heading(tr, motion, cfg, fp, cal)
+    np.testing.assert_array_equal(hd.heading_rad, prep.heading.heading_rad)
+    info: dict = {}
+    start = resolve_start(tr, cfg, fp, float(motion.t_s[0]), info)
+    assert start.frame == prep.frame and start.xy_m == prep.steps.start_xy_m
+    from pdr.motion.stride import StrideProfile
+
+    st = step_input(tr, motion, hd, StrideProfile.default(cfg.stride_model), start, cfg, fp, None, info)
+    np.testing.assert_array_equal(st.t_s, prep.steps.t_s)
+    np.testing.assert_array_equal(st.heading_rad, prep.steps.heading_rad)
+    np.testing.assert_array_equal(st.stride_m, prep.steps.stride_m)
+
+
+def test_a_pocket_walk_takes_the_motion_stages_axis_and_offsets():
+    from pdr.motion.prepare import prepare_motion
+
+    tr = read_trace(traces_dir() / "office_pocket.pdr.zip")
+    motion = prepare_motion(tr, PipelineConfig())
+    assert motion.carry == "pocket" and motion.axis_device is not None
+    assert motion.step_offsets_rad.shape == (len(motion.steps),) and motion.pocket_offset_deg is not None
+    prep = prepare_track(tr, PipelineConfig())
+    assert prep.heading.carry == "pocket" and prep.info["pocket_offset_deg"] == motion.pocket_offset_deg
+    assert prep.heading.axis_device == motion.axis_device
+    hand = prepare_motion(tr, PipelineConfig(carry="hand"))
+    assert hand.carry == "hand" and hand.axis_device is None and not hand.step_offsets_rad.any()

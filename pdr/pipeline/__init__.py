@@ -1,9 +1,9 @@
 """The one wiring of the stages.
 
-:mod:`pdr.pipeline.run` (prepare, finish, run) calls one module per stage, each with its typed
-result: :mod:`~pdr.pipeline.motion` (base clock, tilt, steps), :mod:`~pdr.pipeline.calibrate`,
-:mod:`~pdr.pipeline.heading`, :mod:`~pdr.pipeline.start`, :mod:`~pdr.pipeline.strides` (with
-:mod:`~pdr.pipeline.floors`); :mod:`~pdr.pipeline.place` says which plan and place a recording
+:mod:`pdr.pipeline.run` (prepare, finish, run) calls each stage's entry, in its own folder, with
+its typed result: :mod:`pdr.motion.prepare` (base clock, tilt, steps, carry),
+:mod:`pdr.calibration.choose`, :mod:`pdr.heading.estimate`, :mod:`pdr.position.prepare` (start,
+strides, headings and floors per step); :mod:`~pdr.pipeline.place` says which plan a recording
 brings. Above the run: :mod:`~pdr.pipeline.profile` (fitting a stride profile by running it) and
 :mod:`~pdr.pipeline.evaluate` (against ground truth). Its config: :mod:`pdr.pipeline.config`.
 ``from pdr.pipeline import run_pipeline`` (the names of :mod:`pdr.pipeline.run`, and

@@ -1,10 +1,8 @@
-"""Where a recording was made: the floor plan it brings along and the place of the magnetic model."""
+"""The floor plan a recording brings along (its place for the magnetic model: :func:`pdr.heading.estimate.resolve_place`)."""
 
 from __future__ import annotations
 
-from pdr.pipeline.config import PipelineConfig
-
-__all__ = ["resolve_map", "resolve_place"]
+__all__ = ["resolve_map"]
 
 
 def resolve_map(trace, trace_path=None) -> tuple[str | None, str | None]:
@@ -41,15 +39,3 @@ def resolve_map(trace, trace_path=None) -> tuple[str | None, str | None]:
             level = md.extra.get("level_id") if isinstance(md.extra.get("level_id"), str) else None
             return str(cand), level or md.floor_name or None
     return None, None
-
-
-def resolve_place(trace, config: PipelineConfig, floorplan=None) -> tuple[float, float] | None:
-    """The (lat, lon) the magnetic model is evaluated at: config, else trace metadata, else floor plan."""
-    if config.lat_deg is not None:
-        return float(config.lat_deg), float(config.lon_deg)
-    md = trace.metadata
-    if md.has_place:
-        return float(md.lat_deg), float(md.lon_deg)
-    if floorplan is not None and getattr(floorplan, "georeferenced", False):
-        return float(floorplan.origin_lat_deg), float(floorplan.origin_lon_deg)
-    return None

@@ -34,15 +34,14 @@ from typing import Any
 
 import numpy as np
 
+from pdr.calibration.choose import choose_calibration
 from pdr.errors import ConfigError
+from pdr.heading.estimate import HeadingResult, estimate_heading, resolve_place
+from pdr.motion.prepare import prepare_motion
 from pdr.motion.stride import StrideProfile
-from pdr.pipeline.calibrate import choose_calibration
 from pdr.pipeline.config import PipelineConfig
-from pdr.pipeline.heading import HeadingResult, estimate_heading
-from pdr.pipeline.motion import prepare_motion
-from pdr.pipeline.place import resolve_map, resolve_place
-from pdr.pipeline.start import resolve_start
-from pdr.pipeline.strides import carry_offsets_rad, step_input
+from pdr.pipeline.place import resolve_map
+from pdr.position.prepare import resolve_start, step_input
 from pdr.position.track import TrackResult
 
 __all__ = [
@@ -197,11 +196,12 @@ def prepare_track(
 ) -> PreparedTrack:
     """The pipeline up to the positioner: motion, calibration, heading, start, steps (one stage each).
 
-    The stages, each its own module of :mod:`pdr.pipeline` and its own typed result:
-    :func:`~pdr.pipeline.motion.prepare_motion` (base clock, tilt, steps),
-    :func:`~pdr.pipeline.calibrate.choose_calibration` (when no calibration is given),
-    :func:`~pdr.pipeline.heading.estimate_heading`, :func:`~pdr.pipeline.start.resolve_start` and
-    :func:`~pdr.pipeline.strides.step_input` (strides, headings and floors per step).
+    Each stage is the entry of its own folder, with its own typed result:
+    :func:`pdr.motion.prepare.prepare_motion` (base clock, tilt, steps, carry: a ``MotionInput``),
+    :func:`pdr.calibration.choose.choose_calibration` (when no calibration is given),
+    :func:`pdr.heading.estimate.estimate_heading` (a :class:`HeadingResult`),
+    :func:`pdr.position.prepare.resolve_start` (a ``StartPoint``) and
+    :func:`pdr.position.prepare.step_input` (strides, headings and floors per step: a ``StepInput``).
 
     Parameters
     ----------
@@ -232,12 +232,11 @@ def prepare_track(
     if calibration is None:
         calibration, cal_info, more = choose_calibration(trace, cfg, calibration_data)
         warnings += more
-    hd = estimate_heading(trace, motion.t_s, motion.acc_mps2, motion.up, cfg, floorplan, calibration)
+    hd = estimate_heading(trace, motion, cfg, floorplan, calibration)
     prof = profile or StrideProfile.default(cfg.stride_model)
     info = _track_info(hd, warnings, cal_info, prof)
-    step_off = carry_offsets_rad(motion, hd, info)
     start = resolve_start(trace, cfg, floorplan, float(motion.t_s[0]), info)
-    steps_in = step_input(trace, motion, hd, prof, step_off, start, cfg, floorplan, venue, info)
+    steps_in = step_input(trace, motion, hd, prof, start, cfg, floorplan, venue, info)
     return PreparedTrack(steps=steps_in, config=cfg, heading=hd, info=info, frame=start.frame,
                          local_origin_latlon=start.local_origin_latlon)
 

@@ -1,11 +1,15 @@
-"""The pipeline's first stage: the accelerometer on a uniform clock, the tilt, the steps.
+"""The motion stage: the accelerometer on a uniform clock, the tilt, the steps, the carry.
 
-:func:`prepare_motion` turns a trace into a :class:`MotionInput`: what every later stage
-(calibration, heading, strides) reads, so that none of them reads the raw streams again for it.
+:func:`prepare_motion` turns a trace into a :class:`MotionInput`: what every later stage of the
+pipeline (calibration, heading, strides) reads, so that none of them reads the raw streams again
+for it. How the phone is carried is decided here (:func:`pdr.motion.carry.detect_carry`), with
+the tracked device axis, the per-step angle to the walking direction (a pocket) and the check
+that a phone held in front points where the walker goes (:func:`walking_axis_reversed`).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -13,7 +17,7 @@ import numpy as np
 from pdr.errors import TraceError
 from pdr.trace import ACC, GYRO
 
-__all__ = ["MotionInput", "prepare_motion"]
+__all__ = ["MotionInput", "prepare_motion", "carry_and_axis", "walking_axis_reversed"]
 
 
 @dataclass(frozen=True)
@@ -35,6 +39,19 @@ class MotionInput:
         Every step detected (before the walk's start and the calibration motions are cut).
     motion_windows_s : list of (float, float)
         Calibration motions (the phone tumbled at > 2 rad/s): no step counts there.
+    carry : str
+        ``hand`` or ``pocket`` (``cfg.carry``, or detected).
+    axis_device : (3,) float or None
+        The fixed device axis a pocket carry tracks (:func:`pdr.motion.carry.reference_axis`);
+        None for the walking direction of a phone held in front.
+    step_offsets_rad : (S,) float
+        Per step (of ``steps``), the angle from the tracked axis to the walking direction
+        (zero in the hand).
+    pocket_offset_deg : float or None
+        A pocket carry's global offset (:func:`pdr.motion.carry.step_offsets_rad`).
+    axis_reversed : str or None
+        A hand carry whose motion runs against the walking axis: the warning
+        (:func:`walking_axis_reversed`); shown only when there is a heading.
     warnings : list of str
     """
 
@@ -45,17 +62,25 @@ class MotionInput:
     gyro_rad_s: np.ndarray | None
     steps: object
     motion_windows_s: list[tuple[float, float]] = field(default_factory=list)
+    carry: str = "hand"
+    axis_device: tuple[float, float, float] | None = None
+    step_offsets_rad: np.ndarray | None = None
+    pocket_offset_deg: float | None = None
+    axis_reversed: str | None = None
     warnings: list[str] = field(default_factory=list)
 
 
 def prepare_motion(trace, cfg) -> MotionInput:  # noqa: ANN001
-    """The motion stage of :func:`pdr.pipeline.run.prepare_track` (``cfg``: a PipelineConfig).
+    """The motion stage of :func:`pdr.pipeline.run.prepare_track`.
+
+    ``cfg``: a PipelineConfig (its ``gravity_cutoff_hz``, ``steps``, ``carry``, ``swing_threshold_deg``).
 
     Raises
     ------
     TraceError
         No accelerometer, one that does not sense gravity, no tilt anywhere, a step detector refusal.
     """
+    from pdr.motion.carry import pocket_offsets_rad, step_offsets_rad
     from pdr.motion.steps import detect_steps
     from pdr.signal import uniform_resample
 
@@ -85,8 +110,27 @@ def prepare_motion(trace, cfg) -> MotionInput:  # noqa: ANN001
         motion = calibration_motion_windows(t, gyro[:, :3], up=up)
         warnings += [f"a calibration motion (the phone tumbled at > 2 rad/s) {m0 - t[0]:.1f}-{m1 - t[0]:.1f} s: "
                      "no steps counted there" for m0, m1 in motion]
+    carry, axis = carry_and_axis(acc, up, fs, cfg.carry, cfg.swing_threshold_deg)
+    step_off, pocket_deg, reversed_ = np.zeros(len(steps)), None, None
+    if carry == "pocket" and len(steps):
+        idx, off = pocket_offsets_rad(acc, up, np.asarray(axis), fs)
+        step_off, glob = step_offsets_rad(steps.t_s, steps.run_id, t[idx], off)
+        pocket_deg = round(math.degrees(glob), 2)
+    elif carry == "hand" and len(steps) >= 16:
+        reversed_ = walking_axis_reversed(acc, up, fs)
     return MotionInput(t_s=t, acc_mps2=acc, fs_hz=fs, up=up, gyro_rad_s=gyro, steps=steps,
-                       motion_windows_s=motion, warnings=warnings)
+                       motion_windows_s=motion, carry=carry, axis_device=axis, step_offsets_rad=step_off,
+                       pocket_offset_deg=pocket_deg, axis_reversed=reversed_, warnings=warnings)
+
+
+def carry_and_axis(acc: np.ndarray, up: np.ndarray, fs_hz: float, carry: str,
+                   swing_threshold_deg: float) -> tuple[str, tuple[float, float, float] | None]:
+    """The carry (``carry``, or detected for ``auto``) and the device axis it tracks (None: the walking direction)."""
+    from pdr.motion.carry import detect_carry, reference_axis
+
+    if carry == "auto":
+        carry = detect_carry(acc, fs_hz, swing_threshold_deg)
+    return carry, None if carry == "hand" else tuple(float(v) for v in reference_axis(up))
 
 
 def _up_direction(t: np.ndarray, acc: np.ndarray, fs: float, g_s, cutoff_hz: float, where: str,  # noqa: ANN001
@@ -121,3 +165,30 @@ def _up_direction(t: np.ndarray, acc: np.ndarray, fs: float, g_s, cutoff_hz: flo
             f"{float(t[weak][-1] - t[0]):.1f} s): the nearest one's taken"
         )
     return grav / gn
+
+
+def walking_axis_reversed(acc: np.ndarray, up: np.ndarray, fs: float) -> str | None:
+    """A warning when the walking axis of a phone held in front points against the motion.
+
+    The acceleration tells the walking line and its forward sense (the pocket carry's estimate,
+    :func:`pdr.motion.carry.pocket_offsets_rad`, taken here with the hand's walking axis as the reference):
+    when most windows with a clear walking line put the motion more than 135° from the axis, the
+    track would run backwards (a phone held facing away, a carry detected wrong, an axis sign).
+    """
+    from pdr.frames import walking_axis_device
+    from pdr.motion.carry import pocket_offsets_rad
+
+    mean_up = np.nanmean(up, axis=0)
+    axis = walking_axis_device(mean_up / np.linalg.norm(mean_up))
+    if not np.all(np.isfinite(axis)):
+        return None
+    _, off = pocket_offsets_rad(acc, up, axis, fs)
+    good = off[np.isfinite(off)]
+    if good.size < 8:
+        return None
+    back = float(np.mean(np.abs(np.angle(np.exp(1j * good))) > np.radians(135.0)))
+    if back < 0.6:
+        return None
+    return (f"the walking axis and the motion disagree: in {back * 100:.0f} % of {good.size} windows the "
+            "acceleration says the walker moves opposite to where the phone points (a phone held facing "
+            "away, or not in the hand?): the track may run backwards; check --carry")

@@ -1,16 +1,15 @@
-"""The pipeline's calibration stage: which magnetometer calibration a trace gets when none is given."""
+"""The calibration stage of the pipeline: which magnetometer calibration a trace gets when none is given."""
 
 from __future__ import annotations
 
 from typing import Any
 
 from pdr.errors import ConfigError
-from pdr.pipeline.config import PipelineConfig
 
 __all__ = ["choose_calibration"]
 
 
-def choose_calibration(trace, cfg: PipelineConfig, data=None) -> tuple[Any, dict | None, list[str]]:  # noqa: ANN001
+def choose_calibration(trace, cfg, data=None) -> tuple[Any, dict | None, list[str]]:  # noqa: ANN001
     """The calibration the pipeline applies to a trace when none is given: (calibration or None, info, warnings).
 
     ``cfg.calibration_method`` named: that method fitted on the data made for it

@@ -1,8 +1,8 @@
-"""The pipeline's heading stage: the configured heading source on the motion stage's clock and tilt.
+"""The heading stage of the pipeline: the configured heading source on the motion stage's clock and tilt.
 
-:func:`estimate_heading` picks the source (:data:`pdr.heading.sources.HEADING_SOURCES`), the carry
-and the tracked axis, the place and date of the magnetic model, and returns a :class:`HeadingResult`;
-:func:`walking_axis_reversed` warns when the motion runs against the tracked axis.
+:func:`estimate_heading` picks the source (:data:`pdr.heading.sources.HEADING_SOURCES`), finds the
+place and date of the magnetic model (:func:`resolve_place`) and returns a :class:`HeadingResult`
+of the tracked axis (the carry and axis come from the motion stage, :mod:`pdr.motion.prepare`).
 """
 
 from __future__ import annotations
@@ -15,11 +15,9 @@ from typing import Any
 import numpy as np
 
 from pdr.errors import ConfigError, TraceError
-from pdr.pipeline.config import PipelineConfig
-from pdr.pipeline.place import resolve_place
 from pdr.trace import GYRO, MAG, MAG_UNCAL
 
-__all__ = ["HeadingResult", "estimate_heading", "walking_axis_reversed"]
+__all__ = ["HeadingResult", "estimate_heading", "resolve_place"]
 
 
 @dataclass(frozen=True)
@@ -65,27 +63,29 @@ class HeadingResult:
     info: dict = dataclasses.field(default_factory=dict)
 
 
-def estimate_heading(
-    trace,
-    t: np.ndarray,
-    acc: np.ndarray,
-    up: np.ndarray,
-    config: PipelineConfig,
-    floorplan=None,
-    calibration=None,
-) -> HeadingResult:
+def estimate_heading(trace, motion, config, floorplan=None, calibration=None) -> HeadingResult:  # noqa: ANN001
     """Heading of the walking direction (or of the pocket's reference axis) from the configured source.
 
     The source comes from :data:`pdr.heading.sources.HEADING_SOURCES` (``auto``: fusion with a gyroscope
     and a magnetometer, else whichever of the two the trace has). Returns the heading in the map's
     grid when a floor plan (or ``map_north_deg``) is given, else true (place and date known), else
     magnetic; ``relative`` for a gyro-only heading without ``initial_heading_deg``.
+
+    Parameters
+    ----------
+    trace : Trace
+    motion : MotionInput
+        The motion stage's result (:func:`pdr.motion.prepare.prepare_motion`): the base clock, the
+        tilt, the carry and the tracked axis.
+    config : PipelineConfig
+    floorplan : FloorPlan or None
+        Its north (the heading becomes ``grid``) and georeference (the place).
+    calibration : MagCalibration or None
     """
     from pdr.heading.sources import HEADING_SOURCES, HeadingContext, check_magnetometer_mode
-    from pdr.motion.carry import detect_carry, reference_axis
 
     where = trace.metadata.path or "trace"
-    fs = 1.0 / (t[1] - t[0])
+    t, up, fs = motion.t_s, motion.up, motion.fs_hz
     info: dict = {}
     warnings: list[str] = []
     name = config.heading_source
@@ -106,10 +106,7 @@ def estimate_heading(
     if name not in HEADING_SOURCES:
         raise ConfigError(f"heading source: expected one of auto, {', '.join(HEADING_SOURCES)}, found {name!r}")
     info["heading_source"] = name
-    carry = config.carry
-    if carry == "auto":
-        carry = detect_carry(acc, fs, config.swing_threshold_deg)
-    axis = None if carry == "hand" else tuple(float(v) for v in reference_axis(up))
+    carry, axis = motion.carry, motion.axis_device
     info["axis_device"] = "walking direction (pdr.frames.walking_axis_device)" if axis is None else [
         round(v, 4) for v in axis]
     # place, date -> declination and the expected field
@@ -163,28 +160,13 @@ def estimate_heading(
     )
 
 
-def walking_axis_reversed(acc: np.ndarray, up: np.ndarray, fs: float) -> str | None:
-    """A warning when the walking axis of a phone held in front points against the motion.
-
-    The acceleration tells the walking line and its forward sense (the pocket carry's estimate,
-    :func:`pdr.motion.carry.pocket_offsets_rad`, taken here with the hand's walking axis as the reference):
-    when most windows with a clear walking line put the motion more than 135° from the axis, the
-    track would run backwards (a phone held facing away, a carry detected wrong, an axis sign).
-    """
-    from pdr.frames import walking_axis_device
-    from pdr.motion.carry import pocket_offsets_rad
-
-    mean_up = np.nanmean(up, axis=0)
-    axis = walking_axis_device(mean_up / np.linalg.norm(mean_up))
-    if not np.all(np.isfinite(axis)):
-        return None
-    _, off = pocket_offsets_rad(acc, up, axis, fs)
-    good = off[np.isfinite(off)]
-    if good.size < 8:
-        return None
-    back = float(np.mean(np.abs(np.angle(np.exp(1j * good))) > np.radians(135.0)))
-    if back < 0.6:
-        return None
-    return (f"the walking axis and the motion disagree: in {back * 100:.0f} % of {good.size} windows the "
-            "acceleration says the walker moves opposite to where the phone points (a phone held facing "
-            "away, or not in the hand?): the track may run backwards; check --carry")
+def resolve_place(trace, config, floorplan=None) -> tuple[float, float] | None:  # noqa: ANN001
+    """The (lat, lon) the magnetic model is evaluated at: config (a PipelineConfig), else trace metadata, else floor plan."""
+    if config.lat_deg is not None:
+        return float(config.lat_deg), float(config.lon_deg)
+    md = trace.metadata
+    if md.has_place:
+        return float(md.lat_deg), float(md.lon_deg)
+    if floorplan is not None and getattr(floorplan, "georeferenced", False):
+        return float(floorplan.origin_lat_deg), float(floorplan.origin_lon_deg)
+    return None
