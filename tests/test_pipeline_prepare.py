@@ -45,7 +45,7 @@ def test_the_stages_chain_by_their_typed_results():
     """prepare_track = motion -> heading -> start -> step input, each stage fed only the earlier results."""
     from pdr.heading.estimate import estimate_heading
     from pdr.motion.prepare import prepare_motion
-    from pdr.position.prepare import resolve_start, step_input
+    from pdr.position.prepare import position_input, resolve_start
 
     tr, fp = _walk()
     cfg = PipelineConfig()
@@ -64,7 +64,8 @@ def test_the_stages_chain_by_their_typed_results():
     assert start.frame == prep.frame and start.xy_m == prep.steps.start_xy_m
     from pdr.motion.stride import StrideProfile
 
-    st = step_input(tr, motion, hd, StrideProfile.default(cfg.stride_model), start, cfg, fp, None, info)
+    start2, st = position_input(tr, motion, hd, StrideProfile.default(cfg.stride_model), cfg, fp, None, {})
+    assert start2 == start
     np.testing.assert_array_equal(st.t_s, prep.steps.t_s)
     np.testing.assert_array_equal(st.heading_rad, prep.steps.heading_rad)
     np.testing.assert_array_equal(st.stride_m, prep.steps.stride_m)

@@ -41,7 +41,7 @@ from pdr.motion.prepare import prepare_motion
 from pdr.motion.stride import StrideProfile
 from pdr.pipeline.config import PipelineConfig
 from pdr.pipeline.place import resolve_map
-from pdr.position.prepare import resolve_start, step_input
+from pdr.position.prepare import position_input
 from pdr.position.track import TrackResult
 
 __all__ = [
@@ -200,8 +200,8 @@ def prepare_track(
     :func:`pdr.motion.prepare.prepare_motion` (base clock, tilt, steps, carry: a ``MotionInput``),
     :func:`pdr.calibration.choose.choose_calibration` (when no calibration is given),
     :func:`pdr.heading.estimate.estimate_heading` (a :class:`HeadingResult`),
-    :func:`pdr.position.prepare.resolve_start` (a ``StartPoint``) and
-    :func:`pdr.position.prepare.step_input` (strides, headings and floors per step: a ``StepInput``).
+    :func:`pdr.position.prepare.position_input` (the start, a ``StartPoint``, and the strides,
+    headings and floors per step, a ``StepInput``).
 
     Parameters
     ----------
@@ -235,8 +235,7 @@ def prepare_track(
     hd = estimate_heading(trace, motion, cfg, floorplan, calibration)
     prof = profile or StrideProfile.default(cfg.stride_model)
     info = _track_info(hd, warnings, cal_info, prof)
-    start = resolve_start(trace, cfg, floorplan, float(motion.t_s[0]), info)
-    steps_in = step_input(trace, motion, hd, prof, start, cfg, floorplan, venue, info)
+    start, steps_in = position_input(trace, motion, hd, prof, cfg, floorplan, venue, info)
     return PreparedTrack(steps=steps_in, config=cfg, heading=hd, info=info, frame=start.frame,
                          local_origin_latlon=start.local_origin_latlon)
 

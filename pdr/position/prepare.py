@@ -1,9 +1,9 @@
 """The position stage's input: where the walk starts, and each step's stride, heading and floor.
 
-:func:`resolve_start` (a :class:`StartPoint`), :func:`step_input` (the positioner's
-:class:`pdr.position.StepInput`) with the barometer's :func:`height_changes` and, on a venue of
-several levels, :func:`floor_inputs` (a :class:`FloorInputs`). The pipeline
-(:func:`pdr.pipeline.run.prepare_track`) calls them after the heading stage.
+:func:`position_input` (what the pipeline, :func:`pdr.pipeline.run.prepare_track`, calls after the
+heading stage): :func:`resolve_start` (a :class:`StartPoint`), then the positioner's
+:class:`pdr.position.StepInput` with the barometer's height changes and, on a venue of several
+levels, the level per step (:mod:`pdr.motion.levels`).
 """
 
 from __future__ import annotations
@@ -13,10 +13,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pdr.errors import ConfigError, TraceError
+from pdr.errors import ConfigError
+from pdr.motion.levels import floor_inputs, height_changes
 from pdr.position.track import truth_xy
 
-__all__ = ["StartPoint", "resolve_start", "step_input", "FloorInputs", "height_changes", "floor_inputs"]
+__all__ = ["StartPoint", "position_input", "resolve_start"]
 
 
 @dataclass(frozen=True)
@@ -84,19 +85,22 @@ def resolve_start(trace, cfg, floorplan, t0_s: float, info: dict) -> StartPoint:
                       local_origin_latlon=origin)
 
 
-def step_input(trace, motion, hd, prof, start: StartPoint, cfg, floorplan, venue, info: dict):  # noqa: ANN001, ANN201, PLR0913
-    """The positioner's :class:`pdr.position.StepInput`: the steps after the start and outside calibration motions.
+def position_input(trace, motion, hd, prof, cfg, floorplan, venue, info: dict):  # noqa: ANN001, ANN201, PLR0913
+    """The position stage's input: ``(StartPoint, StepInput)``, the steps after the start and outside calibration motions.
+
+    The start first (:func:`resolve_start`), then the positioner's :class:`pdr.position.StepInput`.
 
     ``motion``: the motion stage's :class:`pdr.motion.prepare.MotionInput`; ``hd``: the heading
     stage's :class:`pdr.heading.estimate.HeadingResult`; ``prof``: the stride profile; ``cfg``: a
     PipelineConfig. Each step's stride (:func:`pdr.motion.stride.stride_lengths`, stairs from the
     barometer), its heading (``hd`` at the step's middle, the profile's holding offset and, in a
     pocket, the motion stage's angle to the walking direction added), its heading σ, and on a
-    venue of several levels the floor changes (:func:`floor_inputs`). The carry's notes go to ``info``.
+    venue of several levels the floor changes (:func:`pdr.motion.levels.floor_inputs`). The carry's notes go to ``info``.
     """
     from pdr.motion.stride import stairs_strides_m, stride_lengths
     from pdr.position import StepInput
 
+    start = resolve_start(trace, cfg, floorplan, float(motion.t_s[0]), info)
     steps = motion.steps
     step_off_rad = np.zeros(len(steps))
     if hd.carry == "pocket" and motion.step_offsets_rad is not None:
@@ -121,7 +125,7 @@ def step_input(trace, motion, hd, prof, start: StartPoint, cfg, floorplan, venue
     hs = np.interp(mid, hd.t_s, h) + step_off_rad[keep]
     sig = None if hd.accuracy_deg is None else np.interp(mid, hd.t_s, hd.accuracy_deg)
     floors = floor_inputs(trace, changes, venue, floorplan, st.t_s, start.t_s, info)
-    return StepInput(
+    return start, StepInput(
         t_s=st.t_s, heading_rad=hs, stride_m=lengths, start_xy_m=start.xy_m, start_t_s=start.t_s,
         heading_sigma_deg=sig, floorplan=floorplan if floors is None else floors.floorplan,
         venue=venue if floors is not None else None,
@@ -129,94 +133,3 @@ def step_input(trace, motion, hd, prof, start: StartPoint, cfg, floorplan, venue
         level_change=floors.level_change if floors else None,
         changing=floors.changing if floors else None, stride_fitted=bool(prof.fit), start_known=start.known,
         heading_t_s=mid)
-
-
-@dataclass(frozen=True)
-class FloorInputs:
-    """The walk's levels on a venue: where it starts and the floor changes per step.
-
-    Attributes
-    ----------
-    start_level : int
-        Index of the start level in ``venue.levels``.
-    floorplan : FloorPlan
-        That level's plan.
-    level_change : (M,) int
-        Floors climbed at each step (+ up).
-    changing : (M,) bool
-        The step lies inside a barometric change (on stairs, a ramp or a lift).
-    """
-
-    start_level: int
-    floorplan: object
-    level_change: np.ndarray
-    changing: np.ndarray
-
-
-def height_changes(trace, cfg, step_t_s: np.ndarray, info: dict):
-    """The barometer's height changes (:func:`pdr.motion.floors.detect_floor_changes`, ``cfg.floor_height_m``), or None without one.
-
-    Listed in ``info["floor_changes"]``; a barometer the detector refuses is a warning, not a failure.
-    """
-    from pdr.trace import PRESSURE
-
-    if not trace.has(PRESSURE) or not len(step_t_s):
-        return None
-    from pdr.motion.floors import detect_floor_changes
-
-    p = trace[PRESSURE]
-    try:
-        fc = detect_floor_changes(p.t_s, p.values[:, 0], floor_height_m=cfg.floor_height_m,
-                                  where=f"{trace.metadata.path or 'trace'}: pressure")
-    except TraceError as e:
-        info.setdefault("warnings", []).append(f"barometer ignored: {e}")
-        return None
-    info.setdefault("warnings", []).extend(fc.warnings)
-    if len(fc.t_start_s):
-        info["floor_changes"] = [
-            {"t_start_s": float(a), "t_end_s": float(b), "height_change_m": round(float(h), 2), "floors": int(d)}
-            for a, b, h, d in zip(fc.t_start_s, fc.t_end_s, fc.height_change_m, fc.delta_floors, strict=True)
-        ]
-    return fc
-
-
-def floor_inputs(trace, changes, venue, floorplan, step_t_s: np.ndarray, t0: float, info: dict) -> FloorInputs | None:
-    """The start level and the floor changes per step, for a venue of several levels.
-
-    The start level: the truth's floor at its first point where it names a level of the venue,
-    else the given plan's level, else the level of ordinal 0 (else the lowest). A barometric
-    change (``changes``, :func:`height_changes`) applies at the first step at or after its
-    middle (half the height climbed: the floor a person is nearer).
-    Without a barometer the walk stays on its start level, with a warning.
-    """
-    if venue is None or len(venue.levels) < 2:
-        return None
-    from pdr.errors import FloorPlanError
-
-    start = None
-    tr = trace.truth
-    if tr is not None and tr.floor is not None and len(tr.floor) and np.isfinite(tr.floor[0]):
-        try:
-            start = venue.index(float(tr.floor[0]))
-        except FloorPlanError:
-            info.setdefault("warnings", []).append(
-                f"the truth's first floor {float(tr.floor[0]):g} is no level of the plan (ordinals "
-                f"{', '.join(f'{o:g}' for o in venue.ordinals)}): the walk starts on the given level")
-    if start is None and floorplan is not None and floorplan.level in venue.names:
-        start = venue.names.index(floorplan.level)
-    if start is None:
-        start = venue.ordinals.index(0.0) if 0.0 in venue.ordinals else 0
-    m = len(step_t_s)
-    change = np.zeros(m, dtype=np.int64)
-    changing = np.zeros(m, dtype=bool)
-    if changes is None:
-        info.setdefault("warnings", []).append(
-            "multi-level plan but no usable barometer in the trace: the walk stays on its start level")
-    elif m:
-        for a, c, b, d in zip(changes.t_start_s, changes.t_mid_s, changes.t_end_s, changes.delta_floors,
-                              strict=True):
-            if d == 0 or b <= t0:
-                continue
-            changing |= (step_t_s >= a) & (step_t_s <= b)
-            change[min(int(np.searchsorted(step_t_s, c)), m - 1)] += int(d)
-    return FloorInputs(start_level=start, floorplan=venue.levels[start], level_change=change, changing=changing)
