@@ -85,8 +85,9 @@ def add_pipeline_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--particles", type=int, default=1000, metavar="N", help="--match: particles (default 1000)")
     g.add_argument("--seed", type=int, default=0, metavar="N",
                    help="--match: seed of the filter (the same seed gives the same track)")
-    g.add_argument("--floor-height", type=float, default=4.0, metavar="M",
-                   help="--match on a multi-level plan: height of one storey, m (default 4)")
+    g.add_argument("--floor-height", type=_floor_height_arg, default=None, metavar="M|auto",
+                   help="height of one storey, m, for the barometer's floor changes (default auto: estimated "
+                        "from the recording's own changes, 4 m when they give none)")
     g.add_argument("--t0", type=float, help="start, seconds from the trace's first sample")
     g.add_argument("--t1", type=float, help="end, seconds from the trace's first sample")
 
@@ -136,7 +137,7 @@ def config_from_args(args: argparse.Namespace, start: str | None = None) -> Any:
     cfg = PipelineConfig(
         positioner="map-match" if match else "dead-reckoning",
         match=MatchConfig(n_particles=particles, seed=seed),
-        floor_height_m=getattr(args, "floor_height", 4.0),
+        floor_height_m=getattr(args, "floor_height", None),
         heading_source=args.heading,
         magnetometer=args.magnetometer,
         carry=args.carry,
@@ -151,6 +152,16 @@ def config_from_args(args: argparse.Namespace, start: str | None = None) -> Any:
         field_reference=getattr(args, "field_reference", "self") or "self",
     )
     return cfg.with_heading(refine=None) if getattr(args, "no_refine", False) else cfg
+
+
+def _floor_height_arg(text: str) -> float | None:
+    """``--floor-height``: ``auto`` (None) or metres."""
+    if text.strip().lower() == "auto":
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected metres or auto, found {text!r}") from None
 
 
 def window_arg(text: str | None) -> tuple[float, float] | None:

@@ -96,9 +96,12 @@ class PipelineConfig:
         A name of :data:`pdr.position.POSITIONERS` (``dead-reckoning``, ``map-match``).
     match : MatchConfig
         The map-matching particle filter's settings (``positioner="map-match"``).
-    floor_height_m : float
+    floor_height_m : float or None
         Height of one storey, m: a barometric height change is rounded to whole floors of it
-        (:func:`pdr.motion.floors.detect_floor_changes`), used with a multi-level plan.
+        (:func:`pdr.motion.floors.detect_floor_changes`); the floor per step and the levels of a
+        multi-level plan follow. None (default, ``--floor-height auto``): estimated from the
+        recording's own changes (:func:`pdr.motion.levels.estimate_floor_height_m`), 4 m when
+        they give none.
     steps : StepConfig
     heading : ProviderConfig
         The heading step's options (tilt, gyro bias, the online hard-iron refinement ``refine``,
@@ -126,7 +129,7 @@ class PipelineConfig:
     field_reference: str = "self"
     positioner: str = "dead-reckoning"
     match: MatchConfig = field(default_factory=MatchConfig)
-    floor_height_m: float = 4.0
+    floor_height_m: float | None = None
     steps: StepConfig = field(default_factory=StepConfig)
     heading: ProviderConfig = field(default_factory=pipeline_heading_config)
 
@@ -187,7 +190,7 @@ class PipelineConfig:
             ("heading_offset_deg", "heading_offset_deg", -360.0, 360.0, False),
             ("declination", "--declination", -180.0, 180.0, True),
             ("swing_threshold_deg", "swing_threshold_deg", 0.0, 180.0, False),
-            ("floor_height_m", "--floor-height", 2.0, 20.0, False),
+            ("floor_height_m", "--floor-height", 2.0, 20.0, True),
         ):
             v = getattr(self, name)
             if v is None and optional or (name == "declination" and v == "auto"):

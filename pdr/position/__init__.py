@@ -56,6 +56,9 @@ class StepInput:
     start_known : bool
         False when nothing gave the start (no truth, no ``--start``): ``start_xy_m`` is then only
         the frame's origin; map matching spreads its particles over the walkable area.
+    floor : (M,) float or None
+        The barometer's floor of every step (:func:`pdr.motion.levels.floors_per_step`, from the
+        truth's first floor, else 0); the track's floor where the positioner gives none.
     """
 
     t_s: np.ndarray
@@ -72,6 +75,7 @@ class StepInput:
     stride_fitted: bool = False
     start_known: bool = True
     heading_t_s: np.ndarray | None = None
+    floor: np.ndarray | None = None
 
 
 @dataclass(frozen=True)

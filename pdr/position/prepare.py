@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pdr.errors import ConfigError
-from pdr.motion.levels import floor_inputs, height_changes
+from pdr.motion.levels import floor_inputs, floors_per_step, height_changes
 from pdr.position.track import truth_xy
 
 __all__ = ["StartPoint", "position_input", "resolve_start"]
@@ -125,6 +125,7 @@ def position_input(trace, motion, hd, prof, cfg, floorplan, venue, info: dict): 
     hs = np.interp(mid, hd.t_s, h) + step_off_rad[keep]
     sig = None if hd.accuracy_deg is None else np.interp(mid, hd.t_s, hd.accuracy_deg)
     floors = floor_inputs(trace, changes, venue, floorplan, st.t_s, start.t_s, info)
+    per_step = None if changes is None else floors_per_step(changes, st.t_s, _start_floor(trace, venue, floors))
     return start, StepInput(
         t_s=st.t_s, heading_rad=hs, stride_m=lengths, start_xy_m=start.xy_m, start_t_s=start.t_s,
         heading_sigma_deg=sig, floorplan=floorplan if floors is None else floors.floorplan,
@@ -132,4 +133,14 @@ def position_input(trace, motion, hd, prof, cfg, floorplan, venue, info: dict): 
         start_level=floors.start_level if floors else 0,
         level_change=floors.level_change if floors else None,
         changing=floors.changing if floors else None, stride_fitted=bool(prof.fit), start_known=start.known,
-        heading_t_s=mid)
+        heading_t_s=mid, floor=per_step)
+
+
+def _start_floor(trace, venue, floors) -> float:  # noqa: ANN001
+    """The floor the walk starts on: the start level's ordinal on a venue, else the truth's first floor, else 0."""
+    if floors is not None:
+        return float(venue.ordinals[floors.start_level])
+    tr = trace.truth
+    if tr is not None and tr.floor is not None and len(tr.floor) and np.isfinite(tr.floor[0]):
+        return float(tr.floor[0])
+    return 0.0

@@ -142,7 +142,7 @@ class TrackResult:
         return np.column_stack([np.interp(q, t, xy[:, 0]), np.interp(q, t, xy[:, 1])])
 
     def to_dict(self) -> dict:
-        """The JSON contract of ``pdr track --output json`` (DESIGN.md); ``"floor"`` per step on a multi-level plan."""
+        """The JSON contract of ``pdr track --output json`` (DESIGN.md); ``"floor"`` per step where the track has floors (a barometer or a multi-level plan)."""
         steps = [
             {"t_s": float(t), "x_m": float(x), "y_m": float(y), "heading_deg": float(h), "stride_m": float(s)}
             for t, x, y, h, s in zip(
