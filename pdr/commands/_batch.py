@@ -28,6 +28,9 @@ def _xy(text: str, what: str) -> tuple[float, float]:
 
 def add_pipeline_arguments(p: argparse.ArgumentParser) -> None:
     """Options of the pipeline shared by track, evaluate and profile."""
+    from pdr.commands._inputs import add_format_argument
+
+    add_format_argument(p)
     g = p.add_argument_group("pipeline")
     g.add_argument(
         "--map", metavar="MAP", help="floor plan (default: a Microsoft trace's own geojson_map.json)"
@@ -98,7 +101,7 @@ def _jobs(text: str) -> int:
     except ValueError:
         n = 0
     if n < 1:
-        raise ConfigError(f"--jobs: expected a whole number of processes >= 1, found {text!r}")
+        raise argparse.ArgumentTypeError(f"expected a whole number of processes >= 1, found {text!r}")
     return n
 
 
@@ -194,7 +197,7 @@ def prepare_trace(
     """As :func:`load_inputs`, and the floor plan's file; ``plans`` caches the plans over a batch."""
     from pdr.io import read_trace
 
-    trace = read_trace(path) if trace is None else trace
+    trace = read_trace(path, format=getattr(args, "format", None)) if trace is None else trace
     if args.t0 is not None or args.t1 is not None:
         trace = trace.slice_relative(args.t0, args.t1)
     fp, map_path = plan_of(path, trace, args, plans)
@@ -253,7 +256,7 @@ def _each_trace_tasks(args, outputs, plans, seen, failures, work, folders, after
     from pdr.study.runner import progress_wanted, run_tasks
 
     staged: list[tuple[int, str, Any, Any, Any, Any]] = []  # (i, path, raw, trace, plan, failure)
-    for i, (path, raw) in enumerate(read_batch(args.traces)):
+    for i, (path, raw) in enumerate(read_batch(args.traces, getattr(args, "format", None))):
         if isinstance(raw, Failure):
             staged.append((i, path, None, None, None, raw))
             continue
@@ -371,7 +374,7 @@ def calibration_from_recording(args: argparse.Namespace) -> Any:
 
     path = args.calibration_from
     method = args.online_calibration or "auto"
-    tr = read_trace(path)
+    tr = read_trace(path, format=getattr(args, "format", None))
     data = find_calibration_data(tr, window_arg(getattr(args, "calibration_window", None)))
     res = fit_method(tr, method, data, Tolerances(field_reference=getattr(args, "field_reference", "self")),
                      where=str(path))

@@ -288,8 +288,10 @@ def failure_of(file: PathLike, exc: BaseException, trace: Any = None) -> Failure
     return Failure(f, msg, internal)
 
 
-def read_batch(paths: Sequence[PathLike]) -> list[tuple[str, Any]]:
+def read_batch(paths: Sequence[PathLike], format: str | None = None) -> list[tuple[str, Any]]:  # noqa: A002
     """Read every recording that can be read; a :class:`Failure` in place of each other.
+
+    ``format``: the recordings' format (``--format``), None to detect each.
 
     All of them are read by :func:`pdr.io.read_traces` (in parallel); when one
     fails there, each is read again on its own so that the others are kept.
@@ -303,13 +305,13 @@ def read_batch(paths: Sequence[PathLike]) -> list[tuple[str, Any]]:
 
     names = [str(p) for p in paths]
     try:
-        return list(zip(names, read_traces(names), strict=True))
+        return list(zip(names, read_traces(names, format=format), strict=True))
     except Exception:  # noqa: BLE001 - which file failed, and why, is found below
         pass
     out: list[tuple[str, Any]] = []
     for p in names:
         try:
-            out.append((p, read_trace(p)))
+            out.append((p, read_trace(p, format=format)))
         except Exception as e:  # noqa: BLE001 - a file's failure is listed, the batch goes on
             out.append((p, failure_of(p, e)))
     return out

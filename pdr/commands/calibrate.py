@@ -17,6 +17,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``pdr calibrate``."""
     parser.add_argument("trace", metavar="TRACE", help="recording (any format pdr reads)")
     parser.add_argument("--out", required=True, metavar="CAL.json", help="where to write the calibration")
+    from pdr.commands._inputs import add_format_argument
+
+    add_format_argument(parser)
     parser.add_argument("--method", choices=_METHODS, default="auto",
                         help="fit (default auto: gyro-hard-iron when the gyroscope explains the field's turning, "
                              "else ellipsoid / sphere / conic2d from the coverage of directions); "
@@ -87,7 +90,7 @@ def run(args: argparse.Namespace) -> int:
     window = window_arg(args.calibration_window)
     if window is not None and (args.t0 is not None or args.t1 is not None):
         raise ConfigError("--calibration-window and --t0/--t1: expected one of them, found both")
-    trace = read_trace(args.trace)
+    trace = read_trace(args.trace, format=args.format)
     report_trace(trace, str(args.trace))
     if args.t0 is not None or args.t1 is not None:
         for name, v in (("--t0", args.t0), ("--t1", args.t1)):

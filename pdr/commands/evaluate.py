@@ -26,7 +26,7 @@ HELP = "metrics against the ground truth in the traces (one row per trace and po
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Arguments of ``pdr evaluate``."""
-    p.add_argument("traces", nargs="+", metavar="TRACE", help="recordings with ground truth")
+    p.add_argument("traces", nargs="+", metavar="TRACE_OR_DIR", help="recordings with ground truth: files, folders (searched recursively) or globs")
     p.add_argument("--profile", metavar="P", help="stride profile JSON (pdr profile)")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
     p.add_argument("--plot", metavar="DIR", help="write track, error-over-time and error-CDF figures to DIR")
@@ -85,8 +85,10 @@ def run(args: argparse.Namespace) -> int:
     are scored.
     """
     from pdr.commands._common import Failure, batch_exit_code, check_outputs, report_failures, report_run
+    from pdr.commands._inputs import expand_recording_paths
     from pdr.pipeline.evaluate import evaluate, evaluate_one
 
+    args.traces = expand_recording_paths(args.traces)
     cfg = config_from_args(args)
     inputs = [*args.traces, *pipeline_inputs(args), args.profile]
     outputs = [("--plot", args.plot)]

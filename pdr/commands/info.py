@@ -19,8 +19,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``pdr info``."""
     parser.add_argument("trace", metavar="TRACE", help="a recording: Microsoft .txt, IPIN logfile, Sensor Logger "
                         "folder/.zip, Oxford .csv or a pdr *.pdr.zip")
-    parser.add_argument("--format", choices=["microsoft", "ipin", "sensorlogger", "pdr", "oxford"],
-                        help="skip format detection")
+    from pdr.commands._inputs import add_format_argument
+
+    add_format_argument(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
 
 

@@ -21,7 +21,7 @@ HELP = "fit a walker's stride profile from walks with ground truth"
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Arguments of ``pdr profile``."""
-    p.add_argument("traces", nargs="+", metavar="TRACE", help="recordings with positional ground truth")
+    p.add_argument("traces", nargs="+", metavar="TRACE_OR_DIR", help="recordings with positional ground truth: files, folders (searched recursively) or globs")
     p.add_argument("--out", required=True, metavar="PROFILE.json", help="where to write the profile")
     p.add_argument(
         "--model",
@@ -79,6 +79,9 @@ def run(args: argparse.Namespace) -> int:
         # hide the errors they are fitted to remove
         raise ConfigError("--match: expected with pdr track or pdr evaluate, found it with pdr profile "
                           "(profiles are fitted on dead-reckoned tracks)")
+    from pdr.commands._inputs import expand_recording_paths
+
+    args.traces = expand_recording_paths(args.traces)
     cfg = config_from_args(args)
     outputs = [("--out", args.out)]
     check_outputs(outputs, [*args.traces, *pipeline_inputs(args)])

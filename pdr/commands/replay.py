@@ -123,7 +123,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     """Arguments of ``pdr replay``."""
     from pdr.commands._batch import add_pipeline_arguments
 
-    p.add_argument("traces", nargs="+", metavar="TRACE", help="recordings (with ground truth, or their tracks alone)")
+    p.add_argument("traces", nargs="+", metavar="TRACE_OR_DIR", help="recordings (with ground truth, or their tracks alone): files, folders (searched recursively) or globs")
     p.add_argument("--out", metavar="PAGE.html", required=True, help="the page to write (.html)")
     p.add_argument("--compare", action="append", default=[], metavar="SPEC",
                    help="also draw the track of another pipeline choice: KEY=VALUE[,KEY=VALUE...] with KEY one of "
@@ -158,6 +158,9 @@ def run(args: argparse.Namespace) -> int:
     from pdr.view.replay import replay_walk, write_replay
 
     specs = [parse_compare(s) for s in args.compare]
+    from pdr.commands._inputs import expand_recording_paths
+
+    args.traces = expand_recording_paths(args.traces)
     cfg = config_from_args(args)
     cmp_cals = [s.calibration_path for s in specs if s.calibration_path]
     outputs = [("--out", args.out)]

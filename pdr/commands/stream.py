@@ -69,6 +69,19 @@ _NUM = (float, int)  # exact types: bool (an int subclass) is refused
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Arguments of ``pdr stream``."""
+    p.formatter_class = argparse.RawDescriptionHelpFormatter
+    p.epilog = (
+        "input: one sample a line on stdin, Android device frame, e.g.\n"
+        '  {"t_s": 12.34, "type": "acc", "x": 0.1, "y": 4.9, "z": 8.5}\n'
+        "  type: acc (m/s², with gravity), gyro (rad/s), mag (µT, OS-calibrated), mag_uncal (µT, raw);\n"
+        "  t_s: seconds on any clock the sensors share; up to --reorder-window-s out of order.\n"
+        "output: one heading a line on stdout, e.g.\n"
+        '  {"t_s": 12.33, "heading_deg": 87.2, "device_heading_deg": 86.9, "accuracy_deg": 2.1,\n'
+        '   "heading_reference": "true", "disturbed": false}\n'
+        "a malformed line is named on stderr and skipped; each heading is written once the input is\n"
+        "--reorder-window-s past it: it lags the newest sample by that window (50 ms by default; up\n"
+        "to one sample period more)."
+    )
     p.add_argument("--lat", type=float, metavar="DEG", help="latitude of the place (with --lon): headings 'true'")
     p.add_argument("--lon", type=float, metavar="DEG", help="longitude of the place, east positive")
     p.add_argument("--date", metavar="YYYY-MM-DD", help="date of the magnetic model (default: today, UTC)")

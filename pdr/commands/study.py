@@ -16,7 +16,7 @@ HELP = "every calibration choice scored by path error over walks with truth: rep
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Arguments of ``pdr study``."""
     p.add_argument("traces", nargs="+", metavar="TRACE_OR_DIR",
-                   help="recordings with ground truth, or folders of them (searched recursively; the folder's "
+                   help="recordings with ground truth, folders of them (searched recursively) or globs (the folder's "
                         "name is the traces' group, a file's group is its folder's name)")
     p.add_argument("--out", required=True, metavar="DIR", help="the report folder (created when missing)")
     p.add_argument("--config", metavar="STUDY.toml", help="the grid and the sensitivity (default: every choice; "
@@ -29,41 +29,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="self (default): each fit judged by its own consistency, the World Magnetic Model only "
                         "warns; wmm: the model's strength and dip gate the fits (overrides the config)")
     add_jobs_argument(p, scheduler=True)
-
-
-def _expand(args: list[str]) -> list[tuple[str, str]]:
-    """(path, group) of every trace the arguments name: files as given, folders searched for recordings."""
-    from pdr.io import detect_format
-
-    out: list[tuple[str, str]] = []
-    for a in args:
-        p = Path(a)
-        if not p.is_dir():
-            out.append((a, p.resolve().parent.name or "traces"))
-            continue
-        try:
-            detect_format(p)  # a Sensor Logger export is a folder that is one recording
-            out.append((a, p.resolve().parent.name or "traces"))
-            continue
-        except Exception:  # noqa: BLE001 - a folder of recordings, searched below
-            pass
-        found = []
-        for q in sorted(p.rglob("*")):
-            if any(part.startswith(".") for part in q.relative_to(p).parts):
-                continue
-            try:
-                if q.is_file() or q.is_dir():
-                    detect_format(q)
-                    found.append(str(q))
-            except Exception:  # noqa: BLE001 - not a recording (a plan, a README): skipped
-                continue
-        # a Sensor Logger folder's own CSV files are not recordings of their own
-        dirs = [f for f in found if Path(f).is_dir()]
-        found = [f for f in found if not any(Path(f).is_relative_to(d) and f != d for d in dirs)]
-        if not found:
-            raise ConfigError(f"{a}: expected a folder holding recordings, found none")
-        out += [(f, p.resolve().name) for f in found]
-    return out
 
 
 def _versions() -> dict:
@@ -98,7 +63,9 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {out}: expected a folder for the report, found a file")
-    traces = _expand(args.traces)
+    from pdr.commands._inputs import expand_recordings
+
+    traces = expand_recordings(args.traces)
     inputs = [*args.traces, *[t for t, _ in traces], args.map, args.config, cfg.profile]
     check_outputs([("--out", out), *[("--out", out / f) for f in REPORT_FILES]], inputs, folders=["--out"])
     prof = None

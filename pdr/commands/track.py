@@ -147,7 +147,7 @@ def run(args: argparse.Namespace) -> int:
     check_outputs([("--out", args.out), ("--device-profile", args.device_profile), ("--plot", args.plot)], inputs)
     from pdr.io import read_trace
 
-    raw = read_trace(args.trace)
+    raw = read_trace(args.trace, format=args.format)
     seen: set[str] = set()
     report_trace(raw, args.trace, seen=seen)  # before anything can fail: a repair may be why
     trace, fp, map_path = prepare_trace(args.trace, args, raw)

@@ -1,0 +1,92 @@
+"""What the commands' TRACE arguments name: files, folders of recordings (searched recursively) and globs.
+
+One rule for every command that takes several recordings (``evaluate``, ``profile``, ``replay``,
+``study``): a path that is a recording is itself (a Sensor Logger export is a folder that is one
+recording); a folder that is not is searched recursively for recordings (hidden entries skipped,
+a Sensor Logger folder's own CSV files not counted twice); an argument that names no path and
+holds ``*``, ``?`` or ``[`` is a glob (``**`` recursive), expanded in sorted order, each match by
+the same rule. A folder or glob that yields nothing is an error naming it.
+"""
+
+from __future__ import annotations
+
+import glob
+from pathlib import Path
+
+from pdr.errors import ConfigError
+
+__all__ = ["expand_recordings", "expand_recording_paths", "add_format_argument", "FORMAT_MEANINGS"]
+
+#: ``--format``: each recording format pdr reads, and what it is
+FORMAT_MEANINGS = {
+    "microsoft": "Microsoft Indoor Location Competition 2.0 path file (.txt)",
+    "ipin": "IPIN competition logfile (.txt)",
+    "sensorlogger": "Sensor Logger export (a folder of CSV files, or its .zip)",
+    "pdr": "pdr's own recording (*.pdr.zip)",
+    "oxford": "Oxford step counter recording (.csv)",
+}
+
+
+def add_format_argument(p) -> None:  # noqa: ANN001
+    """``--format NAME``: the recordings' format, skipping detection (the choices listed with their meaning)."""
+    p.add_argument("--format", choices=tuple(FORMAT_MEANINGS), metavar="FORMAT",
+                   help="the recordings' format, skipping detection: "
+                        + "; ".join(f"{k}: {v}" for k, v in FORMAT_MEANINGS.items()))
+
+_GLOB_CHARS = ("*", "?", "[")
+
+
+def expand_recordings(args: list[str]) -> list[tuple[str, str]]:
+    """(path, group) of every recording the arguments name; group: the folder named, else the file's folder."""
+    out: list[tuple[str, str]] = []
+    for a in args:
+        p = Path(a)
+        if not p.exists() and any(c in a for c in _GLOB_CHARS):
+            matches = sorted(glob.glob(a, recursive=True))
+            if not matches:
+                raise ConfigError(f"{a}: expected recordings matching this pattern, found none")
+            for m in matches:
+                out += _one(m)
+            continue
+        out += _one(a)
+    return out
+
+
+def expand_recording_paths(args: list[str]) -> list[str]:
+    """The paths of :func:`expand_recordings`, each once, in the order named."""
+    seen: set[str] = set()
+    paths = []
+    for path, _ in expand_recordings(args):
+        if path not in seen:
+            seen.add(path)
+            paths.append(path)
+    return paths
+
+
+def _one(a: str) -> list[tuple[str, str]]:
+    from pdr.io import detect_format
+
+    p = Path(a)
+    if not p.is_dir():
+        return [(a, p.resolve().parent.name or "traces")]
+    try:
+        detect_format(p)  # a Sensor Logger export is a folder that is one recording
+        return [(a, p.resolve().parent.name or "traces")]
+    except Exception:  # noqa: BLE001 - a folder of recordings, searched below
+        pass
+    found = []
+    for q in sorted(p.rglob("*")):
+        if any(part.startswith(".") for part in q.relative_to(p).parts):
+            continue
+        try:
+            if q.is_file() or q.is_dir():
+                detect_format(q)
+                found.append(str(q))
+        except Exception:  # noqa: BLE001 - not a recording (a plan, a README): skipped
+            continue
+    # a Sensor Logger folder's own CSV files are not recordings of their own
+    dirs = [f for f in found if Path(f).is_dir()]
+    found = [f for f in found if not any(Path(f).is_relative_to(d) and f != d for d in dirs)]
+    if not found:
+        raise ConfigError(f"{a}: expected a folder holding recordings, found none")
+    return [(f, p.resolve().name) for f in found]
