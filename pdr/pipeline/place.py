@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-__all__ = ["resolve_map"]
+import math
+
+__all__ = ["resolve_map", "recorded_map_north_deg", "named_plan"]
 
 
 def resolve_map(trace, trace_path=None) -> tuple[str | None, str | None]:
@@ -39,3 +41,26 @@ def resolve_map(trace, trace_path=None) -> tuple[str | None, str | None]:
             level = md.extra.get("level_id") if isinstance(md.extra.get("level_id"), str) else None
             return str(cand), level or md.floor_name or None
     return None, None
+
+
+def named_plan(trace) -> str | None:  # noqa: ANN001
+    """The plan a recording says it was made on (a simulated walk's ``map_file``), or None: for messages only.
+
+    Never opened unless it is a shipped plan (:func:`resolve_map`): a path inside a file is not a
+    path the user named.
+    """
+    name = trace.metadata.extra.get("map_file")
+    return name if isinstance(name, str) and name else None
+
+
+def recorded_map_north_deg(trace) -> float | None:  # noqa: ANN001
+    """The map north a simulated walk was made in (``metadata.extra["map_north_deg"]``), deg, or None.
+
+    With no plan at hand, the pipeline turns the heading into that grid, so the walk scores in the
+    frame of its own truth (which is in the plan's metres) and says so.
+    """
+    md = trace.metadata
+    v = md.extra.get("map_north_deg") if md.source_format == "simulated" else None
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not -360.0 <= v <= 360.0:
+        return None
+    return float(v)
