@@ -131,7 +131,7 @@ def run(args: argparse.Namespace) -> int:
         from pdr.calibration.plot import plot_calibration
 
         plot_calibration(cal, inp.mag_ut, inp.gravity_mps2, inp.t_s, title=f"{args.trace} ({inp.source})",
-                         path=args.plot)
+                         path=args.plot, t0_s=trace.t_start_s)
     summary = {
         "out": str(args.out),
         "method": cal.method,

@@ -182,16 +182,15 @@ def run(args: argparse.Namespace) -> int:
     if truth_xy is not None and len(truth_xy) > 400:  # dense simulated truth: a readable polyline
         truth_xy = truth_xy[np.unique(np.r_[np.linspace(0, len(truth_xy) - 1, 400).astype(int)])]
     plots.plot_track(axes[0], fp, row.track_xy, truth_xy, label=f"PDR track ({row.name})",
-                     title=f"{path.name}: {row.name}")  # fmt: skip
+                     title=f"{path.name}: {row.name}", zoom=False)  # fmt: skip
     for other in ev.rows:
         if other is not row and other.track_xy is not None:
-            axes[0].plot(
-                other.track_xy[:, 0], other.track_xy[:, 1], "--", lw=0.9, color="#6a4c93", label=other.name
-            )
-    axes[0].legend(loc="best", fontsize=7)
+            axes[0].plot(other.track_xy[:, 0], other.track_xy[:, 1], "--", lw=0.9, color=plots.PALETTE[3],
+                         label=other.name)
+    plots.legend_outside(axes[0])
     for r in ev.rows:
         if r.err_m.size:
-            plots.plot_error_time(axes[1], r.t_s, r.err_m, label=r.name)
+            plots.plot_error_time(axes[1], r.t_s, r.err_m, label=r.name, t0_s=trace.t_start_s)
     axes[1].set_title("position error against the ground truth")
     written = plots.save_figure(axes[0].figure, args.out)
     print(f"wrote {written}", file=sys.stderr)

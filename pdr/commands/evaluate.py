@@ -40,20 +40,20 @@ def _figure_names(index: int, name: str) -> tuple[str, str]:
     return f"{stem}_track.png", f"{stem}_error.png"
 
 
-def _plots(ev, fps, indices, out_dir: Path) -> list[Path]:
+def _plots(ev, fps, indices, out_dir: Path, starts_s) -> list[Path]:  # noqa: ANN001
     from pdr.view import plots
 
     out_dir.mkdir(parents=True, exist_ok=True)
     written = []
     errs = {}
-    for i, row, fp in zip(indices, ev.rows, fps, strict=True):
+    for i, row, fp, t0 in zip(indices, ev.rows, fps, starts_s, strict=True):
         track_png, error_png = _figure_names(i, row.name)
         ax = plots.new_axes((8.0, 6.0))
         plots.plot_track(ax, fp, row.track_xy, row.truth_xy, title=Path(row.name).name)
         written.append(plots.save_figure(ax.figure, out_dir / track_png))
         if row.err_m.size:
             ax = plots.new_axes((8.0, 3.5))
-            plots.plot_error_time(ax, row.t_s - row.t_s[0], row.err_m, label=Path(row.name).name)
+            plots.plot_error_time(ax, row.t_s, row.err_m, label=Path(row.name).name, t0_s=t0)
             written.append(plots.save_figure(ax.figure, out_dir / error_png))
             errs[Path(row.name).name] = row.err_m
     if errs:
@@ -123,7 +123,8 @@ def run(args: argparse.Namespace) -> int:
     elif done:
         print(ev.table())
     if args.plot and done:
-        files = _plots(ev, [d[2] for d in done], [d[0] for d in done], Path(args.plot))
+        files = _plots(ev, [d[2] for d in done], [d[0] for d in done], Path(args.plot),
+                       [d[1].t_start_s - max(args.t0 or 0.0, 0.0) for d in done])  # the recording's start
         print(f"wrote {len(files)} figures to {args.plot}", file=sys.stderr)
     report_failures(failures, f"{len(failures)} of {len(args.traces)} traces failed (listed above); "
                     f"{len(done)} scored", len(args.traces))

@@ -7,9 +7,13 @@ Every function returns the artists it drew (tests check artists, not pixels); th
 extension). Map frame: metres, x right, y up, with a north arrow for ``map_north_deg``.
 
 A track is drawn zoomed to the walk (its and its truth's extent plus a margin) with the plan
-around it; steps that cross a wall are highlighted by a pale red band under the track line (one
-collection, counted in the legend), so that the track stays readable however many there are. Figures made here use constrained layout and are saved with ``bbox_inches="tight"``, so
-tick labels, axis labels, titles and legends stay inside the picture.
+around it, or (``zoom=False``) with the whole plan in view; steps that cross a wall are
+highlighted by a pale band under the track line (one collection, counted in the legend), so
+that the track stays readable however many there are. Legends sit outside the data (below the
+axes, under the x label); times run from the recording's start. Colours are the Okabe–Ito palette
+(:data:`PALETTE`: distinguishable with every common colour-vision deficiency). Figures made here
+use constrained layout and are saved with ``bbox_inches="tight"``, so tick labels, axis labels,
+titles and legends stay inside the picture.
 """
 
 from __future__ import annotations
@@ -28,10 +32,23 @@ if TYPE_CHECKING:
 
 __all__ = [
     "new_axes", "plot_floorplan", "plot_track", "plot_match", "walk_view", "plot_error_time", "plot_error_cdf", "save_figure",
-    "check_figure_path", "check_output_dir",
+    "check_figure_path", "check_output_dir", "legend_outside", "PALETTE",
 ]
 
 _FORMATS = (".png", ".svg", ".pdf")
+
+#: Okabe & Ito (2008), "Color Universal Design": the lines of every figure, in this order.
+PALETTE = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#F0E442", "#000000")
+TRUTH_COLOUR, TRACK_COLOUR = "#0072B2", "#D55E00"
+
+
+def legend_outside(ax: Any, **kw: Any) -> Any:
+    """The axes' legend below its data, under the x label (constrained layout makes room), or None without labels."""
+    handles, labels = ax.get_legend_handles_labels()
+    if not handles:
+        return None
+    return ax.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, -0.13), borderaxespad=0.0,
+                     ncol=min(3, len(handles)), fontsize=kw.pop("fontsize", 7), frameon=False, **kw)
 
 
 def new_axes(figsize: tuple[float, float] = (8.0, 6.0), nrows: int = 1, ncols: int = 1) -> Any:
@@ -265,9 +282,9 @@ def plot_track(
     elif title is not None:
         ax.set_title(title)
     if truth is not None:
-        (out["truth"],) = ax.plot(truth[:, 0], truth[:, 1], "o-", color="#2b7bba", ms=3, lw=1.2,
+        (out["truth"],) = ax.plot(truth[:, 0], truth[:, 1], "o-", color=TRUTH_COLOUR, ms=3, lw=1.2,
                                   label=truth_label, zorder=5)
-    (out["track"],) = ax.plot(xy[:, 0], xy[:, 1], "-", color="#e76f51", lw=1.3, label=label, zorder=6)
+    (out["track"],) = ax.plot(xy[:, 0], xy[:, 1], "-", color=TRACK_COLOUR, lw=1.3, label=label, zorder=6)
     if len(xy):
         (out["start"],) = ax.plot(xy[:1, 0], xy[:1, 1], "k^", ms=6, label="start", zorder=7)
     if fp is not None and mark_crossings and len(xy) > 1:
@@ -275,12 +292,12 @@ def plot_track(
         seg = np.stack([xy[:-1][c], xy[1:][c]], axis=1)
         # over the plan (walls 2, doors 3), under the truth (5) and the track line (6): a halo
         out["crossings"] = ax.add_collection(
-            LineCollection(seg, colors="#f28b82", linewidths=4.0, capstyle="round",
+            LineCollection(seg, colors="#F0E442", linewidths=4.0, capstyle="round",
                            zorder=4.5, label=f"wall crossings: {int(c.sum())}"),
             autolim=False,
         )
     _set_view(ax, fp, xy, truth, zoom)
-    out["legend"] = ax.legend(loc="best", fontsize=7, framealpha=0.85)
+    out["legend"] = legend_outside(ax)
     return out
 
 
@@ -361,8 +378,8 @@ def _set_view(ax: Any, fp: FloorPlan | None, xy: np.ndarray, truth: np.ndarray |
     ax.autoscale_view()
 
 
-def plot_error_time(ax: Any, t_s: Any, err_m: Any, *, label: str | None = None) -> list[Any]:
-    """Position error against time (seconds from the first point), metres.
+def plot_error_time(ax: Any, t_s: Any, err_m: Any, *, label: str | None = None, t0_s: float | None = None) -> list[Any]:
+    """Position error against time, metres: seconds from ``t0_s`` (the recording's start; default the first point).
 
     Returns
     -------
@@ -374,12 +391,14 @@ def plot_error_time(ax: Any, t_s: Any, err_m: Any, *, label: str | None = None) 
         raise ValueError(f"t_s and err_m must have the same shape, found {t.shape} and {e.shape}")
     if ax is None:
         ax = new_axes((8.0, 3.5))
-    lines = ax.plot(t - (t[0] if len(t) else 0.0), e, ".-", lw=1.0, ms=3, label=label)
-    ax.set_xlabel("time (s)")
+    n = len(ax.get_lines())
+    start = t0_s if t0_s is not None else (t[0] if len(t) else 0.0)
+    lines = ax.plot(t - start, e, ".-", lw=1.0, ms=3, label=label, color=PALETTE[n % len(PALETTE)])
+    ax.set_xlabel("time since the recording's start (s)" if t0_s is not None else "time since the first scored point (s)")
     ax.set_ylabel("position error (m)")
     ax.grid(True, alpha=0.3)
     if label is not None:
-        ax.legend(fontsize=7)
+        legend_outside(ax)
     return lines
 
 
@@ -415,7 +434,7 @@ def plot_error_cdf(ax: Any, err_m: Any | Mapping[str, Any], *, percentiles: tupl
     ax.set_ylabel("fraction of points")
     ax.set_ylim(0, 1.02)
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, loc="lower right")
+    legend_outside(ax)
     return out
 
 
