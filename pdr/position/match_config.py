@@ -1,0 +1,181 @@
+"""The map-matching filter's settings (:class:`MatchConfig`) and what it reports (:class:`MatchReport`).
+
+Both are re-exported by :mod:`pdr.position.mapmatch`, where the filter itself is.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from pdr.errors import ConfigError
+
+__all__ = ["MatchConfig", "MatchReport"]
+
+
+@dataclass(frozen=True)
+class MatchConfig:
+    """Settings of the map-matching particle filter (defaults tuned on ms-site1-f1, see docs/tracking.md).
+
+    Attributes
+    ----------
+    n_particles : int
+    seed : int
+        Seed of the filter's generator: the same seed gives the same track.
+    start_radius_m : float
+        1-σ of the start position around the given start point, m.
+    offset_sigma_deg : float
+        1-σ of the initial heading offset δ, deg.
+    offset_walk_deg : float
+        Random walk of δ per step, deg.
+    heading_noise_deg : float
+        Per-step heading noise, deg (combined with ``noise_fraction`` × the step's heading accuracy).
+    noise_fraction : float
+    scale_sigma : float or None
+        1-σ of the initial stride scale around 1; None: 0.04 for strides from a fitted profile
+        (``StepInput.stride_fitted``: pdr profile, a few % off), 0.10 for the default model.
+    scale_walk : float
+        Random walk of the stride scale per step.
+    scale_range : (float, float)
+        Bounds of the stride scale.
+    stride_noise : float
+        Relative per-step stride noise.
+    crossing_weight : float
+        Weight factor of a step that crosses a wall (0 = certain death).
+    outside_weight : float
+        Weight factor of each step that ends outside the walkable area.
+    resample_ess : float
+        Resample when the effective sample size < this × N.
+    lost_fraction : float
+        Fraction of the weight crossing a wall that counts as a lost step.
+    lost_steps : int
+        Consecutive lost steps before re-seeding.
+    reseed_radius_m : float
+        1-σ of the re-seeded positions around the estimate, m.
+    max_step_m : float
+        Longest move a particle makes in one step, m (longer strides are clipped).
+    wall_index : {"grid", "strtree"}
+        How steps are tested against the walls: a uniform grid of wall segments
+        (:class:`pdr.floorplan.wallgrid.WallGrid`, the default) or a shapely STRtree query per step
+        (the same answers, slower: ``bench/bench_mapmatch.py --speed`` measures both).
+    keep_inside : bool
+        Move the output track's steps that still cross a wall (where every particle did: a room
+        smaller than the walk in it, a corner) back inside, unless that takes the track more than
+        2 m from the particles' path: there the walk went through a wall of the plan (a door it
+        does not draw), and the crossing stays, reported in ``MatchReport.passages``.
+    """
+
+    n_particles: int = 1000
+    seed: int = 0
+    start_radius_m: float = 1.0
+    offset_sigma_deg: float = 5.0
+    offset_walk_deg: float = 0.5
+    heading_noise_deg: float = 3.0
+    noise_fraction: float = 0.5
+    scale_sigma: float | None = None
+    scale_walk: float = 0.002
+    scale_range: tuple[float, float] = (0.6, 1.6)
+    stride_noise: float = 0.05
+    crossing_weight: float = 0.02
+    outside_weight: float = 0.2
+    resample_ess: float = 0.5
+    lost_fraction: float = 0.98
+    lost_steps: int = 3
+    reseed_radius_m: float = 3.0
+    max_step_m: float = 2.5
+    keep_inside: bool = True
+    wall_index: str = "grid"
+
+    def __post_init__(self) -> None:
+        def bad(name: str, want: str) -> None:
+            raise ConfigError(f"map matching {name}: expected {want}, found {getattr(self, name)!r}")
+
+        if not isinstance(self.n_particles, int) or not 10 <= self.n_particles <= 1_000_000:
+            bad("n_particles", "an integer 10..1,000,000")
+        for name in ("start_radius_m", "offset_sigma_deg", "offset_walk_deg", "heading_noise_deg", "noise_fraction",
+                     "scale_sigma", "scale_walk", "stride_noise", "reseed_radius_m"):
+            v = getattr(self, name)
+            if v is None and name == "scale_sigma":
+                continue
+            if not (isinstance(v, int | float) and math.isfinite(v) and 0 <= v <= 1e4):
+                bad(name, "a finite number >= 0")
+        for name in ("crossing_weight", "outside_weight", "resample_ess", "lost_fraction"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and 0 <= v <= 1):
+                bad(name, "a number in [0, 1]")
+        lo, hi = self.scale_range
+        if not 0 < lo <= 1 <= hi <= 10:
+            bad("scale_range", "0 < low <= 1 <= high <= 10")
+        if not 0.1 <= self.max_step_m <= 10:
+            bad("max_step_m", "0.1..10 m")
+        if not isinstance(self.lost_steps, int) or self.lost_steps < 1:
+            bad("lost_steps", "an integer >= 1")
+        if self.wall_index not in ("grid", "strtree"):
+            bad("wall_index", "'grid' or 'strtree'")
+
+
+@dataclass(frozen=True)
+class MatchReport:
+    """What the filter learnt about the walk.
+
+    Attributes
+    ----------
+    heading_offset_deg, heading_offset_sigma_deg : float
+        Final weighted mean and spread of the heading offset δ, deg (clockwise; add it to the
+        heading source's heading to get the matched walking direction).
+    stride_scale, stride_scale_sigma : float
+        Final weighted mean and spread of the stride scale.
+    crossings : int
+        Steps of the output track that cross a wall or leave the walkable area.
+    shortened : int
+        Steps of the chosen ancestry moved back inside the plan (``keep_inside``).
+    crossings_before : int
+        Crossings of the chosen ancestry before that.
+    passages : tuple of (x, y)
+        Where the track still goes through a wall (the particles did, and the track could not
+        follow them otherwise): doors the plan may not draw, map metres.
+    clouds : tuple of (int, (K, 2) float)
+        The particle cloud (up to 400 particles, drawn by weight) after a few steps, for pictures
+        (:func:`pdr.view.plots.plot_match`): (step index, positions in map metres).
+    reseeds : tuple of int
+        Steps at which the lost cloud was re-seeded.
+    resamples : int
+    n_particles : int
+    seed : int
+    warnings : tuple of str
+    """
+
+    heading_offset_deg: float
+    heading_offset_sigma_deg: float
+    stride_scale: float
+    stride_scale_sigma: float
+    crossings: int
+    reseeds: tuple[int, ...]
+    resamples: int
+    n_particles: int
+    seed: int
+    warnings: tuple[str, ...] = ()
+    shortened: int = 0
+    crossings_before: int = 0
+    passages: tuple[tuple[float, float], ...] = ()
+    clouds: tuple[tuple[int, np.ndarray], ...] = ()
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-ready values."""
+        return {
+            "heading_offset_deg": round(self.heading_offset_deg, 3),
+            "heading_offset_sigma_deg": round(self.heading_offset_sigma_deg, 3),
+            "stride_scale": round(self.stride_scale, 4),
+            "stride_scale_sigma": round(self.stride_scale_sigma, 4),
+            "crossings": self.crossings,
+            "crossings_before_shortening": self.crossings_before,
+            "shortened_steps": self.shortened,
+            "passages_m": [[round(x, 2), round(y, 2)] for x, y in self.passages],
+            "reseeds": list(self.reseeds),
+            "resamples": self.resamples,
+            "n_particles": self.n_particles,
+            "seed": self.seed,
+        }
