@@ -30,7 +30,25 @@ from typing import Any
 import numpy as np
 
 from pdr.errors import TraceError
-from pdr.signal import check_grid, robust_rate_hz
+from pdr.ground_truth import GroundTruth
+from pdr.sensor_stream import (
+    ACC,
+    ACC_UNCAL,
+    AHRS,
+    GRAVITY,
+    GYRO,
+    GYRO_UNCAL,
+    LINEAR_ACC,
+    MAG,
+    MAG_UNCAL,
+    ORIENTATION,
+    PRESSURE,
+    ROTATION_VECTOR,
+    SENSOR_UNITS,
+    SensorStream,
+    estimate_rate_hz,
+)
+from pdr.signal import check_grid
 
 __all__ = [
     "ACC",
@@ -52,243 +70,6 @@ __all__ = [
     "Trace",
     "estimate_rate_hz",
 ]
-
-ACC = "accelerometer"
-ACC_UNCAL = "accelerometer_uncalibrated"
-GYRO = "gyroscope"
-GYRO_UNCAL = "gyroscope_uncalibrated"
-MAG = "magnetometer"
-MAG_UNCAL = "magnetometer_uncalibrated"
-GRAVITY = "gravity"
-LINEAR_ACC = "linear_acceleration"
-ROTATION_VECTOR = "rotation_vector"
-ORIENTATION = "orientation"
-PRESSURE = "pressure"
-AHRS = "ahrs"
-
-#: Unit suffix of each known sensor's values (used in column names).
-SENSOR_UNITS: Mapping[str, str] = MappingProxyType(
-    {
-        ACC: "mps2",
-        ACC_UNCAL: "mps2",
-        GRAVITY: "mps2",
-        LINEAR_ACC: "mps2",
-        GYRO: "radps",
-        GYRO_UNCAL: "radps",
-        MAG: "ut",
-        MAG_UNCAL: "ut",
-        ROTATION_VECTOR: "1",
-        ORIENTATION: "deg",
-        PRESSURE: "hpa",
-        AHRS: "deg",
-    }
-)
-
-
-def _readonly(a: Any, dtype: Any = np.float64, ndim: int | None = None, name: str = "array") -> np.ndarray:
-    arr = np.array(a, dtype=dtype, copy=True)
-    if ndim is not None and arr.ndim != ndim:
-        raise TraceError(f"{name}: expected a {ndim}-D array, found shape {arr.shape}")
-    arr.setflags(write=False)
-    return arr
-
-
-def estimate_rate_hz(t_s: np.ndarray) -> float:
-    """Sample rate of a stream from its timestamps, robust to jitter and gaps.
-
-    The median of the intervals of at least 0.1 ms
-    (:func:`pdr.signal.robust_rate_hz`): jitter averages out, a few gaps do not
-    move it and bursts of near-duplicate times are not taken for the rate.
-
-    Parameters
-    ----------
-    t_s : (N,) float, s, non-decreasing.
-
-    Returns
-    -------
-    float
-        Rate in Hz, or ``nan`` when fewer than two distinct times exist.
-
-    Examples
-    --------
-    >>> round(estimate_rate_hz(np.r_[0:1:0.02, 5:6:0.02]), 6)
-    50.0
-    """
-    return robust_rate_hz(t_s)
-
-
-@dataclass(frozen=True)
-class SensorStream:
-    """One sensor's samples on its own clock.
-
-    Attributes
-    ----------
-    name : str
-        One of the module constants (``ACC``, ``MAG_UNCAL``...), or a
-        format-specific name.
-    t_s : (N,) float, s, strictly increasing.
-    values : (N, k) float, in the sensor's unit (``SENSOR_UNITS``).
-    bias : (N, 3) float or None
-        The OS's own bias estimate for ``*_uncalibrated`` streams (same unit).
-    accuracy : (N,) float or None
-        The OS's accuracy flag per sample where the format has one.
-    """
-
-    name: str
-    t_s: np.ndarray
-    values: np.ndarray
-    bias: np.ndarray | None = None
-    accuracy: np.ndarray | None = None
-
-    def __post_init__(self) -> None:
-        t = _readonly(self.t_s, ndim=1, name=f"{self.name}.t_s")
-        v = _readonly(self.values, name=f"{self.name}.values")
-        if v.ndim == 1:
-            v = _readonly(v.reshape(-1, 1), name=f"{self.name}.values")
-        if v.ndim != 2 or v.shape[0] != t.shape[0]:
-            raise TraceError(f"{self.name}: expected values of shape ({t.shape[0]}, k), found {v.shape}")
-        object.__setattr__(self, "t_s", t)
-        object.__setattr__(self, "values", v)
-        if self.bias is not None:
-            b = _readonly(self.bias, ndim=2, name=f"{self.name}.bias")
-            if b.shape[0] != t.shape[0]:
-                raise TraceError(f"{self.name}: bias has {b.shape[0]} rows, expected {t.shape[0]}")
-            object.__setattr__(self, "bias", b)
-        if self.accuracy is not None:
-            a = _readonly(self.accuracy, ndim=1, name=f"{self.name}.accuracy")
-            if a.shape[0] != t.shape[0]:
-                raise TraceError(f"{self.name}: accuracy has {a.shape[0]} rows, expected {t.shape[0]}")
-            object.__setattr__(self, "accuracy", a)
-
-    def __len__(self) -> int:
-        return int(self.t_s.shape[0])
-
-    @property
-    def rate_hz(self) -> float:
-        """Sample rate in Hz estimated from the timestamps (:func:`estimate_rate_hz`)."""
-        return estimate_rate_hz(self.t_s)
-
-    @property
-    def duration_s(self) -> float:
-        """Time from the first to the last sample, s (0 for fewer than two samples)."""
-        return float(self.t_s[-1] - self.t_s[0]) if len(self) > 1 else 0.0
-
-    def slice(self, t0_s: float, t1_s: float) -> SensorStream:
-        """Samples with ``t0_s <= t_s <= t1_s`` (source clock)."""
-        i0, i1 = np.searchsorted(self.t_s, [t0_s, t1_s], side="left")
-        i1 = int(np.searchsorted(self.t_s, t1_s, side="right"))
-        sel = slice(int(i0), i1)
-        return dataclasses.replace(
-            self,
-            t_s=self.t_s[sel],
-            values=self.values[sel],
-            bias=None if self.bias is None else self.bias[sel],
-            accuracy=None if self.accuracy is None else self.accuracy[sel],
-        )
-
-    def interp(self, t_s: np.ndarray) -> np.ndarray:
-        """Values linearly interpolated at times ``t_s`` (held at the ends), (M, k)."""
-        t = np.asarray(t_s, dtype=np.float64)
-        if len(self) == 0:
-            raise TraceError(f"{self.name}: cannot resample an empty stream")
-        out = np.empty((t.shape[0], self.values.shape[1]))
-        for j in range(self.values.shape[1]):
-            out[:, j] = np.interp(t, self.t_s, self.values[:, j])
-        return out
-
-
-@dataclass(frozen=True)
-class GroundTruth:
-    """Timed ground truth of a walk.
-
-    Attributes
-    ----------
-    t_s : (N,) float, s, on the trace's clock.
-    x_m, y_m : (N,) float or None
-        Position in the map frame, metres (x right, y up on the drawing).
-    lat_deg, lon_deg : (N,) float or None
-        Position in WGS84 degrees (IPIN POSI lines).
-    floor : (N,) float or None
-        Floor number where known.
-    series : mapping of name -> (N,) float
-        Dense extra truth sampled at ``t_s`` (simulated walks), named with
-        units: ``heading_true_deg``, ``heading_magnetic_deg``,
-        ``walk_heading_true_deg``, ``qw``, ``qx``, ``qy``, ``qz`` (device to
-        ENU, scalar first)...
-    events : mapping of name -> (M,) float
-        Event truth of any length: ``step_t_s``, ``stride_m``...
-    """
-
-    t_s: np.ndarray
-    x_m: np.ndarray | None = None
-    y_m: np.ndarray | None = None
-    lat_deg: np.ndarray | None = None
-    lon_deg: np.ndarray | None = None
-    floor: np.ndarray | None = None
-    series: Mapping[str, np.ndarray] = field(default_factory=dict)
-    events: Mapping[str, np.ndarray] = field(default_factory=dict)
-
-    def __post_init__(self) -> None:
-        t = _readonly(self.t_s, ndim=1, name="truth.t_s")
-        object.__setattr__(self, "t_s", t)
-        n = t.shape[0]
-        for name in ("x_m", "y_m", "lat_deg", "lon_deg", "floor"):
-            v = getattr(self, name)
-            if v is not None:
-                a = _readonly(v, ndim=1, name=f"truth.{name}")
-                if a.shape[0] != n:
-                    raise TraceError(f"truth.{name}: expected {n} values, found {a.shape[0]}")
-                object.__setattr__(self, name, a)
-        if (self.x_m is None) != (self.y_m is None):
-            raise TraceError("truth: x_m and y_m must be given together")
-        if (self.lat_deg is None) != (self.lon_deg is None):
-            raise TraceError("truth: lat_deg and lon_deg must be given together")
-        ser = {}
-        for k, v in dict(self.series).items():
-            a = _readonly(v, ndim=1, name=f"truth.{k}")
-            if a.shape[0] != n:
-                raise TraceError(f"truth.{k}: expected {n} values, found {a.shape[0]}")
-            ser[k] = a
-        object.__setattr__(self, "series", MappingProxyType(ser))
-        ev = {k: _readonly(v, ndim=1, name=f"truth.{k}") for k, v in dict(self.events).items()}
-        object.__setattr__(self, "events", MappingProxyType(ev))
-
-    def __len__(self) -> int:
-        return int(self.t_s.shape[0])
-
-    @property
-    def has_xy(self) -> bool:
-        """True when positions are in map metres."""
-        return self.x_m is not None
-
-    @property
-    def has_latlon(self) -> bool:
-        """True when positions are in WGS84 degrees."""
-        return self.lat_deg is not None
-
-    def slice(self, t0_s: float, t1_s: float) -> GroundTruth:
-        """Truth with ``t0_s <= t_s <= t1_s``; events kept where they are times in that span."""
-        m = (self.t_s >= t0_s) & (self.t_s <= t1_s)
-
-        def sel(a: np.ndarray | None) -> np.ndarray | None:
-            return None if a is None else a[m]
-
-        events = dict(self.events)
-        if "step_t_s" in events:
-            em = (events["step_t_s"] >= t0_s) & (events["step_t_s"] <= t1_s)
-            for k, v in list(events.items()):
-                if v.shape == events["step_t_s"].shape:
-                    events[k] = v[em]
-        return GroundTruth(
-            t_s=self.t_s[m],
-            x_m=sel(self.x_m),
-            y_m=sel(self.y_m),
-            lat_deg=sel(self.lat_deg),
-            lon_deg=sel(self.lon_deg),
-            floor=sel(self.floor),
-            series={k: v[m] for k, v in self.series.items()},
-            events=events,
-        )
 
 
 @dataclass(frozen=True)
