@@ -33,6 +33,14 @@ from typing import Any
 
 import numpy as np
 
+from pdr.calibration.limits import (
+    MAX_FIELD_UT,
+    MAX_HARD_IRON_UT,
+    check_soft_iron,
+    readonly_values,
+    short_repr,
+)
+from pdr.calibration.quality_record import CalibrationQuality
 from pdr.errors import ConfigError
 from pdr.frames import wrap_360_deg
 from pdr.strict_json import MAX_JSON_BYTES, loads_json, read_json_file  # noqa: F401 - loads_json, MAX_JSON_BYTES: re-exported
@@ -49,236 +57,6 @@ SCHEMA = "pdr.mag_calibration/1"
 #: Methods a stored calibration may name (:data:`pdr.calibration.METHODS` less ``auto``).
 STORED_METHODS = ("none", "os", "paper-hard-iron", "paper-hv", "paper-sensor", "conic2d", "sphere", "ellipsoid",
                   "gyro-hard-iron")
-#: Largest plausible hard-iron offset, µT (phone magnetometers saturate at ~2000-5000 µT).
-MAX_HARD_IRON_UT = 2000.0
-#: Plausible fitted field strength, µT (the Earth's is 22-67 µT; indoor steel can distort it).
-MAX_FIELD_UT = 1000.0
-#: Largest condition number (largest / smallest singular value) of a stored soft iron.
-MAX_SOFT_IRON_CONDITION = 100.0
-#: |m_cal| of a 50 µT field must fall in this range, µT, whatever its direction.
-CAL_SCALE_RANGE_UT = (1.0, 1000.0)
-def check_soft_iron(m: np.ndarray, where: str, key: str = "soft_iron") -> None:
-    """Refuse a soft iron no magnetometer has: ConfigError naming ``where`` and ``key``.
-
-    ``S`` must be positive definite (the eigenvalues of ``(S + Sᵀ)/2`` > 0, so no
-    mirror and no half-turn), its condition number at most
-    :data:`MAX_SOFT_IRON_CONDITION`, and ``|S m|`` of a 50 µT field ``m`` within
-    :data:`CAL_SCALE_RANGE_UT` in every direction.
-    """
-    m = np.asarray(m, dtype=np.float64)
-    if not np.all(np.isfinite(m)):
-        raise ConfigError(f"{where}: {key}: expected finite numbers, found {_short(m.tolist())}")
-    with np.errstate(all="ignore"):
-        sv = np.linalg.svd(m, compute_uv=False)
-        eig = np.linalg.eigvalsh((m + m.T) / 2.0)
-    lo, hi = CAL_SCALE_RANGE_UT
-    if not (sv[-1] * 50.0 >= lo and sv[0] * 50.0 <= hi):
-        raise ConfigError(
-            f"{where}: {key}: expected |m_cal| of a 50 µT field within {lo:g}-{hi:g} µT, "
-            f"found {sv[-1] * 50.0:.4g}-{sv[0] * 50.0:.4g} µT (singular values {np.round(sv, 6).tolist()})"
-        )
-    if not eig[0] > 0.0:
-        raise ConfigError(
-            f"{where}: {key}: expected a positive definite matrix (no mirror or half-turn), "
-            f"found eigenvalues of its symmetric part {np.round(eig, 6).tolist()}"
-        )
-    cond = sv[0] / sv[-1]
-    if not cond <= MAX_SOFT_IRON_CONDITION:
-        raise ConfigError(
-            f"{where}: {key}: expected a condition number <= {MAX_SOFT_IRON_CONDITION:g}, found {cond:.4g}"
-        )
-
-
-def _short(a: Any, n: int = 60) -> str:
-    r = repr(a)
-    return r if len(r) <= n else r[: n - 3] + "..."
-
-
-def _ro(a: Any, shape: tuple[int, ...], name: str) -> np.ndarray:
-    try:
-        arr = np.array(a, dtype=np.float64, copy=True)
-    except OverflowError:  # an int beyond the float range
-        raise ConfigError(f"calibration {name}: expected finite numbers, found {_short(a)}") from None
-    except (TypeError, ValueError):
-        raise ConfigError(
-            f"calibration {name}: expected numbers of shape {shape}, found {_short(a)}"
-        ) from None
-    if arr.shape != shape:
-        raise ConfigError(f"calibration {name}: expected shape {shape}, found {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ConfigError(f"calibration {name}: expected finite numbers, found {arr.tolist()}")
-    arr.setflags(write=False)
-    return arr
-
-
-def _in_range(v: Any, what: str, lo: float, hi: float) -> float:
-    """``v`` as a float in [lo, hi], else ConfigError naming ``what``."""
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise ConfigError(f"calibration {what}: expected a number, found {_short(v)}")
-    try:
-        x = float(v)
-    except OverflowError:
-        x = float("inf")
-    if not (lo <= x <= hi):
-        raise ConfigError(f"calibration {what}: expected a number in [{lo:g}, {hi:g}], found {_short(v)}")
-    return x
-
-
-#: Physical range of each numeric quality field (None in the file: not known).
-_QUALITY_RANGES: dict[str, tuple[float, float]] = {
-    "residual_pct": (0.0, 1e4),
-    "coverage": (0.0, 1.0),
-    "sphere_coverage": (0.0, 1.0),
-    "circle_coverage": (0.0, 1.0),
-    "field_ut": (0.0, MAX_FIELD_UT),
-    "dip_deg": (-90.0, 90.0),
-    "dip_spread_deg": (0.0, 180.0),
-    "expected_field_ut": (0.0, MAX_FIELD_UT),
-    "expected_dip_deg": (-90.0, 90.0),
-    "turn_coverage": (0.0, 1.0),
-    "gyro_scale": (0.0, 100.0),
-    "gyro_turned_deg": (0.0, 1e7),
-    "gyro_residual_pct": (0.0, 1e4),
-    "turning_residual_pct": (0.0, 1e4),
-    "turning_error_deg": (0.0, 360.0),
-}
-#: Fields written as null when not finite, read back as NaN.
-_QUALITY_REQUIRED = ("residual_pct", "coverage", "sphere_coverage", "circle_coverage", "field_ut")
-
-
-@dataclass(frozen=True)
-class CalibrationQuality:
-    """How good a fit is, and whether it was accepted.
-
-    Attributes
-    ----------
-    residual_pct : float
-        RMS of ``|m_cal| − field_ut`` (3-D fits) or of the horizontal radius
-        (2-D fits), in % of ``field_ut``.
-    coverage : float
-        Fraction (0–1) of directions seen: of the sphere for 3-D fits
-        (``coverage_kind="sphere"``), of the heading circle for 2-D fits.
-    coverage_kind : ``"sphere"`` or ``"circle"``.
-    sphere_coverage, circle_coverage : float
-        Both coverages, whatever the fit.
-    field_ut : float
-        Fitted field strength, µT (total for 3-D fits, horizontal for 2-D).
-    field_kind : ``"total"`` or ``"horizontal"``.
-    dip_deg : float or None
-        Median dip of the calibrated field (None when not observable: 2-D fits
-        or no accelerometer).
-    dip_spread_deg : float or None
-        Robust spread (1.4826 × MAD) of the per-sample dip.
-    expected_field_ut, expected_dip_deg : float or None
-        What the field should be (World Magnetic Model at the place and date,
-        ``reference="wmm"``) or None when judged on its own consistency.
-    reference : ``"wmm"``, ``"user"`` or ``"self"``.
-    accepted : bool
-    reasons : tuple of str
-        Why it was rejected, each with by how much and the option that relaxes it.
-    n_samples : int
-    turn_coverage : float or None
-        Fraction of the heading circle the device turned through by the
-        gyroscope alone (independent of the fit), where known.
-    notes : tuple of str
-        Anything else worth knowing (fallbacks taken, constrained components).
-    gyro_scale : float or None
-        ``gyro-hard-iron``: the fitted gyroscope scale ``k`` (≈ 1 when gyroscope and magnetometer agree).
-    gyro_turned_deg : float or None
-        ``gyro-hard-iron``: total turning the gyroscope saw, degrees.
-    gyro_residual_pct : float or None
-        ``gyro-hard-iron``: RMS of the field change the gyroscope does not explain, % of the RMS change.
-    hard_iron_sigma_ut : tuple of 3 float or None
-        ``gyro-hard-iron``: 1-σ uncertainty of ``h`` per axis from the fit's covariance, µT.
-    warnings : tuple of str
-        What disagrees without refusing the fit: the World Magnetic Model's strength or dip (indoors
-        the local field often differs), with the numbers.
-    turning_residual_pct : float or None
-        3-D fits with a gyroscope: the part of the calibrated field's change its turning does not
-        explain, % (:func:`pdr.calibration.gyro.turning_residual_pct`).
-    turning_error_deg : float or None
-        2-D fits with a gyroscope: RMS of the calibrated heading's changes less the gyroscope's, deg
-        (:func:`pdr.calibration.quality.turning_error_deg`).
-    """
-
-    residual_pct: float
-    coverage: float
-    coverage_kind: str
-    sphere_coverage: float
-    circle_coverage: float
-    field_ut: float
-    field_kind: str
-    dip_deg: float | None = None
-    dip_spread_deg: float | None = None
-    expected_field_ut: float | None = None
-    expected_dip_deg: float | None = None
-    reference: str = "self"
-    accepted: bool = True
-    reasons: tuple[str, ...] = ()
-    n_samples: int = 0
-    turn_coverage: float | None = None
-    notes: tuple[str, ...] = ()
-    gyro_scale: float | None = None
-    gyro_turned_deg: float | None = None
-    gyro_residual_pct: float | None = None
-    hard_iron_sigma_ut: tuple[float, float, float] | None = None
-    warnings: tuple[str, ...] = ()
-    turning_residual_pct: float | None = None
-    turning_error_deg: float | None = None
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready dict."""
-        d = dataclasses.asdict(self)
-        d["reasons"] = list(self.reasons)
-        d["notes"] = list(self.notes)
-        d["warnings"] = list(self.warnings)
-        if self.hard_iron_sigma_ut is not None:
-            d["hard_iron_sigma_ut"] = [float(v) for v in self.hard_iron_sigma_ut]
-        for k, v in d.items():
-            if isinstance(v, float) and not np.isfinite(v):
-                d[k] = None
-        return d
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> CalibrationQuality:
-        """Inverse of :meth:`to_dict` (unknown keys are ignored)."""
-        names = {f.name for f in dataclasses.fields(cls)}
-        kw = {k: v for k, v in d.items() if k in names}
-        for k, (lo, hi) in _QUALITY_RANGES.items():
-            v = kw.get(k)
-            if v is None:
-                if k in _QUALITY_REQUIRED:
-                    kw[k] = float("nan")
-                continue
-            kw[k] = _in_range(v, f"quality.{k}", lo, hi)
-        for k in ("coverage_kind", "field_kind", "reference"):
-            if k in kw and not (isinstance(kw[k], str) and len(kw[k]) <= 100):
-                raise ConfigError(f"calibration quality.{k}: expected a short string, found {_short(kw[k])}")
-        kw.setdefault("coverage_kind", "sphere")
-        kw.setdefault("field_kind", "total")
-        if not isinstance(kw.get("accepted", True), bool):
-            raise ConfigError(f"calibration quality.accepted: expected true or false, found {_short(kw['accepted'])}")
-        n = kw.get("n_samples", 0)
-        if isinstance(n, bool) or not isinstance(n, int) or n < 0:
-            raise ConfigError(f"calibration quality.n_samples: expected a count, found {_short(n)}")
-        for k in ("reasons", "notes", "warnings"):
-            v = kw.get(k, ())
-            if not isinstance(v, (list, tuple)) or not all(
-                isinstance(x, str) and len(x) <= 1000 and x.isprintable() for x in v
-            ):
-                raise ConfigError(f"calibration quality.{k}: expected a list of one-line strings, found {_short(v)}")
-            kw[k] = tuple(v)
-        if kw.get("hard_iron_sigma_ut") is not None:
-            v = kw["hard_iron_sigma_ut"]
-            if not isinstance(v, (list, tuple)) or len(v) != 3:
-                raise ConfigError(f"calibration quality.hard_iron_sigma_ut: expected 3 numbers, found {_short(v)}")
-            kw["hard_iron_sigma_ut"] = tuple(
-                _in_range(x, "quality.hard_iron_sigma_ut", 0.0, MAX_HARD_IRON_UT) for x in v
-            )
-        try:
-            return cls(**kw)
-        except TypeError as e:
-            raise ConfigError(f"calibration quality: {e}") from None
 
 
 @dataclass(frozen=True)
@@ -323,15 +101,15 @@ class MagCalibration:
     quality: CalibrationQuality | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "hard_iron_ut", _ro(self.hard_iron_ut, (3,), "hard_iron_ut"))
-        object.__setattr__(self, "soft_iron", _ro(self.soft_iron, (3, 3), "soft_iron"))
+        object.__setattr__(self, "hard_iron_ut", readonly_values(self.hard_iron_ut, (3,), "hard_iron_ut"))
+        object.__setattr__(self, "soft_iron", readonly_values(self.soft_iron, (3, 3), "soft_iron"))
         if (self.horizontal_center_ut is None) != (self.horizontal_matrix is None):
             raise ConfigError("calibration: horizontal_center_ut and horizontal_matrix go together")
         if self.horizontal_center_ut is not None:
             object.__setattr__(
-                self, "horizontal_center_ut", _ro(self.horizontal_center_ut, (2,), "horizontal_center_ut")
+                self, "horizontal_center_ut", readonly_values(self.horizontal_center_ut, (2,), "horizontal_center_ut")
             )
-            object.__setattr__(self, "horizontal_matrix", _ro(self.horizontal_matrix, (2, 2), "horizontal_matrix"))
+            object.__setattr__(self, "horizontal_matrix", readonly_values(self.horizontal_matrix, (2, 2), "horizontal_matrix"))
         if self.azimuth_input not in AZIMUTH_INPUTS:
             raise ConfigError(
                 f"calibration azimuth_input: expected one of {', '.join(AZIMUTH_INPUTS)}, found {self.azimuth_input!r}"
@@ -449,15 +227,15 @@ class MagCalibration:
         if missing:
             raise ConfigError(f"{where}: expected keys method, hard_iron_ut, soft_iron; missing {', '.join(missing)}")
         if d["method"] not in STORED_METHODS:
-            raise ConfigError(f"{where}: method: expected one of {', '.join(STORED_METHODS)}, found {_short(d['method'])}")
+            raise ConfigError(f"{where}: method: expected one of {', '.join(STORED_METHODS)}, found {short_repr(d['method'])}")
         ref = d.get("heading_reference", "magnetic")
         if ref != "magnetic":
-            raise ConfigError(f"{where}: heading_reference: expected 'magnetic', found {_short(ref)}")
+            raise ConfigError(f"{where}: heading_reference: expected 'magnetic', found {short_repr(ref)}")
         f = d.get("field_ut")
         if f is not None and (
             isinstance(f, bool) or not isinstance(f, (int, float)) or not (0.0 < f <= MAX_FIELD_UT)
         ):
-            raise ConfigError(f"{where}: field_ut: expected a number in (0, {MAX_FIELD_UT:g}] µT or null, found {_short(f)}")
+            raise ConfigError(f"{where}: field_ut: expected a number in (0, {MAX_FIELD_UT:g}] µT or null, found {short_repr(f)}")
         q = d.get("quality")
         if q is not None and not isinstance(q, dict):
             raise ConfigError(f"{where}: quality: expected an object or null, found {type(q).__name__}")
