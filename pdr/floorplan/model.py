@@ -30,8 +30,8 @@ from shapely.geometry.base import BaseGeometry
 from pdr.errors import FloorPlanError
 from pdr.floorplan.frame import MapFrame
 from pdr.floorplan.levels import Level
-from pdr.floorplan.route import RouteGraph
-from pdr.floorplan.wallgrid import WallGrid
+from pdr.floorplan.plan_routes import PlanRoutes, polygonal
+from pdr.floorplan.plan_walls import PlanWalls
 
 __all__ = ["Column", "Door", "FloorPlan", "Room", "segments_of"]
 
@@ -105,8 +105,11 @@ def segments_of(lines: BaseGeometry) -> np.ndarray:
 
 
 @dataclass(frozen=True, eq=False)
-class FloorPlan:
+class FloorPlan(PlanWalls, PlanRoutes):
     """One level of a floor plan in map metres (see the module docstring for the model).
+
+    Its wall tests are :class:`~pdr.floorplan.plan_walls.PlanWalls`' (``wall_hits``, ``crossings``,
+    ``segments_cross``, ...), its free space and routes :class:`~pdr.floorplan.plan_routes.PlanRoutes`'.
 
     Attributes
     ----------
@@ -200,7 +203,7 @@ class FloorPlan:
         kwargs.setdefault("name", "")
         kwargs.setdefault("source_format", "geojson")
         walkable = shapely.make_valid(walkable) if not walkable.is_valid else walkable
-        walkable = _polygonal(walkable)
+        walkable = polygonal(walkable)
         if walkable.is_empty or walkable.area <= 0.0:
             raise FloorPlanError(f"{source or 'floor plan'}: empty plan: expected a walkable area > 0 m², found none")
         seg = [segments_of(walkable.boundary)]
@@ -254,225 +257,6 @@ class FloorPlan:
         """
         return np.asarray(shapely.intersects_xy(self.walkable, np.asarray(x_m, float), np.asarray(y_m, float)))
 
-    @property
-    def wall_lines(self) -> BaseGeometry:
-        """All wall segments as one prepared MultiLineString (cached), metres."""
-        if "wall_lines" not in self._cache:
-            g = shapely.multilinestrings(self.walls) if len(self.walls) else shapely.MultiLineString()
-            shapely.prepare(g)
-            self._cache["wall_lines"] = g
-        return self._cache["wall_lines"]
-
-    def wall_hits(self, xy: Any) -> np.ndarray:
-        """Which segments ``xy[i] -> xy[i+1]`` intersect a wall segment (touching counts).
-
-        Parameters
-        ----------
-        xy : array_like, shape (N, 2)
-            Polyline vertices, metres.
-
-        Returns
-        -------
-        ndarray of bool, shape (N-1,)
-        """
-        xy = _as_xy(xy)
-        return self._hits(xy, np.ones(max(len(xy) - 1, 0), dtype=bool))
-
-    def _hits(self, xy: np.ndarray, todo: np.ndarray) -> np.ndarray:
-        hit = np.zeros(len(todo), dtype=bool)
-        idx = np.nonzero(todo)[0]
-        if len(idx) and len(self.walls):
-            lines = shapely.linestrings(np.stack([xy[idx], xy[idx + 1]], axis=1))
-            # the prepared MultiLineString keeps its own edge index and stops at the first hit
-            hit[idx] = shapely.intersects(self.wall_lines, lines)
-        return hit
-
-    def crossings(self, xy: Any) -> np.ndarray:
-        """Which steps ``xy[i] -> xy[i+1]`` cross a wall or leave the walkable area.
-
-        Because the walkable boundary is part of ``walls``, a segment that does not touch a wall
-        lies wholly inside or wholly outside the walkable area; so a step crosses when either
-        end is outside, or it intersects a wall (one vectorized shapely call against the
-        prepared wall lines, only for steps with both ends inside and a non-zero length).
-
-        Parameters
-        ----------
-        xy : array_like, shape (N, 2)
-            Track vertices in map metres.
-
-        Returns
-        -------
-        ndarray of bool, shape (N-1,)
-            True where step i -> i+1 crosses.
-
-        Examples
-        --------
-        >>> from shapely.geometry import box
-        >>> fp = FloorPlan.from_geometry(box(0, 0, 10, 10), walls=np.array([[[5., 0.], [5., 8.]]]))
-        >>> fp.crossings([[1, 1], [4, 1], [6, 1], [6, 9], [4, 9], [4, 12]]).tolist()
-        [False, True, False, False, True]
-        """
-        xy = _as_xy(xy)
-        if len(xy) < 2:
-            return np.zeros(0, dtype=bool)
-        inside = self.contains_xy(xy[:, 0], xy[:, 1])
-        out = ~inside[:-1] | ~inside[1:]
-        moved = np.any(xy[1:] != xy[:-1], axis=1)
-        return out | self._hits(xy, ~out & moved)
-
-    def wall_grid(self, max_len_m: float = 2.5) -> WallGrid:
-        """The walls bucketed in a uniform grid for steps up to ``max_len_m`` (cached per length)."""
-        key = ("wall_grid", round(float(max_len_m), 6))
-        if key not in self._cache:
-            self._cache[key] = WallGrid(self.walls, max_len_m)
-        return self._cache[key]
-
-    def segments_cross(self, a_xy: Any, b_xy: Any) -> np.ndarray:
-        """Which segments ``a_xy[i] -> b_xy[i]`` cross a wall or leave the walkable area (vectorized).
-
-        The same test as :meth:`crossings` (a wall touched, or an end outside the walkable area)
-        for N independent segments, e.g. the steps of N particles; the wall test is exact and
-        runs on :meth:`wall_grid`.
-
-        Parameters
-        ----------
-        a_xy, b_xy : array_like, shape (N, 2)
-            Segment starts and ends, map metres.
-
-        Returns
-        -------
-        ndarray of bool, shape (N,)
-
-        Examples
-        --------
-        >>> from shapely.geometry import box
-        >>> fp = FloorPlan.from_geometry(box(0, 0, 10, 10), walls=np.array([[[5., 0.], [5., 8.]]]))
-        >>> fp.segments_cross([[4, 1], [4, 9], [1, 1]], [[6, 1], [6, 9], [1, 12]]).tolist()
-        [True, False, True]
-        """
-        a = _as_xy(a_xy)
-        b = _as_xy(b_xy)
-        if a.shape != b.shape:
-            raise ValueError(f"expected a_xy and b_xy of one shape, found {a.shape} and {b.shape}")
-        out = ~self.contains_xy(a[:, 0], a[:, 1]) | ~self.contains_xy(b[:, 0], b[:, 1])
-        todo = ~out
-        if todo.any():
-            out[todo] = self.wall_grid().hits(a[todo], b[todo])
-        return out
-
-    def free_space(self, clearance_m: float = 0.3) -> BaseGeometry:
-        """The walkable area at least ``clearance_m`` from every wall (cached), metres."""
-        key = ("free", round(float(clearance_m), 6))
-        if key not in self._cache:
-            if clearance_m <= 0:
-                free = self.walkable
-            else:
-                walls = self.wall_lines
-                # buffer vertices lie on the circle, chords inside it: grow by 1/cos(π/16) so that
-                # every free point is at least clearance_m from every wall
-                r = clearance_m / math.cos(math.pi / 16.0)
-                free = _polygonal(self.walkable.difference(walls.buffer(r, quad_segs=4)))
-            shapely.prepare(free)
-            self._cache[key] = free
-        return self._cache[key]
-
-    def random_walkable_point(
-        self, rng: np.random.Generator, n: int | None = None, clearance_m: float = 0.0
-    ) -> np.ndarray:
-        """Points uniformly distributed over the walkable area (rejection sampling).
-
-        Parameters
-        ----------
-        rng : numpy.random.Generator
-        n : int, optional
-            Number of points; None returns one point of shape (2,).
-        clearance_m : float
-            Minimum distance from every wall, metres.
-
-        Returns
-        -------
-        ndarray, shape (2,) or (n, 2), metres
-        """
-        free = self.free_space(clearance_m)
-        if free.is_empty:
-            raise FloorPlanError(f"{self.source}: no walkable point {clearance_m} m clear of the walls")
-        want = 1 if n is None else int(n)
-        x0, y0, x1, y1 = free.bounds
-        frac = max(free.area / max((x1 - x0) * (y1 - y0), 1e-12), 1e-4)
-        out: list[np.ndarray] = []
-        got = 0
-        while got < want:
-            m = int(min(max((want - got) / frac * 1.3 + 16, 64), 2_000_000))
-            p = np.column_stack([rng.uniform(x0, x1, m), rng.uniform(y0, y1, m)])
-            p = p[shapely.contains_xy(free, p[:, 0], p[:, 1])]
-            out.append(p)
-            got += len(p)
-        pts = np.concatenate(out)[:want]
-        return pts[0] if n is None else pts
-
-    # -- routes (for the simulator) -------------------------------------------------------------
-    def route_graph(self, clearance_m: float = 0.3, cell_m: float = 0.5) -> RouteGraph:
-        """The grid graph over :meth:`free_space` that routes use (one per clearance and cell, cached).
-
-        Parameters
-        ----------
-        clearance_m, cell_m : float
-            Wall clearance of the routes and grid cell size, metres.
-
-        Returns
-        -------
-        RouteGraph
-            Builds its grid on the first route and keeps it.
-        """
-        key = ("route", round(float(clearance_m), 6), round(float(cell_m), 6))
-        if key not in self._cache:
-            self._cache[key] = RouteGraph(
-                self.walkable, self.wall_lines, self.free_space(clearance_m), float(clearance_m), float(cell_m),
-                source=self.source,
-            )
-        return self._cache[key]
-
-    def route_between(self, p0: Any, p1: Any, clearance_m: float = 0.3, cell_m: float = 0.5) -> np.ndarray:
-        """A short polyline from ``p0`` to ``p1`` that never crosses a wall.
-
-        Shortest path on a grid graph over :meth:`free_space` (8-neighbour, cell ``cell_m``,
-        coarsened on large plans), then shortened by line-of-sight string pulling.
-
-        Parameters
-        ----------
-        p0, p1 : array_like, shape (2,)
-            Walkable start and end, metres.
-        clearance_m, cell_m : float
-            Wall clearance of the route and grid cell size, metres.
-
-        Returns
-        -------
-        ndarray, shape (M, 2)
-            Vertices from p0 to p1, metres; ``crossings`` of it is all False. Every leg keeps
-            ``clearance_m`` from the walls, except the first and last when p0 or p1 is closer.
-
-        Raises
-        ------
-        FloorPlanError
-            When either end is not walkable or they are not connected.
-        """
-        return self.route_graph(clearance_m, cell_m).route(p0, p1)
-
-    def random_route(
-        self, rng: np.random.Generator, n_legs: int = 4, clearance_m: float = 0.3, cell_m: float = 0.5
-    ) -> np.ndarray:
-        """A random walk through the walkable area that never crosses a wall.
-
-        Visits ``n_legs + 1`` uniformly drawn points of the largest connected part of
-        :meth:`free_space`, joined by :meth:`route_between`.
-
-        Returns
-        -------
-        ndarray, shape (M, 2)
-            Polyline vertices, metres.
-        """
-        return self.route_graph(clearance_m, cell_m).random_route(rng, n_legs)
-
     # -- geo --------------------------------------------------------------------------------------
     def xy_to_lonlat(self, x_m: Any, y_m: Any) -> tuple[np.ndarray, np.ndarray]:
         """Map metres -> (lon, lat) degrees; FloorPlanError when the plan is not georeferenced."""
@@ -512,21 +296,6 @@ class FloorPlan:
             "origin_lat_deg": self.origin_lat_deg,
             "origin_lon_deg": self.origin_lon_deg,
         }
-
-
-def _as_xy(xy: Any) -> np.ndarray:
-    a = np.asarray(xy, dtype=float)
-    if a.ndim != 2 or a.shape[1] != 2:
-        raise ValueError(f"expected xy of shape (N, 2), found {a.shape}")
-    return a
-
-
-def _polygonal(g: BaseGeometry) -> BaseGeometry:
-    """Keep only the polygon parts of a geometry (make_valid / difference may add lines)."""
-    if g.geom_type in ("Polygon", "MultiPolygon"):
-        return g
-    polys = [p for p in shapely.get_parts(g) if p.geom_type in ("Polygon", "MultiPolygon")]
-    return shapely.unary_union(polys) if polys else shapely.Polygon()
 
 
 def _dedupe_segments(seg: np.ndarray) -> np.ndarray:
