@@ -8,18 +8,25 @@ frame and the specific force in ENU at any times, vectorized.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from pdr.simulate.config import GRAVITY_MPS2, SimConfig
-
-if TYPE_CHECKING:
-    from pdr.floorplan import FloorPlan
+from pdr.simulate.path import PathPieces, dedupe, random_route
+from pdr.simulate.timeline import (
+    STAND,
+    START,
+    STEP,
+    Timeline,
+    build_timeline,
+    step_profile,
+)
 
 __all__ = [
     "STAND",
     "Carry",
+    "PathPieces",
     "Timeline",
     "body_state",
     "build_timeline",
@@ -28,291 +35,6 @@ __all__ = [
     "random_route",
     "to_device",
 ]
-
-# route -> path of straight pieces and circular arcs
-
-
-def random_route(fp: FloorPlan, length_m: float, rng: np.random.Generator, clearance_m: float) -> np.ndarray:
-    """A wall-respecting polyline of at least ``length_m`` through random points of the plan, cut to length.
-
-    Chunks of :meth:`FloorPlan.random_route` (random points of the largest connected free space,
-    joined by shortest wall-free paths), each chunk joined to the next by
-    :meth:`FloorPlan.route_between` (both ends are points of that free space).
-    """
-    parts = [fp.random_route(rng, n_legs=4, clearance_m=clearance_m)]
-    total = float(np.hypot(*np.diff(parts[0], axis=0).T).sum())
-    per_leg = max(total / 4.0, 1.0)
-    for _ in range(10_000):
-        if total >= length_m:
-            break
-        n = int(min(50, max(1, np.ceil((length_m - total) / per_leg))))
-        nxt = fp.random_route(rng, n_legs=n, clearance_m=clearance_m)
-        link = fp.route_between(parts[-1][-1], nxt[0], clearance_m)
-        for q in (link[1:], nxt[1:]):
-            parts.append(q)
-            if len(q) > 0:
-                prev = np.vstack([parts[-2][-1:], q]) if len(parts[-2]) else q
-                total += float(np.hypot(*np.diff(prev, axis=0).T).sum())
-    pts = np.vstack([p for p in parts if len(p)])
-    xy = dedupe(np.asarray(pts))
-    seg = np.hypot(*np.diff(xy, axis=0).T)
-    cum = np.r_[0.0, np.cumsum(seg)]
-    n = int(np.searchsorted(cum, length_m))
-    if n < len(xy):
-        f = (length_m - cum[n - 1]) / seg[n - 1]
-        xy = np.vstack([xy[:n], xy[n - 1] + f * (xy[n] - xy[n - 1])])
-    return dedupe(xy)
-
-
-def dedupe(xy: np.ndarray, tol_m: float = 1e-6) -> np.ndarray:
-    """The polyline ``xy`` (N, 2) without vertices closer than ``tol_m`` metres to the one before."""
-    keep = np.r_[True, np.hypot(*np.diff(xy, axis=0).T) > tol_m]
-    return xy[keep]
-
-
-@dataclass(frozen=True)
-class PathPieces:
-    """Pieces of constant curvature: start distance g0 (m), length, start point, start azimuth, curvature."""
-
-    g0: np.ndarray
-    length: np.ndarray
-    x0: np.ndarray
-    y0: np.ndarray
-    a0: np.ndarray  # map azimuth at piece start, rad, clockwise from map +y, unwrapped
-    k: np.ndarray  # d(azimuth)/ds, rad/m (positive = turning right)
-
-    def at(self, g: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Position (x, y), azimuth and curvature at path distances g."""
-        i = np.clip(np.searchsorted(self.g0, g, side="right") - 1, 0, len(self.g0) - 1)
-        s = np.clip(g - self.g0[i], 0.0, self.length[i])
-        a0, k = self.a0[i], self.k[i]
-        a = a0 + k * s
-        curved = k != 0.0
-        ks = np.where(curved, k, 1.0)
-        dx = np.where(curved, (np.cos(a0) - np.cos(a)) / ks, s * np.sin(a0))
-        dy = np.where(curved, (np.sin(a) - np.sin(a0)) / ks, s * np.cos(a0))
-        return self.x0[i] + dx, self.y0[i] + dy, a, k
-
-
-_N_SUB = 24  # constant-curvature pieces per corner (a raised-cosine curvature profile)
-
-
-def _unit_corner(dlt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, float]:
-    """A corner of total arc length 1 turning by dlt (rad), starting at (0, 0) with azimuth 0.
-
-    Curvature rises and falls as sin² over ``_N_SUB`` pieces, so that the yaw rate ramps up and
-    down instead of jumping. Returns piece start x, y, azimuth, curvature (per unit length),
-    the tangent length (vertex to either end) and the cut (vertex to the corner's midpoint).
-    """
-    n = _N_SUB
-    prof = np.sin(np.pi * (np.arange(n) + 0.5) / n) ** 2
-    k = dlt * prof / (prof.sum() / n)
-    ln = 1.0 / n
-    a0 = np.r_[0.0, np.cumsum(k * ln)]
-    x = np.r_[0.0, np.cumsum((np.cos(a0[:-1]) - np.cos(a0[1:])) / k)]
-    y = np.r_[0.0, np.cumsum((np.sin(a0[1:]) - np.sin(a0[:-1])) / k)]
-    w = x[-1] / np.sin(dlt)  # the end lies on the line through the vertex (0, w) with azimuth dlt
-    cut = float(np.hypot(x[n // 2], y[n // 2] - w))
-    return x[:-1], y[:-1], a0[:-1], k, float(w), cut
-
-
-def leg_pieces(
-    xy: np.ndarray, yaw_in: float, radius_m: float | np.ndarray, max_cut_m: float | np.ndarray = 0.4
-) -> tuple[list[tuple], float, float]:
-    """Pieces (length, x0, y0, a0, k) of one leg with rounded corners; returns pieces, first, last azimuth.
-
-    ``radius_m`` and ``max_cut_m`` are scalars or one value per vertex of ``xy``.
-    Each corner starts ``radius_m·tan(|Δ|/2)`` before its vertex (as a circle of that radius
-    would), at most half of either segment, and cuts the vertex by at most ``max_cut_m``.
-    """
-    d = np.diff(xy, axis=0)
-    seg = np.hypot(d[:, 0], d[:, 1])
-    az = np.arctan2(d[:, 0], d[:, 1])
-    az = (
-        yaw_in
-        + np.angle(np.exp(1j * (az[0] - yaw_in)))
-        + np.r_[0.0, np.cumsum(np.angle(np.exp(1j * np.diff(az))))]
-    )
-    turn = np.diff(az)
-    radius = np.broadcast_to(np.asarray(radius_m, dtype=float), (len(xy),))
-    max_cut = np.broadcast_to(np.asarray(max_cut_m, dtype=float), (len(xy),))
-    w = np.zeros(len(xy))  # tangent length at each vertex
-    corner: dict[int, tuple] = {}
-    for j, dlt in enumerate(turn, start=1):
-        if abs(dlt) < 1e-6 or radius[j] <= 0 or max_cut[j] <= 0:
-            continue
-        cx, cy, ca, ck, wu, cut = _unit_corner(float(dlt))
-        scale = min(radius[j] * np.tan(abs(dlt) / 2.0), 0.5 * seg[j - 1], 0.5 * seg[j]) / wu
-        scale = min(scale, max_cut[j] / cut)
-        w[j] = wu * scale
-        corner[j] = (cx * scale, cy * scale, ca, ck / scale, scale / _N_SUB)
-    pieces = []
-    for j in range(len(seg)):
-        u = d[j] / seg[j]
-        p0 = xy[j] + w[j] * u
-        pieces.append((seg[j] - w[j] - w[j + 1], p0[0], p0[1], az[j], 0.0))
-        if j + 1 in corner:
-            cx, cy, ca, ck, ln = corner[j + 1]
-            p1 = xy[j + 1] - w[j + 1] * u
-            c, s = np.cos(az[j]), np.sin(az[j])  # rotate the unit corner to azimuth az[j] (clockwise)
-            for xi, yi, ai, ki in zip(cx, cy, ca, ck, strict=True):
-                pieces.append((ln, p1[0] + xi * c + yi * s, p1[1] - xi * s + yi * c, az[j] + ai, ki))
-    return pieces, float(az[0]), float(az[-1])
-
-
-# ----------------------------------------------------------------------------------------------
-# timeline: intervals that are either steps or standing (with a yaw ramp)
-
-STAND, STEP, START, STOP, SINGLE = 0, 1, 2, 3, 4
-
-
-def ar1(rng: np.random.Generator, n: int, rho: float = 0.6) -> np.ndarray:
-    from scipy.signal import lfilter
-
-    e = rng.standard_normal(n) * np.sqrt(1.0 - rho * rho)
-    x = lfilter([1.0], [1.0, -rho], e)
-    return x
-
-
-@dataclass(frozen=True)
-class Timeline:
-    """The walk as intervals, each a step or a stand (with a yaw ramp), one entry per interval."""
-
-    t0: np.ndarray  # interval start, s
-    dur: np.ndarray  # duration, s
-    kind: np.ndarray  # STAND, STEP, START, STOP, SINGLE
-    g0: np.ndarray  # path distance at start, m
-    length: np.ndarray  # distance walked in the interval (stride), m
-    yaw0: np.ndarray  # standing: yaw at start (map azimuth, rad)
-    yaw1: np.ndarray  # standing: yaw at end
-    nstep: np.ndarray  # global step count at interval start (phase of the leg/arm swing)
-    path: PathPieces
-    osc: float
-    calib: tuple[float, float] | None = None  # the calibration motion's (start, end), s
-    rise: np.ndarray | None = None  # height gained in each interval (stairs), m; None = a level walk
-
-    @property
-    def z0(self) -> np.ndarray:
-        """Height at each interval's start above the walk's start, m (zeros for a level walk)."""
-        if self.rise is None:
-            return np.zeros(len(self.t0))
-        return np.r_[0.0, np.cumsum(self.rise)[:-1]]
-
-    @property
-    def end_s(self) -> float:
-        """End of the last interval, s."""
-        return float(self.t0[-1] + self.dur[-1])
-
-
-def build_timeline(
-    route: np.ndarray, cfg: SimConfig, rng: np.random.Generator, max_cut_m: np.ndarray | None = None
-) -> Timeline:
-    """Steps and standing intervals walking ``route`` (map metres); ``max_cut_m`` per route vertex (m)."""
-    cuts = np.full(len(route), 0.4) if max_cut_m is None else np.asarray(max_cut_m, dtype=float)
-    d = np.diff(route, axis=0)
-    az = np.arctan2(d[:, 0], d[:, 1])
-    turn = np.degrees(np.abs(np.angle(np.exp(1j * np.diff(az)))))
-    pause = np.zeros(len(route), dtype=bool)
-    pause[1:-1] = turn > cfg.pivot_deg
-    inner = np.arange(1, len(route) - 1)
-    stop_at = np.zeros(len(route), dtype=bool)
-    if cfg.stops and len(inner):
-        stop_at[rng.choice(inner, size=min(cfg.stops, len(inner)), replace=False)] = True
-    cut = np.nonzero(pause | stop_at)[0]
-    bounds = np.r_[0, cut, len(route) - 1]
-
-    rows: list[tuple] = []  # (dur, kind, length, yaw0, yaw1)
-    pieces: list[tuple] = []
-    yaw = float(az[0])
-    legs = []
-    for i0, i1 in zip(bounds[:-1], bounds[1:], strict=True):
-        p, a_first, a_last = leg_pieces(route[i0 : i1 + 1], yaw, cfg.turn_radius_m, cuts[i0 : i1 + 1])
-        legs.append((p, a_first, a_last, stop_at[i1]))
-        yaw = a_last
-    first_yaw = legs[0][1]
-    rows.append((1.0, STAND, 0.0, first_yaw, first_yaw))
-    calib = None
-    if cfg.calibration_motion_s > 0:
-        calib = (1.0, 1.0 + float(cfg.calibration_motion_s))
-        rows.append((float(cfg.calibration_motion_s), STAND, 0.0, first_yaw, first_yaw))
-        rows.append((2.0, STAND, 0.0, first_yaw, first_yaw))
-    if cfg.turn_in_place > 0:
-        ya = first_yaw - 2.0 * np.pi * cfg.turn_in_place
-        rows[-1] = (rows[-1][0], STAND, 0.0, ya, ya)
-        if calib is not None:
-            rows[-2] = (rows[-2][0], STAND, 0.0, ya, ya)
-            rows[-3] = (1.0, STAND, 0.0, ya, ya)
-        rows.append((360.0 * cfg.turn_in_place / cfg.turn_rate_dps, STAND, 0.0, ya, first_yaw))
-        rows.append((1.0, STAND, 0.0, first_yaw, first_yaw))
-    for j, (p, _first, a_last, stops_here) in enumerate(legs):
-        pieces.extend(p)
-        length = float(sum(q[0] for q in p))
-        n = max(1, int(round(length / cfg.stride_m)))
-        s = cfg.stride_m * (1.0 + cfg.stride_cv * ar1(rng, n))
-        s = np.maximum(s, 0.2 * cfg.stride_m)
-        s *= length / s.sum()
-        f = cfg.step_hz * (1.0 + cfg.step_hz_cv * ar1(rng, n))
-        kinds = np.full(n, STEP)
-        if n == 1:
-            kinds[0] = SINGLE
-        else:
-            kinds[0], kinds[-1] = START, STOP
-        rows.extend((1.0 / fk, int(kk), float(sk), 0.0, 0.0) for fk, kk, sk in zip(f, kinds, s, strict=True))
-        if j + 1 < len(legs):
-            nxt = legs[j + 1][1]
-            turn_s = abs(nxt - a_last) / np.radians(120.0)
-            dur = (cfg.stop_s if stops_here else 0.4) + 0.8 * turn_s + 0.3
-            rows.append((dur, STAND, 0.0, a_last, nxt))
-    rows.append((1.0, STAND, 0.0, legs[-1][2], legs[-1][2]))
-
-    dur = np.array([r[0] for r in rows])
-    kind = np.array([r[1] for r in rows], dtype=np.int64)
-    length = np.array([r[2] for r in rows])
-    pl = np.array([q[0] for q in pieces])
-    path = PathPieces(
-        g0=np.r_[0.0, np.cumsum(pl)[:-1]], length=pl, x0=np.array([q[1] for q in pieces]),
-        y0=np.array([q[2] for q in pieces]), a0=np.array([q[3] for q in pieces]), k=np.array([q[4] for q in pieces]),
-    )  # fmt: skip
-    return Timeline(
-        t0=np.r_[0.0, np.cumsum(dur)[:-1]], dur=dur, kind=kind, g0=np.r_[0.0, np.cumsum(length)[:-1]], length=length,
-        yaw0=np.array([r[3] for r in rows]), yaw1=np.array([r[4] for r in rows]),
-        nstep=np.r_[0, np.cumsum(kind != STAND)[:-1]].astype(float), path=path, osc=cfg.forward_osc,
-        calib=calib,
-    )  # fmt: skip
-
-
-def step_profile(kind: np.ndarray, u: np.ndarray, a: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Fraction of the stride walked at phase u, and its first and second derivative in u.
-
-    Ordinary step ``h = u + a sin(2πu)/2π``; start from rest ``h = (3 − c) u² + (c − 2) u³`` with
-    ``c = 1 + a`` (the ordinary step's speed at heel strike); stop = its mirror; a single step
-    ``u − sin(2πu)/2π``; standing 0.
-    """
-    c = 1.0 + a
-    tw = 2.0 * np.pi * u
-    sw = np.sin(tw)
-    h = u + a * sw / (2 * np.pi)
-    h1 = 1.0 + a * np.cos(tw)
-    h2 = -2 * np.pi * a * sw
-    for kk in (START, STOP, SINGLE):
-        m = np.nonzero(kind == kk)[0]
-        if not m.size:
-            continue
-        x = u[m]
-        if kk == SINGLE:
-            h[m], h1[m], h2[m] = x - sw[m] / (2 * np.pi), 1.0 - np.cos(tw[m]), 2 * np.pi * sw[m]
-            continue
-        v = x if kk == START else 1.0 - x
-        g, g1, g2 = (
-            (3 - c) * v**2 + (c - 2) * v**3,
-            2 * (3 - c) * v + 3 * (c - 2) * v**2,
-            2 * (3 - c) + 6 * (c - 2) * v,
-        )
-        h[m], h1[m], h2[m] = (g, g1, g2) if kk == START else (1.0 - g, g1, -g2)
-    stand = np.nonzero(kind == STAND)[0]
-    h[stand] = h1[stand] = h2[stand] = 0.0
-    return h, h1, h2
-
 
 # ----------------------------------------------------------------------------------------------
 # motion and attitude as functions of time
