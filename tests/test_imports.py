@@ -101,7 +101,7 @@ def test_the_checker_sees_lazy_and_type_checking_imports():
     g = {"pdr.a": {"pdr.b"}, "pdr.b": {"pdr.a"}, "pdr.c": set()}
     assert _cycles(g) == [["pdr.a", "pdr.b"]]
     graph = _graph()
-    assert "pdr.floorplan.route" in graph["pdr.floorplan.model"]  # the one direction
+    assert "pdr.floorplan.route" in graph["pdr.floorplan.plan_routes"]  # the one direction
     assert "pdr.floorplan.model" not in graph["pdr.floorplan.route"]
     assert "pdr.position.track" not in graph["pdr.motion.carry"]
 

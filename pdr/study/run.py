@@ -30,7 +30,6 @@ The report (Markdown, one self-contained HTML, JSON) is written by :mod:`pdr.stu
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import zlib
 from collections.abc import Sequence
@@ -41,6 +40,15 @@ from typing import Any
 import numpy as np
 
 from pdr.errors import ConfigError
+from pdr.study.config import (
+    CALIBRATIONS,
+    SensitivityConfig,
+    StudyConfig,
+    cell_name,
+    load_study_config,
+)
+from pdr.study.config import FALLBACKS as FALLBACKS  # re-exported: pdr.study forwards run's public names
+from pdr.study.config import PAPER_METHODS as PAPER_METHODS
 
 __all__ = [
     "CALIBRATIONS",
@@ -54,232 +62,6 @@ __all__ = [
     "cell_name",
     "sensitivity_slope",
 ]
-
-#: The calibration choices of the default grid (the paper's three, the better fits, the OS's own).
-CALIBRATIONS = ("none", "paper-hard-iron", "paper-hv", "paper-sensor", "sphere", "ellipsoid", "gyro-hard-iron",
-                "auto", "os")
-#: The paper's methods, and the better fits, as the report ranks them.
-PAPER_METHODS = ("paper-hard-iron", "paper-hv", "paper-sensor")
-FALLBACKS = ("os", "skip")
-
-
-@dataclass(frozen=True)
-class SensitivityConfig:
-    """The pipeline the heading bias and noise are injected into, and their values.
-
-    Attributes
-    ----------
-    calibration, heading : str
-        Its calibration method and heading source.
-    declination : bool
-    map_matching : bool
-    bias_deg : tuple of float
-        Constant biases added to every step's heading, deg clockwise (0..10 by default).
-    noise_deg : tuple of float
-        1-σ of a white noise added to each step's heading, deg.
-    noise_seeds : int
-        Draws of the noise per σ (averaged).
-    """
-
-    calibration: str = "os"
-    heading: str = "fusion"
-    declination: bool = True
-    map_matching: bool = False
-    bias_deg: tuple[float, ...] = tuple(float(b) for b in range(11))
-    noise_deg: tuple[float, ...] = (0.0, 5.0, 10.0, 15.0, 20.0)
-    noise_seeds: int = 3
-
-
-@dataclass(frozen=True)
-class StudyConfig:
-    """The study's grid and options (frozen).
-
-    Attributes
-    ----------
-    calibrations : tuple of str
-        Methods of :data:`pdr.calibration.METHODS` fitted to each walk.
-    headings : tuple of str
-        Heading sources (``compass``, ``fusion``, ...).
-    declinations : tuple of bool
-        Declination on (WMM) and / or off.
-    map_matching : tuple of bool
-        Dead reckoning (False) and / or map matching (True).
-    fallback : {"os", "skip"}
-        What a refused calibration does: the OS-calibrated stream, or the walk left out of that method.
-    profile : str or None
-        A stride profile JSON (``pdr profile``) used for every walk; None: the population default.
-    particles, seed : int
-        Map matching's particles and seed.
-    sensitivity : SensitivityConfig
-    source : str
-        Where the config came from (a TOML file, or ``defaults``).
-    field_reference : {"self", "wmm"}
-        ``self``: every fit judged by its own consistency (the World Magnetic Model warns);
-        ``wmm``: the model's strength and dip gate the fits (``[options] field_reference``).
-    """
-
-    calibrations: tuple[str, ...] = CALIBRATIONS
-    headings: tuple[str, ...] = ("compass", "fusion")
-    declinations: tuple[bool, ...] = (True, False)
-    map_matching: tuple[bool, ...] = (False, True)
-    fallback: str = "os"
-    profile: str | None = None
-    particles: int = 1000
-    seed: int = 0
-    sensitivity: SensitivityConfig = field(default_factory=SensitivityConfig)
-    source: str = "defaults"
-    field_reference: str = "self"
-
-    def cells(self) -> list[tuple[str, str, bool, bool]]:
-        """Every (calibration, heading, declination, map matching) of the grid, in the report's order."""
-        return [(c, h, d, m) for c in self.calibrations for h in self.headings for d in self.declinations
-                for m in self.map_matching]
-
-    def to_dict(self) -> dict:
-        """JSON-ready."""
-        return dataclasses.asdict(self)
-
-
-def cell_name(cell: Sequence[Any]) -> str:
-    """``"os / fusion / decl on / DR"``: a grid cell's name in the tables."""
-    c, h, d, m = cell
-    return f"{c} / {h} / decl {'on' if d else 'off'} / {'MM' if m else 'DR'}"
-
-
-def _choices(where: str, key: str, v: Any, allowed: Sequence[Any] | None, kind: type) -> tuple:
-    vals = v if isinstance(v, list) else [v]
-    if not vals:
-        raise ConfigError(f"{where}: {key}: expected at least one choice, found an empty list")
-    for x in vals:
-        if not isinstance(x, kind) or (kind is not bool and isinstance(x, bool)):
-            raise ConfigError(f"{where}: {key}: expected {kind.__name__} values, found {x!r}")
-        if allowed is not None and x not in allowed:
-            raise ConfigError(f"{where}: {key}: expected one of {', '.join(map(str, allowed))}, found {x!r}")
-    return tuple(dict.fromkeys(vals))
-
-
-def _numbers(where: str, key: str, v: Any, lo: float, hi: float) -> tuple[float, ...]:
-    vals = v if isinstance(v, list) else [v]
-    out = []
-    for x in vals:
-        if isinstance(x, bool) or not isinstance(x, (int, float)) or not (math.isfinite(x) and lo <= x <= hi):
-            raise ConfigError(f"{where}: {key}: expected numbers in {lo:g}..{hi:g}, found {x!r}")
-        out.append(float(x))
-    if not out:
-        raise ConfigError(f"{where}: {key}: expected at least one number, found an empty list")
-    return tuple(out)
-
-
-def _only(where: str, table: str, d: dict, keys: Sequence[str]) -> None:
-    unknown = sorted(set(d) - set(keys))
-    if unknown:
-        raise ConfigError(f"{where}: [{table}]: expected keys {', '.join(keys)}, found {', '.join(unknown)}")
-
-
-def load_study_config(path: str | Path | None = None) -> StudyConfig:
-    """The study's config from a TOML file (None: :class:`StudyConfig` defaults, every choice).
-
-    The file::
-
-        [grid]
-        calibration = ["os", "sphere", "paper-hv"]   # pdr.calibration.METHODS
-        heading = ["compass", "fusion"]              # heading sources
-        declination = [true, false]
-        map_matching = [false, true]
-
-        [options]
-        fallback = "os"          # a refused calibration: "os" stream, or "skip" the walk
-        field_reference = "self" # "wmm": the World Magnetic Model gates the fits (default: it warns)
-        profile = "me.json"      # stride profile (relative to the TOML file); default: population
-        particles = 1000
-        seed = 0
-
-        [sensitivity]
-        calibration = "os"
-        heading = "fusion"
-        declination = true
-        map_matching = false
-        bias_deg = [0, 2, 4, 6, 8, 10]
-        noise_deg = [0, 10, 20]
-        noise_seeds = 3
-
-    Raises
-    ------
-    ConfigError
-        Not TOML, an unknown table, key or choice (the message names the file).
-    """
-    if path is None:
-        return StudyConfig()
-    try:
-        import tomllib
-    except ImportError:  # Python 3.10
-        import tomli as tomllib  # type: ignore[no-redef]
-    from pdr.calibration import METHODS
-    from pdr.heading.sources import HEADING_SOURCES
-
-    where = str(path)
-    try:
-        with open(path, "rb") as f:
-            doc = tomllib.load(f)
-    except tomllib.TOMLDecodeError as e:
-        raise ConfigError(f"{where}: expected a TOML study config, found invalid TOML ({e})") from None
-    _only(where, "top level", doc, ("grid", "options", "sensitivity"))
-    for t in doc:
-        if not isinstance(doc[t], dict):
-            raise ConfigError(f"{where}: {t}: expected a table [{t}], found {type(doc[t]).__name__}")
-    kw: dict[str, Any] = {"source": where}
-    g = doc.get("grid", {})
-    _only(where, "grid", g, ("calibration", "heading", "declination", "map_matching"))
-    heads = tuple(HEADING_SOURCES)
-    if "calibration" in g:
-        kw["calibrations"] = _choices(where, "grid.calibration", g["calibration"], METHODS, str)
-    if "heading" in g:
-        kw["headings"] = _choices(where, "grid.heading", g["heading"], heads, str)
-    if "declination" in g:
-        kw["declinations"] = _choices(where, "grid.declination", g["declination"], None, bool)
-    if "map_matching" in g:
-        kw["map_matching"] = _choices(where, "grid.map_matching", g["map_matching"], None, bool)
-    o = doc.get("options", {})
-    _only(where, "options", o, ("fallback", "profile", "particles", "seed", "field_reference"))
-    if "fallback" in o:
-        kw["fallback"] = _choices(where, "options.fallback", o["fallback"], FALLBACKS, str)[0]
-    if "field_reference" in o:
-        kw["field_reference"] = _choices(where, "options.field_reference", o["field_reference"], ("self", "wmm"),
-                                         str)[0]
-    if "profile" in o:
-        if not isinstance(o["profile"], str) or not o["profile"]:
-            raise ConfigError(f"{where}: options.profile: expected the path of a stride profile, found {o['profile']!r}")
-        p = Path(o["profile"])
-        kw["profile"] = str(p if p.is_absolute() else Path(path).parent / p)
-    for key, lo, hi in (("particles", 10, 100000), ("seed", 0, 2**31 - 1)):
-        if key in o:
-            v = o[key]
-            if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
-                raise ConfigError(f"{where}: options.{key}: expected a whole number in {lo}..{hi}, found {v!r}")
-            kw[key] = v
-    s = doc.get("sensitivity", {})
-    _only(where, "sensitivity", s, ("calibration", "heading", "declination", "map_matching", "bias_deg",
-                                    "noise_deg", "noise_seeds"))
-    skw: dict[str, Any] = {}
-    if "calibration" in s:
-        skw["calibration"] = _choices(where, "sensitivity.calibration", s["calibration"], METHODS, str)[0]
-    if "heading" in s:
-        skw["heading"] = _choices(where, "sensitivity.heading", s["heading"], heads, str)[0]
-    for key in ("declination", "map_matching"):
-        if key in s:
-            skw[key] = _choices(where, f"sensitivity.{key}", s[key], None, bool)[0]
-    if "bias_deg" in s:
-        skw["bias_deg"] = _numbers(where, "sensitivity.bias_deg", s["bias_deg"], -45.0, 45.0)
-        if len(set(skw["bias_deg"])) < 2:
-            raise ConfigError(f"{where}: sensitivity.bias_deg: expected at least two biases, found {s['bias_deg']!r}")
-    if "noise_deg" in s:
-        skw["noise_deg"] = _numbers(where, "sensitivity.noise_deg", s["noise_deg"], 0.0, 90.0)
-    if "noise_seeds" in s:
-        v = s["noise_seeds"]
-        if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= 100:
-            raise ConfigError(f"{where}: sensitivity.noise_seeds: expected a whole number in 1..100, found {v!r}")
-        skw["noise_seeds"] = v
-    return StudyConfig(**kw, sensitivity=SensitivityConfig(**skw))
 
 
 @dataclass(frozen=True)
@@ -559,4 +341,3 @@ def run_study(tasks: Sequence[StudyTask], *, jobs: int = 1, scheduler: Any = Non
 
     return run_tasks(study_trace, list(tasks), jobs=jobs, scheduler=scheduler, progress=progress,
                      desc="study")
-

@@ -21,13 +21,16 @@
 from __future__ import annotations
 
 import math
-import re
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 
-from pdr.study.run import PAPER_METHODS, StudyConfig, TraceStudy, cell_name, sensitivity_slope
+from pdr.study.config import PAPER_METHODS, StudyConfig, cell_name
+from pdr.study.data_kinds import calibration_data_kinds
+from pdr.study.paired import MIN_PAIRED_WALKS, paired_difference
+from pdr.study.reasons import reason_kind, reason_parts, tally
+from pdr.study.run import TraceStudy, sensitivity_slope
 
 __all__ = ["summarize", "reason_kind", "reason_parts", "paired_difference", "STATUSES", "MIN_PAIRED_WALKS"]
 
@@ -36,187 +39,16 @@ REPORT_FILES = ("report.md", "report.html", "results.json")
 FIGURES = ("cdf_calibration.png", "cdf_factors.png", "sensitivity.png", "tracks.png")
 #: A calibration's status on one walk (``TraceStudy.calibration[method]["status"]``).
 STATUSES = ("accepted", "refused", "not-applicable", "failed")
-#: Fewer walks in common than this: a paired comparison says nothing (a tie, no p).
-MIN_PAIRED_WALKS = 5
 #: Walks listed one by one in the report's calibration-data table (more: counts by kind only).
 MAX_WALK_ROWS = 20
 
-# a number in a reason: not inside a word ("3-D" is 3, "p75" is none), a sign only at a word's start
-_NUMBER = re.compile(r"(?<![\w.])[-+]?\d+(?:\.\d+)?(?:[eE][-+]?\d+)?")
 
-
-# --------------------------------------------------------------------------- reasons
-
-
-def _unbracket(s: str) -> str:
-    """``s`` without its bracketed details, nested ones too."""
-    prev = None
-    while prev != s:
-        prev, s = s, re.sub(r"\([^()]*\)", "", s)
-    return s
-
-
-def reason_parts(reason: str) -> tuple[str, list[float]]:
-    """A refusal reason's kind (:func:`reason_kind`) and its numbers, in order (one per ``#``).
-
-    Examples
-    --------
-    >>> reason_parts("residual 9.5 % of the field exceeds 8 % (the data do not lie on one sphere)")
-    ('residual # % of the field exceeds # %', [9.5, 8.0])
-    >>> reason_parts("the flat turn spans 4.8-17.3 s of a 3-D tumble")
-    ('the flat turn spans #-# s of a #-D tumble', [4.8, 17.3, 3.0])
-    """
-    r = re.sub(r"^.*?calibration rejected\s*(\([^)]*\))?\s*:\s*", "", reason)
-    r = re.sub(r"^[^:]*\.(txt|zip|csv|json)[^:]*:\s*", "", r)
-    r = re.sub(r"^(sphere|ellipsoid|conic2d|paper-[a-z-]+|gyro-hard-iron|auto|os|none):\s*", "", r)
-    r = re.sub(r"\s+([,;.:])", r"\1", _unbracket(r).replace("#", ""))
-    nums = [float(m.group()) for m in _NUMBER.finditer(r)]
-    kind = " ".join(_NUMBER.sub("#", r).split()).strip(" ;,.")[:120]
-    if not kind:
-        return "refused by its quality checks", []
-    return kind, nums[: kind.count("#")]
-
-
-def reason_kind(reason: str) -> str:
-    """A refusal reason without its numbers, file and details: what it counts under.
-
-    Examples
-    --------
-    >>> reason_kind("a.txt: calibration rejected (method sphere, 100 % circle coverage): residual 12.1 % "
-    ...             "of the field exceeds 8 % (the data do not lie on one sphere)")
-    'residual # % of the field exceeds # %'
-    """
-    return reason_parts(reason)[0]
-
-
-def _split_reasons(full: str) -> list[str]:
-    """The reasons joined by ``"; "`` outside brackets, each once, without their bracketed details."""
-    return [p for p in _unbracket(full).split(";") if p.strip()]
-
-
-def _num(v: float) -> str:
-    """A number as a reason would print it: 3 significant digits, no exponent in 0.001..1e6."""
-    a = abs(v)
-    if a >= 1000:
-        return f"{v:.0f}"
-    if a == 0 or a >= 0.001:
-        return f"{v:.3g}"
-    return f"{v:.2g}"
-
-
-def _with_numbers(kind: str, numbers: Sequence[dict]) -> str:
-    """A kind with each ``#`` replaced by its number's median (and range, when the walks differ).
-
-    Examples
-    --------
-    >>> _with_numbers("residual # % of the field exceeds # %",
-    ...               [{"median": 9.5, "min": 8.2, "max": 25.1}, {"median": 8.0, "min": 8.0, "max": 8.0}])
-    'residual 9.5 (8.2–25.1) % of the field exceeds 8 %'
-    """
-    pieces = kind.split("#")
-    out = pieces[0]
-    for i, p in enumerate(pieces[1:]):
-        if i < len(numbers) and numbers[i].get("median") is not None:
-            s = numbers[i]
-            dash = "–" if s["min"] >= 0 else " to "
-            out += (_num(s["median"]) if s["min"] == s["max"] else
-                    f"{_num(s['median'])} ({_num(s['min'])}{dash}{_num(s['max'])})")
-        else:
-            out += "?"
-        out += p
-    return out
-
-
-def _tally(reasons: Iterable[str], split: bool = True) -> dict:
-    """Reasons by kind: ``{kind: {"count", "text" (the kind with its numbers), "numbers", "example"}}``.
-
-    ``numbers`` holds, per ``#`` of the kind, the median, min and max over the reasons of that kind;
-    the kinds are in decreasing count.
-    """
-    acc: dict[str, dict] = {}
-    for full in reasons:
-        for part in (_split_reasons(full) if split else [full]) or ["?"]:
-            k, nums = reason_parts(part)
-            slot = acc.setdefault(k, {"count": 0, "values": [], "example": full[:300]})
-            slot["count"] += 1
-            slot["values"].append(nums)
-    out = {}
-    for k, slot in sorted(acc.items(), key=lambda kv: (-kv[1]["count"], kv[0])):
-        n_num = k.count("#")
-        stats = []
-        for j in range(n_num):
-            v = np.array([x[j] for x in slot["values"] if j < len(x)], dtype=float)
-            stats.append({"median": float(np.median(v)), "min": float(v.min()), "max": float(v.max())} if v.size
-                         else {"median": None, "min": None, "max": None})
-        out[k] = {"count": slot["count"], "text": _with_numbers(k, stats), "numbers": stats,
-                  "example": slot["example"]}
-    return out
+# --------------------------------------------------------------------------- reasons (pdr.study.reasons)
 
 
 def _tally_text(t: dict) -> str:
     """``"residual 9.5 (8.2–25.1) % of the field exceeds 8 % ×12; ..."``: a tally in one line."""
     return "; ".join(f"{v['text']} ×{v['count']}" for v in t.values())
-
-
-# --------------------------------------------------------------------------- the paired comparison
-
-
-def paired_difference(a: Sequence[float], b: Sequence[float], *, resamples: int = 10_000, seed: int = 0) -> dict:
-    """The paired difference ``a − b`` over walks: its median, a bootstrap 95 % interval, a Wilcoxon p.
-
-    Parameters
-    ----------
-    a, b : sequence of float
-        One statistic per walk (the walk's median error, m), the same walks in the same order; a walk
-        where either is not finite is left out.
-    resamples : int
-        Bootstrap resamples of the walks (drawn at once from ``numpy.random.default_rng(seed)``).
-    seed : int
-
-    Returns
-    -------
-    dict
-        ``n`` (walks), ``median_diff_m`` (median of the differences), ``ci95_m`` (``[lo, hi]``: the
-        2.5 and 97.5 percentiles of the resampled medians; None below 2 walks), ``p`` (Wilcoxon
-        signed-rank, two-sided; None below :data:`MIN_PAIRED_WALKS` walks or when every difference is
-        0) and ``significant`` (at least :data:`MIN_PAIRED_WALKS` walks, an interval without 0 and
-        p < 0.05: on few walks the bootstrap interval alone is too narrow).
-
-    Examples
-    --------
-    >>> r = paired_difference([2.0, 3.0, 4.0, 5.0, 6.0, 7.0], [1.0] * 6)
-    >>> r["n"], r["median_diff_m"], r["p"], r["significant"]
-    (6, 3.5, 0.03125, True)
-    >>> paired_difference([1.0, 2.0, 3.0, 4.0, 5.0], [1.0, 2.0, 3.0, 4.0, 5.0])["p"] is None
-    True
-    """
-    x = np.asarray(a, dtype=float).ravel()
-    y = np.asarray(b, dtype=float).ravel()
-    if x.shape != y.shape:
-        raise ValueError(f"paired_difference: expected as many values in a as in b, found {x.size} and {y.size}")
-    ok = np.isfinite(x) & np.isfinite(y)
-    d = x[ok] - y[ok]
-    n = int(d.size)
-    out: dict[str, Any] = {"n": n, "median_diff_m": None, "ci95_m": None, "p": None, "significant": False}
-    if n == 0:
-        return out
-    out["median_diff_m"] = float(np.median(d))
-    if n >= 2:
-        idx = np.random.default_rng(seed).integers(0, n, size=(resamples, n))
-        lo, hi = np.percentile(np.median(d[idx], axis=1), [2.5, 97.5])
-        out["ci95_m"] = [float(lo), float(hi)]
-        out["significant"] = bool(n >= MIN_PAIRED_WALKS and (lo > 0 or hi < 0))
-    if n >= MIN_PAIRED_WALKS and np.any(d != 0):
-        from scipy.stats import wilcoxon
-
-        try:
-            p = float(wilcoxon(d).pvalue)
-        except ValueError:  # every difference 0 after scipy's own zero handling
-            p = math.nan
-        out["p"] = p if math.isfinite(p) else None
-    # significant: both the bootstrap interval (without 0) and the signed-rank test (p < 0.05) say so
-    out["significant"] = bool(out["significant"] and out["p"] is not None and out["p"] < 0.05)
-    return out
 
 
 # --------------------------------------------------------------------------- one walk's values
@@ -349,7 +181,7 @@ def summarize(config: StudyConfig, results: Sequence[TraceStudy], failures: Sequ
         "not_applicable": not_applicable,
         "gate": gate,
         "hard_iron_vs_os": {g: _hard_iron(config, members(g)) for g in scopes},
-        "calibration_data": _calibration_data(results),
+        "calibration_data": calibration_data_kinds(results),
         "refusals": refusals,
         "sensitivity": _sensitivity_summary(config, results, scopes, members),
         "traces": [_trace_dict(r, config) for r in results],
@@ -395,12 +227,12 @@ def _refusals(config: StudyConfig, results: Sequence[TraceStudy], scopes: list, 
                                "groups": {g: _counts(members(g), c) for g in scopes}}
         infos = [r.calibration[c] for r in results if r.calibration.get(c)]
         refused = [i for i in infos if _status_of(i) == "refused"]
-        rec["reasons"] = _tally(i.get("reason") or "" for i in refused)
-        rec["not_applicable_reasons"] = _tally((i.get("reason") or "" for i in infos
+        rec["reasons"] = tally(i.get("reason") or "" for i in refused)
+        rec["not_applicable_reasons"] = tally((i.get("reason") or "" for i in infos
                                                 if _status_of(i) == "not-applicable"), split=False)
-        rec["failed_reasons"] = _tally((i.get("reason") or "" for i in infos if _status_of(i) == "failed"),
+        rec["failed_reasons"] = tally((i.get("reason") or "" for i in infos if _status_of(i) == "failed"),
                                        split=False)
-        rec["warnings"] = _tally((w for i in infos for w in i.get("warnings") or ()), split=False)
+        rec["warnings"] = tally((w for i in infos for w in i.get("warnings") or ()), split=False)
         out[c] = rec
     return out
 
@@ -427,7 +259,7 @@ def _not_applicable(config: StudyConfig, rs: Sequence[tuple[int, TraceStudy]], d
                                                if "not_applicable" in _fitted(r).get(k, {})), "")
             why.append(text or "no data for this method in the recording")
         out.append({"calibration": c, "paper": c in PAPER_METHODS, "walks": len(st),
-                    "reasons": _tally(why, split=False)})
+                    "reasons": tally(why, split=False)})
     return out
 
 
@@ -540,51 +372,6 @@ def _hard_iron(config: StudyConfig, rs: Sequence[tuple[int, TraceStudy]]) -> lis
             out.append({"calibration": c, "walks": len(d), "median_ut": _median(d), "min_ut": float(min(d)),
                         "max_ut": float(max(d)), "accepted_walks": len(acc), "accepted_median_ut": _median(acc)})
     return out
-
-
-_KINDS = {"tumble": "tumble", "flat-turn": "flat turn", "walk-corners": "walk corners", "window": "named window",
-          "recording": "calibration recording"}
-
-
-def _data_kinds(r: TraceStudy) -> set[str]:
-    """The kinds of calibration data in a walk: from its ``calibration_data`` line, else the fits' windows."""
-    line = getattr(r, "calibration_data", None) or ""
-    wins = [w for info in r.calibration.values() if isinstance(w := info.get("window"), dict)]
-    ks = {"recording"} if any(w.get("source") for w in wins) else set()
-    if not line:
-        return ks | {w.get("kind") for w in wins if w.get("kind") != "walk"}
-    for part in line.split(";"):
-        p = part.strip().lower()
-        if p.startswith(("tumble", "figure-eight")):
-            ks.add("tumble")
-        elif p.startswith("flat turn"):
-            ks.add("flat-turn")
-        elif p.startswith("window"):
-            ks.add("window")
-        if "corners" in p:
-            ks.add("walk-corners")
-    return ks
-
-
-def _calibration_data(results: Sequence[TraceStudy]) -> dict:
-    """What calibration data the walks hold: per walk, counts by kind, and the notes (each said once)."""
-    kinds = dict.fromkeys([*_KINDS.values(), "none"], 0)
-    walks = []
-    notes: dict[str, dict] = {}
-    for r in results:
-        ks = _data_kinds(r)
-        for k, name in _KINDS.items():
-            kinds[name] += k in ks
-        kinds["none"] += not ks & {"tumble", "flat-turn", "window", "recording"}
-        walks.append({"path": r.path, "group": r.group, "calibration_data": getattr(r, "calibration_data", None) or None})
-        for c, info in r.calibration.items():
-            if info.get("note"):
-                n = notes.setdefault(info["note"], {"note": info["note"], "walks": set(), "methods": []})
-                n["walks"].add(r.path)
-                if c not in n["methods"]:
-                    n["methods"].append(c)
-    return {"kinds": kinds, "walks": walks,
-            "notes": [{**n, "walks": len(n["walks"])} for n in sorted(notes.values(), key=lambda n: -len(n["walks"]))]}
 
 
 def _near_loop(r: TraceStudy) -> bool:
