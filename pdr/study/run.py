@@ -222,7 +222,8 @@ def study_trace(task: StudyTask) -> TraceStudy:
             elif res.calibration is None:  # none / os on a recording whose only magnetometer is the OS's
                 prep = prepare_track(tr, base.replace(heading_source=h), fp, None, task.profile, calibration_data=data)
             else:
-                own = base.replace(heading_source=h, refine_calibration=c != "none")
+                own = base.replace(heading_source=h)
+                own = own.with_heading(refine=None) if c == "none" else own
                 prep = prepare_track(tr, own, fp, res.calibration, task.profile, calibration_data=data)
         except Exception as e:  # noqa: BLE001 - a preparation's failure is its cells' reason
             prep_err[key] = _brief(e, task.path)
