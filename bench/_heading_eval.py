@@ -1,0 +1,142 @@
+"""What the heading benches share: the peers' settings, a quaternion's heading, ``accuracy_deg``
+coverage and the leave-one-out choice of a constant.
+
+- :func:`imufusion_ahrs`: x-io Fusion's ``Ahrs`` with the settings its README recommends (gain 0.5,
+  gyroscope range 2000 °/s, acceleration and magnetic rejection 10°, rejection timeout 5 s), ENU;
+- :func:`run_imufusion` / :func:`run_vqf`: each peer over arrays on one sample clock, causal;
+- :func:`axis_heading_rad`: the azimuth of a device axis (default: the walking direction of a phone
+  held in front, :func:`pdr.frames.walking_axis_device`) under a w-first sensor -> ENU quaternion;
+- :func:`coverage`: the share of samples whose error lies within ±1 ``accuracy_deg``;
+- :func:`leave_one_out`: per held-out unit, the candidate best on the other units.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+
+import numpy as np
+
+G0_MPS2 = 9.80665
+
+
+def imufusion_ahrs(rate_hz: float):  # noqa: ANN201
+    """x-io Fusion's ``Ahrs`` (ENU, magnetic rejection on) for samples at ``rate_hz``."""
+    import imufusion
+
+    s = imufusion.AhrsSettings()
+    # set by attribute: imufusion 1.3.3's constructor drops a `convention` argument (reads back NWU)
+    s.sample_rate = rate_hz
+    s.convention = imufusion.CONVENTION_ENU
+    s.gain = 0.5
+    s.gyroscope_range = 2000.0  # °/s; BROAD's fastest trial peaks at ~1450 °/s
+    s.acceleration_rejection = 10.0  # °
+    s.magnetic_rejection = 10.0  # °
+    s.rejection_timeout = 5.0  # s
+    assert s.convention == imufusion.CONVENTION_ENU and s.magnetic_rejection > 0
+    ahrs = imufusion.Ahrs()
+    ahrs.set_settings(s)
+    ahrs.set_sample_period(1.0 / rate_hz)
+    return ahrs
+
+
+def run_imufusion(gyr_rads: np.ndarray, acc_mps2: np.ndarray, mag_ut: np.ndarray, rate_hz: float
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """(quaternion (N, 4) w-first sensor -> ENU, magnetometer ignored (N,) bool), one sample at a time."""
+    ahrs = imufusion_ahrs(rate_hz)
+    gyr_dps = np.degrees(gyr_rads)  # Fusion: gyroscope °/s, accelerometer g, magnetometer any unit
+    acc_g = acc_mps2 / G0_MPS2
+    n = len(gyr_rads)
+    q = np.empty((n, 4))
+    ignored = np.zeros(n, bool)
+    upd, getq, states = ahrs.update, ahrs.get_quaternion, ahrs.get_internal_states
+    for i in range(n):
+        upd(gyr_dps[i], acc_g[i], mag_ut[i])
+        q[i] = getq()
+        ignored[i] = states().magnetometer_ignored
+    return q, ignored
+
+
+def run_vqf(gyr_rads: np.ndarray, acc_mps2: np.ndarray, mag_ut: np.ndarray, rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
+    """(9-D quaternion (N, 4) w-first sensor -> ENU, magnetic disturbance detected (N,) bool): ``vqf.VQF``, defaults."""
+    from vqf import VQF
+
+    f = VQF(1.0 / rate_hz)
+    c = np.ascontiguousarray
+    out = f.updateBatch(c(gyr_rads, dtype=np.float64), c(acc_mps2, dtype=np.float64), c(mag_ut, dtype=np.float64))
+    return out["quat9D"], out["magDistDetected"].astype(bool)
+
+
+def rotation_rows(q_wxyz: np.ndarray) -> np.ndarray:
+    """(N, 3, 3) rotation matrices (sensor -> world) of w-first unit quaternions."""
+    w, x, y, z = np.asarray(q_wxyz, dtype=np.float64).T
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+    ], -2)
+
+
+def axis_heading_rad(q_wxyz: np.ndarray, axis_device: Sequence[float] | None = None) -> np.ndarray:
+    """Azimuth (rad, clockwise from the frame's north, unwrapped) of a device axis under sensor -> ENU quaternions.
+
+    ``axis_device`` None: the walking direction of a phone held in front
+    (:func:`pdr.frames.walking_axis_device` of the quaternion's own up); (0, 1, 0): the device heading.
+    """
+    from pdr.frames import walking_axis_device
+
+    r = rotation_rows(q_wxyz)
+    up_dev = r[:, 2, :]  # world up in the device frame = third row of R
+    axis = (walking_axis_device(up_dev) if axis_device is None
+            else np.broadcast_to(np.asarray(axis_device, dtype=np.float64), up_dev.shape))
+    v = np.einsum("nij,nj->ni", r, axis)
+    return np.unwrap(np.arctan2(v[:, 0], v[:, 1]))
+
+
+def hold_at(t_s: np.ndarray, src_t_s: np.ndarray, src_values: np.ndarray) -> np.ndarray:
+    """The latest ``src`` sample at or before each of ``t_s`` (the first one before it starts): causal resampling."""
+    i = np.clip(np.searchsorted(src_t_s, t_s, side="right") - 1, 0, len(src_t_s) - 1)
+    return np.asarray(src_values)[i]
+
+
+def coverage(err_deg: np.ndarray, sigma_deg: np.ndarray) -> tuple[float, int]:
+    """(share of the samples with ``|err| <= sigma``, samples counted): where both are finite.
+
+    >>> coverage(np.array([1.0, -3.0, 0.5, np.nan]), np.array([2.0, 2.0, 0.4, 1.0]))
+    (0.3333333333333333, 3)
+    """
+    e, s = np.asarray(err_deg, dtype=np.float64), np.asarray(sigma_deg, dtype=np.float64)
+    ok = np.isfinite(e) & np.isfinite(s)
+    n = int(ok.sum())
+    return (float(np.mean(np.abs(e[ok]) <= s[ok])) if n else float("nan")), n
+
+
+def leave_one_out(scores: Mapping[str, Mapping[str, float]], better: Callable[[float, float], bool] | None = None
+                  ) -> dict[str, str]:
+    """Per unit, the candidate whose mean score over the *other* units is lowest (ties: the first listed).
+
+    ``scores[candidate][unit]``; every candidate must score every unit. The held-out unit's own
+    score never takes part in its choice.
+
+    >>> leave_one_out({"a": {"u": 1.0, "v": 5.0, "w": 1.0}, "b": {"u": 2.0, "v": 2.0, "w": 2.0}})
+    {'u': 'b', 'v': 'a', 'w': 'b'}
+    """
+    cands = list(scores)
+    units = list(scores[cands[0]])
+    out = {}
+    for u in units:
+        best, best_v = None, float("inf")
+        for c in cands:
+            v = float(np.mean([scores[c][o] for o in units if o != u]))
+            if v < best_v:
+                best, best_v = c, v
+        out[u] = best
+    return out
+
+
+def ratio(value: float, peers: Mapping[str, float]) -> tuple[float, str]:
+    """(value / the lowest finite peer, that peer's name); NaN and "" when no peer is finite."""
+    fin = {k: v for k, v in peers.items() if np.isfinite(v)}
+    if not fin:
+        return float("nan"), ""
+    k = min(fin, key=fin.get)
+    return value / fin[k], k

@@ -1,0 +1,586 @@
+"""Heading peers in one run (issue 22): pdr against the phone's rotation vector, imufusion and VQF, held out.
+
+What it measures (one table)
+    - **MS site1, five floors** (B1, F1, F2, F3, F4: ``../shared/data/ms-site1-f1`` and
+      ``ms-site1-floors``, one OPPO phone held flat): path error at the waypoints, no map, each walk
+      from its first waypoint (:func:`pdr.pipeline.evaluate.evaluate`), pooled per floor: mean / P75 m.
+      Every column is pdr's pipeline (steps, strides, start, scoring) with only the heading source
+      swapped (``PipelineConfig.heading_source``). The stride profile and the holding offset of each
+      column are fitted **leave-one-floor-out** (:func:`pdr.pipeline.run.fit_profile_traces` on the
+      other four floors' walks, with that column's heading), so no floor is scored with a constant
+      fitted on it.
+    - **BROAD, 13 trials** (``../shared/data/broad``): device heading vs the optical reference,
+      offset-removed RMSE ° (the scoring rules of ``bench_provider_broad.py``: movement samples with
+      +y within 45° of horizontal, one offset removed from the first 10 s). Nothing is fitted.
+
+Columns
+    ``pdr`` = the pipeline's default heading (``auto`` -> ``fusion``, smoothed; on BROAD the
+    provider, causal); ``pdr causal`` = the same without the smoothing pass (what the streaming
+    provider gives); ``compass`` = pdr's tilt-compensated compass alone (MS: the pipeline's
+    ``compass`` source, zero-phase low-passed; BROAD: the azimuth of +y from pdr's own tilt and the
+    raw field, causal); ``OS RV`` = the phone's rotation vector (MS only, ``heading_source="os"``);
+    ``imufusion`` (``Ahrs``, magnetic rejection on, settings as ``bench_provider_broad.py``) and
+    ``VQF`` (``vqf.VQF``, causal, defaults) fed the very samples pdr reads (the OS-calibrated
+    magnetometer on MS, resampled by holding the latest sample onto the pipeline's accelerometer
+    clock). ``pdr/best`` = pdr's figure over the best of OS RV, imufusion and VQF (P75 on MS).
+
+``accuracy_deg`` coverage (target 60–75 %)
+    BROAD: share of scored samples whose offset-removed error is within ±1 ``accuracy_deg``. MS has no
+    per-sample heading truth: per waypoint segment of at least ``SEG_MIN_M`` m, the error is the
+    angle from the track's displacement to the truth's (the segment's mean heading error, holding
+    offset included), against the median ``heading_sigma_deg`` of the segment's steps.
+
+``--tune`` (diagnosis): every candidate of :data:`CANDIDATES` (one existing constant of
+``FusionConfig`` / ``TiltConfig`` / ``GyroBiasConfig`` changed) scored the same way; per held-out
+floor the value is chosen on the other four (mean of their per-floor P75, in-sample profile on
+those four), per held-out trial on the other twelve (mean RMSE); prints both held-out tables.
+
+Run: PYTHONPATH=$PWD /work/venv/bin/python bench/bench_heading_peers.py [--markdown] [--jobs 2]
+     [--floors F1 F3] [--trials 15 32] [--tune] [--windows 10] [--walks]
+(needs ``pip install -e .[bench]``: imufusion, vqf, h5py; and ../shared/data)
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import multiprocessing
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import _heading_eval as he  # noqa: E402
+import bench_provider_broad as broad  # noqa: E402
+
+SHARED = Path(__file__).resolve().parents[2] / "shared" / "data"
+FLOOR_DIRS = {"B1": "ms-site1-floors", "F1": "ms-site1-f1", "F2": "ms-site1-floors", "F3": "ms-site1-floors",
+              "F4": "ms-site1-floors"}
+MODEL = "weinberg"
+SEG_MIN_M = 3.0
+PEERS = ("OS RV", "imufusion", "VQF")
+COLUMNS = ("pdr", "pdr causal", "compass", "OS RV", "imufusion", "VQF")
+
+#: the existing constants tried by --tune: (group, label, overrides); overrides go to FusionConfig
+#: ("fusion"), TiltConfig ("tilt"), GyroBiasConfig ("gyro_bias", None = off) of the provider
+CANDIDATES: list[tuple[str, str, dict]] = [
+    ("sigma_compass_deg", "20", {"fusion": {"sigma_compass_deg": 20.0}}),
+    ("sigma_compass_deg", "80", {"fusion": {"sigma_compass_deg": 80.0}}),
+    ("sigma_compass_deg", "160", {"fusion": {"sigma_compass_deg": 160.0}}),
+    ("sigma_heading", "0.1", {"fusion": {"sigma_heading_deg_per_sqrt_s": 0.1}}),
+    ("sigma_heading", "1.0", {"fusion": {"sigma_heading_deg_per_sqrt_s": 1.0}}),
+    ("sigma_bias", "0.0015", {"fusion": {"sigma_bias_deg_s_per_sqrt_s": 0.0015}}),
+    ("sigma_bias", "0.015", {"fusion": {"sigma_bias_deg_s_per_sqrt_s": 0.015}}),
+    ("sigma_bias", "0.05", {"fusion": {"sigma_bias_deg_s_per_sqrt_s": 0.05}}),
+    ("gate_sigma", "2", {"fusion": {"gate_sigma": 2.0}}),
+    ("gate_sigma", "5", {"fusion": {"gate_sigma": 5.0}}),
+    ("reset_after_s", "4", {"fusion": {"reset_after_s": 4.0}}),
+    ("reset_after_s", "30", {"fusion": {"reset_after_s": 30.0}}),
+    ("max_field_dev_ut", "6", {"fusion": {"max_field_dev_ut": 6.0}}),
+    ("max_field_dev_ut", "25", {"fusion": {"max_field_dev_ut": 25.0}}),
+    ("max_dip_dev_deg", "6", {"fusion": {"max_dip_dev_deg": 6.0}}),
+    ("max_dip_dev_deg", "25", {"fusion": {"max_dip_dev_deg": 25.0}}),
+    ("dt_s", "0.25", {"fusion": {"dt_s": 0.25}}),
+    ("dt_s", "1.0", {"fusion": {"dt_s": 1.0}}),
+    ("tilt.tau_s", "0.3", {"tilt": {"tau_s": 0.3}}),
+    ("tilt.tau_s", "3", {"tilt": {"tau_s": 3.0}}),
+    ("tilt.tau_s", "10", {"tilt": {"tau_s": 10.0}}),
+    ("tilt.acc_band", "0.3", {"tilt": {"acc_band_mps2": 0.3}}),
+    ("tilt.acc_band", "3", {"tilt": {"acc_band_mps2": 3.0}}),
+    ("tilt.rate_scale", "0.3", {"tilt": {"rate_scale_radps": 0.3}}),
+    ("tilt.rate_scale", "3", {"tilt": {"rate_scale_radps": 3.0}}),
+    ("gyro_bias", "off", {"gyro_bias": None}),
+    ("gyro_bias", "still 0.05", {"gyro_bias": {"still_rate_radps": 0.05}}),
+    ("gyro_bias", "tau 10", {"gyro_bias": {"tau_s": 10.0}}),
+]
+
+
+# --- the configurations -------------------------------------------------------------------------
+
+
+def provider_config(overrides: dict | None = None, base=None):  # noqa: ANN001, ANN201
+    """``base`` (default ``ProviderConfig()``) with the groups of ``overrides`` replaced field by field."""
+    from pdr.heading.provider import ProviderConfig
+    from pdr.motion.attitude import GyroBiasConfig
+
+    pc = base or ProviderConfig()
+    o = overrides or {}
+    ch = {}
+    if "fusion" in o:
+        ch["fusion"] = dataclasses.replace(pc.fusion, **o["fusion"])
+    if "tilt" in o:
+        ch["tilt"] = dataclasses.replace(pc.tilt, **o["tilt"])
+    if "gyro_bias" in o:
+        g = o["gyro_bias"]
+        ch["gyro_bias"] = None if g is None else dataclasses.replace(pc.gyro_bias or GyroBiasConfig(), **g)
+    return dataclasses.replace(pc, **ch)
+
+
+def _key(overrides: dict) -> str:
+    return ";".join(f"{g}={overrides[g]!r}" for g in sorted(overrides))
+
+
+class ProviderVariantSource:
+    """pdr's fused heading (the ``fusion`` source's replay) with the provider's tilt / gyro-bias constants changed.
+
+    The pipeline builds the provider's options from ``PipelineConfig.fusion`` alone, so the tilt and
+    gyro-bias constants can only be tried through a source of one's own; without overrides it
+    gives the ``fusion`` source's numbers (checked by :func:`check_variant_source`).
+    """
+
+    needs = ("gyroscope", "magnetometer")
+
+    def __init__(self, overrides: dict) -> None:
+        self.overrides = {g: v for g, v in overrides.items() if g != "fusion"}
+        self.name = "bench-pdr:" + _key(self.overrides)
+
+    def heading(self, ctx):  # noqa: ANN001, ANN201
+        from pdr.calibration.online import RefineConfig
+        from pdr.heading.batch import replay_heading
+        from pdr.heading.provider import ProviderConfig
+        from pdr.heading.sources import HeadingTrack, select_magnetometer
+        from pdr.trace import ACC, GYRO
+
+        cfg, tr = ctx.config, ctx.trace
+        d = cfg.declination
+        base = ProviderConfig(  # as pdr.heading.sources builds it for the fusion source
+            fusion=cfg.fusion, when_utc=ctx.when_utc,
+            declination_deg=float(d) if isinstance(d, (int, float)) and not isinstance(d, bool) else None,
+            apply_declination=d is not None and ctx.place is not None, map_north_deg=cfg.map_north_deg,
+            axis_device=ctx.axis_device, reorder_window_s=0.0, refine=RefineConfig() if cfg.refine_calibration else None)
+        pc = provider_config(self.overrides, base)
+        mt, mv, kind, name = select_magnetometer(tr, cfg, ctx.calibration, ctx.where)
+        a, g = tr[ACC], tr[GYRO]
+        b = replay_heading((a.t_s, a.values[:, :3]), (g.t_s, g.values[:, :3]),
+                           mag=(mt, mv) if kind == "mag" else None, mag_uncal=(mt, mv) if kind == "mag_uncal" else None,
+                           config=pc, place=ctx.place, calibration=ctx.calibration if kind == "mag_uncal" else None,
+                           floorplan=ctx.floorplan, smooth=cfg.fusion.smooth)
+        return HeadingTrack(t_s=b.t_s, heading_rad=b.heading_rad, reference=b.reference, source=self.name,
+                            magnetometer=name, accuracy_deg=b.accuracy_deg, disturbed=b.disturbed)
+
+
+class PeerSource:
+    """A peer AHRS (``imufusion`` or ``vqf``) as a pipeline heading source: the tracked axis under its attitude."""
+
+    needs = ("gyroscope", "magnetometer")
+
+    def __init__(self, peer: str) -> None:
+        self.peer = peer
+        self.name = f"bench-{peer}"
+
+    def heading(self, ctx):  # noqa: ANN001, ANN201
+        from pdr.heading.provider import ProviderConfig, resolve_reference
+        from pdr.heading.sources import HeadingTrack, select_magnetometer
+        from pdr.trace import ACC, GYRO
+
+        cfg, tr, t = ctx.config, ctx.trace, ctx.t_s
+        mt, mv, kind, name = select_magnetometer(tr, cfg, ctx.calibration, ctx.where)
+        if kind == "mag_uncal":
+            mv = ctx.calibration.apply(mv)
+        a, g = tr[ACC], tr[GYRO]
+        acc = he.hold_at(t, a.t_s, a.values[:, :3])
+        gyr = he.hold_at(t, g.t_s, g.values[:, :3])
+        mag = he.hold_at(t, mt, mv)
+        run = he.run_imufusion if self.peer == "imufusion" else he.run_vqf
+        q, dist = run(gyr, acc, mag, ctx.fs_hz)
+        h = he.axis_heading_rad(q, ctx.axis_device)
+        d = cfg.declination
+        pc = ProviderConfig(when_utc=ctx.when_utc, map_north_deg=cfg.map_north_deg,
+                            declination_deg=float(d) if isinstance(d, (int, float)) and not isinstance(d, bool) else None,
+                            apply_declination=d is not None and ctx.place is not None)
+        ref, label, _, _ = resolve_reference(pc, ctx.place, ctx.floorplan)
+        off = math.radians(ref.offset_from_magnetic_deg(label))
+        return HeadingTrack(t_s=t, heading_rad=h + off, reference=label, source=self.name, magnetometer=name,
+                            disturbed=dist)
+
+
+def register_sources(overrides_list: list[dict]) -> None:
+    """The bench's heading sources in pdr's registry (each process registers its own)."""
+    from pdr.heading.sources import HEADING_SOURCES, register_heading_source
+
+    for peer in ("imufusion", "vqf"):
+        if f"bench-{peer}" not in HEADING_SOURCES:
+            register_heading_source(PeerSource(peer))
+    for o in overrides_list:
+        s = ProviderVariantSource(o)
+        if s.overrides and s.name not in HEADING_SOURCES:
+            register_heading_source(s)
+
+
+def pipeline_config(column: str, overrides: dict | None = None):  # noqa: ANN201
+    """The PipelineConfig of a column (``pdr`` / ``pdr causal`` may carry a candidate's overrides)."""
+    from pdr.heading.fusion import FusionConfig
+    from pdr.pipeline.run import PipelineConfig
+
+    o = overrides or {}
+    fusion = dataclasses.replace(FusionConfig(), **o.get("fusion", {}))
+    if column == "pdr causal":
+        fusion = dataclasses.replace(fusion, smooth=False)
+    if column in ("pdr", "pdr causal"):
+        rest = {g: v for g, v in o.items() if g != "fusion"}
+        src = ProviderVariantSource(rest).name if rest else "auto"
+        return PipelineConfig(heading_source=src, fusion=fusion)
+    src = {"compass": "compass", "OS RV": "os", "imufusion": "bench-imufusion", "VQF": "bench-vqf"}[column]
+    return PipelineConfig(heading_source=src)
+
+
+# --- MS site1 -----------------------------------------------------------------------------------
+
+MS: dict = {}  # floor -> (traces, floorplans, names); filled before the pool forks
+
+
+def load_ms(floors: list[str]) -> None:
+    from pdr.floorplan import find_microsoft_map, load_floorplan
+    from pdr.io import read_trace
+
+    for fl in floors:
+        files = sorted((SHARED / FLOOR_DIRS[fl] / "site1" / fl / "path_data_files").glob("*.txt"))
+        fp = load_floorplan(find_microsoft_map(files[0]))
+        MS[fl] = ([read_trace(f) for f in files], [fp] * len(files), [f.stem for f in files])
+
+
+def segment_errors(trace, res, fp) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # noqa: ANN001
+    """Per waypoint segment of >= SEG_MIN_M m: (mid time s, error deg truth − track direction, median σ deg)."""
+    from pdr.position.track import truth_xy
+
+    tt, txy, _, _ = truth_xy(trace, fp)
+    est = res.position_at(tt)
+    dt_, de = np.diff(txy, axis=0), np.diff(est, axis=0)
+    ok = (np.hypot(*dt_.T) >= SEG_MIN_M) & (np.hypot(*de.T) > 0.5)
+    ang = np.degrees(np.arctan2(dt_[:, 0], dt_[:, 1]) - np.arctan2(de[:, 0], de[:, 1]))
+    err = np.mod(ang + 180.0, 360.0) - 180.0
+    sig = np.full(len(err), np.nan)
+    if res.heading_sigma_deg is not None:
+        st = np.asarray(res.t_s)
+        for k in np.flatnonzero(ok):
+            s = np.asarray(res.heading_sigma_deg)[(st > tt[k]) & (st <= tt[k + 1])]
+            sig[k] = np.median(s) if s.size else np.nan
+    mid = 0.5 * (tt[:-1] + tt[1:]) - tt[0]
+    return mid[ok], err[ok], sig[ok]
+
+
+def ms_task(args: tuple) -> dict:
+    """One column (with a candidate's overrides) on one held-out floor: held-out stats, inner stats on the others."""
+    from pdr.pipeline.evaluate import evaluate
+    from pdr.pipeline.run import fit_profile_traces, run_pipeline
+
+    column, overrides, held, inner = args
+    register_sources([overrides or {}])
+    cfg = pipeline_config(column, overrides)
+    t0 = time.perf_counter()
+    train = [(tr, fp) for fl, (trs, fps, _) in MS.items() if fl != held for tr, fp in zip(trs, fps, strict=True)]
+    prof = fit_profile_traces([a for a, _ in train], cfg, MODEL, [b for _, b in train], fit_heading_offset=True)
+    trs, fps, names = MS[held]
+    res = [run_pipeline(tr, cfg, fp, None, prof) for tr, fp in zip(trs, fps, strict=True)]
+    ev = evaluate(trs, res, floorplans=fps)
+    segs = [segment_errors(tr, r, fp) for tr, r, fp in zip(trs, res, fps, strict=True)]
+    err = np.concatenate([s[1] for s in segs])
+    sig = np.concatenate([s[2] for s in segs])
+    cov, n_cov = he.coverage(err, sig)
+    out = {"mean_m": ev.pooled["mean_m"], "p75_m": ev.pooled["p75_m"], "coverage": cov, "n_cov": n_cov,
+           "seg_rms_deg": float(np.sqrt(np.mean(err**2))) if err.size else float("nan"),
+           "offset_deg": prof.heading_offset_deg,
+           "walks": [(n, r.stats["mean_m"], r.stats["p75_m"]) for n, r in zip(names, ev.rows, strict=True)],
+           "errors_m": np.concatenate([r.err_m for r in ev.rows])}
+    if inner:  # the other floors scored in-sample with the same profile: what a choice may look at
+        p75 = []
+        for fl, (ftr, ffp, _) in MS.items():
+            if fl == held:
+                continue
+            e = evaluate(ftr, [run_pipeline(tr, cfg, fp, None, prof) for tr, fp in zip(ftr, ffp, strict=True)],
+                         floorplans=ffp)
+            p75.append(e.pooled["p75_m"])
+        out["inner_p75_m"] = float(np.mean(p75))
+    out["time_s"] = time.perf_counter() - t0
+    return out
+
+
+# --- BROAD --------------------------------------------------------------------------------------
+
+BROAD: dict = {}  # name -> (Trial, optical heading, mask)
+
+
+def load_broad(names: list[str]) -> None:
+    for n in names:
+        tr = broad.load(n)
+        ref, mask = broad.optical_reference(tr)
+        BROAD[n] = (tr, ref, mask)
+
+
+def _place(t_s: np.ndarray, rate_hz: float, n: int, t_est: np.ndarray, v: np.ndarray) -> np.ndarray:
+    out = np.full(n, np.nan)
+    out[np.round(np.asarray(t_est) * rate_hz).astype(int)] = v
+    return out
+
+
+def broad_pdr(tr, overrides: dict | None = None):  # noqa: ANN001, ANN201
+    """(device heading deg, accuracy deg, compass deg) of the provider replayed over a trial (batch = stream)."""
+    from pdr.frames import azimuth_of_device_axis_rad
+    from pdr.heading.batch import replay_heading
+
+    b = replay_heading((tr.t_s, tr.acc_mps2), (tr.t_s, tr.gyr_rads), (tr.t_s, tr.mag_ut), config=provider_config(overrides))
+    n = len(tr.t_s)
+    sel = b.valid
+    dev = _place(tr.t_s, tr.rate_hz, n, b.t_s[sel], np.degrees(b.device_heading_rad[sel]))
+    acc = _place(tr.t_s, tr.rate_hz, n, b.t_s[sel], b.accuracy_deg[sel])
+    j = np.round(b.t_s * tr.rate_hz).astype(int)
+    comp = azimuth_of_device_axis_rad(b.up, tr.mag_ut[j], np.array([0.0, 1.0, 0.0]))
+    return dev, acc, _place(tr.t_s, tr.rate_hz, n, b.t_s, np.degrees(comp))
+
+
+def broad_task(args: tuple) -> dict:
+    """The columns (or one candidate of pdr) on one trial: RMSE, coverage, per-sample errors."""
+    name, overrides, columns = args
+    tr, ref, mask = BROAD[name]
+    out: dict = {}
+    t0 = time.perf_counter()
+    if "pdr" in columns:
+        dev, acc, comp = broad_pdr(tr, overrides)
+        s = broad.score(dev, ref, mask, tr, 0.0)
+        out["pdr"] = s.rmse_deg
+        out["coverage"] = he.coverage(s.err_deg[mask], acc[mask])
+        out["acc"] = acc[mask]
+        out["err"] = {"pdr": s}
+        if "compass" in columns:
+            sc = broad.score(comp, ref, mask, tr, 0.0)
+            out["compass"], out["err"]["compass"] = sc.rmse_deg, sc
+    for col, run in (("imufusion", he.run_imufusion), ("VQF", he.run_vqf)):
+        if col in columns:
+            q, _ = run(tr.gyr_rads, tr.acc_mps2, tr.mag_ut, tr.rate_hz)
+            s = broad.score(np.degrees(he.axis_heading_rad(q, (0.0, 1.0, 0.0))), ref, mask, tr, 0.0)
+            out[col], out.setdefault("err", {})[col] = s.rmse_deg, s
+    out["n"] = int(mask.sum())
+    out["time_s"] = time.perf_counter() - t0
+    return out
+
+
+# --- running ------------------------------------------------------------------------------------
+
+
+def pool_map(fn, tasks: list, jobs: int) -> list:  # noqa: ANN001
+    """``fn`` over ``tasks``, in ``jobs`` forked processes (the loaded data inherited), in order."""
+    if jobs <= 1 or len(tasks) <= 1:
+        return [fn(t) for t in tasks]
+    with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("fork")) as ex:
+        return list(ex.map(fn, tasks))
+
+
+def check_variant_source(floor: str) -> float:
+    """Largest |Δ| (deg) between the ``fusion`` source and :class:`ProviderVariantSource` without overrides, one walk."""
+    from pdr.pipeline.run import PipelineConfig, run_pipeline
+
+    register_sources([])
+    tr, fp = MS[floor][0][0], MS[floor][1][0]
+    a = run_pipeline(tr, PipelineConfig(), fp)
+    src = ProviderVariantSource({"tilt": {}})  # an empty override: the defaults, through the bench's source
+    from pdr.heading.sources import HEADING_SOURCES, register_heading_source
+
+    if src.name not in HEADING_SOURCES:
+        register_heading_source(src)
+    b = run_pipeline(tr, PipelineConfig(heading_source=src.name), fp)
+    return float(np.max(np.abs(np.mod(a.heading_deg - b.heading_deg + 180.0, 360.0) - 180.0)))
+
+
+def fmt(v: float, nd: int = 2) -> str:
+    return "n/a" if v is None or not np.isfinite(v) else f"{v:.{nd}f}"
+
+
+def render(head: list[str], body: list[list[str]], markdown: bool) -> str:
+    if markdown:
+        out = ["| " + " | ".join(head) + " |", "|" + "|".join("---" if i == 0 else "---:" for i in range(len(head))) + "|"]
+        return "\n".join(out + ["| " + " | ".join(b) + " |" for b in body])
+    wid = [max(len(h), *(len(b[i]) for b in body)) for i, h in enumerate(head)]
+    return "\n".join("  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(r, wid, strict=True)))
+                     for r in [head, *body])
+
+
+def ms_rows(ms: dict[str, dict[str, dict]], floors: list[str]) -> list[list[str]]:
+    """Per floor and the mean over floors: 'mean / P75' per column, pdr / best peer (P75), coverage."""
+    rows = []
+    for fl in [*floors, "mean"]:
+        if fl == "mean":
+            val = {c: (np.mean([ms[c][f]["mean_m"] for f in floors]), np.mean([ms[c][f]["p75_m"] for f in floors]))
+                   for c in ms}
+            cov = np.mean([ms["pdr"][f]["coverage"] for f in floors]) if "pdr" in ms else float("nan")
+            name = f"MS mean over {len(floors)} floors"
+            n = sum(len(ms["pdr"][f]["walks"]) for f in floors) if "pdr" in ms else 0
+        else:
+            val = {c: (ms[c][fl]["mean_m"], ms[c][fl]["p75_m"]) for c in ms}
+            cov = ms["pdr"][fl]["coverage"] if "pdr" in ms else float("nan")
+            name, n = f"MS {fl}", len(next(iter(ms.values()))[fl]["walks"])
+        cells = [f"{fmt(val[c][0])} / {fmt(val[c][1])}" if c in val else "n/a" for c in COLUMNS]
+        r, best = he.ratio(val["pdr"][1], {p: val[p][1] for p in PEERS if p in val}) if "pdr" in val else (np.nan, "")
+        rows.append([name, f"{n} walks", *cells, f"{fmt(r)} ({best})" if best else "n/a",
+                     f"{cov * 100:.0f} %" if np.isfinite(cov) else "n/a"])
+    return rows
+
+
+def broad_rows(br: dict[str, dict], trials: list[str]) -> list[list[str]]:
+    rows = []
+    for t in [*trials, "mean"]:
+        if t == "mean":
+            val = {c: float(np.mean([br[x][c] for x in trials])) for c in COLUMNS if c in br[trials[0]]}
+            cov, n = he.coverage(np.concatenate([br[x]["err"]["pdr"].err_deg[BROAD[x][2]] for x in trials]),
+                                 np.concatenate([br[x]["acc"] for x in trials])) if "pdr" in val else (np.nan, 0)
+            name, ns = f"BROAD mean over {len(trials)} trials", ""
+        else:
+            val = {c: br[t][c] for c in COLUMNS if c in br[t]}
+            cov = br[t]["coverage"][0] if "coverage" in br[t] else float("nan")
+            name, ns = f"BROAD {t}", f"{br[t]['n']} scored"
+        cells = [fmt(val[c]) if c in val else "n/a" for c in COLUMNS]
+        r, best = he.ratio(val["pdr"], {p: val[p] for p in PEERS if p in val}) if "pdr" in val else (np.nan, "")
+        rows.append([name, ns, *cells, f"{fmt(r)} ({best})" if best else "n/a",
+                     f"{cov * 100:.0f} %" if np.isfinite(cov) else "n/a"])
+    return rows
+
+
+def run_table(floors: list[str], trials: list[str], jobs: int) -> tuple[dict, dict]:
+    """Every column on every held-out floor and trial: ``ms[column][floor]``, ``br[trial][column]``."""
+    tasks = [(c, None, fl, False) for c in COLUMNS for fl in floors]
+    ms: dict[str, dict[str, dict]] = {}
+    for (c, _, fl, _), r in zip(tasks, pool_map(ms_task, tasks, jobs), strict=True):
+        ms.setdefault(c, {})[fl] = r
+    btasks = [(t, None, ("pdr", "compass", "imufusion", "VQF")) for t in trials]
+    br = dict(zip(trials, pool_map(broad_task, btasks, jobs), strict=True))
+    return ms, br
+
+
+# --- --tune: the leave-one-out choice of existing constants -------------------------------------
+
+
+def _groups() -> dict[str, list[tuple[str, dict]]]:
+    """group -> [(label, overrides)], the default first."""
+    g: dict[str, list[tuple[str, dict]]] = {}
+    for grp, label, o in CANDIDATES:
+        g.setdefault(grp, [("default", {})]).append((label, o))
+    return g
+
+
+def merge(parts: list[dict]) -> dict:
+    """Overrides of several groups in one (each group changes its own fields)."""
+    out: dict = {}
+    for o in parts:
+        for grp, v in o.items():
+            if v is None or grp not in out or out[grp] is None:
+                out[grp] = v if v is None else dict(v)
+            else:
+                out[grp] = {**out[grp], **v}
+    return out
+
+
+def tune(floors: list[str], trials: list[str], jobs: int, markdown: bool, ms: dict, br: dict) -> None:
+    """Per group of :data:`CANDIDATES`: the value chosen without the held-out unit, and its held-out figure."""
+    groups = _groups()
+    cands = [("default", "default", {})] + [(g, lab, o) for g in groups for lab, o in groups[g][1:]]
+    if floors:
+        tasks = [("pdr", o, fl, True) for _, _, o in cands for fl in floors]
+        got = pool_map(ms_task, tasks, jobs)
+        res = {(g, lab): {fl: got[i * len(floors) + j] for j, fl in enumerate(floors)}
+               for i, (g, lab, _) in enumerate(cands)}
+        _report(groups, res, floors, "MS", "P75 m", lambda r: r["p75_m"], lambda r: r["inner_p75_m"], markdown,
+                lambda merged: pool_map(ms_task, [("pdr", merged[fl], fl, False) for fl in floors], jobs),
+                lambda r: r["p75_m"], extra=lambda r: r["mean_m"])
+    if trials:
+        tasks = [(t, o, ("pdr",)) for _, _, o in cands for t in trials]
+        got = pool_map(broad_task, tasks, jobs)
+        res = {(g, lab): {t: got[i * len(trials) + j] for j, t in enumerate(trials)} for i, (g, lab, _) in enumerate(cands)}
+        _report(groups, res, trials, "BROAD", "RMSE °", lambda r: r["pdr"], None, markdown,
+                lambda merged: pool_map(broad_task, [(t, merged[t], ("pdr",)) for t in trials], jobs),
+                lambda r: r["pdr"])
+
+
+def _report(groups, res, units, what, unit_label, held, inner, markdown, run_merged, merged_value,  # noqa: ANN001, PLR0913
+            extra=None) -> None:  # noqa: ANN001
+    """Print the per-group held-out table and the combined choice's."""
+    base = {u: held(res[("default", "default")][u]) for u in units}
+    head = ["group", *(f"{u[:2] if what == 'BROAD' else u}" for u in units), f"mean held-out {unit_label}",
+            "vs default", "best single value (in-sample mean)"]
+    body, chosen = [], {u: [] for u in units}
+    for g, opts in groups.items():
+        labels = [lab for lab, _ in opts]
+        keyed = {lab: res[("default", "default") if lab == "default" else (g, lab)] for lab in labels}
+        if inner is None:  # nothing fitted inside: the choice is the mean over the other units
+            pick = he.leave_one_out({lab: {u: held(keyed[lab][u]) for u in units} for lab in labels})
+        else:  # the other units scored with the profile fitted on them (the held-out floor not seen)
+            pick = {u: min(labels, key=lambda lab, u=u: inner(keyed[lab][u])) for u in units}
+        vals = [held(keyed[pick[u]][u]) for u in units]
+        for u in units:
+            chosen[u].append(dict(opts)[pick[u]])
+        allmean = {lab: float(np.mean([held(keyed[lab][u]) for u in units])) for lab in labels}
+        best = min(allmean, key=allmean.get)
+        body.append([g, *(f"{pick[u]}: {fmt(v)}" for u, v in zip(units, vals, strict=True)), fmt(float(np.mean(vals))),
+                     f"{float(np.mean(vals)) / float(np.mean(list(base.values()))):.3f}",
+                     f"{best} ({fmt(allmean[best])}; default {fmt(allmean['default'])})"])
+    print(f"\n{what}: pdr with one existing constant chosen leave-one-out (value: held-out {unit_label}); "
+          f"default held-out mean {fmt(float(np.mean(list(base.values()))))}\n")
+    print(render(head, body, markdown))
+    merged = {u: merge(chosen[u]) for u in units}
+    got = run_merged(merged)
+    print(f"\n{what}: every group's leave-one-out choice at once (held-out {unit_label}; choice per held-out unit)")
+    for u, r in zip(units, got, strict=True):
+        ex = f", mean {fmt(extra(r))} m (default {fmt(extra(res[('default', 'default')][u]))})" if extra else ""
+        print(f"  {u}: {fmt(merged_value(r))} (default {fmt(base[u])}){ex}; chosen {_key(merged[u]) or 'defaults'}")
+    m = float(np.mean([merged_value(r) for r in got]))
+    print(f"  mean {fmt(m)} vs default {fmt(float(np.mean(list(base.values()))))}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--floors", nargs="+", choices=list(FLOOR_DIRS), default=list(FLOOR_DIRS))
+    ap.add_argument("--trials", nargs="+", help="BROAD trial stems or numbers; default all")
+    ap.add_argument("--no-ms", action="store_true")
+    ap.add_argument("--no-broad", action="store_true")
+    ap.add_argument("--markdown", action="store_true")
+    ap.add_argument("--jobs", type=int, default=1, help="processes (fork)")
+    ap.add_argument("--walks", action="store_true", help="also the per-walk mean error of every column")
+    ap.add_argument("--windows", type=float, metavar="S", help="BROAD: each column's error per S-second window")
+    ap.add_argument("--tune", action="store_true", help="the leave-one-out choice of existing constants (slow)")
+    a = ap.parse_args(argv)
+    t_start = time.perf_counter()
+    floors = [] if a.no_ms else list(a.floors)
+    trials = [] if a.no_broad else broad.trial_names(a.trials)
+    load_ms(floors)
+    load_broad(trials)
+    if floors:
+        d = check_variant_source(floors[0])
+        print(f"bench source without overrides vs the fusion source: max |Δ heading| {d:.1e}° ({floors[0]}, one walk)")
+    ms, br = run_table(floors, trials, a.jobs)
+    head = ["floor / trial", "n", *COLUMNS, "pdr/best peer", "pdr accuracy_deg coverage"]
+    body = (ms_rows(ms, floors) if floors else []) + (broad_rows(br, trials) if trials else [])
+    print("\nHeld-out figures. MS: path error mean / P75 m, no map; stride profile and holding offset fitted "
+          "leave-one-floor-out (the other floors' walks, each column with its own heading). BROAD: device-heading "
+          "RMSE °, nothing fitted (one offset removed per trial from its first 10 s).\n")
+    print(render(head, body, a.markdown))
+    if floors:
+        allp = {c: np.concatenate([ms[c][f]["errors_m"] for f in floors]) for c in ms}
+        print("\nMS all walks pooled, mean / P75 m: " + ", ".join(
+            f"{c} {allp[c].mean():.2f} / {np.percentile(allp[c], 75):.2f}" for c in COLUMNS if c in allp))
+        print("MS segment heading error RMS (deg; track vs truth direction per waypoint segment >= "
+              f"{SEG_MIN_M:g} m), per floor: " + "; ".join(
+                  f"{c} " + " ".join(fmt(ms[c][f]["seg_rms_deg"], 1) for f in floors) for c in COLUMNS if c in ms))
+        print("MS holding offset fitted per fold (deg): " + "; ".join(
+            f"{c} " + " ".join(f"{ms[c][f]['offset_deg']:+.1f}" for f in floors) for c in COLUMNS if c in ms))
+        cc = ms["pdr causal"]
+        print("MS accuracy_deg coverage, pdr causal: " + ", ".join(f"{f} {cc[f]['coverage'] * 100:.0f} %" for f in floors)
+              + f"; segments counted per floor: {', '.join(str(ms['pdr'][f]['n_cov']) for f in floors)}")
+    if a.walks and floors:
+        for f in floors:
+            print(f"\n{f}: mean error per walk, m (held-out)")
+            print(render(["walk", *COLUMNS], [[w[0], *(fmt(ms[c][f]["walks"][i][1]) for c in COLUMNS)]
+                                              for i, w in enumerate(ms["pdr"][f]["walks"])], a.markdown))
+    if a.windows and trials:
+        for t in trials:
+            tr = BROAD[t][0]
+            print(broad.windows(t, tr.t_s, tr.movement, br[t]["err"], a.windows))
+    if a.tune:
+        tune(floors, trials, a.jobs, a.markdown, ms, br)
+    print(f"\nrun time {time.perf_counter() - t_start:.0f} s (--jobs {a.jobs})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
