@@ -192,27 +192,10 @@ def run_pdr(tr: Trial) -> tuple[np.ndarray, float, dict[str, np.ndarray]]:
     return out, us, {"disturbed": disturbed, "accuracy_deg": accuracy, "batch_deg": batch}
 
 
-def _imufusion_ahrs(rate_hz: float):
-    import imufusion
-
-    s = imufusion.AhrsSettings()
-    # set by attribute: imufusion 1.3.3's constructor drops a `convention` argument (reads back NWU)
-    s.sample_rate = rate_hz
-    s.convention = imufusion.CONVENTION_ENU
-    s.gain = 0.5
-    s.gyroscope_range = 2000.0  # °/s; BROAD's fastest trial peaks at ~1450 °/s
-    s.acceleration_rejection = 10.0  # °
-    s.magnetic_rejection = 10.0  # °
-    s.rejection_timeout = 5.0  # s
-    assert s.convention == imufusion.CONVENTION_ENU and s.magnetic_rejection > 0
-    ahrs = imufusion.Ahrs()
-    ahrs.set_settings(s)
-    ahrs.set_sample_period(1.0 / rate_hz)
-    return ahrs
-
-
 def run_imufusion(tr: Trial) -> tuple[np.ndarray, float, dict[str, np.ndarray]]:
-    ahrs = _imufusion_ahrs(tr.rate_hz)
+    from _heading_eval import imufusion_ahrs  # the settings shared with bench_heading_peers.py
+
+    ahrs = imufusion_ahrs(tr.rate_hz)
     gyr_dps = np.degrees(tr.gyr_rads)  # Fusion: gyroscope °/s, accelerometer g, magnetometer any unit
     acc_g = tr.acc_mps2 / 9.80665
     mag = tr.mag_ut
