@@ -140,3 +140,27 @@ def ratio(value: float, peers: Mapping[str, float]) -> tuple[float, str]:
         return float("nan"), ""
     k = min(fin, key=fin.get)
     return value / fin[k], k
+
+
+def vqf_tilt_and_bias(gyr_rads: np.ndarray, acc_mps2: np.ndarray, rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
+    """VQF's causal 6-D estimate (defaults): (unit up in the device frame (N, 3), gyroscope bias rad/s (N, 3))."""
+    from vqf import VQF
+
+    c = np.ascontiguousarray
+    out = VQF(1.0 / rate_hz).updateBatch(c(gyr_rads, dtype=np.float64), c(acc_mps2, dtype=np.float64))
+    return rotation_rows(out["quat6D"])[:, 2, :], out["bias"]
+
+
+def fed_inputs(feed: str, gyr_rads: np.ndarray, acc_mps2: np.ndarray, rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
+    """(gyro, acc) as a prototype feeds them to pdr's provider (on one sample clock).
+
+    ``vqf-tilt``: the accelerometer replaced by ``g0 · up`` of VQF's 6-D tilt (a tilt that linear
+    acceleration does not pull, with pdr's own filter on top); ``vqf-bias``: the gyroscope minus
+    VQF's online bias (estimated in motion too); ``vqf-both``: the two.
+    """
+    if feed not in ("vqf-tilt", "vqf-bias", "vqf-both"):
+        raise ValueError(f"feed: expected vqf-tilt, vqf-bias or vqf-both, found {feed!r}")
+    up, bias = vqf_tilt_and_bias(gyr_rads, acc_mps2, rate_hz)
+    acc = G0_MPS2 * up if feed in ("vqf-tilt", "vqf-both") else acc_mps2
+    gyr = gyr_rads - bias if feed in ("vqf-bias", "vqf-both") else gyr_rads
+    return gyr, acc

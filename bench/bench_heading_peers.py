@@ -117,6 +117,8 @@ def provider_config(overrides: dict | None = None, base=None):  # noqa: ANN001, 
     if "gyro_bias" in o:
         g = o["gyro_bias"]
         ch["gyro_bias"] = None if g is None else dataclasses.replace(pc.gyro_bias or GyroBiasConfig(), **g)
+    if o.get("input") == "raw":  # the field given as a raw magnetometer: pdr refines its hard iron online
+        ch["magnetometer"] = "raw"
     return dataclasses.replace(pc, **ch)
 
 
@@ -155,7 +157,13 @@ class ProviderVariantSource:
         pc = provider_config(self.overrides, base)
         mt, mv, kind, name = select_magnetometer(tr, cfg, ctx.calibration, ctx.where)
         a, g = tr[ACC], tr[GYRO]
-        b = replay_heading((a.t_s, a.values[:, :3]), (g.t_s, g.values[:, :3]),
+        acc_in, gyro_in = (a.t_s, a.values[:, :3]), (g.t_s, g.values[:, :3])
+        if "feed" in self.overrides:  # a prototype's inputs, on the gyroscope's clock
+            tg = g.t_s
+            gyr, acc = he.fed_inputs(self.overrides["feed"], g.values[:, :3], he.hold_at(tg, a.t_s, a.values[:, :3]),
+                                     1.0 / float(np.median(np.diff(tg))))
+            acc_in, gyro_in = (tg, acc), (tg, gyr)
+        b = replay_heading(acc_in, gyro_in,
                            mag=(mt, mv) if kind == "mag" else None, mag_uncal=(mt, mv) if kind == "mag_uncal" else None,
                            config=pc, place=ctx.place, calibration=ctx.calibration if kind == "mag_uncal" else None,
                            floorplan=ctx.floorplan, smooth=cfg.fusion.smooth)
@@ -322,14 +330,42 @@ def broad_pdr(tr, overrides: dict | None = None):  # noqa: ANN001, ANN201
     from pdr.frames import azimuth_of_device_axis_rad
     from pdr.heading.batch import replay_heading
 
-    b = replay_heading((tr.t_s, tr.acc_mps2), (tr.t_s, tr.gyr_rads), (tr.t_s, tr.mag_ut), config=provider_config(overrides))
+    o = overrides or {}
+    feed = o.get("feed")
+    if feed == "optical-tilt":  # an oracle: the optical reference's up as the accelerometer (where tracked)
+        up, ok = optical_up(tr)
+        gyr, acc = tr.gyr_rads, np.where(ok[:, None], he.G0_MPS2 * up, tr.acc_mps2)
+    elif feed:
+        gyr, acc = he.fed_inputs(feed, tr.gyr_rads, tr.acc_mps2, tr.rate_hz)
+    else:
+        gyr, acc = tr.gyr_rads, tr.acc_mps2
+    raw = o.get("input") == "raw"
+    b = replay_heading((tr.t_s, acc), (tr.t_s, gyr), None if raw else (tr.t_s, tr.mag_ut),
+                       mag_uncal=(tr.t_s, tr.mag_ut) if raw else None, config=provider_config(o))
     n = len(tr.t_s)
     sel = b.valid
     dev = _place(tr.t_s, tr.rate_hz, n, b.t_s[sel], np.degrees(b.device_heading_rad[sel]))
-    acc = _place(tr.t_s, tr.rate_hz, n, b.t_s[sel], b.accuracy_deg[sel])
+    sig = _place(tr.t_s, tr.rate_hz, n, b.t_s[sel], b.accuracy_deg[sel])
     j = np.round(b.t_s * tr.rate_hz).astype(int)
     comp = azimuth_of_device_axis_rad(b.up, tr.mag_ut[j], np.array([0.0, 1.0, 0.0]))
-    return dev, acc, _place(tr.t_s, tr.rate_hz, n, b.t_s, np.degrees(comp))
+    return dev, sig, _place(tr.t_s, tr.rate_hz, n, b.t_s, np.degrees(comp))
+
+
+def optical_up(tr) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001
+    """(world up in the device frame from the optical attitude (N, 3), tracked (N,) bool)."""
+    q = tr.quat_wxyz
+    ok = np.all(np.isfinite(q), axis=1)
+    return he.rotation_rows(np.where(ok[:, None], q, [1.0, 0.0, 0.0, 0.0]))[:, 2, :], ok
+
+
+def pdr_up(tr) -> np.ndarray:  # noqa: ANN001
+    """pdr's tilt (unit up, device frame) at every sample of a trial (NaN before it starts)."""
+    from pdr.heading.batch import replay_heading
+
+    b = replay_heading((tr.t_s, tr.acc_mps2), (tr.t_s, tr.gyr_rads), (tr.t_s, tr.mag_ut))
+    out = np.full((len(tr.t_s), 3), np.nan)
+    out[np.round(b.t_s * tr.rate_hz).astype(int)] = b.up
+    return out
 
 
 def broad_task(args: tuple) -> dict:
@@ -528,6 +564,81 @@ def _report(groups, res, units, what, unit_label, held, inner, markdown, run_mer
     print(f"  mean {fmt(m)} vs default {fmt(float(np.mean(list(base.values()))))}")
 
 
+# --- --diagnose: why pdr loses where it does ------------------------------------------------------
+
+#: prototypes of changes to the heading step, fed from outside pdr (no pdr code changed)
+PROTOTYPES: list[tuple[str, dict]] = [
+    ("VQF's tilt (acc := g0·up of VQF 6-D)", {"feed": "vqf-tilt"}),
+    ("VQF's online gyro bias (gyro − b)", {"feed": "vqf-bias"}),
+    ("both", {"feed": "vqf-both"}),
+]
+BROAD_ONLY: list[tuple[str, dict]] = [
+    ("optical tilt (oracle)", {"feed": "optical-tilt"}),
+    ("field as raw: online hard iron", {"input": "raw"}),
+]
+
+
+def _angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.degrees(np.arccos(np.clip(np.sum(a * b, axis=1), -1.0, 1.0)))
+
+
+def broad_diag_task(name: str) -> list[str]:
+    """One trial: tilt errors, the compass with the optical tilt, the gyroscope's scale; the prototypes' RMSE."""
+    from pdr.frames import azimuth_of_device_axis_rad
+
+    tr, ref, mask = BROAD[name]
+    up_o, ok = optical_up(tr)
+    up_p = pdr_up(tr)
+    up_v, _ = he.vqf_tilt_and_bias(tr.gyr_rads, tr.acc_mps2, tr.rate_hz)
+    m = mask & ok & np.all(np.isfinite(up_p), axis=1)
+    e_p, e_v = _angle_deg(up_p[m], up_o[m]), _angle_deg(up_v[m], up_o[m])
+    comp_o = np.degrees(azimuth_of_device_axis_rad(np.where(ok[:, None], up_o, [0.0, 0.0, 1.0]), tr.mag_ut,
+                                                   np.array([0.0, 1.0, 0.0])))
+    rc = broad.score(comp_o, ref, mask, tr, 0.0).rmse_deg
+    slope = broad.verify(tr).split("gyro/optical-rate slope ")[1].split(", det")[0]
+    cells = [f"{fmt(np.sqrt(np.mean(e_p**2)), 1)} / {fmt(np.percentile(e_p, 95), 1)}",
+             f"{fmt(np.sqrt(np.mean(e_v**2)), 1)} / {fmt(np.percentile(e_v, 95), 1)}", fmt(rc), slope]
+    for _, o in PROTOTYPES + BROAD_ONLY:
+        dev, _, _ = broad_pdr(tr, o)
+        cells.append(fmt(broad.score(dev, ref, mask, tr, 0.0).rmse_deg))
+    return cells
+
+
+def diagnose(floors: list[str], trials: list[str], jobs: int, markdown: bool, ms: dict, br: dict) -> None:
+    """BROAD: where the error comes from, and what each prototype would give; MS: the prototypes held out."""
+    if trials:
+        cells = pool_map(broad_diag_task, trials, jobs)
+        head = ["trial", "pdr", "VQF", "pdr tilt err RMS / P95 °", "VQF tilt err °", "compass w/ optical tilt",
+                "gyro/optical slope", *(f"pdr + {lab}" for lab, _ in PROTOTYPES + BROAD_ONLY)]
+        body = [[t[:2], fmt(br[t]["pdr"]), fmt(br[t]["VQF"]), *c] for t, c in zip(trials, cells, strict=True)]
+        means = [fmt(float(np.mean([float(c[k]) for c in cells]))) for k in range(4, len(cells[0]))]
+        body.append(["mean", fmt(float(np.mean([br[t]["pdr"] for t in trials]))),
+                     fmt(float(np.mean([br[t]["VQF"] for t in trials]))), "", "",
+                     fmt(float(np.mean([float(c[2]) for c in cells]))), "", *means])
+        print("\nBROAD diagnosis: tilt error vs the optical up (scored samples), the compass azimuth with the "
+              "optical tilt (the field's own error), the gyroscope's slope against the optical body rate, "
+              "and pdr's RMSE ° with each prototype's inputs (nothing fitted)\n")
+        print(render(head, body, markdown))
+    if floors:
+        tasks = [(col, o, fl, False) for col in ("pdr", "pdr causal") for _, o in PROTOTYPES for fl in floors]
+        got = pool_map(ms_task, tasks, jobs)
+        head = ["MS (held-out mean / P75 m)", *floors, "mean over floors"]
+        body = []
+        for col in ("pdr", "pdr causal"):
+            body.append([f"{col} (default)", *(f"{fmt(ms[col][f]['mean_m'])} / {fmt(ms[col][f]['p75_m'])}"
+                                               for f in floors),
+                         f"{fmt(np.mean([ms[col][f]['mean_m'] for f in floors]))} / "
+                         f"{fmt(np.mean([ms[col][f]['p75_m'] for f in floors]))}"])
+            for lab, o in PROTOTYPES:
+                rs = [r for (c, oo, _, _), r in zip(tasks, got, strict=True) if c == col and oo is o]
+                body.append([f"{col} + {lab}", *(f"{fmt(r['mean_m'])} / {fmt(r['p75_m'])}" for r in rs),
+                             f"{fmt(np.mean([r['mean_m'] for r in rs]))} / {fmt(np.mean([r['p75_m'] for r in rs]))}"])
+        best = {f: min(ms[p][f]["p75_m"] for p in PEERS) for f in floors}
+        body.append(["best peer P75", *(fmt(best[f]) for f in floors), fmt(float(np.mean(list(best.values()))))])
+        print("\nMS diagnosis: pdr with each prototype's inputs, stride profile and holding offset leave-one-floor-out\n")
+        print(render(head, body, markdown))
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--floors", nargs="+", choices=list(FLOOR_DIRS), default=list(FLOOR_DIRS))
@@ -539,6 +650,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--walks", action="store_true", help="also the per-walk mean error of every column")
     ap.add_argument("--windows", type=float, metavar="S", help="BROAD: each column's error per S-second window")
     ap.add_argument("--tune", action="store_true", help="the leave-one-out choice of existing constants (slow)")
+    ap.add_argument("--diagnose", action="store_true", help="tilt, field and gyro errors; prototypes of changes")
     a = ap.parse_args(argv)
     t_start = time.perf_counter()
     floors = [] if a.no_ms else list(a.floors)
@@ -576,6 +688,8 @@ def main(argv: list[str] | None = None) -> int:
         for t in trials:
             tr = BROAD[t][0]
             print(broad.windows(t, tr.t_s, tr.movement, br[t]["err"], a.windows))
+    if a.diagnose:
+        diagnose(floors, trials, a.jobs, a.markdown, ms, br)
     if a.tune:
         tune(floors, trials, a.jobs, a.markdown, ms, br)
     print(f"\nrun time {time.perf_counter() - t_start:.0f} s (--jobs {a.jobs})")
