@@ -164,3 +164,26 @@ def fed_inputs(feed: str, gyr_rads: np.ndarray, acc_mps2: np.ndarray, rate_hz: f
     acc = G0_MPS2 * up if feed in ("vqf-tilt", "vqf-both") else acc_mps2
     gyr = gyr_rads - bias if feed in ("vqf-bias", "vqf-both") else gyr_rads
     return gyr, acc
+
+
+def coverage_scale(err_deg: np.ndarray, sigma_deg: np.ndarray, target: float = 0.6827) -> float:
+    """The factor k for which ``|err| <= k sigma`` holds on ``target`` of the samples (where both are finite).
+
+    >>> coverage_scale(np.array([1.0, 2.0, 3.0, 4.0]), np.ones(4), target=0.5)
+    2.5
+    """
+    e, s = np.asarray(err_deg, dtype=np.float64), np.asarray(sigma_deg, dtype=np.float64)
+    ok = np.isfinite(e) & np.isfinite(s) & (s > 0)
+    return float(np.quantile(np.abs(e[ok]) / s[ok], target)) if ok.any() else float("nan")
+
+
+def held_out_coverage(units: Mapping[str, tuple[np.ndarray, np.ndarray]], target: float = 0.6827
+                      ) -> dict[str, tuple[float, float]]:
+    """Per unit: (k fitted on the other units pooled, the unit's coverage with ``k sigma``); units map to (err, sigma)."""
+    out = {}
+    for u in units:
+        e = np.concatenate([units[o][0] for o in units if o != u])
+        s = np.concatenate([units[o][1] for o in units if o != u])
+        k = coverage_scale(e, s, target)
+        out[u] = (k, coverage(units[u][0], k * units[u][1])[0])
+    return out

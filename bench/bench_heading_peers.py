@@ -290,6 +290,7 @@ def ms_task(args: tuple) -> dict:
     sig = np.concatenate([s[2] for s in segs])
     cov, n_cov = he.coverage(err, sig)
     out = {"mean_m": ev.pooled["mean_m"], "p75_m": ev.pooled["p75_m"], "coverage": cov, "n_cov": n_cov,
+           "seg_err_deg": err, "seg_sigma_deg": sig,
            "seg_rms_deg": float(np.sqrt(np.mean(err**2))) if err.size else float("nan"),
            "offset_deg": prof.heading_offset_deg,
            "walks": [(n, r.stats["mean_m"], r.stats["p75_m"]) for n, r in zip(names, ev.rows, strict=True)],
@@ -483,6 +484,41 @@ def run_table(floors: list[str], trials: list[str], jobs: int) -> tuple[dict, di
     btasks = [(t, None, ("pdr", "compass", "imufusion", "VQF")) for t in trials]
     br = dict(zip(trials, pool_map(broad_task, btasks, jobs), strict=True))
     return ms, br
+
+
+def accuracy_report(ms: dict, br: dict, floors: list[str], trials: list[str], markdown: bool) -> None:
+    """``accuracy_deg`` against the error: coverage, median σ, RMS error, and one scale k chosen leave-one-out."""
+    units: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    for f in floors:
+        units[f"MS {f}"] = (ms["pdr causal"][f]["seg_err_deg"], ms["pdr causal"][f]["seg_sigma_deg"])
+    for t in trials:
+        units[f"BROAD {t[:2]}"] = (br[t]["err"]["pdr"].err_deg[BROAD[t][2]], br[t]["acc"])
+    if not units:
+        return
+    lo = {}
+    for group in ("MS", "BROAD"):
+        sub = {u: v for u, v in units.items() if u.startswith(group)}
+        if len(sub) > 1:
+            lo.update(he.held_out_coverage(sub))
+    body = []
+    for u, (e, s) in units.items():
+        c, n = he.coverage(e, s)
+        k, c_lo = lo.get(u, (float("nan"), float("nan")))
+        body.append([u, f"{n}", f"{c * 100:.0f} %", fmt(float(np.nanmedian(s)), 1),
+                     fmt(float(np.sqrt(np.nanmean(e[np.isfinite(s)] ** 2))), 1), fmt(he.coverage_scale(e, s)),
+                     fmt(k), f"{c_lo * 100:.0f} %" if np.isfinite(c_lo) else "n/a"])
+    for group in ("MS", "BROAD"):
+        sub = [v for u, v in units.items() if u.startswith(group)]
+        if sub:
+            e, s = np.concatenate([v[0] for v in sub]), np.concatenate([v[1] for v in sub])
+            c, n = he.coverage(e, s)
+            body.append([f"{group} all", f"{n}", f"{c * 100:.0f} %", fmt(float(np.nanmedian(s)), 1),
+                         fmt(float(np.sqrt(np.nanmean(e[np.isfinite(s)] ** 2))), 1), fmt(he.coverage_scale(e, s)), "", ""])
+    print("\naccuracy_deg (pdr causal on MS: per waypoint segment; the provider on BROAD: per scored sample): "
+          "coverage of |error| <= σ (target 60–75 %), median σ, RMS error, the k that would give 68 %, and k chosen "
+          "on the other floors / trials with the held-out coverage of k σ\n")
+    print(render(["unit", "n", "coverage", "median σ °", "RMS error °", "k for 68 %", "k (others)",
+                  "held-out coverage k σ"], body, markdown))
 
 
 # --- --tune: the leave-one-out choice of existing constants -------------------------------------
@@ -679,6 +715,7 @@ def main(argv: list[str] | None = None) -> int:
         cc = ms["pdr causal"]
         print("MS accuracy_deg coverage, pdr causal: " + ", ".join(f"{f} {cc[f]['coverage'] * 100:.0f} %" for f in floors)
               + f"; segments counted per floor: {', '.join(str(ms['pdr'][f]['n_cov']) for f in floors)}")
+    accuracy_report(ms, br, floors, trials, a.markdown)
     if a.walks and floors:
         for f in floors:
             print(f"\n{f}: mean error per walk, m (held-out)")
