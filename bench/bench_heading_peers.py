@@ -251,8 +251,9 @@ def load_ms(floors: list[str]) -> None:
         MS[fl] = ([read_trace(f) for f in files], [fp] * len(files), [f.stem for f in files])
 
 
-def segment_errors(trace, res, fp) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # noqa: ANN001
-    """Per waypoint segment of >= SEG_MIN_M m: (mid time s, error deg truth − track direction, median σ deg)."""
+def segment_errors(trace, res, fp) -> dict[str, np.ndarray]:  # noqa: ANN001
+    """Per waypoint segment of >= SEG_MIN_M m: mid time s, length m, error deg (truth − track direction),
+    median σ deg and share of steps flagged disturbed."""
     from pdr.position.track import truth_xy
 
     tt, txy, _, _ = truth_xy(trace, fp)
@@ -261,14 +262,17 @@ def segment_errors(trace, res, fp) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     ok = (np.hypot(*dt_.T) >= SEG_MIN_M) & (np.hypot(*de.T) > 0.5)
     ang = np.degrees(np.arctan2(dt_[:, 0], dt_[:, 1]) - np.arctan2(de[:, 0], de[:, 1]))
     err = np.mod(ang + 180.0, 360.0) - 180.0
-    sig = np.full(len(err), np.nan)
-    if res.heading_sigma_deg is not None:
-        st = np.asarray(res.t_s)
-        for k in np.flatnonzero(ok):
-            s = np.asarray(res.heading_sigma_deg)[(st > tt[k]) & (st <= tt[k + 1])]
-            sig[k] = np.median(s) if s.size else np.nan
+    sig, dist = np.full(len(err), np.nan), np.full(len(err), np.nan)
+    st = np.asarray(res.t_s)
+    for k in np.flatnonzero(ok):
+        inside = (st > tt[k]) & (st <= tt[k + 1])
+        if res.heading_sigma_deg is not None and inside.any():
+            sig[k] = np.median(np.asarray(res.heading_sigma_deg)[inside])
+        if res.disturbed is not None and inside.any():
+            dist[k] = np.mean(np.asarray(res.disturbed)[inside])
     mid = 0.5 * (tt[:-1] + tt[1:]) - tt[0]
-    return mid[ok], err[ok], sig[ok]
+    return {"t_s": mid[ok], "len_m": np.hypot(*dt_.T)[ok], "err_deg": err[ok], "sigma_deg": sig[ok],
+            "disturbed": dist[ok]}
 
 
 def ms_task(args: tuple) -> dict:
@@ -286,14 +290,15 @@ def ms_task(args: tuple) -> dict:
     res = [run_pipeline(tr, cfg, fp, None, prof) for tr, fp in zip(trs, fps, strict=True)]
     ev = evaluate(trs, res, floorplans=fps)
     segs = [segment_errors(tr, r, fp) for tr, r, fp in zip(trs, res, fps, strict=True)]
-    err = np.concatenate([s[1] for s in segs])
-    sig = np.concatenate([s[2] for s in segs])
+    err = np.concatenate([s["err_deg"] for s in segs])
+    sig = np.concatenate([s["sigma_deg"] for s in segs])
     cov, n_cov = he.coverage(err, sig)
     out = {"mean_m": ev.pooled["mean_m"], "p75_m": ev.pooled["p75_m"], "coverage": cov, "n_cov": n_cov,
            "seg_err_deg": err, "seg_sigma_deg": sig,
            "seg_rms_deg": float(np.sqrt(np.mean(err**2))) if err.size else float("nan"),
            "offset_deg": prof.heading_offset_deg,
            "walks": [(n, r.stats["mean_m"], r.stats["p75_m"]) for n, r in zip(names, ev.rows, strict=True)],
+           "segments": dict(zip(names, segs, strict=True)),
            "errors_m": np.concatenate([r.err_m for r in ev.rows])}
     if inner:  # the other floors scored in-sample with the same profile: what a choice may look at
         p75 = []
@@ -521,6 +526,30 @@ def accuracy_report(ms: dict, br: dict, floors: list[str], trials: list[str], ma
                   "held-out coverage k σ"], body, markdown))
 
 
+def _sigma_dist(seg: dict, t_s: float) -> list[str]:
+    j = np.flatnonzero(np.isclose(seg["t_s"], t_s))
+    if not j.size:
+        return ["-", "-"]
+    d = seg["disturbed"][j[0]]
+    return [fmt(seg["sigma_deg"][j[0]], 1), f"{d * 100:.0f} %" if np.isfinite(d) else "n/a"]
+
+
+def segments_table(ms: dict, floors: list[str], walk: str, markdown: bool) -> str:
+    """One walk's waypoint segments: each column's heading error (truth − track direction, deg), pdr's σ and disturbed share."""
+    fl = next((f for f in floors if walk in ms["pdr"][f]["segments"]), None)
+    if fl is None:
+        return f"\n--segments: no walk {walk!r} on the floors run"
+    sg = {c: ms[c][fl]["segments"][walk] for c in COLUMNS}
+    p, pc = sg["pdr"], sg["pdr causal"]
+    by_t = {c: dict(zip(np.round(sg[c]["t_s"], 3).tolist(), sg[c]["err_deg"].tolist(), strict=True)) for c in COLUMNS}
+    body = [[f"{p['t_s'][i]:.0f}", f"{p['len_m'][i]:.1f}",
+             *(f"{by_t[c][t]:+.1f}" if t in by_t[c] else "-" for c in COLUMNS for t in [round(float(p["t_s"][i]), 3)]),
+             *_sigma_dist(pc, float(p["t_s"][i]))] for i in range(len(p["t_s"]))]
+    return (f"\n{fl} {walk}: per waypoint segment (>= {SEG_MIN_M:g} m), heading error ° (truth − track direction, "
+            "held-out holding offset included)\n"
+            + render(["t s", "len m", *COLUMNS, "pdr causal σ °", "disturbed"], body, markdown))
+
+
 # --- --tune: the leave-one-out choice of existing constants -------------------------------------
 
 
@@ -684,6 +713,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--markdown", action="store_true")
     ap.add_argument("--jobs", type=int, default=1, help="processes (fork)")
     ap.add_argument("--walks", action="store_true", help="also the per-walk mean error of every column")
+    ap.add_argument("--segments", nargs="+", metavar="WALK", help="MS: per waypoint segment of these walks, "
+                    "each column's heading error and pdr's σ / disturbed share")
     ap.add_argument("--windows", type=float, metavar="S", help="BROAD: each column's error per S-second window")
     ap.add_argument("--tune", action="store_true", help="the leave-one-out choice of existing constants (slow)")
     ap.add_argument("--diagnose", action="store_true", help="tilt, field and gyro errors; prototypes of changes")
@@ -721,6 +752,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"\n{f}: mean error per walk, m (held-out)")
             print(render(["walk", *COLUMNS], [[w[0], *(fmt(ms[c][f]["walks"][i][1]) for c in COLUMNS)]
                                               for i, w in enumerate(ms["pdr"][f]["walks"])], a.markdown))
+    for w in a.segments or []:
+        print(segments_table(ms, floors, w, a.markdown))
     if a.windows and trials:
         for t in trials:
             tr = BROAD[t][0]
