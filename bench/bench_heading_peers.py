@@ -76,6 +76,7 @@ CANDIDATES: list[tuple[str, str, dict]] = [
     ("sigma_bias", "0.0015", {"fusion": {"sigma_bias_deg_s_per_sqrt_s": 0.0015}}),
     ("sigma_bias", "0.015", {"fusion": {"sigma_bias_deg_s_per_sqrt_s": 0.015}}),
     ("sigma_bias", "0.05", {"fusion": {"sigma_bias_deg_s_per_sqrt_s": 0.05}}),
+    ("sigma_bias", "frozen at 0", {"fusion": {"sigma_bias_deg_s_per_sqrt_s": 1e-6, "initial_bias_sigma_deg_s": 1e-4}}),
     ("gate_sigma", "2", {"fusion": {"gate_sigma": 2.0}}),
     ("gate_sigma", "5", {"fusion": {"gate_sigma": 5.0}}),
     ("reset_after_s", "4", {"fusion": {"reset_after_s": 4.0}}),
@@ -86,6 +87,8 @@ CANDIDATES: list[tuple[str, str, dict]] = [
     ("max_dip_dev_deg", "25", {"fusion": {"max_dip_dev_deg": 25.0}}),
     ("dt_s", "0.25", {"fusion": {"dt_s": 0.25}}),
     ("dt_s", "1.0", {"fusion": {"dt_s": 1.0}}),
+    ("tumble_sigma_per_rad", "0.02", {"fusion": {"tumble_sigma_per_rad": 0.02}}),
+    ("tumble_sigma_per_rad", "0.05", {"fusion": {"tumble_sigma_per_rad": 0.05}}),
     ("tilt.tau_s", "0.3", {"tilt": {"tau_s": 0.3}}),
     ("tilt.tau_s", "3", {"tilt": {"tau_s": 3.0}}),
     ("tilt.tau_s", "10", {"tilt": {"tau_s": 10.0}}),
@@ -566,17 +569,22 @@ def merge(parts: list[dict]) -> dict:
     out: dict = {}
     for o in parts:
         for grp, v in o.items():
-            if v is None or grp not in out or out[grp] is None:
-                out[grp] = v if v is None else dict(v)
-            else:
+            if isinstance(v, dict) and isinstance(out.get(grp), dict):
                 out[grp] = {**out[grp], **v}
+            else:  # a value of its own (a feed, gyro_bias None) or the group's first
+                out[grp] = dict(v) if isinstance(v, dict) else v
     return out
 
 
-def tune(floors: list[str], trials: list[str], jobs: int, markdown: bool, ms: dict, br: dict) -> None:
-    """Per group of :data:`CANDIDATES`: the value chosen without the held-out unit, and its held-out figure."""
-    groups = _groups()
-    cands = [("default", "default", {})] + [(g, lab, o) for g in groups for lab, o in groups[g][1:]]
+def tune(floors: list[str], trials: list[str], jobs: int, markdown: bool, ms: dict, br: dict,
+         base: dict | None = None, only: list[str] | None = None) -> None:
+    """Per group of :data:`CANDIDATES`: the value chosen without the held-out unit, and its held-out figure.
+
+    ``base``: overrides every candidate starts from (a prototype's ``feed``: constants chosen given
+    that change; the "default" row is then the prototype alone); ``only``: these groups.
+    """
+    groups = {g: [(lab, merge([base or {}, o])) for lab, o in v] for g, v in _groups().items() if not only or g in only}
+    cands = [("default", "default", dict(base or {}))] + [(g, lab, o) for g in groups for lab, o in groups[g][1:]]
     if floors:
         tasks = [("pdr", o, fl, True) for _, _, o in cands for fl in floors]
         got = pool_map(ms_task, tasks, jobs)
@@ -717,6 +725,9 @@ def main(argv: list[str] | None = None) -> int:
                     "each column's heading error and pdr's σ / disturbed share")
     ap.add_argument("--windows", type=float, metavar="S", help="BROAD: each column's error per S-second window")
     ap.add_argument("--tune", action="store_true", help="the leave-one-out choice of existing constants (slow)")
+    ap.add_argument("--tune-base", choices=["vqf-tilt", "vqf-bias", "vqf-both"],
+                    help="--tune with this prototype's inputs under every candidate")
+    ap.add_argument("--groups", nargs="+", help="--tune: only these groups of CANDIDATES")
     ap.add_argument("--diagnose", action="store_true", help="tilt, field and gyro errors; prototypes of changes")
     a = ap.parse_args(argv)
     t_start = time.perf_counter()
@@ -761,7 +772,7 @@ def main(argv: list[str] | None = None) -> int:
     if a.diagnose:
         diagnose(floors, trials, a.jobs, a.markdown, ms, br)
     if a.tune:
-        tune(floors, trials, a.jobs, a.markdown, ms, br)
+        tune(floors, trials, a.jobs, a.markdown, ms, br, {"feed": a.tune_base} if a.tune_base else None, a.groups)
     print(f"\nrun time {time.perf_counter() - t_start:.0f} s (--jobs {a.jobs})")
     return 0
 
