@@ -553,6 +553,31 @@ def segments_table(ms: dict, floors: list[str], walk: str, markdown: bool) -> st
             + render(["t s", "len m", *COLUMNS, "pdr causal σ °", "disturbed"], body, markdown))
 
 
+def try_candidates(names: list[str], floors: list[str], trials: list[str], jobs: int, ms: dict, br: dict) -> None:
+    """Named candidates (``GROUP=LABEL`` of :data:`CANDIDATES`, or a prototype feed) scored held out beside the defaults."""
+    table = {f"{g}={lab}": o for g, lab, o in CANDIDATES} | {f"feed={o['feed']}": o for _, o in PROTOTYPES}
+    for name in names:
+        if name not in table:
+            raise SystemExit(f"--try: expected one of {', '.join(table)}, found {name!r}")
+        o = table[name]
+        if floors:
+            tasks = [(col, o, f, False) for col in ("pdr", "pdr causal") for f in floors]
+            got = pool_map(ms_task, tasks, jobs)
+            for i, col in enumerate(("pdr", "pdr causal")):
+                rs = got[i * len(floors):(i + 1) * len(floors)]
+                d = [ms[col][f] for f in floors]
+                print(f"MS {col} + {name} (default), mean / P75 m: " + ", ".join(
+                    f"{f} {fmt(r['mean_m'])} / {fmt(r['p75_m'])} ({fmt(x['mean_m'])} / {fmt(x['p75_m'])})"
+                    for f, r, x in zip(floors, rs, d, strict=True))
+                      + f"; mean {fmt(np.mean([r['mean_m'] for r in rs]))} / {fmt(np.mean([r['p75_m'] for r in rs]))} "
+                      f"({fmt(np.mean([x['mean_m'] for x in d]))} / {fmt(np.mean([x['p75_m'] for x in d]))})")
+        if trials:
+            got = pool_map(broad_task, [(t, o, ("pdr",)) for t in trials], jobs)
+            print(f"BROAD pdr + {name} (default), RMSE °: " + ", ".join(
+                f"{t[:2]} {fmt(r['pdr'])} ({fmt(br[t]['pdr'])})" for t, r in zip(trials, got, strict=True))
+                  + f"; mean {fmt(np.mean([r['pdr'] for r in got]))} ({fmt(np.mean([br[t]['pdr'] for t in trials]))})")
+
+
 # --- --tune: the leave-one-out choice of existing constants -------------------------------------
 
 
@@ -727,6 +752,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--tune", action="store_true", help="the leave-one-out choice of existing constants (slow)")
     ap.add_argument("--tune-base", choices=["vqf-tilt", "vqf-bias", "vqf-both"],
                     help="--tune with this prototype's inputs under every candidate")
+    ap.add_argument("--try", dest="try_", nargs="+", metavar="GROUP=LABEL",
+                    help="score these candidates held out beside the defaults (e.g. tilt.tau_s=3, feed=vqf-tilt)")
     ap.add_argument("--groups", nargs="+", help="--tune: only these groups of CANDIDATES")
     ap.add_argument("--diagnose", action="store_true", help="tilt, field and gyro errors; prototypes of changes")
     a = ap.parse_args(argv)
@@ -769,6 +796,8 @@ def main(argv: list[str] | None = None) -> int:
         for t in trials:
             tr = BROAD[t][0]
             print(broad.windows(t, tr.t_s, tr.movement, br[t]["err"], a.windows))
+    if a.try_:
+        try_candidates(a.try_, floors, trials, a.jobs, ms, br)
     if a.diagnose:
         diagnose(floors, trials, a.jobs, a.markdown, ms, br)
     if a.tune:
