@@ -554,12 +554,13 @@ def segments_table(ms: dict, floors: list[str], walk: str, markdown: bool) -> st
 
 
 def try_candidates(names: list[str], floors: list[str], trials: list[str], jobs: int, ms: dict, br: dict) -> None:
-    """Named candidates (``GROUP=LABEL`` of :data:`CANDIDATES`, or a prototype feed) scored held out beside the defaults."""
+    """Named candidates (``GROUP=LABEL`` of :data:`CANDIDATES` or ``feed=F``, several joined by ``+``) held out beside the defaults."""
     table = {f"{g}={lab}": o for g, lab, o in CANDIDATES} | {f"feed={o['feed']}": o for _, o in PROTOTYPES}
     for name in names:
-        if name not in table:
-            raise SystemExit(f"--try: expected one of {', '.join(table)}, found {name!r}")
-        o = table[name]
+        bad = [n for n in name.split("+") if n not in table]
+        if bad:
+            raise SystemExit(f"--try: expected one of {', '.join(table)}, found {bad[0]!r}")
+        o = merge([table[n] for n in name.split("+")])
         if floors:
             tasks = [(col, o, f, False) for col in ("pdr", "pdr causal") for f in floors]
             got = pool_map(ms_task, tasks, jobs)
