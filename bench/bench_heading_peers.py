@@ -335,7 +335,7 @@ def _place(t_s: np.ndarray, rate_hz: float, n: int, t_est: np.ndarray, v: np.nda
 
 
 def broad_pdr(tr, overrides: dict | None = None):  # noqa: ANN001, ANN201
-    """(device heading deg, accuracy deg, compass deg) of the provider replayed over a trial (batch = stream)."""
+    """(device heading deg, accuracy deg, compass deg, disturbed) of the provider replayed over a trial (batch = stream)."""
     from pdr.frames import azimuth_of_device_axis_rad
     from pdr.heading.batch import replay_heading
 
@@ -357,7 +357,8 @@ def broad_pdr(tr, overrides: dict | None = None):  # noqa: ANN001, ANN201
     sig = _place(tr.t_s, tr.rate_hz, n, b.t_s[sel], b.accuracy_deg[sel])
     j = np.round(b.t_s * tr.rate_hz).astype(int)
     comp = azimuth_of_device_axis_rad(b.up, tr.mag_ut[j], np.array([0.0, 1.0, 0.0]))
-    return dev, sig, _place(tr.t_s, tr.rate_hz, n, b.t_s, np.degrees(comp))
+    dist = _place(tr.t_s, tr.rate_hz, n, b.t_s, b.disturbed.astype(float)) > 0.5
+    return dev, sig, _place(tr.t_s, tr.rate_hz, n, b.t_s, np.degrees(comp)), dist
 
 
 def optical_up(tr) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001
@@ -384,8 +385,8 @@ def broad_task(args: tuple) -> dict:
     out: dict = {}
     t0 = time.perf_counter()
     if "pdr" in columns:
-        dev, acc, comp = broad_pdr(tr, overrides)
-        s = broad.score(dev, ref, mask, tr, 0.0)
+        dev, acc, comp, dist = broad_pdr(tr, overrides)
+        s = broad.score(dev, ref, mask, tr, 0.0, {"disturbed": dist})
         out["pdr"] = s.rmse_deg
         out["coverage"] = he.coverage(s.err_deg[mask], acc[mask])
         out["acc"] = acc[mask]
@@ -681,7 +682,7 @@ def _angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.degrees(np.arccos(np.clip(np.sum(a * b, axis=1), -1.0, 1.0)))
 
 
-def broad_diag_task(name: str) -> list[str]:
+def broad_diag_task(name: str, windows_s: float | None = None) -> list[str]:
     """One trial: tilt errors, the compass with the optical tilt, the gyroscope's scale; the prototypes' RMSE."""
     from pdr.frames import azimuth_of_device_axis_rad
 
@@ -697,16 +698,23 @@ def broad_diag_task(name: str) -> list[str]:
     slope = broad.verify(tr).split("gyro/optical-rate slope ")[1].split(", det")[0]
     cells = [f"{fmt(np.sqrt(np.mean(e_p**2)), 1)} / {fmt(np.percentile(e_p, 95), 1)}",
              f"{fmt(np.sqrt(np.mean(e_v**2)), 1)} / {fmt(np.percentile(e_v, 95), 1)}", fmt(rc), slope]
-    for _, o in PROTOTYPES + BROAD_ONLY:
-        dev, _, _ = broad_pdr(tr, o)
-        cells.append(fmt(broad.score(dev, ref, mask, tr, 0.0).rmse_deg))
+    scores = {}
+    for lab, o in [("pdr", {}), *PROTOTYPES, *BROAD_ONLY]:
+        dev, _, _, dist = broad_pdr(tr, o)
+        scores[lab] = broad.score(dev, ref, mask, tr, 0.0, {"disturbed": dist})
+        if o:
+            cells.append(fmt(scores[lab].rmse_deg))
+    if windows_s:  # how the error of pdr and of pdr with VQF's tilt evolves
+        lab = PROTOTYPES[0][0]
+        print(broad.windows(name, tr.t_s, tr.movement, {"pdr": scores["pdr"], "pdr+VQF tilt": scores[lab]}, windows_s))
     return cells
 
 
-def diagnose(floors: list[str], trials: list[str], jobs: int, markdown: bool, ms: dict, br: dict) -> None:
+def diagnose(floors: list[str], trials: list[str], jobs: int, markdown: bool, ms: dict, br: dict,
+             windows_s: float | None = None) -> None:
     """BROAD: where the error comes from, and what each prototype would give; MS: the prototypes held out."""
     if trials:
-        cells = pool_map(broad_diag_task, trials, jobs)
+        cells = [broad_diag_task(t, windows_s) for t in trials] if windows_s else pool_map(broad_diag_task, trials, jobs)
         head = ["trial", "pdr", "VQF", "pdr tilt err RMS / P95 °", "VQF tilt err °", "compass w/ optical tilt",
                 "gyro/optical slope", *(f"pdr + {lab}" for lab, _ in PROTOTYPES + BROAD_ONLY)]
         body = [[t[:2], fmt(br[t]["pdr"]), fmt(br[t]["VQF"]), *c] for t, c in zip(trials, cells, strict=True)]
@@ -800,7 +808,7 @@ def main(argv: list[str] | None = None) -> int:
     if a.try_:
         try_candidates(a.try_, floors, trials, a.jobs, ms, br)
     if a.diagnose:
-        diagnose(floors, trials, a.jobs, a.markdown, ms, br)
+        diagnose(floors, trials, a.jobs, a.markdown, ms, br, a.windows)
     if a.tune:
         tune(floors, trials, a.jobs, a.markdown, ms, br, {"feed": a.tune_base} if a.tune_base else None, a.groups)
     print(f"\nrun time {time.perf_counter() - t_start:.0f} s (--jobs {a.jobs})")
