@@ -35,8 +35,18 @@ Columns
 floor the value is chosen on the other four (mean of their per-floor P75, in-sample profile on
 those four), per held-out trial on the other twelve (mean RMSE); prints both held-out tables.
 
+``--diagnose``: on BROAD, pdr's tilt error against the optical up, the compass with the optical
+tilt, the gyroscope's slope, and pdr's unchanged provider fed the inputs of prototype changes
+(:data:`PROTOTYPES`: VQF's causal 6-D tilt as the accelerometer, the gyroscope minus VQF's online
+bias; on BROAD also the optical tilt and the field as a raw magnetometer); on MS the prototypes held
+out. ``--try GROUP=LABEL[+...]`` scores candidates beside the defaults; ``--tune-base FEED`` chooses
+the constants given a prototype; ``--segments WALK`` prints one walk's heading error per waypoint
+segment; ``--windows S`` the BROAD errors per window.
+
 Run: PYTHONPATH=$PWD /work/venv/bin/python bench/bench_heading_peers.py [--markdown] [--jobs 2]
-     [--floors F1 F3] [--trials 15 32] [--tune] [--windows 10] [--walks]
+     [--floors F1 F3] [--trials 15 32] [--walks] [--windows 10] [--segments WALK ...] [--diagnose]
+     [--tune [--tune-base vqf-tilt] [--groups ...]] [--try tilt.tau_s=3 feed=vqf-tilt ...]
+(the table: 223 s with --jobs 2 on a loaded 2-core machine; --tune on MS: about 35 min)
 (needs ``pip install -e .[bench]``: imufusion, vqf, h5py; and ../shared/data)
 """
 
