@@ -1,0 +1,829 @@
+"""Heading peers in one run (issue 22): pdr against the phone's rotation vector, imufusion and VQF, held out.
+
+What it measures (one table)
+    - **MS site1, five floors** (B1, F1, F2, F3, F4: ``../shared/data/ms-site1-f1`` and
+      ``ms-site1-floors``, one OPPO phone held flat): path error at the waypoints, no map, each walk
+      from its first waypoint (:func:`pdr.pipeline.evaluate.evaluate`), pooled per floor: mean / P75 m.
+      Every column is pdr's pipeline (steps, strides, start, scoring) with only the heading source
+      swapped (``PipelineConfig.heading_source``). The stride profile and the holding offset of each
+      column are fitted **leave-one-floor-out** (:func:`pdr.pipeline.run.fit_profile_traces` on the
+      other four floors' walks, with that column's heading), so no floor is scored with a constant
+      fitted on it.
+    - **BROAD, 13 trials** (``../shared/data/broad``): device heading vs the optical reference,
+      offset-removed RMSE ° (the scoring rules of ``bench_provider_broad.py``: movement samples with
+      +y within 45° of horizontal, one offset removed from the first 10 s). Nothing is fitted.
+
+Columns
+    ``pdr`` = the pipeline's default heading (``auto`` -> ``fusion``, smoothed; on BROAD the
+    provider, causal); ``pdr causal`` = the same without the smoothing pass (what the streaming
+    provider gives); ``compass`` = pdr's tilt-compensated compass alone (MS: the pipeline's
+    ``compass`` source, zero-phase low-passed; BROAD: the azimuth of +y from pdr's own tilt and the
+    raw field, causal); ``OS RV`` = the phone's rotation vector (MS only, ``heading_source="os"``);
+    ``imufusion`` (``Ahrs``, magnetic rejection on, settings as ``bench_provider_broad.py``) and
+    ``VQF`` (``vqf.VQF``, causal, defaults) fed the very samples pdr reads (the OS-calibrated
+    magnetometer on MS, resampled by holding the latest sample onto the pipeline's accelerometer
+    clock). ``pdr/best`` = pdr's figure over the best of OS RV, imufusion and VQF (P75 on MS).
+
+``accuracy_deg`` coverage (target 60–75 %)
+    BROAD: share of scored samples whose offset-removed error is within ±1 ``accuracy_deg``. MS has no
+    per-sample heading truth: per waypoint segment of at least ``SEG_MIN_M`` m, the error is the
+    angle from the track's displacement to the truth's (the segment's mean heading error, holding
+    offset included), against the median ``heading_sigma_deg`` of the segment's steps.
+
+``--tune`` (diagnosis): every candidate of :data:`CANDIDATES` (one existing constant of
+``FusionConfig`` / ``TiltConfig`` / ``GyroBiasConfig`` changed) scored the same way; per held-out
+floor the value is chosen on the other four (mean of their per-floor P75, in-sample profile on
+those four), per held-out trial on the other twelve (mean RMSE); prints both held-out tables.
+
+``--diagnose``: on BROAD, pdr's tilt error against the optical up, the compass with the optical
+tilt, the gyroscope's slope, and pdr's unchanged provider fed the inputs of prototype changes
+(:data:`PROTOTYPES`: VQF's causal 6-D tilt as the accelerometer, the gyroscope minus VQF's online
+bias; on BROAD also the optical tilt and the field as a raw magnetometer); on MS the prototypes held
+out. ``--try GROUP=LABEL[+...]`` scores candidates beside the defaults; ``--tune-base FEED`` chooses
+the constants given a prototype; ``--segments WALK`` prints one walk's heading error per waypoint
+segment; ``--windows S`` the BROAD errors per window.
+
+Run: PYTHONPATH=$PWD /work/venv/bin/python bench/bench_heading_peers.py [--markdown] [--jobs 2]
+     [--floors F1 F3] [--trials 15 32] [--walks] [--windows 10] [--segments WALK ...] [--diagnose]
+     [--tune [--tune-base vqf-tilt] [--groups ...]] [--try tilt.tau_s=3 feed=vqf-tilt ...]
+(the table: 223 s with --jobs 2 on a loaded 2-core machine; --tune on MS: about 35 min)
+(needs ``pip install -e .[bench]``: imufusion, vqf, h5py; and ../shared/data)
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import multiprocessing
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import _heading_eval as he  # noqa: E402
+import bench_provider_broad as broad  # noqa: E402
+
+SHARED = Path(__file__).resolve().parents[2] / "shared" / "data"
+FLOOR_DIRS = {"B1": "ms-site1-floors", "F1": "ms-site1-f1", "F2": "ms-site1-floors", "F3": "ms-site1-floors",
+              "F4": "ms-site1-floors"}
+MODEL = "weinberg"
+SEG_MIN_M = 3.0
+PEERS = ("OS RV", "imufusion", "VQF")
+COLUMNS = ("pdr", "pdr causal", "compass", "OS RV", "imufusion", "VQF")
+
+#: the existing constants tried by --tune: (group, label, overrides); overrides go to FusionConfig
+#: ("fusion"), TiltConfig ("tilt"), GyroBiasConfig ("gyro_bias", None = off) of the provider
+CANDIDATES: list[tuple[str, str, dict]] = [
+    ("sigma_compass_deg", "20", {"fusion": {"sigma_compass_deg": 20.0}}),
+    ("sigma_compass_deg", "80", {"fusion": {"sigma_compass_deg": 80.0}}),
+    ("sigma_compass_deg", "160", {"fusion": {"sigma_compass_deg": 160.0}}),
+    ("sigma_heading", "0.1", {"fusion": {"sigma_heading_deg_per_sqrt_s": 0.1}}),
+    ("sigma_heading", "1.0", {"fusion": {"sigma_heading_deg_per_sqrt_s": 1.0}}),
+    ("sigma_bias", "0.0015", {"fusion": {"sigma_bias_deg_s_per_sqrt_s": 0.0015}}),
+    ("sigma_bias", "0.015", {"fusion": {"sigma_bias_deg_s_per_sqrt_s": 0.015}}),
+    ("sigma_bias", "0.05", {"fusion": {"sigma_bias_deg_s_per_sqrt_s": 0.05}}),
+    ("sigma_bias", "frozen at 0", {"fusion": {"sigma_bias_deg_s_per_sqrt_s": 1e-6, "initial_bias_sigma_deg_s": 1e-4}}),
+    ("gate_sigma", "2", {"fusion": {"gate_sigma": 2.0}}),
+    ("gate_sigma", "5", {"fusion": {"gate_sigma": 5.0}}),
+    ("reset_after_s", "4", {"fusion": {"reset_after_s": 4.0}}),
+    ("reset_after_s", "30", {"fusion": {"reset_after_s": 30.0}}),
+    ("max_field_dev_ut", "6", {"fusion": {"max_field_dev_ut": 6.0}}),
+    ("max_field_dev_ut", "25", {"fusion": {"max_field_dev_ut": 25.0}}),
+    ("max_dip_dev_deg", "6", {"fusion": {"max_dip_dev_deg": 6.0}}),
+    ("max_dip_dev_deg", "25", {"fusion": {"max_dip_dev_deg": 25.0}}),
+    ("dt_s", "0.25", {"fusion": {"dt_s": 0.25}}),
+    ("dt_s", "1.0", {"fusion": {"dt_s": 1.0}}),
+    ("tumble_sigma_per_rad", "0.02", {"fusion": {"tumble_sigma_per_rad": 0.02}}),
+    ("tumble_sigma_per_rad", "0.05", {"fusion": {"tumble_sigma_per_rad": 0.05}}),
+    ("tilt.tau_s", "0.3", {"tilt": {"tau_s": 0.3}}),
+    ("tilt.tau_s", "3", {"tilt": {"tau_s": 3.0}}),
+    ("tilt.tau_s", "10", {"tilt": {"tau_s": 10.0}}),
+    ("tilt.acc_band", "0.3", {"tilt": {"acc_band_mps2": 0.3}}),
+    ("tilt.acc_band", "3", {"tilt": {"acc_band_mps2": 3.0}}),
+    ("tilt.rate_scale", "0.3", {"tilt": {"rate_scale_radps": 0.3}}),
+    ("tilt.rate_scale", "3", {"tilt": {"rate_scale_radps": 3.0}}),
+    ("gyro_bias", "off", {"gyro_bias": None}),
+    ("gyro_bias", "still 0.05", {"gyro_bias": {"still_rate_radps": 0.05}}),
+    ("gyro_bias", "tau 10", {"gyro_bias": {"tau_s": 10.0}}),
+]
+
+
+# --- the configurations -------------------------------------------------------------------------
+
+
+def provider_config(overrides: dict | None = None, base=None):  # noqa: ANN001, ANN201
+    """``base`` (default ``ProviderConfig()``) with the groups of ``overrides`` replaced field by field."""
+    from pdr.heading.provider import ProviderConfig
+    from pdr.motion.attitude import GyroBiasConfig
+
+    pc = base or ProviderConfig()
+    o = overrides or {}
+    ch = {}
+    if "fusion" in o:
+        ch["fusion"] = dataclasses.replace(pc.fusion, **o["fusion"])
+    if "tilt" in o:
+        ch["tilt"] = dataclasses.replace(pc.tilt, **o["tilt"])
+    if "gyro_bias" in o:
+        g = o["gyro_bias"]
+        ch["gyro_bias"] = None if g is None else dataclasses.replace(pc.gyro_bias or GyroBiasConfig(), **g)
+    if o.get("input") == "raw":  # the field given as a raw magnetometer: pdr refines its hard iron online
+        ch["magnetometer"] = "raw"
+    return dataclasses.replace(pc, **ch)
+
+
+def _key(overrides: dict) -> str:
+    return ";".join(f"{g}={overrides[g]!r}" for g in sorted(overrides))
+
+
+class ProviderVariantSource:
+    """pdr's fused heading (the ``fusion`` source's replay) with the provider's tilt / gyro-bias constants changed.
+
+    The pipeline builds the provider's options from ``PipelineConfig.fusion`` alone, so the tilt and
+    gyro-bias constants can only be tried through a source of one's own; without overrides it
+    gives the ``fusion`` source's numbers (checked by :func:`check_variant_source`).
+    """
+
+    needs = ("gyroscope", "magnetometer")
+
+    def __init__(self, overrides: dict) -> None:
+        self.overrides = {g: v for g, v in overrides.items() if g != "fusion"}
+        self.name = "bench-pdr:" + _key(self.overrides)
+
+    def heading(self, ctx):  # noqa: ANN001, ANN201
+        from pdr.calibration.online import RefineConfig
+        from pdr.heading.batch import replay_heading
+        from pdr.heading.provider import ProviderConfig
+        from pdr.heading.sources import HeadingTrack, select_magnetometer
+        from pdr.trace import ACC, GYRO
+
+        cfg, tr = ctx.config, ctx.trace
+        d = cfg.declination
+        base = ProviderConfig(  # as pdr.heading.sources builds it for the fusion source
+            fusion=cfg.fusion, when_utc=ctx.when_utc,
+            declination_deg=float(d) if isinstance(d, (int, float)) and not isinstance(d, bool) else None,
+            apply_declination=d is not None and ctx.place is not None, map_north_deg=cfg.map_north_deg,
+            axis_device=ctx.axis_device, reorder_window_s=0.0, refine=RefineConfig() if cfg.refine_calibration else None)
+        pc = provider_config(self.overrides, base)
+        mt, mv, kind, name = select_magnetometer(tr, cfg, ctx.calibration, ctx.where)
+        a, g = tr[ACC], tr[GYRO]
+        acc_in, gyro_in = (a.t_s, a.values[:, :3]), (g.t_s, g.values[:, :3])
+        if "feed" in self.overrides:  # a prototype's inputs, on the gyroscope's clock
+            tg = g.t_s
+            gyr, acc = he.fed_inputs(self.overrides["feed"], g.values[:, :3], he.hold_at(tg, a.t_s, a.values[:, :3]),
+                                     1.0 / float(np.median(np.diff(tg))))
+            acc_in, gyro_in = (tg, acc), (tg, gyr)
+        b = replay_heading(acc_in, gyro_in,
+                           mag=(mt, mv) if kind == "mag" else None, mag_uncal=(mt, mv) if kind == "mag_uncal" else None,
+                           config=pc, place=ctx.place, calibration=ctx.calibration if kind == "mag_uncal" else None,
+                           floorplan=ctx.floorplan, smooth=cfg.fusion.smooth)
+        return HeadingTrack(t_s=b.t_s, heading_rad=b.heading_rad, reference=b.reference, source=self.name,
+                            magnetometer=name, accuracy_deg=b.accuracy_deg, disturbed=b.disturbed)
+
+
+class PeerSource:
+    """A peer AHRS (``imufusion`` or ``vqf``) as a pipeline heading source: the tracked axis under its attitude."""
+
+    needs = ("gyroscope", "magnetometer")
+
+    def __init__(self, peer: str) -> None:
+        self.peer = peer
+        self.name = f"bench-{peer}"
+
+    def heading(self, ctx):  # noqa: ANN001, ANN201
+        from pdr.heading.provider import ProviderConfig, resolve_reference
+        from pdr.heading.sources import HeadingTrack, select_magnetometer
+        from pdr.trace import ACC, GYRO
+
+        cfg, tr, t = ctx.config, ctx.trace, ctx.t_s
+        mt, mv, kind, name = select_magnetometer(tr, cfg, ctx.calibration, ctx.where)
+        if kind == "mag_uncal":
+            mv = ctx.calibration.apply(mv)
+        a, g = tr[ACC], tr[GYRO]
+        acc = he.hold_at(t, a.t_s, a.values[:, :3])
+        gyr = he.hold_at(t, g.t_s, g.values[:, :3])
+        mag = he.hold_at(t, mt, mv)
+        run = he.run_imufusion if self.peer == "imufusion" else he.run_vqf
+        q, dist = run(gyr, acc, mag, ctx.fs_hz)
+        h = he.axis_heading_rad(q, ctx.axis_device)
+        d = cfg.declination
+        pc = ProviderConfig(when_utc=ctx.when_utc, map_north_deg=cfg.map_north_deg,
+                            declination_deg=float(d) if isinstance(d, (int, float)) and not isinstance(d, bool) else None,
+                            apply_declination=d is not None and ctx.place is not None)
+        ref, label, _, _ = resolve_reference(pc, ctx.place, ctx.floorplan)
+        off = math.radians(ref.offset_from_magnetic_deg(label))
+        return HeadingTrack(t_s=t, heading_rad=h + off, reference=label, source=self.name, magnetometer=name,
+                            disturbed=dist)
+
+
+def register_sources(overrides_list: list[dict]) -> None:
+    """The bench's heading sources in pdr's registry (each process registers its own)."""
+    from pdr.heading.sources import HEADING_SOURCES, register_heading_source
+
+    for peer in ("imufusion", "vqf"):
+        if f"bench-{peer}" not in HEADING_SOURCES:
+            register_heading_source(PeerSource(peer))
+    for o in overrides_list:
+        s = ProviderVariantSource(o)
+        if s.overrides and s.name not in HEADING_SOURCES:
+            register_heading_source(s)
+
+
+def pipeline_config(column: str, overrides: dict | None = None):  # noqa: ANN201
+    """The PipelineConfig of a column (``pdr`` / ``pdr causal`` may carry a candidate's overrides)."""
+    from pdr.heading.fusion import FusionConfig
+    from pdr.pipeline.run import PipelineConfig
+
+    o = overrides or {}
+    fusion = dataclasses.replace(FusionConfig(), **o.get("fusion", {}))
+    if column == "pdr causal":
+        fusion = dataclasses.replace(fusion, smooth=False)
+    if column in ("pdr", "pdr causal"):
+        rest = {g: v for g, v in o.items() if g != "fusion"}
+        src = ProviderVariantSource(rest).name if rest else "auto"
+        return PipelineConfig(heading_source=src, fusion=fusion)
+    src = {"compass": "compass", "OS RV": "os", "imufusion": "bench-imufusion", "VQF": "bench-vqf"}[column]
+    return PipelineConfig(heading_source=src)
+
+
+# --- MS site1 -----------------------------------------------------------------------------------
+
+MS: dict = {}  # floor -> (traces, floorplans, names); filled before the pool forks
+
+
+def load_ms(floors: list[str]) -> None:
+    from pdr.floorplan import find_microsoft_map, load_floorplan
+    from pdr.io import read_trace
+
+    for fl in floors:
+        files = sorted((SHARED / FLOOR_DIRS[fl] / "site1" / fl / "path_data_files").glob("*.txt"))
+        fp = load_floorplan(find_microsoft_map(files[0]))
+        MS[fl] = ([read_trace(f) for f in files], [fp] * len(files), [f.stem for f in files])
+
+
+def segment_errors(trace, res, fp) -> dict[str, np.ndarray]:  # noqa: ANN001
+    """Per waypoint segment of >= SEG_MIN_M m: mid time s, length m, error deg (truth − track direction),
+    median σ deg and share of steps flagged disturbed."""
+    from pdr.position.track import truth_xy
+
+    tt, txy, _, _ = truth_xy(trace, fp)
+    est = res.position_at(tt)
+    dt_, de = np.diff(txy, axis=0), np.diff(est, axis=0)
+    ok = (np.hypot(*dt_.T) >= SEG_MIN_M) & (np.hypot(*de.T) > 0.5)
+    ang = np.degrees(np.arctan2(dt_[:, 0], dt_[:, 1]) - np.arctan2(de[:, 0], de[:, 1]))
+    err = np.mod(ang + 180.0, 360.0) - 180.0
+    sig, dist = np.full(len(err), np.nan), np.full(len(err), np.nan)
+    st = np.asarray(res.t_s)
+    for k in np.flatnonzero(ok):
+        inside = (st > tt[k]) & (st <= tt[k + 1])
+        if res.heading_sigma_deg is not None and inside.any():
+            sig[k] = np.median(np.asarray(res.heading_sigma_deg)[inside])
+        if res.disturbed is not None and inside.any():
+            dist[k] = np.mean(np.asarray(res.disturbed)[inside])
+    mid = 0.5 * (tt[:-1] + tt[1:]) - tt[0]
+    return {"t_s": mid[ok], "len_m": np.hypot(*dt_.T)[ok], "err_deg": err[ok], "sigma_deg": sig[ok],
+            "disturbed": dist[ok]}
+
+
+def ms_task(args: tuple) -> dict:
+    """One column (with a candidate's overrides) on one held-out floor: held-out stats, inner stats on the others."""
+    from pdr.pipeline.evaluate import evaluate
+    from pdr.pipeline.run import fit_profile_traces, run_pipeline
+
+    column, overrides, held, inner = args
+    register_sources([overrides or {}])
+    cfg = pipeline_config(column, overrides)
+    t0 = time.perf_counter()
+    train = [(tr, fp) for fl, (trs, fps, _) in MS.items() if fl != held for tr, fp in zip(trs, fps, strict=True)]
+    prof = fit_profile_traces([a for a, _ in train], cfg, MODEL, [b for _, b in train], fit_heading_offset=True)
+    trs, fps, names = MS[held]
+    res = [run_pipeline(tr, cfg, fp, None, prof) for tr, fp in zip(trs, fps, strict=True)]
+    ev = evaluate(trs, res, floorplans=fps)
+    segs = [segment_errors(tr, r, fp) for tr, r, fp in zip(trs, res, fps, strict=True)]
+    err = np.concatenate([s["err_deg"] for s in segs])
+    sig = np.concatenate([s["sigma_deg"] for s in segs])
+    cov, n_cov = he.coverage(err, sig)
+    out = {"mean_m": ev.pooled["mean_m"], "p75_m": ev.pooled["p75_m"], "coverage": cov, "n_cov": n_cov,
+           "seg_err_deg": err, "seg_sigma_deg": sig,
+           "seg_rms_deg": float(np.sqrt(np.mean(err**2))) if err.size else float("nan"),
+           "offset_deg": prof.heading_offset_deg,
+           "walks": [(n, r.stats["mean_m"], r.stats["p75_m"]) for n, r in zip(names, ev.rows, strict=True)],
+           "segments": dict(zip(names, segs, strict=True)),
+           "errors_m": np.concatenate([r.err_m for r in ev.rows])}
+    if inner:  # the other floors scored in-sample with the same profile: what a choice may look at
+        p75 = []
+        for fl, (ftr, ffp, _) in MS.items():
+            if fl == held:
+                continue
+            e = evaluate(ftr, [run_pipeline(tr, cfg, fp, None, prof) for tr, fp in zip(ftr, ffp, strict=True)],
+                         floorplans=ffp)
+            p75.append(e.pooled["p75_m"])
+        out["inner_p75_m"] = float(np.mean(p75))
+    out["time_s"] = time.perf_counter() - t0
+    return out
+
+
+# --- BROAD --------------------------------------------------------------------------------------
+
+BROAD: dict = {}  # name -> (Trial, optical heading, mask)
+
+
+def load_broad(names: list[str]) -> None:
+    for n in names:
+        tr = broad.load(n)
+        ref, mask = broad.optical_reference(tr)
+        BROAD[n] = (tr, ref, mask)
+
+
+def _place(t_s: np.ndarray, rate_hz: float, n: int, t_est: np.ndarray, v: np.ndarray) -> np.ndarray:
+    out = np.full(n, np.nan)
+    out[np.round(np.asarray(t_est) * rate_hz).astype(int)] = v
+    return out
+
+
+def broad_pdr(tr, overrides: dict | None = None):  # noqa: ANN001, ANN201
+    """(device heading deg, accuracy deg, compass deg, disturbed) of the provider replayed over a trial (batch = stream)."""
+    from pdr.frames import azimuth_of_device_axis_rad
+    from pdr.heading.batch import replay_heading
+
+    o = overrides or {}
+    feed = o.get("feed")
+    if feed == "optical-tilt":  # an oracle: the optical reference's up as the accelerometer (where tracked)
+        up, ok = optical_up(tr)
+        gyr, acc = tr.gyr_rads, np.where(ok[:, None], he.G0_MPS2 * up, tr.acc_mps2)
+    elif feed:
+        gyr, acc = he.fed_inputs(feed, tr.gyr_rads, tr.acc_mps2, tr.rate_hz)
+    else:
+        gyr, acc = tr.gyr_rads, tr.acc_mps2
+    raw = o.get("input") == "raw"
+    b = replay_heading((tr.t_s, acc), (tr.t_s, gyr), None if raw else (tr.t_s, tr.mag_ut),
+                       mag_uncal=(tr.t_s, tr.mag_ut) if raw else None, config=provider_config(o))
+    n = len(tr.t_s)
+    sel = b.valid
+    dev = _place(tr.t_s, tr.rate_hz, n, b.t_s[sel], np.degrees(b.device_heading_rad[sel]))
+    sig = _place(tr.t_s, tr.rate_hz, n, b.t_s[sel], b.accuracy_deg[sel])
+    j = np.round(b.t_s * tr.rate_hz).astype(int)
+    comp = azimuth_of_device_axis_rad(b.up, tr.mag_ut[j], np.array([0.0, 1.0, 0.0]))
+    dist = _place(tr.t_s, tr.rate_hz, n, b.t_s, b.disturbed.astype(float)) > 0.5
+    return dev, sig, _place(tr.t_s, tr.rate_hz, n, b.t_s, np.degrees(comp)), dist
+
+
+def optical_up(tr) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001
+    """(world up in the device frame from the optical attitude (N, 3), tracked (N,) bool)."""
+    q = tr.quat_wxyz
+    ok = np.all(np.isfinite(q), axis=1)
+    return he.rotation_rows(np.where(ok[:, None], q, [1.0, 0.0, 0.0, 0.0]))[:, 2, :], ok
+
+
+def pdr_up(tr) -> np.ndarray:  # noqa: ANN001
+    """pdr's tilt (unit up, device frame) at every sample of a trial (NaN before it starts)."""
+    from pdr.heading.batch import replay_heading
+
+    b = replay_heading((tr.t_s, tr.acc_mps2), (tr.t_s, tr.gyr_rads), (tr.t_s, tr.mag_ut))
+    out = np.full((len(tr.t_s), 3), np.nan)
+    out[np.round(b.t_s * tr.rate_hz).astype(int)] = b.up
+    return out
+
+
+def broad_task(args: tuple) -> dict:
+    """The columns (or one candidate of pdr) on one trial: RMSE, coverage, per-sample errors."""
+    name, overrides, columns = args
+    tr, ref, mask = BROAD[name]
+    out: dict = {}
+    t0 = time.perf_counter()
+    if "pdr" in columns:
+        dev, acc, comp, dist = broad_pdr(tr, overrides)
+        s = broad.score(dev, ref, mask, tr, 0.0, {"disturbed": dist})
+        out["pdr"] = s.rmse_deg
+        out["coverage"] = he.coverage(s.err_deg[mask], acc[mask])
+        out["acc"] = acc[mask]
+        out["err"] = {"pdr": s}
+        if "compass" in columns:
+            sc = broad.score(comp, ref, mask, tr, 0.0)
+            out["compass"], out["err"]["compass"] = sc.rmse_deg, sc
+    for col, run in (("imufusion", he.run_imufusion), ("VQF", he.run_vqf)):
+        if col in columns:
+            q, _ = run(tr.gyr_rads, tr.acc_mps2, tr.mag_ut, tr.rate_hz)
+            s = broad.score(np.degrees(he.axis_heading_rad(q, (0.0, 1.0, 0.0))), ref, mask, tr, 0.0)
+            out[col], out.setdefault("err", {})[col] = s.rmse_deg, s
+    out["n"] = int(mask.sum())
+    out["time_s"] = time.perf_counter() - t0
+    return out
+
+
+# --- running ------------------------------------------------------------------------------------
+
+
+def pool_map(fn, tasks: list, jobs: int) -> list:  # noqa: ANN001
+    """``fn`` over ``tasks``, in ``jobs`` forked processes (the loaded data inherited), in order."""
+    if jobs <= 1 or len(tasks) <= 1:
+        return [fn(t) for t in tasks]
+    with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("fork")) as ex:
+        return list(ex.map(fn, tasks))
+
+
+def check_variant_source(floor: str) -> float:
+    """Largest |Δ| (deg) between the ``fusion`` source and :class:`ProviderVariantSource` without overrides, one walk."""
+    from pdr.pipeline.run import PipelineConfig, run_pipeline
+
+    register_sources([])
+    tr, fp = MS[floor][0][0], MS[floor][1][0]
+    a = run_pipeline(tr, PipelineConfig(), fp)
+    src = ProviderVariantSource({"tilt": {}})  # an empty override: the defaults, through the bench's source
+    from pdr.heading.sources import HEADING_SOURCES, register_heading_source
+
+    if src.name not in HEADING_SOURCES:
+        register_heading_source(src)
+    b = run_pipeline(tr, PipelineConfig(heading_source=src.name), fp)
+    return float(np.max(np.abs(np.mod(a.heading_deg - b.heading_deg + 180.0, 360.0) - 180.0)))
+
+
+def fmt(v: float, nd: int = 2) -> str:
+    return "n/a" if v is None or not np.isfinite(v) else f"{v:.{nd}f}"
+
+
+def render(head: list[str], body: list[list[str]], markdown: bool) -> str:
+    if markdown:
+        out = ["| " + " | ".join(head) + " |", "|" + "|".join("---" if i == 0 else "---:" for i in range(len(head))) + "|"]
+        return "\n".join(out + ["| " + " | ".join(b) + " |" for b in body])
+    wid = [max(len(h), *(len(b[i]) for b in body)) for i, h in enumerate(head)]
+    return "\n".join("  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(r, wid, strict=True)))
+                     for r in [head, *body])
+
+
+def ms_rows(ms: dict[str, dict[str, dict]], floors: list[str]) -> list[list[str]]:
+    """Per floor and the mean over floors: 'mean / P75' per column, pdr / best peer (P75), coverage."""
+    rows = []
+    for fl in [*floors, "mean"]:
+        if fl == "mean":
+            val = {c: (np.mean([ms[c][f]["mean_m"] for f in floors]), np.mean([ms[c][f]["p75_m"] for f in floors]))
+                   for c in ms}
+            cov = np.mean([ms["pdr"][f]["coverage"] for f in floors]) if "pdr" in ms else float("nan")
+            name = f"MS mean over {len(floors)} floors"
+            n = sum(len(ms["pdr"][f]["walks"]) for f in floors) if "pdr" in ms else 0
+        else:
+            val = {c: (ms[c][fl]["mean_m"], ms[c][fl]["p75_m"]) for c in ms}
+            cov = ms["pdr"][fl]["coverage"] if "pdr" in ms else float("nan")
+            name, n = f"MS {fl}", len(next(iter(ms.values()))[fl]["walks"])
+        cells = [f"{fmt(val[c][0])} / {fmt(val[c][1])}" if c in val else "n/a" for c in COLUMNS]
+        r, best = he.ratio(val["pdr"][1], {p: val[p][1] for p in PEERS if p in val}) if "pdr" in val else (np.nan, "")
+        rows.append([name, f"{n} walks", *cells, f"{fmt(r)} ({best})" if best else "n/a",
+                     f"{cov * 100:.0f} %" if np.isfinite(cov) else "n/a"])
+    return rows
+
+
+def broad_rows(br: dict[str, dict], trials: list[str]) -> list[list[str]]:
+    rows = []
+    for t in [*trials, "mean"]:
+        if t == "mean":
+            val = {c: float(np.mean([br[x][c] for x in trials])) for c in COLUMNS if c in br[trials[0]]}
+            cov, n = he.coverage(np.concatenate([br[x]["err"]["pdr"].err_deg[BROAD[x][2]] for x in trials]),
+                                 np.concatenate([br[x]["acc"] for x in trials])) if "pdr" in val else (np.nan, 0)
+            name, ns = f"BROAD mean over {len(trials)} trials", ""
+        else:
+            val = {c: br[t][c] for c in COLUMNS if c in br[t]}
+            cov = br[t]["coverage"][0] if "coverage" in br[t] else float("nan")
+            name, ns = f"BROAD {t}", f"{br[t]['n']} scored"
+        cells = [fmt(val[c]) if c in val else "n/a" for c in COLUMNS]
+        r, best = he.ratio(val["pdr"], {p: val[p] for p in PEERS if p in val}) if "pdr" in val else (np.nan, "")
+        rows.append([name, ns, *cells, f"{fmt(r)} ({best})" if best else "n/a",
+                     f"{cov * 100:.0f} %" if np.isfinite(cov) else "n/a"])
+    return rows
+
+
+def run_table(floors: list[str], trials: list[str], jobs: int) -> tuple[dict, dict]:
+    """Every column on every held-out floor and trial: ``ms[column][floor]``, ``br[trial][column]``."""
+    tasks = [(c, None, fl, False) for c in COLUMNS for fl in floors]
+    ms: dict[str, dict[str, dict]] = {}
+    for (c, _, fl, _), r in zip(tasks, pool_map(ms_task, tasks, jobs), strict=True):
+        ms.setdefault(c, {})[fl] = r
+    btasks = [(t, None, ("pdr", "compass", "imufusion", "VQF")) for t in trials]
+    br = dict(zip(trials, pool_map(broad_task, btasks, jobs), strict=True))
+    return ms, br
+
+
+def accuracy_report(ms: dict, br: dict, floors: list[str], trials: list[str], markdown: bool) -> None:
+    """``accuracy_deg`` against the error: coverage, median σ, RMS error, and one scale k chosen leave-one-out."""
+    units: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    for f in floors:
+        units[f"MS {f}"] = (ms["pdr causal"][f]["seg_err_deg"], ms["pdr causal"][f]["seg_sigma_deg"])
+    for t in trials:
+        units[f"BROAD {t[:2]}"] = (br[t]["err"]["pdr"].err_deg[BROAD[t][2]], br[t]["acc"])
+    if not units:
+        return
+    lo = {}
+    for group in ("MS", "BROAD"):
+        sub = {u: v for u, v in units.items() if u.startswith(group)}
+        if len(sub) > 1:
+            lo.update(he.held_out_coverage(sub))
+    body = []
+    for u, (e, s) in units.items():
+        c, n = he.coverage(e, s)
+        k, c_lo = lo.get(u, (float("nan"), float("nan")))
+        body.append([u, f"{n}", f"{c * 100:.0f} %", fmt(float(np.nanmedian(s)), 1),
+                     fmt(float(np.sqrt(np.nanmean(e[np.isfinite(s)] ** 2))), 1), fmt(he.coverage_scale(e, s)),
+                     fmt(k), f"{c_lo * 100:.0f} %" if np.isfinite(c_lo) else "n/a"])
+    for group in ("MS", "BROAD"):
+        sub = [v for u, v in units.items() if u.startswith(group)]
+        if sub:
+            e, s = np.concatenate([v[0] for v in sub]), np.concatenate([v[1] for v in sub])
+            c, n = he.coverage(e, s)
+            body.append([f"{group} all", f"{n}", f"{c * 100:.0f} %", fmt(float(np.nanmedian(s)), 1),
+                         fmt(float(np.sqrt(np.nanmean(e[np.isfinite(s)] ** 2))), 1), fmt(he.coverage_scale(e, s)), "", ""])
+    print("\naccuracy_deg (pdr causal on MS: per waypoint segment; the provider on BROAD: per scored sample): "
+          "coverage of |error| <= σ (target 60–75 %), median σ, RMS error, the k that would give 68 %, and k chosen "
+          "on the other floors / trials with the held-out coverage of k σ\n")
+    print(render(["unit", "n", "coverage", "median σ °", "RMS error °", "k for 68 %", "k (others)",
+                  "held-out coverage k σ"], body, markdown))
+
+
+def _sigma_dist(seg: dict, t_s: float) -> list[str]:
+    j = np.flatnonzero(np.isclose(seg["t_s"], t_s))
+    if not j.size:
+        return ["-", "-"]
+    d = seg["disturbed"][j[0]]
+    return [fmt(seg["sigma_deg"][j[0]], 1), f"{d * 100:.0f} %" if np.isfinite(d) else "n/a"]
+
+
+def segments_table(ms: dict, floors: list[str], walk: str, markdown: bool) -> str:
+    """One walk's waypoint segments: each column's heading error (truth − track direction, deg), pdr's σ and disturbed share."""
+    fl = next((f for f in floors if walk in ms["pdr"][f]["segments"]), None)
+    if fl is None:
+        return f"\n--segments: no walk {walk!r} on the floors run"
+    sg = {c: ms[c][fl]["segments"][walk] for c in COLUMNS}
+    p, pc = sg["pdr"], sg["pdr causal"]
+    by_t = {c: dict(zip(np.round(sg[c]["t_s"], 3).tolist(), sg[c]["err_deg"].tolist(), strict=True)) for c in COLUMNS}
+    body = [[f"{p['t_s'][i]:.0f}", f"{p['len_m'][i]:.1f}",
+             *(f"{by_t[c][t]:+.1f}" if t in by_t[c] else "-" for c in COLUMNS for t in [round(float(p["t_s"][i]), 3)]),
+             *_sigma_dist(pc, float(p["t_s"][i]))] for i in range(len(p["t_s"]))]
+    return (f"\n{fl} {walk}: per waypoint segment (>= {SEG_MIN_M:g} m), heading error ° (truth − track direction, "
+            "held-out holding offset included)\n"
+            + render(["t s", "len m", *COLUMNS, "pdr causal σ °", "disturbed"], body, markdown))
+
+
+def try_candidates(names: list[str], floors: list[str], trials: list[str], jobs: int, ms: dict, br: dict) -> None:
+    """Named candidates (``GROUP=LABEL`` of :data:`CANDIDATES` or ``feed=F``, several joined by ``+``) held out beside the defaults."""
+    table = {f"{g}={lab}": o for g, lab, o in CANDIDATES} | {f"feed={o['feed']}": o for _, o in PROTOTYPES}
+    for name in names:
+        bad = [n for n in name.split("+") if n not in table]
+        if bad:
+            raise SystemExit(f"--try: expected one of {', '.join(table)}, found {bad[0]!r}")
+        o = merge([table[n] for n in name.split("+")])
+        if floors:
+            tasks = [(col, o, f, False) for col in ("pdr", "pdr causal") for f in floors]
+            got = pool_map(ms_task, tasks, jobs)
+            for i, col in enumerate(("pdr", "pdr causal")):
+                rs = got[i * len(floors):(i + 1) * len(floors)]
+                d = [ms[col][f] for f in floors]
+                print(f"MS {col} + {name} (default), mean / P75 m: " + ", ".join(
+                    f"{f} {fmt(r['mean_m'])} / {fmt(r['p75_m'])} ({fmt(x['mean_m'])} / {fmt(x['p75_m'])})"
+                    for f, r, x in zip(floors, rs, d, strict=True))
+                      + f"; mean {fmt(np.mean([r['mean_m'] for r in rs]))} / {fmt(np.mean([r['p75_m'] for r in rs]))} "
+                      f"({fmt(np.mean([x['mean_m'] for x in d]))} / {fmt(np.mean([x['p75_m'] for x in d]))})")
+        if trials:
+            got = pool_map(broad_task, [(t, o, ("pdr",)) for t in trials], jobs)
+            print(f"BROAD pdr + {name} (default), RMSE °: " + ", ".join(
+                f"{t[:2]} {fmt(r['pdr'])} ({fmt(br[t]['pdr'])})" for t, r in zip(trials, got, strict=True))
+                  + f"; mean {fmt(np.mean([r['pdr'] for r in got]))} ({fmt(np.mean([br[t]['pdr'] for t in trials]))})")
+
+
+# --- --tune: the leave-one-out choice of existing constants -------------------------------------
+
+
+def _groups() -> dict[str, list[tuple[str, dict]]]:
+    """group -> [(label, overrides)], the default first."""
+    g: dict[str, list[tuple[str, dict]]] = {}
+    for grp, label, o in CANDIDATES:
+        g.setdefault(grp, [("default", {})]).append((label, o))
+    return g
+
+
+def merge(parts: list[dict]) -> dict:
+    """Overrides of several groups in one (each group changes its own fields)."""
+    out: dict = {}
+    for o in parts:
+        for grp, v in o.items():
+            if isinstance(v, dict) and isinstance(out.get(grp), dict):
+                out[grp] = {**out[grp], **v}
+            else:  # a value of its own (a feed, gyro_bias None) or the group's first
+                out[grp] = dict(v) if isinstance(v, dict) else v
+    return out
+
+
+def tune(floors: list[str], trials: list[str], jobs: int, markdown: bool, ms: dict, br: dict,
+         base: dict | None = None, only: list[str] | None = None) -> None:
+    """Per group of :data:`CANDIDATES`: the value chosen without the held-out unit, and its held-out figure.
+
+    ``base``: overrides every candidate starts from (a prototype's ``feed``: constants chosen given
+    that change; the "default" row is then the prototype alone); ``only``: these groups.
+    """
+    groups = {g: [(lab, merge([base or {}, o])) for lab, o in v] for g, v in _groups().items() if not only or g in only}
+    cands = [("default", "default", dict(base or {}))] + [(g, lab, o) for g in groups for lab, o in groups[g][1:]]
+    if floors:
+        tasks = [("pdr", o, fl, True) for _, _, o in cands for fl in floors]
+        got = pool_map(ms_task, tasks, jobs)
+        res = {(g, lab): {fl: got[i * len(floors) + j] for j, fl in enumerate(floors)}
+               for i, (g, lab, _) in enumerate(cands)}
+        _report(groups, res, floors, "MS", "P75 m", lambda r: r["p75_m"], lambda r: r["inner_p75_m"], markdown,
+                lambda merged: pool_map(ms_task, [("pdr", merged[fl], fl, False) for fl in floors], jobs),
+                lambda r: r["p75_m"], extra=lambda r: r["mean_m"])
+    if trials:
+        tasks = [(t, o, ("pdr",)) for _, _, o in cands for t in trials]
+        got = pool_map(broad_task, tasks, jobs)
+        res = {(g, lab): {t: got[i * len(trials) + j] for j, t in enumerate(trials)} for i, (g, lab, _) in enumerate(cands)}
+        _report(groups, res, trials, "BROAD", "RMSE °", lambda r: r["pdr"], None, markdown,
+                lambda merged: pool_map(broad_task, [(t, merged[t], ("pdr",)) for t in trials], jobs),
+                lambda r: r["pdr"])
+
+
+def _report(groups, res, units, what, unit_label, held, inner, markdown, run_merged, merged_value,  # noqa: ANN001, PLR0913
+            extra=None) -> None:  # noqa: ANN001
+    """Print the per-group held-out table and the combined choice's."""
+    base = {u: held(res[("default", "default")][u]) for u in units}
+    head = ["group", *(f"{u[:2] if what == 'BROAD' else u}" for u in units), f"mean held-out {unit_label}",
+            "vs default", "best single value (in-sample mean)"]
+    body, chosen = [], {u: [] for u in units}
+    for g, opts in groups.items():
+        labels = [lab for lab, _ in opts]
+        keyed = {lab: res[("default", "default") if lab == "default" else (g, lab)] for lab in labels}
+        if inner is None:  # nothing fitted inside: the choice is the mean over the other units
+            pick = he.leave_one_out({lab: {u: held(keyed[lab][u]) for u in units} for lab in labels})
+        else:  # the other units scored with the profile fitted on them (the held-out floor not seen)
+            pick = {u: min(labels, key=lambda lab, u=u: inner(keyed[lab][u])) for u in units}
+        vals = [held(keyed[pick[u]][u]) for u in units]
+        for u in units:
+            chosen[u].append(dict(opts)[pick[u]])
+        allmean = {lab: float(np.mean([held(keyed[lab][u]) for u in units])) for lab in labels}
+        best = min(allmean, key=allmean.get)
+        body.append([g, *(f"{pick[u]}: {fmt(v)}" for u, v in zip(units, vals, strict=True)), fmt(float(np.mean(vals))),
+                     f"{float(np.mean(vals)) / float(np.mean(list(base.values()))):.3f}",
+                     f"{best} ({fmt(allmean[best])}; default {fmt(allmean['default'])})"])
+    print(f"\n{what}: pdr with one existing constant chosen leave-one-out (value: held-out {unit_label}); "
+          f"default held-out mean {fmt(float(np.mean(list(base.values()))))}\n")
+    print(render(head, body, markdown))
+    merged = {u: merge(chosen[u]) for u in units}
+    got = run_merged(merged)
+    print(f"\n{what}: every group's leave-one-out choice at once (held-out {unit_label}; choice per held-out unit)")
+    for u, r in zip(units, got, strict=True):
+        ex = f", mean {fmt(extra(r))} m (default {fmt(extra(res[('default', 'default')][u]))})" if extra else ""
+        print(f"  {u}: {fmt(merged_value(r))} (default {fmt(base[u])}){ex}; chosen {_key(merged[u]) or 'defaults'}")
+    m = float(np.mean([merged_value(r) for r in got]))
+    print(f"  mean {fmt(m)} vs default {fmt(float(np.mean(list(base.values()))))}")
+
+
+# --- --diagnose: why pdr loses where it does ------------------------------------------------------
+
+#: prototypes of changes to the heading step, fed from outside pdr (no pdr code changed)
+PROTOTYPES: list[tuple[str, dict]] = [
+    ("VQF's tilt (acc := g0·up of VQF 6-D)", {"feed": "vqf-tilt"}),
+    ("VQF's online gyro bias (gyro − b)", {"feed": "vqf-bias"}),
+    ("both", {"feed": "vqf-both"}),
+]
+BROAD_ONLY: list[tuple[str, dict]] = [
+    ("optical tilt (oracle)", {"feed": "optical-tilt"}),
+    ("field as raw: online hard iron", {"input": "raw"}),
+]
+
+
+def _angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.degrees(np.arccos(np.clip(np.sum(a * b, axis=1), -1.0, 1.0)))
+
+
+def broad_diag_task(name: str, windows_s: float | None = None) -> list[str]:
+    """One trial: tilt errors, the compass with the optical tilt, the gyroscope's scale; the prototypes' RMSE."""
+    from pdr.frames import azimuth_of_device_axis_rad
+
+    tr, ref, mask = BROAD[name]
+    up_o, ok = optical_up(tr)
+    up_p = pdr_up(tr)
+    up_v, _ = he.vqf_tilt_and_bias(tr.gyr_rads, tr.acc_mps2, tr.rate_hz)
+    m = mask & ok & np.all(np.isfinite(up_p), axis=1)
+    e_p, e_v = _angle_deg(up_p[m], up_o[m]), _angle_deg(up_v[m], up_o[m])
+    comp_o = np.degrees(azimuth_of_device_axis_rad(np.where(ok[:, None], up_o, [0.0, 0.0, 1.0]), tr.mag_ut,
+                                                   np.array([0.0, 1.0, 0.0])))
+    rc = broad.score(comp_o, ref, mask, tr, 0.0).rmse_deg
+    slope = broad.verify(tr).split("gyro/optical-rate slope ")[1].split(", det")[0]
+    cells = [f"{fmt(np.sqrt(np.mean(e_p**2)), 1)} / {fmt(np.percentile(e_p, 95), 1)}",
+             f"{fmt(np.sqrt(np.mean(e_v**2)), 1)} / {fmt(np.percentile(e_v, 95), 1)}", fmt(rc), slope]
+    scores = {}
+    for lab, o in [("pdr", {}), *PROTOTYPES, *BROAD_ONLY]:
+        dev, _, _, dist = broad_pdr(tr, o)
+        scores[lab] = broad.score(dev, ref, mask, tr, 0.0, {"disturbed": dist})
+        if o:
+            cells.append(fmt(scores[lab].rmse_deg))
+    if windows_s:  # how the error of pdr and of pdr with VQF's tilt evolves
+        lab = PROTOTYPES[0][0]
+        print(broad.windows(name, tr.t_s, tr.movement, {"pdr": scores["pdr"], "pdr+VQF tilt": scores[lab]}, windows_s))
+    return cells
+
+
+def diagnose(floors: list[str], trials: list[str], jobs: int, markdown: bool, ms: dict, br: dict,
+             windows_s: float | None = None) -> None:
+    """BROAD: where the error comes from, and what each prototype would give; MS: the prototypes held out."""
+    if trials:
+        cells = [broad_diag_task(t, windows_s) for t in trials] if windows_s else pool_map(broad_diag_task, trials, jobs)
+        head = ["trial", "pdr", "VQF", "pdr tilt err RMS / P95 °", "VQF tilt err °", "compass w/ optical tilt",
+                "gyro/optical slope", *(f"pdr + {lab}" for lab, _ in PROTOTYPES + BROAD_ONLY)]
+        body = [[t[:2], fmt(br[t]["pdr"]), fmt(br[t]["VQF"]), *c] for t, c in zip(trials, cells, strict=True)]
+        means = [fmt(float(np.mean([float(c[k]) for c in cells]))) for k in range(4, len(cells[0]))]
+        body.append(["mean", fmt(float(np.mean([br[t]["pdr"] for t in trials]))),
+                     fmt(float(np.mean([br[t]["VQF"] for t in trials]))), "", "",
+                     fmt(float(np.mean([float(c[2]) for c in cells]))), "", *means])
+        print("\nBROAD diagnosis: tilt error vs the optical up (scored samples), the compass azimuth with the "
+              "optical tilt (the field's own error), the gyroscope's slope against the optical body rate, "
+              "and pdr's RMSE ° with each prototype's inputs (nothing fitted)\n")
+        print(render(head, body, markdown))
+    if floors:
+        tasks = [(col, o, fl, False) for col in ("pdr", "pdr causal") for _, o in PROTOTYPES for fl in floors]
+        got = pool_map(ms_task, tasks, jobs)
+        head = ["MS (held-out mean / P75 m)", *floors, "mean over floors"]
+        body = []
+        for col in ("pdr", "pdr causal"):
+            body.append([f"{col} (default)", *(f"{fmt(ms[col][f]['mean_m'])} / {fmt(ms[col][f]['p75_m'])}"
+                                               for f in floors),
+                         f"{fmt(np.mean([ms[col][f]['mean_m'] for f in floors]))} / "
+                         f"{fmt(np.mean([ms[col][f]['p75_m'] for f in floors]))}"])
+            for lab, o in PROTOTYPES:
+                rs = [r for (c, oo, _, _), r in zip(tasks, got, strict=True) if c == col and oo is o]
+                body.append([f"{col} + {lab}", *(f"{fmt(r['mean_m'])} / {fmt(r['p75_m'])}" for r in rs),
+                             f"{fmt(np.mean([r['mean_m'] for r in rs]))} / {fmt(np.mean([r['p75_m'] for r in rs]))}"])
+        best = {f: min(ms[p][f]["p75_m"] for p in PEERS) for f in floors}
+        body.append(["best peer P75", *(fmt(best[f]) for f in floors), fmt(float(np.mean(list(best.values()))))])
+        print("\nMS diagnosis: pdr with each prototype's inputs, stride profile and holding offset leave-one-floor-out\n")
+        print(render(head, body, markdown))
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--floors", nargs="+", choices=list(FLOOR_DIRS), default=list(FLOOR_DIRS))
+    ap.add_argument("--trials", nargs="+", help="BROAD trial stems or numbers; default all")
+    ap.add_argument("--no-ms", action="store_true")
+    ap.add_argument("--no-broad", action="store_true")
+    ap.add_argument("--markdown", action="store_true")
+    ap.add_argument("--jobs", type=int, default=1, help="processes (fork)")
+    ap.add_argument("--walks", action="store_true", help="also the per-walk mean error of every column")
+    ap.add_argument("--segments", nargs="+", metavar="WALK", help="MS: per waypoint segment of these walks, "
+                    "each column's heading error and pdr's σ / disturbed share")
+    ap.add_argument("--windows", type=float, metavar="S", help="BROAD: each column's error per S-second window")
+    ap.add_argument("--tune", action="store_true", help="the leave-one-out choice of existing constants (slow)")
+    ap.add_argument("--tune-base", choices=["vqf-tilt", "vqf-bias", "vqf-both"],
+                    help="--tune with this prototype's inputs under every candidate")
+    ap.add_argument("--try", dest="try_", nargs="+", metavar="GROUP=LABEL",
+                    help="score these candidates held out beside the defaults (e.g. tilt.tau_s=3, feed=vqf-tilt)")
+    ap.add_argument("--groups", nargs="+", help="--tune: only these groups of CANDIDATES")
+    ap.add_argument("--diagnose", action="store_true", help="tilt, field and gyro errors; prototypes of changes")
+    a = ap.parse_args(argv)
+    t_start = time.perf_counter()
+    floors = [] if a.no_ms else list(a.floors)
+    trials = [] if a.no_broad else broad.trial_names(a.trials)
+    load_ms(floors)
+    load_broad(trials)
+    if floors:
+        d = check_variant_source(floors[0])
+        print(f"bench source without overrides vs the fusion source: max |Δ heading| {d:.1e}° ({floors[0]}, one walk)")
+    ms, br = run_table(floors, trials, a.jobs)
+    head = ["floor / trial", "n", *COLUMNS, "pdr/best peer", "pdr accuracy_deg coverage"]
+    body = (ms_rows(ms, floors) if floors else []) + (broad_rows(br, trials) if trials else [])
+    print("\nHeld-out figures. MS: path error mean / P75 m, no map; stride profile and holding offset fitted "
+          "leave-one-floor-out (the other floors' walks, each column with its own heading). BROAD: device-heading "
+          "RMSE °, nothing fitted (one offset removed per trial from its first 10 s).\n")
+    print(render(head, body, a.markdown))
+    if floors:
+        allp = {c: np.concatenate([ms[c][f]["errors_m"] for f in floors]) for c in ms}
+        print("\nMS all walks pooled, mean / P75 m: " + ", ".join(
+            f"{c} {allp[c].mean():.2f} / {np.percentile(allp[c], 75):.2f}" for c in COLUMNS if c in allp))
+        print("MS segment heading error RMS (deg; track vs truth direction per waypoint segment >= "
+              f"{SEG_MIN_M:g} m), per floor: " + "; ".join(
+                  f"{c} " + " ".join(fmt(ms[c][f]["seg_rms_deg"], 1) for f in floors) for c in COLUMNS if c in ms))
+        print("MS holding offset fitted per fold (deg): " + "; ".join(
+            f"{c} " + " ".join(f"{ms[c][f]['offset_deg']:+.1f}" for f in floors) for c in COLUMNS if c in ms))
+        cc = ms["pdr causal"]
+        print("MS accuracy_deg coverage, pdr causal: " + ", ".join(f"{f} {cc[f]['coverage'] * 100:.0f} %" for f in floors)
+              + f"; segments counted per floor: {', '.join(str(ms['pdr'][f]['n_cov']) for f in floors)}")
+    accuracy_report(ms, br, floors, trials, a.markdown)
+    if a.walks and floors:
+        for f in floors:
+            print(f"\n{f}: mean error per walk, m (held-out)")
+            print(render(["walk", *COLUMNS], [[w[0], *(fmt(ms[c][f]["walks"][i][1]) for c in COLUMNS)]
+                                              for i, w in enumerate(ms["pdr"][f]["walks"])], a.markdown))
+    for w in a.segments or []:
+        print(segments_table(ms, floors, w, a.markdown))
+    if a.windows and trials:
+        for t in trials:
+            tr = BROAD[t][0]
+            print(broad.windows(t, tr.t_s, tr.movement, br[t]["err"], a.windows))
+    if a.try_:
+        try_candidates(a.try_, floors, trials, a.jobs, ms, br)
+    if a.diagnose:
+        diagnose(floors, trials, a.jobs, a.markdown, ms, br, a.windows)
+    if a.tune:
+        tune(floors, trials, a.jobs, a.markdown, ms, br, {"feed": a.tune_base} if a.tune_base else None, a.groups)
+    print(f"\nrun time {time.perf_counter() - t_start:.0f} s (--jobs {a.jobs})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
