@@ -142,9 +142,9 @@ def _key(overrides: dict) -> str:
 class ProviderVariantSource:
     """pdr's fused heading (the ``fusion`` source's replay) with the provider's tilt / gyro-bias constants changed.
 
-    The pipeline builds the provider's options from ``PipelineConfig.fusion`` alone, so the tilt and
-    gyro-bias constants can only be tried through a source of one's own; without overrides it
-    gives the ``fusion`` source's numbers (checked by :func:`check_variant_source`).
+    The tilt and gyro-bias constants are ``PipelineConfig.heading``'s too (``with_heading``); this
+    source also takes a prototype's inputs (``feed``); without overrides it gives the ``fusion``
+    source's numbers (checked by :func:`check_variant_source`).
     """
 
     needs = ("gyroscope", "magnetometer")
@@ -154,19 +154,12 @@ class ProviderVariantSource:
         self.name = "bench-pdr:" + _key(self.overrides)
 
     def heading(self, ctx):  # noqa: ANN001, ANN201
-        from pdr.calibration.online import RefineConfig
         from pdr.heading.batch import replay_heading
-        from pdr.heading.provider import ProviderConfig
-        from pdr.heading.sources import HeadingTrack, select_magnetometer
+        from pdr.heading.sources import HeadingTrack, provider_config_for, select_magnetometer
         from pdr.trace import ACC, GYRO
 
         cfg, tr = ctx.config, ctx.trace
-        d = cfg.declination
-        base = ProviderConfig(  # as pdr.heading.sources builds it for the fusion source
-            fusion=cfg.fusion, when_utc=ctx.when_utc,
-            declination_deg=float(d) if isinstance(d, (int, float)) and not isinstance(d, bool) else None,
-            apply_declination=d is not None and ctx.place is not None, map_north_deg=cfg.map_north_deg,
-            axis_device=ctx.axis_device, reorder_window_s=0.0, refine=RefineConfig() if cfg.refine_calibration else None)
+        base = provider_config_for(ctx)  # as pdr.heading.sources builds it for the fusion source
         pc = provider_config(self.overrides, base)
         mt, mv, kind, name = select_magnetometer(tr, cfg, ctx.calibration, ctx.where)
         a, g = tr[ACC], tr[GYRO]
