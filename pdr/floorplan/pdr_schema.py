@@ -123,6 +123,7 @@ def read_pdr_schema(doc: dict, feats: list[dict], label: str, path: Path, level:
         lat0, lon0 = lat_c, lon_c
         fn = lambda c: np.column_stack(frame.lonlat_to_xy(c[:, 0], c[:, 1]))  # noqa: E731
     else:
+        _refuse_degrees_as_metres(geoms, units, scale, label)
         frame = MapFrame("aeqd", lat0, lon0, float(north)) if lat0 is not None else None
         fn = lambda c: c * scale  # noqa: E731
     keep = [i for i, g in enumerate(geoms) if g is not None and (chosen is None or str(feature_props(feats[i]).get("level", chosen)) == chosen)]
@@ -173,3 +174,21 @@ def read_pdr_schema(doc: dict, feats: list[dict], label: str, path: Path, level:
                 parts.columns.append(Column(name, float(c.x), float(c.y), float(rad), bool(p.get("steel", False))))
     return assemble_plan(parts, label, name=str(meta.get("name") or path.stem), source_format="geojson",
                      map_north_deg=float(north), origin_lat_deg=lat0, origin_lon_deg=lon0, frame=frame, **level_meta)
+
+
+def _refuse_degrees_as_metres(geoms, units: str, scale: float, label: str) -> None:  # noqa: ANN001
+    """A plan in lon/lat degrees that says it is in metres (or feet): refused, with the numbers.
+
+    Sure of it: every coordinate within ±180 / ±90 and the whole plan under half a metre across in
+    its stated unit (no walkable plan is that small; a building in degrees spans ~0.001).
+    """
+    allc = np.concatenate([shapely.get_coordinates(g) for g in geoms if g is not None] + [np.zeros((0, 2))])
+    if len(allc) < 2:
+        return
+    lo, hi = allc.min(axis=0), allc.max(axis=0)
+    span = float(np.max(hi - lo)) * scale
+    if span < 0.5 and np.abs(allc[:, 0]).max() <= 180 and np.abs(allc[:, 1]).max() <= 90:
+        raise FloorPlanError(
+            f"{label}: units {units!r}: expected a plan in {units}, found coordinates that look like longitude/latitude "
+            f"degrees (x {lo[0]:.6f}..{hi[0]:.6f}, y {lo[1]:.6f}..{hi[1]:.6f}: {span:.4f} m across); give "
+            f"\"units\": \"deg\" (or the plan's \"crs\")")
