@@ -59,6 +59,9 @@ def imdf_features(path: Path, label: str) -> list[dict]:
             feats.append(f)
 
     def need(names: set[str]) -> None:
+        if not names:
+            raise FloorPlanError(f"{label}: expected a floor plan (a GeoJSON file, an IMDF folder or zip, a Microsoft "
+                                 "geojson_map.json), found a folder with no .geojson file")
         if not {"unit.geojson", "level.geojson"} <= names:
             raise FloorPlanError(f"{label}: not an IMDF archive: expected level.geojson and unit.geojson, found {sorted(names)}")
 
