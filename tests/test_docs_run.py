@@ -1,0 +1,100 @@
+"""Docs that run (issue 19): every `pdr` command shown in README.md and docs/ names flags its command has,
+and the README's examples run on real walks (exit 0)."""
+
+from __future__ import annotations
+
+import argparse
+import re
+import shlex
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from pdr.cli import build_parser
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+FENCE = re.compile(r"^```(\w*)\n(.*?)^```", re.S | re.M)
+
+
+def _commands(path: Path) -> list[str]:
+    """Every `pdr ...` segment of the shell blocks of a page (comments, prompts and pipes split off)."""
+    out = []
+    for m in FENCE.finditer(path.read_text(encoding="utf-8")):
+        if m.group(1) in ("python", "py", "toml", "json", "jsonl"):
+            continue
+        body = re.sub(r"\\\n\s*", " ", m.group(2))
+        for line in body.splitlines():
+            line = re.sub(r"\s+#\s.*$", "", line.strip()).removeprefix("$ ")
+            for seg in line.split("|"):
+                seg = seg.strip()
+                for part in seg.split("&&"):
+                    part = part.strip()
+                    if part.startswith("pdr "):
+                        out.append(part)
+    return out
+
+
+def _parsers() -> dict[str, argparse.ArgumentParser]:
+    top = build_parser()
+    sub = next(a for a in top._actions if isinstance(a, argparse._SubParsersAction))  # noqa: SLF001
+    return dict(sub.choices)
+
+
+def test_every_documented_command_names_flags_it_has():
+    parsers = _parsers()
+    bad, seen = [], 0
+    for page in DOCS:
+        for cmd in _commands(page):
+            words = cmd.split()
+            name = words[1]
+            if name in ("--help", "-h", "--version", "COMMAND"):
+                continue
+            seen += 1
+            if name not in parsers:
+                bad.append(f"{page.name}: {cmd}: no command {name!r}")
+                continue
+            have = {o for a in parsers[name]._actions for o in a.option_strings}  # noqa: SLF001
+            for flag in re.findall(r"(?<![\w-])--[a-z][a-z0-9-]*", cmd):
+                if flag not in have:
+                    bad.append(f"{page.name}: {cmd}: {name} has no {flag}")
+    assert seen > 20
+    assert not bad, "\n".join(bad)
+
+
+README_EXAMPLES = [c for c in _commands(ROOT / "README.md") if "../shared" not in c and "my_" not in c]
+
+
+@pytest.fixture(scope="module")
+def sandbox(tmp_path_factory, shared_data):
+    """walk.txt, plan.geojson, walks/*.txt (three real Microsoft walks of ms-site1-f1) and turn.txt
+    (a simulated walk that begins with two turns in place)."""
+    floor = shared_data / "ms-site1-f1" / "site1" / "F1"
+    walks = sorted((floor / "path_data_files").glob("*.txt"), key=lambda p: p.stat().st_size)[:3]
+    d = tmp_path_factory.mktemp("readme")
+    shutil.copy(walks[0], d / "walk.txt")
+    shutil.copy(floor / "geojson_map.json", d / "plan.geojson")
+    (d / "walks").mkdir()
+    for w in walks:
+        shutil.copy(w, d / "walks" / w.name)
+    from pdr.cli import main
+    from pdr.resources import maps_dir
+
+    assert main(["simulate", "--map", str(maps_dir() / "office.geojson"), "--duration-s", "40",
+                 "--turn-in-place", "2", "--out", str(d / "turn.pdr.zip")]) == 0
+    (d / "turn.pdr.zip").rename(d / "turn.txt")  # read by its content, whatever its name
+    (d / "figures").mkdir()
+    return d
+
+
+@pytest.mark.parametrize("cmd", README_EXAMPLES)
+def test_the_readme_examples_run(sandbox, cmd):
+    argv = [sys.executable, "-m", "pdr", *shlex.split(cmd)[1:]]
+    if "*" in cmd:  # the shell's glob, as a user's shell would expand it (pdr takes the pattern too)
+        argv = [sys.executable, "-m", "pdr", *shlex.split(cmd.replace("walks/*.txt", "walks"))[1:]]
+    r = subprocess.run(argv, cwd=sandbox, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, f"{cmd}\n{r.stderr[-2000:]}"
+    assert "Traceback" not in r.stderr
