@@ -3,8 +3,8 @@
 The package is copied to a temporary "site-packages" (no ``__pycache__``), and ``python -m pdr
 track traces/hall_hand.pdr.zip --output json`` is timed twice in each setting:
 
-1. writable package folder (the usual venv): numba writes its cache beside ``pdr/heading_step.py``
-   (``pdr/heading/__pycache__``); the first run compiles, the second loads;
+1. writable package folder (the usual venv): numba writes its cache beside the step's files
+   (``pdr/heading_step/__pycache__``); the first run compiles, the second loads;
 2. read-only package folder, run as ``nobody`` (root ignores permissions) with a writable
    ``XDG_CACHE_HOME``: numba falls back to its user cache folder (``$XDG_CACHE_HOME/numba``,
    ``~/.cache/numba``; ``$NUMBA_CACHE_DIR`` when set);
@@ -55,12 +55,12 @@ def main() -> int:
         cmd = [sys.executable, "-m", "pdr", "track", str(TRACE), "--output", "json"]
         peer, _, _ = _run([sys.executable, "-c", "import numpy, scipy.signal"], env)
         print(f"peer: python -c 'import numpy, scipy.signal': {peer:.2f} s\n")
-        print("1. writable package folder (cache in pdr/heading/__pycache__)")
+        print("1. writable package folder (cache in pdr/heading_step/__pycache__)")
         for label in ("cold (first run after install)", "warm"):
             dt, rc, err = _run(cmd, env)
-            print(f"   {label:32s} {dt:6.2f} s  exit {rc}  cache files {_files(site / 'pdr' / 'heading')}" +
+            print(f"   {label:32s} {dt:6.2f} s  exit {rc}  cache files {_files(site / 'pdr' / 'heading_step')}" +
                   (f"  {err}" if rc else ""))
-        shutil.rmtree(site / "pdr" / "heading" / "__pycache__", ignore_errors=True)
+        shutil.rmtree(site / "pdr" / "heading_step" / "__pycache__", ignore_errors=True)
         if os.geteuid() != 0 or shutil.which("setpriv") is None:
             print("\n(2, 3: run as root with setpriv to try a read-only package folder)")
             return 0
@@ -73,7 +73,7 @@ def main() -> int:
         for label in ("cold", "warm"):
             dt, rc, err = _run(cmd, env2, user)
             print(f"   {label:32s} {dt:6.2f} s  exit {rc}  cache files {_files(cache)}"
-                  f"  in the package {_files(site / 'pdr' / 'heading')}" + (f"  {err}" if rc else ""))
+                  f"  in the package {_files(site / 'pdr' / 'heading_step')}" + (f"  {err}" if rc else ""))
         print("\n3. read-only package folder and no writable cache folder at all (compiled per process)")
         env3 = {**env, "HOME": "/nonexistent"}
         env3.pop("XDG_CACHE_HOME", None)

@@ -135,7 +135,7 @@ def test_info_map_and_help_never_import_the_compiler():
 
 
 def test_only_the_heading_step_imports_numba():
-    """numba is imported in one module, ``pdr.heading_step``; everything else imports that lazily."""
+    """numba is imported in one module, ``pdr.heading_step.jit``; everything else imports the step lazily."""
     users = []
     for name, path in _modules().items():
         for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
@@ -147,4 +147,4 @@ def test_only_the_heading_step_imports_numba():
                 a.name == "step" for a in node.names
             ):
                 users.append(f"{name} (module-level import of the step)")
-    assert sorted(set(users)) == ["pdr.heading_step"]
+    assert sorted(set(users)) == ["pdr.heading_step.jit"]

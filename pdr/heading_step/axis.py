@@ -1,0 +1,95 @@
+"""The tracked device axis of the heading step: the walking axis and its turn about up (compiled)."""
+
+from __future__ import annotations
+
+import math
+
+from pdr.heading_step.jit import alloc, inner, once, pyjit
+from pdr.heading_step.layout import (
+    B0,
+    BW,
+    CO_A1,
+    O_CO,
+    O_TL,
+    P_AXIS,
+    P_AXIS_ON,
+    SIN_B0,
+    TL_C,
+    TL_KX,
+    TL_KY,
+    TL_KZ,
+    TL_S,
+    TL_TURN,
+)
+
+
+@pyjit
+def walk_axis_yz(uy):
+    """:func:`pdr.frames.walking_axis_device` for a unit up: (axis_y, axis_z) (axis_x is 0)."""
+    if uy <= SIN_B0:
+        return 1.0, 0.0  # pitch at most 60°: device +y exactly
+    sp = uy if uy <= 1.0 else 1.0
+    tt = (math.asin(sp) - B0) / BW
+    if tt <= 0.0:
+        return 1.0, 0.0
+    if tt >= 1.0:
+        return 0.0, -1.0
+    f = tt * tt * (3.0 - 2.0 * tt)
+    fc = f * math.sqrt(max(1.0 - sp * sp, 0.0))
+    s = fc / (fc + (1.0 - f) * sp)
+    return 1.0 - s, 0.0 - s
+
+
+@inner
+def tracked_axis(p, uy):
+    """The tracked device axis: the fixed one, or the walking axis at up ``(·, uy, ·)``."""
+    if p[P_AXIS_ON] != 0.0:
+        return p[P_AXIS], p[P_AXIS + 1], p[P_AXIS + 2]
+    ay, az = walk_axis_yz(uy)
+    return 0.0, ay, az
+
+
+@inner
+def axis_turn(ux, uy, uz, ax, ay, az):
+    """Clockwise angle about up from device +y's horizontal direction to the axis ``a``'s, rad."""
+    if az == 0.0 and ax == 0.0:
+        return 0.0
+    # up·(y × a) with y × a = (a_z, 0, −a_x); y_h · a_h = a_y − u_y (u·a)
+    return -math.atan2(ux * az - uz * ax, ay - uy * (ux * ax + uy * ay + uz * az))
+
+
+@alloc
+def axis_turn_rows(u, a, out):
+    """:func:`axis_turn` per row of unit ups ``u`` (N, 3) and axes ``a`` (N, 3)."""
+    for i in range(u.shape[0]):
+        out[i] = axis_turn(u[i, 0], u[i, 1], u[i, 2], a[i, 0], a[i, 1], a[i, 2])
+
+
+@once
+def axis_turned(p, st, px, py, pz, uy):
+    """Azimuth change of the tracked axis over one gyroscope sample (exact kinematics, no yaw).
+
+    The body turns by ``E = exp([ω Δt]×)`` (the tilt's turn of this sample); in the levelled
+    frame of the previous up ``p`` the axis goes from ``a(p)`` to ``E a(u)``: the change is the
+    clockwise angle about ``p`` between their horizontal parts (``−ω·û Δt`` for a horizontal axis).
+    """
+    ax0, ay0, az0 = tracked_axis(p, py)
+    ax1, ay1, az1 = tracked_axis(p, uy)
+    st[O_CO + CO_A1], st[O_CO + CO_A1 + 1], st[O_CO + CO_A1 + 2] = ax1, ay1, az1
+    if st[O_TL + TL_TURN] != 0.0:  # Rodrigues: E a = a cosθ + (k × a) sinθ + k (k·a)(1 − cosθ)
+        c, sn = st[O_TL + TL_C], st[O_TL + TL_S]
+        kx, ky, kz = st[O_TL + TL_KX], st[O_TL + TL_KY], st[O_TL + TL_KZ]
+        ka = (kx * ax1 + ky * ay1 + kz * az1) * (1.0 - c)
+        bx = ax1 * c + (ky * az1 - kz * ay1) * sn + kx * ka
+        by = ay1 * c + (kz * ax1 - kx * az1) * sn + ky * ka
+        bz = az1 * c + (kx * ay1 - ky * ax1) * sn + kz * ka
+    else:
+        bx, by, bz = ax1, ay1, az1
+    d0 = ax0 * px + ay0 * py + az0 * pz
+    h0x, h0y, h0z = ax0 - d0 * px, ay0 - d0 * py, az0 - d0 * pz
+    d1 = bx * px + by * py + bz * pz
+    h1x, h1y, h1z = bx - d1 * px, by - d1 * py, bz - d1 * pz
+    cr = px * (h0y * h1z - h0z * h1y) + py * (h0z * h1x - h0x * h1z) + pz * (h0x * h1y - h0y * h1x)
+    return -math.atan2(cr, h0x * h1x + h0y * h1y + h0z * h1z)
+
+

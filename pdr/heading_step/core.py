@@ -1,0 +1,355 @@
+"""The core of the heading step: one event in time order through every stage (compiled)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from pdr.heading_step.axis import axis_turn, axis_turned, tracked_axis
+from pdr.heading_step.filter import check_close, check_reset, check_update, kf_predict, kf_reset, kf_update
+from pdr.heading_step.jit import fill, inner, once
+from pdr.heading_step.layout import (
+    ACC,
+    BI_ACC_DEV,
+    CAL_3D,
+    CAL_GIVEN,
+    CAL_OS,
+    CAL_REFINED,
+    CAL_SENSOR_XY,
+    CK_RUNNING,
+    CO_A1,
+    CO_CS,
+    CO_CS_ALL,
+    CO_G,
+    CO_G_NODE,
+    CO_H,
+    CO_HAD_RAW,
+    CO_HAVE_MAG,
+    CO_LAST_NODE,
+    CO_MAG_BAD,
+    CO_MAG_OS,
+    CO_N_FIN,
+    CO_N_MAG,
+    CO_N_OK,
+    CO_NODE,
+    CO_NODE_END,
+    CO_NODES_LOGGED,
+    CO_SAW_OS,
+    CO_SESSION,
+    CO_SN,
+    CO_SN_ALL,
+    CO_T0,
+    CO_T_NODE,
+    CO_TOT_MAG,
+    CO_TOT_OK,
+    CO_TUMBLE,
+    CO_WL,
+    FIRST_GUESS_VAR,
+    GYRO,
+    KF_B,
+    KF_INIT,
+    KF_P00,
+    KF_P01,
+    KF_P11,
+    KF_PSI,
+    KF_USED,
+    MAG,
+    MAG_UNCAL,
+    N_CO,
+    N_G_END,
+    N_INIT,
+    N_PSI,
+    N_PSI_P,
+    N_RUNNING,
+    N_SESSION,
+    N_T_END,
+    N_USED,
+    O_BI,
+    O_CK,
+    O_CO,
+    O_KF,
+    O_RF,
+    O_TL,
+    P_ALL_ROWS,
+    P_BIAS_ON,
+    P_CAL_MODE,
+    P_CAL_ON,
+    P_DT,
+    P_H0,
+    P_HC,
+    P_HM,
+    P_KF_QH,
+    P_MIN_FRAC,
+    P_OFF,
+    P_OS_ONLY,
+    P_REF_ON,
+    P_S,
+    P_SIG_C2,
+    P_TUMBLE_K2,
+    P_TUMBLE_W,
+    P_USE_RAW,
+    PO_RF,
+    R_ACC_DEG,
+    R_CAL,
+    R_DEV_DEG,
+    R_DEV_RAD,
+    R_DISTURBED,
+    R_G,
+    R_HEAD_DEG,
+    R_HEAD_RAD,
+    R_NODE,
+    R_SESSION,
+    R_T,
+    R_UX,
+    R_UY,
+    R_UZ,
+    R_VALID,
+    RF_ACCEPTED,
+    RF_H,
+    TL_ACC_DEV,
+    TL_GX,
+    TL_GY,
+    TL_GZ,
+    TL_READY,
+    TWO_PI,
+)
+from pdr.heading_step.refine import refine_reset, refine_update
+from pdr.heading_step.tilt import bias_correct, bias_reset, tilt_correct, tilt_predict, tilt_reset
+
+
+@inner
+def core_reset(p, st):
+    """Every stage back to its start (a new recording or session)."""
+    tilt_reset(st, O_TL)
+    bias_reset(st, O_BI)
+    kf_reset(p, st, O_KF)
+    check_reset(p, st, O_CK)
+    refine_reset(p, PO_RF, st, O_RF)
+    keep = st[O_CO + CO_NODES_LOGGED], st[O_CO + CO_SESSION], st[O_CO + CO_TOT_MAG], st[O_CO + CO_TOT_OK], st[O_CO + CO_HAD_RAW]
+    fill(st, O_CO, O_CO + N_CO, 0.0)
+    st[O_CO + CO_NODES_LOGGED], st[O_CO + CO_SESSION], st[O_CO + CO_TOT_MAG], st[O_CO + CO_TOT_OK], st[O_CO + CO_HAD_RAW] = keep
+    for i in range(3):
+        st[O_CO + CO_H + i] = p[P_H0 + i]
+    st[O_CO + CO_T0] = np.nan
+    st[O_CO + CO_NODE_END] = np.inf
+    st[O_CO + CO_A1 + 1] = 1.0
+    st[O_CO + CO_LAST_NODE] = -1.0
+
+
+@once
+def _close_nodes(p, st, t, nodes):
+    """Close every filter node that ends before ``t``: predict, update with the node's compass sums."""
+    dt = p[P_DT]
+    while t > st[O_CO + CO_NODE_END]:
+        log = int(st[O_CO + CO_NODES_LOGGED])
+        kf_predict(p, st, O_KF, st[O_CO + CO_G] - st[O_CO + CO_G_NODE], dt, p[P_TUMBLE_K2] * st[O_CO + CO_TUMBLE] * st[O_CO + CO_TUMBLE])
+        if log < nodes.shape[0]:
+            for i in range(5):
+                nodes[log, N_PSI_P + i] = st[O_KF + KF_PSI + i]
+            nodes[log, N_RUNNING] = st[O_CK + CK_RUNNING]
+        n_mag, n_ok = st[O_CO + CO_N_MAG], st[O_CO + CO_N_OK]
+        frac = n_ok / n_mag if n_mag > 0.0 else 0.0
+        if n_ok > 0.0 and frac >= p[P_MIN_FRAC]:
+            cs, sn = st[O_CO + CO_CS], st[O_CO + CO_SN]
+            z = math.atan2(sn, cs) + st[O_CO + CO_G]
+            # R = σ_c² / f, inflated by 1 / R̄² (R̄: mean resultant length of compass − gyro)
+            rbar = math.sqrt(cs * cs + sn * sn) / n_ok
+            kf_update(p, st, O_KF, z, p[P_SIG_C2] / frac / max(rbar, 0.05) ** 2, dt)
+        elif st[O_KF + KF_INIT] == 0.0 and st[O_CO + CO_N_FIN] > 0.0:
+            # no north yet and the field check refuses: a first guess from the compass anyway
+            z = math.atan2(st[O_CO + CO_SN_ALL], st[O_CO + CO_CS_ALL]) + st[O_CO + CO_G]
+            kf_update(p, st, O_KF, z, FIRST_GUESS_VAR, dt)
+            st[O_KF + KF_USED] = 0.0
+        else:
+            st[O_KF + KF_USED] = 0.0
+        check_close(p, st, O_CK)
+        if log < nodes.shape[0]:
+            for i in range(5):
+                nodes[log, N_PSI + i] = st[O_KF + KF_PSI + i]
+            nodes[log, N_INIT], nodes[log, N_USED] = st[O_KF + KF_INIT], st[O_KF + KF_USED]
+            nodes[log, N_T_END], nodes[log, N_G_END] = st[O_CO + CO_NODE_END], st[O_CO + CO_G]
+            nodes[log, N_SESSION] = st[O_CO + CO_SESSION]
+        st[O_CO + CO_NODES_LOGGED] = log + 1
+        st[O_CO + CO_LAST_NODE] = log
+        st[O_CO + CO_G_NODE], st[O_CO + CO_T_NODE] = st[O_CO + CO_G], st[O_CO + CO_NODE_END]
+        st[O_CO + CO_NODE] += 1.0
+        st[O_CO + CO_NODE_END] = st[O_CO + CO_T0] + (st[O_CO + CO_NODE] + 1.0) * dt
+        st[O_CO + CO_CS] = st[O_CO + CO_SN] = st[O_CO + CO_CS_ALL] = st[O_CO + CO_SN_ALL] = 0.0
+        st[O_CO + CO_N_MAG] = st[O_CO + CO_N_OK] = st[O_CO + CO_N_FIN] = 0.0
+        st[O_CO + CO_TUMBLE] = 0.0
+
+
+@once
+def _estimate(p, st, t, ux, uy, uz, out, r):
+    """The estimate after a gyroscope sample, into row ``r`` of ``out`` (``R_*`` columns)."""
+    tau = t - st[O_CO + CO_T_NODE]
+    psi = st[O_KF + KF_PSI] + (st[O_CO + CO_G] - st[O_CO + CO_G_NODE]) - st[O_KF + KF_B] * tau + p[P_OFF]
+    ax, ay, az = st[O_CO + CO_A1], st[O_CO + CO_A1 + 1], st[O_CO + CO_A1 + 2]
+    dev = psi if (az == 0.0 and ax == 0.0) else psi - axis_turn(ux, uy, uz, ax, ay, az)
+    if st[O_KF + KF_INIT] != 0.0:  # 1-σ after the last node
+        pv = st[O_KF + KF_P00] - 2.0 * tau * st[O_KF + KF_P01] + tau * tau * st[O_KF + KF_P11] + p[P_KF_QH] * tau
+        acc = math.degrees(math.sqrt(pv)) if pv > 0.0 else 0.0
+        acc = acc if acc < 180.0 else 180.0
+    else:
+        acc = 180.0
+    out[r, R_T], out[r, R_HEAD_RAD], out[r, R_DEV_RAD], out[r, R_ACC_DEG] = t, psi, dev, acc
+    if p[P_ALL_ROWS] == 0.0:  # the provider's degrees (the batch keeps the unwrapped radians)
+        h = math.degrees(psi % TWO_PI)  # [0, 360), 360 folded to 0
+        d = math.degrees(dev % TWO_PI)
+        out[r, R_HEAD_DEG] = 0.0 if h >= 360.0 else h
+        out[r, R_DEV_DEG] = 0.0 if d >= 360.0 else d
+    out[r, R_DISTURBED] = 1.0 if (st[O_CO + CO_MAG_BAD] != 0.0 or (st[O_KF + KF_INIT] != 0.0 and st[O_KF + KF_USED] == 0.0)) else 0.0
+    out[r, R_VALID] = st[O_CO + CO_HAVE_MAG]
+    if st[O_CO + CO_MAG_OS] != 0.0:
+        out[r, R_CAL] = CAL_OS
+    elif p[P_REF_ON] != 0.0 and st[O_RF + RF_ACCEPTED] > 0.0:
+        out[r, R_CAL] = CAL_REFINED
+    else:
+        out[r, R_CAL] = CAL_GIVEN
+    out[r, R_UX], out[r, R_UY], out[r, R_UZ] = ux, uy, uz
+    out[r, R_G], out[r, R_NODE], out[r, R_SESSION] = st[O_CO + CO_G], st[O_CO + CO_LAST_NODE], st[O_CO + CO_SESSION]
+
+
+@once
+def _gyro(p, st, t, x, y, z, out, r):
+    """A gyroscope sample: bias, tilt, the axis's turn; True when an estimate row was written."""
+    if p[P_BIAS_ON] != 0.0:
+        x, y, z = bias_correct(p, st, O_BI, t, x, y, z)
+    st[O_CO + CO_WL], st[O_CO + CO_WL + 1], st[O_CO + CO_WL + 2] = x, y, z
+    ready = st[O_TL + TL_READY] != 0.0 and st[O_CO + CO_T0] == st[O_CO + CO_T0]
+    px = py = pz = 0.0
+    if ready:
+        gx, gy, gz = st[O_TL + TL_GX], st[O_TL + TL_GY], st[O_TL + TL_GZ]
+        inv = 1.0 / math.sqrt(gx * gx + gy * gy + gz * gz)
+        px, py, pz = gx * inv, gy * inv, gz * inv  # up before this sample's turn
+    dt = tilt_predict(p, st, O_TL, t, x, y, z)
+    if st[O_TL + TL_READY] == 0.0:
+        return False
+    gx, gy, gz = st[O_TL + TL_GX], st[O_TL + TL_GY], st[O_TL + TL_GZ]
+    inv = 1.0 / math.sqrt(gx * gx + gy * gy + gz * gz)
+    ux, uy, uz = gx * inv, gy * inv, gz * inv
+    if not ready:  # the first gyroscope sample with a tilt: the nodes start here
+        st[O_CO + CO_T0], st[O_CO + CO_T_NODE] = t, t
+        st[O_CO + CO_NODE_END] = t + p[P_DT]
+        st[O_CO + CO_A1], st[O_CO + CO_A1 + 1], st[O_CO + CO_A1 + 2] = tracked_axis(p, uy)
+    else:
+        st[O_CO + CO_G] += axis_turned(p, st, px, py, pz, uy)
+        if p[P_TUMBLE_K2] > 0.0:
+            wv = x * px + y * py + z * pz
+            wh = math.sqrt(max(x * x + y * y + z * z - wv * wv, 0.0))  # rate about horizontal axes
+            if wh > p[P_TUMBLE_W]:
+                st[O_CO + CO_TUMBLE] += (wh - p[P_TUMBLE_W]) * dt
+    if st[O_CO + CO_HAVE_MAG] == 0.0 and p[P_ALL_ROWS] == 0.0:
+        return False
+    _estimate(p, st, t, ux, uy, uz, out, r)
+    return True
+
+
+@inner
+def _horizontal(p, x, y, z, ux, uy, uz):
+    """A 2-D calibration's horizontal vector (level right, forward), µT: ``S (m − h)``, then eq. 5 and its block."""
+    dx, dy, dz = x - p[P_H0], y - p[P_H0 + 1], z - p[P_H0 + 2]
+    mx = p[P_S] * dx + p[P_S + 1] * dy + p[P_S + 2] * dz
+    my = p[P_S + 3] * dx + p[P_S + 4] * dy + p[P_S + 5] * dz
+    mz = p[P_S + 6] * dx + p[P_S + 7] * dy + p[P_S + 8] * dz
+    if p[P_CAL_MODE] == CAL_SENSOR_XY:
+        return mx, my
+    rxz2 = ux * ux + uz * uz
+    rxz = math.sqrt(rxz2)
+    g = math.sqrt(rxz2 + uy * uy)
+    if not (rxz > 0.0 and g > 0.0):
+        return np.nan, np.nan
+    sp, cp = -ux / rxz, uz / rxz  # sin, cos roll
+    sn, ct = uy / g, rxz / g  # sin, cos pitch
+    hf = my * ct + sn * (mx * sp - mz * cp)
+    hr = mx * cp + mz * sp
+    hr, hf = hr - p[P_HC], hf - p[P_HC + 1]
+    return p[P_HM] * hr + p[P_HM + 1] * hf, p[P_HM + 2] * hr + p[P_HM + 3] * hf
+
+
+@once
+def _magnetometer(p, st, k, t, x, y, z):
+    """A magnetometer sample: calibration (and refinement), compass, field check, the node's sums."""
+    if st[O_TL + TL_READY] == 0.0 or st[O_CO + CO_T0] != st[O_CO + CO_T0]:
+        return
+    if k == MAG:  # one stream only (ProviderConfig.magnetometer)
+        if p[P_USE_RAW] != 0.0:
+            return
+        st[O_CO + CO_SAW_OS] = 1.0
+    elif p[P_USE_RAW] == 0.0 and (p[P_OS_ONLY] != 0.0 or st[O_CO + CO_SAW_OS] != 0.0):
+        return
+    st[O_CO + CO_HAVE_MAG] = 1.0
+    st[O_CO + CO_MAG_OS] = 1.0 if k == MAG else 0.0
+    if k == MAG_UNCAL:
+        st[O_CO + CO_HAD_RAW] = 1.0
+    gx, gy, gz = st[O_TL + TL_GX], st[O_TL + TL_GY], st[O_TL + TL_GZ]
+    inv = 1.0 / math.sqrt(gx * gx + gy * gy + gz * gz)
+    ux, uy, uz = gx * inv, gy * inv, gz * inv
+    if p[P_CAL_MODE] != CAL_3D and k == MAG_UNCAL:
+        # a 2-D calibration corrects the horizontal vector only (the paper's pipelines, conic2d):
+        # heading and horizontal strength (no dip) from the calibration itself
+        hr, hf = _horizontal(p, x, y, z, ux, uy, uz)
+        total, dip = math.sqrt(hr * hr + hf * hf), np.nan
+        ax, ay, az = tracked_axis(p, uy)
+        az0 = math.atan2(-hr, hf) % TWO_PI  # azimuth of device +y, [0, 2π)
+        comp = (0.0 if az0 >= TWO_PI else az0) + axis_turn(ux, uy, uz, ax, ay, az)
+        ok = math.isfinite(total) and math.isfinite(comp) and check_update(p, st, O_CK, total, dip)
+    else:
+        if k == MAG_UNCAL and (p[P_CAL_ON] != 0.0 or p[P_REF_ON] != 0.0):
+            if p[P_REF_ON] != 0.0 and (x + y + z) * 0.0 == 0.0:
+                if refine_update(p, PO_RF, st, O_RF, t, x, y, z, st[O_CO + CO_WL], st[O_CO + CO_WL + 1], st[O_CO + CO_WL + 2]):
+                    for i in range(3):
+                        st[O_CO + CO_H + i] = st[O_RF + RF_H + i]
+            dx, dy, dz = x - st[O_CO + CO_H], y - st[O_CO + CO_H + 1], z - st[O_CO + CO_H + 2]
+            x = p[P_S] * dx + p[P_S + 1] * dy + p[P_S + 2] * dz  # m = S (m_raw − h)
+            y = p[P_S + 3] * dx + p[P_S + 4] * dy + p[P_S + 5] * dz
+            z = p[P_S + 6] * dx + p[P_S + 7] * dy + p[P_S + 8] * dz
+        total = math.sqrt(x * x + y * y + z * z)
+        if not (total > 0.0 and math.isfinite(total)):
+            st[O_CO + CO_MAG_BAD] = 1.0
+            st[O_CO + CO_N_MAG] += 1.0
+            st[O_CO + CO_TOT_MAG] += 1.0
+            return
+        sd = -(x * ux + y * uy + z * uz) / total
+        dip = math.degrees(math.asin(sd if -1.0 <= sd <= 1.0 else (1.0 if sd > 0 else -1.0)))
+        ok = check_update(p, st, O_CK, total, dip)
+        # east = m × up (unnormalised), north = up × east; azimuth of the tracked axis
+        ex, ey, ez = y * uz - z * uy, z * ux - x * uz, x * uy - y * ux
+        nx, ny, nz = uy * ez - uz * ey, uz * ex - ux * ez, ux * ey - uy * ex
+        ax, ay, az = tracked_axis(p, uy)
+        comp = math.atan2(ex * ax + ey * ay + ez * az, nx * ax + ny * ay + nz * az)
+        ok = ok and comp == comp
+    st[O_CO + CO_N_MAG] += 1.0
+    st[O_CO + CO_TOT_MAG] += 1.0
+    st[O_CO + CO_MAG_BAD] = 0.0 if ok else 1.0
+    if comp == comp:
+        rel = comp - st[O_CO + CO_G]
+        cr, sr = math.cos(rel), math.sin(rel)
+        st[O_CO + CO_N_FIN] += 1.0
+        st[O_CO + CO_CS_ALL] += cr
+        st[O_CO + CO_SN_ALL] += sr
+        if ok:
+            st[O_CO + CO_N_OK] += 1.0
+            st[O_CO + CO_TOT_OK] += 1.0
+            st[O_CO + CO_CS] += cr
+            st[O_CO + CO_SN] += sr
+
+
+@inner
+def core_event(p, st, k, t, x, y, z, out, r, nodes):
+    """One event in time order through the stages; True when it wrote an estimate into row ``r`` of ``out``."""
+    if k <= GYRO and (x + y + z) * 0.0 != 0.0:
+        return False  # a NaN or infinite accelerometer / gyroscope sample is left out (it would stay)
+    if t > st[O_CO + CO_NODE_END]:
+        _close_nodes(p, st, t, nodes)
+    if k == ACC:
+        tilt_correct(p, st, O_TL, t, x, y, z)
+        st[O_BI + BI_ACC_DEV] = st[O_TL + TL_ACC_DEV]  # the same | |a| − g |, computed once
+        return False
+    if k == GYRO:
+        return _gyro(p, st, t, x, y, z, out, r)
+    _magnetometer(p, st, k, t, x, y, z)
+    return False
+
+

@@ -1,0 +1,184 @@
+"""Stages 4 and 5 of the heading step: the field check and the heading filter (compiled)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from pdr.heading_step.jit import fill, inner, pyjit
+from pdr.heading_step.layout import (
+    CK_HIST_B,
+    CK_HIST_D,
+    CK_N,
+    CK_N_CLOSED,
+    CK_REF_B,
+    CK_REF_B_ON,
+    CK_REF_D,
+    CK_REF_D_ON,
+    CK_RUNNING,
+    DIP_BIN_DEG,
+    DIP_BINS,
+    KF_B,
+    KF_INIT,
+    KF_P00,
+    KF_P01,
+    KF_P11,
+    KF_PSI,
+    KF_REFUSED,
+    KF_USED,
+    MODEL_FIT_MIN,
+    N_CK,
+    N_KF,
+    P_CK_MODEL_B,
+    P_CK_MODEL_B_ON,
+    P_CK_MODEL_D,
+    P_CK_MODEL_D_ON,
+    P_CK_TOL_B,
+    P_CK_TOL_D,
+    P_CK_WARMUP,
+    P_KF_G2,
+    P_KF_P11_0,
+    P_KF_QB,
+    P_KF_QH,
+    P_KF_RESET,
+    TOTAL_BIN_UT,
+    TOTAL_BINS,
+)
+
+
+# A calibrated sample is accepted when | |B| − B_ref | ≤ max_field_dev_ut and | dip − dip_ref | ≤
+# max_dip_dev_deg. The references come from the World Magnetic Model (or a 3-D calibration's own
+# field) when given; the samples seen so far fill running histograms of strength and dip, whose
+# medians stand in where no model is given; after warmup_samples the running strength also
+# replaces the model's where the two disagree by more than the band (a steel building, an OS
+# calibration reading low: CK_RUNNING). The model's dip is kept (a scale error does not move the
+# dip, a long disturbed stretch must not teach it), unless its band has held under 10 % of the
+# samples: then the model does not fit the recording and the running dip stands in. The
+# references move only at check_close (each filter node).
+@inner
+def check_reset(p, s, o):
+    """Forget the running histograms; the model's references in force."""
+    fill(s, o, o + N_CK, 0.0)
+    s[o + CK_N_CLOSED] = -1.0
+    s[o + CK_REF_B], s[o + CK_REF_B_ON] = p[P_CK_MODEL_B], p[P_CK_MODEL_B_ON]
+    s[o + CK_REF_D], s[o + CK_REF_D_ON] = p[P_CK_MODEL_D], p[P_CK_MODEL_D_ON]
+    s[o + CK_RUNNING] = 1.0 - p[P_CK_MODEL_B_ON]
+
+
+@inner
+def check_update(p, s, o, total, dip):
+    """One sample: ``| |B| − B_ref | ≤ tol_b`` and ``| dip − dip_ref | ≤ tol_d`` (and recorded)."""
+    if total == total:
+        i = int(total / TOTAL_BIN_UT)
+        i = i if 0 <= i < TOTAL_BINS else (0 if i < 0 else TOTAL_BINS - 1)
+        s[o + CK_HIST_B + i] += 1.0
+        s[o + CK_N] += 1.0
+        if dip == dip:
+            j = int((dip + 90.0) / DIP_BIN_DEG)
+            j = j if 0 <= j < DIP_BINS else (0 if j < 0 else DIP_BINS - 1)
+            s[o + CK_HIST_D + j] += 1.0
+    ok = s[o + CK_REF_B_ON] == 0.0 or abs(total - s[o + CK_REF_B]) <= p[P_CK_TOL_B]
+    if s[o + CK_REF_D_ON] != 0.0:
+        ok = ok and abs(dip - s[o + CK_REF_D]) <= p[P_CK_TOL_D]
+    return ok
+
+
+@inner
+def _hist_median(s, start, bins, width, lo):
+    """Median (bin centre) of a histogram block, NaN when empty."""
+    tot = 0.0
+    for i in range(bins):
+        tot += s[start + i]
+    if tot == 0.0:
+        return np.nan
+    c = 0.0
+    for i in range(bins):
+        c += s[start + i]
+        if c >= 0.5 * tot:
+            return lo + (i + 0.5) * width
+    return lo + (bins - 0.5) * width
+
+
+@inner
+def check_close(p, s, o):
+    """A filter node ends: the references re-evaluated from the histograms (after the warm-up)."""
+    n = s[o + CK_N]
+    if n < p[P_CK_WARMUP] or n == s[o + CK_N_CLOSED]:
+        return  # before the warm-up the model's; nothing new seen: the references stand
+    s[o + CK_N_CLOSED] = n
+    mb = _hist_median(s, o + CK_HIST_B, TOTAL_BINS, TOTAL_BIN_UT, 0.0)
+    md = _hist_median(s, o + CK_HIST_D, DIP_BINS, DIP_BIN_DEG, -90.0)
+    model_b, model_d = p[P_CK_MODEL_B], p[P_CK_MODEL_D]
+    if p[P_CK_MODEL_B_ON] != 0.0 and abs(mb - model_b) <= p[P_CK_TOL_B]:
+        s[o + CK_REF_B], s[o + CK_REF_B_ON], running = model_b, 1.0, 0.0
+    else:
+        s[o + CK_REF_B], s[o + CK_REF_B_ON], running = mb, 1.0, 1.0
+    # the dip keeps the model's (a scale error does not move it, a disturbed stretch must not teach
+    # it) unless the model's band has held under 10 % of the samples: then the running dip
+    if p[P_CK_MODEL_D_ON] != 0.0:
+        s[o + CK_REF_D], s[o + CK_REF_D_ON] = model_d, 1.0
+        if md == md:
+            n_d = band = 0.0
+            lo = max(int((model_d - p[P_CK_TOL_D] + 90.0) / DIP_BIN_DEG), 0)
+            hi = min(int((model_d + p[P_CK_TOL_D] + 90.0) / DIP_BIN_DEG) + 1, DIP_BINS)
+            for j in range(DIP_BINS):
+                n_d += s[o + CK_HIST_D + j]
+                if lo <= j < hi:
+                    band += s[o + CK_HIST_D + j]
+            if n_d > 0.0 and band < MODEL_FIT_MIN * n_d:
+                s[o + CK_REF_D], running = md, 1.0
+    elif md == md:
+        s[o + CK_REF_D], s[o + CK_REF_D_ON] = md, 1.0
+    else:
+        s[o + CK_REF_D_ON] = 0.0
+    s[o + CK_RUNNING] = running
+
+
+# === 5. heading filter ==========================================================================
+@pyjit
+def kf_reset(p, s, o):
+    """Uninitialised: no north, bias 0, ``P = diag(π², σ_b0²)``."""
+    fill(s, o, o + N_KF, 0.0)
+    s[o + KF_P00], s[o + KF_P11] = math.pi * math.pi, p[P_KF_P11_0]
+
+
+@pyjit
+def kf_predict(p, s, o, du, dt, extra):
+    """``x = F x + B u`` with ``F = [[1, −dt], [0, 1]]``, ``B u = [Δu, 0]``; ``P = F P F' + Q``."""
+    s[o + KF_PSI] = s[o + KF_PSI] + du - s[o + KF_B] * dt
+    p00, p01, p11 = s[o + KF_P00], s[o + KF_P01], s[o + KF_P11]
+    # Q = diag(q_h dt, q_b dt), plus the tumbling variance on the heading
+    s[o + KF_P00] = p00 - 2.0 * dt * p01 + dt * dt * p11 + p[P_KF_QH] * dt + extra
+    s[o + KF_P01] = p01 - dt * p11
+    s[o + KF_P11] = p11 + p[P_KF_QB] * dt
+
+
+@pyjit
+def kf_update(p, s, o, z, r, dt):
+    """Compass measurement ``z`` (rad) of variance ``R``: gated at ``gate_sigma``; True when used."""
+    if s[o + KF_INIT] == 0.0:  # first fix of north: x0 = [z, 0], P0 = diag(R, σ_b0²)
+        s[o + KF_PSI], s[o + KF_B] = z, 0.0
+        s[o + KF_P00], s[o + KF_P01], s[o + KF_P11] = r, 0.0, p[P_KF_P11_0]
+        s[o + KF_INIT], s[o + KF_USED], s[o + KF_REFUSED] = 1.0, 1.0, 0.0
+        return True
+    nu = (z - s[o + KF_PSI] + math.pi) % (2.0 * math.pi) - math.pi  # ν wrapped to [−π, π)
+    s_ = s[o + KF_P00] + r  # S = H P H' + R
+    g2 = p[P_KF_G2]
+    if nu * nu > g2 * s_:
+        s[o + KF_REFUSED] += dt
+        if s[o + KF_REFUSED] >= p[P_KF_RESET]:  # locked out: take the compass again
+            s[o + KF_P00] += nu * nu
+            s_ = s[o + KF_P00] + r
+    if nu * nu > g2 * s_:
+        s[o + KF_USED] = 0.0
+        return False
+    s[o + KF_REFUSED] = 0.0
+    k0, k1 = s[o + KF_P00] / s_, s[o + KF_P01] / s_  # K = P H' S⁻¹
+    s[o + KF_PSI], s[o + KF_B] = s[o + KF_PSI] + k0 * nu, s[o + KF_B] + k1 * nu  # x = x + K ν
+    p00, p01, p11 = s[o + KF_P00], s[o + KF_P01], s[o + KF_P11]
+    s[o + KF_P00], s[o + KF_P01], s[o + KF_P11] = (1.0 - k0) * p00, (1.0 - k0) * p01, p11 - k1 * p01  # P = (I − K H) P
+    s[o + KF_USED] = 1.0
+    return True
+
+

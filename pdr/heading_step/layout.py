@@ -1,0 +1,153 @@
+r"""The heading step's layout: every index of its parameter, state and output vectors, and the packing of the options.
+
+Plain Python (no compiler): ``par`` (float64, :data:`N_PAR`) holds the configuration, ``P_*`` indices then
+the refiner's block at :data:`PO_RF` (``RP_*``). ``st`` (float64, :data:`N_ST`) holds one block per stage at
+``O_TL`` (tilt, ``TL_*``), ``O_BI`` (bias, ``BI_*``), ``O_KF`` (filter, ``KF_*``), ``O_CK`` (field check,
+``CK_*``, with its two histograms), ``O_RF`` (refiner, ``RF_*``), ``O_CO`` (the core: gyro integral, node
+sums, ``CO_*``) and ``O_IN`` (intake, ``IN_*``). ``None`` is NaN for times; flags are 0.0 / 1.0. ``q``
+(cap, 5): the reorder buffer, rows ``(t, kind, x, y, z)`` sorted by (time, kind, arrival); ``out``
+(cap + 16, :data:`N_ROW`): the rows an intake call writes (``R_*`` columns); ``nodes`` (n, :data:`N_NODE`):
+the closed filter nodes (``N_*`` columns).
+
+Units: times s, accelerometer m/s², gyroscope rad/s, field µT, angles rad unless ``_DEG``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+ACC, GYRO, MAG, MAG_UNCAL = 0, 1, 2, 3  # event kinds; also the order of equal times
+G0_MPS2 = 9.80665
+MIN_START_ACC_MPS2 = 2.0
+SESSION_CONFIRM = 3  # samples beyond a long gap that start a new session (fewer: strays)
+FIRST_GUESS_VAR = math.radians(90.0) ** 2  # variance of a first north from a refused compass
+TWO_PI = 2.0 * math.pi
+B0 = math.radians(60.0)  # pdr.frames.UPRIGHT_BLEND_START_DEG
+BW = math.radians(90.0 - 60.0)  # UPRIGHT_BLEND_END_DEG − START
+SIN_B0 = math.sin(B0)
+TOTAL_BIN_UT, TOTAL_BINS = 0.5, 500  # running field-strength histogram: 0..250 µT
+DIP_BIN_DEG, DIP_BINS = 0.5, 360  # running dip histogram: −90..90°
+MODEL_FIT_MIN = 0.10  # the model's dip band must have held this share of the samples, else running
+N_BINS = 27  # refiner direction bins: 3 × 3 × 3 sign patterns
+BIN_EDGE = 0.38  # |u_i| above this counts as + or −
+
+# --- par: configuration ------------------------------------------------------------------------
+(P_TILT_TAU, P_TILT_BAND, P_TILT_RATE2, P_TILT_MAX_DT,
+ P_BIAS_ON, P_BIAS_RATE2, P_BIAS_ACC, P_BIAS_MIN_S, P_BIAS_TAU,
+ P_REF_ON, P_CAL_ON, P_CAL_MODE, P_H0, _P_H0Y, _P_H0Z, P_S) = range(16)  # P_S: 9 (row-major S)
+(P_HC, _P_HCY, P_HM, _P_HM1, _P_HM2, _P_HM3,  # 2-D block: centre (2), matrix (2 × 2)
+ P_AXIS_ON, P_AXIS, _P_AY, _P_AZ, P_USE_RAW, P_OS_ONLY,
+ P_KF_QH, P_KF_QB, P_KF_G2, P_KF_RESET, P_KF_P11_0,
+ P_CK_TOL_B, P_CK_TOL_D, P_CK_MODEL_B, P_CK_MODEL_B_ON, P_CK_MODEL_D, P_CK_MODEL_D_ON, P_CK_WARMUP,
+ P_DT, P_MIN_FRAC, P_SIG_C2, P_TUMBLE_W, P_TUMBLE_K2, P_OFF, P_WINDOW, P_MAX_GAP,
+ P_ALL_ROWS) = range(P_S + 9, P_S + 9 + 33)
+PO_RF = P_ALL_ROWS + 1  # the refiner's parameter block
+(RP_WINDOW, RP_MAX_GAP, RP_AGE, RP_CAP, RP_EVERY, RP_MIN_BINS, RP_MIN_TURN_DEG, RP_MAX_SCALE,
+ RP_MAX_SIGMA, RP_GATE, RP_PRIOR_ON, RP_PRIOR) = range(12)  # RP_PRIOR: 3
+N_RP = RP_PRIOR + 3
+N_PAR = PO_RF + N_RP
+CAL_3D, CAL_SENSOR_XY, CAL_HORIZONTAL = 0, 1, 2  # P_CAL_MODE
+
+# --- st: state, one block per stage -----------------------------------------------------------
+(TL_GX, TL_GY, TL_GZ, TL_READY, TL_T_ACC, TL_T_GYRO, TL_W2, TL_TURN, TL_C, TL_S, TL_KX, TL_KY, TL_KZ,
+ TL_ACC_DEV) = range(14)
+N_TL = 14
+BI_BX, BI_BY, BI_BZ, BI_T_PREV, BI_SINCE, BI_ACC_DEV = range(6)
+N_BI = 6
+KF_PSI, KF_B, KF_P00, KF_P01, KF_P11, KF_INIT, KF_USED, KF_REFUSED = range(8)
+N_KF = 8
+CK_N, CK_N_CLOSED, CK_REF_B, CK_REF_B_ON, CK_REF_D, CK_REF_D_ON, CK_RUNNING, CK_HIST_B = range(8)
+CK_HIST_D = CK_HIST_B + TOTAL_BINS
+N_CK = CK_HIST_D + DIP_BINS
+(RF_X, _RF_X1, _RF_X2, _RF_X3, RF_X_ON, RF_H, _RF_H1, _RF_H2, RF_H_ON, RF_SCALE, RF_SIG, _RF_S1, _RF_S2,
+ RF_SIG_ON, RF_S2, RF_S2_ON, RF_N_ROWS, RF_SOLVES, RF_ACCEPTED, RF_T_SOLVE, RF_T_PREV, RF_ORIGIN, RF_WIN,
+ RF_ACC6) = range(24)
+RF_M_START = RF_ACC6 + 6
+RF_M_LAST = RF_M_START + 3
+RF_VOID = RF_M_LAST + 3
+RF_PREV = RF_VOID + 1  # 6: ω × m and ω of the previous sample
+RF_NN = RF_PREV + 6  # 27 × 16 normal matrices
+RF_RR = RF_NN + N_BINS * 16  # 27 × 4
+RF_YY = RF_RR + N_BINS * 4
+RF_CNT = RF_YY + N_BINS
+RF_TURN = RF_CNT + N_BINS
+RF_TBIN = RF_TURN + N_BINS
+RF_SC = RF_TBIN + N_BINS  # scratch of a solve (96): [n | I] 32, n 16, r 4, x 4, n⁻¹ 16, a row 12
+N_RF = RF_SC + 96
+(CO_H, _CO_H1, _CO_H2, CO_WL, _CO_WL1, _CO_WL2, CO_G, CO_T0, CO_NODE, CO_NODE_END, CO_G_NODE, CO_T_NODE,
+ CO_CS, CO_SN, CO_CS_ALL, CO_SN_ALL, CO_N_MAG, CO_N_OK, CO_N_FIN, CO_TUMBLE, CO_HAVE_MAG, CO_SAW_OS,
+ CO_MAG_OS, CO_A1, _CO_A1Y, _CO_A1Z, CO_MAG_BAD, CO_LAST_NODE, CO_NODES_LOGGED, CO_SESSION, CO_TOT_MAG,
+ CO_TOT_OK, CO_HAD_RAW) = range(33)
+N_CO = 33
+(IN_NEWEST, IN_RELEASED, IN_LATE, IN_SESSIONS, IN_STRAYS, IN_N_JUMP, IN_QH, IN_QN, IN_JUMP) = range(9)
+IN_WORK = IN_JUMP + 5 * SESSION_CONFIRM  # the samples one push is working through (≤ 8)
+IN_REST = IN_WORK + 5 * 8  # room to move them
+N_IN = IN_REST + 5 * 8
+O_TL = 0
+O_BI = O_TL + N_TL
+O_KF = O_BI + N_BI
+O_CK = O_KF + N_KF
+O_RF = O_CK + N_CK
+O_CO = O_RF + N_RF
+O_IN = O_CO + N_CO
+N_ST = O_IN + N_IN
+
+# --- out rows (per gyroscope sample) and the node log -------------------------------------------
+(R_T, R_HEAD_RAD, R_DEV_RAD, R_ACC_DEG, R_DISTURBED, R_VALID, R_CAL, R_UX, R_UY, R_UZ, R_G, R_NODE,
+ R_SESSION, R_HEAD_DEG, R_DEV_DEG) = range(15)
+N_ROW = 15
+CAL_OS, CAL_REFINED, CAL_GIVEN = 0.0, 1.0, 2.0  # R_CAL: "os", "refined:gyro-hard-iron", the calibration's
+(N_PSI, N_B, N_P00, N_P01, N_P11, N_PSI_P, N_B_P, N_P00_P, N_P01_P, N_P11_P, N_INIT, N_USED, N_T_END,
+ N_G_END, N_SESSION, N_RUNNING) = range(16)
+N_NODE = 16
+Q_COLS = 5
+OUT_SLACK = 16  # out rows beyond the reorder buffer's capacity (the last one: the newest estimate)
+
+
+
+# === packing the configuration (plain Python) ==================================================
+def new_par() -> np.ndarray:
+    """A parameter vector of zeros (every stage off); fill it with :func:`set_tilt` and the like."""
+    return np.zeros(N_PAR)
+
+
+def set_tilt(par: np.ndarray, tau_s: float, acc_band_mps2: float, rate_scale_radps: float,
+             max_gyro_dt_s: float) -> np.ndarray:
+    """The tilt's options (:class:`pdr.motion.attitude.TiltConfig`) into ``par``; returns ``par``."""
+    par[P_TILT_TAU], par[P_TILT_BAND] = float(tau_s), float(acc_band_mps2)
+    par[P_TILT_RATE2], par[P_TILT_MAX_DT] = float(rate_scale_radps) ** 2, float(max_gyro_dt_s)
+    return par
+
+
+def set_bias(par: np.ndarray, still_rate_radps: float, still_acc_band_mps2: float, still_min_s: float,
+             tau_s: float) -> np.ndarray:
+    """The gyroscope bias's options (:class:`pdr.motion.attitude.GyroBiasConfig`) into ``par``, switched on."""
+    par[P_BIAS_ON], par[P_BIAS_RATE2] = 1.0, float(still_rate_radps) ** 2
+    par[P_BIAS_ACC], par[P_BIAS_MIN_S], par[P_BIAS_TAU] = float(still_acc_band_mps2), float(still_min_s), float(tau_s)
+    return par
+
+
+def set_refine(rp: np.ndarray, window_s: float, max_gap_s: float, age_s: float, bin_cap: float,
+               solve_every_s: float, min_bins: int, min_turn_deg: float, max_scale_error: float,
+               max_sigma_ut: float, gate: float, prior_hard_iron_ut=None) -> np.ndarray:  # noqa: ANN001
+    """The refiner's options (:class:`pdr.calibration.online.RefineConfig`) into its block ``rp``."""
+    rp[RP_WINDOW], rp[RP_MAX_GAP], rp[RP_AGE], rp[RP_CAP] = window_s, max_gap_s, age_s, bin_cap
+    rp[RP_EVERY], rp[RP_MIN_BINS], rp[RP_MIN_TURN_DEG] = solve_every_s, min_bins, min_turn_deg
+    rp[RP_MAX_SCALE], rp[RP_MAX_SIGMA], rp[RP_GATE] = max_scale_error, max_sigma_ut, gate
+    if prior_hard_iron_ut is not None:
+        rp[RP_PRIOR_ON] = 1.0
+        rp[RP_PRIOR:RP_PRIOR + 3] = np.asarray(prior_hard_iron_ut, dtype=np.float64).reshape(3)
+    return rp
+
+
+def set_filter(par: np.ndarray, sigma_heading_deg_per_sqrt_s: float, sigma_bias_deg_s_per_sqrt_s: float,
+               gate_sigma: float, reset_after_s: float, initial_bias_sigma_deg_s: float) -> np.ndarray:
+    """The heading filter's options (:class:`pdr.heading.fusion.FusionConfig`) into ``par``."""
+    par[P_KF_QH] = math.radians(sigma_heading_deg_per_sqrt_s) ** 2
+    par[P_KF_QB] = math.radians(sigma_bias_deg_s_per_sqrt_s) ** 2
+    par[P_KF_G2] = float(gate_sigma) ** 2
+    par[P_KF_RESET] = float(reset_after_s)
+    par[P_KF_P11_0] = math.radians(initial_bias_sigma_deg_s) ** 2
+    return par

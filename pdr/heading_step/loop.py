@@ -1,0 +1,207 @@
+"""The intake of the heading step (reorder buffer, late samples, strays, sessions) and its entry points (compiled)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from pdr.heading_step.core import core_event, core_reset
+from pdr.heading_step.jit import alloc, fill, inner, once, pyjit
+from pdr.heading_step.layout import (
+    ACC,
+    CO_NODES_LOGGED,
+    CO_SESSION,
+    GYRO,
+    IN_JUMP,
+    IN_LATE,
+    IN_N_JUMP,
+    IN_NEWEST,
+    IN_QH,
+    IN_QN,
+    IN_RELEASED,
+    IN_REST,
+    IN_SESSIONS,
+    IN_STRAYS,
+    IN_WORK,
+    MAG,
+    MAG_UNCAL,
+    N_CO,
+    N_IN,
+    N_NODE,
+    N_ROW,
+    O_CO,
+    O_IN,
+    OUT_SLACK,
+    P_MAX_GAP,
+    P_WINDOW,
+    Q_COLS,
+    SESSION_CONFIRM,
+)
+
+
+@inner
+def _release(p, st, q, out, n_out, nodes, upto):
+    """Process the buffered samples up to ``upto`` in (time, kind, arrival) order."""
+    while st[O_IN + IN_QN] > 0 and q[int(st[O_IN + IN_QH]), 0] <= upto:
+        h = int(st[O_IN + IN_QH])
+        t = q[h, 0]
+        st[O_IN + IN_QH] += 1.0
+        st[O_IN + IN_QN] -= 1.0
+        st[O_IN + IN_RELEASED] = t
+        if core_event(p, st, int(q[h, 1]), t, q[h, 2], q[h, 3], q[h, 4], out, n_out, nodes):
+            n_out += 1
+    if st[O_IN + IN_QN] == 0:
+        st[O_IN + IN_QH] = 0.0
+    return n_out
+
+
+@once
+def _accept(p, st, q, out, n_out, nodes, k, t, x, y, z):
+    if p[P_WINDOW] == 0.0 and st[O_IN + IN_QN] == 0:
+        st[O_IN + IN_RELEASED] = t  # in order, nothing held: straight through
+        if t > st[O_IN + IN_NEWEST]:
+            st[O_IN + IN_NEWEST] = t
+        if core_event(p, st, k, t, x, y, z, out, n_out, nodes):
+            n_out += 1
+        return n_out
+    qh, qn = int(st[O_IN + IN_QH]), int(st[O_IN + IN_QN])
+    if qh + qn >= q.shape[0]:  # compact to the front
+        for i in range(qn):
+            for j in range(Q_COLS):
+                q[i, j] = q[qh + i, j]
+        qh = 0
+        st[O_IN + IN_QH] = 0.0
+    pos = qh + qn  # stable insertion: after every held sample of the same time and kind
+    while pos > qh and (q[pos - 1, 0] > t or (q[pos - 1, 0] == t and q[pos - 1, 1] > k)):
+        for j in range(Q_COLS):
+            q[pos, j] = q[pos - 1, j]
+        pos -= 1
+    q[pos, 0], q[pos, 1], q[pos, 2], q[pos, 3], q[pos, 4] = t, k, x, y, z
+    st[O_IN + IN_QN] = qn + 1
+    if t > st[O_IN + IN_NEWEST]:
+        st[O_IN + IN_NEWEST] = t
+    return _release(p, st, q, out, n_out, nodes, st[O_IN + IN_NEWEST] - p[P_WINDOW])
+
+
+@pyjit
+def intake_reset(p, st):
+    """A fresh provider: every stage, the buffer and the counters."""
+    fill(st, O_CO, O_CO + N_CO, 0.0)
+    core_reset(p, st)
+    fill(st, O_IN, O_IN + N_IN, 0.0)
+    st[O_IN + IN_NEWEST] = st[O_IN + IN_RELEASED] = -np.inf
+    st[O_IN + IN_SESSIONS] = 1.0
+
+
+@inner
+def intake_push(p, st, q, out, n_out, nodes, k, t, x, y, z):
+    """One sample as it arrives; returns the number of rows in ``out``.
+
+    Dropped when late, held when far ahead (a new session or a stray), else buffered for
+    ``reorder_window_s`` and released in time order through :func:`core_event`.
+    """
+    w = O_IN + IN_WORK  # st[w:w + 40]: the samples to work through (this one, or a session's held ones)
+    st[w], st[w + 1], st[w + 2], st[w + 3], st[w + 4] = k, t, x, y, z
+    nw, i = 1, 0
+    max_gap = p[P_MAX_GAP]
+    while i < nw:
+        k, t, x, y, z = int(st[w + 5 * i]), st[w + 5 * i + 1], st[w + 5 * i + 2], st[w + 5 * i + 3], st[w + 5 * i + 4]
+        i += 1
+        if t < st[O_IN + IN_RELEASED]:
+            st[O_IN + IN_LATE] += 1.0  # later than the reorder window: dropped
+            continue
+        nj = int(st[O_IN + IN_N_JUMP])
+        if nj > 0:  # samples far ahead of the rest, held: a new session, or strays?
+            if t > st[O_IN + IN_NEWEST] + max_gap:
+                for j in range(5):
+                    st[O_IN + IN_JUMP + 5 * nj + j] = st[w + 5 * (i - 1) + j]
+                nj += 1
+                st[O_IN + IN_N_JUMP] = nj
+                if nj < SESSION_CONFIRM:
+                    continue
+                # a new session: what the buffer holds ends the old one, every stage starts again,
+                # then the held samples go first, before the rest of the work
+                n_rest = nw - i  # the rest goes behind the held samples (at most 8 in all)
+                rest = O_IN + IN_REST
+                for j in range(5 * n_rest):
+                    st[rest + j] = st[w + 5 * i + j]
+                for j in range(5 * nj):
+                    st[w + j] = st[O_IN + IN_JUMP + j]
+                for j in range(5 * n_rest):
+                    st[w + 5 * nj + j] = st[rest + j]
+                nw, i = nj + n_rest, 0
+                st[O_IN + IN_N_JUMP] = 0.0
+                n_out = _release(p, st, q, out, n_out, nodes, np.inf)
+                core_reset(p, st)
+                st[O_CO + CO_SESSION] += 1.0
+                st[O_IN + IN_QN] = st[O_IN + IN_QH] = 0.0
+                st[O_IN + IN_NEWEST] = st[O_IN + IN_RELEASED] = -np.inf
+                st[O_IN + IN_SESSIONS] += 1.0
+                continue
+            st[O_IN + IN_STRAYS] += nj  # the stream went on where it was: they were strays
+            st[O_IN + IN_N_JUMP] = 0.0
+        if t > st[O_IN + IN_NEWEST] + max_gap and st[O_IN + IN_NEWEST] > -np.inf:
+            for j in range(5):
+                st[O_IN + IN_JUMP + j] = st[w + 5 * (i - 1) + j]
+            st[O_IN + IN_N_JUMP] = 1.0
+            continue
+        n_out = _accept(p, st, q, out, n_out, nodes, k, t, x, y, z)
+    return n_out
+
+
+# === entry points ===============================================================================
+_NO_NODES = (0, N_NODE)
+
+
+@alloc
+def provider_call(p, st, q, out, t, mask, ax, ay, az, gx, gy, gz, mx, my, mz, rx, ry, rz):
+    """``HeadingProvider.update`` / ``push`` / ``flush``: the samples of one call, in the order acc, gyro, mag, mag_uncal.
+
+    ``mask`` bits: 1 acc, 2 gyro, 4 mag, 8 mag_uncal; 16: end of input (the buffer released, held
+    strays dropped). Returns the rows written into ``out`` (the newest copied into its last row as
+    well); −1: the buffer is full (nothing done; grow ``q`` and ``out``); −2: ``t`` is not finite.
+    """
+    nodes = np.empty(_NO_NODES)
+    if mask & 16:
+        st[O_IN + IN_STRAYS] += st[O_IN + IN_N_JUMP]
+        st[O_IN + IN_N_JUMP] = 0.0
+        return _release(p, st, q, out, 0, nodes, np.inf)
+    if not math.isfinite(t):
+        return -2
+    if int(st[O_IN + IN_QN]) + 2 * OUT_SLACK > q.shape[0]:
+        return -1
+    n = 0
+    if mask & 1:
+        n = intake_push(p, st, q, out, n, nodes, ACC, t, ax, ay, az)
+    if mask & 2:
+        n = intake_push(p, st, q, out, n, nodes, GYRO, t, gx, gy, gz)
+    if mask & 4:
+        n = intake_push(p, st, q, out, n, nodes, MAG, t, mx, my, mz)
+    if mask & 8:
+        n = intake_push(p, st, q, out, n, nodes, MAG_UNCAL, t, rx, ry, rz)
+    if n > 0:  # the newest estimate also in the last row (update() reads that one only)
+        last = out.shape[0] - 1
+        for c in range(N_ROW):
+            out[last, c] = out[n - 1, c]
+    return n
+
+
+@alloc
+def batch_run(p, st, kinds, t, v, rows, nodes):
+    """The whole recording's events (time-ordered) through :func:`intake_push`, in one loop.
+
+    Every row an event writes goes straight into ``rows`` (one per gyroscope sample once the tilt
+    is ready: ``rows`` needs at least as many rows as there are gyroscope events), every closed
+    filter node into ``nodes``. Returns (rows written, nodes closed); nodes beyond ``nodes``' length
+    are counted but not written (call again with more room). ``par`` must have ``P_WINDOW`` 0 (the
+    events are in order) and ``P_ALL_ROWS`` 1.
+    """
+    q = np.empty((2 * OUT_SLACK, Q_COLS))  # never used with P_WINDOW 0
+    nr = 0
+    for i in range(t.shape[0]):
+        nr = intake_push(p, st, q, rows, nr, nodes, int(kinds[i]), t[i], v[i, 0], v[i, 1], v[i, 2])
+    nr = _release(p, st, q, rows, nr, nodes, np.inf)
+    return nr, int(st[O_CO + CO_NODES_LOGGED])
+
+

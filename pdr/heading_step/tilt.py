@@ -1,0 +1,158 @@
+"""Stages 1 and 2 of the heading step: the gyro-aided tilt and the gyroscope bias (compiled)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from pdr.heading_step.jit import alloc, fill, pyjit
+from pdr.heading_step.layout import (
+    ACC,
+    BI_ACC_DEV,
+    BI_BX,
+    BI_BY,
+    BI_BZ,
+    BI_SINCE,
+    BI_T_PREV,
+    G0_MPS2,
+    GYRO,
+    MIN_START_ACC_MPS2,
+    N_BI,
+    N_TL,
+    P_BIAS_ACC,
+    P_BIAS_MIN_S,
+    P_BIAS_RATE2,
+    P_BIAS_TAU,
+    P_TILT_BAND,
+    P_TILT_MAX_DT,
+    P_TILT_RATE2,
+    P_TILT_TAU,
+    TL_ACC_DEV,
+    TL_C,
+    TL_GX,
+    TL_GY,
+    TL_GZ,
+    TL_KX,
+    TL_KY,
+    TL_KZ,
+    TL_READY,
+    TL_S,
+    TL_T_ACC,
+    TL_T_GYRO,
+    TL_TURN,
+    TL_W2,
+)
+
+
+@pyjit
+def tilt_reset(s, o):
+    """Forget the tilt (no gravity yet)."""
+    fill(s, o, o + N_TL, 0.0)
+    s[o + TL_T_ACC] = np.nan
+    s[o + TL_T_GYRO] = np.nan
+    s[o + TL_ACC_DEV] = np.inf
+
+
+@pyjit
+def tilt_correct(p, s, o, t, ax, ay, az):
+    """Accelerometer sample: ``g ← g + β (a − g)``, ``β = (1 − e^(−Δt/τ)) / (1 + (dev/σ_a)²) / (1 + |ω|²/ω₀²)``."""
+    norm = math.sqrt(ax * ax + ay * ay + az * az)
+    dev = norm - G0_MPS2
+    s[o + TL_ACC_DEV] = dev if dev >= 0.0 else -dev
+    if s[o + TL_READY] == 0.0:
+        if norm > MIN_START_ACC_MPS2:  # a zero (or glitched) first sample does not start the tilt
+            s[o + TL_GX], s[o + TL_GY], s[o + TL_GZ] = ax, ay, az
+            s[o + TL_READY], s[o + TL_T_ACC] = 1.0, t
+        return
+    dt = t - s[o + TL_T_ACC]
+    dt = 0.0 if dt < 0.0 else (1.0 if dt > 1.0 else dt)
+    s[o + TL_T_ACC] = t
+    da = dev / p[P_TILT_BAND]
+    beta = -math.expm1(-dt / p[P_TILT_TAU]) / ((1.0 + da * da) * (1.0 + s[o + TL_W2] / p[P_TILT_RATE2]))
+    s[o + TL_GX] += beta * (ax - s[o + TL_GX])
+    s[o + TL_GY] += beta * (ay - s[o + TL_GY])
+    s[o + TL_GZ] += beta * (az - s[o + TL_GZ])
+
+
+@pyjit
+def tilt_predict(p, s, o, t, wx, wy, wz):
+    """Gyroscope sample: ``g ← R(−ω Δt) g`` (Rodrigues); returns the interval integrated, s."""
+    if s[o + TL_T_GYRO] != s[o + TL_T_GYRO]:  # none yet
+        dt = 0.0
+    else:
+        dt = t - s[o + TL_T_GYRO]
+        mx = p[P_TILT_MAX_DT]
+        dt = 0.0 if dt < 0.0 else (mx if dt > mx else dt)
+    s[o + TL_T_GYRO] = t
+    w2 = wx * wx + wy * wy + wz * wz
+    s[o + TL_W2] = w2
+    if s[o + TL_READY] == 0.0 or dt == 0.0 or w2 == 0.0:
+        s[o + TL_TURN] = 0.0
+        return dt
+    wn = math.sqrt(w2)
+    th = wn * dt
+    kx, ky, kz = wx / wn, wy / wn, wz / wn
+    c, sn = math.cos(th), math.sin(th)
+    s[o + TL_TURN], s[o + TL_C], s[o + TL_S], s[o + TL_KX], s[o + TL_KY], s[o + TL_KZ] = 1.0, c, sn, kx, ky, kz
+    gx, gy, gz = s[o + TL_GX], s[o + TL_GY], s[o + TL_GZ]
+    kg = (kx * gx + ky * gy + kz * gz) * (1.0 - c)
+    # R(−θ k) g = g cosθ − (k × g) sinθ + k (k·g)(1 − cosθ)
+    s[o + TL_GX] = gx * c - (ky * gz - kz * gy) * sn + kx * kg
+    s[o + TL_GY] = gy * c - (kz * gx - kx * gz) * sn + ky * kg
+    s[o + TL_GZ] = gz * c - (kx * gy - ky * gx) * sn + kz * kg
+    return dt
+
+
+@alloc
+def tilt_run(p, kinds, t, v, g_out, dt_out):
+    """The tilt over a time-ordered event sequence (:func:`pdr.motion.attitude.tilt_replay`).
+
+    Gravity after each event into ``g_out`` (0 before the first), and for gyroscope events the
+    interval integrated into ``dt_out``.
+    """
+    tl = np.empty(N_TL)
+    tilt_reset(tl, 0)
+    for i in range(t.shape[0]):
+        k = kinds[i]
+        if k == ACC:
+            tilt_correct(p, tl, 0, t[i], v[i, 0], v[i, 1], v[i, 2])
+        elif k == GYRO:
+            dt_out[i] = tilt_predict(p, tl, 0, t[i], v[i, 0], v[i, 1], v[i, 2])
+        g_out[i, 0], g_out[i, 1], g_out[i, 2] = tl[TL_GX], tl[TL_GY], tl[TL_GZ]
+
+
+# === 2. gyroscope bias ==========================================================================
+@pyjit
+def bias_reset(s, o):
+    """Forget the bias."""
+    fill(s, o, o + N_BI, 0.0)
+    s[o + BI_T_PREV] = np.nan
+    s[o + BI_SINCE] = np.nan
+    s[o + BI_ACC_DEV] = np.inf
+
+
+@pyjit
+def bias_correct(p, s, o, t, wx, wy, wz):
+    """Gyroscope sample → ``ω − b`` (the bias before it); ``b ← b + α (ω − b)`` when still long enough."""
+    ox, oy, oz = wx - s[o + BI_BX], wy - s[o + BI_BY], wz - s[o + BI_BZ]
+    if s[o + BI_T_PREV] != s[o + BI_T_PREV]:
+        dt = 0.0
+    else:
+        dt = t - s[o + BI_T_PREV]
+        dt = 0.0 if dt < 0.0 else (1.0 if dt > 1.0 else dt)
+    s[o + BI_T_PREV] = t
+    still = (wx * wx + wy * wy + wz * wz) < p[P_BIAS_RATE2] and s[o + BI_ACC_DEV] < p[P_BIAS_ACC]
+    if not still:
+        s[o + BI_SINCE] = np.nan
+        return ox, oy, oz
+    if s[o + BI_SINCE] != s[o + BI_SINCE]:
+        s[o + BI_SINCE] = t
+    if t - s[o + BI_SINCE] >= p[P_BIAS_MIN_S] and dt > 0.0:
+        a = -math.expm1(-dt / p[P_BIAS_TAU])
+        s[o + BI_BX] += a * (wx - s[o + BI_BX])
+        s[o + BI_BY] += a * (wy - s[o + BI_BY])
+        s[o + BI_BZ] += a * (wz - s[o + BI_BZ])
+    return ox, oy, oz
+
+
