@@ -2,7 +2,7 @@
 
 The very step of :class:`pdr.heading.provider.HeadingProvider` (:mod:`pdr.heading_step`, compiled), called
 for every event of the recording in one compiled loop (:func:`pdr.heading_step.batch_run`): the
-streams merged in the provider's order (time, then accelerometer, gyroscope, magnetometer, then
+streams merged as it goes, in the provider's order (time, then accelerometer, gyroscope, magnetometer, then
 arrival), through the same intake (long pauses start sessions, strays are dropped), so without
 smoothing it equals the provider fed every sample in order, exactly. ``smooth=True`` adds a
 Rauch–Tung–Striebel pass over the filter nodes of each session (offline tracks).
@@ -17,7 +17,7 @@ import numpy as np
 from pdr.calibration.online import HardIronRefiner
 from pdr.errors import ConfigError
 from pdr.heading.fusion import rts_smooth
-from pdr.heading.provider import ACC, GYRO, MAG, MAG_UNCAL, HeadingProvider, ProviderConfig
+from pdr.heading.provider import GYRO, HeadingProvider, ProviderConfig
 
 __all__ = ["BatchHeading", "axis_turn_rad", "replay_heading"]
 
@@ -71,26 +71,29 @@ class BatchHeading:
     sessions: int = 1
 
 
-def _events(acc, gyro, mag, mag_uncal):  # noqa: ANN001, ANN202
-    """Merge (t, xyz) streams into one event list in the provider's order (time, kind, arrival)."""
-    ts, ks, vs = [], [], []
-    for kind, s in ((ACC, acc), (GYRO, gyro), (MAG, mag), (MAG_UNCAL, mag_uncal)):
+def _streams(acc, gyro, mag, mag_uncal) -> list[tuple[np.ndarray, np.ndarray]]:  # noqa: ANN001
+    """The four streams as float64 (t (N,), values (N, 3)), each in time order (empty when absent).
+
+    Samples without a finite time are left out (the provider refuses them); a stream out of
+    order is put in order, equal times in their arrival order (a stable sort), as the provider's
+    reorder buffer would.
+    """
+    out = []
+    for s in (acc, gyro, mag, mag_uncal):
         if s is None:
+            out.append((np.empty(0), np.empty((0, 3))))
             continue
         t, v = np.asarray(s[0], dtype=np.float64).reshape(-1), np.asarray(s[1], dtype=np.float64)[:, :3]
         if t.shape[0] != v.shape[0]:
             raise ConfigError(f"heading replay: expected as many times as samples, found {t.shape[0]} and {v.shape[0]}")
-        keep = np.isfinite(t)  # the provider refuses a sample without a time
-        ts.append(t[keep])
-        ks.append(np.full(int(keep.sum()), kind, dtype=np.int8))
-        vs.append(v[keep])
-    t = np.concatenate(ts)
-    k = np.concatenate(ks)
-    v = np.concatenate(vs)
-    # stable sort on time of the streams concatenated in kind order: equal times go by kind, then
-    # arrival (each stream is already sorted, so the merge sort only merges runs)
-    order = np.argsort(t, kind="stable")
-    return t[order], k[order], np.ascontiguousarray(np.take(v, order, axis=0))
+        keep = np.isfinite(t)
+        if not keep.all():
+            t, v = t[keep], v[keep]
+        if t.size > 1 and np.any(t[1:] < t[:-1]):
+            order = np.argsort(t, kind="stable")
+            t, v = t[order], v[order]
+        out.append((np.ascontiguousarray(t), np.ascontiguousarray(v)))
+    return out
 
 
 def replay_heading(
@@ -132,22 +135,24 @@ def replay_heading(
     """
     from pdr import heading_step as step
 
-    t, k, v = _events(acc, gyro, mag, mag_uncal)
+    streams = _streams(acc, gyro, mag, mag_uncal)
     prov = HeadingProvider(config, place=place, calibration=calibration, floorplan=floorplan)
     par = prov.step_parameters()
     par[step.P_WINDOW] = 0.0  # in order already: straight through
     par[step.P_ALL_ROWS] = 1.0  # a row for every gyroscope sample once the tilt is ready
     st = prov.step_state()
     dt = float(par[step.P_DT])
-    n_gyro = int(np.count_nonzero(k == GYRO))
-    n_gaps = int(np.count_nonzero(np.diff(t) > prov.config.max_gap_s)) if t.size > 1 else 0
-    span = float(t[-1] - t[0]) if t.size else 0.0
+    n_gyro = streams[GYRO][0].size
+    # filter nodes: one per dt over the span, two more per session (a long gap starts one)
+    ends = [(t[0], t[-1]) for t, _ in streams if t.size]
+    span = max(e[1] for e in ends) - min(e[0] for e in ends) if ends else 0.0
+    n_gaps = sum(int(np.count_nonzero(np.diff(t) > prov.config.max_gap_s)) for t, _ in streams)
     cap = int(span / dt) + 2 * (n_gaps + 2) + 8
     st0 = st.copy()
     while True:
-        rows = np.empty((n_gyro + step.OUT_SLACK, step.N_ROW))  # a row per gyroscope event at most
+        rows = np.empty((n_gyro + step.OUT_SLACK, step.N_ROW))  # a row per gyroscope sample at most
         nodes = np.empty((cap, step.N_NODE))
-        n_rows, n_nodes = step.batch_run(par, st, k, t, v, rows, nodes)
+        n_rows, n_nodes = step.batch_run(par, st, *(a for ts in streams for a in ts), rows, nodes)
         if n_nodes <= cap:
             break
         cap = n_nodes + 8  # more nodes than the bound (should not happen): again with room

@@ -294,7 +294,7 @@ def _entry(step):  # noqa: ANN001, ANN202
     if not f.signatures:
         par, st = step.new_par(), np.zeros(step.N_ST)
         q, out = np.zeros((2 * step.OUT_SLACK, step.Q_COLS)), np.zeros((3 * step.OUT_SLACK, step.N_ROW))
-        f(par, st, q, out, 0.0, 16, *([0.0] * 12))  # end of input on an empty buffer: nothing done
+        f(par, st, q, out, np.empty((0, step.N_NODE)), 0.0, 16, *([0.0] * 12))  # end of input on an empty buffer: nothing done
         f.disable_compile()
     if len(f.signatures) == 1:
         # the compiled function itself, past the dispatcher's type matching (~1 µs a call here);
@@ -381,6 +381,7 @@ class HeadingProvider:
         self._q = np.zeros((cap, step.Q_COLS))
         self._out = np.zeros((cap + step.OUT_SLACK, step.N_ROW))
         self._last = self._out[-1]  # the newest estimate of a call
+        self._nodes = np.empty((0, step.N_NODE))  # the node log (the batch's), not kept here
         self._refiner = None
         if self._par[step.P_REF_ON]:
             self._refiner = HardIronRefiner(cfg.refine, None if calibration is None else calibration.hard_iron_ut,
@@ -486,7 +487,7 @@ class HeadingProvider:
         v = [0.0] * 12
         v[3 * k:3 * k + 3] = xyz
         while True:
-            n = self._call(self._par, self._st, self._q, self._out, t_s, 1 << k, *v)
+            n = self._call(self._par, self._st, self._q, self._out, self._nodes, t_s, 1 << k, *v)
             if n >= 0:
                 return [self._estimate(i) for i in range(n)]
             self._failed(n, t_s)
@@ -521,15 +522,15 @@ class HeadingProvider:
         if mag_uncal is not None:
             rx, ry, rz = mag_uncal
             mask |= 8
-        n = self._call(self._par, self._st, self._q, self._out, t_s, mask, ax, ay, az, gx, gy, gz,
+        n = self._call(self._par, self._st, self._q, self._out, self._nodes, t_s, mask, ax, ay, az, gx, gy, gz,
                        mx, my, mz, rx, ry, rz)
         while n < 0:
             self._failed(n, t_s)
-            n = self._call(self._par, self._st, self._q, self._out, t_s, mask, ax, ay, az, gx, gy, gz,
+            n = self._call(self._par, self._st, self._q, self._out, self._nodes, t_s, mask, ax, ay, az, gx, gy, gz,
                            mx, my, mz, rx, ry, rz)
         return self._estimate(-1) if n else None
 
     def flush(self) -> list[HeadingEstimate]:
         """End of input: process what the reorder buffer still holds (held strays are dropped)."""
-        n = self._call(self._par, self._st, self._q, self._out, 0.0, 16, *([0.0] * 12))
+        n = self._call(self._par, self._st, self._q, self._out, self._nodes, 0.0, 16, *([0.0] * 12))
         return [self._estimate(i) for i in range(n)]

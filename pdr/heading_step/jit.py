@@ -26,22 +26,27 @@ class _PackageCache(FunctionCache):
         return (*super()._index_key(sig, codegen), PACKAGE_STAMP)
 
 
-def _compiled(**options):  # noqa: ANN003, ANN202
+def _compiled(signature: str | None = None, **options):  # noqa: ANN003, ANN202
     """``njit`` cached under the package stamp; where numba finds no writable cache folder, compiled per process.
 
     numba writes its cache beside the package's files (``pdr/heading_step/__pycache__``), or where
     that folder is read-only (a system site-packages) in its user cache folder
     (``$NUMBA_CACHE_DIR``, else ``~/.cache/numba``); with neither writable it refuses
     ``cache=True`` at decoration, and then the step is compiled in every process rather than not at all.
+    A ``signature`` is compiled (or loaded) at once and is then the only one.
     """
 
     def deco(f):  # noqa: ANN001, ANN202
         try:
             d = njit(cache=True, nogil=True, **options)(f)
         except RuntimeError:  # "cannot cache function ...: no locator available"
-            return njit(cache=False, nogil=True, **options)(f)
-        if hasattr(d, "enable_caching"):  # not under NUMBA_DISABLE_JIT=1 (a plain function then)
-            d._cache = _PackageCache(f)  # the dispatcher's cache (what enable_caching sets), keyed on the package
+            d = njit(cache=False, nogil=True, **options)(f)
+        else:
+            if hasattr(d, "enable_caching"):  # not under NUMBA_DISABLE_JIT=1 (a plain function then)
+                d._cache = _PackageCache(f)  # the dispatcher's cache (what enable_caching sets), keyed on the package
+        if signature is not None and hasattr(d, "disable_compile"):
+            d.compile(signature)
+            d.disable_compile()
         return d
 
     return deco
@@ -57,8 +62,12 @@ once = _compiled(_nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True, inl
 alloc = _compiled()  # allocates arrays: reference counting on
 
 
-@pyjit
+@_compiled("void(float64[::1], int64, int64, float64)", _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def fill(a, start, stop, value):
-    """``a[start:stop] = value``, as a loop (a slice assignment costs numba seconds to compile)."""
+    """``a[start:stop] = value``, as a loop (a slice assignment costs numba seconds to compile).
+
+    One signature, compiled at import: calls with constant bounds use it rather than compiling one
+    more copy per constant.
+    """
     for i in range(start, stop):
         a[i] = value

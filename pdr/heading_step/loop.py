@@ -28,7 +28,6 @@ from pdr.heading_step.layout import (
     MAG_UNCAL,
     N_CO,
     N_IN,
-    N_NODE,
     N_ROW,
     O_CO,
     O_IN,
@@ -151,35 +150,35 @@ def intake_push(p, st, q, out, n_out, nodes, k, t, x, y, z):
 
 
 # === entry points ===============================================================================
-_NO_NODES = (0, N_NODE)
-
-
-@alloc
-def provider_call(p, st, q, out, t, mask, ax, ay, az, gx, gy, gz, mx, my, mz, rx, ry, rz):
+@pyjit
+def provider_call(p, st, q, out, nodes, t, mask, ax, ay, az, gx, gy, gz, mx, my, mz, rx, ry, rz):
     """``HeadingProvider.update`` / ``push`` / ``flush``: the samples of one call, in the order acc, gyro, mag, mag_uncal.
 
     ``mask`` bits: 1 acc, 2 gyro, 4 mag, 8 mag_uncal; 16: end of input (the buffer released, held
     strays dropped). Returns the rows written into ``out`` (the newest copied into its last row as
     well); −1: the buffer is full (nothing done; grow ``q`` and ``out``); −2: ``t`` is not finite.
+    ``nodes``: (0, :data:`N_NODE`), the node log the provider does not keep. Allocates nothing: no
+    reference counting, which makes a call from Python a good deal cheaper (an array argument
+    costs a reference-counted wrapper each).
     """
-    nodes = np.empty(_NO_NODES)
     if mask & 16:
         st[O_IN + IN_STRAYS] += st[O_IN + IN_N_JUMP]
         st[O_IN + IN_N_JUMP] = 0.0
-        return _release(p, st, q, out, 0, nodes, np.inf)
+        return _release(p, st, q, out, np.int64(0), nodes, np.inf)
     if not math.isfinite(t):
         return -2
     if int(st[O_IN + IN_QN]) + 2 * OUT_SLACK > q.shape[0]:
         return -1
-    n = 0
+    # int64 counts and kinds, never literal constants: the callees compiled once, for both entry points
+    n = np.int64(0)
     if mask & 1:
-        n = intake_push(p, st, q, out, n, nodes, ACC, t, ax, ay, az)
+        n = intake_push(p, st, q, out, n, nodes, np.int64(ACC), t, ax, ay, az)
     if mask & 2:
-        n = intake_push(p, st, q, out, n, nodes, GYRO, t, gx, gy, gz)
+        n = intake_push(p, st, q, out, n, nodes, np.int64(GYRO), t, gx, gy, gz)
     if mask & 4:
-        n = intake_push(p, st, q, out, n, nodes, MAG, t, mx, my, mz)
+        n = intake_push(p, st, q, out, n, nodes, np.int64(MAG), t, mx, my, mz)
     if mask & 8:
-        n = intake_push(p, st, q, out, n, nodes, MAG_UNCAL, t, rx, ry, rz)
+        n = intake_push(p, st, q, out, n, nodes, np.int64(MAG_UNCAL), t, rx, ry, rz)
     if n > 0:  # the newest estimate also in the last row (update() reads that one only)
         last = out.shape[0] - 1
         for c in range(N_ROW):
@@ -188,20 +187,45 @@ def provider_call(p, st, q, out, t, mask, ax, ay, az, gx, gy, gz, mx, my, mz, rx
 
 
 @alloc
-def batch_run(p, st, kinds, t, v, rows, nodes):
-    """The whole recording's events (time-ordered) through :func:`intake_push`, in one loop.
+def batch_run(p, st, t0, v0, t1, v1, t2, v2, t3, v3, rows, nodes):
+    """The whole recording through :func:`intake_push`, in one loop: the streams merged as it goes.
 
+    ``t0, v0`` … ``t3, v3``: the accelerometer, gyroscope, magnetometer and raw magnetometer
+    streams ((N,) times, (N, 3) values; empty when absent), each in time order; the next event is
+    the earliest, equal times by kind, then each stream's own order (the provider's order).
     Every row an event writes goes straight into ``rows`` (one per gyroscope sample once the tilt
-    is ready: ``rows`` needs at least as many rows as there are gyroscope events), every closed
+    is ready: ``rows`` needs at least as many rows as there are gyroscope samples), every closed
     filter node into ``nodes``. Returns (rows written, nodes closed); nodes beyond ``nodes``' length
     are counted but not written (call again with more room). ``par`` must have ``P_WINDOW`` 0 (the
     events are in order) and ``P_ALL_ROWS`` 1.
     """
     q = np.empty((2 * OUT_SLACK, Q_COLS))  # never used with P_WINDOW 0
-    nr = 0
-    for i in range(t.shape[0]):
-        nr = intake_push(p, st, q, rows, nr, nodes, int(kinds[i]), t[i], v[i, 0], v[i, 1], v[i, 2])
+    nr = np.int64(0)
+    i0 = i1 = i2 = i3 = 0
+    n0, n1, n2, n3 = t0.shape[0], t1.shape[0], t2.shape[0], t3.shape[0]
+    while True:
+        k, tb = -1, np.inf  # strictly earlier only: an equal time goes to the lower kind
+        if i0 < n0:
+            k, tb = 0, t0[i0]
+        if i1 < n1 and (k < 0 or t1[i1] < tb):
+            k, tb = 1, t1[i1]
+        if i2 < n2 and (k < 0 or t2[i2] < tb):
+            k, tb = 2, t2[i2]
+        if i3 < n3 and (k < 0 or t3[i3] < tb):
+            k, tb = 3, t3[i3]
+        if k == 0:
+            nr = intake_push(p, st, q, rows, nr, nodes, np.int64(ACC), tb, v0[i0, 0], v0[i0, 1], v0[i0, 2])
+            i0 += 1
+        elif k == 1:
+            nr = intake_push(p, st, q, rows, nr, nodes, np.int64(GYRO), tb, v1[i1, 0], v1[i1, 1], v1[i1, 2])
+            i1 += 1
+        elif k == 2:
+            nr = intake_push(p, st, q, rows, nr, nodes, np.int64(MAG), tb, v2[i2, 0], v2[i2, 1], v2[i2, 2])
+            i2 += 1
+        elif k == 3:
+            nr = intake_push(p, st, q, rows, nr, nodes, np.int64(MAG_UNCAL), tb, v3[i3, 0], v3[i3, 1], v3[i3, 2])
+            i3 += 1
+        else:
+            break
     nr = _release(p, st, q, rows, nr, nodes, np.inf)
     return nr, int(st[O_CO + CO_NODES_LOGGED])
-
-
