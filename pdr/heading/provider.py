@@ -50,6 +50,7 @@ __all__ = ["ProviderConfig", "HeadingEstimate", "HeadingProvider", "resolve_refe
 
 ACC, GYRO, MAG, MAG_UNCAL = 0, 1, 2, 3  # event kinds; also the order of equal times (as pdr.heading_step)
 _KINDS = {"acc": ACC, "gyro": GYRO, "mag": MAG, "mag_uncal": MAG_UNCAL}
+_new = object.__new__
 
 
 @dataclass(frozen=True)
@@ -372,15 +373,15 @@ class HeadingProvider:
         off = math.radians(self.reference.offset_from_magnetic_deg(label) + cfg.heading_offset_deg)
         self.calibration = calibration
         self._label = label
-        self._names = ("os", "refined:gyro-hard-iron",
-                       "none" if calibration is None else f"calibration:{calibration.method}")
+        self._names = {step.CAL_OS: "os", step.CAL_REFINED: "refined:gyro-hard-iron",
+                       step.CAL_GIVEN: "none" if calibration is None else f"calibration:{calibration.method}"}
         self._step = step
         self._par = _pack(step, cfg, calibration, off, exp_b, md)
         self._st = np.zeros(step.N_ST)
         cap = _capacity(cfg.reorder_window_s)
         self._q = np.zeros((cap, step.Q_COLS))
         self._out = np.zeros((cap + step.OUT_SLACK, step.N_ROW))
-        self._last = self._out[-1]  # the newest estimate of a call
+        self._last = self._out[-1, :step.N_ESTIMATE]  # the newest estimate of a call (a view)
         self._nodes = np.empty((0, step.N_NODE))  # the node log (the batch's), not kept here
         self._refiner = None
         if self._par[step.P_REF_ON]:
@@ -461,7 +462,7 @@ class HeadingProvider:
         st[step.O_IN + step.IN_QH] = 0.0
         self._q = q
         self._out = np.zeros((q.shape[0] + step.OUT_SLACK, step.N_ROW))
-        self._last = self._out[-1]
+        self._last = self._out[-1, :step.N_ESTIMATE]
 
     def _failed(self, n: int, t_s: float) -> None:
         if n == -2:
@@ -473,10 +474,10 @@ class HeadingProvider:
         return self._call(*args)
 
     def _estimate(self, i: int) -> HeadingEstimate:
-        t, _, _, acc, dist, _, cal, _, _, _, _, _, _, h, d = (self._last if i < 0 else self._out[i]).tolist()
-        est = object.__new__(HeadingEstimate)  # the frozen dataclass, filled without its __init__
+        t, h, d, acc, dist, cal = (self._last if i < 0 else self._out[i, :self._step.N_ESTIMATE]).tolist()
+        est = _new(HeadingEstimate)  # the frozen dataclass, filled without its __init__
         est.__dict__.update(t_s=t, heading_deg=h, device_heading_deg=d, accuracy_deg=acc, reference=self._label,
-                            disturbed=dist != 0.0, calibration=self._names[int(cal)])
+                            disturbed=dist != 0.0, calibration=self._names[cal])
         return est
 
     def push(self, t_s: float, kind: str, xyz) -> list[HeadingEstimate]:  # noqa: ANN001
@@ -524,11 +525,21 @@ class HeadingProvider:
             mask |= 8
         n = self._call(self._par, self._st, self._q, self._out, self._nodes, t_s, mask, ax, ay, az, gx, gy, gz,
                        mx, my, mz, rx, ry, rz)
-        while n < 0:
-            self._failed(n, t_s)
-            n = self._call(self._par, self._st, self._q, self._out, self._nodes, t_s, mask, ax, ay, az, gx, gy, gz,
-                           mx, my, mz, rx, ry, rz)
-        return self._estimate(-1) if n else None
+        if n <= 0:
+            if n == 0:
+                return None
+            while n < 0:
+                self._failed(n, t_s)
+                n = self._call(self._par, self._st, self._q, self._out, self._nodes, t_s, mask, ax, ay, az, gx, gy,
+                               gz, mx, my, mz, rx, ry, rz)
+            if n == 0:
+                return None
+        # the newest estimate (the compiled call copies it into the last row): _estimate(-1), inline
+        t, h, d, acc_deg, dist, cal = self._last.tolist()
+        est = _new(HeadingEstimate)
+        est.__dict__.update(t_s=t, heading_deg=h, device_heading_deg=d, accuracy_deg=acc_deg, reference=self._label,
+                            disturbed=dist != 0.0, calibration=self._names[cal])
+        return est
 
     def flush(self) -> list[HeadingEstimate]:
         """End of input: process what the reorder buffer still holds (held strays are dropped)."""

@@ -95,8 +95,10 @@ O_IN = O_CO + N_CO
 N_ST = O_IN + N_IN
 
 # --- out rows (per gyroscope sample) and the node log -------------------------------------------
-(R_T, R_HEAD_RAD, R_DEV_RAD, R_ACC_DEG, R_DISTURBED, R_VALID, R_CAL, R_UX, R_UY, R_UZ, R_G, R_NODE,
- R_SESSION, R_HEAD_DEG, R_DEV_DEG) = range(15)
+# the first N_ESTIMATE columns are what HeadingProvider.update reads (in the order it reads them)
+(R_T, R_HEAD_DEG, R_DEV_DEG, R_ACC_DEG, R_DISTURBED, R_CAL, R_HEAD_RAD, R_DEV_RAD, R_VALID, R_UX, R_UY, R_UZ,
+ R_G, R_NODE, R_SESSION) = range(15)
+N_ESTIMATE = R_CAL + 1
 N_ROW = 15
 CAL_OS, CAL_REFINED, CAL_GIVEN = 0.0, 1.0, 2.0  # R_CAL: "os", "refined:gyro-hard-iron", the calibration's
 (N_PSI, N_B, N_P00, N_P01, N_P11, N_PSI_P, N_B_P, N_P00_P, N_P01_P, N_P11_P, N_INIT, N_USED, N_T_END,
