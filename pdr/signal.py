@@ -224,9 +224,16 @@ def zero_phase_filter(
         if low_hz is not None:
             r = np.where(w > 0, np.tan(np.pi * low_hz / fs_hz) / np.where(w > 0, w, 1.0), np.inf)
             gain /= 1.0 + r ** (2 * order)
-    spec = np.fft.rfft(ext, n=nfft, axis=0)
-    spec *= gain.reshape((-1,) + (1,) * (ext.ndim - 1))
-    y = np.fft.irfft(spec, n=nfft, axis=0)[pad : pad + n]
+    if ext.ndim == 1:
+        spec = np.fft.rfft(ext, n=nfft)
+        spec *= gain
+        y = np.fft.irfft(spec, n=nfft)[pad : pad + n]
+    else:
+        # each column transformed as a contiguous row (the same numbers, a good deal faster than along axis 0)
+        lines = np.ascontiguousarray(ext.reshape(m, -1).T)
+        spec = np.fft.rfft(lines, n=nfft, axis=-1)
+        spec *= gain
+        y = np.ascontiguousarray(np.fft.irfft(spec, n=nfft, axis=-1)[:, pad : pad + n].T).reshape((n,) + ext.shape[1:])
     return np.moveaxis(y, 0, axis)
 
 

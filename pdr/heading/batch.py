@@ -182,10 +182,14 @@ def replay_heading(
 
 def _smooth_sessions(step, rows: np.ndarray, nodes: np.ndarray, heading: np.ndarray, dev: np.ndarray,  # noqa: ANN001
                      off: float, dt: float) -> None:
-    """Rauch–Tung–Striebel over each session's nodes; the rows' headings follow the smoothed corrections."""
-    for s in np.unique(rows[:, step.R_SESSION]):
-        nd = nodes[nodes[:, step.N_SESSION] == s]
-        sel = rows[:, step.R_SESSION] == s
+    """Rauch–Tung–Striebel over each session's nodes; the rows' headings follow the smoothed corrections.
+
+    Rows and nodes come in session order (the session count only grows): each session is a slice.
+    """
+    r_sess, n_sess = rows[:, step.R_SESSION], nodes[:, step.N_SESSION]
+    for s in np.unique(r_sess):
+        nd = nodes[np.searchsorted(n_sess, s, "left"):np.searchsorted(n_sess, s, "right")]
+        sel = slice(np.searchsorted(r_sess, s, "left"), np.searchsorted(r_sess, s, "right"))
         n_closed = nd.shape[0]
         if n_closed <= 1:
             continue

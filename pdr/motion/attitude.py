@@ -343,6 +343,11 @@ def gravity_gyro_aided(
     w = _check_acc(gyro_radps, "gyro_radps")
     okw = np.isfinite(w).all(axis=1) & np.isfinite(tg)
     tg, w = tg[okw], w[okw]
+    if ta.shape == tg.shape and ta.size > 1 and np.array_equal(ta, tg) and np.all(ta[1:] > ta[:-1]):
+        # one clock, strictly increasing (a resampled trace): the merge is acc, gyro, acc, gyro, ...
+        kind = np.tile(np.array([0, 1], dtype=np.int8), ta.size)
+        g, _, _ = tilt_replay(kind, np.repeat(ta, 2), np.stack([a, w], axis=1).reshape(-1, 3), config)
+        return np.ascontiguousarray(g[0::2])
     t = np.concatenate([ta, tg])
     kind = np.concatenate([np.zeros(ta.size, dtype=np.int8), np.ones(tg.size, dtype=np.int8)])
     v = np.concatenate([a, w])

@@ -275,6 +275,8 @@ def calibration_motion_windows(
 
     w2 = np.where(np.isfinite(w).all(axis=1), np.einsum("ij,ij->i", w, w), 0.0)
     fast = np.sqrt(running_mean(w2, smooth_s)) > min_rate_radps
+    if not fast.any():
+        return []  # never turned fast enough (most walks): the up direction need not be looked at
     if up is not None:
         u = np.asarray(up, dtype=np.float64)
         with np.errstate(invalid="ignore", divide="ignore"):

@@ -365,8 +365,10 @@ def detect_steps(
     mean_abs = (c1[peaks + 1] - c1[start]) / n
     mean = (c0[peaks + 1] - c0[start]) / n
     var = np.maximum((c2[peaks + 1] - c2[start]) / n - mean * mean, 0.0)
+    # the lowest point of each span [start, peak]: minimum.reduceat over the pairs (start_i, peak_i + 1)
+    # (a pair's reduction is its own slice whatever the order of the pairs; one sample of room at the end)
     valley = (
-        np.array([s[a0 : b0 + 1].min() for a0, b0 in zip(start, peaks, strict=True)]) if m else np.zeros(0)
+        np.minimum.reduceat(np.r_[s, np.inf], np.column_stack([start, peaks + 1]).ravel())[0::2] if m else np.zeros(0)
     )
     p2p = s[peaks] - valley
     ev = StepEvents(tp, period, p2p, mean_abs, var, run, float(fs))
