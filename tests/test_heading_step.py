@@ -75,3 +75,31 @@ def test_numba_disable_jit_runs_the_same_step_and_gets_the_same_headings():
         # and the batch is the stream (the same step), in both
         sel = np.isin(sb[0], b[:, 0])
         assert np.abs((np.degrees(sb[1][sel]) - b[:, 1] + 180.0) % 360.0 - 180.0).max() < 1e-9
+
+
+def test_a_change_in_any_file_of_the_step_recompiles_every_function(tmp_path):
+    """The cache is keyed on the whole package: a compiled function carries the code of its callees.
+
+    ``tilt_run`` (tilt.py) is loaded from the cache while nothing changes, and compiled again when
+    another file of the package (refine.py) changes, which numba's own key (its file) would miss.
+    """
+    import shutil
+
+    shutil.copytree(ROOT / "pdr", tmp_path / "pdr", ignore=shutil.ignore_patterns("__pycache__"))
+    code = ("import numpy as np\nfrom pdr import heading_step as s\n"
+            "p = s.set_tilt(s.new_par(), 1.0, 1.0, 1.0, 0.1)\n"
+            "s.tilt_run(p, np.zeros(3, np.int8), np.arange(3.0), np.ones((3, 3)), np.empty((3, 3)), np.zeros(3))\n"
+            "print(sum(s.tilt_run.stats.cache_hits.values()), sum(s.tilt_run.stats.cache_misses.values()))")
+    env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_")}
+    env["PYTHONPATH"] = str(tmp_path)
+
+    def hits_misses() -> tuple[int, int]:
+        r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=600, cwd=tmp_path)
+        assert r.returncode == 0, r.stderr[-3000:]
+        return tuple(int(v) for v in r.stdout.split())
+
+    assert hits_misses() == (0, 1)  # compiled
+    assert hits_misses() == (1, 0)  # loaded
+    with (tmp_path / "pdr" / "heading_step" / "refine.py").open("a", encoding="utf-8") as f:
+        f.write("\n# changed\n")
+    assert hits_misses() == (0, 1)  # another file changed: compiled again
