@@ -6,7 +6,7 @@ What it measures (one table)
       from its first waypoint (:func:`pdr.pipeline.evaluate.evaluate`), pooled per floor: mean / P75 m.
       Every column is pdr's pipeline (steps, strides, start, scoring) with only the heading source
       swapped (``PipelineConfig.heading_source``). The stride profile and the holding offset of each
-      column are fitted **leave-one-floor-out** (:func:`pdr.pipeline.run.fit_profile_traces` on the
+      column are fitted **leave-one-floor-out** (:func:`pdr.pipeline.profile.fit_profile_traces` on the
       other four floors' walks, with that column's heading), so no floor is scored with a constant
       fitted on it.
     - **BROAD, 13 trials** (``../shared/data/broad``): device heading vs the optical reference,
@@ -284,7 +284,8 @@ def segment_errors(trace, res, fp) -> dict[str, np.ndarray]:  # noqa: ANN001
 def ms_task(args: tuple) -> dict:
     """One column (with a candidate's overrides) on one held-out floor: held-out stats, inner stats on the others."""
     from pdr.pipeline.evaluate import evaluate
-    from pdr.pipeline.run import fit_profile_traces, run_pipeline
+    from pdr.pipeline.profile import fit_profile_traces
+    from pdr.pipeline.run import run_pipeline
 
     column, overrides, held, inner = args
     register_sources([overrides or {}])

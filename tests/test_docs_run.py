@@ -65,24 +65,29 @@ def test_every_documented_command_names_flags_it_has():
     assert not bad, "\n".join(bad)
 
 
-README_EXAMPLES = [c for c in _commands(ROOT / "README.md") if "../shared" not in c and "my_" not in c]
+README_EXAMPLES = [c for c in _commands(ROOT / "README.md") if "../shared" not in c]
 
 
 @pytest.fixture(scope="module")
 def sandbox(tmp_path_factory, shared_data):
     """walk.txt, plan.geojson, walks/*.txt (three real Microsoft walks of ms-site1-f1) and turn.txt
     (a simulated walk that begins with two turns in place)."""
+    from pdr.cli import main
+    from pdr.resources import maps_dir
+
     floor = shared_data / "ms-site1-f1" / "site1" / "F1"
     walks = sorted((floor / "path_data_files").glob("*.txt"), key=lambda p: p.stat().st_size)[:3]
     d = tmp_path_factory.mktemp("readme")
-    shutil.copy(walks[0], d / "walk.txt")
+    # walk.txt: the first of them that a calibration accepts (most real walks hold no calibration
+    # motion, and their fits are refused by their own checks: exit 2, as the README says)
+    ok = [w for w in walks if main(["calibrate", str(w), "--method", "auto", "--out", str(d / "cal.json")]) == 0]
+    assert ok, "no walk of the three gives an accepted calibration"
+    shutil.copy(ok[0], d / "walk.txt")
     shutil.copy(floor / "geojson_map.json", d / "plan.geojson")
     (d / "walks").mkdir()
     for w in walks:
         shutil.copy(w, d / "walks" / w.name)
-    from pdr.cli import main
-    from pdr.resources import maps_dir
-
+    shutil.copytree(maps_dir(), d / "maps")
     assert main(["simulate", "--map", str(maps_dir() / "office.geojson"), "--duration-s", "40",
                  "--turn-in-place", "2", "--out", str(d / "turn.pdr.zip")]) == 0
     (d / "turn.pdr.zip").rename(d / "turn.txt")  # read by its content, whatever its name
@@ -95,6 +100,6 @@ def test_the_readme_examples_run(sandbox, cmd):
     argv = [sys.executable, "-m", "pdr", *shlex.split(cmd)[1:]]
     if "*" in cmd:  # the shell's glob, as a user's shell would expand it (pdr takes the pattern too)
         argv = [sys.executable, "-m", "pdr", *shlex.split(cmd.replace("walks/*.txt", "walks"))[1:]]
-    r = subprocess.run(argv, cwd=sandbox, capture_output=True, text=True, timeout=300)
+    r = subprocess.run(argv, cwd=sandbox, capture_output=True, text=True, timeout=300, input="")
     assert r.returncode == 0, f"{cmd}\n{r.stderr[-2000:]}"
     assert "Traceback" not in r.stderr
