@@ -109,6 +109,13 @@ CANDIDATES: list[tuple[str, str, dict]] = [
     ("gyro_bias", "off", {"gyro_bias": None}),
     ("gyro_bias", "still 0.05", {"gyro_bias": {"still_rate_radps": 0.05}}),
     ("gyro_bias", "tau 10", {"gyro_bias": {"tau_s": 10.0}}),
+    ("tilt.inertial", "0", {"tilt": {"inertial_tau_s": 0.0}}),
+    ("tilt.inertial", "1.5", {"tilt": {"inertial_tau_s": 1.5}}),
+    ("tilt.inertial", "5", {"tilt": {"inertial_tau_s": 5.0}}),
+    ("field_turn_max_deg", "0", {"fusion": {"field_turn_max_deg": 0.0}}),
+    ("field_turn_max_deg", "5", {"fusion": {"field_turn_max_deg": 5.0}}),
+    ("field_turn_max_deg", "10", {"fusion": {"field_turn_max_deg": 10.0}}),
+    ("field_turn_max_deg", "20", {"fusion": {"field_turn_max_deg": 20.0}}),
 ]
 
 
@@ -237,7 +244,7 @@ def pipeline_config(column: str, overrides: dict | None = None):  # noqa: ANN201
     if column in ("pdr", "pdr causal"):
         rest = {g: v for g, v in o.items() if g != "fusion"}
         src = ProviderVariantSource(rest).name if rest else "auto"
-        return PipelineConfig(heading_source=src, fusion=fusion)
+        return PipelineConfig(heading_source=src).with_heading(fusion=fusion)
     src = {"compass": "compass", "OS RV": "os", "imufusion": "bench-imufusion", "VQF": "bench-vqf"}[column]
     return PipelineConfig(heading_source=src)
 

@@ -85,6 +85,12 @@ class FusionConfig:
     tumble_sigma_per_rad : float
         Heading variance added per radian of such tumbling: ``P00 += (k Σ max(|ω_h| − ω_t, 0) Δt)²``
         per node, so that after a calibration motion the compass takes the heading back at once.
+    field_turn_max_deg : float
+        A calibrated field sample is also refused when its direction is more than this far from where
+        the gyroscope turned the field (tracked over ``field_turn_tau_s``), deg: a magnet carried with
+        the phone, steel walked past. 0: the strength and dip bands alone.
+    field_turn_tau_s : float
+        How fast the tracked field follows the samples, s.
     """
 
     dt_s: float = 0.5
@@ -100,8 +106,14 @@ class FusionConfig:
     smooth: bool = True
     tumble_rate_radps: float = 1.0
     tumble_sigma_per_rad: float = 0.0
+    field_turn_max_deg: float = 10.0
+    field_turn_tau_s: float = 1.0
 
     def __post_init__(self) -> None:
+        if not (math.isfinite(self.field_turn_max_deg) and 0 <= self.field_turn_max_deg <= 180):
+            raise ConfigError(f"fusion.field_turn_max_deg: expected 0 (off) to 180 deg, found {self.field_turn_max_deg}")
+        if not (math.isfinite(self.field_turn_tau_s) and 0 < self.field_turn_tau_s <= 60):
+            raise ConfigError(f"fusion.field_turn_tau_s: expected 0 to 60 s, found {self.field_turn_tau_s}")
         for name in ("dt_s", "sigma_compass_deg", "gate_sigma"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"fusion.{name}: expected > 0, found {getattr(self, name)}")

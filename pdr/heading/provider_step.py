@@ -20,7 +20,7 @@ def pack_parameters(step, cfg, calibration, off: float, exp_b: float | None,  # 
     """The provider's options as the step's parameter vector (:mod:`pdr.heading_step` layout)."""
     par = step.new_par()
     tc = cfg.tilt
-    step.set_tilt(par, tc.tau_s, tc.acc_band_mps2, tc.rate_scale_radps, tc.max_gyro_dt_s)
+    step.set_tilt(par, tc.tau_s, tc.acc_band_mps2, tc.rate_scale_radps, tc.max_gyro_dt_s, tc.inertial_tau_s)
     if cfg.gyro_bias is not None:
         b = cfg.gyro_bias
         step.set_bias(par, b.still_rate_radps, b.still_acc_band_mps2, b.still_min_s, b.tau_s)
@@ -56,6 +56,7 @@ def pack_parameters(step, cfg, calibration, off: float, exp_b: float | None,  # 
     step.set_filter(par, fu.sigma_heading_deg_per_sqrt_s, fu.sigma_bias_deg_s_per_sqrt_s, fu.gate_sigma,
                     fu.reset_after_s, fu.initial_bias_sigma_deg_s)
     par[step.P_CK_TOL_B], par[step.P_CK_TOL_D] = float(fu.max_field_dev_ut), float(fu.max_dip_dev_deg)
+    par[step.P_FIELD_TURN_DEG], par[step.P_FIELD_TAU] = float(fu.field_turn_max_deg), float(fu.field_turn_tau_s)
     if exp_b is not None:
         par[step.P_CK_MODEL_B], par[step.P_CK_MODEL_B_ON] = float(exp_b), 1.0
     if exp_d is not None:

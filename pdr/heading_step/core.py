@@ -21,6 +21,9 @@ from pdr.heading_step.layout import (
     CO_A1,
     CO_CS,
     CO_CS_ALL,
+    CO_F_ON,
+    CO_F_T,
+    CO_FX,
     CO_G,
     CO_G_NODE,
     CO_H,
@@ -76,6 +79,8 @@ from pdr.heading_step.layout import (
     P_CAL_MODE,
     P_CAL_ON,
     P_DT,
+    P_FIELD_TAU,
+    P_FIELD_TURN_DEG,
     P_H0,
     P_HC,
     P_HM,
@@ -108,14 +113,27 @@ from pdr.heading_step.layout import (
     RF_ACCEPTED,
     RF_H,
     TL_ACC_DEV,
+    TL_C,
     TL_GX,
     TL_GY,
     TL_GZ,
+    TL_KX,
+    TL_KY,
+    TL_KZ,
     TL_READY,
+    TL_S,
+    TL_TURN,
     TWO_PI,
 )
 from pdr.heading_step.refine import refine_reset, refine_update
-from pdr.heading_step.tilt import bias_correct, bias_reset, tilt_correct, tilt_predict, tilt_reset
+from pdr.heading_step.tilt import (
+    bias_correct,
+    bias_reset,
+    tilt_correct,
+    tilt_predict,
+    tilt_reset,
+    turn_vector,
+)
 
 
 @inner
@@ -224,6 +242,9 @@ def _gyro(p, st, t, x, y, z, out, r):
         inv = 1.0 / math.sqrt(gx * gx + gy * gy + gz * gz)
         px, py, pz = gx * inv, gy * inv, gz * inv  # up before this sample's turn
     dt = tilt_predict(p, st, O_TL, t, x, y, z)
+    if st[O_CO + CO_F_ON] != 0.0 and st[O_TL + TL_TURN] != 0.0:  # the field, fixed in the world, turns as g does
+        turn_vector(st, O_CO + CO_FX, st[O_TL + TL_C], st[O_TL + TL_S], st[O_TL + TL_KX], st[O_TL + TL_KY],
+                    st[O_TL + TL_KZ])
     if st[O_TL + TL_READY] == 0.0:
         return False
     gx, gy, gz = st[O_TL + TL_GX], st[O_TL + TL_GY], st[O_TL + TL_GZ]
@@ -266,6 +287,33 @@ def _horizontal(p, x, y, z, ux, uy, uz):
     hr = mx * cp + mz * sp
     hr, hf = hr - p[P_HC], hf - p[P_HC + 1]
     return p[P_HM] * hr + p[P_HM + 1] * hf, p[P_HM + 2] * hr + p[P_HM + 3] * hf
+
+
+@inner
+def _turns_with_the_gyro(p, st, t, x, y, z, total):
+    """Whether the field's direction is where the gyroscope turned it (within ``P_FIELD_TURN_DEG``).
+
+    The tracked field ``f`` (device frame) is turned with every gyroscope sample as gravity is, and
+    pulled toward each calibrated sample over ``P_FIELD_TAU``: a field fixed in the world stays
+    where the turn puts it; a magnet carried with the phone (it does not turn) or steel passed by
+    (the direction moves with no turn) leaves it by more than the band.
+    """
+    if st[O_CO + CO_F_ON] == 0.0:
+        st[O_CO + CO_FX], st[O_CO + CO_FX + 1], st[O_CO + CO_FX + 2] = x, y, z
+        st[O_CO + CO_F_ON], st[O_CO + CO_F_T] = 1.0, t
+        return True
+    fx, fy, fz = st[O_CO + CO_FX], st[O_CO + CO_FX + 1], st[O_CO + CO_FX + 2]
+    fn = math.sqrt(fx * fx + fy * fy + fz * fz)
+    c = (x * fx + y * fy + z * fz) / (total * fn) if fn > 0.0 else 1.0
+    ang = math.degrees(math.acos(c if c < 1.0 else 1.0)) if c > -1.0 else 180.0
+    dt = t - st[O_CO + CO_F_T]
+    dt = 0.0 if dt < 0.0 else (1.0 if dt > 1.0 else dt)
+    a = -math.expm1(-dt / p[P_FIELD_TAU])
+    st[O_CO + CO_FX] += a * (x - fx)
+    st[O_CO + CO_FX + 1] += a * (y - fy)
+    st[O_CO + CO_FX + 2] += a * (z - fz)
+    st[O_CO + CO_F_T] = t
+    return ang <= p[P_FIELD_TURN_DEG]
 
 
 @once
@@ -314,6 +362,8 @@ def _magnetometer(p, st, k, t, x, y, z):
         sd = -(x * ux + y * uy + z * uz) / total
         dip = math.degrees(math.asin(sd if -1.0 <= sd <= 1.0 else (1.0 if sd > 0 else -1.0)))
         ok = check_update(p, st, O_CK, total, dip)
+        if p[P_FIELD_TURN_DEG] > 0.0:
+            ok = _turns_with_the_gyro(p, st, t, x, y, z, total) and ok
         # east = m × up (unnormalised), north = up × east; azimuth of the tracked axis
         ex, ey, ez = y * uz - z * uy, z * ux - x * uz, x * uy - y * ux
         nx, ny, nz = uy * ez - uz * ey, uz * ex - ux * ez, ux * ey - uy * ex

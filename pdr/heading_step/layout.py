@@ -42,7 +42,7 @@ BIN_EDGE = 0.38  # |u_i| above this counts as + or −
  P_KF_QH, P_KF_QB, P_KF_G2, P_KF_RESET, P_KF_P11_0,
  P_CK_TOL_B, P_CK_TOL_D, P_CK_MODEL_B, P_CK_MODEL_B_ON, P_CK_MODEL_D, P_CK_MODEL_D_ON, P_CK_WARMUP,
  P_DT, P_MIN_FRAC, P_SIG_C2, P_TUMBLE_W, P_TUMBLE_K2, P_OFF, P_WINDOW, P_MAX_GAP,
- P_ALL_ROWS) = range(P_S + 9, P_S + 9 + 33)
+ P_TILT_LP, P_FIELD_TURN_DEG, P_FIELD_TAU, P_ALL_ROWS) = range(P_S + 9, P_S + 9 + 36)
 PO_RF = P_ALL_ROWS + 1  # the refiner's parameter block
 (RP_WINDOW, RP_MAX_GAP, RP_AGE, RP_CAP, RP_EVERY, RP_MIN_BINS, RP_MIN_TURN_DEG, RP_MAX_SCALE,
  RP_MAX_SIGMA, RP_GATE, RP_PRIOR_ON, RP_PRIOR) = range(12)  # RP_PRIOR: 3
@@ -52,8 +52,8 @@ CAL_3D, CAL_SENSOR_XY, CAL_HORIZONTAL = 0, 1, 2  # P_CAL_MODE
 
 # --- st: state, one block per stage -----------------------------------------------------------
 (TL_GX, TL_GY, TL_GZ, TL_READY, TL_T_ACC, TL_T_GYRO, TL_W2, TL_TURN, TL_C, TL_S, TL_KX, TL_KY, TL_KZ,
- TL_ACC_DEV) = range(14)
-N_TL = 14
+ TL_ACC_DEV, TL_A1X, TL_A1Y, TL_A1Z, TL_A2X, TL_A2Y, TL_A2Z) = range(20)  # TL_A1/A2: the inertial low-pass
+N_TL = 20
 BI_BX, BI_BY, BI_BZ, BI_T_PREV, BI_SINCE, BI_ACC_DEV = range(6)
 N_BI = 6
 KF_PSI, KF_B, KF_P00, KF_P01, KF_P11, KF_INIT, KF_USED, KF_REFUSED = range(8)
@@ -79,8 +79,8 @@ N_RF = RF_SC + 96
 (CO_H, _CO_H1, _CO_H2, CO_WL, _CO_WL1, _CO_WL2, CO_G, CO_T0, CO_NODE, CO_NODE_END, CO_G_NODE, CO_T_NODE,
  CO_CS, CO_SN, CO_CS_ALL, CO_SN_ALL, CO_N_MAG, CO_N_OK, CO_N_FIN, CO_TUMBLE, CO_HAVE_MAG, CO_SAW_OS,
  CO_MAG_OS, CO_A1, _CO_A1Y, _CO_A1Z, CO_MAG_BAD, CO_LAST_NODE, CO_NODES_LOGGED, CO_SESSION, CO_TOT_MAG,
- CO_TOT_OK, CO_HAD_RAW) = range(33)
-N_CO = 33
+ CO_TOT_OK, CO_HAD_RAW, CO_FX, _CO_FY, _CO_FZ, CO_F_ON, CO_F_T) = range(38)  # CO_F*: the gyro-turned field
+N_CO = 38
 (IN_NEWEST, IN_RELEASED, IN_LATE, IN_SESSIONS, IN_STRAYS, IN_N_JUMP, IN_QH, IN_QN, IN_JUMP) = range(9)
 IN_WORK = IN_JUMP + 5 * SESSION_CONFIRM  # the samples one push is working through (≤ 8)
 IN_REST = IN_WORK + 5 * 8  # room to move them
@@ -116,10 +116,11 @@ def new_par() -> np.ndarray:
 
 
 def set_tilt(par: np.ndarray, tau_s: float, acc_band_mps2: float, rate_scale_radps: float,
-             max_gyro_dt_s: float) -> np.ndarray:
+             max_gyro_dt_s: float, inertial_tau_s: float = 0.0) -> np.ndarray:
     """The tilt's options (:class:`pdr.motion.attitude.TiltConfig`) into ``par``; returns ``par``."""
     par[P_TILT_TAU], par[P_TILT_BAND] = float(tau_s), float(acc_band_mps2)
     par[P_TILT_RATE2], par[P_TILT_MAX_DT] = float(rate_scale_radps) ** 2, float(max_gyro_dt_s)
+    par[P_TILT_LP] = float(inertial_tau_s)
     return par
 
 

@@ -25,9 +25,16 @@ from pdr.heading_step.layout import (
     P_BIAS_RATE2,
     P_BIAS_TAU,
     P_TILT_BAND,
+    P_TILT_LP,
     P_TILT_MAX_DT,
     P_TILT_RATE2,
     P_TILT_TAU,
+    TL_A1X,
+    TL_A1Y,
+    TL_A1Z,
+    TL_A2X,
+    TL_A2Y,
+    TL_A2Z,
     TL_ACC_DEV,
     TL_C,
     TL_GX,
@@ -56,23 +63,47 @@ def tilt_reset(s, o):
 
 @pyjit
 def tilt_correct(p, s, o, t, ax, ay, az):
-    """Accelerometer sample: ``g ← g + β (a − g)``, ``β = (1 − e^(−Δt/τ)) / (1 + (dev/σ_a)²) / (1 + |ω|²/ω₀²)``."""
+    """Accelerometer sample: ``g ← g + β (m − g)``, ``β = (1 − e^(−Δt/τ)) / (1 + (dev/σ_a)²) / (1 + |ω|²/ω₀²)``.
+
+    ``m`` is the sample itself, or with ``inertial_tau_s`` > 0 (:data:`P_TILT_LP`) the direction of
+    the accelerometer low-passed in an almost inertial frame, times g₀ (two first-order stages of
+    ``τ/2`` each, their states turned with the gyroscope as ``g`` is: :func:`tilt_predict`). A linear
+    acceleration is then averaged out where it comes and goes (a walk's sway, a translation back and
+    forth), while gravity, fixed in that frame, stays; ``dev`` is 0 for ``m`` (its length is g₀),
+    the raw sample's ``| |a| − g₀ |`` is kept for the gyroscope-bias stage's stillness.
+    """
     norm = math.sqrt(ax * ax + ay * ay + az * az)
     dev = norm - G0_MPS2
     s[o + TL_ACC_DEV] = dev if dev >= 0.0 else -dev
+    lp = p[P_TILT_LP]
     if s[o + TL_READY] == 0.0:
         if norm > MIN_START_ACC_MPS2:  # a zero (or glitched) first sample does not start the tilt
             s[o + TL_GX], s[o + TL_GY], s[o + TL_GZ] = ax, ay, az
+            s[o + TL_A1X], s[o + TL_A1Y], s[o + TL_A1Z] = ax, ay, az
+            s[o + TL_A2X], s[o + TL_A2Y], s[o + TL_A2Z] = ax, ay, az
             s[o + TL_READY], s[o + TL_T_ACC] = 1.0, t
         return
     dt = t - s[o + TL_T_ACC]
     dt = 0.0 if dt < 0.0 else (1.0 if dt > 1.0 else dt)
     s[o + TL_T_ACC] = t
+    mx, my, mz = ax, ay, az
+    if lp > 0.0:
+        a = -math.expm1(-2.0 * dt / lp)
+        s[o + TL_A1X] += a * (ax - s[o + TL_A1X])
+        s[o + TL_A1Y] += a * (ay - s[o + TL_A1Y])
+        s[o + TL_A1Z] += a * (az - s[o + TL_A1Z])
+        s[o + TL_A2X] += a * (s[o + TL_A1X] - s[o + TL_A2X])
+        s[o + TL_A2Y] += a * (s[o + TL_A1Y] - s[o + TL_A2Y])
+        s[o + TL_A2Z] += a * (s[o + TL_A1Z] - s[o + TL_A2Z])
+        n2 = math.sqrt(s[o + TL_A2X] ** 2 + s[o + TL_A2Y] ** 2 + s[o + TL_A2Z] ** 2)
+        if n2 > MIN_START_ACC_MPS2:
+            k = G0_MPS2 / n2
+            mx, my, mz, dev = s[o + TL_A2X] * k, s[o + TL_A2Y] * k, s[o + TL_A2Z] * k, 0.0
     da = dev / p[P_TILT_BAND]
     beta = -math.expm1(-dt / p[P_TILT_TAU]) / ((1.0 + da * da) * (1.0 + s[o + TL_W2] / p[P_TILT_RATE2]))
-    s[o + TL_GX] += beta * (ax - s[o + TL_GX])
-    s[o + TL_GY] += beta * (ay - s[o + TL_GY])
-    s[o + TL_GZ] += beta * (az - s[o + TL_GZ])
+    s[o + TL_GX] += beta * (mx - s[o + TL_GX])
+    s[o + TL_GY] += beta * (my - s[o + TL_GY])
+    s[o + TL_GZ] += beta * (mz - s[o + TL_GZ])
 
 
 @pyjit
@@ -95,13 +126,21 @@ def tilt_predict(p, s, o, t, wx, wy, wz):
     kx, ky, kz = wx / wn, wy / wn, wz / wn
     c, sn = math.cos(th), math.sin(th)
     s[o + TL_TURN], s[o + TL_C], s[o + TL_S], s[o + TL_KX], s[o + TL_KY], s[o + TL_KZ] = 1.0, c, sn, kx, ky, kz
-    gx, gy, gz = s[o + TL_GX], s[o + TL_GY], s[o + TL_GZ]
-    kg = (kx * gx + ky * gy + kz * gz) * (1.0 - c)
-    # R(−θ k) g = g cosθ − (k × g) sinθ + k (k·g)(1 − cosθ)
-    s[o + TL_GX] = gx * c - (ky * gz - kz * gy) * sn + kx * kg
-    s[o + TL_GY] = gy * c - (kz * gx - kx * gz) * sn + ky * kg
-    s[o + TL_GZ] = gz * c - (kx * gy - ky * gx) * sn + kz * kg
+    turn_vector(s, o + TL_GX, c, sn, kx, ky, kz)
+    if p[P_TILT_LP] > 0.0:  # the low-pass states are fixed in the (almost) inertial frame too
+        turn_vector(s, o + TL_A1X, c, sn, kx, ky, kz)
+        turn_vector(s, o + TL_A2X, c, sn, kx, ky, kz)
     return dt
+
+
+@pyjit
+def turn_vector(s, i, c, sn, kx, ky, kz):
+    """``s[i:i+3] ← R(−θ k) s[i:i+3]`` = ``v cosθ − (k × v) sinθ + k (k·v)(1 − cosθ)`` (Rodrigues)."""
+    gx, gy, gz = s[i], s[i + 1], s[i + 2]
+    kg = (kx * gx + ky * gy + kz * gz) * (1.0 - c)
+    s[i] = gx * c - (ky * gz - kz * gy) * sn + kx * kg
+    s[i + 1] = gy * c - (kz * gx - kx * gz) * sn + ky * kg
+    s[i + 2] = gz * c - (kx * gy - ky * gx) * sn + kz * kg
 
 
 @alloc

@@ -136,18 +136,27 @@ class TiltConfig:
         feels centripetal accelerations of several m/s²).
     max_gyro_dt_s : float
         Longest gyroscope interval integrated, s (a longer gap is integrated over this long).
+    inertial_tau_s : float
+        The accelerometer is low-passed in an almost inertial frame (two first-order stages turned
+        with the gyroscope) over this long before it pulls the tilt, s; a linear acceleration that
+        comes and goes (a translation back and forth, a walk's sway) then averages out (VQF's
+        idea, Laidig & Seel 2023). 0: the raw sample pulls it.
     """
 
     tau_s: float = 1.0
     acc_band_mps2: float = 1.0
     rate_scale_radps: float = 1.0
     max_gyro_dt_s: float = 0.2
+    inertial_tau_s: float = 3.0
 
     def __post_init__(self) -> None:
         for name in ("tau_s", "acc_band_mps2", "rate_scale_radps", "max_gyro_dt_s"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ConfigError(f"tilt.{name}: expected a finite number > 0, found {v!r}")
+        v = self.inertial_tau_s
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and 0 <= v <= 60):
+            raise ConfigError(f"tilt.inertial_tau_s: expected 0 (off) to 60 s, found {v!r}")
 
 
 class TiltFilter:
@@ -185,7 +194,7 @@ class TiltFilter:
         cfg = config or TiltConfig()
         self._step = step
         self._par = step.set_tilt(step.new_par(), cfg.tau_s, cfg.acc_band_mps2, cfg.rate_scale_radps,
-                                  cfg.max_gyro_dt_s)
+                                  cfg.max_gyro_dt_s, cfg.inertial_tau_s)
         self.state = np.zeros(step.N_TL)
         self.reset()
 
@@ -246,7 +255,8 @@ def tilt_replay(
     k = np.ascontiguousarray(kind, dtype=np.int8)
     t = np.ascontiguousarray(t_s, dtype=np.float64)
     v = np.ascontiguousarray(xyz, dtype=np.float64)
-    par = step.set_tilt(step.new_par(), cfg.tau_s, cfg.acc_band_mps2, cfg.rate_scale_radps, cfg.max_gyro_dt_s)
+    par = step.set_tilt(step.new_par(), cfg.tau_s, cfg.acc_band_mps2, cfg.rate_scale_radps, cfg.max_gyro_dt_s,
+                        cfg.inertial_tau_s)
     g = np.empty((t.size, 3))
     gdt = np.zeros(t.size)
     step.tilt_run(par, k, t, v, g, gdt)

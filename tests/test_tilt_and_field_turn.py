@@ -1,0 +1,76 @@
+"""A tilt that linear acceleration does not pull, and a field that must turn as the gyroscope says (issue 22)."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from pdr.heading.batch import replay_heading
+from pdr.heading.fusion import FusionConfig
+from pdr.heading.provider import ProviderConfig
+from pdr.motion.attitude import TiltConfig, tilt_replay
+
+G0 = 9.80665
+
+
+def _tilt_error_deg(config: TiltConfig, accel_mps2: float) -> float:
+    """A level phone moved back and forth along +x (no rotation) at 1 Hz: the tilt's RMS error after 10 s, deg."""
+    t = np.arange(0.0, 60.0, 0.01)
+    acc = np.column_stack([accel_mps2 * np.sin(2 * np.pi * t), 0 * t, G0 + 0 * t])
+    kinds = np.tile([0, 1], t.size)
+    tt = np.repeat(t, 2)
+    v = np.empty((2 * t.size, 3))
+    v[0::2], v[1::2] = acc, 0.0
+    g, _, _ = tilt_replay(kinds, tt, v, config)
+    g = g[0::2][t > 10.0]
+    up = g / np.linalg.norm(g, axis=1, keepdims=True)
+    return float(np.sqrt(np.mean(np.degrees(np.arccos(np.clip(up[:, 2], -1.0, 1.0))) ** 2)))
+
+
+def test_a_translation_back_and_forth_does_not_tilt_the_phone():
+    inertial = _tilt_error_deg(TiltConfig(), 3.0)
+    raw = _tilt_error_deg(TiltConfig(inertial_tau_s=0.0), 3.0)
+    assert inertial < 0.1 < 1.0 < raw  # 3 m/s² back and forth: 0.02° against 1.7° with the raw pull
+    assert _tilt_error_deg(TiltConfig(), 0.0) < 1e-6  # at rest: exact
+
+
+def test_the_inertial_low_pass_still_follows_a_real_tilt():
+    """The phone tilted by 30° about x over 1 s (the gyroscope says so): the tilt follows it at once."""
+    t = np.arange(0.0, 20.0, 0.01)
+    ang = np.radians(30.0) * np.clip(t - 5.0, 0.0, 1.0)
+    rate = np.where((t >= 5.0) & (t < 6.0), np.radians(30.0), 0.0)
+    # gravity's reaction in the device frame of a phone rotated by ang about +x
+    up_dev = Rotation.from_euler("x", ang[:, None]).inv().apply([0.0, 0.0, 1.0])
+    kinds = np.tile([0, 1], t.size)
+    v = np.empty((2 * t.size, 3))
+    v[0::2], v[1::2] = G0 * up_dev, np.column_stack([rate, 0 * t, 0 * t])
+    g, _, _ = tilt_replay(kinds, np.repeat(t, 2), v, TiltConfig())
+    up = g[0::2] / np.linalg.norm(g[0::2], axis=1, keepdims=True)
+    err = np.degrees(np.arccos(np.clip(np.sum(up * up_dev, axis=1), -1.0, 1.0)))
+    assert err[t > 6.2].max() < 1.0  # the turn itself comes from the gyroscope, exactly
+
+
+def _spin(magnet_ut):
+    """A level phone turning about the vertical at 1 rad/s in a clean 45 µT field (+ a magnet carried with it)."""
+    t = np.arange(0.0, 30.0, 0.01)
+    yaw = 1.0 * t
+    world_field = np.array([0.0, 22.0, -39.0])  # north and down, µT (ENU)
+    m = Rotation.from_euler("z", yaw[:, None]).inv().apply(world_field) + np.asarray(magnet_ut)
+    acc = np.tile([0.0, 0.0, G0], (t.size, 1))
+    gyro = np.column_stack([0 * t, 0 * t, np.ones(t.size)])
+    return t, acc, gyro, m
+
+
+def test_a_magnet_carried_with_the_phone_is_refused_a_clean_field_is_not():
+    on = ProviderConfig(reorder_window_s=0.0, fusion=FusionConfig(smooth=False, field_turn_max_deg=10.0,
+                                                                   max_field_dev_ut=60.0, max_dip_dev_deg=90.0))
+    off = ProviderConfig(reorder_window_s=0.0, fusion=FusionConfig(smooth=False, field_turn_max_deg=0.0,
+                                                                    max_field_dev_ut=60.0, max_dip_dev_deg=90.0))
+    t, acc, gyro, m = _spin([0.0, 0.0, 0.0])
+    clean = replay_heading((t, acc), (t, gyro), mag=(t, m), config=on)
+    t, acc, gyro, m = _spin([15.0, 0.0, 0.0])
+    carried = replay_heading((t, acc), (t, gyro), mag=(t, m), config=on)
+    bands_only = replay_heading((t, acc), (t, gyro), mag=(t, m), config=off)
+    late = clean.t_s > 5.0
+    assert clean.disturbed[late].mean() < 0.05
+    assert carried.disturbed[late].mean() > 0.8 > bands_only.disturbed[late].mean()
