@@ -218,6 +218,17 @@ def _calibration_arg(calibration):  # noqa: ANN001, ANN202
     return res.calibration
 
 
+def _floorplan_arg(floorplan):  # noqa: ANN001, ANN202
+    """A FloorPlan as given, or the plan at a path (:func:`pdr.floorplan.load_floorplan`); None stays None."""
+    if floorplan is None or hasattr(floorplan, "map_north_deg"):
+        return floorplan
+    if isinstance(floorplan, (str, os.PathLike)):
+        from pdr.floorplan import load_floorplan
+
+        return load_floorplan(floorplan)
+    raise ConfigError(f"floorplan: expected a FloorPlan or the path of a plan, found {type(floorplan).__name__}")
+
+
 def _expected_field(calibration, model_b):  # noqa: ANN001, ANN202
     """The calibration's own fitted field (3-D methods) where it is known, else the model's."""
     if calibration is not None and calibration.azimuth_input == "tilt" and math.isfinite(calibration.field_ut) and (
@@ -247,9 +258,10 @@ class HeadingProvider:
         data made for it (:func:`pdr.calibration.fit_method`: a tumble, else a flat turn, else the
         whole recording), refused with :class:`~pdr.errors.ConfigError` when its checks fail. A
         3-D fit's own field strength and dip are the reference of the field check.
-    floorplan : FloorPlan, optional
+    floorplan : FloorPlan, str or path, optional
         Its ``map_north_deg`` turns headings into the map's grid (reference ``grid``); a
-        georeferenced plan also gives the place when ``place`` is not given.
+        georeferenced plan also gives the place when ``place`` is not given. A path is read with
+        :func:`pdr.floorplan.load_floorplan`.
 
     Attributes
     ----------
@@ -285,6 +297,8 @@ class HeadingProvider:
             if not (math.isfinite(lat) and math.isfinite(lon) and -90 <= lat <= 90 and -180 <= lon <= 180):
                 raise ConfigError(f"place: expected (lat, lon) in degrees, found {place!r}")
         calibration = _calibration_arg(calibration)
+        floorplan = _floorplan_arg(floorplan)
+        self._no_gyro_since: float | None | bool = None  # False once a gyroscope sample came
         self.reference, label, mb, md = resolve_reference(cfg, place, floorplan)
         exp_b, self.field_source = _expected_field(calibration, mb)
         if self.field_source == "calibration" and calibration.quality is not None and (
@@ -416,6 +430,20 @@ class HeadingProvider:
                 return [self._estimate(i) for i in range(n)]
             self._failed(n, t_s)
 
+    #: Seconds of samples without a gyroscope sample after which :meth:`update` refuses.
+    NO_GYRO_S = 2.0
+
+    def _check_gyroscope(self, t_s: float) -> None:
+        """No gyroscope yet: remember when the samples began; refuse after ``NO_GYRO_S`` of them."""
+        if self._no_gyro_since is None:
+            self._no_gyro_since = float(t_s)
+        elif float(t_s) - self._no_gyro_since > self.NO_GYRO_S:
+            raise ConfigError(
+                f"HeadingProvider.update: expected gyroscope samples (update(t_s, gyro=(x, y, z))), found "
+                f"{float(t_s) - self._no_gyro_since:.1f} s of samples with none: the heading is the gyroscope fused "
+                "with the compass, one estimate per gyroscope sample (for the compass alone: pdr track --heading "
+                "compass, or pdr.heading.compass)")
+
     def update(self, t_s: float, *, acc=None, gyro=None, mag=None, mag_uncal=None) -> HeadingEstimate | None:  # noqa: ANN001
         """Samples taken at ``t_s`` (any subset of the sensors); the newest estimate released, or None.
 
@@ -431,6 +459,14 @@ class HeadingProvider:
         HeadingEstimate or None
             None until an accelerometer and a magnetometer sample have been seen, and when the
             call released no gyroscope sample (use :meth:`push` to get every estimate).
+
+        Raises
+        ------
+        ConfigError
+            ``NO_GYRO_S`` seconds of samples and not one gyroscope sample among them: the heading is
+            the gyroscope fused with the compass, an estimate comes with each gyroscope sample, so
+            without one there would be none, ever (for a compass alone, ``pdr track --heading compass``
+            or :func:`pdr.heading.compass.compass_heading_rad`).
         """
         mask = 0
         ax = ay = az = gx = gy = gz = mx = my = mz = rx = ry = rz = 0.0
@@ -440,6 +476,10 @@ class HeadingProvider:
         if gyro is not None:
             gx, gy, gz = gyro
             mask |= 2
+            if self._no_gyro_since is not False:
+                self._no_gyro_since = False
+        elif self._no_gyro_since is not False:
+            self._check_gyroscope(t_s)
         if mag is not None:
             mx, my, mz = mag
             mask |= 4
