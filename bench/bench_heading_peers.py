@@ -112,6 +112,8 @@ CANDIDATES: list[tuple[str, str, dict]] = [
     ("tilt.inertial", "0", {"tilt": {"inertial_tau_s": 0.0}}),
     ("tilt.inertial", "1.5", {"tilt": {"inertial_tau_s": 1.5}}),
     ("tilt.inertial", "5", {"tilt": {"inertial_tau_s": 5.0}}),
+    ("tilt.raw_agree", "4", {"tilt": {"raw_agree_deg": 4.0}}),
+    ("tilt.raw_agree", "8", {"tilt": {"raw_agree_deg": 8.0}}),
     ("field_turn_max_deg", "0", {"fusion": {"field_turn_max_deg": 0.0}}),
     ("field_turn_max_deg", "5", {"fusion": {"field_turn_max_deg": 5.0}}),
     ("field_turn_max_deg", "10", {"fusion": {"field_turn_max_deg": 10.0}}),

@@ -29,8 +29,10 @@ def _tilt_error_deg(config: TiltConfig, accel_mps2: float) -> float:
 
 def test_a_translation_back_and_forth_does_not_tilt_the_phone():
     inertial = _tilt_error_deg(TiltConfig(), 3.0)
+    low_pass_alone = _tilt_error_deg(TiltConfig(raw_agree_deg=0.0), 3.0)
     raw = _tilt_error_deg(TiltConfig(inertial_tau_s=0.0), 3.0)
-    assert inertial < 0.1 < 1.0 < raw  # 3 m/s² back and forth: 0.02° against 1.7° with the raw pull
+    # 3 m/s² back and forth: 0.14° (the low-pass alone 0.02°) against 1.7° with the raw pull
+    assert low_pass_alone < 0.05 and inertial < 0.3 < 1.0 < raw
     assert _tilt_error_deg(TiltConfig(), 0.0) < 1e-6  # at rest: exact
 
 

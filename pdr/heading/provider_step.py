@@ -20,7 +20,7 @@ def pack_parameters(step, cfg, calibration, off: float, exp_b: float | None,  # 
     """The provider's options as the step's parameter vector (:mod:`pdr.heading_step` layout)."""
     par = step.new_par()
     tc = cfg.tilt
-    step.set_tilt(par, tc.tau_s, tc.acc_band_mps2, tc.rate_scale_radps, tc.max_gyro_dt_s, tc.inertial_tau_s)
+    step.set_tilt(par, tc.tau_s, tc.acc_band_mps2, tc.rate_scale_radps, tc.max_gyro_dt_s, tc.inertial_tau_s, tc.raw_agree_deg)
     if cfg.gyro_bias is not None:
         b = cfg.gyro_bias
         step.set_bias(par, b.still_rate_radps, b.still_acc_band_mps2, b.still_min_s, b.tau_s)

@@ -42,7 +42,7 @@ BIN_EDGE = 0.38  # |u_i| above this counts as + or −
  P_KF_QH, P_KF_QB, P_KF_G2, P_KF_RESET, P_KF_P11_0,
  P_CK_TOL_B, P_CK_TOL_D, P_CK_MODEL_B, P_CK_MODEL_B_ON, P_CK_MODEL_D, P_CK_MODEL_D_ON, P_CK_WARMUP,
  P_DT, P_MIN_FRAC, P_SIG_C2, P_TUMBLE_W, P_TUMBLE_K2, P_OFF, P_WINDOW, P_MAX_GAP,
- P_TILT_LP, P_FIELD_TURN_DEG, P_FIELD_TAU, P_ALL_ROWS) = range(P_S + 9, P_S + 9 + 36)
+ P_TILT_LP, P_FIELD_TURN_DEG, P_FIELD_TAU, P_TILT_BLEND, P_ALL_ROWS) = range(P_S + 9, P_S + 9 + 37)
 PO_RF = P_ALL_ROWS + 1  # the refiner's parameter block
 (RP_WINDOW, RP_MAX_GAP, RP_AGE, RP_CAP, RP_EVERY, RP_MIN_BINS, RP_MIN_TURN_DEG, RP_MAX_SCALE,
  RP_MAX_SIGMA, RP_GATE, RP_PRIOR_ON, RP_PRIOR) = range(12)  # RP_PRIOR: 3
@@ -116,11 +116,11 @@ def new_par() -> np.ndarray:
 
 
 def set_tilt(par: np.ndarray, tau_s: float, acc_band_mps2: float, rate_scale_radps: float,
-             max_gyro_dt_s: float, inertial_tau_s: float = 0.0) -> np.ndarray:
+             max_gyro_dt_s: float, inertial_tau_s: float = 0.0, raw_agree_deg: float = 0.0) -> np.ndarray:
     """The tilt's options (:class:`pdr.motion.attitude.TiltConfig`) into ``par``; returns ``par``."""
     par[P_TILT_TAU], par[P_TILT_BAND] = float(tau_s), float(acc_band_mps2)
     par[P_TILT_RATE2], par[P_TILT_MAX_DT] = float(rate_scale_radps) ** 2, float(max_gyro_dt_s)
-    par[P_TILT_LP] = float(inertial_tau_s)
+    par[P_TILT_LP], par[P_TILT_BLEND] = float(inertial_tau_s), float(raw_agree_deg)
     return par
 
 

@@ -25,6 +25,7 @@ from pdr.heading_step.layout import (
     P_BIAS_RATE2,
     P_BIAS_TAU,
     P_TILT_BAND,
+    P_TILT_BLEND,
     P_TILT_LP,
     P_TILT_MAX_DT,
     P_TILT_RATE2,
@@ -97,8 +98,18 @@ def tilt_correct(p, s, o, t, ax, ay, az):
         s[o + TL_A2Z] += a * (s[o + TL_A1Z] - s[o + TL_A2Z])
         n2 = math.sqrt(s[o + TL_A2X] ** 2 + s[o + TL_A2Y] ** 2 + s[o + TL_A2Z] ** 2)
         if n2 > MIN_START_ACC_MPS2:
-            k = G0_MPS2 / n2
-            mx, my, mz, dev = s[o + TL_A2X] * k, s[o + TL_A2Y] * k, s[o + TL_A2Z] * k, 0.0
+            lx, ly, lz = s[o + TL_A2X] / n2, s[o + TL_A2Y] / n2, s[o + TL_A2Z] / n2
+            w = 0.0
+            if p[P_TILT_BLEND] > 0.0 and norm > MIN_START_ACC_MPS2:
+                # where the raw sample points where the low-pass does, no linear acceleration pulls
+                # it: it is taken (no lag); the further apart, the more the low-pass
+                c = (ax * lx + ay * ly + az * lz) / norm
+                ang = math.degrees(math.acos(c if c < 1.0 else 1.0)) if c > -1.0 else 180.0
+                r = ang / p[P_TILT_BLEND]
+                w = 1.0 / (1.0 + r * r)
+            bx, by, bz = w * ax / norm + (1.0 - w) * lx, w * ay / norm + (1.0 - w) * ly, w * az / norm + (1.0 - w) * lz
+            k = G0_MPS2 / math.sqrt(bx * bx + by * by + bz * bz)
+            mx, my, mz, dev = bx * k, by * k, bz * k, w * dev
     da = dev / p[P_TILT_BAND]
     beta = -math.expm1(-dt / p[P_TILT_TAU]) / ((1.0 + da * da) * (1.0 + s[o + TL_W2] / p[P_TILT_RATE2]))
     s[o + TL_GX] += beta * (mx - s[o + TL_GX])

@@ -141,6 +141,10 @@ class TiltConfig:
         with the gyroscope) over this long before it pulls the tilt, s; a linear acceleration that
         comes and goes (a translation back and forth, a walk's sway) then averages out (VQF's
         idea, Laidig & Seel 2023). 0: the raw sample pulls it.
+    raw_agree_deg : float
+        With ``inertial_tau_s``: the raw sample is blended in by ``1 / (1 + (angle / this)²)``, the
+        angle between it and the low-passed direction (where they agree no linear acceleration pulls
+        the raw sample, and it has no lag), deg. 0: the low-pass alone.
     """
 
     tau_s: float = 1.0
@@ -148,6 +152,7 @@ class TiltConfig:
     rate_scale_radps: float = 1.0
     max_gyro_dt_s: float = 0.2
     inertial_tau_s: float = 3.0
+    raw_agree_deg: float = 4.0
 
     def __post_init__(self) -> None:
         for name in ("tau_s", "acc_band_mps2", "rate_scale_radps", "max_gyro_dt_s"):
@@ -157,6 +162,9 @@ class TiltConfig:
         v = self.inertial_tau_s
         if not (isinstance(v, (int, float)) and math.isfinite(v) and 0 <= v <= 60):
             raise ConfigError(f"tilt.inertial_tau_s: expected 0 (off) to 60 s, found {v!r}")
+        v = self.raw_agree_deg
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and 0 <= v <= 90):
+            raise ConfigError(f"tilt.raw_agree_deg: expected 0 (off) to 90 deg, found {v!r}")
 
 
 class TiltFilter:
@@ -194,7 +202,7 @@ class TiltFilter:
         cfg = config or TiltConfig()
         self._step = step
         self._par = step.set_tilt(step.new_par(), cfg.tau_s, cfg.acc_band_mps2, cfg.rate_scale_radps,
-                                  cfg.max_gyro_dt_s, cfg.inertial_tau_s)
+                                  cfg.max_gyro_dt_s, cfg.inertial_tau_s, cfg.raw_agree_deg)
         self.state = np.zeros(step.N_TL)
         self.reset()
 
@@ -256,7 +264,7 @@ def tilt_replay(
     t = np.ascontiguousarray(t_s, dtype=np.float64)
     v = np.ascontiguousarray(xyz, dtype=np.float64)
     par = step.set_tilt(step.new_par(), cfg.tau_s, cfg.acc_band_mps2, cfg.rate_scale_radps, cfg.max_gyro_dt_s,
-                        cfg.inertial_tau_s)
+                        cfg.inertial_tau_s, cfg.raw_agree_deg)
     g = np.empty((t.size, 3))
     gdt = np.zeros(t.size)
     step.tilt_run(par, k, t, v, g, gdt)
