@@ -24,8 +24,9 @@ from pdr.trace import PRESSURE, SensorStream
 def test_the_floors_come_out_whole_for_any_storey_in_the_range(h, floors, seed):
     """Changes of whole floors (0.15 m noise, as a phone's barometer gives) come back as those floors."""
     floors = np.asarray(floors)
-    if np.all(np.abs(floors) % 2 == 0):  # only even counts: half the height fits as well (module docstring)
-        floors[0] = 1
+    # one change of a single floor: without one, every count sharing a factor (all even, all
+    # multiples of 3) fits a storey that many times higher as well (the module docstring's ambiguity)
+    floors[0] = 1
     noise = np.random.default_rng(seed).normal(0.0, 0.15, floors.size)
     est = estimate_floor_height_m(floors * h + noise)
     assert est is not None and FLOOR_HEIGHT_RANGE_M[0] <= est <= FLOOR_HEIGHT_RANGE_M[1]

@@ -12,8 +12,9 @@ H is the largest value in the usual range of storeys (:data:`FLOOR_HEIGHT_RANGE_
 whose rounding leaves an RMS residual within ``max(0.35 m, 0.1 H)``, refined by least squares
 with the floor counts it gives. A change of 5.7 m is then
 two floors of ~2.9 m (not one of 4 m, nor one of 5.7 m: no storey is that high); a building of
-4 m floors keeps 4 m. Ambiguous by nature: changes that are all even multiples of a low storey
-(a climb of 8 m in a building of 2.67 m floors) read as fewer floors of a larger height. Changes
+4 m floors keeps 4 m. Ambiguous by nature: changes whose floor counts share a factor (all even,
+all multiples of 3: a climb of 8 m in a building of 2.67 m floors) read as fewer floors of a
+larger height; one change of a single floor settles it. Changes
 that no height explains (a 1.5-m ramp beside a 4-m floor change) leave the default of 4 m, with
 a warning.
 """
