@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import datetime as _dt
 import math
-import os
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -42,8 +41,8 @@ import numpy as np
 from pdr.calibration.online import HardIronRefiner, RefineConfig
 from pdr.errors import ConfigError
 from pdr.heading.fusion import FusionConfig
+from pdr.heading.provider_inputs import calibration_arg, expected_field, floorplan_arg, resolve_reference
 from pdr.heading.provider_step import compiled_entry, pack_parameters
-from pdr.heading.reference import HeadingReference
 from pdr.motion.attitude import GyroBiasConfig, TiltConfig
 
 __all__ = ["ProviderConfig", "HeadingEstimate", "HeadingProvider", "resolve_reference",
@@ -174,70 +173,6 @@ class HeadingEstimate:
                 "disturbed": self.disturbed}
 
 
-def resolve_reference(cfg: ProviderConfig, place, floorplan):  # noqa: ANN001, ANN202
-    """(HeadingReference, reference label, expected total µT or None, expected dip deg or None)."""
-    field_b = field_d = None
-    decl = cfg.declination_deg
-    source = "user" if decl is not None else "none"
-    if place is None and floorplan is not None and getattr(floorplan, "georeferenced", False):
-        place = (float(floorplan.origin_lat_deg), float(floorplan.origin_lon_deg))
-    if place is not None:
-        from pdr.geomag import earth_field
-
-        when = cfg.when_utc or _dt.datetime.now(_dt.timezone.utc)
-        ef = earth_field(float(place[0]), float(place[1]), when, allow_outside=True)
-        field_b, field_d = ef.total_ut, ef.inclination_deg
-        if decl is None and cfg.apply_declination:
-            decl, source = ef.declination_deg, ef.model
-    mn = cfg.map_north_deg
-    if mn is None and floorplan is not None:
-        mn = float(floorplan.map_north_deg)
-    ref = HeadingReference(declination_deg=0.0 if decl is None else float(decl), map_north_deg=mn, source=source)
-    label = "grid" if mn is not None else ("true" if decl is not None else "magnetic")
-    return ref, label, field_b, field_d
-
-
-def _calibration_arg(calibration):  # noqa: ANN001, ANN202
-    """A :class:`MagCalibration`, a CAL.json path, or a calibration recording (fitted as ``auto`` on its own data)."""
-    if calibration is None or not isinstance(calibration, (str, os.PathLike)):
-        return calibration
-    from pathlib import Path
-
-    from pdr.calibration import MagCalibration
-
-    path = Path(calibration)
-    if path.suffix.lower() == ".json":
-        return MagCalibration.load(path)
-    from pdr.calibration import fit_method
-    from pdr.io import read_trace
-
-    res = fit_method(read_trace(path), "auto", where=str(path))
-    if res.status != "accepted" or res.calibration is None:
-        raise ConfigError(f"calibration {path}: expected a recording with a calibration motion whose fit passes "
-                          f"its checks, found {res.status}: {res.reason}")
-    return res.calibration
-
-
-def _floorplan_arg(floorplan):  # noqa: ANN001, ANN202
-    """A FloorPlan as given, or the plan at a path (:func:`pdr.floorplan.load_floorplan`); None stays None."""
-    if floorplan is None or hasattr(floorplan, "map_north_deg"):
-        return floorplan
-    if isinstance(floorplan, (str, os.PathLike)):
-        from pdr.floorplan import load_floorplan
-
-        return load_floorplan(floorplan)
-    raise ConfigError(f"floorplan: expected a FloorPlan or the path of a plan, found {type(floorplan).__name__}")
-
-
-def _expected_field(calibration, model_b):  # noqa: ANN001, ANN202
-    """The calibration's own fitted field (3-D methods) where it is known, else the model's."""
-    if calibration is not None and calibration.azimuth_input == "tilt" and math.isfinite(calibration.field_ut) and (
-        calibration.method not in ("none", "os")
-    ):
-        return float(calibration.field_ut), "calibration"
-    return model_b, "wmm" if model_b is not None else "running"
-
-
 def _capacity(window_s: float) -> int:
     """Rows of the reorder buffer to start with: the window of four sensors at 200 Hz (it grows when full)."""
     return 64 + int(4 * 200 * window_s)
@@ -296,11 +231,11 @@ class HeadingProvider:
             lat, lon = (float(v) for v in place)
             if not (math.isfinite(lat) and math.isfinite(lon) and -90 <= lat <= 90 and -180 <= lon <= 180):
                 raise ConfigError(f"place: expected (lat, lon) in degrees, found {place!r}")
-        calibration = _calibration_arg(calibration)
-        floorplan = _floorplan_arg(floorplan)
+        calibration = calibration_arg(calibration)
+        floorplan = floorplan_arg(floorplan)
         self._no_gyro_since: float | None | bool = None  # False once a gyroscope sample came
         self.reference, label, mb, md = resolve_reference(cfg, place, floorplan)
-        exp_b, self.field_source = _expected_field(calibration, mb)
+        exp_b, self.field_source = expected_field(calibration, mb)
         if self.field_source == "calibration" and calibration.quality is not None and (
                 calibration.quality.dip_deg is not None and math.isfinite(calibration.quality.dip_deg)):
             md = float(calibration.quality.dip_deg)  # the accepted fit's own dip, not the model's

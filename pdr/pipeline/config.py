@@ -222,7 +222,7 @@ class PipelineConfig:
         return dataclasses.replace(self, heading=dataclasses.replace(self.heading, **changes))
 
 
-def _fold_heading_options(kw: dict, heading: ProviderConfig) -> dict:
+def _fold_heading_options(kw: dict, heading: ProviderConfig | None) -> dict:
     """``fusion=`` / ``refine_calibration=`` (the options before the one tree) folded into ``heading=``, warned."""
     old = [k for k in ("fusion", "refine_calibration") if k in kw]
     if not old:
@@ -231,7 +231,7 @@ def _fold_heading_options(kw: dict, heading: ProviderConfig) -> dict:
                   "are PipelineConfig.heading (a ProviderConfig); use with_heading(fusion=..., refine=...)",
                   DeprecationWarning, stacklevel=3)
     kw = dict(kw)
-    h = kw.pop("heading", heading)
+    h = kw.pop("heading", None) or heading or pipeline_heading_config()
     if "fusion" in kw:
         h = dataclasses.replace(h, fusion=kw.pop("fusion"))
     if "refine_calibration" in kw:
@@ -244,7 +244,7 @@ _dataclass_init = PipelineConfig.__init__
 
 
 def _init(self: PipelineConfig, *args: Any, **kw: Any) -> None:
-    _dataclass_init(self, *args, **_fold_heading_options(kw, kw.get("heading") or pipeline_heading_config()))
+    _dataclass_init(self, *args, **_fold_heading_options(kw, None))
 
 
 _init.__doc__ = _dataclass_init.__doc__

@@ -20,12 +20,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from pdr.errors import ConfigError
+from pdr.view.figure_files import check_figure_path, check_output_dir, save_figure
 
 if TYPE_CHECKING:
     from pdr.floorplan import FloorPlan
@@ -34,8 +33,6 @@ __all__ = [
     "new_axes", "plot_floorplan", "plot_track", "plot_match", "walk_view", "plot_error_time", "plot_error_cdf", "save_figure",
     "check_figure_path", "check_output_dir", "legend_outside", "PALETTE",
 ]
-
-_FORMATS = (".png", ".svg", ".pdf")
 
 #: Okabe & Ito (2008), "Color Universal Design": the lines of every figure, in this order.
 PALETTE = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#F0E442", "#000000")
@@ -436,75 +433,3 @@ def plot_error_cdf(ax: Any, err_m: Any | Mapping[str, Any], *, percentiles: tupl
     ax.grid(True, alpha=0.3)
     legend_outside(ax)
     return out
-
-
-def check_figure_path(path: str | Path, option: str) -> Path:
-    """``path`` as a figure file to write, checked before any work is done.
-
-    Parameters
-    ----------
-    path : the file name given by the user
-    option : the CLI option it came from (named in the message), e.g. ``"--plot"``
-
-    Raises
-    ------
-    ConfigError
-        The extension is not .png, .svg or .pdf, or the path is an existing folder.
-    """
-    p = Path(path)
-    if p.suffix.lower() not in _FORMATS:
-        raise ConfigError(
-            f"{option} {p}: expected a figure file ending in {', '.join(_FORMATS)}, found {p.suffix or 'no extension'!r}"
-        )
-    if p.is_dir():
-        raise ConfigError(f"{option} {p}: expected a figure file, found a folder")
-    return p
-
-
-def check_output_dir(path: str | Path, option: str) -> Path:
-    """``path`` as a folder to write figures into (made if missing), checked before any work is done.
-
-    Raises
-    ------
-    ConfigError
-        The path exists and is not a folder.
-    """
-    p = Path(path)
-    if p.exists() and not p.is_dir():
-        raise ConfigError(f"{option} {p}: expected a folder to write figures into, found an existing file")
-    return p
-
-
-def save_figure(fig: Any, path: str | Path, dpi: int = 150) -> Path:
-    """Save a figure as PNG, SVG or PDF (by the file's extension); makes the parent folder.
-
-    The file is cropped to what is drawn (``bbox_inches="tight"``): tick labels, axis labels,
-    titles and legends are inside it, also for a figure made without constrained layout.
-
-    Parameters
-    ----------
-    fig : matplotlib Figure, or an artist or Axes of one
-        What to save.
-    path : str or Path
-        The file; its extension picks the format.
-    dpi : int
-        Dots per inch of a PNG.
-
-    Returns
-    -------
-    Path
-        ``path``.
-
-    Raises
-    ------
-    ConfigError
-        For another extension.
-    """
-    p = Path(path)
-    if p.suffix.lower() not in _FORMATS:
-        raise ConfigError(f"{p}: unknown figure format {p.suffix!r}: expected one of {', '.join(_FORMATS)}")
-    if hasattr(fig, "figure") and not hasattr(fig, "savefig"):
-        fig = fig.figure
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(p, dpi=dpi, bbox_inches="tight", pad_inches=0.05)
-    return p
