@@ -2,8 +2,8 @@
 
 A shared service below every stage (it imports nothing of pdr but :mod:`pdr.errors`): the
 floor-plan reader (:mod:`pdr.floorplan.crs`, a plan's ``"crs"``) and the heading reference
-(:func:`pdr.heading.reference.meridian_convergence_deg`, ``HeadingReference.for_place(crs=...)``)
-both check a CRS string here, once.
+(``HeadingReference.for_place(crs=...)``) both check a CRS string here, once; both take the
+meridian convergence of a projected CRS from :func:`meridian_convergence_deg` (pyproj).
 
 PROJ acts on what it is given: ``+init=/etc/passwd:root`` makes it open that file,
 ``+init=/dev/stdin:x`` blocks on the terminal, a path or a grid-file name is read. So only
@@ -30,9 +30,12 @@ from __future__ import annotations
 import json
 import re
 
+import numpy as np
+
 from pdr.errors import ConfigError, PdrInputError
 
-__all__ = ["CRS_ACCEPTED", "CRS_MAX_CHARS", "crs_text_ok", "crs_text_kind", "show_crs", "check_crs_text"]
+__all__ = ["CRS_ACCEPTED", "CRS_MAX_CHARS", "crs_text_ok", "crs_text_kind", "show_crs", "check_crs_text",
+           "meridian_convergence_deg"]
 
 #: What a CRS string may be, in words (for "expected ..." messages).
 CRS_ACCEPTED = ("an authority code such as \"EPSG:32652\" (or its urn:ogc:def:crs URN), WKT, or PROJJSON "
@@ -130,3 +133,39 @@ def check_crs_text(value: str, what: str, error: type[PdrInputError] = ConfigErr
         raise error(f"{what} {show_crs(value)}: expected {CRS_ACCEPTED}, found {crs_text_kind(value)} "
                     f"(not passed to PROJ)")
     return value
+
+
+def meridian_convergence_deg(lat_deg: float | np.ndarray, lon_deg: float | np.ndarray, crs: str | int) -> np.ndarray:
+    """Meridian (grid) convergence of a projected CRS at a place, degrees (pyproj's sign).
+
+    Positive when grid north lies clockwise (east) of true north.
+
+    Parameters
+    ----------
+    lat_deg, lon_deg : float or arrays, WGS84 degrees.
+    crs : str or int
+        An EPSG code (``5186``) or a CRS string checked by :func:`pdr.crs_text.check_crs_text`:
+        an authority code (``"EPSG:32652"``), its OGC URN, WKT or PROJJSON. A PROJ string
+        (``+init=`` makes PROJ open a file) or a path is refused before PROJ sees it.
+
+    Raises
+    ------
+    ConfigError
+        The CRS is refused by its text, unknown, or not a projection.
+    """
+    if isinstance(crs, int) and not isinstance(crs, bool):
+        crs = f"EPSG:{crs}"
+    elif isinstance(crs, str):
+        crs = check_crs_text(crs, "crs")
+    else:
+        raise ConfigError(f"crs: expected an EPSG code (int) or {CRS_ACCEPTED}, found {type(crs).__name__} {crs!r}")
+    import pyproj
+
+    try:
+        proj = pyproj.Proj(crs)
+    except pyproj.exceptions.CRSError as e:
+        raise ConfigError(f"crs {crs!r}: expected a projected coordinate system, found an error: {e}") from None
+    if not proj.crs.is_projected:
+        raise ConfigError(f"crs {crs!r}: expected a projected coordinate system, found {proj.crs.type_name}")
+    f = proj.get_factors(np.asarray(lon_deg, dtype=np.float64), np.asarray(lat_deg, dtype=np.float64))
+    return np.asarray(f.meridian_convergence, dtype=np.float64)

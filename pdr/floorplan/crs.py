@@ -12,7 +12,7 @@ unit (metres, feet, US survey feet). Then:
   within 0.1 % of 1 for UTM and national TM grids: millimetres across a building).
 - the map's +y axis is grid north, so ``map_north_deg`` (the true azimuth of +y) is the
   meridian convergence at the centre of the plan's bounding box,
-  :func:`pdr.heading.reference.meridian_convergence_deg` (pyproj ``Proj.get_factors``): grid north
+  :func:`pdr.crs_text.meridian_convergence_deg` (pyproj ``Proj.get_factors``): grid north
   lies that many degrees clockwise of true north, and map heading = true heading −
   convergence = grid heading.
 - the origin (lat, lon) is the CRS's inverse at the map point (0, 0), so the magnetic model
@@ -122,8 +122,8 @@ def crs_frame(meta: dict, geoms: Sequence[BaseGeometry | None], label: str,
     FloorPlanError
         See the module docstring.
     """
+    from pdr.crs_text import meridian_convergence_deg
     from pdr.frames import angle_diff_deg
-    from pdr.heading.reference import meridian_convergence_deg
 
     name = crs_name(meta["crs"], label)
     crs, unit_m, unit = _parse(name, label)

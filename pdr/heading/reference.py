@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pdr.crs_text import CRS_ACCEPTED, check_crs_text
+from pdr.crs_text import meridian_convergence_deg
 from pdr.errors import ConfigError
 from pdr.frames import wrap_360_deg
 
@@ -69,42 +69,6 @@ def magnetic_to_true_deg(heading_deg: np.ndarray | float, declination_deg: float
 def true_to_magnetic_deg(heading_deg: np.ndarray | float, declination_deg: float) -> np.ndarray | float:
     """Magnetic heading = true heading − declination, [0, 360)."""
     return wrap_360_deg(np.asarray(heading_deg, dtype=np.float64) - declination_deg)
-
-
-def meridian_convergence_deg(lat_deg: float | np.ndarray, lon_deg: float | np.ndarray, crs: str | int) -> np.ndarray:
-    """Meridian (grid) convergence of a projected CRS at a place, degrees (pyproj's sign).
-
-    Positive when grid north lies clockwise (east) of true north.
-
-    Parameters
-    ----------
-    lat_deg, lon_deg : float or arrays, WGS84 degrees.
-    crs : str or int
-        An EPSG code (``5186``) or a CRS string checked by :func:`pdr.crs_text.check_crs_text`:
-        an authority code (``"EPSG:32652"``), its OGC URN, WKT or PROJJSON. A PROJ string
-        (``+init=`` makes PROJ open a file) or a path is refused before PROJ sees it.
-
-    Raises
-    ------
-    ConfigError
-        The CRS is refused by its text, unknown, or not a projection.
-    """
-    if isinstance(crs, int) and not isinstance(crs, bool):
-        crs = f"EPSG:{crs}"
-    elif isinstance(crs, str):
-        crs = check_crs_text(crs, "crs")
-    else:
-        raise ConfigError(f"crs: expected an EPSG code (int) or {CRS_ACCEPTED}, found {type(crs).__name__} {crs!r}")
-    import pyproj
-
-    try:
-        proj = pyproj.Proj(crs)
-    except pyproj.exceptions.CRSError as e:
-        raise ConfigError(f"crs {crs!r}: expected a projected coordinate system, found an error: {e}") from None
-    if not proj.crs.is_projected:
-        raise ConfigError(f"crs {crs!r}: expected a projected coordinate system, found {proj.crs.type_name}")
-    f = proj.get_factors(np.asarray(lon_deg, dtype=np.float64), np.asarray(lat_deg, dtype=np.float64))
-    return np.asarray(f.meridian_convergence, dtype=np.float64)
 
 
 def true_to_grid_deg(heading_deg: np.ndarray | float, convergence_deg: float) -> np.ndarray | float:
