@@ -90,7 +90,7 @@ def test_calibrate_bad_input(tmp_path, capsys):
 
 def test_calibrate_plot_extension_checked_before_the_fit(turn_file, tmp_path, capsys):
     out = tmp_path / "cal.json"
-    code = main(["calibrate", str(turn_file), "--out", str(out), "--plot", str(tmp_path / "f.xyz")])
+    code = main(["calibrate", str(turn_file[1]), "--out", str(out), "--plot", str(tmp_path / "f.xyz")])
     err = capsys.readouterr().err
     assert code == 2 and len(err.strip().splitlines()) == 1
     assert "--plot" in err and "f.xyz" in err and ".png" in err and not out.exists()

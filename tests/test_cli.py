@@ -43,7 +43,7 @@ def test_disk_full_is_a_clear_error(capsys):
         pytest.skip("no /dev/full here")
     from pdr.resources import traces_dir
 
-    code = main(["track", str(traces_dir() / "hall_hand.pdr.zip"), "--output", "csv", "--out", "/dev/full"])
+    code = main(["track", str(traces_dir() / "hall_hand.pdr.zip"), "--output-format", "csv", "--out", "/dev/full"])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and err[-1].startswith("error:") and "No space left" in err[-1]
 

@@ -51,7 +51,7 @@ def test_the_commands_that_read_recordings_take_format():
     parsers = _parsers()
     for name in ("info", "track", "evaluate", "profile", "replay", "calibrate"):
         assert "--format" in _flags(parsers[name]), name
-    assert {"--out"} <= _flags(parsers["calibrate"]) and "--output" in _flags(parsers["track"])
+    assert {"--out"} <= _flags(parsers["calibrate"]) and "--output-format" in _flags(parsers["track"])
 
 
 def test_the_format_choices_say_what_they_are(capsys):

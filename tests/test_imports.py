@@ -131,7 +131,7 @@ def test_info_map_and_help_never_import_the_compiler():
         assert "pdr.cli" in mods, argv
         assert "numba" not in mods and "pdr.heading_step" not in mods, argv
     # and the step is what brings it in
-    assert "numba" in _modules_after(["track", str(traces_dir() / "hall_hand.pdr.zip"), "--output", "json"])
+    assert "numba" in _modules_after(["track", str(traces_dir() / "hall_hand.pdr.zip"), "--output-format", "json"])
 
 
 def test_only_the_heading_step_imports_numba():

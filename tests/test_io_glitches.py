@@ -262,7 +262,7 @@ def test_pdr_track_on_the_corrupted_walk_is_quick(shared_data, tmp_path, capsys)
     p = tmp_path / "walk.txt"
     p.write_bytes(data)
     t0 = time.perf_counter()
-    assert main(["track", str(p), "--output", "json"]) == 0
+    assert main(["track", str(p), "--output-format", "json"]) == 0
     assert time.perf_counter() - t0 < 30.0
     out = capsys.readouterr()
     steps = json.loads(out.out)["steps"]

@@ -51,7 +51,7 @@ def test_track_json_with_a_nan_in_the_result(walk_file, capsys, monkeypatch):
         return res
 
     monkeypatch.setattr(pdr.pipeline.run, "run_pipeline", with_nan)
-    code, out, err = run_cli(["track", walk_file, "--output", "json"], capsys)
+    code, out, err = run_cli(["track", walk_file, "--output-format", "json"], capsys)
     assert code == 0, err
     d = _strict_loads(out)
     assert d["steps"][0]["x_m"] is None and d["steps"][1]["heading_deg"] is None

@@ -33,14 +33,14 @@ def test_track_json_contract(walk_file, capsys):
 
 
 def test_track_csv_geojson_and_out(walk_file, capsys, tmp_path):
-    code, out, _ = _run(["track", walk_file, "--output", "csv"], capsys)
+    code, out, _ = _run(["track", walk_file, "--output-format", "csv"], capsys)
     assert code == 0
     lines = out.strip().splitlines()
     assert lines[0] == "t_s,x_m,y_m,heading_deg,stride_m" and len(lines) > 40
     # no georeference (local metres): GeoJSON (lon/lat by RFC 7946) is refused
-    code, out, err = _run(["track", walk_file, "--output", "geojson", "--heading", "compass"], capsys)
+    code, out, err = _run(["track", walk_file, "--output-format", "geojson", "--heading", "compass"], capsys)
     assert code == 2 and out == "" and len(err.strip().splitlines()) == 1
-    assert "--output geojson: expected a georeferenced track" in err
+    assert "--output-format geojson: expected a georeferenced track" in err
     dest = tmp_path / "t.json"
     code, out, err = _run(["track", walk_file, "--out", dest], capsys)
     assert code == 0 and out == "" and "steps" in err
@@ -176,13 +176,13 @@ def test_geojson_is_lon_lat_and_zero_steps_is_a_point(capsys):
     from pdr.resources import traces_dir
 
     walk = traces_dir() / "hall_hand.pdr.zip"
-    code, out, _ = _run(["track", walk, "--output", "geojson"], capsys)
+    code, out, _ = _run(["track", walk, "--output-format", "geojson"], capsys)
     g = json.loads(out)
     line = g["features"][0]
     assert code == 0 and line["geometry"]["type"] == "LineString"
     lon, lat = np.asarray(line["geometry"]["coordinates"]).T
     assert np.all(np.abs(lat - 37.67) < 0.01) and np.all(np.abs(lon - 126.75) < 0.01)  # the hall's place
-    code, out, _ = _run(["track", walk, "--output", "geojson", "--t1", "3"], capsys)
+    code, out, _ = _run(["track", walk, "--output-format", "geojson", "--t1", "3"], capsys)
     g = json.loads(out)
     assert code == 0 and len(g["features"]) == 1
     f = g["features"][0]

@@ -1,7 +1,7 @@
 """What the commands' TRACE arguments name: files, folders of recordings (searched recursively) and globs.
 
-One rule for every command that takes several recordings (``evaluate``, ``profile``, ``replay``,
-``study``): a path that is a recording is itself (a Sensor Logger export is a folder that is one
+One rule for every command that takes recordings (``info``, ``track``, ``calibrate``, ``evaluate``,
+``profile``, ``replay``, ``study``): a path that is a recording is itself (a Sensor Logger export is a folder that is one
 recording); a folder that is not is searched recursively for recordings (hidden entries skipped,
 a Sensor Logger folder's own CSV files not counted twice); an argument that names no path and
 holds ``*``, ``?`` or ``[`` is a glob (``**`` recursive), expanded in sorted order, each match by
@@ -15,7 +15,8 @@ from pathlib import Path
 
 from pdr.errors import ConfigError
 
-__all__ = ["expand_recordings", "expand_recording_paths", "add_format_argument", "FORMAT_MEANINGS"]
+__all__ = ["expand_recordings", "expand_recording_paths", "add_format_argument", "FORMAT_MEANINGS",
+           "output_names", "outputs_for", "make_parent", "each_recording"]
 
 #: ``--format``: each recording format pdr reads, and what it is
 FORMAT_MEANINGS = {
@@ -90,3 +91,80 @@ def _one(a: str) -> list[tuple[str, str]]:
     if not found:
         raise ConfigError(f"{a}: expected a folder holding recordings, found none")
     return [(f, p.resolve().name) for f in found]
+
+
+#: what a recording's file name ends with, dropped from the name of its output
+_RECORDING_SUFFIXES = (".pdr.zip", ".zip", ".txt", ".csv", ".json")
+
+
+def _stem(part: str) -> str:
+    for suf in _RECORDING_SUFFIXES:
+        if part.lower().endswith(suf) and len(part) > len(suf):
+            return part[: -len(suf)]
+    return part
+
+
+def output_names(paths: list[str]) -> list[str]:
+    """A distinct file-name stem for each recording: its name less its suffix, with parent folders when names repeat.
+
+    >>> output_names(["a/walk.txt", "b/walk.txt", "c/run.pdr.zip"])
+    ['a__walk', 'b__walk', 'run']
+    """
+    parts = [Path(p).resolve().parts for p in paths]
+    depth = [1] * len(paths)
+    while True:
+        names = ["__".join((*pp[len(pp) - d:-1], _stem(pp[-1]))) for pp, d in zip(parts, depth, strict=True)]
+        clash = {n for n in names if names.count(n) > 1}
+        grow = [i for i, n in enumerate(names) if n in clash and depth[i] < len(parts[i])]
+        if not grow:
+            return names
+        for i in grow:
+            depth[i] += 1
+
+
+def outputs_for(paths: list[str], out: str | None, suffix: str, option: str) -> list[str | None]:
+    """Where each recording's output goes: ``out`` itself for one recording; ``out/NAME{suffix}`` for several.
+
+    For several recordings ``out`` names a folder (made when missing); None stays None (no such output).
+
+    Raises
+    ------
+    ConfigError
+        Several recordings and ``out`` is an existing file.
+    """
+    if out is None or len(paths) == 1:
+        return [out] * len(paths)
+    d = Path(out)
+    if d.exists() and not d.is_dir():
+        raise ConfigError(f"{option} {out}: expected a folder (one file per recording) for {len(paths)} "
+                          "recordings, found a file")
+    return [str(d / (n + suffix)) for n in output_names(paths)]
+
+
+def make_parent(path: str | None) -> None:
+    """Make the folder ``path`` is written into (the ``outputs_for`` folder of several recordings)."""
+    if path is not None:
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+
+
+def each_recording(paths: list[str], work, what: str) -> int:  # noqa: ANN001
+    """Run ``work(i, path)`` for each recording; one recording's error ends the command as usual.
+
+    With several, a recording that fails is listed at the end (``error: FILE: reason``) and the
+    others go on; the exit code is then 2 (1 when a failure was an internal error).
+    """
+    if len(paths) == 1:
+        work(0, paths[0])
+        return 0
+    from pdr.commands._common import batch_exit_code, failure_of, report_failures
+
+    failures = []
+    for i, path in enumerate(paths):
+        try:
+            work(i, path)
+        except (KeyboardInterrupt, BrokenPipeError):
+            raise
+        except Exception as e:  # noqa: BLE001 - a recording's failure is listed, the others go on
+            failures.append(failure_of(path, e))
+    report_failures(failures, f"{len(failures)} of {len(paths)} recordings not {what}", total=len(paths))
+    return batch_exit_code(failures)

@@ -1,9 +1,15 @@
-"""``pdr calibrate TRACE --out CAL.json``: fit a magnetometer calibration to a recording (a turn in place)."""
+"""``pdr calibrate TRACE... --out CAL.json``: fit a magnetometer calibration to a recording (a turn in place).
+
+Several recordings (files, folders, globs) write one ``NAME.cal.json`` each into the folder
+``--out``, one summary line each; a recording that cannot be calibrated is listed at the end.
+"""
 
 from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
+from typing import Any
 
 from pdr.commands._common import dumps_json
 
@@ -15,8 +21,11 @@ _METHODS = ("none", "os", "paper-hard-iron", "paper-hv", "paper-sensor", "conic2
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``pdr calibrate``."""
-    parser.add_argument("trace", metavar="TRACE", help="recording (any format pdr reads)")
-    parser.add_argument("--out", required=True, metavar="CAL.json", help="where to write the calibration")
+    parser.add_argument("traces", nargs="+", metavar="TRACE_OR_DIR",
+                        help="recordings (any format pdr reads): files, folders (searched recursively) or globs")
+    parser.add_argument("--out", required=True, metavar="CAL.json",
+                        help="where to write the calibration; with several recordings a folder, one NAME.cal.json "
+                             "each")
     from pdr.commands._inputs import add_format_argument
 
     add_format_argument(parser)
@@ -32,7 +41,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--field-reference", choices=("self", "wmm"), default="self",
                         help="self (default): the fit is judged by its own consistency and the World Magnetic Model "
                              "only warns; wmm: the model's strength and dip gate it (--field-tolerance, --dip-tolerance)")
-    parser.add_argument("--plot", metavar="FIG.png", help="draw the paper's Fig. 5 panels (loci and azimuth)")
+    parser.add_argument("--plot", metavar="FIG.png", help="draw the paper's Fig. 5 panels (loci and azimuth); with "
+                        "several recordings a folder, one NAME.png each")
     parser.add_argument("--lat", type=float, default=None, help="latitude of the recording (deg) if the trace lacks it")
     parser.add_argument("--lon", type=float, default=None, help="longitude (deg)")
     parser.add_argument("--expected-field", type=float, default=None, metavar="UT",
@@ -58,7 +68,6 @@ def run(args: argparse.Namespace) -> int:
     """Fit, judge, write CAL.json (and the figure); print a one-line summary."""
     from pdr.calibration import ExpectedField, Tolerances
     from pdr.errors import ConfigError
-    from pdr.io import read_trace
 
     for name, v, lo, hi in (("--field-tolerance", args.field_tolerance, 0, 1000), ("--dip-tolerance",
                             args.dip_tolerance, 0, 90), ("--max-residual", args.max_residual, 0, 1000),
@@ -71,34 +80,33 @@ def run(args: argparse.Namespace) -> int:
                                   ("--expected-dip", args.expected_dip, -90, 90, "deg")):
         if v is not None and not (lo < v <= hi or (name == "--expected-dip" and v == lo)):
             raise ConfigError(f"{name}: expected a number in ({lo}, {hi}] {unit}, found {v}")
-    if args.plot:
-        from pdr.view.plots import check_figure_path
-
-        check_figure_path(args.plot, "--plot")
-    from pdr.commands._common import check_outputs, report_trace
-
-    check_outputs([("--out", args.out), ("--plot", args.plot)], [args.trace])
     if (args.lat is None) != (args.lon is None):
         raise ConfigError("--lat and --lon go together")
     if args.expected_dip is not None and args.expected_field is None:
         raise ConfigError("--expected-dip needs --expected-field")
-    from pdr.calibration.data import find_calibration_data
-    from pdr.calibration.from_trace import fit_method
     from pdr.commands._batch import window_arg
-    from pdr.errors import CalibrationError
+    from pdr.commands._common import check_outputs
+    from pdr.commands._inputs import each_recording, expand_recording_paths, outputs_for
 
     window = window_arg(args.calibration_window)
     if window is not None and (args.t0 is not None or args.t1 is not None):
         raise ConfigError("--calibration-window and --t0/--t1: expected one of them, found both")
-    trace = read_trace(args.trace, format=args.format)
-    report_trace(trace, str(args.trace))
-    if args.t0 is not None or args.t1 is not None:
-        for name, v in (("--t0", args.t0), ("--t1", args.t1)):
-            if v is not None and not (v == v and abs(v) < 1e9):
-                raise ConfigError(f"{name}: expected a finite number of seconds, found {v}")
-        window = (max(args.t0 or 0.0, 0.0), args.t1 if args.t1 is not None else trace.duration_s)
-        if not window[0] < window[1]:
-            raise ConfigError(f"--t0/--t1: expected --t0 before --t1, found {window[0]:g} and {window[1]:g}")
+    for name, v in (("--t0", args.t0), ("--t1", args.t1)):
+        if v is not None and not (v == v and abs(v) < 1e9):
+            raise ConfigError(f"{name}: expected a finite number of seconds, found {v}")
+    if args.plot and Path(args.plot).suffix and not Path(args.plot).is_dir():
+        from pdr.view.plots import check_figure_path
+
+        check_figure_path(args.plot, "--plot")  # a figure file named: refused before anything is read
+    paths = expand_recording_paths(args.traces)
+    outs = outputs_for(paths, args.out, ".cal.json", "--out")
+    plots = outputs_for(paths, args.plot, ".png", "--plot")
+    if args.plot:
+        from pdr.view.plots import check_figure_path
+
+        for fig in plots:
+            check_figure_path(fig, "--plot")
+    check_outputs([*(("--out", o) for o in outs), *(("--plot", f) for f in plots)], paths)
     tol = Tolerances(
         field_tolerance=args.field_tolerance / 100.0,
         dip_tolerance_deg=args.dip_tolerance,
@@ -110,30 +118,52 @@ def run(args: argparse.Namespace) -> int:
     expected = None
     if args.expected_field is not None:
         expected = ExpectedField(total_ut=args.expected_field, dip_deg=args.expected_dip, source="user")
+    return each_recording(paths, lambda i, path: calibrate_one(path, args, window, tol, expected, outs[i], plots[i]),
+                          "calibrated")
+
+
+def calibrate_one(path: str, args: argparse.Namespace, window: Any, tol: Any, expected: Any, out: str,
+                  plot: str | None) -> None:
+    """Fit, judge and write one recording's calibration (and figure); print its summary line."""
+    from pdr.calibration.data import find_calibration_data
+    from pdr.calibration.from_trace import fit_method
+    from pdr.commands._common import report_trace
+    from pdr.commands._inputs import make_parent
+    from pdr.errors import CalibrationError, ConfigError
+    from pdr.io import read_trace
+
+    trace = read_trace(path, format=args.format)
+    report_trace(trace, str(path))
+    if args.t0 is not None or args.t1 is not None:
+        window = (max(args.t0 or 0.0, 0.0), args.t1 if args.t1 is not None else trace.duration_s)
+        if not window[0] < window[1]:
+            raise ConfigError(f"--t0/--t1: expected --t0 before --t1, found {window[0]:g} and {window[1]:g}")
     data = find_calibration_data(trace, window)
     res = fit_method(trace, args.method, data, tol, expected, args.lat, args.lon, not args.calibrated_mag,
-                     where=str(args.trace), gravity_cutoff_hz=args.gravity_cutoff)
+                     where=str(path), gravity_cutoff_hz=args.gravity_cutoff)
     if res.status == "not-applicable":
-        raise CalibrationError(f"{args.trace}: {args.method} not applicable: {res.reason}")
+        raise CalibrationError(f"{path}: {args.method} not applicable: {res.reason}")
     if res.status == "failed":
         raise CalibrationError(res.reason)
     cal, inp = res.calibration, res.inputs
     if cal is None:  # none / os of a recording whose only magnetometer is the OS's
-        raise CalibrationError(f"{args.trace}: {args.method}: expected a raw magnetometer, found only the "
+        raise CalibrationError(f"{path}: {args.method}: expected a raw magnetometer, found only the "
                                "OS-calibrated one (no OS bias estimate, nothing to fit): no calibration written")
     q = cal.quality
     if res.status == "refused" and not args.accept_any_field:
         raise CalibrationError(
-            f"{args.trace}: calibration rejected (method {cal.method}, {res.label}, {q.coverage * 100:.0f} % "
+            f"{path}: calibration rejected (method {cal.method}, {res.label}, {q.coverage * 100:.0f} % "
             f"{q.coverage_kind} coverage, {q.n_samples} samples): {res.reason}")
-    cal.save(args.out)
-    if args.plot and inp is not None:
+    make_parent(out)
+    cal.save(out)
+    if plot and inp is not None:
+        make_parent(plot)
         from pdr.calibration.plot import plot_calibration
 
-        plot_calibration(cal, inp.mag_ut, inp.gravity_mps2, inp.t_s, title=f"{args.trace} ({inp.source})",
-                         path=args.plot, t0_s=trace.t_start_s)
+        plot_calibration(cal, inp.mag_ut, inp.gravity_mps2, inp.t_s, title=f"{path} ({inp.source})",
+                         path=plot, t0_s=trace.t_start_s)
     summary = {
-        "out": str(args.out),
+        "out": str(out),
         "method": cal.method,
         "status": res.status,
         "window": res.label or None,
@@ -156,5 +186,4 @@ def run(args: argparse.Namespace) -> int:
         summary["hard_iron_sigma_ut"] = [round(v, 2) for v in q.hard_iron_sigma_ut]
     print(dumps_json(summary))
     for r in (*q.reasons, *q.warnings):
-        print(f"warning: {args.trace}: {r}", file=sys.stderr)
-    return 0
+        print(f"warning: {path}: {r}", file=sys.stderr)

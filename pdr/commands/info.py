@@ -1,9 +1,11 @@
-"""``pdr info TRACE``: what a recording holds — sensors, rates, duration, truth, metadata, warnings.
+"""``pdr info TRACE...``: what a recording holds — sensors, rates, duration, truth, metadata, warnings.
 
-``--json`` prints :meth:`pdr.trace.Trace.summary` plus the reading details
+Recordings are files, folders (searched recursively) or globs; several print a table each (a
+recording that cannot be read is listed at the end, the others go on). ``--json`` prints :meth:`pdr.trace.Trace.summary` plus the reading details
 (``read``: the file read, the format detected or forced, the time taken).
 It is strict JSON: a value that is not a finite number (NaN, ±Infinity, in
-the metadata or anywhere else) is written as ``null``.
+the metadata or anywhere else) is written as ``null``. One recording gives one object, several
+a list of them.
 """
 
 from __future__ import annotations
@@ -17,7 +19,8 @@ HELP = "what a recording holds (sensors, rates, duration, ground truth, metadata
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``pdr info``."""
-    parser.add_argument("trace", metavar="TRACE", help="a recording: Microsoft .txt, IPIN logfile, Sensor Logger "
+    parser.add_argument("traces", nargs="+", metavar="TRACE_OR_DIR", help="recordings (files, folders searched "
+                        "recursively, or globs): Microsoft .txt, IPIN logfile, Sensor Logger "
                         "folder/.zip, Oxford .csv or a pdr *.pdr.zip")
     from pdr.commands._inputs import add_format_argument
 
@@ -82,26 +85,42 @@ def render(report: dict[str, Any]) -> str:
     return "\n".join(out)
 
 
-def run(args: argparse.Namespace) -> int:
-    """Read the trace and print its summary."""
+def report_of(path: str, fmt: str | None) -> tuple[Any, dict[str, Any]]:
+    """Read one recording; its trace and its summary (``Trace.summary()`` + how it was read)."""
     import time
 
     from pdr.io import detect_format, read_trace
 
     t0 = time.perf_counter()
-    fmt = args.format or detect_format(args.trace)
-    trace = read_trace(args.trace, format=fmt)
+    fmt = fmt or detect_format(path)
+    trace = read_trace(path, format=fmt)
     dt = time.perf_counter() - t0
     report = trace.summary()
-    report["read"] = {"file": str(args.trace), "as": fmt, "seconds": round(dt, 4)}
+    report["read"] = {"file": str(path), "as": fmt, "seconds": round(dt, 4)}
     if trace.truth is not None and len(trace.truth):
         report["truth"]["t_first_s"] = float(trace.truth.t_s[0])
         report["truth"]["t_last_s"] = float(trace.truth.t_s[-1])
-    if args.json:
-        from pdr.commands._common import dumps_json, report_trace
+    return trace, report
 
-        report_trace(trace, str(args.trace))  # the table lists them; JSON is not read by eye
-        sys.stdout.write(dumps_json(report, ensure_ascii=False, indent=1) + "\n")
-    else:
-        sys.stdout.write(render(report) + "\n")
-    return 0
+
+def run(args: argparse.Namespace) -> int:
+    """Read each recording and print its summary: a table each, or JSON (an object; a list for several)."""
+    from pdr.commands._common import dumps_json, report_trace
+    from pdr.commands._inputs import each_recording, expand_recording_paths
+
+    paths = expand_recording_paths(args.traces)
+    reports: list[dict[str, Any]] = []
+
+    def one(i: int, path: str) -> None:
+        trace, report = report_of(path, args.format)
+        if args.json:
+            report_trace(trace, str(path))  # the table lists them; JSON is not read by eye
+            reports.append(report)
+        else:
+            sys.stdout.write(("\n" if i else "") + render(report) + "\n")
+
+    code = each_recording(paths, one, "read")
+    if args.json and reports:
+        body = reports[0] if len(paths) == 1 else reports
+        sys.stdout.write(dumps_json(body, ensure_ascii=False, indent=1) + "\n")
+    return code

@@ -1,4 +1,8 @@
-"""``pdr track``: dead-reckon one trace; JSON (DESIGN contract), CSV or GeoJSON out.
+"""``pdr track``: dead-reckon recordings; JSON (DESIGN contract), CSV or GeoJSON out.
+
+One recording goes to stdout or ``--out FILE``; several (files, folders, globs: the rule of
+:mod:`pdr.commands._inputs`) go to ``--out DIR``, one file per recording, and a recording that
+fails is listed at the end while the others go on.
 
 The pipeline options and the batch loop it shares with ``pdr evaluate``, ``profile`` and ``replay``
 are in :mod:`pdr.commands._batch`. Heavy stages are imported inside the functions (``pdr --help``
@@ -25,21 +29,32 @@ from pdr.commands._batch import (
 from pdr.commands._common import dumps_json
 from pdr.errors import ConfigError
 
-HELP = "dead-reckon a trace onto a floor plan (JSON, CSV or GeoJSON)"
+HELP = "dead-reckon recordings onto a floor plan (JSON, CSV or GeoJSON)"
 
-
+#: ``--output-format``: each output format and what it is
+OUTPUT_FORMATS = {
+    "json": "the track with every step, heading and warning (the documented JSON contract)",
+    "csv": "one row a step: t_s, x_m, y_m, heading_deg, stride_m",
+    "geojson": "the track and its steps in WGS84 lon/lat (needs a georeferenced plan or lat/lon truth)",
+}
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Arguments of ``pdr track``."""
-    p.add_argument("trace", metavar="TRACE", help="a recording (any supported format)")
+    p.add_argument("traces", nargs="+", metavar="TRACE_OR_DIR",
+                   help="recordings (any supported format): files, folders (searched recursively) or globs")
     p.add_argument("--profile", metavar="P", help="stride profile JSON (pdr profile)")
-    p.add_argument("--output", choices=["json", "csv", "geojson"], default="json", help="output format")
-    p.add_argument("--out", metavar="FILE", help="write to FILE instead of stdout")
+    p.add_argument("--output-format", choices=tuple(OUTPUT_FORMATS), default=None, metavar="FORMAT",
+                   help="what is written (default json): " + "; ".join(f"{k}: {v}" for k, v in OUTPUT_FORMATS.items()))
+    p.add_argument("--output", dest="output_legacy", metavar="FORMAT", help=argparse.SUPPRESS)
+    p.add_argument("--out", metavar="FILE_OR_DIR",
+                   help="write to FILE instead of stdout; with several recordings a folder, one NAME.json "
+                        "(.csv, .geojson) per recording")
     p.add_argument("--start", metavar="X,Y", help="start point, map metres (default: the first truth point)")
-    p.add_argument("--plot", metavar="FIG",
+    p.add_argument("--plot", metavar="FIG_OR_DIR",
                    help="a figure of the track on the plan (PNG/SVG/PDF); with --match beside the dead-reckoned "
-                        "track, with the particle cloud at a few moments")
+                        "track, with the particle cloud at a few moments; with several recordings a folder "
+                        "(one NAME.png each)")
     p.add_argument("--device-profile", metavar="FILE",
                    help="the phone's magnetometer profile: its hard iron starts the walk's online refinement, "
                    "and the refined one is written back (created when missing)")
@@ -78,8 +93,8 @@ def render(res: Any, fmt: str, fp: Any = None) -> str:
     if conv is None:
         # RFC 7946: coordinates are WGS84 lon/lat; map metres would be read as degrees
         raise ConfigError(
-            f"--output geojson: expected a georeferenced track (a floor plan with an origin, or ground truth "
-            f"in lat/lon), found map metres only (frame {res.frame!r}); use --output json or csv"
+            f"--output-format geojson: expected a georeferenced track (a floor plan with an origin, or ground truth "
+            f"in lat/lon), found map metres only (frame {res.frame!r}); use --output-format json or csv"
         )
     lon, lat = conv(xy[:, 0], xy[:, 1])
     coords = [[float(a), float(b)] for a, b in zip(lon, lat, strict=True)]
@@ -132,26 +147,62 @@ def _plot(path: str, trace: Any, res: Any, fp: Any, cfg: Any, cal: Any, prof: An
     print(f"wrote {path}", file=sys.stderr)
 
 
-def run(args: argparse.Namespace) -> int:
-    """Track one trace; write the steps (JSON, CSV or GeoJSON) to ``--out`` or stdout."""
-    from pdr.commands._common import check_outputs, report_run, report_trace
-    from pdr.pipeline.run import run_pipeline
+def output_format(args: argparse.Namespace) -> str:
+    """The ``--output-format`` asked for; the old ``--output FORMAT`` still works, with a warning."""
+    old = getattr(args, "output_legacy", None)
+    if old is None:
+        return args.output_format or "json"
+    if old not in OUTPUT_FORMATS:
+        raise ConfigError(f"--output {old}: --output named the output format ({', '.join(OUTPUT_FORMATS)}), "
+                          "found something else; write to a file with --out FILE, choose the format with "
+                          "--output-format")
+    if args.output_format is not None and args.output_format != old:
+        raise ConfigError(f"--output {old} and --output-format {args.output_format}: expected one format, found two")
+    print(f"warning: --output {old} is now --output-format {old} (--output goes in a later release)",
+          file=sys.stderr)
+    return old
 
+
+def run(args: argparse.Namespace) -> int:
+    """Track each recording; write its steps (JSON, CSV or GeoJSON) to ``--out`` or stdout."""
+    from pdr.commands._common import check_outputs
+    from pdr.commands._inputs import each_recording, expand_recording_paths, outputs_for
+
+    fmt = output_format(args)
+    if args.plot and Path(args.plot).suffix and not Path(args.plot).is_dir():
+        from pdr.view.plots import check_figure_path
+
+        check_figure_path(args.plot, "--plot")  # a figure file named: refused before anything is read
+    paths = expand_recording_paths(args.traces)
+    if len(paths) > 1 and args.out is None:
+        raise ConfigError(f"{len(paths)} recordings: expected --out DIR (one file per recording), found no --out")
+    outs = outputs_for(paths, args.out, "." + fmt, "--out")
+    plots = outputs_for(paths, args.plot, ".png", "--plot")
     cfg = config_from_args(args, args.start)
-    inputs = [args.trace, *pipeline_inputs(args), args.profile]
-    # --device-profile is read and written back: no other input or output may be it
+    inputs = [*paths, *pipeline_inputs(args), args.profile]
     if args.plot:
         from pdr.view.plots import check_figure_path
 
-        check_figure_path(args.plot, "--plot")
-    check_outputs([("--out", args.out), ("--device-profile", args.device_profile), ("--plot", args.plot)], inputs)
-    from pdr.io import read_trace
+        for fig in plots:
+            check_figure_path(fig, "--plot")
+    # --device-profile is read and written back: no other input or output may be it
+    check_outputs([*(("--out", o) for o in outs), ("--device-profile", args.device_profile),
+                   *(("--plot", f) for f in plots)], inputs)
+    return each_recording(paths, lambda i, path: track_one(path, args, cfg, fmt, outs[i], plots[i]), "tracked")
 
-    raw = read_trace(args.trace, format=args.format)
+
+def track_one(path: str, args: argparse.Namespace, cfg: Any, fmt: str, out: str | None, plot: str | None) -> None:
+    """Track one recording: read, run the pipeline, update the device profile, write the track (and figure)."""
+    from pdr.commands._common import check_outputs, report_run, report_trace
+    from pdr.commands._inputs import make_parent
+    from pdr.io import read_trace
+    from pdr.pipeline.run import run_pipeline
+
+    raw = read_trace(path, format=args.format)
     seen: set[str] = set()
-    report_trace(raw, args.trace, seen=seen)  # before anything can fail: a repair may be why
-    trace, fp, map_path = prepare_trace(args.trace, args, raw)
-    check_outputs([("--out", args.out), ("--device-profile", args.device_profile)], [map_path])
+    report_trace(raw, path, seen=seen)  # before anything can fail: a repair may be why
+    trace, fp, map_path = prepare_trace(path, args, raw)
+    check_outputs([("--out", out), ("--device-profile", args.device_profile)], [map_path])
     cal = load_calibration(args)
     dev = None
     if args.device_profile:
@@ -162,22 +213,23 @@ def run(args: argparse.Namespace) -> int:
             cal = dev.calibration()
     warn_ignored_options(args, cal)
     res = run_pipeline(trace, cfg, fp, cal, load_profile(args.profile), venue=venue_for(fp, args))
-    report_run(trace, res, args.trace, args.online_calibration, seen=seen)
+    report_run(trace, res, path, args.online_calibration, seen=seen)
     if dev is not None:
         new = dev.updated(res.refiner, device=trace.metadata.device) if res.refiner is not None else dev
         if res.refiner is None:
-            print(f"warning: {args.trace}: --device-profile: no raw magnetometer refined on this walk; "
+            print(f"warning: {path}: --device-profile: no raw magnetometer refined on this walk; "
                   f"{args.device_profile} left as it was", file=sys.stderr)
         else:
             new.save(args.device_profile)
             h = ", ".join(f"{v:.1f}" for v in new.hard_iron_ut) if new.hard_iron_ut else "none yet"
             print(f"{args.device_profile}: hard iron ({h}) µT after {new.recordings} recording(s)", file=sys.stderr)
-    if args.plot:
-        _plot(args.plot, trace, res, fp, cfg, cal, load_profile(args.profile), venue_for(fp, args))
-    text = render(res, args.output, fp)
-    if args.out:
-        Path(args.out).write_text(text + "\n", encoding="utf-8")
-        print(f"wrote {args.out}: {len(res)} steps, {float(res.stride_m.sum()):.1f} m", file=sys.stderr)
+    if plot:
+        make_parent(plot)
+        _plot(plot, trace, res, fp, cfg, cal, load_profile(args.profile), venue_for(fp, args))
+    text = render(res, fmt, fp)
+    if out:
+        make_parent(out)
+        Path(out).write_text(text + "\n", encoding="utf-8")
+        print(f"wrote {out}: {len(res)} steps, {float(res.stride_m.sum()):.1f} m", file=sys.stderr)
     else:
         sys.stdout.write(text + "\n")
-    return 0
