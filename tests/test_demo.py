@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -18,14 +19,18 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_demo_runs_the_default_walk_and_writes_the_figure(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     assert main(["demo"]) == 0
-    out = capsys.readouterr().out
+    out, err = capsys.readouterr()
     assert (
         "hall_hand.pdr.zip" in out
         and "turn-in-place calibration" in out
         and "OS-calibrated magnetometer" in out
     )
-    fig = tmp_path / "pdr_demo.png"
+    assert list(tmp_path.iterdir()) == []  # nothing left in the current folder
+    fig = Path(err.split("wrote ")[-1].strip())  # a new folder of the temporary folder, its path printed
+    assert fig.name == "pdr_demo.png" and fig.parent.name.startswith("pdr-demo-")
     assert fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert (fig.parent.stat().st_mode & 0o077) == 0  # made for this run, the user's alone
+    shutil.rmtree(fig.parent)
 
 
 def test_demo_json_metrics(tmp_path, capsys):

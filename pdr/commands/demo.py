@@ -7,7 +7,9 @@ the turn in place at the start of the walk, the walk is dead-reckoned twice
 (with that calibration on the raw magnetometer, and with the phone's own
 OS-calibrated stream), the metrics against the walk's ground truth are
 printed and a figure (track and truth on the floor plan, error over time)
-is written to ``pdr_demo.png`` in the current folder (or ``--out``).
+is written to ``--out``, or else to ``pdr_demo.png`` in a new folder of the system's temporary
+folder (``pdr-demo-XXXXXXXX``, made for this run: nothing is left in the current folder, and no
+fixed name in a shared folder can be a link planted by someone else); its path is printed.
 """
 
 from __future__ import annotations
@@ -37,7 +39,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--level", metavar="L", help="level of a multi-level plan: its id, name, short name or ordinal")
     p.add_argument(
-        "--out", metavar="FIG", default="pdr_demo.png", help="figure to write (.png/.svg/.pdf; pdr_demo.png)"
+        "--out", metavar="FIG", default=None,
+        help="figure to write (.png/.svg/.pdf; default: pdr_demo.png in a new temporary folder, its path printed)"
     )
     p.add_argument(
         "--turn",
@@ -114,7 +117,8 @@ def run(args: argparse.Namespace) -> int:
         return 0
     from pdr.view.plots import check_figure_path
 
-    check_figure_path(args.out, "--out")
+    if args.out is not None:
+        check_figure_path(args.out, "--out")
     if args.trace:
         path = Path(args.trace)
     else:
@@ -165,9 +169,11 @@ def run(args: argparse.Namespace) -> int:
     for res in results:
         report_run(trace, res, str(path), seen=seen)
     ev = evaluate([trace] * len(runs), results, [fp] * len(runs), names=[label for label, _, _ in runs])
+    figure = Path(args.out) if args.out is not None else _temporary_figure()
     if args.json:
         out = ev.to_dict()
-        out.update(trace=str(path), map=map_path, calibration=cal_note, figure=str(args.out))
+        out.update(trace=str(path), map=map_path, calibration=cal_note,
+                   figure=str(figure))
         print(dumps_json(out, indent=1))
     else:
         print(f"trace {path}")
@@ -192,6 +198,13 @@ def run(args: argparse.Namespace) -> int:
         if r.err_m.size:
             plots.plot_error_time(axes[1], r.t_s, r.err_m, label=r.name, t0_s=trace.t_start_s)
     axes[1].set_title("position error against the ground truth")
-    written = plots.save_figure(axes[0].figure, args.out)
+    written = plots.save_figure(axes[0].figure, figure)
     print(f"wrote {written}", file=sys.stderr)
     return 0
+
+
+def _temporary_figure() -> Path:
+    """``pdr_demo.png`` in a new folder of the temporary folder, made for this run (mode 700)."""
+    import tempfile
+
+    return Path(tempfile.mkdtemp(prefix="pdr-demo-")) / "pdr_demo.png"
