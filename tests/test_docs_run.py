@@ -1,5 +1,5 @@
 """Docs that run (issue 19): every `pdr` command shown in README.md and docs/ names flags its command has,
-and the README's examples run on real walks (exit 0)."""
+and the README's examples run on real walks (exit 0); its map-matching headline is what `pdr evaluate` prints."""
 
 from __future__ import annotations
 
@@ -103,3 +103,29 @@ def test_the_readme_examples_run(sandbox, cmd):
     r = subprocess.run(argv, cwd=sandbox, capture_output=True, text=True, timeout=300, input="")
     assert r.returncode == 0, f"{cmd}\n{r.stderr[-2000:]}"
     assert "Traceback" not in r.stderr
+
+
+HEADLINE = re.compile(r"the mean error goes from ([\d.]+) m to ([\d.]+) m \(P75 ([\d.]+) → ([\d.]+) m\) and the wall "
+                      r"crossings from (\d+) to (\d+)")
+
+
+def test_the_readme_headline_is_what_pdr_evaluate_prints(shared_data, capsys):
+    """The README's map-matching headline, read from the README, against ``pdr evaluate [--match] --json``."""
+    import json
+
+    from pdr.cli import main
+
+    found = HEADLINE.search(" ".join((ROOT / "README.md").read_text(encoding="utf-8").split()))
+    assert found, "the README's map-matching headline is gone or reworded: update HEADLINE"
+    mean_dr, mean_m, p75_dr, p75_m, cross_dr, cross_m = found.groups()
+    data = shared_data / "ms-site1-f1"
+    got = []
+    for extra in ([], ["--match"]):
+        assert main(["evaluate", str(data), "--json", *extra]) == 0
+        got.append(json.loads(capsys.readouterr().out)["pooled"])
+    dr, mm = got
+    assert dr["traces"] == mm["traces"] == 30
+    for quoted, measured in ((mean_dr, dr["mean_m"]), (mean_m, mm["mean_m"]), (p75_dr, dr["p75_m"]),
+                             (p75_m, mm["p75_m"])):
+        assert abs(float(quoted) - measured) <= 0.015, (quoted, measured)  # quoted to the centimetre
+    assert (int(cross_dr), int(cross_m)) == (dr["wall_crossings"], mm["wall_crossings"])
