@@ -1,4 +1,8 @@
-"""A simulated walk scores in its own frame without its plan, and says so (issue 19: no silently wrong frame)."""
+"""A simulated walk scores in its own frame without its plan file, and says so (issue 19: no silently wrong frame).
+
+It carries its plan inside (``map_geojson`` with its SHA-256): any command without ``--map`` uses that
+copy; an edited copy is not used, and the walk then names its missing plan and ``--map``.
+"""
 
 from __future__ import annotations
 
@@ -48,3 +52,51 @@ def test_only_a_simulated_walk_brings_a_map_north():
 def _walk_shipped():
     fp = load_floorplan(maps_dir() / "office.geojson")
     return simulate_walk(fp, SimConfig(seed=1, duration_s=30)), fp
+
+
+def _cli(argv, capsys):
+    from pdr.cli import main
+
+    code = main([str(a) for a in argv])
+    return code, *capsys.readouterr()
+
+
+def test_a_walk_carries_its_plan_and_scores_with_it_anywhere(tmp_path, capsys):
+    """Simulated in one folder, evaluated from another with no --map: the plan it carries is used, as --map is."""
+    import json
+    import shutil
+
+    made, other = tmp_path / "made", tmp_path / "other"
+    made.mkdir(), other.mkdir()
+    plan = made / "mine.geojson"
+    plan.write_bytes((maps_dir() / "office.geojson").read_bytes())
+    assert _cli(["simulate", "--map", plan, "--duration-s", "60", "--out", made / "w.pdr.zip"], capsys)[0] == 0
+    shutil.move(made / "w.pdr.zip", other / "w.pdr.zip")
+    shutil.rmtree(made)  # the plan's file is gone: only the copy inside the recording is left
+    code, out, err = _cli(["evaluate", other / "w.pdr.zip", "--match", "--json"], capsys)
+    assert code == 0, err
+    carried = json.loads(out)["pooled"]
+    assert "no floor plan" not in err and "dead reckoning" not in err
+    keep = other / "plan.geojson"
+    keep.write_bytes((maps_dir() / "office.geojson").read_bytes())
+    code, out, _ = _cli(["evaluate", other / "w.pdr.zip", "--match", "--json", "--map", keep], capsys)
+    named = json.loads(out)["pooled"]
+    assert code == 0 and carried["mean_m"] == named["mean_m"] and carried["wall_crossings"] == named["wall_crossings"]
+
+
+def test_an_edited_carried_plan_is_not_used(tmp_path, capsys):
+    """A plan text that is not the one its hash was taken of is ignored; the walk says its plan is missing."""
+    from pdr.io import read_trace
+    from pdr.io.native import write_trace
+    from pdr.pipeline.place import carried_plan
+
+    tr, _ = _walk(tmp_path)
+    assert carried_plan(tr) is not None and tr.metadata.extra["map_geojson"].startswith("{")
+    extra = {**tr.metadata.extra, "map_geojson": tr.metadata.extra["map_geojson"].replace("28", "29", 1)}
+    edited = dataclasses.replace(tr, metadata=dataclasses.replace(tr.metadata, extra=extra))
+    assert carried_plan(edited) is None
+    (tmp_path / "elsewhere.geojson").unlink()
+    write_trace(edited, tmp_path / "e.pdr.zip")
+    assert carried_plan(read_trace(tmp_path / "e.pdr.zip")) is None
+    code, _, err = _cli(["evaluate", tmp_path / "e.pdr.zip"], capsys)
+    assert code == 0 and "elsewhere.geojson" in err and "--map" in err

@@ -301,6 +301,11 @@ def plan_of(path: str, trace: Any, args: argparse.Namespace, plans: dict | None 
     map_path = args.map
     level = getattr(args, "level", None)
     if map_path is None and not args.no_map:
+        from pdr.pipeline.place import carried_plan
+
+        carried = carried_plan(trace)
+        if carried is not None:  # the plan walked on, inside the recording the user named
+            return _carried_plan(path, carried, level, plans), str(path)
         from pdr.pipeline.run import resolve_map
 
         map_path, own = resolve_map(trace, path)
@@ -318,6 +323,22 @@ def plan_of(path: str, trace: Any, args: argparse.Namespace, plans: dict | None 
     if plans is not None:
         plans[key] = fp
     return fp, str(map_path)
+
+
+def _carried_plan(path: str, carried: tuple, level: str | None, plans: dict | None) -> Any:
+    """The plan a recording carries (:func:`pdr.pipeline.place.carried_plan`), read as a plan file is."""
+    from pathlib import Path
+
+    from pdr.floorplan import floorplan_from_bytes
+
+    data, name, own = carried
+    key = ("carried", hash(data), level or own)
+    if plans is not None and key in plans:
+        return plans[key]
+    fp = floorplan_from_bytes(data, f"{path}: the plan it carries ({name})", Path(name), level=level or own)
+    if plans is not None:
+        plans[key] = fp
+    return fp
 
 
 def venue_for(fp: Any, args: argparse.Namespace, plans: dict | None = None) -> Any:

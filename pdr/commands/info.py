@@ -76,7 +76,7 @@ def render(report: dict[str, Any]) -> str:
     if extra:
         out.append("metadata")
         for k, v in extra.items():
-            s = _fmt(v)
+            s = _fmt(v) if k != "map_geojson" else f"(the plan walked on, carried inside: {len(str(v))} characters)"
             out.append(f"  {k}: {s if len(s) <= 100 else s[:97] + '...'}")
     warns = report.get("warnings") or []
     out.append(f"warnings  {len(warns)}" if warns else "warnings  none")

@@ -14,7 +14,7 @@ are in ``FloorPlan.level_info``; ``load_floorplan(..., level=)`` takes any of th
 from pdr.floorplan.frame import EARTH_RADIUS_M, MapFrame
 from pdr.floorplan.levels import Level
 from pdr.floorplan.model import Column, Door, FloorPlan, Room, segments_of
-from pdr.floorplan.readers import find_microsoft_map, load_floorplan
+from pdr.floorplan.readers import find_microsoft_map, floorplan_from_bytes, load_floorplan
 from pdr.floorplan.venue import Venue, load_venue
 
 __all__ = [
@@ -28,6 +28,7 @@ __all__ = [
     "Venue",
     "find_microsoft_map",
     "load_floorplan",
+    "floorplan_from_bytes",
     "load_venue",
     "segments_of",
 ]

@@ -29,10 +29,11 @@ from pdr.floorplan.imdf import IMDF_NOT_WALKABLE, imdf_features, read_imdf
 from pdr.floorplan.levels import Level
 from pdr.floorplan.model import FloorPlan, Room
 from pdr.floorplan.pdr_schema import CONNECTOR_KINDS, UNITS_TO_M, WALKABLE_KINDS, read_pdr_schema
+from pdr.floorplan.untrusted import MAX_FILE_BYTES
 from pdr.floorplan.untrusted import parse_json as _json
 from pdr.floorplan.untrusted import read_regular as _read_regular
 
-__all__ = ["load_floorplan", "find_microsoft_map", "UNITS_TO_M", "WALKABLE_KINDS", "CONNECTOR_KINDS", "IMDF_NOT_WALKABLE"]
+__all__ = ["load_floorplan", "floorplan_from_bytes", "find_microsoft_map", "UNITS_TO_M", "WALKABLE_KINDS", "CONNECTOR_KINDS", "IMDF_NOT_WALKABLE"]
 
 
 def _is_microsoft(feats: list[dict]) -> bool:
@@ -126,7 +127,19 @@ def load_floorplan(path: str | Path, level: str | None = None) -> FloorPlan:
         _read_regular(p, label, limit=0)  # a device or FIFO is refused before anything reads it
     if p.is_dir() or zipfile.is_zipfile(p):
         return read_imdf(imdf_features(p, label), label, p.name.split(".")[0], level)
-    doc = _json(_read_regular(p, label), label)
+    return floorplan_from_bytes(_read_regular(p, label), label, p, level)
+
+
+def floorplan_from_bytes(data: bytes | str, label: str, path: str | Path, level: str | None = None) -> FloorPlan:
+    """A GeoJSON floor plan (pdr schema, Microsoft or one-file IMDF) from its bytes, as :func:`load_floorplan` reads it.
+
+    ``label`` names it in messages; ``path`` is the file it was (its name and folders name the plan,
+    as they do for a file read); nothing is opened.
+    """
+    if len(data) > MAX_FILE_BYTES:
+        raise FloorPlanError(f"{label}: expected a floor plan of at most {MAX_FILE_BYTES} bytes, found {len(data)}")
+    p = Path(path)
+    doc = _json(data, label)
     feats = feature_list(doc, label)
     if any("feature_type" in f for f in feats):
         return read_imdf(feats, label, p.stem, level)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["resolve_map", "recorded_map_north_deg", "named_plan"]
+__all__ = ["resolve_map", "recorded_map_north_deg", "named_plan", "carried_plan"]
 
 
 def resolve_map(trace, trace_path=None) -> tuple[str | None, str | None]:
@@ -64,3 +64,23 @@ def recorded_map_north_deg(trace) -> float | None:  # noqa: ANN001
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not -360.0 <= v <= 360.0:
         return None
     return float(v)
+
+
+def carried_plan(trace) -> tuple[bytes, str, str | None] | None:  # noqa: ANN001
+    """The plan a recording carries inside its file (a simulated walk's ``map_geojson``): (bytes, name, level).
+
+    None when it carries none, or when the text is not the one its ``map_sha256`` was taken of
+    (an edited file: its plan is not trusted to be the one walked on).
+    """
+    import hashlib
+
+    extra = trace.metadata.extra
+    text, digest = extra.get("map_geojson"), extra.get("map_sha256")
+    if not isinstance(text, str) or not text or not isinstance(digest, str):
+        return None
+    data = text.encode("utf-8")
+    if hashlib.sha256(data).hexdigest() != digest.lower():
+        return None
+    name = named_plan(trace) or "plan.geojson"
+    level = extra.get("level_id") if isinstance(extra.get("level_id"), str) else None
+    return data, name, level or trace.metadata.floor_name or None

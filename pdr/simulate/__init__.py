@@ -343,6 +343,7 @@ def _from_timeline(
     if levels is not None:
         sensors[PRESSURE] = levels.pressure_stream(tl, carry, cfg, mn, end)
     truth = _truth(tl, carry, cfg, mn, end, ef.declination_deg, levels)
+    plan_file = map_file if map_file is not None else (floorplan.source if floorplan else "")
     meta = TraceMetadata(
         source_format="simulated", device=f"pdr.simulate ({cfg.carry})", start_utc=start, lat_deg=float(lat),
         lon_deg=float(lon), alt_m=0.0, site=floorplan.name if floorplan is not None else "",
@@ -354,7 +355,8 @@ def _from_timeline(
             "inclination_deg": ef.inclination_deg, "field_ut": ef.total_ut, "field_model": ef.model,
             "anomalies_xy_m": dip_xy.tolist(), "route_xy_m": route.tolist(),
             "distance_m": float(tl.length.sum()),
-            "map_file": _map_name(map_file if map_file is not None else (floorplan.source if floorplan else "")),
+            "map_file": _map_name(plan_file),
+            **embedded_plan(plan_file),
             "level_id": (getattr(floorplan, "level_id", None) or "") if floorplan is not None else "",
             "acc_bias_mps2": acc_bias.tolist(),
             "acc_scale": acc_scale.tolist(),
@@ -402,6 +404,34 @@ def _wall_corners(fp: FloorPlan, tl: Timeline, route: np.ndarray) -> np.ndarray 
         return None
     d = np.hypot(route[None, :, 0] - x[hit, None], route[None, :, 1] - y[hit, None])
     return np.unique(np.argmin(d, axis=1))
+
+
+#: Largest plan a simulated walk carries inside its file (``map_geojson``), bytes
+MAX_EMBEDDED_PLAN_BYTES = 4_000_000
+
+
+def embedded_plan(path: str) -> dict[str, str]:
+    """``{"map_geojson": text, "map_sha256": hex}`` of a one-file GeoJSON plan, for the walk to carry its plan.
+
+    Empty for no plan, an IMDF folder or zip, or a file over :data:`MAX_EMBEDDED_PLAN_BYTES`
+    (the walk then names its plan only, and a command without ``--map`` says so).
+    """
+    import hashlib
+    import zipfile
+    from pathlib import Path
+
+    if not path or not Path(path).is_file() or zipfile.is_zipfile(path):
+        return {}
+    from pdr.floorplan.untrusted import read_regular
+
+    if Path(path).stat().st_size > MAX_EMBEDDED_PLAN_BYTES:
+        return {}
+    data = read_regular(Path(path), str(path))
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError:
+        return {}
+    return {"map_geojson": text, "map_sha256": hashlib.sha256(data).hexdigest()}
 
 
 def _map_name(path: str) -> str:
