@@ -61,3 +61,17 @@ def test_the_format_choices_say_what_they_are(capsys):
         pass
     out = capsys.readouterr().out
     assert "sensorlogger: Sensor Logger export" in " ".join(out.split())
+
+
+def test_every_choice_is_said_in_its_help():
+    """argparse shows choices as a bare list: each option's help says what each of its choices means."""
+    missing = []
+    for name, p in _parsers().items():
+        for a in p._actions:  # noqa: SLF001
+            if not a.choices or isinstance(a, argparse._SubParsersAction):  # noqa: SLF001
+                continue
+            text = " ".join((a.help or "").split())
+            for c in a.choices:
+                if not re.search(rf"(?<![\w-]){re.escape(str(c))}( \(default\))?:", text):
+                    missing.append(f"pdr {name} {'/'.join(a.option_strings)}: {c!r} not explained")
+    assert not missing, "\n".join(missing)

@@ -53,32 +53,27 @@ def add_pipeline_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--field-reference", choices=("self", "wmm"), default="self",
                    help="self (default): a fit is judged by its own consistency, the World Magnetic Model only "
                         "warns; wmm: the model's strength and dip gate the fit")
+    from pdr.commands._inputs import (
+        CARRY_MEANINGS,
+        HEADING_MEANINGS,
+        MAGNETOMETER_MEANINGS,
+        STRIDE_MODEL_MEANINGS,
+        choices_help,
+    )
     from pdr.heading.sources import HEADING_SOURCES
 
-    g.add_argument(
-        "--heading",
-        choices=["auto", *HEADING_SOURCES],
-        default="auto",
-        help="heading source (auto: fusion when there are both a gyroscope and a magnetometer; "
-        "os: the phone's own rotation vector)",
-    )
+    headings = ["auto", *HEADING_SOURCES]
+    g.add_argument("--heading", choices=headings, default="auto",
+                   help=choices_help("heading source", HEADING_MEANINGS, headings, "auto"))
     g.add_argument("--no-refine", action="store_true",
                    help="do not refine a raw magnetometer's hard iron while walking")
-    g.add_argument(
-        "--magnetometer",
-        choices=["auto", "os", "raw"],
-        default="auto",
-        help="which magnetometer stream to use",
-    )
-    g.add_argument(
-        "--carry", choices=["auto", "hand", "pocket"], default="auto", help="how the phone is carried"
-    )
-    g.add_argument(
-        "--stride-model",
-        choices=["constant", "weinberg", "kim", "frequency"],
-        default="weinberg",
-        help="stride model when no --profile is given",
-    )
+    g.add_argument("--magnetometer", choices=list(MAGNETOMETER_MEANINGS), default="auto",
+                   help=choices_help("which magnetometer stream", MAGNETOMETER_MEANINGS, default="auto"))
+    g.add_argument("--carry", choices=list(CARRY_MEANINGS), default="auto",
+                   help=choices_help("how the phone is carried", CARRY_MEANINGS, default="auto"))
+    g.add_argument("--stride-model", choices=list(STRIDE_MODEL_MEANINGS), default="weinberg",
+                   help=choices_help("stride model when no --profile is given", STRIDE_MODEL_MEANINGS,
+                                     default="weinberg"))
     g.add_argument("--declination", default="auto", help="'auto' (WMM), a number of degrees east, or 'none'")
     g.add_argument("--place", metavar="LAT,LON", help="place for the magnetic model (overrides trace/map)")
     g.add_argument("--initial-heading", type=float, metavar="DEG", help="gyro-only: heading at the start")

@@ -16,7 +16,8 @@ from pathlib import Path
 from pdr.errors import ConfigError
 
 __all__ = ["expand_recordings", "expand_recording_paths", "add_format_argument", "FORMAT_MEANINGS",
-           "output_names", "outputs_for", "make_parent", "each_recording"]
+           "output_names", "outputs_for", "make_parent", "each_recording", "choices_help", "STRIDE_MODEL_MEANINGS",
+           "HEADING_MEANINGS", "MAGNETOMETER_MEANINGS", "CARRY_MEANINGS", "CALIBRATION_METHOD_MEANINGS"]
 
 #: ``--format``: each recording format pdr reads, and what it is
 FORMAT_MEANINGS = {
@@ -26,6 +27,56 @@ FORMAT_MEANINGS = {
     "pdr": "pdr's own recording (*.pdr.zip)",
     "oxford": "Oxford step counter recording (.csv)",
 }
+
+
+#: ``--stride-model`` / ``pdr profile --model``: each stride model (pdr/motion/stride.py)
+STRIDE_MODEL_MEANINGS = {
+    "constant": "one length for every step (c_m)",
+    "weinberg": "K (a_max - a_min)^(1/4) of the step's vertical acceleration",
+    "kim": "K (mean |a|)^(1/3) over the step",
+    "frequency": "a f + b of the step frequency f",
+}
+#: ``--heading``: the built-in heading sources (a registered one is listed as such)
+HEADING_MEANINGS = {
+    "auto": "the first of fusion, compass, gyro, os whose streams the recording has",
+    "fusion": "gyroscope and calibrated compass in one filter (pdr's heading)",
+    "compass": "the tilt-compensated calibrated magnetometer alone",
+    "gyro": "the gyroscope alone, from --initial-heading (else 0: a heading relative to the start)",
+    "os": "the phone's own rotation vector",
+}
+#: ``--magnetometer``: which magnetometer stream
+MAGNETOMETER_MEANINGS = {
+    "auto": "with --calibration the raw stream, else the phone's calibrated one when there is one, else the "
+            "raw one less the phone's bias estimate",
+    "os": "the phone's own calibrated stream",
+    "raw": "the uncalibrated stream, with --calibration or refined while walking",
+}
+#: ``--carry``: how the phone is carried
+CARRY_MEANINGS = {
+    "auto": "detected from the motion",
+    "hand": "held in front, screen up (texting)",
+    "pocket": "in a trouser pocket, swinging with the leg",
+}
+#: ``pdr calibrate --method`` (docs/calibration.md has the equations)
+CALIBRATION_METHOD_MEANINGS = {
+    "none": "no correction",
+    "os": "the phone's own bias estimate",
+    "paper-hard-iron": "the paper's eqs. 3-4, (max + min)/2 of x, y",
+    "paper-hv": "the paper's pipeline (a): hard iron, tilt, then the soft-iron ellipse of the horizontal vector",
+    "paper-sensor": "the paper's pipeline (b): hard iron and the soft-iron ellipse on x, y",
+    "conic2d": "least-squares ellipse of the horizontal vector (a flat turn)",
+    "sphere": "4-parameter sphere (a tumble)",
+    "ellipsoid": "full hard and soft iron (a 3-D tumble)",
+    "gyro-hard-iron": "hard iron and gyro scale from how the field turns with the gyroscope",
+    "auto": "gyro-hard-iron when it passes its checks, else ellipsoid, sphere or conic2d by the coverage seen",
+}
+
+
+def choices_help(lead: str, meanings: dict[str, str], choices=None, default: str | None = None) -> str:  # noqa: ANN001
+    """An option's help that says what each choice means: ``"LEAD: a: ...; b (default): ..."``."""
+    names = list(meanings) if choices is None else list(choices)
+    parts = [f"{c}{' (default)' if c == default else ''}: {meanings.get(c, 'registered')}" for c in names]
+    return f"{lead}: " + "; ".join(parts)
 
 
 def add_format_argument(p) -> None:  # noqa: ANN001

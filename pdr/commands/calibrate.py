@@ -29,10 +29,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from pdr.commands._inputs import add_format_argument
 
     add_format_argument(parser)
+    from pdr.commands._inputs import CALIBRATION_METHOD_MEANINGS, choices_help
+
     parser.add_argument("--method", choices=_METHODS, default="auto",
-                        help="fit (default auto: gyro-hard-iron when the gyroscope explains the field's turning, "
-                             "else ellipsoid / sphere / conic2d from the coverage of directions); "
-                             "os = the phone's own bias estimate")
+                        help=choices_help("fit", CALIBRATION_METHOD_MEANINGS, _METHODS, "auto"))
     parser.add_argument("--t0", type=float, default=None, metavar="S",
                         help="fit on the window from here, s from the first sample (default: the data made for "
                              "the method: a tumble for 3-D fits, a flat turn for the paper's 2-D fits, else the walk)")

@@ -23,12 +23,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     """Arguments of ``pdr profile``."""
     p.add_argument("traces", nargs="+", metavar="TRACE_OR_DIR", help="recordings with positional ground truth: files, folders (searched recursively) or globs")
     p.add_argument("--out", required=True, metavar="PROFILE.json", help="where to write the profile")
-    p.add_argument(
-        "--model",
-        choices=["constant", "weinberg", "kim", "frequency"],
-        default="weinberg",
-        help="stride model",
-    )
+    from pdr.commands._inputs import STRIDE_MODEL_MEANINGS, choices_help
+
+    p.add_argument("--model", choices=list(STRIDE_MODEL_MEANINGS), default="weinberg",
+                   help=choices_help("stride model", STRIDE_MODEL_MEANINGS, default="weinberg"))
     p.add_argument(
         "--no-heading-offset",
         action="store_true",
