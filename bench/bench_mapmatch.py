@@ -8,6 +8,10 @@ Sections (all by default, or pick with the flags):
               crossings of the output tracks, the heading offset and stride scale the filter finds;
               then the same without the profile's holding offset, to show what the filter's offset
               says about the plan's north (issue 10).
+``--floors``  the five MS site1 floors (B1, F1-F4), each held out: the stride profile (with its
+              holding offset) fitted on the other four floors' walks, then every walk of the held-out
+              floor dead-reckoned and map-matched on its plan (``--seeds`` seeds): mean / P75 per floor,
+              wall crossings, and the heading offset the filter learns per walk (issue 22 item 4).
 ``--sim``     simulated walks on maps/office.geojson: a 10° heading bias (the offset found, against
               the walk without it) and strides 15 % too long (the scale found, against the truth's
               length over the strides' sum).
@@ -17,7 +21,7 @@ Sections (all by default, or pick with the flags):
               particles (median of ``--runs``), the uniform wall grid against an STRtree query in
               the same run, and how steps/s changes with the number of walls (plans of more rooms).
 
-    python bench/bench_mapmatch.py [--ms] [--sim] [--levels] [--speed] [--seeds 3] [--runs 3] [--json OUT]
+    python bench/bench_mapmatch.py [--ms] [--floors] [--sim] [--levels] [--speed] [--seeds 3] [--runs 3] [--json OUT]
 """
 
 from __future__ import annotations
@@ -33,6 +37,8 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT.parent / "shared" / "data" / "ms-site1-f1" / "site1" / "F1" / "path_data_files"
+FLOOR_DATA = {fl: ROOT.parent / "shared" / "data" / ("ms-site1-f1" if fl == "F1" else "ms-site1-floors") / "site1" / fl
+              / "path_data_files" for fl in ("B1", "F1", "F2", "F3", "F4")}
 
 
 class _Recorder:
@@ -287,21 +293,91 @@ def bench_speed(runs: int) -> dict:
     return out
 
 
+def _floor_steps(held: str, traces: dict, plans: dict) -> tuple[list, list, float]:
+    """(steps per walk of ``held``, truth per walk, profile offset): profile fitted on the other floors."""
+    from pdr.pipeline.profile import fit_profile_traces
+    from pdr.pipeline.run import PipelineConfig, run_pipeline
+    from pdr.position import register_positioner
+    from pdr.position.track import truth_xy
+
+    train = [(tr, plans[fl]) for fl in traces if fl != held for tr in traces[fl]]
+    prof = fit_profile_traces([t for t, _ in train], PipelineConfig(), "weinberg", [f for _, f in train],
+                              fit_heading_offset=True)
+    rec = register_positioner(_Recorder())
+    fp = plans[held]
+    truth = []
+    for tr in traces[held]:
+        run_pipeline(tr, PipelineConfig(positioner="record"), fp, None, prof)
+        tt, txy, _, _ = truth_xy(tr, fp)
+        truth.append((tt, txy))
+    return [dataclasses.replace(s, floorplan=fp) for s in rec.steps], truth, prof.heading_offset_deg
+
+
+def bench_floors(seeds: int) -> dict:
+    """Leave-one-floor-out on the five MS floors: dead reckoning and map matching per held-out floor."""
+    from pdr.floorplan import find_microsoft_map, load_floorplan
+    from pdr.io import read_traces
+    from pdr.position import DeadReckoning
+    from pdr.position.mapmatch import MatchConfig, match_steps
+
+    traces, plans = {}, {}
+    for fl, d in FLOOR_DATA.items():
+        files = sorted(d.glob("*.txt"))
+        traces[fl] = read_traces(files, workers=2)
+        plans[fl] = load_floorplan(find_microsoft_map(files[0]))
+    out = {}
+    print("\nleave-one-floor-out, profile (holding offset) from the other four floors; matching median of "
+          f"{seeds} seeds\n")
+    print(f"{'floor':<6}{'walks':>6}{'DR mean':>9}{'DR P75':>8}{'DR cross':>9}{'match mean':>11}{'match P75':>10}"
+          f"{'cross':>6}{'offset learnt ° (median, IQR)':>31}{'profile offset °':>17}")
+    for fl in traces:
+        steps, truth, prof_off = _floor_steps(fl, traces, plans)
+        dr = [DeadReckoning().position(s) for s in steps]
+        e_dr = np.concatenate([_errors(s, p.x_m, p.y_m, tt, txy) for s, p, (tt, txy) in zip(steps, dr, truth, strict=True)])
+        cross_dr = int(sum(plans[fl].crossings(np.column_stack([np.r_[s.start_xy_m[0], p.x_m],
+                                                                  np.r_[s.start_xy_m[1], p.y_m]])).sum()
+                           for s, p in zip(steps, dr, strict=True)))
+        runs = []
+        for seed in range(seeds):
+            res = [match_steps(s, MatchConfig(seed=seed)) for s in steps]
+            e = np.concatenate([_errors(s, p.x_m, p.y_m, tt, txy) for s, (p, _), (tt, txy) in
+                                zip(steps, res, truth, strict=True)])
+            offs = np.array([r.heading_offset_deg for _, r in res])
+            runs.append({**_stats(e), "crossings": sum(r.crossings for _, r in res), "offsets": offs})
+        med = {k: float(np.median([r[k] for r in runs])) for k in ("mean_m", "p75_m", "crossings")}
+        offs = runs[0]["offsets"]
+        q1, q2, q3 = np.percentile(offs, [25, 50, 75])
+        out[fl] = {"walks": len(steps), "dr": {**_stats(e_dr), "crossings": cross_dr}, "match": med,
+                   "offset_learnt_deg": offs.tolist(), "profile_offset_deg": prof_off}
+        print(f"{fl:<6}{len(steps):>6}{e_dr.mean():>9.2f}{np.percentile(e_dr, 75):>8.2f}{cross_dr:>9}"
+              f"{med['mean_m']:>11.2f}{med['p75_m']:>10.2f}{med['crossings']:>6.0f}"
+              f"{f'{q2:+.1f} ({q1:+.1f} … {q3:+.1f})':>31}{prof_off:>17.1f}")
+    p75 = [out[f]["match"]["p75_m"] for f in out]
+    print(f"\nmatched P75 over the floors: mean {np.mean(p75):.2f} m, worst {max(p75):.2f} m "
+          f"({[f for f in out if out[f]['match']['p75_m'] == max(p75)][0]}); target <= 2.5 m on every floor")
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    for name in ("ms", "sim", "levels", "speed"):
+    for name in ("ms", "floors", "sim", "levels", "speed"):
         ap.add_argument(f"--{name}", action="store_true")
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--json", type=Path)
     a = ap.parse_args(argv)
-    chosen = [n for n in ("ms", "sim", "levels", "speed") if getattr(a, n)] or ["ms", "sim", "levels", "speed"]
+    chosen = [n for n in ("ms", "floors", "sim", "levels", "speed") if getattr(a, n)] or ["ms", "sim", "levels", "speed"]
     out = {}
     if "ms" in chosen:
         if not DATA.is_dir():
             print(f"--ms: {DATA} is absent, skipped", file=sys.stderr)
         else:
             out["ms"] = bench_ms(a.seeds)
+    if "floors" in chosen:
+        if not all(d.is_dir() for d in FLOOR_DATA.values()):
+            print("--floors: the five MS floors are not all in ../shared/data, skipped", file=sys.stderr)
+        else:
+            out["floors"] = bench_floors(a.seeds)
     if "sim" in chosen:
         out["sim"] = bench_sim(a.seeds)
     if "levels" in chosen:
