@@ -3,7 +3,8 @@
 Out: a non-finite float (NaN, ±inf) is written as ``null``, never as ``NaN``; every command's JSON
 and the study's ``results.json`` go through :func:`dumps_json`. In: :func:`read_json_file` and
 :func:`loads_json` read the small JSON files a user gives (calibrations, profiles), refusing what
-is not a regular file, too large, not UTF-8 or not JSON, with one error naming the file. A bottom
+is not a regular file, too large, not UTF-8 or not JSON, with one error naming the file;
+:func:`read_text_file` is that reading for any small text file (the study's TOML config too). A bottom
 module (it imports only :mod:`pdr.errors`), so that the library and the CLI share one copy.
 """
 
@@ -11,12 +12,14 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import stat
 from pathlib import Path
 from typing import Any
 
 from pdr.errors import ConfigError
 
-__all__ = ["dumps_json", "strict_json", "loads_json", "read_json_file", "MAX_JSON_BYTES"]
+__all__ = ["dumps_json", "strict_json", "loads_json", "read_json_file", "read_text_file", "MAX_JSON_BYTES"]
 
 #: Largest calibration / profile file read, bytes.
 MAX_JSON_BYTES = 1_000_000
@@ -44,6 +47,59 @@ def loads_json(text: str, where: str) -> Any:
         raise ConfigError(f"{where}: expected JSON, found invalid JSON: {e}") from None
 
 
+def _kind(mode: int) -> str:
+    return ("a FIFO" if stat.S_ISFIFO(mode) else "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode) else
+            "a socket" if stat.S_ISSOCK(mode) else "a folder" if stat.S_ISDIR(mode) else "something else")
+
+
+def read_text_file(path: str | Path, where: str, max_bytes: int, kind: str = "file") -> str:
+    """The text of a small UTF-8 file a user gives (a config, a calibration), checked before it is read.
+
+    The file is opened without waiting (``O_NONBLOCK``: a FIFO does not block) and must be a
+    regular file (no FIFO, device such as ``/dev/zero``, socket or folder) of at most
+    ``max_bytes``; its bytes must be UTF-8 with no NUL.
+
+    Parameters
+    ----------
+    path : path
+    where : str
+        What the messages start with (the path, maybe with what it is).
+    max_bytes : int
+        The size cap.
+    kind : str
+        What the file is, in the size message (``"JSON file"``, ``"TOML study config"``).
+
+    Raises
+    ------
+    ConfigError
+        Not a regular file, larger than ``max_bytes``, not UTF-8, a NUL byte.
+    OSError
+        The file is missing or unreadable (the CLI names it).
+    """
+    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    st = os.fstat(fd)
+    if not stat.S_ISREG(st.st_mode):
+        os.close(fd)
+        raise ConfigError(f"{where}: expected a regular file, found {_kind(st.st_mode)}")
+    with os.fdopen(fd, "rb") as f:
+        if st.st_size > max_bytes:
+            raise ConfigError(f"{where}: expected a {kind} of at most {max_bytes} bytes, found {st.st_size}")
+        if hasattr(os, "set_blocking"):
+            os.set_blocking(fd, True)
+        raw = f.read(max_bytes + 1)
+    if len(raw) > max_bytes:
+        raise ConfigError(f"{where}: expected a {kind} of at most {max_bytes} bytes, found more")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise ConfigError(f"{where}: expected UTF-8 text, found byte 0x{raw[e.start]:02x} at offset {e.start}") from None
+    nul = text.find("\0")
+    if nul >= 0:
+        line = text.count("\n", 0, nul) + 1
+        raise ConfigError(f"{where}: expected text, found a NUL byte on line {line}")
+    return text
+
+
 def read_json_file(path: str | Path, what: str) -> tuple[Any, str]:
     """Read a small UTF-8 JSON file (a calibration, a profile); returns (value, where).
 
@@ -52,20 +108,12 @@ def read_json_file(path: str | Path, what: str) -> tuple[Any, str]:
     Raises
     ------
     ConfigError
-        Not a regular file, larger than :data:`MAX_JSON_BYTES`, not UTF-8, not JSON.
+        Not a regular file, larger than :data:`MAX_JSON_BYTES`, not UTF-8, not JSON
+        (:func:`read_text_file`).
     """
     p = Path(path)
     where = f"{p}: {what}" if what else str(p)
-    if p.exists() and not p.is_file():
-        raise ConfigError(f"{where}: expected a regular file, found something else")
-    with p.open("rb") as f:
-        raw = f.read(MAX_JSON_BYTES + 1)
-    if len(raw) > MAX_JSON_BYTES:
-        raise ConfigError(f"{where}: expected a JSON file of at most {MAX_JSON_BYTES} bytes, found more")
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as e:
-        raise ConfigError(f"{where}: expected UTF-8 text, found byte 0x{raw[e.start]:02x} at offset {e.start}") from None
+    text = read_text_file(p, where, MAX_JSON_BYTES, "JSON file")
     return loads_json(text, where), where
 
 

@@ -297,7 +297,7 @@ def test_calibration_data_and_notes_said_once():
     assert cd["notes"] == [{"note": note, "walks": 3, "methods": ["none", "os"]}]
     md = _md(s)
     assert md.count("'none' and 'os' are the same input") == 1
-    assert "tumble 3, flat turn 3, none 1" in md and "| walk0.txt | g | tumble / figure-eight 4.8-17.3 s; flat turn" in md
+    assert "tumble 3, flat turn 3, none 1" in md and "| `walk0.txt` | `g` | tumble / figure-eight 4.8-17.3 s; flat turn" in md
     # sphere applies to 3 of 4 walks: ranked, with its not-applicable walk counted
     row = _rows(s)["sphere"]
     assert (row["traces"], row["not_applicable"], row["rank"]) == (3, 1, 1)

@@ -291,9 +291,13 @@ class DeviceProfile:
                 "recordings": self.recordings, "updated_utc": self.updated_utc}
 
     def save(self, path: str | Path) -> Path:
-        """Write the profile (atomically: a temporary file renamed over the old one)."""
-        p = Path(path)
-        tmp = p.with_name(p.name + ".tmp")
-        tmp.write_text(json.dumps(self.to_dict(), indent=2) + "\n", encoding="utf-8")
-        tmp.replace(p)
-        return p
+        """Write the profile atomically: a new temporary file of an unpredictable name, renamed over the old one.
+
+        Raises
+        ------
+        OutputRefused
+            ``path`` is a symbolic link (never written through) or a folder (:func:`pdr.safe_files.write_text`).
+        """
+        from pdr.safe_files import write_text
+
+        return write_text(path, json.dumps(self.to_dict(), indent=2) + "\n")

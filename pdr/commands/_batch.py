@@ -11,10 +11,10 @@ from __future__ import annotations
 
 import argparse
 import math
-import sys
 from collections.abc import Sequence
 from typing import Any
 
+from pdr.commands._common import say
 from pdr.errors import ConfigError
 
 
@@ -357,7 +357,7 @@ def warn_ignored_options(args: argparse.Namespace, calibration: Any) -> None:
     elif args.heading == "gyro":
         why = "--heading gyro uses no magnetometer"
     if why:
-        print(f"warning: --online-calibration {args.online_calibration} ignored: {why}", file=sys.stderr)
+        say(f"warning: --online-calibration {args.online_calibration} ignored: {why}")
 
 
 def pipeline_inputs(args: argparse.Namespace) -> list[Any]:
@@ -382,10 +382,10 @@ def calibration_from_recording(args: argparse.Namespace) -> Any:
         what = {"not-applicable": "not applicable", "failed": "could not be fitted"}.get(res.status, "refused")
         raise ConfigError(f"--calibration-from {path}: {method} {what}: {res.reason}")
     cal = res.calibration
-    print(f"warning: {path}: calibration fitted ({res.label}): {cal.method}, h = ("
-          + ", ".join(f"{v:.1f}" for v in cal.hard_iron_ut) + ") µT; applied to every walk", file=sys.stderr)
+    say(f"warning: {path}: calibration fitted ({res.label}): {cal.method}, h = ("
+          + ", ".join(f"{v:.1f}" for v in cal.hard_iron_ut) + ") µT; applied to every walk")
     for w in cal.quality.warnings if cal.quality is not None else ():
-        print(f"warning: {path}: {w}", file=sys.stderr)
+        say(f"warning: {path}: {w}")
     return cal
 
 
@@ -402,8 +402,8 @@ def load_calibration(args: argparse.Namespace) -> Any:
     cal = MagCalibration.load(args.calibration)
     if not cal.accepted:
         why = "; ".join(getattr(cal.quality, "reasons", ()) or ()) or "refused by its quality checks"
-        print(f"warning: {args.calibration}: the calibration did not pass its quality checks ({why}); "
-              "applied as given", file=sys.stderr)
+        say(f"warning: {args.calibration}: the calibration did not pass its quality checks ({why}); "
+              "applied as given")
     return cal
 
 

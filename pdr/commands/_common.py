@@ -1,5 +1,9 @@
 """Helpers the subcommands share: output on the terminal (the library never prints).
 
+- :func:`say`: one message line on stderr, its control characters (ESC, CR, newlines, the
+  bidirectional controls) shown escaped (:func:`pdr.safe_text.printable`): a file, level or trace
+  name cannot move the cursor, clear the screen or forge a second line. Every ``warning:`` and
+  ``error:`` line of the helpers below goes through it.
 - :func:`check_outputs`: no command writes over one of its own inputs (DESIGN.md).
 - :func:`run_warnings` / :func:`report_run`: every fallback is a ``warning: FILE: ...`` line on
   stderr: the reader's repairs (``Trace.warnings``), the pipeline's warnings
@@ -20,10 +24,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
-from pdr.errors import ConfigError, PdrInputError
+from pdr.errors import PdrInputError
+from pdr.safe_files import OutputRefused, check_output
+from pdr.safe_text import printable
 from pdr.strict_json import dumps_json, strict_json
 
 __all__ = [
+    "say",
+    "printable",
     "strict_json",
     "dumps_json",
     "report_warnings",
@@ -40,6 +48,23 @@ __all__ = [
 ]
 
 PathLike = str | os.PathLike
+
+
+# --------------------------------------------------------------------------- terminal lines
+
+
+def say(line: str, stream: TextIO | None = None) -> None:
+    r"""Print one message line (stderr by default) with its control characters shown escaped.
+
+    Examples
+    --------
+    >>> import io
+    >>> buf = io.StringIO()
+    >>> say("warning: level \x1b[31mred\r: skipped", buf)
+    >>> buf.getvalue()
+    'warning: level \\x1b[31mred\\r: skipped\n'
+    """
+    print(printable(line), file=sys.stderr if stream is None else stream)
 
 
 # --------------------------------------------------------------------------- JSON output
@@ -59,16 +84,11 @@ def report_warnings(result: Any, where: str = "", stream: TextIO | None = None) 
     stream : file-like, optional
         Where to write; ``sys.stderr`` when not given.
     """
-    out = sys.stderr if stream is None else stream
     for w in result.info.get("warnings", ()):
-        print(f"warning: {where + ': ' if where else ''}{w}", file=out)
+        say(f"warning: {where + ': ' if where else ''}{w}", stream)
 
 
 # --------------------------------------------------------------------------- outputs vs inputs
-
-
-class OutputRefused(ConfigError):
-    """An output path is one of the command's inputs (exit 2, before anything is written)."""
 
 
 def _relation(out: Path, inp: Path) -> str | None:
@@ -92,9 +112,10 @@ def check_outputs(
     inputs: Iterable[PathLike | None],
     folders: Iterable[str] = (),
 ) -> None:
-    """Refuse an output path that is one of the command's inputs (or another output).
+    """Refuse an output path that is one of the command's inputs (or another output), or a link.
 
-    An output is refused when it resolves to an input (``os.path.samefile`` when
+    A file output is first checked by :func:`pdr.safe_files.check_output` (an existing symbolic
+    link, a folder or FIFO, the same device and inode as an input). An output is refused when it resolves to an input (``os.path.samefile`` when
     both exist, else ``os.path.realpath``; so symbolic and hard links count), when
     it lies inside an input that is a folder (a Sensor Logger export, an IMDF
     venue), or when two outputs are the same file. ``None`` entries are skipped.
@@ -119,6 +140,8 @@ def check_outputs(
     ins = [Path(p) for p in inputs if p is not None and str(p) != ""]
     as_folder = set(folders)
     for opt, out in outs:
+        if opt not in as_folder or not out.is_dir():  # a file, or a file inside a folder option
+            check_output(out, ins, opt)
         for inp in ins:
             rel = _relation(out, inp)
             if rel == "over" and opt in as_folder and inp.is_dir():
@@ -219,13 +242,12 @@ def run_warnings(
 
 
 def _emit(lines: Iterable[str], stream: TextIO | None, seen: set[str] | None) -> None:
-    out = sys.stderr if stream is None else stream
     for line in lines:
         if seen is not None:
             if line in seen:
                 continue
             seen.add(line)
-        print(f"warning: {line}", file=out)
+        say(f"warning: {line}", stream)
 
 
 def report_trace(trace: Any, where: str, stream: TextIO | None = None, seen: set[str] | None = None) -> None:
@@ -326,11 +348,10 @@ def report_failures(
     """
     if not failures:
         return
-    out = sys.stderr if stream is None else stream
     for f in failures:
-        print(f"error: {f.file}: {f.error}", file=out)
+        say(f"error: {f.file}: {f.error}", stream)
     if total > 1:
-        print(f"error: {summary}", file=out)
+        say(f"error: {summary}", stream)
 
 
 def batch_exit_code(failures: Sequence[Failure]) -> int:

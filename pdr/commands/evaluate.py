@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import functools
-import sys
 from pathlib import Path
 
 from pdr.commands._batch import (
@@ -18,7 +17,7 @@ from pdr.commands._batch import (
     pipeline_inputs,
     venue_for,
 )
-from pdr.commands._common import dumps_json
+from pdr.commands._common import dumps_json, say
 from pdr.errors import ConfigError
 
 HELP = "metrics against the ground truth in the traces (one row per trace and pooled totals)"
@@ -40,7 +39,7 @@ def _figure_names(index: int, name: str) -> tuple[str, str]:
     return f"{stem}_track.png", f"{stem}_error.png"
 
 
-def _plots(ev, fps, indices, out_dir: Path, starts_s) -> list[Path]:  # noqa: ANN001
+def _plots(ev, fps, indices, out_dir: Path, starts_s, inputs=()) -> list[Path]:  # noqa: ANN001
     from pdr.view import plots
 
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -50,18 +49,18 @@ def _plots(ev, fps, indices, out_dir: Path, starts_s) -> list[Path]:  # noqa: AN
         track_png, error_png = _figure_names(i, row.name)
         ax = plots.new_axes((8.0, 6.0))
         plots.plot_track(ax, fp, row.track_xy, row.truth_xy, title=Path(row.name).name)
-        written.append(plots.save_figure(ax.figure, out_dir / track_png))
+        written.append(plots.save_figure(ax.figure, out_dir / track_png, inputs=inputs))
         if row.err_m.size:
             ax = plots.new_axes((8.0, 3.5))
             plots.plot_error_time(ax, row.t_s, row.err_m, label=Path(row.name).name, t0_s=t0)
-            written.append(plots.save_figure(ax.figure, out_dir / error_png))
+            written.append(plots.save_figure(ax.figure, out_dir / error_png, inputs=inputs))
             errs[Path(row.name).name] = row.err_m
     if errs:
         import numpy as np
 
         ax = plots.new_axes((6.0, 4.5))
         plots.plot_error_cdf(ax, {"all traces": np.concatenate(list(errs.values()))})
-        written.append(plots.save_figure(ax.figure, out_dir / "error_cdf.png"))
+        written.append(plots.save_figure(ax.figure, out_dir / "error_cdf.png", inputs=inputs))
     return written
 
 
@@ -124,8 +123,8 @@ def run(args: argparse.Namespace) -> int:
         print(ev.table())
     if args.plot and done:
         files = _plots(ev, [d[2] for d in done], [d[0] for d in done], Path(args.plot),
-                       [d[1].t_start_s - max(args.t0 or 0.0, 0.0) for d in done])  # the recording's start
-        print(f"wrote {len(files)} figures to {args.plot}", file=sys.stderr)
+                       [d[1].t_start_s - max(args.t0 or 0.0, 0.0) for d in done], inputs)  # the recording's start
+        say(f"wrote {len(files)} figures to {args.plot}")
     report_failures(failures, f"{len(failures)} of {len(args.traces)} traces failed (listed above); "
                     f"{len(done)} scored", len(args.traces))
     return batch_exit_code(failures)

@@ -12,7 +12,7 @@ import argparse
 import sys
 from typing import Any
 
-from pdr.commands._common import dumps_json
+from pdr.commands._common import dumps_json, say
 
 HELP = "what a floor plan holds (levels, walkable area, walls, doors, north angle, place)"
 
@@ -53,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
         check_outputs([("--plot", args.plot)], [args.map])
     first = load_floorplan(args.map, level=args.level)
     for w in first.warnings:  # a level skipped, a default chosen among several
-        print(f"warning: {w}", file=sys.stderr)
+        say(f"warning: {w}")
     names = [first.level] if args.level is not None or len(first.levels) <= 1 else list(first.levels)
     plans = [first if n == first.level else load_floorplan(args.map, level=n) for n in names]
     place = None
@@ -81,7 +81,8 @@ def run(args: argparse.Namespace) -> int:
         axes = new_axes((7.0 * len(plans), 5.5), 1, len(plans))
         for ax, fp in zip(axes if len(plans) > 1 else [axes], plans, strict=True):
             plot_floorplan(ax, fp)
-        report["plot"] = str(save_figure((axes if len(plans) == 1 else axes[0]).figure, args.plot))
+        report["plot"] = str(save_figure((axes if len(plans) == 1 else axes[0]).figure, args.plot,
+                                         inputs=[args.map]))
     if args.json:
         sys.stdout.write(dumps_json(report, indent=1) + "\n")
         return 0

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import functools
-import sys
 
 from pdr.commands._batch import (
     add_jobs_argument,
@@ -15,6 +14,7 @@ from pdr.commands._batch import (
     load_calibration,
     pipeline_inputs,
 )
+from pdr.commands._common import say
 
 HELP = "fit a walker's stride profile from walks with ground truth"
 
@@ -73,6 +73,7 @@ def run(args: argparse.Namespace) -> int:
     from pdr.commands._common import Failure, batch_exit_code, check_outputs, report_failures, report_run
     from pdr.errors import ConfigError, PdrInputError
     from pdr.pipeline.profile import fit_profile_traces
+    from pdr.safe_files import write_text
 
     if getattr(args, "match", False):
         # the holding offset and the strides are fitted on dead-reckoned tracks: a matched track would
@@ -84,7 +85,8 @@ def run(args: argparse.Namespace) -> int:
     args.traces = expand_recording_paths(args.traces)
     cfg = config_from_args(args)
     outputs = [("--out", args.out)]
-    check_outputs(outputs, [*args.traces, *pipeline_inputs(args)])
+    inputs = [*args.traces, *pipeline_inputs(args)]
+    check_outputs(outputs, inputs)
     cal = load_calibration(args)
     plans = batch_plans(args, cal)
     seen: set[str] = set()
@@ -109,14 +111,11 @@ def run(args: argparse.Namespace) -> int:
     except PdrInputError:
         report_failures(failures, f"{len(failures)} of {n} walks failed (listed above)", n)
         raise  # nothing to fit on the others either: one line more, from main()
-    prof.save(args.out)
+    write_text(args.out, prof.to_json() + "\n", inputs, "--out")  # what StrideProfile.save writes, safely
     params = ", ".join(f"{k}={v:.4g}" for k, v in prof.params.items())
-    print(
-        f"wrote {args.out}: {prof.model} ({params}), holding offset {prof.heading_offset_deg:+.1f} deg, "
+    say(f"wrote {args.out}: {prof.model} ({params}), holding offset {prof.heading_offset_deg:+.1f} deg, "
         f"{prof.fit.get('walks')} walks, {prof.fit.get('segments')} segments, "
-        f"residual {prof.fit.get('rms_m', float('nan')):.2f} m per segment{left}",
-        file=sys.stderr,
-    )
+        f"residual {prof.fit.get('rms_m', float('nan')):.2f} m per segment{left}")
     report_failures(failures, f"{len(failures)} of {n} walks failed (listed above); the profile is fitted "
                     f"on the other {len(traces)}", n)
     return batch_exit_code(failures)

@@ -16,10 +16,10 @@ E.g. ``--compare heading=compass --compare online-calibration=ellipsoid,match``.
 from __future__ import annotations
 
 import argparse
-import sys
 from dataclasses import dataclass, field
 from typing import Any
 
+from pdr.commands._common import say
 from pdr.errors import ConfigError
 
 HELP = "walks replayed on their floor plans in one offline web page (time slider, levels, metrics)"
@@ -164,7 +164,8 @@ def run(args: argparse.Namespace) -> int:
     cfg = config_from_args(args)
     cmp_cals = [s.calibration_path for s in specs if s.calibration_path]
     outputs = [("--out", args.out)]
-    check_outputs(outputs, [*args.traces, *pipeline_inputs(args), args.profile, *cmp_cals])
+    inputs = [*args.traces, *pipeline_inputs(args), args.profile, *cmp_cals]
+    check_outputs(outputs, inputs)
     if Path(args.out).suffix.lower() not in (".html", ".htm"):
         raise ConfigError(f"--out {args.out}: expected a .html file, found the suffix {Path(args.out).suffix!r}")
     cal = load_calibration(args)
@@ -193,12 +194,12 @@ def run(args: argparse.Namespace) -> int:
                 r = run_pipeline(tr, c, fp, cmp_cal.get(s.calibration_path) if s.calibration_set else cal, prof,
                                  venue=venue)
             except Exception as e:  # noqa: BLE001 - degrade: this comparison is left out of this walk
-                print(f"warning: {path}: --compare {s.label}: {e}; not drawn", file=sys.stderr)
+                say(f"warning: {path}: --compare {s.label}: {e}; not drawn")
                 continue
             results.append((s.label, "compare", r))
         walk = replay_walk(path, tr, results, fp)
         for w in walk.warnings:
-            print(f"warning: {w}", file=sys.stderr)
+            say(f"warning: {w}")
         return walk
 
     done = each_trace(args, outputs, plans, seen, failures, work)
@@ -206,10 +207,9 @@ def run(args: argparse.Namespace) -> int:
         walks = [d[4] for d in done]
         title = args.title or (f"pdr replay: {Path(walks[0].name).name}" if len(walks) == 1
                                else f"pdr replay: {len(walks)} walks")
-        write_replay(args.out, walks, title)
+        write_replay(args.out, walks, title, inputs=inputs)
         size = Path(args.out).stat().st_size
-        print(f"wrote {args.out}: {len(walks)} walk{'s' if len(walks) > 1 else ''}, {size / 1e6:.2f} MB",
-              file=sys.stderr)
+        say(f"wrote {args.out}: {len(walks)} walk{'s' if len(walks) > 1 else ''}, {size / 1e6:.2f} MB")
     report_failures(failures, f"{len(failures)} of {len(args.traces)} traces failed (listed above); "
                     f"{len(done)} replayed" + ("" if done else f", {args.out} not written"), len(args.traces))
     return batch_exit_code(failures)

@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
+from typing import Any
 
+from pdr.commands._common import say
 from pdr.errors import ConfigError
 
 HELP = "a synthetic walk with ground truth (sensors + dense truth), written as TRACE.pdr.zip"
@@ -137,9 +138,17 @@ def config_from_args(args: argparse.Namespace):
     return SimConfig(**kw)
 
 
+def _write(trace: Any, out: Path, inputs: list) -> None:
+    """``write_trace`` into a private temporary folder, then renamed over ``out`` (:func:`pdr.safe_files.output_path`)."""
+    from pdr.io.native import write_trace
+    from pdr.safe_files import output_path
+
+    with output_path(out, inputs, "--out") as tmp:
+        write_trace(trace, tmp)
+
+
 def run(args: argparse.Namespace) -> int:
     """Simulate a walk and write it, with its ground truth, in the own format."""
-    from pdr.io.native import write_trace
     from pdr.simulate import simulate_walk
 
     out = Path(args.out)
@@ -161,20 +170,16 @@ def run(args: argparse.Namespace) -> int:
             "simulate: expected --map MAP (a random walk on it) or --route X,Y;X,Y (open space)"
         )
     trace = simulate_walk(fp, cfg, map_file=args.map)
-    write_trace(trace, out)
+    _write(trace, out, [args.map])
     tr = trace.truth
-    print(
-        f"wrote {out}: {trace.duration_s:.1f} s, {tr.events['step_t_s'].size} steps, "
-        f"{trace.metadata.extra['distance_m']:.1f} m, carry {cfg.carry}, {cfg.rate_hz:g} Hz, seed {cfg.seed}",
-        file=sys.stderr,
-    )
+    say(f"wrote {out}: {trace.duration_s:.1f} s, {tr.events['step_t_s'].size} steps, "
+        f"{trace.metadata.extra['distance_m']:.1f} m, carry {cfg.carry}, {cfg.rate_hz:g} Hz, seed {cfg.seed}")
     return 0
 
 
 def _run_levels(args: argparse.Namespace, cfg, out: Path) -> int:  # noqa: ANN001
     """``--levels``: a walk over several levels joined by stairs, with a barometer."""
     from pdr.floorplan import load_venue
-    from pdr.io.native import write_trace
     from pdr.simulate import LevelWalk, simulate_levels_walk
 
     if not args.map:
@@ -183,15 +188,12 @@ def _run_levels(args: argparse.Namespace, cfg, out: Path) -> int:  # noqa: ANN00
         raise ConfigError("simulate: --levels walks its own levels and routes: expected no --level or --route with it")
     names = tuple(v.strip() for v in args.levels.split(",") if v.strip())
     walk = LevelWalk(names, floor_height_m=args.floor_height_m, waypoints=args.waypoints)
-    venue = load_venue(args.map, warn=lambda w: print(f"warning: {w}", file=sys.stderr))
+    venue = load_venue(args.map, warn=lambda w: say(f"warning: {w}"))
     trace = simulate_levels_walk(venue, walk, cfg, map_file=args.map)
-    write_trace(trace, out)
+    _write(trace, out, [args.map])
     tr = trace.truth
-    print(
-        f"wrote {out}: {trace.duration_s:.1f} s, {tr.events['step_t_s'].size} steps, "
+    say(f"wrote {out}: {trace.duration_s:.1f} s, {tr.events['step_t_s'].size} steps, "
         f"{trace.metadata.extra['distance_m']:.1f} m over levels {' -> '.join(names)} (stairs, "
         f"{walk.floor_height_m:g} m floors), pressure at {walk.pressure_rate_hz:g} Hz, carry {cfg.carry}, "
-        f"{cfg.rate_hz:g} Hz, seed {cfg.seed}",
-        file=sys.stderr,
-    )
+        f"{cfg.rate_hz:g} Hz, seed {cfg.seed}")
     return 0

@@ -45,7 +45,7 @@ import sys
 from dataclasses import dataclass
 from typing import Any, TextIO
 
-from pdr.commands._common import dumps_json
+from pdr.commands._common import dumps_json, say
 from pdr.errors import ConfigError
 
 __all__ = ["HELP", "add_arguments", "run", "stream", "StreamStats", "LIMITS", "MAX_LINE_CHARS", "MAX_WARNINGS"]
@@ -172,8 +172,8 @@ def _provider(args: argparse.Namespace, err: TextIO) -> Any:
         cal = MagCalibration.load(args.calibration)
         if not cal.accepted:
             why = "; ".join(getattr(cal.quality, "reasons", ()) or ()) or "refused by its quality checks"
-            print(f"warning: {args.calibration}: the calibration did not pass its quality checks ({why}); "
-                  "applied as given", file=err)
+            say(f"warning: {args.calibration}: the calibration did not pass its quality checks ({why}); "
+                  "applied as given", err)
     if args.map:
         from pdr.floorplan import load_floorplan
 
@@ -182,8 +182,8 @@ def _provider(args: argparse.Namespace, err: TextIO) -> Any:
             place = (float(fp.origin_lat_deg), float(fp.origin_lon_deg))
     if when is not None:
         if place is None:
-            print(f"warning: pdr stream: --date {args.date}: no place (--lat/--lon or a georeferenced --map), "
-                  "so no magnetic model is used and the date has no effect", file=err)
+            say(f"warning: pdr stream: --date {args.date}: no place (--lat/--lon or a georeferenced --map), "
+                  "so no magnetic model is used and the date has no effect", err)
         else:
             from pdr.errors import TraceError
             from pdr.geomag import earth_field
@@ -191,7 +191,7 @@ def _provider(args: argparse.Namespace, err: TextIO) -> Any:
             try:
                 earth_field(place[0], place[1], when)
             except TraceError as e:
-                print(f"warning: pdr stream: --date {args.date}: {e}; the nearest model is extrapolated", file=err)
+                say(f"warning: pdr stream: --date {args.date}: {e}; the nearest model is extrapolated", err)
     if getattr(args, "device_profile", None) and cal is None:
         from pdr.calibration.online import DeviceProfile
 
@@ -209,13 +209,13 @@ def _save_profile(args: argparse.Namespace, prov: Any, err: TextIO) -> None:
     dev = DeviceProfile.load(args.device_profile)
     ref = prov.refiner
     if ref is None or ref.n_rows == 0:
-        print(f"warning: pdr stream: --device-profile: no raw magnetometer ('mag_uncal') refined; "
-              f"{args.device_profile} left as it was", file=err)
+        say(f"warning: pdr stream: --device-profile: no raw magnetometer ('mag_uncal') refined; "
+              f"{args.device_profile} left as it was", err)
         return
     new = dev.updated(ref)
     new.save(args.device_profile)
     h = ", ".join(f"{v:.1f}" for v in new.hard_iron_ut) if new.hard_iron_ut else "none yet"
-    print(f"pdr stream: {args.device_profile}: hard iron ({h}) µT after {new.recordings} recording(s)", file=err)
+    say(f"pdr stream: {args.device_profile}: hard iron ({h}) µT after {new.recordings} recording(s)", err)
 
 
 # --- malformed lines ----------------------------------------------------------------------------
@@ -289,13 +289,13 @@ class _Warner:
     def line(self, n: int, msg: str) -> None:
         self.n += 1
         if self.n <= self.cap:
-            print(f"pdr stream: line {n}: {msg}", file=self.err)
+            say(f"pdr stream: line {n}: {msg}", self.err)
         elif self.n == self.cap + 1:
-            print(f"pdr stream: line {n}: more than {self.cap} lines skipped; the rest are counted, "
-                  "and reported at the end", file=self.err)
+            say(f"pdr stream: line {n}: more than {self.cap} lines skipped; the rest are counted, "
+                  "and reported at the end", self.err)
 
     def note(self, msg: str) -> None:
-        print(f"warning: pdr stream: {msg}", file=self.err)
+        say(f"warning: pdr stream: {msg}", self.err)
 
 
 class _MagPolicy:
@@ -447,8 +447,8 @@ def stream(provider: Any, inp: TextIO, out: TextIO, err: TextIO, *, calibrated: 
     st = StreamStats(lines=n, samples=samples, estimates=n_est + len(ests), skipped=warn.n, late=late,
                      ignored=mags.ignored)
     if warn.n > max_warnings:
-        print(f"pdr stream: {warn.n - max_warnings} more malformed lines not shown ({warn.n} of {n} lines "
-              "skipped in all)", file=err)
+        say(f"pdr stream: {warn.n - max_warnings} more malformed lines not shown ({warn.n} of {n} lines "
+              "skipped in all)", err)
     if st.samples and not st.estimates:
         warn.note(f"no heading estimate from {st.samples} samples: expected 'acc', 'gyro' and a magnetometer "
                   "('mag', or 'mag_uncal'), the gyroscope after the others have begun")
@@ -467,6 +467,11 @@ def _quiet_stdout() -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Read samples on stdin until its end; write estimates on stdout."""
+    if getattr(args, "device_profile", None):  # refused before the stream, not at its end
+        from pdr.commands._common import check_outputs
+
+        check_outputs([("--device-profile", args.device_profile)],
+                      [getattr(args, "calibration", None), getattr(args, "map", None)])
     prov = _provider(args, sys.stderr)
     buf = getattr(sys.stdin, "buffer", None)
     # stdin as UTF-8 whatever the locale, a bad byte as U+FFFD (one malformed line, not a crash)

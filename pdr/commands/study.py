@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
 
 from pdr.commands._batch import add_jobs_argument
+from pdr.commands._common import say
 from pdr.errors import ConfigError
 
 HELP = "every calibration choice scored by path error over walks with truth: report.md, report.html, results.json"
@@ -52,6 +52,7 @@ def run(args: argparse.Namespace) -> int:
     from pdr.study.report import REPORT_FILES, summarize, write_report
     from pdr.study.run import StudyTask, load_study_config, run_study
     from pdr.study.runner import check_scheduler, progress_wanted
+    from pdr.study.summary import FIGURES
 
     if args.scheduler is not None:
         check_scheduler(args.scheduler)
@@ -67,7 +68,8 @@ def run(args: argparse.Namespace) -> int:
 
     traces = expand_recordings(args.traces)
     inputs = [*args.traces, *[t for t, _ in traces], args.map, args.config, cfg.profile]
-    check_outputs([("--out", out), *[("--out", out / f) for f in REPORT_FILES]], inputs, folders=["--out"])
+    check_outputs([("--out", out), *[("--out", out / f) for f in (*REPORT_FILES, *FIGURES)]], inputs,
+                  folders=["--out"])
     prof = None
     if cfg.profile:
         from pdr.motion.stride import StrideProfile
@@ -95,7 +97,7 @@ def run(args: argparse.Namespace) -> int:
             line = f"warning: {task.path}: {w}"
             if line not in seen:
                 seen.add(line)
-                print(line, file=sys.stderr)
+                say(line)
     counts: dict[str, dict[str, int]] = {}
     for r in results:
         for c, info in r.calibration.items():
@@ -107,8 +109,8 @@ def run(args: argparse.Namespace) -> int:
             ("refused", "refused by its own checks"), ("failed", "could not be fitted"),
             ("not-applicable", "not applicable")) if n.get(k)]
         if parts:
-            print(f"warning: calibration {c}: " + ", ".join(parts) + f" (why: {out}/report.md); as a user gets it, "
-                  f"a refused walk is {fb}", file=sys.stderr)
+            say(f"warning: calibration {c}: " + ", ".join(parts) + f" (why: {out}/report.md); as a user gets it, "
+                  f"a refused walk is {fb}")
     argv = getattr(args, "_argv", None)
     command = "pdr " + " ".join(shlex.quote(a) for a in argv) if argv is not None else "pdr study " + " ".join(
         shlex.quote(a) for a in [*args.traces, "--out", str(out)])
@@ -117,9 +119,9 @@ def run(args: argparse.Namespace) -> int:
     meta = {"command": command, "versions": _versions(), "config": cfg.to_dict(), "elapsed_s": elapsed,
             "runner": runner}
     summary = summarize(cfg, results, [f.to_dict() for f in failures])
-    files = write_report(out, cfg, results, summary, meta)
-    print(f"wrote {out}: {len(results)} traces x {len(cfg.cells())} choices in {elapsed:.1f} s "
-          f"({runner}); {len(files)} files", file=sys.stderr)
+    files = write_report(out, cfg, results, summary, meta, inputs=inputs)
+    say(f"wrote {out}: {len(results)} traces x {len(cfg.cells())} choices in {elapsed:.1f} s "
+          f"({runner}); {len(files)} files")
     report_failures(failures, f"{len(failures)} of {len(tasks)} traces failed (listed above and in the report); "
                     f"{len(results)} studied", len(tasks))
     return batch_exit_code(failures)

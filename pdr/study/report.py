@@ -9,8 +9,6 @@ as base64 PNG, no external reference).
 
 from __future__ import annotations
 
-import base64
-import html
 import json
 import math
 from collections.abc import Sequence
@@ -19,8 +17,12 @@ from typing import Any
 
 import numpy as np
 
+from pdr.safe_files import check_output, write_bytes, write_text
+from pdr.safe_text import printable
+from pdr.study.report_text import html_page, markdown, name
 from pdr.study.run import StudyConfig, TraceStudy, cell_name
 from pdr.study.summary import (  # noqa: F401 - summarize, reason_kind, reason_parts, paired_difference: re-exported
+    FIGURES,
     MAX_WALK_ROWS,
     MIN_PAIRED_WALKS,
     REPORT_FILES,
@@ -42,10 +44,25 @@ __all__ = ["summarize", "write_report", "reason_kind", "reason_parts", "paired_d
 # --------------------------------------------------------------------------- figures
 
 
-def _figures(summary: dict, config: StudyConfig, results: Sequence[TraceStudy], out: Path) -> dict[str, Path]:
-    from pdr.view.plots import new_axes, plot_error_cdf, plot_track, save_figure
+def _label(text: object) -> str:
+    """A name in a figure's text: control characters escaped, ``$`` not read as mathtext."""
+    return printable(text).replace("$", "\\$")
 
-    figs: dict[str, Path] = {}
+
+def _save(figs: dict[str, bytes], fig: Any, out: Path, file: str, inputs: Sequence[Any]) -> None:
+    """Draw ``fig`` as PNG once: the bytes kept for report.html, written safely as ``out/file``."""
+    from pdr.view.figure_files import figure_bytes
+
+    data = figure_bytes(fig, ".png", dpi=90)
+    write_bytes(out / file, data, inputs)
+    figs[file] = data
+
+
+def _figures(summary: dict, config: StudyConfig, results: Sequence[TraceStudy], out: Path,
+             inputs: Sequence[Any] = ()) -> dict[str, bytes]:
+    from pdr.view.plots import new_axes, plot_error_cdf, plot_track
+
+    figs: dict[str, bytes] = {}
     groups = summary["groups"] or ["all"]
     d_ref, m_ref = _reference(config)
     head = "fusion" if "fusion" in config.headings else config.headings[0]
@@ -61,9 +78,9 @@ def _figures(summary: dict, config: StudyConfig, results: Sequence[TraceStudy], 
                 series[c] = np.concatenate(e)
         if series:
             plot_error_cdf(ax, series)
-        ax.set_title(f"{g}: calibration as fitted ({head}, decl {'on' if d_ref else 'off'}, "
+        ax.set_title(f"{_label(g)}: calibration as fitted ({head}, decl {'on' if d_ref else 'off'}, "
                      f"{'MM' if m_ref else 'DR'})", fontsize=9)
-    figs["cdf_calibration.png"] = save_figure(axs[0].figure, out / "cdf_calibration.png", dpi=90)
+    _save(figs, axs[0].figure, out, "cdf_calibration.png", inputs)
     axs = np.atleast_1d(new_axes((16.0, 4.4), ncols=3))
     for ax, (title, idx, fmt) in zip(axs, (("declination", 2, lambda v: "on" if v else "off"),
                                            ("heading source", 1, str),
@@ -76,17 +93,17 @@ def _figures(summary: dict, config: StudyConfig, results: Sequence[TraceStudy], 
                     series.setdefault(fmt(cell[idx]), []).append(c["err_m"])
         plot_error_cdf(ax, {k: np.concatenate(v) for k, v in series.items()})
         ax.set_title(f"{title} (every other choice pooled, as fitted, all traces)", fontsize=9)
-    figs["cdf_factors.png"] = save_figure(axs[0].figure, out / "cdf_factors.png", dpi=90)
+    _save(figs, axs[0].figure, out, "cdf_factors.png", inputs)
     sens = summary["sensitivity"]
     axs = np.atleast_1d(new_axes((12.0, 4.4), ncols=2))
     b = np.asarray(sens["bias_deg"])
     for g, s in sens["groups"].items():
         if not s.get("traces") or (g == "all" and len(sens["groups"]) > 1):
             continue
-        axs[0].plot(b, s["curve_final_pct"], "o-", label=f"{g}: final point ({_f(s['final_pct_per_deg'])} %/deg)")
-        axs[0].plot(b, s["curve_mean_pct"], "s--", label=f"{g}: mean ({_f(s['mean_pct_per_deg'])} %/deg)")
-        axs[1].plot(sens["noise_deg"], s["noise_mean_m"], "o-", label=f"{g}: mean error")
-        axs[1].plot(sens["noise_deg"], s["noise_final_m"], "s--", label=f"{g}: final-point error")
+        axs[0].plot(b, s["curve_final_pct"], "o-", label=f"{_label(g)}: final point ({_f(s['final_pct_per_deg'])} %/deg)")
+        axs[0].plot(b, s["curve_mean_pct"], "s--", label=f"{_label(g)}: mean ({_f(s['mean_pct_per_deg'])} %/deg)")
+        axs[1].plot(sens["noise_deg"], s["noise_mean_m"], "o-", label=f"{_label(g)}: mean error")
+        axs[1].plot(sens["noise_deg"], s["noise_final_m"], "s--", label=f"{_label(g)}: final-point error")
     axs[0].plot(b, sens["expected_final_pct_per_deg"] * b, "k:", label="straight walk, final point: 1.745 %/deg")
     axs[0].set_xlabel("injected heading bias (deg)")
     axs[0].set_ylabel("error / walked length (%), median over walks")
@@ -97,7 +114,7 @@ def _figures(summary: dict, config: StudyConfig, results: Sequence[TraceStudy], 
         ax.legend(fontsize=7)
     axs[0].set_title(f"bias into {sens['pipeline']}", fontsize=9)
     axs[1].set_title(f"noise into {sens['pipeline']}", fontsize=9)
-    figs["sensitivity.png"] = save_figure(axs[0].figure, out / "sensitivity.png", dpi=90)
+    _save(figs, axs[0].figure, out, "sensitivity.png", inputs)
     panels = []
     for g in groups:
         ch = [e for e in summary["choices"] if e["groups"].get(g, {}).get("median_m") is not None]
@@ -127,11 +144,11 @@ def _figures(summary: dict, config: StudyConfig, results: Sequence[TraceStudy], 
                 except Exception:  # noqa: BLE001 - a figure without its plan rather than none
                     fp = None
             plot_track(ax, fp, _fitted(r)[bc]["track_xy"], r.truth_xy, label=f"best: {cell_name(bc)}",
-                       mark_crossings=False, title=f"{g}: {Path(r.path).name}")
+                       mark_crossings=False, title=f"{_label(g)}: {_label(Path(r.path).name)}")
             ax.plot(*np.asarray(_fitted(r)[wc]["track_xy"]).T, "-", color="#d62728", lw=1.2,
                     label=f"worst: {cell_name(wc)}")
             ax.legend(fontsize=7, loc="best")
-        figs["tracks.png"] = save_figure(axs[0].figure, out / "tracks.png", dpi=90)
+        _save(figs, axs[0].figure, out, "tracks.png", inputs)
     return figs
 
 
@@ -178,7 +195,7 @@ def _blocks(summary: dict, meta: dict) -> list[tuple]:
     n_tr = len(summary["traces"])
     b.append(("p", f"{n_tr} traces studied in {meta.get('elapsed_s', 0):.1f} s "
                    f"({meta.get('runner', '')}); {len(summary['failures'])} failed. Groups: "
-              + ", ".join(f"{g} ({sum(1 for t in summary['traces'] if t['group'] == g)})" for g in groups) + "."))
+              + ", ".join(f"{name(g)} ({sum(1 for t in summary['traces'] if t['group'] == g)})" for g in groups) + "."))
     b += _data_blocks(summary)
     b.append(("h", 2, "Ranking of the calibrations"))
     b.append(("p", "Each method is scored as fitted: its own correction on every walk it has data for, whatever "
@@ -192,7 +209,7 @@ def _blocks(summary: dict, meta: dict) -> list[tuple]:
                    "are marked *paper*."))
     for g in scopes:
         for h, rows in summary["ranking"].get(g, {}).items():
-            b.append(("h", 3, f"{g}, heading {h}"))
+            b.append(("h", 3, f"{name(g)}, heading {h}"))
             b.append(("table", ["rank", "calibration", "median m", "P75 m", "walks scored",
                                 "accepted / refused / not applicable / failed", "as a user gets it: median / P75 m",
                                 "heading err °"],
@@ -211,7 +228,7 @@ def _blocks(summary: dict, meta: dict) -> list[tuple]:
     b.append(("h", 2, "Every choice"))
     b.append(("p", "As fitted: median and P75 of every scored truth point, metres; 'user' = the median as a user "
                    "gets it (a refused fit replaced by the fallback)."))
-    hdr = ["choice"] + [f"{g} {k}" for g in scopes for k in ("median", "P75", "user")] + ["not applicable", "failed"]
+    hdr = ["choice"] + [f"{name(g)} {k}" for g in scopes for k in ("median", "P75", "user")] + ["not applicable", "failed"]
     rows = []
     for e in summary["choices"]:
         rows.append([e["name"]] + [_f(e["groups"][g][k]) for g in scopes for k in ("median_m", "p75_m", "user_median_m")]
@@ -223,7 +240,7 @@ def _blocks(summary: dict, meta: dict) -> list[tuple]:
     b += _sensitivity_blocks(summary)
     if summary["failures"]:
         b.append(("h", 2, "Failed traces"))
-        b.append(("table", ["file", "reason"], [[f["file"], f["error"]] for f in summary["failures"]]))
+        b.append(("table", ["file", "reason"], [[name(f["file"]), name(f["error"])] for f in summary["failures"]]))
     b.append(("h", 2, "How this was made"))
     b.append(("code", meta["command"]))
     b.append(("p", "Versions: " + ", ".join(f"{k} {v}" for k, v in meta["versions"].items()) + "."))
@@ -252,7 +269,7 @@ def _data_blocks(summary: dict) -> list[tuple]:
                 "paper's methods on a flat turn); where the recording has none, it is not applicable."))
     if len(cd["walks"]) <= MAX_WALK_ROWS:
         b.append(("table", ["walk", "group", "calibration data"],
-                  [[Path(w["path"]).name, w["group"], w["calibration_data"] or "–"] for w in cd["walks"]]))
+                  [[name(Path(w["path"]).name), name(w["group"]), w["calibration_data"] or "–"] for w in cd["walks"]]))
     if cd.get("notes"):
         b.append(("ul", [f"{n['note']} ({n['walks']} walks; {', '.join(n['methods'])})" for n in cd["notes"]]))
     return b
@@ -295,7 +312,7 @@ def _gate_blocks(summary: dict, scopes: list, where: str) -> list[tuple]:
         for h, rows in summary["gate"].get(g, {}).items():
             if not rows:
                 continue
-            b.append(("h", 3, f"{g}, heading {h}"))
+            b.append(("h", 3, f"{name(g)}, heading {h}"))
             b.append(("table", ["calibration", "accepted walks", "median m (accepted)", "refused walks",
                                 "median m (refused, as fitted)", "median m (refused, fallback)",
                                 "fit − fallback Δ m [95 % CI]", "p"],
@@ -319,7 +336,7 @@ def _hard_iron_blocks(summary: dict, scopes: list) -> list[tuple]:
                             "error.")]
     for g in scopes:
         if hi.get(g):
-            b.append(("h", 3, g))
+            b.append(("h", 3, name(g)))
             b.append(("table", ["calibration", "walks", "median µT", "range µT", "accepted walks", "median µT (accepted)"],
                       [[x["calibration"], str(x["walks"]), _f(x["median_ut"]), f"{_f(x['min_ut'])}–{_f(x['max_ut'])}",
                         str(x["accepted_walks"]), _f(x["accepted_median_ut"])] for x in hi[g]]))
@@ -333,7 +350,7 @@ def _refusal_blocks(summary: dict, scopes: list) -> list[tuple]:
     rows = []
     for m, r in summary["refusals"].items():
         rows.append([m] + [_counts_cell(r["groups"][g]) for g in scopes] + [_tally_text(r["reasons"]) or "–"])
-    b.append(("table", ["method", *[f"{g}: accepted / refused / n. a. / failed" for g in scopes], "why refused"], rows))
+    b.append(("table", ["method", *[f"{name(g)}: accepted / refused / n. a. / failed" for g in scopes], "why refused"], rows))
     other = [(m, r) for m, r in summary["refusals"].items()
              if r["not_applicable_reasons"] or r["failed_reasons"] or r["warnings"]]
     if other:
@@ -356,7 +373,7 @@ def _sensitivity_blocks(summary: dict) -> list[tuple]:
     rows = []
     for g, x in s["groups"].items():
         if x.get("traces"):
-            rows.append([g, str(x["traces"]), _f(x["final_pct_per_deg"], 3),
+            rows.append([name(g), str(x["traces"]), _f(x["final_pct_per_deg"], 3),
                          _f(x["final_pct_per_deg_of_displacement"], 3)
                          + (f" ({x['displacement_skipped']} loops left out)" if x["displacement_skipped"] else ""),
                          _f(x["mean_pct_per_deg"], 3), _f(x["mean_over_final"], 2)])
@@ -368,58 +385,19 @@ def _sensitivity_blocks(summary: dict) -> list[tuple]:
     return b
 
 
-def _markdown(blocks: list[tuple], figs: dict) -> str:
-    out = []
-    for bl in blocks:
-        if bl[0] == "h":
-            out.append("#" * bl[1] + " " + bl[2])
-        elif bl[0] == "p":
-            out.append(bl[1])
-        elif bl[0] == "ul":
-            out += [f"- {x}" for x in bl[1]]
-        elif bl[0] == "table":
-            out.append("| " + " | ".join(bl[1]) + " |")
-            out.append("|" + "---|" * len(bl[1]))
-            out += ["| " + " | ".join(c.replace("|", "\\|") for c in r) + " |" for r in bl[2]]
-        elif bl[0] == "fig" and bl[1] in figs:
-            out.append(f"![{bl[2]}]({bl[1]})")
-        elif bl[0] == "code":
-            out.append("```\n" + bl[1] + "\n```")
-        out.append("")
-    return "\n".join(out)
-
-
-def _html(blocks: list[tuple], figs: dict) -> str:
-    e = html.escape
-    out = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">', "<title>pdr study</title>",
-           "<style>body{font-family:sans-serif;max-width:1200px;margin:2em auto;padding:0 1em}"
-           "table{border-collapse:collapse;margin:.5em 0;font-size:13px}td,th{border:1px solid #ccc;"
-           "padding:2px 6px;text-align:right}td:first-child,th:first-child{text-align:left}"
-           "img{max-width:100%}pre{background:#f4f4f4;padding:.5em;overflow-x:auto}</style></head><body>"]
-    for bl in blocks:
-        if bl[0] == "h":
-            out.append(f"<h{bl[1]}>{e(bl[2])}</h{bl[1]}>")
-        elif bl[0] == "p":
-            out.append(f"<p>{e(bl[1])}</p>")
-        elif bl[0] == "ul":
-            out.append("<ul>" + "".join(f"<li>{e(x)}</li>" for x in bl[1]) + "</ul>")
-        elif bl[0] == "table":
-            out.append("<table><tr>" + "".join(f"<th>{e(c)}</th>" for c in bl[1]) + "</tr>")
-            out += ["<tr>" + "".join(f"<td>{e(c)}</td>" for c in r) + "</tr>" for r in bl[2]]
-            out.append("</table>")
-        elif bl[0] == "fig" and bl[1] in figs:
-            data = base64.b64encode(Path(figs[bl[1]]).read_bytes()).decode("ascii")
-            out.append(f'<figure><img alt="{e(bl[2])}" src="data:image/png;base64,{data}">'
-                       f"<figcaption>{e(bl[2])}</figcaption></figure>")
-        elif bl[0] == "code":
-            out.append(f"<pre>{e(bl[1])}</pre>")
-    out.append("</body></html>")
-    return "\n".join(out)
+#: The blocks as Markdown and as one HTML page (:mod:`pdr.study.report_text`).
+_markdown = markdown
+_html = html_page
 
 
 def write_report(out_dir: str | Path, config: StudyConfig, results: Sequence[TraceStudy], summary: dict,
-                 meta: dict) -> list[Path]:
+                 meta: dict, inputs: Sequence[str | Path | None] = ()) -> list[Path]:
     """Write ``report.md``, ``report.html`` (self-contained), ``results.json`` and the figures into ``out_dir``.
+
+    Every file is written by :mod:`pdr.safe_files`: a symbolic link at any of its paths, or a path
+    that is one of ``inputs`` (the same file), is refused before it is written; each file replaces
+    the old one in one rename. Names from the walks (groups, files) are code spans in report.md
+    (:mod:`pdr.study.report_text`): shown as text, never read as Markdown or HTML.
 
     Parameters
     ----------
@@ -431,6 +409,8 @@ def write_report(out_dir: str | Path, config: StudyConfig, results: Sequence[Tra
         From :func:`summarize`.
     meta : dict
         ``command``, ``versions``, ``config``, ``elapsed_s``, ``runner``: written with the numbers.
+    inputs : paths
+        The study's inputs (traces, config, map, profile): no output may be one of them.
 
     Returns
     -------
@@ -440,10 +420,13 @@ def write_report(out_dir: str | Path, config: StudyConfig, results: Sequence[Tra
     from pdr.strict_json import dumps_json
 
     out = Path(out_dir)
+    inputs = [p for p in inputs if p is not None]
+    for f in (*REPORT_FILES, *FIGURES):  # every path checked before the first is written
+        check_output(out / f, inputs)
     out.mkdir(parents=True, exist_ok=True)
-    figs = _figures(summary, config, results, out) if results else {}
+    figs = _figures(summary, config, results, out, inputs) if results else {}
     blocks = _blocks(summary, meta)
-    (out / "report.md").write_text(_markdown(blocks, figs), encoding="utf-8")
-    (out / "report.html").write_text(_html(blocks, figs), encoding="utf-8")
-    (out / "results.json").write_text(dumps_json(_jsonable({**meta, **summary}), indent=1) + "\n", encoding="utf-8")
-    return [out / f for f in REPORT_FILES] + list(figs.values())
+    write_text(out / "report.md", _markdown(blocks, figs), inputs)
+    write_text(out / "report.html", _html(blocks, figs), inputs)
+    write_text(out / "results.json", dumps_json(_jsonable({**meta, **summary}), indent=1) + "\n", inputs)
+    return [out / f for f in REPORT_FILES] + [out / f for f in figs]

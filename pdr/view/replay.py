@@ -34,6 +34,7 @@ import html
 import json
 import math
 import re
+from collections.abc import Sequence
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -257,8 +258,13 @@ def render_replay(walks: list[ReplayWalk] | tuple[ReplayWalk, ...], title: str =
 
 
 def write_replay(path: str | Path, walks: list[ReplayWalk] | tuple[ReplayWalk, ...], title: str = "pdr replay",
-                 tol_m: float = 0.02) -> Path:
-    """Write :func:`render_replay` to ``path`` (UTF-8); returns the path."""
-    path = Path(path)
-    path.write_text(render_replay(walks, title, tol_m), encoding="utf-8")
-    return path
+                 tol_m: float = 0.02, inputs: Sequence[str | Path | None] = ()) -> Path:
+    """Write :func:`render_replay` to ``path`` (UTF-8); returns the path.
+
+    Written by :func:`pdr.safe_files.write_text`: a symbolic link at ``path``, or ``path`` being
+    one of ``inputs``, is refused (:class:`~pdr.safe_files.OutputRefused`); the page replaces
+    the old file in one rename.
+    """
+    from pdr.safe_files import write_text
+
+    return write_text(path, render_replay(walks, title, tol_m), inputs)
