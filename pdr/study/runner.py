@@ -7,7 +7,8 @@ in the order of the items, whichever way it ran:
 - ``jobs=N``: N local processes (:class:`concurrent.futures.ProcessPoolExecutor`; ``fork`` where
   the platform has it, as :func:`pdr.io.read_traces`, else ``spawn``; ``start_method`` to choose);
 - ``scheduler="tcp://HOST:PORT"`` (or a ``dask.distributed.Client``): the workers of a Dask
-  cluster (``pip install pdr[cluster]``; dask is imported only then).
+  cluster (``pip install pdr[cluster]``; dask is imported only then), every fault of it bounded
+  in time and one :class:`~pdr.study.cluster.ClusterError` line (:mod:`pdr.study.cluster`).
 
 ``fn`` must be a module-level function and the items picklable (so that it runs under ``spawn``
 and on a cluster). The runner adds no randomness: a task's seeds are in its item, so the three
@@ -21,15 +22,15 @@ terminal); library code never shows one by default.
 
 from __future__ import annotations
 
-import os
 import pickle
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 from pdr.errors import ConfigError
+from pdr.study.cluster import ClusterError, check_scheduler
 
-__all__ = ["TaskOutcome", "TaskError", "run_tasks", "check_scheduler", "progress_wanted"]
+__all__ = ["TaskOutcome", "TaskError", "ClusterError", "run_tasks", "check_scheduler", "progress_wanted"]
 
 
 class TaskError(Exception):
@@ -74,27 +75,6 @@ def _call(fn: Callable[[Any], Any], index: int, item: Any) -> TaskOutcome:
 
 def _call_packed(args: tuple[Callable[[Any], Any], int, Any]) -> TaskOutcome:
     return _call(*args)
-
-
-def check_scheduler(address: str) -> str:
-    """A Dask scheduler address ``tcp://HOST:PORT`` (or ``tls://``), checked; raises ConfigError otherwise.
-
-    Examples
-    --------
-    >>> check_scheduler("tcp://127.0.0.1:8786")
-    'tcp://127.0.0.1:8786'
-    """
-    from urllib.parse import urlsplit
-
-    try:
-        u = urlsplit(str(address))
-        port = u.port
-    except ValueError:
-        port = None
-        u = None
-    if u is None or u.scheme not in ("tcp", "tls") or not u.hostname or port is None or u.path not in ("", "/"):
-        raise ConfigError(f"--scheduler: expected a Dask scheduler address tcp://HOST:PORT, found {address!r}")
-    return str(address)
 
 
 def progress_wanted(stream: Any = None) -> bool:
@@ -152,7 +132,8 @@ def run_tasks(
     Raises
     ------
     ConfigError
-        ``jobs`` below 1, a bad scheduler address, dask not installed, or no scheduler there.
+        ``jobs`` below 1, a bad scheduler address, dask not installed; a
+        :class:`~pdr.study.cluster.ClusterError` for no scheduler there, or none with a worker.
     """
     items = list(items)
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
@@ -197,37 +178,6 @@ def _run_local(fn: Callable, items: list, n: int, bar: Any, start_method: str | 
 
 
 def _run_dask(fn: Callable, items: list, scheduler: Any, bar: Any) -> list[TaskOutcome]:
-    try:
-        from dask.distributed import Client, as_completed
-    except ImportError:
-        raise ConfigError(
-            "--scheduler: expected dask.distributed installed (pip install 'pdr[cluster]'), found it missing"
-        ) from None
-    own = not hasattr(scheduler, "submit")
-    if own:
-        address = check_scheduler(scheduler)
-        timeout = os.environ.get("PDR_SCHEDULER_TIMEOUT_S", "10")
-        try:
-            client = Client(address, timeout=f"{float(timeout)}s", set_as_default=False)
-        except (OSError, TimeoutError) as e:
-            raise ConfigError(f"--scheduler {address}: expected a Dask scheduler there, found none ({e})") from None
-    else:
-        client = scheduler
-    try:
-        futs = [client.submit(_call, fn, i, it, pure=False, key=f"pdr-task-{i}-{os.getpid()}-{id(items)}")
-                for i, it in enumerate(items)]
-        out: list[TaskOutcome | None] = [None] * len(items)
-        index = {f.key: i for i, f in enumerate(futs)}
-        # the client is not the process's default (set_as_default=False): give as_completed its loop
-        for f in as_completed(futs, loop=client.loop):
-            i = index[f.key]
-            try:
-                out[i] = f.result()
-            except Exception as e:  # noqa: BLE001 - a worker lost, or the task not sent
-                out[i] = TaskOutcome(i, None, TaskError(f"cluster task failed: {type(e).__name__}: {e}"))
-            if bar is not None:
-                bar.update(1)
-        return [o for o in out if o is not None]
-    finally:
-        if own:
-            client.close()
+    from pdr.study.cluster import run_on_cluster
+
+    return run_on_cluster(_call, fn, items, scheduler, bar, lambda i, e: TaskOutcome(i, None, e))
