@@ -12,7 +12,7 @@ import argparse
 import sys
 from typing import Any
 
-from pdr.commands._common import dumps_json, say
+from pdr.commands._common import dumps_json, printable, say
 
 HELP = "what a floor plan holds (levels, walkable area, walls, doors, north angle, place)"
 
@@ -117,5 +117,5 @@ def run(args: argparse.Namespace) -> int:
             f"({s['steel_columns']} steel), x {x0:.1f}..{x1:.1f} m, y {y0:.1f}..{y1:.1f} m")
     if args.plot:
         out.append(f"  figure: {report['plot']}")
-    print("\n".join(out))
+    print("\n".join(printable(line) for line in out))  # a level or plan name's control characters escaped
     return 0

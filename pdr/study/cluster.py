@@ -189,7 +189,9 @@ def probe_scheduler(address: str, timeout_s: float) -> None:
 def _quiet_dask() -> Iterator[None]:
     """Dask's and its event loop's log lines silenced (pdr says what failed, in one line)."""
     names = ("distributed", "tornado", "asyncio", "bokeh")
-    loggers = [logging.getLogger(n) for n in names]
+    # a child with a level of its own (distributed.client...) passes its records to its parent's handlers
+    children = [n for n in list(logging.root.manager.loggerDict) if n.split(".")[0] in names]
+    loggers = [logging.getLogger(n) for n in dict.fromkeys((*names, *children))]
     old = [lg.level for lg in loggers]
     for lg in loggers:
         lg.setLevel(logging.CRITICAL + 1)
