@@ -147,9 +147,13 @@ def _temp_prefix(p: Path) -> str:
 
 
 def _write_device(p: Path, data: bytes) -> None:
-    fd = os.open(p, os.O_WRONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NOCTTY", 0))
-    with os.fdopen(fd, "wb") as f:
-        f.write(data)
+    """Write into a character device in place (``/dev/null``); an error names it (``/dev/full``: disk full)."""
+    try:
+        fd = os.open(p, os.O_WRONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NOCTTY", 0))
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+    except OSError as e:
+        raise OSError(e.errno, e.strerror, str(p)) from None
 
 
 def write_bytes(path: PathLike, data: bytes, inputs: Iterable[PathLike | None] = (), option: str | None = None) -> Path:
@@ -216,10 +220,7 @@ def output_path(path: PathLike, inputs: Iterable[PathLike | None] = (), option: 
         if not tmp.is_file() or tmp.is_symlink():
             raise OutputRefused(f"{_named(p, option)}: the writer left no file to move into place")
         if st is not None and stat.S_ISCHR(st.st_mode):
-            with open(tmp, "rb") as src:
-                fd = os.open(p, os.O_WRONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NOCTTY", 0))
-                with os.fdopen(fd, "wb") as dst:
-                    shutil.copyfileobj(src, dst)
+            _write_device(p, tmp.read_bytes())
         else:
             os.chmod(tmp, _mode(st))
             os.replace(tmp, p)
