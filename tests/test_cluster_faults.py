@@ -133,7 +133,7 @@ def test_a_scheduler_with_no_worker(short, tmp_path, capsys):
     assert "found a scheduler with none after 1 s (PDR_WORKER_WAIT_S)" in err
 
 
-def test_a_worker_killed_under_its_task_is_retried_then_reported(monkeypatch):
+def test_a_worker_killed_under_its_task_is_retried_then_reported_and_a_stuck_task_timed_out(monkeypatch):
     distributed = pytest.importorskip("distributed")
     import dask
 
@@ -144,9 +144,15 @@ def test_a_worker_killed_under_its_task_is_retried_then_reported(monkeypatch):
     with dask.config.set({"distributed.scheduler.allowed-failures": 1}), \
             distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as lc:
         out = run_tasks(os._exit, [3], scheduler=lc.scheduler_address)
+        # and a task that never ends: the first-task timeout fails it (the worker is alive)
+        monkeypatch.setenv("PDR_FIRST_TASK_TIMEOUT_S", "1")
+        t1 = time.perf_counter()
+        slow = run_tasks(time.sleep, [60], scheduler=lc.scheduler_address)
+        assert time.perf_counter() - t1 < 15.0
     assert time.perf_counter() - t0 < 30.0
     assert not out[0].ok and isinstance(out[0].error, ClusterError)
     assert "cluster task failed: KilledWorker" in str(out[0].error) and "\n" not in str(out[0].error)
+    assert not slow[0].ok and "no result from the cluster for 1 s (PDR_FIRST_TASK_TIMEOUT_S)" in str(slow[0].error)
 
 
 def test_every_worker_lost_and_none_back_in_time(monkeypatch):
