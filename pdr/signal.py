@@ -35,6 +35,8 @@ __all__ = [
     "uniform_resample",
     "zero_phase_filter",
     "gravity_lowpass",
+    "centered_mean",
+    "block_mean",
 ]
 
 
@@ -218,12 +220,12 @@ def zero_phase_filter(
     f = np.fft.rfftfreq(nfft, 1.0 / fs_hz)
     w = np.tan(np.pi * np.minimum(f, 0.4999 * fs_hz) / fs_hz)
     gain = np.ones_like(f)
-    with np.errstate(divide="ignore", over="ignore"):
+    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
         if high_hz is not None:
-            gain /= 1.0 + (w / np.tan(np.pi * high_hz / fs_hz)) ** (2 * order)
+            gain /= 1.0 + _power(w / np.tan(np.pi * high_hz / fs_hz), 2 * order)
         if low_hz is not None:
-            r = np.where(w > 0, np.tan(np.pi * low_hz / fs_hz) / np.where(w > 0, w, 1.0), np.inf)
-            gain /= 1.0 + r ** (2 * order)
+            r = np.tan(np.pi * low_hz / fs_hz) / w  # inf at 0 Hz: no gain there
+            gain /= 1.0 + _power(r, 2 * order)
     if ext.ndim == 1:
         spec = np.fft.rfft(ext, n=nfft)
         spec *= gain
@@ -235,6 +237,19 @@ def zero_phase_filter(
         spec *= gain
         y = np.ascontiguousarray(np.fft.irfft(spec, n=nfft, axis=-1)[:, pad : pad + n].T).reshape((n,) + ext.shape[1:])
     return np.moveaxis(y, 0, axis)
+
+
+def _power(x: np.ndarray, k: int) -> np.ndarray:
+    """``x ** k`` for a whole ``k >= 1`` by repeated squaring (a few multiplications, not ``pow`` per element)."""
+    out = None
+    sq = x
+    while k:
+        if k & 1:
+            out = sq.copy() if out is None else out * sq
+        k >>= 1
+        if k:
+            sq = sq * sq
+    return out
 
 
 def _fast_len(n: int) -> int:
@@ -309,8 +324,50 @@ def centered_mean(x: np.ndarray, n: int) -> np.ndarray:
     n = max(int(n), 1)
     m = x.shape[0]
     c = np.concatenate([np.zeros((1,) + x.shape[1:]), np.cumsum(x, axis=0)])
-    i = np.arange(m)
-    lo = np.clip(i - n // 2, 0, m)
-    hi = np.clip(i + n - n // 2, 0, m)
-    d = np.maximum(hi - lo, 1)
-    return (c[hi] - c[lo]) / (d if x.ndim == 1 else d[:, None])
+    h = n // 2
+    out = np.empty_like(x)
+    # the full windows [i - h, i - h + n) by one slice difference, the shorter ones at the ends by index
+    i_full = np.arange(h, m - n + h + 1)
+    if i_full.size:
+        out[h : m - n + h + 1] = (c[n:] - c[:-n]) / n
+    ends = np.r_[np.arange(min(h, m)), np.arange(max(m - n + h + 1, h), m)]
+    if ends.size:
+        lo = np.clip(ends - h, 0, m)
+        hi = np.clip(ends + n - h, 0, m)
+        d = np.maximum(hi - lo, 1)
+        out[ends] = (c[hi] - c[lo]) / (d if x.ndim == 1 else d[:, None])
+    return out
+
+
+def block_mean(x: np.ndarray, q: int) -> np.ndarray:
+    """Means of consecutive blocks of ``q`` samples along axis 0 (a trailing partial block dropped).
+
+    A signal on a uniform clock at ``fs`` becomes one at ``fs / q`` whose sample ``k`` stands at the
+    middle of its block (index ``k q + (q − 1) / 2`` of the input); the mean is the decimation's
+    low-pass (zero gain at multiples of ``fs / q``). For analyses that need a few hertz (the carry,
+    the walking line, the calibration motions) on a 100-Hz stream.
+
+    Parameters
+    ----------
+    x : (N,) or (N, k) float.
+    q : int, samples per block (>= 1; 1 returns ``x`` as float64).
+
+    Returns
+    -------
+    (N // q,) or (N // q, k) float.
+
+    >>> block_mean(np.arange(7.0), 3).tolist()
+    [1.0, 4.0]
+    """
+    a = np.asarray(x, dtype=np.float64)
+    q = int(q)
+    if q < 1:
+        raise ValueError(f"block_mean: expected q >= 1, found {q}")
+    if q == 1:
+        return a
+    n = a.shape[0] // q * q
+    out = a[0:n:q].copy()
+    for j in range(1, q):  # q strided adds: much faster than a mean over the middle axis of a reshape
+        out += a[j:n:q]
+    out /= q
+    return out

@@ -257,6 +257,16 @@ def tilt_replay(
     gyro_dt_s : (E,) float
         For gyroscope events, the interval integrated (as :meth:`TiltFilter.predict` returns).
     """
+    k = np.ascontiguousarray(kind, dtype=np.int8)
+    v = np.ascontiguousarray(xyz, dtype=np.float64)
+    g, gdt = _tilt_run(k, t_s, v, config)
+    strong = (k == 0) & (np.einsum("ij,ij->i", v, v) > MIN_START_ACC_MPS2**2)
+    return g, np.cumsum(strong) > 0, gdt
+
+
+def _tilt_run(kind: np.ndarray, t_s: np.ndarray, xyz: np.ndarray,
+              config: TiltConfig | None) -> tuple[np.ndarray, np.ndarray]:
+    """The compiled tilt over the events (:func:`tilt_replay` without the ``ready`` flags): gravity and gyro intervals."""
     from pdr import heading_step as step
 
     cfg = config or TiltConfig()
@@ -268,8 +278,7 @@ def tilt_replay(
     g = np.empty((t.size, 3))
     gdt = np.zeros(t.size)
     step.tilt_run(par, k, t, v, g, gdt)
-    strong = (k == 0) & (np.einsum("ij,ij->i", v, v) > MIN_START_ACC_MPS2**2)
-    return g, np.cumsum(strong) > 0, gdt
+    return g, gdt
 
 
 @dataclass(frozen=True)
@@ -360,17 +369,20 @@ def gravity_gyro_aided(
     tg = np.asarray(t_gyro_s, dtype=np.float64)
     w = _check_acc(gyro_radps, "gyro_radps")
     okw = np.isfinite(w).all(axis=1) & np.isfinite(tg)
-    tg, w = tg[okw], w[okw]
+    if not okw.all():
+        tg, w = tg[okw], w[okw]
     if ta.shape == tg.shape and ta.size > 1 and np.array_equal(ta, tg) and np.all(ta[1:] > ta[:-1]):
         # one clock, strictly increasing (a resampled trace): the merge is acc, gyro, acc, gyro, ...
         kind = np.tile(np.array([0, 1], dtype=np.int8), ta.size)
-        g, _, _ = tilt_replay(kind, np.repeat(ta, 2), np.stack([a, w], axis=1).reshape(-1, 3), config)
-        return np.ascontiguousarray(g[0::2])
+        v = np.empty((2 * ta.size, 3))
+        v[0::2], v[1::2] = a, w
+        g, _ = _tilt_run(kind, np.repeat(ta, 2), v, config)
+        return g[0::2].copy()
     t = np.concatenate([ta, tg])
     kind = np.concatenate([np.zeros(ta.size, dtype=np.int8), np.ones(tg.size, dtype=np.int8)])
     v = np.concatenate([a, w])
     order = np.argsort(t, kind="stable")
-    g, _, _ = tilt_replay(kind[order], t[order], v[order], config)
+    g, _ = _tilt_run(kind[order], t[order], v[order], config)
     out = np.empty_like(a)
     out[order[kind[order] == 0]] = g[kind[order] == 0]
     return out

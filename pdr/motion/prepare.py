@@ -70,19 +70,27 @@ class MotionInput:
     warnings: list[str] = field(default_factory=list)
 
 
+#: The rate of the analyses that need a few hertz (the carry, the walking line, the calibration
+#: motions), Hz: block means of the base clock (:func:`pdr.signal.block_mean`).
+ANALYSIS_RATE_HZ = 25.0
+
+
 def prepare_motion(trace, cfg) -> MotionInput:  # noqa: ANN001
     """The motion stage of :func:`pdr.pipeline.run.prepare_track`.
 
     ``cfg``: a PipelineConfig (its ``gravity_cutoff_hz``, ``steps``, ``carry``, ``swing_threshold_deg``).
+    The steps and the tilt run on the base clock; the carry, the walking line (a pocket's offsets,
+    the hand's reversed-axis check) and the calibration motions on block means of it at about
+    :data:`ANALYSIS_RATE_HZ` (they need a few hertz).
 
     Raises
     ------
     TraceError
         No accelerometer, one that does not sense gravity, no tilt anywhere, a step detector refusal.
     """
-    from pdr.motion.carry import pocket_offsets_rad, step_offsets_rad
-    from pdr.motion.steps import detect_steps
-    from pdr.signal import uniform_resample
+    from pdr.motion.carry import calibration_motion_windows, pocket_offsets_rad, step_offsets_rad
+    from pdr.motion.steps import detect_steps_uniform
+    from pdr.signal import block_mean, uniform_resample
 
     where = trace.metadata.path or "trace"
     acc_s = trace[ACC]
@@ -90,7 +98,9 @@ def prepare_motion(trace, cfg) -> MotionInput:  # noqa: ANN001
         raise TraceError(f"{where}: expected accelerometer samples, found {len(acc_s)}")
     t, acc = uniform_resample(acc_s.t_s, acc_s.values, name=f"{where}: accelerometer")
     fs = 1.0 / (t[1] - t[0])
-    med_a = float(np.nanmedian(np.linalg.norm(acc, axis=1)))
+    q = max(1, int(fs // ANALYSIS_RATE_HZ))
+    acc_q = block_mean(acc, q)
+    med_a = float(np.nanmedian(np.linalg.norm(acc_q if len(acc_q) else acc, axis=1)))
     if not 2.0 < med_a < 30.0:
         raise TraceError(
             f"{where}: expected an accelerometer sensing gravity (median |a| near 9.8 m/s²), found {med_a:.2f} m/s²"
@@ -98,29 +108,36 @@ def prepare_motion(trace, cfg) -> MotionInput:  # noqa: ANN001
     g_s = trace[GYRO] if trace.has(GYRO) and len(trace[GYRO]) >= 2 else None
     warnings: list[str] = []
     up = _up_direction(t, acc, fs, g_s, cfg.gravity_cutoff_hz, where, warnings)
-    gyro = trace[GYRO].interp(t) if trace.has(GYRO) else None
+    gyro = _on_clock(trace[GYRO], t) if trace.has(GYRO) else None
     try:
-        steps = detect_steps(t, acc, cfg.steps, gyro)
+        steps = detect_steps_uniform(t, acc, fs, cfg.steps, gyro, up)
     except TraceError as e:
         raise TraceError(f"{where}: {e}") from None
+    up_q = block_mean(up, q)
+    t_q = t[0] + (np.arange(len(acc_q)) * q + 0.5 * (q - 1)) / fs  # the blocks' middles
     motion: list[tuple[float, float]] = []
     if g_s is not None:
-        from pdr.motion.carry import calibration_motion_windows
-
-        motion = calibration_motion_windows(t, gyro[:, :3], up=up)
+        motion = calibration_motion_windows(t_q, block_mean(gyro[:, :3], q), up=up_q)
         warnings += [f"a calibration motion (the phone tumbled at > 2 rad/s) {m0 - t[0]:.1f}-{m1 - t[0]:.1f} s: "
                      "no steps counted there" for m0, m1 in motion]
-    carry, axis = carry_and_axis(acc, up, fs, cfg.carry, cfg.swing_threshold_deg)
+    carry, axis = carry_and_axis(acc_q, up_q, fs / q, cfg.carry, cfg.swing_threshold_deg)
     step_off, pocket_deg, reversed_ = np.zeros(len(steps)), None, None
     if carry == "pocket" and len(steps):
-        idx, off = pocket_offsets_rad(acc, up, np.asarray(axis), fs)
-        step_off, glob = step_offsets_rad(steps.t_s, steps.run_id, t[idx], off)
+        idx, off = pocket_offsets_rad(acc_q, up_q, np.asarray(axis), fs / q)
+        step_off, glob = step_offsets_rad(steps.t_s, steps.run_id, t_q[idx], off)
         pocket_deg = round(math.degrees(glob), 2)
     elif carry == "hand" and len(steps) >= 16:
-        reversed_ = walking_axis_reversed(acc, up, fs)
+        reversed_ = walking_axis_reversed(acc_q, up_q, fs / q)
     return MotionInput(t_s=t, acc_mps2=acc, fs_hz=fs, up=up, gyro_rad_s=gyro, steps=steps,
                        motion_windows_s=motion, carry=carry, axis_device=axis, step_offsets_rad=step_off,
                        pocket_offset_deg=pocket_deg, axis_reversed=reversed_, warnings=warnings)
+
+
+def _on_clock(stream, t: np.ndarray) -> np.ndarray:  # noqa: ANN001
+    """A stream's values on the base clock ``t``: the very samples when it already is on it, else interpolated."""
+    if stream.t_s.shape == t.shape and np.array_equal(stream.t_s, t):
+        return np.asarray(stream.values, dtype=np.float64)
+    return stream.interp(t)
 
 
 def carry_and_axis(acc: np.ndarray, up: np.ndarray, fs_hz: float, carry: str,
@@ -146,7 +163,7 @@ def _up_direction(t: np.ndarray, acc: np.ndarray, fs: float, g_s, cutoff_hz: flo
         from pdr.signal import gravity_lowpass
 
         grav = gravity_lowpass(acc, fs, min(cutoff_hz, 0.4 * fs))
-    gn = np.linalg.norm(grav, axis=1, keepdims=True)
+    gn = np.sqrt(np.einsum("ij,ij->i", grav, grav))[:, None]
     weak = ~(gn[:, 0] > 0.5)
     if weak.all():
         raise TraceError(

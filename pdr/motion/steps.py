@@ -45,6 +45,7 @@ __all__ = [
     "StepConfig",
     "StepEvents",
     "detect_steps",
+    "detect_steps_uniform",
     "detect_steps_trace",
     "find_peaks",
 ]
@@ -212,56 +213,73 @@ def find_peaks(s: np.ndarray, distance: int = 1, prominence: float = 0.0) -> np.
         # prominence of every local maximum (a removed lower neighbour still bounds the search)
         keep &= _prominences(s, pk) >= prominence
     if distance > 1 and pk.size > 1:
-        near = np.ones(pk.size, dtype=bool)
-        order = np.argsort(s[pk], kind="stable")[::-1]
-        pl = pk.tolist()
-        for i in order.tolist():
-            if not near[i]:
-                continue
-            j = i - 1
-            while j >= 0 and pl[i] - pl[j] < distance:
-                near[j] = False
-                j -= 1
-            j = i + 1
-            while j < len(pl) and pl[j] - pl[i] < distance:
-                near[j] = False
-                j += 1
-        keep &= near
+        keep &= _far_enough(s[pk], pk, distance)
     return pk[keep].astype(np.int64)
 
 
+def _far_enough(height: np.ndarray, pk: np.ndarray, distance: int) -> np.ndarray:
+    """Which maxima survive the distance rule: highest first, each removes the lower ones closer than ``distance``.
+
+    Only chains of maxima closer than ``distance`` to a neighbour need the greedy pass (a removal
+    never reaches past its chain); the rest stand.
+    """
+    near = np.ones(pk.size, dtype=bool)
+    close = np.diff(pk) < distance
+    if not close.any():
+        return near
+    # chains: maximal runs of maxima linked by close gaps
+    brk = np.flatnonzero(np.diff(np.r_[False, close, False].astype(np.int8)))
+    pl = pk.tolist()
+    for c0, c1 in zip(brk[0::2].tolist(), (brk[1::2] + 1).tolist(), strict=True):  # maxima c0 .. c1-1
+        order = (c0 + np.argsort(height[c0:c1], kind="stable")[::-1]).tolist()
+        for i in order:
+            if not near[i]:
+                continue
+            j = i - 1
+            while j >= c0 and pl[i] - pl[j] < distance:
+                near[j] = False
+                j -= 1
+            j = i + 1
+            while j < c1 and pl[j] - pl[i] < distance:
+                near[j] = False
+                j += 1
+    return near
+
+
 def _prominences(s: np.ndarray, pk: np.ndarray) -> np.ndarray:
-    """Prominence of each local maximum ``pk`` of ``s`` (scipy's definition, no window), O(M)."""
-    # valleys between consecutive maxima, and before the first / after the last
+    """Prominence of each local maximum ``pk`` of ``s`` (scipy's definition, no window).
+
+    A maximum's base on each side is the lowest point between it and the nearest higher maximum
+    that way (or the signal's end); the prominence is its height above the higher base.
+    """
+    # valleys between consecutive maxima, and before the first / after the last (closed intervals)
     bounds = np.r_[0, pk, s.size - 1]
-    vals = s[pk].tolist()
-    seg_min = np.minimum.reduceat(s, bounds[:-1])  # min over [b_k, b_k+1)
-    seg_min = np.minimum(seg_min, s[bounds[1:]]).tolist()  # closed intervals
-    m = pk.size
-    left_base = [0.0] * m
-    right_base = [0.0] * m
-    # monotonic stack of the previous higher maxima; each carries the min back to its own base,
-    # so popping a lower maximum extends the range through it
-    stack: list[int] = []
-    mins: list[float] = []
-    for i in range(m):
-        cur = seg_min[i]  # min between the previous maximum (or the start) and this one
-        while stack and vals[stack[-1]] <= vals[i]:
-            stack.pop()
-            cur = min(cur, mins.pop())
-        left_base[i] = cur
-        stack.append(i)
-        mins.append(cur)
-    stack, mins = [], []
-    for i in range(m - 1, -1, -1):
-        cur = seg_min[i + 1]
-        while stack and vals[stack[-1]] <= vals[i]:
-            stack.pop()
-            cur = min(cur, mins.pop())
-        right_base[i] = cur
-        stack.append(i)
-        mins.append(cur)
-    return np.asarray(vals) - np.maximum(np.asarray(left_base), np.asarray(right_base))
+    seg_min = np.minimum(np.minimum.reduceat(s, bounds[:-1]), s[bounds[1:]])
+    vals = s[pk]
+    left = _base_to_higher(vals, seg_min[:-1])
+    right = _base_to_higher(vals[::-1], seg_min[:0:-1])[::-1]
+    return vals - np.maximum(left, right)
+
+
+def _base_to_higher(vals: np.ndarray, seg_min: np.ndarray) -> np.ndarray:
+    """Per maximum ``i``, the lowest ``seg_min`` from just after the previous strictly higher maximum up to ``i``.
+
+    ``seg_min[i]``: the lowest point between maxima ``i − 1`` and ``i``. Pointer jumping, all maxima
+    at once: ``p[i]`` runs back over maxima no higher than ``i`` (each jump skips what the one it lands
+    on already skipped), ``lo[i]`` the lowest point over the stretch skipped.
+    """
+    m = vals.size
+    p = np.arange(-1, m - 1)
+    lo = seg_min.astype(np.float64, copy=True)
+    act = np.flatnonzero(p >= 0)
+    while act.size:
+        pa = p[act]
+        go = vals[pa] <= vals[act]
+        act, pa = act[go], pa[go]
+        lo[act] = np.minimum(lo[act], lo[pa])
+        p[act] = p[pa]
+        act = act[p[act] >= 0]
+    return lo
 
 
 def _runs(t: np.ndarray, cfg: StepConfig) -> np.ndarray:
@@ -292,6 +310,7 @@ def detect_steps(
     acc_mps2: np.ndarray,
     config: StepConfig | None = None,
     gyro_radps: np.ndarray | None = None,
+    up: np.ndarray | None = None,
 ) -> StepEvents:
     """Detect steps in an accelerometer stream.
 
@@ -303,6 +322,10 @@ def detect_steps(
     config : StepConfig, optional
     gyro_radps : (N, 3) float, optional
         Angular rate on the same times, rad/s (enables the turn-in-place test).
+    up : (N, 3) float, optional
+        Unit up in the device frame on the same times (a gyro-aided tilt,
+        :func:`pdr.motion.attitude.gravity_gyro_aided`): the axis of the yaw rate in the
+        turn-in-place test. Default: a 0.3-Hz low-pass of the accelerometer.
 
     Returns
     -------
@@ -321,14 +344,49 @@ def detect_steps(
     True
     """
     cfg = config or StepConfig()
+    t, a = _checked(t_s, acc_mps2)
+    tu, au = uniform_resample(t, a)
+    fs = 1.0 / (tu[1] - tu[0])
+    gu = uu = None
+    if gyro_radps is not None:
+        gu = uniform_resample(t, np.asarray(gyro_radps, dtype=np.float64), fs)[1][: tu.size]
+    if up is not None:
+        u = np.asarray(up, dtype=np.float64)
+        uu = u if tu is t else np.column_stack([np.interp(tu, t, u[:, j]) for j in range(3)])
+    return detect_steps_uniform(tu, au, fs, cfg, gu, uu)
+
+
+def _checked(t_s: np.ndarray, acc_mps2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Times and acceleration as float arrays, checked: shape (N, 3), at least two seconds."""
     t = np.asarray(t_s, dtype=np.float64)
     a = np.asarray(acc_mps2, dtype=np.float64)
     if a.ndim != 2 or a.shape[1] != 3 or a.shape[0] != t.shape[0]:
         raise TraceError(f"steps: expected acceleration of shape ({t.shape[0]}, 3), found {a.shape}")
     if t.size < 2 or t[-1] - t[0] < 2.0:
         raise TraceError(f"steps: expected at least 2 s of accelerometer samples, found {t.size} samples")
-    tu, au = uniform_resample(t, a)
-    fs = 1.0 / (tu[1] - tu[0])
+    return t, a
+
+
+def detect_steps_uniform(
+    t_s: np.ndarray,
+    acc_mps2: np.ndarray,
+    fs_hz: float,
+    config: StepConfig | None = None,
+    gyro_radps: np.ndarray | None = None,
+    up: np.ndarray | None = None,
+) -> StepEvents:
+    """:func:`detect_steps` on a uniform clock at ``fs_hz`` (the motion stage's base clock): nothing resampled.
+
+    ``gyro_radps`` and ``up`` (optional) on the same clock.
+
+    Raises
+    ------
+    TraceError
+        Fewer than two seconds of samples, or a rate below 15 Hz.
+    """
+    cfg = config or StepConfig()
+    tu, au = _checked(t_s, acc_mps2)
+    fs = float(fs_hz)
     if fs < 15.0:
         raise TraceError(f"steps: expected an accelerometer rate of at least 15 Hz, found {fs:.1f} Hz")
     hi = min(cfg.band_hz[1], 0.45 * fs)
@@ -378,11 +436,8 @@ def detect_steps(
         med = np.array([np.median(p2p[run == r]) for r in run[first]])
         drop[np.flatnonzero(first)] = p2p[first] < cfg.first_step_min_ratio * med
     if gyro_radps is not None and np.isfinite(cfg.turn_in_place_radps) and m:
-        g = np.asarray(gyro_radps, dtype=np.float64)
-        grav = gravity_lowpass(au, fs, 0.3)
-        grav /= np.linalg.norm(grav, axis=1, keepdims=True)
-        _, gu = uniform_resample(t, g, fs)
-        gu = gu[: tu.size]
+        gu = np.asarray(gyro_radps, dtype=np.float64)[:, :3]
+        grav = _yaw_axis(au, fs, up)
         yaw = np.abs(np.einsum("ij,ij->i", gu, grav[: gu.shape[0]]))
         cy = np.r_[0.0, np.cumsum(yaw)]
         pk = np.minimum(peaks, gu.shape[0] - 1)
@@ -391,6 +446,14 @@ def detect_steps(
         turning = (yaw_mean > cfg.turn_in_place_radps) & (p2p < cfg.turn_in_place_max_p2p_mps2)
         drop |= turning
     return ev.subset(~drop) if drop.any() else ev
+
+
+def _yaw_axis(au: np.ndarray, fs: float, up: np.ndarray | None) -> np.ndarray:
+    """The axis of the yaw rate: ``up`` when given, else the unit 0.3-Hz low-pass of the accelerometer."""
+    if up is not None:
+        return np.asarray(up, dtype=np.float64)
+    grav = gravity_lowpass(au, fs, 0.3)
+    return grav / np.linalg.norm(grav, axis=1, keepdims=True)
 
 
 def detect_steps_trace(trace, config: StepConfig | None = None, use_gyro: bool = True) -> StepEvents:
