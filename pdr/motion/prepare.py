@@ -98,9 +98,8 @@ def prepare_motion(trace, cfg) -> MotionInput:  # noqa: ANN001
         raise TraceError(f"{where}: expected accelerometer samples, found {len(acc_s)}")
     t, acc = uniform_resample(acc_s.t_s, acc_s.values, name=f"{where}: accelerometer")
     fs = 1.0 / (t[1] - t[0])
-    q = max(1, int(fs // ANALYSIS_RATE_HZ))
-    acc_q = block_mean(acc, q)
-    med_a = float(np.nanmedian(np.linalg.norm(acc_q if len(acc_q) else acc, axis=1)))
+    a_norm = np.sqrt(np.einsum("ij,ij->i", acc, acc))
+    med_a = float(np.nanmedian(a_norm))
     if not 2.0 < med_a < 30.0:
         raise TraceError(
             f"{where}: expected an accelerometer sensing gravity (median |a| near 9.8 m/s²), found {med_a:.2f} m/s²"
@@ -113,14 +112,17 @@ def prepare_motion(trace, cfg) -> MotionInput:  # noqa: ANN001
         steps = detect_steps_uniform(t, acc, fs, cfg.steps, gyro, up)
     except TraceError as e:
         raise TraceError(f"{where}: {e}") from None
-    up_q = block_mean(up, q)
+    # the analyses of a few hertz, on block means of the base clock
+    q = max(1, int(fs // ANALYSIS_RATE_HZ))
+    acc_q, up_q = block_mean(acc, q), block_mean(up, q)
+    gyro_q = None if g_s is None else block_mean(gyro[:, :3], q)
     t_q = t[0] + (np.arange(len(acc_q)) * q + 0.5 * (q - 1)) / fs  # the blocks' middles
+    carry, axis = carry_and_axis(acc_q, up_q, fs / q, cfg.carry, cfg.swing_threshold_deg)
     motion: list[tuple[float, float]] = []
-    if g_s is not None:
-        motion = calibration_motion_windows(t_q, block_mean(gyro[:, :3], q), up=up_q)
+    if gyro_q is not None:
+        motion = calibration_motion_windows(t_q, gyro_q, up=up_q)
         warnings += [f"a calibration motion (the phone tumbled at > 2 rad/s) {m0 - t[0]:.1f}-{m1 - t[0]:.1f} s: "
                      "no steps counted there" for m0, m1 in motion]
-    carry, axis = carry_and_axis(acc_q, up_q, fs / q, cfg.carry, cfg.swing_threshold_deg)
     step_off, pocket_deg, reversed_ = np.zeros(len(steps)), None, None
     if carry == "pocket" and len(steps):
         idx, off = pocket_offsets_rad(acc_q, up_q, np.asarray(axis), fs / q)

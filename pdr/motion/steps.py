@@ -350,6 +350,9 @@ def detect_steps(
     gu = uu = None
     if gyro_radps is not None:
         gu = uniform_resample(t, np.asarray(gyro_radps, dtype=np.float64), fs)[1][: tu.size]
+        if up is None:
+            grav = gravity_lowpass(au, fs, 0.3)
+            uu = grav / np.linalg.norm(grav, axis=1, keepdims=True)
     if up is not None:
         u = np.asarray(up, dtype=np.float64)
         uu = u if tu is t else np.column_stack([np.interp(tu, t, u[:, j]) for j in range(3)])
@@ -377,7 +380,7 @@ def detect_steps_uniform(
 ) -> StepEvents:
     """:func:`detect_steps` on a uniform clock at ``fs_hz`` (the motion stage's base clock): nothing resampled.
 
-    ``gyro_radps`` and ``up`` (optional) on the same clock.
+    ``gyro_radps`` and ``up`` on the same clock: the turn-in-place test runs when both are given.
 
     Raises
     ------
@@ -435,9 +438,9 @@ def detect_steps_uniform(
         first = np.r_[True, run[1:] != run[:-1]]
         med = np.array([np.median(p2p[run == r]) for r in run[first]])
         drop[np.flatnonzero(first)] = p2p[first] < cfg.first_step_min_ratio * med
-    if gyro_radps is not None and np.isfinite(cfg.turn_in_place_radps) and m:
+    if gyro_radps is not None and up is not None and np.isfinite(cfg.turn_in_place_radps) and m:
         gu = np.asarray(gyro_radps, dtype=np.float64)[:, :3]
-        grav = _yaw_axis(au, fs, up)
+        grav = np.asarray(up, dtype=np.float64)
         yaw = np.abs(np.einsum("ij,ij->i", gu, grav[: gu.shape[0]]))
         cy = np.r_[0.0, np.cumsum(yaw)]
         pk = np.minimum(peaks, gu.shape[0] - 1)
@@ -446,14 +449,6 @@ def detect_steps_uniform(
         turning = (yaw_mean > cfg.turn_in_place_radps) & (p2p < cfg.turn_in_place_max_p2p_mps2)
         drop |= turning
     return ev.subset(~drop) if drop.any() else ev
-
-
-def _yaw_axis(au: np.ndarray, fs: float, up: np.ndarray | None) -> np.ndarray:
-    """The axis of the yaw rate: ``up`` when given, else the unit 0.3-Hz low-pass of the accelerometer."""
-    if up is not None:
-        return np.asarray(up, dtype=np.float64)
-    grav = gravity_lowpass(au, fs, 0.3)
-    return grav / np.linalg.norm(grav, axis=1, keepdims=True)
 
 
 def detect_steps_trace(trace, config: StepConfig | None = None, use_gyro: bool = True) -> StepEvents:

@@ -227,16 +227,17 @@ def prepare_track(
     cfg = config or PipelineConfig()
     if cfg.positioner not in POSITIONERS:
         raise ConfigError(f"positioner: expected one of {', '.join(POSITIONERS)}, found {cfg.positioner!r}")
-    motion = prepare_motion(trace, cfg)
-    warnings, cal_info = list(motion.warnings), None
+    north_note = []
     if floorplan is None and cfg.map_north_deg is None and (mn := recorded_map_north_deg(trace)) is not None:
         # a simulated walk without its plan: its truth is in the plan's metres, so the heading goes
         # into the grid it was made in, and the user is told
         cfg = cfg.replace(map_north_deg=mn)
         plan = named_plan(trace)
-        warnings.append(f"no floor plan: the heading is in the map north the recording was made in ({mn:g}°, "
-                        f"from its metadata)" + (f"; its plan {plan} is not here: give --map to draw or match on it"
-                                                 if plan else ""))
+        north_note.append(f"no floor plan: the heading is in the map north the recording was made in ({mn:g}°, "
+                          f"from its metadata)" + (f"; its plan {plan} is not here: give --map to draw or match on it"
+                                                   if plan else ""))
+    motion = prepare_motion(trace, cfg)
+    warnings, cal_info = list(motion.warnings) + north_note, None
     if calibration is None:
         calibration, cal_info, more = choose_calibration(trace, cfg, calibration_data)
         warnings += more
