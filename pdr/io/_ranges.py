@@ -39,6 +39,12 @@ START_YEARS = (1970, 2100)
 _PLACE_RANGES = {"lat_deg": (-90.0, 90.0), "lon_deg": (-180.0, 180.0), "alt_m": (-12_000.0, 100_000.0)}
 
 
+def _rows_beyond(v: np.ndarray, limit: float) -> np.ndarray:
+    """Which rows of ``v`` hold a value beyond ±``limit`` (one pass when none does, the usual case)."""
+    big = np.abs(v) > limit
+    return big.any(axis=1) if big.any() else np.zeros(v.shape[0], dtype=bool)
+
+
 def _fmt_found(v: Any) -> str:
     r = repr(v)
     return r if len(r) <= 40 else r[:37] + "..."
@@ -72,9 +78,9 @@ def check_ranges(
                             f"found {tmax:.6g} s")
         if name not in (MAG, MAG_UNCAL) and len(st):
             with np.errstate(invalid="ignore"):
-                bad = (np.abs(st.values) > MAX_VALUE).any(axis=1)
+                bad = _rows_beyond(st.values, MAX_VALUE)
                 if st.bias is not None:
-                    bad |= (np.abs(st.bias) > MAX_VALUE).any(axis=1)
+                    bad |= _rows_beyond(st.bias, MAX_VALUE)
             if bad.any():
                 nb = int(bad.sum())
                 rep.warn(f"{name}: dropped {nb} sample{'s' * (nb != 1)} with a value beyond ±{MAX_VALUE:g} "

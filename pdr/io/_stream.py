@@ -80,10 +80,10 @@ def make_stream(
     if t.shape[0] == 0:
         return None
     rows = None  # row in the file's order of each sample, once some are dropped (for messages)
-    good = np.isfinite(t) & np.isfinite(v).all(axis=1)
+    good = np.isfinite(t) & _finite_rows(v)
     if bias is not None:
         bias = np.asarray(bias, dtype=np.float64)
-        good &= np.isfinite(bias).all(axis=1)
+        good &= _finite_rows(bias)
     if not good.all():
         nbad = int((~good).sum())
         rep.warn(f"{name}: dropped {nbad} row{'s' * (nbad != 1)} with NaN/inf values")
@@ -126,6 +126,12 @@ def make_stream(
                 f"({med * 1e3:.3g} ms); longest {dt[g]:.3f} s after t={t[g]:.3f} s"
             )
     return SensorStream(name, t, v, bias=bias, accuracy=accuracy)
+
+
+def _finite_rows(v: np.ndarray) -> np.ndarray:
+    """Which rows of ``v`` (N, k) are finite throughout (one pass when all are, the usual case)."""
+    fin = np.isfinite(v)
+    return np.ones(v.shape[0], dtype=bool) if fin.all() else fin.all(axis=1)
 
 
 def subset_stream(s: SensorStream, keep: np.ndarray) -> SensorStream:

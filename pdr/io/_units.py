@@ -220,23 +220,26 @@ def gyro_field_scale(gyro: SensorStream, mag: SensorStream, max_rows: int = 2000
 
 def gyro_field_scale_unmasked(gyro: SensorStream, mag: SensorStream, max_rows: int = 20000) -> tuple[float, float, np.ndarray]:
     """:func:`gyro_field_scale` on a magnetometer stream already free of glitches."""
-    t = mag.t_s
-    sel = (t > gyro.t_s[0]) & (t < gyro.t_s[-1])
-    t, m = t[sel], mag.values[sel, :3]
+    # the magnetometer strictly inside the gyroscope's span (a stream's times are in order: a slice)
+    i0 = int(np.searchsorted(mag.t_s, gyro.t_s[0], side="right"))
+    i1 = int(np.searchsorted(mag.t_s, gyro.t_s[-1], side="left"))
+    t, m = mag.t_s[i0:i1], mag.values[i0:i1, :3]
     nan3 = np.full(3, np.nan)
     if t.shape[0] < 50:
         return float("nan"), 0.0, nan3
-    w = gyro.interp(t)[:, :3]
-    dt = np.diff(t)[:, None]
-    wd = 0.5 * (w[1:] + w[:-1]) * dt
-    mm = 0.5 * (m[1:] + m[:-1])
-    dm = np.diff(m, axis=0)
-    if dt.max() > GAP_FACTOR * dt.min():  # (else no interval can be a gap; spares a median)
-        gap = dt[:, 0] > GAP_FACTOR * float(np.median(dt))
+    dt_all = np.diff(t)
+    i = np.arange(dt_all.shape[0])  # the intervals used: [t[i], t[i + 1]]
+    if dt_all.max() > GAP_FACTOR * dt_all.min():  # (else no interval can be a gap; spares a median)
+        gap = dt_all > GAP_FACTOR * float(np.median(dt_all))
         if gap.any():  # the field's change across a gap is not the rate at its two ends times the gap
-            wd, mm, dm = wd[~gap], mm[~gap], dm[~gap]
-    step = max(1, wd.shape[0] // max_rows)
-    wd, mm, dm = wd[::step], mm[::step], dm[::step]
+            i = i[~gap]
+    step = max(1, i.shape[0] // max_rows)
+    i = i[::step]
+    # the gyroscope only at the ends of the intervals used
+    w0, w1 = gyro.interp(t[i])[:, :3], gyro.interp(t[i + 1])[:, :3]
+    wd = 0.5 * (w1 + w0) * dt_all[i][:, None]
+    mm = 0.5 * (m[i + 1] + m[i])
+    dm = m[i + 1] - m[i]
     turned = float(np.sum(np.linalg.norm(wd, axis=1))) * step
     n = wd.shape[0]
     a = np.zeros((n, 3, 4))

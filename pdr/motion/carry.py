@@ -150,11 +150,11 @@ def pocket_offsets_rad(
     n = a.shape[0]
     hi = min(4.0, 0.45 * fs_hz)
     av = np.einsum("ij,ij->i", a, u)
-    ah = a - av[:, None] * u
     # around the step frequency: the leg's swing at the stride frequency (half of it) is not
-    # phase-locked to the vertical bounce and would confuse the forward sense
-    ah = zero_phase_filter(ah, fs_hz, band_hz[0], min(band_hz[1], hi))
-    av = zero_phase_filter(av, fs_hz, band_hz[0], min(band_hz[1], hi))
+    # phase-locked to the vertical bounce and would confuse the forward sense (one filter over the
+    # horizontal and the vertical acceleration)
+    hv = zero_phase_filter(np.column_stack([a - av[:, None] * u, av]), fs_hz, band_hz[0], min(band_hz[1], hi))
+    ah, av = hv[:, :3], hv[:, 3]
     dav = np.gradient(av) * fs_hz
     w = max(int(window_s * fs_hz), 8)
     k = n // w
@@ -165,11 +165,12 @@ def pocket_offsets_rad(
     # every window at once: the horizontal accelerations' principal axis, its forward sense, the
     # angle from the reference axis about the window's mean up
     h = ah[: k * w].reshape(k, w, 3)
-    c = np.einsum("kwi,kwj->kij", h, h) / w
+    ht = h.transpose(0, 2, 1)
+    c = (ht @ h) / w
     vals, vecs = np.linalg.eigh(c)
     d = vecs[:, :, -1]
     ok = ~((vals[:, -1] < 1e-3) | (vals[:, -1] < 1.5 * vals[:, -2]))
-    back = np.einsum("kwi,ki,kw->k", h, d, dav[: k * w].reshape(k, w)) < 0
+    back = np.einsum("ki,ki->k", (ht @ dav[: k * w].reshape(k, w, 1))[:, :, 0], d) < 0
     d = np.where(back[:, None], -d, d)
     um = u[: k * w].reshape(k, w, 3).mean(axis=1)
     um = _unit(um)
