@@ -143,18 +143,22 @@ class TrackResult:
 
     def to_dict(self) -> dict:
         """The JSON contract of ``pdr track --output json`` (DESIGN.md); ``"floor"`` per step where the track has floors (a barometer or a multi-level plan)."""
+        def floats(v: np.ndarray) -> list[float]:  # Python floats, all at once
+            return np.asarray(v, dtype=np.float64).tolist()
+
         steps = [
-            {"t_s": float(t), "x_m": float(x), "y_m": float(y), "heading_deg": float(h), "stride_m": float(s)}
+            {"t_s": t, "x_m": x, "y_m": y, "heading_deg": h, "stride_m": s}
             for t, x, y, h, s in zip(
-                self.t_s, self.x_m, self.y_m, self.heading_deg, self.stride_m, strict=True
+                floats(self.t_s), floats(self.x_m), floats(self.y_m), floats(self.heading_deg), floats(self.stride_m),
+                strict=True,
             )
         ]
         if self.floor is not None:
-            for st, f in zip(steps, self.floor, strict=True):
-                st["floor"] = float(f)
+            for st, f in zip(steps, floats(self.floor), strict=True):
+                st["floor"] = f
         if self.position_sigma_m is not None:
-            for st, sd in zip(steps, self.position_sigma_m, strict=True):
-                st["sigma_m"] = round(float(sd), 3)
+            for st, sd in zip(steps, floats(self.position_sigma_m), strict=True):
+                st["sigma_m"] = round(sd, 3)
         return {
             "heading_reference": self.heading_reference,
             "frame": self.frame,
