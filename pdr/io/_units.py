@@ -57,7 +57,7 @@ def _norm(s: SensorStream, use_bias: bool = False) -> np.ndarray:
     if use_bias and s.bias is not None:
         v = v - s.bias
     with np.errstate(over="ignore", invalid="ignore"):
-        return np.linalg.norm(v, axis=1)
+        return np.sqrt(np.einsum("ij,ij->i", v, v))
 
 
 def _glitches(norm: np.ndarray) -> tuple[np.ndarray, float]:
