@@ -24,6 +24,7 @@ import traceback
 from collections.abc import Sequence
 
 from pdr.errors import PdrInputError
+from pdr.safe_text import printable
 
 __all__ = ["main", "COMMANDS"]
 
@@ -89,21 +90,21 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 2
         return int(args.run_command(args) or 0)
     except _UsageError as e:
-        print(f"error: {e}", file=sys.stderr)
+        print(f"error: {printable(e)}", file=sys.stderr)
         return 2
     except PdrInputError as e:
-        print(f"error: {e}", file=sys.stderr)
+        print(f"error: {printable(e)}", file=sys.stderr)
         return 2
     except BrokenPipeError:
         return 0
     except OSError as e:  # missing file, a folder for a file, no permission, disk full...
         where = e.filename or "output"
-        print(f"error: {where}: {e.strerror or e}", file=sys.stderr)
+        print(f"error: {printable(where)}: {printable(e.strerror or e)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130
     except Exception as e:  # noqa: BLE001 - the one place that turns bugs into exit 1
         if os.environ.get("PDR_DEBUG"):
             traceback.print_exc()
-        print(f"internal error: {type(e).__name__}: {e} (set PDR_DEBUG=1 for the traceback)", file=sys.stderr)
+        print(f"internal error: {type(e).__name__}: {printable(e)} (set PDR_DEBUG=1 for the traceback)", file=sys.stderr)
         return 1

@@ -7,7 +7,6 @@ Several recordings (files, folders, globs) write one ``NAME.cal.json`` each into
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -127,10 +126,11 @@ def calibrate_one(path: str, args: argparse.Namespace, window: Any, tol: Any, ex
     """Fit, judge and write one recording's calibration (and figure); print its summary line."""
     from pdr.calibration.data import find_calibration_data
     from pdr.calibration.from_trace import fit_method
-    from pdr.commands._common import report_trace
+    from pdr.commands._common import report_trace, say
     from pdr.commands._inputs import make_parent
     from pdr.errors import CalibrationError, ConfigError
     from pdr.io import read_trace
+    from pdr.safe_files import output_path, write_text
 
     trace = read_trace(path, format=args.format)
     report_trace(trace, str(path))
@@ -155,13 +155,14 @@ def calibrate_one(path: str, args: argparse.Namespace, window: Any, tol: Any, ex
             f"{path}: calibration rejected (method {cal.method}, {res.label}, {q.coverage * 100:.0f} % "
             f"{q.coverage_kind} coverage, {q.n_samples} samples): {res.reason}")
     make_parent(out)
-    cal.save(out)
+    write_text(out, cal.to_json() + "\n", [path], "--out")  # what MagCalibration.save writes, safely
     if plot and inp is not None:
         make_parent(plot)
         from pdr.calibration.plot import plot_calibration
 
-        plot_calibration(cal, inp.mag_ut, inp.gravity_mps2, inp.t_s, title=f"{path} ({inp.source})",
-                         path=plot, t0_s=trace.t_start_s)
+        with output_path(plot, [path], "--plot") as tmp:
+            plot_calibration(cal, inp.mag_ut, inp.gravity_mps2, inp.t_s, title=f"{path} ({inp.source})",
+                             path=tmp, t0_s=trace.t_start_s)
     summary = {
         "out": str(out),
         "method": cal.method,
@@ -186,4 +187,4 @@ def calibrate_one(path: str, args: argparse.Namespace, window: Any, tol: Any, ex
         summary["hard_iron_sigma_ut"] = [round(v, 2) for v in q.hard_iron_sigma_ut]
     print(dumps_json(summary))
     for r in (*q.reasons, *q.warnings):
-        print(f"warning: {path}: {r}", file=sys.stderr)
+        say(f"warning: {path}: {r}")

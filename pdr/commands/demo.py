@@ -16,11 +16,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 from typing import Any
 
-from pdr.commands._common import dumps_json
+from pdr.commands._common import dumps_json, say
 from pdr.errors import ConfigError
 
 HELP = "run the shipped sample walk through the whole pipeline; print metrics, write a figure"
@@ -161,7 +160,7 @@ def run(args: argparse.Namespace) -> int:
         except CalibrationError as e:
             cal_note = f"calibration rejected: {e}"
             # e names the file and the window: "FILE (turn T0-T1 s): calibration rejected ..."
-            print(f"warning: {e}; the walk is tracked without this calibration", file=sys.stderr)
+            say(f"warning: {e}; the walk is tracked without this calibration")
     if trace.has("magnetometer") or not runs:
         runs.append(("OS-calibrated magnetometer", None, PipelineConfig(magnetometer="os")))
 
@@ -198,8 +197,8 @@ def run(args: argparse.Namespace) -> int:
         if r.err_m.size:
             plots.plot_error_time(axes[1], r.t_s, r.err_m, label=r.name, t0_s=trace.t_start_s)
     axes[1].set_title("position error against the ground truth")
-    written = plots.save_figure(axes[0].figure, figure)
-    print(f"wrote {written}", file=sys.stderr)
+    written = plots.save_figure(axes[0].figure, figure, inputs=[path, args.map, map_path])
+    say(f"wrote {written}")
     return 0
 
 

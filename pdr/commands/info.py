@@ -117,7 +117,9 @@ def run(args: argparse.Namespace) -> int:
             report_trace(trace, str(path))  # the table lists them; JSON is not read by eye
             reports.append(report)
         else:
-            sys.stdout.write(("\n" if i else "") + render(report) + "\n")
+            from pdr.safe_text import printable
+
+            sys.stdout.write(("\n" if i else "") + printable(render(report), newlines=False) + "\n")
 
     code = each_recording(paths, one, "read")
     if args.json and reports:

@@ -26,7 +26,7 @@ from pdr.commands._batch import (
     venue_for,
     warn_ignored_options,
 )
-from pdr.commands._common import dumps_json
+from pdr.commands._common import dumps_json, say
 from pdr.errors import ConfigError
 
 HELP = "dead-reckon recordings onto a floor plan (JSON, CSV or GeoJSON)"
@@ -129,7 +129,8 @@ def render(res: Any, fmt: str, fp: Any = None) -> str:
     return dumps_json({"type": "FeatureCollection", "features": feats})
 
 
-def _plot(path: str, trace: Any, res: Any, fp: Any, cfg: Any, cal: Any, prof: Any, venue: Any) -> None:
+def _plot(path: str, trace: Any, res: Any, fp: Any, cfg: Any, cal: Any, prof: Any, venue: Any,
+          inputs: Any = ()) -> None:
     """``--plot``: the track on its plan; a matched one beside its dead reckoning, with particle clouds."""
     from pdr.pipeline.run import run_pipeline
     from pdr.position.track import truth_xy
@@ -143,8 +144,8 @@ def _plot(path: str, trace: Any, res: Any, fp: Any, cfg: Any, cal: Any, prof: An
         plot_match(ax, fp, res.polyline()[1], dr.polyline()[1], truth, report.clouds)
     else:
         plot_track(ax, fp, res.polyline()[1], truth)
-    save_figure(ax.figure, path)
-    print(f"wrote {path}", file=sys.stderr)
+    save_figure(ax.figure, path, inputs=inputs)
+    say(f"wrote {path}")
 
 
 def output_format(args: argparse.Namespace) -> str:
@@ -158,8 +159,7 @@ def output_format(args: argparse.Namespace) -> str:
                           "--output-format")
     if args.output_format is not None and args.output_format != old:
         raise ConfigError(f"--output {old} and --output-format {args.output_format}: expected one format, found two")
-    print(f"warning: --output {old} is now --output-format {old} (--output goes in a later release)",
-          file=sys.stderr)
+    say(f"warning: --output {old} is now --output-format {old} (--output goes in a later release)")
     return old
 
 
@@ -197,12 +197,14 @@ def track_one(path: str, args: argparse.Namespace, cfg: Any, fmt: str, out: str 
     from pdr.commands._inputs import make_parent
     from pdr.io import read_trace
     from pdr.pipeline.run import run_pipeline
+    from pdr.safe_files import write_text
 
     raw = read_trace(path, format=args.format)
     seen: set[str] = set()
     report_trace(raw, path, seen=seen)  # before anything can fail: a repair may be why
     trace, fp, map_path = prepare_trace(path, args, raw)
     check_outputs([("--out", out), ("--device-profile", args.device_profile)], [map_path])
+    inputs = [path, *pipeline_inputs(args), args.profile, map_path]
     cal = load_calibration(args)
     dev = None
     if args.device_profile:
@@ -217,19 +219,19 @@ def track_one(path: str, args: argparse.Namespace, cfg: Any, fmt: str, out: str 
     if dev is not None:
         new = dev.updated(res.refiner, device=trace.metadata.device) if res.refiner is not None else dev
         if res.refiner is None:
-            print(f"warning: {path}: --device-profile: no raw magnetometer refined on this walk; "
-                  f"{args.device_profile} left as it was", file=sys.stderr)
+            say(f"warning: {path}: --device-profile: no raw magnetometer refined on this walk; "
+                f"{args.device_profile} left as it was")
         else:
             new.save(args.device_profile)
             h = ", ".join(f"{v:.1f}" for v in new.hard_iron_ut) if new.hard_iron_ut else "none yet"
-            print(f"{args.device_profile}: hard iron ({h}) µT after {new.recordings} recording(s)", file=sys.stderr)
+            say(f"{args.device_profile}: hard iron ({h}) µT after {new.recordings} recording(s)")
     if plot:
         make_parent(plot)
-        _plot(plot, trace, res, fp, cfg, cal, load_profile(args.profile), venue_for(fp, args))
+        _plot(plot, trace, res, fp, cfg, cal, load_profile(args.profile), venue_for(fp, args), inputs)
     text = render(res, fmt, fp)
     if out:
         make_parent(out)
-        Path(out).write_text(text + "\n", encoding="utf-8")
-        print(f"wrote {out}: {len(res)} steps, {float(res.stride_m.sum()):.1f} m", file=sys.stderr)
+        write_text(out, text + "\n", inputs, "--out")
+        say(f"wrote {out}: {len(res)} steps, {float(res.stride_m.sum()):.1f} m")
     else:
         sys.stdout.write(text + "\n")
