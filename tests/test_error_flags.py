@@ -49,7 +49,7 @@ def test_every_suggested_flag_exists():
 def test_the_commands_that_read_recordings_take_format():
     """The readers' 'give the format (--format ...)' reaches every command that reads a recording file."""
     parsers = _parsers()
-    for name in ("info", "track", "evaluate", "profile", "replay", "calibrate"):
+    for name in ("info", "track", "evaluate", "profile", "replay", "calibrate", "study"):
         assert "--format" in _flags(parsers[name]), name
     assert {"--out"} <= _flags(parsers["calibrate"]) and "--output-format" in _flags(parsers["track"])
 

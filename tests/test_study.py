@@ -281,3 +281,16 @@ def test_each_method_is_scored_on_its_own_data_as_fitted_and_as_a_user_gets_it(e
     names = [x["calibration"] for x in s["ranking"]["g"]["compass"]]
     assert "paper-hv" not in names and "ellipsoid" in names
     assert any(x["calibration"] == "paper-hv" for x in s["not_applicable"]["g"])
+
+
+def test_study_format_reads_every_recording_as_named(walks, tmp_path, capsys):
+    """``--format`` skips detection, as in the other commands: a wrong one fails each file with the reader's reason."""
+    d, _ = walks
+    toml = tmp_path / "tiny.toml"
+    toml.write_text('[grid]\ncalibration = ["os"]\nheading = ["compass"]\nmap_matching = [false]\n'
+                    '[sensitivity]\nbias_deg = [0, 10]\nnoise_deg = [0, 20]\nnoise_seeds = 1\n')
+    code = main(["study", str(d), "--config", str(toml), "--format", "ipin", "--out", str(tmp_path / "wrong")])
+    err = capsys.readouterr().err
+    assert code == 2 and "2 of 2 traces failed" in err and "ipin" in err.lower()
+    code = main(["study", str(d), "--config", str(toml), "--format", "pdr", "--out", str(tmp_path / "right")])
+    assert code == 0, capsys.readouterr().err

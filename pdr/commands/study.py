@@ -24,6 +24,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--map", metavar="MAP", help="floor plan for every trace (default: each trace's own)")
     p.add_argument("--level", metavar="L", help="level of a multi-level plan")
     p.add_argument("--no-map", action="store_true", help="no floor plan (no map matching)")
+    from pdr.commands._inputs import add_format_argument
+
+    add_format_argument(p)
     p.add_argument("--progress", action="store_true", help="a progress bar even when stderr is no terminal")
     p.add_argument("--field-reference", choices=("self", "wmm"), default=None,
                    help="self (default): each fit judged by its own consistency, the World Magnetic Model only "
@@ -80,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
 
         load_floorplan(args.map, level=args.level) if args.level else load_floorplan(args.map)  # fails early
     tasks = [StudyTask(path=p, group=g, config=cfg, map_path=args.map, level=args.level, no_map=args.no_map,
-                       profile=prof) for p, g in traces]
+                       profile=prof, format=args.format) for p, g in traces]
     t0 = time.perf_counter()
     outcomes = run_study(tasks, jobs=args.jobs, scheduler=args.scheduler,
                          progress=args.progress or progress_wanted())

@@ -75,6 +75,7 @@ class StudyTask:
     level: str | None = None
     no_map: bool = False
     profile: Any = None
+    format: str | None = None  # noqa: A003 - the recordings' format (--format), None to detect
 
 
 @dataclass(frozen=True)
@@ -183,7 +184,7 @@ def study_trace(task: StudyTask) -> TraceStudy:
     from pdr.trace import MAG
 
     cfg = task.config
-    tr = read_trace(task.path)
+    tr = read_trace(task.path, format=task.format)
     if tr.truth is None or not len(tr.truth) or not (tr.truth.has_xy or tr.truth.has_latlon):
         raise TraceError(f"{task.path}: expected ground-truth positions, found none")
     fp, map_path = _plan(task, tr)
