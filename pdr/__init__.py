@@ -6,12 +6,39 @@ plan; every calibration choice is scored by the error of the walked path.
 """
 
 from pdr.errors import CalibrationError, ConfigError, FloorPlanError, PdrInputError, TraceError
-from pdr.floorplan import load_floorplan
-from pdr.heading.provider import HeadingEstimate, HeadingProvider
-from pdr.io import read_trace
-from pdr.pipeline.evaluate import evaluate
-from pdr.pipeline.run import run_pipeline
-from pdr.trace import GroundTruth, SensorStream, Trace, TraceMetadata
+
+#: public name -> the module that defines it, imported on first use (PEP 562): ``import pdr`` and the
+#: commands that need little (``pdr --help``, ``pdr info``) do not load the floor-plan geometry, the
+#: heading provider and the pipeline.
+_LAZY = {
+    "load_floorplan": "pdr.floorplan",
+    "HeadingEstimate": "pdr.heading.provider",
+    "HeadingProvider": "pdr.heading.provider",
+    "read_trace": "pdr.io",
+    "evaluate": "pdr.pipeline.evaluate",
+    "run_pipeline": "pdr.pipeline.run",
+    "GroundTruth": "pdr.trace",
+    "SensorStream": "pdr.trace",
+    "Trace": "pdr.trace",
+    "TraceMetadata": "pdr.trace",
+}
+
+
+def __getattr__(name: str):  # noqa: ANN202
+    """The public names of :data:`_LAZY`, imported on first use."""
+    mod = _LAZY.get(name)
+    if mod is None:
+        raise AttributeError(f"module 'pdr' has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(mod), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_LAZY})
+
 
 __version__ = "0.1.0"
 
