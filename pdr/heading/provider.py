@@ -35,6 +35,7 @@ from __future__ import annotations
 import datetime as _dt
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -50,7 +51,7 @@ __all__ = ["ProviderConfig", "HeadingEstimate", "HeadingProvider", "resolve_refe
 
 ACC, GYRO, MAG, MAG_UNCAL = 0, 1, 2, 3  # event kinds; also the order of equal times (as pdr.heading_step)
 _KINDS = {"acc": ACC, "gyro": GYRO, "mag": MAG, "mag_uncal": MAG_UNCAL}
-_new = object.__new__
+_tuple = tuple.__new__  # a HeadingEstimate from its seven values, past NamedTuple's __new__
 
 
 @dataclass(frozen=True)
@@ -134,9 +135,8 @@ class ProviderConfig:
                 raise ConfigError(f"provider.{name}: expected a finite angle in -360..360 deg, found {v}")
 
 
-@dataclass(frozen=True)
-class HeadingEstimate:
-    """One heading estimate (per gyroscope sample).
+class HeadingEstimate(NamedTuple):
+    """One heading estimate (per gyroscope sample); immutable (a named tuple: cheap to make, one per sample).
 
     Attributes
     ----------
@@ -248,13 +248,12 @@ class HeadingProvider:
         self._names = {step.CAL_OS: "os", step.CAL_REFINED: "refined:gyro-hard-iron",
                        step.CAL_GIVEN: "none" if calibration is None else f"calibration:{calibration.method}"}
         self._step = step
-        self._par = pack_parameters(step, cfg, calibration, off, exp_b, md)
-        self._st = np.zeros(step.N_ST)
-        cap = _capacity(cfg.reorder_window_s)
-        self._q = np.zeros((cap, step.Q_COLS))
-        self._out = np.zeros((cap + step.OUT_SLACK, step.N_ROW))
-        self._last = self._out[-1, :step.N_ESTIMATE]  # the newest estimate of a call (a view)
-        self._nodes = np.empty((0, step.N_NODE))  # the node log (the batch's), not kept here
+        # the compiled call's two arrays: parameters + state (+ room for a third and fourth sample), and the
+        # reorder buffer + its rows (flattened; it grows); _par, _st and _last are views of them
+        self._ps, self._qo = step.provider_buffers(_capacity(cfg.reorder_window_s))
+        self._par = self._ps[:step.N_PAR]
+        self._par[:] = pack_parameters(step, cfg, calibration, off, exp_b, md)
+        self._st = self._ps[step.N_PAR:step.N_PAR + step.N_ST]
         self._refiner = None
         if self._par[step.P_REF_ON]:
             self._refiner = HardIronRefiner(cfg.refine, None if calibration is None else calibration.hard_iron_ut,
@@ -328,13 +327,11 @@ class HeadingProvider:
     def _grow(self) -> None:
         """The reorder buffer is full: twice the room, the held samples moved to its front."""
         step, st = self._step, self._st
-        qh, qn = self._count(step.IN_QH), self._count(step.IN_QN)
-        q = np.zeros((2 * self._q.shape[0], step.Q_COLS))
-        q[:qn] = self._q[qh:qh + qn]
+        qh, qn, cap = self._count(step.IN_QH), self._count(step.IN_QN), (self._qo.shape[0] - step.OUT_SLACK) // 2
+        qo = step.provider_buffers(2 * cap)[1]
+        qo[:qn] = self._qo[qh:qh + qn]
         st[step.O_IN + step.IN_QH] = 0.0
-        self._q = q
-        self._out = np.zeros((q.shape[0] + step.OUT_SLACK, step.N_ROW))
-        self._last = self._out[-1, :step.N_ESTIMATE]
+        self._qo = qo
 
     def _failed(self, n: int, t_s: float) -> None:
         if n == -2:
@@ -345,25 +342,45 @@ class HeadingProvider:
         self._call = compiled_entry(self._step)  # the compiled step loaded on first use (replay_heading never needs it)
         return self._call(*args)
 
-    def _estimate(self, i: int) -> HeadingEstimate:
-        t, h, d, acc, dist, cal = (self._last if i < 0 else self._out[i, :self._step.N_ESTIMATE]).tolist()
-        est = _new(HeadingEstimate)  # the frozen dataclass, filled without its __init__
-        est.__dict__.update(t_s=t, heading_deg=h, device_heading_deg=d, accuracy_deg=acc, reference=self._label,
-                            disturbed=dist != 0.0, calibration=self._names[cal])
-        return est
+    def _estimates(self, n: int) -> list[HeadingEstimate]:
+        """The first ``n`` rows of the last call as estimates."""
+        label, names, cap = self._label, self._names, (self._qo.shape[0] - self._step.OUT_SLACK) // 2
+        return [_tuple(HeadingEstimate, (t, h, d, acc, label, dist != 0.0, names[cal]))
+                for t, h, d, acc, dist, cal in self._qo[cap:cap + n, :self._step.N_ESTIMATE].tolist()]
+
+    def _calls(self, t_s: float, mask: int, a0, a1, a2, b0=0.0, b1=0.0, b2=0.0) -> int:  # noqa: ANN001
+        """The compiled call, again with a larger buffer while it is full; its rows written (≥ 0)."""
+        while True:
+            n = self._call(self._ps, self._qo, t_s, mask, a0, a1, a2, b0, b1, b2)[0]
+            if n >= 0:
+                return n
+            self._failed(n, t_s)
+
+    def _pack(self, acc, gyro, mag, mag_uncal) -> tuple:  # noqa: ANN001
+        """The compiled call's sample arguments for any set of sensors: (mask, first three, second three).
+
+        A third and fourth sample go into the extra room of ``_ps``.
+        """
+        mask, vals = 0, []
+        for bit, v in ((1, acc), (2, gyro), (4, mag), (8, mag_uncal)):
+            if v is not None:
+                x, y, z = v
+                mask |= bit
+                vals += (x, y, z)
+        if len(vals) < 6:
+            vals += [0.0] * (6 - len(vals))
+        elif len(vals) > 6:
+            e = self._step.N_PAR + self._step.N_ST
+            self._ps[e:e + len(vals) - 6] = vals[6:]
+        return (mask, *vals[:6])
 
     def push(self, t_s: float, kind: str, xyz) -> list[HeadingEstimate]:  # noqa: ANN001
         """One sample of one sensor (``acc``, ``gyro``, ``mag``, ``mag_uncal``); every estimate it releases."""
         k = _KINDS.get(kind)
         if k is None:
             raise ConfigError(f"sample type: expected one of {', '.join(_KINDS)}, found {kind!r}")
-        v = [0.0] * 12
-        v[3 * k:3 * k + 3] = xyz
-        while True:
-            n = self._call(self._par, self._st, self._q, self._out, self._nodes, t_s, 1 << k, *v)
-            if n >= 0:
-                return [self._estimate(i) for i in range(n)]
-            self._failed(n, t_s)
+        x, y, z = xyz
+        return self._estimates(self._calls(t_s, 1 << k, x, y, z))
 
     #: Seconds of samples without a gyroscope sample after which :meth:`update` refuses.
     NO_GYRO_S = 2.0
@@ -403,43 +420,36 @@ class HeadingProvider:
             without one there would be none, ever (for a compass alone, ``pdr track --heading compass``
             or :func:`pdr.heading.compass.compass_heading_rad`).
         """
-        mask = 0
-        ax = ay = az = gx = gy = gz = mx = my = mz = rx = ry = rz = 0.0
-        if acc is not None:
-            ax, ay, az = acc
-            mask = 1
-        if gyro is not None:
-            gx, gy, gz = gyro
-            mask |= 2
-            if self._no_gyro_since is not False:
+        if self._no_gyro_since is not False:
+            if gyro is not None:
                 self._no_gyro_since = False
-        elif self._no_gyro_since is not False:
-            self._check_gyroscope(t_s)
-        if mag is not None:
-            mx, my, mz = mag
-            mask |= 4
-        if mag_uncal is not None:
-            rx, ry, rz = mag_uncal
-            mask |= 8
-        n = self._call(self._par, self._st, self._q, self._out, self._nodes, t_s, mask, ax, ay, az, gx, gy, gz,
-                       mx, my, mz, rx, ry, rz)
+            else:
+                self._check_gyroscope(t_s)
+        # the usual calls (acc + gyro, one sensor) unpacked here; any other set by _pack
+        if mag is None and mag_uncal is None and (acc is not None or gyro is not None):
+            if acc is None:
+                mask, (a0, a1, a2) = 2, gyro
+                b0 = b1 = b2 = 0.0
+            elif gyro is None:
+                mask, (a0, a1, a2) = 1, acc
+                b0 = b1 = b2 = 0.0
+            else:
+                mask, (a0, a1, a2), (b0, b1, b2) = 3, acc, gyro
+        elif acc is None and gyro is None and (mag is None) != (mag_uncal is None):
+            mask, (a0, a1, a2) = (4, mag) if mag is not None else (8, mag_uncal)
+            b0 = b1 = b2 = 0.0
+        else:
+            mask, a0, a1, a2, b0, b1, b2 = self._pack(acc, gyro, mag, mag_uncal)
+        n, t, h, d, acc_deg, dist, cal = self._call(self._ps, self._qo, t_s, mask, a0, a1, a2, b0, b1, b2)
         if n <= 0:
             if n == 0:
                 return None
-            while n < 0:
-                self._failed(n, t_s)
-                n = self._call(self._par, self._st, self._q, self._out, self._nodes, t_s, mask, ax, ay, az, gx, gy,
-                               gz, mx, my, mz, rx, ry, rz)
-            if n == 0:
-                return None
-        # the newest estimate (the compiled call copies it into the last row): _estimate(-1), inline
-        t, h, d, acc_deg, dist, cal = self._last.tolist()
-        est = _new(HeadingEstimate)
-        est.__dict__.update(t_s=t, heading_deg=h, device_heading_deg=d, accuracy_deg=acc_deg, reference=self._label,
-                            disturbed=dist != 0.0, calibration=self._names[cal])
-        return est
+            self._failed(n, t_s)
+            n = self._calls(t_s, mask, a0, a1, a2, b0, b1, b2)  # with room now
+            return self._estimates(n)[-1] if n else None
+        # the newest estimate (the compiled call returns it)
+        return _tuple(HeadingEstimate, (t, h, d, acc_deg, self._label, dist != 0.0, self._names[cal]))
 
     def flush(self) -> list[HeadingEstimate]:
         """End of input: process what the reorder buffer still holds (held strays are dropped)."""
-        n = self._call(self._par, self._st, self._q, self._out, self._nodes, 0.0, 16, *([0.0] * 12))
-        return [self._estimate(i) for i in range(n)]
+        return self._estimates(self._calls(0.0, 16, 0.0, 0.0, 0.0))

@@ -83,9 +83,8 @@ def compiled_entry(step):  # noqa: ANN001, ANN202
     if not hasattr(f, "disable_compile"):
         return f  # NUMBA_DISABLE_JIT=1: the Python function
     if not f.signatures:
-        par, st = step.new_par(), np.zeros(step.N_ST)
-        q, out = np.zeros((2 * step.OUT_SLACK, step.Q_COLS)), np.zeros((3 * step.OUT_SLACK, step.N_ROW))
-        f(par, st, q, out, np.empty((0, step.N_NODE)), 0.0, 16, *([0.0] * 12))  # end of input on an empty buffer: nothing done
+        ps, qo = step.provider_buffers(2 * step.OUT_SLACK)
+        f(ps, qo, 0.0, 16, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # end of input on an empty buffer: nothing done
         f.disable_compile()
     if len(f.signatures) == 1:
         # the compiled function itself, past the dispatcher's type matching (~1 µs a call here);

@@ -28,13 +28,20 @@ from pdr.heading_step.layout import (
     MAG_UNCAL,
     N_CO,
     N_IN,
-    N_ROW,
+    N_PAR,
+    N_ST,
     O_CO,
     O_IN,
     OUT_SLACK,
     P_MAX_GAP,
     P_WINDOW,
     Q_COLS,
+    R_ACC_DEG,
+    R_CAL,
+    R_DEV_DEG,
+    R_DISTURBED,
+    R_HEAD_DEG,
+    R_T,
     SESSION_CONFIRM,
 )
 
@@ -151,39 +158,53 @@ def intake_push(p, st, q, out, n_out, nodes, k, t, x, y, z):
 
 # === entry points ===============================================================================
 @pyjit
-def provider_call(p, st, q, out, nodes, t, mask, ax, ay, az, gx, gy, gz, mx, my, mz, rx, ry, rz):
+def provider_call(ps, qo, t, mask, a0, a1, a2, b0, b1, b2):
     """``HeadingProvider.update`` / ``push`` / ``flush``: the samples of one call, in the order acc, gyro, mag, mag_uncal.
 
-    ``mask`` bits: 1 acc, 2 gyro, 4 mag, 8 mag_uncal; 16: end of input (the buffer released, held
-    strays dropped). Returns the rows written into ``out`` (the newest copied into its last row as
-    well); −1: the buffer is full (nothing done; grow ``q`` and ``out``); −2: ``t`` is not finite.
-    ``nodes``: (0, :data:`N_NODE`), the node log the provider does not keep. Allocates nothing: no
-    reference counting, which makes a call from Python a good deal cheaper (an array argument
-    costs a reference-counted wrapper each).
+    Two arrays (:func:`provider_buffers`), the fewer to unbox: ``ps`` = parameters (:data:`N_PAR`),
+    state (:data:`N_ST`) and room for two more samples (:data:`N_EXTRA`); ``qo`` (2 cap +
+    :data:`OUT_SLACK`, :data:`N_ROW`) = the reorder buffer (its first cap rows, :data:`Q_COLS`
+    columns used) then the rows written. ``mask`` bits: 1 acc, 2 gyro, 4 mag, 8 mag_uncal; the
+    first kind present is ``a0, a1, a2``, the second ``b0, b1, b2``, a third and fourth in
+    ``ps``'s extra room; 16: end of input (the buffer released, held strays dropped).
+
+    Returns (n, then the first :data:`N_ESTIMATE` columns of the newest row): n the rows written;
+    −1: the buffer is full (nothing done; grow ``qo``); −2: ``t`` is not finite. Allocates
+    nothing: no reference counting.
     """
+    p = ps[:N_PAR]
+    st = ps[N_PAR:N_PAR + N_ST]
+    cap = (qo.shape[0] - OUT_SLACK) // 2
+    q = qo[:cap]
+    out = qo[cap:]
+    nodes = qo[:0]  # the node log: not kept by the provider
+    n = np.int64(0)
     if mask & 16:
         st[O_IN + IN_STRAYS] += st[O_IN + IN_N_JUMP]
         st[O_IN + IN_N_JUMP] = 0.0
-        return _release(p, st, q, out, np.int64(0), nodes, np.inf)
-    if not math.isfinite(t):
-        return -2
-    if int(st[O_IN + IN_QN]) + 2 * OUT_SLACK > q.shape[0]:
-        return -1
-    # int64 counts and kinds, never literal constants: the callees compiled once, for both entry points
-    n = np.int64(0)
-    if mask & 1:
-        n = intake_push(p, st, q, out, n, nodes, np.int64(ACC), t, ax, ay, az)
-    if mask & 2:
-        n = intake_push(p, st, q, out, n, nodes, np.int64(GYRO), t, gx, gy, gz)
-    if mask & 4:
-        n = intake_push(p, st, q, out, n, nodes, np.int64(MAG), t, mx, my, mz)
-    if mask & 8:
-        n = intake_push(p, st, q, out, n, nodes, np.int64(MAG_UNCAL), t, rx, ry, rz)
-    if n > 0:  # the newest estimate also in the last row (update() reads that one only)
-        last = out.shape[0] - 1
-        for c in range(N_ROW):
-            out[last, c] = out[n - 1, c]
-    return n
+        n = _release(p, st, q, out, n, nodes, np.inf)
+    elif not math.isfinite(t):
+        n = -2
+    elif int(st[O_IN + IN_QN]) + 2 * OUT_SLACK > cap:
+        n = -1
+    else:
+        slot = 0
+        for k in range(4):  # int64 kinds, never literal constants: the callees compiled once, for both entry points
+            if mask & (1 << k):
+                if slot == 0:
+                    x, y, z = a0, a1, a2
+                elif slot == 1:
+                    x, y, z = b0, b1, b2
+                else:
+                    e = N_PAR + N_ST + 3 * (slot - 2)
+                    x, y, z = ps[e], ps[e + 1], ps[e + 2]
+                slot += 1
+                n = intake_push(p, st, q, out, n, nodes, np.int64(k), t, x, y, z)
+    if n <= 0:
+        return n, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    r = n - 1
+    return (n, out[r, R_T], out[r, R_HEAD_DEG], out[r, R_DEV_DEG], out[r, R_ACC_DEG], out[r, R_DISTURBED],
+            out[r, R_CAL])
 
 
 @alloc
