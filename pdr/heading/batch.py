@@ -17,7 +17,7 @@ import numpy as np
 from pdr.calibration.online import HardIronRefiner
 from pdr.errors import ConfigError
 from pdr.heading.fusion import rts_smooth
-from pdr.heading.provider import GYRO, HeadingProvider, ProviderConfig
+from pdr.heading.provider import GYRO, MAG_UNCAL, HeadingProvider, ProviderConfig
 
 __all__ = ["BatchHeading", "axis_turn_rad", "replay_heading"]
 
@@ -148,11 +148,13 @@ def replay_heading(
     span = max(e[1] for e in ends) - min(e[0] for e in ends) if ends else 0.0
     n_gaps = sum(int(np.count_nonzero(np.diff(t) > prov.config.max_gap_s)) for t, _ in streams)
     cap = int(span / dt) + 2 * (n_gaps + 2) + 8
+    # no raw magnetometer or the refinement off: its code is compiled out of the loop (rf None)
+    rf = par if par[step.P_REF_ON] != 0.0 and streams[MAG_UNCAL][0].size else None
     st0 = st.copy()
     while True:
         rows = np.empty((n_gyro + step.OUT_SLACK, step.N_ROW))  # a row per gyroscope sample at most
         nodes = np.empty((cap, step.N_NODE))
-        n_rows, n_nodes = step.batch_run(par, st, *(a for ts in streams for a in ts), rows, nodes)
+        n_rows, n_nodes = step.batch_run(par, st, *(a for ts in streams for a in ts), rows, nodes, rf)
         if n_nodes <= cap:
             break
         cap = n_nodes + 8  # more nodes than the bound (should not happen): again with room

@@ -254,6 +254,7 @@ class HeadingProvider:
         self._par = self._ps[:step.N_PAR]
         self._par[:] = pack_parameters(step, cfg, calibration, off, exp_b, md)
         self._st = self._ps[step.N_PAR:step.N_PAR + step.N_ST]
+        self._rf = self._par if self._par[step.P_REF_ON] else None  # None: the refinement compiled out
         self._refiner = None
         if self._par[step.P_REF_ON]:
             self._refiner = HardIronRefiner(cfg.refine, None if calibration is None else calibration.hard_iron_ut,
@@ -339,7 +340,7 @@ class HeadingProvider:
         self._grow()
 
     def _first_call(self, *args):  # noqa: ANN002, ANN202
-        self._call = compiled_entry(self._step)  # the compiled step loaded on first use (replay_heading never needs it)
+        self._call = compiled_entry(self._step, self._rf)  # the compiled step loaded on first use (replay_heading never needs it)
         return self._call(*args)
 
     def _estimates(self, n: int) -> list[HeadingEstimate]:
@@ -351,7 +352,7 @@ class HeadingProvider:
     def _calls(self, t_s: float, mask: int, a0, a1, a2, b0=0.0, b1=0.0, b2=0.0) -> int:  # noqa: ANN001
         """The compiled call, again with a larger buffer while it is full; its rows written (≥ 0)."""
         while True:
-            n = self._call(self._ps, self._qo, t_s, mask, a0, a1, a2, b0, b1, b2)[0]
+            n = self._call(self._ps, self._qo, self._rf, t_s, mask, a0, a1, a2, b0, b1, b2)[0]
             if n >= 0:
                 return n
             self._failed(n, t_s)
@@ -440,7 +441,7 @@ class HeadingProvider:
             b0 = b1 = b2 = 0.0
         else:
             mask, a0, a1, a2, b0, b1, b2 = self._pack(acc, gyro, mag, mag_uncal)
-        n, t, h, d, acc_deg, dist, cal = self._call(self._ps, self._qo, t_s, mask, a0, a1, a2, b0, b1, b2)
+        n, t, h, d, acc_deg, dist, cal = self._call(self._ps, self._qo, self._rf, t_s, mask, a0, a1, a2, b0, b1, b2)
         if n <= 0:
             if n == 0:
                 return None

@@ -2,8 +2,8 @@
 
 :func:`pack_parameters` writes a :class:`pdr.heading.provider.ProviderConfig` (with the
 calibration, the heading offset and the expected field) into the step's parameter vector
-(:mod:`pdr.heading_step.layout`); :func:`compiled_entry` is the one compiled signature of
-:func:`pdr.heading_step.provider_call` that :meth:`HeadingProvider.update` calls.
+(:mod:`pdr.heading_step.layout`); :func:`compiled_entry` is the compiled :func:`pdr.heading_step.provider_call` that
+:meth:`HeadingProvider.update` calls.
 """
 
 from __future__ import annotations
@@ -73,21 +73,18 @@ def pack_parameters(step, cfg, calibration, off: float, exp_b: float | None,  # 
     return par
 
 
-def compiled_entry(step):  # noqa: ANN001, ANN202
-    """``step.provider_call``, compiled (or loaded from the cache) for float arguments, then fixed.
+def compiled_entry(step, rf):  # noqa: ANN001, ANN202
+    """``step.provider_call`` compiled (or loaded from the cache) for the provider's argument types: its entry point.
 
-    Later calls with ints (``gyro=(0, 0, 0)``) are converted to that one signature instead of
-    compiling another; under ``NUMBA_DISABLE_JIT=1`` it is the plain Python function.
+    ``rf``: the provider's refinement switch (None: compiled out). The entry point is the compiled
+    function itself, past the dispatcher's type matching (~1 µs a call): it converts what it is
+    given to those types (ints to floats) rather than compiling another signature. Under
+    ``NUMBA_DISABLE_JIT=1`` it is the plain Python function.
     """
     f = step.provider_call
-    if not hasattr(f, "disable_compile"):
+    if not hasattr(f, "overloads"):
         return f  # NUMBA_DISABLE_JIT=1: the Python function
-    if not f.signatures:
-        ps, qo = step.provider_buffers(2 * step.OUT_SLACK)
-        f(ps, qo, 0.0, 16, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # end of input on an empty buffer: nothing done
-        f.disable_compile()
-    if len(f.signatures) == 1:
-        # the compiled function itself, past the dispatcher's type matching (~1 µs a call here);
-        # floats only from here on (update() and push() make sure)
-        return f.overloads[f.signatures[0]].entry_point
-    return f
+    ps, qo = step.provider_buffers(2 * step.OUT_SLACK)
+    args = (ps, qo, rf, 0.0, 16, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    f(*args)  # end of input on an empty buffer: nothing done
+    return f.overloads[tuple(f.typeof_pyval(a) for a in args)].entry_point

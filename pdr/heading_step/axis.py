@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from pdr.heading_step.jit import alloc, inner, once, pyjit
+from pdr.heading_step.jit import alloc, inner, pyjit
 from pdr.heading_step.layout import (
     B0,
     BW,
@@ -65,7 +65,7 @@ def axis_turn_rows(u, a, out):
         out[i] = axis_turn(u[i, 0], u[i, 1], u[i, 2], a[i, 0], a[i, 1], a[i, 2])
 
 
-@once
+@inner
 def axis_turned(p, st, px, py, pz, uy):
     """Azimuth change of the tracked axis over one gyroscope sample (exact kinematics, no yaw).
 

@@ -8,7 +8,7 @@ import numpy as np
 
 from pdr.heading_step.axis import axis_turn, axis_turned, tracked_axis
 from pdr.heading_step.filter import check_close, check_reset, check_update, kf_predict, kf_reset, kf_update
-from pdr.heading_step.jit import fill, inner, once
+from pdr.heading_step.jit import fill, inner
 from pdr.heading_step.layout import (
     ACC,
     BI_ACC_DEV,
@@ -155,7 +155,7 @@ def core_reset(p, st):
     st[O_CO + CO_LAST_NODE] = -1.0
 
 
-@once
+@inner
 def _close_nodes(p, st, t, nodes):
     """Close every filter node that ends before ``t``: predict, update with the node's compass sums."""
     dt = p[P_DT]
@@ -198,7 +198,7 @@ def _close_nodes(p, st, t, nodes):
         st[O_CO + CO_TUMBLE] = 0.0
 
 
-@once
+@inner
 def _estimate(p, st, t, ux, uy, uz, out, r):
     """The estimate after a gyroscope sample, into row ``r`` of ``out`` (``R_*`` columns)."""
     tau = t - st[O_CO + CO_T_NODE]
@@ -229,7 +229,7 @@ def _estimate(p, st, t, ux, uy, uz, out, r):
     out[r, R_G], out[r, R_NODE], out[r, R_SESSION] = st[O_CO + CO_G], st[O_CO + CO_LAST_NODE], st[O_CO + CO_SESSION]
 
 
-@once
+@inner
 def _gyro(p, st, t, x, y, z, out, r):
     """A gyroscope sample: bias, tilt, the axis's turn; True when an estimate row was written."""
     if p[P_BIAS_ON] != 0.0:
@@ -316,9 +316,12 @@ def _turns_with_the_gyro(p, st, t, x, y, z, total):
     return ang <= p[P_FIELD_TURN_DEG]
 
 
-@once
-def _magnetometer(p, st, k, t, x, y, z):
-    """A magnetometer sample: calibration (and refinement), compass, field check, the node's sums."""
+@inner
+def _magnetometer(p, st, rf, k, t, x, y, z):
+    """A magnetometer sample: calibration (and refinement), compass, field check, the node's sums.
+
+    ``rf`` None: the refinement is compiled out (the batch of a recording it is off for: less to compile).
+    """
     if st[O_TL + TL_READY] == 0.0 or st[O_CO + CO_T0] != st[O_CO + CO_T0]:
         return
     if k == MAG:  # one stream only (ProviderConfig.magnetometer)
@@ -345,8 +348,9 @@ def _magnetometer(p, st, k, t, x, y, z):
         ok = math.isfinite(total) and math.isfinite(comp) and check_update(p, st, O_CK, total, dip)
     else:
         if k == MAG_UNCAL and (p[P_CAL_ON] != 0.0 or p[P_REF_ON] != 0.0):
-            if p[P_REF_ON] != 0.0 and (x + y + z) * 0.0 == 0.0:
-                if refine_update(p, PO_RF, st, O_RF, t, x, y, z, st[O_CO + CO_WL], st[O_CO + CO_WL + 1], st[O_CO + CO_WL + 2]):
+            if rf is not None:  # None: pruned before typing (numba's dead-branch pruning), nothing compiled
+                if p[P_REF_ON] != 0.0 and (x + y + z) * 0.0 == 0.0 and refine_update(
+                        p, PO_RF, st, O_RF, t, x, y, z, st[O_CO + CO_WL], st[O_CO + CO_WL + 1], st[O_CO + CO_WL + 2]):
                     for i in range(3):
                         st[O_CO + CO_H + i] = st[O_RF + RF_H + i]
             dx, dy, dz = x - st[O_CO + CO_H], y - st[O_CO + CO_H + 1], z - st[O_CO + CO_H + 2]
@@ -387,8 +391,11 @@ def _magnetometer(p, st, k, t, x, y, z):
 
 
 @inner
-def core_event(p, st, k, t, x, y, z, out, r, nodes):
-    """One event in time order through the stages; True when it wrote an estimate into row ``r`` of ``out``."""
+def core_event(p, st, rf, k, t, x, y, z, out, r, nodes):
+    """One event in time order through the stages; True when it wrote an estimate into row ``r`` of ``out``.
+
+    ``rf``: None when the hard-iron refinement is off (then not compiled), else any array.
+    """
     if k <= GYRO and (x + y + z) * 0.0 != 0.0:
         return False  # a NaN or infinite accelerometer / gyroscope sample is left out (it would stay)
     if t > st[O_CO + CO_NODE_END]:
@@ -399,7 +406,7 @@ def core_event(p, st, k, t, x, y, z, out, r, nodes):
         return False
     if k == GYRO:
         return _gyro(p, st, t, x, y, z, out, r)
-    _magnetometer(p, st, k, t, x, y, z)
+    _magnetometer(p, st, rf, k, t, x, y, z)
     return False
 
 

@@ -58,7 +58,6 @@ def _compiled(signature: str | None = None, **options):  # noqa: ANN003, ANN202
 # (the entry points) keep it.
 pyjit = _compiled(_nrt=False)  # called from Python too
 inner = _compiled(_nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)  # from compiled code only
-once = _compiled(_nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True, inline="always")  # one call site
 alloc = _compiled()  # allocates arrays: reference counting on
 
 

@@ -7,12 +7,10 @@ import math
 import numpy as np
 
 from pdr.heading_step.core import core_event, core_reset
-from pdr.heading_step.jit import alloc, fill, inner, once, pyjit
+from pdr.heading_step.jit import alloc, fill, inner, pyjit
 from pdr.heading_step.layout import (
-    ACC,
     CO_NODES_LOGGED,
     CO_SESSION,
-    GYRO,
     IN_JUMP,
     IN_LATE,
     IN_N_JUMP,
@@ -24,8 +22,6 @@ from pdr.heading_step.layout import (
     IN_SESSIONS,
     IN_STRAYS,
     IN_WORK,
-    MAG,
-    MAG_UNCAL,
     N_CO,
     N_IN,
     N_PAR,
@@ -47,30 +43,41 @@ from pdr.heading_step.layout import (
 
 
 @inner
-def _release(p, st, q, out, n_out, nodes, upto):
-    """Process the buffered samples up to ``upto`` in (time, kind, arrival) order."""
+def _release(p, st, q, rf, out, n_out, nodes, upto):
+    """Process the buffered samples up to ``upto`` in (time, kind, arrival) order (``q`` None: no buffer)."""
+    if q is None:  # the batch's events come in order, nothing is held: pruned before typing, nothing compiled
+        return n_out
     while st[O_IN + IN_QN] > 0 and q[int(st[O_IN + IN_QH]), 0] <= upto:
         h = int(st[O_IN + IN_QH])
         t = q[h, 0]
         st[O_IN + IN_QH] += 1.0
         st[O_IN + IN_QN] -= 1.0
         st[O_IN + IN_RELEASED] = t
-        if core_event(p, st, int(q[h, 1]), t, q[h, 2], q[h, 3], q[h, 4], out, n_out, nodes):
+        if core_event(p, st, rf, int(q[h, 1]), t, q[h, 2], q[h, 3], q[h, 4], out, n_out, nodes):
             n_out += 1
     if st[O_IN + IN_QN] == 0:
         st[O_IN + IN_QH] = 0.0
     return n_out
 
 
-@once
-def _accept(p, st, q, out, n_out, nodes, k, t, x, y, z):
+@inner
+def _straight(p, st, rf, out, n_out, nodes, k, t, x, y, z):
+    """A sample in order with nothing held: straight through :func:`core_event`."""
+    st[O_IN + IN_RELEASED] = t
+    if t > st[O_IN + IN_NEWEST]:
+        st[O_IN + IN_NEWEST] = t
+    if core_event(p, st, rf, k, t, x, y, z, out, n_out, nodes):
+        n_out += 1
+    return n_out
+
+
+@inner
+def _accept(p, st, q, rf, out, n_out, nodes, k, t, x, y, z):
+    """A sample into the reorder buffer (``q`` None: straight through), then what is due released."""
+    if q is None:  # the batch: no buffer (pruned before typing)
+        return _straight(p, st, rf, out, n_out, nodes, k, t, x, y, z)
     if p[P_WINDOW] == 0.0 and st[O_IN + IN_QN] == 0:
-        st[O_IN + IN_RELEASED] = t  # in order, nothing held: straight through
-        if t > st[O_IN + IN_NEWEST]:
-            st[O_IN + IN_NEWEST] = t
-        if core_event(p, st, k, t, x, y, z, out, n_out, nodes):
-            n_out += 1
-        return n_out
+        return _straight(p, st, rf, out, n_out, nodes, k, t, x, y, z)
     qh, qn = int(st[O_IN + IN_QH]), int(st[O_IN + IN_QN])
     if qh + qn >= q.shape[0]:  # compact to the front
         for i in range(qn):
@@ -87,7 +94,7 @@ def _accept(p, st, q, out, n_out, nodes, k, t, x, y, z):
     st[O_IN + IN_QN] = qn + 1
     if t > st[O_IN + IN_NEWEST]:
         st[O_IN + IN_NEWEST] = t
-    return _release(p, st, q, out, n_out, nodes, st[O_IN + IN_NEWEST] - p[P_WINDOW])
+    return _release(p, st, q, rf, out, n_out, nodes, st[O_IN + IN_NEWEST] - p[P_WINDOW])
 
 
 @pyjit
@@ -101,11 +108,12 @@ def intake_reset(p, st):
 
 
 @inner
-def intake_push(p, st, q, out, n_out, nodes, k, t, x, y, z):
+def intake_push(p, st, q, rf, out, n_out, nodes, k, t, x, y, z):
     """One sample as it arrives; returns the number of rows in ``out``.
 
     Dropped when late, held when far ahead (a new session or a stray), else buffered for
-    ``reorder_window_s`` and released in time order through :func:`core_event`.
+    ``reorder_window_s`` and released in time order through :func:`core_event`. ``q`` None: no
+    buffer (the events come in order); ``rf`` None: no hard-iron refinement (both then compiled out).
     """
     w = O_IN + IN_WORK  # st[w:w + 40]: the samples to work through (this one, or a session's held ones)
     st[w], st[w + 1], st[w + 2], st[w + 3], st[w + 4] = k, t, x, y, z
@@ -138,7 +146,7 @@ def intake_push(p, st, q, out, n_out, nodes, k, t, x, y, z):
                     st[w + 5 * nj + j] = st[rest + j]
                 nw, i = nj + n_rest, 0
                 st[O_IN + IN_N_JUMP] = 0.0
-                n_out = _release(p, st, q, out, n_out, nodes, np.inf)
+                n_out = _release(p, st, q, rf, out, n_out, nodes, np.inf)
                 core_reset(p, st)
                 st[O_CO + CO_SESSION] += 1.0
                 st[O_IN + IN_QN] = st[O_IN + IN_QH] = 0.0
@@ -152,13 +160,13 @@ def intake_push(p, st, q, out, n_out, nodes, k, t, x, y, z):
                 st[O_IN + IN_JUMP + j] = st[w + 5 * (i - 1) + j]
             st[O_IN + IN_N_JUMP] = 1.0
             continue
-        n_out = _accept(p, st, q, out, n_out, nodes, k, t, x, y, z)
+        n_out = _accept(p, st, q, rf, out, n_out, nodes, k, t, x, y, z)
     return n_out
 
 
 # === entry points ===============================================================================
 @pyjit
-def provider_call(ps, qo, t, mask, a0, a1, a2, b0, b1, b2):
+def provider_call(ps, qo, rf, t, mask, a0, a1, a2, b0, b1, b2):
     """``HeadingProvider.update`` / ``push`` / ``flush``: the samples of one call, in the order acc, gyro, mag, mag_uncal.
 
     Two arrays (:func:`provider_buffers`), the fewer to unbox: ``ps`` = parameters (:data:`N_PAR`),
@@ -166,7 +174,8 @@ def provider_call(ps, qo, t, mask, a0, a1, a2, b0, b1, b2):
     :data:`OUT_SLACK`, :data:`N_ROW`) = the reorder buffer (its first cap rows, :data:`Q_COLS`
     columns used) then the rows written. ``mask`` bits: 1 acc, 2 gyro, 4 mag, 8 mag_uncal; the
     first kind present is ``a0, a1, a2``, the second ``b0, b1, b2``, a third and fourth in
-    ``ps``'s extra room; 16: end of input (the buffer released, held strays dropped).
+    ``ps``'s extra room; 16: end of input (the buffer released, held strays dropped). ``rf`` None:
+    no hard-iron refinement (compiled out), else any array.
 
     Returns (n, then the first :data:`N_ESTIMATE` columns of the newest row): n the rows written;
     −1: the buffer is full (nothing done; grow ``qo``); −2: ``t`` is not finite. Allocates
@@ -182,7 +191,7 @@ def provider_call(ps, qo, t, mask, a0, a1, a2, b0, b1, b2):
     if mask & 16:
         st[O_IN + IN_STRAYS] += st[O_IN + IN_N_JUMP]
         st[O_IN + IN_N_JUMP] = 0.0
-        n = _release(p, st, q, out, n, nodes, np.inf)
+        n = _release(p, st, q, rf, out, n, nodes, np.inf)
     elif not math.isfinite(t):
         n = -2
     elif int(st[O_IN + IN_QN]) + 2 * OUT_SLACK > cap:
@@ -199,7 +208,7 @@ def provider_call(ps, qo, t, mask, a0, a1, a2, b0, b1, b2):
                     e = N_PAR + N_ST + 3 * (slot - 2)
                     x, y, z = ps[e], ps[e + 1], ps[e + 2]
                 slot += 1
-                n = intake_push(p, st, q, out, n, nodes, np.int64(k), t, x, y, z)
+                n = intake_push(p, st, q, rf, out, n, nodes, np.int64(k), t, x, y, z)
     if n <= 0:
         return n, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     r = n - 1
@@ -208,7 +217,7 @@ def provider_call(ps, qo, t, mask, a0, a1, a2, b0, b1, b2):
 
 
 @alloc
-def batch_run(p, st, t0, v0, t1, v1, t2, v2, t3, v3, rows, nodes):
+def batch_run(p, st, t0, v0, t1, v1, t2, v2, t3, v3, rows, nodes, rf):
     """The whole recording through :func:`intake_push`, in one loop: the streams merged as it goes.
 
     ``t0, v0`` … ``t3, v3``: the accelerometer, gyroscope, magnetometer and raw magnetometer
@@ -220,7 +229,7 @@ def batch_run(p, st, t0, v0, t1, v1, t2, v2, t3, v3, rows, nodes):
     are counted but not written (call again with more room). ``par`` must have ``P_WINDOW`` 0 (the
     events are in order) and ``P_ALL_ROWS`` 1.
     """
-    q = np.empty((2 * OUT_SLACK, Q_COLS))  # never used with P_WINDOW 0
+    q = None  # no reorder buffer: the events are merged in order (its code compiled out)
     nr = np.int64(0)
     i0 = i1 = i2 = i3 = 0
     n0, n1, n2, n3 = t0.shape[0], t1.shape[0], t2.shape[0], t3.shape[0]
@@ -235,18 +244,18 @@ def batch_run(p, st, t0, v0, t1, v1, t2, v2, t3, v3, rows, nodes):
         if i3 < n3 and (k < 0 or t3[i3] < tb):
             k, tb = 3, t3[i3]
         if k == 0:
-            nr = intake_push(p, st, q, rows, nr, nodes, np.int64(ACC), tb, v0[i0, 0], v0[i0, 1], v0[i0, 2])
+            v, i = v0, i0
             i0 += 1
         elif k == 1:
-            nr = intake_push(p, st, q, rows, nr, nodes, np.int64(GYRO), tb, v1[i1, 0], v1[i1, 1], v1[i1, 2])
+            v, i = v1, i1
             i1 += 1
         elif k == 2:
-            nr = intake_push(p, st, q, rows, nr, nodes, np.int64(MAG), tb, v2[i2, 0], v2[i2, 1], v2[i2, 2])
+            v, i = v2, i2
             i2 += 1
         elif k == 3:
-            nr = intake_push(p, st, q, rows, nr, nodes, np.int64(MAG_UNCAL), tb, v3[i3, 0], v3[i3, 1], v3[i3, 2])
+            v, i = v3, i3
             i3 += 1
         else:
             break
-    nr = _release(p, st, q, rows, nr, nodes, np.inf)
+        nr = intake_push(p, st, q, rf, rows, nr, nodes, np.int64(k), tb, v[i, 0], v[i, 1], v[i, 2])
     return nr, int(st[O_CO + CO_NODES_LOGGED])
