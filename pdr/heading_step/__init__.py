@@ -76,6 +76,7 @@ from pdr.heading_step.layout import (
     CK_HIST_D,
     CK_N,
     CK_N_CLOSED,
+    CK_N_DIP,
     CK_REF_B,
     CK_REF_B_ON,
     CK_REF_D,
@@ -323,7 +324,7 @@ from pdr.heading_step.tilt import (
 __all__ = [
     "ACC", "B0", "BIN_EDGE", "BI_ACC_DEV", "BI_BX", "BI_BY", "BI_BZ", "BI_SINCE", "BI_T_PREV", "BW", "CAL_3D",
     "CAL_GIVEN", "CAL_HORIZONTAL", "CAL_OS", "CAL_REFINED", "CAL_SENSOR_XY", "CK_HIST_B", "CK_HIST_D", "CK_N",
-    "CK_N_CLOSED", "CK_REF_B", "CK_REF_B_ON", "CK_REF_D", "CK_REF_D_ON", "CK_RUNNING", "CO_A1", "CO_CS",
+    "CK_N_CLOSED", "CK_N_DIP", "CK_REF_B", "CK_REF_B_ON", "CK_REF_D", "CK_REF_D_ON", "CK_RUNNING", "CO_A1", "CO_CS",
     "CO_CS_ALL", "CO_G", "CO_G_NODE", "CO_H", "CO_HAD_RAW", "CO_HAVE_MAG", "CO_LAST_NODE", "CO_MAG_BAD",
     "CO_MAG_OS", "CO_NODE", "CO_NODES_LOGGED", "CO_NODE_END", "CO_N_FIN", "CO_N_MAG", "CO_N_OK", "CO_SAW_OS",
     "CO_SESSION", "CO_SN", "CO_SN_ALL", "CO_T0", "CO_TOT_MAG", "CO_TOT_OK", "CO_TUMBLE", "CO_T_NODE", "CO_WL",

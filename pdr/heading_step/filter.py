@@ -12,6 +12,7 @@ from pdr.heading_step.layout import (
     CK_HIST_D,
     CK_N,
     CK_N_CLOSED,
+    CK_N_DIP,
     CK_REF_B,
     CK_REF_B_ON,
     CK_REF_D,
@@ -78,6 +79,7 @@ def check_update(p, s, o, total, dip):
             j = int((dip + 90.0) / DIP_BIN_DEG)
             j = j if 0 <= j < DIP_BINS else (0 if j < 0 else DIP_BINS - 1)
             s[o + CK_HIST_D + j] += 1.0
+            s[o + CK_N_DIP] += 1.0
     ok = s[o + CK_REF_B_ON] == 0.0 or abs(total - s[o + CK_REF_B]) <= p[P_CK_TOL_B]
     if s[o + CK_REF_D_ON] != 0.0:
         ok = ok and abs(dip - s[o + CK_REF_D]) <= p[P_CK_TOL_D]
@@ -85,11 +87,8 @@ def check_update(p, s, o, total, dip):
 
 
 @inner
-def _hist_median(s, start, bins, width, lo):
-    """Median (bin centre) of a histogram block, NaN when empty."""
-    tot = 0.0
-    for i in range(bins):
-        tot += s[start + i]
+def _hist_median(s, start, bins, width, lo, tot):
+    """Median (bin centre) of a histogram block holding ``tot`` counts, NaN when empty."""
     if tot == 0.0:
         return np.nan
     c = 0.0
@@ -107,8 +106,9 @@ def check_close(p, s, o):
     if n < p[P_CK_WARMUP] or n == s[o + CK_N_CLOSED]:
         return  # before the warm-up the model's; nothing new seen: the references stand
     s[o + CK_N_CLOSED] = n
-    mb = _hist_median(s, o + CK_HIST_B, TOTAL_BINS, TOTAL_BIN_UT, 0.0)
-    md = _hist_median(s, o + CK_HIST_D, DIP_BINS, DIP_BIN_DEG, -90.0)
+    # the counts kept beside the histograms (whole numbers: the same sums, exactly, without a pass)
+    mb = _hist_median(s, o + CK_HIST_B, TOTAL_BINS, TOTAL_BIN_UT, 0.0, n)
+    md = _hist_median(s, o + CK_HIST_D, DIP_BINS, DIP_BIN_DEG, -90.0, s[o + CK_N_DIP])
     model_b, model_d = p[P_CK_MODEL_B], p[P_CK_MODEL_D]
     if p[P_CK_MODEL_B_ON] != 0.0 and abs(mb - model_b) <= p[P_CK_TOL_B]:
         s[o + CK_REF_B], s[o + CK_REF_B_ON], running = model_b, 1.0, 0.0
@@ -119,13 +119,11 @@ def check_close(p, s, o):
     if p[P_CK_MODEL_D_ON] != 0.0:
         s[o + CK_REF_D], s[o + CK_REF_D_ON] = model_d, 1.0
         if md == md:
-            n_d = band = 0.0
+            n_d, band = s[o + CK_N_DIP], 0.0
             lo = max(int((model_d - p[P_CK_TOL_D] + 90.0) / DIP_BIN_DEG), 0)
             hi = min(int((model_d + p[P_CK_TOL_D] + 90.0) / DIP_BIN_DEG) + 1, DIP_BINS)
-            for j in range(DIP_BINS):
-                n_d += s[o + CK_HIST_D + j]
-                if lo <= j < hi:
-                    band += s[o + CK_HIST_D + j]
+            for j in range(lo, hi):
+                band += s[o + CK_HIST_D + j]
             if n_d > 0.0 and band < MODEL_FIT_MIN * n_d:
                 s[o + CK_REF_D], running = md, 1.0
     elif md == md:
