@@ -58,7 +58,7 @@ BI_BX, BI_BY, BI_BZ, BI_T_PREV, BI_SINCE, BI_ACC_DEV = range(6)
 N_BI = 6
 KF_PSI, KF_B, KF_P00, KF_P01, KF_P11, KF_INIT, KF_USED, KF_REFUSED = range(8)
 N_KF = 8
-CK_N, CK_N_CLOSED, CK_REF_B, CK_REF_B_ON, CK_REF_D, CK_REF_D_ON, CK_RUNNING, CK_HIST_B = range(8)
+CK_N, CK_N_CLOSED, CK_REF_B, CK_REF_B_ON, CK_REF_D, CK_REF_D_ON, CK_RUNNING, CK_N_DIP, CK_HIST_B = range(9)  # CK_N(_DIP): counts of the histograms
 CK_HIST_D = CK_HIST_B + TOTAL_BINS
 N_CK = CK_HIST_D + DIP_BINS
 (RF_X, _RF_X1, _RF_X2, _RF_X3, RF_X_ON, RF_H, _RF_H1, _RF_H2, RF_H_ON, RF_SCALE, RF_SIG, _RF_S1, _RF_S2,
@@ -106,6 +106,7 @@ CAL_OS, CAL_REFINED, CAL_GIVEN = 0.0, 1.0, 2.0  # R_CAL: "os", "refined:gyro-har
 N_NODE = 16
 Q_COLS = 5
 OUT_SLACK = 16  # out rows beyond the reorder buffer's capacity (the last one: the newest estimate)
+N_EXTRA = 6  # after par and st in a provider's ``ps``: a third and fourth sample of one call
 
 
 
@@ -113,6 +114,16 @@ OUT_SLACK = 16  # out rows beyond the reorder buffer's capacity (the last one: t
 def new_par() -> np.ndarray:
     """A parameter vector of zeros (every stage off); fill it with :func:`set_tilt` and the like."""
     return np.zeros(N_PAR)
+
+
+def provider_buffers(cap: int) -> tuple[np.ndarray, np.ndarray]:
+    """A provider's two arrays for :func:`pdr.heading_step.provider_call`, zeros.
+
+    ``ps`` (:data:`N_PAR` + :data:`N_ST` + :data:`N_EXTRA`): parameters, state, room for two
+    samples; ``qo`` (2 ``cap`` + :data:`OUT_SLACK`, :data:`N_ROW`): a reorder buffer of ``cap``
+    samples, then its rows.
+    """
+    return np.zeros(N_PAR + N_ST + N_EXTRA), np.zeros((2 * cap + OUT_SLACK, N_ROW))
 
 
 def set_tilt(par: np.ndarray, tau_s: float, acc_band_mps2: float, rate_scale_radps: float,
