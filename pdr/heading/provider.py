@@ -40,7 +40,7 @@ from typing import NamedTuple
 import numpy as np
 
 from pdr.calibration.online import HardIronRefiner, RefineConfig
-from pdr.errors import ConfigError
+from pdr.errors import ConfigError, PdrInputError
 from pdr.heading.fusion import FusionConfig
 from pdr.heading.provider_inputs import calibration_arg, expected_field, floorplan_arg, resolve_reference
 from pdr.heading.provider_step import compiled_entry, pack_parameters
@@ -178,6 +178,39 @@ def _capacity(window_s: float) -> int:
     return 64 + int(4 * 200 * window_s)
 
 
+def _show(v) -> str:  # noqa: ANN001
+    r = repr(v)
+    return r if len(r) <= 60 else r[:57] + "..."
+
+
+#: The number types ``update`` takes at once (any other real number goes through :func:`check_sample_arguments`)
+_REAL = frozenset({float, int, np.float64, np.float32, np.int64, np.int32})  # not bool, not str
+
+
+def _real(v) -> bool:  # noqa: ANN001
+    """A real number: int, float or a numpy number, never a bool or a string."""
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
+
+
+def check_sample_arguments(t_s, samples: dict) -> None:  # noqa: ANN001
+    """Raise :class:`PdrInputError` naming the first bad argument of an ``update`` / ``push``.
+
+    ``t_s`` must be a real number (not a bool or a string), each sample three of them; returns when
+    all are (the error lies elsewhere).
+    """
+    if not _real(t_s):
+        raise PdrInputError(f"t_s: expected a time in seconds (a real number), found {type(t_s).__name__} {_show(t_s)}")
+    for name, v in samples.items():
+        if v is None:
+            continue
+        try:
+            vals = list(v) if not isinstance(v, (str, bytes, dict)) else None
+        except TypeError:
+            vals = None
+        if vals is None or len(vals) != 3 or not all(_real(x) for x in vals):
+            raise PdrInputError(f"{name}: expected three real numbers (x, y, z), found {type(v).__name__} {_show(v)}")
+
+
 class HeadingProvider:
     """Heading of a walking phone, sample by sample (module docstring).
 
@@ -234,6 +267,7 @@ class HeadingProvider:
         calibration = calibration_arg(calibration)
         floorplan = floorplan_arg(floorplan)
         self._no_gyro_since: float | None | bool = None  # False once a gyroscope sample came
+        self._dropped = 0  # samples dropped at a full reorder buffer (MAX_PENDING)
         self.reference, label, mb, md = resolve_reference(cfg, place, floorplan)
         exp_b, self.field_source = expected_field(calibration, mb)
         if self.field_source == "calibration" and calibration.quality is not None and (
@@ -325,19 +359,41 @@ class HeadingProvider:
         """Time of the last sample processed (−inf before any): a sample older than this is late and dropped."""
         return float(self._st[self._step.O_IN + self._step.IN_RELEASED])
 
-    def _grow(self) -> None:
-        """The reorder buffer is full: twice the room, the held samples moved to its front."""
+    #: Most samples the reorder buffer holds (by count; by time it holds ``reorder_window_s``): a
+    #: stuck clock or a flood within one window fills it to this and no further, about 9 MB; the
+    #: samples beyond are dropped and counted (:attr:`dropped_samples`).
+    MAX_PENDING = 1 << 16
+
+    def _grow(self) -> bool:
+        """The reorder buffer is full: twice the room, the held samples moved to its front; False at MAX_PENDING."""
         step, st = self._step, self._st
         qh, qn, cap = self._count(step.IN_QH), self._count(step.IN_QN), (self._qo.shape[0] - step.OUT_SLACK) // 2
-        qo = step.provider_buffers(2 * cap)[1]
+        if cap >= self.MAX_PENDING:
+            return False
+        qo = step.provider_buffers(min(2 * cap, self.MAX_PENDING))[1]
         qo[:qn] = self._qo[qh:qh + qn]
         st[step.O_IN + step.IN_QH] = 0.0
         self._qo = qo
+        return True
 
-    def _failed(self, n: int, t_s: float) -> None:
+    @property
+    def dropped_samples(self) -> int:
+        """Samples dropped because the reorder buffer held :data:`MAX_PENDING` (a stuck clock, a flood)."""
+        return self._dropped
+
+    def _failed(self, n: int, t_s: float, samples: dict | None = None) -> bool:
+        """A call refused (n < 0): raise for bad input; grow the buffer and True (call again), or False (dropped)."""
         if n == -2:
-            raise ConfigError(f"t_s: expected a finite time in seconds, found {t_s!r}")
-        self._grow()
+            raise PdrInputError(f"t_s: expected a finite time in seconds, found {t_s!r}")
+        if n <= -3:
+            kind = ("acc", "gyro", "mag", "mag_uncal")[-3 - n]
+            unit = ("m/s²", "rad/s", "µT", "µT")[-3 - n]
+            raise PdrInputError(f"{kind}: expected three finite numbers with |(x, y, z)| <= "
+                                f"{self._step.SAMPLE_LIMITS[-3 - n]:g} {unit}, found {_show((samples or {}).get(kind))}")
+        if self._grow():
+            return True
+        self._dropped += 1
+        return False
 
     def _first_call(self, *args):  # noqa: ANN002, ANN202
         self._call = compiled_entry(self._step, self._rf)  # the compiled step loaded on first use (replay_heading never needs it)
@@ -349,13 +405,14 @@ class HeadingProvider:
         return [_tuple(HeadingEstimate, (t, h, d, acc, label, dist != 0.0, names[cal]))
                 for t, h, d, acc, dist, cal in self._qo[cap:cap + n, :self._step.N_ESTIMATE].tolist()]
 
-    def _calls(self, t_s: float, mask: int, a0, a1, a2, b0=0.0, b1=0.0, b2=0.0) -> int:  # noqa: ANN001
-        """The compiled call, again with a larger buffer while it is full; its rows written (≥ 0)."""
+    def _calls(self, t_s: float, mask: int, a0, a1, a2, b0=0.0, b1=0.0, b2=0.0, samples=None) -> int:  # noqa: ANN001
+        """The compiled call, again with a larger buffer while it is full; its rows written (≥ 0, 0 when dropped)."""
         while True:
             n = self._call(self._ps, self._qo, self._rf, t_s, mask, a0, a1, a2, b0, b1, b2)[0]
             if n >= 0:
                 return n
-            self._failed(n, t_s)
+            if not self._failed(n, t_s, samples):
+                return 0
 
     def _pack(self, acc, gyro, mag, mag_uncal) -> tuple:  # noqa: ANN001
         """The compiled call's sample arguments for any set of sensors: (mask, first three, second three).
@@ -380,8 +437,17 @@ class HeadingProvider:
         k = _KINDS.get(kind)
         if k is None:
             raise ConfigError(f"sample type: expected one of {', '.join(_KINDS)}, found {kind!r}")
-        x, y, z = xyz
-        return self._estimates(self._calls(t_s, 1 << k, x, y, z))
+        try:
+            x, y, z = xyz
+            r = _REAL
+            if not (type(t_s) in r and type(x) in r and type(y) in r and type(z) in r):
+                raise TypeError
+            return self._estimates(self._calls(t_s, 1 << k, x, y, z, samples={kind: xyz}))
+        except PdrInputError:
+            raise
+        except (TypeError, ValueError):
+            check_sample_arguments(t_s, {kind: xyz})
+            return self.push(float(t_s), kind, tuple(float(v) for v in xyz))
 
     #: Seconds of samples without a gyroscope sample after which :meth:`update` refuses.
     NO_GYRO_S = 2.0
@@ -421,31 +487,45 @@ class HeadingProvider:
             without one there would be none, ever (for a compass alone, ``pdr track --heading compass``
             or :func:`pdr.heading.compass.compass_heading_rad`).
         """
-        if self._no_gyro_since is not False:
-            if gyro is not None:
-                self._no_gyro_since = False
-            else:
-                self._check_gyroscope(t_s)
-        # the usual calls (acc + gyro, one sensor) unpacked here; any other set by _pack
-        if mag is None and mag_uncal is None and (acc is not None or gyro is not None):
-            if acc is None:
-                mask, (a0, a1, a2) = 2, gyro
+        try:
+            if self._no_gyro_since is not False:
+                if gyro is not None:
+                    self._no_gyro_since = False
+                else:
+                    self._check_gyroscope(t_s)
+            # the usual calls (acc + gyro, one sensor) unpacked here; any other set by _pack
+            if mag is None and mag_uncal is None and (acc is not None or gyro is not None):
+                if acc is None:
+                    mask, (a0, a1, a2) = 2, gyro
+                    b0 = b1 = b2 = 0.0
+                elif gyro is None:
+                    mask, (a0, a1, a2) = 1, acc
+                    b0 = b1 = b2 = 0.0
+                else:
+                    mask, (a0, a1, a2), (b0, b1, b2) = 3, acc, gyro
+            elif acc is None and gyro is None and (mag is None) != (mag_uncal is None):
+                mask, (a0, a1, a2) = (4, mag) if mag is not None else (8, mag_uncal)
                 b0 = b1 = b2 = 0.0
-            elif gyro is None:
-                mask, (a0, a1, a2) = 1, acc
-                b0 = b1 = b2 = 0.0
             else:
-                mask, (a0, a1, a2), (b0, b1, b2) = 3, acc, gyro
-        elif acc is None and gyro is None and (mag is None) != (mag_uncal is None):
-            mask, (a0, a1, a2) = (4, mag) if mag is not None else (8, mag_uncal)
-            b0 = b1 = b2 = 0.0
-        else:
-            mask, a0, a1, a2, b0, b1, b2 = self._pack(acc, gyro, mag, mag_uncal)
-        n, t, h, d, acc_deg, dist, cal = self._call(self._ps, self._qo, self._rf, t_s, mask, a0, a1, a2, b0, b1, b2)
+                mask, a0, a1, a2, b0, b1, b2 = self._pack(acc, gyro, mag, mag_uncal)
+            r = _REAL
+            if not (type(t_s) in r and type(a0) in r and type(a1) in r and type(a2) in r and type(b0) in r
+                    and type(b1) in r and type(b2) in r):
+                raise TypeError  # the compiled entry would turn "1.5" or True into a number: said below
+            n, t, h, d, acc_deg, dist, cal = self._call(self._ps, self._qo, self._rf, t_s, mask, a0, a1, a2, b0, b1, b2)
+        except PdrInputError:
+            raise
+        except (TypeError, ValueError):  # a string, a bool, not three values: which argument, said
+            samples = {"acc": acc, "gyro": gyro, "mag": mag, "mag_uncal": mag_uncal}
+            check_sample_arguments(t_s, samples)
+            # real numbers of other types (np.float16, a 3-element array...): as floats
+            return self.update(float(t_s), **{k: None if v is None else tuple(float(x) for x in v)
+                                               for k, v in samples.items()})
         if n <= 0:
             if n == 0:
                 return None
-            self._failed(n, t_s)
+            if not self._failed(n, t_s, {"acc": acc, "gyro": gyro, "mag": mag, "mag_uncal": mag_uncal}):
+                return None
             n = self._calls(t_s, mask, a0, a1, a2, b0, b1, b2)  # with room now
             return self._estimates(n)[-1] if n else None
         # the newest estimate (the compiled call returns it)

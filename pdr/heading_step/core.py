@@ -85,6 +85,7 @@ from pdr.heading_step.layout import (
     P_HC,
     P_HM,
     P_KF_QH,
+    P_MAX_GAP,
     P_MIN_FRAC,
     P_OFF,
     P_OS_ONLY,
@@ -399,7 +400,13 @@ def core_event(p, st, rf, k, t, x, y, z, out, r, nodes):
     if k <= GYRO and (x + y + z) * 0.0 != 0.0:
         return False  # a NaN or infinite accelerometer / gyroscope sample is left out (it would stay)
     if t > st[O_CO + CO_NODE_END]:
-        _close_nodes(p, st, t, nodes)
+        if t > st[O_CO + CO_NODE_END] + p[P_MAX_GAP]:
+            # a gap longer than a session's (a clock that jumped, e.g. a far-future sample released
+            # last): the stages start again at t, never stepped node by node through the gap
+            core_reset(p, st)
+            st[O_CO + CO_SESSION] += 1.0
+        else:
+            _close_nodes(p, st, t, nodes)
     if k == ACC:
         tilt_correct(p, st, O_TL, t, x, y, z)
         st[O_BI + BI_ACC_DEV] = st[O_TL + TL_ACC_DEV]  # the same | |a| − g |, computed once

@@ -22,6 +22,10 @@ ACC, GYRO, MAG, MAG_UNCAL = 0, 1, 2, 3  # event kinds; also the order of equal t
 G0_MPS2 = 9.80665
 MIN_START_ACC_MPS2 = 2.0
 SESSION_CONFIRM = 3  # samples beyond a long gap that start a new session (fewer: strays)
+#: Largest |(x, y, z)| of a sample by kind (acc m/s², gyro rad/s, mag and mag_uncal µT): physical
+#: ranges with room (accelerometers read to ~160 m/s², gyroscopes ~35 rad/s, magnetometers ~5000 µT)
+SAMPLE_LIMITS = (200.0, 50.0, 5000.0, 5000.0)
+SAMPLE_LIMITS2 = (40000.0, 2500.0, 25e6, 25e6)
 FIRST_GUESS_VAR = math.radians(90.0) ** 2  # variance of a first north from a refused compass
 TWO_PI = 2.0 * math.pi
 B0 = math.radians(60.0)  # pdr.frames.UPRIGHT_BLEND_START_DEG

@@ -38,6 +38,7 @@ from pdr.heading_step.layout import (
     R_DISTURBED,
     R_HEAD_DEG,
     R_T,
+    SAMPLE_LIMITS2,
     SESSION_CONFIRM,
 )
 
@@ -178,7 +179,8 @@ def provider_call(ps, qo, rf, t, mask, a0, a1, a2, b0, b1, b2):
     no hard-iron refinement (compiled out), else any array.
 
     Returns (n, then the first :data:`N_ESTIMATE` columns of the newest row): n the rows written;
-    −1: the buffer is full (nothing done; grow ``qo``); −2: ``t`` is not finite. Allocates
+    −1: the buffer is full (nothing done; grow ``qo``); −2: ``t`` is not finite; −3 − kind: a
+    sample of that kind is not finite or beyond :data:`SAMPLE_LIMITS` (nothing done). Allocates
     nothing: no reference counting.
     """
     p = ps[:N_PAR]
@@ -197,18 +199,23 @@ def provider_call(ps, qo, rf, t, mask, a0, a1, a2, b0, b1, b2):
     elif int(st[O_IN + IN_QN]) + 2 * OUT_SLACK > cap:
         n = -1
     else:
-        slot = 0
-        for k in range(4):  # int64 kinds, never literal constants: the callees compiled once, for both entry points
-            if mask & (1 << k):
-                if slot == 0:
-                    x, y, z = a0, a1, a2
-                elif slot == 1:
-                    x, y, z = b0, b1, b2
-                else:
-                    e = N_PAR + N_ST + 3 * (slot - 2)
-                    x, y, z = ps[e], ps[e + 1], ps[e + 2]
-                slot += 1
-                n = intake_push(p, st, q, rf, out, n, nodes, np.int64(k), t, x, y, z)
+        for check in range(2):  # every sample of the call checked (0) before any is taken (1)
+            slot = 0
+            for k in range(4):  # int64 kinds, never literal constants: the callees compiled once, for both entry points
+                if mask & (1 << k):
+                    if slot == 0:
+                        x, y, z = a0, a1, a2
+                    elif slot == 1:
+                        x, y, z = b0, b1, b2
+                    else:
+                        e = N_PAR + N_ST + 3 * (slot - 2)
+                        x, y, z = ps[e], ps[e + 1], ps[e + 2]
+                    slot += 1
+                    if check == 0:
+                        if not x * x + y * y + z * z <= SAMPLE_LIMITS2[k]:  # NaN fails too
+                            return -3 - k, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+                    else:
+                        n = intake_push(p, st, q, rf, out, n, nodes, np.int64(k), t, x, y, z)
     if n <= 0:
         return n, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     r = n - 1
