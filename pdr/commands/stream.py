@@ -449,6 +449,10 @@ def stream(provider: Any, inp: TextIO, out: TextIO, err: TextIO, *, calibrated: 
     if warn.n > max_warnings:
         say(f"pdr stream: {warn.n - max_warnings} more malformed lines not shown ({warn.n} of {n} lines "
               "skipped in all)", err)
+    if provider.dropped_samples:
+        warn.note(f"{provider.dropped_samples} samples dropped: the reorder buffer held its "
+                  f"{provider.MAX_PENDING} samples (a clock that did not advance, or a flood within one "
+                  "reorder window)")
     if st.samples and not st.estimates:
         warn.note(f"no heading estimate from {st.samples} samples: expected 'acc', 'gyro' and a magnetometer "
                   "('mag', or 'mag_uncal'), the gyroscope after the others have begun")
