@@ -10,7 +10,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from pdr import HeadingProvider
-from pdr.errors import ConfigError
+from pdr.errors import ConfigError, PdrInputError
 from pdr.floorplan import load_floorplan
 from pdr.frames import walking_axis_device
 from pdr.heading.batch import replay_heading
@@ -360,7 +360,15 @@ def test_a_broken_raw_sample_does_not_stop_the_refinement():
     m_v[int(np.searchsorted(m_t, m_t[0] + 5.0))] = np.nan
     s = {"acc": (tr[ACC].t_s, tr[ACC].values), "gyro": (tr[GYRO].t_s, tr[GYRO].values), "mag_uncal": (m_t, m_v)}
     p = HeadingProvider(IN_ORDER)
-    _compare(_stream(s, p), _replay(s, config=IN_ORDER))
+    # the provider refuses the broken sample by name (issue 21: the API validates like the CLI); a
+    # caller that skips it, as pdr stream skips the line, streams what the batch gives with it
+    out = []
+    for t, _, k, v in _events(s):
+        try:
+            out += p.push(t, k, v)
+        except PdrInputError as e:
+            assert k == "mag_uncal" and str(e).startswith("mag_uncal: expected three finite numbers")
+    _compare(out + p.flush(), _replay(s, config=IN_ORDER))
     assert p.refiner.accepted > 10
 
 

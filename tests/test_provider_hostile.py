@@ -114,3 +114,22 @@ def test_numpy_numbers_and_ints_are_real_numbers():
         t = np.float64(i * 0.01)
         p.update(t, acc=np.array([0.0, 0.0, 9.81]), gyro=(0, 0, np.float32(0.1)), mag=np.array(M, dtype=np.float16))
     assert p.pending_samples < 50 and p.dropped_samples == 0
+
+
+def test_a_clock_that_jumps_back_far_is_a_new_session_not_late_forever():
+    """A relative clock after a Unix one: a new session once SESSION_CONFIRM samples agree, and estimates go on."""
+    p = HeadingProvider()
+    _walk(p, 1.7e9, 300)
+    s0 = p.sessions
+    est = _walk(p, 5.0, 300)
+    assert p.sessions == s0 + 1 and p.late_samples == 0
+    assert est is not None and 7.0 < est.t_s < 8.1 and math.isfinite(est.heading_deg)
+
+
+def test_one_sample_far_behind_is_a_stray():
+    p = HeadingProvider()
+    _walk(p, 1000.0, 300)
+    s0 = p.sessions
+    p.update(10.0, gyro=W)
+    est = _walk(p, 1003.0, 100)
+    assert p.sessions == s0 and p.stray_samples == 1 and p.late_samples == 0 and est.t_s > 1003.0

@@ -112,7 +112,7 @@ def intake_reset(p, st):
 def intake_push(p, st, q, rf, out, n_out, nodes, k, t, x, y, z):
     """One sample as it arrives; returns the number of rows in ``out``.
 
-    Dropped when late, held when far ahead (a new session or a stray), else buffered for
+    Dropped when late, held when far ahead or far behind (a new session or a stray), else buffered for
     ``reorder_window_s`` and released in time order through :func:`core_event`. ``q`` None: no
     buffer (the events come in order); ``rf`` None: no hard-iron refinement (both then compiled out).
     """
@@ -123,12 +123,16 @@ def intake_push(p, st, q, rf, out, n_out, nodes, k, t, x, y, z):
     while i < nw:
         k, t, x, y, z = int(st[w + 5 * i]), st[w + 5 * i + 1], st[w + 5 * i + 2], st[w + 5 * i + 3], st[w + 5 * i + 4]
         i += 1
-        if t < st[O_IN + IN_RELEASED]:
+        # far: more than max_gap ahead of the newest sample, or behind the last one processed (a
+        # clock that jumped either way); held until SESSION_CONFIRM of them say it is a new session
+        far = st[O_IN + IN_NEWEST] > -np.inf and (t > st[O_IN + IN_NEWEST] + max_gap
+                                                  or t < st[O_IN + IN_RELEASED] - max_gap)
+        if not far and t < st[O_IN + IN_RELEASED]:
             st[O_IN + IN_LATE] += 1.0  # later than the reorder window: dropped
             continue
         nj = int(st[O_IN + IN_N_JUMP])
-        if nj > 0:  # samples far ahead of the rest, held: a new session, or strays?
-            if t > st[O_IN + IN_NEWEST] + max_gap:
+        if nj > 0:  # samples far from the rest, held: a new session, or strays?
+            if far:
                 for j in range(5):
                     st[O_IN + IN_JUMP + 5 * nj + j] = st[w + 5 * (i - 1) + j]
                 nj += 1
@@ -156,7 +160,7 @@ def intake_push(p, st, q, rf, out, n_out, nodes, k, t, x, y, z):
                 continue
             st[O_IN + IN_STRAYS] += nj  # the stream went on where it was: they were strays
             st[O_IN + IN_N_JUMP] = 0.0
-        if t > st[O_IN + IN_NEWEST] + max_gap and st[O_IN + IN_NEWEST] > -np.inf:
+        if far:
             for j in range(5):
                 st[O_IN + IN_JUMP + j] = st[w + 5 * (i - 1) + j]
             st[O_IN + IN_N_JUMP] = 1.0
