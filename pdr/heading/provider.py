@@ -42,7 +42,15 @@ import numpy as np
 from pdr.calibration.online import HardIronRefiner, RefineConfig
 from pdr.errors import ConfigError, PdrInputError
 from pdr.heading.fusion import FusionConfig
-from pdr.heading.provider_inputs import calibration_arg, expected_field, floorplan_arg, resolve_reference
+from pdr.heading.provider_inputs import (
+    REAL_TYPES,
+    calibration_arg,
+    check_sample_arguments,
+    expected_field,
+    floorplan_arg,
+    resolve_reference,
+    show_value,
+)
 from pdr.heading.provider_step import compiled_entry, pack_parameters
 from pdr.motion.attitude import GyroBiasConfig, TiltConfig
 
@@ -176,39 +184,6 @@ class HeadingEstimate(NamedTuple):
 def _capacity(window_s: float) -> int:
     """Rows of the reorder buffer to start with: the window of four sensors at 200 Hz (it grows when full)."""
     return 64 + int(4 * 200 * window_s)
-
-
-def _show(v) -> str:  # noqa: ANN001
-    r = repr(v)
-    return r if len(r) <= 60 else r[:57] + "..."
-
-
-#: The number types ``update`` takes at once (any other real number goes through :func:`check_sample_arguments`)
-_REAL = frozenset({float, int, np.float64, np.float32, np.int64, np.int32})  # not bool, not str
-
-
-def _real(v) -> bool:  # noqa: ANN001
-    """A real number: int, float or a numpy number, never a bool or a string."""
-    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
-
-
-def check_sample_arguments(t_s, samples: dict) -> None:  # noqa: ANN001
-    """Raise :class:`PdrInputError` naming the first bad argument of an ``update`` / ``push``.
-
-    ``t_s`` must be a real number (not a bool or a string), each sample three of them; returns when
-    all are (the error lies elsewhere).
-    """
-    if not _real(t_s):
-        raise PdrInputError(f"t_s: expected a time in seconds (a real number), found {type(t_s).__name__} {_show(t_s)}")
-    for name, v in samples.items():
-        if v is None:
-            continue
-        try:
-            vals = list(v) if not isinstance(v, (str, bytes, dict)) else None
-        except TypeError:
-            vals = None
-        if vals is None or len(vals) != 3 or not all(_real(x) for x in vals):
-            raise PdrInputError(f"{name}: expected three real numbers (x, y, z), found {type(v).__name__} {_show(v)}")
 
 
 class HeadingProvider:
@@ -389,7 +364,7 @@ class HeadingProvider:
             kind = ("acc", "gyro", "mag", "mag_uncal")[-3 - n]
             unit = ("m/s²", "rad/s", "µT", "µT")[-3 - n]
             raise PdrInputError(f"{kind}: expected three finite numbers with |(x, y, z)| <= "
-                                f"{self._step.SAMPLE_LIMITS[-3 - n]:g} {unit}, found {_show((samples or {}).get(kind))}")
+                                f"{self._step.SAMPLE_LIMITS[-3 - n]:g} {unit}, found {show_value((samples or {}).get(kind))}")
         if self._grow():
             return True
         self._dropped += 1
@@ -439,7 +414,7 @@ class HeadingProvider:
             raise ConfigError(f"sample type: expected one of {', '.join(_KINDS)}, found {kind!r}")
         try:
             x, y, z = xyz
-            r = _REAL
+            r = REAL_TYPES
             if not (type(t_s) in r and type(x) in r and type(y) in r and type(z) in r):
                 raise TypeError
             return self._estimates(self._calls(t_s, 1 << k, x, y, z, samples={kind: xyz}))
@@ -508,7 +483,7 @@ class HeadingProvider:
                 b0 = b1 = b2 = 0.0
             else:
                 mask, a0, a1, a2, b0, b1, b2 = self._pack(acc, gyro, mag, mag_uncal)
-            r = _REAL
+            r = REAL_TYPES
             if not (type(t_s) in r and type(a0) in r and type(a1) in r and type(a2) in r and type(b0) in r
                     and type(b1) in r and type(b2) in r):
                 raise TypeError  # the compiled entry would turn "1.5" or True into a number: said below

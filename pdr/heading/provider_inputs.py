@@ -2,7 +2,8 @@
 
 :func:`calibration_arg` (a calibration, a CAL.json or a calibration recording), :func:`floorplan_arg`
 (a plan or a plan's path), :func:`resolve_reference` (declination, map north, the expected field
-at the place and date) and :func:`expected_field` (a 3-D fit's own field before the model's).
+at the place and date), :func:`expected_field` (a 3-D fit's own field before the model's), and
+:func:`check_sample_arguments` (which argument of ``update`` / ``push`` is not a real number).
 """
 
 from __future__ import annotations
@@ -11,10 +12,13 @@ import datetime as _dt
 import math
 import os
 
-from pdr.errors import ConfigError
+import numpy as np
+
+from pdr.errors import ConfigError, PdrInputError
 from pdr.heading.reference import HeadingReference
 
-__all__ = ["calibration_arg", "floorplan_arg", "resolve_reference", "expected_field"]
+__all__ = ["calibration_arg", "floorplan_arg", "resolve_reference", "expected_field", "check_sample_arguments",
+           "show_value", "REAL_TYPES"]
 
 
 def resolve_reference(cfg, place, floorplan):  # noqa: ANN001, ANN202
@@ -79,3 +83,37 @@ def expected_field(calibration, model_b):  # noqa: ANN001, ANN202
     ):
         return float(calibration.field_ut), "calibration"
     return model_b, "wmm" if model_b is not None else "running"
+
+
+def show_value(v) -> str:  # noqa: ANN001
+    """A value as a message shows it: its repr, cut at 60 characters."""
+    r = repr(v)
+    return r if len(r) <= 60 else r[:57] + "..."
+
+
+#: The number types ``update`` takes at once (any other real number goes through :func:`check_sample_arguments`)
+REAL_TYPES = frozenset({float, int, np.float64, np.float32, np.int64, np.int32})  # not bool, not str
+
+
+def _real(v) -> bool:  # noqa: ANN001
+    """A real number: int, float or a numpy number, never a bool or a string."""
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
+
+
+def check_sample_arguments(t_s, samples: dict) -> None:  # noqa: ANN001
+    """Raise :class:`PdrInputError` naming the first bad argument of an ``update`` / ``push``.
+
+    ``t_s`` must be a real number (not a bool or a string), each sample three of them; returns when
+    all are (the error lies elsewhere).
+    """
+    if not _real(t_s):
+        raise PdrInputError(f"t_s: expected a time in seconds (a real number), found {type(t_s).__name__} {show_value(t_s)}")
+    for name, v in samples.items():
+        if v is None:
+            continue
+        try:
+            vals = list(v) if not isinstance(v, (str, bytes, dict)) else None
+        except TypeError:
+            vals = None
+        if vals is None or len(vals) != 3 or not all(_real(x) for x in vals):
+            raise PdrInputError(f"{name}: expected three real numbers (x, y, z), found {type(v).__name__} {show_value(v)}")
