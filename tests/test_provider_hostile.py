@@ -51,14 +51,15 @@ def test_an_epoch_clock_then_a_relative_one():
 
 def test_a_stuck_clock_holds_a_bounded_buffer():
     p = HeadingProvider()
-    for _ in range(200_000):
+    for _ in range(HeadingProvider.MAX_PENDING // 3 + 2000):  # three samples a call: past the bound
         p.update(36.0, acc=G, gyro=W, mag=M)
+    assert p.dropped_samples > 0
     assert p.pending_samples <= HeadingProvider.MAX_PENDING
 
 
 def test_a_flood_in_one_window_holds_a_bounded_buffer():
     p = HeadingProvider()
-    ts = 10.0 + np.random.default_rng(1).uniform(0.0, 0.05, 200_000)
+    ts = 10.0 + np.random.default_rng(1).uniform(0.0, 0.05, HeadingProvider.MAX_PENDING + 5000)
     for t in ts:
         p.update(float(t), gyro=W)
     assert p.pending_samples <= HeadingProvider.MAX_PENDING

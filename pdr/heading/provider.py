@@ -335,9 +335,10 @@ class HeadingProvider:
         return float(self._st[self._step.O_IN + self._step.IN_RELEASED])
 
     #: Most samples the reorder buffer holds (by count; by time it holds ``reorder_window_s``): a
-    #: stuck clock or a flood within one window fills it to this and no further, about 9 MB; the
-    #: samples beyond are dropped and counted (:attr:`dropped_samples`).
-    MAX_PENDING = 1 << 16
+    #: stuck clock or a flood within one window fills it to this and no further, about 2.5 MB (a
+    #: flood's out-of-order inserts cost O(n²) up to it: about 0.5 s); the samples beyond are
+    #: dropped and counted (:attr:`dropped_samples`).
+    MAX_PENDING = 1 << 14
 
     def _grow(self) -> bool:
         """The reorder buffer is full: twice the room, the held samples moved to its front; False at MAX_PENDING."""
