@@ -36,7 +36,7 @@ def test_without_its_plan_the_walk_scores_as_with_it(tmp_path):
     np.testing.assert_allclose(e_without.err_m, e_with.err_m, atol=1e-6)
     assert np.mean(e_with.err_m) < 10.0
     note = [w for w in without.info["warnings"] if "map north the recording was made in (28°" in w]
-    assert note and "elsewhere.geojson is not here: give --map" in note[0]
+    assert note and "elsewhere.geojson was not given (a path inside a recording is never opened): give --map" in note[0]
 
 
 def test_only_a_simulated_walk_brings_a_map_north():

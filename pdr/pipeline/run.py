@@ -233,9 +233,10 @@ def prepare_track(
         # into the grid it was made in, and the user is told
         cfg = cfg.replace(map_north_deg=mn)
         plan = named_plan(trace)
+        named = (f"; its plan {plan} was not given (a path inside a recording is never opened): give --map to "
+                 "draw or match on it") if plan else ""
         north_note.append(f"no floor plan: the heading is in the map north the recording was made in ({mn:g}°, "
-                          f"from its metadata)" + (f"; its plan {plan} is not here: give --map to draw or match on it"
-                                                   if plan else ""))
+                          f"from its metadata){named}")
     motion = prepare_motion(trace, cfg)
     warnings, cal_info = list(motion.warnings) + north_note, None
     if calibration is None:
