@@ -35,13 +35,13 @@ from __future__ import annotations
 import datetime as _dt
 import math
 from dataclasses import dataclass, field
-from typing import NamedTuple
 
 import numpy as np
 
 from pdr.calibration.online import HardIronRefiner, RefineConfig
 from pdr.errors import ConfigError, PdrInputError
 from pdr.heading.fusion import FusionConfig
+from pdr.heading.heading_estimate import HeadingEstimate
 from pdr.heading.provider_inputs import (
     REAL_TYPES,
     calibration_arg,
@@ -141,44 +141,6 @@ class ProviderConfig:
             v = getattr(self, name)
             if v is not None and not (math.isfinite(v) and -360.0 <= v <= 360.0):
                 raise ConfigError(f"provider.{name}: expected a finite angle in -360..360 deg, found {v}")
-
-
-class HeadingEstimate(NamedTuple):
-    """One heading estimate (per gyroscope sample); immutable (a named tuple: cheap to make, one per sample).
-
-    Attributes
-    ----------
-    t_s : float
-        Time of the gyroscope sample, s (the input's clock).
-    heading_deg : float
-        Walking direction, degrees clockwise from ``reference`` north, [0, 360).
-    device_heading_deg : float
-        Azimuth of device +y (Android ``getOrientation``'s azimuth), same north, [0, 360).
-    accuracy_deg : float
-        1-σ of the heading, deg (180 before any undisturbed compass measurement).
-    reference : str
-        ``magnetic``, ``true`` (a place known) or ``grid`` (a map north known).
-    disturbed : bool
-        The latest magnetometer sample failed the field check, or the latest compass
-        measurement was refused by the filter's gate.
-    calibration : str
-        The magnetometer calibration in use: ``os`` (the OS-calibrated ``mag``), ``none`` (raw,
-        uncorrected), or ``calibration:<method>``.
-    """
-
-    t_s: float
-    heading_deg: float
-    device_heading_deg: float
-    accuracy_deg: float
-    reference: str
-    disturbed: bool
-    calibration: str
-
-    def to_dict(self) -> dict:
-        """The ``pdr stream`` output line."""
-        return {"t_s": self.t_s, "heading_deg": self.heading_deg, "device_heading_deg": self.device_heading_deg,
-                "accuracy_deg": self.accuracy_deg, "heading_reference": self.reference,
-                "disturbed": self.disturbed}
 
 
 def _capacity(window_s: float) -> int:
