@@ -19,6 +19,8 @@ Columns
     provider gives); ``compass`` = pdr's tilt-compensated compass alone (MS: the pipeline's
     ``compass`` source, zero-phase low-passed; BROAD: the azimuth of +y from pdr's own tilt and the
     raw field, causal); ``OS RV`` = the phone's rotation vector (MS only, ``heading_source="os"``);
+    ``os-fused`` = pdr's source that keeps the rotation vector's turns and learns its north against
+    ``fusion`` (MS only, :mod:`pdr.heading.os_fused`);
     ``imufusion`` (``Ahrs``, magnetic rejection on, settings as ``bench_provider_broad.py``) and
     ``VQF`` (``vqf.VQF``, causal, defaults) fed the very samples pdr reads (the OS-calibrated
     magnetometer on MS, resampled by holding the latest sample onto the pipeline's accelerometer
@@ -73,7 +75,7 @@ FLOOR_DIRS = {"B1": "ms-site1-floors", "F1": "ms-site1-f1", "F2": "ms-site1-floo
 MODEL = "weinberg"
 SEG_MIN_M = 3.0
 PEERS = ("OS RV", "imufusion", "VQF")
-COLUMNS = ("pdr", "pdr causal", "compass", "OS RV", "imufusion", "VQF")
+COLUMNS = ("pdr", "pdr causal", "os-fused", "compass", "OS RV", "imufusion", "VQF")
 
 #: the existing constants tried by --tune: (group, label, overrides); overrides go to FusionConfig
 #: ("fusion"), TiltConfig ("tilt"), GyroBiasConfig ("gyro_bias", None = off) of the provider
@@ -247,7 +249,8 @@ def pipeline_config(column: str, overrides: dict | None = None):  # noqa: ANN201
         rest = {g: v for g, v in o.items() if g != "fusion"}
         src = ProviderVariantSource(rest).name if rest else "auto"
         return PipelineConfig(heading_source=src).with_heading(fusion=fusion)
-    src = {"compass": "compass", "OS RV": "os", "imufusion": "bench-imufusion", "VQF": "bench-vqf"}[column]
+    src = {"compass": "compass", "OS RV": "os", "os-fused": "os-fused", "imufusion": "bench-imufusion",
+           "VQF": "bench-vqf"}[column]
     return PipelineConfig(heading_source=src)
 
 

@@ -106,6 +106,6 @@ def test_registries_are_filled_explicitly_on_first_use():
     code = ("import pdr.position.mapmatch, pdr.heading.sources as s, pdr.position as p\n"
             "assert dict.__len__(p.POSITIONERS) == 0 and dict.__len__(s.HEADING_SOURCES) == 0\n"
             "assert list(p.POSITIONERS) == ['dead-reckoning', 'map-match']\n"
-            "assert list(s.HEADING_SOURCES) == ['fusion', 'compass', 'gyro', 'os']\n")
+            "assert list(s.HEADING_SOURCES) == ['fusion', 'compass', 'gyro', 'os', 'os-fused']\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr

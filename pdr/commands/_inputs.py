@@ -43,6 +43,7 @@ HEADING_MEANINGS = {
     "compass": "the tilt-compensated calibrated magnetometer alone",
     "gyro": "the gyroscope alone, from --initial-heading (else 0: a heading relative to the start)",
     "os": "the phone's own rotation vector",
+    "os-fused": "the phone's rotation vector, its north learned against fusion",
 }
 #: ``--magnetometer``: which magnetometer stream
 MAGNETOMETER_MEANINGS = {

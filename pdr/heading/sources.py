@@ -12,7 +12,9 @@ held in front, or a pocket's reference axis) over time, in the north it names. T
 - ``compass``: the tilt-compensated compass alone, low-passed (zero-phase);
 - ``gyro``: the gyroscope alone, from ``initial_heading_deg`` (reference ``given``) or 0
   (reference ``relative``);
-- ``os``: the phone's own rotation vector (Android ``TYPE_ROTATION_VECTOR``, magnetic north).
+- ``os``: the phone's own rotation vector (Android ``TYPE_ROTATION_VECTOR``, magnetic north);
+- ``os-fused``: the rotation vector's turns with its north learned against ``fusion``
+  (:mod:`pdr.heading.os_fused`).
 
 A user's own source: any object with ``name``, ``needs`` and ``heading(ctx)``, registered with
 :func:`register_heading_source`.
@@ -30,6 +32,9 @@ import numpy as np
 
 from pdr.errors import ConfigError, TraceError
 from pdr.frames import walking_axis_device
+from pdr.heading.os_fused import OFFSET_WINDOW_S as _OFFSET_WINDOW_S
+from pdr.heading.os_fused import SIGMA_FLOOR_DEG as _SIGMA_FLOOR_DEG
+from pdr.heading.os_fused import windowed_circular_mean_rad as _windowed_mean
 from pdr.registry import Registry
 from pdr.trace import GYRO, MAG, MAG_UNCAL, ROTATION_VECTOR
 
@@ -37,6 +42,7 @@ __all__ = [
     "HeadingContext",
     "HeadingTrack",
     "HeadingSource",
+    "OSFusedSource",
     "HEADING_SOURCES",
     "register_defaults",
     "register_heading_source",
@@ -388,7 +394,47 @@ class OSRotationSource:
                             magnetometer="os", declination_deg=decl, map_north_deg=mn)
 
 
+class OSFusedSource:
+    """Rotation vector + an offset learned against the fused heading over ``window_s`` (:mod:`pdr.heading.os_fused`)."""
+
+    needs = (ROTATION_VECTOR, GYRO, MAG)
+
+    def __init__(self, window_s: float = _OFFSET_WINDOW_S, name: str = "os-fused") -> None:
+        if not (window_s > 0):  # inf is allowed: one offset for the recording
+            raise ConfigError(f"os-fused: expected a window > 0 s, found {window_s!r}")
+        self.window_s = float(window_s)
+        self.name = name
+
+    def heading(self, ctx):  # noqa: ANN001, ANN201
+        """The rotation vector's heading on its own clock plus the learned offset."""
+        if not ctx.trace.has(ROTATION_VECTOR):
+            raise TraceError(f"{ctx.where}: heading source {self.name!r} expected a rotation_vector stream "
+                             "(the phone's own attitude), found none: use --heading fusion")
+        fused = FusionSource().heading(ctx)
+        rv = OSRotationSource().heading(ctx)
+        t = rv.t_s
+        h_fused = np.interp(t, fused.t_s, fused.heading_rad)
+        diff = np.angle(np.exp(1j * (h_fused - rv.heading_rad)))
+        sigma = None
+        weight = np.ones_like(diff)
+        if fused.accuracy_deg is not None:
+            sigma = np.interp(t, fused.t_s, np.asarray(fused.accuracy_deg, dtype=np.float64))
+            weight = 1.0 / np.maximum(sigma, _SIGMA_FLOOR_DEG) ** 2
+        offset = np.unwrap(_windowed_mean(t, diff, weight, self.window_s))  # no 2π step near ±180°
+        disturbed = None
+        if fused.disturbed is not None:
+            disturbed = np.interp(t, fused.t_s, np.asarray(fused.disturbed, dtype=np.float64)) > 0.5
+        return HeadingTrack(
+            t_s=t, heading_rad=rv.heading_rad + offset, reference=rv.reference, source=self.name,
+            magnetometer=fused.magnetometer, accuracy_deg=sigma, disturbed=disturbed,
+            declination_deg=rv.declination_deg, map_north_deg=rv.map_north_deg,
+            accepted_fraction=fused.accepted_fraction, refiner=fused.refiner,
+            info={**fused.info, "offset_window_s": self.window_s,
+                  "offset_mean_deg": round(math.degrees(float(np.angle(np.mean(np.exp(1j * offset))))), 2)},
+        )
+
+
 def register_defaults(registry: Registry) -> None:
-    """The built-in heading sources: fusion, compass, gyro and the phone's rotation vector (os)."""
-    for src in (FusionSource(), CompassSource(), GyroSource(), OSRotationSource()):
+    """The built-in heading sources: fusion, compass, gyro, the phone's rotation vector (os) and os-fused."""
+    for src in (FusionSource(), CompassSource(), GyroSource(), OSRotationSource(), OSFusedSource()):
         registry.add(src.name, src)
