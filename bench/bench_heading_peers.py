@@ -37,6 +37,9 @@ Columns
 floor the value is chosen on the other four (mean of their per-floor P75, in-sample profile on
 those four), per held-out trial on the other twelve (mean RMSE); prints both held-out tables.
 
+``--tune-os-window 8,14,20,60``: the window of ``os-fused`` (MS) chosen per held-out floor on the
+other four, and the held-out P75 with it.
+
 ``--diagnose``: on BROAD, pdr's tilt error against the optical up, the compass with the optical
 tilt, the gyroscope's slope, and pdr's unchanged provider fed the inputs of prototype changes
 (:data:`PROTOTYPES`: VQF's causal 6-D tilt as the accelerometer, the gyroscope minus VQF's online
@@ -249,6 +252,12 @@ def pipeline_config(column: str, overrides: dict | None = None):  # noqa: ANN201
         rest = {g: v for g, v in o.items() if g != "fusion"}
         src = ProviderVariantSource(rest).name if rest else "auto"
         return PipelineConfig(heading_source=src).with_heading(fusion=fusion)
+    if column.startswith("os-fused-"):  # --tune-os-window: the source with another window
+        from pdr.heading.sources import HEADING_SOURCES, OSFusedSource, register_heading_source
+
+        if column not in HEADING_SOURCES:
+            register_heading_source(OSFusedSource(float(column[len("os-fused-"):]), name=column))
+        return PipelineConfig(heading_source=column)
     src = {"compass": "compass", "OS RV": "os", "os-fused": "os-fused", "imufusion": "bench-imufusion",
            "VQF": "bench-vqf"}[column]
     return PipelineConfig(heading_source=src)
@@ -498,6 +507,21 @@ def broad_rows(br: dict[str, dict], trials: list[str]) -> list[list[str]]:
         rows.append([name, ns, *cells, f"{fmt(r)} ({best})" if best else "n/a",
                      f"{cov * 100:.0f} %" if np.isfinite(cov) else "n/a"])
     return rows
+
+
+def tune_os_window(windows: list[float], floors: list[str], jobs: int, markdown: bool) -> None:
+    """os-fused's window per held-out floor: chosen by the mean P75 of the other floors (their own profile)."""
+    cols = [f"os-fused-{w:g}" for w in windows]
+    tasks = [(c, None, fl, True) for c in cols for fl in floors]
+    out = {(t[0], t[2]): r for t, r in zip(tasks, pool_map(ms_task, tasks, jobs), strict=True)}
+    body = []
+    for fl in floors:
+        best = min(cols, key=lambda c: out[(c, fl)]["inner_p75_m"])
+        body.append([fl, *(f"{out[(c, fl)]['p75_m']:.2f}" for c in cols), best[len("os-fused-"):],
+                     f"{out[(best, fl)]['mean_m']:.2f} / {out[(best, fl)]['p75_m']:.2f}"])
+    print("\nos-fused offset window, leave-one-floor-out: held-out P75 m per window; the window chosen on the other "
+          "floors (mean of their P75) and the held-out mean / P75 with it")
+    print(render(["floor", *(f"W {w:g} s" for w in windows), "chosen W s", "held-out mean / P75"], body, markdown))
 
 
 def run_table(floors: list[str], trials: list[str], jobs: int) -> tuple[dict, dict]:
@@ -781,6 +805,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="score these candidates held out beside the defaults (e.g. tilt.tau_s=3, feed=vqf-tilt)")
     ap.add_argument("--groups", nargs="+", help="--tune: only these groups of CANDIDATES")
     ap.add_argument("--diagnose", action="store_true", help="tilt, field and gyro errors; prototypes of changes")
+    ap.add_argument("--tune-os-window", metavar="S,S,...", help="MS: os-fused's offset window chosen leave-one-floor-out "
+                    "among these (s; inf allowed): the held-out P75 of each floor with the window chosen on the others")
     a = ap.parse_args(argv)
     t_start = time.perf_counter()
     floors = [] if a.no_ms else list(a.floors)
@@ -825,6 +851,8 @@ def main(argv: list[str] | None = None) -> int:
         try_candidates(a.try_, floors, trials, a.jobs, ms, br)
     if a.diagnose:
         diagnose(floors, trials, a.jobs, a.markdown, ms, br, a.windows)
+    if a.tune_os_window and floors:
+        tune_os_window([float(x) for x in a.tune_os_window.split(",")], floors, a.jobs, a.markdown)
     if a.tune:
         tune(floors, trials, a.jobs, a.markdown, ms, br, {"feed": a.tune_base} if a.tune_base else None, a.groups)
     print(f"\nrun time {time.perf_counter() - t_start:.0f} s (--jobs {a.jobs})")
