@@ -32,8 +32,8 @@ def main(argv: list[str] | None = None) -> int:
     from scipy.signal import resample_poly
 
     from pdr.io import read_trace
+    from pdr.motion.filters import uniform_resample
     from pdr.motion.steps import detect_steps
-    from pdr.signal import uniform_resample
     from pdr.trace import ACC
 
     files = sorted(a.data.glob("*.csv"))

@@ -12,7 +12,7 @@ import numpy as np
 
 from pdr.calibration import MagCalibration, SimulatedTurn
 from pdr.frames import angle_diff_deg
-from pdr.signal import gravity_lowpass, zero_phase_filter
+from pdr.motion.filters import gravity_lowpass, zero_phase_filter
 
 
 def rate_hz(sim: SimulatedTurn) -> float:

@@ -35,7 +35,7 @@ def _angle_err_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def test_gyro_aided_gravity_follows_fast_turns_better_than_lowpass():
-    from pdr.signal import gravity_lowpass
+    from pdr.motion.filters import gravity_lowpass
 
     t, acc, gyro, g_dev, _, _ = _swaying_phone(seed=1)
     gc = gravity_gyro_aided(t, acc, t, gyro)

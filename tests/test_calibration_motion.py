@@ -9,10 +9,10 @@ from pdr.calibration.from_trace import calibrate_trace
 from pdr.floorplan import load_floorplan
 from pdr.io import read_trace
 from pdr.motion.carry import calibration_motion_windows
+from pdr.motion.filters import gravity_lowpass
 from pdr.pipeline.evaluate import evaluate
 from pdr.pipeline.run import PipelineConfig, run_pipeline
 from pdr.resources import maps_dir, traces_dir
-from pdr.signal import gravity_lowpass
 from pdr.simulate import SimConfig, simulate_walk
 from pdr.trace import ACC, GYRO
 
@@ -37,7 +37,7 @@ def _up_true(tr, t):
 
 def _windows(tr):
     from pdr.motion.attitude import gravity_gyro_aided
-    from pdr.signal import uniform_resample
+    from pdr.motion.filters import uniform_resample
 
     t, acc = uniform_resample(tr[ACC].t_s, tr[ACC].values)
     up = gravity_gyro_aided(t, acc, tr[GYRO].t_s, tr[GYRO].values)

@@ -253,7 +253,7 @@ def test_one_corrupt_line_in_a_real_microsoft_walk(shared_data, tmp_path, kind, 
 
 
 def test_pdr_track_on_the_corrupted_walk_is_quick(shared_data, tmp_path, capsys):
-    """The stray time is gone before the pipeline sizes its uniform grid (pdr.signal.uniform_resample)."""
+    """The stray time is gone before the pipeline sizes its uniform grid (pdr.motion.filters.uniform_resample)."""
     import json
 
     from pdr.cli import main

@@ -18,8 +18,8 @@ from pdr.heading.fusion import FusionConfig, HeadingFilter
 from pdr.heading.provider import ProviderConfig
 from pdr.io import read_trace
 from pdr.motion.attitude import TiltFilter, tilt_replay
+from pdr.motion.filters import gravity_lowpass
 from pdr.resources import maps_dir, traces_dir
-from pdr.signal import gravity_lowpass
 from pdr.simulate import SimConfig, simulate_walk
 from pdr.trace import ACC, GYRO, MAG, MAG_UNCAL
 

@@ -1,4 +1,4 @@
-"""pdr.signal: uniform resampling, the zero-phase Butterworth filter, low-pass gravity."""
+"""pdr.motion.filters: uniform resampling, the zero-phase Butterworth filter, low-pass gravity; the old pdr.signal names."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from pdr.errors import TraceError
-from pdr.signal import gravity_lowpass, uniform_resample, zero_phase_filter
+from pdr.motion.filters import gravity_lowpass, uniform_resample, zero_phase_filter
 
 G = 9.80665
 
@@ -89,6 +89,7 @@ def test_gravity_lowpass_bad_input_raises():
 
 
 def test_signal_does_not_import_scipy_signal():
-    code = "import sys, pdr.signal, pdr.motion.steps; print('scipy.signal' in sys.modules)"
+    code = "import sys, pdr.signal, pdr.motion.filters, pdr.motion.steps; print('scipy.signal' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+

@@ -7,8 +7,8 @@ import pytest
 
 from pdr.errors import ConfigError, TraceError
 from pdr.io.oxford import read_oxford
+from pdr.motion.filters import uniform_resample
 from pdr.motion.steps import StepConfig, detect_steps, detect_steps_trace
-from pdr.signal import uniform_resample
 
 
 def _walk(rate_hz: float, step_hz: float = 1.9, dur_s: float = 30.0, amp: float = 2.5, seed: int = 0):

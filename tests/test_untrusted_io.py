@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from pdr.errors import TraceError
-from pdr.signal import MAX_GRID_SAMPLES, robust_rate_hz, uniform_resample
+from pdr.motion.filters import uniform_resample
+from pdr.signal import MAX_GRID_SAMPLES, robust_rate_hz
 from pdr.trace import ACC, GYRO, SensorStream, Trace, TraceMetadata
 
 

@@ -209,7 +209,7 @@ def flat_turn_windows(
     [(2, 16, 401)]
     """
     from pdr.motion.attitude import gyro_heading_rate
-    from pdr.signal import centered_mean
+    from pdr.motion.filters import centered_mean
 
     t = np.asarray(t_s, dtype=np.float64)
     if t.size < 10:

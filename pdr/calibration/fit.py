@@ -64,7 +64,7 @@ def fit_calibration(
     mag_ut : (N, 3) float, raw (uncalibrated) magnetometer, µT, device frame.
     acc_mps2 : (N, 3) float or None
         Specific force on the same time base (gravity: low-pass it first for a
-        walking phone, :func:`pdr.signal.gravity_lowpass`). Needed for tilt
+        walking phone, :func:`pdr.motion.filters.gravity_lowpass`). Needed for tilt
         compensation, dip and the methods ``paper-hv`` / horizontal ``conic2d``.
     method : one of :data:`METHODS`.
     expected : ExpectedField, pdr.geomag.EarthField, float µT or None

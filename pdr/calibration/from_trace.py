@@ -65,7 +65,7 @@ def calibration_inputs(trace: Trace, use_uncalibrated: bool = True, gravity_cuto
     TraceError
         The trace has no magnetometer.
     """
-    from pdr.signal import gravity_lowpass
+    from pdr.motion.filters import gravity_lowpass
 
     name = MAG_UNCAL if use_uncalibrated and trace.has(MAG_UNCAL) else MAG
     ms = trace[name]

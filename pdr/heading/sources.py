@@ -282,7 +282,7 @@ class FusionSource:
 
 
 def _circ_lowpass(h: np.ndarray, fs: float, fc: float) -> np.ndarray:
-    from pdr.signal import zero_phase_filter
+    from pdr.motion.filters import zero_phase_filter
 
     bad = ~np.isfinite(h)
     if bad.all():

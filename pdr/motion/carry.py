@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from pdr.frames import azimuth_of_device_axis_rad
-from pdr.signal import zero_phase_filter
+from pdr.motion.filters import zero_phase_filter
 
 __all__ = [
     "axis_heading_rad",
@@ -263,7 +263,7 @@ def calibration_motion_windows(
     -------
     list of (t_start_s, t_end_s)
     """
-    from pdr.signal import centered_mean
+    from pdr.motion.filters import centered_mean
 
     t = np.asarray(t_s, dtype=np.float64)
     w = np.asarray(gyro_radps, dtype=np.float64)

@@ -71,7 +71,7 @@ class MotionInput:
 
 
 #: The rate of the analyses that need a few hertz (the carry, the walking line, the calibration
-#: motions), Hz: block means of the base clock (:func:`pdr.signal.block_mean`).
+#: motions), Hz: block means of the base clock (:func:`pdr.motion.filters.block_mean`).
 ANALYSIS_RATE_HZ = 25.0
 
 
@@ -89,8 +89,8 @@ def prepare_motion(trace, cfg) -> MotionInput:  # noqa: ANN001
         No accelerometer, one that does not sense gravity, no tilt anywhere, a step detector refusal.
     """
     from pdr.motion.carry import calibration_motion_windows, pocket_offsets_rad, step_offsets_rad
+    from pdr.motion.filters import block_mean, uniform_resample
     from pdr.motion.steps import detect_steps_uniform
-    from pdr.signal import block_mean, uniform_resample
 
     where = trace.metadata.path or "trace"
     acc_s = trace[ACC]
@@ -162,7 +162,7 @@ def _up_direction(t: np.ndarray, acc: np.ndarray, fs: float, g_s, cutoff_hz: flo
 
         grav = gravity_gyro_aided(t, acc, g_s.t_s, g_s.values[:, :3])
     else:
-        from pdr.signal import gravity_lowpass
+        from pdr.motion.filters import gravity_lowpass
 
         grav = gravity_lowpass(acc, fs, min(cutoff_hz, 0.4 * fs))
     gn = np.sqrt(np.einsum("ij,ij->i", grav, grav))[:, None]

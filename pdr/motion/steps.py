@@ -7,7 +7,7 @@ bag) or its component along gravity (``signal="vertical"``). The detector
 1. puts the samples on a uniform time base at the stream's own rate (any rate
    from about 20 Hz up; tested 25–200 Hz),
 2. band-passes ``|a|`` between ``band_hz`` (zero-phase second-order
-   Butterworth high- and low-pass, :func:`pdr.signal.zero_phase_filter`), which removes
+   Butterworth high- and low-pass, :func:`pdr.motion.filters.zero_phase_filter`), which removes
    gravity and the hand's jitter,
 3. takes peaks at least ``min_period_s`` apart with a prominence of at least
    ``min_prominence_mps2``,
@@ -39,7 +39,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from pdr.errors import ConfigError, TraceError
-from pdr.signal import gravity_lowpass, uniform_resample, zero_phase_filter
+from pdr.motion.filters import gravity_lowpass, uniform_resample, zero_phase_filter
 
 __all__ = [
     "StepConfig",

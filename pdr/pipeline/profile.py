@@ -39,10 +39,10 @@ def fit_profile_traces(
     ConfigError
         Nothing to fit.
     """
+    from pdr.motion.filters import uniform_resample
     from pdr.motion.steps import detect_steps
     from pdr.motion.stride import fit_profile
     from pdr.position.track import truth_xy
-    from pdr.signal import uniform_resample
     from pdr.trace import ACC, GYRO
 
     cfg = config or PipelineConfig()
