@@ -11,9 +11,10 @@ from hypothesis import strategies as st
 
 from pdr.io import read_trace
 from pdr.motion.floors import pressure_hpa_at
-from pdr.motion.levels import FLOOR_HEIGHT_RANGE_M, estimate_floor_height_m, floors_per_step
+from pdr.motion.levels import FLOOR_HEIGHT_RANGE_M, estimate_floor_height_m
 from pdr.pipeline.config import PipelineConfig
 from pdr.pipeline.run import run_pipeline
+from pdr.position.levels import floors_per_step
 from pdr.resources import traces_dir
 from pdr.trace import PRESSURE, SensorStream
 

@@ -1,11 +1,10 @@
-"""The walk's floor per step: the barometer's height changes, the building's floor height, the levels.
+"""The barometer's height changes and the building's floor height, for the motion stage.
 
 :func:`height_changes` (the barometer's, :func:`pdr.motion.floors.detect_floor_changes`, with the
 recording's warnings; the floor height given, or estimated from the recording's own changes by
-:func:`estimate_floor_height_m`), :func:`floors_per_step` (the floor of every step, from the start
-floor) and, on a venue of several levels, :func:`floor_inputs` (the start level and the floors
-climbed at each step: a :class:`FloorInputs`), for the position stage
-(:func:`pdr.position.prepare.position_input`).
+:func:`estimate_floor_height_m`) is what :func:`pdr.motion.prepare.prepare_motion` hands on in its
+``MotionInput``; the position stage applies the changes to the steps it keeps
+(:mod:`pdr.position.levels`: the floor per step, the level on a venue, the strides on stairs).
 
 The floor height from the changes: every change is a whole number of floors of one height H, so
 H is the largest value in the usual range of storeys (:data:`FLOOR_HEIGHT_RANGE_M`, 2.6–4.6 m)
@@ -21,14 +20,11 @@ a warning.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from pdr.errors import TraceError
 
-__all__ = ["FloorInputs", "FLOOR_HEIGHT_RANGE_M", "estimate_floor_height_m", "height_changes", "floors_per_step",
-           "floor_inputs"]
+__all__ = ["FLOOR_HEIGHT_RANGE_M", "estimate_floor_height_m", "height_changes"]
 
 #: The storey heights a floor-height estimate may take, m (homes ~2.7, offices and malls 3.5–4.5).
 FLOOR_HEIGHT_RANGE_M = (2.6, 4.6)
@@ -61,28 +57,6 @@ def estimate_floor_height_m(height_changes_m, lo_m: float = FLOOR_HEIGHT_RANGE_M
         return None
     k = n[int(np.argmax(ok))]  # the floors of each change at the largest height that explains them all
     return round(float(np.clip(np.sum(k * h) / np.sum(k * k), lo_m, hi_m)), 2)  # least squares with those counts
-
-
-@dataclass(frozen=True)
-class FloorInputs:
-    """The walk's levels on a venue: where it starts and the floor changes per step.
-
-    Attributes
-    ----------
-    start_level : int
-        Index of the start level in ``venue.levels``.
-    floorplan : FloorPlan
-        That level's plan.
-    level_change : (M,) int
-        Floors climbed at each step (+ up).
-    changing : (M,) bool
-        The step lies inside a barometric change (on stairs, a ramp or a lift).
-    """
-
-    start_level: int
-    floorplan: object
-    level_change: np.ndarray
-    changing: np.ndarray
 
 
 def height_changes(trace, cfg, step_t_s: np.ndarray, info: dict):
@@ -130,61 +104,3 @@ def height_changes(trace, cfg, step_t_s: np.ndarray, info: dict):
             for a, b, h, d in zip(fc.t_start_s, fc.t_end_s, fc.height_change_m, fc.delta_floors, strict=True)
         ]
     return fc
-
-
-def floors_per_step(changes, step_t_s: np.ndarray, start_floor: float = 0.0) -> np.ndarray:  # noqa: ANN001
-    """The floor of every step: ``start_floor`` plus the floors of each change whose middle lies before it.
-
-    As :func:`floor_inputs` applies a change (at the first step at or after its middle); ``changes``
-    a :class:`pdr.motion.floors.FloorChanges` (None: every step on ``start_floor``).
-    """
-    t = np.asarray(step_t_s, dtype=np.float64)
-    out = np.full(t.size, float(start_floor))
-    if changes is None or not t.size:
-        return out
-    for c, d in zip(changes.t_mid_s, changes.delta_floors, strict=True):
-        i = min(int(np.searchsorted(t, c)), t.size - 1)
-        out[i:] += float(d)
-    return out
-
-
-def floor_inputs(trace, changes, venue, floorplan, step_t_s: np.ndarray, t0: float, info: dict) -> FloorInputs | None:
-    """The start level and the floor changes per step, for a venue of several levels.
-
-    The start level: the truth's floor at its first point where it names a level of the venue,
-    else the given plan's level, else the level of ordinal 0 (else the lowest). A barometric
-    change (``changes``, :func:`height_changes`) applies at the first step at or after its
-    middle (half the height climbed: the floor a person is nearer).
-    Without a barometer the walk stays on its start level, with a warning.
-    """
-    if venue is None or len(venue.levels) < 2:
-        return None
-    from pdr.errors import FloorPlanError
-
-    start = None
-    tr = trace.truth
-    if tr is not None and tr.floor is not None and len(tr.floor) and np.isfinite(tr.floor[0]):
-        try:
-            start = venue.index(float(tr.floor[0]))
-        except FloorPlanError:
-            info.setdefault("warnings", []).append(
-                f"the truth's first floor {float(tr.floor[0]):g} is no level of the plan (ordinals "
-                f"{', '.join(f'{o:g}' for o in venue.ordinals)}): the walk starts on the given level")
-    if start is None and floorplan is not None and floorplan.level in venue.names:
-        start = venue.names.index(floorplan.level)
-    if start is None:
-        start = venue.ordinals.index(0.0) if 0.0 in venue.ordinals else 0
-    m = len(step_t_s)
-    change = np.zeros(m, dtype=np.int64)
-    changing = np.zeros(m, dtype=bool)
-    if changes is None:
-        info.setdefault("warnings", []).append(
-            "multi-level plan but no usable barometer in the trace: the walk stays on its start level")
-    elif m:
-        for a, c, b, d in zip(changes.t_start_s, changes.t_mid_s, changes.t_end_s, changes.delta_floors,
-                              strict=True):
-            if d == 0 or b <= t0:
-                continue
-            changing |= (step_t_s >= a) & (step_t_s <= b)
-            change[min(int(np.searchsorted(step_t_s, c)), m - 1)] += int(d)
-    return FloorInputs(start_level=start, floorplan=venue.levels[start], level_change=change, changing=changing)

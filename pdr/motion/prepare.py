@@ -1,8 +1,9 @@
-"""The motion stage: the accelerometer on a uniform clock, the tilt, the steps, the carry.
+"""The motion stage: the accelerometer on a uniform clock, the tilt, the steps, their strides, the carry, the climbs.
 
 :func:`prepare_motion` turns a trace into a :class:`MotionInput`: what every later stage of the
-pipeline (calibration, heading, strides) reads, so that none of them reads the raw streams again
-for it. How the phone is carried is decided here (:func:`pdr.motion.carry.detect_carry`), with
+pipeline (heading, position) reads, so that none of them reads the raw streams again for it, nor
+imports this stage's models (the position stage gets each step's stride and the barometer's
+height changes as data). How the phone is carried is decided here (:func:`pdr.motion.carry.detect_carry`), with
 the tracked device axis, the per-step angle to the walking direction (a pocket) and the check
 that a phone held in front points where the walker goes (:func:`walking_axis_reversed`).
 """
@@ -53,6 +54,15 @@ class MotionInput:
         A hand carry whose motion runs against the walking axis: the warning
         (:func:`walking_axis_reversed`); shown only when there is a heading.
     warnings : list of str
+    stride_m : (S,) float or None
+        Per step (of ``steps``), the stride model's length (:func:`pdr.motion.stride.stride_lengths`
+        with the profile given), m.
+    floor_changes : FloorChanges or None
+        The barometer's height changes (:func:`pdr.motion.levels.height_changes`; None without a
+        barometer, without steps, or refused).
+    floor_notes : dict
+        What those changes add to the track's ``info`` (``floor_height``, ``warnings``,
+        ``floor_changes``, in that order): the position stage adds it when it keeps steps.
     """
 
     t_s: np.ndarray
@@ -68,6 +78,9 @@ class MotionInput:
     pocket_offset_deg: float | None = None
     axis_reversed: str | None = None
     warnings: list[str] = field(default_factory=list)
+    stride_m: np.ndarray | None = None
+    floor_changes: object = None
+    floor_notes: dict = field(default_factory=dict)
 
 
 #: The rate of the analyses that need a few hertz (the carry, the walking line, the calibration
@@ -75,10 +88,12 @@ class MotionInput:
 ANALYSIS_RATE_HZ = 25.0
 
 
-def prepare_motion(trace, cfg) -> MotionInput:  # noqa: ANN001
+def prepare_motion(trace, cfg, profile=None) -> MotionInput:  # noqa: ANN001
     """The motion stage of :func:`pdr.pipeline.run.prepare_track`.
 
-    ``cfg``: a PipelineConfig (its ``gravity_cutoff_hz``, ``steps``, ``carry``, ``swing_threshold_deg``).
+    ``cfg``: a PipelineConfig (its ``gravity_cutoff_hz``, ``steps``, ``carry``, ``swing_threshold_deg``,
+    ``stride_model``, ``floor_height_m``); ``profile``: the :class:`pdr.motion.stride.StrideProfile`
+    (default: the population default of ``cfg.stride_model``).
     The steps and the tilt run on the base clock; the carry, the walking line (a pocket's offsets,
     the hand's reversed-axis check) and the calibration motions on block means of it at about
     :data:`ANALYSIS_RATE_HZ` (they need a few hertz).
@@ -90,7 +105,9 @@ def prepare_motion(trace, cfg) -> MotionInput:  # noqa: ANN001
     """
     from pdr.motion.carry import calibration_motion_windows, pocket_offsets_rad, step_offsets_rad
     from pdr.motion.filters import block_mean, uniform_resample
+    from pdr.motion.levels import height_changes
     from pdr.motion.steps import detect_steps_uniform
+    from pdr.motion.stride import StrideProfile, stride_lengths
 
     where = trace.metadata.path or "trace"
     acc_s = trace[ACC]
@@ -130,9 +147,13 @@ def prepare_motion(trace, cfg) -> MotionInput:  # noqa: ANN001
         pocket_deg = round(math.degrees(glob), 2)
     elif carry == "hand" and len(steps) >= 16:
         reversed_ = walking_axis_reversed(acc_q, up_q, fs / q)
+    stride_m = stride_lengths(steps, profile or StrideProfile.default(cfg.stride_model))
+    floor_notes: dict = {}
+    changes = height_changes(trace, cfg, steps.t_s, floor_notes)
     return MotionInput(t_s=t, acc_mps2=acc, fs_hz=fs, up=up, gyro_rad_s=gyro, steps=steps,
                        motion_windows_s=motion, carry=carry, axis_device=axis, step_offsets_rad=step_off,
-                       pocket_offset_deg=pocket_deg, axis_reversed=reversed_, warnings=warnings)
+                       pocket_offset_deg=pocket_deg, axis_reversed=reversed_, warnings=warnings,
+                       stride_m=stride_m, floor_changes=changes, floor_notes=floor_notes)
 
 
 def _on_clock(stream, t: np.ndarray) -> np.ndarray:  # noqa: ANN001

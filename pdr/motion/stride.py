@@ -27,7 +27,6 @@ heading determination for the pedestrian navigation system. J. GPS 3(1-2).
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -37,7 +36,6 @@ from pdr.errors import ConfigError
 
 __all__ = [
     "MODELS", "DEFAULT_PARAMS", "StrideProfile", "stride_lengths", "design_matrix", "fit_profile",
-    "STAIRS_RUN_PER_RISE", "stairs_strides_m",
 ]
 
 #: Model name -> parameter names, in design-matrix order.
@@ -441,54 +439,3 @@ def fit_profile(
             **({"constrained": "parameters >= 0 (non-negative least squares)"} if constrained else {}),
         },
     )
-
-
-#: Horizontal run over vertical rise of a flight of stairs: a 0.30 m tread over a 0.17 m riser.
-STAIRS_RUN_PER_RISE = 1.75
-
-
-def stairs_strides_m(step_t_s: np.ndarray, stride_m: np.ndarray, t_start_s: np.ndarray, t_end_s: np.ndarray,
-                     height_change_m: np.ndarray, run_per_rise: float = STAIRS_RUN_PER_RISE,
-                     min_steps: int = 4) -> tuple[np.ndarray, np.ndarray]:
-    """Strides on stairs: each step of a climb covers ``run_per_rise × rise per step`` horizontally.
-
-    A walking stride model gives 0.6–0.8 m on stairs, where a step covers one tread (about
-    0.3 m). For every height change (from the barometer, :mod:`pdr.motion.floors`) with at least
-    ``min_steps`` steps inside it (an elevator ride has none; it is left alone), the steps inside
-    get ``L = run_per_rise · |Δh| / n`` (n = steps inside), clipped to 0.15–0.6 m and never
-    longer than the model's stride.
-
-    Parameters
-    ----------
-    step_t_s, stride_m : (M,) float
-        Step times, s, and the model's strides, m.
-    t_start_s, t_end_s, height_change_m : (K,) float
-        The height changes: start, end (s) and change (m).
-    run_per_rise : float
-    min_steps : int
-
-    Returns
-    -------
-    stride_m : (M,) float
-        The strides with the stair steps replaced.
-    on_stairs : (M,) bool
-
-    Examples
-    --------
-    >>> L, on = stairs_strides_m(np.arange(1.0, 31.0), np.full(30, 0.7), np.r_[5.0], np.r_[24.9], np.r_[4.0])
-    >>> int(on.sum()), round(float(L[10]), 3), float(L[0])
-    (20, 0.35, 0.7)
-    """
-    t = np.asarray(step_t_s, dtype=np.float64)
-    out = np.array(stride_m, dtype=np.float64, copy=True)
-    on = np.zeros(len(t), dtype=bool)
-    for a, b, dh in zip(np.asarray(t_start_s, float), np.asarray(t_end_s, float), np.asarray(height_change_m, float),
-                        strict=True):
-        inside = (t >= a) & (t <= b)
-        n = int(inside.sum())
-        if n < min_steps or not math.isfinite(dh):
-            continue
-        run = float(np.clip(run_per_rise * abs(dh) / n, 0.15, 0.6))
-        out[inside] = np.minimum(out[inside], run)
-        on |= inside
-    return out, on

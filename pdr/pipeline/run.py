@@ -1,7 +1,7 @@
 """The one place that wires the stages, from one frozen :class:`PipelineConfig`.
 
-``trace → attitude (gravity) → calibration → compass → fusion → reference →
-steps → stride → track``; the CLI (``pdr track``, ``pdr evaluate``,
+``trace → calibration → motion (tilt, steps, strides, carry, climbs) → heading (compass,
+fusion, reference) → position (start, steps, floors) → track``; the CLI (``pdr track``, ``pdr evaluate``,
 ``pdr profile``) and the demo call :func:`run_pipeline`.
 
 Heading sources (``PipelineConfig.heading_source``):
@@ -194,11 +194,12 @@ def prepare_track(
     trace, config: PipelineConfig | None = None, floorplan=None, calibration=None, profile=None, venue=None,
     calibration_data=None,
 ) -> PreparedTrack:
-    """The pipeline up to the positioner: motion, calibration, heading, start, steps (one stage each).
+    """The pipeline up to the positioner: calibration, motion, heading, start, steps (one stage each).
 
     Each stage is the entry of its own folder, with its own typed result:
-    :func:`pdr.motion.prepare.prepare_motion` (base clock, tilt, steps, carry: a ``MotionInput``),
     :func:`pdr.calibration.choose.choose_calibration` (when no calibration is given),
+    :func:`pdr.motion.prepare.prepare_motion` (base clock, tilt, steps, strides, carry, height
+    changes: a ``MotionInput``),
     :func:`pdr.heading.estimate.estimate_heading` (a :class:`HeadingResult`),
     :func:`pdr.position.prepare.position_input` (the start, a ``StartPoint``, and the strides,
     headings and floors per step, a ``StepInput``).
@@ -237,13 +238,16 @@ def prepare_track(
                  "draw or match on it") if plan else ""
         north_note.append(f"no floor plan: the heading is in the map north the recording was made in ({mn:g}°, "
                           f"from its metadata){named}")
-    motion = prepare_motion(trace, cfg)
-    warnings, cal_info = list(motion.warnings) + north_note, None
+    # the calibration reads the recording's own streams and calibration data, not the motion stage's
+    # result: it comes first, so that the stages run down the floors they stand on (calibration
+    # above motion) and the heading, above both, takes both
+    cal_info, cal_warnings = None, []
     if calibration is None:
-        calibration, cal_info, more = choose_calibration(trace, cfg, calibration_data)
-        warnings += more
-    hd = estimate_heading(trace, motion, cfg, floorplan, calibration)
+        calibration, cal_info, cal_warnings = choose_calibration(trace, cfg, calibration_data)
     prof = profile or StrideProfile.default(cfg.stride_model)
+    motion = prepare_motion(trace, cfg, prof)
+    warnings = list(motion.warnings) + north_note + cal_warnings
+    hd = estimate_heading(trace, motion, cfg, floorplan, calibration)
     info = _track_info(hd, warnings, cal_info, prof)
     start, steps_in = position_input(trace, motion, hd, prof, cfg, floorplan, venue, info)
     return PreparedTrack(steps=steps_in, config=cfg, heading=hd, info=info, frame=start.frame,

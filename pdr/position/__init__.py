@@ -57,7 +57,7 @@ class StepInput:
         False when nothing gave the start (no truth, no ``--start``): ``start_xy_m`` is then only
         the frame's origin; map matching spreads its particles over the walkable area.
     floor : (M,) float or None
-        The barometer's floor of every step (:func:`pdr.motion.levels.floors_per_step`, from the
+        The barometer's floor of every step (:func:`pdr.position.levels.floors_per_step`, from the
         truth's first floor, else 0); the track's floor where the positioner gives none.
     """
 

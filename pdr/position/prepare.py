@@ -2,8 +2,10 @@
 
 :func:`position_input` (what the pipeline, :func:`pdr.pipeline.run.prepare_track`, calls after the
 heading stage): :func:`resolve_start` (a :class:`StartPoint`), then the positioner's
-:class:`pdr.position.StepInput` with the barometer's height changes and, on a venue of several
-levels, the level per step (:mod:`pdr.motion.levels`).
+:class:`pdr.position.StepInput`: the steps that count, their strides and the barometer's height
+changes as the motion stage found them, their headings as the heading stage made them, and the
+stairs, the floor per step and, on a venue of several levels, the level per step
+(:mod:`pdr.position.levels`). It reads the earlier stages' results, never their modules.
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pdr.errors import ConfigError
-from pdr.motion.levels import floor_inputs, floors_per_step, height_changes
+from pdr.position.levels import floor_inputs, floors_per_step, stairs_strides_m, start_floor
 from pdr.position.track import truth_xy
 
 __all__ = ["StartPoint", "position_input", "resolve_start"]
@@ -92,12 +94,12 @@ def position_input(trace, motion, hd, prof, cfg, floorplan, venue, info: dict): 
 
     ``motion``: the motion stage's :class:`pdr.motion.prepare.MotionInput`; ``hd``: the heading
     stage's :class:`pdr.heading.estimate.HeadingResult`; ``prof``: the stride profile; ``cfg``: a
-    PipelineConfig. Each step's stride (:func:`pdr.motion.stride.stride_lengths`, stairs from the
-    barometer), its heading (``hd`` at the step's middle, the profile's holding offset and, in a
-    pocket, the motion stage's angle to the walking direction added), its heading σ, and on a
-    venue of several levels the floor changes (:func:`pdr.motion.levels.floor_inputs`). The carry's notes go to ``info``.
+    PipelineConfig. Each step's stride (the motion stage's ``stride_m``, on stairs
+    :func:`pdr.position.levels.stairs_strides_m`), its heading (``hd`` at the step's middle, the
+    profile's holding offset and, in a pocket, the motion stage's angle to the walking direction
+    added), its heading σ, and on a venue of several levels the floor changes
+    (:func:`pdr.position.levels.floor_inputs`). The carry's and the barometer's notes go to ``info``.
     """
-    from pdr.motion.stride import stairs_strides_m, stride_lengths
     from pdr.position import StepInput
 
     start = resolve_start(trace, cfg, floorplan, float(motion.t_s[0]), info)
@@ -113,8 +115,11 @@ def position_input(trace, motion, hd, prof, cfg, floorplan, venue, info: dict): 
     for m0, m1 in motion.motion_windows_s:
         keep &= ~((steps.t_s >= m0 - 1.0) & (steps.t_s <= m1 + 1.0))
     st = steps.subset(keep)
-    lengths = stride_lengths(st, prof)
-    changes = height_changes(trace, cfg, st.t_s, info)
+    lengths = motion.stride_m[keep]
+    changes = None
+    if len(st.t_s):
+        changes = motion.floor_changes
+        _add_notes(info, motion.floor_notes)
     if changes is not None:
         lengths, on_stairs = stairs_strides_m(st.t_s, lengths, changes.t_start_s, changes.t_end_s,
                                               changes.height_change_m)
@@ -125,7 +130,7 @@ def position_input(trace, motion, hd, prof, cfg, floorplan, venue, info: dict): 
     hs = np.interp(mid, hd.t_s, h) + step_off_rad[keep]
     sig = None if hd.accuracy_deg is None else np.interp(mid, hd.t_s, hd.accuracy_deg)
     floors = floor_inputs(trace, changes, venue, floorplan, st.t_s, start.t_s, info)
-    per_step = None if changes is None else floors_per_step(changes, st.t_s, _start_floor(trace, venue, floors))
+    per_step = None if changes is None else floors_per_step(changes, st.t_s, start_floor(trace, venue, floors))
     return start, StepInput(
         t_s=st.t_s, heading_rad=hs, stride_m=lengths, start_xy_m=start.xy_m, start_t_s=start.t_s,
         heading_sigma_deg=sig, floorplan=floorplan if floors is None else floors.floorplan,
@@ -136,11 +141,10 @@ def position_input(trace, motion, hd, prof, cfg, floorplan, venue, info: dict): 
         heading_t_s=mid, floor=per_step)
 
 
-def _start_floor(trace, venue, floors) -> float:  # noqa: ANN001
-    """The floor the walk starts on: the start level's ordinal on a venue, else the truth's first floor, else 0."""
-    if floors is not None:
-        return float(venue.ordinals[floors.start_level])
-    tr = trace.truth
-    if tr is not None and tr.floor is not None and len(tr.floor) and np.isfinite(tr.floor[0]):
-        return float(tr.floor[0])
-    return 0.0
+def _add_notes(info: dict, notes: dict) -> None:
+    """``notes`` into ``info`` in their order, the warnings after those ``info`` holds."""
+    for key, value in notes.items():
+        if key == "warnings":
+            info.setdefault("warnings", []).extend(value)
+        else:
+            info[key] = value
