@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
+import pytest
 
 from pdr.floorplan import load_floorplan
 from pdr.io import read_trace
@@ -42,7 +46,7 @@ def test_one_preparation_two_positioners_and_a_bias():
 
 
 def test_the_stages_chain_by_their_typed_results():
-    """prepare_track = motion -> heading -> start -> step input, each stage fed only the earlier results."""
+    """prepare_track = calibration, motion -> heading -> start -> step input, each stage fed only the earlier results."""
     from pdr.heading.estimate import estimate_heading
     from pdr.motion.prepare import prepare_motion
     from pdr.position.prepare import position_input, resolve_start
@@ -83,3 +87,57 @@ def test_a_pocket_walk_takes_the_motion_stages_axis_and_offsets():
     assert prep.heading.axis_device == motion.axis_device
     hand = prepare_motion(tr, PipelineConfig(carry="hand"))
     assert hand.carry == "hand" and hand.axis_device is None and not hand.step_offsets_rad.any()
+
+
+def test_the_motion_stage_hands_on_the_strides_and_the_position_stage_imports_no_stage():
+    """Each step's stride is the motion stage's; the position stage reads results, never another stage's modules."""
+    import ast
+
+    import pdr.position
+    from pdr.motion.prepare import prepare_motion
+    from pdr.motion.stride import StrideProfile, stride_lengths
+
+    tr, _ = _walk()
+    cfg = PipelineConfig(stride_model="frequency")
+    motion = prepare_motion(tr, cfg)
+    np.testing.assert_array_equal(motion.stride_m, stride_lengths(motion.steps, StrideProfile.default("frequency")))
+    assert motion.floor_changes is None and motion.floor_notes == {}  # no barometer
+    stages = ("pdr.motion", "pdr.calibration", "pdr.heading", "pdr.pipeline", "pdr.heading_step")
+    for f in sorted(Path(pdr.position.__file__).parent.glob("*.py")):
+        for node in ast.walk(ast.parse(f.read_text(encoding="utf-8"))):
+            mods = [a.name for a in node.names] if isinstance(node, ast.Import) else (
+                [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+            assert not [m for m in mods if m.startswith(stages)], f.name
+
+
+def test_a_recording_without_a_raw_magnetometer_loads_no_calibration_fit():
+    """pdr.calibration loads its names on first use: the pipeline on an OS-calibrated stream needs no fit."""
+    import subprocess
+    import sys
+
+    code = (
+        "import dataclasses, json, sys\n"
+        "from pdr.io import read_trace\nfrom pdr.resources import traces_dir\n"
+        "from pdr.pipeline.run import run_pipeline\n"
+        "tr = read_trace(traces_dir() / 'hall_hand.pdr.zip')\n"
+        "tr = dataclasses.replace(tr, sensors={k: v for k, v in tr.sensors.items() if k != 'magnetometer_uncalibrated'})\n"
+        "run_pipeline(tr)\n"
+        "print(json.dumps(sorted(m for m in sys.modules if m.startswith('pdr.calibration'))))\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=300)
+    loaded = set(json.loads(r.stdout.splitlines()[-1]))
+    assert "pdr.calibration" in loaded
+    assert not loaded & {"pdr.calibration.fit", "pdr.calibration.data", "pdr.calibration.shape_fits",
+                         "pdr.calibration.simulate"}, loaded
+    # and every public name still loads from the package
+    import pdr.calibration as cal
+    from pdr.calibration import MagCalibration, fit_calibration
+    from pdr.calibration.fit import fit_calibration as fit_direct
+    from pdr.calibration.model import MagCalibration as model_direct
+
+    assert fit_calibration is fit_direct and MagCalibration is model_direct
+    assert set(cal.__all__) <= set(dir(cal))
+    for name in cal.__all__:
+        assert getattr(cal, name) is not None
+    with pytest.raises(AttributeError, match="no_such_name"):
+        cal.no_such_name  # noqa: B018

@@ -11,32 +11,56 @@
   :class:`CalibrationResult`: accepted, refused, not applicable or failed).
 """
 
-from pdr.calibration.data import (
-    CalibrationData,
-    CalibrationWindow,
-    NotApplicable,
-    find_calibration_data,
-    window_for_method,
-)
-from pdr.calibration.fit import METHODS, as_expected, assess_calibration, fit_calibration
-from pdr.calibration.from_trace import CalibrationResult, fit_method
-from pdr.calibration.gyro import GyroHardIronFit, fit_gyro_hard_iron
-from pdr.calibration.model import AZIMUTH_INPUTS, CalibrationQuality, MagCalibration
-from pdr.calibration.quality import (
-    EARTH_FIELD_RANGE_UT,
-    ExpectedField,
-    Tolerances,
-    circle_coverage,
-    sphere_coverage,
-)
-from pdr.calibration.shape_fits import (
-    fit_conic2d,
-    fit_ellipsoid,
-    fit_sphere,
-    hard_iron_minmax,
-    paper_soft_iron_2d,
-)
-from pdr.calibration.simulate import SimulatedTurn, attitude_matrices, simulate_turn_in_place
+#: public name -> the module that defines it, imported on first use (PEP 562): the pipeline on a
+#: recording without a raw magnetometer loads the calibration model, not the fits.
+_LAZY = {
+    "AZIMUTH_INPUTS": "pdr.calibration.model",
+    "CalibrationData": "pdr.calibration.data",
+    "CalibrationQuality": "pdr.calibration.model",
+    "CalibrationResult": "pdr.calibration.from_trace",
+    "CalibrationWindow": "pdr.calibration.data",
+    "EARTH_FIELD_RANGE_UT": "pdr.calibration.quality",
+    "ExpectedField": "pdr.calibration.quality",
+    "GyroHardIronFit": "pdr.calibration.gyro",
+    "METHODS": "pdr.calibration.fit",
+    "MagCalibration": "pdr.calibration.model",
+    "NotApplicable": "pdr.calibration.data",
+    "SimulatedTurn": "pdr.calibration.simulate",
+    "Tolerances": "pdr.calibration.quality",
+    "as_expected": "pdr.calibration.fit",
+    "assess_calibration": "pdr.calibration.fit",
+    "attitude_matrices": "pdr.calibration.simulate",
+    "circle_coverage": "pdr.calibration.quality",
+    "find_calibration_data": "pdr.calibration.data",
+    "fit_calibration": "pdr.calibration.fit",
+    "fit_conic2d": "pdr.calibration.shape_fits",
+    "fit_ellipsoid": "pdr.calibration.shape_fits",
+    "fit_gyro_hard_iron": "pdr.calibration.gyro",
+    "fit_method": "pdr.calibration.from_trace",
+    "fit_sphere": "pdr.calibration.shape_fits",
+    "hard_iron_minmax": "pdr.calibration.shape_fits",
+    "paper_soft_iron_2d": "pdr.calibration.shape_fits",
+    "simulate_turn_in_place": "pdr.calibration.simulate",
+    "sphere_coverage": "pdr.calibration.quality",
+    "window_for_method": "pdr.calibration.data",
+}
+
+
+def __getattr__(name: str):  # noqa: ANN202
+    """A public name of :data:`_LAZY`, imported on first use."""
+    mod = _LAZY.get(name)
+    if mod is None:
+        raise AttributeError(f"module 'pdr.calibration' has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(mod), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_LAZY})
+
 
 __all__ = [
     "AZIMUTH_INPUTS",

@@ -26,20 +26,24 @@ def choose_calibration(trace, cfg, data=None) -> tuple[Any, dict | None, list[st
     data : CalibrationData or None
         :func:`pdr.calibration.data.find_calibration_data` of the trace (found here when None).
     """
-    from pdr.calibration import METHODS
-    from pdr.calibration.data import find_calibration_data
-    from pdr.calibration.from_trace import fit_method
-    from pdr.calibration.quality import Tolerances
     from pdr.trace import MAG, MAG_UNCAL
 
     method = cfg.calibration_method
-    if method is not None and method not in METHODS:
-        raise ConfigError(f"pipeline.calibration_method: expected one of {', '.join(METHODS)}, found {method!r}")
+    if method is not None:
+        from pdr.calibration.fit import METHODS
+
+        if method not in METHODS:
+            raise ConfigError(f"pipeline.calibration_method: expected one of {', '.join(METHODS)}, found {method!r}")
     if cfg.heading_source == "gyro" or not (trace.has(MAG) or trace.has(MAG_UNCAL)):
         return None, None, []
     raw_only = trace.has(MAG_UNCAL) and trace[MAG_UNCAL].bias is None and not trace.has(MAG) and cfg.magnetometer == "auto"
     if method is None and (not trace.has(MAG_UNCAL) or cfg.magnetometer == "os"):
         return None, None, []
+    # only a recording with a raw magnetometer (or a method named) loads the fits
+    from pdr.calibration.data import find_calibration_data
+    from pdr.calibration.from_trace import fit_method
+    from pdr.calibration.quality import Tolerances
+
     if data is None:
         data = find_calibration_data(trace, cfg.calibration_window_s)
     if method is not None:

@@ -368,8 +368,8 @@ def gravity_gyro_aided(
     a = _check_acc(acc_mps2)
     tg = np.asarray(t_gyro_s, dtype=np.float64)
     w = _check_acc(gyro_radps, "gyro_radps")
-    okw = np.isfinite(w).all(axis=1) & np.isfinite(tg)
-    if not okw.all():
+    if not (np.isfinite(w).all() and np.isfinite(tg).all()):  # the usual case checked in one pass
+        okw = np.isfinite(w).all(axis=1) & np.isfinite(tg)
         tg, w = tg[okw], w[okw]
     if ta.shape == tg.shape and ta.size > 1 and np.array_equal(ta, tg) and np.all(ta[1:] > ta[:-1]):
         # one clock, strictly increasing (a resampled trace): the merge is acc, gyro, acc, gyro, ...

@@ -274,8 +274,8 @@ def block_mean(x: np.ndarray, q: int) -> np.ndarray:
     if q == 1:
         return a
     n = a.shape[0] // q * q
-    out = a[0:n:q].copy()
-    for j in range(1, q):  # q strided adds: much faster than a mean over the middle axis of a reshape
+    out = a[0:n:q] + a[1:n:q]
+    for j in range(2, q):  # q strided adds: much faster than a mean over the middle axis of a reshape
         out += a[j:n:q]
     out /= q
     return out
