@@ -242,13 +242,13 @@ def _concat(pieces: list[tuple[Timeline, np.ndarray]]) -> Timeline:
 
 def _piece(route: np.ndarray, cfg: SimConfig, fp: FloorPlan, rng: np.random.Generator) -> Timeline:
     """The timeline of one route, its rounded corners cut less where they would touch a wall."""
-    from pdr.simulate import _wall_corners
+    from pdr.simulate.walk import wall_corners
 
     state = rng.bit_generator.state
     tl = build_timeline(route, cfg, rng)
     cuts = np.full(len(route), 0.4)
     for _ in range(12):
-        near = _wall_corners(fp, tl, route)
+        near = wall_corners(fp, tl, route)
         if near is None:
             break
         cuts[near] = np.where(cuts[near] > 0.01, cuts[near] / 2.0, 0.0)
@@ -290,7 +290,7 @@ def simulate_levels_walk(
         the sample limit.
     """
     from pdr.errors import FloorPlanError
-    from pdr.simulate import _from_timeline
+    from pdr.simulate.walk import from_timeline
 
     cfg = config or SimConfig()
     where = venue.source or "venue"
@@ -347,5 +347,5 @@ def simulate_levels_walk(
     route = np.vstack(routes)
     truth = LevelTruth(venue, walk, order[0], order, rngs[8])
     fp0 = venue.levels[order[0]]
-    return _from_timeline(fp0, cfg, tl, route, map_file if map_file is not None else venue.source, tuple(rngs[2:8]),
+    return from_timeline(fp0, cfg, tl, route, map_file if map_file is not None else venue.source, tuple(rngs[2:8]),
                           truth)
