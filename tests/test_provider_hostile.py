@@ -134,3 +134,11 @@ def test_one_sample_far_behind_is_a_stray():
     p.update(10.0, gyro=W)
     est = _walk(p, 1003.0, 100)
     assert p.sessions == s0 and p.stray_samples == 1 and p.late_samples == 0 and est.t_s > 1003.0
+
+
+def test_a_zero_accelerometer_sample_after_a_short_one_is_taken_without_a_division_by_zero():
+    """Found by the property test above: (0, 0, 3) then (0, 0, 0) at one time, then flush."""
+    p = HeadingProvider()
+    p.update(0.0, acc=(0.0, 0.0, 3.0))
+    p.update(0.0, acc=(0.0, 0.0, 0.0))
+    assert p.flush() == []

@@ -261,10 +261,10 @@ def test_simulate_refuses_walks_over_the_limits_before_building_them(tmp_path, c
         -> None:
     import resource
 
-    import pdr.simulate
+    import pdr.simulate.walk
     from tests._floorplan_helpers import MAPS
     args = [str(MAPS / "hall.geojson") if a == "MAP" else a for a in args]
-    monkeypatch.setattr(pdr.simulate, "make_carry", lambda *a, **k: pytest.fail("built a walk over the limits"))
+    monkeypatch.setattr(pdr.simulate.walk, "make_carry", lambda *a, **k: pytest.fail("built a walk over the limits"))
     before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     code = main(["simulate", *args, "--out", str(tmp_path / "w.pdr.zip")])
     err = capsys.readouterr().err.strip()

@@ -107,7 +107,10 @@ def tilt_correct(p, s, o, t, ax, ay, az):
                 ang = math.degrees(math.acos(c if c < 1.0 else 1.0)) if c > -1.0 else 180.0
                 r = ang / p[P_TILT_BLEND]
                 w = 1.0 / (1.0 + r * r)
-            bx, by, bz = w * ax / norm + (1.0 - w) * lx, w * ay / norm + (1.0 - w) * ly, w * az / norm + (1.0 - w) * lz
+            if w > 0.0:  # only for a sample longer than MIN_START_ACC_MPS2 (a zero sample: the low-pass alone)
+                bx, by, bz = w * ax / norm + (1.0 - w) * lx, w * ay / norm + (1.0 - w) * ly, w * az / norm + (1.0 - w) * lz
+            else:
+                bx, by, bz = lx, ly, lz
             k = G0_MPS2 / math.sqrt(bx * bx + by * by + bz * bz)
             mx, my, mz, dev = bx * k, by * k, bz * k, w * dev
     da = dev / p[P_TILT_BAND]
