@@ -56,11 +56,13 @@ def _compiled(signature: str | None = None, **options):  # noqa: ANN003, ANN202
 # with it every call between compiled functions counts the references of each array it passes
 # (atomic operations, ~50–100 ns a call here, most of an event's cost). The few that allocate
 # (the entry points) keep it.
-# No inline="always": numba deep-copies an inlined body into its caller and types it again there,
-# where the caller's many branches make typing slower than linear; LLVM inlines across the
-# compiled functions anyway (each links its callees' code).
-pyjit = _compiled(_nrt=False)  # called from Python too
-inner = _compiled(_nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)  # from compiled code only
+# No inline="always" (numba deep-copies an inlined body into its caller and types it again there,
+# where the caller's many branches make typing slower than linear), but forceinline: LLVM's
+# alwaysinline on the compiled function, so that one call of an entry point is one function with
+# no calls inside (LLVM does not inline a callee this big by itself: each call passed every array
+# as its 7–9 fields on the stack, ~20 % of the batch loop), at no cost in typing.
+pyjit = _compiled(_nrt=False, forceinline=True)  # called from Python too
+inner = _compiled(_nrt=False, forceinline=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)  # from compiled code only
 alloc = _compiled()  # allocates arrays: reference counting on
 
 
