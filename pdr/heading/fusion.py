@@ -141,41 +141,15 @@ def rts_smooth(xs: np.ndarray, ps: np.ndarray, xp: np.ndarray, pp: np.ndarray, d
     Notes
     -----
     ``C_k = P_k F_k+1' (P⁻_k+1)⁻¹``; ``x̂_k = x_k + C_k (x̂_k+1 − x⁻_k+1)``;
-    ``P̂_k = P_k + C_k (P̂_k+1 − P⁻_k+1) C_k'`` (2 × 2, in plain floats).
+    ``P̂_k = P_k + C_k (P̂_k+1 − P⁻_k+1) C_k'`` (2 × 2, compiled: :func:`pdr.heading_step.rts_run`).
     """
-    k = xs.shape[0]
-    xs_l, ps_l, xp_l, pp_l, dt_l = xs.tolist(), ps.tolist(), xp.tolist(), pp.tolist(), dt.tolist()
-    sx = [row[:] for row in xs_l]
-    sp = [row[:] for row in ps_l]
-    for i in range(k - 2, -1, -1):
-        a00, a01, a11 = ps_l[i]
-        d = dt_l[i + 1]
-        # P_k F' with F' = [[1, 0], [−d, 1]]
-        m00, m01 = a00 - d * a01, a01
-        m10, m11 = a01 - d * a11, a11
-        q00, q01, q11 = pp_l[i + 1]
-        det = q00 * q11 - q01 * q01
-        i00, i01, i11 = q11 / det, -q01 / det, q00 / det
-        c00 = m00 * i00 + m01 * i01
-        c01 = m00 * i01 + m01 * i11
-        c10 = m10 * i00 + m11 * i01
-        c11 = m10 * i01 + m11 * i11
-        e0 = sx[i + 1][0] - xp_l[i + 1][0]
-        e1 = sx[i + 1][1] - xp_l[i + 1][1]
-        sx[i][0] = xs_l[i][0] + c00 * e0 + c01 * e1
-        sx[i][1] = xs_l[i][1] + c10 * e0 + c11 * e1
-        g00 = sp[i + 1][0] - q00
-        g01 = sp[i + 1][1] - q01
-        g11 = sp[i + 1][2] - q11
-        # C G C'
-        h00 = c00 * g00 + c01 * g01
-        h01 = c00 * g01 + c01 * g11
-        h10 = c10 * g00 + c11 * g01
-        h11 = c10 * g01 + c11 * g11
-        sp[i][0] = a00 + h00 * c00 + h01 * c01
-        sp[i][1] = a01 + h00 * c10 + h01 * c11
-        sp[i][2] = a11 + h10 * c10 + h11 * c11
-    return np.asarray(sx), np.asarray(sp)
+    from pdr import heading_step as step  # the compiled backward pass
+
+    f = [np.ascontiguousarray(a, dtype=np.float64) for a in (xs, ps, xp, pp)]
+    dt = np.ascontiguousarray(np.broadcast_to(np.asarray(dt, dtype=np.float64), (f[0].shape[0],)))
+    sx, sp = np.empty_like(f[0]), np.empty_like(f[1])
+    step.rts_run(*f, dt, sx, sp)
+    return sx, sp
 
 
 class HeadingFilter:

@@ -57,6 +57,7 @@ def pack_parameters(step, cfg, calibration, off: float, exp_b: float | None,  # 
                     fu.reset_after_s, fu.initial_bias_sigma_deg_s)
     par[step.P_CK_TOL_B], par[step.P_CK_TOL_D] = float(fu.max_field_dev_ut), float(fu.max_dip_dev_deg)
     par[step.P_FIELD_TURN_DEG], par[step.P_FIELD_TAU] = float(fu.field_turn_max_deg), float(fu.field_turn_tau_s)
+    par[step.P_FIELD_TURN_COS] = math.cos(math.radians(fu.field_turn_max_deg))  # the band as a cosine (no acos a sample)
     if exp_b is not None:
         par[step.P_CK_MODEL_B], par[step.P_CK_MODEL_B_ON] = float(exp_b), 1.0
     if exp_d is not None:

@@ -50,6 +50,7 @@ from pdr.heading_step.filter import (
     kf_predict,
     kf_reset,
     kf_update,
+    rts_run,
 )
 from pdr.heading_step.jit import (
     PACKAGE_STAMP,
@@ -195,6 +196,7 @@ from pdr.heading_step.layout import (
     P_CK_WARMUP,
     P_DT,
     P_FIELD_TAU,
+    P_FIELD_TURN_COS,
     P_FIELD_TURN_DEG,
     P_H0,
     P_HC,
@@ -341,7 +343,7 @@ __all__ = [
     "P_BIAS_TAU", "P_CAL_MODE", "P_CAL_ON", "P_CK_MODEL_B", "P_CK_MODEL_B_ON", "P_CK_MODEL_D",
     "P_CK_MODEL_D_ON", "P_CK_TOL_B", "P_CK_TOL_D", "P_CK_WARMUP", "P_DT", "P_H0", "P_HC", "P_HM", "P_KF_G2",
     "P_KF_P11_0", "P_KF_QB", "P_KF_QH", "P_KF_RESET", "P_MAX_GAP", "P_MIN_FRAC", "P_OFF", "P_OS_ONLY",
-    "P_REF_ON", "P_S", "P_SIG_C2", "P_FIELD_TAU", "P_FIELD_TURN_DEG", "P_TILT_BAND", "P_TILT_MAX_DT", "P_TILT_RATE2", "P_TILT_TAU",
+    "P_REF_ON", "P_S", "P_SIG_C2", "P_FIELD_TAU", "P_FIELD_TURN_COS", "P_FIELD_TURN_DEG", "P_TILT_BAND", "P_TILT_MAX_DT", "P_TILT_RATE2", "P_TILT_TAU",
     "P_TUMBLE_K2", "P_TUMBLE_W", "P_USE_RAW", "P_WINDOW", "Q_COLS", "RF_ACC6", "RF_ACCEPTED", "RF_CNT",
     "RF_H", "RF_H_ON", "RF_M_LAST", "RF_M_START", "RF_NN", "RF_N_ROWS", "RF_ORIGIN", "RF_PREV", "RF_RR",
     "RF_S2", "RF_S2_ON", "RF_SC", "RF_SCALE", "RF_SIG", "RF_SIG_ON", "RF_SOLVES", "RF_TBIN", "RF_TURN",
@@ -353,7 +355,7 @@ __all__ = [
     "TL_READY", "TL_S", "TL_TURN", "TL_T_ACC", "TL_T_GYRO", "TL_W2", "TOTAL_BINS", "TOTAL_BIN_UT", "TWO_PI",
     "axis_turn", "axis_turn_rows", "axis_turned", "batch_run", "bias_correct", "bias_reset", "check_close",
     "check_reset", "check_update", "core_event", "core_reset", "fill", "intake_push", "intake_reset",
-    "kf_predict", "kf_reset", "kf_update", "new_par", "provider_buffers", "provider_call", "refine_reset", "refine_update",
+    "kf_predict", "kf_reset", "kf_update", "new_par", "provider_buffers", "provider_call", "refine_reset", "refine_update", "rts_run",
     "set_bias", "set_filter", "set_refine", "set_tilt", "tilt_correct", "tilt_predict", "tilt_reset",
     "tilt_run", "tracked_axis", "walk_axis_yz",
 ]

@@ -80,6 +80,7 @@ from pdr.heading_step.layout import (
     P_CAL_ON,
     P_DT,
     P_FIELD_TAU,
+    P_FIELD_TURN_COS,
     P_FIELD_TURN_DEG,
     P_H0,
     P_HC,
@@ -306,7 +307,8 @@ def _turns_with_the_gyro(p, st, t, x, y, z, total):
     fx, fy, fz = st[O_CO + CO_FX], st[O_CO + CO_FX + 1], st[O_CO + CO_FX + 2]
     fn = math.sqrt(fx * fx + fy * fy + fz * fz)
     c = (x * fx + y * fy + z * fz) / (total * fn) if fn > 0.0 else 1.0
-    ang = math.degrees(math.acos(c if c < 1.0 else 1.0)) if c > -1.0 else 180.0
+    # the angle within the band: cos(angle) ≥ cos(band) (acos is monotonic; a band of 180° takes any)
+    ok = c >= p[P_FIELD_TURN_COS] or p[P_FIELD_TURN_DEG] >= 180.0
     dt = t - st[O_CO + CO_F_T]
     dt = 0.0 if dt < 0.0 else (1.0 if dt > 1.0 else dt)
     a = -math.expm1(-dt / p[P_FIELD_TAU])
@@ -314,7 +316,7 @@ def _turns_with_the_gyro(p, st, t, x, y, z, total):
     st[O_CO + CO_FX + 1] += a * (y - fy)
     st[O_CO + CO_FX + 2] += a * (z - fz)
     st[O_CO + CO_F_T] = t
-    return ang <= p[P_FIELD_TURN_DEG]
+    return ok
 
 
 @inner

@@ -180,3 +180,46 @@ def kf_update(p, s, o, z, r, dt):
     return True
 
 
+
+
+@pyjit
+def rts_run(xs, ps, xp, pp, dt, sx, sp):
+    """Rauch–Tung–Striebel backward over K filter nodes (:func:`pdr.heading.fusion.rts_smooth`), into ``sx``, ``sp``.
+
+    ``xs``, ``xp`` (K, 2) posterior and prior states ``[ψ, b]``; ``ps``, ``pp`` (K, 3) their
+    covariances ``(P00, P01, P11)``; ``dt`` (K,) node intervals, s. ``C_k = P_k F_k+1' (P⁻_k+1)⁻¹``,
+    ``x̂_k = x_k + C_k (x̂_k+1 − x⁻_k+1)``, ``P̂_k = P_k + C_k (P̂_k+1 − P⁻_k+1) C_k'`` (2 × 2, in scalars).
+    """
+    k = xs.shape[0]
+    if k == 0:
+        return
+    for j in range(2):
+        sx[k - 1, j] = xs[k - 1, j]
+    for j in range(3):
+        sp[k - 1, j] = ps[k - 1, j]
+    for i in range(k - 2, -1, -1):
+        a00, a01, a11 = ps[i, 0], ps[i, 1], ps[i, 2]
+        d = dt[i + 1]
+        m00, m01 = a00 - d * a01, a01  # P_k F' with F' = [[1, 0], [−d, 1]]
+        m10, m11 = a01 - d * a11, a11
+        q00, q01, q11 = pp[i + 1, 0], pp[i + 1, 1], pp[i + 1, 2]
+        det = q00 * q11 - q01 * q01
+        i00, i01, i11 = q11 / det, -q01 / det, q00 / det
+        c00 = m00 * i00 + m01 * i01
+        c01 = m00 * i01 + m01 * i11
+        c10 = m10 * i00 + m11 * i01
+        c11 = m10 * i01 + m11 * i11
+        e0 = sx[i + 1, 0] - xp[i + 1, 0]
+        e1 = sx[i + 1, 1] - xp[i + 1, 1]
+        sx[i, 0] = xs[i, 0] + c00 * e0 + c01 * e1
+        sx[i, 1] = xs[i, 1] + c10 * e0 + c11 * e1
+        g00 = sp[i + 1, 0] - q00
+        g01 = sp[i + 1, 1] - q01
+        g11 = sp[i + 1, 2] - q11
+        h00 = c00 * g00 + c01 * g01  # C G C'
+        h01 = c00 * g01 + c01 * g11
+        h10 = c10 * g00 + c11 * g01
+        h11 = c10 * g01 + c11 * g11
+        sp[i, 0] = a00 + h00 * c00 + h01 * c01
+        sp[i, 1] = a01 + h00 * c10 + h01 * c11
+        sp[i, 2] = a11 + h10 * c10 + h11 * c11

@@ -116,10 +116,14 @@ def intake_push(p, st, q, rf, out, n_out, nodes, k, t, x, y, z):
     ``reorder_window_s`` and released in time order through :func:`core_event`. ``q`` None: no
     buffer (the events come in order); ``rf`` None: no hard-iron refinement (both then compiled out).
     """
+    max_gap = p[P_MAX_GAP]
+    newest = st[O_IN + IN_NEWEST]
+    if st[O_IN + IN_N_JUMP] == 0.0 and t >= st[O_IN + IN_RELEASED] and (newest == -np.inf or t <= newest + max_gap):
+        # the usual sample: nothing held, not late, not far (what the loop below does with it, in short)
+        return _accept(p, st, q, rf, out, n_out, nodes, k, t, x, y, z)
     w = O_IN + IN_WORK  # st[w:w + 40]: the samples to work through (this one, or a session's held ones)
     st[w], st[w + 1], st[w + 2], st[w + 3], st[w + 4] = k, t, x, y, z
     nw, i = 1, 0
-    max_gap = p[P_MAX_GAP]
     while i < nw:
         k, t, x, y, z = int(st[w + 5 * i]), st[w + 5 * i + 1], st[w + 5 * i + 2], st[w + 5 * i + 3], st[w + 5 * i + 4]
         i += 1
