@@ -216,22 +216,29 @@ class HeadingProvider:
         off = math.radians(self.reference.offset_from_magnetic_deg(label) + cfg.heading_offset_deg)
         self.calibration = calibration
         self._label = label
-        self._names = {step.CAL_OS: "os", step.CAL_REFINED: "refined:gyro-hard-iron",
-                       step.CAL_GIVEN: "none" if calibration is None else f"calibration:{calibration.method}"}
+        # by R_CAL (step.CAL_OS 0, CAL_REFINED 1, CAL_GIVEN 2): a tuple, indexed by the int the compiled call returns
+        self._names = ("os", "refined:gyro-hard-iron", "none" if calibration is None else f"calibration:{calibration.method}")
         self._step = step
-        # the compiled call's two arrays: parameters + state (+ room for a third and fourth sample), and the
-        # reorder buffer + its rows (flattened; it grows); _par, _st and _last are views of them
-        self._ps, self._qo = step.provider_buffers(_capacity(cfg.reorder_window_s))
-        self._par = self._ps[:step.N_PAR]
+        # the compiled call's one array: parameters + state (+ room for a third and fourth sample), then the
+        # reorder buffer and its rows (it grows); _par, _st and _rows are views of it
+        self._buf = step.provider_buffer(_capacity(cfg.reorder_window_s))
+        self._views()
         self._par[:] = pack_parameters(step, cfg, calibration, off, exp_b, md)
-        self._st = self._ps[step.N_PAR:step.N_PAR + step.N_ST]
-        self._rf = self._par if self._par[step.P_REF_ON] else None  # None: the refinement compiled out
+        self._refine = bool(self._par[step.P_REF_ON])  # False: the refinement compiled out
         self._refiner = None
-        if self._par[step.P_REF_ON]:
+        if self._refine:
             self._refiner = HardIronRefiner(cfg.refine, None if calibration is None else calibration.hard_iron_ut,
                                             state=self._st[step.O_RF:step.O_RF + step.N_RF])
         step.intake_reset(self._par, self._st)
         self._call = self._first_call
+
+    def _views(self) -> None:
+        """The parameter, state and row views of the one buffer (again after it grows)."""
+        step, buf = self._step, self._buf
+        self._par = buf[:step.N_PAR]
+        self._st = buf[step.N_PAR:step.N_PAR + step.N_ST]
+        self._rows = step.provider_rows(buf)
+        self._out_at = (self._rows.shape[0] - step.OUT_SLACK) // 2  # the rows written begin after the reorder buffer
 
     def step_parameters(self) -> np.ndarray:
         """A copy of the step's parameter vector (:mod:`pdr.heading_step` layout), for a batch run of the same step."""
@@ -304,14 +311,19 @@ class HeadingProvider:
 
     def _grow(self) -> bool:
         """The reorder buffer is full: twice the room, the held samples moved to its front; False at MAX_PENDING."""
-        step, st = self._step, self._st
-        qh, qn, cap = self._count(step.IN_QH), self._count(step.IN_QN), (self._qo.shape[0] - step.OUT_SLACK) // 2
+        step = self._step
+        qh, qn, cap = self._count(step.IN_QH), self._count(step.IN_QN), self._out_at
         if cap >= self.MAX_PENDING:
             return False
-        qo = step.provider_buffers(min(2 * cap, self.MAX_PENDING))[1]
-        qo[:qn] = self._qo[qh:qh + qn]
-        st[step.O_IN + step.IN_QH] = 0.0
-        self._qo = qo
+        buf = step.provider_buffer(min(2 * cap, self.MAX_PENDING))
+        buf[:step.N_HEAD] = self._buf[:step.N_HEAD]
+        rows = step.provider_rows(buf)
+        rows[:qn] = self._rows[qh:qh + qn]
+        self._buf = buf
+        self._views()
+        self._st[step.O_IN + step.IN_QH] = 0.0
+        if self._refiner is not None:  # the refiner views the state block: the new one
+            self._refiner.state = self._st[step.O_RF:step.O_RF + step.N_RF]
         return True
 
     @property
@@ -334,19 +346,19 @@ class HeadingProvider:
         return False
 
     def _first_call(self, *args):  # noqa: ANN002, ANN202
-        self._call = compiled_entry(self._step, self._rf)  # the compiled step loaded on first use (replay_heading never needs it)
+        self._call = compiled_entry(self._step, self._refine)  # the compiled step loaded on first use (replay_heading never needs it)
         return self._call(*args)
 
     def _estimates(self, n: int) -> list[HeadingEstimate]:
         """The first ``n`` rows of the last call as estimates."""
-        label, names, cap = self._label, self._names, (self._qo.shape[0] - self._step.OUT_SLACK) // 2
-        return [_tuple(HeadingEstimate, (t, h, d, acc, label, dist != 0.0, names[cal]))
-                for t, h, d, acc, dist, cal in self._qo[cap:cap + n, :self._step.N_ESTIMATE].tolist()]
+        label, names, at = self._label, self._names, self._out_at
+        return [_tuple(HeadingEstimate, (t, h, d, acc, label, dist != 0.0, names[int(cal)]))
+                for t, h, d, acc, dist, cal in self._rows[at:at + n, :self._step.N_ESTIMATE].tolist()]
 
     def _calls(self, t_s: float, mask: int, a0, a1, a2, b0=0.0, b1=0.0, b2=0.0, samples=None) -> int:  # noqa: ANN001
         """The compiled call, again with a larger buffer while it is full; its rows written (≥ 0, 0 when dropped)."""
         while True:
-            n = self._call(self._ps, self._qo, self._rf, t_s, mask, a0, a1, a2, b0, b1, b2)[0]
+            n = self._call(self._buf, t_s, mask, a0, a1, a2, b0, b1, b2)[0]
             if n >= 0:
                 return n
             if not self._failed(n, t_s, samples):
@@ -355,7 +367,7 @@ class HeadingProvider:
     def _pack(self, acc, gyro, mag, mag_uncal) -> tuple:  # noqa: ANN001
         """The compiled call's sample arguments for any set of sensors: (mask, first three, second three).
 
-        A third and fourth sample go into the extra room of ``_ps``.
+        A third and fourth sample go into the extra room of the buffer.
         """
         mask, vals = 0, []
         for bit, v in ((1, acc), (2, gyro), (4, mag), (8, mag_uncal)):
@@ -367,7 +379,7 @@ class HeadingProvider:
             vals += [0.0] * (6 - len(vals))
         elif len(vals) > 6:
             e = self._step.N_PAR + self._step.N_ST
-            self._ps[e:e + len(vals) - 6] = vals[6:]
+            self._buf[e:e + len(vals) - 6] = vals[6:]
         return (mask, *vals[:6])
 
     def push(self, t_s: float, kind: str, xyz) -> list[HeadingEstimate]:  # noqa: ANN001
@@ -450,7 +462,7 @@ class HeadingProvider:
             if not (type(t_s) in r and type(a0) in r and type(a1) in r and type(a2) in r and type(b0) in r
                     and type(b1) in r and type(b2) in r):
                 raise TypeError  # the compiled entry would turn "1.5" or True into a number: said below
-            n, t, h, d, acc_deg, dist, cal = self._call(self._ps, self._qo, self._rf, t_s, mask, a0, a1, a2, b0, b1, b2)
+            n, t, h, d, acc_deg, dist, cal = self._call(self._buf, t_s, mask, a0, a1, a2, b0, b1, b2)
         except PdrInputError:
             raise
         except (TypeError, ValueError):  # a string, a bool, not three values: which argument, said
@@ -467,7 +479,7 @@ class HeadingProvider:
             n = self._calls(t_s, mask, a0, a1, a2, b0, b1, b2)  # with room now
             return self._estimates(n)[-1] if n else None
         # the newest estimate (the compiled call returns it)
-        return _tuple(HeadingEstimate, (t, h, d, acc_deg, self._label, dist != 0.0, self._names[cal]))
+        return _tuple(HeadingEstimate, (t, h, d, acc_deg, self._label, dist, self._names[cal]))
 
     def flush(self) -> list[HeadingEstimate]:
         """End of input: process what the reorder buffer still holds (held strays are dropped)."""

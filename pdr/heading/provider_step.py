@@ -2,7 +2,7 @@
 
 :func:`pack_parameters` writes a :class:`pdr.heading.provider.ProviderConfig` (with the
 calibration, the heading offset and the expected field) into the step's parameter vector
-(:mod:`pdr.heading_step.layout`); :func:`compiled_entry` is the compiled :func:`pdr.heading_step.provider_call` that
+(:mod:`pdr.heading_step.layout`); :func:`compiled_entry` is the compiled :func:`pdr.heading_step.provider_call` (or ``provider_call_fixed``) that
 :meth:`HeadingProvider.update` calls.
 """
 
@@ -74,18 +74,18 @@ def pack_parameters(step, cfg, calibration, off: float, exp_b: float | None,  # 
     return par
 
 
-def compiled_entry(step, rf):  # noqa: ANN001, ANN202
-    """``step.provider_call`` compiled (or loaded from the cache) for the provider's argument types: its entry point.
+def compiled_entry(step, refine: bool):  # noqa: ANN001, ANN202
+    """The compiled provider call (or loaded from the cache) for the provider's argument types: its entry point.
 
-    ``rf``: the provider's refinement switch (None: compiled out). The entry point is the compiled
-    function itself, past the dispatcher's type matching (~1 µs a call): it converts what it is
-    given to those types (ints to floats) rather than compiling another signature. Under
-    ``NUMBA_DISABLE_JIT=1`` it is the plain Python function.
+    ``refine``: :func:`pdr.heading_step.provider_call` (the hard-iron refinement on), else
+    :func:`~pdr.heading_step.provider_call_fixed` (its code compiled out); only the one a provider
+    uses is compiled. The entry point is the compiled function itself, past the dispatcher's type
+    matching (~1 µs a call): it converts what it is given to those types (ints to floats) rather
+    than compiling another signature. Under ``NUMBA_DISABLE_JIT=1`` it is the plain Python function.
     """
-    f = step.provider_call
+    f = step.provider_call if refine else step.provider_call_fixed
     if not hasattr(f, "overloads"):
         return f  # NUMBA_DISABLE_JIT=1: the Python function
-    ps, qo = step.provider_buffers(2 * step.OUT_SLACK)
-    args = (ps, qo, rf, 0.0, 16, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    args = (step.provider_buffer(2 * step.OUT_SLACK), 0.0, 16, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     f(*args)  # end of input on an empty buffer: nothing done
     return f.overloads[tuple(f.typeof_pyval(a) for a in args)].entry_point

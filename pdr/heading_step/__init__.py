@@ -147,6 +147,7 @@ from pdr.heading_step.layout import (
     N_ESTIMATE,
     N_EXTRA,
     N_G_END,
+    N_HEAD,
     N_IN,
     N_INIT,
     N_KF,
@@ -300,7 +301,8 @@ from pdr.heading_step.layout import (
     TOTAL_BINS,
     TWO_PI,
     new_par,
-    provider_buffers,
+    provider_buffer,
+    provider_rows,
     set_bias,
     set_filter,
     set_refine,
@@ -311,6 +313,7 @@ from pdr.heading_step.loop import (
     intake_push,
     intake_reset,
     provider_call,
+    provider_call_fixed,
 )
 from pdr.heading_step.refine import (
     refine_reset,
@@ -335,7 +338,7 @@ __all__ = [
     "DIP_BINS", "DIP_BIN_DEG", "FIRST_GUESS_VAR", "G0_MPS2", "GYRO", "IN_JUMP", "IN_LATE", "IN_NEWEST",
     "IN_N_JUMP", "IN_QH", "IN_QN", "IN_RELEASED", "IN_REST", "IN_SESSIONS", "IN_STRAYS", "IN_WORK", "KF_B",
     "KF_INIT", "KF_P00", "KF_P01", "KF_P11", "KF_PSI", "KF_REFUSED", "KF_USED", "MAG", "MAG_UNCAL",
-    "MIN_START_ACC_MPS2", "MODEL_FIT_MIN", "N_B", "N_BI", "N_BINS", "N_B_P", "N_CK", "N_CO", "N_ESTIMATE", "N_EXTRA", "N_G_END",
+    "MIN_START_ACC_MPS2", "MODEL_FIT_MIN", "N_B", "N_BI", "N_BINS", "N_B_P", "N_CK", "N_CO", "N_ESTIMATE", "N_EXTRA", "N_G_END", "N_HEAD",
     "N_IN", "N_INIT", "N_KF", "N_NODE", "N_P00", "N_P00_P", "N_P01", "N_P01_P", "N_P11", "N_P11_P", "N_PAR",
     "N_PSI", "N_PSI_P", "N_RF", "N_ROW", "N_RP", "N_RUNNING", "N_SESSION", "N_ST", "N_TL", "N_T_END",
     "N_USED", "OUT_SLACK", "O_BI", "O_CK", "O_CO", "O_IN", "O_KF", "O_RF", "O_TL", "PACKAGE_STAMP", "PO_RF",
@@ -355,7 +358,7 @@ __all__ = [
     "TL_READY", "TL_S", "TL_TURN", "TL_T_ACC", "TL_T_GYRO", "TL_W2", "TOTAL_BINS", "TOTAL_BIN_UT", "TWO_PI",
     "axis_turn", "axis_turn_rows", "axis_turned", "batch_run", "bias_correct", "bias_reset", "check_close",
     "check_reset", "check_update", "core_event", "core_reset", "fill", "intake_push", "intake_reset",
-    "kf_predict", "kf_reset", "kf_update", "new_par", "provider_buffers", "provider_call", "refine_reset", "refine_update", "rts_run",
+    "kf_predict", "kf_reset", "kf_update", "new_par", "provider_buffer", "provider_call", "provider_call_fixed", "provider_rows", "refine_reset", "refine_update", "rts_run",
     "set_bias", "set_filter", "set_refine", "set_tilt", "tilt_correct", "tilt_predict", "tilt_reset",
     "tilt_run", "tracked_axis", "walk_axis_yz",
 ]

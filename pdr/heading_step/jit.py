@@ -26,7 +26,7 @@ class _PackageCache(FunctionCache):
         return (*super()._index_key(sig, codegen), PACKAGE_STAMP)
 
 
-def _compiled(signature: str | None = None, **options):  # noqa: ANN003, ANN202
+def _compiled(signature: str | None = None, nogil: bool = True, **options):  # noqa: ANN003, ANN202
     """``njit`` cached under the package stamp; where numba finds no writable cache folder, compiled per process.
 
     numba writes its cache beside the package's files (``pdr/heading_step/__pycache__``), or where
@@ -38,9 +38,9 @@ def _compiled(signature: str | None = None, **options):  # noqa: ANN003, ANN202
 
     def deco(f):  # noqa: ANN001, ANN202
         try:
-            d = njit(cache=True, nogil=True, **options)(f)
+            d = njit(cache=True, nogil=nogil, **options)(f)
         except RuntimeError:  # "cannot cache function ...: no locator available"
-            d = njit(cache=False, nogil=True, **options)(f)
+            d = njit(cache=False, nogil=nogil, **options)(f)
         else:
             if hasattr(d, "enable_caching"):  # not under NUMBA_DISABLE_JIT=1 (a plain function then)
                 d._cache = _PackageCache(f)  # the dispatcher's cache (what enable_caching sets), keyed on the package
@@ -62,6 +62,8 @@ def _compiled(signature: str | None = None, **options):  # noqa: ANN003, ANN202
 # no calls inside (LLVM does not inline a callee this big by itself: each call passed every array
 # as its 7–9 fields on the stack, ~20 % of the batch loop), at no cost in typing.
 pyjit = _compiled(_nrt=False, forceinline=True)  # called from Python too
+# a call of ~1 µs keeps the GIL: releasing and taking it again costs more than the call's own work
+pycall = _compiled(nogil=False, _nrt=False, forceinline=True)
 inner = _compiled(_nrt=False, forceinline=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)  # from compiled code only
 alloc = _compiled()  # allocates arrays: reference counting on
 

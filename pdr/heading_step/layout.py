@@ -110,7 +110,8 @@ CAL_OS, CAL_REFINED, CAL_GIVEN = 0.0, 1.0, 2.0  # R_CAL: "os", "refined:gyro-har
 N_NODE = 16
 Q_COLS = 5
 OUT_SLACK = 16  # out rows beyond the reorder buffer's capacity (the last one: the newest estimate)
-N_EXTRA = 6  # after par and st in a provider's ``ps``: a third and fourth sample of one call
+N_EXTRA = 6  # after par and st in a provider's buffer: a third and fourth sample of one call
+N_HEAD = N_PAR + N_ST + N_EXTRA  # where a provider's buffer's rows begin
 
 
 
@@ -120,14 +121,19 @@ def new_par() -> np.ndarray:
     return np.zeros(N_PAR)
 
 
-def provider_buffers(cap: int) -> tuple[np.ndarray, np.ndarray]:
-    """A provider's two arrays for :func:`pdr.heading_step.provider_call`, zeros.
+def provider_buffer(cap: int) -> np.ndarray:
+    """A provider's one array for :func:`pdr.heading_step.provider_call`, zeros.
 
-    ``ps`` (:data:`N_PAR` + :data:`N_ST` + :data:`N_EXTRA`): parameters, state, room for two
-    samples; ``qo`` (2 ``cap`` + :data:`OUT_SLACK`, :data:`N_ROW`): a reorder buffer of ``cap``
-    samples, then its rows.
+    :data:`N_HEAD` values (parameters :data:`N_PAR`, state :data:`N_ST`, room for two samples
+    :data:`N_EXTRA`), then (2 ``cap`` + :data:`OUT_SLACK`) rows of :data:`N_ROW`: a reorder buffer
+    of ``cap`` samples, then its rows.
     """
-    return np.zeros(N_PAR + N_ST + N_EXTRA), np.zeros((2 * cap + OUT_SLACK, N_ROW))
+    return np.zeros(N_HEAD + (2 * cap + OUT_SLACK) * N_ROW)
+
+
+def provider_rows(buf: np.ndarray) -> np.ndarray:
+    """The rows of a provider's buffer (:func:`provider_buffer`) as a (2 cap + :data:`OUT_SLACK`, :data:`N_ROW`) view."""
+    return buf[N_HEAD:].reshape(-1, N_ROW)
 
 
 def set_tilt(par: np.ndarray, tau_s: float, acc_band_mps2: float, rate_scale_radps: float,

@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from pdr.heading_step.core import core_event, core_reset
-from pdr.heading_step.jit import alloc, fill, inner, pyjit
+from pdr.heading_step.jit import alloc, fill, inner, pycall, pyjit
 from pdr.heading_step.layout import (
     CO_NODES_LOGGED,
     CO_SESSION,
@@ -23,8 +23,10 @@ from pdr.heading_step.layout import (
     IN_STRAYS,
     IN_WORK,
     N_CO,
+    N_HEAD,
     N_IN,
     N_PAR,
+    N_ROW,
     N_ST,
     O_CO,
     O_IN,
@@ -174,25 +176,12 @@ def intake_push(p, st, q, rf, out, n_out, nodes, k, t, x, y, z):
 
 
 # === entry points ===============================================================================
-@pyjit
-def provider_call(ps, qo, rf, t, mask, a0, a1, a2, b0, b1, b2):
-    """``HeadingProvider.update`` / ``push`` / ``flush``: the samples of one call, in the order acc, gyro, mag, mag_uncal.
-
-    Two arrays (:func:`provider_buffers`), the fewer to unbox: ``ps`` = parameters (:data:`N_PAR`),
-    state (:data:`N_ST`) and room for two more samples (:data:`N_EXTRA`); ``qo`` (2 cap +
-    :data:`OUT_SLACK`, :data:`N_ROW`) = the reorder buffer (its first cap rows, :data:`Q_COLS`
-    columns used) then the rows written. ``mask`` bits: 1 acc, 2 gyro, 4 mag, 8 mag_uncal; the
-    first kind present is ``a0, a1, a2``, the second ``b0, b1, b2``, a third and fourth in
-    ``ps``'s extra room; 16: end of input (the buffer released, held strays dropped). ``rf`` None:
-    no hard-iron refinement (compiled out), else any array.
-
-    Returns (n, then the first :data:`N_ESTIMATE` columns of the newest row): n the rows written;
-    −1: the buffer is full (nothing done; grow ``qo``); −2: ``t`` is not finite; −3 − kind: a
-    sample of that kind is not finite or beyond :data:`SAMPLE_LIMITS` (nothing done). Allocates
-    nothing: no reference counting.
-    """
-    p = ps[:N_PAR]
-    st = ps[N_PAR:N_PAR + N_ST]
+@inner
+def _provider_call(buf, rf, t, mask, a0, a1, a2, b0, b1, b2):
+    """:func:`provider_call` and :func:`provider_call_fixed` (``rf`` None: no refinement, compiled out)."""
+    p = buf[:N_PAR]
+    st = buf[N_PAR:N_PAR + N_ST]
+    qo = buf[N_HEAD:].reshape((buf.shape[0] - N_HEAD) // N_ROW, N_ROW)
     cap = (qo.shape[0] - OUT_SLACK) // 2
     q = qo[:cap]
     out = qo[cap:]
@@ -217,18 +206,44 @@ def provider_call(ps, qo, rf, t, mask, a0, a1, a2, b0, b1, b2):
                         x, y, z = b0, b1, b2
                     else:
                         e = N_PAR + N_ST + 3 * (slot - 2)
-                        x, y, z = ps[e], ps[e + 1], ps[e + 2]
+                        x, y, z = buf[e], buf[e + 1], buf[e + 2]
                     slot += 1
                     if check == 0:
                         if not x * x + y * y + z * z <= SAMPLE_LIMITS2[k]:  # NaN fails too
-                            return -3 - k, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+                            return -3 - k, 0.0, 0.0, 0.0, 0.0, False, 0
                     else:
                         n = intake_push(p, st, q, rf, out, n, nodes, np.int64(k), t, x, y, z)
     if n <= 0:
-        return n, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        return n, 0.0, 0.0, 0.0, 0.0, False, 0
     r = n - 1
-    return (n, out[r, R_T], out[r, R_HEAD_DEG], out[r, R_DEV_DEG], out[r, R_ACC_DEG], out[r, R_DISTURBED],
-            out[r, R_CAL])
+    return (n, out[r, R_T], out[r, R_HEAD_DEG], out[r, R_DEV_DEG], out[r, R_ACC_DEG], bool(out[r, R_DISTURBED] != 0.0),
+            int(out[r, R_CAL]))
+
+
+@pycall
+def provider_call(buf, t, mask, a0, a1, a2, b0, b1, b2):
+    """``HeadingProvider.update`` / ``push`` / ``flush``: the samples of one call, in the order acc, gyro, mag, mag_uncal.
+
+    One array to unbox (:func:`provider_buffer`): ``buf`` = parameters (:data:`N_PAR`), state
+    (:data:`N_ST`), room for two more samples (:data:`N_EXTRA`), then (2 cap + :data:`OUT_SLACK`)
+    rows of :data:`N_ROW`: the reorder buffer (its first cap rows, :data:`Q_COLS` columns used),
+    then the rows written. ``mask`` bits: 1 acc, 2 gyro, 4 mag, 8 mag_uncal; the first kind
+    present is ``a0, a1, a2``, the second ``b0, b1, b2``, a third and fourth in the extra room;
+    16: end of input (the buffer released, held strays dropped). With the hard-iron refinement.
+
+    Returns (n, then the first :data:`N_ESTIMATE` columns of the newest row, disturbed as a bool and
+    the calibration as an int: what ``HeadingEstimate`` takes at once): n the rows written;
+    −1: the buffer is full (nothing done; grow ``buf``); −2: ``t`` is not finite; −3 − kind: a
+    sample of that kind is not finite or beyond :data:`SAMPLE_LIMITS` (nothing done). Allocates
+    nothing: no reference counting.
+    """
+    return _provider_call(buf, buf, t, mask, a0, a1, a2, b0, b1, b2)
+
+
+@pycall
+def provider_call_fixed(buf, t, mask, a0, a1, a2, b0, b1, b2):
+    """:func:`provider_call` without the hard-iron refinement (``refine`` None): its code compiled out."""
+    return _provider_call(buf, None, t, mask, a0, a1, a2, b0, b1, b2)
 
 
 @alloc
