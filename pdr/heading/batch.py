@@ -150,15 +150,15 @@ def replay_heading(
     cap = int(span / dt) + 2 * (n_gaps + 2) + 8
     # no raw magnetometer or the refinement off: its code is compiled out of the loop (rf None)
     rf = par if par[step.P_REF_ON] != 0.0 and streams[MAG_UNCAL][0].size else None
-    st0 = st.copy()
     while True:
+        ps = np.concatenate([par, st])  # one array (batch_run's docstring says why)
         rows = np.empty((n_gyro + step.OUT_SLACK, step.N_ROW))  # a row per gyroscope sample at most
         nodes = np.empty((cap, step.N_NODE))
-        n_rows, n_nodes = step.batch_run(par, st, *(a for ts in streams for a in ts), rows, nodes, rf)
+        n_rows, n_nodes = step.batch_run(ps, *(a for ts in streams for a in ts), rows, nodes, rf)
         if n_nodes <= cap:
             break
         cap = n_nodes + 8  # more nodes than the bound (should not happen): again with room
-        st[:] = st0
+    st[:] = ps[step.N_PAR:]  # the provider's state (its refiner, its counts) after the recording
     rows, nodes = rows[:n_rows], nodes[:n_nodes]
     if n_rows == 0:
         raise ConfigError("heading replay: expected gyroscope samples after an accelerometer sample, found none")

@@ -66,6 +66,7 @@ pyjit = _compiled(_nrt=False, forceinline=True)  # called from Python too
 pycall = _compiled(nogil=False, _nrt=False, forceinline=True)
 inner = _compiled(_nrt=False, forceinline=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)  # from compiled code only
 alloc = _compiled()  # allocates arrays: reference counting on
+batch = _compiled(_nrt=False)  # a loop over a recording: allocates nothing, no reference counting (atomics per event)
 
 
 @_compiled("void(float64[::1], int64, int64, float64)", _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)

@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from pdr.heading_step.core import core_event, core_reset
-from pdr.heading_step.jit import alloc, fill, inner, pycall, pyjit
+from pdr.heading_step.jit import batch, fill, inner, pycall, pyjit
 from pdr.heading_step.layout import (
     CO_NODES_LOGGED,
     CO_SESSION,
@@ -246,9 +246,13 @@ def provider_call_fixed(buf, t, mask, a0, a1, a2, b0, b1, b2):
     return _provider_call(buf, None, t, mask, a0, a1, a2, b0, b1, b2)
 
 
-@alloc
-def batch_run(p, st, t0, v0, t1, v1, t2, v2, t3, v3, rows, nodes, rf):
+@batch
+def batch_run(ps, t0, v0, t1, v1, t2, v2, t3, v3, rows, nodes, rf):
     """The whole recording through :func:`intake_push`, in one loop: the streams merged as it goes.
+
+    ``ps``: the parameters (:data:`N_PAR`) then the state (:data:`N_ST`), one array: the compiler
+    then knows that a write to the state leaves every parameter as it was (two arrays might overlap),
+    and keeps them in registers.
 
     ``t0, v0`` … ``t3, v3``: the accelerometer, gyroscope, magnetometer and raw magnetometer
     streams ((N,) times, (N, 3) values; empty when absent), each in time order; the next event is
@@ -256,9 +260,11 @@ def batch_run(p, st, t0, v0, t1, v1, t2, v2, t3, v3, rows, nodes, rf):
     Every row an event writes goes straight into ``rows`` (one per gyroscope sample once the tilt
     is ready: ``rows`` needs at least as many rows as there are gyroscope samples), every closed
     filter node into ``nodes``. Returns (rows written, nodes closed); nodes beyond ``nodes``' length
-    are counted but not written (call again with more room). ``par`` must have ``P_WINDOW`` 0 (the
+    are counted but not written (call again with more room). The parameters must have ``P_WINDOW`` 0 (the
     events are in order) and ``P_ALL_ROWS`` 1.
     """
+    p = ps[:N_PAR]
+    st = ps[N_PAR:N_PAR + N_ST]
     q = None  # no reorder buffer: the events are merged in order (its code compiled out)
     nr = np.int64(0)
     i0 = i1 = i2 = i3 = 0
@@ -273,19 +279,20 @@ def batch_run(p, st, t0, v0, t1, v1, t2, v2, t3, v3, rows, nodes, rf):
             k, tb = 2, t2[i2]
         if i3 < n3 and (k < 0 or t3[i3] < tb):
             k, tb = 3, t3[i3]
+        # the sample read in its branch (an array variable assigned per event would count its references)
         if k == 0:
-            v, i = v0, i0
+            x, y, z = v0[i0, 0], v0[i0, 1], v0[i0, 2]
             i0 += 1
         elif k == 1:
-            v, i = v1, i1
+            x, y, z = v1[i1, 0], v1[i1, 1], v1[i1, 2]
             i1 += 1
         elif k == 2:
-            v, i = v2, i2
+            x, y, z = v2[i2, 0], v2[i2, 1], v2[i2, 2]
             i2 += 1
         elif k == 3:
-            v, i = v3, i3
+            x, y, z = v3[i3, 0], v3[i3, 1], v3[i3, 2]
             i3 += 1
         else:
             break
-        nr = intake_push(p, st, q, rf, rows, nr, nodes, np.int64(k), tb, v[i, 0], v[i, 1], v[i, 2])
+        nr = intake_push(p, st, q, rf, rows, nr, nodes, np.int64(k), tb, x, y, z)
     return nr, int(st[O_CO + CO_NODES_LOGGED])
