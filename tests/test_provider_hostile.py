@@ -78,6 +78,17 @@ def test_a_sample_that_is_not_three_real_numbers_in_range_is_refused_by_name(bad
         HeadingProvider().update(1.0, acc=bad)
 
 
+@pytest.mark.parametrize("bad", ["123", (True, 0.0, 9.8), ("1.5", 0.0, 0.0), (1.0, 2.0)])
+@pytest.mark.parametrize("name", ["gyro", "mag", "mag_uncal"])
+def test_any_sample_of_a_call_of_several_is_refused_by_name(name, bad):
+    # a third and fourth sample take another way into the compiled call: checked as the first two are
+    samples = {"acc": G, "gyro": W, "mag": M, "mag_uncal": M, name: bad}
+    p = HeadingProvider()
+    with pytest.raises(PdrInputError, match=name):
+        p.update(1.0, **samples)
+    assert p.pending_samples == 0
+
+
 times = st.one_of(st.floats(-1e12, 1e12, allow_nan=False), st.sampled_from([0.0, 36.0, 1e10, -1e10]))
 vec = st.tuples(*[st.floats(-100.0, 100.0, allow_nan=False)] * 3)
 event = st.tuples(times, st.sampled_from(["acc", "gyro", "mag", "mag_uncal"]), vec)

@@ -367,7 +367,8 @@ class HeadingProvider:
     def _pack(self, acc, gyro, mag, mag_uncal) -> tuple:  # noqa: ANN001
         """The compiled call's sample arguments for any set of sensors: (mask, first three, second three).
 
-        A third and fourth sample go into the extra room of the buffer.
+        A third and fourth sample go into the extra room of the buffer. Raises TypeError when a
+        value is not of :data:`REAL_TYPES` (``update`` then says which).
         """
         mask, vals = 0, []
         for bit, v in ((1, acc), (2, gyro), (4, mag), (8, mag_uncal)):
@@ -375,6 +376,8 @@ class HeadingProvider:
                 x, y, z = v
                 mask |= bit
                 vals += (x, y, z)
+        if not all(type(v) in REAL_TYPES for v in vals):
+            raise TypeError  # a third or fourth sample goes through numpy, which would take "1.5" or True
         if len(vals) < 6:
             vals += [0.0] * (6 - len(vals))
         elif len(vals) > 6:
@@ -443,25 +446,26 @@ class HeadingProvider:
                     self._no_gyro_since = False
                 else:
                     self._check_gyroscope(t_s)
-            # the usual calls (acc + gyro, one sensor) unpacked here; any other set by _pack
+            # the usual calls (acc + gyro, one sensor) unpacked here; any other set by _pack. Every value
+            # checked: the compiled entry would turn "1.5" or True into a number (the zeros put here need not be)
+            r = REAL_TYPES
             if mag is None and mag_uncal is None and (acc is not None or gyro is not None):
-                if acc is None:
-                    mask, (a0, a1, a2) = 2, gyro
-                    b0 = b1 = b2 = 0.0
-                elif gyro is None:
-                    mask, (a0, a1, a2) = 1, acc
-                    b0 = b1 = b2 = 0.0
-                else:
+                if acc is not None and gyro is not None:
                     mask, (a0, a1, a2), (b0, b1, b2) = 3, acc, gyro
+                    ok = type(b0) in r and type(b1) in r and type(b2) in r
+                else:
+                    mask, (a0, a1, a2) = (1, acc) if gyro is None else (2, gyro)
+                    b0 = b1 = b2 = 0.0
+                    ok = True
             elif acc is None and gyro is None and (mag is None) != (mag_uncal is None):
                 mask, (a0, a1, a2) = (4, mag) if mag is not None else (8, mag_uncal)
                 b0 = b1 = b2 = 0.0
+                ok = True
             else:
                 mask, a0, a1, a2, b0, b1, b2 = self._pack(acc, gyro, mag, mag_uncal)
-            r = REAL_TYPES
-            if not (type(t_s) in r and type(a0) in r and type(a1) in r and type(a2) in r and type(b0) in r
-                    and type(b1) in r and type(b2) in r):
-                raise TypeError  # the compiled entry would turn "1.5" or True into a number: said below
+                ok = True  # _pack checked them
+            if not (ok and type(t_s) in r and type(a0) in r and type(a1) in r and type(a2) in r):
+                raise TypeError  # said below, argument by argument
             n, t, h, d, acc_deg, dist, cal = self._call(self._buf, t_s, mask, a0, a1, a2, b0, b1, b2)
         except PdrInputError:
             raise
