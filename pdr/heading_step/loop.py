@@ -76,11 +76,21 @@ def _straight(p, st, rf, out, n_out, nodes, k, t, x, y, z):
 
 @inner
 def _accept(p, st, q, rf, out, n_out, nodes, k, t, x, y, z):
-    """A sample into the reorder buffer (``q`` None: straight through), then what is due released."""
-    if q is None:  # the batch: no buffer (pruned before typing)
-        return _straight(p, st, rf, out, n_out, nodes, k, t, x, y, z)
-    if p[P_WINDOW] == 0.0 and st[O_IN + IN_QN] == 0:
-        return _straight(p, st, rf, out, n_out, nodes, k, t, x, y, z)
+    """A sample into the reorder buffer (``q`` None: straight through), then what is due released.
+
+    Every function of the step is inlined where it is called (``forceinline``): one call site of
+    :func:`_straight` here (and of this in :func:`intake_push`), else the whole step would be
+    compiled once more per site.
+    """
+    if q is not None:  # None: the batch, no buffer (pruned before typing)
+        if p[P_WINDOW] != 0.0 or st[O_IN + IN_QN] != 0:
+            return _hold(p, st, q, rf, out, n_out, nodes, k, t, x, y, z)
+    return _straight(p, st, rf, out, n_out, nodes, k, t, x, y, z)
+
+
+@inner
+def _hold(p, st, q, rf, out, n_out, nodes, k, t, x, y, z):
+    """The sample held in the reorder buffer (stable, by time then kind), then what is due released."""
     qh, qn = int(st[O_IN + IN_QH]), int(st[O_IN + IN_QN])
     if qh + qn >= q.shape[0]:  # compact to the front
         for i in range(qn):
@@ -118,14 +128,10 @@ def intake_push(p, st, q, rf, out, n_out, nodes, k, t, x, y, z):
     ``reorder_window_s`` and released in time order through :func:`core_event`. ``q`` None: no
     buffer (the events come in order); ``rf`` None: no hard-iron refinement (both then compiled out).
     """
-    max_gap = p[P_MAX_GAP]
-    newest = st[O_IN + IN_NEWEST]
-    if st[O_IN + IN_N_JUMP] == 0.0 and t >= st[O_IN + IN_RELEASED] and (newest == -np.inf or t <= newest + max_gap):
-        # the usual sample: nothing held, not late, not far (what the loop below does with it, in short)
-        return _accept(p, st, q, rf, out, n_out, nodes, k, t, x, y, z)
     w = O_IN + IN_WORK  # st[w:w + 40]: the samples to work through (this one, or a session's held ones)
     st[w], st[w + 1], st[w + 2], st[w + 3], st[w + 4] = k, t, x, y, z
     nw, i = 1, 0
+    max_gap = p[P_MAX_GAP]
     while i < nw:
         k, t, x, y, z = int(st[w + 5 * i]), st[w + 5 * i + 1], st[w + 5 * i + 2], st[w + 5 * i + 3], st[w + 5 * i + 4]
         i += 1
