@@ -46,7 +46,7 @@ BIN_EDGE = 0.38  # |u_i| above this counts as + or −
  P_KF_QH, P_KF_QB, P_KF_G2, P_KF_RESET, P_KF_P11_0,
  P_CK_TOL_B, P_CK_TOL_D, P_CK_MODEL_B, P_CK_MODEL_B_ON, P_CK_MODEL_D, P_CK_MODEL_D_ON, P_CK_WARMUP,
  P_DT, P_MIN_FRAC, P_SIG_C2, P_TUMBLE_W, P_TUMBLE_K2, P_OFF, P_WINDOW, P_MAX_GAP,
- P_TILT_LP, P_FIELD_TURN_DEG, P_FIELD_TAU, P_TILT_BLEND, P_ALL_ROWS) = range(P_S + 9, P_S + 9 + 37)
+ P_TILT_LP, P_FIELD_TURN_DEG, P_FIELD_TAU, P_TILT_BLEND, P_FIELD_TURN_COS, P_ALL_ROWS) = range(P_S + 9, P_S + 9 + 38)
 PO_RF = P_ALL_ROWS + 1  # the refiner's parameter block
 (RP_WINDOW, RP_MAX_GAP, RP_AGE, RP_CAP, RP_EVERY, RP_MIN_BINS, RP_MIN_TURN_DEG, RP_MAX_SCALE,
  RP_MAX_SIGMA, RP_GATE, RP_PRIOR_ON, RP_PRIOR) = range(12)  # RP_PRIOR: 3
@@ -110,7 +110,8 @@ CAL_OS, CAL_REFINED, CAL_GIVEN = 0.0, 1.0, 2.0  # R_CAL: "os", "refined:gyro-har
 N_NODE = 16
 Q_COLS = 5
 OUT_SLACK = 16  # out rows beyond the reorder buffer's capacity (the last one: the newest estimate)
-N_EXTRA = 6  # after par and st in a provider's ``ps``: a third and fourth sample of one call
+N_EXTRA = 6  # after par and st in a provider's buffer: a third and fourth sample of one call
+N_HEAD = N_PAR + N_ST + N_EXTRA  # where a provider's buffer's rows begin
 
 
 
@@ -120,14 +121,19 @@ def new_par() -> np.ndarray:
     return np.zeros(N_PAR)
 
 
-def provider_buffers(cap: int) -> tuple[np.ndarray, np.ndarray]:
-    """A provider's two arrays for :func:`pdr.heading_step.provider_call`, zeros.
+def provider_buffer(cap: int) -> np.ndarray:
+    """A provider's one array for :func:`pdr.heading_step.provider_call`, zeros.
 
-    ``ps`` (:data:`N_PAR` + :data:`N_ST` + :data:`N_EXTRA`): parameters, state, room for two
-    samples; ``qo`` (2 ``cap`` + :data:`OUT_SLACK`, :data:`N_ROW`): a reorder buffer of ``cap``
-    samples, then its rows.
+    :data:`N_HEAD` values (parameters :data:`N_PAR`, state :data:`N_ST`, room for two samples
+    :data:`N_EXTRA`), then (2 ``cap`` + :data:`OUT_SLACK`) rows of :data:`N_ROW`: a reorder buffer
+    of ``cap`` samples, then its rows.
     """
-    return np.zeros(N_PAR + N_ST + N_EXTRA), np.zeros((2 * cap + OUT_SLACK, N_ROW))
+    return np.zeros(N_HEAD + (2 * cap + OUT_SLACK) * N_ROW)
+
+
+def provider_rows(buf: np.ndarray) -> np.ndarray:
+    """The rows of a provider's buffer (:func:`provider_buffer`) as a (2 cap + :data:`OUT_SLACK`, :data:`N_ROW`) view."""
+    return buf[N_HEAD:].reshape(-1, N_ROW)
 
 
 def set_tilt(par: np.ndarray, tau_s: float, acc_band_mps2: float, rate_scale_radps: float,

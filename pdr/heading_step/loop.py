@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from pdr.heading_step.core import core_event, core_reset
-from pdr.heading_step.jit import alloc, fill, inner, pyjit
+from pdr.heading_step.jit import batch, fill, inner, pycall, pyjit
 from pdr.heading_step.layout import (
     CO_NODES_LOGGED,
     CO_SESSION,
@@ -23,8 +23,10 @@ from pdr.heading_step.layout import (
     IN_STRAYS,
     IN_WORK,
     N_CO,
+    N_HEAD,
     N_IN,
     N_PAR,
+    N_ROW,
     N_ST,
     O_CO,
     O_IN,
@@ -74,11 +76,21 @@ def _straight(p, st, rf, out, n_out, nodes, k, t, x, y, z):
 
 @inner
 def _accept(p, st, q, rf, out, n_out, nodes, k, t, x, y, z):
-    """A sample into the reorder buffer (``q`` None: straight through), then what is due released."""
-    if q is None:  # the batch: no buffer (pruned before typing)
-        return _straight(p, st, rf, out, n_out, nodes, k, t, x, y, z)
-    if p[P_WINDOW] == 0.0 and st[O_IN + IN_QN] == 0:
-        return _straight(p, st, rf, out, n_out, nodes, k, t, x, y, z)
+    """A sample into the reorder buffer (``q`` None: straight through), then what is due released.
+
+    Every function of the step is inlined where it is called (``forceinline``): one call site of
+    :func:`_straight` here (and of this in :func:`intake_push`), else the whole step would be
+    compiled once more per site.
+    """
+    if q is not None:  # None: the batch, no buffer (pruned before typing)
+        if p[P_WINDOW] != 0.0 or st[O_IN + IN_QN] != 0:
+            return _hold(p, st, q, rf, out, n_out, nodes, k, t, x, y, z)
+    return _straight(p, st, rf, out, n_out, nodes, k, t, x, y, z)
+
+
+@inner
+def _hold(p, st, q, rf, out, n_out, nodes, k, t, x, y, z):
+    """The sample held in the reorder buffer (stable, by time then kind), then what is due released."""
     qh, qn = int(st[O_IN + IN_QH]), int(st[O_IN + IN_QN])
     if qh + qn >= q.shape[0]:  # compact to the front
         for i in range(qn):
@@ -170,25 +182,12 @@ def intake_push(p, st, q, rf, out, n_out, nodes, k, t, x, y, z):
 
 
 # === entry points ===============================================================================
-@pyjit
-def provider_call(ps, qo, rf, t, mask, a0, a1, a2, b0, b1, b2):
-    """``HeadingProvider.update`` / ``push`` / ``flush``: the samples of one call, in the order acc, gyro, mag, mag_uncal.
-
-    Two arrays (:func:`provider_buffers`), the fewer to unbox: ``ps`` = parameters (:data:`N_PAR`),
-    state (:data:`N_ST`) and room for two more samples (:data:`N_EXTRA`); ``qo`` (2 cap +
-    :data:`OUT_SLACK`, :data:`N_ROW`) = the reorder buffer (its first cap rows, :data:`Q_COLS`
-    columns used) then the rows written. ``mask`` bits: 1 acc, 2 gyro, 4 mag, 8 mag_uncal; the
-    first kind present is ``a0, a1, a2``, the second ``b0, b1, b2``, a third and fourth in
-    ``ps``'s extra room; 16: end of input (the buffer released, held strays dropped). ``rf`` None:
-    no hard-iron refinement (compiled out), else any array.
-
-    Returns (n, then the first :data:`N_ESTIMATE` columns of the newest row): n the rows written;
-    −1: the buffer is full (nothing done; grow ``qo``); −2: ``t`` is not finite; −3 − kind: a
-    sample of that kind is not finite or beyond :data:`SAMPLE_LIMITS` (nothing done). Allocates
-    nothing: no reference counting.
-    """
-    p = ps[:N_PAR]
-    st = ps[N_PAR:N_PAR + N_ST]
+@inner
+def _provider_call(buf, rf, t, mask, a0, a1, a2, b0, b1, b2):
+    """:func:`provider_call` and :func:`provider_call_fixed` (``rf`` None: no refinement, compiled out)."""
+    p = buf[:N_PAR]
+    st = buf[N_PAR:N_PAR + N_ST]
+    qo = buf[N_HEAD:].reshape((buf.shape[0] - N_HEAD) // N_ROW, N_ROW)
     cap = (qo.shape[0] - OUT_SLACK) // 2
     q = qo[:cap]
     out = qo[cap:]
@@ -213,23 +212,53 @@ def provider_call(ps, qo, rf, t, mask, a0, a1, a2, b0, b1, b2):
                         x, y, z = b0, b1, b2
                     else:
                         e = N_PAR + N_ST + 3 * (slot - 2)
-                        x, y, z = ps[e], ps[e + 1], ps[e + 2]
+                        x, y, z = buf[e], buf[e + 1], buf[e + 2]
                     slot += 1
                     if check == 0:
                         if not x * x + y * y + z * z <= SAMPLE_LIMITS2[k]:  # NaN fails too
-                            return -3 - k, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+                            return -3 - k, 0.0, 0.0, 0.0, 0.0, False, 0
                     else:
                         n = intake_push(p, st, q, rf, out, n, nodes, np.int64(k), t, x, y, z)
     if n <= 0:
-        return n, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        return n, 0.0, 0.0, 0.0, 0.0, False, 0
     r = n - 1
-    return (n, out[r, R_T], out[r, R_HEAD_DEG], out[r, R_DEV_DEG], out[r, R_ACC_DEG], out[r, R_DISTURBED],
-            out[r, R_CAL])
+    return (n, out[r, R_T], out[r, R_HEAD_DEG], out[r, R_DEV_DEG], out[r, R_ACC_DEG], bool(out[r, R_DISTURBED] != 0.0),
+            int(out[r, R_CAL]))
 
 
-@alloc
-def batch_run(p, st, t0, v0, t1, v1, t2, v2, t3, v3, rows, nodes, rf):
+@pycall
+def provider_call(buf, t, mask, a0, a1, a2, b0, b1, b2):
+    """``HeadingProvider.update`` / ``push`` / ``flush``: the samples of one call, in the order acc, gyro, mag, mag_uncal.
+
+    One array to unbox (:func:`provider_buffer`): ``buf`` = parameters (:data:`N_PAR`), state
+    (:data:`N_ST`), room for two more samples (:data:`N_EXTRA`), then (2 cap + :data:`OUT_SLACK`)
+    rows of :data:`N_ROW`: the reorder buffer (its first cap rows, :data:`Q_COLS` columns used),
+    then the rows written. ``mask`` bits: 1 acc, 2 gyro, 4 mag, 8 mag_uncal; the first kind
+    present is ``a0, a1, a2``, the second ``b0, b1, b2``, a third and fourth in the extra room;
+    16: end of input (the buffer released, held strays dropped). With the hard-iron refinement.
+
+    Returns (n, then the first :data:`N_ESTIMATE` columns of the newest row, disturbed as a bool and
+    the calibration as an int: what ``HeadingEstimate`` takes at once): n the rows written;
+    −1: the buffer is full (nothing done; grow ``buf``); −2: ``t`` is not finite; −3 − kind: a
+    sample of that kind is not finite or beyond :data:`SAMPLE_LIMITS` (nothing done). Allocates
+    nothing: no reference counting.
+    """
+    return _provider_call(buf, buf, t, mask, a0, a1, a2, b0, b1, b2)
+
+
+@pycall
+def provider_call_fixed(buf, t, mask, a0, a1, a2, b0, b1, b2):
+    """:func:`provider_call` without the hard-iron refinement (``refine`` None): its code compiled out."""
+    return _provider_call(buf, None, t, mask, a0, a1, a2, b0, b1, b2)
+
+
+@batch
+def batch_run(ps, t0, v0, t1, v1, t2, v2, t3, v3, rows, nodes, rf):
     """The whole recording through :func:`intake_push`, in one loop: the streams merged as it goes.
+
+    ``ps``: the parameters (:data:`N_PAR`) then the state (:data:`N_ST`), one array: the compiler
+    then knows that a write to the state leaves every parameter as it was (two arrays might overlap),
+    and keeps them in registers.
 
     ``t0, v0`` … ``t3, v3``: the accelerometer, gyroscope, magnetometer and raw magnetometer
     streams ((N,) times, (N, 3) values; empty when absent), each in time order; the next event is
@@ -237,9 +266,11 @@ def batch_run(p, st, t0, v0, t1, v1, t2, v2, t3, v3, rows, nodes, rf):
     Every row an event writes goes straight into ``rows`` (one per gyroscope sample once the tilt
     is ready: ``rows`` needs at least as many rows as there are gyroscope samples), every closed
     filter node into ``nodes``. Returns (rows written, nodes closed); nodes beyond ``nodes``' length
-    are counted but not written (call again with more room). ``par`` must have ``P_WINDOW`` 0 (the
+    are counted but not written (call again with more room). The parameters must have ``P_WINDOW`` 0 (the
     events are in order) and ``P_ALL_ROWS`` 1.
     """
+    p = ps[:N_PAR]
+    st = ps[N_PAR:N_PAR + N_ST]
     q = None  # no reorder buffer: the events are merged in order (its code compiled out)
     nr = np.int64(0)
     i0 = i1 = i2 = i3 = 0
@@ -254,19 +285,20 @@ def batch_run(p, st, t0, v0, t1, v1, t2, v2, t3, v3, rows, nodes, rf):
             k, tb = 2, t2[i2]
         if i3 < n3 and (k < 0 or t3[i3] < tb):
             k, tb = 3, t3[i3]
+        # the sample read in its branch (an array variable assigned per event would count its references)
         if k == 0:
-            v, i = v0, i0
+            x, y, z = v0[i0, 0], v0[i0, 1], v0[i0, 2]
             i0 += 1
         elif k == 1:
-            v, i = v1, i1
+            x, y, z = v1[i1, 0], v1[i1, 1], v1[i1, 2]
             i1 += 1
         elif k == 2:
-            v, i = v2, i2
+            x, y, z = v2[i2, 0], v2[i2, 1], v2[i2, 2]
             i2 += 1
         elif k == 3:
-            v, i = v3, i3
+            x, y, z = v3[i3, 0], v3[i3, 1], v3[i3, 2]
             i3 += 1
         else:
             break
-        nr = intake_push(p, st, q, rf, rows, nr, nodes, np.int64(k), tb, v[i, 0], v[i, 1], v[i, 2])
+        nr = intake_push(p, st, q, rf, rows, nr, nodes, np.int64(k), tb, x, y, z)
     return nr, int(st[O_CO + CO_NODES_LOGGED])
