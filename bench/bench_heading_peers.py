@@ -244,14 +244,15 @@ def pipeline_config(column: str, overrides: dict | None = None):  # noqa: ANN201
     from pdr.heading.fusion import FusionConfig
     from pdr.pipeline.run import PipelineConfig
 
-    o = overrides or {}
+    o = dict(overrides or {})
+    pipe = o.pop("pipeline", {})  # PipelineConfig's own fields (--tune-accuracy: walking_sigma_deg)
     fusion = dataclasses.replace(FusionConfig(), **o.get("fusion", {}))
     if column == "pdr causal":
         fusion = dataclasses.replace(fusion, smooth=False)
     if column in ("pdr", "pdr causal"):
         rest = {g: v for g, v in o.items() if g != "fusion"}
         src = ProviderVariantSource(rest).name if rest else "auto"
-        return PipelineConfig(heading_source=src).with_heading(fusion=fusion)
+        return dataclasses.replace(PipelineConfig(heading_source=src).with_heading(fusion=fusion), **pipe)
     if column.startswith("os-fused-"):  # --tune-os-window: the source with another window
         from pdr.heading.sources import HEADING_SOURCES, OSFusedSource, register_heading_source
 
@@ -507,6 +508,46 @@ def broad_rows(br: dict[str, dict], trials: list[str]) -> list[list[str]]:
         rows.append([name, ns, *cells, f"{fmt(r)} ({best})" if best else "n/a",
                      f"{cov * 100:.0f} %" if np.isfinite(cov) else "n/a"])
     return rows
+
+
+def tune_accuracy(floors: list[str], trials: list[str], jobs: int, markdown: bool) -> None:
+    """``FusionConfig.accuracy_scale`` (BROAD, leave-one-trial-out) and ``walking_sigma_deg`` (MS, leave-one-floor-out).
+
+    Both from the filter's own σ (``accuracy_scale`` 1, ``walking_sigma_deg`` 0). BROAD: per held-out
+    trial, k = the factor that puts 68.27 % of the other trials' device-heading errors within k σ; its
+    coverage on the trial. MS (pdr causal, per waypoint segment): with k the median of the BROAD folds,
+    per held-out floor the s for which hypot(k σ, s) covers 68.27 % of the other floors' segments (a
+    0.25° grid); its coverage on the floor.
+    """
+    raw = {"fusion": {"accuracy_scale": 1.0}}
+    br = dict(zip(trials, pool_map(broad_task, [(t, raw, ("pdr",)) for t in trials], jobs), strict=True))
+    bu = {t: (br[t]["err"]["pdr"].err_deg[BROAD[t][2]], br[t]["acc"]) for t in trials}
+    rows, ks, pooled = [], [], []
+    for t in trials:
+        k = he.coverage_scale(np.concatenate([bu[x][0] for x in trials if x != t]),
+                              np.concatenate([bu[x][1] for x in trials if x != t]))
+        c, n = he.coverage(bu[t][0], k * bu[t][1])
+        ks.append(k)
+        pooled.append((c, n))
+        rows.append([f"BROAD {t[:2]}", f"k {k:.3f}", f"{c * 100:.0f} %"])
+    k_med = float(np.median(ks))
+    mtasks = [("pdr causal", {**raw, "pipeline": {"walking_sigma_deg": 0.0}}, fl, False) for fl in floors]
+    ms = {fl: r for (_, _, fl, _), r in zip(mtasks, pool_map(ms_task, mtasks, jobs), strict=True)}
+    grid = np.arange(0.0, 30.01, 0.25)
+    mpooled = []
+    for fl in floors:
+        e = np.concatenate([ms[x]["seg_err_deg"] for x in floors if x != fl])
+        sg = np.concatenate([ms[x]["seg_sigma_deg"] for x in floors if x != fl])
+        covs = np.array([he.coverage(e, np.hypot(k_med * sg, w))[0] for w in grid])
+        w = float(grid[int(np.argmin(np.abs(covs - 0.6827)))])
+        c, n = he.coverage(ms[fl]["seg_err_deg"], np.hypot(k_med * ms[fl]["seg_sigma_deg"], w))
+        mpooled.append((c, n))
+        rows.append([f"MS {fl}", f"s {w:.2f}°", f"{c * 100:.0f} %"])
+    pool = lambda cs: sum(c * n for c, n in cs) / sum(n for _, n in cs)  # noqa: E731
+    print(f"\naccuracy_deg calibrated, held out: BROAD k (device heading) chosen on the other trials, median "
+          f"{k_med:.3f}, pooled coverage {pool(pooled) * 100:.1f} %; MS s (walking direction, with that k) chosen "
+          f"on the other floors, pooled coverage {pool(mpooled) * 100:.1f} % (target 60–75 %)")
+    print(render(["unit", "fitted on the others", "held-out coverage"], rows, markdown))
 
 
 def tune_os_window(windows: list[float], floors: list[str], jobs: int, markdown: bool) -> None:
@@ -805,6 +846,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="score these candidates held out beside the defaults (e.g. tilt.tau_s=3, feed=vqf-tilt)")
     ap.add_argument("--groups", nargs="+", help="--tune: only these groups of CANDIDATES")
     ap.add_argument("--diagnose", action="store_true", help="tilt, field and gyro errors; prototypes of changes")
+    ap.add_argument("--tune-accuracy", action="store_true",
+                    help="accuracy_scale leave-one-trial-out on BROAD, then walking_sigma_deg leave-one-floor-out on MS")
     ap.add_argument("--tune-os-window", metavar="S,S,...", help="MS: os-fused's offset window chosen leave-one-floor-out "
                     "among these (s; inf allowed): the held-out P75 of each floor with the window chosen on the others")
     a = ap.parse_args(argv)
@@ -851,6 +894,8 @@ def main(argv: list[str] | None = None) -> int:
         try_candidates(a.try_, floors, trials, a.jobs, ms, br)
     if a.diagnose:
         diagnose(floors, trials, a.jobs, a.markdown, ms, br, a.windows)
+    if a.tune_accuracy and floors and trials:
+        tune_accuracy(floors, trials, a.jobs, a.markdown)
     if a.tune_os_window and floors:
         tune_os_window([float(x) for x in a.tune_os_window.split(",")], floors, a.jobs, a.markdown)
     if a.tune:

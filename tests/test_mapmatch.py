@@ -39,7 +39,8 @@ def _l_steps(fp: FloorPlan, bias_deg: float = 0.0, stride_factor: float = 1.0, s
     h = np.r_[np.full(n1, 90.0), np.full(n2, 0.0)] + bias_deg
     t = 0.55 * np.arange(1, n1 + n2 + 1)
     return StepInput(t_s=t, heading_rad=np.radians(h), stride_m=np.full(n1 + n2, stride_m * stride_factor),
-                     start_xy_m=(1.0, 1.0), start_t_s=0.0, heading_sigma_deg=np.full(n1 + n2, 5.0), floorplan=fp)
+                     start_xy_m=(1.0, 1.0), start_t_s=0.0, heading_sigma_deg=np.full(n1 + n2, 5.0),
+                     device_sigma_deg=np.full(n1 + n2, 5.0 * 0.38), floorplan=fp)  # a filter σ of 5°, calibrated
 
 
 def _true_xy(stride_m: float = 0.7) -> np.ndarray:
@@ -159,7 +160,8 @@ def test_a_wall_the_walk_goes_through_stays_a_reported_passage():
     fp = FloorPlan.from_geometry(box(0, 0, 40, 2), walls=np.array([[[20.0, 0.0], [20.0, 2.0]]]))
     n = 50
     steps = StepInput(t_s=0.55 * np.arange(1, n + 1), heading_rad=np.full(n, math.pi / 2), stride_m=np.full(n, 0.7),
-                      start_xy_m=(1.0, 1.0), start_t_s=0.0, heading_sigma_deg=np.full(n, 5.0), floorplan=fp)
+                      start_xy_m=(1.0, 1.0), start_t_s=0.0, heading_sigma_deg=np.full(n, 5.0),
+                      device_sigma_deg=np.full(n, 5.0 * 0.38), floorplan=fp)  # a filter σ of 5°, calibrated
     pos, rep = match_steps(steps, MatchConfig(seed=0))
     assert pos.x_m[-1] > 30  # it went on, it did not stay behind the wall
     assert len(rep.passages) == 1 and rep.passages[0][0] == pytest.approx(20.0, abs=1.0)

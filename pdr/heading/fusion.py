@@ -91,6 +91,13 @@ class FusionConfig:
         the phone, steel walked past. 0: the strength and dip bands alone.
     field_turn_tau_s : float
         How fast the tracked field follows the samples, s.
+    accuracy_scale : float
+        ``accuracy_deg`` = this × the filter's own 1-σ. The filter's σ (its process and compass
+        noises are set for robustness, not to be believed) overstates the error: on the 13 BROAD
+        trials (optical truth) the factor that puts 68 % of the device-heading errors within ±1σ,
+        fitted on the other twelve trials, is 0.35–0.40 on every fold (median 0.38); with it the
+        held-out coverage pooled over the trials is 67 % (``bench/bench_heading_peers.py
+        --tune-accuracy``). The filter itself (its gate, its resets) keeps its own σ.
     """
 
     dt_s: float = 0.5
@@ -108,13 +115,14 @@ class FusionConfig:
     tumble_sigma_per_rad: float = 0.0
     field_turn_max_deg: float = 10.0
     field_turn_tau_s: float = 1.0
+    accuracy_scale: float = 0.38
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.field_turn_max_deg) and 0 <= self.field_turn_max_deg <= 180):
             raise ConfigError(f"fusion.field_turn_max_deg: expected 0 (off) to 180 deg, found {self.field_turn_max_deg}")
         if not (math.isfinite(self.field_turn_tau_s) and 0 < self.field_turn_tau_s <= 60):
             raise ConfigError(f"fusion.field_turn_tau_s: expected 0 to 60 s, found {self.field_turn_tau_s}")
-        for name in ("dt_s", "sigma_compass_deg", "gate_sigma"):
+        for name in ("dt_s", "sigma_compass_deg", "gate_sigma", "accuracy_scale"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"fusion.{name}: expected > 0, found {getattr(self, name)}")
         if not 0 <= self.min_accept_fraction <= 1:

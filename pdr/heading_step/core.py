@@ -74,6 +74,7 @@ from pdr.heading_step.layout import (
     O_KF,
     O_RF,
     O_TL,
+    P_ACC_SCALE,
     P_ALL_ROWS,
     P_BIAS_ON,
     P_CAL_MODE,
@@ -209,7 +210,7 @@ def _estimate(p, st, t, ux, uy, uz, out, r):
     dev = psi if (az == 0.0 and ax == 0.0) else psi - axis_turn(ux, uy, uz, ax, ay, az)
     if st[O_KF + KF_INIT] != 0.0:  # 1-σ after the last node
         pv = st[O_KF + KF_P00] - 2.0 * tau * st[O_KF + KF_P01] + tau * tau * st[O_KF + KF_P11] + p[P_KF_QH] * tau
-        acc = math.degrees(math.sqrt(pv)) if pv > 0.0 else 0.0
+        acc = p[P_ACC_SCALE] * math.degrees(math.sqrt(pv)) if pv > 0.0 else 0.0  # the σ calibrated (FusionConfig.accuracy_scale)
         acc = acc if acc < 180.0 else 180.0
     else:
         acc = 180.0

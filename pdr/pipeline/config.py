@@ -75,6 +75,12 @@ class PipelineConfig:
         the frame the track is wanted in (reference ``given``).
     heading_offset_deg : float
         Added to every heading (on top of the profile's offset), deg clockwise.
+    walking_sigma_deg : float
+        The spread of the walking direction about the device heading plus the holding offset (how
+        the phone is held, the sway of a walk), deg: each step's ``heading_sigma_deg`` is
+        ``hypot(accuracy_deg, walking_sigma_deg)``. 13.5° puts 68 % of the MS walks' waypoint-segment
+        direction errors within ±1σ, chosen leave-one-floor-out (13.5 on four folds, 13.75 on one;
+        held-out coverage 66–72 % per floor, ``bench/bench_heading_peers.py --tune-accuracy``).
     start_xy_m : (float, float) or None
         Start point in map metres; default the first truth point, else (0, 0).
     calibration_method : str or None
@@ -123,6 +129,7 @@ class PipelineConfig:
     map_north_deg: float | None = None
     initial_heading_deg: float | None = None
     heading_offset_deg: float = 0.0
+    walking_sigma_deg: float = 13.5
     start_xy_m: tuple[float, float] | None = None
     calibration_method: str | None = None
     calibration_window_s: tuple[float, float] | None = None
@@ -165,6 +172,8 @@ class PipelineConfig:
             v = getattr(self, name)
             if v not in allowed:
                 raise ConfigError(f"pipeline.{name}: expected one of {', '.join(allowed)}, found {v!r}")
+        if not (isinstance(self.walking_sigma_deg, (int, float)) and 0.0 <= self.walking_sigma_deg <= 90.0):
+            raise ConfigError(f"pipeline.walking_sigma_deg: expected 0 to 90 deg, found {self.walking_sigma_deg!r}")
         if self.field_reference not in ("self", "wmm"):
             raise ConfigError(f"pipeline.field_reference: expected self or wmm, found {self.field_reference!r}")
         w = self.calibration_window_s

@@ -33,7 +33,8 @@ class StepInput:
         Walking direction of each step, rad clockwise from the frame's +y axis.
     stride_m : (M,) float
     heading_sigma_deg : (M,) float or None
-        1-σ of each step's heading (the heading source's accuracy), deg.
+        1-σ of each step's walking direction, deg: the device heading's accuracy and the spread of
+        how the phone is held (``PipelineConfig.walking_sigma_deg``) together.
     start_xy_m : (float, float)
         Position before the first step, frame metres.
     start_t_s : float
@@ -59,6 +60,9 @@ class StepInput:
     floor : (M,) float or None
         The barometer's floor of every step (:func:`pdr.position.levels.floors_per_step`, from the
         truth's first floor, else 0); the track's floor where the positioner gives none.
+    device_sigma_deg : (M,) float or None
+        1-σ of the device heading alone at each step (the heading source's ``accuracy_deg``), deg;
+        None: ``heading_sigma_deg`` stands for it.
     """
 
     t_s: np.ndarray
@@ -73,6 +77,7 @@ class StepInput:
     level_change: np.ndarray | None = None
     changing: np.ndarray | None = None
     stride_fitted: bool = False
+    device_sigma_deg: np.ndarray | None = None
     start_known: bool = True
     heading_t_s: np.ndarray | None = None
     floor: np.ndarray | None = None

@@ -51,6 +51,9 @@ from pdr.position.particles import ParticleRun, systematic_resample
 
 __all__ = ["MatchConfig", "MatchReport", "ParticleFilter", "match_steps", "systematic_resample"]
 
+#: Per-step heading noise while the heading has no north yet (its accuracy 180°), deg
+UNKNOWN_HEADING_NOISE_DEG = 90.0
+
 #: Most bytes the stored history (positions and resampling indices) may take.
 MAX_HISTORY_BYTES = 2_000_000_000
 
@@ -135,9 +138,10 @@ def _setup(steps: StepInput, cfg: MatchConfig) -> ParticleRun:
     psi = np.asarray(steps.heading_rad, dtype=np.float64)
     L = np.asarray(steps.stride_m, dtype=np.float64)
     m = len(psi)
-    acc = steps.heading_sigma_deg
+    acc = steps.device_sigma_deg if steps.device_sigma_deg is not None else steps.heading_sigma_deg
     acc = np.zeros(m) if acc is None else np.nan_to_num(np.asarray(acc, dtype=np.float64), nan=90.0)
-    sig_psi = np.radians(np.hypot(cfg.heading_noise_deg, cfg.noise_fraction * np.minimum(acc, 180.0)))
+    known = np.where(acc >= 180.0, UNKNOWN_HEADING_NOISE_DEG, cfg.noise_fraction * acc)  # 180: no north yet
+    sig_psi = np.radians(np.hypot(cfg.heading_noise_deg, known))
     venue = steps.venue
     plans = list(venue.levels) if venue is not None else [steps.floorplan]
     if cfg.wall_index == "grid":

@@ -32,8 +32,11 @@ class MatchConfig:
     offset_walk_deg : float
         Random walk of δ per step, deg.
     heading_noise_deg : float
-        Per-step heading noise, deg (combined with ``noise_fraction`` × the step's heading accuracy).
+        Per-step heading noise, deg (combined with ``noise_fraction`` × the step's device-heading
+        accuracy, ``StepInput.device_sigma_deg``).
     noise_fraction : float
+        0.5 / 0.38: half the heading filter's own σ, which ``accuracy_deg`` is 0.38 of
+        (``FusionConfig.accuracy_scale``), as the matcher was tuned.
     scale_sigma : float or None
         1-σ of the initial stride scale around 1; None: 0.04 for strides from a fitted profile
         (``StepInput.stride_fitted``: pdr profile, a few % off), 0.10 for the default model.
@@ -74,7 +77,7 @@ class MatchConfig:
     offset_sigma_deg: float = 5.0
     offset_walk_deg: float = 0.5
     heading_noise_deg: float = 3.0
-    noise_fraction: float = 0.5
+    noise_fraction: float = 0.5 / 0.38
     scale_sigma: float | None = None
     scale_walk: float = 0.002
     scale_range: tuple[float, float] = (0.6, 1.6)

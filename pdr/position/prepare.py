@@ -128,12 +128,16 @@ def position_input(trace, motion, hd, prof, cfg, floorplan, venue, info: dict): 
     mid = st.t_s - 0.5 * st.period_s
     h = hd.heading_rad + math.radians(prof.heading_offset_deg)
     hs = np.interp(mid, hd.t_s, h) + step_off_rad[keep]
-    sig = None if hd.accuracy_deg is None else np.interp(mid, hd.t_s, hd.accuracy_deg)
+    dev_sig = walk_sig = None
+    if hd.accuracy_deg is not None:
+        dev_sig = np.interp(mid, hd.t_s, hd.accuracy_deg)
+        # the walking direction: the device heading's σ and the spread of how the phone is held (180: unknown)
+        walk_sig = np.where(dev_sig >= 180.0, 180.0, np.hypot(dev_sig, cfg.walking_sigma_deg))
     floors = floor_inputs(trace, changes, venue, floorplan, st.t_s, start.t_s, info)
     per_step = None if changes is None else floors_per_step(changes, st.t_s, start_floor(trace, venue, floors))
     return start, StepInput(
         t_s=st.t_s, heading_rad=hs, stride_m=lengths, start_xy_m=start.xy_m, start_t_s=start.t_s,
-        heading_sigma_deg=sig, floorplan=floorplan if floors is None else floors.floorplan,
+        heading_sigma_deg=walk_sig, device_sigma_deg=dev_sig, floorplan=floorplan if floors is None else floors.floorplan,
         venue=venue if floors is not None else None,
         start_level=floors.start_level if floors else 0,
         level_change=floors.level_change if floors else None,
