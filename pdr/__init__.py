@@ -6,6 +6,7 @@ plan; every calibration choice is scored by the error of the walked path.
 """
 
 from pdr.errors import CalibrationError, ConfigError, FloorPlanError, PdrInputError, TraceError
+from pdr.lazy import lazy_exports
 
 #: public name -> the module that defines it, imported on first use (PEP 562): ``import pdr`` and the
 #: commands that need little (``pdr --help``, ``pdr info``) do not load the floor-plan geometry, the
@@ -24,20 +25,7 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str):  # noqa: ANN202
-    """The public names of :data:`_LAZY`, imported on first use."""
-    mod = _LAZY.get(name)
-    if mod is None:
-        raise AttributeError(f"module 'pdr' has no attribute {name!r}")
-    import importlib
-
-    value = getattr(importlib.import_module(mod), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted({*globals(), *_LAZY})
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY, globals())
 
 
 __version__ = "0.1.0"

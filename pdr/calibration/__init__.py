@@ -11,6 +11,8 @@
   :class:`CalibrationResult`: accepted, refused, not applicable or failed).
 """
 
+from pdr.lazy import lazy_exports
+
 #: public name -> the module that defines it, imported on first use (PEP 562): the pipeline on a
 #: recording without a raw magnetometer loads the calibration model, not the fits.
 _LAZY = {
@@ -46,20 +48,7 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str):  # noqa: ANN202
-    """A public name of :data:`_LAZY`, imported on first use."""
-    mod = _LAZY.get(name)
-    if mod is None:
-        raise AttributeError(f"module 'pdr.calibration' has no attribute {name!r}")
-    import importlib
-
-    value = getattr(importlib.import_module(mod), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted({*globals(), *_LAZY})
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY, globals())
 
 
 __all__ = [

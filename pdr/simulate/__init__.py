@@ -53,6 +53,8 @@ from __future__ import annotations
 
 __all__ = ["SimConfig", "simulate_walk", "LevelWalk", "simulate_levels_walk", "CARRIES", "GRAVITY_MPS2", "MU0_4PI"]
 
+from pdr.lazy import lazy_exports
+
 # the public names, loaded on first use (PEP 562): ``pdr simulate``'s parser reads its limits from
 # pdr.simulate.config without loading the simulator (and shapely) into every command
 _LAZY = {
@@ -66,17 +68,4 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str):  # noqa: ANN202
-    """A public name of :data:`_LAZY`, imported on first use."""
-    mod = _LAZY.get(name)
-    if mod is None:
-        raise AttributeError(f"module 'pdr.simulate' has no attribute {name!r}")
-    import importlib
-
-    value = getattr(importlib.import_module(mod), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted({*globals(), *_LAZY})
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY, globals())
