@@ -242,19 +242,15 @@ def _concat(pieces: list[tuple[Timeline, np.ndarray]]) -> Timeline:
 
 def _piece(route: np.ndarray, cfg: SimConfig, fp: FloorPlan, rng: np.random.Generator) -> Timeline:
     """The timeline of one route, its rounded corners cut less where they would touch a wall."""
-    from pdr.simulate.walk import wall_corners
+    from pdr.simulate.walk import clear_of_walls
 
     state = rng.bit_generator.state
-    tl = build_timeline(route, cfg, rng)
-    cuts = np.full(len(route), 0.4)
-    for _ in range(12):
-        near = wall_corners(fp, tl, route)
-        if near is None:
-            break
-        cuts[near] = np.where(cuts[near] > 0.01, cuts[near] / 2.0, 0.0)
-        rng.bit_generator.state = state
-        tl = build_timeline(route, cfg, rng, cuts)
-    return tl
+
+    def build(cuts: np.ndarray) -> Timeline:
+        rng.bit_generator.state = state  # the same draws for every cut
+        return build_timeline(route, cfg, rng, cuts)
+
+    return clear_of_walls(fp, route, build_timeline(route, cfg, rng), build)
 
 
 def simulate_levels_walk(

@@ -31,7 +31,7 @@ from pdr.trace import ACC, GYRO, MAG, MAG_UNCAL, PRESSURE, GroundTruth, SensorSt
 if TYPE_CHECKING:
     from pdr.floorplan import FloorPlan
 
-__all__ = ["simulate_walk", "from_timeline", "wall_corners"]
+__all__ = ["simulate_walk", "from_timeline", "wall_corners", "clear_of_walls"]
 
 
 # ----------------------------------------------------------------------------------------------
@@ -202,13 +202,8 @@ def simulate_walk(
             f"{end * rate:,.0f} samples per stream at {rate:g} Hz, over the limit: expected {samples_limit_text()}; "
             f"shorten the route, the pauses or lower --rate-hz / --truth-rate-hz")
     if floorplan is not None:  # a rounded corner that touches a wall is cut less, until none does
-        cuts = np.full(len(route), 0.4)
-        for _ in range(12):
-            near = wall_corners(floorplan, tl, route)
-            if near is None:
-                break
-            cuts[near] = np.where(cuts[near] > 0.01, cuts[near] / 2.0, 0.0)
-            tl = build_timeline(route, cfg, np.random.default_rng(seeds[1]), cuts)
+        tl = clear_of_walls(floorplan, route, tl,
+                            lambda cuts: build_timeline(route, cfg, np.random.default_rng(seeds[1]), cuts))
     return from_timeline(floorplan, cfg, tl, route, map_file, (r_carry, r_mag, r_acc, r_gyro, r_magn, r_os))
 
 
@@ -340,6 +335,18 @@ def _truth(
         t_s=t, x_m=st.x, y_m=st.y, floor=floor, series=series,
         events={"step_t_s": (tl.t0 + tl.dur)[steps], "stride_m": tl.length[steps]},
     )  # fmt: skip
+
+
+def clear_of_walls(floorplan: FloorPlan, route: np.ndarray, tl: Timeline, build) -> Timeline:  # noqa: ANN001
+    """``tl`` with each rounded corner that touches a wall cut less (halved, up to 12 times): ``build(cuts)`` rebuilds it."""
+    cuts = np.full(len(route), 0.4)
+    for _ in range(12):
+        near = wall_corners(floorplan, tl, route)
+        if near is None:
+            break
+        cuts[near] = np.where(cuts[near] > 0.01, cuts[near] / 2.0, 0.0)
+        tl = build(cuts)
+    return tl
 
 
 def wall_corners(fp: FloorPlan, tl: Timeline, route: np.ndarray) -> np.ndarray | None:
