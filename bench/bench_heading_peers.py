@@ -510,6 +510,11 @@ def broad_rows(br: dict[str, dict], trials: list[str]) -> list[list[str]]:
     return rows
 
 
+def _pooled(coverages: list[tuple[float, int]]) -> float:
+    """The coverage of all samples from (coverage, samples) per unit."""
+    return sum(c * n for c, n in coverages) / sum(n for _, n in coverages)
+
+
 def tune_accuracy(floors: list[str], trials: list[str], jobs: int, markdown: bool) -> None:
     """``FusionConfig.accuracy_scale`` (BROAD, leave-one-trial-out) and ``walking_sigma_deg`` (MS, leave-one-floor-out).
 
@@ -543,10 +548,9 @@ def tune_accuracy(floors: list[str], trials: list[str], jobs: int, markdown: boo
         c, n = he.coverage(ms[fl]["seg_err_deg"], np.hypot(k_med * ms[fl]["seg_sigma_deg"], w))
         mpooled.append((c, n))
         rows.append([f"MS {fl}", f"s {w:.2f}°", f"{c * 100:.0f} %"])
-    pool = lambda cs: sum(c * n for c, n in cs) / sum(n for _, n in cs)  # noqa: E731
     print(f"\naccuracy_deg calibrated, held out: BROAD k (device heading) chosen on the other trials, median "
-          f"{k_med:.3f}, pooled coverage {pool(pooled) * 100:.1f} %; MS s (walking direction, with that k) chosen "
-          f"on the other floors, pooled coverage {pool(mpooled) * 100:.1f} % (target 60–75 %)")
+          f"{k_med:.3f}, pooled coverage {_pooled(pooled) * 100:.1f} %; MS s (walking direction, with that k) chosen "
+          f"on the other floors, pooled coverage {_pooled(mpooled) * 100:.1f} % (target 60–75 %)")
     print(render(["unit", "fitted on the others", "held-out coverage"], rows, markdown))
 
 
