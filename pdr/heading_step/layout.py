@@ -59,8 +59,12 @@ CAL_3D, CAL_SENSOR_XY, CAL_HORIZONTAL = 0, 1, 2  # P_CAL_MODE
 (TL_GX, TL_GY, TL_GZ, TL_READY, TL_T_ACC, TL_T_GYRO, TL_W2, TL_TURN, TL_C, TL_S, TL_KX, TL_KY, TL_KZ,
  TL_ACC_DEV, TL_A1X, TL_A1Y, TL_A1Z, TL_A2X, TL_A2Y, TL_A2Z) = range(20)  # TL_A1/A2: the inertial low-pass
 N_TL = 20
-BI_BX, BI_BY, BI_BZ, BI_T_PREV, BI_SINCE, BI_ACC_DEV = range(6)
-N_BI = 6
+BI_BX, BI_BY, BI_BZ, BI_T_PREV, BI_SINCE, BI_ACC_DEV, BI_WLX, BI_WLY, BI_WLZ, BI_DLP = range(10)  # BI_WL*, BI_DLP: the stillness test's low-passes
+N_BI = 10
+#: The low-pass of the gyroscope stage's stillness test (|ω| and | |a| − g |), s: a few samples, so that one
+#: noisy sample does not break a still stretch (at 285 Hz a resting sensor's |ω| and | |a| − g | cross
+#: their bands on ~1 % of the samples); far shorter than ``still_min_s``, so no motion passes as still
+REST_LP_TAU_S = 0.1
 KF_PSI, KF_B, KF_P00, KF_P01, KF_P11, KF_INIT, KF_USED, KF_REFUSED = range(8)
 N_KF = 8
 CK_N, CK_N_CLOSED, CK_REF_B, CK_REF_B_ON, CK_REF_D, CK_REF_D_ON, CK_RUNNING, CK_N_DIP, CK_HIST_B = range(9)  # CK_N(_DIP): counts of the histograms

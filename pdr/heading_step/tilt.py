@@ -13,8 +13,12 @@ from pdr.heading_step.layout import (
     BI_BX,
     BI_BY,
     BI_BZ,
+    BI_DLP,
     BI_SINCE,
     BI_T_PREV,
+    BI_WLX,
+    BI_WLY,
+    BI_WLZ,
     G0_MPS2,
     GYRO,
     MIN_START_ACC_MPS2,
@@ -30,6 +34,7 @@ from pdr.heading_step.layout import (
     P_TILT_MAX_DT,
     P_TILT_RATE2,
     P_TILT_TAU,
+    REST_LP_TAU_S,
     TL_A1X,
     TL_A1Y,
     TL_A1Z,
@@ -183,19 +188,35 @@ def bias_reset(s, o):
     s[o + BI_T_PREV] = np.nan
     s[o + BI_SINCE] = np.nan
     s[o + BI_ACC_DEV] = np.inf
+    s[o + BI_DLP] = np.inf
 
 
 @pyjit
 def bias_correct(p, s, o, t, wx, wy, wz):
-    """Gyroscope sample → ``ω − b`` (the bias before it); ``b ← b + α (ω − b)`` when still long enough."""
+    """Gyroscope sample → ``ω − b`` (the bias before it); ``b ← b + α (ω − b)`` when still long enough.
+
+    Still: ``|ω|`` and the latest ``| |a| − g |``, each low-passed over :data:`REST_LP_TAU_S`, below
+    their bands (a resting sensor's noise alone crosses them on single samples).
+    """
     ox, oy, oz = wx - s[o + BI_BX], wy - s[o + BI_BY], wz - s[o + BI_BZ]
     if s[o + BI_T_PREV] != s[o + BI_T_PREV]:
         dt = 0.0
+        s[o + BI_WLX], s[o + BI_WLY], s[o + BI_WLZ] = wx, wy, wz
     else:
         dt = t - s[o + BI_T_PREV]
         dt = 0.0 if dt < 0.0 else (1.0 if dt > 1.0 else dt)
     s[o + BI_T_PREV] = t
-    still = (wx * wx + wy * wy + wz * wz) < p[P_BIAS_RATE2] and s[o + BI_ACC_DEV] < p[P_BIAS_ACC]
+    a = -math.expm1(-dt / REST_LP_TAU_S)
+    s[o + BI_WLX] += a * (wx - s[o + BI_WLX])
+    s[o + BI_WLY] += a * (wy - s[o + BI_WLY])
+    s[o + BI_WLZ] += a * (wz - s[o + BI_WLZ])
+    dev = s[o + BI_ACC_DEV]
+    if s[o + BI_DLP] < np.inf:  # inf: no accelerometer sample yet
+        s[o + BI_DLP] += a * (dev - s[o + BI_DLP])
+    else:
+        s[o + BI_DLP] = dev
+    w2 = s[o + BI_WLX] * s[o + BI_WLX] + s[o + BI_WLY] * s[o + BI_WLY] + s[o + BI_WLZ] * s[o + BI_WLZ]
+    still = w2 < p[P_BIAS_RATE2] and s[o + BI_DLP] < p[P_BIAS_ACC]
     if not still:
         s[o + BI_SINCE] = np.nan
         return ox, oy, oz
@@ -207,5 +228,3 @@ def bias_correct(p, s, o, t, wx, wy, wz):
         s[o + BI_BY] += a * (wy - s[o + BI_BY])
         s[o + BI_BZ] += a * (wz - s[o + BI_BZ])
     return ox, oy, oz
-
-
