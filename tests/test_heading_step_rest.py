@@ -60,3 +60,13 @@ def test_a_shaken_sensor_is_not_still():
     a[:, 0] += 1.5 * np.sin(2 * np.pi * 2.0 * t)  # a 2 Hz shake of 1.5 m/s²: | |a| − g | up to ~0.11, mean ~0.06
     a[:, 2] += 0.5  # and the accelerometer 0.5 m/s² off g: outside the 0.2 m/s² band after any low-pass
     assert np.allclose(_learn(t, w, a, cfg), 0.0)
+
+
+def test_the_start_of_a_motion_is_not_learnt():
+    cfg = GyroBiasConfig()
+    bias = np.radians([0.0, 0.0, 0.3])
+    t, w, a = _rest(bias, 12.0, gyro_noise=np.radians(0.05), acc_noise=0.02, seed=3)
+    start = t >= 10.0  # then a turn that speeds up at 4 deg/s²: under the band for its first ~0.2 s
+    w[start, 2] += np.radians(4.0) * (t[start] - 10.0)
+    got = _learn(t, w, a, cfg)
+    assert abs(np.degrees(got[2] - bias[2])) < 0.01, np.degrees(got)

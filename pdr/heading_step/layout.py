@@ -59,8 +59,9 @@ CAL_3D, CAL_SENSOR_XY, CAL_HORIZONTAL = 0, 1, 2  # P_CAL_MODE
 (TL_GX, TL_GY, TL_GZ, TL_READY, TL_T_ACC, TL_T_GYRO, TL_W2, TL_TURN, TL_C, TL_S, TL_KX, TL_KY, TL_KZ,
  TL_ACC_DEV, TL_A1X, TL_A1Y, TL_A1Z, TL_A2X, TL_A2Y, TL_A2Z) = range(20)  # TL_A1/A2: the inertial low-pass
 N_TL = 20
-BI_BX, BI_BY, BI_BZ, BI_T_PREV, BI_SINCE, BI_ACC_DEV, BI_WLX, BI_WLY, BI_WLZ, BI_DLP = range(10)  # BI_WL*, BI_DLP: the stillness test's low-passes
-N_BI = 10
+(BI_BX, BI_BY, BI_BZ, BI_T_PREV, BI_SINCE, BI_ACC_DEV, BI_WLX, BI_WLY, BI_WLZ, BI_DLP, BI_CX, BI_CY, BI_CZ,
+ BI_SX, _BI_SY, _BI_SZ, BI_T_SNAP) = range(17)  # BI_WL*, BI_DLP: the stillness test's low-passes; BI_C*, BI_S*: the bias learnt, not yet committed
+N_BI = 17
 #: The low-pass of the gyroscope stage's stillness test (|ω| and | |a| − g |), s: a few samples, so that one
 #: noisy sample does not break a still stretch (at 285 Hz a resting sensor's |ω| and | |a| − g | cross
 #: their bands on ~1 % of the samples); far shorter than ``still_min_s``, so no motion passes as still

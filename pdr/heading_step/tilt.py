@@ -13,9 +13,14 @@ from pdr.heading_step.layout import (
     BI_BX,
     BI_BY,
     BI_BZ,
+    BI_CX,
+    BI_CY,
+    BI_CZ,
     BI_DLP,
     BI_SINCE,
+    BI_SX,
     BI_T_PREV,
+    BI_T_SNAP,
     BI_WLX,
     BI_WLY,
     BI_WLZ,
@@ -193,10 +198,13 @@ def bias_reset(s, o):
 
 @pyjit
 def bias_correct(p, s, o, t, wx, wy, wz):
-    """Gyroscope sample → ``ω − b`` (the bias before it); ``b ← b + α (ω − b)`` when still long enough.
+    """Gyroscope sample → ``ω − b`` (the bias before it); ``c ← c + α (ω − c)`` when still long enough.
 
     Still: ``|ω|`` and the latest ``| |a| − g |``, each low-passed over :data:`REST_LP_TAU_S`, below
-    their bands (a resting sensor's noise alone crosses them on single samples).
+    their bands (a resting sensor's noise alone crosses them on single samples). The learnt ``c``
+    becomes the bias ``b`` in steps of ``still_min_s``, each once the stillness has lasted another
+    ``still_min_s`` after it: the start of a motion, seen as still until the low-pass rises, is
+    dropped with the stretch.
     """
     ox, oy, oz = wx - s[o + BI_BX], wy - s[o + BI_BY], wz - s[o + BI_BZ]
     if s[o + BI_T_PREV] != s[o + BI_T_PREV]:
@@ -220,11 +228,18 @@ def bias_correct(p, s, o, t, wx, wy, wz):
     if not still:
         s[o + BI_SINCE] = np.nan
         return ox, oy, oz
-    if s[o + BI_SINCE] != s[o + BI_SINCE]:
-        s[o + BI_SINCE] = t
+    if s[o + BI_SINCE] != s[o + BI_SINCE]:  # a still stretch begins: learn from the bias in force
+        s[o + BI_SINCE] = s[o + BI_T_SNAP] = t
+        for i in range(3):
+            s[o + BI_CX + i] = s[o + BI_SX + i] = s[o + BI_BX + i]
     if t - s[o + BI_SINCE] >= p[P_BIAS_MIN_S] and dt > 0.0:
         a = -math.expm1(-dt / p[P_BIAS_TAU])
-        s[o + BI_BX] += a * (wx - s[o + BI_BX])
-        s[o + BI_BY] += a * (wy - s[o + BI_BY])
-        s[o + BI_BZ] += a * (wz - s[o + BI_BZ])
+        s[o + BI_CX] += a * (wx - s[o + BI_CX])
+        s[o + BI_CY] += a * (wy - s[o + BI_CY])
+        s[o + BI_CZ] += a * (wz - s[o + BI_CZ])
+    if t - s[o + BI_T_SNAP] >= p[P_BIAS_MIN_S]:  # still for another still_min_s: the older snapshot holds
+        s[o + BI_T_SNAP] = t
+        for i in range(3):
+            s[o + BI_BX + i] = s[o + BI_SX + i]
+            s[o + BI_SX + i] = s[o + BI_CX + i]
     return ox, oy, oz
