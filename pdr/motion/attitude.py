@@ -288,11 +288,14 @@ class GyroBiasConfig:
     Attributes
     ----------
     still_rate_radps : float
-        The phone counts as still while ``|ω|`` stays below this, rad/s.
+        The phone counts as still while ``|ω|`` (low-passed over
+        :data:`pdr.heading_step.REST_LP_TAU_S`, 0.1 s) stays below this, rad/s.
     still_acc_band_mps2 : float
-        ... and the latest ``| |a| − g |`` below this, m/s².
+        ... and ``| |a| − g |`` (low-passed the same way) below this, m/s².
     still_min_s : float
-        Stillness must have lasted this long before the bias learns from it, s.
+        Stillness must have lasted this long before the bias learns from it, s; what is learnt
+        becomes the bias in steps of this, each once the stillness has lasted another ``still_min_s``
+        (so the start of a motion is not taken as bias).
     tau_s : float
         Time constant of the bias average over still samples, s.
     """
@@ -307,8 +310,9 @@ class GyroBias:
     """Causal gyroscope bias from the still moments: ``b ← b + α (ω − b)`` while still.
 
     ``α = 1 − e^(−Δt/τ)`` on gyroscope samples that belong to a still stretch (``|ω|`` and
-    ``| |a| − g |`` below their bands for at least ``still_min_s``), 0 otherwise; the corrected
-    rate is ``ω − b`` with the bias as it was before the sample. The maths is the heading step's
+    ``| |a| − g |``, each low-passed over 0.1 s, below their bands for at least ``still_min_s``),
+    0 otherwise; what is learnt takes effect in steps of ``still_min_s`` while the stillness lasts;
+    the corrected rate is ``ω − b`` with the bias in effect before the sample. The maths is the heading step's
     (:func:`pdr.heading_step.bias_correct`, compiled).
     """
 
