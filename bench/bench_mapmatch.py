@@ -313,49 +313,165 @@ def _floor_steps(held: str, traces: dict, plans: dict) -> tuple[list, list, floa
     return [dataclasses.replace(s, floorplan=fp) for s in rec.steps], truth, prof.heading_offset_deg
 
 
-def bench_floors(seeds: int) -> dict:
-    """Leave-one-floor-out on the five MS floors: dead reckoning and map matching per held-out floor."""
+#: The matcher's constants chosen leave-one-floor-out by ``--floors --lofo`` (issue 22 item 1): the
+#: candidates, each a set of MatchConfig changes to the defaults (``accuracy_cap_deg`` 8,
+#: ``reseed_dr_share`` 0.5), which are a candidate too.
+LOFO_CANDIDATES = {
+    "no cap, no DR re-seed (before)": {"accuracy_cap_deg": 1e4, "reseed_dr_share": 0.0},
+    "no cap": {"accuracy_cap_deg": 1e4},
+    "cap 5": {"accuracy_cap_deg": 5.0},
+    "cap 12": {"accuracy_cap_deg": 12.0},
+    "no DR re-seed": {"reseed_dr_share": 0.0},
+    "DR re-seed share 0.25": {"reseed_dr_share": 0.25},
+}
+
+_WORK: dict = {}  # what the worker processes read (inherited by fork)
+
+
+def _match_one(job: tuple) -> tuple:
+    """One walk matched: (floor, walk, seed, candidate) -> its errors at the truth points and its report."""
+    from pdr.position.mapmatch import MatchConfig, match_steps
+
+    fl, i, seed, cand = job
+    steps, truth = _WORK["steps"][fl][i], _WORK["truth"][fl][i]
+    pos, rep = match_steps(steps, MatchConfig(seed=seed, **_WORK["candidates"][cand]))
+    return job, _errors(steps, pos.x_m, pos.y_m, *truth), rep.heading_offset_deg, rep.heading_offset_sigma_deg, \
+        rep.crossings, len(rep.reseeds)
+
+
+def truth_offset_deg(steps, x, y, tt, txy) -> float:  # noqa: ANN001
+    """The rotation (deg, clockwise) that best turns a track's moves between the truth points into the truth's.
+
+    Each truth segment of at least 2 m: the angle from the track's displacement over its time span to
+    the truth's, averaged on the circle weighted by the segment's length. What a heading offset of
+    the whole walk would have had to be (the filter's ``heading_offset_deg`` estimates it).
+    """
+    t = np.r_[steps.start_t_s, steps.t_s]
+    px = np.interp(tt, t, np.r_[steps.start_xy_m[0], x])
+    py = np.interp(tt, t, np.r_[steps.start_xy_m[1], y])
+    d_tr = np.diff(np.column_stack([px, py]), axis=0)
+    d_t = np.diff(txy, axis=0)
+    length = np.hypot(*d_t.T)
+    ok = (length >= 2.0) & (np.hypot(*d_tr.T) > 0.5)
+    if not ok.any():
+        return float("nan")
+    ang = np.arctan2(d_t[ok, 0], d_t[ok, 1]) - np.arctan2(d_tr[ok, 0], d_tr[ok, 1])
+    return float(np.degrees(np.angle(np.sum(length[ok] * np.exp(1j * ang)))))
+
+
+def _pooled_p75(errs: dict, fl: str, cand: str, seed: int | None = None) -> float:
+    """P75 of floor ``fl``'s errors with candidate ``cand``, pooled over its walks (and seeds, or one seed)."""
+    e = [v for (f, _i, s, c), v in errs.items() if f == fl and c == cand and (seed is None or s == seed)]
+    return float(np.percentile(np.concatenate(e), 75))
+
+
+def bench_floors(seeds: int, lofo: bool = False, walks: bool = False, jobs: int = 1) -> dict:
+    """Leave-one-floor-out on the five MS floors: dead reckoning and map matching per held-out floor.
+
+    With ``lofo``, each candidate of :data:`LOFO_CANDIDATES` is run on every floor and, for each
+    held-out floor, the candidate with the lowest mean P75 over the other four floors is the one
+    whose held-out figure counts. P75s are pooled over the walks and the seeds.
+    """
+    from multiprocessing import get_context
+
     from pdr.floorplan import find_microsoft_map, load_floorplan
     from pdr.io import read_traces
     from pdr.position import DeadReckoning
-    from pdr.position.mapmatch import MatchConfig, match_steps
 
     traces, plans = {}, {}
     for fl, d in FLOOR_DATA.items():
         files = sorted(d.glob("*.txt"))
         traces[fl] = read_traces(files, workers=2)
         plans[fl] = load_floorplan(find_microsoft_map(files[0]))
-    out = {}
-    print("\nleave-one-floor-out, profile (holding offset) from the other four floors; matching median of "
-          f"{seeds} seeds\n")
+    cands = dict(LOFO_CANDIDATES) if lofo else {}
+    cands["defaults"] = {}
+    prep = {fl: _floor_steps(fl, traces, plans) for fl in traces}
+    _WORK.update(steps={fl: p[0] for fl, p in prep.items()}, truth={fl: p[1] for fl, p in prep.items()},
+                 candidates=cands)
+    todo = [(fl, i, seed, c) for c in cands for fl in prep for i in range(len(prep[fl][0])) for seed in range(seeds)]
+    if jobs > 1:
+        with get_context("fork").Pool(jobs) as pool:
+            done = pool.map(_match_one, todo, chunksize=4)
+    else:
+        done = [_match_one(j) for j in todo]
+    errs = {job: e for job, e, *_ in done}
+    rep = {job: r for job, _e, *r in done}
+    out: dict = {"candidates": {c: {k: float(v) for k, v in kw.items()} for c, kw in cands.items()}, "floors": {}}
+    print(f"\nleave-one-floor-out, profile (holding offset) from the other four floors; map matching with {seeds} "
+          "seeds, P75 pooled over the walks and the seeds (each seed's in brackets)\n")
     print(f"{'floor':<6}{'walks':>6}{'DR mean':>9}{'DR P75':>8}{'DR cross':>9}{'match mean':>11}{'match P75':>10}"
-          f"{'cross':>6}{'offset learnt ° (median, IQR)':>31}{'profile offset °':>17}")
-    for fl in traces:
-        steps, truth, prof_off = _floor_steps(fl, traces, plans)
+          f"{'  (seeds)':<22}{'cross':>6}{'offset learnt ° (median, IQR)':>31}{'truth offset °':>16}{'profile °':>10}")
+    for fl, (steps, truth, prof_off) in prep.items():
+        n = len(steps)
         dr = [DeadReckoning().position(s) for s in steps]
         e_dr = np.concatenate([_errors(s, p.x_m, p.y_m, tt, txy) for s, p, (tt, txy) in zip(steps, dr, truth, strict=True)])
         cross_dr = int(sum(plans[fl].crossings(np.column_stack([np.r_[s.start_xy_m[0], p.x_m],
                                                                   np.r_[s.start_xy_m[1], p.y_m]])).sum()
                            for s, p in zip(steps, dr, strict=True)))
-        runs = []
-        for seed in range(seeds):
-            res = [match_steps(s, MatchConfig(seed=seed)) for s in steps]
-            e = np.concatenate([_errors(s, p.x_m, p.y_m, tt, txy) for s, (p, _), (tt, txy) in
-                                zip(steps, res, truth, strict=True)])
-            offs = np.array([r.heading_offset_deg for _, r in res])
-            runs.append({**_stats(e), "crossings": sum(r.crossings for _, r in res), "offsets": offs})
-        med = {k: float(np.median([r[k] for r in runs])) for k in ("mean_m", "p75_m", "crossings")}
-        offs = runs[0]["offsets"]
+        e_m = np.concatenate([errs[(fl, i, s, "defaults")] for i in range(n) for s in range(seeds)])
+        per_seed = [_pooled_p75(errs, fl, "defaults", s) for s in range(seeds)]
+        offs = np.array([np.median([rep[(fl, i, s, "defaults")][0] for s in range(seeds)]) for i in range(n)])
+        truth_off = np.array([truth_offset_deg(s, p.x_m, p.y_m, tt, txy) for s, p, (tt, txy) in
+                              zip(steps, dr, truth, strict=True)])
+        cross = float(np.median([sum(rep[(fl, i, s, "defaults")][2] for i in range(n)) for s in range(seeds)]))
         q1, q2, q3 = np.percentile(offs, [25, 50, 75])
-        out[fl] = {"walks": len(steps), "dr": {**_stats(e_dr), "crossings": cross_dr}, "match": med,
-                   "offset_learnt_deg": offs.tolist(), "profile_offset_deg": prof_off}
-        print(f"{fl:<6}{len(steps):>6}{e_dr.mean():>9.2f}{np.percentile(e_dr, 75):>8.2f}{cross_dr:>9}"
-              f"{med['mean_m']:>11.2f}{med['p75_m']:>10.2f}{med['crossings']:>6.0f}"
-              f"{f'{q2:+.1f} ({q1:+.1f} … {q3:+.1f})':>31}{prof_off:>17.1f}")
-    p75 = [out[f]["match"]["p75_m"] for f in out]
-    print(f"\nmatched P75 over the floors: mean {np.mean(p75):.2f} m, worst {max(p75):.2f} m "
-          f"({[f for f in out if out[f]['match']['p75_m'] == max(p75)][0]}); target <= 2.5 m on every floor")
+        ok = np.isfinite(truth_off)
+        out["floors"][fl] = {
+            "walks": n, "dr": {**_stats(e_dr), "crossings": cross_dr},
+            "match": {**_stats(e_m), "p75_per_seed_m": per_seed, "crossings_median_over_seeds": cross},
+            "profile_offset_deg": prof_off,
+            "per_walk": [{"walk": i, "offset_learnt_deg": float(offs[i]),
+                          "offset_sigma_deg": float(np.median([rep[(fl, i, s, "defaults")][1] for s in range(seeds)])),
+                          "truth_offset_deg": float(truth_off[i]),
+                          "mean_m": [float(errs[(fl, i, s, "defaults")].mean()) for s in range(seeds)],
+                          "reseeds": [rep[(fl, i, s, "defaults")][3] for s in range(seeds)]} for i in range(n)],
+            "offset_vs_truth": {"median_abs_diff_deg": float(np.median(np.abs(offs[ok] - truth_off[ok]))),
+                                "corr": float(np.corrcoef(offs[ok], truth_off[ok])[0, 1])},
+        }
+        seeds_txt = "(" + " ".join(f"{v:.2f}" for v in per_seed) + ")"
+        print(f"{fl:<6}{n:>6}{e_dr.mean():>9.2f}{np.percentile(e_dr, 75):>8.2f}{cross_dr:>9}"
+              f"{e_m.mean():>11.2f}{np.percentile(e_m, 75):>10.2f}  {seeds_txt:<20}{cross:>6.0f}"
+              f"{f'{q2:+.1f} ({q1:+.1f} … {q3:+.1f})':>31}{np.nanmedian(truth_off):>+16.1f}{prof_off:>+10.1f}")
+        if walks:
+            for w in out["floors"][fl]["per_walk"]:
+                print(f"    walk {w['walk']:>2}: offset learnt {w['offset_learnt_deg']:+6.1f} ± "
+                      f"{w['offset_sigma_deg']:4.1f}°, truth {w['truth_offset_deg']:+6.1f}°, matched mean "
+                      + " ".join(f"{v:.2f}" for v in w["mean_m"]) + f" m, re-seeds {w['reseeds']}")
+    print("\n(offset learnt: the filter's heading offset at the walk's end, median over the seeds, per walk; truth "
+          "offset: the rotation that turns the dead-reckoned moves into the truth's, per walk; their median over a "
+          "floor is the plan's north as the walks see it, holding offset included)")
+    for fl, d in out["floors"].items():
+        o = d["offset_vs_truth"]
+        print(f"  {fl}: learnt against truth offset per walk: median |difference| {o['median_abs_diff_deg']:.1f}°, "
+              f"correlation {o['corr']:.2f}")
+    p75 = {fl: float(np.percentile(np.concatenate([errs[(fl, i, s, 'defaults')] for i in range(d['walks'])
+                                                   for s in range(seeds)]), 75)) for fl, d in out["floors"].items()}
+    worst = max(p75, key=p75.get)
+    print(f"\nmatched P75 over the floors (defaults): mean {np.mean(list(p75.values())):.2f} m, worst {p75[worst]:.2f} m "
+          f"({worst}); target <= 2.5 m on every floor")
+    if lofo:
+        out["lofo"] = _lofo_table(errs, cands, list(prep), seeds)
     return out
+
+
+def _lofo_table(errs: dict, cands: dict, floors: list, seeds: int) -> dict:
+    """Print each candidate's P75 per floor, then per held-out floor the choice of the other four and its figure."""
+    tab = {c: {fl: _pooled_p75(errs, fl, c) for fl in floors} for c in cands}
+    print("\nleave-one-floor-out choice of the matcher's constants (P75 m pooled over walks and seeds):")
+    print(f"  {'candidate':<34}" + "".join(f"{fl:>7}" for fl in floors) + f"{'mean':>7}{'worst':>7}")
+    for c, row in tab.items():
+        print(f"  {c:<34}" + "".join(f"{row[fl]:>7.2f}" for fl in floors) + f"{np.mean(list(row.values())):>7.2f}"
+              f"{max(row.values()):>7.2f}")
+    held = {}
+    for fl in floors:
+        best = min(cands, key=lambda c: np.mean([tab[c][f] for f in floors if f != fl]))
+        held[fl] = {"chosen": best, "p75_m": tab[best][fl],
+                    "p75_per_seed_m": [_pooled_p75(errs, fl, best, s) for s in range(seeds)]}
+        print(f"  held out {fl}: chosen on the other four: {best!r:<36} -> {fl} P75 {tab[best][fl]:.2f} m (seeds "
+              + " ".join(f"{v:.2f}" for v in held[fl]["p75_per_seed_m"]) + ")")
+    vals = [h["p75_m"] for h in held.values()]
+    print(f"  held-out P75: mean {np.mean(vals):.2f} m, worst {max(vals):.2f} m; target <= 2.5 m on every floor")
+    return {"table": tab, "held_out": held}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -363,6 +479,9 @@ def main(argv: list[str] | None = None) -> int:
     for name in ("ms", "floors", "sim", "levels", "speed"):
         ap.add_argument(f"--{name}", action="store_true")
     ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--lofo", action="store_true", help="--floors: choose the matcher's constants leave-one-floor-out")
+    ap.add_argument("--walks", action="store_true", help="--floors: the offset learnt per walk")
+    ap.add_argument("--jobs", type=int, default=1, help="--floors: processes")
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--json", type=Path)
     a = ap.parse_args(argv)
@@ -377,7 +496,7 @@ def main(argv: list[str] | None = None) -> int:
         if not all(d.is_dir() for d in FLOOR_DATA.values()):
             print("--floors: the five MS floors are not all in ../shared/data, skipped", file=sys.stderr)
         else:
-            out["floors"] = bench_floors(a.seeds)
+            out["floors"] = bench_floors(a.seeds, a.lofo, a.walks, a.jobs)
     if "sim" in chosen:
         out["sim"] = bench_sim(a.seeds)
     if "levels" in chosen:

@@ -243,3 +243,82 @@ def test_profile_refuses_match(walk_file, tmp_path, capsys):
 
     assert main(["profile", str(walk_file), "--match", "--out", str(tmp_path / "p.json")]) == 2
     assert "pdr profile" in capsys.readouterr().err
+
+
+# -- the heading's accuracy, re-seeding, ambiguity --------------------------------------------------
+
+def _east_steps(fp: FloorPlan, start: tuple[float, float], n: int, accuracy_deg: np.ndarray) -> StepInput:
+    """``n`` steps of 0.7 m due east from ``start``, the heading exact, its stated accuracy given."""
+    return StepInput(t_s=0.55 * np.arange(1, n + 1), heading_rad=np.full(n, math.pi / 2), stride_m=np.full(n, 0.7),
+                     start_xy_m=start, start_t_s=0.0, heading_sigma_deg=np.hypot(accuracy_deg, 3.0),
+                     device_sigma_deg=accuracy_deg, floorplan=fp)
+
+
+def test_a_large_stated_accuracy_does_not_make_the_track_lag():
+    # an open hall: nothing but the steps says how far the walker went; 20 steps with a 34° accuracy
+    # (a heading filter without north yet), the heading itself exact. As white noise per step that σ
+    # would make each particle zig-zag (on average cos-weighted forward: e^(-σ²/2) ≈ 0.73 of a step).
+    fp = FloorPlan.from_geometry(box(0, 0, 40, 40), name="hall")
+    acc = np.r_[np.full(20, 34.0), np.full(20, 3.0)]
+    steps = _east_steps(fp, (5.0, 20.0), 40, acc)
+    end_true = 5.0 + 0.7 * 40
+    pos, _ = match_steps(steps, MatchConfig(seed=0))
+    lagging, _ = match_steps(steps, MatchConfig(seed=0, accuracy_cap_deg=1e4))
+    assert abs(pos.x_m[-1] - end_true) < 1.0
+    assert end_true - lagging.x_m[-1] > 2.0  # the uncapped model lags: what the cap is for
+
+
+def _dead_end_beside_the_corridor() -> FloorPlan:
+    """Corridor A (y 0..2, x 0..50, then north along x 48..50 to y 30) and, above it behind a wall, a
+    dead end B (y 3..5, x 0..20); they join at x 0..2."""
+    return FloorPlan.from_geometry(shapely.union_all([box(0, 0, 50, 2), box(48, 0, 50, 30), box(0, 3, 20, 5),
+                                                      box(0, 0, 2, 5)]), name="dead end")
+
+
+def test_a_lost_cloud_is_reseeded_where_dead_reckoning_puts_the_walker():
+    # the walker goes east along A from (5, 1) and north at its end, but the start is given 3 m off, in
+    # the dead end B: the cloud walks east along B, meets its end wall and is lost. Around its best
+    # particle (in sight of it) a re-seed stays in B for good; the dead-reckoning hypothesis from the
+    # start lies beyond B's end, next to A, and A's corner keeps the one that is as far along as the walker
+    fp = _dead_end_beside_the_corridor()
+    n1, n2 = 62, 30  # 43.4 m east to x = 48.4, then 21 m north
+    steps = _east_steps(fp, (5.0, 4.0), n1 + n2, np.full(n1 + n2, 2.0))
+    steps = dataclasses.replace(steps, heading_rad=np.r_[np.full(n1, math.pi / 2), np.zeros(n2)])
+    end_true = np.array([5.0 + 0.7 * n1, 1.0 + 0.7 * n2])
+    for seed in range(3):
+        pos, rep = match_steps(steps, MatchConfig(seed=seed, reseed_dr_share=0.5))
+        stuck, rep_stuck = match_steps(steps, MatchConfig(seed=seed, reseed_dr_share=0.0))
+        assert rep.reseeds and rep_stuck.reseeds
+        assert np.hypot(pos.x_m[-1] - end_true[0], pos.y_m[-1] - end_true[1]) < 3.0
+        # around the best particle alone: back in B or lagging along A, lost again at the corner
+        assert np.hypot(stuck.x_m[-1] - end_true[0], stuck.y_m[-1] - end_true[1]) > 5.0
+
+
+def test_dead_reckoning_anchors_follow_the_steps_turned_by_the_offset():
+    from pdr.position.mapmatch import _setup
+
+    fp = _dead_end_beside_the_corridor()
+    steps = _east_steps(fp, (1.0, 1.0), 50, np.full(50, 2.0))
+    run = _setup(steps, MatchConfig(seed=0))
+    run.start(steps.start_xy_m, 0, True)
+    for k in range(45):
+        run.step(k)
+    assert run.last_good == 44  # nothing strayed: the last good step is this one
+    run.last_good = 30
+    run.mean_xy[30] = 10.0, 20.0
+    run.mean_off_scale[30] = math.radians(-90.0), 0.5  # an offset of -90°: east becomes north
+    (xg, yg, off, sc), (xs, ys, off0, sc0) = run.dr_anchors(44)
+    assert (xg, yg) == pytest.approx((10.0, 20.0 + 0.5 * 0.7 * 14), abs=1e-9) and (off, sc) == (math.radians(-90), 0.5)
+    assert (xs, ys, off0, sc0) == pytest.approx((1.0 + 0.7 * 45, 1.0, 0.0, 1.0), abs=1e-9)  # the unmatched track
+
+
+def test_a_cloud_split_between_two_corridors_gives_a_track_in_one_of_them():
+    # two parallel corridors behind a wall (y 2..3), both reached from the start; the cloud's mean
+    # lies in the wall between them, the output (one particle's ancestry) does not
+    fp = FloorPlan.from_geometry(shapely.union_all([box(0, 0, 30, 2), box(0, 3, 30, 5), box(0, 0, 2, 5)]), name="two")
+    steps = _east_steps(fp, (1.0, 2.5), 38, np.full(38, 2.0))
+    pos, rep = match_steps(steps, MatchConfig(seed=0, start_radius_m=1.5))
+    inner = pos.x_m > 3.0
+    assert inner.sum() > 20
+    assert not np.any((pos.y_m[inner] > 2.0) & (pos.y_m[inner] < 3.0))
+    assert rep.crossings == 0

@@ -5,11 +5,14 @@ calibration's residual, the way the phone is held and the map's own north error 
 heading source, rad) and a stride scale ``s`` (the stride profile's error). Step ``k`` with
 heading ``ψ_k`` (rad clockwise from the map's +y) and stride ``L_k`` moves particle ``i`` by
 
-    ψ = ψ_k + δ_i + ε_ψ,   ε_ψ ~ N(0, σ_ψ,k²),  σ_ψ,k = hypot(heading_noise, noise_fraction · accuracy_k)
+    ψ = ψ_k + δ_i + ε_ψ,   ε_ψ ~ N(0, σ_ψ,k²),  σ_ψ,k = hypot(heading_noise, noise_fraction · min(accuracy_k, cap))
     L = L_k s_i (1 + ε_L),  ε_L ~ N(0, stride_noise²)
     p_i ← p_i + L (sin ψ, cos ψ)
 
-and ``δ``, ``s`` walk at random (``offset_walk_deg``, ``scale_walk`` per step). A step that
+and ``δ``, ``s`` walk at random (``offset_walk_deg``, ``scale_walk`` per step). The cap
+(``accuracy_cap_deg``): a heading filter's error is a slowly varying bias, which ``δ`` carries; as
+white noise per step a large accuracy (34° while the filter has no north) makes every particle
+zig-zag, and the cloud falls behind the walker. A step that
 crosses a wall (leaving the walkable area or crossing an interior wall; coming back in is free)
 keeps its particle with weight × ``crossing_weight`` (not certain death: plans
 miss doors and straight lines between waypoints cut corners; :mod:`pdr.floorplan`'s walls are
@@ -18,8 +21,14 @@ Systematic resampling (written out: filterpy.monte_carlo.systematic_resample loo
 the particles) when the effective sample size falls below ``resample_ess`` · N.
 
 When the cloud is lost (at least ``lost_fraction`` of the weight crossed a wall or stood outside
-the walkable area at each of ``lost_steps`` consecutive steps), the particles are re-seeded around the estimate with the
-radius and offset spread widened, and a warning says at which step; a walk never crashes it.
+the walkable area at each of ``lost_steps`` consecutive steps), the particles are re-seeded with the
+radius and offset spread widened, and a warning says at which step; a walk never crashes it. Half
+of them (``reseed_dr_share``) go where dead reckoning puts the walker, in equal shares: from the
+cloud's mean at the last good step (at most half the weight strayed) with its offset and scale
+then, and from the start with no offset and scale 1 (the unmatched track); the rest around the best
+particle. A lost cloud took a wrong corridor or a dead end some steps before (where its surviving
+particles were those whose strides fit the wrong place), or the walk left the plan's walkable
+area; the walls of the next steps choose between the hypotheses.
 
 The output track is the ancestry of the best final particle (a backward pass over the stored
 resampling indices), so each of its steps is a step some particle took, not the cloud's mean
@@ -140,7 +149,7 @@ def _setup(steps: StepInput, cfg: MatchConfig) -> ParticleRun:
     m = len(psi)
     acc = steps.device_sigma_deg if steps.device_sigma_deg is not None else steps.heading_sigma_deg
     acc = np.zeros(m) if acc is None else np.nan_to_num(np.asarray(acc, dtype=np.float64), nan=90.0)
-    known = np.where(acc >= 180.0, UNKNOWN_HEADING_NOISE_DEG, cfg.noise_fraction * acc)  # 180: no north yet
+    known = np.where(acc >= 180.0, UNKNOWN_HEADING_NOISE_DEG, cfg.noise_fraction * np.minimum(acc, cfg.accuracy_cap_deg))  # 180: no north yet
     sig_psi = np.radians(np.hypot(cfg.heading_noise_deg, known))
     venue = steps.venue
     plans = list(venue.levels) if venue is not None else [steps.floorplan]

@@ -37,6 +37,11 @@ class MatchConfig:
     noise_fraction : float
         0.5 / 0.38: half the heading filter's own σ, which ``accuracy_deg`` is 0.38 of
         (``FusionConfig.accuracy_scale``), as the matcher was tuned.
+    accuracy_cap_deg : float
+        Largest device-heading accuracy taken as per-step noise, deg: a heading filter's error is
+        a slowly varying bias, not white noise per step (a 34° σ as white noise makes the cloud
+        diffuse and lag: each step goes on average only cos-weighted forward); above the cap
+        the heading counts as known to the cap. 180 (no north yet) is not capped.
     scale_sigma : float or None
         1-σ of the initial stride scale around 1; None: 0.04 for strides from a fitted profile
         (``StepInput.stride_fitted``: pdr profile, a few % off), 0.10 for the default model.
@@ -58,6 +63,12 @@ class MatchConfig:
         Consecutive lost steps before re-seeding.
     reseed_radius_m : float
         1-σ of the re-seeded positions around the estimate, m.
+    reseed_dr_share : float
+        Share of a re-seeded cloud placed where dead reckoning puts the walker (from the cloud's
+        mean at the last step most of it stayed inside, and from the start), not around the best particle: a
+        cloud that is lost took a wrong corridor some steps ago, or the walk left the plan's
+        walkable area; the next steps' walls choose between the hypotheses. 0: all around the best
+        particle.
     max_step_m : float
         Longest move a particle makes in one step, m (longer strides are clipped).
     wall_index : {"grid", "strtree"}
@@ -78,6 +89,7 @@ class MatchConfig:
     offset_walk_deg: float = 0.5
     heading_noise_deg: float = 3.0
     noise_fraction: float = 0.5 / 0.38
+    accuracy_cap_deg: float = 8.0
     scale_sigma: float | None = None
     scale_walk: float = 0.002
     scale_range: tuple[float, float] = (0.6, 1.6)
@@ -88,6 +100,7 @@ class MatchConfig:
     lost_fraction: float = 0.98
     lost_steps: int = 3
     reseed_radius_m: float = 3.0
+    reseed_dr_share: float = 0.5
     max_step_m: float = 2.5
     keep_inside: bool = True
     wall_index: str = "grid"
@@ -99,13 +112,14 @@ class MatchConfig:
         if not isinstance(self.n_particles, int) or not 10 <= self.n_particles <= 1_000_000:
             bad("n_particles", "an integer 10..1,000,000")
         for name in ("start_radius_m", "offset_sigma_deg", "offset_walk_deg", "heading_noise_deg", "noise_fraction",
+                     "accuracy_cap_deg",
                      "scale_sigma", "scale_walk", "stride_noise", "reseed_radius_m"):
             v = getattr(self, name)
             if v is None and name == "scale_sigma":
                 continue
             if not (isinstance(v, int | float) and math.isfinite(v) and 0 <= v <= 1e4):
                 bad(name, "a finite number >= 0")
-        for name in ("crossing_weight", "outside_weight", "resample_ess", "lost_fraction"):
+        for name in ("crossing_weight", "outside_weight", "resample_ess", "lost_fraction", "reseed_dr_share"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and 0 <= v <= 1):
                 bad(name, "a number in [0, 1]")

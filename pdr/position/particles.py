@@ -15,7 +15,11 @@ import numpy as np
 from pdr.position.match_config import MatchConfig
 from pdr.position.matched_track import weighted_sum
 
-__all__ = ["Cloud", "ParticleRun", "systematic_resample"]
+__all__ = ["GOOD_STRAY", "Cloud", "ParticleRun", "systematic_resample"]
+
+#: A step is good (a re-seed's dead reckoning may start from the cloud's mean there) when at most
+#: this share of the weight crossed a wall or stood outside.
+GOOD_STRAY = 0.5
 
 
 @dataclass
@@ -158,7 +162,12 @@ class ParticleRun:
         self.parent = np.empty((m, n), dtype=np.int32)
         self.ident = np.arange(n, dtype=np.int32)
         self.sigma = np.empty(m)
+        self.mean_xy = np.empty((m, 2))
+        self.mean_off_scale = np.empty((m, 2))  # the cloud's weighted mean offset (rad) and stride scale
+        raw = np.column_stack([stride_m * np.sin(heading_rad), stride_m * np.cos(heading_rad)])
+        self.dr_cum = np.vstack([np.zeros((1, 2)), np.cumsum(raw, axis=0)])  # raw dead reckoning before step k
         self.lost = 0
+        self.last_good = -1  # the last good step (-1: none yet, the start)
         self.reseeds: list[int] = []
         self.resamples = 0
         self.w = np.full(n, 1.0 / n)
@@ -206,6 +215,7 @@ class ParticleRun:
                        f"{area:,.0f} m² of walkable area" + ("; more particles (--particles) help on a plan this "
                                                              "large" if area > 20.0 * n else ""))
         self.x_init, self.y_init = self.cloud.x.copy(), self.cloud.y.copy()
+        self.start_xy = (float(xy[0]), float(xy[1])) if known else None
         return warning
 
     def predict(self, k: int) -> tuple[np.ndarray, np.ndarray]:
@@ -272,6 +282,8 @@ class ParticleRun:
         self.w = w
         mx, my = weighted_sum(w, cloud.x), weighted_sum(w, cloud.y)
         self.sigma[k] = math.sqrt(max(weighted_sum(w, (cloud.x - mx) ** 2 + (cloud.y - my) ** 2), 0.0))
+        self.mean_xy[k] = mx, my
+        self.mean_off_scale[k] = weighted_sum(w, cloud.off), weighted_sum(w, cloud.scale)
         self.parent[k] = self.ident
         if k in self.snap_at:
             pick = self.snap_rng.choice(n, size=min(n, 400), p=w)
@@ -279,23 +291,68 @@ class ParticleRun:
         return total
 
     def reseed(self, k: int) -> None:
-        """The cloud is lost: a fresh, wider one around the best particle, which the history keeps as its parent."""
+        """The cloud is lost: a fresh, wider one around the best particle and the dead-reckoning anchors.
+
+        The history keeps the best particle as the parent of every fresh one.
+        """
         cfg, cloud, w = self.cfg, self.cloud, self.w
         self.reseeds.append(k)
         j = int(np.argmax(w))
         ang = float(np.angle(np.sum(w * np.exp(1j * cloud.off))))
+        sc = weighted_sum(w, cloud.scale)
         fresh = self.seed((float(cloud.x[j]), float(cloud.y[j])), int(cloud.level[j]), cfg.reseed_radius_m,
-                          ang, 2.0 * cfg.offset_sigma_deg, weighted_sum(w, cloud.scale), 2.0 * self.scale_sigma)
+                          ang, 2.0 * cfg.offset_sigma_deg, sc, 2.0 * self.scale_sigma)
         # the history keeps one lineage through a re-seed: every fresh particle descends from j
         self.parent[k] = j
         self.hist_x[k], self.hist_y[k] = cloud.x[j], cloud.y[j]
         if self.hist_level is not None:
             self.hist_level[k] = cloud.level[j]
+        if cfg.reseed_dr_share > 0:
+            self._place_dr(k, fresh)
         fresh.ncross[:] = cloud.ncross[j]
         fresh.linked[:] = cloud.linked[j]
         self.cloud = fresh
         self.w = np.full(self.n, 1.0 / self.n)
         self.lost = 0
+
+    def dr_anchors(self, k: int) -> list[tuple[float, float, float, float]]:
+        """Where dead reckoning puts the walker after step ``k``: (x, y, offset rad, stride scale) each.
+
+        From the cloud's weighted mean at the last good step (:data:`GOOD_STRAY`), with its mean
+        offset and scale then (not now: a cloud gone astray kept the particles whose strides fit the
+        wrong place, short ones at a dead end); and from the start (when it is known) with no offset
+        and scale 1: the unmatched track, the matcher's prior.
+        """
+        starts = []
+        if self.last_good >= 0:
+            off, sc = self.mean_off_scale[self.last_good]
+            starts.append((self.last_good, self.mean_xy[self.last_good], float(off), float(sc)))
+        if self.start_xy is not None:
+            starts.append((-1, np.asarray(self.start_xy), 0.0, 1.0))
+        out = []
+        for a, xy, off, sc in starts:
+            dx, dy = sc * (self.dr_cum[k + 1] - self.dr_cum[a + 1])
+            c, s_ = math.cos(off), math.sin(off)  # the offset turns the walk clockwise (headings from +y)
+            out.append((float(xy[0] + c * dx + s_ * dy), float(xy[1] - s_ * dx + c * dy), off, sc))
+        return out
+
+    def _place_dr(self, k: int, fresh: Cloud) -> None:
+        """Move ``reseed_dr_share`` of a fresh cloud to the dead-reckoning anchors (equal shares).
+
+        Each share's offsets and stride scales are centred on its anchor's.
+        """
+        anchors = self.dr_anchors(k)
+        n_dr = int(round(self.cfg.reseed_dr_share * self.n))
+        if not anchors or n_dr == 0:
+            return
+        lo, hi = self.cfg.scale_range
+        plan = self.plans[int(fresh.level[0])]
+        for idx, (x, y, off, sc) in zip(np.array_split(np.arange(self.n - n_dr, self.n), len(anchors)), anchors,
+                                        strict=True):
+            fresh.x[idx], fresh.y[idx] = _seed_positions(plan, self.rng, len(idx), (x, y), self.cfg.reseed_radius_m)
+            fresh.off[idx] += off - float(np.mean(fresh.off[idx]))
+            fresh.scale[idx] = np.clip(fresh.scale[idx] + sc - float(np.mean(fresh.scale[idx])), lo, hi)
+        fresh.inside = self.inside_of(fresh.level, fresh.x, fresh.y)
 
     def resample(self, k: int) -> None:
         """Systematic resampling at step ``k`` (the history keeps the indices)."""
@@ -314,6 +371,8 @@ class ParticleRun:
         stray = self.weigh(k, nx, ny)
         self.lost = self.lost + 1 if stray >= cfg.lost_fraction else 0
         total = self.record(k)
+        if stray <= GOOD_STRAY:
+            self.last_good = k
         if self.lost >= cfg.lost_steps or total <= 0:
             self.reseed(k)
         elif 1.0 / weighted_sum(self.w, self.w) < cfg.resample_ess * self.n and k < self.m - 1:
