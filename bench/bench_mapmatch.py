@@ -10,8 +10,12 @@ Sections (all by default, or pick with the flags):
               says about the plan's north (issue 10).
 ``--floors``  the five MS site1 floors (B1, F1-F4), each held out: the stride profile (with its
               holding offset) fitted on the other four floors' walks, then every walk of the held-out
-              floor dead-reckoned and map-matched on its plan (``--seeds`` seeds): mean / P75 per floor,
-              wall crossings, and the heading offset the filter learns per walk (issue 22 item 4).
+              floor dead-reckoned and map-matched on its plan (``--seeds`` seeds): mean / P75 per floor
+              (pooled over the walks and the seeds, and each seed's), wall crossings, and the heading
+              offset the filter learns per walk against the rotation the truth asks for (issue 22
+              item 4; ``--walks``: every walk's). ``--lofo``: the matcher's constants chosen
+              leave-one-floor-out among ``LOFO_CANDIDATES`` (the choice per fold, the held-out P75).
+              ``--jobs N``: N processes.
 ``--sim``     simulated walks on maps/office.geojson: a 10° heading bias (the offset found, against
               the walk without it) and strides 15 % too long (the scale found, against the truth's
               length over the strides' sum).
@@ -21,7 +25,8 @@ Sections (all by default, or pick with the flags):
               particles (median of ``--runs``), the uniform wall grid against an STRtree query in
               the same run, and how steps/s changes with the number of walls (plans of more rooms).
 
-    python bench/bench_mapmatch.py [--ms] [--floors] [--sim] [--levels] [--speed] [--seeds 3] [--runs 3] [--json OUT]
+    python bench/bench_mapmatch.py [--ms] [--floors [--lofo] [--walks] [--jobs 2]] [--sim] [--levels] [--speed]
+                                    [--seeds 3] [--runs 3] [--json OUT]
 """
 
 from __future__ import annotations
