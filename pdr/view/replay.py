@@ -33,7 +33,6 @@ from __future__ import annotations
 import html
 import json
 import math
-import re
 from collections.abc import Sequence
 from importlib import resources
 from pathlib import Path
@@ -42,6 +41,7 @@ from typing import Any
 import numpy as np
 
 from pdr.errors import ConfigError
+from pdr.view.plan_view import fill_page, plan_data
 from pdr.view.replay_model import TRACK_COLOURS, ReplayTrack, ReplayWalk, plan_levels, replay_walk
 from pdr.view.replay_svg import plan_svg
 
@@ -232,16 +232,9 @@ def render_replay(walks: list[ReplayWalk] | tuple[ReplayWalk, ...], title: str =
             key = tuple((lv.source, lv.level) for lv in w.levels)
             if key not in plans:
                 plans[key] = len(plan_meta)
-                i = plans[key]
-                svg += [plan_svg(lv, i, j) for j, lv in enumerate(w.levels)]
-                b = np.array([lv.bounds for lv in w.levels])
-                plan_meta.append({
-                    "name": w.levels[0].name, "north_deg": float(w.levels[0].map_north_deg),
-                    "levels": [{"name": lv.level or lv.name, "ordinal": o} for lv, o in zip(w.levels, w.ordinals,
-                                                                                            strict=True)],
-                    "bounds": [round(float(v), 2) for v in (b[:, 0].min(), b[:, 1].min(), b[:, 2].max(),
-                                                            b[:, 3].max())],
-                })
+                group, meta = plan_data(w.levels, w.ordinals, plans[key])
+                svg.append(group)
+                plan_meta.append(meta)
             p = plans[key]
         t0, t1 = w.t_range_s
         primary = next((tr for tr in w.tracks if tr.kind == "dead-reckoning"),
@@ -253,8 +246,8 @@ def render_replay(walks: list[ReplayWalk] | tuple[ReplayWalk, ...], title: str =
             "warnings": list(w.warnings),
         })
     data = {"version": 1, "title": title, "plans": plan_meta, "walks": data_walks}
-    fills = {"TITLE": html.escape(title), "PLANS": "".join(svg), "DATA": json_for_script(data)}
-    return re.sub(r"@@PDR_(TITLE|PLANS|DATA)@@", lambda m: fills[m.group(1)], _page_template())
+    return fill_page(_page_template(), {"TITLE": html.escape(title), "PLANS": "".join(svg),
+                                        "DATA": json_for_script(data)})
 
 
 def write_replay(path: str | Path, walks: list[ReplayWalk] | tuple[ReplayWalk, ...], title: str = "pdr replay",
