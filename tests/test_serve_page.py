@@ -1,0 +1,348 @@
+"""The live page of pdr serve (pdr.serve.page) in headless Chromium.
+
+A small aiohttp server of this file's own serves ``render_live_page`` and sends scripted ``state``
+messages over ``/live``: the page's drawing, picker, gap notice, escaping and reconnection are
+checked against what was sent.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import math
+import re
+import socket
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+from _browser import Browser, why_missing  # noqa: E402
+
+from pdr.serve.page import render_live_page  # noqa: E402
+
+web = pytest.importorskip("aiohttp.web", reason="aiohttp is not installed (pip install '.[serve]')")
+
+
+class ScriptedServer:
+    """``GET /`` the page, ``GET /live`` a WebSocket that sends what :meth:`send` is given, in a thread."""
+
+    def __init__(self) -> None:
+        self.page = ""
+        self.connections: list[dict] = []  # one per WebSocket opened: its query
+        self.sockets: set = set()
+        self.loop = asyncio.new_event_loop()
+        self.sock = socket.socket()
+        self.sock.bind(("127.0.0.1", 0))
+        self.port = self.sock.getsockname()[1]
+        started = threading.Event()
+        self.thread = threading.Thread(target=self._run, args=(started,), daemon=True)
+        self.thread.start()
+        assert started.wait(10), "the scripted server did not start"
+
+    def _run(self, started: threading.Event) -> None:
+        asyncio.set_event_loop(self.loop)
+        app = web.Application()
+        app.router.add_get("/", self._page)
+        app.router.add_get("/live", self._live)
+        self.runner = web.AppRunner(app, shutdown_timeout=1.0)
+        self.loop.run_until_complete(self.runner.setup())
+        self.loop.run_until_complete(web.SockSite(self.runner, self.sock).start())
+        started.set()
+        self.loop.run_forever()
+
+    async def _page(self, request):
+        return web.Response(text=self.page, content_type="text/html")
+
+    async def _live(self, request):
+        ws = web.WebSocketResponse()
+        await ws.prepare(request)
+        self.connections.append(dict(request.query))
+        self.sockets.add(ws)
+        try:
+            async for _ in ws:
+                pass
+        finally:
+            self.sockets.discard(ws)
+        return ws
+
+    def _call(self, coro):
+        return asyncio.run_coroutine_threadsafe(coro, self.loop).result(10)
+
+    def send(self, msg: dict) -> None:
+        """Send ``msg`` (JSON) to every open socket."""
+        async def go():
+            for ws in list(self.sockets):
+                await ws.send_str(json.dumps(msg))
+        self._call(go())
+
+    def close_sockets(self) -> None:
+        async def go():
+            for ws in list(self.sockets):
+                await ws.close()
+        self._call(go())
+
+    @property
+    def url(self) -> str:
+        return f"http://127.0.0.1:{self.port}/"
+
+    def stop(self) -> None:
+        self.close_sockets()
+        self._call(self.runner.cleanup())
+        self.loop.call_soon_threadsafe(self.loop.stop)
+        self.thread.join(10)
+
+
+def session(sid="phone", **kw) -> dict:
+    """One session of a state message, every field present."""
+    s = {"id": sid, "device_id": "dev-" + sid, "t_s": 1700000000.0, "heading_deg": 90.0,
+         "heading_reference": "grid", "accuracy_deg": 10.0, "disturbed": False, "steps": 2, "x_m": 1.0,
+         "y_m": 0.0, "level": None, "track_from": 0, "track": [[0.0, 0.0], [1.0, 0.0]], "gaps": 0,
+         "last_gap": None, "samples": 300, "dropped": 0, "warnings": []}
+    s.update(kw)
+    return s
+
+
+def state(*sessions) -> dict:
+    return {"type": "state", "server_time_s": time.time(), "sessions": list(sessions)}
+
+
+def wait(b, script: str, timeout_s: float = 10.0, *args):
+    """Poll ``script`` (a JS expression) until it is truthy; its value."""
+    t_end = time.monotonic() + timeout_s
+    while True:
+        v = b.js("return " + script, *args)
+        if v:
+            return v
+        if time.monotonic() > t_end:
+            raise AssertionError(f"timed out waiting for {script}; console: {b.console()}")
+        time.sleep(0.03)
+
+
+@pytest.fixture(scope="module")
+def browser():
+    why = why_missing()
+    if why:
+        pytest.skip(why)
+    b = Browser(1280, 800)
+    yield b
+    b.close()
+
+
+@pytest.fixture(scope="module")
+def server():
+    s = ScriptedServer()
+    yield s
+    s.stop()
+
+
+def open_page(b, server, page: str, query: str = "") -> None:
+    server.page = page
+    n = len(server.connections)
+    b.driver.get(server.url + query)
+    wait(b, "window.pdrLive && window.pdrLive.ready")
+    wait(b, "window.pdrLive.status() === 'live'")
+    t_end = time.monotonic() + 5
+    while len(server.connections) <= n or not server.sockets:
+        assert time.monotonic() < t_end, "the page opened no WebSocket"
+        time.sleep(0.02)
+
+
+def send_and_wait(b, server, msg: dict) -> None:
+    n = b.js("return window.pdrLive.messages()")
+    server.send(msg)
+    wait(b, "window.pdrLive.messages() > arguments[0]", 10.0, n)
+
+
+def cone_angles(b) -> tuple[float, float, float, float]:
+    """The drawn cone's centre (map m) and the azimuths of its two edges (deg clockwise from +y)."""
+    d = b.js("return window.pdrLive.walker().cone")
+    assert d, "no cone drawn"
+    v = [float(x) for x in re.findall(r"-?\d+(?:\.\d+)?(?:e-?\d+)?", d)]
+    cx, cy, ax, ay, bx, by = v[0], v[1], v[2], v[3], v[-2], v[-1]
+    az = [math.degrees(math.atan2(px - cx, -(py - cy))) % 360 for px, py in ((ax, ay), (bx, by))]
+    return cx, -cy, az[0], az[1]
+
+
+# --------------------------------------------------------------------------- no browser
+
+
+def test_page_is_self_contained_and_fills_every_placeholder():
+    from pdr.floorplan import load_floorplan
+    from pdr.resources import maps_dir
+
+    for page in (render_live_page(None, None, False),
+                 render_live_page(load_floorplan(maps_dir() / "museum.imdf"), "1", True, title="<b>x</b>")):
+        assert "@@PDR_" not in page
+        assert not re.search(r"""(src|href)\s*=\s*["']?(https?:)?//""", page)  # no CDN
+        assert "<b>x</b>" not in page
+        data = json.loads(re.search(r'<script type="application/json" id="pdr-data">(.*?)</script>', page, re.S)[1])
+        assert data["live_path"] == "/live"
+    assert data["token_required"] is True and [lv["name"] for lv in data["plans"][0]["levels"]] == ["G", "1"]
+    assert data["level"] == 1
+
+
+# --------------------------------------------------------------------------- in the browser
+
+
+def test_walker_track_cone_steps_and_heading(browser, server):
+    b = browser
+    open_page(b, server, render_live_page(None, None, False))
+    assert b.js("return window.pdrLive.sessions()") == []
+    assert b.js("return getComputedStyle(document.getElementById('nosessions')).display") == "block"
+    send_and_wait(b, server, state(session()))
+    assert b.js("return window.pdrLive.chosen()") == "phone"
+    w = b.js("return window.pdrLive.walker()")
+    assert w["shown"] and (w["x"], w["y"]) == pytest.approx((1.0, 0.0))
+    cx, cy, a1, a2 = cone_angles(b)
+    assert (cx, cy) == pytest.approx((1.0, 0.0)) and (a1, a2) == pytest.approx((80.0, 100.0), abs=1e-6)
+    assert b.js("return document.getElementById('steps').textContent") == "2"
+    assert b.js("return document.getElementById('n-heading').textContent") == "90.0° grid ±10.0°"
+    assert b.js("return document.getElementById('n-compass').textContent") == "ok"
+    # heading 90° is east: the arrow points right on the screen; y up: a walker further north is higher
+    arrow = b.js("var a = document.querySelector('.walker .arrow'); return [+a.getAttribute('x1'), +a.getAttribute('x2'),"
+                 " +a.getAttribute('y1'), +a.getAttribute('y2')]")
+    assert arrow[1] > arrow[0] and arrow[3] == pytest.approx(arrow[2])
+    top0 = b.js("return document.querySelector('.walker .dot').getBoundingClientRect().top")
+
+    # the next points appended, the walker moved, steps up, a narrower cone about a new heading
+    send_and_wait(b, server, state(session(track_from=2, track=[[2.0, 3.0]], x_m=2.5, y_m=3.5, steps=3,
+                                           heading_deg=0.0, accuracy_deg=4.0)))
+    assert b.js("return window.pdrLive.state().track") == [[0, 0], [1, 0], [2, 3]]
+    w = b.js("return window.pdrLive.walker()")
+    assert (w["x"], w["y"]) == pytest.approx((2.5, 3.5))
+    assert b.js("return document.querySelector('.walker .dot').getBoundingClientRect().top") < top0
+    _, _, a1, a2 = cone_angles(b)
+    assert (a1, (a2 + 180) % 360 - 180) == pytest.approx((356.0, 4.0), abs=1e-6)
+    assert b.js("return document.getElementById('steps').textContent") == "3"
+    pts = b.js("return document.querySelector('#tracks polyline').getAttribute('points')")
+    assert pts == "0,0 1,0 2,-3 2.5,-3.5"  # the track so far, then the walker now
+    # the tail revised: the page replaces what it held from track_from on
+    send_and_wait(b, server, state(session(track_from=1, track=[[1.0, 1.0], [2.0, 1.0]], x_m=2.0, y_m=1.0)))
+    assert b.js("return window.pdrLive.state().track") == [[0, 0], [1, 1], [2, 1]]
+    # without an accuracy there is no cone, the arrow stays
+    send_and_wait(b, server, state(session(track_from=3, track=[], accuracy_deg=None)))
+    assert b.js("return window.pdrLive.walker().cone") is None
+    assert b.js("return document.querySelector('.walker .arrow').getAttribute('display')") == "inline"
+    assert b.js("return window.pdrLive.errors") == []
+    assert [e for e in b.console() if e["level"] == "SEVERE"] == []
+    # nothing fetched from anywhere but the page itself (the socket is no resource)
+    assert b.js("return performance.getEntriesByType('resource').map(e => e.name)") == []
+
+
+def test_no_plan_grid_rescales_to_the_track(browser, server):
+    b = browser
+    open_page(b, server, render_live_page(None, None, False))
+    send_and_wait(b, server, state(session()))
+    assert b.js("return document.querySelectorAll('#grid path.gridlines').length") == 1
+    w0 = b.js("return window.pdrLive.view().w")
+    assert w0 < 60
+    send_and_wait(b, server, state(session(track_from=2, track=[[100.0, 0.0], [150.0, 80.0]], x_m=150.0, y_m=80.0)))
+    vb = b.js("return window.pdrLive.view()")
+    assert vb["w"] >= 150 and vb["x"] <= 0 and vb["x"] + vb["w"] >= 150 and vb["y"] <= -80 and vb["y"] + vb["h"] >= 0
+    label = b.js("return document.querySelector('#scale text').textContent")
+    assert label != "" and float(label.split()[0]) >= 10
+    # the user zooms: the view stays where the user put it
+    b.js("document.getElementById('zin').click()")
+    w1 = b.js("return window.pdrLive.view().w")
+    send_and_wait(b, server, state(session(track_from=4, track=[[300.0, 80.0]], x_m=300.0, y_m=80.0)))
+    assert b.js("return window.pdrLive.view().w") == pytest.approx(w1)
+    b.js("document.getElementById('zfit').click()")
+    assert b.js("return window.pdrLive.view().w") >= 300
+
+
+def test_disturbed_flag_and_gap_notice(browser, server):
+    b = browser
+    open_page(b, server, render_live_page(None, None, False))
+    send_and_wait(b, server, state(session()))
+    assert b.js("return getComputedStyle(document.getElementById('gap')).display") == "none"
+    assert b.js("return getComputedStyle(document.getElementById('flag')).display") == "none"
+    send_and_wait(b, server, state(session(disturbed=True, track_from=2, track=[],
+                                           gaps=1, last_gap={"t_s": 1700000012.5, "missing": 2})))
+    assert b.js("return document.getElementById('n-compass').textContent") == "disturbed"
+    assert b.js("return window.pdrLive.walker().cone_fill") == "#e03131"
+    assert b.js("return document.querySelector('.walker .ring').getAttribute('display')") == "inline"
+    assert b.js("return getComputedStyle(document.getElementById('flag')).display") == "block"
+    gap = b.js("return document.getElementById('gap')")
+    assert gap.is_displayed()
+    text = gap.text
+    assert "1 message gap" in text and "2 missing" in text and "22:13:32.5" in text, text
+    assert "fresh" in gap.get_attribute("class")
+    send_and_wait(b, server, state(session(track_from=2, track=[])))
+    assert b.js("return window.pdrLive.walker().cone_fill") != "#e03131"
+    assert b.js("return getComputedStyle(document.getElementById('flag')).display") == "none"
+
+
+def test_session_picker_follows_the_chosen_one(browser, server):
+    from selenium.webdriver.common.by import By
+
+    b = browser
+    open_page(b, server, render_live_page(None, None, False))
+    a, c = session("alpha"), session("beta", x_m=-5.0, y_m=7.0, track=[[-5.0, 6.0]], steps=9)
+    send_and_wait(b, server, state(a, c))
+    assert b.js("return window.pdrLive.sessions()") == ["alpha", "beta"]
+    rows = b.driver.find_elements(By.CSS_SELECTOR, "#sessions li")
+    assert [r.find_element(By.CLASS_NAME, "sid").text for r in rows] == ["alpha", "beta"]
+    assert "chosen" in rows[0].get_attribute("class")
+    rows[1].click()
+    assert b.js("return window.pdrLive.chosen()") == "beta"
+    w = b.js("return window.pdrLive.walker()")
+    assert (w["x"], w["y"]) == pytest.approx((-5.0, 7.0)) and w["cone"]
+    assert b.js("return document.getElementById('steps').textContent") == "9"
+    assert b.js("return document.getElementById('n-device').textContent") == "dev-beta"
+    assert len(b.driver.find_elements(By.CSS_SELECTOR, ".walker .cone[display=inline]")) == 1  # only the followed one's
+    # beta expires: it leaves the picker and the map, alpha is followed
+    send_and_wait(b, server, state(dict(a, track_from=2, track=[])))
+    assert b.js("return window.pdrLive.sessions()") == ["alpha"] and b.js("return window.pdrLive.chosen()") == "alpha"
+    assert b.js("return document.querySelectorAll('#sessions li').length") == 1
+    assert b.js("return document.querySelectorAll('#walkers .walker').length") == 1
+
+
+def test_session_ids_are_text_never_markup(browser, server):
+    from selenium.webdriver.common.by import By
+
+    b = browser
+    open_page(b, server, render_live_page(None, None, False))
+    evil = '<script>window.pwned=1</script><img src=x onerror="window.pwned=2">'
+    send_and_wait(b, server, state(session(evil, device_id=evil, warnings=[evil], heading_reference=evil)))
+    assert b.driver.find_element(By.CSS_SELECTOR, "#sessions li .sid").text == evil
+    assert b.js("return document.getElementById('n-id').textContent") == evil
+    assert b.js("return document.getElementById('warnings').textContent") == "⚠ " + evil
+    assert b.js("return window.pwned === undefined && document.querySelectorAll('img').length === 0")
+    assert b.js("return document.querySelectorAll('body script').length") == 2  # the data's and the code's
+    assert b.js("return window.pdrLive.chosen()") == evil
+
+
+def test_reconnects_and_passes_the_token(browser, server):
+    b = browser
+    open_page(b, server, render_live_page(None, None, True), "?token=s%26cret")
+    assert server.connections[-1] == {"token": "s&cret"}
+    n = len(server.connections)
+    server.close_sockets()
+    wait(b, "window.pdrLive.status() === 'closed'", 5)
+    assert "reconnecting" in b.js("return document.getElementById('conn').textContent")
+    wait(b, "window.pdrLive.status() === 'live'", 10)
+    assert len(server.connections) == n + 1 and server.connections[-1] == {"token": "s&cret"}
+    # a connection that needs no token passes none, whatever the page's URL says
+    open_page(b, server, render_live_page(None, None, False), "?token=abc")
+    assert server.connections[-1] == {}
+
+
+def test_on_a_plan_the_page_follows_the_walker_level(browser, server):
+    from pdr.floorplan import load_floorplan
+    from pdr.resources import maps_dir
+
+    b = browser
+    open_page(b, server, render_live_page(load_floorplan(maps_dir() / "museum.imdf"), None, False))
+    shown = ("return Array.from(document.querySelectorAll('#plans g.level')).filter(g => g.getAttribute('display')"
+             " !== 'none').map(g => g.getAttribute('data-level'))")
+    assert b.js(shown) == ["0"] and b.js("return window.pdrLive.level()") == "G"
+    assert b.js("return document.querySelectorAll('#grid path').length") == 0  # the plan, no grid
+    send_and_wait(b, server, state(session(level="1", x_m=10.0, y_m=8.0)))
+    assert b.js("return window.pdrLive.level()") == "1" and b.js(shown) == ["1"]
+    assert b.js("return window.pdrLive.walker().shown")
+    b.js("window.pdrLive.setLevel(0)")
+    assert not b.js("return window.pdrLive.walker().shown")  # on another level than the one shown
