@@ -226,6 +226,8 @@ def test_walker_track_cone_steps_and_heading(browser, server):
     # without an accuracy there is no cone, the arrow stays
     send_and_wait(b, server, state(session(track_from=3, track=[], accuracy_deg=None)))
     assert b.js("return window.pdrLive.walker().cone") is None
+    last = b.js("return window.pdrLive.lastDraw()")
+    assert 0 <= last["drawn_at_s"] - last["server_time_s"] < 5 and 0 <= last["draw_ms"] < 1000
     assert b.js("return document.querySelector('.walker .arrow').getAttribute('display')") == "inline"
     assert b.js("return window.pdrLive.errors") == []
     assert [e for e in b.console() if e["level"] == "SEVERE"] == []
