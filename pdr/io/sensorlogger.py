@@ -46,6 +46,7 @@ from __future__ import annotations
 import csv
 import datetime as _dt
 import io
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -71,10 +72,84 @@ from pdr.trace import (
     TraceMetadata,
 )
 
-__all__ = ["read_sensorlogger", "G_MPS2"]
+__all__ = ["read_sensorlogger", "G_MPS2", "LoggerSensor", "SENSORS", "SENSORS_BY_NAME", "to_android_scale",
+           "platform_conventions", "guess_platform"]
 
 #: Standard gravity the app assumes, m/s².
 G_MPS2 = 9.80665
+
+
+@dataclass(frozen=True)
+class LoggerSensor:
+    """One three-axis sensor of Sensor Logger: its push name, its export file, the trace stream it becomes.
+
+    The one mapping of names, frames and units that the file reader (:func:`read_sensorlogger`)
+    and the live push parser (:mod:`pdr.serve.push`) share.
+
+    Attributes
+    ----------
+    name : str
+        The name in the app's HTTP push messages (the export's base name, lower case).
+    file : str
+        The export's CSV file.
+    stream : str
+        The :class:`~pdr.trace.Trace` stream its samples become (Android convention).
+    acceleration : bool
+        An acceleration: iOS writes the opposite sign to Android unless "Standardise Units & Frames" was on.
+    g_on_ios : bool
+        In g (not m/s²) on iOS unless standardised.
+    """
+
+    name: str
+    file: str
+    stream: str
+    acceleration: bool = False
+    g_on_ios: bool = False
+
+
+#: The three-axis sensors read (columns or push values ``x``, ``y``, ``z``), in the reader's order.
+SENSORS = (
+    LoggerSensor("accelerometer", "Accelerometer.csv", LINEAR_ACC, acceleration=True),
+    LoggerSensor("gravity", "Gravity.csv", GRAVITY, acceleration=True),
+    LoggerSensor("gyroscope", "Gyroscope.csv", GYRO),
+    LoggerSensor("gyroscopeuncalibrated", "GyroscopeUncalibrated.csv", GYRO_UNCAL),
+    LoggerSensor("magnetometer", "Magnetometer.csv", MAG),
+    LoggerSensor("magnetometeruncalibrated", "MagnetometerUncalibrated.csv", MAG_UNCAL),
+    LoggerSensor("accelerometeruncalibrated", "AccelerometerUncalibrated.csv", ACC_UNCAL, acceleration=True,
+                 g_on_ios=True),
+    LoggerSensor("totalacceleration", "TotalAcceleration.csv", ACC, acceleration=True),
+)
+SENSORS_BY_NAME = {s.name: s for s in SENSORS}
+
+
+def platform_conventions(platform: str, standardised: bool) -> bool:
+    """Whether values need iOS's conversion: the platform is iOS and the app did not standardise them."""
+    return platform == "ios" and not standardised
+
+
+def to_android_scale(sensor: LoggerSensor, ios_raw: bool) -> float:
+    """The factor turning the app's values into Android's frame and SI units (``ios_raw``: :func:`platform_conventions`).
+
+    >>> to_android_scale(SENSORS_BY_NAME["accelerometeruncalibrated"], True) == -G_MPS2
+    True
+    >>> to_android_scale(SENSORS_BY_NAME["gyroscope"], True)
+    1.0
+    """
+    sign = -1.0 if (ios_raw and sensor.acceleration) else 1.0
+    return sign * (G_MPS2 if (ios_raw and sensor.g_on_ios) else 1.0)
+
+
+def guess_platform(has_total_acceleration: bool, acc_uncalibrated: np.ndarray | None) -> str:
+    """The platform when the recording does not say.
+
+    ``android`` with TotalAcceleration, ``ios`` when the uncalibrated accelerometer (N, 3) reads about
+    1 (g), else ``android``.
+    """
+    if has_total_acceleration or acc_uncalibrated is None or not len(acc_uncalibrated):
+        return "android"
+    with np.errstate(over="ignore", invalid="ignore"):
+        med = float(np.median(np.linalg.norm(acc_uncalibrated, axis=1)))
+    return "ios" if 0.5 < med < 2.0 else "android"
 
 
 #: The files the reader reads (the sensor tables, then Metadata.csv).
@@ -239,44 +314,32 @@ def read_sensorlogger(path: str | Path) -> Trace:
             + (", ".join(sorted(src.files)[:8]) or "none")
         )
     if platform not in ("ios", "android"):
-        guess = "android" if tabs["TotalAcceleration.csv"] is not None else ""
-        if not guess:
-            au = tabs["AccelerometerUncalibrated.csv"]
-            if au is not None:
-                with np.errstate(over="ignore", invalid="ignore"):
-                    med = float(np.median(np.linalg.norm(_xyz(au, "AccelerometerUncalibrated.csv", "", rep), axis=1)))
-                guess = "ios" if 0.5 < med < 2.0 else "android"
-        platform = guess or "android"
+        au = tabs["AccelerometerUncalibrated.csv"]
+        platform = guess_platform(tabs["TotalAcceleration.csv"] is not None,
+                                  None if au is None else _xyz(au, "AccelerometerUncalibrated.csv", "", rep))
         rep.warn(f"Metadata.csv gives no platform: assumed {platform} conventions")
-    ios_signs = platform == "ios" and not std
-    sign = -1.0 if ios_signs else 1.0
+    ios_raw = platform_conventions(platform, std)
     extra: dict[str, object] = {"platform": platform, "standardisation": std}
     for k in ("device name", "appVersion", "recording timezone", "version"):
         if meta.get(k):
             extra[k.replace(" ", "_")] = meta[k]
     sensors: dict[str, SensorStream | None] = {}
-
-    def stream(fname: str, name: str, scale: float = 1.0) -> SensorStream | None:
-        tab = tabs[fname]
+    read: dict[str, SensorStream | None] = {}
+    for sensor in SENSORS:
+        tab = tabs[sensor.file]
         if tab is None:
-            return None
-        s = make_stream(name, tab["time"] / 1e9, scale * _xyz(tab, fname, src.where(fname), rep), rep)
-        sensors[name] = s
-        return s
-
-    lin = stream("Accelerometer.csv", LINEAR_ACC, sign)
-    grav = stream("Gravity.csv", GRAVITY, sign)
-    stream("Gyroscope.csv", GYRO)
-    stream("GyroscopeUncalibrated.csv", GYRO_UNCAL)
-    stream("Magnetometer.csv", MAG)
-    stream("MagnetometerUncalibrated.csv", MAG_UNCAL)
-    au_scale = sign * (G_MPS2 if platform == "ios" and not std else 1.0)
-    au = stream("AccelerometerUncalibrated.csv", ACC_UNCAL, au_scale)
-    tot = tabs["TotalAcceleration.csv"]
+            read[sensor.name] = None
+            continue
+        values = to_android_scale(sensor, ios_raw) * _xyz(tab, sensor.file, src.where(sensor.file), rep)
+        s = make_stream(sensor.stream, tab["time"] / 1e9, values, rep)
+        read[sensor.name] = s
+        if sensor.stream != ACC:
+            sensors[sensor.stream] = s
+    lin, grav, au = read["accelerometer"], read["gravity"], read["accelerometeruncalibrated"]
     acc: SensorStream | None = None
     source = ""
-    if tot is not None:
-        acc = make_stream(ACC, tot["time"] / 1e9, sign * _xyz(tot, "TotalAcceleration.csv", src.where("TotalAcceleration.csv"), rep), rep)
+    if read["totalacceleration"] is not None:
+        acc = read["totalacceleration"]
         source = "TotalAcceleration.csv"
     elif lin is not None and grav is not None and len(grav) >= 2:
         g = np.column_stack([np.interp(lin.t_s, grav.t_s, grav.values[:, j]) for j in range(3)])
@@ -284,7 +347,7 @@ def read_sensorlogger(path: str | Path) -> Trace:
         source = "Accelerometer.csv + Gravity.csv"
     elif au is not None:
         acc = SensorStream(ACC, au.t_s, au.values)
-        source = "AccelerometerUncalibrated.csv" + (" (g -> m/s²)" if platform == "ios" and not std else "")
+        source = "AccelerometerUncalibrated.csv" + (" (g -> m/s²)" if ios_raw else "")
     if acc is not None and len(acc):
         with np.errstate(over="ignore", invalid="ignore"):
             med = float(np.median(np.linalg.norm(acc.values, axis=1)))
