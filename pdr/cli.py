@@ -41,6 +41,7 @@ COMMANDS: tuple[str, ...] = (
     "simulate",
     "stream",
     "replay",
+    "serve",
 )
 
 

@@ -48,7 +48,7 @@ from typing import Any, TextIO
 from pdr.commands._common import dumps_json, say
 from pdr.errors import ConfigError
 
-__all__ = ["HELP", "add_arguments", "run", "stream", "StreamStats", "LIMITS", "MAX_LINE_CHARS", "MAX_WARNINGS"]
+__all__ = ["HELP", "add_arguments", "run", "stream", "StreamStats", "ProviderRecipe", "provider_recipe", "LIMITS", "MAX_LINE_CHARS", "MAX_WARNINGS"]
 
 HELP = "heading from sensor samples: JSON lines in on stdin, one heading estimate a line out on stdout"
 
@@ -154,9 +154,52 @@ def _place(args: argparse.Namespace) -> tuple[float, float] | None:
     return lat, lon
 
 
+@dataclass(frozen=True)
+class ProviderRecipe:
+    """What the options ask of a heading provider, checked once; :meth:`make` builds one (``pdr serve``: one a phone).
+
+    Attributes
+    ----------
+    config : ProviderConfig
+    place : (lat_deg, lon_deg) or None
+    calibration : MagCalibration or None
+    floorplan : FloorPlan or None
+    """
+
+    config: Any
+    place: tuple[float, float] | None
+    calibration: Any
+    floorplan: Any
+
+    def make(self, when_utc: _dt.datetime | None = None) -> Any:
+        """A fresh :class:`~pdr.heading.provider.HeadingProvider`; ``when_utc``: the model's date when ``--date`` gave none."""
+        from dataclasses import replace
+
+        from pdr.heading.provider import HeadingProvider
+
+        cfg = self.config
+        if when_utc is not None and cfg.when_utc is None:
+            cfg = replace(cfg, when_utc=when_utc)
+        return HeadingProvider(cfg, place=self.place, calibration=self.calibration, floorplan=self.floorplan)
+
+
 def _provider(args: argparse.Namespace, err: TextIO) -> Any:
     """The :class:`~pdr.heading.provider.HeadingProvider` the options ask for (ConfigError, OSError: exit 2)."""
-    from pdr.heading.provider import HeadingProvider, ProviderConfig
+    return provider_recipe(args, err).make()
+
+
+def provider_recipe(args: argparse.Namespace, err: TextIO) -> ProviderRecipe:
+    """The provider the options of ``pdr stream`` ask for, checked and loaded once.
+
+    The options: ``--lat/--lon``, ``--date``, ``--calibration``, ``--map``/``--level``,
+    ``--device-profile``, ``--reorder-window-s``.
+
+    Raises
+    ------
+    ConfigError, OSError
+        A bad option or an unreadable file (the command exits 2).
+    """
+    from pdr.heading.provider import ProviderConfig
 
     w = args.reorder_window_s
     if not (math.isfinite(w) and 0.0 <= w <= 5.0):
@@ -196,8 +239,7 @@ def _provider(args: argparse.Namespace, err: TextIO) -> Any:
         from pdr.calibration.online import DeviceProfile
 
         cal = DeviceProfile.load(args.device_profile).calibration()
-    cfg = ProviderConfig(reorder_window_s=w, when_utc=when)
-    return HeadingProvider(cfg, place=place, calibration=cal, floorplan=fp)
+    return ProviderRecipe(ProviderConfig(reorder_window_s=w, when_utc=when), place, cal, fp)
 
 
 def _save_profile(args: argparse.Namespace, prov: Any, err: TextIO) -> None:

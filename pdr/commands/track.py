@@ -58,7 +58,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--device-profile", metavar="FILE",
                    help="the phone's magnetometer profile: its hard iron starts the walk's online refinement, "
                    "and the refined one is written back (created when missing)")
+    p.add_argument("--causal-heading", action="store_true",
+                   help="the heading filter without its backward (RTS) smoothing pass: each step's heading from "
+                        "the samples up to it, as the streaming provider (pdr stream, pdr serve) gives it")
     add_pipeline_arguments(p)
+
+
+def causal_config(cfg: Any) -> Any:
+    """``cfg`` with the causal heading (``--causal-heading``): the fusion filter without its RTS pass."""
+    import dataclasses
+
+    return cfg.with_heading(fusion=dataclasses.replace(cfg.heading.fusion, smooth=False))
 
 
 def _lonlat(res: Any, fp: Any) -> Any:
@@ -179,6 +189,8 @@ def run(args: argparse.Namespace) -> int:
     outs = outputs_for(paths, args.out, "." + fmt, "--out")
     plots = outputs_for(paths, args.plot, ".png", "--plot")
     cfg = config_from_args(args, args.start)
+    if getattr(args, "causal_heading", False):
+        cfg = causal_config(cfg)
     inputs = [*paths, *pipeline_inputs(args), args.profile]
     if args.plot:
         from pdr.view.plots import check_figure_path

@@ -1,0 +1,137 @@
+"""``pdr serve``: phones push their sensors live (Sensor Logger HTTP push); the walk on a live page.
+
+The phone (Sensor Logger: Settings → Data streaming → HTTP push) posts to ``http://HOST:PORT/push``;
+the page is at ``http://HOST:PORT/``. Binds 127.0.0.1 by default; another address needs ``--token``.
+docs/serve.md has the messages, the limits and the record file. Needs the ``serve`` extra
+(``pip install 'pdr[serve]'``, aiohttp).
+"""
+
+from __future__ import annotations
+
+import argparse
+import ipaddress
+import sys
+
+from pdr.commands._common import say
+from pdr.errors import ConfigError
+
+__all__ = ["HELP", "add_arguments", "run", "build_config", "is_local_host"]
+
+HELP = "phones push live (Sensor Logger HTTP push): heading, steps and track on a live page at /"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Arguments of ``pdr serve``."""
+    p.formatter_class = argparse.RawDescriptionHelpFormatter
+    p.epilog = (
+        "the phone: Sensor Logger → Settings → Data streaming → HTTP push, URL http://HOST:PORT/push\n"
+        "(with ?token=T when --token is set), batch period 0.5 s; start a recording on the phone.\n"
+        "an iPhone without 'Standardise Units & Frames': add &platform=ios (or ?platform=ios) to the URL."
+    )
+    p.add_argument("--map", metavar="PLAN", help="floor plan: headings 'grid', the track on the plan")
+    p.add_argument("--level", metavar="L", help="level of a multi-level plan (id, name or ordinal)")
+    p.add_argument("--start", metavar="X,Y", help="start point, map metres (default 0,0)")
+    p.add_argument("--lat", type=float, metavar="DEG", help="latitude of the place (with --lon): headings 'true'")
+    p.add_argument("--lon", type=float, metavar="DEG", help="longitude of the place, east positive")
+    p.add_argument("--date", metavar="YYYY-MM-DD", help="date of the magnetic model (default: the phone's first sample)")
+    p.add_argument("--calibration", metavar="CAL.json", help="magnetometer calibration (pdr calibrate), applied to "
+                   "the phone's uncalibrated magnetometer")
+    p.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1: this machine "
+                   "only; another needs --token)")
+    p.add_argument("--port", type=int, default=8000, help="port (default 8000)")
+    p.add_argument("--record", metavar="FILE.pdr.zip", help="write every accepted sample, one recording per "
+                   "session: FILE-<session>.pdr.zip (pdr track/evaluate/replay read it)")
+    p.add_argument("--token", metavar="T", help="a secret the phone and the page must give (Authorization: "
+                   "Bearer T, or ?token=T); required when --host is not a loopback address")
+    p.set_defaults(reorder_window_s=0.05, device_profile=None)
+
+
+def is_local_host(host: str) -> bool:
+    """Whether ``host`` is a loopback address (or ``localhost``)."""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def _start(args: argparse.Namespace, plan) -> tuple[float, float]:  # noqa: ANN001
+    if args.start is None:
+        return 0.0, 0.0
+    try:
+        x, y = (float(v) for v in args.start.split(","))
+    except ValueError:
+        raise ConfigError(f"--start: expected two numbers 'X,Y', found {args.start!r}") from None
+    if plan is not None and not bool(plan.contains_xy(x, y)):
+        b = plan.bounds
+        raise ConfigError(f"--start {x:g},{y:g}: expected a point in the walkable area of the plan (bounds x "
+                          f"{b[0]:.1f}..{b[2]:.1f}, y {b[1]:.1f}..{b[3]:.1f} m), found it outside")
+    return x, y
+
+
+def build_config(args: argparse.Namespace, err=None):  # noqa: ANN001, ANN201
+    """The :class:`pdr.serve.app.ServeConfig` of the options (ConfigError, OSError: exit 2)."""
+    from pdr.commands.stream import provider_recipe
+    from pdr.pipeline.config import PipelineConfig
+    from pdr.serve.app import ServeConfig
+
+    if not is_local_host(args.host) and not args.token:
+        raise ConfigError(f"--host {args.host}: expected --token T with a non-loopback address (anyone on the "
+                          "network could push or watch), found no --token")
+    if args.token is not None and not (8 <= len(args.token) <= 256 and args.token.isprintable()
+                                       and " " not in args.token):
+        raise ConfigError("--token: expected 8..256 printable characters without spaces, found "
+                          f"{len(args.token)} characters")
+    if not (0 <= args.port <= 65535):
+        raise ConfigError(f"--port: expected 0..65535, found {args.port}")
+    if args.record and not args.record.endswith(".pdr.zip"):
+        raise ConfigError(f"--record {args.record}: expected a name ending .pdr.zip")
+    recipe = provider_recipe(args, err or sys.stderr)
+    return ServeConfig(recipe=recipe, pipeline=PipelineConfig(), plan=recipe.floorplan, level=args.level,
+                       start_xy_m=_start(args, recipe.floorplan), token=args.token, record=args.record)
+
+
+def _push_url(host: str, port: int, token: str | None) -> str:
+    shown = host
+    if host in ("0.0.0.0", "::"):
+        import socket
+
+        try:
+            shown = socket.gethostbyname(socket.gethostname())
+        except OSError:
+            shown = host
+    if ":" in shown:
+        shown = f"[{shown}]"
+    return f"http://{shown}:{port}/push" + (f"?token={token}" if token else "")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Serve until Ctrl-C; the recordings assembled at the end."""
+    try:
+        import aiohttp  # noqa: F401
+    except ImportError:
+        say("pdr serve: needs aiohttp, which is not installed: pip install 'pdr[serve]'")
+        return 2
+    from aiohttp import web
+
+    from pdr.serve.app import HUB_KEY, make_app
+
+    cfg = build_config(args)
+    if cfg.record:
+        from pdr.serve.record import recover
+
+        for p in recover(cfg.record):
+            say(f"pdr serve: {p}: assembled from the samples a stopped server left")
+    app = make_app(cfg)
+    url = _push_url(args.host, args.port, args.token)
+    say(f"pdr serve: the phone's push URL (Sensor Logger → Settings → Data streaming → HTTP push): {url}")
+    say(f"pdr serve: the live page: {url[:-len('/push')] if not args.token else url.split('/push')[0]}/"
+        + (f"?token={args.token}" if args.token else ""))
+    try:
+        web.run_app(app, host=args.host, port=args.port, print=None, handle_signals=True)
+    except OSError as e:
+        raise ConfigError(f"--host {args.host} --port {args.port}: cannot listen there ({e.strerror or e})") from None
+    for p in app[HUB_KEY].ended:
+        say(f"pdr serve: wrote {p}")
+    return 0

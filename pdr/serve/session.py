@@ -1,0 +1,557 @@
+"""One phone's live session: messages merged in order, its heading provider, its steps and its track.
+
+A :class:`Session` takes checked push messages (:class:`pdr.serve.push.PushMessage`) of one
+``(deviceId, sessionId)``:
+
+1. **Order and loss.** Messages are released in ``messageId`` order. One that arrives after a later
+   one waits until the missing one comes, or until the held messages reach ``reorder_window_s`` of
+   sample time past what was released (or ``max_held_messages``): the missing ids are then a gap
+   (counted, ``last_gap``), and the provider predicts through it. A message whose id was already
+   released or given up arrives too late: its samples are dropped and counted. A new message whose
+   samples lie more than ``reorder_window_s`` before what was released is refused (time going
+   backwards: :class:`~pdr.serve.push.PushError`).
+2. **The phone's conventions.** The file reader's table (:data:`pdr.io.sensorlogger.SENSORS`): iOS
+   signs and g turned into Android's frame and SI units; the accelerometer with gravity from
+   ``totalacceleration``, else ``accelerometer`` + ``gravity`` (gravity interpolated onto the
+   accelerometer's times), else ``accelerometeruncalibrated``, chosen once; one magnetometer stream
+   (``magnetometeruncalibrated`` with a calibration, else ``magnetometer`` when the phone sends it),
+   chosen once, as ``pdr track`` reads a recording that holds only that stream.
+3. **Heading.** Each sample of a released message, in time order, goes to the session's
+   :class:`~pdr.heading.provider.HeadingProvider` (``pdr stream``'s, built by
+   :class:`pdr.commands.stream.ProviderRecipe`); the estimates it gives are the served heading.
+   Accepted samples (the provider did not drop them as late) go to the recording.
+4. **Steps.** The motion stage's own detector (:func:`pdr.motion.steps.detect_steps_uniform`) runs
+   every ``detect_every_s`` over the last ``step_window_s`` of the accelerometer on the batch's base
+   clock (``t0 + k / fs``, ``fs`` the :func:`pdr.signal.robust_rate_hz` of the first
+   ``rate_after_s``), with the gyro-aided tilt (:func:`pdr.motion.attitude.gravity_gyro_aided`)
+   for its turn-in-place test. A step is committed once it is ``step_margin_s`` before the
+   window's end and ``step_left_margin_s`` after its start (where the zero-phase filter and the
+   walking runs see what the whole recording would show them); the steps after it are provisional
+   (counted and drawn as the walker's position, not in the track). The cost per detection is
+   bounded by the window, not the session's length.
+5. **Track.** Each committed step's stride (:func:`pdr.motion.stride.stride_lengths`) and heading
+   (the provider's walking direction at the step's middle, as the position stage takes it)
+   dead-reckoned (:func:`pdr.position.track.dead_reckon`) from the start.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from pdr.io.sensorlogger import SENSORS_BY_NAME, guess_platform, platform_conventions, to_android_scale
+from pdr.serve.push import PushError, PushMessage
+from pdr.trace import ACC, GYRO, MAG, MAG_UNCAL
+
+__all__ = ["SessionLimits", "Session", "Ring"]
+
+_KIND_NAMES = ("acc", "gyro", "mag", "mag_uncal")  # the provider's sample types, in its order of equal times
+_STREAM_OF_KIND = (ACC, GYRO, MAG, MAG_UNCAL)
+
+
+@dataclass(frozen=True)
+class SessionLimits:
+    """How a session orders, bounds and detects (seconds are sample time unless said).
+
+    Attributes
+    ----------
+    reorder_window_s : float
+        Messages wait this long for a missing one; samples this far behind are refused as time going backwards.
+    max_held_messages : int
+        Messages held at most while one is missing (then it is a gap).
+    step_window_s, step_margin_s, step_left_margin_s, detect_every_s, rate_after_s : float
+        The step detection's tail window, how far a step must be from its end and its start to be
+        committed, how often it runs, and the accelerometer time after which the base rate is fixed.
+    heading_keep_s : float
+        Heading estimates kept (for the steps' middles).
+    max_samples_per_s : float
+        Samples per wall-clock second a session may send on average (a bucket of ``burst_s`` of them).
+    burst_s : float
+    warnings_kept : int
+        The last warnings shown in the state.
+    """
+
+    reorder_window_s: float = 2.0
+    max_held_messages: int = 64
+    step_window_s: float = 30.0
+    step_margin_s: float = 5.0
+    step_left_margin_s: float = 10.0
+    detect_every_s: float = 1.0
+    rate_after_s: float = 10.0
+    heading_keep_s: float = 40.0
+    max_samples_per_s: float = 1500.0
+    burst_s: float = 10.0
+    warnings_kept: int = 5
+
+
+class Ring:
+    """Rows of a float table appended in time order, the oldest dropped by time (memory bounded).
+
+    Column 0 is the time, s. Amortised O(1) per row: the table grows by doubling and is compacted
+    when the rows dropped fill half of it.
+    """
+
+    def __init__(self, columns: int, capacity: int = 1024) -> None:
+        self._a = np.empty((capacity, columns))
+        self._lo = self._hi = 0
+
+    def __len__(self) -> int:
+        return self._hi - self._lo
+
+    def extend(self, rows: np.ndarray) -> None:
+        """Append (n, columns) rows."""
+        n = len(rows)
+        if self._hi + n > len(self._a):
+            keep = self._a[self._lo:self._hi]
+            new = np.empty((max(len(self._a), 2 * (len(keep) + n)), self._a.shape[1]))
+            new[:len(keep)] = keep
+            self._a, self._lo, self._hi = new, 0, len(keep)
+        self._a[self._hi:self._hi + n] = rows
+        self._hi += n
+
+    def drop_before(self, t_s: float) -> None:
+        """Forget the rows older than ``t_s``."""
+        v = self._a[self._lo:self._hi, 0]
+        self._lo += int(np.searchsorted(v, t_s, side="left"))
+
+    @property
+    def rows(self) -> np.ndarray:
+        """The rows held, a view."""
+        return self._a[self._lo:self._hi]
+
+
+class Session:
+    """One phone's session (module docstring).
+
+    Parameters
+    ----------
+    sid : str
+        The server's id of the session (URL-safe).
+    device_id, session_id : str
+        As the phone sends them.
+    recipe : ProviderRecipe
+        Makes the session's heading provider (``pdr stream``'s construction).
+    pipeline : PipelineConfig
+        Its ``steps`` (the detector's options) and ``stride_model``.
+    profile : StrideProfile or None
+        The walker's stride profile (default: the model's population default).
+    start_xy_m : (float, float)
+        Where the track starts, map metres.
+    limits : SessionLimits
+    recorder : pdr.serve.record.Recorder or None
+        Receives every accepted sample.
+    platform : {"android", "ios"} or None
+        The phone's platform (None: guessed from its first message as the file reader guesses).
+    standardised : bool
+        The app's "Standardise Units & Frames" (iOS).
+    clock : callable
+        Wall-clock seconds (``time.monotonic``), for the rate bucket and the idle time.
+    """
+
+    def __init__(self, sid: str, device_id: str, session_id: str, recipe: Any, pipeline: Any, *,
+                 profile: Any = None, start_xy_m: tuple[float, float] = (0.0, 0.0),
+                 limits: SessionLimits | None = None, recorder: Any = None, platform: str | None = None,
+                 standardised: bool = False, clock: Any = time.monotonic) -> None:
+        from pdr.motion.stride import StrideProfile
+
+        self.id, self.device_id, self.session_id = sid, device_id, session_id
+        self.recipe, self.limits, self.recorder = recipe, limits or SessionLimits(), recorder
+        self.steps_config = pipeline.steps
+        self.profile = profile or StrideProfile.default(pipeline.stride_model)
+        self.start_xy_m = (float(start_xy_m[0]), float(start_xy_m[1]))
+        self.platform, self.standardised, self.clock = platform, standardised, clock
+        self.provider = None
+        self.heading_reference = recipe.make().heading_reference  # the north every estimate will be counted from
+        self._ios_raw: bool | None = None if platform is None else platform_conventions(platform, standardised)
+        self._acc_source: str | None = None
+        self._mag_source: str | None = "magnetometeruncalibrated" if recipe.calibration is not None else None
+        self._gyro_source: str | None = None
+        self._gravity_tail: tuple[np.ndarray, np.ndarray] | None = None
+        # messages
+        self._next_id: int | None = None
+        self._held: dict[int, PushMessage] = {}
+        self.gaps = 0
+        self.last_gap: dict | None = None
+        self.dropped = 0  # samples dropped: late messages, late samples, a full reorder buffer
+        self.samples = 0  # samples accepted
+        self.ignored = 0  # payload entries not used (unknown names, streams not chosen)
+        self.duplicates = 0
+        self.warnings: list[str] = []
+        self._noted: set[str] = set()
+        # heading, steps, track
+        self.first_t_s: float | None = None
+        self.latest_t_s: float | None = None
+        self.estimate: Any = None
+        self._heading = Ring(3)  # t_s, walking direction (rad, unwrapped), accuracy_deg
+        self._h_last: float | None = None
+        self._acc = Ring(4)
+        self._gyro = Ring(4)
+        self._acc_t0: float | None = None
+        self.fs_hz: float | None = None
+        self._detected_at = -math.inf
+        self._step_t: list[float] = []
+        self.track: list[tuple[float, float]] = [self.start_xy_m]
+        self.step_headings_rad: list[float] = []
+        self.step_strides_m: list[float] = []
+        self._provisional: list[tuple[float, float]] = []
+        self.version = 0  # bumped at every change the state shows
+        now = clock()
+        self.last_seen = now
+        self._bucket = self.limits.max_samples_per_s * self.limits.burst_s
+        self._bucket_at = now
+
+    # --- messages -------------------------------------------------------------------------------
+
+    def note(self, text: str) -> None:
+        """A warning of this session, said once, the last few kept for the state."""
+        if text in self._noted:
+            return
+        self._noted.add(text)
+        self.warnings = (self.warnings + [text])[-self.limits.warnings_kept:]
+
+    def take_rate(self, n: int) -> bool:
+        """Whether ``n`` more samples fit the session's rate bucket (taken when they do)."""
+        now = self.clock()
+        lim = self.limits
+        self._bucket = min(lim.max_samples_per_s * lim.burst_s,
+                           self._bucket + (now - self._bucket_at) * lim.max_samples_per_s)
+        self._bucket_at = now
+        if n > self._bucket:
+            return False
+        self._bucket -= n
+        return True
+
+    def accept(self, msg: PushMessage) -> dict:
+        """Take a checked message: hold, release in order, declare gaps; what became of it.
+
+        Raises
+        ------
+        PushError
+            Its samples lie more than the reorder window before what was released (time going backwards).
+        """
+        self.last_seen = self.clock()
+        self.ignored += msg.ignored
+        for name in sorted(msg.names_ignored):
+            self.note(f"sensor {name!r}: not used (ignored)")
+        mid = msg.message_id
+        if mid in self._held:
+            self.duplicates += 1
+            return {"status": "duplicate", "messageId": mid}
+        if self._next_id is not None and mid < self._next_id:
+            n = msg.n_samples
+            self.dropped += n
+            self.version += 1
+            self.note(f"message {mid} came after the reorder window: {n} samples dropped")
+            return {"status": "late", "messageId": mid, "dropped": n}
+        span = msg.time_span_s()
+        released = self.provider.released_until_s if self.provider is not None else -math.inf
+        if span is not None and span[0] < released - self.limits.reorder_window_s:
+            raise PushError(f"time going backwards: message {mid}'s first sample is "
+                            f"{released - span[0]:.3f} s before the samples already processed "
+                            f"(the reorder window is {self.limits.reorder_window_s:g} s)")
+        self._held[mid] = msg
+        if self._next_id is None and mid == 0:
+            self._next_id = 0
+        self._release()
+        return {"status": "accepted", "messageId": mid, "held": len(self._held)}
+
+    def _release(self) -> None:
+        """Release the held messages in order; a missing one held too long is a gap."""
+        while True:
+            while self._next_id is not None and self._next_id in self._held:
+                self._process(self._held.pop(self._next_id))
+                self._next_id += 1
+            if not self._held or not self._overdue():
+                return
+            first = min(self._held)
+            if self._next_id is not None:
+                missing = first - self._next_id
+                self.gaps += missing
+                t = self.latest_t_s if self.latest_t_s is not None else 0.0
+                self.last_gap = {"t_s": round(t - (self.first_t_s or t), 3), "missing": missing,
+                                 "message_ids": [self._next_id, first - 1]}
+                self.version += 1
+            self._next_id = first
+
+    def _overdue(self) -> bool:
+        """Whether the held messages waited long enough for the missing one."""
+        if len(self._held) > self.limits.max_held_messages:
+            return True
+        spans = [s for m in self._held.values() if (s := m.time_span_s()) is not None]
+        if not spans:
+            return len(self._held) > 1
+        newest = max(s[1] for s in spans)
+        oldest = min(s[0] for s in spans)
+        since = self.latest_t_s if self.latest_t_s is not None else oldest
+        return newest - since > self.limits.reorder_window_s
+
+    def flush(self) -> None:
+        """Release every held message (the end of a session): the missing ones are gaps."""
+        while self._held:
+            first = min(self._held)
+            if self._next_id is not None and first > self._next_id:
+                self.gaps += first - self._next_id
+            self._next_id = first
+            while self._next_id in self._held:
+                self._process(self._held.pop(self._next_id))
+                self._next_id += 1
+        if self.provider is not None:
+            self._take(self.provider.flush())
+        self._detect(final=True)
+
+    # --- one released message -------------------------------------------------------------------
+
+    def _android(self, msg: PushMessage) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """The message's samples in Android's frame and SI units (the platform decided on the first one)."""
+        if self._ios_raw is None:
+            au = msg.samples.get("accelerometeruncalibrated")
+            self.platform = guess_platform("totalacceleration" in msg.samples, None if au is None else au[1])
+            self._ios_raw = platform_conventions(self.platform, self.standardised)
+            self.note(f"the phone's platform not given (?platform=android|ios on the push URL): {self.platform} "
+                      "assumed")
+        out = {}
+        for name, (t, v) in msg.samples.items():
+            out[name] = (t, v * to_android_scale(SENSORS_BY_NAME[name], self._ios_raw))
+        return out
+
+    def _choose(self, have: dict) -> None:
+        """The accelerometer, gyroscope and magnetometer streams, each chosen once (module docstring)."""
+        if self._acc_source is None:
+            for src, needs in (("totalacceleration", ("totalacceleration",)),
+                               ("accelerometer+gravity", ("accelerometer", "gravity")),
+                               ("accelerometeruncalibrated", ("accelerometeruncalibrated",))):
+                if all(n in have for n in needs):
+                    self._acc_source = src
+                    break
+        if self._gyro_source is None:
+            self._gyro_source = next((n for n in ("gyroscope", "gyroscopeuncalibrated") if n in have), None)
+        if self._mag_source is None:
+            self._mag_source = next((n for n in ("magnetometer", "magnetometeruncalibrated") if n in have), None)
+
+    def _acc_samples(self, have: dict) -> tuple[np.ndarray, np.ndarray] | None:
+        src = self._acc_source
+        if src is None:
+            return None
+        if src != "accelerometer+gravity":
+            return have.get(src)
+        lin, grav = have.get("accelerometer"), have.get("gravity")
+        if lin is None or grav is None:
+            return None
+        gt, gv = grav
+        if self._gravity_tail is not None:  # the previous message's last gravity: the boundary interpolates
+            gt, gv = np.r_[self._gravity_tail[0], gt], np.vstack([self._gravity_tail[1], gv])
+        order = np.argsort(gt, kind="stable")
+        gt, gv = gt[order], gv[order]
+        self._gravity_tail = (gt[-1:], gv[-1:])
+        g = np.column_stack([np.interp(lin[0], gt, gv[:, j]) for j in range(3)])
+        return lin[0], lin[1] + g
+
+    def _process(self, msg: PushMessage) -> None:
+        """A released message's samples into the provider in time order; the accepted ones kept and recorded."""
+        have = self._android(msg)
+        self._choose(have)
+        parts = []
+        acc = self._acc_samples(have)
+        if acc is not None:
+            parts.append((0, acc))
+        for kind, src in ((1, self._gyro_source), (2 if self._mag_source == "magnetometer" else 3, self._mag_source)):
+            if src is not None and src in have:
+                parts.append((kind, have[src]))
+        used = {self._gyro_source, self._mag_source,
+                *(("accelerometer", "gravity") if self._acc_source == "accelerometer+gravity" else (self._acc_source,))}
+        self.ignored += sum(len(t) for n, (t, _) in have.items() if n not in used)
+        if not parts:
+            return
+        kinds = np.concatenate([np.full(len(t), k, dtype=np.int64) for k, (t, _) in parts])
+        ts = np.concatenate([t for _, (t, _) in parts])
+        vs = np.vstack([v for _, (_, v) in parts])
+        order = np.lexsort((kinds, ts))
+        self._feed(kinds[order], ts[order], vs[order])
+
+    def _feed(self, kinds: np.ndarray, ts: np.ndarray, vs: np.ndarray) -> None:
+        if self.provider is None:
+            when = _dt.datetime.fromtimestamp(float(ts[0]), tz=_dt.timezone.utc) if 0 < ts[0] < 4e9 else None
+            self.provider = self.recipe.make(when_utc=when)
+            self.first_t_s = float(ts[0])
+            if self.recorder is not None:
+                self.recorder.start(when)
+        prov, push = self.provider, self.provider.push
+        late, full = prov.late_samples, prov.dropped_samples
+        ok = np.ones(len(ts), dtype=bool)
+        ests: list = []
+        for i, (k, t, x, y, z) in enumerate(zip(kinds.tolist(), ts.tolist(), vs[:, 0].tolist(), vs[:, 1].tolist(),
+                                                vs[:, 2].tolist(), strict=True)):
+            out = push(t, _KIND_NAMES[k], (x, y, z))
+            if prov.late_samples != late or prov.dropped_samples != full:
+                late, full = prov.late_samples, prov.dropped_samples
+                ok[i] = False
+                continue
+            if out:
+                ests.extend(out)
+        n_bad = int((~ok).sum())
+        if n_bad:
+            self.dropped += n_bad
+            self.note(f"{self.dropped} samples dropped as later than the provider's reorder window")
+        kinds, ts, vs = kinds[ok], ts[ok], vs[ok]
+        self.samples += len(ts)
+        if len(ts):
+            self.latest_t_s = max(self.latest_t_s or -math.inf, float(ts[-1]))
+        if self.recorder is not None:
+            for k in range(4):
+                sel = kinds == k
+                if sel.any():
+                    self.recorder.append(_STREAM_OF_KIND[k], ts[sel], vs[sel])
+        for k, ring in ((0, self._acc), (1, self._gyro)):
+            sel = kinds == k
+            if sel.any():
+                ring.extend(np.column_stack([ts[sel], vs[sel]]))
+        if self._acc_t0 is None and len(self._acc):
+            self._acc_t0 = float(self._acc.rows[0, 0])
+        self._take(ests)
+        self.version += 1
+        self._detect()
+
+    def _take(self, ests: list) -> None:
+        """The provider's estimates: the newest shown, each kept for the steps' middles (unwrapped)."""
+        if not ests:
+            return
+        self.estimate = ests[-1]
+        rows = np.array([(e.t_s, e.heading_deg, e.accuracy_deg) for e in ests], dtype=np.float64)
+        h = np.radians(rows[:, 1])
+        prev = h[0] if self._h_last is None else self._h_last
+        d = np.diff(np.r_[prev, h])
+        unwrapped = prev + np.cumsum((d + math.pi) % (2 * math.pi) - math.pi)
+        self._h_last = float(unwrapped[-1])
+        rows[:, 1] = unwrapped
+        self._heading.extend(rows)
+        self._heading.drop_before(rows[-1, 0] - self.limits.heading_keep_s)
+
+    # --- steps and track ------------------------------------------------------------------------
+
+    def _detect(self, final: bool = False) -> None:
+        """Run the step detector over the tail window when due; commit the steps far enough from its edges."""
+        from pdr.signal import robust_rate_hz
+
+        lim = self.limits
+        if self._acc_t0 is None or len(self._acc) < 2:
+            return
+        t_end = float(self._acc.rows[-1, 0])
+        if self.fs_hz is None:
+            if t_end - self._acc_t0 < lim.rate_after_s and not final:
+                return
+            self.fs_hz = float(robust_rate_hz(self._acc.rows[:, 0]))
+        if not final and t_end - self._detected_at < lim.detect_every_s:
+            return
+        self._detected_at = t_end
+        ev, win_start = self._steps_in_window(t_end)
+        self._acc.drop_before(t_end - lim.step_window_s - 1.0)
+        self._gyro.drop_before(t_end - lim.step_window_s - 1.0)
+        if ev is None:
+            return
+        last = self._step_t[-1] if self._step_t else -math.inf
+        t = ev.t_s
+        new = t > last + 1e-9
+        settled = new if final else new & (t <= t_end - lim.step_margin_s)
+        if not final and win_start > self._acc_t0:
+            settled &= t >= win_start + lim.step_left_margin_s
+        if settled.any():
+            self._commit(ev.subset(settled))
+        after = max(last, float(t[settled].max()) if settled.any() else last)
+        self._provisional_from(ev.subset(t > after + 1e-9))
+        self.version += 1
+
+    def _steps_in_window(self, t_end: float) -> tuple[Any, float]:
+        """The motion stage's detector over the last ``step_window_s`` on the base clock ``t0 + k / fs``."""
+        from pdr.errors import TraceError
+        from pdr.motion.attitude import gravity_gyro_aided
+        from pdr.motion.steps import detect_steps_uniform
+
+        fs, t0 = self.fs_hz, self._acc_t0
+        win_start = max(t0, t_end - self.limits.step_window_s)
+        k0 = math.ceil((win_start - t0) * fs - 1e-6)
+        k1 = math.floor((t_end - t0) * fs + 1e-6)
+        if k1 - k0 < 2:
+            return None, win_start
+        tu = t0 + np.arange(k0, k1 + 1) / fs
+        a = self._acc.rows
+        au = np.column_stack([np.interp(tu, a[:, 0], a[:, j]) for j in (1, 2, 3)])
+        gu = up = None
+        g = self._gyro.rows
+        if len(g) >= 2:
+            gu = np.column_stack([np.interp(tu, g[:, 0], g[:, j]) for j in (1, 2, 3)])
+            grav = gravity_gyro_aided(tu, au, g[:, 0].copy(), g[:, 1:].copy())
+            n = np.linalg.norm(grav, axis=1, keepdims=True)
+            up = grav / np.where(n > 0.5, n, np.nan)
+            if not np.isfinite(up).all():
+                up = None
+        try:
+            return detect_steps_uniform(tu, au, fs, self.steps_config, gu, up), float(tu[0])
+        except TraceError:  # under two seconds, a rate below 15 Hz
+            return None, win_start
+
+    def _step_positions(self, ev: Any, start: tuple[float, float]) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                                          np.ndarray]:
+        """Headings, strides and dead-reckoned positions of steps ``ev`` from ``start``."""
+        from pdr.motion.stride import stride_lengths
+        from pdr.position.track import dead_reckon
+
+        h = self._heading.rows
+        mid = ev.t_s - 0.5 * ev.period_s
+        if len(h):
+            hs = np.interp(mid, h[:, 0], h[:, 1]) + math.radians(self.profile.heading_offset_deg)
+        else:
+            hs = np.zeros(len(ev))
+        strides = stride_lengths(ev, self.profile)
+        x, y = dead_reckon(hs, strides, start)
+        return hs, strides, x, y
+
+    def _commit(self, ev: Any) -> None:
+        hs, strides, x, y = self._step_positions(ev, self.track[-1])
+        self._step_t.extend(ev.t_s.tolist())
+        self.step_headings_rad.extend(hs.tolist())
+        self.step_strides_m.extend(strides.tolist())
+        self.track.extend(zip(x.tolist(), y.tolist(), strict=True))
+
+    def _provisional_from(self, ev: Any) -> None:
+        if not len(ev):
+            self._provisional = []
+            return
+        _, _, x, y = self._step_positions(ev, self.track[-1])
+        self._provisional = list(zip(x.tolist(), y.tolist(), strict=True))
+
+    # --- what is shown --------------------------------------------------------------------------
+
+    @property
+    def step_times_s(self) -> list[float]:
+        """The committed steps' times, s on the phone's clock (unix seconds)."""
+        return list(self._step_t)
+
+    def idle_s(self) -> float:
+        """Wall-clock seconds since the last message."""
+        return self.clock() - self.last_seen
+
+    def state(self, with_track: bool = True, track_from: int = 0) -> dict:
+        """The session's state (docs/serve.md): heading, steps, position, gaps, counts; track points from ``track_from``."""
+        e = self.estimate
+        here = self._provisional[-1] if self._provisional else self.track[-1]
+        t = None if self.latest_t_s is None else round(self.latest_t_s - self.first_t_s, 6)
+        acc = None if e is None or not math.isfinite(e.accuracy_deg) else float(e.accuracy_deg)
+        s = {
+            "id": self.id, "device_id": self.device_id, "session_id": self.session_id, "t_s": t,
+            "heading_deg": None if e is None else float(e.heading_deg),
+            "heading_reference": self.heading_reference,
+            "accuracy_deg": acc, "disturbed": bool(e.disturbed) if e is not None else False,
+            "steps": len(self._step_t) + len(self._provisional), "steps_committed": len(self._step_t),
+            "x_m": float(here[0]), "y_m": float(here[1]), "level": None,
+            "gaps": self.gaps, "last_gap": self.last_gap, "samples": self.samples, "dropped": self.dropped,
+            "ignored": self.ignored, "warnings": list(self.warnings),
+        }
+        if with_track:
+            s["track_from"] = track_from
+            s["track"] = [[x, y] for x, y in self.track[track_from:]]
+        return s
