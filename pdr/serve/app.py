@@ -29,6 +29,7 @@ from typing import Any
 
 from aiohttp import WSMsgType, web
 
+from pdr.errors import PdrInputError
 from pdr.serve.push import MAX_SAMPLES_PER_MESSAGE, PushError, parse_push
 from pdr.serve.session import Session, SessionLimits
 
@@ -223,6 +224,9 @@ async def push(request: web.Request) -> web.Response:
     except PushError as e:
         hub.refused += 1
         return _refuse(400, str(e))
+    except PdrInputError as e:  # a sample the provider refused (the parser's checks should have)
+        hub.refused += 1
+        return _refuse(400, str(e).splitlines()[0])
     hub.pushes += 1
     result["session"] = s.id
     hub.notify()

@@ -176,7 +176,7 @@ def _sample(e: dict, i: int, name: str, limit: float) -> tuple[float, float, flo
         if not math.isfinite(f):
             raise PushError(f"payload[{i}] ({name}).values.{k}: expected a finite number, found {c!r}")
         xyz.append(f)
-    n = math.sqrt(xyz[0] ** 2 + xyz[1] ** 2 + xyz[2] ** 2)
-    if not n <= limit:  # a value near 1e308 overflows to inf here: refused all the same
+    n = math.hypot(*xyz)
+    if not n <= limit:
         raise PushError(f"payload[{i}] ({name}): expected |(x, y, z)| <= {limit:g}, found {n:.6g}")
     return float(t), xyz[0], xyz[1], xyz[2]

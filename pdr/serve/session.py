@@ -544,6 +544,7 @@ class Session:
         s = {
             "id": self.id, "device_id": self.device_id, "session_id": self.session_id, "t_s": t,
             "heading_deg": None if e is None else float(e.heading_deg),
+            "heading_t_s": None if e is None else round(float(e.t_s) - self.first_t_s, 6),
             "heading_reference": self.heading_reference,
             "accuracy_deg": acc, "disturbed": bool(e.disturbed) if e is not None else False,
             "steps": len(self._step_t) + len(self._provisional), "steps_committed": len(self._step_t),
