@@ -17,6 +17,7 @@ import threading
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -27,32 +28,52 @@ from pdr.serve.page import render_live_page  # noqa: E402
 web = pytest.importorskip("aiohttp.web", reason="aiohttp is not installed (pip install '.[serve]')")
 
 
-class ScriptedServer:
-    """``GET /`` the page, ``GET /live`` a WebSocket that sends what :meth:`send` is given, in a thread."""
+class AppThread:
+    """An aiohttp application served on a free port of 127.0.0.1 by its own event loop, in a thread."""
+
+    def __init__(self, app) -> None:  # noqa: ANN001
+        self.loop = asyncio.new_event_loop()
+        self.sock = socket.socket()
+        self.sock.bind(("127.0.0.1", 0))
+        self.port = self.sock.getsockname()[1]
+        self.runner = web.AppRunner(app, shutdown_timeout=1.0)
+        started = threading.Event()
+        self.thread = threading.Thread(target=self._run, args=(started,), daemon=True)
+        self.thread.start()
+        assert started.wait(10), "the server did not start"
+
+    def _run(self, started: threading.Event) -> None:
+        asyncio.set_event_loop(self.loop)
+        self.loop.run_until_complete(self.runner.setup())
+        self.loop.run_until_complete(web.SockSite(self.runner, self.sock).start())
+        started.set()
+        self.loop.run_forever()
+
+    def call(self, coro):  # noqa: ANN001, ANN201
+        """Run a coroutine on the server's loop; its result."""
+        return asyncio.run_coroutine_threadsafe(coro, self.loop).result(180)
+
+    @property
+    def url(self) -> str:
+        return f"http://127.0.0.1:{self.port}/"
+
+    def stop(self) -> None:
+        self.call(self.runner.cleanup())
+        self.loop.call_soon_threadsafe(self.loop.stop)
+        self.thread.join(10)
+
+
+class ScriptedServer(AppThread):
+    """``GET /`` the page, ``GET /live`` a WebSocket that sends what :meth:`send` is given."""
 
     def __init__(self) -> None:
         self.page = ""
         self.connections: list[dict] = []  # one per WebSocket opened: its query
         self.sockets: set = set()
-        self.loop = asyncio.new_event_loop()
-        self.sock = socket.socket()
-        self.sock.bind(("127.0.0.1", 0))
-        self.port = self.sock.getsockname()[1]
-        started = threading.Event()
-        self.thread = threading.Thread(target=self._run, args=(started,), daemon=True)
-        self.thread.start()
-        assert started.wait(10), "the scripted server did not start"
-
-    def _run(self, started: threading.Event) -> None:
-        asyncio.set_event_loop(self.loop)
         app = web.Application()
         app.router.add_get("/", self._page)
         app.router.add_get("/live", self._live)
-        self.runner = web.AppRunner(app, shutdown_timeout=1.0)
-        self.loop.run_until_complete(self.runner.setup())
-        self.loop.run_until_complete(web.SockSite(self.runner, self.sock).start())
-        started.set()
-        self.loop.run_forever()
+        super().__init__(app)
 
     async def _page(self, request):
         return web.Response(text=self.page, content_type="text/html")
@@ -69,31 +90,22 @@ class ScriptedServer:
             self.sockets.discard(ws)
         return ws
 
-    def _call(self, coro):
-        return asyncio.run_coroutine_threadsafe(coro, self.loop).result(10)
-
     def send(self, msg: dict) -> None:
         """Send ``msg`` (JSON) to every open socket."""
         async def go():
             for ws in list(self.sockets):
                 await ws.send_str(json.dumps(msg))
-        self._call(go())
+        self.call(go())
 
     def close_sockets(self) -> None:
         async def go():
             for ws in list(self.sockets):
                 await ws.close()
-        self._call(go())
-
-    @property
-    def url(self) -> str:
-        return f"http://127.0.0.1:{self.port}/"
+        self.call(go())
 
     def stop(self) -> None:
         self.close_sockets()
-        self._call(self.runner.cleanup())
-        self.loop.call_soon_threadsafe(self.loop.stop)
-        self.thread.join(10)
+        super().stop()
 
 
 def session(sid="phone", **kw) -> dict:
@@ -348,3 +360,99 @@ def test_on_a_plan_the_page_follows_the_walker_level(browser, server):
     assert b.js("return window.pdrLive.walker().shown")
     b.js("window.pdrLive.setLevel(0)")
     assert not b.js("return window.pdrLive.walker().shown")  # on another level than the one shown
+
+
+# --------------------------------------------------------------------------- the real pdr serve
+
+
+@pytest.fixture(scope="module")
+def hall_walk():
+    from pdr.floorplan import load_floorplan
+    from pdr.resources import maps_dir
+    from pdr.simulate import SimConfig, simulate_walk
+
+    return simulate_walk(load_floorplan(maps_dir() / "hall.geojson"), SimConfig(seed=5, duration_s=40.0))
+
+
+def real_server(walk, *argv: str) -> AppThread:
+    """The app of ``pdr serve --map hall.geojson --start (the walk's start) ARGV`` on a free port."""
+    import argparse
+
+    from pdr.commands.serve import add_arguments, build_config
+    from pdr.resources import maps_dir
+    from pdr.serve.app import make_app
+    from pdr.serve.session import SessionLimits
+
+    p = argparse.ArgumentParser()
+    add_arguments(p)
+    start = f"{walk.truth.x_m[0]:.3f},{walk.truth.y_m[0]:.3f}"
+    cfg = build_config(p.parse_args(["--map", str(maps_dir() / "hall.geojson"), "--start", start, *argv]))
+    cfg.limits = SessionLimits(max_samples_per_s=1e9)  # pushed faster than real time
+    return AppThread(make_app(cfg))
+
+
+def post(url: str, msg: dict) -> int:
+    import urllib.request
+
+    req = urllib.request.Request(url, data=json.dumps(msg).encode(), headers={"Content-Type": "application/json"})
+    with urllib.request.urlopen(req, timeout=180) as r:  # the first messages may compile the heading step
+        return r.status
+
+
+def push_walk(b, srv: AppThread, msgs: list[dict], lost: set[int], speed: float) -> list[dict]:
+    """Post ``msgs`` but ``lost`` at ``speed`` times the sample time; what the page shows after each (every 4th)."""
+    t_first = msgs[0]["payload"][0]["time"] / 1e9
+    t_wall0 = time.monotonic()
+    seen = []
+    for i, m in enumerate(msgs):
+        t_msg = (m["payload"][-1]["time"] / 1e9 - t_first) / speed
+        time.sleep(max(0.0, t_wall0 + t_msg - time.monotonic()))
+        if m["messageId"] in lost:
+            continue
+        assert post(srv.url + "push", m) == 200
+        if i % 4 == 0:
+            seen.append(b.js("return {id: arguments[0], walker: window.pdrLive.walker(), "
+                             "steps: document.getElementById('steps').textContent, "
+                             "gap: getComputedStyle(document.getElementById('gap')).display, "
+                             "gap_text: document.getElementById('gap').textContent, "
+                             "heading: document.getElementById('n-heading').textContent}", m["messageId"]))
+    return seen
+
+
+def test_real_server_walk_moves_steps_cone_and_gap(browser, hall_walk):
+    import urllib.request
+
+    from _push import entries_from_trace, messages, shuffled
+
+    b = browser
+    msgs = shuffled(messages(entries_from_trace(hall_walk), 0.5), np.random.default_rng(2))
+    lost = {40}  # 20 s into the walk
+    srv = real_server(hall_walk)
+    try:
+        b.driver.get(srv.url)
+        wait(b, "window.pdrLive && window.pdrLive.ready && window.pdrLive.status() === 'live'")
+        assert b.js("return document.querySelectorAll('#plans g.level path.walkable').length") == 1
+        seen = push_walk(b, srv, msgs, lost, speed=4.0)
+        with urllib.request.urlopen(srv.url + "sessions", timeout=10) as r:
+            (final,) = json.loads(r.read())
+        # the page catches up with the server's last state
+        wait(b, "document.getElementById('steps').textContent === arguments[0]", 5, str(final["steps"]))
+        w = b.js("return window.pdrLive.walker()")
+    finally:
+        srv.stop()
+    assert w["shown"] and (w["x"], w["y"]) == pytest.approx((final["x_m"], final["y_m"]), abs=1e-6)
+    drawn = [s for s in seen if s["walker"]]
+    xy = np.array([[s["walker"]["x"], s["walker"]["y"]] for s in drawn])
+    assert len(drawn) >= 10
+    assert np.hypot(*(xy[-1] - xy[0])) > 3 or np.ptp(xy, axis=0).max() > 3  # the walker moved on the drawing
+    assert len({(round(x, 3), round(y, 3)) for x, y in xy}) >= 5  # and at many places
+    steps = [int(s["steps"]) for s in drawn if s["steps"].isdigit()]
+    assert steps == sorted(steps) and steps[-1] - steps[0] >= 20 and final["steps"] >= steps[-1]
+    assert any(s["walker"]["cone"] for s in drawn)  # the heading cone, once the heading has an accuracy
+    assert "grid" in drawn[-1]["heading"]
+    # the gap notice: none before the lost message, shown after it, naming the one missing
+    before = [s for s in seen if s["id"] < min(lost)]
+    assert before and all(s["gap"] == "none" for s in before)
+    assert seen[-1]["gap"] == "block" and "1 message gap" in seen[-1]["gap_text"], seen[-1]
+    assert "1 missing" in seen[-1]["gap_text"] and final["gaps"] == 1
+    assert b.js("return window.pdrLive.errors") == []
