@@ -1,10 +1,10 @@
 """The live page's screenshot (docs/img/serve-live.png): the real ``pdr serve``, two simulated phones pushing.
 
-Starts ``python -m pdr serve --map maps/hall.geojson --start X,Y --port P`` (a subprocess, stopped at
-the end), pushes two simulated walks of the hall from the same start (tests/_push.py: Sensor Logger
-messages of 0.5 s, the Android frame, posted to ``/push?platform=android``) in time order at ``--speed`` times real time, one message of
-the first phone lost, opens ``/`` in headless Chromium and saves the page when ``--stop-at`` of the
-walks has been pushed.
+Starts ``python -m pdr serve --map maps/hall.geojson --start X,Y --port P`` (a subprocess, stopped
+at the end), pushes two simulated walks of the hall from the same start (tests/_push.py: Sensor
+Logger messages of 0.5 s, the Android frame, posted to ``/push?platform=android``) in time order at
+``--speed`` times real time, one message of the first phone lost, opens ``/`` in headless Chromium
+and saves the page when ``--stop-at`` of the walks has been pushed.
 
     python scripts/serve_screenshot.py [--out docs/img/serve-live.png] [--speed 3] [--duration-s 60]
 """

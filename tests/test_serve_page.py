@@ -456,3 +456,19 @@ def test_real_server_walk_moves_steps_cone_and_gap(browser, hall_walk):
     assert seen[-1]["gap"] == "block" and "1 message gap" in seen[-1]["gap_text"], seen[-1]
     assert "1 missing" in seen[-1]["gap_text"] and final["gaps"] == 1
     assert b.js("return window.pdrLive.errors") == []
+
+
+def test_real_server_token_reaches_the_socket(browser, hall_walk):
+    import urllib.error
+    import urllib.request
+
+    token = "s3cret-Token"
+    srv = real_server(hall_walk, "--token", token)
+    try:
+        with pytest.raises(urllib.error.HTTPError, match="401"):
+            urllib.request.urlopen(srv.url, timeout=10)
+        browser.driver.get(srv.url + "?token=" + token)
+        wait(browser, "window.pdrLive && window.pdrLive.ready && window.pdrLive.status() === 'live'")
+        assert json.loads(browser.js("return document.getElementById('pdr-data').textContent"))["token_required"]
+    finally:
+        srv.stop()
