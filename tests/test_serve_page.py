@@ -230,11 +230,15 @@ def test_walker_track_cone_steps_and_heading(browser, server):
     _, _, a1, a2 = cone_angles(b)
     assert (a1, (a2 + 180) % 360 - 180) == pytest.approx((356.0, 4.0), abs=1e-6)
     assert b.js("return document.getElementById('steps').textContent") == "3"
-    pts = b.js("return document.querySelector('#tracks polyline').getAttribute('points')")
-    assert pts == "0,0 1,0 2,-3 2.5,-3.5"  # the track so far, then the walker now
+    pts = b.js("return Array.from(document.querySelector('#tracks polyline').points).map(p => [p.x, p.y])")
+    assert pts == [[0, 0], [1, 0], [2, -3]]  # the track so far (y drawn down), then the tail to the walker now
+    assert b.js("var l = document.querySelector('#walkers line.tail'); return ['x1', 'y1', 'x2', 'y2'].map("
+                "function (k) { return +l.getAttribute(k); })") == [2, -3, 2.5, -3.5]
     # the tail revised: the page replaces what it held from track_from on
     send_and_wait(b, server, state(session(track_from=1, track=[[1.0, 1.0], [2.0, 1.0]], x_m=2.0, y_m=1.0)))
     assert b.js("return window.pdrLive.state().track") == [[0, 0], [1, 1], [2, 1]]
+    assert b.js("return Array.from(document.querySelector('#tracks polyline').points).map(p => [p.x, p.y])") == [
+        [0, 0], [1, -1], [2, -1]]
     # without an accuracy there is no cone, the arrow stays
     send_and_wait(b, server, state(session(track_from=3, track=[], accuracy_deg=None)))
     assert b.js("return window.pdrLive.walker().cone") is None

@@ -6,7 +6,7 @@ function pdrPlanView(o) {
   // o: { svg, northDeg(): the plan's map_north_deg, onView(): after every change of the view,
   //      onUser(): when the user zooms or pans }
   var NS = "http://www.w3.org/2000/svg", svg = o.svg;
-  var V = { vb: null };
+  var V = { vb: null, u: null };
   function $(id) { return document.getElementById(id); }
   function el(name, attrs, parent) {
     var e = document.createElementNS(NS, name);
@@ -14,8 +14,12 @@ function pdrPlanView(o) {
     if (parent) parent.appendChild(e);
     return e;
   }
-  // map metres per screen pixel
-  function mpp() { var m = svg.getScreenCTM(); return m && m.a ? 1 / m.a : 1; }
+  // map metres per screen pixel: read from the layout once per view (a read after a change of the
+  // drawing would lay the page out again), cleared when the view or the window changes
+  function mpp() {
+    if (V.u === null) { var m = svg.getScreenCTM(); V.u = m && m.a ? 1 / m.a : 1; }
+    return V.u;
+  }
   // the sector of half-width s (deg) about heading h (deg clockwise from +y) of radius r at (cx, cy), SVG units
   function sector(cx, cy, r, h, s) {
     var rad = Math.PI / 180;
@@ -41,8 +45,10 @@ function pdrPlanView(o) {
     t.textContent = (L >= 1 ? L.toFixed(0) : L.toPrecision(1)) + " m";
   }
   function setView(vb) {
-    V.vb = vb;
-    svg.setAttribute("viewBox", vb.x + " " + vb.y + " " + vb.w + " " + vb.h);
+    V.vb = vb; V.u = null;
+    var box = vb.x + " " + vb.y + " " + vb.w + " " + vb.h;
+    svg.setAttribute("viewBox", box);
+    $("movers").setAttribute("viewBox", box);
     overlay();
     if (o.onView) o.onView();
   }
@@ -87,9 +93,10 @@ function pdrPlanView(o) {
     return w;
   }
   // put a walker at s = {x, y (m), heading_deg, sigma_deg (cone half-width), disturbed}; sizes in pixels
-  function placeWalker(w, s) {
+  // (u: metres per pixel, mpp(), read once before a batch of walkers: each read after a change lays out the page)
+  function placeWalker(w, s, u) {
     if (s.x === null || s.x === undefined || !s.visible) { w.g.setAttribute("display", "none"); return; }
-    var u = mpp();
+    if (u === undefined) u = mpp();
     w.g.setAttribute("display", "inline");
     var cx = s.x, cy = -s.y, r = (w.kind === "truth" ? 5 : 6) * u;
     w.dot.setAttribute("cx", cx); w.dot.setAttribute("cy", cy); w.dot.setAttribute("r", r);
@@ -121,7 +128,7 @@ function pdrPlanView(o) {
   function endDrag() { drag = null; svg.classList.remove("dragging"); }
   svg.addEventListener("pointerup", endDrag);
   svg.addEventListener("pointercancel", endDrag);
-  window.addEventListener("resize", function () { overlay(); if (o.onView) o.onView(); });
+  window.addEventListener("resize", function () { V.u = null; overlay(); if (o.onView) o.onView(); });
 
   return { el: el, mpp: mpp, sector: sector, setView: setView, fitBox: fitBox, zoomAt: zoomAt, grid: grid,
            makeWalker: makeWalker, placeWalker: placeWalker, view: function () { return V.vb; } };
