@@ -349,3 +349,35 @@ def test_session_memory_is_bounded():
     assert len(s._acc) <= 100 * (s.limits.step_window_s + 2.5)
     assert len(s._heading) <= 100 * (s.limits.heading_keep_s + 1.5)
     assert len(s.track) > 1000  # 1.8 steps a second for 10 minutes, all committed but the last seconds'
+
+
+def test_on_a_plan_the_particle_filter_follows_pdr_track_match(walk, tmp_path):
+    """The live filter's forward mean against ``pdr track --match`` (the best final particle's ancestry)."""
+    from pdr.resources import maps_dir
+
+    plan = str(maps_dir() / "hall.geojson")
+    start = f"{walk.truth.x_m[0]},{walk.truth.y_m[0]}"
+    cfg = _config("--map", plan, "--start", start, "--record", str(tmp_path / "m.pdr.zip"))
+
+    async def go():  # noqa: ANN202
+        app = make_app(cfg)
+        async with TestClient(TestServer(app)) as c:
+            states = await _push_all(c, messages(entries_from_trace(walk), 0.5))
+            (s,) = app[HUB_KEY].sessions.values()
+            return states, s
+
+    states, s = _run(go())
+    assert states[-1]["heading_reference"] == "grid"
+    (rec,) = tmp_path.glob("m-*.pdr.zip")
+    out = tmp_path / "t.json"
+    assert main(["track", str(rec), "--causal-heading", "--carry", "hand", "--map", plan, "--start", start,
+                 "--match", "--out", str(out)]) == 0
+    ref = np.array([[r["x_m"], r["y_m"]] for r in json.loads(out.read_text())["steps"]])
+    xy = np.array(s.track[1:])
+    assert abs(len(xy) - len(ref)) <= 1
+    n = min(len(xy), len(ref))
+    d = np.hypot(*(xy[:n] - ref[:n]).T)
+    assert np.median(d) < 3.0 and d.max() < 6.0
+    from pdr.floorplan import load_floorplan
+
+    assert load_floorplan(plan).contains_xy(xy[:, 0], xy[:, 1]).mean() > 0.95  # on the plan

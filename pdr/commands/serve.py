@@ -43,6 +43,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "session: FILE-<session>.pdr.zip (pdr track/evaluate/replay read it)")
     p.add_argument("--token", metavar="T", help="a secret the phone and the page must give (Authorization: "
                    "Bearer T, or ?token=T); required when --host is not a loopback address")
+    p.add_argument("--no-match", action="store_true", help="with --map: dead reckoning on the plan, no particle "
+                   "filter")
     p.set_defaults(reorder_window_s=0.05, device_profile=None)
 
 
@@ -89,7 +91,8 @@ def build_config(args: argparse.Namespace, err=None):  # noqa: ANN001, ANN201
         raise ConfigError(f"--record {args.record}: expected a name ending .pdr.zip")
     recipe = provider_recipe(args, err or sys.stderr)
     return ServeConfig(recipe=recipe, pipeline=PipelineConfig(), plan=recipe.floorplan, level=args.level,
-                       start_xy_m=_start(args, recipe.floorplan), token=args.token, record=args.record)
+                       start_xy_m=_start(args, recipe.floorplan), token=args.token, record=args.record,
+                       match=not args.no_match, start_known=args.start is not None)
 
 
 def _push_url(host: str, port: int, token: str | None) -> str:

@@ -49,7 +49,8 @@ from pdr.position.match_config import MatchConfig, MatchReport
 from pdr.position.matched_track import backward_pass, keep_inside, levels_of, output_crossings
 from pdr.position.particles import ParticleRun, systematic_resample
 
-__all__ = ["MatchConfig", "MatchReport", "ParticleFilter", "match_steps", "systematic_resample"]
+__all__ = ["MatchConfig", "MatchReport", "ParticleFilter", "match_steps", "systematic_resample", "setup_run",
+           "heading_noise_rad"]
 
 #: Per-step heading noise while the heading has no north yet (its accuracy 180°), deg
 UNKNOWN_HEADING_NOISE_DEG = 90.0
@@ -123,7 +124,7 @@ def match_steps(steps: StepInput, config: MatchConfig | None = None) -> tuple[Po
             f"map matching: expected steps × particles ≤ {MAX_HISTORY_BYTES // 12:,}, found {m:,} steps × {n:,} "
             "particles: use fewer particles (--particles)"
         )
-    run = _setup(steps, cfg)
+    run = setup_run(steps, cfg)
     warns: list[str] = []
     warning = run.start(steps.start_xy_m, int(steps.start_level), steps.start_known)
     if warning:
@@ -133,15 +134,24 @@ def match_steps(steps: StepInput, config: MatchConfig | None = None) -> tuple[Po
     return _output(run, steps, warns)
 
 
-def _setup(steps: StepInput, cfg: MatchConfig) -> ParticleRun:
-    """A run over ``steps`` (on their floor plan, or their venue's levels): per-step noise, wall indexes."""
-    psi = np.asarray(steps.heading_rad, dtype=np.float64)
-    L = np.asarray(steps.stride_m, dtype=np.float64)
-    m = len(psi)
+def heading_noise_rad(steps: StepInput, cfg: MatchConfig) -> np.ndarray:
+    """Per step, the 1-σ of the heading noise the particles draw, rad (the device heading's σ scaled, and a floor)."""
+    m = len(steps.heading_rad)
     acc = steps.device_sigma_deg if steps.device_sigma_deg is not None else steps.heading_sigma_deg
     acc = np.zeros(m) if acc is None else np.nan_to_num(np.asarray(acc, dtype=np.float64), nan=90.0)
     known = np.where(acc >= 180.0, UNKNOWN_HEADING_NOISE_DEG, cfg.noise_fraction * acc)  # 180: no north yet
-    sig_psi = np.radians(np.hypot(cfg.heading_noise_deg, known))
+    return np.radians(np.hypot(cfg.heading_noise_deg, known))
+
+
+def setup_run(steps: StepInput, cfg: MatchConfig) -> ParticleRun:
+    """A run over ``steps`` (on their floor plan, or their venue's levels): per-step noise, wall indexes.
+
+    :func:`match_steps` steps it over the walk; ``pdr serve`` steps one as the steps come.
+    """
+    psi = np.asarray(steps.heading_rad, dtype=np.float64)
+    L = np.asarray(steps.stride_m, dtype=np.float64)
+    m = len(psi)
+    sig_psi = heading_noise_rad(steps, cfg)
     venue = steps.venue
     plans = list(venue.levels) if venue is not None else [steps.floorplan]
     if cfg.wall_index == "grid":

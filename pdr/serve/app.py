@@ -67,6 +67,10 @@ class ServeConfig:
     max_samples_per_message : int
     max_updates_hz : float
         WebSocket messages per second per connection at most.
+    match : bool
+        With a plan: the particle filter keeps each walk on it (else dead reckoning on the plan).
+    start_known : bool
+        ``--start`` was given (else, on a plan, the particles spread over its walkable area).
     """
 
     recipe: Any
@@ -82,6 +86,8 @@ class ServeConfig:
     idle_expiry_s: float = 600.0
     max_samples_per_message: int = MAX_SAMPLES_PER_MESSAGE
     max_updates_hz: float = 10.0
+    match: bool = True
+    start_known: bool = True
 
 
 class _Connection:
@@ -133,7 +139,8 @@ class Hub:
         std = query.get("standardised", query.get("standardized", "")).lower() in ("1", "true", "yes", "on")
         s = Session(sid, device_id, session_id, cfg.recipe, cfg.pipeline, profile=cfg.profile,
                     start_xy_m=cfg.start_xy_m, limits=cfg.limits, recorder=rec,
-                    platform=platform if platform in ("android", "ios") else None, standardised=std)
+                    platform=platform if platform in ("android", "ios") else None, standardised=std,
+                    plan=cfg.plan, match=cfg.pipeline.match if cfg.match else None, start_known=cfg.start_known)
         self.sessions[sid] = s
         return s
 

@@ -149,6 +149,15 @@ class Session:
         The phone's platform (None: guessed from its first message as the file reader guesses).
     standardised : bool
         The app's "Standardise Units & Frames" (iOS).
+    plan : FloorPlan or None
+        With ``match``: the particle filter keeps the walk on it.
+    match : MatchConfig or None
+        The particle filter's options (``PipelineConfig.match``); each committed step is one step of
+        a :class:`pdr.position.particles.ParticleRun`, the track its weighted mean after each step
+        (the live, forward estimate: ``pdr track --match`` draws the best final particle's ancestry,
+        which only the whole walk gives).
+    start_known : bool
+        The start was given (``--start``); else the particles spread over the plan's walkable area.
     clock : callable
         Wall-clock seconds (``time.monotonic``), for the rate bucket and the idle time.
     """
@@ -156,7 +165,8 @@ class Session:
     def __init__(self, sid: str, device_id: str, session_id: str, recipe: Any, pipeline: Any, *,
                  profile: Any = None, start_xy_m: tuple[float, float] = (0.0, 0.0),
                  limits: SessionLimits | None = None, recorder: Any = None, platform: str | None = None,
-                 standardised: bool = False, clock: Any = time.monotonic) -> None:
+                 standardised: bool = False, plan: Any = None, match: Any = None, start_known: bool = True,
+                 clock: Any = time.monotonic) -> None:
         from pdr.motion.stride import StrideProfile
 
         self.id, self.device_id, self.session_id = sid, device_id, session_id
@@ -199,6 +209,8 @@ class Session:
         self.step_headings_rad: list[float] = []
         self.step_strides_m: list[float] = []
         self._provisional: list[tuple[float, float]] = []
+        self.plan, self.match, self.start_known = plan, match if plan is not None else None, start_known
+        self._run: Any = None  # the live particle filter, made at the first step
         self.version = 0  # bumped at every change the state shows
         now = clock()
         self.last_seen = now
@@ -510,8 +522,38 @@ class Session:
         x, y = dead_reckon(hs, strides, start)
         return hs, strides, x, y
 
+    def _matched(self, ev: Any, hs: np.ndarray, strides: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The particle filter stepped over the new steps: its weighted mean after each."""
+        from pdr.position import StepInput
+        from pdr.position.mapmatch import heading_noise_rad, setup_run
+
+        h = self._heading.rows
+        mid = ev.t_s - 0.5 * ev.period_s
+        acc = np.interp(mid, h[:, 0], h[:, 2]) if len(h) else np.full(len(ev), 180.0)
+        steps = StepInput(t_s=ev.t_s, heading_rad=hs, stride_m=strides, start_xy_m=self.start_xy_m,
+                          start_t_s=float(self._acc_t0), floorplan=self.plan, device_sigma_deg=acc,
+                          start_known=self.start_known)
+        if self._run is None:
+            two = StepInput(t_s=np.zeros(2), heading_rad=np.zeros(2), stride_m=np.zeros(2),
+                            start_xy_m=self.start_xy_m, start_t_s=0.0, floorplan=self.plan,
+                            start_known=self.start_known)
+            self._run = setup_run(two, self.match)  # two rows: step 0 is every step (1 lets it resample)
+            warning = self._run.start(self.start_xy_m, 0, self.start_known)
+            if warning:
+                self.note(warning)
+        run, sig = self._run, heading_noise_rad(steps, self.match)
+        xs, ys = np.empty(len(ev)), np.empty(len(ev))
+        for i in range(len(ev)):
+            run.psi[0], run.stride_m[0], run.sig_psi[0] = hs[i], strides[i], sig[i]
+            run.step(0)
+            w = run.w / run.w.sum()
+            xs[i], ys[i] = float(w @ run.cloud.x), float(w @ run.cloud.y)
+        return xs, ys
+
     def _commit(self, ev: Any) -> None:
         hs, strides, x, y = self._step_positions(ev, self.track[-1])
+        if self.match is not None:
+            x, y = self._matched(ev, hs, strides)
         self._step_t.extend(ev.t_s.tolist())
         self.step_headings_rad.extend(hs.tolist())
         self.step_strides_m.extend(strides.tolist())
