@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import ipaddress
+import math
 import sys
 
 from pdr.commands._common import say
@@ -45,6 +46,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "Bearer T, or ?token=T); required when --host is not a loopback address")
     p.add_argument("--no-match", action="store_true", help="with --map: dead reckoning on the plan, no particle "
                    "filter")
+    p.add_argument("--max-samples-per-s", type=float, default=None, help=argparse.SUPPRESS)  # bench: faster than real time
     p.set_defaults(reorder_window_s=0.05, device_profile=None)
 
 
@@ -77,6 +79,7 @@ def build_config(args: argparse.Namespace, err=None):  # noqa: ANN001, ANN201
     from pdr.commands.stream import provider_recipe
     from pdr.pipeline.config import PipelineConfig
     from pdr.serve.app import ServeConfig
+    from pdr.serve.session import SessionLimits
 
     if not is_local_host(args.host) and not args.token:
         raise ConfigError(f"--host {args.host}: expected --token T with a non-loopback address (anyone on the "
@@ -90,7 +93,13 @@ def build_config(args: argparse.Namespace, err=None):  # noqa: ANN001, ANN201
     if args.record and not args.record.endswith(".pdr.zip"):
         raise ConfigError(f"--record {args.record}: expected a name ending .pdr.zip")
     recipe = provider_recipe(args, err or sys.stderr)
-    return ServeConfig(recipe=recipe, pipeline=PipelineConfig(), plan=recipe.floorplan, level=args.level,
+    limits = SessionLimits()
+    rate = getattr(args, "max_samples_per_s", None)
+    if rate is not None:
+        if not (math.isfinite(rate) and rate > 0):
+            raise ConfigError(f"--max-samples-per-s: expected a positive number, found {rate:g}")
+        limits = SessionLimits(max_samples_per_s=rate)
+    return ServeConfig(limits=limits, recipe=recipe, pipeline=PipelineConfig(), plan=recipe.floorplan, level=args.level,
                        start_xy_m=_start(args, recipe.floorplan), token=args.token, record=args.record,
                        match=not args.no_match, start_known=args.start is not None)
 

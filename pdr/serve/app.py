@@ -99,6 +99,7 @@ class _Connection:
         self.last_sent = -math.inf
         self.track_sent: dict[str, int] = {}
         self.versions: dict[str, int] = {}
+        self.greeted = False  # the first state goes out even with no session
 
 
 class Hub:
@@ -171,7 +172,7 @@ class Hub:
 
     def state_for(self, conn: _Connection) -> dict | None:
         """The state message for one connection, or None when nothing changed since its last one."""
-        if set(conn.versions) == set(self.sessions) and all(
+        if conn.greeted and set(conn.versions) == set(self.sessions) and all(
                 conn.versions[k] == s.version for k, s in self.sessions.items()):
             return None
         out = []
@@ -184,6 +185,7 @@ class Hub:
         for gone in set(conn.versions) - set(self.sessions):
             conn.versions.pop(gone, None)
             conn.track_sent.pop(gone, None)
+        conn.greeted = True
         return {"type": "state", "server_time_s": time.time(), "sessions": out}
 
 
