@@ -213,6 +213,38 @@ def memory(msgs: list[dict], phones: int) -> tuple[float, float]:
     return early, late
 
 
+def record_cost(msgs: list[dict], tmp: Path) -> tuple[float, float, int]:
+    """(d): ``--record``'s cost: CPU µs per sample appended and flushed once a second, and the assembly (s)."""
+    import numpy as np
+
+    from pdr.serve.record import Recorder
+    from pdr.trace import ACC, GYRO, MAG
+
+    names = {"totalacceleration": ACC, "gyroscope": GYRO, "magnetometer": MAG}
+    batches = []
+    for m in msgs:
+        per: dict[str, list] = {}
+        for e in m["payload"]:
+            v = e["values"]
+            per.setdefault(names[e["name"]], []).append((e["time"] / 1e9, v["x"], v["y"], v["z"]))
+        batches.append({k: np.array(r) for k, r in per.items()})
+    rec = Recorder(tmp / "bench-rec.pdr.zip", {"device": "bench"})
+    rec.start(None)
+    n = 0
+    c0 = time.process_time()
+    for i, b in enumerate(batches):
+        for stream, a in b.items():
+            rec.append(stream, a[:, 0], a[:, 1:])
+            n += len(a)
+        if i % 2:
+            rec.flush()
+    rec.flush()
+    per_sample = (time.process_time() - c0) / n
+    t0 = time.perf_counter()
+    rec.close()
+    return per_sample, time.perf_counter() - t0, n
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--latency-s", type=float, default=30.0)
@@ -238,6 +270,12 @@ def main() -> None:
     early, late = memory(mem_msgs, a.memory_phones)
     print(f"(c) {a.memory_phones} devices x {a.memory_s:g} s of 100 Hz: server RSS {early:.1f} MB after 10 %, "
           f"{late:.1f} MB at the end: growth {late - early:.1f} MB (target < 50 MB)")
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        us, assemble_s, n = record_cost(mem_msgs, Path(tmp))
+    print(f"(d) --record, one session of {a.memory_s:g} s ({n} samples): {us * 1e6:.2f} µs CPU per sample appended "
+          f"and flushed each second; the recording assembled at the end in {assemble_s:.2f} s")
 
 
 if __name__ == "__main__":

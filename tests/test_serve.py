@@ -381,3 +381,25 @@ def test_on_a_plan_the_particle_filter_follows_pdr_track_match(walk, tmp_path):
     from pdr.floorplan import load_floorplan
 
     assert load_floorplan(plan).contains_xy(xy[:, 0], xy[:, 1]).mean() > 0.95  # on the plan
+
+
+def test_an_idle_session_ends_and_its_recording_is_assembled_while_the_server_runs(tmp_path):
+    cfg = _config("--record", str(tmp_path / "idle.pdr.zip"))
+    cfg.idle_expiry_s = 0.3
+    msgs = messages(entries_from_export(FIX / "sl_android"), 0.5)
+
+    async def go():  # noqa: ANN202
+        app = make_app(cfg)
+        async with TestClient(TestServer(app)) as c:
+            await _push_all(c, msgs)
+            part = list(tmp_path.glob("idle-*.pdr.zip.part"))
+            for _ in range(50):
+                await asyncio.sleep(0.1)
+                if not app[HUB_KEY].sessions and list(tmp_path.glob("idle-*.pdr.zip")):
+                    break
+            return part, await (await c.get("/sessions")).json(), list(tmp_path.glob("idle-*.pdr.zip"))
+
+    part, live, done = _run(go())
+    assert len(part) == 1  # while it ran: the appended samples
+    assert live == [] and len(done) == 1 and not list(tmp_path.glob("*.part"))
+    assert len(read_trace(done[0])[ACC]) == len(read_trace(FIX / "sl_android")[ACC])

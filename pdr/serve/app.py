@@ -150,25 +150,37 @@ class Hub:
         for c in self.connections:
             c.changed.set()
 
-    def end(self, sid: str) -> None:
-        """End a session: release what it holds, assemble its recording, forget it."""
+    def end(self, sid: str) -> Any:
+        """End a session: release what it holds, forget it; its recorder to close (None without one)."""
         s = self.sessions.pop(sid)
         try:
             s.flush()
         finally:
-            if s.recorder is not None:
-                out = s.recorder.close()
-                if out is not None:
-                    self.ended.append(str(out))
-        self.notify()
+            self.notify()
+        return s.recorder
 
-    def expire(self) -> None:
+    def close_recording(self, recorder: Any) -> None:
+        """Assemble a recording (seconds for a long session: run it off the event loop)."""
+        out = recorder.close()
+        if out is not None:
+            self.ended.append(str(out))
+
+    async def end_async(self, sid: str) -> None:
+        """:meth:`end`, the recording assembled in a thread while the server goes on."""
+        rec = self.end(sid)
+        if rec is not None:
+            await asyncio.get_running_loop().run_in_executor(None, self.close_recording, rec)
+
+    async def expire(self) -> None:
         """End the sessions idle longer than ``idle_expiry_s``; flush the recordings of the others."""
+        idle = []
         for sid, s in list(self.sessions.items()):
             if s.idle_s() > self.config.idle_expiry_s:
-                self.end(sid)
+                idle.append(sid)
             elif s.recorder is not None:
                 s.recorder.flush()
+        for sid in idle:
+            await self.end_async(sid)
 
     def state_for(self, conn: _Connection) -> dict | None:
         """The state message for one connection, or None when nothing changed since its last one."""
@@ -339,15 +351,14 @@ async def _housekeeping(app: web.Application) -> Any:
     async def every_second() -> None:
         while True:
             await asyncio.sleep(1.0)
-            hub.expire()
+            await hub.expire()
 
     task = asyncio.create_task(every_second())
     yield
     task.cancel()
     with contextlib.suppress(asyncio.CancelledError):
         await task
-    for sid in list(hub.sessions):
-        hub.end(sid)
+    await asyncio.gather(*(hub.end_async(sid) for sid in list(hub.sessions)))
 
 
 def make_app(config: ServeConfig) -> web.Application:

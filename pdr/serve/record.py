@@ -105,11 +105,12 @@ def _read_part(folder: Path) -> Any:
     meta = json.loads((folder / "metadata.json").read_text(encoding="utf-8"))
     sensors = {}
     for p in sorted(folder.glob("*.csv")):
-        lines = p.read_text(encoding="ascii").splitlines()
-        rows = [ln.split(",") for ln in lines if ln.count(",") == 3]  # a torn last line (a kill mid-write) left out
-        if not rows:
+        text = p.read_text(encoding="ascii")
+        text = text[:text.rfind("\n") + 1]  # a torn last line (a kill mid-write) left out
+        a = np.fromstring(text.replace("\n", ","), sep=",") if text else np.zeros(0)
+        if a.size < 4 or a.size % 4:
             continue
-        a = np.array(rows, dtype=np.float64)
+        a = a.reshape(-1, 4)
         sensors[p.stem] = SensorStream(p.stem, a[:, 0], a[:, 1:])
     start = meta.get("start_utc")
     md = TraceMetadata(source_format="pdr-serve", path=str(folder), device=meta.get("device", ""),
