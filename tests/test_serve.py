@@ -346,8 +346,8 @@ def test_session_memory_is_bounded():
         m = PushMessage(k, "s", "d", {"totalacceleration": (t, acc), "gyroscope": (t, np.zeros((100, 3))),
                                       "magnetometer": (t, np.tile([-20.0, 0.0, -40.0], (100, 1)))})
         s.accept(m)
-    assert len(s._acc) <= 100 * (s.limits.step_window_s + 2.5)
-    assert len(s._heading) <= 100 * (s.limits.heading_keep_s + 1.5)
+    assert len(s.live._acc) <= 100 * (s.limits.step_window_s + 2.5)
+    assert len(s.live._heading) <= 100 * (s.limits.heading_keep_s + 1.5)
     assert len(s.track) > 1000  # 1.8 steps a second for 10 minutes, all committed but the last seconds'
 
 

@@ -20,7 +20,7 @@ A :class:`Session` takes checked push messages (:class:`pdr.serve.push.PushMessa
    :class:`~pdr.heading.provider.HeadingProvider` (``pdr stream``'s, built by
    :class:`pdr.commands.stream.ProviderRecipe`); the estimates it gives are the served heading.
    Accepted samples (the provider did not drop them as late) go to the recording.
-4. **Steps.** The motion stage's own detector (:func:`pdr.motion.steps.detect_steps_uniform`) runs
+4. **Steps** (:class:`pdr.serve.live_track.LiveTrack`). The motion stage's own detector (:func:`pdr.motion.steps.detect_steps_uniform`) runs
    every ``detect_every_s`` over the last ``step_window_s`` of the accelerometer on the batch's base
    clock (``t0 + k / fs``, ``fs`` the :func:`pdr.signal.robust_rate_hz` of the first
    ``rate_after_s``), with the gyro-aided tilt (:func:`pdr.motion.attitude.gravity_gyro_aided`)
@@ -45,10 +45,11 @@ from typing import Any
 import numpy as np
 
 from pdr.io.sensorlogger import SENSORS_BY_NAME, guess_platform, platform_conventions, to_android_scale
+from pdr.serve.live_track import LiveTrack
 from pdr.serve.push import PushError, PushMessage
 from pdr.trace import ACC, GYRO, MAG, MAG_UNCAL
 
-__all__ = ["SessionLimits", "Session", "Ring"]
+__all__ = ["SessionLimits", "Session"]
 
 _KIND_NAMES = ("acc", "gyro", "mag", "mag_uncal")  # the provider's sample types, in its order of equal times
 _STREAM_OF_KIND = (ACC, GYRO, MAG, MAG_UNCAL)
@@ -87,42 +88,6 @@ class SessionLimits:
     max_samples_per_s: float = 1500.0
     burst_s: float = 10.0
     warnings_kept: int = 5
-
-
-class Ring:
-    """Rows of a float table appended in time order, the oldest dropped by time (memory bounded).
-
-    Column 0 is the time, s. Amortised O(1) per row: the table grows by doubling and is compacted
-    when the rows dropped fill half of it.
-    """
-
-    def __init__(self, columns: int, capacity: int = 1024) -> None:
-        self._a = np.empty((capacity, columns))
-        self._lo = self._hi = 0
-
-    def __len__(self) -> int:
-        return self._hi - self._lo
-
-    def extend(self, rows: np.ndarray) -> None:
-        """Append (n, columns) rows."""
-        n = len(rows)
-        if self._hi + n > len(self._a):
-            keep = self._a[self._lo:self._hi]
-            new = np.empty((max(len(self._a), 2 * (len(keep) + n)), self._a.shape[1]))
-            new[:len(keep)] = keep
-            self._a, self._lo, self._hi = new, 0, len(keep)
-        self._a[self._hi:self._hi + n] = rows
-        self._hi += n
-
-    def drop_before(self, t_s: float) -> None:
-        """Forget the rows older than ``t_s``."""
-        v = self._a[self._lo:self._hi, 0]
-        self._lo += int(np.searchsorted(v, t_s, side="left"))
-
-    @property
-    def rows(self) -> np.ndarray:
-        """The rows held, a view."""
-        return self._a[self._lo:self._hi]
 
 
 class Session:
@@ -171,7 +136,6 @@ class Session:
 
         self.id, self.device_id, self.session_id = sid, device_id, session_id
         self.recipe, self.limits, self.recorder = recipe, limits or SessionLimits(), recorder
-        self.steps_config = pipeline.steps
         self.profile = profile or StrideProfile.default(pipeline.stride_model)
         self.start_xy_m = (float(start_xy_m[0]), float(start_xy_m[1]))
         self.platform, self.standardised, self.clock = platform, standardised, clock
@@ -197,20 +161,8 @@ class Session:
         self.first_t_s: float | None = None
         self.latest_t_s: float | None = None
         self.estimate: Any = None
-        self._heading = Ring(3)  # t_s, walking direction (rad, unwrapped), accuracy_deg
-        self._h_last: float | None = None
-        self._acc = Ring(4)
-        self._gyro = Ring(4)
-        self._acc_t0: float | None = None
-        self.fs_hz: float | None = None
-        self._detected_at = -math.inf
-        self._step_t: list[float] = []
-        self.track: list[tuple[float, float]] = [self.start_xy_m]
-        self.step_headings_rad: list[float] = []
-        self.step_strides_m: list[float] = []
-        self._provisional: list[tuple[float, float]] = []
-        self.plan, self.match, self.start_known = plan, match if plan is not None else None, start_known
-        self._run: Any = None  # the live particle filter, made at the first step
+        self.live = LiveTrack(pipeline.steps, self.profile, self.start_xy_m, self.limits, plan, match, start_known,
+                              self.note)
         self.version = 0  # bumped at every change the state shows
         now = clock()
         self.last_seen = now
@@ -313,8 +265,12 @@ class Session:
                 self._process(self._held.pop(self._next_id))
                 self._next_id += 1
         if self.provider is not None:
-            self._take(self.provider.flush())
-        self._detect(final=True)
+            ests = self.provider.flush()
+            if ests:
+                self.estimate = ests[-1]
+                self.live.add_estimates(ests)
+        self.live.detect(final=True)
+        self.version += 1
 
     # --- one released message -------------------------------------------------------------------
 
@@ -418,160 +374,34 @@ class Session:
                 sel = kinds == k
                 if sel.any():
                     self.recorder.append(_STREAM_OF_KIND[k], ts[sel], vs[sel])
-        for k, ring in ((0, self._acc), (1, self._gyro)):
-            sel = kinds == k
-            if sel.any():
-                ring.extend(np.column_stack([ts[sel], vs[sel]]))
-        if self._acc_t0 is None and len(self._acc):
-            self._acc_t0 = float(self._acc.rows[0, 0])
-        self._take(ests)
+        if ests:
+            self.estimate = ests[-1]
+            self.live.add_estimates(ests)
+        acc, gyro = kinds == 0, kinds == 1
+        self.live.add_samples(np.column_stack([ts[acc], vs[acc]]), np.column_stack([ts[gyro], vs[gyro]]))
         self.version += 1
-        self._detect()
-
-    def _take(self, ests: list) -> None:
-        """The provider's estimates: the newest shown, each kept for the steps' middles (unwrapped)."""
-        if not ests:
-            return
-        self.estimate = ests[-1]
-        rows = np.array([(e.t_s, e.heading_deg, e.accuracy_deg) for e in ests], dtype=np.float64)
-        h = np.radians(rows[:, 1])
-        prev = h[0] if self._h_last is None else self._h_last
-        d = np.diff(np.r_[prev, h])
-        unwrapped = prev + np.cumsum((d + math.pi) % (2 * math.pi) - math.pi)
-        self._h_last = float(unwrapped[-1])
-        rows[:, 1] = unwrapped
-        self._heading.extend(rows)
-        self._heading.drop_before(rows[-1, 0] - self.limits.heading_keep_s)
-
-    # --- steps and track ------------------------------------------------------------------------
-
-    def _detect(self, final: bool = False) -> None:
-        """Run the step detector over the tail window when due; commit the steps far enough from its edges."""
-        from pdr.signal import robust_rate_hz
-
-        lim = self.limits
-        if self._acc_t0 is None or len(self._acc) < 2:
-            return
-        t_end = float(self._acc.rows[-1, 0])
-        if self.fs_hz is None:
-            if t_end - self._acc_t0 < lim.rate_after_s and not final:
-                return
-            self.fs_hz = float(robust_rate_hz(self._acc.rows[:, 0]))
-        if not final and t_end - self._detected_at < lim.detect_every_s:
-            return
-        self._detected_at = t_end
-        ev, win_start = self._steps_in_window(t_end)
-        self._acc.drop_before(t_end - lim.step_window_s - 1.0)
-        self._gyro.drop_before(t_end - lim.step_window_s - 1.0)
-        if ev is None:
-            return
-        last = self._step_t[-1] if self._step_t else -math.inf
-        t = ev.t_s
-        new = t > last + 1e-9
-        settled = new if final else new & (t <= t_end - lim.step_margin_s)
-        if not final and win_start > self._acc_t0:
-            settled &= t >= win_start + lim.step_left_margin_s
-        if settled.any():
-            self._commit(ev.subset(settled))
-        after = max(last, float(t[settled].max()) if settled.any() else last)
-        self._provisional_from(ev.subset(t > after + 1e-9))
-        self.version += 1
-
-    def _steps_in_window(self, t_end: float) -> tuple[Any, float]:
-        """The motion stage's detector over the last ``step_window_s`` on the base clock ``t0 + k / fs``."""
-        from pdr.errors import TraceError
-        from pdr.motion.attitude import gravity_gyro_aided
-        from pdr.motion.steps import detect_steps_uniform
-
-        fs, t0 = self.fs_hz, self._acc_t0
-        win_start = max(t0, t_end - self.limits.step_window_s)
-        k0 = math.ceil((win_start - t0) * fs - 1e-6)
-        k1 = math.floor((t_end - t0) * fs + 1e-6)
-        if k1 - k0 < 2:
-            return None, win_start
-        tu = t0 + np.arange(k0, k1 + 1) / fs
-        a = self._acc.rows
-        au = np.column_stack([np.interp(tu, a[:, 0], a[:, j]) for j in (1, 2, 3)])
-        gu = up = None
-        g = self._gyro.rows
-        if len(g) >= 2:
-            gu = np.column_stack([np.interp(tu, g[:, 0], g[:, j]) for j in (1, 2, 3)])
-            grav = gravity_gyro_aided(tu, au, g[:, 0].copy(), g[:, 1:].copy())
-            n = np.linalg.norm(grav, axis=1, keepdims=True)
-            up = grav / np.where(n > 0.5, n, np.nan)
-            if not np.isfinite(up).all():
-                up = None
-        try:
-            return detect_steps_uniform(tu, au, fs, self.steps_config, gu, up), float(tu[0])
-        except TraceError:  # under two seconds, a rate below 15 Hz
-            return None, win_start
-
-    def _step_positions(self, ev: Any, start: tuple[float, float]) -> tuple[np.ndarray, np.ndarray, np.ndarray,
-                                                                          np.ndarray]:
-        """Headings, strides and dead-reckoned positions of steps ``ev`` from ``start``."""
-        from pdr.motion.stride import stride_lengths
-        from pdr.position.track import dead_reckon
-
-        h = self._heading.rows
-        mid = ev.t_s - 0.5 * ev.period_s
-        if len(h):
-            hs = np.interp(mid, h[:, 0], h[:, 1]) + math.radians(self.profile.heading_offset_deg)
-        else:
-            hs = np.zeros(len(ev))
-        strides = stride_lengths(ev, self.profile)
-        x, y = dead_reckon(hs, strides, start)
-        return hs, strides, x, y
-
-    def _matched(self, ev: Any, hs: np.ndarray, strides: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The particle filter stepped over the new steps: its weighted mean after each."""
-        from pdr.position import StepInput
-        from pdr.position.mapmatch import heading_noise_rad, setup_run
-
-        h = self._heading.rows
-        mid = ev.t_s - 0.5 * ev.period_s
-        acc = np.interp(mid, h[:, 0], h[:, 2]) if len(h) else np.full(len(ev), 180.0)
-        steps = StepInput(t_s=ev.t_s, heading_rad=hs, stride_m=strides, start_xy_m=self.start_xy_m,
-                          start_t_s=float(self._acc_t0), floorplan=self.plan, device_sigma_deg=acc,
-                          start_known=self.start_known)
-        if self._run is None:
-            two = StepInput(t_s=np.zeros(2), heading_rad=np.zeros(2), stride_m=np.zeros(2),
-                            start_xy_m=self.start_xy_m, start_t_s=0.0, floorplan=self.plan,
-                            start_known=self.start_known)
-            self._run = setup_run(two, self.match)  # two rows: step 0 is every step (1 lets it resample)
-            warning = self._run.start(self.start_xy_m, 0, self.start_known)
-            if warning:
-                self.note(warning)
-        run, sig = self._run, heading_noise_rad(steps, self.match)
-        xs, ys = np.empty(len(ev)), np.empty(len(ev))
-        for i in range(len(ev)):
-            run.psi[0], run.stride_m[0], run.sig_psi[0] = hs[i], strides[i], sig[i]
-            run.step(0)
-            w = run.w / run.w.sum()
-            xs[i], ys[i] = float(w @ run.cloud.x), float(w @ run.cloud.y)
-        return xs, ys
-
-    def _commit(self, ev: Any) -> None:
-        hs, strides, x, y = self._step_positions(ev, self.track[-1])
-        if self.match is not None:
-            x, y = self._matched(ev, hs, strides)
-        self._step_t.extend(ev.t_s.tolist())
-        self.step_headings_rad.extend(hs.tolist())
-        self.step_strides_m.extend(strides.tolist())
-        self.track.extend(zip(x.tolist(), y.tolist(), strict=True))
-
-    def _provisional_from(self, ev: Any) -> None:
-        if not len(ev):
-            self._provisional = []
-            return
-        _, _, x, y = self._step_positions(ev, self.track[-1])
-        self._provisional = list(zip(x.tolist(), y.tolist(), strict=True))
 
     # --- what is shown --------------------------------------------------------------------------
 
     @property
+    def track(self) -> list[tuple[float, float]]:
+        """The committed track: the start, then one point a step, map metres."""
+        return self.live.track
+
+    @property
     def step_times_s(self) -> list[float]:
         """The committed steps' times, s on the phone's clock (unix seconds)."""
-        return list(self._step_t)
+        return self.live.step_times_s
+
+    @property
+    def step_headings_rad(self) -> list[float]:
+        """The committed steps' headings, rad clockwise from the map's +y."""
+        return self.live.step_headings_rad
+
+    @property
+    def step_strides_m(self) -> list[float]:
+        """The committed steps' strides, m."""
+        return self.live.step_strides_m
 
     def idle_s(self) -> float:
         """Wall-clock seconds since the last message."""
@@ -580,7 +410,7 @@ class Session:
     def state(self, with_track: bool = True, track_from: int = 0) -> dict:
         """The session's state (docs/serve.md): heading, steps, position, gaps, counts; track points from ``track_from``."""
         e = self.estimate
-        here = self._provisional[-1] if self._provisional else self.track[-1]
+        here = self.live.here()
         t = None if self.latest_t_s is None else round(self.latest_t_s - self.first_t_s, 6)
         acc = None if e is None or not math.isfinite(e.accuracy_deg) else float(e.accuracy_deg)
         s = {
@@ -589,7 +419,7 @@ class Session:
             "heading_t_s": None if e is None else round(float(e.t_s) - self.first_t_s, 6),
             "heading_reference": self.heading_reference,
             "accuracy_deg": acc, "disturbed": bool(e.disturbed) if e is not None else False,
-            "steps": len(self._step_t) + len(self._provisional), "steps_committed": len(self._step_t),
+            "steps": self.live.steps, "steps_committed": len(self.live.track) - 1,
             "x_m": float(here[0]), "y_m": float(here[1]), "level": None,
             "gaps": self.gaps, "last_gap": self.last_gap, "samples": self.samples, "dropped": self.dropped,
             "ignored": self.ignored, "warnings": list(self.warnings),
