@@ -42,7 +42,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
-from _push import entries_from_trace, messages  # noqa: E402
+from _push import compare_with_track, entries_from_trace, messages, serve_in_process  # noqa: E402
 
 
 def walk_messages(duration_s: float) -> list[dict]:
@@ -245,6 +245,27 @@ def record_cost(msgs: list[dict], tmp: Path) -> tuple[float, float, int]:
     return per_sample, time.perf_counter() - t0, n
 
 
+def real_walks(n: int, tmp: Path) -> list[dict]:
+    """(e): real walks (Microsoft site 1 F1) served in process against ``pdr track --causal-heading --carry hand``."""
+    from pdr.commands.serve import add_arguments, build_config
+    from pdr.io import read_trace
+    from pdr.serve.session import SessionLimits
+
+    folder = ROOT.parent / "shared" / "data" / "ms-site1-f1" / "site1" / "F1" / "path_data_files"
+    walks = sorted(folder.glob("*.txt"))[:n]
+    p = argparse.ArgumentParser()
+    add_arguments(p)
+    cfg = build_config(p.parse_args([]))
+    cfg.limits = SessionLimits(max_samples_per_s=1e9)
+    out = []
+    for i, w in enumerate(walks):
+        d = tmp / f"w{i}"
+        d.mkdir()
+        s, rec = serve_in_process(messages(entries_from_trace(read_trace(w), epoch_s=0.0), 0.5), cfg, d)
+        out.append(compare_with_track(s, rec, d / "t.json"))
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--latency-s", type=float, default=30.0)
@@ -252,6 +273,7 @@ def main() -> None:
     ap.add_argument("--capacity-s", type=float, default=60.0)
     ap.add_argument("--memory-phones", type=int, default=3)
     ap.add_argument("--memory-s", type=float, default=600.0)
+    ap.add_argument("--real", type=int, default=30, help="(e) real walks to compare (0: none)")
     a = ap.parse_args()
     print(f"load: {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f} on {os.cpu_count()} cores")
     long = walk_messages(max(a.memory_s, a.capacity_s, a.latency_s + 2.0))
@@ -276,6 +298,19 @@ def main() -> None:
         us, assemble_s, n = record_cost(mem_msgs, Path(tmp))
     print(f"(d) --record, one session of {a.memory_s:g} s ({n} samples): {us * 1e6:.2f} µs CPU per sample appended "
           f"and flushed each second; the recording assembled at the end in {assemble_s:.2f} s")
+        if a.real:
+            import contextlib
+            import io
+
+            with contextlib.redirect_stderr(io.StringIO()):
+                r = real_walks(a.real, Path(tmp))
+            if r:
+                same = sum(c["served"] == c["batch"] == c["matched"] for c in r)
+                print(f"(e) {len(r)} real walks (ms-site1-f1, 50 Hz): served steps = pdr track --causal-heading steps in "
+                      f"{same}; {sum(c['served'] for c in r)} served, {sum(c['batch'] for c in r)} batch, "
+                      f"{sum(c['matched'] for c in r)} within 0.1 s; largest time difference "
+                      f"{max(c['max_dt_s'] for c in r) * 1e3:.3f} ms, largest position difference "
+                      f"{max(c['max_dxy_m'] for c in r):.2e} m")
 
 
 if __name__ == "__main__":

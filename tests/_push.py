@@ -54,14 +54,19 @@ def entries_from_export(path: str | Path) -> list[dict]:
     return out
 
 
-def entries_from_trace(trace, streams: dict[str, str] | None = None) -> list[dict]:  # noqa: ANN001
-    """Payload entries of a (simulated, Android-convention) trace: ``streams`` maps trace stream -> push name."""
+def entries_from_trace(trace, streams: dict[str, str] | None = None, epoch_s: float | None = None) -> list[dict]:  # noqa: ANN001
+    """Payload entries of an Android-convention trace: ``streams`` maps trace stream -> push name.
+
+    ``epoch_s`` is added to the trace's clock (default :data:`SIM_EPOCH_S` for a clock from 0, none for
+    one in unix seconds already).
+    """
     streams = streams or {"accelerometer": "totalacceleration", "gyroscope": "gyroscope",
                           "magnetometer": "magnetometer"}
     out = []
     for stream, name in streams.items():
         s = trace[stream]
-        ns = np.round((s.t_s + SIM_EPOCH_S) * 1e9).astype(np.int64)
+        off = epoch_s if epoch_s is not None else (SIM_EPOCH_S if s.t_s[0] < 1e8 else 0.0)
+        ns = np.round((s.t_s + off) * 1e9).astype(np.int64)
         for t, (x, y, z) in zip(ns.tolist(), s.values[:, :3].tolist(), strict=True):
             out.append({"name": name, "time": t, "values": {"x": x, "y": y, "z": z}})
     out.sort(key=lambda e: e["time"])
@@ -91,3 +96,49 @@ def shuffled(msgs: list[dict], rng: np.random.Generator, swap_fraction: float = 
         if rng.random() < swap_fraction:
             out[i], out[i + 1] = out[i + 1], out[i]
     return out
+
+
+def serve_in_process(msgs: list[dict], config, folder: Path):  # noqa: ANN001, ANN201
+    """The messages through ``parse_push`` + one :class:`~pdr.serve.session.Session` (no HTTP), recorded.
+
+    Returns the ended session and its recording's path (in ``folder``).
+    """
+    import json
+
+    from pdr.serve.push import parse_push
+    from pdr.serve.record import Recorder
+    from pdr.serve.session import Session
+
+    rec = Recorder(Path(folder) / "served.pdr.zip", {"device": "test"})
+    s = Session("x", "d", "s", config.recipe, config.pipeline, profile=config.profile, start_xy_m=config.start_xy_m,
+                limits=config.limits, recorder=rec, plan=config.plan,
+                match=config.pipeline.match if (config.match and config.plan is not None) else None,
+                start_known=config.start_known)
+    for m in msgs:
+        s.accept(parse_push(json.dumps(m).encode()))
+    s.flush()
+    return s, rec.close()
+
+
+def compare_with_track(session, recording: Path, out: Path, *extra: str) -> dict:  # noqa: ANN001
+    """The served track against ``pdr track --causal-heading --carry hand`` on its recording.
+
+    Returns the step counts, how many served steps have a batch step within 0.1 s, the largest
+    time difference of those, and the largest position difference over the common steps (m).
+    """
+    import json
+
+    from pdr.cli import main
+
+    assert main(["track", str(recording), "--causal-heading", "--carry", "hand", "--out", str(out), *extra]) == 0
+    ref = json.loads(out.read_text())["steps"]
+    rt = np.array([r["t_s"] for r in ref])
+    rxy = np.array([[r["x_m"], r["y_m"]] for r in ref]).reshape(-1, 2)
+    st = np.array(session.step_times_s)
+    xy = np.array(session.track[1:]).reshape(-1, 2)
+    dt = np.array([np.abs(rt - t).min() for t in st]) if len(rt) and len(st) else np.zeros(0)
+    n = min(len(xy), len(rxy))
+    d = np.hypot(*(xy[:n] - rxy[:n]).T) if n else np.zeros(0)
+    return {"served": len(st), "batch": len(rt), "matched": int((dt < 0.1).sum()),
+            "max_dt_s": float(dt[dt < 0.1].max()) if (dt < 0.1).any() else 0.0,
+            "max_dxy_m": float(d.max()) if n else 0.0, "median_dxy_m": float(np.median(d)) if n else 0.0}

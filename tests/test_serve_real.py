@@ -1,0 +1,26 @@
+"""pdr serve on real walks (Microsoft site 1, 50 Hz, phone in the hand) against pdr track on the recording."""
+
+from __future__ import annotations
+
+import argparse
+
+import pytest
+
+from _push import compare_with_track, entries_from_trace, messages, serve_in_process
+from pdr.commands.serve import add_arguments, build_config
+from pdr.io import read_trace
+from pdr.serve.session import SessionLimits
+
+
+@pytest.mark.parametrize("k", [0, 7])
+def test_real_walks_served_equal_pdr_track_causal(shared_data, tmp_path, k):
+    walks = sorted((shared_data / "ms-site1-f1" / "site1" / "F1" / "path_data_files").glob("*.txt"))
+    tr = read_trace(walks[k])
+    p = argparse.ArgumentParser()
+    add_arguments(p)
+    cfg = build_config(p.parse_args([]))
+    cfg.limits = SessionLimits(max_samples_per_s=1e9)
+    s, rec = serve_in_process(messages(entries_from_trace(tr, epoch_s=0.0), 0.5), cfg, tmp_path)
+    c = compare_with_track(s, rec, tmp_path / "t.json")
+    assert c["served"] == c["batch"] == c["matched"] > 20
+    assert c["max_dt_s"] < 1e-6 and c["max_dxy_m"] < 1e-3
