@@ -298,19 +298,19 @@ def main() -> None:
         us, assemble_s, n = record_cost(mem_msgs, Path(tmp))
     print(f"(d) --record, one session of {a.memory_s:g} s ({n} samples): {us * 1e6:.2f} µs CPU per sample appended "
           f"and flushed each second; the recording assembled at the end in {assemble_s:.2f} s")
-        if a.real:
-            import contextlib
-            import io
+    if a.real:
+        import contextlib
+        import io
 
-            with contextlib.redirect_stderr(io.StringIO()):
-                r = real_walks(a.real, Path(tmp))
-            if r:
-                same = sum(c["served"] == c["batch"] == c["matched"] for c in r)
-                print(f"(e) {len(r)} real walks (ms-site1-f1, 50 Hz): served steps = pdr track --causal-heading steps in "
-                      f"{same}; {sum(c['served'] for c in r)} served, {sum(c['batch'] for c in r)} batch, "
-                      f"{sum(c['matched'] for c in r)} within 0.1 s; largest time difference "
-                      f"{max(c['max_dt_s'] for c in r) * 1e3:.3f} ms, largest position difference "
-                      f"{max(c['max_dxy_m'] for c in r):.2e} m")
+        with tempfile.TemporaryDirectory() as tmp, contextlib.redirect_stderr(io.StringIO()):
+            r = real_walks(a.real, Path(tmp))
+        if r:
+            same = sum(c["served"] == c["batch"] == c["matched"] for c in r)
+            print(f"(e) {len(r)} real walks (ms-site1-f1, 50 Hz): served steps = pdr track --causal-heading steps in "
+                  f"{same}; {sum(c['served'] for c in r)} served, {sum(c['batch'] for c in r)} batch, "
+                  f"{sum(c['matched'] for c in r)} within 0.1 s; largest time difference "
+                  f"{max(c['max_dt_s'] for c in r) * 1e3:.3f} ms, largest position difference "
+                  f"{max(c['max_dxy_m'] for c in r):.2e} m")
 
 
 if __name__ == "__main__":

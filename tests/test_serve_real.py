@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 
 import pytest
-
 from _push import compare_with_track, entries_from_trace, messages, serve_in_process
+
 from pdr.commands.serve import add_arguments, build_config
 from pdr.io import read_trace
 from pdr.serve.session import SessionLimits
