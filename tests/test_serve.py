@@ -403,3 +403,41 @@ def test_an_idle_session_ends_and_its_recording_is_assembled_while_the_server_ru
     assert len(part) == 1  # while it ran: the appended samples
     assert live == [] and len(done) == 1 and not list(tmp_path.glob("*.part"))
     assert len(read_trace(done[0])[ACC]) == len(read_trace(FIX / "sl_android")[ACC])
+
+
+def test_the_command_serves_on_a_port_and_assembles_the_recording_when_stopped(tmp_path):
+    import os
+    import signal
+    import socket
+    import time
+    import urllib.request
+
+    with socket.socket() as so:
+        so.bind(("127.0.0.1", 0))
+        port = so.getsockname()[1]
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1]))
+    proc = subprocess.Popen([sys.executable, "-m", "pdr", "serve", "--port", str(port), "--record",
+                             str(tmp_path / "cli.pdr.zip")], env=env, stderr=subprocess.PIPE, text=True)
+    try:
+        for _ in range(200):
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=0.1).close()
+                break
+            except OSError:
+                time.sleep(0.05)
+        for m in messages(entries_from_export(FIX / "sl_android"), 0.5):
+            req = urllib.request.Request(f"http://127.0.0.1:{port}/push", data=json.dumps(m).encode(), method="POST")
+            with urllib.request.urlopen(req, timeout=10) as r:
+                assert r.status == 200
+        with urllib.request.urlopen(f"http://127.0.0.1:{port}/sessions", timeout=10) as r:
+            (st,) = json.loads(r.read())
+        proc.send_signal(signal.SIGINT)
+        err = proc.communicate(timeout=60)[1]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0
+    assert f"http://127.0.0.1:{port}/push" in err
+    (rec,) = tmp_path.glob("cli-*.pdr.zip")
+    assert f"wrote {rec}" in err
+    assert len(read_trace(rec)[ACC]) == st["samples"] - len(read_trace(rec)[GYRO]) - len(read_trace(rec)[MAG])
