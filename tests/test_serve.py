@@ -441,3 +441,23 @@ def test_the_command_serves_on_a_port_and_assembles_the_recording_when_stopped(t
     (rec,) = tmp_path.glob("cli-*.pdr.zip")
     assert f"wrote {rec}" in err
     assert len(read_trace(rec)[ACC]) == st["samples"] - len(read_trace(rec)[GYRO]) - len(read_trace(rec)[MAG])
+
+
+def test_two_phones_at_once_do_not_touch_each_other(walk):
+    one = messages(entries_from_trace(walk), 0.5, device_id="phone-a")[:60]
+    two = [{**m, "deviceId": "phone-b"} for m in one if m["messageId"] != 20]  # phone b loses one
+    cfg = _config()
+
+    async def go(msgs):  # noqa: ANN001, ANN202
+        app = make_app(cfg)
+        async with TestClient(TestServer(app)) as c:
+            for m in msgs:
+                assert (await c.post("/push", data=json.dumps(m))).status == 200
+            return {s["device_id"]: s for s in await (await c.get("/sessions")).json()}
+
+    both = _run(go([m for pair in zip(one, two, strict=False) for m in pair] + one[len(two):]))
+    alone = _run(go(one))
+    a, b = both["phone-a"], both["phone-b"]
+    keys = ("heading_deg", "heading_t_s", "steps", "x_m", "y_m", "samples", "gaps")
+    assert {k: a[k] for k in keys} == {k: alone["phone-a"][k] for k in keys}
+    assert a["gaps"] == 0 and b["gaps"] == 1 and a["id"] != b["id"]
