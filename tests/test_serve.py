@@ -141,9 +141,15 @@ def test_simulated_walk_shuffled_and_dropped_equals_offline_heading_and_pdr_trac
     times = np.array([m["server_time_s"] for _, m in ws_log])  # when the server made each (the client reads in bursts)
     assert len(times) >= 3
     assert np.diff(times).min() > 0.095
-    pieces = [p for _, m in ws_log for ss in m["sessions"] for p in ss["track"]]
+    held: list = []
+    for _, m in ws_log:  # as the page keeps it: the points from track_from on replaced
+        if not m["sessions"]:  # the first state, before the first push
+            continue
+        (ss,) = m["sessions"]
+        assert ss["track_from"] <= len(held)
+        held = held[:ss["track_from"]] + ss["track"]
     # (the last steps are committed when the session ends, after the socket closed)
-    assert len(pieces) > 60 and np.allclose(pieces, s.track[:len(pieces)])
+    assert len(held) > 60 and np.allclose(held, s.track[:len(held)])
     assert ws_log[-1][1]["sessions"][0]["gaps"] == 2
 
 
@@ -332,7 +338,7 @@ def test_a_killed_recorder_loses_at_most_the_unflushed_samples(tmp_path):
 
 
 def test_session_memory_is_bounded():
-    """Ten minutes of 100 Hz: the rings hold the windows, not the session."""
+    """Four minutes of 100 Hz: the rings hold the windows, not the session (bench_serve (c): ten minutes, 3 phones)."""
     from pdr.serve.push import PushMessage
     from pdr.serve.session import Session
 
@@ -340,7 +346,7 @@ def test_session_memory_is_bounded():
     s = Session("x", "d", "s", cfg.recipe, cfg.pipeline, limits=FAST)
     t0 = 1714557600.0
     rng = np.random.default_rng(0)
-    for k in range(600):
+    for k in range(240):
         t = t0 + k + np.arange(100) * 0.01
         acc = np.c_[0 * t, 0 * t, 9.81 + 2.0 * np.sin(2 * np.pi * 1.8 * (t - t0))] + rng.normal(0, 0.05, (100, 3))
         m = PushMessage(k, "s", "d", {"totalacceleration": (t, acc), "gyroscope": (t, np.zeros((100, 3))),
@@ -348,7 +354,7 @@ def test_session_memory_is_bounded():
         s.accept(m)
     assert len(s.live._acc) <= 100 * (s.limits.step_window_s + 2.5)
     assert len(s.live._heading) <= 100 * (s.limits.heading_keep_s + 1.5)
-    assert len(s.track) > 1000  # 1.8 steps a second for 10 minutes, all committed but the last seconds'
+    assert len(s.track) > 400  # 1.8 steps a second for 4 minutes, all committed but the last seconds'
 
 
 def test_on_a_plan_the_particle_filter_follows_pdr_track_match(walk, tmp_path):

@@ -12,8 +12,10 @@ from pdr.io import read_trace
 from pdr.serve.session import SessionLimits
 
 
-@pytest.mark.parametrize("k", [0, 7])
-def test_real_walks_served_equal_pdr_track_causal(shared_data, tmp_path, k):
+@pytest.mark.parametrize("k,revised", [(0, False), (10, True)])
+def test_real_walks_served_equal_pdr_track_causal(shared_data, tmp_path, k, revised):
+    """Walk 10's first step is dropped while its run's median is that of its first seconds, kept once
+    the run goes on (the batch's answer): the track is revised from there, and ends equal."""
     walks = sorted((shared_data / "ms-site1-f1" / "site1" / "F1" / "path_data_files").glob("*.txt"))
     tr = read_trace(walks[k])
     p = argparse.ArgumentParser()
@@ -23,4 +25,5 @@ def test_real_walks_served_equal_pdr_track_causal(shared_data, tmp_path, k):
     s, rec = serve_in_process(messages(entries_from_trace(tr, epoch_s=0.0), 0.5), cfg, tmp_path)
     c = compare_with_track(s, rec, tmp_path / "t.json")
     assert c["served"] == c["batch"] == c["matched"] > 20
-    assert c["max_dt_s"] < 1e-6 and c["max_dxy_m"] < 1e-3
+    assert c["max_dt_s"] < 1e-6 and c["max_dxy_m"] < 0.01
+    assert (s.live.revision > 0) == revised

@@ -98,6 +98,7 @@ class _Connection:
         self.changed.set()  # the first state at once
         self.last_sent = -math.inf
         self.track_sent: dict[str, int] = {}
+        self.revisions: dict[str, int] = {}  # the session's track revision this connection has
         self.versions: dict[str, int] = {}
         self.greeted = False  # the first state goes out even with no session
 
@@ -190,13 +191,18 @@ class Hub:
         out = []
         for sid, s in self.sessions.items():
             k = conn.track_sent.get(sid, 0)
+            revised = s.live.revised_since(conn.revisions.get(sid, 0))
+            if revised is not None:  # the tail changed: sent again from there
+                k = min(k, revised)
             st = s.state(track_from=k)
             conn.track_sent[sid] = k + len(st["track"])
+            conn.revisions[sid] = s.live.revision
             conn.versions[sid] = s.version
             out.append(st)
         for gone in set(conn.versions) - set(self.sessions):
             conn.versions.pop(gone, None)
             conn.track_sent.pop(gone, None)
+            conn.revisions.pop(gone, None)
         conn.greeted = True
         return {"type": "state", "server_time_s": time.time(), "sessions": out}
 

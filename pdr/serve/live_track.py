@@ -89,6 +89,8 @@ class LiveTrack:
         self.step_strides_m: list[float] = []
         self.provisional: list[tuple[float, float]] = []
         self._run: Any = None  # the live particle filter, made at the first step
+        self.revision = 0  # how many times committed steps were taken again (:meth:`_revise`)
+        self.revisions: list[tuple[int, int]] = []  # (revision, first track index it changed), the last 64
 
     def add_samples(self, acc: np.ndarray, gyro: np.ndarray) -> None:
         """Accepted accelerometer and gyroscope rows ``(t_s, x, y, z)``, in time order; then detect when due."""
@@ -148,6 +150,8 @@ class LiveTrack:
         self._gyro.drop_before(t_end - lim.step_window_s - 1.0)
         if ev is None:
             return
+        if self.match is None and self._step_t:
+            self._revise(ev, win_start)
         last = self._step_t[-1] if self._step_t else -math.inf
         t = ev.t_s
         new = t > last + 1e-9
@@ -231,6 +235,42 @@ class LiveTrack:
             w = run.w / run.w.sum()
             xs[i], ys[i] = float(w @ run.cloud.x), float(w @ run.cloud.y)
         return xs, ys
+
+    def _revise(self, ev: Any, win_start: float) -> None:
+        """Committed steps the window now detects otherwise (dead reckoning only): re-committed from the first that differs.
+
+        The detector keeps or drops a walking run's first step by the run's median step
+        (:class:`pdr.motion.steps.StepConfig` ``first_step_min_ratio``): as the run goes on its
+        median moves, and the window's answer with it. While the step is in the window
+        (``step_left_margin_s`` after its start) the track follows the detector: the steps from
+        there on are taken again from this detection and the track's points from there revised
+        (:attr:`revisions`). The particle filter cannot step back: with it, committed steps stand.
+        """
+        lo = win_start + self.limits.step_left_margin_s if win_start > self._acc_t0 else -math.inf
+        st = np.asarray(self._step_t)
+        hi = st[-1] + 1e-9
+        zone = np.flatnonzero(st > lo)
+        old = st[zone]
+        seen = ev.t_s[(ev.t_s > lo) & (ev.t_s <= hi)]
+        n = min(len(old), len(seen))
+        differ = np.flatnonzero(np.abs(old[:n] - seen[:n]) > 1e-9)
+        if not len(differ) and len(old) == len(seen):
+            return
+        j = int(differ[0]) if len(differ) else n
+        i = int(zone[0]) + j if len(zone) else len(st)
+        t_from = min(old[j] if j < len(old) else math.inf, seen[j] if j < len(seen) else math.inf)
+        del self._step_t[i:], self.step_headings_rad[i:], self.step_strides_m[i:], self.track[i + 1:]
+        self._commit(ev.subset((ev.t_s >= t_from - 1e-9) & (ev.t_s <= hi)))
+        self.revision += 1
+        self.revisions.append((self.revision, i + 1))
+        del self.revisions[:-64]
+
+    def revised_since(self, revision: int) -> int | None:
+        """The first track index revised after ``revision`` (None: none; 0 when those revisions are forgotten)."""
+        if revision >= self.revision:
+            return None
+        later = [k for r, k in self.revisions if r > revision]
+        return min(later) if len(later) == self.revision - revision else 0
 
     def _commit(self, ev: Any) -> None:
         hs, strides, x, y = self._step_positions(ev, self.track[-1])
