@@ -3,7 +3,9 @@
 :class:`LiveTrack` holds the last ``step_window_s`` of the accelerometer and gyroscope and the last
 ``heading_keep_s`` of the provider's estimates (:class:`Ring`: memory bounded by those windows),
 runs :func:`pdr.motion.steps.detect_steps_uniform` every ``detect_every_s`` on the batch's base
-clock, commits the steps far enough from the window's edges, and positions them: dead reckoning
+clock, commits the steps far enough from the window's edges (and, with dead reckoning, takes them
+again where a later detection, still seeing them, says otherwise: :meth:`LiveTrack._revise`), and
+positions them: dead reckoning
 (:func:`pdr.position.track.dead_reckon`), or on a plan one step of the map matcher's
 :class:`~pdr.position.particles.ParticleRun` each (:mod:`pdr.serve.session` says why and how far
 this equals ``pdr track``).

@@ -27,8 +27,10 @@ A :class:`Session` takes checked push messages (:class:`pdr.serve.push.PushMessa
    for its turn-in-place test. A step is committed once it is ``step_margin_s`` before the
    window's end and ``step_left_margin_s`` after its start (where the zero-phase filter and the
    walking runs see what the whole recording would show them); the steps after it are provisional
-   (counted and drawn as the walker's position, not in the track). The cost per detection is
-   bounded by the window, not the session's length.
+   (counted and drawn as the walker's position, not in the track). Committed steps still in the
+   window are compared with each detection and taken again where it differs (a walking run's
+   first step, which the detector judges by the run's median). The cost per detection is bounded
+   by the window, not the session's length.
 5. **Track.** Each committed step's stride (:func:`pdr.motion.stride.stride_lengths`) and heading
    (the provider's walking direction at the step's middle, as the position stage takes it)
    dead-reckoned (:func:`pdr.position.track.dead_reckon`) from the start.
