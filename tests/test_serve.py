@@ -141,9 +141,15 @@ def test_simulated_walk_shuffled_and_dropped_equals_offline_heading_and_pdr_trac
     times = np.array([m["server_time_s"] for _, m in ws_log])  # when the server made each (the client reads in bursts)
     assert len(times) >= 3
     assert np.diff(times).min() > 0.095
-    pieces = [p for _, m in ws_log for ss in m["sessions"] for p in ss["track"]]
+    held: list = []
+    for _, m in ws_log:  # as the page keeps it: the points from track_from on replaced
+        if not m["sessions"]:  # the first state, before the first push
+            continue
+        (ss,) = m["sessions"]
+        assert ss["track_from"] <= len(held)
+        held = held[:ss["track_from"]] + ss["track"]
     # (the last steps are committed when the session ends, after the socket closed)
-    assert len(pieces) > 60 and np.allclose(pieces, s.track[:len(pieces)])
+    assert len(held) > 60 and np.allclose(held, s.track[:len(held)])
     assert ws_log[-1][1]["sessions"][0]["gaps"] == 2
 
 
@@ -332,7 +338,7 @@ def test_a_killed_recorder_loses_at_most_the_unflushed_samples(tmp_path):
 
 
 def test_session_memory_is_bounded():
-    """Ten minutes of 100 Hz: the rings hold the windows, not the session."""
+    """Four minutes of 100 Hz: the rings hold the windows, not the session (bench_serve (c): ten minutes, 3 phones)."""
     from pdr.serve.push import PushMessage
     from pdr.serve.session import Session
 
@@ -340,12 +346,124 @@ def test_session_memory_is_bounded():
     s = Session("x", "d", "s", cfg.recipe, cfg.pipeline, limits=FAST)
     t0 = 1714557600.0
     rng = np.random.default_rng(0)
-    for k in range(600):
+    for k in range(240):
         t = t0 + k + np.arange(100) * 0.01
         acc = np.c_[0 * t, 0 * t, 9.81 + 2.0 * np.sin(2 * np.pi * 1.8 * (t - t0))] + rng.normal(0, 0.05, (100, 3))
         m = PushMessage(k, "s", "d", {"totalacceleration": (t, acc), "gyroscope": (t, np.zeros((100, 3))),
                                       "magnetometer": (t, np.tile([-20.0, 0.0, -40.0], (100, 1)))})
         s.accept(m)
-    assert len(s._acc) <= 100 * (s.limits.step_window_s + 2.5)
-    assert len(s._heading) <= 100 * (s.limits.heading_keep_s + 1.5)
-    assert len(s.track) > 1000  # 1.8 steps a second for 10 minutes, all committed but the last seconds'
+    assert len(s.live._acc) <= 100 * (s.limits.step_window_s + 2.5)
+    assert len(s.live._heading) <= 100 * (s.limits.heading_keep_s + 1.5)
+    assert len(s.track) > 400  # 1.8 steps a second for 4 minutes, all committed but the last seconds'
+
+
+def test_on_a_plan_the_particle_filter_follows_pdr_track_match(walk, tmp_path):
+    """The live filter's forward mean against ``pdr track --match`` (the best final particle's ancestry)."""
+    from pdr.resources import maps_dir
+
+    plan = str(maps_dir() / "hall.geojson")
+    start = f"{walk.truth.x_m[0]},{walk.truth.y_m[0]}"
+    cfg = _config("--map", plan, "--start", start, "--record", str(tmp_path / "m.pdr.zip"))
+
+    async def go():  # noqa: ANN202
+        app = make_app(cfg)
+        async with TestClient(TestServer(app)) as c:
+            states = await _push_all(c, messages(entries_from_trace(walk), 0.5))
+            (s,) = app[HUB_KEY].sessions.values()
+            return states, s
+
+    states, s = _run(go())
+    assert states[-1]["heading_reference"] == "grid"
+    (rec,) = tmp_path.glob("m-*.pdr.zip")
+    out = tmp_path / "t.json"
+    assert main(["track", str(rec), "--causal-heading", "--carry", "hand", "--map", plan, "--start", start,
+                 "--match", "--out", str(out)]) == 0
+    ref = np.array([[r["x_m"], r["y_m"]] for r in json.loads(out.read_text())["steps"]])
+    xy = np.array(s.track[1:])
+    assert abs(len(xy) - len(ref)) <= 1
+    n = min(len(xy), len(ref))
+    d = np.hypot(*(xy[:n] - ref[:n]).T)
+    assert np.median(d) < 3.0 and d.max() < 6.0
+    from pdr.floorplan import load_floorplan
+
+    assert load_floorplan(plan).contains_xy(xy[:, 0], xy[:, 1]).mean() > 0.95  # on the plan
+
+
+def test_an_idle_session_ends_and_its_recording_is_assembled_while_the_server_runs(tmp_path):
+    cfg = _config("--record", str(tmp_path / "idle.pdr.zip"))
+    cfg.idle_expiry_s = 0.3
+    msgs = messages(entries_from_export(FIX / "sl_android"), 0.5)
+
+    async def go():  # noqa: ANN202
+        app = make_app(cfg)
+        async with TestClient(TestServer(app)) as c:
+            await _push_all(c, msgs)
+            part = list(tmp_path.glob("idle-*.pdr.zip.part"))
+            for _ in range(50):
+                await asyncio.sleep(0.1)
+                if not app[HUB_KEY].sessions and list(tmp_path.glob("idle-*.pdr.zip")):
+                    break
+            return part, await (await c.get("/sessions")).json(), list(tmp_path.glob("idle-*.pdr.zip"))
+
+    part, live, done = _run(go())
+    assert len(part) == 1  # while it ran: the appended samples
+    assert live == [] and len(done) == 1 and not list(tmp_path.glob("*.part"))
+    assert len(read_trace(done[0])[ACC]) == len(read_trace(FIX / "sl_android")[ACC])
+
+
+def test_the_command_serves_on_a_port_and_assembles_the_recording_when_stopped(tmp_path):
+    import os
+    import signal
+    import socket
+    import time
+    import urllib.request
+
+    with socket.socket() as so:
+        so.bind(("127.0.0.1", 0))
+        port = so.getsockname()[1]
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1]))
+    proc = subprocess.Popen([sys.executable, "-m", "pdr", "serve", "--port", str(port), "--record",
+                             str(tmp_path / "cli.pdr.zip")], env=env, stderr=subprocess.PIPE, text=True)
+    try:
+        for _ in range(200):
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=0.1).close()
+                break
+            except OSError:
+                time.sleep(0.05)
+        for m in messages(entries_from_export(FIX / "sl_android"), 0.5):
+            req = urllib.request.Request(f"http://127.0.0.1:{port}/push", data=json.dumps(m).encode(), method="POST")
+            with urllib.request.urlopen(req, timeout=10) as r:
+                assert r.status == 200
+        with urllib.request.urlopen(f"http://127.0.0.1:{port}/sessions", timeout=10) as r:
+            (st,) = json.loads(r.read())
+        proc.send_signal(signal.SIGINT)
+        err = proc.communicate(timeout=60)[1]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0
+    assert f"http://127.0.0.1:{port}/push" in err
+    (rec,) = tmp_path.glob("cli-*.pdr.zip")
+    assert f"wrote {rec}" in err
+    assert len(read_trace(rec)[ACC]) == st["samples"] - len(read_trace(rec)[GYRO]) - len(read_trace(rec)[MAG])
+
+
+def test_two_phones_at_once_do_not_touch_each_other(walk):
+    one = messages(entries_from_trace(walk), 0.5, device_id="phone-a")[:60]
+    two = [{**m, "deviceId": "phone-b"} for m in one if m["messageId"] != 20]  # phone b loses one
+    cfg = _config()
+
+    async def go(msgs):  # noqa: ANN001, ANN202
+        app = make_app(cfg)
+        async with TestClient(TestServer(app)) as c:
+            for m in msgs:
+                assert (await c.post("/push", data=json.dumps(m))).status == 200
+            return {s["device_id"]: s for s in await (await c.get("/sessions")).json()}
+
+    both = _run(go([m for pair in zip(one, two, strict=False) for m in pair] + one[len(two):]))
+    alone = _run(go(one))
+    a, b = both["phone-a"], both["phone-b"]
+    keys = ("heading_deg", "heading_t_s", "steps", "x_m", "y_m", "samples", "gaps")
+    assert {k: a[k] for k in keys} == {k: alone["phone-a"][k] for k in keys}
+    assert a["gaps"] == 0 and b["gaps"] == 1 and a["id"] != b["id"]

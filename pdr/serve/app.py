@@ -67,6 +67,10 @@ class ServeConfig:
     max_samples_per_message : int
     max_updates_hz : float
         WebSocket messages per second per connection at most.
+    match : bool
+        With a plan: the particle filter keeps each walk on it (else dead reckoning on the plan).
+    start_known : bool
+        ``--start`` was given (else, on a plan, the particles spread over its walkable area).
     """
 
     recipe: Any
@@ -82,6 +86,8 @@ class ServeConfig:
     idle_expiry_s: float = 600.0
     max_samples_per_message: int = MAX_SAMPLES_PER_MESSAGE
     max_updates_hz: float = 10.0
+    match: bool = True
+    start_known: bool = True
 
 
 class _Connection:
@@ -92,7 +98,9 @@ class _Connection:
         self.changed.set()  # the first state at once
         self.last_sent = -math.inf
         self.track_sent: dict[str, int] = {}
+        self.revisions: dict[str, int] = {}  # the session's track revision this connection has
         self.versions: dict[str, int] = {}
+        self.greeted = False  # the first state goes out even with no session
 
 
 class Hub:
@@ -133,7 +141,8 @@ class Hub:
         std = query.get("standardised", query.get("standardized", "")).lower() in ("1", "true", "yes", "on")
         s = Session(sid, device_id, session_id, cfg.recipe, cfg.pipeline, profile=cfg.profile,
                     start_xy_m=cfg.start_xy_m, limits=cfg.limits, recorder=rec,
-                    platform=platform if platform in ("android", "ios") else None, standardised=std)
+                    platform=platform if platform in ("android", "ios") else None, standardised=std,
+                    plan=cfg.plan, match=cfg.pipeline.match if cfg.match else None, start_known=cfg.start_known)
         self.sessions[sid] = s
         return s
 
@@ -142,41 +151,59 @@ class Hub:
         for c in self.connections:
             c.changed.set()
 
-    def end(self, sid: str) -> None:
-        """End a session: release what it holds, assemble its recording, forget it."""
+    def end(self, sid: str) -> Any:
+        """End a session: release what it holds, forget it; its recorder to close (None without one)."""
         s = self.sessions.pop(sid)
         try:
             s.flush()
         finally:
-            if s.recorder is not None:
-                out = s.recorder.close()
-                if out is not None:
-                    self.ended.append(str(out))
-        self.notify()
+            self.notify()
+        return s.recorder
 
-    def expire(self) -> None:
+    def close_recording(self, recorder: Any) -> None:
+        """Assemble a recording (seconds for a long session: run it off the event loop)."""
+        out = recorder.close()
+        if out is not None:
+            self.ended.append(str(out))
+
+    async def end_async(self, sid: str) -> None:
+        """:meth:`end`, the recording assembled in a thread while the server goes on."""
+        rec = self.end(sid)
+        if rec is not None:
+            await asyncio.get_running_loop().run_in_executor(None, self.close_recording, rec)
+
+    async def expire(self) -> None:
         """End the sessions idle longer than ``idle_expiry_s``; flush the recordings of the others."""
+        idle = []
         for sid, s in list(self.sessions.items()):
             if s.idle_s() > self.config.idle_expiry_s:
-                self.end(sid)
+                idle.append(sid)
             elif s.recorder is not None:
                 s.recorder.flush()
+        for sid in idle:
+            await self.end_async(sid)
 
     def state_for(self, conn: _Connection) -> dict | None:
         """The state message for one connection, or None when nothing changed since its last one."""
-        if set(conn.versions) == set(self.sessions) and all(
+        if conn.greeted and set(conn.versions) == set(self.sessions) and all(
                 conn.versions[k] == s.version for k, s in self.sessions.items()):
             return None
         out = []
         for sid, s in self.sessions.items():
             k = conn.track_sent.get(sid, 0)
+            revised = s.live.revised_since(conn.revisions.get(sid, 0))
+            if revised is not None:  # the tail changed: sent again from there
+                k = min(k, revised)
             st = s.state(track_from=k)
             conn.track_sent[sid] = k + len(st["track"])
+            conn.revisions[sid] = s.live.revision
             conn.versions[sid] = s.version
             out.append(st)
         for gone in set(conn.versions) - set(self.sessions):
             conn.versions.pop(gone, None)
             conn.track_sent.pop(gone, None)
+            conn.revisions.pop(gone, None)
+        conn.greeted = True
         return {"type": "state", "server_time_s": time.time(), "sessions": out}
 
 
@@ -330,15 +357,14 @@ async def _housekeeping(app: web.Application) -> Any:
     async def every_second() -> None:
         while True:
             await asyncio.sleep(1.0)
-            hub.expire()
+            await hub.expire()
 
     task = asyncio.create_task(every_second())
     yield
     task.cancel()
     with contextlib.suppress(asyncio.CancelledError):
         await task
-    for sid in list(hub.sessions):
-        hub.end(sid)
+    await asyncio.gather(*(hub.end_async(sid) for sid in list(hub.sessions)))
 
 
 def make_app(config: ServeConfig) -> web.Application:
