@@ -32,6 +32,7 @@ class AppThread:
     """An aiohttp application served on a free port of 127.0.0.1 by its own event loop, in a thread."""
 
     def __init__(self, app) -> None:  # noqa: ANN001
+        self.app = app
         self.loop = asyncio.new_event_loop()
         self.sock = socket.socket()
         self.sock.bind(("127.0.0.1", 0))
@@ -428,6 +429,8 @@ def test_real_server_walk_moves_steps_cone_and_gap(browser, hall_walk):
 
     from _push import entries_from_trace, messages, shuffled
 
+    from pdr.serve.app import HUB_KEY
+
     b = browser
     msgs = shuffled(messages(entries_from_trace(hall_walk), 0.5), np.random.default_rng(2))
     lost = {40}  # 20 s into the walk
@@ -442,6 +445,15 @@ def test_real_server_walk_moves_steps_cone_and_gap(browser, hall_walk):
         # the page catches up with the server's last state
         wait(b, "document.getElementById('steps').textContent === arguments[0]", 5, str(final["steps"]))
         w = b.js("return window.pdrLive.walker()")
+
+        async def served_track():
+            (s,) = srv.app[HUB_KEY].sessions.values()
+            return [list(p) for p in s.track]
+
+        # what the page holds after the appends and the server's revisions is the server's track
+        wait(b, "window.pdrLive.state().track.length === arguments[0]", 5, len(srv.call(served_track())))
+        held = np.array(b.js("return window.pdrLive.state().track"))
+        assert held.shape[0] > 20 and np.abs(held - np.array(srv.call(served_track()))).max() < 1e-9
     finally:
         srv.stop()
     assert w["shown"] and (w["x"], w["y"]) == pytest.approx((final["x_m"], final["y_m"]), abs=1e-6)
