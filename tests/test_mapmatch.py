@@ -295,11 +295,11 @@ def test_a_lost_cloud_is_reseeded_where_dead_reckoning_puts_the_walker():
 
 
 def test_dead_reckoning_anchors_follow_the_steps_turned_by_the_offset():
-    from pdr.position.mapmatch import _setup
+    from pdr.position.mapmatch import setup_run
 
     fp = _dead_end_beside_the_corridor()
     steps = _east_steps(fp, (1.0, 1.0), 50, np.full(50, 2.0))
-    run = _setup(steps, MatchConfig(seed=0))
+    run = setup_run(steps, MatchConfig(seed=0))
     run.start(steps.start_xy_m, 0, True)
     for k in range(45):
         run.step(k)

@@ -13,6 +13,7 @@ this equals ``pdr track``).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
@@ -76,6 +77,11 @@ class LiveTrack:
                  plan: Any = None, match: Any = None, start_known: bool = True, note: Any = None) -> None:
         self.steps_config, self.profile, self.limits = steps_config, profile, limits
         self.start_xy_m = start_xy_m
+        if plan is not None and match is not None:
+            # the live run steps one row again and again (_matched), so the re-seed's dead-reckoning anchors
+            # (ParticleRun.dr_anchors: the whole walk's moves, known up front) are not there: it re-seeds
+            # around the best particle only
+            match = dataclasses.replace(match, reseed_dr_share=0.0)
         self.plan, self.match, self.start_known = plan, match if plan is not None else None, start_known
         self.note = note or (lambda text: None)
         self._heading = Ring(3)  # t_s, walking direction (rad, unwrapped), accuracy_deg
