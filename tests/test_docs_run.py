@@ -65,7 +65,8 @@ def test_every_documented_command_names_flags_it_has():
     assert not bad, "\n".join(bad)
 
 
-README_EXAMPLES = [c for c in _commands(ROOT / "README.md") if "../shared" not in c]
+# `pdr serve` runs until it is stopped: tests/test_serve.py runs it on a real port and stops it with Ctrl-C
+README_EXAMPLES = [c for c in _commands(ROOT / "README.md") if "../shared" not in c and not c.startswith("pdr serve")]
 
 
 @pytest.fixture(scope="module")
