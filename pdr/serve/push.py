@@ -9,7 +9,8 @@ The app (Settings → Data streaming → HTTP push) posts, every batch period, o
 three-axis sensors are those of the file reader's table (:data:`pdr.io.sensorlogger.SENSORS`: the
 same names, streams, frames and units); other names (orientation, location, battery, ...) are
 ignored and counted. The values are checked where they enter: finite, within the physical range
-of their kind (:data:`pdr.commands.stream.LIMITS`, the bounds ``pdr stream`` applies), a time in
+of their kind (:data:`pdr.heading_step.SAMPLE_LIMITS`, the provider's own bounds, which ``pdr stream``
+applies too), a time in
 the plausible range. The platform's conversion (iOS signs and g) is the session's
 (:mod:`pdr.serve.session`), as it is decided once per phone.
 """
@@ -22,7 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pdr.commands.stream import LIMITS
+from pdr.heading_step import SAMPLE_LIMITS
 from pdr.io.sensorlogger import SENSORS_BY_NAME
 from pdr.trace import ACC, ACC_UNCAL, GRAVITY, GYRO, GYRO_UNCAL, LINEAR_ACC, MAG, MAG_UNCAL
 
@@ -34,9 +35,10 @@ MAX_SAMPLES_PER_MESSAGE = 10_000
 MAX_ID_CHARS = 128
 #: Plausible sample times, UTC ns since the epoch: 2001-09-09 .. 2286-11-20 (a time in s or ms is refused).
 _T_MIN_NS, _T_MAX_NS = 10**18, 10**19
-#: The physical bound of each stream, in its unit (pdr stream's LIMITS by kind).
-LIMIT_OF_STREAM = {ACC: LIMITS["acc"], LINEAR_ACC: LIMITS["acc"], GRAVITY: LIMITS["acc"], ACC_UNCAL: LIMITS["acc"],
-                   GYRO: LIMITS["gyro"], GYRO_UNCAL: LIMITS["gyro"], MAG: LIMITS["mag"], MAG_UNCAL: LIMITS["mag_uncal"]}
+_ACC_MAX, _GYRO_MAX, _MAG_MAX, _MAG_UNCAL_MAX = SAMPLE_LIMITS  # the provider's order: acc, gyro, mag, mag_uncal
+#: The physical bound of each stream, in its unit (the provider's SAMPLE_LIMITS by kind).
+LIMIT_OF_STREAM = {ACC: _ACC_MAX, LINEAR_ACC: _ACC_MAX, GRAVITY: _ACC_MAX, ACC_UNCAL: _ACC_MAX,
+                   GYRO: _GYRO_MAX, GYRO_UNCAL: _GYRO_MAX, MAG: _MAG_MAX, MAG_UNCAL: _MAG_UNCAL_MAX}
 _NUM = (int, float)  # exact types: bool is refused
 
 
