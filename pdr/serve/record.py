@@ -27,11 +27,24 @@ __all__ = ["Recorder", "recover", "part_folder", "recording_path"]
 _PART = ".part"
 
 
+def _stem(base: Path) -> str:
+    return base.name[:-len(".pdr.zip")] if base.name.endswith(".pdr.zip") else base.name
+
+
 def recording_path(base: str | Path, sid: str) -> Path:
-    """The recording of session ``sid`` for ``--record base``: ``NAME-<sid>.pdr.zip`` beside it."""
+    """The recording of session ``sid`` for ``--record base``: ``NAME-<sid>.pdr.zip`` beside it.
+
+    When that recording or its part folder is already there (the same phone session back after its
+    idle expiry, or after a restart), ``NAME-<sid>-2.pdr.zip``, ``-3``...: an earlier recording is
+    never overwritten.
+    """
     base = Path(base)
-    name = base.name[:-len(".pdr.zip")] if base.name.endswith(".pdr.zip") else base.name
-    return base.with_name(f"{name}-{sid}.pdr.zip")
+    name, n = _stem(base), 1
+    while True:
+        path = base.with_name(f"{name}-{sid}.pdr.zip" if n == 1 else f"{name}-{sid}-{n}.pdr.zip")
+        if not path.exists() and not part_folder(path).exists():
+            return path
+        n += 1
 
 
 def part_folder(recording: str | Path) -> Path:

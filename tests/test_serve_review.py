@@ -1,0 +1,51 @@
+"""Review of pdr serve: hostile or unlucky inputs that once broke it, each on a real aiohttp test server."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+
+import pytest
+
+pytest.importorskip("aiohttp")
+
+from aiohttp.test_utils import TestClient, TestServer  # noqa: E402
+from test_serve import _config  # noqa: E402
+
+from pdr.io import read_trace  # noqa: E402
+from pdr.serve.app import HUB_KEY, make_app  # noqa: E402
+from pdr.trace import ACC  # noqa: E402
+
+T0_NS = 1_700_000_000_000_000_000
+
+
+def _msg(mid: int, t0_s: float, n: int = 50, sid: str = "s", dev: str = "d") -> dict:
+    """``n`` gyroscope + accelerometer samples at 100 Hz from ``t0_s`` s after T0."""
+    pay = []
+    for k in range(n):
+        t = T0_NS + int((t0_s + k / 100) * 1e9)
+        pay.append({"name": "totalacceleration", "time": t, "values": {"x": 0.1, "y": 0.2, "z": 9.8}})
+        pay.append({"name": "gyroscope", "time": t, "values": {"x": 0.0, "y": 0.0, "z": 0.01}})
+    return {"messageId": mid, "sessionId": sid, "deviceId": dev, "payload": pay}
+
+
+def test_a_session_coming_back_after_expiry_keeps_its_first_recording(tmp_path):
+    base = tmp_path / "walks.pdr.zip"
+    cfg = _config("--record", str(base))
+
+    async def go() -> None:
+        app = make_app(cfg)
+        hub = app[HUB_KEY]
+        async with TestClient(TestServer(app)) as c:
+            for i in range(4):
+                assert (await c.post("/push", data=json.dumps(_msg(i, 0.5 * i)))).status == 200
+            (sid,) = hub.sessions
+            await hub.end_async(sid)  # as the idle expiry ends it
+            for i in range(4, 6):  # the phone comes back with the same ids
+                assert (await c.post("/push", data=json.dumps(_msg(i, 0.5 * i)))).status == 200
+
+    asyncio.run(go())
+    recs = sorted(tmp_path.glob("walks-*.pdr.zip"))
+    n = sum(len(read_trace(p)[ACC].t_s) for p in recs)
+    assert n == 6 * 50, [p.name for p in recs]
+
