@@ -323,7 +323,7 @@ def test_geojson_in_map_metres_without_a_georeferenced_plan(walk):
 def test_a_killed_recorder_loses_at_most_the_unflushed_samples(tmp_path):
     from pdr.serve.record import Recorder, recording_path, recover
 
-    path = recording_path(tmp_path / "r.pdr.zip", "abc")
+    path = recording_path(tmp_path / "r.pdr.zip", "0123456789ab")
     rec = Recorder(path, {"device": "d"})
     rec.start(None)
     t = np.arange(500) * 0.01 + 1714557600.0

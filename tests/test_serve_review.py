@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import json
 
+import numpy as np
 import pytest
 
 pytest.importorskip("aiohttp")
@@ -14,6 +15,7 @@ from test_serve import _config  # noqa: E402
 
 from pdr.io import read_trace  # noqa: E402
 from pdr.serve.app import HUB_KEY, make_app  # noqa: E402
+from pdr.serve.record import Recorder, recover  # noqa: E402
 from pdr.trace import ACC  # noqa: E402
 
 T0_NS = 1_700_000_000_000_000_000
@@ -49,3 +51,24 @@ def test_a_session_coming_back_after_expiry_keeps_its_first_recording(tmp_path):
     n = sum(len(read_trace(p)[ACC].t_s) for p in recs)
     assert n == 6 * 50, [p.name for p in recs]
 
+
+def test_recover_leaves_the_parts_of_another_record_name_alone(tmp_path):
+    other = Recorder(tmp_path / "walks-b-0123456789ab.pdr.zip", {"device": "d"})  # --record walks-b.pdr.zip's
+    other.start(None)
+    other.append(ACC, np.array([1.0, 2.0]), np.ones((2, 3)))
+    other.flush()
+    assert recover(tmp_path / "walks.pdr.zip") == []
+    assert other.folder.is_dir()
+
+
+def test_recover_finds_a_second_recording_of_a_session(tmp_path):
+    from pdr.serve.record import recording_path
+
+    first = tmp_path / "walks-0123456789ab.pdr.zip"
+    first.write_bytes(b"")  # taken: the next is -2
+    rec = Recorder(recording_path(tmp_path / "walks.pdr.zip", "0123456789ab"), {"device": "d"})
+    assert rec.path.name == "walks-0123456789ab-2.pdr.zip"
+    rec.start(None)
+    rec.append(ACC, np.array([1.0, 2.0]), np.ones((2, 3)))
+    rec.flush()
+    assert recover(tmp_path / "walks.pdr.zip") == [rec.path]

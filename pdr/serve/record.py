@@ -16,6 +16,7 @@ from __future__ import annotations
 import datetime as _dt
 import json
 import os
+import re
 import shutil
 from pathlib import Path
 from typing import Any
@@ -153,10 +154,11 @@ def assemble(folder: Path, path: Path) -> Path | None:
 def recover(base: str | Path) -> list[Path]:
     """Assemble the part folders a killed server left for ``--record base``; the recordings written."""
     base = Path(base)
-    name = base.name[:-len(".pdr.zip")] if base.name.endswith(".pdr.zip") else base.name
+    # this name's folders only: NAME-<12 hex>[-n].pdr.zip.part (not those of --record NAME-other.pdr.zip)
+    mine = re.compile(re.escape(_stem(base)) + r"-[0-9a-f]{12}(?:-[0-9]+)?\.pdr\.zip" + re.escape(_PART))
     done = []
-    for folder in sorted(base.parent.glob(f"{name}-*.pdr.zip{_PART}")):
-        if folder.is_dir():
+    for folder in sorted(base.parent.iterdir() if base.parent.is_dir() else ()):
+        if mine.fullmatch(folder.name) and folder.is_dir():
             out = assemble(folder, folder.with_name(folder.name[:-len(_PART)]))
             if out is not None:
                 done.append(out)
