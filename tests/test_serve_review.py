@@ -72,3 +72,40 @@ def test_recover_finds_a_second_recording_of_a_session(tmp_path):
     rec.append(ACC, np.array([1.0, 2.0]), np.ones((2, 3)))
     rec.flush()
     assert recover(tmp_path / "walks.pdr.zip") == [rec.path]
+
+
+async def _statuses(plan: list[tuple[int, float]]) -> tuple[list[int], dict]:
+    """Post ``(messageId, start s)`` messages of one session: their HTTP statuses, its state at the end."""
+    app = make_app(_config())
+    async with TestClient(TestServer(app)) as c:
+        out = []
+        for mid, t0 in plan:
+            r = await c.post("/push", data=json.dumps(_msg(mid, t0)))
+            out.append(r.status)
+        (state,) = await (await c.get("/sessions")).json()
+        return out, state
+
+
+def test_one_message_a_day_ahead_is_refused_and_the_session_goes_on():
+    plan = [(0, 0.0), (1, 0.5), (2, 86_400.0)] + [(i, 0.5 * (i - 1)) for i in range(3, 9)]
+    statuses, state = asyncio.run(_statuses(plan))
+    assert statuses[2] == 400
+    assert statuses[3:] == [200] * 6 and state["samples"] == 8 * 2 * 50
+
+
+def test_one_sample_a_day_ahead_inside_a_message_is_refused():
+    async def go() -> list[int]:
+        app = make_app(_config())
+        async with TestClient(TestServer(app)) as c:
+            bad = _msg(0, 0.0)
+            bad["payload"][-1]["time"] += 86_400 * 10**9
+            return [(await c.post("/push", data=json.dumps(m))).status for m in (bad, _msg(0, 0.0), _msg(1, 0.5))]
+
+    assert asyncio.run(go()) == [400, 200, 200]
+
+
+def test_a_message_id_jumped_to_1e18_is_refused_and_the_session_goes_on():
+    plan = [(0, 0.0), (10**18, 3.0)] + [(i, 0.5 * i) for i in range(1, 8)]
+    statuses, state = asyncio.run(_statuses(plan))
+    assert statuses[1] == 400
+    assert statuses[2:] == [200] * 7 and state["samples"] == 8 * 2 * 50 and state["gaps"] == 0

@@ -67,6 +67,13 @@ class SessionLimits:
         Messages wait this long for a missing one; samples this far behind are refused as time going backwards.
     max_held_messages : int
         Messages held at most while one is missing (then it is a gap).
+    max_ahead_s : float
+        A message with a sample this far past the session's latest (or its own first) is refused: a
+        phone pushing live cannot get there without ``pdr serve``'s 600 s idle expiry ending the session
+        first, and once released it would make every later message "time going backwards".
+    max_id_jump : int
+        A ``messageId`` this far past the next one expected is refused (1000 s of 0.1 s batches): once
+        released it would make every later message late.
     step_window_s, step_margin_s, step_left_margin_s, detect_every_s, rate_after_s : float
         The step detection's tail window, how far a step must be from its end and its start to be
         committed, how often it runs, and the accelerometer time after which the base rate is fixed.
@@ -81,6 +88,8 @@ class SessionLimits:
 
     reorder_window_s: float = 2.0
     max_held_messages: int = 64
+    max_ahead_s: float = 600.0
+    max_id_jump: int = 10_000
     step_window_s: float = 30.0
     step_margin_s: float = 5.0
     step_left_margin_s: float = 10.0
@@ -215,6 +224,7 @@ class Session:
             self.note(f"message {mid} came after the reorder window: {n} samples dropped")
             return {"status": "late", "messageId": mid, "dropped": n}
         span = msg.time_span_s()
+        self._check_ahead(mid, span)
         released = self.provider.released_until_s if self.provider is not None else -math.inf
         if span is not None and span[0] < released - self.limits.reorder_window_s:
             raise PushError(f"time going backwards: message {mid}'s first sample is "
@@ -225,6 +235,21 @@ class Session:
             self._next_id = 0
         self._release()
         return {"status": "accepted", "messageId": mid, "held": len(self._held)}
+
+    def _check_ahead(self, mid: int, span: tuple[float, float] | None) -> None:
+        """Refuse a message whose id or samples jump implausibly far ahead (``max_id_jump``, ``max_ahead_s``)."""
+        lim = self.limits
+        expected = self._next_id if self._next_id is not None else min(self._held, default=None)
+        if expected is not None and mid - expected > lim.max_id_jump:
+            raise PushError(f"'messageId': expected at most {lim.max_id_jump} past the next one ({expected}), "
+                            f"found {mid}")
+        if span is None:
+            return
+        starts = [s[0] for m in self._held.values() if (s := m.time_span_s()) is not None]
+        since = self.latest_t_s if self.latest_t_s is not None else min(starts + [span[0]])
+        if span[1] - since > lim.max_ahead_s:
+            raise PushError(f"time jumping ahead: message {mid} has a sample {span[1] - since:.3f} s past the "
+                            f"session's latest (expected at most {lim.max_ahead_s:g} s)")
 
     def _release(self) -> None:
         """Release the held messages in order; a missing one held too long is a gap."""
