@@ -109,3 +109,25 @@ def test_a_message_id_jumped_to_1e18_is_refused_and_the_session_goes_on():
     statuses, state = asyncio.run(_statuses(plan))
     assert statuses[1] == 400
     assert statuses[2:] == [200] * 7 and state["samples"] == 8 * 2 * 50 and state["gaps"] == 0
+
+
+def test_websocket_connections_are_capped():
+    from pdr.serve.app import ServeConfig
+
+    cap = ServeConfig.max_connections
+
+    async def go() -> list[int]:
+        app = make_app(_config())
+        async with TestClient(TestServer(app)) as c:
+            socks, refused = [], []
+            for _ in range(cap + 2):
+                try:
+                    socks.append(await c.ws_connect("/live"))
+                except Exception as e:  # noqa: BLE001 (the handshake refused: its status)
+                    refused.append(getattr(e, "status", None))
+            assert len(app[HUB_KEY].connections) <= cap
+            for ws in socks:
+                await ws.close()
+            return refused
+
+    assert asyncio.run(go()) == [429, 429]

@@ -57,7 +57,7 @@ class ServeConfig:
     level : str or None
     start_xy_m : (float, float)
     token : str or None
-        Required on every route but ``/sessions`` data when set.
+        Required on every route when set.
     record : str or None
         ``--record FILE.pdr.zip``: one recording per session (:func:`pdr.serve.record.recording_path`).
     limits : SessionLimits
@@ -67,6 +67,8 @@ class ServeConfig:
     max_samples_per_message : int
     max_updates_hz : float
         WebSocket messages per second per connection at most.
+    max_connections : int
+        WebSocket connections at once (429 beyond).
     match : bool
         With a plan: the particle filter keeps each walk on it (else dead reckoning on the plan).
     start_known : bool
@@ -86,6 +88,7 @@ class ServeConfig:
     idle_expiry_s: float = 600.0
     max_samples_per_message: int = MAX_SAMPLES_PER_MESSAGE
     max_updates_hz: float = 10.0
+    max_connections: int = 64
     match: bool = True
     start_known: bool = True
 
@@ -315,20 +318,25 @@ async def live(request: web.Request) -> web.StreamResponse:
     hub = _hub(request)
     if not _authorised(request, hub.config.token):
         return _refuse(401, "expected the server's token: /live?token=T")
+    if len(hub.connections) >= hub.config.max_connections:  # each costs a state message 10 times a second
+        return _refuse(429, f"expected at most {hub.config.max_connections} live connections at once, found that "
+                            "many open")
     ws = web.WebSocketResponse(heartbeat=30.0, max_msg_size=1 << 16)
-    await ws.prepare(request)
     conn = _Connection()
-    hub.connections.add(conn)
-    sender = asyncio.create_task(_send_states(ws, hub, conn))
+    hub.connections.add(conn)  # before the handshake's await: the cap holds for handshakes at once too
+    sender = None
     try:
+        await ws.prepare(request)
+        sender = asyncio.create_task(_send_states(ws, hub, conn))
         async for m in ws:  # the client says nothing the server needs: read only to see it close
             if m.type == WSMsgType.ERROR:
                 break
     finally:
         hub.connections.discard(conn)
-        sender.cancel()
-        with contextlib.suppress(asyncio.CancelledError):
-            await sender
+        if sender is not None:
+            sender.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await sender
     return ws
 
 
