@@ -131,3 +131,19 @@ def test_websocket_connections_are_capped():
             return refused
 
     assert asyncio.run(go()) == [429, 429]
+
+
+def test_warnings_said_once_are_remembered_within_a_bound():
+    async def go() -> int:
+        app = make_app(_config())
+        async with TestClient(TestServer(app)) as c:
+            for i in range(300):  # each message: eight sensor names never seen (ignored, not rate-limited)
+                pay = [{"name": f"x{i}-{k}", "time": T0_NS, "values": {}} for k in range(8)]
+                body = {"messageId": i, "sessionId": "s", "deviceId": "d", "payload": pay}
+                assert (await c.post("/push", data=json.dumps(body))).status == 200
+            (s,) = app[HUB_KEY].sessions.values()
+            assert len(s.warnings) == s.limits.warnings_kept
+            return len(s._noted)
+
+    assert asyncio.run(go()) <= 256
+

@@ -84,6 +84,9 @@ class SessionLimits:
     burst_s : float
     warnings_kept : int
         The last warnings shown in the state.
+    noted_kept : int
+        Warnings remembered as said (said again once forgotten): texts naming message ids or sensor
+        names would otherwise grow the set without end.
     """
 
     reorder_window_s: float = 2.0
@@ -99,6 +102,7 @@ class SessionLimits:
     max_samples_per_s: float = 1500.0
     burst_s: float = 10.0
     warnings_kept: int = 5
+    noted_kept: int = 256
 
 
 class Session:
@@ -167,7 +171,7 @@ class Session:
         self.ignored = 0  # payload entries not used (unknown names, streams not chosen)
         self.duplicates = 0
         self.warnings: list[str] = []
-        self._noted: set[str] = set()
+        self._noted: dict[str, None] = {}  # insertion-ordered: the oldest forgotten first
         # heading, steps, track
         self.first_t_s: float | None = None
         self.latest_t_s: float | None = None
@@ -186,7 +190,9 @@ class Session:
         """A warning of this session, said once, the last few kept for the state."""
         if text in self._noted:
             return
-        self._noted.add(text)
+        self._noted[text] = None
+        while len(self._noted) > self.limits.noted_kept:
+            del self._noted[next(iter(self._noted))]
         self.warnings = (self.warnings + [text])[-self.limits.warnings_kept:]
 
     def take_rate(self, n: int) -> bool:
