@@ -147,3 +147,19 @@ def test_warnings_said_once_are_remembered_within_a_bound():
 
     assert asyncio.run(go()) <= 256
 
+
+def test_held_messages_are_bounded_in_samples_not_only_in_count():
+    from pdr.serve.push import parse_push
+    from pdr.serve.session import Session
+
+    cfg = _config()
+    s = Session("0123456789ab", "d", "s", cfg.recipe, cfg.pipeline, limits=cfg.limits)
+    pay = [{"name": "gyroscope", "time": T0_NS + k * 100_000, "values": {"x": 0.0, "y": 0.0, "z": 0.0}}
+           for k in range(10_000)]  # the most one message may hold, in 1 s of sample time
+    big = parse_push(json.dumps({"messageId": 1, "sessionId": "s", "deviceId": "d", "payload": pay}).encode())
+    most = 0
+    for mid in range(1, 64):  # message 0 never comes: each waits for it, within the reorder window
+        big.message_id = mid
+        s.accept(big)
+        most = max(most, sum(m.n_samples for m in s._held.values()))
+    assert most <= 25_000, most  # the rate bucket's 10 s (15,000 samples) and one message more at most

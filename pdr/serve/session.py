@@ -67,6 +67,8 @@ class SessionLimits:
         Messages wait this long for a missing one; samples this far behind are refused as time going backwards.
     max_held_messages : int
         Messages held at most while one is missing (then it is a gap).
+    max_held_samples : int
+        Their samples at most (then too it is a gap): the rate bucket's worth, 64 full messages would be 640,000.
     max_ahead_s : float
         A message with a sample this far past the session's latest (or its own first) is refused: a
         phone pushing live cannot get there without ``pdr serve``'s 600 s idle expiry ending the session
@@ -91,6 +93,7 @@ class SessionLimits:
 
     reorder_window_s: float = 2.0
     max_held_messages: int = 64
+    max_held_samples: int = 15_000
     max_ahead_s: float = 600.0
     max_id_jump: int = 10_000
     step_window_s: float = 30.0
@@ -277,7 +280,8 @@ class Session:
 
     def _overdue(self) -> bool:
         """Whether the held messages waited long enough for the missing one."""
-        if len(self._held) > self.limits.max_held_messages:
+        if (len(self._held) > self.limits.max_held_messages
+                or sum(m.n_samples for m in self._held.values()) > self.limits.max_held_samples):
             return True
         spans = [s for m in self._held.values() if (s := m.time_span_s()) is not None]
         if not spans:
