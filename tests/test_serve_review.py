@@ -163,3 +163,32 @@ def test_held_messages_are_bounded_in_samples_not_only_in_count():
         s.accept(big)
         most = max(most, sum(m.n_samples for m in s._held.values()))
     assert most <= 25_000, most  # the rate bucket's 10 s (15,000 samples) and one message more at most
+
+
+def test_housekeeping_goes_on_after_one_recording_fails(tmp_path):
+    import shutil
+
+    cfg = _config("--record", str(tmp_path / "walks.pdr.zip"))
+
+    async def go() -> tuple[list, list, list]:
+        app = make_app(cfg)
+        hub = app[HUB_KEY]
+        async with TestClient(TestServer(app)) as c:
+            assert (await c.post("/push", data=json.dumps(_msg(0, 0.0, dev="a")))).status == 200
+            (a,) = hub.sessions.values()
+            shutil.rmtree(a.recorder.folder)  # its folder gone (removed by hand, a full disk...): its flush fails
+            mag = _msg(1, 0.5, dev="a")
+            mag["payload"].append({"name": "magnetometer", "time": T0_NS + 10**9, "values": {"x": 20.0, "y": 0.0,
+                                                                                           "z": -40.0}})
+            assert (await c.post("/push", data=json.dumps(mag))).status == 200
+            await asyncio.sleep(1.2)  # a housekeeping second: a's flush raises
+            assert (await c.post("/push", data=json.dumps(_msg(0, 0.0, dev="b")))).status == 200
+            cfg.idle_expiry_s = 0.3
+            for _ in range(30):  # the housekeeping still ends idle sessions
+                await asyncio.sleep(0.1)
+                if not hub.sessions:
+                    break
+            return list(hub.sessions), list(hub.ended), list(hub.failed)
+
+    left, ended, failed = asyncio.run(go())
+    assert left == [] and len(ended) == 1 and len(failed) == 1 and ended[0] not in failed[0]

@@ -146,4 +146,6 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--host {args.host} --port {args.port}: cannot listen there ({e.strerror or e})") from None
     for p in app[HUB_KEY].ended:
         say(f"pdr serve: wrote {p}")
+    for why in app[HUB_KEY].failed:
+        say(f"pdr serve: could not write {why}")
     return 0

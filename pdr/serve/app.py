@@ -116,6 +116,7 @@ class Hub:
         self.pushes = 0
         self.refused = 0
         self.ended: list[str] = []  # recordings assembled
+        self.failed: list[str] = []  # recordings that could not be written: why
 
     @staticmethod
     def session_key(device_id: str, session_id: str) -> str:
@@ -173,7 +174,10 @@ class Hub:
         """:meth:`end`, the recording assembled in a thread while the server goes on."""
         rec = self.end(sid)
         if rec is not None:
-            await asyncio.get_running_loop().run_in_executor(None, self.close_recording, rec)
+            try:
+                await asyncio.get_running_loop().run_in_executor(None, self.close_recording, rec)
+            except OSError as e:  # one recording lost (a full disk, its folder removed): the server goes on
+                self.failed.append(f"{rec.path}: {e.strerror or e}")
 
     async def expire(self) -> None:
         """End the sessions idle longer than ``idle_expiry_s``; flush the recordings of the others."""
@@ -182,7 +186,10 @@ class Hub:
             if s.idle_s() > self.config.idle_expiry_s:
                 idle.append(sid)
             elif s.recorder is not None:
-                s.recorder.flush()
+                try:
+                    s.recorder.flush()
+                except OSError as e:  # kept in memory, tried again next second; the other sessions go on
+                    s.note(f"--record: cannot write {s.recorder.folder} ({e.strerror or e})")
         for sid in idle:
             await self.end_async(sid)
 
