@@ -192,3 +192,11 @@ def test_housekeeping_goes_on_after_one_recording_fails(tmp_path):
 
     left, ended, failed = asyncio.run(go())
     assert left == [] and len(ended) == 1 and len(failed) == 1 and ended[0] not in failed[0]
+
+
+def test_a_record_folder_that_cannot_be_made_is_refused_at_start(tmp_path):
+    from pdr.errors import ConfigError
+
+    (tmp_path / "a-file").write_text("")
+    with pytest.raises(ConfigError, match="--record"):
+        _config("--record", str(tmp_path / "a-file" / "walks.pdr.zip"))

@@ -92,6 +92,14 @@ def build_config(args: argparse.Namespace, err=None):  # noqa: ANN001, ANN201
         raise ConfigError(f"--port: expected 0..65535, found {args.port}")
     if args.record and not args.record.endswith(".pdr.zip"):
         raise ConfigError(f"--record {args.record}: expected a name ending .pdr.zip")
+    if args.record:  # its folder now, not a 500 at each session's first sample
+        from pathlib import Path
+
+        try:
+            Path(args.record).parent.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            raise ConfigError(f"--record {args.record}: expected a folder that is or can be made, found it cannot "
+                              f"({e.strerror or e})") from None
     recipe = provider_recipe(args, err or sys.stderr)
     limits = SessionLimits()
     rate = getattr(args, "max_samples_per_s", None)
