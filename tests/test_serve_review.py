@@ -200,3 +200,23 @@ def test_a_record_folder_that_cannot_be_made_is_refused_at_start(tmp_path):
     (tmp_path / "a-file").write_text("")
     with pytest.raises(ConfigError, match="--record"):
         _config("--record", str(tmp_path / "a-file" / "walks.pdr.zip"))
+
+
+def test_a_token_header_that_is_not_utf8_gets_401_not_500():
+    async def go() -> list[bytes]:
+        srv = TestServer(make_app(_config("--token", "secret-token-1")))
+        await srv.start_server()
+        try:
+            out = []
+            for path in (b"/sessions", b"/", b"/live", b"/static/x.js"):
+                r, w = await asyncio.open_connection("127.0.0.1", srv.port)
+                w.write(b"GET " + path + b" HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer secret-token-1\xff\r\n"
+                        b"Connection: close\r\n\r\n")
+                await w.drain()
+                out.append((await r.read()).split(b"\r\n")[0])
+                w.close()
+            return out
+        finally:
+            await srv.close()
+
+    assert asyncio.run(go()) == [b"HTTP/1.1 401 Unauthorized"] * 4

@@ -224,7 +224,8 @@ def _authorised(request: web.Request, token: str | None) -> bool:
     auth = request.headers.get("Authorization", "")
     if auth.startswith("Bearer "):
         given = auth[7:].strip()
-    return given is not None and hmac.compare_digest(given.encode(), token.encode())
+    # surrogateescape: a header's bytes that are not UTF-8 reach here as surrogates (a plain encode raised: 500)
+    return given is not None and hmac.compare_digest(given.encode("utf-8", "surrogateescape"), token.encode())
 
 
 def _refuse(status: int, reason: str) -> web.Response:
