@@ -220,3 +220,17 @@ def test_a_token_header_that_is_not_utf8_gets_401_not_500():
             await srv.close()
 
     assert asyncio.run(go()) == [b"HTTP/1.1 401 Unauthorized"] * 4
+
+
+def test_a_phone_back_after_a_long_stall_of_its_samples_is_not_refused():
+    from pdr.serve.push import PushError, parse_push
+    from pdr.serve.session import Session
+
+    now = [0.0]
+    cfg = _config()
+    s = Session("0123456789ab", "d", "s", cfg.recipe, cfg.pipeline, limits=cfg.limits, clock=lambda: now[0])
+    s.accept(parse_push(json.dumps(_msg(0, 0.0)).encode()))
+    now[0] = 900.0  # 15 minutes of messages without samples (not idle), then samples again
+    with pytest.raises(PushError, match="jumping ahead"):
+        s.accept(parse_push(json.dumps(_msg(1, 86_400.0)).encode()))
+    assert s.accept(parse_push(json.dumps(_msg(1, 900.0)).encode()))["status"] == "accepted"

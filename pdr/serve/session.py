@@ -70,9 +70,10 @@ class SessionLimits:
     max_held_samples : int
         Their samples at most (then too it is a gap): the rate bucket's worth, 64 full messages would be 640,000.
     max_ahead_s : float
-        A message with a sample this far past the session's latest (or its own first) is refused: a
-        phone pushing live cannot get there without ``pdr serve``'s 600 s idle expiry ending the session
-        first, and once released it would make every later message "time going backwards".
+        A message with a sample this far past the session's latest (or its own first), plus the wall-clock
+        time since that latest came, is refused: a phone pushing live cannot get there without ``pdr
+        serve``'s 600 s idle expiry ending the session first, and once released it would make every
+        later message "time going backwards".
     max_id_jump : int
         A ``messageId`` this far past the next one expected is refused (1000 s of 0.1 s batches): once
         released it would make every later message late.
@@ -178,6 +179,7 @@ class Session:
         # heading, steps, track
         self.first_t_s: float | None = None
         self.latest_t_s: float | None = None
+        self._latest_at = 0.0  # the wall clock when latest_t_s was last set
         self.estimate: Any = None
         self.live = LiveTrack(pipeline.steps, self.profile, self.start_xy_m, self.limits, plan, match, start_known,
                               self.note)
@@ -256,9 +258,11 @@ class Session:
             return
         starts = [s[0] for m in self._held.values() if (s := m.time_span_s()) is not None]
         since = self.latest_t_s if self.latest_t_s is not None else min(starts + [span[0]])
-        if span[1] - since > lim.max_ahead_s:
+        # plus the wall-clock time since then: a phone whose samples stopped (while some messages came) may go on
+        allowed = lim.max_ahead_s + (self.clock() - self._latest_at if self.latest_t_s is not None else 0.0)
+        if span[1] - since > allowed:
             raise PushError(f"time jumping ahead: message {mid} has a sample {span[1] - since:.3f} s past the "
-                            f"session's latest (expected at most {lim.max_ahead_s:g} s)")
+                            f"session's latest (expected at most {allowed:.0f} s)")
 
     def _release(self) -> None:
         """Release the held messages in order; a missing one held too long is a gap."""
@@ -406,6 +410,7 @@ class Session:
         self.samples += len(ts)
         if len(ts):
             self.latest_t_s = max(self.latest_t_s or -math.inf, float(ts[-1]))
+            self._latest_at = self.clock()
         if self.recorder is not None:
             for k in range(4):
                 sel = kinds == k
