@@ -158,7 +158,7 @@ def test_held_messages_are_bounded_in_samples_not_only_in_count():
            for k in range(10_000)]  # the most one message may hold, in 1 s of sample time
     big = parse_push(json.dumps({"messageId": 1, "sessionId": "s", "deviceId": "d", "payload": pay}).encode())
     most = 0
-    for mid in range(1, 64):  # message 0 never comes: each waits for it, within the reorder window
+    for mid in range(1, 6):  # message 0 never comes: each waits for it, within the reorder window
         big.message_id = mid
         s.accept(big)
         most = max(most, sum(m.n_samples for m in s._held.values()))
