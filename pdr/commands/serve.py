@@ -76,7 +76,7 @@ def _start(args: argparse.Namespace, plan) -> tuple[float, float]:  # noqa: ANN0
 
 def build_config(args: argparse.Namespace, err=None):  # noqa: ANN001, ANN201
     """The :class:`pdr.serve.app.ServeConfig` of the options (ConfigError, OSError: exit 2)."""
-    from pdr.commands.stream import provider_recipe
+    from pdr.commands._provider import provider_recipe
     from pdr.pipeline.config import PipelineConfig
     from pdr.serve.app import ServeConfig
     from pdr.serve.session import SessionLimits
@@ -100,7 +100,7 @@ def build_config(args: argparse.Namespace, err=None):  # noqa: ANN001, ANN201
         except OSError as e:
             raise ConfigError(f"--record {args.record}: expected a folder that is or can be made, found it cannot "
                               f"({e.strerror or e})") from None
-    recipe = provider_recipe(args, err or sys.stderr)
+    recipe = provider_recipe(args, err or sys.stderr, "pdr serve")
     limits = SessionLimits()
     rate = getattr(args, "max_samples_per_s", None)
     if rate is not None:

@@ -49,7 +49,7 @@ class ServeConfig:
     Attributes
     ----------
     recipe : ProviderRecipe
-        Makes each session's heading provider (:class:`pdr.commands.stream.ProviderRecipe`).
+        Makes each session's heading provider (:class:`pdr.commands._provider.ProviderRecipe`).
     pipeline : PipelineConfig
         The step detector's options and the stride model.
     profile : StrideProfile or None

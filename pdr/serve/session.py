@@ -18,7 +18,7 @@ A :class:`Session` takes checked push messages (:class:`pdr.serve.push.PushMessa
    chosen once, as ``pdr track`` reads a recording that holds only that stream.
 3. **Heading.** Each sample of a released message, in time order, goes to the session's
    :class:`~pdr.heading.provider.HeadingProvider` (``pdr stream``'s, built by
-   :class:`pdr.commands.stream.ProviderRecipe`); the estimates it gives are the served heading.
+   :class:`pdr.commands._provider.ProviderRecipe`); the estimates it gives are the served heading.
    Accepted samples (the provider did not drop them as late) go to the recording.
 4. **Steps** (:class:`pdr.serve.live_track.LiveTrack`). The motion stage's own detector (:func:`pdr.motion.steps.detect_steps_uniform`) runs
    every ``detect_every_s`` over the last ``step_window_s`` of the accelerometer on the batch's base
