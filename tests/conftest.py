@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -54,3 +56,31 @@ def walk_file(tmp_path_factory):
     write_trace(synth_walk(leg_s=8.0), p)
     return p
 
+
+
+def _warm_envs() -> list[tuple[dict, str]]:
+    """The pdr packages the suite runs: the checkout's (tests import it) and, if another, the installed one (CLI runs)."""
+    plain = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    runs = [({**plain, "PYTHONPATH": str(ROOT)}, str(ROOT))]
+    r = subprocess.run([sys.executable, "-c", "import pdr; print(pdr.__file__)"], capture_output=True, text=True,
+                       env=plain, cwd="/", timeout=120)
+    if r.returncode == 0 and Path(r.stdout.strip()).resolve().parent != (ROOT / "pdr").resolve():
+        runs.append((plain, "/"))
+    return runs
+
+
+def pytest_sessionstart(session: pytest.Session) -> None:
+    """Compile the heading step once before the workers start (scripts/warm_compile.py).
+
+    With an empty numba cache (a fresh install) each worker and each ``python -m pdr`` the tests
+    start would compile the same functions at once. An xdist worker skips this: its controller did it.
+    """
+    if hasattr(session.config, "workerinput") or os.environ.get("NUMBA_DISABLE_JIT"):
+        return
+    script = str(ROOT / "scripts" / "warm_compile.py")
+    procs = [subprocess.Popen([sys.executable, script], env=env, cwd=cwd, stdout=subprocess.DEVNULL,
+                              stderr=subprocess.PIPE, text=True) for env, cwd in _warm_envs()]
+    for p in procs:
+        _, err = p.communicate(timeout=900)
+        if p.returncode != 0:  # the tests will say what is wrong; a warm-up only saves time
+            print(f"conftest: scripts/warm_compile.py failed ({p.returncode}): {err.strip()[-500:]}", file=sys.stderr)
