@@ -58,6 +58,19 @@ def walk_file(tmp_path_factory):
 
 
 
+@pytest.fixture(scope="module")
+def browser():
+    """One headless Chromium a test module (tests/_browser.py, 1280 × 800); skips when none can be started."""
+    from _browser import Browser, why_missing
+
+    why = why_missing()
+    if why:
+        pytest.skip(why)
+    b = Browser(1280, 800)
+    yield b
+    b.close()
+
+
 def _warm_envs() -> list[tuple[dict, str]]:
     """The pdr packages the suite runs: the checkout's (tests import it) and, if another, the installed one (CLI runs)."""
     plain = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}

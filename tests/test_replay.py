@@ -13,7 +13,6 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _browser import Browser, why_missing  # noqa: E402
 from _floorplan_helpers import box, feat, write_plan  # noqa: E402
 from _track_helpers import synth_walk  # noqa: E402
 
@@ -247,16 +246,6 @@ def test_cli_failed_trace_is_listed_and_the_others_written(square, capsys):
 
 
 # --------------------------------------------------------------------------- in the browser
-
-
-@pytest.fixture(scope="module")
-def browser():
-    why = why_missing()
-    if why:
-        pytest.skip(why)
-    b = Browser()
-    yield b
-    b.close()
 
 
 @pytest.fixture(scope="module")

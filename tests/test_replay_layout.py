@@ -6,7 +6,6 @@ import re
 import time
 
 import pytest
-from _browser import Browser, why_missing
 
 from pdr.cli import main
 from pdr.resources import traces_dir
@@ -18,16 +17,6 @@ def page(tmp_path_factory):
     walks = [str(traces_dir() / "hall_hand.pdr.zip"), str(traces_dir() / "office_hand_raw.pdr.zip")]
     assert main(["replay", *walks, "--match", "--compare", "heading=compass", "--out", str(out)]) == 0
     return out
-
-
-@pytest.fixture(scope="module")
-def browser():
-    why = why_missing()
-    if why:
-        pytest.skip(why)
-    b = Browser(1280, 800)
-    yield b
-    b.close()
 
 
 def _rows(b) -> int:

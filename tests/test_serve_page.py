@@ -21,7 +21,6 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _browser import Browser, why_missing  # noqa: E402
 
 from pdr.serve.page import render_live_page  # noqa: E402
 
@@ -133,16 +132,6 @@ def wait(b, script: str, timeout_s: float = 10.0, *args):
         if time.monotonic() > t_end:
             raise AssertionError(f"timed out waiting for {script}; console: {b.console()}")
         time.sleep(0.03)
-
-
-@pytest.fixture(scope="module")
-def browser():
-    why = why_missing()
-    if why:
-        pytest.skip(why)
-    b = Browser(1280, 800)
-    yield b
-    b.close()
 
 
 @pytest.fixture(scope="module")
