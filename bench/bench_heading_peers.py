@@ -80,9 +80,11 @@ SEG_MIN_M = 3.0
 PEERS = ("OS RV", "imufusion", "VQF")
 COLUMNS = ("pdr", "pdr causal", "os-fused", "compass", "OS RV", "imufusion", "VQF")
 
-#: the existing constants tried by --tune: (group, label, overrides); overrides go to FusionConfig
-#: ("fusion"), TiltConfig ("tilt"), GyroBiasConfig ("gyro_bias", None = off) of the provider
+#: the existing constants tried by --tune (one per group, or a pair changed together): (group, label, overrides);
+#: overrides go to FusionConfig ("fusion"), TiltConfig ("tilt"), GyroBiasConfig ("gyro_bias", None = off) of the provider
 CANDIDATES: list[tuple[str, str, dict]] = [
+    ("sigma_compass_deg", "5", {"fusion": {"sigma_compass_deg": 5.0}}),
+    ("sigma_compass_deg", "10", {"fusion": {"sigma_compass_deg": 10.0}}),
     ("sigma_compass_deg", "20", {"fusion": {"sigma_compass_deg": 20.0}}),
     ("sigma_compass_deg", "80", {"fusion": {"sigma_compass_deg": 80.0}}),
     ("sigma_compass_deg", "160", {"fusion": {"sigma_compass_deg": 160.0}}),
@@ -92,6 +94,18 @@ CANDIDATES: list[tuple[str, str, dict]] = [
     ("sigma_bias", "0.015", {"fusion": {"sigma_bias_deg_s_per_sqrt_s": 0.015}}),
     ("sigma_bias", "0.05", {"fusion": {"sigma_bias_deg_s_per_sqrt_s": 0.05}}),
     ("sigma_bias", "frozen at 0", {"fusion": {"sigma_bias_deg_s_per_sqrt_s": 1e-6, "initial_bias_sigma_deg_s": 1e-4}}),
+    # the filter's yaw-rate bias: its prior after the rest-learnt gyroscope bias and its random walk, jointly (issue 22:
+    # frozen it gives BROAD 10 0.31° and 15 0.71°, but 30 and 36 need it; no pair holds leave-one-trial-out)
+    ("bias prior/walk", "0.03/0.005", {"fusion": {"initial_bias_sigma_deg_s": 0.03, "sigma_bias_deg_s_per_sqrt_s": 0.005}}),
+    ("bias prior/walk", "0.01/0.005", {"fusion": {"initial_bias_sigma_deg_s": 0.01, "sigma_bias_deg_s_per_sqrt_s": 0.005}}),
+    ("bias prior/walk", "0.03/0.01", {"fusion": {"initial_bias_sigma_deg_s": 0.03, "sigma_bias_deg_s_per_sqrt_s": 0.01}}),
+    ("bias prior/walk", "0.01/0.01", {"fusion": {"initial_bias_sigma_deg_s": 0.01, "sigma_bias_deg_s_per_sqrt_s": 0.01}}),
+    ("bias prior/walk", "0.003/0.01", {"fusion": {"initial_bias_sigma_deg_s": 0.003, "sigma_bias_deg_s_per_sqrt_s": 0.01}}),
+    ("bias prior/walk", "0.01/0.007", {"fusion": {"initial_bias_sigma_deg_s": 0.01, "sigma_bias_deg_s_per_sqrt_s": 0.007}}),
+    ("bias prior/walk", "0.01/0.014", {"fusion": {"initial_bias_sigma_deg_s": 0.01, "sigma_bias_deg_s_per_sqrt_s": 0.014}}),
+    ("bias prior/walk", "0.01/0.02", {"fusion": {"initial_bias_sigma_deg_s": 0.01, "sigma_bias_deg_s_per_sqrt_s": 0.02}}),
+    ("bias prior/walk", "0.03/0.007", {"fusion": {"initial_bias_sigma_deg_s": 0.03, "sigma_bias_deg_s_per_sqrt_s": 0.007}}),
+    ("bias prior/walk", "0.03/0.014", {"fusion": {"initial_bias_sigma_deg_s": 0.03, "sigma_bias_deg_s_per_sqrt_s": 0.014}}),
     ("gate_sigma", "2", {"fusion": {"gate_sigma": 2.0}}),
     ("gate_sigma", "5", {"fusion": {"gate_sigma": 5.0}}),
     ("reset_after_s", "4", {"fusion": {"reset_after_s": 4.0}}),
@@ -113,6 +127,8 @@ CANDIDATES: list[tuple[str, str, dict]] = [
     ("tilt.rate_scale", "3", {"tilt": {"rate_scale_radps": 3.0}}),
     ("gyro_bias", "off", {"gyro_bias": None}),
     ("gyro_bias", "still 0.05", {"gyro_bias": {"still_rate_radps": 0.05}}),
+    ("gyro_bias", "still 0.03", {"gyro_bias": {"still_rate_radps": 0.03}}),
+    ("gyro_bias", "still 0.1", {"gyro_bias": {"still_rate_radps": 0.1}}),
     ("gyro_bias", "tau 10", {"gyro_bias": {"tau_s": 10.0}}),
     ("tilt.inertial", "0", {"tilt": {"inertial_tau_s": 0.0}}),
     ("tilt.inertial", "1.5", {"tilt": {"inertial_tau_s": 1.5}}),
