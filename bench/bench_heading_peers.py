@@ -41,7 +41,8 @@ those four), per held-out trial on the other twelve (mean RMSE); prints both hel
 other four, and the held-out P75 with it.
 
 ``--diagnose``: on BROAD, pdr's tilt error against the optical up, the compass with the optical
-tilt, the gyroscope's slope, and pdr's unchanged provider fed the inputs of prototype changes
+tilt (and how far its mean error moves between rest and motion), the gyroscope's slope and its heading
+drift alone in motion (:func:`gyro_only_drift_deg_s`), and pdr's unchanged provider fed the inputs of prototype changes
 (:data:`PROTOTYPES`: VQF's causal 6-D tilt as the accelerometer, the gyroscope minus VQF's online
 bias; on BROAD also the optical tilt and the field as a raw magnetometer); on MS the prototypes held
 out. ``--try GROUP=LABEL[+...]`` scores candidates beside the defaults; ``--tune-base FEED`` chooses
@@ -783,6 +784,52 @@ def _angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.degrees(np.arccos(np.clip(np.sum(a * b, axis=1), -1.0, 1.0)))
 
 
+def _circ_mean_deg(e_deg: np.ndarray) -> float:
+    a = np.radians(e_deg[np.isfinite(e_deg)])
+    return float(np.degrees(np.arctan2(np.sin(a).mean(), np.cos(a).mean()))) if a.size else float("nan")
+
+
+def compass_motion_shift_deg(tr, ref: np.ndarray, comp_deg: np.ndarray) -> float:  # noqa: ANN001
+    """The compass's mean error over the movement minus its mean error at rest (both where +y is near level), deg.
+
+    An offset of the compass that comes with the motion (an orientation-dependent calibration residual, a lag):
+    no filter that trusts the compass can remove it, and it decides whether a gyro drift is corrected or doubled.
+    """
+    _, level = broad.optical_reference(dataclasses.replace(tr, movement=np.ones_like(tr.movement)))
+    err = np.mod(comp_deg - ref + 180.0, 360.0) - 180.0
+    return _circ_mean_deg(err[level & tr.movement]) - _circ_mean_deg(err[level & ~tr.movement])
+
+
+def gyro_only_drift_deg_s(tr, ref: np.ndarray, mask: np.ndarray) -> float:  # noqa: ANN001
+    """Slope (deg/s) of the device heading of the gyroscope alone against the optical one, over the scored samples.
+
+    The attitude is the optical one at the first movement sample, then the gyroscope minus its mean over the rest
+    before the movement (the last 20 s, less the final second), integrated sample by sample: the sensor's own
+    drift in motion, with no filter of pdr's in between.
+    """
+    q_o = tr.quat_wxyz
+    mv = np.flatnonzero(tr.movement & np.all(np.isfinite(q_o), axis=1))
+    if mv.size < 2:
+        return float("nan")
+    i0 = mv[0]
+    rest = ~tr.movement[:i0] & (tr.t_s[:i0] > tr.t_s[i0] - 20.0) & (tr.t_s[:i0] < tr.t_s[i0] - 1.0)
+    bias = tr.gyr_rads[:i0][rest].mean(axis=0) if rest.any() else np.zeros(3)
+    half = 0.5 * (tr.gyr_rads[i0:] - bias) / tr.rate_hz  # half-angle increments, body frame
+    ang = np.linalg.norm(half, axis=1)
+    sc = np.where(ang > 0, np.sin(ang) / np.where(ang > 0, ang, 1.0), 1.0)
+    dq = np.column_stack([np.cos(ang), half * sc[:, None]]).tolist()
+    w, x, y, z = q_o[i0]
+    q = np.empty((len(dq), 4))
+    for k, (a, b, c, d) in enumerate(dq):  # q <- q * dq (sequential: a cumulative product)
+        q[k] = w, x, y, z
+        w, x, y, z = w * a - x * b - y * c - z * d, w * b + x * a + y * d - z * c, w * c - x * d + y * a + z * b, \
+            w * d + x * c - y * b + z * a
+    h = np.degrees(he.axis_heading_rad(q, (0.0, 1.0, 0.0)))
+    sel = mask[i0:]
+    e = np.degrees(np.unwrap(np.radians(np.mod(h - ref[i0:] + 180.0, 360.0) - 180.0)[sel]))
+    return float(np.polyfit(tr.t_s[i0:][sel], e, 1)[0]) if e.size > 2 else float("nan")
+
+
 def broad_diag_task(name: str, windows_s: float | None = None) -> list[str]:
     """One trial: tilt errors, the compass with the optical tilt, the gyroscope's scale; the prototypes' RMSE."""
     from pdr.frames import azimuth_of_device_axis_rad
@@ -798,7 +845,8 @@ def broad_diag_task(name: str, windows_s: float | None = None) -> list[str]:
     rc = broad.score(comp_o, ref, mask, tr, 0.0).rmse_deg
     slope = broad.verify(tr).split("gyro/optical-rate slope ")[1].split(", det")[0]
     cells = [f"{fmt(np.sqrt(np.mean(e_p**2)), 1)} / {fmt(np.percentile(e_p, 95), 1)}",
-             f"{fmt(np.sqrt(np.mean(e_v**2)), 1)} / {fmt(np.percentile(e_v, 95), 1)}", fmt(rc), slope]
+             f"{fmt(np.sqrt(np.mean(e_v**2)), 1)} / {fmt(np.percentile(e_v, 95), 1)}", fmt(rc), slope,
+             fmt(compass_motion_shift_deg(tr, ref, comp_o)), fmt(gyro_only_drift_deg_s(tr, ref, mask), 3)]
     scores = {}
     for lab, o in [("pdr", {}), *PROTOTYPES, *BROAD_ONLY]:
         dev, _, _, dist = broad_pdr(tr, o)
@@ -817,14 +865,17 @@ def diagnose(floors: list[str], trials: list[str], jobs: int, markdown: bool, ms
     if trials:
         cells = [broad_diag_task(t, windows_s) for t in trials] if windows_s else pool_map(broad_diag_task, trials, jobs)
         head = ["trial", "pdr", "VQF", "pdr tilt err RMS / P95 °", "VQF tilt err °", "compass w/ optical tilt",
-                "gyro/optical slope", *(f"pdr + {lab}" for lab, _ in PROTOTYPES + BROAD_ONLY)]
+                "gyro/optical slope", "compass in motion − at rest °", "gyro alone drift °/s",
+                *(f"pdr + {lab}" for lab, _ in PROTOTYPES + BROAD_ONLY)]
         body = [[t[:2], fmt(br[t]["pdr"]), fmt(br[t]["VQF"]), *c] for t, c in zip(trials, cells, strict=True)]
-        means = [fmt(float(np.mean([float(c[k]) for c in cells]))) for k in range(4, len(cells[0]))]
-        body.append(["mean", fmt(float(np.mean([br[t]["pdr"] for t in trials]))),
+        means = [fmt(float(np.mean([float(c[k]) for c in cells]))) for k in range(6, len(cells[0]))]
+        mean_abs = [fmt(float(np.mean([abs(float(c[k])) for c in cells])), nd) for k, nd in ((4, 2), (5, 3))]
+        body.append(["mean (of |·| for the shift and the drift)", fmt(float(np.mean([br[t]["pdr"] for t in trials]))),
                      fmt(float(np.mean([br[t]["VQF"] for t in trials]))), "", "",
-                     fmt(float(np.mean([float(c[2]) for c in cells]))), "", *means])
+                     fmt(float(np.mean([float(c[2]) for c in cells]))), "", *mean_abs, *means])
         print("\nBROAD diagnosis: tilt error vs the optical up (scored samples), the compass azimuth with the "
-              "optical tilt (the field's own error), the gyroscope's slope against the optical body rate, "
+              "optical tilt (the field's own error; its mean in motion less its mean at rest), the gyroscope's slope "
+              "against the optical body rate and its heading drift alone (rest bias, optical start), "
               "and pdr's RMSE ° with each prototype's inputs (nothing fitted)\n")
         print(render(head, body, markdown))
     if floors:

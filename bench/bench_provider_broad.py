@@ -36,6 +36,20 @@ Notes on the data (measured here, for whoever tunes a filter)
     The motions are free 3-D rotations (the board turns over, +y passes through vertical), not
     a phone in the hand.
 
+    What limits a filter here (issue 22, ``bench_heading_peers.py --diagnose``): the gyroscope
+    integrated alone from the optical attitude, minus its rest bias, drifts in motion by 0.01–0.05 °/s
+    on the undisturbed trials (10 −0.030, 15 −0.048, 27 +0.046) and by 0.14–0.18 °/s on 30 and 36
+    (fast rotation): the sensor's own error in motion (a scale / misalignment fit against the optical
+    rate does not carry from trial to trial), not pdr's integration. And the compass with the optical
+    tilt is offset in motion from where it is at rest (its mean error moves by +2.6° on 10, +3.2° on 15,
+    +5.4° on 30): an orientation-dependent residual of the field's calibration. Since one offset is
+    removed from the first 10 s of movement, a filter's score on a trial is mostly how these two cancel:
+    pdr with its yaw-bias state frozen (``--try "sigma_bias=frozen at 0"``) scores 0.31° on 10 and
+    0.71° on 15 because the gyroscope's drift and the compass's shift happen to cancel there, and
+    3.4° / 3.2° on 30 / 36, where the bias state is what removes the drift. No constant of the filter
+    trades these consistently: each choice held out leave-one-trial-out (``--tune``) is no better than
+    the defaults.
+
 Conventions (checked by ``--verify``)
     - ``imu_acc`` m/s², specific force (at rest the optical attitude turns it into ENU
       ≈ (0, 0, +9.82)); ``imu_gyr`` rad/s (slope ≈ 1 against the optical body rate, same axes);
