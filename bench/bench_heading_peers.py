@@ -136,11 +136,6 @@ CANDIDATES: list[tuple[str, str, dict]] = [
     ("tilt.inertial", "5", {"tilt": {"inertial_tau_s": 5.0}}),
     ("tilt.raw_agree", "4", {"tilt": {"raw_agree_deg": 4.0}}),
     ("tilt.raw_agree", "8", {"tilt": {"raw_agree_deg": 8.0}}),
-    # the compass's own slowly varying error as a third filter state (Gauss–Markov, τ s, σ_e deg), with the white
-    # compass noise refitted jointly (σ_c deg; 40 the default)
-    *(("compass error τ/σe/σc", f"{tau:g}/{se:g}/{sc:g}",
-       {"fusion": {"compass_error_tau_s": float(tau), "compass_error_sigma_deg": float(se), "sigma_compass_deg": float(sc)}})
-      for sc in (40, 20, 10) for tau in (5, 20, 60) for se in (2, 5, 10)),
     ("field_turn_max_deg", "0", {"fusion": {"field_turn_max_deg": 0.0}}),
     ("field_turn_max_deg", "5", {"fusion": {"field_turn_max_deg": 5.0}}),
     ("field_turn_max_deg", "10", {"fusion": {"field_turn_max_deg": 10.0}}),

@@ -167,7 +167,7 @@ def replay_heading(
     heading = rows[:, step.R_HEAD_RAD].copy()
     dev = rows[:, step.R_DEV_RAD].copy()
     if smooth:
-        _smooth_sessions(step, rows, nodes, heading, dev, float(par[step.P_OFF]), dt, float(par[step.P_KF_TAU_E]))
+        _smooth_sessions(step, rows, nodes, heading, dev, float(par[step.P_OFF]), dt)
     tot_mag, tot_ok = st[co + step.CO_TOT_MAG], st[co + step.CO_TOT_OK]
     used = nodes[:, step.N_USED] != 0.0
     refiner = prov.refiner if st[co + step.CO_HAD_RAW] != 0.0 else None
@@ -183,7 +183,7 @@ def replay_heading(
 
 
 def _smooth_sessions(step, rows: np.ndarray, nodes: np.ndarray, heading: np.ndarray, dev: np.ndarray,  # noqa: ANN001
-                     off: float, dt: float, tau_e: float) -> None:
+                     off: float, dt: float) -> None:
     """Rauch–Tung–Striebel over each session's nodes; the rows' headings follow the smoothed corrections.
 
     Rows and nodes come in session order (the session count only grows): each session is a slice.
@@ -195,11 +195,11 @@ def _smooth_sessions(step, rows: np.ndarray, nodes: np.ndarray, heading: np.ndar
         n_closed = nd.shape[0]
         if n_closed <= 1:
             continue
-        xs = nd[:, [step.N_PSI, step.N_B, step.N_E]]
-        ps = nd[:, [step.N_P00, step.N_P01, step.N_P11, step.N_P02, step.N_P12, step.N_P22]]
-        xp = nd[:, [step.N_PSI_P, step.N_B_P, step.N_E_P]]
-        pp = nd[:, [step.N_P00_P, step.N_P01_P, step.N_P11_P, step.N_P02_P, step.N_P12_P, step.N_P22_P]]
-        xs_s, _ = rts_smooth(xs, ps, xp, pp, np.full(n_closed, dt), tau_e)
+        xs = nd[:, [step.N_PSI, step.N_B]]
+        ps = nd[:, step.N_P00:step.N_P11 + 1]
+        xp = nd[:, [step.N_PSI_P, step.N_B_P]]
+        pp = nd[:, step.N_P00_P:step.N_P11_P + 1]
+        xs_s, _ = rts_smooth(xs, ps, xp, pp, np.full(n_closed, dt))
         g_end = nd[:, step.N_G_END]
         corr = xs_s[:, 0] - g_end
         init = nd[:, step.N_INIT] != 0.0

@@ -91,13 +91,6 @@ class FusionConfig:
         the phone, steel walked past. 0: the strength and dip bands alone.
     field_turn_tau_s : float
         How fast the tracked field follows the samples, s.
-    compass_error_sigma_deg : float
-        Stationary standard deviation of the compass's own slowly varying error ``e`` (a third state,
-        first-order Gauss–Markov: the field bent along a stretch of a walk, a calibration residual that
-        depends on the orientation), deg; the compass then measures ``ψ + e`` plus its white noise
-        (``sigma_compass_deg``). 0: no such state (the two-state filter, exactly).
-    compass_error_tau_s : float
-        Correlation time of that error, s (``e`` decays by ``exp(−dt/τ)`` a node).
     accuracy_scale : float
         ``accuracy_deg`` = this × the filter's own 1-σ. The filter's σ (its process and compass
         noises are set for robustness, not to be believed) overstates the error: on the 13 BROAD
@@ -123,62 +116,48 @@ class FusionConfig:
     field_turn_max_deg: float = 10.0
     field_turn_tau_s: float = 1.0
     accuracy_scale: float = 0.38
-    compass_error_sigma_deg: float = 0.0
-    compass_error_tau_s: float = 20.0
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.field_turn_max_deg) and 0 <= self.field_turn_max_deg <= 180):
             raise ConfigError(f"fusion.field_turn_max_deg: expected 0 (off) to 180 deg, found {self.field_turn_max_deg}")
         if not (math.isfinite(self.field_turn_tau_s) and 0 < self.field_turn_tau_s <= 60):
             raise ConfigError(f"fusion.field_turn_tau_s: expected 0 to 60 s, found {self.field_turn_tau_s}")
-        if not (math.isfinite(self.compass_error_sigma_deg) and 0 <= self.compass_error_sigma_deg <= 90):
-            raise ConfigError(f"fusion.compass_error_sigma_deg: expected 0 (off) to 90 deg, found {self.compass_error_sigma_deg}")
-        for name in ("dt_s", "sigma_compass_deg", "gate_sigma", "accuracy_scale", "compass_error_tau_s"):
+        for name in ("dt_s", "sigma_compass_deg", "gate_sigma", "accuracy_scale"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"fusion.{name}: expected > 0, found {getattr(self, name)}")
         if not 0 <= self.min_accept_fraction <= 1:
             raise ConfigError(f"fusion.min_accept_fraction: expected 0..1, found {self.min_accept_fraction}")
 
 
-def rts_smooth(xs: np.ndarray, ps: np.ndarray, xp: np.ndarray, pp: np.ndarray, dt: np.ndarray,
-               compass_error_tau_s: float = math.inf):
+def rts_smooth(xs: np.ndarray, ps: np.ndarray, xp: np.ndarray, pp: np.ndarray, dt: np.ndarray):
     """Rauch–Tung–Striebel smoother over filter nodes, with the forward pass's own priors.
 
     Parameters
     ----------
-    xs, ps : (K, 2), (K, 3) or (K, 3), (K, 6)
-        Posterior states ``[ψ, b]`` and covariances ``(P00, P01, P11)`` per node; or with the
-        compass error, ``[ψ, b, e]`` and ``(P00, P01, P11, P02, P12, P22)``.
-    xp, pp : as ``xs``, ``ps``
+    xs, ps : (K, 2), (K, 3)
+        Posterior states ``[ψ, b]`` and covariances ``(P00, P01, P11)`` per node.
+    xp, pp : (K, 2), (K, 3)
         Priors (after predict, before update) per node.
     dt : (K,) float
         Node intervals, s.
-    compass_error_tau_s : float
-        The compass error's correlation time (:attr:`FusionConfig.compass_error_tau_s`), s.
 
     Returns
     -------
-    as ``xs``, ``ps``
+    (K, 2), (K, 3)
         Smoothed states and covariances.
 
     Notes
     -----
     ``C_k = P_k F_k+1' (P⁻_k+1)⁻¹``; ``x̂_k = x_k + C_k (x̂_k+1 − x⁻_k+1)``;
-    ``P̂_k = P_k + C_k (P̂_k+1 − P⁻_k+1) C_k'`` (3 × 3, compiled: :func:`pdr.heading_step.rts_run`;
-    two states are the three with e's variance 0, exactly).
+    ``P̂_k = P_k + C_k (P̂_k+1 − P⁻_k+1) C_k'`` (2 × 2, compiled: :func:`pdr.heading_step.rts_run`).
     """
     from pdr import heading_step as step  # the compiled backward pass
 
     f = [np.ascontiguousarray(a, dtype=np.float64) for a in (xs, ps, xp, pp)]
-    two = f[0].ndim == 2 and f[0].shape[1] == 2
-    if two:  # e = 0 of variance 0
-        f = [np.ascontiguousarray(np.pad(a, ((0, 0), (0, w)))) for a, w in zip(f, (1, 3, 1, 3), strict=True)]
-    k = f[0].shape[0]
-    dt = np.ascontiguousarray(np.broadcast_to(np.asarray(dt, dtype=np.float64), (k,)))
-    phi = np.exp(-dt / compass_error_tau_s)
+    dt = np.ascontiguousarray(np.broadcast_to(np.asarray(dt, dtype=np.float64), (f[0].shape[0],)))
     sx, sp = np.empty_like(f[0]), np.empty_like(f[1])
-    step.rts_run(*f, dt, phi, sx, sp)
-    return (sx[:, :2], sp[:, :3]) if two else (sx, sp)
+    step.rts_run(*f, dt, sx, sp)
+    return sx, sp
 
 
 class HeadingFilter:
@@ -214,8 +193,7 @@ class HeadingFilter:
         cfg = config or FusionConfig()
         self._step = step
         self._par = step.set_filter(step.new_par(), cfg.sigma_heading_deg_per_sqrt_s, cfg.sigma_bias_deg_s_per_sqrt_s,
-                                    cfg.gate_sigma, cfg.reset_after_s, cfg.initial_bias_sigma_deg_s,
-                                    cfg.compass_error_tau_s, cfg.compass_error_sigma_deg)
+                                    cfg.gate_sigma, cfg.reset_after_s, cfg.initial_bias_sigma_deg_s)
         self.q_h, self.q_b = float(self._par[step.P_KF_QH]), float(self._par[step.P_KF_QB])
         self.g2, self.reset_after_s = float(self._par[step.P_KF_G2]), float(self._par[step.P_KF_RESET])
         self.p11_0 = float(self._par[step.P_KF_P11_0])
@@ -231,7 +209,6 @@ class HeadingFilter:
 
     psi = property(lambda self: self._get(self._step.KF_PSI), doc="Heading, rad (unwrapped).")
     b = property(lambda self: self._get(self._step.KF_B), doc="Gyro heading-rate bias, rad/s.")
-    e = property(lambda self: self._get(self._step.KF_E), doc="Compass error, rad (0 without that state).")
     p00 = property(lambda self: self._get(self._step.KF_P00), doc="P00, rad².")
     p01 = property(lambda self: self._get(self._step.KF_P01), doc="P01, rad²/s.")
     p11 = property(lambda self: self._get(self._step.KF_P11), doc="P11, rad²/s².")

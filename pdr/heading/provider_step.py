@@ -54,7 +54,7 @@ def pack_parameters(step, cfg, calibration, off: float, exp_b: float | None,  # 
     par[step.P_OS_ONLY] = cfg.magnetometer == "os"
     fu = cfg.fusion
     step.set_filter(par, fu.sigma_heading_deg_per_sqrt_s, fu.sigma_bias_deg_s_per_sqrt_s, fu.gate_sigma,
-                    fu.reset_after_s, fu.initial_bias_sigma_deg_s, fu.compass_error_tau_s, fu.compass_error_sigma_deg)
+                    fu.reset_after_s, fu.initial_bias_sigma_deg_s)
     par[step.P_CK_TOL_B], par[step.P_CK_TOL_D] = float(fu.max_field_dev_ut), float(fu.max_dip_dev_deg)
     par[step.P_FIELD_TURN_DEG], par[step.P_FIELD_TAU] = float(fu.field_turn_max_deg), float(fu.field_turn_tau_s)
     par[step.P_FIELD_TURN_COS] = math.cos(math.radians(fu.field_turn_max_deg))  # the band as a cosine (no acos a sample)

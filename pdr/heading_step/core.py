@@ -51,7 +51,6 @@ from pdr.heading_step.layout import (
     FIRST_GUESS_VAR,
     GYRO,
     KF_B,
-    KF_E,
     KF_INIT,
     KF_P00,
     KF_P01,
@@ -61,8 +60,6 @@ from pdr.heading_step.layout import (
     MAG,
     MAG_UNCAL,
     N_CO,
-    N_E,
-    N_E_P,
     N_G_END,
     N_INIT,
     N_PSI,
@@ -171,8 +168,6 @@ def _close_nodes(p, st, t, nodes):
         if log < nodes.shape[0]:
             for i in range(5):
                 nodes[log, N_PSI_P + i] = st[O_KF + KF_PSI + i]
-            for i in range(4):
-                nodes[log, N_E_P + i] = st[O_KF + KF_E + i]
             nodes[log, N_RUNNING] = st[O_CK + CK_RUNNING]
         n_mag, n_ok = st[O_CO + CO_N_MAG], st[O_CO + CO_N_OK]
         frac = n_ok / n_mag if n_mag > 0.0 else 0.0
@@ -193,8 +188,6 @@ def _close_nodes(p, st, t, nodes):
         if log < nodes.shape[0]:
             for i in range(5):
                 nodes[log, N_PSI + i] = st[O_KF + KF_PSI + i]
-            for i in range(4):
-                nodes[log, N_E + i] = st[O_KF + KF_E + i]
             nodes[log, N_INIT], nodes[log, N_USED] = st[O_KF + KF_INIT], st[O_KF + KF_USED]
             nodes[log, N_T_END], nodes[log, N_G_END] = st[O_CO + CO_NODE_END], st[O_CO + CO_G]
             nodes[log, N_SESSION] = st[O_CO + CO_SESSION]

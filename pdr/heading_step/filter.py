@@ -21,14 +21,10 @@ from pdr.heading_step.layout import (
     DIP_BIN_DEG,
     DIP_BINS,
     KF_B,
-    KF_E,
     KF_INIT,
     KF_P00,
     KF_P01,
-    KF_P02,
     KF_P11,
-    KF_P12,
-    KF_P22,
     KF_PSI,
     KF_REFUSED,
     KF_USED,
@@ -47,8 +43,6 @@ from pdr.heading_step.layout import (
     P_KF_QB,
     P_KF_QH,
     P_KF_RESET,
-    P_KF_SE2,
-    P_KF_TAU_E,
     TOTAL_BIN_UT,
     TOTAL_BINS,
 )
@@ -140,121 +134,92 @@ def check_close(p, s, o):
 
 
 # === 5. heading filter ==========================================================================
-# x = [ψ, b, e]: heading, gyro yaw-rate bias, and the compass's own error e, a first-order Gauss–Markov
-# process (e ← φ e + w, φ = exp(−dt/τ), stationary variance σ_e²); the compass measures z = ψ + e + v.
-# Every formula is written so that with σ_e = 0 (e, P02, P12, P22 stay 0) it performs the two-state
-# filter's operations exactly (the added terms are exact zeros, added last).
 @pyjit
 def kf_reset(p, s, o):
-    """Uninitialised: no north, bias 0, compass error 0, ``P = diag(π², σ_b0², σ_e²)``."""
+    """Uninitialised: no north, bias 0, ``P = diag(π², σ_b0²)``."""
     fill(s, o, o + N_KF, 0.0)
     s[o + KF_P00], s[o + KF_P11] = math.pi * math.pi, p[P_KF_P11_0]
-    s[o + KF_P22] = p[P_KF_SE2]
 
 
 @pyjit
 def kf_predict(p, s, o, du, dt, extra):
-    """``x = F x + B u`` with ``F = [[1, −dt, 0], [0, 1, 0], [0, 0, φ]]``, ``B u = [Δu, 0, 0]``; ``P = F P F' + Q``."""
+    """``x = F x + B u`` with ``F = [[1, −dt], [0, 1]]``, ``B u = [Δu, 0]``; ``P = F P F' + Q``."""
     s[o + KF_PSI] = s[o + KF_PSI] + du - s[o + KF_B] * dt
     p00, p01, p11 = s[o + KF_P00], s[o + KF_P01], s[o + KF_P11]
-    p02, p12, p22 = s[o + KF_P02], s[o + KF_P12], s[o + KF_P22]
-    # Q = diag(q_h dt, q_b dt, σ_e² (1 − φ²)), plus the tumbling variance on the heading
+    # Q = diag(q_h dt, q_b dt), plus the tumbling variance on the heading
     s[o + KF_P00] = p00 - 2.0 * dt * p01 + dt * dt * p11 + p[P_KF_QH] * dt + extra
     s[o + KF_P01] = p01 - dt * p11
     s[o + KF_P11] = p11 + p[P_KF_QB] * dt
-    se2 = p[P_KF_SE2]
-    if se2 > 0.0:
-        phi = math.exp(-dt / p[P_KF_TAU_E])
-        s[o + KF_E] = phi * s[o + KF_E]
-        s[o + KF_P02] = phi * (p02 - dt * p12)
-        s[o + KF_P12] = phi * p12
-        s[o + KF_P22] = phi * phi * p22 - se2 * math.expm1(-2.0 * dt / p[P_KF_TAU_E])
 
 
 @pyjit
 def kf_update(p, s, o, z, r, dt):
-    """Compass measurement ``z = ψ + e`` (rad) of variance ``R``: gated at ``gate_sigma``; True when used."""
-    if s[o + KF_INIT] == 0.0:  # first fix of north: x0 = [z, 0, 0]; ψ = z − e − v: P00 = R + σ_e², P02 = −σ_e²
-        se2 = p[P_KF_SE2]
-        s[o + KF_PSI], s[o + KF_B], s[o + KF_E] = z, 0.0, 0.0
-        s[o + KF_P00], s[o + KF_P01], s[o + KF_P11] = r + se2, 0.0, p[P_KF_P11_0]
-        s[o + KF_P02], s[o + KF_P12], s[o + KF_P22] = -se2, 0.0, se2
+    """Compass measurement ``z`` (rad) of variance ``R``: gated at ``gate_sigma``; True when used."""
+    if s[o + KF_INIT] == 0.0:  # first fix of north: x0 = [z, 0], P0 = diag(R, σ_b0²)
+        s[o + KF_PSI], s[o + KF_B] = z, 0.0
+        s[o + KF_P00], s[o + KF_P01], s[o + KF_P11] = r, 0.0, p[P_KF_P11_0]
         s[o + KF_INIT], s[o + KF_USED], s[o + KF_REFUSED] = 1.0, 1.0, 0.0
         return True
-    nu = (z - s[o + KF_PSI] - s[o + KF_E] + math.pi) % (2.0 * math.pi) - math.pi  # ν wrapped to [−π, π)
-    p02, p12, p22 = s[o + KF_P02], s[o + KF_P12], s[o + KF_P22]
-    s_ = s[o + KF_P00] + 2.0 * p02 + p22 + r  # S = H P H' + R, H = [1, 0, 1]
+    nu = (z - s[o + KF_PSI] + math.pi) % (2.0 * math.pi) - math.pi  # ν wrapped to [−π, π)
+    s_ = s[o + KF_P00] + r  # S = H P H' + R
     g2 = p[P_KF_G2]
     if nu * nu > g2 * s_:
         s[o + KF_REFUSED] += dt
         if s[o + KF_REFUSED] >= p[P_KF_RESET]:  # locked out: take the compass again
             s[o + KF_P00] += nu * nu
-            s_ = s[o + KF_P00] + 2.0 * p02 + p22 + r
+            s_ = s[o + KF_P00] + r
     if nu * nu > g2 * s_:
         s[o + KF_USED] = 0.0
         return False
     s[o + KF_REFUSED] = 0.0
-    p00, p01, p11 = s[o + KF_P00], s[o + KF_P01], s[o + KF_P11]
-    h0, h1, h2 = p00 + p02, p01 + p12, p02 + p22  # P H'
-    k0, k1, k2 = h0 / s_, h1 / s_, h2 / s_  # K = P H' S⁻¹
+    k0, k1 = s[o + KF_P00] / s_, s[o + KF_P01] / s_  # K = P H' S⁻¹
     s[o + KF_PSI], s[o + KF_B] = s[o + KF_PSI] + k0 * nu, s[o + KF_B] + k1 * nu  # x = x + K ν
-    s[o + KF_E] = s[o + KF_E] + k2 * nu
-    # P = (I − K H) P, each entry P_ij − k_i h_j (the two-state block in its own form, the zeros last)
-    s[o + KF_P00], s[o + KF_P01], s[o + KF_P11] = (1.0 - k0) * p00 - k0 * p02, (1.0 - k0) * p01 - k0 * p12, p11 - k1 * h1
-    s[o + KF_P02], s[o + KF_P12], s[o + KF_P22] = p02 - k0 * h2, p12 - k1 * h2, p22 - k2 * h2
+    p00, p01, p11 = s[o + KF_P00], s[o + KF_P01], s[o + KF_P11]
+    s[o + KF_P00], s[o + KF_P01], s[o + KF_P11] = (1.0 - k0) * p00, (1.0 - k0) * p01, p11 - k1 * p01  # P = (I − K H) P
     s[o + KF_USED] = 1.0
     return True
 
 
+
+
 @pyjit
-def rts_run(xs, ps, xp, pp, dt, phi, sx, sp):
+def rts_run(xs, ps, xp, pp, dt, sx, sp):
     """Rauch–Tung–Striebel backward over K filter nodes (:func:`pdr.heading.fusion.rts_smooth`), into ``sx``, ``sp``.
 
-    ``xs``, ``xp`` (K, 3) posterior and prior states ``[ψ, b, e]``; ``ps``, ``pp`` (K, 6) their
-    covariances ``(P00, P01, P11, P02, P12, P22)``; ``dt`` (K,) node intervals, s; ``phi`` (K,) the
-    compass error's decay over them. ``C_k = P_k F_k+1' (P⁻_k+1)⁻¹``, ``x̂_k = x_k + C_k (x̂_k+1 − x⁻_k+1)``,
-    ``P̂_k = P_k + C_k (P̂_k+1 − P⁻_k+1) C_k'`` (3 × 3, in scalars). ``(P⁻)⁻¹`` by blocks: the [ψ, b]
-    block's inverse, then e's Schur complement; with e's variance 0 (no compass error) every added
-    term is an exact zero, added last: the two-state pass, exactly (e not smoothed).
+    ``xs``, ``xp`` (K, 2) posterior and prior states ``[ψ, b]``; ``ps``, ``pp`` (K, 3) their
+    covariances ``(P00, P01, P11)``; ``dt`` (K,) node intervals, s. ``C_k = P_k F_k+1' (P⁻_k+1)⁻¹``,
+    ``x̂_k = x_k + C_k (x̂_k+1 − x⁻_k+1)``, ``P̂_k = P_k + C_k (P̂_k+1 − P⁻_k+1) C_k'`` (2 × 2, in scalars).
     """
     k = xs.shape[0]
     if k == 0:
         return
-    for j in range(3):
+    for j in range(2):
         sx[k - 1, j] = xs[k - 1, j]
-    for j in range(6):
+    for j in range(3):
         sp[k - 1, j] = ps[k - 1, j]
     for i in range(k - 2, -1, -1):
-        a00, a01, a11, a02, a12, a22 = ps[i, 0], ps[i, 1], ps[i, 2], ps[i, 3], ps[i, 4], ps[i, 5]
-        d, f = dt[i + 1], phi[i + 1]
-        m00, m01, m02 = a00 - d * a01, a01, f * a02  # M = P_k F' with F' = [[1, 0, 0], [−d, 1, 0], [0, 0, φ]]
-        m10, m11, m12 = a01 - d * a11, a11, f * a12
-        m20, m21, m22 = a02 - d * a12, a12, f * a22
-        q00, q01, q11, q02, q12, q22 = pp[i + 1, 0], pp[i + 1, 1], pp[i + 1, 2], pp[i + 1, 3], pp[i + 1, 4], pp[i + 1, 5]
+        a00, a01, a11 = ps[i, 0], ps[i, 1], ps[i, 2]
+        d = dt[i + 1]
+        m00, m01 = a00 - d * a01, a01  # P_k F' with F' = [[1, 0], [−d, 1]]
+        m10, m11 = a01 - d * a11, a11
+        q00, q01, q11 = pp[i + 1, 0], pp[i + 1, 1], pp[i + 1, 2]
         det = q00 * q11 - q01 * q01
-        i00, i01, i11 = q11 / det, -q01 / det, q00 / det  # the [ψ, b] block's inverse
-        u0, u1 = i00 * q02 + i01 * q12, i01 * q02 + i11 * q12
-        sc = q22 - (q02 * u0 + q12 * u1)  # e's Schur complement
-        w = 1.0 / sc if sc > 0.0 else 0.0
-        g00, g01, g11 = i00 + u0 * u0 * w, i01 + u0 * u1 * w, i11 + u1 * u1 * w  # (P⁻)⁻¹
-        g02, g12, g22 = -u0 * w, -u1 * w, w
-        c00, c01, c02 = m00 * g00 + m01 * g01 + m02 * g02, m00 * g01 + m01 * g11 + m02 * g12, m00 * g02 + m01 * g12 + m02 * g22
-        c10, c11, c12 = m10 * g00 + m11 * g01 + m12 * g02, m10 * g01 + m11 * g11 + m12 * g12, m10 * g02 + m11 * g12 + m12 * g22
-        c20, c21, c22 = m20 * g00 + m21 * g01 + m22 * g02, m20 * g01 + m21 * g11 + m22 * g12, m20 * g02 + m21 * g12 + m22 * g22
+        i00, i01, i11 = q11 / det, -q01 / det, q00 / det
+        c00 = m00 * i00 + m01 * i01
+        c01 = m00 * i01 + m01 * i11
+        c10 = m10 * i00 + m11 * i01
+        c11 = m10 * i01 + m11 * i11
         e0 = sx[i + 1, 0] - xp[i + 1, 0]
         e1 = sx[i + 1, 1] - xp[i + 1, 1]
-        e2 = sx[i + 1, 2] - xp[i + 1, 2]
-        sx[i, 0] = xs[i, 0] + c00 * e0 + c01 * e1 + c02 * e2
-        sx[i, 1] = xs[i, 1] + c10 * e0 + c11 * e1 + c12 * e2
-        sx[i, 2] = xs[i, 2] + c20 * e0 + c21 * e1 + c22 * e2
-        d00, d01, d11 = sp[i + 1, 0] - q00, sp[i + 1, 1] - q01, sp[i + 1, 2] - q11  # D = P̂_k+1 − P⁻_k+1
-        d02, d12, d22 = sp[i + 1, 3] - q02, sp[i + 1, 4] - q12, sp[i + 1, 5] - q22
-        h00, h01, h02 = c00 * d00 + c01 * d01 + c02 * d02, c00 * d01 + c01 * d11 + c02 * d12, c00 * d02 + c01 * d12 + c02 * d22
-        h10, h11, h12 = c10 * d00 + c11 * d01 + c12 * d02, c10 * d01 + c11 * d11 + c12 * d12, c10 * d02 + c11 * d12 + c12 * d22
-        h20, h21, h22 = c20 * d00 + c21 * d01 + c22 * d02, c20 * d01 + c21 * d11 + c22 * d12, c20 * d02 + c21 * d12 + c22 * d22
-        sp[i, 0] = a00 + h00 * c00 + h01 * c01 + h02 * c02  # P̂ = P + (C D) C'
-        sp[i, 1] = a01 + h00 * c10 + h01 * c11 + h02 * c12
-        sp[i, 2] = a11 + h10 * c10 + h11 * c11 + h12 * c12
-        sp[i, 3] = a02 + h00 * c20 + h01 * c21 + h02 * c22
-        sp[i, 4] = a12 + h10 * c20 + h11 * c21 + h12 * c22
-        sp[i, 5] = a22 + h20 * c20 + h21 * c21 + h22 * c22
+        sx[i, 0] = xs[i, 0] + c00 * e0 + c01 * e1
+        sx[i, 1] = xs[i, 1] + c10 * e0 + c11 * e1
+        g00 = sp[i + 1, 0] - q00
+        g01 = sp[i + 1, 1] - q01
+        g11 = sp[i + 1, 2] - q11
+        h00 = c00 * g00 + c01 * g01  # C G C'
+        h01 = c00 * g01 + c01 * g11
+        h10 = c10 * g00 + c11 * g01
+        h11 = c10 * g01 + c11 * g11
+        sp[i, 0] = a00 + h00 * c00 + h01 * c01
+        sp[i, 1] = a01 + h00 * c10 + h01 * c11
+        sp[i, 2] = a11 + h10 * c10 + h11 * c11

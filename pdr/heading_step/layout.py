@@ -47,7 +47,7 @@ BIN_EDGE = 0.38  # |u_i| above this counts as + or −
  P_CK_TOL_B, P_CK_TOL_D, P_CK_MODEL_B, P_CK_MODEL_B_ON, P_CK_MODEL_D, P_CK_MODEL_D_ON, P_CK_WARMUP,
  P_DT, P_MIN_FRAC, P_SIG_C2, P_TUMBLE_W, P_TUMBLE_K2, P_OFF, P_WINDOW, P_MAX_GAP,
  P_TILT_LP, P_FIELD_TURN_DEG, P_FIELD_TAU, P_TILT_BLEND, P_FIELD_TURN_COS, P_ACC_SCALE,
- P_KF_TAU_E, P_KF_SE2, P_ALL_ROWS) = range(P_S + 9, P_S + 9 + 41)  # P_KF_TAU_E, P_KF_SE2: the compass error's τ, σ²
+ P_ALL_ROWS) = range(P_S + 9, P_S + 9 + 39)
 PO_RF = P_ALL_ROWS + 1  # the refiner's parameter block
 (RP_WINDOW, RP_MAX_GAP, RP_AGE, RP_CAP, RP_EVERY, RP_MIN_BINS, RP_MIN_TURN_DEG, RP_MAX_SCALE,
  RP_MAX_SIGMA, RP_GATE, RP_PRIOR_ON, RP_PRIOR) = range(12)  # RP_PRIOR: 3
@@ -66,10 +66,8 @@ N_BI = 17
 #: noisy sample does not break a still stretch (at 285 Hz a resting sensor's |ω| and | |a| − g | cross
 #: their bands on ~1 % of the samples); far shorter than ``still_min_s``, so no motion passes as still
 REST_LP_TAU_S = 0.1
-#: the filter's state [ψ, b, e] and its covariance: the two-state block first (ψ, b, P00, P01, P11), then the compass
-#: error e and its covariances (P02, P12, P22), kept 0 when the compass error is off
-KF_PSI, KF_B, KF_P00, KF_P01, KF_P11, KF_INIT, KF_USED, KF_REFUSED, KF_E, KF_P02, KF_P12, KF_P22 = range(12)
-N_KF = 12
+KF_PSI, KF_B, KF_P00, KF_P01, KF_P11, KF_INIT, KF_USED, KF_REFUSED = range(8)
+N_KF = 8
 CK_N, CK_N_CLOSED, CK_REF_B, CK_REF_B_ON, CK_REF_D, CK_REF_D_ON, CK_RUNNING, CK_N_DIP, CK_HIST_B = range(9)  # CK_N(_DIP): counts of the histograms
 CK_HIST_D = CK_HIST_B + TOTAL_BINS
 N_CK = CK_HIST_D + DIP_BINS
@@ -114,8 +112,8 @@ N_ESTIMATE = R_CAL + 1
 N_ROW = 15
 CAL_OS, CAL_REFINED, CAL_GIVEN = 0.0, 1.0, 2.0  # R_CAL: "os", "refined:gyro-hard-iron", the calibration's
 (N_PSI, N_B, N_P00, N_P01, N_P11, N_PSI_P, N_B_P, N_P00_P, N_P01_P, N_P11_P, N_INIT, N_USED, N_T_END,
- N_G_END, N_SESSION, N_RUNNING, N_E, N_P02, N_P12, N_P22, N_E_P, N_P02_P, N_P12_P, N_P22_P) = range(24)  # N_E..: the compass error's
-N_NODE = 24
+ N_G_END, N_SESSION, N_RUNNING) = range(16)
+N_NODE = 16
 Q_COLS = 5
 OUT_SLACK = 16  # out rows beyond the reorder buffer's capacity (the last one: the newest estimate)
 N_EXTRA = 6  # after par and st in a provider's buffer: a third and fourth sample of one call
@@ -177,17 +175,11 @@ def set_refine(rp: np.ndarray, window_s: float, max_gap_s: float, age_s: float, 
 
 
 def set_filter(par: np.ndarray, sigma_heading_deg_per_sqrt_s: float, sigma_bias_deg_s_per_sqrt_s: float,
-               gate_sigma: float, reset_after_s: float, initial_bias_sigma_deg_s: float,
-               compass_error_tau_s: float = math.inf, compass_error_sigma_deg: float = 0.0) -> np.ndarray:
-    """The heading filter's options (:class:`pdr.heading.fusion.FusionConfig`) into ``par``.
-
-    ``compass_error_sigma_deg`` 0: no compass-error state (the two-state filter, exactly).
-    """
+               gate_sigma: float, reset_after_s: float, initial_bias_sigma_deg_s: float) -> np.ndarray:
+    """The heading filter's options (:class:`pdr.heading.fusion.FusionConfig`) into ``par``."""
     par[P_KF_QH] = math.radians(sigma_heading_deg_per_sqrt_s) ** 2
     par[P_KF_QB] = math.radians(sigma_bias_deg_s_per_sqrt_s) ** 2
     par[P_KF_G2] = float(gate_sigma) ** 2
     par[P_KF_RESET] = float(reset_after_s)
     par[P_KF_P11_0] = math.radians(initial_bias_sigma_deg_s) ** 2
-    par[P_KF_TAU_E] = float(compass_error_tau_s)
-    par[P_KF_SE2] = math.radians(compass_error_sigma_deg) ** 2
     return par
