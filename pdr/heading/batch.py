@@ -76,12 +76,14 @@ def _streams(acc, gyro, mag, mag_uncal) -> list[tuple[np.ndarray, np.ndarray]]: 
 
     Samples without a finite time are left out (the provider refuses them); a stream out of
     order is put in order, equal times in their arrival order (a stable sort), as the provider's
-    reorder buffer would.
+    reorder buffer would. Every array is handed over read-only: numba compiles :func:`batch_run`
+    once for each mix of writable and read-only arguments it meets (~15 s each, cold), and a
+    recording's arrays come either way (a reader's are read-only, a caller's usually not).
     """
     out = []
     for s in (acc, gyro, mag, mag_uncal):
         if s is None:
-            out.append((np.empty(0), np.empty((0, 3))))
+            out.append((_read_only(np.empty(0)), _read_only(np.empty((0, 3)))))
             continue
         t, v = np.asarray(s[0], dtype=np.float64).reshape(-1), np.asarray(s[1], dtype=np.float64)[:, :3]
         if t.shape[0] != v.shape[0]:
@@ -92,8 +94,15 @@ def _streams(acc, gyro, mag, mag_uncal) -> list[tuple[np.ndarray, np.ndarray]]: 
         if t.size > 1 and np.any(t[1:] < t[:-1]):
             order = np.argsort(t, kind="stable")
             t, v = t[order], v[order]
-        out.append((np.ascontiguousarray(t), np.ascontiguousarray(v)))
+        out.append((_read_only(t), _read_only(v)))
     return out
+
+
+def _read_only(a: np.ndarray) -> np.ndarray:
+    """A C-contiguous read-only view of ``a`` (a copy only where ``a`` is not contiguous)."""
+    v = np.ascontiguousarray(a).view()
+    v.flags.writeable = False
+    return v
 
 
 def replay_heading(
