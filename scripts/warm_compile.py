@@ -10,27 +10,32 @@ first run compiles and caches by itself.
 
 from __future__ import annotations
 
-import math
 import time
 from pathlib import Path
 
 import numpy as np
 
+#: a sample walk with a raw magnetometer (the batch loop with the hard-iron refinement compiled in)
 TRACE = Path(__file__).resolve().parents[1] / "traces" / "hall_hand.pdr.zip"
 
 
 def warm() -> float:
-    """Run the pipeline on the sample hall walk and the provider on 4 s of a synthetic turn; seconds taken."""
+    """The pipeline on the sample walk; the batch (with and without a raw magnetometer) and the provider on a turn; s."""
     t0 = time.perf_counter()
     from pdr import HeadingProvider, read_trace, run_pipeline
+    from pdr.heading.batch import replay_heading
 
     run_pipeline(read_trace(TRACE))
+    t = np.arange(400) / 100.0
+    yaw = 0.5 * t
+    acc = np.tile([0.0, 0.0, 9.81], (t.size, 1))
+    gyro = np.tile([0.0, 0.0, 0.5], (t.size, 1))
+    mag = np.stack([20.0 * np.cos(yaw), -20.0 * np.sin(yaw), np.full(t.size, -40.0)], axis=1)
+    replay_heading((t, acc), (t, gyro), (t, mag), smooth=True)  # the loop without the refinement
+    replay_heading((t, acc), (t, gyro), None, (t, mag + [5.0, -3.0, 2.0]))  # and with it (a raw magnetometer)
     p = HeadingProvider()
-    for i in range(400):
-        t = i / 100.0
-        yaw = 0.5 * t
-        p.update(t, acc=(0.0, 0.0, 9.81), gyro=(0.0, 0.0, 0.5),
-                 mag=(20.0 * math.cos(yaw), -20.0 * math.sin(yaw), -40.0))
+    for i in range(t.size):
+        p.update(float(t[i]), acc=tuple(acc[i]), gyro=tuple(gyro[i]), mag=tuple(mag[i]))
     return time.perf_counter() - t0
 
 
