@@ -320,9 +320,15 @@ def _floor_steps(held: str, traces: dict, plans: dict) -> tuple[list, list, floa
 
 #: The matcher's constants chosen leave-one-floor-out by ``--floors --lofo`` (issue 22 item 1): the
 #: candidates, each a set of MatchConfig changes to the defaults (``accuracy_cap_deg`` 8,
-#: ``reseed_dr_share`` 0.5), which are a candidate too.
+#: ``reseed_dr_share`` 0.5, the off-map hypothesis ``offmap_switch`` 0.01, ``offmap_weight`` 0.4),
+#: which are a candidate too.
 LOFO_CANDIDATES = {
-    "no cap, no DR re-seed (before)": {"accuracy_cap_deg": 1e4, "reseed_dr_share": 0.0},
+    "no cap, no DR re-seed (before)": {"accuracy_cap_deg": 1e4, "reseed_dr_share": 0.0, "offmap_switch": 0.0},
+    "no off-map (before)": {"offmap_switch": 0.0},
+    "off-map weight 0.3": {"offmap_weight": 0.3},
+    "off-map weight 0.5": {"offmap_weight": 0.5},
+    "off-map weight 0.4, switch 0.03": {"offmap_switch": 0.03},
+    "off-map weight 0.5, switch 0.03": {"offmap_weight": 0.5, "offmap_switch": 0.03},
     "no cap": {"accuracy_cap_deg": 1e4},
     "cap 5": {"accuracy_cap_deg": 5.0},
     "cap 12": {"accuracy_cap_deg": 12.0},
@@ -341,7 +347,7 @@ def _match_one(job: tuple) -> tuple:
     steps, truth = _WORK["steps"][fl][i], _WORK["truth"][fl][i]
     pos, rep = match_steps(steps, MatchConfig(seed=seed, **_WORK["candidates"][cand]))
     return job, _errors(steps, pos.x_m, pos.y_m, *truth), rep.heading_offset_deg, rep.heading_offset_sigma_deg, \
-        rep.crossings, len(rep.reseeds)
+        rep.crossings, len(rep.reseeds), rep.offmap_steps
 
 
 def truth_offset_deg(steps, x, y, tt, txy) -> float:  # noqa: ANN001
@@ -405,7 +411,7 @@ def bench_floors(seeds: int, lofo: bool = False, walks: bool = False, jobs: int 
     print(f"\nleave-one-floor-out, profile (holding offset) from the other four floors; map matching with {seeds} "
           "seeds, P75 pooled over the walks and the seeds (each seed's in brackets)\n")
     print(f"{'floor':<6}{'walks':>6}{'DR mean':>9}{'DR P75':>8}{'DR cross':>9}{'match mean':>11}{'match P75':>10}"
-          f"{'  (seeds)':<22}{'cross':>6}{'offset learnt ° (median, IQR)':>31}{'truth offset °':>16}{'profile °':>10}")
+          f"{'  (seeds)':<22}{'cross':>6}{'off-map':>8}{'offset learnt ° (median, IQR)':>31}{'truth offset °':>16}{'profile °':>10}")
     for fl, (steps, truth, prof_off) in prep.items():
         n = len(steps)
         dr = [DeadReckoning().position(s) for s in steps]
@@ -419,11 +425,13 @@ def bench_floors(seeds: int, lofo: bool = False, walks: bool = False, jobs: int 
         truth_off = np.array([truth_offset_deg(s, p.x_m, p.y_m, tt, txy) for s, p, (tt, txy) in
                               zip(steps, dr, truth, strict=True)])
         cross = float(np.median([sum(rep[(fl, i, s, "defaults")][2] for i in range(n)) for s in range(seeds)]))
+        offmap = float(np.median([sum(rep[(fl, i, s, "defaults")][4] for i in range(n)) for s in range(seeds)]))
         q1, q2, q3 = np.percentile(offs, [25, 50, 75])
         ok = np.isfinite(truth_off)
         out["floors"][fl] = {
             "walks": n, "dr": {**_stats(e_dr), "crossings": cross_dr},
-            "match": {**_stats(e_m), "p75_per_seed_m": per_seed, "crossings_median_over_seeds": cross},
+            "match": {**_stats(e_m), "p75_per_seed_m": per_seed, "crossings_median_over_seeds": cross,
+                      "offmap_steps_median_over_seeds": offmap},
             "profile_offset_deg": prof_off,
             "per_walk": [{"walk": i, "offset_learnt_deg": float(offs[i]),
                           "offset_sigma_deg": float(np.median([rep[(fl, i, s, "defaults")][1] for s in range(seeds)])),
@@ -435,7 +443,7 @@ def bench_floors(seeds: int, lofo: bool = False, walks: bool = False, jobs: int 
         }
         seeds_txt = "(" + " ".join(f"{v:.2f}" for v in per_seed) + ")"
         print(f"{fl:<6}{n:>6}{e_dr.mean():>9.2f}{np.percentile(e_dr, 75):>8.2f}{cross_dr:>9}"
-              f"{e_m.mean():>11.2f}{np.percentile(e_m, 75):>10.2f}  {seeds_txt:<20}{cross:>6.0f}"
+              f"{e_m.mean():>11.2f}{np.percentile(e_m, 75):>10.2f}  {seeds_txt:<20}{cross:>6.0f}{offmap:>8.0f}"
               f"{f'{q2:+.1f} ({q1:+.1f} … {q3:+.1f})':>31}{np.nanmedian(truth_off):>+16.1f}{prof_off:>+10.1f}")
         if walks:
             for w in out["floors"][fl]["per_walk"]:
@@ -454,9 +462,49 @@ def bench_floors(seeds: int, lofo: bool = False, walks: bool = False, jobs: int 
     worst = max(p75, key=p75.get)
     print(f"\nmatched P75 over the floors (defaults): mean {np.mean(list(p75.values())):.2f} m, worst {p75[worst]:.2f} m "
           f"({worst}); target <= 2.5 m on every floor")
+    out["off_plan_walks"] = _off_plan_table(errs, rep, cands, prep, seeds)
     if lofo:
         out["lofo"] = _lofo_table(errs, cands, list(prep), seeds)
     return out
+
+
+def off_plan_walks(prep: dict, min_outside: float = 0.05, min_walls: int = 3) -> list[tuple[str, int, float, int]]:
+    """The walks whose truth leaves the plan: (floor, walk, share of truth points outside, walls its lines cross).
+
+    At least ``min_outside`` of the truth points outside the plan's walkable area, or its straight lines
+    through at least ``min_walls`` walls.
+    """
+    out = []
+    for fl, (steps, truth, _prof) in prep.items():
+        for i, (s, (_tt, txy)) in enumerate(zip(steps, truth, strict=True)):
+            fp = s.floorplan
+            outside = float(np.mean(~fp.contains_xy(txy[:, 0], txy[:, 1])))
+            walls = int(fp.crossings(txy).sum())
+            if outside >= min_outside or walls >= min_walls:
+                out.append((fl, i, outside, walls))
+    return out
+
+
+def _off_plan_table(errs: dict, rep: dict, cands: dict, prep: dict, seeds: int) -> dict:
+    """Each off-plan walk's mean error (over the seeds) by candidate, with dead reckoning's, and its off-map steps."""
+    from pdr.position import DeadReckoning
+
+    walks = off_plan_walks(prep)
+    print(f"\nwalks whose truth leaves the plan (>= 5 % of its points outside the walkable area, or through >= 3 walls): "
+          f"mean error m over {seeds} seeds [off-map steps of the output, median over the seeds]")
+    print(f"  {'walk':<22}{'DR':>7}" + "".join(f"{c[:24]:>26}" for c in cands))
+    table = {}
+    for fl, i, outside, walls in walks:
+        s, (tt, txy) = prep[fl][0][i], prep[fl][1][i]
+        dr = DeadReckoning().position(s)
+        e_dr = float(_errors(s, dr.x_m, dr.y_m, tt, txy).mean())
+        row = {c: (float(np.mean([errs[(fl, i, sd, c)].mean() for sd in range(seeds)])),
+                   float(np.median([rep[(fl, i, sd, c)][4] for sd in range(seeds)]))) for c in cands}
+        table[f"{fl} walk {i}"] = {"outside_share": outside, "walls": walls, "dr_mean_m": e_dr,
+                                   "match": {c: {"mean_m": v[0], "offmap_steps": v[1]} for c, v in row.items()}}
+        label = f"{fl} {i} ({100 * outside:.0f} %, {walls} w)"
+        print(f"  {label:<22}{e_dr:>7.2f}" + "".join(f"{v[0]:>18.2f} [{v[1]:>4.0f}]" for v in row.values()))
+    return table
 
 
 def _lofo_table(errs: dict, cands: dict, floors: list, seeds: int) -> dict:

@@ -67,6 +67,9 @@ UNKNOWN_HEADING_NOISE_DEG = 90.0
 #: Most bytes the stored history (positions and resampling indices) may take.
 MAX_HISTORY_BYTES = 2_000_000_000
 
+#: Bytes of history per particle per step: x, y (float32), parent (int32), off the plan (bool).
+HISTORY_BYTES = 13
+
 
 class ParticleFilter:
     """The map-matching :class:`~pdr.position.Positioner` (registered as ``"map-match"``).
@@ -128,9 +131,9 @@ def match_steps(steps: StepInput, config: MatchConfig | None = None) -> tuple[Po
         msg = "map matching: no floor plan, the track is dead reckoning"
         rep = MatchReport(0.0, 0.0, 1.0, 0.0, 0, (), 0, n, cfg.seed, (msg,))
         return replace(pos, info={"match": rep.to_dict(), "warnings": [msg]}), rep
-    if m * n * 12 > MAX_HISTORY_BYTES:
+    if m * n * HISTORY_BYTES > MAX_HISTORY_BYTES:
         raise ConfigError(
-            f"map matching: expected steps × particles ≤ {MAX_HISTORY_BYTES // 12:,}, found {m:,} steps × {n:,} "
+            f"map matching: expected steps × particles ≤ {MAX_HISTORY_BYTES // HISTORY_BYTES:,}, found {m:,} steps × {n:,} "
             "particles: use fewer particles (--particles)"
         )
     run = setup_run(steps, cfg)
@@ -180,7 +183,7 @@ def _output(run: ParticleRun, steps: StepInput, warns: list[str]) -> tuple[Posit
     """The output track (the best final particle's ancestry, kept inside the plan) and the report."""
     cfg, venue, m, n = run.cfg, run.venue, run.m, run.n
     start_level = int(steps.start_level)
-    xs, ys, j_end, j_start = backward_pass(run.hist_x, run.hist_y, run.parent, run.w, run.cloud.ncross)
+    xs, ys, j_end, j_start = backward_pass(run.hist_x, run.hist_y, run.parent, run.w, _choice_key(run))
     start_xy = (float(run.x_init[j_start]), float(run.y_init[j_start])) if not steps.start_known else \
         (float(steps.start_xy_m[0]), float(steps.start_xy_m[1]))
     floor = None
@@ -197,26 +200,102 @@ def _output(run: ParticleRun, steps: StepInput, warns: list[str]) -> tuple[Posit
         )
     xy = np.column_stack([np.r_[start_xy[0], xs], np.r_[start_xy[1], ys]])
     lv_of_step = levels_of(venue, floor, start_level, m)
-    n_before = output_crossings(run.plans, xy, lv_of_step)
+    off_map = run.mode_path(j_end) if m else np.zeros(0, dtype=bool)
+    n_before = _crossings_on_plan(run.plans, xy, lv_of_step, off_map)
     shortened = 0
     passages: list[tuple[float, float]] = []
     if cfg.keep_inside and n_before:
-        xy, shortened, passages = keep_inside(run.plans, xy, lv_of_step)
+        xy, shortened, passages = _keep_inside_on_plan(run.plans, xy, lv_of_step, off_map)
         xs, ys = xy[1:, 0].copy(), xy[1:, 1].copy()
+    passages += _walls_crossed_off_plan(run.plans, xy, lv_of_step, off_map)
     if passages:
         warns.append(
             "map matching: the walk went through a wall of the plan (a door it does not draw?) at "
             + ", ".join(f"({x:.1f}, {y:.1f})" for x, y in passages[:5]) + " m")
-    n_cross = output_crossings(run.plans, xy, lv_of_step) if shortened else n_before
+    n_off = int(off_map.sum())
+    if n_off:
+        warns.append(_offmap_warning(off_map))
+    n_cross = _crossings_on_plan(run.plans, xy, lv_of_step, off_map) if shortened else n_before
     off, off_sd, sc, sc_sd = run.estimates()
     rep = MatchReport(
         heading_offset_deg=math.degrees(off), heading_offset_sigma_deg=math.degrees(off_sd),
         stride_scale=sc, stride_scale_sigma=sc_sd, crossings=n_cross, reseeds=tuple(reseeds),
         resamples=run.resamples, n_particles=n, seed=cfg.seed, warnings=tuple(warns), shortened=shortened,
-        crossings_before=n_before, passages=tuple(passages), clouds=tuple(run.clouds),
+        crossings_before=n_before, offmap_steps=n_off, passages=tuple(passages), clouds=tuple(run.clouds),
     )
     info: dict[str, Any] = {"match": rep.to_dict()}
     if warns:
         info["warnings"] = list(warns)
     return Positions(x_m=xs, y_m=ys, sigma_m=run.sigma, info=info, floor=floor, report=rep,
                      start_xy_m=None if steps.start_known else start_xy), rep
+
+
+def _choice_key(run: ParticleRun) -> np.ndarray:
+    """What :func:`backward_pass` minimises first: the final mode that holds most weight, then the crossings.
+
+    A final particle of the other mode (on the plan or off it) counts as crossing more than any of the winner's.
+    """
+    ncross = run.cloud.ncross.astype(np.int64)
+    free = run.cloud.free
+    if not free.any():
+        return ncross
+    off_wins = float(run.w[free].sum()) > 0.5
+    return ncross + np.where(free != off_wins, int(ncross.max()) + 1, 0)
+
+
+def _on_plan_runs(off_map: np.ndarray) -> list[tuple[int, int]]:
+    """The runs of steps on the plan: (first step, one past the last), the steps ``a..b-1`` (track points ``a..b``)."""
+    on = np.r_[False, ~off_map, False]
+    return list(zip(np.flatnonzero(on[1:] & ~on[:-1]).tolist(), np.flatnonzero(~on[1:] & on[:-1]).tolist(),
+                    strict=True))
+
+
+def _crossings_on_plan(plans: list, xy: np.ndarray, lv: np.ndarray, off_map: np.ndarray) -> int:
+    """:func:`output_crossings` over the steps on the plan (a step off it is not held to the plan's walls)."""
+    if not off_map.any():
+        return output_crossings(plans, xy, lv)
+    return sum(output_crossings(plans, xy[a:b + 1], lv[a:b + 1]) for a, b in _on_plan_runs(off_map))
+
+
+def _keep_inside_on_plan(plans: list, xy: np.ndarray, lv: np.ndarray, off_map: np.ndarray,
+                         ) -> tuple[np.ndarray, int, list[tuple[float, float]]]:
+    """:func:`keep_inside` on each run of steps on the plan; the steps off it stay as the particles took them."""
+    if not off_map.any():
+        return keep_inside(plans, xy, lv)
+    out = xy.copy()
+    moved = 0
+    passages: list[tuple[float, float]] = []
+    for a, b in _on_plan_runs(off_map):
+        part, n, pas = keep_inside(plans, out[a:b + 1], lv[a:b + 1])
+        out[a:b + 1] = part
+        moved += n
+        passages += pas
+    return out, moved, passages
+
+
+def _walls_crossed_off_plan(plans: list, xy: np.ndarray, lv: np.ndarray, off_map: np.ndarray,
+                            ) -> list[tuple[float, float]]:
+    """Where the steps off the plan go through a wall from its walkable area into its walkable area: passages."""
+    import shapely
+
+    out: list[tuple[float, float]] = []
+    for i in np.flatnonzero(off_map):
+        if lv[i] != lv[i + 1]:
+            continue
+        fp, a, b = plans[lv[i]], xy[i], xy[i + 1]
+        if not (fp.segments_cross(a[None], b[None])[0] and fp.contains_xy(a[0], a[1]) and fp.contains_xy(b[0], b[1])):
+            continue
+        on_wall = shapely.get_coordinates(shapely.intersection(fp.wall_lines, shapely.linestrings([a, b])))
+        at = on_wall[np.argmin(np.hypot(*(on_wall - a).T))] if len(on_wall) else 0.5 * (a + b)
+        out.append((float(at[0]), float(at[1])))
+    return out
+
+
+def _offmap_warning(off_map: np.ndarray) -> str:
+    """The warning that names the stretches of the track off the plan."""
+    d = np.diff(np.r_[0, off_map.astype(np.int8), 0])
+    runs = list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1) - 1, strict=True))
+    where = ", ".join(f"{a}-{b}" if b > a else f"{a}" for a, b in runs[:5]) + (
+        f" and {len(runs) - 5} more" if len(runs) > 5 else "")
+    return (f"map matching: {int(off_map.sum())} of {len(off_map)} steps left the plan's walkable area and follow "
+            f"dead reckoning there (steps {where}): the plan may miss a door or an area the walk went through")

@@ -69,6 +69,15 @@ class MatchConfig:
         cloud that is lost took a wrong corridor some steps ago, or the walk left the plan's
         walkable area; the next steps' walls choose between the hypotheses. 0: all around the best
         particle.
+    offmap_switch : float
+        Per step, the probability that a particle leaves the plan (becomes free: it follows dead
+        reckoning, the walls and the walkable area do not weigh it) or, standing in the walkable
+        area, comes back to it: the off-map hypothesis for walks where the plan is incomplete
+        (undrawn doors, missing areas). 0: no off-map hypothesis (the filter before it).
+    offmap_weight : float
+        The likelihood of a free particle's step, against 1 for a step on the plan that crosses
+        nothing: the plan predicts a walk that keeps to it, the off-map hypothesis predicts nothing,
+        so it wins only where the plan's particles keep crossing walls or standing outside.
     max_step_m : float
         Longest move a particle makes in one step, m (longer strides are clipped).
     wall_index : {"grid", "strtree"}
@@ -101,6 +110,8 @@ class MatchConfig:
     lost_steps: int = 3
     reseed_radius_m: float = 3.0
     reseed_dr_share: float = 0.5
+    offmap_switch: float = 0.01
+    offmap_weight: float = 0.4
     max_step_m: float = 2.5
     keep_inside: bool = True
     wall_index: str = "grid"
@@ -119,7 +130,8 @@ class MatchConfig:
                 continue
             if not (isinstance(v, int | float) and math.isfinite(v) and 0 <= v <= 1e4):
                 bad(name, "a finite number >= 0")
-        for name in ("crossing_weight", "outside_weight", "resample_ess", "lost_fraction", "reseed_dr_share"):
+        for name in ("crossing_weight", "outside_weight", "resample_ess", "lost_fraction", "reseed_dr_share",
+                     "offmap_switch", "offmap_weight"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and 0 <= v <= 1):
                 bad(name, "a number in [0, 1]")
@@ -146,11 +158,16 @@ class MatchReport:
     stride_scale, stride_scale_sigma : float
         Final weighted mean and spread of the stride scale.
     crossings : int
-        Steps of the output track that cross a wall or leave the walkable area.
+        Steps of the output track on the plan that cross a wall or leave the walkable area (the
+        steps off it, ``offmap_steps``, are not held to its walls).
     shortened : int
         Steps of the chosen ancestry moved back inside the plan (``keep_inside``).
     crossings_before : int
         Crossings of the chosen ancestry before that.
+    offmap_steps : int
+        Steps of the output track off the plan (``MatchConfig.offmap_switch``): its ancestry
+        followed dead reckoning there, and the plan's walls did not hold it (nor are those steps
+        moved back inside).
     passages : tuple of (x, y)
         Where the track still goes through a wall (the particles did, and the track could not
         follow them otherwise): doors the plan may not draw, map metres.
@@ -177,6 +194,7 @@ class MatchReport:
     warnings: tuple[str, ...] = ()
     shortened: int = 0
     crossings_before: int = 0
+    offmap_steps: int = 0
     passages: tuple[tuple[float, float], ...] = ()
     clouds: tuple[tuple[int, np.ndarray], ...] = ()
 
@@ -190,6 +208,7 @@ class MatchReport:
             "crossings": self.crossings,
             "crossings_before_shortening": self.crossings_before,
             "shortened_steps": self.shortened,
+            "offmap_steps": self.offmap_steps,
             "passages_m": [[round(x, 2), round(y, 2)] for x, y in self.passages],
             "reseeds": list(self.reseeds),
             "resamples": self.resamples,

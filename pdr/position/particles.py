@@ -34,11 +34,19 @@ class Cloud:
     ncross: np.ndarray  # steps that crossed a wall or stood outside, along its ancestry
     level: np.ndarray  # index into the venue's levels
     linked: np.ndarray  # stood in a connector to the target level during the current floor change
+    free: np.ndarray  # off the plan: follows dead reckoning, the walls do not weigh it (``MatchConfig.offmap_switch``)
+
+    FIELDS = ("x", "y", "off", "scale", "inside", "ncross", "level", "linked", "free")
 
     def take(self, idx: np.ndarray) -> None:
         """Keep the particles ``idx`` (in that order, with repeats)."""
-        for name in ("x", "y", "off", "scale", "inside", "ncross", "level", "linked"):
+        for name in self.FIELDS:
             setattr(self, name, getattr(self, name)[idx])
+
+    def keep_where(self, mask: np.ndarray, other: Cloud) -> None:
+        """Take ``other``'s particles where ``mask`` is set (in place)."""
+        for name in self.FIELDS:
+            getattr(self, name)[mask] = getattr(other, name)[mask]
 
 
 def _mark_linked(venue: Any, cloud: Cloud) -> None:
@@ -159,6 +167,8 @@ class ParticleRun:
         self.hist_x = np.empty((m, n), dtype=np.float32)
         self.hist_y = np.empty((m, n), dtype=np.float32)
         self.hist_level = np.empty((m, n), dtype=np.int8) if self.multi else None
+        self.hist_free = np.zeros((m, n), dtype=bool)
+        self.free_share = np.zeros(m)  # the off-map hypothesis' weight after each step
         self.parent = np.empty((m, n), dtype=np.int32)
         self.ident = np.arange(n, dtype=np.int32)
         self.sigma = np.empty(m)
@@ -197,7 +207,7 @@ class ParticleRun:
             off=off0 + np.radians(off_sigma_deg) * rng.standard_normal(n),
             scale=np.clip(scale0 + scale_sigma * rng.standard_normal(n), lo, hi),
             inside=self.inside_of(lv, x, y), ncross=np.zeros(n, dtype=np.int32), level=lv,
-            linked=np.zeros(n, dtype=bool),
+            linked=np.zeros(n, dtype=bool), free=np.zeros(n, dtype=bool),
         )
 
     def start(self, xy: tuple[float, float], level: int, known: bool) -> str | None:
@@ -222,12 +232,25 @@ class ParticleRun:
         """Step ``k``'s move of every particle (ψ = ψ_k + δ + ε_ψ, L = L_k s (1 + ε_L)): the new positions."""
         cfg, cloud, n = self.cfg, self.cloud, self.n
         lo, hi = cfg.scale_range
+        if cfg.offmap_switch > 0:
+            self.switch_mode()
         noise = self.rng.standard_normal((4, n), dtype=np.float32)
         cloud.off += self.walk_off * noise[2]
         cloud.scale = np.clip(cloud.scale + cfg.scale_walk * noise[3], lo, hi)
         h = self.psi[k] + cloud.off + self.sig_psi[k] * noise[0]
         step = np.minimum(self.stride_m[k] * cloud.scale * (1.0 + cfg.stride_noise * noise[1]), cfg.max_step_m)
         return cloud.x + step * np.sin(h), cloud.y + step * np.cos(h)
+
+    def switch_mode(self) -> None:
+        """The mode's Markov move: each particle leaves the plan, or comes back to it, with ``offmap_switch``.
+
+        Only a particle in the walkable area comes back (one outside it would be on the plan and outside).
+        """
+        cloud = self.cloud
+        flip = self.rng.random(self.n) < self.cfg.offmap_switch
+        flip &= ~cloud.free | cloud.inside
+        if flip.any():
+            cloud.free = cloud.free ^ flip
 
     def wall_hits(self, nx: np.ndarray, ny: np.ndarray) -> np.ndarray:
         """Which particles' moves to (nx, ny) cross a wall of their level."""
@@ -254,12 +277,22 @@ class ParticleRun:
         # a crossing that ends outside, or crosses an interior wall, costs; coming back in does not
         bad = hit & (was_inside | ~cloud.inside)
         out = ~cloud.inside
+        free = cloud.free
+        any_free = bool(free.any())
+        if any_free:  # off the plan, the walls do not weigh: the step costs offmap_weight instead
+            bad &= ~free
+            out &= ~free
         stray = 0.0
         if bad.any() or out.any():
             strayed = bad | out
             stray = float(self.w[strayed].sum())  # of the weight before this step's evidence
+            if any_free:  # the share of the plan hypothesis' weight
+                on = float(self.w[~free].sum())
+                stray = stray / on if on > 0 else 0.0
             self.w = self.w * np.where(bad, cfg.crossing_weight, 1.0) * np.where(out, cfg.outside_weight, 1.0)
             cloud.ncross += strayed
+        if any_free:
+            self.w = self.w * np.where(free, cfg.offmap_weight, 1.0)
         if floor_step:
             _mark_linked(self.venue, cloud)
             if self.change[k] != 0:
@@ -277,9 +310,11 @@ class ParticleRun:
         self.hist_x[k], self.hist_y[k] = cloud.x, cloud.y
         if self.hist_level is not None:
             self.hist_level[k] = cloud.level
+        self.hist_free[k] = cloud.free
         total = float(self.w.sum())
         w = self.w / total if total > 0 else np.full(n, 1.0 / n)
         self.w = w
+        self.free_share[k] = weighted_sum(w, cloud.free)
         mx, my = weighted_sum(w, cloud.x), weighted_sum(w, cloud.y)
         self.sigma[k] = math.sqrt(max(weighted_sum(w, (cloud.x - mx) ** 2 + (cloud.y - my) ** 2), 0.0))
         self.mean_xy[k] = mx, my
@@ -293,26 +328,41 @@ class ParticleRun:
     def reseed(self, k: int) -> None:
         """The cloud is lost: a fresh, wider one around the best particle and the dead-reckoning anchors.
 
-        The history keeps the best particle as the parent of every fresh one.
+        The history keeps the best particle as the parent of every fresh one. The off-map particles
+        (``Cloud.free``) are not lost (the walls do not weigh them): they stay, with their weight;
+        the fresh ones share the rest.
         """
         cfg, cloud, w = self.cfg, self.cloud, self.w
         self.reseeds.append(k)
-        j = int(np.argmax(w))
-        ang = float(np.angle(np.sum(w * np.exp(1j * cloud.off))))
-        sc = weighted_sum(w, cloud.scale)
+        keep = cloud.free if not cloud.free.all() else np.zeros(self.n, dtype=bool)
+        n_keep = int(keep.sum())
+        w_on = np.where(keep, 0.0, w) if n_keep else w
+        if n_keep and w_on.sum() <= 0:
+            w_on = np.where(keep, 0.0, 1.0)
+        w_on = w_on / w_on.sum()
+        j = int(np.argmax(w_on))
+        ang = float(np.angle(np.sum(w_on * np.exp(1j * cloud.off))))
+        sc = weighted_sum(w_on, cloud.scale)
         fresh = self.seed((float(cloud.x[j]), float(cloud.y[j])), int(cloud.level[j]), cfg.reseed_radius_m,
                           ang, 2.0 * cfg.offset_sigma_deg, sc, 2.0 * self.scale_sigma)
+        new = ~keep
         # the history keeps one lineage through a re-seed: every fresh particle descends from j
-        self.parent[k] = j
-        self.hist_x[k], self.hist_y[k] = cloud.x[j], cloud.y[j]
+        self.parent[k] = np.where(keep, self.ident, j)
+        self.hist_x[k, new], self.hist_y[k, new] = cloud.x[j], cloud.y[j]
+        self.hist_free[k, new] = False
         if self.hist_level is not None:
-            self.hist_level[k] = cloud.level[j]
+            self.hist_level[k, new] = cloud.level[j]
         if cfg.reseed_dr_share > 0:
             self._place_dr(k, fresh)
         fresh.ncross[:] = cloud.ncross[j]
         fresh.linked[:] = cloud.linked[j]
+        if n_keep:
+            fresh.keep_where(keep, cloud)
+            self.w = np.where(keep, w, max(1.0 - float(w[keep].sum()), 0.0) / (self.n - n_keep))
+            self.w = self.w / self.w.sum()
+        else:
+            self.w = np.full(self.n, 1.0 / self.n)
         self.cloud = fresh
-        self.w = np.full(self.n, 1.0 / self.n)
         self.lost = 0
 
     def dr_anchors(self, k: int) -> list[tuple[float, float, float, float]]:
@@ -387,6 +437,16 @@ class ParticleRun:
             if k > 0:
                 j = int(self.parent[k - 1, j])
         return lv_path
+
+    def mode_path(self, j_end: int) -> np.ndarray:
+        """Whether each step was off the plan (``Cloud.free``) along the ancestry of final particle ``j_end``."""
+        free = np.zeros(self.m, dtype=bool)
+        j = j_end
+        for k in range(self.m - 1, -1, -1):
+            free[k] = self.hist_free[k, j]
+            if k > 0:
+                j = int(self.parent[k - 1, j])
+        return free
 
     def estimates(self) -> tuple[float, float, float, float]:
         """The final cloud's weighted heading offset (rad) and its circular spread, stride scale and spread."""
