@@ -515,6 +515,10 @@ def _lofo_table(errs: dict, cands: dict, floors: list, seeds: int) -> dict:
     for c, row in tab.items():
         print(f"  {c:<34}" + "".join(f"{row[fl]:>7.2f}" for fl in floors) + f"{np.mean(list(row.values())):>7.2f}"
               f"{max(row.values()):>7.2f}")
+    print("  each seed's P75 (seed 0/1/2...):")
+    for c in cands:
+        print(f"  {c:<34}" + "  ".join(f"{fl} " + "/".join(f"{_pooled_p75(errs, fl, c, s):.2f}" for s in range(seeds))
+                                       for fl in floors))
     held = {}
     for fl in floors:
         best = min(cands, key=lambda c: np.mean([tab[c][f] for f in floors if f != fl]))

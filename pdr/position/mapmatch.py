@@ -30,12 +30,26 @@ particle. A lost cloud took a wrong corridor or a dead end some steps before (wh
 particles were those whose strides fit the wrong place), or the walk left the plan's walkable
 area; the walls of the next steps choose between the hypotheses.
 
+Off the plan: plans miss doors and whole areas. Each particle also has a mode, on the plan or off
+it (``Cloud.free``): an off-map particle moves by the same model, but no wall or walkable area
+weighs it; each of its steps weighs ``offmap_weight`` instead (against 1 for a step on the plan
+that crosses nothing: the plan predicts a walk that keeps to it, the off-map hypothesis predicts
+nothing). Before each step every particle switches mode with probability ``offmap_switch`` (back
+to the plan only from inside its walkable area): a jump-Markov model, whose mode the weights
+decide causally, step by step. While the plan's particles keep their weight the off-map ones
+fade; where they keep crossing walls or standing outside, the off-map share grows and takes the
+cloud. The lost-cloud test counts the plan's particles only; a re-seed keeps the off-map ones
+and their weight.
+
 The output track is the ancestry of the best final particle (a backward pass over the stored
 resampling indices), so each of its steps is a step some particle took, not the cloud's mean
 walking through walls; the per-step position uncertainty is the weighted spread of the cloud
 (the filtering distribution at that step). The final cloud's weighted mean ``δ`` and ``s`` are
 reported (:class:`MatchReport`): how far the calibration, the stride profile and the map's north
-were off.
+were off. The final particle is of the mode that holds most of the final weight; along its
+ancestry the steps off the plan are neither moved back inside nor counted as crossings of the
+plan: they are reported (``offmap_steps``, a warning naming them), and a wall such a step
+crosses between two walkable places as a passage.
 
 Floors: with a :class:`pdr.floorplan.Venue` and barometric floor changes (:mod:`pdr.motion.floors`),
 a particle changes level only where the venue connects the two levels at its position (stairs,
