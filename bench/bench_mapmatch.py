@@ -320,15 +320,15 @@ def _floor_steps(held: str, traces: dict, plans: dict) -> tuple[list, list, floa
 
 #: The matcher's constants chosen leave-one-floor-out by ``--floors --lofo`` (issue 22 item 1): the
 #: candidates, each a set of MatchConfig changes to the defaults (``accuracy_cap_deg`` 8,
-#: ``reseed_dr_share`` 0.5, the off-map hypothesis ``offmap_switch`` 0.01, ``offmap_weight`` 0.4),
-#: which are a candidate too.
+#: ``reseed_dr_share`` 0.5, no off-map hypothesis), which are a candidate too. The off-map ones
+#: (issue 22 item 4): ``offmap_switch`` and ``offmap_weight``.
 LOFO_CANDIDATES = {
-    "no cap, no DR re-seed (before)": {"accuracy_cap_deg": 1e4, "reseed_dr_share": 0.0, "offmap_switch": 0.0},
-    "no off-map (before)": {"offmap_switch": 0.0},
-    "off-map weight 0.3": {"offmap_weight": 0.3},
-    "off-map weight 0.5": {"offmap_weight": 0.5},
-    "off-map weight 0.4, switch 0.03": {"offmap_switch": 0.03},
-    "off-map weight 0.5, switch 0.03": {"offmap_weight": 0.5, "offmap_switch": 0.03},
+    "no cap, no DR re-seed (before)": {"accuracy_cap_deg": 1e4, "reseed_dr_share": 0.0},
+    "off-map weight 0.4, switch 0.01": {"offmap_switch": 0.01, "offmap_weight": 0.4},
+    "off-map weight 0.3, switch 0.01": {"offmap_switch": 0.01, "offmap_weight": 0.3},
+    "off-map weight 0.5, switch 0.01": {"offmap_switch": 0.01, "offmap_weight": 0.5},
+    "off-map weight 0.4, switch 0.03": {"offmap_switch": 0.03, "offmap_weight": 0.4},
+    "off-map weight 0.5, switch 0.03": {"offmap_switch": 0.03, "offmap_weight": 0.5},
     "no cap": {"accuracy_cap_deg": 1e4},
     "cap 5": {"accuracy_cap_deg": 5.0},
     "cap 12": {"accuracy_cap_deg": 12.0},

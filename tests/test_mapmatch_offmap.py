@@ -15,6 +15,9 @@ from pdr.floorplan import FloorPlan
 from pdr.position import StepInput
 from pdr.position.mapmatch import MatchConfig, match_steps, setup_run
 
+#: The off-map hypothesis on (the default is off: docs/mapmatching.md says why).
+ON = {"offmap_switch": 0.01, "offmap_weight": 0.4}
+
 #: East 28 m along a corridor (y 0..2), then north 35 m along x 28..30.
 LEGS_DEG = ((90.0, 40), (0.0, 50))
 
@@ -51,8 +54,8 @@ def test_a_walk_through_a_part_the_plan_misses_is_followed(seed):
     # the walker goes north through the undrawn part: on the plan alone the cloud is held at the
     # corner (every particle going north crosses the boundary) and the track waits there, 8 m behind
     steps, true = _walk(_l_missing_a_part(), seed)
-    pos, rep = match_steps(steps, MatchConfig(seed=seed))
-    held, rep_held = match_steps(steps, MatchConfig(seed=seed, offmap_switch=0.0))
+    pos, rep = match_steps(steps, MatchConfig(seed=seed, **ON))
+    held, rep_held = match_steps(steps, MatchConfig(seed=seed))
     assert _errors_m(pos, true).max() < 2.0
     assert _errors_m(held, true).max() > 5.0  # the filter without the off-map hypothesis
     assert 10 <= rep.offmap_steps <= 40 and rep_held.offmap_steps == 0  # about the 20 steps off the drawing
@@ -65,8 +68,8 @@ def test_a_walk_through_a_part_the_plan_misses_is_followed(seed):
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_a_walk_on_the_drawn_plan_stays_on_it(seed):
     steps, true = _walk(_drawn_l(), seed)
-    pos, rep = match_steps(steps, MatchConfig(seed=seed))
-    before, _ = match_steps(steps, MatchConfig(seed=seed, offmap_switch=0.0))
+    pos, rep = match_steps(steps, MatchConfig(seed=seed, **ON))
+    before, _ = match_steps(steps, MatchConfig(seed=seed))
     assert rep.offmap_steps == 0 and rep.crossings == 0
     assert not any("left the plan" in w for w in rep.warnings)
     assert _errors_m(pos, true).max() < 1.5
@@ -75,7 +78,7 @@ def test_a_walk_on_the_drawn_plan_stays_on_it(seed):
 
 def test_without_the_hypothesis_no_particle_leaves_the_plan():
     steps, _ = _walk(_l_missing_a_part(), 0)
-    run = setup_run(steps, MatchConfig(seed=0, offmap_switch=0.0))
+    run = setup_run(steps, MatchConfig(seed=0))
     run.start(steps.start_xy_m, 0, True)
     for k in range(len(steps.t_s)):
         run.step(k)
@@ -84,7 +87,7 @@ def test_without_the_hypothesis_no_particle_leaves_the_plan():
 
 def test_the_off_map_share_grows_only_where_the_plan_fails():
     steps, _ = _walk(_l_missing_a_part(), 0)
-    run = setup_run(steps, MatchConfig(seed=0))
+    run = setup_run(steps, MatchConfig(seed=0, **ON))
     run.start(steps.start_xy_m, 0, True)
     for k in range(len(steps.t_s)):
         run.step(k)
@@ -94,7 +97,7 @@ def test_the_off_map_share_grows_only_where_the_plan_fails():
 
 def test_a_reseed_keeps_the_off_map_particles_and_their_weight():
     steps, _ = _walk(_l_missing_a_part(), 0)
-    run = setup_run(steps, MatchConfig(seed=0, n_particles=200))
+    run = setup_run(steps, MatchConfig(seed=0, n_particles=200, **ON))
     run.start(steps.start_xy_m, 0, True)
     for k in range(5):
         run.step(k)
@@ -122,7 +125,7 @@ def test_bad_off_map_settings_are_refused(field, value):
 
 def test_the_same_seed_gives_the_same_track_off_the_plan():
     steps, _ = _walk(_l_missing_a_part(), 1)
-    a, _ = match_steps(steps, MatchConfig(seed=4, n_particles=300))
-    b, _ = match_steps(dataclasses.replace(steps), MatchConfig(seed=4, n_particles=300))
+    a, _ = match_steps(steps, MatchConfig(seed=4, n_particles=300, **ON))
+    b, _ = match_steps(dataclasses.replace(steps), MatchConfig(seed=4, n_particles=300, **ON))
     np.testing.assert_array_equal(a.x_m, b.x_m)
 

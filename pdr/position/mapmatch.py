@@ -30,7 +30,8 @@ particle. A lost cloud took a wrong corridor or a dead end some steps before (wh
 particles were those whose strides fit the wrong place), or the walk left the plan's walkable
 area; the walls of the next steps choose between the hypotheses.
 
-Off the plan: plans miss doors and whole areas. Each particle also has a mode, on the plan or off
+Off the plan (opt-in: ``offmap_switch`` > 0; docs/mapmatching.md has its figures and why it is
+not the default): plans miss doors and whole areas. Each particle also has a mode, on the plan or off
 it (``Cloud.free``): an off-map particle moves by the same model, but no wall or walkable area
 weighs it; each of its steps weighs ``offmap_weight`` instead (against 1 for a step on the plan
 that crosses nothing: the plan predicts a walk that keeps to it, the off-map hypothesis predicts

@@ -110,7 +110,7 @@ class MatchConfig:
     lost_steps: int = 3
     reseed_radius_m: float = 3.0
     reseed_dr_share: float = 0.5
-    offmap_switch: float = 0.01
+    offmap_switch: float = 0.0
     offmap_weight: float = 0.4
     max_step_m: float = 2.5
     keep_inside: bool = True
