@@ -428,25 +428,23 @@ class ParticleRun:
         elif 1.0 / weighted_sum(self.w, self.w) < cfg.resample_ess * self.n and k < self.m - 1:
             self.resample(k)
 
-    def level_path(self, j_end: int) -> np.ndarray:
-        """The level index of each step along the ancestry of final particle ``j_end`` (multi-level runs)."""
-        lv_path = np.empty(self.m, dtype=np.int64)
+    def _ancestry(self, hist: np.ndarray, j_end: int) -> np.ndarray:
+        """``hist[k, ·]`` of each step k along the ancestry of final particle ``j_end``."""
+        out = np.empty(self.m, dtype=hist.dtype)
         j = j_end
         for k in range(self.m - 1, -1, -1):
-            lv_path[k] = self.hist_level[k, j]
+            out[k] = hist[k, j]
             if k > 0:
                 j = int(self.parent[k - 1, j])
-        return lv_path
+        return out
+
+    def level_path(self, j_end: int) -> np.ndarray:
+        """The level index of each step along the ancestry of final particle ``j_end`` (multi-level runs)."""
+        return self._ancestry(self.hist_level, j_end).astype(np.int64)
 
     def mode_path(self, j_end: int) -> np.ndarray:
         """Whether each step was off the plan (``Cloud.free``) along the ancestry of final particle ``j_end``."""
-        free = np.zeros(self.m, dtype=bool)
-        j = j_end
-        for k in range(self.m - 1, -1, -1):
-            free[k] = self.hist_free[k, j]
-            if k > 0:
-                j = int(self.parent[k - 1, j])
-        return free
+        return self._ancestry(self.hist_free, j_end).astype(bool)
 
     def estimates(self) -> tuple[float, float, float, float]:
         """The final cloud's weighted heading offset (rad) and its circular spread, stride scale and spread."""
