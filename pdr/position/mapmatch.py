@@ -258,11 +258,15 @@ def _choice_key(run: ParticleRun) -> np.ndarray:
     return ncross + np.where(free != off_wins, int(ncross.max()) + 1, 0)
 
 
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """The runs of set steps of ``mask``: (first step, one past the last)."""
+    d = np.diff(np.r_[0, mask.astype(np.int8), 0])
+    return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist(), strict=True))
+
+
 def _on_plan_runs(off_map: np.ndarray) -> list[tuple[int, int]]:
     """The runs of steps on the plan: (first step, one past the last), the steps ``a..b-1`` (track points ``a..b``)."""
-    on = np.r_[False, ~off_map, False]
-    return list(zip(np.flatnonzero(on[1:] & ~on[:-1]).tolist(), np.flatnonzero(~on[1:] & on[:-1]).tolist(),
-                    strict=True))
+    return _runs(~off_map)
 
 
 def _crossings_on_plan(plans: list, xy: np.ndarray, lv: np.ndarray, off_map: np.ndarray) -> int:
@@ -308,8 +312,7 @@ def _walls_crossed_off_plan(plans: list, xy: np.ndarray, lv: np.ndarray, off_map
 
 def _offmap_warning(off_map: np.ndarray) -> str:
     """The warning that names the stretches of the track off the plan."""
-    d = np.diff(np.r_[0, off_map.astype(np.int8), 0])
-    runs = list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1) - 1, strict=True))
+    runs = [(a, b - 1) for a, b in _runs(off_map)]
     where = ", ".join(f"{a}-{b}" if b > a else f"{a}" for a, b in runs[:5]) + (
         f" and {len(runs) - 5} more" if len(runs) > 5 else "")
     return (f"map matching: {int(off_map.sum())} of {len(off_map)} steps left the plan's walkable area and follow "

@@ -310,11 +310,12 @@ class ParticleRun:
         self.hist_x[k], self.hist_y[k] = cloud.x, cloud.y
         if self.hist_level is not None:
             self.hist_level[k] = cloud.level
-        self.hist_free[k] = cloud.free
         total = float(self.w.sum())
         w = self.w / total if total > 0 else np.full(n, 1.0 / n)
         self.w = w
-        self.free_share[k] = weighted_sum(w, cloud.free)
+        if self.cfg.offmap_switch > 0:  # else no particle is ever free: the history's zeros stand
+            self.hist_free[k] = cloud.free
+            self.free_share[k] = weighted_sum(w, cloud.free)
         mx, my = weighted_sum(w, cloud.x), weighted_sum(w, cloud.y)
         self.sigma[k] = math.sqrt(max(weighted_sum(w, (cloud.x - mx) ** 2 + (cloud.y - my) ** 2), 0.0))
         self.mean_xy[k] = mx, my
