@@ -184,9 +184,9 @@ def test_housekeeping_goes_on_after_one_recording_fails(tmp_path):
             await asyncio.sleep(1.2)  # a housekeeping second: a's flush raises
             assert (await c.post("/push", data=json.dumps(_msg(0, 0.0, dev="b")))).status == 200
             cfg.idle_expiry_s = 0.3
-            for _ in range(30):  # the housekeeping still ends idle sessions
+            for _ in range(100):  # the housekeeping still ends idle sessions (recordings assembled in a thread)
                 await asyncio.sleep(0.1)
-                if not hub.sessions:
+                if not hub.sessions and len(hub.ended) + len(hub.failed) >= 2:
                     break
             return list(hub.sessions), list(hub.ended), list(hub.failed)
 
