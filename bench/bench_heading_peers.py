@@ -115,6 +115,12 @@ CANDIDATES: list[tuple[str, str, dict]] = [
     ("max_field_dev_ut", "25", {"fusion": {"max_field_dev_ut": 25.0}}),
     ("max_dip_dev_deg", "6", {"fusion": {"max_dip_dev_deg": 6.0}}),
     ("max_dip_dev_deg", "25", {"fusion": {"max_dip_dev_deg": 25.0}}),
+    # the band about the World Magnetic Model's dip (default 12° smoothed, 25° causal: both in the group)
+    ("model_dip_dev_deg", "12", {"fusion": {"model_dip_dev_deg": 12.0}}),
+    ("model_dip_dev_deg", "18", {"fusion": {"model_dip_dev_deg": 18.0}}),
+    ("model_dip_dev_deg", "25", {"fusion": {"model_dip_dev_deg": 25.0}}),
+    ("model_dip_dev_deg", "40", {"fusion": {"model_dip_dev_deg": 40.0}}),
+    ("model_dip_dev_deg", "off", {"fusion": {"model_dip_dev_deg": 180.0}}),
     ("dt_s", "0.25", {"fusion": {"dt_s": 0.25}}),
     ("dt_s", "1.0", {"fusion": {"dt_s": 1.0}}),
     ("tumble_sigma_per_rad", "0.02", {"fusion": {"tumble_sigma_per_rad": 0.02}}),
@@ -706,21 +712,22 @@ def merge(parts: list[dict]) -> dict:
 
 
 def tune(floors: list[str], trials: list[str], jobs: int, markdown: bool, ms: dict, br: dict,
-         base: dict | None = None, only: list[str] | None = None) -> None:
+         base: dict | None = None, only: list[str] | None = None, column: str = "pdr") -> None:
     """Per group of :data:`CANDIDATES`: the value chosen without the held-out unit, and its held-out figure.
 
     ``base``: overrides every candidate starts from (a prototype's ``feed``: constants chosen given
-    that change; the "default" row is then the prototype alone); ``only``: these groups.
+    that change; the "default" row is then the prototype alone); ``only``: these groups; ``column``:
+    the MS column tuned (``pdr causal``: the streaming provider's constants; BROAD is always the provider).
     """
     groups = {g: [(lab, merge([base or {}, o])) for lab, o in v] for g, v in _groups().items() if not only or g in only}
     cands = [("default", "default", dict(base or {}))] + [(g, lab, o) for g in groups for lab, o in groups[g][1:]]
     if floors:
-        tasks = [("pdr", o, fl, True) for _, _, o in cands for fl in floors]
+        tasks = [(column, o, fl, True) for _, _, o in cands for fl in floors]
         got = pool_map(ms_task, tasks, jobs)
         res = {(g, lab): {fl: got[i * len(floors) + j] for j, fl in enumerate(floors)}
                for i, (g, lab, _) in enumerate(cands)}
         _report(groups, res, floors, "MS", "P75 m", lambda r: r["p75_m"], lambda r: r["inner_p75_m"], markdown,
-                lambda merged: pool_map(ms_task, [("pdr", merged[fl], fl, False) for fl in floors], jobs),
+                lambda merged: pool_map(ms_task, [(column, merged[fl], fl, False) for fl in floors], jobs),
                 lambda r: r["p75_m"], extra=lambda r: r["mean_m"])
     if trials:
         tasks = [(t, o, ("pdr",)) for _, _, o in cands for t in trials]
@@ -916,6 +923,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--try", dest="try_", nargs="+", metavar="GROUP=LABEL",
                     help="score these candidates held out beside the defaults (e.g. tilt.tau_s=3, feed=vqf-tilt)")
     ap.add_argument("--groups", nargs="+", help="--tune: only these groups of CANDIDATES")
+    ap.add_argument("--tune-column", choices=["pdr", "pdr causal"], default="pdr",
+                    help="--tune: the MS column whose constants are chosen (BROAD is always the provider)")
     ap.add_argument("--diagnose", action="store_true", help="tilt, field and gyro errors; prototypes of changes")
     ap.add_argument("--tune-accuracy", action="store_true",
                     help="accuracy_scale leave-one-trial-out on BROAD, then walking_sigma_deg leave-one-floor-out on MS")
@@ -970,7 +979,8 @@ def main(argv: list[str] | None = None) -> int:
     if a.tune_os_window and floors:
         tune_os_window([float(x) for x in a.tune_os_window.split(",")], floors, a.jobs, a.markdown)
     if a.tune:
-        tune(floors, trials, a.jobs, a.markdown, ms, br, {"feed": a.tune_base} if a.tune_base else None, a.groups)
+        tune(floors, trials, a.jobs, a.markdown, ms, br, {"feed": a.tune_base} if a.tune_base else None, a.groups,
+             a.tune_column)
     print(f"\nrun time {time.perf_counter() - t_start:.0f} s (--jobs {a.jobs})")
     return 0
 

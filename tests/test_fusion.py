@@ -156,6 +156,45 @@ def test_config_checks():
         FusionConfig(dt_s=0)
     with pytest.raises(ConfigError, match="min_accept_fraction"):
         FusionConfig(min_accept_fraction=2)
+    for bad in (0.0, -3.0, float("nan"), 181.0, "12"):
+        with pytest.raises(ConfigError, match="model_dip_dev_deg"):
+            FusionConfig(model_dip_dev_deg=bad)
+        with pytest.raises(ConfigError, match="max_dip_dev_deg"):
+            FusionConfig(max_dip_dev_deg=bad)
+    assert (FusionConfig().model_dip_band_deg, FusionConfig(smooth=False).model_dip_band_deg) == (12.0, 25.0)
+    assert FusionConfig(smooth=False, model_dip_dev_deg=7.0).model_dip_band_deg == 7.0
+
+
+def _dip_off_the_model(place, when, off_deg):
+    """A turning flat phone whose field has the model's strength; its dip the model's for 50 s, then ``off_deg`` lower."""
+    from pdr.geomag import earth_field
+
+    f = earth_field(*place, when)
+    t, h = _turning(120.0)
+    dip = np.radians(np.where(t < 50, f.inclination_deg, f.inclination_deg - off_deg))
+    field = np.column_stack([np.zeros(t.size), f.total_ut * np.cos(dip), -f.total_ut * np.sin(dip)])  # ENU
+    return t, h, _flat(h, t, extra_enu_ut=field - [0.0, B_H, -B_Z], noise_deg=3.0)
+
+
+def test_the_causal_filter_takes_a_dip_18_deg_off_the_model_and_the_smoother_does_not():
+    """The model's dip band: 25° causal, 12° smoothed (FusionConfig.model_dip_band_deg); the recording's own dip: 12°."""
+    import datetime as dt
+
+    place, when = (30.27, 120.16), dt.datetime(2019, 11, 25, tzinfo=dt.timezone.utc)  # the MS mall, its dates
+    t, h, (a, g, m) = _dip_off_the_model(place, when, 18.0)
+
+    def disturbed_share(fusion, place=place):
+        cfg = ProviderConfig(reorder_window_s=0.0, gyro_bias=None, when_utc=when, fusion=fusion)
+        b = replay_heading(a, g, mag=m, config=cfg, place=place, smooth=fusion.smooth)
+        off = (b.t_s > 55) & (b.t_s < 90)  # (after ~100 s the running median has the new dip)
+        return float(b.disturbed[off].mean())
+
+    assert disturbed_share(FusionConfig(smooth=False)) < 0.1  # within 25° of the model's dip: taken
+    assert disturbed_share(FusionConfig(smooth=False, model_dip_dev_deg=12.0)) > 0.9
+    assert disturbed_share(FusionConfig()) > 0.9  # smoothed: 12°
+    # without a place the reference is the recording's running dip: 12° (max_dip_dev_deg) causal too
+    assert disturbed_share(FusionConfig(smooth=False), place=None) > 0.9
+    assert disturbed_share(FusionConfig(smooth=False, max_dip_dev_deg=25.0), place=None) < 0.1
 
 
 def test_smoother_matches_the_matrix_rts():

@@ -46,7 +46,11 @@ import numpy as np
 
 from pdr.errors import ConfigError
 
-__all__ = ["FusionConfig", "HeadingFilter", "rts_smooth"]
+__all__ = ["DIP_BAND_CAUSAL_DEG", "DIP_BAND_SMOOTHED_DEG", "FusionConfig", "HeadingFilter", "rts_smooth"]
+
+#: The field check's dip band about the model's dip by default, deg (:attr:`FusionConfig.model_dip_band_deg`)
+DIP_BAND_SMOOTHED_DEG = 12.0
+DIP_BAND_CAUSAL_DEG = 25.0
 
 
 @dataclass(frozen=True)
@@ -68,7 +72,11 @@ class FusionConfig:
     max_field_dev_ut : float
         Largest accepted |‖B‖ − expected total field|, µT.
     max_dip_dev_deg : float
-        Largest accepted |dip − expected inclination|, deg.
+        Largest accepted |dip − expected inclination|, deg, where the reference is the recording's
+        own (a 3-D calibration's fitted dip, or the running median).
+    model_dip_dev_deg : float or None
+        The same band where the reference is the World Magnetic Model's dip, deg. None (the
+        default): :attr:`model_dip_band_deg`, 12° for the smoothed batch and 25° for the causal filter.
     min_accept_fraction : float
         Fewest accepted samples in an interval for it to update the filter.
     gate_sigma : float
@@ -107,6 +115,7 @@ class FusionConfig:
     initial_bias_sigma_deg_s: float = 0.1
     max_field_dev_ut: float = 12.0
     max_dip_dev_deg: float = 12.0
+    model_dip_dev_deg: float | None = None
     min_accept_fraction: float = 0.3
     gate_sigma: float = 3.0
     reset_after_s: float = 10.0
@@ -127,6 +136,27 @@ class FusionConfig:
                 raise ConfigError(f"fusion.{name}: expected > 0, found {getattr(self, name)}")
         if not 0 <= self.min_accept_fraction <= 1:
             raise ConfigError(f"fusion.min_accept_fraction: expected 0..1, found {self.min_accept_fraction}")
+        for name, d in (("max_dip_dev_deg", self.max_dip_dev_deg), ("model_dip_dev_deg", self.model_dip_dev_deg)):
+            if d is None and name == "model_dip_dev_deg":
+                continue  # the default band (model_dip_band_deg)
+            if not (isinstance(d, (int, float)) and math.isfinite(d) and 0 < d <= 180):
+                raise ConfigError(f"fusion.{name}: expected 0 to 180 deg, found {d!r}")
+
+    @property
+    def model_dip_band_deg(self) -> float:
+        """The dip band about the World Magnetic Model's dip, deg: ``model_dip_dev_deg``, else 12° smoothed and 25° causal.
+
+        Indoors the dip often sits outside a 12° band of the model's for tens of seconds (steel);
+        a causal filter that refuses the compass that long has only the gyroscope, while the
+        smoother bridges the gap with the compass after it. Each default was chosen
+        leave-one-floor-out on the five MS site1 floors for its own column
+        (``bench/bench_heading_peers.py --no-broad --tune --groups model_dip_dev_deg``, and with
+        ``--tune-column "pdr causal"``); the figures are in ``docs/heading-provider.md``. A reference
+        the recording gave itself keeps ``max_dip_dev_deg``.
+        """
+        if self.model_dip_dev_deg is not None:
+            return float(self.model_dip_dev_deg)
+        return DIP_BAND_SMOOTHED_DEG if self.smooth else DIP_BAND_CAUSAL_DEG
 
 
 def rts_smooth(xs: np.ndarray, ps: np.ndarray, xp: np.ndarray, pp: np.ndarray, dt: np.ndarray):

@@ -207,9 +207,11 @@ class HeadingProvider:
         self._dropped = 0  # samples dropped at a full reorder buffer (MAX_PENDING)
         self.reference, label, mb, md = resolve_reference(cfg, place, floorplan)
         exp_b, self.field_source = expected_field(calibration, mb)
+        md_is_model = True  # the dip, where known, is the World Magnetic Model's
         if self.field_source == "calibration" and calibration.quality is not None and (
                 calibration.quality.dip_deg is not None and math.isfinite(calibration.quality.dip_deg)):
             md = float(calibration.quality.dip_deg)  # the accepted fit's own dip, not the model's
+            md_is_model = False
         if calibration is not None and calibration.azimuth_input != "tilt":
             exp_b, md = None, None  # a 2-D calibration: its horizontal field, checked against its running median
             self.field_source = "running"
@@ -223,7 +225,7 @@ class HeadingProvider:
         # reorder buffer and its rows (it grows); _par, _st and _rows are views of it
         self._buf = step.provider_buffer(_capacity(cfg.reorder_window_s))
         self._views()
-        self._par[:] = pack_parameters(step, cfg, calibration, off, exp_b, md)
+        self._par[:] = pack_parameters(step, cfg, calibration, off, exp_b, md, md_is_model)
         self._refine = bool(self._par[step.P_REF_ON])  # False: the refinement compiled out
         self._refiner = None
         if self._refine:

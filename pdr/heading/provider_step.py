@@ -15,9 +15,13 @@ import numpy as np
 __all__ = ["compiled_entry", "pack_parameters"]
 
 
-def pack_parameters(step, cfg, calibration, off: float, exp_b: float | None,  # noqa: ANN001
-                    exp_d: float | None) -> np.ndarray:
-    """The provider's options as the step's parameter vector (:mod:`pdr.heading_step` layout)."""
+def pack_parameters(step, cfg, calibration, off: float, exp_b: float | None,  # noqa: ANN001, PLR0913
+                    exp_d: float | None, exp_d_is_model: bool = True) -> np.ndarray:
+    """The provider's options as the step's parameter vector (:mod:`pdr.heading_step` layout).
+
+    ``exp_d``: the expected dip, deg, the World Magnetic Model's (``exp_d_is_model``: checked within
+    ``FusionConfig.model_dip_band_deg``) or a calibration's own (within ``max_dip_dev_deg``).
+    """
     par = step.new_par()
     tc = cfg.tilt
     step.set_tilt(par, tc.tau_s, tc.acc_band_mps2, tc.rate_scale_radps, tc.max_gyro_dt_s, tc.inertial_tau_s, tc.raw_agree_deg)
@@ -56,6 +60,7 @@ def pack_parameters(step, cfg, calibration, off: float, exp_b: float | None,  # 
     step.set_filter(par, fu.sigma_heading_deg_per_sqrt_s, fu.sigma_bias_deg_s_per_sqrt_s, fu.gate_sigma,
                     fu.reset_after_s, fu.initial_bias_sigma_deg_s)
     par[step.P_CK_TOL_B], par[step.P_CK_TOL_D] = float(fu.max_field_dev_ut), float(fu.max_dip_dev_deg)
+    par[step.P_CK_TOL_D_MODEL] = fu.model_dip_band_deg if exp_d_is_model else float(fu.max_dip_dev_deg)
     par[step.P_FIELD_TURN_DEG], par[step.P_FIELD_TAU] = float(fu.field_turn_max_deg), float(fu.field_turn_tau_s)
     par[step.P_FIELD_TURN_COS] = math.cos(math.radians(fu.field_turn_max_deg))  # the band as a cosine (no acos a sample)
     if exp_b is not None:

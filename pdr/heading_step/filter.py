@@ -37,6 +37,7 @@ from pdr.heading_step.layout import (
     P_CK_MODEL_D_ON,
     P_CK_TOL_B,
     P_CK_TOL_D,
+    P_CK_TOL_D_MODEL,
     P_CK_WARMUP,
     P_KF_G2,
     P_KF_P11_0,
@@ -49,8 +50,9 @@ from pdr.heading_step.layout import (
 
 
 # A calibrated sample is accepted when | |B| − B_ref | ≤ max_field_dev_ut and | dip − dip_ref | ≤
-# max_dip_dev_deg. The references come from the World Magnetic Model (or a 3-D calibration's own
-# field) when given; the samples seen so far fill running histograms of strength and dip, whose
+# the dip band: P_CK_TOL_D, or P_CK_TOL_D_MODEL while the model's dip is in force (for the World
+# Magnetic Model's dip FusionConfig.model_dip_band_deg, wider in the causal filter). The references
+# come from the World Magnetic Model (or a 3-D calibration's own field) when given; the samples seen so far fill running histograms of strength and dip, whose
 # medians stand in where no model is given; after warmup_samples the running strength also
 # replaces the model's where the two disagree by more than the band (a steel building, an OS
 # calibration reading low: CK_RUNNING). The model's dip is kept (a scale error does not move the
@@ -82,7 +84,8 @@ def check_update(p, s, o, total, dip):
             s[o + CK_N_DIP] += 1.0
     ok = s[o + CK_REF_B_ON] == 0.0 or abs(total - s[o + CK_REF_B]) <= p[P_CK_TOL_B]
     if s[o + CK_REF_D_ON] != 0.0:
-        ok = ok and abs(dip - s[o + CK_REF_D]) <= p[P_CK_TOL_D]
+        model = p[P_CK_MODEL_D_ON] != 0.0 and s[o + CK_REF_D] == p[P_CK_MODEL_D]  # the model's dip in force
+        ok = ok and abs(dip - s[o + CK_REF_D]) <= (p[P_CK_TOL_D_MODEL] if model else p[P_CK_TOL_D])
     return ok
 
 
@@ -120,8 +123,8 @@ def check_close(p, s, o):
         s[o + CK_REF_D], s[o + CK_REF_D_ON] = model_d, 1.0
         if md == md:
             n_d, band = s[o + CK_N_DIP], 0.0
-            lo = max(int((model_d - p[P_CK_TOL_D] + 90.0) / DIP_BIN_DEG), 0)
-            hi = min(int((model_d + p[P_CK_TOL_D] + 90.0) / DIP_BIN_DEG) + 1, DIP_BINS)
+            lo = max(int((model_d - p[P_CK_TOL_D_MODEL] + 90.0) / DIP_BIN_DEG), 0)
+            hi = min(int((model_d + p[P_CK_TOL_D_MODEL] + 90.0) / DIP_BIN_DEG) + 1, DIP_BINS)
             for j in range(lo, hi):
                 band += s[o + CK_HIST_D + j]
             if n_d > 0.0 and band < MODEL_FIT_MIN * n_d:
