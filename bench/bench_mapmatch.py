@@ -334,6 +334,9 @@ LOFO_CANDIDATES = {
     "cap 12": {"accuracy_cap_deg": 12.0},
     "no DR re-seed": {"reseed_dr_share": 0.0},
     "DR re-seed share 0.25": {"reseed_dr_share": 0.25},
+    # the initial heading offset's σ (default 5°): the first steps' direction is the least known
+    "offset σ 10": {"offset_sigma_deg": 10.0},
+    "offset σ 15": {"offset_sigma_deg": 15.0},
 }
 
 _WORK: dict = {}  # what the worker processes read (inherited by fork)

@@ -167,8 +167,9 @@ def test_update_api_labels_and_first_fix():
         t = i * 0.01
         p.update(t, acc=(0.0, 0.0, 9.81), mag=(0.0, 20.0, -40.0))
         est = p.update(t, gyro=(0.0, 0.0, 0.0))
-        if i == 1:
-            assert est.accuracy_deg == 180.0  # no north yet: the first node has not closed
+        if i == 1:  # the filter has no north yet (its first node has not closed): the compass so far, σ 180
+            assert est.heading_deg == pytest.approx(p.reference.declination_deg % 360.0, abs=1e-6)
+            assert est.accuracy_deg == 180.0
     assert est.reference == "true" and not est.disturbed
     assert est.heading_deg == pytest.approx((0.0 + p.reference.declination_deg) % 360.0, abs=1e-6)
     assert est.accuracy_deg < 25.0

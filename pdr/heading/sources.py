@@ -278,9 +278,12 @@ class FusionSource:
             floorplan=ctx.floorplan, smooth=ctx.config.heading.fusion.smooth,
         )
         _, label, decl, mn, _, _ = _reference(ctx)
+        # from the first row with a magnetometer sample behind it, as the provider gives its first estimate
+        # (before it the heading is the gyroscope's from an unknown north; steps there take the first estimate)
+        k = slice(int(np.argmax(b.valid)) if b.valid.any() else 0, None)
         return HeadingTrack(
-            t_s=b.t_s, heading_rad=b.heading_rad, reference=b.reference, source=self.name, magnetometer=name,
-            accuracy_deg=b.accuracy_deg, disturbed=b.disturbed, declination_deg=decl, map_north_deg=mn,
+            t_s=b.t_s[k], heading_rad=b.heading_rad[k], reference=b.reference, source=self.name, magnetometer=name,
+            accuracy_deg=b.accuracy_deg[k], disturbed=b.disturbed[k], declination_deg=decl, map_north_deg=mn,
             accepted_fraction=b.accepted_fraction, refiner=b.refiner,
             info={"field_reference": b.field_source, "running_reference_fraction": round(b.running_reference_fraction, 3),
                   "fusion_nodes_used": round(b.node_used_fraction, 3)},

@@ -169,19 +169,11 @@ def _close_nodes(p, st, t, nodes):
             for i in range(5):
                 nodes[log, N_PSI_P + i] = st[O_KF + KF_PSI + i]
             nodes[log, N_RUNNING] = st[O_CK + CK_RUNNING]
-        n_mag, n_ok = st[O_CO + CO_N_MAG], st[O_CO + CO_N_OK]
-        frac = n_ok / n_mag if n_mag > 0.0 else 0.0
-        if n_ok > 0.0 and frac >= p[P_MIN_FRAC]:
-            cs, sn = st[O_CO + CO_CS], st[O_CO + CO_SN]
-            z = math.atan2(sn, cs) + st[O_CO + CO_G]
-            # R = σ_c² / f, inflated by 1 / R̄² (R̄: mean resultant length of compass − gyro)
-            rbar = math.sqrt(cs * cs + sn * sn) / n_ok
-            kf_update(p, st, O_KF, z, p[P_SIG_C2] / frac / max(rbar, 0.05) ** 2, dt)
-        elif st[O_KF + KF_INIT] == 0.0 and st[O_CO + CO_N_FIN] > 0.0:
-            # no north yet and the field check refuses: a first guess from the compass anyway
-            z = math.atan2(st[O_CO + CO_SN_ALL], st[O_CO + CO_CS_ALL]) + st[O_CO + CO_G]
-            kf_update(p, st, O_KF, z, FIRST_GUESS_VAR, dt)
-            st[O_KF + KF_USED] = 0.0
+        rel, var, accepted = _node_compass(p, st)
+        if var == var:
+            kf_update(p, st, O_KF, rel + st[O_CO + CO_G], var, dt)
+            if not accepted:
+                st[O_KF + KF_USED] = 0.0
         else:
             st[O_KF + KF_USED] = 0.0
         check_close(p, st, O_CK)
@@ -202,18 +194,42 @@ def _close_nodes(p, st, t, nodes):
 
 
 @inner
+def _node_compass(p, st):
+    """The open node's compass so far: (azimuth − gyro turn rad, its variance rad², accepted).
+
+    The accepted samples where they are ``P_MIN_FRAC`` of the node: ``R = σ_c² / f``, inflated by
+    ``1 / R̄²`` (R̄: mean resultant length of compass − gyro). Else, before the first north, every
+    finite sample as a first guess (``FIRST_GUESS_VAR``). Else NaN, NaN: nothing to go on.
+    """
+    n_mag, n_ok = st[O_CO + CO_N_MAG], st[O_CO + CO_N_OK]
+    frac = n_ok / n_mag if n_mag > 0.0 else 0.0
+    if n_ok > 0.0 and frac >= p[P_MIN_FRAC]:
+        cs, sn = st[O_CO + CO_CS], st[O_CO + CO_SN]
+        rbar = math.sqrt(cs * cs + sn * sn) / n_ok
+        return math.atan2(sn, cs), p[P_SIG_C2] / frac / max(rbar, 0.05) ** 2, True
+    if st[O_KF + KF_INIT] == 0.0 and st[O_CO + CO_N_FIN] > 0.0:
+        return math.atan2(st[O_CO + CO_SN_ALL], st[O_CO + CO_CS_ALL]), FIRST_GUESS_VAR, False
+    return np.nan, np.nan, False
+
+
+@inner
 def _estimate(p, st, t, ux, uy, uz, out, r):
     """The estimate after a gyroscope sample, into row ``r`` of ``out`` (``R_*`` columns)."""
     tau = t - st[O_CO + CO_T_NODE]
-    psi = st[O_KF + KF_PSI] + (st[O_CO + CO_G] - st[O_CO + CO_G_NODE]) - st[O_KF + KF_B] * tau + p[P_OFF]
+    if st[O_KF + KF_INIT] != 0.0:  # the filter's heading and 1-σ after the last node
+        psi = st[O_KF + KF_PSI] + (st[O_CO + CO_G] - st[O_CO + CO_G_NODE]) - st[O_KF + KF_B] * tau + p[P_OFF]
+        pv = st[O_KF + KF_P00] - 2.0 * tau * st[O_KF + KF_P01] + tau * tau * st[O_KF + KF_P11] + p[P_KF_QH] * tau
+    else:  # no north yet: the open node's compass so far, as the first fix will take it (σ still 180)
+        rel, pv, _ = _node_compass(p, st)
+        if pv == pv:
+            psi = rel + st[O_CO + CO_G] + p[P_OFF]
+        else:  # no compass sample yet: the gyroscope's turn from an unknown north
+            psi = st[O_CO + CO_G] - st[O_CO + CO_G_NODE] + st[O_KF + KF_PSI] + p[P_OFF]
+        pv = 1e9
     ax, ay, az = st[O_CO + CO_A1], st[O_CO + CO_A1 + 1], st[O_CO + CO_A1 + 2]
     dev = psi if (az == 0.0 and ax == 0.0) else psi - axis_turn(ux, uy, uz, ax, ay, az)
-    if st[O_KF + KF_INIT] != 0.0:  # 1-σ after the last node
-        pv = st[O_KF + KF_P00] - 2.0 * tau * st[O_KF + KF_P01] + tau * tau * st[O_KF + KF_P11] + p[P_KF_QH] * tau
-        acc = p[P_ACC_SCALE] * math.degrees(math.sqrt(pv)) if pv > 0.0 else 0.0  # the σ calibrated (FusionConfig.accuracy_scale)
-        acc = acc if acc < 180.0 else 180.0
-    else:
-        acc = 180.0
+    acc = p[P_ACC_SCALE] * math.degrees(math.sqrt(pv)) if pv > 0.0 else 0.0  # the σ calibrated (FusionConfig.accuracy_scale)
+    acc = acc if acc < 180.0 else 180.0
     out[r, R_T], out[r, R_HEAD_RAD], out[r, R_DEV_RAD], out[r, R_ACC_DEG] = t, psi, dev, acc
     if p[P_ALL_ROWS] == 0.0:  # the provider's degrees (the batch keeps the unwrapped radians)
         h = math.degrees(psi % TWO_PI)  # [0, 360), 360 folded to 0
