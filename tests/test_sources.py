@@ -48,7 +48,9 @@ def test_a_users_heading_source_and_positioner_plug_in(walk):
     try:
         res = run_pipeline(walk, PipelineConfig(heading_source="constant-east"))
         assert res.heading_reference == "grid" and np.allclose(res.heading_deg, 90.0)
-        assert np.allclose(np.diff(res.y_m), 0.0) and np.all(np.diff(res.x_m) > 0)
+        # every step east (a bout's first, the push-off, counts no length: pdr.motion.stride.gait_start_factor)
+        moved = np.diff(res.x_m)
+        assert np.allclose(np.diff(res.y_m), 0.0) and np.all(moved[res.stride_m[1:] > 0] > 0) and moved.sum() > 50
     finally:
         HEADING_SOURCES.pop("constant-east")
 

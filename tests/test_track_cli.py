@@ -27,7 +27,7 @@ def test_track_json_contract(walk_file, capsys):
     assert set(s0) == {"t_s", "x_m", "y_m", "heading_deg", "stride_m", "sigma_m"}
     assert 0 <= s0["heading_deg"] < 360
     sig = [s["sigma_m"] for s in d["steps"]]
-    assert 0 < sig[0] <= sig[-1] < 20
+    assert 0 <= sig[0] <= sig[1] <= sig[-1] < 20 and sig[1] > 0  # (the first step, the push-off, moves nothing)
     # the walk closes its square: the last position is near the start
     assert np.hypot(d["steps"][-1]["x_m"], d["steps"][-1]["y_m"]) < 2.5
 

@@ -9,7 +9,12 @@ by linear least squares:
 - ``kim``:       ``L = K · (mean |a|)^(1/3)`` (``mean_abs_mps2``)
 - ``frequency``: ``L = a · f + b`` with the step frequency ``f = 1/period`` (Hz)
 
-Lengths are clipped to ``[min_m, max_m]`` (default 0.25–1.4 m).
+Lengths are clipped to ``[min_m, max_m]`` (default 0.25–1.4 m), then the first
+:data:`GAIT_START_STEPS` step of every walking bout (the first step, or one after a pause of
+:data:`GAIT_PAUSE_S`) counts :data:`GAIT_START_SCALE` (0) of its length: gait initiation. On the
+110 MS site1 walks, without it the steps up to the first waypoint add up to 16 % more than the
+distance walked (median over the walks, 1 % less on the later segments): the detector's first
+step is the push-off from standing.
 
 A :class:`StrideProfile` holds one model and its parameters for one walker,
 saved as JSON (``pdr profile TRACE... --out PROFILE.json``). It is fitted from
@@ -35,7 +40,8 @@ import numpy as np
 from pdr.errors import ConfigError
 
 __all__ = [
-    "MODELS", "DEFAULT_PARAMS", "StrideProfile", "stride_lengths", "design_matrix", "fit_profile",
+    "MODELS", "DEFAULT_PARAMS", "GAIT_PAUSE_S", "GAIT_START_SCALE", "GAIT_START_STEPS", "StrideProfile",
+    "stride_lengths", "design_matrix", "fit_profile", "gait_start_factor",
 ]
 
 #: Model name -> parameter names, in design-matrix order.
@@ -75,6 +81,39 @@ def design_matrix(
     if model == "frequency":
         return np.column_stack([1.0 / np.asarray(period_s), np.ones(n)])
     raise ConfigError(f"stride model: expected one of {', '.join(MODELS)}, found {model!r}")
+
+
+#: Gait initiation: the first GAIT_START_STEPS steps of a bout count GAIT_START_SCALE of their length; a
+#: step more than GAIT_PAUSE_S after the one before starts a bout. Chosen leave-one-floor-out on MS site1
+#: among 0–4 steps × 0, 0.25, 0.5, 0.7 (``bench/probe_gait_start.py``): one step × 0 on every fold,
+#: held-out mean P75 4.03 m against 4.16 without (the first detected step is the push-off from
+#: standing, which moves the walker little).
+GAIT_START_STEPS = 1
+GAIT_START_SCALE = 0.0
+GAIT_PAUSE_S = 1.5
+
+
+def gait_start_factor(t_s: np.ndarray, before_t_s=()) -> np.ndarray:  # noqa: ANN001
+    """Per step, :data:`GAIT_START_SCALE` for the first :data:`GAIT_START_STEPS` steps of each bout, else 1.
+
+    ``t_s`` (M,) step times, s, non-decreasing; ``before_t_s``: the times of the steps just before
+    them (a live track's committed steps; at least the last ``GAIT_START_STEPS``), so that a bout
+    that began before ``t_s`` is counted on. Nothing before: the first step starts a bout.
+
+    >>> gait_start_factor(np.r_[1.0, 1.5, 2.0, 2.5, 6.0, 6.5, 7.0]).tolist()
+    [0.0, 1.0, 1.0, 1.0, 0.0, 1.0, 1.0]
+    >>> gait_start_factor(np.r_[1.5, 2.0, 9.0], before_t_s=[1.0]).tolist()
+    [1.0, 1.0, 0.0]
+    """
+    t = np.asarray(t_s, dtype=np.float64)
+    hist = np.asarray(before_t_s, dtype=np.float64)[-GAIT_START_STEPS:]
+    allt = np.r_[hist, t]
+    if not allt.size:
+        return np.ones(0)
+    starts = np.r_[True, np.diff(allt) > GAIT_PAUSE_S]
+    idx = np.arange(allt.size)
+    in_bout = idx - np.maximum.accumulate(np.where(starts, idx, 0))  # steps since the bout began
+    return np.where(in_bout < GAIT_START_STEPS, GAIT_START_SCALE, 1.0)[hist.size:]
 
 
 #: Largest plausible single step length, m (clip range and constant model).
@@ -314,7 +353,7 @@ class StrideProfile:
         return cls.from_dict(d, where)
 
 
-def stride_lengths(steps, profile: StrideProfile | None = None) -> np.ndarray:
+def stride_lengths(steps, profile: StrideProfile | None = None, before_t_s=()) -> np.ndarray:  # noqa: ANN001
     """Length of each step, m.
 
     Parameters
@@ -322,22 +361,25 @@ def stride_lengths(steps, profile: StrideProfile | None = None) -> np.ndarray:
     steps : StepEvents
     profile : StrideProfile, optional
         Default: :meth:`StrideProfile.default` (Weinberg).
+    before_t_s : sequence of float
+        Times of the steps before ``steps`` (:func:`gait_start_factor`), s.
 
     Returns
     -------
-    (M,) float, m, clipped to ``[profile.min_m, profile.max_m]``.
+    (M,) float, m, clipped to ``[profile.min_m, profile.max_m]``, the first steps of a bout scaled
+    (:func:`gait_start_factor`).
 
     Examples
     --------
     >>> from pdr.motion.steps import StepEvents
     >>> ev = StepEvents(np.r_[0.5, 1.0], np.r_[0.5, 0.5], np.r_[4.0, 4.0], np.r_[1.0, 1.0],
     ...                 np.r_[1.0, 1.0], np.r_[0, 0], 100.0)
-    >>> stride_lengths(ev, StrideProfile.default("frequency")).round(2).tolist()
-    [0.75, 0.75]
+    >>> stride_lengths(ev, StrideProfile.default("frequency")).round(2).tolist()  # the first: the push-off
+    [0.0, 0.75]
     """
     prof = profile or StrideProfile.default()
     x = design_matrix(prof.model, steps.period_s, steps.p2p_mps2, steps.mean_abs_mps2)
-    return np.clip(x @ prof.vector(), prof.min_m, prof.max_m)
+    return np.clip(x @ prof.vector(), prof.min_m, prof.max_m) * gait_start_factor(steps.t_s, before_t_s)
 
 
 def fit_profile(
@@ -375,7 +417,9 @@ def fit_profile(
         xy = np.asarray(xy, dtype=np.float64)
         if tt.size < 2 or len(steps) == 0:
             continue
-        x = design_matrix(model, steps.period_s, steps.p2p_mps2, steps.mean_abs_mps2)
+        # each step's regressors as its length takes them (a bout's first steps scaled)
+        x = design_matrix(model, steps.period_s, steps.p2p_mps2, steps.mean_abs_mps2) * gait_start_factor(
+            steps.t_s)[:, None]
         seg = np.searchsorted(tt, steps.t_s, side="left") - 1  # step in (t_k, t_k+1] -> k
         ok = (seg >= 0) & (seg < tt.size - 1)
         if not ok.any():

@@ -203,7 +203,7 @@ class LiveTrack:
     def _step_positions(self, ev: Any, start: tuple[float, float]) -> tuple[np.ndarray, np.ndarray, np.ndarray,
                                                                           np.ndarray]:
         """Headings, strides and dead-reckoned positions of steps ``ev`` from ``start``."""
-        from pdr.motion.stride import stride_lengths
+        from pdr.motion.stride import GAIT_START_STEPS, stride_lengths
         from pdr.position.track import dead_reckon
 
         h = self._heading.rows
@@ -212,7 +212,7 @@ class LiveTrack:
             hs = np.interp(mid, h[:, 0], h[:, 1]) + math.radians(self.profile.heading_offset_deg)
         else:
             hs = np.zeros(len(ev))
-        strides = stride_lengths(ev, self.profile)
+        strides = stride_lengths(ev, self.profile, self._step_t[-GAIT_START_STEPS:])  # a bout's first steps
         x, y = dead_reckon(hs, strides, start)
         return hs, strides, x, y
 
