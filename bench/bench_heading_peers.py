@@ -464,6 +464,25 @@ def pool_map(fn, tasks: list, jobs: int) -> list:  # noqa: ANN001
         return list(ex.map(fn, tasks))
 
 
+def held_out_floor_errors(cfg, held: str) -> list[np.ndarray]:  # noqa: ANN001
+    """Each walk's waypoint errors on floor ``held``, m, with the profile and holding offset fitted on the other floors."""
+    from pdr.pipeline.evaluate import evaluate
+    from pdr.pipeline.profile import fit_profile_traces
+    from pdr.pipeline.run import run_pipeline
+
+    train = [(tr, fp) for fl, (trs, fps, _) in MS.items() if fl != held for tr, fp in zip(trs, fps, strict=True)]
+    prof = fit_profile_traces([a for a, _ in train], cfg, MODEL, [b for _, b in train], fit_heading_offset=True)
+    trs, fps, _ = MS[held]
+    ev = evaluate(trs, [run_pipeline(tr, cfg, fp, None, prof) for tr, fp in zip(trs, fps, strict=True)], floorplans=fps)
+    return [np.asarray(r.err_m) for r in ev.rows]
+
+
+def floors_by_candidate(fn, candidates: list, jobs: int) -> dict:  # noqa: ANN001
+    """Every MS floor loaded, then ``fn((candidate, floor)) -> (candidate, floor, value)`` over all pairs: {(candidate, floor): value}."""
+    load_ms(list(FLOOR_DIRS))  # before the pool forks
+    return {(c, f): v for c, f, v in pool_map(fn, [(c, f) for c in candidates for f in FLOOR_DIRS], jobs)}
+
+
 def check_variant_source(floor: str) -> float:
     """Largest |Δ| (deg) between the ``fusion`` source and :class:`ProviderVariantSource` without overrides, one walk."""
     from pdr.pipeline.run import PipelineConfig, run_pipeline

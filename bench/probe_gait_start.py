@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -29,20 +28,16 @@ CANDIDATES = [(0, 1.0)] + [(k, f) for k in (1, 2, 3, 4) for f in (0.0, 0.25, 0.5
 
 
 def floor_task(args: tuple) -> tuple:
-    """One candidate on one held-out floor: each walk's waypoint errors (profile fitted on the other four)."""
+    """One candidate on one held-out floor: its walks' waypoint errors (profile fitted on the other four)."""
     import pdr.motion.stride as stride
-    from pdr.pipeline.evaluate import evaluate
-    from pdr.pipeline.profile import fit_profile_traces
-    from pdr.pipeline.run import run_pipeline
 
     (k, f), held = args
-    stride.GAIT_START_STEPS, stride.GAIT_START_SCALE = k, f  # read at each call (this worker only)
-    cfg = bhp.pipeline_config("pdr", None)
-    train = [(tr, fp) for fl, (trs, fps, _) in bhp.MS.items() if fl != held for tr, fp in zip(trs, fps, strict=True)]
-    prof = fit_profile_traces([a for a, _ in train], cfg, bhp.MODEL, [b for _, b in train], fit_heading_offset=True)
-    trs, fps, _ = bhp.MS[held]
-    ev = evaluate(trs, [run_pipeline(tr, cfg, fp, None, prof) for tr, fp in zip(trs, fps, strict=True)], floorplans=fps)
-    return (k, f), held, np.concatenate([r.err_m for r in ev.rows])
+    before = stride.GAIT_START_STEPS, stride.GAIT_START_SCALE
+    stride.GAIT_START_STEPS, stride.GAIT_START_SCALE = k, f  # read at each call
+    try:
+        return (k, f), held, np.concatenate(bhp.held_out_floor_errors(bhp.pipeline_config("pdr", None), held))
+    finally:
+        stride.GAIT_START_STEPS, stride.GAIT_START_SCALE = before
 
 
 def first_segment_ratio() -> tuple[np.ndarray, np.ndarray]:
@@ -70,11 +65,7 @@ def main() -> None:
     ap.add_argument("--segments", action="store_true", help="also the first-segment distance ratio (current constants)")
     a = ap.parse_args()
     floors = list(bhp.FLOOR_DIRS)
-    bhp.load_ms(floors)  # before the pool forks
-    with ProcessPoolExecutor(a.jobs) as ex:
-        errs: dict = {}
-        for cand, held, e in ex.map(floor_task, [(c, f) for c in CANDIDATES for f in floors]):
-            errs[(cand, held)] = e
+    errs = bhp.floors_by_candidate(floor_task, CANDIDATES, a.jobs)
     p75 = {key: float(np.percentile(e, 75)) for key, e in errs.items()}
     print("steps  scale  " + " ".join(f"{f:>6}" for f in floors) + "  mean P75  pooled mean m")
     for c in CANDIDATES:

@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -57,17 +56,8 @@ def rv_gyro_departure_deg(trace) -> float:  # noqa: ANN001
 
 def floor_task(args: tuple[str, str]) -> tuple[str, str, list[np.ndarray]]:
     """One column on one held-out floor: each walk's waypoint errors, m (profile fitted on the other four)."""
-    from pdr.pipeline.evaluate import evaluate
-    from pdr.pipeline.profile import fit_profile_traces
-    from pdr.pipeline.run import run_pipeline
-
     column, held = args
-    cfg = bhp.pipeline_config(column, None)
-    train = [(tr, fp) for fl, (trs, fps, _) in bhp.MS.items() if fl != held for tr, fp in zip(trs, fps, strict=True)]
-    prof = fit_profile_traces([a for a, _ in train], cfg, bhp.MODEL, [b for _, b in train], fit_heading_offset=True)
-    trs, fps, _ = bhp.MS[held]
-    ev = evaluate(trs, [run_pipeline(tr, cfg, fp, None, prof) for tr, fp in zip(trs, fps, strict=True)], floorplans=fps)
-    return column, held, [np.asarray(r.err_m) for r in ev.rows]
+    return column, held, bhp.held_out_floor_errors(bhp.pipeline_config(column, None), held)
 
 
 def p75(errs: list[np.ndarray]) -> float:
@@ -79,12 +69,10 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=1)
     a = ap.parse_args()
     floors = list(bhp.FLOOR_DIRS)
-    bhp.load_ms(floors)  # before the pool forks
-    with ProcessPoolExecutor(a.jobs) as ex:
-        errs: dict = {}
-        for column, held, e in ex.map(floor_task, [(c, f) for c in COLUMNS for f in floors]):
-            errs.setdefault(column, {})[held] = e
-        stat = dict(zip(floors, ex.map(_floor_stats, floors), strict=True))
+    errs: dict = {}
+    for (column, held), e in bhp.floors_by_candidate(floor_task, list(COLUMNS), a.jobs).items():
+        errs.setdefault(column, {})[held] = e
+    stat = dict(zip(floors, bhp.pool_map(_floor_stats, floors, a.jobs), strict=True))
     allv = np.concatenate([stat[f] for f in floors])
     cands = [-np.inf, *np.nanpercentile(allv, np.arange(5, 100, 5)), np.inf]
 
