@@ -54,25 +54,29 @@ def test_models_differ_and_clip():
     assert np.all(big.lengths(ev)[1:] == big.max_m) and big.max_m == 1.4  # the default upper clip, m
 
 
-def test_a_bouts_first_step_counts_no_length_batch_and_live_alike():
-    """Gait initiation (GAIT_START_*): the first step, and the first after a pause, count 0; a live track
-    that sees the steps a few at a time (its committed steps as ``before_t_s``) gives the same lengths."""
-    from pdr.motion.stride import GAIT_PAUSE_S, gait_start_factor
+@pytest.mark.parametrize("pause_s", [None, 1.5])
+def test_a_recordings_first_step_counts_no_length_batch_and_live_alike(monkeypatch, pause_s):
+    """Gait initiation (GAIT_START_*): the first step counts 0 (and, with GAIT_PAUSE_S finite, the first
+    after a pause); a live track that sees the steps a few at a time (its committed steps as ``before_t_s``)
+    gives the same lengths."""
+    import pdr.motion.stride as stride
 
+    if pause_s is not None:
+        monkeypatch.setattr(stride, "GAIT_PAUSE_S", pause_s)
     ev = _steps(60)
     t = ev.t_s.copy()
-    t[30:] += GAIT_PAUSE_S + 1.0  # a pause before step 30
+    t[30:] += 2.5  # a pause of 2.5 s before step 30
     ev = StepEvents(t, ev.period_s, ev.p2p_mps2, ev.mean_abs_mps2, ev.var_mps2, ev.run_id, ev.rate_hz)
     whole = stride_lengths(ev)
-    assert whole[0] == 0.0 and whole[30] == 0.0 and np.all(whole[1:30] > 0) and np.all(whole[31:] > 0)
+    zero = [0] if pause_s is None else [0, 30]
     plain = np.clip(design_matrix("weinberg", ev.period_s, ev.p2p_mps2, ev.mean_abs_mps2)[:, 0] * 0.42, 0.25, 1.4)
     keep = np.ones(60, bool)
-    keep[[0, 30]] = False
-    assert np.allclose(whole[keep], plain[keep])
+    keep[zero] = False
+    assert np.all(whole[zero] == 0.0) and np.allclose(whole[keep], plain[keep])
     pieces = [stride_lengths(ev.subset(np.isin(np.arange(60), idx)), None, t[:idx[0]])
               for idx in (np.arange(0, 7), np.arange(7, 30), np.arange(30, 31), np.arange(31, 60))]
     assert np.array_equal(np.concatenate(pieces), whole)
-    assert gait_start_factor(np.zeros(0)).size == 0
+    assert stride.gait_start_factor(np.zeros(0)).size == 0
     # Weinberg: (a_max - a_min)^(1/4)
     assert np.allclose(
         design_matrix("weinberg", ev.period_s, ev.p2p_mps2, ev.mean_abs_mps2)[:, 0], ev.p2p_mps2**0.25

@@ -9,9 +9,9 @@ by linear least squares:
 - ``kim``:       ``L = K · (mean |a|)^(1/3)`` (``mean_abs_mps2``)
 - ``frequency``: ``L = a · f + b`` with the step frequency ``f = 1/period`` (Hz)
 
-Lengths are clipped to ``[min_m, max_m]`` (default 0.25–1.4 m), then the first
-:data:`GAIT_START_STEPS` step of every walking bout (the first step, or one after a pause of
-:data:`GAIT_PAUSE_S`) counts :data:`GAIT_START_SCALE` (0) of its length: gait initiation. On the
+Lengths are clipped to ``[min_m, max_m]`` (default 0.25–1.4 m), then the first step of a
+recording (of a live session) counts :data:`GAIT_START_SCALE` (0) of its length: gait
+initiation (:func:`gait_start_factor`, which can also start a bout after each pause). On the
 110 MS site1 walks, without it the steps up to the first waypoint add up to 16 % more than the
 distance walked (median over the walks, 1 % less on the later segments): the detector's first
 step is the push-off from standing.
@@ -32,6 +32,7 @@ heading determination for the pedestrian navigation system. J. GPS 3(1-2).
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -83,14 +84,18 @@ def design_matrix(
     raise ConfigError(f"stride model: expected one of {', '.join(MODELS)}, found {model!r}")
 
 
-#: Gait initiation: the first GAIT_START_STEPS steps of a bout count GAIT_START_SCALE of their length; a
-#: step more than GAIT_PAUSE_S after the one before starts a bout. Chosen leave-one-floor-out on MS site1
-#: among 0–4 steps × 0, 0.25, 0.5, 0.7 (``bench/probe_gait_start.py``): one step × 0 on every fold,
-#: held-out mean P75 4.03 m against 4.16 without (the first detected step is the push-off from
-#: standing, which moves the walker little).
+#: Gait initiation: the first GAIT_START_STEPS steps of a bout count GAIT_START_SCALE of their length.
+#: ``bench/probe_gait_start.py`` scores 0–4 steps × 0, 0.25, 0.5, 0.7 on MS site1, each with the profile
+#: fitted on the other floors. The surface is flat (12 of 17 candidates at 3.98–4.04 m mean of the floors'
+#: P75, against 4.16 without); leave-one-floor-out the folds choose 2 × 0, 4 × 0.5, 2 × 0, 3 × 0.7, 2 × 0
+#: and score 4.05 m held out. The default is the one-step rule (4.03 m; no floor worse by more than
+#: 0.01 m), which changes the fewest steps: the first detected step is the push-off from standing.
+#: A pause starts no new bout by default (inf): only the recording's (a live session's) first step. A new
+#: bout after every pause of 1.5 s (the MS walks have 259, at the surveyor's waypoints) scores the same
+#: (4.029 against 4.034), but costs the simulated walks, whose restarts are full steps.
 GAIT_START_STEPS = 1
 GAIT_START_SCALE = 0.0
-GAIT_PAUSE_S = 1.5
+GAIT_PAUSE_S = math.inf
 
 
 def gait_start_factor(t_s: np.ndarray, before_t_s=()) -> np.ndarray:  # noqa: ANN001
@@ -101,9 +106,9 @@ def gait_start_factor(t_s: np.ndarray, before_t_s=()) -> np.ndarray:  # noqa: AN
     that began before ``t_s`` is counted on. Nothing before: the first step starts a bout.
 
     >>> gait_start_factor(np.r_[1.0, 1.5, 2.0, 2.5, 6.0, 6.5, 7.0]).tolist()
-    [0.0, 1.0, 1.0, 1.0, 0.0, 1.0, 1.0]
+    [0.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
     >>> gait_start_factor(np.r_[1.5, 2.0, 9.0], before_t_s=[1.0]).tolist()
-    [1.0, 1.0, 0.0]
+    [1.0, 1.0, 1.0]
     """
     t = np.asarray(t_s, dtype=np.float64)
     hist = np.asarray(before_t_s, dtype=np.float64)[-GAIT_START_STEPS:]
