@@ -136,11 +136,11 @@ class FusionConfig:
                 raise ConfigError(f"fusion.{name}: expected > 0, found {getattr(self, name)}")
         if not 0 <= self.min_accept_fraction <= 1:
             raise ConfigError(f"fusion.min_accept_fraction: expected 0..1, found {self.min_accept_fraction}")
-        for name, d in (("max_dip_dev_deg", self.max_dip_dev_deg), ("model_dip_dev_deg", self.model_dip_dev_deg)):
-            if d is None and name == "model_dip_dev_deg":
-                continue  # the default band (model_dip_band_deg)
-            if not (isinstance(d, (int, float)) and math.isfinite(d) and 0 < d <= 180):
-                raise ConfigError(f"fusion.{name}: expected 0 to 180 deg, found {d!r}")
+        bands = {"max_dip_dev_deg": self.max_dip_dev_deg, "model_dip_dev_deg": self.model_dip_dev_deg}
+        for name, d in bands.items():
+            if d is not None or name == "max_dip_dev_deg":  # model_dip_dev_deg None: model_dip_band_deg
+                if not (isinstance(d, (int, float)) and math.isfinite(d) and 0 < d <= 180):
+                    raise ConfigError(f"fusion.{name}: expected 0 to 180 deg, found {d!r}")
 
     @property
     def model_dip_band_deg(self) -> float:

@@ -216,15 +216,13 @@ def _node_compass(p, st):
 def _estimate(p, st, t, ux, uy, uz, out, r):
     """The estimate after a gyroscope sample, into row ``r`` of ``out`` (``R_*`` columns)."""
     tau = t - st[O_CO + CO_T_NODE]
-    if st[O_KF + KF_INIT] != 0.0:  # the filter's heading and 1-σ after the last node
-        psi = st[O_KF + KF_PSI] + (st[O_CO + CO_G] - st[O_CO + CO_G_NODE]) - st[O_KF + KF_B] * tau + p[P_OFF]
+    psi = st[O_KF + KF_PSI] + (st[O_CO + CO_G] - st[O_CO + CO_G_NODE]) - st[O_KF + KF_B] * tau + p[P_OFF]
+    if st[O_KF + KF_INIT] != 0.0:  # the filter's 1-σ after the last node
         pv = st[O_KF + KF_P00] - 2.0 * tau * st[O_KF + KF_P01] + tau * tau * st[O_KF + KF_P11] + p[P_KF_QH] * tau
-    else:  # no north yet: the open node's compass so far, as the first fix will take it (σ still 180)
-        rel, pv, _ = _node_compass(p, st)
-        if pv == pv:
+    else:  # no north yet (σ 180): the open node's compass so far, as the first fix will take it
+        rel, var, _ = _node_compass(p, st)
+        if var == var:
             psi = rel + st[O_CO + CO_G] + p[P_OFF]
-        else:  # no compass sample yet: the gyroscope's turn from an unknown north
-            psi = st[O_CO + CO_G] - st[O_CO + CO_G_NODE] + st[O_KF + KF_PSI] + p[P_OFF]
         pv = 1e9
     ax, ay, az = st[O_CO + CO_A1], st[O_CO + CO_A1 + 1], st[O_CO + CO_A1 + 2]
     dev = psi if (az == 0.0 and ax == 0.0) else psi - axis_turn(ux, uy, uz, ax, ay, az)

@@ -52,8 +52,9 @@ from pdr.heading_step.layout import (
 # A calibrated sample is accepted when | |B| − B_ref | ≤ max_field_dev_ut and | dip − dip_ref | ≤
 # the dip band: P_CK_TOL_D, or P_CK_TOL_D_MODEL while the model's dip is in force (for the World
 # Magnetic Model's dip FusionConfig.model_dip_band_deg, wider in the causal filter). The references
-# come from the World Magnetic Model (or a 3-D calibration's own field) when given; the samples seen so far fill running histograms of strength and dip, whose
-# medians stand in where no model is given; after warmup_samples the running strength also
+# come from the World Magnetic Model (or a 3-D calibration's own field) when given; the samples
+# seen so far fill running histograms of strength and dip, whose medians stand in where no model
+# is given; after warmup_samples the running strength also
 # replaces the model's where the two disagree by more than the band (a steel building, an OS
 # calibration reading low: CK_RUNNING). The model's dip is kept (a scale error does not move the
 # dip, a long disturbed stretch must not teach it), unless its band has held under 10 % of the
