@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import re
 import shutil
 
 import numpy as np
@@ -148,11 +149,16 @@ def test_profile_fits_on_the_walks_that_worked(bad, tmp_path, capsys):
     assert [e.split(": ")[1] for e in errs[:3]] == [str(bad["empty"]), str(bad["garbage"]), str(bad["no_truth"])]
     assert "expected ground-truth positions, found none" in errs[2]
     assert errs[3] == "error: 3 of 5 walks failed (listed above); the profile is fitted on the other 2"
+    # the phone's gyro yaw bias is learnt and said, with the evidence
+    d = json.loads(prof.read_text())
+    assert re.search(r"gyro yaw bias [+-]\d\.\d\d deg/s \(mean error \d+\.\d\d -> \d+\.\d\d m\)", err)
+    assert d["fit"]["gyro_bias"]["mean_m"] <= d["fit"]["gyro_bias"]["mean_m_without"]
     # strides only (no pipeline): the same walks are left out
     prof2 = tmp_path / "me2.json"
-    code, _, err = _run([*argv[:-1], prof2, "--no-heading-offset"], capsys)
+    code, _, err = _run([*argv[:-1], prof2, "--no-heading-offset", "--no-gyro-bias"], capsys)
     assert code == 2 and json.loads(prof2.read_text())["fit"]["walks"] == 2
-    assert len(_errors(err)) == 4
+    assert len(_errors(err)) == 4 and "gyro yaw bias" not in err
+    assert json.loads(prof2.read_text())["gyro_bias_deg_s"] == 0.0
 
 
 def test_profile_all_good_and_all_bad(bad, tmp_path, capsys):

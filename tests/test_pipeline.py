@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -84,6 +85,36 @@ def test_profile_fit_from_traces_recovers_stride_and_offset():
     # the phone is turned 8 deg counter-clockwise (about up) on the walking direction:
     # the walk is 8 deg clockwise of the device's walking axis
     assert prof.heading_offset_deg == pytest.approx(8.0, abs=2.0)
+
+
+def test_profile_fit_learns_the_phones_gyro_yaw_bias():
+    """A gyroscope 0.2 deg/s off about its z axis (flat in the hand: the heading turns 0.2 deg/s too fast)."""
+    from pdr.heading.fusion import FusionConfig
+
+    trs = [synth_walk(seed=s, stride_m=0.62, leg_s=20.0, headings_deg=(0, 90, 0, 90, 180, 270),
+                      gyro_bias_radps=np.array([0.0, 0.0, np.radians(-0.2)])) for s in (4, 5)]
+    prof = fit_profile_traces(trs, PipelineConfig(), "constant")
+    assert 0.1 <= prof.gyro_bias_deg_s <= 0.25
+    g = prof.fit["gyro_bias"]
+    assert g["mean_m"] < 0.5 * g["mean_m_without"]
+    # the profile reaches the heading filter: the same track as the configuration stating the bias
+    tr = trs[0]
+    by_profile = run_pipeline(tr, PipelineConfig(), profile=prof)
+    stated = run_pipeline(tr, PipelineConfig().with_heading(fusion=FusionConfig(gyro_bias_deg_s=prof.gyro_bias_deg_s)),
+                          profile=dataclasses.replace(prof, gyro_bias_deg_s=0.0))
+    np.testing.assert_array_equal(by_profile.heading_deg, stated.heading_deg)
+    assert _pooled(tr, by_profile)["mean_m"] < _pooled(tr, run_pipeline(
+        tr, PipelineConfig(), profile=dataclasses.replace(prof, gyro_bias_deg_s=0.0)))["mean_m"]
+    # a configuration that states its own bias keeps it
+    own = run_pipeline(tr, PipelineConfig().with_heading(fusion=FusionConfig(gyro_bias_deg_s=-0.3)), profile=prof)
+    assert not np.allclose(own.heading_deg, by_profile.heading_deg)
+    # the compass does not use the filter: every bias gives the same tracks, and none is learnt
+    comp = fit_profile_traces(trs, PipelineConfig(heading_source="compass"), "constant")
+    assert comp.gyro_bias_deg_s == 0.0 and comp.fit["gyro_bias"]["mean_m"] == comp.fit["gyro_bias"]["mean_m_without"]
+    assert fit_profile_traces(trs, PipelineConfig(), "constant", fit_gyro_bias=False).gyro_bias_deg_s == 0.0
+    # an unbiased gyroscope: none learnt, or one that hardly matters
+    clean = [synth_walk(seed=s, stride_m=0.62, leg_s=20.0, headings_deg=(0, 90, 0, 90, 180, 270)) for s in (4, 5)]
+    assert abs(fit_profile_traces(clean, PipelineConfig(), "constant").gyro_bias_deg_s) <= 0.05
 
 
 def test_start_outside_map_is_an_error(hand):

@@ -275,11 +275,14 @@ def test_scalar_walking_axis_matches_frames():
     assert np.abs(vec - sca).max() < 1e-12
 
 
-def test_heading_filter_matches_filterpy_step_by_step():
+@pytest.mark.parametrize("b0_deg_s", [0.0, 0.25])
+def test_heading_filter_matches_filterpy_step_by_step(b0_deg_s):
     from filterpy.kalman import KalmanFilter
 
-    cfg = FusionConfig(gate_sigma=1e6)
+    cfg = FusionConfig(gate_sigma=1e6, gyro_bias_deg_s=b0_deg_s)  # b0: the bias's prior mean (a profile's)
     hf = HeadingFilter(cfg)
+    b0 = np.radians(b0_deg_s)
+    assert hf.b == pytest.approx(b0, abs=1e-15)
     rng = np.random.default_rng(7)
     dt = 0.5
     kf = KalmanFilter(dim_x=2, dim_z=1)
@@ -294,8 +297,8 @@ def test_heading_filter_matches_filterpy_step_by_step():
         hf.predict(du, dt)
         kf.predict(u=np.array([[du]]))
         hf.update(z, r, dt)
-        if first:  # the first fix sets the state (no look-ahead): x0 = [z, 0], P0 = diag(R, σ_b0²)
-            kf.x = np.array([[z], [0.0]])
+        if first:  # the first fix sets the state (no look-ahead): x0 = [z, b0], P0 = diag(R, σ_b0²)
+            kf.x = np.array([[z], [b0]])
             kf.P = np.diag([r, hf.p11_0])
             first = False
         else:

@@ -116,6 +116,9 @@ def test_bad_profiles(tmp_path):
         ({"version": 99}, "version: expected 1, found 99"),
         ({"max_m": 50.0}, "min_m, max_m: expected 0 < min_m < max_m"),
         ({"model": "frequency", "params": {"a_m_per_hz": 0.3}}, "params: expected a_m_per_hz, b_m"),
+        ({"gyro_bias_deg_s": 9.0}, r"gyro_bias_deg_s: expected -5..5 deg/s, found 9"),
+        ({"gyro_bias_deg_s": float("nan")}, "gyro_bias_deg_s: expected a finite number"),
+        ({"gyro_bias_deg_s": True}, "gyro_bias_deg_s: expected a finite number"),
     ],
 )
 def test_profile_file_refuses_implausible_fields(tmp_path, change, match):
@@ -127,6 +130,18 @@ def test_profile_file_refuses_implausible_fields(tmp_path, change, match):
     p.write_text(json.dumps(d))  # json writes NaN/Infinity literals, as a hand-edited file may hold
     with pytest.raises(ConfigError, match=f"prof.json: {match}"):
         StrideProfile.load(p)
+
+
+def test_profile_gyro_bias_round_trips_and_an_older_file_has_none(tmp_path):
+    import json
+
+    p = StrideProfile(gyro_bias_deg_s=0.15)
+    assert StrideProfile.from_json(p.to_json()) == p
+    d = json.loads(p.to_json())
+    del d["gyro_bias_deg_s"]  # a profile written before the field
+    assert StrideProfile.from_dict(d).gyro_bias_deg_s == 0.0
+    with pytest.raises(ConfigError, match="stride profile: gyro_bias_deg_s: expected -5..5 deg/s, found -6"):
+        StrideProfile(gyro_bias_deg_s=-6.0)
 
 
 def test_profile_constructor_refuses_non_finite_offset():

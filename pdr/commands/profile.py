@@ -1,4 +1,4 @@
-"""``pdr profile``: fit a walker's stride profile (and holding offset) from walks with truth."""
+"""``pdr profile``: fit a walker's stride profile (holding offset, the phone's gyro yaw bias) from walks with truth."""
 
 from __future__ import annotations
 
@@ -32,14 +32,20 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="do not fit the holding (heading) offset of the walker",
     )
+    p.add_argument(
+        "--no-gyro-bias",
+        action="store_true",
+        help="do not learn the gyroscope's yaw bias of the walker's phone (where the heading filter starts its bias)",
+    )
     add_pipeline_arguments(p)
     add_jobs_argument(p)
 
 
-def _profile_work(cfg, cal, model: str, no_heading_offset: bool, path: str, tr, fp):  # noqa: ANN001, ANN202
+def _profile_work(cfg, cal, model: str, strides_only: bool, path: str, tr, fp):  # noqa: ANN001, ANN202
     """One walk's checks (a task of :func:`pdr.commands._batch.each_trace`; prints nothing).
 
-    Returns its track (whose warnings the command prints), or None without the holding offset.
+    Returns its track (whose warnings the command prints), or None when only strides are fitted
+    (no holding offset, no gyro bias: no heading).
     """
     from pdr.errors import ConfigError, TraceError
     from pdr.pipeline.profile import fit_profile_traces
@@ -49,14 +55,14 @@ def _profile_work(cfg, cal, model: str, no_heading_offset: bool, path: str, tr, 
     if tr.truth is None or not len(tr.truth) or not (tr.truth.has_xy or tr.truth.has_latlon):
         raise TraceError(f"{path}: expected ground-truth positions, found none")
     truth_xy(tr, fp)
-    if no_heading_offset:
+    if strides_only:
         # strides only (no heading, so no pipeline): the walk's steps against its truth
         try:
-            fit_profile_traces([tr], cfg, model, [fp], cal, fit_heading_offset=False)
+            fit_profile_traces([tr], cfg, model, [fp], cal, fit_heading_offset=False, fit_gyro_bias=False)
         except ConfigError:
             pass  # nothing to fit on this walk alone; the pooled fit decides
         return None
-    # the walk through the pipeline on its own, as the fit of the holding offset runs it:
+    # the walk through the pipeline on its own, as the fits of the holding offset and the bias run it:
     # its failure and its warnings are its own
     return run_pipeline(tr, cfg, fp, cal)
 
@@ -90,7 +96,7 @@ def run(args: argparse.Namespace) -> int:
     seen: set[str] = set()
     failures: list[Failure] = []
 
-    work = functools.partial(_profile_work, cfg, cal, args.model, args.no_heading_offset)
+    work = functools.partial(_profile_work, cfg, cal, args.model, args.no_heading_offset and args.no_gyro_bias)
 
     def after(path, tr, fp, res):  # noqa: ANN001, ANN202
         if res is not None:
@@ -105,13 +111,17 @@ def run(args: argparse.Namespace) -> int:
                         f"{args.out} not written", n)
         return batch_exit_code(failures)
     try:
-        prof = fit_profile_traces(traces, cfg, args.model, fps, cal, fit_heading_offset=not args.no_heading_offset)
+        prof = fit_profile_traces(traces, cfg, args.model, fps, cal, fit_heading_offset=not args.no_heading_offset,
+                                  fit_gyro_bias=not args.no_gyro_bias)
     except PdrInputError:
         report_failures(failures, f"{len(failures)} of {n} walks failed (listed above)", n)
         raise  # nothing to fit on the others either: one line more, from main()
     write_text(args.out, prof.to_json() + "\n", inputs, "--out")  # what StrideProfile.save writes, safely
     params = ", ".join(f"{k}={v:.4g}" for k, v in prof.params.items())
-    say(f"wrote {args.out}: {prof.model} ({params}), holding offset {prof.heading_offset_deg:+.1f} deg, "
+    g = prof.fit.get("gyro_bias")
+    bias = (f", gyro yaw bias {prof.gyro_bias_deg_s:+.2f} deg/s (mean error {g['mean_m_without']:.2f} -> "
+            f"{g['mean_m']:.2f} m)" if g else "")
+    say(f"wrote {args.out}: {prof.model} ({params}), holding offset {prof.heading_offset_deg:+.1f} deg{bias}, "
         f"{prof.fit.get('walks')} walks, {prof.fit.get('segments')} segments, "
         f"residual {prof.fit.get('rms_m', float('nan')):.2f} m per segment{left}")
     report_failures(failures, f"{len(failures)} of {n} walks failed (listed above); the profile is fitted "

@@ -205,6 +205,7 @@ from pdr.heading_step.layout import (
     P_HC,
     P_HM,
     P_KF_G2,
+    P_KF_B0,
     P_KF_P11_0,
     P_KF_QB,
     P_KF_QH,

@@ -40,6 +40,7 @@ from pdr.heading_step.layout import (
     P_CK_TOL_D_MODEL,
     P_CK_WARMUP,
     P_KF_G2,
+    P_KF_B0,
     P_KF_P11_0,
     P_KF_QB,
     P_KF_QH,
@@ -140,8 +141,9 @@ def check_close(p, s, o):
 # === 5. heading filter ==========================================================================
 @pyjit
 def kf_reset(p, s, o):
-    """Uninitialised: no north, bias 0, ``P = diag(π², σ_b0²)``."""
+    """Uninitialised: no north, the bias at its prior mean ``b0``, ``P = diag(π², σ_b0²)``."""
     fill(s, o, o + N_KF, 0.0)
+    s[o + KF_B] = p[P_KF_B0]
     s[o + KF_P00], s[o + KF_P11] = math.pi * math.pi, p[P_KF_P11_0]
 
 
@@ -159,8 +161,8 @@ def kf_predict(p, s, o, du, dt, extra):
 @pyjit
 def kf_update(p, s, o, z, r, dt):
     """Compass measurement ``z`` (rad) of variance ``R``: gated at ``gate_sigma``; True when used."""
-    if s[o + KF_INIT] == 0.0:  # first fix of north: x0 = [z, 0], P0 = diag(R, σ_b0²)
-        s[o + KF_PSI], s[o + KF_B] = z, 0.0
+    if s[o + KF_INIT] == 0.0:  # first fix of north: x0 = [z, b0], P0 = diag(R, σ_b0²)
+        s[o + KF_PSI], s[o + KF_B] = z, p[P_KF_B0]
         s[o + KF_P00], s[o + KF_P01], s[o + KF_P11] = r, 0.0, p[P_KF_P11_0]
         s[o + KF_INIT], s[o + KF_USED], s[o + KF_REFUSED] = 1.0, 1.0, 0.0
         return True

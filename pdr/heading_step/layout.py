@@ -47,7 +47,7 @@ BIN_EDGE = 0.38  # |u_i| above this counts as + or −
  P_CK_TOL_B, P_CK_TOL_D, P_CK_MODEL_B, P_CK_MODEL_B_ON, P_CK_MODEL_D, P_CK_MODEL_D_ON, P_CK_WARMUP,
  P_DT, P_MIN_FRAC, P_SIG_C2, P_TUMBLE_W, P_TUMBLE_K2, P_OFF, P_WINDOW, P_MAX_GAP,
  P_TILT_LP, P_FIELD_TURN_DEG, P_FIELD_TAU, P_TILT_BLEND, P_FIELD_TURN_COS, P_ACC_SCALE, P_CK_TOL_D_MODEL,
- P_ALL_ROWS) = range(P_S + 9, P_S + 9 + 40)
+ P_KF_B0, P_ALL_ROWS) = range(P_S + 9, P_S + 9 + 41)  # P_KF_B0: the bias's prior mean, rad/s
 PO_RF = P_ALL_ROWS + 1  # the refiner's parameter block
 (RP_WINDOW, RP_MAX_GAP, RP_AGE, RP_CAP, RP_EVERY, RP_MIN_BINS, RP_MIN_TURN_DEG, RP_MAX_SCALE,
  RP_MAX_SIGMA, RP_GATE, RP_PRIOR_ON, RP_PRIOR) = range(12)  # RP_PRIOR: 3
@@ -175,8 +175,10 @@ def set_refine(rp: np.ndarray, window_s: float, max_gap_s: float, age_s: float, 
 
 
 def set_filter(par: np.ndarray, sigma_heading_deg_per_sqrt_s: float, sigma_bias_deg_s_per_sqrt_s: float,
-               gate_sigma: float, reset_after_s: float, initial_bias_sigma_deg_s: float) -> np.ndarray:
+               gate_sigma: float, reset_after_s: float, initial_bias_sigma_deg_s: float,
+               gyro_bias_deg_s: float = 0.0) -> np.ndarray:
     """The heading filter's options (:class:`pdr.heading.fusion.FusionConfig`) into ``par``."""
+    par[P_KF_B0] = math.radians(gyro_bias_deg_s)
     par[P_KF_QH] = math.radians(sigma_heading_deg_per_sqrt_s) ** 2
     par[P_KF_QB] = math.radians(sigma_bias_deg_s_per_sqrt_s) ** 2
     par[P_KF_G2] = float(gate_sigma) ** 2

@@ -41,7 +41,7 @@ import numpy as np
 from pdr.errors import ConfigError
 
 __all__ = [
-    "MODELS", "DEFAULT_PARAMS", "GAIT_PAUSE_S", "GAIT_START_SCALE", "GAIT_START_STEPS", "StrideProfile",
+    "MODELS", "DEFAULT_PARAMS", "GAIT_PAUSE_S", "GYRO_BIAS_MAX_DEG_S", "GAIT_START_SCALE", "GAIT_START_STEPS", "StrideProfile",
     "stride_lengths", "design_matrix", "fit_profile", "gait_start_factor",
 ]
 
@@ -125,6 +125,9 @@ def gait_start_factor(t_s: np.ndarray, before_t_s=()) -> np.ndarray:  # noqa: AN
 MAX_STEP_M = 5.0
 #: The profile file version this code reads and writes.
 PROFILE_VERSION = 1
+#: The largest gyro yaw bias a profile (or the heading filter's configuration) may state, deg/s: a
+#: phone's calibrated gyroscope is within a few tenths; 5 deg/s is an uncalibrated one's
+GYRO_BIAS_MAX_DEG_S = 5.0
 
 
 #: Physical range of a single step length, m: ``min_m``, ``max_m``, the constant model's ``c_m``.
@@ -212,6 +215,15 @@ def _validate(model, params, min_m, max_m, heading_offset_deg, where: str, physi
         _check_physical(model, vals, where)
 
 
+def _validate_gyro_bias(b, where: str) -> float:  # noqa: ANN001
+    """``gyro_bias_deg_s`` as a float within ±:data:`GYRO_BIAS_MAX_DEG_S`; ConfigError naming ``where``."""
+    v = _number(b, "gyro_bias_deg_s", where)
+    if abs(v) > GYRO_BIAS_MAX_DEG_S:
+        raise ConfigError(f"{where}: gyro_bias_deg_s: expected -{GYRO_BIAS_MAX_DEG_S:g}..{GYRO_BIAS_MAX_DEG_S:g} "
+                          f"deg/s, found {v:g}")
+    return v
+
+
 def _check_physical(model: str, vals: dict[str, float], where: str) -> None:
     """The model must give a step of 0.1-3 m (:data:`STRIDE_RANGE_M`) at a typical walk.
 
@@ -258,6 +270,12 @@ class StrideProfile:
     heading_offset_deg : float
         Angle from the device's walking axis to the actual walking direction,
         clockwise, degrees (how the walker holds the phone); 0 by default.
+    gyro_bias_deg_s : float
+        The yaw bias of the walker's phone's gyroscope (of the heading rate: the heading turns by
+        the gyroscope's turn less this), deg/s; 0 by default. Learnt from walks with truth
+        (:func:`pdr.pipeline.profile.fit_profile_traces`); the heading filter starts its bias
+        state there (:attr:`pdr.heading.fusion.FusionConfig.gyro_bias_deg_s`), and the compass
+        still moves it.
     fit : dict
         What the fit saw (walks, segments, residual RMS in metres).
     """
@@ -268,9 +286,11 @@ class StrideProfile:
     max_m: float = 1.4
     heading_offset_deg: float = 0.0
     fit: dict = field(default_factory=dict)
+    gyro_bias_deg_s: float = 0.0
 
     def __post_init__(self) -> None:
         _validate(self.model, self.params, self.min_m, self.max_m, self.heading_offset_deg, "stride profile")
+        _validate_gyro_bias(self.gyro_bias_deg_s, "stride profile")
 
     @classmethod
     def default(cls, model: str = "weinberg") -> StrideProfile:
@@ -298,6 +318,7 @@ class StrideProfile:
                 "min_m": self.min_m,
                 "max_m": self.max_m,
                 "heading_offset_deg": self.heading_offset_deg,
+                "gyro_bias_deg_s": self.gyro_bias_deg_s,
                 "fit": self.fit,
             },
             indent=2,
@@ -332,6 +353,7 @@ class StrideProfile:
         min_m, max_m = d.get("min_m", 0.25), d.get("max_m", 1.4)
         off = d.get("heading_offset_deg", 0.0)
         _validate(model, params, min_m, max_m, off, where, physical=True)
+        bias = _validate_gyro_bias(d.get("gyro_bias_deg_s", 0.0), where)
         fit = d.get("fit", {})
         if not isinstance(fit, dict):
             raise ConfigError(f"{where}: fit: expected an object, found {type(fit).__name__}")
@@ -343,6 +365,7 @@ class StrideProfile:
             max_m=float(max_m),
             heading_offset_deg=float(off),
             fit=dict(fit),
+            gyro_bias_deg_s=bias,
         )
 
     def save(self, path: str | Path) -> None:

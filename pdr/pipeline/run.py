@@ -37,6 +37,7 @@ import numpy as np
 from pdr.calibration.choose import choose_calibration
 from pdr.errors import ConfigError
 from pdr.heading.estimate import HeadingResult, estimate_heading, resolve_place
+from pdr.heading.fusion import with_gyro_bias
 from pdr.motion.prepare import prepare_motion
 from pdr.motion.stride import StrideProfile
 from pdr.pipeline.config import PipelineConfig
@@ -245,6 +246,8 @@ def prepare_track(
     if calibration is None:
         calibration, cal_info, cal_warnings = choose_calibration(trace, cfg, calibration_data)
     prof = profile or StrideProfile.default(cfg.stride_model)
+    if prof.gyro_bias_deg_s and not cfg.fusion.gyro_bias_deg_s:  # the walker's phone's gyro bias, learnt
+        cfg = cfg.with_heading(fusion=with_gyro_bias(cfg.fusion, prof.gyro_bias_deg_s))
     motion = prepare_motion(trace, cfg, prof)
     warnings = list(motion.warnings) + north_note + cal_warnings
     hd = estimate_heading(trace, motion, cfg, floorplan, calibration)
