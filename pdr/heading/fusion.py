@@ -39,8 +39,8 @@ heading estimation for pedestrian navigation environments. IPIN 2011.
 
 from __future__ import annotations
 
-import math
 import dataclasses
+import math
 from dataclasses import dataclass
 
 import numpy as np
