@@ -5,10 +5,11 @@ What it measures (one table)
       ``ms-site1-floors``, one OPPO phone held flat): path error at the waypoints, no map, each walk
       from its first waypoint (:func:`pdr.pipeline.evaluate.evaluate`), pooled per floor: mean / P75 m.
       Every column is pdr's pipeline (steps, strides, start, scoring) with only the heading source
-      swapped (``PipelineConfig.heading_source``). The stride profile and the holding offset of each
-      column are fitted **leave-one-floor-out** (:func:`pdr.pipeline.profile.fit_profile_traces` on the
-      other four floors' walks, with that column's heading), so no floor is scored with a constant
-      fitted on it.
+      swapped (``PipelineConfig.heading_source``). The stride profile, the holding offset and the
+      phone's gyro yaw bias of each column are fitted **leave-one-floor-out**
+      (:func:`pdr.pipeline.profile.fit_profile_traces` on the other four floors' walks, with that
+      column's heading; the bias is 0 for a source that does not use pdr's filter), so no floor is
+      scored with a constant fitted on it.
     - **BROAD, 13 trials** (``../shared/data/broad``): device heading vs the optical reference,
       offset-removed RMSE ° (the scoring rules of ``bench_provider_broad.py``: movement samples with
       +y within 45° of horizontal, one offset removed from the first 10 s). Nothing is fitted.
@@ -52,7 +53,7 @@ segment; ``--windows S`` the BROAD errors per window.
 Run: PYTHONPATH=$PWD /work/venv/bin/python bench/bench_heading_peers.py [--markdown] [--jobs 2]
      [--floors F1 F3] [--trials 15 32] [--walks] [--windows 10] [--segments WALK ...] [--diagnose]
      [--tune [--tune-base vqf-tilt] [--groups ...]] [--try tilt.tau_s=3 feed=vqf-tilt ...]
-(the table: 223 s with --jobs 2 on a loaded 2-core machine; --tune on MS: about 35 min)
+(the table: 5 min with --jobs 2 on a loaded 2-core machine, most of it the profile fits' bias search; --tune on MS: about 60 min)
 (needs ``pip install -e .[bench]``: imufusion, vqf, h5py; and ../shared/data)
 """
 
@@ -961,7 +962,7 @@ def main(argv: list[str] | None = None) -> int:
     ms, br = run_table(floors, trials, a.jobs)
     head = ["floor / trial", "n", *COLUMNS, "pdr/best peer", "pdr accuracy_deg coverage"]
     body = (ms_rows(ms, floors) if floors else []) + (broad_rows(br, trials) if trials else [])
-    print("\nHeld-out figures. MS: path error mean / P75 m, no map; stride profile and holding offset fitted "
+    print("\nHeld-out figures. MS: path error mean / P75 m, no map; stride profile, holding offset and gyro yaw bias fitted "
           "leave-one-floor-out (the other floors' walks, each column with its own heading). BROAD: device-heading "
           "RMSE °, nothing fitted (one offset removed per trial from its first 10 s).\n")
     print(render(head, body, a.markdown))
