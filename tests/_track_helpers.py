@@ -80,6 +80,7 @@ def synth_walk(
     seed=0,
     noise=0.05,
     gyro_bias_radps=0.0,
+    stand_s=2.0,
 ) -> Trace:
     """A synthetic walk as a :class:`Trace` with map-metre truth (ENU, true north) and dense heading truth.
 
@@ -89,7 +90,7 @@ def synth_walk(
     disturbance: (x0, x1, y0, y1, enu_ut (3,)) adds a field inside that box.
     """
     rng = np.random.default_rng(seed)
-    t, head, moving = legs_path(headings_deg, leg_s, step_hz, stride_m, rate_hz=rate_hz)
+    t, head, moving = legs_path(headings_deg, leg_s, step_hz, stride_m, stand_s=stand_s, rate_hz=rate_hz)
     n = t.size
     speed = np.where(moving, step_hz * stride_m, 0.0)
     psi = np.radians(head)

@@ -151,7 +151,7 @@ def test_profile_fits_on_the_walks_that_worked(bad, tmp_path, capsys):
     assert errs[3] == "error: 3 of 5 walks failed (listed above); the profile is fitted on the other 2"
     # the phone's gyro yaw bias is learnt and said, with the evidence
     d = json.loads(prof.read_text())
-    assert re.search(r"gyro yaw bias [+-]\d\.\d\d deg/s \(mean error \d+\.\d\d -> \d+\.\d\d m\)", err)
+    assert re.search(r"gyro yaw bias [+-]\d\.\d\d deg/s \(mean error, smoothed, \d+\.\d\d -> \d+\.\d\d m\)", err)
     assert d["fit"]["gyro_bias"]["mean_m"] <= d["fit"]["gyro_bias"]["mean_m_without"]
     # strides only (no pipeline): the same walks are left out
     prof2 = tmp_path / "me2.json"

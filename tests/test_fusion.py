@@ -163,6 +163,11 @@ def test_config_checks():
             FusionConfig(max_dip_dev_deg=bad)
     assert (FusionConfig().model_dip_band_deg, FusionConfig(smooth=False).model_dip_band_deg) == (12.0, 25.0)
     assert FusionConfig(smooth=False, model_dip_dev_deg=7.0).model_dip_band_deg == 7.0
+    for bad in (True, float("nan"), 5.5, -9.0, "0.1"):
+        with pytest.raises(ConfigError, match="gyro_bias_deg_s"):
+            FusionConfig(gyro_bias_deg_s=bad)
+    assert FusionConfig(gyro_bias_deg_s=np.float32(0.25)).gyro_bias_deg_s == pytest.approx(0.25)
+    assert type(FusionConfig(gyro_bias_deg_s=np.float32(0.25)).gyro_bias_deg_s) is float
 
 
 def _dip_off_the_model(place, when, off_deg):

@@ -105,9 +105,13 @@ def test_profile_fit_learns_the_phones_gyro_yaw_bias():
     np.testing.assert_array_equal(by_profile.heading_deg, stated.heading_deg)
     assert _pooled(tr, by_profile)["mean_m"] < _pooled(tr, run_pipeline(
         tr, PipelineConfig(), profile=dataclasses.replace(prof, gyro_bias_deg_s=0.0)))["mean_m"]
-    # a configuration that states its own bias keeps it
+    # a configuration that states its own bias keeps it, 0 too
     own = run_pipeline(tr, PipelineConfig().with_heading(fusion=FusionConfig(gyro_bias_deg_s=-0.3)), profile=prof)
     assert not np.allclose(own.heading_deg, by_profile.heading_deg)
+    zero = run_pipeline(tr, PipelineConfig().with_heading(fusion=FusionConfig(gyro_bias_deg_s=0.0)), profile=prof)
+    unbiased = run_pipeline(tr, PipelineConfig(), profile=dataclasses.replace(prof, gyro_bias_deg_s=0.0))
+    np.testing.assert_array_equal(zero.heading_deg, unbiased.heading_deg)
+    assert by_profile.info["profile"]["gyro_bias_deg_s"] == prof.gyro_bias_deg_s
     # the compass does not use the filter: every bias gives the same tracks, and none is learnt
     comp = fit_profile_traces(trs, PipelineConfig(heading_source="compass"), "constant")
     assert comp.gyro_bias_deg_s == 0.0 and comp.fit["gyro_bias"]["mean_m"] == comp.fit["gyro_bias"]["mean_m_without"]
@@ -115,6 +119,20 @@ def test_profile_fit_learns_the_phones_gyro_yaw_bias():
     # an unbiased gyroscope: none learnt, or one that hardly matters
     clean = [synth_walk(seed=s, stride_m=0.62, leg_s=20.0, headings_deg=(0, 90, 0, 90, 180, 270)) for s in (4, 5)]
     assert abs(fit_profile_traces(clean, PipelineConfig(), "constant").gyro_bias_deg_s) <= 0.05
+
+
+@pytest.mark.parametrize("stand_s", [2.0, 15.0])
+def test_the_rest_stage_takes_over_the_profiles_gyro_bias_as_it_learns_it(stand_s):
+    """Standing still first, the rest stage learns the bias the profile gave: it is not corrected twice."""
+    tr = synth_walk(seed=4, stride_m=0.62, leg_s=20.0, headings_deg=(0, 90, 0, 90, 180, 270),
+                    gyro_bias_radps=np.array([0.0, 0.0, np.radians(-0.2)]), stand_s=stand_s)
+    prof = StrideProfile(model="constant", params={"c_m": 0.62})
+    without = _pooled(tr, run_pipeline(tr, PipelineConfig(), profile=prof))["mean_m"]
+    with_ = _pooled(tr, run_pipeline(tr, PipelineConfig(), profile=dataclasses.replace(prof, gyro_bias_deg_s=0.2)))
+    if stand_s < 5.0:  # the rest stage learns a part in 2 s: the prior keeps the rest
+        assert with_["mean_m"] < 0.5 * without
+    else:  # it learns all of it: the prior is handed over, nothing is counted twice
+        assert with_["mean_m"] == pytest.approx(without, rel=0.05)
 
 
 def test_start_outside_map_is_an_error(hand):

@@ -21,15 +21,14 @@ def test_real_walks_served_equal_pdr_track_causal(shared_data, tmp_path, k, revi
     tr = read_trace(walks[k])
     p = argparse.ArgumentParser()
     add_arguments(p)
-    cfg = build_config(p.parse_args([]))
-    cfg.limits = SessionLimits(max_samples_per_s=1e9)
     extra = []
-    if profiled:
+    if profiled:  # pdr serve --profile, pdr track --profile
         from pdr.motion.stride import StrideProfile
 
-        cfg.profile = StrideProfile(heading_offset_deg=3.0, gyro_bias_deg_s=0.15)
-        cfg.profile.save(tmp_path / "me.json")
+        StrideProfile(heading_offset_deg=3.0, gyro_bias_deg_s=0.15).save(tmp_path / "me.json")
         extra = ["--profile", str(tmp_path / "me.json")]
+    cfg = build_config(p.parse_args(extra))
+    cfg.limits = SessionLimits(max_samples_per_s=1e9)
     s, rec = serve_in_process(messages(entries_from_trace(tr, epoch_s=0.0), 0.5), cfg, tmp_path)
     if profiled:
         assert s.recipe.config.fusion.gyro_bias_deg_s == 0.15

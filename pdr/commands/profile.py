@@ -119,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
     write_text(args.out, prof.to_json() + "\n", inputs, "--out")  # what StrideProfile.save writes, safely
     params = ", ".join(f"{k}={v:.4g}" for k, v in prof.params.items())
     g = prof.fit.get("gyro_bias")
-    bias = (f", gyro yaw bias {prof.gyro_bias_deg_s:+.2f} deg/s (mean error {g['mean_m_without']:.2f} -> "
+    bias = (f", gyro yaw bias {prof.gyro_bias_deg_s:+.2f} deg/s (mean error, smoothed, {g['mean_m_without']:.2f} -> "
             f"{g['mean_m']:.2f} m)" if g else "")
     say(f"wrote {args.out}: {prof.model} ({params}), holding offset {prof.heading_offset_deg:+.1f} deg{bias}, "
         f"{prof.fit.get('walks')} walks, {prof.fit.get('segments')} segments, "

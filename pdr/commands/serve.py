@@ -37,6 +37,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--date", metavar="YYYY-MM-DD", help="date of the magnetic model (default: the phone's first sample)")
     p.add_argument("--calibration", metavar="CAL.json", help="magnetometer calibration (pdr calibrate), applied to "
                    "the phone's uncalibrated magnetometer")
+    p.add_argument("--profile", metavar="P.json", help="the walker's stride profile (pdr profile): stride, holding "
+                   "offset and the phone's gyro yaw bias, as pdr track --profile takes them")
     p.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1: this machine "
                    "only; another needs --token)")
     p.add_argument("--port", type=int, default=8000, help="port (default 8000)")
@@ -107,9 +109,12 @@ def build_config(args: argparse.Namespace, err=None):  # noqa: ANN001, ANN201
         if not (math.isfinite(rate) and rate > 0):
             raise ConfigError(f"--max-samples-per-s: expected a positive number, found {rate:g}")
         limits = SessionLimits(max_samples_per_s=rate)
+    from pdr.commands._batch import load_profile
+
     return ServeConfig(limits=limits, recipe=recipe, pipeline=PipelineConfig(), plan=recipe.floorplan, level=args.level,
                        start_xy_m=_start(args, recipe.floorplan), token=args.token, record=args.record,
-                       match=not args.no_match, start_known=args.start is not None)
+                       match=not args.no_match, start_known=args.start is not None,
+                       profile=load_profile(getattr(args, "profile", None)))
 
 
 def _push_url(host: str, port: int, token: str | None) -> str:

@@ -71,10 +71,12 @@ class FusionConfig:
         Gyro yaw bias random walk, (deg/s)/√s.
     initial_bias_sigma_deg_s : float
         Prior standard deviation of the gyro yaw bias, deg/s.
-    gyro_bias_deg_s : float
+    gyro_bias_deg_s : float or None
         Prior mean of the gyro yaw bias (of the heading rate: the heading turns by the gyroscope's
-        turn less this), deg/s: 0 by default; a walker's profile learnt from walks with truth
-        gives its phone's (:attr:`pdr.motion.stride.StrideProfile.gyro_bias_deg_s`).
+        turn less this), deg/s. None (the default): a walker's profile's, learnt from walks with
+        truth (:attr:`pdr.motion.stride.StrideProfile.gyro_bias_deg_s`), else 0; a number (0 too)
+        overrides the profile's. Once the gyroscope's rest stage learns a bias, that much of the
+        prior is taken as learnt (the rest stage corrects the gyroscope itself).
     max_field_dev_ut : float
         Largest accepted |‖B‖ − expected total field|, µT.
     max_dip_dev_deg : float
@@ -119,7 +121,7 @@ class FusionConfig:
     sigma_heading_deg_per_sqrt_s: float = 0.3
     sigma_bias_deg_s_per_sqrt_s: float = 0.005
     initial_bias_sigma_deg_s: float = 0.1
-    gyro_bias_deg_s: float = 0.0
+    gyro_bias_deg_s: float | None = None
     max_field_dev_ut: float = 12.0
     max_dip_dev_deg: float = 12.0
     model_dip_dev_deg: float | None = None
@@ -134,10 +136,13 @@ class FusionConfig:
     accuracy_scale: float = 0.38
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.gyro_bias_deg_s, (int, float)) and math.isfinite(self.gyro_bias_deg_s)
-                and abs(self.gyro_bias_deg_s) <= GYRO_BIAS_MAX_DEG_S):
-            raise ConfigError(f"fusion.gyro_bias_deg_s: expected -{GYRO_BIAS_MAX_DEG_S:g} to "
-                              f"{GYRO_BIAS_MAX_DEG_S:g} deg/s, found {self.gyro_bias_deg_s!r}")
+        b = self.gyro_bias_deg_s
+        if b is not None:
+            if isinstance(b, bool) or not isinstance(b, (int, float, np.integer, np.floating)) or not (
+                    math.isfinite(b) and abs(b) <= GYRO_BIAS_MAX_DEG_S):
+                raise ConfigError(f"fusion.gyro_bias_deg_s: expected None or -{GYRO_BIAS_MAX_DEG_S:g} to "
+                                  f"{GYRO_BIAS_MAX_DEG_S:g} deg/s, found {b!r}")
+            object.__setattr__(self, "gyro_bias_deg_s", float(b))
         if not (math.isfinite(self.field_turn_max_deg) and 0 <= self.field_turn_max_deg <= 180):
             raise ConfigError(f"fusion.field_turn_max_deg: expected 0 (off) to 180 deg, found {self.field_turn_max_deg}")
         if not (math.isfinite(self.field_turn_tau_s) and 0 < self.field_turn_tau_s <= 60):
@@ -171,8 +176,8 @@ class FusionConfig:
 
 
 def with_gyro_bias(config: FusionConfig, gyro_bias_deg_s: float) -> FusionConfig:
-    """``config`` with a walker's profile's gyro yaw bias as the prior mean, unless it states one of its own (≠ 0)."""
-    if config.gyro_bias_deg_s or not gyro_bias_deg_s:
+    """``config`` with a walker's profile's gyro yaw bias as the prior mean, unless it states one of its own (not None)."""
+    if config.gyro_bias_deg_s is not None or not gyro_bias_deg_s:
         return config
     return dataclasses.replace(config, gyro_bias_deg_s=float(gyro_bias_deg_s))
 
@@ -242,7 +247,7 @@ class HeadingFilter:
         self._step = step
         self._par = step.set_filter(step.new_par(), cfg.sigma_heading_deg_per_sqrt_s, cfg.sigma_bias_deg_s_per_sqrt_s,
                                     cfg.gate_sigma, cfg.reset_after_s, cfg.initial_bias_sigma_deg_s,
-                                    cfg.gyro_bias_deg_s)
+                                    cfg.gyro_bias_deg_s or 0.0)
         self.q_h, self.q_b = float(self._par[step.P_KF_QH]), float(self._par[step.P_KF_QB])
         self.g2, self.reset_after_s = float(self._par[step.P_KF_G2]), float(self._par[step.P_KF_RESET])
         self.p11_0 = float(self._par[step.P_KF_P11_0])

@@ -12,6 +12,9 @@ from pdr.heading_step.jit import fill, inner
 from pdr.heading_step.layout import (
     ACC,
     BI_ACC_DEV,
+    BI_BX,
+    BI_BY,
+    BI_BZ,
     CAL_3D,
     CAL_GIVEN,
     CAL_OS,
@@ -51,6 +54,7 @@ from pdr.heading_step.layout import (
     FIRST_GUESS_VAR,
     GYRO,
     KF_B,
+    KF_B0,
     KF_INIT,
     KF_P00,
     KF_P01,
@@ -247,10 +251,32 @@ def _estimate(p, st, t, ux, uy, uz, out, r):
 
 
 @inner
+def _hand_over_prior(st, dx, dy, dz):
+    """The rest stage moved the gyroscope's bias by ``d`` (device frame, rad/s): that much of the profile's prior is learnt.
+
+    The corrected gyroscope's heading rate (``−ω·û``) changes by ``d·û``; the filter's bias and the prior
+    in force move by as much, the prior no further than 0 (then the rest stage has learnt all of it).
+    """
+    gx, gy, gz = st[O_TL + TL_GX], st[O_TL + TL_GY], st[O_TL + TL_GZ]
+    g = math.sqrt(gx * gx + gy * gy + gz * gz)
+    if not g > 0.0:
+        return
+    b0 = st[O_KF + KF_B0]
+    nb0 = b0 + (dx * gx + dy * gy + dz * gz) / g
+    nb0 = nb0 if nb0 * b0 > 0.0 else 0.0
+    st[O_KF + KF_B] += nb0 - b0
+    st[O_KF + KF_B0] = nb0
+
+
+@inner
 def _gyro(p, st, t, x, y, z, out, r):
     """A gyroscope sample: bias, tilt, the axis's turn; True when an estimate row was written."""
     if p[P_BIAS_ON] != 0.0:
+        bx, by, bz = st[O_BI + BI_BX], st[O_BI + BI_BY], st[O_BI + BI_BZ]
         x, y, z = bias_correct(p, st, O_BI, t, x, y, z)
+        if st[O_KF + KF_B0] != 0.0 and st[O_TL + TL_READY] != 0.0 and (
+                st[O_BI + BI_BX] != bx or st[O_BI + BI_BY] != by or st[O_BI + BI_BZ] != bz):
+            _hand_over_prior(st, st[O_BI + BI_BX] - bx, st[O_BI + BI_BY] - by, st[O_BI + BI_BZ] - bz)
     st[O_CO + CO_WL], st[O_CO + CO_WL + 1], st[O_CO + CO_WL + 2] = x, y, z
     ready = st[O_TL + TL_READY] != 0.0 and st[O_CO + CO_T0] == st[O_CO + CO_T0]
     px = py = pz = 0.0

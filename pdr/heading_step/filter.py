@@ -21,6 +21,7 @@ from pdr.heading_step.layout import (
     DIP_BIN_DEG,
     DIP_BINS,
     KF_B,
+    KF_B0,
     KF_INIT,
     KF_P00,
     KF_P01,
@@ -143,7 +144,7 @@ def check_close(p, s, o):
 def kf_reset(p, s, o):
     """Uninitialised: no north, the bias at its prior mean ``b0``, ``P = diag(π², σ_b0²)``."""
     fill(s, o, o + N_KF, 0.0)
-    s[o + KF_B] = p[P_KF_B0]
+    s[o + KF_B] = s[o + KF_B0] = p[P_KF_B0]
     s[o + KF_P00], s[o + KF_P11] = math.pi * math.pi, p[P_KF_P11_0]
 
 
@@ -162,7 +163,7 @@ def kf_predict(p, s, o, du, dt, extra):
 def kf_update(p, s, o, z, r, dt):
     """Compass measurement ``z`` (rad) of variance ``R``: gated at ``gate_sigma``; True when used."""
     if s[o + KF_INIT] == 0.0:  # first fix of north: x0 = [z, b0], P0 = diag(R, σ_b0²)
-        s[o + KF_PSI], s[o + KF_B] = z, p[P_KF_B0]
+        s[o + KF_PSI], s[o + KF_B] = z, s[o + KF_B0]
         s[o + KF_P00], s[o + KF_P01], s[o + KF_P11] = r, 0.0, p[P_KF_P11_0]
         s[o + KF_INIT], s[o + KF_USED], s[o + KF_REFUSED] = 1.0, 1.0, 0.0
         return True

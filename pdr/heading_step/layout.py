@@ -66,8 +66,8 @@ N_BI = 17
 #: noisy sample does not break a still stretch (at 285 Hz a resting sensor's |ω| and | |a| − g | cross
 #: their bands on ~1 % of the samples); far shorter than ``still_min_s``, so no motion passes as still
 REST_LP_TAU_S = 0.1
-KF_PSI, KF_B, KF_P00, KF_P01, KF_P11, KF_INIT, KF_USED, KF_REFUSED = range(8)
-N_KF = 8
+KF_PSI, KF_B, KF_P00, KF_P01, KF_P11, KF_INIT, KF_USED, KF_REFUSED, KF_B0 = range(9)
+N_KF = 9  # KF_B0: the bias's prior mean in force (P_KF_B0 until the gyroscope's rest stage learns a bias, then 0)
 CK_N, CK_N_CLOSED, CK_REF_B, CK_REF_B_ON, CK_REF_D, CK_REF_D_ON, CK_RUNNING, CK_N_DIP, CK_HIST_B = range(9)  # CK_N(_DIP): counts of the histograms
 CK_HIST_D = CK_HIST_B + TOTAL_BINS
 N_CK = CK_HIST_D + DIP_BINS

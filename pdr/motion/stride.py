@@ -290,7 +290,7 @@ class StrideProfile:
 
     def __post_init__(self) -> None:
         _validate(self.model, self.params, self.min_m, self.max_m, self.heading_offset_deg, "stride profile")
-        _validate_gyro_bias(self.gyro_bias_deg_s, "stride profile")
+        object.__setattr__(self, "gyro_bias_deg_s", _validate_gyro_bias(self.gyro_bias_deg_s, "stride profile"))
 
     @classmethod
     def default(cls, model: str = "weinberg") -> StrideProfile:

@@ -91,10 +91,12 @@ def fit_profile_traces(
         off, err0 = _dead_reckoned(runs, cfg, calibration, prof)
     if fit_gyro_bias:
         # the phone's bias, not the filter's: searched with the smoother, which sees it best
-        smooth = cfg.with_heading(fusion=dataclasses.replace(cfg.fusion, smooth=True))
-        err0 = err0 if cfg.fusion.smooth else _dead_reckoned(runs, smooth, calibration, prof)[1]
+        # (a bias the configuration states is set aside: the profile's is searched)
+        smooth = cfg.with_heading(fusion=dataclasses.replace(cfg.fusion, smooth=True, gyro_bias_deg_s=None))
+        if smooth != cfg:
+            err0 = _dead_reckoned(runs, smooth, calibration, prof)[1]
         bias, err = _gyro_bias_deg_s(runs, smooth, calibration, prof, err0)
-        fit["gyro_bias"] = {"mean_m_without": round(err0, 4), "mean_m": round(err, 4)}
+        fit["gyro_bias"] = {"filter": "smoothed", "mean_m_without": round(err0, 4), "mean_m": round(err, 4)}
         if bias:
             prof = dataclasses.replace(prof, gyro_bias_deg_s=bias)
             if fit_heading_offset:  # the holding offset again, under the bias

@@ -246,7 +246,7 @@ def prepare_track(
     if calibration is None:
         calibration, cal_info, cal_warnings = choose_calibration(trace, cfg, calibration_data)
     prof = profile or StrideProfile.default(cfg.stride_model)
-    if prof.gyro_bias_deg_s and not cfg.fusion.gyro_bias_deg_s:  # the walker's phone's gyro bias, learnt
+    if prof.gyro_bias_deg_s and cfg.fusion.gyro_bias_deg_s is None:  # the walker's phone's gyro bias, learnt
         cfg = cfg.with_heading(fusion=with_gyro_bias(cfg.fusion, prof.gyro_bias_deg_s))
     motion = prepare_motion(trace, cfg, prof)
     warnings = list(motion.warnings) + north_note + cal_warnings
@@ -264,5 +264,6 @@ def _track_info(hd: HeadingResult, warnings: list[str], cal_info: dict | None, p
         info["warnings"] = warnings + list(info.get("warnings", []))
     if cal_info is not None:
         info["calibration"] = cal_info
-    info["profile"] = {"model": prof.model, "params": dict(prof.params), "heading_offset_deg": prof.heading_offset_deg}
+    info["profile"] = {"model": prof.model, "params": dict(prof.params), "heading_offset_deg": prof.heading_offset_deg,
+                       "gyro_bias_deg_s": prof.gyro_bias_deg_s}
     return info
