@@ -10,7 +10,7 @@ import numpy as np
 from pdr.errors import ConfigError, TraceError
 from pdr.motion.stride import StrideProfile
 from pdr.pipeline.config import PipelineConfig
-from pdr.pipeline.run import run_pipeline
+from pdr.pipeline.run import finish_track, prepare_track
 
 __all__ = ["GYRO_BIAS_GRID_DEG_S", "fit_profile_traces"]
 
@@ -83,7 +83,7 @@ def fit_profile_traces(
     if not fit_heading_offset and not fit_gyro_bias:
         return prof
     fit = dict(prof.fit)
-    runs = [(tr, fp, tt, txy) for tr, fp, (_, tt, txy) in zip(traces, fps, walks, strict=True)]
+    runs = [(tr, fp, tt, txy, {}) for tr, fp, (_, tt, txy) in zip(traces, fps, walks, strict=True)]
     off, err0 = _dead_reckoned(runs, cfg, calibration, prof)
     if fit_heading_offset:
         prof = dataclasses.replace(prof, heading_offset_deg=round(off, 3))
@@ -110,10 +110,19 @@ def _dead_reckoned(runs: list, cfg: PipelineConfig, calibration, prof: StridePro
 
     The offset: the length-weighted circular mean over the truth segments of the clockwise angle
     from the track's displacement to the truth's. The error: over every truth point but the first.
+    Each walk's calibration data and motion stage are made once (kept in its ``memo``): the fits
+    change only the heading's options and the profile's heading fields, which they do not read.
     """
+    from pdr.calibration.data import find_calibration_data
+    from pdr.motion.prepare import prepare_motion
+
     num, e_sum, e_n = 0.0 + 0.0j, 0.0, 0
-    for tr, fp, tt, txy in runs:
-        res = run_pipeline(tr, cfg, fp, calibration, prof)
+    for tr, fp, tt, txy, memo in runs:
+        if not memo:
+            memo.update(data=None if calibration is not None else find_calibration_data(tr, cfg.calibration_window_s),
+                        motion=prepare_motion(tr, cfg, prof))
+        res = finish_track(prepare_track(tr, cfg, fp, calibration, prof, calibration_data=memo["data"],
+                                         motion=memo["motion"]))
         if len(res) == 0:
             continue
         est = res.position_at(tt)

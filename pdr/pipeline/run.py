@@ -193,7 +193,7 @@ def finish_track(prepared: PreparedTrack, positioner=None, heading_offset_deg: f
 
 def prepare_track(
     trace, config: PipelineConfig | None = None, floorplan=None, calibration=None, profile=None, venue=None,
-    calibration_data=None,
+    calibration_data=None, motion=None,
 ) -> PreparedTrack:
     """The pipeline up to the positioner: calibration, motion, heading, start, steps (one stage each).
 
@@ -212,6 +212,10 @@ def prepare_track(
     calibration_data : CalibrationData or None
         The trace's calibration data (:func:`pdr.calibration.data.find_calibration_data`), found
         here when needed and None (the study finds it once per trace).
+    motion : MotionInput or None
+        :func:`pdr.motion.prepare.prepare_motion` of this trace, config and profile's strides, when
+        already made (a profile fit trying heading options reuses it: the motion stage reads no
+        heading option); None: made here.
 
     Returns
     -------
@@ -248,7 +252,7 @@ def prepare_track(
     prof = profile or StrideProfile.default(cfg.stride_model)
     if prof.gyro_bias_deg_s and cfg.fusion.gyro_bias_deg_s is None:  # the walker's phone's gyro bias, learnt
         cfg = cfg.with_heading(fusion=with_gyro_bias(cfg.fusion, prof.gyro_bias_deg_s))
-    motion = prepare_motion(trace, cfg, prof)
+    motion = motion if motion is not None else prepare_motion(trace, cfg, prof)
     warnings = list(motion.warnings) + north_note + cal_warnings
     hd = estimate_heading(trace, motion, cfg, floorplan, calibration)
     info = _track_info(hd, warnings, cal_info, prof)
