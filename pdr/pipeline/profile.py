@@ -84,17 +84,15 @@ def fit_profile_traces(
         return prof
     fit = dict(prof.fit)
     runs = [(tr, fp, tt, txy, {}) for tr, fp, (_, tt, txy) in zip(traces, fps, walks, strict=True)]
-    off, err0 = _dead_reckoned(runs, cfg, calibration, prof)
     if fit_heading_offset:
+        off, _ = _dead_reckoned(runs, cfg, calibration, prof)
         prof = dataclasses.replace(prof, heading_offset_deg=round(off, 3))
         fit["heading_offset_fitted"] = True
-        off, err0 = _dead_reckoned(runs, cfg, calibration, prof)
     if fit_gyro_bias:
         # the phone's bias, not the filter's: searched with the smoother, which sees it best
         # (a bias the configuration states is set aside: the profile's is searched)
         smooth = cfg.with_heading(fusion=dataclasses.replace(cfg.fusion, smooth=True, gyro_bias_deg_s=None))
-        if smooth != cfg:
-            err0 = _dead_reckoned(runs, smooth, calibration, prof)[1]
+        err0 = _dead_reckoned(runs, smooth, calibration, prof)[1]
         bias, err = _gyro_bias_deg_s(runs, smooth, calibration, prof, err0)
         fit["gyro_bias"] = {"filter": "smoothed", "mean_m_without": round(err0, 4), "mean_m": round(err, 4)}
         if bias:
