@@ -53,7 +53,7 @@ segment; ``--windows S`` the BROAD errors per window.
 Run: PYTHONPATH=$PWD /work/venv/bin/python bench/bench_heading_peers.py [--markdown] [--jobs 2]
      [--floors F1 F3] [--trials 15 32] [--walks] [--windows 10] [--segments WALK ...] [--diagnose]
      [--tune [--tune-base vqf-tilt] [--groups ...]] [--try tilt.tau_s=3 feed=vqf-tilt ...]
-(the table: 5 min with --jobs 2 on a loaded 2-core machine, most of it the profile fits' bias search; --tune on MS: about 60 min)
+(the table: 2 min with --jobs 2 on a 2-core machine, half of it the profile fits; --tune on MS: about 40 min)
 (needs ``pip install -e .[bench]``: imufusion, vqf, h5py; and ../shared/data)
 """
 
