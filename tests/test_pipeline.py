@@ -116,6 +116,10 @@ def test_profile_fit_learns_the_phones_gyro_yaw_bias():
     comp = fit_profile_traces(trs, PipelineConfig(heading_source="compass"), "constant")
     assert comp.gyro_bias_deg_s == 0.0 and comp.fit["gyro_bias"]["mean_m"] == comp.fit["gyro_bias"]["mean_m_without"]
     assert fit_profile_traces(trs, PipelineConfig(), "constant", fit_gyro_bias=False).gyro_bias_deg_s == 0.0
+    # a bias beyond the grid (a gyroscope the OS calibrates less well): the search steps on out to it
+    far = [synth_walk(seed=s, stride_m=0.62, leg_s=20.0, headings_deg=(0, 90, 0, 90, 180, 270),
+                      gyro_bias_radps=np.array([0.0, 0.0, np.radians(-0.7)])) for s in (4, 5)]
+    assert 0.6 <= fit_profile_traces(far, PipelineConfig(), "constant").gyro_bias_deg_s <= 0.8
     # an unbiased gyroscope: none learnt, or one that hardly matters
     clean = [synth_walk(seed=s, stride_m=0.62, leg_s=20.0, headings_deg=(0, 90, 0, 90, 180, 270)) for s in (4, 5)]
     assert abs(fit_profile_traces(clean, PipelineConfig(), "constant").gyro_bias_deg_s) <= 0.05

@@ -12,10 +12,12 @@ from pdr.motion.stride import StrideProfile
 from pdr.pipeline.config import PipelineConfig
 from pdr.pipeline.run import finish_track, prepare_track
 
-__all__ = ["GYRO_BIAS_GRID_DEG_S", "fit_profile_traces"]
+__all__ = ["GYRO_BIAS_GRID_DEG_S", "GYRO_BIAS_SEARCH_MAX_DEG_S", "fit_profile_traces"]
 
 #: The gyro yaw biases tried (deg/s), then the best refined by half a grid step either side
 GYRO_BIAS_GRID_DEG_S = (-0.3, -0.2, -0.1, 0.0, 0.1, 0.2, 0.3)
+#: Where the least lies at the grid's edge, the search steps on out while the error falls, to this (deg/s)
+GYRO_BIAS_SEARCH_MAX_DEG_S = 1.5
 
 
 def fit_profile_traces(
@@ -38,7 +40,8 @@ def fit_profile_traces(
 
     With ``fit_gyro_bias`` too, the phone's gyro yaw bias (``gyro_bias_deg_s``: where the heading
     filter's bias state starts, :attr:`pdr.heading.fusion.FusionConfig.gyro_bias_deg_s`) is the
-    value of :data:`GYRO_BIAS_GRID_DEG_S`, refined by half a step either side, under which the
+    value of :data:`GYRO_BIAS_GRID_DEG_S` (stepping on out to :data:`GYRO_BIAS_SEARCH_MAX_DEG_S` while
+    the error falls, where the least is at its edge), refined by half a step either side, under which the
     walks' dead-reckoned positions have the least mean error against their truth (the start not
     scored), with the smoothed filter whatever ``config`` asks (the bias is the phone's); then the
     holding offset is fitted again under it. A phone's calibrated gyroscope keeps
@@ -155,5 +158,12 @@ def _gyro_bias_deg_s(runs: list, cfg: PipelineConfig, calibration, prof: StrideP
     if error(step) == err0_m and error(-step) == err0_m:
         return 0.0, err0_m  # the heading source does not use the filter's bias
     best = min(GYRO_BIAS_GRID_DEG_S, key=error)
+    edge = max(abs(b) for b in GYRO_BIAS_GRID_DEG_S)
+    while abs(best) >= edge - 1e-9 and abs(best) + step <= GYRO_BIAS_SEARCH_MAX_DEG_S + 1e-9:
+        # the least at the grid's edge: a larger bias (a gyroscope the OS calibrates less well), step on out
+        nxt = round(best + math.copysign(step, best), 4)
+        if error(nxt) >= error(best):
+            break
+        best, edge = nxt, abs(nxt)
     best = round(min((best - step / 2, best, best + step / 2), key=error), 4)
     return (best, errs[best]) if errs[best] < err0_m else (0.0, err0_m)
