@@ -46,7 +46,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pdr.errors import ConfigError
-from pdr.motion.stride import GYRO_BIAS_MAX_DEG_S
+from pdr.motion.stride_limits import GYRO_BIAS_MAX_DEG_S
 
 __all__ = ["DIP_BAND_CAUSAL_DEG", "DIP_BAND_SMOOTHED_DEG", "FusionConfig", "HeadingFilter", "rts_smooth", "with_gyro_bias"]
 
