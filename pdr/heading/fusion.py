@@ -46,7 +46,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pdr.errors import ConfigError
-from pdr.motion.stride_limits import GYRO_BIAS_MAX_DEG_S
+from pdr.motion.stride_limits import check_gyro_bias
 
 __all__ = ["DIP_BAND_CAUSAL_DEG", "DIP_BAND_SMOOTHED_DEG", "FusionConfig", "HeadingFilter", "rts_smooth", "with_gyro_bias"]
 
@@ -136,13 +136,8 @@ class FusionConfig:
     accuracy_scale: float = 0.38
 
     def __post_init__(self) -> None:
-        b = self.gyro_bias_deg_s
-        if b is not None:
-            if isinstance(b, bool) or not isinstance(b, (int, float, np.integer, np.floating)) or not (
-                    math.isfinite(b) and abs(b) <= GYRO_BIAS_MAX_DEG_S):
-                raise ConfigError(f"fusion.gyro_bias_deg_s: expected None or -{GYRO_BIAS_MAX_DEG_S:g} to "
-                                  f"{GYRO_BIAS_MAX_DEG_S:g} deg/s, found {b!r}")
-            object.__setattr__(self, "gyro_bias_deg_s", float(b))
+        if self.gyro_bias_deg_s is not None:  # the profile's own check: a finite number within ±5 deg/s
+            object.__setattr__(self, "gyro_bias_deg_s", check_gyro_bias(self.gyro_bias_deg_s, "fusion"))
         if not (math.isfinite(self.field_turn_max_deg) and 0 <= self.field_turn_max_deg <= 180):
             raise ConfigError(f"fusion.field_turn_max_deg: expected 0 (off) to 180 deg, found {self.field_turn_max_deg}")
         if not (math.isfinite(self.field_turn_tau_s) and 0 < self.field_turn_tau_s <= 60):

@@ -272,11 +272,14 @@ def _hand_over_prior(st, dx, dy, dz):
 def _gyro(p, st, t, x, y, z, out, r):
     """A gyroscope sample: bias, tilt, the axis's turn; True when an estimate row was written."""
     if p[P_BIAS_ON] != 0.0:
-        bx, by, bz = st[O_BI + BI_BX], st[O_BI + BI_BY], st[O_BI + BI_BZ]
-        x, y, z = bias_correct(p, st, O_BI, t, x, y, z)
-        if st[O_KF + KF_B0] != 0.0 and st[O_TL + TL_READY] != 0.0 and (
-                st[O_BI + BI_BX] != bx or st[O_BI + BI_BY] != by or st[O_BI + BI_BZ] != bz):
-            _hand_over_prior(st, st[O_BI + BI_BX] - bx, st[O_BI + BI_BY] - by, st[O_BI + BI_BZ] - bz)
+        if st[O_KF + KF_B0] == 0.0:  # no profile's prior in force (the default): the rest stage alone
+            x, y, z = bias_correct(p, st, O_BI, t, x, y, z)
+        else:
+            bx, by, bz = st[O_BI + BI_BX], st[O_BI + BI_BY], st[O_BI + BI_BZ]
+            x, y, z = bias_correct(p, st, O_BI, t, x, y, z)
+            if st[O_TL + TL_READY] != 0.0 and (
+                    st[O_BI + BI_BX] != bx or st[O_BI + BI_BY] != by or st[O_BI + BI_BZ] != bz):
+                _hand_over_prior(st, st[O_BI + BI_BX] - bx, st[O_BI + BI_BY] - by, st[O_BI + BI_BZ] - bz)
     st[O_CO + CO_WL], st[O_CO + CO_WL + 1], st[O_CO + CO_WL + 2] = x, y, z
     ready = st[O_TL + TL_READY] != 0.0 and st[O_CO + CO_T0] == st[O_CO + CO_T0]
     px = py = pz = 0.0

@@ -250,8 +250,9 @@ def prepare_track(
     if calibration is None:
         calibration, cal_info, cal_warnings = choose_calibration(trace, cfg, calibration_data)
     prof = profile or StrideProfile.default(cfg.stride_model)
-    if prof.gyro_bias_deg_s and cfg.fusion.gyro_bias_deg_s is None:  # the walker's phone's gyro bias, learnt
-        cfg = cfg.with_heading(fusion=with_gyro_bias(cfg.fusion, prof.gyro_bias_deg_s))
+    fusion = with_gyro_bias(cfg.fusion, prof.gyro_bias_deg_s)  # the walker's phone's gyro bias, learnt
+    if fusion is not cfg.fusion:
+        cfg = cfg.with_heading(fusion=fusion)
     motion = motion if motion is not None else prepare_motion(trace, cfg, prof)
     warnings = list(motion.warnings) + north_note + cal_warnings
     hd = estimate_heading(trace, motion, cfg, floorplan, calibration)
