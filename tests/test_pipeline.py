@@ -116,6 +116,16 @@ def test_profile_fit_learns_the_phones_gyro_yaw_bias():
     comp = fit_profile_traces(trs, PipelineConfig(heading_source="compass"), "constant")
     assert comp.gyro_bias_deg_s == 0.0 and comp.fit["gyro_bias"]["mean_m"] == comp.fit["gyro_bias"]["mean_m_without"]
     assert fit_profile_traces(trs, PipelineConfig(), "constant", fit_gyro_bias=False).gyro_bias_deg_s == 0.0
+    # the gyroscope alone takes the same bias off its sweep: ψ(t) − b (t − t₀), and drifts less on the biased walk
+    gyro = PipelineConfig(heading_source="gyro", initial_heading_deg=0.0)
+    g0 = run_pipeline(tr, gyro, profile=dataclasses.replace(prof, gyro_bias_deg_s=0.0))
+    gb = run_pipeline(tr, gyro, profile=prof)
+    dt_s = np.asarray(g0.t_s) - tr[ACC].t_s[0]
+    d_deg = np.mod(np.asarray(gb.heading_deg) - np.asarray(g0.heading_deg) + 180.0, 360.0) - 180.0
+    slope, _ = np.polyfit(dt_s, d_deg, 1)  # a step takes its heading a fixed time before its own time
+    assert slope == pytest.approx(-prof.gyro_bias_deg_s, rel=1e-3)
+    assert np.ptp(d_deg - slope * dt_s) < 3e-3  # the track rounds its headings to 0.001 deg
+    assert _pooled(tr, gb)["mean_m"] < 0.7 * _pooled(tr, g0)["mean_m"]
     # a bias beyond the grid (a gyroscope the OS calibrates less well): the search steps on out to it
     far = [synth_walk(seed=s, stride_m=0.62, leg_s=20.0, headings_deg=(0, 90, 0, 90, 180, 270),
                       gyro_bias_radps=np.array([0.0, 0.0, np.radians(-0.7)])) for s in (4, 5)]

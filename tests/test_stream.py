@@ -102,6 +102,28 @@ def test_reference_true_with_a_place_and_grid_with_a_map(samples, walk, capsys, 
     assert code == 0 and json.loads(out.splitlines()[-1])["heading_reference"] == "grid"
 
 
+def test_a_walkers_profile_gives_its_holding_offset_and_gyro_bias(samples, tmp_path, capsys, monkeypatch):
+    """--profile: the provider with the profile's holding offset on every heading and its gyro bias as the prior."""
+    from pdr.heading.fusion import FusionConfig
+    from pdr.motion.stride import StrideProfile
+
+    path = tmp_path / "me.json"
+    StrideProfile(model="constant", params={"c_m": 0.7}, heading_offset_deg=3.0, gyro_bias_deg_s=0.15).save(path)
+    text = "\n".join(_lines(samples)) + "\n"
+    code, out, err = _run(["--profile", path], text, capsys, monkeypatch)
+    assert code == 0 and err == ""
+    cfg = ProviderConfig(heading_offset_deg=3.0, fusion=FusionConfig(smooth=False, gyro_bias_deg_s=0.15))
+    assert out.splitlines() == _provider_lines(samples, config=cfg)
+    plain = _provider_lines(samples)
+    assert out.splitlines() != plain
+    # the offset alone: the first heading is 3 deg clockwise of the plain one (the bias has not yet turned it)
+    first, first_plain = json.loads(out.splitlines()[0]), json.loads(plain[0])
+    assert (first["heading_deg"] - first_plain["heading_deg"]) % 360.0 == pytest.approx(3.0, abs=1e-6)
+    # a profile with neither: the same lines as none
+    StrideProfile(model="constant", params={"c_m": 0.7}).save(path)
+    assert _run(["--profile", path], text, capsys, monkeypatch)[1].splitlines() == plain
+
+
 def test_calibration_applies_to_mag_uncal_and_mag_is_then_ignored(walk, tmp_path, capsys, monkeypatch):
     from pdr.calibration import MagCalibration
 
@@ -231,6 +253,7 @@ def test_empty_input_exits_0_with_no_output(capsys, monkeypatch):
         (["--map", "/nonexistent/map.geojson"], "/nonexistent/map.geojson"),
         (["--level", "2"], "--level 2: expected --map with it"),
         (["--map", "maps/office.geojson", "--level", "9F"], "level"),
+        (["--profile", "/nonexistent/me.json"], "/nonexistent/me.json"),
         (["--bogus"], "unrecognized arguments: --bogus"),
     ],
 )

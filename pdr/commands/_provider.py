@@ -64,6 +64,25 @@ class ProviderRecipe:
     calibration: Any
     floorplan: Any
 
+    def with_profile(self, profile: Any, holding_offset: bool = False) -> ProviderRecipe:
+        """The recipe with a walker's stride profile (None: unchanged).
+
+        The profile's phone gyro yaw bias becomes the filter's prior (:func:`pdr.heading.fusion.with_gyro_bias`,
+        as ``pdr track --profile``); with ``holding_offset``, its holding offset is added to every heading.
+        """
+        from dataclasses import replace
+
+        from pdr.heading.fusion import with_gyro_bias
+
+        if profile is None:
+            return self
+        cfg = self.config
+        fusion = with_gyro_bias(cfg.fusion, profile.gyro_bias_deg_s)
+        offset = cfg.heading_offset_deg + profile.heading_offset_deg if holding_offset else cfg.heading_offset_deg
+        if fusion is cfg.fusion and offset == cfg.heading_offset_deg:
+            return self
+        return replace(self, config=replace(cfg, fusion=fusion, heading_offset_deg=offset))
+
     def make(self, when_utc: _dt.datetime | None = None) -> Any:
         """A fresh :class:`~pdr.heading.provider.HeadingProvider`; ``when_utc``: the model's date when ``--date`` gave none."""
         from dataclasses import replace

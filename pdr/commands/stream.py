@@ -91,6 +91,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--device-profile", metavar="FILE",
                    help="the phone's magnetometer profile: its hard iron starts the online refinement of "
                    "'mag_uncal', and the refined one is written back at the end of input (created when missing)")
+    p.add_argument("--profile", metavar="P.json",
+                   help="the walker's stride profile (pdr profile): its holding offset is added to every heading "
+                   "and its phone's gyro yaw bias starts the filter's, as pdr track --causal-heading --profile")
     p.add_argument("--reorder-window-s", type=float, default=0.05, metavar="S",
                    help="samples may arrive this late, s (0..5; default 0.05); later ones are skipped")
 
@@ -128,7 +131,9 @@ class StreamStats:
 
 def _provider(args: argparse.Namespace, err: TextIO) -> Any:
     """The :class:`~pdr.heading.provider.HeadingProvider` the options ask for (ConfigError, OSError: exit 2)."""
-    return provider_recipe(args, err).make()
+    from pdr.commands._batch import load_profile
+
+    return provider_recipe(args, err).with_profile(load_profile(getattr(args, "profile", None)), holding_offset=True).make()
 
 
 def _save_profile(args: argparse.Namespace, prov: Any, err: TextIO) -> None:

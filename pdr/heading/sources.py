@@ -346,19 +346,28 @@ class CompassSource:
 
 
 class GyroSource:
-    """The gyroscope alone: the heading turned through since the start, from ``initial_heading_deg``."""
+    """The gyroscope alone: the heading turned through since the start, from ``initial_heading_deg``.
+
+    Less the gyro yaw bias the heading filter would start from (``fusion.gyro_bias_deg_s``: a
+    walker's profile's, or the configuration's own), as the filter's prediction takes it:
+    ``ψ(t) = sweep(t) − b (t − t₀)``.
+    """
 
     name = "gyro"
     needs = (GYRO,)
 
     def heading(self, ctx: HeadingContext) -> HeadingTrack:
-        """Integrated heading rate about the vertical."""
+        """Integrated heading rate about the vertical, less the stated bias."""
         from pdr.motion.attitude import heading_sweep_rad
 
         if not ctx.trace.has(GYRO):
             raise TraceError(f"{ctx.where}: heading source 'gyro' expected a gyroscope stream, found none")
         gyro = ctx.trace[GYRO].interp(ctx.t_s)[:, :3]
         h = heading_sweep_rad(gyro, ctx.up, ctx.t_s)
+        fusion = getattr(ctx.config, "fusion", None)
+        bias_deg_s = getattr(fusion, "gyro_bias_deg_s", None) or 0.0
+        if bias_deg_s and ctx.t_s.size:
+            h = h - math.radians(bias_deg_s) * (ctx.t_s - ctx.t_s[0])
         init = ctx.config.initial_heading_deg
         if init is None:
             return HeadingTrack(t_s=ctx.t_s, heading_rad=h, reference="relative", source=self.name)

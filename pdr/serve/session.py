@@ -156,14 +156,8 @@ class Session:
         self.id, self.device_id, self.session_id = sid, device_id, session_id
         self.limits, self.recorder = limits or SessionLimits(), recorder
         self.profile = profile or StrideProfile.default(pipeline.stride_model)
-        from pdr.heading.fusion import with_gyro_bias
-
-        fusion = with_gyro_bias(recipe.config.fusion, self.profile.gyro_bias_deg_s)  # as the batch (pipeline.run)
-        if fusion is not recipe.config.fusion:
-            from dataclasses import replace
-
-            recipe = replace(recipe, config=replace(recipe.config, fusion=fusion))
-        self.recipe = recipe
+        # the phone's gyro bias as the batch takes it (pipeline.run); the holding offset is the live track's
+        self.recipe = recipe.with_profile(self.profile)
         self.start_xy_m = (float(start_xy_m[0]), float(start_xy_m[1]))
         self.platform, self.standardised, self.clock = platform, standardised, clock
         self.provider = None
