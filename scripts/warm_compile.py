@@ -36,7 +36,26 @@ def warm() -> float:
     p = HeadingProvider()
     for i in range(t.size):
         p.update(float(t[i]), acc=tuple(acc[i]), gyro=tuple(gyro[i]), mag=tuple(mag[i]))
+    _stages_one_call_at_a_time(t, acc, gyro, mag)
     return time.perf_counter() - t0
+
+
+def _stages_one_call_at_a_time(t, acc, gyro, mag) -> None:  # noqa: ANN001
+    """The stages' own objects, each called from Python (their entry points compile apart from the loop's)."""
+    from pdr.calibration.online import HardIronRefiner
+    from pdr.heading.fusion import HeadingFilter
+    from pdr.motion.attitude import GyroBias, TiltFilter
+
+    tilt, bias, kf = TiltFilter(), GyroBias(), HeadingFilter()
+    refiner = HardIronRefiner(prior_hard_iron_ut=(1.0, 2.0, 3.0))
+    for i in range(t.size):
+        tilt.correct(float(t[i]), *acc[i])
+        tilt.predict(float(t[i]), *gyro[i])
+        bias.correct(float(t[i]), *gyro[i])
+        refiner.update(float(t[i]), mag[i], gyro[i])
+        if i % 50 == 0:
+            kf.predict(0.01, 0.5)
+            kf.update(0.0, 0.01, 0.5)
 
 
 if __name__ == "__main__":
