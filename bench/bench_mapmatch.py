@@ -337,6 +337,10 @@ LOFO_CANDIDATES = {
     # the initial heading offset's σ (default 5°): the first steps' direction is the least known
     "offset σ 10": {"offset_sigma_deg": 10.0},
     "offset σ 15": {"offset_sigma_deg": 15.0},
+    # the cloud's size (default 5,000): more particles approximate the same posterior better
+    "1,000 particles (before)": {"n_particles": 1000},
+    "2,000 particles": {"n_particles": 2000},
+    "3,000 particles": {"n_particles": 3000},
 }
 
 _WORK: dict = {}  # what the worker processes read (inherited by fork)

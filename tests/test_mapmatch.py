@@ -285,9 +285,12 @@ def test_a_lost_cloud_is_reseeded_where_dead_reckoning_puts_the_walker():
     steps = _east_steps(fp, (5.0, 4.0), n1 + n2, np.full(n1 + n2, 2.0))
     steps = dataclasses.replace(steps, heading_rad=np.r_[np.full(n1, math.pi / 2), np.zeros(n2)])
     end_true = np.array([5.0 + 0.7 * n1, 1.0 + 0.7 * n2])
-    for seed in range(3):  # the re-seed alone: without the off-map hypothesis (which follows dead reckoning too)
-        pos, rep = match_steps(steps, MatchConfig(seed=seed, reseed_dr_share=0.5, offmap_switch=0.0))
-        stuck, rep_stuck = match_steps(steps, MatchConfig(seed=seed, reseed_dr_share=0.0, offmap_switch=0.0))
+    # the re-seed alone: without the off-map hypothesis (which follows dead reckoning too), and a cloud of
+    # 1,000 (a larger one, re-seeded about its best particle, can still happen on A's corner by its spread)
+    for seed in range(3):
+        pos, rep = match_steps(steps, MatchConfig(seed=seed, n_particles=1000, reseed_dr_share=0.5, offmap_switch=0.0))
+        stuck, rep_stuck = match_steps(steps, MatchConfig(seed=seed, n_particles=1000, reseed_dr_share=0.0,
+                                                          offmap_switch=0.0))
         assert rep.reseeds and rep_stuck.reseeds
         assert np.hypot(pos.x_m[-1] - end_true[0], pos.y_m[-1] - end_true[1]) < 3.0
         # around the best particle alone: back in B or lagging along A, lost again at the corner

@@ -16,6 +16,7 @@ from typing import Any
 
 from pdr.commands._common import say
 from pdr.errors import ConfigError
+from pdr.position.match_config import DEFAULT_PARTICLES
 
 
 def _xy(text: str, what: str) -> tuple[float, float]:
@@ -80,7 +81,8 @@ def add_pipeline_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--match", action="store_true",
                    help="map matching: a particle filter keeps the walk inside the floor plan (and moves it "
                         "between levels where the barometer says so and the plan has stairs or lifts)")
-    g.add_argument("--particles", type=int, default=1000, metavar="N", help="--match: particles (default 1000)")
+    g.add_argument("--particles", type=int, default=None, metavar="N",
+                   help=f"--match: particles (default {DEFAULT_PARTICLES})")
     g.add_argument("--seed", type=int, default=0, metavar="N",
                    help="--match: seed of the filter (the same seed gives the same track)")
     g.add_argument("--floor-height", type=_floor_height_arg, default=None, metavar="M|auto",
@@ -127,11 +129,12 @@ def config_from_args(args: argparse.Namespace, start: str | None = None) -> Any:
     from pdr.position.mapmatch import MatchConfig
 
     match = getattr(args, "match", False)
-    particles = getattr(args, "particles", 1000)
+    particles = getattr(args, "particles", None)
     seed = getattr(args, "seed", 0)
-    if not match and (particles != 1000 or seed != 0):
+    if not match and (particles is not None or seed != 0):
         raise ConfigError(f"--particles/--seed: expected --match with them, found --particles {particles} "
                           f"--seed {seed} without it")
+    particles = DEFAULT_PARTICLES if particles is None else particles
     cfg = PipelineConfig(
         positioner="map-match" if match else "dead-reckoning",
         match=MatchConfig(n_particles=particles, seed=seed),

@@ -16,6 +16,13 @@ from pdr.errors import ConfigError
 __all__ = ["MatchConfig", "MatchReport"]
 
 
+#: The cloud's size by default. On the five MS site1 floors with their plans, held out (the matched P75
+#: pooled over the walks and 3 seeds, ``bench/bench_mapmatch.py --floors --lofo``), 1,000 / 2,000 /
+#: 3,000 / 5,000 particles give a mean over the floors of 2.34 / 2.31 / 2.29 / 2.26 m; 5,000 is chosen on
+#: four of the five leave-one-floor-out folds (3,000 on the fifth), at 887 steps/s on a 2,000-step walk.
+DEFAULT_PARTICLES = 5000
+
+
 @dataclass(frozen=True)
 class MatchConfig:
     """Settings of the map-matching particle filter (defaults tuned on ms-site1-f1, see docs/tracking.md).
@@ -23,6 +30,8 @@ class MatchConfig:
     Attributes
     ----------
     n_particles : int
+        Particles of the cloud (:data:`DEFAULT_PARTICLES`: more approximate the same posterior better,
+        at a cost linear in their number; docs/mapmatching.md gives the held-out curve).
     seed : int
         Seed of the filter's generator: the same seed gives the same track.
     start_radius_m : float
@@ -91,7 +100,7 @@ class MatchConfig:
         does not draw), and the crossing stays, reported in ``MatchReport.passages``.
     """
 
-    n_particles: int = 1000
+    n_particles: int = DEFAULT_PARTICLES
     seed: int = 0
     start_radius_m: float = 1.0
     offset_sigma_deg: float = 5.0

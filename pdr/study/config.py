@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from pdr.errors import ConfigError
+from pdr.position.match_config import DEFAULT_PARTICLES
 from pdr.safe_text import printable
 
 __all__ = [
@@ -97,7 +98,7 @@ class StudyConfig:
     map_matching: tuple[bool, ...] = (False, True)
     fallback: str = "os"
     profile: str | None = None
-    particles: int = 1000
+    particles: int = DEFAULT_PARTICLES
     seed: int = 0
     sensitivity: SensitivityConfig = field(default_factory=SensitivityConfig)
     source: str = "defaults"
@@ -233,7 +234,7 @@ def load_study_config(path: str | Path | None = None) -> StudyConfig:
         fallback = "os"          # a refused calibration: "os" stream, or "skip" the walk
         field_reference = "self" # "wmm": the World Magnetic Model gates the fits (default: it warns)
         profile = "me.json"      # stride profile (relative to the TOML file); default: population
-        particles = 1000
+        particles = 5000
         seed = 0
 
         [sensitivity]
