@@ -287,12 +287,13 @@ def bench_speed(runs: int) -> dict:
         out[n] = row
         print(f"  {n:>6} particles: grid {row['grid']:8.0f} steps/s, STRtree {row['strtree']:8.0f} steps/s "
               f"(grid/STRtree {row['grid'] / row['strtree']:.2f}x)")
-    print("  walls (grid of 6 m rooms with doors), 1,000 particles:")
+    n_walls = MatchConfig().n_particles
+    print(f"  walls (grid of 6 m rooms with doors), {n_walls:,} particles (the default):")
     out["walls_scaling"] = []
     for k in (2, 4, 8, 16, 32):
         g = _grid_plan(k)
         st = _random_walk_steps(g, 1000, seed=1)
-        sps = _steps_per_s(st, MatchConfig(), runs)
+        sps = _steps_per_s(st, MatchConfig(n_particles=n_walls), runs)
         out["walls_scaling"].append({"rooms": k * k, "walls": int(len(g.walls)), "steps_per_s": sps})
         print(f"    {k * k:>5} rooms, {len(g.walls):>5} walls: {sps:8.0f} steps/s")
     return out

@@ -19,7 +19,8 @@ __all__ = ["MatchConfig", "MatchReport"]
 #: The cloud's size by default. On the five MS site1 floors with their plans, held out (the matched P75
 #: pooled over the walks and 3 seeds, ``bench/bench_mapmatch.py --floors --lofo``), 1,000 / 2,000 /
 #: 3,000 / 5,000 particles give a mean over the floors of 2.34 / 2.31 / 2.29 / 2.26 m; 5,000 is chosen on
-#: four of the five leave-one-floor-out folds (3,000 on the fifth), at 887 steps/s on a 2,000-step walk.
+#: four of the five leave-one-floor-out folds (3,000 on the fifth), at 504 steps/s on a 2,000-step walk
+#: (1,165 with 1,000 in the same run: ``--speed``).
 DEFAULT_PARTICLES = 5000
 
 
