@@ -954,7 +954,7 @@ def main(argv: list[str] | None = None) -> int:
     t_start = time.perf_counter()
     floors = [] if a.no_ms else list(a.floors)
     trials = [] if a.no_broad else broad.trial_names(a.trials)
-    load_ms(floors)
+    load_ms(list(FLOOR_DIRS) if floors else [])  # every floor: a held-out floor's profile is fitted on the other four
     load_broad(trials)
     if floors:
         d = check_variant_source(floors[0])
