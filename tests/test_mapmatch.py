@@ -185,6 +185,26 @@ def test_the_history_is_bounded_before_it_is_allocated():
         match_steps(steps, MatchConfig(n_particles=1_000_000))
 
 
+def test_a_walk_of_hours_shrinks_the_default_cloud_to_fit_its_history(monkeypatch):
+    """The default cloud shrinks (warned) where its history would not fit; a cloud the user set is refused."""
+    import pdr.position.mapmatch as mm
+
+    fp = _l_corridor()
+    m = 60
+    steps = StepInput(t_s=np.arange(1.0, m + 1), heading_rad=np.zeros(m), stride_m=np.full(m, 0.7),
+                      start_xy_m=(1.0, 1.0), start_t_s=0.0, floorplan=fp)
+    monkeypatch.setattr(mm, "MAX_HISTORY_BYTES", m * mm.HISTORY_BYTES * 3000)  # room for 3,000 particles
+    pos, rep = match_steps(steps, MatchConfig(seed=1))
+    assert rep.n_particles == 3000 and len(pos.x_m) == m
+    assert any("3,000 particles, not the default 5,000" in w for w in rep.warnings)
+    with pytest.raises(ConfigError, match="use fewer particles"):
+        match_steps(steps, MatchConfig(seed=1, n_particles=4000))
+    assert not any("not the default" in w for w in match_steps(steps, MatchConfig(seed=1, n_particles=3000))[1].warnings)
+    monkeypatch.setattr(mm, "MAX_HISTORY_BYTES", m * mm.HISTORY_BYTES * 999)  # not even the smallest default
+    with pytest.raises(ConfigError, match="use fewer particles"):
+        match_steps(steps, MatchConfig(seed=1))
+
+
 @pytest.mark.parametrize("field,value", [("n_particles", 5), ("crossing_weight", 1.5), ("scale_range", (1.2, 2.0)),
                                          ("heading_noise_deg", math.nan), ("lost_steps", 0)])
 def test_bad_settings_are_refused(field, value):

@@ -69,7 +69,7 @@ import numpy as np
 
 from pdr.errors import ConfigError
 from pdr.position import Positions, StepInput
-from pdr.position.match_config import MatchConfig, MatchReport
+from pdr.position.match_config import DEFAULT_PARTICLES, MatchConfig, MatchReport
 from pdr.position.matched_track import backward_pass, keep_inside, levels_of, output_crossings
 from pdr.position.particles import ParticleRun, systematic_resample
 
@@ -84,6 +84,10 @@ MAX_HISTORY_BYTES = 2_000_000_000
 
 #: Bytes of history per particle per step: x, y (float32), parent (int32), off the plan (bool).
 HISTORY_BYTES = 13
+
+#: The default cloud (:data:`~pdr.position.match_config.DEFAULT_PARTICLES`) shrinks to fit a long walk's history
+#: in :data:`MAX_HISTORY_BYTES`, down to this many particles (with a warning); a cloud a user set is refused instead.
+SMALLEST_DEFAULT_PARTICLES = 1000
 
 
 class ParticleFilter:
@@ -146,13 +150,20 @@ def match_steps(steps: StepInput, config: MatchConfig | None = None) -> tuple[Po
         msg = "map matching: no floor plan, the track is dead reckoning"
         rep = MatchReport(0.0, 0.0, 1.0, 0.0, 0, (), 0, n, cfg.seed, (msg,))
         return replace(pos, info={"match": rep.to_dict(), "warnings": [msg]}), rep
-    if m * n * HISTORY_BYTES > MAX_HISTORY_BYTES:
+    warns: list[str] = []
+    fits = MAX_HISTORY_BYTES // (max(m, 1) * HISTORY_BYTES)  # the most particles whose history fits
+    if n > fits and n == DEFAULT_PARTICLES and fits >= SMALLEST_DEFAULT_PARTICLES:
+        # a walk of hours: the default cloud shrinks to fit, rather than the walk being refused
+        cfg = replace(cfg, n_particles=int(fits))
+        warns.append(f"map matching: {m:,} steps: {fits:,} particles, not the default {n:,} (their history would "
+                     f"take {m * n * HISTORY_BYTES / 1e9:.1f} GB, more than {MAX_HISTORY_BYTES / 1e9:.0f} GB)")
+        n = cfg.n_particles
+    if n > fits:
         raise ConfigError(
             f"map matching: expected steps × particles ≤ {MAX_HISTORY_BYTES // HISTORY_BYTES:,}, found {m:,} steps × {n:,} "
             "particles: use fewer particles (--particles)"
         )
     run = setup_run(steps, cfg)
-    warns: list[str] = []
     warning = run.start(steps.start_xy_m, int(steps.start_level), steps.start_known)
     if warning:
         warns.append(warning)
