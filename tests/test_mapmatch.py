@@ -186,7 +186,7 @@ def test_the_history_is_bounded_before_it_is_allocated():
 
 
 def test_a_walk_of_hours_shrinks_the_default_cloud_to_fit_its_history(monkeypatch):
-    """The default cloud shrinks (warned) where its history would not fit; a cloud the user set is refused."""
+    """The default size's cloud shrinks (warned) where its history would not fit; a cloud of another size is refused."""
     import pdr.position.mapmatch as mm
 
     fp = _l_corridor()
@@ -196,11 +196,13 @@ def test_a_walk_of_hours_shrinks_the_default_cloud_to_fit_its_history(monkeypatc
     monkeypatch.setattr(mm, "MAX_HISTORY_BYTES", m * mm.HISTORY_BYTES * 3000)  # room for 3,000 particles
     pos, rep = match_steps(steps, MatchConfig(seed=1))
     assert rep.n_particles == 3000 and len(pos.x_m) == m
-    assert any("3,000 particles, not the default 5,000" in w for w in rep.warnings)
+    assert any("3,000 particles, not 5,000" in w for w in rep.warnings)
     with pytest.raises(ConfigError, match="use fewer particles"):
         match_steps(steps, MatchConfig(seed=1, n_particles=4000))
-    assert not any("not the default" in w for w in match_steps(steps, MatchConfig(seed=1, n_particles=3000))[1].warnings)
-    monkeypatch.setattr(mm, "MAX_HISTORY_BYTES", m * mm.HISTORY_BYTES * 999)  # not even the smallest default
+    assert not any("not 5,000" in w for w in match_steps(steps, MatchConfig(seed=1, n_particles=3000))[1].warnings)
+    monkeypatch.setattr(mm, "MAX_HISTORY_BYTES", m * mm.HISTORY_BYTES * 1000)  # the smallest it shrinks to: still
+    assert match_steps(steps, MatchConfig(seed=1))[1].n_particles == 1000
+    monkeypatch.setattr(mm, "MAX_HISTORY_BYTES", m * mm.HISTORY_BYTES * 999)  # not even that
     with pytest.raises(ConfigError, match="use fewer particles"):
         match_steps(steps, MatchConfig(seed=1))
 
@@ -235,6 +237,9 @@ def test_particles_without_match_is_a_usage_error(walk_file, capsys):
 
     assert main(["track", str(walk_file), "--particles", "300"]) == 2
     assert "--match" in capsys.readouterr().err
+    assert main(["track", str(walk_file), "--seed", "3"]) == 2  # the options given are named, no other
+    err = capsys.readouterr().err
+    assert "found --seed 3 without it" in err and "None" not in err and "--particles " not in err.split("found")[1]
 
 
 def test_track_cli_match_on_a_shipped_walk(tmp_path, capsys):

@@ -254,6 +254,7 @@ def test_empty_input_exits_0_with_no_output(capsys, monkeypatch):
         (["--level", "2"], "--level 2: expected --map with it"),
         (["--map", "maps/office.geojson", "--level", "9F"], "level"),
         (["--profile", "/nonexistent/me.json"], "/nonexistent/me.json"),
+        (["--profile", "tests/conftest.py"], "tests/conftest.py: expected JSON"),
         (["--bogus"], "unrecognized arguments: --bogus"),
     ],
 )

@@ -132,8 +132,9 @@ def config_from_args(args: argparse.Namespace, start: str | None = None) -> Any:
     particles = getattr(args, "particles", None)
     seed = getattr(args, "seed", 0)
     if not match and (particles is not None or seed != 0):
-        raise ConfigError(f"--particles/--seed: expected --match with them, found --particles {particles} "
-                          f"--seed {seed} without it")
+        given = " ".join(f"{k} {v}" for k, v, on in (("--particles", particles, particles is not None),
+                                                      ("--seed", seed, seed != 0)) if on)
+        raise ConfigError(f"--particles/--seed: expected --match with them, found {given} without it")
     particles = DEFAULT_PARTICLES if particles is None else particles
     cfg = PipelineConfig(
         positioner="map-match" if match else "dead-reckoning",

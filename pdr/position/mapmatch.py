@@ -85,8 +85,9 @@ MAX_HISTORY_BYTES = 2_000_000_000
 #: Bytes of history per particle per step: x, y (float32), parent (int32), off the plan (bool).
 HISTORY_BYTES = 13
 
-#: The default cloud (:data:`~pdr.position.match_config.DEFAULT_PARTICLES`) shrinks to fit a long walk's history
-#: in :data:`MAX_HISTORY_BYTES`, down to this many particles (with a warning); a cloud a user set is refused instead.
+#: A cloud of the default size (:data:`~pdr.position.match_config.DEFAULT_PARTICLES`, given or not) shrinks to fit a
+#: long walk's history in :data:`MAX_HISTORY_BYTES`, down to this many particles (with a warning); a cloud of any other
+#: size is refused instead.
 SMALLEST_DEFAULT_PARTICLES = 1000
 
 
@@ -155,7 +156,7 @@ def match_steps(steps: StepInput, config: MatchConfig | None = None) -> tuple[Po
     if n > fits and n == DEFAULT_PARTICLES and fits >= SMALLEST_DEFAULT_PARTICLES:
         # a walk of hours: the default cloud shrinks to fit, rather than the walk being refused
         cfg = replace(cfg, n_particles=int(fits))
-        warns.append(f"map matching: {m:,} steps: {fits:,} particles, not the default {n:,} (their history would "
+        warns.append(f"map matching: {m:,} steps: {fits:,} particles, not {n:,} (the default size's history would "
                      f"take {m * n * HISTORY_BYTES / 1e9:.1f} GB, more than {MAX_HISTORY_BYTES / 1e9:.0f} GB)")
         n = cfg.n_particles
     if n > fits:

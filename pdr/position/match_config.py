@@ -13,7 +13,7 @@ import numpy as np
 
 from pdr.errors import ConfigError
 
-__all__ = ["MatchConfig", "MatchReport"]
+__all__ = ["DEFAULT_PARTICLES", "MatchConfig", "MatchReport"]
 
 
 #: The cloud's size by default. On the five MS site1 floors with their plans, held out (the matched P75

@@ -161,7 +161,7 @@ class Session:
         self.start_xy_m = (float(start_xy_m[0]), float(start_xy_m[1]))
         self.platform, self.standardised, self.clock = platform, standardised, clock
         self.provider = None
-        self.heading_reference = recipe.make().heading_reference  # the north every estimate will be counted from
+        self.heading_reference = self.recipe.make().heading_reference  # the north every estimate will be counted from
         self._ios_raw: bool | None = None if platform is None else platform_conventions(platform, standardised)
         self._acc_source: str | None = None
         self._mag_source: str | None = "magnetometeruncalibrated" if recipe.calibration is not None else None
