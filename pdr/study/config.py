@@ -15,13 +15,13 @@ from pathlib import Path
 from typing import Any
 
 from pdr.errors import ConfigError
-from pdr.position.match_config import DEFAULT_PARTICLES
 from pdr.safe_text import printable
 
 __all__ = [
     "CALIBRATIONS",
     "FALLBACKS",
     "PAPER_METHODS",
+    "STUDY_PARTICLES",
     "SensitivityConfig",
     "StudyConfig",
     "cell_name",
@@ -35,6 +35,13 @@ CALIBRATIONS = ("none", "paper-hard-iron", "paper-hv", "paper-sensor", "sphere",
 #: The paper's methods, and the better fits, as the report ranks them.
 PAPER_METHODS = ("paper-hard-iron", "paper-hv", "paper-sensor")
 FALLBACKS = ("os", "skip")
+
+
+#: Map matching's cloud in a study: 1,000 particles, not ``pdr track --match``'s 5,000
+#: (:data:`pdr.position.match_config.DEFAULT_PARTICLES`). A study compares its choices walk by walk, each
+#: matched with the same cloud; with 5,000 the default study of ``bench/bench_study.py`` (50 walks × 72
+#: choices, ``--jobs 2``) takes 358 s against 179 s.
+STUDY_PARTICLES = 1000
 
 
 @dataclass(frozen=True)
@@ -83,7 +90,7 @@ class StudyConfig:
     profile : str or None
         A stride profile JSON (``pdr profile``) used for every walk; None: the population default.
     particles, seed : int
-        Map matching's particles and seed.
+        Map matching's particles (:data:`STUDY_PARTICLES`, not the matcher's own default) and seed.
     sensitivity : SensitivityConfig
     source : str
         Where the config came from (a TOML file, or ``defaults``).
@@ -98,7 +105,7 @@ class StudyConfig:
     map_matching: tuple[bool, ...] = (False, True)
     fallback: str = "os"
     profile: str | None = None
-    particles: int = DEFAULT_PARTICLES
+    particles: int = STUDY_PARTICLES
     seed: int = 0
     sensitivity: SensitivityConfig = field(default_factory=SensitivityConfig)
     source: str = "defaults"
@@ -234,7 +241,7 @@ def load_study_config(path: str | Path | None = None) -> StudyConfig:
         fallback = "os"          # a refused calibration: "os" stream, or "skip" the walk
         field_reference = "self" # "wmm": the World Magnetic Model gates the fits (default: it warns)
         profile = "me.json"      # stride profile (relative to the TOML file); default: population
-        particles = 5000
+        particles = 1000
         seed = 0
 
         [sensitivity]
