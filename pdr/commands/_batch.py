@@ -132,9 +132,8 @@ def config_from_args(args: argparse.Namespace, start: str | None = None) -> Any:
     particles = getattr(args, "particles", None)
     seed = getattr(args, "seed", 0)
     if not match and (particles is not None or seed != 0):
-        given = " ".join(f"{k} {v}" for k, v, on in (("--particles", particles, particles is not None),
-                                                      ("--seed", seed, seed != 0)) if on)
-        raise ConfigError(f"--particles/--seed: expected --match with them, found {given} without it")
+        given = ([f"--particles {particles}"] if particles is not None else []) + ([f"--seed {seed}"] if seed else [])
+        raise ConfigError(f"--particles/--seed: expected --match with them, found {' '.join(given)} without it")
     particles = DEFAULT_PARTICLES if particles is None else particles
     cfg = PipelineConfig(
         positioner="map-match" if match else "dead-reckoning",

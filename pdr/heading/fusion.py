@@ -169,6 +169,11 @@ class FusionConfig:
             return float(self.model_dip_dev_deg)
         return DIP_BAND_SMOOTHED_DEG if self.smooth else DIP_BAND_CAUSAL_DEG
 
+    @property
+    def prior_bias_deg_s(self) -> float:
+        """The gyro yaw bias the filter starts from, deg/s: :attr:`gyro_bias_deg_s`, None read as 0."""
+        return self.gyro_bias_deg_s or 0.0
+
 
 def with_gyro_bias(config: FusionConfig, gyro_bias_deg_s: float) -> FusionConfig:
     """``config`` with a walker's profile's gyro yaw bias as the prior mean, unless it states one of its own (not None)."""
@@ -242,7 +247,7 @@ class HeadingFilter:
         self._step = step
         self._par = step.set_filter(step.new_par(), cfg.sigma_heading_deg_per_sqrt_s, cfg.sigma_bias_deg_s_per_sqrt_s,
                                     cfg.gate_sigma, cfg.reset_after_s, cfg.initial_bias_sigma_deg_s,
-                                    cfg.gyro_bias_deg_s or 0.0)
+                                    cfg.prior_bias_deg_s)
         self.q_h, self.q_b = float(self._par[step.P_KF_QH]), float(self._par[step.P_KF_QB])
         self.g2, self.reset_after_s = float(self._par[step.P_KF_G2]), float(self._par[step.P_KF_RESET])
         self.p11_0 = float(self._par[step.P_KF_P11_0])

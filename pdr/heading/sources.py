@@ -364,8 +364,7 @@ class GyroSource:
             raise TraceError(f"{ctx.where}: heading source 'gyro' expected a gyroscope stream, found none")
         gyro = ctx.trace[GYRO].interp(ctx.t_s)[:, :3]
         h = heading_sweep_rad(gyro, ctx.up, ctx.t_s)
-        fusion = getattr(ctx.config, "fusion", None)
-        bias_deg_s = getattr(fusion, "gyro_bias_deg_s", None) or 0.0
+        bias_deg_s = ctx.config.fusion.prior_bias_deg_s
         if bias_deg_s and ctx.t_s.size:
             h = h - math.radians(bias_deg_s) * (ctx.t_s - ctx.t_s[0])
         init = ctx.config.initial_heading_deg

@@ -155,7 +155,7 @@ def match_steps(steps: StepInput, config: MatchConfig | None = None) -> tuple[Po
     fits = MAX_HISTORY_BYTES // (max(m, 1) * HISTORY_BYTES)  # the most particles whose history fits
     if n > fits and n == DEFAULT_PARTICLES and fits >= SMALLEST_DEFAULT_PARTICLES:
         # a walk of hours: the default cloud shrinks to fit, rather than the walk being refused
-        cfg = replace(cfg, n_particles=int(fits))
+        cfg = replace(cfg, n_particles=fits)
         warns.append(f"map matching: {m:,} steps: {fits:,} particles, not {n:,} (the default size's history would "
                      f"take {m * n * HISTORY_BYTES / 1e9:.1f} GB, more than {MAX_HISTORY_BYTES / 1e9:.0f} GB)")
         n = cfg.n_particles
