@@ -72,18 +72,23 @@ def browser():
 
 
 def _warm_envs() -> list[tuple[dict, str]]:
-    """The pdr packages the suite runs: the checkout's (tests import it) and, if another, the installed one (CLI runs)."""
+    """The pdr packages the suite runs whose heading steps differ: the checkout's (tests import it) and,
+    if its files are not the same, the installed one (CLI runs). Copies of the same files share one cache."""
+    from pdr.heading_step.jit import package_stamp
+
     plain = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     runs = [({**plain, "PYTHONPATH": str(ROOT)}, str(ROOT))]
     r = subprocess.run([sys.executable, "-c", "import pdr; print(pdr.__file__)"], capture_output=True, text=True,
                        env=plain, cwd="/", timeout=120)
-    if r.returncode == 0 and Path(r.stdout.strip()).resolve().parent != (ROOT / "pdr").resolve():
-        runs.append((plain, "/"))
+    if r.returncode == 0:
+        installed = Path(r.stdout.strip()).resolve().parent
+        if package_stamp(installed / "heading_step") != package_stamp(ROOT / "pdr" / "heading_step"):
+            runs.append((plain, "/"))
     return runs
 
 
 def pytest_sessionstart(session: pytest.Session) -> None:
-    """Compile the heading step once before the workers start (scripts/warm_compile.py).
+    """Compile the heading step once before the workers start (scripts/warm_compile.py, its two parts side by side).
 
     With an empty numba cache (a fresh install) each worker and each ``python -m pdr`` the tests
     start would compile the same functions at once. An xdist worker skips this: its controller did it.
@@ -91,8 +96,9 @@ def pytest_sessionstart(session: pytest.Session) -> None:
     if hasattr(session.config, "workerinput") or os.environ.get("NUMBA_DISABLE_JIT"):
         return
     script = str(ROOT / "scripts" / "warm_compile.py")
-    procs = [subprocess.Popen([sys.executable, script], env=env, cwd=cwd, stdout=subprocess.DEVNULL,
-                              stderr=subprocess.PIPE, text=True) for env, cwd in _warm_envs()]
+    procs = [subprocess.Popen([sys.executable, script, part], env=env, cwd=cwd, stdout=subprocess.DEVNULL,
+                              stderr=subprocess.PIPE, text=True)
+             for env, cwd in _warm_envs() for part in ("batch", "provider")]
     for p in procs:
         _, err = p.communicate(timeout=900)
         if p.returncode != 0:  # the tests will say what is wrong; a warm-up only saves time

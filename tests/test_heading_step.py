@@ -77,29 +77,61 @@ def test_numba_disable_jit_runs_the_same_step_and_gets_the_same_headings():
         assert np.abs((np.degrees(sb[1][sel]) - b[:, 1] + 180.0) % 360.0 - 180.0).max() < 1e-9
 
 
-def test_a_change_in_any_file_of_the_step_recompiles_every_function(tmp_path):
-    """The cache is keyed on the whole package: a compiled function carries the code of its callees.
-
-    ``tilt_run`` (tilt.py) is loaded from the cache while nothing changes, and compiled again when
-    another file of the package (refine.py) changes, which numba's own key (its file) would miss.
-    """
+def _copy_of_the_package(dest: Path) -> Path:
     import shutil
 
-    shutil.copytree(ROOT / "pdr", tmp_path / "pdr", ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(ROOT / "pdr", dest / "pdr", ignore=shutil.ignore_patterns("__pycache__"))
+    return dest
+
+
+def _tilt_hits_misses(copy: Path, cache: Path) -> tuple[int, int]:
+    """``tilt_run`` called once in a fresh process of the package at ``copy``, the cache under ``cache``."""
     code = ("import numpy as np\nfrom pdr import heading_step as s\n"
             "p = s.set_tilt(s.new_par(), 1.0, 1.0, 1.0, 0.1)\n"
             "s.tilt_run(p, np.zeros(3, np.int8), np.arange(3.0), np.ones((3, 3)), np.empty((3, 3)), np.zeros(3))\n"
             "print(sum(s.tilt_run.stats.cache_hits.values()), sum(s.tilt_run.stats.cache_misses.values()))")
     env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_")}
-    env["PYTHONPATH"] = str(tmp_path)
+    env.update(PYTHONPATH=str(copy), XDG_CACHE_HOME=str(cache))
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=600, cwd=copy)
+    assert r.returncode == 0, r.stderr[-3000:]
+    return tuple(int(v) for v in r.stdout.split())
 
-    def hits_misses() -> tuple[int, int]:
-        r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=600, cwd=tmp_path)
-        assert r.returncode == 0, r.stderr[-3000:]
-        return tuple(int(v) for v in r.stdout.split())
 
-    assert hits_misses() == (0, 1)  # compiled
-    assert hits_misses() == (1, 0)  # loaded
-    with (tmp_path / "pdr" / "heading_step" / "refine.py").open("a", encoding="utf-8") as f:
+def test_a_change_in_any_file_of_the_step_recompiles_every_function(tmp_path):
+    """The cache is keyed on the whole package: a compiled function carries the code of its callees.
+
+    ``tilt_run`` (tilt.py) is loaded from the cache while nothing changes, and compiled again when
+    another file of the package (refine.py) changes, which numba's own key (its file) would miss.
+    Another copy of the same files (a checkout and its installed wheel) loads what the first compiled.
+    """
+    a, b, cache = _copy_of_the_package(tmp_path / "a"), _copy_of_the_package(tmp_path / "b"), tmp_path / "cache"
+    assert _tilt_hits_misses(a, cache) == (0, 1)  # compiled
+    assert _tilt_hits_misses(a, cache) == (1, 0)  # loaded
+    assert _tilt_hits_misses(b, cache) == (1, 0)  # the same files elsewhere: loaded, not compiled again
+    assert [d.name[:13] for d in (cache / "pdr").iterdir()] == ["heading-step-"]
+    assert not (a / "pdr" / "heading_step" / "__pycache__").exists() or not any(
+        (a / "pdr" / "heading_step" / "__pycache__").glob("*.nbi"))  # nothing beside the package's files
+    with (b / "pdr" / "heading_step" / "refine.py").open("a", encoding="utf-8") as f:
         f.write("\n# changed\n")
-    assert hits_misses() == (0, 1)  # another file changed: compiled again
+    assert _tilt_hits_misses(b, cache) == (0, 1)  # another file changed: compiled again
+    assert _tilt_hits_misses(a, cache) == (1, 0)  # and the unchanged copy keeps its own
+
+
+def test_a_new_version_removes_the_cache_folders_unused_for_a_month(tmp_path):
+    """A new stamp's folder is made, and other stamps' folders untouched for 30 days go; a recent one stays."""
+    import time
+
+    root = tmp_path / "cache" / "pdr"
+    old, recent = root / "heading-step-0123old", root / "heading-step-0123recent"
+    for d, age_days in ((old, 40.0), (recent, 2.0)):
+        d.mkdir(parents=True)
+        (d / "x.nbi").write_bytes(b"")
+        os.utime(d, (time.time() - age_days * 86400.0,) * 2)
+    env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_")}
+    env.update(PYTHONPATH=str(ROOT), XDG_CACHE_HOME=str(tmp_path / "cache"))
+    r = subprocess.run([sys.executable, "-c", "from pdr.heading_step.jit import STAMP_DIR; print(STAMP_DIR)"],
+                       capture_output=True, text=True, env=env, timeout=600, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    here = Path(r.stdout.split()[-1])
+    assert here.parent == root and here.is_dir()
+    assert not old.exists() and recent.is_dir()

@@ -5,45 +5,121 @@ a compiled function carries the code of every function it calls: a change in ``f
 leave ``loop.py``'s cached ``batch_run`` with the old filter. So every function of the step is
 cached under a stamp of all the package's files (:data:`PACKAGE_STAMP`, SHA-256 of their text):
 change any of them, and every function compiles again (once, then it is cached).
+
+The cache is kept by that stamp, not by where the files are: in the user's cache folder
+(:data:`CACHE_ROOT`, one folder a stamp), so every copy of the same files (a checkout and the
+wheel installed from it, two virtual environments) compiles once between them. Folders of other
+stamps (older versions, past edits) unused for :data:`STALE_AFTER_DAYS` are removed when a new
+one is made.
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
+import os
+import shutil
+import tempfile
+import time
 from pathlib import Path
 
 from numba import njit
-from numba.core.caching import FunctionCache
+from numba.core import config
+from numba.core.caching import CompileResultCacheImpl, FunctionCache
+from numba.misc.appdirs import AppDirs
 
-_HERE = Path(__file__).resolve().parent
-PACKAGE_STAMP = hashlib.sha256(b"".join(p.read_bytes() for p in sorted(_HERE.glob("*.py")))).hexdigest()
+
+def package_stamp(folder: Path) -> str:
+    """SHA-256 of the text of every ``*.py`` file in ``folder`` (a copy of this package, in name order)."""
+    return hashlib.sha256(b"".join(p.read_bytes() for p in sorted(Path(folder).glob("*.py")))).hexdigest()
+
+
+PACKAGE_STAMP = package_stamp(Path(__file__).resolve().parent)
+#: the parent of the stamps' folders: ``$NUMBA_CACHE_DIR/pdr`` when set, else the user's cache folder
+#: (``$XDG_CACHE_HOME/pdr``, ``~/.cache/pdr``)
+CACHE_ROOT = Path(os.path.join(config.CACHE_DIR, "pdr") if config.CACHE_DIR
+                  else AppDirs(appname="pdr", appauthor=False).user_cache_dir)
+STAMP_PREFIX = "heading-step-"
+#: this package's folder in it
+STAMP_DIR = CACHE_ROOT / f"{STAMP_PREFIX}{PACKAGE_STAMP[:20]}"
+STALE_AFTER_DAYS = 30.0
+
+
+@functools.lru_cache(maxsize=1)
+def _stamp_dir_ready() -> bool:
+    """Make :data:`STAMP_DIR` (removing stale folders of other stamps) or mark it used; False if not writable."""
+    try:
+        new = not STAMP_DIR.is_dir()
+        STAMP_DIR.mkdir(parents=True, exist_ok=True)
+        tempfile.TemporaryFile(dir=STAMP_DIR).close()
+        os.utime(STAMP_DIR)  # used now: not stale for another STALE_AFTER_DAYS
+    except OSError:
+        return False
+    if new:
+        limit = time.time() - STALE_AFTER_DAYS * 86400.0
+        for d in CACHE_ROOT.glob(f"{STAMP_PREFIX}*"):
+            try:
+                if d != STAMP_DIR and d.is_dir() and d.stat().st_mtime < limit:
+                    shutil.rmtree(d, ignore_errors=True)
+            except OSError:
+                continue
+    return True
+
+
+class _StampLocator:
+    """numba's cache locator (its duck type) for :data:`STAMP_DIR`: the source's stamp is the package's."""
+
+    def __init__(self, py_func) -> None:  # noqa: ANN001
+        self._lineno = py_func.__code__.co_firstlineno
+
+    @classmethod
+    def from_function(cls, py_func, py_file):  # noqa: ANN001, ANN206, ARG003
+        return cls(py_func) if _stamp_dir_ready() else None
+
+    def ensure_cache_path(self) -> None:
+        STAMP_DIR.mkdir(parents=True, exist_ok=True)
+
+    def get_cache_path(self) -> str:
+        return str(STAMP_DIR)
+
+    def get_source_stamp(self) -> str:
+        return PACKAGE_STAMP
+
+    def get_disambiguator(self) -> str:
+        return str(self._lineno)
+
+
+class _StampedImpl(CompileResultCacheImpl):
+    """numba's cache of compile results, found in :data:`STAMP_DIR` first (numba's own places where it is not writable)."""
+
+    _locator_classes = [_StampLocator, *CompileResultCacheImpl._locator_classes]
 
 
 class _PackageCache(FunctionCache):
-    """numba's function cache, its index key extended by :data:`PACKAGE_STAMP`."""
+    """numba's function cache in :data:`STAMP_DIR`, its index key extended by :data:`PACKAGE_STAMP` (wherever it is kept)."""
+
+    _impl_class = _StampedImpl
 
     def _index_key(self, sig, codegen):  # noqa: ANN001, ANN202
         return (*super()._index_key(sig, codegen), PACKAGE_STAMP)
 
 
 def _compiled(signature: str | None = None, nogil: bool = True, **options):  # noqa: ANN003, ANN202
-    """``njit`` cached under the package stamp; where numba finds no writable cache folder, compiled per process.
+    """``njit`` cached under the package stamp; where no cache folder is writable, compiled per process.
 
-    numba writes its cache beside the package's files (``pdr/heading_step/__pycache__``), or where
-    that folder is read-only (a system site-packages) in its user cache folder
-    (``$NUMBA_CACHE_DIR``, else ``~/.cache/numba``); with neither writable it refuses
-    ``cache=True`` at decoration, and then the step is compiled in every process rather than not at all.
+    The cache is :data:`STAMP_DIR`; where it cannot be written, numba's own places: beside the
+    package's files (``pdr/heading_step/__pycache__``), else its user cache folder. With none
+    writable the step is compiled in every process rather than not at all.
     A ``signature`` is compiled (or loaded) at once and is then the only one.
     """
 
     def deco(f):  # noqa: ANN001, ANN202
-        try:
-            d = njit(cache=True, nogil=nogil, **options)(f)
-        except RuntimeError:  # "cannot cache function ...: no locator available"
-            d = njit(cache=False, nogil=nogil, **options)(f)
-        else:
-            if hasattr(d, "enable_caching"):  # not under NUMBA_DISABLE_JIT=1 (a plain function then)
-                d._cache = _PackageCache(f)  # the dispatcher's cache (what enable_caching sets), keyed on the package
+        d = njit(cache=False, nogil=nogil, **options)(f)
+        if hasattr(d, "enable_caching"):  # not under NUMBA_DISABLE_JIT=1 (a plain function then)
+            try:
+                d._cache = _PackageCache(f)  # the dispatcher's cache (what enable_caching sets)
+            except RuntimeError:  # "cannot cache function ...: no locator available"
+                pass
         if signature is not None and hasattr(d, "disable_compile"):
             d.compile(signature)
             d.disable_compile()
