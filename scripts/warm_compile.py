@@ -24,8 +24,8 @@ PARTS = ("batch", "provider")
 
 
 def warm(parts: tuple[str, ...] = PARTS) -> float:
-    """``batch``: the pipeline on the sample walk, the batch with and without a raw magnetometer;
-    ``provider``: the provider and the stages' own objects on a turn. Returns s."""
+    """``batch``: the pipeline on the sample walk, the batch with and without a raw magnetometer, the
+    stages' own objects; ``provider``: the provider on a turn. Returns s."""
     t0 = time.perf_counter()
     t = np.arange(400) / 100.0
     yaw = 0.5 * t
@@ -39,13 +39,13 @@ def warm(parts: tuple[str, ...] = PARTS) -> float:
         run_pipeline(read_trace(TRACE))
         replay_heading((t, acc), (t, gyro), (t, mag), smooth=True)  # the loop without the refinement
         replay_heading((t, acc), (t, gyro), None, (t, mag + [5.0, -3.0, 2.0]))  # and with it (a raw magnetometer)
+        _stages_one_call_at_a_time(t, acc, gyro, mag)  # here: the two parts then take about as long
     if "provider" in parts:
         from pdr import HeadingProvider
 
         p = HeadingProvider()
         for i in range(t.size):
             p.update(float(t[i]), acc=tuple(acc[i]), gyro=tuple(gyro[i]), mag=tuple(mag[i]))
-        _stages_one_call_at_a_time(t, acc, gyro, mag)
     return time.perf_counter() - t0
 
 

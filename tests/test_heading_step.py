@@ -84,12 +84,11 @@ def _copy_of_the_package(dest: Path) -> Path:
     return dest
 
 
-def _tilt_hits_misses(copy: Path, cache: Path) -> tuple[int, int]:
-    """``tilt_run`` called once in a fresh process of the package at ``copy``, the cache under ``cache``."""
-    code = ("import numpy as np\nfrom pdr import heading_step as s\n"
-            "p = s.set_tilt(s.new_par(), 1.0, 1.0, 1.0, 0.1)\n"
-            "s.tilt_run(p, np.zeros(3, np.int8), np.arange(3.0), np.ones((3, 3)), np.empty((3, 3)), np.zeros(3))\n"
-            "print(sum(s.tilt_run.stats.cache_hits.values()), sum(s.tilt_run.stats.cache_misses.values()))")
+def _hits_misses(copy: Path, cache: Path) -> tuple[int, int]:
+    """``walk_axis_yz`` (axis.py, quick to compile) called once in a fresh process of the package at
+    ``copy``, the cache under ``cache``: its cache hits and misses."""
+    code = ("from pdr.heading_step.axis import walk_axis_yz as f\nf(0.5)\n"
+            "print(sum(f.stats.cache_hits.values()), sum(f.stats.cache_misses.values()))")
     env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_")}
     env.update(PYTHONPATH=str(copy), XDG_CACHE_HOME=str(cache))
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=600, cwd=copy)
@@ -100,21 +99,21 @@ def _tilt_hits_misses(copy: Path, cache: Path) -> tuple[int, int]:
 def test_a_change_in_any_file_of_the_step_recompiles_every_function(tmp_path):
     """The cache is keyed on the whole package: a compiled function carries the code of its callees.
 
-    ``tilt_run`` (tilt.py) is loaded from the cache while nothing changes, and compiled again when
-    another file of the package (refine.py) changes, which numba's own key (its file) would miss.
+    ``walk_axis_yz`` (axis.py) is loaded from the cache while nothing changes, and compiled again
+    when another file of the package (refine.py) changes, which numba's own key (its file) would miss.
     Another copy of the same files (a checkout and its installed wheel) loads what the first compiled.
     """
     a, b, cache = _copy_of_the_package(tmp_path / "a"), _copy_of_the_package(tmp_path / "b"), tmp_path / "cache"
-    assert _tilt_hits_misses(a, cache) == (0, 1)  # compiled
-    assert _tilt_hits_misses(a, cache) == (1, 0)  # loaded
-    assert _tilt_hits_misses(b, cache) == (1, 0)  # the same files elsewhere: loaded, not compiled again
+    assert _hits_misses(a, cache) == (0, 1)  # compiled
+    assert _hits_misses(a, cache) == (1, 0)  # loaded
+    assert _hits_misses(b, cache) == (1, 0)  # the same files elsewhere: loaded, not compiled again
     assert [d.name[:13] for d in (cache / "pdr").iterdir()] == ["heading-step-"]
     assert not (a / "pdr" / "heading_step" / "__pycache__").exists() or not any(
         (a / "pdr" / "heading_step" / "__pycache__").glob("*.nbi"))  # nothing beside the package's files
     with (b / "pdr" / "heading_step" / "refine.py").open("a", encoding="utf-8") as f:
         f.write("\n# changed\n")
-    assert _tilt_hits_misses(b, cache) == (0, 1)  # another file changed: compiled again
-    assert _tilt_hits_misses(a, cache) == (1, 0)  # and the unchanged copy keeps its own
+    assert _hits_misses(b, cache) == (0, 1)  # another file changed: compiled again
+    assert _hits_misses(a, cache) == (1, 0)  # and the unchanged copy keeps its own
 
 
 def test_a_new_version_removes_the_cache_folders_unused_for_a_month(tmp_path):
