@@ -293,14 +293,26 @@ def pipeline_config(column: str, overrides: dict | None = None):  # noqa: ANN201
 MS: dict = {}  # floor -> (traces, floorplans, names); filled before the pool forks
 
 
-def load_ms(floors: list[str]) -> None:
+def gyro_scaled(trace, k: float):  # noqa: ANN001, ANN201
+    """``trace`` with both gyroscope streams (calibrated, uncalibrated) multiplied by ``1 + k``: a phone's scale error."""
+    if k == 0.0:
+        return trace
+    s = dict(trace.sensors)
+    for name in ("gyroscope", "gyroscope_uncalibrated"):
+        if name in s:
+            s[name] = dataclasses.replace(s[name], values=np.asarray(s[name].values) * (1.0 + k))
+    return dataclasses.replace(trace, sensors=s)
+
+
+def load_ms(floors: list[str], gyro_scale_error: float = 0.0) -> None:
     from pdr.floorplan import find_microsoft_map, load_floorplan
     from pdr.io import read_trace
 
     for fl in floors:
         files = sorted((SHARED / FLOOR_DIRS[fl] / "site1" / fl / "path_data_files").glob("*.txt"))
         fp = load_floorplan(find_microsoft_map(files[0]))
-        MS[fl] = ([read_trace(f) for f in files], [fp] * len(files), [f.stem for f in files])
+        MS[fl] = ([gyro_scaled(read_trace(f), gyro_scale_error) for f in files], [fp] * len(files),
+                  [f.stem for f in files])
 
 
 def segment_errors(trace, res, fp) -> dict[str, np.ndarray]:  # noqa: ANN001
@@ -371,9 +383,11 @@ def ms_task(args: tuple) -> dict:
 BROAD: dict = {}  # name -> (Trial, optical heading, mask)
 
 
-def load_broad(names: list[str]) -> None:
+def load_broad(names: list[str], gyro_scale_error: float = 0.0) -> None:
     for n in names:
         tr = broad.load(n)
+        if gyro_scale_error:
+            tr = dataclasses.replace(tr, gyr_rads=tr.gyr_rads * (1.0 + gyro_scale_error))
         ref, mask = broad.optical_reference(tr)
         BROAD[n] = (tr, ref, mask)
 
@@ -480,7 +494,7 @@ def held_out_floor_errors(cfg, held: str) -> list[np.ndarray]:  # noqa: ANN001
 
 def floors_by_candidate(fn, candidates: list, jobs: int) -> dict:  # noqa: ANN001
     """Every MS floor loaded, then ``fn((candidate, floor)) -> (candidate, floor, value)`` over all pairs: {(candidate, floor): value}."""
-    load_ms(list(FLOOR_DIRS))  # before the pool forks
+    load_ms([f for f in FLOOR_DIRS if f not in MS])  # before the pool forks (as loaded: --gyro-scale-error kept)
     return {(c, f): v for c, f, v in pool_map(fn, [(c, f) for c in candidates for f in FLOOR_DIRS], jobs)}
 
 
@@ -937,6 +951,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--segments", nargs="+", metavar="WALK", help="MS: per waypoint segment of these walks, "
                     "each column's heading error and pdr's σ / disturbed share")
     ap.add_argument("--windows", type=float, metavar="S", help="BROAD: each column's error per S-second window")
+    ap.add_argument("--gyro-scale-error", type=float, default=0.0, metavar="K",
+                    help="every gyroscope sample multiplied by 1 + K for every column (a phone's scale error, "
+                         "e.g. 0.005); default 0")
     ap.add_argument("--tune", action="store_true", help="the leave-one-out choice of existing constants (slow)")
     ap.add_argument("--tune-base", choices=["vqf-tilt", "vqf-bias", "vqf-both"],
                     help="--tune with this prototype's inputs under every candidate")
@@ -954,8 +971,11 @@ def main(argv: list[str] | None = None) -> int:
     t_start = time.perf_counter()
     floors = [] if a.no_ms else list(a.floors)
     trials = [] if a.no_broad else broad.trial_names(a.trials)
-    load_ms(list(FLOOR_DIRS) if floors else [])  # every floor: a held-out floor's profile is fitted on the other four
-    load_broad(trials)
+    # every floor: a held-out floor's profile is fitted on the other four
+    load_ms(list(FLOOR_DIRS) if floors else [], a.gyro_scale_error)
+    load_broad(trials, a.gyro_scale_error)
+    if a.gyro_scale_error:
+        print(f"every gyroscope sample multiplied by {1.0 + a.gyro_scale_error:g} (--gyro-scale-error)")
     if floors:
         d = check_variant_source(floors[0])
         print(f"bench source without overrides vs the fusion source: max |Δ heading| {d:.1e}° ({floors[0]}, one walk)")
