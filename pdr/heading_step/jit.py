@@ -23,6 +23,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import numba
 from numba import njit
 from numba.core import config
 from numba.core.caching import CompileResultCacheImpl, FunctionCache
@@ -40,8 +41,9 @@ PACKAGE_STAMP = package_stamp(Path(__file__).resolve().parent)
 CACHE_ROOT = Path(os.path.join(config.CACHE_DIR, "pdr") if config.CACHE_DIR
                   else AppDirs(appname="pdr", appauthor=False).user_cache_dir)
 STAMP_PREFIX = "heading-step-"
-#: this package's folder in it
-STAMP_DIR = CACHE_ROOT / f"{STAMP_PREFIX}{PACKAGE_STAMP[:20]}"
+#: this package's folder in it, one per numba version too (numba keeps one version's entries in an index: two
+#: environments with the same files and another numba would otherwise overwrite each other's)
+STAMP_DIR = CACHE_ROOT / f"{STAMP_PREFIX}{PACKAGE_STAMP[:20]}-numba-{numba.__version__}"
 STALE_AFTER_DAYS = 30.0
 
 
