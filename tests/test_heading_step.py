@@ -134,3 +134,17 @@ def test_a_new_version_removes_the_cache_folders_unused_for_a_month(tmp_path):
     here = Path(r.stdout.split()[-1])
     assert here.parent == root and here.is_dir()
     assert not old.exists() and recent.is_dir()
+
+
+def test_a_relative_cache_home_is_ignored_not_written_beside_the_process(tmp_path):
+    """``XDG_CACHE_HOME`` empty or relative: the cache goes to ``~/.cache/pdr``, never into the current folder."""
+    home = tmp_path / "home"
+    home.mkdir()
+    env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_")}
+    for xdg in ("", "relative/cache"):
+        env.update(PYTHONPATH=str(ROOT), XDG_CACHE_HOME=xdg, HOME=str(home))
+        r = subprocess.run([sys.executable, "-c", "from pdr.heading_step.jit import STAMP_DIR; print(STAMP_DIR)"],
+                           capture_output=True, text=True, env=env, timeout=600, cwd=tmp_path)
+        assert r.returncode == 0, r.stderr[-3000:]
+        assert Path(r.stdout.split()[-1]).parent == home / ".cache" / "pdr"
+        assert not (tmp_path / "pdr").exists() and not (tmp_path / "relative").exists()

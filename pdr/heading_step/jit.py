@@ -36,10 +36,22 @@ def package_stamp(folder: Path) -> str:
 
 
 PACKAGE_STAMP = package_stamp(Path(__file__).resolve().parent)
-#: the parent of the stamps' folders: ``$NUMBA_CACHE_DIR/pdr`` when set, else the user's cache folder
-#: (``$XDG_CACHE_HOME/pdr``, ``~/.cache/pdr``)
-CACHE_ROOT = Path(os.path.join(config.CACHE_DIR, "pdr") if config.CACHE_DIR
-                  else AppDirs(appname="pdr", appauthor=False).user_cache_dir)
+
+
+def _cache_root() -> Path:
+    """``$NUMBA_CACHE_DIR/pdr`` when set, else the user's cache folder (``$XDG_CACHE_HOME/pdr``, ``~/.cache/pdr``).
+
+    A relative (or empty) ``XDG_CACHE_HOME`` is ignored, as the XDG specification says: the cache
+    never lands in whatever folder the process was started in.
+    """
+    if config.CACHE_DIR:
+        return Path(config.CACHE_DIR) / "pdr"
+    root = Path(AppDirs(appname="pdr", appauthor=False).user_cache_dir)
+    return root if root.is_absolute() else Path.home() / ".cache" / "pdr"
+
+
+#: the parent of the stamps' folders
+CACHE_ROOT = _cache_root()
 STAMP_PREFIX = "heading-step-"
 #: this package's folder in it, one per numba version too (numba keeps one version's entries in an index: two
 #: environments with the same files and another numba would otherwise overwrite each other's)
