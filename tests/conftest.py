@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -96,6 +97,7 @@ def pytest_sessionstart(session: pytest.Session) -> None:
     if hasattr(session.config, "workerinput") or os.environ.get("NUMBA_DISABLE_JIT"):
         return
     script = str(ROOT / "scripts" / "warm_compile.py")
+    t0 = time.perf_counter()
     procs = [subprocess.Popen([sys.executable, script, part], env=env, cwd=cwd, stdout=subprocess.DEVNULL,
                               stderr=subprocess.PIPE, text=True)
              for env, cwd in _warm_envs() for part in ("batch", "provider")]
@@ -103,3 +105,5 @@ def pytest_sessionstart(session: pytest.Session) -> None:
         _, err = p.communicate(timeout=900)
         if p.returncode != 0:  # the tests will say what is wrong; a warm-up only saves time
             print(f"conftest: scripts/warm_compile.py failed ({p.returncode}): {err.strip()[-500:]}", file=sys.stderr)
+    print(f"conftest: the heading step compiled or loaded in {time.perf_counter() - t0:.0f} s "
+          f"({len(procs)} warm-up processes side by side)", file=sys.stderr)
