@@ -361,7 +361,7 @@ def ms_task(args: tuple) -> dict:
     out = {"mean_m": ev.pooled["mean_m"], "p75_m": ev.pooled["p75_m"], "coverage": cov, "n_cov": n_cov,
            "seg_err_deg": err, "seg_sigma_deg": sig,
            "seg_rms_deg": float(np.sqrt(np.mean(err**2))) if err.size else float("nan"),
-           "offset_deg": prof.heading_offset_deg,
+           "offset_deg": prof.heading_offset_deg, "gyro": (prof.gyro_bias_deg_s, prof.gyro_scale),
            "walks": [(n, r.stats["mean_m"], r.stats["p75_m"]) for n, r in zip(names, ev.rows, strict=True)],
            "segments": dict(zip(names, segs, strict=True)),
            "errors_m": np.concatenate([r.err_m for r in ev.rows])}
@@ -995,6 +995,9 @@ def main(argv: list[str] | None = None) -> int:
                   f"{c} " + " ".join(fmt(ms[c][f]["seg_rms_deg"], 1) for f in floors) for c in COLUMNS if c in ms))
         print("MS holding offset fitted per fold (deg): " + "; ".join(
             f"{c} " + " ".join(f"{ms[c][f]['offset_deg']:+.1f}" for f in floors) for c in COLUMNS if c in ms))
+        print("MS gyro bias deg/s / scale fitted per fold: " + "; ".join(
+            f"{c} " + " ".join(f"{ms[c][f]['gyro'][0]:+.2f}/{ms[c][f]['gyro'][1]:.3f}" for f in floors)
+            for c in ("pdr", "pdr causal") if c in ms))
         cc = ms["pdr causal"]
         print("MS accuracy_deg coverage, pdr causal: " + ", ".join(f"{f} {cc[f]['coverage'] * 100:.0f} %" for f in floors)
               + f"; segments counted per floor: {', '.join(str(ms['pdr'][f]['n_cov']) for f in floors)}")

@@ -81,6 +81,7 @@ def synth_walk(
     noise=0.05,
     gyro_bias_radps=0.0,
     stand_s=2.0,
+    gyro_scale=1.0,
 ) -> Trace:
     """A synthetic walk as a :class:`Trace` with map-metre truth (ENU, true north) and dense heading truth.
 
@@ -127,7 +128,7 @@ def synth_walk(
     # body rates from consecutive attitudes: R_k+1 = R_k * exp(w dt)
     drot = rot[:-1].inv() * rot[1:]
     w = drot.as_rotvec() / np.diff(t)[:, None]
-    gyro = np.vstack([w, w[-1:]]) + gyro_bias_radps
+    gyro = np.vstack([w, w[-1:]]) * gyro_scale + gyro_bias_radps
     acc = acc + rng.normal(0, noise, acc.shape)
     gyro = gyro + rng.normal(0, 0.002, gyro.shape)
     mag = mag + rng.normal(0, 0.3, mag.shape)

@@ -153,12 +153,14 @@ def test_profile_fits_on_the_walks_that_worked(bad, tmp_path, capsys):
     d = json.loads(prof.read_text())
     assert re.search(r"gyro yaw bias [+-]\d\.\d\d deg/s \(mean error, smoothed, \d+\.\d\d -> \d+\.\d\d m\)", err)
     assert d["fit"]["gyro_bias"]["mean_m"] <= d["fit"]["gyro_bias"]["mean_m_without"]
+    assert re.search(r"gyro scale \d\.\d{3} \(\d+\.\d\d -> \d+\.\d\d m\)", err)  # and its scale
+    assert d["fit"]["gyro_scale"]["mean_m"] <= d["fit"]["gyro_scale"]["mean_m_without"]
     # strides only (no pipeline): the same walks are left out
     prof2 = tmp_path / "me2.json"
     code, _, err = _run([*argv[:-1], prof2, "--no-heading-offset", "--no-gyro-bias"], capsys)
     assert code == 2 and json.loads(prof2.read_text())["fit"]["walks"] == 2
-    assert len(_errors(err)) == 4 and "gyro yaw bias" not in err
-    assert json.loads(prof2.read_text())["gyro_bias_deg_s"] == 0.0
+    assert len(_errors(err)) == 4 and "gyro yaw bias" not in err and "gyro scale" not in err
+    assert json.loads(prof2.read_text())["gyro_bias_deg_s"] == 0.0 and json.loads(prof2.read_text())["gyro_scale"] == 1.0
 
 
 def test_profile_all_good_and_all_bad(bad, tmp_path, capsys):

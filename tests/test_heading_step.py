@@ -118,6 +118,7 @@ def test_a_change_in_any_file_of_the_step_recompiles_every_function(tmp_path):
 
 def test_a_new_version_removes_the_cache_folders_unused_for_a_month(tmp_path):
     """A new stamp's folder is made, and other stamps' folders untouched for 30 days go; a recent one stays."""
+    import shutil
     import time
 
     root = tmp_path / "cache" / "pdr"
@@ -134,6 +135,17 @@ def test_a_new_version_removes_the_cache_folders_unused_for_a_month(tmp_path):
     here = Path(r.stdout.split()[-1])
     assert here.parent == root and here.is_dir()
     assert not old.exists() and recent.is_dir()
+    # and of many recent ones, only the newest few are kept
+    many = [root / f"heading-step-{i:04d}" for i in range(8)]
+    for i, d in enumerate(many):
+        d.mkdir()
+        os.utime(d, (time.time() - (10 - i) * 3600.0,) * 2)
+    shutil.rmtree(here)
+    r = subprocess.run([sys.executable, "-c", "from pdr.heading_step.jit import KEEP_OTHER_STAMPS as k; print(k)"],
+                       capture_output=True, text=True, env=env, timeout=600, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    keep = int(r.stdout)
+    assert sorted(d.name for d in root.iterdir() if d != here) == [d.name for d in many[-keep:]]  # the newest
 
 
 def test_a_relative_cache_home_is_ignored_not_written_beside_the_process(tmp_path):

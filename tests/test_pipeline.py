@@ -135,6 +135,42 @@ def test_profile_fit_learns_the_phones_gyro_yaw_bias():
     assert abs(fit_profile_traces(clean, PipelineConfig(), "constant").gyro_bias_deg_s) <= 0.05
 
 
+def test_profile_fit_learns_the_phones_gyro_scale_and_every_heading_takes_it():
+    """A gyroscope reading 2 % short (every turn 2 % too small): the fitted factor on its turn is about 1.02."""
+    from pdr.errors import ConfigError
+    from pdr.heading.fusion import FusionConfig
+    from pdr.motion.stride import StrideProfile
+
+    turns = (0, 90, 180, 270, 0, 270, 180, 90, 0)  # once round clockwise, once back: a scale error, not a bias
+    trs = [synth_walk(seed=s, stride_m=0.62, leg_s=12.0, headings_deg=turns, gyro_scale=0.98) for s in (4, 5)]
+    prof = fit_profile_traces(trs, PipelineConfig(), "constant")
+    assert 1.01 <= prof.gyro_scale <= 1.03
+    g = prof.fit["gyro_scale"]
+    assert g["mean_m"] < g["mean_m_without"]
+    tr = trs[0]
+    by_profile = run_pipeline(tr, PipelineConfig(), profile=prof)
+    stated = run_pipeline(tr, PipelineConfig().with_heading(fusion=FusionConfig(gyro_scale=prof.gyro_scale)),
+                          profile=dataclasses.replace(prof, gyro_scale=1.0))
+    np.testing.assert_array_equal(by_profile.heading_deg, stated.heading_deg)
+    assert by_profile.info["profile"]["gyro_scale"] == prof.gyro_scale
+    # the gyroscope alone: its sweep times the factor, exactly
+    gyro = PipelineConfig(heading_source="gyro", initial_heading_deg=0.0)
+    g1 = run_pipeline(tr, gyro, profile=dataclasses.replace(prof, gyro_bias_deg_s=0.0, gyro_scale=1.0))
+    gk = run_pipeline(tr, gyro, profile=dataclasses.replace(prof, gyro_bias_deg_s=0.0))
+    np.testing.assert_allclose(np.unwrap(np.radians(gk.heading_deg)),
+                               prof.gyro_scale * np.unwrap(np.radians(g1.heading_deg)), atol=2e-4)
+    assert _pooled(tr, gk)["mean_m"] < _pooled(tr, g1)["mean_m"]
+    # a profile's scale round-trips through its JSON, and one outside 0.9..1.1 is refused naming the field
+    assert StrideProfile.from_json(prof.to_json()).gyro_scale == prof.gyro_scale
+    with pytest.raises(ConfigError, match="gyro_scale: expected 0.9..1.1"):
+        StrideProfile.from_json(prof.to_json().replace(f'"gyro_scale": {prof.gyro_scale}', '"gyro_scale": 1.2'))
+    with pytest.raises(ConfigError, match="fusion: gyro_scale"):
+        FusionConfig(gyro_scale=float("nan"))
+    # an exact gyroscope: none learnt, or one that hardly matters
+    clean = [synth_walk(seed=s, stride_m=0.62, leg_s=12.0, headings_deg=turns) for s in (4, 5)]
+    assert abs(fit_profile_traces(clean, PipelineConfig(), "constant").gyro_scale - 1.0) <= 0.005
+
+
 @pytest.mark.parametrize("stand_s", [2.0, 15.0])
 def test_the_rest_stage_takes_over_the_profiles_gyro_bias_as_it_learns_it(stand_s):
     """Standing still first, the rest stage learns the bias the profile gave: it is not corrected twice."""

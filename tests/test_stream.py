@@ -103,7 +103,7 @@ def test_reference_true_with_a_place_and_grid_with_a_map(samples, walk, capsys, 
 
 
 def test_a_walkers_profile_gives_its_holding_offset_and_gyro_bias(samples, tmp_path, capsys, monkeypatch):
-    """--profile: the provider with the profile's holding offset on every heading and its gyro bias as the prior."""
+    """--profile: the provider with the profile's holding offset on every heading, its gyro bias as the prior, its scale."""
     from pdr.heading.fusion import FusionConfig
     from pdr.motion.stride import StrideProfile
 
@@ -119,6 +119,12 @@ def test_a_walkers_profile_gives_its_holding_offset_and_gyro_bias(samples, tmp_p
     # the offset alone: the first heading is 3 deg clockwise of the plain one (the bias has not yet turned it)
     first, first_plain = json.loads(out.splitlines()[0]), json.loads(plain[0])
     assert (first["heading_deg"] - first_plain["heading_deg"]) % 360.0 == pytest.approx(3.0, abs=1e-6)
+    # its gyro scale too: the factor on the gyroscope's turn
+    StrideProfile(model="constant", params={"c_m": 0.7}, gyro_scale=1.02).save(path)
+    code, scaled, _ = _run(["--profile", path], text, capsys, monkeypatch)
+    assert code == 0
+    assert scaled.splitlines() == _provider_lines(samples, config=ProviderConfig(
+        fusion=FusionConfig(smooth=False, gyro_scale=1.02))) != plain
     # a profile with neither: the same lines as none
     StrideProfile(model="constant", params={"c_m": 0.7}).save(path)
     assert _run(["--profile", path], text, capsys, monkeypatch)[1].splitlines() == plain

@@ -1,4 +1,4 @@
-"""``pdr profile``: fit a walker's stride profile (holding offset, the phone's gyro yaw bias) from walks with truth."""
+"""``pdr profile``: fit a walker's stride profile (holding offset, the phone's gyro yaw bias and scale) from walks with truth."""
 
 from __future__ import annotations
 
@@ -35,7 +35,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--no-gyro-bias",
         action="store_true",
-        help="do not learn the gyroscope's yaw bias of the walker's phone (where the heading filter starts its bias)",
+        help="do not learn the walker's phone's gyroscope: its yaw bias (where the heading filter starts its bias) "
+             "and its scale (the factor on its turn)",
     )
     add_pipeline_arguments(p)
     add_jobs_argument(p)
@@ -121,6 +122,9 @@ def run(args: argparse.Namespace) -> int:
     g = prof.fit.get("gyro_bias")
     bias = (f", gyro yaw bias {prof.gyro_bias_deg_s:+.2f} deg/s (mean error, smoothed, {g['mean_m_without']:.2f} -> "
             f"{g['mean_m']:.2f} m)" if g else "")
+    k = prof.fit.get("gyro_scale")
+    if k:
+        bias += f", gyro scale {prof.gyro_scale:.3f} ({k['mean_m_without']:.2f} -> {k['mean_m']:.2f} m)"
     say(f"wrote {args.out}: {prof.model} ({params}), holding offset {prof.heading_offset_deg:+.1f} deg{bias}, "
         f"{prof.fit.get('walks')} walks, {prof.fit.get('segments')} segments, "
         f"residual {prof.fit.get('rms_m', float('nan')):.2f} m per segment{left}")

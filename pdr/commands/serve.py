@@ -38,7 +38,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--calibration", metavar="CAL.json", help="magnetometer calibration (pdr calibrate), applied to "
                    "the phone's uncalibrated magnetometer")
     p.add_argument("--profile", metavar="P.json", help="the walker's stride profile (pdr profile): stride, holding "
-                   "offset and the phone's gyro yaw bias, as pdr track --profile takes them")
+                   "offset and the phone's gyro yaw bias and scale, as pdr track --profile takes them")
     p.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1: this machine "
                    "only; another needs --token)")
     p.add_argument("--port", type=int, default=8000, help="port (default 8000)")

@@ -93,7 +93,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "'mag_uncal', and the refined one is written back at the end of input (created when missing)")
     p.add_argument("--profile", metavar="P.json",
                    help="the walker's stride profile (pdr profile): its holding offset is added to every heading "
-                   "and its phone's gyro yaw bias starts the filter's, as pdr track --causal-heading --profile")
+                   "and its phone's gyro yaw bias starts the filter's (its scale multiplies the turn), as pdr track --causal-heading --profile")
     p.add_argument("--reorder-window-s", type=float, default=0.05, metavar="S",
                    help="samples may arrive this late, s (0..5; default 0.05); later ones are skipped")
 

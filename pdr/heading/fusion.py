@@ -46,7 +46,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pdr.errors import ConfigError
-from pdr.motion.stride_limits import check_gyro_bias
+from pdr.motion.stride_limits import check_gyro_bias, check_gyro_scale
 
 __all__ = ["DIP_BAND_CAUSAL_DEG", "DIP_BAND_SMOOTHED_DEG", "FusionConfig", "HeadingFilter", "rts_smooth", "with_gyro_bias"]
 
@@ -77,6 +77,10 @@ class FusionConfig:
         truth (:attr:`pdr.motion.stride.StrideProfile.gyro_bias_deg_s`), else 0; a number (0 too)
         overrides the profile's. Once the gyroscope's rest stage learns a bias, that much of the
         prior is taken as learnt (the rest stage corrects the gyroscope itself).
+    gyro_scale : float or None
+        The gyroscope's turn about the vertical is multiplied by this (its scale error: 1.01 where the
+        gyroscope reads 1 % short). None (the default): a walker's profile's, learnt from walks with
+        truth (:attr:`pdr.motion.stride.StrideProfile.gyro_scale`), else 1; a number overrides it.
     max_field_dev_ut : float
         Largest accepted |‖B‖ − expected total field|, µT.
     max_dip_dev_deg : float
@@ -122,6 +126,7 @@ class FusionConfig:
     sigma_bias_deg_s_per_sqrt_s: float = 0.005
     initial_bias_sigma_deg_s: float = 0.1
     gyro_bias_deg_s: float | None = None
+    gyro_scale: float | None = None
     max_field_dev_ut: float = 12.0
     max_dip_dev_deg: float = 12.0
     model_dip_dev_deg: float | None = None
@@ -138,6 +143,8 @@ class FusionConfig:
     def __post_init__(self) -> None:
         if self.gyro_bias_deg_s is not None:  # the profile's own check: a finite number within ±5 deg/s
             object.__setattr__(self, "gyro_bias_deg_s", check_gyro_bias(self.gyro_bias_deg_s, "fusion"))
+        if self.gyro_scale is not None:
+            object.__setattr__(self, "gyro_scale", check_gyro_scale(self.gyro_scale, "fusion"))
         if not (math.isfinite(self.field_turn_max_deg) and 0 <= self.field_turn_max_deg <= 180):
             raise ConfigError(f"fusion.field_turn_max_deg: expected 0 (off) to 180 deg, found {self.field_turn_max_deg}")
         if not (math.isfinite(self.field_turn_tau_s) and 0 < self.field_turn_tau_s <= 60):
@@ -174,12 +181,20 @@ class FusionConfig:
         """The gyro yaw bias the filter starts from, deg/s: :attr:`gyro_bias_deg_s`, None read as 0."""
         return self.gyro_bias_deg_s or 0.0
 
+    @property
+    def turn_scale(self) -> float:
+        """The factor on the gyroscope's turn: :attr:`gyro_scale`, None read as 1."""
+        return 1.0 if self.gyro_scale is None else float(self.gyro_scale)
 
-def with_gyro_bias(config: FusionConfig, gyro_bias_deg_s: float) -> FusionConfig:
-    """``config`` with a walker's profile's gyro yaw bias as the prior mean, unless it states one of its own (not None)."""
-    if config.gyro_bias_deg_s is not None or not gyro_bias_deg_s:
-        return config
-    return dataclasses.replace(config, gyro_bias_deg_s=float(gyro_bias_deg_s))
+
+def with_gyro_bias(config: FusionConfig, gyro_bias_deg_s: float, gyro_scale: float = 1.0) -> FusionConfig:
+    """``config`` with a walker's profile's gyro yaw bias (the prior mean) and gyro scale, each unless it states its own."""
+    changes = {}
+    if config.gyro_bias_deg_s is None and gyro_bias_deg_s:
+        changes["gyro_bias_deg_s"] = float(gyro_bias_deg_s)
+    if config.gyro_scale is None and gyro_scale != 1.0:
+        changes["gyro_scale"] = float(gyro_scale)
+    return dataclasses.replace(config, **changes) if changes else config
 
 
 def rts_smooth(xs: np.ndarray, ps: np.ndarray, xp: np.ndarray, pp: np.ndarray, dt: np.ndarray):

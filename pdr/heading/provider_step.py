@@ -73,6 +73,7 @@ def pack_parameters(step, cfg, calibration, off: float, exp_b: float | None,  # 
     par[step.P_SIG_C2] = math.radians(fu.sigma_compass_deg) ** 2
     par[step.P_TUMBLE_W] = float(fu.tumble_rate_radps)
     par[step.P_TUMBLE_K2] = float(fu.tumble_sigma_per_rad) ** 2
+    par[step.P_TURN_SCALE] = fu.turn_scale
     par[step.P_ACC_SCALE] = float(fu.accuracy_scale)
     par[step.P_OFF] = off
     par[step.P_WINDOW] = float(cfg.reorder_window_s)

@@ -349,8 +349,8 @@ class GyroSource:
     """The gyroscope alone: the heading turned through since the start, from ``initial_heading_deg``.
 
     Less the gyro yaw bias the heading filter would start from (``fusion.gyro_bias_deg_s``: a
-    walker's profile's, or the configuration's own), as the filter's prediction takes it:
-    ``ψ(t) = sweep(t) − b (t − t₀)``.
+    walker's profile's, or the configuration's own), its turn times the gyro scale
+    (``fusion.gyro_scale``), as the filter's prediction takes them: ``ψ(t) = k sweep(t) − b (t − t₀)``.
     """
 
     name = "gyro"
@@ -363,7 +363,7 @@ class GyroSource:
         if not ctx.trace.has(GYRO):
             raise TraceError(f"{ctx.where}: heading source 'gyro' expected a gyroscope stream, found none")
         gyro = ctx.trace[GYRO].interp(ctx.t_s)[:, :3]
-        h = heading_sweep_rad(gyro, ctx.up, ctx.t_s)
+        h = heading_sweep_rad(gyro, ctx.up, ctx.t_s) * ctx.config.fusion.turn_scale
         bias_deg_s = ctx.config.fusion.prior_bias_deg_s
         if bias_deg_s and ctx.t_s.size:
             h = h - math.radians(bias_deg_s) * (ctx.t_s - ctx.t_s[0])

@@ -100,6 +100,7 @@ from pdr.heading_step.layout import (
     P_SIG_C2,
     P_TUMBLE_K2,
     P_TUMBLE_W,
+    P_TURN_SCALE,
     P_USE_RAW,
     PO_RF,
     R_ACC_DEG,
@@ -301,7 +302,7 @@ def _gyro(p, st, t, x, y, z, out, r):
         st[O_CO + CO_NODE_END] = t + p[P_DT]
         st[O_CO + CO_A1], st[O_CO + CO_A1 + 1], st[O_CO + CO_A1 + 2] = tracked_axis(p, uy)
     else:
-        st[O_CO + CO_G] += axis_turned(p, st, px, py, pz, uy)
+        st[O_CO + CO_G] += p[P_TURN_SCALE] * axis_turned(p, st, px, py, pz, uy)
         if p[P_TUMBLE_K2] > 0.0:
             wv = x * px + y * py + z * pz
             wh = math.sqrt(max(x * x + y * y + z * z - wv * wv, 0.0))  # rate about horizontal axes

@@ -7,10 +7,11 @@ cached under a stamp of all the package's files (:data:`PACKAGE_STAMP`, SHA-256 
 change any of them, and every function compiles again (once, then it is cached).
 
 The cache is kept by that stamp, not by where the files are: in the user's cache folder
-(:data:`CACHE_ROOT`, one folder a stamp), so every copy of the same files (a checkout and the
-wheel installed from it, two virtual environments) compiles once between them. Folders of other
-stamps (older versions, past edits) unused for :data:`STALE_AFTER_DAYS` are removed when a new
-one is made.
+(:data:`CACHE_ROOT`), one folder per stamp and numba and numpy version (:data:`STAMP_DIR`), so every
+copy of the same files (a checkout and the wheel installed from it, two virtual environments)
+compiles once between them. When a new folder is made, those of other stamps (older versions,
+past edits) unused for :data:`STALE_AFTER_DAYS`, and all but the :data:`KEEP_OTHER_STAMPS` newest,
+are removed. Where that folder cannot be written (or the files are in a zip), numba's own places.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ import time
 from pathlib import Path
 
 import numba
+import numpy as np
 from numba import njit
 from numba.core import config
 from numba.core.caching import CompileResultCacheImpl, FunctionCache
@@ -35,7 +37,11 @@ def package_stamp(folder: Path) -> str:
     return hashlib.sha256(b"".join(p.read_bytes() for p in sorted(Path(folder).glob("*.py")))).hexdigest()
 
 
-PACKAGE_STAMP = package_stamp(Path(__file__).resolve().parent)
+_HERE = Path(__file__).resolve().parent
+PACKAGE_STAMP = package_stamp(_HERE)
+#: the step's source files are there to stamp (not in a zip, a frozen bundle, a .pyc-only install:
+#: there numba's own places, stamped by the zip or the executable, keep the cache)
+_STAMPED = any(_HERE.glob("*.py"))
 
 
 def _cache_root() -> Path:
@@ -47,21 +53,31 @@ def _cache_root() -> Path:
     if config.CACHE_DIR:
         return Path(config.CACHE_DIR) / "pdr"
     root = Path(AppDirs(appname="pdr", appauthor=False).user_cache_dir)
-    return root if root.is_absolute() else Path.home() / ".cache" / "pdr"
+    if root.is_absolute():
+        return root
+    try:
+        return Path.home() / ".cache" / "pdr"
+    except RuntimeError:  # no HOME and no passwd entry: no user cache folder (numba's own places then)
+        return None
 
 
-#: the parent of the stamps' folders
+#: the parent of the stamps' folders (None: no user cache folder to be found)
 CACHE_ROOT = _cache_root()
 STAMP_PREFIX = "heading-step-"
-#: this package's folder in it, one per numba version too (numba keeps one version's entries in an index: two
-#: environments with the same files and another numba would otherwise overwrite each other's)
-STAMP_DIR = CACHE_ROOT / f"{STAMP_PREFIX}{PACKAGE_STAMP[:20]}-numba-{numba.__version__}"
+#: this package's folder in it, one per numba and numpy version too (numba keeps one version's entries in an
+#: index, and its code branches on numpy's: two environments with the same files would otherwise clash)
+STAMP_DIR = (CACHE_ROOT / f"{STAMP_PREFIX}{PACKAGE_STAMP[:20]}-numba-{numba.__version__}-numpy-{np.__version__}"
+             if CACHE_ROOT is not None else None)
 STALE_AFTER_DAYS = 30.0
+#: the most folders of other stamps kept however recent (each edit of the step makes one, ~7 MB)
+KEEP_OTHER_STAMPS = 4
 
 
 @functools.lru_cache(maxsize=1)
 def _stamp_dir_ready() -> bool:
     """Make :data:`STAMP_DIR` (removing stale folders of other stamps) or mark it used; False if not writable."""
+    if STAMP_DIR is None or not _STAMPED:
+        return False
     try:
         new = not STAMP_DIR.is_dir()
         STAMP_DIR.mkdir(parents=True, exist_ok=True)
@@ -70,25 +86,36 @@ def _stamp_dir_ready() -> bool:
     except OSError:
         return False
     if new:
-        limit = time.time() - STALE_AFTER_DAYS * 86400.0
-        for d in CACHE_ROOT.glob(f"{STAMP_PREFIX}*"):
-            try:
-                if d != STAMP_DIR and d.is_dir() and d.stat().st_mtime < limit:
-                    shutil.rmtree(d, ignore_errors=True)
-            except OSError:
-                continue
+        _prune_other_stamps()
     return True
+
+
+def _prune_other_stamps() -> None:
+    """Remove other stamps' folders unused for :data:`STALE_AFTER_DAYS`, and all but the :data:`KEEP_OTHER_STAMPS` newest."""
+    others = []
+    for d in CACHE_ROOT.glob(f"{STAMP_PREFIX}*"):
+        try:
+            if d != STAMP_DIR and d.is_dir():
+                others.append((d.stat().st_mtime, d))
+        except OSError:
+            continue
+    others.sort(reverse=True)
+    limit = time.time() - STALE_AFTER_DAYS * 86400.0
+    for i, (mtime, d) in enumerate(others):
+        if mtime < limit or i >= KEEP_OTHER_STAMPS:
+            shutil.rmtree(d, ignore_errors=True)
 
 
 class _StampLocator:
     """numba's cache locator (its duck type) for :data:`STAMP_DIR`: the source's stamp is the package's."""
 
-    def __init__(self, py_func) -> None:  # noqa: ANN001
+    def __init__(self, py_func, py_file: str) -> None:  # noqa: ANN001
         self._lineno = py_func.__code__.co_firstlineno
+        self._py_file = py_file  # numba names it when a function cannot be cached
 
     @classmethod
-    def from_function(cls, py_func, py_file):  # noqa: ANN001, ANN206, ARG003
-        return cls(py_func) if _stamp_dir_ready() else None
+    def from_function(cls, py_func, py_file):  # noqa: ANN001, ANN206
+        return cls(py_func, py_file) if _stamp_dir_ready() else None
 
     def ensure_cache_path(self) -> None:
         STAMP_DIR.mkdir(parents=True, exist_ok=True)
@@ -117,12 +144,23 @@ class _PackageCache(FunctionCache):
     def _index_key(self, sig, codegen):  # noqa: ANN001, ANN202
         return (*super()._index_key(sig, codegen), PACKAGE_STAMP)
 
+    def save_overload(self, sig, data) -> None:  # noqa: ANN001
+        """Save as numba does; a cache that cannot be written costs a compile next time, not the call.
+
+        (A full disk, a folder removed meanwhile: numba lets the OSError through on Linux.)
+        """
+        try:
+            super().save_overload(sig, data)
+        except OSError:
+            pass
+
 
 def _compiled(signature: str | None = None, nogil: bool = True, **options):  # noqa: ANN003, ANN202
     """``njit`` cached under the package stamp; where no cache folder is writable, compiled per process.
 
-    The cache is :data:`STAMP_DIR`; where it cannot be written, numba's own places: beside the
-    package's files (``pdr/heading_step/__pycache__``), else its user cache folder. With none
+    The cache is :data:`STAMP_DIR`; where it cannot be written, numba's own places:
+    ``$NUMBA_CACHE_DIR`` when set, else beside the package's files (``pdr/heading_step/__pycache__``),
+    else its user cache folder. With none
     writable the step is compiled in every process rather than not at all.
     A ``signature`` is compiled (or loaded) at once and is then the only one.
     """

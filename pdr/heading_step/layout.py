@@ -47,7 +47,8 @@ BIN_EDGE = 0.38  # |u_i| above this counts as + or −
  P_CK_TOL_B, P_CK_TOL_D, P_CK_MODEL_B, P_CK_MODEL_B_ON, P_CK_MODEL_D, P_CK_MODEL_D_ON, P_CK_WARMUP,
  P_DT, P_MIN_FRAC, P_SIG_C2, P_TUMBLE_W, P_TUMBLE_K2, P_OFF, P_WINDOW, P_MAX_GAP,
  P_TILT_LP, P_FIELD_TURN_DEG, P_FIELD_TAU, P_TILT_BLEND, P_FIELD_TURN_COS, P_ACC_SCALE, P_CK_TOL_D_MODEL,
- P_KF_B0, P_ALL_ROWS) = range(P_S + 9, P_S + 9 + 41)  # P_KF_B0: the bias's prior mean, rad/s
+ P_KF_B0, P_TURN_SCALE, P_ALL_ROWS) = range(P_S + 9, P_S + 9 + 42)  # P_KF_B0: the bias's prior mean, rad/s
+# P_TURN_SCALE: the gyroscope's turn about the vertical is multiplied by it (a phone's scale error; 1: as measured)
 PO_RF = P_ALL_ROWS + 1  # the refiner's parameter block
 (RP_WINDOW, RP_MAX_GAP, RP_AGE, RP_CAP, RP_EVERY, RP_MIN_BINS, RP_MIN_TURN_DEG, RP_MAX_SCALE,
  RP_MAX_SIGMA, RP_GATE, RP_PRIOR_ON, RP_PRIOR) = range(12)  # RP_PRIOR: 3
@@ -125,7 +126,7 @@ N_HEAD = N_PAR + N_ST + N_EXTRA  # where a provider's buffer's rows begin
 def new_par() -> np.ndarray:
     """A parameter vector of zeros (every stage off; ``accuracy_deg`` the filter's own σ); fill it with :func:`set_tilt` and the like."""
     par = np.zeros(N_PAR)
-    par[P_ACC_SCALE] = 1.0
+    par[P_ACC_SCALE] = par[P_TURN_SCALE] = 1.0
     return par
 
 

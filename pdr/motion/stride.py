@@ -50,6 +50,7 @@ from pdr.motion.stride_limits import (  # the profile's limits and checks; the p
     TYPICAL_REGRESSOR,
     check_fit,
     check_gyro_bias,
+    check_gyro_scale,
     check_physical,
     check_profile_fields,
     short_text,
@@ -143,6 +144,10 @@ class StrideProfile:
         (:func:`pdr.pipeline.profile.fit_profile_traces`); the heading filter starts its bias
         state there (:attr:`pdr.heading.fusion.FusionConfig.gyro_bias_deg_s`), and the compass
         still moves it.
+    gyro_scale : float
+        The factor on the walker's phone's gyroscope turn (its scale error: 1.01 where it reads 1 %
+        short); 1 by default. Learnt from walks with truth as the bias is
+        (:attr:`pdr.heading.fusion.FusionConfig.gyro_scale`).
     fit : dict
         What the fit saw (walks, segments, residual RMS in metres).
     """
@@ -154,10 +159,12 @@ class StrideProfile:
     heading_offset_deg: float = 0.0
     fit: dict = field(default_factory=dict)
     gyro_bias_deg_s: float = 0.0
+    gyro_scale: float = 1.0
 
     def __post_init__(self) -> None:
         check_profile_fields(self.model, self.params, self.min_m, self.max_m, self.heading_offset_deg, "stride profile")
         object.__setattr__(self, "gyro_bias_deg_s", check_gyro_bias(self.gyro_bias_deg_s, "stride profile"))
+        object.__setattr__(self, "gyro_scale", check_gyro_scale(self.gyro_scale, "stride profile"))
 
     @classmethod
     def default(cls, model: str = "weinberg") -> StrideProfile:
@@ -186,6 +193,7 @@ class StrideProfile:
                 "max_m": self.max_m,
                 "heading_offset_deg": self.heading_offset_deg,
                 "gyro_bias_deg_s": self.gyro_bias_deg_s,
+                "gyro_scale": self.gyro_scale,
                 "fit": self.fit,
             },
             indent=2,
@@ -221,6 +229,7 @@ class StrideProfile:
         off = d.get("heading_offset_deg", 0.0)
         check_profile_fields(model, params, min_m, max_m, off, where, physical=True)
         bias = check_gyro_bias(d.get("gyro_bias_deg_s", 0.0), where)
+        scale = check_gyro_scale(d.get("gyro_scale", 1.0), where)
         fit = d.get("fit", {})
         if not isinstance(fit, dict):
             raise ConfigError(f"{where}: fit: expected an object, found {type(fit).__name__}")
@@ -233,6 +242,7 @@ class StrideProfile:
             heading_offset_deg=float(off),
             fit=dict(fit),
             gyro_bias_deg_s=bias,
+            gyro_scale=scale,
         )
 
     def save(self, path: str | Path) -> None:

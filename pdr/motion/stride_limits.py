@@ -13,7 +13,7 @@ from pdr.errors import ConfigError
 
 __all__ = [
     "DEFAULT_PARAMS", "GYRO_BIAS_MAX_DEG_S", "MAX_STEP_M", "MODELS", "PROFILE_VERSION", "STEP_RATE_RANGE_HZ",
-    "STRIDE_RANGE_M", "TYPICAL_REGRESSOR", "check_fit", "check_gyro_bias", "check_physical", "check_profile_fields",
+    "STRIDE_RANGE_M", "TYPICAL_REGRESSOR", "check_fit", "check_gyro_bias", "check_gyro_scale", "check_physical", "check_profile_fields",
     "finite_number", "short_text",
 ]
 
@@ -41,6 +41,8 @@ PROFILE_VERSION = 1
 #: The largest gyro yaw bias a profile (or the heading filter's configuration) may state, deg/s: a
 #: phone's calibrated gyroscope is within a few tenths; 5 deg/s is an uncalibrated one's
 GYRO_BIAS_MAX_DEG_S = 5.0
+#: a phone gyroscope's scale factor, as a profile may state it (a few % off at most; beyond that it is broken)
+GYRO_SCALE_RANGE = (0.9, 1.1)
 
 
 #: Physical range of a single step length, m: ``min_m``, ``max_m``, the constant model's ``c_m``.
@@ -127,6 +129,15 @@ def check_profile_fields(model, params, min_m, max_m, heading_offset_deg, where:
         raise ConfigError(f"{where}: params.c_m: expected 0 < c_m <= {MAX_STEP_M} m, found {vals['c_m']:g}")
     if physical:
         check_physical(model, vals, where)
+
+
+def check_gyro_scale(k, where: str) -> float:  # noqa: ANN001
+    """``gyro_scale`` as a float within :data:`GYRO_SCALE_RANGE`; ConfigError naming ``where``."""
+    v = finite_number(k, "gyro_scale", where)
+    lo, hi = GYRO_SCALE_RANGE
+    if not lo <= v <= hi:
+        raise ConfigError(f"{where}: gyro_scale: expected {lo:g}..{hi:g} (the turn's factor), found {v:g}")
+    return v
 
 
 def check_gyro_bias(b, where: str) -> float:  # noqa: ANN001

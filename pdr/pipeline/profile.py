@@ -1,4 +1,4 @@
-"""A walker's stride profile, holding offset and phone's gyro yaw bias, fitted from recordings with positional truth."""
+"""A walker's stride profile, holding offset and phone's gyro yaw bias and scale, fitted from recordings with positional truth."""
 
 from __future__ import annotations
 
@@ -12,12 +12,17 @@ from pdr.motion.stride import StrideProfile
 from pdr.pipeline.config import PipelineConfig
 from pdr.pipeline.run import finish_track, prepare_track
 
-__all__ = ["GYRO_BIAS_GRID_DEG_S", "GYRO_BIAS_SEARCH_MAX_DEG_S", "fit_profile_traces"]
+__all__ = ["GYRO_BIAS_GRID_DEG_S", "GYRO_BIAS_SEARCH_MAX_DEG_S", "GYRO_SCALE_GRID", "GYRO_SCALE_SEARCH", "fit_profile_traces"]
 
 #: The gyro yaw biases tried (deg/s), then the best refined by half a grid step either side
 GYRO_BIAS_GRID_DEG_S = (-0.3, -0.2, -0.1, 0.0, 0.1, 0.2, 0.3)
 #: Where the least lies at the grid's edge, the search steps on out while the error falls, to this (deg/s)
 GYRO_BIAS_SEARCH_MAX_DEG_S = 1.5
+#: The gyro scales tried (the factor on its turn), then as the bias: stepped on out to
+#: :data:`GYRO_SCALE_SEARCH` (a phone's calibrated gyroscope is a few % off at most: a wider search
+#: fits a handful of walks' noise, 5 walks of MS F1 ran to 1.1), refined by half a step
+GYRO_SCALE_GRID = (0.98, 0.99, 1.0, 1.01, 1.02)
+GYRO_SCALE_SEARCH = (0.97, 1.03)
 
 
 def fit_profile_traces(
@@ -43,8 +48,9 @@ def fit_profile_traces(
     value of :data:`GYRO_BIAS_GRID_DEG_S` (stepping on out to :data:`GYRO_BIAS_SEARCH_MAX_DEG_S` while
     the error falls, where the least is at its edge), refined by half a step either side, under which the
     walks' dead-reckoned positions have the least mean error against their truth (the start not
-    scored), with the smoothed filter whatever ``config`` asks (the bias is the phone's); then the
-    holding offset is fitted again under it. A phone's calibrated gyroscope keeps
+    scored), with the smoothed filter whatever ``config`` asks (the bias is the phone's); then, under
+    that bias, its gyroscope's scale (``gyro_scale``, the factor on its turn) the same way on
+    :data:`GYRO_SCALE_GRID`; then the holding offset is fitted again under both. A phone's calibrated gyroscope keeps
     a residual bias of a tenth of a degree a second or so, which the compass alone corrects only
     slowly indoors: 6° a minute. A heading source that does not use the filter (the compass, the
     phone's rotation vector) gives the same tracks under every value, and the bias stays 0.
@@ -93,16 +99,21 @@ def fit_profile_traces(
         fit["heading_offset_fitted"] = True
     if fit_gyro_bias:
         # the phone's bias, not the filter's: searched with the smoother, which sees it best
-        # (a bias the configuration states is set aside: the profile's is searched)
-        smooth = cfg.with_heading(fusion=dataclasses.replace(cfg.fusion, smooth=True, gyro_bias_deg_s=None))
+        # (a bias or scale the configuration states is set aside: the profile's is searched)
+        smooth = cfg.with_heading(fusion=dataclasses.replace(cfg.fusion, smooth=True, gyro_bias_deg_s=None,
+                                                             gyro_scale=None))
         err0 = _dead_reckoned(runs, smooth, calibration, prof)[1]
-        bias, err = _gyro_bias_deg_s(runs, smooth, calibration, prof, err0)
+        bias, err = _search(runs, smooth, calibration, prof, "gyro_bias_deg_s", GYRO_BIAS_GRID_DEG_S,
+                            (-GYRO_BIAS_SEARCH_MAX_DEG_S, GYRO_BIAS_SEARCH_MAX_DEG_S), err0)
         fit["gyro_bias"] = {"filter": "smoothed", "mean_m_without": round(err0, 4), "mean_m": round(err, 4)}
-        if bias:
-            prof = dataclasses.replace(prof, gyro_bias_deg_s=bias)
-            if fit_heading_offset:  # the holding offset again, under the bias
-                off, _ = _dead_reckoned(runs, cfg, calibration, prof)
-                prof = dataclasses.replace(prof, heading_offset_deg=round(off, 3))
+        prof = dataclasses.replace(prof, gyro_bias_deg_s=bias)
+        # then the scale of its turn, under that bias
+        scale, err_s = _search(runs, smooth, calibration, prof, "gyro_scale", GYRO_SCALE_GRID, GYRO_SCALE_SEARCH, err)
+        fit["gyro_scale"] = {"filter": "smoothed", "mean_m_without": round(err, 4), "mean_m": round(err_s, 4)}
+        prof = dataclasses.replace(prof, gyro_scale=scale)
+        if fit_heading_offset and (bias or scale != 1.0):  # the holding offset again, under them
+            off, _ = _dead_reckoned(runs, cfg, calibration, prof)
+            prof = dataclasses.replace(prof, heading_offset_deg=round(off, 3))
     return dataclasses.replace(prof, fit=fit)
 
 
@@ -141,29 +152,35 @@ def _dead_reckoned(runs: list, cfg: PipelineConfig, calibration, prof: StridePro
     return off, (e_sum / e_n if e_n else float("nan"))
 
 
-def _gyro_bias_deg_s(runs: list, cfg: PipelineConfig, calibration, prof: StrideProfile,  # noqa: ANN001
-                     err0_m: float) -> tuple[float, float]:
-    """The grid's bias (refined) of least mean position error, and that error; (0, ``err0_m``) when it changes nothing."""
+def _search(runs: list, cfg: PipelineConfig, calibration, prof: StrideProfile, name: str,  # noqa: ANN001
+            grid: tuple[float, ...], limits: tuple[float, float], err0_m: float) -> tuple[float, float]:
+    """The profile field ``name``'s value of least mean position error, and that error.
+
+    Tried on ``grid`` (its middle: as ``prof`` has it, scored ``err0_m``), stepped on past the grid's
+    edge within ``limits`` while the error falls, refined by half a step either side. The middle and
+    ``err0_m`` when nothing does better (or nothing changes: a heading source without the filter).
+    """
+    none = grid[len(grid) // 2]
     if not math.isfinite(err0_m):
-        return 0.0, err0_m
-    errs = {0.0: err0_m}
+        return none, err0_m
+    errs = {none: err0_m}
 
-    def error(b: float) -> float:
-        b = round(b, 4)
-        if b not in errs:
-            errs[b] = _dead_reckoned(runs, cfg, calibration, dataclasses.replace(prof, gyro_bias_deg_s=b))[1]
-        return errs[b]
+    def error(v: float) -> float:
+        v = round(v, 4)
+        if v not in errs:
+            errs[v] = _dead_reckoned(runs, cfg, calibration, dataclasses.replace(prof, **{name: v}))[1]
+        return errs[v]
 
-    step = round(GYRO_BIAS_GRID_DEG_S[1] - GYRO_BIAS_GRID_DEG_S[0], 4)
-    if error(step) == err0_m and error(-step) == err0_m:
-        return 0.0, err0_m  # the heading source does not use the filter's bias
-    best = min(GYRO_BIAS_GRID_DEG_S, key=error)
-    edge = max(abs(b) for b in GYRO_BIAS_GRID_DEG_S)
-    while abs(best) >= edge - 1e-9 and abs(best) + step <= GYRO_BIAS_SEARCH_MAX_DEG_S + 1e-9:
-        # the least at the grid's edge: a larger bias (a gyroscope the OS calibrates less well), step on out
-        nxt = round(best + math.copysign(step, best), 4)
-        if error(nxt) >= error(best):
+    step = round(grid[1] - grid[0], 4)
+    if error(none + step) == err0_m and error(none - step) == err0_m:
+        return none, err0_m  # the heading source does not use the filter's gyroscope
+    best = min(grid, key=error)
+    while best in (grid[0], grid[-1]) or abs(best - none) > abs(grid[-1] - none) + 1e-9:
+        # the least at the grid's edge: a gyroscope the OS calibrates less well, step on out
+        nxt = round(best + math.copysign(step, best - none), 4)
+        if not limits[0] - 1e-9 <= nxt <= limits[1] + 1e-9 or error(nxt) >= error(best):
             break
-        best, edge = nxt, abs(nxt)
-    best = round(min((best - step / 2, best, best + step / 2), key=error), 4)
-    return (best, errs[best]) if errs[best] < err0_m else (0.0, err0_m)
+        best = nxt
+    near = (v for v in (best - step / 2, best, best + step / 2) if limits[0] - 1e-9 <= v <= limits[1] + 1e-9)
+    best = round(min(near, key=error), 4)
+    return (best, errs[best]) if errs[best] < err0_m else (none, err0_m)

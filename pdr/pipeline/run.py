@@ -250,7 +250,7 @@ def prepare_track(
     if calibration is None:
         calibration, cal_info, cal_warnings = choose_calibration(trace, cfg, calibration_data)
     prof = profile or StrideProfile.default(cfg.stride_model)
-    fusion = with_gyro_bias(cfg.fusion, prof.gyro_bias_deg_s)  # the walker's phone's gyro bias, learnt
+    fusion = with_gyro_bias(cfg.fusion, prof.gyro_bias_deg_s, prof.gyro_scale)  # the walker's phone's gyro, learnt
     if fusion is not cfg.fusion:
         cfg = cfg.with_heading(fusion=fusion)
     motion = motion if motion is not None else prepare_motion(trace, cfg, prof)
@@ -270,5 +270,5 @@ def _track_info(hd: HeadingResult, warnings: list[str], cal_info: dict | None, p
     if cal_info is not None:
         info["calibration"] = cal_info
     info["profile"] = {"model": prof.model, "params": dict(prof.params), "heading_offset_deg": prof.heading_offset_deg,
-                       "gyro_bias_deg_s": prof.gyro_bias_deg_s}
+                       "gyro_bias_deg_s": prof.gyro_bias_deg_s, "gyro_scale": prof.gyro_scale}
     return info
