@@ -44,7 +44,7 @@ PACKAGE_STAMP = package_stamp(_HERE)
 _STAMPED = any(_HERE.glob("*.py"))
 
 
-def _cache_root() -> Path:
+def _cache_root() -> Path | None:
     """``$NUMBA_CACHE_DIR/pdr`` when set, else the user's cache folder (``$XDG_CACHE_HOME/pdr``, ``~/.cache/pdr``).
 
     A relative (or empty) ``XDG_CACHE_HOME`` is ignored, as the XDG specification says: the cache
