@@ -68,17 +68,17 @@ class ProviderRecipe:
         """The recipe with a walker's stride profile (None: unchanged).
 
         The profile's phone gyro yaw bias becomes the filter's prior and its gyro scale the turn's factor
-        (:func:`pdr.heading.fusion.with_gyro_bias`,
+        (:func:`pdr.heading.fusion.with_phone_gyro`,
         as ``pdr track --profile``); with ``holding_offset``, its holding offset is added to every heading.
         """
         from dataclasses import replace
 
-        from pdr.heading.fusion import with_gyro_bias
+        from pdr.heading.fusion import with_phone_gyro
 
         if profile is None:
             return self
         cfg = self.config
-        fusion = with_gyro_bias(cfg.fusion, profile.gyro_bias_deg_s, profile.gyro_scale)
+        fusion = with_phone_gyro(cfg.fusion, profile.gyro_bias_deg_s, profile.gyro_scale)
         offset = cfg.heading_offset_deg + profile.heading_offset_deg if holding_offset else cfg.heading_offset_deg
         if fusion is cfg.fusion and offset == cfg.heading_offset_deg:
             return self

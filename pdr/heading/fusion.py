@@ -48,7 +48,7 @@ import numpy as np
 from pdr.errors import ConfigError
 from pdr.motion.stride_limits import check_gyro_bias, check_gyro_scale
 
-__all__ = ["DIP_BAND_CAUSAL_DEG", "DIP_BAND_SMOOTHED_DEG", "FusionConfig", "HeadingFilter", "rts_smooth", "with_gyro_bias"]
+__all__ = ["DIP_BAND_CAUSAL_DEG", "DIP_BAND_SMOOTHED_DEG", "FusionConfig", "HeadingFilter", "rts_smooth", "with_phone_gyro"]
 
 #: The field check's dip band about the model's dip by default, deg (:attr:`FusionConfig.model_dip_band_deg`)
 DIP_BAND_SMOOTHED_DEG = 12.0
@@ -187,7 +187,7 @@ class FusionConfig:
         return 1.0 if self.gyro_scale is None else float(self.gyro_scale)
 
 
-def with_gyro_bias(config: FusionConfig, gyro_bias_deg_s: float, gyro_scale: float = 1.0) -> FusionConfig:
+def with_phone_gyro(config: FusionConfig, gyro_bias_deg_s: float, gyro_scale: float) -> FusionConfig:
     """``config`` with a walker's profile's gyro yaw bias (the prior mean) and gyro scale, each unless it states its own."""
     changes = {}
     if config.gyro_bias_deg_s is None and gyro_bias_deg_s:

@@ -175,8 +175,9 @@ def _search(runs: list, cfg: PipelineConfig, calibration, prof: StrideProfile, n
     if error(none + step) == err0_m and error(none - step) == err0_m:
         return none, err0_m  # the heading source does not use the filter's gyroscope
     best = min(grid, key=error)
-    while best in (grid[0], grid[-1]) or abs(best - none) > abs(grid[-1] - none) + 1e-9:
-        # the least at the grid's edge: a gyroscope the OS calibrates less well, step on out
+    edge = abs(grid[-1] - none)  # the grid is symmetric about its middle
+    while abs(best - none) >= edge - 1e-9:
+        # the least at (or past) the grid's edge: a gyroscope the OS calibrates less well, step on out
         nxt = round(best + math.copysign(step, best - none), 4)
         if not limits[0] - 1e-9 <= nxt <= limits[1] + 1e-9 or error(nxt) >= error(best):
             break

@@ -37,7 +37,7 @@ import numpy as np
 from pdr.calibration.choose import choose_calibration
 from pdr.errors import ConfigError
 from pdr.heading.estimate import HeadingResult, estimate_heading, resolve_place
-from pdr.heading.fusion import with_gyro_bias
+from pdr.heading.fusion import with_phone_gyro
 from pdr.motion.prepare import prepare_motion
 from pdr.motion.stride import StrideProfile
 from pdr.pipeline.config import PipelineConfig
@@ -250,7 +250,7 @@ def prepare_track(
     if calibration is None:
         calibration, cal_info, cal_warnings = choose_calibration(trace, cfg, calibration_data)
     prof = profile or StrideProfile.default(cfg.stride_model)
-    fusion = with_gyro_bias(cfg.fusion, prof.gyro_bias_deg_s, prof.gyro_scale)  # the walker's phone's gyro, learnt
+    fusion = with_phone_gyro(cfg.fusion, prof.gyro_bias_deg_s, prof.gyro_scale)  # the walker's phone's gyro, learnt
     if fusion is not cfg.fusion:
         cfg = cfg.with_heading(fusion=fusion)
     motion = motion if motion is not None else prepare_motion(trace, cfg, prof)
