@@ -101,6 +101,16 @@ def _unit_corner(dlt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nda
     return x[:-1], y[:-1], a0[:-1], k, float(w), cut
 
 
+def turn_rad(a_rad: np.ndarray | float) -> np.ndarray:
+    """The turn from one azimuth to another, in (−π, π] rad; a U-turn (within 1e-9 rad of ±π) is +π.
+
+    A route that doubles back gives ±π to within a unit in the last place, and which of the two
+    depends on the machine's ``arctan2``: the walker then turns clockwise on every machine.
+    """
+    w = np.pi - np.mod(np.pi - np.asarray(a_rad, dtype=float), 2.0 * np.pi)
+    return np.where(np.abs(w) > np.pi - 1e-9, np.pi, w)
+
+
 def leg_pieces(
     xy: np.ndarray, yaw_in: float, radius_m: float | np.ndarray, max_cut_m: float | np.ndarray = 0.4
 ) -> tuple[list[tuple], float, float]:
@@ -113,11 +123,7 @@ def leg_pieces(
     d = np.diff(xy, axis=0)
     seg = np.hypot(d[:, 0], d[:, 1])
     az = np.arctan2(d[:, 0], d[:, 1])
-    az = (
-        yaw_in
-        + np.angle(np.exp(1j * (az[0] - yaw_in)))
-        + np.r_[0.0, np.cumsum(np.angle(np.exp(1j * np.diff(az))))]
-    )
+    az = yaw_in + turn_rad(az[0] - yaw_in) + np.r_[0.0, np.cumsum(turn_rad(np.diff(az)))]
     turn = np.diff(az)
     radius = np.broadcast_to(np.asarray(radius_m, dtype=float), (len(xy),))
     max_cut = np.broadcast_to(np.asarray(max_cut_m, dtype=float), (len(xy),))

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pdr.simulate.config import SimConfig
-from pdr.simulate.path import PathPieces, leg_pieces
+from pdr.simulate.path import PathPieces, leg_pieces, turn_rad
 
 __all__ = ["SINGLE", "STAND", "START", "STEP", "STOP", "Timeline", "ar1", "build_timeline", "step_profile"]
 
@@ -64,7 +64,7 @@ def build_timeline(
     cuts = np.full(len(route), 0.4) if max_cut_m is None else np.asarray(max_cut_m, dtype=float)
     d = np.diff(route, axis=0)
     az = np.arctan2(d[:, 0], d[:, 1])
-    turn = np.degrees(np.abs(np.angle(np.exp(1j * np.diff(az)))))
+    turn = np.degrees(np.abs(turn_rad(np.diff(az))))
     pause = np.zeros(len(route), dtype=bool)
     pause[1:-1] = turn > cfg.pivot_deg
     inner = np.arange(1, len(route) - 1)
