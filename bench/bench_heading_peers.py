@@ -696,6 +696,30 @@ def segments_table(ms: dict, floors: list[str], walk: str, markdown: bool) -> st
             + render(["t s", "len m", *COLUMNS, "pdr causal σ °", "disturbed"], body, markdown))
 
 
+#: --by-time: the bins of a waypoint segment's mid time from the walk's first truth point, s
+BY_TIME_EDGES_S = (0.0, 5.0, 10.0, 20.0, 40.0, math.inf)
+
+
+def by_time_table(ms: dict, floors: list[str], markdown: bool) -> str:
+    """Each column's segment heading error RMS (deg) by the segment's time into its walk, pooled over the floors.
+
+    Where a causal heading loses to the smoothed one or a peer: the start of a walk (its first compass
+    fixes, no later data to correct them) or later (refusals, drift).
+    """
+    edges = BY_TIME_EDGES_S
+    rows = []
+    for lo, hi in zip(edges[:-1], edges[1:], strict=True):
+        cells, n = [], 0
+        for c in COLUMNS:
+            e = np.concatenate([seg["err_deg"][(seg["t_s"] >= lo) & (seg["t_s"] < hi)]
+                                for f in floors for seg in ms[c][f]["segments"].values()])
+            n = max(n, e.size)
+            cells.append(fmt(float(np.sqrt(np.mean(e**2))), 1) if e.size else "-")
+        rows.append([f"{lo:g}-{hi:g}", str(n), *cells])
+    return ("\nMS segment heading error RMS (deg) by the segment's mid time into its walk, pooled over "
+            f"{', '.join(floors)} (held out)\n" + render(["time s", "segments", *COLUMNS], rows, markdown))
+
+
 def try_candidates(names: list[str], floors: list[str], trials: list[str], jobs: int, ms: dict, br: dict) -> None:
     """Named candidates (``GROUP=LABEL`` of :data:`CANDIDATES` or ``feed=F``, several joined by ``+``) held out beside the defaults."""
     table = {f"{g}={lab}": o for g, lab, o in CANDIDATES} | {f"feed={o['feed']}": o for _, o in PROTOTYPES}
@@ -950,6 +974,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--walks", action="store_true", help="also the per-walk mean error of every column")
     ap.add_argument("--segments", nargs="+", metavar="WALK", help="MS: per waypoint segment of these walks, "
                     "each column's heading error and pdr's σ / disturbed share")
+    ap.add_argument("--by-time", action="store_true", help="MS: each column's segment heading error by the "
+                    "segment's time into its walk (where a causal heading loses)")
     ap.add_argument("--windows", type=float, metavar="S", help="BROAD: each column's error per S-second window")
     ap.add_argument("--gyro-scale-error", type=float, default=0.0, metavar="K",
                     help="every gyroscope sample multiplied by 1 + K for every column (a phone's scale error, "
@@ -1009,6 +1035,8 @@ def main(argv: list[str] | None = None) -> int:
                                               for i, w in enumerate(ms["pdr"][f]["walks"])], a.markdown))
     for w in a.segments or []:
         print(segments_table(ms, floors, w, a.markdown))
+    if a.by_time and floors:
+        print(by_time_table(ms, floors, a.markdown))
     if a.windows and trials:
         for t in trials:
             tr = BROAD[t][0]
