@@ -83,7 +83,7 @@ PEERS = ("OS RV", "imufusion", "VQF")
 COLUMNS = ("pdr", "pdr causal", "os-fused", "compass", "OS RV", "imufusion", "VQF")
 
 #: the existing constants tried by --tune (one per group, or a pair changed together): (group, label, overrides);
-#: overrides go to FusionConfig ("fusion"), TiltConfig ("tilt"), GyroBiasConfig ("gyro_bias", None = off) of the provider
+#: overrides go to FusionConfig ("fusion"), TiltConfig ("tilt"), GyroBiasConfig ("gyro_bias", None = off), ProviderConfig ("provider") of the provider
 CANDIDATES: list[tuple[str, str, dict]] = [
     ("sigma_compass_deg", "5", {"fusion": {"sigma_compass_deg": 5.0}}),
     ("sigma_compass_deg", "10", {"fusion": {"sigma_compass_deg": 10.0}}),
@@ -168,6 +168,7 @@ def provider_config(overrides: dict | None = None, base=None):  # noqa: ANN001, 
     if "gyro_bias" in o:
         g = o["gyro_bias"]
         ch["gyro_bias"] = None if g is None else dataclasses.replace(pc.gyro_bias or GyroBiasConfig(), **g)
+    ch.update(o.get("provider", {}))  # ProviderConfig's own fields (warmup_samples, ...)
     if o.get("input") == "raw":  # the field given as a raw magnetometer: pdr refines its hard iron online
         ch["magnetometer"] = "raw"
     return dataclasses.replace(pc, **ch)
