@@ -147,6 +147,9 @@ CANDIDATES: list[tuple[str, str, dict]] = [
     ("field_turn_max_deg", "5", {"fusion": {"field_turn_max_deg": 5.0}}),
     ("field_turn_max_deg", "10", {"fusion": {"field_turn_max_deg": 10.0}}),
     ("field_turn_max_deg", "20", {"fusion": {"field_turn_max_deg": 20.0}}),
+    ("field_turn_tau_s", "0.5", {"fusion": {"field_turn_tau_s": 0.5}}),
+    ("field_turn_tau_s", "3", {"fusion": {"field_turn_tau_s": 3.0}}),
+    ("field_turn_tau_s", "10", {"fusion": {"field_turn_tau_s": 10.0}}),
 ]
 
 
