@@ -711,15 +711,23 @@ def by_time_table(ms: dict, floors: list[str], markdown: bool) -> str:
     fixes, no later data to correct them) or later (refusals, drift).
     """
     edges = BY_TIME_EDGES_S
+    # the segments every column scored (a column's segment counts only where its track moved): the same set for all
+    t_mid, err = [], {c: [] for c in COLUMNS}
+    for f in floors:
+        for walk in ms["pdr"][f]["segments"]:
+            segs = {c: ms[c][f]["segments"][walk] for c in COLUMNS}
+            keys = {c: np.round(segs[c]["t_s"], 3) for c in COLUMNS}
+            common = sorted(set.intersection(*(set(k.tolist()) for k in keys.values())))
+            t_mid.extend(common)
+            for c in COLUMNS:
+                at = dict(zip(keys[c].tolist(), segs[c]["err_deg"].tolist(), strict=True))
+                err[c].extend(at[t] for t in common)
+    t_mid = np.array(t_mid)
     rows = []
     for lo, hi in zip(edges[:-1], edges[1:], strict=True):
-        cells, n = [], 0
-        for c in COLUMNS:
-            e = np.concatenate([seg["err_deg"][(seg["t_s"] >= lo) & (seg["t_s"] < hi)]
-                                for f in floors for seg in ms[c][f]["segments"].values()])
-            n = max(n, e.size)
-            cells.append(fmt(float(np.sqrt(np.mean(e**2))), 1) if e.size else "-")
-        rows.append([f"{lo:g}-{hi:g}", str(n), *cells])
+        sel = (t_mid >= lo) & (t_mid < hi)
+        cells = [fmt(float(np.sqrt(np.mean(np.asarray(err[c])[sel] ** 2))), 1) if sel.any() else "-" for c in COLUMNS]
+        rows.append([f"{lo:g}-{hi:g}", str(int(sel.sum())), *cells])
     return ("\nMS segment heading error RMS (deg) by the segment's mid time into its walk, pooled over "
             f"{', '.join(floors)} (held out)\n" + render(["time s", "segments", *COLUMNS], rows, markdown))
 

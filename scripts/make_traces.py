@@ -1,8 +1,9 @@
-"""Regenerate the sample walks shipped in traces/ (byte for byte) with pdr.simulate.
+"""Regenerate the sample walks shipped in traces/ with pdr.simulate.
 
 Run: ``python scripts/make_traces.py`` (writes traces/*.pdr.zip) or
 ``python scripts/make_traces.py --check`` (regenerates into a temporary
-folder and exits 1 unless every shipped file is byte-identical).
+folder and exits 1 unless every shipped file holds the same numbers:
+:func:`walk_differences`; bytes differ between CPUs in the last place).
 
 Each walk is a fixed :class:`pdr.simulate.SimConfig` on a map of maps/, with
 its route written out below (first drawn by ``FloorPlan.random_route``; fixed
@@ -13,11 +14,13 @@ are written without the binary cache (CSV only, < 2 MB each).
 from __future__ import annotations
 
 import argparse
-import filecmp
 import json
+import re
 import sys
 import tempfile
 from pathlib import Path
+
+import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -184,6 +187,68 @@ def generator_versions() -> dict[str, str]:
     return {"numpy": numpy.__version__, "scipy": scipy.__version__, "shapely": shapely.__version__}
 
 
+#: a number as the walks write it: CSV sensor columns rounded to 2–6 decimals, the rest ``repr``
+_NUMBER = re.compile(r"-?\d+(?:\.(\d+))?(?:[eE][-+]?\d+)?")
+#: rounded numbers of one member that may differ by one unit of their last digit (a last-place difference
+#: of the value before rounding, across CPUs, lands on the other side of a rounding edge now and then)
+MAX_LAST_DIGIT_FLIPS = 10
+
+
+def walk_differences(made: Path, shipped: Path) -> list[str]:
+    """How two sample-walk archives differ beyond a machine's last place (empty: the same walk).
+
+    Every member must hold the same text around its numbers. A number written in full (more than six
+    decimals, or in a JSON member) must agree to 1e-12 relative; a rounded one (1–6 decimals in a CSV
+    member) exactly, but for at most :data:`MAX_LAST_DIGIT_FLIPS` per member off by one unit of its last
+    digit. A JSON member's ``crc32`` values are not compared (they are the CRCs of those very bytes).
+    """
+    import zipfile
+
+    out = []
+    with zipfile.ZipFile(made) as a, zipfile.ZipFile(shipped) as b:
+        if sorted(a.namelist()) != sorted(b.namelist()):
+            return [f"{made.name}: members {sorted(a.namelist())} against {sorted(b.namelist())}"]
+        for name in a.namelist():
+            x, y = a.read(name).decode(), b.read(name).decode()
+            if x == y:
+                continue
+            is_json = name.endswith(".json")
+            if is_json:
+                x, y = (json.dumps(_drop_key(json.loads(v), "crc32"), sort_keys=True) for v in (x, y))
+            (gv, gt, _), (wv, wt, digits) = _numbers(x), _numbers(y)
+            if gt != wt or len(gv) != len(wv):
+                out.append(f"{made.name}/{name}: the text around the numbers differs")
+                continue
+            got, want, d = np.array(gv), np.array(wv), np.array(digits)
+            rounded = (d >= 1) & (d <= 6) & (not is_json)
+            full_bad = ~rounded & (np.abs(got - want) > 1e-12 * np.maximum(np.abs(want), 1.0))
+            unit = np.where(rounded, 10.0 ** -np.where(rounded, d, 0), 0.0)
+            flips = rounded & (got != want)
+            far = flips & (np.abs(got - want) > 1.01 * unit)
+            if full_bad.any() or far.any() or flips.sum() > MAX_LAST_DIGIT_FLIPS:
+                bad = full_bad | far | flips
+                out.append(f"{made.name}/{name}: {int(bad.sum())} numbers differ, e.g. {got[bad][:3]} against "
+                           f"{want[bad][:3]}")
+    return out
+
+
+def _drop_key(obj, key: str):  # noqa: ANN001, ANN202
+    if isinstance(obj, dict):
+        return {k: _drop_key(v, key) for k, v in obj.items() if k != key}
+    if isinstance(obj, list):
+        return [_drop_key(v, key) for v in obj]
+    return obj
+
+
+def _numbers(text: str) -> tuple[list[float], str, list[int]]:
+    """Every number of ``text``, the text with each number cut out, and each number's count of decimals."""
+    values, digits = [], []
+    for m in _NUMBER.finditer(text):
+        values.append(float(m.group(0)))
+        digits.append(-1 if "e" in m.group(0).lower() else len(m.group(1) or ""))
+    return values, _NUMBER.sub("#", text), digits
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--check", action="store_true", help="verify the shipped files instead of writing them")
@@ -193,11 +258,11 @@ def main() -> int:
             print(f"{p.relative_to(ROOT)}: {p.stat().st_size / 1e6:.2f} MB")
         return 0
     with tempfile.TemporaryDirectory() as tmp:
-        bad = [p.name for p in make(Path(tmp)) if not filecmp.cmp(p, ROOT / "traces" / p.name, shallow=False)]
+        bad = [d for p in make(Path(tmp)) for d in walk_differences(p, ROOT / "traces" / p.name)]
     if bad:
-        print(f"differ from traces/: {', '.join(bad)}", file=sys.stderr)
+        print("differ from traces/:\n  " + "\n  ".join(bad), file=sys.stderr)
         return 1
-    print(f"all {len(WALKS)} sample walks regenerate byte for byte")
+    print(f"all {len(WALKS)} sample walks regenerate with the same numbers")
     return 0
 
 

@@ -73,7 +73,7 @@ def test_sample_walks_are_small_complete_and_on_their_maps():
         assert tr.truth.events["step_t_s"].size > 100
 
 
-def test_make_traces_regenerates_the_shipped_bytes(tmp_path):
+def test_make_traces_regenerates_the_shipped_walks(tmp_path):
     script = ROOT / "scripts" / "make_traces.py"
     if not script.exists():
         pytest.skip("scripts/ is not part of an installed package")
@@ -83,60 +83,8 @@ def test_make_traces_regenerates_the_shipped_bytes(tmp_path):
     recorded = json.loads((ROOT / "traces" / mod.VERSIONS_FILE).read_text())
     if recorded != mod.generator_versions():
         pytest.skip(f"sample walks were made with {recorded}, this is {mod.generator_versions()}")
-    for p in mod.make(tmp_path):
-        _assert_same_walk(p, ROOT / "traces" / p.name)
-
-
-def _assert_same_walk(made: Path, shipped: Path) -> None:
-    """The same files with the same numbers, to the last digit written or a few units in the last place.
-
-    Bytes are not the test: numpy's transcendental functions differ in the last place between CPUs
-    (an AMD and an Intel machine wrote different last digits of the same walk), and a file's CRC then
-    differs with them.
-    """
-    import zipfile
-
-    with zipfile.ZipFile(made) as a, zipfile.ZipFile(shipped) as b:
-        assert sorted(a.namelist()) == sorted(b.namelist()), made.name
-        for name in a.namelist():
-            x, y = a.read(name).decode(), b.read(name).decode()
-            if x == y:
-                continue
-            if name.endswith(".json"):
-                xj, yj = _numbers_and_words(_drop_keys(json.loads(x), "crc32")), _numbers_and_words(
-                    _drop_keys(json.loads(y), "crc32")
-                )
-            else:
-                xj, yj = _numbers_and_words(x), _numbers_and_words(y)
-            assert xj[1] == yj[1], f"{made.name}/{name}: the text differs"
-            got, want, last = (np.array(v) for v in (xj[0], yj[0], yj[2]))
-            assert got.shape == want.shape, f"{made.name}/{name}"
-            tol = 1e-12 * np.maximum(np.abs(want), 1.0) + np.where(last > 0, 1.01 * last, 0.0)
-            bad = np.abs(got - want) > tol
-            assert not bad.any(), f"{made.name}/{name}: {bad.sum()} numbers differ, e.g. {got[bad][:3]} vs {want[bad][:3]}"
-
-
-def _drop_keys(obj, key: str):
-    if isinstance(obj, dict):
-        return {k: _drop_keys(v, key) for k, v in obj.items() if k != key}
-    if isinstance(obj, list):
-        return [_drop_keys(v, key) for v in obj]
-    return obj
-
-
-def _numbers_and_words(obj) -> tuple[list[float], str, list[float]]:
-    """Every number of a text (or JSON value), the text with the numbers cut out, and each number's last written unit."""
-    import re
-
-    text = obj if isinstance(obj, str) else json.dumps(obj, sort_keys=True)
-    num = re.compile(r"-?\d+(?:\.(\d+))?(?:[eE][-+]?\d+)?")
-    values, last = [], []
-    for m in num.finditer(text):
-        values.append(float(m.group(0)))
-        digits = len(m.group(1) or "")
-        # a short decimal (rounded on writing) may differ by one in its last digit; a full repr only by ulps
-        last.append(10.0 ** -digits if 0 < digits <= 6 and "e" not in m.group(0).lower() else 0.0)
-    return values, num.sub("#", text), last
+    bad = [d for p in mod.make(tmp_path) for d in mod.walk_differences(p, ROOT / "traces" / p.name)]
+    assert not bad, bad
 
 
 def test_simulate_command_writes_what_the_library_makes(tmp_path, capsys):

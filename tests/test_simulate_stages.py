@@ -81,3 +81,22 @@ def test_heading_and_path_error_against_the_truth():
     row = evaluate([tr], [res], [fp]).rows[0].to_dict()
     assert row["heading_rms_deg"] < 8.0
     assert row["mean_m"] < 0.05 * tr.metadata.extra["distance_m"]
+
+
+def test_a_u_turn_turns_clockwise_on_every_machine():
+    """A route that doubles back gives ±π to the last place of the machine's arctan2: it is +π, always."""
+    from pdr.simulate.path import turn_rad
+
+    pi = np.pi
+    ties = np.array([pi, -pi, pi - 1e-12, -pi + 1e-12, 3 * pi, -3 * pi, np.nextafter(pi, 0.0)])
+    assert np.all(turn_rad(ties) == pi)
+    kept = np.array([0.0, 1e-17, -1e-14, 0.5, -2.9, pi - 1e-6, -(pi - 1e-6)])
+    assert np.array_equal(turn_rad(kept), kept)  # a turn within ±π is itself, to the bit
+    wrapped = turn_rad(np.array([2 * pi + 0.1, -2 * pi - 0.1, 4.0, -4.0]))
+    assert np.allclose(wrapped, [0.1, -0.1, 4.0 - 2 * pi, 2 * pi - 4.0], atol=1e-12)
+    # the azimuths of a route out and back: the walker turns clockwise at the end, as the pieces say
+    from pdr.simulate.path import leg_pieces
+
+    xy = np.array([[0.0, 0.0], [0.0, 10.0], [0.0, 0.0]])
+    _, first, last = leg_pieces(xy, 0.0, 0.5)
+    assert first == pytest.approx(0.0) and last == pytest.approx(pi)

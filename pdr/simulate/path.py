@@ -107,7 +107,8 @@ def turn_rad(a_rad: np.ndarray | float) -> np.ndarray:
     A route that doubles back gives ±π to within a unit in the last place, and which of the two
     depends on the machine's ``arctan2``: the walker then turns clockwise on every machine.
     """
-    w = np.pi - np.mod(np.pi - np.asarray(a_rad, dtype=float), 2.0 * np.pi)
+    a = np.asarray(a_rad, dtype=float)
+    w = np.where(np.abs(a) <= np.pi, a, np.pi - np.mod(np.pi - a, 2.0 * np.pi))  # a turn within ±π is kept as it is
     return np.where(np.abs(w) > np.pi - 1e-9, np.pi, w)
 
 
