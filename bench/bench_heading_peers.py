@@ -150,6 +150,8 @@ CANDIDATES: list[tuple[str, str, dict]] = [
     ("field_turn_tau_s", "0.5", {"fusion": {"field_turn_tau_s": 0.5}}),
     ("field_turn_tau_s", "3", {"fusion": {"field_turn_tau_s": 3.0}}),
     ("field_turn_tau_s", "10", {"fusion": {"field_turn_tau_s": 10.0}}),
+    ("warmup_samples", "50", {"provider": {"warmup_samples": 50}}),
+    ("warmup_samples", "150", {"provider": {"warmup_samples": 150}}),
 ]
 
 
@@ -684,6 +686,11 @@ def _sigma_dist(seg: dict, t_s: float) -> list[str]:
     return [fmt(seg["sigma_deg"][j[0]], 1), f"{d * 100:.0f} %" if np.isfinite(d) else "n/a"]
 
 
+def _err_by_t(seg: dict) -> dict[float, float]:
+    """A walk's segment errors (deg) by their mid time rounded to 1 ms: how the columns' segments are matched."""
+    return dict(zip(np.round(seg["t_s"], 3).tolist(), seg["err_deg"].tolist(), strict=True))
+
+
 def segments_table(ms: dict, floors: list[str], walk: str, markdown: bool) -> str:
     """One walk's waypoint segments: each column's heading error (truth − track direction, deg), pdr's σ and disturbed share."""
     fl = next((f for f in floors if walk in ms["pdr"][f]["segments"]), None)
@@ -691,7 +698,7 @@ def segments_table(ms: dict, floors: list[str], walk: str, markdown: bool) -> st
         return f"\n--segments: no walk {walk!r} on the floors run"
     sg = {c: ms[c][fl]["segments"][walk] for c in COLUMNS}
     p, pc = sg["pdr"], sg["pdr causal"]
-    by_t = {c: dict(zip(np.round(sg[c]["t_s"], 3).tolist(), sg[c]["err_deg"].tolist(), strict=True)) for c in COLUMNS}
+    by_t = {c: _err_by_t(sg[c]) for c in COLUMNS}
     body = [[f"{p['t_s'][i]:.0f}", f"{p['len_m'][i]:.1f}",
              *(f"{by_t[c][t]:+.1f}" if t in by_t[c] else "-" for c in COLUMNS for t in [round(float(p["t_s"][i]), 3)]),
              *_sigma_dist(pc, float(p["t_s"][i]))] for i in range(len(p["t_s"]))]
@@ -715,13 +722,11 @@ def by_time_table(ms: dict, floors: list[str], markdown: bool) -> str:
     t_mid, err = [], {c: [] for c in COLUMNS}
     for f in floors:
         for walk in ms["pdr"][f]["segments"]:
-            segs = {c: ms[c][f]["segments"][walk] for c in COLUMNS}
-            keys = {c: np.round(segs[c]["t_s"], 3) for c in COLUMNS}
-            common = sorted(set.intersection(*(set(k.tolist()) for k in keys.values())))
+            at = {c: _err_by_t(ms[c][f]["segments"][walk]) for c in COLUMNS}
+            common = sorted(set.intersection(*(set(a) for a in at.values())))
             t_mid.extend(common)
             for c in COLUMNS:
-                at = dict(zip(keys[c].tolist(), segs[c]["err_deg"].tolist(), strict=True))
-                err[c].extend(at[t] for t in common)
+                err[c].extend(at[c][t] for t in common)
     t_mid = np.array(t_mid)
     rows = []
     for lo, hi in zip(edges[:-1], edges[1:], strict=True):

@@ -116,6 +116,14 @@ def test_a_change_in_any_file_of_the_step_recompiles_every_function(tmp_path):
     assert _hits_misses(a, cache) == (1, 0)  # and the unchanged copy keeps its own
 
 
+def _jit_value(name: str, env: dict, cwd: Path) -> str:
+    """``pdr.heading_step.jit.<name>`` as a fresh process with ``env`` started in ``cwd`` sees it (its last printed word)."""
+    r = subprocess.run([sys.executable, "-c", f"from pdr.heading_step.jit import {name}; print({name})"],
+                       capture_output=True, text=True, env=env, timeout=600, cwd=cwd)
+    assert r.returncode == 0, r.stderr[-3000:]
+    return r.stdout.split()[-1]
+
+
 def test_a_new_version_removes_the_cache_folders_unused_for_a_month(tmp_path):
     """A new stamp's folder is made, and other stamps' folders untouched for 30 days go; a recent one stays."""
     import shutil
@@ -129,10 +137,7 @@ def test_a_new_version_removes_the_cache_folders_unused_for_a_month(tmp_path):
         os.utime(d, (time.time() - age_days * 86400.0,) * 2)
     env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_")}
     env.update(PYTHONPATH=str(ROOT), XDG_CACHE_HOME=str(tmp_path / "cache"))
-    r = subprocess.run([sys.executable, "-c", "from pdr.heading_step.jit import STAMP_DIR; print(STAMP_DIR)"],
-                       capture_output=True, text=True, env=env, timeout=600, cwd=tmp_path)
-    assert r.returncode == 0, r.stderr[-3000:]
-    here = Path(r.stdout.split()[-1])
+    here = Path(_jit_value("STAMP_DIR", env, tmp_path))
     assert here.parent == root and here.is_dir()
     assert not old.exists() and recent.is_dir()
     # and of many recent ones, only the newest few are kept
@@ -141,10 +146,7 @@ def test_a_new_version_removes_the_cache_folders_unused_for_a_month(tmp_path):
         d.mkdir()
         os.utime(d, (time.time() - (10 - i) * 3600.0,) * 2)
     shutil.rmtree(here)
-    r = subprocess.run([sys.executable, "-c", "from pdr.heading_step.jit import KEEP_OTHER_STAMPS as k; print(k)"],
-                       capture_output=True, text=True, env=env, timeout=600, cwd=tmp_path)
-    assert r.returncode == 0, r.stderr[-3000:]
-    keep = int(r.stdout)
+    keep = int(_jit_value("KEEP_OTHER_STAMPS", env, tmp_path))
     assert sorted(d.name for d in root.iterdir() if d != here) == [d.name for d in many[-keep:]]  # the newest
 
 
@@ -155,8 +157,5 @@ def test_a_relative_cache_home_is_ignored_not_written_beside_the_process(tmp_pat
     env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_")}
     for xdg in ("", "relative/cache"):
         env.update(PYTHONPATH=str(ROOT), XDG_CACHE_HOME=xdg, HOME=str(home))
-        r = subprocess.run([sys.executable, "-c", "from pdr.heading_step.jit import STAMP_DIR; print(STAMP_DIR)"],
-                           capture_output=True, text=True, env=env, timeout=600, cwd=tmp_path)
-        assert r.returncode == 0, r.stderr[-3000:]
-        assert Path(r.stdout.split()[-1]).parent == home / ".cache" / "pdr"
+        assert Path(_jit_value("STAMP_DIR", env, tmp_path)).parent == home / ".cache" / "pdr"
         assert not (tmp_path / "pdr").exists() and not (tmp_path / "relative").exists()

@@ -131,22 +131,22 @@ def check_profile_fields(model, params, min_m, max_m, heading_offset_deg, where:
         check_physical(model, vals, where)
 
 
+def _finite_within(v, what: str, where: str, lo: float, hi: float, unit: str) -> float:  # noqa: ANN001
+    """``v`` as a finite float within ``lo..hi``; ConfigError naming ``where``, ``what`` and the range (``unit`` after it)."""
+    x = finite_number(v, what, where)
+    if not lo <= x <= hi:
+        raise ConfigError(f"{where}: {what}: expected {lo:g}..{hi:g}{unit}, found {x:g}")
+    return x
+
+
 def check_gyro_scale(k, where: str) -> float:  # noqa: ANN001
     """``gyro_scale`` as a float within :data:`GYRO_SCALE_RANGE`; ConfigError naming ``where``."""
-    v = finite_number(k, "gyro_scale", where)
-    lo, hi = GYRO_SCALE_RANGE
-    if not lo <= v <= hi:
-        raise ConfigError(f"{where}: gyro_scale: expected {lo:g}..{hi:g} (the turn's factor), found {v:g}")
-    return v
+    return _finite_within(k, "gyro_scale", where, *GYRO_SCALE_RANGE, " (the turn's factor)")
 
 
 def check_gyro_bias(b, where: str) -> float:  # noqa: ANN001
     """``gyro_bias_deg_s`` as a float within ±:data:`GYRO_BIAS_MAX_DEG_S`; ConfigError naming ``where``."""
-    v = finite_number(b, "gyro_bias_deg_s", where)
-    if abs(v) > GYRO_BIAS_MAX_DEG_S:
-        raise ConfigError(f"{where}: gyro_bias_deg_s: expected -{GYRO_BIAS_MAX_DEG_S:g}..{GYRO_BIAS_MAX_DEG_S:g} "
-                          f"deg/s, found {v:g}")
-    return v
+    return _finite_within(b, "gyro_bias_deg_s", where, -GYRO_BIAS_MAX_DEG_S, GYRO_BIAS_MAX_DEG_S, " deg/s")
 
 
 def check_physical(model: str, vals: dict[str, float], where: str) -> None:
