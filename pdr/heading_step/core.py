@@ -46,6 +46,7 @@ from pdr.heading_step.layout import (
     CO_SN,
     CO_SN_ALL,
     CO_T0,
+    CO_T_FIX,
     CO_T_NODE,
     CO_TOT_MAG,
     CO_TOT_OK,
@@ -98,6 +99,7 @@ from pdr.heading_step.layout import (
     P_REF_ON,
     P_S,
     P_SIG_C2,
+    P_START_TURN_S,
     P_TUMBLE_K2,
     P_TUMBLE_W,
     P_TURN_SCALE,
@@ -176,6 +178,8 @@ def _close_nodes(p, st, t, nodes):
             nodes[log, N_RUNNING] = st[O_CK + CK_RUNNING]
         rel, var, accepted = _node_compass(p, st)
         if var == var:
+            if st[O_KF + KF_INIT] == 0.0:  # the first north: the start's window counts from here
+                st[O_CO + CO_T_FIX] = st[O_CO + CO_NODE_END]
             kf_update(p, st, O_KF, rel + st[O_CO + CO_G], var, dt)
             if not accepted:
                 st[O_KF + KF_USED] = 0.0
@@ -365,6 +369,12 @@ def _turns_with_the_gyro(p, st, t, x, y, z, total):
 
 
 @inner
+def _turn_check_only(p, st, t):
+    """Whether strength and dip do not refuse a sample at ``t``: before the first north and ``P_START_TURN_S`` after it."""
+    return p[P_START_TURN_S] > 0.0 and (st[O_KF + KF_INIT] == 0.0 or t - st[O_CO + CO_T_FIX] < p[P_START_TURN_S])
+
+
+@inner
 def _magnetometer(p, st, rf, k, t, x, y, z):
     """A magnetometer sample: calibration (and refinement), compass, field check, the node's sums.
 
@@ -393,7 +403,8 @@ def _magnetometer(p, st, rf, k, t, x, y, z):
         ax, ay, az = tracked_axis(p, uy)
         az0 = math.atan2(-hr, hf) % TWO_PI  # azimuth of device +y, [0, 2π)
         comp = (0.0 if az0 >= TWO_PI else az0) + axis_turn(ux, uy, uz, ax, ay, az)
-        ok = math.isfinite(total) and math.isfinite(comp) and check_update(p, st, O_CK, total, dip)
+        ok = math.isfinite(total) and math.isfinite(comp) and (check_update(p, st, O_CK, total, dip)
+                                                               or _turn_check_only(p, st, t))
     else:
         if k == MAG_UNCAL and (p[P_CAL_ON] != 0.0 or p[P_REF_ON] != 0.0):
             if rf is not None:  # None: pruned before typing (numba's dead-branch pruning), nothing compiled
@@ -413,7 +424,7 @@ def _magnetometer(p, st, rf, k, t, x, y, z):
             return
         sd = -(x * ux + y * uy + z * uz) / total
         dip = math.degrees(math.asin(sd if -1.0 <= sd <= 1.0 else (1.0 if sd > 0 else -1.0)))
-        ok = check_update(p, st, O_CK, total, dip)
+        ok = check_update(p, st, O_CK, total, dip) or _turn_check_only(p, st, t)
         if p[P_FIELD_TURN_DEG] > 0.0:
             ok = _turns_with_the_gyro(p, st, t, x, y, z, total) and ok
         # east = m × up (unnormalised), north = up × east; azimuth of the tracked axis

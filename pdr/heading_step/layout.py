@@ -47,9 +47,10 @@ BIN_EDGE = 0.38  # |u_i| above this counts as + or −
  P_CK_TOL_B, P_CK_TOL_D, P_CK_MODEL_B, P_CK_MODEL_B_ON, P_CK_MODEL_D, P_CK_MODEL_D_ON, P_CK_WARMUP,
  P_DT, P_MIN_FRAC, P_SIG_C2, P_TUMBLE_W, P_TUMBLE_K2, P_OFF, P_WINDOW, P_MAX_GAP,
  P_TILT_LP, P_FIELD_TURN_DEG, P_FIELD_TAU, P_TILT_BLEND, P_FIELD_TURN_COS, P_ACC_SCALE, P_CK_TOL_D_MODEL,
- P_KF_B0, P_TURN_SCALE, P_ALL_ROWS) = range(P_S + 9, P_S + 9 + 42)  # P_KF_B0: the bias's prior mean, rad/s
+ P_KF_B0, P_TURN_SCALE, P_ALL_ROWS, P_START_TURN_S) = range(P_S + 9, P_S + 9 + 43)  # P_KF_B0: the bias's prior mean, rad/s
+# P_START_TURN_S: for this long after the first north, the field-turn check alone judges a node's samples (strength and dip do not refuse)
 # P_TURN_SCALE: the gyroscope's turn about the vertical is multiplied by it (a phone's scale error; 1: as measured)
-PO_RF = P_ALL_ROWS + 1  # the refiner's parameter block
+PO_RF = P_START_TURN_S + 1  # the refiner's parameter block
 (RP_WINDOW, RP_MAX_GAP, RP_AGE, RP_CAP, RP_EVERY, RP_MIN_BINS, RP_MIN_TURN_DEG, RP_MAX_SCALE,
  RP_MAX_SIGMA, RP_GATE, RP_PRIOR_ON, RP_PRIOR) = range(12)  # RP_PRIOR: 3
 N_RP = RP_PRIOR + 3
@@ -90,8 +91,8 @@ N_RF = RF_SC + 96
 (CO_H, _CO_H1, _CO_H2, CO_WL, _CO_WL1, _CO_WL2, CO_G, CO_T0, CO_NODE, CO_NODE_END, CO_G_NODE, CO_T_NODE,
  CO_CS, CO_SN, CO_CS_ALL, CO_SN_ALL, CO_N_MAG, CO_N_OK, CO_N_FIN, CO_TUMBLE, CO_HAVE_MAG, CO_SAW_OS,
  CO_MAG_OS, CO_A1, _CO_A1Y, _CO_A1Z, CO_MAG_BAD, CO_LAST_NODE, CO_NODES_LOGGED, CO_SESSION, CO_TOT_MAG,
- CO_TOT_OK, CO_HAD_RAW, CO_FX, _CO_FY, _CO_FZ, CO_F_ON, CO_F_T) = range(38)  # CO_F*: the gyro-turned field
-N_CO = 38
+ CO_TOT_OK, CO_HAD_RAW, CO_FX, _CO_FY, _CO_FZ, CO_F_ON, CO_F_T, CO_T_FIX) = range(39)  # CO_F*: the gyro-turned field; CO_T_FIX: the first north's time
+N_CO = 39
 (IN_NEWEST, IN_RELEASED, IN_LATE, IN_SESSIONS, IN_STRAYS, IN_N_JUMP, IN_QH, IN_QN, IN_JUMP) = range(9)
 IN_WORK = IN_JUMP + 5 * SESSION_CONFIRM  # the samples one push is working through (≤ 8)
 IN_REST = IN_WORK + 5 * 8  # room to move them
