@@ -151,12 +151,12 @@ CANDIDATES: list[tuple[str, str, dict]] = [
     ("field_turn_tau_s", "3", {"fusion": {"field_turn_tau_s": 3.0}}),
     ("field_turn_tau_s", "10", {"fusion": {"field_turn_tau_s": 10.0}}),
     ("warmup_samples", "50", {"provider": {"warmup_samples": 50}}),
-    ("start_turn_only_s", "0", {"fusion": {"start_turn_only_s": 0.0}}),
-    ("start_turn_only_s", "5", {"fusion": {"start_turn_only_s": 5.0}}),
-    ("start_turn_only_s", "10", {"fusion": {"start_turn_only_s": 10.0}}),
-    ("start_turn_only_s", "20", {"fusion": {"start_turn_only_s": 20.0}}),
-    ("start_turn_only_s", "30", {"fusion": {"start_turn_only_s": 30.0}}),
-    ("start_turn_only_s", "60", {"fusion": {"start_turn_only_s": 60.0}}),
+    ("start_wide_bands_s", "0", {"fusion": {"start_wide_bands_s": 0.0}}),
+    ("start_wide_bands_s", "5", {"fusion": {"start_wide_bands_s": 5.0}}),
+    ("start_wide_bands_s", "10", {"fusion": {"start_wide_bands_s": 10.0}}),
+    ("start_wide_bands_s", "20", {"fusion": {"start_wide_bands_s": 20.0}}),
+    ("start_wide_bands_s", "30", {"fusion": {"start_wide_bands_s": 30.0}}),
+    ("start_wide_bands_s", "60", {"fusion": {"start_wide_bands_s": 60.0}}),
     ("warmup_samples", "150", {"provider": {"warmup_samples": 150}}),
 ]
 

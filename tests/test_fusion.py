@@ -202,8 +202,8 @@ def test_the_causal_filter_takes_a_dip_18_deg_off_the_model_and_the_smoother_doe
     assert disturbed_share(FusionConfig(smooth=False, max_dip_dev_deg=25.0), place=None) < 0.1
 
 
-def test_at_the_start_the_field_turn_check_alone_judges_the_compass():
-    """FusionConfig.start_turn_only: 20 s smoothed, 0 causal; strength and dip do not refuse in it, the field's turn does."""
+def test_at_the_start_the_strength_and_dip_bands_are_wider():
+    """FusionConfig.start_wide_bands: 20 s smoothed, 0 causal, bands 3× wider in it; a magnet still refused."""
     import datetime as dt
 
     from pdr.geomag import earth_field
@@ -211,7 +211,7 @@ def test_at_the_start_the_field_turn_check_alone_judges_the_compass():
     place, when = (30.27, 120.16), dt.datetime(2019, 11, 25, tzinfo=dt.timezone.utc)
     f = earth_field(*place, when)
     t, h = _turning(40.0)
-    dip = np.radians(np.where(t < 8.0, f.inclination_deg - 30.0, f.inclination_deg))  # off both model bands at first
+    dip = np.radians(np.where(t < 8.0, f.inclination_deg - 30.0, f.inclination_deg))  # off both model bands (12°, 25°) at first
     field = np.column_stack([np.zeros(t.size), f.total_ut * np.cos(dip), -f.total_ut * np.sin(dip)])
     a, g, m = _flat(h, t, extra_enu_ut=field - [0.0, B_H, -B_Z], noise_deg=3.0)
 
@@ -221,21 +221,22 @@ def test_at_the_start_the_field_turn_check_alone_judges_the_compass():
         start = (b.t_s > 1.0) & (b.t_s < 7.5)
         return float(b.disturbed[start].mean()), b
 
-    assert FusionConfig().start_turn_only == 20.0 and FusionConfig(smooth=False).start_turn_only == 0.0
-    assert disturbed_share(FusionConfig())[0] < 0.1  # the first 20 s: the dip not judged
-    assert disturbed_share(FusionConfig(start_turn_only_s=0.0))[0] > 0.9  # the whole check: the dip refused
+    assert FusionConfig().start_wide_bands == 20.0 and FusionConfig(smooth=False).start_wide_bands == 0.0
+    assert disturbed_share(FusionConfig())[0] < 0.1  # the first 20 s: within 3 × 12°
+    assert disturbed_share(FusionConfig(start_wide_bands_s=0.0))[0] > 0.9  # the whole check: the dip refused
     assert disturbed_share(FusionConfig(smooth=False))[0] > 0.9
-    assert disturbed_share(FusionConfig(smooth=False, start_turn_only_s=20.0))[0] < 0.1
-    # a magnet carried with a turning phone (it does not turn with it) is refused from the start all the same;
-    # carried with a phone that hardly turns, only strength and dip would tell (docs/heading-provider.md)
+    assert disturbed_share(FusionConfig(smooth=False, start_wide_bands_s=20.0))[0] < 0.1
+    # a magnet beside the phone: 150 µT fails even the wide strength band, with a phone that hardly turns too
+    assert disturbed_share(FusionConfig(), (a, g, (m[0], m[1] + np.array([150.0, 0.0, 0.0]))))[0] > 0.9
+    # a 30 µT magnet carried with a turning phone (it does not turn with it): the field-turn check refuses it
     spin = 1.0 * t  # rad, 1 rad/s
     a2, g2, m2 = _flat(spin, t, extra_enu_ut=field - [0.0, B_H, -B_Z], noise_deg=3.0)
     magnet = (m2[0], m2[1] + np.array([30.0, 0.0, 0.0]))  # device frame, µT
     assert disturbed_share(FusionConfig(), (a2, g2, magnet))[0] > 0.8
     assert disturbed_share(FusionConfig(), (a2, g2, m2))[0] < 0.1
     for bad in (-1.0, float("nan"), 1e4, "20"):
-        with pytest.raises(ConfigError, match="start_turn_only_s"):
-            FusionConfig(start_turn_only_s=bad)
+        with pytest.raises(ConfigError, match="start_wide_bands_s"):
+            FusionConfig(start_wide_bands_s=bad)
 
 
 def test_smoother_matches_the_matrix_rts():

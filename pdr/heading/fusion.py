@@ -48,16 +48,16 @@ import numpy as np
 from pdr.errors import ConfigError
 from pdr.motion.stride_limits import check_gyro_bias, check_gyro_scale
 
-__all__ = ["DIP_BAND_CAUSAL_DEG", "DIP_BAND_SMOOTHED_DEG", "START_TURN_ONLY_CAUSAL_S", "START_TURN_ONLY_SMOOTHED_S",
+__all__ = ["DIP_BAND_CAUSAL_DEG", "DIP_BAND_SMOOTHED_DEG", "START_WIDE_CAUSAL_S", "START_WIDE_SMOOTHED_S",
            "FusionConfig", "HeadingFilter", "rts_smooth", "with_phone_gyro"]
 
 #: The field check's dip band about the model's dip by default, deg (:attr:`FusionConfig.model_dip_band_deg`)
 DIP_BAND_SMOOTHED_DEG = 12.0
 DIP_BAND_CAUSAL_DEG = 25.0
-#: How long after the first north the field-turn check alone judges the compass by default, s
-#: (:attr:`FusionConfig.start_turn_only`)
-START_TURN_ONLY_SMOOTHED_S = 20.0
-START_TURN_ONLY_CAUSAL_S = 0.0
+#: How long after the first north the strength and dip bands are wider by default, s
+#: (:attr:`FusionConfig.start_wide_bands`)
+START_WIDE_SMOOTHED_S = 20.0
+START_WIDE_CAUSAL_S = 0.0
 
 
 @dataclass(frozen=True)
@@ -116,11 +116,12 @@ class FusionConfig:
         the phone, steel walked past. 0: the strength and dip bands alone.
     field_turn_tau_s : float
         How fast the tracked field follows the samples, s.
-    start_turn_only_s : float or None
-        For this long after the first north (and before it), a sample the field-turn check passes
-        counts as accepted whatever its strength and dip, s: at the start of a recording the strength
-        and dip references are the model's (or a few seconds' running medians), not yet the building's.
-        0: the whole check from the start. None (the default): :attr:`start_turn_only`, 20 s for the
+    start_wide_bands_s : float or None
+        For this long after the first north (and before it), the strength and dip bands are 3 times
+        wider (:data:`pdr.heading_step.START_BAND_SCALE`), s: at the start of a recording their
+        references are the model's (or a few seconds' running medians), not yet the building's. The
+        field-turn check is as always; a magnet beside the phone still fails the wide bands. 0: the
+        bands as they are from the start. None (the default): :attr:`start_wide_bands`, 20 s for the
         smoothed batch and 0 for the causal filter.
     accuracy_scale : float
         ``accuracy_deg`` = this × the filter's own 1-σ. The filter's σ (its process and compass
@@ -149,7 +150,7 @@ class FusionConfig:
     tumble_sigma_per_rad: float = 0.0
     field_turn_max_deg: float = 10.0
     field_turn_tau_s: float = 1.0
-    start_turn_only_s: float | None = None
+    start_wide_bands_s: float | None = None
     accuracy_scale: float = 0.38
 
     def __post_init__(self) -> None:
@@ -161,9 +162,9 @@ class FusionConfig:
             raise ConfigError(f"fusion.field_turn_max_deg: expected 0 (off) to 180 deg, found {self.field_turn_max_deg}")
         if not (math.isfinite(self.field_turn_tau_s) and 0 < self.field_turn_tau_s <= 60):
             raise ConfigError(f"fusion.field_turn_tau_s: expected 0 to 60 s, found {self.field_turn_tau_s}")
-        if self.start_turn_only_s is not None and not (
-                isinstance(self.start_turn_only_s, (int, float)) and 0 <= self.start_turn_only_s <= 3600):
-            raise ConfigError(f"fusion.start_turn_only_s: expected 0 to 3600 s, found {self.start_turn_only_s!r}")
+        if self.start_wide_bands_s is not None and not (
+                isinstance(self.start_wide_bands_s, (int, float)) and 0 <= self.start_wide_bands_s <= 3600):
+            raise ConfigError(f"fusion.start_wide_bands_s: expected 0 to 3600 s, found {self.start_wide_bands_s!r}")
         for name in ("dt_s", "sigma_compass_deg", "gate_sigma", "accuracy_scale"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"fusion.{name}: expected > 0, found {getattr(self, name)}")
@@ -192,22 +193,22 @@ class FusionConfig:
         return DIP_BAND_SMOOTHED_DEG if self.smooth else DIP_BAND_CAUSAL_DEG
 
     @property
-    def start_turn_only(self) -> float:
-        """How long after the first north the field-turn check alone judges the compass, s: ``start_turn_only_s``, else 20 smoothed and 0 causal.
+    def start_wide_bands(self) -> float:
+        """How long after the first north the strength and dip bands are 3× wider, s: ``start_wide_bands_s``, else 20 smoothed and 0 causal.
 
         Indoors the strength and dip at the start often sit outside the model's bands (steel) where
         the compass is as good as later; refused, the smoothed heading's start rests on the gyroscope
         carried back from the first accepted node. The smoother then weighs those early nodes against
         the checked ones after them; a causal filter has nothing after them, and a wrong start stays
-        (on MS site1 every floor's causal P75 is worse with a window). A magnet carried with the
-        phone and steel walked past still fail the field-turn check. Each default was chosen
-        leave-one-floor-out on the five MS site1 floors for its own column
-        (``bench/bench_heading_peers.py --no-broad --tune --groups start_turn_only_s``, and with
-        ``--tune-column "pdr causal"``); the figures are in ``docs/heading-provider.md``.
+        (on MS site1 every floor's causal P75 is worse with a window). The field-turn check still
+        refuses a magnet carried with a turning phone and steel walked past; the wide bands, a magnet
+        beside the phone. Each default was chosen leave-one-floor-out on the five MS site1 floors for
+        its own column (``bench/bench_heading_peers.py --no-broad --tune --groups start_wide_bands_s``,
+        and with ``--tune-column "pdr causal"``); the figures are in ``docs/heading-provider.md``.
         """
-        if self.start_turn_only_s is not None:
-            return float(self.start_turn_only_s)
-        return START_TURN_ONLY_SMOOTHED_S if self.smooth else START_TURN_ONLY_CAUSAL_S
+        if self.start_wide_bands_s is not None:
+            return float(self.start_wide_bands_s)
+        return START_WIDE_SMOOTHED_S if self.smooth else START_WIDE_CAUSAL_S
 
     @property
     def prior_bias_deg_s(self) -> float:

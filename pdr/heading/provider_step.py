@@ -63,7 +63,7 @@ def pack_parameters(step, cfg, calibration, off: float, exp_b: float | None,  # 
     par[step.P_CK_TOL_D_MODEL] = fu.model_dip_band_deg if exp_d_is_model else float(fu.max_dip_dev_deg)
     par[step.P_FIELD_TURN_DEG], par[step.P_FIELD_TAU] = float(fu.field_turn_max_deg), float(fu.field_turn_tau_s)
     par[step.P_FIELD_TURN_COS] = math.cos(math.radians(fu.field_turn_max_deg))  # the band as a cosine (no acos a sample)
-    par[step.P_START_TURN_S] = fu.start_turn_only
+    par[step.P_START_WIDE_S] = fu.start_wide_bands
     if exp_b is not None:
         par[step.P_CK_MODEL_B], par[step.P_CK_MODEL_B_ON] = float(exp_b), 1.0
     if exp_d is not None:

@@ -99,7 +99,7 @@ from pdr.heading_step.layout import (
     P_REF_ON,
     P_S,
     P_SIG_C2,
-    P_START_TURN_S,
+    P_START_WIDE_S,
     P_TUMBLE_K2,
     P_TUMBLE_W,
     P_TURN_SCALE,
@@ -122,6 +122,7 @@ from pdr.heading_step.layout import (
     R_VALID,
     RF_ACCEPTED,
     RF_H,
+    START_BAND_SCALE,
     TL_ACC_DEV,
     TL_C,
     TL_GX,
@@ -369,9 +370,11 @@ def _turns_with_the_gyro(p, st, t, x, y, z, total):
 
 
 @inner
-def _turn_check_only(p, st, t):
-    """Whether strength and dip do not refuse a sample at ``t``: before the first north and ``P_START_TURN_S`` after it."""
-    return p[P_START_TURN_S] > 0.0 and (st[O_KF + KF_INIT] == 0.0 or t - st[O_CO + CO_T_FIX] < p[P_START_TURN_S])
+def _band_scale(p, st, t):
+    """The strength and dip bands' factor at ``t``: :data:`START_BAND_SCALE` before the first north and ``P_START_WIDE_S`` after it, else 1."""
+    if p[P_START_WIDE_S] > 0.0 and (st[O_KF + KF_INIT] == 0.0 or t - st[O_CO + CO_T_FIX] < p[P_START_WIDE_S]):
+        return START_BAND_SCALE
+    return 1.0
 
 
 @inner
@@ -403,8 +406,7 @@ def _magnetometer(p, st, rf, k, t, x, y, z):
         ax, ay, az = tracked_axis(p, uy)
         az0 = math.atan2(-hr, hf) % TWO_PI  # azimuth of device +y, [0, 2π)
         comp = (0.0 if az0 >= TWO_PI else az0) + axis_turn(ux, uy, uz, ax, ay, az)
-        ok = math.isfinite(total) and math.isfinite(comp) and (check_update(p, st, O_CK, total, dip)
-                                                               or _turn_check_only(p, st, t))
+        ok = math.isfinite(total) and math.isfinite(comp) and check_update(p, st, O_CK, total, dip, _band_scale(p, st, t))
     else:
         if k == MAG_UNCAL and (p[P_CAL_ON] != 0.0 or p[P_REF_ON] != 0.0):
             if rf is not None:  # None: pruned before typing (numba's dead-branch pruning), nothing compiled
@@ -424,7 +426,7 @@ def _magnetometer(p, st, rf, k, t, x, y, z):
             return
         sd = -(x * ux + y * uy + z * uz) / total
         dip = math.degrees(math.asin(sd if -1.0 <= sd <= 1.0 else (1.0 if sd > 0 else -1.0)))
-        ok = check_update(p, st, O_CK, total, dip) or _turn_check_only(p, st, t)
+        ok = check_update(p, st, O_CK, total, dip, _band_scale(p, st, t))
         if p[P_FIELD_TURN_DEG] > 0.0:
             ok = _turns_with_the_gyro(p, st, t, x, y, z, total) and ok
         # east = m × up (unnormalised), north = up × east; azimuth of the tracked axis

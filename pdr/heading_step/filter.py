@@ -73,8 +73,8 @@ def check_reset(p, s, o):
 
 
 @inner
-def check_update(p, s, o, total, dip):
-    """One sample: ``| |B| − B_ref | ≤ tol_b`` and ``| dip − dip_ref | ≤ tol_d`` (and recorded)."""
+def check_update(p, s, o, total, dip, wide):
+    """One sample: ``| |B| − B_ref | ≤ wide · tol_b`` and ``| dip − dip_ref | ≤ wide · tol_d`` (and recorded)."""
     if total == total:
         i = int(total / TOTAL_BIN_UT)
         i = i if 0 <= i < TOTAL_BINS else (0 if i < 0 else TOTAL_BINS - 1)
@@ -85,10 +85,10 @@ def check_update(p, s, o, total, dip):
             j = j if 0 <= j < DIP_BINS else (0 if j < 0 else DIP_BINS - 1)
             s[o + CK_HIST_D + j] += 1.0
             s[o + CK_N_DIP] += 1.0
-    ok = s[o + CK_REF_B_ON] == 0.0 or abs(total - s[o + CK_REF_B]) <= p[P_CK_TOL_B]
+    ok = s[o + CK_REF_B_ON] == 0.0 or abs(total - s[o + CK_REF_B]) <= wide * p[P_CK_TOL_B]
     if s[o + CK_REF_D_ON] != 0.0:
         model = p[P_CK_MODEL_D_ON] != 0.0 and s[o + CK_REF_D] == p[P_CK_MODEL_D]  # the model's dip in force
-        ok = ok and abs(dip - s[o + CK_REF_D]) <= (p[P_CK_TOL_D_MODEL] if model else p[P_CK_TOL_D])
+        ok = ok and abs(dip - s[o + CK_REF_D]) <= wide * (p[P_CK_TOL_D_MODEL] if model else p[P_CK_TOL_D])
     return ok
 
 

@@ -34,6 +34,9 @@ SIN_B0 = math.sin(B0)
 TOTAL_BIN_UT, TOTAL_BINS = 0.5, 500  # running field-strength histogram: 0..250 µT
 DIP_BIN_DEG, DIP_BINS = 0.5, 360  # running dip histogram: −90..90°
 MODEL_FIT_MIN = 0.10  # the model's dip band must have held this share of the samples, else running
+#: At the start (P_START_WIDE_S) the strength and dip bands are this many times wider: the building's field, not yet
+#: learnt, passes; a magnet beside the phone (|B| tens to hundreds of µT off) still fails
+START_BAND_SCALE = 3.0
 N_BINS = 27  # refiner direction bins: 3 × 3 × 3 sign patterns
 BIN_EDGE = 0.38  # |u_i| above this counts as + or −
 
@@ -47,10 +50,10 @@ BIN_EDGE = 0.38  # |u_i| above this counts as + or −
  P_CK_TOL_B, P_CK_TOL_D, P_CK_MODEL_B, P_CK_MODEL_B_ON, P_CK_MODEL_D, P_CK_MODEL_D_ON, P_CK_WARMUP,
  P_DT, P_MIN_FRAC, P_SIG_C2, P_TUMBLE_W, P_TUMBLE_K2, P_OFF, P_WINDOW, P_MAX_GAP,
  P_TILT_LP, P_FIELD_TURN_DEG, P_FIELD_TAU, P_TILT_BLEND, P_FIELD_TURN_COS, P_ACC_SCALE, P_CK_TOL_D_MODEL,
- P_KF_B0, P_TURN_SCALE, P_ALL_ROWS, P_START_TURN_S) = range(P_S + 9, P_S + 9 + 43)  # P_KF_B0: the bias's prior mean, rad/s
-# P_START_TURN_S: for this long after the first north, the field-turn check alone judges a node's samples (strength and dip do not refuse)
+ P_KF_B0, P_TURN_SCALE, P_ALL_ROWS, P_START_WIDE_S) = range(P_S + 9, P_S + 9 + 43)  # P_KF_B0: the bias's prior mean, rad/s
+# P_START_WIDE_S: for this long after the first north (and before it) the strength and dip bands are START_BAND_SCALE times wider
 # P_TURN_SCALE: the gyroscope's turn about the vertical is multiplied by it (a phone's scale error; 1: as measured)
-PO_RF = P_START_TURN_S + 1  # the refiner's parameter block
+PO_RF = P_START_WIDE_S + 1  # the refiner's parameter block
 (RP_WINDOW, RP_MAX_GAP, RP_AGE, RP_CAP, RP_EVERY, RP_MIN_BINS, RP_MIN_TURN_DEG, RP_MAX_SCALE,
  RP_MAX_SIGMA, RP_GATE, RP_PRIOR_ON, RP_PRIOR) = range(12)  # RP_PRIOR: 3
 N_RP = RP_PRIOR + 3
