@@ -391,7 +391,7 @@ def test_on_a_plan_the_particle_filter_follows_pdr_track_match(walk, tmp_path):
 
 def test_an_idle_session_ends_and_its_recording_is_assembled_while_the_server_runs(tmp_path):
     cfg = _config("--record", str(tmp_path / "idle.pdr.zip"))
-    cfg.idle_expiry_s = 0.3
+    cfg.idle_expiry_s = 1.0  # (with 0.3 s the test failed once in a parallel run of the suite: a push slower than that)
     msgs = messages(entries_from_export(FIX / "sl_android"), 0.5)
 
     async def go():  # noqa: ANN202
@@ -399,7 +399,7 @@ def test_an_idle_session_ends_and_its_recording_is_assembled_while_the_server_ru
         async with TestClient(TestServer(app)) as c:
             await _push_all(c, msgs)
             part = list(tmp_path.glob("idle-*.pdr.zip.part"))
-            for _ in range(50):
+            for _ in range(100):
                 await asyncio.sleep(0.1)
                 if not app[HUB_KEY].sessions and list(tmp_path.glob("idle-*.pdr.zip")):
                     break
