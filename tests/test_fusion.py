@@ -7,6 +7,8 @@ frame, so every stage (tilt, field check, compass, filter) runs as it does on a 
 
 from __future__ import annotations
 
+import datetime
+
 import numpy as np
 import pytest
 
@@ -170,29 +172,34 @@ def test_config_checks():
     assert type(FusionConfig(gyro_bias_deg_s=np.float32(0.25)).gyro_bias_deg_s) is float
 
 
-def _dip_off_the_model(place, when, off_deg):
-    """A turning flat phone whose field has the model's strength; its dip the model's for 50 s, then ``off_deg`` lower."""
+#: the MS mall and its dates (the World Magnetic Model's field there is the check's reference)
+MS_PLACE = (30.27, 120.16)
+MS_WHEN = datetime.datetime(2019, 11, 25, tzinfo=datetime.timezone.utc)
+
+
+def _extra_dip_off(t, off_deg):
+    """What :func:`_flat`'s field needs added (ENU µT) to be the model's strength at the MS mall with its dip ``off_deg`` lower."""
     from pdr.geomag import earth_field
 
-    f = earth_field(*place, when)
-    t, h = _turning(120.0)
-    dip = np.radians(np.where(t < 50, f.inclination_deg, f.inclination_deg - off_deg))
-    field = np.column_stack([np.zeros(t.size), f.total_ut * np.cos(dip), -f.total_ut * np.sin(dip)])  # ENU
-    return t, h, _flat(h, t, extra_enu_ut=field - [0.0, B_H, -B_Z], noise_deg=3.0)
+    f = earth_field(*MS_PLACE, MS_WHEN)
+    dip = np.radians(f.inclination_deg - off_deg)
+    return np.column_stack([np.zeros(t.size), f.total_ut * np.cos(dip), -f.total_ut * np.sin(dip)]) - [0.0, B_H, -B_Z]
+
+
+def _disturbed_share(streams, fusion, lo_s, hi_s, place=MS_PLACE):
+    """The share of the estimates flagged disturbed between ``lo_s`` and ``hi_s`` (streams: acc, gyro, mag)."""
+    cfg = ProviderConfig(reorder_window_s=0.0, gyro_bias=None, when_utc=MS_WHEN, fusion=fusion)
+    b = replay_heading(streams[0], streams[1], mag=streams[2], config=cfg, place=place, smooth=fusion.smooth)
+    return float(b.disturbed[(b.t_s > lo_s) & (b.t_s < hi_s)].mean())
 
 
 def test_the_causal_filter_takes_a_dip_18_deg_off_the_model_and_the_smoother_does_not():
     """The model's dip band: 25° causal, 12° smoothed (FusionConfig.model_dip_band_deg); the recording's own dip: 12°."""
-    import datetime as dt
+    t, h = _turning(120.0)  # the model's dip for 50 s, then 18° lower
+    streams = _flat(h, t, extra_enu_ut=_extra_dip_off(t, np.where(t < 50, 0.0, 18.0)), noise_deg=3.0)
 
-    place, when = (30.27, 120.16), dt.datetime(2019, 11, 25, tzinfo=dt.timezone.utc)  # the MS mall, its dates
-    t, h, (a, g, m) = _dip_off_the_model(place, when, 18.0)
-
-    def disturbed_share(fusion, place=place):
-        cfg = ProviderConfig(reorder_window_s=0.0, gyro_bias=None, when_utc=when, fusion=fusion)
-        b = replay_heading(a, g, mag=m, config=cfg, place=place, smooth=fusion.smooth)
-        off = (b.t_s > 55) & (b.t_s < 90)  # (after ~100 s the running median has the new dip)
-        return float(b.disturbed[off].mean())
+    def disturbed_share(fusion, place=MS_PLACE):
+        return _disturbed_share(streams, fusion, 55.0, 90.0, place)  # (after ~100 s the running median has the new dip)
 
     assert disturbed_share(FusionConfig(smooth=False)) < 0.1  # within 25° of the model's dip: taken
     assert disturbed_share(FusionConfig(smooth=False, model_dip_dev_deg=12.0)) > 0.9
@@ -204,36 +211,26 @@ def test_the_causal_filter_takes_a_dip_18_deg_off_the_model_and_the_smoother_doe
 
 def test_at_the_start_the_strength_and_dip_bands_are_wider():
     """FusionConfig.start_wide_bands: 20 s smoothed, 0 causal, bands 3× wider in it; a magnet still refused."""
-    import datetime as dt
-
-    from pdr.geomag import earth_field
-
-    place, when = (30.27, 120.16), dt.datetime(2019, 11, 25, tzinfo=dt.timezone.utc)
-    f = earth_field(*place, when)
     t, h = _turning(40.0)
-    dip = np.radians(np.where(t < 8.0, f.inclination_deg - 30.0, f.inclination_deg))  # off both model bands (12°, 25°) at first
-    field = np.column_stack([np.zeros(t.size), f.total_ut * np.cos(dip), -f.total_ut * np.sin(dip)])
-    a, g, m = _flat(h, t, extra_enu_ut=field - [0.0, B_H, -B_Z], noise_deg=3.0)
+    extra = _extra_dip_off(t, np.where(t < 8.0, 30.0, 0.0))  # off both model bands (12°, 25°) at first
+    a, g, m = _flat(h, t, extra_enu_ut=extra, noise_deg=3.0)
 
     def disturbed_share(fusion, streams=(a, g, m)):
-        cfg = ProviderConfig(reorder_window_s=0.0, gyro_bias=None, when_utc=when, fusion=fusion)
-        b = replay_heading(streams[0], streams[1], mag=streams[2], config=cfg, place=place, smooth=fusion.smooth)
-        start = (b.t_s > 1.0) & (b.t_s < 7.5)
-        return float(b.disturbed[start].mean()), b
+        return _disturbed_share(streams, fusion, 1.0, 7.5)
 
     assert FusionConfig().start_wide_bands == 20.0 and FusionConfig(smooth=False).start_wide_bands == 0.0
-    assert disturbed_share(FusionConfig())[0] < 0.1  # the first 20 s: within 3 × 12°
-    assert disturbed_share(FusionConfig(start_wide_bands_s=0.0))[0] > 0.9  # the whole check: the dip refused
-    assert disturbed_share(FusionConfig(smooth=False))[0] > 0.9
-    assert disturbed_share(FusionConfig(smooth=False, start_wide_bands_s=20.0))[0] < 0.1
+    assert disturbed_share(FusionConfig()) < 0.1  # the first 20 s: within 3 × 12°
+    assert disturbed_share(FusionConfig(start_wide_bands_s=0.0)) > 0.9  # the whole check: the dip refused
+    assert disturbed_share(FusionConfig(smooth=False)) > 0.9
+    assert disturbed_share(FusionConfig(smooth=False, start_wide_bands_s=20.0)) < 0.1
     # a magnet beside the phone: 150 µT fails even the wide strength band, with a phone that hardly turns too
-    assert disturbed_share(FusionConfig(), (a, g, (m[0], m[1] + np.array([150.0, 0.0, 0.0]))))[0] > 0.9
+    assert disturbed_share(FusionConfig(), (a, g, (m[0], m[1] + np.array([150.0, 0.0, 0.0])))) > 0.9
     # a 30 µT magnet carried with a turning phone (it does not turn with it): the field-turn check refuses it
     spin = 1.0 * t  # rad, 1 rad/s
-    a2, g2, m2 = _flat(spin, t, extra_enu_ut=field - [0.0, B_H, -B_Z], noise_deg=3.0)
+    a2, g2, m2 = _flat(spin, t, extra_enu_ut=extra, noise_deg=3.0)
     magnet = (m2[0], m2[1] + np.array([30.0, 0.0, 0.0]))  # device frame, µT
-    assert disturbed_share(FusionConfig(), (a2, g2, magnet))[0] > 0.8
-    assert disturbed_share(FusionConfig(), (a2, g2, m2))[0] < 0.1
+    assert disturbed_share(FusionConfig(), (a2, g2, magnet)) > 0.8
+    assert disturbed_share(FusionConfig(), (a2, g2, m2)) < 0.1
     for bad in (-1.0, float("nan"), 1e4, "20"):
         with pytest.raises(ConfigError, match="start_wide_bands_s"):
             FusionConfig(start_wide_bands_s=bad)

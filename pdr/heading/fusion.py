@@ -46,7 +46,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pdr.errors import ConfigError
-from pdr.motion.stride_limits import check_gyro_bias, check_gyro_scale
+from pdr.motion.stride_limits import check_gyro_bias, check_gyro_scale, finite_within
 
 __all__ = ["DIP_BAND_CAUSAL_DEG", "DIP_BAND_SMOOTHED_DEG", "START_WIDE_CAUSAL_S", "START_WIDE_SMOOTHED_S",
            "FusionConfig", "HeadingFilter", "rts_smooth", "with_phone_gyro"]
@@ -162,9 +162,9 @@ class FusionConfig:
             raise ConfigError(f"fusion.field_turn_max_deg: expected 0 (off) to 180 deg, found {self.field_turn_max_deg}")
         if not (math.isfinite(self.field_turn_tau_s) and 0 < self.field_turn_tau_s <= 60):
             raise ConfigError(f"fusion.field_turn_tau_s: expected 0 to 60 s, found {self.field_turn_tau_s}")
-        if self.start_wide_bands_s is not None and not (
-                isinstance(self.start_wide_bands_s, (int, float)) and 0 <= self.start_wide_bands_s <= 3600):
-            raise ConfigError(f"fusion.start_wide_bands_s: expected 0 to 3600 s, found {self.start_wide_bands_s!r}")
+        if self.start_wide_bands_s is not None:
+            object.__setattr__(self, "start_wide_bands_s",
+                               finite_within(self.start_wide_bands_s, "start_wide_bands_s", "fusion", 0.0, 3600.0, " s"))
         for name in ("dt_s", "sigma_compass_deg", "gate_sigma", "accuracy_scale"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"fusion.{name}: expected > 0, found {getattr(self, name)}")
@@ -188,9 +188,7 @@ class FusionConfig:
         ``--tune-column "pdr causal"``); the figures are in ``docs/heading-provider.md``. A reference
         the recording gave itself keeps ``max_dip_dev_deg``.
         """
-        if self.model_dip_dev_deg is not None:
-            return float(self.model_dip_dev_deg)
-        return DIP_BAND_SMOOTHED_DEG if self.smooth else DIP_BAND_CAUSAL_DEG
+        return self._own_or_default(self.model_dip_dev_deg, DIP_BAND_SMOOTHED_DEG, DIP_BAND_CAUSAL_DEG)
 
     @property
     def start_wide_bands(self) -> float:
@@ -206,9 +204,11 @@ class FusionConfig:
         its own column (``bench/bench_heading_peers.py --no-broad --tune --groups start_wide_bands_s``,
         and with ``--tune-column "pdr causal"``); the figures are in ``docs/heading-provider.md``.
         """
-        if self.start_wide_bands_s is not None:
-            return float(self.start_wide_bands_s)
-        return START_WIDE_SMOOTHED_S if self.smooth else START_WIDE_CAUSAL_S
+        return self._own_or_default(self.start_wide_bands_s, START_WIDE_SMOOTHED_S, START_WIDE_CAUSAL_S)
+
+    def _own_or_default(self, value: float | None, smoothed: float, causal: float) -> float:
+        """``value`` where it is set, else the default of this filter (smoothed or causal)."""
+        return float(value) if value is not None else (smoothed if self.smooth else causal)
 
     @property
     def prior_bias_deg_s(self) -> float:

@@ -14,7 +14,7 @@ from pdr.errors import ConfigError
 __all__ = [
     "DEFAULT_PARAMS", "GYRO_BIAS_MAX_DEG_S", "MAX_STEP_M", "MODELS", "PROFILE_VERSION", "STEP_RATE_RANGE_HZ",
     "STRIDE_RANGE_M", "TYPICAL_REGRESSOR", "check_fit", "check_gyro_bias", "check_gyro_scale", "check_physical", "check_profile_fields",
-    "finite_number", "short_text",
+    "finite_number", "finite_within", "short_text",
 ]
 
 #: Model name -> parameter names, in design-matrix order.
@@ -131,7 +131,7 @@ def check_profile_fields(model, params, min_m, max_m, heading_offset_deg, where:
         check_physical(model, vals, where)
 
 
-def _finite_within(v, what: str, where: str, lo: float, hi: float, unit: str) -> float:  # noqa: ANN001
+def finite_within(v, what: str, where: str, lo: float, hi: float, unit: str) -> float:  # noqa: ANN001
     """``v`` as a finite float within ``lo..hi``; ConfigError naming ``where``, ``what`` and the range (``unit`` after it)."""
     x = finite_number(v, what, where)
     if not lo <= x <= hi:
@@ -141,12 +141,12 @@ def _finite_within(v, what: str, where: str, lo: float, hi: float, unit: str) ->
 
 def check_gyro_scale(k, where: str) -> float:  # noqa: ANN001
     """``gyro_scale`` as a float within :data:`GYRO_SCALE_RANGE`; ConfigError naming ``where``."""
-    return _finite_within(k, "gyro_scale", where, *GYRO_SCALE_RANGE, " (the turn's factor)")
+    return finite_within(k, "gyro_scale", where, *GYRO_SCALE_RANGE, " (the turn's factor)")
 
 
 def check_gyro_bias(b, where: str) -> float:  # noqa: ANN001
     """``gyro_bias_deg_s`` as a float within ±:data:`GYRO_BIAS_MAX_DEG_S`; ConfigError naming ``where``."""
-    return _finite_within(b, "gyro_bias_deg_s", where, -GYRO_BIAS_MAX_DEG_S, GYRO_BIAS_MAX_DEG_S, " deg/s")
+    return finite_within(b, "gyro_bias_deg_s", where, -GYRO_BIAS_MAX_DEG_S, GYRO_BIAS_MAX_DEG_S, " deg/s")
 
 
 def check_physical(model: str, vals: dict[str, float], where: str) -> None:
