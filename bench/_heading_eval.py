@@ -133,6 +133,32 @@ def leave_one_out(scores: Mapping[str, Mapping[str, float]], better: Callable[[f
     return out
 
 
+def paired_p75_difference(errs_a: Sequence[np.ndarray], errs_b: Sequence[np.ndarray], n_boot: int = 2000,
+                          seed: int = 0, level: float = 0.95) -> tuple[float, float, float]:
+    """(P75 of a − P75 of b, and its ``level`` interval): a paired bootstrap over the walks.
+
+    ``errs_a[i]`` and ``errs_b[i]`` are the errors of walk ``i`` at the same truth points under two
+    headings. Walks (not points: the points of a walk share its errors) are drawn with replacement,
+    the same draw for both, and each draw's pooled P75s are differenced.
+
+    >>> a = [np.full(4, 2.0), np.full(4, 3.0)]
+    >>> paired_p75_difference(a, a)
+    (0.0, 0.0, 0.0)
+    """
+    if len(errs_a) != len(errs_b) or not errs_a:
+        raise ValueError("paired_p75_difference: expected the same walks, at least one, under both headings")
+    diff = float(np.percentile(np.concatenate(errs_a), 75) - np.percentile(np.concatenate(errs_b), 75))
+    rng = np.random.default_rng(seed)
+    k = len(errs_a)
+    d = np.empty(n_boot)
+    for j in range(n_boot):
+        pick = rng.integers(0, k, k)
+        d[j] = (np.percentile(np.concatenate([errs_a[i] for i in pick]), 75)
+                - np.percentile(np.concatenate([errs_b[i] for i in pick]), 75))
+    lo, hi = np.percentile(d, [50 * (1 - level), 50 * (1 + level)])
+    return diff, float(lo), float(hi)
+
+
 def ratio(value: float, peers: Mapping[str, float]) -> tuple[float, str]:
     """(value / the lowest finite peer, that peer's name); NaN and "" when no peer is finite."""
     fin = {k: v for k, v in peers.items() if np.isfinite(v)}

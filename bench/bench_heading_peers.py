@@ -376,7 +376,7 @@ def ms_task(args: tuple) -> dict:
            "offset_deg": prof.heading_offset_deg, "gyro": (prof.gyro_bias_deg_s, prof.gyro_scale),
            "walks": [(n, r.stats["mean_m"], r.stats["p75_m"]) for n, r in zip(names, ev.rows, strict=True)],
            "segments": dict(zip(names, segs, strict=True)),
-           "errors_m": np.concatenate([r.err_m for r in ev.rows])}
+           "errors_m": np.concatenate([r.err_m for r in ev.rows]), "walk_errors_m": [r.err_m for r in ev.rows]}
     if inner:  # the other floors scored in-sample with the same profile: what a choice may look at
         p75 = []
         for fl, (ftr, ffp, _) in MS.items():
@@ -647,6 +647,23 @@ def run_table(floors: list[str], trials: list[str], jobs: int) -> tuple[dict, di
     btasks = [(t, None, ("pdr", "compass", "imufusion", "VQF")) for t in trials]
     br = dict(zip(trials, pool_map(broad_task, btasks, jobs), strict=True))
     return ms, br
+
+
+def significance_line(ms: dict, floors: list[str]) -> str:
+    """Per floor and pooled, a column's P75 less a peer's, m, with a 95 % paired bootstrap interval over the walks."""
+    parts = []
+    for col, peer in (("pdr", "OS RV"), ("pdr", "compass"), ("pdr", "VQF"), ("pdr causal", "VQF")):
+        if col not in ms or peer not in ms:
+            continue
+        units = [(f, [f]) for f in floors] + ([("all", floors)] if len(floors) > 1 else [])
+        cells = []
+        for name, fls in units:  # "all": every walk of every floor, each with its own held-out profile
+            d, lo, hi = he.paired_p75_difference([e for f in fls for e in ms[col][f]["walk_errors_m"]],
+                                                 [e for f in fls for e in ms[peer][f]["walk_errors_m"]])
+            cells.append(f"{name} {d:+.2f} [{lo:+.2f}, {hi:+.2f}]")
+        parts.append(f"{col} − {peer}: " + ", ".join(cells))
+    return ("MS P75 of a column less a peer's, m, with a 95 % interval (a paired bootstrap over the walks, 2000 draws):\n  "
+            + "\n  ".join(parts))
 
 
 def accuracy_report(ms: dict, br: dict, floors: list[str], trials: list[str], markdown: bool) -> None:
@@ -1047,6 +1064,7 @@ def main(argv: list[str] | None = None) -> int:
         print("MS gyro bias deg/s / scale fitted per fold: " + "; ".join(
             f"{c} " + " ".join(f"{ms[c][f]['gyro'][0]:+.2f}/{ms[c][f]['gyro'][1]:.3f}" for f in floors)
             for c in ("pdr", "pdr causal") if c in ms))
+        print(significance_line(ms, floors))
         cc = ms["pdr causal"]
         print("MS accuracy_deg coverage, pdr causal: " + ", ".join(f"{f} {cc[f]['coverage'] * 100:.0f} %" for f in floors)
               + f"; segments counted per floor: {', '.join(str(ms['pdr'][f]['n_cov']) for f in floors)}")

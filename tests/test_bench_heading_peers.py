@@ -77,3 +77,18 @@ def test_ratio_is_against_the_lowest_finite_peer():
     assert he.ratio(2.0, {"a": 4.0, "b": 1.0, "c": float("nan")}) == (2.0, "b")
     r, k = he.ratio(2.0, {"a": float("nan")})
     assert np.isnan(r) and k == ""
+
+
+def test_paired_p75_difference_tells_a_real_gap_from_noise():
+    rng = np.random.default_rng(5)
+    walks = [rng.gamma(2.0, 1.5, size=40) * rng.uniform(0.5, 2.0) for _ in range(20)]  # walks differ in scale
+    # b is a's errors plus 1 m at every point: the interval is about +1 and excludes 0 (a) - (b) = −1
+    d, lo, hi = he.paired_p75_difference(walks, [w + 1.0 for w in walks], n_boot=500)
+    assert d == pytest.approx(-1.0, abs=1e-9)
+    assert lo <= d <= hi < 0.0
+    # b is a with independent noise of the same size: the interval holds 0
+    other = [w * rng.uniform(0.8, 1.25, size=w.size) for w in walks]
+    d, lo, hi = he.paired_p75_difference(walks, other, n_boot=500)
+    assert lo < 0.0 < hi
+    with pytest.raises(ValueError, match="same walks"):
+        he.paired_p75_difference(walks, walks[:-1])
