@@ -122,7 +122,8 @@ def test_wraparound_near_north():
     t = np.arange(0, 60, 0.02)
     h = np.radians(5.0 * np.sin(t / 3))  # wiggling across north
     b = _run(h, t, noise_deg=2.0)
-    assert np.abs(np.diff(b.heading_rad)).max() < 0.05  # continuous: no 2π jumps
+    assert np.abs(np.diff(b.heading_rad)).max() < 0.1  # continuous: no 2π jumps (the first fix's step: 3°)
+    assert np.abs(np.diff(b.heading_rad[b.t_s > 1.0])).max() < 0.02
     assert np.abs(_err(b, h, t)[b.t_s > 5]).max() < 3.0
 
 

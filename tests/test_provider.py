@@ -16,6 +16,7 @@ from pdr.frames import walking_axis_device
 from pdr.heading.batch import replay_heading
 from pdr.heading.fusion import FusionConfig, HeadingFilter
 from pdr.heading.provider import ProviderConfig
+from pdr.heading_step import TIE_RANK
 from pdr.io import read_trace
 from pdr.motion.attitude import TiltFilter, tilt_replay
 from pdr.motion.filters import gravity_lowpass
@@ -28,8 +29,9 @@ KIND = {"acc": 0, "gyro": 1, "mag": 2, "mag_uncal": 3}
 
 
 def _events(streams: dict) -> list[tuple[float, int, str, np.ndarray]]:
+    """Every sample as a push, in the step's order: time, then equal times gyroscope, accelerometer, magnetometers."""
     ev = [(float(t), KIND[k], k, v) for k, (ts, vs) in streams.items() for t, v in zip(ts, vs, strict=True)]
-    ev.sort(key=lambda e: (e[0], e[1]))
+    ev.sort(key=lambda e: (e[0], TIE_RANK[e[1]]))
     return ev
 
 
@@ -198,9 +200,10 @@ def test_heading_provider_memory_is_bounded():
     assert grown < 200_000
 
 
-def _figure_eight(rate_hz: float = 100.0, duration_s: float = 30.0):
+def _figure_eight(rate_hz: float = 100.0, duration_s: float = 30.0, phase_s: float = 0.0):
     """A phone waved in a figure-eight (0.3 m) while tumbling at 5 rad/s about a wandering body axis.
 
+    ``phase_s``: where in the wave the recording starts (0: the one instant with no linear acceleration).
     Returns t, specific force (device frame), gyroscope samples (rate over the preceding interval),
     true unit up in the device frame, and the attitudes (device → ENU).
     """
@@ -214,7 +217,8 @@ def _figure_eight(rate_hz: float = 100.0, duration_s: float = 30.0):
         quats.append(quats[-1] * r)
     rot = Rotation.concatenate(quats)
     w0 = 2 * np.pi * 0.8
-    accel = np.column_stack([-(w0**2) * 0.3 * np.sin(w0 * t), -((2 * w0) ** 2) * 0.15 * np.sin(2 * w0 * t),
+    tp = t + phase_s
+    accel = np.column_stack([-(w0**2) * 0.3 * np.sin(w0 * tp), -((2 * w0) ** 2) * 0.15 * np.sin(2 * w0 * tp),
                              np.zeros(t.size)])
     f_dev = rot.inv().apply(accel + [0.0, 0.0, 9.80665])
     w = np.vstack([w_body[:1], w_body[:-1]])  # the rate over (t_{k-1}, t_k], reported at t_k
@@ -222,27 +226,52 @@ def _figure_eight(rate_hz: float = 100.0, duration_s: float = 30.0):
     return t, f_dev, w, up_true, rot
 
 
-def test_tilt_survives_a_figure_eight_at_5_rad_s():
-    t, f, w, up, _ = _figure_eight()
+def _tilt_error_deg(t, f, w, up):  # noqa: ANN001, ANN202
+    """The tilt's error (deg) at each accelerometer sample over one clock of gyroscope and accelerometer samples.
+
+    Equal times in the step's order (``TIE_ORDER``): the gyroscope's sample, ending the interval, then the accelerometer's.
+    """
+    kind = np.tile(np.array([1, 0]), t.size)
+    vals = np.empty((2 * t.size, 3))
+    vals[0::2], vals[1::2] = w, f
+    g, _, _ = tilt_replay(kind, np.repeat(t, 2), vals)
+    g = g[1::2]
+    return np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", g / np.linalg.norm(g, axis=1, keepdims=True), up),
+                                        -1, 1)))
+
+
+@pytest.mark.parametrize("phase_s", [0.0, 0.1, 0.2, 0.45, 0.8])
+def test_tilt_survives_a_figure_eight_at_5_rad_s_started_anywhere(phase_s):
+    # a calibration motion under way when the recording starts: the first sample carries up to 15 m/s² of linear
+    # acceleration (none at phase 0). Started from that sample, the tilt kept 13-43° for the half minute (its
+    # correction is slow under fast rotation); started as the low-pass's mean (VQF's start), median 0.4-0.9°
+    t, f, w, up, _ = _figure_eight(phase_s=phase_s)
     assert np.percentile(np.linalg.norm(w, axis=1), 90) > 4.0
     f_noisy = f + np.random.default_rng(0).normal(0, 0.05, f.shape)
-    kind = np.repeat([0, 1], t.size)
-    tt = np.repeat(t, 2)
-    vals = np.empty((2 * t.size, 3))
-    vals[0::2], vals[1::2] = f_noisy, w
-    kind[0::2], kind[1::2] = 0, 1
-    g, ready, _ = tilt_replay(kind, tt, vals)
-    g = g[1::2]
-    ang = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", g / np.linalg.norm(g, axis=1, keepdims=True), up),
-                                       -1, 1)))
+    ang = _tilt_error_deg(t, f_noisy, w, up)
     late = t > 5.0
-    assert np.median(ang[late]) < 2.0 and np.percentile(ang[late], 95) < 5.0
+    assert np.median(ang[late]) < 1.5 and np.percentile(ang[late], 95) < 4.0
     # the 0.5 Hz low-pass of the accelerometer collapses toward zero and points anywhere
     lp = gravity_lowpass(f_noisy, 100.0, 0.5)
     assert np.median(np.linalg.norm(lp, axis=1)[late]) < 6.0
     lp_ang = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", lp / np.linalg.norm(lp, axis=1, keepdims=True), up),
                                           -1, 1)))
     assert np.median(lp_ang[late]) > 20.0
+
+
+def test_tilt_forgets_a_first_sample_pulled_by_a_step():
+    # a phone held still and tilted, the recording started on a step's push (2.5 m/s² sideways for 0.1 s): from the
+    # first sample, the low-pass's two stages kept it for seconds (median 12.7° at 1-1.5 s, 9.2° at 2-3 s, 2.3° at
+    # 4-6 s); the start's mean dilutes it from the second sample on (0.3°)
+    t = np.arange(0.0, 6.0, 0.01)
+    up = Rotation.from_euler("xy", [25.0, -10.0], degrees=True).inv().apply([0.0, 0.0, 1.0])
+    f = np.tile(9.80665 * up, (t.size, 1))
+    side = np.cross(up, [0.0, 0.0, 1.0])
+    f[t < 0.1] += 2.5 * side / np.linalg.norm(side)
+    f += np.random.default_rng(1).normal(0, 0.05, f.shape)
+    ang = _tilt_error_deg(t, f, np.zeros((t.size, 3)), np.tile(up, (t.size, 1)))
+    assert np.median(ang[(t > 1.0) & (t < 1.5)]) < 1.0 and ang[(t > 1.0) & (t < 1.5)].max() < 1.5
+    assert np.median(ang[t > 2.0]) < 0.6 and ang[t > 2.0].max() < 1.5
 
 
 def test_tilt_filter_equals_its_replay():
@@ -307,9 +336,15 @@ def test_heading_filter_matches_filterpy_step_by_step(b0_deg_s):
         assert [hf.p00, hf.p01, hf.p11] == pytest.approx([kf.P[0, 0], kf.P[0, 1], kf.P[1, 1]], abs=1e-12)
 
 
-def test_fast_rotation_through_the_provider_keeps_the_heading():
-    """The phone tumbled at 5 rad/s for 19 s, then held still: the heading is the attitude's, not lost."""
-    t, f, w, up, rot = _figure_eight(duration_s=19.0)
+@pytest.mark.parametrize("phase_s", [0.0, 0.1, 0.45, 0.8])
+def test_fast_rotation_through_the_provider_keeps_the_heading(phase_s):
+    """The phone tumbled at 5 rad/s for 19 s, then held still: the heading is the attitude's, not lost.
+
+    Whatever the wave's phase at the start. With the tilt started from the first sample (its linear
+    acceleration kept for the whole tumble) the heading was 1.7° off at phase 0 (no linear
+    acceleration at the first sample) but 4.5-145° at the others (phases 0-1 s in steps of 0.1-0.2 s).
+    """
+    t, f, w, up, rot = _figure_eight(duration_s=19.0, phase_s=phase_s)
     field = np.array([0.0, 20.0, -40.0])
     t2 = t[-1] + 0.01 + np.arange(0, 10, 0.01)
     r_end = rot[-1]
@@ -323,7 +358,7 @@ def test_fast_rotation_through_the_provider_keeps_the_heading():
     want = math.degrees(math.atan2(y_w[0], y_w[1]))
     end = b.t_s > t2[0] + 2
     err = ((np.degrees(b.device_heading_rad[end]) - want) + 180) % 360 - 180
-    assert np.abs(err).max() < 2.0
+    assert np.abs(err).max() < 10.0  # now 0.2-9.1° over eight phases
     assert b.accepted_fraction > 0.9  # the tilt is right through the tumble, so is the dip
 
 

@@ -26,8 +26,9 @@ without smoothing equals streaming exactly; ``smooth=True`` adds a Rauchâ€“Tungâ
 the nodes for offline tracks. With ``NUMBA_DISABLE_JIT=1`` the same functions run as plain
 Python (slow, readable, same numbers).
 
-Event order: samples are processed in time order; equal times go accelerometer, gyroscope,
-magnetometer, then arrival order.
+Event order: samples are processed in time order; equal times go gyroscope, accelerometer,
+magnetometer, then arrival order (a gyroscope sample closes the interval that ends at its time, so
+an accelerometer sample of the same time meets the tilt of its own instant).
 """
 
 from __future__ import annotations
@@ -57,7 +58,7 @@ from pdr.motion.attitude import GyroBiasConfig, TiltConfig
 __all__ = ["ProviderConfig", "HeadingEstimate", "HeadingProvider", "resolve_reference",
            "ACC", "GYRO", "MAG", "MAG_UNCAL"]
 
-ACC, GYRO, MAG, MAG_UNCAL = 0, 1, 2, 3  # event kinds; also the order of equal times (as pdr.heading_step)
+ACC, GYRO, MAG, MAG_UNCAL = 0, 1, 2, 3  # event kinds (as pdr.heading_step; equal times: its TIE_ORDER)
 _KINDS = {"acc": ACC, "gyro": GYRO, "mag": MAG, "mag_uncal": MAG_UNCAL}
 _tuple = tuple.__new__  # a HeadingEstimate from its seven values, past NamedTuple's __new__
 

@@ -18,7 +18,12 @@ import math
 
 import numpy as np
 
-ACC, GYRO, MAG, MAG_UNCAL = 0, 1, 2, 3  # event kinds; also the order of equal times
+ACC, GYRO, MAG, MAG_UNCAL = 0, 1, 2, 3  # event kinds
+#: Equal times go gyroscope, accelerometer, magnetometer, raw magnetometer (then arrival): a gyroscope sample closes
+#: the interval that ends at its time (the tilt is turned up to it), so that an accelerometer sample of that time meets
+#: the tilt of its own instant, not of the sample before (at 5 rad/s and 100 Hz, 3° apart)
+TIE_ORDER = (GYRO, ACC, MAG, MAG_UNCAL)
+TIE_RANK = (1, 0, 2, 3)  # the place of each kind (by its number) in TIE_ORDER
 G0_MPS2 = 9.80665
 MIN_START_ACC_MPS2 = 2.0
 SESSION_CONFIRM = 3  # samples beyond a long gap that start a new session (fewer: strays)
@@ -62,8 +67,12 @@ CAL_3D, CAL_SENSOR_XY, CAL_HORIZONTAL = 0, 1, 2  # P_CAL_MODE
 
 # --- st: state, one block per stage -----------------------------------------------------------
 (TL_GX, TL_GY, TL_GZ, TL_READY, TL_T_ACC, TL_T_GYRO, TL_W2, TL_TURN, TL_C, TL_S, TL_KX, TL_KY, TL_KZ,
- TL_ACC_DEV, TL_A1X, TL_A1Y, TL_A1Z, TL_A2X, TL_A2Y, TL_A2Z) = range(20)  # TL_A1/A2: the inertial low-pass
-N_TL = 20
+ TL_ACC_DEV, TL_A1X, TL_A1Y, TL_A1Z, TL_A2X, TL_A2Y, TL_A2Z, TL_N, TL_T0, TL_M) = range(23)  # TL_A1/A2: the inertial low-pass
+N_TL = 23  # TL_N, TL_T0, TL_M: the start's sample count, first time, and count since its mean (tilt_correct's start)
+#: The tilt's start, in units of the inertial low-pass's time constant (``inertial_tau_s``): for START_MEAN_LP the
+#: low-pass is the mean of the samples so far and the tilt is that mean (β = 1); after it the tilt's gain is never
+#: below 1 / (samples since), a running mean of the low-pass, until its own gain is the larger
+START_MEAN_LP = 1.0
 (BI_BX, BI_BY, BI_BZ, BI_T_PREV, BI_SINCE, BI_ACC_DEV, BI_WLX, BI_WLY, BI_WLZ, BI_DLP, BI_CX, BI_CY, BI_CZ,
  BI_SX, _BI_SY, _BI_SZ, BI_T_SNAP) = range(17)  # BI_WL*, BI_DLP: the stillness test's low-passes; BI_C*, BI_S*: the bias learnt, not yet committed
 N_BI = 17

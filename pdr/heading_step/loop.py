@@ -42,6 +42,7 @@ from pdr.heading_step.layout import (
     R_T,
     SAMPLE_LIMITS2,
     SESSION_CONFIRM,
+    TIE_ORDER,
 )
 
 
@@ -98,8 +99,10 @@ def _hold(p, st, q, rf, out, n_out, nodes, k, t, x, y, z):
                 q[i, j] = q[qh + i, j]
         qh = 0
         st[O_IN + IN_QH] = 0.0
-    pos = qh + qn  # stable insertion: after every held sample of the same time and kind
-    while pos > qh and (q[pos - 1, 0] > t or (q[pos - 1, 0] == t and q[pos - 1, 1] > k)):
+    pos = qh + qn  # stable insertion: after every held sample of the same time and an earlier or equal tie rank
+    rk = k if k >= 2 else 1 - k  # layout.TIE_RANK[k] as arithmetic (gyroscope, accelerometer, magnetometers)
+    while pos > qh and (q[pos - 1, 0] > t or (q[pos - 1, 0] == t and (
+            q[pos - 1, 1] if q[pos - 1, 1] >= 2 else 1 - q[pos - 1, 1]) > rk)):
         for j in range(Q_COLS):
             q[pos, j] = q[pos - 1, j]
         pos -= 1
@@ -202,10 +205,14 @@ def _provider_call(buf, rf, t, mask, a0, a1, a2, b0, b1, b2):
     elif int(st[O_IN + IN_QN]) + 2 * OUT_SLACK > cap:
         n = -1
     else:
-        for check in range(2):  # every sample of the call checked (0) before any is taken (1)
-            slot = 0
-            for k in range(4):  # int64 kinds, never literal constants: the callees compiled once, for both entry points
+        for check in range(2):  # every sample of the call checked (0, in kind order) before any is taken (1, TIE_ORDER)
+            for j in range(4):  # int64 kinds, never literal constants: the callees compiled once, for both entry points
+                k = j if check == 0 else TIE_ORDER[j]
                 if mask & (1 << k):
+                    slot = 0  # the samples come in kind order: this one's place among those present
+                    for i in range(k):
+                        if mask & (1 << i):
+                            slot += 1
                     if slot == 0:
                         x, y, z = a0, a1, a2
                     elif slot == 1:
@@ -213,7 +220,6 @@ def _provider_call(buf, rf, t, mask, a0, a1, a2, b0, b1, b2):
                     else:
                         e = N_PAR + N_ST + 3 * (slot - 2)
                         x, y, z = buf[e], buf[e + 1], buf[e + 2]
-                    slot += 1
                     if check == 0:
                         if not x * x + y * y + z * z <= SAMPLE_LIMITS2[k]:  # NaN fails too
                             return -3 - k, 0.0, 0.0, 0.0, 0.0, False, 0
@@ -262,7 +268,7 @@ def batch_run(ps, t0, v0, t1, v1, t2, v2, t3, v3, rows, nodes, rf):
 
     ``t0, v0`` … ``t3, v3``: the accelerometer, gyroscope, magnetometer and raw magnetometer
     streams ((N,) times, (N, 3) values; empty when absent), each in time order; the next event is
-    the earliest, equal times by kind, then each stream's own order (the provider's order).
+    the earliest, equal times in :data:`TIE_ORDER`, then each stream's own order (the provider's order).
     Every row an event writes goes straight into ``rows`` (one per gyroscope sample once the tilt
     is ready: ``rows`` needs at least as many rows as there are gyroscope samples), every closed
     filter node into ``nodes``. Returns (rows written, nodes closed); nodes beyond ``nodes``' length
@@ -276,11 +282,11 @@ def batch_run(ps, t0, v0, t1, v1, t2, v2, t3, v3, rows, nodes, rf):
     i0 = i1 = i2 = i3 = 0
     n0, n1, n2, n3 = t0.shape[0], t1.shape[0], t2.shape[0], t3.shape[0]
     while True:
-        k, tb = -1, np.inf  # strictly earlier only: an equal time goes to the lower kind
-        if i0 < n0:
-            k, tb = 0, t0[i0]
-        if i1 < n1 and (k < 0 or t1[i1] < tb):
+        k, tb = -1, np.inf  # strictly earlier only: an equal time goes to the one looked at first (TIE_ORDER)
+        if i1 < n1:
             k, tb = 1, t1[i1]
+        if i0 < n0 and (k < 0 or t0[i0] < tb):
+            k, tb = 0, t0[i0]
         if i2 < n2 and (k < 0 or t2[i2] < tb):
             k, tb = 2, t2[i2]
         if i3 < n3 and (k < 0 or t3[i3] < tb):

@@ -40,6 +40,7 @@ from pdr.heading_step.layout import (
     P_TILT_RATE2,
     P_TILT_TAU,
     REST_LP_TAU_S,
+    START_MEAN_LP,
     TL_A1X,
     TL_A1Y,
     TL_A1Z,
@@ -54,8 +55,11 @@ from pdr.heading_step.layout import (
     TL_KX,
     TL_KY,
     TL_KZ,
+    TL_M,
+    TL_N,
     TL_READY,
     TL_S,
+    TL_T0,
     TL_T_ACC,
     TL_T_GYRO,
     TL_TURN,
@@ -82,6 +86,17 @@ def tilt_correct(p, s, o, t, ax, ay, az):
     acceleration is then averaged out where it comes and goes (a walk's sway, a translation back and
     forth), while gravity, fixed in that frame, stays; ``dev`` is 0 for ``m`` (its length is g₀),
     the raw sample's ``| |a| − g₀ |`` is kept for the gyroscope-bias stage's stillness.
+
+    The start (with the low-pass; VQF's start, Laidig & Seel 2023): for the first
+    :data:`START_MEAN_LP` × ``inertial_tau_s`` both stages are the mean of the samples so far
+    (equal weights, turned with the gyroscope) and ``g`` is that mean (β = 1); after it β is never
+    below 1 / (samples since), a running mean of ``m``, until its own weight is the larger (about
+    ``tau_s`` later when the phone turns slowly, longer under fast rotation, where its own weight is
+    small and the mean averages the low-pass's ripple and the start's residual). Started from the first
+    sample instead, its linear acceleration (a step's, a calibration motion's) stayed in the tilt for
+    seconds: on the Microsoft walks 5° in the first 3 s (median against the phone's own rotation
+    vector), and a figure-eight at 5 rad/s started anywhere but at its one still phase kept 13–43°
+    for half a minute.
     """
     norm = math.sqrt(ax * ax + ay * ay + az * az)
     dev = norm - G0_MPS2
@@ -93,19 +108,29 @@ def tilt_correct(p, s, o, t, ax, ay, az):
             s[o + TL_A1X], s[o + TL_A1Y], s[o + TL_A1Z] = ax, ay, az
             s[o + TL_A2X], s[o + TL_A2Y], s[o + TL_A2Z] = ax, ay, az
             s[o + TL_READY], s[o + TL_T_ACC] = 1.0, t
+            s[o + TL_N], s[o + TL_T0] = 1.0, t
         return
     dt = t - s[o + TL_T_ACC]
     dt = 0.0 if dt < 0.0 else (1.0 if dt > 1.0 else dt)
     s[o + TL_T_ACC] = t
     mx, my, mz = ax, ay, az
+    since = t - s[o + TL_T0]
     if lp > 0.0:
-        a = -math.expm1(-2.0 * dt / lp)
-        s[o + TL_A1X] += a * (ax - s[o + TL_A1X])
-        s[o + TL_A1Y] += a * (ay - s[o + TL_A1Y])
-        s[o + TL_A1Z] += a * (az - s[o + TL_A1Z])
-        s[o + TL_A2X] += a * (s[o + TL_A1X] - s[o + TL_A2X])
-        s[o + TL_A2Y] += a * (s[o + TL_A1Y] - s[o + TL_A2Y])
-        s[o + TL_A2Z] += a * (s[o + TL_A1Z] - s[o + TL_A2Z])
+        if since < START_MEAN_LP * lp:  # the start: both stages the mean of the samples so far (turned as g is)
+            n = s[o + TL_N] + 1.0
+            s[o + TL_N] = n
+            s[o + TL_A1X] += (ax - s[o + TL_A1X]) / n
+            s[o + TL_A1Y] += (ay - s[o + TL_A1Y]) / n
+            s[o + TL_A1Z] += (az - s[o + TL_A1Z]) / n
+            s[o + TL_A2X], s[o + TL_A2Y], s[o + TL_A2Z] = s[o + TL_A1X], s[o + TL_A1Y], s[o + TL_A1Z]
+        else:
+            a = -math.expm1(-2.0 * dt / lp)
+            s[o + TL_A1X] += a * (ax - s[o + TL_A1X])
+            s[o + TL_A1Y] += a * (ay - s[o + TL_A1Y])
+            s[o + TL_A1Z] += a * (az - s[o + TL_A1Z])
+            s[o + TL_A2X] += a * (s[o + TL_A1X] - s[o + TL_A2X])
+            s[o + TL_A2Y] += a * (s[o + TL_A1Y] - s[o + TL_A2Y])
+            s[o + TL_A2Z] += a * (s[o + TL_A1Z] - s[o + TL_A2Z])
         n2 = math.sqrt(s[o + TL_A2X] ** 2 + s[o + TL_A2Y] ** 2 + s[o + TL_A2Z] ** 2)
         if n2 > MIN_START_ACC_MPS2:
             lx, ly, lz = s[o + TL_A2X] / n2, s[o + TL_A2Y] / n2, s[o + TL_A2Z] / n2
@@ -125,6 +150,13 @@ def tilt_correct(p, s, o, t, ax, ay, az):
             mx, my, mz, dev = bx * k, by * k, bz * k, w * dev
     da = dev / p[P_TILT_BAND]
     beta = -math.expm1(-dt / p[P_TILT_TAU]) / ((1.0 + da * da) * (1.0 + s[o + TL_W2] / p[P_TILT_RATE2]))
+    if lp > 0.0:
+        if since < START_MEAN_LP * lp:
+            beta = 1.0  # the start: g is the low-pass's mean itself
+        else:  # then a running mean of the low-pass (its ripple, the mean's residual) until β is the larger
+            m = s[o + TL_M] + 1.0
+            s[o + TL_M] = m
+            beta = beta if beta * m > 1.0 else 1.0 / m
     s[o + TL_GX] += beta * (mx - s[o + TL_GX])
     s[o + TL_GY] += beta * (my - s[o + TL_GY])
     s[o + TL_GZ] += beta * (mz - s[o + TL_GZ])

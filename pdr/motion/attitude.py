@@ -353,7 +353,8 @@ def gravity_gyro_aided(
     """Gravity (at-rest specific force, up) at the accelerometer samples, from :class:`TiltFilter`.
 
     The causal gyro-aided tilt of the heading provider (:func:`tilt_replay`: the heading step's
-    tilt, compiled) over the two streams merged in time order (equal times: accelerometer first). Unlike a low-pass of the
+    tilt, compiled) over the two streams merged in time order (equal times: gyroscope first, as the heading step orders
+    them: ``pdr.heading_step.layout.TIE_ORDER``). Unlike a low-pass of the
     accelerometer it keeps its length and direction through fast rotation (a calibration motion).
 
     Parameters
@@ -376,17 +377,18 @@ def gravity_gyro_aided(
         okw = np.isfinite(w).all(axis=1) & np.isfinite(tg)
         tg, w = tg[okw], w[okw]
     if ta.shape == tg.shape and ta.size > 1 and np.array_equal(ta, tg) and np.all(ta[1:] > ta[:-1]):
-        # one clock, strictly increasing (a resampled trace): the merge is acc, gyro, acc, gyro, ...
-        kind = np.tile(np.array([0, 1], dtype=np.int8), ta.size)
+        # one clock, strictly increasing (a resampled trace): the merge is gyro, acc, gyro, acc, ...
+        kind = np.tile(np.array([1, 0], dtype=np.int8), ta.size)
         v = np.empty((2 * ta.size, 3))
-        v[0::2], v[1::2] = a, w
+        v[0::2], v[1::2] = w, a
         g, _ = _tilt_run(kind, np.repeat(ta, 2), v, config)
-        return g[0::2].copy()
-    t = np.concatenate([ta, tg])
-    kind = np.concatenate([np.zeros(ta.size, dtype=np.int8), np.ones(tg.size, dtype=np.int8)])
-    v = np.concatenate([a, w])
+        return g[1::2].copy()
+    t = np.concatenate([tg, ta])  # equal times: the gyroscope first (a stable sort keeps this order)
+    kind = np.concatenate([np.ones(tg.size, dtype=np.int8), np.zeros(ta.size, dtype=np.int8)])
+    v = np.concatenate([w, a])
     order = np.argsort(t, kind="stable")
     g, _ = _tilt_run(kind[order], t[order], v[order], config)
     out = np.empty_like(a)
-    out[order[kind[order] == 0]] = g[kind[order] == 0]
+    acc_ev = kind[order] == 0
+    out[order[acc_ev] - tg.size] = g[acc_ev]  # the accelerometer's events, by their place after the gyroscope's
     return out

@@ -46,6 +46,7 @@ from typing import Any
 
 import numpy as np
 
+from pdr.heading_step import TIE_RANK
 from pdr.io.sensorlogger import SENSORS_BY_NAME, guess_platform, platform_conventions, to_android_scale
 from pdr.serve.live_track import LiveTrack
 from pdr.serve.push import PushError, PushMessage
@@ -53,7 +54,7 @@ from pdr.trace import ACC, GYRO, MAG, MAG_UNCAL
 
 __all__ = ["SessionLimits", "Session"]
 
-_KIND_NAMES = ("acc", "gyro", "mag", "mag_uncal")  # the provider's sample types, in its order of equal times
+_KIND_NAMES = ("acc", "gyro", "mag", "mag_uncal")  # the provider's sample types, by kind (pdr.heading_step.ACC ...)
 _STREAM_OF_KIND = (ACC, GYRO, MAG, MAG_UNCAL)
 
 
@@ -381,7 +382,7 @@ class Session:
         kinds = np.concatenate([np.full(len(t), k, dtype=np.int64) for k, (t, _) in parts])
         ts = np.concatenate([t for _, (t, _) in parts])
         vs = np.vstack([v for _, (_, v) in parts])
-        order = np.lexsort((kinds, ts))
+        order = np.lexsort((np.asarray(TIE_RANK)[kinds], ts))  # equal times in the heading step's TIE_ORDER
         self._feed(kinds[order], ts[order], vs[order])
 
     def _feed(self, kinds: np.ndarray, ts: np.ndarray, vs: np.ndarray) -> None:
