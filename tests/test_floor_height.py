@@ -23,12 +23,17 @@ from pdr.trace import PRESSURE, SensorStream
 @given(h=st.floats(2.8, 4.5), floors=st.lists(st.sampled_from([-2, -1, 1, 2, 3]), min_size=2, max_size=8),
        seed=st.integers(0, 2**31))
 def test_the_floors_come_out_whole_for_any_storey_in_the_range(h, floors, seed):
-    """Changes of whole floors (0.15 m noise, as a phone's barometer gives) come back as those floors."""
+    """Changes of whole floors (0.15 m noise, as a phone's barometer gives) come back as those floors.
+
+    The noise is kept within 2σ (0.3 m): two one-floor changes 0.8 m apart (e.g. +0.4 and −0.4 m, hypothesis found
+    h = 3.0, floors [1, 1], seed 435361) are no whole number of any one storey within the 0.35 m the estimate allows,
+    and None is then the right answer.
+    """
     floors = np.asarray(floors)
     # one change of a single floor: without one, every count sharing a factor (all even, all
     # multiples of 3) fits a storey that many times higher as well (the module docstring's ambiguity)
     floors[0] = 1
-    noise = np.random.default_rng(seed).normal(0.0, 0.15, floors.size)
+    noise = np.clip(np.random.default_rng(seed).normal(0.0, 0.15, floors.size), -0.3, 0.3)
     est = estimate_floor_height_m(floors * h + noise)
     assert est is not None and FLOOR_HEIGHT_RANGE_M[0] <= est <= FLOOR_HEIGHT_RANGE_M[1]
     assert np.array_equal(np.rint((floors * h + noise) / est), floors), (h, est)
