@@ -2,7 +2,7 @@
 
 The very step of :class:`pdr.heading.provider.HeadingProvider` (:mod:`pdr.heading_step`, compiled), called
 for every event of the recording in one compiled loop (:func:`pdr.heading_step.batch_run`): the
-streams merged as it goes, in the provider's order (time, then accelerometer, gyroscope, magnetometer, then
+streams merged as it goes, in the provider's order (time, then gyroscope, accelerometer, magnetometer, then
 arrival), through the same intake (long pauses start sessions, strays are dropped), so without
 smoothing it equals the provider fed every sample in order, exactly. ``smooth=True`` adds a
 Rauch–Tung–Striebel pass over the filter nodes of each session (offline tracks).

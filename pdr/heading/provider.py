@@ -79,8 +79,10 @@ class ProviderConfig:
     fusion : FusionConfig
         The heading filter and the field-check bands (``max_field_dev_ut``, ``max_dip_dev_deg``).
     reorder_window_s : float
-        Samples may arrive this late (s); each is held that long, then processed in time order.
-        A sample later than that is dropped and counted (``HeadingProvider.late_samples``).
+        Samples may arrive this late (s); each is held that long, then processed in time order
+        (equal times: gyroscope, accelerometer, magnetometer). A sample later than that is dropped and
+        counted (``HeadingProvider.late_samples``). With 0, samples are processed as they arrive: push
+        the gyroscope's sample of a time before the accelerometer's (``update`` with both does).
     warmup_samples : int
         Magnetometer samples before the running field medians may overrule the model's.
     when_utc : datetime or None
