@@ -81,6 +81,31 @@ def test_batch_equals_streaming_on_a_simulated_walk(sim_walk):
     _compare(_stream(s, HeadingProvider(cfg, place=place, floorplan=fp)), b)
 
 
+def test_one_update_per_time_orders_its_samples_as_the_batch_does(sim_walk):
+    # every sample of a time in one update(), with no reorder window: the call itself takes the gyroscope's sample
+    # first, then the accelerometer's, then the magnetometer's (TIE_ORDER), as the batch merges them; pushed
+    # accelerometer first instead, the same samples give other headings (the order matters, and is the step's)
+    s = _sim_streams(sim_walk)
+    t_acc = s["acc"][0]
+    assert np.array_equal(t_acc, s["gyro"][0])  # the simulator's accelerometer and gyroscope share one clock
+    b = _replay(s, config=IN_ORDER)
+    by_t: dict[float, dict] = {}
+    for name, (ts, vs) in s.items():
+        for t, v in zip(ts.tolist(), vs.tolist(), strict=True):
+            by_t.setdefault(t, {})[name] = tuple(v)
+    prov = HeadingProvider(IN_ORDER)
+    got = [e for e in (prov.update(t, **by_t[t]) for t in sorted(by_t)) if e is not None]  # one gyro sample a call
+    sel = b.valid
+    want = np.degrees(b.heading_rad[sel])
+    assert len(got) == int(sel.sum())
+    d = (np.array([e.heading_deg for e in got]) - want + 180.0) % 360.0 - 180.0
+    assert np.abs(d).max() < 1e-9
+    acc_first = [(float(t), KIND[k], k, v) for k, (ts, vs) in s.items() for t, v in zip(ts, vs, strict=True)]
+    acc_first.sort(key=lambda e: (e[0], e[1]))  # kind order: accelerometer before gyroscope
+    other = _stream(s, HeadingProvider(IN_ORDER), events=acc_first)
+    assert np.abs((np.array([e.heading_deg for e in other]) - want + 180.0) % 360.0 - 180.0).max() > 1e-6
+
+
 def test_batch_equals_streaming_with_a_calibration_on_the_raw_field(sim_walk):
     from pdr.calibration import MagCalibration
 
