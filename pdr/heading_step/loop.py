@@ -43,6 +43,7 @@ from pdr.heading_step.layout import (
     SAMPLE_LIMITS2,
     SESSION_CONFIRM,
     TIE_ORDER,
+    TIE_RANK,
 )
 
 
@@ -100,9 +101,8 @@ def _hold(p, st, q, rf, out, n_out, nodes, k, t, x, y, z):
         qh = 0
         st[O_IN + IN_QH] = 0.0
     pos = qh + qn  # stable insertion: after every held sample of the same time and an earlier or equal tie rank
-    rk = k if k >= 2 else 1 - k  # layout.TIE_RANK[k] as arithmetic (gyroscope, accelerometer, magnetometers)
-    while pos > qh and (q[pos - 1, 0] > t or (q[pos - 1, 0] == t and (
-            q[pos - 1, 1] if q[pos - 1, 1] >= 2 else 1 - q[pos - 1, 1]) > rk)):
+    rk = TIE_RANK[k]
+    while pos > qh and (q[pos - 1, 0] > t or (q[pos - 1, 0] == t and TIE_RANK[int(q[pos - 1, 1])] > rk)):
         for j in range(Q_COLS):
             q[pos, j] = q[pos - 1, j]
         pos -= 1

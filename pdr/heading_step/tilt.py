@@ -114,23 +114,20 @@ def tilt_correct(p, s, o, t, ax, ay, az):
     dt = 0.0 if dt < 0.0 else (1.0 if dt > 1.0 else dt)
     s[o + TL_T_ACC] = t
     mx, my, mz = ax, ay, az
-    since = t - s[o + TL_T0]
+    start = lp > 0.0 and t - s[o + TL_T0] < START_MEAN_LP * lp
     if lp > 0.0:
-        if since < START_MEAN_LP * lp:  # the start: both stages the mean of the samples so far (turned as g is)
+        if start:  # the start: stage 1 the mean of the samples so far (turned as g is), stage 2 equal to it
             n = s[o + TL_N] + 1.0
             s[o + TL_N] = n
-            s[o + TL_A1X] += (ax - s[o + TL_A1X]) / n
-            s[o + TL_A1Y] += (ay - s[o + TL_A1Y]) / n
-            s[o + TL_A1Z] += (az - s[o + TL_A1Z]) / n
-            s[o + TL_A2X], s[o + TL_A2Y], s[o + TL_A2Z] = s[o + TL_A1X], s[o + TL_A1Y], s[o + TL_A1Z]
+            a1, a2 = 1.0 / n, 1.0
         else:
-            a = -math.expm1(-2.0 * dt / lp)
-            s[o + TL_A1X] += a * (ax - s[o + TL_A1X])
-            s[o + TL_A1Y] += a * (ay - s[o + TL_A1Y])
-            s[o + TL_A1Z] += a * (az - s[o + TL_A1Z])
-            s[o + TL_A2X] += a * (s[o + TL_A1X] - s[o + TL_A2X])
-            s[o + TL_A2Y] += a * (s[o + TL_A1Y] - s[o + TL_A2Y])
-            s[o + TL_A2Z] += a * (s[o + TL_A1Z] - s[o + TL_A2Z])
+            a1 = a2 = -math.expm1(-2.0 * dt / lp)
+        s[o + TL_A1X] += a1 * (ax - s[o + TL_A1X])
+        s[o + TL_A1Y] += a1 * (ay - s[o + TL_A1Y])
+        s[o + TL_A1Z] += a1 * (az - s[o + TL_A1Z])
+        s[o + TL_A2X] += a2 * (s[o + TL_A1X] - s[o + TL_A2X])
+        s[o + TL_A2Y] += a2 * (s[o + TL_A1Y] - s[o + TL_A2Y])
+        s[o + TL_A2Z] += a2 * (s[o + TL_A1Z] - s[o + TL_A2Z])
         n2 = math.sqrt(s[o + TL_A2X] ** 2 + s[o + TL_A2Y] ** 2 + s[o + TL_A2Z] ** 2)
         if n2 > MIN_START_ACC_MPS2:
             lx, ly, lz = s[o + TL_A2X] / n2, s[o + TL_A2Y] / n2, s[o + TL_A2Z] / n2
@@ -150,13 +147,12 @@ def tilt_correct(p, s, o, t, ax, ay, az):
             mx, my, mz, dev = bx * k, by * k, bz * k, w * dev
     da = dev / p[P_TILT_BAND]
     beta = -math.expm1(-dt / p[P_TILT_TAU]) / ((1.0 + da * da) * (1.0 + s[o + TL_W2] / p[P_TILT_RATE2]))
-    if lp > 0.0:
-        if since < START_MEAN_LP * lp:
-            beta = 1.0  # the start: g is the low-pass's mean itself
-        else:  # then a running mean of the low-pass (its ripple, the mean's residual) until β is the larger
-            m = s[o + TL_M] + 1.0
-            s[o + TL_M] = m
-            beta = beta if beta * m > 1.0 else 1.0 / m
+    if start:
+        beta = 1.0  # the start: g is the low-pass's mean itself
+    elif lp > 0.0:  # then a running mean of the low-pass (its ripple, the mean's residual) until β is the larger
+        m = s[o + TL_M] + 1.0
+        s[o + TL_M] = m
+        beta = beta if beta * m > 1.0 else 1.0 / m
     s[o + TL_GX] += beta * (mx - s[o + TL_GX])
     s[o + TL_GY] += beta * (my - s[o + TL_GY])
     s[o + TL_GZ] += beta * (mz - s[o + TL_GZ])
