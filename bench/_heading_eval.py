@@ -98,6 +98,15 @@ def hold_at(t_s: np.ndarray, src_t_s: np.ndarray, src_values: np.ndarray) -> np.
     return np.asarray(src_values)[i]
 
 
+def block_means(x: np.ndarray, n: int) -> np.ndarray:
+    """Means of ``x`` (along its first axis) over consecutive blocks of ``n`` samples, a partial last block dropped.
+
+    A sensor sampled ``n`` times slower with its own low-pass (a rate's block mean keeps the turn it integrates).
+    """
+    k = len(x) // n
+    return np.asarray(x[: k * n], dtype=float).reshape(k, n, *np.shape(x)[1:]).mean(axis=1)
+
+
 def coverage(err_deg: np.ndarray, sigma_deg: np.ndarray) -> tuple[float, int]:
     """(share of the samples with ``|err| <= sigma``, samples counted): where both are finite.
 

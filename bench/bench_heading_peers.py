@@ -316,14 +316,37 @@ def gyro_scaled(trace, k: float):  # noqa: ANN001, ANN201
     return dataclasses.replace(trace, sensors=s)
 
 
-def load_ms(floors: list[str], gyro_scale_error: float = 0.0) -> None:
+def ms_decimated(trace, n: int):  # noqa: ANN001, ANN201
+    """``trace`` with every stream averaged over blocks of ``n`` samples (a phone sampling ``n`` times slower)."""
+    if n <= 1:
+        return trace
+    def pick(x):  # noqa: ANN001, ANN202 - a per-sample column (bias, accuracy) at each block's last sample
+        return None if x is None else np.asarray(x)[n - 1: (len(x) // n) * n: n]
+
+    s = {k: dataclasses.replace(v, t_s=he.block_means(v.t_s, n), values=he.block_means(v.values, n), bias=pick(v.bias),
+                                accuracy=pick(v.accuracy)) for k, v in trace.sensors.items()}
+    return dataclasses.replace(trace, sensors=s)
+
+
+def broad_decimated(tr, n: int):  # noqa: ANN001, ANN201
+    """A BROAD trial at 1 / ``n`` of its rate: the IMU averaged over blocks of ``n`` (odd), the reference at their centres."""
+    if n <= 1:
+        return tr
+    k = len(tr.t_s) // n
+    mid = np.arange(k) * n + n // 2
+    return dataclasses.replace(tr, rate_hz=tr.rate_hz / n, t_s=tr.t_s[mid], acc_mps2=he.block_means(tr.acc_mps2, n),
+                               gyr_rads=he.block_means(tr.gyr_rads, n), mag_ut=he.block_means(tr.mag_ut, n),
+                               quat_wxyz=tr.quat_wxyz[mid], movement=tr.movement[mid])
+
+
+def load_ms(floors: list[str], gyro_scale_error: float = 0.0, decimate: int = 1) -> None:
     from pdr.floorplan import find_microsoft_map, load_floorplan
     from pdr.io import read_trace
 
     for fl in floors:
         files = sorted((SHARED / FLOOR_DIRS[fl] / "site1" / fl / "path_data_files").glob("*.txt"))
         fp = load_floorplan(find_microsoft_map(files[0]))
-        MS[fl] = ([gyro_scaled(read_trace(f), gyro_scale_error) for f in files], [fp] * len(files),
+        MS[fl] = ([ms_decimated(gyro_scaled(read_trace(f), gyro_scale_error), decimate) for f in files], [fp] * len(files),
                   [f.stem for f in files])
 
 
@@ -395,9 +418,9 @@ def ms_task(args: tuple) -> dict:
 BROAD: dict = {}  # name -> (Trial, optical heading, mask)
 
 
-def load_broad(names: list[str], gyro_scale_error: float = 0.0) -> None:
+def load_broad(names: list[str], gyro_scale_error: float = 0.0, decimate: int = 1) -> None:
     for n in names:
-        tr = broad.load(n)
+        tr = broad_decimated(broad.load(n), decimate)
         if gyro_scale_error:
             tr = dataclasses.replace(tr, gyr_rads=tr.gyr_rads * (1.0 + gyro_scale_error))
         ref, mask = broad.optical_reference(tr)
@@ -1020,6 +1043,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--gyro-scale-error", type=float, default=0.0, metavar="K",
                     help="every gyroscope sample multiplied by 1 + K for every column (a phone's scale error, "
                          "e.g. 0.005); default 0")
+    ap.add_argument("--decimate-ms", type=int, default=1, metavar="N",
+                    help="MS: every stream averaged over blocks of N samples for every column (50 Hz / N: a slower phone)")
+    ap.add_argument("--decimate-broad", type=int, default=1, metavar="N",
+                    help="BROAD: the IMU averaged over blocks of N (odd) samples, the reference at their centres (286 Hz / N)")
     ap.add_argument("--tune", action="store_true", help="the leave-one-out choice of existing constants (slow)")
     ap.add_argument("--tune-base", choices=["vqf-tilt", "vqf-bias", "vqf-both"],
                     help="--tune with this prototype's inputs under every candidate")
@@ -1038,8 +1065,10 @@ def main(argv: list[str] | None = None) -> int:
     floors = [] if a.no_ms else list(a.floors)
     trials = [] if a.no_broad else broad.trial_names(a.trials)
     # every floor: a held-out floor's profile is fitted on the other four
-    load_ms(list(FLOOR_DIRS) if floors else [], a.gyro_scale_error)
-    load_broad(trials, a.gyro_scale_error)
+    load_ms(list(FLOOR_DIRS) if floors else [], a.gyro_scale_error, a.decimate_ms)
+    load_broad(trials, a.gyro_scale_error, a.decimate_broad)
+    if a.decimate_ms > 1 or a.decimate_broad > 1:
+        print(f"every stream averaged over blocks of {a.decimate_ms} (MS) / {a.decimate_broad} (BROAD) samples (--decimate)")
     if a.gyro_scale_error:
         print(f"every gyroscope sample multiplied by {1.0 + a.gyro_scale_error:g} (--gyro-scale-error)")
     if floors:

@@ -92,3 +92,14 @@ def test_paired_p75_difference_tells_a_real_gap_from_noise():
     assert lo < 0.0 < hi
     with pytest.raises(ValueError, match="same walks"):
         he.paired_p75_difference(walks, walks[:-1])
+
+
+def test_block_means_keep_the_turn_and_the_clock():
+    t = np.arange(10) * 0.01
+    w = np.column_stack([np.linspace(0.0, 1.0, 10), np.ones(10), -np.arange(10.0)])
+    tb, wb = he.block_means(t, 3), he.block_means(w, 3)
+    assert tb.shape == (3,) and wb.shape == (3, 3)  # the partial last block (one sample) dropped
+    np.testing.assert_allclose(tb, [0.01, 0.04, 0.07])  # each block's centre
+    # the turn a block integrates (rate × its 3 samples' span) is kept
+    np.testing.assert_allclose(wb.sum(axis=0) * 3, w[:9].sum(axis=0))
+    assert he.block_means(t, 1).tolist() == t.tolist()
