@@ -141,6 +141,8 @@ CANDIDATES: list[tuple[str, str, dict]] = [
     ("tilt.inertial", "0", {"tilt": {"inertial_tau_s": 0.0}}),
     ("tilt.inertial", "1.5", {"tilt": {"inertial_tau_s": 1.5}}),
     ("tilt.inertial", "5", {"tilt": {"inertial_tau_s": 5.0}}),
+    ("tilt.inertial", "8", {"tilt": {"inertial_tau_s": 8.0}}),
+    ("tilt.inertial", "12", {"tilt": {"inertial_tau_s": 12.0}}),
     ("tilt.raw_agree", "4", {"tilt": {"raw_agree_deg": 4.0}}),
     ("tilt.raw_agree", "8", {"tilt": {"raw_agree_deg": 8.0}}),
     ("field_turn_max_deg", "0", {"fusion": {"field_turn_max_deg": 0.0}}),
@@ -303,6 +305,7 @@ def pipeline_config(column: str, overrides: dict | None = None):  # noqa: ANN201
 # --- MS site1 -----------------------------------------------------------------------------------
 
 MS: dict = {}  # floor -> (traces, floorplans, names); filled before the pool forks
+PROFILE = ["full"]  # "full"; "no-gyro" (--no-gyro-profile: a new phone's gyro defaults); "none" (--no-profile)
 
 
 def gyro_scaled(trace, k: float):  # noqa: ANN001, ANN201
@@ -374,18 +377,30 @@ def segment_errors(trace, res, fp) -> dict[str, np.ndarray]:  # noqa: ANN001
             "disturbed": dist[ok]}
 
 
+def fold_profile(cfg, held: str):  # noqa: ANN001, ANN201
+    """The stride profile (holding offset, the phone's gyro bias and scale) fitted on every floor but ``held``.
+
+    ``--no-gyro-profile``: no gyro bias or scale fitted; ``--no-profile``: None (pdr's defaults, a walker with no truth).
+    """
+    from pdr.pipeline.profile import fit_profile_traces
+
+    if PROFILE[0] == "none":
+        return None
+    train = [(tr, fp) for fl, (trs, fps, _) in MS.items() if fl != held for tr, fp in zip(trs, fps, strict=True)]
+    return fit_profile_traces([a for a, _ in train], cfg, MODEL, [b for _, b in train], fit_heading_offset=True,
+                              fit_gyro_bias=PROFILE[0] == "full")
+
+
 def ms_task(args: tuple) -> dict:
     """One column (with a candidate's overrides) on one held-out floor: held-out stats, inner stats on the others."""
     from pdr.pipeline.evaluate import evaluate
-    from pdr.pipeline.profile import fit_profile_traces
     from pdr.pipeline.run import run_pipeline
 
     column, overrides, held, inner = args
     register_sources([overrides or {}])
     cfg = pipeline_config(column, overrides)
     t0 = time.perf_counter()
-    train = [(tr, fp) for fl, (trs, fps, _) in MS.items() if fl != held for tr, fp in zip(trs, fps, strict=True)]
-    prof = fit_profile_traces([a for a, _ in train], cfg, MODEL, [b for _, b in train], fit_heading_offset=True)
+    prof = fold_profile(cfg, held)
     trs, fps, names = MS[held]
     res = [run_pipeline(tr, cfg, fp, None, prof) for tr, fp in zip(trs, fps, strict=True)]
     ev = evaluate(trs, res, floorplans=fps)
@@ -396,7 +411,8 @@ def ms_task(args: tuple) -> dict:
     out = {"mean_m": ev.pooled["mean_m"], "p75_m": ev.pooled["p75_m"], "coverage": cov, "n_cov": n_cov,
            "seg_err_deg": err, "seg_sigma_deg": sig,
            "seg_rms_deg": float(np.sqrt(np.mean(err**2))) if err.size else float("nan"),
-           "offset_deg": prof.heading_offset_deg, "gyro": (prof.gyro_bias_deg_s, prof.gyro_scale),
+           "offset_deg": prof.heading_offset_deg if prof else 0.0,
+           "gyro": (prof.gyro_bias_deg_s, prof.gyro_scale) if prof else (0.0, 1.0),
            "walks": [(n, r.stats["mean_m"], r.stats["p75_m"]) for n, r in zip(names, ev.rows, strict=True)],
            "segments": dict(zip(names, segs, strict=True)),
            "errors_m": np.concatenate([r.err_m for r in ev.rows]), "walk_errors_m": [r.err_m for r in ev.rows]}
@@ -517,11 +533,9 @@ def pool_map(fn, tasks: list, jobs: int) -> list:  # noqa: ANN001
 def held_out_floor_errors(cfg, held: str) -> list[np.ndarray]:  # noqa: ANN001
     """Each walk's waypoint errors on floor ``held``, m, with the profile and holding offset fitted on the other floors."""
     from pdr.pipeline.evaluate import evaluate
-    from pdr.pipeline.profile import fit_profile_traces
     from pdr.pipeline.run import run_pipeline
 
-    train = [(tr, fp) for fl, (trs, fps, _) in MS.items() if fl != held for tr, fp in zip(trs, fps, strict=True)]
-    prof = fit_profile_traces([a for a, _ in train], cfg, MODEL, [b for _, b in train], fit_heading_offset=True)
+    prof = fold_profile(cfg, held)
     trs, fps, _ = MS[held]
     ev = evaluate(trs, [run_pipeline(tr, cfg, fp, None, prof) for tr, fp in zip(trs, fps, strict=True)], floorplans=fps)
     return [np.asarray(r.err_m) for r in ev.rows]
@@ -1047,6 +1061,10 @@ def main(argv: list[str] | None = None) -> int:
                     help="MS: every stream averaged over blocks of N samples for every column (50 Hz / N: a slower phone)")
     ap.add_argument("--decimate-broad", type=int, default=1, metavar="N",
                     help="BROAD: the IMU averaged over blocks of N (odd) samples, the reference at their centres (286 Hz / N)")
+    ap.add_argument("--no-profile", action="store_true",
+                    help="MS: no profile fitted at all (pdr's default strides, no holding offset, no gyro bias or scale)")
+    ap.add_argument("--no-gyro-profile", action="store_true",
+                    help="MS: the profile fits no gyro bias or scale (a phone pdr has no walks with truth of: 0 and 1)")
     ap.add_argument("--tune", action="store_true", help="the leave-one-out choice of existing constants (slow)")
     ap.add_argument("--tune-base", choices=["vqf-tilt", "vqf-bias", "vqf-both"],
                     help="--tune with this prototype's inputs under every candidate")
@@ -1062,6 +1080,7 @@ def main(argv: list[str] | None = None) -> int:
                     "among these (s; inf allowed): the held-out P75 of each floor with the window chosen on the others")
     a = ap.parse_args(argv)
     t_start = time.perf_counter()
+    PROFILE[0] = "none" if a.no_profile else ("no-gyro" if a.no_gyro_profile else "full")
     floors = [] if a.no_ms else list(a.floors)
     trials = [] if a.no_broad else broad.trial_names(a.trials)
     # every floor: a held-out floor's profile is fitted on the other four

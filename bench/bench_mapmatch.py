@@ -15,7 +15,8 @@ Sections (all by default, or pick with the flags):
               offset the filter learns per walk against the rotation the truth asks for (issue 22
               item 4; ``--walks``: every walk's). ``--lofo``: the matcher's constants chosen
               leave-one-floor-out among ``LOFO_CANDIDATES`` (the choice per fold, the held-out P75).
-              ``--jobs N``: N processes.
+              ``--jobs N``: N processes. ``--no-profile``: no profile fitted (pdr's default strides, no
+              holding offset: a walker with no truth).
 ``--sim``     simulated walks on maps/office.geojson: a 10° heading bias (the offset found, against
               the walk without it) and strides 15 % too long (the scale found, against the truth's
               length over the strides' sum).
@@ -25,7 +26,7 @@ Sections (all by default, or pick with the flags):
               particles (median of ``--runs``), the uniform wall grid against an STRtree query in
               the same run, and how steps/s changes with the number of walls (plans of more rooms).
 
-    python bench/bench_mapmatch.py [--ms] [--floors [--lofo] [--walks] [--jobs 2]] [--sim] [--levels] [--speed]
+    python bench/bench_mapmatch.py [--ms] [--floors [--lofo] [--walks] [--no-profile] [--jobs 2]] [--sim] [--levels] [--speed]
                                     [--seeds 3] [--runs 3] [--json OUT]
 """
 
@@ -299,16 +300,22 @@ def bench_speed(runs: int) -> dict:
     return out
 
 
+NO_PROFILE = [False]  # --no-profile: pdr's defaults, no profile fitted (a walker and phone with no truth)
+
+
 def _floor_steps(held: str, traces: dict, plans: dict) -> tuple[list, list, float]:
-    """(steps per walk of ``held``, truth per walk, profile offset): profile fitted on the other floors."""
+    """(steps per walk of ``held``, truth per walk, profile offset): profile fitted on the other floors.
+
+    With ``--no-profile`` (:data:`NO_PROFILE`) none: pdr's default strides, no holding offset, no gyro bias or scale.
+    """
     from pdr.pipeline.profile import fit_profile_traces
     from pdr.pipeline.run import PipelineConfig, run_pipeline
     from pdr.position import register_positioner
     from pdr.position.track import truth_xy
 
     train = [(tr, plans[fl]) for fl in traces if fl != held for tr in traces[fl]]
-    prof = fit_profile_traces([t for t, _ in train], PipelineConfig(), "weinberg", [f for _, f in train],
-                              fit_heading_offset=True)
+    prof = None if NO_PROFILE[0] else fit_profile_traces(
+        [t for t, _ in train], PipelineConfig(), "weinberg", [f for _, f in train], fit_heading_offset=True)
     rec = register_positioner(_Recorder())
     fp = plans[held]
     truth = []
@@ -316,7 +323,7 @@ def _floor_steps(held: str, traces: dict, plans: dict) -> tuple[list, list, floa
         run_pipeline(tr, PipelineConfig(positioner="record"), fp, None, prof)
         tt, txy, _, _ = truth_xy(tr, fp)
         truth.append((tt, txy))
-    return [dataclasses.replace(s, floorplan=fp) for s in rec.steps], truth, prof.heading_offset_deg
+    return [dataclasses.replace(s, floorplan=fp) for s in rec.steps], truth, prof.heading_offset_deg if prof else 0.0
 
 
 #: The matcher's constants chosen leave-one-floor-out by ``--floors --lofo`` (issue 22 item 1): the
@@ -547,9 +554,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--lofo", action="store_true", help="--floors: choose the matcher's constants leave-one-floor-out")
     ap.add_argument("--walks", action="store_true", help="--floors: the offset learnt per walk")
     ap.add_argument("--jobs", type=int, default=1, help="--floors: processes")
+    ap.add_argument("--no-profile", action="store_true",
+                    help="--floors: no profile fitted (pdr's default strides, no holding offset, no gyro bias or scale)")
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--json", type=Path)
     a = ap.parse_args(argv)
+    NO_PROFILE[0] = a.no_profile
     chosen = [n for n in ("ms", "floors", "sim", "levels", "speed") if getattr(a, n)] or ["ms", "sim", "levels", "speed"]
     out = {}
     if "ms" in chosen:
