@@ -76,3 +76,49 @@ def test_a_magnet_carried_with_the_phone_is_refused_a_clean_field_is_not():
     late = clean.t_s > 5.0
     assert clean.disturbed[late].mean() < 0.05
     assert carried.disturbed[late].mean() > 0.8 > bands_only.disturbed[late].mean()
+
+
+def _unseen_tilt_error_deg(rate_hz: float, at_s: np.ndarray) -> np.ndarray:
+    """At rest, level; at 10 s the accelerometer turns 15° about x and the gyroscope says nothing: the tilt's error at ``at_s``."""
+    t = np.arange(0.0, 30.0, 1.0 / rate_hz)
+    tilt = np.where(t < 10.0, 0.0, np.radians(15.0))
+    acc = G0 * np.column_stack([0 * t, np.sin(tilt), np.cos(tilt)])
+    kinds = np.tile([1, 0], t.size)  # equal times: the gyroscope's sample first
+    v = np.zeros((2 * t.size, 3))
+    v[1::2] = acc
+    g, _, _ = tilt_replay(kinds, np.repeat(t, 2), v)
+    g = g[1::2]
+    up = g / np.linalg.norm(g, axis=1, keepdims=True)
+    err = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", up, acc / G0), -1.0, 1.0)))
+    return np.interp(at_s, t, err)
+
+
+def test_the_tilt_corrects_an_unseen_tilt_in_the_same_time_at_any_rate():
+    """Every gain of the tilt is a time constant, not a count of samples: 25, 100 and 400 Hz agree."""
+    at = 10.0 + np.array([0.5, 1.0, 2.0, 4.0, 8.0, 16.0])
+    errs = np.array([_unseen_tilt_error_deg(r, at) for r in (25.0, 100.0, 400.0)])
+    assert np.all(np.diff(errs, axis=1) < 0.0)  # it converges
+    assert errs[:, 0].min() > 5.0 and errs[:, -1].max() < 1.0  # from the 15° towards 0
+    np.testing.assert_allclose(errs, np.broadcast_to(errs[1], errs.shape), atol=0.3)
+
+
+def _turned_field_heading_deg(rate_hz: float, at_s: np.ndarray) -> np.ndarray:
+    """A still, level phone; at 30 s its field turns 20° (the gyroscope says nothing): the heading at ``at_s``, deg."""
+    t = np.arange(0.0, 120.0, 1.0 / rate_hz)
+    ang = np.where(t < 30.0, 0.0, np.radians(20.0))
+    bh, bz = 20.0, -40.0  # a field of 44.7 µT, dip 63°, north along device +y before the turn
+    mag = np.column_stack([-bh * np.sin(ang), bh * np.cos(ang), np.full(t.size, bz)])
+    acc = np.tile([0.0, 0.0, G0], (t.size, 1))
+    b = replay_heading((t, acc), (t, np.zeros((t.size, 3))), (t, mag), config=ProviderConfig())
+    h = np.degrees(np.unwrap(b.device_heading_rad))
+    return np.interp(at_s, b.t_s, h)
+
+
+def test_the_heading_takes_a_turned_field_in_the_same_time_at_any_rate():
+    """The filter's nodes, gate and reset run on time, not on sample counts: 25, 100 and 200 Hz agree."""
+    at = np.array([29.0, 35.0, 45.0, 60.0, 90.0, 119.0])
+    hs = np.array([_turned_field_heading_deg(r, at) for r in (25.0, 100.0, 200.0)])
+    np.testing.assert_allclose(hs, np.broadcast_to(hs[1], hs.shape), atol=0.5)
+    # north before the turn; then device +y is 20° clockwise of the field's north, and the heading goes there
+    # (at 119 s 22°: the bias state took part of the move for a drift, as a Kalman filter with a bias does)
+    assert abs(hs[1, 0]) < 0.5 and 2.0 < hs[1, 1] < hs[1, 2] < hs[1, 3] < hs[1, 4] and 15.0 < hs[1, -1] < 25.0
