@@ -143,6 +143,8 @@ CANDIDATES: list[tuple[str, str, dict]] = [
     ("tilt.inertial", "5", {"tilt": {"inertial_tau_s": 5.0}}),
     ("tilt.inertial", "8", {"tilt": {"inertial_tau_s": 8.0}}),
     ("tilt.inertial", "12", {"tilt": {"inertial_tau_s": 12.0}}),
+    ("tilt.raw_agree", "0", {"tilt": {"raw_agree_deg": 0.0}}),
+    ("tilt.raw_agree", "2", {"tilt": {"raw_agree_deg": 2.0}}),
     ("tilt.raw_agree", "4", {"tilt": {"raw_agree_deg": 4.0}}),
     ("tilt.raw_agree", "8", {"tilt": {"raw_agree_deg": 8.0}}),
     ("field_turn_max_deg", "0", {"fusion": {"field_turn_max_deg": 0.0}}),

@@ -122,3 +122,42 @@ def test_the_heading_takes_a_turned_field_in_the_same_time_at_any_rate():
     # north before the turn; then device +y is 20° clockwise of the field's north, and the heading goes there
     # (at 119 s 22°: the bias state took part of the move for a drift, as a Kalman filter with a bias does)
     assert abs(hs[1, 0]) < 0.5 and 2.0 < hs[1, 1] < hs[1, 2] < hs[1, 3] < hs[1, 4] and 15.0 < hs[1, -1] < 25.0
+
+
+def _swung_on_an_arc(rate_hz: float = 100.0) -> tuple[float, float]:
+    """A level phone swung ±45° at 0.5 Hz about a vertical axis 0.1 m from it, in a clean field (dip 63°).
+
+    Returns the mean error after 20 s, deg, of the provider's device heading and of the compass tilted with
+    ``g`` (the tilt the gyroscope's turn uses, which takes the raw sample where it agrees with the low-pass).
+    """
+    from pdr.frames import azimuth_of_device_axis_rad
+
+    t = np.arange(0.0, 120.0, 1.0 / rate_hz)
+    amp, w, r = np.radians(45.0), np.pi, 0.1
+    psi, dpsi, ddpsi = amp * np.sin(w * t), amp * w * np.cos(w * t), -amp * w * w * np.sin(w * t)
+    c, s = np.cos(psi), np.sin(psi)  # device x radially out (cos ψ, sin ψ, 0) in ENU, device y along the arc
+    ax = r * (-ddpsi * s - dpsi**2 * c)  # d²/dt² of r (cos ψ, sin ψ): the centripetal and tangential parts
+    ay = r * (ddpsi * c - dpsi**2 * s)
+    acc = np.column_stack([ax * c + ay * s, -ax * s + ay * c, np.full(t.size, G0)])  # specific force, device frame
+    gyro = np.column_stack([0 * t, 0 * t, dpsi])
+    mag = np.column_stack([20.0 * s, 20.0 * c, np.full(t.size, -40.0)])  # (0, 20, −40) µT ENU in the device frame
+    b = replay_heading((t, acc), (t, gyro), (t, mag), config=ProviderConfig())
+    truth = np.interp(b.t_s, t, -psi)  # device +y's azimuth, clockwise from north
+
+    def mean_err(h: np.ndarray) -> float:
+        return float(np.degrees(np.mean(((h - truth + np.pi) % (2 * np.pi) - np.pi)[b.t_s > 20.0])))
+
+    j = np.round(b.t_s * rate_hz).astype(int)
+    return mean_err(b.device_heading_rad), mean_err(azimuth_of_device_axis_rad(b.up, mag[j], np.array([0.0, 1.0, 0.0])))
+
+
+def test_a_phone_swung_on_an_arc_keeps_its_compass_unbiased():
+    """The compass is tilted with the inertial low-pass, which averages the swing's acceleration out (it is periodic).
+
+    ``g`` leans towards the swing's centripetal pull where the raw sample agrees with the low-pass (1–2° of tilt
+    fixed in the device frame): a compass tilted with it reads 1.2° off on the mean (−1.09° for the heading that
+    took it, before); with the low-pass the heading's mean error is 0.01°.
+    """
+    heading, compass_with_g = _swung_on_an_arc()
+    assert abs(heading) < 0.2
+    assert compass_with_g < -0.6  # the bias the low-pass keeps out of the compass is there to keep out

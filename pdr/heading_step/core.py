@@ -140,6 +140,7 @@ from pdr.heading_step.refine import refine_reset, refine_update
 from pdr.heading_step.tilt import (
     bias_correct,
     bias_reset,
+    compass_up,
     tilt_correct,
     tilt_predict,
     tilt_reset,
@@ -395,9 +396,7 @@ def _magnetometer(p, st, rf, k, t, x, y, z):
     st[O_CO + CO_MAG_OS] = 1.0 if k == MAG else 0.0
     if k == MAG_UNCAL:
         st[O_CO + CO_HAD_RAW] = 1.0
-    gx, gy, gz = st[O_TL + TL_GX], st[O_TL + TL_GY], st[O_TL + TL_GZ]
-    inv = 1.0 / math.sqrt(gx * gx + gy * gy + gz * gz)
-    ux, uy, uz = gx * inv, gy * inv, gz * inv
+    ux, uy, uz = compass_up(p, st, O_TL)  # the low-pass's direction (tilt.compass_up says why)
     if p[P_CAL_MODE] != CAL_3D and k == MAG_UNCAL:
         # a 2-D calibration corrects the horizontal vector only (the paper's pipelines, conic2d):
         # heading and horizontal strength (no dip) from the calibration itself

@@ -159,6 +159,27 @@ def tilt_correct(p, s, o, t, ax, ay, az):
 
 
 @pyjit
+def compass_up(p, s, o):
+    """The unit up the compass is tilt-compensated with (and the field's dip judged by): ``(ux, uy, uz)``.
+
+    With the inertial low-pass (``inertial_tau_s`` > 0) its direction, else ``g``'s. ``g`` takes the raw
+    sample where it agrees with the low-pass (no lag for the gyroscope's turn about up), and with it a
+    linear acceleration fixed in the device frame (the centripetal one of a phone turned about an axis off
+    its centre, a hand's taps): a tilt of 1° there turns the compass by 1° × tan(dip) (2.5° at 68°), the
+    same way for as long as the motion lasts. The low-pass, fixed in the almost inertial frame, averages
+    such an acceleration out as the phone turns. Measured (issue 22): BROAD 1.60 → 1.55° (24, tapping,
+    1.59 → 1.40; 07, fast rotation, 2.35 → 1.76), MS held out 3.85 → 3.83 m.
+    """
+    gx, gy, gz = s[o + TL_GX], s[o + TL_GY], s[o + TL_GZ]
+    if p[P_TILT_LP] > 0.0:
+        ax, ay, az = s[o + TL_A2X], s[o + TL_A2Y], s[o + TL_A2Z]
+        if ax * ax + ay * ay + az * az > MIN_START_ACC_MPS2 * MIN_START_ACC_MPS2:
+            gx, gy, gz = ax, ay, az
+    inv = 1.0 / math.sqrt(gx * gx + gy * gy + gz * gz)
+    return gx * inv, gy * inv, gz * inv
+
+
+@pyjit
 def tilt_predict(p, s, o, t, wx, wy, wz):
     """Gyroscope sample: ``g ← R(−ω Δt) g`` (Rodrigues); returns the interval integrated, s."""
     if s[o + TL_T_GYRO] != s[o + TL_T_GYRO]:  # none yet
