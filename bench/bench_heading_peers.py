@@ -138,8 +138,6 @@ CANDIDATES: list[tuple[str, str, dict]] = [
     ("gyro_bias", "still 0.03", {"gyro_bias": {"still_rate_radps": 0.03}}),
     ("gyro_bias", "still 0.1", {"gyro_bias": {"still_rate_radps": 0.1}}),
     ("gyro_bias", "still 0.008", {"gyro_bias": {"still_rate_radps": 0.008}}),
-    ("gyro_bias", "still 0.008 tau 2", {"gyro_bias": {"still_rate_radps": 0.008, "tau_s": 2.0}}),
-    ("gyro_bias", "tau 2", {"gyro_bias": {"tau_s": 2.0}}),
     ("gyro_bias", "tau 5", {"gyro_bias": {"tau_s": 5.0}}),
     ("gyro_bias", "tau 10", {"gyro_bias": {"tau_s": 10.0}}),
     ("gyro_bias", "tau 20", {"gyro_bias": {"tau_s": 20.0}}),
