@@ -161,3 +161,49 @@ def test_a_phone_swung_on_an_arc_keeps_its_compass_unbiased():
     heading, compass_with_g = _swung_on_an_arc()
     assert abs(heading) < 0.2
     assert compass_with_g < -0.6  # the bias the low-pass keeps out of the compass is there to keep out
+
+
+def test_the_angle_between_two_axes_about_up_matches_an_independent_levelling():
+    """``turn_between``: clockwise about up from r's horizontal direction to a's, by levelling with scipy."""
+    from pdr.heading_step.axis import turn_between
+
+    rng = np.random.default_rng(11)
+    for _ in range(200):
+        u, r, a = (v / np.linalg.norm(v) for v in rng.normal(size=(3, 3)))
+        level, _ = Rotation.align_vectors([[0.0, 0.0, 1.0]], [u])  # device frame → a frame with up along +z
+        (rx, ry, _), (ax, ay, _) = level.apply(r), level.apply(a)
+        expected = np.arctan2(ax, ay) - np.arctan2(rx, ry)  # azimuths clockwise from +y (north)
+        got = turn_between(*u, *r, *a)
+        assert abs((got - expected + np.pi) % (2 * np.pi) - np.pi) < 1e-9
+
+
+def _through_the_vertical_error_deg(gyro_scale: float) -> tuple[float, float]:
+    """Device +y pitched up to 0.5° from the vertical in 1 s, held 10 s, pitched back (gyroscope x scaled).
+
+    Returns the largest heading error of device +y (the tracked axis), deg, from 3 to 10 s and from 10 to 39 s
+    after the phone is level again.
+    """
+    rate = 100.0
+    t = np.arange(0.0, 60.0, 1.0 / rate)
+    pitch = np.radians(89.5) * (np.clip(t - 10.0, 0.0, 1.0) - np.clip(t - 21.0, 0.0, 1.0))
+    body = Rotation.from_euler("z", np.radians(30.0)) * Rotation.from_rotvec(np.column_stack([pitch, 0 * t, 0 * t]))
+    gyro = np.column_stack([gyro_scale * np.gradient(pitch, t), 0 * t, 0 * t])
+    acc, mag = body.inv().apply([0.0, 0.0, G0]), body.inv().apply([0.0, 20.0, -40.0])  # ENU: up, the field
+    b = replay_heading((t, acc), (t, gyro), (t, mag), config=ProviderConfig(axis_device=(0.0, 1.0, 0.0)))
+    y = body.apply([0.0, 1.0, 0.0])
+    truth = np.arctan2(y[:, 0], y[:, 1])[np.round(b.t_s * rate).astype(int)]
+    err = np.abs(np.degrees((b.device_heading_rad - truth + np.pi) % (2 * np.pi) - np.pi))
+    return float(err[(b.t_s > 24.0) & (b.t_s < 31.0)].max()), float(err[b.t_s > 31.0].max())
+
+
+def test_an_axis_taken_through_the_vertical_keeps_its_heading():
+    """A steep axis turns as its most level device axis does, plus the angle to it at the current up.
+
+    With a gyroscope 2 % over, the pitch-up overshoots: the tilt has device +y past the vertical (its azimuth
+    180° round) until the accelerometer brings it back. The old step turned the axis by the gyroscope alone,
+    so it kept the 180° once level again (179.7° from 3 to 10 s after, 0.93° still later, the compass
+    pulling it back); now the tilt's correction turns it back too (0.07°, then 0.03°).
+    """
+    assert max(_through_the_vertical_error_deg(1.0)) < 0.1
+    soon, later = _through_the_vertical_error_deg(1.02)
+    assert soon < 0.3 and later < 0.1

@@ -9,11 +9,15 @@ from pdr.heading_step.layout import (
     B0,
     BW,
     CO_A1,
+    CO_R_REF,
+    CO_T_REF,
+    LEVEL_SIN,
     O_CO,
     O_TL,
     P_AXIS,
     P_AXIS_ON,
     SIN_B0,
+    STEEP_SIN,
     TL_C,
     TL_KX,
     TL_KY,
@@ -49,13 +53,23 @@ def tracked_axis(p, uy):
     return 0.0, ay, az
 
 
+@pyjit
+def turn_between(ux, uy, uz, rx, ry, rz, ax, ay, az):
+    """Clockwise angle about up ``u`` from the horizontal direction of ``r`` to that of ``a``, rad.
+
+    ``u·(r_h × a_h) = u·(r × a)`` and ``r_h·a_h = r·a − (u·r)(u·a)`` (the parts along up drop out).
+    """
+    cx, cy, cz = ry * az - rz * ay, rz * ax - rx * az, rx * ay - ry * ax
+    return -math.atan2(ux * cx + uy * cy + uz * cz,
+                       rx * ax + ry * ay + rz * az - (ux * rx + uy * ry + uz * rz) * (ux * ax + uy * ay + uz * az))
+
+
 @inner
 def axis_turn(ux, uy, uz, ax, ay, az):
     """Clockwise angle about up from device +y's horizontal direction to the axis ``a``'s, rad."""
     if az == 0.0 and ax == 0.0:
         return 0.0
-    # up·(y × a) with y × a = (a_z, 0, −a_x); y_h · a_h = a_y − u_y (u·a)
-    return -math.atan2(ux * az - uz * ax, ay - uy * (ux * ax + uy * ay + uz * az))
+    return turn_between(ux, uy, uz, 0.0, 1.0, 0.0, ax, ay, az)
 
 
 @alloc
@@ -66,16 +80,73 @@ def axis_turn_rows(u, a, out):
 
 
 @inner
-def axis_turned(p, st, px, py, pz, uy):
+def level_axis(ux, uy, uz):
+    """The device axis (1: x, 2: y, 3: z) most nearly level at up ``u`` (elevation at most 35.3°)."""
+    x, y, z = abs(ux), abs(uy), abs(uz)
+    if x <= y and x <= z:
+        return 1
+    return 2 if y <= z else 3
+
+
+@inner
+def unit_axis(i):
+    """Device axis ``i`` (1: x, 2: y, 3: z) as a unit vector."""
+    return (1.0 if i == 1 else 0.0), (1.0 if i == 2 else 0.0), (1.0 if i == 3 else 0.0)
+
+
+@inner
+def level_turn(ux, uy, uz, ax, ay, az, was_steep):
+    """(i, angle): a steep axis ``a``'s level device axis ``i`` and the angle from it to ``a`` (0, 0 when ``a`` is not steep).
+
+    Steep above :data:`STEEP_SIN`, and level again below :data:`LEVEL_SIN`.
+    """
+    ua = abs(ux * ax + uy * ay + uz * az)
+    if ua <= (LEVEL_SIN if was_steep else STEEP_SIN):
+        return 0, 0.0
+    i = level_axis(ux, uy, uz)
+    rx, ry, rz = unit_axis(i)
+    return i, turn_between(ux, uy, uz, rx, ry, rz, ax, ay, az)
+
+
+@inner
+def _wrap(a):
+    """``a`` wrapped to [−π, π)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@inner
+def axis_start(p, st, uy):
+    """The first gyroscope sample with a tilt: the tracked axis at up ``(·, uy, ·)``, not yet steep."""
+    st[O_CO + CO_A1], st[O_CO + CO_A1 + 1], st[O_CO + CO_A1 + 2] = tracked_axis(p, uy)
+    st[O_CO + CO_R_REF], st[O_CO + CO_T_REF] = 0.0, 0.0
+
+
+@inner
+def axis_turned(p, st, px, py, pz, ux, uy, uz):
     """Azimuth change of the tracked axis over one gyroscope sample (exact kinematics, no yaw).
 
     The body turns by ``E = exp([ω Δt]×)`` (the tilt's turn of this sample); in the levelled
-    frame of the previous up ``p`` the axis goes from ``a(p)`` to ``E a(u)``: the change is the
-    clockwise angle about ``p`` between their horizontal parts (``−ω·û Δt`` for a horizontal axis).
+    frame of the previous up ``p`` an axis ``r`` goes to ``E r``: its change is the clockwise angle
+    about ``p`` between their horizontal parts (``−ω·û Δt`` for a horizontal axis). A level tracked
+    axis is its own ``r``. A steep one (:data:`STEEP_SIN`) has no well-defined azimuth of its own: it
+    turns as its most level device axis ``r`` does plus the change of the angle from ``r`` to it, and
+    that angle is taken at this sample's up ``u`` against the last sample's, so the tilt's corrections
+    in between turn it too. Taking the steep axis through the vertical then leaves no error behind.
     """
     ax0, ay0, az0 = tracked_axis(p, py)
     ax1, ay1, az1 = tracked_axis(p, uy)
     st[O_CO + CO_A1], st[O_CO + CO_A1 + 1], st[O_CO + CO_A1 + 2] = ax1, ay1, az1
+    r_prev, t_prev = int(st[O_CO + CO_R_REF]), st[O_CO + CO_T_REF]
+    i, t1 = level_turn(ux, uy, uz, ax1, ay1, az1, r_prev != 0)
+    st[O_CO + CO_R_REF], st[O_CO + CO_T_REF] = float(i), t1
+    extra = 0.0
+    if i != 0:  # steep: through the level axis i
+        qx, qy, qz = ax0, ay0, az0
+        ax0, ay0, az0 = unit_axis(i)
+        ax1, ay1, az1 = ax0, ay0, az0
+        if r_prev != i:  # steep from this sample on, or another level axis: the angle at the last up
+            t_prev = turn_between(px, py, pz, ax0, ay0, az0, qx, qy, qz)
+        extra = _wrap(t1 - t_prev)
     if st[O_TL + TL_TURN] != 0.0:  # Rodrigues: E a = a cosθ + (k × a) sinθ + k (k·a)(1 − cosθ)
         c, sn = st[O_TL + TL_C], st[O_TL + TL_S]
         kx, ky, kz = st[O_TL + TL_KX], st[O_TL + TL_KY], st[O_TL + TL_KZ]
@@ -90,6 +161,4 @@ def axis_turned(p, st, px, py, pz, uy):
     d1 = bx * px + by * py + bz * pz
     h1x, h1y, h1z = bx - d1 * px, by - d1 * py, bz - d1 * pz
     cr = px * (h0y * h1z - h0z * h1y) + py * (h0z * h1x - h0x * h1z) + pz * (h0x * h1y - h0y * h1x)
-    return -math.atan2(cr, h0x * h1x + h0y * h1y + h0z * h1z)
-
-
+    return extra - math.atan2(cr, h0x * h1x + h0y * h1y + h0z * h1z)

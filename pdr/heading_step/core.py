@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from pdr.heading_step.axis import axis_turn, axis_turned, tracked_axis
+from pdr.heading_step.axis import axis_start, axis_turn, axis_turned, tracked_axis, unit_axis
 from pdr.heading_step.filter import check_close, check_reset, check_update, kf_predict, kf_reset, kf_update
 from pdr.heading_step.jit import fill, inner
 from pdr.heading_step.layout import (
@@ -41,6 +41,7 @@ from pdr.heading_step.layout import (
     CO_NODE,
     CO_NODE_END,
     CO_NODES_LOGGED,
+    CO_R_REF,
     CO_SAW_OS,
     CO_SESSION,
     CO_SN,
@@ -48,6 +49,7 @@ from pdr.heading_step.layout import (
     CO_T0,
     CO_T_FIX,
     CO_T_NODE,
+    CO_T_REF,
     CO_TOT_MAG,
     CO_TOT_OK,
     CO_TUMBLE,
@@ -306,9 +308,9 @@ def _gyro(p, st, t, x, y, z, out, r):
     if not ready:  # the first gyroscope sample with a tilt: the nodes start here
         st[O_CO + CO_T0], st[O_CO + CO_T_NODE] = t, t
         st[O_CO + CO_NODE_END] = t + p[P_DT]
-        st[O_CO + CO_A1], st[O_CO + CO_A1 + 1], st[O_CO + CO_A1 + 2] = tracked_axis(p, uy)
+        axis_start(p, st, uy)
     else:
-        st[O_CO + CO_G] += p[P_TURN_SCALE] * axis_turned(p, st, px, py, pz, uy)
+        st[O_CO + CO_G] += p[P_TURN_SCALE] * axis_turned(p, st, px, py, pz, ux, uy, uz)
         if p[P_TUMBLE_K2] > 0.0:
             wv = x * px + y * py + z * pz
             wh = math.sqrt(max(x * x + y * y + z * z - wv * wv, 0.0))  # rate about horizontal axes
@@ -431,8 +433,13 @@ def _magnetometer(p, st, rf, k, t, x, y, z):
         # east = m × up (unnormalised), north = up × east; azimuth of the tracked axis
         ex, ey, ez = y * uz - z * uy, z * ux - x * uz, x * uy - y * ux
         nx, ny, nz = uy * ez - uz * ey, uz * ex - ux * ez, ux * ey - uy * ex
-        ax, ay, az = tracked_axis(p, uy)
-        comp = math.atan2(ex * ax + ey * ay + ez * az, nx * ax + ny * ay + nz * az)
+        ir = int(st[O_CO + CO_R_REF])
+        if ir != 0:  # a steep axis: the azimuth of its level device axis and the gyroscope's angle to it (axis_turned)
+            ax, ay, az = unit_axis(ir)
+            comp = math.atan2(ex * ax + ey * ay + ez * az, nx * ax + ny * ay + nz * az) + st[O_CO + CO_T_REF]
+        else:
+            ax, ay, az = tracked_axis(p, uy)
+            comp = math.atan2(ex * ax + ey * ay + ez * az, nx * ax + ny * ay + nz * az)
         ok = ok and comp == comp
     st[O_CO + CO_N_MAG] += 1.0
     st[O_CO + CO_TOT_MAG] += 1.0

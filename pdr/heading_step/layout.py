@@ -36,6 +36,12 @@ TWO_PI = 2.0 * math.pi
 B0 = math.radians(60.0)  # pdr.frames.UPRIGHT_BLEND_START_DEG
 BW = math.radians(90.0 - 60.0)  # UPRIGHT_BLEND_END_DEG − START
 SIN_B0 = math.sin(B0)
+#: |up · axis| above which the tracked axis is steep (elevation above 64°): its azimuth then depends on the tilt
+#: by 1 / cos(elevation), so its turn is taken through the most level device axis (:func:`axis.axis_turned`);
+#: level again below LEVEL_SIN (53°), so that an axis about as steep as the first does not change over at
+#: every sample (each change keeps the tilt's error of that instant)
+STEEP_SIN = 0.9
+LEVEL_SIN = 0.8
 TOTAL_BIN_UT, TOTAL_BINS = 0.5, 500  # running field-strength histogram: 0..250 µT
 DIP_BIN_DEG, DIP_BINS = 0.5, 360  # running dip histogram: −90..90°
 MODEL_FIT_MIN = 0.10  # the model's dip band must have held this share of the samples, else running
@@ -103,8 +109,8 @@ N_RF = RF_SC + 96
 (CO_H, _CO_H1, _CO_H2, CO_WL, _CO_WL1, _CO_WL2, CO_G, CO_T0, CO_NODE, CO_NODE_END, CO_G_NODE, CO_T_NODE,
  CO_CS, CO_SN, CO_CS_ALL, CO_SN_ALL, CO_N_MAG, CO_N_OK, CO_N_FIN, CO_TUMBLE, CO_HAVE_MAG, CO_SAW_OS,
  CO_MAG_OS, CO_A1, _CO_A1Y, _CO_A1Z, CO_MAG_BAD, CO_LAST_NODE, CO_NODES_LOGGED, CO_SESSION, CO_TOT_MAG,
- CO_TOT_OK, CO_HAD_RAW, CO_FX, _CO_FY, _CO_FZ, CO_F_ON, CO_F_T, CO_T_FIX) = range(39)  # CO_F*: the gyro-turned field; CO_T_FIX: the first north's time
-N_CO = 39
+ CO_TOT_OK, CO_HAD_RAW, CO_FX, _CO_FY, _CO_FZ, CO_F_ON, CO_F_T, CO_T_FIX, CO_R_REF, CO_T_REF) = range(41)  # CO_F*: the gyro-turned field; CO_T_FIX: the first north's time
+N_CO = 41  # CO_R_REF, CO_T_REF: a steep axis's level device axis (0: none, 1–3: x, y, z) and the angle to it (axis.axis_turned)
 (IN_NEWEST, IN_RELEASED, IN_LATE, IN_SESSIONS, IN_STRAYS, IN_N_JUMP, IN_QH, IN_QN, IN_JUMP) = range(9)
 IN_WORK = IN_JUMP + 5 * SESSION_CONFIRM  # the samples one push is working through (≤ 8)
 IN_REST = IN_WORK + 5 * 8  # room to move them
