@@ -88,6 +88,8 @@ CANDIDATES: list[tuple[str, str, dict]] = [
     ("sigma_compass_deg", "5", {"fusion": {"sigma_compass_deg": 5.0}}),
     ("sigma_compass_deg", "10", {"fusion": {"sigma_compass_deg": 10.0}}),
     ("sigma_compass_deg", "20", {"fusion": {"sigma_compass_deg": 20.0}}),
+    ("sigma_compass_deg", "28", {"fusion": {"sigma_compass_deg": 28.0}}),  # steps of √2 about the default 40
+    ("sigma_compass_deg", "57", {"fusion": {"sigma_compass_deg": 57.0}}),
     ("sigma_compass_deg", "80", {"fusion": {"sigma_compass_deg": 80.0}}),
     ("sigma_compass_deg", "160", {"fusion": {"sigma_compass_deg": 160.0}}),
     ("sigma_heading", "0.1", {"fusion": {"sigma_heading_deg_per_sqrt_s": 0.1}}),
