@@ -80,15 +80,6 @@ def axis_turn_rows(u, a, out):
 
 
 @inner
-def level_axis(ux, uy, uz):
-    """The device axis (1: x, 2: y, 3: z) most nearly level at up ``u`` (elevation at most 35.3°)."""
-    x, y, z = abs(ux), abs(uy), abs(uz)
-    if x <= y and x <= z:
-        return 1
-    return 2 if y <= z else 3
-
-
-@inner
 def unit_axis(i):
     """Device axis ``i`` (1: x, 2: y, 3: z) as a unit vector."""
     return (1.0 if i == 1 else 0.0), (1.0 if i == 2 else 0.0), (1.0 if i == 3 else 0.0)
@@ -96,29 +87,16 @@ def unit_axis(i):
 
 @inner
 def level_turn(ux, uy, uz, ax, ay, az, was_steep):
-    """(i, angle): a steep axis ``a``'s level device axis ``i`` and the angle from it to ``a`` (0, 0 when ``a`` is not steep).
+    """(i, angle): a steep axis ``a``'s most level device axis ``i`` and the angle from it to ``a`` about up.
 
-    Steep above :data:`STEEP_SIN`, and level again below :data:`LEVEL_SIN`.
+    ``i``: 1, 2, 3 for device x, y, z (the one at most 35.3° from level); (0, 0) when ``a`` is not steep: steep above :data:`STEEP_SIN`, and level again below :data:`LEVEL_SIN`.
     """
-    ua = abs(ux * ax + uy * ay + uz * az)
-    if ua <= (LEVEL_SIN if was_steep else STEEP_SIN):
+    if abs(ux * ax + uy * ay + uz * az) <= (LEVEL_SIN if was_steep else STEEP_SIN):
         return 0, 0.0
-    i = level_axis(ux, uy, uz)
+    x, y, z = abs(ux), abs(uy), abs(uz)
+    i = 1 if (x <= y and x <= z) else (2 if y <= z else 3)
     rx, ry, rz = unit_axis(i)
     return i, turn_between(ux, uy, uz, rx, ry, rz, ax, ay, az)
-
-
-@inner
-def _wrap(a):
-    """``a`` wrapped to [−π, π)."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
-
-
-@inner
-def axis_start(p, st, uy):
-    """The first gyroscope sample with a tilt: the tracked axis at up ``(·, uy, ·)``, not yet steep."""
-    st[O_CO + CO_A1], st[O_CO + CO_A1 + 1], st[O_CO + CO_A1 + 2] = tracked_axis(p, uy)
-    st[O_CO + CO_R_REF], st[O_CO + CO_T_REF] = 0.0, 0.0
 
 
 @inner
@@ -146,7 +124,7 @@ def axis_turned(p, st, px, py, pz, ux, uy, uz):
         ax1, ay1, az1 = ax0, ay0, az0
         if r_prev != i:  # steep from this sample on, or another level axis: the angle at the last up
             t_prev = turn_between(px, py, pz, ax0, ay0, az0, qx, qy, qz)
-        extra = _wrap(t1 - t_prev)
+        extra = (t1 - t_prev + math.pi) % (2.0 * math.pi) - math.pi  # wrapped to [−π, π)
     if st[O_TL + TL_TURN] != 0.0:  # Rodrigues: E a = a cosθ + (k × a) sinθ + k (k·a)(1 − cosθ)
         c, sn = st[O_TL + TL_C], st[O_TL + TL_S]
         kx, ky, kz = st[O_TL + TL_KX], st[O_TL + TL_KY], st[O_TL + TL_KZ]

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from pdr.heading_step.axis import axis_start, axis_turn, axis_turned, tracked_axis, unit_axis
+from pdr.heading_step.axis import axis_turn, axis_turned, tracked_axis, unit_axis
 from pdr.heading_step.filter import check_close, check_reset, check_update, kf_predict, kf_reset, kf_update
 from pdr.heading_step.jit import fill, inner
 from pdr.heading_step.layout import (
@@ -308,7 +308,7 @@ def _gyro(p, st, t, x, y, z, out, r):
     if not ready:  # the first gyroscope sample with a tilt: the nodes start here
         st[O_CO + CO_T0], st[O_CO + CO_T_NODE] = t, t
         st[O_CO + CO_NODE_END] = t + p[P_DT]
-        axis_start(p, st, uy)
+        st[O_CO + CO_A1], st[O_CO + CO_A1 + 1], st[O_CO + CO_A1 + 2] = tracked_axis(p, uy)  # not steep yet (reset)
     else:
         st[O_CO + CO_G] += p[P_TURN_SCALE] * axis_turned(p, st, px, py, pz, ux, uy, uz)
         if p[P_TUMBLE_K2] > 0.0:
