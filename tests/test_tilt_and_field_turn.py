@@ -207,3 +207,28 @@ def test_an_axis_taken_through_the_vertical_keeps_its_heading():
     assert max(_through_the_vertical_error_deg(1.0)) < 0.1
     soon, later = _through_the_vertical_error_deg(1.02)
     assert soon < 0.3 and later < 0.1
+
+
+def _steep_turn_error_deg() -> np.ndarray:
+    """Device +y held 75° up (steep) and turned about the vertical by 90° at 10–20 s: |heading error|, deg, per row."""
+    rate = 100.0
+    t = np.arange(0.0, 60.0, 1.0 / rate)
+    yaw = np.radians(90.0) * np.clip((t - 10.0) / 10.0, 0.0, 1.0)
+    body = Rotation.from_rotvec(np.column_stack([0 * t, 0 * t, yaw])) * Rotation.from_euler("x", np.radians(75.0))
+    w_world = np.column_stack([0 * t, 0 * t, np.gradient(yaw, t)])
+    gyro = body.inv().apply(w_world)  # the body rate in the device frame
+    acc, mag = body.inv().apply([0.0, 0.0, G0]), body.inv().apply([0.0, 20.0, -40.0])
+    b = replay_heading((t, acc), (t, gyro), (t, mag), config=ProviderConfig(axis_device=(0.0, 1.0, 0.0)))
+    y = body.apply([0.0, 1.0, 0.0])
+    truth = np.arctan2(y[:, 0], y[:, 1])[np.round(b.t_s * rate).astype(int)]
+    return b.t_s, np.abs(np.degrees((b.device_heading_rad - truth + np.pi) % (2 * np.pi) - np.pi))
+
+
+def test_a_steep_axis_takes_its_north_from_the_compass_and_turns_right():
+    """Steep, the compass reads the level device axis's azimuth and adds the gyroscope's angle to the tracked one.
+
+    Held 75° up, device +y's north comes from the compass at the first fix and stays right through a 90° turn
+    about the vertical (the gyroscope's turn through the level axis, the compass through the same angle).
+    """
+    t, err = _steep_turn_error_deg()
+    assert err[t > 2.0].max() < 0.5
