@@ -177,23 +177,30 @@ def test_the_angle_between_two_axes_about_up_matches_an_independent_levelling():
         assert abs((got - expected + np.pi) % (2 * np.pi) - np.pi) < 1e-9
 
 
+def _device_y_error_deg(t: np.ndarray, body: Rotation, gyro: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(row times, |heading error| deg) of the provider tracking device +y of a phone turned as ``body``.
+
+    ``body``: device → ENU per sample of ``t``; ``gyro`` its rate in the device frame; a clean field, dip 63°.
+    """
+    acc, mag = body.inv().apply([0.0, 0.0, G0]), body.inv().apply([0.0, 20.0, -40.0])  # ENU: up, the field
+    b = replay_heading((t, acc), (t, gyro), (t, mag), config=ProviderConfig(axis_device=(0.0, 1.0, 0.0)))
+    y = body.apply([0.0, 1.0, 0.0])
+    truth = np.arctan2(y[:, 0], y[:, 1])[np.searchsorted(t, b.t_s)]
+    return b.t_s, np.abs(np.degrees((b.device_heading_rad - truth + np.pi) % (2 * np.pi) - np.pi))
+
+
 def _through_the_vertical_error_deg(gyro_scale: float) -> tuple[float, float]:
     """Device +y pitched up to 0.5° from the vertical in 1 s, held 10 s, pitched back (gyroscope x scaled).
 
     Returns the largest heading error of device +y (the tracked axis), deg, from 3 to 10 s and from 10 to 39 s
     after the phone is level again.
     """
-    rate = 100.0
-    t = np.arange(0.0, 60.0, 1.0 / rate)
+    t = np.arange(0.0, 60.0, 0.01)
     pitch = np.radians(89.5) * (np.clip(t - 10.0, 0.0, 1.0) - np.clip(t - 21.0, 0.0, 1.0))
     body = Rotation.from_euler("z", np.radians(30.0)) * Rotation.from_rotvec(np.column_stack([pitch, 0 * t, 0 * t]))
     gyro = np.column_stack([gyro_scale * np.gradient(pitch, t), 0 * t, 0 * t])
-    acc, mag = body.inv().apply([0.0, 0.0, G0]), body.inv().apply([0.0, 20.0, -40.0])  # ENU: up, the field
-    b = replay_heading((t, acc), (t, gyro), (t, mag), config=ProviderConfig(axis_device=(0.0, 1.0, 0.0)))
-    y = body.apply([0.0, 1.0, 0.0])
-    truth = np.arctan2(y[:, 0], y[:, 1])[np.round(b.t_s * rate).astype(int)]
-    err = np.abs(np.degrees((b.device_heading_rad - truth + np.pi) % (2 * np.pi) - np.pi))
-    return float(err[(b.t_s > 24.0) & (b.t_s < 31.0)].max()), float(err[b.t_s > 31.0].max())
+    ts, err = _device_y_error_deg(t, body, gyro)
+    return float(err[(ts > 24.0) & (ts < 31.0)].max()), float(err[ts > 31.0].max())
 
 
 def test_an_axis_taken_through_the_vertical_keeps_its_heading():
@@ -209,19 +216,13 @@ def test_an_axis_taken_through_the_vertical_keeps_its_heading():
     assert soon < 0.3 and later < 0.1
 
 
-def _steep_turn_error_deg() -> np.ndarray:
-    """Device +y held 75° up (steep) and turned about the vertical by 90° at 10–20 s: |heading error|, deg, per row."""
-    rate = 100.0
-    t = np.arange(0.0, 60.0, 1.0 / rate)
+def _steep_turn_error_deg() -> tuple[np.ndarray, np.ndarray]:
+    """Device +y held 75° up (steep) and turned about the vertical by 90° at 10–20 s: (row times, |heading error| deg)."""
+    t = np.arange(0.0, 60.0, 0.01)
     yaw = np.radians(90.0) * np.clip((t - 10.0) / 10.0, 0.0, 1.0)
     body = Rotation.from_rotvec(np.column_stack([0 * t, 0 * t, yaw])) * Rotation.from_euler("x", np.radians(75.0))
-    w_world = np.column_stack([0 * t, 0 * t, np.gradient(yaw, t)])
-    gyro = body.inv().apply(w_world)  # the body rate in the device frame
-    acc, mag = body.inv().apply([0.0, 0.0, G0]), body.inv().apply([0.0, 20.0, -40.0])
-    b = replay_heading((t, acc), (t, gyro), (t, mag), config=ProviderConfig(axis_device=(0.0, 1.0, 0.0)))
-    y = body.apply([0.0, 1.0, 0.0])
-    truth = np.arctan2(y[:, 0], y[:, 1])[np.round(b.t_s * rate).astype(int)]
-    return b.t_s, np.abs(np.degrees((b.device_heading_rad - truth + np.pi) % (2 * np.pi) - np.pi))
+    gyro = body.inv().apply(np.column_stack([0 * t, 0 * t, np.gradient(yaw, t)]))  # the body rate, device frame
+    return _device_y_error_deg(t, body, gyro)
 
 
 def test_a_steep_axis_takes_its_north_from_the_compass_and_turns_right():

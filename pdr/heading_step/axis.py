@@ -89,7 +89,8 @@ def unit_axis(i):
 def level_turn(ux, uy, uz, ax, ay, az, was_steep):
     """(i, angle): a steep axis ``a``'s most level device axis ``i`` and the angle from it to ``a`` about up.
 
-    ``i``: 1, 2, 3 for device x, y, z (the one at most 35.3° from level); (0, 0) when ``a`` is not steep: steep above :data:`STEEP_SIN`, and level again below :data:`LEVEL_SIN`.
+    ``i``: 1, 2, 3 for device x, y, z (the one at most 35.3° from level); (0, 0) when ``a`` is not steep.
+    Steep above :data:`STEEP_SIN`, and level again below :data:`LEVEL_SIN`.
     """
     if abs(ux * ax + uy * ay + uz * az) <= (LEVEL_SIN if was_steep else STEEP_SIN):
         return 0, 0.0

@@ -433,13 +433,9 @@ def _magnetometer(p, st, rf, k, t, x, y, z):
         # east = m × up (unnormalised), north = up × east; azimuth of the tracked axis
         ex, ey, ez = y * uz - z * uy, z * ux - x * uz, x * uy - y * ux
         nx, ny, nz = uy * ez - uz * ey, uz * ex - ux * ez, ux * ey - uy * ex
-        ir = int(st[O_CO + CO_R_REF])
-        if ir != 0:  # a steep axis: the azimuth of its level device axis and the gyroscope's angle to it (axis_turned)
-            ax, ay, az = unit_axis(ir)
-            comp = math.atan2(ex * ax + ey * ay + ez * az, nx * ax + ny * ay + nz * az) + st[O_CO + CO_T_REF]
-        else:
-            ax, ay, az = tracked_axis(p, uy)
-            comp = math.atan2(ex * ax + ey * ay + ez * az, nx * ax + ny * ay + nz * az)
+        ir = int(st[O_CO + CO_R_REF])  # a steep axis: its level device axis's azimuth and the angle to it (axis_turned)
+        ax, ay, az = unit_axis(ir) if ir != 0 else tracked_axis(p, uy)
+        comp = math.atan2(ex * ax + ey * ay + ez * az, nx * ax + ny * ay + nz * az) + st[O_CO + CO_T_REF]
         ok = ok and comp == comp
     st[O_CO + CO_N_MAG] += 1.0
     st[O_CO + CO_TOT_MAG] += 1.0
