@@ -259,3 +259,72 @@ def test_smoother_matches_the_matrix_rts():
     assert np.allclose(fx, np.array(sx), atol=1e-10)
     assert np.allclose(fp[:, 0], np.array(sp)[:, 0, 0], atol=1e-12)
     assert np.allclose(fp[:, 1], np.array(sp)[:, 0, 1], atol=1e-12)
+
+
+def test_smoother_with_the_drift_state_matches_the_matrix_rts():
+    """Three states ``[ψ, b, s]`` (the drift per radian turned) against the textbook matrix RTS with ``F = [[1, −dt, −Δρ], …]``."""
+    rng = np.random.default_rng(11)
+    k = 50
+    dt = rng.uniform(0.4, 0.6, k)
+    rho = rng.uniform(0.0, 3.0, k)
+    xs = rng.normal(0, 0.3, (k, 3))
+    mats = []
+    for _ in range(k):
+        a = rng.normal(0, 1, (3, 3)) * np.array([0.3, 0.01, 0.001])[:, None]
+        mats.append(a @ a.T + np.diag([1e-3, 1e-6, 1e-8]))
+    pack = lambda m: np.array([m[0, 0], m[0, 1], m[0, 2], m[1, 1], m[1, 2], m[2, 2]])  # noqa: E731
+    ps = np.array([pack(m) for m in mats])
+    xp = xs + rng.normal(0, 0.05, (k, 3))
+    pp = np.array([pack(m * 1.3 + np.diag([1e-4, 1e-7, 1e-9])) for m in mats])
+    fx, fp = rts_smooth(xs, ps, xp, pp, dt, rho)
+    m = lambda p: np.array([[p[0], p[1], p[2]], [p[1], p[3], p[4]], [p[2], p[4], p[5]]])  # noqa: E731
+    sx, sp = [xs[-1]], [m(ps[-1])]
+    for i in range(k - 2, -1, -1):
+        f = np.array([[1.0, -dt[i + 1], -rho[i + 1]], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+        cc = m(ps[i]) @ f.T @ np.linalg.inv(m(pp[i + 1]))
+        sx.insert(0, xs[i] + cc @ (sx[0] - xp[i + 1]))
+        sp.insert(0, m(ps[i]) + cc @ (sp[0] - m(pp[i + 1])) @ cc.T)
+    assert np.allclose(fx, np.array(sx), rtol=1e-7, atol=1e-10)
+    assert np.allclose(fp, np.array([pack(a) for a in sp]), rtol=1e-6, atol=1e-14)
+    # with no drift state left (its variance 0) the three-state smoother is the two-state one
+    zero = ps.copy(), pp.copy()
+    for z in zero:
+        z[:, [2, 4, 5]] = 0.0
+    x3, _ = rts_smooth(np.column_stack([xs[:, :2], np.zeros(k)]), zero[0], np.column_stack([xp[:, :2], np.zeros(k)]),
+                       zero[1], dt, rho)
+    x2, _ = rts_smooth(xs[:, :2], zero[0][:, [0, 1, 3]], xp[:, :2], zero[1][:, [0, 1, 3]], dt)
+    assert np.allclose(x3[:, :2], x2, atol=1e-12)
+
+
+def _bias_then_rest_then_magnet(rest_bias_sigma_deg_s):
+    """Slope of the heading error (deg/s) with the gyroscope alone, after a rest that followed 80 s of motion.
+
+    A flat phone sways (±20° about the vertical) with a gyroscope bias of 0.1 °/s while it bounces (not still, the
+    tilt right): the filter learns the bias from the compass. It then rests 20 s (the rest stage learns the bias
+    and corrects the gyroscope), and sways again for 60 s beside a magnet (150 µT: the compass refused).
+    """
+    fs = 50.0
+    t = np.arange(0, 160, 1 / fs)
+    moving = (t < 80) | (t >= 100)
+    tm = np.where(t < 80, t, np.where(t < 100, 80.0, t - 20.0))  # the sway's own clock: it stops for 20 s
+    true = np.radians(30.0 + 20 * np.sin(tm / 9))
+    a, g, m = _flat(true, t, gyro_bias_radps=np.radians(0.1), seed=1, noise_deg=2.0)
+    acc, mag = a[1].copy(), m[1].copy()
+    acc[moving, 2] += 1.0 * np.sin(2 * np.pi * 1.5 * t[moving])
+    mag[t >= 100] += [150.0, 0.0, 0.0]
+    cfg = ProviderConfig(reorder_window_s=0.0, fusion=FusionConfig(smooth=False, rest_bias_sigma_deg_s=rest_bias_sigma_deg_s))
+    b = replay_heading((t, acc), g, mag=(t, mag), config=cfg, smooth=False)
+    e, sel = _err(b, true, t), b.t_s > 101
+    assert b.disturbed[b.t_s > 101].mean() > 0.9  # the gyroscope alone
+    return float(np.polyfit(b.t_s[sel], e[sel], 1)[0])
+
+
+def test_the_rest_stages_bias_is_handed_to_the_filter():
+    """The filter's bias is what the corrected gyroscope still has: a rest that corrects the gyroscope moves it too.
+
+    Not handed over, the bias the filter learnt in motion is taken off a second time after the rest stage has
+    taken it off the gyroscope: 0.044 °/s of the 0.1 °/s come back. Handed over (moved by the
+    rest stage's change, then measured 0), the gyroscope alone drifts by 0.0005 °/s.
+    """
+    assert abs(_bias_then_rest_then_magnet(0.03)) < 0.01
+    assert abs(_bias_then_rest_then_magnet(0.0)) > 0.03

@@ -329,36 +329,50 @@ def test_scalar_walking_axis_matches_frames():
     assert np.abs(vec - sca).max() < 1e-12
 
 
-@pytest.mark.parametrize("b0_deg_s", [0.0, 0.25])
-def test_heading_filter_matches_filterpy_step_by_step(b0_deg_s):
+@pytest.mark.parametrize(("b0_deg_s", "s0_deg_per_rad"), [(0.0, 0.0), (0.25, 0.0), (0.0, 0.02)])
+def test_heading_filter_matches_filterpy_step_by_step(b0_deg_s, s0_deg_per_rad):
+    """Predict, compass update and the rest stage's word on the bias, against filterpy's matrix filter.
+
+    ``x = [ψ, b, s]``, ``F = [[1, −dt, −Δρ], [0, 1, 0], [0, 0, 1]]`` with a random turn ``Δρ`` per node;
+    with the drift state's prior 0 the filter is the two-state one (``s`` and its covariances stay 0).
+    """
     from filterpy.kalman import KalmanFilter
 
-    cfg = FusionConfig(gate_sigma=1e6, gyro_bias_deg_s=b0_deg_s)  # b0: the bias's prior mean (a profile's)
+    cfg = FusionConfig(gate_sigma=1e6, gyro_bias_deg_s=b0_deg_s, rest_bias_sigma_deg_s=0.02,
+                       initial_turn_drift_sigma_deg_per_rad=s0_deg_per_rad)  # b0: the bias's prior mean (a profile's)
     hf = HeadingFilter(cfg)
     b0 = np.radians(b0_deg_s)
     assert hf.b == pytest.approx(b0, abs=1e-15)
     rng = np.random.default_rng(7)
     dt = 0.5
-    kf = KalmanFilter(dim_x=2, dim_z=1)
-    kf.F = np.array([[1.0, -dt], [0.0, 1.0]])
-    kf.H = np.array([[1.0, 0.0]])
-    kf.Q = np.diag([hf.q_h * dt, hf.q_b * dt])
-    kf.B = np.array([[1.0], [0.0]])
+    kf = KalmanFilter(dim_x=3, dim_z=1)
+    kf.H = np.array([[1.0, 0.0, 0.0]])
+    kf.Q = np.diag([hf.q_h * dt, hf.q_b * dt, 0.0])
+    kf.B = np.array([[1.0], [0.0], [0.0]])
     first = True
-    for _ in range(200):
-        du = rng.normal(0, 0.05)
+    for i in range(200):
+        du, rho = rng.normal(0, 0.05), rng.uniform(0.0, 3.0)
         z, r = rng.normal(0.3, 0.2), rng.uniform(0.01, 0.3)
-        hf.predict(du, dt)
+        hf.predict(du, dt, turned_rad=rho)
+        kf.F = np.array([[1.0, -dt, -rho], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
         kf.predict(u=np.array([[du]]))
         hf.update(z, r, dt)
-        if first:  # the first fix sets the state (no look-ahead): x0 = [z, b0], P0 = diag(R, σ_b0²)
-            kf.x = np.array([[z], [b0]])
-            kf.P = np.diag([r, hf.p11_0])
+        if first:  # the first fix sets the state (no look-ahead): x0 = [z, b0, 0], P0 = diag(R, σ_b0², σ_s0²)
+            kf.x = np.array([[z], [b0], [0.0]])
+            kf.P = np.diag([r, hf.p11_0, np.radians(s0_deg_per_rad) ** 2])
             first = False
         else:
             kf.update(np.array([[z]]), R=np.array([[r]]))
-        assert hf.psi == pytest.approx(kf.x[0, 0], abs=1e-12) and hf.b == pytest.approx(kf.x[1, 0], abs=1e-12)
-        assert [hf.p00, hf.p01, hf.p11] == pytest.approx([kf.P[0, 0], kf.P[0, 1], kf.P[1, 1]], abs=1e-12)
+        if i % 17 == 5:  # the rest stage moved the bias: b moves by the shift, then is measured 0
+            shift = rng.normal(0, 0.002)
+            hf.rest(shift)
+            kf.x[1, 0] += shift
+            kf.update(np.array([[0.0]]), R=np.array([[np.radians(0.02) ** 2]]), H=np.array([[0.0, 1.0, 0.0]]))
+        assert [hf.psi, hf.b, hf.s] == pytest.approx(kf.x[:, 0], abs=1e-12)
+        assert [hf.p00, hf.p01, hf.p02, hf.p11, hf.p12, hf.p22] == pytest.approx(
+            [kf.P[0, 0], kf.P[0, 1], kf.P[0, 2], kf.P[1, 1], kf.P[1, 2], kf.P[2, 2]], abs=1e-12)
+    if s0_deg_per_rad == 0.0:
+        assert hf.s == hf.p02 == hf.p12 == hf.p22 == 0.0
 
 
 @pytest.mark.parametrize("phase_s", [0.0, 0.1, 0.45, 0.8])

@@ -204,11 +204,11 @@ def _smooth_sessions(step, rows: np.ndarray, nodes: np.ndarray, heading: np.ndar
         n_closed = nd.shape[0]
         if n_closed <= 1:
             continue
-        xs = nd[:, [step.N_PSI, step.N_B]]
-        ps = nd[:, step.N_P00:step.N_P11 + 1]
-        xp = nd[:, [step.N_PSI_P, step.N_B_P]]
-        pp = nd[:, step.N_P00_P:step.N_P11_P + 1]
-        xs_s, _ = rts_smooth(xs, ps, xp, pp, np.full(n_closed, dt))
+        xs = nd[:, [step.N_PSI, step.N_B, step.N_S]]
+        ps = nd[:, [step.N_P00, step.N_P01, step.N_P02, step.N_P11, step.N_P12, step.N_P22]]
+        xp = nd[:, [step.N_PSI_P, step.N_B_P, step.N_S_P]]
+        pp = nd[:, [step.N_P00_P, step.N_P01_P, step.N_P02_P, step.N_P11_P, step.N_P12_P, step.N_P22_P]]
+        xs_s, _ = rts_smooth(xs, ps, xp, pp, np.full(n_closed, dt), nd[:, step.N_RHO])
         g_end = nd[:, step.N_G_END]
         corr = xs_s[:, 0] - g_end
         init = nd[:, step.N_INIT] != 0.0

@@ -6,15 +6,23 @@ heading accurately over a minute but knows no north. This filter takes the
 turns from the gyroscope and the north from the compass, and ignores the
 compass where the field is visibly disturbed (:func:`pdr.heading_step.check_update`).
 
-State (per filter node, every ``dt_s``): ``x = [ψ, b]``, the heading of the
-tracked axis (radians, clockwise from the compass's north, unwrapped) and the
-bias of its gyroscope heading rate (rad/s).
+State (per filter node, every ``dt_s``): ``x = [ψ, b, s]``, the heading of the
+tracked axis (radians, clockwise from the compass's north, unwrapped), the
+bias of its gyroscope heading rate (rad/s) and the heading's drift per radian
+the phone turns about any axis (rad/rad: a gyroscope's scale and misalignment
+errors, rectified by a fast rotation; :attr:`FusionConfig.initial_turn_drift_sigma_deg_per_rad`,
+with prior σ 0 the filter is the two-state one exactly).
 
-- Predict: ``ψ ← ψ + Δu − b·dt`` with ``Δu`` the axis's azimuth change from the
+- Predict: ``ψ ← ψ + Δu − b·dt − s·Δρ`` with ``Δu`` the axis's azimuth change from the
   gyroscope over the interval (:class:`pdr.heading.provider` computes it by exact
-  kinematics); ``F = [[1, −dt], [0, 1]]``, ``Q = diag(σ_ψ² dt, σ_b² dt)``.
+  kinematics) and ``Δρ = ∫|ω| dt``; ``F = [[1, −dt, −Δρ], [0, 1, 0], [0, 0, 1]]``,
+  ``Q = diag(σ_ψ² dt, σ_b² dt, 0)``.
+- Rest: when the gyroscope's rest stage moves its bias, ``b`` (what the corrected gyroscope
+  still has) moves by as much about up and is measured 0 (``H = [0, 1, 0]``,
+  :attr:`FusionConfig.rest_bias_sigma_deg_s`), so a bias learnt at rest is not unlearnt by a
+  compass that drifts in motion, and a fast rotation's drift goes to ``s``, not to ``b``.
 - Update: ``z`` = circular mean of (compass − gyro integral) over the accepted
-  samples of the interval, referred to its end; ``H = [1, 0]``,
+  samples of the interval, referred to its end; ``H = [1, 0, 0]``,
   ``R = σ_c² / (f R̄²)`` with ``f`` the accepted fraction and ``R̄`` the mean
   resultant length (how well the samples agree). The innovation is wrapped to
   [−π, π) and gated at ``gate_sigma`` standard deviations; after
@@ -24,8 +32,8 @@ bias of its gyroscope heading rate (rad/s).
 - Offline, :func:`rts_smooth` (Rauch–Tung–Striebel) runs backwards over the
   nodes, so the north found later in the walk also corrects its start.
 
-The two-state filter is written out in plain floats, equation by equation, in the
-compiled heading step (:func:`pdr.heading_step.kf_predict`, :func:`~pdr.heading_step.kf_update`);
+The filter is written out in plain floats, equation by equation, in the compiled heading step
+(:func:`pdr.heading_step.kf_predict`, :func:`~pdr.heading_step.kf_update`, :func:`~pdr.heading_step.kf_rest`);
 ``tests/test_provider.py`` checks it step by step against ``filterpy.kalman.KalmanFilter`` and
 ``tests/test_fusion.py`` the smoother against the matrix RTS.
 
@@ -123,6 +131,16 @@ class FusionConfig:
         field-turn check is as always; a magnet beside the phone still fails the wide bands. 0: the
         bands as they are from the start. None (the default): :attr:`start_wide_bands`, 20 s for the
         smoothed batch and 0 for the causal filter.
+    rest_bias_sigma_deg_s : float
+        When the gyroscope's rest stage moves its bias, the filter's residual bias moves by as much
+        (about up) and is then measured as 0 with this standard deviation, deg/s: after a rest the
+        filter knows the bias as well as the rest stage does. 0 (the default): not taken (the
+        residual keeps its own uncertainty). Skipped while a walker's profile's prior is in force.
+    initial_turn_drift_sigma_deg_per_rad : float
+        Prior standard deviation of the heading's drift per radian the phone turns (about any axis),
+        deg/rad: a third state of the filter, told apart from the bias by how fast the phone turns
+        (a gyroscope's scale and misalignment errors, rectified by a fast rotation, drift the heading
+        while it turns and not at rest). 0 (the default): no such state.
     accuracy_scale : float
         ``accuracy_deg`` = this × the filter's own 1-σ. The filter's σ (its process and compass
         noises are set for robustness, not to be believed) overstates the error: on the 13 BROAD
@@ -151,6 +169,8 @@ class FusionConfig:
     field_turn_max_deg: float = 10.0
     field_turn_tau_s: float = 1.0
     start_wide_bands_s: float | None = None
+    rest_bias_sigma_deg_s: float = 0.0
+    initial_turn_drift_sigma_deg_per_rad: float = 0.0
     accuracy_scale: float = 0.38
 
     def __post_init__(self) -> None:
@@ -165,6 +185,8 @@ class FusionConfig:
         if self.start_wide_bands_s is not None:
             object.__setattr__(self, "start_wide_bands_s",
                                finite_within(self.start_wide_bands_s, "start_wide_bands_s", "fusion", 0.0, 3600.0, " s"))
+        for name in ("rest_bias_sigma_deg_s", "initial_turn_drift_sigma_deg_per_rad"):
+            object.__setattr__(self, name, finite_within(getattr(self, name), name, "fusion", 0.0, 10.0, " deg/s"))
         for name in ("dt_s", "sigma_compass_deg", "gate_sigma", "accuracy_scale"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"fusion.{name}: expected > 0, found {getattr(self, name)}")
@@ -231,42 +253,52 @@ def with_phone_gyro(config: FusionConfig, gyro_bias_deg_s: float, gyro_scale: fl
     return dataclasses.replace(config, **changes) if changes else config
 
 
-def rts_smooth(xs: np.ndarray, ps: np.ndarray, xp: np.ndarray, pp: np.ndarray, dt: np.ndarray):
+def rts_smooth(xs: np.ndarray, ps: np.ndarray, xp: np.ndarray, pp: np.ndarray, dt: np.ndarray,
+               turned_rad: np.ndarray | None = None):
     """Rauch–Tung–Striebel smoother over filter nodes, with the forward pass's own priors.
 
     Parameters
     ----------
-    xs, ps : (K, 2), (K, 3)
-        Posterior states ``[ψ, b]`` and covariances ``(P00, P01, P11)`` per node.
-    xp, pp : (K, 2), (K, 3)
+    xs, ps : (K, 2), (K, 3) or (K, 3), (K, 6)
+        Posterior states ``[ψ, b]`` and covariances ``(P00, P01, P11)`` per node; with the drift
+        per radian turned, ``[ψ, b, s]`` and ``(P00, P01, P02, P11, P12, P22)``.
+    xp, pp : the same shapes
         Priors (after predict, before update) per node.
     dt : (K,) float
         Node intervals, s.
+    turned_rad : (K,) float, optional
+        Radians the phone turned in each node (the drift state's input); None: 0.
 
     Returns
     -------
-    (K, 2), (K, 3)
-        Smoothed states and covariances.
+    Smoothed states and covariances, in the shapes given.
 
     Notes
     -----
     ``C_k = P_k F_k+1' (P⁻_k+1)⁻¹``; ``x̂_k = x_k + C_k (x̂_k+1 − x⁻_k+1)``;
-    ``P̂_k = P_k + C_k (P̂_k+1 − P⁻_k+1) C_k'`` (2 × 2, compiled: :func:`pdr.heading_step.rts_run`).
+    ``P̂_k = P_k + C_k (P̂_k+1 − P⁻_k+1) C_k'``, ``F = [[1, −dt, −Δρ], [0, 1, 0], [0, 0, 1]]``
+    (compiled: :func:`pdr.heading_step.rts_run`; two states are the three with no drift state).
     """
     from pdr import heading_step as step  # the compiled backward pass
 
     f = [np.ascontiguousarray(a, dtype=np.float64) for a in (xs, ps, xp, pp)]
-    dt = np.ascontiguousarray(np.broadcast_to(np.asarray(dt, dtype=np.float64), (f[0].shape[0],)))
+    two = f[0].shape[1] == 2
+    if two:  # [ψ, b] as [ψ, b, 0]; (P00, P01, P11) as (P00, P01, 0, P11, 0, 0)
+        f = [np.column_stack([a, np.zeros(len(a))]) if i % 2 == 0 else
+             np.column_stack([a[:, 0], a[:, 1], np.zeros(len(a)), a[:, 2], np.zeros((len(a), 2))]) for i, a in enumerate(f)]
+    k = f[0].shape[0]
+    dt = np.ascontiguousarray(np.broadcast_to(np.asarray(dt, dtype=np.float64), (k,)))
+    rho = np.zeros(k) if turned_rad is None else np.ascontiguousarray(np.broadcast_to(np.asarray(turned_rad, dtype=np.float64), (k,)))
     sx, sp = np.empty_like(f[0]), np.empty_like(f[1])
-    step.rts_run(*f, dt, sx, sp)
-    return sx, sp
+    step.rts_run(*f, dt, rho, sx, sp)
+    return (sx[:, :2], sp[:, [0, 1, 3]]) if two else (sx, sp)
 
 
 class HeadingFilter:
-    """The causal heading Kalman filter over ``x = [ψ, b]``, one node at a time (filterpy style).
+    """The causal heading Kalman filter over ``x = [ψ, b, s]``, one node at a time (filterpy style).
 
-    The two-state model of the module docstring; the maths is the heading step's
-    (:func:`pdr.heading_step.kf_predict`, :func:`~pdr.heading_step.kf_update`, compiled), which the
+    The model of the module docstring; the maths is the heading step's (:func:`pdr.heading_step.kf_predict`,
+    :func:`~pdr.heading_step.kf_update`, :func:`~pdr.heading_step.kf_rest`, compiled), which the
     provider and the batch replay run at every node: :meth:`predict` with the gyroscope's heading
     change over a node interval, then :meth:`update` with the compass measurement of that
     interval (or no update when the field was disturbed there). No look-ahead: the filter starts
@@ -279,8 +311,10 @@ class HeadingFilter:
         Heading of the walking axis, rad, clockwise from the compass's north, unwrapped.
     b : float
         Gyro heading-rate bias, rad/s.
-    p00, p01, p11 : float
-        Covariance ``P`` (rad², rad²/s, rad²/s²).
+    s : float
+        Heading drift per radian turned, rad/rad.
+    p00, p01, p11, p02, p12, p22 : float
+        Covariance ``P`` (rad², rad²/s, rad²/s², rad², rad²/s, 1).
     initialized : bool
         A compass measurement has fixed the north.
     used : bool
@@ -296,7 +330,8 @@ class HeadingFilter:
         self._step = step
         self._par = step.set_filter(step.new_par(), cfg.sigma_heading_deg_per_sqrt_s, cfg.sigma_bias_deg_s_per_sqrt_s,
                                     cfg.gate_sigma, cfg.reset_after_s, cfg.initial_bias_sigma_deg_s,
-                                    cfg.prior_bias_deg_s)
+                                    cfg.prior_bias_deg_s, cfg.rest_bias_sigma_deg_s,
+                                    cfg.initial_turn_drift_sigma_deg_per_rad)
         self.q_h, self.q_b = float(self._par[step.P_KF_QH]), float(self._par[step.P_KF_QB])
         self.g2, self.reset_after_s = float(self._par[step.P_KF_G2]), float(self._par[step.P_KF_RESET])
         self.p11_0 = float(self._par[step.P_KF_P11_0])
@@ -315,10 +350,14 @@ class HeadingFilter:
     p00 = property(lambda self: self._get(self._step.KF_P00), doc="P00, rad².")
     p01 = property(lambda self: self._get(self._step.KF_P01), doc="P01, rad²/s.")
     p11 = property(lambda self: self._get(self._step.KF_P11), doc="P11, rad²/s².")
+    s = property(lambda self: self._get(self._step.KF_S), doc="Heading drift per radian turned, rad/rad.")
+    p02 = property(lambda self: self._get(self._step.KF_P02), doc="P02, rad².")
+    p12 = property(lambda self: self._get(self._step.KF_P12), doc="P12, rad²/s.")
+    p22 = property(lambda self: self._get(self._step.KF_P22), doc="P22 (rad/rad)².")
     initialized = property(lambda self: bool(self.state[self._step.KF_INIT]), doc="North fixed.")
     used = property(lambda self: bool(self.state[self._step.KF_USED]), doc="The last update took its measurement.")
 
-    def predict(self, du_rad: float, dt_s: float, extra_var_rad2: float = 0.0) -> None:
+    def predict(self, du_rad: float, dt_s: float, extra_var_rad2: float = 0.0, turned_rad: float = 0.0) -> None:
         """Propagate over one interval: ``x = F x + B u``, ``P = F P F' + Q``.
 
         Parameters
@@ -329,8 +368,11 @@ class HeadingFilter:
             Interval length, s.
         extra_var_rad2 : float
             Heading variance added on top of ``Q`` (tumbling: :attr:`FusionConfig.tumble_sigma_per_rad`), rad².
+        turned_rad : float
+            Radians the phone turned over the interval (about any axis), for the drift per radian turned.
         """
-        self._step.kf_predict(self._par, self.state, 0, float(du_rad), float(dt_s), float(extra_var_rad2))
+        self._step.kf_predict(self._par, self.state, 0, float(du_rad), float(dt_s), float(extra_var_rad2),
+                              float(turned_rad))
 
     def update(self, z_rad: float, r_rad2: float, dt_s: float) -> bool:
         """Take one compass measurement ``z`` (rad) of variance ``R`` (rad²); ``dt_s`` = the interval.
@@ -345,6 +387,14 @@ class HeadingFilter:
             The measurement was used.
         """
         return bool(self._step.kf_update(self._par, self.state, 0, float(z_rad), float(r_rad2), float(dt_s)))
+
+    def rest(self, shift_rad_s: float) -> None:
+        """The rest stage moved the gyroscope's bias (the heading rate changed by ``shift_rad_s``): ``b`` too, then measured 0.
+
+        ``b`` moves by ``shift_rad_s``, then is measured 0 with variance
+        :attr:`FusionConfig.rest_bias_sigma_deg_s` squared (``H = [0, 1, 0]``).
+        """
+        self._step.kf_rest(self._par, self.state, 0, float(shift_rad_s))
 
     def no_update(self) -> None:
         """An interval without a usable measurement (disturbed field, no samples)."""

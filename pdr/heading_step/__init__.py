@@ -11,7 +11,8 @@ scalars (``@njit(cache=True)``, no Python objects inside), in the order an event
 4. **compass and field check**: ``m_cal = S (m_raw − h)``, the azimuth of the walking axis
    (:func:`pdr.frames.walking_axis_device`) about the tilt's up, strength and dip against the
    model's or the running medians (:func:`check_update`, :func:`check_close`);
-5. **heading filter** (:class:`pdr.heading.fusion.HeadingFilter`): the two-state Kalman filter at nodes
+5. **heading filter** (:class:`pdr.heading.fusion.HeadingFilter`): the Kalman filter (heading, bias, drift per
+   radian turned) at nodes
    every ``fusion.dt_s``, between nodes the heading follows the gyroscope;
 6. **intake**: the reorder buffer (``reorder_window_s``), late samples, strays and sessions.
 
@@ -49,6 +50,7 @@ from pdr.heading_step.filter import (
     check_update,
     kf_predict,
     kf_reset,
+    kf_rest,
     kf_update,
     rts_run,
 )
@@ -132,9 +134,13 @@ from pdr.heading_step.layout import (
     KF_INIT,
     KF_P00,
     KF_P01,
+    KF_P02,
     KF_P11,
+    KF_P12,
+    KF_P22,
     KF_PSI,
     KF_REFUSED,
+    KF_S,
     KF_USED,
     MAG,
     MAG_UNCAL,
@@ -158,15 +164,24 @@ from pdr.heading_step.layout import (
     N_P00_P,
     N_P01,
     N_P01_P,
+    N_P02,
+    N_P02_P,
     N_P11,
     N_P11_P,
+    N_P12,
+    N_P12_P,
+    N_P22,
+    N_P22_P,
     N_PAR,
     N_PSI,
     N_PSI_P,
     N_RF,
+    N_RHO,
     N_ROW,
     N_RP,
     N_RUNNING,
+    N_S,
+    N_S_P,
     N_SESSION,
     N_ST,
     N_T_END,
@@ -348,9 +363,9 @@ __all__ = [
     "CO_SESSION", "CO_SN", "CO_SN_ALL", "CO_T0", "CO_T_FIX", "CO_TOT_MAG", "CO_TOT_OK", "CO_TUMBLE", "CO_T_NODE", "CO_WL",
     "DIP_BINS", "DIP_BIN_DEG", "FIRST_GUESS_VAR", "G0_MPS2", "GYRO", "IN_JUMP", "IN_LATE", "IN_NEWEST",
     "IN_N_JUMP", "IN_QH", "IN_QN", "IN_RELEASED", "IN_REST", "IN_SESSIONS", "IN_STRAYS", "IN_WORK", "KF_B", "KF_B0",
-    "KF_INIT", "KF_P00", "KF_P01", "KF_P11", "KF_PSI", "KF_REFUSED", "KF_USED", "MAG", "MAG_UNCAL",
+    "KF_INIT", "KF_P00", "KF_P01", "KF_P02", "KF_P11", "KF_P12", "KF_P22", "KF_PSI", "KF_S", "KF_REFUSED", "KF_USED", "MAG", "MAG_UNCAL",
     "MIN_START_ACC_MPS2", "MODEL_FIT_MIN", "N_B", "N_BI", "N_BINS", "N_B_P", "N_CK", "N_CO", "N_ESTIMATE", "N_EXTRA", "N_G_END", "N_HEAD",
-    "N_IN", "N_INIT", "N_KF", "N_NODE", "N_P00", "N_P00_P", "N_P01", "N_P01_P", "N_P11", "N_P11_P", "N_PAR",
+    "N_IN", "N_INIT", "N_KF", "N_NODE", "N_P00", "N_P00_P", "N_P01", "N_P01_P", "N_P11", "N_P11_P", "N_P02", "N_P02_P", "N_P12", "N_P12_P", "N_P22", "N_P22_P", "N_RHO", "N_S", "N_S_P", "N_PAR",
     "N_PSI", "N_PSI_P", "N_RF", "N_ROW", "N_RP", "N_RUNNING", "N_SESSION", "N_ST", "N_TL", "N_T_END",
     "N_USED", "OUT_SLACK", "O_BI", "O_CK", "O_CO", "O_IN", "O_KF", "O_RF", "O_TL", "PACKAGE_STAMP", "PO_RF",
     "P_ACC_SCALE", "P_ALL_ROWS", "P_AXIS", "P_AXIS_ON", "P_BIAS_ACC", "P_BIAS_MIN_S", "P_BIAS_ON", "P_BIAS_RATE2",
@@ -369,7 +384,7 @@ __all__ = [
     "TL_READY", "TL_S", "TL_TURN", "TL_T_ACC", "TL_T_GYRO", "TL_W2", "TOTAL_BINS", "TOTAL_BIN_UT", "TWO_PI",
     "axis_turn", "axis_turn_rows", "axis_turned", "batch_run", "bias_correct", "bias_reset", "check_close",
     "check_reset", "check_update", "core_event", "core_reset", "fill", "intake_push", "intake_reset",
-    "kf_predict", "kf_reset", "kf_update", "new_par", "provider_buffer", "provider_call", "provider_call_fixed", "provider_rows", "refine_reset", "refine_update", "rts_run",
+    "kf_predict", "kf_reset", "kf_rest", "kf_update", "new_par", "provider_buffer", "provider_call", "provider_call_fixed", "provider_rows", "refine_reset", "refine_update", "rts_run",
     "set_bias", "set_filter", "set_refine", "set_tilt", "tilt_correct", "tilt_predict", "tilt_reset",
     "tilt_run", "tracked_axis", "walk_axis_yz",
 ]

@@ -7,7 +7,15 @@ import math
 import numpy as np
 
 from pdr.heading_step.axis import axis_turn, axis_turned, tracked_axis, unit_axis
-from pdr.heading_step.filter import check_close, check_reset, check_update, kf_predict, kf_reset, kf_update
+from pdr.heading_step.filter import (
+    check_close,
+    check_reset,
+    check_update,
+    kf_predict,
+    kf_reset,
+    kf_rest,
+    kf_update,
+)
 from pdr.heading_step.jit import fill, inner
 from pdr.heading_step.layout import (
     ACC,
@@ -42,6 +50,9 @@ from pdr.heading_step.layout import (
     CO_NODE_END,
     CO_NODES_LOGGED,
     CO_R_REF,
+    CO_REST_D,
+    CO_REST_ON,
+    CO_ROT,
     CO_SAW_OS,
     CO_SESSION,
     CO_SN,
@@ -61,8 +72,12 @@ from pdr.heading_step.layout import (
     KF_INIT,
     KF_P00,
     KF_P01,
+    KF_P02,
     KF_P11,
+    KF_P12,
+    KF_P22,
     KF_PSI,
+    KF_S,
     KF_USED,
     MAG,
     MAG_UNCAL,
@@ -71,7 +86,10 @@ from pdr.heading_step.layout import (
     N_INIT,
     N_PSI,
     N_PSI_P,
+    N_RHO,
     N_RUNNING,
+    N_S,
+    N_S_P,
     N_SESSION,
     N_T_END,
     N_USED,
@@ -94,6 +112,8 @@ from pdr.heading_step.layout import (
     P_HC,
     P_HM,
     P_KF_QH,
+    P_KF_REST_R2,
+    P_KF_S0,
     P_MAX_GAP,
     P_MIN_FRAC,
     P_OFF,
@@ -175,10 +195,14 @@ def _close_nodes(p, st, t, nodes):
     dt = p[P_DT]
     while t > st[O_CO + CO_NODE_END]:
         log = int(st[O_CO + CO_NODES_LOGGED])
-        kf_predict(p, st, O_KF, st[O_CO + CO_G] - st[O_CO + CO_G_NODE], dt, p[P_TUMBLE_K2] * st[O_CO + CO_TUMBLE] * st[O_CO + CO_TUMBLE])
+        kf_predict(p, st, O_KF, st[O_CO + CO_G] - st[O_CO + CO_G_NODE], dt,
+                   p[P_TUMBLE_K2] * st[O_CO + CO_TUMBLE] * st[O_CO + CO_TUMBLE], st[O_CO + CO_ROT])
         if log < nodes.shape[0]:
             for i in range(5):
                 nodes[log, N_PSI_P + i] = st[O_KF + KF_PSI + i]
+            for i in range(4):
+                nodes[log, N_S_P + i] = st[O_KF + KF_S + i]
+            nodes[log, N_RHO] = st[O_CO + CO_ROT]
             nodes[log, N_RUNNING] = st[O_CK + CK_RUNNING]
         rel, var, accepted = _node_compass(p, st)
         if var == var:
@@ -189,10 +213,16 @@ def _close_nodes(p, st, t, nodes):
                 st[O_KF + KF_USED] = 0.0
         else:
             st[O_KF + KF_USED] = 0.0
+        if st[O_CO + CO_REST_ON] != 0.0:  # the rest stage moved the gyroscope's bias in this node
+            if st[O_KF + KF_INIT] != 0.0:
+                kf_rest(p, st, O_KF, st[O_CO + CO_REST_D])
+            st[O_CO + CO_REST_D] = st[O_CO + CO_REST_ON] = 0.0
         check_close(p, st, O_CK)
         if log < nodes.shape[0]:
             for i in range(5):
                 nodes[log, N_PSI + i] = st[O_KF + KF_PSI + i]
+            for i in range(4):
+                nodes[log, N_S + i] = st[O_KF + KF_S + i]
             nodes[log, N_INIT], nodes[log, N_USED] = st[O_KF + KF_INIT], st[O_KF + KF_USED]
             nodes[log, N_T_END], nodes[log, N_G_END] = st[O_CO + CO_NODE_END], st[O_CO + CO_G]
             nodes[log, N_SESSION] = st[O_CO + CO_SESSION]
@@ -203,7 +233,7 @@ def _close_nodes(p, st, t, nodes):
         st[O_CO + CO_NODE_END] = st[O_CO + CO_T0] + (st[O_CO + CO_NODE] + 1.0) * dt
         st[O_CO + CO_CS] = st[O_CO + CO_SN] = st[O_CO + CO_CS_ALL] = st[O_CO + CO_SN_ALL] = 0.0
         st[O_CO + CO_N_MAG] = st[O_CO + CO_N_OK] = st[O_CO + CO_N_FIN] = 0.0
-        st[O_CO + CO_TUMBLE] = 0.0
+        st[O_CO + CO_TUMBLE] = st[O_CO + CO_ROT] = 0.0
 
 
 @inner
@@ -229,9 +259,12 @@ def _node_compass(p, st):
 def _estimate(p, st, t, ux, uy, uz, out, r):
     """The estimate after a gyroscope sample, into row ``r`` of ``out`` (``R_*`` columns)."""
     tau = t - st[O_CO + CO_T_NODE]
-    psi = st[O_KF + KF_PSI] + (st[O_CO + CO_G] - st[O_CO + CO_G_NODE]) - st[O_KF + KF_B] * tau + p[P_OFF]
+    rho = st[O_CO + CO_ROT]
+    psi = (st[O_KF + KF_PSI] + (st[O_CO + CO_G] - st[O_CO + CO_G_NODE]) - st[O_KF + KF_B] * tau - st[O_KF + KF_S] * rho
+           + p[P_OFF])
     if st[O_KF + KF_INIT] != 0.0:  # the filter's 1-σ after the last node
-        pv = st[O_KF + KF_P00] - 2.0 * tau * st[O_KF + KF_P01] + tau * tau * st[O_KF + KF_P11] + p[P_KF_QH] * tau
+        pv = (st[O_KF + KF_P00] - 2.0 * tau * st[O_KF + KF_P01] + tau * tau * st[O_KF + KF_P11] + p[P_KF_QH] * tau
+              - 2.0 * rho * st[O_KF + KF_P02] + 2.0 * tau * rho * st[O_KF + KF_P12] + rho * rho * st[O_KF + KF_P22])
     else:  # no north yet (σ 180): the open node's compass so far, as the first fix will take it
         rel, var, _ = _node_compass(p, st)
         if var == var:
@@ -260,18 +293,22 @@ def _estimate(p, st, t, ux, uy, uz, out, r):
 
 
 @inner
+def _up_part(st, dx, dy, dz):
+    """``d·û``: the change of the corrected gyroscope's heading rate when its bias moves by ``d`` (rad/s; 0 with no tilt)."""
+    gx, gy, gz = st[O_TL + TL_GX], st[O_TL + TL_GY], st[O_TL + TL_GZ]
+    g = math.sqrt(gx * gx + gy * gy + gz * gz)
+    return (dx * gx + dy * gy + dz * gz) / g if g > 0.0 else 0.0
+
+
+@inner
 def _hand_over_prior(st, dx, dy, dz):
     """The rest stage moved the gyroscope's bias by ``d`` (device frame, rad/s): that much of the profile's prior is learnt.
 
     The corrected gyroscope's heading rate (``−ω·û``) changes by ``d·û``; the filter's bias and the prior
     in force move by as much, the prior no further than 0 (then the rest stage has learnt all of it).
     """
-    gx, gy, gz = st[O_TL + TL_GX], st[O_TL + TL_GY], st[O_TL + TL_GZ]
-    g = math.sqrt(gx * gx + gy * gy + gz * gz)
-    if not g > 0.0:
-        return
     b0 = st[O_KF + KF_B0]
-    nb0 = b0 + (dx * gx + dy * gy + dz * gz) / g
+    nb0 = b0 + _up_part(st, dx, dy, dz)
     nb0 = nb0 if nb0 * b0 > 0.0 else 0.0
     st[O_KF + KF_B] += nb0 - b0
     st[O_KF + KF_B0] = nb0
@@ -281,8 +318,15 @@ def _hand_over_prior(st, dx, dy, dz):
 def _gyro(p, st, t, x, y, z, out, r):
     """A gyroscope sample: bias, tilt, the axis's turn; True when an estimate row was written."""
     if p[P_BIAS_ON] != 0.0:
-        if st[O_KF + KF_B0] == 0.0:  # no profile's prior in force (the default): the rest stage alone
+        if st[O_KF + KF_B0] == 0.0 and p[P_KF_REST_R2] == 0.0:  # no profile's prior in force (the default): the rest stage alone
             x, y, z = bias_correct(p, st, O_BI, t, x, y, z)
+        elif st[O_KF + KF_B0] == 0.0:  # the rest stage's bias also tells the filter's residual (at the node's close)
+            bx, by, bz = st[O_BI + BI_BX], st[O_BI + BI_BY], st[O_BI + BI_BZ]
+            x, y, z = bias_correct(p, st, O_BI, t, x, y, z)
+            if st[O_TL + TL_READY] != 0.0 and (
+                    st[O_BI + BI_BX] != bx or st[O_BI + BI_BY] != by or st[O_BI + BI_BZ] != bz):
+                st[O_CO + CO_REST_D] += _up_part(st, st[O_BI + BI_BX] - bx, st[O_BI + BI_BY] - by, st[O_BI + BI_BZ] - bz)
+                st[O_CO + CO_REST_ON] = 1.0
         else:
             bx, by, bz = st[O_BI + BI_BX], st[O_BI + BI_BY], st[O_BI + BI_BZ]
             x, y, z = bias_correct(p, st, O_BI, t, x, y, z)
@@ -311,6 +355,8 @@ def _gyro(p, st, t, x, y, z, out, r):
         st[O_CO + CO_A1], st[O_CO + CO_A1 + 1], st[O_CO + CO_A1 + 2] = tracked_axis(p, uy)  # not steep yet (reset)
     else:
         st[O_CO + CO_G] += p[P_TURN_SCALE] * axis_turned(p, st, px, py, pz, ux, uy, uz)
+        if p[P_KF_S0] > 0.0:  # the radians turned, for the filter's drift per radian turned
+            st[O_CO + CO_ROT] += math.sqrt(x * x + y * y + z * z) * dt
         if p[P_TUMBLE_K2] > 0.0:
             wv = x * px + y * py + z * pz
             wh = math.sqrt(max(x * x + y * y + z * z - wv * wv, 0.0))  # rate about horizontal axes

@@ -25,9 +25,13 @@ from pdr.heading_step.layout import (
     KF_INIT,
     KF_P00,
     KF_P01,
+    KF_P02,
     KF_P11,
+    KF_P12,
+    KF_P22,
     KF_PSI,
     KF_REFUSED,
+    KF_S,
     KF_USED,
     MODEL_FIT_MIN,
     N_CK,
@@ -46,6 +50,8 @@ from pdr.heading_step.layout import (
     P_KF_QB,
     P_KF_QH,
     P_KF_RESET,
+    P_KF_REST_R2,
+    P_KF_S0,
     TOTAL_BIN_UT,
     TOTAL_BINS,
 )
@@ -142,29 +148,56 @@ def check_close(p, s, o):
 # === 5. heading filter ==========================================================================
 @pyjit
 def kf_reset(p, s, o):
-    """Uninitialised: no north, the bias at its prior mean ``b0``, ``P = diag(π², σ_b0²)``."""
+    """Uninitialised: no north, the bias at its prior mean ``b0``, ``P = diag(π², σ_b0², σ_s0²)``."""
     fill(s, o, o + N_KF, 0.0)
     s[o + KF_B] = s[o + KF_B0] = p[P_KF_B0]
-    s[o + KF_P00], s[o + KF_P11] = math.pi * math.pi, p[P_KF_P11_0]
+    s[o + KF_P00], s[o + KF_P11], s[o + KF_P22] = math.pi * math.pi, p[P_KF_P11_0], p[P_KF_S0]
 
 
 @pyjit
-def kf_predict(p, s, o, du, dt, extra):
-    """``x = F x + B u`` with ``F = [[1, −dt], [0, 1]]``, ``B u = [Δu, 0]``; ``P = F P F' + Q``."""
-    s[o + KF_PSI] = s[o + KF_PSI] + du - s[o + KF_B] * dt
+def kf_predict(p, s, o, du, dt, extra, drho):
+    """``x = F x + B u`` with ``F = [[1, −dt, −Δρ], [0, 1, 0], [0, 0, 1]]``, ``B u = [Δu, 0, 0]``; ``P = F P F' + Q``.
+
+    ``x = [ψ, b, s]``: the heading, the gyroscope's residual yaw bias, and the heading's drift per
+    radian turned (``Δρ``: the radians the phone turned over the interval, about any axis).
+    """
+    s[o + KF_PSI] = s[o + KF_PSI] + du - s[o + KF_B] * dt - s[o + KF_S] * drho
     p00, p01, p11 = s[o + KF_P00], s[o + KF_P01], s[o + KF_P11]
-    # Q = diag(q_h dt, q_b dt), plus the tumbling variance on the heading
-    s[o + KF_P00] = p00 - 2.0 * dt * p01 + dt * dt * p11 + p[P_KF_QH] * dt + extra
-    s[o + KF_P01] = p01 - dt * p11
+    p02, p12, p22 = s[o + KF_P02], s[o + KF_P12], s[o + KF_P22]
+    # Q = diag(q_h dt, q_b dt, 0), plus the tumbling variance on the heading
+    s[o + KF_P00] = (p00 - 2.0 * dt * p01 - 2.0 * drho * p02 + dt * dt * p11 + 2.0 * dt * drho * p12 + drho * drho * p22
+                     + p[P_KF_QH] * dt + extra)
+    s[o + KF_P01] = p01 - dt * p11 - drho * p12
+    s[o + KF_P02] = p02 - dt * p12 - drho * p22
     s[o + KF_P11] = p11 + p[P_KF_QB] * dt
+
+
+@inner
+def _kf_measure(s, o, j, nu, r):
+    """``x = x + K ν``, ``P = (I − K H) P`` for a measurement of state ``j`` (0: ψ, 1: b) with innovation ``ν``, variance ``R``."""
+    c0 = s[o + KF_P00] if j == 0 else s[o + KF_P01]  # P H' (column j of P)
+    c1 = s[o + KF_P01] if j == 0 else s[o + KF_P11]
+    c2 = s[o + KF_P02] if j == 0 else s[o + KF_P12]
+    s_ = (c0 if j == 0 else c1) + r
+    k0, k1, k2 = c0 / s_, c1 / s_, c2 / s_
+    s[o + KF_PSI] += k0 * nu
+    s[o + KF_B] += k1 * nu
+    s[o + KF_S] += k2 * nu
+    s[o + KF_P00] -= k0 * c0
+    s[o + KF_P01] -= k0 * c1
+    s[o + KF_P02] -= k0 * c2
+    s[o + KF_P11] -= k1 * c1
+    s[o + KF_P12] -= k1 * c2
+    s[o + KF_P22] -= k2 * c2
 
 
 @pyjit
 def kf_update(p, s, o, z, r, dt):
     """Compass measurement ``z`` (rad) of variance ``R``: gated at ``gate_sigma``; True when used."""
-    if s[o + KF_INIT] == 0.0:  # first fix of north: x0 = [z, b0], P0 = diag(R, σ_b0²)
-        s[o + KF_PSI], s[o + KF_B] = z, s[o + KF_B0]
+    if s[o + KF_INIT] == 0.0:  # first fix of north: x0 = [z, b0, 0], P0 = diag(R, σ_b0², σ_s0²)
+        s[o + KF_PSI], s[o + KF_B], s[o + KF_S] = z, s[o + KF_B0], 0.0
         s[o + KF_P00], s[o + KF_P01], s[o + KF_P11] = r, 0.0, p[P_KF_P11_0]
+        s[o + KF_P02], s[o + KF_P12], s[o + KF_P22] = 0.0, 0.0, p[P_KF_S0]
         s[o + KF_INIT], s[o + KF_USED], s[o + KF_REFUSED] = 1.0, 1.0, 0.0
         return True
     nu = (z - s[o + KF_PSI] + math.pi) % (2.0 * math.pi) - math.pi  # ν wrapped to [−π, π)
@@ -179,54 +212,92 @@ def kf_update(p, s, o, z, r, dt):
         s[o + KF_USED] = 0.0
         return False
     s[o + KF_REFUSED] = 0.0
-    k0, k1 = s[o + KF_P00] / s_, s[o + KF_P01] / s_  # K = P H' S⁻¹
-    s[o + KF_PSI], s[o + KF_B] = s[o + KF_PSI] + k0 * nu, s[o + KF_B] + k1 * nu  # x = x + K ν
-    p00, p01, p11 = s[o + KF_P00], s[o + KF_P01], s[o + KF_P11]
-    s[o + KF_P00], s[o + KF_P01], s[o + KF_P11] = (1.0 - k0) * p00, (1.0 - k0) * p01, p11 - k1 * p01  # P = (I − K H) P
+    _kf_measure(s, o, 0, nu, r)
     s[o + KF_USED] = 1.0
     return True
 
 
+@pyjit
+def kf_rest(p, s, o, shift):
+    """The rest stage moved the gyroscope's bias: the residual ``b`` moves by ``shift`` (rad/s), then is measured 0.
+
+    ``b`` is the bias left in the corrected gyroscope, so a correction that changes its heading
+    rate by ``shift`` changes ``b`` by as much; the rest stage then says it is 0 with variance
+    ``R`` (:data:`P_KF_REST_R2`): ``H = [0, 1, 0]``.
+    """
+    s[o + KF_B] += shift
+    _kf_measure(s, o, 1, -s[o + KF_B], p[P_KF_REST_R2])
+
+
+@inner
+def _inv_sym3(q00, q01, q02, q11, q12, q22):
+    """Inverse of a covariance by blocks, packed ``(00, 01, 02, 11, 12, 22)``; a third state with no variance left: 0.
+
+    ``A`` the upper 2 × 2, ``v = (q02, q12)``, Schur complement ``σ = q22 − v' A⁻¹ v``: with no drift
+    state (``σ`` 0) the inverse is ``A⁻¹`` and zeros, and the smoother is the two-state one exactly.
+    """
+    det = q00 * q11 - q01 * q01
+    i00, i01, i11 = q11 / det, -q01 / det, q00 / det
+    w0, w1 = i00 * q02 + i01 * q12, i01 * q02 + i11 * q12  # A⁻¹ v
+    sig = q22 - (q02 * w0 + q12 * w1)
+    if not sig > 1e-12 * q22:
+        return i00, i01, 0.0, i11, 0.0, 0.0
+    return i00 + w0 * w0 / sig, i01 + w0 * w1 / sig, -w0 / sig, i11 + w1 * w1 / sig, -w1 / sig, 1.0 / sig
 
 
 @pyjit
-def rts_run(xs, ps, xp, pp, dt, sx, sp):
+def rts_run(xs, ps, xp, pp, dt, drho, sx, sp):
     """Rauch–Tung–Striebel backward over K filter nodes (:func:`pdr.heading.fusion.rts_smooth`), into ``sx``, ``sp``.
 
-    ``xs``, ``xp`` (K, 2) posterior and prior states ``[ψ, b]``; ``ps``, ``pp`` (K, 3) their
-    covariances ``(P00, P01, P11)``; ``dt`` (K,) node intervals, s. ``C_k = P_k F_k+1' (P⁻_k+1)⁻¹``,
-    ``x̂_k = x_k + C_k (x̂_k+1 − x⁻_k+1)``, ``P̂_k = P_k + C_k (P̂_k+1 − P⁻_k+1) C_k'`` (2 × 2, in scalars).
+    ``xs``, ``xp`` (K, 3) posterior and prior states ``[ψ, b, s]``; ``ps``, ``pp`` (K, 6) their
+    covariances ``(P00, P01, P02, P11, P12, P22)``; ``dt`` (K,) node intervals, s; ``drho`` (K,) the
+    radians turned in each node. ``F_k = [[1, −dt_k, −Δρ_k], [0, 1, 0], [0, 0, 1]]``,
+    ``C_k = P_k F_k+1' (P⁻_k+1)⁻¹``, ``x̂_k = x_k + C_k (x̂_k+1 − x⁻_k+1)``, ``P̂_k = P_k + C_k (P̂_k+1 − P⁻_k+1) C_k'``
+    (3 × 3, in scalars; with no drift state, the two-state smoother).
     """
     k = xs.shape[0]
     if k == 0:
         return
-    for j in range(2):
-        sx[k - 1, j] = xs[k - 1, j]
     for j in range(3):
+        sx[k - 1, j] = xs[k - 1, j]
+    for j in range(6):
         sp[k - 1, j] = ps[k - 1, j]
     for i in range(k - 2, -1, -1):
-        a00, a01, a11 = ps[i, 0], ps[i, 1], ps[i, 2]
-        d = dt[i + 1]
-        m00, m01 = a00 - d * a01, a01  # P_k F' with F' = [[1, 0], [−d, 1]]
-        m10, m11 = a01 - d * a11, a11
-        q00, q01, q11 = pp[i + 1, 0], pp[i + 1, 1], pp[i + 1, 2]
-        det = q00 * q11 - q01 * q01
-        i00, i01, i11 = q11 / det, -q01 / det, q00 / det
-        c00 = m00 * i00 + m01 * i01
-        c01 = m00 * i01 + m01 * i11
-        c10 = m10 * i00 + m11 * i01
-        c11 = m10 * i01 + m11 * i11
-        e0 = sx[i + 1, 0] - xp[i + 1, 0]
-        e1 = sx[i + 1, 1] - xp[i + 1, 1]
-        sx[i, 0] = xs[i, 0] + c00 * e0 + c01 * e1
-        sx[i, 1] = xs[i, 1] + c10 * e0 + c11 * e1
-        g00 = sp[i + 1, 0] - q00
-        g01 = sp[i + 1, 1] - q01
-        g11 = sp[i + 1, 2] - q11
-        h00 = c00 * g00 + c01 * g01  # C G C'
-        h01 = c00 * g01 + c01 * g11
-        h10 = c10 * g00 + c11 * g01
-        h11 = c10 * g01 + c11 * g11
-        sp[i, 0] = a00 + h00 * c00 + h01 * c01
-        sp[i, 1] = a01 + h00 * c10 + h01 * c11
-        sp[i, 2] = a11 + h10 * c10 + h11 * c11
+        a00, a01, a02, a11, a12, a22 = ps[i, 0], ps[i, 1], ps[i, 2], ps[i, 3], ps[i, 4], ps[i, 5]
+        d, r = dt[i + 1], drho[i + 1]
+        # M = P_k F': column 0 is P's less d·column 1 and Δρ·column 2
+        m00, m10, m20 = a00 - d * a01 - r * a02, a01 - d * a11 - r * a12, a02 - d * a12 - r * a22
+        n00, n01, n02, n11, n12, n22 = _inv_sym3(pp[i + 1, 0], pp[i + 1, 1], pp[i + 1, 2], pp[i + 1, 3],
+                                                 pp[i + 1, 4], pp[i + 1, 5])
+        # C = M N (rows: M's rows (m_r0, a_r1, a_r2))
+        c00 = m00 * n00 + a01 * n01 + a02 * n02
+        c01 = m00 * n01 + a01 * n11 + a02 * n12
+        c02 = m00 * n02 + a01 * n12 + a02 * n22
+        c10 = m10 * n00 + a11 * n01 + a12 * n02
+        c11 = m10 * n01 + a11 * n11 + a12 * n12
+        c12 = m10 * n02 + a11 * n12 + a12 * n22
+        c20 = m20 * n00 + a12 * n01 + a22 * n02
+        c21 = m20 * n01 + a12 * n11 + a22 * n12
+        c22 = m20 * n02 + a12 * n12 + a22 * n22
+        e0, e1, e2 = sx[i + 1, 0] - xp[i + 1, 0], sx[i + 1, 1] - xp[i + 1, 1], sx[i + 1, 2] - xp[i + 1, 2]
+        sx[i, 0] = xs[i, 0] + c00 * e0 + c01 * e1 + c02 * e2
+        sx[i, 1] = xs[i, 1] + c10 * e0 + c11 * e1 + c12 * e2
+        sx[i, 2] = xs[i, 2] + c20 * e0 + c21 * e1 + c22 * e2
+        g00, g01, g02 = sp[i + 1, 0] - pp[i + 1, 0], sp[i + 1, 1] - pp[i + 1, 1], sp[i + 1, 2] - pp[i + 1, 2]
+        g11, g12, g22 = sp[i + 1, 3] - pp[i + 1, 3], sp[i + 1, 4] - pp[i + 1, 4], sp[i + 1, 5] - pp[i + 1, 5]
+        # H = C G (then P̂ = P + H C')
+        h00 = c00 * g00 + c01 * g01 + c02 * g02
+        h01 = c00 * g01 + c01 * g11 + c02 * g12
+        h02 = c00 * g02 + c01 * g12 + c02 * g22
+        h10 = c10 * g00 + c11 * g01 + c12 * g02
+        h11 = c10 * g01 + c11 * g11 + c12 * g12
+        h12 = c10 * g02 + c11 * g12 + c12 * g22
+        h20 = c20 * g00 + c21 * g01 + c22 * g02
+        h21 = c20 * g01 + c21 * g11 + c22 * g12
+        h22 = c20 * g02 + c21 * g12 + c22 * g22
+        sp[i, 0] = a00 + h00 * c00 + h01 * c01 + h02 * c02
+        sp[i, 1] = a01 + h00 * c10 + h01 * c11 + h02 * c12
+        sp[i, 2] = a02 + h00 * c20 + h01 * c21 + h02 * c22
+        sp[i, 3] = a11 + h10 * c10 + h11 * c11 + h12 * c12
+        sp[i, 4] = a12 + h10 * c20 + h11 * c21 + h12 * c22
+        sp[i, 5] = a22 + h20 * c20 + h21 * c21 + h22 * c22

@@ -61,10 +61,12 @@ BIN_EDGE = 0.38  # |u_i| above this counts as + or −
  P_CK_TOL_B, P_CK_TOL_D, P_CK_MODEL_B, P_CK_MODEL_B_ON, P_CK_MODEL_D, P_CK_MODEL_D_ON, P_CK_WARMUP,
  P_DT, P_MIN_FRAC, P_SIG_C2, P_TUMBLE_W, P_TUMBLE_K2, P_OFF, P_WINDOW, P_MAX_GAP,
  P_TILT_LP, P_FIELD_TURN_DEG, P_FIELD_TAU, P_TILT_BLEND, P_FIELD_TURN_COS, P_ACC_SCALE, P_CK_TOL_D_MODEL,
- P_KF_B0, P_TURN_SCALE, P_ALL_ROWS, P_START_WIDE_S) = range(P_S + 9, P_S + 9 + 43)  # P_KF_B0: the bias's prior mean, rad/s
+ P_KF_B0, P_TURN_SCALE, P_ALL_ROWS, P_START_WIDE_S, P_KF_REST_R2, P_KF_S0) = range(P_S + 9, P_S + 9 + 45)  # P_KF_B0: the bias's prior mean, rad/s
 # P_START_WIDE_S: for this long after the first north (and before it) the strength and dip bands are START_BAND_SCALE times wider
 # P_TURN_SCALE: the gyroscope's turn about the vertical is multiplied by it (a phone's scale error; 1: as measured)
-PO_RF = P_START_WIDE_S + 1  # the refiner's parameter block
+# P_KF_REST_R2: the variance of the rest stage's word that the filter's residual bias is 0, (rad/s)² (0: not taken)
+# P_KF_S0: the prior variance of the heading's drift per radian turned, (rad/rad)² (0: no such drift)
+PO_RF = P_KF_S0 + 1  # the refiner's parameter block
 (RP_WINDOW, RP_MAX_GAP, RP_AGE, RP_CAP, RP_EVERY, RP_MIN_BINS, RP_MIN_TURN_DEG, RP_MAX_SCALE,
  RP_MAX_SIGMA, RP_GATE, RP_PRIOR_ON, RP_PRIOR) = range(12)  # RP_PRIOR: 3
 N_RP = RP_PRIOR + 3
@@ -86,8 +88,9 @@ N_BI = 17
 #: noisy sample does not break a still stretch (at 285 Hz a resting sensor's |ω| and | |a| − g | cross
 #: their bands on ~1 % of the samples); far shorter than ``still_min_s``, so no motion passes as still
 REST_LP_TAU_S = 0.1
-KF_PSI, KF_B, KF_P00, KF_P01, KF_P11, KF_INIT, KF_USED, KF_REFUSED, KF_B0 = range(9)
-N_KF = 9  # KF_B0: the bias's prior mean in force (P_KF_B0 until the gyroscope's rest stage learns a bias, then 0)
+KF_PSI, KF_B, KF_P00, KF_P01, KF_P11, KF_INIT, KF_USED, KF_REFUSED, KF_B0, KF_S, KF_P02, KF_P12, KF_P22 = range(13)
+N_KF = 13  # KF_B0: the bias's prior mean in force (P_KF_B0 until the gyroscope's rest stage learns a bias, then 0)
+# KF_S: the heading's drift per radian turned (any axis), rad/rad, and its covariances with ψ, b and itself
 CK_N, CK_N_CLOSED, CK_REF_B, CK_REF_B_ON, CK_REF_D, CK_REF_D_ON, CK_RUNNING, CK_N_DIP, CK_HIST_B = range(9)  # CK_N(_DIP): counts of the histograms
 CK_HIST_D = CK_HIST_B + TOTAL_BINS
 N_CK = CK_HIST_D + DIP_BINS
@@ -109,8 +112,9 @@ N_RF = RF_SC + 96
 (CO_H, _CO_H1, _CO_H2, CO_WL, _CO_WL1, _CO_WL2, CO_G, CO_T0, CO_NODE, CO_NODE_END, CO_G_NODE, CO_T_NODE,
  CO_CS, CO_SN, CO_CS_ALL, CO_SN_ALL, CO_N_MAG, CO_N_OK, CO_N_FIN, CO_TUMBLE, CO_HAVE_MAG, CO_SAW_OS,
  CO_MAG_OS, CO_A1, _CO_A1Y, _CO_A1Z, CO_MAG_BAD, CO_LAST_NODE, CO_NODES_LOGGED, CO_SESSION, CO_TOT_MAG,
- CO_TOT_OK, CO_HAD_RAW, CO_FX, _CO_FY, _CO_FZ, CO_F_ON, CO_F_T, CO_T_FIX, CO_R_REF, CO_T_REF) = range(41)  # CO_F*: the gyro-turned field; CO_T_FIX: the first north's time
-N_CO = 41  # CO_R_REF, CO_T_REF: a steep axis's level device axis (0: none, 1–3: x, y, z) and the angle to it (axis.axis_turned)
+ CO_TOT_OK, CO_HAD_RAW, CO_FX, _CO_FY, _CO_FZ, CO_F_ON, CO_F_T, CO_T_FIX, CO_R_REF, CO_T_REF, CO_ROT, CO_REST_D, CO_REST_ON) = range(44)  # CO_F*: the gyro-turned field; CO_T_FIX: the first north's time
+N_CO = 44  # CO_ROT: radians turned in the open node; CO_REST_D, CO_REST_ON: the rest stage's shift of the
+# filter's bias since the last node, and whether it moved (filter.kf_rest at the node's close). CO_R_REF, CO_T_REF: a steep axis's level device axis (0: none, 1–3: x, y, z) and the angle to it (axis.axis_turned)
 (IN_NEWEST, IN_RELEASED, IN_LATE, IN_SESSIONS, IN_STRAYS, IN_N_JUMP, IN_QH, IN_QN, IN_JUMP) = range(9)
 IN_WORK = IN_JUMP + 5 * SESSION_CONFIRM  # the samples one push is working through (≤ 8)
 IN_REST = IN_WORK + 5 * 8  # room to move them
@@ -132,8 +136,8 @@ N_ESTIMATE = R_CAL + 1
 N_ROW = 15
 CAL_OS, CAL_REFINED, CAL_GIVEN = 0.0, 1.0, 2.0  # R_CAL: "os", "refined:gyro-hard-iron", the calibration's
 (N_PSI, N_B, N_P00, N_P01, N_P11, N_PSI_P, N_B_P, N_P00_P, N_P01_P, N_P11_P, N_INIT, N_USED, N_T_END,
- N_G_END, N_SESSION, N_RUNNING) = range(16)
-N_NODE = 16
+ N_G_END, N_SESSION, N_RUNNING, N_S, N_P02, N_P12, N_P22, N_S_P, N_P02_P, N_P12_P, N_P22_P, N_RHO) = range(25)
+N_NODE = 25  # N_S…N_P22(_P): the drift per radian turned and its covariances (posterior, prior); N_RHO: radians turned
 Q_COLS = 5
 OUT_SLACK = 16  # out rows beyond the reorder buffer's capacity (the last one: the newest estimate)
 N_EXTRA = 6  # after par and st in a provider's buffer: a third and fourth sample of one call
@@ -196,8 +200,11 @@ def set_refine(rp: np.ndarray, window_s: float, max_gap_s: float, age_s: float, 
 
 def set_filter(par: np.ndarray, sigma_heading_deg_per_sqrt_s: float, sigma_bias_deg_s_per_sqrt_s: float,
                gate_sigma: float, reset_after_s: float, initial_bias_sigma_deg_s: float,
-               gyro_bias_deg_s: float = 0.0) -> np.ndarray:
+               gyro_bias_deg_s: float = 0.0, rest_bias_sigma_deg_s: float = 0.0,
+               initial_turn_drift_sigma_deg_per_rad: float = 0.0) -> np.ndarray:
     """The heading filter's options (:class:`pdr.heading.fusion.FusionConfig`) into ``par``."""
+    par[P_KF_REST_R2] = math.radians(rest_bias_sigma_deg_s) ** 2
+    par[P_KF_S0] = math.radians(initial_turn_drift_sigma_deg_per_rad) ** 2
     par[P_KF_B0] = math.radians(gyro_bias_deg_s)
     par[P_KF_QH] = math.radians(sigma_heading_deg_per_sqrt_s) ** 2
     par[P_KF_QB] = math.radians(sigma_bias_deg_s_per_sqrt_s) ** 2
