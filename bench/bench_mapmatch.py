@@ -327,7 +327,7 @@ def _floor_steps(held: str, traces: dict, plans: dict) -> tuple[list, list, floa
 
 
 #: The matcher's constants chosen leave-one-floor-out by ``--floors --lofo`` (issue 22 item 1): the
-#: candidates, each a set of MatchConfig changes to the defaults (``accuracy_cap_deg`` 8,
+#: candidates, each a set of MatchConfig changes to the defaults (``accuracy_cap_deg`` 8 × 0.32 / 0.38,
 #: ``reseed_dr_share`` 0.5, no off-map hypothesis), which are a candidate too. The off-map ones
 #: (issue 22 item 4): ``offmap_switch`` and ``offmap_weight``.
 LOFO_CANDIDATES = {
@@ -339,7 +339,9 @@ LOFO_CANDIDATES = {
     "off-map weight 0.5, switch 0.03": {"offmap_switch": 0.03, "offmap_weight": 0.5},
     "no cap": {"accuracy_cap_deg": 1e4},
     "cap 5": {"accuracy_cap_deg": 5.0},
+    "cap 8": {"accuracy_cap_deg": 8.0},
     "cap 12": {"accuracy_cap_deg": 12.0},
+    "cap 18": {"accuracy_cap_deg": 18.0},
     "no DR re-seed": {"reseed_dr_share": 0.0},
     "DR re-seed share 0.25": {"reseed_dr_share": 0.25},
     # the initial heading offset's σ (default 5°): the first steps' direction is the least known

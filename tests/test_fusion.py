@@ -171,6 +171,11 @@ def test_config_checks():
             FusionConfig(gyro_bias_deg_s=bad)
     assert FusionConfig(gyro_bias_deg_s=np.float32(0.25)).gyro_bias_deg_s == pytest.approx(0.25)
     assert type(FusionConfig(gyro_bias_deg_s=np.float32(0.25)).gyro_bias_deg_s) is float
+    for name in ("rest_bias_sigma_deg_s", "initial_turn_drift_sigma_deg_per_rad"):
+        for bad in (-0.01, float("nan"), float("inf"), 11.0, "0.03", None):
+            with pytest.raises(ConfigError, match=name):
+                FusionConfig(**{name: bad})
+        assert getattr(FusionConfig(**{name: 0}), name) == 0.0  # 0: off
 
 
 #: the MS mall and its dates (the World Magnetic Model's field there is the check's reference)

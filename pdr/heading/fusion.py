@@ -145,9 +145,10 @@ class FusionConfig:
         ``accuracy_deg`` = this × the filter's own 1-σ. The filter's σ (its process and compass
         noises are set for robustness, not to be believed) overstates the error: on the 13 BROAD
         trials (optical truth) the factor that puts 68 % of the device-heading errors within ±1σ,
-        fitted on the other twelve trials, is 0.35–0.40 on every fold (median 0.38); with it the
-        held-out coverage pooled over the trials is 67 % (``bench/bench_heading_peers.py
-        --tune-accuracy``). The filter itself (its gate, its resets) keeps its own σ.
+        fitted on the other twelve trials, is 0.29–0.35 on every fold (median 0.32); with it the
+        held-out coverage pooled over the trials is 67.7 % (``bench/bench_heading_peers.py
+        --tune-accuracy``; 0.38 before the rest stage's bias was handed to the filter, which then
+        read 76 %). The filter itself (its gate, its resets) keeps its own σ.
     """
 
     dt_s: float = 0.5
@@ -169,9 +170,9 @@ class FusionConfig:
     field_turn_max_deg: float = 10.0
     field_turn_tau_s: float = 1.0
     start_wide_bands_s: float | None = None
-    rest_bias_sigma_deg_s: float = 0.0
-    initial_turn_drift_sigma_deg_per_rad: float = 0.0
-    accuracy_scale: float = 0.38
+    rest_bias_sigma_deg_s: float = 0.03
+    initial_turn_drift_sigma_deg_per_rad: float = 0.02
+    accuracy_scale: float = 0.32
 
     def __post_init__(self) -> None:
         if self.gyro_bias_deg_s is not None:  # the profile's own check: a finite number within ±5 deg/s

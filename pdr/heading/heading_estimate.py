@@ -20,7 +20,7 @@ class HeadingEstimate(NamedTuple):
         Azimuth of device +y (Android ``getOrientation``'s azimuth), same north, [0, 360).
     accuracy_deg : float
         1-σ of the device heading, deg (180 before any undisturbed compass measurement): the filter's
-        own σ × ``FusionConfig.accuracy_scale`` (0.38, chosen leave-one-trial-out on BROAD). The
+        own σ × ``FusionConfig.accuracy_scale`` (0.32, chosen leave-one-trial-out on BROAD). The
         walking direction ``heading_deg`` adds how the phone is held: ``hypot(accuracy_deg, 13.5)``
         for a phone in hand (``PipelineConfig.walking_sigma_deg``, chosen leave-one-floor-out on MS).
     reference : str

@@ -45,10 +45,14 @@ class MatchConfig:
         Per-step heading noise, deg (combined with ``noise_fraction`` × the step's device-heading
         accuracy, ``StepInput.device_sigma_deg``).
     noise_fraction : float
-        0.5 / 0.38: half the heading filter's own σ, which ``accuracy_deg`` is 0.38 of
-        (``FusionConfig.accuracy_scale``), as the matcher was tuned.
+        0.5 / 0.32: half the heading filter's own σ, which ``accuracy_deg`` is 0.32 of
+        (``FusionConfig.accuracy_scale``), as the matcher was tuned (then as 0.5 / 0.38 with
+        ``accuracy_scale`` 0.38: the same noise).
     accuracy_cap_deg : float
-        Largest device-heading accuracy taken as per-step noise, deg: a heading filter's error is
+        Largest device-heading accuracy taken as per-step noise, deg (8 × 0.32 / 0.38: the filter's
+        own σ of 21°, as the matcher was tuned with a cap of 8° at ``accuracy_scale`` 0.38; a cap of
+        12 is chosen on every MS fold by ``bench/bench_mapmatch.py --floors --lofo``, 0.04 m of P75
+        within the seeds' spread, but makes an open hall's track lag: ``tests/test_mapmatch.py``): a heading filter's error is
         a slowly varying bias, not white noise per step (a 34° σ as white noise makes the cloud
         diffuse and lag: each step goes on average only cos-weighted forward); above the cap
         the heading counts as known to the cap. 180 (no north yet) is not capped.
@@ -107,8 +111,8 @@ class MatchConfig:
     offset_sigma_deg: float = 5.0
     offset_walk_deg: float = 0.5
     heading_noise_deg: float = 3.0
-    noise_fraction: float = 0.5 / 0.38
-    accuracy_cap_deg: float = 8.0
+    noise_fraction: float = 0.5 / 0.32
+    accuracy_cap_deg: float = 8.0 * 0.32 / 0.38
     scale_sigma: float | None = None
     scale_walk: float = 0.002
     scale_range: tuple[float, float] = (0.6, 1.6)
