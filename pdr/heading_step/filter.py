@@ -245,6 +245,17 @@ def _inv_sym3(q00, q01, q02, q11, q12, q22):
     return i00 + w0 * w0 / sig, i01 + w0 * w1 / sig, -w0 / sig, i11 + w1 * w1 / sig, -w1 / sig, 1.0 / sig
 
 
+@inner
+def _mul3(a, b):
+    """The product of two 3 × 3 matrices, each given row by row as 9 numbers."""
+    return (a[0] * b[0] + a[1] * b[3] + a[2] * b[6], a[0] * b[1] + a[1] * b[4] + a[2] * b[7],
+            a[0] * b[2] + a[1] * b[5] + a[2] * b[8],
+            a[3] * b[0] + a[4] * b[3] + a[5] * b[6], a[3] * b[1] + a[4] * b[4] + a[5] * b[7],
+            a[3] * b[2] + a[4] * b[5] + a[5] * b[8],
+            a[6] * b[0] + a[7] * b[3] + a[8] * b[6], a[6] * b[1] + a[7] * b[4] + a[8] * b[7],
+            a[6] * b[2] + a[7] * b[5] + a[8] * b[8])
+
+
 @pyjit
 def rts_run(xs, ps, xp, pp, dt, drho, sx, sp):
     """Rauch–Tung–Striebel backward over K filter nodes (:func:`pdr.heading.fusion.rts_smooth`), into ``sx``, ``sp``.
@@ -269,35 +280,12 @@ def rts_run(xs, ps, xp, pp, dt, drho, sx, sp):
         m00, m10, m20 = a00 - d * a01 - r * a02, a01 - d * a11 - r * a12, a02 - d * a12 - r * a22
         n00, n01, n02, n11, n12, n22 = _inv_sym3(pp[i + 1, 0], pp[i + 1, 1], pp[i + 1, 2], pp[i + 1, 3],
                                                  pp[i + 1, 4], pp[i + 1, 5])
-        # C = M N (rows: M's rows (m_r0, a_r1, a_r2))
-        c00 = m00 * n00 + a01 * n01 + a02 * n02
-        c01 = m00 * n01 + a01 * n11 + a02 * n12
-        c02 = m00 * n02 + a01 * n12 + a02 * n22
-        c10 = m10 * n00 + a11 * n01 + a12 * n02
-        c11 = m10 * n01 + a11 * n11 + a12 * n12
-        c12 = m10 * n02 + a11 * n12 + a12 * n22
-        c20 = m20 * n00 + a12 * n01 + a22 * n02
-        c21 = m20 * n01 + a12 * n11 + a22 * n12
-        c22 = m20 * n02 + a12 * n12 + a22 * n22
+        c = _mul3((m00, a01, a02, m10, a11, a12, m20, a12, a22), (n00, n01, n02, n01, n11, n12, n02, n12, n22))  # C = M N
         e0, e1, e2 = sx[i + 1, 0] - xp[i + 1, 0], sx[i + 1, 1] - xp[i + 1, 1], sx[i + 1, 2] - xp[i + 1, 2]
-        sx[i, 0] = xs[i, 0] + c00 * e0 + c01 * e1 + c02 * e2
-        sx[i, 1] = xs[i, 1] + c10 * e0 + c11 * e1 + c12 * e2
-        sx[i, 2] = xs[i, 2] + c20 * e0 + c21 * e1 + c22 * e2
+        for j in range(3):
+            sx[i, j] = xs[i, j] + c[3 * j] * e0 + c[3 * j + 1] * e1 + c[3 * j + 2] * e2
         g00, g01, g02 = sp[i + 1, 0] - pp[i + 1, 0], sp[i + 1, 1] - pp[i + 1, 1], sp[i + 1, 2] - pp[i + 1, 2]
         g11, g12, g22 = sp[i + 1, 3] - pp[i + 1, 3], sp[i + 1, 4] - pp[i + 1, 4], sp[i + 1, 5] - pp[i + 1, 5]
-        # H = C G (then P̂ = P + H C')
-        h00 = c00 * g00 + c01 * g01 + c02 * g02
-        h01 = c00 * g01 + c01 * g11 + c02 * g12
-        h02 = c00 * g02 + c01 * g12 + c02 * g22
-        h10 = c10 * g00 + c11 * g01 + c12 * g02
-        h11 = c10 * g01 + c11 * g11 + c12 * g12
-        h12 = c10 * g02 + c11 * g12 + c12 * g22
-        h20 = c20 * g00 + c21 * g01 + c22 * g02
-        h21 = c20 * g01 + c21 * g11 + c22 * g12
-        h22 = c20 * g02 + c21 * g12 + c22 * g22
-        sp[i, 0] = a00 + h00 * c00 + h01 * c01 + h02 * c02
-        sp[i, 1] = a01 + h00 * c10 + h01 * c11 + h02 * c12
-        sp[i, 2] = a02 + h00 * c20 + h01 * c21 + h02 * c22
-        sp[i, 3] = a11 + h10 * c10 + h11 * c11 + h12 * c12
-        sp[i, 4] = a12 + h10 * c20 + h11 * c21 + h12 * c22
-        sp[i, 5] = a22 + h20 * c20 + h21 * c21 + h22 * c22
+        h = _mul3(c, (g00, g01, g02, g01, g11, g12, g02, g12, g22))  # H = C G, then P̂ = P + H C'
+        for j, (r0, r1) in enumerate(((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))):
+            sp[i, j] = ps[i, j] + h[3 * r0] * c[3 * r1] + h[3 * r0 + 1] * c[3 * r1 + 1] + h[3 * r0 + 2] * c[3 * r1 + 2]
