@@ -333,3 +333,28 @@ def test_the_rest_stages_bias_is_handed_to_the_filter():
     """
     assert abs(_bias_then_rest_then_magnet(0.03)) < 0.01
     assert abs(_bias_then_rest_then_magnet(0.0)) > 0.03
+
+
+def test_the_smoother_takes_the_rest_stages_shift_as_an_input():
+    """The rest stage's shift of the filter's bias is an input of its node, not a measurement the smoother undoes.
+
+    A flat phone sways with a gyroscope bias of 0.1 °/s (the filter learns it from the compass), beside a magnet
+    for 40 s (the compass refused), then rests 40 s (the rest stage learns the bias and the filter's bias moves
+    with it). The smoothed heading across the magnet rests on the bias before the rest: with the shift logged
+    as part of the node's posterior, the smoother carried the post-rest bias back into the gap (max 2.12°);
+    as the node's input, max 1.15° (1.38° RMS → 0.73° against the hand-over off).
+    """
+    fs = 50.0
+    t = np.arange(0, 140, 1 / fs)
+    moving = t < 100
+    true = np.radians(30.0 + 20 * np.sin(np.minimum(t, 100.0) / 9))
+    a, g, m = _flat(true, t, gyro_bias_radps=np.radians(0.1), seed=1, noise_deg=2.0)
+    acc, mag = a[1].copy(), m[1].copy()
+    acc[moving, 2] += 1.0 * np.sin(2 * np.pi * 1.5 * t[moving])
+    gap = (t >= 60) & (t < 100)
+    mag[gap] += [150.0, 0.0, 0.0]
+    cfg = ProviderConfig(reorder_window_s=0.0, fusion=FusionConfig(smooth=True))
+    b = replay_heading((t, acc), g, mag=(t, mag), config=cfg, smooth=True)
+    sel = (b.t_s > 60) & (b.t_s < 100)
+    assert b.disturbed[sel].mean() > 0.9
+    assert np.abs(_err(b, true, t)[sel]).max() < 1.6

@@ -133,14 +133,19 @@ class FusionConfig:
         smoothed batch and 0 for the causal filter.
     rest_bias_sigma_deg_s : float
         When the gyroscope's rest stage moves its bias, the filter's residual bias moves by as much
-        (about up) and is then measured as 0 with this standard deviation, deg/s: after a rest the
-        filter knows the bias as well as the rest stage does. 0 (the default): not taken (the
-        residual keeps its own uncertainty). Skipped while a walker's profile's prior is in force.
+        (about up), and is then measured 0 with this standard deviation, deg/s, at each of the rest
+        stage's commits (:func:`pdr.heading_step.kf_rest`; they are correlated, so this is a fitted
+        constant, not the rest stage's accuracy: after n commits of a rest ``σ_b ≈ σ / √n``, down to
+        0.01 °/s in a long rest, where the bias's random walk balances it). Default 0.03 (chosen leave-one-trial-out on BROAD with
+        ``initial_turn_drift_sigma_deg_per_rad``: ``bench/bench_heading_peers.py --no-ms --tune
+        --groups "rest bias/turn drift"``). 0: not taken (the residual keeps its own uncertainty).
+        Skipped while a walker's profile's prior is in force.
     initial_turn_drift_sigma_deg_per_rad : float
         Prior standard deviation of the heading's drift per radian the phone turns (about any axis),
         deg/rad: a third state of the filter, told apart from the bias by how fast the phone turns
         (a gyroscope's scale and misalignment errors, rectified by a fast rotation, drift the heading
-        while it turns and not at rest). 0 (the default): no such state.
+        while it turns and not at rest). Default 0.02 (chosen with ``rest_bias_sigma_deg_s``). 0: no
+        such state.
     accuracy_scale : float
         ``accuracy_deg`` = this × the filter's own 1-σ. The filter's σ (its process and compass
         noises are set for robustness, not to be believed) overstates the error: on the 13 BROAD
@@ -186,8 +191,8 @@ class FusionConfig:
         if self.start_wide_bands_s is not None:
             object.__setattr__(self, "start_wide_bands_s",
                                finite_within(self.start_wide_bands_s, "start_wide_bands_s", "fusion", 0.0, 3600.0, " s"))
-        for name in ("rest_bias_sigma_deg_s", "initial_turn_drift_sigma_deg_per_rad"):
-            object.__setattr__(self, name, finite_within(getattr(self, name), name, "fusion", 0.0, 10.0, " deg/s"))
+        for name, unit in (("rest_bias_sigma_deg_s", " deg/s"), ("initial_turn_drift_sigma_deg_per_rad", " deg/rad")):
+            object.__setattr__(self, name, finite_within(getattr(self, name), name, "fusion", 0.0, 10.0, unit))
         for name in ("dt_s", "sigma_compass_deg", "gate_sigma", "accuracy_scale"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"fusion.{name}: expected > 0, found {getattr(self, name)}")
@@ -315,7 +320,7 @@ class HeadingFilter:
     s : float
         Heading drift per radian turned, rad/rad.
     p00, p01, p11, p02, p12, p22 : float
-        Covariance ``P`` (rad², rad²/s, rad²/s², rad², rad²/s, 1).
+        Covariance ``P`` (rad², rad²/s, rad²/s², rad·rad/rad, rad/s·rad/rad, (rad/rad)²).
     initialized : bool
         A compass measurement has fixed the north.
     used : bool
@@ -352,8 +357,8 @@ class HeadingFilter:
     p01 = property(lambda self: self._get(self._step.KF_P01), doc="P01, rad²/s.")
     p11 = property(lambda self: self._get(self._step.KF_P11), doc="P11, rad²/s².")
     s = property(lambda self: self._get(self._step.KF_S), doc="Heading drift per radian turned, rad/rad.")
-    p02 = property(lambda self: self._get(self._step.KF_P02), doc="P02, rad².")
-    p12 = property(lambda self: self._get(self._step.KF_P12), doc="P12, rad²/s.")
+    p02 = property(lambda self: self._get(self._step.KF_P02), doc="P02, rad (rad/rad).")
+    p12 = property(lambda self: self._get(self._step.KF_P12), doc="P12, rad/s (rad/rad).")
     p22 = property(lambda self: self._get(self._step.KF_P22), doc="P22 (rad/rad)².")
     initialized = property(lambda self: bool(self.state[self._step.KF_INIT]), doc="North fixed.")
     used = property(lambda self: bool(self.state[self._step.KF_USED]), doc="The last update took its measurement.")
@@ -393,7 +398,10 @@ class HeadingFilter:
         """The rest stage moved the gyroscope's bias (the heading rate changed by ``shift_rad_s``): ``b`` too, then measured 0.
 
         ``b`` moves by ``shift_rad_s``, then is measured 0 with variance
-        :attr:`FusionConfig.rest_bias_sigma_deg_s` squared (``H = [0, 1, 0]``).
+        :attr:`FusionConfig.rest_bias_sigma_deg_s` squared (``H = [0, 1, 0]``,
+        :func:`pdr.heading_step.kf_rest`). The provider applies the shift before the node's predict
+        (an input of the interval, so the smoother's prior has it) and the measurement after its
+        compass update.
         """
         self._step.kf_rest(self._par, self.state, 0, float(shift_rad_s))
 
@@ -401,10 +409,12 @@ class HeadingFilter:
         """An interval without a usable measurement (disturbed field, no samples)."""
         self.state[self._step.KF_USED] = 0.0
 
-    def sigma_after_deg(self, tau_s: float) -> float:
-        """1-σ heading accuracy ``tau_s`` after the last node, deg (180 before north is known)."""
+    def sigma_after_deg(self, tau_s: float, turned_rad: float = 0.0) -> float:
+        """1-σ heading accuracy ``tau_s`` after the last node, the phone turned by ``turned_rad`` since, deg (180 before north)."""
         if not self.initialized:
             return 180.0
-        p = self.p00 - 2.0 * tau_s * self.p01 + tau_s * tau_s * self.p11 + self.q_h * tau_s
+        a1, a2 = -tau_s, -turned_rad  # a P a' + q_h τ with a = [1, −τ, −ρ]
+        p = (self.p00 + 2.0 * a1 * self.p01 + 2.0 * a2 * self.p02 + a1 * a1 * self.p11 + 2.0 * a1 * a2 * self.p12
+             + a2 * a2 * self.p22 + self.q_h * tau_s)
         d = math.degrees(math.sqrt(p)) if p > 0.0 else 0.0
         return d if d < 180.0 else 180.0

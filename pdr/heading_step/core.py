@@ -195,6 +195,9 @@ def _close_nodes(p, st, t, nodes):
     dt = p[P_DT]
     while t > st[O_CO + CO_NODE_END]:
         log = int(st[O_CO + CO_NODES_LOGGED])
+        rest = st[O_CO + CO_REST_ON] != 0.0 and st[O_KF + KF_INIT] != 0.0  # the rest stage moved the bias in this node
+        if rest:  # its shift of b is an input of this interval (so the smoother's prior has it too)
+            st[O_KF + KF_B] += st[O_CO + CO_REST_D]
         kf_predict(p, st, O_KF, st[O_CO + CO_G] - st[O_CO + CO_G_NODE], dt,
                    p[P_TUMBLE_K2] * st[O_CO + CO_TUMBLE] * st[O_CO + CO_TUMBLE], st[O_CO + CO_ROT])
         if log < nodes.shape[0]:
@@ -213,10 +216,9 @@ def _close_nodes(p, st, t, nodes):
                 st[O_KF + KF_USED] = 0.0
         else:
             st[O_KF + KF_USED] = 0.0
-        if st[O_CO + CO_REST_ON] != 0.0:  # the rest stage moved the gyroscope's bias in this node
-            if st[O_KF + KF_INIT] != 0.0:
-                kf_rest(p, st, O_KF, st[O_CO + CO_REST_D])
-            st[O_CO + CO_REST_D] = st[O_CO + CO_REST_ON] = 0.0
+        if rest:  # then its word on b, after the compass's
+            kf_rest(p, st, O_KF, 0.0)
+        st[O_CO + CO_REST_D] = st[O_CO + CO_REST_ON] = 0.0
         check_close(p, st, O_CK)
         if log < nodes.shape[0]:
             for i in range(5):
@@ -318,9 +320,9 @@ def _hand_over_prior(st, dx, dy, dz):
 def _gyro(p, st, t, x, y, z, out, r):
     """A gyroscope sample: bias, tilt, the axis's turn; True when an estimate row was written."""
     if p[P_BIAS_ON] != 0.0:
-        if st[O_KF + KF_B0] == 0.0 and p[P_KF_REST_R2] == 0.0:  # no profile's prior in force (the default): the rest stage alone
+        if st[O_KF + KF_B0] == 0.0 and p[P_KF_REST_R2] == 0.0:  # no profile's prior, no hand-over: the rest stage alone
             x, y, z = bias_correct(p, st, O_BI, t, x, y, z)
-        elif st[O_KF + KF_B0] == 0.0:  # the rest stage's bias also tells the filter's residual (at the node's close)
+        elif st[O_KF + KF_B0] == 0.0:  # the rest stage's bias also tells the filter's residual (the default; node's close)
             bx, by, bz = st[O_BI + BI_BX], st[O_BI + BI_BY], st[O_BI + BI_BZ]
             x, y, z = bias_correct(p, st, O_BI, t, x, y, z)
             if st[O_TL + TL_READY] != 0.0 and (
