@@ -413,8 +413,6 @@ class HeadingFilter:
         """1-σ heading accuracy ``tau_s`` after the last node, the phone turned by ``turned_rad`` since, deg (180 before north)."""
         if not self.initialized:
             return 180.0
-        a1, a2 = -tau_s, -turned_rad  # a P a' + q_h τ with a = [1, −τ, −ρ]
-        p = (self.p00 + 2.0 * a1 * self.p01 + 2.0 * a2 * self.p02 + a1 * a1 * self.p11 + 2.0 * a1 * a2 * self.p12
-             + a2 * a2 * self.p22 + self.q_h * tau_s)
+        p = self._step.kf_var_after(self._par, self.state, 0, float(tau_s), float(turned_rad))
         d = math.degrees(math.sqrt(p)) if p > 0.0 else 0.0
         return d if d < 180.0 else 180.0

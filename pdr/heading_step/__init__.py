@@ -25,7 +25,8 @@ the Python written here: the readable (and ~100× slower) path, with the same nu
 The package, by stage: :mod:`~pdr.heading_step.layout` (every index of the parameter, state and
 output vectors, and the packing of the options: plain Python), :mod:`~pdr.heading_step.tilt`
 (1, 2), :mod:`~pdr.heading_step.refine` (3), :mod:`~pdr.heading_step.filter` (4, 5),
-:mod:`~pdr.heading_step.axis` (the tracked device axis), :mod:`~pdr.heading_step.core` (one event
+:mod:`~pdr.heading_step.axis` (the tracked device axis), :mod:`~pdr.heading_step.nodes` (the
+filter's nodes and the estimate between them), :mod:`~pdr.heading_step.core` (one event
 through the stages), :mod:`~pdr.heading_step.loop` (6 and the entry points) and
 :mod:`~pdr.heading_step.jit` (numba, and a cache keyed on every file of the package: a compiled
 function carries the code of the functions it calls). Every name is also here, at the top.
@@ -52,6 +53,7 @@ from pdr.heading_step.filter import (
     kf_reset,
     kf_rest,
     kf_update,
+    kf_var_after,
     rts_run,
 )
 from pdr.heading_step.jit import (
@@ -384,7 +386,7 @@ __all__ = [
     "TL_READY", "TL_S", "TL_TURN", "TL_T_ACC", "TL_T_GYRO", "TL_W2", "TOTAL_BINS", "TOTAL_BIN_UT", "TWO_PI",
     "axis_turn", "axis_turn_rows", "axis_turned", "batch_run", "bias_correct", "bias_reset", "check_close",
     "check_reset", "check_update", "core_event", "core_reset", "fill", "intake_push", "intake_reset",
-    "kf_predict", "kf_reset", "kf_rest", "kf_update", "new_par", "provider_buffer", "provider_call", "provider_call_fixed", "provider_rows", "refine_reset", "refine_update", "rts_run",
+    "kf_predict", "kf_reset", "kf_rest", "kf_var_after", "kf_update", "new_par", "provider_buffer", "provider_call", "provider_call_fixed", "provider_rows", "refine_reset", "refine_update", "rts_run",
     "set_bias", "set_filter", "set_refine", "set_tilt", "tilt_correct", "tilt_predict", "tilt_reset",
     "tilt_run", "tracked_axis", "walk_axis_yz",
 ]

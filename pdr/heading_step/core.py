@@ -8,13 +8,9 @@ import numpy as np
 
 from pdr.heading_step.axis import axis_turn, axis_turned, tracked_axis, unit_axis
 from pdr.heading_step.filter import (
-    check_close,
     check_reset,
     check_update,
-    kf_predict,
     kf_reset,
-    kf_rest,
-    kf_update,
 )
 from pdr.heading_step.jit import fill, inner
 from pdr.heading_step.layout import (
@@ -24,11 +20,7 @@ from pdr.heading_step.layout import (
     BI_BY,
     BI_BZ,
     CAL_3D,
-    CAL_GIVEN,
-    CAL_OS,
-    CAL_REFINED,
     CAL_SENSOR_XY,
-    CK_RUNNING,
     CO_A1,
     CO_CS,
     CO_CS_ALL,
@@ -36,7 +28,6 @@ from pdr.heading_step.layout import (
     CO_F_T,
     CO_FX,
     CO_G,
-    CO_G_NODE,
     CO_H,
     CO_HAD_RAW,
     CO_HAVE_MAG,
@@ -46,7 +37,6 @@ from pdr.heading_step.layout import (
     CO_N_FIN,
     CO_N_MAG,
     CO_N_OK,
-    CO_NODE,
     CO_NODE_END,
     CO_NODES_LOGGED,
     CO_R_REF,
@@ -65,41 +55,19 @@ from pdr.heading_step.layout import (
     CO_TOT_OK,
     CO_TUMBLE,
     CO_WL,
-    FIRST_GUESS_VAR,
     GYRO,
     KF_B,
     KF_B0,
     KF_INIT,
-    KF_P00,
-    KF_P01,
-    KF_P02,
-    KF_P11,
-    KF_P12,
-    KF_P22,
-    KF_PSI,
-    KF_S,
-    KF_USED,
     MAG,
     MAG_UNCAL,
     N_CO,
-    N_G_END,
-    N_INIT,
-    N_PSI,
-    N_PSI_P,
-    N_RHO,
-    N_RUNNING,
-    N_S,
-    N_S_P,
-    N_SESSION,
-    N_T_END,
-    N_USED,
     O_BI,
     O_CK,
     O_CO,
     O_KF,
     O_RF,
     O_TL,
-    P_ACC_SCALE,
     P_ALL_ROWS,
     P_BIAS_ON,
     P_CAL_MODE,
@@ -111,38 +79,18 @@ from pdr.heading_step.layout import (
     P_H0,
     P_HC,
     P_HM,
-    P_KF_QH,
     P_KF_REST_R2,
     P_KF_S0,
     P_MAX_GAP,
-    P_MIN_FRAC,
-    P_OFF,
     P_OS_ONLY,
     P_REF_ON,
     P_S,
-    P_SIG_C2,
     P_START_WIDE_S,
     P_TUMBLE_K2,
     P_TUMBLE_W,
     P_TURN_SCALE,
     P_USE_RAW,
     PO_RF,
-    R_ACC_DEG,
-    R_CAL,
-    R_DEV_DEG,
-    R_DEV_RAD,
-    R_DISTURBED,
-    R_G,
-    R_HEAD_DEG,
-    R_HEAD_RAD,
-    R_NODE,
-    R_SESSION,
-    R_T,
-    R_UX,
-    R_UY,
-    R_UZ,
-    R_VALID,
-    RF_ACCEPTED,
     RF_H,
     START_BAND_SCALE,
     TL_ACC_DEV,
@@ -158,6 +106,7 @@ from pdr.heading_step.layout import (
     TL_TURN,
     TWO_PI,
 )
+from pdr.heading_step.nodes import close_nodes, estimate_row
 from pdr.heading_step.refine import refine_reset, refine_update
 from pdr.heading_step.tilt import (
     bias_correct,
@@ -190,111 +139,6 @@ def core_reset(p, st):
 
 
 @inner
-def _close_nodes(p, st, t, nodes):
-    """Close every filter node that ends before ``t``: predict, update with the node's compass sums."""
-    dt = p[P_DT]
-    while t > st[O_CO + CO_NODE_END]:
-        log = int(st[O_CO + CO_NODES_LOGGED])
-        rest = st[O_CO + CO_REST_ON] != 0.0 and st[O_KF + KF_INIT] != 0.0  # the rest stage moved the bias in this node
-        if rest:  # its shift of b is an input of this interval (so the smoother's prior has it too)
-            st[O_KF + KF_B] += st[O_CO + CO_REST_D]
-        kf_predict(p, st, O_KF, st[O_CO + CO_G] - st[O_CO + CO_G_NODE], dt,
-                   p[P_TUMBLE_K2] * st[O_CO + CO_TUMBLE] * st[O_CO + CO_TUMBLE], st[O_CO + CO_ROT])
-        if log < nodes.shape[0]:
-            for i in range(5):
-                nodes[log, N_PSI_P + i] = st[O_KF + KF_PSI + i]
-            for i in range(4):
-                nodes[log, N_S_P + i] = st[O_KF + KF_S + i]
-            nodes[log, N_RHO] = st[O_CO + CO_ROT]
-            nodes[log, N_RUNNING] = st[O_CK + CK_RUNNING]
-        rel, var, accepted = _node_compass(p, st)
-        if var == var:
-            if st[O_KF + KF_INIT] == 0.0:  # the first north: the start's window counts from here
-                st[O_CO + CO_T_FIX] = st[O_CO + CO_NODE_END]
-            kf_update(p, st, O_KF, rel + st[O_CO + CO_G], var, dt)
-            if not accepted:
-                st[O_KF + KF_USED] = 0.0
-        else:
-            st[O_KF + KF_USED] = 0.0
-        if rest:  # then its word on b, after the compass's
-            kf_rest(p, st, O_KF, 0.0)
-        st[O_CO + CO_REST_D] = st[O_CO + CO_REST_ON] = 0.0
-        check_close(p, st, O_CK)
-        if log < nodes.shape[0]:
-            for i in range(5):
-                nodes[log, N_PSI + i] = st[O_KF + KF_PSI + i]
-            for i in range(4):
-                nodes[log, N_S + i] = st[O_KF + KF_S + i]
-            nodes[log, N_INIT], nodes[log, N_USED] = st[O_KF + KF_INIT], st[O_KF + KF_USED]
-            nodes[log, N_T_END], nodes[log, N_G_END] = st[O_CO + CO_NODE_END], st[O_CO + CO_G]
-            nodes[log, N_SESSION] = st[O_CO + CO_SESSION]
-        st[O_CO + CO_NODES_LOGGED] = log + 1
-        st[O_CO + CO_LAST_NODE] = log
-        st[O_CO + CO_G_NODE], st[O_CO + CO_T_NODE] = st[O_CO + CO_G], st[O_CO + CO_NODE_END]
-        st[O_CO + CO_NODE] += 1.0
-        st[O_CO + CO_NODE_END] = st[O_CO + CO_T0] + (st[O_CO + CO_NODE] + 1.0) * dt
-        st[O_CO + CO_CS] = st[O_CO + CO_SN] = st[O_CO + CO_CS_ALL] = st[O_CO + CO_SN_ALL] = 0.0
-        st[O_CO + CO_N_MAG] = st[O_CO + CO_N_OK] = st[O_CO + CO_N_FIN] = 0.0
-        st[O_CO + CO_TUMBLE] = st[O_CO + CO_ROT] = 0.0
-
-
-@inner
-def _node_compass(p, st):
-    """The open node's compass so far: (azimuth − gyro turn rad, its variance rad², accepted).
-
-    The accepted samples where they are ``P_MIN_FRAC`` of the node: ``R = σ_c² / f``, inflated by
-    ``1 / R̄²`` (R̄: mean resultant length of compass − gyro). Else, before the first north, every
-    finite sample as a first guess (``FIRST_GUESS_VAR``). Else NaN, NaN: nothing to go on.
-    """
-    n_mag, n_ok = st[O_CO + CO_N_MAG], st[O_CO + CO_N_OK]
-    frac = n_ok / n_mag if n_mag > 0.0 else 0.0
-    if n_ok > 0.0 and frac >= p[P_MIN_FRAC]:
-        cs, sn = st[O_CO + CO_CS], st[O_CO + CO_SN]
-        rbar = math.sqrt(cs * cs + sn * sn) / n_ok
-        return math.atan2(sn, cs), p[P_SIG_C2] / frac / max(rbar, 0.05) ** 2, True
-    if st[O_KF + KF_INIT] == 0.0 and st[O_CO + CO_N_FIN] > 0.0:
-        return math.atan2(st[O_CO + CO_SN_ALL], st[O_CO + CO_CS_ALL]), FIRST_GUESS_VAR, False
-    return np.nan, np.nan, False
-
-
-@inner
-def _estimate(p, st, t, ux, uy, uz, out, r):
-    """The estimate after a gyroscope sample, into row ``r`` of ``out`` (``R_*`` columns)."""
-    tau = t - st[O_CO + CO_T_NODE]
-    rho = st[O_CO + CO_ROT]
-    psi = (st[O_KF + KF_PSI] + (st[O_CO + CO_G] - st[O_CO + CO_G_NODE]) - st[O_KF + KF_B] * tau - st[O_KF + KF_S] * rho
-           + p[P_OFF])
-    if st[O_KF + KF_INIT] != 0.0:  # the filter's 1-σ after the last node
-        pv = (st[O_KF + KF_P00] - 2.0 * tau * st[O_KF + KF_P01] + tau * tau * st[O_KF + KF_P11] + p[P_KF_QH] * tau
-              - 2.0 * rho * st[O_KF + KF_P02] + 2.0 * tau * rho * st[O_KF + KF_P12] + rho * rho * st[O_KF + KF_P22])
-    else:  # no north yet (σ 180): the open node's compass so far, as the first fix will take it
-        rel, var, _ = _node_compass(p, st)
-        if var == var:
-            psi = rel + st[O_CO + CO_G] + p[P_OFF]
-        pv = 1e9
-    ax, ay, az = st[O_CO + CO_A1], st[O_CO + CO_A1 + 1], st[O_CO + CO_A1 + 2]
-    dev = psi if (az == 0.0 and ax == 0.0) else psi - axis_turn(ux, uy, uz, ax, ay, az)
-    acc = p[P_ACC_SCALE] * math.degrees(math.sqrt(pv)) if pv > 0.0 else 0.0  # the σ calibrated (FusionConfig.accuracy_scale)
-    acc = acc if acc < 180.0 else 180.0
-    out[r, R_T], out[r, R_HEAD_RAD], out[r, R_DEV_RAD], out[r, R_ACC_DEG] = t, psi, dev, acc
-    if p[P_ALL_ROWS] == 0.0:  # the provider's degrees (the batch keeps the unwrapped radians)
-        h = math.degrees(psi % TWO_PI)  # [0, 360), 360 folded to 0
-        d = math.degrees(dev % TWO_PI)
-        out[r, R_HEAD_DEG] = 0.0 if h >= 360.0 else h
-        out[r, R_DEV_DEG] = 0.0 if d >= 360.0 else d
-    out[r, R_DISTURBED] = 1.0 if (st[O_CO + CO_MAG_BAD] != 0.0 or (st[O_KF + KF_INIT] != 0.0 and st[O_KF + KF_USED] == 0.0)) else 0.0
-    out[r, R_VALID] = st[O_CO + CO_HAVE_MAG]
-    if st[O_CO + CO_MAG_OS] != 0.0:
-        out[r, R_CAL] = CAL_OS
-    elif p[P_REF_ON] != 0.0 and st[O_RF + RF_ACCEPTED] > 0.0:
-        out[r, R_CAL] = CAL_REFINED
-    else:
-        out[r, R_CAL] = CAL_GIVEN
-    out[r, R_UX], out[r, R_UY], out[r, R_UZ] = ux, uy, uz
-    out[r, R_G], out[r, R_NODE], out[r, R_SESSION] = st[O_CO + CO_G], st[O_CO + CO_LAST_NODE], st[O_CO + CO_SESSION]
-
-
-@inner
 def _up_part(st, dx, dy, dz):
     """``d·û``: the change of the corrected gyroscope's heading rate when its bias moves by ``d`` (rad/s; 0 with no tilt)."""
     gx, gy, gz = st[O_TL + TL_GX], st[O_TL + TL_GY], st[O_TL + TL_GZ]
@@ -303,14 +147,14 @@ def _up_part(st, dx, dy, dz):
 
 
 @inner
-def _hand_over_prior(st, dx, dy, dz):
-    """The rest stage moved the gyroscope's bias by ``d`` (device frame, rad/s): that much of the profile's prior is learnt.
+def _hand_over_prior(st, du):
+    """The rest stage moved the gyroscope's bias so that its heading rate changed by ``du`` (``d·û``, rad/s): that much of the profile's prior is learnt.
 
-    The corrected gyroscope's heading rate (``−ω·û``) changes by ``d·û``; the filter's bias and the prior
-    in force move by as much, the prior no further than 0 (then the rest stage has learnt all of it).
+    The filter's bias and the prior in force move by as much, the prior no further than 0 (then the
+    rest stage has learnt all of it).
     """
     b0 = st[O_KF + KF_B0]
-    nb0 = b0 + _up_part(st, dx, dy, dz)
+    nb0 = b0 + du
     nb0 = nb0 if nb0 * b0 > 0.0 else 0.0
     st[O_KF + KF_B] += nb0 - b0
     st[O_KF + KF_B0] = nb0
@@ -322,19 +166,17 @@ def _gyro(p, st, t, x, y, z, out, r):
     if p[P_BIAS_ON] != 0.0:
         if st[O_KF + KF_B0] == 0.0 and p[P_KF_REST_R2] == 0.0:  # no profile's prior, no hand-over: the rest stage alone
             x, y, z = bias_correct(p, st, O_BI, t, x, y, z)
-        elif st[O_KF + KF_B0] == 0.0:  # the rest stage's bias also tells the filter's residual (the default; node's close)
+        else:  # the rest stage's move of the bias goes to the profile's prior in force, else to the filter's residual
             bx, by, bz = st[O_BI + BI_BX], st[O_BI + BI_BY], st[O_BI + BI_BZ]
             x, y, z = bias_correct(p, st, O_BI, t, x, y, z)
             if st[O_TL + TL_READY] != 0.0 and (
                     st[O_BI + BI_BX] != bx or st[O_BI + BI_BY] != by or st[O_BI + BI_BZ] != bz):
-                st[O_CO + CO_REST_D] += _up_part(st, st[O_BI + BI_BX] - bx, st[O_BI + BI_BY] - by, st[O_BI + BI_BZ] - bz)
-                st[O_CO + CO_REST_ON] = 1.0
-        else:
-            bx, by, bz = st[O_BI + BI_BX], st[O_BI + BI_BY], st[O_BI + BI_BZ]
-            x, y, z = bias_correct(p, st, O_BI, t, x, y, z)
-            if st[O_TL + TL_READY] != 0.0 and (
-                    st[O_BI + BI_BX] != bx or st[O_BI + BI_BY] != by or st[O_BI + BI_BZ] != bz):
-                _hand_over_prior(st, st[O_BI + BI_BX] - bx, st[O_BI + BI_BY] - by, st[O_BI + BI_BZ] - bz)
+                d = _up_part(st, st[O_BI + BI_BX] - bx, st[O_BI + BI_BY] - by, st[O_BI + BI_BZ] - bz)
+                if st[O_KF + KF_B0] != 0.0:
+                    _hand_over_prior(st, d)
+                else:  # the default: at the node's close (nodes.close_nodes, filter.kf_rest)
+                    st[O_CO + CO_REST_D] += d
+                    st[O_CO + CO_REST_ON] = 1.0
     st[O_CO + CO_WL], st[O_CO + CO_WL + 1], st[O_CO + CO_WL + 2] = x, y, z
     ready = st[O_TL + TL_READY] != 0.0 and st[O_CO + CO_T0] == st[O_CO + CO_T0]
     px = py = pz = 0.0
@@ -366,7 +208,7 @@ def _gyro(p, st, t, x, y, z, out, r):
                 st[O_CO + CO_TUMBLE] += (wh - p[P_TUMBLE_W]) * dt
     if st[O_CO + CO_HAVE_MAG] == 0.0 and p[P_ALL_ROWS] == 0.0:
         return False
-    _estimate(p, st, t, ux, uy, uz, out, r)
+    estimate_row(p, st, t, ux, uy, uz, out, r)
     return True
 
 
@@ -516,7 +358,7 @@ def core_event(p, st, rf, k, t, x, y, z, out, r, nodes):
             core_reset(p, st)
             st[O_CO + CO_SESSION] += 1.0
         else:
-            _close_nodes(p, st, t, nodes)
+            close_nodes(p, st, t, nodes)
     if k == ACC:
         tilt_correct(p, st, O_TL, t, x, y, z)
         st[O_BI + BI_ACC_DEV] = st[O_TL + TL_ACC_DEV]  # the same | |a| − g |, computed once

@@ -155,6 +155,13 @@ def kf_reset(p, s, o):
 
 
 @pyjit
+def kf_var_after(p, s, o, tau, rho):
+    """The heading's variance ``τ`` s and ``ρ`` radians turned after the filter's state: ``a P a' + q_h τ``, ``a = [1, −τ, −ρ]``, rad²."""
+    return (s[o + KF_P00] - 2.0 * tau * s[o + KF_P01] - 2.0 * rho * s[o + KF_P02] + tau * tau * s[o + KF_P11]
+            + 2.0 * tau * rho * s[o + KF_P12] + rho * rho * s[o + KF_P22] + p[P_KF_QH] * tau)
+
+
+@pyjit
 def kf_predict(p, s, o, du, dt, extra, drho):
     """``x = F x + B u`` with ``F = [[1, −dt, −Δρ], [0, 1, 0], [0, 0, 1]]``, ``B u = [Δu, 0, 0]``; ``P = F P F' + Q``.
 
@@ -162,11 +169,10 @@ def kf_predict(p, s, o, du, dt, extra, drho):
     radian turned (``Δρ``: the radians the phone turned over the interval, about any axis).
     """
     s[o + KF_PSI] = s[o + KF_PSI] + du - s[o + KF_B] * dt - s[o + KF_S] * drho
-    p00, p01, p11 = s[o + KF_P00], s[o + KF_P01], s[o + KF_P11]
+    p01, p11 = s[o + KF_P01], s[o + KF_P11]
     p02, p12, p22 = s[o + KF_P02], s[o + KF_P12], s[o + KF_P22]
     # Q = diag(q_h dt, q_b dt, 0), plus the tumbling variance on the heading
-    s[o + KF_P00] = (p00 - 2.0 * dt * p01 - 2.0 * drho * p02 + dt * dt * p11 + 2.0 * dt * drho * p12 + drho * drho * p22
-                     + p[P_KF_QH] * dt + extra)
+    s[o + KF_P00] = kf_var_after(p, s, o, dt, drho) + extra
     s[o + KF_P01] = p01 - dt * p11 - drho * p12
     s[o + KF_P02] = p02 - dt * p12 - drho * p22
     s[o + KF_P11] = p11 + p[P_KF_QB] * dt
