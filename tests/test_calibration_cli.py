@@ -133,7 +133,10 @@ def test_calibration_from_a_separate_recording(turn_and_walk, capsys):
     assert main(["track", str(walk), "--calibration-from", str(turn), "--online-calibration", "paper-hv"]) == 0
     out, err = capsys.readouterr()
     assert "calibration fitted (flat turn" in err and "applied to every walk" in err
+    assert "ignored" not in err  # --online-calibration names the method fitted there: used (no device profile)
     assert json.loads(out)["steps"]
+    assert main(["evaluate", str(walk), "--calibration-from", str(turn), "--online-calibration", "paper-hv"]) == 0
+    assert "ignored" not in capsys.readouterr().err
     # the paper's (a) needs a flat turn: the walk's own figure-eight is not one
     assert main(["track", str(walk), "--calibration-from", str(walk), "--online-calibration", "paper-hv"]) == 2
     err = capsys.readouterr().err

@@ -371,6 +371,8 @@ def warn_ignored_options(args: argparse.Namespace, calibration: Any) -> None:
     if not getattr(args, "online_calibration", None):
         return
     why = None
+    if getattr(args, "calibration_from", None):
+        return  # the method fitted on --calibration-from's recording: used, not ignored
     if calibration is not None:
         why = "--calibration given" if args.calibration else "the --device-profile's calibration is used"
     elif args.heading == "gyro":
