@@ -467,3 +467,39 @@ def test_two_phones_at_once_do_not_touch_each_other(walk):
     keys = ("heading_deg", "heading_t_s", "steps", "x_m", "y_m", "samples", "gaps")
     assert {k: a[k] for k in keys} == {k: alone["phone-a"][k] for k in keys}
     assert a["gaps"] == 0 and b["gaps"] == 1 and a["id"] != b["id"]
+
+
+def test_the_push_url_of_an_open_bind_is_this_machines_network_address(monkeypatch):
+    """``--host 0.0.0.0``: the URL the phone needs names the interface of the default route, not the name's
+    address (127.0.0.1 on many Linux machines); with none, a placeholder the server's message explains."""
+    import socket
+
+    from pdr.commands import serve
+
+    class Probe:  # a UDP socket whose "connect" picks the routing interface (nothing is sent)
+        def __init__(self, family, kind, addr):  # noqa: ANN001
+            self.family, self.addr = family, addr
+
+        def __enter__(self):  # noqa: ANN204
+            return self
+
+        def __exit__(self, *a):  # noqa: ANN002, ANN204
+            return False
+
+        def connect(self, where):  # noqa: ANN001, ANN201
+            if self.addr is None:
+                raise OSError("Network is unreachable")
+
+        def getsockname(self):  # noqa: ANN201
+            return (self.addr, 40000)
+
+    monkeypatch.setattr(socket, "gethostbyname", lambda name: "127.0.1.1")  # the Debian hosts file's entry
+    monkeypatch.setattr(socket, "socket", lambda f, k: Probe(f, k, "192.168.1.23"))
+    assert serve._push_url("0.0.0.0", 8000, "T") == "http://192.168.1.23:8000/push?token=T"
+    monkeypatch.setattr(socket, "socket", lambda f, k: Probe(f, k, "fd00::7"))
+    assert serve._push_url("::", 8001, None) == "http://[fd00::7]:8001/push"
+    monkeypatch.setattr(socket, "socket", lambda f, k: Probe(f, k, None))  # no route: the name is loopback too
+    assert serve._push_url("0.0.0.0", 8000, None) == f"http://{serve.NO_ADDRESS}:8000/push"
+    monkeypatch.setattr(socket, "gethostbyname", lambda name: "10.0.0.5")
+    assert serve._push_url("0.0.0.0", 8000, None) == "http://10.0.0.5:8000/push"
+    assert serve._push_url("127.0.0.1", 8000, None) == "http://127.0.0.1:8000/push"  # as given

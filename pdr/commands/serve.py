@@ -117,15 +117,43 @@ def build_config(args: argparse.Namespace, err=None):  # noqa: ANN001, ANN201
                        profile=load_profile(getattr(args, "profile", None)))
 
 
+#: addresses of the documentation ranges (RFC 5737, RFC 3849): a UDP socket "connected" to one picks the
+#: interface that routes there without sending anything
+_PROBE_V4, _PROBE_V6 = ("192.0.2.1", 9), ("2001:db8::1", 9)
+
+
+def lan_address(ipv6: bool = False) -> str | None:
+    """The address of this machine on its network (the interface of the default route), or None (loopback only, no route)."""
+    import ipaddress
+    import socket
+
+    try:
+        with socket.socket(socket.AF_INET6 if ipv6 else socket.AF_INET, socket.SOCK_DGRAM) as sock:
+            sock.connect(_PROBE_V6 if ipv6 else _PROBE_V4)
+            addr = sock.getsockname()[0]
+        ip = ipaddress.ip_address(addr.split("%")[0])
+    except (OSError, ValueError):
+        pass
+    else:
+        if not (ip.is_loopback or ip.is_unspecified):
+            return addr
+    try:  # a machine with no default route: its name's address, when that is not the loopback
+        addr = socket.gethostbyname(socket.gethostname())
+        ip = ipaddress.ip_address(addr)
+    except (OSError, ValueError):
+        return None
+    return None if ip.is_loopback or ip.is_unspecified or ipv6 else addr
+
+
+#: shown in the URL where no address of this machine on the phone's network is found
+NO_ADDRESS = "THIS-MACHINES-ADDRESS"
+
+
 def _push_url(host: str, port: int, token: str | None) -> str:
+    """The URL the phone posts to: for all interfaces (``0.0.0.0``, ``::``) this machine's address on its network."""
     shown = host
     if host in ("0.0.0.0", "::"):
-        import socket
-
-        try:
-            shown = socket.gethostbyname(socket.gethostname())
-        except OSError:
-            shown = host
+        shown = lan_address(ipv6=host == "::") or NO_ADDRESS
     if ":" in shown:
         shown = f"[{shown}]"
     return f"http://{shown}:{port}/push" + (f"?token={token}" if token else "")
@@ -151,6 +179,11 @@ def run(args: argparse.Namespace) -> int:
     app = make_app(cfg)
     url = _push_url(args.host, args.port, args.token)
     say(f"pdr serve: the phone's push URL (Sensor Logger → Settings → Data streaming → HTTP push): {url}")
+    if NO_ADDRESS in url:
+        say(f"pdr serve: no address of this machine on a network was found: put its address (ip addr, ipconfig) "
+            f"in place of {NO_ADDRESS}")
+    elif is_local_host(args.host):
+        say("pdr serve: listening on this machine only (a phone on the network: --host 0.0.0.0 --token T)")
     say(f"pdr serve: the live page: {url[:-len('/push')] if not args.token else url.split('/push')[0]}/"
         + (f"?token={args.token}" if args.token else ""))
     try:
