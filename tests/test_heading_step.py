@@ -159,3 +159,29 @@ def test_a_relative_cache_home_is_ignored_not_written_beside_the_process(tmp_pat
         env.update(PYTHONPATH=str(ROOT), XDG_CACHE_HOME=xdg, HOME=str(home))
         assert Path(_jit_value("STAMP_DIR", env, tmp_path)).parent == home / ".cache" / "pdr"
         assert not (tmp_path / "pdr").exists() and not (tmp_path / "relative").exists()
+
+
+def test_the_first_compile_is_said_on_a_terminal_once_and_only_for_pdrs_own(monkeypatch):
+    """A cold cache compiles for 15-30 s: one line on a terminal's stderr says why; none when piped, none twice."""
+    import io
+    from types import SimpleNamespace
+
+    from pdr.heading_step import jit
+
+    class Tty(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    def compile_of(module: str) -> SimpleNamespace:
+        return SimpleNamespace(data={"dispatcher": SimpleNamespace(py_func=SimpleNamespace(__module__=module))})
+
+    for stream, expected in ((Tty(), jit.COMPILE_NOTICE + "\n"), (io.StringIO(), "")):
+        notice = jit._CompileNotice()
+        monkeypatch.setattr(sys, "stderr", stream)
+        notice.on_start(compile_of("someone_elses.kernels"))  # another package's numba: not ours to explain
+        assert stream.getvalue() == ""
+        notice.on_start(compile_of("pdr.heading_step.core"))
+        notice.on_start(compile_of("pdr.heading_step.filter"))
+        assert stream.getvalue() == expected
+    monkeypatch.setattr(sys, "stderr", None)  # pythonw: no stderr at all
+    jit._CompileNotice().on_start(compile_of("pdr.heading_step.core"))

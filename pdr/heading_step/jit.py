@@ -20,6 +20,7 @@ import functools
 import hashlib
 import os
 import shutil
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -27,7 +28,7 @@ from pathlib import Path
 import numba
 import numpy as np
 from numba import njit
-from numba.core import config
+from numba.core import config, event
 from numba.core.caching import CompileResultCacheImpl, FunctionCache
 from numba.misc.appdirs import AppDirs
 
@@ -71,6 +72,35 @@ STAMP_DIR = (CACHE_ROOT / f"{STAMP_PREFIX}{PACKAGE_STAMP[:20]}-numba-{numba.__ve
 STALE_AFTER_DAYS = 30.0
 #: the most folders of other stamps kept however recent (each edit of the step makes one, ~7 MB)
 KEEP_OTHER_STAMPS = 4
+
+
+#: said on a terminal when the step compiles (a cold cache: the first run after an install or an edit)
+COMPILE_NOTICE = "pdr: compiling the heading step, once after an install (15-30 s); later runs load it"
+
+
+class _CompileNotice(event.Listener):
+    """One line on stderr, when it is a terminal, as the step starts to compile: the wait explained, once a process."""
+
+    said = False
+
+    def on_start(self, ev) -> None:  # noqa: ANN001
+        if self.said:
+            return
+        d = ev.data.get("dispatcher")
+        if not getattr(getattr(d, "py_func", None), "__module__", "").startswith("pdr."):
+            return  # another package's compile
+        self.said = True
+        try:
+            if sys.stderr is not None and sys.stderr.isatty():
+                print(COMPILE_NOTICE, file=sys.stderr, flush=True)
+        except (OSError, ValueError):  # a closed or detached stderr: nothing to tell
+            pass
+
+    def on_end(self, ev) -> None:  # noqa: ANN001
+        pass
+
+
+event.register("numba:compile", _CompileNotice())
 
 
 @functools.lru_cache(maxsize=1)
