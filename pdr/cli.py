@@ -23,6 +23,7 @@ import sys
 import traceback
 from collections.abc import Sequence
 
+from pdr import notices
 from pdr.errors import PdrInputError
 from pdr.safe_text import printable
 
@@ -75,6 +76,19 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: said on a terminal as the heading step compiles (a cold cache: the first run after an install)
+COMPILE_NOTICE = "pdr: compiling the heading step, once after an install (15-30 s); later runs load it"
+
+
+def _say_compiling() -> None:
+    """:data:`COMPILE_NOTICE` on stderr when it is a terminal (the wait explained; nothing in a pipe or a log)."""
+    try:
+        if sys.stderr is not None and sys.stderr.isatty():
+            print(COMPILE_NOTICE, file=sys.stderr, flush=True)
+    except (OSError, ValueError):  # a closed or detached stderr: nothing to tell
+        pass
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code (0 ok, 2 bad input, 1 internal error)."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -85,6 +99,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         except SystemExit as e:  # --help / --version
             return int(e.code or 0)
         args._argv = argv  # the exact command, for reports that quote it (pdr study)
+        if _say_compiling not in notices.first_compile:
+            notices.first_compile.append(_say_compiling)
         if getattr(args, "run_command", None) is None:
             parser.print_help()
             print("error: pdr: expected a COMMAND (see the list above), found none", file=sys.stderr)

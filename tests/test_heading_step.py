@@ -162,10 +162,12 @@ def test_a_relative_cache_home_is_ignored_not_written_beside_the_process(tmp_pat
 
 
 def test_the_first_compile_is_said_on_a_terminal_once_and_only_for_pdrs_own(monkeypatch):
-    """A cold cache compiles for 15-30 s: one line on a terminal's stderr says why; none when piped, none twice."""
+    """A cold cache compiles for 15-30 s: the command line says why on a terminal, once; nothing when piped; the
+    library itself only calls the hooks (it never prints), and only for its own compiles."""
     import io
     from types import SimpleNamespace
 
+    from pdr import cli, notices
     from pdr.heading_step import jit
 
     class Tty(io.StringIO):
@@ -175,13 +177,20 @@ def test_the_first_compile_is_said_on_a_terminal_once_and_only_for_pdrs_own(monk
     def compile_of(module: str) -> SimpleNamespace:
         return SimpleNamespace(data={"dispatcher": SimpleNamespace(py_func=SimpleNamespace(__module__=module))})
 
-    for stream, expected in ((Tty(), jit.COMPILE_NOTICE + "\n"), (io.StringIO(), "")):
-        notice = jit._CompileNotice()
+    calls = []
+    monkeypatch.setattr(notices, "first_compile", [lambda: calls.append(1)])
+    notice = jit._CompileNotice()
+    notice.on_start(compile_of("someone_elses.kernels"))  # another package's numba: not ours to explain
+    assert calls == []
+    notice.on_start(compile_of("pdr.heading_step.core"))
+    notice.on_start(compile_of("pdr.heading_step.filter"))
+    assert calls == [1]
+    for stream, expected in ((Tty(), cli.COMPILE_NOTICE + "\n"), (io.StringIO(), "")):
         monkeypatch.setattr(sys, "stderr", stream)
-        notice.on_start(compile_of("someone_elses.kernels"))  # another package's numba: not ours to explain
-        assert stream.getvalue() == ""
-        notice.on_start(compile_of("pdr.heading_step.core"))
-        notice.on_start(compile_of("pdr.heading_step.filter"))
+        cli._say_compiling()
         assert stream.getvalue() == expected
     monkeypatch.setattr(sys, "stderr", None)  # pythonw: no stderr at all
-    jit._CompileNotice().on_start(compile_of("pdr.heading_step.core"))
+    cli._say_compiling()
+    monkeypatch.setattr(notices, "first_compile", [])
+    assert cli.main(["demo", "--list"]) == 0 and cli.main(["demo", "--list"]) == 0  # two runs, one hook
+    assert notices.first_compile == [cli._say_compiling]

@@ -20,7 +20,6 @@ import functools
 import hashlib
 import os
 import shutil
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -31,6 +30,8 @@ from numba import njit
 from numba.core import config, event
 from numba.core.caching import CompileResultCacheImpl, FunctionCache
 from numba.misc.appdirs import AppDirs
+
+from pdr import notices
 
 
 def package_stamp(folder: Path) -> str:
@@ -74,12 +75,8 @@ STALE_AFTER_DAYS = 30.0
 KEEP_OTHER_STAMPS = 4
 
 
-#: said on a terminal when the step compiles (a cold cache: the first run after an install or an edit)
-COMPILE_NOTICE = "pdr: compiling the heading step, once after an install (15-30 s); later runs load it"
-
-
 class _CompileNotice(event.Listener):
-    """One line on stderr, when it is a terminal, as the step starts to compile: the wait explained, once a process."""
+    """At the start of pdr's first compile in this process, the hooks of :data:`pdr.notices.first_compile` (once)."""
 
     said = False
 
@@ -90,11 +87,8 @@ class _CompileNotice(event.Listener):
         if not getattr(getattr(d, "py_func", None), "__module__", "").startswith("pdr."):
             return  # another package's compile
         self.said = True
-        try:
-            if sys.stderr is not None and sys.stderr.isatty():
-                print(COMPILE_NOTICE, file=sys.stderr, flush=True)
-        except (OSError, ValueError):  # a closed or detached stderr: nothing to tell
-            pass
+        for hook in notices.first_compile:
+            hook()
 
     def on_end(self, ev) -> None:  # noqa: ANN001
         pass
