@@ -17,7 +17,7 @@ import numpy as np
 from pdr.calibration.online import HardIronRefiner
 from pdr.errors import ConfigError
 from pdr.heading.fusion import rts_smooth
-from pdr.heading.provider import GYRO, MAG_UNCAL, HeadingProvider, ProviderConfig
+from pdr.heading.provider import GYRO, HeadingProvider, ProviderConfig
 
 __all__ = ["BatchHeading", "axis_turn_rad", "replay_heading"]
 
@@ -157,8 +157,10 @@ def replay_heading(
     span = max(e[1] for e in ends) - min(e[0] for e in ends) if ends else 0.0
     n_gaps = sum(int(np.count_nonzero(np.diff(t) > prov.config.max_gap_s)) for t, _ in streams)
     cap = int(span / dt) + 2 * (n_gaps + 2) + 8
-    # no raw magnetometer or the refinement off: its code is compiled out of the loop (rf None)
-    rf = par if par[step.P_REF_ON] != 0.0 and streams[MAG_UNCAL][0].size else None
+    # the refinement off: its code is compiled out of the loop (rf None). On, it is compiled in whether or not
+    # the recording has a raw magnetometer (nothing reaches it without one, at no measured cost: 0.304 µs a sample
+    # either way), so that recordings with and without one share one compile (a second took 3.6 s)
+    rf = par if par[step.P_REF_ON] != 0.0 else None
     while True:
         ps = np.concatenate([par, st])  # one array (batch_run's docstring says why)
         rows = np.empty((n_gyro + step.OUT_SLACK, step.N_ROW))  # a row per gyroscope sample at most
