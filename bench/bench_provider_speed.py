@@ -22,7 +22,7 @@ magnetometer has its own clock):
 (c) ``run_pipeline`` (the whole pipeline: tilt, fused heading with the RTS pass, steps, stride,
     track) on a one-hour 100 Hz walk (``bench/bench_track.py``'s), accelerometer samples per second,
     against imufusion's per-sample loop (b) in the same run. Target ≥ 5×.
-(d) ``pdr track WALK.pdr.zip --output json`` on that hour as a whole process (compile cache warm:
+(d) ``pdr track WALK.pdr.zip --output-format json`` on that hour as a whole process (compile cache warm:
     one run first), against ``python -c "import numpy, scipy.signal"``; medians of ``--repeats``
     alternating runs and the median ratio. Target ≤ 1.5×. ``--no-process`` skips (c) and (d).
 
@@ -232,7 +232,7 @@ def pipeline_and_process(args: argparse.Namespace, rate_fus: float) -> None:
         print(fmt_table(["method", "samples/s", "ratio to imufusion loop"],
                         [["pdr.run_pipeline (whole pipeline)", f"{r_pipe:,.0f}", f"{r_pipe / rate_fus:.2f} (target ≥ 5)"],
                          ["imufusion.Ahrs.update loop, fixed dt (b)", f"{rate_fus:,.0f}", "1"]], args.markdown))
-        pdr_cmd = [str(Path(sys.executable).with_name("pdr")), "track", str(path), "--output", "json"]
+        pdr_cmd = [str(Path(sys.executable).with_name("pdr")), "track", str(path), "--output-format", "json"]
         base_cmd = [sys.executable, "-c", "import numpy, scipy.signal"]
         _time_process(pdr_cmd)  # the compile cache warm
         runs, base, ratio = [], [], []
@@ -242,7 +242,7 @@ def pipeline_and_process(args: argparse.Namespace, rate_fus: float) -> None:
             ratio.append(runs[-1] / base[-1])
         print(f"\n(d) pdr track on that hour as a process (warm compile cache), {args.repeats} alternating runs\n")
         print(fmt_table(["process", "median s", "best s"],
-                        [["pdr track WALK.pdr.zip --output json", f"{statistics.median(runs):.2f}", f"{min(runs):.2f}"],
+                        [["pdr track WALK.pdr.zip --output-format json", f"{statistics.median(runs):.2f}", f"{min(runs):.2f}"],
                          ['python -c "import numpy, scipy.signal"', f"{statistics.median(base):.2f}", f"{min(base):.2f}"],
                          ["ratio pdr track / import (median of per-run ratios)", f"{statistics.median(ratio):.2f}",
                           "target ≤ 1.5"]], args.markdown))

@@ -4,7 +4,7 @@ Builds the trace here (a walker circling a 40 m x 20 m block for an hour, phone 
 accelerometer + gyroscope + magnetometer at 100 Hz, truth every 5 s), writes it with
 ``pdr.io.native.write_trace``, then measures
 
-1. ``pdr track TRACE.pdr.zip --output json`` as a whole process (read + pipeline + JSON out),
+1. ``pdr track TRACE.pdr.zip --output-format json`` as a whole process (read + pipeline + JSON out),
    best and median of ``--repeat`` runs (target: under 3 s);
 2. in-process throughput of steps + stride + track (step detection, stride model, per-step heading
    lookup and dead reckoning) in accelerometer samples per second (target: >= 1 million/s), and of
@@ -124,7 +124,7 @@ def main(argv: list[str] | None = None) -> int:
 
     # 1. whole process
     base = _time_process([sys.executable, "-c", "import numpy, scipy.signal"], a.repeat)
-    runs = _time_process([str(PDR), "track", str(path), "--output", "json"], a.repeat)
+    runs = _time_process([str(PDR), "track", str(path), "--output-format", "json"], a.repeat)
     print(
         f"pdr track (whole process): best {min(runs):.2f} s, median {statistics.median(runs):.2f} s "
         f"[target < 3 s]; peer 'import numpy, scipy.signal': {min(base):.2f} s"
