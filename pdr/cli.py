@@ -77,7 +77,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 #: said on a terminal as the heading step compiles (a cold cache: the first run after an install)
-COMPILE_NOTICE = "pdr: compiling the heading step, once after an install (15-30 s); later runs load it"
+COMPILE_NOTICE = "pdr: compiling the heading step (15-30 s, the first run after an install); later runs load it from the cache"
 
 
 def _say_compiling() -> None:

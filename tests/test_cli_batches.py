@@ -366,6 +366,10 @@ def test_an_ignored_online_calibration_is_a_warning(tmp_path, capsys):
     MagCalibration(method="sphere", hard_iron_ut=np.zeros(3), soft_iron=np.eye(3)).save(cal)
     code, _, err = _run(["track", HALL, "--calibration", cal, "--online-calibration", "sphere"], capsys)
     assert code == 0 and "warning: --online-calibration sphere ignored: --calibration given" in err
+    # with no magnetometer used, even a method fitted on --calibration-from's recording is not applied
+    code, _, err = _run(["track", HALL, "--calibration-from", HALL, "--online-calibration", "conic2d",
+                         "--heading", "gyro"], capsys)
+    assert code == 0 and "ignored: --heading gyro uses no magnetometer" in err, err
 
 
 def test_pipeline_warnings_are_printed_once_per_file(monkeypatch, tmp_path, capsys):

@@ -177,10 +177,19 @@ def test_the_first_compile_is_said_on_a_terminal_once_and_only_for_pdrs_own(monk
     def compile_of(module: str) -> SimpleNamespace:
         return SimpleNamespace(data={"dispatcher": SimpleNamespace(py_func=SimpleNamespace(__module__=module))})
 
+    from numba.core import event
+
+    assert jit.COMPILE_LISTENER in event._registered["numba:compile"]  # registered, not only defined
     calls = []
-    monkeypatch.setattr(notices, "first_compile", [lambda: calls.append(1)])
+
+    def broken() -> None:  # a user's hook that fails: the compile it announces must not
+        raise RuntimeError("a hook's fault")
+
+    monkeypatch.setattr(notices, "first_compile", [broken, lambda: calls.append(1)])
     notice = jit._CompileNotice()
     notice.on_start(compile_of("someone_elses.kernels"))  # another package's numba: not ours to explain
+    notice.on_start(compile_of(None))  # a function made by exec has no module
+    notice.on_start(compile_of("pdrx.kernels"))
     assert calls == []
     notice.on_start(compile_of("pdr.heading_step.core"))
     notice.on_start(compile_of("pdr.heading_step.filter"))

@@ -503,3 +503,9 @@ def test_the_push_url_of_an_open_bind_is_this_machines_network_address(monkeypat
     monkeypatch.setattr(socket, "gethostbyname", lambda name: "10.0.0.5")
     assert serve._push_url("0.0.0.0", 8000, None) == "http://10.0.0.5:8000/push"
     assert serve._push_url("127.0.0.1", 8000, None) == "http://127.0.0.1:8000/push"  # as given
+    # any unspecified form is every interface (not printed back as given); IPv6 has no name fallback
+    assert serve._push_url("0:0:0:0:0:0:0:0", 8000, None) == f"http://{serve.NO_ADDRESS}:8000/push"
+    monkeypatch.setattr(socket, "socket", lambda f, k: Probe(f, k, "fe80::1%eth0"))  # link-local: not the phone's
+    assert serve._push_url("::", 8000, None) == f"http://{serve.NO_ADDRESS}:8000/push"
+    monkeypatch.setattr(socket, "socket", lambda f, k: Probe(f, k, "fd00::7%eth0"))
+    assert serve._push_url("::", 8000, None) == "http://[fd00::7]:8000/push"  # the scope id is this machine's

@@ -370,15 +370,15 @@ def warn_ignored_options(args: argparse.Namespace, calibration: Any) -> None:
     """A warning on stderr for an ``--online-calibration`` the pipeline will not fit."""
     if not getattr(args, "online_calibration", None):
         return
-    why = None
-    if getattr(args, "calibration_from", None):
-        return  # the method fitted on --calibration-from's recording: used, not ignored
-    if calibration is not None:
-        why = "--calibration given" if args.calibration else "the --device-profile's calibration is used"
-    elif args.heading == "gyro":
+    if args.heading == "gyro":
         why = "--heading gyro uses no magnetometer"
-    if why:
-        say(f"warning: --online-calibration {args.online_calibration} ignored: {why}")
+    elif getattr(args, "calibration_from", None):
+        return  # the method fitted on --calibration-from's recording: used, not ignored
+    elif calibration is not None:
+        why = "--calibration given" if args.calibration else "the --device-profile's calibration is used"
+    else:
+        return
+    say(f"warning: --online-calibration {args.online_calibration} ignored: {why}")
 
 
 def pipeline_inputs(args: argparse.Namespace) -> list[Any]:

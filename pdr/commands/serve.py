@@ -130,12 +130,12 @@ def lan_address(ipv6: bool = False) -> str | None:
     try:
         with socket.socket(socket.AF_INET6 if ipv6 else socket.AF_INET, socket.SOCK_DGRAM) as sock:
             sock.connect(_PROBE_V6 if ipv6 else _PROBE_V4)
-            addr = sock.getsockname()[0]
-        ip = ipaddress.ip_address(addr.split("%")[0])
+            addr = sock.getsockname()[0].split("%")[0]  # no scope id: it is this machine's, not the phone's
+        ip = ipaddress.ip_address(addr)
     except (OSError, ValueError):
         pass
     else:
-        if not (ip.is_loopback or ip.is_unspecified):
+        if not (ip.is_loopback or ip.is_unspecified or ip.is_link_local):  # fe80::/10: no use in a URL for a phone
             return addr
     try:  # a machine with no default route: its name's address, when that is not the loopback
         addr = socket.gethostbyname(socket.gethostname())
@@ -149,11 +149,21 @@ def lan_address(ipv6: bool = False) -> str | None:
 NO_ADDRESS = "THIS-MACHINES-ADDRESS"
 
 
+def _all_interfaces(host: str) -> bool:
+    """``host`` is an unspecified address (``0.0.0.0``, ``::``, ``::0``...): the server listens on every interface."""
+    import ipaddress
+
+    try:
+        return ipaddress.ip_address(host).is_unspecified
+    except ValueError:
+        return False
+
+
 def _push_url(host: str, port: int, token: str | None) -> str:
-    """The URL the phone posts to: for all interfaces (``0.0.0.0``, ``::``) this machine's address on its network."""
+    """The URL the phone posts to: for all interfaces this machine's address on its network (the default route's)."""
     shown = host
-    if host in ("0.0.0.0", "::"):
-        shown = lan_address(ipv6=host == "::") or NO_ADDRESS
+    if _all_interfaces(host):
+        shown = lan_address(ipv6=":" in host) or NO_ADDRESS
     if ":" in shown:
         shown = f"[{shown}]"
     return f"http://{shown}:{port}/push" + (f"?token={token}" if token else "")
@@ -179,9 +189,12 @@ def run(args: argparse.Namespace) -> int:
     app = make_app(cfg)
     url = _push_url(args.host, args.port, args.token)
     say(f"pdr serve: the phone's push URL (Sensor Logger → Settings → Data streaming → HTTP push): {url}")
-    if NO_ADDRESS in url:
+    if _all_interfaces(args.host) and url.startswith(f"http://{NO_ADDRESS}:"):
         say(f"pdr serve: no address of this machine on a network was found: put its address (ip addr, ipconfig) "
             f"in place of {NO_ADDRESS}")
+    elif _all_interfaces(args.host):
+        say("pdr serve: that address is the one of the interface of this machine's default route (behind a VPN, "
+            "another of its addresses may be the one the phone reaches: ip addr, ipconfig)")
     elif is_local_host(args.host):
         say("pdr serve: listening on this machine only (a phone on the network: --host 0.0.0.0 --token T)")
     say(f"pdr serve: the live page: {url[:-len('/push')] if not args.token else url.split('/push')[0]}/"

@@ -83,18 +83,23 @@ class _CompileNotice(event.Listener):
     def on_start(self, ev) -> None:  # noqa: ANN001
         if self.said:
             return
-        d = ev.data.get("dispatcher")
-        if not getattr(getattr(d, "py_func", None), "__module__", "").startswith("pdr."):
-            return  # another package's compile
+        mod = getattr(getattr(ev.data.get("dispatcher"), "py_func", None), "__module__", None) or ""
+        if not (mod == "pdr" or mod.startswith("pdr.")):
+            return  # another package's compile (or a function made by exec, of no module)
         self.said = True
         for hook in notices.first_compile:
-            hook()
+            try:
+                hook()
+            except Exception:  # noqa: BLE001, S110 - a hook's fault must not fail the compile it announces
+                pass
 
     def on_end(self, ev) -> None:  # noqa: ANN001
         pass
 
 
-event.register("numba:compile", _CompileNotice())
+#: the listener of this process (numba calls it at every compile)
+COMPILE_LISTENER = _CompileNotice()
+event.register("numba:compile", COMPILE_LISTENER)
 
 
 @functools.lru_cache(maxsize=1)
