@@ -132,6 +132,9 @@ CANDIDATES: list[tuple[str, str, dict]] = [
     ("rest bias/turn drift", "0.1/0.02", {"fusion": {"rest_bias_sigma_deg_s": 0.1, "initial_turn_drift_sigma_deg_per_rad": 0.02}}),
     ("rest bias/turn drift", "0.1/0.03", {"fusion": {"rest_bias_sigma_deg_s": 0.1, "initial_turn_drift_sigma_deg_per_rad": 0.03}}),
     ("rest bias/turn drift", "0.1/0.04", {"fusion": {"rest_bias_sigma_deg_s": 0.1, "initial_turn_drift_sigma_deg_per_rad": 0.04}}),
+    # the drift per radian's random walk ((deg/rad)/√s; default 0.0003: its prior's σ back over an hour)
+    ("turn drift walk", "0", {"fusion": {"sigma_turn_drift_deg_per_rad_per_sqrt_s": 0.0}}),
+    ("turn drift walk", "0.001", {"fusion": {"sigma_turn_drift_deg_per_rad_per_sqrt_s": 0.001}}),
     ("gate_sigma", "2", {"fusion": {"gate_sigma": 2.0}}),
     ("gate_sigma", "5", {"fusion": {"gate_sigma": 5.0}}),
     ("reset_after_s", "4", {"fusion": {"reset_after_s": 4.0}}),

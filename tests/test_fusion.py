@@ -171,7 +171,7 @@ def test_config_checks():
             FusionConfig(gyro_bias_deg_s=bad)
     assert FusionConfig(gyro_bias_deg_s=np.float32(0.25)).gyro_bias_deg_s == pytest.approx(0.25)
     assert type(FusionConfig(gyro_bias_deg_s=np.float32(0.25)).gyro_bias_deg_s) is float
-    for name in ("rest_bias_sigma_deg_s", "initial_turn_drift_sigma_deg_per_rad"):
+    for name in ("rest_bias_sigma_deg_s", "initial_turn_drift_sigma_deg_per_rad", "sigma_turn_drift_deg_per_rad_per_sqrt_s"):
         for bad in (-0.01, float("nan"), float("inf"), 11.0, "0.03", None):
             with pytest.raises(ConfigError, match=name):
                 FusionConfig(**{name: bad})
@@ -358,3 +358,36 @@ def test_the_smoother_takes_the_rest_stages_shift_as_an_input():
     sel = (b.t_s > 60) & (b.t_s < 100)
     assert b.disturbed[sel].mean() > 0.9
     assert np.abs(_err(b, true, t)[sel]).max() < 1.6
+
+
+def test_a_long_session_follows_a_drift_per_radian_that_changes():
+    """Two hours of a phone that turns 5 minutes, then walks straight 5: its drift per radian turned goes +0.03 →
+    −0.03 °/rad at one hour.
+
+    Without a random walk the drift's variance only shrinks and the filter, after the change, stays near what it
+    learnt before (here +0.0005 °/rad at the end); with the default one (its prior's σ back over an hour) it
+    follows the new drift further (−0.011) and keeps its variance open. The bias state, free to wander, takes the
+    rest: the drift is told from it only by when the phone turns.
+    """
+    import math
+
+    from pdr.heading.fusion import HeadingFilter
+
+    dt, n = 0.5, 14400
+    walk = FusionConfig().sigma_turn_drift_deg_per_rad_per_sqrt_s
+    assert walk > 0.0
+    ends, sds = {}, {}
+    for q in (0.0, walk):
+        rng = np.random.default_rng(3)
+        hf = HeadingFilter(FusionConfig(sigma_turn_drift_deg_per_rad_per_sqrt_s=q, gate_sigma=1e6))
+        psi, r = 0.0, math.radians(5.0) ** 2
+        for i in range(n):
+            s_true = math.radians(0.03 if i < n // 2 else -0.03)
+            rho = 0.5 if (i // 600) % 2 == 0 else 0.0  # 1 rad/s of turning for 300 s, then 300 s straight
+            du = rng.normal(0.0, 0.05) * (rho > 0)
+            psi += du  # the truth; the gyroscope reads the turn with the drift in it
+            hf.predict(du + s_true * rho, dt, turned_rad=rho)
+            hf.update(psi + rng.normal(0.0, math.sqrt(r)), r, dt)
+        ends[q], sds[q] = math.degrees(hf.s), math.degrees(math.sqrt(hf.p22))
+    assert ends[walk] < ends[0.0] - 0.005  # further toward the new −0.03
+    assert sds[walk] > 1.5 * sds[0.0]  # and still open to the next change

@@ -329,17 +329,20 @@ def test_scalar_walking_axis_matches_frames():
     assert np.abs(vec - sca).max() < 1e-12
 
 
-@pytest.mark.parametrize(("b0_deg_s", "s0_deg_per_rad"), [(0.0, 0.0), (0.25, 0.0), (0.0, 0.02)])
-def test_heading_filter_matches_filterpy_step_by_step(b0_deg_s, s0_deg_per_rad):
+@pytest.mark.parametrize(("b0_deg_s", "s0_deg_per_rad", "walk"), [(0.0, 0.0, 0.05), (0.25, 0.0, 0.0003), (0.0, 0.02, 0.0003),
+                                                                (0.0, 0.02, 0.05)])
+def test_heading_filter_matches_filterpy_step_by_step(b0_deg_s, s0_deg_per_rad, walk):
     """Predict, compass update and the rest stage's word on the bias, against filterpy's matrix filter.
 
-    ``x = [ψ, b, s]``, ``F = [[1, −dt, −Δρ], [0, 1, 0], [0, 0, 1]]`` with a random turn ``Δρ`` per node;
-    with the drift state's prior 0 the filter is the two-state one (``s`` and its covariances stay 0).
+    ``x = [ψ, b, s]``, ``F = [[1, −dt, −Δρ], [0, 1, 0], [0, 0, 1]]`` with a random turn ``Δρ`` per node,
+    ``Q = diag(q_h, q_b, q_s) dt``; with the drift state's prior 0 the filter is the two-state one (``s`` and
+    its covariances stay 0, whatever its random walk).
     """
     from filterpy.kalman import KalmanFilter
 
     cfg = FusionConfig(gate_sigma=1e6, gyro_bias_deg_s=b0_deg_s, rest_bias_sigma_deg_s=0.02,
-                       initial_turn_drift_sigma_deg_per_rad=s0_deg_per_rad)  # b0: the bias's prior mean (a profile's)
+                       initial_turn_drift_sigma_deg_per_rad=s0_deg_per_rad,
+                       sigma_turn_drift_deg_per_rad_per_sqrt_s=walk)  # b0: the bias's prior mean (a profile's)
     hf = HeadingFilter(cfg)
     b0 = np.radians(b0_deg_s)
     assert hf.b == pytest.approx(b0, abs=1e-15)
@@ -347,7 +350,8 @@ def test_heading_filter_matches_filterpy_step_by_step(b0_deg_s, s0_deg_per_rad):
     dt = 0.5
     kf = KalmanFilter(dim_x=3, dim_z=1)
     kf.H = np.array([[1.0, 0.0, 0.0]])
-    kf.Q = np.diag([hf.q_h * dt, hf.q_b * dt, 0.0])
+    assert hf.q_s == (pytest.approx(np.radians(walk) ** 2) if s0_deg_per_rad > 0.0 else 0.0)
+    kf.Q = np.diag([hf.q_h * dt, hf.q_b * dt, hf.q_s * dt])
     kf.B = np.array([[1.0], [0.0], [0.0]])
     first = True
     for i in range(200):

@@ -146,6 +146,12 @@ class FusionConfig:
         (a gyroscope's scale and misalignment errors, rectified by a fast rotation, drift the heading
         while it turns and not at rest). Default 0.02 (chosen with ``rest_bias_sigma_deg_s``). 0: no
         such state.
+    sigma_turn_drift_deg_per_rad_per_sqrt_s : float
+        That drift's random walk, (deg/rad)/√s: without it the drift's variance only shrinks, and a long
+        session (a provider that runs all day) keeps the drift it learnt first however the phone's
+        gyroscope, or its hold, changes. Default 0.0003: the prior's σ comes back over an hour
+        (0.02² / 3600 s); not fitted: the shared recordings are 0.5–6 minutes long, and it moves their
+        figures by at most hundredths (``bench/bench_heading_peers.py --try "turn drift walk=0"``).
     accuracy_scale : float
         ``accuracy_deg`` = this × the filter's own 1-σ. The filter's σ (its process and compass
         noises are set for robustness, not to be believed) overstates the error: on the 13 BROAD
@@ -177,6 +183,7 @@ class FusionConfig:
     start_wide_bands_s: float | None = None
     rest_bias_sigma_deg_s: float = 0.03
     initial_turn_drift_sigma_deg_per_rad: float = 0.02
+    sigma_turn_drift_deg_per_rad_per_sqrt_s: float = 0.0003
     accuracy_scale: float = 0.32
 
     def __post_init__(self) -> None:
@@ -191,7 +198,8 @@ class FusionConfig:
         if self.start_wide_bands_s is not None:
             object.__setattr__(self, "start_wide_bands_s",
                                finite_within(self.start_wide_bands_s, "start_wide_bands_s", "fusion", 0.0, 3600.0, " s"))
-        for name, unit in (("rest_bias_sigma_deg_s", " deg/s"), ("initial_turn_drift_sigma_deg_per_rad", " deg/rad")):
+        for name, unit in (("rest_bias_sigma_deg_s", " deg/s"), ("initial_turn_drift_sigma_deg_per_rad", " deg/rad"),
+                           ("sigma_turn_drift_deg_per_rad_per_sqrt_s", " (deg/rad)/sqrt(s)")):
             object.__setattr__(self, name, finite_within(getattr(self, name), name, "fusion", 0.0, 10.0, unit))
         for name in ("dt_s", "sigma_compass_deg", "gate_sigma", "accuracy_scale"):
             if not getattr(self, name) > 0:
@@ -327,7 +335,7 @@ class HeadingFilter:
         The last :meth:`update` took its measurement (False: none, or refused by the gate).
     """
 
-    __slots__ = ("q_h", "q_b", "g2", "reset_after_s", "p11_0", "_step", "_par", "state")
+    __slots__ = ("q_h", "q_b", "q_s", "g2", "reset_after_s", "p11_0", "_step", "_par", "state")
 
     def __init__(self, config: FusionConfig | None = None) -> None:
         from pdr import heading_step as step
@@ -337,8 +345,9 @@ class HeadingFilter:
         self._par = step.set_filter(step.new_par(), cfg.sigma_heading_deg_per_sqrt_s, cfg.sigma_bias_deg_s_per_sqrt_s,
                                     cfg.gate_sigma, cfg.reset_after_s, cfg.initial_bias_sigma_deg_s,
                                     cfg.prior_bias_deg_s, cfg.rest_bias_sigma_deg_s,
-                                    cfg.initial_turn_drift_sigma_deg_per_rad)
+                                    cfg.initial_turn_drift_sigma_deg_per_rad, cfg.sigma_turn_drift_deg_per_rad_per_sqrt_s)
         self.q_h, self.q_b = float(self._par[step.P_KF_QH]), float(self._par[step.P_KF_QB])
+        self.q_s = float(self._par[step.P_KF_QS])  # the drift's random walk, (rad/rad)²/s
         self.g2, self.reset_after_s = float(self._par[step.P_KF_G2]), float(self._par[step.P_KF_RESET])
         self.p11_0 = float(self._par[step.P_KF_P11_0])
         self.state = np.zeros(step.N_KF)

@@ -49,6 +49,7 @@ from pdr.heading_step.layout import (
     P_KF_P11_0,
     P_KF_QB,
     P_KF_QH,
+    P_KF_QS,
     P_KF_RESET,
     P_KF_REST_R2,
     P_KF_S0,
@@ -171,11 +172,12 @@ def kf_predict(p, s, o, du, dt, extra, drho):
     s[o + KF_PSI] = s[o + KF_PSI] + du - s[o + KF_B] * dt - s[o + KF_S] * drho
     p01, p11 = s[o + KF_P01], s[o + KF_P11]
     p02, p12, p22 = s[o + KF_P02], s[o + KF_P12], s[o + KF_P22]
-    # Q = diag(q_h dt, q_b dt, 0), plus the tumbling variance on the heading
+    # Q = diag(q_h dt, q_b dt, q_s dt), plus the tumbling variance on the heading
     s[o + KF_P00] = kf_var_after(p, s, o, dt, drho) + extra
     s[o + KF_P01] = p01 - dt * p11 - drho * p12
     s[o + KF_P02] = p02 - dt * p12 - drho * p22
     s[o + KF_P11] = p11 + p[P_KF_QB] * dt
+    s[o + KF_P22] = p22 + p[P_KF_QS] * dt
 
 
 @inner

@@ -61,12 +61,13 @@ BIN_EDGE = 0.38  # |u_i| above this counts as + or −
  P_CK_TOL_B, P_CK_TOL_D, P_CK_MODEL_B, P_CK_MODEL_B_ON, P_CK_MODEL_D, P_CK_MODEL_D_ON, P_CK_WARMUP,
  P_DT, P_MIN_FRAC, P_SIG_C2, P_TUMBLE_W, P_TUMBLE_K2, P_OFF, P_WINDOW, P_MAX_GAP,
  P_TILT_LP, P_FIELD_TURN_DEG, P_FIELD_TAU, P_TILT_BLEND, P_FIELD_TURN_COS, P_ACC_SCALE, P_CK_TOL_D_MODEL,
- P_KF_B0, P_TURN_SCALE, P_ALL_ROWS, P_START_WIDE_S, P_KF_REST_R2, P_KF_S0) = range(P_S + 9, P_S + 9 + 45)  # P_KF_B0: the bias's prior mean, rad/s
+ P_KF_B0, P_TURN_SCALE, P_ALL_ROWS, P_START_WIDE_S, P_KF_REST_R2, P_KF_S0, P_KF_QS) = range(P_S + 9, P_S + 9 + 46)  # P_KF_B0: the bias's prior mean, rad/s
 # P_START_WIDE_S: for this long after the first north (and before it) the strength and dip bands are START_BAND_SCALE times wider
 # P_TURN_SCALE: the gyroscope's turn about the vertical is multiplied by it (a phone's scale error; 1: as measured)
 # P_KF_REST_R2: the variance of the rest stage's word that the filter's residual bias is 0, (rad/s)² (0: not taken)
 # P_KF_S0: the prior variance of the heading's drift per radian turned, (rad/rad)² (0: no such drift)
-PO_RF = P_KF_S0 + 1  # the refiner's parameter block
+# P_KF_QS: that drift's random walk, (rad/rad)²/s (with P_KF_S0 > 0 only)
+PO_RF = P_KF_QS + 1  # the refiner's parameter block
 (RP_WINDOW, RP_MAX_GAP, RP_AGE, RP_CAP, RP_EVERY, RP_MIN_BINS, RP_MIN_TURN_DEG, RP_MAX_SCALE,
  RP_MAX_SIGMA, RP_GATE, RP_PRIOR_ON, RP_PRIOR) = range(12)  # RP_PRIOR: 3
 N_RP = RP_PRIOR + 3
@@ -201,10 +202,12 @@ def set_refine(rp: np.ndarray, window_s: float, max_gap_s: float, age_s: float, 
 def set_filter(par: np.ndarray, sigma_heading_deg_per_sqrt_s: float, sigma_bias_deg_s_per_sqrt_s: float,
                gate_sigma: float, reset_after_s: float, initial_bias_sigma_deg_s: float,
                gyro_bias_deg_s: float = 0.0, rest_bias_sigma_deg_s: float = 0.0,
-               initial_turn_drift_sigma_deg_per_rad: float = 0.0) -> np.ndarray:
+               initial_turn_drift_sigma_deg_per_rad: float = 0.0,
+               sigma_turn_drift_deg_per_rad_per_sqrt_s: float = 0.0) -> np.ndarray:
     """The heading filter's options (:class:`pdr.heading.fusion.FusionConfig`) into ``par``."""
     par[P_KF_REST_R2] = math.radians(rest_bias_sigma_deg_s) ** 2
     par[P_KF_S0] = math.radians(initial_turn_drift_sigma_deg_per_rad) ** 2
+    par[P_KF_QS] = math.radians(sigma_turn_drift_deg_per_rad_per_sqrt_s) ** 2 if par[P_KF_S0] > 0.0 else 0.0
     par[P_KF_B0] = math.radians(gyro_bias_deg_s)
     par[P_KF_QH] = math.radians(sigma_heading_deg_per_sqrt_s) ** 2
     par[P_KF_QB] = math.radians(sigma_bias_deg_s_per_sqrt_s) ** 2
