@@ -16,7 +16,7 @@ with prior σ 0 the filter is the two-state one exactly).
 - Predict: ``ψ ← ψ + Δu − b·dt − s·Δρ`` with ``Δu`` the axis's azimuth change from the
   gyroscope over the interval (:class:`pdr.heading.provider` computes it by exact
   kinematics) and ``Δρ = ∫|ω| dt``; ``F = [[1, −dt, −Δρ], [0, 1, 0], [0, 0, 1]]``,
-  ``Q = diag(σ_ψ² dt, σ_b² dt, 0)``.
+  ``Q = diag(σ_ψ² dt, σ_b² dt, σ_s² dt)``.
 - Rest: when the gyroscope's rest stage moves its bias, ``b`` (what the corrected gyroscope
   still has) moves by as much about up and is measured 0 (``H = [0, 1, 0]``,
   :attr:`FusionConfig.rest_bias_sigma_deg_s`), so a bias learnt at rest is not unlearnt by a
@@ -57,7 +57,7 @@ from pdr.errors import ConfigError
 from pdr.motion.stride_limits import check_gyro_bias, check_gyro_scale, finite_within
 
 __all__ = ["DIP_BAND_CAUSAL_DEG", "DIP_BAND_SMOOTHED_DEG", "START_WIDE_CAUSAL_S", "START_WIDE_SMOOTHED_S",
-           "FusionConfig", "HeadingFilter", "rts_smooth", "with_phone_gyro"]
+           "FusionConfig", "HeadingFilter", "rts_smooth", "set_filter_parameters", "with_phone_gyro"]
 
 #: The field check's dip band about the model's dip by default, deg (:attr:`FusionConfig.model_dip_band_deg`)
 DIP_BAND_SMOOTHED_DEG = 12.0
@@ -308,6 +308,18 @@ def rts_smooth(xs: np.ndarray, ps: np.ndarray, xp: np.ndarray, pp: np.ndarray, d
     return (sx[:, :2], sp[:, [0, 1, 3]]) if two else (sx, sp)
 
 
+def set_filter_parameters(step, par: np.ndarray, cfg: FusionConfig) -> np.ndarray:  # noqa: ANN001
+    """The filter's options of ``cfg`` into the heading step's parameters ``par`` (:func:`pdr.heading_step.set_filter`).
+
+    The one place a :class:`FusionConfig` becomes the compiled filter's noises and priors: the provider
+    (:func:`pdr.heading.provider_step.pack_parameters`) and :class:`HeadingFilter` both call it.
+    """
+    return step.set_filter(par, cfg.sigma_heading_deg_per_sqrt_s, cfg.sigma_bias_deg_s_per_sqrt_s, cfg.gate_sigma,
+                           cfg.reset_after_s, cfg.initial_bias_sigma_deg_s, cfg.prior_bias_deg_s,
+                           cfg.rest_bias_sigma_deg_s, cfg.initial_turn_drift_sigma_deg_per_rad,
+                           cfg.sigma_turn_drift_deg_per_rad_per_sqrt_s)
+
+
 class HeadingFilter:
     """The causal heading Kalman filter over ``x = [ψ, b, s]``, one node at a time (filterpy style).
 
@@ -342,10 +354,7 @@ class HeadingFilter:
 
         cfg = config or FusionConfig()
         self._step = step
-        self._par = step.set_filter(step.new_par(), cfg.sigma_heading_deg_per_sqrt_s, cfg.sigma_bias_deg_s_per_sqrt_s,
-                                    cfg.gate_sigma, cfg.reset_after_s, cfg.initial_bias_sigma_deg_s,
-                                    cfg.prior_bias_deg_s, cfg.rest_bias_sigma_deg_s,
-                                    cfg.initial_turn_drift_sigma_deg_per_rad, cfg.sigma_turn_drift_deg_per_rad_per_sqrt_s)
+        self._par = set_filter_parameters(step, step.new_par(), cfg)
         self.q_h, self.q_b = float(self._par[step.P_KF_QH]), float(self._par[step.P_KF_QB])
         self.q_s = float(self._par[step.P_KF_QS])  # the drift's random walk, (rad/rad)²/s
         self.g2, self.reset_after_s = float(self._par[step.P_KF_G2]), float(self._par[step.P_KF_RESET])

@@ -12,6 +12,8 @@ import math
 
 import numpy as np
 
+from pdr.heading.fusion import set_filter_parameters
+
 __all__ = ["compiled_entry", "pack_parameters"]
 
 
@@ -57,9 +59,7 @@ def pack_parameters(step, cfg, calibration, off: float, exp_b: float | None,  # 
     par[step.P_USE_RAW] = cfg.magnetometer == "raw" or (cfg.magnetometer == "auto" and calibration is not None)
     par[step.P_OS_ONLY] = cfg.magnetometer == "os"
     fu = cfg.fusion
-    step.set_filter(par, fu.sigma_heading_deg_per_sqrt_s, fu.sigma_bias_deg_s_per_sqrt_s, fu.gate_sigma,
-                    fu.reset_after_s, fu.initial_bias_sigma_deg_s, fu.prior_bias_deg_s, fu.rest_bias_sigma_deg_s,
-                    fu.initial_turn_drift_sigma_deg_per_rad, fu.sigma_turn_drift_deg_per_rad_per_sqrt_s)
+    set_filter_parameters(step, par, fu)
     par[step.P_CK_TOL_B], par[step.P_CK_TOL_D] = float(fu.max_field_dev_ut), float(fu.max_dip_dev_deg)
     par[step.P_CK_TOL_D_MODEL] = fu.model_dip_band_deg if exp_d_is_model else float(fu.max_dip_dev_deg)
     par[step.P_FIELD_TURN_DEG], par[step.P_FIELD_TAU] = float(fu.field_turn_max_deg), float(fu.field_turn_tau_s)
