@@ -27,6 +27,11 @@ Columns
     magnetometer on MS, resampled by holding the latest sample onto the pipeline's accelerometer
     clock). ``pdr/best`` = pdr's figure over the best of OS RV, imufusion and VQF (P75 on MS).
 
+Error budget (MS)
+    Each column's tracks split by :mod:`pdr.pipeline.budget` (as ``pdr evaluate --budget``): the P75 of
+    the track, of its steps walked again with the truth's heading (its own strides), and with the
+    truth's stride (its own headings), per held-out floor.
+
 ``accuracy_deg`` coverage (target 60–75 %)
     BROAD: share of scored samples whose offset-removed error is within ±1 ``accuracy_deg``. MS has no
     per-sample heading truth: per waypoint segment of at least ``SEG_MIN_M`` m, the error is the
@@ -425,6 +430,7 @@ def fold_profile(cfg, held: str):  # noqa: ANN001, ANN201
 
 def ms_task(args: tuple) -> dict:
     """One column (with a candidate's overrides) on one held-out floor: held-out stats, inner stats on the others."""
+    from pdr.pipeline.budget import error_budget
     from pdr.pipeline.evaluate import evaluate
     from pdr.pipeline.run import run_pipeline
 
@@ -436,12 +442,13 @@ def ms_task(args: tuple) -> dict:
     trs, fps, names = MS[held]
     res = [run_pipeline(tr, cfg, fp, None, prof) for tr, fp in zip(trs, fps, strict=True)]
     ev = evaluate(trs, res, floorplans=fps)
+    bud = error_budget(trs, res, fps)
     segs = [segment_errors(tr, r, fp) for tr, r, fp in zip(trs, res, fps, strict=True)]
     err = np.concatenate([s["err_deg"] for s in segs])
     sig = np.concatenate([s["sigma_deg"] for s in segs])
     cov, n_cov = he.coverage(err, sig)
     out = {"mean_m": ev.pooled["mean_m"], "p75_m": ev.pooled["p75_m"], "coverage": cov, "n_cov": n_cov,
-           "seg_err_deg": err, "seg_sigma_deg": sig,
+           "seg_err_deg": err, "seg_sigma_deg": sig, "budget_p75_m": {v: st["p75_m"] for v, st in bud.pooled.items()},
            "seg_rms_deg": float(np.sqrt(np.mean(err**2))) if err.size else float("nan"),
            "offset_deg": prof.heading_offset_deg if prof else 0.0,
            "gyro": (prof.gyro_bias_deg_s, prof.gyro_scale) if prof else (0.0, 1.0),
@@ -1145,6 +1152,11 @@ def main(argv: list[str] | None = None) -> int:
             f"{c} " + " ".join(f"{ms[c][f]['gyro'][0]:+.2f}/{ms[c][f]['gyro'][1]:.3f}" for f in floors)
             for c in ("pdr", "pdr causal") if c in ms))
         print(significance_line(ms, floors))
+        print("MS error budget, P75 m per floor (pdr.pipeline.budget: each column's steps walked again with the truth's "
+              "heading, with the truth's stride: tracked/truth heading/truth stride): " + "; ".join(
+                  f"{c} " + " ".join("/".join(fmt(ms[c][f]["budget_p75_m"][v]) for v in ("tracked", "truth heading",
+                                                                                       "truth stride"))
+                                     for f in floors) for c in ("pdr", "OS RV", "compass") if c in ms))
         cc = ms["pdr causal"]
         print("MS accuracy_deg coverage, pdr causal: " + ", ".join(f"{f} {cc[f]['coverage'] * 100:.0f} %" for f in floors)
               + f"; segments counted per floor: {', '.join(str(ms['pdr'][f]['n_cov']) for f in floors)}")

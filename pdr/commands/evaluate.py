@@ -29,6 +29,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--profile", metavar="P", help="stride profile JSON (pdr profile)")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
     p.add_argument("--plot", metavar="DIR", help="write track, error-over-time and error-CDF figures to DIR")
+    p.add_argument("--budget", action="store_true",
+                   help="also split the error: the steps walked again with the truth's heading, with its "
+                        "stride, and with both (dead reckoning only: not with --match)")
     add_pipeline_arguments(p)
     add_jobs_argument(p)
 
@@ -87,6 +90,9 @@ def run(args: argparse.Namespace) -> int:
     from pdr.commands._inputs import expand_recording_paths
     from pdr.pipeline.evaluate import evaluate, evaluate_one
 
+    if args.budget and args.match:
+        raise ConfigError("--budget: expected a dead-reckoned track (its steps summed) to split, found --match "
+                          "(a map-matched track's positions are the particle filter's): leave out one of them")
     args.traces = expand_recording_paths(args.traces)
     cfg = config_from_args(args)
     inputs = [*args.traces, *pipeline_inputs(args), args.profile]
@@ -115,12 +121,23 @@ def run(args: argparse.Namespace) -> int:
             each_trace(args, outputs, plans, seen, failures, work, folders=["--plot"], after=after,
                        jobs=args.jobs)]
     ev = evaluate([d[1] for d in done], [d[3] for d in done], [d[2] for d in done], names=[d[4] for d in done])
+    budget = None
+    if args.budget and done:
+        from pdr.pipeline.budget import error_budget
+
+        budget = error_budget([d[1] for d in done], [d[3] for d in done], [d[2] for d in done],
+                              names=[d[4] for d in done])
     if args.json:
         d = ev.to_dict()
+        if budget is not None:
+            d["budget"] = budget.to_dict()
         d["failures"] = [f.to_dict() for f in failures]
         print(dumps_json(d, indent=1))
     elif done:
         print(ev.table())
+        if budget is not None:
+            print()
+            print(budget.table())
     if args.plot and done:
         files = _plots(ev, [d[2] for d in done], [d[0] for d in done], Path(args.plot),
                        [d[1].t_start_s - max(args.t0 or 0.0, 0.0) for d in done], inputs)  # the recording's start

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["TraceMetrics", "Evaluation", "evaluate", "evaluate_one", "error_stats"]
+__all__ = ["TraceMetrics", "Evaluation", "evaluate", "evaluate_one", "error_stats", "position_errors"]
 
 RTE_WINDOW_S = 60.0
 IPIN_FLOOR_PENALTY_M = 15.0
@@ -192,10 +192,26 @@ def _floor_errors(truth, result, t_s: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(e), e, 0.0)
 
 
+def position_errors(trace, result, floorplan=None, name: str | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The protocol's position errors: (truth times (K+1,), truth positions (K+1, 2), errors (K,) m at the later ones).
+
+    The track starts at the first truth point, which is not scored; the estimate at each later
+    truth time is the track interpolated in time (:meth:`pdr.position.track.TrackResult.position_at`).
+    Raises :class:`pdr.errors.TraceError` where the truth has no positions or non-finite ones.
+    """
+    from pdr.position.track import truth_xy
+
+    nm = name or trace.metadata.path or "trace"
+    tt, txy, _, _ = truth_xy(trace, floorplan)
+    est = result.position_at(tt[1:])
+    err = np.hypot(*(est - txy[1:]).T) if tt.size > 1 else np.zeros(0)
+    _check_finite(nm, err, est, txy)
+    return tt, txy, err
+
+
 def evaluate_one(trace, result, floorplan=None, name: str | None = None) -> TraceMetrics:
     """Metrics of one track against its trace's truth (positions, steps, heading, walls)."""
     from pdr.frames import angle_diff_deg
-    from pdr.position.track import truth_xy
 
     nm = name or trace.metadata.path or "trace"
     extra: dict = {"steps": len(result)}
@@ -204,12 +220,9 @@ def evaluate_one(trace, result, floorplan=None, name: str | None = None) -> Trac
     err = np.zeros(0)
     txy_all = None
     if tr is not None and len(tr) >= 1 and (tr.has_xy or tr.has_latlon):
-        tt, txy, _, _ = truth_xy(trace, floorplan)
+        tt, txy, err = position_errors(trace, result, floorplan, nm)
         txy_all = txy
         t_sc = tt[1:]
-        est = result.position_at(t_sc)
-        err = np.hypot(*(est - txy[1:]).T) if t_sc.size else np.zeros(0)
-        _check_finite(nm, err, est, txy)
         if t_sc.size:
             length = float(np.sum(np.hypot(*np.diff(txy, axis=0).T)))
             extra["truth_length_m"] = length

@@ -1,0 +1,106 @@
+"""The error budget (``pdr evaluate --budget``): the steps walked again with the truth's heading, stride or both.
+
+Each case is built so that every variant's error is known by hand (trigonometry on a straight
+walk), independently of :mod:`pdr.pipeline.budget`; and on a simulated walk the ``tracked``
+variant is the evaluation's own error, and both truths leave only the steps' timing.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from _track_helpers import run_cli
+
+from pdr.errors import ConfigError
+from pdr.pipeline.budget import BUDGET_VARIANTS, error_budget, truth_steps
+from pdr.pipeline.evaluate import evaluate
+from pdr.position.track import TrackResult, dead_reckon
+from pdr.resources import traces_dir
+from pdr.trace import ACC, GroundTruth, SensorStream, Trace
+
+HALL = traces_dir() / "hall_hand.pdr.zip"
+
+
+def _trace(t, x, y):
+    return Trace({ACC: SensorStream(ACC, t, np.tile([0, 0, 9.81], (t.size, 1)))},
+                 truth=GroundTruth(t_s=t, x_m=x, y_m=y))
+
+
+def _track(ts, heading_deg, stride_m):
+    x, y = dead_reckon(np.radians(heading_deg), stride_m, (0.0, 0.0))
+    return TrackResult(ts, x, y, np.asarray(heading_deg, float), np.asarray(stride_m, float), "grid", 0.0, (0.0, 0.0))
+
+
+def test_a_straight_walk_splits_into_its_heading_and_its_stride_by_hand():
+    # truth: due north (+y) at 1 m/s for 100 s, a waypoint every 10 s; pdr: a step every 0.5 s,
+    # 10 % long (0.55 m) and 10° east of the truth
+    t = np.arange(0.0, 101.0, 10.0)
+    tr = _trace(t, np.zeros_like(t), t.copy())
+    ts = np.arange(0.5, 100.01, 0.5)
+    res = _track(ts, np.full(ts.size, 10.0), np.full(ts.size, 0.55))
+    b = error_budget([tr], [res])
+    d = t[1:]  # the truth's distance at each scored point, m (the start is not scored)
+    a = math.radians(10.0)
+    expect = {
+        "tracked": d * math.hypot(1.1 * math.sin(a), 1.1 * math.cos(a) - 1.0),
+        "truth heading": 0.1 * d,  # the right direction, 10 % long
+        "truth stride": d * 2.0 * math.sin(a / 2.0),  # the right length, 10° off: the chord of the angle
+        "truth heading + stride": np.zeros_like(d),
+    }
+    for v in BUDGET_VARIANTS:
+        st = b.pooled[v]
+        assert st["n"] == d.size
+        assert st["mean_m"] == pytest.approx(float(np.mean(expect[v])), abs=1e-6), v
+        assert st["p75_m"] == pytest.approx(float(np.percentile(expect[v], 75)), abs=1e-6), v
+    # the tracked variant is the evaluation's own error
+    assert b.pooled["tracked"]["mean_m"] == pytest.approx(evaluate([tr], [res]).pooled["mean_m"], abs=1e-12)
+
+
+def test_the_truths_step_keeps_the_last_direction_where_the_truth_stands_still():
+    # truth: east 10 m in 10 s, stands still 10 s, then north 10 m in 10 s
+    t = np.array([0.0, 10.0, 20.0, 30.0])
+    tr = _trace(t, np.array([0.0, 10.0, 10.0, 10.0]), np.array([0.0, 0.0, 0.0, 10.0]))
+    ts = np.arange(1.0, 30.01, 1.0)
+    res = _track(ts, np.zeros(ts.size), np.ones(ts.size))
+    h, s = truth_steps(tr, res)
+    assert np.allclose(h[:10], 90.0) and np.allclose(s[:10], 1.0)
+    assert np.allclose(s[10:20], 0.0) and np.allclose(h[10:20], 90.0)  # still: the last direction
+    assert np.allclose(h[20:], 0.0) and np.allclose(s[20:], 1.0)
+    # before the truth first moves: the first direction it moves in
+    tr2 = _trace(np.array([0.0, 5.0, 15.0]), np.array([0.0, 0.0, -10.0]), np.zeros(3))
+    h2, s2 = truth_steps(tr2, _track(np.arange(1.0, 15.01, 1.0), np.zeros(15), np.ones(15)))
+    assert np.allclose(h2, 270.0) and np.allclose(s2[:5], 0.0) and np.allclose(s2[5:], 1.0)
+
+
+def test_a_map_matched_track_is_refused():
+    t = np.arange(0.0, 21.0, 10.0)
+    tr = _trace(t, np.zeros_like(t), t.copy())
+    ts = np.arange(1.0, 20.01, 1.0)
+    import dataclasses
+
+    res = dataclasses.replace(_track(ts, np.zeros(ts.size), np.ones(ts.size)), positioner_report=object())
+    with pytest.raises(ConfigError, match="map-matched"):
+        error_budget([tr], [res])
+
+
+def test_pdr_evaluate_budget_on_a_walk(capsys):
+    code, out, err = run_cli(["evaluate", HALL, "--budget", "--json"], capsys)
+    assert code == 0, err
+    d = json.loads(out)
+    pooled = d["budget"]["pooled"]
+    assert set(pooled) == set(BUDGET_VARIANTS)
+    assert pooled["tracked"]["p75_m"] == pytest.approx(d["pooled"]["p75_m"], abs=1e-9)
+    # every step's end on the truth: only the steps' timing is left, well under the track's own error
+    assert pooled["truth heading + stride"]["mean_m"] < 0.5 * pooled["tracked"]["mean_m"]
+    assert [r["name"] for r in d["budget"]["traces"]] == [r["name"] for r in d["traces"]]
+    code, out, err = run_cli(["evaluate", HALL, "--budget"], capsys)
+    assert code == 0 and "error budget" in out and "truth heading + stride" in out
+
+
+def test_pdr_evaluate_budget_with_match_is_one_clear_error(capsys):
+    code, out, err = run_cli(["evaluate", HALL, "--budget", "--match"], capsys)
+    assert code == 2 and out == ""
+    assert "--budget" in err and "--match" in err and "Traceback" not in err
