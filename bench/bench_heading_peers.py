@@ -29,8 +29,8 @@ Columns
 
 Error budget (MS)
     Each column's tracks split by :mod:`pdr.pipeline.budget` (as ``pdr evaluate --budget``): the P75 of
-    the track, of its steps walked again with the truth's heading (its own strides), and with the
-    truth's stride (its own headings), per held-out floor.
+    the track, of its headings less the walk's mean heading error, of its steps walked again with the
+    truth's heading (its own strides), and with the truth's stride (its own headings), per held-out floor.
 
 ``accuracy_deg`` coverage (target 60–75 %)
     BROAD: share of scored samples whose offset-removed error is within ±1 ``accuracy_deg``. MS has no
@@ -1153,9 +1153,9 @@ def main(argv: list[str] | None = None) -> int:
             for c in ("pdr", "pdr causal") if c in ms))
         print(significance_line(ms, floors))
         print("MS error budget, P75 m per floor (pdr.pipeline.budget: each column's steps walked again with the truth's "
-              "heading, with the truth's stride: tracked/truth heading/truth stride): " + "; ".join(
-                  f"{c} " + " ".join("/".join(fmt(ms[c][f]["budget_p75_m"][v]) for v in ("tracked", "truth heading",
-                                                                                       "truth stride"))
+              "heading, with the truth's stride, or with the walk's mean heading error removed: tracked/offset removed/truth heading/truth stride): " + "; ".join(
+                  f"{c} " + " ".join("/".join(fmt(ms[c][f]["budget_p75_m"][v]) for v in (
+                      "tracked", "heading offset removed", "truth heading", "truth stride"))
                                      for f in floors) for c in ("pdr", "OS RV", "compass") if c in ms))
         cc = ms["pdr causal"]
         print("MS accuracy_deg coverage, pdr causal: " + ", ".join(f"{f} {cc[f]['coverage'] * 100:.0f} %" for f in floors)

@@ -46,6 +46,7 @@ def test_a_straight_walk_splits_into_its_heading_and_its_stride_by_hand():
     a = math.radians(10.0)
     expect = {
         "tracked": d * math.hypot(1.1 * math.sin(a), 1.1 * math.cos(a) - 1.0),
+        "heading offset removed": 0.1 * d,  # one offset is all of this heading's error
         "truth heading": 0.1 * d,  # the right direction, 10 % long
         "truth stride": d * 2.0 * math.sin(a / 2.0),  # the right length, 10° off: the chord of the angle
         "truth heading + stride": np.zeros_like(d),
@@ -55,6 +56,7 @@ def test_a_straight_walk_splits_into_its_heading_and_its_stride_by_hand():
         assert st["n"] == d.size
         assert st["mean_m"] == pytest.approx(float(np.mean(expect[v])), abs=1e-6), v
         assert st["p75_m"] == pytest.approx(float(np.percentile(expect[v], 75)), abs=1e-6), v
+    assert b.traces[0][1]["heading_offset_deg"] == pytest.approx(-10.0, abs=1e-9)
     # the tracked variant is the evaluation's own error
     assert b.pooled["tracked"]["mean_m"] == pytest.approx(evaluate([tr], [res]).pooled["mean_m"], abs=1e-12)
 
@@ -73,6 +75,19 @@ def test_the_truths_step_keeps_the_last_direction_where_the_truth_stands_still()
     tr2 = _trace(np.array([0.0, 5.0, 15.0]), np.array([0.0, 0.0, -10.0]), np.zeros(3))
     h2, s2 = truth_steps(tr2, _track(np.arange(1.0, 15.01, 1.0), np.zeros(15), np.ones(15)))
     assert np.allclose(h2, 270.0) and np.allclose(s2[:5], 0.0) and np.allclose(s2[5:], 1.0)
+
+
+def test_the_offset_removed_keeps_what_changes_along_the_walk():
+    # truth due north at 1 m/s; pdr's heading +10° for the first half, -10° for the second: the walk's
+    # mean error is 0, so removing it changes nothing, and the truth's heading removes it all
+    t = np.arange(0.0, 101.0, 10.0)
+    tr = _trace(t, np.zeros_like(t), t.copy())
+    ts = np.arange(0.5, 100.01, 0.5)
+    h = np.where(ts <= 50.0, 10.0, -10.0)
+    b = error_budget([tr], [_track(ts, h, np.full(ts.size, 0.5))])
+    assert b.traces[0][1]["heading_offset_deg"] == pytest.approx(0.0, abs=1e-9)
+    assert b.pooled["heading offset removed"]["mean_m"] == pytest.approx(b.pooled["tracked"]["mean_m"], abs=1e-9)
+    assert b.pooled["truth heading"]["mean_m"] == pytest.approx(0.0, abs=1e-9)
 
 
 def test_a_map_matched_track_is_refused():

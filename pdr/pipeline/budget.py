@@ -10,6 +10,11 @@ by the truth's and keeping the other:
   track's); the steps' lengths are pdr's. Where the truth did not move over a step (|d_i| < 1 cm:
   a pause, or a step finer than the truth's waypoints), the last direction it moved in (the
   first it moves in, before it has moved);
+- ``heading offset removed``: pdr's headings all turned by one angle, the walk's mean heading
+  error (the circular mean of ``direction(d_i) − ψ_i``, each step weighted by ``|d_i|``); the
+  steps' lengths are pdr's. It is the part of the heading's error that one offset explains (the
+  phone held askew, a north off by as much over the walk: what a map matcher's heading offset
+  learns); the rest, down to ``truth heading``, is the error that changes along the walk;
 - ``truth stride``: ``L_i = |d_i|``; the headings are pdr's;
 - ``truth heading + stride``: both, which puts every step's end on the truth: what is left is
   the steps' timing, read by the protocol's interpolation within a step (a step's start is at most
@@ -33,10 +38,10 @@ import numpy as np
 from pdr.errors import ConfigError
 from pdr.pipeline.evaluate import error_stats, position_errors
 
-__all__ = ["BUDGET_VARIANTS", "ErrorBudget", "error_budget", "truth_steps"]
+__all__ = ["BUDGET_VARIANTS", "ErrorBudget", "error_budget", "truth_steps", "walk_offset_deg"]
 
 #: the variants, in the order they are reported
-BUDGET_VARIANTS = ("tracked", "truth heading", "truth stride", "truth heading + stride")
+BUDGET_VARIANTS = ("tracked", "heading offset removed", "truth heading", "truth stride", "truth heading + stride")
 #: a step over which the truth moved less than this keeps the last direction it moved in, m
 STILL_M = 0.01
 
@@ -65,6 +70,12 @@ def truth_steps(trace, result, floorplan=None) -> tuple[np.ndarray, np.ndarray]:
     return np.mod(heading, 360.0), stride
 
 
+def walk_offset_deg(heading_deg: np.ndarray, truth_heading_deg: np.ndarray, truth_stride_m: np.ndarray) -> float:
+    """The walk's mean heading error, deg in (−180, 180]: circular mean of truth − pdr, weighted by the truth's step lengths (0 if it never moves)."""
+    z = np.sum(truth_stride_m * np.exp(1j * np.radians(np.asarray(truth_heading_deg) - np.asarray(heading_deg))))
+    return float(np.degrees(np.angle(z))) if abs(z) > 0.0 else 0.0
+
+
 def _walked(result, heading_deg: np.ndarray, stride_m: np.ndarray):  # noqa: ANN001, ANN202
     """``result`` with its steps' headings and lengths replaced, positions summed again from its start."""
     import dataclasses
@@ -83,7 +94,7 @@ class ErrorBudget:
     Attributes
     ----------
     pooled : dict variant -> :func:`pdr.pipeline.evaluate.error_stats` over every scored point
-    traces : tuple of (name, dict variant -> stats)
+    traces : tuple of (name, dict variant -> stats, and ``heading_offset_deg``: the walk's mean heading error)
     """
 
     pooled: dict
@@ -95,8 +106,9 @@ class ErrorBudget:
 
     def table(self) -> str:
         """The pooled statistics, a line per variant."""
-        lines = ["error budget (the steps walked again with the truth's heading, stride or both; "
-                 "every scored point pooled):", f"{'':24s} {'mean':>6s} {'P75':>6s} {'P95':>6s}"]
+        lines = ["error budget (the steps walked again with the truth's heading, stride or both, or with the "
+                 "walk's mean heading error removed; every scored point pooled):",
+                 f"{'':24s} {'mean':>6s} {'P75':>6s} {'P95':>6s}"]
         for v in BUDGET_VARIANTS:
             st = self.pooled[v]
             lines.append(f"{v:24s} " + " ".join(_f(st.get(k)) for k in ("mean_m", "p75_m", "p95_m")))
@@ -130,7 +142,9 @@ def error_budget(traces, results, floorplans=None, names=None) -> ErrorBudget:  
         h, s = np.asarray(res.heading_deg, dtype=np.float64), np.asarray(res.stride_m, dtype=np.float64)
         th, ts = truth_steps(tr, res, fp)
         row = {}
-        for v, (hv, sv) in zip(BUDGET_VARIANTS, ((h, s), (th, s), (h, ts), (th, ts)), strict=True):
+        off = walk_offset_deg(h, th, ts)
+        row["heading_offset_deg"] = off
+        for v, (hv, sv) in zip(BUDGET_VARIANTS, ((h, s), (h + off, s), (th, s), (h, ts), (th, ts)), strict=True):
             e = position_errors(tr, res if v == "tracked" else _walked(res, hv, sv), fp, name)[2]
             errs[v].append(e)
             row[v] = error_stats(e)
