@@ -90,6 +90,55 @@ def test_the_offset_removed_keeps_what_changes_along_the_walk():
     assert b.pooled["truth heading"]["mean_m"] == pytest.approx(0.0, abs=1e-9)
 
 
+def test_a_corner_inside_a_step_is_walked_as_its_chord_and_both_truths_land_on_the_truth():
+    # truth: east 10.5 m in 10.5 s, then north 10.5 m; steps at whole seconds: step 11 holds the corner
+    t = np.array([0.0, 10.5, 21.0])
+    tr = _trace(t, np.array([0.0, 10.5, 10.5]), np.array([0.0, 0.0, 10.5]))
+    ts = np.arange(1.0, 21.01, 1.0)
+    res = _track(ts, np.zeros(ts.size), np.ones(ts.size))
+    h, s = truth_steps(tr, res)
+    assert s[10] == pytest.approx(math.sqrt(0.5), abs=1e-12)  # the chord from (10, 0) to (10.5, 0.5)
+    assert h[10] == pytest.approx(45.0, abs=1e-9)
+    x, y = dead_reckon(np.radians(h), s, (0.0, 0.0))
+    assert np.allclose(x, np.interp(ts, t, tr.truth.x_m), atol=1e-9)
+    assert np.allclose(y, np.interp(ts, t, tr.truth.y_m), atol=1e-9)
+
+
+def test_the_walks_offset_is_weighted_by_the_truths_step_lengths():
+    # truth: north 10 m in 10 s, stands 10 s, north 10 m in 10 s; pdr heads 20° east while the truth
+    # stands (steps of no length in the truth) and 10° east while it walks: the offset is the walking one
+    t = np.array([0.0, 10.0, 20.0, 30.0])
+    tr = _trace(t, np.zeros(4), np.array([0.0, 10.0, 10.0, 20.0]))
+    ts = np.arange(1.0, 30.01, 1.0)
+    hd = np.where((ts > 10.0) & (ts <= 20.0), 20.0, 10.0)
+    b = error_budget([tr], [_track(ts, hd, np.ones(ts.size))])
+    assert b.traces[0][1]["heading_offset_deg"] == pytest.approx(-10.0, abs=1e-9)
+
+
+def test_a_trace_without_positions_in_its_truth_is_left_out_and_named():
+    t = np.arange(0.0, 21.0, 10.0)
+    good = _trace(t, np.zeros_like(t), t.copy())
+    steps_only = Trace({ACC: SensorStream(ACC, t, np.tile([0, 0, 9.81], (t.size, 1)))},
+                       truth=GroundTruth(t_s=np.zeros(0), events={"step_t_s": np.arange(0.5, 20.0, 0.5)}))
+    ts = np.arange(1.0, 20.01, 1.0)
+    res = _track(ts, np.zeros(ts.size), np.ones(ts.size))
+    b = error_budget([steps_only, good], [res, res], names=["steps.csv", "walk.txt"])
+    assert b.skipped == ("steps.csv",) and [n for n, _ in b.traces] == ["walk.txt"]
+    assert b.pooled["tracked"]["n"] == 2 and "1 trace left out" in b.table()
+
+
+def test_a_track_that_is_not_its_steps_sum_is_refused():
+    t = np.arange(0.0, 21.0, 10.0)
+    tr = _trace(t, np.zeros_like(t), t.copy())
+    ts = np.arange(1.0, 20.01, 1.0)
+    import dataclasses
+
+    moved = _track(ts, np.zeros(ts.size), np.ones(ts.size))
+    moved = dataclasses.replace(moved, x_m=moved.x_m + 0.5)  # a positioner that moved the steps
+    with pytest.raises(ConfigError, match="not its steps|steps summed"):
+        error_budget([tr], [moved])
+
+
 def test_a_map_matched_track_is_refused():
     t = np.arange(0.0, 21.0, 10.0)
     tr = _trace(t, np.zeros_like(t), t.copy())

@@ -31,7 +31,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--plot", metavar="DIR", help="write track, error-over-time and error-CDF figures to DIR")
     p.add_argument("--budget", action="store_true",
                    help="also split the error: the steps walked again with the truth's heading, with its "
-                        "stride, and with both (dead reckoning only: not with --match)")
+                        "stride, with both, and with the walk's mean heading error removed (dead reckoning "
+                        "only: not with --match)")
     add_pipeline_arguments(p)
     add_jobs_argument(p)
 

@@ -25,7 +25,9 @@ by the truth's and keeping the other:
 Each variant is scored exactly as the track is (:func:`pdr.pipeline.evaluate.position_errors`),
 pooled over every scored truth point. The difference between ``tracked`` and ``truth heading`` is
 what a perfect heading would have saved with these strides; and so on. Only a track that is its
-steps' sum can be split so: a map-matched track (its positions the particle filter's) is refused.
+steps' sum can be split so: a map-matched track (its positions the particle filter's), or any whose
+positions are not its steps summed again from its start, is refused. A trace whose truth has no
+positions (step events only) is left out and named.
 """
 
 from __future__ import annotations
@@ -95,14 +97,17 @@ class ErrorBudget:
     ----------
     pooled : dict variant -> :func:`pdr.pipeline.evaluate.error_stats` over every scored point
     traces : tuple of (name, dict variant -> stats, and ``heading_offset_deg``: the walk's mean heading error)
+    skipped : tuple of str, the traces left out (their truth has no positions)
     """
 
     pooled: dict
     traces: tuple
+    skipped: tuple = ()
 
     def to_dict(self) -> dict:
-        """JSON-ready: ``{"pooled": {variant: stats}, "traces": [{"name": ..., variant: stats}]}``."""
-        return {"pooled": self.pooled, "traces": [{"name": n, **v} for n, v in self.traces]}
+        """JSON-ready: ``{"pooled": {variant: stats}, "traces": [{"name": ..., variant: stats}], "skipped": [...]}``."""
+        return {"pooled": self.pooled, "traces": [{"name": n, **v} for n, v in self.traces],
+                "skipped": list(self.skipped)}
 
     def table(self) -> str:
         """The pooled statistics, a line per variant."""
@@ -112,6 +117,9 @@ class ErrorBudget:
         for v in BUDGET_VARIANTS:
             st = self.pooled[v]
             lines.append(f"{v:24s} " + " ".join(_f(st.get(k)) for k in ("mean_m", "p75_m", "p95_m")))
+        if self.skipped:
+            lines.append(f"({len(self.skipped)} trace{'s' if len(self.skipped) > 1 else ''} left out: no positions "
+                         "in the truth to split against)")
         return "\n".join(lines)
 
 
@@ -119,26 +127,47 @@ def _f(v) -> str:  # noqa: ANN001
     return f"{'-':>6s}" if v is None or not math.isfinite(v) else f"{v:6.2f}"
 
 
+#: a track is its steps' sum when summing them again lands within this of its positions, m
+SUM_TOLERANCE_M = 1e-6
+
+
+def _is_steps_sum(res) -> bool:  # noqa: ANN001
+    """Whether the track's positions are its steps summed from its start (dead reckoning)."""
+    from pdr.position.track import dead_reckon
+
+    if len(res) == 0:
+        return True
+    x, y = dead_reckon(np.radians(np.asarray(res.heading_deg, dtype=np.float64)), res.stride_m, res.start_xy_m)
+    d = np.hypot(x - np.asarray(res.x_m), y - np.asarray(res.y_m))
+    return bool(np.all(d <= SUM_TOLERANCE_M))
+
+
 def error_budget(traces, results, floorplans=None, names=None) -> ErrorBudget:  # noqa: ANN001
-    """The four variants of every track (module docstring), scored by the evaluation protocol.
+    """The variants of every track (module docstring), scored by the evaluation protocol.
+
+    A trace whose truth has no positions (step events only) has nothing to split: it is left out
+    and named in :attr:`ErrorBudget.skipped`.
 
     Raises
     ------
     ConfigError
-        A track is not its steps' sum (a map-matched one): its error cannot be split so.
-    TraceError
-        A trace has no positional truth (as :func:`pdr.pipeline.evaluate.evaluate_one`).
+        A track is not its steps' sum (a map-matched one, or a positioner's that moves them): its
+        error cannot be split so.
     """
     traces, results = list(traces), list(results)
     fps = list(floorplans) if floorplans is not None else [None] * len(traces)
     nms = list(names) if names is not None else [None] * len(traces)
     errs: dict[str, list[np.ndarray]] = {v: [] for v in BUDGET_VARIANTS}
-    rows = []
+    rows, skipped = [], []
     for tr, res, fp, nm in zip(traces, results, fps, nms, strict=True):
         name = nm or tr.metadata.path or "trace"
-        if getattr(res, "positioner_report", None) is not None:
-            raise ConfigError(f"{name}: the error budget splits a dead-reckoned track (its steps summed); "
-                              "this one is map-matched: leave out --match")
+        truth = tr.truth
+        if truth is None or len(truth) == 0 or not (truth.has_xy or truth.has_latlon):
+            skipped.append(name)
+            continue
+        if getattr(res, "positioner_report", None) is not None or not _is_steps_sum(res):
+            raise ConfigError(f"{name}: the error budget splits a dead-reckoned track (its steps summed from its "
+                              "start); this one's positions are not (map-matched: leave out --match)")
         h, s = np.asarray(res.heading_deg, dtype=np.float64), np.asarray(res.stride_m, dtype=np.float64)
         th, ts = truth_steps(tr, res, fp)
         row = {}
@@ -150,4 +179,4 @@ def error_budget(traces, results, floorplans=None, names=None) -> ErrorBudget:  
             row[v] = error_stats(e)
         rows.append((name, row))
     pooled = {v: error_stats(np.concatenate(errs[v]) if errs[v] else np.zeros(0)) for v in BUDGET_VARIANTS}
-    return ErrorBudget(pooled=pooled, traces=tuple(rows))
+    return ErrorBudget(pooled=pooled, traces=tuple(rows), skipped=tuple(skipped))
