@@ -24,7 +24,10 @@ magnetometer has its own clock):
     against imufusion's per-sample loop (b) in the same run. Target ≥ 5×.
 (d) ``pdr track WALK.pdr.zip --output-format json`` on that hour as a whole process (compile cache warm:
     one run first), against ``python -c "import numpy, scipy.signal"``; medians of ``--repeats``
-    alternating runs and the median ratio. Target ≤ 1.5×. ``--no-process`` skips (c) and (d).
+    alternating runs and the median ratio. Target ≤ 1.5×. Timed with Python's bytecode cached, as an
+    installed package has it (pip writes it at install); where the environment sets
+    ``PYTHONDONTWRITEBYTECODE`` (this development machine does), also as it is, every module of pdr
+    then compiled from source in every process (~0.2–0.3 s). ``--no-process`` skips (c) and (d).
 
 Run: /work/venv/bin/python bench/bench_provider_speed.py [--repeats 5] [--duration 600] [--markdown]
 (needs imufusion: ``pip install -e .[bench]``)
@@ -33,6 +36,7 @@ Run: /work/venv/bin/python bench/bench_provider_speed.py [--repeats 5] [--durati
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import subprocess
 import sys
@@ -198,9 +202,9 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def _time_process(cmd: list[str]) -> float:
+def _time_process(cmd: list[str], env: dict | None = None) -> float:
     t0 = time.perf_counter()
-    r = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    r = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
     if r.returncode != 0:
         raise SystemExit(f"{' '.join(cmd)} failed ({r.returncode}): {r.stderr.strip()}")
     return time.perf_counter() - t0
@@ -234,18 +238,27 @@ def pipeline_and_process(args: argparse.Namespace, rate_fus: float) -> None:
                          ["imufusion.Ahrs.update loop, fixed dt (b)", f"{rate_fus:,.0f}", "1"]], args.markdown))
         pdr_cmd = [str(Path(sys.executable).with_name("pdr")), "track", str(path), "--output-format", "json"]
         base_cmd = [sys.executable, "-c", "import numpy, scipy.signal"]
-        _time_process(pdr_cmd)  # the compile cache warm
-        runs, base, ratio = [], [], []
-        for _ in range(args.repeats):
-            base.append(_time_process(base_cmd))
-            runs.append(_time_process(pdr_cmd))
-            ratio.append(runs[-1] / base[-1])
+        # as installed: pip writes every module's bytecode at install, and a checkout's processes cache it
+        # unless PYTHONDONTWRITEBYTECODE is set (then each process compiles pdr's ~140 modules from source)
+        cached = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+        _time_process(pdr_cmd, cached)  # the compile cache warm, the bytecode written
+        rows = []
+        for label, env in (("bytecode cached (as installed)", cached),
+                           ("PYTHONDONTWRITEBYTECODE set: pdr's modules compiled in every process", None)):
+            if env is None and "PYTHONDONTWRITEBYTECODE" not in os.environ:
+                continue
+            runs, base, ratio = [], [], []
+            for _ in range(args.repeats):
+                base.append(_time_process(base_cmd, env))
+                runs.append(_time_process(pdr_cmd, env))
+                ratio.append(runs[-1] / base[-1])
+            rows += [[f"pdr track WALK.pdr.zip --output-format json, {label}", f"{statistics.median(runs):.2f}",
+                      f"{min(runs):.2f}"],
+                     ['python -c "import numpy, scipy.signal"', f"{statistics.median(base):.2f}", f"{min(base):.2f}"],
+                     ["ratio pdr track / import (median of per-run ratios)", f"{statistics.median(ratio):.2f}",
+                      "target ≤ 1.5"]]
         print(f"\n(d) pdr track on that hour as a process (warm compile cache), {args.repeats} alternating runs\n")
-        print(fmt_table(["process", "median s", "best s"],
-                        [["pdr track WALK.pdr.zip --output-format json", f"{statistics.median(runs):.2f}", f"{min(runs):.2f}"],
-                         ['python -c "import numpy, scipy.signal"', f"{statistics.median(base):.2f}", f"{min(base):.2f}"],
-                         ["ratio pdr track / import (median of per-run ratios)", f"{statistics.median(ratio):.2f}",
-                          "target ≤ 1.5"]], args.markdown))
+        print(fmt_table(["process", "median s", "best s"], rows, args.markdown))
 
 
 if __name__ == "__main__":
