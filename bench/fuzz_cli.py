@@ -6,7 +6,7 @@ calibration JSON, a stride profile), makes one hostile variant of it (numbers
 replaced by NaN / Infinity / 1e308 / -1e308 / 10**400 / 0 / -1, values by wrong
 types, lines deleted / duplicated / swapped, bytes flipped, truncation, deep
 nesting, huge counts) and runs the matching command (``pdr info``, ``pdr
-track``, ``pdr map``, ``pdr track --calibration``, ``pdr track --profile``) as
+track``, ``pdr evaluate --budget``, ``pdr map``, ``pdr track --calibration``, ``pdr track --profile``) as
 ``python -m pdr ...`` in a subprocess limited to 2 GB of address space and 60 s.
 An exit other than 0 or 2, a timeout or a memory error is a finding: its input
 and stderr are saved under ``/tmp/pdr_fuzz_findings/``.
@@ -104,6 +104,10 @@ def build_sources(work: Path) -> list[Source]:
         src.append(Source("sensorlogger_dir", "dir", FIX / "sl_android", "", cmd))
         src.append(Source("sensorlogger_zip", "zip", FIX / "sl_ios.zip", ".zip", cmd))
         src.append(Source("pdr_zip", "zip", ROOT / "traces" / "hall_hand.pdr.zip", ".pdr.zip", cmd))
+    # recordings with truth, also scored (and their error split): the evaluation protocol meets them too
+    src.append(Source("microsoft", "text", ms, ".txt", "evaluate"))
+    src.append(Source("ipin", "text", FIX / "ipin_counter.txt", ".txt", "evaluate"))
+    src.append(Source("pdr_zip", "zip", ROOT / "traces" / "hall_hand.pdr.zip", ".pdr.zip", "evaluate"))
     ox = _oxford(work)
     if ox is not None:
         src.append(Source("oxford", "text", ox, ".csv", "info"))
@@ -358,6 +362,8 @@ def command(src: Source, path: Path) -> list[str]:
         return ["info", str(path)]
     if src.command == "track":
         return ["track", str(path), "--no-map"] if src.kind not in ("pdr_zip",) else ["track", str(path)]
+    if src.command == "evaluate":
+        return ["evaluate", str(path), "--budget"] + ([] if src.kind == "pdr_zip" else ["--no-map"])
     if src.command == "map":
         if zlib.crc32(str(path).encode()) % 2:
             # the same hostile plan under the map-matching particle filter
