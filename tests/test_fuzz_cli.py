@@ -1,7 +1,7 @@
 """A fast derandomised subset of bench/fuzz_cli.py (issue 13, Targets).
 
-Fixed seed; the first example of every input kind and command (18 pairs), then more up to
-``N_CASES`` (18: the suite's time), each a hostile variant run through ``python -m pdr`` under a 2 GB
+Fixed seed; the first example of every input kind and command (21 pairs), then more up to
+``N_CASES`` (21: the suite's time), each a hostile variant run through ``python -m pdr`` under a 2 GB
 address-space limit and 60 s: every exit is 0 or 2 and no limit is hit.
 The long run: ``python bench/fuzz_cli.py --examples 1000``.
 """
@@ -18,7 +18,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
 import fuzz_cli  # noqa: E402
 
 SEED = 0
-N_CASES = 18
+N_CASES = 21
 # index -> description of a current finding (xfail, strict=False); none today.
 KNOWN: dict[int, str] = {}
 
@@ -55,7 +55,7 @@ def test_every_input_kind_is_covered(results: dict[int, fuzz_cli.Result]) -> Non
         "calibration",
         "profile",
     } <= kinds
-    assert {r.command for r in results.values()} == {"info", "track", "map", "calibration", "profile"}
+    assert {r.command for r in results.values()} == {"info", "track", "evaluate", "map", "calibration", "profile"}
     assert len(results) >= N_CASES
 
 
