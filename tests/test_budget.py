@@ -164,6 +164,15 @@ def test_pdr_evaluate_budget_on_a_walk(capsys):
     assert code == 0 and "error budget" in out and "truth heading + stride" in out
 
 
+def test_pdr_evaluate_budget_plot_draws_each_variants_cdf(tmp_path, capsys):
+    code, out, err = run_cli(["evaluate", HALL, "--budget", "--plot", tmp_path / "figs"], capsys)
+    assert code == 0, err
+    fig = tmp_path / "figs" / "error_budget.png"
+    assert fig.is_file() and fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    code, out, err = run_cli(["evaluate", HALL, "--plot", tmp_path / "nobudget"], capsys)
+    assert code == 0 and not (tmp_path / "nobudget" / "error_budget.png").exists()
+
+
 def test_pdr_evaluate_budget_with_match_is_one_clear_error(capsys):
     code, out, err = run_cli(["evaluate", HALL, "--budget", "--match"], capsys)
     assert code == 2 and out == ""

@@ -68,6 +68,20 @@ def _plots(ev, fps, indices, out_dir: Path, starts_s, inputs=()) -> list[Path]: 
     return written
 
 
+#: the error budget's figure in ``--plot DIR`` (with ``--budget``)
+BUDGET_FIGURE = "error_budget.png"
+
+
+def _budget_plot(budget, out_dir: Path, inputs=()) -> Path:  # noqa: ANN001
+    """The error CDF of each variant of the error budget, pooled over the traces."""
+    from pdr.view import plots
+
+    ax = plots.new_axes((7.0, 4.5))
+    plots.plot_error_cdf(ax, budget.errors_m)
+    ax.set_title("error budget: the steps walked again with the truth's heading, stride or both")
+    return plots.save_figure(ax.figure, out_dir / BUDGET_FIGURE, inputs=inputs)
+
+
 def _evaluate_work(cfg, cal, prof, match: bool, path: str, tr, fp):  # noqa: ANN001, ANN202
     """One trace's track (a task of :func:`pdr.commands._batch.each_trace`; prints nothing)."""
     from pdr.pipeline.run import run_pipeline
@@ -104,6 +118,8 @@ def run(args: argparse.Namespace) -> int:
         check_output_dir(args.plot, "--plot")
         figs = [Path(args.plot) / f for i, p in enumerate(args.traces) for f in _figure_names(i, p)]
         outputs += [("--plot", f) for f in [*figs, Path(args.plot) / "error_cdf.png"]]
+        if args.budget:
+            outputs.append(("--plot", Path(args.plot) / BUDGET_FIGURE))
     check_outputs(outputs, inputs, folders=["--plot"])
     cal = load_calibration(args)
     prof = load_profile(args.profile)
@@ -142,6 +158,8 @@ def run(args: argparse.Namespace) -> int:
     if args.plot and done:
         files = _plots(ev, [d[2] for d in done], [d[0] for d in done], Path(args.plot),
                        [d[1].t_start_s - max(args.t0 or 0.0, 0.0) for d in done], inputs)  # the recording's start
+        if budget is not None and budget.traces:
+            files.append(_budget_plot(budget, Path(args.plot), inputs))
         say(f"wrote {len(files)} figures to {args.plot}")
     report_failures(failures, f"{len(failures)} of {len(args.traces)} traces failed (listed above); "
                     f"{len(done)} scored", len(args.traces))

@@ -33,7 +33,7 @@ positions (step events only) is left out and named.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -98,11 +98,13 @@ class ErrorBudget:
     pooled : dict variant -> :func:`pdr.pipeline.evaluate.error_stats` over every scored point
     traces : tuple of (name, dict variant -> stats, and ``heading_offset_deg``: the walk's mean heading error)
     skipped : tuple of str, the traces left out (their truth has no positions)
+    errors_m : dict variant -> (K,) every scored point's error, m (for a CDF; not in :meth:`to_dict`)
     """
 
     pooled: dict
     traces: tuple
     skipped: tuple = ()
+    errors_m: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         """JSON-ready: ``{"pooled": {variant: stats}, "traces": [{"name": ..., variant: stats}], "skipped": [...]}``."""
@@ -178,5 +180,6 @@ def error_budget(traces, results, floorplans=None, names=None) -> ErrorBudget:  
             errs[v].append(e)
             row[v] = error_stats(e)
         rows.append((name, row))
-    pooled = {v: error_stats(np.concatenate(errs[v]) if errs[v] else np.zeros(0)) for v in BUDGET_VARIANTS}
-    return ErrorBudget(pooled=pooled, traces=tuple(rows), skipped=tuple(skipped))
+    pooled_e = {v: np.concatenate(errs[v]) if errs[v] else np.zeros(0) for v in BUDGET_VARIANTS}
+    pooled = {v: error_stats(e) for v, e in pooled_e.items()}
+    return ErrorBudget(pooled=pooled, traces=tuple(rows), skipped=tuple(skipped), errors_m=pooled_e)
