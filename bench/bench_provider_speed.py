@@ -25,9 +25,9 @@ magnetometer has its own clock):
 (d) ``pdr track WALK.pdr.zip --output-format json`` on that hour as a whole process (compile cache warm:
     one run first), against ``python -c "import numpy, scipy.signal"``; medians of ``--repeats``
     alternating runs and the median ratio. Target ≤ 1.5×. Timed with Python's bytecode cached, as an
-    installed package has it (pip writes it at install); where the environment sets
-    ``PYTHONDONTWRITEBYTECODE`` (this development machine does), also as it is, every module of pdr
-    then compiled from source in every process (~0.2–0.3 s). ``--no-process`` skips (c) and (d).
+    installed package has it (pip writes it at install): the warm-up runs with ``PYTHONDONTWRITEBYTECODE``
+    unset (this development machine sets it, and a checkout that never wrote its bytecode compiles pdr's
+    ~90 modules from source in every process, ~0.2 s). ``--no-process`` skips (c) and (d).
 
 Run: /work/venv/bin/python bench/bench_provider_speed.py [--repeats 5] [--duration 600] [--markdown]
 (needs imufusion: ``pip install -e .[bench]``)
@@ -239,24 +239,20 @@ def pipeline_and_process(args: argparse.Namespace, rate_fus: float) -> None:
         pdr_cmd = [str(Path(sys.executable).with_name("pdr")), "track", str(path), "--output-format", "json"]
         base_cmd = [sys.executable, "-c", "import numpy, scipy.signal"]
         # as installed: pip writes every module's bytecode at install, and a checkout's processes cache it
-        # unless PYTHONDONTWRITEBYTECODE is set (then each process compiles pdr's ~140 modules from source)
+        # unless PYTHONDONTWRITEBYTECODE is set (then, with no bytecode written yet, each process compiles
+        # pdr's modules from source); so the warm-up runs with it unset: once written, the bytecode is read
+        # whether the variable is set or not
         cached = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
         _time_process(pdr_cmd, cached)  # the compile cache warm, the bytecode written
-        rows = []
-        for label, env in (("bytecode cached (as installed)", cached),
-                           ("PYTHONDONTWRITEBYTECODE set: pdr's modules compiled in every process", None)):
-            if env is None and "PYTHONDONTWRITEBYTECODE" not in os.environ:
-                continue
-            runs, base, ratio = [], [], []
-            for _ in range(args.repeats):
-                base.append(_time_process(base_cmd, env))
-                runs.append(_time_process(pdr_cmd, env))
-                ratio.append(runs[-1] / base[-1])
-            rows += [[f"pdr track WALK.pdr.zip --output-format json, {label}", f"{statistics.median(runs):.2f}",
-                      f"{min(runs):.2f}"],
-                     ['python -c "import numpy, scipy.signal"', f"{statistics.median(base):.2f}", f"{min(base):.2f}"],
-                     ["ratio pdr track / import (median of per-run ratios)", f"{statistics.median(ratio):.2f}",
-                      "target ≤ 1.5"]]
+        runs, base, ratio = [], [], []
+        for _ in range(args.repeats):
+            base.append(_time_process(base_cmd, cached))
+            runs.append(_time_process(pdr_cmd, cached))
+            ratio.append(runs[-1] / base[-1])
+        rows = [["pdr track WALK.pdr.zip --output-format json", f"{statistics.median(runs):.2f}", f"{min(runs):.2f}"],
+                ['python -c "import numpy, scipy.signal"', f"{statistics.median(base):.2f}", f"{min(base):.2f}"],
+                ["ratio pdr track / import (median of per-run ratios)", f"{statistics.median(ratio):.2f}",
+                 "target ≤ 1.5"]]
         print(f"\n(d) pdr track on that hour as a process (warm compile cache), {args.repeats} alternating runs\n")
         print(fmt_table(["process", "median s", "best s"], rows, args.markdown))
 

@@ -61,14 +61,15 @@ class Source:
     command: str  # 'info' | 'track' | 'map' | 'calibration' | 'profile'
 
 
-def _ms_walk(work: Path) -> Path | None:
+def _ms_walk(work: Path, n_lines: int = 2000, name: str = "ms_walk.txt") -> Path | None:
+    """The first ``n_lines`` of the first ms-site1-f1 walk (2,000: one waypoint; 6,000: three, so that a score exists)."""
     d = SHARED / "ms-site1-f1" / "site1" / "F1" / "path_data_files"
     files = sorted(d.glob("*.txt")) if d.is_dir() else []
     if not files:
         return None
     lines = files[0].read_bytes().split(b"\n")
-    out = work / "ms_walk.txt"
-    out.write_bytes(b"\n".join(lines[:2000]) + b"\n")
+    out = work / name
+    out.write_bytes(b"\n".join(lines[:n_lines]) + b"\n")
     return out
 
 
@@ -105,7 +106,7 @@ def build_sources(work: Path) -> list[Source]:
         src.append(Source("sensorlogger_zip", "zip", FIX / "sl_ios.zip", ".zip", cmd))
         src.append(Source("pdr_zip", "zip", ROOT / "traces" / "hall_hand.pdr.zip", ".pdr.zip", cmd))
     # recordings with truth, also scored (and their error split): the evaluation protocol meets them too
-    src.append(Source("microsoft", "text", ms, ".txt", "evaluate"))
+    src.append(Source("microsoft", "text", _ms_walk(work, 6000, "ms_walk_scored.txt") or ms, ".txt", "evaluate"))
     src.append(Source("ipin", "text", FIX / "ipin_counter.txt", ".txt", "evaluate"))
     src.append(Source("pdr_zip", "zip", ROOT / "traces" / "hall_hand.pdr.zip", ".pdr.zip", "evaluate"))
     ox = _oxford(work)

@@ -158,7 +158,7 @@ def run(args: argparse.Namespace) -> int:
     if args.plot and done:
         files = _plots(ev, [d[2] for d in done], [d[0] for d in done], Path(args.plot),
                        [d[1].t_start_s - max(args.t0 or 0.0, 0.0) for d in done], inputs)  # the recording's start
-        if budget is not None and budget.traces:
+        if budget is not None and budget.errors_m["tracked"].size:  # a point scored: a curve to draw
             files.append(_budget_plot(budget, Path(args.plot), inputs))
         say(f"wrote {len(files)} figures to {args.plot}")
     report_failures(failures, f"{len(failures)} of {len(args.traces)} traces failed (listed above); "
