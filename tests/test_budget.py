@@ -173,6 +173,24 @@ def test_pdr_evaluate_budget_plot_draws_each_variants_cdf(tmp_path, capsys):
     assert code == 0 and not (tmp_path / "nobudget" / "error_budget.png").exists()
 
 
+def test_no_budget_figure_when_no_point_is_scored(tmp_path, capsys):
+    # the hall walk with its truth cut to its first point: a track, a budget of no points, no curve to draw
+    import dataclasses
+
+    from pdr.io import read_trace
+    from pdr.io.native import write_trace
+
+    tr = read_trace(HALL)
+    t = tr.truth
+    one = dataclasses.replace(t, t_s=t.t_s[:1], x_m=t.x_m[:1], y_m=t.y_m[:1],
+                              floor=None if t.floor is None else t.floor[:1], series={}, events={})
+    path = tmp_path / "one_point.pdr.zip"
+    write_trace(Trace(dict(tr.sensors), tr.metadata, one), path)
+    code, out, err = run_cli(["evaluate", path, "--budget", "--plot", tmp_path / "figs"], capsys)
+    assert code == 0, err
+    assert (tmp_path / "figs").is_dir() and not (tmp_path / "figs" / "error_budget.png").exists()
+
+
 def test_pdr_evaluate_budget_with_match_is_one_clear_error(capsys):
     code, out, err = run_cli(["evaluate", HALL, "--budget", "--match"], capsys)
     assert code == 2 and out == ""
