@@ -52,7 +52,11 @@ def truth_steps(trace, result, floorplan=None) -> tuple[np.ndarray, np.ndarray]:
     """(heading_deg (M,), stride_m (M,)) of the truth over each of ``result``'s steps (module docstring)."""
     from pdr.position.track import truth_xy
 
-    tt, txy, _, _ = truth_xy(trace, floorplan)
+    return _truth_steps(*truth_xy(trace, floorplan)[:2], result)
+
+
+def _truth_steps(tt: np.ndarray, txy: np.ndarray, result) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001
+    """:func:`truth_steps` on the truth's times ``tt`` and positions ``txy`` (the track's frame)."""
     t = np.r_[result.start_t_s, np.asarray(result.t_s, dtype=np.float64)]
     if tt.size == 1:  # one truth point: the truth never moves
         return np.zeros(len(result)), np.zeros(len(result))
@@ -156,6 +160,8 @@ def error_budget(traces, results, floorplans=None, names=None) -> ErrorBudget:  
         A track is not its steps' sum (a map-matched one, or a positioner's that moves them): its
         error cannot be split so.
     """
+    from pdr.position.track import truth_xy
+
     traces, results = list(traces), list(results)
     fps = list(floorplans) if floorplans is not None else [None] * len(traces)
     nms = list(names) if names is not None else [None] * len(traces)
@@ -171,12 +177,13 @@ def error_budget(traces, results, floorplans=None, names=None) -> ErrorBudget:  
             raise ConfigError(f"{name}: the error budget splits a dead-reckoned track (its steps summed from its "
                               "start); this one's positions are not (map-matched: leave out --match)")
         h, s = np.asarray(res.heading_deg, dtype=np.float64), np.asarray(res.stride_m, dtype=np.float64)
-        th, ts = truth_steps(tr, res, fp)
+        truth = truth_xy(tr, fp)[:2]  # read once: every variant is scored against it
+        th, ts = _truth_steps(*truth, res)
         row = {}
         off = walk_offset_deg(h, th, ts)
         row["heading_offset_deg"] = off
         for v, (hv, sv) in zip(BUDGET_VARIANTS, ((h, s), (h + off, s), (th, s), (h, ts), (th, ts)), strict=True):
-            e = position_errors(tr, res if v == "tracked" else _walked(res, hv, sv), fp, name)[2]
+            e = position_errors(tr, res if v == "tracked" else _walked(res, hv, sv), fp, name, truth=truth)[2]
             errs[v].append(e)
             row[v] = error_stats(e)
         rows.append((name, row))

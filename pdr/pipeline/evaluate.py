@@ -192,17 +192,20 @@ def _floor_errors(truth, result, t_s: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(e), e, 0.0)
 
 
-def position_errors(trace, result, floorplan=None, name: str | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def position_errors(trace, result, floorplan=None, name: str | None = None,
+                    truth: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The protocol's position errors: (truth times (K+1,), truth positions (K+1, 2), errors (K,) m at the later ones).
 
     The track starts at the first truth point, which is not scored; the estimate at each later
     truth time is the track interpolated in time (:meth:`pdr.position.track.TrackResult.position_at`).
+    ``truth``: the trace's (times, positions) from :func:`pdr.position.track.truth_xy` when the caller
+    has them already (several tracks of one trace), else read here.
     Raises :class:`pdr.errors.TraceError` where the truth has no positions or non-finite ones.
     """
     from pdr.position.track import truth_xy
 
     nm = name or trace.metadata.path or "trace"
-    tt, txy, _, _ = truth_xy(trace, floorplan)
+    tt, txy = truth if truth is not None else truth_xy(trace, floorplan)[:2]
     est = result.position_at(tt[1:])
     err = np.hypot(*(est - txy[1:]).T) if tt.size > 1 else np.zeros(0)
     _check_finite(nm, err, est, txy)
