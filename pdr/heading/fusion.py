@@ -417,11 +417,12 @@ class HeadingFilter:
 
         ``b`` moves by ``shift_rad_s``, then is measured 0 with variance
         :attr:`FusionConfig.rest_bias_sigma_deg_s` squared (``H = [0, 1, 0]``,
-        :func:`pdr.heading_step.kf_rest`). The provider applies the shift before the node's predict
+        :func:`pdr.heading_step.kf_rest_shift`, :func:`~pdr.heading_step.kf_rest`). The provider applies the shift before the node's predict
         (an input of the interval, so the smoother's prior has it) and the measurement after its
         compass update.
         """
-        self._step.kf_rest(self._par, self.state, 0, float(shift_rad_s))
+        self._step.kf_rest_shift(self.state, 0, float(shift_rad_s))
+        self._step.kf_rest(self._par, self.state, 0)
 
     def no_update(self) -> None:
         """An interval without a usable measurement (disturbed field, no samples)."""

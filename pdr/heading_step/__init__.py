@@ -52,6 +52,7 @@ from pdr.heading_step.filter import (
     kf_predict,
     kf_reset,
     kf_rest,
+    kf_rest_shift,
     kf_update,
     kf_var_after,
     rts_run,
@@ -387,7 +388,7 @@ __all__ = [
     "TL_READY", "TL_S", "TL_TURN", "TL_T_ACC", "TL_T_GYRO", "TL_W2", "TOTAL_BINS", "TOTAL_BIN_UT", "TWO_PI",
     "axis_turn", "axis_turn_rows", "axis_turned", "batch_run", "bias_correct", "bias_reset", "check_close",
     "check_reset", "check_update", "core_event", "core_reset", "fill", "intake_push", "intake_reset",
-    "kf_predict", "kf_reset", "kf_rest", "kf_var_after", "kf_update", "new_par", "provider_buffer", "provider_call", "provider_call_fixed", "provider_rows", "refine_reset", "refine_update", "rts_run",
+    "kf_predict", "kf_reset", "kf_rest", "kf_rest_shift", "kf_var_after", "kf_update", "new_par", "provider_buffer", "provider_call", "provider_call_fixed", "provider_rows", "refine_reset", "refine_update", "rts_run",
     "set_bias", "set_filter", "set_refine", "set_tilt", "tilt_correct", "tilt_predict", "tilt_reset",
     "tilt_run", "tracked_axis", "walk_axis_yz",
 ]

@@ -226,18 +226,26 @@ def kf_update(p, s, o, z, r, dt):
 
 
 @pyjit
-def kf_rest(p, s, o, shift):
-    """The rest stage moved the gyroscope's bias: ``b`` moves by ``shift`` (rad/s), then is measured 0.
+def kf_rest_shift(s, o, shift):
+    """The rest stage moved the gyroscope's bias: ``b`` moves by ``shift`` (rad/s), a known input.
 
     ``b`` is the bias left in the corrected gyroscope, so a correction that changes its heading
-    rate by ``shift`` changes ``b`` by as much (a known input, like the gyroscope's turn); the rest
-    stage then says ``b`` is 0: ``H = [0, 1, 0]``, variance ``R`` (:data:`P_KF_REST_R2`). Every
-    commit of the rest stage is one such measurement. The commits of one still stretch are not
-    independent (it averages over ``tau_s``, 2 s, and commits every ``still_min_s``, 0.5 s), so ``R``
-    is not the rest stage's own accuracy but a fitted constant: a longer rest tells more, and after
-    n commits ``σ_b ≈ σ_r / √n`` (down to where the bias's random walk balances it: 0.01 °/s by default).
+    rate by ``shift`` changes ``b`` by as much (an input of the interval, like the gyroscope's turn:
+    the node applies it before its predict, so the smoother's prior has it). Then :func:`kf_rest`.
     """
     s[o + KF_B] += shift
+
+
+@pyjit
+def kf_rest(p, s, o):
+    """The rest stage's word on the bias after :func:`kf_rest_shift`: ``b`` is measured 0.
+
+    ``H = [0, 1, 0]``, variance ``R`` (:data:`P_KF_REST_R2`). Every commit of the rest stage is one
+    such measurement. The commits of one still stretch are not independent (it averages over
+    ``tau_s``, 2 s, and commits every ``still_min_s``, 0.5 s), so ``R`` is not the rest stage's own
+    accuracy but a fitted constant: a longer rest tells more, and after n commits
+    ``σ_b ≈ σ_r / √n`` (down to where the bias's random walk balances it: 0.01 °/s by default).
+    """
     if p[P_KF_REST_R2] > 0.0:  # 0: the rest's word not taken (the provider then does not call this at all)
         _kf_measure(s, o, 1, -s[o + KF_B], p[P_KF_REST_R2])
 

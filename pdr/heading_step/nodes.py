@@ -2,7 +2,8 @@
 
 A node every ``fusion.dt_s``: the gyroscope's turn over it predicts (:func:`pdr.heading_step.kf_predict`),
 the compass's accepted samples over it update (:func:`~pdr.heading_step.kf_update`), the rest stage's
-move of the gyroscope's bias goes in (:func:`~pdr.heading_step.kf_rest`), and the node is logged for the
+move of the gyroscope's bias goes in (:func:`~pdr.heading_step.kf_rest_shift`, then
+:func:`~pdr.heading_step.kf_rest`), and the node is logged for the
 smoother. Between nodes each gyroscope sample's estimate is the last node's state carried on by the
 gyroscope (:func:`estimate_row`).
 """
@@ -14,7 +15,7 @@ import math
 import numpy as np
 
 from pdr.heading_step.axis import axis_turn
-from pdr.heading_step.filter import check_close, kf_predict, kf_rest, kf_update, kf_var_after
+from pdr.heading_step.filter import check_close, kf_predict, kf_rest, kf_rest_shift, kf_update, kf_var_after
 from pdr.heading_step.jit import inner
 from pdr.heading_step.layout import (
     CAL_GIVEN,
@@ -112,7 +113,7 @@ def close_nodes(p, st, t, nodes):
         log = int(st[O_CO + CO_NODES_LOGGED])
         rest = st[O_CO + CO_REST_ON] != 0.0 and st[O_KF + KF_INIT] != 0.0  # the rest stage moved the bias in this node
         if rest:  # its shift of b is an input of this interval (so the smoother's prior has it too)
-            st[O_KF + KF_B] += st[O_CO + CO_REST_D]
+            kf_rest_shift(st, O_KF, st[O_CO + CO_REST_D])
         kf_predict(p, st, O_KF, st[O_CO + CO_G] - st[O_CO + CO_G_NODE], dt,
                    p[P_TUMBLE_K2] * st[O_CO + CO_TUMBLE] * st[O_CO + CO_TUMBLE], st[O_CO + CO_ROT])
         if log < nodes.shape[0]:
@@ -129,7 +130,7 @@ def close_nodes(p, st, t, nodes):
         else:
             st[O_KF + KF_USED] = 0.0
         if rest:  # then its word on b, after the compass's
-            kf_rest(p, st, O_KF, 0.0)
+            kf_rest(p, st, O_KF)
         st[O_CO + CO_REST_D] = st[O_CO + CO_REST_ON] = 0.0
         check_close(p, st, O_CK)
         if log < nodes.shape[0]:
